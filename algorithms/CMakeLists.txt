@@ -1,0 +1,22 @@
+# aptk::algorithms: factorizations, tensor methods, clustering, fitting, H-matrices.
+add_library(aptk_algorithms
+  src/factorization.cpp
+  src/factorization_io.cpp
+  src/kmeans.cpp
+  src/nmf.cpp
+  src/svd.cpp)
+add_library(aptk::algorithms ALIAS aptk_algorithms)
+set_target_properties(aptk_algorithms PROPERTIES EXPORT_NAME algorithms OUTPUT_NAME aptk_algorithms)
+target_include_directories(aptk_algorithms PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(aptk_algorithms
+  PUBLIC aptk::core
+  PRIVATE Spectra::Spectra Ceres::ceres flann::flann_cpp PkgConfig::LZ4)
+aptk_target_defaults(aptk_algorithms)
+
+install(TARGETS aptk_algorithms EXPORT aptkTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/aptk DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")

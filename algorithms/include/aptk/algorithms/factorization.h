@@ -1,0 +1,111 @@
+// The result shape shared by every matrix factorization in aptk: X ~ W H with
+// W m x k (per-row weights: texels, for an SVBRDF) and H k x n (per-column
+// factors: basis BRDFs), the per-iteration history needed to plot
+// convergence, and a Summary that says whether the result is usable.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "aptk/core/progress.h"
+#include "aptk/core/status.h"
+
+namespace aptk {
+
+/// Options rendered as (name, value) text, stored as attributes of results.
+using OptionValues = std::vector<std::pair<std::string, std::string>>;
+
+/// When an iterative algorithm stops. It stops at the first rule that holds:
+///   iteration >= max_iterations, or
+///   (f_prev - f) / f_prev < tolerance   (relative improvement of the objective f), or
+///   elapsed seconds >= time_budget_seconds (when > 0).
+struct StoppingRule {
+  int max_iterations = 200;
+  double tolerance = 1e-4;
+  double time_budget_seconds = 0;
+
+  /// Throws InputError "<owner>::max_iterations = 0, must be >= 1" and the like.
+  void validate(std::string_view owner) const;
+  void describe(OptionValues& out) const;
+};
+
+struct IterationRecord {
+  int iteration = 0;          ///< 1-based.
+  double objective = 0;       ///< The algorithm's own objective (documented per algorithm).
+  double relative_error = 0;  ///< ||X - W H||_F / ||X||_F.
+  double seconds = 0;         ///< Since the start of the call, initialization included.
+};
+
+/// Outcome, reason and effort of a call (after Ceres' Solver::Summary).
+struct Summary {
+  std::string method;
+  Status status = Status::Success;
+  std::string message;       ///< Why it stopped, e.g. "relative improvement 8.1e-05 < tolerance 1e-04".
+  int iterations = 0;
+  double init_seconds = 0;
+  double total_seconds = 0;
+  int threads_requested = 0; ///< 0 = the OpenMP default.
+  int threads_used = 0;
+  OptionValues options;
+
+  /// One line for the CLI: "nmf-hals: success after 87 iterations, 2.31 s (relative improvement ...)".
+  std::string brief() const;
+  /// Several lines: everything above, options included.
+  std::string report() const;
+};
+
+struct Factorization {
+  Eigen::MatrixXd W;  ///< m x k
+  Eigen::MatrixXd H;  ///< k x n
+  std::vector<IterationRecord> history;
+  Summary summary;
+
+  // Method-specific outputs; empty when not applicable.
+  Eigen::VectorXd singular_values;           ///< SVD/PCA: sigma_1 >= ... >= sigma_k.
+  Eigen::VectorXd explained_variance_ratio;  ///< PCA: sigma_i^2 / ||X - mean||_F^2.
+  Eigen::RowVectorXd mean;                   ///< PCA: column means that were subtracted (1 x n).
+  std::vector<int> labels;                   ///< k-means: cluster of every row.
+  double inertia = 0;                        ///< k-means: sum of squared distances to the centers.
+
+  /// ||X - (W H + 1 mean)||_F / ||X||_F, computed without an m x n temporary.
+  double relative_error(const Eigen::MatrixXd& X) const;
+};
+
+/// ||X - W H||_F^2 via ||X||^2 - 2 tr(W^T X H^T) + tr((W^T W)(H H^T)); x_norm2 = ||X||_F^2.
+/// Accurate to about eps * ||X||^2, so prefer the explicit residual for errors below ~1e-7.
+double residual_norm2_by_traces(const Eigen::MatrixXd& X, double x_norm2, const Eigen::MatrixXd& W,
+                                const Eigen::MatrixXd& H);
+/// ||X - W H (- 1 mean)||_F^2 by explicit residual blocks (exact, O(m n k), no m x n temporary).
+double residual_norm2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& W, const Eigen::MatrixXd& H,
+                      const Eigen::RowVectorXd& mean = {});
+
+/// Sets the OpenMP and OpenBLAS thread counts for a scope and restores them.
+/// threads <= 0 leaves them unchanged.
+class ThreadScope {
+ public:
+  explicit ThreadScope(int threads);
+  ~ThreadScope();
+  ThreadScope(const ThreadScope&) = delete;
+  ThreadScope& operator=(const ThreadScope&) = delete;
+  /// Threads an OpenMP parallel region will use now.
+  static int current();
+
+ private:
+  int previous_omp_ = 0;
+  int previous_blas_ = 0;
+  bool active_ = false;
+};
+
+/// Throws InputError when X holds NaN or Inf, naming the first such entry.
+void require_finite(const Eigen::MatrixXd& X, std::string_view what);
+/// Throws InputError when X holds a negative entry, naming the first one.
+void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what);
+/// Throws InputError unless 1 <= rank <= min(m, n).
+void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner);
+
+}  // namespace aptk

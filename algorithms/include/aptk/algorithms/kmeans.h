@@ -1,0 +1,56 @@
+// k-means clustering of the rows of X (m points in n dimensions) by Lloyd's
+// iterations: assign every point to its nearest center, move every center to
+// the mean of its points. The objective is the inertia, the sum of squared
+// distances of the points to their centers.
+//
+// Seeding: k-means++ (Arthur and Vassilvitskii 2007) with 2 + log(k) local
+// trials per center as in scikit-learn, random points, or given centers.
+// Assignment (same iterates, different cost):
+//   Gemm     distances ||x||^2 - 2 x.c + ||c||^2 for blocks of points by one GEMM per block;
+//   KdTree   exact nearest-center search in a FLANN kd-tree over the centers (low dimension, many centers);
+//   Hamerly  Hamerly's (2010) bounds skip the points whose assignment provably cannot change;
+//            exact Lloyd iterations with far fewer distance evaluations once centers settle.
+//   Auto     Hamerly when n <= 64, Gemm otherwise.
+// Stopping (as scikit-learn's lloyd): labels unchanged, or the total squared
+// center shift <= tolerance * mean variance of the columns of X, or max_iterations.
+// Empty clusters are re-seeded with the points farthest from their centers.
+// With restarts > 1 the run of least inertia is kept; restart r uses seed stream r.
+// The result as a factorization: W = one-hot labels (m x k), H = centers (k x n).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+
+#include "aptk/algorithms/factorization.h"
+
+namespace aptk {
+
+enum class KmeansInit { KmeansPlusPlus, Random, Custom };
+enum class KmeansAssign { Auto, Gemm, KdTree, Hamerly };
+std::string_view to_string(KmeansInit i) noexcept;
+std::string_view to_string(KmeansAssign a) noexcept;
+KmeansInit parse_kmeans_init(std::string_view s);
+KmeansAssign parse_kmeans_assign(std::string_view s);
+
+struct KmeansOptions {
+  int clusters = 8;
+  KmeansInit init = KmeansInit::KmeansPlusPlus;
+  KmeansAssign assign = KmeansAssign::Auto;
+  StoppingRule stop{300, 1e-4, 0};
+  int restarts = 1;
+  std::uint64_t seed = 0;
+  int threads = 0;
+  std::optional<Eigen::MatrixXd> initial_centers;  ///< Custom init: k x n.
+  bool one_hot_w = true;  ///< Fill Factorization::W with the one-hot labels (m x k doubles).
+  ProgressCallback progress;
+
+  void validate(const Eigen::MatrixXd& X) const;
+  OptionValues describe() const;
+};
+
+Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options);
+
+/// k-means++ seeding alone: k x n centers chosen among the rows of X.
+Eigen::MatrixXd kmeans_plusplus(const Eigen::MatrixXd& X, int k, std::uint64_t seed);
+
+}  // namespace aptk

@@ -1,0 +1,50 @@
+// Truncated SVD and PCA: X ~ U_k S_k V_k^T, returned as W = U_k S_k (m x k,
+// the scores) and H = V_k^T (k x n, the components), singular values in
+// decreasing order. With centering (PCA) the column means are subtracted first
+// and kept in Factorization::mean, so X ~ W H + 1 mean.
+//
+// Three backends:
+//   Exact       Eigen's BDCSVD of the whole matrix: exact to round-off, O(m n min(m, n)).
+//   Lanczos     Spectra's implicitly restarted Lanczos on the Gram operator X^T X (or
+//               X X^T, whichever is smaller), matrix-free; accurate singular values down
+//               to about sqrt(eps) * sigma_1, then U = X V / S.
+//   Randomized  Halko, Martinsson and Tropp (2011), Algorithm 4.4 with oversampling p
+//               and q power iterations, each re-orthonormalized by a QR factorization:
+//               two passes over X per power iteration, BLAS-3 throughout.
+// Auto picks Exact when min(m, n) <= 500 or k > min(m, n) / 4, Randomized otherwise.
+// Signs are fixed so that the largest-magnitude entry of each column of V is positive.
+#pragma once
+
+#include <cstdint>
+
+#include "aptk/algorithms/factorization.h"
+
+namespace aptk {
+
+enum class SvdMethod { Auto, Exact, Lanczos, Randomized };
+std::string_view to_string(SvdMethod m) noexcept;
+SvdMethod parse_svd_method(std::string_view s);
+
+struct SvdOptions {
+  int rank = 8;                  ///< k: 1 <= k <= min(m, n).
+  SvdMethod method = SvdMethod::Auto;
+  bool center = false;           ///< Subtract column means (PCA).
+  int oversampling = 10;         ///< Randomized: sketch width k + oversampling.
+  int power_iterations = 4;      ///< Randomized: q >= 0.
+  double lanczos_tolerance = 1e-12;  ///< Lanczos: Spectra's relative eigenvalue tolerance.
+  int lanczos_max_iterations = 1000; ///< Lanczos: restarts.
+  std::uint64_t seed = 0;        ///< Randomized: seed of the Gaussian test matrix.
+  int threads = 0;               ///< 0 = OpenMP default.
+  ProgressCallback progress;
+
+  void validate(const Eigen::MatrixXd& X) const;
+  OptionValues describe() const;
+};
+
+/// Throws InputError on invalid options or non-finite data; NumericalError if
+/// Lanczos does not converge within its budget.
+Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options);
+/// truncated_svd with center = true, plus explained_variance_ratio.
+Factorization pca(const Eigen::MatrixXd& X, SvdOptions options);
+
+}  // namespace aptk

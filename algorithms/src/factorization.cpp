@@ -1,0 +1,124 @@
+#include "aptk/algorithms/factorization.h"
+
+#include <omp.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "aptk/core/error.h"
+
+extern "C" {
+void openblas_set_num_threads(int num_threads);
+int openblas_get_num_threads(void);
+}
+
+namespace aptk {
+
+using detail::concat;
+
+void StoppingRule::validate(std::string_view owner) const {
+  if (max_iterations < 1)
+    throw InputError(concat(owner, "::max_iterations = ", max_iterations, ", must be >= 1"));
+  if (!(tolerance >= 0) || !std::isfinite(tolerance))
+    throw InputError(concat(owner, "::tolerance = ", tolerance, ", must be a finite number >= 0"));
+  if (!(time_budget_seconds >= 0))
+    throw InputError(concat(owner, "::time_budget_seconds = ", time_budget_seconds, ", must be >= 0"));
+}
+
+void StoppingRule::describe(OptionValues& out) const {
+  out.push_back({"max_iterations", std::to_string(max_iterations)});
+  out.push_back({"tolerance", concat(tolerance)});
+  out.push_back({"time_budget_seconds", concat(time_budget_seconds)});
+}
+
+std::string Summary::brief() const {
+  std::ostringstream os;
+  os.precision(3);
+  os << method << ": " << to_string(status) << " after " << iterations << " iteration" << (iterations == 1 ? "" : "s")
+     << ", " << std::fixed << total_seconds << " s";
+  if (!message.empty()) os << " (" << message << ")";
+  return os.str();
+}
+
+std::string Summary::report() const {
+  std::ostringstream os;
+  os << brief() << "\n";
+  os << "  initialization: " << init_seconds << " s, total: " << total_seconds << " s\n";
+  os << "  threads: requested " << threads_requested << ", used " << threads_used << "\n";
+  for (const auto& [k, v] : options) os << "  " << k << " = " << v << "\n";
+  return os.str();
+}
+
+double residual_norm2_by_traces(const Eigen::MatrixXd& X, double x_norm2, const Eigen::MatrixXd& W,
+                                const Eigen::MatrixXd& H) {
+  const Eigen::MatrixXd WtX = W.transpose() * X;  // k x n
+  const double cross = (WtX.array() * H.array()).sum();
+  const double quad = ((W.transpose() * W).array() * (H * H.transpose()).array()).sum();
+  return std::max(0.0, x_norm2 - 2 * cross + quad);
+}
+
+double residual_norm2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& W, const Eigen::MatrixXd& H,
+                      const Eigen::RowVectorXd& mean) {
+  constexpr Eigen::Index kBlock = 256;
+  const Eigen::Index blocks = (X.cols() + kBlock - 1) / kBlock;
+  std::vector<double> partial(std::size_t(blocks), 0.0);
+  const bool centered = mean.size() == X.cols();
+#pragma omp parallel for schedule(dynamic)
+  for (Eigen::Index b = 0; b < blocks; ++b) {
+    const Eigen::Index c0 = b * kBlock, nc = std::min(kBlock, X.cols() - c0);
+    Eigen::MatrixXd R = X.middleCols(c0, nc);
+    if (W.cols() > 0) R.noalias() -= W * H.middleCols(c0, nc);
+    if (centered) R.rowwise() -= mean.segment(c0, nc);
+    partial[std::size_t(b)] = R.squaredNorm();
+  }
+  double s = 0;
+  for (double p : partial) s += p;  // fixed order: independent of the thread count
+  return s;
+}
+
+double Factorization::relative_error(const Eigen::MatrixXd& X) const {
+  const double nx = X.squaredNorm();
+  return nx > 0 ? std::sqrt(residual_norm2(X, W, H, mean) / nx) : 0.0;
+}
+
+ThreadScope::ThreadScope(int threads) {
+  if (threads <= 0) return;
+  active_ = true;
+  previous_omp_ = omp_get_max_threads();
+  previous_blas_ = openblas_get_num_threads();
+  omp_set_num_threads(threads);
+  openblas_set_num_threads(threads);
+}
+
+ThreadScope::~ThreadScope() {
+  if (!active_) return;
+  omp_set_num_threads(previous_omp_);
+  openblas_set_num_threads(previous_blas_);
+}
+
+int ThreadScope::current() { return omp_get_max_threads(); }
+
+void require_finite(const Eigen::MatrixXd& X, std::string_view what) {
+  if (X.allFinite()) return;
+  for (Eigen::Index j = 0; j < X.cols(); ++j)
+    for (Eigen::Index i = 0; i < X.rows(); ++i)
+      if (!std::isfinite(X(i, j)))
+        throw InputError(concat(what, ": entry (", i, ", ", j, ") is ", X(i, j), ", expected finite values"));
+}
+
+void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what) {
+  if (X.size() == 0 || X.minCoeff() >= 0) return;
+  Eigen::Index i = 0, j = 0;
+  const double v = X.minCoeff(&i, &j);
+  throw InputError(concat(what, ": entry (", i, ", ", j, ") is ", v,
+                          ", NMF needs non-negative data (clip, offset, or use --method svd)"));
+}
+
+void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner) {
+  const Eigen::Index limit = std::min(X.rows(), X.cols());
+  if (rank < 1 || rank > limit)
+    throw InputError(concat(owner, "::rank = ", rank, ", must be in 1..", limit, " (min of the data's ", X.rows(),
+                            " rows and ", X.cols(), " columns)"));
+}
+
+}  // namespace aptk

@@ -1,0 +1,97 @@
+#include "aptk/algorithms/factorization_io.h"
+
+#include "aptk/core/error.h"
+#include "aptk/core/plot.h"
+
+namespace aptk {
+
+namespace {
+std::string join(std::string_view group, std::string_view name) {
+  std::string g(group);
+  if (g.empty() || g.back() != '/') g += '/';
+  return g + std::string(name);
+}
+}  // namespace
+
+void write_factorization(h5::File& file, std::string_view group, const Factorization& f) {
+  file.create_group(group);
+  file.write_matrix(join(group, "W"), f.W);
+  file.write_matrix(join(group, "H"), f.H);
+  Eigen::MatrixXd hist(Eigen::Index(f.history.size()), 4);
+  for (std::size_t i = 0; i < f.history.size(); ++i) {
+    const auto& h = f.history[i];
+    hist.row(Eigen::Index(i)) << h.iteration, h.objective, h.relative_error, h.seconds;
+  }
+  file.write_matrix(join(group, "history"), hist);
+  file.set_attribute(join(group, "history"), "columns", "iteration,objective,relative_error,seconds");
+  if (f.singular_values.size()) file.write_vector(join(group, "singular_values"), f.singular_values);
+  if (f.explained_variance_ratio.size())
+    file.write_vector(join(group, "explained_variance_ratio"), f.explained_variance_ratio);
+  if (f.mean.size()) file.write_vector(join(group, "mean"), f.mean.transpose());
+  if (!f.labels.empty()) {
+    Tensor<std::int64_t> labels({f.labels.size()});
+    for (std::size_t i = 0; i < f.labels.size(); ++i) labels[i] = f.labels[i];
+    file.write(join(group, "labels"), labels);
+    file.set_attribute(group, "inertia", f.inertia);
+  }
+  const Summary& s = f.summary;
+  file.set_attribute(group, "method", s.method);
+  file.set_attribute(group, "status", std::string(to_string(s.status)));
+  file.set_attribute(group, "message", s.message);
+  file.set_attribute(group, "iterations", std::int64_t(s.iterations));
+  file.set_attribute(group, "init_seconds", s.init_seconds);
+  file.set_attribute(group, "total_seconds", s.total_seconds);
+  file.set_attribute(group, "threads_used", std::int64_t(s.threads_used));
+  for (const auto& [k, v] : s.options) file.set_attribute(group, "option." + k, v);
+}
+
+Factorization read_factorization(const h5::File& file, std::string_view group) {
+  Factorization f;
+  f.W = file.read_matrix(join(group, "W"));
+  f.H = file.read_matrix(join(group, "H"));
+  if (f.W.cols() != f.H.rows())
+    throw InputError(detail::concat(file.where(group), ": W is ", f.W.rows(), "x", f.W.cols(), " but H is ",
+                                    f.H.rows(), "x", f.H.cols(), "; expected W's columns to equal H's rows"));
+  if (file.exists(join(group, "history"))) {
+    const Eigen::MatrixXd h = file.read_matrix(join(group, "history"));
+    if (h.cols() == 4)
+      for (Eigen::Index i = 0; i < h.rows(); ++i)
+        f.history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
+  }
+  if (file.exists(join(group, "singular_values"))) f.singular_values = file.read_vector(join(group, "singular_values"));
+  if (file.exists(join(group, "explained_variance_ratio")))
+    f.explained_variance_ratio = file.read_vector(join(group, "explained_variance_ratio"));
+  if (file.exists(join(group, "mean"))) f.mean = file.read_vector(join(group, "mean")).transpose();
+  if (file.exists(join(group, "labels"))) {
+    const auto labels = file.read<std::int64_t>(join(group, "labels"));
+    for (std::size_t i = 0; i < labels.size(); ++i) f.labels.push_back(int(labels[i]));
+  }
+  if (auto m = file.string_attribute(group, "method")) f.summary.method = *m;
+  if (auto m = file.string_attribute(group, "message")) f.summary.message = *m;
+  if (auto v = file.number_attribute(group, "inertia")) f.inertia = *v;
+  if (auto v = file.number_attribute(group, "iterations")) f.summary.iterations = int(*v);
+  return f;
+}
+
+void write_convergence_plot(const std::string& path, const std::vector<const Factorization*>& runs,
+                            const std::vector<std::string>& labels) {
+  std::vector<PlotSeries> series;
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    PlotSeries s;
+    s.label = r < labels.size() ? labels[r] : runs[r]->summary.method;
+    for (const auto& h : runs[r]->history) {
+      s.x.push_back(h.iteration);
+      s.y.push_back(h.relative_error);
+    }
+    s.markers = s.x.size() < 30;
+    series.push_back(std::move(s));
+  }
+  PlotOptions o;
+  o.title = "Convergence";
+  o.x_label = "iteration";
+  o.y_label = "relative error ||X - WH|| / ||X||";
+  o.log_y = true;
+  write_png(path, plot(series, o));
+}
+
+}  // namespace aptk

@@ -1,0 +1,287 @@
+#include "aptk/algorithms/nmf.h"
+
+#include <cmath>
+
+#include "aptk/algorithms/svd.h"
+#include "aptk/core/error.h"
+#include "aptk/core/rng.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+
+std::string_view to_string(NmfSolver s) noexcept {
+  return s == NmfSolver::Hals ? "hals" : "mu";
+}
+
+std::string_view to_string(NmfInit i) noexcept {
+  switch (i) {
+    case NmfInit::Random: return "random";
+    case NmfInit::Nndsvd: return "nndsvd";
+    case NmfInit::Nndsvda: return "nndsvda";
+    case NmfInit::Custom: return "custom";
+  }
+  return "?";
+}
+
+NmfSolver parse_nmf_solver(std::string_view s) {
+  if (s == "hals" || s == "cd") return NmfSolver::Hals;
+  if (s == "mu") return NmfSolver::MultiplicativeUpdate;
+  throw InputError(concat("NMF solver '", s, "' is unknown; expected hals or mu"));
+}
+
+NmfInit parse_nmf_init(std::string_view s) {
+  for (NmfInit i : {NmfInit::Random, NmfInit::Nndsvd, NmfInit::Nndsvda, NmfInit::Custom})
+    if (to_string(i) == s) return i;
+  throw InputError(concat("NMF initialization '", s, "' is unknown; expected random, nndsvd, nndsvda or custom"));
+}
+
+void NmfOptions::validate(const MatrixXd& X) const {
+  require_rank(rank, X, "NmfOptions");
+  stop.validate("NmfOptions::stop");
+  for (auto [name, v] : {std::pair{"l1_w", l1_w}, {"l1_h", l1_h}, {"l2_w", l2_w}, {"l2_h", l2_h}})
+    if (!(v >= 0) || !std::isfinite(v)) throw InputError(concat("NmfOptions::", name, " = ", v, ", must be >= 0"));
+  if (hals_inner_max < 1) throw InputError(concat("NmfOptions::hals_inner_max = ", hals_inner_max, ", must be >= 1"));
+  if (!(hals_inner_ratio >= 0 && hals_inner_ratio <= 1))
+    throw InputError(concat("NmfOptions::hals_inner_ratio = ", hals_inner_ratio, ", must be in [0, 1]"));
+  if (init == NmfInit::Custom) {
+    if (!initial_w || !initial_h) throw InputError("NmfOptions::init = custom needs initial_w and initial_h");
+    if (initial_w->rows() != X.rows() || initial_w->cols() != rank)
+      throw InputError(concat("NmfOptions::initial_w is ", initial_w->rows(), "x", initial_w->cols(), ", expected ",
+                              X.rows(), "x", rank));
+    if (initial_h->rows() != rank || initial_h->cols() != X.cols())
+      throw InputError(concat("NmfOptions::initial_h is ", initial_h->rows(), "x", initial_h->cols(), ", expected ",
+                              rank, "x", X.cols()));
+    require_finite(*initial_w, "NmfOptions::initial_w");
+    require_finite(*initial_h, "NmfOptions::initial_h");
+    require_nonnegative(*initial_w, "NmfOptions::initial_w");
+    require_nonnegative(*initial_h, "NmfOptions::initial_h");
+  }
+}
+
+OptionValues NmfOptions::describe() const {
+  OptionValues v{{"rank", std::to_string(rank)},
+                 {"solver", std::string(to_string(solver))},
+                 {"init", std::string(to_string(init))},
+                 {"l1_w", concat(l1_w)},
+                 {"l1_h", concat(l1_h)},
+                 {"l2_w", concat(l2_w)},
+                 {"l2_h", concat(l2_h)},
+                 {"hals_inner_max", std::to_string(hals_inner_max)},
+                 {"hals_inner_ratio", concat(hals_inner_ratio)},
+                 {"seed", std::to_string(seed)},
+                 {"threads", std::to_string(threads)}};
+  stop.describe(v);
+  return v;
+}
+
+std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit init, std::uint64_t seed) {
+  const Index m = X.rows(), n = X.cols();
+  const double mean = X.mean();
+  if (init == NmfInit::Random) {
+    const double scale = std::sqrt(std::max(mean, 0.0) / k);
+    MatrixXd W(m, k), H(k, n);
+    Rng rh(seed, 0), rw(seed, 1);
+    for (Index j = 0; j < n; ++j)
+      for (Index i = 0; i < k; ++i) H(i, j) = scale * std::fabs(rh.normal());
+    for (Index j = 0; j < k; ++j)
+      for (Index i = 0; i < m; ++i) W(i, j) = scale * std::fabs(rw.normal());
+    return {W, H};
+  }
+  APTK_CHECK(init == NmfInit::Nndsvd || init == NmfInit::Nndsvda, "no initialization for ", to_string(init));
+  // Boutsidis and Gallopoulos (2008): split each singular pair into its
+  // positive and negative parts and keep the dominant one.
+  SvdOptions so;
+  so.rank = k;
+  so.seed = seed;
+  const Factorization svd = truncated_svd(X, so);
+  const Eigen::VectorXd& s = svd.singular_values;
+  MatrixXd W(m, k), H(k, n);
+  for (int j = 0; j < k; ++j) {
+    const Eigen::VectorXd u = svd.W.col(j) / (s(j) > 0 ? s(j) : 1.0);
+    const Eigen::VectorXd v = svd.H.row(j).transpose();
+    if (j == 0) {
+      W.col(0) = std::sqrt(s(0)) * u.cwiseAbs();
+      H.row(0) = std::sqrt(s(0)) * v.cwiseAbs().transpose();
+      continue;
+    }
+    const Eigen::VectorXd up = u.cwiseMax(0.0), un = (-u).cwiseMax(0.0);
+    const Eigen::VectorXd vp = v.cwiseMax(0.0), vn = (-v).cwiseMax(0.0);
+    const double up_n = up.norm(), un_n = un.norm(), vp_n = vp.norm(), vn_n = vn.norm();
+    const double mp = up_n * vp_n, mn = un_n * vn_n;
+    Eigen::VectorXd a, b;
+    double sigma;
+    if (mp > mn) {
+      a = up / up_n;
+      b = vp / vp_n;
+      sigma = mp;
+    } else if (mn > 0) {
+      a = un / un_n;
+      b = vn / vn_n;
+      sigma = mn;
+    } else {
+      a = Eigen::VectorXd::Zero(m);
+      b = Eigen::VectorXd::Zero(n);
+      sigma = 0;
+    }
+    const double scale = std::sqrt(s(j) * sigma);
+    W.col(j) = scale * a;
+    H.row(j) = scale * b.transpose();
+  }
+  constexpr double kZero = 1e-6;  // as scikit-learn: tiny entries are treated as zeros
+  W = (W.array() < kZero).select(0.0, W);
+  H = (H.array() < kZero).select(0.0, H);
+  if (init == NmfInit::Nndsvda) {
+    W = (W.array() == 0.0).select(mean, W);
+    H = (H.array() == 0.0).select(mean, H);
+  }
+  return {W, H};
+}
+
+namespace {
+
+constexpr Index kColumnBlock = 1024;  // fixed partition: results independent of the thread count
+
+/// Exact coordinate descent on every column f of F (k x N) for
+///   min_f 1/2 f^T B f - a^T f + l1 sum(f) + l2/2 ||f||^2,  f >= 0
+/// with A = [a_1 ... a_N]. Repeats the sweep while it still moves F by more than
+/// `ratio` of the first sweep's change (Gillis and Glineur 2012), at most `sweeps` times.
+void hals_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, double l2, int sweeps,
+                 double ratio) {
+  const Index k = F.rows(), N = F.cols();
+  const Index blocks = (N + kColumnBlock - 1) / kColumnBlock;
+  std::vector<double> change(static_cast<std::size_t>(blocks));
+  double first = 0;
+  for (int s = 0; s < sweeps; ++s) {
+#pragma omp parallel for schedule(static)
+    for (Index b = 0; b < blocks; ++b) {
+      double c2 = 0;
+      const Index i1 = std::min(N, (b + 1) * kColumnBlock);
+      for (Index i = b * kColumnBlock; i < i1; ++i) {
+        double* f = F.col(i).data();
+        const double* a = A.col(i).data();
+        for (Index j = 0; j < k; ++j) {
+          const double h = B(j, j) + l2;
+          if (!(h > 0)) continue;
+          double grad = -a[j] + l1 + l2 * f[j];
+          for (Index l = 0; l < k; ++l) grad += B(j, l) * f[l];
+          const double next = std::max(0.0, f[j] - grad / h);
+          c2 += (next - f[j]) * (next - f[j]);
+          f[j] = next;
+        }
+      }
+      change[std::size_t(b)] = c2;
+    }
+    double total = 0;
+    for (double c : change) total += c;
+    if (s == 0) first = total;
+    else if (total <= ratio * ratio * first) break;
+    if (first == 0) break;
+  }
+}
+
+/// Lee-Seung update of F (k x N) with numerator A and Gram B: F <- F .* A ./ (B F + l1 + l2 F).
+void mu_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, double l2) {
+  constexpr double kEps = 1e-16;  // keeps the ratio finite; far below any data's resolution
+  MatrixXd denom = B * F;
+  denom.array() += l1 + l2 * F.array() + kEps;
+  F.array() *= A.array() / denom.array();
+}
+
+}  // namespace
+
+Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
+  o.validate(X);
+  require_finite(X, "NMF input");
+  require_nonnegative(X, "NMF input");
+  ThreadScope threads(o.threads);
+  Stopwatch clock;
+  const std::string method = "nmf-" + std::string(to_string(o.solver));
+  ProgressReporter progress(o.progress, method, std::size_t(o.stop.max_iterations));
+
+  MatrixXd W, H;
+  if (o.init == NmfInit::Custom) {
+    W = *o.initial_w;
+    H = *o.initial_h;
+  } else {
+    std::tie(W, H) = nmf_initialize(X, o.rank, o.init, o.seed);
+  }
+  MatrixXd Wt = W.transpose();  // k x m: each row of W contiguous for the row-parallel sweeps
+
+  Factorization f;
+  f.summary.method = method;
+  f.summary.init_seconds = clock.seconds();
+  f.summary.threads_requested = o.threads;
+  f.summary.threads_used = ThreadScope::current();
+  f.summary.options = o.describe();
+
+  const double x2 = X.squaredNorm();
+  auto objective = [&](double e2) {
+    return 0.5 * e2 + o.l1_w * Wt.sum() + 0.5 * o.l2_w * Wt.squaredNorm() + o.l1_h * H.sum() +
+           0.5 * o.l2_h * H.squaredNorm();
+  };
+  MatrixXd G = Wt * X;  // k x n = W^T X
+  MatrixXd C = Wt * Wt.transpose();
+  auto error2 = [&] {  // ||X - W H||^2 from W^T X, W^T W and the current H
+    const double cross = (G.array() * H.array()).sum();
+    const double quad = (C.array() * (H * H.transpose()).array()).sum();
+    return std::max(0.0, x2 - 2 * cross + quad);
+  };
+  double f_prev = objective(error2());
+
+  Status status = Status::NoConvergence;
+  std::string message = concat("reached max_iterations = ", o.stop.max_iterations);
+  MatrixXd At, B;
+  for (int it = 1; it <= o.stop.max_iterations; ++it) {
+    // W step: the sub-problem's data are H X^T and H H^T.
+    At.noalias() = H * X.transpose();
+    B.noalias() = H * H.transpose();
+    if (o.solver == NmfSolver::Hals)
+      hals_update(Wt, At, B, o.l1_w, o.l2_w, o.hals_inner_max, o.hals_inner_ratio);
+    else
+      mu_update(Wt, At, B, o.l1_w, o.l2_w);
+    // H step: W^T X and W^T W.
+    G.noalias() = Wt * X;
+    C.noalias() = Wt * Wt.transpose();
+    if (o.solver == NmfSolver::Hals)
+      hals_update(H, G, C, o.l1_h, o.l2_h, o.hals_inner_max, o.hals_inner_ratio);
+    else
+      mu_update(H, G, C, o.l1_h, o.l2_h);
+
+    const double e2 = error2();
+    const double fv = objective(e2);
+    const double rel = x2 > 0 ? std::sqrt(e2 / x2) : 0.0;
+    f.history.push_back({it, fv, rel, clock.seconds()});
+    f.summary.iterations = it;
+    if (!progress.update(std::size_t(it), concat("rel. error ", rel))) {
+      status = Status::Cancelled;
+      message = "cancelled by the progress callback";
+      break;
+    }
+    const double improvement = f_prev > 0 ? (f_prev - fv) / f_prev : 0.0;
+    if (improvement < o.stop.tolerance) {
+      status = Status::Success;
+      message = concat("relative improvement ", improvement, " < tolerance ", o.stop.tolerance);
+      break;
+    }
+    if (o.stop.time_budget_seconds > 0 && clock.seconds() >= o.stop.time_budget_seconds) {
+      message = concat("time budget of ", o.stop.time_budget_seconds, " s used");
+      break;
+    }
+    f_prev = fv;
+  }
+  if (!Wt.allFinite() || !H.allFinite()) {
+    status = Status::NumericalIssue;
+    message = "non-finite factors";
+  }
+  f.W = Wt.transpose();
+  f.H = std::move(H);
+  f.summary.status = status;
+  f.summary.message = message;
+  f.summary.total_seconds = clock.seconds();
+  return f;
+}
+
+}  // namespace aptk

@@ -1,0 +1,249 @@
+#include "aptk/algorithms/svd.h"
+
+#include <Eigen/QR>
+#include <Eigen/SVD>
+#include <Spectra/SymEigsSolver.h>
+
+#include <cmath>
+
+#include "aptk/core/error.h"
+#include "aptk/core/rng.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+std::string_view to_string(SvdMethod m) noexcept {
+  switch (m) {
+    case SvdMethod::Auto: return "auto";
+    case SvdMethod::Exact: return "exact";
+    case SvdMethod::Lanczos: return "lanczos";
+    case SvdMethod::Randomized: return "randomized";
+  }
+  return "?";
+}
+
+SvdMethod parse_svd_method(std::string_view s) {
+  for (SvdMethod m : {SvdMethod::Auto, SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized})
+    if (to_string(m) == s) return m;
+  throw InputError(concat("SVD method '", s, "' is unknown; expected auto, exact, lanczos or randomized"));
+}
+
+void SvdOptions::validate(const MatrixXd& X) const {
+  require_rank(rank, X, "SvdOptions");
+  if (oversampling < 0) throw InputError(concat("SvdOptions::oversampling = ", oversampling, ", must be >= 0"));
+  if (power_iterations < 0)
+    throw InputError(concat("SvdOptions::power_iterations = ", power_iterations, ", must be >= 0"));
+  if (!(lanczos_tolerance > 0))
+    throw InputError(concat("SvdOptions::lanczos_tolerance = ", lanczos_tolerance, ", must be > 0"));
+  if (lanczos_max_iterations < 1)
+    throw InputError(concat("SvdOptions::lanczos_max_iterations = ", lanczos_max_iterations, ", must be >= 1"));
+}
+
+OptionValues SvdOptions::describe() const {
+  return {{"rank", std::to_string(rank)},
+          {"svd_method", std::string(to_string(method))},
+          {"center", center ? "true" : "false"},
+          {"oversampling", std::to_string(oversampling)},
+          {"power_iterations", std::to_string(power_iterations)},
+          {"lanczos_tolerance", concat(lanczos_tolerance)},
+          {"seed", std::to_string(seed)},
+          {"threads", std::to_string(threads)}};
+}
+
+namespace {
+
+/// X or X - 1 mean, applied without forming the centered copy.
+struct DataOperator {
+  const MatrixXd& X;
+  const Eigen::RowVectorXd* mean;  // nullptr: not centered
+
+  MatrixXd times(const MatrixXd& B) const {  // (m x n) (n x l)
+    MatrixXd Y = X * B;
+    if (mean) Y.rowwise() -= (*mean) * B;
+    return Y;
+  }
+  MatrixXd transpose_times(const MatrixXd& Q) const {  // (n x m) (m x l)
+    MatrixXd Z = X.transpose() * Q;
+    if (mean) Z -= mean->transpose() * Q.colwise().sum();
+    return Z;
+  }
+};
+
+MatrixXd orthonormal_basis(const MatrixXd& Y) {
+  Eigen::HouseholderQR<MatrixXd> qr(Y);
+  return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
+}
+
+/// Gram operator G = A^T A (or A A^T) for Spectra, A = X or X - 1 mean.
+class GramOperator {
+ public:
+  using Scalar = double;
+  GramOperator(const DataOperator& op, bool columns) : op_(op), columns_(columns) {}
+  Index rows() const { return columns_ ? op_.X.cols() : op_.X.rows(); }
+  Index cols() const { return rows(); }
+  void perform_op(const double* x_in, double* y_out) const {
+    Eigen::Map<const VectorXd> x(x_in, rows());
+    Eigen::Map<VectorXd> y(y_out, rows());
+    if (columns_) {
+      const MatrixXd t = op_.times(x);
+      y = op_.transpose_times(t);
+    } else {
+      const MatrixXd t = op_.transpose_times(x);
+      y = op_.times(t);
+    }
+  }
+
+ private:
+  const DataOperator& op_;
+  bool columns_;
+};
+
+struct Triplets {
+  MatrixXd U;
+  VectorXd S;
+  MatrixXd V;
+};
+
+Triplets exact_svd(const DataOperator& op, int k) {
+  MatrixXd A = op.X;
+  if (op.mean) A.rowwise() -= *op.mean;
+  // BDCSVD's level-2 BLAS calls round differently with different thread counts;
+  // this path serves small problems, so one thread costs little and keeps
+  // results independent of the thread count.
+  const ThreadScope single(1);
+  Eigen::BDCSVD<MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  return {svd.matrixU().leftCols(k), svd.singularValues().head(k), svd.matrixV().leftCols(k)};
+}
+
+Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
+  const Index m = op.X.rows(), n = op.X.cols();
+  const bool columns = n <= m;  // eigen-decompose the smaller Gram matrix
+  GramOperator gram(op, columns);
+  const Index dim = gram.rows();
+  const int k = o.rank;
+  if (k >= dim) {  // Spectra needs nev < dim: fall back to the exact path
+    return exact_svd(op, k);
+  }
+  const Index ncv = std::min<Index>(dim, std::max<Index>(2 * k + 1, k + 20));
+  Spectra::SymEigsSolver<GramOperator> eigs(gram, k, ncv);
+  eigs.init();
+  eigs.compute(Spectra::SortRule::LargestAlge, o.lanczos_max_iterations, o.lanczos_tolerance,
+               Spectra::SortRule::LargestAlge);
+  if (eigs.info() != Spectra::CompInfo::Successful)
+    throw NumericalError(concat("Lanczos SVD did not converge in ", o.lanczos_max_iterations,
+                                " restarts; raise --lanczos-iters or use --svd randomized"));
+  const VectorXd lambda = eigs.eigenvalues();
+  const MatrixXd E = eigs.eigenvectors();
+  Triplets t;
+  t.S = lambda.cwiseMax(0.0).cwiseSqrt();
+  if (columns) {
+    t.V = E;
+    t.U = op.times(E);
+    for (int j = 0; j < k; ++j) t.U.col(j) /= (t.S(j) > 0 ? t.S(j) : 1.0);
+  } else {
+    t.U = E;
+    t.V = op.transpose_times(E);
+    for (int j = 0; j < k; ++j) t.V.col(j) /= (t.S(j) > 0 ? t.S(j) : 1.0);
+  }
+  return t;
+}
+
+Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
+  const Index n = op.X.cols();
+  const Index l = std::min<Index>(o.rank + o.oversampling, std::min(op.X.rows(), n));
+  MatrixXd omega(n, l);
+  Rng rng(o.seed);
+  for (Index j = 0; j < l; ++j)
+    for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
+  MatrixXd Y = op.times(omega);
+  for (int q = 0; q < o.power_iterations; ++q) {
+    const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y)));
+    Y = op.times(Z);
+    if (!progress.update(std::size_t(q + 1), "power iteration")) throw Cancelled("randomized SVD cancelled");
+  }
+  const MatrixXd Q = orthonormal_basis(Y);
+  const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
+  Eigen::BDCSVD<MatrixXd> svd(Bt, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  // Bt = P S R^T  =>  A ~ Q B = (Q R) S P^T
+  Triplets t;
+  t.S = svd.singularValues().head(o.rank);
+  t.V = svd.matrixU().leftCols(o.rank);
+  t.U = Q * svd.matrixV().leftCols(o.rank);
+  return t;
+}
+
+void fix_signs(Triplets& t) {
+  for (Index j = 0; j < t.V.cols(); ++j) {
+    Index i = 0;
+    t.V.col(j).cwiseAbs().maxCoeff(&i);
+    if (t.V(i, j) < 0) {
+      t.V.col(j) *= -1;
+      t.U.col(j) *= -1;
+    }
+  }
+}
+
+}  // namespace
+
+Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
+  options.validate(X);
+  require_finite(X, "SVD input");
+  ThreadScope threads(options.threads);
+  Stopwatch clock;
+  ProgressReporter progress(options.progress, "svd", std::size_t(options.power_iterations));
+
+  Factorization f;
+  Eigen::RowVectorXd mean;
+  if (options.center) mean = X.colwise().mean();
+  const DataOperator op{X, options.center ? &mean : nullptr};
+
+  const Index small = std::min(X.rows(), X.cols());
+  SvdMethod method = options.method;
+  if (method == SvdMethod::Auto)
+    method = (small <= 500 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
+
+  Triplets t;
+  switch (method) {
+    case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
+    case SvdMethod::Lanczos: t = lanczos_svd(op, options); break;
+    case SvdMethod::Randomized:
+    case SvdMethod::Auto: t = randomized_svd(op, options, progress); break;
+  }
+  fix_signs(t);
+
+  f.W = t.U * t.S.asDiagonal();
+  f.H = t.V.transpose();
+  f.singular_values = t.S;
+  if (options.center) f.mean = mean;
+
+  // ||A - U S V^T||^2 = ||A||^2 - sum sigma_i^2 for the returned (orthonormal) triplets;
+  // recompute explicitly when cancellation would dominate.
+  const double a2 = options.center ? (X.rowwise() - mean).squaredNorm() : X.squaredNorm();
+  double e2 = std::max(0.0, a2 - t.S.squaredNorm());
+  if (e2 < 1e-12 * a2) e2 = residual_norm2(X, f.W, f.H, f.mean);
+  const double x2 = X.squaredNorm();
+  if (options.center && a2 > 0) f.explained_variance_ratio = t.S.array().square() / a2;
+
+  f.summary.method = options.center ? "pca" : "svd";
+  f.summary.method += "-" + std::string(to_string(method));
+  f.summary.status = Status::Success;
+  f.summary.iterations = method == SvdMethod::Randomized ? options.power_iterations : 1;
+  f.summary.total_seconds = clock.seconds();
+  f.summary.threads_requested = options.threads;
+  f.summary.threads_used = ThreadScope::current();
+  f.summary.options = options.describe();
+  f.summary.message = concat("rank ", options.rank, ", relative error ", x2 > 0 ? std::sqrt(e2 / x2) : 0.0);
+  f.history.push_back({1, 0.5 * e2, x2 > 0 ? std::sqrt(e2 / x2) : 0.0, f.summary.total_seconds});
+  return f;
+}
+
+Factorization pca(const MatrixXd& X, SvdOptions options) {
+  options.center = true;
+  return truncated_svd(X, options);
+}
+
+}  // namespace aptk

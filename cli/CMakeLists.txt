@@ -1,0 +1,12 @@
+# The aptk executable: one file per verb.
+add_executable(aptk
+  common.cpp
+  dataset.cpp
+  factor.cpp
+  info.cpp
+  main.cpp
+  progress_bar.cpp)
+target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+aptk_target_defaults(aptk)
+install(TARGETS aptk EXPORT aptkTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,115 @@
+#include "common.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "aptk/core/error.h"
+#include "aptk/core/h5file.h"
+#include "aptk/core/plot.h"
+
+namespace aptk::cli {
+
+using detail::concat;
+
+namespace {
+std::string g_command_line;
+}
+
+void set_command_line(int argc, char** argv) {
+  g_command_line.clear();
+  for (int i = 0; i < argc; ++i) {
+    if (i) g_command_line += ' ';
+    g_command_line += argv[i];
+  }
+}
+
+std::string command_line() { return g_command_line; }
+
+std::string default_dataset(const std::string& file) {
+  const h5::File f = h5::File::open(file);
+  for (const char* name : {"/svbrdf", "/X", "/A", "/data", "/T"})
+    if (f.is_dataset(name)) return name;
+  std::vector<std::string> datasets;
+  for (const auto& o : f.list())
+    if (!o.is_group) datasets.push_back(o.path);
+  if (datasets.size() == 1) return datasets.front();
+  if (datasets.empty()) throw InputError(concat("file '", file, "' holds no datasets"));
+  std::string names;
+  for (std::size_t i = 0; i < datasets.size() && i < 8; ++i) names += (i ? ", " : "") + datasets[i];
+  throw InputError(concat("file '", file, "' holds several datasets (", names,
+                          "); name one as FILE.h5:/dataset"));
+}
+
+DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty()) dataset = default_dataset(file);
+  const h5::File f = h5::File::open(file);
+  Tensor<double> t = f.read<double>(dataset);
+  DataMatrix d;
+  d.file = file;
+  d.dataset = dataset;
+  d.shape = t.shape();
+  d.axes = t.axes();
+  if (t.order() < 1) throw InputError(concat(f.where(dataset), ": is a scalar, expected a matrix or tensor"));
+  if (t.order() == 1) t = std::move(t).reshaped({t.size(), 1});
+  const bool image_rows = t.axes().size() >= 2 && t.axes()[0] == "y" && t.axes()[1] == "x";
+  if (row_axes == 0) row_axes = (image_rows && t.order() > 2) ? 2 : 1;
+  if (row_axes >= t.order())
+    throw InputError(concat(f.where(dataset), ": --row-axes ", row_axes, " leaves no column axes in shape ",
+                            t.shape_string()));
+  d.row_axes = row_axes;
+  if (image_rows && row_axes == 2) d.grid = std::make_pair(int(t.dim(0)), int(t.dim(1)));
+  if (const std::ptrdiff_t bad = t.first_non_finite(); bad >= 0) {
+    const Shape idx = unravel_index(std::size_t(bad), t.shape());
+    std::string where;
+    for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
+    throw InputError(concat(f.where(dataset), ": entry (", where, ") is ", t[std::size_t(bad)],
+                            ", expected finite values"));
+  }
+  d.X = t.matrix(row_axes);
+  if (d.X.size() == 0) throw InputError(concat(f.where(dataset), ": is empty (shape ", t.shape_string(), ")"));
+  return d;
+}
+
+std::string sibling_path(const std::string& output, const std::string& suffix) {
+  std::filesystem::path p(output);
+  const std::string stem = p.stem().string();
+  return (p.parent_path() / (stem + "-" + suffix)).string();
+}
+
+Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
+                         const std::string& caption_prefix) {
+  std::vector<Image> tiles;
+  const int factor = std::max(1, 160 / std::max(height, width));
+  for (Eigen::Index k = 0; k < W.cols(); ++k) {
+    Eigen::MatrixXd map(height, width);
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x) map(y, x) = W(Eigen::Index(y) * width + x, k);
+    Image img = signed_maps ? colorize_signed(map) : colorize_gray(map, 0.0, map.maxCoeff());
+    tiles.push_back(with_caption(upscale(img, factor), caption_prefix + std::to_string(k)));
+  }
+  const int columns = int(std::min<Eigen::Index>(W.cols(), 4));
+  return montage(tiles, columns, 6, 1.0f);
+}
+
+Image label_map(const std::vector<int>& labels, int clusters, int height, int width) {
+  Eigen::MatrixXd map(height, width);
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) map(y, x) = labels[std::size_t(y) * width + x];
+  const int factor = std::max(1, 320 / std::max(height, width));
+  return upscale(colorize_viridis(map, 0, std::max(1, clusters - 1)), factor);
+}
+
+void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }
+
+void add_common_flags(CLI::App* app, CommonFlags& flags, bool with_threads) {
+  app->add_flag("--json", flags.json, "Print a machine-readable summary (JSON) on stdout");
+  app->add_flag("-q,--quiet", flags.quiet, "No progress output");
+  if (with_threads)
+    app->add_option("--threads", flags.threads, "Threads for OpenMP and BLAS (0 = all cores)")
+        ->check(CLI::NonNegativeNumber);
+}
+
+}  // namespace aptk::cli

@@ -1,0 +1,62 @@
+// Helpers shared by the CLI verbs: loading data matrices from HDF5 with their
+// image grid, pictures of factors, output naming and JSON summaries.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "aptk/core/image.h"
+#include "aptk/core/tensor.h"
+
+namespace aptk::cli {
+
+/// A dataset unfolded into a matrix: rows are the leading `row_axes` axes.
+struct DataMatrix {
+  Eigen::MatrixXd X;
+  std::string file;
+  std::string dataset;
+  Shape shape;
+  std::vector<std::string> axes;
+  std::size_t row_axes = 1;
+  /// (height, width) when the rows index an image grid (leading axes y, x).
+  std::optional<std::pair<int, int>> grid;
+  std::string spec() const { return file + ":" + dataset; }
+};
+
+/// The dataset a file means when none is named: /svbrdf, /X, /A, /data, or its only dataset.
+std::string default_dataset(const std::string& file);
+/// Loads IN.h5[:/dataset]. row_axes = 0 picks 2 when the axes start with "y,x", else 1.
+/// Checks for NaN/Inf and names the first bad entry by its multi-index.
+DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes = 0);
+
+/// "out/run.h5" + "weights.png" -> "out/run-weights.png".
+std::string sibling_path(const std::string& output, const std::string& suffix);
+
+/// One picture per column of W reshaped to the grid, captioned and tiled.
+/// signed_maps: green/red for signed factors (PCA), else grayscale scaled to each map's max.
+Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
+                         const std::string& caption_prefix = "k=");
+/// Labels as a colour map (viridis over the label range).
+Image label_map(const std::vector<int>& labels, int clusters, int height, int width);
+
+/// Prints a JSON document on stdout (for --json).
+void print_json(const nlohmann::json& j);
+
+/// Common flags.
+struct CommonFlags {
+  bool json = false;
+  bool quiet = false;
+  int threads = 0;
+};
+void add_common_flags(CLI::App* app, CommonFlags& flags, bool with_threads = true);
+
+/// The command line as one string, for provenance.
+std::string command_line();
+void set_command_line(int argc, char** argv);
+
+}  // namespace aptk::cli

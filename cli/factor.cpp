@@ -1,0 +1,220 @@
+// aptk factor: truncated SVD / PCA, NMF and k-means of a dataset unfolded into a matrix.
+#include <iostream>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+namespace {
+
+struct FactorArgs {
+  std::string input;
+  std::string output;
+  std::string method = "nmf";
+  int rank = 0;
+  int iters = 0;          // 0: the method's default
+  double tol = -1;        // < 0: the method's default
+  double time_budget = 0;
+  std::uint64_t seed = 0;
+  std::size_t row_axes = 0;
+  bool no_pictures = false;
+  // svd / pca
+  std::string svd_method = "auto";
+  int oversampling = 10;
+  int power_iters = 4;
+  // nmf
+  std::string nmf_solver = "hals";
+  std::string init;
+  std::string init_w, init_h;
+  double l1_w = 0, l1_h = 0, l2_w = 0, l2_h = 0;
+  // kmeans
+  int restarts = 1;
+  std::string assign = "auto";
+  std::string init_centers;
+  CommonFlags common;
+};
+
+Eigen::MatrixXd read_matrix_spec(const std::string& spec, const char* flag) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty())
+    throw InputError(detail::concat(flag, " '", spec, "': name the dataset as FILE.h5:/dataset"));
+  return h5::File::open(file).read_matrix(dataset);
+}
+
+void run_factor(const FactorArgs& a) {
+  check_writable_output(a.output);
+  DataMatrix data = load_data_matrix(a.input, a.row_axes);
+  const Eigen::MatrixXd& X = data.X;
+  const Eigen::Index limit = std::min(X.rows(), X.cols());
+  if (a.rank < 1 || a.rank > limit)
+    throw InputError(detail::concat("--rank ", a.rank, ": must be in 1..", limit, " for ", data.spec(), " (",
+                                    X.rows(), " rows x ", X.cols(), " columns)"));
+
+  ProgressBar bar(a.common.quiet);
+  Factorization f;
+  bool signed_maps = false;
+  if (a.method == "svd" || a.method == "pca") {
+    SvdOptions o;
+    o.rank = a.rank;
+    o.method = parse_svd_method(a.svd_method);
+    o.oversampling = a.oversampling;
+    o.power_iterations = a.power_iters;
+    o.seed = a.seed;
+    o.threads = a.common.threads;
+    o.progress = bar.callback();
+    f = a.method == "pca" ? pca(X, o) : truncated_svd(X, o);
+    signed_maps = true;
+  } else if (a.method == "nmf") {
+    NmfOptions o;
+    o.rank = a.rank;
+    o.solver = parse_nmf_solver(a.nmf_solver);
+    if (!a.init_w.empty() || !a.init_h.empty()) {
+      if (a.init_w.empty() || a.init_h.empty()) throw InputError("--init-w and --init-h must be given together");
+      o.init = NmfInit::Custom;
+      o.initial_w = read_matrix_spec(a.init_w, "--init-w");
+      o.initial_h = read_matrix_spec(a.init_h, "--init-h");
+    } else if (!a.init.empty()) {
+      o.init = parse_nmf_init(a.init);
+    }
+    if (a.iters > 0) o.stop.max_iterations = a.iters;
+    if (a.tol >= 0) o.stop.tolerance = a.tol;
+    o.stop.time_budget_seconds = a.time_budget;
+    o.l1_w = a.l1_w;
+    o.l1_h = a.l1_h;
+    o.l2_w = a.l2_w;
+    o.l2_h = a.l2_h;
+    o.seed = a.seed;
+    o.threads = a.common.threads;
+    o.progress = bar.callback();
+    f = nmf(X, o);
+  } else if (a.method == "kmeans") {
+    KmeansOptions o;
+    o.clusters = a.rank;
+    o.assign = parse_kmeans_assign(a.assign);
+    if (!a.init_centers.empty()) {
+      o.init = KmeansInit::Custom;
+      o.initial_centers = read_matrix_spec(a.init_centers, "--init-centers");
+    } else if (!a.init.empty()) {
+      o.init = parse_kmeans_init(a.init);
+    }
+    if (a.iters > 0) o.stop.max_iterations = a.iters;
+    if (a.tol >= 0) o.stop.tolerance = a.tol;
+    o.stop.time_budget_seconds = a.time_budget;
+    o.restarts = a.restarts;
+    o.seed = a.seed;
+    o.threads = a.common.threads;
+    o.progress = bar.callback();
+    f = kmeans(X, o);
+  } else {
+    throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf or kmeans");
+  }
+  bar.finish();
+  if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+
+  const double rel = f.relative_error(X);
+  {
+    AtomicOutput out(a.output);
+    h5::File file = h5::File::create(out.temporary_string());
+    write_factorization(file, "/", f);
+    file.set_attribute("/", "relative_error", rel);
+    file.set_attribute("/", "input", data.spec());
+    file.set_attribute("/", "input_shape", [&] {
+      std::vector<std::int64_t> s(data.shape.begin(), data.shape.end());
+      return s;
+    }());
+    if (!data.axes.empty()) file.set_attribute("/", "input_axes", join_axes(data.axes));
+    file.set_attribute("/", "row_axes", std::int64_t(data.row_axes));
+    if (data.grid) file.set_attribute("/", "grid", std::vector<std::int64_t>{data.grid->first, data.grid->second});
+    write_provenance(file, "/", make_provenance(command_line(), {data.file}));
+    file.close();
+    out.commit();
+  }
+
+  std::vector<std::string> pictures;
+  if (!a.no_pictures && data.grid) {
+    const auto [h, w] = *data.grid;
+    const std::string weights = sibling_path(a.output, "weights.png");
+    write_png(weights, weight_map_montage(f.W, h, w, signed_maps));
+    pictures.push_back(weights);
+    if (!f.labels.empty()) {
+      const std::string labels = sibling_path(a.output, "labels.png");
+      write_png(labels, label_map(f.labels, a.rank, h, w));
+      pictures.push_back(labels);
+    }
+  }
+  if (!a.no_pictures && f.history.size() > 1) {
+    const std::string conv = sibling_path(a.output, "convergence.png");
+    write_convergence_plot(conv, {&f}, {f.summary.method});
+    pictures.push_back(conv);
+  }
+
+  if (a.common.json) {
+    nlohmann::json j = {{"method", f.summary.method},
+                        {"status", std::string(to_string(f.summary.status))},
+                        {"message", f.summary.message},
+                        {"iterations", f.summary.iterations},
+                        {"seconds", f.summary.total_seconds},
+                        {"init_seconds", f.summary.init_seconds},
+                        {"relative_error", rel},
+                        {"rank", a.rank},
+                        {"rows", X.rows()},
+                        {"columns", X.cols()},
+                        {"input", data.spec()},
+                        {"output", a.output},
+                        {"pictures", pictures}};
+    if (!f.labels.empty()) j["inertia"] = f.inertia;
+    print_json(j);
+  } else {
+    std::cout << f.summary.brief() << "\n";
+    std::cout << "relative error ||X - WH|| / ||X|| = " << rel << "\n";
+    std::cout << "wrote " << a.output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+}  // namespace
+
+void add_factor_command(CLI::App& app) {
+  auto args = std::make_shared<FactorArgs>();
+  CLI::App* c = app.add_subcommand("factor", "Factorize a dataset X ~ W H (SVD/PCA, NMF, k-means)");
+  c->footer(
+      "The dataset is unfolded into a matrix whose rows are its leading axes (y,x for an SVBRDF: one row per\n"
+      "texel) and whose columns are the rest. Writes W, H, the iteration history and provenance to OUT.h5, and,\n"
+      "when the rows index an image grid, OUT-weights.png with one map per column of W.\n"
+      "Example: aptk factor --method nmf --rank 4 svbrdf.h5 -o nmf.h5");
+  c->add_option("input", args->input, "IN.h5[:/dataset]")->required();
+  c->add_option("-o,--output", args->output, "Output HDF5 file")->required();
+  c->add_option("-m,--method", args->method, "svd, pca, nmf or kmeans")
+      ->check(CLI::IsMember({"svd", "pca", "nmf", "kmeans"}))
+      ->capture_default_str();
+  c->add_option("-k,--rank,--clusters", args->rank, "Rank k (clusters for k-means)")->required();
+  c->add_option("--iters", args->iters, "Maximum iterations (NMF default 200, k-means 300)");
+  c->add_option("--tol", args->tol, "Relative-improvement tolerance (default 1e-4)");
+  c->add_option("--time-budget", args->time_budget, "Stop after this many seconds (0 = no limit)");
+  c->add_option("--seed", args->seed, "Random seed")->capture_default_str();
+  c->add_option("--row-axes", args->row_axes, "Leading axes that form the rows (default: 2 for y,x data, else 1)");
+  c->add_flag("--no-pictures", args->no_pictures, "Do not write PNG pictures");
+  c->add_option("--svd-method", args->svd_method, "SVD backend: auto, exact, lanczos, randomized")
+      ->capture_default_str();
+  c->add_option("--oversampling", args->oversampling, "Randomized SVD oversampling p")->capture_default_str();
+  c->add_option("--power-iters", args->power_iters, "Randomized SVD power iterations q")->capture_default_str();
+  c->add_option("--nmf-solver", args->nmf_solver, "NMF solver: hals or mu")->capture_default_str();
+  c->add_option("--init", args->init, "NMF: nndsvda, nndsvd, random; k-means: k-means++, random");
+  c->add_option("--init-w", args->init_w, "NMF initial W as FILE.h5:/dataset (with --init-h)");
+  c->add_option("--init-h", args->init_h, "NMF initial H as FILE.h5:/dataset (with --init-w)");
+  c->add_option("--l1-w", args->l1_w, "NMF L1 penalty on W");
+  c->add_option("--l1-h", args->l1_h, "NMF L1 penalty on H");
+  c->add_option("--l2-w", args->l2_w, "NMF L2 penalty on W");
+  c->add_option("--l2-h", args->l2_h, "NMF L2 penalty on H");
+  c->add_option("--restarts", args->restarts, "k-means restarts (the best inertia is kept)")->capture_default_str();
+  c->add_option("--assign", args->assign, "k-means assignment: auto, gemm, kdtree, hamerly")->capture_default_str();
+  c->add_option("--init-centers", args->init_centers, "k-means initial centers as FILE.h5:/dataset (k x n)");
+  add_common_flags(c, args->common);
+  c->callback([args] { run_factor(*args); });
+}
+
+}  // namespace aptk::cli

@@ -1,0 +1,12 @@
+// Each verb of the CLI registers itself on the top-level app.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace aptk::cli {
+
+void add_factor_command(CLI::App& app);
+void add_info_command(CLI::App& app);
+void add_dataset_command(CLI::App& app);
+
+}  // namespace aptk::cli

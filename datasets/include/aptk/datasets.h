@@ -1,0 +1,4 @@
+// Umbrella header of aptk::datasets.
+#pragma once
+
+#include "aptk/datasets/svbrdf.h"

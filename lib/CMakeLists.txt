@@ -1,0 +1,44 @@
+# aptk::core: tensors, HDF5 and image I/O, errors, progress, reflectance types.
+configure_file(include/aptk/core/version.h.in
+  "${CMAKE_CURRENT_BINARY_DIR}/include/aptk/core/version.h" @ONLY)
+
+add_library(aptk_core
+  src/atomic_file.cpp
+  src/brdf_model.cpp
+  src/error.cpp
+  src/frame.cpp
+  src/h5file.cpp
+  src/half_difference.cpp
+  src/image.cpp
+  src/image_exr.cpp
+  src/image_png.cpp
+  src/plot.cpp
+  src/progress.cpp
+  src/provenance.cpp
+  src/tensor.cpp)
+add_library(aptk::core ALIAS aptk_core)
+set_target_properties(aptk_core PROPERTIES EXPORT_NAME core OUTPUT_NAME aptk_core)
+target_include_directories(aptk_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# EIGEN_USE_BLAS is public so every translation unit that sees Eigen through
+# aptk instantiates the same (BLAS-backed) products.
+target_compile_definitions(aptk_core PUBLIC EIGEN_USE_BLAS)
+target_compile_options(aptk_core PUBLIC ${APTK_ARCH_FLAGS})
+target_link_libraries(aptk_core
+  PUBLIC Eigen3::Eigen OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX
+  PRIVATE hdf5::hdf5 PNG::PNG PkgConfig::XXHASH)
+if(OPENEXR_FOUND)
+  target_compile_definitions(aptk_core PRIVATE APTK_HAVE_OPENEXR)
+  target_link_libraries(aptk_core PRIVATE PkgConfig::OPENEXR)
+endif()
+aptk_target_defaults(aptk_core)
+
+install(TARGETS aptk_core EXPORT aptkTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/aptk DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/include/aptk/core/version.h"
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/aptk/core)

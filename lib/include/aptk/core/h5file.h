@@ -1,0 +1,150 @@
+// HDF5 files: tensors, matrices and attributes, in plain layouts that h5py
+// reads as numpy arrays (row-major datasets, attributes on objects).
+//
+// Every failure throws InputError or IoError naming the file, the dataset, the
+// shape found and what was expected. Large datasets are written chunked (rows
+// of whole trailing dimensions, about 1 MiB per chunk) with shuffle + deflate,
+// so row-block (hyperslab) reads for streaming touch only the chunks they need.
+// The HDF5 library is used from one thread at a time; aptk calls it only from
+// the thread that owns the File. See docs/file-format.md.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "aptk/core/tensor.h"
+
+namespace aptk::h5 {
+
+enum class DType { Float32, Float64, Int32, Int64, UInt8, UInt16 };
+std::string_view to_string(DType t) noexcept;
+template <typename T>
+DType dtype_of();
+template <> DType dtype_of<float>();
+template <> DType dtype_of<double>();
+template <> DType dtype_of<std::int32_t>();
+template <> DType dtype_of<std::int64_t>();
+template <> DType dtype_of<std::uint8_t>();
+template <> DType dtype_of<std::uint16_t>();
+
+struct WriteOptions {
+  /// On-disk element type; empty = the C++ element type.
+  std::optional<DType> dtype;
+  /// Chunk and deflate when the dataset holds at least this many bytes (0 = always, SIZE_MAX = never).
+  std::size_t compress_above_bytes = std::size_t(1) << 20;
+  /// Deflate level 1..9 (higher: smaller and slower).
+  int deflate_level = 4;
+  /// Target chunk size in bytes; chunks are blocks of whole rows along axis 0.
+  std::size_t chunk_bytes = std::size_t(1) << 20;
+};
+
+struct AttributeInfo {
+  std::string name;
+  std::string value;  ///< Rendered as text (numbers and arrays included).
+};
+
+struct ObjectInfo {
+  std::string path;        ///< Absolute, e.g. "/truth/weights".
+  bool is_group = false;
+  Shape shape;             ///< Datasets only.
+  std::string type;        ///< "float32", "int64", ..., or "string"; datasets only.
+  bool chunked = false;
+  std::string filters;     ///< e.g. "shuffle,deflate(4)".
+  std::vector<AttributeInfo> attributes;
+};
+
+/// "file.h5:/dataset" -> {"file.h5", "/dataset"}; without a ":/" suffix the
+/// dataset is `default_dataset`.
+std::pair<std::string, std::string> parse_dataset_spec(std::string_view spec,
+                                                       std::string_view default_dataset = {});
+
+class File {
+ public:
+  enum class Mode { Read, ReadWrite };
+
+  /// Opens an existing file. Throws InputError if it is missing, not HDF5, or truncated.
+  static File open(const std::string& path, Mode mode = Mode::Read);
+  /// Creates (truncates) a file.
+  static File create(const std::string& path);
+
+  File(File&&) noexcept;
+  File& operator=(File&&) noexcept;
+  ~File();
+
+  const std::string& path() const { return path_; }
+  /// Flushes buffers to disk (the capture journal relies on it).
+  void flush();
+  /// Closes now; further use throws.
+  void close();
+
+  bool exists(std::string_view object) const;
+  bool is_dataset(std::string_view object) const;
+  ObjectInfo info(std::string_view object) const;
+  /// Every group and dataset, depth first, in name order.
+  std::vector<ObjectInfo> list() const;
+  /// Shape of a dataset; throws InputError if it is missing.
+  Shape shape(std::string_view dataset) const;
+
+  /// Whole dataset; axis names come from its "axes" attribute when present.
+  template <typename T>
+  Tensor<T> read(std::string_view dataset) const;
+  /// Rows [first, first + count) along axis 0 (a hyperslab read).
+  template <typename T>
+  Tensor<T> read_rows(std::string_view dataset, std::size_t first, std::size_t count) const;
+  /// A 2-D dataset as a column-major matrix (a 1-D dataset gives one column).
+  Eigen::MatrixXd read_matrix(std::string_view dataset) const;
+  Eigen::VectorXd read_vector(std::string_view dataset) const;
+  std::vector<std::string> read_strings(std::string_view dataset) const;
+
+  /// Writes a dataset (replacing any old one); stores the axis names as "axes".
+  template <typename T>
+  void write(std::string_view dataset, const Tensor<T>& tensor, const WriteOptions& options = {});
+  void write_matrix(std::string_view dataset, const Eigen::MatrixXd& m, const WriteOptions& options = {});
+  void write_vector(std::string_view dataset, const Eigen::VectorXd& v, const WriteOptions& options = {});
+  void write_strings(std::string_view dataset, const std::vector<std::string>& values);
+
+  /// Creates an empty dataset of the full shape, to be filled by write_rows.
+  /// `max_rows_unlimited` makes axis 0 extendible (for append-only journals).
+  void create_dataset(std::string_view dataset, const Shape& shape, DType dtype,
+                      const WriteOptions& options = {}, bool max_rows_unlimited = false);
+  template <typename T>
+  void write_rows(std::string_view dataset, std::size_t first, const Tensor<T>& rows);
+  /// Grows an extendible dataset's axis 0 to `rows`.
+  void resize_rows(std::string_view dataset, std::size_t rows);
+  void create_group(std::string_view group);
+  void remove(std::string_view object);
+
+  void set_attribute(std::string_view object, std::string_view name, std::string_view value);
+  void set_attribute(std::string_view object, std::string_view name, const char* value) {
+    set_attribute(object, name, std::string_view(value));
+  }
+  void set_attribute(std::string_view object, std::string_view name, double value);
+  void set_attribute(std::string_view object, std::string_view name, std::int64_t value);
+  void set_attribute(std::string_view object, std::string_view name, int value) {
+    set_attribute(object, name, static_cast<std::int64_t>(value));
+  }
+  void set_attribute(std::string_view object, std::string_view name, const std::vector<double>& value);
+  void set_attribute(std::string_view object, std::string_view name, const std::vector<std::int64_t>& value);
+
+  bool has_attribute(std::string_view object, std::string_view name) const;
+  std::optional<std::string> string_attribute(std::string_view object, std::string_view name) const;
+  std::optional<double> number_attribute(std::string_view object, std::string_view name) const;
+  std::optional<std::vector<double>> numbers_attribute(std::string_view object, std::string_view name) const;
+
+  /// The error-message prefix "file 'x.h5', dataset '/d'".
+  std::string where(std::string_view object) const;
+
+ private:
+  File(std::string path, std::int64_t id);
+  std::int64_t id_ = -1;
+  std::string path_;
+};
+
+}  // namespace aptk::h5

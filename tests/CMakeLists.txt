@@ -1,0 +1,49 @@
+# GoogleTest suites, one executable per layer, run through ctest.
+find_package(GTest REQUIRED CONFIG)
+include(GoogleTest)
+
+function(aptk_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES} test_util.cpp)
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    APTK_BINARY="$<TARGET_FILE:aptk>"
+    APTK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  aptk_target_defaults(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+aptk_test(aptk_core_tests
+  SOURCES
+    core/test_h5file.cpp
+    core/test_image.cpp
+    core/test_reflectance.cpp
+    core/test_tensor.cpp
+  LIBS aptk::core)
+
+aptk_test(aptk_algorithms_tests
+  SOURCES
+    algorithms/test_kmeans.cpp
+    algorithms/test_nmf.cpp
+    algorithms/test_svd.cpp
+  LIBS aptk::algorithms aptk::datasets)
+
+aptk_test(aptk_cli_tests
+  SOURCES
+    cli/test_cli.cpp
+  LIBS aptk::core aptk::datasets)
+add_dependencies(aptk_cli_tests aptk)
+
+# h5py reads aptk's files as plain numpy arrays (skipped where h5py is missing).
+add_test(NAME h5py_reads_aptk_files
+  COMMAND ${CMAKE_COMMAND} -E env APTK=$<TARGET_FILE:aptk>
+          /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/scripts/h5py_reads.sh)
+set_tests_properties(h5py_reads_aptk_files PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+
+# An outside project finds the installed package and links aptk::algorithms.
+add_test(NAME install_and_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
+set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 600)

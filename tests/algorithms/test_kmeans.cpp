@@ -1,0 +1,149 @@
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "../test_util.h"
+#include "aptk/algorithms/kmeans.h"
+#include "aptk/core/error.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+
+struct Blobs {
+  MatrixXd X;
+  std::vector<int> labels;
+};
+
+Blobs separated_blobs(int per, int k, int dim, double spread, unsigned seed) {
+  const MatrixXd centers = 20.0 * test::gaussian(k, dim, seed);
+  const MatrixXd noise = spread * test::gaussian(per * k, dim, seed + 1);
+  Blobs b;
+  b.X.resize(per * k, dim);
+  for (int i = 0; i < per * k; ++i) {
+    const int c = (i * 7 + i / 3) % k;
+    b.X.row(i) = centers.row(c) + noise.row(i);
+    b.labels.push_back(c);
+  }
+  return b;
+}
+
+/// True when the two labelings are the same partition up to renaming.
+bool same_partition(const std::vector<int>& a, const std::vector<int>& b) {
+  std::map<int, int> ab, ba;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    auto [it, fresh] = ab.emplace(a[i], b[i]);
+    if (!fresh && it->second != b[i]) return false;
+    auto [jt, fresh2] = ba.emplace(b[i], a[i]);
+    if (!fresh2 && jt->second != a[i]) return false;
+  }
+  return true;
+}
+
+class KmeansAssignments : public ::testing::TestWithParam<KmeansAssign> {};
+
+TEST_P(KmeansAssignments, RecoversSeparatedClusters) {
+  const unsigned seed = test::test_seed();
+  const Blobs b = separated_blobs(200, 6, 5, 0.5, seed);
+  KmeansOptions o;
+  o.clusters = 6;
+  o.assign = GetParam();
+  o.restarts = 3;
+  const Factorization f = kmeans(b.X, o);
+  EXPECT_TRUE(same_partition(f.labels, b.labels)) << "seed " << seed;
+  EXPECT_EQ(f.summary.status, Status::Success);
+  // W is the one-hot labelling and H the centers: W H puts every row on its center.
+  ASSERT_EQ(f.W.rows(), b.X.rows());
+  EXPECT_EQ(f.W.rowwise().sum().minCoeff(), 1.0);
+  const double inertia = (b.X - f.W * f.H).squaredNorm();
+  EXPECT_NEAR(inertia, f.inertia, 1e-8 * f.inertia);
+}
+
+INSTANTIATE_TEST_SUITE_P(All, KmeansAssignments,
+                         ::testing::Values(KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST(Kmeans, AssignmentStrategiesGiveTheSameIterates) {
+  const Blobs b = separated_blobs(300, 8, 3, 6.0, 5);  // overlapping: many iterations
+  KmeansOptions o;
+  o.clusters = 8;
+  o.stop.tolerance = 0;
+  std::vector<Factorization> runs;
+  for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
+    o.assign = a;
+    runs.push_back(kmeans(b.X, o));
+  }
+  for (std::size_t r = 1; r < runs.size(); ++r) {
+    EXPECT_EQ(runs[r].labels, runs[0].labels) << r;
+    EXPECT_EQ(runs[r].summary.iterations, runs[0].summary.iterations) << r;
+    EXPECT_NEAR(runs[r].inertia, runs[0].inertia, 1e-9 * runs[0].inertia) << r;
+  }
+}
+
+TEST(Kmeans, InertiaNeverIncreases) {
+  const Blobs b = separated_blobs(250, 5, 4, 8.0, 9);
+  KmeansOptions o;
+  o.clusters = 7;
+  o.stop.tolerance = 0;
+  const Factorization f = kmeans(b.X, o);
+  for (std::size_t i = 1; i < f.history.size(); ++i)
+    EXPECT_LE(f.history[i].objective, f.history[i - 1].objective * (1 + 1e-12));
+}
+
+TEST(Kmeans, EmptyClustersAreRepaired) {
+  // Two far groups; all initial centers sit in one of them, far from the other.
+  MatrixXd X(40, 2);
+  for (int i = 0; i < 40; ++i) X.row(i) << (i < 20 ? 0.0 : 100.0) + 0.01 * i, 0.0;
+  KmeansOptions o;
+  o.clusters = 3;
+  o.init = KmeansInit::Custom;
+  o.initial_centers = MatrixXd(3, 2);
+  *o.initial_centers << 0.0, 0.0, 0.05, 0.0, -1000.0, 0.0;  // the third attracts nothing
+  const Factorization f = kmeans(X, o);
+  std::set<int> used(f.labels.begin(), f.labels.end());
+  EXPECT_EQ(used.size(), 3u);
+}
+
+TEST(Kmeans, ThreadCountDoesNotChangeResults) {
+  const Blobs b = separated_blobs(3000, 4, 6, 3.0, 2);
+  KmeansOptions o;
+  o.clusters = 4;
+  o.threads = 1;
+  const Factorization one = kmeans(b.X, o);
+  o.threads = 2;
+  const Factorization two = kmeans(b.X, o);
+  EXPECT_EQ(one.labels, two.labels);
+  EXPECT_EQ((one.H - two.H).norm(), 0.0);
+}
+
+TEST(Kmeans, BadInputs) {
+  const MatrixXd X = test::gaussian(10, 3, 1);
+  KmeansOptions o;
+  o.clusters = 0;
+  EXPECT_THROW(kmeans(X, o), InputError);
+  o.clusters = 11;
+  EXPECT_THROW(kmeans(X, o), InputError);
+  o.clusters = 2;
+  o.restarts = 0;
+  EXPECT_THROW(kmeans(X, o), InputError);
+  o.restarts = 1;
+  o.init = KmeansInit::Custom;
+  EXPECT_THROW(kmeans(X, o), InputError);
+}
+
+TEST(Kmeans, PlusPlusPicksDistinctRows) {
+  const Blobs b = separated_blobs(50, 4, 2, 0.1, 3);
+  const MatrixXd c = kmeans_plusplus(b.X, 4, 1);
+  ASSERT_EQ(c.rows(), 4);
+  // Well-separated blobs: k-means++ picks one seed per blob.
+  std::set<int> blobs;
+  for (int j = 0; j < 4; ++j)
+    for (Eigen::Index i = 0; i < b.X.rows(); ++i)
+      if ((b.X.row(i) - c.row(j)).norm() == 0) blobs.insert(b.labels[std::size_t(i)]);
+  EXPECT_EQ(blobs.size(), 4u);
+}
+
+}  // namespace
+}  // namespace aptk

@@ -1,0 +1,117 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/SVD>
+
+#include "../test_util.h"
+#include "aptk/algorithms/svd.h"
+#include "aptk/core/error.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+
+/// A rank-k matrix with singular values 10, 5, 2.5, ... (well separated).
+MatrixXd planted(Eigen::Index m, Eigen::Index n, int k, unsigned seed, Eigen::VectorXd* s = nullptr) {
+  Eigen::HouseholderQR<MatrixXd> qu(test::gaussian(m, k, seed)), qv(test::gaussian(n, k, seed + 1));
+  const MatrixXd U = qu.householderQ() * MatrixXd::Identity(m, k);
+  const MatrixXd V = qv.householderQ() * MatrixXd::Identity(n, k);
+  Eigen::VectorXd sv(k);
+  for (int i = 0; i < k; ++i) sv(i) = 10.0 * std::pow(0.5, i);
+  if (s) *s = sv;
+  return U * sv.asDiagonal() * V.transpose();
+}
+
+class SvdPaths : public ::testing::TestWithParam<SvdMethod> {};
+
+TEST_P(SvdPaths, RecoverPlantedLowRankExactly) {
+  const unsigned seed = test::test_seed();
+  for (auto [m, n] : {std::pair<Eigen::Index, Eigen::Index>{300, 80}, {60, 250}}) {
+    Eigen::VectorXd s;
+    const MatrixXd X = planted(m, n, 6, seed, &s);
+    SvdOptions o;
+    o.rank = 6;
+    o.method = GetParam();
+    const Factorization f = truncated_svd(X, o);
+    EXPECT_LT(f.relative_error(X), 1e-10) << "seed " << seed << " size " << m << "x" << n;
+    EXPECT_LT((f.singular_values - s).cwiseAbs().maxCoeff() / s(0), 1e-10);
+    // H = V^T has orthonormal rows; W = U S has orthogonal columns of norm sigma.
+    EXPECT_LT((f.H * f.H.transpose() - MatrixXd::Identity(6, 6)).norm(), 1e-10);
+    const MatrixXd G = f.W.transpose() * f.W;
+    EXPECT_LT((G - MatrixXd(s.array().square().matrix().asDiagonal())).norm() / (s(0) * s(0)), 1e-10);
+    EXPECT_EQ(f.history.size(), 1u);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, SvdPaths,
+                         ::testing::Values(SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST(Svd, PathsAgreeOnANoisySpectrum) {
+  const unsigned seed = test::test_seed();
+  MatrixXd X = planted(400, 120, 10, seed) + 1e-3 * test::gaussian(400, 120, seed + 7);
+  Eigen::BDCSVD<MatrixXd> ref(X, Eigen::ComputeThinV);
+  const Eigen::VectorXd truth = ref.singularValues().head(5);
+  const MatrixXd V5 = ref.matrixV().leftCols(5);
+  for (SvdMethod method : {SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized}) {
+    SvdOptions o;
+    o.rank = 5;
+    o.method = method;
+    o.power_iterations = 6;
+    const Factorization f = truncated_svd(X, o);
+    EXPECT_LT((f.singular_values - truth).cwiseAbs().maxCoeff() / truth(0), 1e-9) << to_string(method);
+    // Same subspace: the projectors onto the top right singular vectors agree.
+    const MatrixXd P = f.H.transpose() * f.H;
+    EXPECT_LT((P - V5 * V5.transpose()).norm(), 1e-6) << to_string(method);
+  }
+}
+
+TEST(Pca, CentersAndExplainsVariance) {
+  const unsigned seed = test::test_seed();
+  MatrixXd X = planted(200, 50, 3, seed);
+  Eigen::RowVectorXd offset = test::uniform(1, 50, seed + 3) * 5.0;
+  X.rowwise() += offset;
+  SvdOptions o;
+  o.rank = 3;
+  const Factorization p = pca(X, o);
+  ASSERT_EQ(p.mean.size(), 50);
+  EXPECT_LT((p.mean - X.colwise().mean()).norm(), 1e-12);
+  EXPECT_LT(p.relative_error(X), 1e-10);
+  // The scores of centered data have zero mean.
+  EXPECT_LT(p.W.colwise().mean().norm(), 1e-10);
+  EXPECT_NEAR(p.explained_variance_ratio.sum(), 1.0, 1e-10);
+  for (int i = 1; i < 3; ++i) EXPECT_GE(p.explained_variance_ratio(i - 1), p.explained_variance_ratio(i));
+}
+
+TEST(Svd, BadInputs) {
+  const MatrixXd X = test::gaussian(10, 6, 1);
+  SvdOptions o;
+  o.rank = 0;
+  EXPECT_THROW(truncated_svd(X, o), InputError);
+  o.rank = 7;
+  try {
+    truncated_svd(X, o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("must be in 1..6"), std::string::npos) << e.what();
+  }
+  o.rank = 2;
+  MatrixXd bad = X;
+  bad(3, 2) = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(truncated_svd(bad, o), InputError);
+  o.power_iterations = -1;
+  EXPECT_THROW(truncated_svd(X, o), InputError);
+}
+
+TEST(Svd, RandomizedIsDeterministicForASeed) {
+  const MatrixXd X = test::gaussian(300, 200, 3);
+  SvdOptions o;
+  o.rank = 4;
+  o.method = SvdMethod::Randomized;
+  o.seed = 9;
+  const Factorization a = truncated_svd(X, o), b = truncated_svd(X, o);
+  EXPECT_EQ((a.W - b.W).norm(), 0.0);
+}
+
+}  // namespace
+}  // namespace aptk

@@ -1,0 +1,216 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "../test_util.h"
+#include "aptk/core/atomic_file.h"
+#include "aptk/core/error.h"
+#include "aptk/core/h5file.h"
+
+namespace aptk {
+namespace {
+
+using test::TempDir;
+
+template <typename T>
+Tensor<T> ramp(Shape shape) {
+  Tensor<T> t(std::move(shape));
+  for (std::size_t i = 0; i < t.size(); ++i) t[i] = T(i % 251);
+  return t;
+}
+
+template <typename T>
+void expect_equal(const Tensor<T>& a, const Tensor<T>& b) {
+  ASSERT_EQ(a.shape(), b.shape());
+  for (std::size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << "at " << i;
+}
+
+TEST(H5File, RoundTripEveryType) {
+  TempDir dir;
+  const std::string path = dir.file("types.h5");
+  {
+    h5::File f = h5::File::create(path);
+    f.write("/f32", ramp<float>({3, 4, 5}));
+    f.write("/f64", ramp<double>({7}));
+    f.write("/i64", ramp<std::int64_t>({2, 2}));
+    f.write("/u8", ramp<std::uint8_t>({4, 4}));
+    f.write("/group/u16", ramp<std::uint16_t>({5, 3}));
+  }
+  const h5::File f = h5::File::open(path);
+  expect_equal(f.read<float>("/f32"), ramp<float>({3, 4, 5}));
+  expect_equal(f.read<double>("/f64"), ramp<double>({7}));
+  expect_equal(f.read<std::int64_t>("/i64"), ramp<std::int64_t>({2, 2}));
+  expect_equal(f.read<std::uint8_t>("/u8"), ramp<std::uint8_t>({4, 4}));
+  expect_equal(f.read<std::uint16_t>("group/u16"), ramp<std::uint16_t>({5, 3}));
+  EXPECT_EQ(f.info("/f32").type, "float32");
+  EXPECT_EQ(f.info("/u8").type, "uint8");
+  // Any numeric dataset converts on read.
+  const Tensor<double> widened = f.read<double>("/u8");
+  EXPECT_EQ(widened.at({1, 1}), 5.0);
+}
+
+TEST(H5File, OnDiskTypeConversionAndAxes) {
+  TempDir dir;
+  const std::string path = dir.file("axes.h5");
+  Tensor<double> t = ramp<double>({4, 3});
+  t.set_axes({"texel", "channel"});
+  {
+    h5::File f = h5::File::create(path);
+    h5::WriteOptions o;
+    o.dtype = h5::DType::Float32;
+    f.write("/t", t, o);
+  }
+  const h5::File f = h5::File::open(path);
+  EXPECT_EQ(f.info("/t").type, "float32");
+  const Tensor<double> back = f.read<double>("/t");
+  EXPECT_EQ(back.axes(), (std::vector<std::string>{"texel", "channel"}));
+  expect_equal(back, t);
+}
+
+TEST(H5File, LargeDatasetsAreChunkedAndCompressed) {
+  TempDir dir;
+  const std::string path = dir.file("big.h5");
+  Tensor<float> big = ramp<float>({600, 1000});  // 2.4 MB
+  {
+    h5::File f = h5::File::create(path);
+    f.write("/big", big);
+  }
+  const h5::File f = h5::File::open(path);
+  const h5::ObjectInfo info = f.info("/big");
+  EXPECT_TRUE(info.chunked);
+  EXPECT_NE(info.filters.find("deflate"), std::string::npos) << info.filters;
+  EXPECT_LT(std::filesystem::file_size(path), std::size_t(2400000));
+  expect_equal(f.read<float>("/big"), big);
+}
+
+TEST(H5File, RowBlocksReadAndWriteHyperslabs) {
+  TempDir dir;
+  const std::string path = dir.file("rows.h5");
+  const Tensor<double> all = ramp<double>({50, 3, 4});
+  {
+    h5::File f = h5::File::create(path);
+    f.create_dataset("/d", all.shape(), h5::DType::Float64);
+    for (std::size_t r = 0; r < 50; r += 7) {
+      const std::size_t n = std::min<std::size_t>(7, 50 - r);
+      Tensor<double> block({n, 3, 4});
+      std::copy(all.data() + r * 12, all.data() + (r + n) * 12, block.data());
+      f.write_rows("/d", r, block);
+    }
+  }
+  const h5::File f = h5::File::open(path);
+  expect_equal(f.read<double>("/d"), all);
+  const Tensor<double> block = f.read_rows<double>("/d", 13, 9);
+  ASSERT_EQ(block.shape(), (Shape{9, 3, 4}));
+  for (std::size_t i = 0; i < block.size(); ++i) ASSERT_EQ(block[i], all[13 * 12 + i]);
+  EXPECT_THROW(f.read_rows<double>("/d", 45, 6), InputError);
+}
+
+TEST(H5File, ExtendibleDatasetsGrow) {
+  TempDir dir;
+  const std::string path = dir.file("grow.h5");
+  h5::File f = h5::File::create(path);
+  f.create_dataset("/log", {0, 2}, h5::DType::Float64, {}, true);
+  for (std::size_t i = 0; i < 5; ++i) {
+    f.resize_rows("/log", i + 1);
+    Tensor<double> row({1, 2}, std::vector<double>{double(i), double(i * i)}, {});
+    f.write_rows("/log", i, row);
+    f.flush();
+  }
+  const Tensor<double> log = f.read<double>("/log");
+  ASSERT_EQ(log.shape(), (Shape{5, 2}));
+  EXPECT_EQ(log.at({4, 1}), 16.0);
+}
+
+TEST(H5File, AttributesAndStrings) {
+  TempDir dir;
+  const std::string path = dir.file("attrs.h5");
+  {
+    h5::File f = h5::File::create(path);
+    f.write("/d", ramp<double>({2}));
+    f.set_attribute("/", "name", "aptk test");
+    f.set_attribute("/d", "scale", 2.5);
+    f.set_attribute("/d", "count", std::int64_t(7));
+    f.set_attribute("/d", "list", std::vector<double>{1, 2, 3});
+    f.write_strings("/names", {"blue paper", "tape overlay"});
+  }
+  const h5::File f = h5::File::open(path);
+  EXPECT_EQ(f.string_attribute("/", "name").value(), "aptk test");
+  EXPECT_EQ(f.number_attribute("/d", "scale").value(), 2.5);
+  EXPECT_EQ(f.number_attribute("/d", "count").value(), 7.0);
+  EXPECT_EQ(f.numbers_attribute("/d", "list").value(), (std::vector<double>{1, 2, 3}));
+  EXPECT_FALSE(f.string_attribute("/d", "missing").has_value());
+  EXPECT_EQ(f.read_strings("/names"), (std::vector<std::string>{"blue paper", "tape overlay"}));
+  const auto objects = f.list();
+  ASSERT_EQ(objects.size(), 2u);
+  EXPECT_EQ(objects[0].path, "/d");
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no InputError)";
+}
+
+TEST(H5File, BadFilesGiveClearErrors) {
+  TempDir dir;
+  EXPECT_NE(error_of([&] { h5::File::open(dir.file("missing.h5")); }).find("does not exist"), std::string::npos);
+
+  const std::string empty = dir.file("empty.h5");
+  std::ofstream(empty).close();
+  EXPECT_NE(error_of([&] { h5::File::open(empty); }).find("is empty"), std::string::npos);
+
+  const std::string text = dir.file("text.h5");
+  std::ofstream(text) << "this is not hdf5";
+  EXPECT_NE(error_of([&] { h5::File::open(text); }).find("not an HDF5 file"), std::string::npos);
+
+  const std::string good = dir.file("good.h5");
+  {
+    h5::File f = h5::File::create(good);
+    f.write("/x", ramp<double>({400, 400}));
+  }
+  const std::string cut = dir.file("cut.h5");
+  std::filesystem::copy_file(good, cut);
+  std::filesystem::resize_file(cut, std::filesystem::file_size(good) / 2);
+  const std::string msg = error_of([&] {
+    const h5::File f = h5::File::open(cut);
+    f.read<double>("/x");
+  });
+  EXPECT_NE(msg.find("cut.h5"), std::string::npos) << msg;
+  EXPECT_TRUE(msg.find("truncated") != std::string::npos || msg.find("corrupt") != std::string::npos) << msg;
+
+  const std::string wrong = error_of([&] { h5::File::open(good).read<double>("/nope"); });
+  EXPECT_NE(wrong.find("no dataset '/nope'"), std::string::npos) << wrong;
+  EXPECT_NE(wrong.find("/x"), std::string::npos) << wrong;  // lists what is there
+}
+
+TEST(H5File, SpecParsing) {
+  EXPECT_EQ(h5::parse_dataset_spec("a.h5:/x/y"), (std::pair<std::string, std::string>{"a.h5", "/x/y"}));
+  EXPECT_EQ(h5::parse_dataset_spec("dir/a.h5", "/svbrdf"),
+            (std::pair<std::string, std::string>{"dir/a.h5", "/svbrdf"}));
+}
+
+TEST(AtomicOutput, CommitsOrLeavesNothing) {
+  TempDir dir;
+  const std::string path = dir.file("out.h5");
+  {
+    AtomicOutput out(path);
+    std::ofstream(out.temporary()) << "partial";
+  }  // not committed: destination absent, temporary removed
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+  {
+    AtomicOutput out(path);
+    std::ofstream(out.temporary()) << "done";
+    out.commit();
+  }
+  EXPECT_TRUE(std::filesystem::exists(path));
+  EXPECT_THROW(AtomicOutput(dir.file("no/such/folder/out.h5")), InputError);
+  EXPECT_THROW(check_writable_output(dir.path()), InputError);
+}
+
+}  // namespace
+}  // namespace aptk

@@ -1,0 +1,40 @@
+# Installs the build tree into a fresh prefix, then configures, builds and runs
+# a small outside project that uses find_package(aptk) and aptk::algorithms,
+# and checks the pkg-config file.
+file(REMOVE_RECURSE "${WORK_DIR}")
+set(prefix "${WORK_DIR}/prefix")
+execute_process(COMMAND ${CMAKE_COMMAND} --install "${BINARY_DIR}" --prefix "${prefix}"
+  RESULT_VARIABLE rc OUTPUT_QUIET)
+if(rc)
+  message(FATAL_ERROR "cmake --install failed (${rc})")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} -S "${SOURCE_DIR}/tests/install/consumer" -B "${WORK_DIR}/consumer"
+  -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(rc)
+  message(FATAL_ERROR "configuring the consumer failed:\n${out}\n${err}")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} --build "${WORK_DIR}/consumer"
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(rc)
+  message(FATAL_ERROR "building the consumer failed:\n${out}\n${err}")
+endif()
+execute_process(COMMAND "${WORK_DIR}/consumer/consumer" RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+if(rc)
+  message(FATAL_ERROR "the consumer failed (${rc}): ${out}")
+endif()
+if(NOT out MATCHES "singular values recovered")
+  message(FATAL_ERROR "unexpected consumer output: ${out}")
+endif()
+if(NOT EXISTS "${prefix}/bin/aptk")
+  message(FATAL_ERROR "the CLI was not installed")
+endif()
+file(GLOB_RECURSE pc "${prefix}/*/aptk.pc")
+if(NOT pc)
+  message(FATAL_ERROR "aptk.pc was not installed")
+endif()
+execute_process(COMMAND "${prefix}/bin/aptk" --version RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+if(rc)
+  message(FATAL_ERROR "the installed CLI does not run: ${out}")
+endif()
+message(STATUS "install test passed: ${out}")
