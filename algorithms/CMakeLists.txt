@@ -3,7 +3,12 @@ add_library(aptk_algorithms
   src/factorization.cpp
   src/factorization_io.cpp
   src/kmeans.cpp
+  src/brdf_fit.cpp
+  src/matching.cpp
+  src/materials.cpp
   src/nmf.cpp
+  src/nnls.cpp
+  src/skinny_products.cpp
   src/svd.cpp)
 add_library(aptk::algorithms ALIAS aptk_algorithms)
 set_target_properties(aptk_algorithms PROPERTIES EXPORT_NAME algorithms OUTPUT_NAME aptk_algorithms)

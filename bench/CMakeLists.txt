@@ -1,1 +1,13 @@
+# Google Benchmark suites (one file per algorithm) and the peer runner.
+# Large sizes live here, never in tests/.
+function(aptk_bench name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE aptk::algorithms aptk::datasets benchmark::benchmark)
+  aptk_target_defaults(${name})
+endfunction()
 
+aptk_bench(bench_factorization bench_factorization.cpp)
+
+add_executable(aptk_peer_runner peers/peer_runner.cpp)
+target_link_libraries(aptk_peer_runner PRIVATE aptk::algorithms CLI11::CLI11 nlohmann_json::nlohmann_json)
+aptk_target_defaults(aptk_peer_runner)

@@ -1,11 +1,15 @@
 # The aptk executable: one file per verb.
 add_executable(aptk
+  brdf.cpp
   common.cpp
   dataset.cpp
   factor.cpp
+  fit.cpp
   info.cpp
   main.cpp
-  progress_bar.cpp)
+  materials.cpp
+  progress_bar.cpp
+  render.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk)

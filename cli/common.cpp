@@ -1,13 +1,16 @@
 #include "common.h"
 
 #include <cmath>
+#include <sstream>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 
 #include "aptk/core/error.h"
 #include "aptk/core/h5file.h"
+#include "aptk/algorithms/brdf_fit.h"
 #include "aptk/core/plot.h"
+#include "aptk/datasets/svbrdf.h"
 
 namespace aptk::cli {
 
@@ -100,6 +103,49 @@ Image label_map(const std::vector<int>& labels, int clusters, int height, int wi
     for (int x = 0; x < width; ++x) map(y, x) = labels[std::size_t(y) * width + x];
   const int factor = std::max(1, 320 / std::max(height, width));
   return upscale(colorize_viridis(map, 0, std::max(1, clusters - 1)), factor);
+}
+
+Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      v.push_back(std::stod(item));
+    } catch (const std::exception&) {
+      throw InputError(concat(flag, " '", text, "': '", item, "' is not a number"));
+    }
+  }
+  if (v.size() == 2) {
+    const double t = v[0] * M_PI / 180, p = v[1] * M_PI / 180;
+    return {std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)};
+  }
+  if (v.size() != 3) throw InputError(concat(flag, " '", text, "': expected x,y,z or theta,phi (degrees)"));
+  Eigen::Vector3d d(v[0], v[1], v[2]);
+  if (!(d.norm() > 0)) throw InputError(concat(flag, " '", text, "': the direction is zero"));
+  return d.normalized();
+}
+
+SvbrdfInput load_svbrdf_input(const std::string& file) {
+  const datasets::SvbrdfDataset ds = datasets::read_svbrdf(file);
+  SvbrdfInput in;
+  in.height = int(ds.data.dim(0));
+  in.width = int(ds.data.dim(1));
+  if (const std::ptrdiff_t bad = ds.data.first_non_finite(); bad >= 0)
+    throw InputError(concat("file '", file, "', dataset '/svbrdf': entry ", bad, " is not finite"));
+  in.values = ds.data.matrix(2).cast<double>();
+  svbrdf_sample_directions(ds.lights, ds.views, in.wi, in.wo);
+  if (!ds.weights.empty()) {
+    const auto W = ds.weights.matrix(2);
+    in.truth_materials = int(W.cols());
+    for (Eigen::Index t = 0; t < W.rows(); ++t) {
+      Eigen::Index k = 0;
+      W.row(t).maxCoeff(&k);
+      in.truth_labels.push_back(int(k));
+    }
+    for (const auto& m : ds.materials) in.truth_names.push_back(m.name);
+  }
+  return in;
 }
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }

@@ -44,6 +44,21 @@ Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool s
 /// Labels as a colour map (viridis over the label range).
 Image label_map(const std::vector<int>& labels, int clusters, int height, int width);
 
+/// "x,y,z" (normalized) or "theta,phi" in degrees; throws InputError naming the flag.
+Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag);
+
+/// Reads an SVBRDF file (/svbrdf with /lights and /views): the texel x (3 samples)
+/// matrix, the shared sample directions, the grid, and ground-truth labels when present.
+struct SvbrdfInput {
+  Eigen::MatrixXd values;     // texels x 3S
+  Eigen::Matrix3Xd wi, wo;    // 3 x S
+  int height = 0, width = 0;
+  std::vector<int> truth_labels;  // argmax of /truth/weights, empty if absent
+  int truth_materials = 0;
+  std::vector<std::string> truth_names;
+};
+SvbrdfInput load_svbrdf_input(const std::string& file);
+
 /// Prints a JSON document on stdout (for --json).
 void print_json(const nlohmann::json& j);
 

@@ -18,6 +18,10 @@ int main(int argc, char** argv) {
   aptk::cli::add_factor_command(app);
   aptk::cli::add_info_command(app);
   aptk::cli::add_dataset_command(app);
+  aptk::cli::add_fit_command(app);
+  aptk::cli::add_materials_command(app);
+  aptk::cli::add_render_command(app);
+  aptk::cli::add_brdf_command(app);
 
   aptk::cli::set_command_line(argc, argv);
   aptk::cli::install_interrupt_handler();

@@ -8,5 +8,9 @@ namespace aptk::cli {
 void add_factor_command(CLI::App& app);
 void add_info_command(CLI::App& app);
 void add_dataset_command(CLI::App& app);
+void add_fit_command(CLI::App& app);
+void add_materials_command(CLI::App& app);
+void add_render_command(CLI::App& app);
+void add_brdf_command(CLI::App& app);
 
 }  // namespace aptk::cli

@@ -4,7 +4,11 @@ configure_file(include/aptk/core/version.h.in
 
 add_library(aptk_core
   src/atomic_file.cpp
+  src/albedo.cpp
+  src/brdf_io.cpp
   src/brdf_model.cpp
+  src/brdf_table.cpp
+  src/dipole.cpp
   src/error.cpp
   src/frame.cpp
   src/h5file.cpp
@@ -14,6 +18,7 @@ add_library(aptk_core
   src/image_png.cpp
   src/plot.cpp
   src/progress.cpp
+  src/render.cpp
   src/provenance.cpp
   src/tensor.cpp)
 add_library(aptk::core ALIAS aptk_core)

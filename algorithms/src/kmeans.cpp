@@ -86,6 +86,24 @@ struct Points {
   VectorXd norm2;
   Index count() const { return P.cols(); }
   Index dim() const { return P.rows(); }
+
+  /// Transposes in cache-sized tiles (a plain strided copy of a tall matrix
+  /// thrashes the cache), in parallel.
+  static Points from_rows(const MatrixXd& X) {
+    Points p;
+    const Index m = X.rows(), n = X.cols();
+    constexpr Index kTile = 64;
+    p.P.resize(n, m);
+#pragma omp parallel for schedule(static)
+    for (Index i0 = 0; i0 < m; i0 += kTile)
+      for (Index j0 = 0; j0 < n; j0 += kTile) {
+        const Index i1 = std::min(m, i0 + kTile), j1 = std::min(n, j0 + kTile);
+        for (Index j = j0; j < j1; ++j)
+          for (Index i = i0; i < i1; ++i) p.P(j, i) = X(i, j);
+      }
+    p.norm2 = p.P.colwise().squaredNorm().transpose();
+    return p;
+  }
 };
 
 /// Squared distances from every point to candidate points `C` (n x t), min-reduced into `best`
@@ -233,7 +251,10 @@ class KdTreeAssigner final : public Assigner {
 /// its label without computing any distance.
 class HamerlyAssigner final : public Assigner {
  public:
-  void reset() override { initialized_ = false; }
+  void reset() override {
+    initialized_ = false;
+    recomputed_ = 0;
+  }
 
   Index assign(const Points& X, const MatrixXd& C, Assignment& a) override {
     const Index m = X.count(), k = C.cols();
@@ -248,7 +269,46 @@ class HamerlyAssigner final : public Assigner {
         if (l != j) s(j) = std::min(s(j), 0.5 * (C.col(j) - C.col(l)).norm());
     const Index blocks = (m + kBlock - 1) / kBlock;
     std::vector<Index> changed(std::size_t(blocks), 0);
-    const bool full = !initialized_;
+    // Every distance, by GEMM blocks, on the first pass and whenever the bounds
+    // let most points through anyway (early iterations, when centers move far).
+    if (!initialized_ || recomputed_ > m / 3) {
+      const VectorXd c2 = C.colwise().squaredNorm().transpose();
+#pragma omp parallel for schedule(static)
+      for (Index b = 0; b < blocks; ++b) {
+        const Index i0 = b * kBlock, nb = std::min(kBlock, m - i0);
+        const MatrixXd G = C.transpose() * X.P.middleCols(i0, nb);
+        Index ch = 0;
+        for (Index i = 0; i < nb; ++i) {
+          double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+          Index best = 0;
+          for (Index j = 0; j < k; ++j) {
+            const double d = c2(j) - 2.0 * G(j, i);
+            if (d < d1) {
+              d2 = d1;
+              d1 = d;
+              best = j;
+            } else if (d < d2) {
+              d2 = d;
+            }
+          }
+          const Index p = i0 + i;
+          int& label = a.labels[std::size_t(p)];
+          if (label != int(best)) ++ch;
+          label = int(best);
+          // Bounds must hold for the true distances: shade them by the expansion's rounding.
+          const double x2 = X.norm2(p), slack = 1e-12 * (x2 + c2.maxCoeff());
+          upper_(p) = std::sqrt(std::max(0.0, d1 + x2 + slack));
+          lower_(p) = std::sqrt(std::max(0.0, d2 + x2 - slack));
+          a.dist2(p) = std::max(0.0, d1 + x2);
+        }
+        changed[std::size_t(b)] = ch;
+      }
+      initialized_ = true;
+      recomputed_ = 0;
+      return std::accumulate(changed.begin(), changed.end(), Index(0));
+    }
+    const bool full = false;
+    std::vector<Index> recomputed(std::size_t(blocks), 0);
 #pragma omp parallel for schedule(dynamic)
     for (Index b = 0; b < blocks; ++b) {
       const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
@@ -264,6 +324,7 @@ class HamerlyAssigner final : public Assigner {
             continue;
           }
         }
+        ++recomputed[std::size_t(b)];
         double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
         Index best = 0;
         for (Index j = 0; j < k; ++j) {
@@ -285,6 +346,7 @@ class HamerlyAssigner final : public Assigner {
       changed[std::size_t(b)] = ch;
     }
     initialized_ = true;
+    recomputed_ = std::accumulate(recomputed.begin(), recomputed.end(), Index(0));
     return std::accumulate(changed.begin(), changed.end(), Index(0));
   }
 
@@ -309,6 +371,7 @@ class HamerlyAssigner final : public Assigner {
 
  private:
   bool initialized_ = false;
+  Index recomputed_ = 0;  // points whose distances the last pass computed in full
   VectorXd upper_, lower_;
   const std::vector<int>* labels_ = nullptr;
 };
@@ -436,7 +499,7 @@ Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOpt
 
 Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
   if (k < 1 || k > X.rows()) throw InputError(concat("k-means++: k = ", k, ", must be in 1..", X.rows()));
-  Points P{X.transpose(), X.rowwise().squaredNorm()};
+  const Points P = Points::from_rows(X);
   Rng rng(seed);
   return kmeans_plusplus_points(P, k, rng).transpose();
 }
@@ -448,9 +511,15 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) {
   Stopwatch clock;
   ProgressReporter progress(o.progress, "k-means", std::size_t(o.stop.max_iterations) * o.restarts);
 
-  const Points P{X.transpose(), X.rowwise().squaredNorm()};
-  // scikit-learn's scale: tolerance times the mean variance of the columns.
-  const double mean_variance = (X.rowwise() - X.colwise().mean()).colwise().squaredNorm().mean() / double(X.rows());
+  const Points P = Points::from_rows(X);
+  // scikit-learn's scale: tolerance times the mean variance of the columns,
+  // var_j = mean(x_j^2) - mean(x_j)^2, from one contiguous pass over X's columns.
+  double mean_variance = 0;
+  for (Index j = 0; j < X.cols(); ++j) {
+    const double mu = X.col(j).mean();
+    mean_variance += std::max(0.0, X.col(j).squaredNorm() / double(X.rows()) - mu * mu);
+  }
+  mean_variance /= double(X.cols());
   const double shift_tolerance = o.stop.tolerance * mean_variance;
 
   KmeansAssign assign = o.assign;

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "aptk/algorithms/svd.h"
+#include "skinny_products.h"
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 
@@ -153,23 +154,41 @@ void hals_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, d
   const Index k = F.rows(), N = F.cols();
   const Index blocks = (N + kColumnBlock - 1) / kColumnBlock;
   std::vector<double> change(static_cast<std::size_t>(blocks));
+  std::vector<double> inv_h(static_cast<std::size_t>(k), 0.0);  // 0 marks a coordinate that cannot move
+  for (Index j = 0; j < k; ++j) {
+    const double h = B(j, j) + l2;
+    inv_h[std::size_t(j)] = h > 0 ? 1.0 / h : 0.0;
+  }
   double first = 0;
   for (int s = 0; s < sweeps; ++s) {
 #pragma omp parallel for schedule(static)
     for (Index b = 0; b < blocks; ++b) {
       double c2 = 0;
+      std::vector<double> g(static_cast<std::size_t>(k));
+      const double* Bd = B.data();  // symmetric: column j is row j
       const Index i1 = std::min(N, (b + 1) * kColumnBlock);
       for (Index i = b * kColumnBlock; i < i1; ++i) {
         double* f = F.col(i).data();
         const double* a = A.col(i).data();
+        // Gradient of the smooth part, kept current as coordinates move: g = B f - a.
+        // Plain loops: k is small, and a BLAS call per row would cost more than the work.
+        for (Index r = 0; r < k; ++r) g[std::size_t(r)] = -a[r];
+        for (Index c = 0; c < k; ++c) {
+          const double fc = f[c];
+          const double* bc = Bd + c * k;
+          for (Index r = 0; r < k; ++r) g[std::size_t(r)] += bc[r] * fc;
+        }
         for (Index j = 0; j < k; ++j) {
-          const double h = B(j, j) + l2;
-          if (!(h > 0)) continue;
-          double grad = -a[j] + l1 + l2 * f[j];
-          for (Index l = 0; l < k; ++l) grad += B(j, l) * f[l];
-          const double next = std::max(0.0, f[j] - grad / h);
-          c2 += (next - f[j]) * (next - f[j]);
-          f[j] = next;
+          const double ih = inv_h[std::size_t(j)];
+          if (ih == 0) continue;
+          const double next = std::max(0.0, f[j] - (g[std::size_t(j)] + l1 + l2 * f[j]) * ih);
+          const double delta = next - f[j];
+          if (delta != 0) {
+            const double* bj = Bd + j * k;
+            for (Index r = 0; r < k; ++r) g[std::size_t(r)] += delta * bj[r];
+            f[j] = next;
+            c2 += delta * delta;
+          }
         }
       }
       change[std::size_t(b)] = c2;
@@ -222,7 +241,27 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
     return 0.5 * e2 + o.l1_w * Wt.sum() + 0.5 * o.l2_w * Wt.squaredNorm() + o.l1_h * H.sum() +
            0.5 * o.l2_h * H.squaredNorm();
   };
-  MatrixXd G = Wt * X;  // k x n = W^T X
+  // The two products with X dominate; for small k the one-pass kernels beat GEMM.
+  const bool skinny = o.rank <= detail::kSkinnyMaxWidth;
+  MatrixXd A, Wcols;
+  auto compute_wtx = [&](MatrixXd& out) {  // out = W^T X
+    if (skinny) {
+      Wcols = Wt.transpose();
+      detail::transpose_times_skinny(Wcols, X, out);
+    } else {
+      out.noalias() = Wt * X;
+    }
+  };
+  auto compute_hxt = [&](MatrixXd& out) {  // out = H X^T
+    if (skinny) {
+      detail::times_skinny(X, H.transpose(), A);
+      out = A.transpose();
+    } else {
+      out.noalias() = H * X.transpose();
+    }
+  };
+  MatrixXd G;
+  compute_wtx(G);
   MatrixXd C = Wt * Wt.transpose();
   auto error2 = [&] {  // ||X - W H||^2 from W^T X, W^T W and the current H
     const double cross = (G.array() * H.array()).sum();
@@ -236,14 +275,14 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
   MatrixXd At, B;
   for (int it = 1; it <= o.stop.max_iterations; ++it) {
     // W step: the sub-problem's data are H X^T and H H^T.
-    At.noalias() = H * X.transpose();
+    compute_hxt(At);
     B.noalias() = H * H.transpose();
     if (o.solver == NmfSolver::Hals)
       hals_update(Wt, At, B, o.l1_w, o.l2_w, o.hals_inner_max, o.hals_inner_ratio);
     else
       mu_update(Wt, At, B, o.l1_w, o.l2_w);
     // H step: W^T X and W^T W.
-    G.noalias() = Wt * X;
+    compute_wtx(G);
     C.noalias() = Wt * Wt.transpose();
     if (o.solver == NmfSolver::Hals)
       hals_update(H, G, C, o.l1_h, o.l2_h, o.hals_inner_max, o.hals_inner_ratio);

@@ -8,6 +8,7 @@
 
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
+#include "skinny_products.h"
 
 namespace aptk {
 
@@ -62,20 +63,45 @@ struct DataOperator {
   const Eigen::RowVectorXd* mean;  // nullptr: not centered
 
   MatrixXd times(const MatrixXd& B) const {  // (m x n) (n x l)
-    MatrixXd Y = X * B;
+    MatrixXd Y;
+    if (B.cols() <= detail::kSkinnyMaxWidth)
+      detail::times_skinny(X, B, Y);
+    else
+      Y.noalias() = X * B;
     if (mean) Y.rowwise() -= (*mean) * B;
     return Y;
   }
   MatrixXd transpose_times(const MatrixXd& Q) const {  // (n x m) (m x l)
-    MatrixXd Z = X.transpose() * Q;
+    MatrixXd Z;
+    if (Q.cols() <= detail::kSkinnyMaxWidth) {
+      MatrixXd Zt;
+      detail::transpose_times_skinny(Q, X, Zt);
+      Z = Zt.transpose();
+    } else {
+      Z.noalias() = X.transpose() * Q;
+    }
     if (mean) Z -= mean->transpose() * Q.colwise().sum();
     return Z;
   }
 };
 
+/// Orthonormal basis of range(Y) for a tall Y: Cholesky QR twice (CholQR2:
+/// orthogonal to round-off after the second pass, BLAS-3 only), falling back to
+/// Householder QR when the Gram matrix is numerically singular.
 MatrixXd orthonormal_basis(const MatrixXd& Y) {
-  Eigen::HouseholderQR<MatrixXd> qr(Y);
-  return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
+  MatrixXd Q = Y;
+  for (int pass = 0; pass < 2; ++pass) {
+    const MatrixXd G = Q.transpose() * Q;
+    Eigen::LLT<MatrixXd> llt(G);
+    const double dmin = llt.info() == Eigen::Success ? llt.matrixL().toDenseMatrix().diagonal().minCoeff() : 0.0;
+    const double dmax = std::sqrt(G.diagonal().maxCoeff());
+    if (!(dmin > 1e-6 * dmax)) {  // condition number beyond ~1e6: Cholesky QR would lose orthogonality
+      Eigen::HouseholderQR<MatrixXd> qr(Y);
+      return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
+    }
+    llt.matrixU().solveInPlace<Eigen::OnTheRight>(Q);
+  }
+  return Q;
 }
 
 /// Gram operator G = A^T A (or A A^T) for Spectra, A = X or X - 1 mean.
@@ -203,8 +229,10 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
 
   const Index small = std::min(X.rows(), X.cols());
   SvdMethod method = options.method;
-  if (method == SvdMethod::Auto)
-    method = (small <= 500 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
+  if (method == SvdMethod::Auto) {
+    const double entries = double(X.rows()) * double(X.cols());
+    method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
+  }
 
   Triplets t;
   switch (method) {
@@ -222,10 +250,11 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
 
   // ||A - U S V^T||^2 = ||A||^2 - sum sigma_i^2 for the returned (orthonormal) triplets;
   // recompute explicitly when cancellation would dominate.
-  const double a2 = options.center ? (X.rowwise() - mean).squaredNorm() : X.squaredNorm();
+  const double x2 = X.squaredNorm();
+  // ||X - 1 mean||^2 = ||X||^2 - m ||mean||^2 (one pass over X instead of two).
+  const double a2 = options.center ? std::max(0.0, x2 - double(X.rows()) * mean.squaredNorm()) : x2;
   double e2 = std::max(0.0, a2 - t.S.squaredNorm());
   if (e2 < 1e-12 * a2) e2 = residual_norm2(X, f.W, f.H, f.mean);
-  const double x2 = X.squaredNorm();
   if (options.center && a2 > 0) f.explained_variance_ratio = t.S.array().square() / a2;
 
   f.summary.method = options.center ? "pca" : "svd";

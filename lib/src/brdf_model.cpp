@@ -127,7 +127,7 @@ std::vector<ParameterInfo> BrdfModel::parameters() const {
     if (same > 1) prefix += std::to_string(k);
     prefix += ".";
     auto colour = [&](const char* base, double upper, double typical) {
-      for (const char* ch : {"r", "g", "b"}) out.push_back({prefix + base + "_" + ch, 0.0, upper, typical});
+      for (const char* ch : {"r", "g", "b"}) out.push_back({prefix + base + "_" + ch, 0.0, upper, typical, true, false});
     };
     switch (t) {
       case BrdfTerm::Lambertian: colour("rho", 1.0, 0.5); break;
@@ -135,31 +135,31 @@ std::vector<ParameterInfo> BrdfModel::parameters() const {
       case BrdfTerm::BlinnPhong:
       case BrdfTerm::BlinnPhongNormalized:
         colour("ks", kInf, 0.2);
-        out.push_back({prefix + "n", 1e-3, 1e5, 50.0});
+        out.push_back({prefix + "n", 1e-3, 1e5, 50.0, false, true});
         break;
       case BrdfTerm::Lafortune:
         colour("rho", kInf, 0.3);
-        out.push_back({prefix + "c_xy", -kInf, kInf, -1.0});
-        out.push_back({prefix + "n", 1e-3, 1e5, 20.0});
+        out.push_back({prefix + "c_xy", -4.0, 4.0, -1.0});
+        out.push_back({prefix + "n", 1e-3, 1e4, 20.0, false, true});
         break;
       case BrdfTerm::LafortuneAniso:
         colour("rho", kInf, 0.3);
-        out.push_back({prefix + "c_x", -kInf, kInf, -1.0});
-        out.push_back({prefix + "c_y", -kInf, kInf, -1.0});
-        out.push_back({prefix + "n", 1e-3, 1e5, 20.0});
+        out.push_back({prefix + "c_x", -4.0, 4.0, -1.0});
+        out.push_back({prefix + "c_y", -4.0, 4.0, -1.0});
+        out.push_back({prefix + "n", 1e-3, 1e4, 20.0, false, true});
         break;
       case BrdfTerm::Ward:
         colour("rho_s", kInf, 0.1);
-        out.push_back({prefix + "alpha", 1e-3, 1.0, 0.2});
+        out.push_back({prefix + "alpha", 1e-3, 1.0, 0.2, false, true});
         break;
       case BrdfTerm::WardAniso:
         colour("rho_s", kInf, 0.1);
-        out.push_back({prefix + "alpha_x", 1e-3, 1.0, 0.2});
-        out.push_back({prefix + "alpha_y", 1e-3, 1.0, 0.2});
+        out.push_back({prefix + "alpha_x", 1e-3, 1.0, 0.2, false, true});
+        out.push_back({prefix + "alpha_y", 1e-3, 1.0, 0.2, false, true});
         break;
       case BrdfTerm::CookTorrance:
         colour("ks", kInf, 0.5);
-        out.push_back({prefix + "m", 1e-3, 1.0, 0.3});
+        out.push_back({prefix + "m", 1e-3, 1.0, 0.3, false, true});
         out.push_back({prefix + "eta", 1.0 + 1e-6, 4.0, 1.5});
         break;
     }

@@ -1,9 +1,13 @@
 // Umbrella header of aptk::core.
 #pragma once
 
+#include "aptk/core/albedo.h"
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/brdf.h"
+#include "aptk/core/brdf_io.h"
 #include "aptk/core/brdf_model.h"
+#include "aptk/core/brdf_table.h"
+#include "aptk/core/dipole.h"
 #include "aptk/core/error.h"
 #include "aptk/core/frame.h"
 #include "aptk/core/h5file.h"
@@ -12,6 +16,7 @@
 #include "aptk/core/plot.h"
 #include "aptk/core/progress.h"
 #include "aptk/core/provenance.h"
+#include "aptk/core/render.h"
 #include "aptk/core/rng.h"
 #include "aptk/core/status.h"
 #include "aptk/core/tensor.h"

@@ -11,7 +11,7 @@
 //   Randomized  Halko, Martinsson and Tropp (2011), Algorithm 4.4 with oversampling p
 //               and q power iterations, each re-orthonormalized by a QR factorization:
 //               two passes over X per power iteration, BLAS-3 throughout.
-// Auto picks Exact when min(m, n) <= 500 or k > min(m, n) / 4, Randomized otherwise.
+// Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, Randomized otherwise.
 // Signs are fixed so that the largest-magnitude entry of each column of V is positive.
 #pragma once
 

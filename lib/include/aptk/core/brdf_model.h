@@ -18,6 +18,7 @@
 //                           C_z is normalized to 1 and the lobe's magnitude carried by rho, so the
 //                           parameters are identifiable; this covers every lobe with C_z > 0
 //                           (specular c_xy < 0, retro-reflective c_xy > 0, non-Lambertian diffuse).
+//                           Valid ranges: |c| <= 4, n in [1e-3, 1e4].
 //   ward                    rho_s_rgb, alpha           isotropic Ward lobe                         (1.14)
 //   ward-aniso              rho_s_rgb, alpha_x, alpha_y
 //                           f = rho_s exp(-tan^2 th (cos^2 ph / ax^2 + sin^2 ph / ay^2))
@@ -64,6 +65,8 @@ struct ParameterInfo {
   double lower = 0;   ///< Valid range [lower, upper]; the fit's bounds.
   double upper = 0;
   double typical = 0; ///< A sensible starting value.
+  bool colour = false;    ///< An RGB amplitude: the model is linear in it.
+  bool log_scale = false; ///< A positive scale (exponent, roughness): fits work on its logarithm.
 };
 
 class BrdfModel {

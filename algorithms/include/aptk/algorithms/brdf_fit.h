@@ -1,0 +1,101 @@
+// Fitting analytic BRDF models (aptk/core/brdf_model.h) to reflectance samples
+// with Ceres' Levenberg-Marquardt.
+//
+// Minimizes sum_s rho(w_s ||f(w_i,s, w_o,s; p) - v_s||^2) over the model's
+// parameters p within their valid ranges (Ceres bounds), with rho an optional
+// robust loss. Exponents and roughnesses (ParameterInfo::log_scale) are
+// optimized as logarithms, which conditions the problem far better (the
+// Lafortune exponent pitfall of the notes). Multi-start: the first start is
+// `initial` (or the model's typical shape with colours from a non-negative
+// linear solve), the others perturb the shape parameters log-uniformly within
+// a factor of 10; the lowest cost wins. Start s uses seed stream s.
+#pragma once
+
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/brdf_model.h"
+#include "aptk/core/progress.h"
+#include "aptk/core/status.h"
+
+namespace aptk {
+
+/// Samples of one BRDF: local unit directions and RGB BRDF values (1/sr).
+struct BrdfSamples {
+  Eigen::Matrix3Xd wi;
+  Eigen::Matrix3Xd wo;
+  Eigen::Matrix3Xd values;
+  Eigen::VectorXd weights;  ///< Per-sample weights >= 0; empty = all 1.
+
+  Eigen::Index size() const { return wi.cols(); }
+  /// Throws InputError for unnormalized or below-horizon directions, non-finite
+  /// values, mismatched sizes; `what` names the data in the message.
+  void validate(std::string_view what) const;
+};
+
+enum class FitLoss { Squared, Huber, Cauchy, SoftLOne };
+std::string_view to_string(FitLoss l) noexcept;
+FitLoss parse_fit_loss(std::string_view s);
+
+struct BrdfFitOptions {
+  BrdfModel model = BrdfModel::parse("lambertian+ward");
+  std::vector<double> initial;  ///< Empty: typical shape, colours by NNLS.
+  int starts = 4;               ///< Multi-start count (>= 1).
+  FitLoss loss = FitLoss::Squared;
+  double loss_scale = 0.1;      ///< Robust-loss scale in units of the residual (1/sr).
+  int max_iterations = 200;
+  double function_tolerance = 1e-15;
+  double gradient_tolerance = 1e-15;
+  double parameter_tolerance = 1e-13;
+  std::uint64_t seed = 0;
+
+  void validate(const BrdfSamples& samples) const;
+  OptionValues describe() const;
+};
+
+struct BrdfFit {
+  std::vector<double> params;
+  double cost = 0;        ///< 1/2 sum of (robustified) squared residuals at the solution.
+  double rms = 0;         ///< sqrt(mean over samples and channels of squared residuals), 1/sr.
+  int iterations = 0;     ///< LM iterations of the winning start.
+  Status status = Status::Success;
+  std::string message;
+};
+
+/// Throws InputError on invalid samples or options (e.g. fewer samples than
+/// parameters: "3 samples x 3 channels = 9 residuals for 7 parameters ...").
+BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& options);
+
+/// Per-texel fits over a registered SVBRDF: every texel shares the sample
+/// directions; `values` is texels x (3 samples) with RGB fastest, as the rows of
+/// an SVBRDF tensor (y, x, light, view, channel) unfolded with rows = texels.
+struct SvbrdfFit {
+  Eigen::MatrixXd params;       ///< texels x parameters
+  Eigen::VectorXd rms;          ///< per texel, 1/sr
+  std::vector<Status> status;   ///< per texel
+  Summary summary;
+};
+SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, const Eigen::MatrixXd& values,
+                     const BrdfFitOptions& options, int threads = 0, const ProgressCallback& progress = {});
+
+/// The directions of every (light, view) pair of an SVBRDF, light-major.
+void svbrdf_sample_directions(const Eigen::Matrix3Xd& lights, const Eigen::Matrix3Xd& views, Eigen::Matrix3Xd& wi,
+                              Eigen::Matrix3Xd& wo);
+
+/// Covariance sigma2 (J^T J)^{-1} of the fit's parameters in the internal
+/// coordinates (logarithms of the log_scale parameters), J the Jacobian of the
+/// residuals at `params`, slightly damped where the data leave a direction free.
+Eigen::MatrixXd parameter_covariance(const BrdfModel& model, const std::vector<double>& params,
+                                     const BrdfSamples& samples, double sigma2);
+std::vector<double> to_internal_parameters(const BrdfModel& model, const std::vector<double>& params);
+std::vector<double> from_internal_parameters(const BrdfModel& model, const std::vector<double>& internal);
+
+/// Colours by non-negative least squares for fixed shape parameters: every
+/// colour entry of `params` is replaced. Returns the resulting rms.
+double fit_colours(const BrdfModel& model, std::vector<double>& params, const BrdfSamples& samples);
+
+}  // namespace aptk

@@ -1,0 +1,27 @@
+// Non-negative least squares: min ||A x - b||^2 subject to x >= 0, by the
+// active-set method of Lawson and Hanson (1974, chapter 23), on the normal
+// equations Q = A^T A, q = A^T b (the form ACLS and the per-texel projections
+// use when A is tall: Q is small even when A has thousands of rows).
+//
+// At the solution the KKT conditions hold: x >= 0, the gradient g = Q x - q is
+// >= -tol where x = 0 and |g| <= tol where x > 0, with tol relative to the
+// problem's scale.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace aptk {
+
+struct NnlsResult {
+  Eigen::VectorXd x;
+  int iterations = 0;    ///< Outer (active-set) iterations.
+  bool converged = true; ///< False if the iteration cap was reached.
+};
+
+/// Minimizes 1/2 x^T Q x - q^T x over x >= 0 (Q symmetric positive semi-definite).
+/// `max_iterations` <= 0 means 3 n.
+NnlsResult nnls_normal(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, int max_iterations = 0);
+/// Minimizes ||A x - b|| over x >= 0.
+NnlsResult nnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int max_iterations = 0);
+
+}  // namespace aptk

@@ -1,0 +1,74 @@
+#include "aptk/algorithms/matching.h"
+
+#include <algorithm>
+#include <limits>
+
+#include "aptk/core/error.h"
+
+namespace aptk {
+
+std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost) {
+  // Square the problem with zero-cost padding, then the classic
+  // potentials-and-augmenting-paths Hungarian method (1-based arrays).
+  const int r = int(cost.rows()), c = int(cost.cols()), n = std::max(r, c);
+  const double inf = std::numeric_limits<double>::infinity();
+  auto a = [&](int i, int j) { return (i < r && j < c) ? cost(i, j) : 0.0; };
+  std::vector<double> u(std::size_t(n) + 1, 0), v(std::size_t(n) + 1, 0);
+  std::vector<int> p(std::size_t(n) + 1, 0), way(std::size_t(n) + 1, 0);
+  for (int i = 1; i <= n; ++i) {
+    p[0] = i;
+    int j0 = 0;
+    std::vector<double> minv(std::size_t(n) + 1, inf);
+    std::vector<char> used(std::size_t(n) + 1, 0);
+    do {
+      used[std::size_t(j0)] = 1;
+      const int i0 = p[std::size_t(j0)];
+      double delta = inf;
+      int j1 = 0;
+      for (int j = 1; j <= n; ++j)
+        if (!used[std::size_t(j)]) {
+          const double cur = a(i0 - 1, j - 1) - u[std::size_t(i0)] - v[std::size_t(j)];
+          if (cur < minv[std::size_t(j)]) {
+            minv[std::size_t(j)] = cur;
+            way[std::size_t(j)] = j0;
+          }
+          if (minv[std::size_t(j)] < delta) {
+            delta = minv[std::size_t(j)];
+            j1 = j;
+          }
+        }
+      for (int j = 0; j <= n; ++j) {
+        if (used[std::size_t(j)]) {
+          u[std::size_t(p[std::size_t(j)])] += delta;
+          v[std::size_t(j)] -= delta;
+        } else {
+          minv[std::size_t(j)] -= delta;
+        }
+      }
+      j0 = j1;
+    } while (p[std::size_t(j0)] != 0);
+    do {
+      const int j1 = way[std::size_t(j0)];
+      p[std::size_t(j0)] = p[std::size_t(j1)];
+      j0 = j1;
+    } while (j0);
+  }
+  std::vector<int> result(std::size_t(r), -1);
+  for (int j = 1; j <= n; ++j)
+    if (p[std::size_t(j)] >= 1 && p[std::size_t(j)] <= r && j <= c) result[std::size_t(p[std::size_t(j)] - 1)] = j - 1;
+  return result;
+}
+
+double matched_accuracy(const std::vector<int>& labels, int k, const std::vector<int>& truth, int t) {
+  APTK_CHECK_EQ(labels.size(), truth.size());
+  if (labels.empty()) return 1.0;
+  Eigen::MatrixXd confusion = Eigen::MatrixXd::Zero(k, t);
+  for (std::size_t i = 0; i < labels.size(); ++i) confusion(labels[i], truth[i]) += 1;
+  const std::vector<int> m = min_cost_assignment(-confusion);
+  double hits = 0;
+  for (int i = 0; i < k; ++i)
+    if (m[std::size_t(i)] >= 0) hits += confusion(i, m[std::size_t(i)]);
+  return hits / double(labels.size());
+}
+
+}  // namespace aptk

@@ -1,0 +1,96 @@
+// SVD, NMF and k-means at the sizes: 20000 x 2000 (rank 8) and
+// 100000 x 400. Setup is outside the timed loop; items = matrix entries.
+#include <benchmark/benchmark.h>
+
+#include <random>
+
+#include "aptk/algorithms.h"
+
+namespace {
+
+using Eigen::MatrixXd;
+
+/// Non-negative rank-8 data plus 5% noise, as the NMF peer generates it (not bit-identical).
+const MatrixXd& data(Eigen::Index m, Eigen::Index n) {
+  static std::map<std::pair<Eigen::Index, Eigen::Index>, MatrixXd> cache;
+  auto& X = cache[{m, n}];
+  if (X.size() == 0) {
+    std::mt19937_64 rng(0);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::normal_distribution<double> g(0, 1);
+    MatrixXd W(m, 8), H(8, n);
+    for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = u(rng);
+    for (Eigen::Index i = 0; i < H.size(); ++i) H.data()[i] = u(rng);
+    X = W * H;
+    const double rms = std::sqrt(X.squaredNorm() / double(X.size()));
+    for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = std::max(0.0, X.data()[i] + 0.05 * rms * g(rng));
+  }
+  return X;
+}
+
+void set_items(benchmark::State& state, const MatrixXd& X) {
+  state.SetItemsProcessed(int64_t(state.iterations()) * X.size());
+}
+
+void BM_RandomizedSvd(benchmark::State& state) {
+  const MatrixXd& X = data(state.range(0), state.range(1));
+  aptk::SvdOptions o;
+  o.rank = 16;
+  o.method = aptk::SvdMethod::Randomized;
+  o.power_iterations = 4;
+  for (auto _ : state) benchmark::DoNotOptimize(aptk::truncated_svd(X, o));
+  set_items(state, X);
+}
+
+void BM_LanczosSvd(benchmark::State& state) {
+  const MatrixXd& X = data(state.range(0), state.range(1));
+  aptk::SvdOptions o;
+  o.rank = 16;
+  o.method = aptk::SvdMethod::Lanczos;
+  o.lanczos_tolerance = 1e-8;
+  for (auto _ : state) benchmark::DoNotOptimize(aptk::truncated_svd(X, o));
+  set_items(state, X);
+}
+
+void BM_NmfIteration(benchmark::State& state, aptk::NmfSolver solver) {
+  const MatrixXd& X = data(state.range(0), state.range(1));
+  aptk::NmfOptions o;
+  o.rank = 8;
+  o.solver = solver;
+  o.init = aptk::NmfInit::Random;
+  o.stop.max_iterations = 20;
+  o.stop.tolerance = 0;
+  double per_iter = 0;
+  for (auto _ : state) {
+    const aptk::Factorization f = aptk::nmf(X, o);
+    per_iter = (f.summary.total_seconds - f.summary.init_seconds) / f.summary.iterations;
+  }
+  state.counters["s_per_iter"] = per_iter;
+  set_items(state, X);
+}
+
+void BM_Kmeans(benchmark::State& state, aptk::KmeansAssign assign) {
+  const MatrixXd& X = data(state.range(0), state.range(1));
+  aptk::KmeansOptions o;
+  o.clusters = 8;
+  o.assign = assign;
+  o.stop.max_iterations = 20;
+  o.stop.tolerance = 0;
+  o.one_hot_w = false;
+  int iterations = 0;
+  for (auto _ : state) iterations = aptk::kmeans(X, o).summary.iterations;
+  state.counters["iterations"] = iterations;
+  set_items(state, X);
+}
+
+#define SIZES Args({20000, 2000})->Args({100000, 400})->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_RandomizedSvd)->SIZES->Repetitions(3)->ReportAggregatesOnly();
+BENCHMARK(BM_LanczosSvd)->SIZES->Iterations(1);
+BENCHMARK_CAPTURE(BM_NmfIteration, hals, aptk::NmfSolver::Hals)->SIZES->Iterations(1)->Repetitions(3)->ReportAggregatesOnly();
+BENCHMARK_CAPTURE(BM_NmfIteration, mu, aptk::NmfSolver::MultiplicativeUpdate)->SIZES->Iterations(1)->Repetitions(3)->ReportAggregatesOnly();
+BENCHMARK_CAPTURE(BM_Kmeans, gemm, aptk::KmeansAssign::Gemm)->SIZES->Iterations(1)->Repetitions(3)->ReportAggregatesOnly();
+BENCHMARK_CAPTURE(BM_Kmeans, hamerly, aptk::KmeansAssign::Hamerly)->SIZES->Iterations(1)->Repetitions(3)->ReportAggregatesOnly();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,176 @@
+// aptk's side of the peer comparisons: reads the exact HDF5 input a peer script
+// saved (../shared/bench-peers style, --save FILE.h5), runs the same workload
+// in-process, and prints ONE JSON line. I/O is outside the timed region, as it
+// is for the peers.
+//
+//   aptk_peer_runner nmf FILE.h5 --rank 8 --iters 200 [--solver hals|mu] [--targets a,b,...]
+//   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|lanczos|exact]
+//   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
+// Common: --threads N, --repeats R (medians reported).
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <iostream>
+#include <sstream>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+
+namespace {
+
+using nlohmann::json;
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+std::vector<double> parse_list(const std::string& s) {
+  std::vector<double> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(std::stod(item));
+  return out;
+}
+
+json nmf_workload(const std::string& file, int rank, int iters, const std::string& solver,
+                  const std::string& targets, int threads, int repeats) {
+  const aptk::h5::File f = aptk::h5::File::open(file);
+  const Eigen::MatrixXd X = f.read_matrix("/X");
+  aptk::NmfOptions o;
+  o.rank = rank;
+  o.solver = aptk::parse_nmf_solver(solver);
+  o.stop.max_iterations = iters;
+  o.stop.tolerance = 0;
+  o.threads = threads;
+  std::vector<double> times;
+  aptk::Factorization last;
+  for (int r = 0; r < repeats; ++r) {
+    last = aptk::nmf(X, o);
+    times.push_back(last.summary.total_seconds);
+  }
+  json j = {{"workload", "nmf"}, {"toolkit", "aptk"}, {"solver", "nmf-" + solver}, {"m", X.rows()},
+            {"n", X.cols()}, {"rank", rank}, {"iters", iters}, {"threads", threads},
+            {"median_s", median(times)}, {"all_s", times}, {"init_s", last.summary.init_seconds},
+            {"final_rel_err", last.relative_error(X)}};
+  json trace = json::array();
+  for (const auto& h : last.history) trace.push_back({h.iteration, h.seconds, h.relative_error});
+  j["trace_iter_s_err"] = trace;
+  json hits = json::array();
+  for (double t : parse_list(targets)) {
+    json hit = {{"target", t}, {"iter", nullptr}, {"s", nullptr}};
+    for (const auto& h : last.history)
+      if (h.relative_error <= t) {
+        hit["iter"] = h.iteration;
+        hit["s"] = h.seconds;
+        break;
+      }
+    hits.push_back(hit);
+  }
+  j["time_to_target"] = hits;
+  return j;
+}
+
+json svd_workload(const std::string& file, int k, int n_iter, const std::string& method, int oversampling,
+                  int threads, int repeats) {
+  const aptk::h5::File f = aptk::h5::File::open(file);
+  const Eigen::MatrixXd A = f.read_matrix("/A");
+  const Eigen::VectorXd s_true = f.read_vector("/s_true");
+  aptk::SvdOptions o;
+  o.rank = k;
+  o.method = aptk::parse_svd_method(method);
+  o.power_iterations = n_iter;
+  o.oversampling = oversampling;
+  o.threads = threads;
+  std::vector<double> times;
+  aptk::Factorization last;
+  for (int r = 0; r < repeats; ++r) {
+    aptk::Stopwatch clock;
+    last = aptk::truncated_svd(A, o);
+    times.push_back(clock.seconds());
+  }
+  const double opt = std::sqrt(s_true.tail(s_true.size() - k).squaredNorm() / A.squaredNorm());
+  const double err = last.relative_error(A);
+  const double sv_err =
+      ((last.singular_values - s_true.head(k)).cwiseAbs().array() / s_true.head(k).array()).maxCoeff();
+  return {{"workload", "svd"}, {"toolkit", "aptk"}, {"method", "svd-" + method}, {"m", A.rows()}, {"n", A.cols()},
+          {"k", k}, {"n_iter", n_iter}, {"oversampling", oversampling}, {"threads", threads},
+          {"median_s", median(times)}, {"all_s", times}, {"rel_err", err}, {"opt_rel_err", opt},
+          {"excess", err / opt - 1.0}, {"sv_rel_err", sv_err}};
+}
+
+json kmeans_workload(const std::string& file, int k, const std::string& init, const std::string& assign, int threads,
+                     int repeats, int max_iter, double tol) {
+  const aptk::h5::File f = aptk::h5::File::open(file);
+  const Eigen::MatrixXd X = f.read_matrix("/X");
+  aptk::KmeansOptions o;
+  o.clusters = k;
+  o.assign = aptk::parse_kmeans_assign(assign);
+  o.stop.max_iterations = max_iter;
+  o.stop.tolerance = tol;
+  o.threads = threads;
+  o.one_hot_w = false;
+  if (init == "file") {
+    o.init = aptk::KmeansInit::Custom;
+    o.initial_centers = f.read_matrix("/init_centers_kmeanspp");
+  } else {
+    o.init = aptk::parse_kmeans_init(init);
+  }
+  std::vector<double> times;
+  aptk::Factorization last;
+  for (int r = 0; r < repeats; ++r) {
+    last = aptk::kmeans(X, o);
+    times.push_back(last.summary.total_seconds);
+  }
+  double true_inertia = f.number_attribute("/", "true_partition_inertia").value_or(0.0);
+  return {{"workload", "kmeans"}, {"toolkit", "aptk"}, {"assign", last.summary.method}, {"init", init},
+          {"n", X.rows()}, {"d", X.cols()}, {"k", k}, {"threads", threads}, {"median_s", median(times)},
+          {"all_s", times}, {"n_iter", last.summary.iterations}, {"inertia", last.inertia},
+          {"inertia_over_true", true_inertia > 0 ? last.inertia / true_inertia : 0.0},
+          {"per_iter_s", (median(times) - last.summary.init_seconds) / std::max(1, last.summary.iterations)}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"aptk side of the peer benchmarks"};
+  app.allow_extras();
+  std::string workload, file, solver = "hals", method = "randomized", targets, init = "file", assign = "auto";
+  int rank = 8, iters = 200, k = 16, n_iter = 4, oversampling = 10, threads = 0, repeats = 3, max_iter = 300;
+  double tol = 1e-4;
+  app.add_option("workload", workload)->required();
+  app.add_option("file", file)->required();
+  app.add_option("--rank", rank);
+  app.add_option("--iters", iters);
+  app.add_option("--solver", solver);
+  app.add_option("--targets", targets);
+  app.add_option("--k", k);
+  app.add_option("--n-iter", n_iter);
+  app.add_option("--method", method);
+  app.add_option("--oversampling", oversampling);
+  app.add_option("--init", init);
+  app.add_option("--assign", assign);
+  app.add_option("--max-iter", max_iter);
+  app.add_option("--tol", tol);
+  app.add_option("--threads", threads);
+  app.add_option("--repeats", repeats);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    json j;
+    if (workload == "nmf")
+      j = nmf_workload(file, rank, iters, solver, targets, threads, repeats);
+    else if (workload == "svd")
+      j = svd_workload(file, k, n_iter, method, oversampling, threads, repeats);
+    else if (workload == "kmeans")
+      j = kmeans_workload(file, k, init, assign, threads, repeats, max_iter, tol);
+    else
+      throw aptk::InputError("unknown workload '" + workload + "'");
+    std::cout << j.dump() << std::endl;
+  } catch (const std::exception& e) {
+    std::cerr << "aptk_peer_runner: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

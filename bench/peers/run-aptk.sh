@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# TOOLKIT_RUN wrapper for ../shared/bench-peers/run_all.sh: gets
+#   <workload> <file.h5> <the peer's arguments...>
+# and runs aptk's side on the same file, printing one JSON line per variant.
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+runner="${APTK_PEER_RUNNER:-$here/../../build/bench/aptk_peer_runner}"
+workload="$1"; file="$2"; shift 2
+arg() {  # arg NAME DEFAULT: value of --NAME in the peer's arguments
+  local name="$1" def="$2"
+  set -- "${PEER_ARGS[@]}"
+  while [ $# -gt 0 ]; do
+    if [ "$1" = "--$name" ]; then echo "$2"; return; fi
+    shift
+  done
+  echo "$def"
+}
+PEER_ARGS=("$@")
+threads=$(arg threads 0)
+case "$workload" in
+  nmf)
+    # Targets: the peer's final errors are not known yet; report the whole trace.
+    "$runner" nmf "$file" --rank "$(arg rank 8)" --iters "$(arg iters 200)" --threads "$threads" --repeats 2 --solver hals
+    "$runner" nmf "$file" --rank "$(arg rank 8)" --iters "$(arg iters 200)" --threads "$threads" --repeats 2 --solver mu
+    ;;
+  svd)
+    for p in 10 16; do
+      "$runner" svd "$file" --k "$(arg k 16)" --n-iter "$(arg n-iter 4)" --oversampling $p --threads "$threads" --repeats 3
+    done
+    "$runner" svd "$file" --k "$(arg k 16)" --method lanczos --threads "$threads" --repeats 1
+    ;;
+  kmeans)
+    k="${PEER_ARGS[2]}"
+    for assign in hamerly gemm; do
+      "$runner" kmeans "$file" --k "$k" --init file --assign $assign --threads "$threads" --repeats 3
+    done
+    ;;
+  *) echo "run-aptk.sh: no aptk side for workload '$workload'" >&2; exit 0 ;;
+esac

@@ -1,0 +1,193 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "../test_util.h"
+#include "aptk/algorithms/brdf_fit.h"
+#include "aptk/algorithms/materials.h"
+#include "aptk/algorithms/matching.h"
+#include "aptk/algorithms/nnls.h"
+#include "aptk/core/error.h"
+#include "aptk/core/rng.h"
+#include "aptk/datasets/svbrdf.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+TEST(Nnls, KktConditionsHoldOnRandomProblems) {
+  for (unsigned seed = 1; seed <= 30; ++seed) {
+    const MatrixXd A = test::gaussian(40, 8, seed);
+    const VectorXd b = test::gaussian(40, 1, seed + 100);
+    const NnlsResult r = nnls(A, b);
+    ASSERT_TRUE(r.converged);
+    const VectorXd g = A.transpose() * (A * r.x - b);  // gradient of 1/2 ||Ax - b||^2
+    const double tol = 1e-10 * (A.norm() * b.norm() + 1);
+    for (int j = 0; j < 8; ++j) {
+      ASSERT_GE(r.x(j), 0.0);
+      if (r.x(j) > 0)
+        ASSERT_LT(std::fabs(g(j)), tol) << "seed " << seed;
+      else
+        ASSERT_GT(g(j), -tol) << "seed " << seed;
+    }
+  }
+}
+
+TEST(Nnls, RecoversAPlantedNonnegativeSolution) {
+  const MatrixXd A = test::uniform(50, 6, 3);
+  VectorXd x(6);
+  x << 0.5, 0, 1.5, 0, 0.2, 3;
+  const NnlsResult r = nnls(A, A * x);
+  EXPECT_LT((r.x - x).norm(), 1e-10);
+}
+
+BrdfSamples random_samples(const BrdfModel& model, const std::vector<double>& params, int n, unsigned seed) {
+  Rng rng(seed);
+  BrdfSamples s{Eigen::Matrix3Xd(3, n), Eigen::Matrix3Xd(3, n), Eigen::Matrix3Xd(3, n), {}};
+  for (int i = 0; i < n; ++i) {
+    for (auto* w : {&s.wi, &s.wo}) {
+      const double z = rng.uniform(0.15, 1.0), phi = rng.uniform(0, 2 * std::numbers::pi), r = std::sqrt(1 - z * z);
+      w->col(i) << r * std::cos(phi), r * std::sin(phi), z;
+    }
+    if (i % 4 == 0) s.wo.col(i) << -s.wi(0, i), -s.wi(1, i), s.wi(2, i);  // some mirror pairs sample the highlight
+    model.eval(params.data(), s.wi.col(i).data(), s.wo.col(i).data(), s.values.col(i).data());
+  }
+  return s;
+}
+
+struct Planted {
+  std::string model;
+  std::vector<double> params;
+};
+
+class FitRecovers : public ::testing::TestWithParam<Planted> {};
+
+TEST_P(FitRecovers, PlantedParametersFromNoiselessSamples) {
+  const BrdfModel model = BrdfModel::parse(GetParam().model);
+  const std::vector<double>& truth = GetParam().params;
+  const BrdfSamples s = random_samples(model, truth, 300, test::test_seed());
+  BrdfFitOptions o;
+  o.model = model;
+  o.starts = 6;
+  const BrdfFit f = fit_brdf(s, o);
+  ASSERT_EQ(f.params.size(), truth.size());
+  for (std::size_t i = 0; i < truth.size(); ++i)
+    EXPECT_NEAR(f.params[i], truth[i], 1e-6 * std::max(1.0, std::fabs(truth[i])))
+        << model.spec() << " parameter " << model.parameters()[i].name;
+  EXPECT_LT(f.rms, 1e-8);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Models, FitRecovers,
+    ::testing::Values(Planted{"lambertian+ward", {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}},
+                      Planted{"lambertian+cook-torrance", {0.3, 0.4, 0.5, 0.6, 0.5, 0.4, 0.25, 1.6}},
+                      Planted{"lambertian+blinn-phong-normalized", {0.2, 0.2, 0.6, 0.1, 0.1, 0.1, 40}},
+                      Planted{"lambertian+lafortune", {0.5, 0.3, 0.2, 0.8, 0.7, 0.6, -1.05, 12}},
+                      Planted{"ward-aniso", {0.3, 0.3, 0.3, 0.1, 0.35}}),
+    [](const auto& info) {
+      std::string n = info.param.model;
+      for (char& c : n)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      return n;
+    });
+
+TEST(BrdfFit, RobustLossIgnoresOutliers) {
+  const BrdfModel model = BrdfModel::parse("lambertian+ward");
+  const std::vector<double> truth{0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18};
+  BrdfSamples s = random_samples(model, truth, 300, 5);
+  for (int i = 0; i < 300; i += 37) s.values.col(i) *= 5.0;  // a few wild samples
+  BrdfFitOptions o;
+  o.model = model;
+  o.loss = FitLoss::Cauchy;
+  o.loss_scale = 0.01;
+  const BrdfFit robust = fit_brdf(s, o);
+  o.loss = FitLoss::Squared;
+  const BrdfFit plain = fit_brdf(s, o);
+  EXPECT_LT(std::fabs(robust.params[6] - 0.18), 0.2 * std::fabs(plain.params[6] - 0.18) + 1e-3);
+}
+
+TEST(BrdfFit, BadInputs) {
+  const BrdfModel model = BrdfModel::parse("lambertian+ward");
+  BrdfSamples s = random_samples(model, {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}, 2, 1);
+  BrdfFitOptions o;
+  o.model = model;
+  try {
+    fit_brdf(s, o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("too few samples"), std::string::npos) << e.what();
+  }
+  s = random_samples(model, {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}, 20, 1);
+  s.wi.col(3) *= 2.0;
+  EXPECT_THROW(fit_brdf(s, o), InputError);  // unnormalized
+  s = random_samples(model, {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}, 20, 1);
+  s.wo.col(4).z() *= -1;
+  EXPECT_THROW(fit_brdf(s, o), InputError);  // below the horizon
+  o.initial = {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 3.0};  // alpha outside [1e-3, 1]
+  EXPECT_THROW(fit_brdf(random_samples(model, {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}, 20, 1), o), InputError);
+}
+
+datasets::SvbrdfDataset small_dataset(bool overlay) {
+  datasets::SvbrdfOptions o;
+  o.width = 24;
+  o.height = 20;
+  o.lights = 20;
+  o.views = 3;
+  o.overlay = overlay;
+  return datasets::make_svbrdf(o);
+}
+
+TEST(SvbrdfFit, PerTexelFitsExplainTheirTexels) {
+  const auto ds = small_dataset(false);
+  Eigen::Matrix3Xd wi, wo;
+  svbrdf_sample_directions(ds.lights, ds.views, wi, wo);
+  const MatrixXd V = ds.data.matrix(2).cast<double>().topRows(40);
+  BrdfFitOptions o;
+  o.model = BrdfModel::parse("lambertian+ward");
+  o.starts = 2;
+  const SvbrdfFit f1 = fit_svbrdf(wi, wo, V, o, 1), f2 = fit_svbrdf(wi, wo, V, o, 2);
+  ASSERT_EQ(f1.params.rows(), 40);
+  EXPECT_EQ((f1.params - f2.params).norm(), 0.0);  // independent of the thread count
+  // Texels of the Ward material ("yellow paper") are fitted exactly.
+  for (Eigen::Index t = 0; t < 40; ++t)
+    if (ds.weights[std::size_t(t) * ds.weights.dim(2) + 1] == 1.0f) {
+      EXPECT_LT(f1.rms(t), 1e-5) << t;
+    }
+}
+
+TEST(Materials, LenschRecoversPlantedMaterials) {
+  const auto ds = small_dataset(false);
+  Eigen::Matrix3Xd wi, wo;
+  svbrdf_sample_directions(ds.lights, ds.views, wi, wo);
+  const MatrixXd V = ds.data.matrix(2).cast<double>();
+  LenschOptions o;
+  o.clusters = 3;
+  const LenschResult r = lensch_materials(wi, wo, V, o);
+  std::vector<int> truth;
+  const auto W = ds.weights.matrix(2);
+  for (Eigen::Index t = 0; t < W.rows(); ++t) {
+    Eigen::Index k;
+    W.row(t).maxCoeff(&k);
+    truth.push_back(int(k));
+  }
+  EXPECT_EQ(matched_accuracy(r.labels, 3, truth, 3), 1.0);
+  EXPECT_GE(r.weights.minCoeff(), 0.0);
+  // The projection reproduces the data closely (the clusters' BRDFs are Lafortune fits of other models).
+  EXPECT_LT(r.projection_rms.mean(), 0.05 * std::sqrt(V.squaredNorm() / double(V.size())));
+  for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective);
+}
+
+TEST(Matching, HungarianFindsTheBestAssignment) {
+  Eigen::MatrixXd c(3, 3);
+  c << 4, 1, 3, 2, 0, 5, 3, 2, 2;
+  const std::vector<int> m = min_cost_assignment(c);
+  EXPECT_EQ(c(0, m[0]) + c(1, m[1]) + c(2, m[2]), 5.0);  // 1 + 2 + 2
+  EXPECT_EQ(matched_accuracy({2, 2, 0, 1}, 3, {0, 0, 1, 2}, 3), 1.0);
+  EXPECT_EQ(matched_accuracy({0, 0, 0, 1}, 2, {0, 0, 1, 1}, 2), 0.75);
+}
+
+}  // namespace
+}  // namespace aptk
