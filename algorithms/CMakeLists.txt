@@ -1,5 +1,6 @@
 # aptk::algorithms: factorizations, tensor methods, clustering, fitting, H-matrices.
 add_library(aptk_algorithms
+  src/clustered_pca.cpp
   src/factorization.cpp
   src/factorization_io.cpp
   src/kmeans.cpp
@@ -7,9 +8,12 @@ add_library(aptk_algorithms
   src/matching.cpp
   src/materials.cpp
   src/nmf.cpp
+  src/multilinear.cpp
   src/nnls.cpp
   src/skinny_products.cpp
-  src/svd.cpp)
+  src/svd.cpp
+  src/tucker.cpp
+  src/tucker_out_of_core.cpp)
 add_library(aptk::algorithms ALIAS aptk_algorithms)
 set_target_properties(aptk_algorithms PROPERTIES EXPORT_NAME algorithms OUTPUT_NAME aptk_algorithms)
 target_include_directories(aptk_algorithms PUBLIC

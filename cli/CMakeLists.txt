@@ -9,7 +9,8 @@ add_executable(aptk
   main.cpp
   materials.cpp
   progress_bar.cpp
-  render.cpp)
+  render.cpp
+  tensor.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk)

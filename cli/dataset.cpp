@@ -1,9 +1,11 @@
 // aptk dataset: synthetic datasets with ground truth.
 #include <iostream>
+#include <sstream>
 
 #include "aptk/core.h"
 #include "aptk/datasets.h"
 #include "common.h"
+#include "progress_bar.h"
 #include "verbs.h"
 
 namespace aptk::cli {
@@ -39,6 +41,51 @@ void run_svbrdf(SvbrdfArgs& a) {
     std::cout << "wrote " << truth << "\n";
   }
 }
+struct TensorArgs {
+  std::string shape = "64,64,64", ranks = "8,8,8", axes, output;
+  double noise = 0;
+  std::uint64_t seed = 0;
+  bool float64 = false;
+  CommonFlags common;
+};
+
+std::vector<std::size_t> parse_sizes(const std::string& s, const std::string& flag) {
+  std::vector<std::size_t> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      const long x = std::stol(item, &used);
+      if (used != item.size() || x < 1) throw std::invalid_argument(item);
+      v.push_back(std::size_t(x));
+    } catch (const std::exception&) {
+      throw InputError(flag + " '" + s + "': '" + item + "' is not a positive integer");
+    }
+  }
+  return v;
+}
+
+void run_tensor(const TensorArgs& a) {
+  check_writable_output(a.output);
+  datasets::PlantedTuckerOptions o;
+  o.shape = parse_sizes(a.shape, "--shape");
+  o.ranks.clear();
+  for (auto r : parse_sizes(a.ranks, "--ranks")) o.ranks.push_back(int(r));
+  o.noise = a.noise;
+  o.seed = a.seed;
+  o.float32 = !a.float64;
+  o.axes = split_axes(a.axes);
+  ProgressBar bar(a.common.quiet);
+  const double floor = datasets::write_planted_tucker(a.output, o, bar.callback());
+  bar.finish();
+  if (a.common.json)
+    print_json({{"output", a.output}, {"shape", o.shape}, {"ranks", o.ranks}, {"noise_floor_rel_err", floor}});
+  else
+    std::cout << "wrote " << a.output << ": /T " << shape_to_string(o.shape) << ", planted ranks " << a.ranks
+              << ", noise floor " << floor << "\n";
+}
+
 }  // namespace
 
 void add_dataset_command(CLI::App& app) {
@@ -59,6 +106,18 @@ void add_dataset_command(CLI::App& app) {
   s->add_option("--seed", args->options.seed, "Random seed")->capture_default_str();
   add_common_flags(s, args->common, false);
   s->callback([args] { run_svbrdf(*args); });
+
+  auto t = std::make_shared<TensorArgs>();
+  CLI::App* ts = c->add_subcommand("tensor", "Planted Tucker tensor (core x factors + noise), streamed to disk");
+  ts->add_option("-o,--output", t->output, "Output HDF5 file (/T)")->required();
+  ts->add_option("--shape", t->shape, "Mode sizes")->capture_default_str();
+  ts->add_option("--ranks", t->ranks, "Planted ranks")->capture_default_str();
+  ts->add_option("--noise", t->noise, "||E|| / ||core||")->capture_default_str();
+  ts->add_option("--axes", t->axes, "Axis names, comma separated");
+  ts->add_option("--seed", t->seed, "Random seed")->capture_default_str();
+  ts->add_flag("--float64", t->float64, "Store float64 (default float32)");
+  add_common_flags(ts, t->common, false);
+  ts->callback([t] { run_tensor(*t); });
 }
 
 }  // namespace aptk::cli

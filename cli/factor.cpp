@@ -16,6 +16,7 @@ struct FactorArgs {
   std::string output;
   std::string method = "nmf";
   int rank = 0;
+  int clusters = 0;
   int iters = 0;          // 0: the method's default
   double tol = -1;        // < 0: the method's default
   double time_budget = 0;
@@ -45,14 +46,72 @@ Eigen::MatrixXd read_matrix_spec(const std::string& spec, const char* flag) {
   return h5::File::open(file).read_matrix(dataset);
 }
 
+void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
+  ClusteredPcaOptions o;
+  o.clusters = a.clusters;
+  o.rank = a.rank;
+  o.kmeans.restarts = a.restarts;
+  o.kmeans.seed = a.seed;
+  o.threads = a.common.threads;
+  o.progress = bar.callback();
+  const ClusteredPcaResult r = clustered_pca(data.X, o);
+  bar.finish();
+  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  {
+    AtomicOutput out(a.output);
+    h5::File f = h5::File::create(out.temporary_string());
+    Tensor<std::int64_t> labels({r.labels.size()});
+    for (std::size_t i = 0; i < r.labels.size(); ++i) labels[i] = r.labels[i];
+    f.write("/labels", labels);
+    f.write_matrix("/coefficients", r.coefficients);
+    Eigen::MatrixXd means(o.clusters, data.X.cols());
+    for (int c = 0; c < o.clusters; ++c) means.row(c) = r.means[std::size_t(c)];
+    f.write_matrix("/means", means);
+    for (int c = 0; c < o.clusters; ++c) f.write_matrix("/bases/" + std::to_string(c), r.bases[std::size_t(c)]);
+    f.set_attribute("/", "method", "cpca");
+    f.set_attribute("/", "relative_error", r.relative_error);
+    f.set_attribute("/", "storage", std::int64_t(r.storage));
+    f.set_attribute("/", "compression_ratio", double(data.X.size()) / double(r.storage));
+    f.set_attribute("/", "input", data.spec());
+    if (data.grid) f.set_attribute("/", "grid", std::vector<std::int64_t>{data.grid->first, data.grid->second});
+    for (const auto& [kk, v] : r.summary.options) f.set_attribute("/", "option." + kk, v);
+    write_provenance(f, "/", make_provenance(command_line(), {data.file}));
+    f.close();
+    out.commit();
+  }
+  std::vector<std::string> pictures;
+  if (!a.no_pictures && data.grid) {
+    const std::string labels = sibling_path(a.output, "labels.png");
+    write_png(labels, label_map(r.labels, a.clusters, data.grid->first, data.grid->second));
+    pictures.push_back(labels);
+  }
+  const double ratio = double(data.X.size()) / double(r.storage);
+  if (a.common.json) {
+    print_json({{"method", "cpca"}, {"clusters", a.clusters}, {"rank", a.rank}, {"relative_error", r.relative_error},
+                {"storage", r.storage}, {"compression_ratio", ratio}, {"seconds", r.summary.total_seconds},
+                {"output", a.output}, {"pictures", pictures}});
+  } else {
+    std::cout << r.summary.brief() << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+    std::cout << "wrote " << a.output << "\n";
+  }
+}
+
 void run_factor(const FactorArgs& a) {
   check_writable_output(a.output);
   DataMatrix data = load_data_matrix(a.input, a.row_axes);
   const Eigen::MatrixXd& X = data.X;
   const Eigen::Index limit = std::min(X.rows(), X.cols());
-  if (a.rank < 1 || a.rank > limit)
+  const int k = a.method == "kmeans" && a.clusters > 0 ? a.clusters : a.rank;
+  if (a.method == "kmeans") {
+    if (k < 1 || k > X.rows())
+      throw InputError(detail::concat("--clusters ", k, ": must be in 1..", X.rows(), " (the rows of ", data.spec(), ")"));
+  } else if (a.rank < 1 || a.rank > limit) {
     throw InputError(detail::concat("--rank ", a.rank, ": must be in 1..", limit, " for ", data.spec(), " (",
                                     X.rows(), " rows x ", X.cols(), " columns)"));
+  }
+  if (a.method == "cpca" && (a.clusters < 1 || a.clusters > X.rows()))
+    throw InputError(detail::concat("--clusters ", a.clusters, ": cpca needs 1..", X.rows(), " clusters"));
 
   ProgressBar bar(a.common.quiet);
   Factorization f;
@@ -93,7 +152,7 @@ void run_factor(const FactorArgs& a) {
     f = nmf(X, o);
   } else if (a.method == "kmeans") {
     KmeansOptions o;
-    o.clusters = a.rank;
+    o.clusters = k;
     o.assign = parse_kmeans_assign(a.assign);
     if (!a.init_centers.empty()) {
       o.init = KmeansInit::Custom;
@@ -109,8 +168,10 @@ void run_factor(const FactorArgs& a) {
     o.threads = a.common.threads;
     o.progress = bar.callback();
     f = kmeans(X, o);
+  } else if (a.method == "cpca") {
+    return run_cpca(a, data, bar);
   } else {
-    throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf or kmeans");
+    throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf, kmeans or cpca");
   }
   bar.finish();
   if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
@@ -142,7 +203,7 @@ void run_factor(const FactorArgs& a) {
     pictures.push_back(weights);
     if (!f.labels.empty()) {
       const std::string labels = sibling_path(a.output, "labels.png");
-      write_png(labels, label_map(f.labels, a.rank, h, w));
+      write_png(labels, label_map(f.labels, k, h, w));
       pictures.push_back(labels);
     }
   }
@@ -160,7 +221,7 @@ void run_factor(const FactorArgs& a) {
                         {"seconds", f.summary.total_seconds},
                         {"init_seconds", f.summary.init_seconds},
                         {"relative_error", rel},
-                        {"rank", a.rank},
+                        {"rank", k},
                         {"rows", X.rows()},
                         {"columns", X.cols()},
                         {"input", data.spec()},
@@ -188,10 +249,11 @@ void add_factor_command(CLI::App& app) {
       "Example: aptk factor --method nmf --rank 4 svbrdf.h5 -o nmf.h5");
   c->add_option("input", args->input, "IN.h5[:/dataset]")->required();
   c->add_option("-o,--output", args->output, "Output HDF5 file")->required();
-  c->add_option("-m,--method", args->method, "svd, pca, nmf or kmeans")
-      ->check(CLI::IsMember({"svd", "pca", "nmf", "kmeans"}))
+  c->add_option("-m,--method", args->method, "svd, pca, nmf, kmeans or cpca (clustered PCA)")
+      ->check(CLI::IsMember({"svd", "pca", "nmf", "kmeans", "cpca"}))
       ->capture_default_str();
-  c->add_option("-k,--rank,--clusters", args->rank, "Rank k (clusters for k-means)")->required();
+  c->add_option("-k,--rank", args->rank, "Rank k (per cluster for cpca)");
+  c->add_option("--clusters", args->clusters, "Clusters (k-means, cpca); k-means also takes --rank");
   c->add_option("--iters", args->iters, "Maximum iterations (NMF default 200, k-means 300)");
   c->add_option("--tol", args->tol, "Relative-improvement tolerance (default 1e-4)");
   c->add_option("--time-budget", args->time_budget, "Stop after this many seconds (0 = no limit)");

@@ -1,6 +1,7 @@
 # aptk::datasets: synthetic SVBRDFs and transport scenes with ground truth.
 add_library(aptk_datasets
-  src/svbrdf.cpp)
+  src/svbrdf.cpp
+  src/tensor.cpp)
 add_library(aptk::datasets ALIAS aptk_datasets)
 set_target_properties(aptk_datasets PROPERTIES EXPORT_NAME datasets OUTPUT_NAME aptk_datasets)
 target_include_directories(aptk_datasets PUBLIC

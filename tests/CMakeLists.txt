@@ -27,12 +27,13 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
     algorithms/test_svd.cpp
+    algorithms/test_tucker.cpp
   LIBS aptk::algorithms aptk::datasets)
 
 aptk_test(aptk_cli_tests
   SOURCES
     cli/test_cli.cpp
-  LIBS aptk::core aptk::datasets)
+  LIBS aptk::core aptk::datasets nlohmann_json::nlohmann_json)
 add_dependencies(aptk_cli_tests aptk)
 
 # h5py reads aptk's files as plain numpy arrays (skipped where h5py is missing).

@@ -132,12 +132,47 @@ json kmeans_workload(const std::string& file, int k, const std::string& init, co
           {"per_iter_s", (median(times) - last.summary.init_seconds) / std::max(1, last.summary.iterations)}};
 }
 
+json tucker_workload(const std::string& file, const std::string& ranks_text, int iters, int threads, int repeats) {
+  const aptk::h5::File f = aptk::h5::File::open(file);
+  const aptk::Tensor<double> T = f.read<double>("/T");
+  std::vector<int> ranks;
+  for (double v : parse_list(ranks_text)) ranks.push_back(int(v));
+  json out = {{"workload", "tucker"}, {"toolkit", "aptk"}, {"shape", T.shape()}, {"ranks", ranks},
+              {"threads", threads}, {"variants", json::object()}};
+  for (auto method : {aptk::TuckerMethod::Hosvd, aptk::TuckerMethod::StHosvd, aptk::TuckerMethod::Hooi}) {
+    aptk::TuckerOptions o;
+    o.method = method;
+    o.ranks = ranks;
+    o.stop.max_iterations = iters;
+    o.stop.tolerance = 0;
+    o.threads = threads;
+    std::vector<double> times;
+    aptk::TuckerResult r;
+    for (int k = 0; k < repeats; ++k) {
+      aptk::Stopwatch c;
+      r = aptk::tucker(T, o);
+      times.push_back(c.seconds());
+    }
+    const aptk::Tensor<double> R = r.model.reconstruct();
+    double e2 = 0, t2 = 0;
+    for (std::size_t i = 0; i < T.size(); ++i) {
+      e2 += (T[i] - R[i]) * (T[i] - R[i]);
+      t2 += T[i] * T[i];
+    }
+    out["variants"][std::string(to_string(method))] = {
+        {"median_s", median(times)}, {"all_s", times}, {"sweeps", r.summary.iterations},
+        {"rel_err", std::sqrt(e2 / t2)}};
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"aptk side of the peer benchmarks"};
   app.allow_extras();
-  std::string workload, file, solver = "hals", method = "randomized", targets, init = "file", assign = "auto";
+  std::string workload, file, solver = "hals", method = "randomized", targets, init = "file", assign = "auto",
+              ranks = "10,10,10";
   int rank = 8, iters = 200, k = 16, n_iter = 4, oversampling = 10, threads = 0, repeats = 3, max_iter = 300;
   double tol = 1e-4;
   app.add_option("workload", workload)->required();
@@ -156,6 +191,7 @@ int main(int argc, char** argv) {
   app.add_option("--tol", tol);
   app.add_option("--threads", threads);
   app.add_option("--repeats", repeats);
+  app.add_option("--ranks", ranks);
   CLI11_PARSE(app, argc, argv);
   try {
     json j;
@@ -163,6 +199,8 @@ int main(int argc, char** argv) {
       j = nmf_workload(file, rank, iters, solver, targets, threads, repeats);
     else if (workload == "svd")
       j = svd_workload(file, k, n_iter, method, oversampling, threads, repeats);
+    else if (workload == "tucker")
+      j = tucker_workload(file, ranks, iters == 200 ? 10 : iters, threads, repeats);
     else if (workload == "kmeans")
       j = kmeans_workload(file, k, init, assign, threads, repeats, max_iter, tol);
     else

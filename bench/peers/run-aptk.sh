@@ -29,6 +29,9 @@ case "$workload" in
     done
     "$runner" svd "$file" --k "$(arg k 16)" --method lanczos --threads "$threads" --repeats 1
     ;;
+  tucker)
+    "$runner" tucker "$file" --ranks "$(arg ranks 10,10,10)" --iters "$(arg iters 10)" --threads "$threads" --repeats 3
+    ;;
   kmeans)
     k="${PEER_ARGS[2]}"
     for assign in hamerly gemm; do

@@ -6,8 +6,12 @@
 #include <filesystem>
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "../test_util.h"
+#include "aptk/core/brdf_model.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/image.h"
 
 namespace aptk {
 namespace {
@@ -163,6 +167,185 @@ TEST_F(Cli, UnknownMethodIsAParseError) {
   EXPECT_NE(run_command(kAptk + " factor --method lda --rank 2 " + demo() + " -o " + file("o8.h5"), &out), 0);
   EXPECT_NE(out.find("--method"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(file("o8.h5")));
+}
+
+}  // namespace
+}  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliReflectance : public ::testing::Test {
+ protected:
+  test::TempDir dir;
+  std::string file(const std::string& n) const { return dir.file(n); }
+  std::string aptk(const std::string& args, int* rc = nullptr) const {
+    std::string out;
+    const int code = test::run_command(kAptk + " " + args, &out);
+    if (rc) *rc = code;
+    return out;
+  }
+};
+
+TEST_F(CliReflectance, FitPerTexelAndFromSamples) {
+  int rc = 0;
+  aptk("dataset svbrdf --width 8 --height 6 --lights 16 --views 3 --no-overlay -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  std::string out = aptk("fit --model ward --starts 1 --json -q " + file("s.h5") + " -o " + file("fit.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const h5::File f = h5::File::open(file("fit.h5"));
+  EXPECT_EQ(f.shape("/params"), (Shape{6, 8, 7}));
+  EXPECT_EQ(f.string_attribute("/params", "model").value(), "lambertian+ward");
+  EXPECT_TRUE(fs::exists(file("fit-params.png")));
+
+  // One BRDF's samples from a known model: the fit finds its parameters.
+  {
+    h5::File s = h5::File::create(file("samples.h5"));
+    const BrdfModel model = BrdfModel::parse("lambertian+ward");
+    const std::vector<double> p{0.3, 0.2, 0.1, 0.2, 0.2, 0.2, 0.25};
+    Tensor<double> wi({60, 3}), wo({60, 3}), v({60, 3});
+    for (std::size_t i = 0; i < 60; ++i) {
+      const double t = 0.1 + 1.2 * double(i % 10) / 10, u = 0.2 + 1.1 * double(i / 10) / 6;
+      const double a[3] = {std::sin(t), 0, std::cos(t)}, b[3] = {-std::sin(u) * 0.8, std::sin(u) * 0.6, std::cos(u)};
+      double rgb[3];
+      model.eval(p.data(), a, b, rgb);
+      for (std::size_t c = 0; c < 3; ++c) {
+        wi.at({i, c}) = a[c];
+        wo.at({i, c}) = b[c];
+        v.at({i, c}) = rgb[c];
+      }
+    }
+    s.write("/wi", wi);
+    s.write("/wo", wo);
+    s.write("/values", v);
+  }
+  out = aptk("fit --model ward --json -q " + file("samples.h5") + " -o " + file("one.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_NEAR(j["params"]["ward.alpha"].get<double>(), 0.25, 1e-6) << out;
+  EXPECT_NEAR(j["params"]["lambertian.rho_r"].get<double>(), 0.3, 1e-6) << out;
+  EXPECT_TRUE(fs::exists(file("one-sphere.png")));
+}
+
+TEST_F(CliReflectance, MaterialsClusterAndCompareWithKmeans) {
+  int rc = 0;
+  aptk("dataset svbrdf --width 20 --height 16 --lights 16 --views 3 --no-overlay -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  const std::string out = aptk("materials --clusters 3 --json -q " + file("s.h5") + " -o " + file("m.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("\"lensch_accuracy\": 1.0"), std::string::npos) << out;
+  EXPECT_NE(out.find("\"kmeans_accuracy\""), std::string::npos) << out;
+  for (const char* p : {"m-clusters.png", "m-weights.png", "m-spheres.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+}
+
+TEST_F(CliReflectance, RenderAndConvertTables) {
+  int rc = 0;
+  std::string out =
+      aptk("brdf resample --brdf lambertian+ward=0.3,0.3,0.3,0.2,0.2,0.2,0.1 -o " + file("w.binary"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("brdf convert " + file("w.binary") + " -o " + file("w.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("render sphere --brdf " + file("w.h5") + " --light 30,0 --size 64 -o " + file("w.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Image img = read_png(file("w.png"));
+  EXPECT_EQ(img.width, 64);
+  out = aptk("brdf albedo --brdf lambertian=0.5,0.5,0.5 --json", &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("\"energy_conserving_at_these_angles\": true"), std::string::npos) << out;
+}
+
+TEST_F(CliReflectance, BadInputsGiveOneLine) {
+  int rc = 0;
+  {
+    std::ofstream f(file("bad.binary"), std::ios::binary);
+    f << "not a merl file at all";
+  }
+  std::string out = aptk("brdf convert " + file("bad.binary") + " -o " + file("x.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("header"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("x.h5")));
+  out = aptk("render sphere --brdf lambertian=0.5,0.5 --light 0,0,1 -o " + file("s.png"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("takes 3 parameters, got 2"), std::string::npos) << out;
+  out = aptk("render sphere --brdf lambertian+ward=0.5,0.5,0.5,0.1,0.1,0.1,7 -o " + file("s.png"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("ward.alpha = 7 is outside its valid range"), std::string::npos) << out;
+  out = aptk("render sphere --brdf lambertian=0.5,0.5,0.5 --light up -o " + file("s.png"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--light 'up'"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("s.png")));
+}
+
+}  // namespace
+}  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliTensor : public ::testing::Test {
+ protected:
+  test::TempDir dir;
+  std::string file(const std::string& n) const { return dir.file(n); }
+  std::string aptk(const std::string& args, int* rc) const {
+    std::string out;
+    *rc = test::run_command(kAptk + " " + args, &out);
+    return out;
+  }
+};
+
+TEST_F(CliTensor, InCoreOutOfCoreAndReconstruct) {
+  int rc = 0;
+  std::string out = aptk("dataset tensor --shape 48,20,16 --ranks 4,3,3 --noise 0.01 --axes a,b,c -q -o " +
+                             file("t.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("tensor --ranks 4,3,3 --json -q " + file("t.h5") + " -o " + file("m.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const double in_core = nlohmann::json::parse(out)["relative_error"].get<double>();
+  EXPECT_LT(in_core, 0.02);
+  // A budget of 64 KiB streams the 48 x 20 x 16 tensor (120 KiB as float64) in row blocks.
+  out = aptk("tensor --ranks 4,3,3 --memory 64KiB --json -q " + file("t.h5") + " -o " + file("m2.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_TRUE(j["out_of_core"].get<bool>());
+  EXPECT_NEAR(j["relative_error"].get<double>(), in_core, 1e-9);
+  EXPECT_TRUE(fs::exists(file("m-spectra.png")));
+  out = aptk("reconstruct " + file("m.h5") + " --slice c=2 -o " + file("r.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(h5::File::open(file("r.h5")).shape("/T"), (Shape{48, 20}));
+  out = aptk("tensor --tol 0.05 -q " + file("t.h5") + " -o " + file("m3.h5"), &rc);
+  EXPECT_EQ(rc, 0) << out;
+}
+
+TEST_F(CliTensor, BadInputs) {
+  int rc = 0;
+  aptk("dataset tensor --shape 12,10,8 --ranks 2,2,2 -q -o " + file("t.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  std::string out = aptk("tensor --ranks 2,2 -q " + file("t.h5") + " -o " + file("m.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("has 3 modes"), std::string::npos) << out;
+  out = aptk("tensor --ranks 2,11,2 -q " + file("t.h5") + " -o " + file("m.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("rank 11 for mode 1 is outside 1..10"), std::string::npos) << out;
+  out = aptk("tensor --ranks 2,2,2 --memory 1KiB -q " + file("t.h5") + " -o " + file("m.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("too small for one row block"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("m.h5")));
+  aptk("tensor --ranks 2,2,2 -q " + file("t.h5") + " -o " + file("ok.h5"), &rc);
+  out = aptk("reconstruct " + file("ok.h5") + " --slice light=1 -o " + file("r.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("axis 'light' does not exist"), std::string::npos) << out;
+}
+
+TEST_F(CliTensor, ClusteredPca) {
+  int rc = 0;
+  aptk("dataset svbrdf --width 16 --height 12 --lights 8 --views 2 -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  const std::string out =
+      aptk("factor --method cpca --clusters 3 --rank 2 --json -q " + file("s.h5") + " -o " + file("c.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_GT(j["compression_ratio"].get<double>(), 1.0);
+  EXPECT_TRUE(fs::exists(file("c-labels.png")));
 }
 
 }  // namespace

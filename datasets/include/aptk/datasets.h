@@ -2,3 +2,4 @@
 #pragma once
 
 #include "aptk/datasets/svbrdf.h"
+#include "aptk/datasets/tensor.h"

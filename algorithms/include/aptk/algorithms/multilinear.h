@@ -1,0 +1,32 @@
+// Multilinear algebra on row-major tensors: mode-n products and the Gram
+// matrices of unfoldings, without forming the unfolding.
+//
+// A tensor T of shape (I_1, ..., I_N) is seen, for mode n, as (A, I_n, B) with
+// A = I_1 ... I_{n-1} and B = I_{n+1} ... I_N; every operation is a sequence of
+// BLAS-3 products on row-major slices, so no permuted copy is made.
+#pragma once
+
+#include <cstddef>
+
+#include <Eigen/Core>
+
+#include "aptk/core/tensor.h"
+
+namespace aptk {
+
+/// Y = T x_n M: every mode-n fibre multiplied by M (J x I_n); Y has I_n replaced by J.
+/// Axis names are kept.
+Tensor<double> mode_product(const Tensor<double>& T, const Eigen::MatrixXd& M, std::size_t mode);
+/// Y = T x_n M^T (the projection used by Tucker decompositions).
+Tensor<double> mode_product_transposed(const Tensor<double>& T, const Eigen::MatrixXd& M, std::size_t mode);
+/// G = T_(n) T_(n)^T (I_n x I_n), summed in a fixed order.
+Eigen::MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode);
+/// ||T||_F^2.
+double squared_norm(const Tensor<double>& T);
+
+/// Eigen-decomposition of a Gram matrix as singular values and leading left
+/// singular vectors: sigma_i = sqrt(lambda_i) in decreasing order, U = the
+/// first r eigenvectors, each with its largest-magnitude entry positive.
+void leading_singular_vectors(const Eigen::MatrixXd& gram, int r, Eigen::MatrixXd& U, Eigen::VectorXd& sigma);
+
+}  // namespace aptk

@@ -1,0 +1,84 @@
+// Tucker decompositions T ~ G x_1 U_1 x_2 U_2 ... x_N U_N (De Lathauwer, De Moor
+// and Vandewalle 2000), the N-mode SVD of TensorTextures.
+//
+//   Hosvd      U_n = leading left singular vectors of each unfolding T_(n) (eigenvectors of
+//              its Gram matrix), G = T x_n U_n^T for every n.
+//   StHosvd    sequentially truncated HOSVD (Vannieuwenhoven, Vandebril and Meerbergen 2012):
+//              modes in `mode_order`, each step computing U_n from the already truncated
+//              tensor and contracting it at once: cheaper, and as accurate in practice.
+//   Hooi       higher-order orthogonal iteration / Tucker-ALS from the ST-HOSVD start: for each
+//              mode, U_n = leading left singular vectors of (T x_{m != n} U_m^T)_(n); the
+//              core norm never decreases, so the error never exceeds the start's.
+//   Nonnegative  non-negative Tucker by multiplicative updates (Kim and Choi 2007) of the
+//              factors and the core for T >= 0, from the absolute ST-HOSVD factors.
+//
+// Ranks: given per mode, or chosen per mode from `tolerance`: the truncated (ST-)HOSVD
+// error obeys ||T - T_hat||^2 <= sum_n sum_{i > r_n} sigma_i^(n)^2, so each mode keeps
+// the fewest singular values whose discarded tail is <= tolerance^2 ||T||^2 / N, which
+// guarantees ||T - T_hat|| / ||T|| <= tolerance. Orthonormal factors give the error
+// exactly as sqrt(||T||^2 - ||G||^2) (computed explicitly when that cancels).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/h5file.h"
+#include "aptk/core/tensor.h"
+
+namespace aptk {
+
+enum class TuckerMethod { Hosvd, StHosvd, Hooi, Nonnegative };
+std::string_view to_string(TuckerMethod m) noexcept;
+TuckerMethod parse_tucker_method(std::string_view s);
+
+struct TuckerModel {
+  Tensor<double> core;                  ///< R_1 x ... x R_N
+  std::vector<Eigen::MatrixXd> factors; ///< U_n: I_n x R_n
+  std::vector<std::string> axes;        ///< Names of the modes (may be empty)
+
+  std::size_t order() const { return factors.size(); }
+  Shape shape() const;
+  Shape ranks() const { return core.shape(); }
+  /// Numbers stored: core plus factors.
+  std::size_t storage() const;
+  /// The whole approximation (beware of its size).
+  Tensor<double> reconstruct() const;
+  /// The approximation with some modes fixed: `fixed[n]` = index, or -1 to keep mode n.
+  Tensor<double> reconstruct_slice(const std::vector<long>& fixed) const;
+  /// One entry, in O(prod R_n) without reconstructing anything else.
+  double entry(const std::vector<std::size_t>& index) const;
+};
+
+struct TuckerOptions {
+  TuckerMethod method = TuckerMethod::StHosvd;
+  std::vector<int> ranks;          ///< One per mode; empty = choose from tolerance.
+  double tolerance = 0;            ///< Target relative error when ranks is empty (0 < tol < 1).
+  std::vector<std::size_t> mode_order;  ///< StHosvd: order of the modes (empty = 0, 1, ..., N-1).
+  StoppingRule stop{50, 1e-8, 0};  ///< Hooi / Nonnegative sweeps: relative improvement of the error.
+  int threads = 0;
+  ProgressCallback progress;
+
+  /// Throws InputError: ranks of the wrong length, a rank larger than its mode, ...
+  void validate(const Shape& shape) const;
+  OptionValues describe() const;
+};
+
+struct TuckerResult {
+  TuckerModel model;
+  std::vector<Eigen::VectorXd> singular_values;  ///< Per mode, all of them (from the first Gram of that mode).
+  double relative_error = 0;
+  std::vector<IterationRecord> history;
+  Summary summary;
+};
+
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& options);
+
+/// Ranks meeting a relative tolerance from per-mode singular values (the HOSVD bound).
+std::vector<int> ranks_for_tolerance(const std::vector<Eigen::VectorXd>& sigma, double norm2, double tolerance);
+
+/// On disk (docs/file-format.md, "Tucker models"): /core, /factors/<n>, /singular_values/<n>.
+void write_tucker(h5::File& file, const TuckerResult& r);
+TuckerModel read_tucker(const h5::File& file);
+
+}  // namespace aptk

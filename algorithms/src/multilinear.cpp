@@ -1,0 +1,175 @@
+#include "aptk/algorithms/multilinear.h"
+
+
+#include "aptk/core/error.h"
+
+#include <vector>
+
+namespace aptk {
+template <typename... A>
+std::string concat_error(const A&... a) { return detail::concat(a...); }
+}  // namespace aptk
+
+namespace aptk {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using RowMap = Eigen::Map<RowMatrix>;
+using ConstRowMap = Eigen::Map<const RowMatrix>;
+
+namespace {
+
+struct Split {
+  Index A, In, B;
+};
+
+Split split(const Shape& s, std::size_t mode) {
+  return {Index(shape_product(s, 0, mode)), Index(s[mode]), Index(shape_product(s, mode + 1))};
+}
+
+/// Y = T x_n M with M given as J x I_n (transposed = false) or I_n x J (true).
+Tensor<double> product(const Tensor<double>& T, const MatrixXd& M, std::size_t mode, bool transposed) {
+  APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
+  const Split p = split(T.shape(), mode);
+  const Index J = transposed ? M.cols() : M.rows();
+  APTK_CHECK((transposed ? M.rows() : M.cols()) == p.In, "matrix of ", M.rows(), "x", M.cols(), " for mode ", mode,
+             " of size ", p.In);
+  Shape ys = T.shape();
+  ys[mode] = std::size_t(J);
+  Tensor<double> Y(ys, T.axes());
+  if (p.B == 1) {  // last mode: Y (A x J) = T (A x I_n) M^T
+    ConstRowMap t(T.data(), p.A, p.In);
+    RowMap y(Y.data(), p.A, J);
+    if (transposed) y.noalias() = t * M;
+    else y.noalias() = t * M.transpose();
+    return Y;
+  }
+  if (p.A == 1) {  // first mode: Y (J x B) = M T (I_n x B)
+    ConstRowMap t(T.data(), p.In, p.B);
+    RowMap y(Y.data(), J, p.B);
+    if (transposed) y.noalias() = M.transpose() * t;
+    else y.noalias() = M * t;
+    return Y;
+  }
+  const MatrixXd Mj = transposed ? MatrixXd(M.transpose()) : M;  // J x I_n
+#pragma omp parallel for schedule(static) if (p.A > 1)
+  for (Index a = 0; a < p.A; ++a) {
+    ConstRowMap t(T.data() + a * p.In * p.B, p.In, p.B);
+    RowMap y(Y.data() + a * J * p.B, J, p.B);
+    y.noalias() = Mj * t;
+  }
+  return Y;
+}
+
+}  // namespace
+
+Tensor<double> mode_product(const Tensor<double>& T, const MatrixXd& M, std::size_t mode) {
+  return product(T, M, mode, false);
+}
+
+Tensor<double> mode_product_transposed(const Tensor<double>& T, const MatrixXd& M, std::size_t mode) {
+  return product(T, M, mode, true);
+}
+
+namespace {
+extern "C" {
+void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha, const double* a,
+            const int* lda, const double* beta, double* c, const int* ldc);
+void dsyevr_(const char* jobz, const char* range, const char* uplo, const int* n, double* a, const int* lda,
+             const double* vl, const double* vu, const int* il, const int* iu, const double* abstol, int* m, double* w,
+             double* z, const int* ldz, int* isuppz, double* work, const int* lwork, int* iwork, const int* liwork,
+             int* info);
+}
+
+/// G (lower) += beta-accumulated M^T M (trans = 'T', M is k x n column-major) or M M^T ('N', n x k).
+void syrk(MatrixXd& G, const double* M, int n, int k, int ld, char trans, double beta) {
+  const double alpha = 1.0;
+  const char uplo = 'L';
+  const int ldc = int(G.rows());
+  dsyrk_(&uplo, &trans, &n, &k, &alpha, M, &ld, &beta, G.data(), &ldc);
+}
+}  // namespace
+
+MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode) {
+  APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
+  const Split p = split(T.shape(), mode);
+  const int In = int(p.In);
+  MatrixXd G = MatrixXd::Zero(p.In, p.In);
+  if (p.A == 1) {
+    // T_(n) is the row-major I_n x B matrix, i.e. the column-major B x I_n matrix M: G = M^T M.
+    syrk(G, T.data(), In, int(p.B), int(p.B), 'T', 0.0);
+  } else if (p.B == 1) {
+    // Row-major A x I_n is the column-major I_n x A matrix M: G = M M^T.
+    syrk(G, T.data(), In, int(p.A), In, 'N', 0.0);
+  } else {
+    // Sum over the slices T_a (row-major I_n x B = column-major B x I_n). Slices are
+    // gathered side by side into panels wide enough for an efficient rank-k update.
+    const Index per_panel = std::max<Index>(1, Index(2048) / p.B);
+    MatrixXd S(p.In, std::min(p.A, per_panel) * p.B);
+    for (Index a0 = 0; a0 < p.A; a0 += per_panel) {
+      const Index a1 = std::min(p.A, a0 + per_panel);
+      if (a1 - a0 == 1 && p.B >= 2048) {
+        syrk(G, T.data() + a0 * p.In * p.B, In, int(p.B), int(p.B), 'T', 1.0);
+        continue;
+      }
+      const Index width = (a1 - a0) * p.B;
+#pragma omp parallel for schedule(static)
+      for (Index a = a0; a < a1; ++a)
+        S.middleCols((a - a0) * p.B, p.B) = ConstRowMap(T.data() + a * p.In * p.B, p.In, p.B);
+      syrk(G, S.data(), In, int(width), In, 'N', 1.0);
+    }
+  }
+  return G.selfadjointView<Eigen::Lower>();
+}
+
+double squared_norm(const Tensor<double>& T) {
+  return Eigen::Map<const Eigen::VectorXd>(T.data(), Index(T.size())).squaredNorm();
+}
+
+void leading_singular_vectors(const MatrixXd& gram, int r, MatrixXd& U, Eigen::VectorXd& sigma) {
+  const int n = int(gram.rows());
+  APTK_CHECK(r >= 0 && r <= n, "rank ", r, " of a ", n, "x", n, " Gram matrix");
+  // LAPACK's MRRR solver (dsyevr): all eigenvalues, then only the r leading vectors.
+  const char uplo = 'L';
+  const double abstol = 0, vl = 0, vu = 0;
+  int m = 0, info = 0, lwork = -1, liwork = -1, iwork_query = 0;
+  double work_query = 0;
+  std::vector<int> isuppz(std::size_t(2 * std::max(1, n)));
+  auto run = [&](char jobz, char range, int il, int iu, VectorXd& w, MatrixXd* z) {
+    MatrixXd A = gram;
+    w.resize(n);
+    const int ldz = std::max(1, n);
+    MatrixXd Z(z ? n : 1, z ? std::max(1, iu - il + 1) : 1);
+    lwork = -1;
+    liwork = -1;
+    dsyevr_(&jobz, &range, &uplo, &n, A.data(), &n, &vl, &vu, &il, &iu, &abstol, &m, w.data(), Z.data(), &ldz,
+            isuppz.data(), &work_query, &lwork, &iwork_query, &liwork, &info);
+    lwork = int(work_query);
+    liwork = iwork_query;
+    std::vector<double> work(std::size_t(std::max(1, lwork)));
+    std::vector<int> iwork(std::size_t(std::max(1, liwork)));
+    dsyevr_(&jobz, &range, &uplo, &n, A.data(), &n, &vl, &vu, &il, &iu, &abstol, &m, w.data(), Z.data(), &ldz,
+            isuppz.data(), work.data(), &lwork, iwork.data(), &liwork, &info);
+    if (info != 0) throw NumericalError(concat_error("eigen-decomposition of a Gram matrix failed (LAPACK info ", info, ")"));
+    if (z) *z = Z.leftCols(m);
+  };
+  VectorXd all;
+  run('N', 'A', 1, n, all, nullptr);
+  sigma = all.head(m).reverse().cwiseMax(0.0).cwiseSqrt();  // decreasing
+  U.resize(n, r);
+  if (r > 0) {
+    VectorXd w;
+    MatrixXd Z;
+    run('V', 'I', n - r + 1, n, w, &Z);  // ascending: the last column is the leading vector
+    U = Z.rowwise().reverse();
+  }
+  for (Index j = 0; j < U.cols(); ++j) {
+    Index i = 0;
+    U.col(j).cwiseAbs().maxCoeff(&i);
+    if (U(i, j) < 0) U.col(j) *= -1;
+  }
+}
+
+}  // namespace aptk

@@ -1,0 +1,386 @@
+#include "aptk/algorithms/tucker.h"
+
+#include <cmath>
+#include <numeric>
+
+#include "aptk/algorithms/multilinear.h"
+#include "aptk/core/error.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+std::string_view to_string(TuckerMethod m) noexcept {
+  switch (m) {
+    case TuckerMethod::Hosvd: return "hosvd";
+    case TuckerMethod::StHosvd: return "sthosvd";
+    case TuckerMethod::Hooi: return "hooi";
+    case TuckerMethod::Nonnegative: return "ntucker";
+  }
+  return "?";
+}
+
+TuckerMethod parse_tucker_method(std::string_view s) {
+  for (TuckerMethod m : {TuckerMethod::Hosvd, TuckerMethod::StHosvd, TuckerMethod::Hooi, TuckerMethod::Nonnegative})
+    if (to_string(m) == s) return m;
+  throw InputError(concat("tensor method '", s, "' is unknown; expected hosvd, sthosvd, hooi or ntucker"));
+}
+
+void TuckerOptions::validate(const Shape& shape) const {
+  const std::size_t N = shape.size();
+  if (N < 2) throw InputError(concat("a Tucker decomposition needs a tensor of order >= 2, got shape ", shape_to_string(shape)));
+  if (ranks.empty()) {
+    if (!(tolerance > 0 && tolerance < 1))
+      throw InputError(concat("TuckerOptions: give ranks or a tolerance in (0, 1); tolerance = ", tolerance));
+  } else {
+    if (ranks.size() != N)
+      throw InputError(concat("ranks ", ranks.size() == 0 ? "" : "", "have ", ranks.size(), " entries but the tensor of shape ",
+                              shape_to_string(shape), " has ", N, " modes"));
+    for (std::size_t n = 0; n < N; ++n)
+      if (ranks[n] < 1 || std::size_t(ranks[n]) > shape[n])
+        throw InputError(concat("rank ", ranks[n], " for mode ", n, " is outside 1..", shape[n], " (the mode's size)"));
+  }
+  if (!mode_order.empty()) {
+    std::vector<std::size_t> sorted = mode_order;
+    std::sort(sorted.begin(), sorted.end());
+    std::vector<std::size_t> expected(N);
+    std::iota(expected.begin(), expected.end(), 0);
+    if (sorted != expected) throw InputError(concat("TuckerOptions::mode_order must be a permutation of 0..", N - 1));
+  }
+  stop.validate("TuckerOptions::stop");
+}
+
+OptionValues TuckerOptions::describe() const {
+  std::string r;
+  for (int v : ranks) r += (r.empty() ? "" : ",") + std::to_string(v);
+  OptionValues v{{"method", std::string(to_string(method))}, {"ranks", r}, {"tolerance", concat(tolerance)},
+                 {"threads", std::to_string(threads)}};
+  stop.describe(v);
+  return v;
+}
+
+std::vector<int> ranks_for_tolerance(const std::vector<VectorXd>& sigma, double norm2, double tolerance) {
+  const double budget = tolerance * tolerance * norm2 / double(sigma.size());
+  std::vector<int> ranks;
+  for (const auto& s : sigma) {
+    // Smallest r with sum_{i > r} sigma_i^2 <= budget.
+    double tail = 0;
+    Index r = s.size();
+    while (r > 1 && tail + s(r - 1) * s(r - 1) <= budget) {
+      tail += s(r - 1) * s(r - 1);
+      --r;
+    }
+    ranks.push_back(int(r));
+  }
+  return ranks;
+}
+
+Shape TuckerModel::shape() const {
+  Shape s;
+  for (const auto& U : factors) s.push_back(std::size_t(U.rows()));
+  return s;
+}
+
+std::size_t TuckerModel::storage() const {
+  std::size_t n = core.size();
+  for (const auto& U : factors) n += std::size_t(U.size());
+  return n;
+}
+
+Tensor<double> TuckerModel::reconstruct() const {
+  return reconstruct_slice(std::vector<long>(factors.size(), -1));
+}
+
+Tensor<double> TuckerModel::reconstruct_slice(const std::vector<long>& fixed) const {
+  APTK_CHECK_EQ(fixed.size(), factors.size());
+  Tensor<double> Y = core;
+  Shape kept;
+  std::vector<std::string> kept_axes;
+  for (std::size_t n = 0; n < factors.size(); ++n) {
+    if (fixed[n] >= 0) {
+      if (fixed[n] >= factors[n].rows())
+        throw InputError(concat("index ", fixed[n], " on mode ", n, " is outside 0..", factors[n].rows() - 1));
+      Y = mode_product(Y, factors[n].row(fixed[n]), n);
+    } else {
+      Y = mode_product(Y, factors[n], n);
+      kept.push_back(std::size_t(factors[n].rows()));
+      if (axes.size() == factors.size()) kept_axes.push_back(axes[n]);
+    }
+  }
+  if (kept.empty()) kept.push_back(1);
+  return std::move(Y).reshaped(kept, kept_axes.size() == kept.size() ? kept_axes : std::vector<std::string>{});
+}
+
+double TuckerModel::entry(const std::vector<std::size_t>& index) const {
+  std::vector<long> f(index.begin(), index.end());
+  return reconstruct_slice(f)[0];
+}
+
+namespace {
+
+/// T x_m U_m^T for every m in `modes`, largest reduction first.
+Tensor<double> contract(const Tensor<double>& T, const std::vector<MatrixXd>& U, std::vector<std::size_t> modes) {
+  std::sort(modes.begin(), modes.end(), [&](std::size_t a, std::size_t b) {
+    return double(U[a].rows()) / double(U[a].cols()) > double(U[b].rows()) / double(U[b].cols());
+  });
+  if (modes.empty()) return T;
+  // The first product reads T directly: no copy of the (large) input.
+  Tensor<double> Y = mode_product_transposed(T, U[modes[0]], modes[0]);
+  for (std::size_t i = 1; i < modes.size(); ++i) Y = mode_product_transposed(Y, U[modes[i]], modes[i]);
+  return Y;
+}
+
+std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
+  std::vector<std::size_t> v;
+  for (std::size_t m = 0; m < N; ++m)
+    if (m != skip) v.push_back(m);
+  return v;
+}
+
+double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model) {
+  double e2 = std::max(0.0, norm2 - squared_norm(model.core));
+  if (e2 < 1e-12 * norm2 && T.size() <= (std::size_t(1) << 27)) {
+    const Tensor<double> R = model.reconstruct();
+    e2 = 0;
+    for (std::size_t i = 0; i < T.size(); ++i) e2 += (T[i] - R[i]) * (T[i] - R[i]);
+  }
+  return norm2 > 0 ? std::sqrt(e2 / norm2) : 0.0;
+}
+
+struct Sthosvd {
+  TuckerModel model;
+  std::vector<VectorXd> sigma;
+};
+
+Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, ProgressReporter& progress) {
+  const std::size_t N = T.order();
+  std::vector<std::size_t> order = o.mode_order;
+  if (order.empty()) {
+    order.resize(N);
+    std::iota(order.begin(), order.end(), 0);
+  }
+  Sthosvd r;
+  r.model.factors.resize(N);
+  r.sigma.resize(N);
+  r.model.axes = T.axes();
+  const double budget = o.tolerance * o.tolerance * norm2 / double(N);
+  // The first step reads T itself: a copy of a large tensor costs more than the step
+  // (fresh pages are expensive to fault in).
+  Tensor<double> Y;
+  const Tensor<double>* cur = &T;
+  std::size_t step = 0;
+  for (std::size_t n : order) {
+    MatrixXd U;
+    VectorXd s;
+    // With the rank given only its leading vectors are needed (all eigenvalues are kept).
+    leading_singular_vectors(unfolding_gram(*cur, n), o.ranks.empty() ? int(cur->dim(n)) : o.ranks[n], U, s);
+    r.sigma[n] = s;
+    int rank = o.ranks.empty() ? int(s.size()) : o.ranks[n];
+    if (o.ranks.empty()) {  // this step's own share of the error budget
+      double tail = 0;
+      Index k = s.size();
+      while (k > 1 && tail + s(k - 1) * s(k - 1) <= budget) {
+        tail += s(k - 1) * s(k - 1);
+        --k;
+      }
+      rank = int(k);
+    }
+    r.model.factors[n] = U.leftCols(rank);
+    Y = mode_product_transposed(*cur, r.model.factors[n], n);
+    cur = &Y;
+    progress.update(++step, concat("mode ", n, " rank ", rank));
+  }
+  r.model.core = std::move(Y);
+  return r;
+}
+
+}  // namespace
+
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) {
+  o.validate(T.shape());
+  if (const std::ptrdiff_t bad = T.first_non_finite(); bad >= 0)
+    throw InputError(concat("tensor entry ", bad, " is ", T[std::size_t(bad)], ", expected finite values"));
+  ThreadScope threads(o.threads);
+  Stopwatch clock;
+  const std::size_t N = T.order();
+  const double norm2 = squared_norm(T);
+  ProgressReporter progress(o.progress, "tucker-" + std::string(to_string(o.method)), N);
+  TuckerResult r;
+  r.summary.method = "tucker-" + std::string(to_string(o.method));
+  r.summary.status = Status::Success;
+
+  if (o.method == TuckerMethod::Hosvd) {
+    r.model.factors.resize(N);
+    r.model.axes = T.axes();
+    std::vector<MatrixXd> full(N);
+    r.singular_values.resize(N);
+    for (std::size_t n = 0; n < N; ++n) {
+      leading_singular_vectors(unfolding_gram(T, n), int(T.dim(n)), full[n], r.singular_values[n]);
+      progress.update(n + 1, concat("mode ", n));
+    }
+    const std::vector<int> ranks = o.ranks.empty() ? ranks_for_tolerance(r.singular_values, norm2, o.tolerance) : o.ranks;
+    for (std::size_t n = 0; n < N; ++n) r.model.factors[n] = full[n].leftCols(ranks[n]);
+    std::vector<std::size_t> modes(N);
+    std::iota(modes.begin(), modes.end(), 0);
+    r.model.core = contract(T, r.model.factors, modes);
+  } else {
+    Sthosvd start = st_hosvd(T, o, norm2, progress);
+    r.model = std::move(start.model);
+    r.singular_values = std::move(start.sigma);
+  }
+  r.relative_error = orthonormal_error(T, norm2, r.model);
+  r.history.push_back({0, r.relative_error * r.relative_error * norm2, r.relative_error, clock.seconds()});
+  r.summary.init_seconds = clock.seconds();
+
+  if (o.method == TuckerMethod::Hooi) {
+    ProgressReporter sweeps(o.progress, "hooi sweeps", std::size_t(o.stop.max_iterations));
+    r.summary.status = Status::NoConvergence;
+    r.summary.message = concat("reached max_iterations = ", o.stop.max_iterations);
+    for (int it = 1; it <= o.stop.max_iterations; ++it) {
+      Tensor<double> Y;
+      for (std::size_t n = 0; n < N; ++n) {
+        Y = contract(T, r.model.factors, all_but(N, n));
+        MatrixXd U;
+        VectorXd s;
+        leading_singular_vectors(unfolding_gram(Y, n), int(r.model.factors[n].cols()), U, s);
+        r.model.factors[n] = U;
+      }
+      r.model.core = mode_product_transposed(Y, r.model.factors[N - 1], N - 1);
+      const double prev = r.history.back().objective;
+      r.relative_error = orthonormal_error(T, norm2, r.model);
+      const double f = r.relative_error * r.relative_error * norm2;
+      r.history.push_back({it, f, r.relative_error, clock.seconds()});
+      r.summary.iterations = it;
+      if (!sweeps.update(std::size_t(it), concat("rel. error ", r.relative_error))) {
+        r.summary.status = Status::Cancelled;
+        r.summary.message = "cancelled";
+        break;
+      }
+      if (prev <= 0 || (prev - f) / prev < o.stop.tolerance) {
+        r.summary.status = Status::Success;
+        r.summary.message = concat("relative improvement ", prev > 0 ? (prev - f) / prev : 0.0, " < tolerance ",
+                                   o.stop.tolerance);
+        break;
+      }
+    }
+  } else if (o.method == TuckerMethod::Nonnegative) {
+    for (std::size_t i = 0; i < T.size(); ++i)
+      if (T[i] < 0)
+        throw InputError(concat("non-negative Tucker: tensor entry ", i, " is ", T[i], ", expected >= 0"));
+    for (auto& U : r.model.factors) U = U.cwiseAbs();
+    for (auto& v : r.model.core.storage()) v = std::fabs(v);
+    constexpr double kEps = 1e-16;
+    auto error2 = [&] {
+      std::vector<std::size_t> modes(N);
+      std::iota(modes.begin(), modes.end(), 0);
+      const Tensor<double> P = contract(T, r.model.factors, modes);  // <T, T_hat> = <P, G>
+      std::vector<MatrixXd> grams(N);
+      for (std::size_t m = 0; m < N; ++m) grams[m] = r.model.factors[m].transpose() * r.model.factors[m];
+      Tensor<double> Q = r.model.core;
+      for (std::size_t m = 0; m < N; ++m) Q = mode_product(Q, grams[m], m);
+      double cross = 0, quad = 0;
+      for (std::size_t i = 0; i < Q.size(); ++i) {
+        cross += P[i] * r.model.core[i];
+        quad += Q[i] * r.model.core[i];
+      }
+      return std::max(0.0, norm2 - 2 * cross + quad);
+    };
+    double f_prev = error2();
+    r.history.back() = {0, f_prev, std::sqrt(f_prev / norm2), clock.seconds()};
+    r.summary.status = Status::NoConvergence;
+    r.summary.message = concat("reached max_iterations = ", o.stop.max_iterations);
+    ProgressReporter sweeps(o.progress, "ntucker sweeps", std::size_t(o.stop.max_iterations));
+    for (int it = 1; it <= o.stop.max_iterations; ++it) {
+      for (std::size_t n = 0; n < N; ++n) {
+        std::vector<MatrixXd> grams(N);
+        for (std::size_t m = 0; m < N; ++m) grams[m] = r.model.factors[m].transpose() * r.model.factors[m];
+        const MatrixXd Gn = r.model.core.unfold(n);  // R_n x prod R_m
+        const MatrixXd num = contract(T, r.model.factors, all_but(N, n)).unfold(n) * Gn.transpose();
+        Tensor<double> Q = r.model.core;
+        for (std::size_t m : all_but(N, n)) Q = mode_product(Q, grams[m], m);
+        const MatrixXd den = r.model.factors[n] * (Q.unfold(n) * Gn.transpose());
+        r.model.factors[n].array() *= num.array() / (den.array() + kEps);
+      }
+      std::vector<std::size_t> modes(N);
+      std::iota(modes.begin(), modes.end(), 0);
+      const Tensor<double> num = contract(T, r.model.factors, modes);
+      Tensor<double> den = r.model.core;
+      for (std::size_t m = 0; m < N; ++m)
+        den = mode_product(den, MatrixXd(r.model.factors[m].transpose() * r.model.factors[m]), m);
+      for (std::size_t i = 0; i < den.size(); ++i) r.model.core[i] *= num[i] / (den[i] + kEps);
+      const double f = error2();
+      r.relative_error = std::sqrt(f / norm2);
+      r.history.push_back({it, f, r.relative_error, clock.seconds()});
+      r.summary.iterations = it;
+      if (!sweeps.update(std::size_t(it), concat("rel. error ", r.relative_error))) {
+        r.summary.status = Status::Cancelled;
+        break;
+      }
+      if (f_prev <= 0 || (f_prev - f) / f_prev < o.stop.tolerance) {
+        r.summary.status = Status::Success;
+        r.summary.message = concat("relative improvement below ", o.stop.tolerance);
+        break;
+      }
+      f_prev = f;
+    }
+  } else {
+    r.summary.message = concat("relative error ", r.relative_error);
+  }
+  r.summary.total_seconds = clock.seconds();
+  r.summary.threads_requested = o.threads;
+  r.summary.threads_used = ThreadScope::current();
+  r.summary.options = o.describe();
+  return r;
+}
+
+void write_tucker(h5::File& file, const TuckerResult& r) {
+  const TuckerModel& m = r.model;
+  Tensor<double> core = m.core;
+  file.write("/core", core);
+  for (std::size_t n = 0; n < m.factors.size(); ++n) {
+    const std::string ds = "/factors/" + std::to_string(n);
+    file.write_matrix(ds, m.factors[n]);
+    if (m.axes.size() == m.factors.size()) file.set_attribute(ds, "axis", m.axes[n]);
+    if (n < r.singular_values.size()) file.write_vector("/singular_values/" + std::to_string(n), r.singular_values[n]);
+  }
+  if (m.axes.size() == m.factors.size()) file.set_attribute("/", "axes", join_axes(m.axes));
+  std::vector<std::int64_t> shape, ranks;
+  for (auto v : m.shape()) shape.push_back(std::int64_t(v));
+  for (auto v : m.ranks()) ranks.push_back(std::int64_t(v));
+  file.set_attribute("/", "shape", shape);
+  file.set_attribute("/", "ranks", ranks);
+  file.set_attribute("/", "method", r.summary.method);
+  file.set_attribute("/", "relative_error", r.relative_error);
+  file.set_attribute("/", "storage", std::int64_t(m.storage()));
+  file.set_attribute("/", "compression_ratio", double(shape_product(m.shape())) / double(m.storage()));
+  file.set_attribute("/", "total_seconds", r.summary.total_seconds);
+  for (const auto& [k, v] : r.summary.options) file.set_attribute("/", "option." + k, v);
+  Eigen::MatrixXd hist(Index(r.history.size()), 4);
+  for (std::size_t i = 0; i < r.history.size(); ++i)
+    hist.row(Index(i)) << r.history[i].iteration, r.history[i].objective, r.history[i].relative_error,
+        r.history[i].seconds;
+  file.write_matrix("/history", hist);
+  file.set_attribute("/history", "columns", "iteration,objective,relative_error,seconds");
+}
+
+TuckerModel read_tucker(const h5::File& file) {
+  TuckerModel m;
+  if (!file.is_dataset("/core"))
+    throw InputError(concat("file '", file.path(), "' is not a Tucker model: it has no /core"));
+  m.core = file.read<double>("/core");
+  for (std::size_t n = 0; n < m.core.order(); ++n) {
+    const std::string ds = "/factors/" + std::to_string(n);
+    m.factors.push_back(file.read_matrix(ds));
+    if (m.factors.back().cols() != Index(m.core.dim(n)))
+      throw InputError(concat(file.where(ds), ": has ", m.factors.back().cols(), " columns but the core's mode ", n,
+                              " has ", m.core.dim(n)));
+  }
+  if (auto a = file.string_attribute("/", "axes")) m.axes = split_axes(*a);
+  if (m.axes.size() != m.factors.size()) m.axes.clear();
+  return m;
+}
+
+}  // namespace aptk

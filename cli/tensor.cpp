@@ -1,0 +1,261 @@
+// aptk tensor / aptk reconstruct: Tucker decompositions in and out of core.
+#include <cmath>
+#include <iostream>
+#include <sstream>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+namespace {
+
+struct TensorArgs {
+  std::string input, output, ranks, method = "sthosvd", memory, order, scratch;
+  double tol = 0;
+  int sweeps = 50;
+  bool no_pictures = false;
+  CommonFlags common;
+};
+
+std::vector<int> parse_ints(const std::string& s, const std::string& flag) {
+  std::vector<int> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stoi(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InputError(flag + " '" + s + "': '" + item + "' is not an integer");
+    }
+  }
+  return v;
+}
+
+Image slice_picture(const Tensor<double>& slice, double scale) {
+  // y, x [, channel]: gray or RGB, exposure scaled to `scale`.
+  const int h = int(slice.dim(0)), w = int(slice.dim(1)), c = slice.order() > 2 ? int(slice.dim(2)) : 1;
+  Image img(w, h, c == 3 ? 3 : 1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < img.channels; ++k)
+        img.at(x, y, k) = float(slice[(std::size_t(y) * w + x) * c + k] / scale);
+  return img;
+}
+
+void write_spectra(const std::string& path, const TuckerResult& r) {
+  std::vector<PlotSeries> series;
+  for (std::size_t n = 0; n < r.singular_values.size(); ++n) {
+    const auto& s = r.singular_values[n];
+    if (s.size() == 0 || !(s(0) > 0)) continue;
+    PlotSeries p;
+    p.label = (r.model.axes.size() == r.singular_values.size() ? r.model.axes[n] : "mode " + std::to_string(n)) +
+              " (rank " + std::to_string(r.model.factors[n].cols()) + ")";
+    for (Eigen::Index i = 0; i < s.size(); ++i) {
+      p.x.push_back(double(i + 1));
+      p.y.push_back(std::max(s(i) / s(0), 1e-17));
+    }
+    p.markers = s.size() <= 40;
+    series.push_back(p);
+  }
+  PlotOptions o;
+  o.title = r.summary.method.find("hosvd") != std::string::npos && r.summary.method.find("sthosvd") == std::string::npos
+                ? "Singular values of the mode unfoldings"
+                : "Singular values of each mode, as seen by its ST-HOSVD step";
+  o.x_label = "index";
+  o.y_label = "sigma_i / sigma_1";
+  o.log_y = true;
+  o.log_x = true;
+  write_png(path, plot(series, o));
+}
+
+void run_tensor(const TensorArgs& a) {
+  check_writable_output(a.output);
+  auto [file, dataset] = h5::parse_dataset_spec(a.input);
+  if (dataset.empty()) dataset = default_dataset(file);
+  TuckerOptions o;
+  o.method = parse_tucker_method(a.method);
+  if (!a.ranks.empty()) o.ranks = parse_ints(a.ranks, "--ranks");
+  o.tolerance = a.tol;
+  if (!a.ranks.empty() && a.tol > 0) throw InputError("give --ranks or --tol, not both");
+  if (!a.order.empty())
+    for (int v : parse_ints(a.order, "--order")) o.mode_order.push_back(std::size_t(std::max(v, 0)));
+  o.stop.max_iterations = a.sweeps;
+  o.threads = a.common.threads;
+  ProgressBar bar(a.common.quiet);
+  o.progress = bar.callback();
+
+  const h5::File in = h5::File::open(file);
+  const Shape shape = in.shape(dataset);
+  TuckerResult r;
+  std::optional<Tensor<double>> T;
+  bool streamed = false;
+  if (!a.memory.empty()) {
+    OutOfCoreOptions ooc;
+    ooc.memory_bytes = parse_byte_size(a.memory);
+    ooc.scratch_dir = a.scratch;
+    if (shape_product(shape) * sizeof(double) > ooc.memory_bytes / 2) {
+      r = tucker_out_of_core(in, dataset, o, ooc);
+      streamed = true;
+    }
+  }
+  if (!streamed) {
+    T = in.read<double>(dataset);
+    r = tucker(*T, o);
+  }
+  bar.finish();
+  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  {
+    AtomicOutput out(a.output);
+    h5::File f = h5::File::create(out.temporary_string());
+    write_tucker(f, r);
+    f.set_attribute("/", "input", file + ":" + dataset);
+    f.set_attribute("/", "out_of_core", std::int64_t(streamed));
+    write_provenance(f, "/", make_provenance(command_line(), {file}));
+    f.close();
+    out.commit();
+  }
+  std::vector<std::string> pictures;
+  if (!a.no_pictures) {
+    const std::string spectra = sibling_path(a.output, "spectra.png");
+    write_spectra(spectra, r);
+    pictures.push_back(spectra);
+    // Original against reconstruction for a few settings of the non-image axes.
+    const auto& ax = r.model.axes;
+    if (T && ax.size() >= 3 && ax[0] == "y" && ax[1] == "x") {
+      const std::size_t N = ax.size();
+      const bool rgb = ax.back() == "channel" && shape.back() == 3;
+      std::vector<Image> tiles;
+      const double scale = std::max(1e-12, T->values().empty() ? 1.0 : *std::max_element(T->values().begin(), T->values().end()));
+      for (int pick = 0; pick < 3; ++pick) {
+        std::vector<long> fixed(N, -1);
+        std::string label;
+        for (std::size_t n = 2; n < N; ++n) {
+          if (rgb && n == N - 1) continue;
+          fixed[n] = long((pick * (shape[n] - 1)) / 2);
+          label += (label.empty() ? "" : " ") + ax[n] + "=" + std::to_string(fixed[n]);
+        }
+        const Tensor<double> rec = r.model.reconstruct_slice(fixed);
+        // The original slice, gathered from the tensor.
+        Tensor<double> orig(rec.shape());
+        const Shape strides = T->strides();
+        const std::size_t H = shape[0], W = shape[1], C = rgb ? 3 : 1;
+        for (std::size_t y = 0; y < H; ++y)
+          for (std::size_t x = 0; x < W; ++x)
+            for (std::size_t c = 0; c < C; ++c) {
+              std::size_t off = y * strides[0] + x * strides[1];
+              for (std::size_t n = 2; n < N; ++n) off += (fixed[n] >= 0 ? std::size_t(fixed[n]) : c) * strides[n];
+              orig[(y * W + x) * C + c] = (*T)[off];
+            }
+        tiles.push_back(with_caption(upscale(slice_picture(orig, scale), 2), "original " + label));
+        tiles.push_back(with_caption(upscale(slice_picture(rec, scale), 2), "Tucker"));
+      }
+      const std::string rec = sibling_path(a.output, "reconstruction.png");
+      PngOptions po;
+      po.srgb = true;
+      write_png(rec, montage(tiles, 2, 6, 1.0f), po);
+      pictures.push_back(rec);
+    }
+  }
+  std::vector<std::size_t> ranks;
+  for (auto v : r.model.ranks()) ranks.push_back(v);
+  nlohmann::json j = {{"method", r.summary.method}, {"ranks", ranks}, {"relative_error", r.relative_error},
+                      {"seconds", r.summary.total_seconds}, {"sweeps", r.summary.iterations},
+                      {"storage", r.model.storage()},
+                      {"compression_ratio", double(shape_product(shape)) / double(r.model.storage())},
+                      {"out_of_core", streamed}, {"output", a.output}, {"pictures", pictures}};
+  if (a.common.json) {
+    print_json(j);
+  } else {
+    std::cout << r.summary.brief() << "\n" << "ranks " << nlohmann::json(ranks).dump() << ", relative error "
+              << r.relative_error << ", compression " << j["compression_ratio"].get<double>() << "x\n";
+    std::cout << "wrote " << a.output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+struct ReconstructArgs {
+  std::string model, output, slice;
+  CommonFlags common;
+};
+
+void run_reconstruct(const ReconstructArgs& a) {
+  check_writable_output(a.output);
+  const h5::File f = h5::File::open(a.model);
+  const TuckerModel m = read_tucker(f);
+  std::vector<long> fixed(m.order(), -1);
+  if (!a.slice.empty()) {
+    std::stringstream ss(a.slice);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      const auto eq = item.find('=');
+      if (eq == std::string::npos) throw InputError("--slice '" + a.slice + "': expected axis=index,...");
+      const std::string name = item.substr(0, eq);
+      std::size_t n = m.order();
+      for (std::size_t k = 0; k < m.axes.size(); ++k)
+        if (m.axes[k] == name) n = k;
+      if (n == m.order()) {
+        try {
+          n = std::stoul(name);
+        } catch (const std::exception&) {
+          n = m.order();
+        }
+      }
+      if (n >= m.order())
+        throw InputError("--slice: axis '" + name + "' does not exist; the model's axes are '" +
+                         (m.axes.empty() ? std::string("0..") + std::to_string(m.order() - 1) : join_axes(m.axes)) + "'");
+      fixed[n] = std::stol(item.substr(eq + 1));
+    }
+  }
+  const Tensor<double> R = m.reconstruct_slice(fixed);
+  {
+    AtomicOutput out(a.output);
+    h5::File o = h5::File::create(out.temporary_string());
+    o.write("/T", R);
+    o.set_attribute("/", "slice", a.slice);
+    write_provenance(o, "/", make_provenance(command_line(), {a.model}));
+    o.close();
+    out.commit();
+  }
+  if (a.common.json)
+    print_json({{"output", a.output}, {"shape", R.shape()}});
+  else
+    std::cout << "wrote " << a.output << ": " << R.shape_string() << "\n";
+}
+
+}  // namespace
+
+void add_tensor_commands(CLI::App& app) {
+  auto a = std::make_shared<TensorArgs>();
+  CLI::App* c = app.add_subcommand("tensor", "Tucker decomposition (HOSVD, ST-HOSVD, HOOI, non-negative), in or out of core");
+  c->footer("Ranks per mode (--ranks 16,8,8,3) or a target relative error (--tol 1e-3). With --memory SIZE a\n"
+            "dataset larger than the budget is streamed from the file in row blocks. Writes the core, the factors\n"
+            "and the singular values, OUT-spectra.png, and for y,x,... data OUT-reconstruction.png.");
+  c->add_option("input", a->input, "IN.h5[:/dataset]")->required();
+  c->add_option("-o,--output", a->output, "Output model (HDF5)")->required();
+  c->add_option("--ranks", a->ranks, "Ranks per mode, comma separated");
+  c->add_option("--tol", a->tol, "Target relative error (instead of --ranks)");
+  c->add_option("--method", a->method, "hosvd, sthosvd, hooi or ntucker")->capture_default_str();
+  c->add_option("--order", a->order, "ST-HOSVD mode order, e.g. 2,0,1");
+  c->add_option("--sweeps", a->sweeps, "HOOI / ntucker sweeps at most")->capture_default_str();
+  c->add_option("--memory", a->memory, "Memory budget, e.g. 2GiB: stream the data when it does not fit");
+  c->add_option("--scratch", a->scratch, "Folder for spilled intermediates (default: system temp)");
+  c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
+  add_common_flags(c, a->common);
+  c->callback([a] { run_tensor(*a); });
+
+  auto r = std::make_shared<ReconstructArgs>();
+  CLI::App* rc = app.add_subcommand("reconstruct", "Reconstruct a Tucker model, whole or a slice");
+  rc->add_option("model", r->model, "MODEL.h5 from aptk tensor")->required();
+  rc->add_option("--slice", r->slice, "Fixed indices, e.g. light=3,view=2 (axis names or mode numbers)");
+  rc->add_option("-o,--output", r->output, "Output HDF5 (/T)")->required();
+  add_common_flags(rc, r->common, false);
+  rc->callback([r] { run_reconstruct(*r); });
+}
+
+}  // namespace aptk::cli

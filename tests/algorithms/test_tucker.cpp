@@ -1,0 +1,240 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "../test_util.h"
+#include "aptk/algorithms/clustered_pca.h"
+#include "aptk/algorithms/multilinear.h"
+#include "aptk/algorithms/tucker.h"
+#include "aptk/algorithms/tucker_out_of_core.h"
+#include "aptk/core/error.h"
+#include "aptk/datasets/tensor.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+
+Tensor<double> planted(Shape shape, std::vector<int> ranks, double noise, unsigned seed = 3) {
+  datasets::PlantedTuckerOptions o;
+  o.shape = shape;
+  o.ranks = ranks;
+  o.noise = noise;
+  o.seed = seed;
+  return datasets::planted_tucker(o);
+}
+
+double rel_diff(const Tensor<double>& a, const Tensor<double>& b) {
+  double d = 0, n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    d += (a[i] - b[i]) * (a[i] - b[i]);
+    n += b[i] * b[i];
+  }
+  return std::sqrt(d / n);
+}
+
+TEST(Multilinear, ModeProductAndGramMatchTheUnfoldings) {
+  Tensor<double> T({4, 5, 6, 3});
+  for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::sin(0.37 * double(i)) + 0.1 * double(i % 7);
+  for (std::size_t n = 0; n < 4; ++n) {
+    const MatrixXd M = test::gaussian(7, Eigen::Index(T.dim(n)), unsigned(n + 1));
+    const Tensor<double> Y = mode_product(T, M, n);
+    EXPECT_LT((Y.unfold(n) - M * T.unfold(n)).norm(), 1e-12) << n;
+    const MatrixXd U = T.unfold(n);
+    EXPECT_LT((unfolding_gram(T, n) - U * U.transpose()).norm(), 1e-10) << n;
+    EXPECT_LT((mode_product_transposed(T, M.transpose(), n).unfold(n) - M * U).norm(), 1e-12);
+  }
+}
+
+class TuckerMethods : public ::testing::TestWithParam<TuckerMethod> {};
+
+TEST_P(TuckerMethods, RecoverPlantedTuckerTensorsExactly) {
+  const Tensor<double> T = planted({20, 16, 12}, {4, 3, 5}, 0.0);
+  TuckerOptions o;
+  o.method = GetParam();
+  o.ranks = {4, 3, 5};
+  const TuckerResult r = tucker(T, o);
+  EXPECT_LT(r.relative_error, 1e-12);
+  EXPECT_LT(rel_diff(r.model.reconstruct(), T), 1e-12);
+  for (const auto& U : r.model.factors)
+    EXPECT_LT((U.transpose() * U - MatrixXd::Identity(U.cols(), U.cols())).norm(), 1e-12);
+}
+
+INSTANTIATE_TEST_SUITE_P(Orthogonal, TuckerMethods,
+                         ::testing::Values(TuckerMethod::Hosvd, TuckerMethod::StHosvd, TuckerMethod::Hooi),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST(Tucker, HooiIsNeverWorseThanHosvd) {
+  for (unsigned seed : {1u, 2u, 3u}) {
+    const Tensor<double> T = planted({18, 15, 14}, {6, 6, 6}, 0.5, seed);
+    TuckerOptions o;
+    o.ranks = {4, 3, 5};
+    o.method = TuckerMethod::Hosvd;
+    const double hosvd = tucker(T, o).relative_error;
+    o.method = TuckerMethod::Hooi;
+    const TuckerResult h = tucker(T, o);
+    EXPECT_LE(h.relative_error, hosvd * (1 + 1e-12)) << seed;
+    for (std::size_t i = 1; i < h.history.size(); ++i)
+      EXPECT_LE(h.history[i].relative_error, h.history[i - 1].relative_error * (1 + 1e-12));
+  }
+}
+
+TEST(Tucker, ToleranceIsMet) {
+  const Tensor<double> T = planted({24, 20, 16}, {8, 8, 8}, 0.05);
+  for (TuckerMethod m : {TuckerMethod::Hosvd, TuckerMethod::StHosvd})
+    for (double tol : {0.3, 0.1, 0.03}) {
+      TuckerOptions o;
+      o.method = m;
+      o.tolerance = tol;
+      const TuckerResult r = tucker(T, o);
+      EXPECT_LE(r.relative_error, tol) << to_string(m) << " tol " << tol;
+      // And the ranks are not wasteful: each rank minus one would break the per-mode budget.
+      EXPECT_LT(r.model.storage(), T.size());
+    }
+}
+
+TEST(Tucker, SlicesAndEntriesMatchTheFullReconstruction) {
+  Tensor<double> T = planted({6, 5, 4, 3}, {2, 2, 2, 2}, 0.1);
+  T.set_axes({"y", "x", "light", "channel"});
+  TuckerOptions o;
+  o.ranks = {3, 3, 2, 2};
+  const TuckerResult r = tucker(T, o);
+  const Tensor<double> full = r.model.reconstruct();
+  const Tensor<double> slice = r.model.reconstruct_slice({-1, -1, 2, -1});
+  ASSERT_EQ(slice.shape(), (Shape{6, 5, 3}));
+  EXPECT_EQ(slice.axes(), (std::vector<std::string>{"y", "x", "channel"}));
+  for (std::size_t y = 0; y < 6; ++y)
+    for (std::size_t c = 0; c < 3; ++c) EXPECT_NEAR(slice.at({y, 1, c}), full.at({y, 1, 2, c}), 1e-13);
+  EXPECT_NEAR(r.model.entry({5, 4, 3, 2}), full.at({5, 4, 3, 2}), 1e-13);
+}
+
+TEST(Tucker, NonnegativeTuckerKeepsSignsAndDescends) {
+  Tensor<double> T = planted({12, 10, 8}, {3, 3, 3}, 0.0);
+  for (auto& v : T.storage()) v = std::fabs(v);
+  TuckerOptions o;
+  o.method = TuckerMethod::Nonnegative;
+  o.ranks = {3, 3, 3};
+  o.stop.max_iterations = 60;
+  o.stop.tolerance = 0;
+  const TuckerResult r = tucker(T, o);
+  for (const auto& U : r.model.factors) EXPECT_GE(U.minCoeff(), 0.0);
+  for (double v : r.model.core.values()) EXPECT_GE(v, 0.0);
+  for (std::size_t i = 1; i < r.history.size(); ++i)
+    EXPECT_LE(r.history[i].objective, r.history[i - 1].objective * (1 + 1e-10)) << i;
+  Tensor<double> neg = T;
+  neg[3] = -1;
+  EXPECT_THROW(tucker(neg, o), InputError);
+}
+
+TEST(Tucker, BadInputs) {
+  const Tensor<double> T = planted({6, 5, 4}, {2, 2, 2}, 0.0);
+  TuckerOptions o;
+  o.ranks = {2, 2};
+  EXPECT_THROW(tucker(T, o), InputError);  // too short
+  o.ranks = {2, 2, 2, 2};
+  EXPECT_THROW(tucker(T, o), InputError);  // too long
+  o.ranks = {2, 7, 2};
+  try {
+    tucker(T, o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("rank 7 for mode 1 is outside 1..5"), std::string::npos) << e.what();
+  }
+  o.ranks.clear();
+  EXPECT_THROW(tucker(T, o), InputError);  // neither ranks nor tolerance
+}
+
+class OutOfCore : public ::testing::TestWithParam<TuckerMethod> {};
+
+TEST_P(OutOfCore, EqualsInCoreStreamedInManyBlocks) {
+  test::TempDir dir;
+  const std::string path = dir.file("t.h5");
+  const Tensor<double> T = planted({40, 12, 10}, {5, 4, 3}, 0.2);
+  {
+    h5::File f = h5::File::create(path);
+    h5::WriteOptions wo;
+    wo.compress_above_bytes = 0;  // chunked like large data
+    wo.chunk_bytes = 4096;
+    f.write("/T", T, wo);
+  }
+  TuckerOptions o;
+  o.method = GetParam();
+  o.ranks = {5, 4, 3};
+  o.mode_order = {1, 2, 0};  // the out-of-core default order
+  o.stop.max_iterations = 5;
+  o.stop.tolerance = 0;
+  const TuckerResult in = tucker(T, o);
+  OutOfCoreOptions ooc;
+  ooc.memory_bytes = 4 * 12 * 10 * 8 * 3;  // three rows per block: 14 blocks
+  const h5::File f = h5::File::open(path);
+  const TuckerResult out = tucker_out_of_core(f, "/T", o, ooc);
+  EXPECT_LT(rel_diff(out.model.reconstruct(), in.model.reconstruct()), 1e-10);
+  EXPECT_NEAR(out.relative_error, in.relative_error, 1e-10);
+  ooc.memory_bytes = 100;
+  try {
+    tucker_out_of_core(f, "/T", o, ooc);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("too small for one row block"), std::string::npos) << e.what();
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, OutOfCore,
+                         ::testing::Values(TuckerMethod::Hosvd, TuckerMethod::StHosvd, TuckerMethod::Hooi),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST(OutOfCore, SpillsIntermediatesThatDoNotFit) {
+  test::TempDir dir;
+  const std::string path = dir.file("t.h5");
+  const Tensor<double> T = planted({60, 20, 16}, {3, 18, 3}, 0.1);
+  {
+    h5::File f = h5::File::create(path);
+    f.write("/T", T);
+  }
+  TuckerOptions o;
+  o.method = TuckerMethod::StHosvd;
+  o.ranks = {3, 18, 3};
+  o.mode_order = {1, 2, 0};
+  OutOfCoreOptions ooc;
+  ooc.memory_bytes = 60 * 18 * 16 * 8;  // the first intermediate (60 x 18 x 16) needs twice this
+  ooc.scratch_dir = dir.path().string();
+  const TuckerResult out = tucker_out_of_core(h5::File::open(path), "/T", o, ooc);
+  const TuckerResult in = tucker(T, o);
+  EXPECT_LT(rel_diff(out.model.reconstruct(), in.model.reconstruct()), 1e-10);
+  std::size_t left = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) left += e.path() != path;
+  EXPECT_EQ(left, 0u) << "scratch files were not removed";
+}
+
+TEST(ClusteredPca, PlantedClustersAreReconstructedExactly) {
+  // Three clusters, each in its own rank-2 affine subspace, far apart.
+  const int per = 60, n = 30;
+  MatrixXd X(3 * per, n);
+  for (int c = 0; c < 3; ++c) {
+    const MatrixXd basis = test::gaussian(2, n, unsigned(10 + c));
+    const MatrixXd coeff = test::gaussian(per, 2, unsigned(20 + c));
+    const Eigen::RowVectorXd mean = 50.0 * test::gaussian(1, n, unsigned(30 + c));
+    X.middleRows(c * per, per) = (coeff * basis).rowwise() + mean;
+  }
+  ClusteredPcaOptions o;
+  o.clusters = 3;
+  o.rank = 2;
+  o.kmeans.restarts = 3;
+  const ClusteredPcaResult r = clustered_pca(X, o);
+  EXPECT_LT(r.relative_error, 1e-10);
+  EXPECT_LT((r.reconstruct() - X).norm() / X.norm(), 1e-10);
+  EXPECT_EQ(r.storage, std::size_t(3 * per * 3 + 3 * 3 * n));
+  o.rank = 1;
+  EXPECT_GT(clustered_pca(X, o).relative_error, 1e-3);
+}
+
+TEST(OutOfCore, ByteSizes) {
+  EXPECT_EQ(parse_byte_size("2GiB"), std::size_t(2) << 30);
+  EXPECT_EQ(parse_byte_size("512M"), std::size_t(512) << 20);
+  EXPECT_EQ(parse_byte_size("1000"), 1000u);
+  EXPECT_THROW(parse_byte_size("lots"), InputError);
+  EXPECT_THROW(parse_byte_size("3 parsecs"), InputError);
+}
+
+}  // namespace
+}  // namespace aptk
