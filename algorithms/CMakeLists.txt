@@ -3,6 +3,11 @@ add_library(aptk_algorithms
   src/clustered_pca.cpp
   src/factorization.cpp
   src/factorization_io.cpp
+  src/hmatrix/cluster_tree.cpp
+  src/hmatrix/hmatrix.cpp
+  src/hmatrix/hmatrix_io.cpp
+  src/hmatrix/kernels.cpp
+  src/hmatrix/low_rank.cpp
   src/kmeans.cpp
   src/brdf_fit.cpp
   src/matching.cpp

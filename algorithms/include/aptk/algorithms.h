@@ -5,6 +5,7 @@
 #include "aptk/algorithms/clustered_pca.h"
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/factorization_io.h"
+#include "aptk/algorithms/hmatrix.h"
 #include "aptk/algorithms/kmeans.h"
 #include "aptk/algorithms/matching.h"
 #include "aptk/algorithms/multilinear.h"

@@ -1,0 +1,8 @@
+// H-matrices: cluster trees, low-rank blocks (ACA, ACA+, SVD, randomized), products, files.
+#pragma once
+
+#include "aptk/algorithms/hmatrix/cluster_tree.h"
+#include "aptk/algorithms/hmatrix/hmatrix.h"
+#include "aptk/algorithms/hmatrix/hmatrix_io.h"
+#include "aptk/algorithms/hmatrix/kernels.h"
+#include "aptk/algorithms/hmatrix/low_rank.h"

@@ -1,0 +1,611 @@
+#include "aptk/algorithms/hmatrix/hmatrix.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <Eigen/SVD>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/error.h"
+#include "aptk/core/plot.h"
+#include "aptk/core/rng.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+std::string_view to_string(Admissibility a) noexcept { return a == Admissibility::Weak ? "weak" : "standard"; }
+
+std::string_view to_string(LowRankMethod m) noexcept {
+  switch (m) {
+    case LowRankMethod::AcaPlus: return "aca+";
+    case LowRankMethod::Aca: return "aca";
+    case LowRankMethod::Svd: return "svd";
+    case LowRankMethod::Randomized: return "randomized";
+  }
+  return "?";
+}
+
+Admissibility parse_admissibility(std::string_view s) {
+  if (s == "standard") return Admissibility::Standard;
+  if (s == "weak") return Admissibility::Weak;
+  throw InputError(concat("admissibility '", s, "' is unknown; expected standard or weak"));
+}
+
+LowRankMethod parse_low_rank_method(std::string_view s) {
+  for (LowRankMethod m : {LowRankMethod::AcaPlus, LowRankMethod::Aca, LowRankMethod::Svd, LowRankMethod::Randomized})
+    if (to_string(m) == s) return m;
+  throw InputError(concat("low-rank method '", s, "' is unknown; expected aca+, aca, svd or randomized"));
+}
+
+void HMatrixOptions::validate() const {
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("eps = ", eps, ", must be in (0, 1)"));
+  if (!(eta > 0)) throw InputError(concat("eta = ", eta, ", must be > 0"));
+  if (max_rank < 0) throw InputError(concat("max rank = ", max_rank, ", must be >= 0"));
+}
+
+void EntryOracle::row(Index i, const std::vector<Index>& cols, VectorXd& out) const {
+  out.resize(Index(cols.size()));
+  for (std::size_t k = 0; k < cols.size(); ++k) out(Index(k)) = entry_(i, cols[k]);
+}
+
+void EntryOracle::column(Index j, const std::vector<Index>& rows, VectorXd& out) const {
+  out.resize(Index(rows.size()));
+  for (std::size_t k = 0; k < rows.size(); ++k) out(Index(k)) = entry_(rows[k], j);
+}
+
+ClusterTree cluster_points(const MatrixXd& points, int leaf_size) {
+  ClusterTreeOptions o;
+  o.leaf_size = leaf_size;
+  return ClusterTree(points, o);
+}
+
+namespace {
+std::vector<Index> node_indices(const ClusterTree& t, int node) {
+  const ClusterNode& n = t.node(node);
+  return std::vector<Index>(t.perm().begin() + n.begin, t.perm().begin() + n.end);
+}
+
+bool same_tree(const ClusterTree& a, const ClusterTree& b) {
+  return a.size() == b.size() && a.nodes().size() == b.nodes().size() && a.perm() == b.perm();
+}
+
+std::vector<int> parents(const ClusterTree& t) {
+  std::vector<int> p(t.nodes().size(), -1);
+  for (std::size_t i = 0; i < t.nodes().size(); ++i)
+    if (!t.node(int(i)).leaf()) {
+      p[std::size_t(t.node(int(i)).left)] = int(i);
+      p[std::size_t(t.node(int(i)).right)] = int(i);
+    }
+  return p;
+}
+}  // namespace
+
+HMatrix::HMatrix(ClusterTree rows, ClusterTree cols) : rows_(std::move(rows)), cols_(std::move(cols)) { index_blocks(); }
+
+void HMatrix::build_structure(int r, int c, const HMatrixOptions& o, std::vector<std::pair<int, int>>& low,
+                              std::vector<std::pair<int, int>>& dense) const {
+  // Iterative to keep deep trees off the call stack.
+  std::vector<std::pair<int, int>> stack{{r, c}};
+  const bool same = same_tree(rows_, cols_);
+  while (!stack.empty()) {
+    const auto [a, b] = stack.back();
+    stack.pop_back();
+    const ClusterNode& ra = rows_.node(a);
+    const ClusterNode& cb = cols_.node(b);
+    const double dist = box_distance(ra, cb);
+    bool admissible = false;
+    if (o.admissibility == Admissibility::Standard)
+      admissible = dist > 0 && std::min(ra.diameter(), cb.diameter()) <= o.eta * dist;
+    else
+      admissible = same ? a != b : dist > 0;
+    if (admissible) {
+      low.push_back({a, b});
+    } else if (ra.leaf() || cb.leaf()) {
+      dense.push_back({a, b});
+    } else {
+      for (int x : {ra.right, ra.left})
+        for (int y : {cb.right, cb.left}) stack.push_back({x, y});
+    }
+  }
+  std::sort(low.begin(), low.end());
+  std::sort(dense.begin(), dense.end());
+}
+
+HMatrix HMatrix::from_dense(const MatrixXd& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o) {
+  if (A.rows() != rows.size() || A.cols() != cols.size())
+    throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
+                            cols.size(), " columns"));
+  require_finite(A, "H-matrix input");
+  const EntryOracle oracle(A.rows(), A.cols(), [&A](Index i, Index j) { return A(i, j); });
+  return from_oracle(oracle, std::move(rows), std::move(cols), o);
+}
+
+HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o) {
+  o.validate();
+  if (A.rows() != rows.size() || A.cols() != cols.size())
+    throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
+                            cols.size(), " columns"));
+  ThreadScope threads(o.threads);
+  HMatrix H(std::move(rows), std::move(cols));
+  H.options = o;
+  std::vector<std::pair<int, int>> low, dense;
+  H.build_structure(H.rows_.root(), H.cols_.root(), o, low, dense);
+  // Compression and coarsening each get eps / sqrt(2): their errors add in quadrature.
+  const double eps = o.coarsen ? o.eps / std::sqrt(2.0) : o.eps;
+  std::vector<std::pair<int, int>> all = low;
+  all.insert(all.end(), dense.begin(), dense.end());
+  H.blocks_.resize(all.size());
+  ProgressReporter progress(o.progress, "H-matrix blocks", all.size());
+  std::size_t done = 0;
+  bool cancelled = false;
+  constexpr std::size_t kChunk = 256;
+  for (std::size_t c0 = 0; c0 < all.size() && !cancelled; c0 += kChunk) {
+    const std::size_t c1 = std::min(all.size(), c0 + kChunk);
+#pragma omp parallel for schedule(dynamic)
+    for (std::size_t b = c0; b < c1; ++b) {
+      const auto [r, c] = all[b];
+      const std::vector<Index> ri = node_indices(H.rows_, r), ci = node_indices(H.cols_, c);
+      HBlock& blk = H.blocks_[b];
+      blk.row_node = r;
+      blk.col_node = c;
+      auto assemble = [&] {
+        MatrixXd D(Index(ri.size()), Index(ci.size()));
+        VectorXd v;
+        for (std::size_t i = 0; i < ri.size(); ++i) {
+          A.row(ri[i], ci, v);
+          D.row(Index(i)) = v.transpose();
+        }
+        return D;
+      };
+      if (b >= low.size()) {
+        blk.dense = assemble();
+        continue;
+      }
+      BlockAccess access;
+      access.rows = Index(ri.size());
+      access.cols = Index(ci.size());
+      access.row = [&](Index i, VectorXd& out) { A.row(ri[std::size_t(i)], ci, out); };
+      access.column = [&](Index j, VectorXd& out) { A.column(ci[std::size_t(j)], ri, out); };
+      LowRank lr;
+      switch (o.method) {
+        case LowRankMethod::AcaPlus: lr = aca_plus(access, eps, o.max_rank, o.seed + b); break;
+        case LowRankMethod::Aca: lr = aca(access, eps, o.max_rank); break;
+        case LowRankMethod::Svd: lr = svd_truncate(assemble(), eps, o.max_rank); break;
+        case LowRankMethod::Randomized: {
+          const MatrixXd D = assemble();
+          lr = randomized_low_rank(
+              D.rows(), D.cols(), [&](const MatrixXd& X) { return MatrixXd(D * X); },
+              [&](const MatrixXd& X) { return MatrixXd(D.transpose() * X); }, eps, o.max_rank, o.seed + b);
+          break;
+        }
+      }
+      const Index m = access.rows, n = access.cols;
+      if (!lr.converged || lr.rank() * (m + n) >= m * n) {
+        blk.dense = assemble();  // past the storage crossover, or the cross approximation gave up
+      } else {
+        blk.low_rank = true;
+        blk.lr = std::move(lr);
+      }
+    }
+    done = c1;
+    cancelled = !progress.update(done);
+  }
+  if (cancelled) throw Cancelled("H-matrix construction cancelled");
+  if (o.coarsen) H.coarsen(eps);
+  H.index_blocks();
+  return H;
+}
+
+void HMatrix::set_leaf(int row_node, int col_node, LowRank block) {
+  const Index m = rows_.node(row_node).size(), n = cols_.node(col_node).size();
+  if (block.U.rows() != m || block.V.rows() != n || block.U.cols() != block.V.cols())
+    throw InputError(concat("low-rank leaf of ", block.U.rows(), "x", block.U.cols(), " and ", block.V.rows(), "x",
+                            block.V.cols(), " factors for a ", m, "x", n, " block"));
+  HBlock b;
+  b.row_node = row_node;
+  b.col_node = col_node;
+  b.low_rank = true;
+  b.lr = std::move(block);
+  blocks_.push_back(std::move(b));
+  index_blocks();
+}
+
+void HMatrix::set_leaf(int row_node, int col_node, MatrixXd dense) {
+  const Index m = rows_.node(row_node).size(), n = cols_.node(col_node).size();
+  if (dense.rows() != m || dense.cols() != n)
+    throw InputError(concat("dense leaf of ", dense.rows(), "x", dense.cols(), " for a ", m, "x", n, " block"));
+  HBlock b;
+  b.row_node = row_node;
+  b.col_node = col_node;
+  b.dense = std::move(dense);
+  blocks_.push_back(std::move(b));
+  index_blocks();
+}
+
+void HMatrix::index_blocks() {
+  auto build = [&](const ClusterTree& t, bool by_rows) {
+    std::vector<std::vector<int>> lists(t.leaves().size());
+    std::vector<Index> begins;
+    for (int leaf : t.leaves()) begins.push_back(t.node(leaf).begin);
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      const ClusterNode& nd = t.node(by_rows ? blocks_[b].row_node : blocks_[b].col_node);
+      auto it = std::lower_bound(begins.begin(), begins.end(), nd.begin);
+      for (std::size_t k = std::size_t(it - begins.begin()); k < begins.size() && begins[k] < nd.end; ++k)
+        lists[k].push_back(int(b));
+    }
+    return lists;
+  };
+  row_leaf_blocks_ = build(rows_, true);
+  col_leaf_blocks_ = build(cols_, false);
+}
+
+void HMatrix::check_partition() const {
+  // Every row leaf's blocks must cover the columns exactly once.
+  for (std::size_t k = 0; k < row_leaf_blocks_.size(); ++k) {
+    std::vector<std::pair<Index, Index>> ranges;
+    for (int b : row_leaf_blocks_[k]) {
+      const ClusterNode& c = cols_.node(blocks_[std::size_t(b)].col_node);
+      ranges.push_back({c.begin, c.end});
+    }
+    std::sort(ranges.begin(), ranges.end());
+    Index at = 0;
+    for (const auto& [b, e] : ranges) {
+      if (b != at)
+        throw InputError(concat("H-matrix: the leaves over rows [", rows_.node(rows_.leaves()[k]).begin, ", ",
+                                rows_.node(rows_.leaves()[k]).end, ") ", b < at ? "overlap" : "leave a gap",
+                                " at column ", std::min(b, at)));
+      at = e;
+    }
+    if (at != cols())
+      throw InputError(concat("H-matrix: the leaves over a row cluster stop at column ", at, " of ", cols()));
+  }
+}
+
+MatrixXd HMatrix::multiply(const MatrixXd& X, bool transpose) const {
+  const ClusterTree& in_tree = transpose ? rows_ : cols_;
+  const ClusterTree& out_tree = transpose ? cols_ : rows_;
+  const auto& out_lists = transpose ? col_leaf_blocks_ : row_leaf_blocks_;
+  if (X.rows() != in_tree.size())
+    throw InputError(concat("H-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
+  const Index p = X.cols();
+  MatrixXd Xp(X.rows(), p);
+  for (Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(in_tree.perm()[std::size_t(i)]);
+  // Phase 1: the small products of every low-rank block.
+  std::vector<MatrixXd> T(blocks_.size());
+#pragma omp parallel for schedule(dynamic, 16)
+  for (std::size_t b = 0; b < blocks_.size(); ++b) {
+    const HBlock& blk = blocks_[b];
+    if (!blk.low_rank) continue;
+    const ClusterNode& in = transpose ? rows_.node(blk.row_node) : cols_.node(blk.col_node);
+    const MatrixXd& F = transpose ? blk.lr.U : blk.lr.V;
+    T[b].noalias() = F.transpose() * Xp.middleRows(in.begin, in.size());
+  }
+  // Phase 2: each output leaf sums its blocks in a fixed order.
+  MatrixXd Yp = MatrixXd::Zero(out_tree.size(), p);
+#pragma omp parallel for schedule(dynamic, 4)
+  for (std::size_t k = 0; k < out_lists.size(); ++k) {
+    const ClusterNode& leaf = out_tree.node(out_tree.leaves()[k]);
+    auto y = Yp.middleRows(leaf.begin, leaf.size());
+    for (int bi : out_lists[k]) {
+      const HBlock& blk = blocks_[std::size_t(bi)];
+      const ClusterNode& out = transpose ? cols_.node(blk.col_node) : rows_.node(blk.row_node);
+      const ClusterNode& in = transpose ? rows_.node(blk.row_node) : cols_.node(blk.col_node);
+      const Index off = leaf.begin - out.begin;
+      if (blk.low_rank) {
+        const MatrixXd& F = transpose ? blk.lr.V : blk.lr.U;
+        y.noalias() += F.middleRows(off, leaf.size()) * T[std::size_t(bi)];
+      } else if (transpose) {
+        y.noalias() += blk.dense.middleCols(off, leaf.size()).transpose() * Xp.middleRows(in.begin, in.size());
+      } else {
+        y.noalias() += blk.dense.middleRows(off, leaf.size()) * Xp.middleRows(in.begin, in.size());
+      }
+    }
+  }
+  MatrixXd Y(out_tree.size(), p);
+  for (Index i = 0; i < Y.rows(); ++i) Y.row(out_tree.perm()[std::size_t(i)]) = Yp.row(i);
+  return Y;
+}
+
+VectorXd HMatrix::apply(const VectorXd& x) const { return multiply(x, false); }
+MatrixXd HMatrix::apply(const MatrixXd& X) const { return multiply(X, false); }
+VectorXd HMatrix::apply_transpose(const VectorXd& x) const { return multiply(x, true); }
+MatrixXd HMatrix::apply_transpose(const MatrixXd& X) const { return multiply(X, true); }
+
+double HMatrix::entry(Index i, Index j) const {
+  if (i < 0 || i >= rows() || j < 0 || j >= cols())
+    throw InputError(concat("entry (", i, ", ", j, ") outside the ", rows(), "x", cols(), " H-matrix"));
+  const Index pi = rows_.iperm()[std::size_t(i)], pj = cols_.iperm()[std::size_t(j)];
+  const auto& leaves = rows_.leaves();
+  const auto it = std::upper_bound(leaves.begin(), leaves.end(), pi,
+                                   [&](Index v, int leaf) { return v < rows_.node(leaf).begin; });
+  const std::size_t k = std::size_t(it - leaves.begin()) - 1;
+  for (int bi : row_leaf_blocks_[k]) {
+    const HBlock& b = blocks_[std::size_t(bi)];
+    const ClusterNode& c = cols_.node(b.col_node);
+    if (pj < c.begin || pj >= c.end) continue;
+    const Index ri = pi - rows_.node(b.row_node).begin, ci = pj - c.begin;
+    return b.low_rank ? b.lr.U.row(ri).dot(b.lr.V.row(ci)) : b.dense(ri, ci);
+  }
+  return 0.0;  // not covered by any leaf (an incomplete matrix)
+}
+
+VectorXd HMatrix::row(Index i) const {
+  VectorXd e = VectorXd::Zero(rows());
+  e(i) = 1;
+  return apply_transpose(e);
+}
+
+VectorXd HMatrix::column(Index j) const {
+  VectorXd e = VectorXd::Zero(cols());
+  e(j) = 1;
+  return apply(e);
+}
+
+MatrixXd HMatrix::to_dense() const {
+  MatrixXd A = MatrixXd::Zero(rows(), cols());
+  for (const HBlock& b : blocks_) {
+    const ClusterNode& r = rows_.node(b.row_node);
+    const ClusterNode& c = cols_.node(b.col_node);
+    const MatrixXd D = b.low_rank ? b.lr.dense() : b.dense;
+    for (Index i = 0; i < r.size(); ++i)
+      for (Index j = 0; j < c.size(); ++j)
+        A(rows_.perm()[std::size_t(r.begin + i)], cols_.perm()[std::size_t(c.begin + j)]) = D(i, j);
+  }
+  return A;
+}
+
+double HMatrix::frobenius_norm() const {
+  double s = 0;
+  for (const HBlock& b : blocks_)
+    s += b.low_rank ? ((b.lr.U.transpose() * b.lr.U).array() * (b.lr.V.transpose() * b.lr.V).array()).sum()
+                    : b.dense.squaredNorm();
+  return std::sqrt(std::max(0.0, s));
+}
+
+void HMatrix::add_low_rank(const MatrixXd& U, const MatrixXd& V, double eps) {
+  if (U.rows() != rows() || V.rows() != cols() || U.cols() != V.cols())
+    throw InputError(concat("low-rank update of ", U.rows(), "x", U.cols(), " and ", V.rows(), "x", V.cols(),
+                            " factors for a ", rows(), "x", cols(), " H-matrix"));
+#pragma omp parallel for schedule(dynamic)
+  for (std::size_t k = 0; k < blocks_.size(); ++k) {
+    HBlock& b = blocks_[k];
+    const ClusterNode& r = rows_.node(b.row_node);
+    const ClusterNode& c = cols_.node(b.col_node);
+    MatrixXd Ub(r.size(), U.cols()), Vb(c.size(), V.cols());
+    for (Index i = 0; i < r.size(); ++i) Ub.row(i) = U.row(rows_.perm()[std::size_t(r.begin + i)]);
+    for (Index j = 0; j < c.size(); ++j) Vb.row(j) = V.row(cols_.perm()[std::size_t(c.begin + j)]);
+    if (!b.low_rank) {
+      b.dense.noalias() += Ub * Vb.transpose();
+      continue;
+    }
+    LowRank joint{MatrixXd(r.size(), b.lr.rank() + U.cols()), MatrixXd(c.size(), b.lr.rank() + V.cols())};
+    joint.U << b.lr.U, Ub;
+    joint.V << b.lr.V, Vb;
+    b.lr = recompress(joint, eps);
+    if (b.lr.rank() * (r.size() + c.size()) >= r.size() * c.size()) {
+      b.dense = b.lr.dense();
+      b.low_rank = false;
+      b.lr = {};
+    }
+  }
+}
+
+void HMatrix::coarsen(double eps) {
+  const std::vector<int> prow = parents(rows_), pcol = parents(cols_);
+  std::set<std::pair<int, int>> failed;  // parents whose merge did not pay; their children never change
+  bool changed = true;
+  while (changed) {
+    changed = false;
+    std::map<std::pair<int, int>, std::size_t> where;
+    for (std::size_t b = 0; b < blocks_.size(); ++b) where[{blocks_[b].row_node, blocks_[b].col_node}] = b;
+    // Candidate groups: four sibling leaves under a parent not tried before.
+    struct Candidate {
+      int pr, pc;
+      std::vector<std::size_t> kids;
+      bool accept = false;
+      LowRank merged;
+    };
+    std::vector<Candidate> candidates;
+    std::set<std::pair<int, int>> seen;
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      const int pr = prow[std::size_t(blocks_[b].row_node)], pc = pcol[std::size_t(blocks_[b].col_node)];
+      if (pr < 0 || pc < 0 || failed.count({pr, pc}) || !seen.insert({pr, pc}).second) continue;
+      const ClusterNode& R = rows_.node(pr);
+      const ClusterNode& C = cols_.node(pc);
+      std::vector<std::size_t> kids;
+      for (int r : {R.left, R.right})
+        for (int c : {C.left, C.right}) {
+          auto it = where.find({r, c});
+          if (it == where.end()) break;
+          kids.push_back(it->second);
+        }
+      if (kids.size() == 4) candidates.push_back({pr, pc, kids, false, {}});
+    }
+    // Each candidate is independent: merge them in parallel, apply in order.
+#pragma omp parallel for schedule(dynamic)
+    for (std::size_t q = 0; q < candidates.size(); ++q) {
+      Candidate& cand = candidates[q];
+      const ClusterNode& R = rows_.node(cand.pr);
+      const ClusterNode& C = cols_.node(cand.pc);
+      std::size_t before = 0;
+      Index k = 0;
+      for (std::size_t kb : cand.kids) {
+        before += blocks_[kb].storage();
+        k += blocks_[kb].low_rank ? blocks_[kb].lr.rank()
+                                  : std::min(blocks_[kb].dense.rows(), blocks_[kb].dense.cols());
+      }
+      LowRank merged;
+      if (k >= std::min(R.size(), C.size())) {
+        // The joint factors would be as wide as the block: assemble it and take its SVD.
+        MatrixXd D(R.size(), C.size());
+        for (std::size_t kb : cand.kids) {
+          const HBlock& h = blocks_[kb];
+          const ClusterNode& rn = rows_.node(h.row_node);
+          const ClusterNode& cn = cols_.node(h.col_node);
+          D.block(rn.begin - R.begin, cn.begin - C.begin, rn.size(), cn.size()) = h.low_rank ? h.lr.dense() : h.dense;
+        }
+        merged = svd_truncate(D, eps);
+      } else {
+        // The children's joint low-rank form on the parent block, then recompression.
+        LowRank joint{MatrixXd::Zero(R.size(), k), MatrixXd::Zero(C.size(), k)};
+        Index at = 0;
+        for (std::size_t kb : cand.kids) {
+          const HBlock& h = blocks_[kb];
+          const LowRank part = h.low_rank ? h.lr : svd_truncate(h.dense, 1e-15);
+          const ClusterNode& rn = rows_.node(h.row_node);
+          const ClusterNode& cn = cols_.node(h.col_node);
+          joint.U.block(rn.begin - R.begin, at, rn.size(), part.rank()) = part.U;
+          joint.V.block(cn.begin - C.begin, at, cn.size(), part.rank()) = part.V;
+          at += part.rank();
+        }
+        merged = recompress(LowRank{joint.U.leftCols(at), joint.V.leftCols(at)}, eps);
+      }
+      const std::size_t after = std::size_t(merged.U.size() + merged.V.size());
+      cand.accept = after < before && merged.rank() * (R.size() + C.size()) < R.size() * C.size();
+      if (cand.accept) cand.merged = std::move(merged);
+    }
+    std::vector<char> removed(blocks_.size(), 0);
+    std::vector<HBlock> added;
+    for (auto& cand : candidates) {
+      if (!cand.accept) {
+        failed.insert({cand.pr, cand.pc});
+        continue;
+      }
+      for (std::size_t kb : cand.kids) removed[kb] = 1;
+      HBlock h;
+      h.row_node = cand.pr;
+      h.col_node = cand.pc;
+      h.low_rank = true;
+      h.lr = std::move(cand.merged);
+      added.push_back(std::move(h));
+      changed = true;
+    }
+    if (!changed) break;
+    std::vector<HBlock> next;
+    for (std::size_t b = 0; b < blocks_.size(); ++b)
+      if (!removed[b]) next.push_back(std::move(blocks_[b]));
+    for (auto& h : added) next.push_back(std::move(h));
+    blocks_ = std::move(next);
+  }
+  // A canonical order: by row range, then column range.
+  std::sort(blocks_.begin(), blocks_.end(), [&](const HBlock& a, const HBlock& b) {
+    const auto ka = std::make_pair(rows_.node(a.row_node).begin, cols_.node(a.col_node).begin);
+    const auto kb = std::make_pair(rows_.node(b.row_node).begin, cols_.node(b.col_node).begin);
+    return ka < kb;
+  });
+  index_blocks();
+}
+
+ErrorEstimate HMatrix::error_against(const MatrixXd& A) const {
+  if (A.rows() != rows() || A.cols() != cols())
+    throw InputError(concat("reference of ", A.rows(), "x", A.cols(), " for a ", rows(), "x", cols(), " H-matrix"));
+  const MatrixXd D = to_dense();
+  ErrorEstimate e;
+  e.samples = std::size_t(A.size());
+  e.relative_frobenius = (D - A).norm() / std::max(1e-300, A.norm());
+  e.max_abs = (D - A).cwiseAbs().maxCoeff();
+  return e;
+}
+
+ErrorEstimate HMatrix::error_against(const EntryOracle& A, std::size_t samples, std::uint64_t seed) const {
+  Rng rng(seed);
+  double d2 = 0, a2 = 0;
+  ErrorEstimate e;
+  for (std::size_t s = 0; s < samples; ++s) {
+    const Index i = Index(rng.index(std::uint64_t(rows()))), j = Index(rng.index(std::uint64_t(cols())));
+    const double a = A.entry(i, j), h = entry(i, j);
+    d2 += (a - h) * (a - h);
+    a2 += a * a;
+    e.max_abs = std::max(e.max_abs, std::fabs(a - h));
+  }
+  e.samples = samples;
+  e.relative_frobenius = a2 > 0 ? std::sqrt(d2 / a2) : std::sqrt(d2);
+  return e;
+}
+
+std::size_t HMatrix::storage() const {
+  std::size_t s = 0;
+  for (const HBlock& b : blocks_) s += b.storage();
+  return s;
+}
+
+HMatrixStats HMatrix::stats() const {
+  HMatrixStats s;
+  s.rows = rows();
+  s.cols = cols();
+  s.storage = storage();
+  s.compression = s.storage ? double(rows()) * double(cols()) / double(s.storage) : 0;
+  double ranks = 0;
+  for (const HBlock& b : blocks_) {
+    const int level = rows_.node(b.row_node).level;
+    if (std::size_t(level) >= s.blocks_per_level.size()) s.blocks_per_level.resize(std::size_t(level) + 1, 0);
+    ++s.blocks_per_level[std::size_t(level)];
+    if (b.low_rank) {
+      ++s.low_rank_blocks;
+      const Index k = b.lr.rank();
+      s.max_rank = std::max(s.max_rank, k);
+      ranks += double(k);
+      if (std::size_t(k) >= s.rank_histogram.size()) s.rank_histogram.resize(std::size_t(k) + 1, 0);
+      ++s.rank_histogram[std::size_t(k)];
+    } else {
+      ++s.dense_blocks;
+    }
+  }
+  s.mean_rank = s.low_rank_blocks ? ranks / double(s.low_rank_blocks) : 0;
+  return s;
+}
+
+std::string HMatrixStats::report() const {
+  std::ostringstream os;
+  os << rows << " x " << cols << " H-matrix: " << low_rank_blocks << " low-rank and " << dense_blocks
+     << " dense blocks, " << storage << " numbers (" << double(storage) * 8 / (1 << 20) << " MiB), compression "
+     << compression << "x, rank mean " << mean_rank << ", max " << max_rank << "\n  blocks per level:";
+  for (std::size_t l = 0; l < blocks_per_level.size(); ++l) os << " " << l << ":" << blocks_per_level[l];
+  os << "\n  rank histogram:";
+  for (std::size_t k = 0; k < rank_histogram.size(); ++k)
+    if (rank_histogram[k]) os << " " << k << ":" << rank_histogram[k];
+  return os.str();
+}
+
+Image HMatrix::picture(int size) const {
+  const double scale = double(size) / double(std::max(rows(), cols()));
+  const int W = std::max(1, int(std::lround(double(cols()) * scale))), H = std::max(1, int(std::lround(double(rows()) * scale)));
+  Image img(W, H, 3, 1.0f);
+  const Index kmax = std::max<Index>(1, stats().max_rank);
+  auto px = [&](Index v) { return int(std::lround(double(v) * scale)); };
+  for (const HBlock& b : blocks_) {
+    const ClusterNode& r = rows_.node(b.row_node);
+    const ClusterNode& c = cols_.node(b.col_node);
+    const int x0 = px(c.begin), x1 = std::max(x0 + 1, px(c.end)), y0 = px(r.begin), y1 = std::max(y0 + 1, px(r.end));
+    Color fill;
+    if (b.low_rank) {  // white (rank 0) to dark green (the largest rank)
+      const float t = 0.15f + 0.85f * float(b.lr.rank()) / float(kmax);
+      fill = {1.0f - 0.85f * t, 1.0f - 0.45f * t, 1.0f - 0.80f * t};
+    } else {
+      fill = {0.85f, 0.18f, 0.15f};
+    }
+    for (int y = y0; y < std::min(y1, H); ++y)
+      for (int x = x0; x < std::min(x1, W); ++x) {
+        const bool edge = x == x0 || y == y0 || x == x1 - 1 || y == y1 - 1;
+        const Color c2 = edge && (x1 - x0 > 3) ? Color{0, 0, 0} : fill;
+        img.at(x, y, 0) = c2.r;
+        img.at(x, y, 1) = c2.g;
+        img.at(x, y, 2) = c2.b;
+      }
+    if (b.low_rank) {
+      const std::string label = std::to_string(b.lr.rank());
+      if (x1 - x0 > text_width(label) + 6 && y1 - y0 > kTextHeight + 4)
+        draw_text(img, (x0 + x1 - text_width(label)) / 2, (y0 + y1 - kTextHeight) / 2, label, Color{0, 0, 0});
+    }
+  }
+  return img;
+}
+
+}  // namespace aptk

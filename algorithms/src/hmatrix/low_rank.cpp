@@ -1,0 +1,342 @@
+#include "aptk/algorithms/hmatrix/low_rank.h"
+
+#include <Eigen/QR>
+#include <Eigen/SVD>
+
+#include <cmath>
+#include <vector>
+
+#include "aptk/core/rng.h"
+
+namespace aptk {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+Index truncation_rank(const VectorXd& s, double eps, Index max_rank) {
+  const double total = s.squaredNorm();
+  Index r = s.size();
+  double tail = 0;
+  while (r > 0 && tail + s(r - 1) * s(r - 1) <= eps * eps * total) {
+    tail += s(r - 1) * s(r - 1);
+    --r;
+  }
+  if (max_rank > 0) r = std::min(r, max_rank);
+  return r;
+}
+}  // namespace
+
+LowRank recompress(const LowRank& a, double eps, Index max_rank) {
+  const Index k = a.rank();
+  if (k == 0) return a;
+  Eigen::HouseholderQR<MatrixXd> qu(a.U), qv(a.V);
+  const Index ku = std::min(k, a.rows()), kv = std::min(k, a.cols());
+  const MatrixXd Ru = qu.matrixQR().topRows(ku).triangularView<Eigen::Upper>();
+  const MatrixXd Rv = qv.matrixQR().topRows(kv).triangularView<Eigen::Upper>();
+  Eigen::BDCSVD<MatrixXd> svd(Ru * Rv.transpose(), Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Index r = truncation_rank(svd.singularValues(), eps, max_rank);
+  LowRank out;
+  const MatrixXd Qu = qu.householderQ() * MatrixXd::Identity(a.rows(), ku);
+  const MatrixXd Qv = qv.householderQ() * MatrixXd::Identity(a.cols(), kv);
+  out.U = Qu * (svd.matrixU().leftCols(r) * svd.singularValues().head(r).asDiagonal());
+  out.V = Qv * svd.matrixV().leftCols(r);
+  return out;
+}
+
+LowRank svd_truncate(const MatrixXd& block, double eps, Index max_rank) {
+  Eigen::BDCSVD<MatrixXd> svd(block, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Index r = truncation_rank(svd.singularValues(), eps, max_rank);
+  return {svd.matrixU().leftCols(r) * svd.singularValues().head(r).asDiagonal(), svd.matrixV().leftCols(r)};
+}
+
+namespace {
+
+/// Shared bookkeeping of ACA and ACA+: the terms u_l v_l^T and ||S_k||_F^2.
+struct Cross {
+  std::vector<VectorXd> u, v;
+  double norm2 = 0;
+  void add(VectorXd uk, VectorXd vk) {
+    double cross = 0;
+    for (std::size_t l = 0; l < u.size(); ++l) cross += u[l].dot(uk) * v[l].dot(vk);
+    norm2 += 2 * cross + uk.squaredNorm() * vk.squaredNorm();
+    u.push_back(std::move(uk));
+    v.push_back(std::move(vk));
+  }
+  /// Residual row i: A(i, :) - sum u_l(i) v_l.
+  void residual_row(const BlockAccess& b, Index i, VectorXd& r) const {
+    b.row(i, r);
+    for (std::size_t l = 0; l < u.size(); ++l) r -= u[l](i) * v[l];
+  }
+  void residual_column(const BlockAccess& b, Index j, VectorXd& c) const {
+    b.column(j, c);
+    for (std::size_t l = 0; l < u.size(); ++l) c -= v[l](j) * u[l];
+  }
+  LowRank result(const BlockAccess& b) const {
+    LowRank r{MatrixXd(b.rows, Index(u.size())), MatrixXd(b.cols, Index(v.size()))};
+    for (std::size_t l = 0; l < u.size(); ++l) {
+      r.U.col(Index(l)) = u[l];
+      r.V.col(Index(l)) = v[l];
+    }
+    return r;
+  }
+};
+
+/// The stopping test ||u_k|| ||v_k|| <= eps ||S_k|| is blind to parts of the block the
+/// pivots never visited (a fast-decaying kernel makes the next pivot row look empty). Before
+/// accepting it, residuals of a few rows chosen at random estimate ||A - S_k||_F; returns
+/// the row with the largest residual when the estimate fails the tolerance, else -1.
+Index sampled_residual_check(const Cross& c, const BlockAccess& b, double eps, const std::vector<char>& used_rows,
+                             Rng& rng, int samples = 8) {
+  std::vector<Index> free;
+  for (Index q = 0; q < b.rows; ++q)
+    if (!used_rows[std::size_t(q)]) free.push_back(q);
+  if (free.empty()) return -1;
+  double sum2 = 0, worst = -1;
+  Index worst_row = -1;
+  VectorXd r, col;
+  const int n = std::min<int>(samples, int(free.size()));
+  for (int s = 0; s < n; ++s) {
+    const Index i = free[std::size_t(rng.index(free.size()))];
+    c.residual_row(b, i, r);
+    const double r2 = r.squaredNorm();
+    sum2 += r2;
+    if (r2 > worst) {
+      worst = r2;
+      worst_row = i;
+    }
+  }
+  // Columns too: a residual concentrated in a few columns hides from row samples.
+  double csum2 = 0;
+  Index worst_col_row = -1;
+  double worst_col = -1;
+  for (int s = 0; s < std::min<int>(samples, int(b.cols)); ++s) {
+    const Index j = Index(rng.index(std::uint64_t(b.cols)));
+    c.residual_column(b, j, col);
+    csum2 += col.squaredNorm();
+    Index im = 0;
+    const double m = col.cwiseAbs().maxCoeff(&im);
+    if (m > worst_col && !used_rows[std::size_t(im)]) {
+      worst_col = m;
+      worst_col_row = im;
+    }
+  }
+  const double row_estimate = sum2 * double(free.size()) / double(n);
+  const double col_estimate = csum2 * double(b.cols) / double(std::min<int>(samples, int(b.cols)));
+  // A safety factor of 4 on the squared tolerance: the samples estimate, they do not bound.
+  const double limit = 0.25 * eps * eps * c.norm2;
+  if (row_estimate > limit) return worst_row;
+  if (col_estimate > limit) return worst_col_row >= 0 ? worst_col_row : worst_row;
+  return -1;
+}
+
+Index crossover_rank(const BlockAccess& b, Index max_rank) {
+  // Beyond k = m n / (m + n) a dense block is cheaper: never go further.
+  Index k = std::max<Index>(1, (b.rows * b.cols) / (b.rows + b.cols));
+  if (max_rank > 0) k = std::min(k, max_rank);
+  return std::min(k, std::min(b.rows, b.cols));
+}
+
+}  // namespace
+
+LowRank aca(const BlockAccess& b, double eps, Index max_rank) {
+  Cross c;
+  Rng rng(std::uint64_t(b.rows) * 1000003u + std::uint64_t(b.cols));
+  const Index kmax = crossover_rank(b, max_rank);
+  std::vector<char> used_rows(std::size_t(b.rows), 0), used_cols(std::size_t(b.cols), 0);
+  Index i = 0;
+  VectorXd r, col;
+  int zero_rows = 0;
+  bool converged = false;
+  while (Index(c.u.size()) < kmax) {
+    used_rows[std::size_t(i)] = 1;
+    c.residual_row(b, i, r);
+    Index j = -1;
+    double best = 0;
+    for (Index q = 0; q < b.cols; ++q)
+      if (!used_cols[std::size_t(q)] && std::fabs(r(q)) > best) {
+        best = std::fabs(r(q));
+        j = q;
+      }
+    if (j < 0 || best == 0) {  // a zero residual row: try another row
+      if (++zero_rows > 3) {
+        converged = sampled_residual_check(c, b, eps, used_rows, rng) < 0;
+        break;
+      }
+      Index next = -1;
+      for (Index q = 0; q < b.rows; ++q)
+        if (!used_rows[std::size_t(q)]) {
+          next = q;
+          break;
+        }
+      if (next < 0) break;
+      i = next;
+      continue;
+    }
+    used_cols[std::size_t(j)] = 1;
+    VectorXd vk = r / r(j);
+    c.residual_column(b, j, col);
+    VectorXd uk = col;
+    const double step = uk.norm() * vk.norm();
+    c.add(std::move(uk), std::move(vk));
+    if (step <= eps * std::sqrt(c.norm2)) {
+      const Index again = sampled_residual_check(c, b, eps, used_rows, rng);
+      if (again < 0) {
+        converged = true;
+        break;
+      }
+      i = again;
+      continue;
+    }
+    // Next pivot row: largest entry of the new column among unused rows.
+    Index ni = -1;
+    best = -1;
+    for (Index q = 0; q < b.rows; ++q)
+      if (!used_rows[std::size_t(q)] && std::fabs(c.u.back()(q)) > best) {
+        best = std::fabs(c.u.back()(q));
+        ni = q;
+      }
+    if (ni < 0) {
+      converged = true;  // every row was a pivot: the approximation is exact
+      break;
+    }
+    i = ni;
+  }
+  LowRank out = recompress(c.result(b), eps, max_rank);
+  out.converged = converged || (max_rank > 0 && out.rank() >= max_rank);
+  return out;
+}
+
+LowRank aca_plus(const BlockAccess& b, double eps, Index max_rank, std::uint64_t seed) {
+  Cross c;
+  const Index kmax = crossover_rank(b, max_rank);
+  std::vector<char> used_rows(std::size_t(b.rows), 0), used_cols(std::size_t(b.cols), 0);
+  Rng rng(seed);
+  auto pick_unused = [&](std::vector<char>& used, Index n) -> Index {
+    std::vector<Index> free;
+    for (Index q = 0; q < n; ++q)
+      if (!used[std::size_t(q)]) free.push_back(q);
+    if (free.empty()) return -1;
+    return free[std::size_t(rng.index(free.size()))];
+  };
+  // Reference row and column of the residual, kept current.
+  Index iref = pick_unused(used_rows, b.rows), jref = pick_unused(used_cols, b.cols);
+  VectorXd rref, cref, r, col;
+  c.residual_row(b, iref, rref);
+  c.residual_column(b, jref, cref);
+  bool converged = false;
+  while (Index(c.u.size()) < kmax && iref >= 0 && jref >= 0) {
+    Index js = -1, is = -1;
+    double bj = -1, bi = -1;
+    for (Index q = 0; q < b.cols; ++q)
+      if (!used_cols[std::size_t(q)] && std::fabs(rref(q)) > bj) {
+        bj = std::fabs(rref(q));
+        js = q;
+      }
+    for (Index q = 0; q < b.rows; ++q)
+      if (!used_rows[std::size_t(q)] && std::fabs(cref(q)) > bi) {
+        bi = std::fabs(cref(q));
+        is = q;
+      }
+    if (js < 0 || is < 0 || (bj == 0 && bi == 0)) {  // both references are exhausted
+      converged = sampled_residual_check(c, b, eps, used_rows, rng) < 0;
+      break;
+    }
+    Index pi, pj;
+    if (bi > bj) {  // pivot from the reference column: row is*, then its largest column
+      pi = is;
+      c.residual_row(b, pi, r);
+      pj = -1;
+      double best = -1;
+      for (Index q = 0; q < b.cols; ++q)
+        if (!used_cols[std::size_t(q)] && std::fabs(r(q)) > best) {
+          best = std::fabs(r(q));
+          pj = q;
+        }
+      c.residual_column(b, pj, col);
+    } else {  // from the reference row: column js*, then its largest row
+      pj = js;
+      c.residual_column(b, pj, col);
+      pi = -1;
+      double best = -1;
+      for (Index q = 0; q < b.rows; ++q)
+        if (!used_rows[std::size_t(q)] && std::fabs(col(q)) > best) {
+          best = std::fabs(col(q));
+          pi = q;
+        }
+      c.residual_row(b, pi, r);
+    }
+    used_rows[std::size_t(pi)] = used_cols[std::size_t(pj)] = 1;
+    const double pivot = r(pj);
+    if (pivot == 0) break;
+    VectorXd vk = r / pivot;
+    VectorXd uk = col;
+    const double step = uk.norm() * vk.norm();
+    rref -= uk(iref) * vk;
+    cref -= vk(jref) * uk;
+    c.add(std::move(uk), std::move(vk));
+    if (step <= eps * std::sqrt(c.norm2)) {
+      // The references estimate the residual of the rows and columns they stand for.
+      const double est2 = std::max(rref.squaredNorm() * double(b.rows), cref.squaredNorm() * double(b.cols));
+      const Index again = est2 > eps * eps * c.norm2 ? iref : sampled_residual_check(c, b, eps, used_rows, rng);
+      if (again < 0) {
+        converged = true;
+        break;
+      }
+      if (again != iref) {  // a sampled row is the new reference: the next pivot comes from it
+        iref = again;
+        c.residual_row(b, iref, rref);
+      }
+      continue;
+    }
+    // A reference that became a pivot (or is numerically exhausted) is replaced.
+    if (used_rows[std::size_t(iref)] || rref.cwiseAbs().maxCoeff() == 0) {
+      iref = pick_unused(used_rows, b.rows);
+      if (iref >= 0) c.residual_row(b, iref, rref);
+    }
+    if (used_cols[std::size_t(jref)] || cref.cwiseAbs().maxCoeff() == 0) {
+      jref = pick_unused(used_cols, b.cols);
+      if (jref >= 0) c.residual_column(b, jref, cref);
+    }
+  }
+  if (iref < 0 || jref < 0) converged = true;  // every row or column was a pivot: exact
+  LowRank out = recompress(c.result(b), eps, max_rank);
+  out.converged = converged || (max_rank > 0 && out.rank() >= max_rank);
+  return out;
+}
+
+LowRank randomized_low_rank(Index rows, Index cols, const std::function<MatrixXd(const MatrixXd&)>& times,
+                            const std::function<MatrixXd(const MatrixXd&)>& transpose_times, double eps,
+                            Index max_rank, std::uint64_t seed) {
+  // Adaptive range finder: grow the sketch in steps of 8 columns until the
+  // estimated remainder ||(I - Q Q^T) A Omega|| is below eps ||A Omega||.
+  Rng rng(seed);
+  const Index limit = std::min(rows, cols);
+  Index cap = max_rank > 0 ? std::min(max_rank, limit) : limit;
+  MatrixXd Q(rows, 0);
+  double total2 = 0;
+  for (Index k = 0; k < cap;) {
+    const Index step = std::min<Index>(8, cap - k);
+    MatrixXd Om(cols, step);
+    for (Index j = 0; j < step; ++j)
+      for (Index i = 0; i < cols; ++i) Om(i, j) = rng.normal();
+    MatrixXd Y = times(Om);
+    total2 += Y.squaredNorm();
+    if (Q.cols()) Y -= Q * (Q.transpose() * Y);
+    if (Q.cols()) Y -= Q * (Q.transpose() * Y);  // twice is enough (Kahan-Parlett)
+    const double rest2 = Y.squaredNorm();
+    Eigen::HouseholderQR<MatrixXd> qr(Y);
+    const MatrixXd Qn = qr.householderQ() * MatrixXd::Identity(rows, step);
+    MatrixXd Qb(rows, Q.cols() + step);
+    Qb << Q, Qn;
+    Q = std::move(Qb);
+    k += step;
+    // The sketch columns are samples of A's range: their unexplained part estimates the error.
+    if (rest2 <= eps * eps * total2 / double(k / step)) break;
+  }
+  const MatrixXd B = transpose_times(Q);  // cols x q = (Q^T A)^T
+  return recompress({Q, B}, eps, max_rank);
+}
+
+}  // namespace aptk
