@@ -9,6 +9,7 @@ add_library(aptk_algorithms
   src/hmatrix/kernels.cpp
   src/hmatrix/low_rank.cpp
   src/kmeans.cpp
+  src/lapack.cpp
   src/brdf_fit.cpp
   src/matching.cpp
   src/materials.cpp

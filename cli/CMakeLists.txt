@@ -5,6 +5,7 @@ add_executable(aptk
   dataset.cpp
   factor.cpp
   fit.cpp
+  hmatrix.cpp
   info.cpp
   main.cpp
   materials.cpp

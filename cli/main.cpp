@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   aptk::cli::add_render_command(app);
   aptk::cli::add_brdf_command(app);
   aptk::cli::add_tensor_commands(app);
+  aptk::cli::add_hmatrix_command(app);
 
   aptk::cli::set_command_line(argc, argv);
   aptk::cli::install_interrupt_handler();

@@ -13,5 +13,6 @@ void add_materials_command(CLI::App& app);
 void add_render_command(CLI::App& app);
 void add_brdf_command(CLI::App& app);
 void add_tensor_commands(CLI::App& app);
+void add_hmatrix_command(CLI::App& app);
 
 }  // namespace aptk::cli

@@ -1,13 +1,13 @@
 #include "aptk/algorithms/svd.h"
 
 #include <Eigen/QR>
-#include <Eigen/SVD>
 #include <Spectra/SymEigsSolver.h>
 
 #include <cmath>
 
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
+#include "lapack.h"
 #include "skinny_products.h"
 
 namespace aptk {
@@ -137,12 +137,14 @@ struct Triplets {
 Triplets exact_svd(const DataOperator& op, int k) {
   MatrixXd A = op.X;
   if (op.mean) A.rowwise() -= *op.mean;
-  // BDCSVD's level-2 BLAS calls round differently with different thread counts;
+  // LAPACK's level-2 BLAS calls round differently with different thread counts;
   // this path serves small problems, so one thread costs little and keeps
   // results independent of the thread count.
   const ThreadScope single(1);
-  Eigen::BDCSVD<MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  return {svd.matrixU().leftCols(k), svd.singularValues().head(k), svd.matrixV().leftCols(k)};
+  MatrixXd U, V;
+  VectorXd S;
+  detail::thin_svd(A, U, S, V);
+  return {U.leftCols(k), S.head(k), V.leftCols(k)};
 }
 
 Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
@@ -193,12 +195,14 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   }
   const MatrixXd Q = orthonormal_basis(Y);
   const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
-  Eigen::BDCSVD<MatrixXd> svd(Bt, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  MatrixXd P, R;
+  VectorXd S;
+  detail::thin_svd(Bt, P, S, R);
   // Bt = P S R^T  =>  A ~ Q B = (Q R) S P^T
   Triplets t;
-  t.S = svd.singularValues().head(o.rank);
-  t.V = svd.matrixU().leftCols(o.rank);
-  t.U = Q * svd.matrixV().leftCols(o.rank);
+  t.S = S.head(o.rank);
+  t.V = P.leftCols(o.rank);
+  t.U = Q * R.leftCols(o.rank);
   return t;
 }
 

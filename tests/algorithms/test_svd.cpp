@@ -50,7 +50,7 @@ INSTANTIATE_TEST_SUITE_P(Backends, SvdPaths,
 TEST(Svd, PathsAgreeOnANoisySpectrum) {
   const unsigned seed = test::test_seed();
   MatrixXd X = planted(400, 120, 10, seed) + 1e-3 * test::gaussian(400, 120, seed + 7);
-  Eigen::BDCSVD<MatrixXd> ref(X, Eigen::ComputeThinV);
+  Eigen::JacobiSVD<MatrixXd> ref(X, Eigen::ComputeThinV);
   const Eigen::VectorXd truth = ref.singularValues().head(5);
   const MatrixXd V5 = ref.matrixV().leftCols(5);
   for (SvdMethod method : {SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized}) {

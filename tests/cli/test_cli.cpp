@@ -350,3 +350,96 @@ TEST_F(CliTensor, ClusteredPca) {
 
 }  // namespace
 }  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliHMatrix : public ::testing::Test {
+ protected:
+  test::TempDir dir;
+  std::string file(const std::string& n) const { return dir.file(n); }
+  std::string aptk(const std::string& args, int* rc) const {
+    std::string out;
+    *rc = test::run_command(kAptk + " " + args, &out);
+    return out;
+  }
+  void SetUp() override {
+    h5::File f = h5::File::create(file("pts.h5"));
+    Tensor<double> p({400, 2});
+    for (std::size_t i = 0; i < 400; ++i) {
+      p.at({i, 0}) = (double(i % 20) + 0.5) / 20;
+      p.at({i, 1}) = (double(i / 20) + 0.5) / 20;
+    }
+    f.write("/P", p);
+    Tensor<double> A({400, 400}), x({400});
+    for (std::size_t i = 0; i < 400; ++i) {
+      x[i] = std::sin(double(i));
+      for (std::size_t j = 0; j < 400; ++j) {
+        const double dx = p.at({i, 0}) - p.at({j, 0}), dy = p.at({i, 1}) - p.at({j, 1});
+        A.at({i, j}) = 1.0 / (1.0 + (dx * dx + dy * dy) / 0.0025);
+      }
+    }
+    h5::File m = h5::File::create(file("A.h5"));
+    m.write("/A", A);
+    m.write("/x", x);
+    m.write("/few", Tensor<double>({10, 2}));
+  }
+};
+
+TEST_F(CliHMatrix, BuildInfoApply) {
+  int rc = 0;
+  std::string out = aptk("hmatrix build --kernel cauchy --h 0.05 --points " + file("pts.h5") +
+                             " --eps 1e-6 --leaf 16 --json -q -o " + file("k.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(nlohmann::json::parse(out)["relative_error"].get<double>(), 1e-6);
+  EXPECT_TRUE(fs::exists(file("k-blocks.png")));
+  out = aptk("hmatrix build --dense " + file("A.h5") + ":/A --points " + file("pts.h5") + " --eps 1e-6 --leaf 16 --json -q -o " +
+                 file("d.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(nlohmann::json::parse(out)["relative_error"].get<double>(), 1e-6);
+  out = aptk("hmatrix info --json " + file("d.h5") + " --picture " + file("pic.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::exists(file("pic.png")));
+  out = aptk("hmatrix apply " + file("d.h5") + " " + file("A.h5") + ":/x -q -o " + file("y.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const h5::File a = h5::File::open(file("A.h5"));
+  const Eigen::VectorXd y = h5::File::open(file("y.h5")).read_vector("/Y");
+  const Eigen::VectorXd ref = a.read_matrix("/A") * a.read_vector("/x");
+  EXPECT_LT((y - ref).norm() / ref.norm(), 1e-6);
+  out = aptk("hmatrix apply --transpose " + file("d.h5") + " " + file("A.h5") + ":/x -q -o " + file("yt.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+}
+
+TEST_F(CliHMatrix, BadInputs) {
+  int rc = 0;
+  const std::string pts = " --points " + file("pts.h5");
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"--kernel cauchy" + pts + " --eps 0", "eps = 0, must be in (0, 1)"},
+           {"--kernel cauchy" + pts + " --eps 1", "eps = 1, must be in (0, 1)"},
+           {"--kernel cauchy" + pts + " --eta 0", "eta = 0, must be > 0"},
+           {"--kernel cauchy" + pts + " --leaf 0", "--leaf 0"},
+           {"--kernel sinc" + pts, "kernel 'sinc' is unknown"},
+           {"--dense " + file("A.h5") + ":/A --points " + file("A.h5") + ":/few", "--points has 10 points"},
+           {"--kernel cauchy --points " + file("A.h5") + ":/A", "expected n points x d"},
+       }) {
+    const std::string out = aptk("hmatrix build " + args + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_EQ(rc, 2) << args << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
+    EXPECT_FALSE(fs::exists(file("bad.h5")));
+  }
+  std::string out = aptk("hmatrix info " + file("A.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("not an aptk H-matrix"), std::string::npos) << out;
+  aptk("hmatrix build --kernel cauchy" + pts + " -q -o " + file("k.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  {
+    h5::File f = h5::File::open(file("A.h5"), h5::File::Mode::ReadWrite);
+    f.write("/short", Tensor<double>({7}));
+  }
+  out = aptk("hmatrix apply " + file("k.h5") + " " + file("A.h5") + ":/short -q -o " + file("y.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("7 rows, the H-matrix needs 400"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace aptk

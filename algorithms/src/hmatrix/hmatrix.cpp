@@ -118,6 +118,13 @@ void HMatrix::build_structure(int r, int c, const HMatrixOptions& o, std::vector
   std::sort(dense.begin(), dense.end());
 }
 
+namespace {
+/// Blocks of at most this many entries are compressed by a direct SVD even when
+/// ACA is asked for: at that size it costs about the same, and it is exact where
+/// ACA's sampled stopping test could miss concentrated near-field energy.
+constexpr Index kDirectSvdEntries = 128 * 128;
+}  // namespace
+
 HMatrix HMatrix::from_dense(const MatrixXd& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o) {
   if (A.rows() != rows.size() || A.cols() != cols.size())
     throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
@@ -174,7 +181,9 @@ HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTre
       access.row = [&](Index i, VectorXd& out) { A.row(ri[std::size_t(i)], ci, out); };
       access.column = [&](Index j, VectorXd& out) { A.column(ci[std::size_t(j)], ri, out); };
       LowRank lr;
-      switch (o.method) {
+      const bool small = access.rows * access.cols <= kDirectSvdEntries;
+      switch (small && (o.method == LowRankMethod::AcaPlus || o.method == LowRankMethod::Aca) ? LowRankMethod::Svd
+                                                                                                 : o.method) {
         case LowRankMethod::AcaPlus: lr = aca_plus(access, eps, o.max_rank, o.seed + b); break;
         case LowRankMethod::Aca: lr = aca(access, eps, o.max_rank); break;
         case LowRankMethod::Svd: lr = svd_truncate(assemble(), eps, o.max_rank); break;

@@ -1,11 +1,11 @@
 #include "aptk/algorithms/hmatrix/low_rank.h"
 
 #include <Eigen/QR>
-#include <Eigen/SVD>
 
 #include <cmath>
 #include <vector>
 
+#include "../lapack.h"
 #include "aptk/core/rng.h"
 
 namespace aptk {
@@ -35,20 +35,24 @@ LowRank recompress(const LowRank& a, double eps, Index max_rank) {
   const Index ku = std::min(k, a.rows()), kv = std::min(k, a.cols());
   const MatrixXd Ru = qu.matrixQR().topRows(ku).triangularView<Eigen::Upper>();
   const MatrixXd Rv = qv.matrixQR().topRows(kv).triangularView<Eigen::Upper>();
-  Eigen::BDCSVD<MatrixXd> svd(Ru * Rv.transpose(), Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const Index r = truncation_rank(svd.singularValues(), eps, max_rank);
+  MatrixXd W, Z;
+  VectorXd S;
+  detail::thin_svd(Ru * Rv.transpose(), W, S, Z);
+  const Index r = truncation_rank(S, eps, max_rank);
   LowRank out;
   const MatrixXd Qu = qu.householderQ() * MatrixXd::Identity(a.rows(), ku);
   const MatrixXd Qv = qv.householderQ() * MatrixXd::Identity(a.cols(), kv);
-  out.U = Qu * (svd.matrixU().leftCols(r) * svd.singularValues().head(r).asDiagonal());
-  out.V = Qv * svd.matrixV().leftCols(r);
+  out.U = Qu * (W.leftCols(r) * S.head(r).asDiagonal());
+  out.V = Qv * Z.leftCols(r);
   return out;
 }
 
 LowRank svd_truncate(const MatrixXd& block, double eps, Index max_rank) {
-  Eigen::BDCSVD<MatrixXd> svd(block, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const Index r = truncation_rank(svd.singularValues(), eps, max_rank);
-  return {svd.matrixU().leftCols(r) * svd.singularValues().head(r).asDiagonal(), svd.matrixV().leftCols(r)};
+  MatrixXd U, V;
+  VectorXd S;
+  detail::thin_svd(block, U, S, V);
+  const Index r = truncation_rank(S, eps, max_rank);
+  return {U.leftCols(r) * S.head(r).asDiagonal(), V.leftCols(r)};
 }
 
 namespace {

@@ -4,7 +4,7 @@
 // and kept in Factorization::mean, so X ~ W H + 1 mean.
 //
 // Three backends:
-//   Exact       Eigen's BDCSVD of the whole matrix: exact to round-off, O(m n min(m, n)).
+//   Exact       LAPACK's dgesdd of the whole matrix: exact to round-off, O(m n min(m, n)).
 //   Lanczos     Spectra's implicitly restarted Lanczos on the Gram operator X^T X (or
 //               X X^T, whichever is smaller), matrix-free; accurate singular values down
 //               to about sqrt(eps) * sigma_1, then U = X V / S.

@@ -7,7 +7,8 @@
 // an inadmissible pair with a leaf on either side is a dense leaf; otherwise
 // the four child pairs are examined. Admissible blocks are compressed to the
 // relative Frobenius tolerance eps (ACA+, ACA, SVD or a randomized range
-// finder), so the whole matrix is approximated to about eps relative; blocks
+// finder; blocks of at most 128 x 128 entries always by a direct SVD), so the
+// whole matrix is approximated to about eps relative; blocks
 // whose rank would pass the storage crossover m n / (m + n) are stored dense.
 // Coarsening then merges groups of four sibling leaves (low-rank or dense) into
 // one low-rank leaf where that is cheaper at the same eps (Grasedyck 2005). Compression and

@@ -1,0 +1,213 @@
+// aptk hmatrix build | info | apply
+#include <iostream>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+namespace {
+
+struct BuildArgs {
+  std::string dense, points, kernel, output, admissibility = "standard", method = "aca+";
+  double eps = 1e-4, eta = 2.0, h = 0.05;
+  int leaf = 32;
+  long max_rank = 0;
+  bool no_coarsen = false, no_picture = false;
+  std::uint64_t seed = 0;
+  CommonFlags common;
+};
+
+Eigen::MatrixXd read_points(const std::string& spec) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty()) dataset = default_dataset(file);
+  const h5::File f = h5::File::open(file);
+  const Eigen::MatrixXd P = f.read_matrix(dataset);  // n x d
+  if (P.cols() < 1 || P.cols() > 8)
+    throw InputError(f.where(dataset) + ": has shape " + std::to_string(P.rows()) + "x" + std::to_string(P.cols()) +
+                     ", expected n points x d coordinates (d = 1..8)");
+  return P.transpose();
+}
+
+void write_outputs(const HMatrix& H, const std::string& output, bool picture, const CommonFlags& common,
+                   nlohmann::json extra) {
+  {
+    AtomicOutput out(output);
+    h5::File f = h5::File::create(out.temporary_string());
+    write_hmatrix(f, H);
+    write_provenance(f, "/", make_provenance(command_line()));
+    f.close();
+    out.commit();
+  }
+  const HMatrixStats s = H.stats();
+  std::vector<std::string> pictures;
+  if (picture) {
+    const std::string p = sibling_path(output, "blocks.png");
+    write_png(p, H.picture(800));
+    pictures.push_back(p);
+  }
+  extra["output"] = output;
+  extra["pictures"] = pictures;
+  extra["storage"] = s.storage;
+  extra["compression"] = s.compression;
+  extra["low_rank_blocks"] = s.low_rank_blocks;
+  extra["dense_blocks"] = s.dense_blocks;
+  extra["max_rank"] = s.max_rank;
+  if (common.json) {
+    print_json(extra);
+  } else {
+    std::cout << s.report() << "\n";
+    if (extra.contains("relative_error"))
+      std::cout << "relative error (" << extra["error_from"].get<std::string>() << "): "
+                << extra["relative_error"].get<double>() << "\n";
+    std::cout << "wrote " << output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+void run_build(const BuildArgs& a) {
+  check_writable_output(a.output);
+  if (a.dense.empty() == a.kernel.empty()) throw InputError("give either --dense M.h5 or --kernel NAME --points P.h5");
+  if (a.leaf < 1) throw InputError("--leaf " + std::to_string(a.leaf) + ": must be >= 1");
+  HMatrixOptions o;
+  o.eps = a.eps;
+  o.eta = a.eta;
+  o.admissibility = parse_admissibility(a.admissibility);
+  o.method = parse_low_rank_method(a.method);
+  o.max_rank = a.max_rank;
+  o.coarsen = !a.no_coarsen;
+  o.seed = a.seed;
+  o.threads = a.common.threads;
+  o.validate();
+  ProgressBar bar(a.common.quiet);
+  o.progress = bar.callback();
+  nlohmann::json j;
+  Stopwatch clock;
+  HMatrix H;
+  if (!a.dense.empty()) {
+    auto [file, dataset] = h5::parse_dataset_spec(a.dense);
+    if (dataset.empty()) dataset = default_dataset(file);
+    const Eigen::MatrixXd A = h5::File::open(file).read_matrix(dataset);
+    Eigen::MatrixXd rp, cp;
+    if (!a.points.empty()) {
+      rp = cp = read_points(a.points);
+      if (rp.cols() != A.rows() || A.rows() != A.cols())
+        throw InputError("--points has " + std::to_string(rp.cols()) + " points but the matrix is " +
+                         std::to_string(A.rows()) + "x" + std::to_string(A.cols()));
+    } else {  // no geometry: indices on a line
+      rp = Eigen::RowVectorXd::LinSpaced(A.rows(), 0, double(A.rows() - 1));
+      cp = Eigen::RowVectorXd::LinSpaced(A.cols(), 0, double(A.cols() - 1));
+    }
+    H = HMatrix::from_dense(A, cluster_points(rp, a.leaf), cluster_points(cp, a.leaf), o);
+    bar.finish();
+    j["relative_error"] = H.error_against(A).relative_frobenius;
+    j["error_from"] = "every entry";
+  } else {
+    if (a.points.empty()) throw InputError("--kernel needs --points P.h5 (n x d coordinates)");
+    const Eigen::MatrixXd P = read_points(a.points);
+    const KernelOracle K(P, P, parse_kernel(a.kernel), a.h);
+    H = HMatrix::from_oracle(K, cluster_points(P, a.leaf), cluster_points(P, a.leaf), o);
+    bar.finish();
+    j["relative_error"] = H.error_against(K.as_entries(), 100000, a.seed).relative_frobenius;
+    j["error_from"] = "100000 sampled entries";
+  }
+  j["seconds"] = clock.seconds();
+  write_outputs(H, a.output, !a.no_picture, a.common, j);
+}
+
+struct InfoArgs {
+  std::string file, picture;
+  CommonFlags common;
+};
+
+struct ApplyArgs {
+  std::string file, input, output;
+  bool transpose = false;
+  CommonFlags common;
+};
+
+}  // namespace
+
+void add_hmatrix_command(CLI::App& app) {
+  CLI::App* c = app.add_subcommand("hmatrix", "H-matrices: build, inspect, multiply");
+  c->require_subcommand(1);
+
+  auto b = std::make_shared<BuildArgs>();
+  CLI::App* bc = c->add_subcommand("build", "Compress a dense matrix or a kernel into an H-matrix");
+  bc->footer("Kernels (of the distance r between points, scale h): cauchy 1/(1+r^2/h^2), exponential exp(-r/h),\n"
+             "gaussian exp(-r^2/h^2), inverse 1/(r+h). Writes OUT.h5 and OUT-blocks.png (the block structure:\n"
+             "low-rank blocks shaded by rank, dense leaves red).");
+  bc->add_option("--dense", b->dense, "Matrix M.h5[:/dataset]");
+  bc->add_option("--kernel", b->kernel, "Kernel name");
+  bc->add_option("--points", b->points, "Points P.h5[:/dataset], n x d");
+  bc->add_option("--h", b->h, "Kernel scale")->capture_default_str();
+  bc->add_option("--eps", b->eps, "Relative tolerance")->capture_default_str();
+  bc->add_option("--eta", b->eta, "Admissibility parameter")->capture_default_str();
+  bc->add_option("--leaf", b->leaf, "Cluster-tree leaf size")->capture_default_str();
+  bc->add_option("--admissibility", b->admissibility, "standard or weak")->capture_default_str();
+  bc->add_option("--method", b->method, "aca+, aca, svd or randomized")->capture_default_str();
+  bc->add_option("--max-rank", b->max_rank, "Rank limit (0 = none)")->capture_default_str();
+  bc->add_flag("--no-coarsen", b->no_coarsen, "Keep the geometric block structure");
+  bc->add_flag("--no-picture", b->no_picture, "Do not write the block picture");
+  bc->add_option("-o,--output", b->output, "Output H-matrix (HDF5)")->required();
+  add_common_flags(bc, b->common);
+  bc->callback([b] { run_build(*b); });
+
+  auto in = std::make_shared<InfoArgs>();
+  CLI::App* ic = c->add_subcommand("info", "Statistics of an H-matrix file, and its block picture");
+  ic->add_option("file", in->file, "H.h5")->required();
+  ic->add_option("--picture", in->picture, "Write the block structure to this PNG");
+  add_common_flags(ic, in->common, false);
+  ic->callback([in] {
+    const HMatrix H = read_hmatrix(h5::File::open(in->file));
+    const HMatrixStats s = H.stats();
+    if (!in->picture.empty()) write_png(in->picture, H.picture(800));
+    if (in->common.json)
+      print_json({{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
+                  {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
+                  {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
+                  {"rank_histogram", s.rank_histogram}, {"eps", H.options.eps}});
+    else
+      std::cout << s.report() << "\n" << (in->picture.empty() ? "" : "wrote " + in->picture + "\n");
+  });
+
+  auto ap = std::make_shared<ApplyArgs>();
+  CLI::App* pc = c->add_subcommand("apply", "Y = H X (or H^T X) for a vector or a block of vectors");
+  pc->add_option("file", ap->file, "H.h5")->required();
+  pc->add_option("input", ap->input, "X.h5[:/dataset]: a vector (n) or n x p")->required();
+  pc->add_flag("--transpose", ap->transpose, "Multiply by the transpose");
+  pc->add_option("-o,--output", ap->output, "Output HDF5 (/Y)")->required();
+  add_common_flags(pc, ap->common);
+  pc->callback([ap] {
+    check_writable_output(ap->output);
+    ThreadScope threads(ap->common.threads);
+    const HMatrix H = read_hmatrix(h5::File::open(ap->file));
+    auto [file, dataset] = h5::parse_dataset_spec(ap->input);
+    if (dataset.empty()) dataset = default_dataset(file);
+    const Eigen::MatrixXd X = h5::File::open(file).read_matrix(dataset);
+    const Eigen::Index need = ap->transpose ? H.rows() : H.cols();
+    if (X.rows() != need)
+      throw InputError("file '" + file + "', dataset '" + dataset + "': " + std::to_string(X.rows()) +
+                       " rows, the H-matrix needs " + std::to_string(need));
+    Stopwatch clock;
+    const Eigen::MatrixXd Y = ap->transpose ? H.apply_transpose(X) : H.apply(X);
+    const double seconds = clock.seconds();
+    {
+      AtomicOutput out(ap->output);
+      h5::File f = h5::File::create(out.temporary_string());
+      f.write_matrix("/Y", Y);
+      write_provenance(f, "/", make_provenance(command_line(), {ap->file, file}));
+      f.close();
+      out.commit();
+    }
+    if (ap->common.json)
+      print_json({{"output", ap->output}, {"rows", Y.rows()}, {"cols", Y.cols()}, {"seconds", seconds}});
+    else
+      std::cout << "wrote " << ap->output << " (" << Y.rows() << "x" << Y.cols() << ", " << seconds << " s)\n";
+  });
+}
+
+}  // namespace aptk::cli
