@@ -10,12 +10,16 @@ add_library(aptk_algorithms
   src/hmatrix/low_rank.cpp
   src/kmeans.cpp
   src/lapack.cpp
+  src/acls.cpp
   src/brdf_fit.cpp
   src/matching.cpp
   src/materials.cpp
   src/nmf.cpp
   src/multilinear.cpp
   src/nnls.cpp
+  src/qp.cpp
+  src/shade_tree.cpp
+  src/shade_tree_fit.cpp
   src/skinny_products.cpp
   src/svd.cpp
   src/tucker.cpp
@@ -27,7 +31,7 @@ target_include_directories(aptk_algorithms PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(aptk_algorithms
   PUBLIC aptk::core
-  PRIVATE Spectra::Spectra Ceres::ceres flann::flann_cpp PkgConfig::LZ4)
+  PRIVATE Spectra::Spectra Ceres::ceres flann::flann_cpp PkgConfig::LZ4 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk_algorithms)
 
 install(TARGETS aptk_algorithms EXPORT aptkTargets

@@ -1,7 +1,9 @@
 # The aptk executable: one file per verb.
 add_executable(aptk
+  acls_constraints.cpp
   brdf.cpp
   common.cpp
+  compare.cpp
   dataset.cpp
   factor.cpp
   fit.cpp
@@ -11,7 +13,8 @@ add_executable(aptk
   materials.cpp
   progress_bar.cpp
   render.cpp
-  tensor.cpp)
+  tensor.cpp
+  tree.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk)

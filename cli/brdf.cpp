@@ -1,4 +1,5 @@
 // aptk brdf: convert and resample tabulated BRDFs, check energy conservation.
+#include <filesystem>
 #include <iostream>
 
 #include "aptk/core.h"
@@ -10,11 +11,16 @@ namespace aptk::cli {
 namespace {
 bool is_merl(const std::string& p) { return p.size() > 7 && p.substr(p.size() - 7) == ".binary"; }
 
-void write_table(const BrdfTable& t, const std::string& out) {
-  if (is_merl(out))
+void write_table(const BrdfTable& t, const std::string& out, const std::string& input) {
+  if (is_merl(out)) {
     write_merl(t, out);
-  else
-    write_brdf_table(t, out);
+  } else {
+    // The input is a file or an analytic model spec; only a file can be hashed.
+    const Provenance p = make_provenance(command_line(), std::filesystem::is_regular_file(input)
+                                                             ? std::vector<std::string>{input}
+                                                             : std::vector<std::string>{});
+    write_brdf_table(t, out, &p);
+  }
 }
 
 struct ConvertArgs {
@@ -42,7 +48,7 @@ void add_brdf_command(CLI::App& app) {
   cv->callback([conv] {
     check_writable_output(conv->output);
     const BrdfTable t = is_merl(conv->input) ? read_merl(conv->input) : read_brdf_table(conv->input);
-    write_table(t, conv->output);
+    write_table(t, conv->output, conv->input);
     std::cout << "wrote " << conv->output << "\n";
   });
 
@@ -60,7 +66,7 @@ void add_brdf_command(CLI::App& app) {
     if (rs->mapping != "sqrt" && rs->mapping != "linear")
       throw InputError("--mapping '" + rs->mapping + "': expected sqrt or linear");
     g.mapping = rs->mapping == "sqrt" ? ThetaHMapping::Sqrt : ThetaHMapping::Linear;
-    write_table(resample(*load_brdf(rs->brdf), g), rs->output);
+    write_table(resample(*load_brdf(rs->brdf), g), rs->output, rs->brdf);
     std::cout << "wrote " << rs->output << "\n";
   });
 

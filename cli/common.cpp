@@ -83,7 +83,8 @@ std::string sibling_path(const std::string& output, const std::string& suffix) {
 }
 
 Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
-                         const std::string& caption_prefix) {
+                         const std::string& caption_prefix, int columns,
+                         const std::vector<std::string>& captions) {
   std::vector<Image> tiles;
   const int factor = std::max(1, 160 / std::max(height, width));
   for (Eigen::Index k = 0; k < W.cols(); ++k) {
@@ -91,9 +92,11 @@ Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool s
     for (int y = 0; y < height; ++y)
       for (int x = 0; x < width; ++x) map(y, x) = W(Eigen::Index(y) * width + x, k);
     Image img = signed_maps ? colorize_signed(map) : colorize_gray(map, 0.0, map.maxCoeff());
-    tiles.push_back(with_caption(upscale(img, factor), caption_prefix + std::to_string(k)));
+    const std::string caption =
+        std::size_t(k) < captions.size() ? captions[std::size_t(k)] : caption_prefix + std::to_string(k);
+    tiles.push_back(with_caption(upscale(img, factor), caption));
   }
-  const int columns = int(std::min<Eigen::Index>(W.cols(), 4));
+  if (columns <= 0) columns = int(std::min<Eigen::Index>(W.cols(), 4));
   return montage(tiles, columns, 6, 1.0f);
 }
 
@@ -135,8 +138,11 @@ SvbrdfInput load_svbrdf_input(const std::string& file) {
     throw InputError(concat("file '", file, "', dataset '/svbrdf': entry ", bad, " is not finite"));
   in.values = ds.data.matrix(2).cast<double>();
   svbrdf_sample_directions(ds.lights, ds.views, in.wi, in.wo);
+  in.lights = ds.lights;
+  in.views = ds.views;
   if (!ds.weights.empty()) {
     const auto W = ds.weights.matrix(2);
+    in.truth_weights = W.cast<double>();
     in.truth_materials = int(W.cols());
     for (Eigen::Index t = 0; t < W.rows(); ++t) {
       Eigen::Index k = 0;

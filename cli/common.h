@@ -39,8 +39,10 @@ std::string sibling_path(const std::string& output, const std::string& suffix);
 
 /// One picture per column of W reshaped to the grid, captioned and tiled.
 /// signed_maps: green/red for signed factors (PCA), else grayscale scaled to each map's max.
+/// columns = 0: up to 4 per row. captions, when given, replace prefix + index.
 Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
-                         const std::string& caption_prefix = "k=");
+                         const std::string& caption_prefix = "k=", int columns = 0,
+                         const std::vector<std::string>& captions = {});
 /// Labels as a colour map (viridis over the label range).
 Image label_map(const std::vector<int>& labels, int clusters, int height, int width);
 
@@ -52,6 +54,8 @@ Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag
 struct SvbrdfInput {
   Eigen::MatrixXd values;     // texels x 3S
   Eigen::Matrix3Xd wi, wo;    // 3 x S
+  Eigen::Matrix3Xd lights, views;  // the grid behind the samples: S = lights x views
+  Eigen::MatrixXd truth_weights;   // texels x materials, empty if absent
   int height = 0, width = 0;
   std::vector<int> truth_labels;  // argmax of /truth/weights, empty if absent
   int truth_materials = 0;

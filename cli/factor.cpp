@@ -1,8 +1,10 @@
-// aptk factor: truncated SVD / PCA, NMF and k-means of a dataset unfolded into a matrix.
+// aptk factor: truncated SVD / PCA, NMF, k-means, clustered PCA and ACLS of a dataset
+// unfolded into a matrix.
 #include <iostream>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "acls_constraints.h"
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
@@ -36,6 +38,11 @@ struct FactorArgs {
   int restarts = 1;
   std::string assign = "auto";
   std::string init_centers;
+  // acls
+  double sparsity = 0;
+  std::string sparsity_form = "auto";
+  std::string constraints;
+  std::string confidence;
   CommonFlags common;
 };
 
@@ -97,6 +104,59 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
   }
 }
 
+/// /lights and /views when the input is an SVBRDF file.
+std::optional<SampleGrid> sample_grid(const DataMatrix& data) {
+  const h5::File f = h5::File::open(data.file);
+  if (!f.exists("/lights") || !f.exists("/views")) return std::nullopt;
+  return SampleGrid{f.read_matrix("/lights").transpose(), f.read_matrix("/views").transpose()};
+}
+
+/// --iters, --tol and --time-budget onto an algorithm's stopping rule.
+void apply_stop_flags(const FactorArgs& a, StoppingRule& stop) {
+  if (a.iters > 0) stop.max_iterations = a.iters;
+  if (a.tol >= 0) stop.tolerance = a.tol;
+  stop.time_budget_seconds = a.time_budget;
+}
+
+/// --init-w and --init-h, given together or not at all: true when given.
+bool read_initial_factors(const FactorArgs& a, std::optional<Eigen::MatrixXd>& W, std::optional<Eigen::MatrixXd>& H) {
+  if (a.init_w.empty() && a.init_h.empty()) return false;
+  if (a.init_w.empty() || a.init_h.empty()) throw InputError("--init-w and --init-h must be given together");
+  W = read_matrix_spec(a.init_w, "--init-w");
+  H = read_matrix_spec(a.init_h, "--init-h");
+  return true;
+}
+
+AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data) {
+  AclsOptions o;
+  o.rank = a.rank;
+  const bool energy = a.constraints.find("energy") != std::string::npos;
+  apply_acls_constraints(a.constraints, o, energy ? sample_grid(data) : std::nullopt, data.X.cols());
+  o.sparsity = a.sparsity;
+  if (a.sparsity_form == "auto")
+    o.sparsity_form = o.w.sum == SumConstraint::Equal ? SparsityForm::PairwiseProducts : SparsityForm::L1;
+  else
+    o.sparsity_form = a.sparsity_form == "pairwise" ? SparsityForm::PairwiseProducts : SparsityForm::L1;
+  if (o.sparsity > 0 && o.sparsity_form == SparsityForm::L1 && o.w.sum == SumConstraint::Equal)
+    throw InputError("--sparsity-form l1 with sum=S: an L1 penalty is constant when the weights sum to a constant; "
+                     "use --sparsity-form pairwise");
+  if (!a.confidence.empty()) {
+    o.confidence = read_matrix_spec(a.confidence, "--confidence");
+    if (o.confidence->rows() != data.X.rows() || o.confidence->cols() != data.X.cols())
+      throw InputError(detail::concat("--confidence '", a.confidence, "' is ", o.confidence->rows(), "x", o.confidence->cols(),
+                              ", expected the data's ", data.X.rows(), "x", data.X.cols()));
+  }
+  if (read_initial_factors(a, o.initial_w, o.initial_h))
+    o.init = AclsInit::Custom;
+  else if (!a.init.empty())
+    o.init = parse_acls_init(a.init);
+  apply_stop_flags(a, o.stop);
+  o.restarts = a.restarts;
+  o.seed = a.seed;
+  o.threads = a.common.threads;
+  return o;
+}
+
 void run_factor(const FactorArgs& a) {
   check_writable_output(a.output);
   DataMatrix data = load_data_matrix(a.input, a.row_axes);
@@ -131,17 +191,11 @@ void run_factor(const FactorArgs& a) {
     NmfOptions o;
     o.rank = a.rank;
     o.solver = parse_nmf_solver(a.nmf_solver);
-    if (!a.init_w.empty() || !a.init_h.empty()) {
-      if (a.init_w.empty() || a.init_h.empty()) throw InputError("--init-w and --init-h must be given together");
+    if (read_initial_factors(a, o.initial_w, o.initial_h))
       o.init = NmfInit::Custom;
-      o.initial_w = read_matrix_spec(a.init_w, "--init-w");
-      o.initial_h = read_matrix_spec(a.init_h, "--init-h");
-    } else if (!a.init.empty()) {
+    else if (!a.init.empty())
       o.init = parse_nmf_init(a.init);
-    }
-    if (a.iters > 0) o.stop.max_iterations = a.iters;
-    if (a.tol >= 0) o.stop.tolerance = a.tol;
-    o.stop.time_budget_seconds = a.time_budget;
+    apply_stop_flags(a, o.stop);
     o.l1_w = a.l1_w;
     o.l1_h = a.l1_h;
     o.l2_w = a.l2_w;
@@ -160,9 +214,7 @@ void run_factor(const FactorArgs& a) {
     } else if (!a.init.empty()) {
       o.init = parse_kmeans_init(a.init);
     }
-    if (a.iters > 0) o.stop.max_iterations = a.iters;
-    if (a.tol >= 0) o.stop.tolerance = a.tol;
-    o.stop.time_budget_seconds = a.time_budget;
+    apply_stop_flags(a, o.stop);
     o.restarts = a.restarts;
     o.seed = a.seed;
     o.threads = a.common.threads;
@@ -170,8 +222,12 @@ void run_factor(const FactorArgs& a) {
     f = kmeans(X, o);
   } else if (a.method == "cpca") {
     return run_cpca(a, data, bar);
+  } else if (a.method == "acls") {
+    AclsOptions o = acls_options(a, data);
+    o.progress = bar.callback();
+    f = acls(X, o);
   } else {
-    throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf, kmeans or cpca");
+    throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf, kmeans, cpca or acls");
   }
   bar.finish();
   if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
@@ -241,16 +297,19 @@ void run_factor(const FactorArgs& a) {
 
 void add_factor_command(CLI::App& app) {
   auto args = std::make_shared<FactorArgs>();
-  CLI::App* c = app.add_subcommand("factor", "Factorize a dataset X ~ W H (SVD/PCA, NMF, k-means)");
+  CLI::App* c = app.add_subcommand("factor", "Factorize a dataset X ~ W H (SVD/PCA, NMF, k-means, ACLS)");
   c->footer(
       "The dataset is unfolded into a matrix whose rows are its leading axes (y,x for an SVBRDF: one row per\n"
       "texel) and whose columns are the rest. Writes W, H, the iteration history and provenance to OUT.h5, and,\n"
       "when the rows index an image grid, OUT-weights.png with one map per column of W.\n"
-      "Example: aptk factor --method nmf --rank 4 svbrdf.h5 -o nmf.h5");
+      "ACLS --constraints (comma-separated): sum=S | sum<=S (weights of a texel), w<=U, h<=U, w-free, h-free,\n"
+      "fix:K=V, energy[<=B] (basis BRDFs conserve energy; SVBRDF inputs). Default: W, H >= 0.\n"
+      "Example: aptk factor --method nmf --rank 4 svbrdf.h5 -o nmf.h5\n"
+      "Example: aptk factor --method acls --rank 4 --constraints sum=1,energy --sparsity 0.1 svbrdf.h5 -o acls.h5");
   c->add_option("input", args->input, "IN.h5[:/dataset]")->required();
   c->add_option("-o,--output", args->output, "Output HDF5 file")->required();
-  c->add_option("-m,--method", args->method, "svd, pca, nmf, kmeans or cpca (clustered PCA)")
-      ->check(CLI::IsMember({"svd", "pca", "nmf", "kmeans", "cpca"}))
+  c->add_option("-m,--method", args->method, "svd, pca, nmf, kmeans, cpca (clustered PCA) or acls")
+      ->check(CLI::IsMember({"svd", "pca", "nmf", "kmeans", "cpca", "acls"}))
       ->capture_default_str();
   c->add_option("-k,--rank", args->rank, "Rank k (per cluster for cpca)");
   c->add_option("--clusters", args->clusters, "Clusters (k-means, cpca); k-means also takes --rank");
@@ -265,14 +324,24 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--oversampling", args->oversampling, "Randomized SVD oversampling p")->capture_default_str();
   c->add_option("--power-iters", args->power_iters, "Randomized SVD power iterations q")->capture_default_str();
   c->add_option("--nmf-solver", args->nmf_solver, "NMF solver: hals or mu")->capture_default_str();
-  c->add_option("--init", args->init, "NMF: nndsvda, nndsvd, random; k-means: k-means++, random");
-  c->add_option("--init-w", args->init_w, "NMF initial W as FILE.h5:/dataset (with --init-h)");
-  c->add_option("--init-h", args->init_h, "NMF initial H as FILE.h5:/dataset (with --init-w)");
+  c->add_option("--init", args->init,
+                "NMF: nndsvda, nndsvd, random; k-means: k-means++, random; ACLS: kmeans, nndsvd, random");
+  c->add_option("--init-w", args->init_w, "NMF/ACLS initial W as FILE.h5:/dataset (with --init-h)");
+  c->add_option("--init-h", args->init_h, "NMF/ACLS initial H as FILE.h5:/dataset (with --init-w)");
   c->add_option("--l1-w", args->l1_w, "NMF L1 penalty on W");
   c->add_option("--l1-h", args->l1_h, "NMF L1 penalty on H");
   c->add_option("--l2-w", args->l2_w, "NMF L2 penalty on W");
   c->add_option("--l2-h", args->l2_h, "NMF L2 penalty on H");
-  c->add_option("--restarts", args->restarts, "k-means restarts (the best inertia is kept)")->capture_default_str();
+  c->add_option("--restarts", args->restarts, "k-means/ACLS restarts (the best objective is kept)")
+      ->capture_default_str();
+  c->add_option("--sparsity", args->sparsity, "ACLS sparsity weight lambda on the rows of W")
+      ->check(CLI::NonNegativeNumber);
+  c->add_option("--sparsity-form", args->sparsity_form,
+                "ACLS sparsity: l1, pairwise (sum_k!=l w_k w_l), auto (pairwise under sum=S)")
+      ->check(CLI::IsMember({"auto", "l1", "pairwise"}))
+      ->capture_default_str();
+  c->add_option("--constraints", args->constraints, "ACLS constraints (see below)");
+  c->add_option("--confidence", args->confidence, "ACLS confidence C (same shape as the data) as FILE.h5:/dataset");
   c->add_option("--assign", args->assign, "k-means assignment: auto, gemm, kdtree, hamerly")->capture_default_str();
   c->add_option("--init-centers", args->init_centers, "k-means initial centers as FILE.h5:/dataset (k x n)");
   add_common_flags(c, args->common);

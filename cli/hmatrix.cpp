@@ -32,13 +32,13 @@ Eigen::MatrixXd read_points(const std::string& spec) {
   return P.transpose();
 }
 
-void write_outputs(const HMatrix& H, const std::string& output, bool picture, const CommonFlags& common,
-                   nlohmann::json extra) {
+void write_outputs(const HMatrix& H, const std::string& output, const std::vector<std::string>& inputs, bool picture,
+                   const CommonFlags& common, nlohmann::json extra) {
   {
     AtomicOutput out(output);
     h5::File f = h5::File::create(out.temporary_string());
     write_hmatrix(f, H);
-    write_provenance(f, "/", make_provenance(command_line()));
+    write_provenance(f, "/", make_provenance(command_line(), inputs));
     f.close();
     out.commit();
   }
@@ -115,7 +115,10 @@ void run_build(const BuildArgs& a) {
     j["error_from"] = "100000 sampled entries";
   }
   j["seconds"] = clock.seconds();
-  write_outputs(H, a.output, !a.no_picture, a.common, j);
+  std::vector<std::string> inputs;
+  for (const std::string* spec : {&a.dense, &a.points})
+    if (!spec->empty()) inputs.push_back(h5::parse_dataset_spec(*spec).first);
+  write_outputs(H, a.output, inputs, !a.no_picture, a.common, j);
 }
 
 struct InfoArgs {

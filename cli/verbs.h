@@ -14,5 +14,7 @@ void add_render_command(CLI::App& app);
 void add_brdf_command(CLI::App& app);
 void add_tensor_commands(CLI::App& app);
 void add_hmatrix_command(CLI::App& app);
+void add_tree_command(CLI::App& app);
+void add_compare_command(CLI::App& app);
 
 }  // namespace aptk::cli

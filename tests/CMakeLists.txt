@@ -23,10 +23,12 @@ aptk_test(aptk_core_tests
 
 aptk_test(aptk_algorithms_tests
   SOURCES
+    algorithms/test_acls.cpp
     algorithms/test_brdf_fit.cpp
     algorithms/test_hmatrix.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
+    algorithms/test_shade_tree.cpp
     algorithms/test_svd.cpp
     algorithms/test_tucker.cpp
   LIBS aptk::algorithms aptk::datasets)

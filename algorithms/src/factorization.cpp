@@ -31,6 +31,20 @@ void StoppingRule::describe(OptionValues& out) const {
   out.push_back({"time_budget_seconds", concat(time_budget_seconds)});
 }
 
+std::string StoppingRule::stop_reason(double previous, double current, double seconds, bool& converged) const {
+  converged = false;
+  if (std::isfinite(previous)) {
+    const double improvement = previous > 0 ? (previous - current) / previous : 0.0;
+    if (improvement < tolerance) {
+      converged = true;
+      return concat("relative improvement ", improvement, " < tolerance ", tolerance);
+    }
+  }
+  if (time_budget_seconds > 0 && seconds >= time_budget_seconds)
+    return concat("time budget of ", time_budget_seconds, " s used");
+  return {};
+}
+
 std::string Summary::brief() const {
   std::ostringstream os;
   os.precision(3);

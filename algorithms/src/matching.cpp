@@ -71,4 +71,29 @@ double matched_accuracy(const std::vector<int>& labels, int k, const std::vector
   return hits / double(labels.size());
 }
 
+double matched_weight_error(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T) {
+  APTK_CHECK_EQ(W.rows(), T.rows());
+  const double total = T.squaredNorm();
+  if (total == 0) return 0;
+  Eigen::MatrixXd cost(W.cols(), T.cols());
+  for (Eigen::Index a = 0; a < W.cols(); ++a) {
+    const double ww = W.col(a).squaredNorm();
+    for (Eigen::Index b = 0; b < T.cols(); ++b) {
+      const double wt = W.col(a).dot(T.col(b));
+      cost(a, b) = std::max(0.0, T.col(b).squaredNorm() - (ww > 0 ? wt * wt / ww : 0.0));
+    }
+  }
+  const std::vector<int> m = min_cost_assignment(cost);
+  double err = 0;
+  std::vector<char> matched(std::size_t(T.cols()), 0);
+  for (Eigen::Index a = 0; a < W.cols(); ++a)
+    if (m[std::size_t(a)] >= 0) {
+      err += cost(a, m[std::size_t(a)]);
+      matched[std::size_t(m[std::size_t(a)])] = 1;
+    }
+  for (Eigen::Index b = 0; b < T.cols(); ++b)
+    if (!matched[std::size_t(b)]) err += T.col(b).squaredNorm();
+  return std::sqrt(err / total);
+}
+
 }  // namespace aptk

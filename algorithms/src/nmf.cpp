@@ -299,14 +299,10 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
       message = "cancelled by the progress callback";
       break;
     }
-    const double improvement = f_prev > 0 ? (f_prev - fv) / f_prev : 0.0;
-    if (improvement < o.stop.tolerance) {
-      status = Status::Success;
-      message = concat("relative improvement ", improvement, " < tolerance ", o.stop.tolerance);
-      break;
-    }
-    if (o.stop.time_budget_seconds > 0 && clock.seconds() >= o.stop.time_budget_seconds) {
-      message = concat("time budget of ", o.stop.time_budget_seconds, " s used");
+    bool converged = false;
+    if (std::string why = o.stop.stop_reason(f_prev, fv, clock.seconds(), converged); !why.empty()) {
+      if (converged) status = Status::Success;
+      message = std::move(why);
       break;
     }
     f_prev = fv;

@@ -14,9 +14,11 @@ using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
-NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations) {
+NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations, const VectorXd* warm_start) {
   const Index n = q.size();
   APTK_CHECK(Q.rows() == n && Q.cols() == n, "Q is ", Q.rows(), "x", Q.cols(), ", q has ", n);
+  APTK_CHECK(!warm_start || warm_start->size() == n, "warm start has ", warm_start ? warm_start->size() : 0,
+             " entries, q has ", n);
   if (max_iterations <= 0) max_iterations = int(3 * n) + 10;
   NnlsResult r;
   r.x = VectorXd::Zero(n);
@@ -24,7 +26,6 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations)
   const double scale = std::max({Q.cwiseAbs().maxCoeff(), q.cwiseAbs().maxCoeff(), 1e-300});
   const double tol = 1e3 * std::numeric_limits<double>::epsilon() * scale * double(n);
   std::vector<char> passive(std::size_t(n), 0);
-  VectorXd w = q;  // negative gradient at x = 0
   auto solve_passive = [&](VectorXd& z) {
     std::vector<Index> idx;
     for (Index j = 0; j < n; ++j)
@@ -42,18 +43,10 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations)
     z.setZero(n);
     for (Index a = 0; a < p; ++a) z(idx[std::size_t(a)]) = zp(a);
   };
+  // The inner loop: from a feasible x, move to the passive set's unconstrained
+  // minimizer, dropping variables that would turn negative on the way.
   VectorXd z;
-  while (r.iterations < max_iterations) {
-    Index best = -1;
-    double wmax = tol;
-    for (Index j = 0; j < n; ++j)
-      if (!passive[std::size_t(j)] && w(j) > wmax) {
-        wmax = w(j);
-        best = j;
-      }
-    if (best < 0) return r;  // KKT satisfied
-    ++r.iterations;
-    passive[std::size_t(best)] = 1;
+  auto settle = [&] {
     for (int inner = 0; inner < 3 * n + 10; ++inner) {
       solve_passive(z);
       bool feasible = true;
@@ -61,7 +54,7 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations)
         if (passive[std::size_t(j)] && z(j) <= 0) feasible = false;
       if (feasible) {
         r.x = z;
-        break;
+        return;
       }
       // Step from x toward z until the first passive variable hits zero.
       double alpha = 1.0;
@@ -74,6 +67,28 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations)
           r.x(j) = 0;
         }
     }
+  };
+  if (warm_start) {
+    // Start from the support of a previous solution: in alternating schemes it
+    // barely changes, so a few outer iterations replace up to n.
+    r.x = warm_start->cwiseMax(0.0);
+    bool any = false;
+    for (Index j = 0; j < n; ++j) any |= (passive[std::size_t(j)] = r.x(j) > 0) != 0;
+    if (any) settle();
+  }
+  VectorXd w = q - Q * r.x;  // the negative gradient
+  while (r.iterations < max_iterations) {
+    Index best = -1;
+    double wmax = tol;
+    for (Index j = 0; j < n; ++j)
+      if (!passive[std::size_t(j)] && w(j) > wmax) {
+        wmax = w(j);
+        best = j;
+      }
+    if (best < 0) return r;  // KKT satisfied
+    ++r.iterations;
+    passive[std::size_t(best)] = 1;
+    settle();
     w = q - Q * r.x;
   }
   r.converged = false;

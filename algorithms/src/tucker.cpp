@@ -56,7 +56,7 @@ void TuckerOptions::validate(const Shape& shape) const {
 OptionValues TuckerOptions::describe() const {
   std::string r;
   for (int v : ranks) r += (r.empty() ? "" : ",") + std::to_string(v);
-  OptionValues v{{"method", std::string(to_string(method))}, {"ranks", r}, {"tolerance", concat(tolerance)},
+  OptionValues v{{"method", std::string(to_string(method))}, {"ranks", r}, {"target_error", concat(tolerance)},
                  {"threads", std::to_string(threads)}};
   stop.describe(v);
   return v;

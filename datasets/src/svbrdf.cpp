@@ -58,7 +58,7 @@ std::vector<Material> base_materials(int count) {
 
 Material overlay_material() {
   return {"tape overlay", BrdfModel::parse("lambertian+blinn-phong-normalized"),
-          {0.85, 0.85, 0.80, 0.35, 0.35, 0.35, 400.0}};
+          {0.62, 0.62, 0.58, 0.25, 0.25, 0.25, 200.0}};  // albedo <= 0.87: physically valid
 }
 
 /// Base material index at texel (x, y): background 0, wavy stripes 1, disks 2..

@@ -111,7 +111,7 @@ void write_merl(const BrdfTable& t, const std::string& path) {
   out.commit();
 }
 
-void write_brdf_table(const BrdfTable& t, const std::string& path) {
+void write_brdf_table(const BrdfTable& t, const std::string& path, const Provenance* provenance) {
   const HalfDiffGrid& g = t.grid();
   AtomicOutput out(path);
   {
@@ -125,6 +125,7 @@ void write_brdf_table(const BrdfTable& t, const std::string& path) {
     f.set_attribute("/brdf", "mapping", g.mapping == ThetaHMapping::Sqrt ? "sqrt" : "linear");
     f.set_attribute("/brdf", "units", "1/sr");
     f.set_attribute("/", "name", t.name());
+    if (provenance) write_provenance(f, "/", *provenance);
   }
   out.commit();
 }

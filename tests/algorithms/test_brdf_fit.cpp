@@ -44,6 +44,26 @@ TEST(Nnls, RecoversAPlantedNonnegativeSolution) {
   EXPECT_LT((r.x - x).norm(), 1e-10);
 }
 
+TEST(Nnls, WarmStartsReachTheSameSolution) {
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    const MatrixXd A = test::gaussian(60, 25, seed);
+    const VectorXd b = test::gaussian(60, 1, seed + 50);
+    const MatrixXd Q = A.transpose() * A;
+    const VectorXd q = A.transpose() * b;
+    const NnlsResult cold = nnls_normal(Q, q);
+    // A nearby problem's solution, and an arbitrary non-negative vector.
+    const VectorXd near = nnls_normal(Q, q + 0.05 * test::gaussian(25, 1, seed + 7)).x;
+    const VectorXd arbitrary = test::uniform(25, 1, seed + 9);
+    for (const VectorXd* start : {&near, &arbitrary}) {
+      const NnlsResult warm = nnls_normal(Q, q, 0, start);
+      ASSERT_TRUE(warm.converged);
+      EXPECT_LT((warm.x - cold.x).norm(), 1e-9 * (1 + cold.x.norm())) << "seed " << seed;
+    }
+    const NnlsResult again = nnls_normal(Q, q, 0, &cold.x);
+    EXPECT_EQ(again.iterations, 0) << "seed " << seed;  // the solution is its own fixed point
+  }
+}
+
 BrdfSamples random_samples(const BrdfModel& model, const std::vector<double>& params, int n, unsigned seed) {
   Rng rng(seed);
   BrdfSamples s{Eigen::Matrix3Xd(3, n), Eigen::Matrix3Xd(3, n), Eigen::Matrix3Xd(3, n), {}};
@@ -132,6 +152,7 @@ TEST(BrdfFit, BadInputs) {
 
 datasets::SvbrdfDataset small_dataset(bool overlay) {
   datasets::SvbrdfOptions o;
+  o.noise = 0;  // exact fits below
   o.width = 24;
   o.height = 20;
   o.lights = 20;

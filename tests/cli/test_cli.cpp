@@ -26,7 +26,7 @@ class Cli : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new test::TempDir();
     std::string out;
-    const int rc = run_command(kAptk + " dataset svbrdf --width 24 --height 20 --lights 12 --views 3 -q -o " +
+    const int rc = run_command(kAptk + " dataset svbrdf --width 24 --height 20 --lights 12 --views 3 --noise 0 -q -o " +
                                    dir_->file("demo.h5"),
                                &out);
     ASSERT_EQ(rc, 0) << out;
@@ -439,6 +439,116 @@ TEST_F(CliHMatrix, BadInputs) {
   out = aptk("hmatrix apply " + file("k.h5") + " " + file("A.h5") + ":/short -q -o " + file("y.h5"), &rc);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("7 rows, the H-matrix needs 400"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliShadeTree : public CliReflectance {
+ protected:
+  void SetUp() override {
+    int rc = 0;
+    const std::string out = aptk("dataset svbrdf --width 24 --height 20 --lights 40 --views 3 -q -o " + file("s.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+  }
+};
+
+TEST_F(CliShadeTree, CompareIsolatesTheOverlayWithAcls) {
+  int rc = 0;
+  const std::string out = aptk("compare " + file("s.h5") + " --json -q -o " + file("cmp.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  std::map<std::string, nlohmann::json> by;
+  for (const auto& m : j["methods"]) by[m["method"].get<std::string>()] = m;
+  ASSERT_EQ(by.size(), 4u);
+  const double acls = by["ACLS"]["weight_error"].get<double>();
+  EXPECT_LT(acls, 0.1);
+  EXPECT_LT(acls, 0.5 * by["NMF"]["weight_error"].get<double>());
+  EXPECT_LT(acls, 0.5 * by["k-means"]["weight_error"].get<double>());
+  // ACLS pays for physical validity with a little accuracy: at or slightly above PCA's error.
+  EXPECT_GE(by["ACLS"]["rms"].get<double>(), by["PCA"]["rms"].get<double>() * (1 - 1e-9));
+  EXPECT_LT(by["ACLS"]["rms"].get<double>(), 1.5 * by["PCA"]["rms"].get<double>());
+  EXPECT_TRUE(fs::exists(file("cmp.png")));
+  EXPECT_TRUE(fs::exists(file("cmp-table.md")));
+}
+
+TEST_F(CliShadeTree, BuildRenderEdit) {
+  int rc = 0;
+  std::string out = aptk("tree build " + file("s.h5") + " --materials 4 --json -q -o " + file("t.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["level1_relative_error"].get<double>(), 0.03);
+  EXPECT_LT(j["tree_relative_error"].get<double>(), 0.15);
+  for (const char* p : {"t-weights.png", "t-spheres.png", "t-curves.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  out = aptk("tree render " + file("t.h5") + " --sphere 1 -q -o " + file("sphere.png"), &rc);
+  EXPECT_EQ(rc, 0) << out;
+  out = aptk("tree render " + file("t.h5") + " --light 30,45 --view 0,0,1 -q -o " + file("sample.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Image sample = read_image(file("sample.pfm"));
+  EXPECT_EQ(sample.width, 24);
+  EXPECT_EQ(sample.height, 20);
+  out = aptk("tree edit " + file("t.h5") + " --shinier 0=2 --swap 1,2 -q -o " + file("t2.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  {
+    std::ofstream curve(file("curve.txt"));
+    for (int i = 0; i < 64; ++i) curve << 0.5 * (64 - i) / 64.0 << (i % 8 == 7 ? "\n" : " ");
+  }
+  out = aptk("tree edit " + file("t.h5") + " --curve 2/0/h=" + file("curve.txt") + " -q -o " + file("t3.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Eigen::VectorXd c = h5::File::open(file("t3.h5")).read_vector("/basis/2/0/theta_h");
+  EXPECT_DOUBLE_EQ(c(0), 0.5);
+  EXPECT_DOUBLE_EQ(c(63), 0.5 / 64.0);
+}
+
+TEST_F(CliShadeTree, BadInputsGiveOneLine) {
+  int rc = 0;
+  ASSERT_EQ((aptk("tree build " + file("s.h5") + " --iters 5 -q -o " + file("t.h5"), &rc), rc), 109);  // unknown flag
+  aptk("tree build " + file("s.h5") + " --materials 3 -q --no-pictures -o " + file("t.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  {
+    std::ofstream bad(file("short.txt"));
+    bad << "1 2 3\n";
+    std::ofstream shape(file("shape.json"));
+    shape << R"({"materials": 3, "colour": 2})";
+    std::ofstream neg(file("neg.txt"));
+    neg << "1 -2 x\n";
+  }
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"tree build " + file("s.h5") + " --shape " + file("shape.json"), "unknown key 'colour'"},
+           {"tree build " + file("s.h5") + " --materials 100000", "exceeds what the data support"},
+           {"tree edit " + file("t.h5") + " --curve 0/0/h=" + file("short.txt"), "3 values, the tree has 64 bins"},
+           {"tree edit " + file("t.h5") + " --curve 0/0/h=" + file("neg.txt"), "line 1: 'x' is not a finite number"},
+           {"tree edit " + file("t.h5") + " --curve 7/0/h=" + file("short.txt"), "out of range"},
+           {"tree edit " + file("t.h5") + " --shinier 0=-1", "must be > 0"},
+           {"tree edit " + file("t.h5"), "nothing to do"},
+           {"tree render " + file("t.h5") + " --sphere 9", "--sphere 9"},
+           {"tree render " + file("s.h5"), "is not a shade tree"},
+           {"factor --method acls --rank 3 --constraints 'sum=1,w<=0.2' " + file("s.h5"), "infeasible"},
+           {"factor --method acls --rank 3 --constraints sum=1,bogus " + file("s.h5"), "item 'bogus' is unknown"},
+           {"factor --method acls --rank 3 --constraints sum=1 --sparsity 1 --sparsity-form l1 " + file("s.h5"),
+            "constant when the weights sum"},
+       }) {
+    const std::string out = aptk(args + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_EQ(rc, 2) << args << "\n" << out;
+    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
+    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
+  }
+}
+
+TEST_F(CliShadeTree, FactorAclsWithEnergyConservation) {
+  int rc = 0;
+  const std::string out = aptk("factor --method acls --rank 4 --constraints sum=1,energy --sparsity 0.05 --json -q " +
+                                   file("s.h5") + " -o " + file("a.h5"),
+                               &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const h5::File f = h5::File::open(file("a.h5"));
+  const Eigen::MatrixXd W = f.read_matrix("/W");
+  EXPECT_LT((W.rowwise().sum().array() - 1).abs().maxCoeff(), 1e-9);
+  EXPECT_GE(W.minCoeff(), -1e-12);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Umbrella header of aptk::algorithms.
 #pragma once
 
+#include "aptk/algorithms/acls.h"
 #include "aptk/algorithms/brdf_fit.h"
 #include "aptk/algorithms/clustered_pca.h"
 #include "aptk/algorithms/factorization.h"
@@ -12,6 +13,8 @@
 #include "aptk/algorithms/materials.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/nnls.h"
+#include "aptk/algorithms/qp.h"
+#include "aptk/algorithms/shade_tree.h"
 #include "aptk/algorithms/svd.h"
 #include "aptk/algorithms/tucker.h"
 #include "aptk/algorithms/tucker_out_of_core.h"

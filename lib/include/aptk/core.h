@@ -14,6 +14,7 @@
 #include "aptk/core/half_difference.h"
 #include "aptk/core/image.h"
 #include "aptk/core/plot.h"
+#include "aptk/core/parallel.h"
 #include "aptk/core/progress.h"
 #include "aptk/core/provenance.h"
 #include "aptk/core/render.h"

@@ -32,6 +32,12 @@ struct StoppingRule {
   /// Throws InputError "<owner>::max_iterations = 0, must be >= 1" and the like.
   void validate(std::string_view owner) const;
   void describe(OptionValues& out) const;
+
+  /// The test after an iteration took the objective from `previous` to `current`, `seconds`
+  /// into the call: a reason to stop (relative decrease below the tolerance, or the time
+  /// budget used; `converged` says which) or an empty string to go on. A non-finite
+  /// `previous` (no previous iteration) skips the tolerance test; 0 means nothing is left.
+  std::string stop_reason(double previous, double current, double seconds, bool& converged) const;
 };
 
 struct IterationRecord {

@@ -16,4 +16,11 @@ std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost);
 /// renaming of the labels (labels in 0..k-1, truth in 0..t-1).
 double matched_accuracy(const std::vector<int>& labels, int k, const std::vector<int>& truth, int t);
 
+/// Error of recovered weight maps W (n x k) against true maps T (n x t) after the
+/// best one-to-one matching of components, each recovered map scaled by its
+/// least-squares factor first (factorizations fix no scale; PCA's sign is free):
+///   sqrt( sum_b min_s ||s W_:a(b) - T_:b||^2 / ||T||^2 ),
+/// true maps left unmatched (k < t) counting in full. 0 is perfect, 1 is no better than zero maps.
+double matched_weight_error(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T);
+
 }  // namespace aptk

@@ -19,8 +19,11 @@ struct NnlsResult {
 };
 
 /// Minimizes 1/2 x^T Q x - q^T x over x >= 0 (Q symmetric positive semi-definite).
-/// `max_iterations` <= 0 means 3 n.
-NnlsResult nnls_normal(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, int max_iterations = 0);
+/// `max_iterations` <= 0 means 3 n. `warm_start` (>= 0, n entries) seeds the active set
+/// with its support: the same solution, usually in far fewer iterations when a
+/// previous solve of a nearby problem is at hand.
+NnlsResult nnls_normal(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, int max_iterations = 0,
+                       const Eigen::VectorXd* warm_start = nullptr);
 /// Minimizes ||A x - b|| over x >= 0.
 NnlsResult nnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int max_iterations = 0);
 

@@ -30,7 +30,7 @@ struct SvbrdfOptions {
   int materials = 3;          ///< Base materials, 2..6.
   bool overlay = true;        ///< Add the semi-transparent overlay as one more material.
   double overlay_alpha = 0.5; ///< Its opacity, in (0, 1).
-  double noise = 0.0;         ///< Multiplicative Gaussian noise: value * (1 + noise N(0, 1)), clipped at 0.
+  double noise = 0.01;        ///< Multiplicative Gaussian noise: value * (1 + noise N(0, 1)), clipped at 0 (1%: a calibrated HDR capture).
   std::uint64_t seed = 0;     ///< Noise and disk placement.
 
   void validate() const;

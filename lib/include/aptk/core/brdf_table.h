@@ -22,6 +22,7 @@
 
 #include "aptk/core/brdf.h"
 #include "aptk/core/half_difference.h"
+#include "aptk/core/provenance.h"
 
 namespace aptk {
 
@@ -76,7 +77,7 @@ BrdfTable read_merl(const std::string& path);
 void write_merl(const BrdfTable& table, const std::string& path);
 /// HDF5 layout: /brdf (3 x n_h x n_d x n_p, axes channel,theta_h,theta_d,phi_d), /confidence,
 /// attributes mapping and name.
-void write_brdf_table(const BrdfTable& table, const std::string& path);
+void write_brdf_table(const BrdfTable& table, const std::string& path, const Provenance* provenance = nullptr);
 BrdfTable read_brdf_table(const std::string& path);
 
 /// Samples any BRDF at every cell centre of `grid` (OpenMP over cells).

@@ -1,0 +1,380 @@
+// aptk tree: build, render and edit inverse shade trees.
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <numbers>
+#include <sstream>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+using detail::concat;
+
+namespace {
+
+void write_picture(const std::string& path, const Image& img) {
+  const bool png = path.size() > 4 && path.substr(path.size() - 4) == ".png";
+  if (png) {
+    PngOptions po;
+    po.srgb = true;
+    write_png(path, img, po);
+  } else {
+    write_image(path, img);
+  }
+}
+
+Image scaled(Image img, double exposure) {
+  for (float& v : img.pixels) v = float(v * exposure);
+  return img;
+}
+
+/// Lit spheres of every basis material, captioned (linear radiance: write with sRGB).
+Image sphere_montage(const ShadeTree& t, int size, double exposure) {
+  std::vector<Image> tiles;
+  for (int k = 0; k < int(t.basis.size()); ++k) {
+    SphereOptions so;
+    so.size = size;
+    so.exposure = exposure;
+    tiles.push_back(with_caption(render_sphere(*t.basis_brdf(k), so), concat("material ", k)));
+  }
+  return montage(tiles, int(tiles.size()));
+}
+
+/// The highlight fall-off of every material: its theta_h curves, weighted by the
+/// size of the 2D factor they scale, against theta_h in degrees.
+Image curve_plot(const ShadeTree& t) {
+  std::vector<PlotSeries> series;
+  const int nh = t.shape.theta_h_bins;
+  for (int k = 0; k < int(t.basis.size()); ++k) {
+    PlotSeries s;
+    s.label = concat("material ", k);
+    for (int i = 0; i < nh; ++i) {
+      const double u = (i + 0.5) / nh;
+      s.x.push_back(u * u * 90.0);  // the square-root axis
+      double v = 0;
+      for (const TreeTerm& term : t.basis[std::size_t(k)]) {
+        double g = 0;
+        for (std::size_t l = 0; l < term.theta_d.size(); ++l) g += term.theta_d[l].mean() * term.phi_d[l].mean();
+        v += term.theta_h(i) * g;
+      }
+      s.y.push_back(v);
+    }
+    series.push_back(std::move(s));
+  }
+  PlotOptions po;
+  po.title = "highlight fall-off of each material: its theta-h curves, weighted";
+  po.x_label = "half-vector angle theta-h (degrees)";
+  po.y_label = "reflectance (1/sr)";
+  po.log_y = true;
+  return plot(series, po);
+}
+
+// ---------------------------------------------------------------------------
+// build
+
+struct BuildArgs {
+  std::string input, output, shape;
+  int materials = 0, terms = 0, curve_terms = 0;
+  double sparsity = -1;
+  double exposure = 1.0;
+  bool no_pictures = false;
+  CommonFlags common;
+};
+
+void run_build(const BuildArgs& a) {
+  check_writable_output(a.output);
+  TreeShape shape;
+  if (!a.shape.empty()) {
+    std::ifstream in(a.shape);
+    if (!in) throw InputError(concat("--shape '", a.shape, "': cannot be read"));
+    std::stringstream text;
+    text << in.rdbuf();
+    shape = TreeShape::from_json(text.str(), a.shape);
+  }
+  if (a.materials > 0) shape.materials = a.materials;
+  if (a.terms > 0) shape.terms = a.terms;
+  if (a.curve_terms > 0) shape.curve_terms = a.curve_terms;
+  if (a.sparsity >= 0) shape.sparsity = a.sparsity;
+  shape.validate();
+  const SvbrdfInput s = load_svbrdf_input(a.input);
+  ProgressBar bar(a.common.quiet);
+  const ShadeTree tree =
+      build_shade_tree(s.values, s.lights, s.views, s.height, s.width, shape, a.common.threads, bar.callback());
+  bar.finish();
+  if (tree.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  {
+    AtomicOutput out(a.output);
+    h5::File f = h5::File::create(out.temporary_string());
+    write_shade_tree(f, tree);
+    f.set_attribute("/", "input", a.input);
+    write_provenance(f, "/", make_provenance(command_line(), {a.input}));
+    f.close();
+    out.commit();
+  }
+  std::vector<std::string> pictures;
+  if (!a.no_pictures) {
+    const std::string w = sibling_path(a.output, "weights.png");
+    write_png(w, weight_map_montage(tree.weights, tree.height, tree.width, false, "material "));
+    const std::string sp = sibling_path(a.output, "spheres.png");
+    write_picture(sp, sphere_montage(tree, 160, a.exposure));
+    const std::string cv = sibling_path(a.output, "curves.png");
+    write_png(cv, curve_plot(tree));
+    pictures = {w, sp, cv};
+  }
+  const double e1 = tree.level_errors.at(0), e = tree.level_errors.at(1);
+  if (a.common.json) {
+    print_json({{"materials", shape.materials}, {"level1_relative_error", e1}, {"tree_relative_error", e},
+                {"seconds", tree.summary.total_seconds}, {"message", tree.summary.message}, {"shape", nlohmann::json::parse(shape.to_json())},
+                {"output", a.output}, {"pictures", pictures}});
+  } else {
+    std::cout << "shade tree of " << shape.materials << " materials in " << tree.summary.total_seconds
+              << " s: relative error " << e1 << " after level 1 (weights x basis BRDFs), " << e
+              << " for the whole tree (1D curves)\n";
+    if (tree.summary.message.find("energy bounds are active") != std::string::npos)
+      std::cerr << "aptk: warning: " << tree.summary.message.substr(tree.summary.message.find("; level 1: ") + 11)
+                << "\n";
+    std::cout << "wrote " << a.output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+// ---------------------------------------------------------------------------
+// render
+
+struct RenderArgs {
+  std::string input, output, light = "30,0", view = "0,0,1";
+  int sphere = -1, size = 256;
+  double exposure = 1.0;
+  CommonFlags common;
+};
+
+void run_render(const RenderArgs& a, bool sphere_given) {
+  check_writable_output(a.output);
+  const ShadeTree t = read_shade_tree(h5::File::open(a.input));
+  Image img;
+  if (sphere_given) {
+    if (a.sphere < 0 || a.sphere >= int(t.basis.size()))
+      throw InputError(concat("--sphere ", a.sphere, ": the tree has materials 0..", t.basis.size() - 1));
+    SphereOptions so;
+    so.size = a.size;
+    so.light = parse_direction(a.light, "--light");
+    so.view = parse_direction(a.view, "--view");
+    so.exposure = a.exposure;
+    img = render_sphere(*t.basis_brdf(a.sphere), so);
+  } else {
+    img = scaled(t.render(parse_direction(a.light, "--light"), parse_direction(a.view, "--view")), a.exposure);
+  }
+  write_picture(a.output, img);
+  if (a.common.json)
+    print_json({{"output", a.output}});
+  else
+    std::cout << "wrote " << a.output << "\n";
+}
+
+// ---------------------------------------------------------------------------
+// edit
+
+struct EditArgs {
+  std::string input, output;
+  std::vector<std::string> curves, weights, warps, swaps;
+  bool no_pictures = false;
+  double exposure = 1.0;
+  CommonFlags common;
+};
+
+std::pair<std::string, std::string> split_assignment(const std::string& s, const char* flag) {
+  const std::size_t eq = s.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == s.size())
+    throw InputError(concat(flag, " '", s, "': expected TARGET=VALUE"));
+  return {s.substr(0, eq), s.substr(eq + 1)};
+}
+
+int parse_index(const std::string& s, const std::string& what, const char* flag) {
+  int v = -1;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (s.empty() || r.ec != std::errc() || r.ptr != s.data() + s.size() || v < 0)
+    throw InputError(concat(flag, ": ", what, " '", s, "' is not a non-negative integer"));
+  return v;
+}
+
+/// A curve from FILE.h5:/dataset or a text file of numbers (whitespace or commas).
+Eigen::VectorXd read_curve(const std::string& spec) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (!dataset.empty()) return h5::File::open(file).read_vector(dataset);
+  std::ifstream in(spec);
+  if (!in) throw InputError(concat("--curve: '", spec, "' cannot be read"));
+  std::vector<double> v;
+  std::string token;
+  int line = 1;
+  char c;
+  auto flush = [&] {
+    if (token.empty()) return;
+    double x = 0;
+    const auto r = std::from_chars(token.data(), token.data() + token.size(), x);
+    if (r.ec != std::errc() || r.ptr != token.data() + token.size() || !std::isfinite(x))
+      throw InputError(concat("--curve: '", spec, "' line ", line, ": '", token, "' is not a finite number"));
+    v.push_back(x);
+    token.clear();
+  };
+  while (in.get(c)) {
+    if (c == '#') {  // comment to the end of the line
+      flush();
+      while (in.get(c) && c != '\n') {}
+      ++line;
+    } else if (std::isspace(static_cast<unsigned char>(c)) || c == ',') {
+      flush();
+      if (c == '\n') ++line;
+    } else {
+      token.push_back(c);
+    }
+  }
+  flush();
+  return Eigen::Map<Eigen::VectorXd>(v.data(), Eigen::Index(v.size()));
+}
+
+void run_edit(const EditArgs& a) {
+  check_writable_output(a.output);
+  ShadeTree t = read_shade_tree(h5::File::open(a.input));
+  std::vector<std::string> done;
+  for (const std::string& c : a.curves) {
+    auto [target, file] = split_assignment(c, "--curve");
+    // K/J/h: the theta_h curve of term J; K/J/L: the theta_d curve of its curve term L.
+    const std::size_t s1 = target.find('/'), s2 = s1 == std::string::npos ? s1 : target.find('/', s1 + 1);
+    if (s2 == std::string::npos) throw InputError(concat("--curve '", c, "': expected K/J/h=FILE or K/J/L=FILE"));
+    const int k = parse_index(target.substr(0, s1), "material", "--curve");
+    const int j = parse_index(target.substr(s1 + 1, s2 - s1 - 1), "term", "--curve");
+    const std::string last = target.substr(s2 + 1);
+    if (last == "h")
+      t.set_curve(k, j, 0, "theta_h", read_curve(file));
+    else
+      t.set_curve(k, j, parse_index(last, "curve term", "--curve"), "theta_d", read_curve(file));
+    done.push_back("curve " + target);
+  }
+  for (const std::string& w : a.warps) {
+    auto [target, value] = split_assignment(w, "--shinier");
+    double factor = 0;
+    const auto r = std::from_chars(value.data(), value.data() + value.size(), factor);
+    if (r.ec != std::errc() || r.ptr != value.data() + value.size())
+      throw InputError(concat("--shinier '", w, "': '", value, "' is not a number"));
+    t.warp_highlight(parse_index(target, "material", "--shinier"), factor);
+    done.push_back(concat("material ", target, " shinier x", factor));
+  }
+  for (const std::string& w : a.weights) {
+    auto [target, file] = split_assignment(w, "--weights");
+    const int k = parse_index(target, "material", "--weights");
+    const Image img = read_image(file);
+    if (img.width != t.width || img.height != t.height)
+      throw InputError(concat("--weights '", w, "': the picture is ", img.width, "x", img.height,
+                              ", the tree's texel grid is ", t.width, "x", t.height));
+    Eigen::VectorXd map(Eigen::Index(t.width) * t.height);
+    for (int y = 0; y < t.height; ++y)
+      for (int x = 0; x < t.width; ++x) map(Eigen::Index(y) * t.width + x) = img.at(x, y, 0);
+    t.set_weights(k, map);
+    done.push_back("weights " + target);
+  }
+  for (const std::string& s : a.swaps) {
+    const std::size_t comma = s.find(',');
+    if (comma == std::string::npos) throw InputError(concat("--swap '", s, "': expected K1,K2"));
+    const int k1 = parse_index(s.substr(0, comma), "material", "--swap");
+    const int k2 = parse_index(s.substr(comma + 1), "material", "--swap");
+    if (k1 >= t.weights.cols() || k2 >= t.weights.cols())
+      throw InputError(concat("--swap '", s, "': the tree has materials 0..", t.weights.cols() - 1));
+    t.weights.col(k1).swap(t.weights.col(k2));
+    done.push_back("swapped weights " + s);
+  }
+  if (done.empty()) throw InputError("tree edit: nothing to do; give --curve, --shinier, --weights or --swap");
+  t.level_errors.clear();  // they measured the unedited tree against its data
+  {
+    AtomicOutput out(a.output);
+    h5::File f = h5::File::create(out.temporary_string());
+    write_shade_tree(f, t);
+    f.set_attribute("/", "edited_from", a.input);
+    write_provenance(f, "/", make_provenance(command_line(), {a.input}));
+    f.close();
+    out.commit();
+  }
+  std::vector<std::string> pictures;
+  if (!a.no_pictures) {
+    const std::string sp = sibling_path(a.output, "spheres.png");
+    write_picture(sp, sphere_montage(t, 160, a.exposure));
+    pictures.push_back(sp);
+  }
+  if (a.common.json) {
+    print_json({{"edits", done}, {"output", a.output}, {"pictures", pictures}});
+  } else {
+    for (const auto& d : done) std::cout << "edited " << d << "\n";
+    std::cout << "wrote " << a.output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+}  // namespace
+
+void add_tree_command(CLI::App& app) {
+  CLI::App* c = app.add_subcommand("tree", "Inverse shade trees: build, render and edit");
+  c->require_subcommand(1);
+
+  auto b = std::make_shared<BuildArgs>();
+  CLI::App* build = c->add_subcommand("build", "Factor an SVBRDF into weight maps, basis BRDFs and 1D curves");
+  build->footer(
+      "Level 1: ACLS (weights >= 0 summing to 1, pairwise sparsity, energy-conserving basis BRDFs).\n"
+      "Level 2: each basis BRDF in the half/difference domain ~ sum_j f_j(theta_h) g_j(theta_d, phi_d).\n"
+      "Level 3: each g_j ~ sum_l a_l(theta_d) b_l(phi_d). The shape JSON takes the keys materials, terms,\n"
+      "curve_terms, theta_h_bins, theta_d_bins, phi_d_bins, monotone_theta_h, weight_sum (equal|at_most|none),\n"
+      "sparsity, energy_conservation, iterations, curve_ridge; flags override it.\n"
+      "Writes TREE.h5 and TREE-weights.png, TREE-spheres.png, TREE-curves.png.\n"
+      "Example: aptk tree build svbrdf.h5 --materials 4 -o tree.h5");
+  build->add_option("input", b->input, "SVBRDF.h5 (/svbrdf with /lights and /views)")->required();
+  build->add_option("-o,--output", b->output, "Output TREE.h5")->required();
+  build->add_option("--materials", b->materials, "Basis materials K (default 4)");
+  build->add_option("--shape", b->shape, "Tree shape as a JSON file");
+  build->add_option("--terms", b->terms, "2D factors per material (default 6)");
+  build->add_option("--curve-terms", b->curve_terms, "1D terms per 2D factor (default 2)");
+  build->add_option("--sparsity", b->sparsity, "Level-1 sparsity relative to the data (default 0.004)");
+  build->add_option("--exposure", b->exposure, "Radiance scale of the sphere pictures")->capture_default_str();
+  build->add_flag("--no-pictures", b->no_pictures, "Do not write PNG pictures");
+  add_common_flags(build, b->common);
+  build->callback([b] { run_build(*b); });
+
+  auto r = std::make_shared<RenderArgs>();
+  CLI::App* render = c->add_subcommand("render", "Render a lit sphere of one material, or the whole sample");
+  render->footer("Directions: x,y,z or theta,phi in degrees. PNG output is sRGB-encoded; .pfm/.exr stay linear.\n"
+                 "Example: aptk tree render tree.h5 --sphere 2 -o m2.png\n"
+                 "Example: aptk tree render tree.h5 --light 40,90 --view 0,0,1 -o sample.png");
+  render->add_option("input", r->input, "TREE.h5")->required();
+  render->add_option("-o,--output", r->output, "Output image (.png, .pfm, .exr)")->required();
+  auto* sphere = render->add_option("--sphere", r->sphere, "Material K as a lit sphere");
+  render->add_option("--light", r->light, "Direction toward the light")->capture_default_str();
+  render->add_option("--view", r->view, "Direction toward the camera")->capture_default_str();
+  render->add_option("--size", r->size, "Sphere pixels across")->capture_default_str();
+  render->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
+  add_common_flags(render, r->common, false);
+  render->callback([r, sphere] { run_render(*r, sphere->count() > 0); });
+
+  auto e = std::make_shared<EditArgs>();
+  CLI::App* edit = c->add_subcommand("edit", "Edit curves or weight maps and write a new tree");
+  edit->footer(
+      "--curve K/J/h=FILE replaces f_KJ(theta_h); --curve K/J/L=FILE replaces a_KJL(theta_d). FILE holds one\n"
+      "value per bin (text: numbers separated by spaces, commas or lines; or FILE.h5:/dataset), >= 0.\n"
+      "--shinier K=S warps material K's highlight: f(theta_h) -> f(S theta_h) (S > 1 sharper).\n"
+      "--weights K=MAP.png replaces material K's weight map (the first channel, 0..1, the tree's grid).\n"
+      "Example: aptk tree edit tree.h5 --shinier 1=2 -o shiny.h5");
+  edit->add_option("input", e->input, "TREE.h5")->required();
+  edit->add_option("-o,--output", e->output, "Output TREE.h5")->required();
+  edit->add_option("--curve", e->curves, "K/J/h=FILE or K/J/L=FILE");
+  edit->add_option("--shinier", e->warps, "K=S");
+  edit->add_option("--weights", e->weights, "K=MAP.png");
+  edit->add_option("--swap", e->swaps, "K1,K2: exchange two weight maps");
+  edit->add_option("--exposure", e->exposure, "Radiance scale of the sphere pictures")->capture_default_str();
+  edit->add_flag("--no-pictures", e->no_pictures, "Do not write PNG pictures");
+  add_common_flags(edit, e->common, false);
+  edit->callback([e] { run_edit(*e); });
+}
+
+}  // namespace aptk::cli
