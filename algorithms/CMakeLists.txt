@@ -18,6 +18,10 @@ add_library(aptk_algorithms
   src/multilinear.cpp
   src/nnls.cpp
   src/qp.cpp
+  src/rbf.cpp
+  src/rbf_io.cpp
+  src/reflectance_sharing.cpp
+  src/reflectance_sharing_io.cpp
   src/shade_tree.cpp
   src/shade_tree_fit.cpp
   src/skinny_products.cpp

@@ -12,7 +12,9 @@ add_executable(aptk
   main.cpp
   materials.cpp
   progress_bar.cpp
+  rbf.cpp
   render.cpp
+  share.cpp
   tensor.cpp
   tree.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets

@@ -76,6 +76,25 @@ DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes) {
   return d;
 }
 
+Eigen::MatrixXd read_matrix_spec(const std::string& spec, const std::string& flag, const std::string& default_dataset) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty()) dataset = default_dataset;
+  if (dataset.empty())
+    throw InputError(detail::concat(flag, " '", spec, "': name the dataset as FILE.h5:/dataset"));
+  return h5::File::open(file).read_matrix(dataset);
+}
+
+void write_picture(const std::string& path, const Image& img) {
+  const bool png = path.size() > 4 && path.substr(path.size() - 4) == ".png";
+  if (png) {
+    PngOptions po;
+    po.srgb = true;
+    write_png(path, img, po);
+  } else {
+    write_image(path, img);
+  }
+}
+
 std::string sibling_path(const std::string& output, const std::string& suffix) {
   std::filesystem::path p(output);
   const std::string stem = p.stem().string();

@@ -34,6 +34,11 @@ std::string default_dataset(const std::string& file);
 /// Checks for NaN/Inf and names the first bad entry by its multi-index.
 DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes = 0);
 
+/// FILE.h5:/dataset as a matrix; without a dataset in the spec, `default_dataset`
+/// (an error naming `flag` when that is empty too).
+Eigen::MatrixXd read_matrix_spec(const std::string& spec, const std::string& flag,
+                                 const std::string& default_dataset = "");
+
 /// "out/run.h5" + "weights.png" -> "out/run-weights.png".
 std::string sibling_path(const std::string& output, const std::string& suffix);
 
@@ -43,6 +48,9 @@ std::string sibling_path(const std::string& output, const std::string& suffix);
 Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
                          const std::string& caption_prefix = "k=", int columns = 0,
                          const std::vector<std::string>& captions = {});
+/// A rendered (linear radiance) picture: PNG sRGB-encoded, .pfm/.exr linear.
+void write_picture(const std::string& path, const Image& img);
+
 /// Labels as a colour map (viridis over the label range).
 Image label_map(const std::vector<int>& labels, int clusters, int height, int width);
 

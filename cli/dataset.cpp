@@ -86,6 +86,24 @@ void run_tensor(const TensorArgs& a) {
               << ", noise floor " << floor << "\n";
 }
 
+struct SphereArgs {
+  datasets::KnownShapeOptions options;
+  std::string output;
+  CommonFlags common;
+};
+
+void run_sphere(const SphereArgs& a) {
+  check_writable_output(a.output);
+  const auto d = datasets::make_known_shape(a.options);
+  datasets::write_known_shape(d, a.output, command_line());
+  if (a.common.json)
+    print_json({{"output", a.output}, {"size", a.options.size}, {"images", d.images.radiance.size()},
+                {"test_images", d.test.radiance.size()}});
+  else
+    std::cout << "wrote " << a.output << ": " << d.images.radiance.size() << " images of a " << a.options.size << "x"
+              << a.options.size << " sphere, geometry, " << d.test.radiance.size() << " held-out images in /truth\n";
+}
+
 }  // namespace
 
 void add_dataset_command(CLI::App& app) {
@@ -118,6 +136,18 @@ void add_dataset_command(CLI::App& app) {
   ts->add_flag("--float64", t->float64, "Store float64 (default float32)");
   add_common_flags(ts, t->common, false);
   ts->callback([t] { run_tensor(*t); });
+
+  auto sp = std::make_shared<SphereArgs>();
+  CLI::App* ss = c->add_subcommand("sphere", "Known-shape sphere with a two-material SVBRDF under a few lights "
+                                             "(reflectance sharing's input)");
+  ss->add_option("-o,--output", sp->output, "Output HDF5 file")->required();
+  ss->add_option("--size", sp->options.size, "Image width and height")->capture_default_str();
+  ss->add_option("--lights", sp->options.lights, "Input images")->capture_default_str();
+  ss->add_option("--test-lights", sp->options.test_lights, "Held-out images (ground truth)")->capture_default_str();
+  ss->add_option("--noise", sp->options.noise, "Multiplicative Gaussian noise (relative std)")->capture_default_str();
+  ss->add_option("--seed", sp->options.seed, "Random seed")->capture_default_str();
+  add_common_flags(ss, sp->common, false);
+  ss->callback([sp] { run_sphere(*sp); });
 }
 
 }  // namespace aptk::cli

@@ -46,13 +46,6 @@ struct FactorArgs {
   CommonFlags common;
 };
 
-Eigen::MatrixXd read_matrix_spec(const std::string& spec, const char* flag) {
-  auto [file, dataset] = h5::parse_dataset_spec(spec);
-  if (dataset.empty())
-    throw InputError(detail::concat(flag, " '", spec, "': name the dataset as FILE.h5:/dataset"));
-  return h5::File::open(file).read_matrix(dataset);
-}
-
 void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
   ClusteredPcaOptions o;
   o.clusters = a.clusters;

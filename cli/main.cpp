@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   aptk::cli::add_hmatrix_command(app);
   aptk::cli::add_tree_command(app);
   aptk::cli::add_compare_command(app);
+  aptk::cli::add_rbf_command(app);
+  aptk::cli::add_share_command(app);
 
   aptk::cli::set_command_line(argc, argv);
   aptk::cli::install_interrupt_handler();

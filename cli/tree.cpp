@@ -18,17 +18,6 @@ using detail::concat;
 
 namespace {
 
-void write_picture(const std::string& path, const Image& img) {
-  const bool png = path.size() > 4 && path.substr(path.size() - 4) == ".png";
-  if (png) {
-    PngOptions po;
-    po.srgb = true;
-    write_png(path, img, po);
-  } else {
-    write_image(path, img);
-  }
-}
-
 Image scaled(Image img, double exposure) {
   for (float& v : img.pixels) v = float(v * exposure);
   return img;

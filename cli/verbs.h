@@ -16,5 +16,7 @@ void add_tensor_commands(CLI::App& app);
 void add_hmatrix_command(CLI::App& app);
 void add_tree_command(CLI::App& app);
 void add_compare_command(CLI::App& app);
+void add_rbf_command(CLI::App& app);
+void add_share_command(CLI::App& app);
 
 }  // namespace aptk::cli

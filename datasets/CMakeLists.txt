@@ -1,5 +1,6 @@
 # aptk::datasets: synthetic SVBRDFs and transport scenes with ground truth.
 add_library(aptk_datasets
+  src/known_shape.cpp
   src/svbrdf.cpp
   src/tensor.cpp)
 add_library(aptk::datasets ALIAS aptk_datasets)

@@ -28,6 +28,8 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_hmatrix.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
+    algorithms/test_rbf.cpp
+    algorithms/test_reflectance_sharing.cpp
     algorithms/test_shade_tree.cpp
     algorithms/test_svd.cpp
     algorithms/test_tucker.cpp

@@ -6,6 +6,7 @@
 //   aptk_peer_runner nmf FILE.h5 --rank 8 --iters 200 [--solver hals|mu] [--targets a,b,...]
 //   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|lanczos|exact]
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
+//   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
 // Common: --threads N, --repeats R (medians reported).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -166,6 +167,46 @@ json tucker_workload(const std::string& file, const std::string& ranks_text, int
   return out;
 }
 
+/// scipy's RBFInterpolator defaults: degree = the kernel's minimum or 0, epsilon only for the
+/// kernels that need it (the scale-free ones get 1), smoothing 0.
+json rbf_workload(const std::string& file, int neighbors, double epsilon, const std::string& kernels, int threads,
+                  int repeats) {
+  const aptk::h5::File f = aptk::h5::File::open(file);
+  const Eigen::MatrixXd Y = f.read_matrix("/sites"), X = f.read_matrix("/queries");
+  const Eigen::VectorXd d = f.read_vector("/values"), fx = f.read_vector("/f_queries");
+  json out = {{"workload", "rbf"}, {"toolkit", "aptk"}, {"n", Y.rows()}, {"q", X.rows()}, {"dim", Y.cols()},
+              {"neighbors", neighbors}, {"threads", threads}, {"kernels", json::object()}};
+  std::stringstream ss(kernels);
+  std::string name;
+  while (std::getline(ss, name, ',')) {
+    aptk::RbfOptions o;
+    o.kernel = aptk::parse_rbf_kernel(name);
+    const bool scaled = o.kernel == aptk::RbfKernel::Gaussian || o.kernel == aptk::RbfKernel::Multiquadric ||
+                        o.kernel == aptk::RbfKernel::InverseMultiquadric ||
+                        o.kernel == aptk::RbfKernel::InverseQuadratic;
+    o.epsilon = scaled ? epsilon : 1.0;
+    o.neighbors = neighbors;
+    o.threads = threads;
+    std::vector<double> fit_s, eval_s;
+    Eigen::MatrixXd v;
+    for (int r = 0; r < repeats; ++r) {
+      aptk::Stopwatch c;
+      const aptk::RbfInterpolator s(Y, d, o);
+      fit_s.push_back(c.seconds());
+      aptk::Stopwatch e;
+      v = s(X);
+      eval_s.push_back(e.seconds());
+    }
+    const double rms = std::sqrt((v.col(0) - fx).squaredNorm() / double(fx.size()));
+    out["kernels"][name] = {{"fit_median_s", median(fit_s)}, {"eval_median_s", median(eval_s)},
+                            {"fit_plus_eval_s", median(fit_s) + median(eval_s)}, {"fit_all_s", fit_s},
+                            {"eval_all_s", eval_s}, {"rms_err", rms},
+                            {"rel_rms_err", rms / std::sqrt(fx.squaredNorm() / double(fx.size()))},
+                            {"degree", o.tail_degree()}};
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -192,6 +233,12 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads);
   app.add_option("--repeats", repeats);
   app.add_option("--ranks", ranks);
+  int neighbors = 0;
+  double epsilon = 1.0;
+  std::string kernels = "thin_plate_spline,gaussian";
+  app.add_option("--neighbors", neighbors);
+  app.add_option("--epsilon", epsilon);
+  app.add_option("--kernels", kernels);
   CLI11_PARSE(app, argc, argv);
   try {
     json j;
@@ -201,6 +248,8 @@ int main(int argc, char** argv) {
       j = svd_workload(file, k, n_iter, method, oversampling, threads, repeats);
     else if (workload == "tucker")
       j = tucker_workload(file, ranks, iters == 200 ? 10 : iters, threads, repeats);
+    else if (workload == "rbf")
+      j = rbf_workload(file, neighbors, epsilon, kernels, threads, repeats);
     else if (workload == "kmeans")
       j = kmeans_workload(file, k, init, assign, threads, repeats, max_iter, tol);
     else

@@ -43,16 +43,20 @@ def pair(peer, ours, key):
 
 
 def nmf(peer, ours):
-    print("| data | aptk solver | aptk s/iter | peer | peer s/iter | ratio | aptk final err | peer final err |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| data | aptk solver | aptk s/iter | peer | peer s/iter | ratio | aptk final err | peer final err | "
+          "aptk s to the peer's final err | peer s (200 it) | time ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for p, mine in pair(peer, ours, lambda r: (r["m"], r["n"], r["rank"])):
         for o in mine:
             ours_it = (o["median_s"]) / o["iters"]
             solver = {"nmf-hals": "cd", "nmf-mu": "mu"}[o["solver"]]
             v = p["solvers"][solver]["plain"]
+            # aptk's trace: (iteration, seconds since the start, relative error)
+            reach = next((t for it, t, e in o.get("trace_iter_s_err", []) if e <= v["final_rel_err"]), None)
+            ratio = f"**{fmt(reach / v['median_s'])}**" if reach is not None else "not reached"
             print(f"| {p['m']}x{p['n']} r{p['rank']} | {o['solver']} | {fmt(ours_it)} | sklearn NMF({solver}) | "
                   f"{fmt(v['per_iter_s'])} | **{fmt(ours_it / v['per_iter_s'])}** | {fmt(o['final_rel_err'], 5)} | "
-                  f"{fmt(v['final_rel_err'], 5)} |")
+                  f"{fmt(v['final_rel_err'], 5)} | {fmt(reach)} | {fmt(v['median_s'])} | {ratio} |")
 
 
 def svd(peer, ours):
@@ -91,11 +95,26 @@ def tucker(peer, ours):
                       f"{fmt(v['rel_err'], 6)} | {fmt(ref['rel_err'], 6)} |")
 
 
+def rbf(peer, ours):
+    print("| data | kernel | aptk fit + eval s | scipy RBFInterpolator s | ratio | aptk RMS err | scipy RMS err |")
+    print("|---|---|---|---|---|---|---|")
+    for p, mine in pair(peer, ours, lambda r: (r["n"], r["q"], r["dim"], r["neighbors"] or 0)):
+        for o in mine:
+            for name, v in o["kernels"].items():
+                ref = p["kernels"].get(name)
+                if not ref:
+                    continue
+                solve = f"{p['neighbors']} neighbours" if p["neighbors"] else "global"
+                print(f"| {p['n']} sites, {p['q']} queries, {p['dim']}D, {solve} | {name} | {fmt(v['fit_plus_eval_s'])} | "
+                      f"{fmt(ref['fit_plus_eval_s'])} | **{fmt(v['fit_plus_eval_s'] / ref['fit_plus_eval_s'])}** | "
+                      f"{fmt(v['rms_err'])} | {fmt(ref['rms_err'])} |")
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit(__doc__)
     d = sys.argv[1]
-    for name, table in (("nmf", nmf), ("svd", svd), ("kmeans", kmeans), ("tucker", tucker)):
+    for name, table in (("nmf", nmf), ("svd", svd), ("kmeans", kmeans), ("tucker", tucker), ("rbf", rbf)):
         peer, ours = lines(os.path.join(d, name + ".jsonl")), lines(os.path.join(d, name + ".toolkit.jsonl"))
         if peer and ours:
             print(f"\n### {name}\n")

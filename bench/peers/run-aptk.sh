@@ -38,5 +38,9 @@ case "$workload" in
       "$runner" kmeans "$file" --k "$k" --init file --assign $assign --threads "$threads" --repeats 3
     done
     ;;
+  rbf)
+    "$runner" rbf "$file" --neighbors "$(arg neighbors 0)" --epsilon "$(arg epsilon 1)" \
+      --kernels "$(arg kernels thin_plate_spline,gaussian)" --threads "$threads" --repeats "$(arg repeats 3)"
+    ;;
   *) echo "run-aptk.sh: no aptk side for workload '$workload'" >&2; exit 0 ;;
 esac

@@ -553,3 +553,84 @@ TEST_F(CliShadeTree, FactorAclsWithEnergyConservation) {
 
 }  // namespace
 }  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliSharing : public CliReflectance {};
+
+TEST_F(CliSharing, RbfFitEvalRoundTrip) {
+  {
+    // f(x, y) = x^2 - y on a jittered grid; queries inside.
+    h5::File f = h5::File::create(file("p.h5"));
+    Eigen::MatrixXd Y(100, 2), X(30, 2);
+    Eigen::VectorXd v(100), t(30);
+    for (int i = 0; i < 100; ++i) {
+      Y.row(i) << (i % 10) / 9.0 + 0.01 * std::sin(i), (i / 10) / 9.0;
+      v(i) = Y(i, 0) * Y(i, 0) - Y(i, 1);
+    }
+    for (int i = 0; i < 30; ++i) {
+      X.row(i) << 0.1 + 0.8 * (i % 6) / 5.0, 0.1 + 0.8 * (i / 6) / 4.0;
+      t(i) = X(i, 0) * X(i, 0) - X(i, 1);
+    }
+    f.write_matrix("/sites", Y);
+    f.write_vector("/values", v);
+    f.write_matrix("/queries", X);
+    f.write_vector("/truth", t);
+  }
+  int rc = 0;
+  for (std::string solve : {"--neighbors 0", "--neighbors 30"}) {
+    std::string out = aptk("rbf fit " + file("p.h5") + " --kernel cubic " + solve + " -q -o " + file("r.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+    out = aptk("rbf eval " + file("r.h5") + " " + file("p.h5") + " --truth " + file("p.h5") + ":/truth --json -o " +
+                   file("v.h5"),
+               &rc);
+    ASSERT_EQ(rc, 0) << out;
+    EXPECT_LT(nlohmann::json::parse(out)["rms_error"].get<double>(), 2e-3) << solve;
+    EXPECT_EQ(h5::File::open(file("v.h5")).read_matrix("/values").rows(), 30);
+  }
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"rbf fit " + file("p.h5") + " --kernel sinc", "kernel 'sinc' is unknown"},
+           {"rbf fit " + file("p.h5") + " --kernel cubic --degree 0", "needs degree >= 1"},
+           {"rbf fit " + file("p.h5") + " --scale 1,x", "'x' is not a number"},
+           {"rbf fit " + file("p.h5") + " --scale 1,2,3", "axis_scale has 3 entries"},
+           {"rbf fit " + file("p.h5") + ":/queries --values " + file("p.h5") + ":/values", "30 centres but 100"},
+           {"rbf eval " + file("p.h5") + " " + file("p.h5"), "is not an aptk RBF"},
+       }) {
+    const std::string out = aptk(args + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_EQ(rc, 2) << args << "\n" << out;
+    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
+    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
+  }
+}
+
+TEST_F(CliSharing, ShareAndRenderASphere) {
+  int rc = 0;
+  std::string out = aptk("dataset sphere --size 24 -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("share " + file("s.h5") + " --json -q -o " + file("m.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["heldout_rms"]["shared"].get<double>(), 0.6 * j["heldout_rms"]["lambertian_per_pixel"].get<double>());
+  for (const char* p : {"m-heldout.png", "m-albedo.png", "m-alpha.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  out = aptk("share render " + file("m.h5") + " --light 20,90 -q -o " + file("r.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Image r = read_image(file("r.pfm"));
+  EXPECT_EQ(r.width, 24);
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"share " + file("m.h5"), "dataset '/images': missing"},
+           {"share render " + file("s.h5") + " --light 0,0,1", "is not a reflectance-sharing model"},
+           {"share " + file("s.h5") + " --angles 4", "--angles '4'"},
+           {"share " + file("s.h5") + " --neighbors 100000", "fewer than neighbors"},
+       }) {
+    const std::string o = aptk(args + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_EQ(rc, 2) << args << "\n" << o;
+    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << args << "\n" << o;
+    EXPECT_NE(o.find(expect), std::string::npos) << args << "\n" << o;
+    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
+  }
+}
+
+}  // namespace
+}  // namespace aptk

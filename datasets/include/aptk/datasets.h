@@ -1,5 +1,6 @@
 // Umbrella header of aptk::datasets.
 #pragma once
 
+#include "aptk/datasets/known_shape.h"
 #include "aptk/datasets/svbrdf.h"
 #include "aptk/datasets/tensor.h"
