@@ -1,6 +1,9 @@
 # aptk::acquisition: devices, patterns, frame processing, planners, transports.
 add_library(aptk_acquisition
-  src/acquisition.cpp)
+  src/device.cpp
+  src/patterns.cpp
+  src/simulated_rig.cpp
+  src/transport.cpp)
 add_library(aptk::acquisition ALIAS aptk_acquisition)
 set_target_properties(aptk_acquisition PROPERTIES EXPORT_NAME acquisition OUTPUT_NAME aptk_acquisition)
 target_include_directories(aptk_acquisition PUBLIC

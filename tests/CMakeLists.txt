@@ -35,6 +35,11 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_tucker.cpp
   LIBS aptk::algorithms aptk::datasets)
 
+aptk_test(aptk_acquisition_tests
+  SOURCES
+    acquisition/test_acquisition.cpp
+  LIBS aptk::acquisition)
+
 aptk_test(aptk_cli_tests
   SOURCES
     cli/test_cli.cpp

@@ -1,10 +1,8 @@
-// Umbrella header of aptk::acquisition (devices, planners and transports
-// arrive with the acquisition issues).
+// Umbrella header of aptk::acquisition: the device interface, the simulated rig,
+// pattern generators and decoders, and the use of a measured transport.
 #pragma once
 
-#include "aptk/core.h"
-
-namespace aptk::acquisition {
-/// Version of the device protocol documented in docs/devices.md.
-int protocol_version() noexcept;
-}  // namespace aptk::acquisition
+#include "aptk/acquisition/device.h"
+#include "aptk/acquisition/patterns.h"
+#include "aptk/acquisition/simulated_rig.h"
+#include "aptk/acquisition/transport.h"

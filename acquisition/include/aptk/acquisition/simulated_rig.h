@@ -1,0 +1,54 @@
+// A simulated projector-camera rig: frames rendered from a ground-truth transport
+// T (camera pixels x projector pixels) with a realistic sensor:
+//
+//   light  = black_level + (1 - black_level) p^gamma          (projector response)
+//   light' = (1 - leakage) light + leakage (mean of the 4-neighbours)   (pixel leakage)
+//   e-     = Poisson(sensitivity exposure T light')            (shot noise, in photo-electrons)
+//   DN     = round(clamp(black + gain (e- + N(0, read_noise)), 0, 2^bits - 1))
+//
+// with one fixed seed, so a run is reproducible; every captured frame is counted.
+#pragma once
+
+#include <Eigen/SparseCore>
+#include <cstdint>
+
+#include "aptk/acquisition/device.h"
+#include "aptk/core/rng.h"
+
+namespace aptk::acquisition {
+
+struct SensorModel {
+  double read_noise = 3.0;           ///< Standard deviation in electrons.
+  double leakage = 0;                ///< Fraction of a projector pixel's light spilled to its neighbours.
+  bool shot_noise = true;
+  std::uint64_t seed = 0;
+
+  void validate() const;
+};
+
+class SimulatedRig final : public Device {
+ public:
+  /// T: camera.pixels() x projector.pixels(), non-negative.
+  SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector, CameraDescription camera,
+               SensorModel sensor = {});
+
+  const ProjectorDescription& projector() const override { return projector_; }
+  const CameraDescription& camera() const override { return camera_; }
+  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override;
+  std::uint64_t frames_captured() const override { return frames_; }
+
+  /// The noise-free radiance a pattern produces (what linearize() estimates).
+  Eigen::VectorXd expected_radiance(const Pattern& p) const;
+  const Eigen::SparseMatrix<double>& transport() const noexcept { return T_; }
+
+ private:
+  Eigen::VectorXd emitted(const Pattern& p) const;
+  Eigen::SparseMatrix<double> T_;
+  ProjectorDescription projector_;
+  CameraDescription camera_;
+  SensorModel sensor_;
+  Rng rng_;
+  std::uint64_t frames_ = 0;
+};
+
+}  // namespace aptk::acquisition

@@ -1,0 +1,49 @@
+#include "aptk/acquisition/device.h"
+
+#include <cmath>
+
+#include "aptk/core/error.h"
+
+namespace aptk::acquisition {
+
+using detail::concat;
+
+void ProjectorDescription::validate() const {
+  if (width < 1 || height < 1) throw InputError(concat("projector: ", width, " x ", height, " pixels, expected >= 1 x 1"));
+  if (bit_depth != 8 && bit_depth != 16) throw InputError(concat("projector: bit_depth = ", bit_depth, ", expected 8 or 16"));
+  if (!(gamma > 0)) throw InputError(concat("projector: gamma = ", gamma, ", must be > 0"));
+  if (!(black_level >= 0 && black_level < 1))
+    throw InputError(concat("projector: black_level = ", black_level, ", must be in [0, 1)"));
+}
+
+void CameraDescription::validate() const {
+  if (width < 1 || height < 1) throw InputError(concat("camera: ", width, " x ", height, " pixels, expected >= 1 x 1"));
+  if (bit_depth < 1 || bit_depth > 32) throw InputError(concat("camera: bit_depth = ", bit_depth, ", expected 1..32"));
+  if (!(black_level >= 0 && black_level < max_dn()))
+    throw InputError(concat("camera: black_level = ", black_level, ", must be in [0, ", max_dn(), ")"));
+  if (!(gain > 0) || !(sensitivity > 0) || !(exposure > 0))
+    throw InputError(concat("camera: gain, sensitivity and exposure must be > 0 (got ", gain, ", ", sensitivity, ", ",
+                            exposure, ")"));
+}
+
+Eigen::VectorXd linearize(const Frame& f, const CameraDescription& c, std::vector<char>* saturated) {
+  if (f.dn.size() != c.pixels())
+    throw DeviceError(concat("frame ", f.sequence, " has ", f.dn.size(), " pixels, the camera ", c.pixels(), " (",
+                             c.width, " x ", c.height, ")"));
+  if (saturated) {
+    saturated->assign(std::size_t(f.dn.size()), 0);
+    for (Eigen::Index i = 0; i < f.dn.size(); ++i) (*saturated)[std::size_t(i)] = f.dn(i) >= c.max_dn();
+  }
+  return (f.dn.array() - c.black_level) / (c.gain * c.sensitivity * f.exposure);
+}
+
+void validate_pattern(const Pattern& p, const ProjectorDescription& proj, std::size_t index) {
+  if (p.size() != proj.pixels())
+    throw InputError(concat("pattern ", index, " has ", p.size(), " values, the projector ", proj.pixels(), " (",
+                            proj.width, " x ", proj.height, ")"));
+  for (Eigen::Index i = 0; i < p.size(); ++i)
+    if (!(p(i) >= 0 && p(i) <= 1))
+      throw InputError(concat("pattern ", index, ": value ", p(i), " at pixel ", i, " is outside [0, 1]"));
+}
+
+}  // namespace aptk::acquisition

@@ -1,0 +1,93 @@
+#include "aptk/acquisition/simulated_rig.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "aptk/core/error.h"
+
+namespace aptk::acquisition {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::VectorXd;
+
+void SensorModel::validate() const {
+  if (!(read_noise >= 0)) throw InputError(concat("sensor: read_noise = ", read_noise, ", must be >= 0"));
+  if (!(leakage >= 0 && leakage < 1)) throw InputError(concat("sensor: leakage = ", leakage, ", must be in [0, 1)"));
+}
+
+SimulatedRig::SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector,
+                           CameraDescription camera, SensorModel sensor)
+    : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED) {
+  projector_.validate();
+  camera_.validate();
+  sensor_.validate();
+  if (T_.rows() != camera_.pixels() || T_.cols() != projector_.pixels())
+    throw InputError(concat("simulated rig: the transport is ", T_.rows(), " x ", T_.cols(), ", the camera has ",
+                            camera_.pixels(), " pixels and the projector ", projector_.pixels()));
+  for (Index k = 0; k < T_.outerSize(); ++k)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(T_, k); it; ++it)
+      if (!(it.value() >= 0) || !std::isfinite(it.value()))
+        throw InputError(concat("simulated rig: transport entry (", it.row(), ", ", it.col(), ") = ", it.value(),
+                                ", expected finite and >= 0"));
+}
+
+VectorXd SimulatedRig::emitted(const Pattern& p) const {
+  const double b = projector_.black_level, g = projector_.gamma;
+  const Eigen::ArrayXd response = g == 1.0 ? Eigen::ArrayXd(p.array()) : Eigen::ArrayXd(p.array().pow(g));
+  VectorXd light = (b + (1 - b) * response).matrix();
+  if (sensor_.leakage > 0) {
+    const int w = projector_.width, h = projector_.height;
+    VectorXd spread(light.size());
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        double sum = 0;
+        int n = 0;
+        for (auto [dx, dy] : {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}}) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
+          sum += light(Index(yy) * w + xx);
+          ++n;
+        }
+        const Index i = Index(y) * w + x;
+        spread(i) = (1 - sensor_.leakage) * light(i) + (n ? sensor_.leakage * sum / n : sensor_.leakage * light(i));
+      }
+    light = spread;
+  }
+  return light;
+}
+
+VectorXd SimulatedRig::expected_radiance(const Pattern& p) const {
+  validate_pattern(p, projector_, 0);
+  return T_ * emitted(p);
+}
+
+std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
+  for (std::size_t i = 0; i < patterns.size(); ++i) validate_pattern(patterns[i], projector_, i);
+  std::vector<Frame> frames;
+  frames.reserve(patterns.size());
+  const double scale = camera_.sensitivity * camera_.exposure, top = camera_.max_dn();
+  for (const Pattern& p : patterns) {
+    const VectorXd r = T_ * emitted(p);
+    Frame f;
+    f.exposure = camera_.exposure;
+    f.sequence = frames_++;
+    f.dn.resize(r.size());
+    for (Index i = 0; i < r.size(); ++i) {
+      const double mean = std::max(0.0, scale * r(i));
+      double e = mean;
+      if (sensor_.shot_noise && mean > 0) {
+        // Poisson for small means, its normal limit above (identical to 1e-3 there, far cheaper).
+        e = mean < 1e4 ? double(std::poisson_distribution<long long>(mean)(rng_.engine()))
+                       : mean + std::sqrt(mean) * rng_.normal();
+      }
+      if (sensor_.read_noise > 0) e += sensor_.read_noise * rng_.normal();
+      f.dn(i) = std::clamp(std::round(camera_.black_level + camera_.gain * e), 0.0, top);
+    }
+    frames.push_back(std::move(f));
+  }
+  return frames;
+}
+
+}  // namespace aptk::acquisition
