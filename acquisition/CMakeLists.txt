@@ -1,9 +1,13 @@
 # aptk::acquisition: devices, patterns, frame processing, planners, transports.
 add_library(aptk_acquisition
   src/device.cpp
+  src/dual_photography.cpp
   src/patterns.cpp
+  src/planner.cpp
   src/simulated_rig.cpp
-  src/transport.cpp)
+  src/transport.cpp
+  src/transport_io.cpp
+  src/journal.cpp)
 add_library(aptk::acquisition ALIAS aptk_acquisition)
 set_target_properties(aptk_acquisition PROPERTIES EXPORT_NAME acquisition OUTPUT_NAME aptk_acquisition)
 target_include_directories(aptk_acquisition PUBLIC

@@ -2,7 +2,7 @@
 # Large sizes live here, never in tests/.
 function(aptk_bench name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE aptk::algorithms aptk::datasets benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE aptk::algorithms aptk::acquisition aptk::datasets benchmark::benchmark)
   aptk_target_defaults(${name})
 endfunction()
 
@@ -10,6 +10,7 @@ aptk_bench(bench_factorization bench_factorization.cpp)
 aptk_bench(bench_brdf bench_brdf.cpp)
 aptk_bench(bench_hmatrix bench_hmatrix.cpp)
 aptk_bench(bench_shade_tree bench_shade_tree.cpp)
+aptk_bench(bench_acquisition bench_acquisition.cpp)
 
 add_executable(aptk_peer_runner peers/peer_runner.cpp)
 target_link_libraries(aptk_peer_runner PRIVATE aptk::algorithms CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -2,7 +2,8 @@
 add_library(aptk_datasets
   src/known_shape.cpp
   src/svbrdf.cpp
-  src/tensor.cpp)
+  src/tensor.cpp
+  src/transport_scene.cpp)
 add_library(aptk::datasets ALIAS aptk_datasets)
 set_target_properties(aptk_datasets PROPERTIES EXPORT_NAME datasets OUTPUT_NAME aptk_datasets)
 target_include_directories(aptk_datasets PUBLIC

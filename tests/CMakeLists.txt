@@ -10,7 +10,9 @@ function(aptk_test name)
     APTK_BINARY="$<TARGET_FILE:aptk>"
     APTK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   aptk_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  # ctest runs two tests at once on two cores: OpenMP threads that spin while waiting
+  # would starve the other test, so they sleep.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
 endfunction()
 
 aptk_test(aptk_core_tests
@@ -38,7 +40,7 @@ aptk_test(aptk_algorithms_tests
 aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
-  LIBS aptk::acquisition)
+  LIBS aptk::acquisition aptk::datasets)
 
 aptk_test(aptk_cli_tests
   SOURCES

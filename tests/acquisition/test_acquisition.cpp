@@ -6,6 +6,7 @@
 #include "../test_util.h"
 #include "aptk/acquisition.h"
 #include "aptk/core/error.h"
+#include "aptk/datasets/transport_scene.h"
 
 namespace aptk::acquisition {
 namespace {
@@ -176,6 +177,154 @@ TEST(Transport, RelightingAndTheDualImageAreAdjoint) {
   EXPECT_NEAR(light.dot(relight(T, pattern)), dual_image(T, light).dot(pattern), 1e-12);
   EXPECT_THROW(relight(T, VectorXd::Zero(3)), InputError);
   EXPECT_THROW(dual_image(T, VectorXd::Zero(3)), InputError);
+}
+
+/// Drives a planner against a rig to the end.
+Eigen::SparseMatrix<double> run(Planner& planner, Device& device) {
+  while (!planner.done()) {
+    const std::vector<Pattern> patterns = planner.next();
+    if (patterns.empty()) break;
+    std::vector<VectorXd> r;
+    for (const Frame& f : device.capture(patterns)) r.push_back(linearize(f, device.camera()));
+    planner.observe(r);
+  }
+  return planner.transport();
+}
+
+double relight_error(const SparseMatrix<double>& A, const SparseMatrix<double>& T, unsigned seed) {
+  const VectorXd p = test::uniform(T.cols(), 1, seed);
+  return (A * p - T * p).norm() / (T * p).norm();
+}
+
+TEST(DualPhotography, AdaptiveTransportMatchesBruteForceWithinTheNoise) {
+  for (auto scene : {datasets::TransportScene::Direct, datasets::TransportScene::Refractive}) {
+    datasets::TransportSceneOptions so;
+    so.scene = scene;
+    so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
+    const SparseMatrix<double> T = datasets::make_transport_scene(so);
+    auto [p, c] = rig(32, 32);
+    p.black_level = 0.005;
+    c.bit_depth = 16;  // an HDR-like capture: 20000 e- per unit of light
+    c.sensitivity = 20000;
+    SimulatedRig sim_a(T, p, c, SensorModel{}), sim_b(T, p, c, SensorModel{});
+    DualPhotographyPlanner adaptive(p, c.pixels());
+    BruteForcePlanner brute(p, c.pixels(), 128);
+    const SparseMatrix<double> Ta = run(adaptive, sim_a), Tb = run(brute, sim_b);
+    EXPECT_EQ(brute.stats().patterns, std::size_t(p.pixels() + 2));
+    EXPECT_LT(adaptive.stats().patterns, std::size_t(p.pixels() / 4)) << "patterns";
+    EXPECT_GT(adaptive.stats().max_blocks_in_parallel, 16u);
+    // Relighting with random patterns: both within about 1% (shot noise at 2000 e- per unit).
+    for (unsigned seed : {1u, 2u}) {
+      EXPECT_LT(relight_error(Ta, T, seed), 0.02) << int(scene) << " pruned " << adaptive.stats().pruned_energy
+                                                  << " recorded " << adaptive.stats().recorded_energy << " patterns "
+                                                  << adaptive.stats().patterns << " truth " << T.sum() << " Ta " << Ta.sum()
+                                                  << " nnz " << Ta.nonZeros() << " vs " << T.nonZeros();
+      EXPECT_LT(relight_error(Tb, T, seed), 0.05) << int(scene);  // its fixed floor drops the faintest entries
+      EXPECT_LT(relight_error(Ta, Tb, seed), 0.05) << int(scene);
+    }
+    // The dual image lit from the camera: column sums.
+    const VectorXd ones = VectorXd::Ones(T.rows());
+    EXPECT_LT((dual_image(Ta, ones) - dual_image(T, ones)).norm() / dual_image(T, ones).norm(), 0.03);
+    EXPECT_GT(adaptive.noise_a(), 0.0);
+    EXPECT_GT(adaptive.noise_b(), 0.0);
+  }
+}
+
+TEST(DualPhotography, PatternsGrowLikeLogN) {
+  std::vector<double> logn, patterns;
+  for (int size : {16, 32, 64}) {
+    datasets::TransportSceneOptions so;
+    so.projector_width = so.projector_height = so.camera_width = so.camera_height = size;
+    auto [p, c] = rig(size, size);
+    SimulatedRig sim(datasets::make_transport_scene(so), p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels());
+    run(planner, sim);
+    logn.push_back(std::log2(double(p.pixels())));
+    patterns.push_back(double(planner.stats().patterns));
+  }
+  // n grows 16x from the first size to the last; the pattern count by about the level count.
+  const double slope = (patterns.back() - patterns.front()) / (logn.back() - logn.front());
+  EXPECT_LT(patterns.back() / patterns.front(), 2.5);
+  EXPECT_GT(slope, 0.0);
+  EXPECT_LT(patterns.back(), 64.0 * 64.0 / 8);
+}
+
+/// A rig that fails (as a crash or a kill would) after `budget` frames.
+class FailingDevice final : public Device {
+ public:
+  FailingDevice(SimulatedRig& rig, std::uint64_t budget) : rig_(rig), budget_(budget) {}
+  const ProjectorDescription& projector() const override { return rig_.projector(); }
+  const CameraDescription& camera() const override { return rig_.camera(); }
+  std::uint64_t frames_captured() const override { return rig_.frames_captured(); }
+  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
+    if (rig_.frames_captured() + patterns.size() > budget_) throw DeviceError("simulated crash");
+    return rig_.capture(patterns);
+  }
+
+ private:
+  SimulatedRig& rig_;
+  std::uint64_t budget_;
+};
+
+TEST(Journal, ResumesAfterACrashWithoutCapturingAnyPatternTwice) {
+  test::TempDir dir;
+  auto [p, c] = rig(32, 32);
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
+  const SparseMatrix<double> T = datasets::make_transport_scene(so);
+  // The uninterrupted run.
+  SimulatedRig whole_rig(T, p, c, SensorModel{});
+  DualPhotographyPlanner whole(p, c.pixels());
+  const AcquireReport all = acquire(whole, whole_rig, nullptr);
+  // Crash after 40 frames, then resume with a fresh planner and rig.
+  SimulatedRig rig1(T, p, c, SensorModel{});
+  FailingDevice failing(rig1, 40);
+  {
+    const Journal journal(dir.file("journal"), false, "direct 32");
+    DualPhotographyPlanner first(p, c.pixels());
+    EXPECT_THROW(acquire(first, failing, &journal), DeviceError);
+  }
+  EXPECT_THROW(Journal(dir.file("journal"), false, "direct 32"), InputError);  // it holds batches: --resume needed
+  const Journal journal(dir.file("journal"), true, "direct 32");
+  const std::size_t journaled = journal.batches();
+  EXPECT_GT(journaled, 0u);
+  SimulatedRig rig2(T, p, c, SensorModel{1});
+  DualPhotographyPlanner second(p, c.pixels());
+  const AcquireReport r = acquire(second, rig2, &journal);
+  EXPECT_EQ(r.patterns, all.patterns);
+  EXPECT_EQ(r.replayed + r.captured, all.patterns);
+  EXPECT_EQ(r.replayed, std::size_t(rig1.frames_captured()));  // every frame before the crash is reused
+  EXPECT_EQ(rig2.frames_captured(), r.captured);               // and none is captured again
+  EXPECT_LT(relight_error(second.transport(), T, 3), 0.05);
+  // A journal of another run is refused, not silently mixed in.
+  EXPECT_THROW(Journal(dir.file("journal"), true, "refractive 32"), InputError);
+}
+
+TEST(Planners, FixedBlockScanIsExactForBlockwiseTransportAndRejectsBadBatches) {
+  auto [p, c] = rig(16, 16);
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 16;
+  const SparseMatrix<double> T = datasets::make_transport_scene(so);
+  SensorModel quiet;
+  quiet.shot_noise = false;
+  quiet.read_noise = 0;
+  SimulatedRig sim(T, p, c, quiet);
+  FixedBlockPlanner fixed(p, c.pixels(), 4);
+  const SparseMatrix<double> Tf = run(fixed, sim);
+  EXPECT_EQ(fixed.stats().patterns, 16u + 1u);
+  // Exact for patterns constant over each 4 x 4 block.
+  Pattern blocky(p.pixels());
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) blocky(y * 16 + x) = 0.2 + 0.1 * ((x / 4 + 2 * (y / 4)) % 5);
+  EXPECT_LT((Tf * blocky - T * blocky).norm() / (T * blocky).norm(), 2e-3);  // 12-bit quantization
+  DualPhotographyPlanner dp(p, c.pixels());
+  dp.next();
+  EXPECT_THROW(dp.observe({VectorXd::Zero(c.pixels())}), InputError);
+  DualPhotographyOptions bad;
+  bad.refine = 1;
+  EXPECT_THROW(DualPhotographyPlanner(p, c.pixels(), bad), InputError);
 }
 
 }  // namespace

@@ -634,3 +634,66 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
 
 }  // namespace
 }  // namespace aptk
+
+namespace aptk {
+namespace {
+
+class CliAcquire : public CliReflectance {};
+
+TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 32x32 --camera 32x32 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire dual --device sim:" + file("scene.h5") + " --journal " + file("j") + " --json -q -o " +
+                 file("T.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto full = nlohmann::json::parse(out);
+  EXPECT_LT(full["patterns"].get<int>(), 32 * 32 / 4);
+  EXPECT_LT(full["primal_error_vs_truth"].get<double>(), 0.03);
+  EXPECT_LT(full["dual_error_vs_truth"].get<double>(), 0.03);
+  for (const char* p : {"T-primal.png", "T-dual.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  // As if killed after its first batches: drop the last two batch files and the output.
+  std::vector<fs::path> batches;
+  for (const auto& e : fs::directory_iterator(file("j")))
+    if (e.path().filename().string().rfind("batch-", 0) == 0) batches.push_back(e.path());
+  std::sort(batches.begin(), batches.end());
+  ASSERT_GT(batches.size(), 3u);
+  fs::remove(batches.back());
+  fs::remove(batches[batches.size() - 2]);
+  fs::remove(file("T.h5"));
+  // Without --resume the journal is refused; with it, the run completes reusing the frames.
+  aptk("acquire dual --device sim:" + file("scene.h5") + " --journal " + file("j") + " -q -o " + file("T.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  out = aptk("acquire dual --device sim:" + file("scene.h5") + " --journal " + file("j") + " --resume --json -q -o " +
+                 file("T.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto resumed = nlohmann::json::parse(out);
+  EXPECT_EQ(resumed["patterns"], full["patterns"]);
+  EXPECT_GT(resumed["replayed"].get<int>(), 0);
+  EXPECT_EQ(resumed["replayed"].get<int>() + resumed["captured"].get<int>(), full["patterns"].get<int>());
+  EXPECT_EQ(resumed["frames_captured_by_device"], resumed["captured"]);
+  // Relight and dual from the file.
+  out = aptk("dual " + file("T.h5") + " -q -o " + file("dual.pfm"), &rc);
+  EXPECT_EQ(rc, 0) << out;
+  EXPECT_EQ(read_image(file("dual.pfm")).width, 32);
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"acquire dual --device dir:/nowhere", "not implemented yet"},
+           {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner 'greedy'"},
+           {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
+           {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},
+           {"relight " + file("T.h5") + " --pattern " + file("T-primal.png"), "expected 32 x 32"},
+           {"dual " + file("scene.h5") + "x", "does not exist"},
+           {"dataset scene --projector 32by32", "expected WIDTHxHEIGHT"},
+       }) {
+    const std::string o = aptk(args + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_NE(rc, 0) << args << "\n" << o;
+    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << args << "\n" << o;
+    EXPECT_NE(o.find(expect), std::string::npos) << args << "\n" << o;
+    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
+  }
+}
+
+}  // namespace
+}  // namespace aptk

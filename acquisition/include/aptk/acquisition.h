@@ -3,6 +3,10 @@
 #pragma once
 
 #include "aptk/acquisition/device.h"
+#include "aptk/acquisition/dual_photography.h"
 #include "aptk/acquisition/patterns.h"
+#include "aptk/acquisition/planner.h"
 #include "aptk/acquisition/simulated_rig.h"
+#include "aptk/acquisition/journal.h"
 #include "aptk/acquisition/transport.h"
+#include "aptk/acquisition/transport_io.h"

@@ -4,3 +4,4 @@
 #include "aptk/datasets/known_shape.h"
 #include "aptk/datasets/svbrdf.h"
 #include "aptk/datasets/tensor.h"
+#include "aptk/datasets/transport_scene.h"

@@ -1,0 +1,75 @@
+// The adaptive hierarchical planner of dual photography (Sen et al. 2005), as
+// the notes reconstruct it: start from the whole projector, split every block
+// that still matters into its quadtree children, predict each child's camera
+// footprint from its parent's, light mutually independent children (disjoint
+// footprints) in the same pattern by colouring the conflict graph, attribute
+// each camera pixel's energy to the one child that can reach it, and per
+// (camera pixel, block): drop energy below the noise floor tau_0, keep energy
+// below tau_s at the block's resolution, refine the rest, down to single
+// projector pixels. Blocks that never become independent get patterns of their
+// own, so they are scanned with the fewest patterns the colouring allows.
+//
+// Noise awareness: the planner first captures two black and two full frames and
+// fits the sensor's noise model sigma^2(I) = a + b I (read and shot noise);
+// tau_0 and tau_s are multiples of the noise of a difference image at each pixel.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "aptk/acquisition/planner.h"
+
+namespace aptk::acquisition {
+
+struct DualPhotographyOptions {
+  double noise_floor = 4;  ///< tau_0 in noise standard deviations: below it, energy is absent.
+  double refine = 12;      ///< tau_s in noise standard deviations: below it, a block is not split further.
+  int max_level = -1;      ///< Deepest quadtree level (-1: down to single projector pixels).
+  /// Blocks larger than this (pixels) are always split rather than kept at their resolution:
+  /// a dim camera pixel would otherwise spread over the whole projector in the transport.
+  Eigen::Index max_coarse_block = 256;
+
+  void validate() const;
+};
+
+class DualPhotographyPlanner final : public Planner {
+ public:
+  DualPhotographyPlanner(const ProjectorDescription& projector, Eigen::Index camera_pixels,
+                         DualPhotographyOptions options = {});
+  std::vector<Pattern> next() override;
+  void observe(const std::vector<Eigen::VectorXd>& radiance) override;
+  bool done() const override { return done_; }
+  Eigen::SparseMatrix<double> transport() const override;
+  const PlannerStats& stats() const override { return stats_; }
+  std::string name() const override { return "dual-photography"; }
+
+  /// The fitted noise model: sigma^2(I) = a + b I in radiance units.
+  double noise_a() const noexcept { return noise_a_; }
+  double noise_b() const noexcept { return noise_b_; }
+
+ private:
+  struct Block {
+    int x0, y0, x1, y1;  // [x0, x1) x [y0, y1)
+    std::vector<Eigen::Index> footprint;  // camera pixels to refine
+    Eigen::Index pixels() const { return Eigen::Index(x1 - x0) * (y1 - y0); }
+  };
+  double threshold(double sigmas, double signal) const;
+  void classify(const Block& b, Eigen::Index c, double energy, std::vector<Eigen::Index>& refine);
+  void plan_level();
+
+  ProjectorDescription projector_;
+  Eigen::Index camera_pixels_;
+  DualPhotographyOptions options_;
+  int phase_ = 0;  // 0: calibration frames next, 1: levels, 2: done
+  bool done_ = false;
+  Eigen::VectorXd black_;
+  double noise_a_ = 0, noise_b_ = 0;
+  std::vector<Block> parents_;                  // measured blocks with something left to refine
+  std::vector<Block> children_;                 // the level being captured
+  std::vector<std::vector<std::size_t>> lit_;   // children per pattern of the current batch
+  std::vector<std::size_t> parent_of_;          // per child
+  std::vector<Eigen::Triplet<double>> entries_;
+  PlannerStats stats_;
+};
+
+}  // namespace aptk::acquisition

@@ -1,0 +1,47 @@
+// The capture journal: every captured batch of frames is written durably (one
+// HDF5 file per batch, written to a temporary and renamed) with a hash of the
+// patterns it answers. Planners are deterministic given their frames, so a run
+// resumed after a crash, a kill or Ctrl-C replays the journal into a fresh
+// planner and continues: no pattern is captured twice, no frame is lost.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "aptk/acquisition/device.h"
+#include "aptk/acquisition/planner.h"
+#include "aptk/core/progress.h"
+
+namespace aptk::acquisition {
+
+/// FNV-1a over the patterns' values: what a journaled batch must answer.
+std::uint64_t pattern_hash(const std::vector<Pattern>& patterns);
+
+class Journal {
+ public:
+  /// Opens (creating) the folder. `resume = false` refuses a folder that already holds batches.
+  /// `run` names what the frames depend on (device, scene, planner and options); a resumed
+  /// journal must have been started with the same one.
+  Journal(std::filesystem::path folder, bool resume, const std::string& run = "");
+  /// The journaled frames of batch `index` if it was captured, checking that they answer `patterns`.
+  std::optional<std::vector<Frame>> replay(std::size_t index, const std::vector<Pattern>& patterns) const;
+  void append(std::size_t index, const std::vector<Pattern>& patterns, const std::vector<Frame>& frames) const;
+  std::size_t batches() const;
+  const std::filesystem::path& folder() const noexcept { return folder_; }
+
+ private:
+  std::filesystem::path batch_path(std::size_t index) const;
+  std::filesystem::path folder_;
+};
+
+struct AcquireReport {
+  std::size_t batches = 0, patterns = 0, replayed = 0, captured = 0;
+};
+
+/// Drives the planner against the device to the end, journaling every batch (journal may be null).
+AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress = {});
+
+}  // namespace aptk::acquisition

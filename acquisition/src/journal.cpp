@@ -1,0 +1,143 @@
+#include "aptk/acquisition/journal.h"
+
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#include "aptk/core/atomic_file.h"
+#include "aptk/core/error.h"
+#include "aptk/core/h5file.h"
+
+namespace aptk::acquisition {
+
+using detail::concat;
+namespace fs = std::filesystem;
+
+std::uint64_t pattern_hash(const std::vector<Pattern>& patterns) {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&](const void* data, std::size_t n) {
+    const auto* b = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  };
+  for (const Pattern& p : patterns) {
+    const std::int64_t n = p.size();
+    mix(&n, sizeof n);
+    mix(p.data(), sizeof(double) * std::size_t(p.size()));
+  }
+  return h;
+}
+
+Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_(std::move(folder)) {
+  std::error_code ec;
+  fs::create_directories(folder_, ec);
+  if (ec || !fs::is_directory(folder_))
+    throw IoError(concat("journal: cannot create the folder '", folder_.string(), "': ", ec.message()));
+  if (!resume && batches() > 0)
+    throw InputError(concat("journal '", folder_.string(), "' already holds ", batches(),
+                            " batches; pass --resume to continue that run or choose another folder"));
+  const fs::path key = folder_ / "run.txt";
+  if (fs::exists(key)) {
+    std::ifstream in(key);
+    const std::string stored((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (stored != run)
+      throw InputError(concat("journal '", folder_.string(), "' belongs to another run (", stored, "), not this one (",
+                              run, ")"));
+  } else {
+    AtomicOutput out(key);
+    std::ofstream(out.temporary()) << run;
+    out.commit();
+  }
+}
+
+fs::path Journal::batch_path(std::size_t index) const {
+  char name[32];
+  std::snprintf(name, sizeof name, "batch-%06zu.h5", index);
+  return folder_ / name;
+}
+
+std::size_t Journal::batches() const {
+  std::size_t n = 0;
+  while (fs::exists(batch_path(n))) ++n;
+  return n;
+}
+
+std::optional<std::vector<Frame>> Journal::replay(std::size_t index, const std::vector<Pattern>& patterns) const {
+  const fs::path p = batch_path(index);
+  if (!fs::exists(p)) return std::nullopt;
+  const h5::File f = h5::File::open(p.string());
+  const auto hash = f.string_attribute("/", "pattern_hash");
+  char expect[24];
+  std::snprintf(expect, sizeof expect, "%016llx", static_cast<unsigned long long>(pattern_hash(patterns)));
+  if (!hash || *hash != expect)
+    throw InputError(concat("journal ", p.string(), ": its frames answer other patterns than the planner now asks for ",
+                            "(another scene, device or planner option?); resume with the run's own options"));
+  const Eigen::MatrixXd dn = f.read_matrix("/frames");
+  const Eigen::VectorXd exposure = f.read_vector("/exposure");
+  if (dn.rows() != Eigen::Index(patterns.size()))
+    throw InputError(concat("journal ", p.string(), ": ", dn.rows(), " frames for ", patterns.size(), " patterns"));
+  std::vector<Frame> frames;
+  for (Eigen::Index i = 0; i < dn.rows(); ++i)
+    frames.push_back({dn.row(i).transpose(), std::uint64_t(f.number_attribute("/", "first_sequence").value_or(0)) +
+                                                 std::uint64_t(i),
+                      exposure(i)});
+  return frames;
+}
+
+void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, const std::vector<Frame>& frames) const {
+  if (frames.size() != patterns.size())
+    throw DeviceError(concat("journal: ", frames.size(), " frames for ", patterns.size(), " patterns (a dropped frame?)"));
+  Eigen::MatrixXd dn(Eigen::Index(frames.size()), frames.empty() ? 0 : frames.front().dn.size());
+  Eigen::VectorXd exposure(dn.rows());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i].dn.size() != dn.cols())
+      throw DeviceError(concat("journal: frame ", i, " of batch ", index, " has ", frames[i].dn.size(), " pixels, frame 0 ",
+                               dn.cols()));
+    if (i > 0 && frames[i].sequence == frames[i - 1].sequence)
+      throw DeviceError(concat("journal: frames ", i - 1, " and ", i, " of batch ", index, " are the same frame (",
+                               frames[i].sequence, "): a duplicated frame"));
+    dn.row(Eigen::Index(i)) = frames[i].dn.transpose();
+    exposure(Eigen::Index(i)) = frames[i].exposure;
+  }
+  AtomicOutput out(batch_path(index));
+  {
+    h5::File f = h5::File::create(out.temporary_string());
+    f.write_matrix("/frames", dn);
+    f.write_vector("/exposure", exposure);
+    char hash[24];
+    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(pattern_hash(patterns)));
+    f.set_attribute("/", "pattern_hash", std::string(hash));
+    f.set_attribute("/", "batch", std::int64_t(index));
+    f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : frames.front().sequence));
+  }
+  out.commit();
+}
+
+AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress) {
+  AcquireReport r;
+  ProgressReporter bar(progress, "acquire");
+  while (!planner.done()) {
+    const std::vector<Pattern> patterns = planner.next();
+    if (patterns.empty()) break;
+    std::optional<std::vector<Frame>> frames = journal ? journal->replay(r.batches, patterns) : std::nullopt;
+    if (frames) {
+      r.replayed += patterns.size();
+    } else {
+      frames = device.capture(patterns);
+      if (frames->size() != patterns.size())
+        throw DeviceError(concat("device returned ", frames->size(), " frames for ", patterns.size(), " patterns"));
+      if (journal) journal->append(r.batches, patterns, *frames);
+      r.captured += patterns.size();
+    }
+    std::vector<Eigen::VectorXd> radiance;
+    for (const Frame& f : *frames) radiance.push_back(linearize(f, device.camera()));
+    planner.observe(radiance);
+    ++r.batches;
+    r.patterns += patterns.size();
+    if (!bar.update(r.patterns, concat("level ", planner.stats().level, ", ", patterns.size(), " patterns in the batch, ",
+                                       planner.stats().max_blocks_in_parallel, " blocks at most in one")))
+      throw Cancelled("acquisition cancelled; resume it with the same journal");
+  }
+  return r;
+}
+
+}  // namespace aptk::acquisition

@@ -1,0 +1,106 @@
+// Dual photography on the sparse synthetic scene: patterns used versus projector
+// pixels (32^2 .. 1024 x 768) against brute force (n + 2) and the fixed 8 x 8
+// block scan, the relative error of relighting at the stated noise level, and
+// the planner's own CPU time per pattern (capture excluded).
+// APTK_BENCH_PLOT=FILE.png writes the log-log plot of patterns versus pixels.
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <map>
+
+#include "aptk/acquisition.h"
+#include "aptk/core.h"
+#include "aptk/datasets.h"
+
+namespace {
+
+using namespace aptk;
+using namespace aptk::acquisition;
+
+std::map<double, double>& measured() {
+  static std::map<double, double> m;  // projector pixels -> patterns
+  return m;
+}
+
+void BM_DualPhotography(benchmark::State& state) {
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.camera_width = int(state.range(0));
+  so.projector_height = so.camera_height = int(state.range(1));
+  const Eigen::SparseMatrix<double> T = datasets::make_transport_scene(so);
+  ProjectorDescription p;
+  p.width = so.projector_width;
+  p.height = so.projector_height;
+  CameraDescription c;
+  c.width = so.camera_width;
+  c.height = so.camera_height;
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  double planner_s = 0, error = 0;
+  std::size_t patterns = 0;
+  for (auto _ : state) {
+    SimulatedRig rig(T, p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels());
+    planner_s = 0;
+    while (!planner.done()) {
+      auto t0 = std::chrono::steady_clock::now();
+      const std::vector<Pattern> batch = planner.next();
+      planner_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (batch.empty()) break;
+      std::vector<Eigen::VectorXd> r;
+      for (const acquisition::Frame& f : rig.capture(batch)) r.push_back(linearize(f, c));
+      t0 = std::chrono::steady_clock::now();
+      planner.observe(r);
+      planner_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    const Eigen::VectorXd pat = Eigen::VectorXd::Ones(T.cols());
+    error = (planner.transport() * pat - T * pat).norm() / (T * pat).norm();
+    patterns = planner.stats().patterns;
+  }
+  const double n = double(p.pixels());
+  measured()[n] = double(patterns);
+  state.counters["projector_pixels"] = n;
+  state.counters["patterns"] = double(patterns);
+  state.counters["brute_force"] = n + 2;
+  state.counters["fixed_block_8"] = std::ceil(p.width / 8.0) * std::ceil(p.height / 8.0) + 1;
+  state.counters["relight_rel_error"] = error;
+  state.counters["planner_ms_per_pattern"] = 1e3 * planner_s / double(patterns);
+}
+
+}  // namespace
+
+BENCHMARK(BM_DualPhotography)
+    ->Args({32, 32})
+    ->Args({64, 64})
+    ->Args({128, 128})
+    ->Args({256, 256})
+    ->Args({512, 384})
+    ->Args({1024, 768})
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  if (const char* path = std::getenv("APTK_BENCH_PLOT"); path && !measured().empty()) {
+    aptk::PlotSeries adaptive{"dual photography (adaptive)", {}, {}, true, true};
+    aptk::PlotSeries brute{"brute force (n + 2)", {}, {}, true, false, true};
+    aptk::PlotSeries fixed{"fixed 8 x 8 block scan (block resolution)", {}, {}, true, false, true};
+    for (auto [n, k] : measured()) {
+      adaptive.x.push_back(n);
+      adaptive.y.push_back(k);
+      brute.x.push_back(n);
+      brute.y.push_back(n + 2);
+      fixed.x.push_back(n);
+      fixed.y.push_back(n / 64 + 1);
+    }
+    aptk::PlotOptions po;
+    po.title = "patterns to measure the sparse scene's transport";
+    po.x_label = "projector pixels";
+    po.y_label = "patterns (camera frames)";
+    po.log_x = po.log_y = true;
+    aptk::write_png(path, aptk::plot({adaptive, brute, fixed}, po));
+  }
+  return 0;
+}

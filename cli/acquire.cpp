@@ -1,0 +1,262 @@
+// aptk acquire | relight | dual, and aptk dataset scene: transports measured with
+// a planner through a device, and what they are used for.
+#include <filesystem>
+#include <iostream>
+
+#include "aptk/acquisition.h"
+#include "aptk/core.h"
+#include "aptk/datasets.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+using detail::concat;
+using namespace aptk::acquisition;
+
+namespace {
+
+std::pair<int, int> parse_size(const std::string& text, const std::string& flag) {
+  const auto x = text.find('x');
+  try {
+    if (x == std::string::npos) throw std::invalid_argument(text);
+    std::size_t u1 = 0, u2 = 0;
+    const int w = std::stoi(text.substr(0, x), &u1), h = std::stoi(text.substr(x + 1), &u2);
+    if (u1 != x || u2 != text.size() - x - 1) throw std::invalid_argument(text);
+    return {w, h};
+  } catch (const std::exception&) {
+    throw InputError(flag + " '" + text + "': expected WIDTHxHEIGHT, e.g. 64x48");
+  }
+}
+
+void write_transport_file(const std::string& path, const TransportFile& t, const std::vector<std::string>& inputs,
+                          const nlohmann::json& attributes) {
+  AtomicOutput out(path);
+  h5::File f = h5::File::create(out.temporary_string());
+  write_transport(f, t);
+  for (const auto& [k, v] : attributes.items()) {
+    if (v.is_string()) f.set_attribute("/", k, v.get<std::string>());
+    else if (v.is_number_integer()) f.set_attribute("/", k, std::int64_t(v.get<long long>()));
+    else if (v.is_number()) f.set_attribute("/", k, v.get<double>());
+  }
+  write_provenance(f, "/", make_provenance(command_line(), inputs));
+  f.close();
+  out.commit();
+}
+
+Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
+  Image img(w, h, 3);
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(std::max(0.0, v(i)) * exposure);
+  return img;
+}
+
+/// Pictures of small transports, enlarged by whole pixels to at least 256 wide.
+Image enlarged(const Image& img) { return upscale(img, std::max(1, 256 / std::max(1, img.width))); }
+
+/// A pattern or light image from a picture file (its size must match; channels are averaged).
+Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
+  const Image img = read_image(path);
+  if (img.width != w || img.height != h)
+    throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
+  Eigen::VectorXd v(Eigen::Index(w) * h);
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    double s = 0;
+    for (int c = 0; c < img.channels; ++c) s += img.pixels[std::size_t(i) * std::size_t(img.channels) + std::size_t(c)];
+    v(i) = s / img.channels;
+  }
+  return v;
+}
+
+struct SceneArgs {
+  std::string kind = "direct", projector = "64x64", camera = "64x64", output;
+  double blur = 0.6;
+  CommonFlags common;
+};
+
+void run_scene(const SceneArgs& a) {
+  check_writable_output(a.output);
+  datasets::TransportSceneOptions o;
+  o.scene = datasets::parse_transport_scene(a.kind);
+  std::tie(o.projector_width, o.projector_height) = parse_size(a.projector, "--projector");
+  std::tie(o.camera_width, o.camera_height) = parse_size(a.camera, "--camera");
+  o.blur = a.blur;
+  TransportFile t;
+  t.T = datasets::make_transport_scene(o);
+  t.projector_width = o.projector_width;
+  t.projector_height = o.projector_height;
+  t.camera_width = o.camera_width;
+  t.camera_height = o.camera_height;
+  write_transport_file(a.output, t, {}, {{"scene", a.kind}, {"blur", a.blur}});
+  std::cout << "wrote " << a.output << ": " << a.kind << " scene, projector " << a.projector << ", camera " << a.camera
+            << ", " << t.T.nonZeros() << " transport entries\n";
+}
+
+struct AcquireArgs {
+  std::string device, output, planner = "adaptive", journal;
+  bool resume = false, no_pictures = false;
+  int block = 4, batch = 64;
+  CameraDescription camera;
+  ProjectorDescription projector;
+  SensorModel sensor;
+  DualPhotographyOptions dual;
+  double exposure = 1.0;
+  CommonFlags common;
+  AcquireArgs() {
+    // Dual photography needs HDR frames: a 16-bit, 20000 e- per unit capture by default.
+    camera.bit_depth = 16;
+    camera.sensitivity = 20000;
+  }
+};
+
+void run_acquire(AcquireArgs& a) {
+  check_writable_output(a.output);
+  const auto colon = a.device.find(':');
+  const std::string kind = a.device.substr(0, colon), where = colon == std::string::npos ? "" : a.device.substr(colon + 1);
+  if (kind != "sim" || where.empty())
+    throw InputError(concat("--device '", a.device, "': this version drives sim:SCENE.h5 (the simulated rig); the "
+                            "folder and command devices (dir:, cmd:) are not implemented yet"));
+  const TransportFile scene = read_transport(h5::File::open(where));
+  a.projector.width = scene.projector_width;
+  a.projector.height = scene.projector_height;
+  a.camera.width = scene.camera_width;
+  a.camera.height = scene.camera_height;
+  SimulatedRig rig(Eigen::SparseMatrix<double>(scene.T), a.projector, a.camera, a.sensor);
+  std::unique_ptr<Planner> planner;
+  if (a.planner == "adaptive") planner = std::make_unique<DualPhotographyPlanner>(a.projector, a.camera.pixels(), a.dual);
+  else if (a.planner == "brute") planner = std::make_unique<BruteForcePlanner>(a.projector, a.camera.pixels(), a.batch);
+  else if (a.planner == "fixed") planner = std::make_unique<FixedBlockPlanner>(a.projector, a.camera.pixels(), a.block, a.batch);
+  else throw InputError("--planner '" + a.planner + "': expected adaptive, brute or fixed");
+  std::optional<Journal> journal;
+  // What the frames depend on: a resumed journal must come from the same run.
+  const std::string run = concat("device ", kind, " scene ", file_xxh64(where), " planner ", a.planner, " block ", a.block,
+                                 " camera ", a.camera.bit_depth, "/", a.camera.sensitivity, "/", a.camera.exposure,
+                                 " black ", a.projector.black_level, " tau ", a.dual.noise_floor, "/", a.dual.refine);
+  if (!a.journal.empty()) journal.emplace(a.journal, a.resume, run);
+  else if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
+  ProgressBar bar(a.common.quiet);
+  Stopwatch clock;
+  const AcquireReport r = acquire(*planner, rig, journal ? &*journal : nullptr, bar.callback());
+  bar.finish();
+  const double seconds = clock.seconds();
+  TransportFile t;
+  t.T = planner->transport();
+  t.projector_width = a.projector.width;
+  t.projector_height = a.projector.height;
+  t.camera_width = a.camera.width;
+  t.camera_height = a.camera.height;
+  const PlannerStats& s = planner->stats();
+  const Eigen::SparseMatrix<double> truth(scene.T);
+  const Eigen::VectorXd full = Eigen::VectorXd::Ones(truth.cols()), ones = Eigen::VectorXd::Ones(truth.rows());
+  const double primal_error = (relight(t.T, full) - relight(truth, full)).norm() / relight(truth, full).norm();
+  const double dual_error = (dual_image(t.T, ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
+  write_transport_file(a.output, t, {where},
+                       {{"planner", planner->name()}, {"patterns", std::int64_t(s.patterns)},
+                        {"levels", std::int64_t(s.level)}, {"pruned_energy", s.pruned_energy}});
+  std::vector<std::string> pictures;
+  if (!a.no_pictures) {
+    const std::string primal = sibling_path(a.output, "primal.png"), dual = sibling_path(a.output, "dual.png");
+    write_picture(primal, enlarged(gray_image(relight(t.T, full), a.camera.width, a.camera.height, a.exposure)));
+    const Eigen::VectorXd d = dual_image(t.T, ones);
+    write_picture(dual, enlarged(gray_image(d, a.projector.width, a.projector.height, 1.0 / std::max(1e-12, d.maxCoeff()))));
+    pictures = {primal, dual};
+  }
+  nlohmann::json j = {{"output", a.output}, {"planner", planner->name()}, {"patterns", s.patterns},
+                      {"projector_pixels", a.projector.pixels()}, {"levels", s.level},
+                      {"max_blocks_in_parallel", s.max_blocks_in_parallel}, {"captured", r.captured},
+                      {"replayed", r.replayed}, {"frames_captured_by_device", rig.frames_captured()},
+                      {"entries", t.T.nonZeros()}, {"primal_error_vs_truth", primal_error},
+                      {"dual_error_vs_truth", dual_error}, {"seconds", seconds}, {"pictures", pictures}};
+  if (a.common.json) {
+    print_json(j);
+    return;
+  }
+  std::cout << planner->name() << ": " << s.patterns << " patterns for " << a.projector.pixels() << " projector pixels ("
+            << r.captured << " captured, " << r.replayed << " replayed from the journal), " << s.level << " levels, up to "
+            << s.max_blocks_in_parallel << " blocks in one pattern; error against the scene's truth: primal "
+            << primal_error << ", dual " << dual_error << "\nwrote " << a.output << "\n";
+  for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+}
+
+struct UseArgs {
+  std::string transport, pattern, light, output;
+  double exposure = 1.0;
+  CommonFlags common;
+};
+
+}  // namespace
+
+void add_acquire_commands(CLI::App& app) {
+  auto sc = std::make_shared<SceneArgs>();
+  CLI::App* dataset = app.get_subcommand("dataset");
+  CLI::App* s = dataset->add_subcommand("scene", "A projector-camera scene with its ground-truth transport (for sim:)");
+  s->add_option("-o,--output", sc->output, "Output SCENE.h5 (/transport)")->required();
+  s->add_option("--kind", sc->kind, "direct or refractive")->capture_default_str();
+  s->add_option("--projector", sc->projector, "Projector WIDTHxHEIGHT")->capture_default_str();
+  s->add_option("--camera", sc->camera, "Camera WIDTHxHEIGHT")->capture_default_str();
+  s->add_option("--blur", sc->blur, "Footprint std in projector pixels")->capture_default_str();
+  add_common_flags(s, sc->common, false);
+  s->callback([sc] { run_scene(*sc); });
+
+  auto a = std::make_shared<AcquireArgs>();
+  CLI::App* acq = app.add_subcommand("acquire", "Measure a projector-to-camera transport with a planner");
+  acq->require_subcommand(1);
+  CLI::App* d = acq->add_subcommand("dual", "Dual photography: the adaptive hierarchical planner (or a baseline)");
+  d->add_option("--device", a->device, "sim:SCENE.h5 (the simulated rig)")->required();
+  d->add_option("-o,--output", a->output, "Output T.h5 (CSR transport)")->required();
+  d->add_option("--planner", a->planner, "adaptive, brute or fixed")->capture_default_str();
+  d->add_option("--block", a->block, "Fixed-block size")->capture_default_str();
+  d->add_option("--journal", a->journal, "Folder journaling every batch of frames (for --resume)");
+  d->add_flag("--resume", a->resume, "Continue the run journaled in --journal");
+  d->add_option("--sensitivity", a->camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
+  d->add_option("--bit-depth", a->camera.bit_depth, "Camera bits")->capture_default_str();
+  d->add_option("--exposure-time", a->camera.exposure, "Camera exposure (s)")->capture_default_str();
+  d->add_option("--read-noise", a->sensor.read_noise, "Read noise (electrons)")->capture_default_str();
+  d->add_option("--black-level", a->projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
+  d->add_option("--noise-floor", a->dual.noise_floor, "tau_0 in noise sigmas")->capture_default_str();
+  d->add_option("--refine", a->dual.refine, "tau_s in noise sigmas")->capture_default_str();
+  d->add_option("--seed", a->sensor.seed, "Sensor noise seed")->capture_default_str();
+  d->add_option("--picture-exposure", a->exposure, "Scale of the primal picture")->capture_default_str();
+  d->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
+  add_common_flags(d, a->common, false);
+  d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
+            "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");
+  d->callback([a] { run_acquire(*a); });
+
+  auto r = std::make_shared<UseArgs>();
+  CLI::App* rel = app.add_subcommand("relight", "Relight a measured transport with a projector pattern");
+  rel->add_option("transport", r->transport, "T.h5")->required();
+  rel->add_option("--pattern", r->pattern, "Pattern image (projector size; gray or colour, averaged)")->required();
+  rel->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
+  rel->add_option("-o,--output", r->output, "Output image (.png sRGB, .pfm/.exr linear)")->required();
+  add_common_flags(rel, r->common, false);
+  rel->callback([r] {
+    check_writable_output(r->output);
+    const TransportFile t = read_transport(h5::File::open(r->transport));
+    const Eigen::VectorXd p = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
+    write_picture(r->output, gray_image(relight(Eigen::SparseMatrix<double>(t.T), p), t.camera_width, t.camera_height,
+                                        r->exposure));
+    std::cout << "wrote " << r->output << "\n";
+  });
+
+  auto u = std::make_shared<UseArgs>();
+  CLI::App* du = app.add_subcommand("dual", "The dual image of a transport: seen from the projector, lit from the camera");
+  du->add_option("transport", u->transport, "T.h5")->required();
+  du->add_option("--light", u->light, "Light image on the camera's grid (default: uniform, a point light at the camera)");
+  du->add_option("--exposure", u->exposure, "Scale after normalizing the brightest pixel to 1")->capture_default_str();
+  du->add_option("-o,--output", u->output, "Output image")->required();
+  add_common_flags(du, u->common, false);
+  du->callback([u] {
+    check_writable_output(u->output);
+    const TransportFile t = read_transport(h5::File::open(u->transport));
+    const Eigen::VectorXd c = u->light.empty() ? Eigen::VectorXd::Ones(t.T.rows())
+                                               : read_plane(u->light, t.camera_width, t.camera_height, "--light");
+    const Eigen::VectorXd d = dual_image(Eigen::SparseMatrix<double>(t.T), c);
+    // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
+    write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
+    std::cout << "wrote " << u->output << "\n";
+  });
+}
+
+}  // namespace aptk::cli
