@@ -94,7 +94,8 @@ void run_scene(const SceneArgs& a) {
 }
 
 struct AcquireArgs {
-  std::string device, output, planner = "adaptive", journal;
+  std::string device, output, planner = "adaptive", journal, projector_size, camera_size, exchange;
+  double timeout = 60;
   bool resume = false, no_pictures = false;
   int block = 4, batch = 64;
   CameraDescription camera;
@@ -114,15 +115,33 @@ void run_acquire(AcquireArgs& a) {
   check_writable_output(a.output);
   const auto colon = a.device.find(':');
   const std::string kind = a.device.substr(0, colon), where = colon == std::string::npos ? "" : a.device.substr(colon + 1);
-  if (kind != "sim" || where.empty())
-    throw InputError(concat("--device '", a.device, "': this version drives sim:SCENE.h5 (the simulated rig); the "
-                            "folder and command devices (dir:, cmd:) are not implemented yet"));
-  const TransportFile scene = read_transport(h5::File::open(where));
-  a.projector.width = scene.projector_width;
-  a.projector.height = scene.projector_height;
-  a.camera.width = scene.camera_width;
-  a.camera.height = scene.camera_height;
-  SimulatedRig rig(Eigen::SparseMatrix<double>(scene.T), a.projector, a.camera, a.sensor);
+  if ((kind != "sim" && kind != "dir" && kind != "cmd") || where.empty())
+    throw InputError(concat("--device '", a.device, "': expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"));
+  std::optional<TransportFile> scene;  // the ground truth, when the device is simulated
+  std::unique_ptr<Device> device;
+  std::string run_id;
+  if (kind == "sim") {
+    scene = read_transport(h5::File::open(where));
+    a.projector.width = scene->projector_width;
+    a.projector.height = scene->projector_height;
+    a.camera.width = scene->camera_width;
+    a.camera.height = scene->camera_height;
+    device = std::make_unique<SimulatedRig>(Eigen::SparseMatrix<double>(scene->T), a.projector, a.camera, a.sensor);
+    run_id = "scene " + file_xxh64(where);
+  } else {
+    if (a.projector_size.empty() || a.camera_size.empty())
+      throw InputError("--device " + kind + ": needs --projector WxH and --camera WxH");
+    std::tie(a.projector.width, a.projector.height) = parse_size(a.projector_size, "--projector");
+    std::tie(a.camera.width, a.camera.height) = parse_size(a.camera_size, "--camera");
+    if (kind == "dir") {
+      device = std::make_unique<FolderDevice>(where, a.projector, a.camera, a.timeout);
+      run_id = "folder " + where;
+    } else {
+      const std::string folder = a.exchange.empty() ? a.output + ".exchange" : a.exchange;
+      device = std::make_unique<FolderDevice>(folder, a.projector, a.camera, a.timeout, where);
+      run_id = "command " + where + " in " + folder;
+    }
+  }
   std::unique_ptr<Planner> planner;
   if (a.planner == "adaptive") planner = std::make_unique<DualPhotographyPlanner>(a.projector, a.camera.pixels(), a.dual);
   else if (a.planner == "brute") planner = std::make_unique<BruteForcePlanner>(a.projector, a.camera.pixels(), a.batch);
@@ -130,14 +149,14 @@ void run_acquire(AcquireArgs& a) {
   else throw InputError("--planner '" + a.planner + "': expected adaptive, brute or fixed");
   std::optional<Journal> journal;
   // What the frames depend on: a resumed journal must come from the same run.
-  const std::string run = concat("device ", kind, " scene ", file_xxh64(where), " planner ", a.planner, " block ", a.block,
+  const std::string run = concat("device ", run_id, " planner ", a.planner, " block ", a.block,
                                  " camera ", a.camera.bit_depth, "/", a.camera.sensitivity, "/", a.camera.exposure,
                                  " black ", a.projector.black_level, " tau ", a.dual.noise_floor, "/", a.dual.refine);
   if (!a.journal.empty()) journal.emplace(a.journal, a.resume, run);
   else if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
   ProgressBar bar(a.common.quiet);
   Stopwatch clock;
-  const AcquireReport r = acquire(*planner, rig, journal ? &*journal : nullptr, bar.callback());
+  const AcquireReport r = acquire(*planner, *device, journal ? &*journal : nullptr, bar.callback());
   bar.finish();
   const double seconds = clock.seconds();
   TransportFile t;
@@ -147,11 +166,15 @@ void run_acquire(AcquireArgs& a) {
   t.camera_width = a.camera.width;
   t.camera_height = a.camera.height;
   const PlannerStats& s = planner->stats();
-  const Eigen::SparseMatrix<double> truth(scene.T);
-  const Eigen::VectorXd full = Eigen::VectorXd::Ones(truth.cols()), ones = Eigen::VectorXd::Ones(truth.rows());
-  const double primal_error = (relight(t.T, full) - relight(truth, full)).norm() / relight(truth, full).norm();
-  const double dual_error = (dual_image(t.T, ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
-  write_transport_file(a.output, t, {where},
+  double primal_error = -1, dual_error = -1;  // against the truth, when the rig is simulated
+  if (scene) {
+    const Eigen::SparseMatrix<double> truth(scene->T);
+    const Eigen::VectorXd full = Eigen::VectorXd::Ones(truth.cols()), ones = Eigen::VectorXd::Ones(truth.rows());
+    primal_error = (relight(t.T, full) - relight(truth, full)).norm() / relight(truth, full).norm();
+    dual_error = (dual_image(t.T, ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
+  }
+  const Eigen::VectorXd full = Eigen::VectorXd::Ones(t.T.cols()), ones = Eigen::VectorXd::Ones(t.T.rows());
+  write_transport_file(a.output, t, kind == "sim" ? std::vector<std::string>{where} : std::vector<std::string>{},
                        {{"planner", planner->name()}, {"patterns", std::int64_t(s.patterns)},
                         {"levels", std::int64_t(s.level)}, {"pruned_energy", s.pruned_energy}});
   std::vector<std::string> pictures;
@@ -165,17 +188,21 @@ void run_acquire(AcquireArgs& a) {
   nlohmann::json j = {{"output", a.output}, {"planner", planner->name()}, {"patterns", s.patterns},
                       {"projector_pixels", a.projector.pixels()}, {"levels", s.level},
                       {"max_blocks_in_parallel", s.max_blocks_in_parallel}, {"captured", r.captured},
-                      {"replayed", r.replayed}, {"frames_captured_by_device", rig.frames_captured()},
-                      {"entries", t.T.nonZeros()}, {"primal_error_vs_truth", primal_error},
-                      {"dual_error_vs_truth", dual_error}, {"seconds", seconds}, {"pictures", pictures}};
+                      {"replayed", r.replayed}, {"frames_captured_by_device", device->frames_captured()},
+                      {"entries", t.T.nonZeros()}, {"seconds", seconds}, {"pictures", pictures}};
+  if (scene) {
+    j["primal_error_vs_truth"] = primal_error;
+    j["dual_error_vs_truth"] = dual_error;
+  }
   if (a.common.json) {
     print_json(j);
     return;
   }
   std::cout << planner->name() << ": " << s.patterns << " patterns for " << a.projector.pixels() << " projector pixels ("
             << r.captured << " captured, " << r.replayed << " replayed from the journal), " << s.level << " levels, up to "
-            << s.max_blocks_in_parallel << " blocks in one pattern; error against the scene's truth: primal "
-            << primal_error << ", dual " << dual_error << "\nwrote " << a.output << "\n";
+            << s.max_blocks_in_parallel << " blocks in one pattern";
+  if (scene) std::cout << "; error against the scene's truth: primal " << primal_error << ", dual " << dual_error;
+  std::cout << "\nwrote " << a.output << "\n";
   for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
 }
 
@@ -203,7 +230,16 @@ void add_acquire_commands(CLI::App& app) {
   CLI::App* acq = app.add_subcommand("acquire", "Measure a projector-to-camera transport with a planner");
   acq->require_subcommand(1);
   CLI::App* d = acq->add_subcommand("dual", "Dual photography: the adaptive hierarchical planner (or a baseline)");
-  d->add_option("--device", a->device, "sim:SCENE.h5 (the simulated rig)")->required();
+  d->add_option("--device", a->device,
+                "sim:SCENE.h5 (the simulated rig), dir:FOLDER (a rig's capture software exchanging files) or "
+                "cmd:PROGRAM (run per batch: PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT); see docs/devices.md")
+      ->required();
+  d->add_option("--projector", a->projector_size, "Projector WIDTHxHEIGHT (dir:, cmd:)");
+  d->add_option("--camera", a->camera_size, "Camera WIDTHxHEIGHT (dir:, cmd:)");
+  d->add_option("--timeout", a->timeout, "Seconds to wait for each frame (dir:)")->capture_default_str();
+  d->add_option("--exchange", a->exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
+  d->add_option("--black-dn", a->camera.black_level, "Camera black level (DN)")->capture_default_str();
+  d->add_option("--gain", a->camera.gain, "Camera DN per photo-electron")->capture_default_str();
   d->add_option("-o,--output", a->output, "Output T.h5 (CSR transport)")->required();
   d->add_option("--planner", a->planner, "adaptive, brute or fixed")->capture_default_str();
   d->add_option("--block", a->block, "Fixed-block size")->capture_default_str();

@@ -122,6 +122,7 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
     if (frames) {
       r.replayed += patterns.size();
     } else {
+      if (r.captured == 0 && r.replayed > 0) device.resume_after(r.replayed);
       frames = device.capture(patterns);
       if (frames->size() != patterns.size())
         throw DeviceError(concat("device returned ", frames->size(), " frames for ", patterns.size(), " patterns"));

@@ -679,7 +679,10 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   EXPECT_EQ(rc, 0) << out;
   EXPECT_EQ(read_image(file("dual.pfm")).width, 32);
   for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
-           {"acquire dual --device dir:/nowhere", "not implemented yet"},
+           {"acquire dual --device dir:" + file("rig"), "needs --projector WxH and --camera WxH"},
+           {"acquire dual --device usb:0", "expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"},
+           {"acquire dual --device dir:" + file("rig") + " --projector 8x8 --camera 8x8 --timeout 0.2",
+            "after 0.2 s (the capture timed out)"},
            {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner 'greedy'"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},
@@ -693,6 +696,65 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
     EXPECT_NE(o.find(expect), std::string::npos) << args << "\n" << o;
     EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
   }
+}
+
+}  // namespace
+}  // namespace aptk
+
+namespace aptk {
+namespace {
+
+TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  {
+    // A stand-in for a rig's capture program: shows each pattern to the scene (aptk relight).
+    std::ofstream s(file("capture.sh"));
+    s << "#!/bin/sh\n"
+      << "i=0\n"
+      << "while [ $i -lt $4 ]; do\n"
+      << "  n=$(printf %06d $(($3 + i)))\n"
+      << "  " << kAptk << " relight " << file("scene.h5") << " --pattern \"$1/pattern-$n.png\" -o \"$2/frame-$n.pfm\" -q"
+      << " > /dev/null || exit 1\n"
+      << "  i=$((i + 1))\n"
+      << "done\n";
+  }
+  fs::permissions(file("capture.sh"), fs::perms::owner_all);
+  out = aptk("acquire dual --device cmd:" + file("capture.sh") +
+                 " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
+  EXPECT_TRUE(fs::exists(file("T.h5.exchange/patterns/index.txt")));
+  // The measured transport relights like the scene's own.
+  out = aptk("relight " + file("T.h5") + " --pattern " + file("T.h5.exchange/patterns/pattern-000003.png") + " -q -o " +
+                 file("a.pfm"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("relight " + file("scene.h5") + " --pattern " + file("T.h5.exchange/patterns/pattern-000003.png") +
+                 " -q -o " + file("b.pfm"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Image a = read_image(file("a.pfm")), b = read_image(file("b.pfm"));
+  double e = 0, n = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+    e += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
+    n += b.pixels[i] * b.pixels[i];
+  }
+  EXPECT_LT(std::sqrt(e / n), 1e-3);
+  // A failing capture program is a device error (exit code 5), with one line.
+  {
+    std::ofstream s(file("broken.sh"));
+    s << "#!/bin/sh\nexit 3\n";
+  }
+  fs::permissions(file("broken.sh"), fs::perms::owner_all);
+  out = aptk("acquire dual --device cmd:" + file("broken.sh") + " --projector 16x16 --camera 16x16 -q -o " + file("c.h5"),
+             &rc);
+  EXPECT_EQ(rc, 5) << out;
+  EXPECT_NE(out.find("capture command failed"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("c.h5")));
 }
 
 }  // namespace

@@ -57,6 +57,9 @@ class Device {
   virtual std::vector<Frame> capture(const std::vector<Pattern>& patterns) = 0;
   /// Frames captured so far (patterns shown).
   virtual std::uint64_t frames_captured() const = 0;
+  /// A resumed run replayed `frames` journaled frames before asking for more: devices that
+  /// number their files continue after them.
+  virtual void resume_after(std::uint64_t frames) { (void)frames; }
 };
 
 /// Radiance estimate of a frame in the units of the transport:

@@ -1,0 +1,46 @@
+// Real-rig devices by file exchange (docs/devices.md):
+//
+//  Folder: aptk writes each pattern as FOLDER/patterns/pattern-NNNNNN.png (16-bit
+//          gray, written to a temporary and renamed) and appends "NNNNNN
+//          pattern-NNNNNN.png" to FOLDER/patterns/index.txt; the rig's capture
+//          software shows it, captures, and drops FOLDER/frames/frame-NNNNNN.png
+//          (16-bit: value x (2^bits - 1) = DN), .pfm or .exr (the DN themselves),
+//          renamed into place when complete. aptk waits for each frame up to a
+//          timeout and validates its size.
+//  Command: the same exchange, but aptk runs a program once per batch,
+//          PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT, and expects the frames
+//          when it exits (a non-zero exit is a device error).
+// NNNNNN is the device's frame sequence number, so a batch's files never collide.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "aptk/acquisition/device.h"
+
+namespace aptk::acquisition {
+
+class FolderDevice final : public Device {
+ public:
+  /// `command` empty: the folder protocol (wait for frames); else run it per batch.
+  FolderDevice(std::filesystem::path folder, ProjectorDescription projector, CameraDescription camera,
+               double timeout_seconds = 60, std::string command = "");
+  const ProjectorDescription& projector() const override { return projector_; }
+  const CameraDescription& camera() const override { return camera_; }
+  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override;
+  std::uint64_t frames_captured() const override { return next_; }
+  /// Numbering continues after the replayed frames (a frame the rig wrote for the same
+  /// pattern before a crash is then used, not captured again).
+  void resume_after(std::uint64_t frames) override { next_ = frames; }
+
+ private:
+  Frame read_frame(std::uint64_t sequence) const;
+  std::filesystem::path folder_;
+  ProjectorDescription projector_;
+  CameraDescription camera_;
+  double timeout_;
+  std::string command_;
+  std::uint64_t next_ = 0;
+};
+
+}  // namespace aptk::acquisition
