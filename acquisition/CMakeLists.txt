@@ -3,6 +3,7 @@ add_library(aptk_acquisition
   src/device.cpp
   src/dual_photography.cpp
   src/folder_device.cpp
+  src/frame_pipeline.cpp
   src/patterns.cpp
   src/planner.cpp
   src/simulated_rig.cpp

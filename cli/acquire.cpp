@@ -1,6 +1,8 @@
 // aptk acquire | relight | dual, and aptk dataset scene: transports measured with
 // a planner through a device, and what they are used for.
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include "aptk/acquisition.h"
@@ -206,6 +208,50 @@ void run_acquire(AcquireArgs& a) {
   for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
 }
 
+struct PatternArgs {
+  std::string kind, projector = "64x64", output;
+  int level = 2, square = 8, step = 2, sources = 15;
+  bool no_inverse = false;
+  CommonFlags common;
+};
+
+void run_patterns(const PatternArgs& a) {
+  ProjectorDescription p;
+  std::tie(p.width, p.height) = parse_size(a.projector, "--projector");
+  std::vector<Pattern> patterns;
+  if (a.kind == "gray" || a.kind == "binary") {
+    patterns = stripe_patterns(p, a.kind == "gray", !a.no_inverse);
+  } else if (a.kind == "checker") {
+    patterns = checkerboard_patterns(p, a.square, a.step);
+  } else if (a.kind == "blocks") {
+    patterns = block_patterns(p, a.level);
+  } else if (a.kind == "hadamard") {
+    // Sources: vertical bands of equal width, one per source.
+    if (a.sources < 1 || a.sources > p.width)
+      throw InputError(concat("--sources ", a.sources, ": must be in 1..", p.width, " (bands across the projector)"));
+    std::vector<std::vector<Eigen::Index>> bands(static_cast<std::size_t>(a.sources));
+    for (int y = 0; y < p.height; ++y)
+      for (int x = 0; x < p.width; ++x) bands[std::size_t(x * a.sources / p.width)].push_back(Eigen::Index(y) * p.width + x);
+    patterns = hadamard_patterns(p, bands);
+  } else {
+    throw InputError("pattern kind '" + a.kind + "' is unknown; expected gray, binary, checker, blocks or hadamard");
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(a.output, ec);
+  if (!std::filesystem::is_directory(a.output)) throw IoError("cannot create the folder '" + a.output + "'");
+  std::ofstream index(std::filesystem::path(a.output) / "index.txt");
+  for (std::size_t i = 0; i < patterns.size(); ++i) {
+    Image img(p.width, p.height, 1);
+    for (Eigen::Index k = 0; k < patterns[i].size(); ++k) img.pixels[std::size_t(k)] = float(patterns[i](k));
+    char name[32];
+    std::snprintf(name, sizeof name, "pattern-%06zu.png", i);
+    write_png((std::filesystem::path(a.output) / name).string(), img, PngOptions{16, false});
+    index << i << " " << name << "\n";
+  }
+  std::cout << "wrote " << patterns.size() << " " << a.kind << " patterns (" << a.projector << ", 16-bit PNG) and "
+            << "index.txt to " << a.output << "\n";
+}
+
 struct UseArgs {
   std::string transport, pattern, light, output;
   double exposure = 1.0;
@@ -259,6 +305,19 @@ void add_acquire_commands(CLI::App& app) {
   d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
             "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");
   d->callback([a] { run_acquire(*a); });
+
+  auto pa = std::make_shared<PatternArgs>();
+  CLI::App* pt = app.add_subcommand("patterns", "Export pattern sequences (16-bit PNG + index.txt) for other software");
+  pt->add_option("kind", pa->kind, "gray, binary, checker, blocks or hadamard")->required();
+  pt->add_option("--projector", pa->projector, "Projector WIDTHxHEIGHT")->capture_default_str();
+  pt->add_option("-o,--output", pa->output, "Output folder")->required();
+  pt->add_flag("--no-inverse", pa->no_inverse, "gray/binary: without the complement of each bit plane");
+  pt->add_option("--square", pa->square, "checker: square size")->capture_default_str();
+  pt->add_option("--step", pa->step, "checker: shift step (divides the square)")->capture_default_str();
+  pt->add_option("--level", pa->level, "blocks: quadtree level")->capture_default_str();
+  pt->add_option("--sources", pa->sources, "hadamard: vertical bands multiplexed")->capture_default_str();
+  add_common_flags(pt, pa->common, false);
+  pt->callback([pa] { run_patterns(*pa); });
 
   auto r = std::make_shared<UseArgs>();
   CLI::App* rel = app.add_subcommand("relight", "Relight a measured transport with a projector pattern");

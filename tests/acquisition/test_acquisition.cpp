@@ -329,3 +329,74 @@ TEST(Planners, FixedBlockScanIsExactForBlockwiseTransportAndRejectsBadBatches) {
 
 }  // namespace
 }  // namespace aptk::acquisition
+
+namespace aptk::acquisition {
+namespace {
+
+TEST(FramePipeline, HdrMergeCoversARangeNoSingleExposureDoes) {
+  // Radiances over 4 decades: the short exposure saturates nothing, the long one resolves the dark end.
+  const int n = 64;
+  ProjectorDescription p;
+  p.width = n;
+  p.height = 1;
+  CameraDescription c;
+  c.width = n;
+  c.height = 1;
+  SparseMatrix<double> T(n, n);
+  std::vector<Eigen::Triplet<double>> t;
+  VectorXd truth(n);
+  for (int i = 0; i < n; ++i) {
+    truth(i) = 1e-3 * std::pow(10.0, 4.0 * i / (n - 1));  // 1e-3 .. 10
+    t.emplace_back(i, i, truth(i));
+  }
+  t.emplace_back(0, 1, 0.0);
+  T.setFromTriplets(t.begin(), t.end());
+  std::vector<Frame> brackets;
+  for (double exposure : {0.01, 0.1, 1.0, 10.0}) {
+    c.exposure = exposure;
+    SimulatedRig rig(T, p, c, SensorModel{});
+    brackets.push_back(rig.capture({full_pattern(p)})[0]);
+  }
+  const HdrResult h = merge_hdr(brackets, c);
+  for (int i = 0; i < n; ++i) {
+    EXPECT_FALSE(h.saturated[std::size_t(i)]) << i;
+    // Shot noise of the longest exposure that does not saturate (4 sigma), plus 2%.
+    double electrons = 0;
+    for (double e : {0.01, 0.1, 1.0, 10.0})
+      if (truth(i) * 2000 * e + 64 < 0.98 * 4095) electrons = truth(i) * 2000 * e;
+    EXPECT_NEAR(h.radiance(i) / truth(i), 1.0, 4 / std::sqrt(electrons) + 0.02) << i;
+  }
+  // One exposure alone: the bright end saturates and is flagged.
+  const HdrResult single = merge_hdr({brackets[3]}, c);
+  EXPECT_TRUE(single.saturated[std::size_t(n - 1)]);
+  EXPECT_THROW(merge_hdr({}, c), InputError);
+}
+
+TEST(FramePipeline, ProjectorResponseIsRecoveredAndInverted) {
+  auto [p, c] = rig(8, 8);
+  p.gamma = 2.2;
+  p.black_level = 0.01;
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  SimulatedRig sim(identity(p.pixels(), 0.8), p, c, SensorModel{});
+  std::vector<double> levels = response_levels(17), measured;
+  for (double v : levels) measured.push_back(linearize(sim.capture({full_pattern(p, v)})[0], c).mean());
+  const ProjectorResponse r = fit_projector_response(levels, measured);
+  EXPECT_NEAR(r.gamma, 2.2, 0.05);
+  EXPECT_NEAR(r.black_level, 0.01, 0.002);
+  EXPECT_LT(r.rms, 0.01);
+  // Linear light through the inverse response: half the light above black is half the radiance step.
+  const Pattern half = linear_light_pattern(VectorXd::Constant(p.pixels(), 0.5), r);
+  const double mid = sim.expected_radiance(half).mean(), lo = measured.front(), hi = measured.back();
+  EXPECT_NEAR((mid - lo) / (hi - lo), 0.5, 0.02);
+  // Dark frames: subtracting one removes a fixed offset.
+  Frame f = sim.capture({full_pattern(p)})[0], dark = sim.capture({full_pattern(p, 0)})[0];
+  const Frame d = subtract_dark(f, dark, c);
+  EXPECT_NEAR(linearize(d, c).mean(), hi - lo, 0.01 * hi);
+  dark.exposure = 2;
+  EXPECT_THROW(subtract_dark(f, dark, c), InputError);
+  EXPECT_THROW(fit_projector_response({0.5, 0.7, 0.9}, {1, 2, 3}), InputError);
+}
+
+}  // namespace
+}  // namespace aptk::acquisition

@@ -759,3 +759,25 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
 
 }  // namespace
 }  // namespace aptk
+
+namespace aptk {
+namespace {
+
+TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
+  int rc = 0;
+  std::string out = aptk("patterns gray --projector 40x30 -q -o " + file("gray"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  // 6 bits for x, 5 for y, each with its complement.
+  EXPECT_TRUE(fs::exists(file("gray/pattern-000021.png")));
+  EXPECT_FALSE(fs::exists(file("gray/pattern-000022.png")));
+  int depth = 0;
+  const Image p = read_png(file("gray/pattern-000000.png"), &depth);
+  EXPECT_EQ(depth, 16);
+  EXPECT_EQ(p.width, 40);
+  out = aptk("patterns checker --square 8 --step 3 -q -o " + file("c"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("the step must divide the square"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace aptk
