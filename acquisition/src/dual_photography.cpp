@@ -162,10 +162,12 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
   }
   std::vector<Block> next_parents;
   for (std::size_t k = 0; k < lit_.size(); ++k) {
-    const VectorXd D = r[k] - black_;
+    const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
     for (std::size_t child : lit_[k]) {
       Block& b = children_[child];
-      for (Index c : parents_[parent_of_[child]].footprint) classify(b, c, D(c), b.footprint);
+      const auto& footprint = parents_[parent_of_[child]].footprint;
+      b.footprint.reserve(footprint.size() / 2);
+      for (Index c : footprint) classify(b, c, frame(c) - black_(c), b.footprint);
     }
   }
   for (Block& b : children_)
