@@ -17,20 +17,41 @@ void SensorModel::validate() const {
   if (!(leakage >= 0 && leakage < 1)) throw InputError(concat("sensor: leakage = ", leakage, ", must be in [0, 1)"));
 }
 
+TransportOperator TransportOperator::sparse(Eigen::SparseMatrix<double> T) {
+  for (Index k = 0; k < T.outerSize(); ++k)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(T, k); it; ++it)
+      if (!(it.value() >= 0) || !std::isfinite(it.value()))
+        throw InputError(concat("simulated rig: transport entry (", it.row(), ", ", it.col(), ") = ", it.value(),
+                                ", expected finite and >= 0"));
+  auto M = std::make_shared<const Eigen::SparseMatrix<double>>(std::move(T));
+  return {M->rows(), M->cols(), [M](const VectorXd& x) -> VectorXd { return *M * x; }};
+}
+
+TransportOperator TransportOperator::dense(Eigen::MatrixXd T) {
+  if (!T.allFinite() || (T.size() && T.minCoeff() < 0))
+    throw InputError("simulated rig: a dense transport must be finite and >= 0");
+  auto M = std::make_shared<const Eigen::MatrixXd>(std::move(T));
+  return {M->rows(), M->cols(), [M](const VectorXd& x) -> VectorXd { return *M * x; }};
+}
+
+TransportOperator TransportOperator::hmatrix(std::shared_ptr<const HMatrix> H) {
+  APTK_CHECK(H != nullptr, "no H-matrix");
+  return {H->rows(), H->cols(), [H](const VectorXd& x) -> VectorXd { return H->apply(x); }};
+}
+
 SimulatedRig::SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector,
                            CameraDescription camera, SensorModel sensor)
+    : SimulatedRig(TransportOperator::sparse(std::move(transport)), projector, camera, sensor) {}
+
+SimulatedRig::SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
+                           SensorModel sensor)
     : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED) {
   projector_.validate();
   camera_.validate();
   sensor_.validate();
-  if (T_.rows() != camera_.pixels() || T_.cols() != projector_.pixels())
-    throw InputError(concat("simulated rig: the transport is ", T_.rows(), " x ", T_.cols(), ", the camera has ",
+  if (T_.rows != camera_.pixels() || T_.cols != projector_.pixels())
+    throw InputError(concat("simulated rig: the transport is ", T_.rows, " x ", T_.cols, ", the camera has ",
                             camera_.pixels(), " pixels and the projector ", projector_.pixels()));
-  for (Index k = 0; k < T_.outerSize(); ++k)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(T_, k); it; ++it)
-      if (!(it.value() >= 0) || !std::isfinite(it.value()))
-        throw InputError(concat("simulated rig: transport entry (", it.row(), ", ", it.col(), ") = ", it.value(),
-                                ", expected finite and >= 0"));
 }
 
 VectorXd SimulatedRig::emitted(const Pattern& p) const {
@@ -60,7 +81,7 @@ VectorXd SimulatedRig::emitted(const Pattern& p) const {
 
 VectorXd SimulatedRig::expected_radiance(const Pattern& p) const {
   validate_pattern(p, projector_, 0);
-  return T_ * emitted(p);
+  return T_.apply(emitted(p));
 }
 
 std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
@@ -69,7 +90,8 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
   frames.reserve(patterns.size());
   const double scale = camera_.sensitivity * camera_.exposure, top = camera_.max_dn();
   for (const Pattern& p : patterns) {
-    const VectorXd r = T_ * emitted(p);
+    // An H-matrix's compression error can make tiny entries slightly negative: light is >= 0.
+    const VectorXd r = T_.apply(emitted(p));
     Frame f;
     f.exposure = camera_.exposure;
     f.sequence = frames_++;

@@ -400,3 +400,33 @@ TEST(FramePipeline, ProjectorResponseIsRecoveredAndInverted) {
 
 }  // namespace
 }  // namespace aptk::acquisition
+
+namespace aptk::acquisition {
+namespace {
+
+TEST(SimulatedRig, RendersDenseAndHMatrixTransportsLikeSparseOnes) {
+  auto [p, c] = rig(16, 16);
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 16;
+  const SparseMatrix<double> T = datasets::make_transport_scene(so);
+  // A dense transport with a smooth global component, as an H-matrix of its points' kernel would carry.
+  Eigen::MatrixXd D = Eigen::MatrixXd(T);
+  D.array() += 0.002;
+  SimulatedRig dense(TransportOperator::dense(D), p, c, SensorModel{});
+  const Pattern pat = test::uniform(p.pixels(), 1, 7);
+  EXPECT_LT((dense.expected_radiance(pat) - (D * pat)).norm(), 1e-12 * (D * pat).norm());
+  HMatrixOptions ho;
+  ho.eps = 1e-8;
+  Eigen::Matrix2Xd pts(2, p.pixels());
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) pts.col(y * 16 + x) << x, y;
+  const auto H = std::make_shared<const HMatrix>(HMatrix::from_dense(D, cluster_points(pts, 8), cluster_points(pts, 8), ho));
+  SimulatedRig compressed(TransportOperator::hmatrix(H), p, c, SensorModel{});
+  EXPECT_LT((compressed.expected_radiance(pat) - D * pat).norm(), 1e-6 * (D * pat).norm());
+  Eigen::MatrixXd negative = D;
+  negative(3, 4) = -1;
+  EXPECT_THROW(TransportOperator::dense(negative), InputError);
+}
+
+}  // namespace
+}  // namespace aptk::acquisition

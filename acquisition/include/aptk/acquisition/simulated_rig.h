@@ -11,8 +11,11 @@
 
 #include <Eigen/SparseCore>
 #include <cstdint>
+#include <functional>
+#include <memory>
 
 #include "aptk/acquisition/device.h"
+#include "aptk/algorithms/hmatrix.h"
 #include "aptk/core/rng.h"
 
 namespace aptk::acquisition {
@@ -26,10 +29,24 @@ struct SensorModel {
   void validate() const;
 };
 
+/// Any linear projector-to-camera transport the rig can render, y = T x: sparse, dense,
+/// an H-matrix, or a procedural scene evaluated on the fly.
+struct TransportOperator {
+  Eigen::Index rows = 0, cols = 0;  ///< camera pixels, projector pixels
+  std::function<Eigen::VectorXd(const Eigen::VectorXd&)> apply;
+
+  /// Checks the entries are finite and >= 0.
+  static TransportOperator sparse(Eigen::SparseMatrix<double> T);
+  static TransportOperator dense(Eigen::MatrixXd T);
+  static TransportOperator hmatrix(std::shared_ptr<const HMatrix> H);
+};
+
 class SimulatedRig final : public Device {
  public:
   /// T: camera.pixels() x projector.pixels(), non-negative.
   SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector, CameraDescription camera,
+               SensorModel sensor = {});
+  SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
                SensorModel sensor = {});
 
   const ProjectorDescription& projector() const override { return projector_; }
@@ -39,11 +56,10 @@ class SimulatedRig final : public Device {
 
   /// The noise-free radiance a pattern produces (what linearize() estimates).
   Eigen::VectorXd expected_radiance(const Pattern& p) const;
-  const Eigen::SparseMatrix<double>& transport() const noexcept { return T_; }
 
  private:
   Eigen::VectorXd emitted(const Pattern& p) const;
-  Eigen::SparseMatrix<double> T_;
+  TransportOperator T_;
   ProjectorDescription projector_;
   CameraDescription camera_;
   SensorModel sensor_;
