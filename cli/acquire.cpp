@@ -33,7 +33,7 @@ std::pair<int, int> parse_size(const std::string& text, const std::string& flag)
 }
 
 void write_transport_file(const std::string& path, const TransportFile& t, const std::vector<std::string>& inputs,
-                          const nlohmann::json& attributes) {
+                          const nlohmann::json& attributes, const PlannerStats* stats = nullptr) {
   AtomicOutput out(path);
   h5::File f = h5::File::create(out.temporary_string());
   write_transport(f, t);
@@ -41,6 +41,13 @@ void write_transport_file(const std::string& path, const TransportFile& t, const
     if (v.is_string()) f.set_attribute("/", k, v.get<std::string>());
     else if (v.is_number_integer()) f.set_attribute("/", k, std::int64_t(v.get<long long>()));
     else if (v.is_number()) f.set_attribute("/", k, v.get<double>());
+  }
+  if (stats) {
+    auto ints = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
+    f.set_attribute("/", "patterns_per_level", ints(stats->patterns_per_level));
+    f.set_attribute("/", "blocks_per_level", ints(stats->blocks_per_level));
+    f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(stats->max_blocks_in_parallel));
+    f.set_attribute("/", "recorded_energy", stats->recorded_energy);
   }
   write_provenance(f, "/", make_provenance(command_line(), inputs));
   f.close();
@@ -178,7 +185,8 @@ void run_acquire(AcquireArgs& a) {
   const Eigen::VectorXd full = Eigen::VectorXd::Ones(t.T.cols()), ones = Eigen::VectorXd::Ones(t.T.rows());
   write_transport_file(a.output, t, kind == "sim" ? std::vector<std::string>{where} : std::vector<std::string>{},
                        {{"planner", planner->name()}, {"patterns", std::int64_t(s.patterns)},
-                        {"levels", std::int64_t(s.level)}, {"pruned_energy", s.pruned_energy}});
+                        {"levels", std::int64_t(s.level)}, {"pruned_energy", s.pruned_energy}},
+                       &s);
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
     const std::string primal = sibling_path(a.output, "primal.png"), dual = sibling_path(a.output, "dual.png");

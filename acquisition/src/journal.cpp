@@ -126,6 +126,15 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
       frames = device.capture(patterns);
       if (frames->size() != patterns.size())
         throw DeviceError(concat("device returned ", frames->size(), " frames for ", patterns.size(), " patterns"));
+      // A saturated pixel is not a measurement: stop before journaling, so the journal
+      // holds only usable frames, and say how to fix the capture.
+      for (std::size_t k = 0; k < frames->size(); ++k) {
+        const Eigen::VectorXd& dn = (*frames)[k].dn;
+        const Eigen::Index saturated = (dn.array() >= device.camera().max_dn()).count();
+        if (saturated > 0)
+          throw DeviceError(concat("frame ", (*frames)[k].sequence, " has ", saturated, " saturated pixels (at ",
+                                   device.camera().max_dn(), " DN); lower the exposure or merge brackets (HDR)"));
+      }
       if (journal) journal->append(r.batches, patterns, *frames);
       r.captured += patterns.size();
     }

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/QR>
 #include <Eigen/SparseCore>
 #include <cmath>
 
@@ -232,7 +233,7 @@ TEST(DualPhotography, AdaptiveTransportMatchesBruteForceWithinTheNoise) {
 
 TEST(DualPhotography, PatternsGrowLikeLogN) {
   std::vector<double> logn, patterns;
-  for (int size : {16, 32, 64}) {
+  for (int size : {32, 64, 128, 256}) {
     datasets::TransportSceneOptions so;
     so.projector_width = so.projector_height = so.camera_width = so.camera_height = size;
     auto [p, c] = rig(size, size);
@@ -242,11 +243,20 @@ TEST(DualPhotography, PatternsGrowLikeLogN) {
     logn.push_back(std::log2(double(p.pixels())));
     patterns.push_back(double(planner.stats().patterns));
   }
-  // n grows 16x from the first size to the last; the pattern count by about the level count.
-  const double slope = (patterns.back() - patterns.front()) / (logn.back() - logn.front());
-  EXPECT_LT(patterns.back() / patterns.front(), 2.5);
-  EXPECT_GT(slope, 0.0);
-  EXPECT_LT(patterns.back(), 64.0 * 64.0 / 8);
+  // Least-squares fit patterns = a + b log2 n over 32^2 .. 256^2 (n grows 64x): like log n,
+  // the residuals are small and b is a few patterns per doubling of n, far below linear growth.
+  const Eigen::Index k = Eigen::Index(logn.size());
+  Eigen::MatrixXd A(k, 2);
+  Eigen::VectorXd y(k);
+  for (Eigen::Index i = 0; i < k; ++i) {
+    A.row(i) << 1.0, logn[std::size_t(i)];
+    y(i) = patterns[std::size_t(i)];
+  }
+  const Eigen::VectorXd ab = A.colPivHouseholderQr().solve(y);
+  EXPECT_GT(ab(1), 0.0);
+  EXPECT_LT(ab(1), 20.0);
+  EXPECT_LT((A * ab - y).cwiseAbs().maxCoeff(), 0.1 * y.maxCoeff());
+  EXPECT_LT(patterns.back() / patterns.front(), 2.5);  // while n grew 64x
 }
 
 /// A rig that fails (as a crash or a kill would) after `budget` frames.

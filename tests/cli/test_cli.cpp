@@ -781,3 +781,47 @@ TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
 
 }  // namespace
 }  // namespace aptk
+
+namespace aptk {
+namespace {
+
+TEST_F(CliAcquire, KilledMidRunResumesWithoutLosingAFrame) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  {
+    // The capture program kills aptk (SIGKILL: no cleanup at all) when asked for frame 30 the first time.
+    std::ofstream s(file("capture.sh"));
+    s << "#!/bin/sh\n"
+      << "if [ \"$3\" -ge 30 ] && [ ! -f " << file("killed") << " ]; then\n"
+      << "  touch " << file("killed") << "\n"
+      << "  p=$PPID\n"
+      << "  [ \"$(cat /proc/$p/comm)\" = aptk ] || p=$(cut -d' ' -f4 /proc/$p/stat)\n"
+      << "  kill -KILL $p\n"
+      << "  exit 1\n"
+      << "fi\n"
+      << "i=0\n"
+      << "while [ $i -lt $4 ]; do\n"
+      << "  n=$(printf %06d $(($3 + i)))\n"
+      << "  " << kAptk << " relight " << file("scene.h5") << " --pattern \"$1/pattern-$n.png\" -o \"$2/frame-$n.pfm\" -q"
+      << " > /dev/null || exit 1\n"
+      << "  i=$((i + 1))\n"
+      << "done\n";
+  }
+  fs::permissions(file("capture.sh"), fs::perms::owner_all);
+  const std::string cmd = "acquire dual --device cmd:" + file("capture.sh") +
+                          " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --journal " +
+                          file("j") + " --json -q -o " + file("K.h5");
+  out = aptk(cmd, &rc);
+  ASSERT_NE(rc, 0) << out;
+  ASSERT_TRUE(fs::exists(file("killed")));
+  EXPECT_FALSE(fs::exists(file("K.h5")));
+  out = aptk(cmd + " --resume", &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_GE(j["replayed"].get<int>(), 30);
+  EXPECT_EQ(j["replayed"].get<int>() + j["captured"].get<int>(), j["patterns"].get<int>());
+}
+
+}  // namespace
+}  // namespace aptk
