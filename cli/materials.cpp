@@ -59,6 +59,9 @@ void run_materials(const MaterialsArgs& a) {
       f.write_vector(ds, Eigen::Map<const Eigen::VectorXd>(r.materials[k].data(), Eigen::Index(r.materials[k].size())));
       f.set_attribute(ds, "model", r.model.spec());
     }
+    std::vector<std::string> pnames;
+    for (const auto& pi : r.model.parameters()) pnames.push_back(pi.name);
+    f.write_strings("/parameter_names", pnames);
     f.write_vector("/cluster_error", r.cluster_error);
     f.set_attribute("/", "method", r.summary.method);
     f.set_attribute("/", "message", r.summary.message);

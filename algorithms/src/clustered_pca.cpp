@@ -21,7 +21,9 @@ void ClusteredPcaOptions::validate(const MatrixXd& X) const {
 
 OptionValues ClusteredPcaOptions::describe() const {
   OptionValues v{{"clusters", std::to_string(clusters)}, {"rank", std::to_string(rank)}};
-  for (auto& kv : kmeans.describe()) v.push_back({"kmeans." + kv.first, kv.second});
+  // The k-means runs with `clusters` clusters whatever kmeans.clusters says: do not record that field.
+  for (auto& kv : kmeans.describe())
+    if (kv.first != "clusters") v.push_back({"kmeans." + kv.first, kv.second});
   return v;
 }
 
