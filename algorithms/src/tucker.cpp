@@ -339,6 +339,8 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) {
 void write_tucker(h5::File& file, const TuckerResult& r) {
   const TuckerModel& m = r.model;
   Tensor<double> core = m.core;
+  // The core's axes are the modes' names whether the model was computed in or out of core.
+  if (m.axes.size() == m.factors.size()) core = Tensor<double>(core.shape(), std::vector<double>(core.data(), core.data() + core.size()), m.axes);
   file.write("/core", core);
   for (std::size_t n = 0; n < m.factors.size(); ++n) {
     const std::string ds = "/factors/" + std::to_string(n);
@@ -353,6 +355,9 @@ void write_tucker(h5::File& file, const TuckerResult& r) {
   file.set_attribute("/", "shape", shape);
   file.set_attribute("/", "ranks", ranks);
   file.set_attribute("/", "method", r.summary.method);
+  file.set_attribute("/", "status", std::string(to_string(r.summary.status)));
+  file.set_attribute("/", "message", r.summary.message);
+  file.set_attribute("/", "iterations", std::int64_t(r.summary.iterations));
   file.set_attribute("/", "relative_error", r.relative_error);
   file.set_attribute("/", "storage", std::int64_t(m.storage()));
   file.set_attribute("/", "compression_ratio", double(shape_product(m.shape())) / double(m.storage()));
