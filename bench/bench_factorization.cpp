@@ -2,38 +2,21 @@
 // 100000 x 400. Setup is outside the timed loop; items = matrix entries.
 #include <benchmark/benchmark.h>
 
-#include <random>
 
 #include "aptk/algorithms.h"
+#include "bench_data.h"
 
 namespace {
 
 using Eigen::MatrixXd;
 
-/// Non-negative rank-8 data plus 5% noise, as the NMF peer generates it (not bit-identical).
-const MatrixXd& data(Eigen::Index m, Eigen::Index n) {
-  static std::map<std::pair<Eigen::Index, Eigen::Index>, MatrixXd> cache;
-  auto& X = cache[{m, n}];
-  if (X.size() == 0) {
-    std::mt19937_64 rng(0);
-    std::uniform_real_distribution<double> u(0, 1);
-    std::normal_distribution<double> g(0, 1);
-    MatrixXd W(m, 8), H(8, n);
-    for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = u(rng);
-    for (Eigen::Index i = 0; i < H.size(); ++i) H.data()[i] = u(rng);
-    X = W * H;
-    const double rms = std::sqrt(X.squaredNorm() / double(X.size()));
-    for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = std::max(0.0, X.data()[i] + 0.05 * rms * g(rng));
-  }
-  return X;
-}
 
 void set_items(benchmark::State& state, const MatrixXd& X) {
   state.SetItemsProcessed(int64_t(state.iterations()) * X.size());
 }
 
 void BM_RandomizedSvd(benchmark::State& state) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::SvdOptions o;
   o.rank = 16;
   o.method = aptk::SvdMethod::Randomized;
@@ -43,7 +26,7 @@ void BM_RandomizedSvd(benchmark::State& state) {
 }
 
 void BM_LanczosSvd(benchmark::State& state) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::SvdOptions o;
   o.rank = 16;
   o.method = aptk::SvdMethod::Lanczos;
@@ -53,7 +36,7 @@ void BM_LanczosSvd(benchmark::State& state) {
 }
 
 void BM_NmfIteration(benchmark::State& state, aptk::NmfSolver solver) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::NmfOptions o;
   o.rank = 8;
   o.solver = solver;
@@ -70,7 +53,7 @@ void BM_NmfIteration(benchmark::State& state, aptk::NmfSolver solver) {
 }
 
 void BM_Kmeans(benchmark::State& state, aptk::KmeansAssign assign) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::KmeansOptions o;
   o.clusters = 8;
   o.assign = assign;

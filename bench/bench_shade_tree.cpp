@@ -4,31 +4,15 @@
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
-#include <random>
 
 #include "aptk/algorithms.h"
 #include "aptk/datasets/svbrdf.h"
+#include "bench_data.h"
 
 namespace {
 
 using Eigen::MatrixXd;
 
-/// Non-negative rank-8 data plus 5% noise (the same generator as bench_factorization).
-const MatrixXd& data(Eigen::Index m, Eigen::Index n) {
-  static MatrixXd X;
-  if (X.rows() != m || X.cols() != n) {
-    std::mt19937_64 rng(0);
-    std::uniform_real_distribution<double> u(0, 1);
-    std::normal_distribution<double> g(0, 1);
-    MatrixXd W(m, 8), H(8, n);
-    for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = u(rng);
-    for (Eigen::Index i = 0; i < H.size(); ++i) H.data()[i] = u(rng);
-    X = W * H;
-    const double rms = std::sqrt(X.squaredNorm() / double(X.size()));
-    for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = std::max(0.0, X.data()[i] + 0.05 * rms * g(rng));
-  }
-  return X;
-}
 
 double peak_rss_mib() {
   rusage u{};
@@ -37,7 +21,7 @@ double peak_rss_mib() {
 }
 
 void BM_HalsIteration(benchmark::State& state) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::NmfOptions o;
   o.rank = 8;
   o.solver = aptk::NmfSolver::Hals;
@@ -53,7 +37,7 @@ void BM_HalsIteration(benchmark::State& state) {
 
 /// ACLS with the constraints of the notes: W >= 0 rows summing to 1, H >= 0, pairwise sparsity.
 void BM_AclsIteration(benchmark::State& state, bool constrained) {
-  const MatrixXd& X = data(state.range(0), state.range(1));
+  const MatrixXd& X = aptk::bench::rank8_data(state.range(0), state.range(1));
   aptk::AclsOptions o;
   o.rank = 8;
   o.init = aptk::AclsInit::Random;

@@ -69,13 +69,7 @@ Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::str
   const Image img = read_image(path);
   if (img.width != w || img.height != h)
     throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
-  Eigen::VectorXd v(Eigen::Index(w) * h);
-  for (Eigen::Index i = 0; i < v.size(); ++i) {
-    double s = 0;
-    for (int c = 0; c < img.channels; ++c) s += img.pixels[std::size_t(i) * std::size_t(img.channels) + std::size_t(c)];
-    v(i) = s / img.channels;
-  }
-  return v;
+  return channel_mean(img);
 }
 
 struct SceneArgs {
@@ -249,11 +243,9 @@ void run_patterns(const PatternArgs& a) {
   if (!std::filesystem::is_directory(a.output)) throw IoError("cannot create the folder '" + a.output + "'");
   std::ofstream index(std::filesystem::path(a.output) / "index.txt");
   for (std::size_t i = 0; i < patterns.size(); ++i) {
-    Image img(p.width, p.height, 1);
-    for (Eigen::Index k = 0; k < patterns[i].size(); ++k) img.pixels[std::size_t(k)] = float(patterns[i](k));
     char name[32];
     std::snprintf(name, sizeof name, "pattern-%06zu.png", i);
-    write_png((std::filesystem::path(a.output) / name).string(), img, PngOptions{16, false});
+    write_pattern_png((std::filesystem::path(a.output) / name).string(), patterns[i], p);
     index << i << " " << name << "\n";
   }
   std::cout << "wrote " << patterns.size() << " " << a.kind << " patterns (" << a.projector << ", 16-bit PNG) and "

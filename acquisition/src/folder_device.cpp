@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "aptk/core/error.h"
+#include "aptk/acquisition/patterns.h"
 #include "aptk/core/image.h"
 
 namespace aptk::acquisition {
@@ -60,13 +61,8 @@ Frame FolderDevice::read_frame(std::uint64_t sequence) const {
     Frame f;
     f.sequence = sequence;
     f.exposure = camera_.exposure;
-    f.dn.resize(camera_.pixels());
     const double scale = std::string(ext) == ".png" ? double((1u << depth) - 1) : 1.0;
-    for (Eigen::Index i = 0; i < f.dn.size(); ++i) {
-      double s = 0;
-      for (int c = 0; c < img.channels; ++c) s += img.pixels[std::size_t(i) * std::size_t(img.channels) + std::size_t(c)];
-      f.dn(i) = scale * s / img.channels;
-    }
+    f.dn = scale * channel_mean(img);
     if (!f.dn.allFinite()) throw DeviceError(concat("frame ", p.string(), " holds non-finite values"));
     return f;
   }
@@ -80,10 +76,8 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
   {
     std::ofstream index(folder_ / "patterns" / "index.txt", std::ios::app);
     for (std::size_t i = 0; i < patterns.size(); ++i) {
-      Image img(projector_.width, projector_.height, 1);
-      for (Eigen::Index k = 0; k < patterns[i].size(); ++k) img.pixels[std::size_t(k)] = float(patterns[i](k));
       const std::string name = numbered("pattern", first + i, ".png");
-      write_png((folder_ / "patterns" / name).string(), img, PngOptions{16, false});
+      write_pattern_png((folder_ / "patterns" / name).string(), patterns[i], projector_);
       index << numbered("", first + i, "").substr(1) << " " << name << "\n";
     }
     if (!index) throw IoError(concat("folder device: cannot append to ", (folder_ / "patterns" / "index.txt").string()));

@@ -7,24 +7,21 @@
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/provenance.h"
 
 namespace aptk::acquisition {
 
 using detail::concat;
 namespace fs = std::filesystem;
 
-std::uint64_t pattern_hash(const std::vector<Pattern>& patterns) {
-  std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&](const void* data, std::size_t n) {
-    const auto* b = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
-  };
+std::string pattern_hash(const std::vector<Pattern>& patterns) {
+  Xxh64 h;
   for (const Pattern& p : patterns) {
     const std::int64_t n = p.size();
-    mix(&n, sizeof n);
-    mix(p.data(), sizeof(double) * std::size_t(p.size()));
+    h.update(&n, sizeof n);
+    h.update(p.data(), sizeof(double) * std::size_t(p.size()));
   }
-  return h;
+  return h.hex();
 }
 
 Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_(std::move(folder)) {
@@ -66,20 +63,16 @@ std::optional<std::vector<Frame>> Journal::replay(std::size_t index, const std::
   if (!fs::exists(p)) return std::nullopt;
   const h5::File f = h5::File::open(p.string());
   const auto hash = f.string_attribute("/", "pattern_hash");
-  char expect[24];
-  std::snprintf(expect, sizeof expect, "%016llx", static_cast<unsigned long long>(pattern_hash(patterns)));
-  if (!hash || *hash != expect)
+  if (!hash || *hash != pattern_hash(patterns))
     throw InputError(concat("journal ", p.string(), ": its frames answer other patterns than the planner now asks for ",
                             "(another scene, device or planner option?); resume with the run's own options"));
   const Eigen::MatrixXd dn = f.read_matrix("/frames");
   const Eigen::VectorXd exposure = f.read_vector("/exposure");
   if (dn.rows() != Eigen::Index(patterns.size()))
     throw InputError(concat("journal ", p.string(), ": ", dn.rows(), " frames for ", patterns.size(), " patterns"));
+  const auto first = std::uint64_t(f.number_attribute("/", "first_sequence").value_or(0));
   std::vector<Frame> frames;
-  for (Eigen::Index i = 0; i < dn.rows(); ++i)
-    frames.push_back({dn.row(i).transpose(), std::uint64_t(f.number_attribute("/", "first_sequence").value_or(0)) +
-                                                 std::uint64_t(i),
-                      exposure(i)});
+  for (Eigen::Index i = 0; i < dn.rows(); ++i) frames.push_back({dn.row(i).transpose(), first + std::uint64_t(i), exposure(i)});
   return frames;
 }
 
@@ -103,9 +96,7 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
     h5::File f = h5::File::create(out.temporary_string());
     f.write_matrix("/frames", dn);
     f.write_vector("/exposure", exposure);
-    char hash[24];
-    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(pattern_hash(patterns)));
-    f.set_attribute("/", "pattern_hash", std::string(hash));
+    f.set_attribute("/", "pattern_hash", pattern_hash(patterns));
     f.set_attribute("/", "batch", std::int64_t(index));
     f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : frames.front().sequence));
   }

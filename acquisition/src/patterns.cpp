@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "aptk/core/error.h"
+#include "aptk/core/image.h"
 
 namespace aptk::acquisition {
 
@@ -26,6 +27,13 @@ unsigned from_gray(unsigned g) {
 }
 
 }  // namespace
+
+void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& p) {
+  validate_pattern(pattern, p, 0);
+  Image img(p.width, p.height, 1);
+  for (Index k = 0; k < pattern.size(); ++k) img.pixels[std::size_t(k)] = float(pattern(k));
+  write_png(path, img, PngOptions{16, false});
+}
 
 Pattern full_pattern(const ProjectorDescription& p, double value) {
   p.validate();

@@ -148,6 +148,17 @@ Image to_rgb(const Image& image) {
   return out;
 }
 
+Eigen::VectorXd channel_mean(const Image& image) {
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(Eigen::Index(image.width) * image.height);
+  if (image.channels < 1) return v;
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    double s = 0;
+    for (int c = 0; c < image.channels; ++c) s += image.pixels[std::size_t(i) * std::size_t(image.channels) + std::size_t(c)];
+    v(i) = s / image.channels;
+  }
+  return v;
+}
+
 Image upscale(const Image& image, int factor) {
   if (factor <= 1) return image;
   Image out(image.width * factor, image.height * factor, image.channels);

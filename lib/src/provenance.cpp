@@ -14,21 +14,30 @@
 
 namespace aptk {
 
+Xxh64::Xxh64() : state_(XXH64_createState()) { XXH64_reset(static_cast<XXH64_state_t*>(state_), 0); }
+Xxh64::~Xxh64() { XXH64_freeState(static_cast<XXH64_state_t*>(state_)); }
+
+void Xxh64::update(const void* data, std::size_t bytes) {
+  XXH64_update(static_cast<XXH64_state_t*>(state_), data, bytes);
+}
+
+std::string Xxh64::hex() const {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx",
+                static_cast<unsigned long long>(XXH64_digest(static_cast<const XXH64_state_t*>(state_))));
+  return hex;
+}
+
 std::string file_xxh64(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(detail::concat("cannot read '", path, "' to hash it"));
-  XXH64_state_t* state = XXH64_createState();
-  XXH64_reset(state, 0);
+  Xxh64 h;
   std::vector<char> buf(std::size_t(1) << 20);
   while (f) {
     f.read(buf.data(), std::streamsize(buf.size()));
-    if (f.gcount() > 0) XXH64_update(state, buf.data(), std::size_t(f.gcount()));
+    if (f.gcount() > 0) h.update(buf.data(), std::size_t(f.gcount()));
   }
-  const XXH64_hash_t h = XXH64_digest(state);
-  XXH64_freeState(state);
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
-  return hex;
+  return h.hex();
 }
 
 std::string utc_timestamp() {

@@ -185,6 +185,19 @@ class CliReflectance : public ::testing::Test {
     if (rc) *rc = code;
     return out;
   }
+  /// Each case (arguments, expected text) fails with exit code `code` (0: any non-zero exit),
+  /// printing one line that contains the text, and leaves no output file.
+  void expect_one_line_errors(const std::vector<std::pair<std::string, std::string>>& cases, int code = 2) const {
+    for (const auto& [args, expect] : cases) {
+      int rc = 0;
+      const std::string out = aptk(args + " -q -o " + file("bad.h5"), &rc);
+      if (code != 0) EXPECT_EQ(rc, code) << args << "\n" << out;
+      else EXPECT_NE(rc, 0) << args << "\n" << out;
+      EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
+      EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
+      EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
+    }
+  }
 };
 
 TEST_F(CliReflectance, FitPerTexelAndFromSamples) {
@@ -516,7 +529,7 @@ TEST_F(CliShadeTree, BadInputsGiveOneLine) {
     std::ofstream neg(file("neg.txt"));
     neg << "1 -2 x\n";
   }
-  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+  expect_one_line_errors({
            {"tree build " + file("s.h5") + " --shape " + file("shape.json"), "unknown key 'colour'"},
            {"tree build " + file("s.h5") + " --materials 100000", "exceeds what the data support"},
            {"tree edit " + file("t.h5") + " --curve 0/0/h=" + file("short.txt"), "3 values, the tree has 64 bins"},
@@ -530,13 +543,7 @@ TEST_F(CliShadeTree, BadInputsGiveOneLine) {
            {"factor --method acls --rank 3 --constraints sum=1,bogus " + file("s.h5"), "item 'bogus' is unknown"},
            {"factor --method acls --rank 3 --constraints sum=1 --sparsity 1 --sparsity-form l1 " + file("s.h5"),
             "constant when the weights sum"},
-       }) {
-    const std::string out = aptk(args + " -q -o " + file("bad.h5"), &rc);
-    EXPECT_EQ(rc, 2) << args << "\n" << out;
-    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
-    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
-    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
-  }
+      });
 }
 
 TEST_F(CliShadeTree, FactorAclsWithEnergyConservation) {
@@ -589,20 +596,14 @@ TEST_F(CliSharing, RbfFitEvalRoundTrip) {
     EXPECT_LT(nlohmann::json::parse(out)["rms_error"].get<double>(), 2e-3) << solve;
     EXPECT_EQ(h5::File::open(file("v.h5")).read_matrix("/values").rows(), 30);
   }
-  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+  expect_one_line_errors({
            {"rbf fit " + file("p.h5") + " --kernel sinc", "kernel 'sinc' is unknown"},
            {"rbf fit " + file("p.h5") + " --kernel cubic --degree 0", "needs degree >= 1"},
            {"rbf fit " + file("p.h5") + " --scale 1,x", "'x' is not a number"},
            {"rbf fit " + file("p.h5") + " --scale 1,2,3", "axis_scale has 3 entries"},
            {"rbf fit " + file("p.h5") + ":/queries --values " + file("p.h5") + ":/values", "30 centres but 100"},
            {"rbf eval " + file("p.h5") + " " + file("p.h5"), "is not an aptk RBF"},
-       }) {
-    const std::string out = aptk(args + " -q -o " + file("bad.h5"), &rc);
-    EXPECT_EQ(rc, 2) << args << "\n" << out;
-    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
-    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
-    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
-  }
+      });
 }
 
 TEST_F(CliSharing, ShareAndRenderASphere) {
@@ -618,18 +619,12 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
   ASSERT_EQ(rc, 0) << out;
   const Image r = read_image(file("r.pfm"));
   EXPECT_EQ(r.width, 24);
-  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+  expect_one_line_errors({
            {"share " + file("m.h5"), "dataset '/images': missing"},
            {"share render " + file("s.h5") + " --light 0,0,1", "is not a reflectance-sharing model"},
            {"share " + file("s.h5") + " --angles 4", "--angles '4'"},
            {"share " + file("s.h5") + " --neighbors 100000", "fewer than neighbors"},
-       }) {
-    const std::string o = aptk(args + " -q -o " + file("bad.h5"), &rc);
-    EXPECT_EQ(rc, 2) << args << "\n" << o;
-    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << args << "\n" << o;
-    EXPECT_NE(o.find(expect), std::string::npos) << args << "\n" << o;
-    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
-  }
+      });
 }
 
 }  // namespace
@@ -678,7 +673,7 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   out = aptk("dual " + file("T.h5") + " -q -o " + file("dual.pfm"), &rc);
   EXPECT_EQ(rc, 0) << out;
   EXPECT_EQ(read_image(file("dual.pfm")).width, 32);
-  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+  expect_one_line_errors({
            {"acquire dual --device dir:" + file("rig"), "needs --projector WxH and --camera WxH"},
            {"acquire dual --device usb:0", "expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"},
            {"acquire dual --device dir:" + file("rig") + " --projector 8x8 --camera 8x8 --timeout 0.2",
@@ -689,13 +684,7 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
            {"relight " + file("T.h5") + " --pattern " + file("T-primal.png"), "expected 32 x 32"},
            {"dual " + file("scene.h5") + "x", "does not exist"},
            {"dataset scene --projector 32by32", "expected WIDTHxHEIGHT"},
-       }) {
-    const std::string o = aptk(args + " -q -o " + file("bad.h5"), &rc);
-    EXPECT_NE(rc, 0) << args << "\n" << o;
-    EXPECT_EQ(std::count(o.begin(), o.end(), '\n'), 1) << args << "\n" << o;
-    EXPECT_NE(o.find(expect), std::string::npos) << args << "\n" << o;
-    EXPECT_FALSE(fs::exists(file("bad.h5"))) << args;
-  }
+      }, 0);
 }
 
 }  // namespace

@@ -17,8 +17,8 @@
 
 namespace aptk::acquisition {
 
-/// FNV-1a over the patterns' values: what a journaled batch must answer.
-std::uint64_t pattern_hash(const std::vector<Pattern>& patterns);
+/// XXH64 of the patterns' sizes and values (16 hex digits): what a journaled batch must answer.
+std::string pattern_hash(const std::vector<Pattern>& patterns);
 
 class Journal {
  public:

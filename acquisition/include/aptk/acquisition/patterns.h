@@ -5,12 +5,17 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "aptk/acquisition/device.h"
 
 namespace aptk::acquisition {
+
+/// The pattern as a 16-bit gray PNG at the projector's size (value x 65535), written to a
+/// temporary and renamed: what the folder device and `aptk patterns` hand to other software.
+void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& projector);
 
 /// Every pixel at `value`.
 Pattern full_pattern(const ProjectorDescription& p, double value = 1.0);

@@ -70,6 +70,8 @@ Image colorize_viridis(const Eigen::MatrixXd& values, double lo, double hi);
 Image montage(const std::vector<Image>& tiles, int columns, int pad = 4, float background = 0.15f);
 /// Nearest-neighbour enlargement by an integer factor (small factor maps stay crisp).
 Image upscale(const Image& image, int factor);
+/// The mean over channels of every pixel, row-major (a gray plane).
+Eigen::VectorXd channel_mean(const Image& image);
 /// Converts gray to RGB (RGB is returned unchanged).
 Image to_rgb(const Image& image);
 

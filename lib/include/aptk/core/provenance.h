@@ -2,6 +2,7 @@
 // what, with which options, when.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -21,6 +22,21 @@ struct Provenance {
 
 /// Fills version and time, and hashes the inputs.
 Provenance make_provenance(std::string command, const std::vector<std::string>& inputs = {});
+/// Incremental XXH64 (seed 0): the hash aptk uses for inputs and journals.
+class Xxh64 {
+ public:
+  Xxh64();
+  ~Xxh64();
+  Xxh64(const Xxh64&) = delete;
+  Xxh64& operator=(const Xxh64&) = delete;
+  void update(const void* data, std::size_t bytes);
+  /// The digest so far as 16 hex digits.
+  std::string hex() const;
+
+ private:
+  void* state_;
+};
+
 /// XXH64 (seed 0) of a file's contents as 16 hex digits; throws InputError if unreadable.
 std::string file_xxh64(const std::string& path);
 std::string utc_timestamp();
