@@ -169,11 +169,6 @@ TEST_F(Cli, UnknownMethodIsAParseError) {
   EXPECT_FALSE(fs::exists(file("o8.h5")));
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 class CliReflectance : public ::testing::Test {
  protected:
@@ -289,11 +284,6 @@ TEST_F(CliReflectance, BadInputsGiveOneLine) {
   EXPECT_FALSE(fs::exists(file("s.png")));
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 class CliTensor : public ::testing::Test {
  protected:
@@ -361,11 +351,6 @@ TEST_F(CliTensor, ClusteredPca) {
   EXPECT_TRUE(fs::exists(file("c-labels.png")));
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 class CliHMatrix : public ::testing::Test {
  protected:
@@ -454,11 +439,6 @@ TEST_F(CliHMatrix, BadInputs) {
   EXPECT_NE(out.find("7 rows, the H-matrix needs 400"), std::string::npos) << out;
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 class CliShadeTree : public CliReflectance {
  protected:
@@ -558,11 +538,6 @@ TEST_F(CliShadeTree, FactorAclsWithEnergyConservation) {
   EXPECT_GE(W.minCoeff(), -1e-12);
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 class CliSharing : public CliReflectance {};
 
@@ -627,13 +602,27 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
       });
 }
 
-}  // namespace
-}  // namespace aptk
 
-namespace aptk {
-namespace {
-
-class CliAcquire : public CliReflectance {};
+class CliAcquire : public CliReflectance {
+ protected:
+  /// A stand-in for a rig's capture program (the cmd: device): shows each pattern to the
+  /// scene with aptk relight. `preamble` runs first, with the same arguments.
+  std::string capture_script(const std::string& name, const std::string& scene, const std::string& preamble = "") const {
+    {
+      std::ofstream s(file(name));
+      s << "#!/bin/sh\n"
+        << preamble << "i=0\n"
+        << "while [ $i -lt $4 ]; do\n"
+        << "  n=$(printf %06d $(($3 + i)))\n"
+        << "  " << kAptk << " relight " << scene << " --pattern \"$1/pattern-$n.png\" -o \"$2/frame-$n.pfm\" -q"
+        << " > /dev/null || exit 1\n"
+        << "  i=$((i + 1))\n"
+        << "done\n";
+    }
+    fs::permissions(file(name), fs::perms::owner_all);
+    return file(name);
+  }
+};
 
 TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   int rc = 0;
@@ -687,29 +676,12 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
       }, 0);
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
-  {
-    // A stand-in for a rig's capture program: shows each pattern to the scene (aptk relight).
-    std::ofstream s(file("capture.sh"));
-    s << "#!/bin/sh\n"
-      << "i=0\n"
-      << "while [ $i -lt $4 ]; do\n"
-      << "  n=$(printf %06d $(($3 + i)))\n"
-      << "  " << kAptk << " relight " << file("scene.h5") << " --pattern \"$1/pattern-$n.png\" -o \"$2/frame-$n.pfm\" -q"
-      << " > /dev/null || exit 1\n"
-      << "  i=$((i + 1))\n"
-      << "done\n";
-  }
-  fs::permissions(file("capture.sh"), fs::perms::owner_all);
+  capture_script("capture.sh", file("scene.h5"));
   out = aptk("acquire dual --device cmd:" + file("capture.sh") +
                  " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
              &rc);
@@ -746,11 +718,6 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
   EXPECT_FALSE(fs::exists(file("c.h5")));
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
   int rc = 0;
@@ -768,36 +735,20 @@ TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
   EXPECT_NE(out.find("the step must divide the square"), std::string::npos) << out;
 }
 
-}  // namespace
-}  // namespace aptk
-
-namespace aptk {
-namespace {
 
 TEST_F(CliAcquire, KilledMidRunResumesWithoutLosingAFrame) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
-  {
-    // The capture program kills aptk (SIGKILL: no cleanup at all) when asked for frame 30 the first time.
-    std::ofstream s(file("capture.sh"));
-    s << "#!/bin/sh\n"
-      << "if [ \"$3\" -ge 30 ] && [ ! -f " << file("killed") << " ]; then\n"
-      << "  touch " << file("killed") << "\n"
-      << "  p=$PPID\n"
-      << "  [ \"$(cat /proc/$p/comm)\" = aptk ] || p=$(cut -d' ' -f4 /proc/$p/stat)\n"
-      << "  kill -KILL $p\n"
-      << "  exit 1\n"
-      << "fi\n"
-      << "i=0\n"
-      << "while [ $i -lt $4 ]; do\n"
-      << "  n=$(printf %06d $(($3 + i)))\n"
-      << "  " << kAptk << " relight " << file("scene.h5") << " --pattern \"$1/pattern-$n.png\" -o \"$2/frame-$n.pfm\" -q"
-      << " > /dev/null || exit 1\n"
-      << "  i=$((i + 1))\n"
-      << "done\n";
-  }
-  fs::permissions(file("capture.sh"), fs::perms::owner_all);
+  // The capture program kills aptk (SIGKILL: no cleanup at all) when asked for frame 30 the first time.
+  capture_script("capture.sh", file("scene.h5"),
+                 "if [ \"$3\" -ge 30 ] && [ ! -f " + file("killed") + " ]; then\n"
+                 "  touch " + file("killed") + "\n"
+                 "  p=$PPID\n"
+                 "  [ \"$(cat /proc/$p/comm)\" = aptk ] || p=$(cut -d' ' -f4 /proc/$p/stat)\n"
+                 "  kill -KILL $p\n"
+                 "  exit 1\n"
+                 "fi\n");
   const std::string cmd = "acquire dual --device cmd:" + file("capture.sh") +
                           " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --journal " +
                           file("j") + " --json -q -o " + file("K.h5");
