@@ -30,20 +30,20 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
   if (camera_pixels < 1) throw InputError("dual photography: the camera has no pixels");
 }
 
-double DualPhotographyPlanner::threshold(double sigmas, double signal) const {
+double DualPhotographyPlanner::noise_sigma(double signal) const {
   // A difference image I - I0 (I0 the mean of two frames) has variance about
   // sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I.
-  return sigmas * std::sqrt(std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal)));
+  return std::sqrt(std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal)));
 }
 
 void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, std::vector<Index>& refine) {
-  const double signal = energy + black_(c);
-  if (energy <= threshold(options_.noise_floor, signal)) {
+  const double sigma = noise_sigma(energy + black_(c));
+  if (energy <= options_.noise_floor * sigma) {
     stats_.pruned_energy += std::max(0.0, energy);
     return;
   }
   const bool leaf = b.pixels() == 1 || (options_.max_level >= 0 && stats_.level >= options_.max_level);
-  if (leaf || (energy < threshold(options_.refine, signal) && b.pixels() <= options_.max_coarse_block)) {
+  if (leaf || (energy < options_.refine * sigma && b.pixels() <= options_.max_coarse_block)) {
     // Kept at this block's resolution, split evenly over its pixels.
     const double share = energy / (1.0 - projector_.black_level) / double(b.pixels());
     for (int y = b.y0; y < b.y1; ++y)

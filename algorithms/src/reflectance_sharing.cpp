@@ -224,22 +224,20 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
     }
     double kappa = std::numeric_limits<double>::infinity();
     bool lit = false;
+    std::vector<Vector3d> suv(static_cast<std::size_t>(N), Vector3d::Zero());
     for (Index i = 0; i < N; ++i) {
       if (g.normals.col(p).dot(im.lights.col(i)) <= 0) continue;
-      const Vector3d suv = R * im.radiance[std::size_t(i)].row(p).transpose();
-      const double uv = suv.tail(2).norm();
-      lit = lit || suv(0) > 0;
-      if (uv > 1e-6 * std::max(1e-12, std::fabs(suv(0)))) kappa = std::min(kappa, suv(0) / uv);
+      suv[std::size_t(i)] = R * im.radiance[std::size_t(i)].row(p).transpose();
+      const double s = suv[std::size_t(i)](0), uv = suv[std::size_t(i)].tail(2).norm();
+      lit = lit || s > 0;
+      if (uv > 1e-6 * std::max(1e-12, std::fabs(s))) kappa = std::min(kappa, s / uv);
     }
     if (!std::isfinite(kappa)) {  // no colour contrast: the diffuse colour is the light's
       if (lit) ++out.inseparable_pixels;
       continue;
     }
-    for (Index i = 0; i < N; ++i) {
-      if (g.normals.col(p).dot(im.lights.col(i)) <= 0) continue;
-      const Vector3d suv = R * im.radiance[std::size_t(i)].row(p).transpose();
-      m(p, i) = std::max(0.0, suv(0) - kappa * suv.tail(2).norm());
-    }
+    for (Index i = 0; i < N; ++i)  // unlit images have suv = 0 and keep m = 0
+      m(p, i) = std::max(0.0, suv[std::size_t(i)](0) - kappa * suv[std::size_t(i)].tail(2).norm());
   }
 
   // 2. Diffuse albedo per pixel from the radiance less the specular part.
@@ -300,31 +298,41 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
     std::sort(c.begin(), c.end());
     out.options.alpha = c[c.size() / 2] * unit;
   } else {
-    ProgressReporter bar(progress, "cross-validation", o.alpha_candidates.size() * std::size_t(N));
+    // The held-out splits do not depend on alpha: build them once.
+    struct Fold {
+      MatrixXd train_points, test_points;
+      VectorXd train_values, test_values;
+    };
+    std::vector<Fold> folds;
+    for (Index held = 0; held < N; ++held) {
+      std::vector<Index> train, test;
+      for (Index s = 0; s < S; ++s) (image_of[std::size_t(s)] == held ? test : train).push_back(s);
+      if (test.empty() || Index(train.size()) <= o.neighbors) continue;
+      const Index stride = std::max<Index>(1, Index(test.size()) / o.cv_queries);
+      Fold f{MatrixXd(Index(train.size()), cols - 1), MatrixXd((Index(test.size()) + stride - 1) / stride, cols - 1),
+             VectorXd(Index(train.size())), VectorXd()};
+      f.test_values.resize(f.test_points.rows());
+      for (std::size_t k = 0; k < train.size(); ++k) {
+        f.train_points.row(Index(k)) = Z.row(train[k]);
+        f.train_values(Index(k)) = out.specular(train[k]);
+      }
+      for (Index k = 0; k < f.test_points.rows(); ++k) {
+        f.test_points.row(k) = Z.row(test[std::size_t(k * stride)]);
+        f.test_values(k) = out.specular(test[std::size_t(k * stride)]);
+      }
+      folds.push_back(std::move(f));
+    }
+    ProgressReporter bar(progress, "cross-validation", o.alpha_candidates.size() * folds.size());
     std::size_t step = 0;
     double best = std::numeric_limits<double>::infinity();
     for (double c : o.alpha_candidates) {
       const double alpha = c * unit;
       double err = 0;
       Index count = 0;
-      for (Index held = 0; held < N; ++held) {
-        std::vector<Index> train, test;
-        for (Index s = 0; s < S; ++s) (image_of[std::size_t(s)] == held ? test : train).push_back(s);
-        if (test.empty() || Index(train.size()) <= o.neighbors) continue;
-        const Index stride = std::max<Index>(1, Index(test.size()) / o.cv_queries);
-        MatrixXd Zt(Index(train.size()), cols - 1), Zq((Index(test.size()) + stride - 1) / stride, cols - 1);
-        VectorXd ft(Index(train.size())), fq(Zq.rows());
-        for (std::size_t k = 0; k < train.size(); ++k) {
-          Zt.row(Index(k)) = Z.row(train[k]);
-          ft(Index(k)) = out.specular(train[k]);
-        }
-        for (Index k = 0; k < Zq.rows(); ++k) {
-          Zq.row(k) = Z.row(test[std::size_t(k * stride)]);
-          fq(k) = out.specular(test[std::size_t(k * stride)]);
-        }
-        const RbfInterpolator r(Zt, ft, rbf_options(o, alpha));
-        err += (r(Zq).col(0).cwiseMax(0.0) - fq).squaredNorm();
-        count += Zq.rows();
+      for (const Fold& f : folds) {
+        const RbfInterpolator r(f.train_points, f.train_values, rbf_options(o, alpha));
+        err += (r(f.test_points).col(0).cwiseMax(0.0) - f.test_values).squaredNorm();
+        count += f.test_points.rows();
         if (!bar.update(++step, concat("alpha ", alpha))) throw Cancelled("reflectance sharing cancelled");
       }
       const double rms = count ? std::sqrt(err / double(count)) : 0.0;

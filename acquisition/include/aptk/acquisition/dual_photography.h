@@ -53,7 +53,8 @@ class DualPhotographyPlanner final : public Planner {
     std::vector<Eigen::Index> footprint;  // camera pixels to refine
     Eigen::Index pixels() const { return Eigen::Index(x1 - x0) * (y1 - y0); }
   };
-  double threshold(double sigmas, double signal) const;
+  /// Noise standard deviation of a difference image at a pixel of this signal.
+  double noise_sigma(double signal) const;
   void classify(const Block& b, Eigen::Index c, double energy, std::vector<Eigen::Index>& refine);
   void plan_level();
 
