@@ -5,8 +5,10 @@ add_library(aptk_acquisition
   src/folder_device.cpp
   src/frame_pipeline.cpp
   src/patterns.cpp
+  src/pixel_hierarchy.cpp
   src/planner.cpp
   src/simulated_rig.cpp
+  src/symmetric_photography.cpp
   src/transport.cpp
   src/transport_io.cpp
   src/journal.cpp)

@@ -16,7 +16,9 @@ add_executable(aptk
   rbf.cpp
   render.cpp
   share.cpp
+  symmetric.cpp
   tensor.cpp
+  transport_common.cpp
   tree.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
   CLI11::CLI11 nlohmann_json::nlohmann_json)

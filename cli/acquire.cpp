@@ -10,6 +10,7 @@
 #include "aptk/datasets.h"
 #include "common.h"
 #include "progress_bar.h"
+#include "transport_common.h"
 #include "verbs.h"
 
 namespace aptk::cli {
@@ -18,59 +19,6 @@ using detail::concat;
 using namespace aptk::acquisition;
 
 namespace {
-
-std::pair<int, int> parse_size(const std::string& text, const std::string& flag) {
-  const auto x = text.find('x');
-  try {
-    if (x == std::string::npos) throw std::invalid_argument(text);
-    std::size_t u1 = 0, u2 = 0;
-    const int w = std::stoi(text.substr(0, x), &u1), h = std::stoi(text.substr(x + 1), &u2);
-    if (u1 != x || u2 != text.size() - x - 1) throw std::invalid_argument(text);
-    return {w, h};
-  } catch (const std::exception&) {
-    throw InputError(flag + " '" + text + "': expected WIDTHxHEIGHT, e.g. 64x48");
-  }
-}
-
-void write_transport_file(const std::string& path, const TransportFile& t, const std::vector<std::string>& inputs,
-                          const nlohmann::json& attributes, const PlannerStats* stats = nullptr) {
-  AtomicOutput out(path);
-  h5::File f = h5::File::create(out.temporary_string());
-  write_transport(f, t);
-  for (const auto& [k, v] : attributes.items()) {
-    if (v.is_string()) f.set_attribute("/", k, v.get<std::string>());
-    else if (v.is_number_integer()) f.set_attribute("/", k, std::int64_t(v.get<long long>()));
-    else if (v.is_number()) f.set_attribute("/", k, v.get<double>());
-  }
-  if (stats) {
-    auto ints = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
-    f.set_attribute("/", "patterns_per_level", ints(stats->patterns_per_level));
-    f.set_attribute("/", "blocks_per_level", ints(stats->blocks_per_level));
-    f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(stats->max_blocks_in_parallel));
-    f.set_attribute("/", "recorded_energy", stats->recorded_energy);
-  }
-  write_provenance(f, "/", make_provenance(command_line(), inputs));
-  f.close();
-  out.commit();
-}
-
-Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
-  Image img(w, h, 3);
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(std::max(0.0, v(i)) * exposure);
-  return img;
-}
-
-/// Pictures of small transports, enlarged by whole pixels to at least 256 wide.
-Image enlarged(const Image& img) { return upscale(img, std::max(1, 256 / std::max(1, img.width))); }
-
-/// A pattern or light image from a picture file (its size must match; channels are averaged).
-Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
-  const Image img = read_image(path);
-  if (img.width != w || img.height != h)
-    throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
-  return channel_mean(img);
-}
 
 struct SceneArgs {
   std::string kind = "direct", projector = "64x64", camera = "64x64", output;
@@ -116,10 +64,7 @@ struct AcquireArgs {
 
 void run_acquire(AcquireArgs& a) {
   check_writable_output(a.output);
-  const auto colon = a.device.find(':');
-  const std::string kind = a.device.substr(0, colon), where = colon == std::string::npos ? "" : a.device.substr(colon + 1);
-  if ((kind != "sim" && kind != "dir" && kind != "cmd") || where.empty())
-    throw InputError(concat("--device '", a.device, "': expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"));
+  const auto [kind, where] = parse_device(a.device);
   std::optional<TransportFile> scene;  // the ground truth, when the device is simulated
   std::unique_ptr<Device> device;
   std::string run_id;
@@ -145,7 +90,7 @@ void run_acquire(AcquireArgs& a) {
       run_id = "command " + where + " in " + folder;
     }
   }
-  std::unique_ptr<Planner> planner;
+  std::unique_ptr<SparsePlanner> planner;
   if (a.planner == "adaptive") planner = std::make_unique<DualPhotographyPlanner>(a.projector, a.camera.pixels(), a.dual);
   else if (a.planner == "brute") planner = std::make_unique<BruteForcePlanner>(a.projector, a.camera.pixels(), a.batch);
   else if (a.planner == "fixed") planner = std::make_unique<FixedBlockPlanner>(a.projector, a.camera.pixels(), a.block, a.batch);
@@ -173,8 +118,8 @@ void run_acquire(AcquireArgs& a) {
   if (scene) {
     const Eigen::SparseMatrix<double> truth(scene->T);
     const Eigen::VectorXd full = Eigen::VectorXd::Ones(truth.cols()), ones = Eigen::VectorXd::Ones(truth.rows());
-    primal_error = (relight(t.T, full) - relight(truth, full)).norm() / relight(truth, full).norm();
-    dual_error = (dual_image(t.T, ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
+    primal_error = (t.relight(full) - relight(truth, full)).norm() / relight(truth, full).norm();
+    dual_error = (t.dual(ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
   }
   const Eigen::VectorXd full = Eigen::VectorXd::Ones(t.T.cols()), ones = Eigen::VectorXd::Ones(t.T.rows());
   write_transport_file(a.output, t, kind == "sim" ? std::vector<std::string>{where} : std::vector<std::string>{},
@@ -184,8 +129,8 @@ void run_acquire(AcquireArgs& a) {
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
     const std::string primal = sibling_path(a.output, "primal.png"), dual = sibling_path(a.output, "dual.png");
-    write_picture(primal, enlarged(gray_image(relight(t.T, full), a.camera.width, a.camera.height, a.exposure)));
-    const Eigen::VectorXd d = dual_image(t.T, ones);
+    write_picture(primal, enlarged(gray_image(t.relight(full), a.camera.width, a.camera.height, a.exposure)));
+    const Eigen::VectorXd d = t.dual(ones);
     write_picture(dual, enlarged(gray_image(d, a.projector.width, a.projector.height, 1.0 / std::max(1e-12, d.maxCoeff()))));
     pictures = {primal, dual};
   }
@@ -254,9 +199,14 @@ void run_patterns(const PatternArgs& a) {
 
 struct UseArgs {
   std::string transport, pattern, light, output;
+  int projector_view = 0, camera_view = 0;
   double exposure = 1.0;
   CommonFlags common;
 };
+
+void check_view(int view, int views, const char* flag) {
+  if (view < 0 || view >= views) throw InputError(concat(flag, " ", view, ": the transport has views 0..", views - 1));
+}
 
 }  // namespace
 
@@ -320,18 +270,26 @@ void add_acquire_commands(CLI::App& app) {
   pt->callback([pa] { run_patterns(*pa); });
 
   auto r = std::make_shared<UseArgs>();
-  CLI::App* rel = app.add_subcommand("relight", "Relight a measured transport with a projector pattern");
+  CLI::App* rel = app.add_subcommand("relight", "Relight a measured transport (CSR or H-matrix) with a projector pattern");
   rel->add_option("transport", r->transport, "T.h5")->required();
   rel->add_option("--pattern", r->pattern, "Pattern image (projector size; gray or colour, averaged)")->required();
+  rel->add_option("--projector-view", r->projector_view, "Projector showing the pattern (the others stay black)")
+      ->capture_default_str();
+  rel->add_option("--camera-view", r->camera_view, "Camera whose image is written")->capture_default_str();
   rel->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
   rel->add_option("-o,--output", r->output, "Output image (.png sRGB, .pfm/.exr linear)")->required();
   add_common_flags(rel, r->common, false);
   rel->callback([r] {
     check_writable_output(r->output);
     const TransportFile t = read_transport(h5::File::open(r->transport));
-    const Eigen::VectorXd p = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
-    write_picture(r->output, gray_image(relight(Eigen::SparseMatrix<double>(t.T), p), t.camera_width, t.camera_height,
-                                        r->exposure));
+    check_view(r->projector_view, t.projector_views, "--projector-view");
+    check_view(r->camera_view, t.camera_views, "--camera-view");
+    const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
+                       nc = Eigen::Index(t.camera_width) * t.camera_height;
+    Eigen::VectorXd p = Eigen::VectorXd::Zero(t.cols());
+    p.segment(r->projector_view * np, np) = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
+    const Eigen::VectorXd y = t.relight(p).segment(r->camera_view * nc, nc);
+    write_picture(r->output, gray_image(y, t.camera_width, t.camera_height, r->exposure));
     std::cout << "wrote " << r->output << "\n";
   });
 
@@ -339,15 +297,23 @@ void add_acquire_commands(CLI::App& app) {
   CLI::App* du = app.add_subcommand("dual", "The dual image of a transport: seen from the projector, lit from the camera");
   du->add_option("transport", u->transport, "T.h5")->required();
   du->add_option("--light", u->light, "Light image on the camera's grid (default: uniform, a point light at the camera)");
+  du->add_option("--camera-view", u->camera_view, "Camera that emits the light (in the dual configuration)")
+      ->capture_default_str();
+  du->add_option("--projector-view", u->projector_view, "Projector whose (dual) image is written")->capture_default_str();
   du->add_option("--exposure", u->exposure, "Scale after normalizing the brightest pixel to 1")->capture_default_str();
   du->add_option("-o,--output", u->output, "Output image")->required();
   add_common_flags(du, u->common, false);
   du->callback([u] {
     check_writable_output(u->output);
     const TransportFile t = read_transport(h5::File::open(u->transport));
-    const Eigen::VectorXd c = u->light.empty() ? Eigen::VectorXd::Ones(t.T.rows())
-                                               : read_plane(u->light, t.camera_width, t.camera_height, "--light");
-    const Eigen::VectorXd d = dual_image(Eigen::SparseMatrix<double>(t.T), c);
+    check_view(u->projector_view, t.projector_views, "--projector-view");
+    check_view(u->camera_view, t.camera_views, "--camera-view");
+    const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
+                       nc = Eigen::Index(t.camera_width) * t.camera_height;
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(t.rows());
+    c.segment(u->camera_view * nc, nc) = u->light.empty() ? Eigen::VectorXd::Ones(nc)
+                                                          : read_plane(u->light, t.camera_width, t.camera_height, "--light");
+    const Eigen::VectorXd d = t.dual(c).segment(u->projector_view * np, np);
     // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
     write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
     std::cout << "wrote " << u->output << "\n";

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   aptk::cli::add_rbf_command(app);
   aptk::cli::add_share_command(app);
   aptk::cli::add_acquire_commands(app);
+  aptk::cli::add_symmetric_commands(app);
 
   aptk::cli::set_command_line(argc, argv);
   aptk::cli::install_interrupt_handler();

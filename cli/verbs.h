@@ -20,5 +20,7 @@ void add_rbf_command(CLI::App& app);
 void add_share_command(CLI::App& app);
 /// After add_dataset_command (it adds aptk dataset scene).
 void add_acquire_commands(CLI::App& app);
+/// After add_acquire_commands (aptk dataset symmetric, aptk acquire symmetric).
+void add_symmetric_commands(CLI::App& app);
 
 }  // namespace aptk::cli

@@ -2,6 +2,7 @@
 add_library(aptk_datasets
   src/known_shape.cpp
   src/svbrdf.cpp
+  src/symmetric_scene.cpp
   src/tensor.cpp
   src/transport_scene.cpp)
 add_library(aptk::datasets ALIAS aptk_datasets)

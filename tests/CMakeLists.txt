@@ -40,6 +40,7 @@ aptk_test(aptk_algorithms_tests
 aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
+    acquisition/test_symmetric.cpp
   LIBS aptk::acquisition aptk::datasets)
 
 aptk_test(aptk_cli_tests

@@ -10,6 +10,7 @@ using detail::concat;
 
 void ProjectorDescription::validate() const {
   if (width < 1 || height < 1) throw InputError(concat("projector: ", width, " x ", height, " pixels, expected >= 1 x 1"));
+  if (views < 1 || views > 64) throw InputError(concat("projector: views = ", views, ", expected 1..64"));
   if (bit_depth != 8 && bit_depth != 16) throw InputError(concat("projector: bit_depth = ", bit_depth, ", expected 8 or 16"));
   if (!(gamma > 0)) throw InputError(concat("projector: gamma = ", gamma, ", must be > 0"));
   if (!(black_level >= 0 && black_level < 1))
@@ -18,6 +19,7 @@ void ProjectorDescription::validate() const {
 
 void CameraDescription::validate() const {
   if (width < 1 || height < 1) throw InputError(concat("camera: ", width, " x ", height, " pixels, expected >= 1 x 1"));
+  if (views < 1 || views > 64) throw InputError(concat("camera: views = ", views, ", expected 1..64"));
   if (bit_depth < 1 || bit_depth > 32) throw InputError(concat("camera: bit_depth = ", bit_depth, ", expected 1..32"));
   if (!(black_level >= 0 && black_level < max_dn()))
     throw InputError(concat("camera: black_level = ", black_level, ", must be in [0, ", max_dn(), ")"));
@@ -35,6 +37,12 @@ Eigen::VectorXd linearize(const Frame& f, const CameraDescription& c, std::vecto
     for (Eigen::Index i = 0; i < f.dn.size(); ++i) (*saturated)[std::size_t(i)] = f.dn(i) >= c.max_dn();
   }
   return (f.dn.array() - c.black_level) / (c.gain * c.sensitivity * f.exposure);
+}
+
+void require_single_view(const ProjectorDescription& p, const char* what) {
+  if (p.views != 1)
+    throw InputError(concat(what, " works on one projector image; this rig has ", p.views,
+                            " views (use the symmetric or brute-force planner)"));
 }
 
 void validate_pattern(const Pattern& p, const ProjectorDescription& proj, std::size_t index) {

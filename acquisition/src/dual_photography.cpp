@@ -26,6 +26,7 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
                                                DualPhotographyOptions options)
     : projector_(projector), camera_pixels_(camera_pixels), options_(options) {
   projector_.validate();
+  require_single_view(projector_, "the dual-photography planner");
   options_.validate();
   if (camera_pixels < 1) throw InputError("dual photography: the camera has no pixels");
 }

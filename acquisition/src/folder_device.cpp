@@ -17,9 +17,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string numbered(const char* stem, std::uint64_t n, const char* ext) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%s-%06llu%s", stem, static_cast<unsigned long long>(n), ext);
+std::string numbered(const char* stem, std::uint64_t n, const char* ext, int view = -1) {
+  char buf[80];
+  if (view < 0) std::snprintf(buf, sizeof buf, "%s-%06llu%s", stem, static_cast<unsigned long long>(n), ext);
+  else std::snprintf(buf, sizeof buf, "%s-%06llu-v%d%s", stem, static_cast<unsigned long long>(n), view, ext);
   return buf;
 }
 
@@ -33,11 +34,16 @@ std::string quoted(const std::string& s) {
 }  // namespace
 
 FolderDevice::FolderDevice(fs::path folder, ProjectorDescription projector, CameraDescription camera,
-                           double timeout_seconds, std::string command)
+                           double timeout_seconds, std::string command, bool coaxial)
     : folder_(std::move(folder)), projector_(projector), camera_(camera), timeout_(timeout_seconds),
-      command_(std::move(command)) {
+      command_(std::move(command)), coaxial_(coaxial) {
   projector_.validate();
   camera_.validate();
+  if (coaxial_ && (projector_.width != camera_.width || projector_.height != camera_.height ||
+                   projector_.views != camera_.views))
+    throw InputError(concat("folder device: a coaxial rig pairs equal views; the projectors are ", projector_.views,
+                            " x ", projector_.width, " x ", projector_.height, ", the cameras ", camera_.views, " x ",
+                            camera_.width, " x ", camera_.height));
   if (!(timeout_ > 0)) throw InputError(concat("folder device: timeout ", timeout_, " s, must be > 0"));
   std::error_code ec;
   fs::create_directories(folder_ / "patterns", ec);
@@ -46,28 +52,47 @@ FolderDevice::FolderDevice(fs::path folder, ProjectorDescription projector, Came
     throw IoError(concat("folder device: cannot create '", (folder_ / "patterns").string(), "' and 'frames' beside it"));
 }
 
+Eigen::VectorXd FolderDevice::read_view(const fs::path& p, const std::string& ext) const {
+  int depth = 0;
+  const Image img = ext == ".png" ? read_png(p.string(), &depth) : read_image(p.string());
+  if (img.width != camera_.width || img.height != camera_.height)
+    throw DeviceError(concat("frame ", p.string(), " is ", img.width, " x ", img.height, ", the camera ", camera_.width,
+                             " x ", camera_.height));
+  if (ext == ".png" && depth != 16 && camera_.bit_depth > 8)
+    throw DeviceError(concat("frame ", p.string(), " has ", depth, " bits, a ", camera_.bit_depth,
+                             "-bit camera needs 16-bit PNG (or .pfm/.exr)"));
+  const double scale = ext == ".png" ? double((1u << depth) - 1) : 1.0;
+  Eigen::VectorXd dn = scale * channel_mean(img);
+  if (!dn.allFinite()) throw DeviceError(concat("frame ", p.string(), " holds non-finite values"));
+  return dn;
+}
+
+std::vector<fs::path> FolderDevice::frame_files(std::uint64_t sequence) const {
+  std::vector<fs::path> found;
+  for (int v = 0; v < camera_.views; ++v)
+    for (const char* ext : {".png", ".pfm", ".exr"}) {
+      const fs::path p = folder_ / "frames" / numbered("frame", sequence, ext, camera_.views > 1 ? v : -1);
+      if (fs::exists(p)) {
+        found.push_back(p);
+        break;
+      }
+    }
+  return found;
+}
+
 Frame FolderDevice::read_frame(std::uint64_t sequence) const {
-  for (const char* ext : {".png", ".pfm", ".exr"}) {
-    const fs::path p = folder_ / "frames" / numbered("frame", sequence, ext);
-    if (!fs::exists(p)) continue;
-    int depth = 0;
-    const Image img = std::string(ext) == ".png" ? read_png(p.string(), &depth) : read_image(p.string());
-    if (img.width != camera_.width || img.height != camera_.height)
-      throw DeviceError(concat("frame ", p.string(), " is ", img.width, " x ", img.height, ", the camera ", camera_.width,
-                               " x ", camera_.height));
-    if (std::string(ext) == ".png" && depth != 16 && camera_.bit_depth > 8)
-      throw DeviceError(concat("frame ", p.string(), " has ", depth, " bits, a ", camera_.bit_depth,
-                               "-bit camera needs 16-bit PNG (or .pfm/.exr)"));
-    Frame f;
-    f.sequence = sequence;
-    f.exposure = camera_.exposure;
-    const double scale = std::string(ext) == ".png" ? double((1u << depth) - 1) : 1.0;
-    f.dn = scale * channel_mean(img);
-    if (!f.dn.allFinite()) throw DeviceError(concat("frame ", p.string(), " holds non-finite values"));
-    return f;
-  }
-  throw DeviceError(concat("frame ", numbered("frame", sequence, ""), " is missing from '", (folder_ / "frames").string(),
-                           "'"));
+  const std::vector<fs::path> files = frame_files(sequence);
+  if (files.size() != std::size_t(camera_.views))
+    throw DeviceError(concat("frame ", numbered("frame", sequence, ""), camera_.views > 1 ? "-vK" : "", " is missing from '",
+                             (folder_ / "frames").string(), "' (", files.size(), " of ", camera_.views, " views)"));
+  Frame f;
+  f.sequence = sequence;
+  f.exposure = camera_.exposure;
+  f.dn.resize(camera_.pixels());
+  for (int v = 0; v < camera_.views; ++v)
+    f.dn.segment(v * camera_.view_pixels(), camera_.view_pixels()) =
+        read_view(files[std::size_t(v)], files[std::size_t(v)].extension().string());
+  return f;
 }
 
 std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
@@ -76,9 +101,13 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
   {
     std::ofstream index(folder_ / "patterns" / "index.txt", std::ios::app);
     for (std::size_t i = 0; i < patterns.size(); ++i) {
-      const std::string name = numbered("pattern", first + i, ".png");
-      write_pattern_png((folder_ / "patterns" / name).string(), patterns[i], projector_);
-      index << numbered("", first + i, "").substr(1) << " " << name << "\n";
+      index << numbered("", first + i, "").substr(1);
+      for (int v = 0; v < projector_.views; ++v) {
+        const std::string name = numbered("pattern", first + i, ".png", projector_.views > 1 ? v : -1);
+        write_pattern_png((folder_ / "patterns" / name).string(), patterns[i], projector_, v);
+        index << " " << name;
+      }
+      index << "\n";
     }
     if (!index) throw IoError(concat("folder device: cannot append to ", (folder_ / "patterns" / "index.txt").string()));
   }
@@ -94,9 +123,7 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
     const std::uint64_t seq = first + i;
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(command_.empty() ? timeout_ : 0.0);
     while (true) {
-      bool present = false;
-      for (const char* ext : {".png", ".pfm", ".exr"}) present |= fs::exists(folder_ / "frames" / numbered("frame", seq, ext));
-      if (present) break;
+      if (frame_files(seq).size() == std::size_t(camera_.views)) break;
       if (std::chrono::steady_clock::now() >= deadline)
         throw DeviceError(concat("no frame ", numbered("frame", seq, ".png|.pfm|.exr"), " in '",
                                  (folder_ / "frames").string(), "' after ", command_.empty() ? timeout_ : 0.0,

@@ -28,10 +28,12 @@ unsigned from_gray(unsigned g) {
 
 }  // namespace
 
-void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& p) {
+void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& p, int view) {
   validate_pattern(pattern, p, 0);
+  APTK_CHECK(view >= 0 && view < p.views, "no such projector view");
   Image img(p.width, p.height, 1);
-  for (Index k = 0; k < pattern.size(); ++k) img.pixels[std::size_t(k)] = float(pattern(k));
+  const Index first = Index(view) * p.view_pixels();
+  for (Index k = 0; k < p.view_pixels(); ++k) img.pixels[std::size_t(k)] = float(pattern(first + k));
   write_png(path, img, PngOptions{16, false});
 }
 
@@ -42,6 +44,7 @@ Pattern full_pattern(const ProjectorDescription& p, double value) {
 }
 
 std::vector<Pattern> block_patterns(const ProjectorDescription& p, int level) {
+  require_single_view(p, "block patterns");
   p.validate();
   const int n = 1 << std::max(level, 0);
   if (level < 0 || n > std::min(p.width, p.height))
@@ -61,6 +64,7 @@ std::vector<Pattern> block_patterns(const ProjectorDescription& p, int level) {
 }
 
 std::vector<Pattern> stripe_patterns(const ProjectorDescription& p, bool gray, bool inverse) {
+  require_single_view(p, "stripe patterns");
   p.validate();
   std::vector<Pattern> out;
   for (int axis = 0; axis < 2; ++axis) {
@@ -110,6 +114,7 @@ StripeDecoding decode_stripes(const std::vector<VectorXd>& radiance, const Proje
 }
 
 std::vector<Pattern> checkerboard_patterns(const ProjectorDescription& p, int square, int step) {
+  require_single_view(p, "checkerboard patterns");
   p.validate();
   if (square < 1 || step < 1 || square % step != 0)
     throw InputError(concat("checkerboards: square ", square, " and step ", step,
@@ -156,6 +161,7 @@ Eigen::MatrixXd hadamard_s_matrix(int n) {
 }
 
 std::vector<Pattern> hadamard_patterns(const ProjectorDescription& p, const std::vector<std::vector<Index>>& sources) {
+  require_single_view(p, "Hadamard patterns");
   p.validate();
   if (sources.empty()) throw InputError("Hadamard patterns: no sources");
   int n = 1;

@@ -81,6 +81,7 @@ Eigen::SparseMatrix<double> BruteForcePlanner::transport() const {
 FixedBlockPlanner::FixedBlockPlanner(const ProjectorDescription& projector, Index camera_pixels, int block, int batch)
     : projector_(projector), camera_pixels_(camera_pixels), block_(block), batch_(batch) {
   projector_.validate();
+  require_single_view(projector_, "the fixed-block planner");
   if (block < 1 || batch < 1) throw InputError(concat("fixed-block planner: block ", block, " and batch ", batch, " must be >= 1"));
   bx_ = (projector_.width + block - 1) / block;
   by_ = (projector_.height + block - 1) / block;

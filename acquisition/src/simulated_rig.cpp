@@ -15,6 +15,9 @@ using Eigen::VectorXd;
 void SensorModel::validate() const {
   if (!(read_noise >= 0)) throw InputError(concat("sensor: read_noise = ", read_noise, ", must be >= 0"));
   if (!(leakage >= 0 && leakage < 1)) throw InputError(concat("sensor: leakage = ", leakage, ", must be in [0, 1)"));
+  if (!(view_gain_mismatch >= 0 && view_gain_mismatch < 0.5) || !(pixel_gain_mismatch >= 0 && pixel_gain_mismatch < 0.5))
+    throw InputError(concat("sensor: gain mismatches ", view_gain_mismatch, " and ", pixel_gain_mismatch,
+                            " must be in [0, 0.5)"));
 }
 
 TransportOperator TransportOperator::sparse(Eigen::SparseMatrix<double> T) {
@@ -44,14 +47,39 @@ SimulatedRig::SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescr
     : SimulatedRig(TransportOperator::sparse(std::move(transport)), projector, camera, sensor) {}
 
 SimulatedRig::SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
-                           SensorModel sensor)
-    : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED) {
+                           SensorModel sensor, bool coaxial)
+    : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED),
+      coaxial_(coaxial) {
   projector_.validate();
   camera_.validate();
   sensor_.validate();
   if (T_.rows != camera_.pixels() || T_.cols != projector_.pixels())
     throw InputError(concat("simulated rig: the transport is ", T_.rows, " x ", T_.cols, ", the camera has ",
                             camera_.pixels(), " pixels and the projector ", projector_.pixels()));
+  if (coaxial_ && (projector_.width != camera_.width || projector_.height != camera_.height ||
+                   projector_.views != camera_.views))
+    throw InputError(concat("simulated rig: a coaxial rig pairs equal views; the projector is ", projector_.views, " x ",
+                            projector_.width, " x ", projector_.height, ", the camera ", camera_.views, " x ",
+                            camera_.width, " x ", camera_.height));
+  if (sensor_.view_gain_mismatch > 0 || sensor_.pixel_gain_mismatch > 0) {
+    Rng gains(sensor_.seed, 0x6A1);
+    camera_gain_.resize(camera_.pixels());
+    for (int v = 0; v < camera_.views; ++v) {
+      const double view_gain = 1 + sensor_.view_gain_mismatch * gains.normal();
+      for (int y = 0; y < camera_.height; ++y)
+        for (int x = 0; x < camera_.width; ++x) {
+          const double ramp = camera_.width > 1 ? 2.0 * x / (camera_.width - 1) - 1 : 0.0;
+          camera_gain_(v * camera_.view_pixels() + Index(y) * camera_.width + x) =
+              view_gain * (1 + sensor_.pixel_gain_mismatch * ramp);
+        }
+    }
+  }
+}
+
+VectorXd SimulatedRig::radiance(const VectorXd& light) const {
+  VectorXd r = T_.apply(light);
+  if (camera_gain_.size()) r.array() *= camera_gain_.array();
+  return r;
 }
 
 VectorXd SimulatedRig::emitted(const Pattern& p) const {
@@ -61,6 +89,7 @@ VectorXd SimulatedRig::emitted(const Pattern& p) const {
   if (sensor_.leakage > 0) {
     const int w = projector_.width, h = projector_.height;
     VectorXd spread(light.size());
+    for (int v = 0; v < projector_.views; ++v)
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         double sum = 0;
@@ -68,10 +97,10 @@ VectorXd SimulatedRig::emitted(const Pattern& p) const {
         for (auto [dx, dy] : {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}}) {
           const int xx = x + dx, yy = y + dy;
           if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
-          sum += light(Index(yy) * w + xx);
+          sum += light(v * projector_.view_pixels() + Index(yy) * w + xx);
           ++n;
         }
-        const Index i = Index(y) * w + x;
+        const Index i = v * projector_.view_pixels() + Index(y) * w + x;
         spread(i) = (1 - sensor_.leakage) * light(i) + (n ? sensor_.leakage * sum / n : sensor_.leakage * light(i));
       }
     light = spread;
@@ -81,7 +110,7 @@ VectorXd SimulatedRig::emitted(const Pattern& p) const {
 
 VectorXd SimulatedRig::expected_radiance(const Pattern& p) const {
   validate_pattern(p, projector_, 0);
-  return T_.apply(emitted(p));
+  return radiance(emitted(p));
 }
 
 std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
@@ -91,7 +120,7 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
   const double scale = camera_.sensitivity * camera_.exposure, top = camera_.max_dn();
   for (const Pattern& p : patterns) {
     // An H-matrix's compression error can make tiny entries slightly negative: light is >= 0.
-    const VectorXd r = T_.apply(emitted(p));
+    const VectorXd r = radiance(emitted(p));
     Frame f;
     f.exposure = camera_.exposure;
     f.sequence = frames_++;

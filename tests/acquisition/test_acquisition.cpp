@@ -181,7 +181,7 @@ TEST(Transport, RelightingAndTheDualImageAreAdjoint) {
 }
 
 /// Drives a planner against a rig to the end.
-Eigen::SparseMatrix<double> run(Planner& planner, Device& device) {
+Eigen::SparseMatrix<double> run(SparsePlanner& planner, Device& device) {
   while (!planner.done()) {
     const std::vector<Pattern> patterns = planner.next();
     if (patterns.empty()) break;

@@ -9,6 +9,7 @@
 #include "aptk/acquisition/patterns.h"
 #include "aptk/acquisition/planner.h"
 #include "aptk/acquisition/simulated_rig.h"
+#include "aptk/acquisition/symmetric_photography.h"
 #include "aptk/acquisition/journal.h"
 #include "aptk/acquisition/transport.h"
 #include "aptk/acquisition/transport_io.h"

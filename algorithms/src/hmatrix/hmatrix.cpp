@@ -238,6 +238,21 @@ void HMatrix::set_leaf(int row_node, int col_node, MatrixXd dense) {
   index_blocks();
 }
 
+void HMatrix::set_leaves(std::vector<HBlock> leaves) {
+  for (const HBlock& b : leaves) {
+    if (b.row_node < 0 || b.row_node >= int(rows_.nodes().size()) || b.col_node < 0 ||
+        b.col_node >= int(cols_.nodes().size()))
+      throw InputError(concat("H-matrix leaf at nodes (", b.row_node, ", ", b.col_node, ") outside the trees"));
+    const Index m = rows_.node(b.row_node).size(), n = cols_.node(b.col_node).size();
+    const bool ok = b.low_rank ? b.lr.U.rows() == m && b.lr.V.rows() == n && b.lr.U.cols() == b.lr.V.cols()
+                               : b.dense.rows() == m && b.dense.cols() == n;
+    if (!ok) throw InputError(concat("H-matrix leaf with data of the wrong size for a ", m, "x", n, " block"));
+  }
+  blocks_.reserve(blocks_.size() + leaves.size());
+  for (HBlock& b : leaves) blocks_.push_back(std::move(b));
+  index_blocks();
+}
+
 void HMatrix::index_blocks() {
   auto build = [&](const ClusterTree& t, bool by_rows) {
     std::vector<std::vector<int>> lists(t.leaves().size());

@@ -108,6 +108,8 @@ HMatrix read_hmatrix(const h5::File& f) {
     throw InputError(concat(f.where("/blocks"), ": shape ", table.shape_string(), " with ", offsets.size(),
                             " offsets, expected B x 4 and B offsets"));
   const int nr = int(H.row_tree().nodes().size()), nc = int(H.col_tree().nodes().size());
+  std::vector<HBlock> leaves;
+  leaves.reserve(table.dim(0));
   for (std::size_t b = 0; b < table.dim(0); ++b) {
     const int r = int(table.at({b, 0})), c = int(table.at({b, 1}));
     const bool low = table.at({b, 2}) == 1;
@@ -121,17 +123,21 @@ HMatrix read_hmatrix(const h5::File& f) {
     if (offsets[b] < 0 || off + need > data.size())
       throw InputError(concat(f.where("/data"), ": block ", b, " needs ", need, " values at offset ", offsets[b],
                               " but /data holds ", data.size()));
+    HBlock leaf;
+    leaf.row_node = r;
+    leaf.col_node = c;
+    leaf.low_rank = low;
     if (low) {
-      LowRank lr{Eigen::Map<const Eigen::MatrixXd>(data.data() + off, m, k),
+      leaf.lr = {Eigen::Map<const Eigen::MatrixXd>(data.data() + off, m, k),
                  Eigen::Map<const Eigen::MatrixXd>(data.data() + off + std::size_t(m * k), n, k)};
-      H.set_leaf(r, c, std::move(lr));
     } else {
-      Eigen::MatrixXd D(m, n);
+      leaf.dense.resize(m, n);
       for (Index i = 0; i < m; ++i)
-        for (Index j = 0; j < n; ++j) D(i, j) = data[off + std::size_t(i * n + j)];
-      H.set_leaf(r, c, std::move(D));
+        for (Index j = 0; j < n; ++j) leaf.dense(i, j) = data[off + std::size_t(i * n + j)];
     }
+    leaves.push_back(std::move(leaf));
   }
+  H.set_leaves(std::move(leaves));  // one indexing pass: set_leaf per block would be quadratic
   H.check_partition();
   H.options.eps = f.number_attribute("/", "eps").value_or(H.options.eps);
   H.options.eta = f.number_attribute("/", "eta").value_or(H.options.eta);

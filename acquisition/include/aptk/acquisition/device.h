@@ -12,27 +12,34 @@
 
 namespace aptk::acquisition {
 
+/// A rig may hold several projectors (and cameras) of one size: `views` of them, each
+/// width x height. Patterns and frames then hold every view's pixels, view after view,
+/// each row-major.
 struct ProjectorDescription {
   int width = 64;
   int height = 64;
+  int views = 1;            ///< Projectors in the rig (1 .. 64).
   int bit_depth = 8;        ///< Levels of the pattern images (8 or 16).
   double gamma = 1.0;       ///< Emitted light = black_level + (1 - black_level) v^gamma for a pattern value v.
   double black_level = 0;   ///< Fraction of full white emitted by an all-black pattern (>= 0, < 1).
 
-  Eigen::Index pixels() const noexcept { return Eigen::Index(width) * height; }
+  Eigen::Index view_pixels() const noexcept { return Eigen::Index(width) * height; }
+  Eigen::Index pixels() const noexcept { return view_pixels() * views; }
   void validate() const;
 };
 
 struct CameraDescription {
   int width = 64;
   int height = 64;
+  int views = 1;                 ///< Cameras in the rig (1 .. 64).
   int bit_depth = 12;            ///< Digital numbers 0 .. 2^bit_depth - 1.
   double black_level = 64;       ///< DN offset of a dark pixel.
   double gain = 1.0;             ///< DN per photo-electron.
   double sensitivity = 2000;     ///< Photo-electrons per unit of transported light per second.
   double exposure = 1.0;         ///< Seconds; scales the light collected.
 
-  Eigen::Index pixels() const noexcept { return Eigen::Index(width) * height; }
+  Eigen::Index view_pixels() const noexcept { return Eigen::Index(width) * height; }
+  Eigen::Index pixels() const noexcept { return view_pixels() * views; }
   double max_dn() const noexcept { return double((std::uint64_t(1) << bit_depth) - 1); }
   void validate() const;
 };
@@ -57,6 +64,9 @@ class Device {
   virtual std::vector<Frame> capture(const std::vector<Pattern>& patterns) = 0;
   /// Frames captured so far (patterns shown).
   virtual std::uint64_t frames_captured() const = 0;
+  /// Coaxial: projector view v and camera view v share their rays pixel for pixel (a beam
+  /// splitter per pair), so the transport is symmetric by Helmholtz reciprocity.
+  virtual bool coaxial() const { return false; }
   /// A resumed run replayed `frames` journaled frames before asking for more: devices that
   /// number their files continue after them.
   virtual void resume_after(std::uint64_t frames) { (void)frames; }
@@ -66,6 +76,9 @@ class Device {
 /// (DN - black) / (gain sensitivity exposure),
 /// and which pixels are saturated (at the top code).
 Eigen::VectorXd linearize(const Frame& frame, const CameraDescription& camera, std::vector<char>* saturated = nullptr);
+
+/// Throws InputError unless the projector is a single view (`what` names who needs it).
+void require_single_view(const ProjectorDescription& projector, const char* what);
 
 /// Checks a pattern against the projector (size, values in [0, 1]); throws InputError.
 void validate_pattern(const Pattern& p, const ProjectorDescription& projector, std::size_t index);

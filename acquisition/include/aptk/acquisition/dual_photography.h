@@ -32,7 +32,7 @@ struct DualPhotographyOptions {
   void validate() const;
 };
 
-class DualPhotographyPlanner final : public Planner {
+class DualPhotographyPlanner final : public SparsePlanner {
  public:
   DualPhotographyPlanner(const ProjectorDescription& projector, Eigen::Index camera_pixels,
                          DualPhotographyOptions options = {});

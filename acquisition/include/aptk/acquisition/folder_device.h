@@ -11,6 +11,9 @@
 //          PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT, and expects the frames
 //          when it exits (a non-zero exit is a device error).
 // NNNNNN is the device's frame sequence number, so a batch's files never collide.
+// A rig of several projectors and cameras (views > 1) exchanges one file per view:
+// pattern-NNNNNN-vK.png for projector K (the index line lists them all) and
+// frame-NNNNNN-vK.png|pfm|exr for camera K; a frame is complete when every view's is.
 #pragma once
 
 #include <filesystem>
@@ -23,8 +26,9 @@ namespace aptk::acquisition {
 class FolderDevice final : public Device {
  public:
   /// `command` empty: the folder protocol (wait for frames); else run it per batch.
+  /// `coaxial`: the rig's projectors and cameras pair up through beam splitters.
   FolderDevice(std::filesystem::path folder, ProjectorDescription projector, CameraDescription camera,
-               double timeout_seconds = 60, std::string command = "");
+               double timeout_seconds = 60, std::string command = "", bool coaxial = false);
   const ProjectorDescription& projector() const override { return projector_; }
   const CameraDescription& camera() const override { return camera_; }
   std::vector<Frame> capture(const std::vector<Pattern>& patterns) override;
@@ -32,14 +36,19 @@ class FolderDevice final : public Device {
   /// Numbering continues after the replayed frames (a frame the rig wrote for the same
   /// pattern before a crash is then used, not captured again).
   void resume_after(std::uint64_t frames) override { next_ = frames; }
+  bool coaxial() const override { return coaxial_; }
 
  private:
   Frame read_frame(std::uint64_t sequence) const;
+  Eigen::VectorXd read_view(const std::filesystem::path& file, const std::string& ext) const;
+  /// The frame files of one sequence number that exist (one per view when complete).
+  std::vector<std::filesystem::path> frame_files(std::uint64_t sequence) const;
   std::filesystem::path folder_;
   ProjectorDescription projector_;
   CameraDescription camera_;
   double timeout_;
   std::string command_;
+  bool coaxial_ = false;
   std::uint64_t next_ = 0;
 };
 

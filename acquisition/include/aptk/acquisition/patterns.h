@@ -13,9 +13,11 @@
 
 namespace aptk::acquisition {
 
-/// The pattern as a 16-bit gray PNG at the projector's size (value x 65535), written to a
-/// temporary and renamed: what the folder device and `aptk patterns` hand to other software.
-void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& projector);
+/// One projector view of the pattern as a 16-bit gray PNG at the projector's size (value x
+/// 65535), written to a temporary and renamed: what the folder device and `aptk patterns`
+/// hand to other software.
+void write_pattern_png(const std::string& path, const Pattern& pattern, const ProjectorDescription& projector,
+                       int view = 0);
 
 /// Every pixel at `value`.
 Pattern full_pattern(const ProjectorDescription& p, double value = 1.0);

@@ -5,7 +5,7 @@
 //     auto patterns = planner.next();
 //     planner.observe(linearized frames of those patterns);
 //   }
-//   T = planner.transport();
+//   T = planner.transport();   (a SparsePlanner; the symmetric planner gives an H-matrix)
 //
 // A planner is deterministic given the frames it observes, which is what makes
 // a capture journal resumable: replaying the journaled frames restores its state.
@@ -37,16 +37,21 @@ class Planner {
   /// Linearized frames (radiance, camera pixels) of the batch next() returned, in order.
   virtual void observe(const std::vector<Eigen::VectorXd>& radiance) = 0;
   virtual bool done() const = 0;
-  /// The measured transport, camera pixels x projector pixels.
-  virtual Eigen::SparseMatrix<double> transport() const = 0;
   virtual const PlannerStats& stats() const = 0;
   virtual std::string name() const = 0;
+};
+
+/// A planner whose result is a sparse transport.
+class SparsePlanner : public Planner {
+ public:
+  /// The measured transport, camera pixels x projector pixels.
+  virtual Eigen::SparseMatrix<double> transport() const = 0;
 };
 
 /// One projector pixel per pattern, `batch` patterns per call (the baseline and the ground
 /// truth for small scenes), after two black frames: their mean is subtracted, their
 /// difference sets the noise floor below which entries are not stored.
-class BruteForcePlanner final : public Planner {
+class BruteForcePlanner final : public SparsePlanner {
  public:
   /// Entries at or below floor_sigmas x the black frames' noise are not stored.
   BruteForcePlanner(const ProjectorDescription& projector, Eigen::Index camera_pixels, int batch = 64,
@@ -72,7 +77,7 @@ class BruteForcePlanner final : public Planner {
 
 /// Fixed-block scan (Masselus et al. 2003): blocks of block x block pixels lit one at a
 /// time; the transport at block resolution, each block's response split evenly over its pixels.
-class FixedBlockPlanner final : public Planner {
+class FixedBlockPlanner final : public SparsePlanner {
  public:
   FixedBlockPlanner(const ProjectorDescription& projector, Eigen::Index camera_pixels, int block, int batch = 64);
   std::vector<Pattern> next() override;

@@ -7,6 +7,9 @@
 //   DN     = round(clamp(black + gain (e- + N(0, read_noise)), 0, 2^bits - 1))
 //
 // with one fixed seed, so a run is reproducible; every captured frame is counted.
+// A coaxial rig (pairs of projector and camera views sharing rays) renders a
+// symmetric transport, optionally seen through a camera gain that differs from
+// the projector's (SensorModel's calibration mismatch).
 #pragma once
 
 #include <Eigen/SparseCore>
@@ -25,6 +28,12 @@ struct SensorModel {
   double leakage = 0;                ///< Fraction of a projector pixel's light spilled to its neighbours.
   bool shot_noise = true;
   std::uint64_t seed = 0;
+  /// Coaxial rigs: how far each camera's gain departs from its own projector's, so the measured
+  /// transport is only approximately symmetric, as on a real rig. A camera pixel's gain is
+  /// (1 + view_gain_mismatch N(0, 1)) (1 + pixel_gain_mismatch (2 x / (width - 1) - 1)):
+  /// a random factor per view and a ramp across the image (uneven beam-splitter coating).
+  double view_gain_mismatch = 0;
+  double pixel_gain_mismatch = 0;
 
   void validate() const;
 };
@@ -46,24 +55,29 @@ class SimulatedRig final : public Device {
   /// T: camera.pixels() x projector.pixels(), non-negative.
   SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector, CameraDescription camera,
                SensorModel sensor = {});
+  /// coaxial: projector and camera views pair up pixel for pixel (equal sizes and view counts).
   SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
-               SensorModel sensor = {});
+               SensorModel sensor = {}, bool coaxial = false);
 
   const ProjectorDescription& projector() const override { return projector_; }
   const CameraDescription& camera() const override { return camera_; }
   std::vector<Frame> capture(const std::vector<Pattern>& patterns) override;
   std::uint64_t frames_captured() const override { return frames_; }
+  bool coaxial() const override { return coaxial_; }
 
   /// The noise-free radiance a pattern produces (what linearize() estimates).
   Eigen::VectorXd expected_radiance(const Pattern& p) const;
 
  private:
   Eigen::VectorXd emitted(const Pattern& p) const;
+  Eigen::VectorXd radiance(const Eigen::VectorXd& light) const;  // T light, through the camera gains
   TransportOperator T_;
   ProjectorDescription projector_;
   CameraDescription camera_;
   SensorModel sensor_;
   Rng rng_;
+  bool coaxial_ = false;
+  Eigen::VectorXd camera_gain_;  // per camera pixel: the calibration mismatch (empty: none)
   std::uint64_t frames_ = 0;
 };
 

@@ -125,6 +125,9 @@ class HMatrix {
   /// Adds a leaf for (row_node, col_node); U/V or dense are in original index order of the block's rows/cols.
   void set_leaf(int row_node, int col_node, LowRank block_in_original_order);
   void set_leaf(int row_node, int col_node, Eigen::MatrixXd dense_in_original_order);
+  /// Adds many leaves at once (indexing the structure once), their data in the trees' order
+  /// within each block, as HBlock holds it; a rank-0 low-rank leaf is a zero block.
+  void set_leaves(std::vector<HBlock> leaves);
   /// Throws InputError unless the leaves tile the matrix exactly once.
   void check_partition() const;
 

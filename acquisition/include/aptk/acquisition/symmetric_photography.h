@@ -1,0 +1,114 @@
+// Symmetric photography (Garg, Talvala, Levoy and Lensch 2006): the transport of
+// a coaxial rig is symmetric (Helmholtz reciprocity) and data-sparse, so its
+// blocks are nearly rank 1 and two images give one: lighting a block's columns
+// C gives its column sums c = M 1, and by symmetry lighting its rows R gives its
+// row sums r = M^T 1; M ~ c r^T / s with s = 1^T c = 1^T r (exact for rank 1).
+//
+// The planner, as the notes reconstruct the paper:
+//  1. The floodlit image gives the root's rank-1 model.
+//  2. Every unresolved block (R, C) is split into its 4 x 4 children: lighting each
+//     quadrant of C (and of R) gives all 16 children's column and row sums, 4
+//     patterns for a diagonal block.
+//  3. A block is accepted as rank 1 when its model predicts its children's measured
+//     sums to the relative error eps, beyond what the noise explains; a block whose
+//     total is below the noise is zero. A block that fails is replaced by its
+//     children; one whose children are single pixels is stored densely.
+//  4. Accepted blocks are subtracted from every later image, which isolates the
+//     unresolved ones: quadrants whose unresolved neighbourhoods do not meet are lit
+//     in the same pattern (a greedy colouring of that conflict graph).
+//  5. Until no block is unresolved (or max_level).
+// The two estimates of each off-diagonal block's total come from different images:
+// their mismatch measures how symmetric the rig really is, and a median mismatch
+// beyond symmetry_tolerance stops the run with an error naming it.
+//
+// The noise model is fitted as in dual photography: two black and two full frames.
+// The result is an H-matrix over the rig's pixel quadtree (rank-1 leaves, dense
+// leaves at pixel level, rank-0 leaves for zero blocks).
+#pragma once
+
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "aptk/acquisition/planner.h"
+#include "aptk/algorithms/hmatrix/hmatrix.h"
+
+namespace aptk::acquisition {
+
+namespace internal {
+struct PixelHierarchy;
+}
+
+struct SymmetricPhotographyOptions {
+  double eps = 0.01;                 ///< Relative error a block's rank-1 model may make on its children's sums.
+  double noise_sigmas = 3;           ///< Allowance for noise, in standard deviations of the residual's norm.
+  double symmetry_tolerance = 0.05;  ///< Median relative mismatch of the two totals tolerated (0: no check).
+  int max_level = -1;                ///< Deepest level (-1: down to pixels); blocks left there stay rank 1.
+
+  void validate() const;
+};
+
+struct SymmetricPhotographyStats {
+  std::vector<std::size_t> accepted_per_level;  ///< Rank-1 leaves accepted at each level.
+  std::vector<std::size_t> zero_per_level;      ///< Blocks found below the noise.
+  std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
+  std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
+  std::vector<double> symmetry_mismatch;        ///< Median relative mismatch of the two totals, per level (-1: none).
+};
+
+class SymmetricPhotographyPlanner final : public Planner {
+ public:
+  /// Throws InputError unless the device is coaxial (equal projector and camera views).
+  SymmetricPhotographyPlanner(const Device& device, SymmetricPhotographyOptions options = {});
+  ~SymmetricPhotographyPlanner() override;
+
+  std::vector<Pattern> next() override;
+  void observe(const std::vector<Eigen::VectorXd>& radiance) override;
+  bool done() const override { return phase_ == 2; }
+  const PlannerStats& stats() const override { return stats_; }
+  std::string name() const override { return "symmetric-photography"; }
+
+  const SymmetricPhotographyStats& symmetric_stats() const noexcept { return sym_; }
+  /// The acquired transport (valid once done(); before, the blocks accepted so far).
+  HMatrix hmatrix() const;
+
+ private:
+  struct Candidate {  // an unresolved block (r <= c), with its measured sums
+    int r, c;
+    Eigen::VectorXd col, col_var;  // over r's pixels: M 1
+    Eigen::VectorXd row, row_var;  // over c's pixels: M^T 1
+  };
+  struct Leaf {  // an accepted block (r <= c); (c, r) is its transpose
+    int r, c;
+    bool dense;
+    Eigen::VectorXd u, v;  // rank 1: M = u v^T
+    Eigen::MatrixXd M;
+  };
+  struct Reading {
+    Eigen::VectorXd value, var;
+  };
+  void plan_level();
+  void evaluate(const Candidate& cand, std::vector<Candidate>& next, std::vector<double>& mismatch);
+  void add_child(int r, int c, Eigen::VectorXd col, Eigen::VectorXd col_var, Eigen::VectorXd row,
+                 Eigen::VectorXd row_var, std::vector<Candidate>& next, std::vector<double>& mismatch);
+  /// The known leaves' response to a pattern (tree order), subtracted from its image.
+  Eigen::VectorXd known_response(const Eigen::VectorXd& x) const;
+  const Reading& reading(int lit, int read) const;
+  double variance(double radiance) const;
+
+  ProjectorDescription projector_;
+  SymmetricPhotographyOptions options_;
+  std::unique_ptr<internal::PixelHierarchy> h_;
+  int phase_ = 0;  // 0: calibration frames next, 1: levels, 2: done
+  Eigen::VectorXd black_;
+  double noise_a_ = 0, noise_b_ = 0;
+  std::vector<Candidate> candidates_;
+  std::vector<Leaf> leaves_;
+  std::vector<std::vector<int>> lit_;          // quadtree nodes lit by each pattern of the batch
+  std::map<int, std::vector<int>> reads_;      // lit node -> nodes whose pixels are read
+  std::map<std::pair<int, int>, Reading> readings_;
+  PlannerStats stats_;
+  SymmetricPhotographyStats sym_;
+};
+
+}  // namespace aptk::acquisition

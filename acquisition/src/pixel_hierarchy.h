@@ -1,0 +1,31 @@
+// The quadtree over a rig's pixels that symmetric photography subdivides, embedded
+// in a binary cluster tree (the H-matrix's): a rectangle of one view splits into
+// its top and bottom halves, each into left and right, so every quadtree node is
+// a node of the binary tree. With several views the root's children are the
+// views themselves. Positions in the tree's order are contiguous per node.
+#pragma once
+
+#include <vector>
+
+#include "aptk/algorithms/hmatrix/cluster_tree.h"
+
+namespace aptk::acquisition::internal {
+
+struct PixelHierarchy {
+  ClusterTree tree;
+  std::vector<int> tree_node;               ///< Per quadtree node: its node in `tree`.
+  std::vector<std::vector<int>> children;   ///< Per quadtree node (empty: a single pixel).
+  std::vector<int> level;                   ///< Per quadtree node: 0 at the root.
+
+  int root() const { return 0; }
+  Eigen::Index begin(int q) const { return tree.node(tree_node[std::size_t(q)]).begin; }
+  Eigen::Index size(int q) const { return tree.node(tree_node[std::size_t(q)]).size(); }
+  bool pixel(int q) const { return children[std::size_t(q)].empty(); }
+  /// What a node splits into: its children, or itself when it is a pixel.
+  std::vector<int> parts(int q) const { return pixel(q) ? std::vector<int>{q} : children[std::size_t(q)]; }
+};
+
+/// views x (width x height) pixels, pixel index = view * width * height + y * width + x.
+PixelHierarchy build_pixel_hierarchy(int width, int height, int views);
+
+}  // namespace aptk::acquisition::internal

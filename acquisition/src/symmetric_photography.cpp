@@ -1,0 +1,360 @@
+#include "aptk/acquisition/symmetric_photography.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <set>
+
+#include "aptk/core/error.h"
+#include "pixel_hierarchy.h"
+
+namespace aptk::acquisition {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+void SymmetricPhotographyOptions::validate() const {
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("symmetric photography: eps = ", eps, ", expected (0, 1)"));
+  if (!(noise_sigmas >= 0)) throw InputError(concat("symmetric photography: noise_sigmas = ", noise_sigmas, ", must be >= 0"));
+  if (!(symmetry_tolerance >= 0 && symmetry_tolerance < 1))
+    throw InputError(concat("symmetric photography: symmetry_tolerance = ", symmetry_tolerance, ", expected [0, 1)"));
+  if (max_level < -1) throw InputError(concat("symmetric photography: max_level = ", max_level, ", must be >= -1"));
+}
+
+SymmetricPhotographyPlanner::~SymmetricPhotographyPlanner() = default;
+
+SymmetricPhotographyPlanner::SymmetricPhotographyPlanner(const Device& device, SymmetricPhotographyOptions options)
+    : projector_(device.projector()), options_(options) {
+  options_.validate();
+  projector_.validate();
+  const CameraDescription& cam = device.camera();
+  if (!device.coaxial())
+    throw InputError("symmetric photography needs a coaxial rig (each camera sharing its projector's rays, e.g. through "
+                     "a beam splitter); this device is not coaxial");
+  if (cam.width != projector_.width || cam.height != projector_.height || cam.views != projector_.views)
+    throw InputError(concat("symmetric photography: coaxial views must match pixel for pixel; the projector is ",
+                            projector_.views, " x ", projector_.width, " x ", projector_.height, ", the camera ",
+                            cam.views, " x ", cam.width, " x ", cam.height));
+  if (projector_.pixels() < 2) throw InputError("symmetric photography: the rig has a single pixel");
+  h_ = std::make_unique<internal::PixelHierarchy>(
+      internal::build_pixel_hierarchy(projector_.width, projector_.height, projector_.views));
+}
+
+double SymmetricPhotographyPlanner::variance(double radiance) const {
+  // A difference with the mean of two black frames: sigma^2(I) + sigma^2(0) / 2, in units of emitted light.
+  const double scale = 1 - projector_.black_level;
+  return (1.5 * noise_a_ + noise_b_ * std::max(0.0, radiance)) / (scale * scale);
+}
+
+std::vector<Pattern> SymmetricPhotographyPlanner::next() {
+  if (phase_ == 2) return {};
+  APTK_CHECK(lit_.empty(), "observe() the previous batch first");
+  const Index n = projector_.pixels();
+  if (phase_ == 0) {
+    lit_.assign(4, {});
+    stats_.patterns += 4;
+    return {Pattern::Zero(n), Pattern::Zero(n), Pattern::Ones(n), Pattern::Ones(n)};
+  }
+  plan_level();
+  if (phase_ == 2) return {};
+  const auto& perm = h_->tree.perm();
+  std::vector<Pattern> out;
+  for (const auto& group : lit_) {
+    Pattern p = Pattern::Zero(n);
+    for (int q : group)
+      for (Index k = h_->begin(q), e = k + h_->size(q); k < e; ++k) p(perm[std::size_t(k)]) = 1;
+    out.push_back(std::move(p));
+    stats_.max_blocks_in_parallel = std::max(stats_.max_blocks_in_parallel, group.size());
+  }
+  stats_.patterns += out.size();
+  return out;
+}
+
+void SymmetricPhotographyPlanner::plan_level() {
+  lit_.clear();
+  reads_.clear();
+  if (candidates_.empty()) {
+    phase_ = 2;
+    return;
+  }
+  ++stats_.level;
+  // N(P): the nodes P shares an unresolved block with. Lighting part of P and part of P'
+  // together corrupts a reading only where N(P) and N(P') meet.
+  std::map<int, std::set<int>> partners;
+  for (const Candidate& c : candidates_) {
+    partners[c.r].insert(c.c);
+    partners[c.c].insert(c.r);
+    for (int s : h_->parts(c.c)) reads_[s].push_back(c.r);
+    for (int s : h_->parts(c.r)) reads_[s].push_back(c.c);
+  }
+  for (auto& [s, q] : reads_) {
+    std::sort(q.begin(), q.end());
+    q.erase(std::unique(q.begin(), q.end()), q.end());
+  }
+  std::vector<int> parents;
+  std::map<int, std::size_t> index;
+  for (const auto& [p, _] : partners) {
+    index[p] = parents.size();
+    parents.push_back(p);
+  }
+  std::vector<std::set<std::size_t>> adj(parents.size());
+  for (const auto& [q, around] : partners)
+    for (auto i = around.begin(); i != around.end(); ++i)
+      for (auto j = std::next(i); j != around.end(); ++j) {
+        adj[index[*i]].insert(index[*j]);
+        adj[index[*j]].insert(index[*i]);
+      }
+  // Greedy colouring, largest degree first; a colour's parents light their parts together.
+  std::vector<std::size_t> order(parents.size());
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return adj[a].size() > adj[b].size(); });
+  std::vector<int> colour(parents.size(), -1);
+  int colours = 0;
+  for (std::size_t a : order) {
+    std::vector<char> used(adj[a].size() + 1, 0);
+    for (std::size_t b : adj[a])
+      if (colour[b] >= 0 && colour[b] < int(used.size())) used[std::size_t(colour[b])] = 1;
+    int c = 0;
+    while (used[std::size_t(c)]) ++c;
+    colour[a] = c;
+    colours = std::max(colours, c + 1);
+  }
+  std::vector<std::vector<std::size_t>> groups(static_cast<std::size_t>(colours));
+  for (std::size_t a = 0; a < parents.size(); ++a) groups[std::size_t(colour[a])].push_back(a);
+  std::size_t most_nodes = 0;
+  for (const auto& g : groups) {
+    std::size_t parts = 0;
+    for (std::size_t a : g) parts = std::max(parts, h_->parts(parents[a]).size());
+    const std::size_t first = lit_.size();
+    lit_.resize(first + parts);
+    for (std::size_t a : g) {
+      const auto ps = h_->parts(parents[a]);
+      for (std::size_t k = 0; k < ps.size(); ++k) lit_[first + k].push_back(ps[k]);
+    }
+    most_nodes = std::max(most_nodes, g.size());
+  }
+  stats_.patterns_per_level.push_back(lit_.size());
+  stats_.blocks_per_level.push_back(candidates_.size());
+  sym_.nodes_in_parallel.push_back(most_nodes);
+}
+
+VectorXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
+  VectorXd prefix(x.size() + 1);  // lit pixels before each position: skip unlit blocks at once
+  prefix(0) = 0;
+  for (Index i = 0; i < x.size(); ++i) prefix(i + 1) = prefix(i) + x(i);
+  auto lit = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)) > 0; };
+  VectorXd y = VectorXd::Zero(x.size());
+  for (const Leaf& l : leaves_) {
+    if (!l.dense && l.u.size() == 0) continue;  // zero block
+    const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
+    if (lit(l.c)) {
+      if (l.dense) y.segment(r0, m).noalias() += l.M * x.segment(c0, n);
+      else y.segment(r0, m) += l.u * l.v.dot(x.segment(c0, n));
+    }
+    if (l.r != l.c && lit(l.r)) {
+      if (l.dense) y.segment(c0, n).noalias() += l.M.transpose() * x.segment(r0, m);
+      else y.segment(c0, n) += l.v * l.u.dot(x.segment(r0, m));
+    }
+  }
+  return y;
+}
+
+const SymmetricPhotographyPlanner::Reading& SymmetricPhotographyPlanner::reading(int lit, int read) const {
+  const auto it = readings_.find({lit, read});
+  APTK_CHECK(it != readings_.end(), "every child sum was scheduled");
+  return it->second;
+}
+
+void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
+  if (r.size() != lit_.size())
+    throw InputError(concat("symmetric photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
+  const Index n = projector_.pixels();
+  for (std::size_t i = 0; i < r.size(); ++i)
+    if (r[i].size() != n)
+      throw InputError(concat("symmetric photography: frame ", i, " has ", r[i].size(), " pixels, the rig ", n));
+  const auto& perm = h_->tree.perm();
+  auto tree_order = [&](const VectorXd& v) {
+    VectorXd t(v.size());
+    for (Index k = 0; k < v.size(); ++k) t(k) = v(perm[std::size_t(k)]);
+    return t;
+  };
+  const double scale = 1 - projector_.black_level;
+  if (phase_ == 0) {
+    // Noise model from the repeated frames (as dual photography), then the floodlit root.
+    black_ = tree_order(0.5 * (r[0] + r[1]));
+    noise_a_ = (r[0] - r[1]).squaredNorm() / (2.0 * double(n));
+    const VectorXd var = (r[2] - r[3]).array().square() / 2.0;
+    const VectorXd signal = (0.5 * (r[2] + r[3])).cwiseMax(0.0);
+    noise_b_ = signal.squaredNorm() > 0 ? std::max(0.0, (var.array() - noise_a_).matrix().dot(signal) / signal.squaredNorm()) : 0.0;
+    const VectorXd full = tree_order(0.5 * (r[2] + r[3]));
+    Candidate root{h_->root(), h_->root(), (full - black_) / scale, {}, {}, {}};
+    root.col_var = full.unaryExpr([&](double v) { return variance(v) / 2; });
+    root.row = root.col;
+    root.row_var = root.col_var;
+    candidates_ = {std::move(root)};
+    stats_.patterns_per_level.push_back(4);
+    stats_.blocks_per_level.push_back(1);
+    sym_.nodes_in_parallel.push_back(1);
+    for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level}) v->push_back(0);
+    sym_.symmetry_mismatch.push_back(-1);
+    lit_.clear();
+    phase_ = 1;
+    return;
+  }
+  // Residual images: known blocks subtracted; then the readings every candidate needs.
+  const std::size_t batch = 32;
+  for (std::size_t first = 0; first < r.size(); first += batch) {
+    const std::size_t count = std::min(batch, r.size() - first);
+    std::vector<VectorXd> residual(count), var(count);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (std::size_t k = 0; k < count; ++k) {
+      VectorXd x = VectorXd::Zero(n);
+      for (int q : lit_[first + k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
+      const VectorXd y = tree_order(r[first + k]);
+      residual[k] = (y - black_) / scale - known_response(x);
+      var[k] = y.unaryExpr([&](double v) { return variance(v); });
+    }
+    for (std::size_t k = 0; k < count; ++k)
+      for (int s : lit_[first + k])
+        for (int q : reads_.at(s))
+          readings_[{s, q}] = {residual[k].segment(h_->begin(q), h_->size(q)), var[k].segment(h_->begin(q), h_->size(q))};
+  }
+  for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level}) v->push_back(0);
+  std::vector<Candidate> next;
+  std::vector<double> mismatch;
+  for (const Candidate& c : candidates_) evaluate(c, next, mismatch);
+  candidates_ = std::move(next);
+  readings_.clear();
+  lit_.clear();
+  double median = -1;
+  if (!mismatch.empty()) {
+    std::nth_element(mismatch.begin(), mismatch.begin() + std::ptrdiff_t(mismatch.size() / 2), mismatch.end());
+    median = mismatch[mismatch.size() / 2];
+  }
+  sym_.symmetry_mismatch.push_back(median);
+  if (options_.symmetry_tolerance > 0 && mismatch.size() >= 8 && median > options_.symmetry_tolerance)
+    throw InputError(concat("symmetric photography: the rig is not symmetric: at level ", stats_.level,
+                            " the column and row sums of ", mismatch.size(), " blocks give totals that differ by ",
+                            100 * median, "% (median; tolerance ", 100 * options_.symmetry_tolerance,
+                            "%); calibrate each camera's gain to its projector's"));
+  if (candidates_.empty()) phase_ = 2;
+}
+
+void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Candidate>& next,
+                                           std::vector<double>& mismatch) {
+  const auto kr = h_->parts(cand.r), kc = h_->parts(cand.c);
+  const Index r0 = h_->begin(cand.r), c0 = h_->begin(cand.c);
+  const double s = 0.5 * (cand.col.sum() + cand.row.sum());
+  // The children's measured sums against the rank-1 model's predictions.
+  double residual = 0, signal = 0, noise = 0;
+  Index entries = 0;
+  bool pixels = true;
+  for (int q : kr) pixels &= h_->pixel(q);
+  for (int q : kc) pixels &= h_->pixel(q);
+  struct Sums {
+    VectorXd col, col_var, row, row_var;
+  };
+  std::vector<Sums> sums(kr.size() * kc.size());
+  for (std::size_t a = 0; a < kr.size(); ++a)
+    for (std::size_t b = 0; b < kc.size(); ++b) {
+      const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
+      const Reading& lc = reading(kc[b], cand.r);
+      const Reading& lr = reading(kr[a], cand.c);
+      Sums& t = sums[a * kc.size() + b];
+      t = {lc.value.segment(ra, ma), lc.var.segment(ra, ma), lr.value.segment(cb, nb), lr.var.segment(cb, nb)};
+      const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
+      residual += (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() + (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
+      signal += t.col.squaredNorm() + t.row.squaredNorm();
+      noise += t.col_var.sum() + t.row_var.sum() + fb * fb * cand.col_var.segment(ra, ma).sum() +
+               fa * fa * cand.row_var.segment(cb, nb).sum();
+      entries += ma + nb;
+    }
+  const std::size_t level = std::size_t(stats_.level);
+  const double threshold = options_.eps * options_.eps * signal +
+                           noise * (1 + options_.noise_sigmas * std::sqrt(2.0 / double(std::max<Index>(entries, 1))));
+  const bool forced = options_.max_level >= 0 && stats_.level >= options_.max_level;
+  if (residual <= threshold || forced) {
+    leaves_.push_back({cand.r, cand.c, false, cand.col, cand.row / s, {}});
+    ++sym_.accepted_per_level[level];
+    return;
+  }
+  if (pixels) {
+    // Children are single pixels: the block itself, each entry seen from both sides.
+    MatrixXd M(h_->size(cand.r), h_->size(cand.c));
+    for (std::size_t a = 0; a < kr.size(); ++a)
+      for (std::size_t b = 0; b < kc.size(); ++b) {
+        const Sums& t = sums[a * kc.size() + b];
+        M(h_->begin(kr[a]) - r0, h_->begin(kc[b]) - c0) = 0.5 * (t.col(0) + t.row(0));
+      }
+    leaves_.push_back({cand.r, cand.c, true, {}, {}, std::move(M)});
+    ++sym_.dense_per_level[level];
+    return;
+  }
+  for (std::size_t a = 0; a < kr.size(); ++a)
+    for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
+      Sums& t = sums[a * kc.size() + b];
+      add_child(kr[a], kc[b], std::move(t.col), std::move(t.col_var), std::move(t.row), std::move(t.row_var), next,
+                mismatch);
+    }
+}
+
+void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd col_var, VectorXd row, VectorXd row_var,
+                                            std::vector<Candidate>& next, std::vector<double>& mismatch) {
+  if (r > c) {  // canonical orientation: the transpose swaps the roles of the sums
+    std::swap(r, c);
+    std::swap(col, row);
+    std::swap(col_var, row_var);
+  }
+  const std::size_t level = std::size_t(stats_.level);
+  const double sc = col.sum(), sr = row.sum(), sigma = std::sqrt(std::max(col_var.sum(), row_var.sum()));
+  // Totals far above the noise (100 sigma: noise moves them by 1%) measure the asymmetry itself.
+  if (r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back(std::fabs(sc - sr) / (0.5 * (sc + sr)));
+  if (h_->pixel(r) && h_->pixel(c)) {
+    leaves_.push_back({r, c, true, {}, {}, MatrixXd::Constant(1, 1, 0.5 * (col(0) + row(0)))});
+    ++sym_.dense_per_level[level];
+    return;
+  }
+  if (0.5 * (sc + sr) <= options_.noise_sigmas * sigma) {
+    leaves_.push_back({r, c, false, {}, {}, {}});
+    ++sym_.zero_per_level[level];
+    return;
+  }
+  next.push_back({r, c, std::move(col), std::move(col_var), std::move(row), std::move(row_var)});
+}
+
+HMatrix SymmetricPhotographyPlanner::hmatrix() const {
+  HMatrix H(h_->tree, h_->tree);
+  std::vector<HBlock> blocks;
+  auto add = [&](int r, int c, bool transpose, const Leaf& l) {
+    HBlock b;
+    b.row_node = h_->tree_node[std::size_t(transpose ? c : r)];
+    b.col_node = h_->tree_node[std::size_t(transpose ? r : c)];
+    if (l.dense) {
+      b.dense = transpose ? MatrixXd(l.M.transpose()) : l.M;
+    } else {
+      b.low_rank = true;
+      const VectorXd& u = transpose ? l.v : l.u;
+      const VectorXd& v = transpose ? l.u : l.v;
+      b.lr.U = u.size() ? MatrixXd(u) : MatrixXd(h_->size(transpose ? c : r), 0);
+      b.lr.V = v.size() ? MatrixXd(v) : MatrixXd(h_->size(transpose ? r : c), 0);
+    }
+    blocks.push_back(std::move(b));
+  };
+  auto both = [&](const Leaf& l) {
+    add(l.r, l.c, false, l);
+    if (l.r != l.c) add(l.r, l.c, true, l);
+  };
+  for (const Leaf& l : leaves_) both(l);
+  // Blocks still unresolved (a run not yet done) enter with their rank-1 models.
+  for (const Candidate& c : candidates_) {
+    const double s = 0.5 * (c.col.sum() + c.row.sum());
+    both(s > 0 ? Leaf{c.r, c.c, false, c.col, c.row / s, {}} : Leaf{c.r, c.c, false, {}, {}, {}});
+  }
+  H.set_leaves(std::move(blocks));
+  H.options.eps = options_.eps;
+  return H;
+}
+
+}  // namespace aptk::acquisition
