@@ -213,6 +213,9 @@ void add_symmetric_commands(CLI::App& app) {
   d->add_option("--noise-sigmas", a->planner.noise_sigmas, "Noise allowance of the acceptance test")->capture_default_str();
   d->add_option("--symmetry-tolerance", a->planner.symmetry_tolerance,
                 "Median mismatch of a block's two totals tolerated (0: no check)")->capture_default_str();
+  d->add_option("--crosstalk", a->planner.crosstalk,
+                "Unresolved couplings below this fraction of a reading's signal do not stop nodes sharing a pattern")
+      ->capture_default_str();
   d->add_option("--max-level", a->planner.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--views", a->views, "Coaxial pairs (dir:, cmd:)")->capture_default_str();

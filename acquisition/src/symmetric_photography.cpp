@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 #include <set>
+#include <tuple>
 
 #include "aptk/core/error.h"
 #include "pixel_hierarchy.h"
@@ -21,6 +22,8 @@ void SymmetricPhotographyOptions::validate() const {
   if (!(symmetry_tolerance >= 0 && symmetry_tolerance < 1))
     throw InputError(concat("symmetric photography: symmetry_tolerance = ", symmetry_tolerance, ", expected [0, 1)"));
   if (max_level < -1) throw InputError(concat("symmetric photography: max_level = ", max_level, ", must be >= -1"));
+  if (!(crosstalk >= 0 && crosstalk <= 1))
+    throw InputError(concat("symmetric photography: crosstalk = ", crosstalk, ", expected [0, 1]"));
 }
 
 SymmetricPhotographyPlanner::~SymmetricPhotographyPlanner() = default;
@@ -74,6 +77,7 @@ std::vector<Pattern> SymmetricPhotographyPlanner::next() {
 
 void SymmetricPhotographyPlanner::plan_level() {
   lit_.clear();
+  lit_parent_.clear();
   reads_.clear();
   if (candidates_.empty()) {
     phase_ = 2;
@@ -81,11 +85,15 @@ void SymmetricPhotographyPlanner::plan_level() {
   }
   ++stats_.level;
   // N(P): the nodes P shares an unresolved block with. Lighting part of P and part of P'
-  // together corrupts a reading only where N(P) and N(P') meet.
-  std::map<int, std::set<int>> partners;
-  for (const Candidate& c : candidates_) {
-    partners[c.r].insert(c.c);
-    partners[c.c].insert(c.r);
+  // together corrupts a reading at Q only where (Q, P') is unresolved for Q in N(P), and
+  // only matters when that coupling is not negligible against the reading.
+  partners_.clear();
+  candidate_at_.clear();
+  for (std::size_t i = 0; i < candidates_.size(); ++i) {
+    const Candidate& c = candidates_[i];
+    candidate_at_[{c.r, c.c}] = i;
+    partners_[c.r].push_back(c.c);
+    if (c.r != c.c) partners_[c.c].push_back(c.r);
     for (int s : h_->parts(c.c)) reads_[s].push_back(c.r);
     for (int s : h_->parts(c.r)) reads_[s].push_back(c.c);
   }
@@ -95,31 +103,57 @@ void SymmetricPhotographyPlanner::plan_level() {
   }
   std::vector<int> parents;
   std::map<int, std::size_t> index;
-  for (const auto& [p, _] : partners) {
+  for (auto& [p, around] : partners_) {
+    std::sort(around.begin(), around.end());
     index[p] = parents.size();
     parents.push_back(p);
   }
+  // Per (Q, P) block: the signal a part of P lit gives at Q, and the noise of that reading.
+  auto signal = [&](int q, int p) {
+    const auto [col, row] = sums(q, p);
+    (void)row;
+    return col->norm() / double(h_->parts(p).size());
+  };
+  auto noise = [&](int q, int p) {
+    const auto it = candidate_at_.find({std::min(q, p), std::max(q, p)});
+    const Candidate& c = candidates_[it->second];
+    return std::sqrt((q <= p ? c.col_var : c.row_var).sum()) / double(h_->parts(p).size());
+  };
+  const double tolerance = options_.crosstalk;
+  auto corrupts = [&](int q, int p, int other) {  // lighting part of `other` spoils p's reading at q
+    const double a = signal(q, other);
+    return a > noise(q, p) && a > tolerance * signal(q, p);
+  };
   std::vector<std::set<std::size_t>> adj(parents.size());
-  for (const auto& [q, around] : partners)
+  for (const auto& [q, around] : partners_)
     for (auto i = around.begin(); i != around.end(); ++i)
-      for (auto j = std::next(i); j != around.end(); ++j) {
-        adj[index[*i]].insert(index[*j]);
-        adj[index[*j]].insert(index[*i]);
-      }
-  // Greedy colouring, largest degree first; a colour's parents light their parts together.
-  std::vector<std::size_t> order(parents.size());
-  std::iota(order.begin(), order.end(), std::size_t(0));
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return adj[a].size() > adj[b].size(); });
-  std::vector<int> colour(parents.size(), -1);
+      for (auto j = std::next(i); j != around.end(); ++j)
+        if (corrupts(q, *i, *j) || corrupts(q, *j, *i)) {
+          adj[index[*i]].insert(index[*j]);
+          adj[index[*j]].insert(index[*i]);
+        }
+  // DSatur colouring (Brelaz 1979): the parent whose neighbours already use the most colours
+  // next, ties to the larger degree; a colour's parents light their parts together.
+  const std::size_t np = parents.size();
+  std::vector<int> colour(np, -1);
+  std::vector<std::set<int>> seen(np);  // colours among each parent's neighbours
+  std::set<std::tuple<std::size_t, std::size_t, std::size_t>> queue;  // (saturation, degree, -index) max first
+  auto key = [&](std::size_t a) { return std::tuple{seen[a].size(), adj[a].size(), np - a}; };
+  for (std::size_t a = 0; a < np; ++a) queue.insert(key(a));
   int colours = 0;
-  for (std::size_t a : order) {
-    std::vector<char> used(adj[a].size() + 1, 0);
-    for (std::size_t b : adj[a])
-      if (colour[b] >= 0 && colour[b] < int(used.size())) used[std::size_t(colour[b])] = 1;
+  while (!queue.empty()) {
+    const std::size_t a = np - std::get<2>(*queue.rbegin());
+    queue.erase(std::prev(queue.end()));
     int c = 0;
-    while (used[std::size_t(c)]) ++c;
+    while (seen[a].count(c)) ++c;
     colour[a] = c;
     colours = std::max(colours, c + 1);
+    for (std::size_t b : adj[a])
+      if (colour[b] < 0 && !seen[b].count(c)) {
+        queue.erase(key(b));
+        seen[b].insert(c);
+        queue.insert(key(b));
+      }
   }
   std::vector<std::vector<std::size_t>> groups(static_cast<std::size_t>(colours));
   for (std::size_t a = 0; a < parents.size(); ++a) groups[std::size_t(colour[a])].push_back(a);
@@ -129,9 +163,13 @@ void SymmetricPhotographyPlanner::plan_level() {
     for (std::size_t a : g) parts = std::max(parts, h_->parts(parents[a]).size());
     const std::size_t first = lit_.size();
     lit_.resize(first + parts);
+    lit_parent_.resize(first + parts);
     for (std::size_t a : g) {
       const auto ps = h_->parts(parents[a]);
-      for (std::size_t k = 0; k < ps.size(); ++k) lit_[first + k].push_back(ps[k]);
+      for (std::size_t k = 0; k < ps.size(); ++k) {
+        lit_[first + k].push_back(ps[k]);
+        lit_parent_[first + k][parents[a]] = ps[k];
+      }
     }
     most_nodes = std::max(most_nodes, g.size());
   }
@@ -159,6 +197,13 @@ VectorXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
     }
   }
   return y;
+}
+
+std::pair<const VectorXd*, const VectorXd*> SymmetricPhotographyPlanner::sums(int read, int lit) const {
+  const auto it = candidate_at_.find({std::min(read, lit), std::max(read, lit)});
+  APTK_CHECK(it != candidate_at_.end(), "an unresolved block");
+  const Candidate& c = candidates_[it->second];
+  return read <= lit ? std::pair{&c.col, &c.row} : std::pair{&c.row, &c.col};
 }
 
 const SymmetricPhotographyPlanner::Reading& SymmetricPhotographyPlanner::reading(int lit, int read) const {
@@ -216,10 +261,24 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
       residual[k] = (y - black_) / scale - known_response(x);
       var[k] = y.unaryExpr([&](double v) { return variance(v); });
     }
-    for (std::size_t k = 0; k < count; ++k)
-      for (int s : lit_[first + k])
-        for (int q : reads_.at(s))
-          readings_[{s, q}] = {residual[k].segment(h_->begin(q), h_->size(q)), var[k].segment(h_->begin(q), h_->size(q))};
+    for (std::size_t k = 0; k < count; ++k) {
+      const auto& lit_parts = lit_parent_[first + k];
+      for (const auto& [parent, s] : lit_parts)
+        for (int q : reads_.at(s)) {
+          Reading rd{residual[k].segment(h_->begin(q), h_->size(q)), var[k].segment(h_->begin(q), h_->size(q))};
+          // Unresolved couplings lit with s (negligible by the schedule): their rank-1 predictions.
+          for (int other : partners_.at(q)) {
+            if (other == parent) continue;
+            const auto lit_other = lit_parts.find(other);
+            if (lit_other == lit_parts.end()) continue;
+            const auto [col, row] = sums(q, other);
+            const int part = lit_other->second;
+            const double total = 0.5 * (col->sum() + row->sum());
+            if (total > 0) rd.value -= *col * (row->segment(h_->begin(part) - h_->begin(other), h_->size(part)).sum() / total);
+          }
+          readings_[{s, q}] = std::move(rd);
+        }
+    }
   }
   for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level}) v->push_back(0);
   std::vector<Candidate> next;
@@ -228,6 +287,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
   candidates_ = std::move(next);
   readings_.clear();
   lit_.clear();
+  lit_parent_.clear();
   double median = -1;
   if (!mismatch.empty()) {
     std::nth_element(mismatch.begin(), mismatch.begin() + std::ptrdiff_t(mismatch.size() / 2), mismatch.end());

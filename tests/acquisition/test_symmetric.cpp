@@ -2,10 +2,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <memory>
 
 #include "../test_util.h"
 #include "aptk/acquisition.h"
 #include "aptk/core/error.h"
+#include "aptk/core/image.h"
 #include "aptk/datasets/symmetric_scene.h"
 
 namespace aptk::acquisition {
@@ -99,44 +102,211 @@ TEST(SymmetricPhotography, RecoversBlockRankOneTransportExactly) {
   EXPECT_EQ(planner.stats().patterns, 4u + 4u + 3u * 16u);
 }
 
-}  // namespace
-}  // namespace aptk::acquisition
-namespace aptk::acquisition {
-void print_stats(const SymmetricPhotographyPlanner& planner) {
-  const auto& s = planner.stats();
-  const auto& y = planner.symmetric_stats();
-  for (std::size_t l = 0; l < s.patterns_per_level.size(); ++l)
-    std::printf("level %zu: patterns %zu candidates %zu nodes||%zu accepted %zu zero %zu dense %zu mismatch %g\n", l,
-                s.patterns_per_level[l], s.blocks_per_level[l], y.nodes_in_parallel[l],
-                l < y.accepted_per_level.size() ? y.accepted_per_level[l] : 0, l < y.zero_per_level.size() ? y.zero_per_level[l] : 0,
-                l < y.dense_per_level.size() ? y.dense_per_level[l] : 0, l < y.symmetry_mismatch.size() ? y.symmetry_mismatch[l] : 0);
-  std::printf("%s\n", planner.hmatrix().stats().report().c_str());
+std::shared_ptr<datasets::SymmetricScene> scene(datasets::SymmetricSceneKind kind, int side, int views = 1) {
+  datasets::SymmetricSceneOptions o;
+  o.kind = kind;
+  o.width = o.height = side;
+  o.views = views;
+  return std::make_shared<datasets::SymmetricScene>(o);
 }
-TEST(SymmetricDebug, Corner) {
-  for (const char* kind : {"corner", "subsurface"}) {
-  datasets::SymmetricSceneOptions so;
-  so.kind = datasets::parse_symmetric_scene(kind);
-  so.width = so.height = std::getenv("SIDE") ? std::atoi(std::getenv("SIDE")) : 32;
-  Stopwatch sw;
-  datasets::SymmetricScene scene(so);
-  std::printf("scene %s built in %g s\n", kind, sw.seconds());
-  const MatrixXd T = so.width <= 64 ? scene.dense() : MatrixXd();
-  std::printf("dense in %g s; symmetric err %g\n", sw.seconds(), T.size() ? (T - T.transpose()).norm() / T.norm() : -1.0);
-  auto sc = std::make_shared<datasets::SymmetricScene>(std::move(scene));
-  TransportOperator op{sc->pixels(), sc->pixels(), [sc](const VectorXd& x) -> VectorXd { return sc->apply(x); }};
-  CameraDescription cam;
-  cam.width = cam.height = so.width;
-  cam.bit_depth = 16;
-  cam.sensitivity = 20000;
-  SimulatedRig rig(op, projector(so.width, so.width), cam, SensorModel{}, true);
+
+TransportOperator as_operator(const std::shared_ptr<datasets::SymmetricScene>& s) {
+  return {s->pixels(), s->pixels(), [s](const VectorXd& x) -> VectorXd { return s->apply(x); }};
+}
+
+/// The CLI's default camera: 16 bits, 20000 e- per unit of light (shot and read noise on).
+CameraDescription hdr_camera(int side, int views = 1, double exposure = 1) {
+  CameraDescription c;
+  c.width = c.height = side;
+  c.views = views;
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  c.exposure = exposure;
+  return c;
+}
+
+TEST(SymmetricScenes, AreSymmetricNonNegativeAndDense) {
+  for (auto kind : {datasets::SymmetricSceneKind::Corner, datasets::SymmetricSceneKind::Subsurface}) {
+    const auto s = scene(kind, 16, 4);
+    const MatrixXd T = s->dense();
+    EXPECT_LT((T - T.transpose()).norm(), 1e-9 * T.norm());
+    EXPECT_GE(T.minCoeff(), -1e-9 * T.maxCoeff());
+    // Dense: every pixel of view 0 reaches most others (interreflection or subsurface).
+    const Index n = 256;
+    EXPECT_GT((T.topLeftCorner(n, n).array() > 1e-9 * T.maxCoeff()).count(), n * n / 3);
+    // apply() is the same operator.
+    const VectorXd x = VectorXd::LinSpaced(T.cols(), 0, 1);
+    EXPECT_LT((s->apply(x) - T * x).norm(), 1e-12 * (T * x).norm());
+  }
+  datasets::SymmetricSceneOptions bad;
+  bad.views = 10;
+  EXPECT_THROW(datasets::SymmetricScene{bad}, InputError);
+}
+
+TEST(SymmetricPhotography, CornerSceneMatchesTheTruthToEps) {
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, 32);
+  const MatrixXd T = s->dense();
+  SimulatedRig rig(as_operator(s), projector(32, 32), hdr_camera(32), SensorModel{}, true);
   SymmetricPhotographyOptions o;
-  o.eps = std::getenv("EPS") ? std::atof(std::getenv("EPS")) : 0.01;
+  o.eps = 0.02;
   SymmetricPhotographyPlanner planner(rig, o);
-  acquire(planner, rig, nullptr);
-  print_stats(planner);
+  const AcquireReport r = acquire(planner, rig, nullptr);
   const HMatrix H = planner.hmatrix();
-  if (T.size()) std::printf("relight err %g frob %g\n", relight_error(H, T), H.error_against(T).relative_frobenius);
-  std::printf("total %g s\n", sw.seconds());
+  H.check_partition();
+  // Relighting with the flood and random binary patterns: within 1.5 eps of T p (noise included).
+  EXPECT_LT(relight_error(H, T), 1.5 * o.eps);
+  EXPECT_LT(r.patterns, 1026u * 35 / 100);  // brute force: 1024 + 2
+  const HMatrixStats hs = H.stats();
+  EXPECT_GT(hs.low_rank_blocks, 100u);
+  EXPECT_LE(hs.max_rank, 1);
+  // Isolated nodes really share patterns: hundreds lit in one pattern at the finest level.
+  EXPECT_GT(planner.symmetric_stats().nodes_in_parallel.back(), 100u);
+  EXPECT_GT(planner.stats().max_blocks_in_parallel, 100u);
+  // Dual image equals T^T c (the transpose) to the same error.
+  const VectorXd c = VectorXd::Ones(T.rows());
+  EXPECT_LT((H.apply_transpose(c) - T.transpose() * c).norm() / (T.transpose() * c).norm(), 1.5 * o.eps);
+}
+
+TEST(SymmetricPhotography, SubsurfaceSceneMatchesTheTruth) {
+  const auto s = scene(datasets::SymmetricSceneKind::Subsurface, 32);
+  const MatrixXd T = s->dense();
+  SimulatedRig rig(as_operator(s), projector(32, 32), hdr_camera(32), SensorModel{}, true);
+  SymmetricPhotographyPlanner planner(rig);
+  acquire(planner, rig, nullptr);
+  EXPECT_LT(relight_error(planner.hmatrix(), T), 0.02);
+  EXPECT_LT(planner.stats().patterns, 1026u / 2);
+}
+
+TEST(SymmetricPhotography, RelightsAnyProjectorSeenFromAnyCamera) {
+  const int side = 16, views = 4;
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, side, views);
+  const MatrixXd T = s->dense();
+  // An exposure that keeps the four floodlit projectors below saturation.
+  SimulatedRig rig(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.25), SensorModel{}, true);
+  SymmetricPhotographyPlanner planner(rig);
+  acquire(planner, rig, nullptr);
+  const HMatrix H = planner.hmatrix();
+  const Index n = Index(side) * side;
+  Rng rng(5);
+  for (int from = 0; from < views; ++from) {
+    VectorXd p = VectorXd::Zero(T.cols());
+    for (Index i = 0; i < n; ++i) p(from * n + i) = double(rng.uniform() < 0.5);
+    const VectorXd truth = T * p, got = H.apply(p);
+    for (int to = 0; to < views; ++to)
+      EXPECT_LT((got.segment(to * n, n) - truth.segment(to * n, n)).norm() / truth.segment(to * n, n).norm(), 0.05)
+          << "projector " << from << ", camera " << to;
   }
 }
+
+TEST(SymmetricPhotography, RefusesRigsThatAreNotCoaxial) {
+  const MatrixXd T = planted_transport(8);
+  SimulatedRig plain(TransportOperator::dense(T), projector(8, 8), exact_camera(8, 8), noiseless());
+  try {
+    SymmetricPhotographyPlanner planner(plain);
+    FAIL() << "a non-coaxial rig was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("coaxial"), std::string::npos) << e.what();
+  }
+  // Coaxial views must pair up pixel for pixel.
+  EXPECT_THROW(SimulatedRig(TransportOperator::dense(MatrixXd::Identity(64, 64)), projector(8, 8),
+                            exact_camera(4, 16), noiseless(), true),
+               InputError);
 }
+
+TEST(SymmetricPhotography, ReportsARigThatIsNotSymmetric) {
+  const int side = 16, views = 4;
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, side, views);
+  SensorModel miscalibrated;
+  miscalibrated.view_gain_mismatch = 0.25;
+  SimulatedRig bad(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.2), miscalibrated, true);
+  SymmetricPhotographyPlanner planner(bad);
+  try {
+    acquire(planner, bad, nullptr);
+    FAIL() << "a 25% gain mismatch went unnoticed";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("not symmetric"), std::string::npos) << e.what();
+  }
+  // The same rig calibrated: the two totals agree to noise.
+  SimulatedRig good(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.2), SensorModel{}, true);
+  SymmetricPhotographyPlanner ok(good);
+  acquire(ok, good, nullptr);
+  for (double m : ok.symmetric_stats().symmetry_mismatch) EXPECT_LT(m, 0.02);
+}
+
+/// A coaxial rig that fails after a number of frames (a crash mid-run).
+class CrashingRig final : public Device {
+ public:
+  CrashingRig(SimulatedRig& rig, std::uint64_t budget) : rig_(rig), budget_(budget) {}
+  const ProjectorDescription& projector() const override { return rig_.projector(); }
+  const CameraDescription& camera() const override { return rig_.camera(); }
+  std::uint64_t frames_captured() const override { return rig_.frames_captured(); }
+  bool coaxial() const override { return true; }
+  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
+    if (rig_.frames_captured() + patterns.size() > budget_) throw DeviceError("simulated crash");
+    return rig_.capture(patterns);
+  }
+
+ private:
+  SimulatedRig& rig_;
+  std::uint64_t budget_;
+};
+
+TEST(SymmetricPhotography, ResumesFromTheJournalWithoutCapturingTwice) {
+  test::TempDir dir;
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, 16);
+  SimulatedRig whole_rig(as_operator(s), projector(16, 16), hdr_camera(16), SensorModel{}, true);
+  SymmetricPhotographyPlanner whole(whole_rig);
+  const AcquireReport all = acquire(whole, whole_rig, nullptr);
+  SimulatedRig rig1(as_operator(s), projector(16, 16), hdr_camera(16), SensorModel{}, true);
+  CrashingRig crashing(rig1, all.patterns / 2);
+  {
+    const Journal journal(dir.file("journal"), false, "corner 16");
+    SymmetricPhotographyPlanner first(crashing);
+    EXPECT_THROW(acquire(first, crashing, &journal), DeviceError);
+  }
+  const Journal journal(dir.file("journal"), true, "corner 16");
+  SimulatedRig rig2(as_operator(s), projector(16, 16), hdr_camera(16), SensorModel{}, true);
+  SymmetricPhotographyPlanner second(rig2);
+  const AcquireReport r = acquire(second, rig2, &journal);
+  EXPECT_EQ(r.patterns, all.patterns);
+  EXPECT_EQ(r.replayed, std::size_t(rig1.frames_captured()));
+  EXPECT_EQ(rig2.frames_captured(), r.captured);
+  // The resumed run's transport is as good as the uninterrupted one's (the frames after the
+  // crash carry other noise).
+  const MatrixXd T = s->dense();
+  EXPECT_LT(relight_error(whole.hmatrix(), T), 0.015);
+  EXPECT_LT(relight_error(second.hmatrix(), T), 0.015);
+}
+
+TEST(FolderDevice, ExchangesOneFilePerViewOfAMultiViewRig) {
+  test::TempDir dir;
+  const ProjectorDescription p = projector(8, 4, 2);
+  CameraDescription c = hdr_camera(8, 2);
+  c.height = 4;
+  // The rig's software has already dropped frame 0 for both cameras.
+  for (int v = 0; v < 2; ++v) {
+    Image img(8, 4, 1);
+    for (std::size_t k = 0; k < img.pixels.size(); ++k) img.pixels[k] = float((v + 1) * 1000 + k) / 65535.0f;
+    std::filesystem::create_directories(dir.path() / "frames");
+    write_png((dir.path() / "frames" / ("frame-000000-v" + std::to_string(v) + ".png")).string(), img, PngOptions{16, false});
+  }
+  FolderDevice device(dir.path(), p, c, 2.0, "", true);
+  EXPECT_TRUE(device.coaxial());
+  VectorXd pattern = VectorXd::Zero(p.pixels());
+  pattern.tail(32).setOnes();  // projector 1 white, projector 0 black
+  const std::vector<Frame> frames = device.capture({pattern});
+  ASSERT_EQ(frames.size(), 1u);
+  ASSERT_EQ(frames[0].dn.size(), 64);
+  EXPECT_NEAR(frames[0].dn(0), 1000, 0.5);
+  EXPECT_NEAR(frames[0].dn(32 + 5), 2005, 0.5);
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "patterns" / "pattern-000000-v0.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "patterns" / "pattern-000000-v1.png"));
+  int depth = 0;
+  const Image shown = read_png((dir.path() / "patterns" / "pattern-000000-v1.png").string(), &depth);
+  EXPECT_FLOAT_EQ(shown.pixels[0], 1.0f);
+  // A frame with one view missing times out with a clear error.
+  EXPECT_THROW(device.capture({pattern}), DeviceError);
+}
+
+}  // namespace
+}  // namespace aptk::acquisition

@@ -14,8 +14,10 @@
 //     total is below the noise is zero. A block that fails is replaced by its
 //     children; one whose children are single pixels is stored densely.
 //  4. Accepted blocks are subtracted from every later image, which isolates the
-//     unresolved ones: quadrants whose unresolved neighbourhoods do not meet are lit
-//     in the same pattern (a greedy colouring of that conflict graph).
+//     unresolved ones: quadrants whose unresolved neighbourhoods do not meet, or meet
+//     only through negligible couplings, are lit in the same pattern (a greedy
+//     colouring of that conflict graph). A negligible coupling's rank-1 prediction is
+//     subtracted too; what it gets wrong is below crosstalk x eps of the signal read.
 //  5. Until no block is unresolved (or max_level).
 // The two estimates of each off-diagonal block's total come from different images:
 // their mismatch measures how symmetric the rig really is, and a median mismatch
@@ -44,6 +46,10 @@ struct SymmetricPhotographyOptions {
   double noise_sigmas = 3;           ///< Allowance for noise, in standard deviations of the residual's norm.
   double symmetry_tolerance = 0.05;  ///< Median relative mismatch of the two totals tolerated (0: no check).
   int max_level = -1;                ///< Deepest level (-1: down to pixels); blocks left there stay rank 1.
+  /// Unresolved couplings count as negligible for scheduling when their (subtracted) rank-1
+  /// prediction at a reading is below crosstalk x eps of that reading's own signal, or below
+  /// its noise: such nodes share patterns. 0: only known or zero couplings isolate nodes.
+  double crosstalk = 0.1;
 
   void validate() const;
 };
@@ -95,6 +101,8 @@ class SymmetricPhotographyPlanner final : public Planner {
   Eigen::VectorXd known_response(const Eigen::VectorXd& x) const;
   const Reading& reading(int lit, int read) const;
   double variance(double radiance) const;
+  /// Column sums of the unresolved block (read, lit) over read's pixels, and its row sums over lit's.
+  std::pair<const Eigen::VectorXd*, const Eigen::VectorXd*> sums(int read, int lit) const;
 
   ProjectorDescription projector_;
   SymmetricPhotographyOptions options_;
@@ -106,6 +114,9 @@ class SymmetricPhotographyPlanner final : public Planner {
   std::vector<Leaf> leaves_;
   std::vector<std::vector<int>> lit_;          // quadtree nodes lit by each pattern of the batch
   std::map<int, std::vector<int>> reads_;      // lit node -> nodes whose pixels are read
+  std::map<std::pair<int, int>, std::size_t> candidate_at_;  // (r, c), r <= c -> index in candidates_
+  std::map<int, std::vector<int>> partners_;   // node -> nodes it shares an unresolved block with
+  std::vector<std::map<int, int>> lit_parent_; // per pattern: parent node -> its part lit
   std::map<std::pair<int, int>, Reading> readings_;
   PlannerStats stats_;
   SymmetricPhotographyStats sym_;
