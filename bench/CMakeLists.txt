@@ -11,6 +11,7 @@ aptk_bench(bench_brdf bench_brdf.cpp)
 aptk_bench(bench_hmatrix bench_hmatrix.cpp)
 aptk_bench(bench_shade_tree bench_shade_tree.cpp)
 aptk_bench(bench_acquisition bench_acquisition.cpp)
+aptk_bench(bench_symmetric bench_symmetric.cpp)
 
 add_executable(aptk_peer_runner peers/peer_runner.cpp)
 target_link_libraries(aptk_peer_runner PRIVATE aptk::algorithms CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -113,7 +113,8 @@ void run_acquire(AcquireArgs& a) {
   const std::string run = concat("symmetric device ", run_id, " views ", a.projector.views, " camera ", a.camera.bit_depth,
                                  "/", a.camera.sensitivity, "/", a.camera.exposure, " black ", a.projector.black_level,
                                  " eps ", a.planner.eps, " sigmas ", a.planner.noise_sigmas, " max level ",
-                                 a.planner.max_level, " gains ", a.sensor.view_gain_mismatch, "/",
+                                 a.planner.max_level, " crosstalk ", a.planner.crosstalk, " flood ",
+                                 a.planner.flood_share, " rank ", a.planner.max_rank, " gains ", a.sensor.view_gain_mismatch, "/",
                                  a.sensor.pixel_gain_mismatch, " seed ", a.sensor.seed);
   if (!a.journal.empty()) journal.emplace(a.journal, a.resume, run);
   else if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
@@ -142,6 +143,7 @@ void run_acquire(AcquireArgs& a) {
     f.set_attribute("/", "accepted_per_level", ints(y.accepted_per_level));
     f.set_attribute("/", "zero_per_level", ints(y.zero_per_level));
     f.set_attribute("/", "dense_per_level", ints(y.dense_per_level));
+    f.set_attribute("/", "low_rank_per_level", ints(y.low_rank_per_level));
     f.set_attribute("/", "nodes_in_parallel", ints(y.nodes_in_parallel));
     f.set_attribute("/", "symmetry_mismatch", y.symmetry_mismatch);
   }
@@ -215,6 +217,11 @@ void add_symmetric_commands(CLI::App& app) {
                 "Median mismatch of a block's two totals tolerated (0: no check)")->capture_default_str();
   d->add_option("--crosstalk", a->planner.crosstalk,
                 "Unresolved couplings below this fraction of a reading's signal do not stop nodes sharing a pattern")
+      ->capture_default_str();
+  d->add_option("--flood-share", a->planner.flood_share,
+                "Misfit also allowed relative to the flood light a block's pixels receive (0: own sums only)")
+      ->capture_default_str();
+  d->add_option("--max-rank", a->planner.max_rank, "1: rank-1 leaves (published); 2..4: the low-rank variant")
       ->capture_default_str();
   d->add_option("--max-level", a->planner.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");

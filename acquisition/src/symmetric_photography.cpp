@@ -6,6 +6,8 @@
 #include <set>
 #include <tuple>
 
+#include <Eigen/SVD>
+
 #include "aptk/core/error.h"
 #include "pixel_hierarchy.h"
 
@@ -22,6 +24,9 @@ void SymmetricPhotographyOptions::validate() const {
   if (!(symmetry_tolerance >= 0 && symmetry_tolerance < 1))
     throw InputError(concat("symmetric photography: symmetry_tolerance = ", symmetry_tolerance, ", expected [0, 1)"));
   if (max_level < -1) throw InputError(concat("symmetric photography: max_level = ", max_level, ", must be >= -1"));
+  if (!(flood_share >= 0)) throw InputError(concat("symmetric photography: flood_share = ", flood_share, ", must be >= 0"));
+  if (max_rank < 1 || max_rank > 4)
+    throw InputError(concat("symmetric photography: max_rank = ", max_rank, ", expected 1..4"));
   if (!(crosstalk >= 0 && crosstalk <= 1))
     throw InputError(concat("symmetric photography: crosstalk = ", crosstalk, ", expected [0, 1]"));
 }
@@ -185,15 +190,15 @@ VectorXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
   auto lit = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)) > 0; };
   VectorXd y = VectorXd::Zero(x.size());
   for (const Leaf& l : leaves_) {
-    if (!l.dense && l.u.size() == 0) continue;  // zero block
+    if (!l.dense && l.U.cols() == 0) continue;  // zero block
     const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
     if (lit(l.c)) {
       if (l.dense) y.segment(r0, m).noalias() += l.M * x.segment(c0, n);
-      else y.segment(r0, m) += l.u * l.v.dot(x.segment(c0, n));
+      else y.segment(r0, m).noalias() += l.U * (l.V.transpose() * x.segment(c0, n));
     }
     if (l.r != l.c && lit(l.r)) {
       if (l.dense) y.segment(c0, n).noalias() += l.M.transpose() * x.segment(r0, m);
-      else y.segment(c0, n) += l.v * l.u.dot(x.segment(r0, m));
+      else y.segment(c0, n).noalias() += l.V * (l.U.transpose() * x.segment(r0, m));
     }
   }
   return y;
@@ -237,12 +242,14 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     Candidate root{h_->root(), h_->root(), (full - black_) / scale, {}, {}, {}};
     root.col_var = full.unaryExpr([&](double v) { return variance(v) / 2; });
     root.row = root.col;
+    flood_ = root.col;
     root.row_var = root.col_var;
     candidates_ = {std::move(root)};
     stats_.patterns_per_level.push_back(4);
     stats_.blocks_per_level.push_back(1);
     sym_.nodes_in_parallel.push_back(1);
-    for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level}) v->push_back(0);
+    for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level})
+      v->push_back(0);
     sym_.symmetry_mismatch.push_back(-1);
     lit_.clear();
     phase_ = 1;
@@ -280,10 +287,24 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
         }
     }
   }
-  for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level}) v->push_back(0);
+  for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level})
+    v->push_back(0);
+  // Low-rank models waiting for this level: a model that predicts its grandchildren's sums
+  // becomes the leaf, and its children (this level's candidates) are not evaluated.
+  std::set<std::pair<int, int>> absorbed;
+  for (const Pending& p : pending_) {
+    Fit fit;
+    for (const auto& key : p.children) add_fit(p.r, p.c, p.U, p.V, key.first, key.second, fit);
+    if (!fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) continue;
+    leaves_.push_back({p.r, p.c, false, p.U, p.V, {}});
+    ++sym_.low_rank_per_level.back();
+    absorbed.insert(p.children.begin(), p.children.end());
+  }
+  pending_.clear();
   std::vector<Candidate> next;
   std::vector<double> mismatch;
-  for (const Candidate& c : candidates_) evaluate(c, next, mismatch);
+  for (const Candidate& c : candidates_)
+    if (!absorbed.count({c.r, c.c})) evaluate(c, next, mismatch);
   candidates_ = std::move(next);
   readings_.clear();
   lit_.clear();
@@ -294,9 +315,10 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     median = mismatch[mismatch.size() / 2];
   }
   sym_.symmetry_mismatch.push_back(median);
-  if (options_.symmetry_tolerance > 0 && mismatch.size() >= 8 && median > options_.symmetry_tolerance)
-    throw InputError(concat("symmetric photography: the rig is not symmetric: at level ", stats_.level,
-                            " the column and row sums of ", mismatch.size(), " blocks give totals that differ by ",
+  if (options_.symmetry_tolerance > 0 && !mismatch.empty() && median > options_.symmetry_tolerance)
+    throw InputError(concat("symmetric photography: the rig is not symmetric: the column and row sums of ",
+                            mismatch.size(), " blocks between the ", projector_.views > 1 ? "views" : "quadrants",
+                            " give totals that differ by ",
                             100 * median, "% (median; tolerance ", 100 * options_.symmetry_tolerance,
                             "%); calibrate each camera's gain to its projector's"));
   if (candidates_.empty()) phase_ = 2;
@@ -308,7 +330,7 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   const Index r0 = h_->begin(cand.r), c0 = h_->begin(cand.c);
   const double s = 0.5 * (cand.col.sum() + cand.row.sum());
   // The children's measured sums against the rank-1 model's predictions.
-  double residual = 0, signal = 0, noise = 0;
+  double residual = 0, signal = 0, noise = 0, flood = 0;
   Index entries = 0;
   bool pixels = true;
   for (int q : kr) pixels &= h_->pixel(q);
@@ -327,16 +349,18 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
       residual += (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() + (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
       signal += t.col.squaredNorm() + t.row.squaredNorm();
+      flood += flood_.segment(h_->begin(kr[a]), ma).squaredNorm() * double(nb) +
+               flood_.segment(h_->begin(kc[b]), nb).squaredNorm() * double(ma);
       noise += t.col_var.sum() + t.row_var.sum() + fb * fb * cand.col_var.segment(ra, ma).sum() +
                fa * fa * cand.row_var.segment(cb, nb).sum();
       entries += ma + nb;
     }
   const std::size_t level = std::size_t(stats_.level);
-  const double threshold = options_.eps * options_.eps * signal +
-                           noise * (1 + options_.noise_sigmas * std::sqrt(2.0 / double(std::max<Index>(entries, 1))));
   const bool forced = options_.max_level >= 0 && stats_.level >= options_.max_level;
-  if (residual <= threshold || forced) {
-    leaves_.push_back({cand.r, cand.c, false, cand.col, cand.row / s, {}});
+  if (Fit{residual, signal, noise, flood / double(flood_.size()), entries}.passes(options_.eps, options_.noise_sigmas,
+                                                                                options_.flood_share) ||
+      forced) {
+    leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
     ++sym_.accepted_per_level[level];
     return;
   }
@@ -352,11 +376,64 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
     ++sym_.dense_per_level[level];
     return;
   }
+  // The low-rank variant: the model the children's sums determine, tested at the next level.
+  Pending pending{cand.r, cand.c, {}, {}, {}};
+  if (options_.max_rank > 1 && cand.r != cand.c) {
+    MatrixXd Y(h_->size(cand.r), Index(kc.size())), Z(h_->size(cand.c), Index(kr.size())),
+        W(Index(kr.size()), Index(kc.size()));
+    for (std::size_t a = 0; a < kr.size(); ++a)
+      for (std::size_t b = 0; b < kc.size(); ++b) {
+        const Sums& t = sums[a * kc.size() + b];
+        Y.col(Index(b)).segment(h_->begin(kr[a]) - r0, t.col.size()) = t.col;
+        Z.col(Index(a)).segment(h_->begin(kc[b]) - c0, t.row.size()) = t.row;
+        W(Index(a), Index(b)) = 0.5 * (t.col.sum() + t.row.sum());
+      }
+    const Eigen::JacobiSVD<MatrixXd> svd(W, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const VectorXd& sv = svd.singularValues();
+    Index k = 0;  // W^+ truncated where W is ill-conditioned: noise there would be amplified
+    while (k < std::min<Index>(sv.size(), options_.max_rank) && sv(k) > 1e-3 * sv(0)) ++k;
+    pending.U = Y * svd.matrixV().leftCols(k) * sv.head(k).cwiseInverse().asDiagonal();
+    pending.V = Z * svd.matrixU().leftCols(k);
+  }
+  const std::size_t before = next.size();
   for (std::size_t a = 0; a < kr.size(); ++a)
     for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
       Sums& t = sums[a * kc.size() + b];
       add_child(kr[a], kc[b], std::move(t.col), std::move(t.col_var), std::move(t.row), std::move(t.row_var), next,
                 mismatch);
+    }
+  // Only when every child is a candidate (none a leaf already), so the model can replace them.
+  if (pending.U.cols() > 1 && next.size() - before == kr.size() * kc.size()) {
+    for (std::size_t i = before; i < next.size(); ++i) pending.children.emplace_back(next[i].r, next[i].c);
+    pending_.push_back(std::move(pending));
+  }
+}
+
+bool SymmetricPhotographyPlanner::Fit::passes(double eps, double sigmas, double flood_share) const {
+  // Misfit within eps of the signal (and of its share of the flood), beyond the noise's expected
+  // part (chi-square with `entries` degrees of freedom: mean noise, deviation noise sqrt(2 / entries)).
+  return residual <= eps * eps * (signal + flood_share * flood) +
+                         noise * (1 + sigmas * std::sqrt(2.0 / double(std::max<Index>(entries, 1))));
+}
+
+void SymmetricPhotographyPlanner::add_fit(int r, int c, const MatrixXd& U, const MatrixXd& V, int r2, int c2,
+                                          Fit& fit) const {
+  const auto kr = h_->parts(r2), kc = h_->parts(c2);
+  for (int a : kr)
+    for (int b : kc) {
+      const Index ra = h_->begin(a), ma = h_->size(a), cb = h_->begin(b), nb = h_->size(b);
+      const Reading& lc = reading(b, r2);
+      const Reading& lr = reading(a, c2);
+      const auto col = lc.value.segment(ra - h_->begin(r2), ma), row = lr.value.segment(cb - h_->begin(c2), nb);
+      const auto Ua = U.middleRows(ra - h_->begin(r), ma), Vb = V.middleRows(cb - h_->begin(c), nb);
+      fit.residual += (col - Ua * Vb.colwise().sum().transpose()).squaredNorm() +
+                      (row - Vb * Ua.colwise().sum().transpose()).squaredNorm();
+      fit.signal += col.squaredNorm() + row.squaredNorm();
+      fit.flood += (flood_.segment(ra, ma).squaredNorm() * double(nb) + flood_.segment(cb, nb).squaredNorm() * double(ma)) /
+                   double(flood_.size());
+      // The model's own noise is about that of the sums it came from: count the measured noise twice.
+      fit.noise += 2 * (lc.var.segment(ra - h_->begin(r2), ma).sum() + lr.var.segment(cb - h_->begin(c2), nb).sum());
+      fit.entries += ma + nb;
     }
 }
 
@@ -369,15 +446,17 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
   }
   const std::size_t level = std::size_t(stats_.level);
   const double sc = col.sum(), sr = row.sum(), sigma = std::sqrt(std::max(col_var.sum(), row_var.sum()));
-  // Totals far above the noise (100 sigma: noise moves them by 1%) measure the asymmetry itself.
-  if (r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back(std::fabs(sc - sr) / (0.5 * (sc + sr)));
+  // The root's children (quadrants, or the views of a multi-view rig) come from images with
+  // nothing subtracted: where their totals are far above the noise (100 sigma moves them by 1%),
+  // the two totals' mismatch measures the calibration itself.
+  if (level == 1 && r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back(std::fabs(sc - sr) / (0.5 * (sc + sr)));
   if (h_->pixel(r) && h_->pixel(c)) {
     leaves_.push_back({r, c, true, {}, {}, MatrixXd::Constant(1, 1, 0.5 * (col(0) + row(0)))});
     ++sym_.dense_per_level[level];
     return;
   }
   if (0.5 * (sc + sr) <= options_.noise_sigmas * sigma) {
-    leaves_.push_back({r, c, false, {}, {}, {}});
+    leaves_.push_back({r, c, false, MatrixXd(h_->size(r), 0), MatrixXd(h_->size(c), 0), {}});
     ++sym_.zero_per_level[level];
     return;
   }
@@ -395,10 +474,8 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
       b.dense = transpose ? MatrixXd(l.M.transpose()) : l.M;
     } else {
       b.low_rank = true;
-      const VectorXd& u = transpose ? l.v : l.u;
-      const VectorXd& v = transpose ? l.u : l.v;
-      b.lr.U = u.size() ? MatrixXd(u) : MatrixXd(h_->size(transpose ? c : r), 0);
-      b.lr.V = v.size() ? MatrixXd(v) : MatrixXd(h_->size(transpose ? r : c), 0);
+      b.lr.U = transpose ? l.V : l.U;
+      b.lr.V = transpose ? l.U : l.V;
     }
     blocks.push_back(std::move(b));
   };
@@ -410,7 +487,8 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
   // Blocks still unresolved (a run not yet done) enter with their rank-1 models.
   for (const Candidate& c : candidates_) {
     const double s = 0.5 * (c.col.sum() + c.row.sum());
-    both(s > 0 ? Leaf{c.r, c.c, false, c.col, c.row / s, {}} : Leaf{c.r, c.c, false, {}, {}, {}});
+    both(s > 0 ? Leaf{c.r, c.c, false, MatrixXd(c.col), MatrixXd(c.row / s), {}}
+               : Leaf{c.r, c.c, false, MatrixXd(c.col.size(), 0), MatrixXd(c.row.size(), 0), {}});
   }
   H.set_leaves(std::move(blocks));
   H.options.eps = options_.eps;

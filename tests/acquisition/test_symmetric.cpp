@@ -125,6 +125,38 @@ CameraDescription hdr_camera(int side, int views = 1, double exposure = 1) {
   return c;
 }
 
+TEST(SymmetricPhotography, LowRankVariantStopsRankTwoBlocksWithoutDescending) {
+  // Off-diagonal quadrant blocks of rank 2: rank-1 leaves must descend; the low-rank variant
+  // keeps each as one rank-2 leaf, validated by its grandchildren's sums.
+  const int side = 16;
+  const Index n = Index(side) * side;
+  MatrixXd T = planted_transport(side);
+  Rng rng(9);
+  VectorXd x(n), y(n);
+  for (Index i = 0; i < n; ++i) {
+    x(i) = rng.uniform(0.0, 1.0) * ((i % side) < side / 2 ? 1 : 0);  // left half
+    y(i) = rng.uniform(0.0, 1.0) * ((i % side) >= side / 2 ? 1 : 0);  // right half
+  }
+  const MatrixXd extra = 0.003 * (x * y.transpose() + y * x.transpose());
+  T += extra;  // rank 2 between the halves, symmetric
+  SimulatedRig rig(TransportOperator::dense(T), projector(side, side), exact_camera(side, side), noiseless(), true);
+  SymmetricPhotographyOptions rank1, rankk;
+  rank1.eps = rankk.eps = 1e-4;
+  rankk.max_rank = 4;
+  SymmetricPhotographyPlanner p1(rig, rank1);
+  acquire(p1, rig, nullptr);
+  SymmetricPhotographyPlanner pk(rig, rankk);
+  acquire(pk, rig, nullptr);
+  const HMatrix H1 = p1.hmatrix(), Hk = pk.hmatrix();
+  EXPECT_LT(H1.error_against(T).relative_frobenius, 1e-5);
+  EXPECT_LT(Hk.error_against(T).relative_frobenius, 1e-5);
+  std::size_t accepted = 0;
+  for (std::size_t v : pk.symmetric_stats().low_rank_per_level) accepted += v;
+  EXPECT_GE(accepted, 2u);
+  EXPECT_GE(Hk.stats().max_rank, 2);
+  EXPECT_LT(Hk.stats().low_rank_blocks + Hk.stats().dense_blocks, H1.stats().low_rank_blocks + H1.stats().dense_blocks);
+}
+
 TEST(SymmetricScenes, AreSymmetricNonNegativeAndDense) {
   for (auto kind : {datasets::SymmetricSceneKind::Corner, datasets::SymmetricSceneKind::Subsurface}) {
     const auto s = scene(kind, 16, 4);

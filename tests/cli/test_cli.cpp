@@ -719,6 +719,44 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
 }
 
 
+TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
+  int rc = 0;
+  std::string out = aptk("dataset symmetric --kind corner --size 16x16 --views 2 -q -o " + file("corner.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire symmetric --device sim:" + file("corner.h5") + " --json -q -o " + file("T.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["fraction_of_brute_force"].get<double>(), 0.6);
+  EXPECT_LT(j["relight_error_vs_truth"].get<double>(), 0.05);
+  EXPECT_EQ(j["views"].get<int>(), 2);
+  for (const char* p : {"T-blocks.png", "T-primal.png", "T-dual.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  // The H-matrix transport relights from either projector, seen by either camera, and gives dual images.
+  out = aptk("relight " + file("T.h5") + " --pattern " + file("T-primal.png") + " -q -o " + file("bad.pfm"), &rc);
+  EXPECT_EQ(rc, 2);  // the picture is enlarged: not the projector's size
+  Image pattern(16, 16, 1);
+  for (std::size_t i = 0; i < pattern.pixels.size(); ++i) pattern.pixels[i] = float(i % 3 == 0);
+  write_png(file("p.png"), pattern, PngOptions{16, false});
+  out = aptk("relight " + file("T.h5") + " --pattern " + file("p.png") + " --projector-view 1 --camera-view 0 -q -o " +
+                 file("r.pfm"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(read_image(file("r.pfm")).width, 16);
+  out = aptk("dual " + file("T.h5") + " --camera-view 1 -q -o " + file("d.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("hmatrix info " + file("T.h5") + " --picture " + file("info.png") + " -q", &rc);
+  EXPECT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::exists(file("info.png")));
+  expect_one_line_errors({
+           {"acquire symmetric --device dir:" + file("rig"), "needs --size WxH"},
+           {"acquire symmetric --device sim:" + file("corner.h5") + " --eps 2", "eps = 2"},
+           {"acquire symmetric --device sim:" + file("corner.h5") + " --view-gain-mismatch 0.3", "not symmetric"},
+           {"relight " + file("T.h5") + " --pattern " + file("p.png") + " --projector-view 2", "views 0..1"},
+           {"relight " + file("corner.h5") + " --pattern " + file("p.png"), "is a symmetric scene"},
+           {"dataset symmetric --views 12", "views = 12"},
+           {"dataset symmetric --kind box", "expected corner or subsurface"},
+      }, 0);
+}
+
 TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
   int rc = 0;
   std::string out = aptk("patterns gray --projector 40x30 -q -o " + file("gray"), &rc);

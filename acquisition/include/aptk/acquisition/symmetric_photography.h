@@ -20,8 +20,9 @@
 //     subtracted too; what it gets wrong is below crosstalk x eps of the signal read.
 //  5. Until no block is unresolved (or max_level).
 // The two estimates of each off-diagonal block's total come from different images:
-// their mismatch measures how symmetric the rig really is, and a median mismatch
-// beyond symmetry_tolerance stops the run with an error naming it.
+// between the root's children (quadrants, or views), measured before anything is
+// subtracted, their mismatch measures how symmetric the rig really is, and a median
+// mismatch beyond symmetry_tolerance stops the run with an error naming it.
 //
 // The noise model is fitted as in dual photography: two black and two full frames.
 // The result is an H-matrix over the rig's pixel quadtree (rank-1 leaves, dense
@@ -43,6 +44,13 @@ struct PixelHierarchy;
 
 struct SymmetricPhotographyOptions {
   double eps = 0.01;                 ///< Relative error a block's rank-1 model may make on its children's sums.
+  /// Beyond the paper: a block's misfit is also allowed eps^2 x flood_share of the light its
+  /// pixels receive under the flood, split by the share of the other side's pixels
+  /// (sum over children of |flood[R_a]|^2 |C_b| / n + |flood[C_b]|^2 |R_a| / n): weak couplings
+  /// then need not be exact relative to themselves, only to the light they add to. The errors
+  /// of all blocks sum to about eps^2 (signal + 2 flood_share |flood|^2). 0: each block against
+  /// its own sums only.
+  double flood_share = 1.0;
   double noise_sigmas = 3;           ///< Allowance for noise, in standard deviations of the residual's norm.
   double symmetry_tolerance = 0.05;  ///< Median relative mismatch of the two totals tolerated (0: no check).
   int max_level = -1;                ///< Deepest level (-1: down to pixels); blocks left there stay rank 1.
@@ -50,6 +58,13 @@ struct SymmetricPhotographyOptions {
   /// prediction at a reading is below crosstalk x eps of that reading's own signal, or below
   /// its noise: such nodes share patterns. 0: only known or zero couplings isolate nodes.
   double crosstalk = 0.1;
+  /// 1: rank-1 leaves, as published. 2..4: the low-rank variant (beyond the paper): an
+  /// off-diagonal block that fails the rank-1 test gets the rank <= max_rank model that its
+  /// children's sums determine (generalized Nystrom: Y (Psi^T Y)^+ Z^T with Y = M 1_{C_b}
+  /// and Z = M^T 1_{R_a}, of which c r^T / s is the rank-1 case); if that model predicts its
+  /// grandchildren's sums, measured at the next level anyway, it becomes the leaf and its
+  /// children stop descending.
+  int max_rank = 1;
 
   void validate() const;
 };
@@ -58,8 +73,10 @@ struct SymmetricPhotographyStats {
   std::vector<std::size_t> accepted_per_level;  ///< Rank-1 leaves accepted at each level.
   std::vector<std::size_t> zero_per_level;      ///< Blocks found below the noise.
   std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
+  std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
   std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
-  std::vector<double> symmetry_mismatch;        ///< Median relative mismatch of the two totals, per level (-1: none).
+  std::vector<double> symmetry_mismatch;        ///< Median relative mismatch of the two totals, per level (-1: none;
+                                                ///< measured between the root's children only).
 };
 
 class SymmetricPhotographyPlanner final : public Planner {
@@ -87,9 +104,22 @@ class SymmetricPhotographyPlanner final : public Planner {
   struct Leaf {  // an accepted block (r <= c); (c, r) is its transpose
     int r, c;
     bool dense;
-    Eigen::VectorXd u, v;  // rank 1: M = u v^T
-    Eigen::MatrixXd M;
+    Eigen::MatrixXd U, V;  // low rank: M = U V^T (no columns: a zero block)
+    Eigen::MatrixXd M;     // dense
   };
+  struct Pending {  // a block whose rank-k model awaits its grandchildren's sums
+    int r, c;
+    Eigen::MatrixXd U, V;
+    std::vector<std::pair<int, int>> children;  // its children, candidates of the level being measured
+  };
+  struct Fit {
+    double residual = 0, signal = 0, noise = 0, flood = 0;
+    Eigen::Index entries = 0;
+    bool passes(double eps, double sigmas, double flood_share) const;
+  };
+  /// Adds the misfit of the model U V^T of block (r, c) on the measured sums of the parts
+  /// of its sub-block (r2, c2) (a candidate of this level).
+  void add_fit(int r, int c, const Eigen::MatrixXd& U, const Eigen::MatrixXd& V, int r2, int c2, Fit& fit) const;
   struct Reading {
     Eigen::VectorXd value, var;
   };
@@ -109,9 +139,11 @@ class SymmetricPhotographyPlanner final : public Planner {
   std::unique_ptr<internal::PixelHierarchy> h_;
   int phase_ = 0;  // 0: calibration frames next, 1: levels, 2: done
   Eigen::VectorXd black_;
+  Eigen::VectorXd flood_;  // the floodlit image (tree order), the scale of the flood_share allowance
   double noise_a_ = 0, noise_b_ = 0;
   std::vector<Candidate> candidates_;
   std::vector<Leaf> leaves_;
+  std::vector<Pending> pending_;
   std::vector<std::vector<int>> lit_;          // quadtree nodes lit by each pattern of the batch
   std::map<int, std::vector<int>> reads_;      // lit node -> nodes whose pixels are read
   std::map<std::pair<int, int>, std::size_t> candidate_at_;  // (r, c), r <= c -> index in candidates_
