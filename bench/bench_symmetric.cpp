@@ -64,25 +64,6 @@ ProjectorDescription projector_for(const CameraDescription& c) {
   return p;
 }
 
-/// (relighting error, Frobenius error) of y = A(x) against the scene.
-template <typename Apply>
-std::pair<double, double> errors(const Apply& A, const datasets::SymmetricScene& s) {
-  const Index n = s.pixels();
-  Rng rng(11);
-  MatrixXd P(n, 6), G(n, 8);
-  for (Index i = 0; i < n; ++i) {
-    P(i, 0) = 1;
-    for (Index k = 1; k < 6; ++k) P(i, k) = double(rng.uniform() < 0.5);
-    for (Index k = 0; k < 8; ++k) G(i, k) = rng.normal();
-  }
-  const MatrixXd TP = s.apply(P), TG = s.apply(G);
-  double relight = 0;
-  for (Index k = 0; k < 6; ++k) relight = std::max(relight, (A(VectorXd(P.col(k))) - TP.col(k)).norm() / TP.col(k).norm());
-  MatrixXd AG(n, 8);
-  for (Index k = 0; k < 8; ++k) AG.col(k) = A(VectorXd(G.col(k)));
-  return {relight, (AG - TG).norm() / TG.norm()};
-}
-
 const char* kind_name(int kind) { return kind == 0 ? "corner" : "subsurface"; }
 
 void BM_SymmetricPhotography(benchmark::State& state) {
@@ -94,9 +75,8 @@ void BM_SymmetricPhotography(benchmark::State& state) {
   SymmetricPhotographyOptions o;
   o.eps = eps;
   std::size_t patterns = 0;
-  std::pair<double, double> err;
+  datasets::SymmetricScene::Errors err;
   HMatrixStats hs;
-  Stopwatch clock;
   for (auto _ : state) {
     SimulatedRig rig(as_operator(scene), p, c, SensorModel{}, true);
     SymmetricPhotographyPlanner planner(rig, o);
@@ -104,7 +84,7 @@ void BM_SymmetricPhotography(benchmark::State& state) {
     const HMatrix H = planner.hmatrix();
     patterns = planner.stats().patterns;
     hs = H.stats();
-    err = errors([&](const VectorXd& x) { return H.apply(x); }, *scene);
+    err = scene->compare([&](const MatrixXd& X) { return H.apply(X); });
   }
   const double n = double(p.pixels());
   if (views == 1) measured()[std::string(kind_name(kind)) + " eps " + std::to_string(int(eps * 100)) + "%"][n] = double(patterns);
@@ -113,8 +93,8 @@ void BM_SymmetricPhotography(benchmark::State& state) {
   state.counters["patterns"] = double(patterns);
   state.counters["brute_force"] = n + 2;
   state.counters["fraction_pct"] = 100.0 * double(patterns) / (n + 2);
-  state.counters["relight_err"] = err.first;
-  state.counters["frobenius_err"] = err.second;
+  state.counters["relight_err"] = err.relighting;
+  state.counters["frobenius_err"] = err.frobenius;
   state.counters["storage_per_pixel"] = double(hs.storage) / n;
   state.counters["dense_blocks"] = double(hs.dense_blocks);
 }
@@ -125,14 +105,14 @@ void BM_DualPhotographyOnDenseScene(benchmark::State& state) {
   const CameraDescription c = camera_for(*scene);
   const ProjectorDescription p = projector_for(c);
   std::size_t patterns = 0;
-  std::pair<double, double> err;
+  datasets::SymmetricScene::Errors err;
   for (auto _ : state) {
     SimulatedRig rig(as_operator(scene), p, c, SensorModel{});
     DualPhotographyPlanner planner(p, c.pixels());
     acquire(planner, rig, nullptr);
     const Eigen::SparseMatrix<double> T = planner.transport();
     patterns = planner.stats().patterns;
-    err = errors([&](const VectorXd& x) { return VectorXd(T * x); }, *scene);
+    err = scene->compare([&](const MatrixXd& X) { return MatrixXd(T * X); });
   }
   const double n = double(p.pixels());
   measured()[std::string("dual photography, ") + kind_name(kind)][n] = double(patterns);
@@ -140,8 +120,8 @@ void BM_DualPhotographyOnDenseScene(benchmark::State& state) {
   state.counters["pixels"] = n;
   state.counters["patterns"] = double(patterns);
   state.counters["fraction_pct"] = 100.0 * double(patterns) / (n + 2);
-  state.counters["relight_err"] = err.first;
-  state.counters["frobenius_err"] = err.second;
+  state.counters["relight_err"] = err.relighting;
+  state.counters["frobenius_err"] = err.frobenius;
 }
 
 /// Relighting one pattern: the acquired H-matrix against the dense transport (built once).

@@ -61,23 +61,6 @@ struct AcquireArgs {
   }
 };
 
-/// Errors of H against the scene: the worst relative relighting error over the flood and
-/// random binary patterns, and the Frobenius error estimated with Gaussian probes.
-std::pair<double, double> errors_against(const HMatrix& H, const datasets::SymmetricScene& scene) {
-  const Index n = scene.pixels();
-  Rng rng(11);
-  MatrixXd P(n, 6), G(n, 8);
-  for (Index i = 0; i < n; ++i) {
-    P(i, 0) = 1;
-    for (Index k = 1; k < P.cols(); ++k) P(i, k) = double(rng.uniform() < 0.5);
-    for (Index k = 0; k < G.cols(); ++k) G(i, k) = rng.normal();
-  }
-  const MatrixXd TP = scene.apply(P), TG = scene.apply(G), HP = H.apply(P), HG = H.apply(G);
-  double relight = 0;
-  for (Index k = 0; k < P.cols(); ++k) relight = std::max(relight, (HP.col(k) - TP.col(k)).norm() / TP.col(k).norm());
-  return {relight, (HG - TG).norm() / TG.norm()};
-}
-
 void run_acquire(AcquireArgs& a) {
   check_writable_output(a.output);
   const DeviceSpec spec = parse_device(a.device);
@@ -132,8 +115,8 @@ void run_acquire(AcquireArgs& a) {
   const SymmetricPhotographyStats& y = planner.symmetric_stats();
   const HMatrixStats hs = t.H->stats();
   const std::size_t brute = std::size_t(a.projector.pixels()) + 2;
-  std::pair<double, double> err{-1, -1};
-  if (scene) err = errors_against(*t.H, *scene);
+  datasets::SymmetricScene::Errors err{-1, -1};
+  if (scene) err = scene->compare([&](const MatrixXd& X) { return t.H->apply(X); });
   auto ints = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
   nlohmann::json attributes = {{"planner", planner.name()}, {"patterns", std::int64_t(s.patterns)},
                                {"levels", std::int64_t(s.level)}, {"eps", a.planner.eps}};
@@ -169,8 +152,8 @@ void run_acquire(AcquireArgs& a) {
                       {"replayed", report.replayed}, {"frames_captured_by_device", device->frames_captured()},
                       {"symmetry_mismatch", y.symmetry_mismatch}, {"exposure", a.camera.exposure}, {"seconds", seconds}, {"pictures", pictures}};
   if (scene) {
-    j["relight_error_vs_truth"] = err.first;
-    j["frobenius_error_vs_truth"] = err.second;
+    j["relight_error_vs_truth"] = err.relighting;
+    j["frobenius_error_vs_truth"] = err.frobenius;
   }
   if (a.common.json) {
     print_json(j);
@@ -180,7 +163,7 @@ void run_acquire(AcquireArgs& a) {
             << 100.0 * double(s.patterns) / double(brute) << "% of brute force; " << report.captured << " captured, "
             << report.replayed << " replayed), " << s.level << " levels, " << hs.low_rank_blocks << " low-rank and "
             << hs.dense_blocks << " dense blocks";
-  if (scene) std::cout << "; error against the scene: relighting " << err.first << ", Frobenius " << err.second;
+  if (scene) std::cout << "; error against the scene: relighting " << err.relighting << ", Frobenius " << err.frobenius;
   std::cout << "\nwrote " << a.output << "\n";
   for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
 }

@@ -17,49 +17,80 @@ struct Rect {
 
 class Builder {
  public:
-  Builder(int width, int height) : width_(width), height_(height) {}
+  Builder(int width, int height, Index leaf_pixels) : width_(width), height_(height), leaf_pixels_(leaf_pixels) {}
 
-  /// A quadtree node for the rectangle (and its binary-tree node); returns its quadtree id.
-  int quad(const Rect& r, int level, int tree_level) {
-    const int q = int(h.children.size());
+  int new_quad(int level, int parent) {
     h.children.emplace_back();
     h.level.push_back(level);
     h.tree_node.push_back(-1);
-    if (r.pixel()) {
-      h.tree_node[std::size_t(q)] = leaf(r, tree_level);
-      return q;
-    }
+    h.parent.push_back(parent);
+    h.first.push_back(Index(perm_.size()));
+    h.count.push_back(0);
+    return int(h.children.size()) - 1;
+  }
+
+  static std::vector<Rect> quadrants(const Rect& r) {
     const int xm = r.x1 - r.x0 > 1 ? (r.x0 + r.x1) / 2 : r.x1, ym = r.y1 - r.y0 > 1 ? (r.y0 + r.y1) / 2 : r.y1;
     std::vector<Rect> parts;
     for (const auto& p : std::array<Rect, 4>{{{r.view, r.x0, r.y0, xm, ym}, {r.view, xm, r.y0, r.x1, ym},
                                               {r.view, r.x0, ym, xm, r.y1}, {r.view, xm, ym, r.x1, r.y1}}})
       if (p.x1 > p.x0 && p.y1 > p.y0) parts.push_back(p);
+    return parts;
+  }
+
+  /// A quadtree node below the tree's leaves: only its pixels' positions.
+  int below(const Rect& r, int level, int parent) {
+    const int q = new_quad(level, parent);
+    if (r.pixel()) {
+      perm_.push_back(Index(r.view) * width_ * height_ + Index(r.y0) * width_ + r.x0);
+    } else {
+      std::vector<int> kids;
+      for (const Rect& p : quadrants(r)) kids.push_back(below(p, level + 1, q));
+      h.children[std::size_t(q)] = kids;
+    }
+    h.count[std::size_t(q)] = Index(perm_.size()) - h.first[std::size_t(q)];
+    return q;
+  }
+
+  /// A quadtree node for the rectangle (and its binary-tree node); returns its quadtree id.
+  int quad(const Rect& r, int level, int tree_level, int parent) {
+    const int q = new_quad(level, parent);
+    const Index pixels = Index(r.x1 - r.x0) * (r.y1 - r.y0);
+    if (pixels <= leaf_pixels_) {  // a tree leaf holding the whole rectangle
+      const int node = open(tree_level, r, r);
+      h.tree_node[std::size_t(q)] = node;
+      if (r.pixel()) {
+        perm_.push_back(Index(r.view) * width_ * height_ + Index(r.y0) * width_ + r.x0);
+      } else {
+        std::vector<int> kids;
+        for (const Rect& p : quadrants(r)) kids.push_back(below(p, level + 1, q));
+        h.children[std::size_t(q)] = kids;
+      }
+      nodes_[std::size_t(node)].end = Index(perm_.size());
+      h.count[std::size_t(q)] = Index(perm_.size()) - h.first[std::size_t(q)];
+      return q;
+    }
+    const std::vector<Rect> parts = quadrants(r);
     std::vector<int> kids;
-    h.tree_node[std::size_t(q)] = split(parts, 0, parts.size(), level + 1, tree_level, kids);
+    h.tree_node[std::size_t(q)] = split(parts, 0, parts.size(), level + 1, tree_level, kids, q);
     h.children[std::size_t(q)] = kids;
+    h.count[std::size_t(q)] = Index(perm_.size()) - h.first[std::size_t(q)];
     return q;
   }
 
   /// Binary splits of parts[first, last): halves of rows first (top, bottom), then columns.
   int split(const std::vector<Rect>& parts, std::size_t first, std::size_t last, int level, int tree_level,
-            std::vector<int>& kids) {
+            std::vector<int>& kids, int parent) {
     if (last - first == 1) {
-      kids.push_back(quad(parts[first], level, tree_level));
+      kids.push_back(quad(parts[first], level, tree_level, parent));
       return h.tree_node[std::size_t(kids.back())];
     }
     const int node = open(tree_level, parts[first], parts[last - 1]);
     const std::size_t mid = first + (last - first + 1) / 2;
-    const int left = split(parts, first, mid, level, tree_level + 1, kids);
-    const int right = split(parts, mid, last, level, tree_level + 1, kids);
+    const int left = split(parts, first, mid, level, tree_level + 1, kids, parent);
+    const int right = split(parts, mid, last, level, tree_level + 1, kids, parent);
     nodes_[std::size_t(node)].left = left;
     nodes_[std::size_t(node)].right = right;
-    nodes_[std::size_t(node)].end = Index(perm_.size());
-    return node;
-  }
-
-  int leaf(const Rect& r, int tree_level) {
-    const int node = open(tree_level, r, r);
-    perm_.push_back(Index(r.view) * width_ * height_ + Index(r.y0) * width_ + r.x0);
     nodes_[std::size_t(node)].end = Index(perm_.size());
     return node;
   }
@@ -82,28 +113,28 @@ class Builder {
     return int(nodes_.size()) - 1;
   }
   int width_, height_;
+  Index leaf_pixels_;
   std::vector<ClusterNode> nodes_;
   std::vector<Index> perm_;
 };
 
 }  // namespace
 
-PixelHierarchy build_pixel_hierarchy(int width, int height, int views) {
-  APTK_CHECK(width >= 1 && height >= 1 && views >= 1, "a rig with pixels");
-  Builder b(width, height);
+PixelHierarchy build_pixel_hierarchy(int width, int height, int views, Index leaf_pixels) {
+  APTK_CHECK(width >= 1 && height >= 1 && views >= 1 && leaf_pixels >= 1, "a rig with pixels");
+  Builder b(width, height, leaf_pixels);
   if (views == 1) {
-    b.quad({0, 0, 0, width, height}, 0, 0);
+    b.quad({0, 0, 0, width, height}, 0, 0, -1);
     return b.finish();
   }
   // The root is a quadtree node whose children are the views.
-  b.h.children.emplace_back();
-  b.h.level.push_back(0);
-  b.h.tree_node.push_back(-1);
+  const int root = b.new_quad(0, -1);
   std::vector<Rect> parts;
   for (int v = 0; v < views; ++v) parts.push_back({v, 0, 0, width, height});
   std::vector<int> kids;
-  b.h.tree_node[0] = b.split(parts, 0, parts.size(), 1, 0, kids);
-  b.h.children[0] = kids;
+  b.h.tree_node[std::size_t(root)] = b.split(parts, 0, parts.size(), 1, 0, kids, root);
+  b.h.children[std::size_t(root)] = kids;
+  b.h.count[std::size_t(root)] = Index(width) * height * views;
   return b.finish();
 }
 

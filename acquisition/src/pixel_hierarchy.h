@@ -13,19 +13,26 @@ namespace aptk::acquisition::internal {
 
 struct PixelHierarchy {
   ClusterTree tree;
-  std::vector<int> tree_node;               ///< Per quadtree node: its node in `tree`.
+  std::vector<int> tree_node;               ///< Per quadtree node: its node in `tree` (-1 below the tree's leaves).
+  std::vector<int> parent;                  ///< Per quadtree node (-1 at the root).
   std::vector<std::vector<int>> children;   ///< Per quadtree node (empty: a single pixel).
   std::vector<int> level;                   ///< Per quadtree node: 0 at the root.
+  std::vector<Eigen::Index> first, count;   ///< Per quadtree node: its range in the tree's order.
 
   int root() const { return 0; }
-  Eigen::Index begin(int q) const { return tree.node(tree_node[std::size_t(q)]).begin; }
-  Eigen::Index size(int q) const { return tree.node(tree_node[std::size_t(q)]).size(); }
+  Eigen::Index begin(int q) const { return first[std::size_t(q)]; }
+  Eigen::Index size(int q) const { return count[std::size_t(q)]; }
+  /// The node itself if it is in the binary tree, else its ancestor that is a tree leaf.
+  int in_tree(int q) const {
+    while (tree_node[std::size_t(q)] < 0) q = parent[std::size_t(q)];
+    return q;
+  }
   bool pixel(int q) const { return children[std::size_t(q)].empty(); }
   /// What a node splits into: its children, or itself when it is a pixel.
   std::vector<int> parts(int q) const { return pixel(q) ? std::vector<int>{q} : children[std::size_t(q)]; }
 };
 
 /// views x (width x height) pixels, pixel index = view * width * height + y * width + x.
-PixelHierarchy build_pixel_hierarchy(int width, int height, int views);
+PixelHierarchy build_pixel_hierarchy(int width, int height, int views, Eigen::Index leaf_pixels = 16);
 
 }  // namespace aptk::acquisition::internal

@@ -466,22 +466,37 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
 HMatrix SymmetricPhotographyPlanner::hmatrix() const {
   HMatrix H(h_->tree, h_->tree);
   std::vector<HBlock> blocks;
-  auto add = [&](int r, int c, bool transpose, const Leaf& l) {
-    HBlock b;
-    b.row_node = h_->tree_node[std::size_t(transpose ? c : r)];
-    b.col_node = h_->tree_node[std::size_t(transpose ? r : c)];
-    if (l.dense) {
-      b.dense = transpose ? MatrixXd(l.M.transpose()) : l.M;
-    } else {
-      b.low_rank = true;
-      b.lr.U = transpose ? l.V : l.U;
-      b.lr.V = transpose ? l.U : l.V;
+  // Blocks below the tree's leaves are summed into the dense block of their tree-leaf ancestors.
+  std::map<std::pair<int, int>, MatrixXd> merged;
+  auto add = [&](int r, int c, const MatrixXd* U, const MatrixXd* V, const MatrixXd* M) {
+    const int tr = h_->in_tree(r), tc = h_->in_tree(c);
+    if (tr == r && tc == c) {
+      HBlock b;
+      b.row_node = h_->tree_node[std::size_t(r)];
+      b.col_node = h_->tree_node[std::size_t(c)];
+      b.low_rank = M == nullptr;
+      if (M) b.dense = *M;
+      else b.lr = {*U, *V};
+      blocks.push_back(std::move(b));
+      return;
     }
-    blocks.push_back(std::move(b));
+    auto [it, fresh] = merged.try_emplace({tr, tc});
+    if (fresh) it->second = MatrixXd::Zero(h_->size(tr), h_->size(tc));
+    auto target = it->second.block(h_->begin(r) - h_->begin(tr), h_->begin(c) - h_->begin(tc), h_->size(r), h_->size(c));
+    if (M) target += *M;
+    else if (U->cols() > 0) target.noalias() += *U * V->transpose();
   };
   auto both = [&](const Leaf& l) {
-    add(l.r, l.c, false, l);
-    if (l.r != l.c) add(l.r, l.c, true, l);
+    if (l.dense) {
+      add(l.r, l.c, nullptr, nullptr, &l.M);
+      if (l.r != l.c) {
+        const MatrixXd Mt = l.M.transpose();
+        add(l.c, l.r, nullptr, nullptr, &Mt);
+      }
+    } else {
+      add(l.r, l.c, &l.U, &l.V, nullptr);
+      if (l.r != l.c) add(l.c, l.r, &l.V, &l.U, nullptr);
+    }
   };
   for (const Leaf& l : leaves_) both(l);
   // Blocks still unresolved (a run not yet done) enter with their rank-1 models.
@@ -489,6 +504,13 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
     const double s = 0.5 * (c.col.sum() + c.row.sum());
     both(s > 0 ? Leaf{c.r, c.c, false, MatrixXd(c.col), MatrixXd(c.row / s), {}}
                : Leaf{c.r, c.c, false, MatrixXd(c.col.size(), 0), MatrixXd(c.row.size(), 0), {}});
+  }
+  for (auto& [key, M] : merged) {
+    HBlock b;
+    b.row_node = h_->tree_node[std::size_t(key.first)];
+    b.col_node = h_->tree_node[std::size_t(key.second)];
+    b.dense = std::move(M);
+    blocks.push_back(std::move(b));
   }
   H.set_leaves(std::move(blocks));
   H.options.eps = options_.eps;

@@ -8,6 +8,7 @@
 
 #include "aptk/algorithms/hmatrix.h"
 #include "aptk/core/error.h"
+#include "aptk/core/rng.h"
 
 namespace aptk::datasets {
 
@@ -258,6 +259,22 @@ MatrixXd SymmetricScene::dense() const {
     T.middleCols(j, k) = apply(MatrixXd(MatrixXd::Identity(n, n).middleCols(j, k)));
   }
   return T;
+}
+
+SymmetricScene::Errors SymmetricScene::compare(const std::function<MatrixXd(const MatrixXd&)>& A) const {
+  const Index n = pixels();
+  Rng rng(11);
+  MatrixXd P(n, 6), G(n, 8);
+  for (Index i = 0; i < n; ++i) {
+    P(i, 0) = 1;
+    for (Index k = 1; k < P.cols(); ++k) P(i, k) = double(rng.uniform() < 0.5);
+    for (Index k = 0; k < G.cols(); ++k) G(i, k) = rng.normal();
+  }
+  const MatrixXd TP = apply(P), TG = apply(G), AP = A(P), AG = A(G);
+  Errors e;
+  for (Index k = 0; k < P.cols(); ++k) e.relighting = std::max(e.relighting, (AP.col(k) - TP.col(k)).norm() / TP.col(k).norm());
+  e.frobenius = (AG - TG).norm() / TG.norm();
+  return e;
 }
 
 void write_symmetric_scene(h5::File& f, const SymmetricSceneOptions& o) {

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "../test_util.h"
+#include "failing_device.h"
 #include "aptk/acquisition.h"
 #include "aptk/core/error.h"
 #include "aptk/datasets/transport_scene.h"
@@ -259,22 +260,7 @@ TEST(DualPhotography, PatternsGrowLikeLogN) {
   EXPECT_LT(patterns.back() / patterns.front(), 2.5);  // while n grew 64x
 }
 
-/// A rig that fails (as a crash or a kill would) after `budget` frames.
-class FailingDevice final : public Device {
- public:
-  FailingDevice(SimulatedRig& rig, std::uint64_t budget) : rig_(rig), budget_(budget) {}
-  const ProjectorDescription& projector() const override { return rig_.projector(); }
-  const CameraDescription& camera() const override { return rig_.camera(); }
-  std::uint64_t frames_captured() const override { return rig_.frames_captured(); }
-  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
-    if (rig_.frames_captured() + patterns.size() > budget_) throw DeviceError("simulated crash");
-    return rig_.capture(patterns);
-  }
-
- private:
-  SimulatedRig& rig_;
-  std::uint64_t budget_;
-};
+using test::FailingDevice;
 
 TEST(Journal, ResumesAfterACrashWithoutCapturingAnyPatternTwice) {
   test::TempDir dir;

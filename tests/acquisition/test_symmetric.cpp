@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "../test_util.h"
+#include "failing_device.h"
 #include "aptk/acquisition.h"
 #include "aptk/core/error.h"
 #include "aptk/core/image.h"
@@ -265,24 +266,6 @@ TEST(SymmetricPhotography, ReportsARigThatIsNotSymmetric) {
   for (double m : ok.symmetric_stats().symmetry_mismatch) EXPECT_LT(m, 0.02);
 }
 
-/// A coaxial rig that fails after a number of frames (a crash mid-run).
-class CrashingRig final : public Device {
- public:
-  CrashingRig(SimulatedRig& rig, std::uint64_t budget) : rig_(rig), budget_(budget) {}
-  const ProjectorDescription& projector() const override { return rig_.projector(); }
-  const CameraDescription& camera() const override { return rig_.camera(); }
-  std::uint64_t frames_captured() const override { return rig_.frames_captured(); }
-  bool coaxial() const override { return true; }
-  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
-    if (rig_.frames_captured() + patterns.size() > budget_) throw DeviceError("simulated crash");
-    return rig_.capture(patterns);
-  }
-
- private:
-  SimulatedRig& rig_;
-  std::uint64_t budget_;
-};
-
 TEST(SymmetricPhotography, ResumesFromTheJournalWithoutCapturingTwice) {
   test::TempDir dir;
   const auto s = scene(datasets::SymmetricSceneKind::Corner, 16);
@@ -290,7 +273,7 @@ TEST(SymmetricPhotography, ResumesFromTheJournalWithoutCapturingTwice) {
   SymmetricPhotographyPlanner whole(whole_rig);
   const AcquireReport all = acquire(whole, whole_rig, nullptr);
   SimulatedRig rig1(as_operator(s), projector(16, 16), hdr_camera(16), SensorModel{}, true);
-  CrashingRig crashing(rig1, all.patterns / 2);
+  test::FailingDevice crashing(rig1, all.patterns / 2);
   {
     const Journal journal(dir.file("journal"), false, "corner 16");
     SymmetricPhotographyPlanner first(crashing);

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -73,6 +74,13 @@ class SymmetricScene {
   Eigen::VectorXd apply(const Eigen::VectorXd& x) const;
   /// The whole transport (pixels() <= 16384).
   Eigen::MatrixXd dense() const;
+
+  struct Errors {
+    double relighting = 0;  ///< Worst relative error of A p over the flood and 5 random binary patterns.
+    double frobenius = 0;   ///< ||A - T||_F / ||T||_F, estimated with 8 Gaussian probes.
+  };
+  /// How well a measured transport (its product A X) matches this scene's.
+  Errors compare(const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& A) const;
 
  private:
   Eigen::MatrixXd surface(const Eigen::MatrixXd& E) const;  // R E
