@@ -199,7 +199,7 @@ void add_symmetric_commands(CLI::App& app) {
   d->add_option("--symmetry-tolerance", a->planner.symmetry_tolerance,
                 "Median mismatch of a block's two totals tolerated (0: no check)")->capture_default_str();
   d->add_option("--crosstalk", a->planner.crosstalk,
-                "Unresolved couplings below this fraction of a reading's signal do not stop nodes sharing a pattern")
+                "How far an unresolved coupling's subtracted rank-1 prediction is trusted (1: not at all)")
       ->capture_default_str();
   d->add_option("--flood-share", a->planner.flood_share,
                 "Misfit also allowed relative to the flood light a block's pixels receive (0: own sums only)")

@@ -27,8 +27,8 @@ void SymmetricPhotographyOptions::validate() const {
   if (!(flood_share >= 0)) throw InputError(concat("symmetric photography: flood_share = ", flood_share, ", must be >= 0"));
   if (max_rank < 1 || max_rank > 4)
     throw InputError(concat("symmetric photography: max_rank = ", max_rank, ", expected 1..4"));
-  if (!(crosstalk >= 0 && crosstalk <= 1))
-    throw InputError(concat("symmetric photography: crosstalk = ", crosstalk, ", expected [0, 1]"));
+  if (!(crosstalk > 0 && crosstalk <= 1))
+    throw InputError(concat("symmetric photography: crosstalk = ", crosstalk, ", expected (0, 1]"));
 }
 
 SymmetricPhotographyPlanner::~SymmetricPhotographyPlanner() = default;
@@ -124,10 +124,19 @@ void SymmetricPhotographyPlanner::plan_level() {
     const Candidate& c = candidates_[it->second];
     return std::sqrt((q <= p ? c.col_var : c.row_var).sum()) / double(h_->parts(p).size());
   };
-  const double tolerance = options_.crosstalk;
+  // What a reading may be off by, as the acceptance test counts it: its own signal and its
+  // share of the flood light at q (flood_share), both scaled by eps there.
+  auto scale = [&](int q, int p) {
+    const double own = signal(q, p);
+    const double part = double(h_->size(p)) / double(h_->parts(p).size()) / double(flood_.size());
+    return std::sqrt(own * own + options_.flood_share * flood_.segment(h_->begin(q), h_->size(q)).squaredNorm() * part);
+  };
+  // A coupling's subtracted prediction is off by up to `crosstalk` of it: negligible when that
+  // stays within eps of the reading (and never above a tenth of it, the most measured safe).
+  const double ratio = std::min(0.1, options_.eps / std::max(options_.crosstalk, 1e-12));
   auto corrupts = [&](int q, int p, int other) {  // lighting part of `other` spoils p's reading at q
     const double a = signal(q, other);
-    return a > noise(q, p) && a > tolerance * signal(q, p);
+    return a > noise(q, p) && a > ratio * scale(q, p);
   };
   std::vector<std::set<std::size_t>> adj(parents.size());
   for (const auto& [q, around] : partners_)

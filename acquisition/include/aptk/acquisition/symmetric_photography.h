@@ -54,9 +54,12 @@ struct SymmetricPhotographyOptions {
   double noise_sigmas = 3;           ///< Allowance for noise, in standard deviations of the residual's norm.
   double symmetry_tolerance = 0.05;  ///< Median relative mismatch of the two totals tolerated (0: no check).
   int max_level = -1;                ///< Deepest level (-1: down to pixels); blocks left there stay rank 1.
-  /// Unresolved couplings count as negligible for scheduling when their (subtracted) rank-1
-  /// prediction at a reading is below crosstalk x eps of that reading's own signal, or below
-  /// its noise: such nodes share patterns. 0: only known or zero couplings isolate nodes.
+  /// Scheduling: an unresolved coupling between nodes lit together has its rank-1 prediction
+  /// subtracted, taken to be off by up to `crosstalk` of itself (1: no trust in it). It is
+  /// negligible, and its nodes may share a pattern, when that error stays within eps of the
+  /// readings it touches (their own signal and their share of the flood, as the acceptance test
+  /// counts them), or below their noise; never above a tenth of a reading, the largest share
+  /// measured safe.
   double crosstalk = 0.1;
   /// 1: rank-1 leaves, as published. 2..4: the low-rank variant (beyond the paper): an
   /// off-diagonal block that fails the rank-1 test gets the rank <= max_rank model that its
