@@ -154,7 +154,7 @@ BENCHMARK(BM_SymmetricPhotography)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 BENCHMARK(BM_DualPhotographyOnDenseScene)->ArgsProduct({{0, 1}, {32, 64}})->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_Relight)->ArgsProduct({{32, 64}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Relight)->ArgsProduct({{32, 64}, {0, 1}})->Args({128, 0})->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);

@@ -757,6 +757,41 @@ TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
       }, 0);
 }
 
+TEST_F(CliAcquire, SymmetricPhotographyDrivesAnExternalCoaxialRig) {
+  // The rig's capture program shows each pattern to a known transport (one measured on the
+  // simulated rig) with aptk relight: the planner must recover that transport.
+  int rc = 0;
+  std::string out = aptk("dataset symmetric --size 16x16 -q -o " + file("corner.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire symmetric --device sim:" + file("corner.h5") + " --no-pictures -q -o " + file("truth.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  capture_script("capture.sh", file("truth.h5"));
+  out = aptk("acquire symmetric --device cmd:" + file("capture.sh") +
+                 " --size 16x16 --black-dn 0 --gain 1 --sensitivity 1 --journal " + file("j") + " --json -q -o " +
+                 file("T.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
+  EXPECT_TRUE(fs::exists(file("T.h5.exchange/patterns/index.txt")));
+  const std::string pattern = file("T.h5.exchange/patterns/pattern-000007.png");
+  out = aptk("relight " + file("T.h5") + " --pattern " + pattern + " -q -o " + file("a.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("relight " + file("truth.h5") + " --pattern " + pattern + " -q -o " + file("b.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const Image a = read_image(file("a.pfm")), b = read_image(file("b.pfm"));
+  double e = 0, n = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+    e += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
+    n += b.pixels[i] * b.pixels[i];
+  }
+  EXPECT_LT(std::sqrt(e / n), 0.01);
+  // A rig that is not coaxial cannot serve: the single-view folder device of the wrong shape.
+  out = aptk("acquire symmetric --device cmd:" + file("capture.sh") + " --size 16x16 --views 0 -q -o " + file("c.h5"),
+             &rc);
+  EXPECT_EQ(rc, 2) << out;
+}
+
 TEST_F(CliAcquire, PatternsExportForOtherSoftware) {
   int rc = 0;
   std::string out = aptk("patterns gray --projector 40x30 -q -o " + file("gray"), &rc);
