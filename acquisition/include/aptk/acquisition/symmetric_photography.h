@@ -15,9 +15,9 @@
 //     children; one whose children are single pixels is stored densely.
 //  4. Accepted blocks are subtracted from every later image, which isolates the
 //     unresolved ones: quadrants whose unresolved neighbourhoods do not meet, or meet
-//     only through negligible couplings, are lit in the same pattern (a greedy
+//     only through negligible couplings, are lit in the same pattern (a DSatur
 //     colouring of that conflict graph). A negligible coupling's rank-1 prediction is
-//     subtracted too; what it gets wrong is below crosstalk x eps of the signal read.
+//     subtracted too (see `crosstalk`).
 //  5. Until no block is unresolved (or max_level).
 // The two estimates of each off-diagonal block's total come from different images:
 // between the root's children (quadrants, or views), measured before anything is
@@ -26,7 +26,10 @@
 //
 // The noise model is fitted as in dual photography: two black and two full frames.
 // The result is an H-matrix over the rig's pixel quadtree (rank-1 leaves, dense
-// leaves at pixel level, rank-0 leaves for zero blocks).
+// leaves at pixel level, rank-0 leaves for zero blocks). The paper's own acceptance
+// test is not in the sources available to us: step 3 is a reconstruction.
+// `flood_share`, `crosstalk` and `max_rank` go beyond the paper; docs/performance.md
+// measures them.
 #pragma once
 
 #include <map>
