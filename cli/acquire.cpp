@@ -44,22 +44,11 @@ void run_scene(const SceneArgs& a) {
             << ", " << t.T.nonZeros() << " transport entries\n";
 }
 
-struct AcquireArgs {
-  std::string device, output, planner = "adaptive", journal, projector_size, camera_size, exchange;
-  double timeout = 60;
-  bool resume = false, no_pictures = false;
+struct AcquireArgs : RigFlags {
+  std::string device, output, planner = "adaptive", projector_size, camera_size;
   int block = 4, batch = 64;
-  CameraDescription camera;
-  ProjectorDescription projector;
-  SensorModel sensor;
   DualPhotographyOptions dual;
-  double exposure = 1.0;
   CommonFlags common;
-  AcquireArgs() {
-    // Dual photography needs HDR frames: a 16-bit, 20000 e- per unit capture by default.
-    camera.bit_depth = 16;
-    camera.sensitivity = 20000;
-  }
 };
 
 void run_acquire(AcquireArgs& a) {
@@ -81,27 +70,17 @@ void run_acquire(AcquireArgs& a) {
       throw InputError("--device " + kind + ": needs --projector WxH and --camera WxH");
     std::tie(a.projector.width, a.projector.height) = parse_size(a.projector_size, "--projector");
     std::tie(a.camera.width, a.camera.height) = parse_size(a.camera_size, "--camera");
-    if (kind == "dir") {
-      device = std::make_unique<FolderDevice>(where, a.projector, a.camera, a.timeout);
-      run_id = "folder " + where;
-    } else {
-      const std::string folder = a.exchange.empty() ? a.output + ".exchange" : a.exchange;
-      device = std::make_unique<FolderDevice>(folder, a.projector, a.camera, a.timeout, where);
-      run_id = "command " + where + " in " + folder;
-    }
+    device = exchange_device({kind, where}, a, a.output, false, run_id);
   }
   std::unique_ptr<SparsePlanner> planner;
   if (a.planner == "adaptive") planner = std::make_unique<DualPhotographyPlanner>(a.projector, a.camera.pixels(), a.dual);
   else if (a.planner == "brute") planner = std::make_unique<BruteForcePlanner>(a.projector, a.camera.pixels(), a.batch);
   else if (a.planner == "fixed") planner = std::make_unique<FixedBlockPlanner>(a.projector, a.camera.pixels(), a.block, a.batch);
   else throw InputError("--planner '" + a.planner + "': expected adaptive, brute or fixed");
-  std::optional<Journal> journal;
   // What the frames depend on: a resumed journal must come from the same run.
-  const std::string run = concat("device ", run_id, " planner ", a.planner, " block ", a.block,
-                                 " camera ", a.camera.bit_depth, "/", a.camera.sensitivity, "/", a.camera.exposure,
-                                 " black ", a.projector.black_level, " tau ", a.dual.noise_floor, "/", a.dual.refine);
-  if (!a.journal.empty()) journal.emplace(a.journal, a.resume, run);
-  else if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
+  const std::optional<Journal> journal = open_journal(
+      a, concat("device ", run_id, " planner ", a.planner, " block ", a.block, a.key(), " tau ", a.dual.noise_floor, "/",
+                a.dual.refine));
   ProgressBar bar(a.common.quiet);
   Stopwatch clock;
   const AcquireReport r = acquire(*planner, *device, journal ? &*journal : nullptr, bar.callback());
@@ -129,7 +108,7 @@ void run_acquire(AcquireArgs& a) {
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
     const std::string primal = sibling_path(a.output, "primal.png"), dual = sibling_path(a.output, "dual.png");
-    write_picture(primal, enlarged(gray_image(t.relight(full), a.camera.width, a.camera.height, a.exposure)));
+    write_picture(primal, enlarged(gray_image(t.relight(full), a.camera.width, a.camera.height, a.picture_exposure)));
     const Eigen::VectorXd d = t.dual(ones);
     write_picture(dual, enlarged(gray_image(d, a.projector.width, a.projector.height, 1.0 / std::max(1e-12, d.maxCoeff()))));
     pictures = {primal, dual};
@@ -232,25 +211,12 @@ void add_acquire_commands(CLI::App& app) {
       ->required();
   d->add_option("--projector", a->projector_size, "Projector WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--camera", a->camera_size, "Camera WIDTHxHEIGHT (dir:, cmd:)");
-  d->add_option("--timeout", a->timeout, "Seconds to wait for each frame (dir:)")->capture_default_str();
-  d->add_option("--exchange", a->exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
-  d->add_option("--black-dn", a->camera.black_level, "Camera black level (DN)")->capture_default_str();
-  d->add_option("--gain", a->camera.gain, "Camera DN per photo-electron")->capture_default_str();
   d->add_option("-o,--output", a->output, "Output T.h5 (CSR transport)")->required();
   d->add_option("--planner", a->planner, "adaptive, brute or fixed")->capture_default_str();
   d->add_option("--block", a->block, "Fixed-block size")->capture_default_str();
-  d->add_option("--journal", a->journal, "Folder journaling every batch of frames (for --resume)");
-  d->add_flag("--resume", a->resume, "Continue the run journaled in --journal");
-  d->add_option("--sensitivity", a->camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
-  d->add_option("--bit-depth", a->camera.bit_depth, "Camera bits")->capture_default_str();
-  d->add_option("--exposure-time", a->camera.exposure, "Camera exposure (s)")->capture_default_str();
-  d->add_option("--read-noise", a->sensor.read_noise, "Read noise (electrons)")->capture_default_str();
-  d->add_option("--black-level", a->projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
   d->add_option("--noise-floor", a->dual.noise_floor, "tau_0 in noise sigmas")->capture_default_str();
   d->add_option("--refine", a->dual.refine, "tau_s in noise sigmas")->capture_default_str();
-  d->add_option("--seed", a->sensor.seed, "Sensor noise seed")->capture_default_str();
-  d->add_option("--picture-exposure", a->exposure, "Scale of the primal picture")->capture_default_str();
-  d->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
+  add_rig_flags(d, *a);
   add_common_flags(d, a->common, false);
   d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
             "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");

@@ -45,20 +45,11 @@ void run_scene(SceneArgs& a) {
             << "these parameters by --device sim:)\n";
 }
 
-struct AcquireArgs {
-  std::string device, output, journal, size, exchange;
+struct AcquireArgs : RigFlags {
+  std::string device, output, size;
   int views = 1;
-  double timeout = 60, exposure = 1.0;
-  bool resume = false, no_pictures = false;
-  CameraDescription camera;
-  ProjectorDescription projector;
-  SensorModel sensor;
   SymmetricPhotographyOptions planner;
   CommonFlags common;
-  AcquireArgs() {
-    camera.bit_depth = 16;
-    camera.sensitivity = 20000;
-  }
 };
 
 void run_acquire(AcquireArgs& a) {
@@ -86,21 +77,14 @@ void run_acquire(AcquireArgs& a) {
     std::tie(a.projector.width, a.projector.height) = parse_size(a.size, "--size");
     a.camera.width = a.projector.width;
     a.camera.height = a.projector.height;
-    const std::string folder = spec.kind == "dir" ? spec.where : (a.exchange.empty() ? a.output + ".exchange" : a.exchange);
-    device = std::make_unique<FolderDevice>(folder, a.projector, a.camera, a.timeout,
-                                            spec.kind == "cmd" ? spec.where : "", true);
-    run_id = spec.kind == "dir" ? "folder " + spec.where : "command " + spec.where + " in " + folder;
+    device = exchange_device(spec, a, a.output, true, run_id);
   }
   SymmetricPhotographyPlanner planner(*device, a.planner);
-  std::optional<Journal> journal;
-  const std::string run = concat("symmetric device ", run_id, " views ", a.projector.views, " camera ", a.camera.bit_depth,
-                                 "/", a.camera.sensitivity, "/", a.camera.exposure, " black ", a.projector.black_level,
-                                 " eps ", a.planner.eps, " sigmas ", a.planner.noise_sigmas, " max level ",
+  const std::optional<Journal> journal = open_journal(
+      a, concat("symmetric device ", run_id, " views ", a.projector.views, a.key(), " eps ", a.planner.eps, " sigmas ", a.planner.noise_sigmas, " max level ",
                                  a.planner.max_level, " crosstalk ", a.planner.crosstalk, " flood ",
                                  a.planner.flood_share, " rank ", a.planner.max_rank, " gains ", a.sensor.view_gain_mismatch, "/",
-                                 a.sensor.pixel_gain_mismatch, " seed ", a.sensor.seed);
-  if (!a.journal.empty()) journal.emplace(a.journal, a.resume, run);
-  else if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
+                                 a.sensor.pixel_gain_mismatch, " seed ", a.sensor.seed));
   ProgressBar bar(a.common.quiet);
   Stopwatch clock;
   const AcquireReport report = acquire(planner, *device, journal ? &*journal : nullptr, bar.callback());
@@ -138,7 +122,7 @@ void run_acquire(AcquireArgs& a) {
     const Index nv = a.projector.view_pixels();
     VectorXd flood = VectorXd::Zero(t.cols());
     flood.head(nv).setOnes();  // projector 0 floodlit, camera 0 seen
-    write_picture(primal, enlarged(gray_image(t.relight(flood).head(nv), a.camera.width, a.camera.height, a.exposure)));
+    write_picture(primal, enlarged(gray_image(t.relight(flood).head(nv), a.camera.width, a.camera.height, a.picture_exposure)));
     const VectorXd d = t.dual(flood).head(nv);
     write_picture(dual, enlarged(gray_image(d, a.projector.width, a.projector.height, 1.0 / std::max(1e-12, d.maxCoeff()))));
     pictures = {blocks, primal, dual};
@@ -209,24 +193,11 @@ void add_symmetric_commands(CLI::App& app) {
   d->add_option("--max-level", a->planner.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--views", a->views, "Coaxial pairs (dir:, cmd:)")->capture_default_str();
-  d->add_option("--timeout", a->timeout, "Seconds to wait for each frame (dir:)")->capture_default_str();
-  d->add_option("--exchange", a->exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
-  d->add_option("--journal", a->journal, "Folder journaling every batch of frames (for --resume)");
-  d->add_flag("--resume", a->resume, "Continue the run journaled in --journal");
-  d->add_option("--black-dn", a->camera.black_level, "Camera black level (DN)")->capture_default_str();
-  d->add_option("--gain", a->camera.gain, "Camera DN per photo-electron")->capture_default_str();
-  d->add_option("--sensitivity", a->camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
-  d->add_option("--bit-depth", a->camera.bit_depth, "Camera bits")->capture_default_str();
-  d->add_option("--exposure-time", a->camera.exposure, "Camera exposure (s)")->capture_default_str();
-  d->add_option("--black-level", a->projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
-  d->add_option("--read-noise", a->sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
+  add_rig_flags(d, *a);
   d->add_option("--view-gain-mismatch", a->sensor.view_gain_mismatch, "sim: camera/projector gain mismatch per view")
       ->capture_default_str();
   d->add_option("--pixel-gain-mismatch", a->sensor.pixel_gain_mismatch, "sim: gain ramp across each camera")
       ->capture_default_str();
-  d->add_option("--seed", a->sensor.seed, "sim: noise seed")->capture_default_str();
-  d->add_option("--picture-exposure", a->exposure, "Scale of the primal picture")->capture_default_str();
-  d->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(d, a->common, false);
   d->footer("Writes T.h5, T-blocks.png (the acquired block structure), T-primal.png (projector 0 floodlit, seen by\n"
             "camera 0) and T-dual.png. Example: aptk dataset symmetric -o corner.h5 &&\n"

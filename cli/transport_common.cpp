@@ -1,5 +1,6 @@
 #include "transport_common.h"
 
+#include "aptk/acquisition/folder_device.h"
 #include "aptk/core.h"
 #include "common.h"
 
@@ -14,6 +15,50 @@ DeviceSpec parse_device(const std::string& text) {
   if ((d.kind != "sim" && d.kind != "dir" && d.kind != "cmd") || d.where.empty())
     throw InputError(concat("--device '", text, "': expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"));
   return d;
+}
+
+RigFlags::RigFlags() {
+  camera.bit_depth = 16;
+  camera.sensitivity = 20000;
+}
+
+std::string RigFlags::key() const {
+  return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/", camera.exposure, " black ",
+                projector.black_level);
+}
+
+void add_rig_flags(CLI::App* d, RigFlags& a) {
+  d->add_option("--timeout", a.timeout, "Seconds to wait for each frame (dir:)")->capture_default_str();
+  d->add_option("--exchange", a.exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
+  d->add_option("--journal", a.journal, "Folder journaling every batch of frames (for --resume)");
+  d->add_flag("--resume", a.resume, "Continue the run journaled in --journal");
+  d->add_option("--black-dn", a.camera.black_level, "Camera black level (DN)")->capture_default_str();
+  d->add_option("--gain", a.camera.gain, "Camera DN per photo-electron")->capture_default_str();
+  d->add_option("--sensitivity", a.camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
+  d->add_option("--bit-depth", a.camera.bit_depth, "Camera bits")->capture_default_str();
+  d->add_option("--exposure-time", a.camera.exposure, "Camera exposure (s)")->capture_default_str();
+  d->add_option("--black-level", a.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
+  d->add_option("--read-noise", a.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
+  d->add_option("--seed", a.sensor.seed, "sim: noise seed")->capture_default_str();
+  d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal picture")->capture_default_str();
+  d->add_flag("--no-pictures", a.no_pictures, "Do not write PNG pictures");
+}
+
+std::unique_ptr<Device> exchange_device(const DeviceSpec& spec, const RigFlags& a, const std::string& output,
+                                        bool coaxial, std::string& run_id) {
+  APTK_CHECK(spec.kind == "dir" || spec.kind == "cmd", "an exchange device");
+  const std::string folder = spec.kind == "dir" ? spec.where : (a.exchange.empty() ? output + ".exchange" : a.exchange);
+  run_id = spec.kind == "dir" ? "folder " + spec.where : "command " + spec.where + " in " + folder;
+  return std::make_unique<FolderDevice>(folder, a.projector, a.camera, a.timeout, spec.kind == "cmd" ? spec.where : "",
+                                        coaxial);
+}
+
+std::optional<Journal> open_journal(const RigFlags& a, const std::string& run) {
+  if (a.journal.empty()) {
+    if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
+    return std::nullopt;
+  }
+  return Journal(a.journal, a.resume, run);
 }
 
 std::pair<int, int> parse_size(const std::string& text, const std::string& flag) {

@@ -38,18 +38,20 @@ class Builder {
     return parts;
   }
 
-  /// A quadtree node below the tree's leaves: only its pixels' positions.
-  int below(const Rect& r, int level, int parent) {
-    const int q = new_quad(level, parent);
+  /// The pixels' positions of quadtree node q (rectangle r) and its quadtree below, outside the tree.
+  void fill(const Rect& r, int level, int q) {
     if (r.pixel()) {
       perm_.push_back(Index(r.view) * width_ * height_ + Index(r.y0) * width_ + r.x0);
     } else {
       std::vector<int> kids;
-      for (const Rect& p : quadrants(r)) kids.push_back(below(p, level + 1, q));
+      for (const Rect& p : quadrants(r)) {
+        const int kid = new_quad(level + 1, q);
+        fill(p, level + 1, kid);
+        h.count[std::size_t(kid)] = Index(perm_.size()) - h.first[std::size_t(kid)];
+        kids.push_back(kid);
+      }
       h.children[std::size_t(q)] = kids;
     }
-    h.count[std::size_t(q)] = Index(perm_.size()) - h.first[std::size_t(q)];
-    return q;
   }
 
   /// A quadtree node for the rectangle (and its binary-tree node); returns its quadtree id.
@@ -59,13 +61,7 @@ class Builder {
     if (pixels <= leaf_pixels_) {  // a tree leaf holding the whole rectangle
       const int node = open(tree_level, r, r);
       h.tree_node[std::size_t(q)] = node;
-      if (r.pixel()) {
-        perm_.push_back(Index(r.view) * width_ * height_ + Index(r.y0) * width_ + r.x0);
-      } else {
-        std::vector<int> kids;
-        for (const Rect& p : quadrants(r)) kids.push_back(below(p, level + 1, q));
-        h.children[std::size_t(q)] = kids;
-      }
+      fill(r, level, q);
       nodes_[std::size_t(node)].end = Index(perm_.size());
       h.count[std::size_t(q)] = Index(perm_.size()) - h.first[std::size_t(q)];
       return q;

@@ -605,6 +605,16 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
 
 class CliAcquire : public CliReflectance {
  protected:
+  /// ||a - b|| / ||b|| over two images of the same size.
+  static double relative_difference(const std::string& path_a, const std::string& path_b) {
+    const Image a = read_image(path_a), b = read_image(path_b);
+    double e = 0, n = 0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+      e += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
+      n += b.pixels[i] * b.pixels[i];
+    }
+    return std::sqrt(e / n);
+  }
   /// A stand-in for a rig's capture program (the cmd: device): shows each pattern to the
   /// scene with aptk relight. `preamble` runs first, with the same arguments.
   std::string capture_script(const std::string& name, const std::string& scene, const std::string& preamble = "") const {
@@ -698,13 +708,7 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
                  " -q -o " + file("b.pfm"),
              &rc);
   ASSERT_EQ(rc, 0) << out;
-  const Image a = read_image(file("a.pfm")), b = read_image(file("b.pfm"));
-  double e = 0, n = 0;
-  for (std::size_t i = 0; i < a.pixels.size(); ++i) {
-    e += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
-    n += b.pixels[i] * b.pixels[i];
-  }
-  EXPECT_LT(std::sqrt(e / n), 1e-3);
+  EXPECT_LT(relative_difference(file("a.pfm"), file("b.pfm")), 1e-3);
   // A failing capture program is a device error (exit code 5), with one line.
   {
     std::ofstream s(file("broken.sh"));
@@ -779,13 +783,7 @@ TEST_F(CliAcquire, SymmetricPhotographyDrivesAnExternalCoaxialRig) {
   ASSERT_EQ(rc, 0) << out;
   out = aptk("relight " + file("truth.h5") + " --pattern " + pattern + " -q -o " + file("b.pfm"), &rc);
   ASSERT_EQ(rc, 0) << out;
-  const Image a = read_image(file("a.pfm")), b = read_image(file("b.pfm"));
-  double e = 0, n = 0;
-  for (std::size_t i = 0; i < a.pixels.size(); ++i) {
-    e += (a.pixels[i] - b.pixels[i]) * (a.pixels[i] - b.pixels[i]);
-    n += b.pixels[i] * b.pixels[i];
-  }
-  EXPECT_LT(std::sqrt(e / n), 0.01);
+  EXPECT_LT(relative_difference(file("a.pfm"), file("b.pfm")), 0.01);
   // A rig that is not coaxial cannot serve: the single-view folder device of the wrong shape.
   out = aptk("acquire symmetric --device cmd:" + file("capture.sh") + " --size 16x16 --views 0 -q -o " + file("c.h5"),
              &rc);
