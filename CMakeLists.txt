@@ -11,6 +11,9 @@ option(APTK_BUILD_BENCH "Build the Google Benchmark suites in bench/" ON)
 option(APTK_NATIVE "Optimize for the building machine (-march=native)" ON)
 option(APTK_WITH_OPENEXR "Read and write OpenEXR images when OpenEXR is found" ON)
 option(BUILD_SHARED_LIBS "Build aptk's libraries as shared objects" ON)
+# Distributed factorizations under mpirun (docs/scaling.md): Debian's OpenMPI and
+# the OpenMPI build of HDF5. Off by default: the default build needs no MPI.
+option(APTK_WITH_MPI "Build the distributed (MPI) algorithms and run the CLI under mpirun" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -43,7 +46,14 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(spectra REQUIRED CONFIG)
 include(AptkOpenBLAS)                 # OpenBLAS::OpenBLAS, the OpenMP build
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+if(APTK_WITH_MPI)
+  find_package(MPI REQUIRED COMPONENTS C)
+  set(HDF5_PREFER_PARALLEL TRUE)   # one HDF5 per process: the MPI-IO capable build
+endif()
 find_package(HDF5 REQUIRED COMPONENTS C)
+if(APTK_WITH_MPI AND NOT HDF5_IS_PARALLEL)
+  message(WARNING "APTK_WITH_MPI: the HDF5 found is not the parallel build; ranks read their hyperslabs independently either way")
+endif()
 find_package(PNG REQUIRED)
 find_package(Ceres REQUIRED)
 find_package(flann REQUIRED CONFIG)

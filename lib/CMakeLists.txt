@@ -8,6 +8,7 @@ add_library(aptk_core
   src/brdf_io.cpp
   src/brdf_model.cpp
   src/brdf_table.cpp
+  src/communicator.cpp
   src/dipole.cpp
   src/error.cpp
   src/frame.cpp
@@ -16,6 +17,7 @@ add_library(aptk_core
   src/image.cpp
   src/image_exr.cpp
   src/image_png.cpp
+  src/mpi.cpp
   src/plot.cpp
   src/progress.cpp
   src/render.cpp
@@ -37,6 +39,9 @@ target_link_libraries(aptk_core
 if(OPENEXR_FOUND)
   target_compile_definitions(aptk_core PRIVATE APTK_HAVE_OPENEXR)
   target_link_libraries(aptk_core PRIVATE PkgConfig::OPENEXR)
+endif()
+if(APTK_WITH_MPI)
+  target_link_libraries(aptk_core PRIVATE MPI::MPI_C)
 endif()
 aptk_target_defaults(aptk_core)
 

@@ -49,6 +49,22 @@ aptk_test(aptk_cli_tests
   LIBS aptk::core aptk::datasets nlohmann_json::nlohmann_json)
 add_dependencies(aptk_cli_tests aptk)
 
+# The distributed algorithms against the serial ones, under mpirun (MPI builds).
+if(APTK_WITH_MPI)
+  find_program(APTK_MPIEXEC NAMES mpiexec mpirun REQUIRED)
+  add_executable(aptk_mpi_tests mpi/test_distributed.cpp test_util.cpp)
+  target_link_libraries(aptk_mpi_tests PRIVATE aptk::algorithms GTest::gtest)
+  aptk_target_defaults(aptk_mpi_tests)
+  # --oversubscribe: more processes than cores; the root flags let CI containers run it.
+  set(APTK_MPIEXEC_FLAGS --oversubscribe --allow-run-as-root)
+  foreach(np 1 2 3)
+    add_test(NAME mpi_distributed_np${np}
+      COMMAND ${APTK_MPIEXEC} ${APTK_MPIEXEC_FLAGS} -np ${np} $<TARGET_FILE:aptk_mpi_tests>)
+    set_tests_properties(mpi_distributed_np${np} PROPERTIES
+      LABELS mpi TIMEOUT 300 ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+  endforeach()
+endif()
+
 # h5py reads aptk's files as plain numpy arrays (skipped where h5py is missing).
 add_test(NAME h5py_reads_aptk_files
   COMMAND ${CMAKE_COMMAND} -E env APTK=$<TARGET_FILE:aptk>

@@ -111,8 +111,10 @@ std::string FactorConstraints::describe() const {
   return os.str();
 }
 
-void AclsOptions::validate(const MatrixXd& V) const {
-  require_rank(rank, V, "AclsOptions");
+void AclsOptions::validate(const MatrixXd& V) const { validate(V, V.rows()); }
+
+void AclsOptions::validate(const MatrixXd& V, Index total_rows) const {
+  require_rank(rank, total_rows, V.cols(), "AclsOptions");
   w.validate(rank, "AclsOptions::w");
   h.validate(rank, "AclsOptions::h");
   stop.validate("AclsOptions::stop");
@@ -187,8 +189,9 @@ EnergyConservation svbrdf_energy_groups(const Eigen::Matrix3Xd& lights, const Ei
 namespace {
 
 struct Problem {
-  const MatrixXd& V;
+  const MatrixXd& V;  // this process's rows
   const AclsOptions& o;
+  const Communicator& comm;
   const MatrixXd* C;  // nullptr: uniform
   QpConstraints wc, hc;
   bool w_nnls, h_nnls;
@@ -231,20 +234,21 @@ double objective(const Problem& p, const MatrixXd& W, const MatrixXd& H, double*
       }
     }
   }
-  double f = 0, d = 0;
+  double sums[3] = {0, 0, 0};  // fit, data, sparsity
   for (Index b = 0; b < blocks; ++b) {
-    f += fit[std::size_t(b)];
-    d += data[std::size_t(b)];
+    sums[0] += fit[std::size_t(b)];
+    sums[1] += data[std::size_t(b)];
   }
-  if (rel) *rel = d > 0 ? std::sqrt(f / d) : 0.0;
-  double s = 0;
   if (p.o.sparsity > 0) {
     if (p.o.sparsity_form == SparsityForm::L1)
-      s = W.sum();
+      sums[2] = W.sum();
     else
-      s = (W.rowwise().sum().array().square() - W.rowwise().squaredNorm().array()).sum();
+      sums[2] = (W.rowwise().sum().array().square() - W.rowwise().squaredNorm().array()).sum();
   }
-  return 0.5 * f + p.o.sparsity * s;
+  p.comm.sum(sums, 3);
+  const double f = sums[0], d = sums[1];
+  if (rel) *rel = d > 0 ? std::sqrt(f / d) : 0.0;
+  return 0.5 * f + p.o.sparsity * sums[2];
 }
 
 /// W-step: every row an exact constrained least-squares problem.
@@ -332,9 +336,28 @@ void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) 
       detail::transpose_times_skinny(W, p.V, WtV);
     else
       WtV.noalias() = W.transpose() * p.V;
+    p.comm.sum(Qshared);
+    p.comm.sum(WtV);
+  }
+  // Distributed with a confidence matrix: every column's Q (K x K) and q, summed at once.
+  MatrixXd Qcols, qcols;
+  if (p.C && p.comm.size() > 1) {
+    Qcols.resize(K * K, n);
+    qcols.resize(K, n);
+#pragma omp parallel for schedule(dynamic, 16)
+    for (Index j = 0; j < n; ++j) {
+      const MatrixXd Wc = W.array().colwise() * p.C->col(j).array();
+      Eigen::Map<MatrixXd>(Qcols.col(j).data(), K, K).noalias() = Wc.transpose() * W;
+      qcols.col(j).noalias() = Wc.transpose() * p.V.col(j);
+    }
+    p.comm.sum(Qcols);
+    p.comm.sum(qcols);
   }
   auto column_problem = [&](Index j, MatrixXd& Q, VectorXd& q) {
-    if (p.C) {
+    if (Qcols.size()) {
+      Q = Eigen::Map<const MatrixXd>(Qcols.col(j).data(), K, K);
+      q = qcols.col(j);
+    } else if (p.C) {
       const MatrixXd Wc = W.array().colwise() * p.C->col(j).array();
       Q = Wc.transpose() * W;
       q = Wc.transpose() * p.V.col(j);
@@ -411,14 +434,15 @@ Index active_energy_bounds(const MatrixXd& H, const EnergyConservation& e) {
 
 namespace {
 
-MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, MatrixXd& W) {
+MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, MatrixXd& W, const Communicator& comm) {
   const Index m = V.rows(), n = V.cols(), K = o.rank;
+  const RowLayout rows = row_layout(comm, std::size_t(m));
   switch (o.init) {
     case AclsInit::Custom:
       W = *o.initial_w;
       return *o.initial_h;
     case AclsInit::Nndsvd: {
-      auto [W0, H0] = nmf_initialize(V.cwiseMax(0.0), int(K), NmfInit::Nndsvda, seed);
+      auto [W0, H0] = nmf_initialize(V.cwiseMax(0.0), int(K), NmfInit::Nndsvda, seed, comm);
       W = W0;
       return H0;
     }
@@ -426,12 +450,18 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
       Rng rng(seed, 7);
       W = MatrixXd(m, K);
       MatrixXd H(K, n);
-      for (Index i = 0; i < W.size(); ++i) W.data()[i] = rng.uniform();
-      const double scale = std::max(1e-12, V.cwiseAbs().mean());
+      // The stream runs down the columns of the whole W; each block keeps its rows of it.
+      const Index first = Index(rows.first), total = Index(rows.total);
+      for (Index j = 0; j < K; ++j)
+        for (Index i = 0; i < total; ++i) {
+          const double v = rng.uniform();
+          if (i >= first && i < first + m) W(i - first, j) = v;
+        }
+      const double scale = std::max(1e-12, comm.sum(V.cwiseAbs().sum()) / (double(total) * double(n)));
       for (Index i = 0; i < H.size(); ++i) H.data()[i] = scale * rng.uniform();
       return H;
     }
-    case AclsInit::KMeans: {
+    case AclsInit::KMeans: {  // one process only (checked up front)
       KmeansOptions ko;
       ko.clusters = int(K);
       ko.restarts = 3;
@@ -446,12 +476,20 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
 
 }  // namespace
 
-Factorization acls(const MatrixXd& V, const AclsOptions& o) {
-  o.validate(V);
-  require_finite(V, "ACLS input");
+Factorization acls(const MatrixXd& V, const AclsOptions& o) { return acls(V, o, serial_communicator()); }
+
+Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(V.rows()));
+  collectively(comm, [&] {
+    o.validate(V, Index(rows.total));
+    require_finite(V, "ACLS input", Index(rows.first));
+    if (comm.size() > 1 && o.init == AclsInit::KMeans)
+      throw InputError("ACLS init kmeans runs on one process; distributed ACLS starts from --init nndsvd, random "
+                       "or custom factors");
+  });
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  Problem p{V, o, o.confidence ? &*o.confidence : nullptr, o.w.build(o.rank), o.h.build(o.rank),
+  Problem p{V, o, comm, o.confidence ? &*o.confidence : nullptr, o.w.build(o.rank), o.h.build(o.rank),
             o.w.only_nonnegative(), o.h.only_nonnegative(), {}};
   if (o.energy) {
     p.grouped.assign(std::size_t(V.cols()), 0);
@@ -473,20 +511,23 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o) {
     ProgressReporter progress(o.progress, "acls", std::size_t(o.stop.max_iterations));
     const std::uint64_t seed = o.seed + std::uint64_t(restart) * 0x9E3779B97F4A7C15ull;
     MatrixXd W;
-    MatrixXd H = initial_h(V, o, seed, W);
+    MatrixXd H = initial_h(V, o, seed, W, comm);
     Factorization f;
     f.summary.method = "acls";
     f.summary.init_seconds = clock.seconds();
-    Index skipped = 0;
+    Index w_skipped = 0, h_skipped = 0;  // W's rows are this process's own; H's the same everywhere
     double f_prev = std::numeric_limits<double>::infinity();
     Status status = Status::NoConvergence;
     std::string message = concat("reached max_iterations = ", o.stop.max_iterations);
     for (int it = 1; it <= o.stop.max_iterations; ++it) {
-      update_w(p, W, H, &skipped);
-      update_h(p, W, H, &skipped);
+      collectively(comm, [&] { update_w(p, W, H, &w_skipped); });  // an infeasible row stops all
+      update_h(p, W, H, &h_skipped);
       if (scale_free && o.renormalize) {  // W H = (W S)(S^-1 H): unit maxima in W's columns
+        Eigen::VectorXd maxima = W.rows() ? Eigen::VectorXd(W.cwiseAbs().colwise().maxCoeff().transpose())
+                                          : Eigen::VectorXd::Zero(W.cols());
+        comm.max(maxima.data(), std::size_t(maxima.size()));
         for (Index k = 0; k < W.cols(); ++k) {
-          const double s = W.col(k).cwiseAbs().maxCoeff();
+          const double s = maxima(k);
           if (s > 0) {
             W.col(k) /= s;
             H.row(k) *= s;
@@ -497,22 +538,25 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o) {
       const double fv = objective(p, W, H, &rel);
       f.history.push_back({it, fv, rel, clock.seconds()});
       f.summary.iterations = it;
-      if (!progress.update(std::size_t(it), concat("rel. error ", rel))) {
+      const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
+      bool converged = false;
+      std::string why = o.stop.stop_reason(it > 1 ? f_prev : std::numeric_limits<double>::infinity(), fv,
+                                           clock.seconds(), converged);
+      // Rank 0 decides for all: the time budget and the progress callback are its own.
+      const StopDecision decision = agree_on_stop(comm, cancelled, !why.empty(), converged);
+      if (decision == StopDecision::Cancelled) {
         status = Status::Cancelled;
         message = "cancelled by the progress callback";
         break;
       }
-      bool converged = false;
-      if (std::string why = o.stop.stop_reason(it > 1 ? f_prev : std::numeric_limits<double>::infinity(), fv,
-                                               clock.seconds(), converged);
-          !why.empty()) {
-        if (converged) status = Status::Success;
-        message = std::move(why);
+      if (decision != StopDecision::Continue) {
+        if (decision == StopDecision::Converged) status = Status::Success;
+        message = why.empty() ? "stopped with rank 0" : std::move(why);
         break;
       }
       f_prev = fv;
     }
-    if (!W.allFinite() || !H.allFinite()) {
+    if (comm.max(W.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {
       status = Status::NumericalIssue;
       message = "non-finite factors";
     }
@@ -522,7 +566,7 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o) {
         message += concat("; ", active, " of ", Index(o.rank) * Index(o.energy->groups.size()),
                           " energy bounds are active (too few lights for a glossy lobe?)");
     }
-    if (skipped > 0)
+    if (const Index skipped = Index(comm.sum(double(w_skipped))) + h_skipped; skipped > 0)
       message += concat("; ", skipped, " row/column sub-problems had no observed entry and took the minimum-norm feasible value");
     f.W = std::move(W);
     f.H = std::move(H);

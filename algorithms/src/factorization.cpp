@@ -91,8 +91,13 @@ double residual_norm2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& W, const 
 }
 
 double Factorization::relative_error(const Eigen::MatrixXd& X) const {
-  const double nx = X.squaredNorm();
-  return nx > 0 ? std::sqrt(residual_norm2(X, W, H, mean) / nx) : 0.0;
+  return relative_error(X, serial_communicator());
+}
+
+double Factorization::relative_error(const Eigen::MatrixXd& X, const Communicator& comm) const {
+  double sums[2] = {X.squaredNorm(), residual_norm2(X, W, H, mean)};
+  comm.sum(sums, 2);
+  return sums[0] > 0 ? std::sqrt(sums[1] / sums[0]) : 0.0;
 }
 
 ThreadScope::ThreadScope(int threads) {
@@ -112,27 +117,32 @@ ThreadScope::~ThreadScope() {
 
 int ThreadScope::current() { return omp_get_max_threads(); }
 
-void require_finite(const Eigen::MatrixXd& X, std::string_view what) {
+void require_finite(const Eigen::MatrixXd& X, std::string_view what, Eigen::Index row_offset) {
   if (X.allFinite()) return;
   for (Eigen::Index j = 0; j < X.cols(); ++j)
     for (Eigen::Index i = 0; i < X.rows(); ++i)
       if (!std::isfinite(X(i, j)))
-        throw InputError(concat(what, ": entry (", i, ", ", j, ") is ", X(i, j), ", expected finite values"));
+        throw InputError(
+            concat(what, ": entry (", i + row_offset, ", ", j, ") is ", X(i, j), ", expected finite values"));
 }
 
-void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what) {
+void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what, Eigen::Index row_offset) {
   if (X.size() == 0 || X.minCoeff() >= 0) return;
   Eigen::Index i = 0, j = 0;
   const double v = X.minCoeff(&i, &j);
-  throw InputError(concat(what, ": entry (", i, ", ", j, ") is ", v,
+  throw InputError(concat(what, ": entry (", i + row_offset, ", ", j, ") is ", v,
                           ", NMF needs non-negative data (clip, offset, or use --method svd)"));
 }
 
 void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner) {
-  const Eigen::Index limit = std::min(X.rows(), X.cols());
+  require_rank(rank, X.rows(), X.cols(), owner);
+}
+
+void require_rank(int rank, Eigen::Index rows, Eigen::Index cols, std::string_view owner) {
+  const Eigen::Index limit = std::min(rows, cols);
   if (rank < 1 || rank > limit)
-    throw InputError(concat(owner, "::rank = ", rank, ", must be in 1..", limit, " (min of the data's ", X.rows(),
-                            " rows and ", X.cols(), " columns)"));
+    throw InputError(concat(owner, "::rank = ", rank, ", must be in 1..", limit, " (min of the data's ", rows,
+                            " rows and ", cols, " columns)"));
 }
 
 }  // namespace aptk

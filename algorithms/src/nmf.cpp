@@ -39,8 +39,10 @@ NmfInit parse_nmf_init(std::string_view s) {
   throw InputError(concat("NMF initialization '", s, "' is unknown; expected random, nndsvd, nndsvda or custom"));
 }
 
-void NmfOptions::validate(const MatrixXd& X) const {
-  require_rank(rank, X, "NmfOptions");
+void NmfOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
+
+void NmfOptions::validate(const MatrixXd& X, Index total_rows) const {
+  require_rank(rank, total_rows, X.cols(), "NmfOptions");
   stop.validate("NmfOptions::stop");
   for (auto [name, v] : {std::pair{"l1_w", l1_w}, {"l1_h", l1_h}, {"l2_w", l2_w}, {"l2_h", l2_h}})
     if (!(v >= 0) || !std::isfinite(v)) throw InputError(concat("NmfOptions::", name, " = ", v, ", must be >= 0"));
@@ -79,16 +81,27 @@ OptionValues NmfOptions::describe() const {
 }
 
 std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit init, std::uint64_t seed) {
+  return nmf_initialize(X, k, init, seed, serial_communicator());
+}
+
+std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit init, std::uint64_t seed,
+                                             const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
   const Index m = X.rows(), n = X.cols();
-  const double mean = X.mean();
+  const double mean = comm.sum(X.sum()) / (double(rows.total) * double(n));
   if (init == NmfInit::Random) {
     const double scale = std::sqrt(std::max(mean, 0.0) / k);
     MatrixXd W(m, k), H(k, n);
     Rng rh(seed, 0), rw(seed, 1);
     for (Index j = 0; j < n; ++j)
       for (Index i = 0; i < k; ++i) H(i, j) = scale * std::fabs(rh.normal());
+    // W's stream runs down the columns of the whole W; each block keeps its rows of it.
+    const Index first = Index(rows.first), total = Index(rows.total);
     for (Index j = 0; j < k; ++j)
-      for (Index i = 0; i < m; ++i) W(i, j) = scale * std::fabs(rw.normal());
+      for (Index i = 0; i < total; ++i) {
+        const double v = scale * std::fabs(rw.normal());
+        if (i >= first && i < first + m) W(i - first, j) = v;
+      }
     return {W, H};
   }
   APTK_CHECK(init == NmfInit::Nndsvd || init == NmfInit::Nndsvda, "no initialization for ", to_string(init));
@@ -97,8 +110,16 @@ std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit i
   SvdOptions so;
   so.rank = k;
   so.seed = seed;
-  const Factorization svd = truncated_svd(X, so);
+  const Factorization svd = truncated_svd(X, so, comm);
   const Eigen::VectorXd& s = svd.singular_values;
+  // Norms of the parts of u (distributed: summed over the blocks) and of v.
+  Eigen::VectorXd u_norms(2 * k);
+  for (int j = 0; j < k; ++j) {
+    const Eigen::VectorXd u = svd.W.col(j) / (s(j) > 0 ? s(j) : 1.0);
+    u_norms(2 * j) = u.cwiseMax(0.0).squaredNorm();
+    u_norms(2 * j + 1) = (-u).cwiseMax(0.0).squaredNorm();
+  }
+  comm.sum(u_norms);
   MatrixXd W(m, k), H(k, n);
   for (int j = 0; j < k; ++j) {
     const Eigen::VectorXd u = svd.W.col(j) / (s(j) > 0 ? s(j) : 1.0);
@@ -110,7 +131,8 @@ std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit i
     }
     const Eigen::VectorXd up = u.cwiseMax(0.0), un = (-u).cwiseMax(0.0);
     const Eigen::VectorXd vp = v.cwiseMax(0.0), vn = (-v).cwiseMax(0.0);
-    const double up_n = up.norm(), un_n = un.norm(), vp_n = vp.norm(), vn_n = vn.norm();
+    const double up_n = std::sqrt(u_norms(2 * j)), un_n = std::sqrt(u_norms(2 * j + 1));
+    const double vp_n = vp.norm(), vn_n = vn.norm();
     const double mp = up_n * vp_n, mn = un_n * vn_n;
     Eigen::VectorXd a, b;
     double sigma;
@@ -149,8 +171,9 @@ constexpr Index kColumnBlock = 1024;  // fixed partition: results independent of
 ///   min_f 1/2 f^T B f - a^T f + l1 sum(f) + l2/2 ||f||^2,  f >= 0
 /// with A = [a_1 ... a_N]. Repeats the sweep while it still moves F by more than
 /// `ratio` of the first sweep's change (Gillis and Glineur 2012), at most `sweeps` times.
+/// `comm` sums the change over the processes that share F's columns (W's rows when distributed).
 void hals_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, double l2, int sweeps,
-                 double ratio) {
+                 double ratio, const Communicator& comm) {
   const Index k = F.rows(), N = F.cols();
   const Index blocks = (N + kColumnBlock - 1) / kColumnBlock;
   std::vector<double> change(static_cast<std::size_t>(blocks));
@@ -195,6 +218,7 @@ void hals_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, d
     }
     double total = 0;
     for (double c : change) total += c;
+    total = comm.sum(total);
     if (s == 0) first = total;
     else if (total <= ratio * ratio * first) break;
     if (first == 0) break;
@@ -211,10 +235,15 @@ void mu_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, dou
 
 }  // namespace
 
-Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
-  o.validate(X);
-  require_finite(X, "NMF input");
-  require_nonnegative(X, "NMF input");
+Factorization nmf(const MatrixXd& X, const NmfOptions& o) { return nmf(X, o, serial_communicator()); }
+
+Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
+  collectively(comm, [&] {
+    o.validate(X, Index(rows.total));
+    require_finite(X, "NMF input", Index(rows.first));
+    require_nonnegative(X, "NMF input", Index(rows.first));
+  });
   ThreadScope threads(o.threads);
   Stopwatch clock;
   const std::string method = "nmf-" + std::string(to_string(o.solver));
@@ -225,7 +254,7 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
     W = *o.initial_w;
     H = *o.initial_h;
   } else {
-    std::tie(W, H) = nmf_initialize(X, o.rank, o.init, o.seed);
+    std::tie(W, H) = nmf_initialize(X, o.rank, o.init, o.seed, comm);
   }
   MatrixXd Wt = W.transpose();  // k x m: each row of W contiguous for the row-parallel sweeps
 
@@ -236,23 +265,42 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
   f.summary.threads_used = ThreadScope::current();
   f.summary.options = o.describe();
 
-  const double x2 = X.squaredNorm();
-  auto objective = [&](double e2) {
-    return 0.5 * e2 + o.l1_w * Wt.sum() + 0.5 * o.l2_w * Wt.squaredNorm() + o.l1_h * H.sum() +
-           0.5 * o.l2_h * H.squaredNorm();
-  };
+  const double x2 = comm.sum(X.squaredNorm());
+  const int k = o.rank;
+  const Index n = X.cols();
   // The two products with X dominate; for small k the one-pass kernels beat GEMM.
   const bool skinny = o.rank <= detail::kSkinnyMaxWidth;
   MatrixXd A, Wcols;
-  auto compute_wtx = [&](MatrixXd& out) {  // out = W^T X
+  MatrixXd G(k, n), C(k, k);
+  double w_sum = 0, w_norm2 = 0;  // sum(W) and ||W||^2, for the penalties
+  // The H step's data, summed over the row blocks in one allreduce:
+  // G = W^T X, C = W^T W, sum(W), ||W||^2.
+  std::vector<double> packed;
+  auto reduce_w_products = [&] {
     if (skinny) {
       Wcols = Wt.transpose();
-      detail::transpose_times_skinny(Wcols, X, out);
+      detail::transpose_times_skinny(Wcols, X, G);
     } else {
-      out.noalias() = Wt * X;
+      G.noalias() = Wt * X;
     }
+    C.noalias() = Wt * Wt.transpose();
+    if (comm.size() == 1) {
+      w_sum = Wt.sum();
+      w_norm2 = Wt.squaredNorm();
+      return;
+    }
+    packed.resize(std::size_t(G.size() + C.size() + 2));
+    std::copy(G.data(), G.data() + G.size(), packed.begin());
+    std::copy(C.data(), C.data() + C.size(), packed.begin() + G.size());
+    packed[std::size_t(G.size() + C.size())] = Wt.sum();
+    packed[std::size_t(G.size() + C.size() + 1)] = Wt.squaredNorm();
+    comm.sum(packed.data(), packed.size());
+    std::copy(packed.begin(), packed.begin() + G.size(), G.data());
+    std::copy(packed.begin() + G.size(), packed.begin() + G.size() + C.size(), C.data());
+    w_sum = packed[std::size_t(G.size() + C.size())];
+    w_norm2 = packed[std::size_t(G.size() + C.size() + 1)];
   };
-  auto compute_hxt = [&](MatrixXd& out) {  // out = H X^T
+  auto compute_hxt = [&](MatrixXd& out) {  // out = H X^T, this block's columns
     if (skinny) {
       detail::times_skinny(X, H.transpose(), A);
       out = A.transpose();
@@ -260,32 +308,32 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
       out.noalias() = H * X.transpose();
     }
   };
-  MatrixXd G;
-  compute_wtx(G);
-  MatrixXd C = Wt * Wt.transpose();
+  auto objective = [&](double e2) {
+    return 0.5 * e2 + o.l1_w * w_sum + 0.5 * o.l2_w * w_norm2 + o.l1_h * H.sum() + 0.5 * o.l2_h * H.squaredNorm();
+  };
   auto error2 = [&] {  // ||X - W H||^2 from W^T X, W^T W and the current H
     const double cross = (G.array() * H.array()).sum();
     const double quad = (C.array() * (H * H.transpose()).array()).sum();
     return std::max(0.0, x2 - 2 * cross + quad);
   };
+  reduce_w_products();
   double f_prev = objective(error2());
 
   Status status = Status::NoConvergence;
   std::string message = concat("reached max_iterations = ", o.stop.max_iterations);
   MatrixXd At, B;
   for (int it = 1; it <= o.stop.max_iterations; ++it) {
-    // W step: the sub-problem's data are H X^T and H H^T.
+    // W step (each block its own rows): the sub-problem's data are H X^T and H H^T.
     compute_hxt(At);
     B.noalias() = H * H.transpose();
     if (o.solver == NmfSolver::Hals)
-      hals_update(Wt, At, B, o.l1_w, o.l2_w, o.hals_inner_max, o.hals_inner_ratio);
+      hals_update(Wt, At, B, o.l1_w, o.l2_w, o.hals_inner_max, o.hals_inner_ratio, comm);
     else
       mu_update(Wt, At, B, o.l1_w, o.l2_w);
-    // H step: W^T X and W^T W.
-    compute_wtx(G);
-    C.noalias() = Wt * Wt.transpose();
+    // H step (the same on every process): W^T X and W^T W.
+    reduce_w_products();
     if (o.solver == NmfSolver::Hals)
-      hals_update(H, G, C, o.l1_h, o.l2_h, o.hals_inner_max, o.hals_inner_ratio);
+      hals_update(H, G, C, o.l1_h, o.l2_h, o.hals_inner_max, o.hals_inner_ratio, serial_communicator());
     else
       mu_update(H, G, C, o.l1_h, o.l2_h);
 
@@ -294,20 +342,24 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) {
     const double rel = x2 > 0 ? std::sqrt(e2 / x2) : 0.0;
     f.history.push_back({it, fv, rel, clock.seconds()});
     f.summary.iterations = it;
-    if (!progress.update(std::size_t(it), concat("rel. error ", rel))) {
+    const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
+    bool converged = false;
+    std::string why = o.stop.stop_reason(f_prev, fv, clock.seconds(), converged);
+    // Rank 0 decides for all: the time budget and the progress callback are its own.
+    const StopDecision decision = agree_on_stop(comm, cancelled, !why.empty(), converged);
+    if (decision == StopDecision::Cancelled) {
       status = Status::Cancelled;
       message = "cancelled by the progress callback";
       break;
     }
-    bool converged = false;
-    if (std::string why = o.stop.stop_reason(f_prev, fv, clock.seconds(), converged); !why.empty()) {
-      if (converged) status = Status::Success;
-      message = std::move(why);
+    if (decision != StopDecision::Continue) {
+      if (decision == StopDecision::Converged) status = Status::Success;
+      message = why.empty() ? "stopped with rank 0" : std::move(why);
       break;
     }
     f_prev = fv;
   }
-  if (!Wt.allFinite() || !H.allFinite()) {
+  if (comm.max(Wt.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {
     status = Status::NumericalIssue;
     message = "non-finite factors";
   }

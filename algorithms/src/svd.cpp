@@ -33,8 +33,10 @@ SvdMethod parse_svd_method(std::string_view s) {
   throw InputError(concat("SVD method '", s, "' is unknown; expected auto, exact, lanczos or randomized"));
 }
 
-void SvdOptions::validate(const MatrixXd& X) const {
-  require_rank(rank, X, "SvdOptions");
+void SvdOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
+
+void SvdOptions::validate(const MatrixXd& X, Index total_rows) const {
+  require_rank(rank, total_rows, X.cols(), "SvdOptions");
   if (oversampling < 0) throw InputError(concat("SvdOptions::oversampling = ", oversampling, ", must be >= 0"));
   if (power_iterations < 0)
     throw InputError(concat("SvdOptions::power_iterations = ", power_iterations, ", must be >= 0"));
@@ -57,10 +59,14 @@ OptionValues SvdOptions::describe() const {
 
 namespace {
 
-/// X or X - 1 mean, applied without forming the centered copy.
+/// X or X - 1 mean, applied without forming the centered copy. Distributed, X is
+/// this process's block of rows: products X B keep the block's rows, and products
+/// X^T Q are summed over the blocks.
 struct DataOperator {
   const MatrixXd& X;
   const Eigen::RowVectorXd* mean;  // nullptr: not centered
+  const Communicator& comm;
+  Index total_rows;
 
   MatrixXd times(const MatrixXd& B) const {  // (m x n) (n x l)
     MatrixXd Y;
@@ -81,21 +87,39 @@ struct DataOperator {
       Z.noalias() = X.transpose() * Q;
     }
     if (mean) Z -= mean->transpose() * Q.colwise().sum();
+    comm.sum(Z);
     return Z;
   }
 };
 
+/// Orthonormal basis of a row-distributed Y of full column rank by TSQR: each
+/// block's Householder R, then the QR of the stacked R factors.
+MatrixXd tsqr_basis(const MatrixXd& Y, const Communicator& comm) {
+  const Index mp = Y.rows(), l = Y.cols(), r = std::min(mp, l);
+  Eigen::HouseholderQR<MatrixXd> local(Y);
+  MatrixXd R = MatrixXd::Zero(l, l);
+  if (r > 0) R.topRows(r) = local.matrixQR().topRows(r).triangularView<Eigen::Upper>();
+  const MatrixXd stacked = gather_all_rows(comm, R);  // (P l) x l
+  Eigen::HouseholderQR<MatrixXd> global(stacked);
+  const MatrixXd Q2 = global.householderQ() * MatrixXd::Identity(stacked.rows(), l);
+  if (r == 0) return MatrixXd(mp, l);
+  const MatrixXd Q1 = local.householderQ() * MatrixXd::Identity(mp, r);
+  return Q1 * Q2.middleRows(Index(comm.rank()) * l, r);
+}
+
 /// Orthonormal basis of range(Y) for a tall Y: Cholesky QR twice (CholQR2:
 /// orthogonal to round-off after the second pass, BLAS-3 only), falling back to
 /// Householder QR when the Gram matrix is numerically singular.
-MatrixXd orthonormal_basis(const MatrixXd& Y) {
+MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
   MatrixXd Q = Y;
   for (int pass = 0; pass < 2; ++pass) {
-    const MatrixXd G = Q.transpose() * Q;
+    MatrixXd G = Q.transpose() * Q;
+    comm.sum(G);
     Eigen::LLT<MatrixXd> llt(G);
     const double dmin = llt.info() == Eigen::Success ? llt.matrixL().toDenseMatrix().diagonal().minCoeff() : 0.0;
     const double dmax = std::sqrt(G.diagonal().maxCoeff());
     if (!(dmin > 1e-6 * dmax)) {  // condition number beyond ~1e6: Cholesky QR would lose orthogonality
+      if (comm.size() > 1) return tsqr_basis(Y, comm);
       Eigen::HouseholderQR<MatrixXd> qr(Y);
       return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
     }
@@ -109,7 +133,7 @@ class GramOperator {
  public:
   using Scalar = double;
   GramOperator(const DataOperator& op, bool columns) : op_(op), columns_(columns) {}
-  Index rows() const { return columns_ ? op_.X.cols() : op_.X.rows(); }
+  Index rows() const { return columns_ ? op_.X.cols() : op_.total_rows; }
   Index cols() const { return rows(); }
   void perform_op(const double* x_in, double* y_out) const {
     Eigen::Map<const VectorXd> x(x_in, rows());
@@ -135,7 +159,8 @@ struct Triplets {
 };
 
 Triplets exact_svd(const DataOperator& op, int k) {
-  MatrixXd A = op.X;
+  // Distributed, every process gathers the (small) matrix and computes the same SVD.
+  MatrixXd A = op.comm.size() > 1 ? gather_all_rows(op.comm, op.X) : op.X;
   if (op.mean) A.rowwise() -= *op.mean;
   // LAPACK's level-2 BLAS calls round differently with different thread counts;
   // this path serves small problems, so one thread costs little and keeps
@@ -144,12 +169,16 @@ Triplets exact_svd(const DataOperator& op, int k) {
   MatrixXd U, V;
   VectorXd S;
   detail::thin_svd(A, U, S, V);
-  return {U.leftCols(k), S.head(k), V.leftCols(k)};
+  const RowLayout rows = row_layout(op.comm, std::size_t(op.X.rows()));
+  return {U.block(Index(rows.first), 0, op.X.rows(), k), S.head(k), V.leftCols(k)};
 }
 
 Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
-  const Index m = op.X.rows(), n = op.X.cols();
+  const Index m = op.total_rows, n = op.X.cols();
   const bool columns = n <= m;  // eigen-decompose the smaller Gram matrix
+  if (!columns && op.comm.size() > 1)
+    throw InputError(concat("distributed Lanczos SVD works on the columns' Gram matrix and needs rows >= columns (",
+                            m, " rows, ", n, " columns here); use --svd-method randomized"));
   GramOperator gram(op, columns);
   const Index dim = gram.rows();
   const int k = o.rank;
@@ -182,18 +211,18 @@ Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
 
 Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
   const Index n = op.X.cols();
-  const Index l = std::min<Index>(o.rank + o.oversampling, std::min(op.X.rows(), n));
+  const Index l = std::min<Index>(o.rank + o.oversampling, std::min(op.total_rows, n));
   MatrixXd omega(n, l);
   Rng rng(o.seed);
   for (Index j = 0; j < l; ++j)
     for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
   MatrixXd Y = op.times(omega);
   for (int q = 0; q < o.power_iterations; ++q) {
-    const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y)));
+    const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y, op.comm)), serial_communicator());
     Y = op.times(Z);
     if (!progress.update(std::size_t(q + 1), "power iteration")) throw Cancelled("randomized SVD cancelled");
   }
-  const MatrixXd Q = orthonormal_basis(Y);
+  const MatrixXd Q = orthonormal_basis(Y, op.comm);
   const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
   MatrixXd P, R;
   VectorXd S;
@@ -220,21 +249,33 @@ void fix_signs(Triplets& t) {
 }  // namespace
 
 Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
-  options.validate(X);
-  require_finite(X, "SVD input");
+  return truncated_svd(X, options, serial_communicator());
+}
+
+Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options, const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
+  const Index m = Index(rows.total);
+  collectively(comm, [&] {
+    options.validate(X, m);
+    require_finite(X, "SVD input", Index(rows.first));
+  });
   ThreadScope threads(options.threads);
   Stopwatch clock;
   ProgressReporter progress(options.progress, "svd", std::size_t(options.power_iterations));
 
   Factorization f;
   Eigen::RowVectorXd mean;
-  if (options.center) mean = X.colwise().mean();
-  const DataOperator op{X, options.center ? &mean : nullptr};
+  if (options.center) {
+    mean = X.colwise().sum();
+    comm.sum(mean.data(), std::size_t(mean.size()));
+    mean /= double(m);
+  }
+  const DataOperator op{X, options.center ? &mean : nullptr, comm, m};
 
-  const Index small = std::min(X.rows(), X.cols());
+  const Index small = std::min(m, X.cols());
   SvdMethod method = options.method;
   if (method == SvdMethod::Auto) {
-    const double entries = double(X.rows()) * double(X.cols());
+    const double entries = double(m) * double(X.cols());
     method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
   }
 
@@ -254,11 +295,11 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
 
   // ||A - U S V^T||^2 = ||A||^2 - sum sigma_i^2 for the returned (orthonormal) triplets;
   // recompute explicitly when cancellation would dominate.
-  const double x2 = X.squaredNorm();
+  const double x2 = comm.sum(X.squaredNorm());
   // ||X - 1 mean||^2 = ||X||^2 - m ||mean||^2 (one pass over X instead of two).
-  const double a2 = options.center ? std::max(0.0, x2 - double(X.rows()) * mean.squaredNorm()) : x2;
+  const double a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
   double e2 = std::max(0.0, a2 - t.S.squaredNorm());
-  if (e2 < 1e-12 * a2) e2 = residual_norm2(X, f.W, f.H, f.mean);
+  if (e2 < 1e-12 * a2) e2 = comm.sum(residual_norm2(X, f.W, f.H, f.mean));
   if (options.center && a2 > 0) f.explained_variance_ratio = t.S.array().square() / a2;
 
   f.summary.method = options.center ? "pca" : "svd";
@@ -274,9 +315,11 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
   return f;
 }
 
-Factorization pca(const MatrixXd& X, SvdOptions options) {
+Factorization pca(const MatrixXd& X, SvdOptions options) { return pca(X, options, serial_communicator()); }
+
+Factorization pca(const MatrixXd& X, SvdOptions options, const Communicator& comm) {
   options.center = true;
-  return truncated_svd(X, options);
+  return truncated_svd(X, options, comm);
 }
 
 }  // namespace aptk

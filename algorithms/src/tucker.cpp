@@ -140,14 +140,28 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
   return v;
 }
 
-double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model) {
+/// Where this process's slab lies along the split mode (the whole mode on one process).
+struct Slab {
+  std::size_t mode = 0;
+  RowLayout layout;
+};
+
+double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model, const Slab& slab,
+                         const Communicator& comm) {
   double e2 = std::max(0.0, norm2 - squared_norm(model.core));
-  if (e2 < 1e-12 * norm2 && T.size() <= (std::size_t(1) << 27)) {
-    const Tensor<double> R = model.reconstruct();
+  if (comm.agree(e2 < 1e-12 * norm2 && T.size() <= (std::size_t(1) << 27))) {
+    TuckerModel mine = model;  // this slab's part of the approximation
+    mine.factors[slab.mode] = model.factors[slab.mode].middleRows(Index(slab.layout.first), Index(slab.layout.count));
+    const Tensor<double> R = mine.reconstruct();
     e2 = 0;
     for (std::size_t i = 0; i < T.size(); ++i) e2 += (T[i] - R[i]) * (T[i] - R[i]);
+    e2 = comm.sum(e2);
   }
   return norm2 > 0 ? std::sqrt(e2 / norm2) : 0.0;
+}
+
+double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model) {
+  return orthonormal_error(T, norm2, model, Slab{0, {0, T.dim(0), T.dim(0)}}, serial_communicator());
 }
 
 struct Sthosvd {
@@ -155,7 +169,17 @@ struct Sthosvd {
   std::vector<VectorXd> sigma;
 };
 
-Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, ProgressReporter& progress) {
+/// Y x_n U^T for U's rows of this slab, summed over the slabs (the split mode's contraction).
+Tensor<double> contract_split_mode(const Tensor<double>& Y, const MatrixXd& U, const Slab& slab,
+                                   const Communicator& comm) {
+  Tensor<double> core =
+      mode_product_transposed(Y, U.middleRows(Index(slab.layout.first), Index(slab.layout.count)), slab.mode);
+  comm.sum(core.data(), core.size());
+  return core;
+}
+
+Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, ProgressReporter& progress,
+                 const Slab& slab, const Communicator& comm) {
   const std::size_t N = T.order();
   std::vector<std::size_t> order = o.mode_order;
   if (order.empty()) {
@@ -176,7 +200,16 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
     MatrixXd U;
     VectorXd s;
     // With the rank given only its leading vectors are needed (all eigenvalues are kept).
-    leading_singular_vectors(unfolding_gram(*cur, n), o.ranks.empty() ? int(cur->dim(n)) : o.ranks[n], U, s);
+    const int wanted = o.ranks.empty() ? int(n == slab.mode ? slab.layout.total : cur->dim(n)) : o.ranks[n];
+    const bool split = comm.size() > 1 && n == slab.mode;  // the last step, by distributed_mode()
+    if (split) {  // the other modes are truncated by now: gather the slabs' unfoldings
+      const MatrixXd whole = gather_all_rows(comm, cur->unfold(n));
+      leading_singular_vectors(whole * whole.transpose(), wanted, U, s);
+    } else {
+      MatrixXd G = unfolding_gram(*cur, n);
+      comm.sum(G);
+      leading_singular_vectors(G, wanted, U, s);
+    }
     r.sigma[n] = s;
     int rank = o.ranks.empty() ? int(s.size()) : o.ranks[n];
     if (o.ranks.empty()) {  // this step's own share of the error budget
@@ -189,7 +222,10 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
       rank = int(k);
     }
     r.model.factors[n] = U.leftCols(rank);
-    Y = mode_product_transposed(*cur, r.model.factors[n], n);
+    if (split)
+      Y = contract_split_mode(*cur, r.model.factors[n], slab, comm);
+    else
+      Y = mode_product_transposed(*cur, r.model.factors[n], n);
     cur = &Y;
     progress.update(++step, concat("mode ", n, " rank ", rank));
   }
@@ -199,14 +235,36 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
 
 }  // namespace
 
-TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) {
-  o.validate(T.shape());
-  if (const std::ptrdiff_t bad = T.first_non_finite(); bad >= 0)
-    throw InputError(concat("tensor entry ", bad, " is ", T[std::size_t(bad)], ", expected finite values"));
+std::size_t distributed_mode(const TuckerOptions& o, std::size_t order) {
+  return o.mode_order.empty() ? order - 1 : o.mode_order.back();
+}
+
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) { return tucker(T, o, serial_communicator()); }
+
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Communicator& comm) {
+  Slab slab;
+  collectively(comm, [&] {
+    if (T.order() < 2) o.validate(T.shape());  // the order-1 message
+    slab.mode = distributed_mode(o, T.order());
+    if (slab.mode >= T.order()) o.validate(T.shape());  // the mode-order message
+  });
+  slab.layout = row_layout(comm, T.dim(slab.mode));
+  collectively(comm, [&] {
+    Shape whole = T.shape();
+    whole[slab.mode] = slab.layout.total;
+    o.validate(whole);
+    if (comm.size() > 1 && o.method != TuckerMethod::StHosvd)
+      throw InputError(concat("tensor method ", to_string(o.method),
+                              " runs on one process; distributed Tucker is sthosvd"));
+    if (const std::ptrdiff_t bad = T.first_non_finite(); bad >= 0)
+      throw InputError(concat("tensor entry ", bad, comm.size() > 1 ? " of this process's slab" : "", " is ",
+                              T[std::size_t(bad)],
+                              ", expected finite values"));
+  });
   ThreadScope threads(o.threads);
   Stopwatch clock;
   const std::size_t N = T.order();
-  const double norm2 = squared_norm(T);
+  const double norm2 = comm.sum(squared_norm(T));
   ProgressReporter progress(o.progress, "tucker-" + std::string(to_string(o.method)), N);
   TuckerResult r;
   r.summary.method = "tucker-" + std::string(to_string(o.method));
@@ -227,11 +285,11 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) {
     std::iota(modes.begin(), modes.end(), 0);
     r.model.core = contract(T, r.model.factors, modes);
   } else {
-    Sthosvd start = st_hosvd(T, o, norm2, progress);
+    Sthosvd start = st_hosvd(T, o, norm2, progress, slab, comm);
     r.model = std::move(start.model);
     r.singular_values = std::move(start.sigma);
   }
-  r.relative_error = orthonormal_error(T, norm2, r.model);
+  r.relative_error = orthonormal_error(T, norm2, r.model, slab, comm);
   r.history.push_back({0, r.relative_error * r.relative_error * norm2, r.relative_error, clock.seconds()});
   r.summary.init_seconds = clock.seconds();
 

@@ -7,6 +7,7 @@
 #include "aptk/core/brdf_io.h"
 #include "aptk/core/brdf_model.h"
 #include "aptk/core/brdf_table.h"
+#include "aptk/core/communicator.h"
 #include "aptk/core/dipole.h"
 #include "aptk/core/error.h"
 #include "aptk/core/frame.h"

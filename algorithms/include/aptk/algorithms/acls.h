@@ -93,12 +93,23 @@ struct AclsOptions {
   ProgressCallback progress;
 
   void validate(const Eigen::MatrixXd& V) const;
+  /// For a block of rows of a matrix with `total_rows` rows (confidence and initial_w: the block's rows).
+  void validate(const Eigen::MatrixXd& V, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
 /// Throws InputError for invalid options, non-finite data, or infeasible
 /// constraints (naming the constraint that cannot be met).
 Factorization acls(const Eigen::MatrixXd& V, const AclsOptions& options);
+
+/// Row-distributed ACLS (docs/scaling.md), collective over `comm`: V holds this
+/// process's block of rows (and so do confidence and, with init = custom,
+/// initial_w). Each process solves its rows' problems for W; H's problems are
+/// summed (W^T W and W^T V: k (k + n) numbers per iteration, or k (k + 1) n with a
+/// confidence matrix) and solved alike on every process. Returns this block's rows
+/// of W and all of H; equal to acls() of the stacked matrix up to the order of
+/// floating-point sums. The k-means initialization runs on one process only.
+Factorization acls(const Eigen::MatrixXd& V, const AclsOptions& options, const Communicator& comm);
 
 /// The energy-conservation groups of an SVBRDF unfolded as (light, view, channel):
 /// one group per (view, channel) over the lights, weights cos(theta_l) times the

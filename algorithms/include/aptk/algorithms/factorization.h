@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include "aptk/core/communicator.h"
 #include "aptk/core/progress.h"
 #include "aptk/core/status.h"
 
@@ -80,6 +81,8 @@ struct Factorization {
 
   /// ||X - (W H + 1 mean)||_F / ||X||_F, computed without an m x n temporary.
   double relative_error(const Eigen::MatrixXd& X) const;
+  /// The same for a row-distributed result: X and W hold this process's rows (collective).
+  double relative_error(const Eigen::MatrixXd& X, const Communicator& comm) const;
 };
 
 /// ||X - W H||_F^2 via ||X||^2 - 2 tr(W^T X H^T) + tr((W^T W)(H H^T)); x_norm2 = ||X||_F^2.
@@ -108,10 +111,12 @@ class ThreadScope {
 };
 
 /// Throws InputError when X holds NaN or Inf, naming the first such entry.
-void require_finite(const Eigen::MatrixXd& X, std::string_view what);
+/// `row_offset` is added to the row named (a block of a row-distributed matrix).
+void require_finite(const Eigen::MatrixXd& X, std::string_view what, Eigen::Index row_offset = 0);
 /// Throws InputError when X holds a negative entry, naming the first one.
-void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what);
+void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what, Eigen::Index row_offset = 0);
 /// Throws InputError unless 1 <= rank <= min(m, n).
 void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner);
+void require_rank(int rank, Eigen::Index rows, Eigen::Index cols, std::string_view owner);
 
 }  // namespace aptk

@@ -46,6 +46,8 @@ struct NmfOptions {
   ProgressCallback progress;
 
   void validate(const Eigen::MatrixXd& X) const;
+  /// For a block of rows of a matrix with `total_rows` rows (initial_w: the block's rows).
+  void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
@@ -55,5 +57,17 @@ Factorization nmf(const Eigen::MatrixXd& X, const NmfOptions& options);
 /// The initializations on their own (W m x k, H k x n).
 std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const Eigen::MatrixXd& X, int rank, NmfInit init,
                                                            std::uint64_t seed);
+
+/// Row-distributed NMF (docs/scaling.md), collective over `comm`: X holds this
+/// process's block of rows (blocks in rank order; with init = custom, initial_w
+/// holds the same rows of W). Returns this block's rows of W and all of H, the
+/// same on every process. Per iteration one allreduce of W^T X and W^T W
+/// (k (n + k) + 2 numbers); HALS adds one number per column sweep of W. Equal to
+/// nmf() of the stacked matrix up to the order of floating-point sums, for any
+/// number of processes.
+Factorization nmf(const Eigen::MatrixXd& X, const NmfOptions& options, const Communicator& comm);
+/// The initializations of a row-distributed X: this block's rows of W, and H.
+std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const Eigen::MatrixXd& X, int rank, NmfInit init,
+                                                           std::uint64_t seed, const Communicator& comm);
 
 }  // namespace aptk

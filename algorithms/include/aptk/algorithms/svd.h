@@ -38,6 +38,8 @@ struct SvdOptions {
   ProgressCallback progress;
 
   void validate(const Eigen::MatrixXd& X) const;
+  /// For a block of rows of a matrix with `total_rows` rows.
+  void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
@@ -46,5 +48,16 @@ struct SvdOptions {
 Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options);
 /// truncated_svd with center = true, plus explained_variance_ratio.
 Factorization pca(const Eigen::MatrixXd& X, SvdOptions options);
+
+/// Row-distributed SVD / PCA (docs/scaling.md), collective over `comm`: X holds this
+/// process's block of rows (blocks in rank order); returns this block's rows of W
+/// and all of H, the same on every process. Randomized: two allreduces of n x l
+/// (l = k + oversampling) per power iteration, and l x l Gram matrices for the
+/// CholQR2 bases (Householder fallback: TSQR). Lanczos: one allreduce of n numbers
+/// per Gram product (needs rows >= columns). Exact, meant for small matrices: the
+/// processes gather X and each computes the SVD. Equal to truncated_svd() of the
+/// stacked matrix up to the order of floating-point sums.
+Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options, const Communicator& comm);
+Factorization pca(const Eigen::MatrixXd& X, SvdOptions options, const Communicator& comm);
 
 }  // namespace aptk
