@@ -30,6 +30,19 @@ void set_command_line(int argc, char** argv) {
 
 std::string command_line() { return g_command_line; }
 
+namespace {
+const Communicator* g_world = nullptr;
+}
+
+const Communicator& world() { return g_world ? *g_world : serial_communicator(); }
+void set_world(const Communicator& comm) { g_world = &comm; }
+
+void require_one_process(std::string_view what) {
+  if (world().size() > 1)
+    throw InputError(concat(what, " runs on one process, not under mpirun with ", world().size(),
+                            " processes (distributed: factor --method svd, pca, nmf or acls; tensor --method sthosvd)"));
+}
+
 std::string default_dataset(const std::string& file) {
   const h5::File f = h5::File::open(file);
   for (const char* name : {"/svbrdf", "/X", "/A", "/data", "/T"})
@@ -46,34 +59,58 @@ std::string default_dataset(const std::string& file) {
 }
 
 DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes) {
-  auto [file, dataset] = h5::parse_dataset_spec(spec);
-  if (dataset.empty()) dataset = default_dataset(file);
-  const h5::File f = h5::File::open(file);
-  Tensor<double> t = f.read<double>(dataset);
+  return load_data_matrix(spec, row_axes, serial_communicator());
+}
+
+DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes, const Communicator& comm) {
   DataMatrix d;
-  d.file = file;
-  d.dataset = dataset;
-  d.shape = t.shape();
-  d.axes = t.axes();
-  if (t.order() < 1) throw InputError(concat(f.where(dataset), ": is a scalar, expected a matrix or tensor"));
-  if (t.order() == 1) t = std::move(t).reshaped({t.size(), 1});
-  const bool image_rows = t.axes().size() >= 2 && t.axes()[0] == "y" && t.axes()[1] == "x";
-  if (row_axes == 0) row_axes = (image_rows && t.order() > 2) ? 2 : 1;
-  if (row_axes >= t.order())
-    throw InputError(concat(f.where(dataset), ": --row-axes ", row_axes, " leaves no column axes in shape ",
-                            t.shape_string()));
-  d.row_axes = row_axes;
-  if (image_rows && row_axes == 2) d.grid = std::make_pair(int(t.dim(0)), int(t.dim(1)));
-  if (const std::ptrdiff_t bad = t.first_non_finite(); bad >= 0) {
-    const Shape idx = unravel_index(std::size_t(bad), t.shape());
-    std::string where;
-    for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
-    throw InputError(concat(f.where(dataset), ": entry (", where, ") is ", t[std::size_t(bad)],
-                            ", expected finite values"));
-  }
-  d.X = t.matrix(row_axes);
-  if (d.X.size() == 0) throw InputError(concat(f.where(dataset), ": is empty (shape ", t.shape_string(), ")"));
+  collectively(comm, [&] {
+    auto [file, dataset] = h5::parse_dataset_spec(spec);
+    if (dataset.empty()) dataset = default_dataset(file);
+    const h5::File f = h5::File::open(file);
+    d.file = file;
+    d.dataset = dataset;
+    d.shape = f.shape(dataset);
+    if (d.shape.empty()) throw InputError(concat(f.where(dataset), ": is a scalar, expected a matrix or tensor"));
+    // Distributed, each process reads its block of the first axis.
+    const RowBlock block = row_block(d.shape[0], comm.rank(), comm.size());
+    Tensor<double> t = comm.size() == 1 ? f.read<double>(dataset) : f.read_slab<double>(dataset, 0, block.first, block.count);
+    d.axes = t.axes();
+    if (t.order() == 1) t = std::move(t).reshaped({t.size(), 1});
+    const bool image_rows = t.axes().size() >= 2 && t.axes()[0] == "y" && t.axes()[1] == "x";
+    if (row_axes == 0) row_axes = (image_rows && t.order() > 2) ? 2 : 1;
+    if (row_axes >= t.order())
+      throw InputError(concat(f.where(dataset), ": --row-axes ", row_axes, " leaves no column axes in shape ",
+                              shape_to_string(d.shape)));
+    d.row_axes = row_axes;
+    if (image_rows && row_axes == 2) d.grid = std::make_pair(int(d.shape[0]), int(d.shape[1]));
+    if (const std::ptrdiff_t bad = t.first_non_finite(); bad >= 0) {
+      Shape idx = unravel_index(std::size_t(bad), t.shape());
+      idx[0] += block.first;
+      std::string where;
+      for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
+      throw InputError(concat(f.where(dataset), ": entry (", where, ") is ", t[std::size_t(bad)],
+                              ", expected finite values"));
+    }
+    d.X = t.matrix(row_axes);
+    std::size_t inner = 1;  // matrix rows per index of the first axis
+    for (std::size_t i = 1; i < row_axes; ++i) inner *= d.shape[i];
+    d.rows = {block.first * inner, std::size_t(d.X.rows()), d.shape[0] * inner};
+    if (shape_product(d.shape) == 0)
+      throw InputError(concat(f.where(dataset), ": is empty (shape ", shape_to_string(d.shape), ")"));
+  });
   return d;
+}
+
+Eigen::MatrixXd read_matrix_rows_spec(const std::string& spec, const std::string& flag, const RowLayout& rows) {
+  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty()) throw InputError(detail::concat(flag, " '", spec, "': name the dataset as FILE.h5:/dataset"));
+  const h5::File f = h5::File::open(file);
+  const Shape shape = f.shape(dataset);
+  if (shape.size() != 2 || shape[0] != rows.total)
+    throw InputError(concat(flag, " '", spec, "' has shape ", shape_to_string(shape), ", expected ", rows.total,
+                            " rows x columns"));
+  return f.read_rows<double>(dataset, rows.first, rows.count).matrix(1);
 }
 
 Eigen::MatrixXd read_matrix_spec(const std::string& spec, const std::string& flag, const std::string& default_dataset) {

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "aptk/core/communicator.h"
 #include "aptk/core/image.h"
 #include "aptk/core/tensor.h"
 
@@ -25,19 +26,34 @@ struct DataMatrix {
   std::size_t row_axes = 1;
   /// (height, width) when the rows index an image grid (leading axes y, x).
   std::optional<std::pair<int, int>> grid;
+  /// Where X's rows lie among all rows (all of them unless the data are distributed).
+  RowLayout rows;
   std::string spec() const { return file + ":" + dataset; }
 };
+
+/// The processes running this command: MPI_COMM_WORLD under mpirun in an MPI
+/// build, one process otherwise (main sets it).
+const Communicator& world();
+void set_world(const Communicator& comm);
+/// InputError unless the command runs on one process (verbs and methods that are not distributed).
+void require_one_process(std::string_view what);
 
 /// The dataset a file means when none is named: /svbrdf, /X, /A, /data, or its only dataset.
 std::string default_dataset(const std::string& file);
 /// Loads IN.h5[:/dataset]. row_axes = 0 picks 2 when the axes start with "y,x", else 1.
 /// Checks for NaN/Inf and names the first bad entry by its multi-index.
 DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes = 0);
+/// Collective: this process's block of rows, read as a hyperslab of the dataset's
+/// first axis (blocks of row_block() over it); an error on any process is the
+/// same error on all.
+DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes, const Communicator& comm);
 
 /// FILE.h5:/dataset as a matrix; without a dataset in the spec, `default_dataset`
 /// (an error naming `flag` when that is empty too).
 Eigen::MatrixXd read_matrix_spec(const std::string& spec, const std::string& flag,
                                  const std::string& default_dataset = "");
+/// Rows `rows` of such a matrix (a hyperslab read), checked to have `total` rows in all.
+Eigen::MatrixXd read_matrix_rows_spec(const std::string& spec, const std::string& flag, const RowLayout& rows);
 
 /// "out/run.h5" + "weights.png" -> "out/run-weights.png".
 std::string sibling_path(const std::string& output, const std::string& suffix);

@@ -111,12 +111,16 @@ void apply_stop_flags(const FactorArgs& a, StoppingRule& stop) {
   stop.time_budget_seconds = a.time_budget;
 }
 
-/// --init-w and --init-h, given together or not at all: true when given.
-bool read_initial_factors(const FactorArgs& a, std::optional<Eigen::MatrixXd>& W, std::optional<Eigen::MatrixXd>& H) {
+/// --init-w (the data's rows on this process) and --init-h, given together or not at all: true when given.
+bool read_initial_factors(const FactorArgs& a, const DataMatrix& data, std::optional<Eigen::MatrixXd>& W,
+                          std::optional<Eigen::MatrixXd>& H) {
   if (a.init_w.empty() && a.init_h.empty()) return false;
   if (a.init_w.empty() || a.init_h.empty()) throw InputError("--init-w and --init-h must be given together");
-  W = read_matrix_spec(a.init_w, "--init-w");
-  H = read_matrix_spec(a.init_h, "--init-h");
+  collectively(world(), [&] {
+    W = world().size() > 1 ? read_matrix_rows_spec(a.init_w, "--init-w", data.rows)
+                           : read_matrix_spec(a.init_w, "--init-w");
+    H = read_matrix_spec(a.init_h, "--init-h");
+  });
   return true;
 }
 
@@ -134,12 +138,16 @@ AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data) {
     throw InputError("--sparsity-form l1 with sum=S: an L1 penalty is constant when the weights sum to a constant; "
                      "use --sparsity-form pairwise");
   if (!a.confidence.empty()) {
-    o.confidence = read_matrix_spec(a.confidence, "--confidence");
-    if (o.confidence->rows() != data.X.rows() || o.confidence->cols() != data.X.cols())
-      throw InputError(detail::concat("--confidence '", a.confidence, "' is ", o.confidence->rows(), "x", o.confidence->cols(),
-                              ", expected the data's ", data.X.rows(), "x", data.X.cols()));
+    collectively(world(), [&] {
+      o.confidence = world().size() > 1 ? read_matrix_rows_spec(a.confidence, "--confidence", data.rows)
+                                        : read_matrix_spec(a.confidence, "--confidence");
+      if (o.confidence->rows() != data.X.rows() || o.confidence->cols() != data.X.cols())
+        throw InputError(detail::concat("--confidence '", a.confidence, "' is ", o.confidence->rows(), "x",
+                                        o.confidence->cols(), ", expected the data's ", data.X.rows(), "x",
+                                        data.X.cols()));
+    });
   }
-  if (read_initial_factors(a, o.initial_w, o.initial_h))
+  if (read_initial_factors(a, data, o.initial_w, o.initial_h))
     o.init = AclsInit::Custom;
   else if (!a.init.empty())
     o.init = parse_acls_init(a.init);
@@ -150,23 +158,32 @@ AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data) {
   return o;
 }
 
+void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+                          bool signed_maps);
+
 void run_factor(const FactorArgs& a) {
-  check_writable_output(a.output);
-  DataMatrix data = load_data_matrix(a.input, a.row_axes);
+  // Under mpirun each process holds a block of X's rows (docs/scaling.md); rank 0 writes.
+  const Communicator& comm = world();
+  if (a.method == "kmeans" || a.method == "cpca") require_one_process("aptk factor --method " + a.method);
+  collectively(comm, [&] {
+    if (comm.is_root()) check_writable_output(a.output);
+  });
+  DataMatrix data = load_data_matrix(a.input, a.row_axes, comm);
   const Eigen::MatrixXd& X = data.X;
-  const Eigen::Index limit = std::min(X.rows(), X.cols());
+  const Eigen::Index rows = Eigen::Index(data.rows.total);
+  const Eigen::Index limit = std::min(rows, X.cols());
   const int k = a.method == "kmeans" && a.clusters > 0 ? a.clusters : a.rank;
   if (a.method == "kmeans") {
     if (k < 1 || k > X.rows())
       throw InputError(detail::concat("--clusters ", k, ": must be in 1..", X.rows(), " (the rows of ", data.spec(), ")"));
   } else if (a.rank < 1 || a.rank > limit) {
     throw InputError(detail::concat("--rank ", a.rank, ": must be in 1..", limit, " for ", data.spec(), " (",
-                                    X.rows(), " rows x ", X.cols(), " columns)"));
+                                    rows, " rows x ", X.cols(), " columns)"));
   }
   if (a.method == "cpca" && (a.clusters < 1 || a.clusters > X.rows()))
     throw InputError(detail::concat("--clusters ", a.clusters, ": cpca needs 1..", X.rows(), " clusters"));
 
-  ProgressBar bar(a.common.quiet);
+  ProgressBar bar(a.common.quiet || !comm.is_root());
   Factorization f;
   bool signed_maps = false;
   if (a.method == "svd" || a.method == "pca") {
@@ -178,13 +195,13 @@ void run_factor(const FactorArgs& a) {
     o.seed = a.seed;
     o.threads = a.common.threads;
     o.progress = bar.callback();
-    f = a.method == "pca" ? pca(X, o) : truncated_svd(X, o);
+    f = a.method == "pca" ? pca(X, o, comm) : truncated_svd(X, o, comm);
     signed_maps = true;
   } else if (a.method == "nmf") {
     NmfOptions o;
     o.rank = a.rank;
     o.solver = parse_nmf_solver(a.nmf_solver);
-    if (read_initial_factors(a, o.initial_w, o.initial_h))
+    if (read_initial_factors(a, data, o.initial_w, o.initial_h))
       o.init = NmfInit::Custom;
     else if (!a.init.empty())
       o.init = parse_nmf_init(a.init);
@@ -196,7 +213,7 @@ void run_factor(const FactorArgs& a) {
     o.seed = a.seed;
     o.threads = a.common.threads;
     o.progress = bar.callback();
-    f = nmf(X, o);
+    f = nmf(X, o, comm);
   } else if (a.method == "kmeans") {
     KmeansOptions o;
     o.clusters = k;
@@ -218,14 +235,22 @@ void run_factor(const FactorArgs& a) {
   } else if (a.method == "acls") {
     AclsOptions o = acls_options(a, data);
     o.progress = bar.callback();
-    f = acls(X, o);
+    f = acls(X, o, comm);
   } else {
     throw InputError("--method '" + a.method + "' is unknown; expected svd, pca, nmf, kmeans, cpca or acls");
   }
   bar.finish();
   if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
 
-  const double rel = f.relative_error(X);
+  const double rel = f.relative_error(X, comm);
+  if (comm.size() > 1) f.W = gather_rows(comm, f.W);  // W's blocks, stacked on rank 0
+  collectively(comm, [&] {
+    if (comm.is_root()) write_factor_outputs(a, data, f, rel, k, signed_maps);
+  });
+}
+
+void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+                          bool signed_maps) {
   {
     AtomicOutput out(a.output);
     h5::File file = h5::File::create(out.temporary_string());
@@ -271,8 +296,9 @@ void run_factor(const FactorArgs& a) {
                         {"init_seconds", f.summary.init_seconds},
                         {"relative_error", rel},
                         {"rank", k},
-                        {"rows", X.rows()},
-                        {"columns", X.cols()},
+                        {"rows", data.rows.total},
+                        {"columns", f.H.cols()},
+                        {"processes", world().size()},
                         {"input", data.spec()},
                         {"output", a.output},
                         {"pictures", pictures}};

@@ -2,8 +2,12 @@
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <optional>
+
+#include <cstring>
 
 #include "aptk/core/error.h"
+#include "aptk/core/mpi.h"
 #include "aptk/core/version.h"
 #include "common.h"
 #include "progress_bar.h"
@@ -32,20 +36,37 @@ int main(int argc, char** argv) {
   aptk::cli::add_symmetric_commands(app);
 
   aptk::cli::set_command_line(argc, argv);
-  aptk::cli::install_interrupt_handler();
+  // Under mpirun (MPI builds) every process runs this; factor and tensor share the work.
+  std::optional<aptk::mpi::Session> mpi;
   try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    mpi.emplace(argc, argv);
   } catch (const aptk::Error& e) {
     std::fprintf(stderr, "aptk: error: %s\n", e.what());
     return aptk::exit_code_for(e);
+  }
+  aptk::cli::set_world(mpi->world());
+  aptk::cli::install_interrupt_handler();
+  // An error ends this process; settle_error() aborts the job if others would wait for it.
+  auto fail = [&](const char* kind, const char* what, int code) {
+    std::fprintf(stderr, "aptk: %s: %s\n", kind, what);
+    mpi->settle_error(code);
+    return code;
+  };
+  try {
+    if (mpi->world().size() > 1 && argc > 1 && std::strcmp(argv[1], "factor") != 0 &&
+        std::strcmp(argv[1], "tensor") != 0 && argv[1][0] != '-')
+      aptk::cli::require_one_process(std::string("aptk ") + argv[1]);
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    mpi->settle_error(code);
+    return code;
+  } catch (const aptk::Error& e) {
+    return fail("error", e.what(), aptk::exit_code_for(e));
   } catch (const std::bad_alloc& e) {
-    std::fprintf(stderr, "aptk: error: out of memory\n");
-    return aptk::exit_code_for(e);
+    return fail("error", "out of memory", aptk::exit_code_for(e));
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "aptk: internal error: %s\n", e.what());
-    return 1;
+    return fail("internal error", e.what(), 1);
   }
   return 0;
 }

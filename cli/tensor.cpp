@@ -74,10 +74,27 @@ void write_spectra(const std::string& path, const TuckerResult& r) {
   write_png(path, plot(series, o));
 }
 
-void run_tensor(const TensorArgs& a) {
-  check_writable_output(a.output);
-  auto [file, dataset] = h5::parse_dataset_spec(a.input);
-  if (dataset.empty()) dataset = default_dataset(file);
+void print_tucker_summary(const TensorArgs& a, const TuckerResult& r, const Shape& shape, bool streamed,
+                          const std::vector<std::string>& pictures) {
+  std::vector<std::size_t> ranks;
+  for (auto v : r.model.ranks()) ranks.push_back(v);
+  nlohmann::json j = {{"method", r.summary.method}, {"ranks", ranks}, {"relative_error", r.relative_error},
+                      {"seconds", r.summary.total_seconds}, {"sweeps", r.summary.iterations},
+                      {"storage", r.model.storage()},
+                      {"compression_ratio", double(shape_product(shape)) / double(r.model.storage())},
+                      {"out_of_core", streamed}, {"processes", world().size()},
+                      {"output", a.output}, {"pictures", pictures}};
+  if (a.common.json) {
+    print_json(j);
+  } else {
+    std::cout << r.summary.brief() << "\n" << "ranks " << nlohmann::json(ranks).dump() << ", relative error "
+              << r.relative_error << ", compression " << j["compression_ratio"].get<double>() << "x\n";
+    std::cout << "wrote " << a.output << "\n";
+    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  }
+}
+
+TuckerOptions tucker_options(const TensorArgs& a) {
   TuckerOptions o;
   o.method = parse_tucker_method(a.method);
   if (!a.ranks.empty()) o.ranks = parse_ints(a.ranks, "--ranks");
@@ -87,6 +104,66 @@ void run_tensor(const TensorArgs& a) {
     for (int v : parse_ints(a.order, "--order")) o.mode_order.push_back(std::size_t(std::max(v, 0)));
   o.stop.max_iterations = a.sweeps;
   o.threads = a.common.threads;
+  return o;
+}
+
+void write_tucker_file(const TensorArgs& a, const TuckerResult& r, const std::string& file, const std::string& dataset,
+                       bool streamed) {
+  AtomicOutput out(a.output);
+  h5::File f = h5::File::create(out.temporary_string());
+  write_tucker(f, r);
+  f.set_attribute("/", "input", file + ":" + dataset);
+  f.set_attribute("/", "out_of_core", std::int64_t(streamed));
+  write_provenance(f, "/", make_provenance(command_line(), {file}));
+  f.close();
+  out.commit();
+}
+
+/// Distributed ST-HOSVD (docs/scaling.md): each process reads its slab of the split
+/// mode; every process ends with the same model and rank 0 writes it.
+void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
+  if (!a.memory.empty()) require_one_process("aptk tensor --memory (out of core)");
+  collectively(comm, [&] {
+    if (comm.is_root()) check_writable_output(a.output);
+  });
+  auto [file, dataset] = h5::parse_dataset_spec(a.input);
+  TuckerOptions o = tucker_options(a);
+  ProgressBar bar(a.common.quiet || !comm.is_root());
+  o.progress = bar.callback();
+  Tensor<double> slab;
+  Shape shape;
+  collectively(comm, [&] {
+    if (dataset.empty()) dataset = default_dataset(file);
+    const h5::File in = h5::File::open(file);
+    shape = in.shape(dataset);
+    const std::size_t mode = distributed_mode(o, shape.size());
+    if (shape.size() < 2 || mode >= shape.size()) o.validate(shape);  // the order and mode-order messages
+    const RowBlock block = row_block(shape[mode], comm.rank(), comm.size());
+    slab = in.read_slab<double>(dataset, mode, block.first, block.count);
+  });
+  const TuckerResult r = tucker(slab, o, comm);
+  bar.finish();
+  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  collectively(comm, [&] {
+    if (!comm.is_root()) return;
+    write_tucker_file(a, r, file, dataset, false);
+    std::vector<std::string> pictures;
+    if (!a.no_pictures) {
+      const std::string spectra = sibling_path(a.output, "spectra.png");
+      write_spectra(spectra, r);
+      pictures.push_back(spectra);
+    }
+    print_tucker_summary(a, r, shape, false, pictures);
+  });
+}
+
+void run_tensor(const TensorArgs& a) {
+  const Communicator& comm = world();
+  if (comm.size() > 1) return run_distributed_tensor(a, comm);
+  check_writable_output(a.output);
+  auto [file, dataset] = h5::parse_dataset_spec(a.input);
+  if (dataset.empty()) dataset = default_dataset(file);
+  TuckerOptions o = tucker_options(a);
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
 
@@ -110,16 +187,7 @@ void run_tensor(const TensorArgs& a) {
   }
   bar.finish();
   if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
-    write_tucker(f, r);
-    f.set_attribute("/", "input", file + ":" + dataset);
-    f.set_attribute("/", "out_of_core", std::int64_t(streamed));
-    write_provenance(f, "/", make_provenance(command_line(), {file}));
-    f.close();
-    out.commit();
-  }
+  write_tucker_file(a, r, file, dataset, streamed);
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
     const std::string spectra = sibling_path(a.output, "spectra.png");
@@ -162,21 +230,7 @@ void run_tensor(const TensorArgs& a) {
       pictures.push_back(rec);
     }
   }
-  std::vector<std::size_t> ranks;
-  for (auto v : r.model.ranks()) ranks.push_back(v);
-  nlohmann::json j = {{"method", r.summary.method}, {"ranks", ranks}, {"relative_error", r.relative_error},
-                      {"seconds", r.summary.total_seconds}, {"sweeps", r.summary.iterations},
-                      {"storage", r.model.storage()},
-                      {"compression_ratio", double(shape_product(shape)) / double(r.model.storage())},
-                      {"out_of_core", streamed}, {"output", a.output}, {"pictures", pictures}};
-  if (a.common.json) {
-    print_json(j);
-  } else {
-    std::cout << r.summary.brief() << "\n" << "ranks " << nlohmann::json(ranks).dump() << ", relative error "
-              << r.relative_error << ", compression " << j["compression_ratio"].get<double>() << "x\n";
-    std::cout << "wrote " << a.output << "\n";
-    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
-  }
+  print_tucker_summary(a, r, shape, streamed, pictures);
 }
 
 struct ReconstructArgs {

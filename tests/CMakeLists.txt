@@ -57,6 +57,14 @@ if(APTK_WITH_MPI)
   aptk_target_defaults(aptk_mpi_tests)
   # --oversubscribe: more processes than cores; the root flags let CI containers run it.
   set(APTK_MPIEXEC_FLAGS --oversubscribe --allow-run-as-root)
+  # The CLI under mpirun: each case starts its own job.
+  add_executable(aptk_mpi_cli_tests mpi/test_mpi_cli.cpp test_util.cpp)
+  target_link_libraries(aptk_mpi_cli_tests PRIVATE aptk::core GTest::gtest GTest::gtest_main)
+  target_compile_definitions(aptk_mpi_cli_tests PRIVATE
+    APTK_BINARY="$<TARGET_FILE:aptk>" APTK_MPIEXEC="${APTK_MPIEXEC}")
+  aptk_target_defaults(aptk_mpi_cli_tests)
+  add_dependencies(aptk_mpi_cli_tests aptk)
+  gtest_discover_tests(aptk_mpi_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS mpi TIMEOUT 300)
   foreach(np 1 2 3)
     add_test(NAME mpi_distributed_np${np}
       COMMAND ${APTK_MPIEXEC} ${APTK_MPIEXEC_FLAGS} -np ${np} $<TARGET_FILE:aptk_mpi_tests>)

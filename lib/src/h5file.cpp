@@ -432,24 +432,31 @@ Tensor<T> File::read(std::string_view dataset) const {
 
 template <typename T>
 Tensor<T> File::read_rows(std::string_view dataset, std::size_t first, std::size_t count) const {
+  return read_slab<T>(dataset, 0, first, count);
+}
+
+template <typename T>
+Tensor<T> File::read_slab(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count) const {
   Handle d = open_dataset(*this, id_, dataset);
   require_numeric(*this, dataset, d.get());
   Handle space(H5Dget_space(d.get()), H5Sclose);
   std::vector<hsize_t> dims = dims_of(space.get());
   if (dims.empty()) throw InputError(where(dataset) + ": is a scalar, expected rows");
-  if (first + count > dims[0])
-    throw InputError(concat(where(dataset), ": rows [", first, ", ", first + count, ") requested but it has ",
-                            dims[0], " rows"));
+  if (axis >= dims.size())
+    throw InputError(concat(where(dataset), ": has ", dims.size(), " axes, no axis ", axis, " to read a slab of"));
+  if (first + count > dims[axis])
+    throw InputError(concat(where(dataset), ": indices [", first, ", ", first + count, ") of axis ", axis,
+                            " requested but it has ", dims[axis]));
   std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
-  start[0] = first;
-  cnt[0] = count;
+  start[axis] = first;
+  cnt[axis] = count;
   Shape shape = to_shape(cnt);
   Tensor<T> t(shape);
   if (count == 0) return t;
   H5Sselect_hyperslab(space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr);
   Handle mem(H5Screate_simple(int(cnt.size()), cnt.data(), nullptr), H5Sclose);
   if (H5Dread(d.get(), native_of<T>(), mem.get(), space.get(), H5P_DEFAULT, t.data()) < 0)
-    throw InputError(with_reason(where(dataset) + ": row-block read failed; the file may be truncated or corrupt"));
+    throw InputError(with_reason(where(dataset) + ": hyperslab read failed; the file may be truncated or corrupt"));
   if (auto axes = string_attribute(dataset, "axes")) {
     auto names = split_axes(*axes);
     if (names.size() == shape.size()) t.set_axes(std::move(names));
@@ -704,6 +711,7 @@ std::optional<double> File::number_attribute(std::string_view object, std::strin
 #define APTK_H5_INSTANTIATE(T)                                                                   \
   template Tensor<T> File::read<T>(std::string_view) const;                                      \
   template Tensor<T> File::read_rows<T>(std::string_view, std::size_t, std::size_t) const;       \
+  template Tensor<T> File::read_slab<T>(std::string_view, std::size_t, std::size_t, std::size_t) const; \
   template void File::write<T>(std::string_view, const Tensor<T>&, const WriteOptions&);         \
   template void File::write_rows<T>(std::string_view, std::size_t, const Tensor<T>&);
 APTK_H5_INSTANTIATE(float)

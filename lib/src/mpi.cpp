@@ -1,6 +1,8 @@
 #include "aptk/core/mpi.h"
 
+#include <chrono>
 #include <cstdlib>
+#include <thread>
 
 #include "aptk/core/error.h"
 #include "aptk/core/version.h"
@@ -158,12 +160,26 @@ void Session::abort(int code) const {
   std::exit(code);
 }
 
+void Session::settle_error(int code, double seconds) const {
+  if (!active_ || world().size() == 1) return;
+  MPI_Request request;
+  if (MPI_Ibarrier(MPI_COMM_WORLD, &request) != MPI_SUCCESS) abort(code);
+  const double deadline = MPI_Wtime() + seconds;
+  int done = 0;
+  while (!done && MPI_Wtime() < deadline) {
+    MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+    if (!done) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  if (!done) abort(code);
+}
+
 #else  // no MPI in this build
 
 Session::Session(int&, char**&) {}
 Session::~Session() = default;
 const Communicator& Session::world() const { return serial_communicator(); }
 void Session::abort(int code) const { std::exit(code); }
+void Session::settle_error(int, double) const {}
 
 #endif
 

@@ -98,6 +98,10 @@ class File {
   /// Rows [first, first + count) along axis 0 (a hyperslab read).
   template <typename T>
   Tensor<T> read_rows(std::string_view dataset, std::size_t first, std::size_t count) const;
+  /// Indices [first, first + count) along `axis`, every index of the other axes
+  /// (a hyperslab read: a process's slab of a distributed tensor).
+  template <typename T>
+  Tensor<T> read_slab(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count) const;
   /// A 2-D dataset as a column-major matrix (a 1-D dataset gives one column).
   Eigen::MatrixXd read_matrix(std::string_view dataset) const;
   Eigen::VectorXd read_vector(std::string_view dataset) const;

@@ -34,6 +34,10 @@ class Session {
   bool active() const { return active_; }
   /// Ends every process of the job (MPI_Abort): for errors that leave a collective half done.
   [[noreturn]] void abort(int code) const;
+  /// After an error on this process: returns when every process reaches this call
+  /// within `seconds` (the error was collective, the job can end normally), and
+  /// aborts the job with `code` otherwise, so that no process waits forever.
+  void settle_error(int code, double seconds = 10) const;
 
  private:
   bool active_ = false;
