@@ -12,6 +12,9 @@ aptk_bench(bench_hmatrix bench_hmatrix.cpp)
 aptk_bench(bench_shade_tree bench_shade_tree.cpp)
 aptk_bench(bench_acquisition bench_acquisition.cpp)
 aptk_bench(bench_symmetric bench_symmetric.cpp)
+if(APTK_WITH_MPI)  # run under mpirun: docs/scaling.md
+  aptk_bench(bench_distributed bench_distributed.cpp)
+endif()
 
 add_executable(aptk_peer_runner peers/peer_runner.cpp)
 target_link_libraries(aptk_peer_runner PRIVATE aptk::algorithms CLI11::CLI11 nlohmann_json::nlohmann_json)
