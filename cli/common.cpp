@@ -102,6 +102,33 @@ DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes, const
   return d;
 }
 
+namespace {
+Tensor<double> row_major(const Eigen::MatrixXd& m) {
+  Tensor<double> t({std::size_t(m.rows()), std::size_t(m.cols())});
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(t.data(), m.rows(), m.cols()) = m;
+  return t;
+}
+}  // namespace
+
+void write_distributed_rows(const std::string& path, const std::string& dataset, const Eigen::MatrixXd& local,
+                            const RowLayout& rows, const Communicator& comm) {
+  std::error_code ec;
+  const bool visible = std::filesystem::exists(path, ec);  // node-local storage: only rank 0 sees it
+  const bool parallel = h5::File::parallel_io_available() && comm.max(visible ? 0.0 : 1.0) == 0;
+  if (parallel) {
+    collectively(comm, [&] {
+      h5::File f = h5::File::open_parallel(path, comm);
+      f.write_rows(dataset, rows.first, row_major(local));
+      f.close();
+    });
+    return;
+  }
+  const Eigen::MatrixXd all = gather_rows(comm, local);
+  collectively(comm, [&] {
+    if (comm.is_root()) h5::File::open(path, h5::File::Mode::ReadWrite).write_rows(dataset, 0, row_major(all));
+  });
+}
+
 Eigen::MatrixXd read_matrix_rows_spec(const std::string& spec, const std::string& flag, const RowLayout& rows) {
   auto [file, dataset] = h5::parse_dataset_spec(spec);
   if (dataset.empty()) throw InputError(detail::concat(flag, " '", spec, "': name the dataset as FILE.h5:/dataset"));

@@ -55,6 +55,13 @@ Eigen::MatrixXd read_matrix_spec(const std::string& spec, const std::string& fla
 /// Rows `rows` of such a matrix (a hyperslab read), checked to have `total` rows in all.
 Eigen::MatrixXd read_matrix_rows_spec(const std::string& spec, const std::string& flag, const RowLayout& rows);
 
+/// Collective: each process writes its rows `local` of `dataset` (created with
+/// allocate_early, all rows) in the file rank 0 created at `path`: through MPI-IO
+/// when HDF5 is the parallel build and every process sees the file, else by
+/// gathering the rows to rank 0, which writes them.
+void write_distributed_rows(const std::string& path, const std::string& dataset, const Eigen::MatrixXd& local,
+                            const RowLayout& rows, const Communicator& comm);
+
 /// "out/run.h5" + "weights.png" -> "out/run-weights.png".
 std::string sibling_path(const std::string& output, const std::string& suffix);
 

@@ -158,8 +158,10 @@ AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data) {
   return o;
 }
 
-void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, Factorization f, double rel, int k,
                           bool signed_maps);
+void report_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+                           bool signed_maps);
 
 void run_factor(const FactorArgs& a) {
   // Under mpirun each process holds a block of X's rows (docs/scaling.md); rank 0 writes.
@@ -243,18 +245,32 @@ void run_factor(const FactorArgs& a) {
   if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
 
   const double rel = f.relative_error(X, comm);
-  if (comm.size() > 1) f.W = gather_rows(comm, f.W);  // W's blocks, stacked on rank 0
-  collectively(comm, [&] {
-    if (comm.is_root()) write_factor_outputs(a, data, f, rel, k, signed_maps);
-  });
+  write_factor_outputs(a, data, std::move(f), rel, k, signed_maps);
 }
 
-void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+/// Rank 0 writes the file; distributed, it leaves W's rows to the processes that
+/// hold them (write_distributed_rows). The output appears, renamed from its
+/// temporary, only once all of it is written.
+void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, Factorization f, double rel, int k,
                           bool signed_maps) {
-  {
-    AtomicOutput out(a.output);
-    h5::File file = h5::File::create(out.temporary_string());
+  const Communicator& comm = world();
+  const bool distributed = comm.size() > 1;
+  Eigen::MatrixXd my_w;
+  if (distributed) my_w = std::exchange(f.W, Eigen::MatrixXd(0, f.H.rows()));
+  std::optional<AtomicOutput> out;
+  std::string temporary;
+  collectively(comm, [&] {
+    if (!comm.is_root()) return;
+    out.emplace(a.output);
+    temporary = out->temporary_string();
+    h5::File file = h5::File::create(temporary);
     write_factorization(file, "/", f);
+    if (distributed) {  // W's rows, filled by their processes
+      h5::WriteOptions contiguous;
+      contiguous.compress_above_bytes = SIZE_MAX;
+      contiguous.allocate_early = true;
+      file.create_dataset("/W", {data.rows.total, std::size_t(f.H.rows())}, h5::DType::Float64, contiguous);
+    }
     file.set_attribute("/", "relative_error", rel);
     file.set_attribute("/", "input", data.spec());
     file.set_attribute("/", "input_shape", [&] {
@@ -265,10 +281,21 @@ void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Fac
     file.set_attribute("/", "row_axes", std::int64_t(data.row_axes));
     if (data.grid) file.set_attribute("/", "grid", std::vector<std::int64_t>{data.grid->first, data.grid->second});
     write_provenance(file, "/", make_provenance(command_line(), {data.file}));
-    file.close();
-    out.commit();
+  });
+  if (distributed) {
+    comm.broadcast(temporary, 0);
+    write_distributed_rows(temporary, "/W", my_w, data.rows, comm);
   }
+  collectively(comm, [&] {
+    if (!comm.is_root()) return;
+    if (distributed) f.W = h5::File::open(temporary).read_matrix("/W");  // for the pictures
+    out->commit();
+    report_factor_outputs(a, data, f, rel, k, signed_maps);
+  });
+}
 
+void report_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Factorization& f, double rel, int k,
+                           bool signed_maps) {
   std::vector<std::string> pictures;
   if (!a.no_pictures && data.grid) {
     const auto [h, w] = *data.grid;

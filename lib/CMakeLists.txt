@@ -41,6 +41,8 @@ if(OPENEXR_FOUND)
   target_link_libraries(aptk_core PRIVATE PkgConfig::OPENEXR)
 endif()
 if(APTK_WITH_MPI)
+  # The C API only (the parallel HDF5 headers include mpi.h too).
+  target_compile_definitions(aptk_core PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)
   target_link_libraries(aptk_core PRIVATE MPI::MPI_C)
 endif()
 aptk_target_defaults(aptk_core)

@@ -32,6 +32,13 @@ StopDecision agree_on_stop(const Communicator& comm, bool cancelled, bool stop, 
   return d;
 }
 
+void Communicator::broadcast(std::string& text, int root) const {
+  std::uint64_t length = text.size();
+  broadcast(&length, sizeof length, root);
+  text.resize(length);
+  broadcast(text.data(), length, root);
+}
+
 namespace {
 
 // The kinds of exception check() carries from one process to all.
@@ -95,10 +102,7 @@ void Communicator::check(std::exception_ptr error) const {
   int kind = 0;
   if (rank() == root) kind = int(classify(error, message));
   broadcast(&kind, sizeof kind, root);
-  std::uint64_t length = message.size();
-  broadcast(&length, sizeof length, root);
-  message.resize(length);
-  broadcast(message.data(), length, root);
+  broadcast(message, root);
   throw_kind(ErrorKind(kind), concat("rank ", root, " of ", size(), ": ", message));
 }
 

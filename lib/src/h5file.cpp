@@ -238,13 +238,14 @@ std::pair<std::string, std::string> parse_dataset_spec(std::string_view spec, st
 
 File::File(std::string path, std::int64_t id) : id_(id), path_(std::move(path)) {}
 
-File::File(File&& o) noexcept : id_(o.id_), path_(std::move(o.path_)) { o.id_ = -1; }
+File::File(File&& o) noexcept : id_(o.id_), path_(std::move(o.path_)), collective_(o.collective_) { o.id_ = -1; }
 
 File& File::operator=(File&& o) noexcept {
   if (this != &o) {
     close();
     id_ = o.id_;
     path_ = std::move(o.path_);
+    collective_ = o.collective_;
     o.id_ = -1;
   }
   return *this;
@@ -273,6 +274,32 @@ File File::open(const std::string& path, Mode mode) {
   if (id < 0)
     throw InputError(with_reason(concat("file '", path, "' cannot be opened as HDF5; it may be truncated or corrupt")));
   return File(path, id);
+}
+
+bool File::parallel_io_available() noexcept {
+#ifdef H5_HAVE_PARALLEL
+  return true;
+#else
+  return false;
+#endif
+}
+
+File File::open_parallel(const std::string& path, const Communicator& comm) {
+  silence_hdf5();
+#ifdef H5_HAVE_PARALLEL
+  if (const auto* mpi_comm = static_cast<const MPI_Comm*>(comm.native_handle()); mpi_comm && comm.size() > 1) {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    H5Pset_fapl_mpio(fapl.get(), *mpi_comm, MPI_INFO_NULL);
+    const hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get());
+    if (id < 0) throw IoError(with_reason(concat("file '", path, "' cannot be opened for parallel writing")));
+    File f(path, id);
+    f.collective_ = true;
+    return f;
+  }
+#endif
+  if (comm.size() > 1)
+    throw IoError(concat("file '", path, "': parallel writing needs the parallel HDF5 build and an MPI communicator"));
+  return open(path, Mode::ReadWrite);
 }
 
 File File::create(const std::string& path) {
@@ -548,6 +575,7 @@ void File::create_dataset(std::string_view dataset, const Shape& shape, DType dt
       H5Pset_deflate(dcpl.get(), unsigned(std::clamp(options.deflate_level, 1, 9)));
     }
   }
+  if (options.allocate_early) H5Pset_alloc_time(dcpl.get(), H5D_ALLOC_TIME_EARLY);
   Handle lcpl = link_create_plist();
   Handle d(H5Dcreate2(id_, p.c_str(), file_type(dtype), space.get(), lcpl.get(), dcpl.get(), H5P_DEFAULT),
            H5Dclose);
@@ -569,12 +597,26 @@ void File::write_rows(std::string_view dataset, std::size_t first, const Tensor<
   if (first + rows.dim(0) > dims[0])
     throw InputError(concat(where(dataset), ": rows [", first, ", ", first + rows.dim(0), ") exceed its ", dims[0],
                             " rows"));
-  if (rows.dim(0) == 0) return;
+  Handle xfer(H5Pcreate(H5P_DATASET_XFER), H5Pclose);
+#ifdef H5_HAVE_PARALLEL
+  if (collective_) H5Pset_dxpl_mpio(xfer.get(), H5FD_MPIO_COLLECTIVE);
+#endif
+  if (rows.dim(0) == 0) {
+    if (!collective_) return;
+    // A collective write: a process without rows still takes part, selecting nothing.
+    H5Sselect_none(space.get());
+    const hsize_t none = 0;
+    Handle mem(H5Screate_simple(1, &none, nullptr), H5Sclose);
+    H5Sselect_none(mem.get());
+    if (H5Dwrite(d.get(), native_of<T>(), mem.get(), space.get(), xfer.get(), rows.data()) < 0)
+      throw IoError(with_reason(where(dataset) + ": write failed"));
+    return;
+  }
   std::vector<hsize_t> start(dims.size(), 0), cnt(rows.shape().begin(), rows.shape().end());
   start[0] = first;
   H5Sselect_hyperslab(space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr);
   Handle mem(H5Screate_simple(int(cnt.size()), cnt.data(), nullptr), H5Sclose);
-  if (H5Dwrite(d.get(), native_of<T>(), mem.get(), space.get(), H5P_DEFAULT, rows.data()) < 0)
+  if (H5Dwrite(d.get(), native_of<T>(), mem.get(), space.get(), xfer.get(), rows.data()) < 0)
     throw IoError(with_reason(where(dataset) + ": write failed"));
 }
 

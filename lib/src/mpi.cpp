@@ -8,9 +8,7 @@
 #include "aptk/core/version.h"
 
 #if APTK_WITH_MPI
-#define OMPI_SKIP_MPICXX 1  // the C API only: the C++ bindings need their own library
-#define MPICH_SKIP_MPICXX 1
-#include <mpi.h>
+#include <mpi.h>  // the C API only: CMake defines OMPI_SKIP_MPICXX
 #endif
 
 namespace aptk::mpi {
@@ -85,6 +83,7 @@ class WorldCommunicator final : public Communicator {
   }
 
   std::uint64_t bytes_sent() const override { return sent_; }
+  const void* native_handle() const override { return &comm_; }
 
  private:
   void reduce(double* data, std::size_t count, MPI_Op op) const {
@@ -125,6 +124,7 @@ class WorldCommunicator final : public Communicator {
     return int(total);
   }
 
+  MPI_Comm comm_ = MPI_COMM_WORLD;
   int rank_ = 0, size_ = 1;
   mutable std::uint64_t sent_ = 0;
 };

@@ -98,6 +98,24 @@ TEST_F(MpiCli, AProcessThatCannotOpenTheInputStopsEveryProcess) {
   EXPECT_FALSE(fs::exists(file("out.h5")));
 }
 
+TEST_F(MpiCli, AnOutputOnlyRankZeroSeesIsWrittenFromGatheredRows) {
+  // Rank 0 writes in its own folder; the others cannot see the file, so W's rows are gathered.
+  fs::create_directories(dir.path() / "zero");
+  fs::create_directories(dir.path() / "others");
+  const std::string args = " factor --method nmf --rank 3 --iters 25 -q " + file("sv.h5");
+  ASSERT_EQ(run(kAptk + args + " -o " + file("serial.h5")), 0);
+  std::string out;
+  ASSERT_EQ(run(kMpirun + " -np 1 --wdir " + (dir.path() / "zero").string() + " " + kAptk + args + " -o local.h5 : -np 2 --wdir " +
+                    (dir.path() / "others").string() + " " + kAptk + args + " -o local.h5",
+                &out),
+            0)
+      << out;
+  const std::string written = (dir.path() / "zero" / "local.h5").string();
+  EXPECT_LT(difference(written, file("serial.h5"), "/W"), 1e-9);
+  EXPECT_LT(difference(written, file("serial.h5"), "/H"), 1e-9);
+  EXPECT_FALSE(fs::exists(dir.path() / "others" / "local.h5"));
+}
+
 TEST_F(MpiCli, WhatIsNotDistributedSaysSo) {
   std::string out;
   EXPECT_EQ(run(kMpirun + " -np 2 " + kAptk + " factor --method kmeans --rank 3 -q " + file("sv.h5") + " -o " +

@@ -44,6 +44,8 @@ class Communicator {
   virtual std::vector<double> gather(std::span<const double> local, int root) const = 0;
   /// Bytes this process has handed to the network so far (0 for one process).
   virtual std::uint64_t bytes_sent() const = 0;
+  /// The MPI_Comm behind this communicator (a const MPI_Comm*), or null.
+  virtual const void* native_handle() const { return nullptr; }
 
   void sum(Eigen::MatrixXd& m) const { sum(m.data(), std::size_t(m.size())); }
   void sum(Eigen::VectorXd& v) const { sum(v.data(), std::size_t(v.size())); }
@@ -51,6 +53,8 @@ class Communicator {
   double max(double value) const;
   /// Rank 0's `decision` on every process.
   bool agree(bool decision) const;
+  /// `root`'s text on every process.
+  void broadcast(std::string& text, int root) const;
 
   /// Collective error check. When `error` (this process's exception, or null) is
   /// set on any process, every process throws the same exception: the kind and

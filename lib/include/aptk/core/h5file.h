@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 
+#include "aptk/core/communicator.h"
 #include "aptk/core/tensor.h"
 
 namespace aptk::h5 {
@@ -43,6 +44,8 @@ struct WriteOptions {
   int deflate_level = 4;
   /// Target chunk size in bytes; chunks are blocks of whole rows along axis 0.
   std::size_t chunk_bytes = std::size_t(1) << 20;
+  /// create_dataset: allocate the space at once (a dataset that processes fill in parallel).
+  bool allocate_early = false;
 };
 
 struct AttributeInfo {
@@ -73,6 +76,13 @@ class File {
   static File open(const std::string& path, Mode mode = Mode::Read);
   /// Creates (truncates) a file.
   static File create(const std::string& path);
+  /// Opens an existing file for writing on every process of `comm` at once
+  /// (collective), through MPI-IO. Only write_rows may follow, and it is then
+  /// collective: every process calls it with its own rows (possibly none), into a
+  /// contiguous dataset created with allocate_early; close is collective too.
+  /// Throws IoError without the parallel HDF5 build (parallel_io_available()).
+  static File open_parallel(const std::string& path, const Communicator& comm);
+  static bool parallel_io_available() noexcept;
 
   File(File&&) noexcept;
   File& operator=(File&&) noexcept;
@@ -149,6 +159,7 @@ class File {
   File(std::string path, std::int64_t id);
   std::int64_t id_ = -1;
   std::string path_;
+  bool collective_ = false;  // opened by open_parallel: writes are collective
 };
 
 }  // namespace aptk::h5
