@@ -97,14 +97,15 @@ void BM_Acls(benchmark::State& state) {
 }
 
 void BM_StHosvd(benchmark::State& state) {
-  // 96 x 96 x 8 P (weak) or x 64 (strong), split along the last mode.
+  // 128 x 128 x 16 P (weak) or x 128 (strong), split along the last mode.
+  constexpr std::size_t kSide = 128;
   const bool weak = state.range(0) == 1;
-  const std::size_t last = weak ? 8 * std::size_t(world->size()) : 64;
+  const std::size_t last = weak ? 16 * std::size_t(world->size()) : kSide;
   const aptk::RowBlock b = aptk::row_block(last, world->rank(), world->size());
-  aptk::Tensor<double> T({96, 96, b.count});
-  for (std::size_t i = 0; i < 96 * 96; ++i)
+  aptk::Tensor<double> T({kSide, kSide, b.count});
+  for (std::size_t i = 0; i < kSide * kSide; ++i)
     for (std::size_t k = 0; k < b.count; ++k) {
-      const double x = double(i % 96) / 96, y = double(i / 96) / 96, z = double(b.first + k) / double(last);
+      const double x = double(i % kSide) / kSide, y = double(i / kSide) / kSide, z = double(b.first + k) / double(last);
       T[i * b.count + k] = std::sin(3 * x + z) * std::cos(2 * y - z) + 0.1 * std::sin(7 * x * y * z);
     }
   aptk::TuckerOptions o;
@@ -118,11 +119,11 @@ void weak(benchmark::internal::Benchmark* b) { b->Arg(1)->Iterations(3)->UseManu
 BENCHMARK(BM_NmfHals)->Name("Strong/NmfHals/24000x400/k16")->Apply(strong);
 BENCHMARK(BM_RandomizedSvd)->Name("Strong/RandomizedSvd/24000x400/k16")->Apply(strong);
 BENCHMARK(BM_Acls)->Name("Strong/Acls/12000x200/k4")->Apply(strong);
-BENCHMARK(BM_StHosvd)->Name("Strong/StHosvd/96x96x64/r8")->Apply(strong);
+BENCHMARK(BM_StHosvd)->Name("Strong/StHosvd/128x128x128/r8")->Apply(strong);
 BENCHMARK(BM_NmfHals)->Name("Weak/NmfHals/6000x400-per-process/k16")->Apply(weak);
 BENCHMARK(BM_RandomizedSvd)->Name("Weak/RandomizedSvd/6000x400-per-process/k16")->Apply(weak);
 BENCHMARK(BM_Acls)->Name("Weak/Acls/3000x200-per-process/k4")->Apply(weak);
-BENCHMARK(BM_StHosvd)->Name("Weak/StHosvd/96x96x8-per-process/r8")->Apply(weak);
+BENCHMARK(BM_StHosvd)->Name("Weak/StHosvd/128x128x16-per-process/r8")->Apply(weak);
 
 /// Reports nothing: the processes other than rank 0.
 class Silent : public benchmark::BenchmarkReporter {
