@@ -2,6 +2,9 @@
 # (scripts/install-deps), then builds in $(BUILD) (Release).
 BUILD ?= build
 MPI_BUILD ?= $(BUILD)-mpi
+# ccache (when the build finds it) keys on paths relative to the checkout, so clones
+# and the two build folders share compiled objects.
+export CCACHE_BASEDIR ?= $(CURDIR)
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
