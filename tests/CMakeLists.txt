@@ -17,6 +17,7 @@ endfunction()
 
 aptk_test(aptk_core_tests
   SOURCES
+    core/test_communicator.cpp
     core/test_h5file.cpp
     core/test_image.cpp
     core/test_reflectance.cpp

@@ -106,6 +106,29 @@ TEST(H5File, RowBlocksReadAndWriteHyperslabs) {
   EXPECT_THROW(f.read_rows<double>("/d", 45, 6), InputError);
 }
 
+TEST(H5File, SlabsAlongAnyAxisAreHyperslabs) {
+  TempDir dir;
+  const std::string path = dir.file("slab.h5");
+  const Tensor<double> all = ramp<double>({5, 6, 7});
+  h5::File::create(path).write("/d", all);
+  const h5::File f = h5::File::open(path);
+  for (std::size_t axis = 0; axis < 3; ++axis) {
+    const std::size_t first = 1, count = axis + 2;
+    const Tensor<double> slab = f.read_slab<double>("/d", axis, first, count);
+    Shape expected = all.shape();
+    expected[axis] = count;
+    ASSERT_EQ(slab.shape(), expected) << "axis " << axis;
+    for (std::size_t i = 0; i < slab.size(); ++i) {
+      Shape idx = unravel_index(i, slab.shape());
+      idx[axis] += first;
+      ASSERT_EQ(slab[i], all[(idx[0] * 6 + idx[1]) * 7 + idx[2]]) << "axis " << axis << ", entry " << i;
+    }
+  }
+  EXPECT_EQ(f.read_slab<double>("/d", 2, 3, 0).size(), 0u);
+  EXPECT_THROW(f.read_slab<double>("/d", 3, 0, 1), InputError);
+  EXPECT_THROW(f.read_slab<double>("/d", 1, 4, 3), InputError);
+}
+
 TEST(H5File, ExtendibleDatasetsGrow) {
   TempDir dir;
   const std::string path = dir.file("grow.h5");
