@@ -220,7 +220,9 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   for (int q = 0; q < o.power_iterations; ++q) {
     const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y, op.comm)), serial_communicator());
     Y = op.times(Z);
-    if (!progress.update(std::size_t(q + 1), "power iteration")) throw Cancelled("randomized SVD cancelled");
+    // Rank 0's callback decides for every process.
+    if (!op.comm.agree(progress.update(std::size_t(q + 1), "power iteration")))
+      throw Cancelled("randomized SVD cancelled");
   }
   const MatrixXd Q = orthonormal_basis(Y, op.comm);
   const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
