@@ -166,7 +166,7 @@ void report_factor_outputs(const FactorArgs& a, const DataMatrix& data, const Fa
 void run_factor(const FactorArgs& a) {
   // Under mpirun each process holds a block of X's rows (docs/scaling.md); rank 0 writes.
   const Communicator& comm = world();
-  if (a.method == "kmeans" || a.method == "cpca") require_one_process("aptk factor --method " + a.method);
+  if (a.method == "cpca") require_one_process("aptk factor --method cpca");
   collectively(comm, [&] {
     if (comm.is_root()) check_writable_output(a.output);
   });
@@ -176,8 +176,8 @@ void run_factor(const FactorArgs& a) {
   const Eigen::Index limit = std::min(rows, X.cols());
   const int k = a.method == "kmeans" && a.clusters > 0 ? a.clusters : a.rank;
   if (a.method == "kmeans") {
-    if (k < 1 || k > X.rows())
-      throw InputError(detail::concat("--clusters ", k, ": must be in 1..", X.rows(), " (the rows of ", data.spec(), ")"));
+    if (k < 1 || k > rows)
+      throw InputError(detail::concat("--clusters ", k, ": must be in 1..", rows, " (the rows of ", data.spec(), ")"));
   } else if (a.rank < 1 || a.rank > limit) {
     throw InputError(detail::concat("--rank ", a.rank, ": must be in 1..", limit, " for ", data.spec(), " (",
                                     rows, " rows x ", X.cols(), " columns)"));
@@ -231,7 +231,7 @@ void run_factor(const FactorArgs& a) {
     o.seed = a.seed;
     o.threads = a.common.threads;
     o.progress = bar.callback();
-    f = kmeans(X, o);
+    f = kmeans(X, o, comm);
   } else if (a.method == "cpca") {
     return run_cpca(a, data, bar);
   } else if (a.method == "acls") {
@@ -257,6 +257,11 @@ void write_factor_outputs(const FactorArgs& a, const DataMatrix& data, Factoriza
   const bool distributed = comm.size() > 1;
   Eigen::MatrixXd my_w;
   if (distributed) my_w = std::exchange(f.W, Eigen::MatrixXd(0, f.H.rows()));
+  if (distributed && comm.max(f.labels.empty() ? 0.0 : 1.0) > 0) {  // k-means: every block's labels on rank 0
+    const std::vector<double> mine(f.labels.begin(), f.labels.end());
+    const std::vector<double> all = comm.gather(mine, 0);
+    f.labels.assign(all.begin(), all.end());
+  }
   std::optional<AtomicOutput> out;
   std::string temporary;
   collectively(comm, [&] {

@@ -461,12 +461,12 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
       for (Index i = 0; i < H.size(); ++i) H.data()[i] = scale * rng.uniform();
       return H;
     }
-    case AclsInit::KMeans: {  // one process only (checked up front)
+    case AclsInit::KMeans: {
       KmeansOptions ko;
       ko.clusters = int(K);
       ko.restarts = 3;
       ko.seed = seed;
-      const Factorization km = kmeans(V, ko);
+      const Factorization km = kmeans(V, ko, comm);
       W = km.W;
       return km.H.cwiseMax(0.0);
     }
@@ -483,9 +483,6 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
   collectively(comm, [&] {
     o.validate(V, Index(rows.total));
     require_finite(V, "ACLS input", Index(rows.first));
-    if (comm.size() > 1 && o.init == AclsInit::KMeans)
-      throw InputError("ACLS init kmeans runs on one process; distributed ACLS starts from --init nndsvd, random "
-                       "or custom factors");
   });
   ThreadScope threads(o.threads);
   Stopwatch clock;

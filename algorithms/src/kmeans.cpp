@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <unordered_map>
 
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
@@ -50,9 +51,11 @@ KmeansAssign parse_kmeans_assign(std::string_view s) {
   throw InputError(concat("k-means assignment '", s, "' is unknown; expected auto, gemm, kdtree or hamerly"));
 }
 
-void KmeansOptions::validate(const MatrixXd& X) const {
-  if (clusters < 1 || clusters > X.rows())
-    throw InputError(concat("KmeansOptions::clusters = ", clusters, ", must be in 1..", X.rows(),
+void KmeansOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
+
+void KmeansOptions::validate(const MatrixXd& X, Index total_rows) const {
+  if (clusters < 1 || clusters > total_rows)
+    throw InputError(concat("KmeansOptions::clusters = ", clusters, ", must be in 1..", total_rows,
                             " (the number of rows)"));
   stop.validate("KmeansOptions::stop");
   if (restarts < 1) throw InputError(concat("KmeansOptions::restarts = ", restarts, ", must be >= 1"));
@@ -124,33 +127,83 @@ MatrixXd squared_distances(const Points& X, const MatrixXd& C) {
   return D;
 }
 
+/// The points of a row-distributed X: this process's, and where every process's start.
+struct Distributed {
+  const Communicator& comm;
+  std::vector<Index> firsts;  // every process's first global row, and the total at the end
+
+  Distributed(const Communicator& c, Index local) : comm(c) {
+    const double mine = double(local);
+    const std::vector<double> counts = c.gather_all({&mine, 1});
+    firsts.push_back(0);
+    for (double v : counts) firsts.push_back(firsts.back() + Index(v));
+  }
+  Index total() const { return firsts.back(); }
+  Index first() const { return firsts[std::size_t(comm.rank())]; }
+  /// Points with the given global indices (n x t), on every process: each from its
+  /// owner, summed with the others' zeros in one allreduce (exact).
+  MatrixXd points(const Points& X, const std::vector<Index>& global) const {
+    MatrixXd C = MatrixXd::Zero(X.dim(), Index(global.size()));
+    for (std::size_t t = 0; t < global.size(); ++t) {
+      const Index local = global[t] - first();
+      if (local >= 0 && local < X.count()) C.col(Index(t)) = X.P.col(local);
+    }
+    comm.sum(C);
+    return C;
+  }
+};
+
 }  // namespace
 
-Eigen::MatrixXd kmeans_plusplus_points(const Points& X, int k, Rng& rng) {
+Eigen::MatrixXd kmeans_plusplus_points(const Points& X, int k, Rng& rng, const Distributed& dist) {
+  const Communicator& comm = dist.comm;
   const Index m = X.count();
   MatrixXd centers(X.dim(), k);
   const int trials = 2 + int(std::log(double(k)));
-  Index first = Index(rng.index(std::uint64_t(m)));
-  centers.col(0) = X.P.col(first);
+  const Index first = Index(rng.index(std::uint64_t(dist.total())));
+  centers.col(0) = dist.points(X, {first}).col(0);
   VectorXd closest = squared_distances(X, centers.col(0)).row(0).transpose();
-  double potential = closest.sum();
+  double potential = comm.sum(closest.sum());
   std::vector<double> cumulative(static_cast<std::size_t>(m));
   for (int c = 1; c < k; ++c) {
     std::partial_sum(closest.data(), closest.data() + m, cumulative.begin());
-    MatrixXd cand(X.dim(), trials);
+    // D^2 sampling over the processes' blocks in rank order: each process's total
+    // mass, then a search within the block that holds the draw.
+    const double mine = m > 0 ? cumulative.back() : 0.0;
+    const std::vector<double> masses = comm.gather_all({&mine, 1});
     std::vector<Index> ids(static_cast<std::size_t>(trials));
     for (int t = 0; t < trials; ++t) {
       const double r = rng.uniform() * potential;
-      Index id = Index(std::upper_bound(cumulative.begin(), cumulative.end(), r) - cumulative.begin());
-      id = std::min(id, m - 1);
-      ids[std::size_t(t)] = id;
-      cand.col(t) = X.P.col(id);
+      // The owner of the draw: the last process with rows when rounding puts r past the end.
+      int owner = -1;
+      double before = 0, owner_before = 0;
+      bool inside = false;
+      for (int p = 0; p < comm.size() && !inside; ++p) {
+        if (dist.firsts[std::size_t(p) + 1] == dist.firsts[std::size_t(p)]) continue;
+        owner = p;
+        owner_before = before;
+        inside = r < before + masses[std::size_t(p)];
+        before += masses[std::size_t(p)];
+      }
+      const Index rows = dist.firsts[std::size_t(owner) + 1] - dist.firsts[std::size_t(owner)];
+      Index id = rows - 1;  // past the end: the last row, as the serial search's clamp
+      if (owner == comm.rank() && inside)
+        id = std::min(Index(std::upper_bound(cumulative.begin(), cumulative.end(), r - owner_before) -
+                            cumulative.begin()),
+                      m - 1);
+      double found = double(id);
+      comm.broadcast(&found, sizeof found, owner);
+      ids[std::size_t(t)] = dist.firsts[std::size_t(owner)] + Index(found);
     }
+    const MatrixXd cand = dist.points(X, ids);
     const MatrixXd D = squared_distances(X, cand);
+    VectorXd pots(trials);
+    for (int t = 0; t < trials; ++t) pots(t) = D.row(t).transpose().cwiseMin(closest).sum();
+    comm.sum(pots);
     int best = 0;
     double best_pot = std::numeric_limits<double>::infinity();
     for (int t = 0; t < trials; ++t) {
-      const double pot = D.row(t).transpose().cwiseMin(closest).sum();
+      const double pot = pots(t);
       if (pot < best_pot) {
         best_pot = pot;
         best = t;
@@ -407,7 +460,8 @@ struct Run {
 
 /// New centers = means of their points, summed in fixed blocks. Empty clusters
 /// take the points farthest from their current centers (as scikit-learn).
-MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& old, int& relocated) {
+MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& old, int& relocated,
+                        const Distributed& dist) {
   const Index n = X.dim(), k = old.cols(), m = X.count();
   const Index blocks = (m + kBlock - 1) / kBlock;
   std::vector<MatrixXd> sums(std::size_t(blocks), MatrixXd::Zero(n, k));
@@ -427,25 +481,47 @@ MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& ol
     total += sums[std::size_t(b)];
     count += counts[std::size_t(b)];
   }
+  dist.comm.sum(total);  // over the processes' blocks
+  dist.comm.sum(count);
   relocated = 0;
-  std::vector<Index> far;
-  for (Index j = 0; j < k; ++j) {
-    if (count(j) > 0) continue;
-    if (far.empty()) {
-      far.resize(std::size_t(m));
-      std::iota(far.begin(), far.end(), Index(0));
-      std::stable_sort(far.begin(), far.end(), [&](Index p, Index q) { return a.dist2(p) > a.dist2(q); });
+  const Index empty = (count.array() == 0).count();
+  if (empty > 0) {
+    // The points farthest from their centers, in decreasing distance (ties: lower index
+    // first, as a stable sort), over all processes: each offers its own farthest.
+    std::vector<Index> far(static_cast<std::size_t>(m));
+    std::iota(far.begin(), far.end(), Index(0));
+    const std::size_t offered = std::min<std::size_t>(std::size_t(empty), far.size());
+    std::partial_sort(far.begin(), far.begin() + std::ptrdiff_t(offered), far.end(), [&](Index p, Index q) {
+      return a.dist2(p) > a.dist2(q) || (a.dist2(p) == a.dist2(q) && p < q);
+    });
+    std::vector<double> mine;  // (distance, global index) pairs
+    for (std::size_t i = 0; i < offered; ++i) {
+      mine.push_back(a.dist2(far[i]));
+      mine.push_back(double(dist.first() + far[i]));
     }
-    total.col(j) = X.P.col(far[std::size_t(relocated)]);
-    count(j) = 1;
-    ++relocated;
+    const std::vector<double> all = dist.comm.gather_all(mine);
+    std::vector<std::pair<double, Index>> candidates;
+    for (std::size_t i = 0; i + 1 < all.size(); i += 2) candidates.emplace_back(all[i], Index(all[i + 1]));
+    std::sort(candidates.begin(), candidates.end(), [](const auto& p, const auto& q) {
+      return p.first > q.first || (p.first == q.first && p.second < q.second);
+    });
+    std::vector<Index> chosen;
+    for (std::size_t i = 0; i < std::size_t(empty) && i < candidates.size(); ++i) chosen.push_back(candidates[i].second);
+    const MatrixXd points = dist.points(X, chosen);
+    for (Index j = 0; j < k; ++j) {
+      if (count(j) > 0) continue;
+      total.col(j) = points.col(relocated);
+      count(j) = 1;
+      ++relocated;
+    }
   }
   for (Index j = 0; j < k; ++j) total.col(j) /= count(j);
   return total;
 }
 
 Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOptions& o, double shift_tolerance,
-          const Stopwatch& clock, ProgressReporter& progress) {
+          const Stopwatch& clock, ProgressReporter& progress, const Distributed& dist) {
+  const Communicator& comm = dist.comm;
   Run run;
   run.assignment.labels.assign(std::size_t(X.count()), -1);
   run.assignment.dist2 = VectorXd::Zero(X.count());
@@ -454,8 +530,11 @@ Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOpt
   bool strict = false;
   run.message = concat("reached max_iterations = ", o.stop.max_iterations);
   for (int it = 1; it <= o.stop.max_iterations; ++it) {
-    const Index changed = assigner.assign(X, centers, run.assignment);
-    const double inertia = refresh_distances(X, centers, run.assignment);
+    double sums[2] = {double(assigner.assign(X, centers, run.assignment)),
+                      refresh_distances(X, centers, run.assignment)};
+    comm.sum(sums, 2);  // labels changed, inertia
+    const Index changed = Index(sums[0]);
+    const double inertia = sums[1];
     run.iterations = it;
     if (it > 1 && changed == 0) {
       strict = true;
@@ -465,23 +544,28 @@ Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOpt
       break;
     }
     int relocated = 0;
-    MatrixXd next = update_centers(X, run.assignment, centers, relocated);
+    MatrixXd next = update_centers(X, run.assignment, centers, relocated, dist);
     const double shift = (next - centers).squaredNorm();
     if (relocated > 0) assigner.reset();
     else assigner.centers_moved(centers, next);
     centers = std::move(next);
     run.history.push_back({it, inertia, 0, clock.seconds()});
-    if (!progress.update(std::size_t(it), concat("inertia ", inertia))) {
+    const bool cancelled = !progress.update(std::size_t(it), concat("inertia ", inertia));
+    const bool out_of_time = o.stop.time_budget_seconds > 0 && clock.seconds() >= o.stop.time_budget_seconds;
+    // Rank 0 decides for all: the time budget and the progress callback are its own.
+    const StopDecision decision = agree_on_stop(comm, cancelled, shift <= shift_tolerance || out_of_time,
+                                                shift <= shift_tolerance);
+    if (decision == StopDecision::Cancelled) {
       run.status = Status::Cancelled;
       run.message = "cancelled by the progress callback";
       break;
     }
-    if (shift <= shift_tolerance) {
+    if (decision == StopDecision::Converged) {
       run.status = Status::Success;
       run.message = concat("center shift ", shift, " <= tolerance ", shift_tolerance);
       break;
     }
-    if (o.stop.time_budget_seconds > 0 && clock.seconds() >= o.stop.time_budget_seconds) {
+    if (decision == StopDecision::Stopped) {
       run.message = concat("time budget of ", o.stop.time_budget_seconds, " s used");
       break;
     }
@@ -491,7 +575,7 @@ Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOpt
     assigner.assign(X, centers, run.assignment);
   }
   run.centers = std::move(centers);
-  run.inertia = refresh_distances(X, run.centers, run.assignment);
+  run.inertia = comm.sum(refresh_distances(X, run.centers, run.assignment));
   return run;
 }
 
@@ -501,12 +585,17 @@ Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
   if (k < 1 || k > X.rows()) throw InputError(concat("k-means++: k = ", k, ", must be in 1..", X.rows()));
   const Points P = Points::from_rows(X);
   Rng rng(seed);
-  return kmeans_plusplus_points(P, k, rng).transpose();
+  return kmeans_plusplus_points(P, k, rng, Distributed(serial_communicator(), X.rows())).transpose();
 }
 
-Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) {
-  o.validate(X);
-  require_finite(X, "k-means input");
+Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
+
+Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
+  const Distributed dist(comm, X.rows());
+  collectively(comm, [&] {
+    o.validate(X, dist.total());
+    require_finite(X, "k-means input", dist.first());
+  });
   ThreadScope threads(o.threads);
   Stopwatch clock;
   ProgressReporter progress(o.progress, "k-means", std::size_t(o.stop.max_iterations) * o.restarts);
@@ -514,12 +603,20 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) {
   const Points P = Points::from_rows(X);
   // scikit-learn's scale: tolerance times the mean variance of the columns,
   // var_j = mean(x_j^2) - mean(x_j)^2, from one contiguous pass over X's columns.
-  double mean_variance = 0;
-  for (Index j = 0; j < X.cols(); ++j) {
-    const double mu = X.col(j).mean();
-    mean_variance += std::max(0.0, X.col(j).squaredNorm() / double(X.rows()) - mu * mu);
+  const Index n = X.cols();
+  VectorXd moments(2 * n);  // column sums, then squared norms
+  for (Index j = 0; j < n; ++j) {
+    moments(j) = X.col(j).sum();
+    moments(n + j) = X.col(j).squaredNorm();
   }
-  mean_variance /= double(X.cols());
+  comm.sum(moments);
+  const double rows = double(dist.total());
+  double mean_variance = 0;
+  for (Index j = 0; j < n; ++j) {
+    const double mu = moments(j) / rows;
+    mean_variance += std::max(0.0, moments(n + j) / rows - mu * mu);
+  }
+  mean_variance /= double(n);
   const double shift_tolerance = o.stop.tolerance * mean_variance;
 
   KmeansAssign assign = o.assign;
@@ -541,18 +638,26 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) {
     if (o.init == KmeansInit::Custom) {
       centers = o.initial_centers->transpose();
     } else if (o.init == KmeansInit::Random) {
-      centers.resize(X.cols(), o.clusters);
-      std::vector<Index> idx(static_cast<std::size_t>(X.rows()));
-      std::iota(idx.begin(), idx.end(), Index(0));
-      for (int j = 0; j < o.clusters; ++j) {  // partial Fisher-Yates: distinct points
-        std::swap(idx[std::size_t(j)], idx[std::size_t(j) + rng.index(idx.size() - std::size_t(j))]);
-        centers.col(j) = P.P.col(idx[std::size_t(j)]);
+      // Partial Fisher-Yates over all rows (distinct points), keeping only the swapped entries.
+      std::unordered_map<Index, Index> swapped;
+      auto at = [&](Index i) {
+        const auto it = swapped.find(i);
+        return it == swapped.end() ? i : it->second;
+      };
+      std::vector<Index> chosen;
+      for (int j = 0; j < o.clusters; ++j) {
+        const Index other = Index(j) + Index(rng.index(std::uint64_t(dist.total() - j)));
+        const Index a = at(j), b = at(other);
+        swapped[j] = b;
+        swapped[other] = a;
+        chosen.push_back(b);
       }
+      centers = dist.points(P, chosen);
     } else {
-      centers = kmeans_plusplus_points(P, o.clusters, rng);
+      centers = kmeans_plusplus_points(P, o.clusters, rng, dist);
     }
     init_seconds += init_clock.seconds();
-    Run run = lloyd(P, std::move(centers), *assigner, o, shift_tolerance, clock, progress);
+    Run run = lloyd(P, std::move(centers), *assigner, o, shift_tolerance, clock, progress, dist);
     if (run.inertia < best.inertia) best = std::move(run);
     if (best.status == Status::Cancelled) break;
   }
@@ -565,7 +670,7 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) {
     f.W = MatrixXd::Zero(X.rows(), o.clusters);
     for (Index i = 0; i < X.rows(); ++i) f.W(i, f.labels[std::size_t(i)]) = 1.0;
   }
-  const double x2 = X.squaredNorm();
+  const double x2 = comm.sum(X.squaredNorm());
   for (auto& h : best.history) h.relative_error = x2 > 0 ? std::sqrt(h.objective / x2) : 0.0;
   f.history = std::move(best.history);
   f.summary.method = "kmeans-" + std::string(to_string(assign));

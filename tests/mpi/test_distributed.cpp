@@ -7,6 +7,7 @@
 
 #include "../test_util.h"
 #include "aptk/algorithms/acls.h"
+#include "aptk/algorithms/kmeans.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/svd.h"
@@ -52,8 +53,12 @@ TEST(Distributed, CommunicatorSumsGathersAndPartitions) {
   const MatrixXd X = test::gaussian(10, 3, 7);
   EXPECT_EQ(gather_all_rows(*world, my_rows(X)), X);
   const MatrixXd root = gather_rows(*world, my_rows(X), 0);
-  if (world->is_root()) EXPECT_EQ(root, X);
-  if (P > 1) EXPECT_GT(world->bytes_sent(), 0u);
+  if (world->is_root()) {
+    EXPECT_EQ(root, X);
+  }
+  if (P > 1) {
+    EXPECT_GT(world->bytes_sent(), 0u);
+  }
 }
 
 struct NmfCase {
@@ -187,10 +192,60 @@ TEST(Distributed, SthosvdEqualsTheSerialResultForAnySplitMode) {
   }
 }
 
+struct KmeansCase {
+  KmeansInit init;
+  KmeansAssign assign;
+};
+
+class DistributedKmeans : public testing::TestWithParam<KmeansCase> {};
+
+TEST_P(DistributedKmeans, EqualsTheSerialResult) {
+  // Five blobs in 6 dimensions, and 7 clusters: two of them start empty or split.
+  MatrixXd X = 0.3 * test::gaussian(157, 6, 71);
+  const MatrixXd centers = 4 * test::gaussian(5, 6, 72);
+  for (Index i = 0; i < X.rows(); ++i) X.row(i) += centers.row(i % 5);
+  KmeansOptions o;
+  o.clusters = 7;
+  o.init = GetParam().init;
+  o.assign = GetParam().assign;
+  o.restarts = 2;
+  const Factorization serial = kmeans(X, o);
+  const Factorization dist = kmeans(my_rows(X), o, *world);
+  EXPECT_LT(relative_difference(dist.H, serial.H), kRoundOff);
+  EXPECT_NEAR(dist.inertia, serial.inertia, kRoundOff * serial.inertia);
+  EXPECT_EQ(dist.summary.iterations, serial.summary.iterations);
+  const RowBlock b = row_block(157, world->rank(), world->size());
+  ASSERT_EQ(dist.labels.size(), b.count);
+  for (std::size_t i = 0; i < b.count; ++i) EXPECT_EQ(dist.labels[i], serial.labels[b.first + i]) << "row " << b.first + i;
+  EXPECT_EQ(dist.W, my_rows(serial.W));
+}
+
+INSTANTIATE_TEST_SUITE_P(Seeding, DistributedKmeans,
+                         testing::Values(KmeansCase{KmeansInit::KmeansPlusPlus, KmeansAssign::Hamerly},
+                                         KmeansCase{KmeansInit::KmeansPlusPlus, KmeansAssign::Gemm},
+                                         KmeansCase{KmeansInit::Random, KmeansAssign::KdTree}));
+
+TEST(Distributed, KmeansRelocatesEmptyClustersToTheFarthestPointsOfAllProcesses) {
+  // Custom centers far from the data leave clusters empty on the first iteration.
+  MatrixXd X = test::gaussian(61, 3, 81);
+  X.topRows(5).array() += 20;  // a few far points, on the first process
+  KmeansOptions o;
+  o.clusters = 4;
+  o.init = KmeansInit::Custom;
+  o.initial_centers = MatrixXd::Zero(4, 3);
+  o.initial_centers->row(1).setConstant(100);
+  o.initial_centers->row(2).setConstant(-100);
+  o.initial_centers->row(3).setConstant(200);
+  const Factorization serial = kmeans(X, o);
+  const Factorization dist = kmeans(my_rows(X), o, *world);
+  EXPECT_LT(relative_difference(dist.H, serial.H), kRoundOff);
+  EXPECT_EQ(dist.summary.iterations, serial.summary.iterations);
+}
+
 TEST(Distributed, AclsEqualsTheSerialResult) {
   const MatrixXd V = nonnegative_data(101, 24, 3, 31);
   const MatrixXd C = test::uniform(101, 24, 32).array() + 0.1;
-  for (AclsInit init : {AclsInit::Random, AclsInit::Nndsvd}) {
+  for (AclsInit init : {AclsInit::Random, AclsInit::Nndsvd, AclsInit::KMeans}) {
     for (bool confidence : {false, true}) {
       AclsOptions o;
       o.rank = 3;
@@ -235,10 +290,6 @@ TEST(Distributed, BadDataOnOneProcessIsTheSameErrorOnEveryProcess) {
 
 TEST(Distributed, MethodsThatRunOnOneProcessSaySo) {
   if (world->size() == 1) GTEST_SKIP() << "needs several processes";
-  const MatrixXd V = nonnegative_data(30, 10, 2, 51);
-  AclsOptions o;
-  o.rank = 2;  // init kmeans by default
-  EXPECT_THROW(acls(my_rows(V), o, *world), InputError);
   Tensor<double> T({4, 5, 6});
   for (std::size_t i = 0; i < T.size(); ++i) T[i] = double(i % 7);
   TuckerOptions t;

@@ -45,7 +45,8 @@ class MpiCli : public testing::Test {
 
 TEST_F(MpiCli, FactorUnderMpirunWritesTheSerialResult) {
   for (const std::string method : {"nmf --nmf-solver hals", "nmf --nmf-solver mu --init random", "pca",
-                                   "svd --svd-method randomized", "acls --init nndsvd --constraints sum=1"}) {
+                                   "svd --svd-method randomized", "acls --constraints sum=1", "acls --init nndsvd",
+                                   "kmeans --restarts 2"}) {
     const std::string args = " factor --method " + method + " --rank 3 --iters 25 -q " + file("sv.h5");
     ASSERT_EQ(run(kAptk + args + " -o " + file("serial.h5")), 0) << method;
     for (int np : {2, 3}) {
@@ -55,6 +56,13 @@ TEST_F(MpiCli, FactorUnderMpirunWritesTheSerialResult) {
       EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/W"), 1e-9) << method << " at -np " << np;
       EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/H"), 1e-9) << method << " at -np " << np;
       EXPECT_TRUE(fs::exists(file("dist-weights.png"))) << method;
+      if (method.starts_with("kmeans")) {
+        const Tensor<std::int64_t> a = h5::File::open(file("dist.h5")).read<std::int64_t>("/labels");
+        const Tensor<std::int64_t> b = h5::File::open(file("serial.h5")).read<std::int64_t>("/labels");
+        EXPECT_TRUE(std::equal(a.values().begin(), a.values().end(), b.values().begin(), b.values().end()))
+            << "k-means labels at -np " << np;
+        EXPECT_TRUE(fs::exists(file("dist-labels.png")));
+      }
     }
   }
 }
@@ -118,11 +126,11 @@ TEST_F(MpiCli, AnOutputOnlyRankZeroSeesIsWrittenFromGatheredRows) {
 
 TEST_F(MpiCli, WhatIsNotDistributedSaysSo) {
   std::string out;
-  EXPECT_EQ(run(kMpirun + " -np 2 " + kAptk + " factor --method kmeans --rank 3 -q " + file("sv.h5") + " -o " +
-                    file("k.h5"),
+  EXPECT_EQ(run(kMpirun + " -np 2 " + kAptk + " factor --method cpca --clusters 2 --rank 2 -q " + file("sv.h5") +
+                    " -o " + file("k.h5"),
                 &out),
             2);
-  EXPECT_NE(out.find("aptk factor --method kmeans runs on one process"), std::string::npos) << out;
+  EXPECT_NE(out.find("aptk factor --method cpca runs on one process"), std::string::npos) << out;
   EXPECT_EQ(run(kMpirun + " -np 2 " + kAptk + " info " + file("sv.h5"), &out), 2);
   EXPECT_NE(out.find("aptk info runs on one process"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(file("k.h5")));

@@ -108,7 +108,7 @@ Factorization acls(const Eigen::MatrixXd& V, const AclsOptions& options);
 /// summed (W^T W and W^T V: k (k + n) numbers per iteration, or k (k + 1) n with a
 /// confidence matrix) and solved alike on every process. Returns this block's rows
 /// of W and all of H; equal to acls() of the stacked matrix up to the order of
-/// floating-point sums. The k-means initialization runs on one process only.
+/// floating-point sums (the k-means initialization runs distributed too).
 Factorization acls(const Eigen::MatrixXd& V, const AclsOptions& options, const Communicator& comm);
 
 /// The energy-conservation groups of an SVBRDF unfolded as (light, view, channel):

@@ -45,10 +45,20 @@ struct KmeansOptions {
   ProgressCallback progress;
 
   void validate(const Eigen::MatrixXd& X) const;
+  /// For a block of rows of a matrix with `total_rows` rows.
+  void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
 Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options);
+
+/// Row-distributed k-means (docs/scaling.md), collective over `comm`: X holds this
+/// process's block of points (blocks in rank order); returns this block's labels
+/// and rows of W, and all the centers (H), the same on every process. Per
+/// iteration: one allreduce of the centers' sums and counts (k (n + 1) numbers)
+/// and of two scalars; seeding draws the serial streams over all points. Equal to
+/// kmeans() of the stacked matrix up to the order of floating-point sums.
+Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options, const Communicator& comm);
 
 /// k-means++ seeding alone: k x n centers chosen among the rows of X.
 Eigen::MatrixXd kmeans_plusplus(const Eigen::MatrixXd& X, int k, std::uint64_t seed);
