@@ -96,6 +96,16 @@ void BM_Acls(benchmark::State& state) {
   time_collective(state, o.stop.max_iterations, [&] { benchmark::DoNotOptimize(aptk::acls(X, o, *world)); });
 }
 
+void BM_Kmeans(benchmark::State& state) {
+  const bool weak = state.range(0) == 1;
+  const MatrixXd X = my_block(weak ? 6000 : 24000, 400, weak);
+  aptk::KmeansOptions o;
+  o.clusters = 16;
+  o.stop.max_iterations = 20;
+  o.stop.tolerance = 0;
+  time_collective(state, o.stop.max_iterations, [&] { benchmark::DoNotOptimize(aptk::kmeans(X, o, *world)); });
+}
+
 void BM_StHosvd(benchmark::State& state) {
   // 128 x 128 x 16 P (weak) or x 128 (strong), split along the last mode.
   constexpr std::size_t kSide = 128;
@@ -119,10 +129,12 @@ void weak(benchmark::internal::Benchmark* b) { b->Arg(1)->Iterations(3)->UseManu
 BENCHMARK(BM_NmfHals)->Name("Strong/NmfHals/24000x400/k16")->Apply(strong);
 BENCHMARK(BM_RandomizedSvd)->Name("Strong/RandomizedSvd/24000x400/k16")->Apply(strong);
 BENCHMARK(BM_Acls)->Name("Strong/Acls/12000x200/k4")->Apply(strong);
+BENCHMARK(BM_Kmeans)->Name("Strong/Kmeans/24000x400/k16")->Apply(strong);
 BENCHMARK(BM_StHosvd)->Name("Strong/StHosvd/128x128x128/r8")->Apply(strong);
 BENCHMARK(BM_NmfHals)->Name("Weak/NmfHals/6000x400-per-process/k16")->Apply(weak);
 BENCHMARK(BM_RandomizedSvd)->Name("Weak/RandomizedSvd/6000x400-per-process/k16")->Apply(weak);
 BENCHMARK(BM_Acls)->Name("Weak/Acls/3000x200-per-process/k4")->Apply(weak);
+BENCHMARK(BM_Kmeans)->Name("Weak/Kmeans/6000x400-per-process/k16")->Apply(weak);
 BENCHMARK(BM_StHosvd)->Name("Weak/StHosvd/128x128x16-per-process/r8")->Apply(weak);
 
 /// Reports nothing: the processes other than rank 0.

@@ -28,7 +28,7 @@ run() {  # processes, extra arguments: prints the bytes sent
 echo "method processes bytes_per_process_per_iteration"
 for np in "${processes[@]}"; do
   for case in "nmf --rank 16 --tol 0|iters" "acls --rank 4 --init random --constraints sum=1 --tol 0|iters" \
-              "svd --rank 16 --svd-method randomized|power-iters"; do
+              "svd --rank 16 --svd-method randomized|power-iters" "kmeans --clusters 16 --tol 0|iters"; do
     args="${case%|*}"; knob="${case#*|}"
     # shellcheck disable=SC2086
     a=$(run "$np" --method $args --"$knob" 4)

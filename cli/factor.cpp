@@ -355,6 +355,8 @@ void add_factor_command(CLI::App& app) {
       "when the rows index an image grid, OUT-weights.png with one map per column of W.\n"
       "ACLS --constraints (comma-separated): sum=S | sum<=S (weights of a texel), w<=U, h<=U, w-free, h-free,\n"
       "fix:K=V, energy[<=B] (basis BRDFs conserve energy; SVBRDF inputs). Default: W, H >= 0.\n"
+      "In an MPI build, 'mpirun -np N aptk factor ...' splits the rows across N processes (every method but\n"
+      "cpca) and writes the same result as one process (docs/scaling.md).\n"
       "Example: aptk factor --method nmf --rank 4 svbrdf.h5 -o nmf.h5\n"
       "Example: aptk factor --method acls --rank 4 --constraints sum=1,energy --sparsity 0.1 svbrdf.h5 -o acls.h5");
   c->add_option("input", args->input, "IN.h5[:/dataset]")->required();

@@ -289,7 +289,9 @@ void add_tensor_commands(CLI::App& app) {
   CLI::App* c = app.add_subcommand("tensor", "Tucker decomposition (HOSVD, ST-HOSVD, HOOI, non-negative), in or out of core");
   c->footer("Ranks per mode (--ranks 16,8,8,3) or a target relative error (--tol 1e-3). With --memory SIZE a\n"
             "dataset larger than the budget is streamed from the file in row blocks. Writes the core, the factors\n"
-            "and the singular values, OUT-spectra.png, and for y,x,... data OUT-reconstruction.png.");
+            "and the singular values, OUT-spectra.png, and for y,x,... data OUT-reconstruction.png.\n"
+            "In an MPI build, 'mpirun -np N aptk tensor ...' splits ST-HOSVD across N processes along the last mode\n"
+            "of --order (docs/scaling.md).");
   c->add_option("input", a->input, "IN.h5[:/dataset]")->required();
   c->add_option("-o,--output", a->output, "Output model (HDF5)")->required();
   c->add_option("--ranks", a->ranks, "Ranks per mode, comma separated");
