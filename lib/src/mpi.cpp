@@ -175,7 +175,14 @@ void Session::settle_error(int code, double seconds) const {
 
 #else  // no MPI in this build
 
-Session::Session(int&, char**&) {}
+Session::Session(int&, char**&) {
+  // Started by mpirun with several processes, each would run the whole job alone.
+  for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE"})
+    if (const char* size = std::getenv(v); size && std::atoi(size) > 1)
+      throw InputError(detail::concat("started by an MPI launcher with ", size,
+                                      " processes, but this aptk was built without MPI; build with "
+                                      "-DAPTK_WITH_MPI=ON (docs/scaling.md) or run one process"));
+}
 Session::~Session() = default;
 const Communicator& Session::world() const { return serial_communicator(); }
 void Session::abort(int code) const { std::exit(code); }

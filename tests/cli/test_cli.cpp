@@ -162,6 +162,17 @@ TEST_F(Cli, UnwritableOutput) {
   expect_clear_error("factor --rank 2 " + demo() + " -o " + dir_->path().string(), "is a directory", "");
 }
 
+TEST_F(Cli, ABuildWithoutMpiRefusesSeveralMpiProcesses) {
+  // What mpirun -np 2 sets in each process; this build has no MPI, so each would run the whole job.
+  std::string out;
+  const int rc = run_command("env OMPI_COMM_WORLD_SIZE=2 " + kAptk + " factor --rank 2 -q " + demo() + " -o " +
+                                 file("mpi.h5"),
+                             &out);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_EQ(out.rfind("aptk: error: started by an MPI launcher with 2 processes", 0), 0u) << out;
+  EXPECT_FALSE(fs::exists(file("mpi.h5")));
+}
+
 TEST_F(Cli, UnknownMethodIsAParseError) {
   std::string out;
   EXPECT_NE(run_command(kAptk + " factor --method lda --rank 2 " + demo() + " -o " + file("o8.h5"), &out), 0);

@@ -22,6 +22,8 @@ bool launched() noexcept;
 /// MPI_Init_thread (funneled: aptk calls MPI from the thread that owns the
 /// computation; OpenMP threads only compute) when launched(), MPI_Finalize at the
 /// end. Without a launcher it starts nothing and world() is serial_communicator().
+/// In a build without MPI started by a launcher with several processes, it throws
+/// InputError (each process would run the whole job).
 class Session {
  public:
   Session(int& argc, char**& argv);
