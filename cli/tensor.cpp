@@ -48,7 +48,9 @@ Image slice_picture(const Tensor<double>& slice, double scale) {
   return img;
 }
 
-void write_spectra(const std::string& path, const TuckerResult& r) {
+/// OUT-spectra.png: the singular values of every mode; returns its path.
+std::string write_spectra(const std::string& output, const TuckerResult& r) {
+  const std::string path = sibling_path(output, "spectra.png");
   std::vector<PlotSeries> series;
   for (std::size_t n = 0; n < r.singular_values.size(); ++n) {
     const auto& s = r.singular_values[n];
@@ -72,6 +74,7 @@ void write_spectra(const std::string& path, const TuckerResult& r) {
   o.log_y = true;
   o.log_x = true;
   write_png(path, plot(series, o));
+  return path;
 }
 
 void print_tucker_summary(const TensorArgs& a, const TuckerResult& r, const Shape& shape, bool streamed,
@@ -148,11 +151,7 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
     if (!comm.is_root()) return;
     write_tucker_file(a, r, file, dataset, false);
     std::vector<std::string> pictures;
-    if (!a.no_pictures) {
-      const std::string spectra = sibling_path(a.output, "spectra.png");
-      write_spectra(spectra, r);
-      pictures.push_back(spectra);
-    }
+    if (!a.no_pictures) pictures.push_back(write_spectra(a.output, r));
     print_tucker_summary(a, r, shape, false, pictures);
   });
 }
@@ -190,9 +189,7 @@ void run_tensor(const TensorArgs& a) {
   write_tucker_file(a, r, file, dataset, streamed);
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
-    const std::string spectra = sibling_path(a.output, "spectra.png");
-    write_spectra(spectra, r);
-    pictures.push_back(spectra);
+    pictures.push_back(write_spectra(a.output, r));
     // Original against reconstruction for a few settings of the non-image axes.
     const auto& ax = r.model.axes;
     if (T && ax.size() >= 3 && ax[0] == "y" && ax[1] == "x") {
