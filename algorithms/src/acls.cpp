@@ -480,6 +480,7 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o) { return acls(V, o, 
 
 Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(V.rows()));
+  require_rows_on_every_process(comm, rows, "ACLS");
   collectively(comm, [&] {
     o.validate(V, Index(rows.total));
     require_finite(V, "ACLS input", Index(rows.first));

@@ -592,6 +592,7 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(
 
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
   const Distributed dist(comm, X.rows());
+  require_rows_on_every_process(comm, row_layout(comm, std::size_t(X.rows())), "k-means");
   collectively(comm, [&] {
     o.validate(X, dist.total());
     require_finite(X, "k-means input", dist.first());

@@ -239,6 +239,7 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o) { return nmf(X, o, ser
 
 Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
+  require_rows_on_every_process(comm, rows, "NMF");
   collectively(comm, [&] {
     o.validate(X, Index(rows.total));
     require_finite(X, "NMF input", Index(rows.first));

@@ -257,6 +257,7 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
 Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options, const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
   const Index m = Index(rows.total);
+  require_rows_on_every_process(comm, rows, options.center ? "PCA" : "SVD");
   collectively(comm, [&] {
     options.validate(X, m);
     require_finite(X, "SVD input", Index(rows.first));

@@ -249,6 +249,8 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     if (slab.mode >= T.order()) o.validate(T.shape());  // the mode-order message
   });
   slab.layout = row_layout(comm, T.dim(slab.mode));
+  require_rows_on_every_process(comm, slab.layout, concat("Tucker: mode ", slab.mode, ", split across processes,"),
+                                "put a larger mode last in the mode order (--order)");
   collectively(comm, [&] {
     Shape whole = T.shape();
     whole[slab.mode] = slab.layout.total;

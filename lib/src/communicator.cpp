@@ -161,6 +161,14 @@ RowLayout row_layout(const Communicator& comm, std::size_t local_rows) {
   return layout;
 }
 
+void require_rows_on_every_process(const Communicator& comm, const RowLayout& rows, std::string_view what,
+                                   std::string_view hint) {
+  if (comm.size() == 1 || comm.max(rows.count == 0 ? 1.0 : 0.0) == 0) return;
+  throw InputError(concat(what, ": ", rows.total, " rows over ", comm.size(),
+                          " processes leave a process without any; run at most ", rows.total, " processes",
+                          hint.empty() ? "" : ", or ", hint));
+}
+
 Eigen::MatrixXd gather_rows(const Communicator& comm, const Eigen::MatrixXd& local, int root) {
   const Eigen::MatrixXd t = local.transpose();  // each row contiguous
   std::vector<double> all = comm.gather({t.data(), std::size_t(t.size())}, root);

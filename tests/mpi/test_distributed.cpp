@@ -298,17 +298,35 @@ TEST(Distributed, MethodsThatRunOnOneProcessSaySo) {
   EXPECT_THROW(tucker(my_slab(T, 2), t, *world), InputError);
 }
 
-TEST(Distributed, ProcessesWithoutRowsTakePart) {
-  // Fewer rows than processes at -np 3: one block is empty.
-  const MatrixXd X = nonnegative_data(2, 9, 1, 61);
-  NmfOptions o;
-  o.rank = 2;
-  o.init = NmfInit::Random;
-  o.stop.max_iterations = 20;
-  const Factorization serial = nmf(X, o);
-  const Factorization dist = nmf(my_rows(X), o, *world);
-  EXPECT_LT(relative_difference(dist.H, serial.H), kRoundOff);
-  EXPECT_EQ(gather_all_rows(*world, dist.W).rows(), 2);
+TEST(Distributed, MoreProcessesThanRowsIsTheSameErrorEverywhere) {
+  if (world->size() < 3) GTEST_SKIP() << "needs 3 processes";
+  const MatrixXd X = nonnegative_data(2, 9, 1, 61);  // one block is empty
+  auto expect_error = [](auto&& run, const std::string& expect) {
+    try {
+      run();
+      ADD_FAILURE() << "no error for " << expect;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
+    }
+  };
+  const std::string rows = "2 rows over 3 processes leave a process without any; run at most 2 processes";
+  NmfOptions no;
+  no.rank = 1;
+  expect_error([&] { nmf(my_rows(X), no, *world); }, "NMF: " + rows);
+  SvdOptions so;
+  so.rank = 1;
+  expect_error([&] { truncated_svd(my_rows(X), so, *world); }, "SVD: " + rows);
+  KmeansOptions ko;
+  ko.clusters = 2;
+  expect_error([&] { kmeans(my_rows(X), ko, *world); }, "k-means: " + rows);
+  AclsOptions ao;
+  ao.rank = 1;
+  expect_error([&] { acls(my_rows(X), ao, *world); }, "ACLS: " + rows);
+  Tensor<double> T({4, 3, 2});  // the split mode has 2 slices
+  for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::sin(double(i));
+  TuckerOptions to;
+  to.ranks = {2, 2, 2};
+  expect_error([&] { tucker(my_slab(T, 2), to, *world); }, "--order");
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include <exception>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -104,6 +105,10 @@ struct RowLayout {
 };
 /// Collective: every process gives its own row count.
 RowLayout row_layout(const Communicator& comm, std::size_t local_rows);
+/// Collective: InputError on every process when some process holds no rows (more
+/// processes than rows); `what` names the data and `hint` says what to change.
+void require_rows_on_every_process(const Communicator& comm, const RowLayout& rows, std::string_view what,
+                                   std::string_view hint = "");
 
 /// Every process's rows of a row-distributed matrix, stacked in rank order on
 /// `root` (an empty matrix elsewhere). All blocks share the column count.
