@@ -16,6 +16,11 @@ if(APTK_WITH_MPI)  # run under mpirun: docs/scaling.md
   aptk_bench(bench_distributed bench_distributed.cpp)
 endif()
 
+# Plots the bench scripts' tables (bench/mpi_bytes.sh).
+add_executable(plot_table plot_table.cpp)
+target_link_libraries(plot_table PRIVATE aptk::core)
+aptk_target_defaults(plot_table)
+
 add_executable(aptk_peer_runner peers/peer_runner.cpp)
 target_link_libraries(aptk_peer_runner PRIVATE aptk::algorithms CLI11::CLI11 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk_peer_runner)

@@ -167,6 +167,8 @@ Image with_caption(const Image& image, const std::string& caption, int scale) {
   return out;
 }
 
+Color palette_color(std::size_t i) { return kPalette[i % std::size(kPalette)]; }
+
 Image plot(const std::vector<PlotSeries>& series, const PlotOptions& options) {
   Image img(options.width, options.height, 3, 1.0f);
   const Color black{0, 0, 0}, grid{0.88f, 0.88f, 0.88f};
@@ -210,7 +212,7 @@ Image plot(const std::vector<PlotSeries>& series, const PlotOptions& options) {
   std::vector<std::pair<std::string, Color>> legend;
   for (const auto& s : series) {
     Color c = s.color;
-    if (c.r < 0) c = kPalette[palette++ % std::size(kPalette)];
+    if (c.r < 0) c = palette_color(palette++);
     if (!s.label.empty()) legend.push_back({s.label, c});
     auto ok = [&](std::size_t i) {
       return i < s.x.size() && i < s.y.size() && std::isfinite(s.x[i]) && std::isfinite(s.y[i]) &&

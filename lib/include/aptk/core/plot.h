@@ -34,6 +34,9 @@ struct PlotOptions {
   bool log_y = false;
 };
 
+/// The i-th colour of the palette plot() cycles through (series without a colour).
+Color palette_color(std::size_t i);
+
 /// Line/marker plot on white with axes, ticks, labels and a legend. Points
 /// that cannot be shown (non-finite, or <= 0 on a log axis) are skipped.
 Image plot(const std::vector<PlotSeries>& series, const PlotOptions& options);
