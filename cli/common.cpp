@@ -40,7 +40,7 @@ void set_world(const Communicator& comm) { g_world = &comm; }
 void require_one_process(std::string_view what) {
   if (world().size() > 1)
     throw InputError(concat(what, " runs on one process, not under mpirun with ", world().size(),
-                            " processes (distributed: factor --method svd, pca, nmf, kmeans or acls; tensor --method sthosvd)"));
+                            " processes (distributed: factor --method svd, pca, nmf, kmeans or acls; tensor --method sthosvd or hooi)"));
 }
 
 std::string default_dataset(const std::string& file) {

@@ -122,7 +122,7 @@ void write_tucker_file(const TensorArgs& a, const TuckerResult& r, const std::st
   out.commit();
 }
 
-/// Distributed ST-HOSVD (docs/scaling.md): each process reads its slab of the split
+/// Distributed ST-HOSVD and HOOI (docs/scaling.md): each process reads its slab of the split
 /// mode; every process ends with the same model and rank 0 writes it.
 void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   if (!a.memory.empty()) require_one_process("aptk tensor --memory (out of core)");
@@ -287,8 +287,8 @@ void add_tensor_commands(CLI::App& app) {
   c->footer("Ranks per mode (--ranks 16,8,8,3) or a target relative error (--tol 1e-3). With --memory SIZE a\n"
             "dataset larger than the budget is streamed from the file in row blocks. Writes the core, the factors\n"
             "and the singular values, OUT-spectra.png, and for y,x,... data OUT-reconstruction.png.\n"
-            "In an MPI build, 'mpirun -np N aptk tensor ...' splits ST-HOSVD across N processes along the last mode\n"
-            "of --order (docs/scaling.md).");
+            "In an MPI build, 'mpirun -np N aptk tensor ...' splits ST-HOSVD and HOOI across N processes along the\n"
+            "last mode of --order (docs/scaling.md).");
   c->add_option("input", a->input, "IN.h5[:/dataset]")->required();
   c->add_option("-o,--output", a->output, "Output model (HDF5)")->required();
   c->add_option("--ranks", a->ranks, "Ranks per mode, comma separated");

@@ -160,10 +160,6 @@ double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerMode
   return norm2 > 0 ? std::sqrt(e2 / norm2) : 0.0;
 }
 
-double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model) {
-  return orthonormal_error(T, norm2, model, Slab{0, {0, T.dim(0), T.dim(0)}}, serial_communicator());
-}
-
 struct Sthosvd {
   TuckerModel model;
   std::vector<VectorXd> sigma;
@@ -255,9 +251,9 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     Shape whole = T.shape();
     whole[slab.mode] = slab.layout.total;
     o.validate(whole);
-    if (comm.size() > 1 && o.method != TuckerMethod::StHosvd)
+    if (comm.size() > 1 && o.method != TuckerMethod::StHosvd && o.method != TuckerMethod::Hooi)
       throw InputError(concat("tensor method ", to_string(o.method),
-                              " runs on one process; distributed Tucker is sthosvd"));
+                              " runs on one process; distributed Tucker is sthosvd or hooi"));
     if (const std::ptrdiff_t bad = T.first_non_finite(); bad >= 0)
       throw InputError(concat("tensor entry ", bad, comm.size() > 1 ? " of this process's slab" : "", " is ",
                               T[std::size_t(bad)],
@@ -299,22 +295,38 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     ProgressReporter sweeps(o.progress, "hooi sweeps", std::size_t(o.stop.max_iterations));
     r.summary.status = Status::NoConvergence;
     r.summary.message = concat("reached max_iterations = ", o.stop.max_iterations);
+    const bool split = comm.size() > 1;
+    const Index first = Index(slab.layout.first), count = Index(slab.layout.count);
     for (int it = 1; it <= o.stop.max_iterations; ++it) {
       Tensor<double> Y;
       for (std::size_t n = 0; n < N; ++n) {
-        Y = contract(T, r.model.factors, all_but(N, n));
+        // Distributed, the split mode's factor contracts this slab with its own rows;
+        // the products summed over the slabs are the whole tensor's.
+        std::vector<MatrixXd> mine = r.model.factors;
+        if (split) mine[slab.mode] = r.model.factors[slab.mode].middleRows(first, count);
+        Y = contract(T, mine, all_but(N, n));
+        MatrixXd G;
+        if (split && n == slab.mode) {  // Y is this slab of T x_{m != d} U_m^T
+          const MatrixXd whole = gather_all_rows(comm, Y.unfold(n));
+          G = whole * whole.transpose();
+        } else {
+          if (split) comm.sum(Y.data(), Y.size());
+          G = unfolding_gram(Y, n);
+        }
         MatrixXd U;
         VectorXd s;
-        leading_singular_vectors(unfolding_gram(Y, n), int(r.model.factors[n].cols()), U, s);
+        leading_singular_vectors(G, int(r.model.factors[n].cols()), U, s);
         r.model.factors[n] = U;
       }
-      r.model.core = mode_product_transposed(Y, r.model.factors[N - 1], N - 1);
+      r.model.core = split && slab.mode == N - 1 ? contract_split_mode(Y, r.model.factors[N - 1], slab, comm)
+                                                  : mode_product_transposed(Y, r.model.factors[N - 1], N - 1);
       const double prev = r.history.back().objective;
-      r.relative_error = orthonormal_error(T, norm2, r.model);
+      r.relative_error = orthonormal_error(T, norm2, r.model, slab, comm);
       const double f = r.relative_error * r.relative_error * norm2;
       r.history.push_back({it, f, r.relative_error, clock.seconds()});
       r.summary.iterations = it;
-      if (!sweeps.update(std::size_t(it), concat("rel. error ", r.relative_error))) {
+      // Rank 0's progress callback decides for every process.
+      if (!comm.agree(sweeps.update(std::size_t(it), concat("rel. error ", r.relative_error)))) {
         r.summary.status = Status::Cancelled;
         r.summary.message = "cancelled";
         break;

@@ -161,7 +161,7 @@ Tensor<double> my_slab(const Tensor<double>& T, std::size_t mode) {
   return slab;
 }
 
-TEST(Distributed, SthosvdEqualsTheSerialResultForAnySplitMode) {
+TEST(Distributed, SthosvdAndHooiEqualTheSerialResultForAnySplitMode) {
   // A planted Tucker tensor (ranks 3, 2, 4) plus noise.
   Tensor<double> G({3, 2, 4});
   const MatrixXd g = test::gaussian(24, 1, 21);
@@ -170,17 +170,31 @@ TEST(Distributed, SthosvdEqualsTheSerialResultForAnySplitMode) {
                                                test::gaussian(8, 2, 23), 1),
                                   test::gaussian(13, 4, 24), 2);
   const MatrixXd noise = test::gaussian(Index(T.size()), 1, 25);
-  for (std::size_t i = 0; i < T.size(); ++i) T[i] += 1e-3 * noise(Index(i));
+  Tensor<double> noisy = T;  // HOOI's sweeps must improve by more than round-off to stop alike
+  for (std::size_t i = 0; i < T.size(); ++i) {
+    T[i] += 1e-3 * noise(Index(i));
+    noisy[i] += 0.5 * noise(Index(i));
+  }
   for (const std::vector<std::size_t>& order : {std::vector<std::size_t>{}, {2, 0, 1}, {1, 2, 0}}) {
-    for (bool by_tolerance : {false, true}) {
+    for (int variant = 0; variant < 3; ++variant) {  // ranks, tolerance, HOOI
       TuckerOptions o;
       o.mode_order = order;
-      if (by_tolerance) o.tolerance = 0.01;
+      if (variant == 1) o.tolerance = 0.01;
       else o.ranks = {3, 2, 4};
+      if (variant == 2) {
+        o.method = TuckerMethod::Hooi;
+        o.stop.max_iterations = 4;
+        o.stop.tolerance = 0;
+      }
       const std::size_t split = distributed_mode(o, 3);
-      const TuckerResult serial = tucker(T, o);
-      const TuckerResult dist = tucker(my_slab(T, split), o, *world);
+      const Tensor<double>& X = variant == 2 ? noisy : T;
+      const TuckerResult serial = tucker(X, o);
+      const TuckerResult dist = tucker(my_slab(X, split), o, *world);
       ASSERT_EQ(dist.model.ranks(), serial.model.ranks()) << "split mode " << split;
+      EXPECT_EQ(dist.summary.iterations, serial.summary.iterations);
+      if (variant == 2) {
+        EXPECT_GE(serial.summary.iterations, 3) << "HOOI should sweep";
+      }
       for (std::size_t n = 0; n < 3; ++n)
         EXPECT_LT(relative_difference(dist.model.factors[n], serial.model.factors[n]), kRoundOff)
             << "mode " << n << ", split mode " << split;
@@ -293,7 +307,7 @@ TEST(Distributed, MethodsThatRunOnOneProcessSaySo) {
   Tensor<double> T({4, 5, 6});
   for (std::size_t i = 0; i < T.size(); ++i) T[i] = double(i % 7);
   TuckerOptions t;
-  t.method = TuckerMethod::Hooi;
+  t.method = TuckerMethod::Hosvd;
   t.ranks = {2, 2, 2};
   EXPECT_THROW(tucker(my_slab(T, 2), t, *world), InputError);
 }

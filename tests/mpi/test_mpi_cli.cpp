@@ -69,7 +69,7 @@ TEST_F(MpiCli, FactorUnderMpirunWritesTheSerialResult) {
 
 TEST_F(MpiCli, TensorUnderMpirunWritesTheSerialModel) {
   ASSERT_EQ(run(kAptk + " dataset tensor --shape 14,11,10 --ranks 3,4,2 --noise 0.01 -q -o " + file("t.h5")), 0);
-  for (const std::string opts : {"--ranks 3,4,2", "--tol 0.05 --order 2,0,1"}) {
+  for (const std::string opts : {"--ranks 3,4,2", "--tol 0.05 --order 2,0,1", "--ranks 3,4,2 --method hooi --sweeps 3"}) {
     const std::string args = " tensor " + file("t.h5") + " " + opts + " -q";
     ASSERT_EQ(run(kAptk + args + " -o " + file("serial.h5")), 0);
     ASSERT_EQ(run(kMpirun + " -np 3 " + kAptk + args + " -o " + file("dist.h5")), 0) << opts;

@@ -78,14 +78,16 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& options);
 /// order (N - 1 by default), so that every other step only sums Gram matrices.
 std::size_t distributed_mode(const TuckerOptions& options, std::size_t order);
 
-/// Distributed ST-HOSVD (docs/scaling.md), collective over `comm`: T holds this
+/// Distributed ST-HOSVD and HOOI (docs/scaling.md), collective over `comm`: T holds this
 /// process's slab of the tensor along distributed_mode() (slabs in rank order).
 /// Every step but the last sums the I_n x I_n Gram matrix of the (truncated) slabs'
 /// mode-n unfoldings across processes, as TuckerMPI does; by the last step the
 /// other modes are truncated, so the slabs' small unfoldings are gathered for the
 /// split mode's Gram, and the core is summed. Returns the same model on every
 /// process, equal to tucker() of the whole tensor up to the order of
-/// floating-point sums. Other methods run on one process (InputError otherwise).
+/// floating-point sums. HOOI continues alike: each sweep's contractions are summed
+/// over the slabs (the split mode's gathered). HOSVD and non-negative Tucker run
+/// on one process (InputError otherwise).
 TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& options, const Communicator& comm);
 
 /// Ranks meeting a relative tolerance from per-mode singular values (the HOSVD bound).
