@@ -105,7 +105,7 @@ DataMatrix load_data_matrix(const std::string& spec, std::size_t row_axes, const
 namespace {
 Tensor<double> row_major(const Eigen::MatrixXd& m) {
   Tensor<double> t({std::size_t(m.rows()), std::size_t(m.cols())});
-  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(t.data(), m.rows(), m.cols()) = m;
+  t.matrix(1) = m;
   return t;
 }
 }  // namespace

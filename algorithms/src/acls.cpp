@@ -336,8 +336,7 @@ void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) 
       detail::transpose_times_skinny(W, p.V, WtV);
     else
       WtV.noalias() = W.transpose() * p.V;
-    p.comm.sum(Qshared);
-    p.comm.sum(WtV);
+    p.comm.sum_together(Qshared, WtV);
   }
   // Distributed with a confidence matrix: every column's Q (K x K) and q, summed at once.
   MatrixXd Qcols, qcols;
@@ -350,8 +349,7 @@ void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) 
       Eigen::Map<MatrixXd>(Qcols.col(j).data(), K, K).noalias() = Wc.transpose() * W;
       qcols.col(j).noalias() = Wc.transpose() * p.V.col(j);
     }
-    p.comm.sum(Qcols);
-    p.comm.sum(qcols);
+    p.comm.sum_together(Qcols, qcols);
   }
   auto column_problem = [&](Index j, MatrixXd& Q, VectorXd& q) {
     if (Qcols.size()) {
@@ -537,21 +535,8 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
       f.history.push_back({it, fv, rel, clock.seconds()});
       f.summary.iterations = it;
       const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
-      bool converged = false;
-      std::string why = o.stop.stop_reason(it > 1 ? f_prev : std::numeric_limits<double>::infinity(), fv,
-                                           clock.seconds(), converged);
-      // Rank 0 decides for all: the time budget and the progress callback are its own.
-      const StopDecision decision = agree_on_stop(comm, cancelled, !why.empty(), converged);
-      if (decision == StopDecision::Cancelled) {
-        status = Status::Cancelled;
-        message = "cancelled by the progress callback";
-        break;
-      }
-      if (decision != StopDecision::Continue) {
-        if (decision == StopDecision::Converged) status = Status::Success;
-        message = why.empty() ? "stopped with rank 0" : std::move(why);
-        break;
-      }
+      const double previous = it > 1 ? f_prev : std::numeric_limits<double>::infinity();
+      if (o.stop.ends_loop(comm, cancelled, previous, fv, clock.seconds(), status, message)) break;
       f_prev = fv;
     }
     if (comm.max(W.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {

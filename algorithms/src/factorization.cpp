@@ -31,6 +31,23 @@ void StoppingRule::describe(OptionValues& out) const {
   out.push_back({"time_budget_seconds", concat(time_budget_seconds)});
 }
 
+bool StoppingRule::ends_loop(const Communicator& comm, bool cancelled, double previous, double current,
+                             double seconds, Status& status, std::string& message) const {
+  bool converged = false;
+  std::string why = stop_reason(previous, current, seconds, converged);
+  switch (agree_on_stop(comm, cancelled, !why.empty(), converged)) {
+    case StopDecision::Continue: return false;
+    case StopDecision::Cancelled:
+      status = Status::Cancelled;
+      message = "cancelled by the progress callback";
+      return true;
+    case StopDecision::Converged: status = Status::Success; break;
+    case StopDecision::Stopped: break;
+  }
+  message = why.empty() ? "stopped with rank 0" : std::move(why);
+  return true;
+}
+
 std::string StoppingRule::stop_reason(double previous, double current, double seconds, bool& converged) const {
   converged = false;
   if (std::isfinite(previous)) {

@@ -481,8 +481,7 @@ MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& ol
     total += sums[std::size_t(b)];
     count += counts[std::size_t(b)];
   }
-  dist.comm.sum(total);  // over the processes' blocks
-  dist.comm.sum(count);
+  dist.comm.sum_together(total, count);  // over the processes' blocks
   relocated = 0;
   const Index empty = (count.array() == 0).count();
   if (empty > 0) {
@@ -592,7 +591,8 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(
 
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
   const Distributed dist(comm, X.rows());
-  require_rows_on_every_process(comm, row_layout(comm, std::size_t(X.rows())), "k-means");
+  require_rows_on_every_process(comm, {std::size_t(dist.first()), std::size_t(X.rows()), std::size_t(dist.total())},
+                                "k-means");
   collectively(comm, [&] {
     o.validate(X, dist.total());
     require_finite(X, "k-means input", dist.first());

@@ -273,10 +273,9 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
   const bool skinny = o.rank <= detail::kSkinnyMaxWidth;
   MatrixXd A, Wcols;
   MatrixXd G(k, n), C(k, k);
-  double w_sum = 0, w_norm2 = 0;  // sum(W) and ||W||^2, for the penalties
+  Eigen::Vector2d w_sums;  // sum(W) and ||W||^2, for the penalties
   // The H step's data, summed over the row blocks in one allreduce:
   // G = W^T X, C = W^T W, sum(W), ||W||^2.
-  std::vector<double> packed;
   auto reduce_w_products = [&] {
     if (skinny) {
       Wcols = Wt.transpose();
@@ -285,21 +284,8 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
       G.noalias() = Wt * X;
     }
     C.noalias() = Wt * Wt.transpose();
-    if (comm.size() == 1) {
-      w_sum = Wt.sum();
-      w_norm2 = Wt.squaredNorm();
-      return;
-    }
-    packed.resize(std::size_t(G.size() + C.size() + 2));
-    std::copy(G.data(), G.data() + G.size(), packed.begin());
-    std::copy(C.data(), C.data() + C.size(), packed.begin() + G.size());
-    packed[std::size_t(G.size() + C.size())] = Wt.sum();
-    packed[std::size_t(G.size() + C.size() + 1)] = Wt.squaredNorm();
-    comm.sum(packed.data(), packed.size());
-    std::copy(packed.begin(), packed.begin() + G.size(), G.data());
-    std::copy(packed.begin() + G.size(), packed.begin() + G.size() + C.size(), C.data());
-    w_sum = packed[std::size_t(G.size() + C.size())];
-    w_norm2 = packed[std::size_t(G.size() + C.size() + 1)];
+    w_sums << Wt.sum(), Wt.squaredNorm();
+    comm.sum_together(G, C, w_sums);
   };
   auto compute_hxt = [&](MatrixXd& out) {  // out = H X^T, this block's columns
     if (skinny) {
@@ -310,7 +296,7 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
     }
   };
   auto objective = [&](double e2) {
-    return 0.5 * e2 + o.l1_w * w_sum + 0.5 * o.l2_w * w_norm2 + o.l1_h * H.sum() + 0.5 * o.l2_h * H.squaredNorm();
+    return 0.5 * e2 + o.l1_w * w_sums(0) + 0.5 * o.l2_w * w_sums(1) + o.l1_h * H.sum() + 0.5 * o.l2_h * H.squaredNorm();
   };
   auto error2 = [&] {  // ||X - W H||^2 from W^T X, W^T W and the current H
     const double cross = (G.array() * H.array()).sum();
@@ -344,20 +330,7 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
     f.history.push_back({it, fv, rel, clock.seconds()});
     f.summary.iterations = it;
     const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
-    bool converged = false;
-    std::string why = o.stop.stop_reason(f_prev, fv, clock.seconds(), converged);
-    // Rank 0 decides for all: the time budget and the progress callback are its own.
-    const StopDecision decision = agree_on_stop(comm, cancelled, !why.empty(), converged);
-    if (decision == StopDecision::Cancelled) {
-      status = Status::Cancelled;
-      message = "cancelled by the progress callback";
-      break;
-    }
-    if (decision != StopDecision::Continue) {
-      if (decision == StopDecision::Converged) status = Status::Success;
-      message = why.empty() ? "stopped with rank 0" : std::move(why);
-      break;
-    }
+    if (o.stop.ends_loop(comm, cancelled, f_prev, fv, clock.seconds(), status, message)) break;
     f_prev = fv;
   }
   if (comm.max(Wt.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {

@@ -302,9 +302,12 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
       for (std::size_t n = 0; n < N; ++n) {
         // Distributed, the split mode's factor contracts this slab with its own rows;
         // the products summed over the slabs are the whole tensor's.
-        std::vector<MatrixXd> mine = r.model.factors;
-        if (split) mine[slab.mode] = r.model.factors[slab.mode].middleRows(first, count);
-        Y = contract(T, mine, all_but(N, n));
+        std::vector<MatrixXd> mine;
+        if (split) {
+          mine = r.model.factors;
+          mine[slab.mode] = r.model.factors[slab.mode].middleRows(first, count);
+        }
+        Y = contract(T, split ? mine : r.model.factors, all_but(N, n));
         MatrixXd G;
         if (split && n == slab.mode) {  // Y is this slab of T x_{m != d} U_m^T
           const MatrixXd whole = gather_all_rows(comm, Y.unfold(n));

@@ -39,6 +39,11 @@ struct StoppingRule {
   /// budget used; `converged` says which) or an empty string to go on. A non-finite
   /// `previous` (no previous iteration) skips the tolerance test; 0 means nothing is left.
   std::string stop_reason(double previous, double current, double seconds, bool& converged) const;
+  /// The same test after an iteration, with the progress callback's `cancelled`, agreed
+  /// by every process of `comm` (rank 0's view decides: the clock and the callback are
+  /// its own). True when the loop ends, with `status` and `message` set for it.
+  bool ends_loop(const Communicator& comm, bool cancelled, double previous, double current, double seconds,
+                 Status& status, std::string& message) const;
 };
 
 struct IterationRecord {

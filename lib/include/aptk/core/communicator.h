@@ -15,6 +15,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <algorithm>
 #include <exception>
 #include <span>
 #include <string>
@@ -50,6 +51,16 @@ class Communicator {
 
   void sum(Eigen::MatrixXd& m) const { sum(m.data(), std::size_t(m.size())); }
   void sum(Eigen::VectorXd& v) const { sum(v.data(), std::size_t(v.size())); }
+  /// Sums several dense Eigen objects in one allreduce (one message, not one each).
+  template <class... Parts>
+  void sum_together(Parts&... parts) const {
+    if (size() == 1) return;
+    std::vector<double> packed;
+    (packed.insert(packed.end(), parts.data(), parts.data() + parts.size()), ...);
+    sum(packed.data(), packed.size());
+    const double* next = packed.data();
+    ((std::copy(next, next + parts.size(), parts.data()), next += parts.size()), ...);
+  }
   double sum(double value) const;
   double max(double value) const;
   /// Rank 0's `decision` on every process.
