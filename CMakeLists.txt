@@ -97,8 +97,8 @@ endfunction()
 # ---------------------------------------------------------------------------
 add_subdirectory(lib)
 add_subdirectory(algorithms)
-add_subdirectory(acquisition)
 add_subdirectory(datasets)
+add_subdirectory(acquisition)
 add_subdirectory(cli)
 
 if(APTK_BUILD_TESTS)

@@ -1,5 +1,6 @@
 # aptk::acquisition: devices, patterns, frame processing, planners, transports.
 add_library(aptk_acquisition
+  src/acquire_transport.cpp
   src/device.cpp
   src/dual_photography.cpp
   src/folder_device.cpp
@@ -17,7 +18,7 @@ set_target_properties(aptk_acquisition PROPERTIES EXPORT_NAME acquisition OUTPUT
 target_include_directories(aptk_acquisition PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(aptk_acquisition PUBLIC aptk::core aptk::algorithms)
+target_link_libraries(aptk_acquisition PUBLIC aptk::core aptk::algorithms aptk::datasets)
 aptk_target_defaults(aptk_acquisition)
 
 install(TARGETS aptk_acquisition EXPORT aptkTargets

@@ -1,6 +1,8 @@
 # aptk::algorithms: factorizations, tensor methods, clustering, fitting, H-matrices.
 add_library(aptk_algorithms
+  src/brdf_fit_io.cpp
   src/clustered_pca.cpp
+  src/clustered_pca_io.cpp
   src/factorization.cpp
   src/factorization_io.cpp
   src/hmatrix/cluster_tree.cpp
@@ -11,9 +13,11 @@ add_library(aptk_algorithms
   src/kmeans.cpp
   src/lapack.cpp
   src/acls.cpp
+  src/acls_constraints.cpp
   src/brdf_fit.cpp
   src/matching.cpp
   src/materials.cpp
+  src/materials_io.cpp
   src/nmf.cpp
   src/multilinear.cpp
   src/nnls.cpp
@@ -24,7 +28,6 @@ add_library(aptk_algorithms
   src/reflectance_sharing_io.cpp
   src/shade_tree.cpp
   src/shade_tree_fit.cpp
-  src/skinny_products.cpp
   src/svd.cpp
   src/tucker.cpp
   src/tucker_out_of_core.cpp)

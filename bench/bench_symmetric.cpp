@@ -38,9 +38,8 @@ std::shared_ptr<datasets::SymmetricScene> make_scene(int kind, int side, int vie
   return std::make_shared<datasets::SymmetricScene>(o);
 }
 
-TransportOperator as_operator(const std::shared_ptr<datasets::SymmetricScene>& s) {
-  return {s->pixels(), s->pixels(), [s](const VectorXd& x) -> VectorXd { return s->apply(x); }};
-}
+/// The scene is its own operator: the rig renders from it directly.
+std::shared_ptr<const LinearOperator> as_operator(const std::shared_ptr<datasets::SymmetricScene>& s) { return s; }
 
 CameraDescription camera_for(const datasets::SymmetricScene& s) {
   CameraDescription c;
@@ -75,7 +74,7 @@ void BM_SymmetricPhotography(benchmark::State& state) {
   SymmetricPhotographyOptions o;
   o.eps = eps;
   std::size_t patterns = 0;
-  datasets::SymmetricScene::Errors err;
+  TransportErrors err;
   HMatrixStats hs;
   for (auto _ : state) {
     SimulatedRig rig(as_operator(scene), p, c, SensorModel{}, true);
@@ -84,7 +83,7 @@ void BM_SymmetricPhotography(benchmark::State& state) {
     const HMatrix H = planner.hmatrix();
     patterns = planner.stats().patterns;
     hs = H.stats();
-    err = scene->compare([&](const MatrixXd& X) { return H.apply(X); });
+    err = compare_transports(H, *scene);
   }
   const double n = double(p.pixels());
   if (views == 1) measured()[std::string(kind_name(kind)) + " eps " + std::to_string(int(eps * 100)) + "%"][n] = double(patterns);
@@ -105,14 +104,14 @@ void BM_DualPhotographyOnDenseScene(benchmark::State& state) {
   const CameraDescription c = camera_for(*scene);
   const ProjectorDescription p = projector_for(c);
   std::size_t patterns = 0;
-  datasets::SymmetricScene::Errors err;
+  TransportErrors err;
   for (auto _ : state) {
     SimulatedRig rig(as_operator(scene), p, c, SensorModel{});
     DualPhotographyPlanner planner(p, c.pixels());
     acquire(planner, rig, nullptr);
-    const Eigen::SparseMatrix<double> T = planner.transport();
+    const SparseOperator T{SparseOperator::Csr(planner.transport())};
     patterns = planner.stats().patterns;
-    err = scene->compare([&](const MatrixXd& X) { return MatrixXd(T * X); });
+    err = compare_transports(T, *scene);
   }
   const double n = double(p.pixels());
   measured()[std::string("dual photography, ") + kind_name(kind)][n] = double(patterns);

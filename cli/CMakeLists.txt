@@ -1,6 +1,5 @@
 # The aptk executable: one file per verb.
 add_executable(aptk
-  acls_constraints.cpp
   acquire.cpp
   brdf.cpp
   common.cpp

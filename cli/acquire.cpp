@@ -27,111 +27,51 @@ struct SceneArgs {
 };
 
 void run_scene(const SceneArgs& a) {
+  name_flags({{"TransportSceneOptions::blur", "--blur"}});
   check_writable_output(a.output);
   datasets::TransportSceneOptions o;
   o.scene = datasets::parse_transport_scene(a.kind);
   std::tie(o.projector_width, o.projector_height) = parse_size(a.projector, "--projector");
   std::tie(o.camera_width, o.camera_height) = parse_size(a.camera, "--camera");
   o.blur = a.blur;
-  TransportFile t;
-  t.T = datasets::make_transport_scene(o);
+  TransportFile t = TransportFile::csr(datasets::make_transport_scene(o));
   t.projector_width = o.projector_width;
   t.projector_height = o.projector_height;
   t.camera_width = o.camera_width;
   t.camera_height = o.camera_height;
-  write_transport_file(a.output, t, {}, {{"scene", a.kind}, {"blur", a.blur}});
-  std::cout << "wrote " << a.output << ": " << a.kind << " scene, projector " << a.projector << ", camera " << a.camera
-            << ", " << t.T.nonZeros() << " transport entries\n";
+  save_transport(a.output, t, provenance({}), [&](h5::File& f) {
+    f.set_attribute("/", "scene", a.kind);
+    f.set_attribute("/", "blur", a.blur);
+  });
+  report(a.common, {{"output", a.output}, {"entries", t.sparse()->nonZeros()}},
+         concat("wrote ", a.output, ": ", a.kind, " scene, projector ", a.projector, ", camera ", a.camera, ", ",
+                t.sparse()->nonZeros(), " transport entries"));
 }
 
 struct AcquireArgs : RigFlags {
-  std::string device, output, planner = "adaptive", projector_size, camera_size;
-  int block = 4, batch = 64;
-  DualPhotographyOptions dual;
-  CommonFlags common;
+  std::string planner = "adaptive", projector_size, camera_size;
 };
 
 void run_acquire(AcquireArgs& a) {
+  name_rig_flags();
   check_writable_output(a.output);
-  const auto [kind, where] = parse_device(a.device);
-  std::optional<TransportFile> scene;  // the ground truth, when the device is simulated
-  std::unique_ptr<Device> device;
-  std::string run_id;
-  if (kind == "sim") {
-    scene = read_transport(h5::File::open(where));
-    a.projector.width = scene->projector_width;
-    a.projector.height = scene->projector_height;
-    a.camera.width = scene->camera_width;
-    a.camera.height = scene->camera_height;
-    device = std::make_unique<SimulatedRig>(Eigen::SparseMatrix<double>(scene->T), a.projector, a.camera, a.sensor);
-    run_id = "scene " + file_xxh64(where);
-  } else {
+  AcquisitionOptions& o = a.options;
+  o.planner = parse_planner_kind(a.planner);
+  if (o.planner == PlannerKind::Symmetric)
+    throw InputError("--planner symmetric: use aptk acquire symmetric (a coaxial rig and its own flags)");
+  if (parse_device_spec(o.device).kind != DeviceKind::Simulated) {
     if (a.projector_size.empty() || a.camera_size.empty())
-      throw InputError("--device " + kind + ": needs --projector WxH and --camera WxH");
-    std::tie(a.projector.width, a.projector.height) = parse_size(a.projector_size, "--projector");
-    std::tie(a.camera.width, a.camera.height) = parse_size(a.camera_size, "--camera");
-    device = exchange_device({kind, where}, a, a.output, false, run_id);
+      throw InputError("--device " + o.device + ": needs --projector WxH and --camera WxH");
+    std::tie(o.projector.width, o.projector.height) = parse_size(a.projector_size, "--projector");
+    std::tie(o.camera.width, o.camera.height) = parse_size(a.camera_size, "--camera");
   }
-  std::unique_ptr<SparsePlanner> planner;
-  if (a.planner == "adaptive") planner = std::make_unique<DualPhotographyPlanner>(a.projector, a.camera.pixels(), a.dual);
-  else if (a.planner == "brute") planner = std::make_unique<BruteForcePlanner>(a.projector, a.camera.pixels(), a.batch);
-  else if (a.planner == "fixed") planner = std::make_unique<FixedBlockPlanner>(a.projector, a.camera.pixels(), a.block, a.batch);
-  else throw InputError("--planner '" + a.planner + "': expected adaptive, brute or fixed");
-  // What the frames depend on: a resumed journal must come from the same run.
-  const std::optional<Journal> journal = open_journal(
-      a, concat("device ", run_id, " planner ", a.planner, " block ", a.block, a.key(), " tau ", a.dual.noise_floor, "/",
-                a.dual.refine));
+  default_exchange(a);
   ProgressBar bar(a.common.quiet);
-  Stopwatch clock;
-  const AcquireReport r = acquire(*planner, *device, journal ? &*journal : nullptr, bar.callback());
+  o.progress = bar.callback();
+  const AcquisitionResult r = acquire_transport(o);
   bar.finish();
-  const double seconds = clock.seconds();
-  TransportFile t;
-  t.T = planner->transport();
-  t.projector_width = a.projector.width;
-  t.projector_height = a.projector.height;
-  t.camera_width = a.camera.width;
-  t.camera_height = a.camera.height;
-  const PlannerStats& s = planner->stats();
-  double primal_error = -1, dual_error = -1;  // against the truth, when the rig is simulated
-  if (scene) {
-    const Eigen::SparseMatrix<double> truth(scene->T);
-    const Eigen::VectorXd full = Eigen::VectorXd::Ones(truth.cols()), ones = Eigen::VectorXd::Ones(truth.rows());
-    primal_error = (t.relight(full) - relight(truth, full)).norm() / relight(truth, full).norm();
-    dual_error = (t.dual(ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm();
-  }
-  const Eigen::VectorXd full = Eigen::VectorXd::Ones(t.T.cols()), ones = Eigen::VectorXd::Ones(t.T.rows());
-  write_transport_file(a.output, t, kind == "sim" ? std::vector<std::string>{where} : std::vector<std::string>{},
-                       {{"planner", planner->name()}, {"patterns", std::int64_t(s.patterns)},
-                        {"levels", std::int64_t(s.level)}, {"pruned_energy", s.pruned_energy}},
-                       &s);
-  std::vector<std::string> pictures;
-  if (!a.no_pictures) {
-    const std::string primal = sibling_path(a.output, "primal.png"), dual = sibling_path(a.output, "dual.png");
-    write_picture(primal, enlarged(gray_image(t.relight(full), a.camera.width, a.camera.height, a.picture_exposure)));
-    const Eigen::VectorXd d = t.dual(ones);
-    write_picture(dual, enlarged(gray_image(d, a.projector.width, a.projector.height, 1.0 / std::max(1e-12, d.maxCoeff()))));
-    pictures = {primal, dual};
-  }
-  nlohmann::json j = {{"output", a.output}, {"planner", planner->name()}, {"patterns", s.patterns},
-                      {"projector_pixels", a.projector.pixels()}, {"levels", s.level},
-                      {"max_blocks_in_parallel", s.max_blocks_in_parallel}, {"captured", r.captured},
-                      {"replayed", r.replayed}, {"frames_captured_by_device", device->frames_captured()},
-                      {"entries", t.T.nonZeros()}, {"seconds", seconds}, {"pictures", pictures}};
-  if (scene) {
-    j["primal_error_vs_truth"] = primal_error;
-    j["dual_error_vs_truth"] = dual_error;
-  }
-  if (a.common.json) {
-    print_json(j);
-    return;
-  }
-  std::cout << planner->name() << ": " << s.patterns << " patterns for " << a.projector.pixels() << " projector pixels ("
-            << r.captured << " captured, " << r.replayed << " replayed from the journal), " << s.level << " levels, up to "
-            << s.max_blocks_in_parallel << " blocks in one pattern";
-  if (scene) std::cout << "; error against the scene's truth: primal " << primal_error << ", dual " << dual_error;
-  std::cout << "\nwrote " << a.output << "\n";
-  for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  save_acquisition(a.output, r, provenance(r.inputs));
+  report_acquisition(a, r, write_acquisition_pictures(a, r));
 }
 
 struct PatternArgs {
@@ -172,8 +112,9 @@ void run_patterns(const PatternArgs& a) {
     write_pattern_png((std::filesystem::path(a.output) / name).string(), patterns[i], p);
     index << i << " " << name << "\n";
   }
-  std::cout << "wrote " << patterns.size() << " " << a.kind << " patterns (" << a.projector << ", 16-bit PNG) and "
-            << "index.txt to " << a.output << "\n";
+  report(a.common, {{"output", a.output}, {"patterns", patterns.size()}},
+         concat("wrote ", patterns.size(), " ", a.kind, " patterns (", a.projector, ", 16-bit PNG) and index.txt to ",
+                a.output));
 }
 
 struct UseArgs {
@@ -205,19 +146,16 @@ void add_acquire_commands(CLI::App& app) {
   CLI::App* acq = app.add_subcommand("acquire", "Measure a projector-to-camera transport with a planner");
   acq->require_subcommand(1);
   CLI::App* d = acq->add_subcommand("dual", "Dual photography: the adaptive hierarchical planner (or a baseline)");
-  d->add_option("--device", a->device,
-                "sim:SCENE.h5 (the simulated rig), dir:FOLDER (a rig's capture software exchanging files) or "
-                "cmd:PROGRAM (run per batch: PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT); see docs/devices.md")
-      ->required();
+  add_rig_flags(d, *a);
   d->add_option("--projector", a->projector_size, "Projector WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--camera", a->camera_size, "Camera WIDTHxHEIGHT (dir:, cmd:)");
-  d->add_option("-o,--output", a->output, "Output T.h5 (CSR transport)")->required();
-  d->add_option("--planner", a->planner, "adaptive, brute or fixed")->capture_default_str();
-  d->add_option("--block", a->block, "Fixed-block size")->capture_default_str();
-  d->add_option("--noise-floor", a->dual.noise_floor, "tau_0 in noise sigmas")->capture_default_str();
-  d->add_option("--refine", a->dual.refine, "tau_s in noise sigmas")->capture_default_str();
-  add_rig_flags(d, *a);
-  add_common_flags(d, a->common, false);
+  d->add_option("--planner", a->planner, "adaptive, brute or fixed")
+      ->check(CLI::IsMember({"adaptive", "brute", "fixed"}))
+      ->capture_default_str();
+  d->add_option("--block", a->options.block, "Fixed-block size")->capture_default_str();
+  d->add_option("--batch", a->options.batch, "Patterns per batch (brute, fixed)")->capture_default_str();
+  d->add_option("--noise-floor", a->options.dual.noise_floor, "tau_0 in noise sigmas")->capture_default_str();
+  d->add_option("--refine", a->options.dual.refine, "tau_s in noise sigmas")->capture_default_str();
   d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
             "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");
   d->callback([a] { run_acquire(*a); });
@@ -256,7 +194,7 @@ void add_acquire_commands(CLI::App& app) {
     p.segment(r->projector_view * np, np) = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
     const Eigen::VectorXd y = t.relight(p).segment(r->camera_view * nc, nc);
     write_picture(r->output, gray_image(y, t.camera_width, t.camera_height, r->exposure));
-    std::cout << "wrote " << r->output << "\n";
+    report(r->common, {{"output", r->output}}, "wrote " + r->output);
   });
 
   auto u = std::make_shared<UseArgs>();
@@ -282,7 +220,7 @@ void add_acquire_commands(CLI::App& app) {
     const Eigen::VectorXd d = t.dual(c).segment(u->projector_view * np, np);
     // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
     write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
-    std::cout << "wrote " << u->output << "\n";
+    report(u->common, {{"output", u->output}}, "wrote " + u->output);
   });
 }
 

@@ -25,9 +25,11 @@ void write_table(const BrdfTable& t, const std::string& out, const std::string& 
 
 struct ConvertArgs {
   std::string input, output;
+  CommonFlags common;
 };
 struct ResampleArgs {
   std::string brdf, output, grid = "90,90,180", mapping = "sqrt";
+  CommonFlags common;
 };
 struct AlbedoArgs {
   std::string brdf;
@@ -45,11 +47,12 @@ void add_brdf_command(CLI::App& app) {
   CLI::App* cv = c->add_subcommand("convert", "Convert between MERL .binary and aptk's HDF5 table");
   cv->add_option("input", conv->input, "IN.binary or IN.h5")->required();
   cv->add_option("-o,--output", conv->output, "OUT.h5 or OUT.binary")->required();
+  add_common_flags(cv, conv->common, false);
   cv->callback([conv] {
     check_writable_output(conv->output);
     const BrdfTable t = is_merl(conv->input) ? read_merl(conv->input) : read_brdf_table(conv->input);
     write_table(t, conv->output, conv->input);
-    std::cout << "wrote " << conv->output << "\n";
+    report(conv->common, {{"output", conv->output}}, "wrote " + conv->output);
   });
 
   auto rs = std::make_shared<ResampleArgs>();
@@ -58,6 +61,7 @@ void add_brdf_command(CLI::App& app) {
   r->add_option("--grid", rs->grid, "theta_h,theta_d,phi_d cells")->capture_default_str();
   r->add_option("--mapping", rs->mapping, "theta_h mapping: sqrt (MERL) or linear")->capture_default_str();
   r->add_option("-o,--output", rs->output, "OUT.h5 or OUT.binary")->required();
+  add_common_flags(r, rs->common, false);
   r->callback([rs] {
     check_writable_output(rs->output);
     HalfDiffGrid g;
@@ -67,7 +71,7 @@ void add_brdf_command(CLI::App& app) {
       throw InputError("--mapping '" + rs->mapping + "': expected sqrt or linear");
     g.mapping = rs->mapping == "sqrt" ? ThetaHMapping::Sqrt : ThetaHMapping::Linear;
     write_table(resample(*load_brdf(rs->brdf), g), rs->output, rs->brdf);
-    std::cout << "wrote " << rs->output << "\n";
+    report(rs->common, {{"output", rs->output}}, "wrote " + rs->output);
   });
 
   auto al = std::make_shared<AlbedoArgs>();

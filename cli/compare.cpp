@@ -3,11 +3,11 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
-#include <iostream>
 #include <sstream>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "aptk/datasets/svbrdf.h"
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
@@ -33,31 +33,6 @@ struct Row {
   double rms = 0, relative = 0, weight_error = NAN, seconds = 0;
 };
 
-/// Columns of W reordered to follow the true maps they best match (after scaling).
-Eigen::MatrixXd aligned(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T) {
-  if (T.size() == 0) return W;
-  Eigen::MatrixXd cost(W.cols(), T.cols());
-  for (Eigen::Index a = 0; a < W.cols(); ++a)
-    for (Eigen::Index b = 0; b < T.cols(); ++b) {
-      const double ww = W.col(a).squaredNorm(), wt = W.col(a).dot(T.col(b));
-      cost(a, b) = T.col(b).squaredNorm() - (ww > 0 ? wt * wt / ww : 0.0);
-    }
-  const std::vector<int> m = min_cost_assignment(cost);
-  std::vector<Eigen::Index> order;
-  for (Eigen::Index b = 0; b < T.cols(); ++b)
-    for (Eigen::Index a = 0; a < W.cols(); ++a)
-      if (m[std::size_t(a)] == int(b)) order.push_back(a);
-  for (Eigen::Index a = 0; a < W.cols(); ++a)
-    if (m[std::size_t(a)] < 0) order.push_back(a);
-  Eigen::MatrixXd out(W.rows(), W.cols());
-  for (std::size_t i = 0; i < order.size(); ++i) {
-    // Flip signed maps so that the matched map is positive where the truth is.
-    const double sign = Eigen::Index(i) < T.cols() && W.col(order[i]).dot(T.col(Eigen::Index(i))) < 0 ? -1.0 : 1.0;
-    out.col(Eigen::Index(i)) = sign * W.col(order[i]);
-  }
-  return out;
-}
-
 std::string fixed(double v, int digits) {
   if (!std::isfinite(v)) return "-";
   std::ostringstream os;
@@ -67,7 +42,7 @@ std::string fixed(double v, int digits) {
 
 void run_compare(const CompareArgs& a) {
   check_writable_output(a.output);
-  const SvbrdfInput s = load_svbrdf_input(a.input);
+  const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   const Eigen::MatrixXd& V = s.values;
   const int K = a.materials > 0 ? a.materials : (s.truth_materials > 0 ? s.truth_materials : 4);
   if (K > std::min(V.rows(), V.cols()))
@@ -78,7 +53,7 @@ void run_compare(const CompareArgs& a) {
     Stopwatch clock;
     Row r{std::move(name), run(), signed_maps};
     r.seconds = clock.seconds();
-    if (r.f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+    require_usable(r.f.summary);
     const double residual = residual_norm2(V, r.f.W, r.f.H, r.f.mean);  // PCA adds its mean back
     r.rms = std::sqrt(residual / double(V.size()));
     r.relative = std::sqrt(residual) / V.norm();
@@ -128,14 +103,14 @@ void run_compare(const CompareArgs& a) {
     bands.push_back(with_caption(weight_map_montage(s.truth_weights, s.height, s.width, false, "", 0, names),
                                  "ground truth", 2));
   for (const Row& r : rows) {
-    const Eigen::MatrixXd W = aligned(r.f.W, s.truth_weights);
+    const Eigen::MatrixXd W = align_components(r.f.W, s.truth_weights);
     const std::string title =
         r.method + (r.signed_maps ? " (green +, red -)" : "") +
         (std::isfinite(r.weight_error) ? concat(": weight error ", fixed(r.weight_error, 3)) : std::string()) +
         concat(", RMS ", fixed(r.rms, 3));
     bands.push_back(with_caption(weight_map_montage(W, s.height, s.width, r.signed_maps, "k=", K), title, 2));
   }
-  write_png(a.output, montage(bands, 1, 8, 1.0f));
+  write_map(a.output, montage(bands, 1, 8, 1.0f));
 
   // The table, as Markdown next to the picture.
   std::ostringstream md;
@@ -154,16 +129,13 @@ void run_compare(const CompareArgs& a) {
     if (!f) throw IoError(concat("cannot write '", table, "'"));
     out.commit();
   }
-  if (a.common.json) {
-    nlohmann::json j = nlohmann::json::array();
-    for (const Row& r : rows)
-      j.push_back({{"method", r.method}, {"rms", r.rms}, {"relative_error", r.relative},
-                   {"weight_error", std::isfinite(r.weight_error) ? nlohmann::json(r.weight_error) : nlohmann::json()},
-                   {"seconds", r.seconds}});
-    print_json({{"materials", K}, {"methods", j}, {"picture", a.output}, {"table", table}});
-  } else {
-    std::cout << md.str() << "wrote " << a.output << "\nwrote " << table << "\n";
-  }
+  nlohmann::json j = nlohmann::json::array();
+  for (const Row& r : rows)
+    j.push_back({{"method", r.method}, {"rms", r.rms}, {"relative_error", r.relative},
+                 {"weight_error", std::isfinite(r.weight_error) ? nlohmann::json(r.weight_error) : nlohmann::json()},
+                 {"seconds", r.seconds}});
+  report(a.common, {{"materials", K}, {"methods", j}, {"picture", a.output}, {"table", table}},
+         md.str() + "wrote " + a.output + "\nwrote " + table + "\n");
 }
 
 }  // namespace

@@ -1,5 +1,4 @@
 // aptk dataset: synthetic datasets with ground truth.
-#include <iostream>
 #include <sstream>
 
 #include "aptk/core.h"
@@ -26,20 +25,16 @@ void run_svbrdf(SvbrdfArgs& a) {
   const std::string truth = sibling_path(a.output, "truth-weights.png");
   // Ground-truth weight maps, one per material.
   const Eigen::MatrixXd W = ds.weights.matrix(2).cast<double>();
-  write_png(truth, weight_map_montage(W, a.options.height, a.options.width, false, "material "));
-  if (a.common.json) {
-    nlohmann::json j = {{"output", a.output},
-                        {"shape", ds.data.shape()},
-                        {"axes", ds.data.axes()},
-                        {"materials", nlohmann::json::array()},
-                        {"pictures", {truth}}};
-    for (const auto& m : ds.materials) j["materials"].push_back({{"name", m.name}, {"model", m.model.spec()}});
-    print_json(j);
-  } else {
-    std::cout << "wrote " << a.output << ": svbrdf " << ds.data.shape_string() << " (" << ds.data.axes().size()
-              << " axes: " << join_axes(ds.data.axes()) << "), " << ds.materials.size() << " materials\n";
-    std::cout << "wrote " << truth << "\n";
-  }
+  write_map(truth, weight_map_montage(W, a.options.height, a.options.width, false, "material "));
+  nlohmann::json j = {{"output", a.output},
+                      {"shape", ds.data.shape()},
+                      {"axes", ds.data.axes()},
+                      {"materials", nlohmann::json::array()},
+                      {"pictures", {truth}}};
+  for (const auto& m : ds.materials) j["materials"].push_back({{"name", m.name}, {"model", m.model.spec()}});
+  report(a.common, j,
+         detail::concat("wrote ", a.output, ": svbrdf ", ds.data.shape_string(), " (", ds.data.axes().size(), " axes: ",
+                        join_axes(ds.data.axes()), "), ", ds.materials.size(), " materials\nwrote ", truth));
 }
 struct TensorArgs {
   std::string shape = "64,64,64", ranks = "8,8,8", axes, output;
@@ -79,11 +74,9 @@ void run_tensor(const TensorArgs& a) {
   ProgressBar bar(a.common.quiet);
   const double floor = datasets::write_planted_tucker(a.output, o, bar.callback());
   bar.finish();
-  if (a.common.json)
-    print_json({{"output", a.output}, {"shape", o.shape}, {"ranks", o.ranks}, {"noise_floor_rel_err", floor}});
-  else
-    std::cout << "wrote " << a.output << ": /T " << shape_to_string(o.shape) << ", planted ranks " << a.ranks
-              << ", noise floor " << floor << "\n";
+  report(a.common, {{"output", a.output}, {"shape", o.shape}, {"ranks", o.ranks}, {"noise_floor_rel_err", floor}},
+         detail::concat("wrote ", a.output, ": /T ", shape_to_string(o.shape), ", planted ranks ", a.ranks,
+                        ", noise floor ", floor));
 }
 
 struct SphereArgs {
@@ -96,12 +89,11 @@ void run_sphere(const SphereArgs& a) {
   check_writable_output(a.output);
   const auto d = datasets::make_known_shape(a.options);
   datasets::write_known_shape(d, a.output, command_line());
-  if (a.common.json)
-    print_json({{"output", a.output}, {"size", a.options.size}, {"images", d.images.radiance.size()},
-                {"test_images", d.test.radiance.size()}});
-  else
-    std::cout << "wrote " << a.output << ": " << d.images.radiance.size() << " images of a " << a.options.size << "x"
-              << a.options.size << " sphere, geometry, " << d.test.radiance.size() << " held-out images in /truth\n";
+  report(a.common,
+         {{"output", a.output}, {"size", a.options.size}, {"images", d.images.radiance.size()},
+          {"test_images", d.test.radiance.size()}},
+         detail::concat("wrote ", a.output, ": ", d.images.radiance.size(), " images of a ", a.options.size, "x",
+                        a.options.size, " sphere, geometry, ", d.test.radiance.size(), " held-out images in /truth"));
 }
 
 }  // namespace

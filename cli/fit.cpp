@@ -1,8 +1,8 @@
 // aptk fit: analytic BRDF fits with Ceres, to one BRDF's samples or per texel of an SVBRDF.
-#include <iostream>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "aptk/datasets/svbrdf.h"
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
@@ -27,7 +27,30 @@ BrdfModel model_of(const FitArgs& a) {
   return m;
 }
 
+/// One map per parameter (each scaled to its own range) and the rms map.
+Image parameter_maps(const SvbrdfFit& f) {
+  std::vector<Image> tiles;
+  const int factor = std::max(1, 128 / std::max(f.height, f.width));
+  const auto names = f.model.parameters();
+  auto grid_of = [&](auto value) {
+    Eigen::MatrixXd map(f.height, f.width);
+    for (int y = 0; y < f.height; ++y)
+      for (int x = 0; x < f.width; ++x) map(y, x) = value(Eigen::Index(y) * f.width + x);
+    return map;
+  };
+  for (Eigen::Index p = 0; p < f.params.cols(); ++p) {
+    const Eigen::MatrixXd map = grid_of([&](Eigen::Index t) { return f.params(t, p); });
+    const double lo = map.minCoeff(), hi = map.maxCoeff();
+    tiles.push_back(with_caption(upscale(colorize_viridis(map, lo, hi > lo ? hi : lo + 1), factor),
+                                 names[std::size_t(p)].name));
+  }
+  tiles.push_back(with_caption(upscale(colorize_gray(grid_of([&](Eigen::Index t) { return f.rms(t); })), factor), "rms"));
+  return montage(tiles, 4, 6, 1.0f);
+}
+
 void run_fit(const FitArgs& a) {
+  name_flags({{"BrdfFitOptions::starts", "--starts"}, {"BrdfFitOptions::max_iterations", "--iters"},
+              {"BrdfFitOptions::loss_scale", "--loss-scale"}, {"BrdfFitOptions::model", "--model"}});
   check_writable_output(a.output);
   BrdfFitOptions o;
   o.model = model_of(a);
@@ -36,61 +59,39 @@ void run_fit(const FitArgs& a) {
   o.loss = parse_fit_loss(a.loss);
   o.loss_scale = a.loss_scale;
   o.seed = a.seed;
-  const auto names = o.model.parameters();
-  std::vector<std::string> pnames;
-  for (const auto& p : names) pnames.push_back(p.name);
-  h5::File in = h5::File::open(a.input);
+  o.threads = a.common.threads;
   nlohmann::json j = {{"model", o.model.spec()}, {"output", a.output}};
   std::vector<std::string> pictures;
-  if (in.is_dataset("/svbrdf")) {
-    in.close();
-    const SvbrdfInput s = load_svbrdf_input(a.input);
+  std::string text;
+  bool svbrdf = false;
+  {
+    const h5::File in = h5::File::open(a.input);
+    svbrdf = in.is_dataset("/svbrdf");
+    if (!svbrdf && !(in.is_dataset("/wi") && in.is_dataset("/wo") && in.is_dataset("/values")))
+      throw InputError("file '" + a.input + "' holds neither /svbrdf (with /lights, /views) nor /wi, /wo, /values (N x 3)");
+  }
+  if (svbrdf) {
+    const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
     ProgressBar bar(a.common.quiet);
-    const SvbrdfFit f = fit_svbrdf(s.wi, s.wo, s.values, o, a.common.threads, bar.callback());
+    o.progress = bar.callback();
+    SvbrdfFit f = fit_svbrdf(s.wi, s.wo, s.values, o);
     bar.finish();
-    if (f.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
-    AtomicOutput out(a.output);
-    {
-      h5::File file = h5::File::create(out.temporary_string());
-      Tensor<double> params({std::size_t(s.height), std::size_t(s.width), std::size_t(f.params.cols())},
-                            {"y", "x", "parameter"});
-      params.matrix(2) = f.params;
-      file.write("/params", params);
-      file.set_attribute("/params", "model", o.model.spec());
-      Tensor<double> rms({std::size_t(s.height), std::size_t(s.width)}, {"y", "x"});
-      for (Eigen::Index t = 0; t < f.rms.size(); ++t) rms[std::size_t(t)] = f.rms(t);
-      file.write("/rms", rms);
-      file.write_strings("/parameter_names", pnames);
-      file.set_attribute("/", "method", f.summary.method);
-      file.set_attribute("/", "total_seconds", f.summary.total_seconds);
-      for (const auto& [k, v] : f.summary.options) file.set_attribute("/", "option." + k, v);
-      write_provenance(file, "/", make_provenance(command_line(), {a.input}));
-      file.close();
-      out.commit();
-    }
-    // One map per parameter (each scaled to its own range) and the rms map.
-    std::vector<Image> tiles;
-    const int factor = std::max(1, 128 / std::max(s.height, s.width));
-    for (Eigen::Index p = 0; p < f.params.cols(); ++p) {
-      Eigen::MatrixXd map(s.height, s.width);
-      for (int y = 0; y < s.height; ++y)
-        for (int x = 0; x < s.width; ++x) map(y, x) = f.params(Eigen::Index(y) * s.width + x, p);
-      const double lo = map.minCoeff(), hi = map.maxCoeff();
-      tiles.push_back(with_caption(upscale(colorize_viridis(map, lo, hi > lo ? hi : lo + 1), factor),
-                                   pnames[std::size_t(p)]));
-    }
-    Eigen::MatrixXd rmap(s.height, s.width);
-    for (int y = 0; y < s.height; ++y)
-      for (int x = 0; x < s.width; ++x) rmap(y, x) = f.rms(Eigen::Index(y) * s.width + x);
-    tiles.push_back(with_caption(upscale(colorize_gray(rmap), factor), "rms"));
-    const std::string pic = sibling_path(a.output, "params.png");
-    write_png(pic, montage(tiles, 4, 6, 1.0f));
-    pictures.push_back(pic);
+    require_usable(f.summary);
+    f.height = s.height;
+    f.width = s.width;
+    h5::write_atomically(a.output, [&](h5::File& file) {
+      write_svbrdf_fit(file, f);
+      write_provenance(file, "/", provenance({a.input}));
+    });
+    write_map(sibling_path(a.output, "params.png"), parameter_maps(f), &pictures);
     j["texels"] = f.rms.size();
     j["mean_rms"] = f.rms.mean();
     j["seconds"] = f.summary.total_seconds;
     j["texels_per_second"] = double(f.rms.size()) / f.summary.total_seconds;
-  } else if (in.is_dataset("/wi") && in.is_dataset("/wo") && in.is_dataset("/values")) {
+    j["message"] = f.summary.message;
+    text = f.summary.brief() + "\n";
+  } else {
+    const h5::File in = h5::File::open(a.input);
     BrdfSamples s;
     s.wi = in.read_matrix("/wi").transpose();
     s.wo = in.read_matrix("/wo").transpose();
@@ -98,44 +99,26 @@ void run_fit(const FitArgs& a) {
     if (in.is_dataset("/weights")) s.weights = in.read_vector("/weights");
     if (s.wi.rows() != 3 || s.wo.rows() != 3 || s.values.rows() != 3)
       throw InputError("file '" + a.input + "': /wi, /wo and /values must be N x 3");
-    in.close();
     const BrdfFit f = fit_brdf(s, o);
-    AtomicOutput out(a.output);
-    {
-      h5::File file = h5::File::create(out.temporary_string());
-      file.write_vector("/params", Eigen::Map<const Eigen::VectorXd>(f.params.data(), Eigen::Index(f.params.size())));
-      file.set_attribute("/params", "model", o.model.spec());
-      file.write_strings("/parameter_names", pnames);
-      file.set_attribute("/", "rms", f.rms);
-      file.set_attribute("/", "cost", f.cost);
-      file.set_attribute("/", "iterations", std::int64_t(f.iterations));
-      file.set_attribute("/", "status", std::string(to_string(f.status)));
-      file.set_attribute("/", "message", f.message);
-      write_provenance(file, "/", make_provenance(command_line(), {a.input}));
-      file.close();
-      out.commit();
-    }
-    AnalyticBrdf brdf(o.model, f.params);
+    if (f.summary.status == Status::NumericalIssue) require_usable(f.summary);
+    h5::write_atomically(a.output, [&](h5::File& file) {
+      write_brdf_fit(file, f);
+      write_provenance(file, "/", provenance({a.input}));
+    });
     SphereOptions so;
-    const std::string pic = sibling_path(a.output, "sphere.png");
-    PngOptions po;
-    po.srgb = true;
-    write_png(pic, render_sphere(brdf, so), po);
-    pictures.push_back(pic);
+    write_picture(sibling_path(a.output, "sphere.png"), render_sphere(AnalyticBrdf(o.model, f.params), so), &pictures);
     j["rms"] = f.rms;
-    j["iterations"] = f.iterations;
-    j["status"] = std::string(to_string(f.status));
+    j["iterations"] = f.summary.iterations;
+    j["status"] = std::string(to_string(f.summary.status));
     j["params"] = nlohmann::json::object();
-    for (std::size_t i = 0; i < f.params.size(); ++i) j["params"][pnames[i]] = f.params[i];
-  } else {
-    throw InputError("file '" + a.input + "' holds neither /svbrdf (with /lights, /views) nor /wi, /wo, /values (N x 3)");
+    const auto names = o.model.parameters();
+    for (std::size_t i = 0; i < f.params.size(); ++i) j["params"][names[i].name] = f.params[i];
+    text = "fit " + o.model.spec() + ": " + j.dump() + "\n";
   }
   j["pictures"] = pictures;
-  if (a.common.json) {
-    print_json(j);
-  } else {
-    std::cout << "fit " << o.model.spec() << ": " << j.dump() << "\n";
-  }
+  text += "wrote " + a.output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, j, text);
 }
 }  // namespace
 

@@ -16,15 +16,15 @@ struct BuildArgs {
   double eps = 1e-4, eta = 2.0, h = 0.05;
   int leaf = 32;
   long max_rank = 0;
-  bool no_coarsen = false, no_picture = false;
+  bool no_coarsen = false, no_pictures = false;
   std::uint64_t seed = 0;
   CommonFlags common;
 };
 
 Eigen::MatrixXd read_points(const std::string& spec) {
   auto [file, dataset] = h5::parse_dataset_spec(spec);
-  if (dataset.empty()) dataset = default_dataset(file);
   const h5::File f = h5::File::open(file);
+  if (dataset.empty()) dataset = default_dataset(f);
   const Eigen::MatrixXd P = f.read_matrix(dataset);  // n x d
   if (P.cols() < 1 || P.cols() > 8)
     throw InputError(f.where(dataset) + ": has shape " + std::to_string(P.rows()) + "x" + std::to_string(P.cols()) +
@@ -34,21 +34,13 @@ Eigen::MatrixXd read_points(const std::string& spec) {
 
 void write_outputs(const HMatrix& H, const std::string& output, const std::vector<std::string>& inputs, bool picture,
                    const CommonFlags& common, nlohmann::json extra) {
-  {
-    AtomicOutput out(output);
-    h5::File f = h5::File::create(out.temporary_string());
+  h5::write_atomically(output, [&](h5::File& f) {
     write_hmatrix(f, H);
-    write_provenance(f, "/", make_provenance(command_line(), inputs));
-    f.close();
-    out.commit();
-  }
+    write_provenance(f, "/", provenance(inputs));
+  });
   const HMatrixStats s = H.stats();
   std::vector<std::string> pictures;
-  if (picture) {
-    const std::string p = sibling_path(output, "blocks.png");
-    write_png(p, H.picture(800));
-    pictures.push_back(p);
-  }
+  if (picture) write_map(sibling_path(output, "blocks.png"), H.picture(800), &pictures);
   extra["output"] = output;
   extra["pictures"] = pictures;
   extra["storage"] = s.storage;
@@ -56,19 +48,17 @@ void write_outputs(const HMatrix& H, const std::string& output, const std::vecto
   extra["low_rank_blocks"] = s.low_rank_blocks;
   extra["dense_blocks"] = s.dense_blocks;
   extra["max_rank"] = s.max_rank;
-  if (common.json) {
-    print_json(extra);
-  } else {
-    std::cout << s.report() << "\n";
-    if (extra.contains("relative_error"))
-      std::cout << "relative error (" << extra["error_from"].get<std::string>() << "): "
-                << extra["relative_error"].get<double>() << "\n";
-    std::cout << "wrote " << output << "\n";
-    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
-  }
+  std::string text = s.report() + "\n";
+  if (extra.contains("relative_error"))
+    text += detail::concat("relative error (", extra["error_from"].get<std::string>(), "): ",
+                           extra["relative_error"].get<double>(), "\n");
+  text += "wrote " + output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(common, extra, text);
 }
 
 void run_build(const BuildArgs& a) {
+  name_flags({{"HMatrixOptions::eps", "--eps"}, {"HMatrixOptions::eta", "--eta"}, {"HMatrixOptions::max_rank", "--max-rank"}});
   check_writable_output(a.output);
   if (a.dense.empty() == a.kernel.empty()) throw InputError("give either --dense M.h5 or --kernel NAME --points P.h5");
   if (a.leaf < 1) throw InputError("--leaf " + std::to_string(a.leaf) + ": must be >= 1");
@@ -89,8 +79,9 @@ void run_build(const BuildArgs& a) {
   HMatrix H;
   if (!a.dense.empty()) {
     auto [file, dataset] = h5::parse_dataset_spec(a.dense);
-    if (dataset.empty()) dataset = default_dataset(file);
-    const Eigen::MatrixXd A = h5::File::open(file).read_matrix(dataset);
+    const h5::File in = h5::File::open(file);
+    if (dataset.empty()) dataset = default_dataset(in);
+    const Eigen::MatrixXd A = in.read_matrix(dataset);
     Eigen::MatrixXd rp, cp;
     if (!a.points.empty()) {
       rp = cp = read_points(a.points);
@@ -118,7 +109,7 @@ void run_build(const BuildArgs& a) {
   std::vector<std::string> inputs;
   for (const std::string* spec : {&a.dense, &a.points})
     if (!spec->empty()) inputs.push_back(h5::parse_dataset_spec(*spec).first);
-  write_outputs(H, a.output, inputs, !a.no_picture, a.common, j);
+  write_outputs(H, a.output, inputs, !a.no_pictures, a.common, j);
 }
 
 struct InfoArgs {
@@ -154,7 +145,7 @@ void add_hmatrix_command(CLI::App& app) {
   bc->add_option("--method", b->method, "aca+, aca, svd or randomized")->capture_default_str();
   bc->add_option("--max-rank", b->max_rank, "Rank limit (0 = none)")->capture_default_str();
   bc->add_flag("--no-coarsen", b->no_coarsen, "Keep the geometric block structure");
-  bc->add_flag("--no-picture", b->no_picture, "Do not write the block picture");
+  bc->add_flag("--no-pictures", b->no_pictures, "Do not write the block picture");
   bc->add_option("-o,--output", b->output, "Output H-matrix (HDF5)")->required();
   add_common_flags(bc, b->common);
   bc->callback([b] { run_build(*b); });
@@ -167,14 +158,13 @@ void add_hmatrix_command(CLI::App& app) {
   ic->callback([in] {
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
-    if (!in->picture.empty()) write_png(in->picture, H.picture(800));
-    if (in->common.json)
-      print_json({{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
-                  {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
-                  {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
-                  {"rank_histogram", s.rank_histogram}, {"eps", H.options.eps}});
-    else
-      std::cout << s.report() << "\n" << (in->picture.empty() ? "" : "wrote " + in->picture + "\n");
+    if (!in->picture.empty()) write_map(in->picture, H.picture(800));
+    report(in->common,
+           {{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
+            {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
+            {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
+            {"rank_histogram", s.rank_histogram}, {"eps", H.options().eps}},
+           s.report() + "\n" + (in->picture.empty() ? "" : "wrote " + in->picture + "\n"));
   });
 
   auto ap = std::make_shared<ApplyArgs>();
@@ -189,8 +179,9 @@ void add_hmatrix_command(CLI::App& app) {
     ThreadScope threads(ap->common.threads);
     const HMatrix H = read_hmatrix(h5::File::open(ap->file));
     auto [file, dataset] = h5::parse_dataset_spec(ap->input);
-    if (dataset.empty()) dataset = default_dataset(file);
-    const Eigen::MatrixXd X = h5::File::open(file).read_matrix(dataset);
+    const h5::File in = h5::File::open(file);
+    if (dataset.empty()) dataset = default_dataset(in);
+    const Eigen::MatrixXd X = in.read_matrix(dataset);
     const Eigen::Index need = ap->transpose ? H.rows() : H.cols();
     if (X.rows() != need)
       throw InputError("file '" + file + "', dataset '" + dataset + "': " + std::to_string(X.rows()) +
@@ -198,18 +189,12 @@ void add_hmatrix_command(CLI::App& app) {
     Stopwatch clock;
     const Eigen::MatrixXd Y = ap->transpose ? H.apply_transpose(X) : H.apply(X);
     const double seconds = clock.seconds();
-    {
-      AtomicOutput out(ap->output);
-      h5::File f = h5::File::create(out.temporary_string());
+    h5::write_atomically(ap->output, [&](h5::File& f) {
       f.write_matrix("/Y", Y);
-      write_provenance(f, "/", make_provenance(command_line(), {ap->file, file}));
-      f.close();
-      out.commit();
-    }
-    if (ap->common.json)
-      print_json({{"output", ap->output}, {"rows", Y.rows()}, {"cols", Y.cols()}, {"seconds", seconds}});
-    else
-      std::cout << "wrote " << ap->output << " (" << Y.rows() << "x" << Y.cols() << ", " << seconds << " s)\n";
+      write_provenance(f, "/", provenance({ap->file, file}));
+    });
+    report(ap->common, {{"output", ap->output}, {"rows", Y.rows()}, {"cols", Y.cols()}, {"seconds", seconds}},
+           detail::concat("wrote ", ap->output, " (", Y.rows(), "x", Y.cols(), ", ", seconds, " s)"));
   });
 }
 

@@ -1,10 +1,9 @@
 // aptk: the appearance and transport toolkit's command line.
 #include <cstdio>
-#include <exception>
-#include <iostream>
-#include <optional>
-
 #include <cstring>
+#include <exception>
+#include <optional>
+#include <string>
 
 #include "aptk/core/error.h"
 #include "aptk/core/mpi.h"
@@ -12,6 +11,22 @@
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
+
+namespace {
+
+/// "aptk frobnicate": say which verb is unknown and what the verbs are, instead of CLI11's
+/// "A subcommand is required".
+std::optional<std::string> unknown_verb(const CLI::App& app, int argc, char** argv) {
+  if (argc < 2 || argv[1][0] == '-') return std::nullopt;
+  std::string verbs;
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    if (sub->get_name() == argv[1]) return std::nullopt;
+    verbs += (verbs.empty() ? "" : ", ") + sub->get_name();
+  }
+  return std::string("unknown verb '") + argv[1] + "'; the verbs are " + verbs + " ('aptk --help' describes them)";
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"aptk " APTK_VERSION_STRING
@@ -47,20 +62,22 @@ int main(int argc, char** argv) {
   aptk::cli::set_world(mpi->world());
   aptk::cli::install_interrupt_handler();
   // An error ends this process; settle_error() aborts the job if others would wait for it.
-  auto fail = [&](const char* kind, const char* what, int code) {
-    std::fprintf(stderr, "aptk: %s: %s\n", kind, what);
+  // Every error is one line "aptk: error: ..." naming flags, not library fields.
+  auto fail = [&](const char* kind, const std::string& what, int code) {
+    std::fprintf(stderr, "aptk: %s: %s\n", kind, aptk::cli::in_flag_terms(what).c_str());
     mpi->settle_error(code);
     return code;
   };
   try {
+    if (const auto verb = unknown_verb(app, argc, argv)) return fail("error", *verb, 2);
     if (mpi->world().size() > 1 && argc > 1 && std::strcmp(argv[1], "factor") != 0 &&
         std::strcmp(argv[1], "tensor") != 0 && argv[1][0] != '-')
       aptk::cli::require_one_process(std::string("aptk ") + argv[1]);
     app.parse(argc, argv);
+  } catch (const CLI::Success& e) {  // --help, --version: printed, exit 0
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    mpi->settle_error(code);
-    return code;
+    return fail("error", e.what(), 2);
   } catch (const aptk::Error& e) {
     return fail("error", e.what(), aptk::exit_code_for(e));
   } catch (const std::bad_alloc& e) {

@@ -1,8 +1,8 @@
 // aptk materials: Lensch-style clustering into component materials, compared with k-means.
-#include <iostream>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "aptk/datasets/svbrdf.h"
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
@@ -18,8 +18,10 @@ struct MaterialsArgs {
 };
 
 void run_materials(const MaterialsArgs& a) {
+  name_flags({{"LenschOptions::clusters", "--clusters"}, {"LenschOptions::refinement_iterations", "--refinements"},
+              {"LenschOptions::fit_starts", "--starts"}, {"KmeansOptions::clusters", "--clusters"}});
   check_writable_output(a.output);
-  const SvbrdfInput s = load_svbrdf_input(a.input);
+  const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   LenschOptions o;
   o.clusters = a.clusters;
   o.model = BrdfModel::parse(a.model);
@@ -29,89 +31,55 @@ void run_materials(const MaterialsArgs& a) {
   o.threads = a.common.threads;
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
-  const LenschResult r = lensch_materials(s.wi, s.wo, s.values, o);
+  LenschResult r = lensch_materials(s.wi, s.wo, s.values, o);
   bar.finish();
-  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  require_usable(r.summary);
+  r.height = s.height;
+  r.width = s.width;
 
+  // Plain k-means on the texels, for comparison (the file keeps its labels).
   KmeansOptions ko;
   ko.clusters = a.clusters;
   ko.restarts = 4;
   ko.seed = a.seed;
   ko.threads = a.common.threads;
   const Factorization km = kmeans(s.values, ko);
-
-  const std::size_t H = std::size_t(s.height), W = std::size_t(s.width), K = r.materials.size();
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
-    Tensor<std::int64_t> labels({H, W}, {"y", "x"}), klabels({H, W}, {"y", "x"});
-    for (std::size_t t = 0; t < H * W; ++t) {
-      labels[t] = r.labels[t];
-      klabels[t] = km.labels[t];
-    }
-    f.write("/labels", labels);
-    f.write("/kmeans/labels", klabels);
-    Tensor<double> weights({H, W, K}, {"y", "x", "material"});
-    weights.matrix(2) = r.weights;
-    f.write("/weights", weights);
-    for (std::size_t k = 0; k < K; ++k) {
-      const std::string ds = "/materials/" + std::to_string(k);
-      f.write_vector(ds, Eigen::Map<const Eigen::VectorXd>(r.materials[k].data(), Eigen::Index(r.materials[k].size())));
-      f.set_attribute(ds, "model", r.model.spec());
-    }
-    std::vector<std::string> pnames;
-    for (const auto& pi : r.model.parameters()) pnames.push_back(pi.name);
-    f.write_strings("/parameter_names", pnames);
-    f.write_vector("/cluster_error", r.cluster_error);
-    f.set_attribute("/", "method", r.summary.method);
-    f.set_attribute("/", "message", r.summary.message);
-    f.set_attribute("/", "grid", std::vector<std::int64_t>{s.height, s.width});
-    for (const auto& [k, v] : r.summary.options) f.set_attribute("/", "option." + k, v);
-    write_provenance(f, "/", make_provenance(command_line(), {a.input}));
-    f.close();
-    out.commit();
-  }
+  const int K = int(r.materials.size());
+  h5::write_atomically(a.output, [&](h5::File& f) {
+    write_lensch_materials(f, r, km.labels);
+    write_provenance(f, "/", provenance({a.input}));
+  });
   std::vector<std::string> pictures;
-  const std::string maps = sibling_path(a.output, "clusters.png");
-  write_png(maps, montage({with_caption(label_map(r.labels, int(K), s.height, s.width), "Lensch clusters"),
-                           with_caption(label_map(km.labels, int(K), s.height, s.width), "k-means clusters")},
-                          2, 6, 1.0f));
-  pictures.push_back(maps);
-  const std::string wpic = sibling_path(a.output, "weights.png");
-  write_png(wpic, weight_map_montage(r.weights, s.height, s.width, false, "material "));
-  pictures.push_back(wpic);
+  write_map(sibling_path(a.output, "clusters.png"),
+            montage({with_caption(label_map(r.labels, K, s.height, s.width), "Lensch clusters"),
+                     with_caption(label_map(km.labels, K, s.height, s.width), "k-means clusters")},
+                    2, 6, 1.0f),
+            &pictures);
+  write_map(sibling_path(a.output, "weights.png"), weight_map_montage(r.weights, s.height, s.width, false, "material "),
+            &pictures);
   std::vector<Image> spheres;
-  PngOptions srgb;
-  srgb.srgb = true;
-  for (std::size_t k = 0; k < K; ++k) {
+  for (int k = 0; k < K; ++k) {
     SphereOptions so;
     so.size = 160;
-    Image img = render_sphere(AnalyticBrdf(r.model, r.materials[k]), so);
-    for (auto& v : img.pixels) v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(std::min(v, 1.0f), 1 / 2.4f) - 0.055f;
-    spheres.push_back(with_caption(img, "material " + std::to_string(k)));
+    spheres.push_back(with_caption(render_sphere(AnalyticBrdf(r.model, r.materials[std::size_t(k)]), so),
+                                   "material " + std::to_string(k)));
   }
-  const std::string spic = sibling_path(a.output, "spheres.png");
-  write_png(spic, montage(spheres, int(K), 6, 1.0f));
-  pictures.push_back(spic);
+  write_picture(sibling_path(a.output, "spheres.png"), montage(spheres, K, 6, 1.0f), &pictures);
 
   nlohmann::json j = {{"method", r.summary.method}, {"clusters", K}, {"seconds", r.summary.total_seconds},
                       {"squared_error", r.cluster_error.sum()}, {"kmeans_inertia", km.inertia},
                       {"projection_rms", r.projection_rms.mean()}, {"output", a.output}, {"pictures", pictures}};
+  std::string text = detail::concat(r.summary.brief(), "\nsquared error: Lensch ", r.cluster_error.sum(),
+                                    ", k-means inertia ", km.inertia, "\n");
   if (!s.truth_labels.empty()) {
-    j["lensch_accuracy"] = matched_accuracy(r.labels, int(K), s.truth_labels, s.truth_materials);
-    j["kmeans_accuracy"] = matched_accuracy(km.labels, int(K), s.truth_labels, s.truth_materials);
+    j["lensch_accuracy"] = matched_accuracy(r.labels, K, s.truth_labels, s.truth_materials);
+    j["kmeans_accuracy"] = matched_accuracy(km.labels, K, s.truth_labels, s.truth_materials);
+    text += detail::concat("label accuracy against the truth (best matching): Lensch ", j["lensch_accuracy"].get<double>(),
+                           ", k-means ", j["kmeans_accuracy"].get<double>(), "\n");
   }
-  if (a.common.json) {
-    print_json(j);
-    return;
-  }
-  std::cout << r.summary.brief() << "\n";
-  std::cout << "squared error: Lensch " << r.cluster_error.sum() << ", k-means inertia " << km.inertia << "\n";
-  if (j.contains("lensch_accuracy"))
-    std::cout << "label accuracy against the truth (best matching): Lensch " << j["lensch_accuracy"].get<double>()
-              << ", k-means " << j["kmeans_accuracy"].get<double>() << "\n";
-  std::cout << "wrote " << a.output << "\n";
-  for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+  text += "wrote " + a.output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, j, text);
 }
 }  // namespace
 

@@ -1,5 +1,4 @@
 // aptk rbf fit|eval: scattered-data RBF interpolation of HDF5 point sets.
-#include <iostream>
 #include <sstream>
 
 #include "aptk/algorithms.h"
@@ -40,7 +39,12 @@ Eigen::VectorXd parse_scale(const std::string& text) {
   return Eigen::Map<const Eigen::VectorXd>(v.data(), Eigen::Index(v.size()));
 }
 
+const std::initializer_list<std::pair<std::string_view, std::string_view>> kRbfFlags = {
+    {"RbfOptions::epsilon", "--epsilon"},     {"RbfOptions::degree", "--degree"}, {"RbfOptions::smoothing", "--smoothing"},
+    {"RbfOptions::neighbors", "--neighbors"}, {"RbfOptions::axis_scale", "--scale"}};
+
 void run_fit(FitArgs& a) {
+  name_flags(kRbfFlags);
   check_writable_output(a.output);
   const Eigen::MatrixXd Y = read_matrix_spec(a.points, "points", "/sites");
   const std::string values = a.values.empty() ? h5::parse_dataset_spec(a.points).first + ":/values" : a.values;
@@ -52,34 +56,34 @@ void run_fit(FitArgs& a) {
   Stopwatch clock;
   const RbfInterpolator rbf(Y, F, a.options);
   const double seconds = clock.seconds();
+  require_usable(rbf.summary());
   if (rbf.reciprocal_condition() < 1e-12)
-    std::cerr << "aptk: warning: the RBF system is ill-conditioned (reciprocal condition "
-              << rbf.reciprocal_condition() << "); consider --smoothing or another --epsilon\n";
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
+    warn(a.common, detail::concat("the RBF system is ill-conditioned (reciprocal condition ", rbf.reciprocal_condition(),
+                                  "); consider --smoothing or another --epsilon"));
+  h5::write_atomically(a.output, [&](h5::File& f) {
     write_rbf(f, rbf);
-    write_provenance(f, "/", make_provenance(command_line(), {h5::parse_dataset_spec(a.points).first}));
-    f.close();
-    out.commit();
-  }
+    write_provenance(f, "/", provenance({h5::parse_dataset_spec(a.points).first}));
+  });
   const std::string solve = a.options.neighbors > 0 ? concat_solve(a.options.neighbors) : "global solve";
-  if (a.common.json)
-    print_json({{"output", a.output}, {"centers", Y.rows()}, {"dim", Y.cols()}, {"channels", F.cols()},
-                {"kernel", a.kernel}, {"degree", a.options.tail_degree()}, {"solve", solve}, {"seconds", seconds}});
-  else
-    std::cout << "rbf " << to_string(a.options.kernel) << " over " << Y.rows() << " centres in " << Y.cols()
-              << "D, " << F.cols() << " channel(s), degree-" << a.options.tail_degree() << " tail, " << solve << ", "
-              << seconds << " s\nwrote " << a.output << "\n";
+  report(a.common,
+         {{"output", a.output}, {"centers", Y.rows()}, {"dim", Y.cols()}, {"channels", F.cols()}, {"kernel", a.kernel},
+          {"degree", a.options.tail_degree()}, {"solve", solve}, {"seconds", seconds}},
+         detail::concat("rbf ", to_string(a.options.kernel), " over ", Y.rows(), " centres in ", Y.cols(), "D, ", F.cols(),
+                        " channel(s), degree-", a.options.tail_degree(), " tail, ", solve, ", ", seconds, " s\nwrote ",
+                        a.output));
 }
 
 void run_eval(const EvalArgs& a) {
+  name_flags(kRbfFlags);
   check_writable_output(a.output);
   const RbfInterpolator rbf = read_rbf(h5::File::open(a.model));
+  require_usable(rbf.summary());
   const Eigen::MatrixXd X = read_matrix_spec(a.queries, "queries", "/queries");
   Stopwatch clock;
-  const Eigen::MatrixXd V = rbf(X);
+  Summary evaluation;
+  const Eigen::MatrixXd V = rbf.evaluate(X, &evaluation);
   const double seconds = clock.seconds();
+  if (!evaluation.usable()) warn(a.common, evaluation.message);
   nlohmann::json j = {{"output", a.output}, {"queries", X.rows()}, {"seconds", seconds}};
   if (!a.truth.empty()) {
     Eigen::MatrixXd T = read_matrix_spec(a.truth, "--truth");
@@ -89,21 +93,13 @@ void run_eval(const EvalArgs& a) {
                                       V.rows(), "x", V.cols()));
     j["rms_error"] = std::sqrt((V - T).squaredNorm() / double(V.size()));
   }
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
+  h5::write_atomically(a.output, [&](h5::File& f) {
     f.write_matrix("/values", V);
-    write_provenance(f, "/", make_provenance(command_line(), {a.model, h5::parse_dataset_spec(a.queries).first}));
-    f.close();
-    out.commit();
-  }
-  if (a.common.json) {
-    print_json(j);
-  } else {
-    std::cout << "evaluated " << X.rows() << " queries in " << seconds << " s";
-    if (j.contains("rms_error")) std::cout << ", RMS error " << j["rms_error"].get<double>();
-    std::cout << "\nwrote " << a.output << "\n";
-  }
+    write_provenance(f, "/", provenance({a.model, h5::parse_dataset_spec(a.queries).first}));
+  });
+  std::string text = detail::concat("evaluated ", X.rows(), " queries in ", seconds, " s");
+  if (j.contains("rms_error")) text += detail::concat(", RMS error ", j["rms_error"].get<double>());
+  report(a.common, j, text + "\nwrote " + a.output);
 }
 
 }  // namespace

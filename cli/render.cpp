@@ -1,5 +1,4 @@
 // aptk render sphere: lit-sphere pictures of any BRDF.
-#include <iostream>
 
 #include "aptk/core.h"
 #include "common.h"
@@ -23,19 +22,8 @@ void run_sphere(const SphereArgs& a) {
   o.light = parse_direction(a.light, "--light");
   o.view = parse_direction(a.view, "--view");
   o.exposure = a.exposure;
-  const Image img = render_sphere(*brdf, o);
-  const bool png = a.output.size() > 4 && a.output.substr(a.output.size() - 4) == ".png";
-  if (png) {
-    PngOptions po;
-    po.srgb = true;
-    write_png(a.output, img, po);
-  } else {
-    write_image(a.output, img);
-  }
-  if (a.common.json)
-    print_json({{"brdf", brdf->name()}, {"output", a.output}});
-  else
-    std::cout << "wrote " << a.output << " (" << brdf->name() << ")\n";
+  write_picture(a.output, render_sphere(*brdf, o));
+  report(a.common, {{"brdf", brdf->name()}, {"output", a.output}}, "wrote " + a.output + " (" + brdf->name() + ")");
 }
 }  // namespace
 

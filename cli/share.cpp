@@ -54,6 +54,10 @@ double masked_rms(const ShapeGeometry& g, const Eigen::MatrixX3d& a, const Eigen
 }
 
 void run_share(ShareArgs& a) {
+  name_flags({{"SharingOptions::alpha", "--alpha"}, {"SharingOptions::neighbors", "--neighbors"},
+              {"SharingOptions::degree", "--degree"}, {"SharingOptions::smoothing", "--smoothing"},
+              {"RbfOptions::degree", "--degree"}, {"RbfOptions::smoothing", "--smoothing"},
+              {"RbfOptions::neighbors", "--neighbors"}});
   check_writable_output(a.output);
   const h5::File in = h5::File::open(a.images);
   const ShapeImages images = read_shape_images(in);
@@ -65,20 +69,17 @@ void run_share(ShareArgs& a) {
   o.kernel = parse_rbf_kernel(a.kernel);
   o.threads = a.common.threads;
   ProgressBar bar(a.common.quiet);
-  Stopwatch clock;
-  const SharedReflectance model = share_reflectance(geometry, images, o, bar.callback());
+  o.progress = bar.callback();
+  const SharedReflectance model = share_reflectance(geometry, images, o);
   bar.finish();
-  const double seconds = clock.seconds();
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
+  require_usable(model.summary);
+  const double seconds = model.summary.total_seconds;
+  h5::write_atomically(a.output, [&](h5::File& f) {
     write_shared_reflectance(f, model);
     std::vector<std::string> inputs{a.images};
     if (!a.geometry.empty()) inputs.push_back(a.geometry);
-    write_provenance(f, "/", make_provenance(command_line(), inputs));
-    f.close();
-    out.commit();
-  }
+    write_provenance(f, "/", provenance(inputs));
+  });
   nlohmann::json j = {{"output", a.output}, {"samples", model.samples.rows()}, {"alpha", model.options.alpha},
                       {"masked_samples", model.masked_samples}, {"inseparable_pixels", model.inseparable_pixels},
                       {"seconds", seconds}};
@@ -106,17 +107,13 @@ void run_share(ShareArgs& a) {
     }
     const double n = double(truth.radiance.size());
     j["heldout_rms"] = {{"shared", std::sqrt(e_shared / n)}, {"lambertian_per_pixel", std::sqrt(e_lambert / n)}};
-    if (!a.no_pictures && !tiles.empty()) {
-      const std::string p = sibling_path(a.output, "heldout.png");
-      write_picture(p, montage(tiles, 3));
-      pictures.push_back(p);
-    }
+    if (!a.no_pictures && !tiles.empty()) write_picture(sibling_path(a.output, "heldout.png"), montage(tiles, 3), &pictures);
   }
   if (!a.no_pictures) {
-    const std::string p = sibling_path(a.output, "albedo.png");
-    write_picture(p, upscale(to_image(model.albedo, geometry.height, geometry.width, 1.0),
-                             std::max(1, 256 / std::max(geometry.height, geometry.width))));
-    pictures.push_back(p);
+    write_picture(sibling_path(a.output, "albedo.png"),
+                  upscale(to_image(model.albedo, geometry.height, geometry.width, 1.0),
+                          std::max(1, 256 / std::max(geometry.height, geometry.width))),
+                  &pictures);
     if (model.cross_validation.size() > 1) {
       PlotSeries s;
       s.label = "held-out specular RMS";
@@ -130,26 +127,22 @@ void run_share(ShareArgs& a) {
       po.x_label = "alpha";
       po.y_label = "RMS of the specular reflectance (1/sr)";
       po.log_x = true;
-      const std::string cv = sibling_path(a.output, "alpha.png");
-      write_png(cv, plot({s}, po));
-      pictures.push_back(cv);
+      write_map(sibling_path(a.output, "alpha.png"), plot({s}, po), &pictures);
     }
   }
   j["pictures"] = pictures;
-  if (a.common.json) {
-    print_json(j);
-    return;
-  }
-  std::cout << "reflectance sharing: " << model.samples.rows() << " samples (" << model.masked_samples
-            << " shadowed or grazing masked), alpha " << model.options.alpha << ", " << seconds << " s\n";
+  j["message"] = model.summary.message;
   if (model.inseparable_pixels > 0)
-    std::cerr << "aptk: warning: " << model.inseparable_pixels
-              << " pixels have the light's colour and cannot be separated by colour; taken as diffuse\n";
+    warn(a.common, concat(model.inseparable_pixels,
+                          " pixels have the light's colour and cannot be separated by colour; taken as diffuse"));
+  std::string text = concat("reflectance sharing: ", model.samples.rows(), " samples (", model.masked_samples,
+                            " shadowed or grazing masked), alpha ", model.options.alpha, ", ", seconds, " s\n");
   if (j.contains("heldout_rms"))
-    std::cout << "held-out lights: RMS " << j["heldout_rms"]["shared"].get<double>() << " shared, "
-              << j["heldout_rms"]["lambertian_per_pixel"].get<double>() << " per-pixel Lambertian\n";
-  std::cout << "wrote " << a.output << "\n";
-  for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
+    text += concat("held-out lights: RMS ", j["heldout_rms"]["shared"].get<double>(), " shared, ",
+                   j["heldout_rms"]["lambertian_per_pixel"].get<double>(), " per-pixel Lambertian\n");
+  text += "wrote " + a.output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, j, text);
 }
 
 void run_render(const RenderArgs& a) {
@@ -159,10 +152,7 @@ void run_render(const RenderArgs& a) {
   const Eigen::MatrixX3d r =
       model.render(parse_direction(a.light, "--light"), parse_direction(a.view, "--view"), a.irradiance);
   write_picture(a.output, to_image(r, model.geometry.height, model.geometry.width, a.exposure));
-  if (a.common.json)
-    print_json({{"output", a.output}});
-  else
-    std::cout << "wrote " << a.output << "\n";
+  report(a.common, {{"output", a.output}}, "wrote " + a.output);
 }
 
 }  // namespace

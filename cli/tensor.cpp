@@ -21,22 +21,6 @@ struct TensorArgs {
   CommonFlags common;
 };
 
-std::vector<int> parse_ints(const std::string& s, const std::string& flag) {
-  std::vector<int> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stoi(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError(flag + " '" + s + "': '" + item + "' is not an integer");
-    }
-  }
-  return v;
-}
-
 Image slice_picture(const Tensor<double>& slice, double scale) {
   // y, x [, channel]: gray or RGB, exposure scaled to `scale`.
   const int h = int(slice.dim(0)), w = int(slice.dim(1)), c = slice.order() > 2 ? int(slice.dim(2)) : 1;
@@ -79,6 +63,7 @@ std::string write_spectra(const std::string& output, const TuckerResult& r) {
 
 void print_tucker_summary(const TensorArgs& a, const TuckerResult& r, const Shape& shape, bool streamed,
                           const std::vector<std::string>& pictures) {
+  std::string text;
   std::vector<std::size_t> ranks;
   for (auto v : r.model.ranks()) ranks.push_back(v);
   nlohmann::json j = {{"method", r.summary.method}, {"ranks", ranks}, {"relative_error", r.relative_error},
@@ -87,14 +72,10 @@ void print_tucker_summary(const TensorArgs& a, const TuckerResult& r, const Shap
                       {"compression_ratio", double(shape_product(shape)) / double(r.model.storage())},
                       {"out_of_core", streamed}, {"processes", world().size()},
                       {"output", a.output}, {"pictures", pictures}};
-  if (a.common.json) {
-    print_json(j);
-  } else {
-    std::cout << r.summary.brief() << "\n" << "ranks " << nlohmann::json(ranks).dump() << ", relative error "
-              << r.relative_error << ", compression " << j["compression_ratio"].get<double>() << "x\n";
-    std::cout << "wrote " << a.output << "\n";
-    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
-  }
+  text = detail::concat(r.summary.brief(), "\nranks ", nlohmann::json(ranks).dump(), ", relative error ", r.relative_error,
+                        ", compression ", j["compression_ratio"].get<double>(), "x\nwrote ", a.output, "\n");
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, j, text);
 }
 
 TuckerOptions tucker_options(const TensorArgs& a) {
@@ -112,14 +93,12 @@ TuckerOptions tucker_options(const TensorArgs& a) {
 
 void write_tucker_file(const TensorArgs& a, const TuckerResult& r, const std::string& file, const std::string& dataset,
                        bool streamed) {
-  AtomicOutput out(a.output);
-  h5::File f = h5::File::create(out.temporary_string());
-  write_tucker(f, r);
-  f.set_attribute("/", "input", file + ":" + dataset);
-  f.set_attribute("/", "out_of_core", std::int64_t(streamed));
-  write_provenance(f, "/", make_provenance(command_line(), {file}));
-  f.close();
-  out.commit();
+  h5::write_atomically(a.output, [&](h5::File& f) {
+    write_tucker(f, r);
+    f.set_attribute("/", "input", file + ":" + dataset);
+    f.set_attribute("/", "out_of_core", std::int64_t(streamed));
+    write_provenance(f, "/", provenance({file}));
+  });
 }
 
 /// Distributed ST-HOSVD and HOOI (docs/scaling.md): each process reads its slab of the split
@@ -136,8 +115,8 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   Tensor<double> slab;
   Shape shape;
   collectively(comm, [&] {
-    if (dataset.empty()) dataset = default_dataset(file);
     const h5::File in = h5::File::open(file);
+    if (dataset.empty()) dataset = default_dataset(in);
     shape = in.shape(dataset);
     const std::size_t mode = distributed_mode(o, shape.size());
     if (shape.size() < 2 || mode >= shape.size()) o.validate(shape);  // the order and mode-order messages
@@ -146,7 +125,7 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   });
   const TuckerResult r = tucker(slab, o, comm);
   bar.finish();
-  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  require_usable(r.summary);
   collectively(comm, [&] {
     if (!comm.is_root()) return;
     write_tucker_file(a, r, file, dataset, false);
@@ -157,16 +136,19 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
 }
 
 void run_tensor(const TensorArgs& a) {
+  name_flags({{"TuckerOptions::ranks", "--ranks"}, {"TuckerOptions::tolerance", "--tol"},
+              {"TuckerOptions::mode_order", "--order"}, {"TuckerOptions::stop.max_iterations", "--sweeps"},
+              {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"}});
   const Communicator& comm = world();
   if (comm.size() > 1) return run_distributed_tensor(a, comm);
   check_writable_output(a.output);
   auto [file, dataset] = h5::parse_dataset_spec(a.input);
-  if (dataset.empty()) dataset = default_dataset(file);
   TuckerOptions o = tucker_options(a);
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
 
   const h5::File in = h5::File::open(file);
+  if (dataset.empty()) dataset = default_dataset(in);
   const Shape shape = in.shape(dataset);
   TuckerResult r;
   std::optional<Tensor<double>> T;
@@ -185,7 +167,7 @@ void run_tensor(const TensorArgs& a) {
     r = tucker(*T, o);
   }
   bar.finish();
-  if (r.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
+  require_usable(r.summary);
   write_tucker_file(a, r, file, dataset, streamed);
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
@@ -220,11 +202,7 @@ void run_tensor(const TensorArgs& a) {
         tiles.push_back(with_caption(upscale(slice_picture(orig, scale), 2), "original " + label));
         tiles.push_back(with_caption(upscale(slice_picture(rec, scale), 2), "Tucker"));
       }
-      const std::string rec = sibling_path(a.output, "reconstruction.png");
-      PngOptions po;
-      po.srgb = true;
-      write_png(rec, montage(tiles, 2, 6, 1.0f), po);
-      pictures.push_back(rec);
+      write_picture(sibling_path(a.output, "reconstruction.png"), montage(tiles, 2, 6, 1.0f), &pictures);
     }
   }
   print_tucker_summary(a, r, shape, streamed, pictures);
@@ -264,19 +242,12 @@ void run_reconstruct(const ReconstructArgs& a) {
     }
   }
   const Tensor<double> R = m.reconstruct_slice(fixed);
-  {
-    AtomicOutput out(a.output);
-    h5::File o = h5::File::create(out.temporary_string());
+  h5::write_atomically(a.output, [&](h5::File& o) {
     o.write("/T", R);
     o.set_attribute("/", "slice", a.slice);
-    write_provenance(o, "/", make_provenance(command_line(), {a.model}));
-    o.close();
-    out.commit();
-  }
-  if (a.common.json)
-    print_json({{"output", a.output}, {"shape", R.shape()}});
-  else
-    std::cout << "wrote " << a.output << ": " << R.shape_string() << "\n";
+    write_provenance(o, "/", provenance({a.model}));
+  });
+  report(a.common, {{"output", a.output}, {"shape", R.shape()}}, "wrote " + a.output + ": " + R.shape_string());
 }
 
 }  // namespace

@@ -1,99 +1,58 @@
 #include "transport_common.h"
 
-#include "aptk/acquisition/folder_device.h"
 #include "aptk/core.h"
-#include "common.h"
 
 namespace aptk::cli {
 
 using detail::concat;
 using namespace aptk::acquisition;
 
-DeviceSpec parse_device(const std::string& text) {
-  const auto colon = text.find(':');
-  DeviceSpec d{text.substr(0, colon), colon == std::string::npos ? "" : text.substr(colon + 1)};
-  if ((d.kind != "sim" && d.kind != "dir" && d.kind != "cmd") || d.where.empty())
-    throw InputError(concat("--device '", text, "': expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"));
-  return d;
-}
-
-RigFlags::RigFlags() {
-  camera.bit_depth = 16;
-  camera.sensitivity = 20000;
-}
-
-std::string RigFlags::key() const {
-  return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/", camera.exposure, " black ",
-                projector.black_level);
-}
-
 void add_rig_flags(CLI::App* d, RigFlags& a) {
-  d->add_option("--timeout", a.timeout, "Seconds to wait for each frame (dir:)")->capture_default_str();
-  d->add_option("--exchange", a.exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
-  d->add_option("--journal", a.journal, "Folder journaling every batch of frames (for --resume)");
-  d->add_flag("--resume", a.resume, "Continue the run journaled in --journal");
-  d->add_option("--black-dn", a.camera.black_level, "Camera black level (DN)")->capture_default_str();
-  d->add_option("--gain", a.camera.gain, "Camera DN per photo-electron")->capture_default_str();
-  d->add_option("--sensitivity", a.camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
-  d->add_option("--bit-depth", a.camera.bit_depth, "Camera bits")->capture_default_str();
-  d->add_option("--exposure-time", a.camera.exposure, "Camera exposure (s)")->capture_default_str();
-  d->add_option("--black-level", a.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
-  d->add_option("--read-noise", a.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
-  d->add_option("--seed", a.sensor.seed, "sim: noise seed")->capture_default_str();
+  AcquisitionOptions& o = a.options;
+  d->add_option("--device", o.device,
+                "sim:FILE.h5 (the simulated rig over a stored transport or a scene), dir:FOLDER (a rig's capture "
+                "software exchanging files) or cmd:PROGRAM (run per batch: PROGRAM PATTERNS_DIR FRAMES_DIR FIRST "
+                "COUNT); see docs/devices.md")
+      ->required();
+  d->add_option("-o,--output", a.output, "Output T.h5")->required();
+  d->add_option("--timeout", o.timeout_seconds, "Seconds to wait for each frame (dir:)")->capture_default_str();
+  d->add_option("--exchange", o.exchange, "Folder of the pattern and frame files (cmd:; default OUTPUT.exchange)");
+  d->add_option("--journal", o.journal, "Folder journaling every batch of frames (for --resume)");
+  d->add_flag("--resume", o.resume, "Continue the run journaled in --journal");
+  d->add_option("--black-dn", o.camera.black_level, "Camera black level (DN)")->capture_default_str();
+  d->add_option("--gain", o.camera.gain, "Camera DN per photo-electron")->capture_default_str();
+  d->add_option("--sensitivity", o.camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
+  d->add_option("--bit-depth", o.camera.bit_depth, "Camera bits")->capture_default_str();
+  d->add_option("--exposure-time", o.camera.exposure, "Camera exposure (s)")->capture_default_str();
+  d->add_option("--black-level", o.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
+  d->add_option("--read-noise", o.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
+  d->add_option("--seed", o.sensor.seed, "sim: noise seed")->capture_default_str();
   d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal picture")->capture_default_str();
   d->add_flag("--no-pictures", a.no_pictures, "Do not write PNG pictures");
+  add_common_flags(d, a.common, false);
 }
 
-std::unique_ptr<Device> exchange_device(const DeviceSpec& spec, const RigFlags& a, const std::string& output,
-                                        bool coaxial, std::string& run_id) {
-  APTK_CHECK(spec.kind == "dir" || spec.kind == "cmd", "an exchange device");
-  const std::string folder = spec.kind == "dir" ? spec.where : (a.exchange.empty() ? output + ".exchange" : a.exchange);
-  run_id = spec.kind == "dir" ? "folder " + spec.where : "command " + spec.where + " in " + folder;
-  return std::make_unique<FolderDevice>(folder, a.projector, a.camera, a.timeout, spec.kind == "cmd" ? spec.where : "",
-                                        coaxial);
+void name_rig_flags() {
+  name_flags({{"AcquisitionOptions::device", "--device"}, {"AcquisitionOptions::planner", "--planner"},
+              {"AcquisitionOptions::timeout_seconds", "--timeout"}, {"AcquisitionOptions::exchange", "--exchange"},
+              {"AcquisitionOptions::journal", "--journal"}, {"AcquisitionOptions::resume", "--resume"},
+              {"AcquisitionOptions::block", "--block"}, {"AcquisitionOptions::batch", "--batch"},
+              {"CameraDescription::black_level", "--black-dn"}, {"CameraDescription::gain", "--gain"},
+              {"CameraDescription::sensitivity", "--sensitivity"}, {"CameraDescription::bit_depth", "--bit-depth"},
+              {"CameraDescription::exposure", "--exposure-time"}, {"ProjectorDescription::black_level", "--black-level"},
+              {"SensorModel::read_noise", "--read-noise"}, {"SensorModel::view_gain_mismatch", "--view-gain-mismatch"},
+              {"SensorModel::pixel_gain_mismatch", "--pixel-gain-mismatch"},
+              {"DualPhotographyOptions::noise_floor", "--noise-floor"}, {"DualPhotographyOptions::refine", "--refine"},
+              {"SymmetricPhotographyOptions::eps", "--eps"}, {"SymmetricPhotographyOptions::noise_sigmas", "--noise-sigmas"},
+              {"SymmetricPhotographyOptions::symmetry_tolerance", "--symmetry-tolerance"},
+              {"SymmetricPhotographyOptions::crosstalk", "--crosstalk"},
+              {"SymmetricPhotographyOptions::flood_share", "--flood-share"},
+              {"SymmetricPhotographyOptions::max_rank", "--max-rank"},
+              {"SymmetricPhotographyOptions::max_level", "--max-level"}});
 }
 
-std::optional<Journal> open_journal(const RigFlags& a, const std::string& run) {
-  if (a.journal.empty()) {
-    if (a.resume) throw InputError("--resume needs --journal DIR (the folder of the interrupted run)");
-    return std::nullopt;
-  }
-  return Journal(a.journal, a.resume, run);
-}
-
-std::pair<int, int> parse_size(const std::string& text, const std::string& flag) {
-  const auto x = text.find('x');
-  try {
-    if (x == std::string::npos) throw std::invalid_argument(text);
-    std::size_t u1 = 0, u2 = 0;
-    const int w = std::stoi(text.substr(0, x), &u1), h = std::stoi(text.substr(x + 1), &u2);
-    if (u1 != x || u2 != text.size() - x - 1) throw std::invalid_argument(text);
-    return {w, h};
-  } catch (const std::exception&) {
-    throw InputError(flag + " '" + text + "': expected WIDTHxHEIGHT, e.g. 64x48");
-  }
-}
-
-void write_transport_file(const std::string& path, const TransportFile& t, const std::vector<std::string>& inputs,
-                          const nlohmann::json& attributes, const PlannerStats* stats) {
-  AtomicOutput out(path);
-  h5::File f = h5::File::create(out.temporary_string());
-  write_transport(f, t);
-  for (const auto& [k, v] : attributes.items()) {
-    if (v.is_string()) f.set_attribute("/", k, v.get<std::string>());
-    else if (v.is_number_integer()) f.set_attribute("/", k, std::int64_t(v.get<long long>()));
-    else if (v.is_number()) f.set_attribute("/", k, v.get<double>());
-  }
-  if (stats) {
-    auto ints = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
-    f.set_attribute("/", "patterns_per_level", ints(stats->patterns_per_level));
-    f.set_attribute("/", "blocks_per_level", ints(stats->blocks_per_level));
-    f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(stats->max_blocks_in_parallel));
-    f.set_attribute("/", "recorded_energy", stats->recorded_energy);
-  }
-  write_provenance(f, "/", make_provenance(command_line(), inputs));
-  f.close();
-  out.commit();
+void default_exchange(RigFlags& a) {
+  if (a.options.exchange.empty()) a.options.exchange = a.output + ".exchange";
 }
 
 Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
@@ -110,6 +69,69 @@ Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::str
   if (img.width != w || img.height != h)
     throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
   return channel_mean(img);
+}
+
+std::vector<std::string> write_acquisition_pictures(const RigFlags& a, const AcquisitionResult& r) {
+  std::vector<std::string> pictures;
+  if (a.no_pictures) return pictures;
+  const TransportFile& t = r.transport;
+  if (const HMatrix* H = t.h_matrix()) write_map(sibling_path(a.output, "blocks.png"), H->picture(800), &pictures);
+  const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
+                     nc = Eigen::Index(t.camera_width) * t.camera_height;
+  Eigen::VectorXd flood = Eigen::VectorXd::Zero(t.cols());
+  flood.head(np).setOnes();  // projector 0 floodlit, camera 0 seen
+  write_picture(sibling_path(a.output, "primal.png"),
+                enlarged(gray_image(t.relight(flood).head(nc), t.camera_width, t.camera_height, a.picture_exposure)),
+                &pictures);
+  Eigen::VectorXd light = Eigen::VectorXd::Zero(t.rows());
+  light.head(nc).setOnes();  // camera 0 lit uniformly, projector 0's image
+  const Eigen::VectorXd d = t.dual(light).head(np);
+  write_picture(sibling_path(a.output, "dual.png"),
+                enlarged(gray_image(d, t.projector_width, t.projector_height, 1.0 / std::max(1e-12, d.maxCoeff()))),
+                &pictures);
+  return pictures;
+}
+
+void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std::vector<std::string>& pictures) {
+  const PlannerStats& s = r.stats;
+  const TransportFile& t = r.transport;
+  const std::size_t pixels = std::size_t(t.cols()), brute = pixels + 2;
+  nlohmann::json j = {{"output", a.output}, {"planner", r.planner}, {"patterns", s.patterns},
+                      {"projector_pixels", pixels}, {"brute_force_patterns", brute},
+                      {"fraction_of_brute_force", double(s.patterns) / double(brute)}, {"levels", s.level},
+                      {"patterns_per_level", s.patterns_per_level}, {"max_blocks_in_parallel", s.max_blocks_in_parallel},
+                      {"captured", r.report.captured}, {"replayed", r.report.replayed},
+                      {"frames_captured_by_device", r.frames_captured_by_device}, {"exposure", r.exposure},
+                      {"seconds", r.summary.total_seconds}, {"pictures", pictures}};
+  std::string text = concat(r.planner, ": ", s.patterns, " patterns for ", pixels, " projector pixels (",
+                            100.0 * double(s.patterns) / double(brute), "% of brute force; ", r.report.captured,
+                            " captured, ", r.report.replayed, " replayed from the journal), ", s.level, " levels");
+  if (const HMatrix* H = t.h_matrix()) {
+    const HMatrixStats hs = H->stats();
+    j["views"] = t.projector_views;
+    j["pixels"] = pixels;
+    j["nodes_in_parallel"] = r.symmetric.nodes_in_parallel;
+    j["rank_histogram"] = hs.rank_histogram;
+    j["low_rank_blocks"] = hs.low_rank_blocks;
+    j["dense_blocks"] = hs.dense_blocks;
+    j["storage"] = hs.storage;
+    j["symmetry_mismatch"] = r.symmetric.symmetry_mismatch;
+    text += concat(", ", hs.low_rank_blocks, " low-rank and ", hs.dense_blocks, " dense blocks");
+  } else if (const auto* T = t.sparse()) {
+    j["entries"] = T->nonZeros();
+    text += concat(", up to ", s.max_blocks_in_parallel, " blocks in one pattern");
+  }
+  if (r.truth) {
+    j["primal_error_vs_truth"] = r.truth->primal;
+    j["dual_error_vs_truth"] = r.truth->dual;
+    j["relight_error_vs_truth"] = r.truth->relighting;
+    j["frobenius_error_vs_truth"] = r.truth->frobenius;
+    text += concat("; error against the truth: primal ", r.truth->primal, ", dual ", r.truth->dual, ", relighting ",
+                   r.truth->relighting, ", Frobenius ", r.truth->frobenius);
+  }
+  text += "\nwrote " + a.output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, j, text);
 }
 
 }  // namespace aptk::cli

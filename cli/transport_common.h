@@ -1,65 +1,48 @@
-// Helpers of the transport verbs (aptk acquire, relight, dual, dataset scene|symmetric):
-// image sizes, transport files with their statistics, and pictures of light images.
+// What the transport verbs share (aptk acquire dual|symmetric, relight, dual, dataset
+// scene|symmetric): the rig's flags onto the library's AcquisitionOptions, pictures of
+// light images and the report of a run. The measuring itself is the library's
+// (aptk/acquisition/acquire_transport.h).
 #pragma once
 
-#include <memory>
-#include <optional>
 #include <string>
-#include <utility>
 #include <vector>
 
-#include <Eigen/Core>
 #include <CLI/CLI.hpp>
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "aptk/acquisition/device.h"
-#include "aptk/acquisition/journal.h"
-#include "aptk/acquisition/planner.h"
-#include "aptk/acquisition/simulated_rig.h"
-#include "aptk/acquisition/transport_io.h"
+#include "aptk/acquisition/acquire_transport.h"
 #include "aptk/core/image.h"
+#include "common.h"
 
 namespace aptk::cli {
 
-/// --device sim:FILE | dir:FOLDER | cmd:PROGRAM
-struct DeviceSpec {
-  std::string kind, where;
-};
-DeviceSpec parse_device(const std::string& text);
-
-/// What every `aptk acquire` verb shares: the rig's radiometry, the exchange with a real rig,
-/// the journal and the pictures.
+/// The flags of both acquire verbs, filling an AcquisitionOptions (its defaults are the flags').
 struct RigFlags {
-  acquisition::CameraDescription camera;  ///< 16 bits, 20000 e- per unit of light by default (HDR-like)
-  acquisition::ProjectorDescription projector;
-  acquisition::SensorModel sensor;        ///< The simulated rig's noise.
-  std::string journal, exchange;
-  double timeout = 60, picture_exposure = 1.0;
-  bool resume = false, no_pictures = false;
-  RigFlags();
-  /// The radiometry the frames depend on, for the journal's run key.
-  std::string key() const;
+  acquisition::AcquisitionOptions options;
+  std::string output;
+  double picture_exposure = 1.0;
+  bool no_pictures = false;
+  CommonFlags common;
 };
 void add_rig_flags(CLI::App* app, RigFlags& flags);
-/// The folder device of dir: or cmd: (its exchange folder --exchange or OUTPUT.exchange);
-/// `run_id` names it for the journal.
-std::unique_ptr<acquisition::Device> exchange_device(const DeviceSpec& spec, const RigFlags& flags,
-                                                     const std::string& output, bool coaxial, std::string& run_id);
-/// The journal of --journal (refusing --resume without one).
-std::optional<acquisition::Journal> open_journal(const RigFlags& flags, const std::string& run);
+/// The library fields the rig flags set, for error messages.
+void name_rig_flags();
+/// The exchange folder of a cmd: device: --exchange, or OUTPUT.exchange.
+void default_exchange(RigFlags& flags);
 
-/// WIDTHxHEIGHT; throws InputError naming `flag`.
-std::pair<int, int> parse_size(const std::string& text, const std::string& flag);
-/// Writes the transport with the attributes (strings and numbers) and the planner's statistics,
-/// through a temporary renamed into place.
-void write_transport_file(const std::string& path, const acquisition::TransportFile& t,
-                          const std::vector<std::string>& inputs, const nlohmann::json& attributes,
-                          const acquisition::PlannerStats* stats = nullptr);
 /// A light image (one value per pixel) as a gray picture, scaled by `exposure`.
 Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure);
 /// Pictures of small transports, enlarged by whole pixels to at least 256 wide.
 Image enlarged(const Image& img);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag);
+
+/// OUT-primal.png (projector 0 floodlit, camera 0 seen, scaled by --picture-exposure) and
+/// OUT-dual.png (its dual image, brightest pixel 1), and OUT-blocks.png for an H-matrix.
+std::vector<std::string> write_acquisition_pictures(const RigFlags& flags, const acquisition::AcquisitionResult& r);
+/// The run as JSON (what --json prints) and as the text lines.
+void report_acquisition(const RigFlags& flags, const acquisition::AcquisitionResult& r,
+                        const std::vector<std::string>& pictures);
 
 }  // namespace aptk::cli

@@ -8,6 +8,7 @@
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "aptk/datasets/svbrdf.h"
 #include "common.h"
 #include "progress_bar.h"
 #include "verbs.h"
@@ -77,6 +78,8 @@ struct BuildArgs {
 };
 
 void run_build(const BuildArgs& a) {
+  name_flags({{"TreeShape::materials", "--materials"}, {"TreeShape::terms", "--terms"},
+              {"TreeShape::curve_terms", "--curve-terms"}, {"TreeShape::sparsity", "--sparsity"}});
   check_writable_output(a.output);
   TreeShape shape;
   if (!a.shape.empty()) {
@@ -91,46 +94,39 @@ void run_build(const BuildArgs& a) {
   if (a.curve_terms > 0) shape.curve_terms = a.curve_terms;
   if (a.sparsity >= 0) shape.sparsity = a.sparsity;
   shape.validate();
-  const SvbrdfInput s = load_svbrdf_input(a.input);
+  const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   ProgressBar bar(a.common.quiet);
-  const ShadeTree tree =
-      build_shade_tree(s.values, s.lights, s.views, s.height, s.width, shape, a.common.threads, bar.callback());
+  ShadeTreeOptions o;
+  o.shape = shape;
+  o.threads = a.common.threads;
+  o.progress = bar.callback();
+  const ShadeTree tree = build_shade_tree(s.values, s.lights, s.views, s.height, s.width, o);
   bar.finish();
-  if (tree.summary.status == Status::Cancelled) throw Cancelled("interrupted; no output was written");
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
+  require_usable(tree.summary);
+  h5::write_atomically(a.output, [&](h5::File& f) {
     write_shade_tree(f, tree);
     f.set_attribute("/", "input", a.input);
-    write_provenance(f, "/", make_provenance(command_line(), {a.input}));
-    f.close();
-    out.commit();
-  }
+    write_provenance(f, "/", provenance({a.input}));
+  });
   std::vector<std::string> pictures;
   if (!a.no_pictures) {
-    const std::string w = sibling_path(a.output, "weights.png");
-    write_png(w, weight_map_montage(tree.weights, tree.height, tree.width, false, "material "));
-    const std::string sp = sibling_path(a.output, "spheres.png");
-    write_picture(sp, sphere_montage(tree, 160, a.exposure));
-    const std::string cv = sibling_path(a.output, "curves.png");
-    write_png(cv, curve_plot(tree));
-    pictures = {w, sp, cv};
+    write_map(sibling_path(a.output, "weights.png"),
+              weight_map_montage(tree.weights, tree.height, tree.width, false, "material "), &pictures);
+    write_picture(sibling_path(a.output, "spheres.png"), sphere_montage(tree, 160, a.exposure), &pictures);
+    write_map(sibling_path(a.output, "curves.png"), curve_plot(tree), &pictures);
   }
   const double e1 = tree.level_errors.at(0), e = tree.level_errors.at(1);
-  if (a.common.json) {
-    print_json({{"materials", shape.materials}, {"level1_relative_error", e1}, {"tree_relative_error", e},
-                {"seconds", tree.summary.total_seconds}, {"message", tree.summary.message}, {"shape", nlohmann::json::parse(shape.to_json())},
-                {"output", a.output}, {"pictures", pictures}});
-  } else {
-    std::cout << "shade tree of " << shape.materials << " materials in " << tree.summary.total_seconds
-              << " s: relative error " << e1 << " after level 1 (weights x basis BRDFs), " << e
-              << " for the whole tree (1D curves)\n";
-    if (tree.summary.message.find("energy bounds are active") != std::string::npos)
-      std::cerr << "aptk: warning: " << tree.summary.message.substr(tree.summary.message.find("; level 1: ") + 11)
-                << "\n";
-    std::cout << "wrote " << a.output << "\n";
-    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
-  }
+  if (const std::size_t at = tree.summary.message.find("energy bounds are active"); at != std::string::npos)
+    warn(a.common, tree.summary.message.substr(tree.summary.message.find("; level 1: ") + 11));
+  std::string text = concat("shade tree of ", shape.materials, " materials in ", tree.summary.total_seconds,
+                            " s: relative error ", e1, " after level 1 (weights x basis BRDFs), ", e,
+                            " for the whole tree (1D curves)\nwrote ", a.output, "\n");
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common,
+         {{"materials", shape.materials}, {"level1_relative_error", e1}, {"tree_relative_error", e},
+          {"seconds", tree.summary.total_seconds}, {"message", tree.summary.message},
+          {"shape", nlohmann::json::parse(shape.to_json())}, {"output", a.output}, {"pictures", pictures}},
+         text);
 }
 
 // ---------------------------------------------------------------------------
@@ -160,10 +156,7 @@ void run_render(const RenderArgs& a, bool sphere_given) {
     img = scaled(t.render(parse_direction(a.light, "--light"), parse_direction(a.view, "--view")), a.exposure);
   }
   write_picture(a.output, img);
-  if (a.common.json)
-    print_json({{"output", a.output}});
-  else
-    std::cout << "wrote " << a.output << "\n";
+  report(a.common, {{"output", a.output}}, "wrote " + a.output);
 }
 
 // ---------------------------------------------------------------------------
@@ -279,28 +272,18 @@ void run_edit(const EditArgs& a) {
   }
   if (done.empty()) throw InputError("tree edit: nothing to do; give --curve, --shinier, --weights or --swap");
   t.level_errors.clear();  // they measured the unedited tree against its data
-  {
-    AtomicOutput out(a.output);
-    h5::File f = h5::File::create(out.temporary_string());
+  h5::write_atomically(a.output, [&](h5::File& f) {
     write_shade_tree(f, t);
     f.set_attribute("/", "edited_from", a.input);
-    write_provenance(f, "/", make_provenance(command_line(), {a.input}));
-    f.close();
-    out.commit();
-  }
+    write_provenance(f, "/", provenance({a.input}));
+  });
   std::vector<std::string> pictures;
-  if (!a.no_pictures) {
-    const std::string sp = sibling_path(a.output, "spheres.png");
-    write_picture(sp, sphere_montage(t, 160, a.exposure));
-    pictures.push_back(sp);
-  }
-  if (a.common.json) {
-    print_json({{"edits", done}, {"output", a.output}, {"pictures", pictures}});
-  } else {
-    for (const auto& d : done) std::cout << "edited " << d << "\n";
-    std::cout << "wrote " << a.output << "\n";
-    for (const auto& p : pictures) std::cout << "wrote " << p << "\n";
-  }
+  if (!a.no_pictures) write_picture(sibling_path(a.output, "spheres.png"), sphere_montage(t, 160, a.exposure), &pictures);
+  std::string text;
+  for (const auto& d : done) text += "edited " + d + "\n";
+  text += "wrote " + a.output + "\n";
+  for (const auto& p : pictures) text += "wrote " + p + "\n";
+  report(a.common, {{"edits", done}, {"output", a.output}, {"pictures", pictures}}, text);
 }
 
 }  // namespace

@@ -9,18 +9,23 @@ add_library(aptk_core
   src/brdf_model.cpp
   src/brdf_table.cpp
   src/communicator.cpp
+  src/data_matrix.cpp
   src/dipole.cpp
   src/error.cpp
   src/frame.cpp
   src/h5file.cpp
+  src/h5_matrix_operator.cpp
   src/half_difference.cpp
   src/image.cpp
   src/image_exr.cpp
   src/image_png.cpp
+  src/linear_operator.cpp
   src/mpi.cpp
   src/plot.cpp
   src/progress.cpp
   src/render.cpp
+  src/summary.cpp
+  src/skinny_products.cpp
   src/provenance.cpp
   src/tensor.cpp)
 add_library(aptk::core ALIAS aptk_core)

@@ -9,23 +9,24 @@ namespace aptk::acquisition {
 using detail::concat;
 
 void ProjectorDescription::validate() const {
-  if (width < 1 || height < 1) throw InputError(concat("projector: ", width, " x ", height, " pixels, expected >= 1 x 1"));
-  if (views < 1 || views > 64) throw InputError(concat("projector: views = ", views, ", expected 1..64"));
-  if (bit_depth != 8 && bit_depth != 16) throw InputError(concat("projector: bit_depth = ", bit_depth, ", expected 8 or 16"));
-  if (!(gamma > 0)) throw InputError(concat("projector: gamma = ", gamma, ", must be > 0"));
+  if (width < 1 || height < 1)
+    throw InputError(concat("ProjectorDescription::width x height = ", width, " x ", height, ": must be at least 1 x 1"));
+  if (views < 1 || views > 64) throw InputError(concat("ProjectorDescription::views = ", views, ": must be in 1..64"));
+  if (bit_depth != 8 && bit_depth != 16) throw InputError(concat("ProjectorDescription::bit_depth = ", bit_depth, ": must be 8 or 16"));
+  if (!(gamma > 0)) throw InputError(concat("ProjectorDescription::gamma = ", gamma, ": must be > 0"));
   if (!(black_level >= 0 && black_level < 1))
-    throw InputError(concat("projector: black_level = ", black_level, ", must be in [0, 1)"));
+    throw InputError(concat("ProjectorDescription::black_level = ", black_level, ": must be in [0, 1)"));
 }
 
 void CameraDescription::validate() const {
-  if (width < 1 || height < 1) throw InputError(concat("camera: ", width, " x ", height, " pixels, expected >= 1 x 1"));
-  if (views < 1 || views > 64) throw InputError(concat("camera: views = ", views, ", expected 1..64"));
-  if (bit_depth < 1 || bit_depth > 32) throw InputError(concat("camera: bit_depth = ", bit_depth, ", expected 1..32"));
+  if (width < 1 || height < 1)
+    throw InputError(concat("CameraDescription::width x height = ", width, " x ", height, ": must be at least 1 x 1"));
+  if (views < 1 || views > 64) throw InputError(concat("CameraDescription::views = ", views, ": must be in 1..64"));
+  if (bit_depth < 1 || bit_depth > 32) throw InputError(concat("CameraDescription::bit_depth = ", bit_depth, ": must be in 1..32"));
   if (!(black_level >= 0 && black_level < max_dn()))
-    throw InputError(concat("camera: black_level = ", black_level, ", must be in [0, ", max_dn(), ")"));
-  if (!(gain > 0) || !(sensitivity > 0) || !(exposure > 0))
-    throw InputError(concat("camera: gain, sensitivity and exposure must be > 0 (got ", gain, ", ", sensitivity, ", ",
-                            exposure, ")"));
+    throw InputError(concat("CameraDescription::black_level = ", black_level, ": must be in [0, ", max_dn(), ")"));
+  for (const auto& [name, v] : {std::pair{"gain", gain}, {"sensitivity", sensitivity}, {"exposure", exposure}})
+    if (!(v > 0) || !std::isfinite(v)) throw InputError(concat("CameraDescription::", name, " = ", v, ": must be a finite number > 0"));
 }
 
 Eigen::VectorXd linearize(const Frame& f, const CameraDescription& c, std::vector<char>* saturated) {

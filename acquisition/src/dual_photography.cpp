@@ -14,12 +14,12 @@ using Eigen::Index;
 using Eigen::VectorXd;
 
 void DualPhotographyOptions::validate() const {
-  if (!(noise_floor > 0)) throw InputError(concat("dual photography: noise_floor = ", noise_floor, ", must be > 0"));
+  if (!(noise_floor > 0)) throw InputError(concat("DualPhotographyOptions::noise_floor = ", noise_floor, ": must be > 0"));
   if (!(refine >= noise_floor))
-    throw InputError(concat("dual photography: refine = ", refine, ", must be >= noise_floor (", noise_floor, ")"));
+    throw InputError(concat("DualPhotographyOptions::refine = ", refine, ": must be >= noise_floor (", noise_floor, ")"));
   if (max_coarse_block < 1)
-    throw InputError(concat("dual photography: max_coarse_block = ", max_coarse_block, ", must be >= 1"));
-  if (max_level < -1) throw InputError(concat("dual photography: max_level = ", max_level, ", must be >= -1"));
+    throw InputError(concat("DualPhotographyOptions::max_coarse_block = ", max_coarse_block, ": must be >= 1"));
+  if (max_level < -1) throw InputError(concat("DualPhotographyOptions::max_level = ", max_level, ": must be >= -1"));
 }
 
 DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& projector, Index camera_pixels,

@@ -31,7 +31,7 @@ Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_
     throw IoError(concat("journal: cannot create the folder '", folder_.string(), "': ", ec.message()));
   if (!resume && batches() > 0)
     throw InputError(concat("journal '", folder_.string(), "' already holds ", batches(),
-                            " batches; pass --resume to continue that run or choose another folder"));
+                            " batches; continue that run (AcquisitionOptions::resume) or choose another folder"));
   const fs::path key = folder_ / "run.txt";
   if (fs::exists(key)) {
     std::ifstream in(key);

@@ -13,48 +13,55 @@ using Eigen::Index;
 using Eigen::VectorXd;
 
 void SensorModel::validate() const {
-  if (!(read_noise >= 0)) throw InputError(concat("sensor: read_noise = ", read_noise, ", must be >= 0"));
-  if (!(leakage >= 0 && leakage < 1)) throw InputError(concat("sensor: leakage = ", leakage, ", must be in [0, 1)"));
-  if (!(view_gain_mismatch >= 0 && view_gain_mismatch < 0.5) || !(pixel_gain_mismatch >= 0 && pixel_gain_mismatch < 0.5))
-    throw InputError(concat("sensor: gain mismatches ", view_gain_mismatch, " and ", pixel_gain_mismatch,
-                            " must be in [0, 0.5)"));
+  if (!(read_noise >= 0) || !std::isfinite(read_noise))
+    throw InputError(concat("SensorModel::read_noise = ", read_noise, ": must be a finite number >= 0"));
+  if (!(leakage >= 0 && leakage < 1)) throw InputError(concat("SensorModel::leakage = ", leakage, ": must be in [0, 1)"));
+  if (!(view_gain_mismatch >= 0 && view_gain_mismatch < 0.5))
+    throw InputError(concat("SensorModel::view_gain_mismatch = ", view_gain_mismatch, ": must be in [0, 0.5)"));
+  if (!(pixel_gain_mismatch >= 0 && pixel_gain_mismatch < 0.5))
+    throw InputError(concat("SensorModel::pixel_gain_mismatch = ", pixel_gain_mismatch, ": must be in [0, 0.5)"));
 }
 
-TransportOperator TransportOperator::sparse(Eigen::SparseMatrix<double> T) {
-  for (Index k = 0; k < T.outerSize(); ++k)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(T, k); it; ++it)
-      if (!(it.value() >= 0) || !std::isfinite(it.value()))
-        throw InputError(concat("simulated rig: transport entry (", it.row(), ", ", it.col(), ") = ", it.value(),
-                                ", expected finite and >= 0"));
-  auto M = std::make_shared<const Eigen::SparseMatrix<double>>(std::move(T));
-  return {M->rows(), M->cols(), [M](const VectorXd& x) -> VectorXd { return *M * x; }};
+namespace {
+
+/// The entries of a stored transport are light: finite and >= 0.
+void require_light(const LinearOperator& T) {
+  auto bad = [](Index i, Index j, double v) {
+    return InputError(concat("simulated rig: transport entry (", i, ", ", j, ") = ", v, ", expected finite and >= 0"));
+  };
+  if (const auto* S = dynamic_cast<const SparseOperator*>(&T)) {
+    const auto& M = S->matrix();
+    for (Index k = 0; k < M.outerSize(); ++k)
+      for (SparseOperator::Csr::InnerIterator it(M, k); it; ++it)
+        if (!(it.value() >= 0) || !std::isfinite(it.value())) throw bad(it.row(), it.col(), it.value());
+  }
+  auto check_dense = [&](const auto& M) {
+    for (Index j = 0; j < M.cols(); ++j)
+      for (Index i = 0; i < M.rows(); ++i)
+        if (!(M(i, j) >= 0) || !std::isfinite(double(M(i, j)))) throw bad(i, j, double(M(i, j)));
+  };
+  if (const auto* D = dynamic_cast<const DenseOperator<double>*>(&T)) check_dense(D->matrix());
+  if (const auto* D = dynamic_cast<const DenseOperator<float>*>(&T)) check_dense(D->matrix());
 }
 
-TransportOperator TransportOperator::dense(Eigen::MatrixXd T) {
-  if (!T.allFinite() || (T.size() && T.minCoeff() < 0))
-    throw InputError("simulated rig: a dense transport must be finite and >= 0");
-  auto M = std::make_shared<const Eigen::MatrixXd>(std::move(T));
-  return {M->rows(), M->cols(), [M](const VectorXd& x) -> VectorXd { return *M * x; }};
-}
-
-TransportOperator TransportOperator::hmatrix(std::shared_ptr<const HMatrix> H) {
-  APTK_CHECK(H != nullptr, "no H-matrix");
-  return {H->rows(), H->cols(), [H](const VectorXd& x) -> VectorXd { return H->apply(x); }};
-}
+}  // namespace
 
 SimulatedRig::SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector,
                            CameraDescription camera, SensorModel sensor)
-    : SimulatedRig(TransportOperator::sparse(std::move(transport)), projector, camera, sensor) {}
+    : SimulatedRig(std::make_shared<const SparseOperator>(SparseOperator::Csr(std::move(transport))), projector, camera,
+                   sensor) {}
 
-SimulatedRig::SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
-                           SensorModel sensor, bool coaxial)
+SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, ProjectorDescription projector,
+                           CameraDescription camera, SensorModel sensor, bool coaxial)
     : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED),
       coaxial_(coaxial) {
   projector_.validate();
   camera_.validate();
   sensor_.validate();
-  if (T_.rows != camera_.pixels() || T_.cols != projector_.pixels())
-    throw InputError(concat("simulated rig: the transport is ", T_.rows, " x ", T_.cols, ", the camera has ",
+  APTK_CHECK(T_ != nullptr, "no transport");
+  require_light(*T_);
+  if (T_->rows() != camera_.pixels() || T_->cols() != projector_.pixels())
+    throw InputError(concat("simulated rig: the transport is ", T_->rows(), " x ", T_->cols(), ", the camera has ",
                             camera_.pixels(), " pixels and the projector ", projector_.pixels()));
   if (coaxial_ && (projector_.width != camera_.width || projector_.height != camera_.height ||
                    projector_.views != camera_.views))
@@ -77,7 +84,7 @@ SimulatedRig::SimulatedRig(TransportOperator transport, ProjectorDescription pro
 }
 
 VectorXd SimulatedRig::radiance(const VectorXd& light) const {
-  VectorXd r = T_.apply(light);
+  VectorXd r = T_->times(light);
   if (camera_gain_.size()) r.array() *= camera_gain_.array();
   return r;
 }

@@ -19,16 +19,16 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 void SymmetricPhotographyOptions::validate() const {
-  if (!(eps > 0 && eps < 1)) throw InputError(concat("symmetric photography: eps = ", eps, ", expected (0, 1)"));
-  if (!(noise_sigmas >= 0)) throw InputError(concat("symmetric photography: noise_sigmas = ", noise_sigmas, ", must be >= 0"));
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("SymmetricPhotographyOptions::eps = ", eps, ": must be in (0, 1)"));
+  if (!(noise_sigmas >= 0)) throw InputError(concat("SymmetricPhotographyOptions::noise_sigmas = ", noise_sigmas, ": must be >= 0"));
   if (!(symmetry_tolerance >= 0 && symmetry_tolerance < 1))
-    throw InputError(concat("symmetric photography: symmetry_tolerance = ", symmetry_tolerance, ", expected [0, 1)"));
-  if (max_level < -1) throw InputError(concat("symmetric photography: max_level = ", max_level, ", must be >= -1"));
-  if (!(flood_share >= 0)) throw InputError(concat("symmetric photography: flood_share = ", flood_share, ", must be >= 0"));
+    throw InputError(concat("SymmetricPhotographyOptions::symmetry_tolerance = ", symmetry_tolerance, ": must be in [0, 1)"));
+  if (max_level < -1) throw InputError(concat("SymmetricPhotographyOptions::max_level = ", max_level, ": must be >= -1"));
+  if (!(flood_share >= 0)) throw InputError(concat("SymmetricPhotographyOptions::flood_share = ", flood_share, ": must be >= 0"));
   if (max_rank < 1 || max_rank > 4)
-    throw InputError(concat("symmetric photography: max_rank = ", max_rank, ", expected 1..4"));
+    throw InputError(concat("SymmetricPhotographyOptions::max_rank = ", max_rank, ": must be in 1..4"));
   if (!(crosstalk > 0 && crosstalk <= 1))
-    throw InputError(concat("symmetric photography: crosstalk = ", crosstalk, ", expected (0, 1]"));
+    throw InputError(concat("SymmetricPhotographyOptions::crosstalk = ", crosstalk, ": must be in (0, 1]"));
 }
 
 SymmetricPhotographyPlanner::~SymmetricPhotographyPlanner() = default;
@@ -473,7 +473,10 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
 }
 
 HMatrix SymmetricPhotographyPlanner::hmatrix() const {
-  HMatrix H(h_->tree, h_->tree);
+  HMatrixOptions recorded;  // what the acquired matrix stands for: blocks to the planner's eps
+  recorded.eps = options_.eps;
+  recorded.max_rank = options_.max_rank;
+  HMatrix H(h_->tree, h_->tree, recorded);
   std::vector<HBlock> blocks;
   // Blocks below the tree's leaves are summed into the dense block of their tree-leaf ancestors.
   std::map<std::pair<int, int>, MatrixXd> merged;
@@ -522,7 +525,6 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
     blocks.push_back(std::move(b));
   }
   H.set_leaves(std::move(blocks));
-  H.options.eps = options_.eps;
   return H;
 }
 

@@ -1,59 +1,176 @@
 #include "aptk/acquisition/transport_io.h"
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
 #include "aptk/core/error.h"
+#include "aptk/core/h5_matrix_operator.h"
+#include "aptk/datasets/symmetric_scene.h"
 
 namespace aptk::acquisition {
 
 using detail::concat;
 using Eigen::Index;
+using Csr = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+std::string_view to_string(TransportFormat f) noexcept {
+  switch (f) {
+    case TransportFormat::Csr: return "csr";
+    case TransportFormat::HMatrix: return "hmatrix";
+    case TransportFormat::Dense: return "dense";
+    case TransportFormat::Scene: return "scene";
+  }
+  return "?";
+}
+
+TransportFile TransportFile::csr(Csr T) {
+  TransportFile t;
+  T.makeCompressed();
+  t.T = std::make_shared<const SparseOperator>(std::move(T));
+  t.format = TransportFormat::Csr;
+  return t;
+}
+
+TransportFile TransportFile::hmatrix(HMatrix H) {
+  TransportFile t;
+  t.T = std::make_shared<const HMatrix>(std::move(H));
+  t.format = TransportFormat::HMatrix;
+  return t;
+}
+
+const Csr* TransportFile::sparse() const {
+  const auto* s = dynamic_cast<const SparseOperator*>(T.get());
+  return s ? &s->matrix() : nullptr;
+}
+
+const HMatrix* TransportFile::h_matrix() const { return dynamic_cast<const HMatrix*>(T.get()); }
 
 Eigen::VectorXd TransportFile::relight(const Eigen::VectorXd& p) const {
+  APTK_CHECK(T != nullptr, "no transport");
   if (p.size() != cols())
     throw InputError(concat("relight: the pattern has ", p.size(), " pixels, the transport's projectors ", cols()));
-  return H ? H->apply(p) : Eigen::VectorXd(T * p);
+  return T->times(p);
 }
 
 Eigen::VectorXd TransportFile::dual(const Eigen::VectorXd& c) const {
+  APTK_CHECK(T != nullptr, "no transport");
   if (c.size() != rows())
     throw InputError(concat("dual image: the camera light has ", c.size(), " pixels, the transport's cameras ", rows()));
-  return H ? H->apply_transpose(c) : Eigen::VectorXd(T.transpose() * c);
+  return T->transpose_times(c);
+}
+
+void TransportFile::validate(const std::string& where) const {
+  if (!T) throw InputError(concat(where, ": holds no transport"));
+  if (projector_width < 1 || projector_height < 1 || camera_width < 1 || camera_height < 1 || projector_views < 1 ||
+      camera_views < 1)
+    throw InputError(concat(where, ": image sizes ", projector_width, " x ", projector_height, " (projector) and ",
+                            camera_width, " x ", camera_height, " (camera), views ", projector_views, " and ",
+                            camera_views, ": expected positive numbers"));
+  const Index rows = Index(camera_width) * camera_height * camera_views,
+              cols = Index(projector_width) * projector_height * projector_views;
+  if (T->rows() != rows || T->cols() != cols)
+    throw InputError(concat(where, ": the transport is ", T->rows(), " x ", T->cols(), ", the image sizes and views make ",
+                            rows, " x ", cols));
+  if (coaxial && (projector_width != camera_width || projector_height != camera_height || projector_views != camera_views))
+    throw InputError(concat(where, ": coaxial, but the projector and camera views differ in size or number"));
 }
 
 namespace {
 
-void write_sizes(h5::File& f, const TransportFile& t, Index rows, Index cols) {
-  f.set_attribute("/transport", "shape", std::vector<std::int64_t>{std::int64_t(rows), std::int64_t(cols)});
+void write_sizes(h5::File& f, const TransportFile& t) {
+  f.set_attribute("/transport", "format", std::string(to_string(t.format)));
+  f.set_attribute("/transport", "shape", std::vector<std::int64_t>{std::int64_t(t.rows()), std::int64_t(t.cols())});
   f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{t.projector_width, t.projector_height});
   f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{t.camera_width, t.camera_height});
   f.set_attribute("/transport", "projector_views", std::int64_t(t.projector_views));
   f.set_attribute("/transport", "camera_views", std::int64_t(t.camera_views));
+  f.set_attribute("/transport", "coaxial", std::int64_t(t.coaxial ? 1 : 0));
+}
+
+/// The CSR arrays, checked: indptr starts at 0, never decreases and ends at the entry count;
+/// every index is a projector pixel and every value finite.
+Csr read_csr(const h5::File& f, Index rows, Index cols) {
+  for (const char* name : {"/transport/data", "/transport/indices", "/transport/indptr"})
+    if (!f.is_dataset(name)) throw InputError(concat(f.where(name), ": missing (a CSR transport needs it)"));
+  const Tensor<double> data = f.read<double>("/transport/data");
+  const Tensor<std::int64_t> indices = f.read<std::int64_t>("/transport/indices"),
+                             indptr = f.read<std::int64_t>("/transport/indptr");
+  if (indptr.size() != std::size_t(rows) + 1 || indices.size() != data.size())
+    throw InputError(concat(f.where("/transport"), ": inconsistent CSR arrays (", data.size(), " values, ",
+                            indices.size(), " indices, ", indptr.size(), " row pointers for ", rows,
+                            " camera pixels); expected as many indices as values and camera pixels + 1 row pointers"));
+  if (indptr[0] != 0 || std::size_t(indptr[std::size_t(rows)]) != data.size())
+    throw InputError(concat(f.where("/transport/indptr"), ": runs from ", indptr[0], " to ", indptr[std::size_t(rows)],
+                            ", expected 0 to the ", data.size(), " entries"));
+  Csr T(rows, cols);
+  T.reserve(Index(data.size()));
+  for (Index r = 0; r < rows; ++r) {
+    const std::int64_t k0 = indptr[std::size_t(r)], k1 = indptr[std::size_t(r) + 1];
+    if (k1 < k0 || k1 > std::int64_t(data.size()))
+      throw InputError(concat(f.where("/transport/indptr"), ": entry ", r + 1, " = ", k1, " after ", k0,
+                              ", expected non-decreasing values up to ", data.size()));
+    T.startVec(r);
+    Index last = -1;
+    for (std::int64_t k = k0; k < k1; ++k) {
+      const Index c = Index(indices[std::size_t(k)]);
+      const double v = data[std::size_t(k)];
+      if (c < 0 || c >= cols)
+        throw InputError(concat(f.where("/transport/indices"), ": entry ", k, " = ", c, ", expected a projector pixel in 0..",
+                                cols - 1));
+      if (c <= last)
+        throw InputError(concat(f.where("/transport/indices"), ": camera pixel ", r, " lists projector pixel ", c,
+                                " after ", last, ", expected increasing indices within a row"));
+      if (!std::isfinite(v))
+        throw InputError(concat(f.where("/transport/data"), ": entry ", k, " (camera pixel ", r, ", projector pixel ", c,
+                                ") is ", v, ", expected finite values"));
+      T.insertBack(r, c) = v;
+      last = c;
+    }
+  }
+  T.finalize();
+  return T;
 }
 
 }  // namespace
 
 void write_transport(h5::File& f, const TransportFile& t) {
-  if (t.H) {
-    write_hmatrix(f, *t.H);
-    f.create_group("/transport");
-    f.set_attribute("/transport", "format", "hmatrix");
-    write_sizes(f, t, t.H->rows(), t.H->cols());
-    return;
+  t.validate(f.path());
+  switch (t.format) {
+    case TransportFormat::HMatrix: {
+      const HMatrix* H = t.h_matrix();
+      APTK_CHECK(H != nullptr, "format hmatrix without an H-matrix");
+      write_hmatrix(f, *H);
+      f.create_group("/transport");
+      break;
+    }
+    case TransportFormat::Csr: {
+      const Csr* S = t.sparse();
+      APTK_CHECK(S != nullptr, "format csr without a CSR matrix");
+      Csr T = *S;
+      T.makeCompressed();
+      const std::size_t nnz = std::size_t(T.nonZeros()), rows = std::size_t(T.rows());
+      Tensor<double> data({nnz}, std::vector<double>(T.valuePtr(), T.valuePtr() + nnz), {"entry"});
+      Tensor<std::int64_t> indices({nnz}, {"entry"}), indptr({rows + 1}, {"camera_pixel"});
+      for (std::size_t i = 0; i < nnz; ++i) indices[i] = T.innerIndexPtr()[i];
+      for (std::size_t i = 0; i <= rows; ++i) indptr[i] = T.outerIndexPtr()[i];
+      f.write("/transport/data", data);
+      f.write("/transport/indices", indices);
+      f.write("/transport/indptr", indptr);
+      break;
+    }
+    case TransportFormat::Dense: {
+      const Eigen::MatrixXd D = t.T->to_dense();
+      Tensor<double> T({std::size_t(D.rows()), std::size_t(D.cols())}, {"camera_pixel", "projector_pixel"});
+      T.matrix(1) = D;
+      f.write("/transport/T", T);
+      break;
+    }
+    case TransportFormat::Scene:
+      throw InputError(concat(f.path(), ": a procedural scene is stored by its parameters (aptk dataset symmetric), "
+                                        "not as a transport"));
   }
-  Eigen::SparseMatrix<double, Eigen::RowMajor> T = t.T;
-  T.makeCompressed();
-  const std::size_t nnz = std::size_t(T.nonZeros()), rows = std::size_t(T.rows());
-  Tensor<double> data({nnz}, std::vector<double>(T.valuePtr(), T.valuePtr() + nnz), {"entry"});
-  Tensor<std::int64_t> indices({nnz}, {"entry"}), indptr({rows + 1}, {"camera_pixel"});
-  for (std::size_t i = 0; i < nnz; ++i) indices[i] = T.innerIndexPtr()[i];
-  for (std::size_t i = 0; i <= rows; ++i) indptr[i] = T.outerIndexPtr()[i];
-  f.write("/transport/data", data);
-  f.write("/transport/indices", indices);
-  f.write("/transport/indptr", indptr);
-  f.set_attribute("/transport", "format", "csr");
-  write_sizes(f, t, T.rows(), T.cols());
+  write_sizes(f, t);
 }
 
 TransportFile read_transport(const h5::File& f) {
@@ -67,7 +184,8 @@ TransportFile read_transport(const h5::File& f) {
   const auto psize = f.numbers_attribute("/transport", "projector_size");
   const auto csize = f.numbers_attribute("/transport", "camera_size");
   if (!shape || shape->size() != 2 || !psize || psize->size() != 2 || !csize || csize->size() != 2)
-    throw InputError(concat(f.where("/transport"), ": needs the attributes shape, projector_size and camera_size"));
+    throw InputError(concat(f.where("/transport"), ": needs the attributes shape, projector_size and camera_size "
+                                                   "(two integers each)"));
   TransportFile t;
   t.projector_width = int((*psize)[0]);
   t.projector_height = int((*psize)[1]);
@@ -75,36 +193,89 @@ TransportFile read_transport(const h5::File& f) {
   t.camera_height = int((*csize)[1]);
   t.projector_views = int(f.number_attribute("/transport", "projector_views").value_or(1));
   t.camera_views = int(f.number_attribute("/transport", "camera_views").value_or(1));
+  t.coaxial = f.number_attribute("/transport", "coaxial").value_or(0) != 0;
   const Index rows = Index((*shape)[0]), cols = Index((*shape)[1]);
-  if (t.projector_views < 1 || t.camera_views < 1 ||
-      rows != Index(t.camera_width) * t.camera_height * t.camera_views ||
+  if (rows < 1 || cols < 1 || rows != Index(t.camera_width) * t.camera_height * t.camera_views ||
       cols != Index(t.projector_width) * t.projector_height * t.projector_views)
     throw InputError(concat(f.where("/transport"), ": shape ", rows, " x ", cols, " disagrees with the image sizes and views"));
-  if (f.string_attribute("/transport", "format").value_or("csr") == "hmatrix") {
-    auto H = std::make_shared<HMatrix>(read_hmatrix(f));
-    if (H->rows() != rows || H->cols() != cols)
-      throw InputError(concat(f.path(), ": the H-matrix is ", H->rows(), " x ", H->cols(), ", /transport says ", rows, " x ", cols));
-    t.H = std::move(H);
+  const std::string format = f.string_attribute("/transport", "format").value_or("csr");
+  if (format == "hmatrix") {
+    t.format = TransportFormat::HMatrix;
+    t.T = std::make_shared<const HMatrix>(read_hmatrix(f));
+  } else if (format == "dense") {
+    t.format = TransportFormat::Dense;
+    if (!f.is_dataset("/transport/T")) throw InputError(concat(f.where("/transport/T"), ": missing (a dense transport)"));
+    const Shape s = f.shape("/transport/T");
+    if (s.size() != 2 || Index(s[0]) != rows || Index(s[1]) != cols)
+      throw InputError(concat(f.where("/transport/T"), ": shape ", shape_to_string(s), ", expected ", rows, "x", cols));
+    const Tensor<float> values = f.read<float>("/transport/T");
+    if (const std::ptrdiff_t bad = values.first_non_finite(); bad >= 0)
+      throw InputError(concat(f.where("/transport/T"), ": entry (", std::size_t(bad) / std::size_t(cols), ", ",
+                              std::size_t(bad) % std::size_t(cols), ") is ", values[std::size_t(bad)],
+                              ", expected finite values"));
+    // float32 keeps half the memory of a transport rendered elsewhere; products accumulate in double.
+    t.T = std::make_shared<const DenseOperator<float>>(Eigen::MatrixXf(values.matrix(1)));
+  } else if (format == "csr") {
+    t.format = TransportFormat::Csr;
+    t.T = std::make_shared<const SparseOperator>(read_csr(f, rows, cols));
+  } else {
+    throw InputError(concat(f.where("/transport"), ": format '", format, "', expected csr, hmatrix or dense"));
+  }
+  if (t.T->rows() != rows || t.T->cols() != cols)
+    throw InputError(concat(f.path(), ": the stored matrix is ", t.T->rows(), " x ", t.T->cols(), ", /transport says ",
+                            rows, " x ", cols));
+  return t;
+}
+
+TransportFile read_simulation_source(const std::string& path) {
+  const h5::File f = h5::File::open(path);
+  if (f.exists("/symmetric_scene") && !f.exists("/transport")) {
+    const datasets::SymmetricSceneOptions o = datasets::read_symmetric_scene(f);
+    TransportFile t;
+    t.T = std::make_shared<const datasets::SymmetricScene>(o);
+    t.format = TransportFormat::Scene;
+    t.projector_width = t.camera_width = o.width;
+    t.projector_height = t.camera_height = o.height;
+    t.projector_views = t.camera_views = o.views;
+    t.coaxial = true;
     return t;
   }
-  if (!f.exists("/transport/data")) throw InputError(concat(f.where("/transport/data"), ": missing (a CSR transport)"));
-  const Tensor<double> data = f.read<double>("/transport/data"), indices = f.read<double>("/transport/indices"),
-                       indptr = f.read<double>("/transport/indptr");
-  if (indptr.size() != std::size_t(rows) + 1 || indices.size() != data.size() ||
-      std::size_t(indptr[std::size_t(rows)]) != data.size())
-    throw InputError(concat(f.where("/transport"), ": inconsistent CSR arrays (", data.size(), " values, ",
-                            indices.size(), " indices, ", indptr.size(), " row pointers)"));
-  std::vector<Eigen::Triplet<double>> e;
-  e.reserve(data.size());
-  for (Index r = 0; r < rows; ++r)
-    for (std::size_t k = std::size_t(indptr[std::size_t(r)]); k < std::size_t(indptr[std::size_t(r) + 1]); ++k) {
-      const Index c = Index(indices[k]);
-      if (c < 0 || c >= cols) throw InputError(concat(f.where("/transport/indices"), ": entry ", k, " = ", c, " is out of range"));
-      e.emplace_back(r, c, data[k]);
+  return read_transport(f);
+}
+
+MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions& options, std::size_t memory_bytes) {
+  MatrixSource m;
+  const auto [file, dataset] = h5::parse_dataset_spec(spec);
+  if (dataset.empty()) {
+    const h5::File f = h5::File::open(file);
+    if (f.exists("/transport")) {
+      TransportFile t = read_transport(f);
+      m.op = t.T;
+      DataSource& d = m.source;
+      d.file = file;
+      d.dataset = "/transport";
+      d.shape = {std::size_t(t.rows()), std::size_t(t.cols())};
+      d.axes = {"camera_pixel", "projector_pixel"};
+      d.row_axes = 1;
+      if (t.camera_views == 1) d.grid = std::make_pair(t.camera_height, t.camera_width);
+      d.rows = {0, std::size_t(t.rows()), std::size_t(t.rows())};
+      return m;
     }
-  t.T.resize(rows, cols);
-  t.T.setFromTriplets(e.begin(), e.end());
-  return t;
+  }
+  m.source = describe_dataset(spec, options);
+  const std::size_t bytes = shape_product(m.source.shape) * sizeof(double);
+  if (memory_bytes > 0 && bytes > memory_bytes) {
+    H5MatrixOptions ho;
+    ho.row_axes = m.source.row_axes;
+    ho.block_bytes = std::max<std::size_t>(memory_bytes / 4, shape_product(m.source.shape, 1) * sizeof(double));
+    m.op = std::make_shared<const H5MatrixOperator>(m.source.file, m.source.dataset, ho);
+    m.streamed = true;
+    return m;
+  }
+  DataMatrix d = load_data_matrix(spec, options);
+  m.source = d;
+  m.op = std::make_shared<const DenseOperator<double>>(std::move(d.X));
+  return m;
 }
 
 }  // namespace aptk::acquisition

@@ -13,7 +13,7 @@
 #include "aptk/core/error.h"
 #include "aptk/core/parallel.h"
 #include "aptk/core/rng.h"
-#include "skinny_products.h"
+#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 
@@ -118,8 +118,8 @@ void AclsOptions::validate(const MatrixXd& V, Index total_rows) const {
   w.validate(rank, "AclsOptions::w");
   h.validate(rank, "AclsOptions::h");
   stop.validate("AclsOptions::stop");
-  if (!(sparsity >= 0)) throw InputError(concat("AclsOptions::sparsity = ", sparsity, ", must be >= 0"));
-  if (restarts < 1) throw InputError(concat("AclsOptions::restarts = ", restarts, ", must be >= 1"));
+  if (!(sparsity >= 0)) throw InputError(concat("AclsOptions::sparsity = ", sparsity, ": must be >= 0"));
+  if (restarts < 1) throw InputError(concat("AclsOptions::restarts = ", restarts, ": must be >= 1"));
   if (confidence) {
     if (confidence->rows() != V.rows() || confidence->cols() != V.cols())
       throw InputError(concat("AclsOptions::confidence is ", confidence->rows(), "x", confidence->cols(),
@@ -203,8 +203,11 @@ VectorXd solve_vector(const MatrixXd& Q, const VectorXd& q, const QpConstraints&
                       const char* what, Index index) {
   if (nnls_path) return nnls_normal(Q, q).x;
   QpResult r = solve_qp(Q, q, c);
-  if (!r.feasible)
-    throw InputError(concat("ACLS: the constraints on ", what, " ", index, " are infeasible: ", r.infeasible));
+  if (r.summary.status == Status::Infeasible)
+    throw InputError(concat("ACLS: the constraints on ", what, " ", index, " are infeasible: ", r.summary.message));
+  // A sub-problem that is not convex (it cannot be, by construction) leaves non-finite
+  // entries, which end the run with Status::NumericalIssue ("non-finite factors").
+  if (!r.summary.usable()) return VectorXd::Constant(q.size(), std::numeric_limits<double>::quiet_NaN());
   return r.x;
 }
 
@@ -495,7 +498,8 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
   // The constraints are the same for every row (column): check them once, up front.
   for (const auto& [c, what] : {std::pair{&p.wc, "the rows of W"}, std::pair{&p.hc, "the columns of H"}}) {
     const QpResult r = solve_qp(MatrixXd::Identity(o.rank, o.rank), VectorXd::Zero(o.rank), *c);
-    if (!r.feasible) throw InputError(concat("ACLS: the constraints on ", what, " are infeasible: ", r.infeasible));
+    if (r.summary.status == Status::Infeasible)
+      throw InputError(concat("ACLS: the constraints on ", what, " are infeasible: ", r.summary.message));
   }
   const bool scale_free = o.w.sum == SumConstraint::None && o.h.sum == SumConstraint::None && !o.energy &&
                           !std::isfinite(o.w.upper) && !std::isfinite(o.h.upper) && o.w.A.rows() == 0 &&
@@ -536,7 +540,11 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
       f.summary.iterations = it;
       const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
       const double previous = it > 1 ? f_prev : std::numeric_limits<double>::infinity();
-      if (o.stop.ends_loop(comm, cancelled, previous, fv, clock.seconds(), status, message)) break;
+      // Exact sub-problems make f non-increasing, up to the QP ridge and the energy H-step's
+      // 1e-12 sweeps; the pairwise sparsity form is not monotone (see acls.h).
+      const bool monotone = !(o.sparsity > 0 && o.sparsity_form == SparsityForm::PairwiseProducts);
+      const StoppingRule::Step step{previous, fv, clock.seconds(), 1e-9 * std::abs(previous), monotone};
+      if (o.stop.ends_loop(comm, cancelled, step, status, message)) break;
       f_prev = fv;
     }
     if (comm.max(W.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {
@@ -556,11 +564,16 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
     f.summary.status = status;
     f.summary.message = message;
     const double final_f = f.history.empty() ? best_f : f.history.back().objective;
+    const bool cancelled = status == Status::Cancelled;
     if (final_f < best_f || restart == 0) {
       best_f = final_f;
       best = std::move(f);
     }
-    if (best.summary.status == Status::Cancelled) break;
+    if (cancelled) {  // whichever restart was best so far, the call ends cancelled
+      best.summary.status = Status::Cancelled;
+      best.summary.message = "cancelled by the progress callback";
+      break;
+    }
   }
   best.summary.total_seconds = clock.seconds();
   best.summary.threads_requested = o.threads;

@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -53,9 +54,9 @@ void BrdfSamples::validate(std::string_view what) const {
 
 void BrdfFitOptions::validate(const BrdfSamples& samples) const {
   if (model.terms().empty()) throw InputError("BrdfFitOptions::model is empty");
-  if (starts < 1) throw InputError(concat("BrdfFitOptions::starts = ", starts, ", must be >= 1"));
-  if (max_iterations < 1) throw InputError(concat("BrdfFitOptions::max_iterations = ", max_iterations, ", must be >= 1"));
-  if (!(loss_scale > 0)) throw InputError(concat("BrdfFitOptions::loss_scale = ", loss_scale, ", must be > 0"));
+  if (starts < 1) throw InputError(concat("BrdfFitOptions::starts = ", starts, ": must be >= 1"));
+  if (max_iterations < 1) throw InputError(concat("BrdfFitOptions::max_iterations = ", max_iterations, ": must be >= 1"));
+  if (!(loss_scale > 0)) throw InputError(concat("BrdfFitOptions::loss_scale = ", loss_scale, ": must be > 0"));
   if (!initial.empty()) model.validate(initial);
   const Index residuals = 3 * samples.size();
   if (residuals < model.parameter_count())
@@ -203,18 +204,22 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   BrdfFit fit;
+  fit.model = model;
   fit.params = tr.to_model(q);
   fit.cost = summary.final_cost;
-  fit.iterations = int(summary.iterations.size()) - 1;
   fit.rms = rms_of(model, fit.params, samples);
-  fit.message = summary.message;
+  Summary& s = fit.summary;
+  s.method = "fit-" + model.spec();
+  s.iterations = int(summary.iterations.size()) - 1;
+  s.message = summary.message;
+  s.total_seconds = summary.total_time_in_seconds;
   switch (summary.termination_type) {
     case ceres::CONVERGENCE:
-    case ceres::USER_SUCCESS: fit.status = Status::Success; break;
-    case ceres::NO_CONVERGENCE: fit.status = Status::NoConvergence; break;
-    default: fit.status = Status::NumericalIssue; break;
+    case ceres::USER_SUCCESS: s.status = Status::Success; break;
+    case ceres::NO_CONVERGENCE: s.status = Status::NoConvergence; break;
+    default: s.status = Status::NumericalIssue; break;
   }
-  if (!std::isfinite(fit.cost)) fit.status = Status::NumericalIssue;
+  if (!std::isfinite(fit.cost)) s.status = Status::NumericalIssue;
   return fit;
 }
 
@@ -312,28 +317,31 @@ BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& o) {
       fit_colours(o.model, start, samples);
     }
     BrdfFit f = solve_from(o.model, tr, samples, o, start);
-    if (f.cost < best.cost) best = std::move(f);
+    if (f.cost < best.cost || s == 0) best = std::move(f);
   }
+  best.summary.options = o.describe();
   return best;
 }
 
 SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, const Eigen::MatrixXd& values,
-                     const BrdfFitOptions& o, int threads, const ProgressCallback& progress) {
+                     const BrdfFitOptions& o) {
   const Index S = wi.cols(), texels = values.rows();
   if (values.cols() != 3 * S)
     throw InputError(concat("SVBRDF values have ", values.cols(), " columns, expected 3 x ", S, " samples"));
   BrdfSamples probe{wi, wo, Eigen::Matrix3Xd::Zero(3, S), {}};
   probe.validate("SVBRDF sample directions");
   o.validate(probe);
+  const int threads = o.threads;
   ThreadScope scope(threads);
   Stopwatch clock;
-  ProgressReporter report(progress, "per-texel fit", std::size_t(texels));
+  ProgressReporter report(o.progress, "per-texel fit", std::size_t(texels));
   SvbrdfFit out;
-  out.params.resize(texels, o.model.parameter_count());
-  out.rms.resize(texels);
-  out.status.assign(std::size_t(texels), Status::Success);
+  out.params.setConstant(texels, o.model.parameter_count(), std::numeric_limits<double>::quiet_NaN());
+  out.rms.setConstant(texels, std::numeric_limits<double>::quiet_NaN());
+  out.status.assign(std::size_t(texels), Status::Cancelled);  // until fitted
   constexpr Index kChunk = 256;
   bool cancelled = false;
+  Index done = 0;
   for (Index c0 = 0; c0 < texels && !cancelled; c0 += kChunk) {
     const Index c1 = std::min(texels, c0 + kChunk);
 #pragma omp parallel for schedule(dynamic)
@@ -349,10 +357,12 @@ SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, con
       const BrdfFit f = fit_brdf(s, ot);
       for (std::size_t i = 0; i < f.params.size(); ++i) out.params(t, Index(i)) = f.params[i];
       out.rms(t) = f.rms;
-      out.status[std::size_t(t)] = f.status;
+      out.status[std::size_t(t)] = f.summary.status;
     }
+    done = c1;
     cancelled = !report.update(std::size_t(c1), concat("mean rms ", out.rms.head(c1).mean()));
   }
+  out.model = o.model;
   out.summary.method = "fit-" + o.model.spec();
   out.summary.status = cancelled ? Status::Cancelled : Status::Success;
   out.summary.iterations = 1;
@@ -360,7 +370,10 @@ SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, con
   out.summary.threads_requested = threads;
   out.summary.threads_used = ThreadScope::current();
   out.summary.options = o.describe();
-  out.summary.message = concat(texels, " texels, mean rms ", out.rms.mean(), " 1/sr");
+  const auto unconverged = std::count_if(out.status.begin(), out.status.begin() + done,
+                                         [](Status st) { return st != Status::Success; });
+  out.summary.message = concat(done, " of ", texels, " texels fitted, mean rms ", done ? out.rms.head(done).mean() : 0.0,
+                               " 1/sr", unconverged ? concat("; ", unconverged, " did not converge") : std::string());
   return out;
 }
 

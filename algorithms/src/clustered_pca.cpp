@@ -14,9 +14,9 @@ using Eigen::MatrixXd;
 
 void ClusteredPcaOptions::validate(const MatrixXd& X) const {
   if (clusters < 1 || clusters > X.rows())
-    throw InputError(concat("ClusteredPcaOptions::clusters = ", clusters, ", must be in 1..", X.rows()));
+    throw InputError(concat("ClusteredPcaOptions::clusters = ", clusters, ": must be in 1..", X.rows()));
   if (rank < 1 || rank > std::min(X.rows(), X.cols()))
-    throw InputError(concat("ClusteredPcaOptions::rank = ", rank, ", must be in 1..", std::min(X.rows(), X.cols())));
+    throw InputError(concat("ClusteredPcaOptions::rank = ", rank, ": must be in 1..", std::min(X.rows(), X.cols())));
 }
 
 OptionValues ClusteredPcaOptions::describe() const {

@@ -18,11 +18,11 @@ using detail::concat;
 
 void StoppingRule::validate(std::string_view owner) const {
   if (max_iterations < 1)
-    throw InputError(concat(owner, "::max_iterations = ", max_iterations, ", must be >= 1"));
+    throw InputError(concat(owner, ".max_iterations = ", max_iterations, ": must be >= 1"));
   if (!(tolerance >= 0) || !std::isfinite(tolerance))
-    throw InputError(concat(owner, "::tolerance = ", tolerance, ", must be a finite number >= 0"));
-  if (!(time_budget_seconds >= 0))
-    throw InputError(concat(owner, "::time_budget_seconds = ", time_budget_seconds, ", must be >= 0"));
+    throw InputError(concat(owner, ".tolerance = ", tolerance, ": must be a finite number >= 0"));
+  if (!(time_budget_seconds >= 0) || !std::isfinite(time_budget_seconds))
+    throw InputError(concat(owner, ".time_budget_seconds = ", time_budget_seconds, ": must be a finite number >= 0"));
 }
 
 void StoppingRule::describe(OptionValues& out) const {
@@ -31,53 +31,47 @@ void StoppingRule::describe(OptionValues& out) const {
   out.push_back({"time_budget_seconds", concat(time_budget_seconds)});
 }
 
-bool StoppingRule::ends_loop(const Communicator& comm, bool cancelled, double previous, double current,
-                             double seconds, Status& status, std::string& message) const {
-  bool converged = false;
-  std::string why = stop_reason(previous, current, seconds, converged);
-  switch (agree_on_stop(comm, cancelled, !why.empty(), converged)) {
+bool StoppingRule::ends_loop(const Communicator& comm, bool cancelled, const Step& step, Status& status,
+                             std::string& message) const {
+  Status verdict = Status::NoConvergence;
+  std::string why = stop_reason(step, verdict);
+  switch (agree_on_stop(comm, cancelled, !why.empty(), verdict == Status::Success)) {
     case StopDecision::Continue: return false;
     case StopDecision::Cancelled:
       status = Status::Cancelled;
       message = "cancelled by the progress callback";
       return true;
     case StopDecision::Converged: status = Status::Success; break;
-    case StopDecision::Stopped: break;
+    case StopDecision::Stopped: status = why.empty() ? Status::NoConvergence : verdict; break;
   }
   message = why.empty() ? "stopped with rank 0" : std::move(why);
   return true;
 }
 
-std::string StoppingRule::stop_reason(double previous, double current, double seconds, bool& converged) const {
-  converged = false;
-  if (std::isfinite(previous)) {
-    const double improvement = previous > 0 ? (previous - current) / previous : 0.0;
-    if (improvement < tolerance) {
-      converged = true;
+std::string StoppingRule::stop_reason(const Step& step, Status& status) const {
+  if (std::isfinite(step.previous)) {
+    const double change = step.previous - step.current;  // > 0: an improvement
+    const double rise = -change;
+    if (step.monotone && rise > step.noise) {
+      status = Status::NumericalIssue;
+      return concat("the objective rose from ", step.previous, " to ", step.current,
+                    ", which this method's exact updates cannot do: the iterates are suspect");
+    }
+    // Changes within the rounding error of the objective are no change.
+    const double improvement = std::abs(change) <= step.noise ? 0.0
+                               : step.previous > 0       ? change / step.previous
+                                                         : 0.0;
+    const bool converged = step.monotone ? improvement < tolerance : std::abs(improvement) < tolerance;
+    if (converged) {
+      status = Status::Success;
       return concat("relative improvement ", improvement, " < tolerance ", tolerance);
     }
   }
-  if (time_budget_seconds > 0 && seconds >= time_budget_seconds)
+  if (time_budget_seconds > 0 && step.seconds >= time_budget_seconds) {
+    status = Status::NoConvergence;
     return concat("time budget of ", time_budget_seconds, " s used");
+  }
   return {};
-}
-
-std::string Summary::brief() const {
-  std::ostringstream os;
-  os.precision(3);
-  os << method << ": " << to_string(status) << " after " << iterations << " iteration" << (iterations == 1 ? "" : "s")
-     << ", " << std::fixed << total_seconds << " s";
-  if (!message.empty()) os << " (" << message << ")";
-  return os.str();
-}
-
-std::string Summary::report() const {
-  std::ostringstream os;
-  os << brief() << "\n";
-  os << "  initialization: " << init_seconds << " s, total: " << total_seconds << " s\n";
-  os << "  threads: requested " << threads_requested << ", used " << threads_used << "\n";
-  for (const auto& [k, v] : options) os << "  " << k << " = " << v << "\n";
-  return os.str();
 }
 
 double residual_norm2_by_traces(const Eigen::MatrixXd& X, double x_norm2, const Eigen::MatrixXd& W,
@@ -148,7 +142,7 @@ void require_nonnegative(const Eigen::MatrixXd& X, std::string_view what, Eigen:
   Eigen::Index i = 0, j = 0;
   const double v = X.minCoeff(&i, &j);
   throw InputError(concat(what, ": entry (", i + row_offset, ", ", j, ") is ", v,
-                          ", NMF needs non-negative data (clip, offset, or use --method svd)"));
+                          ", expected non-negative data (clip or offset it, or factorize it with an SVD)"));
 }
 
 void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner) {
@@ -158,7 +152,7 @@ void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner) {
 void require_rank(int rank, Eigen::Index rows, Eigen::Index cols, std::string_view owner) {
   const Eigen::Index limit = std::min(rows, cols);
   if (rank < 1 || rank > limit)
-    throw InputError(concat(owner, "::rank = ", rank, ", must be in 1..", limit, " (min of the data's ", rows,
+    throw InputError(concat(owner, "::rank = ", rank, ": must be in 1..", limit, " (min of the data's ", rows,
                             " rows and ", cols, " columns)"));
 }
 

@@ -1,5 +1,8 @@
 #include "aptk/algorithms/factorization_io.h"
 
+#include <optional>
+
+#include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "aptk/core/plot.h"
 
@@ -34,15 +37,7 @@ void write_factorization(h5::File& file, std::string_view group, const Factoriza
     file.write(join(group, "labels"), labels);
     file.set_attribute(group, "inertia", f.inertia);
   }
-  const Summary& s = f.summary;
-  file.set_attribute(group, "method", s.method);
-  file.set_attribute(group, "status", std::string(to_string(s.status)));
-  file.set_attribute(group, "message", s.message);
-  file.set_attribute(group, "iterations", std::int64_t(s.iterations));
-  file.set_attribute(group, "init_seconds", s.init_seconds);
-  file.set_attribute(group, "total_seconds", s.total_seconds);
-  file.set_attribute(group, "threads_used", std::int64_t(s.threads_used));
-  for (const auto& [k, v] : s.options) file.set_attribute(group, "option." + k, v);
+  write_summary(file, group, f.summary);
 }
 
 Factorization read_factorization(const h5::File& file, std::string_view group) {
@@ -66,11 +61,48 @@ Factorization read_factorization(const h5::File& file, std::string_view group) {
     const auto labels = file.read<std::int64_t>(join(group, "labels"));
     for (std::size_t i = 0; i < labels.size(); ++i) f.labels.push_back(int(labels[i]));
   }
-  if (auto m = file.string_attribute(group, "method")) f.summary.method = *m;
-  if (auto m = file.string_attribute(group, "message")) f.summary.message = *m;
+  f.summary = read_summary(file, group);
   if (auto v = file.number_attribute(group, "inertia")) f.inertia = *v;
-  if (auto v = file.number_attribute(group, "iterations")) f.summary.iterations = int(*v);
   return f;
+}
+
+Eigen::MatrixXd save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
+                                   double relative_error, const Provenance& provenance, const Communicator& comm) {
+  const bool distributed = comm.size() > 1;
+  std::optional<AtomicOutput> out;
+  std::string temporary;
+  collectively(comm, [&] {
+    if (!comm.is_root()) return;
+    out.emplace(path);
+    temporary = out->temporary_string();
+    h5::File file = h5::File::create(temporary);
+    if (distributed) {
+      Factorization rest = f;  // all but W's rows, which their processes write
+      rest.W.resize(0, f.H.rows());
+      write_factorization(file, "/", rest);
+      h5::WriteOptions contiguous;
+      contiguous.compress_above_bytes = SIZE_MAX;
+      contiguous.allocate_early = true;
+      file.remove("/W");
+      file.create_dataset("/W", {source.rows.total, std::size_t(f.H.rows())}, h5::DType::Float64, contiguous);
+    } else {
+      write_factorization(file, "/", f);
+    }
+    file.set_attribute("/", "relative_error", relative_error);
+    source.write_attributes(file, "/");
+    write_provenance(file, "/", provenance);
+  });
+  Eigen::MatrixXd W;
+  if (distributed) {
+    comm.broadcast(temporary, 0);
+    write_distributed_rows(temporary, "/W", f.W, source.rows, comm);
+  }
+  collectively(comm, [&] {
+    if (!comm.is_root()) return;
+    if (distributed) W = h5::File::open(temporary).read_matrix("/W");
+    out->commit();
+  });
+  return W;
 }
 
 void write_convergence_plot(const std::string& path, const std::vector<const Factorization*>& runs,

@@ -55,10 +55,10 @@ void KmeansOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
 
 void KmeansOptions::validate(const MatrixXd& X, Index total_rows) const {
   if (clusters < 1 || clusters > total_rows)
-    throw InputError(concat("KmeansOptions::clusters = ", clusters, ", must be in 1..", total_rows,
+    throw InputError(concat("KmeansOptions::clusters = ", clusters, ": must be in 1..", total_rows,
                             " (the number of rows)"));
   stop.validate("KmeansOptions::stop");
-  if (restarts < 1) throw InputError(concat("KmeansOptions::restarts = ", restarts, ", must be >= 1"));
+  if (restarts < 1) throw InputError(concat("KmeansOptions::restarts = ", restarts, ": must be >= 1"));
   if (init == KmeansInit::Custom) {
     if (!initial_centers) throw InputError("KmeansOptions::init = custom needs initial_centers");
     if (initial_centers->rows() != clusters || initial_centers->cols() != X.cols())
@@ -659,8 +659,13 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicat
     }
     init_seconds += init_clock.seconds();
     Run run = lloyd(P, std::move(centers), *assigner, o, shift_tolerance, clock, progress, dist);
-    if (run.inertia < best.inertia) best = std::move(run);
-    if (best.status == Status::Cancelled) break;
+    const bool cancelled = run.status == Status::Cancelled;
+    if (run.inertia < best.inertia || r == 0) best = std::move(run);
+    if (cancelled) {  // whichever restart was best so far, the call ends cancelled
+      best.status = Status::Cancelled;
+      best.message = "cancelled by the progress callback";
+      break;
+    }
   }
 
   Factorization f;

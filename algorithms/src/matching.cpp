@@ -96,4 +96,29 @@ double matched_weight_error(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T) 
   return std::sqrt(err / total);
 }
 
+Eigen::MatrixXd align_components(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T) {
+  if (T.size() == 0) return W;
+  Eigen::MatrixXd cost(W.cols(), T.cols());
+  for (Eigen::Index a = 0; a < W.cols(); ++a)
+    for (Eigen::Index b = 0; b < T.cols(); ++b) {
+      const double ww = W.col(a).squaredNorm(), wt = W.col(a).dot(T.col(b));
+      cost(a, b) = T.col(b).squaredNorm() - (ww > 0 ? wt * wt / ww : 0.0);
+    }
+  const std::vector<int> m = min_cost_assignment(cost);
+  std::vector<Eigen::Index> order;
+  for (Eigen::Index b = 0; b < T.cols(); ++b)
+    for (Eigen::Index a = 0; a < W.cols(); ++a)
+      if (m[std::size_t(a)] == int(b)) order.push_back(a);
+  for (Eigen::Index a = 0; a < W.cols(); ++a)
+    if (m[std::size_t(a)] < 0) order.push_back(a);
+  Eigen::MatrixXd out(W.rows(), W.cols());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    // Flip signed maps so that the matched map is positive where the truth is.
+    const double sign = Eigen::Index(i) < T.cols() && W.col(order[i]).dot(T.col(Eigen::Index(i))) < 0 ? -1.0 : 1.0;
+    out.col(Eigen::Index(i)) = sign * W.col(order[i]);
+  }
+  return out;
+}
+
+
 }  // namespace aptk

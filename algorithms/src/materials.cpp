@@ -17,11 +17,11 @@ using Eigen::VectorXd;
 
 void LenschOptions::validate(Index texels) const {
   if (clusters < 1 || clusters > texels)
-    throw InputError(concat("LenschOptions::clusters = ", clusters, ", must be in 1..", texels, " (the texels)"));
+    throw InputError(concat("LenschOptions::clusters = ", clusters, ": must be in 1..", texels, " (the texels)"));
   if (refinement_iterations < 0)
-    throw InputError(concat("LenschOptions::refinement_iterations = ", refinement_iterations, ", must be >= 0"));
-  if (!(split_scale > 0)) throw InputError(concat("LenschOptions::split_scale = ", split_scale, ", must be > 0"));
-  if (fit_starts < 1) throw InputError(concat("LenschOptions::fit_starts = ", fit_starts, ", must be >= 1"));
+    throw InputError(concat("LenschOptions::refinement_iterations = ", refinement_iterations, ": must be >= 0"));
+  if (!(split_scale > 0)) throw InputError(concat("LenschOptions::split_scale = ", split_scale, ": must be > 0"));
+  if (fit_starts < 1) throw InputError(concat("LenschOptions::fit_starts = ", fit_starts, ": must be >= 1"));
 }
 
 OptionValues LenschOptions::describe() const {

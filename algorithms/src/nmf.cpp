@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "aptk/algorithms/svd.h"
-#include "skinny_products.h"
+#include "aptk/core/skinny_products.h"
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 
@@ -45,10 +45,10 @@ void NmfOptions::validate(const MatrixXd& X, Index total_rows) const {
   require_rank(rank, total_rows, X.cols(), "NmfOptions");
   stop.validate("NmfOptions::stop");
   for (auto [name, v] : {std::pair{"l1_w", l1_w}, {"l1_h", l1_h}, {"l2_w", l2_w}, {"l2_h", l2_h}})
-    if (!(v >= 0) || !std::isfinite(v)) throw InputError(concat("NmfOptions::", name, " = ", v, ", must be >= 0"));
-  if (hals_inner_max < 1) throw InputError(concat("NmfOptions::hals_inner_max = ", hals_inner_max, ", must be >= 1"));
+    if (!(v >= 0) || !std::isfinite(v)) throw InputError(concat("NmfOptions::", name, " = ", v, ": must be >= 0"));
+  if (hals_inner_max < 1) throw InputError(concat("NmfOptions::hals_inner_max = ", hals_inner_max, ": must be >= 1"));
   if (!(hals_inner_ratio >= 0 && hals_inner_ratio <= 1))
-    throw InputError(concat("NmfOptions::hals_inner_ratio = ", hals_inner_ratio, ", must be in [0, 1]"));
+    throw InputError(concat("NmfOptions::hals_inner_ratio = ", hals_inner_ratio, ": must be in [0, 1]"));
   if (init == NmfInit::Custom) {
     if (!initial_w || !initial_h) throw InputError("NmfOptions::init = custom needs initial_w and initial_h");
     if (initial_w->rows() != X.rows() || initial_w->cols() != rank)
@@ -330,7 +330,9 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
     f.history.push_back({it, fv, rel, clock.seconds()});
     f.summary.iterations = it;
     const bool cancelled = !progress.update(std::size_t(it), concat("rel. error ", rel));
-    if (o.stop.ends_loop(comm, cancelled, f_prev, fv, clock.seconds(), status, message)) break;
+    // The objective comes from traces: accurate to a small multiple of eps ||X||^2.
+    const StoppingRule::Step step{f_prev, fv, clock.seconds(), 1e-11 * x2, true};
+    if (o.stop.ends_loop(comm, cancelled, step, status, message)) break;
     f_prev = fv;
   }
   if (comm.max(Wt.allFinite() && H.allFinite() ? 0.0 : 1.0) > 0) {

@@ -77,7 +77,7 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations,
     if (any) settle();
   }
   VectorXd w = q - Q * r.x;  // the negative gradient
-  while (r.iterations < max_iterations) {
+  while (r.summary.iterations < max_iterations) {
     Index best = -1;
     double wmax = tol;
     for (Index j = 0; j < n; ++j)
@@ -86,12 +86,13 @@ NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations,
         best = j;
       }
     if (best < 0) return r;  // KKT satisfied
-    ++r.iterations;
+    ++r.summary.iterations;
     passive[std::size_t(best)] = 1;
     settle();
     w = q - Q * r.x;
   }
-  r.converged = false;
+  r.summary.status = Status::NoConvergence;
+  r.summary.message = detail::concat("reached ", max_iterations, " active-set iterations");
   return r;
 }
 

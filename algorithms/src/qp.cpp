@@ -56,8 +56,8 @@ QpResult solve_qp(const MatrixXd& Qin, const VectorXd& qin, const QpConstraints&
     const Index rank = qr.rank();
     x0 = c.E.completeOrthogonalDecomposition().solve(c.f);
     if ((c.E * x0 - c.f).norm() > 1e-9 * (1 + c.f.norm())) {
-      res.feasible = false;
-      res.infeasible = "the equality constraints are inconsistent";
+      res.summary.status = Status::Infeasible;
+      res.summary.message = "the equality constraints are inconsistent";
       res.x = x0;
       return res;
     }
@@ -76,14 +76,20 @@ QpResult solve_qp(const MatrixXd& Qin, const VectorXd& qin, const QpConstraints&
     res.x = x0;
     for (Index i = 0; i < G.rows(); ++i)
       if (G.row(i).dot(x0) > h(i) + 1e-9 * (1 + std::fabs(h(i)))) {
-        res.feasible = false;
-        res.infeasible = labels[std::size_t(i)];
+        res.summary.status = Status::Infeasible;
+        res.summary.message = labels[std::size_t(i)];
       }
     res.multipliers = VectorXd::Zero(G.rows());
     return res;
   }
   Eigen::LLT<MatrixXd> llt(Q);
-  if (llt.info() != Eigen::Success) throw NumericalError("QP: the Hessian is not positive semi-definite");
+  if (llt.info() != Eigen::Success) {
+    res.summary.status = Status::NumericalIssue;
+    res.summary.message = "the Hessian is not positive semi-definite";
+    res.x = x0;
+    res.multipliers = VectorXd::Zero(G.rows());
+    return res;
+  }
   const MatrixXd L = llt.matrixL();
   const MatrixXd Linv = L.triangularView<Eigen::Lower>().solve(MatrixXd::Identity(m, m));
 
@@ -93,7 +99,7 @@ QpResult solve_qp(const MatrixXd& Qin, const VectorXd& qin, const QpConstraints&
   const double scale = std::max({1.0, q.cwiseAbs().maxCoeff(), Q.cwiseAbs().maxCoeff()});
   const int max_iter = int(10 * (Gy.rows() + m)) + 50;
 
-  for (; res.iterations < max_iter; ++res.iterations) {
+  for (; res.summary.iterations < max_iter; ++res.summary.iterations) {
     // Most violated constraint.
     Index p = -1;
     double worst = 0;
@@ -137,11 +143,11 @@ QpResult solve_qp(const MatrixXd& Qin, const VectorXd& qin, const QpConstraints&
       const double t2 = az > 1e-14 * ap.squaredNorm() / scale ? (Gy.row(p).dot(y) - hy(p)) / az
                                                                : std::numeric_limits<double>::infinity();
       if (!std::isfinite(t1) && !std::isfinite(t2)) {
-        res.feasible = false;
-        res.infeasible = labels[std::size_t(p)];
+        res.summary.status = Status::Infeasible;
+        res.summary.message = labels[std::size_t(p)];
         std::string with;
         for (Index j : active) with += (with.empty() ? "" : ", ") + labels[std::size_t(j)];
-        if (!with.empty()) res.infeasible += " (conflicts with " + with + ")";
+        if (!with.empty()) res.summary.message += " (conflicts with " + with + ")";
         res.x = x0 + Z * y;
         res.multipliers = VectorXd::Zero(G.rows());
         return res;

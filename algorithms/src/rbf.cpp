@@ -1,3 +1,4 @@
+#include <atomic>
 #include "aptk/algorithms/rbf.h"
 
 #include <flann/flann.hpp>
@@ -239,22 +240,30 @@ Eigen::Index rbf_tail_terms(Eigen::Index dim, int degree) {
 
 void RbfOptions::validate(Eigen::Index dim) const {
   if (!(epsilon > 0) || !std::isfinite(epsilon))
-    throw InputError(concat("RbfOptions::epsilon = ", epsilon, ", must be a finite number > 0"));
-  if (degree < -2) throw InputError(concat("RbfOptions::degree = ", degree, ", must be >= -1 (or -2 for the default)"));
+    throw InputError(concat("RbfOptions::epsilon = ", epsilon, ": must be a finite number > 0"));
+  if (degree < -2) throw InputError(concat("RbfOptions::degree = ", degree, ": must be >= -1 (or -2 for the default)"));
   if (tail_degree() < rbf_minimum_degree(kernel))
     throw InputError(concat("RbfOptions::degree = ", degree, ": the ", to_string(kernel), " kernel needs degree >= ",
                             rbf_minimum_degree(kernel), " to be well posed"));
   if (!(smoothing >= 0) || !std::isfinite(smoothing))
-    throw InputError(concat("RbfOptions::smoothing = ", smoothing, ", must be a finite number >= 0"));
-  if (neighbors < 0) throw InputError(concat("RbfOptions::neighbors = ", neighbors, ", must be >= 0 (0 = global)"));
+    throw InputError(concat("RbfOptions::smoothing = ", smoothing, ": must be a finite number >= 0"));
+  if (neighbors < 0) throw InputError(concat("RbfOptions::neighbors = ", neighbors, ": must be >= 0 (0 = global)"));
   if (axis_scale.size() != 0) {
     if (axis_scale.size() != dim)
       throw InputError(concat("RbfOptions::axis_scale has ", axis_scale.size(), " entries for ", dim, "-dimensional points"));
     for (Eigen::Index k = 0; k < dim; ++k)
       if (!(axis_scale(k) > 0) || !std::isfinite(axis_scale(k)))
-        throw InputError(concat("RbfOptions::axis_scale[", k, "] = ", axis_scale(k), ", must be a finite number > 0"));
+        throw InputError(concat("RbfOptions::axis_scale[", k, "] = ", axis_scale(k), ": must be a finite number > 0"));
   }
-  if (threads < 0) throw InputError(concat("RbfOptions::threads = ", threads, ", must be >= 0"));
+  if (threads < 0) throw InputError(concat("RbfOptions::threads = ", threads, ": must be >= 0"));
+}
+
+OptionValues RbfOptions::describe() const {
+  std::string scale;
+  for (Eigen::Index k = 0; k < axis_scale.size(); ++k) scale += (k ? "," : "") + concat(axis_scale(k));
+  return {{"kernel", std::string(to_string(kernel))}, {"epsilon", concat(epsilon)}, {"degree", std::to_string(degree)},
+          {"smoothing", concat(smoothing)}, {"neighbors", std::to_string(neighbors)},
+          {"axis_scale", scale.empty() ? "1" : scale}, {"threads", std::to_string(threads)}};
 }
 
 RbfInterpolator::RbfInterpolator(const MatrixXd& centers, const MatrixXd& values, RbfOptions o)
@@ -276,7 +285,7 @@ RbfInterpolator::RbfInterpolator(const MatrixXd& centers, const MatrixXd& values
   if (used < p)
     throw InputError(concat("RBF: a degree-", deg, " tail in ", d, " dimensions has ", p, " terms, but ",
                             opt.neighbors > 0 ? "each local system has " : "there are only ", used,
-                            opt.neighbors > 0 ? " neighbours" : " centres", "; use more points or a lower --degree"));
+                            opt.neighbors > 0 ? " neighbours" : " centres", "; use more points or a lower RbfOptions::degree"));
   scaled_ = opt.axis_scale.size() ? MatrixXd(centers * opt.axis_scale.asDiagonal()) : centers;
 
   // Duplicate sites make the interpolation conditions contradictory (or the system singular).
@@ -302,6 +311,10 @@ RbfInterpolator::RbfInterpolator(const MatrixXd& centers, const MatrixXd& values
       }
   }
   index_ = index;
+  summary_.method = opt.neighbors > 0 ? "rbf-local" : "rbf-global";
+  summary_.options = opt.describe();
+  summary_.set_used("degree", std::to_string(deg));
+  summary_.message = concat(n, " centres in ", d, "D, ", values.cols(), " channel(s), degree-", deg, " tail");
   if (opt.neighbors > 0) return;  // local systems are solved per query
 
   tail_map(scaled_, shift_, scale_);
@@ -310,13 +323,17 @@ RbfInterpolator::RbfInterpolator(const MatrixXd& centers, const MatrixXd& values
   double rcond = 0;
   const bool solved = solve_system(opt, scaled_, values, P, coefficients_, &rcond);
   rcond_ = rcond;
-  if (!solved)
-    throw NumericalError(concat("RBF: the ", n + p, " x ", n + p, " ", to_string(opt.kernel),
-                                " system is singular or ill-posed (reciprocal condition ", rcond,
-                                "); add smoothing (e.g. --smoothing 1e-8) or change epsilon"));
+  summary_.iterations = 1;
+  if (!solved) {
+    summary_.status = Status::NumericalIssue;
+    summary_.message = concat("the ", n + p, " x ", n + p, " ", to_string(opt.kernel),
+                              " system is singular or ill-posed (reciprocal condition ", rcond,
+                              "); raise RbfOptions::smoothing (e.g. to 1e-8) or change RbfOptions::epsilon");
+    coefficients_.setConstant(n + p, values.cols(), std::numeric_limits<double>::quiet_NaN());
+  }
 }
 
-MatrixXd RbfInterpolator::operator()(const MatrixXd& queries) const {
+MatrixXd RbfInterpolator::evaluate(const MatrixXd& queries, Summary* summary) const {
   const RbfOptions& o = options_;
   const Eigen::Index d = dim(), q = queries.rows(), c = channels();
   if (queries.cols() != d)
@@ -340,6 +357,10 @@ MatrixXd RbfInterpolator::operator()(const MatrixXd& queries) const {
       out.middleRows(i0, nb) = v;
     });
     errors.rethrow();
+    if (summary) {
+      *summary = summary_;
+      summary->message = concat(q, " queries; ", summary_.message);
+    }
     return out;
   }
 
@@ -375,6 +396,7 @@ MatrixXd RbfInterpolator::operator()(const MatrixXd& queries) const {
       group_start.push_back(g);
   group_start.push_back(q);
   const Eigen::Index groups = Eigen::Index(group_start.size()) - 1;
+  std::atomic<Eigen::Index> failed{0};  // queries whose local system was singular
   FirstError errors;
 #pragma omp parallel for schedule(dynamic, 16)
   for (Eigen::Index g = 0; g < groups; ++g) errors.run([&] {
@@ -401,9 +423,11 @@ MatrixXd RbfInterpolator::operator()(const MatrixXd& queries) const {
     }
     const MatrixXd P = tail_matrix(Y, local_exps, shift, scale);
     MatrixXd coef;
-    if (!solve_system(o, Y, F, P, coef, nullptr))
-      throw NumericalError(concat("RBF: the local system of query ", order[std::size_t(g0)], " (", k,
-                                  " neighbours) is singular; add smoothing or use more neighbours"));
+    if (!solve_system(o, Y, F, P, coef, nullptr)) {
+      for (Eigen::Index i = g0; i < g1; ++i) out.row(order[std::size_t(i)]).setConstant(std::numeric_limits<double>::quiet_NaN());
+      failed.fetch_add(g1 - g0, std::memory_order_relaxed);
+      return;
+    }
     MatrixXd Xg(g1 - g0, d);
     for (Eigen::Index i = g0; i < g1; ++i) Xg.row(i - g0) = X.row(order[std::size_t(i)]);
     MatrixXd v = kernel_matrix(o, Xg, Y) * coef.topRows(k);
@@ -411,6 +435,16 @@ MatrixXd RbfInterpolator::operator()(const MatrixXd& queries) const {
     for (Eigen::Index i = g0; i < g1; ++i) out.row(order[std::size_t(i)]) = v.row(i - g0);
   });
   errors.rethrow();
+  if (summary) {
+    *summary = summary_;
+    summary->iterations = int(groups);
+    summary->message = concat(q, " queries, ", groups, " local solves of ", k, " neighbours");
+    if (failed > 0) {
+      summary->status = Status::NumericalIssue;
+      summary->message += concat("; ", failed.load(), " queries had a singular local system and got NaN (raise "
+                                 "RbfOptions::smoothing or RbfOptions::neighbors)");
+    }
+  }
   return out;
 }
 

@@ -14,6 +14,7 @@ void write_rbf(h5::File& f, const RbfInterpolator& r) {
     f.write_matrix("/coefficients", r.coefficients());
     f.set_attribute("/coefficients", "layout", "N lambdas, then the tail's monomial coefficients (graded order)");
   }
+  write_summary(f, "/", r.summary());
   f.set_attribute("/", "model", "rbf");
   f.set_attribute("/", "kernel", std::string(to_string(o.kernel)));
   f.set_attribute("/", "epsilon", o.epsilon);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "aptk/algorithms/factorization.h"
 #include "aptk/core/frame.h"
 #include "aptk/core/half_difference.h"
 
@@ -91,19 +92,34 @@ void ShapeImages::validate(const ShapeGeometry& g) const {
 }
 
 void SharingOptions::validate() const {
-  if (neighbors < 1) throw InputError(concat("SharingOptions::neighbors = ", neighbors, ", must be >= 1"));
-  if (!(alpha >= 0)) throw InputError(concat("SharingOptions::alpha = ", alpha, ", must be >= 0 (0 = cross-validate)"));
+  if (neighbors < 1) throw InputError(concat("SharingOptions::neighbors = ", neighbors, ": must be >= 1"));
+  if (!(alpha >= 0)) throw InputError(concat("SharingOptions::alpha = ", alpha, ": must be >= 0 (0 = cross-validate)"));
   if (alpha == 0 && alpha_candidates.empty()) throw InputError("SharingOptions::alpha_candidates is empty");
   for (double a : alpha_candidates)
     if (!(a > 0)) throw InputError(concat("SharingOptions::alpha_candidates holds ", a, ", every candidate must be > 0"));
   if (!(min_cosine > 0 && min_cosine < 1))
-    throw InputError(concat("SharingOptions::min_cosine = ", min_cosine, ", must be in (0, 1)"));
-  if (cv_queries < 1) throw InputError(concat("SharingOptions::cv_queries = ", cv_queries, ", must be >= 1"));
+    throw InputError(concat("SharingOptions::min_cosine = ", min_cosine, ": must be in (0, 1)"));
+  if (cv_queries < 1) throw InputError(concat("SharingOptions::cv_queries = ", cv_queries, ": must be >= 1"));
   RbfOptions r;
   r.kernel = kernel;
   r.degree = degree;
   r.smoothing = smoothing;
   r.validate(3 + angle_count(angles));
+}
+
+OptionValues SharingOptions::describe() const {
+  std::string candidates;
+  for (double a : alpha_candidates) candidates += (candidates.empty() ? "" : ",") + concat(a);
+  return {{"angles", angles == SharingAngles::HalfDiff2 ? "2" : "3"},
+          {"kernel", std::string(to_string(kernel))},
+          {"degree", std::to_string(degree)},
+          {"smoothing", concat(smoothing)},
+          {"neighbors", std::to_string(neighbors)},
+          {"alpha", concat(alpha)},
+          {"alpha_candidates", candidates},
+          {"min_cosine", concat(min_cosine)},
+          {"cv_queries", std::to_string(cv_queries)},
+          {"threads", std::to_string(threads)}};
 }
 
 namespace {
@@ -143,6 +159,7 @@ VectorXd SharedReflectance::specular_at(const std::vector<Index>& pixels, const 
     for (Index j = 0; j < A; ++j) Z(Index(k), 3 + j) = a[j];
   }
   VectorXd v = (*rbf)(Z).col(0);
+  // max(0, NaN) is 0: a query whose local RBF system was singular predicts no specular part.
   for (std::size_t k = 0; k < pixels.size(); ++k) v(Index(k)) = valid[k] ? std::max(0.0, v(Index(k))) : 0.0;
   return v;
 }
@@ -199,8 +216,10 @@ MatrixX3d lambertian_per_pixel(const ShapeGeometry& g, const ShapeImages& im) {
   return albedo;
 }
 
-SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& im, const SharingOptions& o,
-                                    const ProgressCallback& progress) {
+SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& im, const SharingOptions& o) {
+  Stopwatch clock;
+  ThreadScope threads(o.threads);
+  const ProgressCallback& progress = o.progress;
   g.validate();
   im.validate(g);
   o.validate();
@@ -213,6 +232,11 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
   out.geometry = g;
   out.light_colour = im.light_colour;
   out.options = o;
+  out.options.progress = nullptr;  // the model keeps its parameters, not the caller's callback
+  out.summary.method = "reflectance-sharing";
+  out.summary.options = o.describe();
+  out.summary.threads_requested = o.threads;
+  out.summary.threads_used = ThreadScope::current();
 
   // 1. Separation: the specular magnitude m along the light colour, per image and pixel.
   MatrixXd m = MatrixXd::Zero(P, N);  // P x N
@@ -280,8 +304,8 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
     }
   const Index S = Index(values.size()), cols = 1 + 3 + A;
   if (S < o.neighbors + 1)
-    throw InputError(concat("reflectance sharing: only ", S, " lit samples, fewer than neighbors = ", o.neighbors,
-                            "; use more images or fewer neighbours"));
+    throw InputError(concat("reflectance sharing: only ", S, " lit samples for SharingOptions::neighbors = ", o.neighbors,
+                            ": use more images or fewer neighbours"));
   out.samples = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(rows.data(), S,
                                                                                                            cols);
   out.specular = Eigen::Map<const VectorXd>(values.data(), S);
@@ -325,25 +349,48 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
     ProgressReporter bar(progress, "cross-validation", o.alpha_candidates.size() * folds.size());
     std::size_t step = 0;
     double best = std::numeric_limits<double>::infinity();
+    Index singular = 0;  // held-out queries whose local system was singular, over all candidates
     for (double c : o.alpha_candidates) {
       const double alpha = c * unit;
       double err = 0;
       Index count = 0;
       for (const Fold& f : folds) {
         const RbfInterpolator r(f.train_points, f.train_values, rbf_options(o, alpha));
-        err += (r(f.test_points).col(0).cwiseMax(0.0) - f.test_values).squaredNorm();
-        count += f.test_points.rows();
-        if (!bar.update(++step, concat("alpha ", alpha))) throw Cancelled("reflectance sharing cancelled");
+        Summary rs;
+        const VectorXd predicted = r.evaluate(f.test_points, &rs).col(0);
+        for (Index k = 0; k < predicted.size(); ++k) {
+          if (!std::isfinite(predicted(k))) {
+            ++singular;
+            continue;
+          }
+          const double e = std::max(0.0, predicted(k)) - f.test_values(k);
+          err += e * e;
+          ++count;
+        }
+        if (!bar.update(++step, concat("alpha ", alpha))) {
+          out.summary.status = Status::Cancelled;
+          out.summary.message = "cancelled by the progress callback during cross-validation";
+          out.summary.total_seconds = clock.seconds();
+          return out;
+        }
       }
-      const double rms = count ? std::sqrt(err / double(count)) : 0.0;
+      const double rms = count ? std::sqrt(err / double(count)) : std::numeric_limits<double>::infinity();
       out.cross_validation.push_back({alpha, rms});
       if (rms < best) {
         best = rms;
         out.options.alpha = alpha;
       }
     }
+    out.summary.iterations = int(o.alpha_candidates.size());
+    if (singular > 0)
+      out.summary.message = concat(singular, " held-out predictions had a singular local system and were not scored; ");
   }
   out.build_interpolator();
+  out.summary.set_used("alpha", concat(out.options.alpha));
+  out.summary.message += concat(out.samples.rows(), " samples (", out.masked_samples, " masked), alpha ", out.options.alpha);
+  out.summary.status = out.rbf->summary().status;
+  if (!out.rbf->summary().usable()) out.summary.message += "; " + out.rbf->summary().message;
+  out.summary.total_seconds = clock.seconds();
   return out;
 }
 

@@ -146,6 +146,7 @@ void write_shared_reflectance(h5::File& f, const SharedReflectance& m) {
   f.set_attribute("/", "angles", o.angles == SharingAngles::HalfDiff2 ? "theta_h,theta_d" : "theta_h,theta_d,phi_d");
   f.set_attribute("/", "masked_samples", std::int64_t(m.masked_samples));
   f.set_attribute("/", "inseparable_pixels", std::int64_t(m.inseparable_pixels));
+  write_summary(f, "/", m.summary);
 }
 
 SharedReflectance read_shared_reflectance(const h5::File& f) {
@@ -179,6 +180,7 @@ SharedReflectance read_shared_reflectance(const h5::File& f) {
   }
   m.masked_samples = Index(f.number_attribute("/", "masked_samples").value_or(0));
   m.inseparable_pixels = Index(f.number_attribute("/", "inseparable_pixels").value_or(0));
+  m.summary = read_summary(f, "/");
   m.build_interpolator();
   return m;
 }

@@ -24,7 +24,7 @@ using Eigen::VectorXd;
 
 void TreeShape::validate() const {
   auto positive = [](int v, const char* name) {
-    if (v < 1) throw InputError(concat("tree shape: ", name, " = ", v, ", must be >= 1"));
+    if (v < 1) throw InputError(concat("TreeShape::", name, " = ", v, ": must be >= 1"));
   };
   positive(materials, "materials");
   positive(terms, "terms");
@@ -33,11 +33,11 @@ void TreeShape::validate() const {
   positive(theta_d_bins, "theta_d_bins");
   positive(phi_d_bins, "phi_d_bins");
   positive(iterations, "iterations");
-  if (!(sparsity >= 0)) throw InputError(concat("tree shape: sparsity = ", sparsity, ", must be >= 0"));
-  if (!(curve_ridge >= 0)) throw InputError(concat("tree shape: curve_ridge = ", curve_ridge, ", must be >= 0"));
-  if (terms > theta_h_bins) throw InputError(concat("tree shape: terms = ", terms, " exceeds theta_h_bins = ", theta_h_bins));
+  if (!(sparsity >= 0)) throw InputError(concat("TreeShape::sparsity = ", sparsity, ": must be >= 0"));
+  if (!(curve_ridge >= 0)) throw InputError(concat("TreeShape::curve_ridge = ", curve_ridge, ": must be >= 0"));
+  if (terms > theta_h_bins) throw InputError(concat("TreeShape::terms = ", terms, " exceeds theta_h_bins = ", theta_h_bins));
   if (curve_terms > theta_d_bins)
-    throw InputError(concat("tree shape: curve_terms = ", curve_terms, " exceeds theta_d_bins = ", theta_d_bins));
+    throw InputError(concat("TreeShape::curve_terms = ", curve_terms, " exceeds theta_d_bins = ", theta_d_bins));
 }
 
 TreeShape TreeShape::from_json(const std::string& text, const std::string& where) {
@@ -221,18 +221,19 @@ AclsOptions shade_tree_level1_options(const MatrixXd& V, const TreeShape& s,
 }
 
 ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& lights, const Eigen::Matrix3Xd& views,
-                           int height, int width, const TreeShape& s, int threads, const ProgressCallback& progress) {
+                           int height, int width, const ShadeTreeOptions& options) {
   if (V.cols() != lights.cols() * views.cols() * 3)
     throw InputError(concat("shade tree: the data have ", V.cols(), " columns, expected lights x views x 3 = ",
                             lights.cols() * views.cols() * 3));
   Eigen::Matrix3Xd wi, wo;
   svbrdf_sample_directions(lights, views, wi, wo);
-  return build_shade_tree(V, wi, wo, height, width, s, svbrdf_energy_groups(lights, views), threads, progress);
+  return build_shade_tree(V, wi, wo, height, width, options, svbrdf_energy_groups(lights, views));
 }
 
 ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, int height,
-                           int width, const TreeShape& s, const std::optional<EnergyConservation>& energy,
-                           int threads, const ProgressCallback& progress) {
+                           int width, const ShadeTreeOptions& options, const std::optional<EnergyConservation>& energy) {
+  const TreeShape& s = options.shape;
+  const ProgressCallback& progress = options.progress;
   s.validate();
   const Index S = wi.cols();
   if (wo.cols() != S || V.cols() != S * 3)
@@ -241,11 +242,11 @@ ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& wi, const 
   if (V.rows() != Index(height) * width)
     throw InputError(concat("shade tree: ", V.rows(), " texels for a ", width, "x", height, " grid"));
   if (s.materials > std::min(V.rows(), V.cols()))
-    throw InputError(concat("tree shape: materials = ", s.materials, " exceeds what the data support (",
+    throw InputError(concat("TreeShape::materials = ", s.materials, " exceeds what the data support (",
                             std::min(V.rows(), V.cols()), ")"));
   if (s.energy_conservation && !energy)
-    throw InputError("tree shape: energy_conservation needs the energy groups of the samples (lights x views)");
-  ThreadScope scope(threads);
+    throw InputError("TreeShape::energy_conservation = true: needs the energy groups of the samples (lights x views)");
+  ThreadScope scope(options.threads);
   Stopwatch clock;
 
   ShadeTree tree;
@@ -257,8 +258,10 @@ ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& wi, const 
   AclsOptions o = shade_tree_level1_options(V, s, energy);
   o.progress = progress;
   const Factorization f1 = acls(V, o);
-  if (f1.summary.status == Status::Cancelled) {
+  if (!f1.summary.usable()) {  // cancelled, or a numerical failure: nothing to build the curves from
     tree.summary = f1.summary;
+    tree.summary.method = "shade-tree";
+    tree.summary.message = "level 1: " + f1.summary.message;
     return tree;
   }
   tree.weights = f1.W;
@@ -324,7 +327,9 @@ ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& wi, const 
       tree.basis[std::size_t(k)].push_back(std::move(term));
     }
     if (!rep.update(std::size_t(k + 1), concat("material ", k))) {
+      tree.summary.method = "shade-tree";
       tree.summary.status = Status::Cancelled;
+      tree.summary.message = "cancelled by the progress callback";
       return tree;
     }
   }
@@ -332,8 +337,11 @@ ShadeTree build_shade_tree(const MatrixXd& V, const Eigen::Matrix3Xd& wi, const 
   const MatrixXd R = reconstruct_svbrdf(tree, wi, wo);
   tree.level_errors.push_back((R - V).norm() / V.norm());
   tree.summary.method = "shade-tree";
-  tree.summary.status = Status::Success;
+  tree.summary.status = f1.summary.status;  // level 1 stopped by its budget: NoConvergence
+  tree.summary.iterations = f1.summary.iterations;
   tree.summary.total_seconds = clock.seconds();
+  tree.summary.threads_requested = options.threads;
+  tree.summary.threads_used = ThreadScope::current();
   tree.summary.message = concat("relative error: level 1 ", tree.level_errors[0], ", whole tree ", tree.level_errors[1],
                                 "; level 1: ", f1.summary.message);
   tree.summary.options = {{"shape", s.to_json()}};
@@ -366,6 +374,7 @@ void write_shade_tree(h5::File& f, const ShadeTree& t) {
         f.write_matrix(g + "/phi_d/" + std::to_string(l), term.phi_d[l]);
       }
     }
+  write_summary(f, "/", t.summary);
   f.set_attribute("/", "kind", "shade-tree");
   f.set_attribute("/", "shape", t.shape.to_json());
   if (!t.level_errors.empty()) f.set_attribute("/", "level_errors", t.level_errors);  // none after edits
@@ -376,6 +385,7 @@ ShadeTree read_shade_tree(const h5::File& f) {
   if (f.string_attribute("/", "kind").value_or("") != "shade-tree")
     throw InputError(concat("file '", f.path(), "' is not a shade tree (no kind = shade-tree attribute)"));
   ShadeTree t;
+  t.summary = read_summary(f, "/");
   t.shape = TreeShape::from_json(f.string_attribute("/", "shape").value_or("{}"), f.path() + " (shape)");
   const Tensor<double> w = f.read<double>("/weights");
   if (w.order() != 3 || int(w.dim(2)) != t.shape.materials)

@@ -8,7 +8,7 @@
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 #include "lapack.h"
-#include "skinny_products.h"
+#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 
@@ -33,17 +33,15 @@ SvdMethod parse_svd_method(std::string_view s) {
   throw InputError(concat("SVD method '", s, "' is unknown; expected auto, exact, lanczos or randomized"));
 }
 
-void SvdOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
-
-void SvdOptions::validate(const MatrixXd& X, Index total_rows) const {
-  require_rank(rank, total_rows, X.cols(), "SvdOptions");
-  if (oversampling < 0) throw InputError(concat("SvdOptions::oversampling = ", oversampling, ", must be >= 0"));
+void SvdOptions::validate(Index rows, Index cols) const {
+  require_rank(rank, rows, cols, "SvdOptions");
+  if (oversampling < 0) throw InputError(concat("SvdOptions::oversampling = ", oversampling, ": must be >= 0"));
   if (power_iterations < 0)
-    throw InputError(concat("SvdOptions::power_iterations = ", power_iterations, ", must be >= 0"));
+    throw InputError(concat("SvdOptions::power_iterations = ", power_iterations, ": must be >= 0"));
   if (!(lanczos_tolerance > 0))
-    throw InputError(concat("SvdOptions::lanczos_tolerance = ", lanczos_tolerance, ", must be > 0"));
+    throw InputError(concat("SvdOptions::lanczos_tolerance = ", lanczos_tolerance, ": must be > 0"));
   if (lanczos_max_iterations < 1)
-    throw InputError(concat("SvdOptions::lanczos_max_iterations = ", lanczos_max_iterations, ", must be >= 1"));
+    throw InputError(concat("SvdOptions::lanczos_max_iterations = ", lanczos_max_iterations, ": must be >= 1"));
 }
 
 OptionValues SvdOptions::describe() const {
@@ -53,39 +51,32 @@ OptionValues SvdOptions::describe() const {
           {"oversampling", std::to_string(oversampling)},
           {"power_iterations", std::to_string(power_iterations)},
           {"lanczos_tolerance", concat(lanczos_tolerance)},
+          {"lanczos_max_iterations", std::to_string(lanczos_max_iterations)},
           {"seed", std::to_string(seed)},
           {"threads", std::to_string(threads)}};
 }
 
 namespace {
 
-/// X or X - 1 mean, applied without forming the centered copy. Distributed, X is
-/// this process's block of rows: products X B keep the block's rows, and products
-/// X^T Q are summed over the blocks.
+/// A or A - 1 mean, applied without forming the centered copy. Distributed, A is
+/// this process's block of rows: products A B keep the block's rows, and products
+/// A^T Q are summed over the blocks.
 struct DataOperator {
-  const MatrixXd& X;
+  const LinearOperator& A;
   const Eigen::RowVectorXd* mean;  // nullptr: not centered
   const Communicator& comm;
   Index total_rows;
 
-  MatrixXd times(const MatrixXd& B) const {  // (m x n) (n x l)
+  Index cols() const { return A.cols(); }
+  MatrixXd times(const Eigen::Ref<const MatrixXd>& B) const {  // (m x n) (n x l)
     MatrixXd Y;
-    if (B.cols() <= detail::kSkinnyMaxWidth)
-      detail::times_skinny(X, B, Y);
-    else
-      Y.noalias() = X * B;
+    A.apply(B, Y);
     if (mean) Y.rowwise() -= (*mean) * B;
     return Y;
   }
-  MatrixXd transpose_times(const MatrixXd& Q) const {  // (n x m) (m x l)
+  MatrixXd transpose_times(const Eigen::Ref<const MatrixXd>& Q) const {  // (n x m) (m x l)
     MatrixXd Z;
-    if (Q.cols() <= detail::kSkinnyMaxWidth) {
-      MatrixXd Zt;
-      detail::transpose_times_skinny(Q, X, Zt);
-      Z = Zt.transpose();
-    } else {
-      Z.noalias() = X.transpose() * Q;
-    }
+    A.apply_transpose(Q, Z);
     if (mean) Z -= mean->transpose() * Q.colwise().sum();
     comm.sum(Z);
     return Z;
@@ -133,7 +124,7 @@ class GramOperator {
  public:
   using Scalar = double;
   GramOperator(const DataOperator& op, bool columns) : op_(op), columns_(columns) {}
-  Index rows() const { return columns_ ? op_.X.cols() : op_.total_rows; }
+  Index rows() const { return columns_ ? op_.cols() : op_.total_rows; }
   Index cols() const { return rows(); }
   void perform_op(const double* x_in, double* y_out) const {
     Eigen::Map<const VectorXd> x(x_in, rows());
@@ -156,11 +147,14 @@ struct Triplets {
   MatrixXd U;
   VectorXd S;
   MatrixXd V;
+  Status status = Status::Success;
+  std::string problem;  // why the status is not Success
 };
 
 Triplets exact_svd(const DataOperator& op, int k) {
   // Distributed, every process gathers the (small) matrix and computes the same SVD.
-  MatrixXd A = op.comm.size() > 1 ? gather_all_rows(op.comm, op.X) : op.X;
+  const MatrixXd local = op.A.to_dense();
+  MatrixXd A = op.comm.size() > 1 ? gather_all_rows(op.comm, local) : local;
   if (op.mean) A.rowwise() -= *op.mean;
   // LAPACK's level-2 BLAS calls round differently with different thread counts;
   // this path serves small problems, so one thread costs little and keeps
@@ -169,16 +163,16 @@ Triplets exact_svd(const DataOperator& op, int k) {
   MatrixXd U, V;
   VectorXd S;
   detail::thin_svd(A, U, S, V);
-  const RowLayout rows = row_layout(op.comm, std::size_t(op.X.rows()));
-  return {U.block(Index(rows.first), 0, op.X.rows(), k), S.head(k), V.leftCols(k)};
+  const RowLayout rows = row_layout(op.comm, std::size_t(local.rows()));
+  return {U.block(Index(rows.first), 0, local.rows(), k), S.head(k), V.leftCols(k)};
 }
 
 Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
-  const Index m = op.total_rows, n = op.X.cols();
+  const Index m = op.total_rows, n = op.cols();
   const bool columns = n <= m;  // eigen-decompose the smaller Gram matrix
   if (!columns && op.comm.size() > 1)
     throw InputError(concat("distributed Lanczos SVD works on the columns' Gram matrix and needs rows >= columns (",
-                            m, " rows, ", n, " columns here); use --svd-method randomized"));
+                            m, " rows, ", n, " columns here); set SvdOptions::method = randomized"));
   GramOperator gram(op, columns);
   const Index dim = gram.rows();
   const int k = o.rank;
@@ -190,12 +184,18 @@ Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
   eigs.init();
   eigs.compute(Spectra::SortRule::LargestAlge, o.lanczos_max_iterations, o.lanczos_tolerance,
                Spectra::SortRule::LargestAlge);
-  if (eigs.info() != Spectra::CompInfo::Successful)
-    throw NumericalError(concat("Lanczos SVD did not converge in ", o.lanczos_max_iterations,
-                                " restarts; raise --lanczos-iters or use --svd randomized"));
-  const VectorXd lambda = eigs.eigenvalues();
-  const MatrixXd E = eigs.eigenvectors();
+  // Spectra returns the converged pairs only: the others stay zero, and the status says so.
+  VectorXd lambda = VectorXd::Zero(k);
+  MatrixXd E = MatrixXd::Zero(dim, k);
+  const VectorXd converged = eigs.eigenvalues();
+  lambda.head(converged.size()) = converged;
+  E.leftCols(converged.size()) = eigs.eigenvectors();
   Triplets t;
+  if (eigs.info() != Spectra::CompInfo::Successful) {
+    t.status = Status::NumericalIssue;
+    t.problem = concat("Lanczos found ", converged.size(), " of ", k, " singular triplets in SvdOptions::lanczos_max_iterations = ",
+                       o.lanczos_max_iterations, " restarts (the others are zero); raise it or set SvdOptions::method = randomized");
+  }
   t.S = lambda.cwiseMax(0.0).cwiseSqrt();
   if (columns) {
     t.V = E;
@@ -210,19 +210,19 @@ Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
 }
 
 Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
-  const Index n = op.X.cols();
+  const Index n = op.cols();
   const Index l = std::min<Index>(o.rank + o.oversampling, std::min(op.total_rows, n));
   MatrixXd omega(n, l);
   Rng rng(o.seed);
   for (Index j = 0; j < l; ++j)
     for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
   MatrixXd Y = op.times(omega);
-  for (int q = 0; q < o.power_iterations; ++q) {
+  bool cancelled = false;
+  for (int q = 0; q < o.power_iterations && !cancelled; ++q) {
     const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y, op.comm)), serial_communicator());
     Y = op.times(Z);
-    // Rank 0's callback decides for every process.
-    if (!op.comm.agree(progress.update(std::size_t(q + 1), "power iteration")))
-      throw Cancelled("randomized SVD cancelled");
+    // Rank 0's callback decides for every process; a cancelled run ends with the basis it has.
+    cancelled = !op.comm.agree(progress.update(std::size_t(q + 1), "power iteration"));
   }
   const MatrixXd Q = orthonormal_basis(Y, op.comm);
   const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
@@ -234,6 +234,10 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   t.S = S.head(o.rank);
   t.V = P.leftCols(o.rank);
   t.U = Q * R.leftCols(o.rank);
+  if (cancelled) {
+    t.status = Status::Cancelled;
+    t.problem = "cancelled by the progress callback";
+  }
   return t;
 }
 
@@ -248,6 +252,26 @@ void fix_signs(Triplets& t) {
   }
 }
 
+
+/// ||A - W H (- 1 mean)||_F^2 by blocks of columns through the operator (exact; one
+/// product per 256 columns), summed over the processes.
+double operator_residual_norm2(const LinearOperator& A, const MatrixXd& W, const MatrixXd& H,
+                               const Eigen::RowVectorXd& mean, const Communicator& comm) {
+  constexpr Index kBlock = 256;
+  double e2 = 0;
+  MatrixXd R;
+  for (Index c0 = 0; c0 < A.cols(); c0 += kBlock) {
+    const Index nc = std::min(kBlock, A.cols() - c0);
+    MatrixXd E = MatrixXd::Zero(A.cols(), nc);
+    for (Index j = 0; j < nc; ++j) E(c0 + j, j) = 1;
+    A.apply(E, R);
+    R.noalias() -= W * H.middleCols(c0, nc);
+    if (mean.size()) R.rowwise() -= mean.segment(c0, nc);
+    e2 += R.squaredNorm();
+  }
+  return comm.sum(e2);
+}
+
 }  // namespace
 
 Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
@@ -256,12 +280,19 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options) {
 
 Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options, const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
-  const Index m = Index(rows.total);
+  collectively(comm, [&] { require_finite(X, "SVD input", Index(rows.first)); });
+  return truncated_svd(DenseOperator<double>(X), options, comm);
+}
+
+Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options) {
+  return truncated_svd(A, options, serial_communicator());
+}
+
+Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(A.rows()));
+  const Index m = Index(rows.total), n = A.cols();
   require_rows_on_every_process(comm, rows, options.center ? "PCA" : "SVD");
-  collectively(comm, [&] {
-    options.validate(X, m);
-    require_finite(X, "SVD input", Index(rows.first));
-  });
+  collectively(comm, [&] { options.validate(m, n); });
   ThreadScope threads(options.threads);
   Stopwatch clock;
   ProgressReporter progress(options.progress, "svd", std::size_t(options.power_iterations));
@@ -269,16 +300,16 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options, const 
   Factorization f;
   Eigen::RowVectorXd mean;
   if (options.center) {
-    mean = X.colwise().sum();
+    mean = A.transpose_times(VectorXd::Ones(A.rows())).transpose();
     comm.sum(mean.data(), std::size_t(mean.size()));
     mean /= double(m);
   }
-  const DataOperator op{X, options.center ? &mean : nullptr, comm, m};
+  const DataOperator op{A, options.center ? &mean : nullptr, comm, m};
 
-  const Index small = std::min(m, X.cols());
+  const Index small = std::min(m, n);
   SvdMethod method = options.method;
   if (method == SvdMethod::Auto) {
-    const double entries = double(m) * double(X.cols());
+    const double entries = double(m) * double(n);
     method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
   }
 
@@ -297,24 +328,48 @@ Factorization truncated_svd(const MatrixXd& X, const SvdOptions& options, const 
   if (options.center) f.mean = mean;
 
   // ||A - U S V^T||^2 = ||A||^2 - sum sigma_i^2 for the returned (orthonormal) triplets;
-  // recompute explicitly when cancellation would dominate.
-  const double x2 = comm.sum(X.squaredNorm());
-  // ||X - 1 mean||^2 = ||X||^2 - m ||mean||^2 (one pass over X instead of two).
-  const double a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
-  double e2 = std::max(0.0, a2 - t.S.squaredNorm());
-  if (e2 < 1e-12 * a2) e2 = comm.sum(residual_norm2(X, f.W, f.H, f.mean));
+  // recompute explicitly when cancellation would dominate. An operator that does not know
+  // its norm (a procedural scene) has both estimated with Gaussian probes.
+  std::string error_note;
+  double x2 = 0, a2 = 0, e2 = 0;
+  if (const std::optional<double> local2 = A.squared_norm()) {
+    x2 = comm.sum(*local2);
+    // ||A - 1 mean||^2 = ||A||^2 - m ||mean||^2 (one pass over A instead of two).
+    a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
+    e2 = std::max(0.0, a2 - t.S.squaredNorm());
+    if (e2 < 1e-12 * a2) e2 = operator_residual_norm2(A, f.W, f.H, f.mean, comm);
+  } else {
+    constexpr int kProbes = 16;
+    MatrixXd G(n, kProbes);
+    Rng rng(options.seed, 0x9B0B);
+    for (Index j = 0; j < kProbes; ++j)
+      for (Index i = 0; i < n; ++i) G(i, j) = rng.normal();
+    MatrixXd AG = A.times(G);
+    double sums[2] = {AG.squaredNorm(), 0};
+    if (options.center) AG.rowwise() -= mean * G;
+    AG.noalias() -= f.W * (f.H * G);
+    sums[1] = AG.squaredNorm();
+    comm.sum(sums, 2);
+    x2 = sums[0] / kProbes;
+    e2 = sums[1] / kProbes;
+    a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
+    error_note = concat(" (estimated with ", kProbes, " Gaussian probes)");
+  }
   if (options.center && a2 > 0) f.explained_variance_ratio = t.S.array().square() / a2;
 
+  const double rel = x2 > 0 ? std::sqrt(e2 / x2) : 0.0;
   f.summary.method = options.center ? "pca" : "svd";
   f.summary.method += "-" + std::string(to_string(method));
-  f.summary.status = Status::Success;
+  f.summary.status = t.status;
   f.summary.iterations = method == SvdMethod::Randomized ? options.power_iterations : 1;
   f.summary.total_seconds = clock.seconds();
   f.summary.threads_requested = options.threads;
   f.summary.threads_used = ThreadScope::current();
   f.summary.options = options.describe();
-  f.summary.message = concat("rank ", options.rank, ", relative error ", x2 > 0 ? std::sqrt(e2 / x2) : 0.0);
-  f.history.push_back({1, 0.5 * e2, x2 > 0 ? std::sqrt(e2 / x2) : 0.0, f.summary.total_seconds});
+  if (options.method != method) f.summary.set_used("svd_method", std::string(to_string(method)));
+  f.summary.message = concat("rank ", options.rank, ", relative error ", rel, error_note);
+  if (!t.problem.empty()) f.summary.message = t.problem + "; " + f.summary.message;
+  f.history.push_back({1, 0.5 * e2, rel, f.summary.total_seconds});
   return f;
 }
 
@@ -323,6 +378,13 @@ Factorization pca(const MatrixXd& X, SvdOptions options) { return pca(X, options
 Factorization pca(const MatrixXd& X, SvdOptions options, const Communicator& comm) {
   options.center = true;
   return truncated_svd(X, options, comm);
+}
+
+Factorization pca(const LinearOperator& A, SvdOptions options) { return pca(A, options, serial_communicator()); }
+
+Factorization pca(const LinearOperator& A, SvdOptions options, const Communicator& comm) {
+  options.center = true;
+  return truncated_svd(A, options, comm);
 }
 
 }  // namespace aptk

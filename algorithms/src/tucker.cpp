@@ -163,6 +163,7 @@ double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerMode
 struct Sthosvd {
   TuckerModel model;
   std::vector<VectorXd> sigma;
+  bool cancelled = false;  // by the progress callback, after a step: the model is incomplete
 };
 
 /// Y x_n U^T for U's rows of this slab, summed over the slabs (the split mode's contraction).
@@ -223,7 +224,11 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
     else
       Y = mode_product_transposed(*cur, r.model.factors[n], n);
     cur = &Y;
-    progress.update(++step, concat("mode ", n, " rank ", rank));
+    // Rank 0's callback decides for every process.
+    if (!comm.agree(progress.update(++step, concat("mode ", n, " rank ", rank)))) {
+      r.cancelled = true;
+      return r;
+    }
   }
   r.model.core = std::move(Y);
   return r;
@@ -246,7 +251,7 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
   });
   slab.layout = row_layout(comm, T.dim(slab.mode));
   require_rows_on_every_process(comm, slab.layout, concat("Tucker: mode ", slab.mode, ", split across processes,"),
-                                "put a larger mode last in the mode order (--order)");
+                                "put a larger mode last in TuckerOptions::mode_order");
   collectively(comm, [&] {
     Shape whole = T.shape();
     whole[slab.mode] = slab.layout.total;
@@ -268,6 +273,13 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
   r.summary.method = "tucker-" + std::string(to_string(o.method));
   r.summary.status = Status::Success;
 
+  auto cancelled = [&] {
+    r.summary.status = Status::Cancelled;
+    r.summary.message = "cancelled by the progress callback";
+    r.summary.total_seconds = clock.seconds();
+    r.summary.options = o.describe();
+    return r;
+  };
   if (o.method == TuckerMethod::Hosvd) {
     r.model.factors.resize(N);
     r.model.axes = T.axes();
@@ -275,7 +287,7 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     r.singular_values.resize(N);
     for (std::size_t n = 0; n < N; ++n) {
       leading_singular_vectors(unfolding_gram(T, n), int(T.dim(n)), full[n], r.singular_values[n]);
-      progress.update(n + 1, concat("mode ", n));
+      if (!progress.update(n + 1, concat("mode ", n))) return cancelled();
     }
     const std::vector<int> ranks = o.ranks.empty() ? ranks_for_tolerance(r.singular_values, norm2, o.tolerance) : o.ranks;
     for (std::size_t n = 0; n < N; ++n) r.model.factors[n] = full[n].leftCols(ranks[n]);
@@ -284,6 +296,7 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     r.model.core = contract(T, r.model.factors, modes);
   } else {
     Sthosvd start = st_hosvd(T, o, norm2, progress, slab, comm);
+    if (start.cancelled) return cancelled();
     r.model = std::move(start.model);
     r.singular_values = std::move(start.sigma);
   }
@@ -429,15 +442,10 @@ void write_tucker(h5::File& file, const TuckerResult& r) {
   for (auto v : m.ranks()) ranks.push_back(std::int64_t(v));
   file.set_attribute("/", "shape", shape);
   file.set_attribute("/", "ranks", ranks);
-  file.set_attribute("/", "method", r.summary.method);
-  file.set_attribute("/", "status", std::string(to_string(r.summary.status)));
-  file.set_attribute("/", "message", r.summary.message);
-  file.set_attribute("/", "iterations", std::int64_t(r.summary.iterations));
+  write_summary(file, "/", r.summary);
   file.set_attribute("/", "relative_error", r.relative_error);
   file.set_attribute("/", "storage", std::int64_t(m.storage()));
   file.set_attribute("/", "compression_ratio", double(shape_product(m.shape())) / double(m.storage()));
-  file.set_attribute("/", "total_seconds", r.summary.total_seconds);
-  for (const auto& [k, v] : r.summary.options) file.set_attribute("/", "option." + k, v);
   Eigen::MatrixXd hist(Index(r.history.size()), 4);
   for (std::size_t i = 0; i < r.history.size(); ++i)
     hist.row(Index(i)) << r.history[i].iteration, r.history[i].objective, r.history[i].relative_error,
@@ -461,6 +469,23 @@ TuckerModel read_tucker(const h5::File& file) {
   if (auto a = file.string_attribute("/", "axes")) m.axes = split_axes(*a);
   if (m.axes.size() != m.factors.size()) m.axes.clear();
   return m;
+}
+
+TuckerResult read_tucker_result(const h5::File& file) {
+  TuckerResult r;
+  r.model = read_tucker(file);
+  for (std::size_t n = 0; n < r.model.order(); ++n) {
+    const std::string ds = "/singular_values/" + std::to_string(n);
+    r.singular_values.push_back(file.exists(ds) ? file.read_vector(ds) : Eigen::VectorXd());
+  }
+  r.relative_error = file.number_attribute("/", "relative_error").value_or(0);
+  if (file.is_dataset("/history")) {
+    const Eigen::MatrixXd h = file.read_matrix("/history");
+    if (h.cols() == 4)
+      for (Index i = 0; i < h.rows(); ++i) r.history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
+  }
+  r.summary = read_summary(file, "/");
+  return r;
 }
 
 }  // namespace aptk

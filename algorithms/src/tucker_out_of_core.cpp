@@ -80,7 +80,7 @@ Blocks plan(const Shape& shape, std::size_t budget, const std::string& what) {
   if (row_bytes > per_block)
     throw InputError(concat("memory budget of ", budget, " bytes is too small for one row block of ", what, ": a row (",
                             shape_to_string(Shape(shape.begin() + 1, shape.end())), " values) needs ", row_bytes,
-                            " bytes as float64 and the budget must hold 4 of them; raise --memory to at least ",
+                            " bytes as float64 and the budget must hold 4 of them; raise OutOfCoreOptions::memory_bytes to at least ",
                             4 * row_bytes));
   const std::size_t rows = std::max<std::size_t>(1, std::min(shape[0], per_block / row_bytes));
   return {rows, (shape[0] + rows - 1) / rows};
@@ -197,7 +197,7 @@ class Streamer {
     const std::size_t bytes = shape_product(s) * sizeof(double);
     if (bytes > ooc_.memory_bytes / 2)
       throw InputError(concat("memory budget of ", ooc_.memory_bytes, " bytes cannot hold ", what, " of shape ",
-                              shape_to_string(s), " (", bytes, " bytes); lower the ranks or raise --memory"));
+                              shape_to_string(s), " (", bytes, " bytes); lower the ranks or raise OutOfCoreOptions::memory_bytes"));
   }
 
  private:
@@ -221,8 +221,30 @@ int rank_from_tail(const VectorXd& s, double budget) {
 
 }  // namespace
 
+namespace {
+TuckerResult streamed_tucker(const h5::File& file, const std::string& dataset, const TuckerOptions& o,
+                             const OutOfCoreOptions& ooc);
+}  // namespace
+
 TuckerResult tucker_out_of_core(const h5::File& file, const std::string& dataset, const TuckerOptions& o,
                                 const OutOfCoreOptions& ooc) {
+  Stopwatch clock;
+  try {
+    return streamed_tucker(file, dataset, o, ooc);
+  } catch (const Cancelled&) {  // a stream stopped between blocks: no model to return
+    TuckerResult r;
+    r.summary.method = "tucker-" + std::string(to_string(o.method)) + "-out-of-core";
+    r.summary.status = Status::Cancelled;
+    r.summary.message = "cancelled by the progress callback";
+    r.summary.total_seconds = clock.seconds();
+    r.summary.options = o.describe();
+    return r;
+  }
+}
+
+namespace {
+TuckerResult streamed_tucker(const h5::File& file, const std::string& dataset, const TuckerOptions& o,
+                             const OutOfCoreOptions& ooc) {
   const Shape shape = file.shape(dataset);
   o.validate(shape);
   if (o.method == TuckerMethod::Nonnegative)
@@ -379,5 +401,7 @@ TuckerResult tucker_out_of_core(const h5::File& file, const std::string& dataset
   r.summary.options.push_back({"memory_bytes", std::to_string(ooc.memory_bytes)});
   return r;
 }
+
+}  // namespace
 
 }  // namespace aptk

@@ -18,11 +18,11 @@ using Eigen::MatrixX3d;
 using Eigen::Vector3d;
 
 void KnownShapeOptions::validate() const {
-  if (size < 8 || size > 4096) throw InputError(concat("KnownShapeOptions::size = ", size, ", must be in 8..4096"));
-  if (lights < 1 || lights > 64) throw InputError(concat("KnownShapeOptions::lights = ", lights, ", must be in 1..64"));
+  if (size < 8 || size > 4096) throw InputError(concat("KnownShapeOptions::size = ", size, ": must be in 8..4096"));
+  if (lights < 1 || lights > 64) throw InputError(concat("KnownShapeOptions::lights = ", lights, ": must be in 1..64"));
   if (test_lights < 0 || test_lights > 64)
-    throw InputError(concat("KnownShapeOptions::test_lights = ", test_lights, ", must be in 0..64"));
-  if (!(noise >= 0 && noise < 0.5)) throw InputError(concat("KnownShapeOptions::noise = ", noise, ", must be in [0, 0.5)"));
+    throw InputError(concat("KnownShapeOptions::test_lights = ", test_lights, ": must be in 0..64"));
+  if (!(noise >= 0 && noise < 0.5)) throw InputError(concat("KnownShapeOptions::noise = ", noise, ": must be in [0, 0.5)"));
 }
 
 namespace {

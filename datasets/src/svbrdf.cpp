@@ -1,5 +1,7 @@
 #include "aptk/datasets/svbrdf.h"
 
+#include "aptk/algorithms/brdf_fit.h"
+
 #include <cmath>
 #include <numbers>
 
@@ -16,13 +18,13 @@ using detail::concat;
 void SvbrdfOptions::validate() const {
   if (width < 4 || height < 4)
     throw InputError(concat("SvbrdfOptions: size ", width, "x", height, ", must be at least 4x4 texels"));
-  if (lights < 1) throw InputError(concat("SvbrdfOptions::lights = ", lights, ", must be >= 1"));
-  if (views < 1) throw InputError(concat("SvbrdfOptions::views = ", views, ", must be >= 1"));
+  if (lights < 1) throw InputError(concat("SvbrdfOptions::lights = ", lights, ": must be >= 1"));
+  if (views < 1) throw InputError(concat("SvbrdfOptions::views = ", views, ": must be >= 1"));
   if (materials < 2 || materials > 6)
-    throw InputError(concat("SvbrdfOptions::materials = ", materials, ", must be in 2..6"));
+    throw InputError(concat("SvbrdfOptions::materials = ", materials, ": must be in 2..6"));
   if (!(overlay_alpha > 0 && overlay_alpha < 1))
-    throw InputError(concat("SvbrdfOptions::overlay_alpha = ", overlay_alpha, ", must be in (0, 1)"));
-  if (!(noise >= 0)) throw InputError(concat("SvbrdfOptions::noise = ", noise, ", must be >= 0"));
+    throw InputError(concat("SvbrdfOptions::overlay_alpha = ", overlay_alpha, ": must be in (0, 1)"));
+  if (!(noise >= 0)) throw InputError(concat("SvbrdfOptions::noise = ", noise, ": must be >= 0"));
 }
 
 Eigen::Matrix3Xd hemisphere_directions(int count, double max_theta) {
@@ -205,6 +207,36 @@ SvbrdfDataset read_svbrdf(const std::string& path) {
   ds.options.lights = int(ds.data.dim(2));
   ds.options.views = int(ds.data.dim(3));
   return ds;
+}
+
+SvbrdfMatrix read_svbrdf_matrix(const std::string& file) {
+  const SvbrdfDataset ds = read_svbrdf(file);
+  SvbrdfMatrix in;
+  in.height = int(ds.data.dim(0));
+  in.width = int(ds.data.dim(1));
+  if (const std::ptrdiff_t bad = ds.data.first_non_finite(); bad >= 0) {
+    const Shape idx = unravel_index(std::size_t(bad), ds.data.shape());
+    std::string where;
+    for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
+    throw InputError(concat("file '", file, "', dataset '/svbrdf': entry (", where, ") is ", ds.data[std::size_t(bad)],
+                            ", expected finite values"));
+  }
+  in.values = ds.data.matrix(2).cast<double>();
+  svbrdf_sample_directions(ds.lights, ds.views, in.wi, in.wo);
+  in.lights = ds.lights;
+  in.views = ds.views;
+  if (!ds.weights.empty()) {
+    const auto W = ds.weights.matrix(2);
+    in.truth_weights = W.cast<double>();
+    in.truth_materials = int(W.cols());
+    for (Eigen::Index t = 0; t < W.rows(); ++t) {
+      Eigen::Index k = 0;
+      W.row(t).maxCoeff(&k);
+      in.truth_labels.push_back(int(k));
+    }
+    for (const auto& m : ds.materials) in.truth_names.push_back(m.name);
+  }
+  return in;
 }
 
 }  // namespace aptk::datasets

@@ -84,17 +84,17 @@ std::string to_string(SymmetricSceneKind kind) { return kind == SymmetricSceneKi
 void SymmetricSceneOptions::validate() const {
   if (width < 8 || width > 512 || height < 8 || height > 512)
     throw InputError(concat("symmetric scene: ", width, " x ", height, " pixels per device, expected 8..512 each"));
-  if (views < 1 || views > 9) throw InputError(concat("symmetric scene: views = ", views, ", expected 1..9"));
+  if (views < 1 || views > 9) throw InputError(concat("SymmetricSceneOptions::views = ", views, ": must be in 1..9"));
   if (!(view_spacing >= 0 && view_spacing <= 20))
-    throw InputError(concat("symmetric scene: view_spacing = ", view_spacing, " degrees, expected 0..20"));
-  if (!(albedo > 0 && albedo <= 0.9)) throw InputError(concat("symmetric scene: albedo = ", albedo, ", expected (0, 0.9]"));
+    throw InputError(concat("SymmetricSceneOptions::view_spacing = ", view_spacing, ": must be in 0..20 degrees"));
+  if (!(albedo > 0 && albedo <= 0.9)) throw InputError(concat("SymmetricSceneOptions::albedo = ", albedo, ": must be in (0, 0.9]"));
   if (!(texture >= 0 && texture <= 0.9))
-    throw InputError(concat("symmetric scene: texture = ", texture, ", expected [0, 0.9]"));
-  if (!(specular >= 0 && specular < 10)) throw InputError(concat("symmetric scene: specular = ", specular, ", expected >= 0"));
-  if (!(shininess >= 1)) throw InputError(concat("symmetric scene: shininess = ", shininess, ", expected >= 1"));
-  if (!(size_mm > 0)) throw InputError(concat("symmetric scene: size_mm = ", size_mm, ", must be > 0"));
+    throw InputError(concat("SymmetricSceneOptions::texture = ", texture, ": must be in [0, 0.9]"));
+  if (!(specular >= 0 && specular < 10)) throw InputError(concat("SymmetricSceneOptions::specular = ", specular, ": must be >= 0"));
+  if (!(shininess >= 1)) throw InputError(concat("SymmetricSceneOptions::shininess = ", shininess, ": must be >= 1"));
+  if (!(size_mm > 0)) throw InputError(concat("SymmetricSceneOptions::size_mm = ", size_mm, ": must be > 0"));
   if (!(kernel_eps > 0 && kernel_eps < 0.1))
-    throw InputError(concat("symmetric scene: kernel_eps = ", kernel_eps, ", expected (0, 0.1)"));
+    throw InputError(concat("SymmetricSceneOptions::kernel_eps = ", kernel_eps, ": must be in (0, 0.1)"));
   material.validate();
 }
 
@@ -244,8 +244,9 @@ MatrixXd SymmetricScene::surface(const MatrixXd& E) const {
 MatrixXd SymmetricScene::apply(const MatrixXd& X) const {
   if (X.rows() != pixels())
     throw InputError(concat("symmetric scene: a light of ", X.rows(), " values for ", pixels(), " device pixels"));
-  const MatrixXd E = P_ * X;
-  return MatrixXd(P_.transpose() * surface(E)) + specular_ * X;
+  MatrixXd Y;
+  apply(Eigen::Ref<const MatrixXd>(X), Y);
+  return Y;
 }
 
 VectorXd SymmetricScene::apply(const VectorXd& x) const { return apply(MatrixXd(x)).col(0); }
@@ -261,20 +262,18 @@ MatrixXd SymmetricScene::dense() const {
   return T;
 }
 
-SymmetricScene::Errors SymmetricScene::compare(const std::function<MatrixXd(const MatrixXd&)>& A) const {
-  const Index n = pixels();
-  Rng rng(11);
-  MatrixXd P(n, 6), G(n, 8);
-  for (Index i = 0; i < n; ++i) {
-    P(i, 0) = 1;
-    for (Index k = 1; k < P.cols(); ++k) P(i, k) = double(rng.uniform() < 0.5);
-    for (Index k = 0; k < G.cols(); ++k) G(i, k) = rng.normal();
-  }
-  const MatrixXd TP = apply(P), TG = apply(G), AP = A(P), AG = A(G);
-  Errors e;
-  for (Index k = 0; k < P.cols(); ++k) e.relighting = std::max(e.relighting, (AP.col(k) - TP.col(k)).norm() / TP.col(k).norm());
-  e.frobenius = (AG - TG).norm() / TG.norm();
-  return e;
+void SymmetricScene::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, pixels(), "T X");
+  const MatrixXd E = P_ * X;
+  Y = P_.transpose() * surface(E);
+  Y += specular_ * X;
+}
+
+void SymmetricScene::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { apply(X, Y); }
+
+std::string SymmetricScene::describe() const {
+  return concat("symmetric ", to_string(options_.kind), " scene, ", options_.views, " view", options_.views > 1 ? "s" : "",
+                " of ", options_.width, " x ", options_.height, " pixels");
 }
 
 void write_symmetric_scene(h5::File& f, const SymmetricSceneOptions& o) {

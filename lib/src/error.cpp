@@ -28,8 +28,16 @@ std::string_view to_string(Status s) noexcept {
     case Status::NoConvergence: return "no-convergence";
     case Status::NumericalIssue: return "numerical-issue";
     case Status::Cancelled: return "cancelled";
+    case Status::Infeasible: return "infeasible";
   }
   return "unknown";
+}
+
+Status parse_status(std::string_view s) {
+  for (Status v : {Status::Success, Status::NoConvergence, Status::NumericalIssue, Status::Cancelled, Status::Infeasible})
+    if (to_string(v) == s) return v;
+  throw InputError(detail::concat("status '", s,
+                                  "' is unknown; expected success, no-convergence, numerical-issue, cancelled or infeasible"));
 }
 
 }  // namespace aptk

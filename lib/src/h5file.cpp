@@ -3,10 +3,12 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <mutex>
 #include <sstream>
 
+#include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 
 namespace aptk::h5 {
@@ -227,10 +229,27 @@ template <> DType dtype_of<std::int64_t>() { return DType::Int64; }
 template <> DType dtype_of<std::uint8_t>() { return DType::UInt8; }
 template <> DType dtype_of<std::uint16_t>() { return DType::UInt16; }
 
+namespace {
+bool hdf5_name(std::string_view file) {
+  std::string lower(file);
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  for (std::string_view ext : {".h5", ".hdf5", ".hdf", ".he5", ".nc"})
+    if (lower.size() > ext.size() && lower.compare(lower.size() - ext.size(), ext.size(), ext) == 0) return true;
+  return false;
+}
+}  // namespace
+
 std::pair<std::string, std::string> parse_dataset_spec(std::string_view spec, std::string_view default_dataset) {
-  const std::size_t pos = spec.rfind(":/");
-  if (pos != std::string_view::npos && pos > 0)
-    return {std::string(spec.substr(0, pos)), std::string(spec.substr(pos + 1))};
+  // FILE:/group/data, or FILE:group/data as h5py names it when FILE is an HDF5 name or an
+  // existing file (so a colon inside a path that names no dataset stays part of the path).
+  for (std::size_t pos = spec.rfind(':'); pos != std::string_view::npos && pos > 0; pos = spec.rfind(':', pos - 1)) {
+    const std::string_view file = spec.substr(0, pos), dataset = spec.substr(pos + 1);
+    if (dataset.empty()) break;
+    std::error_code ec;
+    if (dataset.front() == '/' || hdf5_name(file) || std::filesystem::is_regular_file(std::string(file), ec))
+      return {std::string(file), dataset.front() == '/' ? std::string(dataset) : "/" + std::string(dataset)};
+    if (pos == 0) break;
+  }
   return {std::string(spec), std::string(default_dataset)};
 }
 
@@ -685,7 +704,9 @@ void write_attribute(const File& f, hid_t file_id, std::string_view object, std:
   Handle space(dims.empty() ? H5Screate(H5S_SCALAR) : H5Screate_simple(int(dims.size()), dims.data(), nullptr),
                H5Sclose);
   Handle a(H5Acreate2(o.get(), n.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-  if (!a.valid() || H5Awrite(a.get(), mem_type, data) < 0)
+  // An empty array (a run with no levels) has nothing to write, and HDF5 refuses a null buffer.
+  const bool empty = std::any_of(dims.begin(), dims.end(), [](hsize_t d) { return d == 0; });
+  if (!a.valid() || (!empty && H5Awrite(a.get(), mem_type, data) < 0))
     throw IoError(with_reason(concat(f.where(object), ": cannot write attribute '", name, "'")));
 }
 }  // namespace
@@ -762,5 +783,15 @@ APTK_H5_INSTANTIATE(std::int64_t)
 APTK_H5_INSTANTIATE(std::uint8_t)
 APTK_H5_INSTANTIATE(std::uint16_t)
 #undef APTK_H5_INSTANTIATE
+
+void write_atomically(const std::string& path, const std::function<void(File&)>& body) {
+  AtomicOutput out(path);
+  {
+    File f = File::create(out.temporary_string());
+    body(f);
+    f.close();
+  }
+  out.commit();
+}
 
 }  // namespace aptk::h5

@@ -172,7 +172,7 @@ TEST(Patterns, DirectGlobalSeparationOfAKnownTransport) {
 
 TEST(Transport, RelightingAndTheDualImageAreAdjoint) {
   const Eigen::MatrixXd D = test::uniform(30, 20, 3).cwiseMax(0.7).array() - 0.7;
-  const SparseMatrix<double> T = D.sparseView();
+  const SparseOperator T{SparseOperator::Csr(D.sparseView())};
   const VectorXd pattern = test::uniform(20, 1, 4), light = test::uniform(30, 1, 5);
   EXPECT_LT((relight(T, pattern) - D * pattern).norm(), 1e-12);
   // Helmholtz reciprocity: <c, T p> = <T^T c, p>.
@@ -226,7 +226,8 @@ TEST(DualPhotography, AdaptiveTransportMatchesBruteForceWithinTheNoise) {
     }
     // The dual image lit from the camera: column sums.
     const VectorXd ones = VectorXd::Ones(T.rows());
-    EXPECT_LT((dual_image(Ta, ones) - dual_image(T, ones)).norm() / dual_image(T, ones).norm(), 0.03);
+    const SparseOperator measured{SparseOperator::Csr(Ta)}, truth{SparseOperator::Csr(T)};
+    EXPECT_LT((dual_image(measured, ones) - dual_image(truth, ones)).norm() / dual_image(truth, ones).norm(), 0.03);
     EXPECT_GT(adaptive.noise_a(), 0.0);
     EXPECT_GT(adaptive.noise_b(), 0.0);
   }
@@ -408,7 +409,7 @@ TEST(SimulatedRig, RendersDenseAndHMatrixTransportsLikeSparseOnes) {
   // A dense transport with a smooth global component, as an H-matrix of its points' kernel would carry.
   Eigen::MatrixXd D = Eigen::MatrixXd(T);
   D.array() += 0.002;
-  SimulatedRig dense(TransportOperator::dense(D), p, c, SensorModel{});
+  SimulatedRig dense(std::make_shared<const DenseOperator<double>>(Eigen::MatrixXd(D)), p, c, SensorModel{});
   const Pattern pat = test::uniform(p.pixels(), 1, 7);
   EXPECT_LT((dense.expected_radiance(pat) - (D * pat)).norm(), 1e-12 * (D * pat).norm());
   HMatrixOptions ho;
@@ -417,11 +418,12 @@ TEST(SimulatedRig, RendersDenseAndHMatrixTransportsLikeSparseOnes) {
   for (int y = 0; y < 16; ++y)
     for (int x = 0; x < 16; ++x) pts.col(y * 16 + x) << x, y;
   const auto H = std::make_shared<const HMatrix>(HMatrix::from_dense(D, cluster_points(pts, 8), cluster_points(pts, 8), ho));
-  SimulatedRig compressed(TransportOperator::hmatrix(H), p, c, SensorModel{});
+  SimulatedRig compressed(H, p, c, SensorModel{});
   EXPECT_LT((compressed.expected_radiance(pat) - D * pat).norm(), 1e-6 * (D * pat).norm());
   Eigen::MatrixXd negative = D;
   negative(3, 4) = -1;
-  EXPECT_THROW(TransportOperator::dense(negative), InputError);
+  EXPECT_THROW(SimulatedRig(std::make_shared<const DenseOperator<double>>(std::move(negative)), p, c, SensorModel{}),
+               InputError);
 }
 
 }  // namespace

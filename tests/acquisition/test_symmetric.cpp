@@ -84,7 +84,7 @@ TEST(SymmetricPhotography, RecoversBlockRankOneTransportExactly) {
   const int side = 16;
   const MatrixXd T = planted_transport(side);
   ASSERT_LT((T - T.transpose()).norm(), 1e-12);
-  SimulatedRig rig(TransportOperator::dense(T), projector(side, side), exact_camera(side, side), noiseless(), true);
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(Eigen::MatrixXd(T)), projector(side, side), exact_camera(side, side), noiseless(), true);
   SymmetricPhotographyOptions o;
   o.eps = 1e-4;
   SymmetricPhotographyPlanner planner(rig, o);
@@ -111,9 +111,8 @@ std::shared_ptr<datasets::SymmetricScene> scene(datasets::SymmetricSceneKind kin
   return std::make_shared<datasets::SymmetricScene>(o);
 }
 
-TransportOperator as_operator(const std::shared_ptr<datasets::SymmetricScene>& s) {
-  return {s->pixels(), s->pixels(), [s](const VectorXd& x) -> VectorXd { return s->apply(x); }};
-}
+/// The scene is its own operator: the rig renders from it directly.
+std::shared_ptr<const LinearOperator> as_operator(const std::shared_ptr<datasets::SymmetricScene>& s) { return s; }
 
 /// The CLI's default camera: 16 bits, 20000 e- per unit of light (shot and read noise on).
 CameraDescription hdr_camera(int side, int views = 1, double exposure = 1) {
@@ -140,7 +139,7 @@ TEST(SymmetricPhotography, LowRankVariantStopsRankTwoBlocksWithoutDescending) {
   }
   const MatrixXd extra = 0.003 * (x * y.transpose() + y * x.transpose());
   T += extra;  // rank 2 between the halves, symmetric
-  SimulatedRig rig(TransportOperator::dense(T), projector(side, side), exact_camera(side, side), noiseless(), true);
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(Eigen::MatrixXd(T)), projector(side, side), exact_camera(side, side), noiseless(), true);
   SymmetricPhotographyOptions rank1, rankk;
   rank1.eps = rankk.eps = 1e-4;
   rankk.max_rank = 4;
@@ -233,7 +232,7 @@ TEST(SymmetricPhotography, RelightsAnyProjectorSeenFromAnyCamera) {
 
 TEST(SymmetricPhotography, RefusesRigsThatAreNotCoaxial) {
   const MatrixXd T = planted_transport(8);
-  SimulatedRig plain(TransportOperator::dense(T), projector(8, 8), exact_camera(8, 8), noiseless());
+  SimulatedRig plain(std::make_shared<const DenseOperator<double>>(Eigen::MatrixXd(T)), projector(8, 8), exact_camera(8, 8), noiseless());
   try {
     SymmetricPhotographyPlanner planner(plain);
     FAIL() << "a non-coaxial rig was accepted";
@@ -241,7 +240,7 @@ TEST(SymmetricPhotography, RefusesRigsThatAreNotCoaxial) {
     EXPECT_NE(std::string(e.what()).find("coaxial"), std::string::npos) << e.what();
   }
   // Coaxial views must pair up pixel for pixel.
-  EXPECT_THROW(SimulatedRig(TransportOperator::dense(MatrixXd::Identity(64, 64)), projector(8, 8),
+  EXPECT_THROW(SimulatedRig(std::make_shared<const DenseOperator<double>>(MatrixXd(MatrixXd::Identity(64, 64))), projector(8, 8),
                             exact_camera(4, 16), noiseless(), true),
                InputError);
 }

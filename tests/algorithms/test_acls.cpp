@@ -39,7 +39,7 @@ TEST(Qp, KktConditionsHoldOnRandomProblems) {
       c.b = c.A * VectorXd::Constant(n, 1.0 / n) + VectorXd::Constant(2, 0.1);
     }
     const QpResult r = solve_qp(Q, q, c);
-    ASSERT_TRUE(r.feasible) << "trial " << trial << ": " << r.infeasible;
+    ASSERT_EQ(r.summary.status, Status::Success) << "trial " << trial << ": " << r.summary.message;
     EXPECT_LT(kkt_residual(Q, q, c, r), 1e-9) << "trial " << trial << " seed " << seed;
     EXPECT_GE(r.x.minCoeff(), -1e-12);
     EXPECT_LE(r.x.maxCoeff(), 0.8 + 1e-12);
@@ -64,8 +64,8 @@ TEST(Qp, ReportsInfeasibleConstraints) {
   c.E = MatrixXd::Ones(1, 3);
   c.f = VectorXd::Ones(1);
   const QpResult r = solve_qp(MatrixXd::Identity(3, 3), VectorXd::Zero(3), c);
-  EXPECT_FALSE(r.feasible);
-  EXPECT_FALSE(r.infeasible.empty());
+  EXPECT_EQ(r.summary.status, Status::Infeasible);
+  EXPECT_FALSE(r.summary.message.empty());
 }
 
 /// Planted V = W H with sparse rows of W on the simplex (at most two materials a

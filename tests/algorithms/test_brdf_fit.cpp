@@ -23,7 +23,7 @@ TEST(Nnls, KktConditionsHoldOnRandomProblems) {
     const MatrixXd A = test::gaussian(40, 8, seed);
     const VectorXd b = test::gaussian(40, 1, seed + 100);
     const NnlsResult r = nnls(A, b);
-    ASSERT_TRUE(r.converged);
+    ASSERT_EQ(r.summary.status, Status::Success);
     const VectorXd g = A.transpose() * (A * r.x - b);  // gradient of 1/2 ||Ax - b||^2
     const double tol = 1e-10 * (A.norm() * b.norm() + 1);
     for (int j = 0; j < 8; ++j) {
@@ -56,11 +56,11 @@ TEST(Nnls, WarmStartsReachTheSameSolution) {
     const VectorXd arbitrary = test::uniform(25, 1, seed + 9);
     for (const VectorXd* start : {&near, &arbitrary}) {
       const NnlsResult warm = nnls_normal(Q, q, 0, start);
-      ASSERT_TRUE(warm.converged);
+      ASSERT_EQ(warm.summary.status, Status::Success);
       EXPECT_LT((warm.x - cold.x).norm(), 1e-9 * (1 + cold.x.norm())) << "seed " << seed;
     }
     const NnlsResult again = nnls_normal(Q, q, 0, &cold.x);
-    EXPECT_EQ(again.iterations, 0) << "seed " << seed;  // the solution is its own fixed point
+    EXPECT_EQ(again.summary.iterations, 0) << "seed " << seed;  // the solution is its own fixed point
   }
 }
 
@@ -169,7 +169,10 @@ TEST(SvbrdfFit, PerTexelFitsExplainTheirTexels) {
   BrdfFitOptions o;
   o.model = BrdfModel::parse("lambertian+ward");
   o.starts = 2;
-  const SvbrdfFit f1 = fit_svbrdf(wi, wo, V, o, 1), f2 = fit_svbrdf(wi, wo, V, o, 2);
+  BrdfFitOptions one = o, two = o;
+  one.threads = 1;
+  two.threads = 2;
+  const SvbrdfFit f1 = fit_svbrdf(wi, wo, V, one), f2 = fit_svbrdf(wi, wo, V, two);
   ASSERT_EQ(f1.params.rows(), 40);
   EXPECT_EQ((f1.params - f2.params).norm(), 0.0);  // independent of the thread count
   // Texels of the Ward material ("yellow paper") are fitted exactly.

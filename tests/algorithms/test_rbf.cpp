@@ -166,7 +166,12 @@ TEST(Rbf, BadInputsAreNamed) {
   o.kernel = RbfKernel::Gaussian;
   o.epsilon = 1e-6;
   o.degree = -1;
-  EXPECT_NE(message(Y, f, o).find("add smoothing"), std::string::npos);
+  // Numerical failure is a status, not an exception: the interpolator says so and evaluates to NaN.
+  EXPECT_EQ(message(Y, f, o), "");
+  const RbfInterpolator singular(Y, f, o);
+  EXPECT_EQ(singular.summary().status, Status::NumericalIssue);
+  EXPECT_NE(singular.summary().message.find("raise RbfOptions::smoothing"), std::string::npos) << singular.summary().message;
+  EXPECT_TRUE(singular(Y.topRows(2)).array().isNaN().all());
   EXPECT_THROW(parse_rbf_kernel("sinc"), InputError);
   EXPECT_EQ(parse_rbf_kernel("tps"), RbfKernel::ThinPlateSpline);
   const RbfInterpolator s(Y, f, {});

@@ -423,9 +423,9 @@ TEST_F(CliHMatrix, BadInputs) {
   int rc = 0;
   const std::string pts = " --points " + file("pts.h5");
   for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
-           {"--kernel cauchy" + pts + " --eps 0", "eps = 0, must be in (0, 1)"},
-           {"--kernel cauchy" + pts + " --eps 1", "eps = 1, must be in (0, 1)"},
-           {"--kernel cauchy" + pts + " --eta 0", "eta = 0, must be > 0"},
+           {"--kernel cauchy" + pts + " --eps 0", "--eps 0: must be in (0, 1)"},
+           {"--kernel cauchy" + pts + " --eps 1", "--eps 1: must be in (0, 1)"},
+           {"--kernel cauchy" + pts + " --eta 0", "--eta 0: must be a finite number > 0"},
            {"--kernel cauchy" + pts + " --leaf 0", "--leaf 0"},
            {"--kernel sinc" + pts, "kernel 'sinc' is unknown"},
            {"--dense " + file("A.h5") + ":/A --points " + file("A.h5") + ":/few", "--points has 10 points"},
@@ -509,7 +509,10 @@ TEST_F(CliShadeTree, BuildRenderEdit) {
 
 TEST_F(CliShadeTree, BadInputsGiveOneLine) {
   int rc = 0;
-  ASSERT_EQ((aptk("tree build " + file("s.h5") + " --iters 5 -q -o " + file("t.h5"), &rc), rc), 109);  // unknown flag
+  // An unknown flag is a parse error: one line, exit 2, like every bad input.
+  const std::string parse_error = aptk("tree build " + file("s.h5") + " --iters 5 -q -o " + file("t.h5"), &rc);
+  ASSERT_EQ(rc, 2);
+  EXPECT_EQ(parse_error.rfind("aptk: error: ", 0), 0u) << parse_error;
   aptk("tree build " + file("s.h5") + " --materials 3 -q --no-pictures -o " + file("t.h5"), &rc);
   ASSERT_EQ(rc, 0);
   {
@@ -586,7 +589,7 @@ TEST_F(CliSharing, RbfFitEvalRoundTrip) {
            {"rbf fit " + file("p.h5") + " --kernel sinc", "kernel 'sinc' is unknown"},
            {"rbf fit " + file("p.h5") + " --kernel cubic --degree 0", "needs degree >= 1"},
            {"rbf fit " + file("p.h5") + " --scale 1,x", "'x' is not a number"},
-           {"rbf fit " + file("p.h5") + " --scale 1,2,3", "axis_scale has 3 entries"},
+           {"rbf fit " + file("p.h5") + " --scale 1,2,3", "--scale has 3 entries"},
            {"rbf fit " + file("p.h5") + ":/queries --values " + file("p.h5") + ":/values", "30 centres but 100"},
            {"rbf eval " + file("p.h5") + " " + file("p.h5"), "is not an aptk RBF"},
       });
@@ -609,7 +612,7 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
            {"share " + file("m.h5"), "dataset '/images': missing"},
            {"share render " + file("s.h5") + " --light 0,0,1", "is not a reflectance-sharing model"},
            {"share " + file("s.h5") + " --angles 4", "--angles '4'"},
-           {"share " + file("s.h5") + " --neighbors 100000", "fewer than neighbors"},
+           {"share " + file("s.h5") + " --neighbors 100000", "for --neighbors 100000"},
       });
 }
 
@@ -685,10 +688,10 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   EXPECT_EQ(read_image(file("dual.pfm")).width, 32);
   expect_one_line_errors({
            {"acquire dual --device dir:" + file("rig"), "needs --projector WxH and --camera WxH"},
-           {"acquire dual --device usb:0", "expected sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM"},
+           {"acquire dual --device usb:0", "must be sim:FILE.h5, dir:FOLDER or cmd:PROGRAM"},
            {"acquire dual --device dir:" + file("rig") + " --projector 8x8 --camera 8x8 --timeout 0.2",
             "after 0.2 s (the capture timed out)"},
-           {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner 'greedy'"},
+           {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner: greedy not in {adaptive,brute,fixed}"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},
            {"relight " + file("T.h5") + " --pattern " + file("T-primal.png"), "expected 32 x 32"},
@@ -763,7 +766,7 @@ TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
   EXPECT_TRUE(fs::exists(file("info.png")));
   expect_one_line_errors({
            {"acquire symmetric --device dir:" + file("rig"), "needs --size WxH"},
-           {"acquire symmetric --device sim:" + file("corner.h5") + " --eps 2", "eps = 2"},
+           {"acquire symmetric --device sim:" + file("corner.h5") + " --eps 2", "--eps 2: must be in (0, 1)"},
            {"acquire symmetric --device sim:" + file("corner.h5") + " --view-gain-mismatch 0.3", "not symmetric"},
            {"relight " + file("T.h5") + " --pattern " + file("p.png") + " --projector-view 2", "views 0..1"},
            {"relight " + file("corner.h5") + " --pattern " + file("p.png"), "is a symmetric scene"},

@@ -2,6 +2,7 @@
 // pattern generators and decoders, and the use of a measured transport.
 #pragma once
 
+#include "aptk/acquisition/acquire_transport.h"
 #include "aptk/acquisition/device.h"
 #include "aptk/acquisition/dual_photography.h"
 #include "aptk/acquisition/folder_device.h"

@@ -2,8 +2,11 @@
 #pragma once
 
 #include "aptk/algorithms/acls.h"
+#include "aptk/algorithms/acls_constraints.h"
 #include "aptk/algorithms/brdf_fit.h"
+#include "aptk/algorithms/brdf_fit_io.h"
 #include "aptk/algorithms/clustered_pca.h"
+#include "aptk/algorithms/clustered_pca_io.h"
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/hmatrix.h"
@@ -11,6 +14,7 @@
 #include "aptk/algorithms/matching.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/algorithms/materials.h"
+#include "aptk/algorithms/materials_io.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/nnls.h"
 #include "aptk/algorithms/qp.h"

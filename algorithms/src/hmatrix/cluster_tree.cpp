@@ -13,7 +13,7 @@ using Eigen::Index;
 void ClusterTreeOptions::validate() const {
   if (leaf_size < 1) throw InputError(concat("leaf size ", leaf_size, ", must be >= 1"));
   if (!(min_son_fraction >= 0 && min_son_fraction < 0.5))
-    throw InputError(concat("ClusterTreeOptions::min_son_fraction = ", min_son_fraction, ", must be in [0, 0.5)"));
+    throw InputError(concat("ClusterTreeOptions::min_son_fraction = ", min_son_fraction, ": must be in [0, 0.5)"));
 }
 
 double box_distance(const ClusterNode& a, const ClusterNode& b) {

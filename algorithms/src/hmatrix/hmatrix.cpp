@@ -45,9 +45,20 @@ LowRankMethod parse_low_rank_method(std::string_view s) {
 }
 
 void HMatrixOptions::validate() const {
-  if (!(eps > 0 && eps < 1)) throw InputError(concat("eps = ", eps, ", must be in (0, 1)"));
-  if (!(eta > 0)) throw InputError(concat("eta = ", eta, ", must be > 0"));
-  if (max_rank < 0) throw InputError(concat("max rank = ", max_rank, ", must be >= 0"));
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("HMatrixOptions::eps = ", eps, ": must be in (0, 1)"));
+  if (!(eta > 0) || !std::isfinite(eta)) throw InputError(concat("HMatrixOptions::eta = ", eta, ": must be a finite number > 0"));
+  if (max_rank < 0) throw InputError(concat("HMatrixOptions::max_rank = ", max_rank, ": must be >= 0"));
+}
+
+OptionValues HMatrixOptions::describe() const {
+  return {{"eps", concat(eps)},
+          {"eta", concat(eta)},
+          {"admissibility", std::string(to_string(admissibility))},
+          {"method", std::string(to_string(method))},
+          {"max_rank", std::to_string(max_rank)},
+          {"coarsen", coarsen ? "true" : "false"},
+          {"seed", std::to_string(seed)},
+          {"threads", std::to_string(threads)}};
 }
 
 void EntryOracle::row(Index i, const std::vector<Index>& cols, VectorXd& out) const {
@@ -87,7 +98,13 @@ std::vector<int> parents(const ClusterTree& t) {
 }
 }  // namespace
 
-HMatrix::HMatrix(ClusterTree rows, ClusterTree cols) : rows_(std::move(rows)), cols_(std::move(cols)) { index_blocks(); }
+HMatrix::HMatrix(ClusterTree rows, ClusterTree cols, HMatrixOptions recorded)
+    : options_(std::move(recorded)), rows_(std::move(rows)), cols_(std::move(cols)) {
+  options_.progress = nullptr;
+  summary_.method = "hmatrix";
+  summary_.options = options_.describe();
+  index_blocks();
+}
 
 void HMatrix::build_structure(int r, int c, const HMatrixOptions& o, std::vector<std::pair<int, int>>& low,
                               std::vector<std::pair<int, int>>& dense) const {
@@ -140,8 +157,8 @@ HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTre
     throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
                             cols.size(), " columns"));
   ThreadScope threads(o.threads);
-  HMatrix H(std::move(rows), std::move(cols));
-  H.options = o;
+  Stopwatch clock;
+  HMatrix H(std::move(rows), std::move(cols), o);
   std::vector<std::pair<int, int>> low, dense;
   H.build_structure(H.rows_.root(), H.cols_.root(), o, low, dense);
   // Compression and coarsening each get eps / sqrt(2): their errors add in quadrature.
@@ -209,6 +226,14 @@ HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTre
   if (cancelled) throw Cancelled("H-matrix construction cancelled");
   if (o.coarsen) H.coarsen(eps);
   H.index_blocks();
+  Summary& s = H.summary_;
+  s.method = "hmatrix-" + std::string(to_string(o.method));
+  s.iterations = int(all.size());
+  s.total_seconds = clock.seconds();
+  s.threads_requested = o.threads;
+  s.threads_used = ThreadScope::current();
+  const HMatrixStats st = H.stats();
+  s.message = concat(st.low_rank_blocks, " low-rank and ", st.dense_blocks, " dense blocks, compression ", st.compression);
   return H;
 }
 
@@ -292,7 +317,7 @@ void HMatrix::check_partition() const {
   }
 }
 
-MatrixXd HMatrix::multiply(const MatrixXd& X, bool transpose) const {
+MatrixXd HMatrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) const {
   const ClusterTree& in_tree = transpose ? rows_ : cols_;
   const ClusterTree& out_tree = transpose ? cols_ : rows_;
   const auto& out_lists = transpose ? col_leaf_blocks_ : row_leaf_blocks_;
@@ -341,6 +366,17 @@ VectorXd HMatrix::apply(const VectorXd& x) const { return multiply(x, false); }
 MatrixXd HMatrix::apply(const MatrixXd& X) const { return multiply(X, false); }
 VectorXd HMatrix::apply_transpose(const VectorXd& x) const { return multiply(x, true); }
 MatrixXd HMatrix::apply_transpose(const MatrixXd& X) const { return multiply(X, true); }
+void HMatrix::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { Y = multiply(X, false); }
+void HMatrix::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { Y = multiply(X, true); }
+
+std::optional<double> HMatrix::squared_norm() const {
+  const double f = frobenius_norm();
+  return f * f;
+}
+
+std::string HMatrix::describe() const {
+  return concat("H-matrix ", rows(), " x ", cols(), ", ", blocks_.size(), " blocks, ", storage(), " numbers stored");
+}
 
 double HMatrix::entry(Index i, Index j) const {
   if (i < 0 || i >= rows() || j < 0 || j >= cols())

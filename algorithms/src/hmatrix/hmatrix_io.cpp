@@ -84,7 +84,7 @@ void write_hmatrix(h5::File& f, const HMatrix& H) {
   f.write("/offsets", offsets);
   const std::size_t n = data.size();
   f.write("/data", Tensor<double>({n}, std::move(data), {}));
-  const auto& o = H.options;
+  const auto& o = H.options();
   f.set_attribute("/", "rows", std::int64_t(H.rows()));
   f.set_attribute("/", "cols", std::int64_t(H.cols()));
   f.set_attribute("/", "eps", o.eps);
@@ -100,7 +100,12 @@ void write_hmatrix(h5::File& f, const HMatrix& H) {
 HMatrix read_hmatrix(const h5::File& f) {
   if (f.string_attribute("/", "kind").value_or("") != "hmatrix")
     throw InputError(concat("file '", f.path(), "' is not an aptk H-matrix (no kind = hmatrix attribute)"));
-  HMatrix H(read_tree(f, "/row_tree"), read_tree(f, "/col_tree"));
+  HMatrixOptions recorded;
+  recorded.eps = f.number_attribute("/", "eps").value_or(recorded.eps);
+  recorded.eta = f.number_attribute("/", "eta").value_or(recorded.eta);
+  if (auto a = f.string_attribute("/", "admissibility")) recorded.admissibility = parse_admissibility(*a);
+  if (auto m = f.string_attribute("/", "method")) recorded.method = parse_low_rank_method(*m);
+  HMatrix H(read_tree(f, "/row_tree"), read_tree(f, "/col_tree"), recorded);
   const Tensor<std::int64_t> table = f.read<std::int64_t>("/blocks");
   const Tensor<std::int64_t> offsets = f.read<std::int64_t>("/offsets");
   const Tensor<double> data = f.read<double>("/data");
@@ -139,10 +144,6 @@ HMatrix read_hmatrix(const h5::File& f) {
   }
   H.set_leaves(std::move(leaves));  // one indexing pass: set_leaf per block would be quadratic
   H.check_partition();
-  H.options.eps = f.number_attribute("/", "eps").value_or(H.options.eps);
-  H.options.eta = f.number_attribute("/", "eta").value_or(H.options.eta);
-  if (auto a = f.string_attribute("/", "admissibility")) H.options.admissibility = parse_admissibility(*a);
-  if (auto m = f.string_attribute("/", "method")) H.options.method = parse_low_rank_method(*m);
   return H;
 }
 

@@ -14,11 +14,10 @@
 
 #include <Eigen/SparseCore>
 #include <cstdint>
-#include <functional>
 #include <memory>
 
 #include "aptk/acquisition/device.h"
-#include "aptk/algorithms/hmatrix.h"
+#include "aptk/core/linear_operator.h"
 #include "aptk/core/rng.h"
 
 namespace aptk::acquisition {
@@ -38,26 +37,17 @@ struct SensorModel {
   void validate() const;
 };
 
-/// Any linear projector-to-camera transport the rig can render, y = T x: sparse, dense,
-/// an H-matrix, or a procedural scene evaluated on the fly.
-struct TransportOperator {
-  Eigen::Index rows = 0, cols = 0;  ///< camera pixels, projector pixels
-  std::function<Eigen::VectorXd(const Eigen::VectorXd&)> apply;
-
-  /// Checks the entries are finite and >= 0.
-  static TransportOperator sparse(Eigen::SparseMatrix<double> T);
-  static TransportOperator dense(Eigen::MatrixXd T);
-  static TransportOperator hmatrix(std::shared_ptr<const HMatrix> H);
-};
-
 class SimulatedRig final : public Device {
  public:
   /// T: camera.pixels() x projector.pixels(), non-negative.
   SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector, CameraDescription camera,
                SensorModel sensor = {});
-  /// coaxial: projector and camera views pair up pixel for pixel (equal sizes and view counts).
-  SimulatedRig(TransportOperator transport, ProjectorDescription projector, CameraDescription camera,
-               SensorModel sensor = {}, bool coaxial = false);
+  /// Any transport y = T x: CSR, dense, an H-matrix, a procedural scene. CSR and dense entries
+  /// are checked to be finite and >= 0; an H-matrix's small negative entries (compression
+  /// error) give no negative light, as radiance is clamped at 0. coaxial: projector and camera
+  /// views pair up pixel for pixel (equal sizes and view counts).
+  SimulatedRig(std::shared_ptr<const LinearOperator> transport, ProjectorDescription projector,
+               CameraDescription camera, SensorModel sensor = {}, bool coaxial = false);
 
   const ProjectorDescription& projector() const override { return projector_; }
   const CameraDescription& camera() const override { return camera_; }
@@ -71,7 +61,7 @@ class SimulatedRig final : public Device {
  private:
   Eigen::VectorXd emitted(const Pattern& p) const;
   Eigen::VectorXd radiance(const Eigen::VectorXd& light) const;  // T light, through the camera gains
-  TransportOperator T_;
+  std::shared_ptr<const LinearOperator> T_;
   ProjectorDescription projector_;
   CameraDescription camera_;
   SensorModel sensor_;

@@ -1,36 +1,79 @@
-// HDF5 layout of a transport matrix (docs/file-format.md): CSR by camera pixel
-// (dual photography, scenes) or an H-matrix (symmetric photography), with the
-// projector's and the camera's image sizes and view counts.
+// Transports on disk (docs/file-format.md, "Transports"): CSR by camera pixel (dual
+// photography, scenes), an H-matrix (symmetric photography) or a dense matrix
+// (/transport/T: transports rendered by other programs), with the projector's and
+// the camera's image sizes, view counts and whether the rig is coaxial.
 #pragma once
 
-#include <Eigen/SparseCore>
 #include <memory>
+#include <string>
+
+#include <Eigen/SparseCore>
 
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
+#include "aptk/core/data_matrix.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk::acquisition {
 
+enum class TransportFormat { Csr, HMatrix, Dense, Scene };
+std::string_view to_string(TransportFormat f) noexcept;
+
+/// A transport with the geometry of the rig it belongs to.
 struct TransportFile {
-  Eigen::SparseMatrix<double, Eigen::RowMajor> T;  ///< camera pixels x projector pixels (CSR)
-  std::shared_ptr<const HMatrix> H;                ///< or an H-matrix (then T is empty)
+  /// camera pixels (every view) x projector pixels (every view): a SparseOperator (CSR), an
+  /// HMatrix, a DenseOperator or a procedural scene.
+  std::shared_ptr<const LinearOperator> T;
+  TransportFormat format = TransportFormat::Csr;
   int projector_width = 0, projector_height = 0, camera_width = 0, camera_height = 0;
   int projector_views = 1, camera_views = 1;
+  /// Projector view v and camera view v share their rays (beam splitters): T is symmetric.
+  bool coaxial = false;
 
-  Eigen::Index rows() const { return H ? H->rows() : T.rows(); }
-  Eigen::Index cols() const { return H ? H->cols() : T.cols(); }
+  /// A CSR transport (format Csr).
+  static TransportFile csr(Eigen::SparseMatrix<double, Eigen::RowMajor> T);
+  /// An H-matrix transport (format HMatrix).
+  static TransportFile hmatrix(HMatrix H);
+
+  Eigen::Index rows() const { return T ? T->rows() : 0; }
+  Eigen::Index cols() const { return T ? T->cols() : 0; }
+  /// The CSR matrix, or null when the transport is stored otherwise.
+  const Eigen::SparseMatrix<double, Eigen::RowMajor>* sparse() const;
+  /// The H-matrix, or null.
+  const HMatrix* h_matrix() const;
   /// T p: the camera images (every view) under the pattern p (every projector view).
   Eigen::VectorXd relight(const Eigen::VectorXd& pattern) const;
   /// T^T c: the dual image over the projectors' pixels for camera-side light c.
   Eigen::VectorXd dual(const Eigen::VectorXd& camera_light) const;
+  /// InputError unless the sizes and views agree with T's shape (`where` names the source).
+  void validate(const std::string& where) const;
 };
 
 /// CSR: /transport/data (float64), /transport/indices (int64, projector pixel), /transport/indptr
 /// (int64, camera pixels + 1). H-matrix: the H-matrix layout at the root (hmatrix_io.h) and
-/// /transport's attribute format = "hmatrix". Attributes of /transport: shape, the image
-/// sizes and the view counts.
+/// /transport's attribute format = "hmatrix". Dense: /transport/T (camera x projector pixels,
+/// float32 or float64). Attributes of /transport: format, shape, projector_size, camera_size,
+/// projector_views, camera_views, coaxial. A procedural scene is stored by its parameters
+/// instead (aptk/datasets/symmetric_scene.h): InputError here.
 void write_transport(h5::File& file, const TransportFile& t);
+/// Validates every size and index (InputError naming what is wrong).
 TransportFile read_transport(const h5::File& file);
+/// What the simulated rig renders from: a stored transport, or the procedural scene of a file
+/// written by `aptk dataset symmetric` (/symmetric_scene, coaxial).
+TransportFile read_simulation_source(const std::string& path);
+
+/// A matrix for the matrix-free algorithms (truncated SVD and PCA), from a spec: a transport
+/// file named alone (CSR, dense or H-matrix: rows are camera pixels, and the grid is the
+/// camera's when it has one view), else a dataset, unfolded as load_data_matrix does, in
+/// memory or, when it holds more than `memory_bytes` as double (0: no limit), streamed from
+/// the file in blocks (H5MatrixOperator).
+struct MatrixSource {
+  std::shared_ptr<const LinearOperator> op;
+  DataSource source;
+  bool streamed = false;
+};
+MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions& options = {},
+                                std::size_t memory_bytes = 0);
 
 }  // namespace aptk::acquisition

@@ -52,18 +52,22 @@ struct BrdfFitOptions {
   double gradient_tolerance = 1e-15;
   double parameter_tolerance = 1e-13;
   std::uint64_t seed = 0;
+  int threads = 0;            ///< fit_svbrdf: texels in parallel (0 = the OpenMP default).
+  ProgressCallback progress;  ///< fit_svbrdf: after each block of texels; false cancels.
 
   void validate(const BrdfSamples& samples) const;
   OptionValues describe() const;
 };
 
 struct BrdfFit {
+  BrdfModel model;
   std::vector<double> params;
   double cost = 0;        ///< 1/2 sum of (robustified) squared residuals at the solution.
   double rms = 0;         ///< sqrt(mean over samples and channels of squared residuals), 1/sr.
-  int iterations = 0;     ///< LM iterations of the winning start.
-  Status status = Status::Success;
-  std::string message;
+  /// iterations: LM iterations of the winning start; status from Ceres' termination
+  /// (convergence: Success, the iteration budget: NoConvergence, a failure: NumericalIssue);
+  /// message: Ceres' own.
+  Summary summary;
 };
 
 /// Throws InputError on invalid samples or options (e.g. fewer samples than
@@ -74,13 +78,17 @@ BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& options);
 /// directions; `values` is texels x (3 samples) with RGB fastest, as the rows of
 /// an SVBRDF tensor (y, x, light, view, channel) unfolded with rows = texels.
 struct SvbrdfFit {
+  BrdfModel model;
   Eigen::MatrixXd params;       ///< texels x parameters
   Eigen::VectorXd rms;          ///< per texel, 1/sr
   std::vector<Status> status;   ///< per texel
+  int height = 0, width = 0;    ///< The texel grid (row-major), when known (files, the CLI); 0 otherwise.
   Summary summary;
 };
+/// Texels in parallel (options.threads); cancelled through options.progress, the texels
+/// not reached then keep NaN parameters and Status::Cancelled.
 SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, const Eigen::MatrixXd& values,
-                     const BrdfFitOptions& options, int threads = 0, const ProgressCallback& progress = {});
+                     const BrdfFitOptions& options);
 
 /// The directions of every (light, view) pair of an SVBRDF, light-major.
 void svbrdf_sample_directions(const Eigen::Matrix3Xd& lights, const Eigen::Matrix3Xd& views, Eigen::Matrix3Xd& wi,

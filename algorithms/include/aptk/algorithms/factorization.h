@@ -15,35 +15,44 @@
 #include "aptk/core/communicator.h"
 #include "aptk/core/progress.h"
 #include "aptk/core/status.h"
+#include "aptk/core/summary.h"
 
 namespace aptk {
 
-/// Options rendered as (name, value) text, stored as attributes of results.
-using OptionValues = std::vector<std::pair<std::string, std::string>>;
-
 /// When an iterative algorithm stops. It stops at the first rule that holds:
 ///   iteration >= max_iterations, or
-///   (f_prev - f) / f_prev < tolerance   (relative improvement of the objective f), or
+///   0 <= (f_prev - f) / f_prev < tolerance   (relative improvement of the objective f), or
 ///   elapsed seconds >= time_budget_seconds (when > 0).
+/// A rise of the objective is never convergence: for a method whose objective cannot rise
+/// in exact arithmetic (`monotone`), a rise beyond the objective's rounding error stops the
+/// loop with Status::NumericalIssue; a non-monotone method goes on while |f_prev - f| / f_prev
+/// >= tolerance.
 struct StoppingRule {
   int max_iterations = 200;
   double tolerance = 1e-4;
   double time_budget_seconds = 0;
 
-  /// Throws InputError "<owner>::max_iterations = 0, must be >= 1" and the like.
+  /// Throws InputError "<owner>.max_iterations = 0: must be >= 1" and the like (owner: "NmfOptions::stop").
   void validate(std::string_view owner) const;
   void describe(OptionValues& out) const;
 
-  /// The test after an iteration took the objective from `previous` to `current`, `seconds`
-  /// into the call: a reason to stop (relative decrease below the tolerance, or the time
-  /// budget used; `converged` says which) or an empty string to go on. A non-finite
-  /// `previous` (no previous iteration) skips the tolerance test; 0 means nothing is left.
-  std::string stop_reason(double previous, double current, double seconds, bool& converged) const;
-  /// The same test after an iteration, with the progress callback's `cancelled`, agreed
-  /// by every process of `comm` (rank 0's view decides: the clock and the callback are
-  /// its own). True when the loop ends, with `status` and `message` set for it.
-  bool ends_loop(const Communicator& comm, bool cancelled, double previous, double current, double seconds,
-                 Status& status, std::string& message) const;
+  /// What an iteration did: the objective from `previous` (non-finite: no previous
+  /// iteration) to `current`, `seconds` into the call. `noise` is the absolute rounding
+  /// error of the objective's evaluation: changes within it are no change.
+  struct Step {
+    double previous = 0, current = 0, seconds = 0;
+    double noise = 0;
+    bool monotone = true;
+  };
+  /// A reason to stop, with the status it ends in (Success for convergence, NumericalIssue
+  /// for a rising monotone objective, NoConvergence for the time budget), or an empty string
+  /// to go on.
+  std::string stop_reason(const Step& step, Status& status) const;
+  /// The same test with the progress callback's `cancelled`, agreed by every process of
+  /// `comm` (rank 0's view decides: the clock and the callback are its own). True when the
+  /// loop ends, with `status` and `message` set for it.
+  bool ends_loop(const Communicator& comm, bool cancelled, const Step& step, Status& status,
+                 std::string& message) const;
 };
 
 struct IterationRecord {
@@ -51,24 +60,6 @@ struct IterationRecord {
   double objective = 0;       ///< The algorithm's own objective (documented per algorithm).
   double relative_error = 0;  ///< ||X - W H||_F / ||X||_F.
   double seconds = 0;         ///< Since the start of the call, initialization included.
-};
-
-/// Outcome, reason and effort of a call (after Ceres' Solver::Summary).
-struct Summary {
-  std::string method;
-  Status status = Status::Success;
-  std::string message;       ///< Why it stopped, e.g. "relative improvement 8.1e-05 < tolerance 1e-04".
-  int iterations = 0;
-  double init_seconds = 0;
-  double total_seconds = 0;
-  int threads_requested = 0; ///< 0 = the OpenMP default.
-  int threads_used = 0;
-  OptionValues options;
-
-  /// One line for the CLI: "nmf-hals: success after 87 iterations, 2.31 s (relative improvement ...)".
-  std::string brief() const;
-  /// Several lines: everything above, options included.
-  std::string report() const;
 };
 
 struct Factorization {

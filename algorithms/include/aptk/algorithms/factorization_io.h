@@ -8,12 +8,24 @@
 #include <string_view>
 
 #include "aptk/algorithms/factorization.h"
+#include "aptk/core/data_matrix.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/provenance.h"
 
 namespace aptk {
 
 void write_factorization(h5::File& file, std::string_view group, const Factorization& f);
 Factorization read_factorization(const h5::File& file, std::string_view group);
+
+/// The result file of a factorization of `source`'s matrix, written once and atomically (a
+/// temporary renamed into place): the layout above at the root, the source's attributes
+/// (DataSource::write_attributes), `relative_error` and provenance. Collective: distributed,
+/// f.W holds this process's rows (source.rows), which it writes itself (parallel HDF5) or
+/// hands to rank 0; only rank 0 needs `f` otherwise. Returns, on rank 0 of a distributed run,
+/// the whole W (for pictures); an empty matrix otherwise (f.W is all of it).
+Eigen::MatrixXd save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
+                                   double relative_error, const Provenance& provenance,
+                                   const Communicator& comm = serial_communicator());
 
 /// Convergence picture: relative error (log scale) against iteration.
 void write_convergence_plot(const std::string& path, const std::vector<const Factorization*>& runs,

@@ -23,4 +23,9 @@ double matched_accuracy(const std::vector<int>& labels, int k, const std::vector
 /// true maps left unmatched (k < t) counting in full. 0 is perfect, 1 is no better than zero maps.
 double matched_weight_error(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T);
 
+/// W's columns reordered to follow the true maps T they best match (the matching of
+/// matched_weight_error), signs flipped so each matched map is positive where its truth is;
+/// unmatched columns last. W itself when T is empty.
+Eigen::MatrixXd align_components(const Eigen::MatrixXd& W, const Eigen::MatrixXd& T);
+
 }  // namespace aptk

@@ -50,6 +50,7 @@ struct LenschResult {
   Eigen::VectorXd projection_rms;   ///< per texel, after projection (1/sr)
   Eigen::VectorXd cluster_error;    ///< sum of squared errors of each cluster under its BRDF
   std::vector<IterationRecord> history;  ///< One record per split: objective = total squared error.
+  int height = 0, width = 0;        ///< The texel grid (row-major), when known (files, the CLI); 0 otherwise.
   Summary summary;
 };
 

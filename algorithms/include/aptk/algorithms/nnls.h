@@ -10,12 +10,15 @@
 
 #include <Eigen/Core>
 
+#include "aptk/core/summary.h"
+
 namespace aptk {
 
 struct NnlsResult {
   Eigen::VectorXd x;
-  int iterations = 0;    ///< Outer (active-set) iterations.
-  bool converged = true; ///< False if the iteration cap was reached.
+  /// summary.iterations: outer (active-set) iterations; summary.status: Success, or
+  /// NoConvergence when the iteration cap was reached (x is then feasible but not optimal).
+  Summary summary;
 };
 
 /// Minimizes 1/2 x^T Q x - q^T x over x >= 0 (Q symmetric positive semi-definite).

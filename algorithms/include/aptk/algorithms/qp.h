@@ -15,6 +15,8 @@
 
 #include <Eigen/Core>
 
+#include "aptk/core/summary.h"
+
 namespace aptk {
 
 struct QpConstraints {
@@ -34,9 +36,9 @@ struct QpResult {
   Eigen::VectorXd x;
   Eigen::VectorXd multipliers;  ///< of the stacked inequalities (>= 0), zero where inactive
   Eigen::VectorXd equality_multipliers;
-  bool feasible = true;
-  std::string infeasible;       ///< Which constraint could not be met (when !feasible).
-  int iterations = 0;
+  /// status: Success; Infeasible with `message` naming the constraint that cannot be met;
+  /// NumericalIssue when Q is not positive semi-definite. summary.iterations: active-set changes.
+  Summary summary;
 };
 
 QpResult solve_qp(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, const QpConstraints& c);

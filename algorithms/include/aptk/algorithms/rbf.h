@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "aptk/core/error.h"
+#include "aptk/core/summary.h"
 
 namespace aptk {
 
@@ -58,6 +59,7 @@ struct RbfOptions {
   int tail_degree() const noexcept;
   /// Throws InputError naming the field and the rule for dimension `dim`.
   void validate(Eigen::Index dim) const;
+  OptionValues describe() const;
 };
 
 /// Number of monomials of degree <= degree in dim variables (0 for degree < 0).
@@ -67,13 +69,20 @@ class RbfInterpolator {
  public:
   RbfInterpolator() = default;
   /// centers: N x d sites; values: N x c (c >= 1 channels share one solve). Throws
-  /// InputError for non-finite entries, duplicate sites (without smoothing), fewer sites
-  /// than the tail needs, and NumericalError when the global system is singular or
-  /// nearly so (with the advice to add smoothing).
+  /// InputError for non-finite entries, duplicate sites (without smoothing) and fewer sites
+  /// than the tail needs. A global system that is singular or nearly so is not an exception:
+  /// summary() says Status::NumericalIssue (with the advice to raise RbfOptions::smoothing)
+  /// and the interpolator evaluates to NaN.
   RbfInterpolator(const Eigen::MatrixXd& centers, const Eigen::MatrixXd& values, RbfOptions options);
 
-  /// Q x c values at Q x d query points, queries in parallel.
-  Eigen::MatrixXd operator()(const Eigen::MatrixXd& queries) const;
+  /// Q x c values at Q x d query points, queries in parallel. A query whose local system
+  /// (neighbors > 0) is singular gets NaN.
+  Eigen::MatrixXd operator()(const Eigen::MatrixXd& queries) const { return evaluate(queries, nullptr); }
+  /// The same, reporting in `summary` (when given) how many queries got NaN and why
+  /// (Status::NumericalIssue), or Success.
+  Eigen::MatrixXd evaluate(const Eigen::MatrixXd& queries, Summary* summary) const;
+  /// How the fit went: method (rbf-global or rbf-local), status, message, time, options.
+  const Summary& summary() const noexcept { return summary_; }
 
   const Eigen::MatrixXd& centers() const noexcept { return centers_; }
   const Eigen::MatrixXd& values() const noexcept { return values_; }
@@ -94,6 +103,7 @@ class RbfInterpolator {
   std::vector<std::vector<int>> exponents_;     // the tail's monomials
   RbfOptions options_;
   double rcond_ = 1;
+  Summary summary_;
   std::shared_ptr<const KdTree> index_;
 };
 

@@ -31,6 +31,7 @@
 
 #include "aptk/algorithms/rbf.h"
 #include "aptk/core/progress.h"
+#include "aptk/core/summary.h"
 
 namespace aptk {
 
@@ -77,8 +78,10 @@ struct SharingOptions {
   double min_cosine = 0.05;              ///< Samples at grazing light or view (cos below this) are masked out.
   int cv_queries = 1500;                 ///< Held-out samples per image scored in cross-validation (a fixed stride).
   int threads = 0;
+  ProgressCallback progress;             ///< After each cross-validation fit; false cancels.
 
   void validate() const;
+  OptionValues describe() const;
 };
 
 /// One row of the cross-validation: the candidate and its held-out specular RMS error.
@@ -98,6 +101,9 @@ struct SharedReflectance {
   Eigen::Index masked_samples = 0;  ///< covered pixel samples dropped (shadowed or grazing)
   Eigen::Index inseparable_pixels = 0;  ///< lit pixels whose diffuse colour is the light's: taken as diffuse only
   std::optional<RbfInterpolator> rbf;  ///< over the samples, built by build_interpolator()
+  /// How it went: status (Cancelled during cross-validation: no interpolator; NumericalIssue when
+  /// the final RBF system is singular), message, time, options given and the alpha used.
+  Summary summary;
 
   /// (Re)builds the RBF over the samples with options.alpha.
   void build_interpolator();
@@ -112,7 +118,7 @@ struct SharedReflectance {
 
 /// Throws InputError for inconsistent inputs (naming the image and what was expected).
 SharedReflectance share_reflectance(const ShapeGeometry& geometry, const ShapeImages& images,
-                                    const SharingOptions& options, const ProgressCallback& progress = {});
+                                    const SharingOptions& options);
 
 /// The baseline the method is measured against: a Lambertian albedo per pixel fitted
 /// to all images (no separation, no sharing); renders P x 3.

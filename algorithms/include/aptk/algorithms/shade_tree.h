@@ -27,6 +27,7 @@
 #include "aptk/core/h5file.h"
 #include "aptk/core/half_difference.h"
 #include "aptk/core/image.h"
+#include "aptk/core/progress.h"
 
 namespace aptk {
 
@@ -55,6 +56,14 @@ struct TreeShape {
   static TreeShape from_json(const std::string& text, const std::string& where);
   std::string to_json() const;
   void validate() const;
+};
+
+/// What build_shade_tree runs with: the tree's shape (what is stored with the tree) and how to run.
+struct ShadeTreeOptions {
+  ShadeTreeOptions(TreeShape s = {}) : shape(std::move(s)) {}  // NOLINT: a shape alone is a complete request
+  TreeShape shape;
+  int threads = 0;            ///< 0 = the OpenMP default.
+  ProgressCallback progress;  ///< After each level-1 iteration and each material's curves; false cancels.
 };
 
 struct TreeTerm {
@@ -101,15 +110,15 @@ AclsOptions shade_tree_level1_options(const Eigen::MatrixXd& values, const TreeS
 /// values: texels x 3S, the S direction pairs (wi, wo: 3 x S, local frame) with RGB each,
 /// texels in row-major order of a height x width grid. `energy` is required when the shape
 /// asks for energy conservation.
+/// The summary's status is level 1's: a cancelled or numerically failed level 1 returns the tree
+/// without curves.
 ShadeTree build_shade_tree(const Eigen::MatrixXd& values, const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo,
-                           int height, int width, const TreeShape& shape,
-                           const std::optional<EnergyConservation>& energy, int threads = 0,
-                           const ProgressCallback& progress = {});
+                           int height, int width, const ShadeTreeOptions& options,
+                           const std::optional<EnergyConservation>& energy);
 /// An SVBRDF captured on a lights x views grid (texels x (L V 3), as aptk's SVBRDF files):
 /// energy conservation per (view, channel) over the cone the lights span.
 ShadeTree build_shade_tree(const Eigen::MatrixXd& values, const Eigen::Matrix3Xd& lights,
-                           const Eigen::Matrix3Xd& views, int height, int width, const TreeShape& shape,
-                           int threads = 0, const ProgressCallback& progress = {});
+                           const Eigen::Matrix3Xd& views, int height, int width, const ShadeTreeOptions& options);
 
 /// Evaluates the tree at every texel and direction pair (texels x 3S).
 Eigen::MatrixXd reconstruct_svbrdf(const ShadeTree& tree, const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo);

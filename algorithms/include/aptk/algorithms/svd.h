@@ -13,11 +13,19 @@
 //               two passes over X per power iteration, BLAS-3 throughout.
 // Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, Randomized otherwise.
 // Signs are fixed so that the largest-magnitude entry of each column of V is positive.
+//
+// Every backend works on a LinearOperator (aptk/core/linear_operator.h): a dense
+// matrix, a CSR or H-matrix transport, a procedural scene, a dataset streamed from
+// HDF5 (Exact forms the matrix first). The relative error in the summary and the
+// history is exact where the operator knows its norm, else estimated with 16
+// Gaussian probes (the message says so). Lanczos that does not converge within its
+// restarts ends in Status::NumericalIssue, not an exception.
 #pragma once
 
 #include <cstdint>
 
 #include "aptk/algorithms/factorization.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk {
 
@@ -37,17 +45,19 @@ struct SvdOptions {
   int threads = 0;               ///< 0 = OpenMP default.
   ProgressCallback progress;
 
-  void validate(const Eigen::MatrixXd& X) const;
-  /// For a block of rows of a matrix with `total_rows` rows.
-  void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
+  /// Throws InputError "SvdOptions::rank = 0: must be in 1..64 ..." and the like, for a rows x cols matrix.
+  void validate(Eigen::Index rows, Eigen::Index cols) const;
+  void validate(const Eigen::MatrixXd& X) const { validate(X.rows(), X.cols()); }
   OptionValues describe() const;
 };
 
-/// Throws InputError on invalid options or non-finite data; NumericalError if
-/// Lanczos does not converge within its budget.
+/// Throws InputError on invalid options or non-finite data.
 Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options);
 /// truncated_svd with center = true, plus explained_variance_ratio.
 Factorization pca(const Eigen::MatrixXd& X, SvdOptions options);
+/// The same of any operator (PCA subtracts the column means A^T 1 / m without forming A - 1 mean).
+Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options);
+Factorization pca(const LinearOperator& A, SvdOptions options);
 
 /// Row-distributed SVD / PCA (docs/scaling.md), collective over `comm`: X holds this
 /// process's block of rows (blocks in rank order); returns this block's rows of W
@@ -59,5 +69,8 @@ Factorization pca(const Eigen::MatrixXd& X, SvdOptions options);
 /// stacked matrix up to the order of floating-point sums.
 Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options, const Communicator& comm);
 Factorization pca(const Eigen::MatrixXd& X, SvdOptions options, const Communicator& comm);
+/// Row-distributed over an operator: A is this process's block of rows.
+Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, const Communicator& comm);
+Factorization pca(const LinearOperator& A, SvdOptions options, const Communicator& comm);
 
 }  // namespace aptk

@@ -96,5 +96,7 @@ std::vector<int> ranks_for_tolerance(const std::vector<Eigen::VectorXd>& sigma, 
 /// On disk (docs/file-format.md, "Tucker models"): /core, /factors/<n>, /singular_values/<n>.
 void write_tucker(h5::File& file, const TuckerResult& r);
 TuckerModel read_tucker(const h5::File& file);
+/// The whole result back: the model, singular values, error, history and summary.
+TuckerResult read_tucker_result(const h5::File& file);
 
 }  // namespace aptk

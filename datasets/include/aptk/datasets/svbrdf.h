@@ -58,6 +58,22 @@ void write_svbrdf(const SvbrdfDataset& dataset, const std::string& path, const s
 /// Reads a file written by write_svbrdf (ground truth included when present).
 SvbrdfDataset read_svbrdf(const std::string& path);
 
+/// An SVBRDF file (/svbrdf with /lights and /views) as the matrix the per-texel algorithms
+/// (fits, materials, the shade tree) take: texels x (3 samples), RGB fastest, with the
+/// sample directions and the ground truth when the file has it.
+struct SvbrdfMatrix {
+  Eigen::MatrixXd values;          ///< texels x 3S
+  Eigen::Matrix3Xd wi, wo;         ///< 3 x S: the direction pairs, light-major
+  Eigen::Matrix3Xd lights, views;  ///< the grid behind the samples: S = lights x views
+  int height = 0, width = 0;
+  Eigen::MatrixXd truth_weights;   ///< texels x materials, empty if absent
+  std::vector<int> truth_labels;   ///< argmax of /truth/weights, empty if absent
+  int truth_materials = 0;
+  std::vector<std::string> truth_names;
+};
+/// Throws InputError naming a non-finite entry by its index (y, x, light, view, channel).
+SvbrdfMatrix read_svbrdf_matrix(const std::string& path);
+
 /// Fibonacci-spiral directions on the hemisphere up to max_theta (radians).
 Eigen::Matrix3Xd hemisphere_directions(int count, double max_theta);
 

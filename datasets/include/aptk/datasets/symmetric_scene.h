@@ -31,6 +31,7 @@
 
 #include "aptk/core/dipole.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk {
 class HMatrix;
@@ -58,7 +59,8 @@ struct SymmetricSceneOptions {
   void validate() const;
 };
 
-class SymmetricScene {
+/// The scene's transport T as a LinearOperator (T = T^T: apply_transpose is apply).
+class SymmetricScene final : public LinearOperator {
  public:
   explicit SymmetricScene(const SymmetricSceneOptions& options);
   ~SymmetricScene();
@@ -75,12 +77,12 @@ class SymmetricScene {
   /// The whole transport (pixels() <= 16384).
   Eigen::MatrixXd dense() const;
 
-  struct Errors {
-    double relighting = 0;  ///< Worst relative error of A p over the flood and 5 random binary patterns.
-    double frobenius = 0;   ///< ||A - T||_F / ||T||_F, estimated with 8 Gaussian probes.
-  };
-  /// How well a measured transport (its product A X) matches this scene's.
-  Errors compare(const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& A) const;
+  Eigen::Index rows() const override { return pixels(); }
+  Eigen::Index cols() const override { return pixels(); }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  Eigen::MatrixXd to_dense() const override { return dense(); }
+  std::string describe() const override;
 
  private:
   Eigen::MatrixXd surface(const Eigen::MatrixXd& E) const;  // R E

@@ -11,6 +11,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -63,8 +64,9 @@ struct ObjectInfo {
   std::vector<AttributeInfo> attributes;
 };
 
-/// "file.h5:/dataset" -> {"file.h5", "/dataset"}; without a ":/" suffix the
-/// dataset is `default_dataset`.
+/// "file.h5:/group/data" and "file.h5:group/data" (as h5py names datasets) -> {"file.h5",
+/// "/group/data"}; a name without a dataset part gives `default_dataset`. The second form
+/// needs the file part to end in .h5, .hdf5, .hdf, .he5 or .nc, or to name an existing file.
 std::pair<std::string, std::string> parse_dataset_spec(std::string_view spec,
                                                        std::string_view default_dataset = {});
 
@@ -161,5 +163,10 @@ class File {
   std::string path_;
   bool collective_ = false;  // opened by open_parallel: writes are collective
 };
+
+/// Creates the HDF5 file `path` through a temporary beside it (AtomicOutput), renamed into
+/// place once `body` has written it and it is closed: an error or an interruption leaves
+/// no file at `path` (and any earlier file there untouched).
+void write_atomically(const std::string& path, const std::function<void(File&)>& body);
 
 }  // namespace aptk::h5

@@ -27,6 +27,8 @@
 #include "aptk/algorithms/hmatrix/cluster_tree.h"
 #include "aptk/algorithms/hmatrix/low_rank.h"
 #include "aptk/core/image.h"
+#include "aptk/core/linear_operator.h"
+#include "aptk/core/summary.h"
 #include "aptk/core/progress.h"
 
 namespace aptk {
@@ -50,6 +52,7 @@ struct HMatrixOptions {
   ProgressCallback progress;
 
   void validate() const;
+  OptionValues describe() const;
 };
 
 /// Rows and columns of a matrix in original indices (what acquisition measures).
@@ -107,17 +110,24 @@ struct ErrorEstimate {
   std::size_t samples = 0;
 };
 
-class HMatrix {
+/// An H-matrix is a LinearOperator: the SVD, relighting and the simulated rig take it as is.
+class HMatrix final : public LinearOperator {
  public:
   HMatrix() = default;
-  /// An empty (zero) H-matrix over the two trees: leaves are added with set_leaf.
-  HMatrix(ClusterTree rows, ClusterTree cols);
+  /// An empty (zero) H-matrix over the two trees: leaves are added with set_leaf. `recorded`
+  /// are the parameters it stands for (an acquired H-matrix's eps), kept for files and reports.
+  HMatrix(ClusterTree rows, ClusterTree cols, HMatrixOptions recorded = {});
 
+  /// Throws InputError for bad input and Cancelled when the progress callback asks to stop.
   static HMatrix from_dense(const Eigen::MatrixXd& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o);
   static HMatrix from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o);
 
-  Eigen::Index rows() const { return rows_.size(); }
-  Eigen::Index cols() const { return cols_.size(); }
+  Eigen::Index rows() const override { return rows_.size(); }
+  Eigen::Index cols() const override { return cols_.size(); }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  std::optional<double> squared_norm() const override;
+  std::string describe() const override;
   const ClusterTree& row_tree() const { return rows_; }
   const ClusterTree& col_tree() const { return cols_; }
   const std::vector<HBlock>& blocks() const { return blocks_; }
@@ -139,7 +149,7 @@ class HMatrix {
   double entry(Eigen::Index i, Eigen::Index j) const;
   Eigen::VectorXd row(Eigen::Index i) const;
   Eigen::VectorXd column(Eigen::Index j) const;
-  Eigen::MatrixXd to_dense() const;
+  Eigen::MatrixXd to_dense() const override;
   double frobenius_norm() const;
 
   /// A += U V^T (U rows x k, V cols x k, original order), recompressed to eps per block.
@@ -154,15 +164,19 @@ class HMatrix {
   /// The block structure: admissible blocks shaded by rank, dense leaves in red.
   Image picture(int size = 800) const;
 
-  /// Parameters the matrix was built with (kept for files and reports).
-  HMatrixOptions options;
+  /// Parameters the matrix was built with (kept for files and reports; progress is not kept).
+  const HMatrixOptions& options() const noexcept { return options_; }
+  /// How the construction went: method, time, blocks compressed, options.
+  const Summary& summary() const noexcept { return summary_; }
 
  private:
   void build_structure(int r, int c, const HMatrixOptions& o, std::vector<std::pair<int, int>>& low,
                        std::vector<std::pair<int, int>>& dense) const;
   void index_blocks();
-  Eigen::MatrixXd multiply(const Eigen::MatrixXd& X, bool transpose) const;
+  Eigen::MatrixXd multiply(const Eigen::Ref<const Eigen::MatrixXd>& X, bool transpose) const;
 
+  HMatrixOptions options_;
+  Summary summary_;
   ClusterTree rows_, cols_;
   std::vector<HBlock> blocks_;
   std::vector<std::vector<int>> row_leaf_blocks_, col_leaf_blocks_;  // blocks overlapping each tree leaf

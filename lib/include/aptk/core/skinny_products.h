@@ -13,8 +13,10 @@ namespace aptk::detail {
 constexpr Eigen::Index kSkinnyMaxWidth = 32;
 
 /// Y = X B, X m x n, B n x k (k <= kSkinnyMaxWidth), Y m x k.
-void times_skinny(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen::MatrixXd& Y);
+void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B,
+                  Eigen::MatrixXd& Y);
 /// G = W^T X, W m x k (k <= kSkinnyMaxWidth), X m x n, G k x n.
-void transpose_times_skinny(const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, Eigen::MatrixXd& G);
+void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                            Eigen::MatrixXd& G);
 
 }  // namespace aptk::detail

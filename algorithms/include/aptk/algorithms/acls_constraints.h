@@ -1,4 +1,5 @@
-// The --constraints mini-language of `aptk factor --method acls` and `aptk compare`.
+// The constraints of ACLS as one line of text (what `aptk factor --method acls
+// --constraints` and the Python module take), applied to AclsOptions.
 #pragma once
 
 #include <optional>
@@ -8,9 +9,9 @@
 
 #include "aptk/algorithms/acls.h"
 
-namespace aptk::cli {
+namespace aptk {
 
-/// Light and view directions of an SVBRDF input, needed by `energy`.
+/// Light and view directions of an SVBRDF input (3 x L and 3 x V), needed by `energy`.
 struct SampleGrid {
   Eigen::Matrix3Xd lights, views;
 };
@@ -22,8 +23,8 @@ struct SampleGrid {
 ///   fix:K=V          weight K of every texel is V
 ///   energy[<=B]      basis BRDFs (rows of H) reflect at most B (default 1) of the light
 ///                    arriving from any view, per channel; needs an SVBRDF with /lights, /views
-/// Throws InputError naming the item that is malformed or cannot apply.
+/// Throws InputError "AclsOptions constraint 'x': ..." naming the item that is malformed or cannot apply.
 void apply_acls_constraints(const std::string& spec, AclsOptions& o, const std::optional<SampleGrid>& grid,
                             Eigen::Index columns);
 
-}  // namespace aptk::cli
+}  // namespace aptk

@@ -1,4 +1,4 @@
-#include "skinny_products.h"
+#include "aptk/core/skinny_products.h"
 
 #include <algorithm>
 #include <vector>
@@ -49,7 +49,7 @@ inline void xb_tile(const double* X, Index ldx, Index i0, Index c0, Index c1, co
 }
 
 template <int NV, int R>
-void times_skinny_avx2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen::MatrixXd& Y) {
+void times_skinny_avx2(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y) {
   const Index m = X.rows(), n = X.cols(), k = B.cols(), kp = 4 * NV;
   std::vector<double> Bt(std::size_t(n * kp), 0.0);  // B^T padded: column c holds kp weights
   for (Index c = 0; c < n; ++c)
@@ -66,8 +66,8 @@ void times_skinny_avx2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen
       const Index full = rows / R * R;
       for (Index c0 = 0; c0 < n; c0 += kColumnBlock) {
         const Index c1 = std::min(n, c0 + kColumnBlock);
-        for (Index i = 0; i < full; i += R) xb_tile<NV, R>(X.data(), m, i0 + i, c0, c1, Bt.data(), Ys.data() + i * kp);
-        for (Index i = full; i < rows; ++i) xb_tile<NV, 1>(X.data(), m, i0 + i, c0, c1, Bt.data(), Ys.data() + i * kp);
+        for (Index i = 0; i < full; i += R) xb_tile<NV, R>(X.data(), X.outerStride(), i0 + i, c0, c1, Bt.data(), Ys.data() + i * kp);
+        for (Index i = full; i < rows; ++i) xb_tile<NV, 1>(X.data(), X.outerStride(), i0 + i, c0, c1, Bt.data(), Ys.data() + i * kp);
       }
       for (Index i = 0; i < rows; ++i)
         for (Index j = 0; j < k; ++j) Y(i0 + i, j) = Ys[std::size_t(i * kp + j)];
@@ -96,7 +96,7 @@ inline void wtx_tile(const double* X, Index ldx, Index c0, Index r0, Index r1, c
 }
 
 template <int NV, int C>
-void transpose_times_skinny_avx2(const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, Eigen::MatrixXd& G) {
+void transpose_times_skinny_avx2(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& G) {
   const Index m = X.rows(), n = X.cols(), k = W.cols(), kp = 4 * NV;
   std::vector<double> Wr(std::size_t(m * kp), 0.0);  // W row-major, padded
   for (Index j = 0; j < k; ++j)
@@ -113,9 +113,9 @@ void transpose_times_skinny_avx2(const Eigen::MatrixXd& W, const Eigen::MatrixXd
     for (Index t = 0; t < tiles; ++t) {
       const Index c0 = t * C;
       if (c0 + C <= n)
-        wtx_tile<NV, C>(X.data(), m, c0, r0, r1, Wr.data(), Gt.data());
+        wtx_tile<NV, C>(X.data(), X.outerStride(), c0, r0, r1, Wr.data(), Gt.data());
       else
-        for (Index c = c0; c < n; ++c) wtx_tile<NV, 1>(X.data(), m, c, r0, r1, Wr.data(), Gt.data());
+        for (Index c = c0; c < n; ++c) wtx_tile<NV, 1>(X.data(), X.outerStride(), c, r0, r1, Wr.data(), Gt.data());
     }
   }
   G.resize(k, n);
@@ -125,7 +125,7 @@ void transpose_times_skinny_avx2(const Eigen::MatrixXd& W, const Eigen::MatrixXd
 
 }  // namespace
 
-void times_skinny(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen::MatrixXd& Y) {
+void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y) {
   APTK_CHECK(B.rows() == X.cols(), "X is ", X.rows(), "x", X.cols(), ", B is ", B.rows(), "x", B.cols());
   APTK_CHECK(B.cols() >= 1 && B.cols() <= kSkinnyMaxWidth);
   switch ((B.cols() + 3) / 4) {  // tiles of R rows x NV vectors: at most 14 accumulators
@@ -140,7 +140,7 @@ void times_skinny(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen::Mat
   }
 }
 
-void transpose_times_skinny(const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, Eigen::MatrixXd& G) {
+void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& G) {
   APTK_CHECK(W.rows() == X.rows(), "W is ", W.rows(), "x", W.cols(), ", X is ", X.rows(), "x", X.cols());
   APTK_CHECK(W.cols() >= 1 && W.cols() <= kSkinnyMaxWidth);
   switch ((W.cols() + 3) / 4) {
@@ -157,8 +157,8 @@ void transpose_times_skinny(const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, 
 
 #else  // no AVX2/FMA: the BLAS products (still one call each)
 
-void times_skinny(const Eigen::MatrixXd& X, const Eigen::MatrixXd& B, Eigen::MatrixXd& Y) { Y.noalias() = X * B; }
-void transpose_times_skinny(const Eigen::MatrixXd& W, const Eigen::MatrixXd& X, Eigen::MatrixXd& G) {
+void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y) { Y.noalias() = X * B; }
+void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& G) {
   G.noalias() = W.transpose() * X;
 }
 

@@ -1,11 +1,11 @@
-#include "acls_constraints.h"
+#include "aptk/algorithms/acls_constraints.h"
 
 #include <charconv>
 #include <cmath>
 
 #include "aptk/core/error.h"
 
-namespace aptk::cli {
+namespace aptk {
 
 using detail::concat;
 
@@ -16,7 +16,7 @@ double number(const std::string& text, const std::string& item) {
   const char* end = text.data() + text.size();
   const auto r = std::from_chars(text.data(), end, v);
   if (text.empty() || r.ec != std::errc() || r.ptr != end || !std::isfinite(v))
-    throw InputError(concat("--constraints item '", item, "': '", text, "' is not a finite number"));
+    throw InputError(concat("AclsOptions constraint '", item, "': '", text, "' is not a finite number"));
   return v;
 }
 
@@ -57,25 +57,25 @@ void apply_acls_constraints(const std::string& spec, AclsOptions& o, const std::
       o.h.nonnegative = false;
     } else if (starts_with(item, "fix:", rest)) {
       const std::size_t eq = rest.find('=');
-      if (eq == std::string::npos) throw InputError(concat("--constraints item '", item, "': expected fix:K=V"));
+      if (eq == std::string::npos) throw InputError(concat("AclsOptions constraint '", item, "': expected fix:K=V"));
       const double k = number(rest.substr(0, eq), item);
       if (k != std::floor(k) || k < 0 || k >= o.rank)
-        throw InputError(concat("--constraints item '", item, "': component ", k, " outside 0..", o.rank - 1));
+        throw InputError(concat("AclsOptions constraint '", item, "': component ", k, " outside 0..", o.rank - 1));
       o.w.fixed.emplace_back(int(k), number(rest.substr(eq + 1), item));
     } else if (item == "energy" || starts_with(item, "energy<=", rest)) {
       if (!grid)
-        throw InputError(concat("--constraints item '", item,
+        throw InputError(concat("AclsOptions constraint '", item,
                                 "': energy conservation needs an SVBRDF input (with /lights and /views)"));
       if (grid->lights.cols() * grid->views.cols() * 3 != columns)
-        throw InputError(concat("--constraints item '", item, "': the data have ", columns, " columns, not lights x views x 3 = ",
+        throw InputError(concat("AclsOptions constraint '", item, "': the data have ", columns, " columns, not lights x views x 3 = ",
                                 grid->lights.cols() * grid->views.cols() * 3));
       o.energy = svbrdf_energy_groups(grid->lights, grid->views);
       if (item != "energy") o.energy->bound = number(rest, item);
     } else {
-      throw InputError(concat("--constraints item '", item,
+      throw InputError(concat("AclsOptions constraint '", item,
                               "' is unknown; expected sum=S, sum<=S, w<=U, h<=U, w-free, h-free, fix:K=V or energy[<=B]"));
     }
   }
 }
 
-}  // namespace aptk::cli
+}  // namespace aptk

@@ -1,0 +1,284 @@
+#include "aptk/acquisition/acquire_transport.h"
+
+#include <cmath>
+
+#include "aptk/acquisition/folder_device.h"
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/atomic_file.h"
+#include "aptk/core/error.h"
+
+namespace aptk::acquisition {
+
+using detail::concat;
+using Eigen::VectorXd;
+
+std::string DeviceSpec::text() const {
+  switch (kind) {
+    case DeviceKind::Simulated: return "sim:" + where;
+    case DeviceKind::Folder: return "dir:" + where;
+    case DeviceKind::Command: return "cmd:" + where;
+  }
+  return where;
+}
+
+DeviceSpec parse_device_spec(std::string_view text) {
+  const auto colon = text.find(':');
+  const std::string_view kind = text.substr(0, colon);
+  DeviceSpec d;
+  d.where = colon == std::string_view::npos ? "" : std::string(text.substr(colon + 1));
+  if (kind == "sim") d.kind = DeviceKind::Simulated;
+  else if (kind == "dir") d.kind = DeviceKind::Folder;
+  else if (kind == "cmd") d.kind = DeviceKind::Command;
+  if ((kind != "sim" && kind != "dir" && kind != "cmd") || d.where.empty())
+    throw InputError(concat("AcquisitionOptions::device = '", text, "': must be sim:FILE.h5, dir:FOLDER or cmd:PROGRAM"));
+  return d;
+}
+
+std::string_view to_string(PlannerKind k) noexcept {
+  switch (k) {
+    case PlannerKind::Adaptive: return "adaptive";
+    case PlannerKind::BruteForce: return "brute";
+    case PlannerKind::FixedBlocks: return "fixed";
+    case PlannerKind::Symmetric: return "symmetric";
+  }
+  return "?";
+}
+
+const std::vector<std::string>& planner_kind_names() {
+  static const std::vector<std::string> names{"adaptive", "brute", "fixed", "symmetric"};
+  return names;
+}
+
+PlannerKind parse_planner_kind(std::string_view s) {
+  for (PlannerKind k : {PlannerKind::Adaptive, PlannerKind::BruteForce, PlannerKind::FixedBlocks, PlannerKind::Symmetric})
+    if (to_string(k) == s) return k;
+  throw InputError(concat("AcquisitionOptions::planner = '", s, "': must be adaptive, brute, fixed or symmetric"));
+}
+
+double exposure_below_saturation(const LinearOperator& T, const CameraDescription& camera, double fill) {
+  const double peak = T.times(VectorXd::Ones(T.cols())).maxCoeff();
+  const double limit = fill * (camera.max_dn() - camera.black_level) / (camera.gain * camera.sensitivity);
+  return peak * camera.exposure > limit && peak > 0 ? limit / peak : camera.exposure;
+}
+
+AcquisitionOptions::AcquisitionOptions() {
+  camera.bit_depth = 16;
+  camera.sensitivity = 20000;
+}
+
+void AcquisitionOptions::validate() const {
+  parse_device_spec(device);
+  if (block < 1) throw InputError(concat("AcquisitionOptions::block = ", block, ": must be >= 1"));
+  if (batch < 1) throw InputError(concat("AcquisitionOptions::batch = ", batch, ": must be >= 1"));
+  if (!(timeout_seconds > 0) || !std::isfinite(timeout_seconds))
+    throw InputError(concat("AcquisitionOptions::timeout_seconds = ", timeout_seconds, ": must be a finite number > 0"));
+  if (resume && journal.empty())
+    throw InputError("AcquisitionOptions::resume needs AcquisitionOptions::journal (the folder of the interrupted run)");
+  sensor.validate();
+  dual.validate();
+  symmetric.validate();
+}
+
+OptionValues AcquisitionOptions::describe() const {
+  OptionValues v{{"device", device},
+                 {"planner", std::string(to_string(planner))},
+                 {"camera_bit_depth", std::to_string(camera.bit_depth)},
+                 {"camera_sensitivity", concat(camera.sensitivity)},
+                 {"camera_exposure", concat(camera.exposure)},
+                 {"camera_gain", concat(camera.gain)},
+                 {"camera_black_level", concat(camera.black_level)},
+                 {"projector_black_level", concat(projector.black_level)},
+                 {"read_noise", concat(sensor.read_noise)},
+                 {"seed", std::to_string(sensor.seed)}};
+  if (planner == PlannerKind::Adaptive) {
+    v.push_back({"noise_floor", concat(dual.noise_floor)});
+    v.push_back({"refine", concat(dual.refine)});
+  } else if (planner == PlannerKind::Symmetric) {
+    v.push_back({"eps", concat(symmetric.eps)});
+    v.push_back({"noise_sigmas", concat(symmetric.noise_sigmas)});
+    v.push_back({"max_rank", std::to_string(symmetric.max_rank)});
+    v.push_back({"max_level", std::to_string(symmetric.max_level)});
+  } else {
+    v.push_back({"batch", std::to_string(batch)});
+    if (planner == PlannerKind::FixedBlocks) v.push_back({"block", std::to_string(block)});
+  }
+  return v;
+}
+
+namespace {
+
+/// The radiometry the frames depend on, for the journal's run key.
+std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription& camera) {
+  return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/", camera.exposure, " black ",
+                o.projector.black_level);
+}
+
+struct Rig {
+  std::unique_ptr<Device> device;
+  std::optional<TransportFile> truth;  // sim:
+  std::string run_id;                  // names the rig in the journal's key
+  ProjectorDescription projector;
+  CameraDescription camera;
+};
+
+Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric) {
+  Rig rig;
+  rig.projector = o.projector;
+  rig.camera = o.camera;
+  if (spec.kind == DeviceKind::Simulated) {
+    rig.truth = read_simulation_source(spec.where);
+    const TransportFile& t = *rig.truth;
+    if (symmetric && !t.coaxial)
+      throw InputError(concat("device 'sim:", spec.where, "': the ", to_string(t.format),
+                              " transport there is not coaxial (its /transport attribute coaxial is not 1); symmetric "
+                              "photography needs a coaxial rig, each camera sharing its projector's rays"));
+    rig.projector.width = t.projector_width;
+    rig.projector.height = t.projector_height;
+    rig.projector.views = t.projector_views;
+    rig.camera.width = t.camera_width;
+    rig.camera.height = t.camera_height;
+    rig.camera.views = t.camera_views;
+    if (symmetric && o.limit_exposure) rig.camera.exposure = exposure_below_saturation(*t.T, rig.camera);
+    rig.device = std::make_unique<SimulatedRig>(t.T, rig.projector, rig.camera, o.sensor, t.coaxial);
+    rig.run_id = "scene " + file_xxh64(spec.where);
+    return rig;
+  }
+  if (symmetric) {
+    rig.camera.width = rig.projector.width;
+    rig.camera.height = rig.projector.height;
+    rig.camera.views = rig.projector.views;
+  }
+  std::string folder = spec.where;
+  if (spec.kind == DeviceKind::Command) {
+    if (o.exchange.empty())
+      throw InputError(concat("AcquisitionOptions::exchange is empty: device '", spec.text(),
+                              "' needs a folder for its pattern and frame files"));
+    folder = o.exchange;
+  }
+  rig.run_id = spec.kind == DeviceKind::Folder ? "folder " + spec.where : "command " + spec.where + " in " + folder;
+  rig.device = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
+                                              spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
+  return rig;
+}
+
+std::unique_ptr<SparsePlanner> sparse_planner(const AcquisitionOptions& o, const Rig& rig) {
+  switch (o.planner) {
+    case PlannerKind::Adaptive: return std::make_unique<DualPhotographyPlanner>(rig.projector, rig.camera.pixels(), o.dual);
+    case PlannerKind::BruteForce: return std::make_unique<BruteForcePlanner>(rig.projector, rig.camera.pixels(), o.batch);
+    case PlannerKind::FixedBlocks:
+      return std::make_unique<FixedBlockPlanner>(rig.projector, rig.camera.pixels(), o.block, o.batch);
+    case PlannerKind::Symmetric: break;
+  }
+  APTK_CHECK(false, "not a sparse planner");
+  return nullptr;
+}
+
+std::optional<Journal> open_journal(const AcquisitionOptions& o, const std::string& run) {
+  if (o.journal.empty()) return std::nullopt;
+  return Journal(o.journal, o.resume, run);
+}
+
+}  // namespace
+
+AcquisitionResult acquire_transport(const AcquisitionOptions& o) {
+  o.validate();
+  ThreadScope threads(o.threads);
+  Stopwatch clock;
+  const DeviceSpec spec = parse_device_spec(o.device);
+  const bool symmetric = o.planner == PlannerKind::Symmetric;
+  Rig rig = open_rig(o, spec, symmetric);
+  AcquisitionResult r;
+  if (rig.truth) r.inputs.push_back(spec.where);
+  r.exposure = rig.camera.exposure;
+  const std::string radiometry = radiometry_key(o, rig.camera);
+  if (symmetric) {
+    SymmetricPhotographyPlanner planner(*rig.device, o.symmetric);
+    const SymmetricPhotographyOptions& s = o.symmetric;
+    // What the frames depend on: a resumed journal must come from the same run.
+    const std::optional<Journal> journal = open_journal(
+        o, concat("symmetric device ", rig.run_id, " views ", rig.projector.views, radiometry, " eps ", s.eps, " sigmas ",
+                  s.noise_sigmas, " max level ", s.max_level, " crosstalk ", s.crosstalk, " flood ", s.flood_share,
+                  " rank ", s.max_rank, " gains ", o.sensor.view_gain_mismatch, "/", o.sensor.pixel_gain_mismatch,
+                  " seed ", o.sensor.seed));
+    r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress);
+    r.transport = TransportFile::hmatrix(planner.hmatrix());
+    r.transport.coaxial = true;
+    r.planner = planner.name();
+    r.stats = planner.stats();
+    r.symmetric = planner.symmetric_stats();
+  } else {
+    const std::unique_ptr<SparsePlanner> planner = sparse_planner(o, rig);
+    const std::optional<Journal> journal = open_journal(
+        o, concat("device ", rig.run_id, " planner ", to_string(o.planner), " block ", o.block, radiometry, " tau ",
+                  o.dual.noise_floor, "/", o.dual.refine));
+    r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress);
+    r.transport = TransportFile::csr(planner->transport());
+    r.planner = planner->name();
+    r.stats = planner->stats();
+  }
+  TransportFile& t = r.transport;
+  t.projector_width = rig.projector.width;
+  t.projector_height = rig.projector.height;
+  t.projector_views = rig.projector.views;
+  t.camera_width = rig.camera.width;
+  t.camera_height = rig.camera.height;
+  t.camera_views = rig.camera.views;
+  r.frames_captured_by_device = rig.device->frames_captured();
+  if (rig.truth) r.truth = compare_transports(*t.T, *rig.truth->T);
+
+  Summary& s = r.summary;
+  s.method = r.planner;
+  s.status = Status::Success;
+  s.iterations = r.stats.level;
+  s.total_seconds = clock.seconds();
+  s.threads_requested = o.threads;
+  s.threads_used = ThreadScope::current();
+  s.options = o.describe();
+  if (r.exposure != o.camera.exposure) s.set_used("camera_exposure", concat(r.exposure));
+  s.message = concat(r.stats.patterns, " patterns for ", rig.projector.pixels(), " projector pixels (", r.report.captured,
+                     " captured, ", r.report.replayed, " replayed from the journal), ", r.stats.level, " levels");
+  return r;
+}
+
+void save_transport(const std::string& path, const TransportFile& t, const Provenance& provenance,
+                    const std::function<void(h5::File&)>& more) {
+  h5::write_atomically(path, [&](h5::File& f) {
+    write_transport(f, t);
+    if (more) more(f);
+    write_provenance(f, "/", provenance);
+  });
+}
+
+void save_acquisition(const std::string& path, const AcquisitionResult& r, const Provenance& provenance) {
+  auto ints = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
+  save_transport(path, r.transport, provenance, [&](h5::File& f) {
+    const PlannerStats& s = r.stats;
+    f.set_attribute("/", "planner", r.planner);
+    f.set_attribute("/", "patterns", std::int64_t(s.patterns));
+    f.set_attribute("/", "levels", std::int64_t(s.level));
+    f.set_attribute("/", "pruned_energy", s.pruned_energy);
+    f.set_attribute("/", "patterns_per_level", ints(s.patterns_per_level));
+    f.set_attribute("/", "blocks_per_level", ints(s.blocks_per_level));
+    f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(s.max_blocks_in_parallel));
+    f.set_attribute("/", "recorded_energy", s.recorded_energy);
+    f.set_attribute("/", "exposure", r.exposure);
+    if (r.transport.format == TransportFormat::HMatrix) {
+      const SymmetricPhotographyStats& y = r.symmetric;
+      f.set_attribute("/", "accepted_per_level", ints(y.accepted_per_level));
+      f.set_attribute("/", "zero_per_level", ints(y.zero_per_level));
+      f.set_attribute("/", "dense_per_level", ints(y.dense_per_level));
+      f.set_attribute("/", "low_rank_per_level", ints(y.low_rank_per_level));
+      f.set_attribute("/", "nodes_in_parallel", ints(y.nodes_in_parallel));
+      f.set_attribute("/", "symmetry_mismatch", y.symmetry_mismatch);
+    }
+    if (r.truth) {
+      f.set_attribute("/", "primal_error_vs_truth", r.truth->primal);
+      f.set_attribute("/", "dual_error_vs_truth", r.truth->dual);
+      f.set_attribute("/", "relight_error_vs_truth", r.truth->relighting);
+      f.set_attribute("/", "frobenius_error_vs_truth", r.truth->frobenius);
+    }
+    write_summary(f, "/transport", r.summary);  // the root's method and eps are the H-matrix's
+  });
+}
+
+}  // namespace aptk::acquisition

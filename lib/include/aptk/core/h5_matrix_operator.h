@@ -1,0 +1,62 @@
+// A matrix stored in an HDF5 dataset, used as a LinearOperator without reading it
+// into memory: every product streams the dataset once in blocks of rows
+// (hyperslabs along axis 0, which is how aptk chunks large datasets), so data
+// larger than memory can be factorized by the matrix-free algorithms (truncated
+// SVD and PCA). float32 and float64 datasets are read as double, block by block.
+// An N-D dataset is unfolded with the first `row_axes` axes as rows.
+//
+// Products cost one pass over the file each; results equal the in-memory ones up
+// to the order of floating-point sums (blocks are summed in a fixed order).
+// The operator owns an open file: use it from one thread at a time.
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+
+#include "aptk/core/h5file.h"
+#include "aptk/core/linear_operator.h"
+
+namespace aptk {
+
+struct H5MatrixOptions {
+  std::size_t row_axes = 1;                       ///< Leading axes that form the rows (>= 1).
+  std::size_t block_bytes = std::size_t(64) << 20;  ///< Memory for one block of rows, as double (>= one row).
+
+  void validate(const Shape& shape, const std::string& where) const;
+};
+
+class H5MatrixOperator final : public LinearOperator {
+ public:
+  /// Throws InputError for a missing or non-numeric dataset, or options that do not fit its shape.
+  H5MatrixOperator(const std::string& path, const std::string& dataset, H5MatrixOptions options = {});
+
+  Eigen::Index rows() const override { return rows_; }
+  Eigen::Index cols() const override { return cols_; }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// One pass over the file (remembered).
+  std::optional<double> squared_norm() const override;
+  std::string describe() const override;
+
+  const Shape& shape() const noexcept { return shape_; }
+  /// Rows read per block.
+  Eigen::Index block_rows() const noexcept { return Eigen::Index(leading_per_block_ * inner_); }
+
+ private:
+  /// body(first_row, block) for every block of rows, in order; throws InputError naming a
+  /// non-finite entry.
+  template <class Body>
+  void for_each_block(Body&& body) const;
+
+  h5::File file_;
+  std::string dataset_;
+  Shape shape_;
+  H5MatrixOptions options_;
+  Eigen::Index rows_ = 0, cols_ = 0;
+  std::size_t inner_ = 1;              // matrix rows per index of axis 0
+  std::size_t leading_per_block_ = 1;  // indices of axis 0 per block
+  mutable std::optional<double> norm2_;
+};
+
+}  // namespace aptk

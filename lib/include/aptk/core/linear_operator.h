@@ -1,0 +1,106 @@
+// Matrix-free linear operators (after Spectra's DenseSymMatProd and nanoflann's
+// adaptors): anything that multiplies a block of vectors by itself and by its
+// transpose. Truncated SVD/PCA, relighting, dual images and the simulated rig take
+// any LinearOperator, so a dense matrix, a sparse (CSR) transport, an H-matrix
+// (aptk/algorithms/hmatrix/hmatrix.h), a procedural scene
+// (aptk/datasets/symmetric_scene.h) and a matrix streamed from HDF5
+// (aptk/core/h5_matrix_operator.h) are used the same way.
+//
+// Contract: apply(X, Y) sets Y = A X for X with cols() rows and any number p of
+// columns, resizing Y to rows() x p; apply_transpose(X, Y) sets Y = A^T X. X and Y
+// must not alias. Both are const and called from one thread at a time (they may use
+// OpenMP inside); results do not depend on the thread count. NaN in X gives NaN in Y.
+//
+//   aptk::DenseOperator<double> A(X);                 // a view of X: no copy
+//   Eigen::MatrixXd Y = A.times(B);                   // X B
+//   aptk::Factorization f = aptk::truncated_svd(A, options);
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+namespace aptk {
+
+class LinearOperator {
+ public:
+  virtual ~LinearOperator() = default;
+
+  virtual Eigen::Index rows() const = 0;
+  virtual Eigen::Index cols() const = 0;
+  /// Y = A X.
+  virtual void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const = 0;
+  /// Y = A^T X.
+  virtual void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const = 0;
+
+  /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
+  /// nullopt for a procedural operator (algorithms then estimate it with random probes).
+  virtual std::optional<double> squared_norm() const { return std::nullopt; }
+  /// The whole matrix; the default applies A to blocks of the identity (cols() / 256 products).
+  virtual Eigen::MatrixXd to_dense() const;
+  /// What the operator is, for messages and files: "dense 64 x 48 (float32)", "CSR ...".
+  virtual std::string describe() const = 0;
+
+  /// A X and A^T X as values (a vector argument gives a one-column result).
+  Eigen::MatrixXd times(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
+  Eigen::MatrixXd transpose_times(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
+
+ protected:
+  /// InputError unless X has `expected` rows; `what` names the product ("A X", "A^T X").
+  void require_rows(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index expected, const char* what) const;
+};
+
+/// A dense matrix of float or double. float data are multiplied in row (column) blocks
+/// converted to double, so products accumulate in double without a double copy of A.
+template <class Scalar>
+class DenseOperator final : public LinearOperator {
+ public:
+  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  /// A view of A: nothing is copied, and A must outlive the operator.
+  explicit DenseOperator(const Matrix& A);
+  /// Takes A over (a temporary, or std::move of a matrix).
+  explicit DenseOperator(Matrix&& A);
+
+  Eigen::Index rows() const override { return A_.rows(); }
+  Eigen::Index cols() const override { return A_.cols(); }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  std::optional<double> squared_norm() const override;
+  Eigen::MatrixXd to_dense() const override;
+  std::string describe() const override;
+
+  const Eigen::Map<const Matrix>& matrix() const noexcept { return A_; }
+
+ private:
+  std::shared_ptr<const Matrix> owned_;
+  Eigen::Map<const Matrix> A_;
+};
+
+extern template class DenseOperator<float>;
+extern template class DenseOperator<double>;
+
+/// A compressed sparse row matrix (the layout of aptk's CSR transports).
+class SparseOperator final : public LinearOperator {
+ public:
+  using Csr = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  explicit SparseOperator(Csr A);
+  explicit SparseOperator(std::shared_ptr<const Csr> A);
+
+  Eigen::Index rows() const override { return A_->rows(); }
+  Eigen::Index cols() const override { return A_->cols(); }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  std::optional<double> squared_norm() const override;
+  Eigen::MatrixXd to_dense() const override;
+  std::string describe() const override;
+
+  const Csr& matrix() const noexcept { return *A_; }
+
+ private:
+  std::shared_ptr<const Csr> A_;
+};
+
+}  // namespace aptk
