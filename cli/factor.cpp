@@ -158,12 +158,12 @@ AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data, ProgressBa
   return o;
 }
 
-void report_factorization(const FactorArgs& a, const DataSource& data, const Factorization& f,
-                          const Eigen::MatrixXd& W, double rel, bool signed_maps) {
+void report_factorization(const FactorArgs& a, const DataSource& data, const Factorization& f, double rel,
+                          bool signed_maps) {
   std::vector<std::string> pictures;
   if (!a.no_pictures && data.grid) {
     const auto [h, w] = *data.grid;
-    write_map(sibling_path(a.output, "weights.png"), weight_map_montage(W, h, w, signed_maps), &pictures);
+    write_map(sibling_path(a.output, "weights.png"), weight_map_montage(f.W, h, w, signed_maps), &pictures);
     if (!f.labels.empty())
       write_map(sibling_path(a.output, "labels.png"), label_map(f.labels, int(f.H.rows()), h, w), &pictures);
   }
@@ -232,7 +232,7 @@ void run_operator_svd(const FactorArgs& a, ProgressBar& bar) {
   require_usable(f.summary);
   const double rel = f.history.back().relative_error;
   save_factorization(a.output, f, m.source, rel, provenance({m.source.file}));
-  report_factorization(a, m.source, f, f.W, rel, true);
+  report_factorization(a, m.source, f, rel, true);
 }
 
 void run_factor(const FactorArgs& a) {
@@ -292,10 +292,12 @@ void run_factor(const FactorArgs& a) {
   bar.finish();
   if (comm.is_root()) require_usable(f.summary);
   const double rel = f.relative_error(data.X, comm);
-  // Distributed, W's rows are written by their processes; rank 0 gets all of them back for the pictures.
-  const Eigen::MatrixXd gathered = save_factorization(a.output, f, data, rel, provenance({data.file}), comm);
+  // Distributed, W's rows are written by their processes; rank 0 reads the whole result back for the pictures.
+  save_factorization(a.output, f, data, rel, provenance({data.file}), comm);
   collectively(comm, [&] {
-    if (comm.is_root()) report_factorization(a, data, f, distributed ? gathered : f.W, rel, signed_maps);
+    if (!comm.is_root()) return;
+    if (distributed) f = read_factorization(h5::File::open(a.output), "/");
+    report_factorization(a, data, f, rel, signed_maps);
   });
 }
 

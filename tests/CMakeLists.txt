@@ -18,8 +18,10 @@ endfunction()
 aptk_test(aptk_core_tests
   SOURCES
     core/test_communicator.cpp
+    core/test_data_matrix.cpp
     core/test_h5file.cpp
     core/test_image.cpp
+    core/test_linear_operator.cpp
     core/test_reflectance.cpp
     core/test_tensor.cpp
   LIBS aptk::core)
@@ -31,6 +33,8 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_hmatrix.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
+    algorithms/test_operators.cpp
+    algorithms/test_result_io.cpp
     algorithms/test_rbf.cpp
     algorithms/test_reflectance_sharing.cpp
     algorithms/test_shade_tree.cpp
@@ -42,6 +46,7 @@ aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
     acquisition/test_symmetric.cpp
+    acquisition/test_transport_io.cpp
   LIBS aptk::acquisition aptk::datasets)
 
 aptk_test(aptk_cli_tests

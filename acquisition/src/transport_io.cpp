@@ -176,8 +176,8 @@ void write_transport(h5::File& f, const TransportFile& t) {
 TransportFile read_transport(const h5::File& f) {
   if (!f.exists("/transport")) {
     if (f.exists("/symmetric_scene"))
-      throw InputError(concat(f.path(), " is a symmetric scene, not a measured transport: acquire it with "
-                                        "`aptk acquire symmetric --device sim:", f.path(), "`"));
+      throw InputError(concat(f.path(), " is a symmetric scene (its parameters), not a stored transport: measure it "
+                                        "through the simulated rig, device sim:", f.path()));
     throw InputError(concat(f.where("/transport"), ": missing; not an aptk transport (aptk dataset scene or aptk acquire)"));
   }
   const auto shape = f.numbers_attribute("/transport", "shape");

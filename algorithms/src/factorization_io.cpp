@@ -66,9 +66,15 @@ Factorization read_factorization(const h5::File& file, std::string_view group) {
   return f;
 }
 
-Eigen::MatrixXd save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
+void save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
                                    double relative_error, const Provenance& provenance, const Communicator& comm) {
   const bool distributed = comm.size() > 1;
+  std::vector<int> labels;  // k-means: every process's labels, on rank 0
+  if (distributed && comm.max(f.labels.empty() ? 0.0 : 1.0) > 0) {
+    const std::vector<double> mine(f.labels.begin(), f.labels.end());
+    const std::vector<double> all = comm.gather(mine, 0);
+    labels.assign(all.begin(), all.end());
+  }
   std::optional<AtomicOutput> out;
   std::string temporary;
   collectively(comm, [&] {
@@ -79,6 +85,7 @@ Eigen::MatrixXd save_factorization(const std::string& path, const Factorization&
     if (distributed) {
       Factorization rest = f;  // all but W's rows, which their processes write
       rest.W.resize(0, f.H.rows());
+      if (!labels.empty()) rest.labels = labels;
       write_factorization(file, "/", rest);
       h5::WriteOptions contiguous;
       contiguous.compress_above_bytes = SIZE_MAX;
@@ -92,17 +99,13 @@ Eigen::MatrixXd save_factorization(const std::string& path, const Factorization&
     source.write_attributes(file, "/");
     write_provenance(file, "/", provenance);
   });
-  Eigen::MatrixXd W;
   if (distributed) {
     comm.broadcast(temporary, 0);
     write_distributed_rows(temporary, "/W", f.W, source.rows, comm);
   }
   collectively(comm, [&] {
-    if (!comm.is_root()) return;
-    if (distributed) W = h5::File::open(temporary).read_matrix("/W");
-    out->commit();
+    if (comm.is_root()) out->commit();
   });
-  return W;
 }
 
 void write_convergence_plot(const std::string& path, const std::vector<const Factorization*>& runs,

@@ -253,18 +253,23 @@ void fix_signs(Triplets& t) {
 }
 
 
-/// ||A - W H (- 1 mean)||_F^2 by blocks of columns through the operator (exact; one
-/// product per 256 columns), summed over the processes.
+/// ||A - W H (- 1 mean)||_F^2 by blocks of columns (exact), summed over the processes: a
+/// dense matrix's own columns, another operator's by one product per 256 columns.
 double operator_residual_norm2(const LinearOperator& A, const MatrixXd& W, const MatrixXd& H,
                                const Eigen::RowVectorXd& mean, const Communicator& comm) {
   constexpr Index kBlock = 256;
+  const auto* dense = dynamic_cast<const DenseOperator<double>*>(&A);
   double e2 = 0;
   MatrixXd R;
   for (Index c0 = 0; c0 < A.cols(); c0 += kBlock) {
     const Index nc = std::min(kBlock, A.cols() - c0);
-    MatrixXd E = MatrixXd::Zero(A.cols(), nc);
-    for (Index j = 0; j < nc; ++j) E(c0 + j, j) = 1;
-    A.apply(E, R);
+    if (dense) {
+      R = dense->matrix().middleCols(c0, nc);
+    } else {
+      MatrixXd E = MatrixXd::Zero(A.cols(), nc);
+      for (Index j = 0; j < nc; ++j) E(c0 + j, j) = 1;
+      A.apply(E, R);
+    }
     R.noalias() -= W * H.middleCols(c0, nc);
     if (mean.size()) R.rowwise() -= mean.segment(c0, nc);
     e2 += R.squaredNorm();

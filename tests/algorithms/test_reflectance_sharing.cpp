@@ -2,7 +2,9 @@
 
 #include <cmath>
 
+#include "../test_util.h"
 #include "aptk/algorithms/reflectance_sharing.h"
+#include "aptk/algorithms/reflectance_sharing_io.h"
 #include "aptk/core/error.h"
 #include "aptk/datasets/known_shape.h"
 
@@ -59,6 +61,28 @@ TEST(ReflectanceSharing, PredictsHeldOutLightsBetterThanPerPixelLambertian) {
   RecordProperty("rms_lambertian", std::to_string(e_lambert));
   EXPECT_LT(e_shared, 0.5 * e_lambert) << "shared " << e_shared << ", Lambertian " << e_lambert;
   EXPECT_LT(e_shared, 0.08 * scale) << "shared " << e_shared << ", image RMS " << scale;
+}
+
+TEST(ReflectanceSharing, TheModelRoundTripsWithItsSummaryAndCancels) {
+  const auto& d = sphere();
+  SharingOptions o;
+  o.alpha = 1.0;
+  const SharedReflectance model = share_reflectance(d.geometry, d.images, o);
+  EXPECT_EQ(model.summary.status, Status::Success);
+  EXPECT_EQ(model.summary.option("alpha"), "1");  // the alpha used
+  test::TempDir dir;
+  h5::write_atomically(dir.file("m.h5"), [&](h5::File& f) { write_shared_reflectance(f, model); });
+  const SharedReflectance back = read_shared_reflectance(h5::File::open(dir.file("m.h5")));
+  EXPECT_EQ(back.summary.method, "reflectance-sharing");
+  EXPECT_EQ(back.summary.message, model.summary.message);
+  const Eigen::Vector3d l = d.test.lights.col(0), v = d.test.views.col(0);
+  EXPECT_LT((back.render(l, v, d.images.irradiance) - model.render(l, v, d.images.irradiance)).norm(), 1e-12);
+  // Cross-validation stops at the first progress call that says so, with the status to show for it.
+  SharingOptions cv;
+  cv.progress = [](const ProgressEvent&) { return false; };
+  const SharedReflectance cancelled = share_reflectance(d.geometry, d.images, cv);
+  EXPECT_EQ(cancelled.summary.status, Status::Cancelled);
+  EXPECT_FALSE(cancelled.rbf.has_value());
 }
 
 TEST(ReflectanceSharing, DichromaticSeparationRecoversTheDiffuseAlbedo) {

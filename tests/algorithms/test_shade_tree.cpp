@@ -110,6 +110,9 @@ TEST(ShadeTree, RoundTripsThroughHdf5) {
   const ShadeTree r = read_shade_tree(h5::File::open(dir.file("tree.h5")));
   EXPECT_EQ(r.weights, t.weights);
   EXPECT_EQ(r.shape.to_json(), t.shape.to_json());
+  EXPECT_EQ(r.summary.method, "shade-tree");
+  EXPECT_EQ(r.summary.status, t.summary.status);
+  EXPECT_EQ(r.summary.message, t.summary.message);
   const MatrixXd a = reconstruct_svbrdf(t, p.wi, p.wo), b = reconstruct_svbrdf(r, p.wi, p.wo);
   EXPECT_EQ(a, b);
 }

@@ -173,6 +173,50 @@ TEST_F(Cli, ABuildWithoutMpiRefusesSeveralMpiProcesses) {
   EXPECT_FALSE(fs::exists(file("mpi.h5")));
 }
 
+TEST_F(Cli, ParseErrorsAndUnknownVerbsAreOneLineWithExitTwo) {
+  expect_clear_error("frobnicate", "unknown verb 'frobnicate'; the verbs are factor,", "");
+  expect_clear_error("factor " + demo() + " --rank 2 --no-such-flag -o " + file("p1.h5"), "--no-such-flag", file("p1.h5"));
+  expect_clear_error("factor --method lda --rank 2 " + demo() + " -o " + file("p2.h5"), "--method", file("p2.h5"));
+  std::string out;
+  EXPECT_EQ(run_command(kAptk + " --version", &out), 0) << out;
+  EXPECT_EQ(run_command(kAptk + " factor --help", &out), 0) << out;
+}
+
+TEST_F(Cli, LibraryFieldsAreNamedByTheirFlags) {
+  // The library says NmfOptions::stop.max_iterations; the user reads the flag they typed.
+  expect_clear_error("factor --method nmf --rank 2 --iters 0 " + demo() + " -o " + file("i0.h5"), "--iters 0: must be >= 1",
+                     file("i0.h5"));
+  expect_clear_error("factor --method nmf --rank 2 --tol nan " + demo() + " -o " + file("t0.h5"),
+                     "--tol nan: must be a finite number >= 0", file("t0.h5"));
+  expect_clear_error("factor --method svd --rank 2 --oversampling -1 " + demo() + " -o " + file("o0.h5"),
+                     "--oversampling -1: must be >= 0", file("o0.h5"));
+}
+
+TEST_F(Cli, QuietSilencesTheSummaryButNotTheJson) {
+  std::string out;
+  ASSERT_EQ(run_command(kAptk + " factor --method pca --rank 2 -q " + demo() + " -o " + file("q.h5"), &out), 0) << out;
+  EXPECT_EQ(out, "");
+  ASSERT_EQ(run_command(kAptk + " factor --method pca --rank 2 -q --json " + demo() + " -o " + file("q.h5"), &out), 0);
+  EXPECT_EQ(nlohmann::json::parse(out)["method"], "pca-exact");
+}
+
+TEST_F(Cli, ATensorWithoutAxesNeedsRowAxesAndTheAxesUsedAreRecorded) {
+  std::string out;
+  ASSERT_EQ(run_command(kAptk + " dataset tensor --shape 6,5,4 --ranks 2,2,2 -q -o " + file("t.h5"), &out), 0) << out;
+  expect_clear_error("factor --method svd --rank 2 " + file("t.h5") + " -o " + file("ts.h5"),
+                     "no 'axes' attribute, so which axes index the rows is unknown; set --row-axes", file("ts.h5"));
+  ASSERT_EQ(run_command(kAptk + " factor --method svd --rank 2 --row-axes 2 -q " + file("t.h5") + " -o " + file("ts.h5"), &out),
+            0)
+      << out;
+  const h5::File f = h5::File::open(file("ts.h5"));
+  EXPECT_EQ(f.read_matrix("/W").rows(), 30);
+  EXPECT_EQ(f.number_attribute("/", "row_axes").value(), 2);
+  EXPECT_EQ(f.numbers_attribute("/", "input_shape").value(), (std::vector<double>{6, 5, 4}));
+  // The SVBRDF's own axes are recorded as they were used.
+  ASSERT_EQ(run_command(kAptk + " factor --method svd --rank 2 -q " + demo() + ":svbrdf -o " + file("sv.h5"), &out), 0) << out;
+  EXPECT_EQ(h5::File::open(file("sv.h5")).string_attribute("/", "input_axes").value(), "y,x,light,view,channel");
+}
+
 TEST_F(Cli, UnknownMethodIsAParseError) {
   std::string out;
   EXPECT_NE(run_command(kAptk + " factor --method lda --rank 2 " + demo() + " -o " + file("o8.h5"), &out), 0);
@@ -736,6 +780,41 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
   EXPECT_FALSE(fs::exists(file("c.h5")));
 }
 
+
+TEST_F(CliAcquire, TheSvdOfAnAcquiredTransport) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x12 -q -o " + file("svd-scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("factor --method svd --rank 3 --json -q " + file("svd-scene.h5") + " -o " + file("svd-T.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const h5::File f = h5::File::open(file("svd-T.h5"));
+  EXPECT_EQ(f.read_matrix("/W").rows(), 16 * 12);  // camera pixels
+  EXPECT_EQ(f.read_matrix("/H").cols(), 16 * 16);  // projector pixels
+  EXPECT_EQ(f.numbers_attribute("/", "grid").value(), (std::vector<double>{12, 16}));  // the camera's image
+  EXPECT_TRUE(fs::exists(file("svd-T-weights.png")));
+  // Methods that need the entries refuse a transport with what to use instead.
+  expect_one_line_errors({{"factor --method nmf --rank 3 " + file("svd-scene.h5"), "--method svd and pca take a transport"}});
+}
+
+TEST_F(CliAcquire, SymmetricPhotographyFromAStoredTransport) {
+  int rc = 0;
+  std::string out = aptk("dataset symmetric --kind corner --size 16x16 -q -o " + file("st-corner.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire symmetric --device sim:" + file("st-corner.h5") + " -q --no-pictures -o " + file("st-H.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  // The acquired H-matrix is coaxial: sim: serves it to symmetric photography again.
+  out = aptk("acquire symmetric --device sim:" + file("st-H.h5") + " --json -q --no-pictures -o " + file("st-H2.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(nlohmann::json::parse(out)["relight_error_vs_truth"].get<double>(), 0.05);
+  // A CSR scene is not coaxial: refused in one line.
+  out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("st-scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  expect_one_line_errors({{"acquire symmetric --device sim:" + file("st-scene.h5"), "not coaxial"}});
+  // ...and dual photography takes the H-matrix too.
+  out = aptk("acquire dual --device sim:" + file("st-H.h5") + " --json -q --no-pictures -o " + file("st-D.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(nlohmann::json::parse(out)["primal_error_vs_truth"].get<double>(), 0.05);
+}
 
 TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
   int rc = 0;

@@ -340,7 +340,7 @@ TEST(Distributed, MoreProcessesThanRowsIsTheSameErrorEverywhere) {
   for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::sin(double(i));
   TuckerOptions to;
   to.ranks = {2, 2, 2};
-  expect_error([&] { tucker(my_slab(T, 2), to, *world); }, "--order");
+  expect_error([&] { tucker(my_slab(T, 2), to, *world); }, "TuckerOptions::mode_order");
 }
 
 }  // namespace

@@ -20,10 +20,9 @@ Factorization read_factorization(const h5::File& file, std::string_view group);
 /// The result file of a factorization of `source`'s matrix, written once and atomically (a
 /// temporary renamed into place): the layout above at the root, the source's attributes
 /// (DataSource::write_attributes), `relative_error` and provenance. Collective: distributed,
-/// f.W holds this process's rows (source.rows), which it writes itself (parallel HDF5) or
-/// hands to rank 0; only rank 0 needs `f` otherwise. Returns, on rank 0 of a distributed run,
-/// the whole W (for pictures); an empty matrix otherwise (f.W is all of it).
-Eigen::MatrixXd save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
+/// f.W and f.labels hold this process's rows (source.rows): W's rows are written by their
+/// processes (parallel HDF5) or handed to rank 0, the labels gathered to rank 0.
+void save_factorization(const std::string& path, const Factorization& f, const DataSource& source,
                                    double relative_error, const Provenance& provenance,
                                    const Communicator& comm = serial_communicator());
 

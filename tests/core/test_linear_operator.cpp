@@ -1,0 +1,120 @@
+// Every LinearOperator backend of aptk::core against the dense product it stands for.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include "../test_util.h"
+#include "aptk/core/error.h"
+#include "aptk/core/h5_matrix_operator.h"
+#include "aptk/core/h5file.h"
+#include "aptk/core/linear_operator.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+
+/// A X and A^T X for widths 1 (a vector), 3 (the skinny kernels) and 40 (GEMM), against
+/// the dense matrix, to `tol` relative to the product's norm.
+void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol) {
+  ASSERT_EQ(A.rows(), dense.rows());
+  ASSERT_EQ(A.cols(), dense.cols());
+  for (Eigen::Index p : {1, 3, 40}) {
+    const MatrixXd X = test::gaussian(dense.cols(), p, unsigned(p)), Z = test::gaussian(dense.rows(), p, unsigned(p + 7));
+    const MatrixXd AX = dense * X, AtZ = dense.transpose() * Z;
+    EXPECT_LE((A.times(X) - AX).norm(), tol * AX.norm()) << A.describe() << ", width " << p;
+    EXPECT_LE((A.transpose_times(Z) - AtZ).norm(), tol * AtZ.norm()) << A.describe() << ", width " << p;
+  }
+  EXPECT_LE((A.to_dense() - dense).norm(), tol * dense.norm()) << A.describe();
+  if (const auto n2 = A.squared_norm()) EXPECT_NEAR(*n2, dense.squaredNorm(), tol * dense.squaredNorm()) << A.describe();
+  // A block of the wrong height is bad input, named.
+  EXPECT_THROW(A.times(MatrixXd::Zero(dense.cols() + 1, 1)), InputError);
+  EXPECT_THROW(A.transpose_times(MatrixXd::Zero(dense.rows() + 1, 1)), InputError);
+}
+
+TEST(LinearOperator, DenseDoubleIsAViewAndMatchesTheProduct) {
+  const MatrixXd D = test::gaussian(137, 61, 1);
+  const DenseOperator<double> view(D);
+  EXPECT_EQ(view.matrix().data(), D.data());  // no copy
+  expect_products(view, D, 1e-13);
+  const DenseOperator<double> owned{MatrixXd(D)};
+  EXPECT_NE(owned.matrix().data(), D.data());
+  expect_products(owned, D, 1e-13);
+}
+
+TEST(LinearOperator, DenseFloatAccumulatesInDouble) {
+  const Eigen::MatrixXf F = test::gaussian(300, 257, 2).cast<float>();  // several row and column blocks
+  const MatrixXd D = F.cast<double>();
+  // The float data are exact in double: products agree to double round-off, not float's.
+  expect_products(DenseOperator<float>(F), D, 1e-13);
+}
+
+TEST(LinearOperator, CsrMatchesTheProduct) {
+  MatrixXd D = test::uniform(90, 70, 3);
+  D = (D.array() > 0.8).select(D, 0.0);
+  const SparseOperator S{SparseOperator::Csr(D.sparseView())};
+  EXPECT_EQ(S.matrix().nonZeros(), (D.array() != 0).count());
+  expect_products(S, D, 1e-14);
+}
+
+TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
+  const MatrixXd D = test::gaussian(700, 90, 4);
+  const MatrixXd X = test::gaussian(90, 5, 5);
+  const Eigen::MatrixXf F = D.cast<float>();
+  MatrixXd serial, parallel;
+  const DenseOperator<float> Af(F);
+  const SparseOperator As{SparseOperator::Csr(D.sparseView())};
+  const int before = omp_get_max_threads();
+  for (const LinearOperator* A : {static_cast<const LinearOperator*>(&Af), static_cast<const LinearOperator*>(&As)}) {
+    omp_set_num_threads(1);
+    A->apply(X, serial);
+    omp_set_num_threads(2);
+    A->apply(X, parallel);
+    EXPECT_EQ(serial, parallel) << A->describe();
+  }
+  omp_set_num_threads(before);
+}
+
+TEST(H5MatrixOperator, StreamsAnUnfoldedDatasetInBlocks) {
+  test::TempDir dir;
+  // 12 x 5 x 7 float32 with rows = the first two axes: 60 x 7, read 3 indices of axis 0 at a time.
+  Tensor<float> t({12, 5, 7}, {"y", "x", "c"});
+  const MatrixXd values = test::gaussian(60, 7, 6);
+  for (Eigen::Index i = 0; i < 60; ++i)
+    for (Eigen::Index j = 0; j < 7; ++j) t[std::size_t(i * 7 + j)] = float(values(i, j));
+  {
+    h5::File f = h5::File::create(dir.file("t.h5"));
+    f.write("/t", t);
+  }
+  H5MatrixOptions o;
+  o.row_axes = 2;
+  o.block_bytes = 3 * 5 * 7 * sizeof(double);
+  const H5MatrixOperator A(dir.file("t.h5"), "/t", o);
+  EXPECT_EQ(A.block_rows(), 15);
+  expect_products(A, values.cast<float>().cast<double>(), 1e-13);
+  o.row_axes = 3;
+  EXPECT_THROW(H5MatrixOperator(dir.file("t.h5"), "/t", o), InputError);  // no column axes left
+  o.row_axes = 1;
+  o.block_bytes = 8;
+  EXPECT_THROW(H5MatrixOperator(dir.file("t.h5"), "/t", o), InputError);  // not one row
+  EXPECT_THROW(H5MatrixOperator(dir.file("t.h5"), "/missing"), InputError);
+}
+
+TEST(H5MatrixOperator, NamesANonFiniteEntryByItsIndex) {
+  test::TempDir dir;
+  Tensor<double> t({4, 3});
+  t[7] = std::nan("");
+  {
+    h5::File f = h5::File::create(dir.file("n.h5"));
+    f.write("/n", t);
+  }
+  const H5MatrixOperator A(dir.file("n.h5"), "/n");
+  try {
+    A.times(MatrixXd::Ones(3, 1));
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (2, 1) is nan"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace aptk
