@@ -76,9 +76,11 @@ target_compile_options(aptk_build_flags INTERFACE -Wall -Wextra -Wno-unknown-pra
 target_compile_options(aptk_build_flags INTERFACE
   $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-array-bounds -Wno-stringop-overflow -Wno-restrict>)
 
-# Instruction set: APTK_NATIVE compiles aptk for this machine, and because
-# Eigen's alignment and vector code must agree between aptk and whatever links
-# it, the flags are exported with aptk::core (package builds: -DAPTK_NATIVE=OFF).
+# Instruction set: APTK_NATIVE compiles aptk's own code for this machine. The flags
+# stay private: the binary interface does not depend on them, because Eigen's
+# alignment is fixed at 32 bytes for aptk and its users alike (EIGEN_MAX_ALIGN_BYTES,
+# exported with aptk::core and in aptk.pc; aptk/core/eigen.h), so a consumer
+# compiled with plain flags links safely (package builds may still say -DAPTK_NATIVE=OFF).
 # g++ 12 miscompiles some initializer lists with AVX-512 SLP vectorization
 # (a std::vector<double>{0.1, 0.1, 0.1, 0.0} read back as all 0.1), so AVX-512
 # stays off with g++ < 13.
@@ -89,6 +91,8 @@ if(APTK_NATIVE)
     list(APPEND APTK_ARCH_FLAGS -mno-avx512f)
   endif()
 endif()
+
+target_compile_options(aptk_build_flags INTERFACE ${APTK_ARCH_FLAGS})
 
 function(aptk_target_defaults target)
   target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:aptk_build_flags>)
@@ -131,6 +135,11 @@ install(FILES
   "${CMAKE_CURRENT_BINARY_DIR}/aptkConfigVersion.cmake"
   cmake/AptkOpenBLAS.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/aptk)
+# aptk.pc is relocatable: its prefix is found from the file's own place (${pcfiledir}).
+file(RELATIVE_PATH APTK_PC_TO_PREFIX "${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig" "${CMAKE_INSTALL_PREFIX}")
+string(REGEX REPLACE "/$" "" APTK_PC_TO_PREFIX "${APTK_PC_TO_PREFIX}")
+get_target_property(APTK_OPENBLAS_LIBRARY OpenBLAS::OpenBLAS INTERFACE_LINK_LIBRARIES)
+get_filename_component(APTK_OPENBLAS_DIR "${APTK_OPENBLAS_LIBRARY}" DIRECTORY)
 configure_file(cmake/aptk.pc.in "${CMAKE_CURRENT_BINARY_DIR}/aptk.pc" @ONLY)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/aptk.pc"
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

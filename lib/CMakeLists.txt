@@ -36,8 +36,9 @@ target_include_directories(aptk_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # EIGEN_USE_BLAS is public so every translation unit that sees Eigen through
 # aptk instantiates the same (BLAS-backed) products.
-target_compile_definitions(aptk_core PUBLIC EIGEN_USE_BLAS)
-target_compile_options(aptk_core PUBLIC ${APTK_ARCH_FLAGS})
+# What every user of aptk compiles with: C++20 and Eigen's ABI as aptk fixes it (aptk/core/eigen.h).
+target_compile_features(aptk_core PUBLIC cxx_std_20)
+target_compile_definitions(aptk_core PUBLIC EIGEN_USE_BLAS EIGEN_MAX_ALIGN_BYTES=32)
 target_link_libraries(aptk_core
   PUBLIC Eigen3::Eigen OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX
   PRIVATE hdf5::hdf5 PNG::PNG PkgConfig::XXHASH)

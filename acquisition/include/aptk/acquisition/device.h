@@ -5,7 +5,7 @@
 // tests and in a lab.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <cstdint>
 #include <string>
 #include <vector>

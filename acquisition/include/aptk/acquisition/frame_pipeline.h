@@ -3,7 +3,7 @@
 // patterns can be sent as linear light).
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <vector>
 
 #include "aptk/acquisition/device.h"

@@ -4,7 +4,7 @@
 // multiplexing (Schechner, Nayar and Belhumeur 2003) with demultiplexing.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <string>
 #include <utility>
 #include <vector>

@@ -11,6 +11,7 @@
 // a capture journal resumable: replaying the journaled frames restores its state.
 #pragma once
 
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 #include <string>
 #include <vector>

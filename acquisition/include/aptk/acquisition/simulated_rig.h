@@ -12,6 +12,7 @@
 // the projector's (SensorModel's calibration mismatch).
 #pragma once
 
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 #include <cstdint>
 #include <memory>

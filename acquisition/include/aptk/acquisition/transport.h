@@ -8,7 +8,7 @@
 
 #include <cstdint>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/linear_operator.h"
 

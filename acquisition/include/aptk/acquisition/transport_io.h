@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 
 #include "aptk/algorithms/hmatrix/hmatrix.h"

@@ -5,7 +5,7 @@
 #include <optional>
 #include <string>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/algorithms/acls.h"
 

@@ -15,7 +15,7 @@
 #include <string_view>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/brdf_model.h"

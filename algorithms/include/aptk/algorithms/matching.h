@@ -4,7 +4,7 @@
 
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

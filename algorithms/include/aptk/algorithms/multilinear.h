@@ -8,7 +8,7 @@
 
 #include <cstddef>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/tensor.h"
 

@@ -8,7 +8,7 @@
 // problem's scale.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/summary.h"
 

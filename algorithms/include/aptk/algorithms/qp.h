@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/summary.h"
 

@@ -15,7 +15,7 @@
 // centres (FLANN kd-tree), once per distinct neighbourhood, for large N.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <memory>
 #include <string>
 #include <string_view>

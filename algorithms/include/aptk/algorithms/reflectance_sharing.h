@@ -24,7 +24,7 @@
 // angles far outside the sampled (theta_h, theta_d) range are extrapolated.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <optional>
 #include <string>
 #include <vector>

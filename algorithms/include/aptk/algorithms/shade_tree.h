@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/algorithms/acls.h"
 #include "aptk/core/brdf.h"

@@ -9,7 +9,7 @@
 // interpolates.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/brdf_model.h"
 #include "aptk/core/tensor.h"

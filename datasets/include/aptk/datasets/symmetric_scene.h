@@ -23,7 +23,7 @@
 // 2..9 take directions on a 3 x 3 grid, view_spacing degrees apart, centre first.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 #include <functional>
 #include <memory>

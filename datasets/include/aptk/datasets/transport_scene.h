@@ -10,6 +10,7 @@
 // Sizes from 8 x 8 to 1024 x 768 projector pixels; the camera has its own size.
 #pragma once
 
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 #include <cstdint>
 #include <string>

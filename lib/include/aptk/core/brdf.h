@@ -8,7 +8,7 @@
 #include <memory>
 #include <string>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

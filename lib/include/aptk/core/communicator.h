@@ -22,7 +22,7 @@
 #include <string_view>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

@@ -12,7 +12,7 @@
 // Units: coefficients in 1/mm give R_d in 1/mm^2 for r in mm.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

@@ -8,7 +8,7 @@
 
 #include <string_view>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <Eigen/Geometry>
 
 namespace aptk {

@@ -13,7 +13,7 @@
 
 #include <utility>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 

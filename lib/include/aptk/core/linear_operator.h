@@ -20,7 +20,7 @@
 #include <optional>
 #include <string>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 #include <Eigen/SparseCore>
 
 namespace aptk {

@@ -4,7 +4,7 @@
 // by an exposure factor.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 #include "aptk/core/brdf.h"
 #include "aptk/core/image.h"

@@ -5,7 +5,7 @@
 // thread count: every output entry is summed in a fixed order.
 #pragma once
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk::detail {
 

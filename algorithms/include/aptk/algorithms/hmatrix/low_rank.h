@@ -13,7 +13,7 @@
 
 #include <functional>
 
-#include <Eigen/Core>
+#include "aptk/core/eigen.h"
 
 namespace aptk {
 
