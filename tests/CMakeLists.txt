@@ -92,3 +92,11 @@ add_test(NAME install_and_find_package
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
     -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
 set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 600)
+
+# The Python module under pytest (Debian's python3-pytest), when it was built.
+if(TARGET aptk_python)
+  add_test(NAME python_module
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${APTK_PYTHON_BUILD_DIR} APTK=$<TARGET_FILE:aptk>
+            OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_module PROPERTIES TIMEOUT 600)
+endif()

@@ -114,7 +114,8 @@ std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription&
 }
 
 struct Rig {
-  std::unique_ptr<Device> device;
+  std::unique_ptr<Device> owned;
+  Device* device = nullptr;
   std::optional<TransportFile> truth;  // sim:
   std::string run_id;                  // names the rig in the journal's key
   ProjectorDescription projector;
@@ -139,7 +140,8 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     rig.camera.height = t.camera_height;
     rig.camera.views = t.camera_views;
     if (symmetric && o.limit_exposure) rig.camera.exposure = exposure_below_saturation(*t.T, rig.camera);
-    rig.device = std::make_unique<SimulatedRig>(t.T, rig.projector, rig.camera, o.sensor, t.coaxial);
+    rig.owned = std::make_unique<SimulatedRig>(t.T, rig.projector, rig.camera, o.sensor, t.coaxial);
+    rig.device = rig.owned.get();
     rig.run_id = "scene " + file_xxh64(spec.where);
     return rig;
   }
@@ -156,8 +158,9 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     folder = o.exchange;
   }
   rig.run_id = spec.kind == DeviceKind::Folder ? "folder " + spec.where : "command " + spec.where + " in " + folder;
-  rig.device = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
-                                              spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
+  rig.owned = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
+                                             spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
+  rig.device = rig.owned.get();
   return rig;
 }
 
@@ -178,17 +181,42 @@ std::optional<Journal> open_journal(const AcquisitionOptions& o, const std::stri
   return Journal(o.journal, o.resume, run);
 }
 
+/// The capture run on an open rig.
+AcquisitionResult run(const AcquisitionOptions& o, Rig& rig);
+
 }  // namespace
 
 AcquisitionResult acquire_transport(const AcquisitionOptions& o) {
   o.validate();
+  const DeviceSpec spec = parse_device_spec(o.device);
+  Rig rig = open_rig(o, spec, o.planner == PlannerKind::Symmetric);
+  AcquisitionResult r = run(o, rig);
+  if (rig.truth) r.inputs.push_back(spec.where);
+  return r;
+}
+
+AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& device, const std::string& run_id) {
+  AcquisitionOptions o = options;
+  o.device = "sim:-";  // a valid spec for validate(); the device itself is the caller's
+  o.validate();
+  if (o.planner == PlannerKind::Symmetric && !device.coaxial())
+    throw InputError("symmetric photography needs a coaxial rig (each camera sharing its projector's rays); this device "
+                     "is not coaxial");
+  Rig rig;
+  rig.device = &device;
+  rig.projector = device.projector();
+  rig.camera = device.camera();
+  rig.run_id = run_id;
+  return run(o, rig);
+}
+
+namespace {
+
+AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  const DeviceSpec spec = parse_device_spec(o.device);
   const bool symmetric = o.planner == PlannerKind::Symmetric;
-  Rig rig = open_rig(o, spec, symmetric);
   AcquisitionResult r;
-  if (rig.truth) r.inputs.push_back(spec.where);
   r.exposure = rig.camera.exposure;
   const std::string radiometry = radiometry_key(o, rig.camera);
   if (symmetric) {
@@ -239,6 +267,8 @@ AcquisitionResult acquire_transport(const AcquisitionOptions& o) {
                      " captured, ", r.report.replayed, " replayed from the journal), ", r.stats.level, " levels");
   return r;
 }
+
+}  // namespace
 
 void save_transport(const std::string& path, const TransportFile& t, const Provenance& provenance,
                     const std::function<void(h5::File&)>& more) {

@@ -62,6 +62,7 @@ run("g++ with pkg-config" g++ -std=c++20 -O1 "${WORK_DIR}/readme.cpp" ${cflags} 
 set(svbrdf "${WORK_DIR}/svbrdf.h5")
 run("aptk dataset svbrdf" "${prefix}/bin/aptk" dataset svbrdf --width 16 --height 12 --lights 8 --views 2 -q -o "${svbrdf}")
 run("aptk factor" "${prefix}/bin/aptk" factor --method nmf --rank 4 -q --no-pictures "${svbrdf}" -o "${WORK_DIR}/cli.h5")
+file(MAKE_DIRECTORY "${WORK_DIR}/run-python")
 foreach(program consumer/readme readme-pc)
   get_filename_component(name "${program}" NAME)
   file(MAKE_DIRECTORY "${WORK_DIR}/run-${name}")
@@ -74,4 +75,26 @@ foreach(program consumer/readme readme-pc)
       "import h5py, numpy, sys; a = h5py.File(sys.argv[1])['W'][...]; b = h5py.File(sys.argv[2])['W'][...]; sys.exit(0 if numpy.array_equal(a, b) else 1)"
       "${WORK_DIR}/run-${name}/nmf.h5" "${WORK_DIR}/cli.h5")
 endforeach()
-message(STATUS "install test passed: CMake (no standard) and pkg-config (plain g++) consumers agree with the CLI")
+# 3. Python, from the install prefix: the README's Python snippet, and its W against the CLI's.
+if(EXISTS "${BINARY_DIR}/python/aptk")
+  string(FIND "${readme}" "```python" start)
+  math(EXPR start "${start} + 10")
+  string(SUBSTRING "${readme}" ${start} -1 rest)
+  string(FIND "${rest}" "```" stop)
+  string(SUBSTRING "${rest}" 0 ${stop} snippet)
+  file(WRITE "${WORK_DIR}/run-python/readme.py" "${snippet}
+import numpy
+assert numpy.array_equal(f.W, h5py.File('${WORK_DIR}/cli.h5')['W'][...]), 'W differs from the CLI'
+")
+  file(COPY "${svbrdf}" DESTINATION "${WORK_DIR}/run-python")
+  file(GLOB_RECURSE module "${prefix}/*__init__.py")
+  list(FILTER module INCLUDE REGEX "dist-packages/aptk/__init__.py$")
+  get_filename_component(site "${module}" DIRECTORY)
+  get_filename_component(site "${site}" DIRECTORY)
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${site} /usr/bin/python3 readme.py
+                  WORKING_DIRECTORY "${WORK_DIR}/run-python" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(rc OR NOT EXISTS "${WORK_DIR}/run-python/weights-0.png")
+    message(FATAL_ERROR "the README's Python snippet failed from ${site} (${rc}): ${out}\n${err}")
+  endif()
+endif()
+message(STATUS "install test passed: CMake (no standard), pkg-config (plain g++) and Python consumers agree with the CLI")

@@ -103,6 +103,10 @@ struct AcquisitionResult {
 /// Throws InputError for bad options or device specs, DeviceError for a failing rig,
 /// Cancelled when the progress callback asks to stop.
 AcquisitionResult acquire_transport(const AcquisitionOptions& options);
+/// The same run through a device of the caller's (a rig its own program drives, the Python
+/// module's devices): options.device is not used; the projector and camera are the device's;
+/// `run_id` names the rig in the journal's key, so a resumed journal must come from it.
+AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& device, const std::string& run_id);
 
 /// Writes `t` through a temporary renamed into place, `more` adding attributes or datasets
 /// before the rename.

@@ -1,0 +1,183 @@
+#include "common.h"
+
+#include <algorithm>
+
+#include "aptk/core/error.h"
+
+namespace aptk::python {
+
+using detail::concat;
+
+namespace {
+
+/// The array as float64, Fortran order, 2-D (a 1-D array is one column).
+py::array_t<double, py::array::f_style | py::array::forcecast> fortran_double(const py::array& a, const char* what) {
+  if (a.ndim() != 1 && a.ndim() != 2)
+    throw InputError(concat(what, ": a ", a.ndim(), "-D array, expected a matrix (2-D) or a vector"));
+  return py::array_t<double, py::array::f_style | py::array::forcecast>::ensure(a);
+}
+
+}  // namespace
+
+namespace {
+
+/// One conversion from a contiguous float32 or float64 array of either order into a
+/// column-major double matrix; false for other layouts and types.
+template <class Scalar>
+bool convert_contiguous(const py::array& a, Eigen::MatrixXd& out) {
+  if (!py::isinstance<py::array_t<Scalar>>(a)) return false;
+  const Eigen::Index rows = a.shape(0), cols = a.ndim() == 2 ? a.shape(1) : 1;
+  const auto* data = static_cast<const Scalar*>(a.data());
+  using ColMajor = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor>;
+  using RowMajor = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  if (a.flags() & py::array::f_style) {
+    out = Eigen::Map<const ColMajor>(data, rows, cols).template cast<double>();
+  } else if (a.flags() & py::array::c_style) {
+    // numpy's default order: a transposing copy, in tiles that stay in cache, tiles in parallel.
+    const Eigen::Map<const RowMajor> in(data, rows, cols);
+    out.resize(rows, cols);
+    constexpr Eigen::Index kTile = 64;
+    const Eigen::Index row_tiles = (rows + kTile - 1) / kTile;
+#pragma omp parallel for schedule(static)
+    for (Eigen::Index t = 0; t < row_tiles; ++t) {
+      const Eigen::Index r0 = t * kTile, nr = std::min(kTile, rows - r0);
+      for (Eigen::Index c0 = 0; c0 < cols; c0 += kTile) {
+        const Eigen::Index nc = std::min(kTile, cols - c0);
+        out.block(r0, c0, nr, nc) = in.block(r0, c0, nr, nc).template cast<double>();
+      }
+    }
+  } else {
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+Eigen::MatrixXd to_matrix(const py::array& a, const char* what) {
+  if (a.ndim() != 1 && a.ndim() != 2)
+    throw InputError(concat(what, ": a ", a.ndim(), "-D array, expected a matrix (2-D) or a vector"));
+  Eigen::MatrixXd out;
+  if (convert_contiguous<double>(a, out) || convert_contiguous<float>(a, out)) return out;
+  const auto f = fortran_double(a, what);  // strided views, integers: numpy converts first
+  return Eigen::Map<const Eigen::MatrixXd>(f.data(), f.shape(0), f.ndim() == 2 ? f.shape(1) : 1);
+}
+
+Eigen::VectorXd to_vector(const py::array& a, const char* what) {
+  const Eigen::MatrixXd m = to_matrix(a, what);
+  if (m.cols() != 1 && m.rows() != 1)
+    throw InputError(concat(what, ": shape ", m.rows(), " x ", m.cols(), ", expected a vector"));
+  return Eigen::Map<const Eigen::VectorXd>(m.data(), m.size());
+}
+
+Eigen::Matrix3Xd to_directions(const py::array& a, const char* what) {
+  const Eigen::MatrixXd m = to_matrix(a, what);
+  if (m.cols() != 3) throw InputError(concat(what, ": shape ", m.rows(), " x ", m.cols(), ", expected N x 3 directions"));
+  return m.transpose();
+}
+
+namespace {
+
+/// A DenseOperator over a numpy array's own memory, keeping the array alive.
+template <class Scalar>
+class ArrayOperator final : public LinearOperator {
+ public:
+  ArrayOperator(py::array_t<Scalar, py::array::f_style> array)
+      : array_(std::move(array)),
+        A_(Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>(
+            array_.data(), array_.shape(0), array_.ndim() == 2 ? array_.shape(1) : 1)) {}
+  Eigen::Index rows() const override { return A_.rows(); }
+  Eigen::Index cols() const override { return A_.cols(); }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override { A_.apply(X, Y); }
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override {
+    A_.apply_transpose(X, Y);
+  }
+  std::optional<double> squared_norm() const override { return A_.squared_norm(); }
+  Eigen::MatrixXd to_dense() const override { return A_.to_dense(); }
+  std::string describe() const override { return "numpy array, " + A_.describe(); }
+
+ private:
+  py::array_t<Scalar, py::array::f_style> array_;
+  DenseOperator<Scalar> A_;  // a view of array_'s memory
+};
+
+}  // namespace
+
+std::shared_ptr<const LinearOperator> as_operator(const py::array& a, const char* what) {
+  if (a.ndim() != 1 && a.ndim() != 2)
+    throw InputError(concat(what, ": a ", a.ndim(), "-D array, expected a matrix (2-D) or a vector"));
+  const bool fortran = (a.flags() & py::array::f_style) != 0;
+  if (fortran && py::isinstance<py::array_t<float>>(a))
+    return std::make_shared<const ArrayOperator<float>>(py::array_t<float, py::array::f_style>::ensure(a));
+  // Fortran-order float64 is taken as it is; anything else is converted once.
+  return std::make_shared<const ArrayOperator<double>>(fortran_double(a, what));
+}
+
+py::dict summary_dict(const Summary& s) {
+  py::dict options, used;
+  for (const auto& [k, v] : s.options) options[py::str(k)] = v;
+  for (const auto& [k, v] : s.options_used) used[py::str(k)] = v;
+  py::dict d;
+  d["method"] = s.method;
+  d["status"] = std::string(to_string(s.status));
+  d["usable"] = s.usable();
+  d["message"] = s.message;
+  d["iterations"] = s.iterations;
+  d["init_seconds"] = s.init_seconds;
+  d["total_seconds"] = s.total_seconds;
+  d["threads_requested"] = s.threads_requested;
+  d["threads_used"] = s.threads_used;
+  d["options"] = options;
+  d["options_used"] = used;
+  return d;
+}
+
+void Options::apply(const py::kwargs& kwargs) const {
+  for (const auto& [key, value] : kwargs) {
+    const std::string name = key.cast<std::string>();
+    const auto it = setters_.find(name);
+    if (it == setters_.end()) {
+      std::string known;
+      for (const auto& [k, unused] : setters_) known += (known.empty() ? "" : ", ") + k;
+      throw py::type_error(concat(function_, "() got an unexpected keyword argument '", name, "'; it takes ", known));
+    }
+    try {
+      it->second(value);
+    } catch (const py::cast_error&) {
+      throw py::type_error(concat(function_, "(): ", name, " = ", py::str(value).cast<std::string>(),
+                                  " has the wrong type (", py::str(value.get_type()).cast<std::string>(), ")"));
+    }
+  }
+}
+
+LongCall::LongCall(py::object progress) : progress_(std::move(progress)) {}
+
+ProgressCallback LongCall::callback() {
+  return [this](const ProgressEvent& e) { return on_event(e); };
+}
+
+bool LongCall::on_event(const ProgressEvent& e) {
+  py::gil_scoped_acquire gil;
+  if (pending_) return false;
+  if (PyErr_CheckSignals() != 0) {  // Ctrl-C: a KeyboardInterrupt is set
+    pending_ = std::make_shared<py::error_already_set>();
+    return false;
+  }
+  if (progress_.is_none()) return true;
+  try {
+    const py::object r = progress_(std::string(e.stage), e.done, e.total, std::string(e.detail));
+    return r.is_none() || r.cast<bool>();
+  } catch (py::error_already_set& raised) {  // kept, and raised again once the call is back
+    pending_ = std::make_shared<py::error_already_set>(std::move(raised));
+    return false;
+  }
+}
+
+void LongCall::rethrow_python() {
+  if (pending_) {
+    pending_->restore();
+    throw py::error_already_set();
+  }
+}
+
+}  // namespace aptk::python

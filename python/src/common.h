@@ -1,0 +1,107 @@
+// What the bindings share: numpy arrays in and out, keyword options onto the library's
+// Options structs, summaries as dicts, and long calls that release the GIL, report
+// progress to a Python callable and stop on Ctrl-C. The module only converts and calls:
+// every computation is the library's.
+#pragma once
+
+#include <pybind11/eigen.h>
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <exception>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <variant>
+
+#include "aptk/core/eigen.h"
+#include "aptk/core/linear_operator.h"
+#include "aptk/core/progress.h"
+#include "aptk/core/summary.h"
+
+namespace aptk::python {
+
+namespace py = pybind11;
+
+/// A 2-D (or 1-D: one column) numpy array as a column-major double matrix (a copy).
+Eigen::MatrixXd to_matrix(const py::array& a, const char* what);
+Eigen::VectorXd to_vector(const py::array& a, const char* what);
+/// 3 x N directions from an N x 3 array.
+Eigen::Matrix3Xd to_directions(const py::array& a, const char* what);
+
+/// A numpy matrix as an operator, without a copy where the layout allows (Fortran-order
+/// float64 or float32); `keep` holds the array (or the copy) alive as long as the operator.
+std::shared_ptr<const LinearOperator> as_operator(const py::array& a, const char* what);
+
+/// A Summary as a dict: method, status, usable, message, iterations, seconds, threads,
+/// options (given) and options_used.
+py::dict summary_dict(const Summary& s);
+
+/// Keyword options onto an Options struct: each name a setter; unknown names are a
+/// TypeError listing the known ones (as Python's own "unexpected keyword argument").
+class Options {
+ public:
+  explicit Options(std::string function) : function_(std::move(function)) {}
+  template <class T>
+  Options& field(const std::string& name, T& target) {
+    setters_[name] = [&target](py::handle v) { target = v.cast<T>(); };
+    return *this;
+  }
+  /// A field whose Python value needs converting (an enum from its name, an array).
+  Options& custom(const std::string& name, std::function<void(py::handle)> set) {
+    setters_[name] = std::move(set);
+    return *this;
+  }
+  /// Applies every keyword; raises TypeError for an unknown one.
+  void apply(const py::kwargs& kwargs) const;
+
+ private:
+  std::string function_;
+  std::map<std::string, std::function<void(py::handle)>> setters_;
+};
+
+/// Runs a long library call with the GIL released. `progress` (None or a callable taking
+/// (stage, done, total, detail) and returning False to cancel) is called with the GIL held;
+/// Ctrl-C (a pending KeyboardInterrupt) cancels too. The callback to hand the library is
+/// passed to `body`; after it returns, a pending Python exception (KeyboardInterrupt, or
+/// one the callable raised) is raised.
+class LongCall {
+ public:
+  explicit LongCall(py::object progress);
+  ProgressCallback callback();
+  template <class Body>
+  auto run(Body&& body) {
+    using Result = decltype(body(callback()));
+    ProgressCallback cb = callback();
+    std::exception_ptr failure;
+    std::optional<Result> result;
+    {
+      py::gil_scoped_release release;
+      try {
+        result.emplace(body(cb));
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    }
+    rethrow_python();
+    if (failure) std::rethrow_exception(failure);
+    return std::move(*result);
+  }
+
+ private:
+  bool on_event(const ProgressEvent& e);
+  void rethrow_python();
+  py::object progress_;
+  std::shared_ptr<py::error_already_set> pending_;
+};
+
+void bind_io(py::module_& m);
+void bind_factorizations(py::module_& m);
+void bind_reflectance(py::module_& m);
+void bind_transport(py::module_& m);
+void bind_acquisition(py::module_& m);
+
+}  // namespace aptk::python

@@ -1,0 +1,248 @@
+// The factorizations: truncated SVD / PCA (of arrays and operators), NMF, k-means, ACLS,
+// clustered PCA and Tucker, with keyword options named as in the result files' option.<name>.
+#include "aptk/algorithms/acls.h"
+#include "aptk/algorithms/acls_constraints.h"
+#include "aptk/algorithms/clustered_pca.h"
+#include "aptk/algorithms/kmeans.h"
+#include "aptk/algorithms/nmf.h"
+#include "aptk/algorithms/svd.h"
+#include "aptk/algorithms/tucker.h"
+#include "aptk/core/error.h"
+#include "common.h"
+
+namespace aptk::python {
+
+using detail::concat;
+
+namespace {
+
+/// "name = default, ..." of an Options struct, for docstrings.
+std::string defaults(const OptionValues& v) {
+  std::string s;
+  for (const auto& [k, d] : v) s += "    " + k + " = " + d + "\n";
+  return s;
+}
+
+Eigen::MatrixXd history_array(const std::vector<IterationRecord>& h) {
+  Eigen::MatrixXd a(Eigen::Index(h.size()), 4);
+  for (std::size_t i = 0; i < h.size(); ++i) a.row(Eigen::Index(i)) << h[i].iteration, h[i].objective, h[i].relative_error, h[i].seconds;
+  return a;
+}
+
+void stopping(Options& p, StoppingRule& stop) {
+  p.field("max_iterations", stop.max_iterations).field("tolerance", stop.tolerance)
+      .field("time_budget_seconds", stop.time_budget_seconds);
+}
+
+SvdOptions svd_options(const py::kwargs& kw) {
+  SvdOptions o;
+  Options("svd")
+      .field("rank", o.rank)
+      .custom("svd_method", [&](py::handle v) { o.method = parse_svd_method(v.cast<std::string>()); })
+      .field("oversampling", o.oversampling)
+      .field("power_iterations", o.power_iterations)
+      .field("lanczos_tolerance", o.lanczos_tolerance)
+      .field("lanczos_max_iterations", o.lanczos_max_iterations)
+      .field("seed", o.seed)
+      .field("threads", o.threads)
+      .apply(kw);
+  return o;
+}
+
+Factorization run_svd(const py::array& X, py::object progress, const py::kwargs& kw, bool center) {
+  SvdOptions o = svd_options(kw);
+  o.center = center;
+  const auto A = as_operator(X, center ? "pca: X" : "svd: X");
+  return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+    o.progress = cb;
+    return truncated_svd(*A, o);
+  });
+}
+
+}  // namespace
+
+void bind_factorizations(py::module_& m) {
+  py::class_<Factorization>(m, "Factorization", "X ~ W H: W (m x k), H (k x n), the history and the summary.")
+      .def_readonly("W", &Factorization::W, "m x k: per-row weights (texels); SVD/PCA: U S; k-means: one-hot labels")
+      .def_readonly("H", &Factorization::H, "k x n: per-column factors; SVD/PCA: V^T; k-means: the centres")
+      .def_readonly("singular_values", &Factorization::singular_values)
+      .def_readonly("explained_variance_ratio", &Factorization::explained_variance_ratio)
+      .def_readonly("mean", &Factorization::mean, "PCA: the column means; X ~ W H + 1 mean")
+      .def_readonly("labels", &Factorization::labels, "k-means: the cluster of every row")
+      .def_readonly("inertia", &Factorization::inertia)
+      .def_property_readonly("history", [](const Factorization& f) { return history_array(f.history); },
+                             "iterations x 4: iteration, objective, relative error, seconds")
+      .def_property_readonly("summary", [](const Factorization& f) { return summary_dict(f.summary); })
+      .def("relative_error", [](const Factorization& f, const py::array& X) { return f.relative_error(to_matrix(X, "X")); },
+           "||X - (W H + 1 mean)|| / ||X||", py::arg("X"))
+      .def("__repr__", [](const Factorization& f) { return "<aptk.Factorization " + f.summary.brief() + ">"; });
+
+  m.def("svd", [](const py::array& X, py::object progress, const py::kwargs& kw) { return run_svd(X, progress, kw, false); },
+        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+        ("Truncated SVD X ~ U_k S_k V_k^T as W = U S, H = V^T (aptk/algorithms/svd.h).\n\n"
+         "X: a matrix (Fortran-order float64 or float32 arrays are used without a copy).\n"
+         "Options and their defaults:\n" + defaults(SvdOptions{}.describe()) +
+         "progress: None or a callable (stage, done, total, detail) -> bool, False to cancel.")
+            .c_str());
+  m.def("pca", [](const py::array& X, py::object progress, const py::kwargs& kw) { return run_svd(X, progress, kw, true); },
+        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+        ("PCA: the SVD of X less its column means (kept in .mean). Options as svd():\n" + defaults(SvdOptions{}.describe()))
+            .c_str());
+
+  m.def(
+      "nmf",
+      [](const py::array& X, py::object progress, const py::kwargs& kw) {
+        NmfOptions o;
+        Options p("nmf");
+        p.field("rank", o.rank)
+            .custom("solver", [&](py::handle v) { o.solver = parse_nmf_solver(v.cast<std::string>()); })
+            .custom("init", [&](py::handle v) { o.init = parse_nmf_init(v.cast<std::string>()); })
+            .field("l1_w", o.l1_w).field("l1_h", o.l1_h).field("l2_w", o.l2_w).field("l2_h", o.l2_h)
+            .field("hals_inner_max", o.hals_inner_max).field("hals_inner_ratio", o.hals_inner_ratio)
+            .field("seed", o.seed).field("threads", o.threads)
+            .custom("initial_w", [&](py::handle v) { o.initial_w = to_matrix(py::array::ensure(v), "initial_w"); })
+            .custom("initial_h", [&](py::handle v) { o.initial_h = to_matrix(py::array::ensure(v), "initial_h"); });
+        stopping(p, o.stop);
+        p.apply(kw);
+        if (o.initial_w || o.initial_h) o.init = NmfInit::Custom;
+        const Eigen::MatrixXd A = to_matrix(X, "nmf: X");
+        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return nmf(A, o);
+        });
+      },
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+      ("Non-negative matrix factorization X ~ W H (aptk/algorithms/nmf.h), HALS or multiplicative updates.\n"
+       "Options and their defaults (initial_w and initial_h: arrays for init = custom):\n" +
+       defaults(NmfOptions{}.describe()))
+          .c_str());
+
+  m.def(
+      "kmeans",
+      [](const py::array& X, py::object progress, const py::kwargs& kw) {
+        KmeansOptions o;
+        Options p("kmeans");
+        p.field("clusters", o.clusters)
+            .custom("init", [&](py::handle v) { o.init = parse_kmeans_init(v.cast<std::string>()); })
+            .custom("assign", [&](py::handle v) { o.assign = parse_kmeans_assign(v.cast<std::string>()); })
+            .field("restarts", o.restarts).field("seed", o.seed).field("threads", o.threads)
+            .custom("initial_centers", [&](py::handle v) {
+              o.initial_centers = to_matrix(py::array::ensure(v), "initial_centers");
+              o.init = KmeansInit::Custom;
+            });
+        stopping(p, o.stop);
+        p.apply(kw);
+        const Eigen::MatrixXd A = to_matrix(X, "kmeans: X");
+        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return kmeans(A, o);
+        });
+      },
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+      ("k-means of the rows of X (aptk/algorithms/kmeans.h): labels, centres as H. Options and defaults:\n" +
+       defaults(KmeansOptions{}.describe()))
+          .c_str());
+
+  m.def(
+      "acls",
+      [](const py::array& X, py::object progress, std::string constraints, py::object lights, py::object views,
+         const py::kwargs& kw) {
+        AclsOptions o;
+        Options p("acls");
+        p.field("rank", o.rank).field("sparsity", o.sparsity)
+            .custom("sparsity_form", [&](py::handle v) {
+              const std::string f = v.cast<std::string>();
+              if (f != "l1" && f != "pairwise") throw InputError("AclsOptions::sparsity_form = '" + f + "': must be l1 or pairwise");
+              o.sparsity_form = f == "l1" ? SparsityForm::L1 : SparsityForm::PairwiseProducts;
+            })
+            .custom("init", [&](py::handle v) { o.init = parse_acls_init(v.cast<std::string>()); })
+            .field("restarts", o.restarts).field("seed", o.seed).field("threads", o.threads)
+            .field("renormalize", o.renormalize)
+            .custom("confidence", [&](py::handle v) { o.confidence = to_matrix(py::array::ensure(v), "confidence"); });
+        stopping(p, o.stop);
+        p.apply(kw);
+        const Eigen::MatrixXd A = to_matrix(X, "acls: X");
+        std::optional<SampleGrid> grid;
+        if (!lights.is_none() && !views.is_none())
+          grid = SampleGrid{to_directions(py::array::ensure(lights), "lights"), to_directions(py::array::ensure(views), "views")};
+        apply_acls_constraints(constraints, o, grid, A.cols());
+        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return acls(A, o);
+        });
+      },
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(), py::arg("constraints") = "",
+      py::arg("lights") = py::none(), py::arg("views") = py::none(),
+      ("Alternating constrained least squares (aptk/algorithms/acls.h). constraints: the text of\n"
+       "aptk factor --constraints (sum=1, sum<=S, w<=U, h<=U, w-free, h-free, fix:K=V, energy[<=B]);\n"
+       "energy needs lights and views (L x 3, V x 3). Options and defaults:\n" +
+       defaults(AclsOptions{}.describe()))
+          .c_str());
+
+  py::class_<ClusteredPcaResult>(m, "ClusteredPca", "x_t ~ means[c] + coefficients[t] bases[c], c = labels[t].")
+      .def_readonly("labels", &ClusteredPcaResult::labels)
+      .def_readonly("means", &ClusteredPcaResult::means)
+      .def_readonly("bases", &ClusteredPcaResult::bases)
+      .def_readonly("coefficients", &ClusteredPcaResult::coefficients)
+      .def_readonly("relative_error", &ClusteredPcaResult::relative_error)
+      .def_readonly("storage", &ClusteredPcaResult::storage)
+      .def("reconstruct", &ClusteredPcaResult::reconstruct)
+      .def_property_readonly("summary", [](const ClusteredPcaResult& r) { return summary_dict(r.summary); });
+  m.def(
+      "clustered_pca",
+      [](const py::array& X, py::object progress, const py::kwargs& kw) {
+        ClusteredPcaOptions o;
+        Options("clustered_pca").field("clusters", o.clusters).field("rank", o.rank).field("threads", o.threads)
+            .field("restarts", o.kmeans.restarts).field("seed", o.kmeans.seed).apply(kw);
+        const Eigen::MatrixXd A = to_matrix(X, "clustered_pca: X");
+        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return clustered_pca(A, o);
+        });
+      },
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+      "Clustered (local) PCA, k-means then a PCA per cluster. Options: clusters (8), rank (4), restarts, seed, threads.");
+
+  py::class_<TuckerModel>(m, "TuckerModel", "T ~ core x_1 U_1 ... x_N U_N")
+      .def_property_readonly("core",
+                             [](const TuckerModel& t) {
+                               std::vector<py::ssize_t> shape(t.core.shape().begin(), t.core.shape().end());
+                               return py::array_t<double>(shape, t.core.data());
+                             })
+      .def_readonly("factors", &TuckerModel::factors)
+      .def_readonly("axes", &TuckerModel::axes)
+      .def("reconstruct", [](const TuckerModel& t) {
+        const Tensor<double> r = t.reconstruct();
+        std::vector<py::ssize_t> shape(r.shape().begin(), r.shape().end());
+        return py::array_t<double>(shape, r.data());
+      });
+  py::class_<TuckerResult>(m, "TuckerResult")
+      .def_readonly("model", &TuckerResult::model)
+      .def_readonly("singular_values", &TuckerResult::singular_values)
+      .def_readonly("relative_error", &TuckerResult::relative_error)
+      .def_property_readonly("history", [](const TuckerResult& r) { return history_array(r.history); })
+      .def_property_readonly("summary", [](const TuckerResult& r) { return summary_dict(r.summary); });
+  m.def(
+      "tucker",
+      [](const py::array& T, py::object progress, std::vector<std::string> axes, const py::kwargs& kw) {
+        TuckerOptions o;
+        Options p("tucker");
+        p.custom("method", [&](py::handle v) { o.method = parse_tucker_method(v.cast<std::string>()); })
+            .field("ranks", o.ranks).field("tolerance", o.tolerance).field("mode_order", o.mode_order)
+            .field("threads", o.threads).field("sweeps", o.stop.max_iterations);
+        p.apply(kw);
+        const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(T);
+        Shape shape(c.shape(), c.shape() + c.ndim());
+        Tensor<double> tensor(shape, std::vector<double>(c.data(), c.data() + c.size()), axes);
+        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return tucker(tensor, o);
+        });
+      },
+      py::arg("T"), py::kw_only(), py::arg("progress") = py::none(), py::arg("axes") = std::vector<std::string>{},
+      ("Tucker decomposition of an N-D array (aptk/algorithms/tucker.h): method hosvd, sthosvd, hooi, ntucker;\n"
+       "ranks (one per mode) or tolerance; mode_order; sweeps; threads. Defaults:\n" + defaults(TuckerOptions{}.describe()))
+          .c_str());
+}
+
+}  // namespace aptk::python

@@ -1,0 +1,60 @@
+"""A capture script's own rig, written in Python, drives dual and symmetric photography
+through aptk.acquire, with a journal that survives an interruption."""
+import numpy as np
+import pytest
+
+import aptk
+
+EXPOSURE, SENSITIVITY, BLACK, BITS = 1.0, 20000.0, 64.0, 16
+
+
+class TransportRig(aptk.Device):
+    """A stand-in for a lab's projector-camera rig: frames from a transport with shot noise."""
+
+    def __init__(self, transport, fail_after=None):
+        self.t, self.seed, self.captured, self.fail_after = transport, 0, 0, fail_after
+
+    def resume_after(self, frames):
+        self.captured = frames  # the frame numbers, and so the noise, go on after the journal's
+
+    def capture(self, patterns):
+        frames = []
+        for p in patterns:
+            if self.fail_after is not None and self.captured >= self.fail_after:
+                raise KeyboardInterrupt  # the operator presses Ctrl-C
+            light = self.t.relight(p).ravel() * SENSITIVITY * EXPOSURE
+            rng = np.random.default_rng(self.seed + self.captured)
+            self.captured += 1
+            frames.append(np.clip(BLACK + rng.poisson(np.maximum(light, 0)), 0, 2 ** BITS - 1))
+        return frames
+
+
+def options():
+    return dict(projector_size=(16, 16), camera_size=(16, 16), camera_sensitivity=SENSITIVITY,
+                camera_bit_depth=BITS, camera_black_level=BLACK, camera_exposure=EXPOSURE)
+
+
+def test_a_python_device_drives_dual_photography(data):
+    truth = aptk.Transport.load(str(data / "scene.h5"))
+    a = aptk.acquire(TransportRig(truth), planner="adaptive", **options())
+    T, A = truth.to_dense(), a.transport.to_dense()
+    p = np.random.default_rng(3).random(256)
+    assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.02
+    assert a.stats["patterns"] < 256 // 2 and a.summary["usable"]
+
+
+def test_an_interrupted_python_run_resumes_from_its_journal(data, tmp_path):
+    truth = aptk.Transport.load(str(data / "scene.h5"))
+    journal = str(tmp_path / "journal")
+    with pytest.raises(KeyboardInterrupt):
+        aptk.acquire(TransportRig(truth, fail_after=20), journal=journal, **options())
+    resumed = aptk.acquire(TransportRig(truth), journal=journal, resume=True, **options())
+    assert resumed.stats["replayed"] >= 4  # the four calibration frames at least came from the journal
+    whole = aptk.acquire(TransportRig(truth), **options())
+    np.testing.assert_allclose(resumed.transport.to_dense(), whole.transport.to_dense())
+
+
+def test_symmetric_photography_needs_a_coaxial_python_rig(data, tmp_path):
+    truth = aptk.Transport.load(str(data / "scene.h5"))
+    with pytest.raises(aptk.InputError, match="not coaxial"):
+        aptk.acquire(TransportRig(truth), planner="symmetric", **options())

@@ -1,0 +1,118 @@
+"""Factorizations from numpy: planted truth, every memory layout, equality with the CLI,
+progress, cancellation and Ctrl-C."""
+import signal
+
+import h5py
+import numpy as np
+import pytest
+
+import aptk
+from conftest import run
+
+
+def planted(m=400, n=60, k=4, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.random((m, k)) @ rng.random((k, n))
+
+
+def test_nmf_recovers_a_planted_nonnegative_factorization():
+    X = planted()
+    f = aptk.nmf(X, rank=4, max_iterations=500, tolerance=1e-9)
+    assert f.W.shape == (400, 4) and f.H.shape == (4, 60)
+    assert f.summary["usable"] and f.summary["method"] == "nmf-hals"
+    assert f.relative_error(X) < 1e-3
+    assert f.history.shape[1] == 4 and f.history.shape[0] == f.summary["iterations"]
+
+
+@pytest.mark.parametrize("order", ["C", "F"])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_every_layout_gives_the_same_svd(order, dtype):
+    X = planted(seed=1)
+    ref = aptk.svd(X, rank=3)
+    f = aptk.svd(np.array(X, dtype=dtype, order=order), rank=3)
+    tol = 1e-12 if dtype == np.float64 else 1e-6
+    np.testing.assert_allclose(f.singular_values, ref.singular_values, rtol=tol)
+    assert f.summary["options"]["rank"] == "3"
+
+
+def test_pca_and_svd_agree_with_numpy():
+    X = planted(seed=2) + 0.01 * np.random.default_rng(3).standard_normal((400, 60))
+    s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+    p = aptk.pca(X, rank=5, svd_method="lanczos")
+    np.testing.assert_allclose(p.singular_values, s[:5], rtol=1e-10)
+    np.testing.assert_allclose(p.mean, X.mean(axis=0), rtol=1e-12)
+    assert p.summary["options"]["svd_method"] == "lanczos"
+    auto = aptk.svd(X, rank=5)
+    assert auto.summary["options_used"]["svd_method"] == "exact"  # auto resolved
+
+
+def test_kmeans_and_acls():
+    rng = np.random.default_rng(4)
+    centres = rng.random((3, 8)) * 10
+    labels = rng.integers(0, 3, 300)
+    X = centres[labels] + 0.01 * rng.standard_normal((300, 8))
+    k = aptk.kmeans(X, clusters=3, restarts=3)
+    assert len(set(zip(k.labels, labels))) == 3  # the same partition
+    W = rng.dirichlet(np.ones(3), 200)
+    H = rng.random((3, 30))
+    a = aptk.acls(W @ H, rank=3, constraints="sum=1", max_iterations=300, tolerance=1e-10)
+    np.testing.assert_allclose(a.W.sum(axis=1), 1, atol=1e-9)
+    assert a.relative_error(W @ H) < 1e-4
+
+
+def test_nmf_equals_the_cli_on_the_same_file(data, tmp_path):
+    run("factor", "--method", "nmf", "--rank", 4, "-q", "--no-pictures", data / "svbrdf.h5", "-o", tmp_path / "cli.h5")
+    X = h5py.File(data / "svbrdf.h5")["svbrdf"][...]
+    f = aptk.nmf(X.reshape(X.shape[0] * X.shape[1], -1), rank=4)
+    W = h5py.File(tmp_path / "cli.h5")["W"][...]
+    np.testing.assert_array_equal(f.W, W)
+    assert aptk.load(str(tmp_path / "cli.h5")).summary["method"] == f.summary["method"]
+
+
+def test_tucker_recovers_planted_ranks():
+    rng = np.random.default_rng(5)
+    G = rng.standard_normal((2, 3, 2))
+    U = [np.linalg.qr(rng.standard_normal((n, r)))[0] for n, r in [(10, 2), (9, 3), (8, 2)]]
+    T = np.einsum("abc,ia,jb,kc->ijk", G, *U)
+    r = aptk.tucker(T, ranks=[2, 3, 2])
+    assert r.relative_error < 1e-12
+    np.testing.assert_allclose(r.model.reconstruct(), T, atol=1e-12)
+
+
+def test_progress_is_called_and_can_cancel():
+    X = planted(seed=6)
+    seen = []
+    f = aptk.nmf(X, rank=4, max_iterations=50, tolerance=0, progress=lambda *e: seen.append(e))
+    assert len(seen) == 50 and seen[0][0] == "nmf-hals"
+    stop = aptk.nmf(X, rank=4, max_iterations=50, tolerance=0, progress=lambda stage, done, total, detail: done < 5)
+    assert stop.summary["status"] == "cancelled" and stop.summary["iterations"] == 5
+    assert f.summary["status"] == "no-convergence"
+
+
+def test_ctrl_c_raises_keyboard_interrupt_and_an_error_in_progress_propagates():
+    X = planted(seed=7)
+
+    def interrupt(stage, done, total, detail):
+        if done == 3:
+            signal.raise_signal(signal.SIGINT)  # as Ctrl-C would, while the call runs
+        return True
+
+    with pytest.raises(KeyboardInterrupt):
+        aptk.nmf(X, rank=4, max_iterations=100, tolerance=0, progress=interrupt)
+
+    def broken(*event):
+        raise RuntimeError("progress failed")
+
+    with pytest.raises(RuntimeError, match="progress failed"):
+        aptk.kmeans(X, clusters=3, progress=broken)
+
+
+def test_bad_options_are_named():
+    X = planted()
+    with pytest.raises(TypeError, match="unexpected keyword argument 'rnk'"):
+        aptk.nmf(X, rnk=3)
+    with pytest.raises(aptk.InputError, match="NmfOptions::rank = 0"):
+        aptk.nmf(X, rank=0)
+    with pytest.raises(ValueError):  # aptk.InputError is a ValueError
+        aptk.svd(X, rank=3, svd_method="qr")
+    assert issubclass(aptk.InputError, aptk.Error)
