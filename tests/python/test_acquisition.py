@@ -11,8 +11,8 @@ EXPOSURE, SENSITIVITY, BLACK, BITS = 1.0, 20000.0, 64.0, 16
 class TransportRig(aptk.Device):
     """A stand-in for a lab's projector-camera rig: frames from a transport with shot noise."""
 
-    def __init__(self, transport, fail_after=None):
-        self.t, self.seed, self.captured, self.fail_after = transport, 0, 0, fail_after
+    def __init__(self, transport, fail_after=None, exposure=EXPOSURE):
+        self.t, self.seed, self.captured, self.fail_after, self.exposure = transport, 0, 0, fail_after, exposure
 
     def resume_after(self, frames):
         self.captured = frames  # the frame numbers, and so the noise, go on after the journal's
@@ -22,7 +22,7 @@ class TransportRig(aptk.Device):
         for p in patterns:
             if self.fail_after is not None and self.captured >= self.fail_after:
                 raise KeyboardInterrupt  # the operator presses Ctrl-C
-            light = self.t.relight(p).ravel() * SENSITIVITY * EXPOSURE
+            light = self.t.relight(p).ravel() * SENSITIVITY * self.exposure
             rng = np.random.default_rng(self.seed + self.captured)
             self.captured += 1
             frames.append(np.clip(BLACK + rng.poisson(np.maximum(light, 0)), 0, 2 ** BITS - 1))
@@ -58,3 +58,19 @@ def test_symmetric_photography_needs_a_coaxial_python_rig(data, tmp_path):
     truth = aptk.Transport.load(str(data / "scene.h5"))
     with pytest.raises(aptk.InputError, match="not coaxial"):
         aptk.acquire(TransportRig(truth), planner="symmetric", **options())
+
+
+def test_a_coaxial_python_rig_drives_symmetric_photography(data, tmp_path):
+    from conftest import run
+    run("dataset", "symmetric", "--kind", "corner", "--size", "16x16", "-q", "-o", tmp_path / "corner.h5")
+    scene = aptk.Transport.load(str(tmp_path / "corner.h5"))  # the procedural scene: its own operator
+    assert scene.coaxial and scene.format == "scene"
+    peak = scene.relight(np.ones((16, 16))).max()
+    o = options()
+    o["camera_exposure"] = 0.8 * (2 ** BITS - 1 - BLACK) / (SENSITIVITY * peak)  # the flood below saturation
+    a = aptk.acquire(TransportRig(scene, exposure=o["camera_exposure"]), planner="symmetric", coaxial=True, **o)
+    assert a.transport.format == "hmatrix" and a.transport.coaxial
+    T, A = scene.to_dense(), a.transport.to_dense()
+    p = np.random.default_rng(5).random(256)
+    assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.05
+    assert a.stats["patterns"] < 256 // 2
