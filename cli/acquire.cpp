@@ -54,7 +54,7 @@ struct AcquireArgs : RigFlags {
 
 void run_acquire(AcquireArgs& a) {
   name_rig_flags();
-  check_writable_output(a.output);
+  Outputs out(a.output, rig_inputs(a));
   AcquisitionOptions& o = a.options;
   o.planner = parse_planner_kind(a.planner);
   if (o.planner == PlannerKind::Symmetric)
@@ -70,8 +70,8 @@ void run_acquire(AcquireArgs& a) {
   o.progress = bar.callback();
   const AcquisitionResult r = acquire_transport(o);
   bar.finish();
-  save_acquisition(a.output, r, provenance(r.inputs));
-  report_acquisition(a, r, write_acquisition_pictures(a, r));
+  write_acquisition(a, r, out);
+  report_acquisition(a, r, out.siblings());
 }
 
 struct PatternArgs {
@@ -184,7 +184,7 @@ void add_acquire_commands(CLI::App& app) {
   rel->add_option("-o,--output", r->output, "Output image (.png sRGB, .pfm/.exr linear)")->required();
   add_common_flags(rel, r->common, false);
   rel->callback([r] {
-    check_writable_output(r->output);
+    check_writable_output(r->output, {r->transport, r->pattern});
     const TransportFile t = read_transport(h5::File::open(r->transport));
     check_view(r->projector_view, t.projector_views, "--projector-view");
     check_view(r->camera_view, t.camera_views, "--camera-view");
@@ -208,7 +208,7 @@ void add_acquire_commands(CLI::App& app) {
   du->add_option("-o,--output", u->output, "Output image")->required();
   add_common_flags(du, u->common, false);
   du->callback([u] {
-    check_writable_output(u->output);
+    check_writable_output(u->output, {u->transport, u->light});
     const TransportFile t = read_transport(h5::File::open(u->transport));
     check_view(u->projector_view, t.projector_views, "--projector-view");
     check_view(u->camera_view, t.camera_views, "--camera-view");

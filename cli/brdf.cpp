@@ -49,7 +49,7 @@ void add_brdf_command(CLI::App& app) {
   cv->add_option("-o,--output", conv->output, "OUT.h5 or OUT.binary")->required();
   add_common_flags(cv, conv->common, false);
   cv->callback([conv] {
-    check_writable_output(conv->output);
+    check_writable_output(conv->output, {conv->input});
     const BrdfTable t = is_merl(conv->input) ? read_merl(conv->input) : read_brdf_table(conv->input);
     write_table(t, conv->output, conv->input);
     report(conv->common, {{"output", conv->output}}, "wrote " + conv->output);
@@ -63,7 +63,7 @@ void add_brdf_command(CLI::App& app) {
   r->add_option("-o,--output", rs->output, "OUT.h5 or OUT.binary")->required();
   add_common_flags(r, rs->common, false);
   r->callback([rs] {
-    check_writable_output(rs->output);
+    check_writable_output(rs->output, {rs->brdf});
     HalfDiffGrid g;
     if (std::sscanf(rs->grid.c_str(), "%d,%d,%d", &g.theta_h, &g.theta_d, &g.phi_d) != 3)
       throw InputError("--grid '" + rs->grid + "': expected three integers theta_h,theta_d,phi_d");

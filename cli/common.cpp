@@ -93,6 +93,20 @@ std::string sibling_path(const std::string& output, const std::string& suffix) {
   return (p.parent_path() / (stem + "-" + suffix)).string();
 }
 
+Outputs::Outputs(const std::string& result, std::vector<std::string> inputs)
+    : result_(result), set_(std::move(inputs)), result_temporary_(set_.add(result)) {}
+
+std::string Outputs::sibling(const std::string& suffix) {
+  const std::string path = sibling_path(result_, suffix);
+  std::string temporary = set_.add(path);
+  siblings_.push_back(path);
+  return temporary;
+}
+
+void Outputs::picture(const std::string& suffix, const Image& img) { write_picture(sibling(suffix), img); }
+
+void Outputs::map(const std::string& suffix, const Image& img) { write_map(sibling(suffix), img); }
+
 void write_picture(const std::string& path, const Image& img, std::vector<std::string>* written) {
   const bool png = path.size() > 4 && path.substr(path.size() - 4) == ".png";
   if (png) {

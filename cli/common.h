@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "aptk/core/atomic_file.h"
 #include "aptk/core/communicator.h"
 #include "aptk/core/image.h"
 #include "aptk/core/provenance.h"
@@ -59,6 +60,31 @@ Provenance provenance(const std::vector<std::string>& inputs);
 
 /// "out/run.h5" + "weights.png" -> "out/run-weights.png".
 std::string sibling_path(const std::string& output, const std::string& suffix);
+
+/// A command's outputs: its result and the pictures beside it appear together or not at all
+/// (aptk/core/atomic_file.h OutputSet). The result is checked at construction (before any
+/// work): writable, and none of the inputs; each output is written to a temporary.
+class Outputs {
+ public:
+  Outputs(const std::string& result, std::vector<std::string> inputs);
+  /// Where to write the result.
+  const std::string& result() const { return result_temporary_; }
+  /// Where to write sibling_path(result, suffix) (a picture, a table); it is reported.
+  std::string sibling(const std::string& suffix);
+  /// A rendered picture (sRGB PNG, linear PFM/EXR) or a display-ready map (PNG as is), beside the result.
+  void picture(const std::string& suffix, const Image& img);
+  void map(const std::string& suffix, const Image& img);
+  /// Everything appears.
+  void commit() { set_.commit(); }
+  /// The siblings' final paths, in the order written.
+  const std::vector<std::string>& siblings() const { return siblings_; }
+
+ private:
+  std::string result_;
+  OutputSet set_;
+  std::string result_temporary_;
+  std::vector<std::string> siblings_;
+};
 /// Writes a rendered picture (linear radiance): PNG sRGB-encoded, .pfm/.exr linear; adds the path to `written`.
 void write_picture(const std::string& path, const Image& img, std::vector<std::string>* written = nullptr);
 /// Writes a picture that is already display-ready (weight maps, colour maps, plots, block

@@ -41,7 +41,7 @@ std::string fixed(double v, int digits) {
 }
 
 void run_compare(const CompareArgs& a) {
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.input});
   const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   const Eigen::MatrixXd& V = s.values;
   const int K = a.materials > 0 ? a.materials : (s.truth_materials > 0 ? s.truth_materials : 4);
@@ -110,7 +110,7 @@ void run_compare(const CompareArgs& a) {
         concat(", RMS ", fixed(r.rms, 3));
     bands.push_back(with_caption(weight_map_montage(W, s.height, s.width, r.signed_maps, "k=", K), title, 2));
   }
-  write_map(a.output, montage(bands, 1, 8, 1.0f));
+  write_map(out.result(), montage(bands, 1, 8, 1.0f));
 
   // The table, as Markdown next to the picture.
   std::ostringstream md;
@@ -118,17 +118,16 @@ void run_compare(const CompareArgs& a) {
   for (const Row& r : rows)
     md << "| " << r.method << " | " << fixed(r.rms, 4) << " | " << fixed(r.relative, 4) << " | "
        << fixed(r.weight_error, 3) << " | " << fixed(r.seconds, 3) << " |\n";
-  const std::string table = sibling_path(a.output, "table.md");
   {
-    AtomicOutput out(table);
-    std::ofstream f(out.temporary());
+    std::ofstream f(out.sibling("table.md"));
     f << "Comparison on " << a.input << " at K = " << K
       << " (weight-map error: after the best matching and scaling of components, 0 = exact; see docs)\n\n"
       << md.str();
     f.close();
-    if (!f) throw IoError(concat("cannot write '", table, "'"));
-    out.commit();
+    if (!f) throw IoError(concat("cannot write '", sibling_path(a.output, "table.md"), "'"));
   }
+  out.commit();
+  const std::string table = out.siblings().front();
   nlohmann::json j = nlohmann::json::array();
   for (const Row& r : rows)
     j.push_back({{"method", r.method}, {"rms", r.rms}, {"relative_error", r.relative},

@@ -18,14 +18,15 @@ struct SvbrdfArgs {
 };
 
 void run_svbrdf(SvbrdfArgs& a) {
-  check_writable_output(a.output);
+  Outputs out(a.output, {});
   a.options.overlay = !a.no_overlay;
   const auto ds = datasets::make_svbrdf(a.options);
-  datasets::write_svbrdf(ds, a.output, command_line());
-  const std::string truth = sibling_path(a.output, "truth-weights.png");
+  datasets::write_svbrdf(ds, out.result(), command_line());
   // Ground-truth weight maps, one per material.
   const Eigen::MatrixXd W = ds.weights.matrix(2).cast<double>();
-  write_map(truth, weight_map_montage(W, a.options.height, a.options.width, false, "material "));
+  out.map("truth-weights.png", weight_map_montage(W, a.options.height, a.options.width, false, "material "));
+  out.commit();
+  const std::string truth = out.siblings().front();
   nlohmann::json j = {{"output", a.output},
                       {"shape", ds.data.shape()},
                       {"axes", ds.data.axes()},

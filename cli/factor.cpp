@@ -158,20 +158,17 @@ AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data, ProgressBa
   return o;
 }
 
-void report_factorization(const FactorArgs& a, const DataSource& data, const Factorization& f, double rel,
-                          bool signed_maps) {
-  std::vector<std::string> pictures;
+/// The pictures beside the result, everything committed, and the report.
+void finish_factorization(const FactorArgs& a, const DataSource& data, const Factorization& f, double rel,
+                          bool signed_maps, Outputs& out) {
   if (!a.no_pictures && data.grid) {
     const auto [h, w] = *data.grid;
-    write_map(sibling_path(a.output, "weights.png"), weight_map_montage(f.W, h, w, signed_maps), &pictures);
-    if (!f.labels.empty())
-      write_map(sibling_path(a.output, "labels.png"), label_map(f.labels, int(f.H.rows()), h, w), &pictures);
+    out.map("weights.png", weight_map_montage(f.W, h, w, signed_maps));
+    if (!f.labels.empty()) out.map("labels.png", label_map(f.labels, int(f.H.rows()), h, w));
   }
-  if (!a.no_pictures && f.history.size() > 1) {
-    const std::string conv = sibling_path(a.output, "convergence.png");
-    write_convergence_plot(conv, {&f}, {f.summary.method});
-    pictures.push_back(conv);
-  }
+  if (!a.no_pictures && f.history.size() > 1) write_convergence_plot(out.sibling("convergence.png"), {&f}, {f.summary.method});
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
   nlohmann::json j = {{"method", f.summary.method},
                       {"status", std::string(to_string(f.summary.status))},
                       {"message", f.summary.message},
@@ -192,7 +189,7 @@ void report_factorization(const FactorArgs& a, const DataSource& data, const Fac
   report(a.common, j, text);
 }
 
-void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
+void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Outputs& out) {
   ClusteredPcaOptions o;
   o.clusters = a.clusters;
   o.rank = a.rank;
@@ -203,15 +200,15 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
   const ClusteredPcaResult r = clustered_pca(data.X, o);
   bar.finish();
   require_usable(r.summary);
-  h5::write_atomically(a.output, [&](h5::File& f) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_clustered_pca(f, r);
     data.write_attributes(f, "/");
     write_provenance(f, "/", provenance({data.file}));
   });
-  std::vector<std::string> pictures;
   if (!a.no_pictures && data.grid)
-    write_map(sibling_path(a.output, "labels.png"), label_map(r.labels, a.clusters, data.grid->first, data.grid->second),
-                  &pictures);
+    out.map("labels.png", label_map(r.labels, a.clusters, data.grid->first, data.grid->second));
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
   const double ratio = double(data.X.size()) / double(r.storage);
   std::string text = r.summary.brief() + "\n";
   for (const auto& p : pictures) text += "wrote " + p + "\n";
@@ -223,7 +220,7 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
 }
 
 /// SVD and PCA of one process take any operator: a dataset in memory or streamed, or a transport.
-void run_operator_svd(const FactorArgs& a, ProgressBar& bar) {
+void run_operator_svd(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
   const acquisition::MatrixSource m =
       acquisition::open_matrix_source(a.input, {a.row_axes}, a.memory.empty() ? 0 : parse_byte_size(a.memory));
   const SvdOptions o = svd_options(a, bar);
@@ -231,8 +228,8 @@ void run_operator_svd(const FactorArgs& a, ProgressBar& bar) {
   bar.finish();
   require_usable(f.summary);
   const double rel = f.history.back().relative_error;
-  save_factorization(a.output, f, m.source, rel, provenance({m.source.file}));
-  report_factorization(a, m.source, f, rel, true);
+  save_factorization(out.result(), f, m.source, rel, provenance({m.source.file}));
+  finish_factorization(a, m.source, f, rel, true, out);
 }
 
 void run_factor(const FactorArgs& a) {
@@ -259,11 +256,14 @@ void run_factor(const FactorArgs& a) {
   if (!a.memory.empty() && (a.method != "svd" && a.method != "pca"))
     throw InputError("--memory streams the data for --method svd or pca only");
   if (!a.memory.empty()) require_one_process("aptk factor --memory");
+  // Rank 0 writes: the output is checked (writable, none of the inputs) before any work.
+  std::optional<Outputs> out;
   collectively(comm, [&] {
-    if (comm.is_root()) check_writable_output(a.output);
+    if (comm.is_root())
+      out.emplace(a.output, std::vector<std::string>{a.input, a.init_w, a.init_h, a.confidence, a.init_centers});
   });
   ProgressBar bar(a.common.quiet || !comm.is_root());
-  if ((a.method == "svd" || a.method == "pca") && !distributed) return run_operator_svd(a, bar);
+  if ((a.method == "svd" || a.method == "pca") && !distributed) return run_operator_svd(a, bar, *out);
 
   if (!distributed) {
     const auto [file, dataset] = h5::parse_dataset_spec(a.input);
@@ -283,7 +283,7 @@ void run_factor(const FactorArgs& a) {
   } else if (a.method == "kmeans") {
     f = kmeans(data.X, kmeans_options(a, bar), comm);
   } else if (a.method == "cpca") {
-    return run_cpca(a, data, bar);
+    return run_cpca(a, data, bar, *out);
   } else if (a.method == "acls") {
     f = acls(data.X, acls_options(a, data, bar), comm);
   } else {
@@ -293,11 +293,13 @@ void run_factor(const FactorArgs& a) {
   if (comm.is_root()) require_usable(f.summary);
   const double rel = f.relative_error(data.X, comm);
   // Distributed, W's rows are written by their processes; rank 0 reads the whole result back for the pictures.
-  save_factorization(a.output, f, data, rel, provenance({data.file}), comm);
+  std::string result = comm.is_root() ? out->result() : "";
+  comm.broadcast(result, 0);
+  save_factorization(result, f, data, rel, provenance({data.file}), comm);
   collectively(comm, [&] {
     if (!comm.is_root()) return;
-    if (distributed) f = read_factorization(h5::File::open(a.output), "/");
-    report_factorization(a, data, f, rel, signed_maps);
+    if (distributed) f = read_factorization(h5::File::open(result), "/");
+    finish_factorization(a, data, f, rel, signed_maps, *out);
   });
 }
 

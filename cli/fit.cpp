@@ -51,7 +51,7 @@ Image parameter_maps(const SvbrdfFit& f) {
 void run_fit(const FitArgs& a) {
   name_flags({{"BrdfFitOptions::starts", "--starts"}, {"BrdfFitOptions::max_iterations", "--iters"},
               {"BrdfFitOptions::loss_scale", "--loss-scale"}, {"BrdfFitOptions::model", "--model"}});
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.input});
   BrdfFitOptions o;
   o.model = model_of(a);
   o.starts = a.starts;
@@ -79,11 +79,11 @@ void run_fit(const FitArgs& a) {
     require_usable(f.summary);
     f.height = s.height;
     f.width = s.width;
-    h5::write_atomically(a.output, [&](h5::File& file) {
+    h5::write_atomically(out.result(), [&](h5::File& file) {
       write_svbrdf_fit(file, f);
       write_provenance(file, "/", provenance({a.input}));
     });
-    write_map(sibling_path(a.output, "params.png"), parameter_maps(f), &pictures);
+    out.map("params.png", parameter_maps(f));
     j["texels"] = f.rms.size();
     j["mean_rms"] = f.rms.mean();
     j["seconds"] = f.summary.total_seconds;
@@ -101,12 +101,12 @@ void run_fit(const FitArgs& a) {
       throw InputError("file '" + a.input + "': /wi, /wo and /values must be N x 3");
     const BrdfFit f = fit_brdf(s, o);
     if (f.summary.status == Status::NumericalIssue) require_usable(f.summary);
-    h5::write_atomically(a.output, [&](h5::File& file) {
+    h5::write_atomically(out.result(), [&](h5::File& file) {
       write_brdf_fit(file, f);
       write_provenance(file, "/", provenance({a.input}));
     });
     SphereOptions so;
-    write_picture(sibling_path(a.output, "sphere.png"), render_sphere(AnalyticBrdf(o.model, f.params), so), &pictures);
+    out.picture("sphere.png", render_sphere(AnalyticBrdf(o.model, f.params), so));
     j["rms"] = f.rms;
     j["iterations"] = f.summary.iterations;
     j["status"] = std::string(to_string(f.summary.status));
@@ -115,6 +115,8 @@ void run_fit(const FitArgs& a) {
     for (std::size_t i = 0; i < f.params.size(); ++i) j["params"][names[i].name] = f.params[i];
     text = "fit " + o.model.spec() + ": " + j.dump() + "\n";
   }
+  out.commit();
+  pictures = out.siblings();
   j["pictures"] = pictures;
   text += "wrote " + a.output + "\n";
   for (const auto& p : pictures) text += "wrote " + p + "\n";

@@ -32,15 +32,16 @@ Eigen::MatrixXd read_points(const std::string& spec) {
   return P.transpose();
 }
 
-void write_outputs(const HMatrix& H, const std::string& output, const std::vector<std::string>& inputs, bool picture,
-                   const CommonFlags& common, nlohmann::json extra) {
-  h5::write_atomically(output, [&](h5::File& f) {
+void write_outputs(const HMatrix& H, const std::string& output, Outputs& out, const std::vector<std::string>& inputs,
+                   bool picture, const CommonFlags& common, nlohmann::json extra) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_hmatrix(f, H);
     write_provenance(f, "/", provenance(inputs));
   });
   const HMatrixStats s = H.stats();
-  std::vector<std::string> pictures;
-  if (picture) write_map(sibling_path(output, "blocks.png"), H.picture(800), &pictures);
+  if (picture) out.map("blocks.png", H.picture(800));
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
   extra["output"] = output;
   extra["pictures"] = pictures;
   extra["storage"] = s.storage;
@@ -59,7 +60,7 @@ void write_outputs(const HMatrix& H, const std::string& output, const std::vecto
 
 void run_build(const BuildArgs& a) {
   name_flags({{"HMatrixOptions::eps", "--eps"}, {"HMatrixOptions::eta", "--eta"}, {"HMatrixOptions::max_rank", "--max-rank"}});
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.dense, a.points});
   if (a.dense.empty() == a.kernel.empty()) throw InputError("give either --dense M.h5 or --kernel NAME --points P.h5");
   if (a.leaf < 1) throw InputError("--leaf " + std::to_string(a.leaf) + ": must be >= 1");
   HMatrixOptions o;
@@ -109,7 +110,7 @@ void run_build(const BuildArgs& a) {
   std::vector<std::string> inputs;
   for (const std::string* spec : {&a.dense, &a.points})
     if (!spec->empty()) inputs.push_back(h5::parse_dataset_spec(*spec).first);
-  write_outputs(H, a.output, inputs, !a.no_pictures, a.common, j);
+  write_outputs(H, a.output, out, inputs, !a.no_pictures, a.common, j);
 }
 
 struct InfoArgs {
@@ -158,7 +159,10 @@ void add_hmatrix_command(CLI::App& app) {
   ic->callback([in] {
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
-    if (!in->picture.empty()) write_map(in->picture, H.picture(800));
+    if (!in->picture.empty()) {
+      check_writable_output(in->picture, {in->file});
+      write_map(in->picture, H.picture(800));
+    }
     report(in->common,
            {{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
             {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
@@ -175,7 +179,7 @@ void add_hmatrix_command(CLI::App& app) {
   pc->add_option("-o,--output", ap->output, "Output HDF5 (/Y)")->required();
   add_common_flags(pc, ap->common);
   pc->callback([ap] {
-    check_writable_output(ap->output);
+    check_writable_output(ap->output, {ap->file, ap->input});
     ThreadScope threads(ap->common.threads);
     const HMatrix H = read_hmatrix(h5::File::open(ap->file));
     auto [file, dataset] = h5::parse_dataset_spec(ap->input);

@@ -20,7 +20,7 @@ struct MaterialsArgs {
 void run_materials(const MaterialsArgs& a) {
   name_flags({{"LenschOptions::clusters", "--clusters"}, {"LenschOptions::refinement_iterations", "--refinements"},
               {"LenschOptions::fit_starts", "--starts"}, {"KmeansOptions::clusters", "--clusters"}});
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.input});
   const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   LenschOptions o;
   o.clusters = a.clusters;
@@ -45,18 +45,14 @@ void run_materials(const MaterialsArgs& a) {
   ko.threads = a.common.threads;
   const Factorization km = kmeans(s.values, ko);
   const int K = int(r.materials.size());
-  h5::write_atomically(a.output, [&](h5::File& f) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_lensch_materials(f, r, km.labels);
     write_provenance(f, "/", provenance({a.input}));
   });
-  std::vector<std::string> pictures;
-  write_map(sibling_path(a.output, "clusters.png"),
-            montage({with_caption(label_map(r.labels, K, s.height, s.width), "Lensch clusters"),
-                     with_caption(label_map(km.labels, K, s.height, s.width), "k-means clusters")},
-                    2, 6, 1.0f),
-            &pictures);
-  write_map(sibling_path(a.output, "weights.png"), weight_map_montage(r.weights, s.height, s.width, false, "material "),
-            &pictures);
+  out.map("clusters.png", montage({with_caption(label_map(r.labels, K, s.height, s.width), "Lensch clusters"),
+                                   with_caption(label_map(km.labels, K, s.height, s.width), "k-means clusters")},
+                                  2, 6, 1.0f));
+  out.map("weights.png", weight_map_montage(r.weights, s.height, s.width, false, "material "));
   std::vector<Image> spheres;
   for (int k = 0; k < K; ++k) {
     SphereOptions so;
@@ -64,7 +60,9 @@ void run_materials(const MaterialsArgs& a) {
     spheres.push_back(with_caption(render_sphere(AnalyticBrdf(r.model, r.materials[std::size_t(k)]), so),
                                    "material " + std::to_string(k)));
   }
-  write_picture(sibling_path(a.output, "spheres.png"), montage(spheres, K, 6, 1.0f), &pictures);
+  out.picture("spheres.png", montage(spheres, K, 6, 1.0f));
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
 
   nlohmann::json j = {{"method", r.summary.method}, {"clusters", K}, {"seconds", r.summary.total_seconds},
                       {"squared_error", r.cluster_error.sum()}, {"kmeans_inertia", km.inertia},

@@ -45,7 +45,7 @@ const std::initializer_list<std::pair<std::string_view, std::string_view>> kRbfF
 
 void run_fit(FitArgs& a) {
   name_flags(kRbfFlags);
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.points, a.values});
   const Eigen::MatrixXd Y = read_matrix_spec(a.points, "points", "/sites");
   const std::string values = a.values.empty() ? h5::parse_dataset_spec(a.points).first + ":/values" : a.values;
   Eigen::MatrixXd F = read_matrix_spec(values, "--values");
@@ -75,7 +75,7 @@ void run_fit(FitArgs& a) {
 
 void run_eval(const EvalArgs& a) {
   name_flags(kRbfFlags);
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.model, a.queries, a.truth});
   const RbfInterpolator rbf = read_rbf(h5::File::open(a.model));
   require_usable(rbf.summary());
   const Eigen::MatrixXd X = read_matrix_spec(a.queries, "queries", "/queries");

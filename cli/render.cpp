@@ -15,7 +15,7 @@ struct SphereArgs {
 };
 
 void run_sphere(const SphereArgs& a) {
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.brdf});
   const BrdfPtr brdf = load_brdf(a.brdf);
   SphereOptions o;
   o.size = a.size;

@@ -58,7 +58,7 @@ void run_share(ShareArgs& a) {
               {"SharingOptions::degree", "--degree"}, {"SharingOptions::smoothing", "--smoothing"},
               {"RbfOptions::degree", "--degree"}, {"RbfOptions::smoothing", "--smoothing"},
               {"RbfOptions::neighbors", "--neighbors"}});
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.images, a.geometry});
   const h5::File in = h5::File::open(a.images);
   const ShapeImages images = read_shape_images(in);
   const ShapeGeometry geometry = a.geometry.empty() ? read_shape_geometry(in) : read_shape_geometry(h5::File::open(a.geometry));
@@ -74,7 +74,7 @@ void run_share(ShareArgs& a) {
   bar.finish();
   require_usable(model.summary);
   const double seconds = model.summary.total_seconds;
-  h5::write_atomically(a.output, [&](h5::File& f) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_shared_reflectance(f, model);
     std::vector<std::string> inputs{a.images};
     if (!a.geometry.empty()) inputs.push_back(a.geometry);
@@ -107,13 +107,11 @@ void run_share(ShareArgs& a) {
     }
     const double n = double(truth.radiance.size());
     j["heldout_rms"] = {{"shared", std::sqrt(e_shared / n)}, {"lambertian_per_pixel", std::sqrt(e_lambert / n)}};
-    if (!a.no_pictures && !tiles.empty()) write_picture(sibling_path(a.output, "heldout.png"), montage(tiles, 3), &pictures);
+    if (!a.no_pictures && !tiles.empty()) out.picture("heldout.png", montage(tiles, 3));
   }
   if (!a.no_pictures) {
-    write_picture(sibling_path(a.output, "albedo.png"),
-                  upscale(to_image(model.albedo, geometry.height, geometry.width, 1.0),
-                          std::max(1, 256 / std::max(geometry.height, geometry.width))),
-                  &pictures);
+    out.picture("albedo.png", upscale(to_image(model.albedo, geometry.height, geometry.width, 1.0),
+                                      std::max(1, 256 / std::max(geometry.height, geometry.width))));
     if (model.cross_validation.size() > 1) {
       PlotSeries s;
       s.label = "held-out specular RMS";
@@ -127,9 +125,11 @@ void run_share(ShareArgs& a) {
       po.x_label = "alpha";
       po.y_label = "RMS of the specular reflectance (1/sr)";
       po.log_x = true;
-      write_map(sibling_path(a.output, "alpha.png"), plot({s}, po), &pictures);
+      out.map("alpha.png", plot({s}, po));
     }
   }
+  out.commit();
+  pictures = out.siblings();
   j["pictures"] = pictures;
   j["message"] = model.summary.message;
   if (model.inseparable_pixels > 0)
@@ -146,7 +146,7 @@ void run_share(ShareArgs& a) {
 }
 
 void run_render(const RenderArgs& a) {
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.model});
   const SharedReflectance model = read_shared_reflectance(h5::File::open(a.model));
   if (!(a.irradiance > 0)) throw InputError(concat("--irradiance ", a.irradiance, ": must be > 0"));
   const Eigen::MatrixX3d r =

@@ -48,7 +48,7 @@ struct AcquireArgs : RigFlags {
 
 void run_acquire(AcquireArgs& a) {
   name_rig_flags();
-  check_writable_output(a.output);
+  Outputs out(a.output, rig_inputs(a));
   AcquisitionOptions& o = a.options;
   o.planner = PlannerKind::Symmetric;
   if (parse_device_spec(o.device).kind != DeviceKind::Simulated) {
@@ -61,8 +61,8 @@ void run_acquire(AcquireArgs& a) {
   o.progress = bar.callback();
   const AcquisitionResult r = acquire_transport(o);
   bar.finish();
-  save_acquisition(a.output, r, provenance(r.inputs));
-  report_acquisition(a, r, write_acquisition_pictures(a, r));
+  write_acquisition(a, r, out);
+  report_acquisition(a, r, out.siblings());
 }
 
 }  // namespace

@@ -32,9 +32,8 @@ Image slice_picture(const Tensor<double>& slice, double scale) {
   return img;
 }
 
-/// OUT-spectra.png: the singular values of every mode; returns its path.
-std::string write_spectra(const std::string& output, const TuckerResult& r) {
-  const std::string path = sibling_path(output, "spectra.png");
+/// The singular values of every mode (OUT-spectra.png).
+Image spectra_plot(const TuckerResult& r) {
   std::vector<PlotSeries> series;
   for (std::size_t n = 0; n < r.singular_values.size(); ++n) {
     const auto& s = r.singular_values[n];
@@ -57,8 +56,7 @@ std::string write_spectra(const std::string& output, const TuckerResult& r) {
   o.y_label = "sigma_i / sigma_1";
   o.log_y = true;
   o.log_x = true;
-  write_png(path, plot(series, o));
-  return path;
+  return plot(series, o);
 }
 
 void print_tucker_summary(const TensorArgs& a, const TuckerResult& r, const Shape& shape, bool streamed,
@@ -91,9 +89,9 @@ TuckerOptions tucker_options(const TensorArgs& a) {
   return o;
 }
 
-void write_tucker_file(const TensorArgs& a, const TuckerResult& r, const std::string& file, const std::string& dataset,
-                       bool streamed) {
-  h5::write_atomically(a.output, [&](h5::File& f) {
+void write_tucker_file(const std::string& path, const TuckerResult& r, const std::string& file,
+                       const std::string& dataset, bool streamed) {
+  h5::write_atomically(path, [&](h5::File& f) {
     write_tucker(f, r);
     f.set_attribute("/", "input", file + ":" + dataset);
     f.set_attribute("/", "out_of_core", std::int64_t(streamed));
@@ -105,8 +103,9 @@ void write_tucker_file(const TensorArgs& a, const TuckerResult& r, const std::st
 /// mode; every process ends with the same model and rank 0 writes it.
 void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   if (!a.memory.empty()) require_one_process("aptk tensor --memory (out of core)");
+  std::optional<Outputs> out;
   collectively(comm, [&] {
-    if (comm.is_root()) check_writable_output(a.output);
+    if (comm.is_root()) out.emplace(a.output, std::vector<std::string>{a.input});
   });
   auto [file, dataset] = h5::parse_dataset_spec(a.input);
   TuckerOptions o = tucker_options(a);
@@ -128,10 +127,10 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   require_usable(r.summary);
   collectively(comm, [&] {
     if (!comm.is_root()) return;
-    write_tucker_file(a, r, file, dataset, false);
-    std::vector<std::string> pictures;
-    if (!a.no_pictures) pictures.push_back(write_spectra(a.output, r));
-    print_tucker_summary(a, r, shape, false, pictures);
+    write_tucker_file(out->result(), r, file, dataset, false);
+    if (!a.no_pictures) out->map("spectra.png", spectra_plot(r));
+    out->commit();
+    print_tucker_summary(a, r, shape, false, out->siblings());
   });
 }
 
@@ -141,7 +140,7 @@ void run_tensor(const TensorArgs& a) {
               {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"}});
   const Communicator& comm = world();
   if (comm.size() > 1) return run_distributed_tensor(a, comm);
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.input});
   auto [file, dataset] = h5::parse_dataset_spec(a.input);
   TuckerOptions o = tucker_options(a);
   ProgressBar bar(a.common.quiet);
@@ -168,10 +167,9 @@ void run_tensor(const TensorArgs& a) {
   }
   bar.finish();
   require_usable(r.summary);
-  write_tucker_file(a, r, file, dataset, streamed);
-  std::vector<std::string> pictures;
+  write_tucker_file(out.result(), r, file, dataset, streamed);
   if (!a.no_pictures) {
-    pictures.push_back(write_spectra(a.output, r));
+    out.map("spectra.png", spectra_plot(r));
     // Original against reconstruction for a few settings of the non-image axes.
     const auto& ax = r.model.axes;
     if (T && ax.size() >= 3 && ax[0] == "y" && ax[1] == "x") {
@@ -202,10 +200,11 @@ void run_tensor(const TensorArgs& a) {
         tiles.push_back(with_caption(upscale(slice_picture(orig, scale), 2), "original " + label));
         tiles.push_back(with_caption(upscale(slice_picture(rec, scale), 2), "Tucker"));
       }
-      write_picture(sibling_path(a.output, "reconstruction.png"), montage(tiles, 2, 6, 1.0f), &pictures);
+      out.picture("reconstruction.png", montage(tiles, 2, 6, 1.0f));
     }
   }
-  print_tucker_summary(a, r, shape, streamed, pictures);
+  out.commit();
+  print_tucker_summary(a, r, shape, streamed, out.siblings());
 }
 
 struct ReconstructArgs {
@@ -214,7 +213,7 @@ struct ReconstructArgs {
 };
 
 void run_reconstruct(const ReconstructArgs& a) {
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.model});
   const h5::File f = h5::File::open(a.model);
   const TuckerModel m = read_tucker(f);
   std::vector<long> fixed(m.order(), -1);

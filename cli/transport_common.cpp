@@ -71,25 +71,29 @@ Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::str
   return channel_mean(img);
 }
 
-std::vector<std::string> write_acquisition_pictures(const RigFlags& a, const AcquisitionResult& r) {
-  std::vector<std::string> pictures;
-  if (a.no_pictures) return pictures;
+std::vector<std::string> rig_inputs(const RigFlags& a) {
+  const DeviceSpec spec = parse_device_spec(a.options.device);
+  if (spec.kind == DeviceKind::Simulated) return {spec.where};
+  return {};
+}
+
+void write_acquisition(const RigFlags& a, const AcquisitionResult& r, Outputs& out) {
+  save_acquisition(out.result(), r, provenance(r.inputs));
+  if (a.no_pictures) return out.commit();
   const TransportFile& t = r.transport;
-  if (const HMatrix* H = t.h_matrix()) write_map(sibling_path(a.output, "blocks.png"), H->picture(800), &pictures);
+  if (const HMatrix* H = t.h_matrix()) out.map("blocks.png", H->picture(800));
   const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
                      nc = Eigen::Index(t.camera_width) * t.camera_height;
   Eigen::VectorXd flood = Eigen::VectorXd::Zero(t.cols());
   flood.head(np).setOnes();  // projector 0 floodlit, camera 0 seen
-  write_picture(sibling_path(a.output, "primal.png"),
-                enlarged(gray_image(t.relight(flood).head(nc), t.camera_width, t.camera_height, a.picture_exposure)),
-                &pictures);
+  out.picture("primal.png", enlarged(gray_image(t.relight(flood).head(nc), t.camera_width, t.camera_height,
+                                                a.picture_exposure)));
   Eigen::VectorXd light = Eigen::VectorXd::Zero(t.rows());
   light.head(nc).setOnes();  // camera 0 lit uniformly, projector 0's image
   const Eigen::VectorXd d = t.dual(light).head(np);
-  write_picture(sibling_path(a.output, "dual.png"),
-                enlarged(gray_image(d, t.projector_width, t.projector_height, 1.0 / std::max(1e-12, d.maxCoeff()))),
-                &pictures);
-  return pictures;
+  out.picture("dual.png",
+              enlarged(gray_image(d, t.projector_width, t.projector_height, 1.0 / std::max(1e-12, d.maxCoeff()))));
+  out.commit();
 }
 
 void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std::vector<std::string>& pictures) {

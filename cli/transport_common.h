@@ -38,9 +38,12 @@ Image enlarged(const Image& img);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag);
 
-/// OUT-primal.png (projector 0 floodlit, camera 0 seen, scaled by --picture-exposure) and
-/// OUT-dual.png (its dual image, brightest pixel 1), and OUT-blocks.png for an H-matrix.
-std::vector<std::string> write_acquisition_pictures(const RigFlags& flags, const acquisition::AcquisitionResult& r);
+/// The files the run reads (sim:'s), never to be overwritten by its outputs.
+std::vector<std::string> rig_inputs(const RigFlags& flags);
+/// The transport, then OUT-primal.png (projector 0 floodlit, camera 0 seen, scaled by
+/// --picture-exposure), OUT-dual.png (its dual image, brightest pixel 1) and OUT-blocks.png
+/// for an H-matrix; all appear together.
+void write_acquisition(const RigFlags& flags, const acquisition::AcquisitionResult& r, Outputs& out);
 /// The run as JSON (what --json prints) and as the text lines.
 void report_acquisition(const RigFlags& flags, const acquisition::AcquisitionResult& r,
                         const std::vector<std::string>& pictures);

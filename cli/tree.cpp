@@ -80,7 +80,7 @@ struct BuildArgs {
 void run_build(const BuildArgs& a) {
   name_flags({{"TreeShape::materials", "--materials"}, {"TreeShape::terms", "--terms"},
               {"TreeShape::curve_terms", "--curve-terms"}, {"TreeShape::sparsity", "--sparsity"}});
-  check_writable_output(a.output);
+  Outputs out(a.output, {a.input, a.shape});
   TreeShape shape;
   if (!a.shape.empty()) {
     std::ifstream in(a.shape);
@@ -103,18 +103,18 @@ void run_build(const BuildArgs& a) {
   const ShadeTree tree = build_shade_tree(s.values, s.lights, s.views, s.height, s.width, o);
   bar.finish();
   require_usable(tree.summary);
-  h5::write_atomically(a.output, [&](h5::File& f) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_shade_tree(f, tree);
     f.set_attribute("/", "input", a.input);
     write_provenance(f, "/", provenance({a.input}));
   });
-  std::vector<std::string> pictures;
   if (!a.no_pictures) {
-    write_map(sibling_path(a.output, "weights.png"),
-              weight_map_montage(tree.weights, tree.height, tree.width, false, "material "), &pictures);
-    write_picture(sibling_path(a.output, "spheres.png"), sphere_montage(tree, 160, a.exposure), &pictures);
-    write_map(sibling_path(a.output, "curves.png"), curve_plot(tree), &pictures);
+    out.map("weights.png", weight_map_montage(tree.weights, tree.height, tree.width, false, "material "));
+    out.picture("spheres.png", sphere_montage(tree, 160, a.exposure));
+    out.map("curves.png", curve_plot(tree));
   }
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
   const double e1 = tree.level_errors.at(0), e = tree.level_errors.at(1);
   if (const std::size_t at = tree.summary.message.find("energy bounds are active"); at != std::string::npos)
     warn(a.common, tree.summary.message.substr(tree.summary.message.find("; level 1: ") + 11));
@@ -140,7 +140,7 @@ struct RenderArgs {
 };
 
 void run_render(const RenderArgs& a, bool sphere_given) {
-  check_writable_output(a.output);
+  check_writable_output(a.output, {a.input});
   const ShadeTree t = read_shade_tree(h5::File::open(a.input));
   Image img;
   if (sphere_given) {
@@ -221,7 +221,10 @@ Eigen::VectorXd read_curve(const std::string& spec) {
 }
 
 void run_edit(const EditArgs& a) {
-  check_writable_output(a.output);
+  std::vector<std::string> inputs{a.input};
+  for (const auto* list : {&a.curves, &a.weights})
+    for (const std::string& e : *list) inputs.push_back(e.substr(e.find('=') + 1));
+  Outputs out(a.output, inputs);
   ShadeTree t = read_shade_tree(h5::File::open(a.input));
   std::vector<std::string> done;
   for (const std::string& c : a.curves) {
@@ -272,13 +275,14 @@ void run_edit(const EditArgs& a) {
   }
   if (done.empty()) throw InputError("tree edit: nothing to do; give --curve, --shinier, --weights or --swap");
   t.level_errors.clear();  // they measured the unedited tree against its data
-  h5::write_atomically(a.output, [&](h5::File& f) {
+  h5::write_atomically(out.result(), [&](h5::File& f) {
     write_shade_tree(f, t);
     f.set_attribute("/", "edited_from", a.input);
     write_provenance(f, "/", provenance({a.input}));
   });
-  std::vector<std::string> pictures;
-  if (!a.no_pictures) write_picture(sibling_path(a.output, "spheres.png"), sphere_montage(t, 160, a.exposure), &pictures);
+  if (!a.no_pictures) out.picture("spheres.png", sphere_montage(t, 160, a.exposure));
+  out.commit();
+  const std::vector<std::string>& pictures = out.siblings();
   std::string text;
   for (const auto& d : done) text += "edited " + d + "\n";
   text += "wrote " + a.output + "\n";

@@ -52,6 +52,7 @@ aptk_test(aptk_acquisition_tests
 aptk_test(aptk_cli_tests
   SOURCES
     cli/test_cli.cpp
+    cli/test_faults.cpp
   LIBS aptk::core aptk::datasets nlohmann_json::nlohmann_json)
 add_dependencies(aptk_cli_tests aptk)
 

@@ -27,12 +27,62 @@ void check_writable_output(const fs::path& path) {
     throw InputError(detail::concat("cannot write output '", path.string(), "': the file exists and is read-only"));
 }
 
+namespace {
+
+/// The file a spec names ("file.h5:/dataset" -> "file.h5"; a plain path as it is).
+fs::path file_of(const std::string& spec) {
+  std::error_code ec;
+  if (fs::exists(spec, ec)) return spec;
+  for (std::size_t pos = spec.rfind(':'); pos != std::string::npos && pos > 0; pos = spec.rfind(':', pos - 1))
+    if (fs::exists(spec.substr(0, pos), ec)) return spec.substr(0, pos);
+  return spec;
+}
+
+}  // namespace
+
+void check_writable_output(const fs::path& path, const std::vector<std::string>& inputs) {
+  check_writable_output(path);
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return;  // a new file cannot be an input
+  for (const std::string& input : inputs) {
+    const fs::path in = file_of(input);
+    if (fs::equivalent(path, in, ec))
+      throw InputError(detail::concat("output '", path.string(), "' is the input '", in.string(),
+                                      "': choose another output name (an input is never overwritten)"));
+  }
+}
+
+OutputSet::OutputSet(std::vector<std::string> inputs) : inputs_(std::move(inputs)) {}
+
+std::string OutputSet::add(const fs::path& path) {
+  check_writable_output(path, inputs_);
+  std::error_code ec;
+  for (const auto& o : outputs_)
+    if (o->destination() == path || (fs::exists(path, ec) && fs::equivalent(o->destination(), path, ec)))
+      throw InputError(detail::concat("output '", path.string(), "' is written twice by this command"));
+  outputs_.push_back(std::make_unique<AtomicOutput>(path));
+  return outputs_.back()->temporary_string();
+}
+
+void OutputSet::commit() {
+  for (std::size_t i = outputs_.size(); i-- > 1;) outputs_[i]->commit();  // siblings first, the main file last
+  if (!outputs_.empty()) outputs_.front()->commit();
+}
+
+std::vector<std::string> OutputSet::paths() const {
+  std::vector<std::string> p;
+  for (const auto& o : outputs_) p.push_back(o->destination().string());
+  return p;
+}
+
 AtomicOutput::AtomicOutput(fs::path destination) : destination_(std::move(destination)) {
   check_writable_output(destination_);
   static std::atomic<unsigned> counter{0};
-  fs::path name = destination_.filename();
-  name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
-  temporary_ = destination_.parent_path() / ("." + name.string());
+  // ".name.tmp-PID-N.ext": hidden, unique, and with the destination's extension, which
+  // writers that choose the format by it (PNG, PFM, EXR) see on the temporary too.
+  const std::string name = "." + destination_.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                           std::to_string(counter++) + destination_.extension().string();
+  temporary_ = destination_.parent_path() / name;
 }
 
 AtomicOutput::~AtomicOutput() {

@@ -3,7 +3,9 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace aptk {
 
@@ -33,5 +35,27 @@ class AtomicOutput {
 /// Throws InputError if `path` cannot be created as an output file (missing
 /// folder, no permission, is a directory). Used to fail before long work.
 void check_writable_output(const std::filesystem::path& path);
+/// The same, and InputError when `path` names one of the `inputs` (files or FILE:/dataset
+/// specs), whatever the spelling (links, ./, ..): an input is never replaced by a result.
+void check_writable_output(const std::filesystem::path& path, const std::vector<std::string>& inputs);
+
+/// Outputs that appear together or not at all: a result file and the pictures beside it.
+/// Each is written to its own temporary; commit() renames them into place (the first added
+/// last, so a result is never there without its siblings); destroyed uncommitted, it
+/// leaves nothing. The inputs given are refused as outputs.
+class OutputSet {
+ public:
+  explicit OutputSet(std::vector<std::string> inputs = {});
+  /// Checks `path` (check_writable_output, distinct from the inputs and from the outputs
+  /// added before) and returns the temporary to write it to.
+  std::string add(const std::filesystem::path& path);
+  void commit();
+  /// The final paths, in the order added.
+  std::vector<std::string> paths() const;
+
+ private:
+  std::vector<std::string> inputs_;
+  std::vector<std::unique_ptr<AtomicOutput>> outputs_;
+};
 
 }  // namespace aptk
