@@ -78,6 +78,10 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     return fail("error", e.what(), 2);
+  } catch (const aptk::Cancelled& e) {  // Ctrl-C or SIGTERM: every verb writes its outputs last
+    std::string what = e.what();
+    if (what.find("no output was written") == std::string::npos) what += "; no output was written";
+    return fail("error", what, aptk::exit_code_for(e));
   } catch (const aptk::Error& e) {
     return fail("error", e.what(), aptk::exit_code_for(e));
   } catch (const std::bad_alloc& e) {

@@ -158,8 +158,16 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     folder = o.exchange;
   }
   rig.run_id = spec.kind == DeviceKind::Folder ? "folder " + spec.where : "command " + spec.where + " in " + folder;
-  rig.owned = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
-                                             spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
+  auto device = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
+                                               spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
+  // While the rig works, the caller may cancel (Ctrl-C in the CLI, KeyboardInterrupt in Python).
+  if (o.progress)
+    device->set_keep_going([progress = o.progress] {
+      ProgressEvent e;
+      e.stage = "waiting for the rig";
+      return progress(e);
+    });
+  rig.owned = std::move(device);
   rig.device = rig.owned.get();
   return rig;
 }

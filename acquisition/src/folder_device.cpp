@@ -1,8 +1,13 @@
 #include "aptk/acquisition/folder_device.h"
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <thread>
 
@@ -31,6 +36,79 @@ std::string quoted(const std::string& s) {
   return q + "'";
 }
 
+/// Ends a process group: SIGTERM, and SIGKILL if it has not gone within a second.
+void end_group(pid_t pid) {
+  ::kill(-pid, SIGTERM);
+  for (int i = 0; i < 50; ++i) {
+    if (::waitpid(pid, nullptr, WNOHANG) == pid) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ::kill(-pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+}
+
+/// Runs `cmd` with /bin/sh in a process group of its own, waiting at most `timeout` seconds
+/// and asking `keep_going` as it waits; a timeout or a cancel ends the whole group.
+void run_capture_command(const std::string& cmd, double timeout, const std::function<bool()>& keep_going) {
+  const pid_t pid = ::fork();
+  if (pid < 0) throw DeviceError(concat("cannot start the capture command (", std::strerror(errno), "): ", cmd));
+  if (pid == 0) {
+    ::setpgid(0, 0);
+    // exec: the program replaces the shell, so its own exit status or signal reaches us.
+    const std::string line = "exec " + cmd;
+    ::execl("/bin/sh", "sh", "-c", line.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::setpgid(pid, pid);  // also here: whichever runs first
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout);
+  int status = 0;
+  while (true) {
+    const pid_t done = ::waitpid(pid, &status, WNOHANG);
+    if (done == pid) break;
+    if (done < 0 && errno != EINTR) throw DeviceError(concat("lost the capture command (", std::strerror(errno), "): ", cmd));
+    if (keep_going && !keep_going()) {
+      end_group(pid);
+      throw Cancelled("the capture was interrupted; the capture command's processes were ended");
+    }
+    if (std::chrono::steady_clock::now() >= deadline) {
+      end_group(pid);
+      throw DeviceError(concat("the capture command did not finish within ", timeout,
+                               " s (AcquisitionOptions::timeout_seconds per frame of the batch); its processes were "
+                               "ended: ", cmd));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (WIFSIGNALED(status))
+    throw DeviceError(concat("the capture command was killed by signal ", WTERMSIG(status), " (", strsignal(WTERMSIG(status)),
+                             "): ", cmd));
+  if (WIFEXITED(status) && (WEXITSTATUS(status) == 126 || WEXITSTATUS(status) == 127))
+    throw DeviceError(concat("the capture command could not be run (exit status ", WEXITSTATUS(status),
+                             WEXITSTATUS(status) == 127 ? ": not found" : ": not executable", "): ", cmd));
+  if (WIFEXITED(status) && WEXITSTATUS(status) > 128 && WEXITSTATUS(status) < 128 + NSIG)  // a shell's child killed
+    throw DeviceError(concat("the capture command failed with exit status ", WEXITSTATUS(status), " (a process it ran was "
+                             "killed by signal ", WEXITSTATUS(status) - 128, ", ", strsignal(WEXITSTATUS(status) - 128),
+                             "): ", cmd));
+  if (WIFEXITED(status) && WEXITSTATUS(status) != 0)
+    throw DeviceError(concat("the capture command failed with exit status ", WEXITSTATUS(status), ": ", cmd));
+}
+
+/// Whether the program a command line starts (its first word) can be run: a path that is an
+/// executable file, or a name found on PATH.
+bool runnable(const std::string& command) {
+  const std::string program = command.substr(0, command.find_first_of(" \t"));
+  if (program.empty()) return false;
+  if (program.find('/') != std::string::npos) return ::access(program.c_str(), X_OK) == 0 && !fs::is_directory(program);
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (std::size_t start = 0; start <= dirs.size();) {
+    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
+    const fs::path candidate = fs::path(end > start ? dirs.substr(start, end - start) : ".") / program;
+    if (::access(candidate.c_str(), X_OK) == 0 && !fs::is_directory(candidate)) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
 }  // namespace
 
 FolderDevice::FolderDevice(fs::path folder, ProjectorDescription projector, CameraDescription camera,
@@ -45,7 +123,13 @@ FolderDevice::FolderDevice(fs::path folder, ProjectorDescription projector, Came
                             " x ", projector_.width, " x ", projector_.height, ", the cameras ", camera_.views, " x ",
                             camera_.width, " x ", camera_.height));
   if (!(timeout_ > 0)) throw InputError(concat("folder device: timeout ", timeout_, " s, must be > 0"));
+  if (!command_.empty() && !runnable(command_))
+    throw InputError(concat("capture command '", command_, "' is not an executable file or a program on PATH"));
   std::error_code ec;
+  // dir: the rig's capture software shares an existing folder; a command's exchange folder is ours.
+  if (command_.empty() && !fs::is_directory(folder_, ec))
+    throw InputError(concat("rig folder '", folder_.string(), "' does not exist: the rig's capture software shares it "
+                            "(create it, or check the path)"));
   fs::create_directories(folder_ / "patterns", ec);
   fs::create_directories(folder_ / "frames", ec);
   if (!fs::is_directory(folder_ / "patterns") || !fs::is_directory(folder_ / "frames"))
@@ -54,7 +138,12 @@ FolderDevice::FolderDevice(fs::path folder, ProjectorDescription projector, Came
 
 Eigen::VectorXd FolderDevice::read_view(const fs::path& p, const std::string& ext) const {
   int depth = 0;
-  const Image img = ext == ".png" ? read_png(p.string(), &depth) : read_image(p.string());
+  Image img;
+  try {
+    img = ext == ".png" ? read_png(p.string(), &depth) : read_image(p.string());
+  } catch (const Error& e) {  // a corrupt or cut-off frame is the rig's failure
+    throw DeviceError(concat("frame ", p.string(), " cannot be read: ", e.what()));
+  }
   if (img.width != camera_.width || img.height != camera_.height)
     throw DeviceError(concat("frame ", p.string(), " is ", img.width, " x ", img.height, ", the camera ", camera_.width,
                              " x ", camera_.height));
@@ -115,8 +204,7 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
     const std::string cmd = command_ + " " + quoted((folder_ / "patterns").string()) + " " +
                             quoted((folder_ / "frames").string()) + " " + std::to_string(first) + " " +
                             std::to_string(patterns.size());
-    const int rc = std::system(cmd.c_str());
-    if (rc != 0) throw DeviceError(concat("capture command failed (exit status ", rc, "): ", cmd));
+    run_capture_command(cmd, timeout_ * double(patterns.size()), keep_going_);
   }
   std::vector<Frame> frames;
   for (std::size_t i = 0; i < patterns.size(); ++i) {
@@ -124,10 +212,14 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(command_.empty() ? timeout_ : 0.0);
     while (true) {
       if (frame_files(seq).size() == std::size_t(camera_.views)) break;
+      if (!command_.empty())
+        throw DeviceError(concat("the capture command exited successfully but wrote no ",
+                                 numbered("frame", seq, ".png|.pfm|.exr"), " in '", (folder_ / "frames").string(), "'"));
       if (std::chrono::steady_clock::now() >= deadline)
         throw DeviceError(concat("no frame ", numbered("frame", seq, ".png|.pfm|.exr"), " in '",
-                                 (folder_ / "frames").string(), "' after ", command_.empty() ? timeout_ : 0.0,
-                                 " s (the capture timed out)"));
+                                 (folder_ / "frames").string(), "' after ", timeout_,
+                                 " s (the capture timed out; AcquisitionOptions::timeout_seconds)"));
+      if (keep_going_ && !keep_going_()) throw Cancelled("the capture was interrupted while waiting for frames");
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     frames.push_back(read_frame(seq));

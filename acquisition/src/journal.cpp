@@ -26,6 +26,10 @@ std::string pattern_hash(const std::vector<Pattern>& patterns) {
 
 Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_(std::move(folder)) {
   std::error_code ec;
+  // Resuming from a folder that holds no run is a mistyped path, not a fresh start.
+  if (resume && !fs::exists(folder_ / "run.txt", ec) && !fs::exists(folder_ / "batch-000000.h5", ec))
+    throw InputError(concat("journal '", folder_.string(), "' holds no run to resume (no run.txt, no batch-*.h5); ",
+                            "check the path, or start without AcquisitionOptions::resume"));
   fs::create_directories(folder_, ec);
   if (ec || !fs::is_directory(folder_))
     throw IoError(concat("journal: cannot create the folder '", folder_.string(), "': ", ec.message()));
@@ -136,7 +140,10 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
     r.patterns += patterns.size();
     if (!bar.update(r.patterns, concat("level ", planner.stats().level, ", ", patterns.size(), " patterns in the batch, ",
                                        planner.stats().max_blocks_in_parallel, " blocks at most in one")))
-      throw Cancelled("acquisition cancelled; resume it with the same journal");
+      throw Cancelled(journal ? concat("acquisition cancelled; the frames so far are in the journal '",
+                                       journal->folder().string(), "': resume from it (AcquisitionOptions::resume)")
+                              : std::string("acquisition cancelled; nothing was kept (AcquisitionOptions::journal "
+                                            "keeps the frames of an interrupted run)"));
   }
   return r;
 }

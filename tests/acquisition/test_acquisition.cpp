@@ -297,6 +297,9 @@ TEST(Journal, ResumesAfterACrashWithoutCapturingAnyPatternTwice) {
   EXPECT_LT(relight_error(second.transport(), T, 3), 0.05);
   // A journal of another run is refused, not silently mixed in.
   EXPECT_THROW(Journal(dir.file("journal"), true, "refractive 32"), InputError);
+  // Resuming from a folder that holds no run (a mistyped path) is refused, and nothing is created.
+  EXPECT_THROW(Journal(dir.file("journl"), true, "direct 32"), InputError);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("journl")));
 }
 
 TEST(Planners, FixedBlockScanIsExactForBlockwiseTransportAndRejectsBadBatches) {

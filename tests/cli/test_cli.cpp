@@ -730,11 +730,12 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   out = aptk("dual " + file("T.h5") + " -q -o " + file("dual.pfm"), &rc);
   EXPECT_EQ(rc, 0) << out;
   EXPECT_EQ(read_image(file("dual.pfm")).width, 32);
+  fs::create_directories(file("rig"));
   expect_one_line_errors({
            {"acquire dual --device dir:" + file("rig"), "needs --projector WxH and --camera WxH"},
            {"acquire dual --device usb:0", "must be sim:FILE.h5, dir:FOLDER or cmd:PROGRAM"},
            {"acquire dual --device dir:" + file("rig") + " --projector 8x8 --camera 8x8 --timeout 0.2",
-            "after 0.2 s (the capture timed out)"},
+            "after 0.2 s (the capture timed out"},
            {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner: greedy not in {adaptive,brute,fixed}"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},

@@ -8,8 +8,10 @@
 //          renamed into place when complete. aptk waits for each frame up to a
 //          timeout and validates its size.
 //  Command: the same exchange, but aptk runs a program once per batch,
-//          PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT, and expects the frames
-//          when it exits (a non-zero exit is a device error).
+//          PROGRAM PATTERNS_DIR FRAMES_DIR FIRST COUNT, in a process group of its
+//          own, and expects the frames when it exits (a non-zero exit, a signal or
+//          missing frames are device errors); a program that runs longer than the
+//          timeout per frame of the batch is ended with its children.
 // NNNNNN is the device's frame sequence number, so a batch's files never collide.
 // A rig of several projectors and cameras (views > 1) exchanges one file per view:
 // pattern-NNNNNN-vK.png for projector K (the index line lists them all) and
@@ -17,6 +19,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include "aptk/acquisition/device.h"
@@ -37,6 +40,9 @@ class FolderDevice final : public Device {
   /// pattern before a crash is then used, not captured again).
   void resume_after(std::uint64_t frames) override { next_ = frames; }
   bool coaxial() const override { return coaxial_; }
+  /// Asked about every 20 ms while the device waits for frames or for the command; false
+  /// stops the capture with Cancelled (a running command's process group is ended).
+  void set_keep_going(std::function<bool()> keep_going) { keep_going_ = std::move(keep_going); }
 
  private:
   Frame read_frame(std::uint64_t sequence) const;
@@ -50,6 +56,7 @@ class FolderDevice final : public Device {
   std::string command_;
   bool coaxial_ = false;
   std::uint64_t next_ = 0;
+  std::function<bool()> keep_going_;
 };
 
 }  // namespace aptk::acquisition
