@@ -8,6 +8,7 @@
 
 #include "aptk/core/error.h"
 #include "aptk/core/plot.h"
+#include "progress_bar.h"
 
 namespace aptk::cli {
 
@@ -95,6 +96,11 @@ std::string sibling_path(const std::string& output, const std::string& suffix) {
 
 Outputs::Outputs(const std::string& result, std::vector<std::string> inputs)
     : result_(result), set_(std::move(inputs)), result_temporary_(set_.add(result)) {}
+
+void Outputs::commit() {
+  if (interrupted()) throw Cancelled("interrupted; no output was written");
+  set_.commit();
+}
 
 std::string Outputs::sibling(const std::string& suffix) {
   const std::string path = sibling_path(result_, suffix);

@@ -75,7 +75,9 @@ class Outputs {
   void picture(const std::string& suffix, const Image& img);
   void map(const std::string& suffix, const Image& img);
   /// Everything appears.
-  void commit() { set_.commit(); }
+  /// Renames every output into place, unless Ctrl-C or SIGTERM came (at any time, even
+  /// during a step that reports no progress): then Cancelled, and nothing appears.
+  void commit();
   /// The siblings' final paths, in the order written.
   const std::vector<std::string>& siblings() const { return siblings_; }
 

@@ -1,5 +1,7 @@
 #include "progress_bar.h"
 
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -28,6 +30,12 @@ std::string clock_text(double seconds) {
 void install_interrupt_handler() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  // A parent may have blocked them (a signal already pending is then delivered here).
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_UNBLOCK, &set, nullptr);
 }
 
 bool interrupted() noexcept { return g_interrupted.load(); }

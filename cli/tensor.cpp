@@ -121,6 +121,7 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
     if (shape.size() < 2 || mode >= shape.size()) o.validate(shape);  // the order and mode-order messages
     const RowBlock block = row_block(shape[mode], comm.rank(), comm.size());
     slab = in.read_slab<double>(dataset, mode, block.first, block.count);
+    slab.require_finite(in.where(dataset), block.first, mode);
   });
   const TuckerResult r = tucker(slab, o, comm);
   bar.finish();
@@ -163,6 +164,7 @@ void run_tensor(const TensorArgs& a) {
   }
   if (!streamed) {
     T = in.read<double>(dataset);
+    T->require_finite(in.where(dataset));
     r = tucker(*T, o);
   }
   bar.finish();

@@ -1,5 +1,7 @@
 #include "transport_common.h"
 
+#include <cmath>
+
 #include "aptk/core.h"
 
 namespace aptk::cli {
@@ -68,6 +70,12 @@ Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::str
   const Image img = read_image(path);
   if (img.width != w || img.height != h)
     throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
+  for (std::size_t i = 0; i < img.pixels.size(); ++i)
+    if (!std::isfinite(img.pixels[i])) {
+      const std::size_t pixel = i / std::size_t(img.channels);
+      throw InputError(concat(flag, " '", path, "': pixel (", pixel % std::size_t(w), ", ", pixel / std::size_t(w),
+                              ") is ", img.pixels[i], ", expected finite values"));
+    }
   return channel_mean(img);
 }
 

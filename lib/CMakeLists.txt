@@ -14,6 +14,7 @@ add_library(aptk_core
   src/error.cpp
   src/frame.cpp
   src/h5file.cpp
+  src/h5_preflight.cpp
   src/h5_matrix_operator.cpp
   src/half_difference.cpp
   src/image.cpp

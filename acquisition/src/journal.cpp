@@ -44,9 +44,7 @@ Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_
       throw InputError(concat("journal '", folder_.string(), "' belongs to another run (", stored, "), not this one (",
                               run, ")"));
   } else {
-    AtomicOutput out(key);
-    std::ofstream(out.temporary()) << run;
-    out.commit();
+    write_file_atomically(key, [&](std::ostream& out) { out << run; });
   }
 }
 
@@ -95,16 +93,13 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
     dn.row(Eigen::Index(i)) = frames[i].dn.transpose();
     exposure(Eigen::Index(i)) = frames[i].exposure;
   }
-  AtomicOutput out(batch_path(index));
-  {
-    h5::File f = h5::File::create(out.temporary_string());
+  h5::write_atomically(batch_path(index).string(), [&](h5::File& f) {
     f.write_matrix("/frames", dn);
     f.write_vector("/exposure", exposure);
     f.set_attribute("/", "pattern_hash", pattern_hash(patterns));
     f.set_attribute("/", "batch", std::int64_t(index));
     f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : frames.front().sequence));
-  }
-  out.commit();
+  });
 }
 
 AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress) {

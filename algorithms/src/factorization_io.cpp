@@ -98,6 +98,7 @@ void save_factorization(const std::string& path, const Factorization& f, const D
     file.set_attribute("/", "relative_error", relative_error);
     source.write_attributes(file, "/");
     write_provenance(file, "/", provenance);
+    file.close();  // reports a failed last write (a full disk) before anything is committed
   });
   if (distributed) {
     comm.broadcast(temporary, 0);

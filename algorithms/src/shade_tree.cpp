@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <numbers>
 
@@ -44,36 +46,57 @@ TreeShape TreeShape::from_json(const std::string& text, const std::string& where
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text);
-  } catch (const std::exception& e) {
-    throw InputError(concat(where, ": not valid JSON: ", e.what()));
+  } catch (const nlohmann::json::parse_error& e) {
+    // Say where, in the user's text, not nlohmann's "[json.exception.parse_error.101]".
+    const std::size_t at = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    const std::size_t from = at > 12 ? at - 12 : 0;
+    throw InputError(concat(where, ": not valid JSON at character ", at + 1, " of ", text.size(), " (near '",
+                            text.substr(from, at - from + 1), "'); expected an object such as {\"materials\": 2}"));
   }
-  if (!j.is_object()) throw InputError(concat(where, ": expected a JSON object"));
+  if (!j.is_object()) throw InputError(concat(where, ": expected a JSON object such as {\"materials\": 2}"));
   TreeShape s;
   for (auto it = j.begin(); it != j.end(); ++it) {
     const std::string& k = it.key();
-    try {
-      if (k == "materials") s.materials = it->get<int>();
-      else if (k == "terms") s.terms = it->get<int>();
-      else if (k == "curve_terms") s.curve_terms = it->get<int>();
-      else if (k == "theta_h_bins") s.theta_h_bins = it->get<int>();
-      else if (k == "theta_d_bins") s.theta_d_bins = it->get<int>();
-      else if (k == "phi_d_bins") s.phi_d_bins = it->get<int>();
-      else if (k == "monotone_theta_h") s.monotone_theta_h = it->get<bool>();
-      else if (k == "sparsity") s.sparsity = it->get<double>();
-      else if (k == "energy_conservation") s.energy_conservation = it->get<bool>();
-      else if (k == "iterations") s.iterations = it->get<int>();
-      else if (k == "curve_ridge") s.curve_ridge = it->get<double>();
-      else if (k == "weight_sum") {
-        const std::string v = it->get<std::string>();
-        if (v == "equal") s.weight_sum = SumConstraint::Equal;
-        else if (v == "at_most") s.weight_sum = SumConstraint::AtMost;
-        else if (v == "none") s.weight_sum = SumConstraint::None;
-        else throw InputError(concat(where, ": weight_sum '", v, "', expected equal, at_most or none"));
-      } else
-        throw InputError(concat(where, ": unknown key '", k, "'"));
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(concat(where, ": key '", k, "' has the wrong type (", e.what(), ")"));
-    }
+    const auto wrong = [&](const char* expected) {
+      return InputError(concat(where, ": key '", k, "' is ", it->dump(), " (", it->type_name(), "), expected ", expected));
+    };
+    const auto integer = [&] {
+      const bool fits = it->is_number_unsigned() ? it->get<std::uint64_t>() <= std::uint64_t(INT32_MAX)
+                        : it->is_number_integer() && it->get<std::int64_t>() >= INT32_MIN &&
+                              it->get<std::int64_t>() <= INT32_MAX;
+      if (!fits) throw wrong("an integer");
+      return int(it->get<std::int64_t>());
+    };
+    const auto number = [&] {
+      if (!it->is_number()) throw wrong("a number");
+      return it->get<double>();
+    };
+    const auto boolean = [&] {
+      if (!it->is_boolean()) throw wrong("true or false");
+      return it->get<bool>();
+    };
+    if (k == "materials") s.materials = integer();
+    else if (k == "terms") s.terms = integer();
+    else if (k == "curve_terms") s.curve_terms = integer();
+    else if (k == "theta_h_bins") s.theta_h_bins = integer();
+    else if (k == "theta_d_bins") s.theta_d_bins = integer();
+    else if (k == "phi_d_bins") s.phi_d_bins = integer();
+    else if (k == "monotone_theta_h") s.monotone_theta_h = boolean();
+    else if (k == "sparsity") s.sparsity = number();
+    else if (k == "energy_conservation") s.energy_conservation = boolean();
+    else if (k == "iterations") s.iterations = integer();
+    else if (k == "curve_ridge") s.curve_ridge = number();
+    else if (k == "weight_sum") {
+      if (!it->is_string()) throw wrong("\"equal\", \"at_most\" or \"none\"");
+      const std::string v = it->get<std::string>();
+      if (v == "equal") s.weight_sum = SumConstraint::Equal;
+      else if (v == "at_most") s.weight_sum = SumConstraint::AtMost;
+      else if (v == "none") s.weight_sum = SumConstraint::None;
+      else throw InputError(concat(where, ": weight_sum '", v, "', expected equal, at_most or none"));
+    } else
+      throw InputError(concat(where, ": unknown key '", k, "'; the keys are materials, terms, curve_terms, "
+                              "theta_h_bins, theta_d_bins, phi_d_bins, monotone_theta_h, weight_sum, sparsity, "
+                              "energy_conservation, iterations, curve_ridge"));
   }
   s.validate();
   return s;

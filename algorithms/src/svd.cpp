@@ -123,10 +123,15 @@ MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
 class GramOperator {
  public:
   using Scalar = double;
-  GramOperator(const DataOperator& op, bool columns) : op_(op), columns_(columns) {}
+  GramOperator(const DataOperator& op, bool columns, ProgressReporter* progress = nullptr)
+      : op_(op), columns_(columns), progress_(progress) {}
   Index rows() const { return columns_ ? op_.cols() : op_.total_rows; }
   Index cols() const { return rows(); }
   void perform_op(const double* x_in, double* y_out) const {
+    // Spectra's iteration has no partial result to return: a cancel ends it (every process
+    // agrees, so all leave the same product).
+    if (progress_ && !op_.comm.agree(progress_->update(++products_, "Gram products")))
+      throw Cancelled("Lanczos SVD cancelled");
     Eigen::Map<const VectorXd> x(x_in, rows());
     Eigen::Map<VectorXd> y(y_out, rows());
     if (columns_) {
@@ -141,6 +146,8 @@ class GramOperator {
  private:
   const DataOperator& op_;
   bool columns_;
+  ProgressReporter* progress_;
+  mutable std::size_t products_ = 0;
 };
 
 struct Triplets {
@@ -167,13 +174,14 @@ Triplets exact_svd(const DataOperator& op, int k) {
   return {U.block(Index(rows.first), 0, local.rows(), k), S.head(k), V.leftCols(k)};
 }
 
-Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o) {
+Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
   const Index m = op.total_rows, n = op.cols();
   const bool columns = n <= m;  // eigen-decompose the smaller Gram matrix
   if (!columns && op.comm.size() > 1)
     throw InputError(concat("distributed Lanczos SVD works on the columns' Gram matrix and needs rows >= columns (",
                             m, " rows, ", n, " columns here); set SvdOptions::method = randomized"));
-  GramOperator gram(op, columns);
+  progress.set_total(0);  // Spectra decides how many products it needs
+  GramOperator gram(op, columns, &progress);
   const Index dim = gram.rows();
   const int k = o.rank;
   if (k >= dim) {  // Spectra needs nev < dim: fall back to the exact path
@@ -321,7 +329,7 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   Triplets t;
   switch (method) {
     case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
-    case SvdMethod::Lanczos: t = lanczos_svd(op, options); break;
+    case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
     case SvdMethod::Randomized:
     case SvdMethod::Auto: t = randomized_svd(op, options, progress); break;
   }

@@ -259,10 +259,7 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     if (comm.size() > 1 && o.method != TuckerMethod::StHosvd && o.method != TuckerMethod::Hooi)
       throw InputError(concat("tensor method ", to_string(o.method),
                               " runs on one process; distributed Tucker is sthosvd or hooi"));
-    if (const std::ptrdiff_t bad = T.first_non_finite(); bad >= 0)
-      throw InputError(concat("tensor entry ", bad, comm.size() > 1 ? " of this process's slab" : "", " is ",
-                              T[std::size_t(bad)],
-                              ", expected finite values"));
+    T.require_finite(comm.size() > 1 ? "Tucker input (this process's slab)" : "Tucker input");
   });
   ThreadScope threads(o.threads);
   Stopwatch clock;
@@ -356,8 +353,11 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     }
   } else if (o.method == TuckerMethod::Nonnegative) {
     for (std::size_t i = 0; i < T.size(); ++i)
-      if (T[i] < 0)
-        throw InputError(concat("non-negative Tucker: tensor entry ", i, " is ", T[i], ", expected >= 0"));
+      if (T[i] < 0) {
+        std::string where;
+        for (std::size_t k : unravel_index(i, T.shape())) where += (where.empty() ? "" : ", ") + std::to_string(k);
+        throw InputError(concat("non-negative Tucker input: entry (", where, ") is ", T[i], ", expected >= 0"));
+      }
     for (auto& U : r.model.factors) U = U.cwiseAbs();
     for (auto& v : r.model.core.storage()) v = std::fabs(v);
     constexpr double kEps = 1e-16;

@@ -53,7 +53,11 @@ class RowSource {
   bool in_memory() const { return file_ == nullptr; }
   const Tensor<double>& tensor() const { return memory_; }
   Tensor<double> read(std::size_t first, std::size_t count) const {
-    if (file_) return file_->read_rows<double>(dataset_, first, count);
+    if (file_) {
+      Tensor<double> t = file_->read_rows<double>(dataset_, first, count);
+      t.require_finite(file_->where(dataset_), first);
+      return t;
+    }
     Shape s = shape_;
     s[0] = count;
     const std::size_t row = shape_product(shape_, 1);

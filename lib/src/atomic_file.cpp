@@ -3,7 +3,12 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <mutex>
 
 #include "aptk/core/error.h"
 
@@ -75,17 +80,54 @@ std::vector<std::string> OutputSet::paths() const {
   return p;
 }
 
+namespace {
+
+/// Live temporaries and their destinations, so messages name the file the user asked for
+/// and a library writer handed a temporary does not make a temporary of it.
+struct Temporaries {
+  std::mutex mutex;
+  std::map<fs::path, fs::path> destination;
+};
+Temporaries& temporaries() {
+  static Temporaries t;
+  return t;
+}
+
+}  // namespace
+
+std::string AtomicOutput::name_for_messages(const fs::path& path) {
+  Temporaries& t = temporaries();
+  const std::lock_guard lock(t.mutex);
+  fs::path p = path;
+  for (auto it = t.destination.find(p); it != t.destination.end(); it = t.destination.find(p)) p = it->second;
+  return p.string();
+}
+
 AtomicOutput::AtomicOutput(fs::path destination) : destination_(std::move(destination)) {
   check_writable_output(destination_);
+  Temporaries& t = temporaries();
+  const std::lock_guard lock(t.mutex);
+  if (t.destination.count(destination_)) {
+    nested_ = true;
+    temporary_ = destination_;
+    return;
+  }
   static std::atomic<unsigned> counter{0};
   // ".name.tmp-PID-N.ext": hidden, unique, and with the destination's extension, which
   // writers that choose the format by it (PNG, PFM, EXR) see on the temporary too.
   const std::string name = "." + destination_.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
                            std::to_string(counter++) + destination_.extension().string();
   temporary_ = destination_.parent_path() / name;
+  t.destination[temporary_] = destination_;
 }
 
 AtomicOutput::~AtomicOutput() {
+  if (nested_) return;  // the outer output owns the file
+  {
+    Temporaries& t = temporaries();
+    const std::lock_guard lock(t.mutex);
+    t.destination.erase(temporary_);
+  }
   if (!committed_) {
     std::error_code ec;
     fs::remove(temporary_, ec);
@@ -93,12 +135,28 @@ AtomicOutput::~AtomicOutput() {
 }
 
 void AtomicOutput::commit() {
+  if (nested_) {
+    committed_ = true;
+    return;
+  }
   std::error_code ec;
   fs::rename(temporary_, destination_, ec);
   if (ec)
     throw IoError(detail::concat("cannot move finished output into place at '", destination_.string(),
                                  "': ", ec.message()));
   committed_ = true;
+}
+
+void write_file_atomically(const fs::path& path, const std::function<void(std::ostream&)>& body) {
+  AtomicOutput out(path);
+  std::ofstream f(out.temporary(), std::ios::binary);
+  if (!f) throw IoError(detail::concat("cannot write '", path.string(), "': ", std::strerror(errno)));
+  body(f);
+  errno = 0;
+  f.close();
+  if (f.fail())
+    throw IoError(detail::concat("cannot write '", path.string(), "': ", errno ? std::strerror(errno) : "write failed"));
+  out.commit();
 }
 
 }  // namespace aptk

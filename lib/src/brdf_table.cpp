@@ -100,22 +100,16 @@ void write_merl(const BrdfTable& t, const std::string& path) {
   for (std::size_t c = 0; c < n; ++c)
     for (int ch = 0; ch < 3; ++ch)
       raw[std::size_t(ch) * n + c] = t.confidence(c) > 0 ? t.value(ch, c) / kMerlScale[ch] : -1.0;
-  AtomicOutput out(path);
-  {
-    std::ofstream f(out.temporary(), std::ios::binary);
+  write_file_atomically(path, [&](std::ostream& f) {
     const std::int32_t dims[3] = {90, 90, 180};
     f.write(reinterpret_cast<const char*>(dims), sizeof dims);
     f.write(reinterpret_cast<const char*>(raw.data()), std::streamsize(raw.size() * sizeof(double)));
-    if (!f) throw IoError(concat("cannot write MERL file '", path, "'"));
-  }
-  out.commit();
+  });
 }
 
 void write_brdf_table(const BrdfTable& t, const std::string& path, const Provenance* provenance) {
   const HalfDiffGrid& g = t.grid();
-  AtomicOutput out(path);
-  {
-    h5::File f = h5::File::create(out.temporary_string());
+  h5::write_atomically(path, [&](h5::File& f) {
     Tensor<double> v({3, std::size_t(g.theta_h), std::size_t(g.theta_d), std::size_t(g.phi_d)}, t.values(),
                      {"channel", "theta_h", "theta_d", "phi_d"});
     f.write("/brdf", v);
@@ -126,8 +120,7 @@ void write_brdf_table(const BrdfTable& t, const std::string& path, const Provena
     f.set_attribute("/brdf", "units", "1/sr");
     f.set_attribute("/", "name", t.name());
     if (provenance) write_provenance(f, "/", *provenance);
-  }
-  out.commit();
+  });
 }
 
 BrdfTable read_brdf_table(const std::string& path) {

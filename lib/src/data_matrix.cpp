@@ -112,15 +112,7 @@ DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& op
     const RowBlock block = row_block(d.shape[0], comm.rank(), comm.size());
     Tensor<double> t = comm.size() == 1 ? f.read<double>(dataset) : f.read_slab<double>(dataset, 0, block.first, block.count);
     if (t.order() == 1) t = std::move(t).reshaped({t.size(), 1});
-    if (const std::ptrdiff_t bad = t.first_non_finite(); bad >= 0) {
-      Shape idx = unravel_index(std::size_t(bad), t.shape());
-      idx[0] += block.first;
-      if (d.shape.size() == 1) idx.resize(1);
-      std::string where;
-      for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
-      throw InputError(concat(f.where(dataset), ": entry (", where, ") is ", t[std::size_t(bad)],
-                              ", expected finite values"));
-    }
+    t.require_finite(f.where(dataset), block.first);
     d.X = t.matrix(d.row_axes);
     const std::size_t inner = shape_product(d.shape, 1, d.row_axes);  // matrix rows per index of the first axis
     d.rows = {block.first * inner, std::size_t(d.X.rows()), d.shape[0] * inner};

@@ -46,14 +46,7 @@ void H5MatrixOperator::for_each_block(Body&& body) const {
     const std::size_t count = std::min(leading_per_block_, lead - first);
     Tensor<double> t = file_.read_rows<double>(dataset_, first, count);
     if (vector) t = std::move(t).reshaped({count, 1});
-    if (const std::ptrdiff_t bad = t.first_non_finite(); bad >= 0) {
-      Shape idx = unravel_index(std::size_t(bad), t.shape());
-      idx[0] += first;
-      std::string where;
-      for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
-      throw InputError(concat(file_.where(dataset_), ": entry (", where, ") is ", t[std::size_t(bad)],
-                              ", expected finite values"));
-    }
+    t.require_finite(file_.where(dataset_), first);
     body(Index(first * inner_), std::as_const(t).matrix(options_.row_axes));
   }
 }

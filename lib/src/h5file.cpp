@@ -2,6 +2,8 @@
 
 #include <hdf5.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
@@ -10,6 +12,7 @@
 
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
+#include "h5_preflight.h"
 
 namespace aptk::h5 {
 namespace {
@@ -36,7 +39,8 @@ std::string hdf5_message() {
 }
 
 std::string with_reason(std::string text) {
-  const std::string m = hdf5_message();
+  std::string m = internal::plain_reason(hdf5_message());
+  std::replace(m.begin(), m.end(), '\n', ' ');  // one line, whatever HDF5 says
   if (!m.empty()) text += " (" + m + ")";
   return text;
 }
@@ -257,42 +261,48 @@ std::pair<std::string, std::string> parse_dataset_spec(std::string_view spec, st
 
 File::File(std::string path, std::int64_t id) : id_(id), path_(std::move(path)) {}
 
-File::File(File&& o) noexcept : id_(o.id_), path_(std::move(o.path_)), collective_(o.collective_) { o.id_ = -1; }
+File::File(File&& o) noexcept
+    : id_(o.id_), path_(std::move(o.path_)), file_bytes_(o.file_bytes_), collective_(o.collective_) {
+  o.id_ = -1;
+}
 
 File& File::operator=(File&& o) noexcept {
   if (this != &o) {
-    close();
+    if (id_ >= 0 && H5Fclose(id_) < 0) hdf5_message();
     id_ = o.id_;
     path_ = std::move(o.path_);
+    file_bytes_ = o.file_bytes_;
     collective_ = o.collective_;
     o.id_ = -1;
   }
   return *this;
 }
 
-File::~File() { close(); }
+File::~File() {
+  if (id_ >= 0 && H5Fclose(id_) < 0) hdf5_message();  // unwinding: close() reports errors
+}
 
 void File::close() {
-  if (id_ >= 0) H5Fclose(id_);
+  if (id_ < 0) return;
+  const herr_t r = H5Fclose(id_);
   id_ = -1;
+  // HDF5 writes cached chunks and metadata at close: a full disk may show only now.
+  if (r < 0) throw IoError(with_reason(concat("file '", path_, "': the last writes failed when closing it")));
 }
 
 File File::open(const std::string& path, Mode mode) {
   silence_hdf5();
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(concat("file '", path, "' does not exist"));
-  if (fs::is_directory(path, ec)) throw InputError(concat("file '", path, "' is a directory, expected an HDF5 file"));
-  if (fs::file_size(path, ec) == 0) throw InputError(concat("file '", path, "' is empty, expected an HDF5 file"));
-  const htri_t is = H5Fis_hdf5(path.c_str());
-  if (is <= 0) {
-    hdf5_message();
-    throw InputError(concat("file '", path, "' is not an HDF5 file"));
-  }
+  const std::uint64_t bytes = internal::preflight(path, mode == Mode::ReadWrite);
   const hid_t id = H5Fopen(path.c_str(), mode == Mode::Read ? H5F_ACC_RDONLY : H5F_ACC_RDWR, H5P_DEFAULT);
-  if (id < 0)
-    throw InputError(with_reason(concat("file '", path, "' cannot be opened as HDF5; it may be truncated or corrupt")));
-  return File(path, id);
+  if (id < 0) {
+    const std::string raw = hdf5_message();
+    const std::string reason = internal::plain_reason(raw);
+    if (raw.find("lock") != std::string::npos) throw IoError(concat("file '", path, "': ", reason));
+    throw InputError(concat("file '", path, "' cannot be opened as HDF5, it is damaged (", reason, ")"));
+  }
+  File f(path, id);
+  f.file_bytes_ = bytes;
+  return f;
 }
 
 bool File::parallel_io_available() noexcept {
@@ -324,8 +334,10 @@ File File::open_parallel(const std::string& path, const Communicator& comm) {
 File File::create(const std::string& path) {
   silence_hdf5();
   const hid_t id = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  if (id < 0) throw IoError(with_reason(concat("cannot create HDF5 file '", path, "'")));
-  return File(path, id);
+  // Messages name the file the user asked for, not the temporary it is written as.
+  const std::string name = AtomicOutput::name_for_messages(path);
+  if (id < 0) throw IoError(with_reason(concat("cannot create HDF5 file '", name, "'")));
+  return File(name, id);
 }
 
 void File::flush() {
@@ -391,7 +403,38 @@ template <typename T>
 hid_t native_of() {
   return native_type(dtype_of<T>());
 }
+
+/// The number of elements `dims` span; InputError when a hostile header overflows it.
+std::uint64_t element_count(const File& f, std::string_view ds, const std::vector<hsize_t>& dims) {
+  std::uint64_t n = 1;
+  for (hsize_t d : dims) {
+    if (d != 0 && n > (std::uint64_t(1) << 62) / d)
+      throw InputError(concat(f.where(ds), ": its shape claims more than 2^62 elements; the file is corrupt"));
+    n *= d;
+  }
+  return n;
+}
 }  // namespace
+
+void File::require_readable_size(std::string_view dataset, std::int64_t dset, std::uint64_t elements,
+                                 std::size_t element_bytes) const {
+  const double gib = double(std::uint64_t(1) << 30);
+  const double bytes = double(elements) * double(element_bytes);
+  // What the file can hold: stored data is at most the file's size, and no HDF5 filter aptk
+  // meets compresses more than deflate's ~1032:1. External or virtual storage lies elsewhere.
+  Handle dcpl(H5Dget_create_plist(hid_t(dset)), H5Pclose);
+  Handle type(H5Dget_type(hid_t(dset)), H5Tclose);
+  const bool elsewhere = dcpl.valid() && (H5Pget_external_count(dcpl.get()) > 0 || H5Pget_layout(dcpl.get()) == H5D_VIRTUAL);
+  const bool filtered = dcpl.valid() && H5Pget_nfilters(dcpl.get()) > 0;
+  const double stored = double(elements) * double(type.valid() ? H5Tget_size(type.get()) : element_bytes);
+  if (file_bytes_ > 0 && !elsewhere && stored > double(file_bytes_) * (filtered ? 1100.0 : 1.0) + 4096.0)
+    throw InputError(concat(where(dataset), ": claims ", elements, " elements (", stored / gib,
+                            " GiB) but the whole file has ", file_bytes_, " bytes; the file is cut off or corrupt"));
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  if (pages > 0 && page > 0 && bytes > double(pages) * double(page))
+    throw InputError(concat(where(dataset), ": reading its ", elements, " elements needs ", bytes / gib,
+                            " GiB of memory, more than this machine's ", double(pages) * double(page) / gib, " GiB"));
+}
 
 ObjectInfo File::info(std::string_view object) const {
   APTK_CHECK(id_ >= 0, "file is closed");
@@ -465,7 +508,9 @@ Tensor<T> File::read(std::string_view dataset) const {
   Handle d = open_dataset(*this, id_, dataset);
   require_numeric(*this, dataset, d.get());
   Handle space(H5Dget_space(d.get()), H5Sclose);
-  Shape shape = to_shape(dims_of(space.get()));
+  const std::vector<hsize_t> dims = dims_of(space.get());
+  require_readable_size(dataset, d.get(), element_count(*this, dataset, dims), sizeof(T));
+  Shape shape = to_shape(dims);
   Tensor<T> t(shape);
   if (t.size() > 0 && H5Dread(d.get(), native_of<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, t.data()) < 0)
     throw InputError(with_reason(where(dataset) + ": read failed; the file may be truncated or corrupt"));
@@ -496,6 +541,7 @@ Tensor<T> File::read_slab(std::string_view dataset, std::size_t axis, std::size_
   std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
   start[axis] = first;
   cnt[axis] = count;
+  require_readable_size(dataset, d.get(), element_count(*this, dataset, cnt), sizeof(T));
   Shape shape = to_shape(cnt);
   Tensor<T> t(shape);
   if (count == 0) return t;
@@ -532,6 +578,9 @@ std::vector<std::string> File::read_strings(std::string_view dataset) const {
     throw InputError(concat(where(dataset), ": has type ", type_name(type.get()), ", expected strings"));
   Handle space(H5Dget_space(d.get()), H5Sclose);
   const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (n < 0) throw InputError(with_reason(where(dataset) + ": has no readable shape"));
+  require_readable_size(dataset, d.get(), std::uint64_t(n),
+                        H5Tis_variable_str(type.get()) > 0 ? sizeof(char*) : H5Tget_size(type.get()));
   std::vector<std::string> out;
   if (H5Tis_variable_str(type.get()) > 0) {
     std::vector<char*> ptrs(n, nullptr);

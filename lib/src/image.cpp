@@ -16,17 +16,12 @@ using detail::concat;
 void write_pfm(const std::string& path, const Image& image) {
   if (image.channels != 1 && image.channels != 3)
     throw InputError(concat("PFM '", path, "' needs 1 or 3 channels, the image has ", image.channels));
-  AtomicOutput out(path);
-  {
-    std::ofstream f(out.temporary(), std::ios::binary);
-    if (!f) throw IoError(concat("cannot write PFM '", path, "'"));
+  write_file_atomically(path, [&](std::ostream& f) {
     f << (image.channels == 3 ? "PF\n" : "Pf\n") << image.width << " " << image.height << "\n-1.0\n";
     const std::size_t row = std::size_t(image.width) * image.channels;
     for (int y = image.height - 1; y >= 0; --y)  // PFM stores the bottom row first
       f.write(reinterpret_cast<const char*>(image.pixels.data() + y * row), std::streamsize(row * sizeof(float)));
-    if (!f) throw IoError(concat("cannot write PFM '", path, "'"));
-  }
-  out.commit();
+  });
 }
 
 Image read_pfm(const std::string& path) {

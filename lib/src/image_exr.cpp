@@ -35,6 +35,15 @@ void write_exr(const std::string& path, const Image& image) {
   } catch (const std::exception& e) {
     throw IoError(detail::concat("cannot write OpenEXR '", path, "': ", e.what()));
   }
+  // The line offsets go out when the file closes, where OpenEXR swallows errors: read it back.
+  try {
+    if (!Imf::RgbaInputFile(out.temporary_string().c_str()).isComplete())
+      throw IoError(detail::concat("cannot write OpenEXR '", path, "': the file is incomplete (a full disk?)"));
+  } catch (const IoError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw IoError(detail::concat("cannot write OpenEXR '", path, "': ", e.what()));
+  }
   out.commit();
 }
 

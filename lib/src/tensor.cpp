@@ -183,6 +183,17 @@ std::ptrdiff_t Tensor<T>::first_non_finite() const {
   return -1;
 }
 
+template <typename T>
+void Tensor<T>::require_finite(std::string_view what, std::size_t offset, std::size_t offset_axis) const {
+  const std::ptrdiff_t bad = first_non_finite();
+  if (bad < 0) return;
+  Shape idx = unravel_index(std::size_t(bad), shape_);
+  if (offset_axis < idx.size()) idx[offset_axis] += offset;
+  std::string where;
+  for (std::size_t i = 0; i < idx.size(); ++i) where += (i ? ", " : "") + std::to_string(idx[i]);
+  throw InputError(detail::concat(what, ": entry (", where, ") is ", values_[std::size_t(bad)], ", expected finite values"));
+}
+
 template class Tensor<float>;
 template class Tensor<double>;
 template class Tensor<std::int64_t>;

@@ -52,7 +52,9 @@ void expect_same_svd(const Factorization& f, const Factorization& ref, double to
                      bool components = true) {
   EXPECT_LT((f.singular_values - ref.singular_values).cwiseAbs().maxCoeff(), tol * ref.singular_values(0)) << what;
   // Signs are fixed the same way, so the components agree up to round-off.
-  if (components) EXPECT_LT((f.H - ref.H).norm(), 1e3 * tol * std::sqrt(double(f.H.rows()))) << what;
+  if (components) {
+    EXPECT_LT((f.H - ref.H).norm(), 1e3 * tol * std::sqrt(double(f.H.rows()))) << what;
+  }
   EXPECT_NEAR(f.history.back().relative_error, ref.history.back().relative_error, 1e3 * tol) << what;
 }
 

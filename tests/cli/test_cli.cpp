@@ -153,7 +153,7 @@ TEST_F(Cli, EmptyAndTruncatedFiles) {
   const int rc = run_command(kAptk + " factor --rank 2 -q " + cut + " -o " + file("o7.h5"), &out);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
-  EXPECT_TRUE(out.find("truncated") != std::string::npos || out.find("corrupt") != std::string::npos) << out;
+  EXPECT_NE(out.find("is cut off: it has"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(file("o7.h5")));
 }
 

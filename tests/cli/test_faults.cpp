@@ -1,12 +1,17 @@
 // Bad inputs and faults through the aptk executable: inputs are never modified, outputs
 // appear whole or not at all, and every error is one line naming what was wrong.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <csignal>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "../test_util.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/image.h"
 
 namespace aptk {
 namespace {
@@ -57,6 +62,136 @@ TEST_F(Faults, AResultAppearsWithAllItsPicturesOrNotAtAll) {
     EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
   ASSERT_EQ(aptk("factor --method nmf --rank 2 -q --no-pictures " + file("s.h5") + " -o " + file("o.h5")), 0) << out_;
   EXPECT_TRUE(fs::exists(file("o.h5")));
+}
+
+TEST_F(Faults, AnHMatrixFileIsValidatedBeforeUse) {
+  {
+    Tensor<double> points({300, 2});
+    for (std::size_t i = 0; i < 300; ++i) {
+      points.at({i, 0}) = double(i % 20) / 20;
+      points.at({i, 1}) = double(i / 20) / 15;
+    }
+    h5::File::create(file("p.h5")).write("/points", points);
+  }
+  ASSERT_EQ(aptk("hmatrix build --kernel cauchy --points " + file("p.h5") + " --leaf 16 -q --no-pictures -o " +
+                 file("H.h5")),
+            0)
+      << out_;
+  ASSERT_EQ(aptk("hmatrix info -q " + file("H.h5")), 0) << out_;
+  // Each corruption in a copy of the file: the dataset rewritten with one value changed.
+  const auto corrupt = [&](const std::string& name, const std::string& dataset, std::size_t index, double value) {
+    fs::copy_file(file("H.h5"), file(name));
+    h5::File f = h5::File::open(file(name), h5::File::Mode::ReadWrite);
+    if (dataset == "/data") {
+      Tensor<double> t = f.read<double>(dataset);
+      t[index] = value;
+      f.write(dataset, t);
+    } else {
+      Tensor<std::int64_t> t = f.read<std::int64_t>(dataset);
+      t[index] = std::int64_t(value);
+      f.write(dataset, t);
+    }
+    return file(name);
+  };
+  expect_error("hmatrix info " + corrupt("nan.h5", "/data", 7, NAN), "is nan, expected finite values");
+  const Tensor<std::int64_t> blocks = h5::File::open(file("H.h5")).read<std::int64_t>("/blocks");
+  std::size_t low = 0;
+  while (low < blocks.dim(0) && blocks.at({low, 2}) != 1) ++low;
+  ASSERT_LT(low, blocks.dim(0)) << "no low-rank block";
+  expect_error("hmatrix info " + corrupt("rank.h5", "/blocks", 4 * low + 3, 1e15), "has rank 1000000000000000, expected 0..");
+  expect_error("hmatrix info " + corrupt("kind.h5", "/blocks", 2, 7), "has kind 7, expected 0 (dense) or 1 (low rank)");
+  expect_error("hmatrix info " + corrupt("node.h5", "/blocks", 0, 4294967296.0), "names the nodes (4294967296");
+  expect_error("hmatrix info " + corrupt("offset.h5", "/offsets", 1, 1e12), "needs");
+  expect_error("hmatrix info " + corrupt("child.h5", "/row_tree/nodes", 2, 1e9), "has left child 1000000000");
+}
+
+TEST_F(Faults, NonFiniteValuesAreNamedByFileDatasetAndIndex) {
+  fs::copy_file(file("s.h5"), file("nan.h5"));
+  {
+    h5::File f = h5::File::open(file("nan.h5"), h5::File::Mode::ReadWrite);
+    Tensor<double> t = f.read<double>("/svbrdf");
+    t.at({3, 4, 2, 1, 0}) = NAN;
+    f.write("/svbrdf", t);
+  }
+  const std::string where = "file '" + file("nan.h5") + "', dataset '/svbrdf': entry (3, 4, 2, 1, 0) is nan";
+  expect_error("factor --method nmf --rank 2 " + file("nan.h5") + " -o " + file("o.h5"), where);
+  expect_error("tensor " + file("nan.h5") + " --ranks 2,2,2,2,2 -o " + file("o.h5"), where);
+  expect_error("tensor " + file("nan.h5") + " --ranks 2,2,2,2,2 --memory 16K -o " + file("o.h5"), where);
+  // A pattern with a non-finite pixel.
+  ASSERT_EQ(aptk("dataset scene --projector 8x8 --camera 8x8 -q -o " + file("scene.h5")), 0) << out_;
+  Image pattern(8, 8, 1);
+  pattern.pixels.assign(64, 0.5f);
+  pattern.pixels[8 * 2 + 5] = INFINITY;
+  write_image(file("p.pfm"), pattern);
+  expect_error("relight " + file("scene.h5") + " --pattern " + file("p.pfm") + " -o " + file("r.pfm"),
+               "pixel (5, 2) is inf, expected finite values");
+}
+
+TEST_F(Faults, ABadTreeShapeSaysWhereInPlainWords) {
+  const auto shape = [&](const std::string& name, const std::string& text) {
+    std::ofstream(file(name)) << text;
+    return "tree build " + file("s.h5") + " --shape " + file(name) + " -o " + file("t.h5");
+  };
+  expect_error(shape("a.json", "{\"materials\": 2,, }"), "not valid JSON at character 17 of 19 (near 'terials\": 2,,')");
+  expect_error(shape("b.json", "{\"materials\": \"two\"}"), "key 'materials' is \"two\" (string), expected an integer");
+  expect_error(shape("c.json", "{\"materials\": 1e20}"), "expected an integer");
+  expect_error(shape("d.json", "{\"colour\": 1}"), "unknown key 'colour'; the keys are materials");
+  EXPECT_EQ(out_.find("json.exception"), std::string::npos) << out_;
+}
+
+/// Runs aptk with SIGINT already pending (blocked before exec, so it arrives the moment aptk
+/// installs its handler): a deterministic Ctrl-C during the run. Returns the exit code;
+/// stderr goes to `err`.
+int run_interrupted(const std::string& args, const std::string& err) {
+  const pid_t child = ::fork();
+  if (child < 0) return -1;
+  if (child == 0) {
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    ::sigprocmask(SIG_BLOCK, &set, nullptr);
+    ::kill(::getpid(), SIGINT);
+    const std::string line = "exec " + kAptk + " " + args + " > /dev/null 2> " + err;
+    ::execl("/bin/sh", "sh", "-c", line.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST_F(Faults, EveryLongVerbStopsOnCtrlCAndWritesNothing) {
+  ASSERT_EQ(aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5")), 0) << out_;
+  ASSERT_EQ(aptk("dataset sphere --size 24 -q -o " + file("sphere.h5")), 0) << out_;
+  ASSERT_EQ(aptk("dataset symmetric --kind corner --size 16x16 -q -o " + file("corner.h5")), 0) << out_;
+  {
+    Tensor<double> points({300, 2});
+    for (std::size_t i = 0; i < 300; ++i) {
+      points.at({i, 0}) = double(i % 20) / 20;
+      points.at({i, 1}) = double(i / 20) / 15;
+    }
+    h5::File::create(file("p.h5")).write("/points", points);
+  }
+  const std::string s = file("s.h5");
+  for (const std::string& verb :
+       {"factor --method svd --rank 2 " + s, "factor --method pca --rank 2 " + s, "factor --method nmf --rank 2 " + s,
+        "factor --method kmeans --rank 2 --restarts 500 " + s, "factor --method cpca --rank 1 --clusters 2 " + s,
+        "factor --method acls --rank 2 " + s, "tensor " + s + " --ranks 2,2,2,2,2",
+        "tensor " + s + " --ranks 2,2,2,2,2 --method hooi", "tensor " + s + " --ranks 2,2,2,2,2 --memory 16K",
+        "materials " + s, "tree build " + s, "fit --model lambertian+blinn-phong " + s, "compare " + s,
+        "share " + file("sphere.h5"), "hmatrix build --kernel cauchy --points " + file("p.h5"),
+        "acquire dual --device sim:" + file("scene.h5"), "acquire dual --device sim:" + file("scene.h5") + " --planner brute",
+        "acquire symmetric --device sim:" + file("corner.h5"), "factor --method svd --svd-method lanczos --rank 2 " + s}) {
+    EXPECT_EQ(run_interrupted(verb + " -o " + file("out.h5"), file("err.txt")), 130) << verb << "\n" << bytes(file("err.txt"));
+    const std::string err = bytes(file("err.txt"));
+    EXPECT_NE(err.find("no output was written"), std::string::npos) << verb << "\n" << err;
+    EXPECT_FALSE(fs::exists(file("out.h5"))) << verb;
+    for (const auto& e : fs::directory_iterator(dir_.path()))
+      EXPECT_TRUE(e.path().filename().string().rfind("out", 0) != 0 && e.path().filename().string().find(".tmp-") == std::string::npos)
+          << verb << " left " << e.path();
+    for (const auto& e : fs::directory_iterator(dir_.path()))  // the next verb starts clean
+      if (e.path().filename().string().rfind("out", 0) == 0) fs::remove_all(e.path());
+  }
 }
 
 /// A capture program for `cmd:` from a shell body ($1 patterns, $2 frames, $3 first, $4 count).

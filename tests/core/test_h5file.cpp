@@ -1,5 +1,11 @@
 #include <gtest/gtest.h>
+#include <sys/file.h>
+#include <sys/wait.h>
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 
@@ -202,12 +208,107 @@ TEST(H5File, BadFilesGiveClearErrors) {
     const h5::File f = h5::File::open(cut);
     f.read<double>("/x");
   });
-  EXPECT_NE(msg.find("cut.h5"), std::string::npos) << msg;
-  EXPECT_TRUE(msg.find("truncated") != std::string::npos || msg.find("corrupt") != std::string::npos) << msg;
+  EXPECT_NE(msg.find("file '" + cut + "' is cut off: it has "), std::string::npos) << msg;
+  EXPECT_EQ(msg.find("eof"), std::string::npos) << msg;  // HDF5's internals stay out of it
+
+  // A PNG given as HDF5 is called what it is.
+  const std::string png = dir.file("picture.h5");
+  std::ofstream(png, std::ios::binary) << "\x89PNG\r\n\x1a\n and the rest";
+  EXPECT_NE(error_of([&] { h5::File::open(png); }).find("is not an HDF5 file (it is a PNG image)"), std::string::npos);
 
   const std::string wrong = error_of([&] { h5::File::open(good).read<double>("/nope"); });
   EXPECT_NE(wrong.find("no dataset '/nope'"), std::string::npos) << wrong;
   EXPECT_NE(wrong.find("/x"), std::string::npos) << wrong;  // lists what is there
+}
+
+TEST(H5File, ALockedFileIsExplainedAndNotWaitedFor) {
+  TempDir dir;
+  const std::string path = dir.file("locked.h5");
+  h5::File::create(path).write("/x", ramp<double>({4, 4}));
+  // Another program writing the file holds HDF5's exclusive lock (flock).
+  const int fd = ::open(path.c_str(), O_RDWR);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  try {
+    h5::File::open(path);
+    ADD_FAILURE() << "a locked file opened";
+  } catch (const IoError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("is locked by another program"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("HDF5_USE_FILE_LOCKING=FALSE"), std::string::npos) << msg;
+    EXPECT_EQ(msg.find("errno"), std::string::npos) << msg;
+  }
+  ::close(fd);
+  EXPECT_EQ(h5::File::open(path).read<double>("/x").size(), 16u);
+}
+
+TEST(H5File, AnUnreadableFileSaysPermissionDenied) {
+  TempDir dir;
+  const std::string path = dir.file("private.h5");
+  h5::File::create(path).write("/x", ramp<double>({4, 4}));
+  std::filesystem::permissions(path, std::filesystem::perms::none);
+  // root reads every file: check as an unprivileged user in a child process.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    if (::geteuid() == 0 && (::setgid(65534) != 0 || ::setuid(65534) != 0)) ::_exit(3);
+    try {
+      h5::File::open(path);
+    } catch (const IoError& e) {
+      ::_exit(std::string(e.what()).find("' cannot be read: permission denied") != std::string::npos ? 0 : 1);
+    } catch (...) {
+    }
+    ::_exit(2);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "1: another message, 2: no IoError, 3: cannot drop privileges";
+}
+
+TEST(H5File, AHostileShapeIsRefusedBeforeAnythingIsAllocated) {
+  TempDir dir;
+  const std::string path = dir.file("hostile.h5");
+  {
+    h5::File f = h5::File::create(path);
+    f.create_dataset("/huge", {1000000, 1000000}, h5::DType::Float64);  // 8 TB claimed, nothing written
+    f.create_dataset("/cube", {1u << 20, 1u << 20, 1u << 20}, h5::DType::Float32);
+  }
+  const h5::File f = h5::File::open(path);
+  const std::string msg = error_of([&] { f.read<double>("/huge"); });
+  EXPECT_NE(msg.find("dataset '/huge': claims 1000000000000 elements"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("the file is cut off or corrupt"), std::string::npos) << msg;
+  EXPECT_NE(error_of([&] { f.read_rows<double>("/huge", 0, 10); }).find("claims 10000000 elements"), std::string::npos);
+  EXPECT_NE(error_of([&] { f.read<float>("/cube"); }).find("claims"), std::string::npos);
+}
+
+TEST(H5File, AFullDiskIsNamedInPlainWordsAndLeavesNoFile) {
+  TempDir dir;
+  const std::string path = dir.file("big.h5");
+  // A file size limit stands in for a full disk: writes past it fail as they would there.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::signal(SIGXFSZ, SIG_IGN);
+    const rlimit limit{64 * 1024, 64 * 1024};
+    ::setrlimit(RLIMIT_FSIZE, &limit);
+    try {
+      h5::write_atomically(path, [](h5::File& f) { f.write("/x", ramp<double>({200, 200})); });
+    } catch (const IoError& e) {
+      const std::string msg = e.what();
+      const bool plain = msg.find("file '" + path + "', dataset '/x'") != std::string::npos &&
+                         msg.find("File too large") != std::string::npos && msg.find("errno") == std::string::npos &&
+                         msg.find('\n') == std::string::npos;
+      ::_exit(plain ? 0 : 1);
+    } catch (...) {
+    }
+    ::_exit(2);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "1: another message, 2: no IoError";
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));  // neither the file nor a temporary
 }
 
 TEST(H5File, SpecParsing) {

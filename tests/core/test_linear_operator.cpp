@@ -25,7 +25,9 @@ void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol)
     EXPECT_LE((A.transpose_times(Z) - AtZ).norm(), tol * AtZ.norm()) << A.describe() << ", width " << p;
   }
   EXPECT_LE((A.to_dense() - dense).norm(), tol * dense.norm()) << A.describe();
-  if (const auto n2 = A.squared_norm()) EXPECT_NEAR(*n2, dense.squaredNorm(), tol * dense.squaredNorm()) << A.describe();
+  if (const auto n2 = A.squared_norm()) {
+    EXPECT_NEAR(*n2, dense.squaredNorm(), tol * dense.squaredNorm()) << A.describe();
+  }
   // A block of the wrong height is bad input, named.
   EXPECT_THROW(A.times(MatrixXd::Zero(dense.cols() + 1, 1)), InputError);
   EXPECT_THROW(A.transpose_times(MatrixXd::Zero(dense.rows() + 1, 1)), InputError);

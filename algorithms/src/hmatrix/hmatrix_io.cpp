@@ -1,5 +1,8 @@
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include "aptk/core/error.h"
 
 namespace aptk {
@@ -38,6 +41,18 @@ ClusterTree read_tree(const h5::File& f, const std::string& g) {
       lo.dim(0) != nodes.dim(0))
     throw InputError(concat(f.where(g + "/nodes"), ": cluster tree arrays have inconsistent shapes ",
                             nodes.shape_string(), ", ", lo.shape_string(), ", ", hi.shape_string()));
+  // Every value within its range before it is narrowed to int, every box finite.
+  const auto count = std::int64_t(nodes.dim(0));
+  for (std::size_t i = 0; i < nodes.dim(0); ++i) {
+    for (std::size_t k = 2; k < 5; ++k)
+      if (nodes.at({i, k}) < -1 || nodes.at({i, k}) >= count)
+        throw InputError(concat(f.where(g + "/nodes"), ": node ", i, " has ", k == 2 ? "left child " : k == 3 ? "right child " : "level ",
+                                nodes.at({i, k}), ", expected -1 (none) or a node in 0..", count - 1));
+    for (std::size_t k = 0; k < lo.dim(1); ++k)
+      if (!std::isfinite(lo.at({i, k})) || !std::isfinite(hi.at({i, k})) || lo.at({i, k}) > hi.at({i, k}))
+        throw InputError(concat(f.where(g + "/lo"), ": node ", i, " has the box [", lo.at({i, k}), ", ", hi.at({i, k}),
+                                "] along axis ", k, ", expected finite lo <= hi"));
+  }
   std::vector<ClusterNode> out(nodes.dim(0));
   for (std::size_t i = 0; i < out.size(); ++i) {
     out[i] = {Index(nodes.at({i, 0})), Index(nodes.at({i, 1})), int(nodes.at({i, 2})), int(nodes.at({i, 3})),
@@ -116,21 +131,29 @@ HMatrix read_hmatrix(const h5::File& f) {
   std::vector<HBlock> leaves;
   leaves.reserve(table.dim(0));
   for (std::size_t b = 0; b < table.dim(0); ++b) {
-    const int r = int(table.at({b, 0})), c = int(table.at({b, 1}));
-    const bool low = table.at({b, 2}) == 1;
-    const Index k = Index(table.at({b, 3}));
-    if (r < 0 || r >= nr || c < 0 || c >= nc || k < 0)
-      throw InputError(concat(f.where("/blocks"), ": block ", b, " names node (", r, ", ", c, ") rank ", k,
-                              " outside the trees (", nr, " and ", nc, " nodes)"));
-    const Index m = H.row_tree().node(r).size(), n = H.col_tree().node(c).size();
+    const std::int64_t r = table.at({b, 0}), c = table.at({b, 1}), kind = table.at({b, 2}), k = table.at({b, 3});
+    if (r < 0 || r >= nr || c < 0 || c >= nc)
+      throw InputError(concat(f.where("/blocks"), ": block ", b, " names the nodes (", r, ", ", c,
+                              "), outside the trees (", nr, " and ", nc, " nodes)"));
+    if (kind != 0 && kind != 1)
+      throw InputError(concat(f.where("/blocks"), ": block ", b, " has kind ", kind, ", expected 0 (dense) or 1 (low rank)"));
+    const bool low = kind == 1;
+    const Index m = H.row_tree().node(int(r)).size(), n = H.col_tree().node(int(c)).size();
+    if (low && (k < 0 || k > std::min(m, n)))  // also keeps (m + n) k from overflowing
+      throw InputError(concat(f.where("/blocks"), ": block ", b, " (", m, " x ", n, ") has rank ", k, ", expected 0..",
+                              std::min(m, n)));
     const std::size_t need = low ? std::size_t((m + n) * k) : std::size_t(m * n);
     const std::size_t off = std::size_t(offsets[b]);
     if (offsets[b] < 0 || off + need > data.size())
       throw InputError(concat(f.where("/data"), ": block ", b, " needs ", need, " values at offset ", offsets[b],
                               " but /data holds ", data.size()));
+    for (std::size_t i = 0; i < need; ++i)
+      if (!std::isfinite(data[off + i]))
+        throw InputError(concat(f.where("/data"), ": value ", i, " of block ", b, " (entry ", off + i, ") is ",
+                                data[off + i], ", expected finite values"));
     HBlock leaf;
-    leaf.row_node = r;
-    leaf.col_node = c;
+    leaf.row_node = int(r);
+    leaf.col_node = int(c);
     leaf.low_rank = low;
     if (low) {
       leaf.lr = {Eigen::Map<const Eigen::MatrixXd>(data.data() + off, m, k),

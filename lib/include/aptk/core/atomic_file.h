@@ -3,6 +3,8 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
+#include <iosfwd>
 #include <memory>
 #include <string>
 #include <vector>
@@ -12,7 +14,9 @@ namespace aptk {
 class AtomicOutput {
  public:
   /// Checks that the destination folder exists and is writable (InputError
-  /// naming it otherwise) and picks a temporary name beside the destination.
+  /// naming it otherwise) and picks a temporary name beside the destination. A
+  /// destination that is itself another AtomicOutput's temporary is written directly:
+  /// that one renames it.
   explicit AtomicOutput(std::filesystem::path destination);
   AtomicOutput(const AtomicOutput&) = delete;
   AtomicOutput& operator=(const AtomicOutput&) = delete;
@@ -25,12 +29,20 @@ class AtomicOutput {
   const std::filesystem::path& destination() const { return destination_; }
   /// Atomically renames the temporary onto the destination.
   void commit();
+  /// The file a user knows `path` as: the final destination when `path` is a live
+  /// temporary (for messages), else `path` itself.
+  static std::string name_for_messages(const std::filesystem::path& path);
 
  private:
   std::filesystem::path destination_;
   std::filesystem::path temporary_;
   bool committed_ = false;
+  bool nested_ = false;  ///< destination_ is an outer AtomicOutput's temporary
 };
+
+/// Writes `path` through a temporary: `body` fills the (binary) stream, which is then closed
+/// and checked (a full disk shows at the last flush) before the rename. IoError names `path`.
+void write_file_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& body);
 
 /// Throws InputError if `path` cannot be created as an output file (missing
 /// folder, no permission, is a directory). Used to fail before long work.

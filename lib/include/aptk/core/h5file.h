@@ -74,7 +74,8 @@ class File {
  public:
   enum class Mode { Read, ReadWrite };
 
-  /// Opens an existing file. Throws InputError if it is missing, not HDF5, or truncated.
+  /// Opens an existing file. Throws InputError if it is missing, not HDF5, cut off or
+  /// corrupt, IoError if it cannot be read (permission) or another program locks it.
   static File open(const std::string& path, Mode mode = Mode::Read);
   /// Creates (truncates) a file.
   static File create(const std::string& path);
@@ -159,8 +160,14 @@ class File {
 
  private:
   File(std::string path, std::int64_t id);
+  /// Refuses to read `elements` values of `element_bytes` each from dataset `dset` when the
+  /// file cannot hold them (a hostile or damaged header) or they cannot fit in memory,
+  /// before anything is allocated.
+  void require_readable_size(std::string_view dataset, std::int64_t dset, std::uint64_t elements,
+                             std::size_t element_bytes) const;
   std::int64_t id_ = -1;
   std::string path_;
+  std::uint64_t file_bytes_ = 0;  ///< size when opened; 0 for a file being created
   bool collective_ = false;  // opened by open_parallel: writes are collective
 };
 

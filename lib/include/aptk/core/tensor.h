@@ -101,6 +101,10 @@ class Tensor {
 
   /// First non-finite value's linear index, or -1 when all are finite.
   std::ptrdiff_t first_non_finite() const;
+  /// InputError "WHAT: entry (i, j, ...) is nan, expected finite values" at the first
+  /// non-finite value; `offset` is added to the index along `offset_axis` (a slab read
+  /// from a larger tensor names the larger tensor's entry).
+  void require_finite(std::string_view what, std::size_t offset = 0, std::size_t offset_axis = 0) const;
 
  private:
   Shape shape_;
