@@ -94,6 +94,27 @@ endif()
 
 target_compile_options(aptk_build_flags INTERFACE ${APTK_ARCH_FLAGS})
 
+# Sanitizers (make test-sanitize): AddressSanitizer and UndefinedBehaviorSanitizer on
+# every target of the build, tests included; an undefined behaviour stops the program.
+# APTK_FUZZ (clang only) also instruments for coverage and builds the libFuzzer
+# harnesses of tests/fuzz.
+option(APTK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(APTK_FUZZ "Build the libFuzzer harnesses (clang; implies APTK_SANITIZE)" OFF)
+if(APTK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "APTK_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-16")
+  endif()
+  set(APTK_SANITIZE ON)
+endif()
+if(APTK_SANITIZE)
+  set(APTK_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  if(APTK_FUZZ)
+    list(APPEND APTK_SANITIZER_FLAGS -fsanitize=fuzzer-no-link)
+  endif()
+  add_compile_options(${APTK_SANITIZER_FLAGS})
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 function(aptk_target_defaults target)
   target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:aptk_build_flags>)
 endfunction()

@@ -2,13 +2,16 @@
 # (scripts/install-deps), then builds in $(BUILD) (Release).
 BUILD ?= build
 MPI_BUILD ?= $(BUILD)-mpi
+SANITIZE_BUILD ?= $(BUILD)-sanitize
+# Seconds each libFuzzer harness runs under make fuzz.
+FUZZ_SECONDS ?= 60
 # ccache (when the build finds it) keys on paths relative to the checkout, so clones
 # and the two build folders share compiled objects.
 export CCACHE_BASEDIR ?= $(CURDIR)
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build demo test test-mpi mpi-tests bench install clean
+.PHONY: all deps configure build demo test test-mpi mpi-tests test-sanitize sanitize-build fuzz bench install clean
 
 all: build
 
@@ -38,6 +41,30 @@ mpi-tests:
 	@cmake --build $(MPI_BUILD) -j $(JOBS) --target aptk aptk_mpi_tests aptk_mpi_cli_tests
 	@ctest --test-dir $(MPI_BUILD) -L mpi --output-on-failure -j $(JOBS)
 
+# A third build with clang-16, AddressSanitizer, UndefinedBehaviorSanitizer and the
+# libFuzzer harnesses: the suites (no Python module, no benchmarks) and a short fuzzing
+# run of each harness from its corpus in tests/fuzz/corpus.
+sanitize-build:
+	@scripts/install-deps --sanitize
+	@cmake -S . -B $(SANITIZE_BUILD) -DCMAKE_BUILD_TYPE=Sanitize \
+	  -DCMAKE_C_COMPILER=clang-16 -DCMAKE_CXX_COMPILER=clang++-16 \
+	  -DCMAKE_C_FLAGS_SANITIZE="-O1 -gline-tables-only" -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -gline-tables-only" \
+	  -DAPTK_FUZZ=ON -DBUILD_SHARED_LIBS=OFF -DAPTK_BUILD_BENCH=OFF -DAPTK_BUILD_PYTHON=OFF $(CMAKE_FLAGS) >/dev/null
+	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) $(if $(SANITIZE_TARGETS),--target $(SANITIZE_TARGETS),)
+
+# SANITIZE_TARGETS limits what the sanitizer build compiles (empty: everything);
+# SANITIZE_SUITES picks suites by label (aptk_core_tests, aptk_algorithms_tests,
+# aptk_acquisition_tests, aptk_cli_tests, fuzz; ctest -L regex); empty runs them all.
+SANITIZE_SUITES ?=
+SANITIZE_TARGETS ?=
+test-sanitize: sanitize-build
+	@ASAN_OPTIONS=allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-16/bin/llvm-symbolizer ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) $(if $(SANITIZE_SUITES),-L '$(SANITIZE_SUITES)',)
+
+# Longer fuzzing (FUZZ_SECONDS per harness); new inputs are merged into the corpora.
+fuzz: sanitize-build
+	@scripts/run-fuzzers $(SANITIZE_BUILD) $(FUZZ_SECONDS)
+
 demo: build
 	@scripts/demo $(BUILD)/cli/aptk demo-output
 
@@ -50,4 +77,4 @@ install: build
 	@cmake --install $(BUILD) $(if $(PREFIX),--prefix $(PREFIX),)
 
 clean:
-	@rm -rf $(BUILD) $(MPI_BUILD) demo-output
+	@rm -rf $(BUILD) $(MPI_BUILD) $(SANITIZE_BUILD) demo-output

@@ -12,7 +12,9 @@ function(aptk_test name)
   aptk_target_defaults(${name})
   # ctest runs two tests at once on two cores: OpenMP threads that spin while waiting
   # would starve the other test, so they sleep.
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  # Labelled by suite (ctest -L aptk_core_tests), so that make test-sanitize can pick suites.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${name}
+                       ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
 endfunction()
 
 aptk_test(aptk_core_tests
@@ -86,13 +88,16 @@ add_test(NAME h5py_reads_aptk_files
           /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/scripts/h5py_reads.sh)
 set_tests_properties(h5py_reads_aptk_files PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
 
-# An outside project finds the installed package and links aptk::algorithms.
-add_test(NAME install_and_find_package
-  COMMAND ${CMAKE_COMMAND}
-    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
-    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
-set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 600)
+# An outside project finds the installed package and links aptk::algorithms (not in a
+# sanitizer build, whose static libraries need the sanitizer runtimes in every consumer).
+if(NOT APTK_SANITIZE)
+  add_test(NAME install_and_find_package
+    COMMAND ${CMAKE_COMMAND}
+      -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
+  set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 600)
+endif()
 
 # The Python module under pytest (Debian's python3-pytest), when it was built.
 if(TARGET aptk_python)
@@ -101,3 +106,5 @@ if(TARGET aptk_python)
             OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(python_module PROPERTIES TIMEOUT 600)
 endif()
+
+add_subdirectory(fuzz)

@@ -72,7 +72,13 @@ std::optional<std::vector<Frame>> Journal::replay(std::size_t index, const std::
   const Eigen::VectorXd exposure = f.read_vector("/exposure");
   if (dn.rows() != Eigen::Index(patterns.size()))
     throw InputError(concat("journal ", p.string(), ": ", dn.rows(), " frames for ", patterns.size(), " patterns"));
-  const auto first = std::uint64_t(f.number_attribute("/", "first_sequence").value_or(0));
+  if (exposure.size() != dn.rows())
+    throw InputError(concat("journal ", p.string(), ": ", exposure.size(), " exposures for ", dn.rows(),
+                            " frames, expected one per frame"));
+  if (!(exposure.array() > 0).all() || !exposure.allFinite())
+    throw InputError(concat("journal ", p.string(), ": an exposure is not a finite positive number of seconds"));
+  if (!dn.allFinite()) throw InputError(concat("journal ", p.string(), ": a frame holds non-finite values"));
+  const auto first = std::uint64_t(f.integer_attribute("/", "first_sequence", 0, INT64_MAX / 2).value_or(0));
   std::vector<Frame> frames;
   for (Eigen::Index i = 0; i < dn.rows(); ++i) frames.push_back({dn.row(i).transpose(), first + std::uint64_t(i), exposure(i)});
   return frames;
@@ -110,6 +116,10 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
     if (patterns.empty()) break;
     std::optional<std::vector<Frame>> frames = journal ? journal->replay(r.batches, patterns) : std::nullopt;
     if (frames) {
+      for (const Frame& f : *frames)
+        if (f.dn.size() != device.camera().pixels())
+          throw InputError(concat("journal ", journal->batch_path(r.batches).string(), ": its frames have ", f.dn.size(),
+                                  " pixels, the camera ", device.camera().pixels(), " (another camera or view count?)"));
       r.replayed += patterns.size();
     } else {
       if (r.captured == 0 && r.replayed > 0) device.resume_after(r.replayed);

@@ -180,9 +180,9 @@ TransportFile read_transport(const h5::File& f) {
                                         "through the simulated rig, device sim:", f.path()));
     throw InputError(concat(f.where("/transport"), ": missing; not an aptk transport (aptk dataset scene or aptk acquire)"));
   }
-  const auto shape = f.numbers_attribute("/transport", "shape");
-  const auto psize = f.numbers_attribute("/transport", "projector_size");
-  const auto csize = f.numbers_attribute("/transport", "camera_size");
+  const auto shape = f.integers_attribute("/transport", "shape", 0, std::int64_t(1) << 40);
+  const auto psize = f.integers_attribute("/transport", "projector_size", 0, 1 << 20);
+  const auto csize = f.integers_attribute("/transport", "camera_size", 0, 1 << 20);
   if (!shape || shape->size() != 2 || !psize || psize->size() != 2 || !csize || csize->size() != 2)
     throw InputError(concat(f.where("/transport"), ": needs the attributes shape, projector_size and camera_size "
                                                    "(two integers each)"));
@@ -191,8 +191,8 @@ TransportFile read_transport(const h5::File& f) {
   t.projector_height = int((*psize)[1]);
   t.camera_width = int((*csize)[0]);
   t.camera_height = int((*csize)[1]);
-  t.projector_views = int(f.number_attribute("/transport", "projector_views").value_or(1));
-  t.camera_views = int(f.number_attribute("/transport", "camera_views").value_or(1));
+  t.projector_views = int(f.integer_attribute("/transport", "projector_views", 1, 64).value_or(1));
+  t.camera_views = int(f.integer_attribute("/transport", "camera_views", 1, 64).value_or(1));
   t.coaxial = f.number_attribute("/transport", "coaxial").value_or(0) != 0;
   const Index rows = Index((*shape)[0]), cols = Index((*shape)[1]);
   if (rows < 1 || cols < 1 || rows != Index(t.camera_width) * t.camera_height * t.camera_views ||

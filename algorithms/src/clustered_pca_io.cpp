@@ -47,7 +47,7 @@ ClusteredPcaResult read_clustered_pca(const h5::File& f) {
                               r.coefficients.cols(), " rows of ", means.cols()));
   }
   r.relative_error = f.number_attribute("/", "relative_error").value_or(0);
-  r.storage = std::size_t(f.number_attribute("/", "storage").value_or(0));
+  r.storage = std::size_t(f.integer_attribute("/", "storage", 0, INT64_MAX / 2).value_or(0));
   r.summary = read_summary(f, "/");
   return r;
 }

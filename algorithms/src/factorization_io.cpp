@@ -16,17 +16,35 @@ std::string join(std::string_view group, std::string_view name) {
 }
 }  // namespace
 
+void write_history(h5::File& file, const std::string& dataset, const std::vector<IterationRecord>& history) {
+  Eigen::MatrixXd hist(Eigen::Index(history.size()), 4);
+  for (std::size_t i = 0; i < history.size(); ++i) {
+    const auto& h = history[i];
+    hist.row(Eigen::Index(i)) << h.iteration, h.objective, h.relative_error, h.seconds;
+  }
+  file.write_matrix(dataset, hist);
+  file.set_attribute(dataset, "columns", "iteration,objective,relative_error,seconds");
+}
+
+std::vector<IterationRecord> read_history(const h5::File& file, const std::string& dataset) {
+  std::vector<IterationRecord> history;
+  if (!file.is_dataset(dataset)) return history;
+  const Eigen::MatrixXd h = file.read_matrix(dataset);
+  if (h.cols() != 4) return history;
+  for (Eigen::Index i = 0; i < h.rows(); ++i) {
+    if (!(h(i, 0) >= 0 && h(i, 0) <= INT32_MAX))  // checked before the cast: 1e300 or NaN must not reach it
+      throw InputError(detail::concat(file.where(dataset), ": row ", i, " has iteration ", h(i, 0),
+                                      ", expected a count in 0..", INT32_MAX));
+    history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
+  }
+  return history;
+}
+
 void write_factorization(h5::File& file, std::string_view group, const Factorization& f) {
   file.create_group(group);
   file.write_matrix(join(group, "W"), f.W);
   file.write_matrix(join(group, "H"), f.H);
-  Eigen::MatrixXd hist(Eigen::Index(f.history.size()), 4);
-  for (std::size_t i = 0; i < f.history.size(); ++i) {
-    const auto& h = f.history[i];
-    hist.row(Eigen::Index(i)) << h.iteration, h.objective, h.relative_error, h.seconds;
-  }
-  file.write_matrix(join(group, "history"), hist);
-  file.set_attribute(join(group, "history"), "columns", "iteration,objective,relative_error,seconds");
+  write_history(file, join(group, "history"), f.history);
   if (f.singular_values.size()) file.write_vector(join(group, "singular_values"), f.singular_values);
   if (f.explained_variance_ratio.size())
     file.write_vector(join(group, "explained_variance_ratio"), f.explained_variance_ratio);
@@ -47,19 +65,19 @@ Factorization read_factorization(const h5::File& file, std::string_view group) {
   if (f.W.cols() != f.H.rows())
     throw InputError(detail::concat(file.where(group), ": W is ", f.W.rows(), "x", f.W.cols(), " but H is ",
                                     f.H.rows(), "x", f.H.cols(), "; expected W's columns to equal H's rows"));
-  if (file.exists(join(group, "history"))) {
-    const Eigen::MatrixXd h = file.read_matrix(join(group, "history"));
-    if (h.cols() == 4)
-      for (Eigen::Index i = 0; i < h.rows(); ++i)
-        f.history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
-  }
+  f.history = read_history(file, join(group, "history"));
   if (file.exists(join(group, "singular_values"))) f.singular_values = file.read_vector(join(group, "singular_values"));
   if (file.exists(join(group, "explained_variance_ratio")))
     f.explained_variance_ratio = file.read_vector(join(group, "explained_variance_ratio"));
   if (file.exists(join(group, "mean"))) f.mean = file.read_vector(join(group, "mean")).transpose();
   if (file.exists(join(group, "labels"))) {
     const auto labels = file.read<std::int64_t>(join(group, "labels"));
-    for (std::size_t i = 0; i < labels.size(); ++i) f.labels.push_back(int(labels[i]));
+    for (std::size_t i = 0; i < labels.size(); ++i) {
+      if (labels[i] < 0 || labels[i] >= f.H.rows())  // a label names one of H's rows (the cluster centres)
+        throw InputError(detail::concat(file.where(join(group, "labels")), ": entry ", i, " is ", labels[i],
+                                        ", expected a cluster in 0..", f.H.rows() - 1));
+      f.labels.push_back(int(labels[i]));
+    }
   }
   f.summary = read_summary(file, group);
   if (auto v = file.number_attribute(group, "inertia")) f.inertia = *v;

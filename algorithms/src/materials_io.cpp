@@ -1,5 +1,6 @@
 #include "aptk/algorithms/materials_io.h"
 
+#include "aptk/algorithms/factorization_io.h"
 #include "aptk/core/error.h"
 
 namespace aptk {
@@ -13,14 +14,6 @@ Tensor<std::int64_t> label_image(const std::vector<int>& labels, std::size_t H, 
   Tensor<std::int64_t> t({H, W}, {"y", "x"});
   for (std::size_t i = 0; i < H * W; ++i) t[i] = labels[i];
   return t;
-}
-
-void write_history(h5::File& f, const std::vector<IterationRecord>& history) {
-  Eigen::MatrixXd h(Index(history.size()), 4);
-  for (std::size_t i = 0; i < history.size(); ++i)
-    h.row(Index(i)) << history[i].iteration, history[i].objective, history[i].relative_error, history[i].seconds;
-  f.write_matrix("/history", h);
-  f.set_attribute("/history", "columns", "iteration,objective,relative_error,seconds");
 }
 
 }  // namespace
@@ -53,7 +46,7 @@ void write_lensch_materials(h5::File& f, const LenschResult& r, const std::vecto
     for (std::size_t t = 0; t < H * W; ++t) rms[t] = r.projection_rms(Index(t));
     f.write("/projection_rms", rms);
   }
-  write_history(f, r.history);
+  write_history(f, "/history", r.history);
   f.set_attribute("/", "model", r.model.spec());
   f.set_attribute("/", "grid", std::vector<std::int64_t>{r.height, r.width});
   write_summary(f, "/", r.summary);
@@ -69,7 +62,6 @@ LenschResult read_lensch_materials(const h5::File& f) {
   if (labels.order() != 2) throw InputError(concat(f.where("/labels"), ": shape ", labels.shape_string(), ", expected H x W"));
   r.height = int(labels.dim(0));
   r.width = int(labels.dim(1));
-  for (std::size_t i = 0; i < labels.size(); ++i) r.labels.push_back(int(labels[i]));
   const Tensor<double> w = f.read<double>("/weights");
   if (w.order() != 3 || w.dim(0) * w.dim(1) != labels.size())
     throw InputError(concat(f.where("/weights"), ": shape ", w.shape_string(), ", expected ", r.height, " x ", r.width,
@@ -82,19 +74,18 @@ LenschResult read_lensch_materials(const h5::File& f) {
                               r.model.spec(), " has ", r.model.parameter_count()));
     r.materials.emplace_back(p.data(), p.data() + p.size());
   }
-  for (int l : r.labels)
-    if (l < 0 || l >= int(r.materials.size()))
-      throw InputError(concat(f.where("/labels"), ": label ", l, ", expected 0..", r.materials.size() - 1));
+  for (std::size_t i = 0; i < labels.size(); ++i) {  // checked as stored, before narrowing
+    if (labels[i] < 0 || labels[i] >= std::int64_t(r.materials.size()))
+      throw InputError(concat(f.where("/labels"), ": label ", labels[i], " at index ", i, ", expected 0..",
+                              std::int64_t(r.materials.size()) - 1));
+    r.labels.push_back(int(labels[i]));
+  }
   if (f.is_dataset("/cluster_error")) r.cluster_error = f.read_vector("/cluster_error");
   if (f.is_dataset("/projection_rms")) {
     const Tensor<double> rms = f.read<double>("/projection_rms");
     r.projection_rms = Eigen::Map<const Eigen::VectorXd>(rms.data(), Index(rms.size()));
   }
-  if (f.is_dataset("/history")) {
-    const Eigen::MatrixXd h = f.read_matrix("/history");
-    if (h.cols() == 4)
-      for (Index i = 0; i < h.rows(); ++i) r.history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
-  }
+  r.history = read_history(f, "/history");
   r.summary = read_summary(f, "/");
   return r;
 }

@@ -74,9 +74,8 @@ Tensor<double> mode_product_transposed(const Tensor<double>& T, const MatrixXd& 
 }
 
 namespace {
+// dsyrk_ is declared by Eigen's blas.h (EIGEN_USE_BLAS); LAPACK's dsyevr_ is not.
 extern "C" {
-void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha, const double* a,
-            const int* lda, const double* beta, double* c, const int* ldc);
 void dsyevr_(const char* jobz, const char* range, const char* uplo, const int* n, double* a, const int* lda,
              const double* vl, const double* vu, const int* il, const int* iu, const double* abstol, int* m, double* w,
              double* z, const int* ldz, int* isuppz, double* work, const int* lwork, int* iwork, const int* liwork,

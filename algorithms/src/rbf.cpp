@@ -23,6 +23,17 @@ using Eigen::VectorXd;
 
 namespace {
 
+/// Squared distances between points must be finite: coordinates (times the axis scale)
+/// beyond 1e150 would make them infinite, and the neighbour search meaningless.
+void require_measurable(const MatrixXd& points, const char* what) {
+  constexpr double kLimit = 1e150;
+  for (Eigen::Index i = 0; i < points.rows(); ++i)
+    if (!(points.row(i).cwiseAbs().maxCoeff() <= kLimit))
+      throw InputError(concat("RBF: ", what, " ", i, " has a coordinate of ", points.row(i).cwiseAbs().maxCoeff(),
+                              " (times RbfOptions::axis_scale); coordinates must stay within +-1e150"));
+}
+
+
 struct KernelName {
   RbfKernel kernel;
   std::string_view name;
@@ -287,6 +298,7 @@ RbfInterpolator::RbfInterpolator(const MatrixXd& centers, const MatrixXd& values
                             opt.neighbors > 0 ? "each local system has " : "there are only ", used,
                             opt.neighbors > 0 ? " neighbours" : " centres", "; use more points or a lower RbfOptions::degree"));
   scaled_ = opt.axis_scale.size() ? MatrixXd(centers * opt.axis_scale.asDiagonal()) : centers;
+  require_measurable(scaled_, "centre");
 
   // Duplicate sites make the interpolation conditions contradictory (or the system singular).
   auto index = std::make_shared<KdTree>();
@@ -341,6 +353,7 @@ MatrixXd RbfInterpolator::evaluate(const MatrixXd& queries, Summary* summary) co
   for (Eigen::Index i = 0; i < q; ++i)
     if (!queries.row(i).allFinite()) throw InputError(concat("RBF: query ", i, " has a non-finite coordinate"));
   const MatrixXd X = o.axis_scale.size() ? MatrixXd(queries * o.axis_scale.asDiagonal()) : queries;
+  require_measurable(X, "query");
   MatrixXd out(q, c);
   ThreadScope threads(o.threads);
   constexpr Eigen::Index kBlock = 512;
@@ -380,6 +393,9 @@ MatrixXd RbfInterpolator::evaluate(const MatrixXd& queries, Summary* summary) co
     sp.cores = 0;
     sp.sorted = false;
     index_->tree->knnSearch(qm, mi, md, std::size_t(k), sp);
+    // FLANN leaves a neighbour it could not find unset; none may index past the centres.
+    for (int id : found)
+      if (id < 0 || id >= n) throw NumericalError(concat("RBF: the neighbour search returned centre ", id, " of ", n));
     for (Eigen::Index j = 0; j < q; ++j)
       std::copy_n(found.begin() + j * k, k, nbr.begin() + z[std::size_t(j)] * k);
   }

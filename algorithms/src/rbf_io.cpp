@@ -31,9 +31,9 @@ RbfInterpolator read_rbf(const h5::File& f) {
   RbfOptions o;
   o.kernel = parse_rbf_kernel(f.string_attribute("/", "kernel").value_or("thin_plate_spline"));
   o.epsilon = f.number_attribute("/", "epsilon").value_or(1.0);
-  o.degree = int(f.number_attribute("/", "degree").value_or(-2));
+  o.degree = int(f.integer_attribute("/", "degree", -2, 64).value_or(-2));
   o.smoothing = f.number_attribute("/", "smoothing").value_or(0);
-  o.neighbors = int(f.number_attribute("/", "neighbors").value_or(0));
+  o.neighbors = int(f.integer_attribute("/", "neighbors", 0, INT32_MAX).value_or(0));
   if (auto s = f.numbers_attribute("/", "axis_scale")) o.axis_scale = Eigen::Map<const Eigen::VectorXd>(s->data(), Eigen::Index(s->size()));
   return RbfInterpolator(f.read_matrix("/centers"), f.read_matrix("/values"), o);
 }

@@ -166,9 +166,9 @@ SharedReflectance read_shared_reflectance(const h5::File& f) {
   SharingOptions& o = m.options;
   o.alpha = f.number_attribute("/", "alpha").value_or(1.0);
   o.kernel = parse_rbf_kernel(f.string_attribute("/", "kernel").value_or("linear"));
-  o.degree = int(f.number_attribute("/", "degree").value_or(1));
+  o.degree = int(f.integer_attribute("/", "degree", -2, 64).value_or(1));
   o.smoothing = f.number_attribute("/", "smoothing").value_or(0);
-  o.neighbors = int(f.number_attribute("/", "neighbors").value_or(64));
+  o.neighbors = int(f.integer_attribute("/", "neighbors", 0, INT32_MAX).value_or(64));
   o.angles = f.string_attribute("/", "angles").value_or("") == "theta_h,theta_d,phi_d" ? SharingAngles::HalfDiff3
                                                                                          : SharingAngles::HalfDiff2;
   if (m.samples.cols() != 4 + (o.angles == SharingAngles::HalfDiff2 ? 2 : 3) || m.samples.rows() != m.specular.size())
@@ -178,8 +178,8 @@ SharedReflectance read_shared_reflectance(const h5::File& f) {
     const Eigen::MatrixXd cv = f.read_matrix("/cross_validation");
     for (Index i = 0; i < cv.rows(); ++i) m.cross_validation.push_back({cv(i, 0), cv(i, 1)});
   }
-  m.masked_samples = Index(f.number_attribute("/", "masked_samples").value_or(0));
-  m.inseparable_pixels = Index(f.number_attribute("/", "inseparable_pixels").value_or(0));
+  m.masked_samples = Index(f.integer_attribute("/", "masked_samples", 0, INT64_MAX / 2).value_or(0));
+  m.inseparable_pixels = Index(f.integer_attribute("/", "inseparable_pixels", 0, INT64_MAX / 2).value_or(0));
   m.summary = read_summary(f, "/");
   m.build_interpolator();
   return m;

@@ -50,8 +50,10 @@ TreeShape TreeShape::from_json(const std::string& text, const std::string& where
     // Say where, in the user's text, not nlohmann's "[json.exception.parse_error.101]".
     const std::size_t at = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
     const std::size_t from = at > 12 ? at - 12 : 0;
-    throw InputError(concat(where, ": not valid JSON at character ", at + 1, " of ", text.size(), " (near '",
-                            text.substr(from, at - from + 1), "'); expected an object such as {\"materials\": 2}"));
+    const std::string place = at >= text.size() ? concat("ends too early, after ", text.size(), " characters")
+                                                : concat("is not valid at character ", at + 1, " of ", text.size());
+    throw InputError(concat(where, ": the JSON ", place, " (near '", text.substr(from, at - from + 1),
+                            "'); expected an object such as {\"materials\": 2}"));
   }
   if (!j.is_object()) throw InputError(concat(where, ": expected a JSON object such as {\"materials\": 2}"));
   TreeShape s;

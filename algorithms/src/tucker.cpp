@@ -3,6 +3,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/core/error.h"
 
@@ -446,12 +447,7 @@ void write_tucker(h5::File& file, const TuckerResult& r) {
   file.set_attribute("/", "relative_error", r.relative_error);
   file.set_attribute("/", "storage", std::int64_t(m.storage()));
   file.set_attribute("/", "compression_ratio", double(shape_product(m.shape())) / double(m.storage()));
-  Eigen::MatrixXd hist(Index(r.history.size()), 4);
-  for (std::size_t i = 0; i < r.history.size(); ++i)
-    hist.row(Index(i)) << r.history[i].iteration, r.history[i].objective, r.history[i].relative_error,
-        r.history[i].seconds;
-  file.write_matrix("/history", hist);
-  file.set_attribute("/history", "columns", "iteration,objective,relative_error,seconds");
+  write_history(file, "/history", r.history);
 }
 
 TuckerModel read_tucker(const h5::File& file) {
@@ -479,11 +475,7 @@ TuckerResult read_tucker_result(const h5::File& file) {
     r.singular_values.push_back(file.exists(ds) ? file.read_vector(ds) : Eigen::VectorXd());
   }
   r.relative_error = file.number_attribute("/", "relative_error").value_or(0);
-  if (file.is_dataset("/history")) {
-    const Eigen::MatrixXd h = file.read_matrix("/history");
-    if (h.cols() == 4)
-      for (Index i = 0; i < h.rows(); ++i) r.history.push_back({int(h(i, 0)), h(i, 1), h(i, 2), h(i, 3)});
-  }
+  r.history = read_history(file, "/history");
   r.summary = read_summary(file, "/");
   return r;
 }

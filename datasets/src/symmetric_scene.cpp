@@ -305,13 +305,18 @@ SymmetricSceneOptions read_symmetric_scene(const h5::File& f) {
     if (!v) throw InputError(concat(f.path(), ": /symmetric_scene lacks the attribute '", name, "'"));
     return *v;
   };
+  auto integer = [&](const char* name) {
+    const auto v = f.integer_attribute(g, name, 0, 1 << 20);
+    if (!v) throw InputError(concat(f.path(), ": /symmetric_scene lacks the attribute '", name, "'"));
+    return int(*v);
+  };
   const auto kind = f.string_attribute(g, "kind");
   if (!kind) throw InputError(concat(f.path(), ": /symmetric_scene lacks the attribute 'kind'"));
   SymmetricSceneOptions o;
   o.kind = parse_symmetric_scene(*kind);
-  o.width = int(number("width"));
-  o.height = int(number("height"));
-  o.views = int(number("views"));
+  o.width = integer("width");
+  o.height = integer("height");
+  o.views = integer("views");
   o.view_spacing = number("view_spacing");
   o.albedo = number("albedo");
   o.texture = number("texture");

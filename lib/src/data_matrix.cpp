@@ -84,7 +84,7 @@ DataSource DataSource::read_attributes(const h5::File& f, std::string_view objec
   if (auto s = f.numbers_attribute(object, "input_shape"))
     for (double v : *s) d.shape.push_back(std::size_t(v));
   if (auto a = f.string_attribute(object, "input_axes")) d.axes = split_axes(*a);
-  d.row_axes = std::size_t(f.number_attribute(object, "row_axes").value_or(1));
+  d.row_axes = std::size_t(f.integer_attribute(object, "row_axes", 0, 64).value_or(1));
   if (auto g = f.numbers_attribute(object, "grid"); g && g->size() == 2) d.grid = std::make_pair(int((*g)[0]), int((*g)[1]));
   const std::size_t rows = d.shape.empty() ? 0 : shape_product(d.shape, 0, std::min(d.row_axes, d.shape.size()));
   d.rows = {0, rows, rows};

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <filesystem>
 #include <mutex>
@@ -13,6 +14,7 @@
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "h5_preflight.h"
+#include "input_limits.h"
 
 namespace aptk::h5 {
 namespace {
@@ -427,13 +429,19 @@ void File::require_readable_size(std::string_view dataset, std::int64_t dset, st
   const bool elsewhere = dcpl.valid() && (H5Pget_external_count(dcpl.get()) > 0 || H5Pget_layout(dcpl.get()) == H5D_VIRTUAL);
   const bool filtered = dcpl.valid() && H5Pget_nfilters(dcpl.get()) > 0;
   const double stored = double(elements) * double(type.valid() ? H5Tget_size(type.get()) : element_bytes);
-  if (file_bytes_ > 0 && !elsewhere && stored > double(file_bytes_) * (filtered ? 1100.0 : 1.0) + 4096.0)
+  if (file_bytes_ > 0 && !elsewhere && !aptk::internal::file_can_hold(stored, double(file_bytes_), filtered))
     throw InputError(concat(where(dataset), ": claims ", elements, " elements (", stored / gib,
                             " GiB) but the whole file has ", file_bytes_, " bytes; the file is cut off or corrupt"));
-  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-  if (pages > 0 && page > 0 && bytes > double(pages) * double(page))
+  // The same against the bytes the dataset itself has stored: a header that claims a huge
+  // dataset whose chunks were never written would otherwise be read as gigabytes of fill.
+  const double allocated = double(H5Dget_storage_size(hid_t(dset)));
+  if (file_bytes_ > 0 && !elsewhere && !aptk::internal::file_can_hold(stored, allocated, filtered))
+    throw InputError(concat(where(dataset), ": claims ", elements, " elements (", stored / gib, " GiB) but stores only ",
+                            allocated, " bytes; the file is incomplete or corrupt"));
+  const double memory = aptk::internal::physical_memory_bytes();
+  if (memory > 0 && bytes > memory)
     throw InputError(concat(where(dataset), ": reading its ", elements, " elements needs ", bytes / gib,
-                            " GiB of memory, more than this machine's ", double(pages) * double(page) / gib, " GiB"));
+                            " GiB of memory, more than this machine's ", memory / gib, " GiB"));
 }
 
 ObjectInfo File::info(std::string_view object) const {
@@ -818,6 +826,32 @@ std::optional<double> File::number_attribute(std::string_view object, std::strin
   auto v = numbers_attribute(object, name);
   if (!v || v->size() != 1) return std::nullopt;
   return v->front();
+}
+
+std::optional<std::vector<std::int64_t>> File::integers_attribute(std::string_view object, std::string_view name,
+                                                                  std::int64_t min, std::int64_t max) const {
+  const auto v = numbers_attribute(object, name);
+  if (!v) return std::nullopt;
+  std::vector<std::int64_t> out;
+  for (std::size_t i = 0; i < v->size(); ++i) {
+    const double x = (*v)[i];
+    if (!(x >= double(min) && x <= double(max)) || std::floor(x) != x)
+      throw InputError(detail::concat(where(object), ": attribute '", name, "' has ", x, " at index ", i,
+                                      ", expected integers in ", min, "..", max));
+    out.push_back(std::int64_t(x));
+  }
+  return out;
+}
+
+std::optional<std::int64_t> File::integer_attribute(std::string_view object, std::string_view name, std::int64_t min,
+                                                    std::int64_t max) const {
+  const auto v = number_attribute(object, name);
+  if (!v) return std::nullopt;
+  // Compared as doubles before the cast: a value out of range (or NaN) must not reach it.
+  if (!(*v >= double(min) && *v <= double(max)) || std::floor(*v) != *v)
+    throw InputError(detail::concat(where(object), ": attribute '", name, "' is ", *v, ", expected an integer in ", min,
+                                    "..", max));
+  return std::int64_t(*v);
 }
 
 #define APTK_H5_INSTANTIATE(T)                                                                   \

@@ -13,6 +13,7 @@
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "aptk/core/image.h"
+#include "input_limits.h"
 
 namespace aptk {
 namespace {
@@ -110,6 +111,19 @@ const char* read_png_raw(const char* path, RawPng* out, PngErrorBuffer* err) {
   out->channels = png_get_channels(png, info);
   out->depth = png_get_bit_depth(png, info);
   const std::size_t stride = png_get_rowbytes(png, info);
+  // A header may claim far more pixels than its compressed data can hold: refuse before allocating.
+  std::error_code ec;
+  const double file_bytes = double(std::filesystem::file_size(path, ec));
+  const double decoded = double(stride) * double(out->height);
+  const double in_memory = double(out->width) * double(out->height) * double(out->channels) * sizeof(float);
+  if (!ec && (!internal::file_can_hold(decoded, file_bytes, /*compressed=*/true) ||
+              (internal::physical_memory_bytes() > 0 && in_memory > internal::physical_memory_bytes()))) {
+    std::snprintf(err->message, sizeof(err->message), "its header claims %d x %d pixels, more than its %.0f bytes can hold (cut off or corrupt)",
+                  out->width, out->height, file_bytes);
+    png_destroy_read_struct(&png, &info, nullptr);
+    std::fclose(fp);
+    return err->message;
+  }
   out->data = static_cast<unsigned char*>(std::malloc(stride * std::size_t(out->height)));
   if (!out->data) png_error(png, "out of memory");
   for (int y = 0; y < out->height; ++y) png_read_row(png, out->data + std::size_t(y) * stride, nullptr);

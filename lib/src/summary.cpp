@@ -59,10 +59,10 @@ Summary read_summary(const h5::File& file, std::string_view object) {
   if (auto v = file.string_attribute(object, "method")) s.method = *v;
   if (auto v = file.string_attribute(object, "status")) s.status = parse_status(*v);
   if (auto v = file.string_attribute(object, "message")) s.message = *v;
-  if (auto v = file.number_attribute(object, "iterations")) s.iterations = int(*v);
+  if (auto v = file.integer_attribute(object, "iterations", 0, INT32_MAX)) s.iterations = int(*v);
   if (auto v = file.number_attribute(object, "init_seconds")) s.init_seconds = *v;
   if (auto v = file.number_attribute(object, "total_seconds")) s.total_seconds = *v;
-  if (auto v = file.number_attribute(object, "threads_used")) s.threads_used = int(*v);
+  if (auto v = file.integer_attribute(object, "threads_used", 0, INT32_MAX)) s.threads_used = int(*v);
   for (const auto& a : file.info(object).attributes) {
     if (a.name.rfind("option.", 0) == 0) s.options.emplace_back(a.name.substr(7), file.string_attribute(object, a.name).value_or(a.value));
     if (a.name.rfind("used.", 0) == 0) s.options_used.emplace_back(a.name.substr(5), file.string_attribute(object, a.name).value_or(a.value));

@@ -132,7 +132,7 @@ TEST_F(Faults, ABadTreeShapeSaysWhereInPlainWords) {
     std::ofstream(file(name)) << text;
     return "tree build " + file("s.h5") + " --shape " + file(name) + " -o " + file("t.h5");
   };
-  expect_error(shape("a.json", "{\"materials\": 2,, }"), "not valid JSON at character 17 of 19 (near 'terials\": 2,,')");
+  expect_error(shape("a.json", "{\"materials\": 2,, }"), "the JSON is not valid at character 17 of 19 (near 'terials\": 2,,')");
   expect_error(shape("b.json", "{\"materials\": \"two\"}"), "key 'materials' is \"two\" (string), expected an integer");
   expect_error(shape("c.json", "{\"materials\": 1e20}"), "expected an integer");
   expect_error(shape("d.json", "{\"colour\": 1}"), "unknown key 'colour'; the keys are materials");

@@ -282,6 +282,44 @@ TEST(H5File, AHostileShapeIsRefusedBeforeAnythingIsAllocated) {
   EXPECT_NE(error_of([&] { f.read<float>("/cube"); }).find("claims"), std::string::npos);
 }
 
+TEST(H5File, ADatasetWhoseChunksWereNeverWrittenIsRefused) {
+  TempDir dir;
+  const std::string path = dir.file("unwritten.h5");
+  {
+    h5::File f = h5::File::create(path);
+    h5::WriteOptions raw;
+    raw.compress_above_bytes = SIZE_MAX;
+    f.write("/pad", Tensor<double>({512, 512}), raw);  // 2 MiB stored: the file could hold 2 GiB deflated
+    h5::WriteOptions deflated;
+    deflated.compress_above_bytes = 0;
+    f.create_dataset("/empty", {2000, 2000}, h5::DType::Float64, deflated);  // 32 MB claimed, no chunk written
+  }
+  const h5::File f = h5::File::open(path);
+  const std::string msg = error_of([&] { f.read<double>("/empty"); });
+  EXPECT_NE(msg.find("dataset '/empty': claims 4000000 elements"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("stores only 0 bytes"), std::string::npos) << msg;
+  EXPECT_EQ(f.read<double>("/pad").size(), 512u * 512u);
+}
+
+TEST(H5File, IntegerAttributesAreCheckedBeforeTheyAreCast) {
+  TempDir dir;
+  const std::string path = dir.file("attrs.h5");
+  {
+    h5::File f = h5::File::create(path);
+    f.set_attribute("/", "views", 1e300);
+    f.set_attribute("/", "half", 2.5);
+    f.set_attribute("/", "seven", std::int64_t(7));
+    f.set_attribute("/", "size", std::vector<double>{64, 2.5});
+  }
+  const h5::File f = h5::File::open(path);
+  const std::string msg = error_of([&] { f.integer_attribute("/", "views", 1, 64); });
+  EXPECT_NE(msg.find("attribute 'views' is 1e+300, expected an integer in 1..64"), std::string::npos) << msg;
+  EXPECT_NE(error_of([&] { f.integer_attribute("/", "half", 0, 10); }).find("'half' is 2.5"), std::string::npos);
+  EXPECT_EQ(f.integer_attribute("/", "seven", 0, 10), 7);
+  EXPECT_FALSE(f.integer_attribute("/", "absent", 0, 10).has_value());
+  EXPECT_NE(error_of([&] { f.integers_attribute("/", "size", 1, 4096); }).find("has 2.5 at index 1"), std::string::npos);
+}
+
 TEST(H5File, AFullDiskIsNamedInPlainWordsAndLeavesNoFile) {
   TempDir dir;
   const std::string path = dir.file("big.h5");

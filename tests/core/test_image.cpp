@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <fstream>
 
 #include "../test_util.h"
 #include "aptk/core/error.h"
@@ -67,6 +69,43 @@ TEST(Exr, RoundTripHalfPrecision) {
   const Image back = read_exr(dir.file("a.exr"));
   for (std::size_t i = 0; i < img.pixels.size(); ++i)
     ASSERT_NEAR(back.pixels[i], img.pixels[i], 1e-3 * std::max(1.0f, std::fabs(img.pixels[i])));
+}
+
+// An OpenEXR header is walked by aptk before OpenEXR allocates what it claims.
+TEST(Exr, AHostileHeaderIsRefusedBeforeAnythingIsAllocated) {
+  if (!have_openexr()) GTEST_SKIP() << "built without OpenEXR";
+  test::TempDir dir;
+  auto error_of = [](const auto& f) -> std::string {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no InputError";
+  };
+  auto exr = [&](const std::string& name, const std::string& attributes) {
+    std::string bytes("\x76\x2f\x31\x01\x02\x00\x00\x00", 8);  // magic, version 2 (scanline)
+    bytes += attributes;
+    bytes += '\0';
+    std::ofstream(dir.file(name), std::ios::binary) << bytes;
+    return dir.file(name);
+  };
+  auto attribute = [](const std::string& name, const std::string& type, const std::string& value, std::int32_t size) {
+    std::string a = name + '\0' + type + '\0';
+    a.append(reinterpret_cast<const char*>(&size), 4);
+    return a + value;
+  };
+  const std::int32_t box[4] = {0, 0, 99999, 99999};
+  const std::string window(reinterpret_cast<const char*>(box), 16);
+  const std::string none("\0", 1);
+  std::string msg = error_of([&] {
+    read_exr(exr("huge.exr", attribute("compression", "compression", none, 1) + attribute("dataWindow", "box2i", window, 16)));
+  });
+  EXPECT_NE(msg.find("claims 100000 x 100000 pixels, more than its"), std::string::npos) << msg;
+  msg = error_of([&] { read_exr(exr("long.exr", attribute("comments", "string", "x", 1 << 30))); });
+  EXPECT_NE(msg.find("attribute 'comments' claims 1073741824 bytes where the file has"), std::string::npos) << msg;
+  msg = error_of([&] { read_exr(exr("nowindow.exr", attribute("compression", "compression", none, 1))); });
+  EXPECT_NE(msg.find("has no dataWindow"), std::string::npos) << msg;
 }
 
 TEST(Colormap, SignedIsGreenPositiveRedNegative) {

@@ -31,9 +31,10 @@ class Journal {
   void append(std::size_t index, const std::vector<Pattern>& patterns, const std::vector<Frame>& frames) const;
   std::size_t batches() const;
   const std::filesystem::path& folder() const noexcept { return folder_; }
+  /// FOLDER/batch-NNNNNN.h5, where batch `index` is journaled.
+  std::filesystem::path batch_path(std::size_t index) const;
 
  private:
-  std::filesystem::path batch_path(std::size_t index) const;
   std::filesystem::path folder_;
 };
 

@@ -14,6 +14,13 @@
 
 namespace aptk {
 
+/// An iteration history as a dataset (iterations x 4: iteration, objective, relative_error,
+/// seconds), for every iterative result (factorizations, Tucker).
+void write_history(h5::File& file, const std::string& dataset, const std::vector<IterationRecord>& history);
+/// The history at `dataset`; empty when it is absent or not 4 columns wide, InputError when an
+/// iteration number is not a count.
+std::vector<IterationRecord> read_history(const h5::File& file, const std::string& dataset);
+
 void write_factorization(h5::File& file, std::string_view group, const Factorization& f);
 Factorization read_factorization(const h5::File& file, std::string_view group);
 

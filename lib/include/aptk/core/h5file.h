@@ -154,6 +154,13 @@ class File {
   std::optional<std::string> string_attribute(std::string_view object, std::string_view name) const;
   std::optional<double> number_attribute(std::string_view object, std::string_view name) const;
   std::optional<std::vector<double>> numbers_attribute(std::string_view object, std::string_view name) const;
+  /// A whole number in [min, max]; InputError naming the file, object and range otherwise
+  /// (a hostile file's 1e300 or NaN never reaches a cast).
+  std::optional<std::int64_t> integer_attribute(std::string_view object, std::string_view name, std::int64_t min,
+                                                std::int64_t max) const;
+  /// The same for an array attribute: every entry a whole number in [min, max].
+  std::optional<std::vector<std::int64_t>> integers_attribute(std::string_view object, std::string_view name,
+                                                              std::int64_t min, std::int64_t max) const;
 
   /// The error-message prefix "file 'x.h5', dataset '/d'".
   std::string where(std::string_view object) const;
