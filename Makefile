@@ -59,7 +59,7 @@ SANITIZE_SUITES ?=
 SANITIZE_TARGETS ?=
 test-sanitize: sanitize-build
 	@ASAN_OPTIONS=allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-16/bin/llvm-symbolizer ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) $(if $(SANITIZE_SUITES),-L '$(SANITIZE_SUITES)',)
+	  ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) $(if $(SANITIZE_SUITES),-L '$(SANITIZE_SUITES)',)
 
 # Longer fuzzing (FUZZ_SECONDS per harness); new inputs are merged into the corpora.
 fuzz: sanitize-build

@@ -266,7 +266,8 @@ void run_factor(const FactorArgs& a) {
   if ((a.method == "svd" || a.method == "pca") && !distributed) return run_operator_svd(a, bar, *out);
 
   if (!distributed) {
-    const auto [file, dataset] = h5::parse_dataset_spec(a.input);
+    const auto file_dataset = h5::parse_dataset_spec(a.input);  // no structured binding: clang 16 cannot capture one with OpenMP
+    std::string file = file_dataset.first, dataset = file_dataset.second;
     if (dataset.empty() && h5::File::open(file).exists("/transport"))
       throw InputError(concat("'", file, "' holds a transport: --method ", a.method,
                               " needs a dense dataset (FILE.h5:/dataset); --method svd and pca take a transport"));

@@ -22,7 +22,8 @@ struct BuildArgs {
 };
 
 Eigen::MatrixXd read_points(const std::string& spec) {
-  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  const auto file_dataset = h5::parse_dataset_spec(spec);  // no structured binding: clang 16 cannot capture one with OpenMP
+  std::string file = file_dataset.first, dataset = file_dataset.second;
   const h5::File f = h5::File::open(file);
   if (dataset.empty()) dataset = default_dataset(f);
   const Eigen::MatrixXd P = f.read_matrix(dataset);  // n x d
@@ -79,7 +80,8 @@ void run_build(const BuildArgs& a) {
   Stopwatch clock;
   HMatrix H;
   if (!a.dense.empty()) {
-    auto [file, dataset] = h5::parse_dataset_spec(a.dense);
+    const auto file_dataset = h5::parse_dataset_spec(a.dense);  // no structured binding: clang 16 cannot capture one with OpenMP
+    std::string file = file_dataset.first, dataset = file_dataset.second;
     const h5::File in = h5::File::open(file);
     if (dataset.empty()) dataset = default_dataset(in);
     const Eigen::MatrixXd A = in.read_matrix(dataset);
@@ -182,7 +184,8 @@ void add_hmatrix_command(CLI::App& app) {
     check_writable_output(ap->output, {ap->file, ap->input});
     ThreadScope threads(ap->common.threads);
     const HMatrix H = read_hmatrix(h5::File::open(ap->file));
-    auto [file, dataset] = h5::parse_dataset_spec(ap->input);
+    const auto file_dataset = h5::parse_dataset_spec(ap->input);  // no structured binding: clang 16 cannot capture one with OpenMP
+    std::string file = file_dataset.first, dataset = file_dataset.second;
     const h5::File in = h5::File::open(file);
     if (dataset.empty()) dataset = default_dataset(in);
     const Eigen::MatrixXd X = in.read_matrix(dataset);

@@ -107,7 +107,8 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
   collectively(comm, [&] {
     if (comm.is_root()) out.emplace(a.output, std::vector<std::string>{a.input});
   });
-  auto [file, dataset] = h5::parse_dataset_spec(a.input);
+  const auto file_dataset = h5::parse_dataset_spec(a.input);  // no structured binding: clang 16 cannot capture one with OpenMP
+  std::string file = file_dataset.first, dataset = file_dataset.second;
   TuckerOptions o = tucker_options(a);
   ProgressBar bar(a.common.quiet || !comm.is_root());
   o.progress = bar.callback();
@@ -142,7 +143,8 @@ void run_tensor(const TensorArgs& a) {
   const Communicator& comm = world();
   if (comm.size() > 1) return run_distributed_tensor(a, comm);
   Outputs out(a.output, {a.input});
-  auto [file, dataset] = h5::parse_dataset_spec(a.input);
+  const auto file_dataset = h5::parse_dataset_spec(a.input);  // no structured binding: clang 16 cannot capture one with OpenMP
+  std::string file = file_dataset.first, dataset = file_dataset.second;
   TuckerOptions o = tucker_options(a);
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();

@@ -187,7 +187,8 @@ int parse_index(const std::string& s, const std::string& what, const char* flag)
 
 /// A curve from FILE.h5:/dataset or a text file of numbers (whitespace or commas).
 Eigen::VectorXd read_curve(const std::string& spec) {
-  auto [file, dataset] = h5::parse_dataset_spec(spec);
+  const auto file_dataset = h5::parse_dataset_spec(spec);  // no structured binding: clang 16 cannot capture one with OpenMP
+  std::string file = file_dataset.first, dataset = file_dataset.second;
   if (!dataset.empty()) return h5::File::open(file).read_vector(dataset);
   std::ifstream in(spec);
   if (!in) throw InputError(concat("--curve: '", spec, "' cannot be read"));

@@ -349,6 +349,7 @@ MatrixXd HMatrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) 
       const Index off = leaf.begin - out.begin;
       if (blk.low_rank) {
         const MatrixXd& F = transpose ? blk.lr.V : blk.lr.U;
+        if (F.cols() == 0) continue;  // a rank-0 block adds nothing (and its factor has no storage to offset)
         y.noalias() += F.middleRows(off, leaf.size()) * T[std::size_t(bi)];
       } else if (transpose) {
         y.noalias() += blk.dense.middleCols(off, leaf.size()).transpose() * Xp.middleRows(in.begin, in.size());
