@@ -43,14 +43,15 @@ mpi-tests:
 
 # A third build with clang-16, AddressSanitizer, UndefinedBehaviorSanitizer and the
 # libFuzzer harnesses: the suites (no Python module, no benchmarks) and a short fuzzing
-# run of each harness from its corpus in tests/fuzz/corpus.
+# run of each harness from its corpus in tests/fuzz/corpus. Its objects carry line tables
+# (-g), which ccache would key on the folder: CCACHE_NOHASHDIR lets clones share them.
 sanitize-build:
 	@scripts/install-deps --sanitize
 	@cmake -S . -B $(SANITIZE_BUILD) -DCMAKE_BUILD_TYPE=Sanitize \
 	  -DCMAKE_C_COMPILER=clang-16 -DCMAKE_CXX_COMPILER=clang++-16 \
 	  -DCMAKE_C_FLAGS_SANITIZE="-O1 -gline-tables-only" -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -gline-tables-only" \
 	  -DAPTK_FUZZ=ON -DBUILD_SHARED_LIBS=OFF -DAPTK_BUILD_BENCH=OFF -DAPTK_BUILD_PYTHON=OFF $(CMAKE_FLAGS) >/dev/null
-	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) $(if $(SANITIZE_TARGETS),--target $(SANITIZE_TARGETS),)
+	@CCACHE_NOHASHDIR=1 cmake --build $(SANITIZE_BUILD) -j $(JOBS) $(if $(SANITIZE_TARGETS),--target $(SANITIZE_TARGETS),)
 
 # SANITIZE_TARGETS limits what the sanitizer build compiles (empty: everything);
 # SANITIZE_SUITES picks suites by label (aptk_core_tests, aptk_algorithms_tests,
