@@ -2,8 +2,6 @@
 
 #include <hdf5.h>
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cctype>
@@ -828,17 +826,24 @@ std::optional<double> File::number_attribute(std::string_view object, std::strin
   return v->front();
 }
 
+namespace {
+/// Whether `x` is a whole number in [min, max], compared as a double before any cast: a value
+/// out of range (or NaN) must not reach one.
+bool is_whole_in(double x, std::int64_t min, std::int64_t max) {
+  return x >= double(min) && x <= double(max) && std::floor(x) == x;
+}
+}  // namespace
+
 std::optional<std::vector<std::int64_t>> File::integers_attribute(std::string_view object, std::string_view name,
                                                                   std::int64_t min, std::int64_t max) const {
   const auto v = numbers_attribute(object, name);
   if (!v) return std::nullopt;
   std::vector<std::int64_t> out;
   for (std::size_t i = 0; i < v->size(); ++i) {
-    const double x = (*v)[i];
-    if (!(x >= double(min) && x <= double(max)) || std::floor(x) != x)
-      throw InputError(detail::concat(where(object), ": attribute '", name, "' has ", x, " at index ", i,
+    if (!is_whole_in((*v)[i], min, max))
+      throw InputError(detail::concat(where(object), ": attribute '", name, "' has ", (*v)[i], " at index ", i,
                                       ", expected integers in ", min, "..", max));
-    out.push_back(std::int64_t(x));
+    out.push_back(std::int64_t((*v)[i]));
   }
   return out;
 }
@@ -847,8 +852,7 @@ std::optional<std::int64_t> File::integer_attribute(std::string_view object, std
                                                     std::int64_t max) const {
   const auto v = number_attribute(object, name);
   if (!v) return std::nullopt;
-  // Compared as doubles before the cast: a value out of range (or NaN) must not reach it.
-  if (!(*v >= double(min) && *v <= double(max)) || std::floor(*v) != *v)
+  if (!is_whole_in(*v, min, max))
     throw InputError(detail::concat(where(object), ": attribute '", name, "' is ", *v, ", expected an integer in ", min,
                                     "..", max));
   return std::int64_t(*v);

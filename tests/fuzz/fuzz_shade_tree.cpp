@@ -7,8 +7,7 @@
 using namespace aptk;
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const std::string path = fuzz::scratch_file("tree.h5");
-  fuzz::write_h5_recipe(data, size, path);
+  const std::string path = fuzz::recipe_file(data, size, "tree.h5");
   fuzz::expect_success_or_aptk_error([&] {
     const ShadeTree tree = read_shade_tree(h5::File::open(path));
     const Eigen::Vector3d wi = Eigen::Vector3d(0.3, 0.2, 0.9).normalized(), wo(0, 0, 1);

@@ -8,8 +8,7 @@
 using namespace aptk;
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const std::string path = fuzz::scratch_file("sharing.h5");
-  fuzz::write_h5_recipe(data, size, path);
+  const std::string path = fuzz::recipe_file(data, size, "sharing.h5");
   fuzz::expect_success_or_aptk_error([&] {
     const h5::File f = h5::File::open(path);
     fuzz::expect_success_or_aptk_error([&] {

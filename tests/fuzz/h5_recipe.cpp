@@ -188,19 +188,42 @@ std::string repeated(const std::string& data, std::uint64_t bytes) {
   return out;
 }
 
-void write_dataset(hid_t file, const Record& r) {
-  bool overflow = false;
-  const std::uint64_t count = element_count(r.dims, overflow);
-  if (overflow || r.path.empty()) return;
-  Id space(r.dims.empty() ? H5Screate(H5S_SCALAR) : H5Screate_simple(int(r.dims.size()), r.dims.data(), nullptr),
-           H5Sclose);
-  if (!space) return;
+/// What a dataset and an attribute record both need: the dataspace, the file and memory
+/// types, and (when written) the values.
+struct Payload {
+  Id space{-1, H5Sclose};
   StringValues strings;
-  if (is_string(r.type) && !make_strings(r, count, strings)) return;
-  Id string_type(strings.type, H5Tclose);
-  const std::uint64_t bytes = is_string(r.type) ? strings.values.size() * 16 : count * numeric_bytes(r.type);
-  const bool write_values = bytes <= kMaxWrittenBytes;
+  Id string_type{-1, H5Tclose};
+  std::string numbers;  // numeric values, the record's data repeated to fill them
+  hid_t file_type = -1, memory_type = -1;
+  std::uint64_t count = 0, bytes = 0;
+  const void* values() const { return strings.type >= 0 ? strings.buffer() : numbers.data(); }
+};
 
+/// False when the record cannot be written (its shape overflows, too many strings).
+bool make_payload(const Record& r, std::uint64_t max_strings_or_values, Payload& p) {
+  bool overflow = false;
+  p.count = element_count(r.dims, overflow);
+  if (overflow || p.count > max_strings_or_values) return false;
+  p.space.id = r.dims.empty() ? H5Screate(H5S_SCALAR) : H5Screate_simple(int(r.dims.size()), r.dims.data(), nullptr);
+  if (!p.space) return false;
+  if (is_string(r.type)) {
+    if (!make_strings(r, p.count, p.strings)) return false;
+    p.string_type.id = p.strings.type;
+    p.file_type = p.memory_type = p.strings.type;
+    p.bytes = p.strings.values.size() * 16;
+  } else {
+    p.file_type = numeric_file_type(r.type);
+    p.memory_type = numeric_memory_type(r.type);
+    p.bytes = p.count * numeric_bytes(r.type);
+    if (p.bytes <= kMaxWrittenBytes) p.numbers = repeated(r.data, p.bytes);
+  }
+  return true;
+}
+
+void write_dataset(hid_t file, const Record& r) {
+  Payload p;
+  if (r.path.empty() || !make_payload(r, UINT64_MAX, p)) return;
   Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   const bool all_positive = !r.dims.empty() && std::all_of(r.dims.begin(), r.dims.end(), [](hsize_t d) { return d > 0; });
   if (r.layout == kChunked && all_positive) {
@@ -212,45 +235,26 @@ void write_dataset(hid_t file, const Record& r) {
     H5Pset_chunk(dcpl.id, int(chunk.size()), chunk.data());
     H5Pset_shuffle(dcpl.id);
     H5Pset_deflate(dcpl.id, 1);
-  } else if (r.layout == kCompact && bytes <= 32000 && !is_string(r.type)) {
+  } else if (r.layout == kCompact && p.bytes <= 32000 && !is_string(r.type)) {
     H5Pset_layout(dcpl.id, H5D_COMPACT);
   }
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl.id, 1);
-  const hid_t file_type = is_string(r.type) ? string_type.id : numeric_file_type(r.type);
-  Id dset(H5Dcreate2(file, r.path.c_str(), file_type, space.id, lcpl.id, dcpl.id, H5P_DEFAULT), H5Dclose);
-  if (!dset || !write_values || count == 0) return;
-  if (is_string(r.type)) {
-    H5Dwrite(dset.id, string_type.id, H5S_ALL, H5S_ALL, H5P_DEFAULT, strings.buffer());
-  } else {
-    const std::string values = repeated(r.data, count * numeric_bytes(r.type));
-    H5Dwrite(dset.id, numeric_memory_type(r.type), H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data());
-  }
+  Id dset(H5Dcreate2(file, r.path.c_str(), p.file_type, p.space.id, lcpl.id, dcpl.id, H5P_DEFAULT), H5Dclose);
+  // Larger than kMaxWrittenBytes: the header alone claims the values.
+  if (dset && p.count > 0 && p.bytes <= kMaxWrittenBytes)
+    H5Dwrite(dset.id, p.memory_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, p.values());
 }
 
 void write_attribute(hid_t file, const Record& r) {
-  bool overflow = false;
-  const std::uint64_t count = element_count(r.dims, overflow);
-  if (overflow || r.attribute.empty() || count > 8192) return;
+  Payload p;
+  if (r.attribute.empty() || !make_payload(r, 8192, p)) return;
   const std::string object = r.path.empty() ? "/" : r.path;
   ensure_group(file, object);
   Id obj(H5Oopen(file, object.c_str(), H5P_DEFAULT), H5Oclose);
   if (!obj || H5Aexists(obj.id, r.attribute.c_str()) != 0) return;
-  Id space(r.dims.empty() ? H5Screate(H5S_SCALAR) : H5Screate_simple(int(r.dims.size()), r.dims.data(), nullptr),
-           H5Sclose);
-  if (!space) return;
-  StringValues strings;
-  if (is_string(r.type) && !make_strings(r, count, strings)) return;
-  Id string_type(strings.type, H5Tclose);
-  const hid_t file_type = is_string(r.type) ? string_type.id : numeric_file_type(r.type);
-  Id attr(H5Acreate2(obj.id, r.attribute.c_str(), file_type, space.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-  if (!attr || count == 0) return;
-  if (is_string(r.type)) {
-    H5Awrite(attr.id, string_type.id, strings.buffer());
-  } else {
-    const std::string values = repeated(r.data, count * numeric_bytes(r.type));
-    H5Awrite(attr.id, numeric_memory_type(r.type), values.data());
-  }
+  Id attr(H5Acreate2(obj.id, r.attribute.c_str(), p.file_type, p.space.id, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  if (attr && p.count > 0) H5Awrite(attr.id, p.memory_type, p.values());
 }
 
 // --- encoding ---------------------------------------------------------------

@@ -39,6 +39,13 @@ inline void write_bytes(const std::string& path, const std::uint8_t* data, std::
   std::ofstream(path, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data), std::streamsize(size));
 }
 
+/// The HDF5 file the fuzzer's bytes describe (h5_recipe.h), written to the scratch file `name`.
+inline std::string recipe_file(const std::uint8_t* data, std::size_t size, const std::string& name) {
+  const std::string path = scratch_file(name);
+  write_h5_recipe(data, size, path);
+  return path;
+}
+
 /// Runs `body`; aptk's own errors are the expected answer to bad bytes.
 template <typename Body>
 void expect_success_or_aptk_error(Body&& body) {
