@@ -10,6 +10,7 @@ add_library(aptk_algorithms
   src/hmatrix/hmatrix_io.cpp
   src/hmatrix/kernels.cpp
   src/hmatrix/low_rank.cpp
+  src/image_noise.cpp
   src/kmeans.cpp
   src/lapack.cpp
   src/acls.cpp
@@ -21,6 +22,8 @@ add_library(aptk_algorithms
   src/nmf.cpp
   src/multilinear.cpp
   src/nnls.cpp
+  src/photometric_stereo.cpp
+  src/photometric_stereo_io.cpp
   src/qp.cpp
   src/rbf.cpp
   src/rbf_io.cpp

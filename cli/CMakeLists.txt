@@ -14,6 +14,7 @@ add_executable(aptk
   progress_bar.cpp
   rbf.cpp
   render.cpp
+  ps.cpp
   share.cpp
   symmetric.cpp
   tensor.cpp

@@ -1,5 +1,6 @@
 #include "aptk/algorithms/reflectance_sharing_io.h"
 
+#include <algorithm>
 #include <cstdint>
 
 namespace aptk {
@@ -78,6 +79,10 @@ void write_shape_images(h5::File& f, const ShapeImages& im, int h, int w, const 
   f.set_attribute(prefix + "/images", "light_colour",
                   std::vector<double>{im.light_colour(0), im.light_colour(1), im.light_colour(2)});
   f.set_attribute(prefix + "/images", "irradiance", im.irradiance);
+  f.set_attribute(prefix + "/images", "code_bits", im.noise.code_bits);
+  f.set_attribute(prefix + "/images", "encoding", im.noise.srgb ? "srgb" : "linear");
+  f.set_attribute(prefix + "/images", "read_noise", im.noise.read_noise);
+  f.set_attribute(prefix + "/images", "shot_noise", im.noise.shot_noise);
   if (!im.specular.empty()) {
     Tensor<float> s({n, std::size_t(h), std::size_t(w)}, {"image", "y", "x"});
     for (std::size_t i = 0; i < n; ++i)
@@ -107,6 +112,11 @@ ShapeImages read_shape_images(const h5::File& f, const std::string& prefix) {
     im.light_colour = Eigen::Vector3d((*c)[0], (*c)[1], (*c)[2]);
   }
   if (auto e = f.number_attribute(path, "irradiance")) im.irradiance = *e;
+  if (auto b = f.integer_attribute(path, "code_bits", 0, 32)) im.noise.code_bits = int(*b);
+  if (auto e = f.string_attribute(path, "encoding")) im.noise.srgb = *e == "srgb";
+  if (auto v = f.number_attribute(path, "read_noise")) im.noise.read_noise = *v;
+  if (auto v = f.number_attribute(path, "shot_noise")) im.noise.shot_noise = *v;
+  im.noise.validate();
   if (f.exists(prefix + "/specular")) {
     const Tensor<double> s = f.read<double>(prefix + "/specular");
     if (s.size() != n * P)
@@ -139,6 +149,8 @@ void write_shared_reflectance(h5::File& f, const SharedReflectance& m) {
   f.set_attribute("/", "model", "reflectance-sharing");
   f.set_attribute("/", "light_colour", std::vector<double>{m.light_colour(0), m.light_colour(1), m.light_colour(2)});
   f.set_attribute("/", "alpha", o.alpha);
+  f.set_attribute("/", "specular_gain", o.specular_gain);
+  f.set_attribute("/", "range_margin", o.range_margin);
   f.set_attribute("/", "kernel", std::string(to_string(o.kernel)));
   f.set_attribute("/", "degree", o.degree);
   f.set_attribute("/", "smoothing", o.smoothing);
@@ -165,6 +177,10 @@ SharedReflectance read_shared_reflectance(const h5::File& f) {
     m.light_colour = Eigen::Vector3d((*c)[0], (*c)[1], (*c)[2]);
   SharingOptions& o = m.options;
   o.alpha = f.number_attribute("/", "alpha").value_or(1.0);
+  o.specular_gain = f.number_attribute("/", "specular_gain").value_or(1.0);
+  o.range_margin = f.number_attribute("/", "range_margin").value_or(-1.0);
+  if (!(o.specular_gain >= 0 && o.specular_gain <= 1))
+    throw InputError(concat(f.where("/"), ": specular_gain = ", o.specular_gain, ", expected a value in [0, 1]"));
   o.kernel = parse_rbf_kernel(f.string_attribute("/", "kernel").value_or("linear"));
   o.degree = int(f.integer_attribute("/", "degree", -2, 64).value_or(1));
   o.smoothing = f.number_attribute("/", "smoothing").value_or(0);

@@ -133,11 +133,21 @@ const char* read_png_raw(const char* path, RawPng* out, PngErrorBuffer* err) {
   return nullptr;
 }
 
-float srgb_encode(float v) {
+}  // namespace
+
+float srgb_encode(float v) noexcept {
   return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
 }
 
-}  // namespace
+float srgb_decode(float v) noexcept {
+  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+void decode_srgb(Image& image) noexcept {
+  const bool alpha = image.channels == 2 || image.channels == 4;
+  for (std::size_t i = 0; i < image.pixels.size(); ++i)
+    if (!(alpha && int(i % std::size_t(image.channels)) == image.channels - 1)) image.pixels[i] = srgb_decode(image.pixels[i]);
+}
 
 void write_png(const std::string& path, const Image& image, const PngOptions& options) {
   if (options.bit_depth != 8 && options.bit_depth != 16)

@@ -17,6 +17,8 @@
 #include "aptk/algorithms/materials_io.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/nnls.h"
+#include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/algorithms/photometric_stereo_io.h"
 #include "aptk/algorithms/qp.h"
 #include "aptk/algorithms/rbf.h"
 #include "aptk/algorithms/rbf_io.h"

@@ -27,8 +27,10 @@
 #include "aptk/core/eigen.h"
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "aptk/algorithms/image_noise.h"
 #include "aptk/algorithms/rbf.h"
 #include "aptk/core/progress.h"
 #include "aptk/core/summary.h"
@@ -56,13 +58,28 @@ struct ShapeImages {
   Eigen::Matrix3Xd views;                  ///< 3 x N unit directions toward the camera
   Eigen::Vector3d light_colour = Eigen::Vector3d::Ones();
   double irradiance = 3.141592653589793;   ///< E: pi makes a white Lambertian of albedo 1 image as cos(theta_i)
+  ImageNoise noise;                        ///< How the values were coded and how noisy they are.
   /// Optional separated specular radiance (then no colour separation is done).
   std::vector<Eigen::VectorXd> specular;   ///< N, each P (the specular magnitude along the light colour)
 
   void validate(const ShapeGeometry& g) const;
+  /// The images listed (in that order), with their lights, views and specular parts;
+  /// InputError for an index out of range or repeated.
+  ShapeImages select(const std::vector<Eigen::Index>& indices) const;
+  /// The images not listed, in their order.
+  ShapeImages others(const std::vector<Eigen::Index>& indices) const;
 };
 
 enum class SharingAngles { HalfDiff2, HalfDiff3 };  ///< (theta_h, theta_d) or (theta_h, theta_d, phi_d)
+
+/// How each pixel's radiance is divided into diffuse and specular parts.
+enum class SharingSeparation {
+  Auto,    ///< colour (SUV) where the diffuse colour differs from the light's beyond the noise, else plain
+  Colour,  ///< the dichromatic SUV separation everywhere (Zickler et al.)
+  Plain,   ///< the radiance above a robust per-pixel Lambertian fit is specular
+};
+std::string_view to_string(SharingSeparation s) noexcept;
+SharingSeparation parse_sharing_separation(std::string_view name);
 
 struct SharingOptions {
   SharingAngles angles = SharingAngles::HalfDiff2;
@@ -76,6 +93,28 @@ struct SharingOptions {
   /// Times (angular extent / spatial extent): factors of 2 from strong sharing to almost none.
   std::vector<double> alpha_candidates{1.0 / 32, 1.0 / 16, 0.125, 0.25, 0.5, 1, 2, 4, 8, 16};
   double min_cosine = 0.05;              ///< Samples at grazing light or view (cos below this) are masked out.
+  SharingSeparation separation = SharingSeparation::Auto;
+  /// Auto: colour separation where the diffuse chroma is this many noise deviations (ShapeImages::noise).
+  double separation_snr = 5;
+  /// The robust diffuse fit leaves out observations it misses by more than outlier_sigmas noise
+  /// deviations plus model_tolerance of the pixel's brightest (highlights and cast shadows).
+  double outlier_sigmas = 3;
+  double model_tolerance = 0.05;
+  /// Diffuse sharing: each pixel's albedo fit is pulled toward its neighbourhood's (the pixels
+  /// within albedo_radius, weighted by how well their lights determine them) with the weight of
+  /// albedo_prior fully lit frontal observations, so pixels lit only at grazing angles or by few
+  /// images borrow from their surroundings. 0 = per-pixel fits (the published method).
+  int albedo_radius = 7;
+  /// The factor on the interpolated specular part, in [0, 1]; < 0 = chosen with alpha by the
+  /// cross-validation (the least-squares factor on the held-out predictions): where the specular
+  /// samples are noise (a matte object) it falls toward 0 and the model toward its diffuse part.
+  double specular_gain = -1;
+  /// Cross-validation widens alpha's grid by factors of 4 beyond an edge that wins, this many times.
+  int cv_widen = 3;
+  /// Each local prediction stays within its neighbours' specular range widened by this fraction
+  /// (RbfOptions::range_margin; < 0: unbounded).
+  double range_margin = 0.5;
+  double albedo_prior = 0.1;
   int cv_queries = 1500;                 ///< Held-out samples per image scored in cross-validation (a fixed stride).
   int threads = 0;
   ProgressCallback progress;             ///< After each cross-validation fit; false cancels.

@@ -49,6 +49,12 @@ bool have_openexr() noexcept;
 void write_exr(const std::string& path, const Image& image);
 Image read_exr(const std::string& path);
 
+/// The sRGB transfer curve (IEC 61966-2-1) and its inverse, on values in [0, 1].
+float srgb_encode(float linear) noexcept;
+float srgb_decode(float encoded) noexcept;
+/// Replaces every colour value (not alpha) by its sRGB decoding: 8-bit camera PNGs to linear radiance.
+void decode_srgb(Image& image) noexcept;
+
 /// Picks PNG (8-bit, sRGB for HDR content clamped), PFM or EXR by extension.
 void write_image(const std::string& path, const Image& image);
 Image read_image(const std::string& path);

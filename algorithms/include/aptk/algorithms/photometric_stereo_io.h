@@ -1,0 +1,55 @@
+// Inputs and outputs of photometric stereo: image sets (a list file or a folder
+// of images under known lights), light files, and the result's HDF5 layout
+// (docs/file-format.md), which `aptk share` reads as a known shape with its images.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/core/h5file.h"
+
+namespace aptk {
+
+/// How image code values map to radiance.
+enum class ImageEncoding {
+  Auto,    ///< 8-bit PNG: sRGB; 16-bit PNG, PFM, EXR: linear
+  Srgb,    ///< decode the sRGB curve
+  Linear,  ///< values are linear already
+};
+ImageEncoding parse_image_encoding(const std::string& name);
+
+struct ImageSetOptions {
+  ImageEncoding encoding = ImageEncoding::Auto;
+  std::string lights;  ///< Lights file; empty: lights.txt beside the list or in the folder, or its parent.
+  std::string mask;    ///< Mask image; empty: the list's mask line, or a file named *mask* in the folder.
+  bool read_lights = true;  ///< false: images alone (light calibration), lights left empty.
+};
+
+/// Images of one view under N lights, decoded to linear radiance.
+struct ImageSet {
+  int height = 0, width = 0;
+  ShapeImages images;            ///< radiance (P x 3 each), lights, views (0, 0, 1)
+  std::vector<char> mask;        ///< P (all 1 without a mask)
+  
+  std::vector<std::string> files;
+  std::string lights_file, mask_file;
+};
+
+/// `source` is a list file (optional first line N, then N image names, then optionally the mask's,
+/// names relative to the list) or a folder (its images in natural order, a file named *mask* as the
+/// mask). Images are 8/16-bit PNG, PFM or EXR, all of one size. Throws InputError naming the file.
+ImageSet read_image_set(const std::string& source, const ImageSetOptions& options = {});
+
+/// Light directions, one "x y z" per line, optionally after a first line with their count
+/// (normalized on reading). Throws InputError naming the file and line.
+Eigen::Matrix3Xd read_lights_file(const std::string& path);
+/// The same layout, written atomically.
+void write_lights_file(const std::string& path, const Eigen::Matrix3Xd& lights);
+
+/// /geometry (positions, normals, mask), /albedo (H x W x 3), /depth (H x W), /lights_used,
+/// /residual, /light_intensities (N), the images each divided by its light's intensity (/images,
+/// /lights, /views) and the summary on /geometry.
+void write_photometric_stereo(h5::File& file, const PhotometricStereoResult& result, const ImageSet& set);
+
+}  // namespace aptk

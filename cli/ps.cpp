@@ -1,0 +1,196 @@
+// aptk ps: photometric stereo from images under known lights, and light
+// calibration from a mirror sphere (aptk ps calibrate).
+#include <cmath>
+#include <numbers>
+
+#include "aptk/algorithms.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+using detail::concat;
+
+namespace {
+
+struct PsArgs {
+  std::string source, output, lights, mask, encoding = "auto";
+  PhotometricStereoOptions options;
+  bool woodham = false, no_pictures = false;
+  double read_noise = ImageNoise{}.read_noise;
+  CommonFlags common;
+};
+
+struct CalibrateArgs {
+  std::string source, output, mask, reference, encoding = "auto";
+  LightCalibrationOptions options;
+  CommonFlags common;
+};
+
+Image normal_map(const ShapeGeometry& g) {
+  Image img(g.width, g.height, 3, 0.0f);
+  for (Eigen::Index p = 0; p < g.pixels(); ++p)
+    if (g.mask[std::size_t(p)])
+      for (int c = 0; c < 3; ++c) img.pixels[std::size_t(p) * 3 + std::size_t(c)] = float(0.5 * (g.normals(c, p) + 1));
+  return img;
+}
+
+Image albedo_picture(const PhotometricStereoResult& r) {
+  Image img(r.geometry.width, r.geometry.height, 3, 0.0f);
+  const double top = std::max(1e-12, r.albedo.maxCoeff());
+  for (Eigen::Index p = 0; p < r.geometry.pixels(); ++p)
+    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(p) * 3 + std::size_t(c)] = float(r.albedo(p, c) / top);
+  return img;
+}
+
+Image depth_picture(const PhotometricStereoResult& r) {
+  const ShapeGeometry& g = r.geometry;
+  double lo = 0, hi = 0;
+  bool any = false;
+  for (Eigen::Index p = 0; p < g.pixels(); ++p)
+    if (g.mask[std::size_t(p)]) {
+      lo = any ? std::min(lo, r.depth(p)) : r.depth(p);
+      hi = any ? std::max(hi, r.depth(p)) : r.depth(p);
+      any = true;
+    }
+  Eigen::MatrixXd m = Eigen::MatrixXd::Constant(g.height, g.width, lo);
+  for (Eigen::Index p = 0; p < g.pixels(); ++p)
+    if (g.mask[std::size_t(p)]) m(p / g.width, p % g.width) = r.depth(p);
+  Image img = colorize_viridis(m, lo, hi > lo ? hi : lo + 1);
+  for (Eigen::Index p = 0; p < g.pixels(); ++p)
+    if (!g.mask[std::size_t(p)])
+      for (int c = 0; c < img.channels; ++c) img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)] = 0;
+  return img;
+}
+
+void run_ps(PsArgs& a) {
+  name_flags({{"PhotometricStereoOptions::shadow_fraction", "--shadow-fraction"},
+              {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
+              {"PhotometricStereoOptions::model_tolerance", "--model-tolerance"},
+              {"PhotometricStereoOptions::min_lights", "--min-lights"},
+              {"ImageNoise::read_noise", "--read-noise"}, {"ImageNoise::shot_noise", "--read-noise"}});
+  Outputs out(a.output, {a.source, a.lights, a.mask});
+  ImageSetOptions io;
+  io.encoding = parse_image_encoding(a.encoding);
+  io.lights = a.lights;
+  io.mask = a.mask;
+  ImageSet set = read_image_set(a.source, io);
+  set.images.noise.read_noise = a.read_noise;
+  PhotometricStereoOptions& o = a.options;
+  o.robust = !a.woodham;
+  o.threads = a.common.threads;
+  ProgressBar bar(a.common.quiet);
+  o.progress = bar.callback();
+  const PhotometricStereoResult r = photometric_stereo(set.images, set.height, set.width, set.mask, o);
+  bar.finish();
+  require_usable(r.summary);
+  h5::write_atomically(out.result(), [&](h5::File& f) {
+    write_photometric_stereo(f, r, set);
+    std::vector<std::string> inputs = set.files;
+    inputs.push_back(set.lights_file);
+    if (!set.mask_file.empty()) inputs.push_back(set.mask_file);
+    write_provenance(f, "/", provenance(inputs));
+  });
+  if (!a.no_pictures) {
+    out.map("normals.png", normal_map(r.geometry));
+    out.picture("albedo.png", albedo_picture(r));
+    out.map("depth.png", depth_picture(r));
+  }
+  out.commit();
+  Eigen::Index solved = 0;
+  for (char m : r.geometry.mask) solved += m;
+  nlohmann::json j = {{"output", a.output},           {"images", set.files.size()},
+                      {"height", set.height},         {"width", set.width},
+                      {"pixels", solved},             {"unsolved_pixels", r.unsolved_pixels},
+                      {"rejected_observations", r.rejected_observations},
+                      {"encoding", set.images.noise.srgb ? "srgb" : "linear"},
+                      {"seconds", r.summary.total_seconds}, {"pictures", out.siblings()},
+                      {"message", r.summary.message}};
+  std::string text = concat("photometric stereo (", r.summary.method, "): ", set.files.size(), " images ", set.width,
+                            " x ", set.height, ", ", r.summary.message, ", ", r.summary.total_seconds, " s\n");
+  text += "wrote " + a.output + "\n";
+  for (const auto& p : out.siblings()) text += "wrote " + p + "\n";
+  report(a.common, j, text);
+}
+
+void run_calibrate(const CalibrateArgs& a) {
+  check_writable_output(a.output, {a.source, a.mask, a.reference});
+  ImageSetOptions io;
+  io.encoding = parse_image_encoding(a.encoding);
+  io.mask = a.mask;
+  io.read_lights = false;
+  const ImageSet set = read_image_set(a.source, io);
+  if (set.mask_file.empty())
+    throw InputError("aptk ps calibrate: no mask of the sphere; give --mask or a mask line in the list");
+  std::vector<Eigen::VectorXd> gray;
+  for (const auto& r : set.images.radiance) gray.push_back(r.rowwise().mean());
+  const LightCalibration c = calibrate_lights(gray, set.mask, set.height, set.width, a.options);
+  write_lights_file(a.output, c.lights);
+  nlohmann::json j = {{"output", a.output}, {"lights", c.lights.cols()}, {"radius", c.radius},
+                      {"centre", {c.centre.x(), c.centre.y()}}};
+  std::string text = concat("light calibration: ", c.summary.message, "\n");
+  if (!a.reference.empty()) {
+    const Eigen::Matrix3Xd ref = read_lights_file(a.reference);
+    if (ref.cols() != c.lights.cols())
+      throw InputError(concat("--reference '", a.reference, "' has ", ref.cols(), " lights, calibrated ", c.lights.cols()));
+    double worst = 0, sum = 0;
+    for (Eigen::Index i = 0; i < ref.cols(); ++i) {
+      const double deg = std::acos(std::clamp(ref.col(i).dot(c.lights.col(i)), -1.0, 1.0)) * 180 / std::numbers::pi;
+      j["angular_error_degrees"].push_back(deg);
+      worst = std::max(worst, deg);
+      sum += deg;
+    }
+    text += concat("against ", a.reference, ": mean ", sum / double(ref.cols()), " degrees, worst ", worst, "\n");
+  }
+  text += "wrote " + a.output;
+  report(a.common, j, text);
+}
+
+}  // namespace
+
+void add_ps_command(CLI::App& app) {
+  auto a = std::make_shared<PsArgs>();
+  CLI::App* c = app.add_subcommand("ps", "Photometric stereo: normals, albedo and depth from images under known lights");
+  c->require_subcommand(0, 1);
+  c->add_option("source", a->source, "Image list (N, then N names, then the mask) or folder of images");
+  c->add_option("-o,--output", a->output, "Output PS.h5 (geometry, albedo, depth and the images, for aptk share)");
+  c->add_option("--lights", a->lights, "Lights file (default: lights.txt beside the images or one folder up)");
+  c->add_option("--mask", a->mask, "Mask image (default: the list's mask, or *mask* in the folder)");
+  c->add_option("--encoding", a->encoding, "auto (8-bit PNG sRGB, else linear), srgb or linear")->capture_default_str();
+  c->add_option("--shadow-fraction", a->options.shadow_fraction, "Darker than this fraction of the pixel's brightest: shadow")
+      ->capture_default_str();
+  c->add_option("--outlier-sigmas", a->options.outlier_sigmas, "Residuals beyond this many noise deviations are outliers")
+      ->capture_default_str();
+  c->add_option("--model-tolerance", a->options.model_tolerance, "Model error allowed, as a fraction of the brightest")
+      ->capture_default_str();
+  c->add_option("--min-lights", a->options.min_lights, "Trusted lights kept at least")->capture_default_str();
+  c->add_option("--read-noise", a->read_noise, "Sensor noise at black (linear units)")->capture_default_str();
+  c->add_flag("--woodham", a->woodham, "Plain least squares over every light (no shadow or highlight rejection)");
+  c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
+  add_common_flags(c, a->common);
+  c->footer("Writes PS.h5, PS-normals.png, PS-albedo.png and PS-depth.png.\n"
+            "Example: aptk ps horse/images.txt --lights lights.txt -o horse.h5 && aptk share horse.h5 --use 0,3,6,9 -o m.h5");
+
+  auto k = std::make_shared<CalibrateArgs>();
+  CLI::App* cal = c->add_subcommand("calibrate", "Light directions from images of a mirror sphere");
+  cal->add_option("source", k->source, "Image list or folder of the sphere (with its mask)")->required();
+  cal->add_option("-o,--output", k->output, "Output lights file")->required();
+  cal->add_option("--mask", k->mask, "Mask of the sphere (default: the list's mask)");
+  cal->add_option("--reference", k->reference, "A lights file to compare with (angular error per light)");
+  cal->add_option("--highlight-fraction", k->options.highlight_fraction, "The highlight: pixels above this fraction of the peak")
+      ->capture_default_str();
+  cal->add_option("--encoding", k->encoding, "auto, srgb or linear")->capture_default_str();
+  add_common_flags(cal, k->common, false);
+  cal->callback([k] { run_calibrate(*k); });
+
+  c->callback([a, cal] {
+    if (cal->parsed()) return;
+    if (a->source.empty() || a->output.empty())
+      throw InputError("aptk ps: give an image list or folder and -o PS.h5 (or the subcommand calibrate)");
+    run_ps(*a);
+  });
+}
+
+}  // namespace aptk::cli
