@@ -16,7 +16,7 @@ using detail::concat;
 namespace {
 
 struct ShareArgs {
-  std::string images, geometry, output, angles = "2", kernel = "linear";
+  std::string images, geometry, output, angles = "2", kernel = "linear", use, separation = "auto";
   SharingOptions options;
   double exposure = 1.0;
   bool no_pictures = false;
@@ -57,16 +57,23 @@ void run_share(ShareArgs& a) {
   name_flags({{"SharingOptions::alpha", "--alpha"}, {"SharingOptions::neighbors", "--neighbors"},
               {"SharingOptions::degree", "--degree"}, {"SharingOptions::smoothing", "--smoothing"},
               {"RbfOptions::degree", "--degree"}, {"RbfOptions::smoothing", "--smoothing"},
-              {"RbfOptions::neighbors", "--neighbors"}});
+              {"RbfOptions::neighbors", "--neighbors"},
+              {"SharingOptions::albedo_radius", "--albedo-radius"}, {"SharingOptions::albedo_prior", "--albedo-prior"},
+              {"SharingOptions::specular_gain", "--specular-gain"}, {"SharingOptions::range_margin", "--range-margin"},
+              {"SharingOptions::model_tolerance", "--model-tolerance"}});
   Outputs out(a.output, {a.images, a.geometry});
   const h5::File in = h5::File::open(a.images);
-  const ShapeImages images = read_shape_images(in);
+  const ShapeImages all = read_shape_images(in);
+  std::vector<Eigen::Index> chosen;
+  for (int i : a.use.empty() ? std::vector<int>{} : parse_ints(a.use, "--use")) chosen.push_back(i);
+  const ShapeImages images = chosen.empty() ? all : all.select(chosen);
   const ShapeGeometry geometry = a.geometry.empty() ? read_shape_geometry(in) : read_shape_geometry(h5::File::open(a.geometry));
   if (a.angles != "2" && a.angles != "3")
     throw InputError("--angles '" + a.angles + "': expected 2 (theta_h, theta_d) or 3 (with phi_d)");
   SharingOptions& o = a.options;
   o.angles = a.angles == "2" ? SharingAngles::HalfDiff2 : SharingAngles::HalfDiff3;
   o.kernel = parse_rbf_kernel(a.kernel);
+  o.separation = parse_sharing_separation(a.separation);
   o.threads = a.common.threads;
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
@@ -81,16 +88,17 @@ void run_share(ShareArgs& a) {
     write_provenance(f, "/", provenance(inputs));
   });
   nlohmann::json j = {{"output", a.output}, {"samples", model.samples.rows()}, {"alpha", model.options.alpha},
+                      {"specular_gain", model.options.specular_gain},
                       {"masked_samples", model.masked_samples}, {"inseparable_pixels", model.inseparable_pixels},
                       {"seconds", seconds}};
   for (const auto& s : model.cross_validation) j["cross_validation"].push_back({{"alpha", s.alpha}, {"rms", s.rms}});
   std::vector<std::string> pictures;
   // Held-out lights in the file (/truth): measure, and picture truth | shared | per-pixel Lambertian.
-  if (in.exists("/truth/images")) {
-    const ShapeImages truth = read_shape_images(in, "/truth");
+  if (!chosen.empty() || in.exists("/truth/images")) {
+    const ShapeImages truth = chosen.empty() ? read_shape_images(in, "/truth") : all.others(chosen);
     const Eigen::MatrixX3d lambert_albedo = lambertian_per_pixel(geometry, images);
     std::vector<Image> tiles;
-    double e_shared = 0, e_lambert = 0;
+    double e_shared = 0, e_lambert = 0, e_diffuse = 0;
     for (std::size_t i = 0; i < truth.radiance.size(); ++i) {
       const Eigen::Vector3d l = truth.lights.col(Eigen::Index(i)), v = truth.views.col(Eigen::Index(i));
       const Eigen::MatrixX3d shared = model.render(l, v, images.irradiance);
@@ -98,6 +106,9 @@ void run_share(ShareArgs& a) {
       const double es = masked_rms(geometry, shared, truth.radiance[i]), el = masked_rms(geometry, lambert, truth.radiance[i]);
       e_shared += es * es;
       e_lambert += el * el;
+      const double ed = masked_rms(geometry, render_lambertian(geometry, model.albedo, l, images.light_colour, images.irradiance),
+                                   truth.radiance[i]);
+      e_diffuse += ed * ed;
       if (!a.no_pictures) {
         const int h = geometry.height, w = geometry.width, up = std::max(1, 128 / std::max(h, w));
         tiles.push_back(with_caption(upscale(to_image(truth.radiance[i], h, w, a.exposure), up), concat("truth ", i)));
@@ -106,7 +117,9 @@ void run_share(ShareArgs& a) {
       }
     }
     const double n = double(truth.radiance.size());
-    j["heldout_rms"] = {{"shared", std::sqrt(e_shared / n)}, {"lambertian_per_pixel", std::sqrt(e_lambert / n)}};
+    j["heldout_rms"] = {{"shared", std::sqrt(e_shared / n)},
+                        {"shared_diffuse_only", std::sqrt(e_diffuse / n)},
+                        {"lambertian_per_pixel", std::sqrt(e_lambert / n)}};
     if (!a.no_pictures && !tiles.empty()) out.picture("heldout.png", montage(tiles, 3));
   }
   if (!a.no_pictures) {
@@ -132,14 +145,16 @@ void run_share(ShareArgs& a) {
   pictures = out.siblings();
   j["pictures"] = pictures;
   j["message"] = model.summary.message;
-  if (model.inseparable_pixels > 0)
-    warn(a.common, concat(model.inseparable_pixels,
-                          " pixels have the light's colour and cannot be separated by colour; taken as diffuse"));
+  if (model.summary.message.find("still at the grid's") != std::string::npos)
+    warn(a.common, "cross-validation: " + model.summary.message.substr(0, model.summary.message.find(';')));
   std::string text = concat("reflectance sharing: ", model.samples.rows(), " samples (", model.masked_samples,
-                            " shadowed or grazing masked), alpha ", model.options.alpha, ", ", seconds, " s\n");
+                            " shadowed or grazing masked), alpha ", model.options.alpha, ", specular gain ",
+                            model.options.specular_gain, ", ", seconds, " s\n");
   if (j.contains("heldout_rms"))
     text += concat("held-out lights: RMS ", j["heldout_rms"]["shared"].get<double>(), " shared, ",
                    j["heldout_rms"]["lambertian_per_pixel"].get<double>(), " per-pixel Lambertian\n");
+  if (model.inseparable_pixels > 0 && o.separation == SharingSeparation::Auto)
+    text += concat(model.inseparable_pixels, " pixels too close to the light's colour for the noise: split by the robust diffuse fit\n");
   text += "wrote " + a.output + "\n";
   for (const auto& p : pictures) text += "wrote " + p + "\n";
   report(a.common, j, text);
@@ -164,11 +179,24 @@ void add_share_command(CLI::App& app) {
   c->add_option("images", a->images, "IMAGES.h5 (/images N x H x W x 3, /lights, /views)");
   c->add_option("--geometry", a->geometry, "GEO.h5 (/geometry/positions, normals, mask; default: IMAGES.h5)");
   c->add_option("-o,--output", a->output, "Output MODEL.h5");
+  c->add_option("--use", a->use, "Share these images (0,3,6: indices in IMAGES.h5); the others are held out and scored");
   c->add_option("--alpha", a->options.alpha, "Spatial weight (0 = choose by cross-validation)")->capture_default_str();
   c->add_option("--neighbors", a->options.neighbors, "Neighbours of each local RBF solve")->capture_default_str();
   c->add_option("--kernel", a->kernel, "RBF kernel (see aptk rbf fit --help)")->capture_default_str();
   c->add_option("--degree", a->options.degree, "Polynomial tail degree")->capture_default_str();
   c->add_option("--smoothing", a->options.smoothing, "RBF smoothing against noise")->capture_default_str();
+  c->add_option("--separation", a->separation, "auto (colour where it beats the noise, else plain), colour or plain")
+      ->capture_default_str();
+  c->add_option("--albedo-radius", a->options.albedo_radius, "Diffuse sharing: neighbourhood radius in pixels (0 = per pixel)")
+      ->capture_default_str();
+  c->add_option("--albedo-prior", a->options.albedo_prior, "Diffuse sharing: weight of the neighbourhood, in frontal observations")
+      ->capture_default_str();
+  c->add_option("--specular-gain", a->options.specular_gain, "Factor on the shared specular part (< 0: cross-validate)")
+      ->capture_default_str();
+  c->add_option("--range-margin", a->options.range_margin, "Predictions within the neighbours' range widened by this fraction (< 0: none)")
+      ->capture_default_str();
+  c->add_option("--model-tolerance", a->options.model_tolerance, "Diffuse fit: model error allowed, fraction of the brightest")
+      ->capture_default_str();
   c->add_option("--angles", a->angles, "2: (theta_h, theta_d); 3: with phi_d")->capture_default_str();
   c->add_option("--exposure", a->exposure, "Radiance scale of the pictures")->capture_default_str();
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");

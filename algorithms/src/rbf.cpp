@@ -259,6 +259,7 @@ void RbfOptions::validate(Eigen::Index dim) const {
   if (!(smoothing >= 0) || !std::isfinite(smoothing))
     throw InputError(concat("RbfOptions::smoothing = ", smoothing, ": must be a finite number >= 0"));
   if (neighbors < 0) throw InputError(concat("RbfOptions::neighbors = ", neighbors, ": must be >= 0 (0 = global)"));
+  if (std::isnan(range_margin)) throw InputError("RbfOptions::range_margin is NaN: give a fraction >= 0, or < 0 for none");
   if (axis_scale.size() != 0) {
     if (axis_scale.size() != dim)
       throw InputError(concat("RbfOptions::axis_scale has ", axis_scale.size(), " entries for ", dim, "-dimensional points"));
@@ -273,7 +274,7 @@ OptionValues RbfOptions::describe() const {
   std::string scale;
   for (Eigen::Index k = 0; k < axis_scale.size(); ++k) scale += (k ? "," : "") + concat(axis_scale(k));
   return {{"kernel", std::string(to_string(kernel))}, {"epsilon", concat(epsilon)}, {"degree", std::to_string(degree)},
-          {"smoothing", concat(smoothing)}, {"neighbors", std::to_string(neighbors)},
+          {"smoothing", concat(smoothing)}, {"neighbors", std::to_string(neighbors)}, {"range_margin", concat(range_margin)},
           {"axis_scale", scale.empty() ? "1" : scale}, {"threads", std::to_string(threads)}};
 }
 
@@ -448,6 +449,11 @@ MatrixXd RbfInterpolator::evaluate(const MatrixXd& queries, Summary* summary) co
     for (Eigen::Index i = g0; i < g1; ++i) Xg.row(i - g0) = X.row(order[std::size_t(i)]);
     MatrixXd v = kernel_matrix(o, Xg, Y) * coef.topRows(k);
     if (P.cols() > 0) v += tail_matrix(Xg, local_exps, shift, scale) * coef.bottomRows(P.cols());
+    if (o.range_margin >= 0)
+      for (Eigen::Index ch = 0; ch < c; ++ch) {
+        const double lo = F.col(ch).minCoeff(), hi = F.col(ch).maxCoeff(), pad = o.range_margin * (hi - lo);
+        v.col(ch) = v.col(ch).cwiseMax(lo - pad).cwiseMin(hi + pad);
+      }
     for (Eigen::Index i = g0; i < g1; ++i) out.row(order[std::size_t(i)]) = v.row(i - g0);
   });
   errors.rethrow();

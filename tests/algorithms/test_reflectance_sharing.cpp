@@ -88,7 +88,8 @@ TEST(ReflectanceSharing, TheModelRoundTripsWithItsSummaryAndCancels) {
 TEST(ReflectanceSharing, DichromaticSeparationRecoversTheDiffuseAlbedo) {
   const auto& d = sphere();
   SharingOptions o;
-  o.alpha = 1.0;  // fixed: this test is about step 1 and 2
+  o.alpha = 1.0;         // fixed: this test is about step 1 and 2
+  o.albedo_prior = 0;    // per-pixel diffuse fits, as published: the albedo has sharp edges here
   const SharedReflectance model = share_reflectance(d.geometry, d.images, o);
   double worst = 0, sum2 = 0;
   Eigen::Index n = 0;

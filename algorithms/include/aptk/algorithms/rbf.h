@@ -53,6 +53,10 @@ struct RbfOptions {
   double smoothing = 0;          ///< >= 0, added to the kernel matrix's diagonal; 0 interpolates.
   Eigen::VectorXd axis_scale;    ///< d weights > 0 multiplying the coordinates (empty = all 1).
   int neighbors = 0;             ///< 0 = global solve; k >= 1 = local solves over the k nearest centres.
+  /// Local solves: a prediction is kept within the range of its neighbours' values widened by this
+  /// fraction of that range on each side (< 0: unbounded, as scipy). A local tail fitted to samples
+  /// on a thin slice of the domain can extrapolate without bound just off it; this caps it.
+  double range_margin = -1;
   int threads = 0;               ///< OpenMP threads for evaluation (0 = all cores).
 
   /// The degree actually used (resolving -2).
