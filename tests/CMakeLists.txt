@@ -2,13 +2,23 @@
 find_package(GTest REQUIRED CONFIG)
 include(GoogleTest)
 
+# Real measurements for the tests that check aptk on other people's data (never copied into
+# the repository): a folder with photometric-stereo/ and measured-brdfs/. Default: the
+# environment's APTK_REAL_DATA, else a shared/data folder beside the checkout; tests that need
+# it say they are skipped when it is absent.
+set(APTK_REAL_DATA "$ENV{APTK_REAL_DATA}" CACHE PATH "Folder of real measurements for tests (optional)")
+if(NOT APTK_REAL_DATA AND EXISTS "${PROJECT_SOURCE_DIR}/../shared/data/photometric-stereo")
+  get_filename_component(APTK_REAL_DATA "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+endif()
+
 function(aptk_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES} test_util.cpp)
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     APTK_BINARY="$<TARGET_FILE:aptk>"
-    APTK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    APTK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    APTK_REAL_DATA="${APTK_REAL_DATA}")
   aptk_target_defaults(${name})
   # ctest runs two tests at once on two cores: OpenMP threads that spin while waiting
   # would starve the other test, so they sleep.
@@ -35,6 +45,7 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_hmatrix.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
+    algorithms/test_photometric_stereo.cpp
     algorithms/test_operators.cpp
     algorithms/test_result_io.cpp
     algorithms/test_rbf.cpp

@@ -1,6 +1,8 @@
 #include "test_util.h"
 
 #include <array>
+#include <cstdlib>
+#include <filesystem>
 #include <cstdio>
 #include <sys/wait.h>
 
@@ -15,6 +17,19 @@ int run_command(const std::string& command, std::string* output) {
   const int status = pclose(p);
   if (output) *output = out;
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace aptk::test
+
+namespace aptk::test {
+
+std::string real_data(const std::string& sub) {
+  const char* env = std::getenv("APTK_REAL_DATA");
+  const std::string root = env && *env ? env : APTK_REAL_DATA;
+  if (root.empty()) return "";
+  const std::filesystem::path p = std::filesystem::path(root) / sub;
+  std::error_code ec;
+  return std::filesystem::exists(p, ec) ? p.string() : "";
 }
 
 }  // namespace aptk::test

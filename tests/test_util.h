@@ -60,4 +60,8 @@ inline Eigen::MatrixXd uniform(Eigen::Index rows, Eigen::Index cols, unsigned se
 /// Runs a shell command; returns its exit status, stdout+stderr in `output`.
 int run_command(const std::string& command, std::string* output = nullptr);
 
+/// The folder of real measurements (tests/CMakeLists.txt APTK_REAL_DATA) joined with `sub`, or ""
+/// when it is absent (the caller skips, saying so).
+std::string real_data(const std::string& sub);
+
 }  // namespace aptk::test

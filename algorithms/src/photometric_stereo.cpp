@@ -27,6 +27,8 @@ void PhotometricStereoOptions::validate() const {
                          {"model_tolerance", model_tolerance}})
     if (!(v >= 0 && std::isfinite(v)))
       throw InputError(concat("PhotometricStereoOptions::", name, " = ", v, ": must be finite and >= 0"));
+  if (!(intensity_relaxation > 0 && intensity_relaxation < 2))
+    throw InputError(concat("PhotometricStereoOptions::intensity_relaxation = ", intensity_relaxation, ": must be in (0, 2)"));
   if (intensity_iterations < 0)
     throw InputError(concat("PhotometricStereoOptions::intensity_iterations = ", intensity_iterations, ": must be >= 0"));
   if (min_lights < 3) throw InputError(concat("PhotometricStereoOptions::min_lights = ", min_lights, ": must be >= 3"));
@@ -41,6 +43,7 @@ OptionValues PhotometricStereoOptions::describe() const {
           {"robust", robust ? "true" : "false"},
           {"estimate_intensities", estimate_intensities ? "true" : "false"},
           {"intensity_iterations", std::to_string(intensity_iterations)},
+          {"intensity_relaxation", concat(intensity_relaxation)},
           {"threads", std::to_string(threads)}};
 }
 
@@ -249,12 +252,20 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   ShapeImages scaled = im;
   PhotometricStereoResult r = solve_pixels(scaled, height, width, mask_in, o);
   const int passes = o.estimate_intensities && N >= 4 ? o.intensity_iterations : 0;
-  for (int pass = 0; pass < passes && r.summary.status != Status::Cancelled; ++pass) {
+  int pass = 0;
+  for (; pass < passes && r.summary.status != Status::Cancelled; ++pass) {
     const VectorXd step = relative_intensities(r, scaled);
-    intensities = intensities.cwiseProduct(step);
+    // Alternating between normals and intensities converges slowly (the normals first absorb
+    // part of every intensity error): over-relax each step, and stop once it is below 1e-4.
+    const double change = step.array().log().abs().maxCoeff();
+    intensities = intensities.cwiseProduct(step.array().pow(o.intensity_relaxation).matrix());
     intensities /= std::exp(intensities.array().log().mean());
     for (Index j = 0; j < N; ++j) scaled.radiance[std::size_t(j)] = im.radiance[std::size_t(j)] / intensities(j);
     r = solve_pixels(scaled, height, width, mask_in, o);
+    if (change < 1e-4) {
+      ++pass;
+      break;
+    }
   }
   r.intensities = intensities;
   if (r.summary.status == Status::Cancelled) {
@@ -275,7 +286,7 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
     r.summary.status = Status::NumericalIssue;
     r.summary.message = "no pixel has enough lit observations; " + r.summary.message;
   }
-  r.summary.iterations = passes + 1;
+  r.summary.iterations = pass + 1;
   r.summary.total_seconds = clock.seconds();
   return r;
 }

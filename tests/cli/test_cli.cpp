@@ -661,6 +661,65 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
 }
 
 
+TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
+  // A Lambertian sphere under 6 lights as 8-bit sRGB PNGs, a mask, a lights file and a list.
+  const int n = 40;
+  const std::vector<Eigen::Vector3d> lights{{0.3, 0.2, 0.93}, {-0.3, 0.25, 0.92}, {0.0, -0.35, 0.94},
+                                            {0.45, -0.1, 0.89}, {-0.4, -0.3, 0.87}, {0.1, 0.5, 0.86}};
+  std::ofstream list(file("images.txt")), lf(file("lights.txt"));
+  list << lights.size() << "\n";
+  lf << lights.size() << "\n";
+  Image mask(n, n, 1);
+  for (std::size_t j = 0; j < lights.size(); ++j) {
+    const Eigen::Vector3d l = lights[j].normalized();
+    lf << l.x() << " " << l.y() << " " << l.z() << "\n";
+    Image img(n, n, 3);
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const double nx = (x - 19.5) / 18, ny = -(y - 19.5) / 18, rr = nx * nx + ny * ny;
+        if (rr >= 0.8) continue;
+        mask.at(x, y) = 1;
+        const double c = std::max(0.0, Eigen::Vector3d(nx, ny, std::sqrt(1 - rr)).dot(l));
+        for (int k = 0; k < 3; ++k) img.at(x, y, k) = float(c * (0.4 + 0.1 * k));
+      }
+    const std::string name = "img" + std::to_string(j) + ".png";
+    write_png(file(name), img, PngOptions{8, true});
+    list << name << "\n";
+  }
+  write_png(file("mask.png"), mask);
+  list << "mask.png\n";
+  list.close();
+  lf.close();
+  int rc = 0;
+  std::string out = aptk("ps " + file("images.txt") + " --json -q -o " + file("ps.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["encoding"], "srgb");
+  EXPECT_EQ(j["unsolved_pixels"], 0);
+  EXPECT_GT(j["pixels"].get<int>(), 800);  // of the 0.8 pi 18^2 = 814 inside the mask
+  for (const char* p : {"ps-normals.png", "ps-albedo.png", "ps-depth.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  {
+    const h5::File f = h5::File::open(file("ps.h5"));
+    for (const char* d : {"/geometry/normals", "/geometry/positions", "/albedo", "/depth", "/images", "/light_intensities"})
+      EXPECT_TRUE(f.exists(d)) << d;
+  }
+  // Its result is a known shape with its images: share three, score the other three.
+  out = aptk("share " + file("ps.h5") + " --use 0,2,4 --json -q --no-pictures -o " + file("m.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  j = nlohmann::json::parse(out);
+  // A Lambertian object: the shared model predicts the held-out lights to a few 8-bit codes.
+  EXPECT_LT(j["heldout_rms"]["shared"].get<double>(), 0.02) << out;
+  std::ofstream(file("short.txt")) << "5\nimg0.png\nimg1.png\n";
+  std::ofstream(file("three.txt")) << "img0.png\nimg1.png\nimg2.png\n";
+  expect_one_line_errors({
+      {"ps " + file("short.txt") + " --lights " + file("lights.txt"), "announces 5 images and names 2"},
+      {"ps " + file("three.txt") + " --lights " + file("lights.txt"), "has 3 images but"},
+      {"ps " + file("images.txt") + " --encoding gamma", "expected auto, srgb or linear"},
+      {"ps " + file("nowhere"), "cannot be opened"},
+      {"share " + file("ps.h5") + " --use 0,9", "index 9 is outside 0..5"},
+  });
+}
+
 class CliAcquire : public CliReflectance {
  protected:
   /// ||a - b|| / ||b|| over two images of the same size.

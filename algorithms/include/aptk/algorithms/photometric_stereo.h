@@ -53,7 +53,8 @@ struct PhotometricStereoOptions {
   /// Lights of unequal brightness (every real rig): estimate each light's relative intensity
   /// (geometric mean 1) by alternating with the per-pixel solves; needs >= 4 lights.
   bool estimate_intensities = true;
-  int intensity_iterations = 3;
+  int intensity_iterations = 30;     ///< At most; stops when a step changes no intensity by 1e-4.
+  double intensity_relaxation = 1.8;  ///< Over-relaxation of each step (1 = plain alternation), in (0, 2).
   int threads = 0;
   ProgressCallback progress;      ///< Per row block; false cancels.
 

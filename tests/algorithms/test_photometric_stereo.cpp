@@ -1,0 +1,258 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "../test_util.h"
+#include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/algorithms/photometric_stereo_io.h"
+#include "aptk/core/error.h"
+#include "aptk/core/rng.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::Index;
+using Eigen::Vector3d;
+
+/// A hemisphere of radius 0.45 of the grid on a black background, viewed along -z.
+struct Sphere {
+  int size = 48;
+  std::vector<char> mask;
+  Eigen::Matrix3Xd normals;
+  Eigen::MatrixX3d albedo;
+};
+
+Sphere sphere(int size) {
+  Sphere s;
+  s.size = size;
+  const Index P = Index(size) * size;
+  s.mask.assign(std::size_t(P), 0);
+  s.normals = Eigen::Matrix3Xd::Zero(3, P);
+  s.albedo = Eigen::MatrixX3d::Zero(P, 3);
+  const double c = 0.5 * (size - 1), r = 0.45 * size;
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x) {
+      const double nx = (x - c) / r, ny = -(y - c) / r, rr = nx * nx + ny * ny;
+      if (rr >= 0.9) continue;  // leave out the limb, where shading is too dim to solve
+      const Index p = Index(y) * size + x;
+      s.mask[std::size_t(p)] = 1;
+      s.normals.col(p) = Vector3d(nx, ny, std::sqrt(1 - rr));
+      s.albedo.row(p) << 0.3 + 0.4 * (x > c), 0.5, 0.2 + 0.3 * (y > c);  // four patches
+    }
+  return s;
+}
+
+Eigen::Matrix3Xd lights(int n) {
+  Eigen::Matrix3Xd l(3, n);
+  for (int j = 0; j < n; ++j) {
+    const double phi = 2 * std::numbers::pi * j / n, theta = (20 + 25 * (j % 2)) * std::numbers::pi / 180;
+    l.col(j) = Vector3d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+  }
+  return l;
+}
+
+double angle_degrees(const Vector3d& a, const Vector3d& b) {
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180 / std::numbers::pi;
+}
+
+/// Lambertian images with unequal light intensities, a sharp highlight (Phong, exponent 200) and
+/// 8-bit sRGB quantization after noise.
+ShapeImages render(const Sphere& s, const Eigen::Matrix3Xd& L, const Eigen::VectorXd& intensity, double highlight) {
+  ShapeImages im;
+  im.lights = L;
+  im.views = Eigen::Matrix3Xd::Zero(3, L.cols());
+  im.views.row(2).setOnes();
+  im.noise.code_bits = 8;
+  im.noise.srgb = true;
+  Rng rng(7);
+  const Index P = s.normals.cols();
+  for (Index j = 0; j < L.cols(); ++j) {
+    Eigen::MatrixX3d r = Eigen::MatrixX3d::Zero(P, 3);
+    const Vector3d h = (L.col(j) + Vector3d::UnitZ()).normalized();
+    for (Index p = 0; p < P; ++p) {
+      if (!s.mask[std::size_t(p)]) continue;
+      const double c = std::max(0.0, s.normals.col(p).dot(L.col(j)));
+      const double spec = c > 0 ? highlight * std::pow(std::max(0.0, s.normals.col(p).dot(h)), 200) : 0.0;
+      for (int k = 0; k < 3; ++k) {
+        double v = intensity(j) * (c * s.albedo(p, k) + spec) + 0.002 * rng.normal();
+        v = std::round(std::clamp(double(srgb_encode(float(std::clamp(v, 0.0, 1.0)))), 0.0, 1.0) * 255) / 255;
+        r(p, k) = srgb_decode(float(v));
+      }
+    }
+    im.radiance.push_back(std::move(r));
+  }
+  return im;
+}
+
+struct NormalErrors {
+  double median = 0, p99 = 0;
+};
+
+NormalErrors normal_errors(const Sphere& s, const PhotometricStereoResult& r) {
+  std::vector<double> e;
+  for (Index p = 0; p < s.normals.cols(); ++p)
+    if (s.mask[std::size_t(p)] && r.geometry.mask[std::size_t(p)]) e.push_back(angle_degrees(s.normals.col(p), r.geometry.normals.col(p)));
+  std::sort(e.begin(), e.end());
+  return {e[e.size() / 2], e[std::size_t(0.99 * double(e.size()))]};
+}
+
+TEST(PhotometricStereo, RecoversPlantedNormalsAlbedoAndLightIntensitiesThroughHighlights) {
+  const Sphere s = sphere(48);
+  const Eigen::Matrix3Xd L = lights(10);
+  Eigen::VectorXd intensity(10);
+  intensity << 1.0, 0.8, 1.2, 0.9, 1.1, 0.7, 1.3, 1.0, 0.85, 1.15;
+  const ShapeImages im = render(s, L, intensity, 1.5);
+  PhotometricStereoOptions o;
+  const PhotometricStereoResult robust = photometric_stereo(im, s.size, s.size, s.mask, o);
+  ASSERT_EQ(robust.summary.status, Status::Success) << robust.summary.message;
+  o.robust = false;
+  o.estimate_intensities = false;
+  const PhotometricStereoResult plain = photometric_stereo(im, s.size, s.size, s.mask, o);
+  const NormalErrors er = normal_errors(s, robust), ep = normal_errors(s, plain);
+  RecordProperty("median_degrees_robust", std::to_string(er.median));
+  RecordProperty("p99_degrees_robust", std::to_string(er.p99));
+  // 8-bit codes and highlights: the robust fit is within half a degree at the median (a highlight's
+  // faint tail, below the model tolerance, tilts a few normals by some degrees); plain least squares
+  // (Woodham) is pulled toward every highlight and off by the unequal lights.
+  EXPECT_LT(er.median, 0.5) << "robust " << er.median << " (p99 " << er.p99 << "), plain " << ep.median << " (p99 " << ep.p99 << ")";
+  EXPECT_LT(er.p99, 6.0);
+  EXPECT_GT(ep.median, 5 * er.median);
+  // The intensities up to one common factor (their geometric mean is 1).
+  const Eigen::VectorXd planted = intensity / std::exp(intensity.array().log().mean());
+  EXPECT_LT((robust.intensities - planted).cwiseAbs().maxCoeff(), 0.02) << robust.intensities.transpose();
+  // Albedo, scaled by the same factor.
+  const double k = std::exp(intensity.array().log().mean());
+  double worst = 0;
+  for (Index p = 0; p < s.normals.cols(); ++p)
+    if (s.mask[std::size_t(p)] && robust.geometry.mask[std::size_t(p)])
+      worst = std::max(worst, (robust.albedo.row(p) / k - s.albedo.row(p)).cwiseAbs().maxCoeff() / s.albedo.row(p).maxCoeff());
+  EXPECT_LT(worst, 0.12);
+  EXPECT_GT(robust.rejected_observations, 0);
+}
+
+TEST(PhotometricStereo, IntegratesNormalsToThePlantedDepth) {
+  // z = 0.01 (x^2 - y^2) + 0.2 x over a 40 x 30 grid with a hole: the gradient field is exact.
+  const int W = 40, H = 30;
+  const Index P = Index(W) * H;
+  std::vector<char> mask(std::size_t(P), 1);
+  Eigen::Matrix3Xd n(3, P);
+  Eigen::VectorXd z(P);
+  for (int r = 0; r < H; ++r)
+    for (int c = 0; c < W; ++c) {
+      const Index p = Index(r) * W + c;
+      const double x = c - 20, y = -(r - 15);
+      z(p) = 0.01 * (x * x - y * y) + 0.2 * x;
+      n.col(p) = Vector3d(-(0.02 * x + 0.2), 0.02 * y, 1).normalized();
+      if (std::abs(x) < 3 && std::abs(y) < 3) mask[std::size_t(p)] = 0;
+    }
+  const Eigen::VectorXd d = integrate_normals(n, mask, H, W);
+  double mean_z = 0, mean_d = 0, count = 0;
+  for (Index p = 0; p < P; ++p)
+    if (mask[std::size_t(p)]) {
+      mean_z += z(p);
+      mean_d += d(p);
+      count += 1;
+    }
+  EXPECT_NEAR(mean_d / count, 0, 1e-6);  // the free constant: mean 0
+  double worst = 0;
+  for (Index p = 0; p < P; ++p)
+    if (mask[std::size_t(p)]) worst = std::max(worst, std::abs((d(p) - mean_d / count) - (z(p) - mean_z / count)));
+  // Central differences of a quadratic are exact; the slope average at pair midpoints is too.
+  EXPECT_LT(worst, 0.05);
+  for (Index p = 0; p < P; ++p)
+    if (!mask[std::size_t(p)]) EXPECT_EQ(d(p), 0);
+}
+
+TEST(PhotometricStereo, CalibratesLightsFromAMirrorSphere) {
+  const int W = 120, H = 100;
+  const Eigen::Vector2d centre(61.5, 48.25);
+  const double radius = 40;
+  std::vector<char> mask(std::size_t(W) * H, 0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) mask[std::size_t(y) * W + std::size_t(x)] = std::hypot(x - centre.x(), y - centre.y()) < radius;
+  const Eigen::Matrix3Xd L = lights(8);
+  std::vector<Eigen::VectorXd> images;
+  for (Index j = 0; j < L.cols(); ++j) {
+    const Vector3d h = (L.col(j) + Vector3d::UnitZ()).normalized();
+    const Eigen::Vector2d spot(centre.x() + radius * h.x(), centre.y() - radius * h.y());
+    Eigen::VectorXd img = Eigen::VectorXd::Zero(Index(W) * H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        img(Index(y) * W + x) = 0.02 + std::exp(-((x - spot.x()) * (x - spot.x()) + (y - spot.y()) * (y - spot.y())) / 2.0);
+    images.push_back(img);
+  }
+  const LightCalibration c = calibrate_lights(images, mask, H, W);
+  EXPECT_LT((c.centre - centre).norm(), 0.5);
+  EXPECT_NEAR(c.radius, radius, 0.5);
+  for (Index j = 0; j < L.cols(); ++j) EXPECT_LT(angle_degrees(c.lights.col(j), L.col(j)), 1.5) << "light " << j;
+  // A black image has no highlight: said, not guessed.
+  images[3].setZero();
+  EXPECT_THROW(calibrate_lights(images, mask, H, W), InputError);
+}
+
+TEST(PhotometricStereo, BadInputsAreNamed) {
+  const Sphere s = sphere(16);
+  Eigen::Matrix3Xd L = lights(4);
+  ShapeImages im = render(s, L, Eigen::VectorXd::Ones(4), 0);
+  try {
+    photometric_stereo(im, 16, 15, s.mask, {});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("image 0 has 256 pixels, expected 16 x 15 = 240"), std::string::npos) << e.what();
+  }
+  ShapeImages flat = im;  // every light in one plane through the view axis
+  for (Index j = 0; j < 4; ++j) flat.lights.col(j) = Vector3d(std::cos(j), 0, std::sin(j) + 2).normalized();
+  EXPECT_THROW(photometric_stereo(flat, 16, 16, s.mask, {}), InputError);
+  PhotometricStereoOptions o;
+  o.min_lights = 2;
+  EXPECT_THROW(photometric_stereo(im, 16, 16, s.mask, o), InputError);
+}
+
+TEST(PhotometricStereoRealData, ChromeSphereAndRockOfTheSharedCaptures) {
+  const std::string root = test::real_data("photometric-stereo");
+  if (root.empty()) GTEST_SKIP() << "real captures not found (set APTK_REAL_DATA to a folder with photometric-stereo/)";
+  // Lights from the chrome sphere agree with the distributed ones (which assume a slightly larger
+  // sphere than its mask: a few degrees).
+  ImageSetOptions io;
+  io.read_lights = false;
+  const ImageSet chrome = read_image_set(root + "/chrome/images.txt", io);
+  std::vector<Eigen::VectorXd> gray;
+  for (const auto& r : chrome.images.radiance) gray.push_back(r.rowwise().mean());
+  const LightCalibration c = calibrate_lights(gray, chrome.mask, chrome.height, chrome.width);
+  const Eigen::Matrix3Xd given = read_lights_file(root + "/lights.txt");
+  double mean = 0, worst = 0;
+  for (Index j = 0; j < given.cols(); ++j) {
+    const double a = angle_degrees(c.lights.col(j), given.col(j));
+    mean += a / double(given.cols());
+    worst = std::max(worst, a);
+  }
+  RecordProperty("chrome_mean_degrees", std::to_string(mean));
+  EXPECT_LT(mean, 4.0);
+  EXPECT_LT(worst, 10.0);
+  // The rock: nearly every masked pixel solved, each light trusted almost everywhere it is lit,
+  // the lights' intensities within a plausible range, the Lambertian residual a few codes.
+  const ImageSet rock = read_image_set(root + "/rock/images.txt");
+  EXPECT_EQ(rock.images.noise.code_bits, 8);
+  EXPECT_TRUE(rock.images.noise.srgb);
+  const PhotometricStereoResult r = photometric_stereo(rock.images, rock.height, rock.width, rock.mask, {});
+  ASSERT_TRUE(r.summary.usable()) << r.summary.message;
+  Index masked = 0, solved = 0;
+  std::vector<double> residual;
+  for (std::size_t p = 0; p < rock.mask.size(); ++p) {
+    masked += rock.mask[p];
+    if (r.geometry.mask[p]) {
+      ++solved;
+      residual.push_back(r.residual(Index(p)));
+    }
+  }
+  EXPECT_GT(double(solved), 0.95 * double(masked));
+  std::nth_element(residual.begin(), residual.begin() + std::ptrdiff_t(residual.size() / 2), residual.end());
+  EXPECT_LT(residual[residual.size() / 2], 0.02);
+  EXPECT_GT(r.intensities.minCoeff(), 0.5);
+  EXPECT_LT(r.intensities.maxCoeff(), 1.5);
+}
+
+}  // namespace
+}  // namespace aptk
