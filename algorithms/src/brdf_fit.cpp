@@ -97,8 +97,11 @@ struct Transform {
   }
   std::vector<double> to_model(const std::vector<double>& q) const {
     std::vector<double> p(q);
-    for (std::size_t i = 0; i < q.size(); ++i)
+    // exp(log(bound)) can land an ulp outside the bound: the ranges are inclusive.
+    for (std::size_t i = 0; i < q.size(); ++i) {
       if (info[i].log_scale) p[i] = std::exp(q[i]);
+      p[i] = std::clamp(p[i], info[i].lower, info[i].upper);
+    }
     return p;
   }
 };
@@ -150,14 +153,32 @@ double rms_of(const BrdfModel& model, const std::vector<double>& p, const BrdfSa
   return samples.size() ? std::sqrt(s2 / (3.0 * double(samples.size()))) : 0.0;
 }
 
-/// Ceres logs through glog; a step that overflows a lobe (a huge exponent) is
-/// rejected by the trust region and reported there, which is noise for users.
+/// Ceres logs through glog (a rejected step, a termination reason); those lines belong to the
+/// fit they came from, not to the terminal: a sink collects them, per thread, into the message
+/// of the fit being solved.
+thread_local std::string* ceres_log = nullptr;
+
+class CeresLogSink : public google::LogSink {
+ public:
+  void send(google::LogSeverity severity, const char*, const char* base_filename, int line, const struct ::tm*,
+            const char* message, std::size_t length) override {
+    if (!ceres_log || severity < google::GLOG_WARNING) return;
+    if (!ceres_log->empty()) *ceres_log += "; ";
+    *ceres_log += concat("ceres ", base_filename, ":", line, ": ", std::string(message, length));
+  }
+};
+
 void quiet_ceres() {
   static std::once_flag once;
   std::call_once(once, [] {
     if (!google::IsGoogleLoggingInitialized()) google::InitGoogleLogging("aptk");
-    FLAGS_minloglevel = google::GLOG_ERROR;
-    FLAGS_logtostderr = true;
+    FLAGS_logtostderr = false;
+    FLAGS_alsologtostderr = false;
+    FLAGS_stderrthreshold = google::GLOG_FATAL;
+    FLAGS_minloglevel = google::GLOG_WARNING;
+    for (int s = google::GLOG_INFO; s < google::NUM_SEVERITIES; ++s) google::SetLogDestination(s, "");  // no log files
+    static CeresLogSink sink;
+    google::AddLogSink(&sink);
   });
 }
 
@@ -202,7 +223,10 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   so.num_threads = 1;  // callers parallelize over fits
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
+  std::string log;
+  ceres_log = &log;
   ceres::Solve(so, &problem, &summary);
+  ceres_log = nullptr;
   BrdfFit fit;
   fit.model = model;
   fit.params = tr.to_model(q);
@@ -220,6 +244,23 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
     default: s.status = Status::NumericalIssue; break;
   }
   if (!std::isfinite(fit.cost)) s.status = Status::NumericalIssue;
+  if (!log.empty()) s.message += "; " + log;
+  // A shape parameter that ends on its bound is where the range stopped the fit, not where the
+  // data put it: usable, but not a free optimum, and said so.
+  std::string at_bound;
+  for (std::size_t i = 0; i < tr.info.size(); ++i) {
+    const ParameterInfo& pi = tr.info[i];
+    if (pi.colour) continue;
+    const double v = fit.params[i], lo = pi.lower, hi = pi.upper;
+    const double tol = 1e-6 * std::max({1.0, std::fabs(lo), std::fabs(hi)});
+    const bool low = std::isfinite(lo) && (pi.log_scale ? v <= lo * (1 + 1e-6) : v - lo <= tol);
+    const bool high = std::isfinite(hi) && (pi.log_scale ? v >= hi * (1 - 1e-6) : hi - v <= tol);
+    if (low || high) at_bound += concat(at_bound.empty() ? "" : ", ", pi.name, " = ", v, " at its ", low ? "lower" : "upper", " bound");
+  }
+  if (!at_bound.empty()) {
+    if (s.status == Status::Success) s.status = Status::NoConvergence;
+    s.message += "; bound-limited: " + at_bound;
+  }
   return fit;
 }
 
@@ -309,8 +350,8 @@ BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& o) {
         if (pi.colour) continue;
         if (pi.log_scale)
           start[i] = std::clamp(start[i] * std::pow(10.0, rng.uniform(-1, 1)), pi.lower, pi.upper);
-        else if (std::isfinite(pi.lower) && std::isfinite(pi.upper))
-          start[i] = rng.uniform(pi.lower, pi.upper);
+        else if (std::isfinite(pi.lower) && std::isfinite(pi.upper))  // within 4 of typical: ranges can be wide
+          start[i] = rng.uniform(std::max(pi.lower, pi.typical - 4), std::min(pi.upper, pi.typical + 4));
         else
           start[i] += rng.uniform(-1, 1) * std::max(1.0, std::fabs(start[i]));
       }

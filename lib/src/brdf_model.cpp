@@ -137,16 +137,19 @@ std::vector<ParameterInfo> BrdfModel::parameters() const {
         colour("ks", kInf, 0.2);
         out.push_back({prefix + "n", 1e-3, 1e5, 50.0, false, true});
         break;
+      // Ranges hold the published fits of real materials: exponents up to about 2e4 for metals
+      // (Lafortune et al. 1997, Ngan et al. 2005), and |C_xy / C_z| far above 1 for lobes
+      // near grazing (C_z about 1e-10 in the unnormalized form).
       case BrdfTerm::Lafortune:
         colour("rho", kInf, 0.3);
-        out.push_back({prefix + "c_xy", -4.0, 4.0, -1.0});
-        out.push_back({prefix + "n", 1e-3, 1e4, 20.0, false, true});
+        out.push_back({prefix + "c_xy", -1e3, 1e3, -1.0});
+        out.push_back({prefix + "n", 1e-3, 1e5, 20.0, false, true});
         break;
       case BrdfTerm::LafortuneAniso:
         colour("rho", kInf, 0.3);
-        out.push_back({prefix + "c_x", -4.0, 4.0, -1.0});
-        out.push_back({prefix + "c_y", -4.0, 4.0, -1.0});
-        out.push_back({prefix + "n", 1e-3, 1e4, 20.0, false, true});
+        out.push_back({prefix + "c_x", -1e3, 1e3, -1.0});
+        out.push_back({prefix + "c_y", -1e3, 1e3, -1.0});
+        out.push_back({prefix + "n", 1e-3, 1e5, 20.0, false, true});
         break;
       case BrdfTerm::Ward:
         colour("rho_s", kInf, 0.1);

@@ -129,6 +129,24 @@ TEST(BrdfFit, RobustLossIgnoresOutliers) {
   EXPECT_LT(std::fabs(robust.params[6] - 0.18), 0.2 * std::fabs(plain.params[6] - 0.18) + 1e-3);
 }
 
+TEST(BrdfFit, AFitOnItsBoundIsValidAndSaysSo) {
+  // A metal-like lobe at the exponent's upper bound: exp(log(bound)) must not fall outside the
+  // (inclusive) range, and the fit reports that the range, not the data, stopped it.
+  const BrdfModel model = BrdfModel::parse("lambertian+lafortune");
+  const std::vector<double> truth{0.1, 0.1, 0.1, 0.8, 0.7, 0.6, -1.0, 1e5};
+  const BrdfSamples s = random_samples(model, truth, 200, 3);
+  BrdfFitOptions o;
+  o.model = model;
+  o.initial = truth;
+  o.starts = 1;
+  const BrdfFit f = fit_brdf(s, o);
+  EXPECT_NO_THROW(AnalyticBrdf(model, f.params));
+  EXPECT_LE(f.params[7], 1e5);
+  EXPECT_EQ(f.summary.status, Status::NoConvergence) << f.summary.message;
+  EXPECT_NE(f.summary.message.find("bound-limited: lafortune.n = 100000 at its upper bound"), std::string::npos)
+      << f.summary.message;
+}
+
 TEST(BrdfFit, BadInputs) {
   const BrdfModel model = BrdfModel::parse("lambertian+ward");
   BrdfSamples s = random_samples(model, {0.4, 0.3, 0.2, 0.15, 0.12, 0.1, 0.18}, 2, 1);
