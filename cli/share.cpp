@@ -60,7 +60,8 @@ void run_share(ShareArgs& a) {
               {"RbfOptions::neighbors", "--neighbors"},
               {"SharingOptions::albedo_radius", "--albedo-radius"}, {"SharingOptions::albedo_prior", "--albedo-prior"},
               {"SharingOptions::specular_gain", "--specular-gain"}, {"SharingOptions::range_margin", "--range-margin"},
-              {"SharingOptions::model_tolerance", "--model-tolerance"}});
+              {"SharingOptions::model_tolerance", "--model-tolerance"},
+              {"SharingOptions::separation_snr", "--separation-snr"}});
   Outputs out(a.output, {a.images, a.geometry});
   const h5::File in = h5::File::open(a.images);
   const ShapeImages all = read_shape_images(in);
@@ -96,6 +97,9 @@ void run_share(ShareArgs& a) {
   // Held-out lights in the file (/truth): measure, and picture truth | shared | per-pixel Lambertian.
   if (!chosen.empty() || in.exists("/truth/images")) {
     const ShapeImages truth = chosen.empty() ? read_shape_images(in, "/truth") : all.others(chosen);
+    std::vector<std::string> names;  // the held-out images as the file numbers them
+    for (Eigen::Index i = 0, k = 0; i < Eigen::Index(all.radiance.size()) && !chosen.empty(); ++i)
+      if (std::find(chosen.begin(), chosen.end(), i) == chosen.end()) names.push_back(concat("image ", i, " (held out ", k++, ")"));
     const Eigen::MatrixX3d lambert_albedo = lambertian_per_pixel(geometry, images);
     std::vector<Image> tiles;
     double e_shared = 0, e_lambert = 0, e_diffuse = 0;
@@ -111,7 +115,7 @@ void run_share(ShareArgs& a) {
       e_diffuse += ed * ed;
       if (!a.no_pictures) {
         const int h = geometry.height, w = geometry.width, up = std::max(1, 128 / std::max(h, w));
-        tiles.push_back(with_caption(upscale(to_image(truth.radiance[i], h, w, a.exposure), up), concat("truth ", i)));
+        tiles.push_back(with_caption(upscale(to_image(truth.radiance[i], h, w, a.exposure), up), names.empty() ? concat("truth ", i) : "truth, " + names[i]));
         tiles.push_back(with_caption(upscale(to_image(shared, h, w, a.exposure), up), caption_rms("shared", es)));
         tiles.push_back(with_caption(upscale(to_image(lambert, h, w, a.exposure), up), caption_rms("Lambertian", el)));
       }
@@ -196,6 +200,8 @@ void add_share_command(CLI::App& app) {
   c->add_option("--range-margin", a->options.range_margin, "Predictions within the neighbours' range widened by this fraction (< 0: none)")
       ->capture_default_str();
   c->add_option("--model-tolerance", a->options.model_tolerance, "Diffuse fit: model error allowed, fraction of the brightest")
+      ->capture_default_str();
+  c->add_option("--separation-snr", a->options.separation_snr, "auto: colour where the diffuse chroma is this many noise deviations")
       ->capture_default_str();
   c->add_option("--angles", a->angles, "2: (theta_h, theta_d); 3: with phi_d")->capture_default_str();
   c->add_option("--exposure", a->exposure, "Radiance scale of the pictures")->capture_default_str();

@@ -160,14 +160,17 @@ PixelSplit split_pixel(const ShapeGeometry& g, const ShapeImages& im, const Shar
   return out;
 }
 
-/// The plain split's specular part: the radiance above the diffuse prediction, along the light colour.
+/// The plain split's specular part: the radiance above (or below) the diffuse prediction, along
+/// the light colour.
 VectorXd plain_specular(const ShapeGeometry& g, const ShapeImages& im, const Vector3d& s_hat, Index p,
                         const Vector3d& albedo) {
   VectorXd specular(Index(im.radiance.size()));
   for (Index i = 0; i < Index(im.radiance.size()); ++i) {
     const double shading = im.irradiance * std::max(0.0, g.normals.col(p).dot(im.lights.col(i))) / std::numbers::pi;
-    specular(i) = shading > 0 ? std::max(0.0, (im.radiance[std::size_t(i)].row(p).transpose() -
-                                               shading * albedo.cwiseProduct(im.light_colour)).dot(s_hat))
+    // Signed: clamping at 0 would give the noise of a matte pixel a positive mean, which the
+    // interpolation would then predict everywhere as a faint sheen.
+    specular(i) = shading > 0 ? (im.radiance[std::size_t(i)].row(p).transpose() -
+                                 shading * albedo.cwiseProduct(im.light_colour)).dot(s_hat)
                               : 0.0;
   }
   return specular;
@@ -381,16 +384,18 @@ VectorXd SharedReflectance::specular_at(const std::vector<Index>& pixels, const 
     for (Index j = 0; j < A; ++j) Z(Index(k), 3 + j) = a[j];
   }
   VectorXd v = (*rbf)(Z).col(0);
-  // max(0, NaN) is 0: a query whose local RBF system was singular predicts no specular part.
+  // A query whose local RBF system was singular (NaN) predicts no specular part. The part is
+  // signed (the plain split's residuals are); eval() and render() keep the total at >= 0.
   const double gain = options.specular_gain < 0 ? 1.0 : options.specular_gain;
-  for (std::size_t k = 0; k < pixels.size(); ++k) v(Index(k)) = valid[k] ? gain * std::max(0.0, v(Index(k))) : 0.0;
+  for (std::size_t k = 0; k < pixels.size(); ++k)
+    v(Index(k)) = valid[k] && std::isfinite(v(Index(k))) ? gain * v(Index(k)) : 0.0;
   return v;
 }
 
 Vector3d SharedReflectance::eval(Index pixel, const Vector3d& light, const Vector3d& view) const {
   APTK_CHECK(pixel >= 0 && pixel < geometry.pixels(), "pixel ", pixel, " outside 0..", geometry.pixels() - 1);
   const double fs = specular_at({pixel}, light, view)(0);
-  return albedo.row(pixel).transpose() / std::numbers::pi + Vector3d::Constant(fs);
+  return (albedo.row(pixel).transpose() / std::numbers::pi + Vector3d::Constant(fs)).cwiseMax(0.0);
 }
 
 MatrixX3d SharedReflectance::render(const Vector3d& light, const Vector3d& view, double irradiance) const {
@@ -405,7 +410,7 @@ MatrixX3d SharedReflectance::render(const Vector3d& light, const Vector3d& view,
   for (std::size_t k = 0; k < lit.size(); ++k) {
     const Index p = lit[k];
     const double cos_i = geometry.normals.col(p).dot(light);
-    out.row(p) += (irradiance * cos_i * fs(Index(k))) * light_colour.transpose();
+    out.row(p) = (out.row(p) + (irradiance * cos_i * fs(Index(k))) * light_colour.transpose()).cwiseMax(0.0);
   }
   return out;
 }
@@ -566,7 +571,7 @@ SharedReflectance share_reflectance(const ShapeGeometry& g, const ShapeImages& i
             ++singular;
             continue;
           }
-          const double v = std::max(0.0, predicted(k)), t = f.test_values(k);
+          const double v = predicted(k), t = f.test_values(k);
           pt += v * t;
           pp += v * v;
           tt += t * t;

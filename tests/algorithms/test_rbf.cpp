@@ -78,6 +78,38 @@ TEST(Rbf, ErrorDecreasesAsCentresDensify) {
   EXPECT_LT(prev, 1e-2);
 }
 
+TEST(Rbf, RangeMarginBoundsLocalExtrapolationOffAThinSlice) {
+  // Centres on a barely curved sheet (z = 1e-6 x^2): its z extent is not zero, so the local
+  // linear tail keeps z and fits it to rounding noise; just off the sheet that tail is huge.
+  const Eigen::Index n = 400;
+  Eigen::MatrixXd c = test::uniform(n, 3, 11);
+  Eigen::MatrixXd f(n, 1);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    c(i, 2) = 1e-6 * c(i, 0) * c(i, 0);
+    f(i, 0) = std::sin(3 * c(i, 0)) + c(i, 1) + 1e-3 * std::cos(40 * c(i, 0));
+  }
+  Eigen::MatrixXd q = test::uniform(50, 3, 12);
+  q.col(2).setConstant(0.5);  // half the domain off the sheet
+  RbfOptions o;
+  o.kernel = RbfKernel::Linear;
+  o.degree = 1;
+  o.neighbors = 30;
+  const Eigen::MatrixXd free = RbfInterpolator(c, f, o)(q);
+  o.range_margin = 0.5;
+  const Eigen::MatrixXd bounded = RbfInterpolator(c, f, o)(q);
+  const double lo = f.minCoeff(), hi = f.maxCoeff();
+  EXPECT_GT(free.cwiseAbs().maxCoeff(), 10 * (hi - lo));  // the failure the margin exists for
+  for (Eigen::Index i = 0; i < q.rows(); ++i) {
+    EXPECT_GE(bounded(i, 0), lo - 0.5 * (hi - lo) - 1e-12);
+    EXPECT_LE(bounded(i, 0), hi + 0.5 * (hi - lo) + 1e-12);
+  }
+  // On the sheet the margin changes nothing: interpolation stays inside the range.
+  o.range_margin = -1;
+  const Eigen::MatrixXd on = RbfInterpolator(c, f, o)(c.topRows(20));
+  o.range_margin = 0.5;
+  EXPECT_LT((RbfInterpolator(c, f, o)(c.topRows(20)) - on).cwiseAbs().maxCoeff(), 1e-12);
+}
+
 TEST(Rbf, LocalEqualsGlobalWhenTheNeighbourhoodCoversEverything) {
   const MatrixXd Y = test::uniform(120, 4, 5), X = test::uniform(300, 4, 6);
   const VectorXd f = smooth(Y);

@@ -6,6 +6,7 @@
 #include "aptk/algorithms/reflectance_sharing.h"
 #include "aptk/algorithms/reflectance_sharing_io.h"
 #include "aptk/core/error.h"
+#include "aptk/core/rng.h"
 #include "aptk/datasets/known_shape.h"
 
 namespace aptk {
@@ -103,6 +104,35 @@ TEST(ReflectanceSharing, DichromaticSeparationRecoversTheDiffuseAlbedo) {
   EXPECT_LT(std::sqrt(sum2 / double(n)), 0.01) << "worst " << worst;
   EXPECT_LT(worst, 0.1);
   EXPECT_EQ(model.inseparable_pixels, 0);
+}
+
+TEST(ReflectanceSharing, AMatteObjectFallsBackToItsDiffusePartAndTheGridWidens) {
+  // The sphere without its specular lobes: the specular samples are noise and the cross-validated
+  // gain falls below 1. It does not reach 0: the model stays within 1.5x of per-pixel Lambertian
+  // here (1.3x measured), not at it (docs/performance.md).
+  datasets::KnownShapeDataset d = sphere();
+  for (std::size_t i = 0; i < d.images.radiance.size(); ++i)
+    d.images.radiance[i] = render_lambertian(d.geometry, d.diffuse_albedo, d.images.lights.col(Eigen::Index(i)),
+                                             d.images.light_colour, d.images.irradiance);
+  Rng rng(5);
+  for (auto& r : d.images.radiance)
+    for (Eigen::Index k = 0; k < r.size(); ++k) r.data()[k] *= 1 + 0.01 * rng.normal();
+  SharingOptions o;
+  o.alpha_candidates = {8, 16};  // both far too spatial: the grid must widen downward
+  const SharedReflectance model = share_reflectance(d.geometry, d.images, o);
+  ASSERT_TRUE(model.summary.usable()) << model.summary.message;
+  EXPECT_GT(model.cross_validation.size(), 2u);
+  EXPECT_NE(model.summary.message.find("widened"), std::string::npos) << model.summary.message;
+  EXPECT_LT(model.options.specular_gain, 0.8);
+  std::vector<MatrixX3d> shared, lambert, truth;
+  const MatrixX3d albedo = lambertian_per_pixel(d.geometry, d.images);
+  for (Eigen::Index i = 0; i < d.test.lights.cols(); ++i) {
+    shared.push_back(model.render(d.test.lights.col(i), d.test.views.col(i), d.images.irradiance));
+    lambert.push_back(render_lambertian(d.geometry, albedo, d.test.lights.col(i), d.images.light_colour, d.images.irradiance));
+    truth.push_back(render_lambertian(d.geometry, d.diffuse_albedo, d.test.lights.col(i), d.images.light_colour,
+                                      d.images.irradiance));
+  }
+  EXPECT_LT(rms(d.geometry, shared, truth), 1.5 * rms(d.geometry, lambert, truth));
 }
 
 TEST(ReflectanceSharing, BadInputsAreNamed) {

@@ -95,7 +95,7 @@ struct SharingOptions {
   double min_cosine = 0.05;              ///< Samples at grazing light or view (cos below this) are masked out.
   SharingSeparation separation = SharingSeparation::Auto;
   /// Auto: colour separation where the diffuse chroma is this many noise deviations (ShapeImages::noise).
-  double separation_snr = 5;
+  double separation_snr = 20;
   /// The robust diffuse fit leaves out observations it misses by more than outlier_sigmas noise
   /// deviations plus model_tolerance of the pixel's brightest (highlights and cast shadows).
   double outlier_sigmas = 3;
@@ -114,7 +114,7 @@ struct SharingOptions {
   /// Each local prediction stays within its neighbours' specular range widened by this fraction
   /// (RbfOptions::range_margin; < 0: unbounded).
   double range_margin = 0.5;
-  double albedo_prior = 0.1;
+  double albedo_prior = 0.02;
   int cv_queries = 1500;                 ///< Held-out samples per image scored in cross-validation (a fixed stride).
   int threads = 0;
   ProgressCallback progress;             ///< After each cross-validation fit; false cancels.
