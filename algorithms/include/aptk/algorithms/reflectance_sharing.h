@@ -3,21 +3,30 @@
 // every lit pixel a sample of the SVBRDF, interpolated jointly over the surface
 // and the angular domain with radial basis functions.
 //
-// 1. Each pixel's radiance is divided into a diffuse and a specular part by the
-//    dichromatic model with a known source colour s: in the rotated ("SUV")
-//    colour frame whose first axis is s, the two other channels are diffuse only,
-//    and the ratio kappa of a pixel's diffuse S to |UV| is one constant, taken as
-//    its minimum over the images that light it (an image without a highlight
-//    there gives it exactly). The parts can also be given.
-// 2. The diffuse part is fitted per pixel (Lambertian albedo, full spatial
-//    resolution).
+// 1. Each pixel's radiance is divided into a diffuse and a specular part. First a
+//    robust per-pixel Lambertian fit leaves out the observations it misses by more
+//    than the noise (ShapeImages::noise) plus a model tolerance: highlights and cast
+//    shadows. Where the pixel's diffuse colour differs from the source colour s by
+//    clearly more than the noise (separation_snr), the dichromatic ("SUV")
+//    separation of the paper follows: in the rotated colour frame whose first axis
+//    is s, U and V are diffuse only, and kappa = S / |UV| of the diffuse colour is
+//    the smallest ratio over the images, each lifted by its own noise (the plain
+//    minimum is biased low by noise, and the albedo with it). Elsewhere (a white
+//    glaze, 8-bit codes) the specular part is the signed radiance above the robust
+//    diffuse fit ("plain" split, beyond the paper). The parts can also be given.
+// 2. The diffuse part is fitted per pixel (Lambertian albedo, full resolution) and,
+//    beyond the paper, pulled toward its neighbourhood's with the weight of
+//    albedo_prior frontal observations, which only matters where the pixel's own
+//    lights leave it undetermined (lit at grazing angles or by one image).
 // 3. The specular part, f_s = m / (E cos theta_i |s|), is interpolated with an
 //    RBF over z = (alpha x, theta_h, theta_d[, phi_d]): x the surface position,
 //    the angles of the pixel's local frame. alpha trades spatial resolution for
-//    angular coverage; its value is chosen by leave-one-image-out cross-validation
-//    over a grid (the published selection rule is not in aptk's sources, and
-//    cross-validation is what they recommend in its place).
-// Prediction: f(x, w_i, w_o) = albedo(x) / pi + f_s(z) s / |s|.
+//    angular coverage; it is chosen by leave-one-image-out cross-validation over a
+//    grid that widens beyond an edge that wins (the published selection rule is not
+//    in aptk's sources, and cross-validation is what they recommend in its place),
+//    with a gain in [0, 1] on the specular part fitted to the held-out predictions.
+//    Local predictions stay within their neighbours' range (range_margin).
+// Prediction: f(x, w_i, w_o) = max(0, albedo(x) / pi + gain f_s(z) s / |s|).
 //
 // Pitfalls (documented, not hidden): materials whose diffuse colour is the
 // source colour cannot be separated by colour (pass the parts instead); novel
