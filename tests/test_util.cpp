@@ -21,6 +21,10 @@ int run_command(const std::string& command, std::string* output) {
 
 }  // namespace aptk::test
 
+#ifndef APTK_REAL_DATA  // suites built outside aptk_test() (MPI) have no real-data folder
+#define APTK_REAL_DATA ""
+#endif
+
 namespace aptk::test {
 
 std::string real_data(const std::string& sub) {
