@@ -70,7 +70,7 @@ void run_ps(PsArgs& a) {
               {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
               {"PhotometricStereoOptions::model_tolerance", "--model-tolerance"},
               {"PhotometricStereoOptions::min_lights", "--min-lights"},
-              {"ImageNoise::read_noise", "--read-noise"}, {"ImageNoise::shot_noise", "--read-noise"}});
+              {"ImageNoise::read_noise", "--read-noise"}});
   Outputs out(a.output, {a.source, a.lights, a.mask});
   ImageSetOptions io;
   io.encoding = parse_image_encoding(a.encoding);

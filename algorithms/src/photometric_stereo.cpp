@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
@@ -86,7 +87,7 @@ PixelFit fit_gray(const Eigen::Matrix3Xd& L, const VectorXd& gray, const VectorX
 
 /// One pass of the per-pixel solves, the lights' intensities fixed (im already divided by them).
 PhotometricStereoResult solve_pixels(const ShapeImages& im, int height, int width, const std::vector<char>& mask_in,
-                                     const PhotometricStereoOptions& o) {
+                                     const PhotometricStereoOptions& o, const std::string& stage) {
   Stopwatch clock;
   const Index P = Index(height) * width, N = Index(im.radiance.size());
   ThreadScope threads(o.threads);
@@ -111,13 +112,13 @@ PhotometricStereoResult solve_pixels(const ShapeImages& im, int height, int widt
   const double to_albedo = std::numbers::pi / im.irradiance;
   std::atomic<Index> unsolved{0}, rejected{0};
   std::atomic<bool> cancelled{false};
-  ProgressReporter bar(o.progress, "photometric stereo", std::size_t(height));
+  ProgressReporter bar(o.progress, stage, std::size_t(height));
   std::atomic<int> rows_done{0};
   FirstError errors;
 #pragma omp parallel for schedule(dynamic, 4)
   for (int y = 0; y < height; ++y) errors.run([&] {
     if (cancelled.load(std::memory_order_relaxed)) return;
-    VectorXd gray(N), w(N);
+    VectorXd gray(N), w(N), sigma(N);
     std::vector<char> use(static_cast<std::size_t>(N));
     for (int x = 0; x < width; ++x) {
       const Index p = Index(y) * width + x;
@@ -134,8 +135,9 @@ PhotometricStereoResult solve_pixels(const ShapeImages& im, int height, int widt
         use[std::size_t(j)] = o.robust ? gray(j) > floor : std::isfinite(gray(j));
         count += use[std::size_t(j)];
         // The variance of an observation: the sensor's, plus the model's own error on real surfaces.
-        const double s = im.noise.sigma(gray(j)), m = o.model_tolerance * bright;
-        w(j) = 1 / (s * s + m * m + 1e-300);
+        sigma(j) = im.noise.sigma(gray(j));
+        const double m = o.model_tolerance * bright;
+        w(j) = 1 / (sigma(j) * sigma(j) + m * m + 1e-300);
       }
       PixelFit f;
       if (count >= o.min_lights && bright > 0) f = fit_gray(im.lights, gray, w, use);
@@ -144,7 +146,7 @@ PhotometricStereoResult solve_pixels(const ShapeImages& im, int height, int widt
         double worst_ratio = 1;
         for (Index j = 0; j < N; ++j) {
           if (!use[std::size_t(j)]) continue;
-          const double tol = o.outlier_sigmas * im.noise.sigma(gray(j)) + o.model_tolerance * bright;
+          const double tol = o.outlier_sigmas * sigma(j) + o.model_tolerance * bright;
           const double ratio = std::fabs(gray(j) - f.g.dot(im.lights.col(j))) / std::max(tol, 1e-300);
           if (ratio > worst_ratio) {
             worst_ratio = ratio;
@@ -250,7 +252,7 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   // (geometric mean 1), the images divided by them.
   VectorXd intensities = VectorXd::Ones(N);
   ShapeImages scaled = im;
-  PhotometricStereoResult r = solve_pixels(scaled, height, width, mask_in, o);
+  PhotometricStereoResult r = solve_pixels(scaled, height, width, mask_in, o, "photometric stereo");
   const int passes = o.estimate_intensities && N >= 4 ? o.intensity_iterations : 0;
   int pass = 0;
   for (; pass < passes && r.summary.status != Status::Cancelled; ++pass) {
@@ -261,7 +263,7 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
     intensities = intensities.cwiseProduct(step.array().pow(o.intensity_relaxation).matrix());
     intensities /= std::exp(intensities.array().log().mean());
     for (Index j = 0; j < N; ++j) scaled.radiance[std::size_t(j)] = im.radiance[std::size_t(j)] / intensities(j);
-    r = solve_pixels(scaled, height, width, mask_in, o);
+    r = solve_pixels(scaled, height, width, mask_in, o, concat("photometric stereo, light intensities pass ", pass + 1));
     if (change < 1e-4) {
       ++pass;
       break;
