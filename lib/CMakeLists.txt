@@ -22,6 +22,7 @@ add_library(aptk_core
   src/image_png.cpp
   src/linear_operator.cpp
   src/mpi.cpp
+  src/neural_brdf.cpp
   src/plot.cpp
   src/progress.cpp
   src/render.cpp
@@ -42,7 +43,7 @@ target_compile_features(aptk_core PUBLIC cxx_std_20)
 target_compile_definitions(aptk_core PUBLIC EIGEN_USE_BLAS EIGEN_MAX_ALIGN_BYTES=32)
 target_link_libraries(aptk_core
   PUBLIC Eigen3::Eigen OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX
-  PRIVATE hdf5::hdf5 PNG::PNG PkgConfig::XXHASH)
+  PRIVATE hdf5::hdf5 PNG::PNG PkgConfig::XXHASH nlohmann_json::nlohmann_json)
 if(OPENEXR_FOUND)
   target_compile_definitions(aptk_core PRIVATE APTK_HAVE_OPENEXR)
   target_link_libraries(aptk_core PRIVATE PkgConfig::OPENEXR)

@@ -34,6 +34,7 @@ aptk_test(aptk_core_tests
     core/test_h5file.cpp
     core/test_image.cpp
     core/test_linear_operator.cpp
+    core/test_neural_brdf.cpp
     core/test_reflectance.cpp
     core/test_tensor.cpp
   LIBS aptk::core)

@@ -7,6 +7,7 @@
 #include "aptk/core/brdf_table.h"
 #include "aptk/core/error.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/neural_brdf.h"
 
 namespace aptk {
 
@@ -45,6 +46,14 @@ BrdfPtr load_brdf(const std::string& spec) {
                             "(e.g. lambertian+ward=0.5,0.5,0.5,0.1,0.1,0.1,0.2)"));
   const std::string ext = std::filesystem::path(file).extension().string();
   if (ext == ".binary") return std::make_shared<BrdfTable>(read_merl(file));
+  if (ext == ".json") {
+    // parse_dataset_spec names an HDF5 path; a material is the name without the leading '/'.
+    if (!dataset.empty()) return read_neural_brdf(file, dataset.substr(dataset.front() == '/' ? 1 : 0));
+    const auto all = read_neural_brdfs(file);
+    if (all.size() == 1) return all.front().brdf;
+    throw InputError(concat("BRDF '", spec, "': the file holds ", all.size(), " neural BRDFs; name one as ", file,
+                            ":MATERIAL (e.g. ", file, ":", all.front().material, ")"));
+  }
   const h5::File f = h5::File::open(file);
   if (!dataset.empty()) return from_params_dataset(f, dataset);
   if (f.is_dataset("/brdf")) return std::make_shared<BrdfTable>(read_brdf_table(file));

@@ -7,6 +7,7 @@
 #include "aptk/core/brdf_io.h"
 #include "aptk/core/brdf_model.h"
 #include "aptk/core/brdf_table.h"
+#include "aptk/core/neural_brdf.h"
 #include "aptk/core/communicator.h"
 #include "aptk/core/data_matrix.h"
 #include "aptk/core/dipole.h"

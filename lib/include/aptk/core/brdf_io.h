@@ -3,6 +3,8 @@
 // load_brdf accepts:
 //   "lambertian+ward=0.5,0.4,0.3,0.1,0.1,0.1,0.2"  a model spec with its parameter values
 //   "FILE.binary"                                  a MERL table
+//   "FILE.json:MATERIAL"                           a neural BRDF (neural_brdf.h); SET/MATERIAL when
+//                                                  the name is in several sets
 //   "FILE.h5"                                      an aptk BRDF table (/brdf), or a fit result
 //                                                  with /params and a "model" attribute
 //   "FILE.h5:/dataset"                             a parameter vector with a "model" attribute
