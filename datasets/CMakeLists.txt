@@ -1,5 +1,6 @@
 # aptk::datasets: synthetic SVBRDFs and transport scenes with ground truth.
 add_library(aptk_datasets
+  src/brdf_collection.cpp
   src/known_shape.cpp
   src/svbrdf.cpp
   src/symmetric_scene.cpp

@@ -34,6 +34,14 @@ FitLoss parse_fit_loss(std::string_view s) {
   throw InputError(concat("loss '", s, "' is unknown; expected squared, huber, cauchy or soft-l1"));
 }
 
+std::string_view to_string(FitSpace s) noexcept { return s == FitSpace::Log ? "log" : "linear"; }
+
+FitSpace parse_fit_space(std::string_view s) {
+  for (FitSpace f : {FitSpace::Linear, FitSpace::Log})
+    if (to_string(f) == s) return f;
+  throw InputError(concat("fit space '", s, "' is unknown; expected linear or log"));
+}
+
 void BrdfSamples::validate(std::string_view what) const {
   if (wo.cols() != wi.cols() || values.cols() != wi.cols())
     throw InputError(concat(what, ": ", wi.cols(), " incident directions, ", wo.cols(), " outgoing directions and ",
@@ -69,6 +77,7 @@ OptionValues BrdfFitOptions::describe() const {
           {"starts", std::to_string(starts)},
           {"loss", std::string(to_string(loss))},
           {"loss_scale", concat(loss_scale)},
+          {"space", std::string(to_string(space))},
           {"max_iterations", std::to_string(max_iterations)},
           {"seed", std::to_string(seed)}};
 }
@@ -111,6 +120,7 @@ struct ModelResidual {
   const BrdfModel* model;
   const Transform* transform;
   const BrdfSamples* samples;
+  FitSpace space = FitSpace::Linear;
   Index first = 0;
   Index count = -1;  // -1: all samples
 
@@ -127,7 +137,15 @@ struct ModelResidual {
       T rgb[3];
       model->eval(p, wi, wo, rgb);
       const double w = samples->weights.size() ? std::sqrt(samples->weights(s)) : 1.0;
-      for (int c = 0; c < 3; ++c) residuals[3 * (s - first) + c] = w * (rgb[c] - samples->values(c, s));
+      if (space == FitSpace::Log) {
+        using std::log1p;
+        const double ci = samples->wi(2, s);
+        for (int c = 0; c < 3; ++c)
+          residuals[3 * (s - first) + c] =
+              w * (log1p(ci * rgb[c]) - std::log1p(ci * std::max(0.0, samples->values(c, s))));
+      } else {
+        for (int c = 0; c < 3; ++c) residuals[3 * (s - first) + c] = w * (rgb[c] - samples->values(c, s));
+      }
     }
     return true;
   }
@@ -190,7 +208,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   ceres::Problem problem;
   if (o.loss == FitLoss::Squared) {
     // One block for all samples: the same cost, far less bookkeeping.
-    auto* cost = new ceres::DynamicAutoDiffCostFunction<ModelResidual, 8>(new ModelResidual{&model, &tr, &samples});
+    auto* cost = new ceres::DynamicAutoDiffCostFunction<ModelResidual, 8>(new ModelResidual{&model, &tr, &samples, o.space});
     cost->AddParameterBlock(P);
     cost->SetNumResiduals(int(3 * samples.size()));
     problem.AddResidualBlock(cost, nullptr, q.data());
@@ -198,7 +216,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
     // A robust loss acts on each sample's residual, so every sample is its own block.
     for (Index s = 0; s < samples.size(); ++s) {
       auto* cost =
-          new ceres::DynamicAutoDiffCostFunction<ModelResidual, 8>(new ModelResidual{&model, &tr, &samples, s, 1});
+          new ceres::DynamicAutoDiffCostFunction<ModelResidual, 8>(new ModelResidual{&model, &tr, &samples, o.space, s, 1});
       cost->AddParameterBlock(P);
       cost->SetNumResiduals(3);
       problem.AddResidualBlock(cost, make_loss(o.loss, o.loss_scale), q.data());
@@ -267,12 +285,12 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
 }  // namespace
 
 Eigen::MatrixXd parameter_covariance(const BrdfModel& model, const std::vector<double>& params,
-                                     const BrdfSamples& samples, double sigma2) {
+                                     const BrdfSamples& samples, double sigma2, FitSpace space) {
   Transform tr{model.parameters()};
   const std::vector<double> q = tr.to_internal(params);
   const int P = model.parameter_count();
   const int R = int(3 * samples.size());
-  ceres::DynamicAutoDiffCostFunction<ModelResidual, 8> cost(new ModelResidual{&model, &tr, &samples});
+  ceres::DynamicAutoDiffCostFunction<ModelResidual, 8> cost(new ModelResidual{&model, &tr, &samples, space});
   cost.AddParameterBlock(P);
   cost.SetNumResiduals(R);
   std::vector<double> residuals(static_cast<std::size_t>(R)), jac(static_cast<std::size_t>(R) * P);

@@ -30,25 +30,44 @@ OptionValues LenschOptions::describe() const {
           {"refinement_iterations", std::to_string(refinement_iterations)},
           {"split_scale", concat(split_scale)},
           {"fit_starts", std::to_string(fit_starts)},
+          {"space", std::string(to_string(space))},
           {"seed", std::to_string(seed)}};
 }
 
 namespace {
 
+/// Values in the space errors are measured in: as they are, or log(1 + v cos th_i) (v < 0 as 0).
+MatrixXd to_space(MatrixXd V, const Eigen::Matrix3Xd& wi, FitSpace space) {
+  if (space == FitSpace::Linear) return V;
+  for (Index s = 0; s < wi.cols(); ++s)
+    V.middleCols(3 * s, 3) = (wi(2, s) * V.middleCols(3 * s, 3).array().max(0.0)).log1p().matrix();
+  return V;
+}
+
 struct Problem {
   const Eigen::Matrix3Xd& wi;
   const Eigen::Matrix3Xd& wo;
-  const MatrixXd& V;  // texels x 3S
+  const MatrixXd& V;  // texels x 3S, in the options' space
   const LenschOptions& o;
   VectorXd v2;        // squared norm of every texel row
 };
 
-/// The model's values at the shared directions (3S, RGB fastest).
+/// The model's values at the shared directions (3S, RGB fastest), in the options' space.
 VectorXd evaluate(const Problem& p, const std::vector<double>& params) {
-  VectorXd f(p.V.cols());
+  MatrixXd f(1, p.V.cols());
   for (Index s = 0; s < p.wi.cols(); ++s)
     p.o.model.eval(params.data(), p.wi.col(s).data(), p.wo.col(s).data(), f.data() + 3 * s);
-  return f;
+  return to_space(std::move(f), p.wi, p.o.space).row(0).transpose();
+}
+
+/// Samples whose values, taken to the options' space, are `row` (3S, already in that space).
+BrdfSamples samples_of(const Problem& p, const VectorXd& row) {
+  BrdfSamples s{p.wi, p.wo, Eigen::Matrix3Xd(3, p.wi.cols()), {}};
+  for (Index k = 0; k < p.wi.cols(); ++k) {
+    s.values.col(k) = row.segment(3 * k, 3);
+    if (p.o.space == FitSpace::Log) s.values.col(k) = s.values.col(k).array().expm1() / p.wi(2, k);
+  }
+  return s;
 }
 
 BrdfSamples mean_samples(const Problem& p, const std::vector<int>& labels, int cluster, Index* count) {
@@ -61,9 +80,7 @@ BrdfSamples mean_samples(const Problem& p, const std::vector<int>& labels, int c
     }
   if (n) mean /= double(n);
   *count = n;
-  BrdfSamples s{p.wi, p.wo, Eigen::Matrix3Xd(3, p.wi.cols()), {}};
-  for (Index k = 0; k < p.wi.cols(); ++k) s.values.col(k) = mean.segment(3 * k, 3);
-  return s;
+  return samples_of(p, mean);
 }
 
 std::vector<double> fit_cluster(const Problem& p, const std::vector<int>& labels, int cluster,
@@ -74,12 +91,16 @@ std::vector<double> fit_cluster(const Problem& p, const std::vector<int>& labels
   fo.model = p.o.model;
   fo.starts = p.o.fit_starts;
   fo.seed = seed;
+  fo.space = p.o.space;
   if (start) fo.initial = *start;
   return fit_brdf(s, fo).params;
 }
 
-/// Squared error of every texel under every cluster BRDF (texels x K).
-MatrixXd errors(const Problem& p, const MatrixXd& F /* 3S x K */) {
+/// Squared error of every texel under every cluster BRDF (texels x K), in the options' space.
+MatrixXd errors(const Problem& p, const std::vector<std::vector<double>>& materials) {
+  const Index K = Index(materials.size());
+  MatrixXd F(p.V.cols(), K);
+  for (Index k = 0; k < K; ++k) F.col(k) = evaluate(p, materials[std::size_t(k)]);
   MatrixXd D = -2.0 * (p.V * F);
   D.colwise() += p.v2;
   D.rowwise() += F.colwise().squaredNorm();
@@ -100,40 +121,36 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
   ThreadScope threads(o.threads);
   Stopwatch clock;
   ProgressReporter progress(o.progress, "material clustering", std::size_t(o.clusters));
-  const Problem p{wi, wo, values, o, values.rowwise().squaredNorm()};
+  const MatrixXd V = to_space(values, wi, o.space);
+  const Problem p{wi, wo, V, o, V.rowwise().squaredNorm()};
   const Index texels = values.rows();
 
   LenschResult r;
   r.model = o.model;
   r.labels.assign(std::size_t(texels), 0);
   std::vector<std::vector<double>> materials{fit_cluster(p, r.labels, 0, nullptr, o.seed)};
-  auto matrix_of = [&] {
-    MatrixXd F(values.cols(), Index(materials.size()));
-    for (std::size_t k = 0; k < materials.size(); ++k) F.col(Index(k)) = evaluate(p, materials[k]);
-    return F;
-  };
   auto cluster_errors = [&](const MatrixXd& D) {
     VectorXd e = VectorXd::Zero(Index(materials.size()));
     for (Index t = 0; t < texels; ++t) e(r.labels[std::size_t(t)]) += D(t, r.labels[std::size_t(t)]);
     return e;
   };
-  MatrixXd D = errors(p, matrix_of());
+  MatrixXd D = errors(p, materials);
   r.history.push_back({1, cluster_errors(D).sum(), 0, clock.seconds()});
 
-  while (int(materials.size()) < o.clusters) {
-    const VectorXd ce = cluster_errors(D);
-    Index worst = 0;
-    ce.maxCoeff(&worst);
-    const int a = int(worst), b = int(materials.size());
+  // Splits cluster `a` of (labels, mats) into a and a new last cluster.
+  auto split = [&](int a, const MatrixXd& Dcur, std::vector<int>& labels, std::vector<std::vector<double>>& mats) {
+    const int b = int(mats.size());
+    VectorXd ce = VectorXd::Zero(Index(mats.size()));
+    for (Index t = 0; t < texels; ++t) ce(labels[std::size_t(t)]) += Dcur(t, labels[std::size_t(t)]);
     // Split along the principal direction of the fit's parameter uncertainty.
     Index n = 0;
-    const BrdfSamples mean = mean_samples(p, r.labels, a, &n);
+    const BrdfSamples mean = mean_samples(p, labels, a, &n);
     const double dof = std::max(1.0, double(n) * double(values.cols()) - double(o.model.parameter_count()));
-    const MatrixXd cov = parameter_covariance(o.model, materials[std::size_t(a)], mean, ce(a) / dof) / double(n);
+    const MatrixXd cov = parameter_covariance(o.model, mats[std::size_t(a)], mean, ce(a) / dof, o.space) / double(n);
     Eigen::SelfAdjointEigenSolver<MatrixXd> eig(cov);
     const VectorXd e = eig.eigenvectors().col(eig.eigenvalues().size() - 1);
     const double d = o.split_scale * std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
-    std::vector<double> q = to_internal_parameters(o.model, materials[std::size_t(a)]);
+    std::vector<double> q = to_internal_parameters(o.model, mats[std::size_t(a)]);
     std::vector<double> qa = q, qb = q;
     for (std::size_t i = 0; i < q.size(); ++i) {
       qa[i] += d * e(Index(i));
@@ -144,42 +161,47 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
       for (std::size_t i = 0; i < v.size(); ++i) v[i] = std::clamp(v[i], info[i].lower, info[i].upper);
       return v;
     };
-    materials[std::size_t(a)] = clamp_params(from_internal_parameters(o.model, qa));
-    materials.push_back(clamp_params(from_internal_parameters(o.model, qb)));
+    mats[std::size_t(a)] = clamp_params(from_internal_parameters(o.model, qa));
+    mats.push_back(clamp_params(from_internal_parameters(o.model, qb)));
     // Reassign the split cluster's texels between its two halves.
-    {
-      const MatrixXd Fs = matrix_of();
-      const MatrixXd Ds = errors(p, Fs);
-      Index moved = 0, kept = 0;
-      for (Index t = 0; t < texels; ++t)
-        if (r.labels[std::size_t(t)] == a) {
-          if (Ds(t, b) < Ds(t, a)) {
-            r.labels[std::size_t(t)] = b;
-            ++moved;
-          } else {
-            ++kept;
-          }
+    const MatrixXd Ds = errors(p, mats);
+    Index moved = 0, kept = 0;
+    for (Index t = 0; t < texels; ++t)
+      if (labels[std::size_t(t)] == a) {
+        if (Ds(t, b) < Ds(t, a)) {
+          labels[std::size_t(t)] = b;
+          ++moved;
+        } else {
+          ++kept;
         }
-      if (moved == 0 || kept == 0) {  // degenerate split: seed b with the worst-explained texel of a
-        for (Index t = 0; t < texels; ++t)
-          if (r.labels[std::size_t(t)] == b) r.labels[std::size_t(t)] = a;
-        Index far = -1;
-        double fe = -1;
-        for (Index t = 0; t < texels; ++t)
-          if (r.labels[std::size_t(t)] == a && D(t, a) > fe) {
-            fe = D(t, a);
-            far = t;
-          }
-        BrdfSamples single{wi, wo, Eigen::Matrix3Xd(3, wi.cols()), {}};
-        for (Index k = 0; k < wi.cols(); ++k) single.values.col(k) = values.row(far).segment(3 * k, 3).transpose();
-        BrdfFitOptions fo;
-        fo.model = o.model;
-        fo.starts = o.fit_starts;
-        fo.seed = o.seed + std::uint64_t(b);
-        materials[std::size_t(b)] = fit_brdf(single, fo).params;
-        materials[std::size_t(a)] = fit_cluster(p, r.labels, a, &materials[std::size_t(a)], o.seed);
       }
+    if (moved == 0 || kept == 0) {  // degenerate split: seed b with the worst-explained texel of a
+      for (Index t = 0; t < texels; ++t)
+        if (labels[std::size_t(t)] == b) labels[std::size_t(t)] = a;
+      Index far = -1;
+      double fe = -1;
+      for (Index t = 0; t < texels; ++t)
+        if (labels[std::size_t(t)] == a && Dcur(t, a) > fe) {
+          fe = Dcur(t, a);
+          far = t;
+        }
+      labels[std::size_t(far)] = b;
+      const BrdfSamples single = samples_of(p, V.row(far).transpose());
+      BrdfFitOptions fo;
+      fo.model = o.model;
+      fo.starts = o.fit_starts;
+      fo.space = o.space;
+      fo.seed = o.seed + std::uint64_t(b);
+      mats[std::size_t(b)] = fit_brdf(single, fo).params;
+      mats[std::size_t(a)] = fit_cluster(p, labels, a, &mats[std::size_t(a)], o.seed);
     }
+  };
+
+  while (int(materials.size()) < o.clusters) {
+    const VectorXd ce = cluster_errors(D);
+    Index worst = 0;
+    ce.maxCoeff(&worst);
+    split(int(worst), D, r.labels, materials);
     // Lloyd-like refinement over all clusters.
     for (int it = 0; it <= o.refinement_iterations; ++it) {
       for (std::size_t k = 0; k < materials.size(); ++k) {
@@ -187,7 +209,7 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
         mean_samples(p, r.labels, int(k), &count);
         if (count > 0) materials[k] = fit_cluster(p, r.labels, int(k), &materials[k], o.seed + k);
       }
-      D = errors(p, matrix_of());
+      D = errors(p, materials);
       Index changed = 0;
       for (Index t = 0; t < texels; ++t) {
         Index best = 0;
@@ -199,7 +221,7 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
       }
       if (changed == 0) break;
     }
-    D = errors(p, matrix_of());
+    D = errors(p, materials);
     r.history.push_back({int(materials.size()), cluster_errors(D).sum(), 0, clock.seconds()});
     if (!progress.update(materials.size(), concat("squared error ", r.history.back().objective))) {
       r.summary.status = Status::Cancelled;
@@ -207,8 +229,12 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
     }
   }
 
-  // Projection: every texel as a non-negative combination of the cluster BRDFs.
-  const MatrixXd F = matrix_of();
+  // Projection: every texel as a non-negative combination of the cluster BRDFs (linear
+  // blending, so in linear values whatever space the clustering measured errors in).
+  MatrixXd F(values.cols(), Index(materials.size()));
+  for (std::size_t k = 0; k < materials.size(); ++k)
+    for (Index s = 0; s < wi.cols(); ++s)
+      o.model.eval(materials[k].data(), wi.col(s).data(), wo.col(s).data(), F.col(Index(k)).data() + 3 * s);
   const MatrixXd Q = F.transpose() * F;
   const MatrixXd q = F.transpose() * values.transpose();  // K x texels
   r.weights.resize(texels, F.cols());
@@ -221,7 +247,7 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
   }
   r.cluster_error = cluster_errors(D);
   r.materials = std::move(materials);
-  const double x2 = values.squaredNorm();
+  const double x2 = V.squaredNorm();
   for (auto& h : r.history) h.relative_error = x2 > 0 ? std::sqrt(h.objective / x2) : 0.0;
   r.summary.method = "lensch-" + o.model.spec();
   if (r.summary.status != Status::Cancelled) r.summary.status = Status::Success;

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "../test_util.h"
@@ -8,8 +11,10 @@
 #include "aptk/algorithms/materials.h"
 #include "aptk/algorithms/matching.h"
 #include "aptk/algorithms/nnls.h"
+#include "aptk/core/brdf_model.h"
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
+#include "aptk/datasets/brdf_collection.h"
 #include "aptk/datasets/svbrdf.h"
 
 namespace aptk {
@@ -220,6 +225,163 @@ TEST(Materials, LenschRecoversPlantedMaterials) {
   // The projection reproduces the data closely (the clusters' BRDFs are Lafortune fits of other models).
   EXPECT_LT(r.projection_rms.mean(), 0.05 * std::sqrt(V.squaredNorm() / double(V.size())));
   for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective);
+}
+
+/// Three finishes in many colours and brightnesses, peaks from 0.02 to 1500 1/sr, in the ranges of
+/// the measured set (shared/data/measured-brdfs): matte (Lambertian), semi-gloss (peaks of 3-15
+/// 1/sr, as satins and most paints there) and mirror-like coatings (300-1500 1/sr, as car paints).
+datasets::BrdfCollection planted_kinds(std::vector<int>* kinds) {
+  datasets::BrdfCollection c;
+  Rng rng(7);
+  const BrdfModel matte = BrdfModel::parse("lambertian"), lobe = BrdfModel::parse("lambertian+lafortune");
+  for (int i = 0; i < 24; ++i) {
+    const int kind = i % 3;
+    const double r = rng.uniform(0.05, 0.8), g = rng.uniform(0.05, 0.8), b = rng.uniform(0.05, 0.8);
+    if (kind == 0) {
+      c.brdfs.push_back(std::make_shared<AnalyticBrdf>(matte, std::vector<double>{r, g, b}));
+    } else if (kind == 1) {
+      const double s = rng.uniform(3, 15);
+      c.brdfs.push_back(std::make_shared<AnalyticBrdf>(
+          lobe, std::vector<double>{r, g, b, s, s, s, -1.0, rng.uniform(60, 150)}));
+    } else {
+      const double s = std::pow(10.0, rng.uniform(2.5, 3.2));  // the peak (c_xy = -1): 300-1500 1/sr, as car paints
+      c.brdfs.push_back(std::make_shared<AnalyticBrdf>(
+          lobe, std::vector<double>{0.05 * r, 0.05 * g, 0.05 * b, s, s, s, -1.0, rng.uniform(1500, 3000)}));
+    }
+    c.names.push_back("planted" + std::to_string(i));
+    kinds->push_back(kind);
+  }
+  return c;
+}
+
+TEST(Materials, LogSpaceClustersKindsAcrossFourOrdersOfMagnitude) {
+  std::vector<int> kinds;
+  const datasets::BrdfCollection c = planted_kinds(&kinds);
+  const datasets::SvbrdfMatrix s = datasets::sample_brdf_collection(c, {});
+  ASSERT_GT(s.values.maxCoeff() / s.values.rowwise().maxCoeff().minCoeff(), 1e3);
+  LenschOptions o;
+  o.clusters = 3;
+  o.space = FitSpace::Log;
+  const LenschResult r = lensch_materials(s.wi, s.wo, s.values, o);
+  EXPECT_EQ(matched_accuracy(r.labels, 3, kinds, 3), 1.0);
+  for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective);
+  // Why the option exists: in linear values the brightest peaks decide every split, and the
+  // matte and semi-gloss materials share a cluster.
+  o.space = FitSpace::Linear;
+  const LenschResult linear = lensch_materials(s.wi, s.wo, s.values, o);
+  EXPECT_LT(matched_accuracy(linear.labels, 3, kinds, 3), 0.9);
+}
+
+TEST(BrdfFit, LogSpaceRecoversASharpLobeOverAMatteBase) {
+  const BrdfModel m = BrdfModel::parse("lambertian+lafortune");
+  const std::vector<double> truth{0.04, 0.08, 0.12, 1.5, 1.2, 1.0, -1.0, 1200};
+  datasets::BrdfCollection c{{"truth"}, {std::make_shared<AnalyticBrdf>(m, truth)}};
+  const datasets::SvbrdfMatrix s = datasets::sample_brdf_collection(c, {});
+  BrdfSamples samples{s.wi, s.wo, Eigen::Matrix3Xd(3, s.wi.cols()), {}};
+  for (Eigen::Index k = 0; k < s.wi.cols(); ++k) samples.values.col(k) = s.values.row(0).segment(3 * k, 3).transpose();
+  BrdfFitOptions o;
+  o.model = m;
+  o.space = FitSpace::Log;
+  const BrdfFit f = fit_brdf(samples, o);
+  EXPECT_LT(f.cost, 1e-12);
+  for (std::size_t i = 0; i < truth.size(); ++i) EXPECT_NEAR(f.params[i], truth[i], 1e-4 * std::abs(truth[i])) << i;
+  EXPECT_NE(std::find(f.summary.options.begin(), f.summary.options.end(), std::pair<std::string, std::string>("space", "log")),
+            f.summary.options.end());
+}
+
+TEST(BrdfModelKernels, ASaturatedLafortuneLobeWithZeroColourIsZeroNotNaN) {
+  // c_xy < -1 lifts the lobe's base above 1 near grazing mirror directions; at n = 1e5 the
+  // power overflows, and 0 colour x inf lobe was NaN (which stopped material clustering).
+  const BrdfModel m = BrdfModel::parse("lafortune");
+  const double p[] = {0, 0, 0, -1.5, 1e5};
+  const double wi[] = {0.99498743710662, 0, 0.1}, wo[] = {-0.99498743710662, 0, 0.1};
+  double rgb[3];
+  m.eval(p, wi, wo, rgb);
+  EXPECT_EQ(rgb[0], 0.0);
+  const double q[] = {1, 1, 1, -1.5, 1e5};
+  m.eval(q, wi, wo, rgb);
+  EXPECT_TRUE(std::isfinite(rgb[0]));
+  EXPECT_NEAR(rgb[0], std::exp(69.0), 1e-9 * std::exp(69.0));  // saturated at e^69, about 1e30
+}
+
+TEST(BrdfCollection, SamplesTheHalfDifferenceGridWithinMaxTheta) {
+  const BrdfModel m = BrdfModel::parse("lambertian+ward");
+  datasets::BrdfCollection c{{"a", "b"},
+                             {std::make_shared<AnalyticBrdf>(m, std::vector<double>{0.2, 0.3, 0.4, 0.1, 0.1, 0.1, 0.2}),
+                              std::make_shared<AnalyticBrdf>(m, std::vector<double>{0.5, 0.5, 0.5, 1, 1, 1, 0.05})}};
+  datasets::BrdfSamplingOptions so;
+  so.max_theta = 60;
+  const datasets::SvbrdfMatrix s = datasets::sample_brdf_collection(c, so);
+  EXPECT_EQ(s.values.rows(), 2);
+  EXPECT_EQ(s.width, 2);
+  EXPECT_GT(s.wi.cols(), 50);
+  EXPECT_LT(s.wi.cols(), 16 * 8 * 4);
+  const double min_cos = std::cos(60 * std::numbers::pi / 180) - 1e-9;
+  for (Eigen::Index k = 0; k < s.wi.cols(); ++k) {
+    EXPECT_GE(s.wi(2, k), min_cos);
+    EXPECT_GE(s.wo(2, k), min_cos);
+    EXPECT_NEAR(s.wi.col(k).norm(), 1, 1e-12);
+    for (int t = 0; t < 2; ++t) {
+      const Eigen::Vector3d f = c.brdfs[std::size_t(t)]->eval(Eigen::Vector3d(s.wi.col(k)), Eigen::Vector3d(s.wo.col(k)));
+      EXPECT_LT((s.values.row(t).segment(3 * k, 3).transpose() - f).norm(), 1e-12);
+    }
+  }
+  so.max_theta = 0;
+  EXPECT_THROW(datasets::sample_brdf_collection(c, so), InputError);
+}
+
+TEST(BrdfCollection, ReadsAListOfSpecsAndNamesABadLine) {
+  const std::string path = (std::filesystem::temp_directory_path() / "aptk_brdf_list.txt").string();
+  std::ofstream(path) << "# two analytic BRDFs\nlambertian=0.5,0.5,0.5\n\n  lambertian+ward=0.2,0.2,0.2,0.1,0.1,0.1,0.3  \n";
+  const datasets::BrdfCollection c = datasets::read_brdf_collection(path);
+  ASSERT_EQ(c.brdfs.size(), 2u);
+  EXPECT_EQ(c.names[0], "lambertian=0.5,0.5,0.5");
+  std::ofstream(path) << "lambertian=0.5,0.5,0.5\nlambertian=0.5,x,0.5\n";
+  try {
+    datasets::read_brdf_collection(path);
+    ADD_FAILURE() << "accepted a bad spec";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 2: BRDF 'lambertian=0.5,x,0.5': 'x' is not a number"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove(path);
+  EXPECT_THROW(datasets::read_brdf_collection(path), InputError);  // gone
+}
+
+TEST(Materials, MeasuredSetSeparatesMatteSheenAndMirrorLikeFinishes) {
+  const std::string root = test::real_data("measured-brdfs");
+  if (root.empty()) GTEST_SKIP() << "measured BRDFs not found (set APTK_REAL_DATA to a folder with measured-brdfs/)";
+  const datasets::BrdfCollection c = datasets::read_brdf_collection(root + "/nbrdf_rgl_nielsen.json");
+  const datasets::SvbrdfMatrix s = datasets::sample_brdf_collection(c, {});
+  LenschOptions o;
+  o.clusters = 3;
+  o.space = FitSpace::Log;
+  const LenschResult r = lensch_materials(s.wi, s.wo, s.values, o);
+  auto label_of = [&](const std::string& name) {
+    for (std::size_t t = 0; t < c.names.size(); ++t)
+      if (c.names[t] == name) return r.labels[t];
+    ADD_FAILURE() << "no material " << name;
+    return -1;
+  };
+  // Felts and papers (matte), satins (sheen) and colour-shifting car paints (mirror-like peaks of
+  // 400-2500 1/sr) each share a cluster, and the three clusters differ.
+  const int matte = label_of("rgl-isotropic/paper_white_rgb"), sheen = label_of("rgl-isotropic/satin_white_rgb"),
+            mirror = label_of("rgl-isotropic/cc_amber_citrine_rgb");
+  EXPECT_NE(matte, sheen);
+  EXPECT_NE(matte, mirror);
+  EXPECT_NE(sheen, mirror);
+  for (const char* m : {"acrylic_felt_green_rgb", "acrylic_felt_white_rgb", "paper_red_rgb", "spectralon_rgb"})
+    EXPECT_EQ(label_of(std::string("rgl-isotropic/") + m), matte) << m;
+  for (const char* m : {"satin_blue_rgb", "satin_gold_rgb", "satin_purple_rgb", "satin_rosaline_rgb"})
+    EXPECT_EQ(label_of(std::string("rgl-isotropic/") + m), sheen) << m;
+  for (const char* m : {"cc_blue_agat_rgb", "cc_green_malachite_rgb", "chm_orange_rgb"})
+    EXPECT_EQ(label_of(std::string("rgl-isotropic/") + m), mirror) << m;
+  // In linear values nearly everything shares one cluster (the complaint).
+  o.space = FitSpace::Linear;
+  const LenschResult linear = lensch_materials(s.wi, s.wo, s.values, o);
+  std::vector<int> sizes(3, 0);
+  for (int l : linear.labels) ++sizes[std::size_t(l)];
+  EXPECT_GT(*std::max_element(sizes.begin(), sizes.end()), 45);
 }
 
 TEST(Matching, HungarianFindsTheBestAssignment) {

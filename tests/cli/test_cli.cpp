@@ -301,6 +301,34 @@ TEST_F(CliReflectance, MaterialsClusterAndCompareWithKmeans) {
   for (const char* p : {"m-clusters.png", "m-weights.png", "m-spheres.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
 }
 
+TEST_F(CliReflectance, MaterialsClusterACollectionOfMeasuredBrdfs) {
+  // Three matte materials and three mirror-like ones (peaks near 1000 1/sr), as a list of specs.
+  {
+    std::ofstream list(file("brdfs.txt"));
+    for (const char* c : {"0.1,0.5,0.2", "0.6,0.2,0.2", "0.3,0.3,0.7"}) list << "lambertian=" << c << "\n";
+    for (const char* c : {"0.01,0.01,0.01,800,700,600,-1,2000", "0.02,0.01,0.01,1200,900,900,-1,2500",
+                          "0.01,0.02,0.01,600,800,1000,-1,1800"})
+      list << "lambertian+lafortune=" << c << "\n";
+  }
+  int rc = 0;
+  const std::string out = aptk("materials -k 2 --json -q " + file("brdfs.txt") + " -o " + file("c.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["space"], "log");
+  ASSERT_EQ(j["members"].size(), 2u);
+  for (const auto& m : j["members"]) {
+    ASSERT_EQ(m["materials"].size(), 3u) << out;
+    const std::string first = m["materials"][0], kind = first.substr(0, first.find('='));
+    for (const auto& name : m["materials"]) EXPECT_EQ(name.get<std::string>().substr(0, kind.size() + 1), kind + "=");
+  }
+  EXPECT_TRUE(fs::exists(file("c-members.png")));
+  EXPECT_FALSE(fs::exists(file("c-clusters.png")));  // no texel grid to map
+  const std::string bad = aptk("materials " + file("nothing.json") + " -o " + file("d.h5"), &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(bad.find("no such file or folder (expected FILE.json of neural BRDFs"), std::string::npos) << bad;
+  EXPECT_FALSE(fs::exists(file("d.h5")));
+}
+
 TEST_F(CliReflectance, RenderAndConvertTables) {
   int rc = 0;
   std::string out =

@@ -41,12 +41,22 @@ enum class FitLoss { Squared, Huber, Cauchy, SoftLOne };
 std::string_view to_string(FitLoss l) noexcept;
 FitLoss parse_fit_loss(std::string_view s);
 
+/// Where residuals are measured. Linear: f - v in 1/sr, so the peak of a glossy highlight
+/// outweighs everything else. Log: log(1 + f cos th_i) - log(1 + v cos th_i), the compressed
+/// error used for fits to measured BRDFs (Low et al. 2012; the loss Sztrajman et al. 2021
+/// trained their networks with): a 1000 1/sr mirror peak and a 0.1 1/sr matte lobe count
+/// alike. Negative measured values (noise) count as 0 there.
+enum class FitSpace { Linear, Log };
+std::string_view to_string(FitSpace s) noexcept;
+FitSpace parse_fit_space(std::string_view s);
+
 struct BrdfFitOptions {
   BrdfModel model = BrdfModel::parse("lambertian+ward");
   std::vector<double> initial;  ///< Empty: typical shape, colours by NNLS.
   int starts = 4;               ///< Multi-start count (>= 1).
   FitLoss loss = FitLoss::Squared;
-  double loss_scale = 0.1;      ///< Robust-loss scale in units of the residual (1/sr).
+  double loss_scale = 0.1;      ///< Robust-loss scale in units of the residual (1/sr, or log units).
+  FitSpace space = FitSpace::Linear;
   int max_iterations = 200;
   double function_tolerance = 1e-15;
   double gradient_tolerance = 1e-15;
@@ -62,8 +72,8 @@ struct BrdfFitOptions {
 struct BrdfFit {
   BrdfModel model;
   std::vector<double> params;
-  double cost = 0;        ///< 1/2 sum of (robustified) squared residuals at the solution.
-  double rms = 0;         ///< sqrt(mean over samples and channels of squared residuals), 1/sr.
+  double cost = 0;        ///< 1/2 sum of (robustified) squared residuals at the solution, in the fit's space.
+  double rms = 0;         ///< sqrt(mean over samples and channels of squared linear residuals), 1/sr.
   /// iterations: LM iterations of the winning start; status from Ceres' termination
   /// (convergence: Success, the iteration budget: NoConvergence, a failure: NumericalIssue);
   /// message: Ceres' own.
@@ -96,9 +106,9 @@ void svbrdf_sample_directions(const Eigen::Matrix3Xd& lights, const Eigen::Matri
 
 /// Covariance sigma2 (J^T J)^{-1} of the fit's parameters in the internal
 /// coordinates (logarithms of the log_scale parameters), J the Jacobian of the
-/// residuals at `params`, slightly damped where the data leave a direction free.
+/// residuals (in `space`) at `params`, slightly damped where the data leave a direction free.
 Eigen::MatrixXd parameter_covariance(const BrdfModel& model, const std::vector<double>& params,
-                                     const BrdfSamples& samples, double sigma2);
+                                     const BrdfSamples& samples, double sigma2, FitSpace space = FitSpace::Linear);
 std::vector<double> to_internal_parameters(const BrdfModel& model, const std::vector<double>& params);
 std::vector<double> from_internal_parameters(const BrdfModel& model, const std::vector<double>& internal);
 

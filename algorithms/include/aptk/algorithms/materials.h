@@ -18,6 +18,14 @@
 // cluster's mean reflectance weighted by its size, which is how it is computed;
 // the within-cluster scatter enters sigma^2. When a split leaves one side
 // empty, the second cluster is seeded instead by the worst-explained texel.
+//
+// Beyond the papers: errors, fits and assignments can be measured in the
+// compressed space of fits to measured BRDFs (FitSpace::Log, brdf_fit.h). Lensch
+// et al. clustered one object's texels, whose values span a range a linear error
+// handles; a collection of measured materials spans four orders of magnitude
+// (0.07 1/sr felt to 2500 1/sr car-paint peaks), and a linear error then clusters
+// by the brightest highlights alone. The mean-equivalence above holds in either
+// space (the mean is taken of the compressed values).
 #pragma once
 
 #include <cstdint>
@@ -34,6 +42,7 @@ struct LenschOptions {
   int refinement_iterations = 10;
   double split_scale = 1.0;
   int fit_starts = 3;
+  FitSpace space = FitSpace::Linear;  ///< Where errors are measured (the papers: linear).
   std::uint64_t seed = 0;
   int threads = 0;
   ProgressCallback progress;
@@ -48,7 +57,7 @@ struct LenschResult {
   std::vector<int> labels;          ///< Cluster of every texel.
   Eigen::MatrixXd weights;          ///< texels x clusters, >= 0: the per-texel projection.
   Eigen::VectorXd projection_rms;   ///< per texel, after projection (1/sr)
-  Eigen::VectorXd cluster_error;    ///< sum of squared errors of each cluster under its BRDF
+  Eigen::VectorXd cluster_error;    ///< sum of squared errors of each cluster under its BRDF (in the options' space)
   std::vector<IterationRecord> history;  ///< One record per split: objective = total squared error.
   int height = 0, width = 0;        ///< The texel grid (row-major), when known (files, the CLI); 0 otherwise.
   Summary summary;

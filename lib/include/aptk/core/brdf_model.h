@@ -18,7 +18,9 @@
 //                           C_z is normalized to 1 and the lobe's magnitude carried by rho, so the
 //                           parameters are identifiable; this covers every lobe with C_z > 0
 //                           (specular c_xy < 0, retro-reflective c_xy > 0, non-Lambertian diffuse).
-//                           Valid ranges: |c| <= 4, n in [1e-3, 1e4].
+//                           Valid ranges: |c| <= 1e3, n in [1e-3, 1e5] (published fits of metals
+//                           and near-grazing lobes); the lobe saturates at 1e30, so that a zero
+//                           colour times a lobe past double's range stays 0, not NaN.
 //   ward                    rho_s_rgb, alpha           isotropic Ward lobe                         (1.14)
 //   ward-aniso              rho_s_rgb, alpha_x, alpha_y
 //                           f = rho_s exp(-tan^2 th (cos^2 ph / ax^2 + sin^2 ph / ay^2))
@@ -159,7 +161,11 @@ void lafortune(const T* p, const T* wi, const T* wo, T* rgb, bool anisotropic) {
   const T n = anisotropic ? p[5] : p[4];
   const T base = cx * wi[0] * wo[0] + cy * wi[1] * wo[1] + wi[2] * wo[2];
   if (!(base > T(0))) return;
-  const T shape = pow(base, n);
+  using std::log;
+  using std::exp;
+  T e = n * log(base);
+  if (e > T(69)) e = T(69);  // e^69, about 1e30
+  const T shape = exp(e);
   for (int c = 0; c < 3; ++c) rgb[c] += p[c] * shape;
 }
 
