@@ -1,7 +1,10 @@
 // aptk fit: analytic BRDF fits with Ceres, to one BRDF's samples or per texel of an SVBRDF.
 
+#include <filesystem>
+
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
+#include "aptk/datasets/brdf_collection.h"
 #include "aptk/datasets/svbrdf.h"
 #include "common.h"
 #include "progress_bar.h"
@@ -11,7 +14,7 @@ namespace aptk::cli {
 
 namespace {
 struct FitArgs {
-  std::string input, output, model = "ward", loss = "squared";
+  std::string input, output, model = "ward", loss = "squared", space = "auto";
   bool no_diffuse = false;
   int starts = 4, iters = 200;
   double loss_scale = 0.1;
@@ -51,7 +54,9 @@ Image parameter_maps(const SvbrdfFit& f) {
 void run_fit(const FitArgs& a) {
   name_flags({{"BrdfFitOptions::starts", "--starts"}, {"BrdfFitOptions::max_iterations", "--iters"},
               {"BrdfFitOptions::loss_scale", "--loss-scale"}, {"BrdfFitOptions::model", "--model"}});
-  Outputs out(a.output, {a.input});
+  // A measured BRDF may be named inside its file (FILE.json:MATERIAL): provenance hashes the file.
+  const std::string input_file = h5::parse_dataset_spec(a.input, "").first;
+  Outputs out(a.output, {input_file});
   BrdfFitOptions o;
   o.model = model_of(a);
   o.starts = a.starts;
@@ -63,13 +68,21 @@ void run_fit(const FitArgs& a) {
   nlohmann::json j = {{"model", o.model.spec()}, {"output", a.output}};
   std::vector<std::string> pictures;
   std::string text;
-  bool svbrdf = false;
-  {
+  bool svbrdf = false, measured = false;
+  const std::string ext = std::filesystem::path(input_file).extension().string();
+  if (ext == ".h5" || ext == ".hdf5") {
     const h5::File in = h5::File::open(a.input);
     svbrdf = in.is_dataset("/svbrdf");
-    if (!svbrdf && !(in.is_dataset("/wi") && in.is_dataset("/wo") && in.is_dataset("/values")))
-      throw InputError("file '" + a.input + "' holds neither /svbrdf (with /lights, /views) nor /wi, /wo, /values (N x 3)");
+    measured = in.is_dataset("/brdf");
+    if (!svbrdf && !measured && !(in.is_dataset("/wi") && in.is_dataset("/wo") && in.is_dataset("/values")))
+      throw InputError("file '" + a.input + "' holds neither /svbrdf (with /lights, /views), /brdf (a table) nor "
+                       "/wi, /wo, /values (N x 3)");
+  } else {
+    measured = true;  // a BRDF spec: FILE.json:MATERIAL, FILE.binary
   }
+  // Measured BRDFs span orders of magnitude: fit compressed values unless told otherwise.
+  o.space = a.space == "auto" ? (measured ? FitSpace::Log : FitSpace::Linear) : parse_fit_space(a.space);
+  j["space"] = to_string(o.space);
   if (svbrdf) {
     const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
     ProgressBar bar(a.common.quiet);
@@ -81,7 +94,7 @@ void run_fit(const FitArgs& a) {
     f.width = s.width;
     h5::write_atomically(out.result(), [&](h5::File& file) {
       write_svbrdf_fit(file, f);
-      write_provenance(file, "/", provenance({a.input}));
+      write_provenance(file, "/", provenance({input_file}));
     });
     out.map("params.png", parameter_maps(f));
     j["texels"] = f.rms.size();
@@ -91,19 +104,29 @@ void run_fit(const FitArgs& a) {
     j["message"] = f.summary.message;
     text = f.summary.brief() + "\n";
   } else {
-    const h5::File in = h5::File::open(a.input);
     BrdfSamples s;
-    s.wi = in.read_matrix("/wi").transpose();
-    s.wo = in.read_matrix("/wo").transpose();
-    s.values = in.read_matrix("/values").transpose();
-    if (in.is_dataset("/weights")) s.weights = in.read_vector("/weights");
-    if (s.wi.rows() != 3 || s.wo.rows() != 3 || s.values.rows() != 3)
-      throw InputError("file '" + a.input + "': /wi, /wo and /values must be N x 3");
+    if (measured) {
+      // Sampled on the half/difference grid that material clustering uses.
+      const datasets::BrdfCollection c{{a.input}, {load_brdf(a.input)}};
+      const datasets::SvbrdfMatrix m = datasets::sample_brdf_collection(c, {});
+      s.wi = m.wi;
+      s.wo = m.wo;
+      s.values = Eigen::Map<const Eigen::Matrix3Xd>(m.values.data(), 3, m.wi.cols());
+      j["samples"] = m.wi.cols();
+    } else {
+      const h5::File in = h5::File::open(a.input);
+      s.wi = in.read_matrix("/wi").transpose();
+      s.wo = in.read_matrix("/wo").transpose();
+      s.values = in.read_matrix("/values").transpose();
+      if (in.is_dataset("/weights")) s.weights = in.read_vector("/weights");
+      if (s.wi.rows() != 3 || s.wo.rows() != 3 || s.values.rows() != 3)
+        throw InputError("file '" + a.input + "': /wi, /wo and /values must be N x 3");
+    }
     const BrdfFit f = fit_brdf(s, o);
     if (f.summary.status == Status::NumericalIssue) require_usable(f.summary);
     h5::write_atomically(out.result(), [&](h5::File& file) {
       write_brdf_fit(file, f);
-      write_provenance(file, "/", provenance({a.input}));
+      write_provenance(file, "/", provenance({input_file}));
     });
     SphereOptions so;
     out.picture("sphere.png", render_sphere(AnalyticBrdf(o.model, f.params), so));
@@ -129,11 +152,13 @@ void add_fit_command(CLI::App& app) {
   CLI::App* c = app.add_subcommand("fit", "Fit an analytic BRDF (Ceres Levenberg-Marquardt) to samples or per texel");
   c->footer(
       "SAMPLES.h5 holds either /wi, /wo, /values (N x 3 each, local unit directions and RGB BRDF values in 1/sr;\n"
-      "optional /weights) for one BRDF, or an SVBRDF (/svbrdf, /lights, /views) fitted texel by texel.\n"
+      "optional /weights) for one BRDF, or an SVBRDF (/svbrdf, /lights, /views) fitted texel by texel. A measured\n"
+      "BRDF (FILE.json:MATERIAL of neural BRDFs, a MERL FILE.binary, an aptk table FILE.h5 with /brdf) is sampled\n"
+      "on a half/difference grid within 80 degrees of the normal and fitted in log space (--space).\n"
       "Models: lambertian, phong, blinn-phong, blinn-phong-normalized, lafortune[:N], lafortune-aniso[:N], ward,\n"
       "ward-aniso, cook-torrance, joined with '+'. A Lambertian term is added unless the model has one.\n"
       "Example: aptk fit --model cook-torrance svbrdf.h5 -o ct.h5");
-  c->add_option("input", a->input, "SAMPLES.h5")->required();
+  c->add_option("input", a->input, "SAMPLES.h5, or a measured BRDF")->required();
   c->add_option("-o,--output", a->output, "Output HDF5 file")->required();
   c->add_option("--model", a->model, "BRDF model")->capture_default_str();
   c->add_flag("--no-diffuse", a->no_diffuse, "Do not add a Lambertian term");
@@ -141,6 +166,10 @@ void add_fit_command(CLI::App& app) {
   c->add_option("--iters", a->iters, "Levenberg-Marquardt iterations per start")->capture_default_str();
   c->add_option("--loss", a->loss, "squared, huber, cauchy or soft-l1")->capture_default_str();
   c->add_option("--loss-scale", a->loss_scale, "Robust-loss scale (1/sr)")->capture_default_str();
+  c->add_option("--space", a->space,
+                "Residuals of linear values or of log(1 + f cos): auto = log for a measured BRDF, else linear")
+      ->check(CLI::IsMember({"auto", "linear", "log"}))
+      ->capture_default_str();
   c->add_option("--seed", a->seed, "Seed of the multi-start perturbations")->capture_default_str();
   add_common_flags(c, a->common);
   c->callback([a] { run_fit(*a); });

@@ -329,6 +329,20 @@ TEST_F(CliReflectance, MaterialsClusterACollectionOfMeasuredBrdfs) {
   EXPECT_FALSE(fs::exists(file("d.h5")));
 }
 
+TEST_F(CliReflectance, FitAMeasuredTableInLogSpace) {
+  int rc = 0;
+  std::string out =
+      aptk("brdf resample --brdf lambertian+ward=0.3,0.2,0.1,0.4,0.4,0.4,0.08 -o " + file("m.binary"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("fit --model ward --json -q " + file("m.binary") + " -o " + file("mf.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["space"], "log");
+  // A table holds cell values (nearest cell): the fit recovers the lobe to the grid's resolution.
+  EXPECT_NEAR(j["params"]["ward.alpha"].get<double>(), 0.08, 0.01) << out;
+  EXPECT_NEAR(j["params"]["lambertian.rho_r"].get<double>(), 0.3, 0.03) << out;
+}
+
 TEST_F(CliReflectance, RenderAndConvertTables) {
   int rc = 0;
   std::string out =
