@@ -15,6 +15,7 @@ add_library(aptk_algorithms
   src/lapack.cpp
   src/acls.cpp
   src/acls_constraints.cpp
+  src/basis_brdf_stereo.cpp
   src/brdf_fit.cpp
   src/matching.cpp
   src/materials.cpp

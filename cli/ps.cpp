@@ -2,6 +2,7 @@
 // calibration from a mirror sphere (aptk ps calibrate).
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
@@ -18,6 +19,8 @@ namespace {
 struct PsArgs {
   std::string source, output, lights, mask, encoding = "auto";
   PhotometricStereoOptions options;
+  BasisBrdfStereoOptions basis;
+  std::string basis_model = "lambertian+ward";
   bool woodham = false, no_pictures = false;
   double read_noise = ImageNoise{}.read_noise;
   CommonFlags common;
@@ -70,7 +73,10 @@ void run_ps(PsArgs& a) {
               {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
               {"PhotometricStereoOptions::model_tolerance", "--model-tolerance"},
               {"PhotometricStereoOptions::min_lights", "--min-lights"},
-              {"ImageNoise::read_noise", "--read-noise"}});
+              {"ImageNoise::read_noise", "--read-noise"},
+              {"BasisBrdfStereoOptions::materials", "--basis"},
+              {"BasisBrdfStereoOptions::iterations", "--basis-iterations"}});
+  if (a.basis.materials < 0) throw InputError(concat("--basis ", a.basis.materials, ": must be >= 0 (0: off)"));
   Outputs out(a.output, {a.source, a.lights, a.mask});
   ImageSetOptions io;
   io.encoding = parse_image_encoding(a.encoding);
@@ -83,11 +89,29 @@ void run_ps(PsArgs& a) {
   o.threads = a.common.threads;
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
-  const PhotometricStereoResult r = photometric_stereo(set.images, set.height, set.width, set.mask, o);
+  PhotometricStereoResult r = photometric_stereo(set.images, set.height, set.width, set.mask, o);
   bar.finish();
   require_usable(r.summary);
+  // Non-Lambertian option: the Lambertian solution refined with basis BRDFs (Goldman et al.).
+  std::optional<BasisBrdfStereoResult> basis;
+  if (a.basis.materials > 0) {
+    BasisBrdfStereoOptions& bo = a.basis;
+    bo.model = BrdfModel::parse(a.basis_model);
+    bo.threads = a.common.threads;
+    ProgressBar basis_bar(a.common.quiet);
+    bo.progress = basis_bar.callback();
+    basis = basis_brdf_stereo(set.images, r, bo);
+    basis_bar.finish();
+    require_usable(basis->summary);
+    // Its normals are the file's geometry (what aptk share then uses).
+    ShapeGeometry& g = r.geometry;
+    g.normals = basis->normals;
+    r.depth = basis->depth;
+    for (Eigen::Index p = 0; p < g.pixels(); ++p) g.positions(2, p) = r.depth(p);
+  }
   h5::write_atomically(out.result(), [&](h5::File& f) {
     write_photometric_stereo(f, r, set);
+    if (basis) write_basis_brdf_stereo(f, *basis, set.height, set.width);
     std::vector<std::string> inputs = set.files;
     inputs.push_back(set.lights_file);
     if (!set.mask_file.empty()) inputs.push_back(set.mask_file);
@@ -97,6 +121,32 @@ void run_ps(PsArgs& a) {
     out.map("normals.png", normal_map(r.geometry));
     out.picture("albedo.png", albedo_picture(r));
     out.map("depth.png", depth_picture(r));
+    if (basis) {
+      const int K = int(basis->materials.size());
+      // Each material's weight (mean over channels), shown up to its 99th percentile: a lobe's
+      // weight is large at the few pixels whose highlight it explains. (The last column of the
+      // weights, each pixel's own albedo, is albedo.png.)
+      Eigen::MatrixXd gray(basis->weights.rows(), K);
+      for (int k = 0; k < K; ++k) {
+        gray.col(k) = basis->weights.middleCols(3 * k, 3).rowwise().mean();
+        std::vector<double> v;
+        for (Eigen::Index p = 0; p < gray.rows(); ++p)
+          if (gray(p, k) > 0) v.push_back(gray(p, k));
+        if (v.size() > 100) {
+          std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() * 99 / 100), v.end());
+          gray.col(k) = gray.col(k).cwiseMin(v[v.size() * 99 / 100]);
+        }
+      }
+      out.map("basis-weights.png", weight_map_montage(gray, set.height, set.width, false, "material "));
+      std::vector<Image> spheres;
+      for (int k = 0; k < K; ++k) {
+        SphereOptions so;
+        so.size = 128;
+        spheres.push_back(with_caption(render_sphere(AnalyticBrdf(basis->model, basis->materials[std::size_t(k)]), so),
+                                       "material " + std::to_string(k)));
+      }
+      out.picture("basis-spheres.png", montage(spheres, K, 6, 1.0f));
+    }
   }
   out.commit();
   Eigen::Index solved = 0;
@@ -110,6 +160,21 @@ void run_ps(PsArgs& a) {
                       {"message", r.summary.message}};
   std::string text = concat("photometric stereo (", r.summary.method, "): ", set.files.size(), " images ", set.width,
                             " x ", set.height, ", ", r.summary.message, ", ", r.summary.total_seconds, " s\n");
+  if (basis) {
+    double e = 0, l = 0;
+    for (Eigen::Index p = 0; p < basis->residual.size(); ++p) {
+      e += basis->residual(p) * basis->residual(p);
+      l += basis->lambertian_residual(p) * basis->lambertian_residual(p);
+    }
+    j["basis"] = {{"method", basis->summary.method},
+                  {"iterations", basis->summary.iterations},
+                  {"seconds", basis->summary.total_seconds},
+                  {"residual_rms", std::sqrt(e / double(std::max<Eigen::Index>(solved, 1)))},
+                  {"lambertian_residual_rms", std::sqrt(l / double(std::max<Eigen::Index>(solved, 1)))},
+                  {"message", basis->summary.message}};
+    text += concat(basis->summary.method, ": ", basis->summary.message, ", ", basis->summary.iterations,
+                   " iterations, ", basis->summary.total_seconds, " s\n");
+  }
   text += "wrote " + a.output + "\n";
   for (const auto& p : out.siblings()) text += "wrote " + p + "\n";
   report(a.common, j, text);
@@ -168,6 +233,12 @@ void add_ps_command(CLI::App& app) {
   c->add_option("--min-lights", a->options.min_lights, "Trusted lights kept at least")->capture_default_str();
   c->add_option("--read-noise", a->read_noise, "Sensor noise at black (linear units)")->capture_default_str();
   c->add_flag("--woodham", a->woodham, "Plain least squares over every light (no shadow or highlight rejection)");
+  c->add_option("--basis", a->basis.materials,
+                "Then refine with this many basis BRDFs (non-Lambertian photometric stereo, Goldman et al. 2005; 0: off)")
+      ->default_val(0);
+  c->add_option("--basis-model", a->basis_model, "Each basis material's BRDF model")->capture_default_str();
+  c->add_option("--basis-iterations", a->basis.iterations, "Alternations of weights, materials and normals, at most")
+      ->capture_default_str();
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);
   c->footer("Writes PS.h5, PS-normals.png, PS-albedo.png and PS-depth.png.\n"

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/reflectance_sharing_io.h"
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
@@ -250,6 +251,30 @@ void write_photometric_stereo(h5::File& f, const PhotometricStereoResult& r, con
   f.write("/light_intensities", e);
   f.set_attribute("/images", "divided_by", "/light_intensities");
   write_summary(f, "/geometry", r.summary);
+}
+
+void write_basis_brdf_stereo(h5::File& f, const BasisBrdfStereoResult& r, int height, int width) {
+  const std::size_t h = std::size_t(height), w = std::size_t(width), P = h * w, K = r.materials.size();
+  if (std::size_t(r.weights.rows()) != P || std::size_t(r.weights.cols()) != 3 * (K + 1))
+    throw InputError(concat("basis-BRDF stereo result: ", r.weights.rows(), " x ", r.weights.cols(), " weights for ", P,
+                            " pixels and ", K, " materials"));
+  Tensor<double> weights({h, w, K + 1, 3}, {"y", "x", "material", "channel"}), residual({h, w}, {"y", "x"}),
+      lambertian({h, w}, {"y", "x"});
+  for (std::size_t p = 0; p < P; ++p) {
+    for (std::size_t k = 0; k < 3 * (K + 1); ++k) weights[p * 3 * (K + 1) + k] = r.weights(Index(p), Index(k));
+    residual[p] = r.residual(Index(p));
+    lambertian[p] = r.lambertian_residual(Index(p));
+  }
+  f.write("/basis/weights", weights);
+  f.write("/basis/residual", residual);
+  f.write("/basis/lambertian_residual", lambertian);
+  for (std::size_t k = 0; k < K; ++k) {
+    const std::string ds = "/basis/materials/" + std::to_string(k);
+    f.write_vector(ds, Eigen::Map<const Eigen::VectorXd>(r.materials[k].data(), Index(r.materials[k].size())));
+    f.set_attribute(ds, "model", r.model.spec());
+  }
+  write_history(f, "/basis/history", r.history);
+  write_summary(f, "/basis", r.summary);
 }
 
 }  // namespace aptk

@@ -5,7 +5,10 @@
 #include <numbers>
 
 #include "../test_util.h"
+#include "aptk/algorithms/basis_brdf_stereo.h"
 #include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/core/brdf_model.h"
+#include "aptk/core/frame.h"
 #include "aptk/algorithms/photometric_stereo_io.h"
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
@@ -252,6 +255,66 @@ TEST(PhotometricStereoRealData, ChromeSphereAndRockOfTheSharedCaptures) {
   EXPECT_LT(residual[residual.size() / 2], 0.02);
   EXPECT_GT(r.intensities.minCoeff(), 0.5);
   EXPECT_LT(r.intensities.maxCoeff(), 1.5);
+}
+
+TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHighlights) {
+  // Goldman et al.'s setting: a glossy sphere, left half one Ward material, right half another,
+  // each under a brightness texture (0.6-1), a band across the middle a 50/50 blend, rendered
+  // without noise under 12 lights. The robust Lambertian solution rejects the highlights but
+  // keeps the broad off-specular sheen, which tilts its normals; the basis BRDFs explain it.
+  const Sphere sp = sphere(32);
+  const Eigen::Matrix3Xd L = lights(12);
+  const BrdfModel ward = BrdfModel::parse("lambertian+ward");
+  const Index P = sp.normals.cols();
+  ShapeImages im;
+  im.lights = L;
+  im.views = Eigen::Matrix3Xd::Zero(3, L.cols());
+  im.views.row(2).setOnes();
+  for (Index j = 0; j < L.cols(); ++j) {
+    Eigen::MatrixX3d r = Eigen::MatrixX3d::Zero(P, 3);
+    for (Index p = 0; p < P; ++p) {
+      if (!sp.mask[std::size_t(p)]) continue;
+      const int x = int(p % 32), y = int(p / 32);
+      const double texture = 0.8 + 0.2 * std::sin(0.7 * x) * std::cos(0.5 * y);
+      const double left = y >= 14 && y < 18 ? 0.5 : (x < 16 ? 1.0 : 0.0);
+      const std::vector<double> a{0.6, 0.35, 0.2, 0.3, 0.3, 0.3, 0.1}, b{0.2, 0.4, 0.6, 0.15, 0.15, 0.15, 0.3};
+      const Frame f = Frame::from_normal(sp.normals.col(p));
+      const Vector3d wi = f.to_local(L.col(j)), wo = f.to_local(Vector3d::UnitZ());
+      double fa[3], fb[3];
+      ward.eval(a.data(), wi.data(), wo.data(), fa);
+      ward.eval(b.data(), wi.data(), wo.data(), fb);
+      for (int c = 0; c < 3; ++c)
+        r(p, c) = im.irradiance * texture * (left * fa[c] + (1 - left) * fb[c]) * std::max(0.0, wi.z());
+    }
+    im.radiance.push_back(r);
+  }
+  PhotometricStereoOptions po;
+  po.estimate_intensities = false;
+  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  BasisBrdfStereoOptions o;
+  o.materials = 2;
+  const BasisBrdfStereoResult r = basis_brdf_stereo(im, lambertian, o);
+  ASSERT_EQ(r.summary.status, Status::Success) << r.summary.message;
+  std::vector<double> before, after;
+  double e_basis = 0, e_lambertian = 0;
+  for (Index p = 0; p < P; ++p) {
+    if (!lambertian.geometry.mask[std::size_t(p)]) continue;
+    before.push_back(angle_degrees(lambertian.geometry.normals.col(p), sp.normals.col(p)));
+    after.push_back(angle_degrees(r.normals.col(p), sp.normals.col(p)));
+    e_basis += r.residual(p) * r.residual(p);
+    e_lambertian += r.lambertian_residual(p) * r.lambertian_residual(p);
+  }
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  EXPECT_LT(median(after), 0.5);
+  EXPECT_LT(median(after), 0.5 * median(before)) << "Lambertian median " << median(before);
+  EXPECT_LT(std::sqrt(e_basis), 0.2 * std::sqrt(e_lambertian));
+  // The lobes' widths themselves are not identifiable from 12 lights (a pixel's blend of two
+  // Ward lobes imitates a third width); what the data determine, normals and images, is checked.
+  EXPECT_GE(r.weights.minCoeff(), 0.0);
+  for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective * (1 + 1e-9));
 }
 
 }  // namespace

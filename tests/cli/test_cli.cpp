@@ -751,6 +751,19 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   j = nlohmann::json::parse(out);
   // A Lambertian object: the shared model predicts the held-out lights to a few 8-bit codes.
   EXPECT_LT(j["heldout_rms"]["shared"].get<double>(), 0.02) << out;
+  // The non-Lambertian option on the same images: a Lambertian object stays explained (no worse
+  // than the Lambertian fit), and /basis is written with its pictures.
+  out = aptk("ps " + file("images.txt") + " --basis 1 --basis-iterations 2 --json -q -o " + file("pb.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  j = nlohmann::json::parse(out);
+  EXPECT_LE(j["basis"]["residual_rms"].get<double>(), j["basis"]["lambertian_residual_rms"].get<double>() * (1 + 1e-9))
+      << out;
+  for (const char* p : {"pb-basis-weights.png", "pb-basis-spheres.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  {
+    const h5::File f = h5::File::open(file("pb.h5"));
+    for (const char* d : {"/basis/weights", "/basis/materials/0", "/basis/residual", "/geometry/normals"})
+      EXPECT_TRUE(f.exists(d)) << d;
+  }
   std::ofstream(file("short.txt")) << "5\nimg0.png\nimg1.png\n";
   std::ofstream(file("three.txt")) << "img0.png\nimg1.png\nimg2.png\n";
   expect_one_line_errors({
@@ -758,6 +771,7 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
       {"ps " + file("three.txt") + " --lights " + file("lights.txt"), "has 3 images but"},
       {"ps " + file("images.txt") + " --encoding gamma", "expected auto, srgb or linear"},
       {"ps " + file("nowhere"), "cannot be opened"},
+      {"ps " + file("images.txt") + " --basis -1", "--basis -1: must be >= 0"},
       {"share " + file("ps.h5") + " --use 0,9", "index 9 is outside 0..5"},
   });
 }

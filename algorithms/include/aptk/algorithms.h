@@ -17,6 +17,7 @@
 #include "aptk/algorithms/materials_io.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/nnls.h"
+#include "aptk/algorithms/basis_brdf_stereo.h"
 #include "aptk/algorithms/photometric_stereo.h"
 #include "aptk/algorithms/photometric_stereo_io.h"
 #include "aptk/algorithms/qp.h"

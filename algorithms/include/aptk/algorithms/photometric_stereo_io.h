@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "aptk/algorithms/basis_brdf_stereo.h"
 #include "aptk/algorithms/photometric_stereo.h"
 #include "aptk/core/h5file.h"
 
@@ -51,5 +52,11 @@ void write_lights_file(const std::string& path, const Eigen::Matrix3Xd& lights);
 /// /residual, /light_intensities (N), the images each divided by its light's intensity (/images,
 /// /lights, /views) and the summary on /geometry.
 void write_photometric_stereo(h5::File& file, const PhotometricStereoResult& result, const ImageSet& set);
+
+/// Basis-BRDF photometric stereo (basis_brdf_stereo.h) under /basis: weights (H x W x (K+1) x 3,
+/// the last "material" each pixel's own Lambertian albedo),
+/// materials/<k> (parameters, attribute model), residual and lambertian_residual (H x W),
+/// history, the summary. The caller writes its normals and depth as the file's /geometry.
+void write_basis_brdf_stereo(h5::File& file, const BasisBrdfStereoResult& result, int height, int width);
 
 }  // namespace aptk

@@ -1,0 +1,77 @@
+// Photometric stereo for non-Lambertian surfaces with basis BRDFs (Goldman,
+// Curless, Hertzmann and Seitz 2005, "Shape and spatially-varying BRDFs from
+// photometric stereo"; the seed's section on photometric stereo).
+//
+// Every pixel's BRDF is a non-negative combination of K fundamental materials,
+// each an analytic BRDF (Goldman et al.: isotropic Ward, here any BrdfModel):
+//
+//   I_pjc = E s_j c_c ( sum_k w_pkc f_kc(n_p; l_j, v_j) + a_pc / pi ) (n_p . l_j)
+//
+// with E the irradiance, s_j light j's relative intensity, c the light's colour
+// and a_p the pixel's own Lambertian albedo.
+// Normals n_p, weights w_pkc >= 0 and the materials' parameters are found by
+// alternating, as in the paper, from the robust Lambertian solution:
+//   1. weights: per pixel and channel, non-negative least squares;
+//   2. normals: per pixel, Levenberg-Marquardt on two tangent-plane coordinates;
+//   3. materials: one Levenberg-Marquardt over every material's parameters
+//      (within their ranges, log scales as in brdf_fit.h) on a random sample of
+//      pixels (material_pixels), the normals and weights fixed;
+// until the objective falls by less than `tolerance` in an iteration.
+// Highlights are part of the model, so only shadows are left out: observations
+// darker than shadow_fraction of the pixel's upper-quartile observation (cast or
+// attached shadows; the brightest may be a highlight). Normals stay facing the camera.
+//
+// Materials start as the model's typical lobe at K roughnesses a factor of 3
+// apart; the materials' step also refits the sampled pixels' weights (Schur
+// complement), since alternating the two crawls.
+//
+// Departures, named: weights are per colour channel (the paper has one weight
+// per material and lets the materials carry colour; per-channel weights let a
+// textured albedo vary within a material); every pixel has its own Lambertian
+// term besides the K materials, so the fit starts at the Lambertian solution's
+// error and only improves on it (the basis alone cannot switch a lobe off); the
+// paper's regularisation of normals and its 2-materials-per-pixel limit are not used.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/core/brdf_model.h"
+
+namespace aptk {
+
+struct BasisBrdfStereoOptions {
+  int materials = 2;                                   ///< K fundamental materials (>= 1).
+  BrdfModel model = BrdfModel::parse("lambertian+ward");  ///< Each material's BRDF.
+  int iterations = 8;                                  ///< Alternations at most.
+  double tolerance = 1e-3;                             ///< Stop when the objective falls by less (relative).
+  double shadow_fraction = 0.1;                        ///< Darker than this fraction of the pixel's upper quartile: shadow.
+  int material_pixels = 3000;                          ///< Pixels sampled for the materials' fit.
+  std::uint64_t seed = 0;
+  int threads = 0;
+  ProgressCallback progress;  ///< After each alternation; false cancels.
+
+  void validate() const;
+  OptionValues describe() const;
+};
+
+struct BasisBrdfStereoResult {
+  Eigen::Matrix3Xd normals;                     ///< 3 x P unit normals (the lights' frame); the initial ones off the mask
+  Eigen::VectorXd depth;                        ///< P, the normals integrated (photometric_stereo.h)
+  BrdfModel model;
+  std::vector<std::vector<double>> materials;   ///< K parameter vectors of `model`
+  Eigen::MatrixXd weights;                      ///< P x 3(K+1): w_pkc at column 3k + c, the albedo a_pc at 3K + c (0 off the mask)
+  Eigen::VectorXd residual;                     ///< P, RMS over lit observations and channels
+  Eigen::VectorXd lambertian_residual;          ///< P, the same for the initial Lambertian solution
+  std::vector<IterationRecord> history;         ///< objective = sum of squared residuals after each alternation
+  Summary summary;
+};
+
+/// images: the radiance images photometric_stereo solved (not divided by its intensities);
+/// initial: its result (normals, albedo, mask, light intensities).
+BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const PhotometricStereoResult& initial,
+                                        const BasisBrdfStereoOptions& options);
+
+}  // namespace aptk

@@ -1,0 +1,436 @@
+#include "aptk/algorithms/basis_brdf_stereo.h"
+
+#include <ceres/ceres.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <numbers>
+
+#include "aptk/algorithms/brdf_fit.h"
+#include "aptk/algorithms/nnls.h"
+#include "aptk/core/error.h"
+#include "aptk/core/parallel.h"
+#include "aptk/core/rng.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::Vector3d;
+using Eigen::VectorXd;
+
+void BasisBrdfStereoOptions::validate() const {
+  if (materials < 1) throw InputError(concat("BasisBrdfStereoOptions::materials = ", materials, ": must be >= 1"));
+  if (model.terms().empty()) throw InputError("BasisBrdfStereoOptions::model is empty");
+  if (iterations < 1) throw InputError(concat("BasisBrdfStereoOptions::iterations = ", iterations, ": must be >= 1"));
+  if (!(tolerance >= 0)) throw InputError(concat("BasisBrdfStereoOptions::tolerance = ", tolerance, ": must be >= 0"));
+  if (!(shadow_fraction >= 0 && shadow_fraction < 1))
+    throw InputError(concat("BasisBrdfStereoOptions::shadow_fraction = ", shadow_fraction, ": must be in [0, 1)"));
+  if (material_pixels < 1)
+    throw InputError(concat("BasisBrdfStereoOptions::material_pixels = ", material_pixels, ": must be >= 1"));
+}
+
+OptionValues BasisBrdfStereoOptions::describe() const {
+  return {{"materials", std::to_string(materials)},     {"model", model.spec()},
+          {"iterations", std::to_string(iterations)},   {"tolerance", concat(tolerance)},
+          {"shadow_fraction", concat(shadow_fraction)}, {"material_pixels", std::to_string(material_pixels)},
+          {"seed", std::to_string(seed)}};
+}
+
+namespace {
+
+/// The components of world direction d in the frame of normal n (any tangent: the models are isotropic).
+template <typename T>
+void to_local(const T* n, const Vector3d& d, T* out) {
+  using std::sqrt;
+  using std::abs;
+  // t = a x n with a the axis least aligned with n; b = n x t.
+  const bool use_x = abs(n[0]) < T(0.9);
+  T t[3];
+  if (use_x) {
+    t[0] = T(0); t[1] = -n[2]; t[2] = n[1];  // (1,0,0) x n
+  } else {
+    t[0] = n[2]; t[1] = T(0); t[2] = -n[0];  // (0,1,0) x n
+  }
+  const T len = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+  for (T& v : t) v /= len;
+  const T b[3] = {n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]};
+  out[0] = t[0] * d(0) + t[1] * d(1) + t[2] * d(2);
+  out[1] = b[0] * d(0) + b[1] * d(1) + b[2] * d(2);
+  out[2] = n[0] * d(0) + n[1] * d(1) + n[2] * d(2);
+}
+
+struct Scene {
+  const ShapeImages& im;  // radiance divided by the lights' intensities
+  Index N = 0, P = 0;
+  std::vector<char> mask;
+  std::vector<char> lit;  // P x N
+  Vector3d scale;         // E times the light's colour, per channel
+  const BrdfModel& model;
+  int K = 0;
+};
+
+/// Predicted radiance of pixel p under light j (RGB) for normal n, weights w (3K) and
+/// material parameters `params` (K blocks), all in type T.
+template <typename T>
+void predict(const Scene& s, const T* n, Index j, const T* w, const T* const* params, T* rgb) {
+  T wi[3], wo[3];
+  to_local(n, Vector3d(s.im.lights.col(j)), wi);
+  to_local(n, Vector3d(s.im.views.col(j)), wo);
+  rgb[0] = rgb[1] = rgb[2] = T(0);
+  for (int k = 0; k < s.K; ++k) {
+    T f[3];
+    s.model.eval(params[k], wi, wo, f);
+    for (int c = 0; c < 3; ++c) rgb[c] += w[3 * k + c] * f[c];
+  }
+  // The pixel's own Lambertian term (weights 3K..3K+2 are its albedo).
+  if (wi[2] > T(0) && wo[2] > T(0))
+    for (int c = 0; c < 3; ++c) rgb[c] += w[3 * s.K + c] * T(1 / std::numbers::pi);
+  for (int c = 0; c < 3; ++c) rgb[c] *= T(s.scale(c)) * wi[2];
+}
+
+template <typename T>
+std::vector<T> cast_params(const std::vector<double>& p) {
+  return std::vector<T>(p.begin(), p.end());
+}
+
+/// Step 2: a pixel's normal, the weights and materials fixed (tangent-plane coordinates a, b).
+struct NormalResidual {
+  const Scene* s;
+  Index p;
+  Vector3d n0, t1, t2;
+  const std::vector<std::vector<double>>* materials;
+  const double* w;  // 3K
+
+  template <typename T>
+  bool operator()(const T* ab, T* residuals) const {
+    using std::sqrt;
+    T n[3];
+    for (int i = 0; i < 3; ++i) n[i] = T(n0(i)) + ab[0] * T(t1(i)) + ab[1] * T(t2(i));
+    const T len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (T& v : n) v /= len;
+    std::vector<std::vector<T>> params;
+    std::vector<const T*> blocks;
+    for (const auto& m : *materials) params.push_back(cast_params<T>(m));
+    for (const auto& m : params) blocks.push_back(m.data());
+    std::vector<T> wt(w, w + 3 * (s->K + 1));
+    Index r = 0;
+    for (Index j = 0; j < s->N; ++j) {
+      if (!s->lit[std::size_t(p * s->N + j)]) continue;
+      T rgb[3];
+      predict(*s, n, j, wt.data(), blocks.data(), rgb);
+      for (int c = 0; c < 3; ++c) residuals[r++] = rgb[c] - T(s->im.radiance[std::size_t(j)](p, c));
+    }
+    return true;
+  }
+};
+
+/// Step 3: the materials (internal coordinates, one block each) and the pixel's weights (the
+/// last block), the normal fixed.
+struct MaterialResidual {
+  const Scene* s;
+  const std::vector<ParameterInfo>* info;
+  Index p;
+  Vector3d n;
+
+  template <typename T>
+  bool operator()(T const* const* internal, T* residuals) const {
+    using std::exp;
+    std::vector<std::vector<T>> params(std::size_t(s->K));
+    std::vector<const T*> blocks;
+    for (int k = 0; k < s->K; ++k) {
+      params[std::size_t(k)].resize(info->size());
+      for (std::size_t i = 0; i < info->size(); ++i)
+        params[std::size_t(k)][i] = (*info)[i].log_scale ? exp(internal[k][i]) : internal[k][i];
+      blocks.push_back(params[std::size_t(k)].data());
+    }
+    const T nt[3] = {T(n(0)), T(n(1)), T(n(2))};
+    const T* wt = internal[s->K];
+    Index r = 0;
+    for (Index j = 0; j < s->N; ++j) {
+      if (!s->lit[std::size_t(p * s->N + j)]) continue;
+      T rgb[3];
+      predict(*s, nt, j, wt, blocks.data(), rgb);
+      for (int c = 0; c < 3; ++c) residuals[r++] = rgb[c] - T(s->im.radiance[std::size_t(j)](p, c));
+    }
+    return true;
+  }
+};
+
+int lit_count(const Scene& s, Index p) {
+  int n = 0;
+  for (Index j = 0; j < s.N; ++j) n += s.lit[std::size_t(p * s.N + j)];
+  return n;
+}
+
+/// Sum of squared residuals of pixel p and its count of residuals.
+double pixel_error(const Scene& s, Index p, const Vector3d& n, const double* w,
+                   const std::vector<std::vector<double>>& materials, int* count) {
+  std::vector<const double*> blocks;
+  for (const auto& m : materials) blocks.push_back(m.data());
+  double e = 0;
+  *count = 0;
+  for (Index j = 0; j < s.N; ++j) {
+    if (!s.lit[std::size_t(p * s.N + j)]) continue;
+    double rgb[3];
+    predict(s, n.data(), j, w, blocks.data(), rgb);
+    for (int c = 0; c < 3; ++c) e += std::pow(rgb[c] - s.im.radiance[std::size_t(j)](p, c), 2);
+    *count += 3;
+  }
+  return e;
+}
+
+/// Step 1: a pixel's weights per channel by non-negative least squares.
+void fit_weights(const Scene& s, Index p, const Vector3d& n, const std::vector<std::vector<double>>& materials,
+                 double* w) {
+  const int L = lit_count(s, p);
+  Eigen::MatrixXd A(L, s.K + 1);
+  Eigen::Matrix3Xd b(3, L);
+  std::vector<double> unit(std::size_t(3 * (s.K + 1)), 0.0);
+  std::vector<const double*> blocks;
+  for (const auto& m : materials) blocks.push_back(m.data());
+  for (int c = 0; c < 3; ++c) {
+    int row = 0;
+    for (Index j = 0; j < s.N; ++j) {
+      if (!s.lit[std::size_t(p * s.N + j)]) continue;
+      for (int k = 0; k <= s.K; ++k) {
+        std::fill(unit.begin(), unit.end(), 0.0);
+        unit[std::size_t(3 * k + c)] = 1;
+        double rgb[3];
+        predict(s, n.data(), j, unit.data(), blocks.data(), rgb);
+        A(row, k) = rgb[c];
+      }
+      b(c, row) = s.im.radiance[std::size_t(j)](p, c);
+      ++row;
+    }
+    const VectorXd x = nnls(A, b.row(c).transpose()).x;
+    for (int k = 0; k <= s.K; ++k) w[3 * k + c] = x(k);
+  }
+}
+
+}  // namespace
+
+BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const PhotometricStereoResult& initial,
+                                        const BasisBrdfStereoOptions& o) {
+  o.validate();
+  Stopwatch clock;
+  const ShapeGeometry& g = initial.geometry;
+  const Index P = g.pixels(), N = Index(images.radiance.size());
+  if (g.normals.cols() != P || Index(g.mask.size()) != P || initial.albedo.rows() != P)
+    throw InputError(concat("basis-BRDF stereo: the initial solution has ", g.normals.cols(), " normals for ", P,
+                            " pixels"));
+  if (initial.intensities.size() != N || images.lights.cols() != N || images.views.cols() != N)
+    throw InputError(concat("basis-BRDF stereo: ", N, " images, ", images.lights.cols(), " lights, ",
+                            images.views.cols(), " views and ", initial.intensities.size(), " light intensities"));
+  ThreadScope threads(o.threads);
+  ShapeImages scaled = images;
+  for (Index j = 0; j < N; ++j) scaled.radiance[std::size_t(j)] = images.radiance[std::size_t(j)] / initial.intensities(j);
+  Scene s{scaled, N, P, g.mask, std::vector<char>(std::size_t(P * N), 0), images.irradiance * images.light_colour,
+          o.model, o.materials};
+  // Shadows only: highlights are what the materials explain.
+  std::vector<Index> pixels;
+  for (Index p = 0; p < P; ++p) {
+    if (!s.mask[std::size_t(p)]) continue;
+    // Relative to the pixel's upper quartile, not its brightest: a highlight would put every
+    // diffuse observation under the threshold.
+    std::vector<double> v(static_cast<std::size_t>(N));
+    for (Index j = 0; j < N; ++j) v[std::size_t(j)] = scaled.radiance[std::size_t(j)].row(p).mean();
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(3 * N / 4), v.end());
+    const double bright = v[std::size_t(3 * N / 4)];
+    int count = 0;
+    for (Index j = 0; j < N; ++j) {
+      const double v = scaled.radiance[std::size_t(j)].row(p).mean();
+      const bool lit = std::isfinite(v) && v > o.shadow_fraction * bright && v > 0;
+      s.lit[std::size_t(p * N + j)] = lit;
+      count += lit;
+    }
+    if (count >= 3) pixels.push_back(p);
+    else s.mask[std::size_t(p)] = 0;
+  }
+  if (pixels.empty()) throw InputError("basis-BRDF stereo: no pixel has 3 or more lit observations");
+
+  BasisBrdfStereoResult r;
+  r.model = o.model;
+  r.normals = g.normals;
+  // A Lambertian normal facing away from the camera (a few lit observations, one a highlight)
+  // is no start: begin such pixels facing the camera.
+  for (Index p : pixels)
+    if (!(r.normals.col(p).dot(images.views.col(0)) > 0.05)) r.normals.col(p) = images.views.col(0);
+  r.weights = Eigen::MatrixXd::Zero(P, 3 * (o.materials + 1));
+  const auto info = o.model.parameters();
+  // Lambertian residual for comparison, from the initial solution.
+  r.lambertian_residual = VectorXd::Zero(P);
+  for (Index p : pixels) {
+    double e = 0;
+    int count = 0;
+    for (Index j = 0; j < N; ++j) {
+      if (!s.lit[std::size_t(p * N + j)]) continue;
+      const double cos = std::max(0.0, g.normals.col(p).dot(images.lights.col(j)));
+      for (int c = 0; c < 3; ++c)
+        e += std::pow(s.scale(c) / std::numbers::pi * initial.albedo(p, c) * cos - scaled.radiance[std::size_t(j)](p, c), 2);
+      count += 3;
+    }
+    r.lambertian_residual(p) = std::sqrt(e / count);
+  }
+
+  ProgressReporter bar(o.progress, "basis-BRDF photometric stereo", std::size_t(o.iterations));
+  Rng rng(o.seed);
+  std::vector<Index> sample = pixels;
+  if (Index(sample.size()) > o.material_pixels) {
+    for (std::size_t i = 0; i < std::size_t(o.material_pixels); ++i)
+      std::swap(sample[i], sample[i + std::size_t(rng.index(sample.size() - i))]);
+    sample.resize(std::size_t(o.material_pixels));
+  }
+  // Materials start as the model's typical lobe spread over a factor of 3 per material in its
+  // log-scale parameters (rougher to shinier), without diffuse colour (each pixel has its own).
+  r.materials.assign(std::size_t(o.materials), o.model.typical_parameters());
+  for (int k = 0; k < o.materials; ++k) {
+    auto& m = r.materials[std::size_t(k)];
+    const double spread = std::pow(3.0, 0.5 * (o.materials - 1) - k);
+    std::size_t offset = 0;
+    for (BrdfTerm t : o.model.terms()) {
+      if (t == BrdfTerm::Lambertian)
+        for (int c = 0; c < 3; ++c) m[offset + std::size_t(c)] = 0;
+      offset += std::size_t(parameter_count(t));
+    }
+    for (std::size_t i = 0; i < info.size(); ++i)
+      if (info[i].log_scale) m[i] = std::clamp(m[i] * spread, info[i].lower, info[i].upper);
+  }
+  auto weights_step = [&] {
+#pragma omp parallel for schedule(dynamic, 64)
+    for (Index i = 0; i < Index(pixels.size()); ++i) {
+      const Index p = pixels[std::size_t(i)];
+      std::vector<double> w(std::size_t(3 * (o.materials + 1)));
+      fit_weights(s, p, Vector3d(r.normals.col(p)), r.materials, w.data());
+      for (std::size_t k = 0; k < w.size(); ++k) r.weights(p, Index(k)) = w[k];
+    }
+  };
+  // Materials and the sampled pixels' weights together (the weights eliminated by the Schur
+  // complement): alternating the two alone crawls, since a material's colour and its pixels'
+  // weights trade against each other.
+  auto materials_step = [&] {
+    std::vector<std::vector<double>> q;
+    for (const auto& m : r.materials) q.push_back(to_internal_parameters(o.model, m));
+    std::vector<std::vector<double>> wrow(sample.size());
+    ceres::Problem problem;
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    for (std::size_t i = 0; i < sample.size(); ++i) {
+      const Index p = sample[i];
+      wrow[i].resize(std::size_t(3 * (o.materials + 1)));
+      for (Index k = 0; k < 3 * (o.materials + 1); ++k) wrow[i][std::size_t(k)] = r.weights(p, k);
+      auto* cost = new ceres::DynamicAutoDiffCostFunction<MaterialResidual, 8>(
+          new MaterialResidual{&s, &info, p, Vector3d(r.normals.col(p))});
+      std::vector<double*> blocks;
+      for (auto& m : q) {
+        cost->AddParameterBlock(int(m.size()));
+        blocks.push_back(m.data());
+      }
+      cost->AddParameterBlock(3 * (o.materials + 1));
+      blocks.push_back(wrow[i].data());
+      cost->SetNumResiduals(3 * lit_count(s, p));
+      problem.AddResidualBlock(cost, nullptr, blocks);
+      for (int k = 0; k < 3 * (o.materials + 1); ++k) problem.SetParameterLowerBound(wrow[i].data(), k, 0.0);
+      ordering->AddElementToGroup(wrow[i].data(), 0);
+    }
+    for (auto& m : q) {
+      for (std::size_t i = 0; i < info.size(); ++i) {
+        double lo = info[i].lower, hi = info[i].upper;
+        if (info[i].log_scale) {
+          lo = std::log(lo);
+          hi = std::log(hi);
+        }
+        if (std::isfinite(lo)) problem.SetParameterLowerBound(m.data(), int(i), lo);
+        if (std::isfinite(hi)) problem.SetParameterUpperBound(m.data(), int(i), hi);
+      }
+      ordering->AddElementToGroup(m.data(), 1);
+    }
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_SCHUR;
+    so.linear_solver_ordering = ordering;
+    so.max_num_iterations = 50;
+    so.num_threads = std::max(1, ThreadScope::current());
+    so.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    for (std::size_t k = 0; k < q.size(); ++k) r.materials[k] = from_internal_parameters(o.model, q[k]);
+  };
+  auto normals_step = [&] {
+#pragma omp parallel for schedule(dynamic, 64)
+    for (Index i = 0; i < Index(pixels.size()); ++i) {
+      const Index p = pixels[std::size_t(i)];
+      const Vector3d n0 = r.normals.col(p);
+      const Vector3d a = std::fabs(n0.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY();
+      const Vector3d t1 = a.cross(n0).normalized(), t2 = n0.cross(t1);
+      std::vector<double> w(std::size_t(3 * (o.materials + 1)));
+      for (Index k = 0; k < 3 * (o.materials + 1); ++k) w[std::size_t(k)] = r.weights(p, k);
+      double ab[2] = {0, 0};
+      ceres::Problem problem;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<NormalResidual, ceres::DYNAMIC, 2>(
+                                   new NormalResidual{&s, p, n0, t1, t2, &r.materials, w.data()}, 3 * lit_count(s, p)),
+                               nullptr, ab);
+      ceres::Solver::Options so;
+      so.linear_solver_type = ceres::DENSE_QR;
+      so.max_num_iterations = 20;
+      so.num_threads = 1;
+      so.logging_type = ceres::SILENT;
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+      const Vector3d n = (n0 + ab[0] * t1 + ab[1] * t2).normalized();
+      // A normal the camera cannot see is a degenerate fit (few lit observations): keep the last.
+      if (n.allFinite() && n.dot(Vector3d(images.views.col(0))) > 0) r.normals.col(p) = n;
+    }
+  };
+  auto objective = [&] {
+    double e = 0;
+    for (Index p : pixels) {
+      int count = 0;
+      e += pixel_error(s, p, Vector3d(r.normals.col(p)), r.weights.row(p).eval().data(), r.materials, &count);
+    }
+    return e;
+  };
+
+  weights_step();
+  double previous = objective();
+  r.history.push_back({0, previous, 0, clock.seconds()});
+  for (int it = 1; it <= o.iterations; ++it) {
+    materials_step();
+    weights_step();
+    normals_step();
+    weights_step();
+    const double e = objective();
+    r.history.push_back({it, e, 0, clock.seconds()});
+    r.summary.iterations = it;
+    if (!bar.update(std::size_t(it), concat("sum of squared residuals ", e))) {
+      r.summary.status = Status::Cancelled;
+      r.summary.message = "cancelled by the progress callback";
+      r.summary.total_seconds = clock.seconds();
+      return r;
+    }
+    const bool converged = previous - e < o.tolerance * previous;
+    previous = e;
+    if (converged) break;
+  }
+  r.residual = VectorXd::Zero(P);
+  double lambertian = 0, basis = 0;
+  for (Index p : pixels) {
+    int count = 0;
+    r.residual(p) = std::sqrt(pixel_error(s, p, Vector3d(r.normals.col(p)), r.weights.row(p).eval().data(),
+                                          r.materials, &count) / std::max(count, 1));
+    basis += r.residual(p) * r.residual(p);
+    lambertian += r.lambertian_residual(p) * r.lambertian_residual(p);
+  }
+  r.depth = integrate_normals(r.normals, s.mask, g.height, g.width);
+  r.summary.method = concat("basis-brdf-stereo-", o.materials, "x", o.model.spec());
+  r.summary.status = Status::Success;
+  r.summary.options = o.describe();
+  r.summary.threads_requested = o.threads;
+  r.summary.threads_used = ThreadScope::current();
+  r.summary.total_seconds = clock.seconds();
+  r.summary.message = concat(pixels.size(), " pixels, RMS residual over lit observations ",
+                             std::sqrt(basis / double(pixels.size())), " (Lambertian ",
+                             std::sqrt(lambertian / double(pixels.size())), ")");
+  return r;
+}
+
+}  // namespace aptk
