@@ -16,6 +16,7 @@ pybind11_add_module(aptk_python MODULE
   src/factorize.cpp
   src/io.cpp
   src/module.cpp
+  src/photometric.cpp
   src/reflectance.cpp
   src/transport.cpp)
 set_target_properties(aptk_python PROPERTIES

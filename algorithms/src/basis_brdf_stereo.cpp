@@ -234,13 +234,14 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
     if (!s.mask[std::size_t(p)]) continue;
     // Relative to the pixel's upper quartile, not its brightest: a highlight would put every
     // diffuse observation under the threshold.
-    std::vector<double> v(static_cast<std::size_t>(N));
-    for (Index j = 0; j < N; ++j) v[std::size_t(j)] = scaled.radiance[std::size_t(j)].row(p).mean();
-    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(3 * N / 4), v.end());
-    const double bright = v[std::size_t(3 * N / 4)];
+    std::vector<double> gray(static_cast<std::size_t>(N));
+    for (Index j = 0; j < N; ++j) gray[std::size_t(j)] = scaled.radiance[std::size_t(j)].row(p).mean();
+    std::vector<double> sorted = gray;
+    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(3 * N / 4), sorted.end());
+    const double bright = sorted[std::size_t(3 * N / 4)];
     int count = 0;
     for (Index j = 0; j < N; ++j) {
-      const double v = scaled.radiance[std::size_t(j)].row(p).mean();
+      const double v = gray[std::size_t(j)];
       const bool lit = std::isfinite(v) && v > o.shadow_fraction * bright && v > 0;
       s.lit[std::size_t(p * N + j)] = lit;
       count += lit;

@@ -101,6 +101,7 @@ class LongCall {
 void bind_io(py::module_& m);
 void bind_factorizations(py::module_& m);
 void bind_reflectance(py::module_& m);
+void bind_photometric(py::module_& m);
 void bind_transport(py::module_& m);
 void bind_acquisition(py::module_& m);
 

@@ -34,6 +34,7 @@ BrdfFitOptions fit_options(const std::string& function, const py::kwargs& kw) {
       .field("initial", o.initial).field("starts", o.starts)
       .custom("loss", [&](py::handle v) { o.loss = parse_fit_loss(v.cast<std::string>()); })
       .field("loss_scale", o.loss_scale).field("max_iterations", o.max_iterations).field("seed", o.seed)
+      .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
       .field("threads", o.threads)
       .apply(kw);
   return o;
@@ -87,7 +88,7 @@ void bind_reflectance(py::module_& m) {
       py::arg("wi"), py::arg("wo"), py::arg("values"), py::kw_only(), py::arg("weights") = py::none(),
       "Fits an analytic BRDF (model = 'lambertian+ward', ...) to N samples: wi, wo (N x 3 local unit\n"
       "directions), values (N x 3 RGB, 1/sr). Options: model, initial, starts (4), loss (squared), loss_scale,\n"
-      "max_iterations (200), seed.");
+      "max_iterations (200), seed, space ('linear' or 'log': residuals of log(1 + f cos), for measured BRDFs).");
 
   py::class_<SvbrdfFit>(m, "SvbrdfFit")
       .def_property_readonly("model", [](const SvbrdfFit& f) { return f.model.spec(); })
@@ -137,6 +138,7 @@ void bind_reflectance(py::module_& m) {
             .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
             .field("refinement_iterations", o.refinement_iterations).field("split_scale", o.split_scale)
             .field("fit_starts", o.fit_starts).field("seed", o.seed).field("threads", o.threads)
+            .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
             .apply(kw);
         LenschResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;

@@ -1,5 +1,6 @@
 """Fits, materials, the shade tree, RBF interpolation and reflectance sharing from numpy."""
 import h5py
+import pytest
 import numpy as np
 
 import aptk
@@ -43,3 +44,53 @@ def test_rbf_interpolates_and_reflectance_sharing_predicts(data):
         colour = h["images"].attrs["light_colour"]
     s = aptk.share_reflectance(images, lights, views, positions, normals, mask, light_colour=list(colour), alpha=1.0)
     assert s.summary["usable"] and s.render(lights[0], views[0]).shape == (24, 24, 3)
+
+
+def lambertian_sphere(n=32, lights=None):
+    """A Lambertian sphere (albedo 0.2, 0.4, 0.6) under 8 lights, viewed along -z."""
+    if lights is None:
+        phi = np.arange(8) * np.pi / 4
+        theta = np.radians(np.where(np.arange(8) % 2, 40, 20))
+        lights = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
+    c = (n - 1) / 2
+    y, x = np.mgrid[0:n, 0:n]
+    nx, ny = (x - c) / (0.45 * n), -(y - c) / (0.45 * n)
+    rr = nx**2 + ny**2
+    mask = rr < 0.85
+    normals = np.stack([nx, ny, np.sqrt(np.clip(1 - rr, 0, 1))], -1) * mask[..., None]
+    albedo = np.array([0.2, 0.4, 0.6])
+    shading = np.clip(np.einsum("hwk,lk->lhw", normals, lights), 0, None) * mask
+    return shading[..., None] * albedo, lights, mask, normals
+
+
+def test_photometric_stereo_recovers_a_planted_sphere():
+    images, lights, mask, normals = lambertian_sphere()
+    r = aptk.photometric_stereo(images, lights, mask, estimate_intensities=False)
+    assert r["summary"]["usable"]
+    solved = r["mask"] > 0
+    assert solved.sum() > 0.95 * mask.sum()
+    cos = np.sum(r["normals"][solved] * normals[solved], -1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.5
+    np.testing.assert_allclose(np.median(r["albedo"][solved], 0), [0.2, 0.4, 0.6], rtol=1e-3)
+    assert r["depth"].shape == mask.shape
+    # The non-Lambertian refinement keeps a Lambertian object explained.
+    b = aptk.photometric_stereo(images, lights, mask, estimate_intensities=False, basis=1, basis_iterations=2)
+    assert b["basis"]["weights"].shape == mask.shape + (6,)
+    assert b["basis"]["residual"][solved].mean() <= b["basis"]["lambertian_residual"][solved].mean() * (1 + 1e-9) + 1e-12
+    with pytest.raises(aptk.InputError, match="images must be N x H x W x 3"):
+        aptk.photometric_stereo(images[..., 0], lights)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        aptk.photometric_stereo(images, lights, basis_colour=2)
+
+
+def test_cluster_brdfs_separates_matte_from_mirror_like(tmp_path):
+    specs = ["lambertian=0.1,0.5,0.2", "lambertian=0.6,0.2,0.2", "lambertian=0.3,0.3,0.7",
+             "lambertian+lafortune=0.01,0.01,0.01,800,700,600,-1,2000",
+             "lambertian+lafortune=0.02,0.01,0.01,1200,900,900,-1,2500"]
+    (tmp_path / "brdfs.txt").write_text("\n".join(specs) + "\n")
+    s = aptk.sample_brdfs(str(tmp_path / "brdfs.txt"))
+    assert s["names"] == specs and s["values"].shape == (5, s["wi"].shape[0], 3)
+    assert np.all(s["wi"][:, 2] >= np.cos(np.radians(80)) - 1e-9)
+    r = aptk.cluster_brdfs(str(tmp_path / "brdfs.txt"), clusters=2)
+    assert len(set(r.labels[:3])) == 1 and len(set(r.labels[3:])) == 1 and r.labels[0] != r.labels[3]
+    assert r.summary["options"]["space"] == "log"

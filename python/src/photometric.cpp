@@ -1,0 +1,169 @@
+// Photometric stereo (robust Lambertian, then optionally basis BRDFs) and measured BRDF
+// collections (sampling, clustering) on numpy arrays.
+#include <numbers>
+#include <optional>
+
+#include "aptk/algorithms/basis_brdf_stereo.h"
+#include "aptk/algorithms/materials.h"
+#include "aptk/algorithms/photometric_stereo.h"
+#include "aptk/core/error.h"
+#include "aptk/datasets/brdf_collection.h"
+#include "common.h"
+
+namespace aptk::python {
+
+using detail::concat;
+
+namespace {
+
+/// P values as an H x W (x C) array.
+py::array_t<double> grid(const Eigen::MatrixXd& values /* P x C */, int h, int w) {
+  const py::ssize_t C = values.cols();
+  py::array_t<double> out(C == 1 ? std::vector<py::ssize_t>{h, w} : std::vector<py::ssize_t>{h, w, C});
+  double* d = out.mutable_data();
+  for (Eigen::Index p = 0; p < values.rows(); ++p)
+    for (Eigen::Index c = 0; c < C; ++c) d[p * C + c] = values(p, c);
+  return out;
+}
+
+datasets::SvbrdfMatrix sampled(const std::string& source, double max_theta, datasets::BrdfCollection* collection) {
+  *collection = datasets::read_brdf_collection(source);
+  datasets::BrdfSamplingOptions so;
+  so.max_theta = max_theta;
+  return datasets::sample_brdf_collection(*collection, so);
+}
+
+}  // namespace
+
+void bind_photometric(py::module_& m) {
+  m.def(
+      "photometric_stereo",
+      [](const py::array& images, const py::array& lights, py::object mask, py::object views, double irradiance,
+         py::object progress, const py::kwargs& kw) {
+        const auto im = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(images);
+        if (!im || im.ndim() != 4 || im.shape(3) != 3)
+          throw InputError("photometric_stereo: images must be N x H x W x 3 (linear radiance)");
+        const int n = int(im.shape(0)), h = int(im.shape(1)), w = int(im.shape(2));
+        ShapeImages s;
+        for (int i = 0; i < n; ++i)
+          s.radiance.emplace_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(
+              im.data(i), Eigen::Index(h) * w, 3));
+        s.lights = to_directions(lights, "lights");
+        s.views = Eigen::Matrix3Xd::Zero(3, n);
+        s.views.row(2).setOnes();
+        if (!views.is_none()) s.views = to_directions(py::array::ensure(views), "views");
+        s.irradiance = irradiance;
+        std::vector<char> mk;
+        if (!mask.is_none()) {
+          const Eigen::VectorXd v = to_vector(py::array::ensure(py::array::ensure(mask).reshape({py::ssize_t(h) * w})), "mask");
+          for (Eigen::Index p = 0; p < v.size(); ++p) mk.push_back(v(p) != 0);
+        }
+        PhotometricStereoOptions o;
+        BasisBrdfStereoOptions bo;
+        bo.materials = 0;
+        Options("photometric_stereo")
+            .field("shadow_fraction", o.shadow_fraction).field("shadow_sigmas", o.shadow_sigmas)
+            .field("outlier_sigmas", o.outlier_sigmas).field("model_tolerance", o.model_tolerance)
+            .field("min_lights", o.min_lights).field("robust", o.robust)
+            .field("estimate_intensities", o.estimate_intensities).field("threads", o.threads)
+            .field("basis", bo.materials)
+            .custom("basis_model", [&](py::handle v) { bo.model = BrdfModel::parse(v.cast<std::string>()); })
+            .field("basis_iterations", bo.iterations)
+            .apply(kw);
+        if (bo.materials < 0) throw InputError(concat("photometric_stereo: basis = ", bo.materials, ": must be >= 0"));
+        bo.threads = o.threads;
+        PhotometricStereoResult r;
+        std::optional<BasisBrdfStereoResult> b;
+        LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          r = photometric_stereo(s, h, w, mk, o);
+          if (bo.materials > 0 && r.summary.usable()) {
+            bo.progress = cb;
+            b = basis_brdf_stereo(s, r, bo);
+          }
+          return 0;
+        });
+        py::dict d;
+        const ShapeGeometry& g = r.geometry;
+        Eigen::MatrixXd mask_out(g.pixels(), 1);
+        for (Eigen::Index p = 0; p < g.pixels(); ++p) mask_out(p) = g.mask[std::size_t(p)];
+        const Eigen::MatrixXd normals = (b ? b->normals : g.normals).transpose();
+        d["normals"] = grid(normals, h, w);
+        d["depth"] = grid(b ? b->depth : r.depth, h, w);
+        d["albedo"] = grid(r.albedo, h, w);
+        d["mask"] = grid(mask_out, h, w);
+        d["residual"] = grid(r.residual, h, w);
+        d["light_intensities"] = r.intensities;
+        d["summary"] = summary_dict(r.summary);
+        if (b) {
+          py::dict bd;
+          bd["model"] = b->model.spec();
+          bd["materials"] = b->materials;
+          bd["weights"] = grid(b->weights, h, w);
+          bd["residual"] = grid(b->residual, h, w);
+          bd["lambertian_residual"] = grid(b->lambertian_residual, h, w);
+          bd["lambertian_normals"] = grid(g.normals.transpose(), h, w);
+          bd["summary"] = summary_dict(b->summary);
+          d["basis"] = bd;
+        }
+        return d;
+      },
+      py::arg("images"), py::arg("lights"), py::arg("mask") = py::none(), py::kw_only(),
+      py::arg("views") = py::none(), py::arg("irradiance") = std::numbers::pi, py::arg("progress") = py::none(),
+      "Photometric stereo: images N x H x W x 3 (linear radiance), lights N x 3, mask H x W (optional).\n"
+      "Robust Lambertian normals, albedo, depth and light intensities; basis=K (0) then refines the\n"
+      "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8),\n"
+      "returned as normals/depth with the details under 'basis' (weights H x W x 3(K+1), the last three\n"
+      "the pixel's own albedo). Options: shadow_fraction, shadow_sigmas, outlier_sigmas, model_tolerance,\n"
+      "min_lights, robust, estimate_intensities, threads.");
+
+  m.def(
+      "sample_brdfs",
+      [](const std::string& source, double max_theta) {
+        datasets::BrdfCollection c;
+        const datasets::SvbrdfMatrix s = sampled(source, max_theta, &c);
+        const py::ssize_t N = s.values.rows(), S = s.wi.cols();
+        py::array_t<double> values({N, S, py::ssize_t(3)});
+        double* v = values.mutable_data();
+        for (py::ssize_t t = 0; t < N; ++t)
+          for (py::ssize_t k = 0; k < 3 * S; ++k) v[t * 3 * S + k] = s.values(t, k);
+        py::dict d;
+        d["names"] = c.names;
+        d["values"] = values;
+        d["wi"] = Eigen::MatrixXd(s.wi.transpose());
+        d["wo"] = Eigen::MatrixXd(s.wo.transpose());
+        return d;
+      },
+      py::arg("source"), py::arg("max_theta") = 80.0,
+      "Samples a collection of measured BRDFs (neural BRDFs in JSON, a folder of MERL .binary files, or a\n"
+      "list of BRDF specs) at the half/difference cell centres within max_theta degrees of the normal:\n"
+      "{names, values (N x S x 3, 1/sr), wi, wo (S x 3)}.");
+
+  m.def(
+      "cluster_brdfs",
+      [](const std::string& source, double max_theta, py::object progress, const py::kwargs& kw) {
+        datasets::BrdfCollection c;
+        const datasets::SvbrdfMatrix s = sampled(source, max_theta, &c);
+        LenschOptions o;
+        o.space = FitSpace::Log;
+        Options("cluster_brdfs")
+            .field("clusters", o.clusters)
+            .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
+            .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
+            .field("refinement_iterations", o.refinement_iterations).field("split_scale", o.split_scale)
+            .field("fit_starts", o.fit_starts).field("seed", o.seed).field("threads", o.threads)
+            .apply(kw);
+        LenschResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+          o.progress = cb;
+          return lensch_materials(s.wi, s.wo, s.values, o);
+        });
+        r.height = s.height;
+        r.width = s.width;
+        return r;
+      },
+      py::arg("source"), py::arg("max_theta") = 80.0, py::kw_only(), py::arg("progress") = py::none(),
+      "Lensch clustering of a collection of measured BRDFs (as sample_brdfs; texel t is names[t]), with\n"
+      "errors in log(1 + f cos) by default (space = 'log'). Options as lensch_materials, and space.");
+}
+
+}  // namespace aptk::python
