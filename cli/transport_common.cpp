@@ -1,6 +1,8 @@
 #include "transport_common.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "aptk/core.h"
 
@@ -29,7 +31,7 @@ void add_rig_flags(CLI::App* d, RigFlags& a) {
   d->add_option("--black-level", o.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
   d->add_option("--read-noise", o.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
   d->add_option("--seed", o.sensor.seed, "sim: noise seed")->capture_default_str();
-  d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal picture")->capture_default_str();
+  d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal and dual pictures (1: each one's 99.5th percentile white)")->capture_default_str();
   d->add_flag("--no-pictures", a.no_pictures, "Do not write PNG pictures");
   add_common_flags(d, a.common, false);
 }
@@ -64,6 +66,16 @@ Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
   return img;
 }
 
+double display_scale(const Eigen::VectorXd& v) {
+  std::vector<double> positive;
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (v(i) > 0 && std::isfinite(v(i))) positive.push_back(v(i));
+  if (positive.empty()) return 1.0;
+  const std::size_t k = std::min(positive.size() - 1, positive.size() * 995 / 1000);
+  std::nth_element(positive.begin(), positive.begin() + std::ptrdiff_t(k), positive.end());
+  return 1.0 / positive[k];
+}
+
 Image enlarged(const Image& img) { return upscale(img, std::max(1, 256 / std::max(1, img.width))); }
 
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
@@ -94,13 +106,14 @@ void write_acquisition(const RigFlags& a, const AcquisitionResult& r, Outputs& o
                      nc = Eigen::Index(t.camera_width) * t.camera_height;
   Eigen::VectorXd flood = Eigen::VectorXd::Zero(t.cols());
   flood.head(np).setOnes();  // projector 0 floodlit, camera 0 seen
-  out.picture("primal.png", enlarged(gray_image(t.relight(flood).head(nc), t.camera_width, t.camera_height,
-                                                a.picture_exposure)));
+  const Eigen::VectorXd primal = t.relight(flood).head(nc);
+  out.picture("primal.png", enlarged(gray_image(primal, t.camera_width, t.camera_height,
+                                                a.picture_exposure * display_scale(primal))));
   Eigen::VectorXd light = Eigen::VectorXd::Zero(t.rows());
   light.head(nc).setOnes();  // camera 0 lit uniformly, projector 0's image
   const Eigen::VectorXd d = t.dual(light).head(np);
   out.picture("dual.png",
-              enlarged(gray_image(d, t.projector_width, t.projector_height, 1.0 / std::max(1e-12, d.maxCoeff()))));
+              enlarged(gray_image(d, t.projector_width, t.projector_height, a.picture_exposure * display_scale(d))));
   out.commit();
 }
 

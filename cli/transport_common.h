@@ -33,6 +33,9 @@ void default_exchange(RigFlags& flags);
 
 /// A light image (one value per pixel) as a gray picture, scaled by `exposure`.
 Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure);
+/// The scale that maps a light image's 99.5th percentile of positive values to 1 (1 when it
+/// has none): primal and dual pictures are normalized alike, a few hot pixels clipping.
+double display_scale(const Eigen::VectorXd& v);
 /// Pictures of small transports, enlarged by whole pixels to at least 256 wide.
 Image enlarged(const Image& img);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).

@@ -819,7 +819,23 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   EXPECT_LT(full["patterns"].get<int>(), 32 * 32 / 4);
   EXPECT_LT(full["primal_error_vs_truth"].get<double>(), 0.03);
   EXPECT_LT(full["dual_error_vs_truth"].get<double>(), 0.03);
-  for (const char* p : {"T-primal.png", "T-dual.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  // Both pictures are normalized alike: the 99.5th percentile of the lit pixels is white and
+  // few pixels clip (the primal picture was scaled by a fixed exposure, 0.87 here).
+  for (const char* p : {"T-primal.png", "T-dual.png"}) {
+    ASSERT_TRUE(fs::exists(file(p))) << p;
+    const Image img = read_png(file(p));
+    EXPECT_GE(img.width, 256) << p;
+    std::vector<float> lit;
+    std::size_t white = 0;
+    for (float v : img.pixels) {
+      if (v > 0) lit.push_back(v);
+      white += v >= 0.999f;
+    }
+    ASSERT_FALSE(lit.empty()) << p;
+    std::nth_element(lit.begin(), lit.begin() + std::ptrdiff_t(lit.size() * 995 / 1000), lit.end());
+    EXPECT_GT(lit[lit.size() * 995 / 1000], 0.97f) << p;
+    EXPECT_LT(double(white) / double(img.pixels.size()), 0.02) << p;
+  }
   // As if killed after its first batches: drop the last two batch files and the output.
   std::vector<fs::path> batches;
   for (const auto& e : fs::directory_iterator(file("j")))
