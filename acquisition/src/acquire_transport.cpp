@@ -157,7 +157,9 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
                               "' needs a folder for its pattern and frame files"));
     folder = o.exchange;
   }
-  rig.run_id = spec.kind == DeviceKind::Folder ? "folder " + spec.where : "command " + spec.where + " in " + folder;
+  // The exchange folder of a command is where files pass, not what the frames depend on: a run
+  // resumed with another output (so another default exchange folder) is the same run.
+  rig.run_id = spec.kind == DeviceKind::Folder ? "folder " + spec.where : "command " + spec.where;
   auto device = std::make_unique<FolderDevice>(folder, rig.projector, rig.camera, o.timeout_seconds,
                                                spec.kind == DeviceKind::Command ? spec.where : "", symmetric);
   // While the rig works, the caller may cancel (Ctrl-C in the CLI, KeyboardInterrupt in Python).

@@ -1,5 +1,8 @@
 #include "aptk/acquisition/journal.h"
 
+#include <cctype>
+#include <sstream>
+
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -24,6 +27,31 @@ std::string pattern_hash(const std::vector<Pattern>& patterns) {
   return h.hex();
 }
 
+namespace {
+/// Where two run keys ("device D planner P block B ...") first differ, as "planner is 'brute'
+/// in the journal, 'adaptive' here", naming the field by the word before the difference.
+std::string first_difference(const std::string& stored, const std::string& run) {
+  auto words = [](const std::string& s) {
+    std::vector<std::string> w;
+    std::istringstream in(s);
+    for (std::string x; in >> x;) w.push_back(x);
+    return w;
+  };
+  const std::vector<std::string> a = words(stored), b = words(run);
+  std::size_t i = 0;
+  while (i < a.size() && i < b.size() && a[i] == b[i]) ++i;
+  auto at = [](const std::vector<std::string>& w, std::size_t k) { return k < w.size() ? "'" + w[k] + "'" : "nothing"; };
+  // The field: the nearest word before the difference that is not a number.
+  std::string field = "the key";
+  for (std::size_t k = i; k-- > 0;)
+    if (!a[k].empty() && !std::isdigit(static_cast<unsigned char>(a[k][0])) && a[k][0] != '-' && a[k][0] != '.') {
+      field = a[k];
+      break;
+    }
+  return concat(field, " is ", at(a, i), " in the journal, ", at(b, i), " here");
+}
+}  // namespace
+
 Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_(std::move(folder)) {
   std::error_code ec;
   // Resuming from a folder that holds no run is a mistyped path, not a fresh start.
@@ -40,9 +68,9 @@ Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_
   if (fs::exists(key)) {
     std::ifstream in(key);
     const std::string stored((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (stored != run)
-      throw InputError(concat("journal '", folder_.string(), "' belongs to another run (", stored, "), not this one (",
-                              run, ")"));
+    if (stored != run) throw InputError(concat("journal '", folder_.string(), "' belongs to another run: ",
+                                               first_difference(stored, run),
+                                               "; resume with the run's own options, or choose another journal folder"));
   } else {
     write_file_atomically(key, [&](std::ostream& out) { out << run; });
   }

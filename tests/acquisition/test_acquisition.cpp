@@ -295,8 +295,16 @@ TEST(Journal, ResumesAfterACrashWithoutCapturingAnyPatternTwice) {
   EXPECT_EQ(r.replayed, std::size_t(rig1.frames_captured()));  // every frame before the crash is reused
   EXPECT_EQ(rig2.frames_captured(), r.captured);               // and none is captured again
   EXPECT_LT(relight_error(second.transport(), T, 3), 0.05);
-  // A journal of another run is refused, not silently mixed in.
+  // A journal of another run is refused, not silently mixed in, in one line naming what differs.
   EXPECT_THROW(Journal(dir.file("journal"), true, "refractive 32"), InputError);
+  try {
+    Journal(dir.file("journal"), true, "direct 33");
+    ADD_FAILURE() << "accepted another run";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("belongs to another run: direct is '32' in the journal, '33' here"),
+              std::string::npos)
+        << e.what();
+  }
   // Resuming from a folder that holds no run (a mistyped path) is refused, and nothing is created.
   EXPECT_THROW(Journal(dir.file("journl"), true, "direct 32"), InputError);
   EXPECT_FALSE(std::filesystem::exists(dir.file("journl")));

@@ -877,6 +877,29 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
 }
 
 
+TEST_F(CliAcquire, ACommandRigResumesIntoAnotherOutput) {
+  // The exchange folder follows the output (OUTPUT.exchange), so it must not be part of the run.
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  capture_script("capture.sh", file("scene.h5"));
+  const std::string rig = "acquire dual --device cmd:" + file("capture.sh") +
+                          " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --journal " +
+                          file("j") + " --json -q --no-pictures";
+  out = aptk(rig + " -o " + file("A.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto first = nlohmann::json::parse(out);
+  out = aptk(rig + " --resume -o " + file("B.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto second = nlohmann::json::parse(out);
+  EXPECT_EQ(second["replayed"], first["patterns"]);
+  EXPECT_EQ(second["captured"], 0);
+  // Another planner option is another run: one line names it.
+  out = aptk(rig + " --resume --refine 20 -o " + file("C.h5"), &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(out.find("belongs to another run: tau is '4/12' in the journal, '4/20' here"), std::string::npos) << out;
+}
+
 TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
