@@ -19,6 +19,20 @@ using detail::concat;
 using namespace aptk::acquisition;
 
 namespace {
+/// relight/dual: where the image went, and its negative entries (an H-matrix's approximation
+/// error): kept in linear PFM/EXR output, clipped at 0 in PNG, said either way.
+void report_light_image(const CommonFlags& common, const std::string& output, const Eigen::VectorXd& v) {
+  nlohmann::json j = negative_entries(v);
+  j["output"] = output;
+  std::string text = "wrote " + output;
+  if (j["negative_pixels"].get<Eigen::Index>() > 0) {
+    const bool png = output.size() > 4 && output.substr(output.size() - 4) == ".png";
+    text += detail::concat("\n", j["negative_pixels"].get<Eigen::Index>(), " of ", v.size(),
+                           " pixels are negative (down to ", j["most_negative"].get<double>(), "; the largest is ",
+                           j["largest"].get<double>(), "): ", png ? "clipped at 0 in the PNG" : "kept in the linear file");
+  }
+  report(common, j, text);
+}
 
 struct SceneArgs {
   std::string kind = "direct", projector = "64x64", camera = "64x64", output;
@@ -194,7 +208,7 @@ void add_acquire_commands(CLI::App& app) {
     p.segment(r->projector_view * np, np) = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
     const Eigen::VectorXd y = t.relight(p).segment(r->camera_view * nc, nc);
     write_picture(r->output, gray_image(y, t.camera_width, t.camera_height, r->exposure));
-    report(r->common, {{"output", r->output}}, "wrote " + r->output);
+    report_light_image(r->common, r->output, y);
   });
 
   auto u = std::make_shared<UseArgs>();
@@ -220,7 +234,7 @@ void add_acquire_commands(CLI::App& app) {
     const Eigen::VectorXd d = t.dual(c).segment(u->projector_view * np, np);
     // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
     write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
-    report(u->common, {{"output", u->output}}, "wrote " + u->output);
+    report_light_image(u->common, u->output, d);
   });
 }
 

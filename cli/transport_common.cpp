@@ -62,7 +62,7 @@ void default_exchange(RigFlags& a) {
 Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
   Image img(w, h, 3);
   for (Eigen::Index i = 0; i < v.size(); ++i)
-    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(std::max(0.0, v(i)) * exposure);
+    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(v(i) * exposure);
   return img;
 }
 
@@ -74,6 +74,13 @@ double display_scale(const Eigen::VectorXd& v) {
   const std::size_t k = std::min(positive.size() - 1, positive.size() * 995 / 1000);
   std::nth_element(positive.begin(), positive.begin() + std::ptrdiff_t(k), positive.end());
   return 1.0 / positive[k];
+}
+
+nlohmann::json negative_entries(const Eigen::VectorXd& v) {
+  Eigen::Index n = 0;
+  for (Eigen::Index i = 0; i < v.size(); ++i) n += v(i) < 0;
+  return {{"negative_pixels", n}, {"most_negative", std::min(0.0, v.size() ? v.minCoeff() : 0.0)},
+          {"largest", v.size() ? v.maxCoeff() : 0.0}};
 }
 
 Image enlarged(const Image& img) { return upscale(img, std::max(1, 256 / std::max(1, img.width))); }

@@ -31,8 +31,11 @@ void name_rig_flags();
 /// The exchange folder of a cmd: device: --exchange, or OUTPUT.exchange.
 void default_exchange(RigFlags& flags);
 
-/// A light image (one value per pixel) as a gray picture, scaled by `exposure`.
+/// A light image (one value per pixel) as a gray picture, scaled by `exposure`. Negative values
+/// (an approximate transport's error) stay: linear PFM/EXR keep them, PNG clips them at 0.
 Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure);
+/// How many values are negative, the most negative and the largest (for relight/dual reports).
+nlohmann::json negative_entries(const Eigen::VectorXd& v);
 /// The scale that maps a light image's 99.5th percentile of positive values to 1 (1 when it
 /// has none): primal and dual pictures are normalized alike, a few hot pixels clipping.
 double display_scale(const Eigen::VectorXd& v);

@@ -993,6 +993,21 @@ TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
              &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_EQ(read_image(file("r.pfm")).width, 16);
+  // Negative entries (the H-matrix's approximation error) are counted and kept in linear output.
+  out = aptk("relight " + file("T.h5") + " --pattern " + file("p.png") + " --json -q -o " + file("r2.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  {
+    const auto jr = nlohmann::json::parse(out);
+    const Image r2 = read_image(file("r2.pfm"));
+    std::size_t negative = 0;
+    float lowest = 0;
+    for (std::size_t i = 0; i < r2.pixels.size(); i += std::size_t(r2.channels)) {
+      negative += r2.pixels[i] < 0;
+      lowest = std::min(lowest, r2.pixels[i]);
+    }
+    EXPECT_EQ(negative, jr["negative_pixels"].get<std::size_t>()) << out;
+    EXPECT_NEAR(lowest, jr["most_negative"].get<double>(), 1e-6 * (1 + std::abs(lowest))) << out;
+  }
   out = aptk("dual " + file("T.h5") + " --camera-view 1 -q -o " + file("d.pfm"), &rc);
   ASSERT_EQ(rc, 0) << out;
   out = aptk("hmatrix info " + file("T.h5") + " --picture " + file("info.png") + " -q", &rc);
