@@ -263,6 +263,19 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   t.camera_views = rig.camera.views;
   r.frames_captured_by_device = rig.device->frames_captured();
   if (rig.truth) r.truth = compare_transports(*t.T, *rig.truth->T);
+  {
+    // How much of the sensor the floodlit scene used, from the measured transport (every camera view).
+    Eigen::MatrixXd flood;
+    t.T->apply(Eigen::VectorXd::Ones(t.T->cols()), flood);
+    const CameraDescription& cam = rig.camera;
+    const double peak = flood.size() ? flood.maxCoeff() : 0.0;
+    r.signal_fill = peak * cam.gain * cam.sensitivity * r.exposure / std::max(1e-300, cam.max_dn() - cam.black_level);
+    if (r.signal_fill < kLowSignalFill)
+      r.low_signal = concat("the floodlit scene's brightest pixel fills only ", 100 * r.signal_fill,
+                            "% of the camera's range, so noise limits the transport; an exposure of ",
+                            r.signal_fill > 0 ? r.exposure * 0.8 / r.signal_fill : 0.0, " s (now ", r.exposure,
+                            " s) would fill 80%");
+  }
 
   Summary& s = r.summary;
   s.method = r.planner;
@@ -302,6 +315,7 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
     f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(s.max_blocks_in_parallel));
     f.set_attribute("/", "recorded_energy", s.recorded_energy);
     f.set_attribute("/", "exposure", r.exposure);
+    f.set_attribute("/", "signal_fill", r.signal_fill);
     if (r.transport.format == TransportFormat::HMatrix) {
       const SymmetricPhotographyStats& y = r.symmetric;
       f.set_attribute("/", "accepted_per_level", ints(y.accepted_per_level));

@@ -85,6 +85,8 @@ py::dict stats_dict(const AcquisitionResult& r) {
   d["replayed"] = r.report.replayed;
   d["frames_captured_by_device"] = r.frames_captured_by_device;
   d["exposure"] = r.exposure;
+  d["signal_fill"] = r.signal_fill;
+  d["low_signal"] = r.low_signal;
   if (r.truth) {
     d["primal_error_vs_truth"] = r.truth->primal;
     d["dual_error_vs_truth"] = r.truth->dual;

@@ -877,6 +877,29 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
 }
 
 
+TEST_F(CliAcquire, ADimRunSaysHowMuchOfTheSensorItUsed) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire dual --device sim:" + file("scene.h5") + " --json -q --no-pictures -o " + file("A.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto bright = nlohmann::json::parse(out);
+  EXPECT_GT(bright["signal_fill"].get<double>(), 0.1) << out;
+  EXPECT_LE(bright["signal_fill"].get<double>(), 1.0) << out;
+  EXPECT_FALSE(bright.contains("low_signal"));
+  // A hundredth of the exposure: about a hundredth of the range, said on stderr and in the JSON.
+  out = aptk("acquire dual --device sim:" + file("scene.h5") + " --exposure-time 0.01 --json --no-pictures -o " +
+                 file("B.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("aptk: warning: the floodlit scene's brightest pixel fills only"), std::string::npos) << out;
+  const auto dim = nlohmann::json::parse(out.substr(out.find('{')));
+  EXPECT_LT(dim["signal_fill"].get<double>(), 0.1 * bright["signal_fill"].get<double>() * 1.5);
+  EXPECT_NE(dim["low_signal"].get<std::string>().find("would fill 80%"), std::string::npos);
+  EXPECT_NEAR(h5::File::open(file("B.h5")).number_attribute("/", "signal_fill").value(), dim["signal_fill"].get<double>(),
+              1e-12);
+}
+
 TEST_F(CliAcquire, ACommandRigResumesIntoAnotherOutput) {
   // The exchange folder follows the output (OUTPUT.exchange), so it must not be part of the run.
   int rc = 0;

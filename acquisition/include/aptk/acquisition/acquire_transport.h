@@ -87,6 +87,9 @@ struct AcquisitionOptions {
   OptionValues describe() const;
 };
 
+/// Below this signal_fill a run is reported as dim (AcquisitionResult::low_signal).
+inline constexpr double kLowSignalFill = 0.1;
+
 struct AcquisitionResult {
   TransportFile transport;           ///< CSR (dual photography and baselines) or H-matrix (symmetric).
   std::string planner;               ///< The planner's own name ("dual-photography", ...).
@@ -95,6 +98,11 @@ struct AcquisitionResult {
   AcquireReport report;              ///< Batches and frames, captured and replayed from the journal.
   std::uint64_t frames_captured_by_device = 0;
   double exposure = 0;               ///< The camera exposure used (s).
+  /// The floodlit scene's brightest camera pixel as a fraction of the camera's range above its
+  /// black level, predicted from the measured transport (T 1) at `exposure`: how much of the
+  /// sensor the run used. Below kLowSignalFill the transport is noise-bound and `low_signal` says so.
+  double signal_fill = 0;
+  std::string low_signal;            ///< Empty, or a one-line warning with the exposure that would fill 80%.
   std::optional<TransportErrors> truth;  ///< sim:: against the transport the frames were rendered from.
   std::vector<std::string> inputs;   ///< Files the result depends on (sim:'s), for provenance.
   Summary summary;
