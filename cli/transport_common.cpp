@@ -135,10 +135,8 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
                       {"captured", r.report.captured}, {"replayed", r.report.replayed},
                       {"frames_captured_by_device", r.frames_captured_by_device}, {"exposure", r.exposure},
                       {"signal_fill", r.signal_fill}, {"seconds", r.summary.total_seconds}, {"pictures", pictures}};
-  if (!r.low_signal.empty()) {
-    j["low_signal"] = r.low_signal;
-    warn(a.common, r.low_signal + " (--exposure-time)");
-  }
+  j["warnings"] = r.warnings;
+  for (const auto& w : r.warnings) warn(a.common, w);
   std::string text = concat(r.planner, ": ", s.patterns, " patterns for ", pixels, " projector pixels (",
                             100.0 * double(s.patterns) / double(brute), "% of brute force; ", r.report.captured,
                             " captured, ", r.report.replayed, " replayed from the journal), ", s.level, " levels");

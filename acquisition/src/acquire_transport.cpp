@@ -1,5 +1,6 @@
 #include "aptk/acquisition/acquire_transport.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "aptk/acquisition/folder_device.h"
@@ -271,11 +272,18 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
     const double peak = flood.size() ? flood.maxCoeff() : 0.0;
     r.signal_fill = peak * cam.gain * cam.sensitivity * r.exposure / std::max(1e-300, cam.max_dn() - cam.black_level);
     if (r.signal_fill < kLowSignalFill)
-      r.low_signal = concat("the floodlit scene's brightest pixel fills only ", 100 * r.signal_fill,
+      r.warnings.push_back(concat("the floodlit scene's brightest pixel fills only ", 100 * r.signal_fill,
                             "% of the camera's range, so noise limits the transport; an exposure of ",
                             r.signal_fill > 0 ? r.exposure * 0.8 / r.signal_fill : 0.0, " s (now ", r.exposure,
-                            " s) would fill 80%");
+                            " s) would fill 80%"));
   }
+  if (symmetric && o.symmetric.symmetry_tolerance > 0 &&
+      std::all_of(r.symmetric.symmetry_mismatch.begin(), r.symmetric.symmetry_mismatch.end(),
+                  [](double m) { return m < 0; }))
+    r.warnings.push_back(concat("the symmetry check was skipped: no block between the ",
+                                rig.projector.views > 1 ? "views" : "quadrants",
+                                " stands 100 noise deviations above the noise, so a rig that is not symmetric would "
+                                "go unnoticed (symmetry_mismatch is -1 at every level)"));
 
   Summary& s = r.summary;
   s.method = r.planner;

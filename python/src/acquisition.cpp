@@ -86,7 +86,7 @@ py::dict stats_dict(const AcquisitionResult& r) {
   d["frames_captured_by_device"] = r.frames_captured_by_device;
   d["exposure"] = r.exposure;
   d["signal_fill"] = r.signal_fill;
-  d["low_signal"] = r.low_signal;
+  d["warnings"] = r.warnings;
   if (r.truth) {
     d["primal_error_vs_truth"] = r.truth->primal;
     d["dual_error_vs_truth"] = r.truth->dual;

@@ -886,7 +886,7 @@ TEST_F(CliAcquire, ADimRunSaysHowMuchOfTheSensorItUsed) {
   const auto bright = nlohmann::json::parse(out);
   EXPECT_GT(bright["signal_fill"].get<double>(), 0.1) << out;
   EXPECT_LE(bright["signal_fill"].get<double>(), 1.0) << out;
-  EXPECT_FALSE(bright.contains("low_signal"));
+  EXPECT_TRUE(bright["warnings"].empty()) << out;
   // A hundredth of the exposure: about a hundredth of the range, said on stderr and in the JSON.
   out = aptk("acquire dual --device sim:" + file("scene.h5") + " --exposure-time 0.01 --json --no-pictures -o " +
                  file("B.h5"),
@@ -895,9 +895,20 @@ TEST_F(CliAcquire, ADimRunSaysHowMuchOfTheSensorItUsed) {
   EXPECT_NE(out.find("aptk: warning: the floodlit scene's brightest pixel fills only"), std::string::npos) << out;
   const auto dim = nlohmann::json::parse(out.substr(out.find('{')));
   EXPECT_LT(dim["signal_fill"].get<double>(), 0.1 * bright["signal_fill"].get<double>() * 1.5);
-  EXPECT_NE(dim["low_signal"].get<std::string>().find("would fill 80%"), std::string::npos);
+  ASSERT_EQ(dim["warnings"].size(), 1u) << out;
+  EXPECT_NE(dim["warnings"][0].get<std::string>().find("would fill 80%"), std::string::npos);
   EXPECT_NEAR(h5::File::open(file("B.h5")).number_attribute("/", "signal_fill").value(), dim["signal_fill"].get<double>(),
               1e-12);
+  // Symmetric photography at that level cannot check the rig's symmetry, and says so.
+  out = aptk("dataset symmetric --kind corner --size 16x16 -q -o " + file("corner.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire symmetric --device sim:" + file("corner.h5") + " --exposure-time 0.001 --json --no-pictures -o " +
+                 file("C.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto sym = nlohmann::json::parse(out.substr(out.find('{')));
+  ASSERT_EQ(sym["warnings"].size(), 2u) << out;
+  EXPECT_NE(sym["warnings"][1].get<std::string>().find("the symmetry check was skipped"), std::string::npos) << out;
 }
 
 TEST_F(CliAcquire, ACommandRigResumesIntoAnotherOutput) {

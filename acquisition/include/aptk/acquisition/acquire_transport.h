@@ -100,9 +100,11 @@ struct AcquisitionResult {
   double exposure = 0;               ///< The camera exposure used (s).
   /// The floodlit scene's brightest camera pixel as a fraction of the camera's range above its
   /// black level, predicted from the measured transport (T 1) at `exposure`: how much of the
-  /// sensor the run used. Below kLowSignalFill the transport is noise-bound and `low_signal` says so.
+  /// sensor the run used. Below kLowSignalFill the transport is noise-bound, and a warning says so.
   double signal_fill = 0;
-  std::string low_signal;            ///< Empty, or a one-line warning with the exposure that would fill 80%.
+  /// One line each: a dim run (with the exposure that would fill 80%), a symmetry check that
+  /// could not be made (no block far enough above the noise).
+  std::vector<std::string> warnings;
   std::optional<TransportErrors> truth;  ///< sim:: against the transport the frames were rendered from.
   std::vector<std::string> inputs;   ///< Files the result depends on (sim:'s), for provenance.
   Summary summary;
