@@ -877,6 +877,30 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
 }
 
 
+TEST_F(CliAcquire, BruteForceAndFixedBlockBaselinesRunToTheEnd) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 12x12 --camera 12x12 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  for (const std::string planner : {"brute", "fixed"}) {
+    const std::string t = file("T-" + planner + ".h5");
+    out = aptk("acquire dual --device sim:" + file("scene.h5") + " --planner " + planner + " --json -q -o " + t, &rc);
+    ASSERT_EQ(rc, 0) << planner << ": " << out;
+    const auto j = nlohmann::json::parse(out);
+    if (planner == "brute") {
+      EXPECT_EQ(j["patterns"].get<int>(), 12 * 12 + 2);  // every pixel, black and flood
+      EXPECT_LT(j["relight_error_vs_truth"].get<double>(), 0.05) << out;
+    } else {
+      // 3 x 3 blocks of 4 x 4 pixels and the black frame: the transport at block resolution,
+      // exact for the flood, coarse for patterns finer than a block.
+      EXPECT_EQ(j["patterns"].get<int>(), 3 * 3 + 1) << out;
+      EXPECT_LT(j["primal_error_vs_truth"].get<double>(), 0.05) << out;
+    }
+    const h5::File f = h5::File::open(t);
+    EXPECT_TRUE(f.has_attribute("/", "patterns_per_level")) << planner;
+    for (const char* p : {"-primal.png", "-dual.png"}) EXPECT_TRUE(fs::exists(file("T-" + planner + p))) << planner << p;
+  }
+}
+
 TEST_F(CliAcquire, ADimRunSaysHowMuchOfTheSensorItUsed) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
