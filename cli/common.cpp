@@ -1,6 +1,8 @@
 #include "common.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -128,6 +130,16 @@ void write_picture(const std::string& path, const Image& img, std::vector<std::s
 void write_map(const std::string& path, const Image& img, std::vector<std::string>* written) {
   write_png(path, img);
   if (written) written->push_back(path);
+}
+
+double positive_quantile(const Eigen::VectorXd& v, double q) {
+  std::vector<double> positive;
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (v(i) > 0 && std::isfinite(v(i))) positive.push_back(v(i));
+  if (positive.empty()) return 0.0;
+  const std::size_t k = std::min(positive.size() - 1, std::size_t(q * double(positive.size())));
+  std::nth_element(positive.begin(), positive.begin() + std::ptrdiff_t(k), positive.end());
+  return positive[k];
 }
 
 Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,

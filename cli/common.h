@@ -96,6 +96,9 @@ void write_map(const std::string& path, const Image& img, std::vector<std::strin
 /// One picture per column of W reshaped to the grid, captioned and tiled.
 /// signed_maps: green/red for signed factors (PCA), else grayscale scaled to each map's max.
 /// columns = 0: up to 4 per row. captions, when given, replace prefix + index.
+/// The q-quantile (q in [0, 1]) of the positive finite values of v; 0 when it has none. Pictures
+/// scale to it rather than to the maximum, so that a few bright pixels do not darken the rest.
+double positive_quantile(const Eigen::VectorXd& v, double q);
 Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
                          const std::string& caption_prefix = "k=", int columns = 0,
                          const std::vector<std::string>& captions = {});

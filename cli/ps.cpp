@@ -129,13 +129,7 @@ void run_ps(PsArgs& a) {
       Eigen::MatrixXd gray(basis->weights.rows(), K);
       for (int k = 0; k < K; ++k) {
         gray.col(k) = basis->weights.middleCols(3 * k, 3).rowwise().mean();
-        std::vector<double> v;
-        for (Eigen::Index p = 0; p < gray.rows(); ++p)
-          if (gray(p, k) > 0) v.push_back(gray(p, k));
-        if (v.size() > 100) {
-          std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() * 99 / 100), v.end());
-          gray.col(k) = gray.col(k).cwiseMin(v[v.size() * 99 / 100]);
-        }
+        if (const double top = positive_quantile(gray.col(k), 0.99); top > 0) gray.col(k) = gray.col(k).cwiseMin(top);
       }
       out.map("basis-weights.png", weight_map_montage(gray, set.height, set.width, false, "material "));
       std::vector<Image> spheres;

@@ -67,13 +67,8 @@ Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
 }
 
 double display_scale(const Eigen::VectorXd& v) {
-  std::vector<double> positive;
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    if (v(i) > 0 && std::isfinite(v(i))) positive.push_back(v(i));
-  if (positive.empty()) return 1.0;
-  const std::size_t k = std::min(positive.size() - 1, positive.size() * 995 / 1000);
-  std::nth_element(positive.begin(), positive.begin() + std::ptrdiff_t(k), positive.end());
-  return 1.0 / positive[k];
+  const double white = positive_quantile(v, 0.995);
+  return white > 0 ? 1.0 / white : 1.0;
 }
 
 nlohmann::json negative_entries(const Eigen::VectorXd& v) {

@@ -20,8 +20,13 @@ using Eigen::Index;
 using Eigen::Vector3d;
 using Eigen::VectorXd;
 
+namespace {
+constexpr int kMaxMaterials = 16;  // terms live on the stack of the residuals
+}  // namespace
+
 void BasisBrdfStereoOptions::validate() const {
-  if (materials < 1) throw InputError(concat("BasisBrdfStereoOptions::materials = ", materials, ": must be >= 1"));
+  if (materials < 1 || materials > kMaxMaterials)
+    throw InputError(concat("BasisBrdfStereoOptions::materials = ", materials, ": must be in 1..", kMaxMaterials));
   if (model.terms().empty()) throw InputError("BasisBrdfStereoOptions::model is empty");
   if (iterations < 1) throw InputError(concat("BasisBrdfStereoOptions::iterations = ", iterations, ": must be >= 1"));
   if (!(tolerance >= 0)) throw InputError(concat("BasisBrdfStereoOptions::tolerance = ", tolerance, ": must be >= 0"));
@@ -71,23 +76,28 @@ struct Scene {
   int K = 0;
 };
 
-/// Predicted radiance of pixel p under light j (RGB) for normal n, weights w (3K) and
-/// material parameters `params` (K blocks), all in type T.
+/// The radiance (RGB) of each term of pixel p's model under light j at unit weight, for normal
+/// n: the K materials at `params`, then the pixel's own Lambertian albedo. terms: 3 (K + 1).
 template <typename T>
-void predict(const Scene& s, const T* n, Index j, const T* w, const T* const* params, T* rgb) {
+void unit_terms(const Scene& s, const T* n, Index j, const T* const* params, T* terms) {
   T wi[3], wo[3];
   to_local(n, Vector3d(s.im.lights.col(j)), wi);
   to_local(n, Vector3d(s.im.views.col(j)), wo);
+  const bool above = wi[2] > T(0) && wo[2] > T(0);
+  for (int k = 0; k < s.K; ++k) s.model.eval(params[k], wi, wo, terms + 3 * k);
+  for (int c = 0; c < 3; ++c) terms[3 * s.K + c] = above ? T(1 / std::numbers::pi) : T(0);
+  for (int k = 0; k <= s.K; ++k)
+    for (int c = 0; c < 3; ++c) terms[3 * k + c] *= T(s.scale(c)) * wi[2];
+}
+
+/// Predicted radiance of pixel p under light j (RGB): the unit terms weighted by w (3 (K + 1)).
+template <typename T>
+void predict(const Scene& s, const T* n, Index j, const T* w, const T* const* params, T* rgb) {
+  T terms[3 * (kMaxMaterials + 1)];
+  unit_terms(s, n, j, params, terms);
   rgb[0] = rgb[1] = rgb[2] = T(0);
-  for (int k = 0; k < s.K; ++k) {
-    T f[3];
-    s.model.eval(params[k], wi, wo, f);
-    for (int c = 0; c < 3; ++c) rgb[c] += w[3 * k + c] * f[c];
-  }
-  // The pixel's own Lambertian term (weights 3K..3K+2 are its albedo).
-  if (wi[2] > T(0) && wo[2] > T(0))
-    for (int c = 0; c < 3; ++c) rgb[c] += w[3 * s.K + c] * T(1 / std::numbers::pi);
-  for (int c = 0; c < 3; ++c) rgb[c] *= T(s.scale(c)) * wi[2];
+  for (int k = 0; k <= s.K; ++k)
+    for (int c = 0; c < 3; ++c) rgb[c] += w[3 * k + c] * terms[3 * k + c];
 }
 
 template <typename T>
@@ -185,26 +195,23 @@ double pixel_error(const Scene& s, Index p, const Vector3d& n, const double* w,
 void fit_weights(const Scene& s, Index p, const Vector3d& n, const std::vector<std::vector<double>>& materials,
                  double* w) {
   const int L = lit_count(s, p);
-  Eigen::MatrixXd A(L, s.K + 1);
+  std::vector<Eigen::MatrixXd> A(3, Eigen::MatrixXd(L, s.K + 1));
   Eigen::Matrix3Xd b(3, L);
-  std::vector<double> unit(std::size_t(3 * (s.K + 1)), 0.0);
   std::vector<const double*> blocks;
   for (const auto& m : materials) blocks.push_back(m.data());
-  for (int c = 0; c < 3; ++c) {
-    int row = 0;
-    for (Index j = 0; j < s.N; ++j) {
-      if (!s.lit[std::size_t(p * s.N + j)]) continue;
-      for (int k = 0; k <= s.K; ++k) {
-        std::fill(unit.begin(), unit.end(), 0.0);
-        unit[std::size_t(3 * k + c)] = 1;
-        double rgb[3];
-        predict(s, n.data(), j, unit.data(), blocks.data(), rgb);
-        A(row, k) = rgb[c];
-      }
+  double terms[3 * (kMaxMaterials + 1)];
+  int row = 0;
+  for (Index j = 0; j < s.N; ++j) {
+    if (!s.lit[std::size_t(p * s.N + j)]) continue;
+    unit_terms(s, n.data(), j, blocks.data(), terms);
+    for (int c = 0; c < 3; ++c) {
+      for (int k = 0; k <= s.K; ++k) A[std::size_t(c)](row, k) = terms[3 * k + c];
       b(c, row) = s.im.radiance[std::size_t(j)](p, c);
-      ++row;
     }
-    const VectorXd x = nnls(A, b.row(c).transpose()).x;
+    ++row;
+  }
+  for (int c = 0; c < 3; ++c) {
+    const VectorXd x = nnls(A[std::size_t(c)], b.row(c).transpose()).x;
     for (int k = 0; k <= s.K; ++k) w[3 * k + c] = x(k);
   }
 }

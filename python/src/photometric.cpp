@@ -1,13 +1,10 @@
-// Photometric stereo (robust Lambertian, then optionally basis BRDFs) and measured BRDF
-// collections (sampling, clustering) on numpy arrays.
+// Photometric stereo (robust Lambertian, then optionally basis BRDFs) on numpy arrays.
 #include <numbers>
 #include <optional>
 
 #include "aptk/algorithms/basis_brdf_stereo.h"
-#include "aptk/algorithms/materials.h"
 #include "aptk/algorithms/photometric_stereo.h"
 #include "aptk/core/error.h"
-#include "aptk/datasets/brdf_collection.h"
 #include "common.h"
 
 namespace aptk::python {
@@ -24,13 +21,6 @@ py::array_t<double> grid(const Eigen::MatrixXd& values /* P x C */, int h, int w
   for (Eigen::Index p = 0; p < values.rows(); ++p)
     for (Eigen::Index c = 0; c < C; ++c) d[p * C + c] = values(p, c);
   return out;
-}
-
-datasets::SvbrdfMatrix sampled(const std::string& source, double max_theta, datasets::BrdfCollection* collection) {
-  *collection = datasets::read_brdf_collection(source);
-  datasets::BrdfSamplingOptions so;
-  so.max_theta = max_theta;
-  return datasets::sample_brdf_collection(*collection, so);
 }
 
 }  // namespace
@@ -117,53 +107,6 @@ void bind_photometric(py::module_& m) {
       "the pixel's own albedo). Options: shadow_fraction, shadow_sigmas, outlier_sigmas, model_tolerance,\n"
       "min_lights, robust, estimate_intensities, threads.");
 
-  m.def(
-      "sample_brdfs",
-      [](const std::string& source, double max_theta) {
-        datasets::BrdfCollection c;
-        const datasets::SvbrdfMatrix s = sampled(source, max_theta, &c);
-        const py::ssize_t N = s.values.rows(), S = s.wi.cols();
-        py::array_t<double> values({N, S, py::ssize_t(3)});
-        double* v = values.mutable_data();
-        for (py::ssize_t t = 0; t < N; ++t)
-          for (py::ssize_t k = 0; k < 3 * S; ++k) v[t * 3 * S + k] = s.values(t, k);
-        py::dict d;
-        d["names"] = c.names;
-        d["values"] = values;
-        d["wi"] = Eigen::MatrixXd(s.wi.transpose());
-        d["wo"] = Eigen::MatrixXd(s.wo.transpose());
-        return d;
-      },
-      py::arg("source"), py::arg("max_theta") = 80.0,
-      "Samples a collection of measured BRDFs (neural BRDFs in JSON, a folder of MERL .binary files, or a\n"
-      "list of BRDF specs) at the half/difference cell centres within max_theta degrees of the normal:\n"
-      "{names, values (N x S x 3, 1/sr), wi, wo (S x 3)}.");
-
-  m.def(
-      "cluster_brdfs",
-      [](const std::string& source, double max_theta, py::object progress, const py::kwargs& kw) {
-        datasets::BrdfCollection c;
-        const datasets::SvbrdfMatrix s = sampled(source, max_theta, &c);
-        LenschOptions o;
-        o.space = FitSpace::Log;
-        Options("cluster_brdfs")
-            .field("clusters", o.clusters)
-            .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
-            .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
-            .field("refinement_iterations", o.refinement_iterations).field("split_scale", o.split_scale)
-            .field("fit_starts", o.fit_starts).field("seed", o.seed).field("threads", o.threads)
-            .apply(kw);
-        LenschResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
-          o.progress = cb;
-          return lensch_materials(s.wi, s.wo, s.values, o);
-        });
-        r.height = s.height;
-        r.width = s.width;
-        return r;
-      },
-      py::arg("source"), py::arg("max_theta") = 80.0, py::kw_only(), py::arg("progress") = py::none(),
-      "Lensch clustering of a collection of measured BRDFs (as sample_brdfs; texel t is names[t]), with\n"
-      "errors in log(1 + f cos) by default (space = 'log'). Options as lensch_materials, and space.");
 }
 
 }  // namespace aptk::python

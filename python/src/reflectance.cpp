@@ -1,5 +1,5 @@
-// Reflectance: analytic BRDF fits (one BRDF or per texel), Lensch materials, the inverse
-// shade tree, RBF interpolation and reflectance sharing.
+// Reflectance: analytic BRDF fits (one BRDF or per texel), Lensch materials (of an SVBRDF or
+// a collection of measured BRDFs), the inverse shade tree, RBF interpolation and reflectance sharing.
 #include "aptk/algorithms/brdf_fit.h"
 #include "aptk/algorithms/materials.h"
 #include "aptk/algorithms/rbf.h"
@@ -7,6 +7,7 @@
 #include "aptk/algorithms/shade_tree.h"
 #include "aptk/core/error.h"
 #include "aptk/core/render.h"
+#include "aptk/datasets/brdf_collection.h"
 #include "common.h"
 
 namespace aptk::python {
@@ -60,6 +61,36 @@ TexelSamples texel_samples(const py::array& values, const py::array& lights, con
   s.values = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
       c.data(), c.shape(0) * c.shape(1), L.cols() * V.cols() * 3);
   return s;
+}
+
+/// Lensch clustering of texel samples with keyword options; `space` is the default of `space=`.
+LenschResult lensch_on(const char* function, const TexelSamples& s, FitSpace space, py::object progress,
+                       const py::kwargs& kw) {
+  LenschOptions o;
+  o.space = space;
+  Options(function)
+      .field("clusters", o.clusters)
+      .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
+      .field("refinement_iterations", o.refinement_iterations).field("split_scale", o.split_scale)
+      .field("fit_starts", o.fit_starts).field("seed", o.seed).field("threads", o.threads)
+      .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
+      .apply(kw);
+  LenschResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+    o.progress = cb;
+    return lensch_materials(s.wi, s.wo, s.values, o);
+  });
+  r.height = s.height;
+  r.width = s.width;
+  return r;
+}
+
+/// A collection of measured BRDFs sampled as texels (each material one).
+TexelSamples collection_samples(const std::string& source, double max_theta, datasets::BrdfCollection* collection) {
+  *collection = datasets::read_brdf_collection(source);
+  datasets::BrdfSamplingOptions so;
+  so.max_theta = max_theta;
+  datasets::SvbrdfMatrix m = datasets::sample_brdf_collection(*collection, so);
+  return {std::move(m.values), std::move(m.wi), std::move(m.wo), m.height, m.width};
 }
 
 }  // namespace
@@ -132,21 +163,7 @@ void bind_reflectance(py::module_& m) {
       [](const py::array& svbrdf, const py::array& lights, const py::array& views, py::object progress,
          const py::kwargs& kw) {
         const TexelSamples s = texel_samples(svbrdf, lights, views);
-        LenschOptions o;
-        Options("lensch_materials")
-            .field("clusters", o.clusters)
-            .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
-            .field("refinement_iterations", o.refinement_iterations).field("split_scale", o.split_scale)
-            .field("fit_starts", o.fit_starts).field("seed", o.seed).field("threads", o.threads)
-            .custom("space", [&](py::handle v) { o.space = parse_fit_space(v.cast<std::string>()); })
-            .apply(kw);
-        LenschResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
-          o.progress = cb;
-          return lensch_materials(s.wi, s.wo, s.values, o);
-        });
-        r.height = s.height;
-        r.width = s.width;
-        return r;
+        return lensch_on("lensch_materials", s, FitSpace::Linear, std::move(progress), kw);
       },
       py::arg("svbrdf"), py::arg("lights"), py::arg("views"), py::kw_only(), py::arg("progress") = py::none(),
       ("Lensch-style clustering into component materials. Options and defaults:\n" +
@@ -279,6 +296,40 @@ void bind_reflectance(py::module_& m) {
       "Reflectance sharing (Zickler et al.): images N x H x W x 3 radiance under lights (N x 3) seen from views\n"
       "(N x 3), geometry positions and normals (H x W x 3) and mask (H x W). Options: alpha (0: cross-validate),\n"
       "neighbors (64), kernel (linear), degree (1), smoothing, alpha_candidates, min_cosine, cv_queries, angles, threads.");
+
+  m.def(
+      "sample_brdfs",
+      [](const std::string& source, double max_theta) {
+        datasets::BrdfCollection c;
+        const TexelSamples s = collection_samples(source, max_theta, &c);
+        const py::ssize_t N = s.values.rows(), S = s.wi.cols();
+        py::array_t<double> values({N, S, py::ssize_t(3)});
+        double* v = values.mutable_data();
+        for (py::ssize_t t = 0; t < N; ++t)
+          for (py::ssize_t k = 0; k < 3 * S; ++k) v[t * 3 * S + k] = s.values(t, k);
+        py::dict d;
+        d["names"] = c.names;
+        d["values"] = values;
+        d["wi"] = Eigen::MatrixXd(s.wi.transpose());
+        d["wo"] = Eigen::MatrixXd(s.wo.transpose());
+        return d;
+      },
+      py::arg("source"), py::arg("max_theta") = 80.0,
+      "Samples a collection of measured BRDFs (neural BRDFs in JSON, a folder of MERL .binary files, or a\n"
+      "list of BRDF specs) at the half/difference cell centres within max_theta degrees of the normal:\n"
+      "{names, values (N x S x 3, 1/sr), wi, wo (S x 3)}.");
+
+  m.def(
+      "cluster_brdfs",
+      [](const std::string& source, double max_theta, py::object progress, const py::kwargs& kw) {
+        datasets::BrdfCollection c;
+        const TexelSamples s = collection_samples(source, max_theta, &c);
+        // A collection spans orders of magnitude: compressed errors unless told otherwise.
+        return lensch_on("cluster_brdfs", s, FitSpace::Log, std::move(progress), kw);
+      },
+      py::arg("source"), py::arg("max_theta") = 80.0, py::kw_only(), py::arg("progress") = py::none(),
+      "Lensch clustering of a collection of measured BRDFs (as sample_brdfs; texel t is names[t]), with\n"
+      "errors in log(1 + f cos) by default (space = 'log'). Options as lensch_materials, and space.");
 }
 
 }  // namespace aptk::python

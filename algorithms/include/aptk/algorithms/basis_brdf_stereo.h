@@ -43,7 +43,7 @@
 namespace aptk {
 
 struct BasisBrdfStereoOptions {
-  int materials = 2;                                   ///< K fundamental materials (>= 1).
+  int materials = 2;                                   ///< K fundamental materials (1..16).
   BrdfModel model = BrdfModel::parse("lambertian+ward");  ///< Each material's BRDF.
   int iterations = 8;                                  ///< Alternations at most.
   double tolerance = 1e-3;                             ///< Stop when the objective falls by less (relative).
