@@ -121,7 +121,9 @@ LenschResult lensch_materials(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd
   ThreadScope threads(o.threads);
   Stopwatch clock;
   ProgressReporter progress(o.progress, "material clustering", std::size_t(o.clusters));
-  const MatrixXd V = to_space(values, wi, o.space);
+  // Linear errors use the values as they are (no copy of a large SVBRDF).
+  const MatrixXd compressed = o.space == FitSpace::Log ? to_space(values, wi, o.space) : MatrixXd();
+  const MatrixXd& V = o.space == FitSpace::Log ? compressed : values;
   const Problem p{wi, wo, V, o, V.rowwise().squaredNorm()};
   const Index texels = values.rows();
 

@@ -87,7 +87,7 @@ struct AcquisitionOptions {
   OptionValues describe() const;
 };
 
-/// Below this signal_fill a run is reported as dim (AcquisitionResult::low_signal).
+/// Below this signal_fill a run is reported as dim (in AcquisitionResult::warnings).
 inline constexpr double kLowSignalFill = 0.1;
 
 struct AcquisitionResult {
