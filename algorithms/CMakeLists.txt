@@ -25,6 +25,9 @@ add_library(aptk_algorithms
   src/nnls.cpp
   src/photometric_stereo.cpp
   src/photometric_stereo_io.cpp
+  src/reflection_separation.cpp
+  src/rti.cpp
+  src/rti_io.cpp
   src/qp.cpp
   src/rbf.cpp
   src/rbf_io.cpp

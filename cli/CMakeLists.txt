@@ -15,6 +15,8 @@ add_executable(aptk
   rbf.cpp
   render.cpp
   ps.cpp
+  ptm.cpp
+  separate.cpp
   share.cpp
   symmetric.cpp
   tensor.cpp

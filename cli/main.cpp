@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
   aptk::cli::add_compare_command(app);
   aptk::cli::add_rbf_command(app);
   aptk::cli::add_ps_command(app);
+  aptk::cli::add_ptm_command(app);
+  aptk::cli::add_separate_command(app);
   aptk::cli::add_share_command(app);
   aptk::cli::add_acquire_commands(app);
   aptk::cli::add_symmetric_commands(app);

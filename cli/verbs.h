@@ -18,6 +18,8 @@ void add_tree_command(CLI::App& app);
 void add_compare_command(CLI::App& app);
 void add_rbf_command(CLI::App& app);
 void add_ps_command(CLI::App& app);
+void add_ptm_command(CLI::App& app);
+void add_separate_command(CLI::App& app);
 void add_share_command(CLI::App& app);
 /// After add_dataset_command (it adds aptk dataset scene).
 void add_acquire_commands(CLI::App& app);

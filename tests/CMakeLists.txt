@@ -47,6 +47,8 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
     algorithms/test_photometric_stereo.cpp
+    algorithms/test_reflection_separation.cpp
+    algorithms/test_rti.cpp
     algorithms/test_operators.cpp
     algorithms/test_result_io.cpp
     algorithms/test_rbf.cpp
