@@ -3,6 +3,8 @@ add_library(aptk_algorithms
   src/brdf_fit_io.cpp
   src/clustered_pca.cpp
   src/clustered_pca_io.cpp
+  src/dipole_fit.cpp
+  src/dipole_fit_io.cpp
   src/factorization.cpp
   src/factorization_io.cpp
   src/hmatrix/cluster_tree.cpp
@@ -17,6 +19,7 @@ add_library(aptk_algorithms
   src/acls_constraints.cpp
   src/basis_brdf_stereo.cpp
   src/brdf_fit.cpp
+  src/ceres_log.cpp
   src/matching.cpp
   src/materials.cpp
   src/materials_io.cpp

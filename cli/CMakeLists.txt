@@ -7,6 +7,7 @@ add_executable(aptk
   dataset.cpp
   factor.cpp
   fit.cpp
+  fit_dipole.cpp
   hmatrix.cpp
   info.cpp
   main.cpp

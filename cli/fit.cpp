@@ -7,6 +7,7 @@
 #include "aptk/datasets/brdf_collection.h"
 #include "aptk/datasets/svbrdf.h"
 #include "common.h"
+#include "fit_dipole.h"
 #include "progress_bar.h"
 #include "verbs.h"
 
@@ -19,6 +20,7 @@ struct FitArgs {
   int starts = 4, iters = 200;
   double loss_scale = 0.1;
   std::uint64_t seed = 0;
+  DipoleFlags dipole;
   CommonFlags common;
 };
 
@@ -157,6 +159,8 @@ void add_fit_command(CLI::App& app) {
       "on a half/difference grid within 80 degrees of the normal and fitted in log space (--space).\n"
       "Models: lambertian, phong, blinn-phong, blinn-phong-normalized, lafortune[:N], lafortune-aniso[:N], ward,\n"
       "ward-aniso, cook-torrance, joined with '+'. A Lambertian term is added unless the model has one.\n"
+      "--model dipole fits the dipole diffusion model (Jensen et al. 2001) to a radial fall-off: a table\n"
+      "(r v or r v_r v_g v_b per line) or an image of a point of light (--pixel-size), writing OUT-falloff.png.\n"
       "Example: aptk fit --model cook-torrance svbrdf.h5 -o ct.h5");
   c->add_option("input", a->input, "SAMPLES.h5, or a measured BRDF")->required();
   c->add_option("-o,--output", a->output, "Output HDF5 file")->required();
@@ -172,7 +176,11 @@ void add_fit_command(CLI::App& app) {
       ->capture_default_str();
   c->add_option("--seed", a->seed, "Seed of the multi-start perturbations")->capture_default_str();
   add_common_flags(c, a->common);
-  c->callback([a] { run_fit(*a); });
+  add_dipole_flags(c, a->dipole);
+  c->callback([a] {
+    if (a->model == "dipole") run_dipole_fit(a->input, a->output, a->dipole, a->common);
+    else run_fit(*a);
+  });
 }
 
 }  // namespace aptk::cli

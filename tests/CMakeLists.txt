@@ -43,6 +43,7 @@ aptk_test(aptk_algorithms_tests
   SOURCES
     algorithms/test_acls.cpp
     algorithms/test_brdf_fit.cpp
+    algorithms/test_dipole_fit.cpp
     algorithms/test_hmatrix.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp

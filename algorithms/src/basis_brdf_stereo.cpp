@@ -1,5 +1,7 @@
 #include "aptk/algorithms/basis_brdf_stereo.h"
 
+#include "ceres_log.h"
+
 #include <ceres/ceres.h>
 
 #include <algorithm>
@@ -221,6 +223,7 @@ void fit_weights(const Scene& s, Index p, const Vector3d& n, const std::vector<s
 BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const PhotometricStereoResult& initial,
                                         const BasisBrdfStereoOptions& o) {
   o.validate();
+  detail::quiet_ceres();
   Stopwatch clock;
   const ShapeGeometry& g = initial.geometry;
   const Index P = g.pixels(), N = Index(images.radiance.size());

@@ -1,7 +1,6 @@
 #include "aptk/algorithms/brdf_fit.h"
 
 #include <ceres/ceres.h>
-#include <glog/logging.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,6 +8,7 @@
 #include <mutex>
 
 #include "aptk/algorithms/nnls.h"
+#include "ceres_log.h"
 #include "aptk/core/error.h"
 #include "aptk/core/frame.h"
 #include "aptk/core/rng.h"
@@ -171,34 +171,7 @@ double rms_of(const BrdfModel& model, const std::vector<double>& p, const BrdfSa
   return samples.size() ? std::sqrt(s2 / (3.0 * double(samples.size()))) : 0.0;
 }
 
-/// Ceres logs through glog (a rejected step, a termination reason); those lines belong to the
-/// fit they came from, not to the terminal: a sink collects them, per thread, into the message
-/// of the fit being solved.
-thread_local std::string* ceres_log = nullptr;
-
-class CeresLogSink : public google::LogSink {
- public:
-  void send(google::LogSeverity severity, const char*, const char* base_filename, int line, const struct ::tm*,
-            const char* message, std::size_t length) override {
-    if (!ceres_log || severity < google::GLOG_WARNING) return;
-    if (!ceres_log->empty()) *ceres_log += "; ";
-    *ceres_log += concat("ceres ", base_filename, ":", line, ": ", std::string(message, length));
-  }
-};
-
-void quiet_ceres() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    if (!google::IsGoogleLoggingInitialized()) google::InitGoogleLogging("aptk");
-    FLAGS_logtostderr = false;
-    FLAGS_alsologtostderr = false;
-    FLAGS_stderrthreshold = google::GLOG_FATAL;
-    FLAGS_minloglevel = google::GLOG_WARNING;
-    for (int s = google::GLOG_INFO; s < google::NUM_SEVERITIES; ++s) google::SetLogDestination(s, "");  // no log files
-    static CeresLogSink sink;
-    google::AddLogSink(&sink);
-  });
-}
+using detail::quiet_ceres;
 
 BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSamples& samples,
                    const BrdfFitOptions& o, const std::vector<double>& start) {
@@ -242,9 +215,10 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   std::string log;
-  ceres_log = &log;
-  ceres::Solve(so, &problem, &summary);
-  ceres_log = nullptr;
+  {
+    const detail::CeresLogCapture capture(&log);
+    ceres::Solve(so, &problem, &summary);
+  }
   BrdfFit fit;
   fit.model = model;
   fit.params = tr.to_model(q);

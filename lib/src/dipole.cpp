@@ -14,19 +14,23 @@ void DipoleMaterial::validate() const {
                                     "; all must be > 0"));
 }
 
-double DipoleMaterial::fresnel_diffuse_reflectance() const {
-  return -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta;
-}
+double DipoleMaterial::fresnel_diffuse_reflectance() const { return dipole_kernels::fresnel_diffuse_reflectance(eta); }
 
 double DipoleMaterial::diffuse_reflectance(double r) const {
-  const double st = sigma_a + sigma_s_prime, alpha = sigma_s_prime / st;
-  const double str = std::sqrt(3 * sigma_a * st);
-  const double fdr = fresnel_diffuse_reflectance(), A = (1 + fdr) / (1 - fdr);
-  const double zr = 1 / st, zv = zr * (1 + 4 * A / 3);
-  const double dr = std::sqrt(r * r + zr * zr), dv = std::sqrt(r * r + zv * zv);
-  return alpha / (4 * std::numbers::pi) *
-         (zr * (str * dr + 1) * std::exp(-str * dr) / (dr * dr * dr) +
-          zv * (str * dv + 1) * std::exp(-str * dv) / (dv * dv * dv));
+  return dipole_kernels::diffuse_reflectance(sigma_a, sigma_s_prime, eta, r);
+}
+
+double dipole_kernels::reduced_albedo_from_total_reflectance(double total, double eta) {
+  const double top = DipoleMaterial{1e-300, 1, eta}.total_diffuse_reflectance();
+  if (!(total > 0 && total < top))
+    throw InputError(detail::concat("dipole: total diffuse reflectance ", total, " must be in (0, ", top,
+                                    ") for eta = ", eta));
+  double lo = 0, hi = 1;
+  for (int i = 0; i < 100; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (DipoleMaterial{1 - mid, mid, eta}.total_diffuse_reflectance() < total ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 double DipoleMaterial::total_diffuse_reflectance() const {

@@ -7,6 +7,8 @@
 #include "aptk/algorithms/brdf_fit_io.h"
 #include "aptk/algorithms/clustered_pca.h"
 #include "aptk/algorithms/clustered_pca_io.h"
+#include "aptk/algorithms/dipole_fit.h"
+#include "aptk/algorithms/dipole_fit_io.h"
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/hmatrix.h"

@@ -12,9 +12,37 @@
 // Units: coefficients in 1/mm give R_d in 1/mm^2 for r in mm.
 #pragma once
 
+#include <cmath>
+#include <numbers>
+
 #include "aptk/core/eigen.h"
 
 namespace aptk {
+
+namespace dipole_kernels {
+
+inline double fresnel_diffuse_reflectance(double eta) { return -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta; }
+
+/// R_d(r) above, for any scalar type (double, or Ceres' Jet for the fits' derivatives).
+template <class T>
+T diffuse_reflectance(const T& sigma_a, const T& sigma_s_prime, double eta, double r) {
+  using std::exp;
+  using std::sqrt;
+  const T st = sigma_a + sigma_s_prime, alpha = sigma_s_prime / st;
+  const T str = sqrt(3.0 * sigma_a * st);
+  const double fdr = fresnel_diffuse_reflectance(eta), A = (1 + fdr) / (1 - fdr);
+  const T zr = 1.0 / st, zv = zr * (1 + 4 * A / 3);
+  const T dr = sqrt(r * r + zr * zr), dv = sqrt(r * r + zv * zv);
+  return alpha / (4 * std::numbers::pi) *
+         (zr * (str * dr + 1.0) * exp(-str * dr) / (dr * dr * dr) + zv * (str * dv + 1.0) * exp(-str * dv) / (dv * dv * dv));
+}
+
+/// The reduced albedo alpha' whose total diffuse reflectance (the closed form below) is
+/// `total` (in (0, the largest an albedo of 1 gives)), by bisection: it rises with alpha'.
+/// Jensen et al. 2001 and Weyrich et al. 2006 invert it to set a material from its albedo.
+double reduced_albedo_from_total_reflectance(double total, double eta);
+
+}  // namespace dipole_kernels
 
 struct DipoleMaterial {
   double sigma_a = 0.0011;       ///< Absorption coefficient (1/length); default: skim milk, green channel
