@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
 
 #include "../test_util.h"
 #include "aptk/core/brdf_model.h"
+#include "aptk/core/dipole.h"
 #include "aptk/core/h5file.h"
 #include "aptk/core/image.h"
 
@@ -703,12 +705,12 @@ TEST_F(CliSharing, ShareAndRenderASphere) {
 }
 
 
-TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
-  // A Lambertian sphere under 6 lights as 8-bit sRGB PNGs, a mask, a lights file and a list.
+/// A Lambertian sphere under `lights` as 8-bit sRGB PNGs in the fixture's folder, with a mask,
+/// a lights file and a list: LIST.txt, LIST-lights.txt, LIST-<j>.png, LIST-mask.png.
+void write_sphere_images(const std::string& list_name, const std::vector<Eigen::Vector3d>& lights,
+                         const std::function<std::string(const std::string&)>& file) {
   const int n = 40;
-  const std::vector<Eigen::Vector3d> lights{{0.3, 0.2, 0.93}, {-0.3, 0.25, 0.92}, {0.0, -0.35, 0.94},
-                                            {0.45, -0.1, 0.89}, {-0.4, -0.3, 0.87}, {0.1, 0.5, 0.86}};
-  std::ofstream list(file("images.txt")), lf(file("lights.txt"));
+  std::ofstream list(file(list_name + ".txt")), lf(file(list_name == "images" ? "lights.txt" : list_name + "-lights.txt"));
   list << lights.size() << "\n";
   lf << lights.size() << "\n";
   Image mask(n, n, 1);
@@ -724,14 +726,20 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
         const double c = std::max(0.0, Eigen::Vector3d(nx, ny, std::sqrt(1 - rr)).dot(l));
         for (int k = 0; k < 3; ++k) img.at(x, y, k) = float(c * (0.4 + 0.1 * k));
       }
-    const std::string name = "img" + std::to_string(j) + ".png";
+    const std::string name = (list_name == "images" ? "img" : list_name + "-") + std::to_string(j) + ".png";
     write_png(file(name), img, PngOptions{8, true});
     list << name << "\n";
   }
-  write_png(file("mask.png"), mask);
-  list << "mask.png\n";
-  list.close();
-  lf.close();
+  write_png(file(list_name == "images" ? "mask.png" : list_name + "-mask.png"), mask);
+  list << (list_name == "images" ? "mask.png" : list_name + "-mask.png") << "\n";
+}
+
+TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
+  // A Lambertian sphere under 6 lights as 8-bit sRGB PNGs, a mask, a lights file and a list.
+  write_sphere_images("images",
+                      {{0.3, 0.2, 0.93}, {-0.3, 0.25, 0.92}, {0.0, -0.35, 0.94}, {0.45, -0.1, 0.89}, {-0.4, -0.3, 0.87},
+                       {0.1, 0.5, 0.86}},
+                      [this](const std::string& n) { return file(n); });
   int rc = 0;
   std::string out = aptk("ps " + file("images.txt") + " --json -q -o " + file("ps.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
@@ -774,6 +782,79 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
       {"ps " + file("images.txt") + " --basis -1", "--basis -1: must be >= 0"},
       {"share " + file("ps.h5") + " --use 0,9", "index 9 is outside 0..5"},
   });
+}
+
+TEST_F(CliSharing, PtmSeparationAndDipoleFitsThroughTheCli) {
+  write_sphere_images("rti",
+                      {{0.3, 0.2, 0.93}, {-0.3, 0.25, 0.92}, {0.0, -0.35, 0.94}, {0.45, -0.1, 0.89}, {-0.4, -0.3, 0.87},
+                       {0.1, 0.5, 0.86}, {0.6, 0.3, 0.74}, {-0.5, 0.5, 0.71}},
+                      [this](const std::string& n) { return file(n); });
+  const std::string list = file("rti.txt"), lights = " --lights " + file("rti-lights.txt");
+  int rc = 0;
+  // A Lambertian sphere in linear values: cos(theta) is nearly biquadratic in (u, v) over these lights.
+  std::string out = aptk("ptm fit " + list + lights + " --space linear --json -q -o " + file("lin.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["method"], "ptm-lrgb");
+  EXPECT_LT(j["rms_error"].get<double>(), 0.01) << out;
+  // Display values (what viewers show), exported for RTI viewers, then rendered from the file.
+  out = aptk("ptm fit " + list + lights + " --export " + file("s.ptm") + " --json -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  for (const char* p : {"s.ptm", "s-normals.png", "s-error.png", "s-relit.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  out = aptk("ptm render " + file("s.ptm") + " --light 0.2,0.1,0.97 -q -o " + file("r.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(read_png(file("r.png")).width, 40);
+  out = aptk("ptm fit " + list + lights + " --basis hsh --order 2 -q --no-pictures -o " + file("h.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("ptm export " + file("h.h5") + " -q -o " + file("h.rti"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("ptm render " + file("h.rti") + " --light 30,45 -q -o " + file("h.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  // Colour separation of a chromatic Lambertian object: nothing is specular.
+  out = aptk("separate colour " + list + " --source-colour 1,1,1 --json -q -o " + file("sep.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  j = nlohmann::json::parse(out);
+  EXPECT_LT(j["rank3_residual"]["diffuse"].get<double>(), j["rank3_residual"]["input"].get<double>() + 1e-3) << out;
+  {
+    const h5::File f = h5::File::open(file("sep.h5"));
+    const Tensor<double> sp = f.read<double>("/specular"), d = f.read<double>("/diffuse");
+    double spec = 0, total = 0;
+    for (std::size_t i = 0; i < sp.size(); ++i) spec += sp[i], total += sp[i] + d[i];
+    EXPECT_LT(spec, 0.01 * total);
+  }
+  out = aptk("separate polarization " + file("rti-0.png") + " " + file("rti-1.png") + " --json -q -o " + file("pol.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::exists(file("pol-separation.png")));
+  // A dipole fall-off table with a header.
+  {
+    std::ofstream t(file("falloff.txt"));
+    t << "# marble, green\nr value\n";
+    const DipoleMaterial m{0.0041, 2.62, 1.3};
+    for (int k = 0; k < 40; ++k) {
+      const double r = 0.1 * std::pow(1.12, k);
+      t << r << " " << 3 * m.diffuse_reflectance(r) << "\n";
+    }
+  }
+  out = aptk("fit --model dipole " + file("falloff.txt") + " --json -q -o " + file("d.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  j = nlohmann::json::parse(out);
+  EXPECT_NEAR(j["channels"][0]["sigma_a"].get<double>(), 0.0041, 1e-7);
+  EXPECT_NEAR(j["channels"][0]["sigma_s_prime"].get<double>(), 2.62, 1e-4);
+  EXPECT_TRUE(fs::exists(file("d-falloff.png")));
+  std::ofstream(file("bad.txt")) << "0.1 1.0\n0.2 x\n";
+  expect_one_line_errors({
+      {"ptm fit " + list + lights + " --basis hsh --order 4", "need at least 16 lights"},
+      {"ptm fit " + list + lights + " --basis hsh --colour lrgb", "HSH fits are RGB"},
+      {"ptm export " + file("lin.h5"), "holds linear values"},
+      {"ptm render " + file("rti.txt") + " --light 0,0,1", "rti.txt"},
+      {"separate polarization " + file("rti-0.png") + " " + file("nowhere.png"), "nowhere.png"},
+      {"separate colour " + list + " --source-colour 1,0,1", "must be positive in every channel"},
+      {"fit --model dipole " + file("bad.txt"), "bad.txt' line 2"},
+  });
+  out = aptk("ptm export " + file("s.h5") + " -q -o " + file("x.rti"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("holds HSH here, not ptm"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("x.rti")));
 }
 
 class CliAcquire : public CliReflectance {
