@@ -14,6 +14,7 @@ pybind11_add_module(aptk_python MODULE
   src/acquisition.cpp
   src/common.cpp
   src/factorize.cpp
+  src/imaging.cpp
   src/io.cpp
   src/module.cpp
   src/photometric.cpp

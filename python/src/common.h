@@ -102,6 +102,7 @@ void bind_io(py::module_& m);
 void bind_factorizations(py::module_& m);
 void bind_reflectance(py::module_& m);
 void bind_photometric(py::module_& m);
+void bind_imaging(py::module_& m);
 void bind_transport(py::module_& m);
 void bind_acquisition(py::module_& m);
 

@@ -43,6 +43,7 @@ PYBIND11_MODULE(_aptk, m) {
   aptk::python::bind_factorizations(m);
   aptk::python::bind_reflectance(m);
   aptk::python::bind_photometric(m);
+  aptk::python::bind_imaging(m);
   aptk::python::bind_transport(m);
   aptk::python::bind_acquisition(m);
   aptk::python::bind_io(m);
