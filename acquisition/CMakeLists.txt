@@ -11,6 +11,7 @@ add_library(aptk_acquisition
   src/simulated_rig.cpp
   src/symmetric_photography.cpp
   src/transport.cpp
+  src/translucency_scan.cpp
   src/transport_io.cpp
   src/journal.cpp)
 add_library(aptk::acquisition ALIAS aptk_acquisition)

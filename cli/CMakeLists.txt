@@ -22,6 +22,7 @@ add_executable(aptk
   symmetric.cpp
   tensor.cpp
   transport_common.cpp
+  translucency.cpp
   tree.cpp)
 target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
   CLI11::CLI11 nlohmann_json::nlohmann_json)

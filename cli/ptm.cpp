@@ -119,6 +119,11 @@ void run_fit(FitArgs& a) {
   }
   if (!a.export_path.empty()) export_rti(a.export_path, fit.rti);
   out.commit();
+  // Fewer than two lights per term: the fit follows the given lights but extrapolates poorly
+  // (on the real 12-light captures HSH order 3 predicts a held-out light 3-4x worse than order 2).
+  if (set.files.size() < 2 * std::size_t(fit.rti.terms()))
+    warn(a.common, concat(set.files.size(), " lights for ", fit.rti.terms(), " terms: the fit may not predict other lights; ",
+                          "a smaller basis (--basis ptm, or --order 2) generalizes better"));
   nlohmann::json j = {{"output", a.output},      {"images", set.files.size()},  {"height", set.height},
                       {"width", set.width},      {"method", fit.summary.method}, {"terms", fit.rti.terms()},
                       {"rms_error", fit.rms_error}, {"space", a.space},           {"seconds", fit.summary.total_seconds},

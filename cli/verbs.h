@@ -25,5 +25,7 @@ void add_share_command(CLI::App& app);
 void add_acquire_commands(CLI::App& app);
 /// After add_acquire_commands (aptk dataset symmetric, aptk acquire symmetric).
 void add_symmetric_commands(CLI::App& app);
+/// After add_acquire_commands (aptk acquire translucency).
+void add_translucency_command(CLI::App& app);
 
 }  // namespace aptk::cli

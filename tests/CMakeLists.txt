@@ -64,6 +64,7 @@ aptk_test(aptk_acquisition_tests
     acquisition/test_acquisition.cpp
     acquisition/test_symmetric.cpp
     acquisition/test_transport_io.cpp
+    acquisition/test_translucency_scan.cpp
   LIBS aptk::acquisition aptk::datasets)
 
 aptk_test(aptk_cli_tests

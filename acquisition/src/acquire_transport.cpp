@@ -206,6 +206,17 @@ AcquisitionResult acquire_transport(const AcquisitionOptions& o) {
   return r;
 }
 
+OpenedDevice open_device(const AcquisitionOptions& o) {
+  o.validate();
+  const DeviceSpec spec = parse_device_spec(o.device);
+  Rig rig = open_rig(o, spec, false);
+  OpenedDevice d;
+  d.device = std::move(rig.owned);
+  d.run_id = rig.run_id;
+  if (rig.truth) d.inputs.push_back(spec.where);
+  return d;
+}
+
 AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& device, const std::string& run_id) {
   AcquisitionOptions o = options;
   o.device = "sim:-";  // a valid spec for validate(); the device itself is the caller's

@@ -44,12 +44,14 @@ void RadialProfileOptions::validate() const {
 }
 
 RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width, const RadialProfileOptions& o,
-                             Eigen::Vector2d* centre_out) {
+                             Eigen::Vector2d* centre_out, const std::vector<char>& usable) {
   o.validate();
   const Index P = Index(height) * width, C = image.cols();
   if (height <= 0 || width <= 0 || image.rows() != P)
     throw InputError(concat("radial profile: image of ", image.rows(), " pixels for ", width, " x ", height));
   if (!image.allFinite()) throw InputError("radial profile: the image holds NaN or infinite values");
+  if (!usable.empty() && usable.size() != std::size_t(P))
+    throw InputError(concat("radial profile: ", usable.size(), " usable flags for ", P, " pixels"));
   const VectorXd gray = image.rowwise().mean();
   Eigen::Vector2d c = o.centre;
   if (c.x() < 0 || c.y() < 0) {
@@ -73,7 +75,7 @@ RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width
   VectorXd rsum = VectorXd::Zero(bins), count = VectorXd::Zero(bins);
   for (Index p = 0; p < P; ++p) {
     const double d = std::hypot(double(p % width) - c.x(), double(p / width) - c.y());
-    if (d < o.min_radius || d >= rmax) continue;
+    if (d < o.min_radius || d >= rmax || (!usable.empty() && !usable[std::size_t(p)])) continue;
     const Index k = std::min(bins - 1, Index((d - o.min_radius) / o.bin_width));
     sum.row(k) += image.row(p);
     rsum(k) += d;
@@ -269,7 +271,7 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
     ch.rms_error = std::sqrt(2 * summary.final_cost / wsum);
     for (int i = 0; i < n; ++i) {
       const double l = n == 2 ? lo : lo - 1, h = n == 2 ? hi : hi + 1;
-      ch.at_bound = ch.at_bound || x[i] <= l + 1e-6 || x[i] >= h - 1e-6;
+      ch.at_bound = ch.at_bound || x[i] <= l + 1e-3 || x[i] >= h - 1e-3;  // within 0.1% of a bound
     }
     fit.channels.push_back(ch);
     fit.summary.iterations = std::max(fit.summary.iterations, int(summary.iterations.size()));

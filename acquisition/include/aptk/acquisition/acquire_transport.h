@@ -30,6 +30,7 @@
 #include "aptk/acquisition/symmetric_photography.h"
 #include "aptk/acquisition/transport.h"
 #include "aptk/acquisition/transport_io.h"
+#include "aptk/acquisition/translucency_scan.h"
 #include "aptk/core/provenance.h"
 #include "aptk/core/summary.h"
 
@@ -117,6 +118,16 @@ AcquisitionResult acquire_transport(const AcquisitionOptions& options);
 /// module's devices): options.device is not used; the projector and camera are the device's;
 /// `run_id` names the rig in the journal's key, so a resumed journal must come from it.
 AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& device, const std::string& run_id);
+
+/// A device opened from options.device (sim:, dir:, cmd:, with the options' camera, projector,
+/// sensor, timeout and exchange folder) for a procedure of the caller's own, such as a
+/// translucency scan: the device, the name of the rig, and the files sim: reads.
+struct OpenedDevice {
+  std::unique_ptr<Device> device;
+  std::string run_id;
+  std::vector<std::string> inputs;
+};
+OpenedDevice open_device(const AcquisitionOptions& options);
 
 /// Writes `t` through a temporary renamed into place, `more` adding attributes or datasets
 /// before the rename.

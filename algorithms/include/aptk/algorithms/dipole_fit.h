@@ -40,8 +40,10 @@ struct RadialProfileOptions {
 /// The profile of a point of light in an image (P x C values, row-major, linear). The centre,
 /// when not given, is the intensity-weighted centroid of the pixels above half the peak.
 /// Throws InputError when no annulus holds a positive value.
+/// `usable` (P, empty: all) leaves out pixels such as saturated ones.
 RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width,
-                             const RadialProfileOptions& options = {}, Eigen::Vector2d* centre = nullptr);
+                             const RadialProfileOptions& options = {}, Eigen::Vector2d* centre = nullptr,
+                             const std::vector<char>& usable = {});
 
 struct DipoleFitOptions {
   double eta = 1.3;               ///< relative index of refraction (skin, milk, marble: 1.3-1.5)

@@ -1,0 +1,123 @@
+// aptk acquire translucency: points of light scanned over a surface through a rig (sim:,
+// dir:, cmd:), each fall-off fitted with the dipole: sigma_a and sigma_s' across the surface.
+#include <cmath>
+
+#include "aptk/acquisition/acquire_transport.h"
+#include "aptk/acquisition/translucency_scan.h"
+#include "aptk/core.h"
+#include "common.h"
+#include "progress_bar.h"
+#include "verbs.h"
+
+namespace aptk::cli {
+
+using detail::concat;
+
+namespace {
+
+struct ScanArgs {
+  acquisition::AcquisitionOptions rig;
+  acquisition::TranslucencyScanOptions scan;
+  std::string output, grid = "4x4", projector, camera;
+  double albedo = 0;
+  CommonFlags common;
+};
+
+// One value per point as a map over the grid, enlarged.
+Image grid_map(const Eigen::VectorXd& v, int columns, int rows, const std::string& caption) {
+  Eigen::MatrixXd m(rows, columns);
+  for (int j = 0; j < rows; ++j)
+    for (int i = 0; i < columns; ++i) m(j, i) = v(Eigen::Index(j) * columns + i);
+  const double lo = m.minCoeff(), hi = m.maxCoeff();
+  const int factor = std::max(1, 192 / std::max(columns, rows));
+  return with_caption(upscale(colorize_viridis(m, lo, hi > lo ? hi : lo + 1e-12), factor),
+                      concat(caption, " ", lo, " to ", hi));
+}
+
+void run_scan(ScanArgs& a) {
+  name_flags({{"TranslucencyScanOptions::margin", "--margin"}, {"TranslucencyScanOptions::spot_radius", "--spot-radius"},
+              {"RadialProfileOptions::pixel_size", "--pixel-size"}, {"RadialProfileOptions::min_radius", "--min-radius"},
+              {"DipoleFitOptions::eta", "--eta"}, {"AcquisitionOptions::device", "--device"}});
+  const auto [cols, rows] = parse_size(a.grid, "--grid");
+  a.scan.columns = cols;
+  a.scan.rows = rows;
+  if (!a.projector.empty()) std::tie(a.rig.projector.width, a.rig.projector.height) = parse_size(a.projector, "--projector");
+  if (!a.camera.empty()) std::tie(a.rig.camera.width, a.rig.camera.height) = parse_size(a.camera, "--camera");
+  if (a.albedo > 0) a.scan.fit.albedo = Eigen::VectorXd::Constant(1, a.albedo);
+  a.scan.validate();
+  const std::string sim = a.rig.device.rfind("sim:", 0) == 0 ? a.rig.device.substr(4) : std::string();
+  Outputs out(a.output, sim.empty() ? std::vector<std::string>{} : std::vector<std::string>{sim});
+  acquisition::OpenedDevice device = acquisition::open_device(a.rig);
+  ProgressBar bar(a.common.quiet);
+  a.scan.progress = bar.callback();
+  const acquisition::TranslucencyScanResult r = acquisition::scan_translucency(*device.device, a.scan);
+  bar.finish();
+  h5::write_atomically(out.result(), [&](h5::File& f) {
+    acquisition::write_translucency_scan(f, r);
+    f.set_attribute("/translucency", "device", a.rig.device);
+    write_provenance(f, "/", provenance(device.inputs));
+  });
+  const Eigen::Index K = r.points.rows();
+  Eigen::VectorXd mfp(K), sa(K), ss(K);
+  for (Eigen::Index k = 0; k < K; ++k) {
+    mfp(k) = r.fits[std::size_t(k)].mean_free_path;
+    sa(k) = r.fits[std::size_t(k)].sigma_a;
+    ss(k) = r.fits[std::size_t(k)].sigma_s_prime;
+  }
+  out.map("maps.png", montage({grid_map(mfp, r.columns, r.rows, "mean free path"), grid_map(sa, r.columns, r.rows, "sigma_a"),
+                               grid_map(ss, r.columns, r.rows, "sigma_s'")},
+                              3, 4, 1.0f));
+  out.commit();
+  nlohmann::json j = {{"output", a.output}, {"points", K}, {"frames", K + 1}, {"saturated_pixels", r.saturated_pixels},
+                      {"seconds", r.summary.total_seconds}, {"message", r.summary.message}, {"pictures", out.siblings()}};
+  for (Eigen::Index k = 0; k < K; ++k) {
+    const DipoleChannelFit& f = r.fits[std::size_t(k)];
+    j["fits"].push_back({{"point", {r.points(k, 0), r.points(k, 1)}}, {"sigma_a", f.sigma_a}, {"sigma_s_prime", f.sigma_s_prime},
+                         {"sigma_tr", f.sigma_tr}, {"mean_free_path", f.mean_free_path}, {"rms_error", f.rms_error},
+                         {"at_bound", f.at_bound}});
+  }
+  const auto median = [](Eigen::VectorXd v) {
+    std::sort(v.data(), v.data() + v.size());
+    return v(v.size() / 2);
+  };
+  std::string text = concat(r.summary.method, ": ", r.summary.message, ", ", r.summary.total_seconds,
+                            " s\nmedian over the points: sigma_a ", median(sa), ", sigma_s' ", median(ss), ", mean free path ",
+                            median(mfp), "\nwrote ", a.output, "\n");
+  for (const auto& p : out.siblings()) text += "wrote " + p + "\n";
+  j["signal_fill"] = r.signal_fill;
+  j["warnings"] = r.warnings;
+  for (const auto& w : r.warnings) warn(a.common, w);
+  report(a.common, j, text);
+}
+
+}  // namespace
+
+void add_translucency_command(CLI::App& app) {
+  CLI::App* acq = app.get_subcommand("acquire");
+  auto a = std::make_shared<ScanArgs>();
+  CLI::App* c = acq->add_subcommand("translucency", "Scan points of light over a surface and fit the dipole at each (sigma_a, sigma_s')");
+  c->add_option("--device", a->rig.device, "sim:SCENE.h5, dir:FOLDER or cmd:PROGRAM")->required();
+  c->add_option("-o,--output", a->output, "Output SCAN.h5 (/translucency)")->required();
+  c->add_option("--grid", a->grid, "Points of light, COLUMNSxROWS")->capture_default_str();
+  c->add_option("--margin", a->scan.margin, "Fraction of the projector left out at each side")->capture_default_str();
+  c->add_option("--spot-radius", a->scan.spot_radius, "Projector pixels lit around each point")->capture_default_str();
+  c->add_option("--pixel-size", a->scan.profile.pixel_size, "The camera's length per pixel on the surface (the radii's unit)")
+      ->capture_default_str();
+  c->add_option("--min-radius", a->scan.profile.min_radius, "Camera pixels around each spot left out")->capture_default_str();
+  c->add_option("--max-radius", a->scan.profile.max_radius, "Outermost radius, camera pixels (0: the nearest edge)")
+      ->capture_default_str();
+  c->add_option("--eta", a->scan.fit.eta, "Relative index of refraction")->capture_default_str();
+  c->add_option("--albedo", a->albedo, "Total diffuse reflectance: fit only the translucency (Weyrich et al.)");
+  c->add_option("--projector", a->projector, "dir:/cmd: the projector's WIDTHxHEIGHT");
+  c->add_option("--camera", a->camera, "dir:/cmd: the camera's WIDTHxHEIGHT");
+  c->add_option("--exposure-time", a->rig.camera.exposure, "Camera exposure (s)")->capture_default_str();
+  c->add_option("--timeout", a->rig.timeout_seconds, "dir: seconds to wait for each frame")->capture_default_str();
+  c->add_option("--exchange", a->rig.exchange, "cmd: folder of the pattern and frame files");
+  add_common_flags(c, a->common);
+  c->footer("Writes SCAN.h5 and SCAN-maps.png (mean free path, sigma_a, sigma_s' over the grid).\n"
+            "Example: aptk dataset symmetric --kind subsurface -o slab.h5 && "
+            "aptk acquire translucency --device sim:slab.h5 --pixel-size 0.625 -o scan.h5");
+  c->callback([a] { run_scan(*a); });
+}
+
+}  // namespace aptk::cli
