@@ -40,7 +40,6 @@ Image falloff_plot(const DipoleFit& fit, const RadialProfile& p) {
   const Eigen::Index C = p.values.cols();
   for (Eigen::Index c = 0; c < C; ++c) {
     const DipoleChannelFit& ch = fit.channels[std::size_t(c)];
-    const DipoleMaterial m{ch.sigma_a, ch.sigma_s_prime, fit.eta};
     PlotSeries measured, fitted;
     const std::string name = C == 3 ? names[c] : "value";
     measured.label = name + " measured";
@@ -53,14 +52,16 @@ Image falloff_plot(const DipoleFit& fit, const RadialProfile& p) {
       measured.x.push_back(p.radius(k));
       measured.y.push_back(p.values(k, c));
       fitted.x.push_back(p.radius(k));
-      fitted.y.push_back(ch.scale * m.diffuse_reflectance(p.radius(k)));
+      fitted.y.push_back(fit.value(std::size_t(c), p.radius(k)));
     }
     series.push_back(measured);
     series.push_back(fitted);
   }
   PlotOptions o;
-  o.title = "radial fall-off and the fitted dipole";
-  o.x_label = "radius";
+  o.title = concat(fit.geometry == FalloffGeometry::Point ? "radial fall-off"
+                   : fit.geometry == FalloffGeometry::Line ? "line-spread function" : "edge response",
+                   " and the fitted dipole");
+  o.x_label = fit.geometry == FalloffGeometry::Point ? "radius" : "distance";
   o.y_label = "value (log)";
   o.log_y = true;
   return plot(series, o);
@@ -70,6 +71,9 @@ Image falloff_plot(const DipoleFit& fit, const RadialProfile& p) {
 
 void add_dipole_flags(CLI::App* c, DipoleFlags& d) {
   auto* g = c->add_option_group("dipole", "With --model dipole (INPUT: a fall-off table r v [v v] or an image of a point of light)");
+  g->add_option("--geometry", d.geometry, "Dipole: the light is a point, a thin line or a lit half-plane (edge)")
+      ->check(CLI::IsMember({"point", "line", "edge"}))
+      ->capture_default_str();
   g->add_option("--eta", d.options.eta, "Dipole: relative index of refraction")->capture_default_str();
   g->add_flag("--absolute", d.options.absolute, "Dipole: the values are R_d in 1/length^2 (else a scale is fitted)");
   g->add_option("--albedo", d.albedo, "Dipole: total diffuse reflectance per channel (r,g,b): fit the translucency only");
@@ -89,6 +93,7 @@ void run_dipole_fit(const std::string& input, const std::string& output, DipoleF
               {"DipoleFitOptions::floor", "--floor"}, {"RadialProfileOptions::pixel_size", "--pixel-size"},
               {"RadialProfileOptions::min_radius", "--min-radius"}, {"RadialProfileOptions::max_radius", "--max-radius"}});
   Outputs out(output, {input});
+  d.options.geometry = parse_falloff_geometry(d.geometry);
   RadialProfile profile;
   nlohmann::json j = {{"model", "dipole"}, {"output", output}};
   if (is_image(input)) {
@@ -106,8 +111,14 @@ void run_dipole_fit(const std::string& input, const std::string& output, DipoleF
       for (int c = 0; c < img.channels; ++c) values(p, c) = img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)];
     if (values.cols() == 4) values.conservativeResize(Eigen::NoChange, 3);  // alpha
     Eigen::Vector2d centre;
-    profile = radial_profile(values, img.height, img.width, d.profile, &centre);
-    j["centre"] = {centre.x(), centre.y()};
+    if (d.options.geometry == FalloffGeometry::Point) {
+      profile = radial_profile(values, img.height, img.width, d.profile, &centre);
+      j["centre"] = {centre.x(), centre.y()};
+    } else {
+      double x0 = 0;
+      profile = line_profile(values, img.height, img.width, d.options.geometry, d.profile, &x0);
+      j["line_x"] = x0;
+    }
   } else {
     profile = read_radial_profile(input);
   }

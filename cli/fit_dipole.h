@@ -14,7 +14,7 @@ namespace aptk::cli {
 struct DipoleFlags {
   DipoleFitOptions options;
   RadialProfileOptions profile;
-  std::string centre, albedo, encoding = "auto";
+  std::string centre, albedo, encoding = "auto", geometry = "point";
   bool linear_errors = false;
 };
 

@@ -18,6 +18,53 @@ using detail::concat;
 using Eigen::Index;
 using Eigen::VectorXd;
 
+FalloffGeometry parse_falloff_geometry(const std::string& name) {
+  if (name == "point") return FalloffGeometry::Point;
+  if (name == "line") return FalloffGeometry::Line;
+  if (name == "edge") return FalloffGeometry::Edge;
+  throw InputError(concat("fall-off geometry '", name, "': expected point, line or edge"));
+}
+
+const char* to_string(FalloffGeometry g) noexcept {
+  return g == FalloffGeometry::Point ? "point" : g == FalloffGeometry::Line ? "line" : "edge";
+}
+
+namespace {
+
+// R_d, L or E at distance x (see the header), for double or Ceres' Jet coefficients.
+template <class T>
+T falloff(FalloffGeometry g, const T& sa, const T& ss, double eta, double x, double extent) {
+  if (g == FalloffGeometry::Point) return dipole_kernels::diffuse_reflectance(sa, ss, eta, x);
+  // r = x + w^2, w in [0, sqrt(extent)]: composite Simpson over `n` intervals.
+  constexpr int n = 400;
+  const double wmax = std::sqrt(std::max(extent, 1e-12)), h = wmax / n;
+  T sum = T(0.0);
+  for (int i = 0; i <= n; ++i) {
+    const double w = i * h, r = x + w * w;
+    const double weight = (i == 0 || i == n) ? 1.0 : (i % 2 ? 4.0 : 2.0);
+    double kernel;  // dr = 2 w dw times the geometry's factor
+    if (g == FalloffGeometry::Line) {
+      kernel = 4 * r / std::sqrt(2 * x + w * w + 1e-300);  // 2 r / sqrt(r^2 - x^2) * 2 w
+    } else {
+      kernel = 2 * r * std::acos(std::min(1.0, x / std::max(r, 1e-300))) * 2 * w;
+    }
+    if (kernel == 0) continue;
+    sum += weight * kernel * dipole_kernels::diffuse_reflectance(sa, ss, eta, std::max(r, 1e-9));
+  }
+  return sum * (h / 3);
+}
+
+}  // namespace
+
+double DipoleFit::value(std::size_t channel, double r) const {
+  const DipoleChannelFit& c = channels.at(channel);
+  return c.scale * dipole_falloff(geometry, DipoleMaterial{c.sigma_a, c.sigma_s_prime, eta}, r, extent);
+}
+
+double dipole_falloff(FalloffGeometry geometry, const DipoleMaterial& m, double r, double extent) {
+  return falloff(geometry, m.sigma_a, m.sigma_s_prime, m.eta, r, extent);
+}
+
 void RadialProfile::validate() const {
   const Index K = radius.size();
   if (K == 0) throw InputError("radial profile: no radii");
@@ -99,6 +146,71 @@ RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width
   return r;
 }
 
+RadialProfile line_profile(const Eigen::MatrixXd& image, int height, int width, FalloffGeometry geometry,
+                           const RadialProfileOptions& o, double* x0_out) {
+  o.validate();
+  if (geometry == FalloffGeometry::Point) throw InputError("line_profile: a point of light has a radial profile");
+  const Index P = Index(height) * width, C = image.cols();
+  if (height <= 0 || width <= 0 || image.rows() != P)
+    throw InputError(concat("line profile: image of ", image.rows(), " pixels for ", width, " x ", height));
+  if (!image.allFinite()) throw InputError("line profile: the image holds NaN or infinite values");
+  Eigen::MatrixXd columns = Eigen::MatrixXd::Zero(width, C);
+  for (Index p = 0; p < P; ++p) columns.row(p % width) += image.row(p);
+  columns /= height;
+  const VectorXd gray = columns.rowwise().mean();
+  double x0 = o.centre.x();
+  int dark_side = 0;  // Edge: +1 when the dark side is at larger x
+  if (geometry == FalloffGeometry::Edge) {
+    const Index edge_band = std::max<Index>(1, width / 10);
+    const double left = gray.head(edge_band).mean(), right = gray.tail(edge_band).mean();
+    dark_side = right < left ? 1 : -1;
+    if (x0 < 0) {
+      const double half = 0.5 * (left + right);
+      for (Index x = 0; x + 1 < width; ++x)
+        if ((gray(x) - half) * (gray(x + 1) - half) <= 0 && gray(x) != gray(x + 1)) {
+          x0 = double(x) + (half - gray(x)) / (gray(x + 1) - gray(x));
+          break;
+        }
+      if (x0 < 0) throw InputError("line profile: no column crosses half-way between the dark and the lit side; no edge");
+    }
+  } else if (x0 < 0) {
+    const double peak = gray.maxCoeff();
+    if (!(peak > 0)) throw InputError("line profile: the image is black; no line of light");
+    double sx = 0, sw = 0;
+    for (Index x = 0; x < width; ++x)
+      if (gray(x) >= 0.5 * peak) sx += gray(x) * double(x), sw += gray(x);
+    x0 = sx / sw;
+  }
+  if (x0_out) *x0_out = x0;
+  // Distances with their column means, sorted and merged where equal (a line's two sides).
+  std::vector<std::pair<double, Index>> at;
+  for (Index x = 0; x < width; ++x) {
+    const double d = (double(x) - x0) * (dark_side ? dark_side : (double(x) >= x0 ? 1 : -1));
+    if (d < o.min_radius || (o.max_radius > 0 && d > o.max_radius)) continue;
+    at.push_back({d, x});
+  }
+  std::sort(at.begin(), at.end());
+  RadialProfile r;
+  std::vector<double> radius, count;
+  std::vector<Eigen::RowVectorXd> values;
+  for (const auto& [d, x] : at) {
+    if (!radius.empty() && std::abs(radius.back() - o.pixel_size * d) < 1e-9 * o.pixel_size) {
+      values.back() = (values.back() * count.back() + columns.row(x)) / (count.back() + 1);
+      count.back() += 1;
+      continue;
+    }
+    radius.push_back(o.pixel_size * d);
+    values.push_back(columns.row(x));
+    count.push_back(1);
+  }
+  if (radius.empty()) throw InputError("line profile: no column lies beyond min_radius of the line");
+  r.radius = Eigen::Map<const VectorXd>(radius.data(), Index(radius.size()));
+  r.values.resize(Index(values.size()), C);
+  for (std::size_t i = 0; i < values.size(); ++i) r.values.row(Index(i)) = values[i];
+  r.counts = Eigen::Map<const VectorXd>(count.data(), Index(count.size())) * double(height);
+  return r;
+}
+
 void DipoleFitOptions::validate(Index channels) const {
   if (!(eta > 1 && eta < 3)) throw InputError(concat("DipoleFitOptions::eta = ", eta, ": must be in (1, 3)"));
   if (!(min_coefficient > 0 && max_coefficient > min_coefficient && std::isfinite(max_coefficient)))
@@ -108,12 +220,16 @@ void DipoleFitOptions::validate(Index channels) const {
     throw InputError(concat("DipoleFitOptions::albedo has ", albedo.size(), " values for ", channels, " channels"));
   if (max_iterations < 1) throw InputError(concat("DipoleFitOptions::max_iterations = ", max_iterations, ": must be >= 1"));
   if (!(floor >= 0) || !std::isfinite(floor)) throw InputError(concat("DipoleFitOptions::floor = ", floor, ": must be >= 0"));
+  if (!(integration_extent >= 2 && std::isfinite(integration_extent)))
+    throw InputError(concat("DipoleFitOptions::integration_extent = ", integration_extent, ": must be >= 2"));
 }
 
 OptionValues DipoleFitOptions::describe() const {
   std::string a;
   for (Index c = 0; c < albedo.size(); ++c) a += (c ? "," : "") + concat(albedo(c));
-  return {{"eta", concat(eta)},
+  return {{"geometry", to_string(geometry)},
+          {"integration_extent", concat(integration_extent)},
+          {"eta", concat(eta)},
           {"absolute", absolute ? "true" : "false"},
           {"relative_errors", relative_errors ? "true" : "false"},
           {"albedo", a.empty() ? std::string("fitted") : a},
@@ -149,13 +265,15 @@ struct FalloffResidual {
   const Sample* s;
   double alpha, eta;
   bool relative;
+  FalloffGeometry geometry;
+  double extent;
   template <class T>
   bool operator()(const T* x, const T* log_scale, T* residual) const {
     using std::exp;
     using std::log;
     T sa, ss;
     coefficients(x, alpha, sa, ss);
-    const T rd = dipole_kernels::diffuse_reflectance(sa, ss, eta, s->r);
+    const T rd = falloff(geometry, sa, ss, eta, s->r, extent);
     residual[0] = relative ? s->weight * (log_scale[0] + log(rd) - std::log(s->value))
                            : s->weight * (exp(log_scale[0]) * rd - s->value);
     return true;
@@ -164,12 +282,12 @@ struct FalloffResidual {
 
 // The residuals' sum of squares at x, with the best scale in closed form unless absolute.
 double grid_cost(const std::vector<Sample>& samples, const double* x, double alpha, const DipoleFitOptions& o,
-                 double& log_scale) {
+                 double extent, double& log_scale) {
   double sa, ss;
   coefficients(x, alpha, sa, ss);
   std::vector<double> rd(samples.size());
   for (std::size_t k = 0; k < samples.size(); ++k) {
-    rd[k] = dipole_kernels::diffuse_reflectance(sa, ss, o.eta, samples[k].r);
+    rd[k] = falloff(o.geometry, sa, ss, o.eta, samples[k].r, extent);
     if (!(rd[k] > 0) || !std::isfinite(rd[k])) return std::numeric_limits<double>::infinity();
   }
   log_scale = 0;
@@ -201,6 +319,8 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
   Stopwatch clock;
   DipoleFit fit;
   fit.eta = o.eta;
+  fit.geometry = o.geometry;
+  fit.extent = o.integration_extent * profile.radius.maxCoeff();
   std::string log;
   const double lo = std::log(o.min_coefficient), hi = std::log(o.max_coefficient);
   for (Index c = 0; c < C; ++c) {
@@ -219,12 +339,14 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
     const int n = alpha < 0 ? 2 : 1;
     // Coarse grid (in decades) for the start.
     double x[2] = {0, 0}, log_scale = 0, best = std::numeric_limits<double>::infinity();
+    const double extent = o.integration_extent * samples.back().r;
+    // The integrated geometries cost 400 evaluations each: a coarser grid.
     const double step = std::log(10.0) / 4;
     for (double a = lo; a <= hi + 1e-9; a += step)
       for (double b = (n == 2 ? lo : 0); b <= (n == 2 ? hi + 1e-9 : 0); b += step) {
         const double t[2] = {a, b};
         double ls;
-        const double cost = grid_cost(samples, t, alpha, o, ls);
+        const double cost = grid_cost(samples, t, alpha, o, extent, ls);
         if (cost < best) best = cost, x[0] = a, x[1] = b, log_scale = ls;
       }
     if (!std::isfinite(best)) throw NumericalError(concat("dipole fit: channel ", c, ": no start on the grid gives a finite fall-off"));
@@ -233,7 +355,7 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
       constexpr int N = decltype(functor_size)::value;
       for (const Sample& s : samples)
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FalloffResidual, 1, N, 1>(
-                                     new FalloffResidual{&s, alpha, o.eta, o.relative_errors}),
+                                     new FalloffResidual{&s, alpha, o.eta, o.relative_errors, o.geometry, extent}),
                                  nullptr, x, &log_scale);
     };
     if (n == 2) add(std::integral_constant<int, 2>{});
@@ -277,7 +399,8 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
     fit.summary.iterations = std::max(fit.summary.iterations, int(summary.iterations.size()));
   }
   Summary& s = fit.summary;
-  s.method = o.albedo.size() ? "dipole-translucency" : "dipole";
+  s.method = concat(o.albedo.size() ? "dipole-translucency" : "dipole",
+                    o.geometry == FalloffGeometry::Point ? std::string() : concat("-", to_string(o.geometry)));
   s.options = o.describe();
   s.total_seconds = clock.seconds();
   bool bound = false;

@@ -92,13 +92,11 @@ void write_dipole_fit(h5::File& f, const DipoleFit& fit, const RadialProfile& pr
   f.write_matrix("/dipole/profile/values", profile.values);
   if (profile.counts.size()) f.write_vector("/dipole/profile/counts", profile.counts);
   Eigen::MatrixXd fitted(profile.radius.size(), C);
-  for (Index c = 0; c < C; ++c) {
-    const DipoleChannelFit& ch = fit.channels[std::size_t(c)];
-    const DipoleMaterial m{ch.sigma_a, ch.sigma_s_prime, fit.eta};
-    for (Index k = 0; k < profile.radius.size(); ++k) fitted(k, c) = ch.scale * m.diffuse_reflectance(profile.radius(k));
-  }
+  for (Index c = 0; c < C; ++c)
+    for (Index k = 0; k < profile.radius.size(); ++k) fitted(k, c) = fit.value(std::size_t(c), profile.radius(k));
   f.write_matrix("/dipole/profile/fitted", fitted);
   f.set_attribute("/dipole", "eta", fit.eta);
+  f.set_attribute("/dipole", "geometry", to_string(fit.geometry));
   write_summary(f, "/dipole", fit.summary);
 }
 

@@ -96,6 +96,55 @@ TEST(DipoleFit, ProfileOfAnImageOfAPointOfLight) {
   }
 }
 
+TEST(DipoleFit, LineAndEdgeResponsesIntegrateThePointResponse) {
+  const DipoleMaterial m{0.5, 5.0, 1.3};  // mean free path 0.35 mm
+  const double total = m.total_diffuse_reflectance(), extent = 40;
+  // Half the plane lit: at the edge itself, half of the total diffuse reflectance.
+  EXPECT_NEAR(dipole_falloff(FalloffGeometry::Edge, m, 0.0, extent) / (total / 2), 1.0, 2e-3);
+  // The edge response falls by the line-spread function: dE/dx = -L(x).
+  for (double x : {0.1, 0.5, 1.5}) {
+    const double h = 1e-4;
+    const double dE = (dipole_falloff(FalloffGeometry::Edge, m, x + h, extent) -
+                       dipole_falloff(FalloffGeometry::Edge, m, x - h, extent)) / (2 * h);
+    EXPECT_NEAR(-dE / dipole_falloff(FalloffGeometry::Line, m, x, extent), 1.0, 5e-3) << x;
+  }
+  // The line-spread function integrates to the total (trapezoid over both sides).
+  double sum = 0;
+  const double du = 0.002;
+  for (double u = du / 2; u < 20; u += du) sum += 2 * du * dipole_falloff(FalloffGeometry::Line, m, u, extent);
+  EXPECT_NEAR(sum / total, 1.0, 5e-3);
+}
+
+TEST(DipoleFit, RecoversPlantedCoefficientsFromAnEdgeAndALineInAnImage) {
+  const DipoleMaterial m{0.05, 1.2, 1.3};
+  RadialProfile p;
+  const Eigen::Index K = 40;
+  p.radius.resize(K);
+  p.values.resize(K, 1);
+  for (Eigen::Index k = 0; k < K; ++k) p.radius(k) = 0.05 + 0.25 * double(k);
+  for (Eigen::Index k = 0; k < K; ++k)
+    p.values(k, 0) = 4.0 * dipole_falloff(FalloffGeometry::Edge, m, p.radius(k), 10 * p.radius(K - 1));
+  DipoleFitOptions o;
+  o.geometry = FalloffGeometry::Edge;
+  const DipoleFit edge = fit_dipole(p, o);
+  EXPECT_NEAR(edge.channels[0].sigma_a / m.sigma_a, 1.0, 1e-4);
+  EXPECT_NEAR(edge.channels[0].sigma_s_prime / m.sigma_s_prime, 1.0, 1e-4);
+  EXPECT_EQ(edge.summary.method, "dipole-edge");
+  // A vertical line of light at x = 30.4 in an image, 0.1 mm per pixel.
+  const int h = 6, w = 64;
+  Eigen::MatrixXd img(h * w, 1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) img(Eigen::Index(y) * w + x, 0) = dipole_falloff(FalloffGeometry::Line, m, 0.1 * std::abs(x - 30.4), 40);
+  RadialProfileOptions po;
+  po.pixel_size = 0.1;
+  po.centre = {30.4, 0};
+  const RadialProfile lp = line_profile(img, h, w, FalloffGeometry::Line, po);
+  o.geometry = FalloffGeometry::Line;
+  const DipoleFit line = fit_dipole(lp, o);
+  const double str = std::sqrt(3 * m.sigma_a * (m.sigma_a + m.sigma_s_prime));
+  EXPECT_NEAR(line.channels[0].sigma_tr / str, 1.0, 0.02);  // the integrals' reach differs (40 against 10 x 3.4 mm)
+}
+
 TEST(DipoleFit, BadProfilesAreNamed) {
   RadialProfile p = planted_profile(1, 0, 4);
   p.radius(5) = p.radius(4);

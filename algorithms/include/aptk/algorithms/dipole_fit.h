@@ -10,12 +10,23 @@
 // reflectance (albedo) from images and fit only the translucency 1/l = sigma_tr to the
 // shape: give `albedo` and the reduced albedo alpha' follows from it, then sigma_tr.
 //
-// Profiles come from a table or from an image of a point of light (radial_profile):
-// annuli of equal width around the spot's centre, each pixel's value averaged.
+// The light may be a point (the profile is R_d(r)), a thin line (the line-spread function
+// L(u) = integral of R_d over the line, at distance u from it) or a lit half-plane (the edge
+// response E(x) = integral of R_d over the half-plane, at distance x into the dark side;
+// what a path tracer renders well and a projector shows easily). In polar coordinates about
+// the observed point, L(u) = int_u^inf 2 r R_d(r) / sqrt(r^2 - u^2) dr and
+// E(x) = int_x^inf 2 r arccos(x / r) R_d(r) dr, evaluated with r = x + w^2 by composite
+// Simpson's rule in w out to `integration_extent` times the profile's largest distance.
+//
+// Profiles come from a table or from an image (radial_profile: annuli of equal width around a
+// spot's centre; line_profile: column means across a vertical line or edge).
 #pragma once
 
 #include "aptk/core/eigen.h"
+#include <string>
 #include <vector>
+
+#include "aptk/core/dipole.h"
 
 #include "aptk/core/summary.h"
 
@@ -45,7 +56,30 @@ RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width
                              const RadialProfileOptions& options = {}, Eigen::Vector2d* centre = nullptr,
                              const std::vector<char>& usable = {});
 
+enum class FalloffGeometry {
+  Point,  ///< R_d(r) around a point of light
+  Line,   ///< L(u) across a thin line of light
+  Edge,   ///< E(x) into the dark side of a lit half-plane
+};
+FalloffGeometry parse_falloff_geometry(const std::string& name);  ///< point, line or edge
+const char* to_string(FalloffGeometry g) noexcept;
+
+/// The model's value at distance r for a geometry (R_d, L or E); `extent` bounds the
+/// integrals of L and E (distances beyond contribute nothing).
+double dipole_falloff(FalloffGeometry geometry, const DipoleMaterial& material, double r, double extent);
+
+/// The profile across a vertical line or edge of light in an image (P x C, row-major): each
+/// column's mean, at |x - x0| pixel_size. x0 (pixels) when >= 0, else found: the brightest
+/// column's centroid above half its peak (Line) or where the column means cross half-way from
+/// the dark to the lit level (Edge; the lit side is the brighter one, only the dark side is kept).
+/// Columns closer than min_radius are left out.
+RadialProfile line_profile(const Eigen::MatrixXd& image, int height, int width, FalloffGeometry geometry,
+                           const RadialProfileOptions& options = {}, double* x0 = nullptr);
+
 struct DipoleFitOptions {
+  FalloffGeometry geometry = FalloffGeometry::Point;
+  /// Line and Edge: integrate out to this many times the profile's largest distance.
+  double integration_extent = 10;
   double eta = 1.3;               ///< relative index of refraction (skin, milk, marble: 1.3-1.5)
   bool absolute = false;          ///< the values are R_d in 1/length^2; false: a scale per channel is fitted
   bool relative_errors = true;    ///< residuals of log values; false: of values (weighted by count)
@@ -75,6 +109,10 @@ struct DipoleChannelFit {
 struct DipoleFit {
   std::vector<DipoleChannelFit> channels;
   double eta = 1.3;
+  FalloffGeometry geometry = FalloffGeometry::Point;
+  double extent = 0;  ///< Line, Edge: the integrals' reach (the profile's units)
+  /// The fitted model at distance r for channel c (scale included), in the profile's geometry.
+  double value(std::size_t channel, double r) const;
   Summary summary;
 };
 
