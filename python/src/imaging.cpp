@@ -193,6 +193,8 @@ void bind_imaging(py::module_& m) {
         if (!counts.is_none()) p.counts = to_vector(py::array::ensure(counts), "counts");
         DipoleFitOptions o;
         Options("fit_dipole")
+            .custom("geometry", [&](py::handle v) { o.geometry = parse_falloff_geometry(v.cast<std::string>()); })
+            .field("integration_extent", o.integration_extent)
             .field("eta", o.eta).field("absolute", o.absolute).field("relative_errors", o.relative_errors)
             .custom("albedo", [&](py::handle v) { o.albedo = to_vector(py::array::ensure(v), "albedo"); })
             .field("min_coefficient", o.min_coefficient).field("max_coefficient", o.max_coefficient)
@@ -219,7 +221,8 @@ void bind_imaging(py::module_& m) {
         return d;
       },
       py::arg("radius"), py::arg("values"), py::arg("counts") = py::none(),
-      "Dipole diffusion (Jensen et al. 2001) fitted to a radial fall-off: radius K, values K x C. Options: eta,\n"
+      "Dipole diffusion (Jensen et al. 2001) fitted to a fall-off: radius K, values K x C. Options: geometry\n"
+      "('point': R_d(r); 'line': across a thin line; 'edge': into the dark side of a lit half-plane), eta,\n"
       "absolute (values are R_d; else a scale is fitted), relative_errors, albedo (C: fit the translucency\n"
       "only, Weyrich et al. 2006), min_coefficient, max_coefficient, floor, max_iterations.");
   m.def(
