@@ -178,7 +178,10 @@ void add_fit_command(CLI::App& app) {
   add_common_flags(c, a->common);
   add_dipole_flags(c, a->dipole);
   c->callback([a] {
-    if (a->model == "dipole") run_dipole_fit(a->input, a->output, a->dipole, a->common);
+    if (a->model == "dipole") {
+      a->dipole.options.max_iterations = a->iters;
+      run_dipole_fit(a->input, a->output, a->dipole, a->common);
+    }
     else run_fit(*a);
   });
 }

@@ -70,7 +70,8 @@ Image falloff_plot(const DipoleFit& fit, const RadialProfile& p) {
 }  // namespace
 
 void add_dipole_flags(CLI::App* c, DipoleFlags& d) {
-  auto* g = c->add_option_group("dipole", "With --model dipole (INPUT: a fall-off table r v [v v] or an image of a point of light)");
+  auto* g = c->add_option_group("dipole", "With --model dipole (INPUT: a fall-off table r v [v v], or an image of a point, line or "
+                                           "edge of light; --iters applies, the other BRDF flags do not)");
   g->add_option("--geometry", d.geometry, "Dipole: the light is a point, a thin line or a lit half-plane (edge)")
       ->check(CLI::IsMember({"point", "line", "edge"}))
       ->capture_default_str();
@@ -102,14 +103,8 @@ void run_dipole_fit(const std::string& input, const std::string& output, DipoleF
       if (c.size() != 2) throw InputError(concat("--centre '", d.centre, "': expected x,y"));
       d.profile.centre = {c[0], c[1]};
     }
-    int bits = 0;
-    Image img = std::filesystem::path(input).extension() == ".png" ? read_png(input, &bits) : read_image(input);
-    const ImageEncoding enc = parse_image_encoding(d.encoding);
-    if (enc == ImageEncoding::Srgb || (enc == ImageEncoding::Auto && bits == 8)) decode_srgb(img);
-    Eigen::MatrixXd values(Eigen::Index(img.width) * img.height, img.channels);
-    for (Eigen::Index p = 0; p < values.rows(); ++p)
-      for (int c = 0; c < img.channels; ++c) values(p, c) = img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)];
-    if (values.cols() == 4) values.conservativeResize(Eigen::NoChange, 3);  // alpha
+    const Image img = read_linear_image(input, parse_image_encoding(d.encoding));
+    const Eigen::MatrixXd values = colour_values(img, input);  // an alpha channel left out
     Eigen::Vector2d centre;
     if (d.options.geometry == FalloffGeometry::Point) {
       profile = radial_profile(values, img.height, img.width, d.profile, &centre);

@@ -53,19 +53,15 @@ void write_render(Outputs* out, const std::string& path, const Rti& rti, const E
   }
 }
 
-void export_rti(const std::string& path, const Rti& rti) {
-  const std::string ext = extension(path);
-  if (ext == ".ptm") write_ptm(path, rti);
-  else if (ext == ".rti") write_hsh_rti(path, rti);
-  else throw InputError(concat("'", path, "': export writes .ptm (PTM 1.2) or .rti (HSH) files"));
-}
-
 void run_fit(FitArgs& a) {
   name_flags({{"RtiOptions::order", "--order"}, {"RtiOptions::colour", "--colour"}, {"RtiOptions::ridge", "--ridge"}});
   if (a.space != "display" && a.space != "linear")
     throw InputError(concat("--space '", a.space, "': expected display or linear"));
   Outputs out(a.output, {a.source, a.lights, a.mask});
-  if (!a.export_path.empty()) check_writable_output(a.export_path, {a.source, a.lights, a.mask, a.output});
+  if (!a.export_path.empty()) {
+    check_writable_output(a.export_path, {a.source, a.lights, a.mask, a.output});
+    if (a.space == "linear") throw InputError("--export with --space linear: PTM and .rti files hold display-encoded values");
+  }
   RtiOptions& o = a.options;
   o.basis = parse_rti_basis(a.basis);
   o.colour = a.colour == "auto" ? (o.basis == RtiBasis::Ptm ? RtiColour::Lrgb : RtiColour::Rgb) : parse_rti_colour(a.colour);
@@ -117,7 +113,7 @@ void run_fit(FitArgs& a) {
     }
     out.map("relit.png", montage(tiles, 5, 4, 0.15f));
   }
-  if (!a.export_path.empty()) export_rti(a.export_path, fit.rti);
+  if (!a.export_path.empty()) save_rti(a.export_path, fit.rti);
   out.commit();
   // Fewer than two lights per term: the fit follows the given lights but extrapolates poorly
   // (on the real 12-light captures HSH order 3 predicts a held-out light 3-4x worse than order 2).
@@ -147,9 +143,7 @@ void run_render(const RenderArgs& a) {
 void run_export(const ExportArgs& a) {
   check_writable_output(a.output, {a.input});
   const Rti rti = load_rti(a.input);
-  if (!rti.srgb_encoded)
-    throw InputError(concat("'", a.input, "' holds linear values; PTM and .rti files are display-encoded: fit with --space display"));
-  export_rti(a.output, rti);
+  save_rti(a.output, rti);
   report(a.common, {{"output", a.output}, {"basis", to_string(rti.basis)}, {"colour", to_string(rti.colour)}},
          "wrote " + a.output);
 }
@@ -176,7 +170,7 @@ void add_ptm_command(CLI::App& app) {
   fit->add_option("--ridge", f->options.ridge, "Least-squares damping, relative to the largest eigenvalue")->capture_default_str();
   fit->add_option("--export", f->export_path, "Also write a .ptm (PTM 1.2) or .rti (HSH) file");
   fit->add_flag("--no-pictures", f->no_pictures, "Do not write PNG pictures");
-  add_common_flags(fit, f->common);
+  add_common_flags(fit, f->common, false);
   fit->footer("Writes RTI.h5, RTI-normals.png (the normal at each pixel's maximum), RTI-error.png and RTI-relit.png.\n"
               "Example: aptk ptm fit horse/images.txt -o horse-ptm.h5 --export horse.ptm");
   fit->callback([f] { run_fit(*f); });

@@ -27,15 +27,6 @@ struct ColourArgs {
   CommonFlags common;
 };
 
-Eigen::MatrixX3d radiance_of(const Image& img, const std::string& path) {
-  const Image rgb = to_rgb(img);
-  Eigen::MatrixX3d r(Eigen::Index(rgb.width) * rgb.height, 3);
-  for (Eigen::Index p = 0; p < r.rows(); ++p)
-    for (int c = 0; c < 3; ++c) r(p, c) = rgb.pixels[std::size_t(p) * 3 + std::size_t(c)];
-  if (!r.allFinite()) throw InputError("image '" + path + "' holds NaN or infinite values");
-  return r;
-}
-
 Image image_of(const Eigen::MatrixX3d& v, int height, int width) {
   Image img(width, height, 3, 0.0f);
   for (Eigen::Index p = 0; p < v.rows(); ++p)
@@ -43,14 +34,12 @@ Image image_of(const Eigen::MatrixX3d& v, int height, int width) {
   return img;
 }
 
-// One image, decoded to linear radiance as aptk ps decodes its images.
+// One image, decoded to linear radiance as aptk ps decodes its images, as P x 3.
 Eigen::MatrixX3d read_linear(const std::string& path, ImageEncoding encoding, int& height, int& width) {
-  int bits = 0;
-  Image img = std::filesystem::path(path).extension() == ".png" ? read_png(path, &bits) : read_image(path);
-  if (encoding == ImageEncoding::Srgb || (encoding == ImageEncoding::Auto && bits == 8)) decode_srgb(img);
+  const Image img = to_rgb(read_linear_image(path, encoding));
   height = img.height;
   width = img.width;
-  return radiance_of(img, path);
+  return colour_values(img, path);
 }
 
 // A stack of images (P x 3 each) with the same shape, written as N x H x W x 3.
@@ -132,6 +121,10 @@ void run_colour(ColourArgs& a) {
   if (ext == ".png" || ext == ".exr" || ext == ".pfm") {
     images.push_back(read_linear(a.source, enc, height, width));
     inputs.push_back(a.source);
+    if (!a.mask.empty()) {
+      mask = read_mask_image(a.mask, height, width);
+      inputs.push_back(a.mask);
+    }
   } else {
     ImageSetOptions io;
     io.encoding = enc;

@@ -1,6 +1,8 @@
 // aptk acquire translucency: points of light scanned over a surface through a rig (sim:,
 // dir:, cmd:), each fall-off fitted with the dipole: sigma_a and sigma_s' across the surface.
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "aptk/acquisition/acquire_transport.h"
 #include "aptk/acquisition/translucency_scan.h"
@@ -28,7 +30,11 @@ Image grid_map(const Eigen::VectorXd& v, int columns, int rows, const std::strin
   Eigen::MatrixXd m(rows, columns);
   for (int j = 0; j < rows; ++j)
     for (int i = 0; i < columns; ++i) m(j, i) = v(Eigen::Index(j) * columns + i);
-  const double lo = m.minCoeff(), hi = m.maxCoeff();
+  double lo = 0, hi = 0;  // over the points that were fitted (NaN elsewhere, shown black)
+  bool any = false;
+  for (Eigen::Index k = 0; k < v.size(); ++k)
+    if (std::isfinite(v(k))) lo = any ? std::min(lo, v(k)) : v(k), hi = any ? std::max(hi, v(k)) : v(k), any = true;
+  m = m.unaryExpr([lo](double x) { return std::isfinite(x) ? x : lo; });
   const int factor = std::max(1, 192 / std::max(columns, rows));
   return with_caption(upscale(colorize_viridis(m, lo, hi > lo ? hi : lo + 1e-12), factor),
                       concat(caption, " ", lo, " to ", hi));
@@ -76,9 +82,13 @@ void run_scan(ScanArgs& a) {
                          {"sigma_tr", f.sigma_tr}, {"mean_free_path", f.mean_free_path}, {"rms_error", f.rms_error},
                          {"at_bound", f.at_bound}});
   }
-  const auto median = [](Eigen::VectorXd v) {
-    std::sort(v.data(), v.data() + v.size());
-    return v(v.size() / 2);
+  const auto median = [](const Eigen::VectorXd& v) {
+    std::vector<double> f;
+    for (Eigen::Index k = 0; k < v.size(); ++k)
+      if (std::isfinite(v(k))) f.push_back(v(k));
+    if (f.empty()) return std::numeric_limits<double>::quiet_NaN();
+    std::sort(f.begin(), f.end());
+    return f[f.size() / 2];
   };
   std::string text = concat(r.summary.method, ": ", r.summary.message, ", ", r.summary.total_seconds,
                             " s\nmedian over the points: sigma_a ", median(sa), ", sigma_s' ", median(ss), ", mean free path ",
@@ -113,7 +123,7 @@ void add_translucency_command(CLI::App& app) {
   c->add_option("--exposure-time", a->rig.camera.exposure, "Camera exposure (s)")->capture_default_str();
   c->add_option("--timeout", a->rig.timeout_seconds, "dir: seconds to wait for each frame")->capture_default_str();
   c->add_option("--exchange", a->rig.exchange, "cmd: folder of the pattern and frame files");
-  add_common_flags(c, a->common);
+  add_common_flags(c, a->common, false);
   c->footer("Writes SCAN.h5 and SCAN-maps.png (mean free path, sigma_a, sigma_s' over the grid).\n"
             "Example: aptk dataset symmetric --kind subsurface -o slab.h5 && "
             "aptk acquire translucency --device sim:slab.h5 --pixel-size 0.625 -o scan.h5");

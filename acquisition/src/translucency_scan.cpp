@@ -1,6 +1,7 @@
 #include "aptk/acquisition/translucency_scan.h"
 
 #include <cmath>
+#include <limits>
 
 #include "aptk/core/error.h"
 
@@ -10,11 +11,12 @@ using detail::concat;
 using Eigen::Index;
 
 void TranslucencyScanOptions::validate() const {
-  if (columns < 1 || rows < 1 || columns * rows > 4096)
+  if (columns < 1 || rows < 1 || columns > 4096 || rows > 4096 || columns * rows > 4096)
     throw InputError(concat("TranslucencyScanOptions: a grid of ", columns, " x ", rows, " points: 1 to 4096 points"));
   if (!(margin >= 0 && margin < 0.5)) throw InputError(concat("TranslucencyScanOptions::margin = ", margin, ": must be in [0, 0.5)"));
   if (spot_radius < 0) throw InputError(concat("TranslucencyScanOptions::spot_radius = ", spot_radius, ": must be >= 0"));
   profile.validate();
+  fit.validate(1);  // before the rig captures anything
 }
 
 OptionValues TranslucencyScanOptions::describe() const {
@@ -81,15 +83,24 @@ TranslucencyScanResult scan_translucency(Device& device, const TranslucencyScanO
     std::vector<char> usable(std::size_t(P), 1);
     for (Index p = 0; p < P; ++p)
       if (saturated[std::size_t(p)]) usable[std::size_t(p)] = 0, ++r.saturated_pixels;
-    Eigen::Vector2d centre;
+    Eigen::Vector2d centre(-1, -1);
     try {
       const RadialProfile profile = radial_profile(lit, cam.height, cam.width, o.profile, &centre, usable);
       const DipoleFit fit = fit_dipole(profile, o.fit);
       r.fits.push_back(fit.channels.front());
       r.profiles.push_back(profile);
     } catch (const InputError& e) {
-      throw InputError(concat("translucency scan, point ", k, " at projector (", r.points(k, 0), ", ", r.points(k, 1),
-                              "): ", e.what()));
+      // One point that cannot be fitted (no light reached the camera there) keeps the others.
+      DipoleChannelFit none;
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      none.sigma_a = none.sigma_s_prime = none.scale = none.sigma_tr = none.mean_free_path = nan;
+      none.reduced_albedo = none.total_reflectance = none.rms_error = nan;
+      r.fits.push_back(none);
+      r.profiles.emplace_back();
+      r.warnings.push_back(concat("point ", k, " at projector (", r.points(k, 0), ", ", r.points(k, 1),
+                                  ") was not fitted: ", e.what()));
+      r.centres.row(k) = centre.transpose();
+      continue;
     }
     r.centres.row(k) = centre.transpose();
     // How much of the sensor the profiled part of this frame used.

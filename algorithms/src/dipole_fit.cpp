@@ -80,6 +80,9 @@ void RadialProfile::validate() const {
       throw InputError(concat("radial profile: radius ", k, " = ", radius(k), " does not increase (", radius(k - 1), " before)"));
   }
   if (!values.allFinite()) throw InputError("radial profile: values hold NaN or infinite numbers");
+  for (Index k = 0; k < counts.size(); ++k)
+    if (!(counts(k) > 0) || !std::isfinite(counts(k)))
+      throw InputError(concat("radial profile: count ", k, " = ", counts(k), ": must be finite and > 0"));
 }
 
 void RadialProfileOptions::validate() const {
@@ -113,7 +116,7 @@ RadialProfile radial_profile(const Eigen::MatrixXd& image, int height, int width
   }
   if (centre_out) *centre_out = c;
   const double edge = std::min({c.x(), c.y(), width - 1 - c.x(), height - 1 - c.y()});
-  const double rmax = o.max_radius > 0 ? o.max_radius : edge;
+  const double rmax = o.max_radius > 0 ? std::min(o.max_radius, edge) : edge;
   if (!(rmax > o.min_radius))
     throw InputError(concat("radial profile: the spot at (", c.x(), ", ", c.y(), ") leaves no annulus between radius ",
                             o.min_radius, " and ", rmax, " pixels"));
@@ -339,8 +342,7 @@ DipoleFit fit_dipole(const RadialProfile& profile, const DipoleFitOptions& o) {
     const int n = alpha < 0 ? 2 : 1;
     // Coarse grid (in decades) for the start.
     double x[2] = {0, 0}, log_scale = 0, best = std::numeric_limits<double>::infinity();
-    const double extent = o.integration_extent * samples.back().r;
-    // The integrated geometries cost 400 evaluations each: a coarser grid.
+    const double extent = fit.extent;
     const double step = std::log(10.0) / 4;
     for (double a = lo; a <= hi + 1e-9; a += step)
       for (double b = (n == 2 ? lo : 0); b <= (n == 2 ? hi + 1e-9 : 0); b += step) {

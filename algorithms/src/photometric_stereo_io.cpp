@@ -74,7 +74,9 @@ Decoded read_decoded(const std::string& path) {
   return d;
 }
 
-std::vector<char> read_mask(const std::string& path, int height, int width) {
+}  // namespace
+
+std::vector<char> read_mask_image(const std::string& path, int height, int width) {
   const Image m = read_decoded(path).image;
   if (m.width != width || m.height != height)
     throw InputError(concat("mask '", path, "' is ", m.width, " x ", m.height, ", the images ", width, " x ", height));
@@ -88,7 +90,20 @@ std::vector<char> read_mask(const std::string& path, int height, int width) {
   return mask;
 }
 
-}  // namespace
+Image read_linear_image(const std::string& path, ImageEncoding encoding) {
+  Decoded d = read_decoded(path);
+  if (encoding == ImageEncoding::Srgb || (encoding == ImageEncoding::Auto && d.bits == 8)) decode_srgb(d.image);
+  return std::move(d.image);
+}
+
+Eigen::MatrixXd colour_values(const Image& img, const std::string& path) {
+  const int colour = img.channels == 2 || img.channels == 4 ? img.channels - 1 : img.channels;
+  Eigen::MatrixXd v(Index(img.width) * img.height, colour);
+  for (Index p = 0; p < v.rows(); ++p)
+    for (int c = 0; c < colour; ++c) v(p, c) = img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)];
+  if (!v.allFinite()) throw InputError("image '" + path + "' holds NaN or infinite values");
+  return v;
+}
 
 Eigen::Matrix3Xd read_lights_file(const std::string& path) {
   std::ifstream in(path);
@@ -221,7 +236,7 @@ ImageSet read_image_set(const std::string& source, const ImageSetOptions& o) {
   set.images.views.row(2).setOnes();
   set.mask_file = mask_file;
   set.mask = mask_file.empty() ? std::vector<char>(std::size_t(set.width) * std::size_t(set.height), 1)
-                               : read_mask(mask_file, set.height, set.width);
+                               : read_mask_image(mask_file, set.height, set.width);
   return set;
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
 #include "aptk/core/progress.h"
 
@@ -233,6 +234,7 @@ DichromaticSeparation separate_dichromatic(const std::vector<MatrixX3d>& images,
                                            const std::vector<char>& mask, const DichromaticOptions& options) {
   options.validate();
   check_images(images, height, width, mask, "dichromatic separation");
+  const ThreadScope threads(options.threads);
   Stopwatch clock;
   const Index P = Index(height) * width, N = Index(images.size());
   DichromaticSeparation r;
@@ -330,6 +332,10 @@ double rank3_residual(const std::vector<MatrixX3d>& images, const std::vector<ch
                       Index* pixels) {
   if (images.empty()) throw InputError("rank3_residual: no images");
   const Index P = images[0].rows(), N = Index(images.size());
+  for (std::size_t j = 0; j < images.size(); ++j)
+    if (images[j].rows() != P) throw InputError(concat("rank3_residual: image ", j, " has ", images[j].rows(), " pixels, image 0 ", P));
+  if (!mask.empty() && mask.size() != std::size_t(P))
+    throw InputError(concat("rank3_residual: mask has ", mask.size(), " pixels, expected ", P));
   std::vector<double> dark(images.size());
   for (std::size_t j = 0; j < images.size(); ++j) dark[j] = dark_level(images[j], mask, dark_fraction);
   std::vector<Index> lit;

@@ -257,15 +257,16 @@ RtiFit fit_rti(const std::vector<Eigen::MatrixX3d>& images, const Eigen::Matrix3
   MatrixXd A(N, T);
   for (Index j = 0; j < N; ++j) A.row(j) = rti_basis_values(options.basis, options.order, lights.col(j).normalized());
   MatrixXd normal = A.transpose() * A;
-  const double top = Eigen::SelfAdjointEigenSolver<MatrixXd>(normal, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
-  normal.diagonal().array() += options.ridge * top;
-  const Eigen::LDLT<MatrixXd> ldlt(normal);
-  const MatrixXd solve = ldlt.solve(A.transpose());  // T x N
-  const double smallest = Eigen::SelfAdjointEigenSolver<MatrixXd>(normal, Eigen::EigenvaluesOnly).eigenvalues().minCoeff();
+  // Degenerate light sets (repeated lights, all on one circle) are refused before the damping,
+  // which only steadies sets that are nearly so.
+  const Eigen::VectorXd eig = Eigen::SelfAdjointEigenSolver<MatrixXd>(normal, Eigen::EigenvaluesOnly).eigenvalues();
+  const double top = eig.maxCoeff(), smallest = eig.minCoeff();
   if (!(smallest > 1e-12 * top))
     throw InputError(concat("RTI fit: the ", N, " light directions do not determine the ", T, " terms of ",
                             to_string(options.basis), " (condition ", top / std::max(smallest, 1e-300),
                             "); spread the lights over the hemisphere"));
+  normal.diagonal().array() += options.ridge * top;
+  const MatrixXd solve = Eigen::LDLT<MatrixXd>(normal).solve(A.transpose());  // T x N
 
   RtiFit fit;
   Rti& r = fit.rti;

@@ -98,7 +98,7 @@ namespace {
 // for .rti, clamped to a byte.
 std::uint8_t to_byte(double q) { return std::uint8_t(std::clamp(std::lround(q), 0L, 255L)); }
 
-// Each term's range over all pixels (and planes) of the masked coefficients.
+// Each term's range over the masked pixels (and planes).
 void term_ranges(const Rti& r, double unit, std::vector<double>& lo, std::vector<double>& hi) {
   const int T = r.terms();
   lo.assign(std::size_t(T), 0.0);
@@ -106,7 +106,7 @@ void term_ranges(const Rti& r, double unit, std::vector<double>& lo, std::vector
   for (int t = 0; t < T; ++t) {
     bool any = false;
     for (Index p = 0; p < r.pixels(); ++p)
-      for (int k = 0; k < r.planes(); ++k) {
+      for (int k = 0; k < r.planes() && r.mask[std::size_t(p)]; ++k) {
         const double a = unit * r.coefficients(p, k * T + t);
         if (!any) lo[std::size_t(t)] = hi[std::size_t(t)] = a, any = true;
         lo[std::size_t(t)] = std::min(lo[std::size_t(t)], a);
@@ -167,8 +167,17 @@ void check_size(const std::string& path, double width, double height, double byt
         height == std::floor(height)))
     throw InputError(concat("'", path, "': image size ", width, " x ", height, ", expected whole numbers in [1, 65536]"));
   const double need = width * height * bytes_per_pixel;
-  const double have = double(std::filesystem::file_size(path));
+  std::error_code ec;
+  const double have = double(std::filesystem::file_size(path, ec));
+  if (ec) throw InputError(concat("'", path, "': cannot tell its size (", ec.message(), "); a regular file is expected"));
   if (need > have) throw InputError(concat("'", path, "': ", width, " x ", height, " pixels need ", need, " bytes, the file has ", have));
+}
+
+// Viewer files show the values as they are.
+void require_display_values(const std::string& path, const Rti& r) {
+  if (!r.srgb_encoded)
+    throw InputError(concat("'", path, "': the RTI holds linear values; PTM and .rti files are display-encoded "
+                            "(fit with --space display)"));
 }
 
 }  // namespace
@@ -176,6 +185,7 @@ void check_size(const std::string& path, double width, double height, double byt
 void write_ptm(const std::string& path, const Rti& r) {
   r.validate();
   if (r.basis != RtiBasis::Ptm) throw InputError(concat("'", path, "': a .ptm file holds a PTM, not ", to_string(r.basis)));
+  require_display_values(path, r);
   constexpr double unit = 255;  // PTM coefficients are in 0-255 display units
   std::vector<double> lo, hi;
   term_ranges(r, unit, lo, hi);
@@ -268,6 +278,7 @@ Rti read_ptm(const std::string& path) {
 void write_hsh_rti(const std::string& path, const Rti& r) {
   r.validate();
   if (r.basis != RtiBasis::Hsh) throw InputError(concat("'", path, "': a .rti file holds HSH here, not ", to_string(r.basis)));
+  require_display_values(path, r);
   const int T = r.terms(), H = r.height, W = r.width;
   std::vector<double> lo, hi;
   term_ranges(r, 1.0, lo, hi);
@@ -308,9 +319,11 @@ Rti read_hsh_rti(const std::string& path) {
   if (type.size() != 1 || type[0] != 3) header.fail(concat("file type '", line.substr(0, 40), "', expected 3 (HSH)"));
   const std::vector<double> size = numbers(header.line()), basis = numbers(header.line());
   if (size.size() != 3 || size[2] != 3) header.fail("expected 'width height 3' (three colour bands)");
-  if (basis.size() != 3 || basis[2] != 1) header.fail("expected 'terms basis_type 1' (one byte per coefficient)");
+  if (basis.size() != 3 || basis[1] != 2 || basis[2] != 1)
+    header.fail("expected 'terms 2 1' (hemispherical harmonics, one byte per coefficient)");
+  if (basis[0] != 4 && basis[0] != 9 && basis[0] != 16)
+    header.fail(concat(basis[0], " terms: expected 4, 9 or 16 (HSH order 2, 3 or 4)"));
   const int T = int(basis[0]);
-  if (T != 4 && T != 9 && T != 16) header.fail(concat(basis[0], " terms: expected 4, 9 or 16 (HSH order 2, 3 or 4)"));
   check_size(path, size[0], size[1], 3.0 * T);
   Rti r;
   r.basis = RtiBasis::Hsh;
@@ -348,6 +361,14 @@ Rti read_hsh_rti(const std::string& path) {
   }
   r.mask.assign(std::size_t(P), 1);
   return r;
+}
+
+void save_rti(const std::string& path, const Rti& rti) {
+  require_display_values(path, rti);
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext == ".ptm" || ext == ".PTM") write_ptm(path, rti);
+  else if (ext == ".rti" || ext == ".RTI") write_hsh_rti(path, rti);
+  else throw InputError(concat("'", path, "': RTI viewer files are .ptm (PTM 1.2) or .rti (HSH)"));
 }
 
 Rti load_rti(const std::string& path) {

@@ -53,7 +53,10 @@ py::array_t<double> as_image(const Eigen::MatrixXd& v /* P x C */, int h, int w)
 std::vector<char> mask_of(const py::object& mask, int h, int w) {
   std::vector<char> mk;
   if (mask.is_none()) return mk;
-  const Eigen::VectorXd v = to_vector(py::array::ensure(py::array::ensure(mask).reshape({py::ssize_t(h) * w})), "mask");
+  py::array m = py::array::ensure(mask);
+  if (!m || m.size() != py::ssize_t(h) * w)
+    throw InputError(concat("mask: ", m ? m.size() : 0, " values for ", h, " x ", w, " pixels"));
+  const Eigen::VectorXd v = to_vector(py::array::ensure(m.reshape({py::ssize_t(h) * w})), "mask");
   for (Eigen::Index p = 0; p < v.size(); ++p) mk.push_back(v(p) != 0);
   return mk;
 }
@@ -83,12 +86,7 @@ void bind_imaging(py::module_& m) {
            py::arg("light"), "The H x W x 3 image under a light direction (x right, y up, z toward the camera)")
       .def("normals", [](const Rti& r) { return as_image(r.normals().transpose(), r.height, r.width); },
            "H x W x 3: the light direction of each pixel's maximum, within the lights' cap")
-      .def("save", [](const Rti& r, const std::string& path) {
-             if (path.size() > 4 && path.substr(path.size() - 4) == ".ptm") write_ptm(path, r);
-             else if (path.size() > 4 && path.substr(path.size() - 4) == ".rti") write_hsh_rti(path, r);
-             else throw InputError(concat("Rti.save('", path, "'): a .ptm (PTM 1.2) or .rti (HSH) file"));
-           },
-           py::arg("path"), "Writes a PTM 1.2 (.ptm) or HSH (.rti) file, atomically");
+      .def("save", [](const Rti& r, const std::string& path) { save_rti(path, r); }, py::arg("path"), "Writes a PTM 1.2 (.ptm) or HSH (.rti) file, atomically");
 
   m.def(
       "fit_rti",

@@ -36,7 +36,7 @@ struct TranslucencyScanOptions {
 struct TranslucencyScanResult {
   Eigen::MatrixXd points;   ///< K x 2 projector pixels (x, y) of the points
   Eigen::MatrixXd centres;  ///< K x 2 the spots' centres in the camera (x, y pixels)
-  std::vector<DipoleChannelFit> fits;  ///< K, one per point
+  std::vector<DipoleChannelFit> fits;  ///< K, one per point (NaN where a point could not be fitted: see warnings)
   std::vector<RadialProfile> profiles;  ///< K
   Eigen::Index saturated_pixels = 0;   ///< over every frame, left out of the profiles
   /// The brightest profiled pixel (beyond min_radius) over all points, as a fraction of the

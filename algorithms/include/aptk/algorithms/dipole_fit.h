@@ -78,7 +78,8 @@ RadialProfile line_profile(const Eigen::MatrixXd& image, int height, int width, 
 
 struct DipoleFitOptions {
   FalloffGeometry geometry = FalloffGeometry::Point;
-  /// Line and Edge: integrate out to this many times the profile's largest distance.
+  /// Line and Edge: integrate out to this many times the profile's largest distance (the same
+  /// reach for every channel, and for DipoleFit::value).
   double integration_extent = 10;
   double eta = 1.3;               ///< relative index of refraction (skin, milk, marble: 1.3-1.5)
   bool absolute = false;          ///< the values are R_d in 1/length^2; false: a scale per channel is fitted

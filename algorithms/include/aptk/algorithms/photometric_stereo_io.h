@@ -42,6 +42,15 @@ struct ImageSet {
 /// mask). Images are 8/16-bit PNG, PFM or EXR, all of one size. Throws InputError naming the file.
 ImageSet read_image_set(const std::string& source, const ImageSetOptions& options = {});
 
+/// One image decoded to linear radiance as read_image_set decodes each of its images (under
+/// Auto, 8-bit PNG is sRGB); channels as in the file.
+Image read_linear_image(const std::string& path, ImageEncoding encoding = ImageEncoding::Auto);
+/// The image's colour channels as a P x C matrix (row-major pixels; an alpha channel of gray +
+/// alpha or RGBA images left out). InputError for NaN or infinite values, naming `path`.
+Eigen::MatrixXd colour_values(const Image& image, const std::string& path);
+/// A mask image of the given size: 1 where the mean of its colour channels exceeds 0.5.
+std::vector<char> read_mask_image(const std::string& path, int height, int width);
+
 /// Light directions, one "x y z" per line, optionally after a first line with their count
 /// (normalized on reading). Throws InputError naming the file and line.
 Eigen::Matrix3Xd read_lights_file(const std::string& path);

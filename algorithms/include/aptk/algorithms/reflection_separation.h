@@ -21,8 +21,9 @@
 // highlights. (Departure: the filter's range kernel compares the whole lambda vector, not
 // only its maximum, so that two hues of equal lambda_max do not pass for one colour.) Then m_s = sum I - (3 max I - sum I) / (3 Lambda - 1) and I_d = I - m_s / 3.
 // For a stack of images from one camera (photometric stereo's inputs) the diffuse
-// chromaticity is also the same in every image of a pixel: a high quantile of sigma_max over
-// the images in which it is lit well (angular coherence) estimates it without the filter. Achromatic pixels (Lambda = 1/3) cannot be separated by colour and stay diffuse.
+// chromaticity is also the same in every image of a pixel: a quantile of sigma_max over the
+// images in which it is lit well (angular coherence; the median by default) estimates it
+// without the filter. Achromatic pixels (Lambda = 1/3) cannot be separated by colour and stay diffuse.
 //
 // The source colour, when not known, is estimated after Lee (1986): the colours a pixel
 // takes over the images (or a small window of one image takes) lie in its dichromatic
@@ -69,7 +70,7 @@ struct DichromaticOptions {
   /// noisy values is biased up, which calls noise specular in every other view); the median
   /// is unbiased and holds while fewer than half the views show a highlight.
   double view_quantile = 0.5;
-  /// A shared stack's chromaticity comes from each pixel's least specular view; the spatial
+  /// A shared stack's chromaticity comes from each pixel's views (view_quantile); the spatial
   /// filter then only helps pixels with a highlight in every image, and it can carry a
   /// saturated grain's chromaticity into a paler one of the same hue (a textured stone), so
   /// it is off for stacks unless asked for.

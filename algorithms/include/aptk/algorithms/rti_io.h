@@ -35,5 +35,8 @@ Rti read_hsh_rti(const std::string& path);
 
 /// Any of the three by the name's ending: .ptm, .rti, else HDF5 (FILE.h5).
 Rti load_rti(const std::string& path);
+/// A viewer file by the name's ending: .ptm (PTM 1.2) or .rti (HSH); InputError otherwise, and
+/// for linear values (viewer files are display-encoded).
+void save_rti(const std::string& path, const Rti& rti);
 
 }  // namespace aptk
