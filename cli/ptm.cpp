@@ -1,6 +1,7 @@
 // aptk ptm: reflectance transformation imaging. fit (PTM or HSH from images under known
 // lights, the inputs of aptk ps), render (the image under any light) and export (PTM 1.2
 // or HSH .rti files for RTI viewers).
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -95,12 +96,23 @@ void run_fit(FitArgs& a) {
     Eigen::MatrixXd err = Eigen::Map<const Eigen::MatrixXd>(fit.error.data(), r.width, r.height).transpose();
     const double top = std::max(positive_quantile(fit.error, 0.99), 1e-12);
     out.map("error.png", with_caption(colorize_viridis(err.cwiseMin(top), 0, top), concat("RMS fit error, 0 to ", top)));
-    // The object under five lights: overhead, then from four sides at 45 degrees elevation.
+    // The object under five lights inside the cap the fit's lights cover (beyond it the
+    // functions extrapolate): their mean direction, then 80% of the way to the cap's rim toward
+    // the left, right, top and bottom of the image.
     std::vector<Image> tiles;
-    const double e = std::sqrt(0.5);
-    const std::pair<Eigen::Vector3d, const char*> views[] = {{{0, 0, 1}, "overhead"},     {{-e, 0, e}, "from the left"},
-                                                             {{e, 0, e}, "from the right"}, {{0, e, e}, "from above"},
-                                                             {{0, -e, e}, "from below"}};
+    Eigen::Vector3d centre = r.lights.rowwise().sum().normalized();
+    double cap = 0;
+    for (Eigen::Index j = 0; j < r.lights.cols(); ++j)
+      cap = std::max(cap, std::acos(std::clamp(r.lights.col(j).normalized().dot(centre), -1.0, 1.0)));
+    auto toward = [&](const Eigen::Vector3d& side) {
+      const Eigen::Vector3d t = (side - side.dot(centre) * centre).normalized();
+      return Eigen::Vector3d(std::cos(0.8 * cap) * centre + std::sin(0.8 * cap) * t);
+    };
+    const std::pair<Eigen::Vector3d, const char*> views[] = {{centre, "mean light"},
+                                                             {toward({-1, 0, 0}), "toward the left"},
+                                                             {toward({1, 0, 0}), "toward the right"},
+                                                             {toward({0, 1, 0}), "toward the top"},
+                                                             {toward({0, -1, 0}), "toward the bottom"}};
     for (const auto& [light, caption] : views) {
       const Eigen::MatrixX3d v = r.render(light);
       Image img(r.width, r.height, 3, 0.0f);
@@ -171,7 +183,8 @@ void add_ptm_command(CLI::App& app) {
   fit->add_option("--export", f->export_path, "Also write a .ptm (PTM 1.2) or .rti (HSH) file");
   fit->add_flag("--no-pictures", f->no_pictures, "Do not write PNG pictures");
   add_common_flags(fit, f->common, false);
-  fit->footer("Writes RTI.h5, RTI-normals.png (the normal at each pixel's maximum), RTI-error.png and RTI-relit.png.\n"
+  fit->footer("Writes RTI.h5, RTI-normals.png (the normal at each pixel's maximum), RTI-error.png and RTI-relit.png\n"
+              "(five lights within the cap the given lights cover).\n"
               "Example: aptk ptm fit horse/images.txt -o horse-ptm.h5 --export horse.ptm");
   fit->callback([f] { run_fit(*f); });
 
