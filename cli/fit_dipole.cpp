@@ -69,6 +69,19 @@ Image falloff_plot(const DipoleFit& fit, const RadialProfile& p) {
 
 }  // namespace
 
+nlohmann::json dipole_json(const DipoleChannelFit& f) {
+  return {{"sigma_a", f.sigma_a},
+          {"sigma_s_prime", f.sigma_s_prime},
+          {"scale", f.scale},
+          {"sigma_tr", f.sigma_tr},
+          {"mean_free_path", f.mean_free_path},
+          {"reduced_albedo", f.reduced_albedo},
+          {"total_reflectance", f.total_reflectance},
+          {"rms_error", f.rms_error},
+          {"radii", f.samples},
+          {"at_bound", f.at_bound}};
+}
+
 void add_dipole_flags(CLI::App* c, DipoleFlags& d) {
   auto* g = c->add_option_group("dipole", "With --model dipole (INPUT: a fall-off table r v [v v], or an image of a point, line or "
                                            "edge of light; --iters applies, the other BRDF flags do not)");
@@ -132,16 +145,7 @@ void run_dipole_fit(const std::string& input, const std::string& output, DipoleF
   std::string text = concat(fit.summary.method, ": ", fit.summary.message, "\n");
   for (std::size_t c = 0; c < fit.channels.size(); ++c) {
     const DipoleChannelFit& ch = fit.channels[c];
-    j["channels"].push_back({{"sigma_a", ch.sigma_a},
-                             {"sigma_s_prime", ch.sigma_s_prime},
-                             {"scale", ch.scale},
-                             {"sigma_tr", ch.sigma_tr},
-                             {"mean_free_path", ch.mean_free_path},
-                             {"reduced_albedo", ch.reduced_albedo},
-                             {"total_reflectance", ch.total_reflectance},
-                             {"rms_error", ch.rms_error},
-                             {"radii", ch.samples},
-                             {"at_bound", ch.at_bound}});
+    j["channels"].push_back(dipole_json(ch));
     text += concat("channel ", c, ": sigma_a ", ch.sigma_a, ", sigma_s' ", ch.sigma_s_prime, ", mean free path ",
                    ch.mean_free_path, ", albedo ", ch.reduced_albedo, ", R_d ", ch.total_reflectance, ", RMS ",
                    ch.rms_error, ch.at_bound ? " (on a bound)" : "", "\n");

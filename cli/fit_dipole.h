@@ -5,6 +5,7 @@
 #include <string>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "aptk/algorithms/dipole_fit.h"
 #include "common.h"
@@ -19,6 +20,8 @@ struct DipoleFlags {
 };
 
 void add_dipole_flags(CLI::App* fit, DipoleFlags& flags);
+/// One fit (a channel, or a point of a scan) as the verbs report it in --json.
+nlohmann::json dipole_json(const DipoleChannelFit& fit);
 void run_dipole_fit(const std::string& input, const std::string& output, DipoleFlags& flags, const CommonFlags& common);
 
 }  // namespace aptk::cli

@@ -8,6 +8,7 @@
 #include "aptk/acquisition/translucency_scan.h"
 #include "aptk/core.h"
 #include "common.h"
+#include "fit_dipole.h"
 #include "progress_bar.h"
 #include "verbs.h"
 
@@ -77,10 +78,9 @@ void run_scan(ScanArgs& a) {
   nlohmann::json j = {{"output", a.output}, {"points", K}, {"frames", K + 1}, {"saturated_pixels", r.saturated_pixels},
                       {"seconds", r.summary.total_seconds}, {"message", r.summary.message}, {"pictures", out.siblings()}};
   for (Eigen::Index k = 0; k < K; ++k) {
-    const DipoleChannelFit& f = r.fits[std::size_t(k)];
-    j["fits"].push_back({{"point", {r.points(k, 0), r.points(k, 1)}}, {"sigma_a", f.sigma_a}, {"sigma_s_prime", f.sigma_s_prime},
-                         {"sigma_tr", f.sigma_tr}, {"mean_free_path", f.mean_free_path}, {"rms_error", f.rms_error},
-                         {"at_bound", f.at_bound}});
+    nlohmann::json fit = dipole_json(r.fits[std::size_t(k)]);
+    fit["point"] = {r.points(k, 0), r.points(k, 1)};
+    j["fits"].push_back(fit);
   }
   const auto median = [](const Eigen::VectorXd& v) {
     std::vector<double> f;

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "aptk/algorithms/dipole_fit_io.h"
 #include "aptk/core/error.h"
 
 namespace aptk::acquisition {
@@ -128,21 +129,9 @@ TranslucencyScanResult scan_translucency(Device& device, const TranslucencyScanO
 }
 
 void write_translucency_scan(h5::File& f, const TranslucencyScanResult& r) {
-  const Index K = r.points.rows();
-  auto column = [&](auto member) {
-    Eigen::VectorXd v(K);
-    for (Index k = 0; k < K; ++k) v(k) = r.fits[std::size_t(k)].*member;
-    return v;
-  };
   f.write_matrix("/translucency/points", r.points);
   f.write_matrix("/translucency/centres", r.centres);
-  f.write_vector("/translucency/sigma_a", column(&DipoleChannelFit::sigma_a));
-  f.write_vector("/translucency/sigma_s_prime", column(&DipoleChannelFit::sigma_s_prime));
-  f.write_vector("/translucency/scale", column(&DipoleChannelFit::scale));
-  f.write_vector("/translucency/sigma_tr", column(&DipoleChannelFit::sigma_tr));
-  f.write_vector("/translucency/mean_free_path", column(&DipoleChannelFit::mean_free_path));
-  f.write_vector("/translucency/reduced_albedo", column(&DipoleChannelFit::reduced_albedo));
-  f.write_vector("/translucency/rms_error", column(&DipoleChannelFit::rms_error));
+  write_dipole_channels(f, "/translucency", r.fits);
   f.set_attribute("/translucency", "columns", r.columns);
   f.set_attribute("/translucency", "rows", r.rows);
   f.set_attribute("/translucency", "eta", r.eta);

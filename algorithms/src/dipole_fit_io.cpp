@@ -73,21 +73,25 @@ RadialProfile read_radial_profile(const std::string& path) {
   return p;
 }
 
-void write_dipole_fit(h5::File& f, const DipoleFit& fit, const RadialProfile& profile) {
-  const Index C = Index(fit.channels.size());
+void write_dipole_channels(h5::File& f, const std::string& group, const std::vector<DipoleChannelFit>& fits) {
   auto column = [&](auto member) {
-    Eigen::VectorXd v(C);
-    for (Index c = 0; c < C; ++c) v(c) = fit.channels[std::size_t(c)].*member;
+    Eigen::VectorXd v(Index(fits.size()));
+    for (std::size_t k = 0; k < fits.size(); ++k) v(Index(k)) = fits[k].*member;
     return v;
   };
-  f.write_vector("/dipole/sigma_a", column(&DipoleChannelFit::sigma_a));
-  f.write_vector("/dipole/sigma_s_prime", column(&DipoleChannelFit::sigma_s_prime));
-  f.write_vector("/dipole/scale", column(&DipoleChannelFit::scale));
-  f.write_vector("/dipole/sigma_tr", column(&DipoleChannelFit::sigma_tr));
-  f.write_vector("/dipole/mean_free_path", column(&DipoleChannelFit::mean_free_path));
-  f.write_vector("/dipole/reduced_albedo", column(&DipoleChannelFit::reduced_albedo));
-  f.write_vector("/dipole/total_reflectance", column(&DipoleChannelFit::total_reflectance));
-  f.write_vector("/dipole/rms_error", column(&DipoleChannelFit::rms_error));
+  f.write_vector(group + "/sigma_a", column(&DipoleChannelFit::sigma_a));
+  f.write_vector(group + "/sigma_s_prime", column(&DipoleChannelFit::sigma_s_prime));
+  f.write_vector(group + "/scale", column(&DipoleChannelFit::scale));
+  f.write_vector(group + "/sigma_tr", column(&DipoleChannelFit::sigma_tr));
+  f.write_vector(group + "/mean_free_path", column(&DipoleChannelFit::mean_free_path));
+  f.write_vector(group + "/reduced_albedo", column(&DipoleChannelFit::reduced_albedo));
+  f.write_vector(group + "/total_reflectance", column(&DipoleChannelFit::total_reflectance));
+  f.write_vector(group + "/rms_error", column(&DipoleChannelFit::rms_error));
+}
+
+void write_dipole_fit(h5::File& f, const DipoleFit& fit, const RadialProfile& profile) {
+  const Index C = Index(fit.channels.size());
+  write_dipole_channels(f, "/dipole", fit.channels);
   f.write_vector("/dipole/profile/radius", profile.radius);
   f.write_matrix("/dipole/profile/values", profile.values);
   if (profile.counts.size()) f.write_vector("/dipole/profile/counts", profile.counts);

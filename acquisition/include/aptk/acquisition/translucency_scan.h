@@ -50,8 +50,7 @@ struct TranslucencyScanResult {
 
 TranslucencyScanResult scan_translucency(Device& device, const TranslucencyScanOptions& options);
 
-/// /translucency/{points, centres, sigma_a, sigma_s_prime, scale, sigma_tr, mean_free_path,
-/// reduced_albedo, rms_error}, one row per point; attributes columns, rows, eta, the summary.
+/// /translucency/{points, centres} and the fits' columns (write_dipole_channels), one row per point; attributes columns, rows, eta, the summary.
 void write_translucency_scan(h5::File& file, const TranslucencyScanResult& result);
 
 }  // namespace aptk::acquisition

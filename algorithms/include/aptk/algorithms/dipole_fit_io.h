@@ -15,6 +15,10 @@ namespace aptk {
 /// file and line.
 RadialProfile read_radial_profile(const std::string& path);
 
+/// GROUP/sigma_a, /sigma_s_prime, /scale, /sigma_tr, /mean_free_path, /reduced_albedo,
+/// /total_reflectance, /rms_error: one value per fit (a channel, or a point of a scan).
+void write_dipole_channels(h5::File& file, const std::string& group, const std::vector<DipoleChannelFit>& fits);
+
 /// /dipole/sigma_a, /sigma_s_prime, /scale, /sigma_tr, /mean_free_path, /reduced_albedo,
 /// /total_reflectance, /rms_error (one value per channel), /dipole/profile/{radius, values,
 /// counts, fitted}; attributes eta and the summary.
