@@ -132,41 +132,6 @@ void write_map(const std::string& path, const Image& img, std::vector<std::strin
   if (written) written->push_back(path);
 }
 
-double positive_quantile(const Eigen::VectorXd& v, double q) {
-  std::vector<double> positive;
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    if (v(i) > 0 && std::isfinite(v(i))) positive.push_back(v(i));
-  if (positive.empty()) return 0.0;
-  const std::size_t k = std::min(positive.size() - 1, std::size_t(q * double(positive.size())));
-  std::nth_element(positive.begin(), positive.begin() + std::ptrdiff_t(k), positive.end());
-  return positive[k];
-}
-
-Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
-                         const std::string& caption_prefix, int columns, const std::vector<std::string>& captions) {
-  std::vector<Image> tiles;
-  const int factor = std::max(1, 160 / std::max(height, width));
-  for (Eigen::Index k = 0; k < W.cols(); ++k) {
-    Eigen::MatrixXd map(height, width);
-    for (int y = 0; y < height; ++y)
-      for (int x = 0; x < width; ++x) map(y, x) = W(Eigen::Index(y) * width + x, k);
-    Image img = signed_maps ? colorize_signed(map) : colorize_gray(map, 0.0, map.maxCoeff());
-    const std::string caption =
-        std::size_t(k) < captions.size() ? captions[std::size_t(k)] : caption_prefix + std::to_string(k);
-    tiles.push_back(with_caption(upscale(img, factor), caption));
-  }
-  if (columns <= 0) columns = int(std::min<Eigen::Index>(W.cols(), 4));
-  return montage(tiles, columns, 6, 1.0f);
-}
-
-Image label_map(const std::vector<int>& labels, int clusters, int height, int width) {
-  Eigen::MatrixXd map(height, width);
-  for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) map(y, x) = labels[std::size_t(y) * width + x];
-  const int factor = std::max(1, 320 / std::max(height, width));
-  return upscale(colorize_viridis(map, 0, std::max(1, clusters - 1)), factor);
-}
-
 Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag) {
   std::vector<double> v;
   std::stringstream ss(text);

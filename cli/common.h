@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "aptk/core/atomic_file.h"
+#include "aptk/core/pictures.h"
 #include "aptk/core/communicator.h"
 #include "aptk/core/image.h"
 #include "aptk/core/provenance.h"
@@ -92,18 +93,6 @@ void write_picture(const std::string& path, const Image& img, std::vector<std::s
 /// Writes a picture that is already display-ready (weight maps, colour maps, plots, block
 /// structures) as PNG without encoding; adds the path to `written`.
 void write_map(const std::string& path, const Image& img, std::vector<std::string>* written = nullptr);
-
-/// One picture per column of W reshaped to the grid, captioned and tiled.
-/// signed_maps: green/red for signed factors (PCA), else grayscale scaled to each map's max.
-/// columns = 0: up to 4 per row. captions, when given, replace prefix + index.
-/// The q-quantile (q in [0, 1]) of the positive finite values of v; 0 when it has none. Pictures
-/// scale to it rather than to the maximum, so that a few bright pixels do not darken the rest.
-double positive_quantile(const Eigen::VectorXd& v, double q);
-Image weight_map_montage(const Eigen::MatrixXd& W, int height, int width, bool signed_maps,
-                         const std::string& caption_prefix = "k=", int columns = 0,
-                         const std::vector<std::string>& captions = {});
-/// Labels as a colour map (viridis over the label range).
-Image label_map(const std::vector<int>& labels, int clusters, int height, int width);
 
 /// "x,y,z" (normalized) or "theta,phi" in degrees; throws InputError naming the flag.
 Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag);

@@ -59,26 +59,12 @@ void default_exchange(RigFlags& a) {
   if (a.options.exchange.empty()) a.options.exchange = a.output + ".exchange";
 }
 
-Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure) {
-  Image img(w, h, 3);
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(v(i) * exposure);
-  return img;
-}
-
-double display_scale(const Eigen::VectorXd& v) {
-  const double white = positive_quantile(v, 0.995);
-  return white > 0 ? 1.0 / white : 1.0;
-}
-
 nlohmann::json negative_entries(const Eigen::VectorXd& v) {
   Eigen::Index n = 0;
   for (Eigen::Index i = 0; i < v.size(); ++i) n += v(i) < 0;
   return {{"negative_pixels", n}, {"most_negative", std::min(0.0, v.size() ? v.minCoeff() : 0.0)},
           {"largest", v.size() ? v.maxCoeff() : 0.0}};
 }
-
-Image enlarged(const Image& img) { return upscale(img, std::max(1, 256 / std::max(1, img.width))); }
 
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
   const Image img = read_image(path);

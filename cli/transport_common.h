@@ -13,6 +13,7 @@
 
 #include "aptk/acquisition/acquire_transport.h"
 #include "aptk/core/image.h"
+#include "aptk/core/pictures.h"
 #include "common.h"
 
 namespace aptk::cli {
@@ -31,16 +32,8 @@ void name_rig_flags();
 /// The exchange folder of a cmd: device: --exchange, or OUTPUT.exchange.
 void default_exchange(RigFlags& flags);
 
-/// A light image (one value per pixel) as a gray picture, scaled by `exposure`. Negative values
-/// (an approximate transport's error) stay: linear PFM/EXR keep them, PNG clips them at 0.
-Image gray_image(const Eigen::VectorXd& v, int w, int h, double exposure);
 /// How many values are negative, the most negative and the largest (for relight/dual reports).
 nlohmann::json negative_entries(const Eigen::VectorXd& v);
-/// The scale that maps a light image's 99.5th percentile of positive values to 1 (1 when it
-/// has none): primal and dual pictures are normalized alike, a few hot pixels clipping.
-double display_scale(const Eigen::VectorXd& v);
-/// Pictures of small transports, enlarged by whole pixels to at least 256 wide.
-Image enlarged(const Image& img);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag);
 

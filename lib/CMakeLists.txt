@@ -23,6 +23,7 @@ add_library(aptk_core
   src/linear_operator.cpp
   src/mpi.cpp
   src/neural_brdf.cpp
+  src/pictures.cpp
   src/plot.cpp
   src/progress.cpp
   src/render.cpp

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
@@ -13,15 +14,27 @@ namespace aptk {
 
 using detail::concat;
 
+namespace {
+void put_pfm(std::ostream& f, const Image& image, const std::string& where) {
+  if (image.channels != 1 && image.channels != 3)
+    throw InputError(concat("PFM '", where, "' needs 1 or 3 channels, the image has ", image.channels));
+  f << (image.channels == 3 ? "PF\n" : "Pf\n") << image.width << " " << image.height << "\n-1.0\n";
+  const std::size_t row = std::size_t(image.width) * image.channels;
+  for (int y = image.height - 1; y >= 0; --y)  // PFM stores the bottom row first
+    f.write(reinterpret_cast<const char*>(image.pixels.data() + y * row), std::streamsize(row * sizeof(float)));
+}
+}  // namespace
+
 void write_pfm(const std::string& path, const Image& image) {
   if (image.channels != 1 && image.channels != 3)
     throw InputError(concat("PFM '", path, "' needs 1 or 3 channels, the image has ", image.channels));
-  write_file_atomically(path, [&](std::ostream& f) {
-    f << (image.channels == 3 ? "PF\n" : "Pf\n") << image.width << " " << image.height << "\n-1.0\n";
-    const std::size_t row = std::size_t(image.width) * image.channels;
-    for (int y = image.height - 1; y >= 0; --y)  // PFM stores the bottom row first
-      f.write(reinterpret_cast<const char*>(image.pixels.data() + y * row), std::streamsize(row * sizeof(float)));
-  });
+  write_file_atomically(path, [&](std::ostream& f) { put_pfm(f, image, path); });
+}
+
+std::string encode_pfm(const Image& image) {
+  std::ostringstream f;
+  put_pfm(f, image, "memory");
+  return f.str();
 }
 
 Image read_pfm(const std::string& path) {

@@ -29,10 +29,9 @@ void png_error_fn(png_structp png, png_const_charp msg) {
 }
 void png_warning_fn(png_structp, png_const_charp) {}
 
-/// Returns nullptr on success, else the error text (in `err`).
-const char* write_png_raw(const char* path, int width, int height, int color_type, int depth,
+/// Writes to `fp` and closes it. Returns nullptr on success, else the error text (in `err`).
+const char* write_png_raw(FILE* fp, int width, int height, int color_type, int depth,
                           const unsigned char* rows, std::size_t stride, PngErrorBuffer* err) {
-  FILE* fp = std::fopen(path, "wb");
   if (!fp) {
     std::snprintf(err->message, sizeof(err->message), "%s", std::strerror(errno));
     return err->message;
@@ -149,15 +148,23 @@ void decode_srgb(Image& image) noexcept {
     if (!(alpha && int(i % std::size_t(image.channels)) == image.channels - 1)) image.pixels[i] = srgb_decode(image.pixels[i]);
 }
 
-void write_png(const std::string& path, const Image& image, const PngOptions& options) {
+namespace {
+/// The rows of a PNG of `image` (big-endian 16-bit samples) and its colour type.
+struct PngRows {
+  std::vector<unsigned char> bytes;
+  std::size_t stride = 0;
+  int color_type = 0;
+};
+PngRows png_rows(const Image& image, const PngOptions& options, const std::string& where) {
   if (options.bit_depth != 8 && options.bit_depth != 16)
-    throw InputError(detail::concat("PNG bit depth ", options.bit_depth, " for '", path, "', expected 8 or 16"));
+    throw InputError(detail::concat("PNG bit depth ", options.bit_depth, " for '", where, "', expected 8 or 16"));
   if (image.width <= 0 || image.height <= 0 || image.channels < 1 || image.channels > 4)
     throw InputError(detail::concat("cannot write an image of ", image.width, "x", image.height, "x",
-                                    image.channels, " to '", path, "'"));
+                                    image.channels, " to '", where, "'"));
   const int bytes = options.bit_depth / 8;
-  const std::size_t stride = std::size_t(image.width) * image.channels * bytes;
-  std::vector<unsigned char> rows(stride * image.height);
+  PngRows r;
+  r.stride = std::size_t(image.width) * image.channels * bytes;
+  r.bytes.resize(r.stride * image.height);
   const float maxv = options.bit_depth == 8 ? 255.0f : 65535.0f;
   for (std::size_t i = 0; i < image.pixels.size(); ++i) {
     float v = image.pixels[i];
@@ -167,22 +174,42 @@ void write_png(const std::string& path, const Image& image, const PngOptions& op
     if (options.srgb && !(alpha && int(i % image.channels) == image.channels - 1)) v = srgb_encode(v);
     const unsigned q = unsigned(std::lround(v * maxv));
     if (bytes == 1) {
-      rows[i] = static_cast<unsigned char>(q);
+      r.bytes[i] = static_cast<unsigned char>(q);
     } else {
-      rows[2 * i] = static_cast<unsigned char>(q >> 8);  // PNG stores 16-bit samples big-endian
-      rows[2 * i + 1] = static_cast<unsigned char>(q & 0xff);
+      r.bytes[2 * i] = static_cast<unsigned char>(q >> 8);  // PNG stores 16-bit samples big-endian
+      r.bytes[2 * i + 1] = static_cast<unsigned char>(q & 0xff);
     }
   }
-  const int color = image.channels == 1   ? PNG_COLOR_TYPE_GRAY
-                    : image.channels == 2 ? PNG_COLOR_TYPE_GRAY_ALPHA
-                    : image.channels == 3 ? PNG_COLOR_TYPE_RGB
-                                          : PNG_COLOR_TYPE_RGBA;
+  r.color_type = image.channels == 1   ? PNG_COLOR_TYPE_GRAY
+                 : image.channels == 2 ? PNG_COLOR_TYPE_GRAY_ALPHA
+                 : image.channels == 3 ? PNG_COLOR_TYPE_RGB
+                                       : PNG_COLOR_TYPE_RGBA;
+  return r;
+}
+}  // namespace
+
+void write_png(const std::string& path, const Image& image, const PngOptions& options) {
+  const PngRows rows = png_rows(image, options, path);
   AtomicOutput out(path);
   PngErrorBuffer err{};
-  if (const char* e = write_png_raw(out.temporary_string().c_str(), image.width, image.height, color,
-                                    options.bit_depth, rows.data(), stride, &err))
+  if (const char* e = write_png_raw(std::fopen(out.temporary_string().c_str(), "wb"), image.width, image.height,
+                                    rows.color_type, options.bit_depth, rows.bytes.data(), rows.stride, &err))
     throw IoError(detail::concat("cannot write PNG '", path, "': ", e));
   out.commit();
+}
+
+std::string encode_png(const Image& image, const PngOptions& options) {
+  const PngRows rows = png_rows(image, options, "memory");
+  char* buffer = nullptr;
+  std::size_t size = 0;
+  PngErrorBuffer err{};
+  // open_memstream: libpng's stdio writer into a growing buffer, freed below either way.
+  const char* e = write_png_raw(open_memstream(&buffer, &size), image.width, image.height, rows.color_type,
+                                options.bit_depth, rows.bytes.data(), rows.stride, &err);
+  std::string png = e ? std::string() : std::string(buffer, size);
+  std::free(buffer);
+  if (e) throw IoError(detail::concat("cannot encode PNG: ", e));
+  return png;
 }
 
 Image read_png(const std::string& path, int* bit_depth) {

@@ -18,6 +18,7 @@
 #include "aptk/core/half_difference.h"
 #include "aptk/core/image.h"
 #include "aptk/core/linear_operator.h"
+#include "aptk/core/pictures.h"
 #include "aptk/core/plot.h"
 #include "aptk/core/parallel.h"
 #include "aptk/core/progress.h"

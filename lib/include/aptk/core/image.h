@@ -35,12 +35,16 @@ struct PngOptions {
 
 /// Writes atomically (temporary + rename). Throws InputError/IoError.
 void write_png(const std::string& path, const Image& image, const PngOptions& options = {});
+/// The PNG file's bytes, in memory (what a web page is sent).
+std::string encode_png(const Image& image, const PngOptions& options = {});
 /// Reads 8 or 16-bit gray/gray+alpha/RGB/RGBA PNG into [0, 1] floats (linear
 /// code values, no sRGB decoding). `bit_depth`, if given, receives the file's depth.
 Image read_png(const std::string& path, int* bit_depth = nullptr);
 
 /// Portable float map (PFM), the simplest HDR format: gray or RGB, float32.
 void write_pfm(const std::string& path, const Image& image);
+/// The PFM file's bytes, in memory.
+std::string encode_pfm(const Image& image);
 Image read_pfm(const std::string& path);
 
 /// True when aptk was built with OpenEXR.
