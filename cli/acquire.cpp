@@ -202,11 +202,8 @@ void add_acquire_commands(CLI::App& app) {
     const TransportFile t = read_transport(h5::File::open(r->transport));
     check_view(r->projector_view, t.projector_views, "--projector-view");
     check_view(r->camera_view, t.camera_views, "--camera-view");
-    const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
-                       nc = Eigen::Index(t.camera_width) * t.camera_height;
-    Eigen::VectorXd p = Eigen::VectorXd::Zero(t.cols());
-    p.segment(r->projector_view * np, np) = read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern");
-    const Eigen::VectorXd y = t.relight(p).segment(r->camera_view * nc, nc);
+    const Eigen::VectorXd y = t.relight_view(read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern"),
+                                             r->projector_view, r->camera_view);
     write_picture(r->output, gray_image(y, t.camera_width, t.camera_height, r->exposure));
     report_light_image(r->common, r->output, y);
   });
@@ -226,12 +223,9 @@ void add_acquire_commands(CLI::App& app) {
     const TransportFile t = read_transport(h5::File::open(u->transport));
     check_view(u->projector_view, t.projector_views, "--projector-view");
     check_view(u->camera_view, t.camera_views, "--camera-view");
-    const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
-                       nc = Eigen::Index(t.camera_width) * t.camera_height;
-    Eigen::VectorXd c = Eigen::VectorXd::Zero(t.rows());
-    c.segment(u->camera_view * nc, nc) = u->light.empty() ? Eigen::VectorXd::Ones(nc)
-                                                          : read_plane(u->light, t.camera_width, t.camera_height, "--light");
-    const Eigen::VectorXd d = t.dual(c).segment(u->projector_view * np, np);
+    const Eigen::VectorXd light = u->light.empty() ? Eigen::VectorXd::Ones(t.camera_pixels())
+                                                   : read_plane(u->light, t.camera_width, t.camera_height, "--light");
+    const Eigen::VectorXd d = t.dual_view(light, u->camera_view, u->projector_view);
     // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
     write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
     report_light_image(u->common, u->output, d);

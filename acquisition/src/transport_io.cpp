@@ -60,6 +60,36 @@ Eigen::VectorXd TransportFile::dual(const Eigen::VectorXd& c) const {
   return T->transpose_times(c);
 }
 
+namespace {
+void check_view(int view, int views, const char* which) {
+  if (view < 0 || view >= views) throw InputError(concat(which, " view ", view, ": the transport has views 0..", views - 1));
+}
+}  // namespace
+
+Eigen::VectorXd TransportFile::relight_view(const Eigen::VectorXd& pattern, int projector_view, int camera_view) const {
+  check_view(projector_view, projector_views, "projector");
+  check_view(camera_view, camera_views, "camera");
+  const Eigen::Index np = projector_pixels(), nc = camera_pixels();
+  if (pattern.size() != np)
+    throw InputError(concat("relight: the pattern has ", pattern.size(), " pixels, a projector ", np, " (",
+                            projector_width, " x ", projector_height, ")"));
+  Eigen::VectorXd p = Eigen::VectorXd::Zero(cols());
+  p.segment(projector_view * np, np) = pattern;
+  return relight(p).segment(camera_view * nc, nc);
+}
+
+Eigen::VectorXd TransportFile::dual_view(const Eigen::VectorXd& light, int camera_view, int projector_view) const {
+  check_view(projector_view, projector_views, "projector");
+  check_view(camera_view, camera_views, "camera");
+  const Eigen::Index np = projector_pixels(), nc = camera_pixels();
+  if (light.size() != nc)
+    throw InputError(concat("dual image: the camera light has ", light.size(), " pixels, a camera ", nc, " (",
+                            camera_width, " x ", camera_height, ")"));
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(rows());
+  c.segment(camera_view * nc, nc) = light;
+  return dual(c).segment(projector_view * np, np);
+}
+
 void TransportFile::validate(const std::string& where) const {
   if (!T) throw InputError(concat(where, ": holds no transport"));
   if (projector_width < 1 || projector_height < 1 || camera_width < 1 || camera_height < 1 || projector_views < 1 ||

@@ -47,6 +47,15 @@ struct TransportFile {
   Eigen::VectorXd relight(const Eigen::VectorXd& pattern) const;
   /// T^T c: the dual image over the projectors' pixels for camera-side light c.
   Eigen::VectorXd dual(const Eigen::VectorXd& camera_light) const;
+  /// One projector's and one camera's pixels (rows first) of a multi-view rig.
+  Eigen::Index projector_pixels() const { return Eigen::Index(projector_width) * projector_height; }
+  Eigen::Index camera_pixels() const { return Eigen::Index(camera_width) * camera_height; }
+  /// The image of camera `camera_view` when projector `projector_view` shows `pattern` (its
+  /// pixels) and the other projectors are black. InputError for a view or size out of range.
+  Eigen::VectorXd relight_view(const Eigen::VectorXd& pattern, int projector_view, int camera_view) const;
+  /// The dual image over projector `projector_view`'s pixels when camera `camera_view` emits
+  /// `light` (its pixels) and the other cameras are dark; up to one scale (pixel etendue).
+  Eigen::VectorXd dual_view(const Eigen::VectorXd& light, int camera_view, int projector_view) const;
   /// InputError unless the sizes and views agree with T's shape (`where` names the source).
   void validate(const std::string& where) const;
 };
