@@ -37,6 +37,7 @@ add_library(aptk_algorithms
   src/reflectance_sharing.cpp
   src/reflectance_sharing_io.cpp
   src/shade_tree.cpp
+  src/shade_tree_edit.cpp
   src/shade_tree_fit.cpp
   src/svd.cpp
   src/tucker.cpp

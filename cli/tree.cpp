@@ -24,47 +24,6 @@ Image scaled(Image img, double exposure) {
   return img;
 }
 
-/// Lit spheres of every basis material, captioned (linear radiance: write with sRGB).
-Image sphere_montage(const ShadeTree& t, int size, double exposure) {
-  std::vector<Image> tiles;
-  for (int k = 0; k < int(t.basis.size()); ++k) {
-    SphereOptions so;
-    so.size = size;
-    so.exposure = exposure;
-    tiles.push_back(with_caption(render_sphere(*t.basis_brdf(k), so), concat("material ", k)));
-  }
-  return montage(tiles, int(tiles.size()));
-}
-
-/// The highlight fall-off of every material: its theta_h curves, weighted by the
-/// size of the 2D factor they scale, against theta_h in degrees.
-Image curve_plot(const ShadeTree& t) {
-  std::vector<PlotSeries> series;
-  const int nh = t.shape.theta_h_bins;
-  for (int k = 0; k < int(t.basis.size()); ++k) {
-    PlotSeries s;
-    s.label = concat("material ", k);
-    for (int i = 0; i < nh; ++i) {
-      const double u = (i + 0.5) / nh;
-      s.x.push_back(u * u * 90.0);  // the square-root axis
-      double v = 0;
-      for (const TreeTerm& term : t.basis[std::size_t(k)]) {
-        double g = 0;
-        for (std::size_t l = 0; l < term.theta_d.size(); ++l) g += term.theta_d[l].mean() * term.phi_d[l].mean();
-        v += term.theta_h(i) * g;
-      }
-      s.y.push_back(v);
-    }
-    series.push_back(std::move(s));
-  }
-  PlotOptions po;
-  po.title = "highlight fall-off of each material: its theta-h curves, weighted";
-  po.x_label = "half-vector angle theta-h (degrees)";
-  po.y_label = "reflectance (1/sr)";
-  po.log_y = true;
-  return plot(series, po);
-}
-
 // ---------------------------------------------------------------------------
 // build
 
@@ -110,8 +69,8 @@ void run_build(const BuildArgs& a) {
   });
   if (!a.no_pictures) {
     out.map("weights.png", weight_map_montage(tree.weights, tree.height, tree.width, false, "material "));
-    out.picture("spheres.png", sphere_montage(tree, 160, a.exposure));
-    out.map("curves.png", curve_plot(tree));
+    out.picture("spheres.png", shade_tree_spheres(tree, 160, a.exposure));
+    out.map("curves.png", shade_tree_curve_plot(tree));
   }
   out.commit();
   const std::vector<std::string>& pictures = out.siblings();
@@ -226,66 +185,67 @@ void run_edit(const EditArgs& a) {
   for (const auto* list : {&a.curves, &a.weights})
     for (const std::string& e : *list) inputs.push_back(e.substr(e.find('=') + 1));
   Outputs out(a.output, inputs);
-  ShadeTree t = read_shade_tree(h5::File::open(a.input));
-  std::vector<std::string> done;
+  const ShadeTree original = read_shade_tree(h5::File::open(a.input));
+  std::vector<ShadeTreeEdit> edits;
   for (const std::string& c : a.curves) {
     auto [target, file] = split_assignment(c, "--curve");
     // K/J/h: the theta_h curve of term J; K/J/L: the theta_d curve of its curve term L.
     const std::size_t s1 = target.find('/'), s2 = s1 == std::string::npos ? s1 : target.find('/', s1 + 1);
     if (s2 == std::string::npos) throw InputError(concat("--curve '", c, "': expected K/J/h=FILE or K/J/L=FILE"));
-    const int k = parse_index(target.substr(0, s1), "material", "--curve");
-    const int j = parse_index(target.substr(s1 + 1, s2 - s1 - 1), "term", "--curve");
+    ShadeTreeEdit e;
+    e.kind = ShadeTreeEdit::Kind::Curve;
+    e.material = parse_index(target.substr(0, s1), "material", "--curve");
+    e.term = parse_index(target.substr(s1 + 1, s2 - s1 - 1), "term", "--curve");
     const std::string last = target.substr(s2 + 1);
-    if (last == "h")
-      t.set_curve(k, j, 0, "theta_h", read_curve(file));
-    else
-      t.set_curve(k, j, parse_index(last, "curve term", "--curve"), "theta_d", read_curve(file));
-    done.push_back("curve " + target);
+    e.curve_term = last == "h" ? -1 : parse_index(last, "curve term", "--curve");
+    e.values = read_curve(file);
+    edits.push_back(std::move(e));
   }
   for (const std::string& w : a.warps) {
     auto [target, value] = split_assignment(w, "--shinier");
-    double factor = 0;
-    const auto r = std::from_chars(value.data(), value.data() + value.size(), factor);
+    ShadeTreeEdit e;
+    e.kind = ShadeTreeEdit::Kind::Shinier;
+    const auto r = std::from_chars(value.data(), value.data() + value.size(), e.factor);
     if (r.ec != std::errc() || r.ptr != value.data() + value.size())
       throw InputError(concat("--shinier '", w, "': '", value, "' is not a number"));
-    t.warp_highlight(parse_index(target, "material", "--shinier"), factor);
-    done.push_back(concat("material ", target, " shinier x", factor));
+    e.material = parse_index(target, "material", "--shinier");
+    edits.push_back(std::move(e));
   }
   for (const std::string& w : a.weights) {
     auto [target, file] = split_assignment(w, "--weights");
-    const int k = parse_index(target, "material", "--weights");
+    ShadeTreeEdit e;
+    e.kind = ShadeTreeEdit::Kind::Weights;
+    e.material = parse_index(target, "material", "--weights");
     const Image img = read_image(file);
-    if (img.width != t.width || img.height != t.height)
+    if (img.width != original.width || img.height != original.height)
       throw InputError(concat("--weights '", w, "': the picture is ", img.width, "x", img.height,
-                              ", the tree's texel grid is ", t.width, "x", t.height));
-    Eigen::VectorXd map(Eigen::Index(t.width) * t.height);
-    for (int y = 0; y < t.height; ++y)
-      for (int x = 0; x < t.width; ++x) map(Eigen::Index(y) * t.width + x) = img.at(x, y, 0);
-    t.set_weights(k, map);
-    done.push_back("weights " + target);
+                              ", the tree's texel grid is ", original.width, "x", original.height));
+    e.values.resize(Eigen::Index(original.width) * original.height);
+    for (int y = 0; y < original.height; ++y)
+      for (int x = 0; x < original.width; ++x) e.values(Eigen::Index(y) * original.width + x) = img.at(x, y, 0);
+    edits.push_back(std::move(e));
   }
   for (const std::string& s : a.swaps) {
     const std::size_t comma = s.find(',');
     if (comma == std::string::npos) throw InputError(concat("--swap '", s, "': expected K1,K2"));
-    const int k1 = parse_index(s.substr(0, comma), "material", "--swap");
-    const int k2 = parse_index(s.substr(comma + 1), "material", "--swap");
-    if (k1 >= t.weights.cols() || k2 >= t.weights.cols())
-      throw InputError(concat("--swap '", s, "': the tree has materials 0..", t.weights.cols() - 1));
-    t.weights.col(k1).swap(t.weights.col(k2));
-    done.push_back("swapped weights " + s);
+    ShadeTreeEdit e;
+    e.kind = ShadeTreeEdit::Kind::Swap;
+    e.material = parse_index(s.substr(0, comma), "material", "--swap");
+    e.other = parse_index(s.substr(comma + 1), "material", "--swap");
+    edits.push_back(std::move(e));
   }
-  if (done.empty()) throw InputError("tree edit: nothing to do; give --curve, --shinier, --weights or --swap");
-  t.level_errors.clear();  // they measured the unedited tree against its data
-  h5::write_atomically(out.result(), [&](h5::File& f) {
-    write_shade_tree(f, t);
-    f.set_attribute("/", "edited_from", a.input);
-    write_provenance(f, "/", provenance({a.input}));
-  });
-  if (!a.no_pictures) out.picture("spheres.png", sphere_montage(t, 160, a.exposure));
+  if (edits.empty()) throw InputError("tree edit: nothing to do; give --curve, --shinier, --weights or --swap");
+  const ShadeTree t = apply_edits(original, edits);
+  save_edited_shade_tree(out.result(), t, a.input, provenance({a.input}));
+  if (!a.no_pictures) out.picture("spheres.png", shade_tree_spheres(t, 160, a.exposure));
   out.commit();
   const std::vector<std::string>& pictures = out.siblings();
   std::string text;
-  for (const auto& d : done) text += "edited " + d + "\n";
+  std::vector<std::string> done;
+  for (const auto& e : edits) {
+    done.push_back(e.describe());
+    text += "edited " + done.back() + "\n";
+  }
   text += "wrote " + a.output + "\n";
   for (const auto& p : pictures) text += "wrote " + p + "\n";
   report(a.common, {{"edits", done}, {"output", a.output}, {"pictures", pictures}}, text);

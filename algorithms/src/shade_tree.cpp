@@ -229,6 +229,13 @@ void ShadeTree::set_weights(int k, const VectorXd& map) {
   weights.col(k) = map.cwiseMax(0.0);
 }
 
+void ShadeTree::swap_weights(int k1, int k2) {
+  for (int k : {k1, k2})
+    if (k < 0 || k >= weights.cols())
+      throw InputError(concat("swap of materials ", k1, ",", k2, ": the tree has materials 0..", weights.cols() - 1));
+  weights.col(k1).swap(weights.col(k2));
+}
+
 // ---------------------------------------------------------------------------
 // Construction
 

@@ -31,6 +31,7 @@
 #include "aptk/algorithms/rti.h"
 #include "aptk/algorithms/rti_io.h"
 #include "aptk/algorithms/shade_tree.h"
+#include "aptk/algorithms/shade_tree_edit.h"
 #include "aptk/algorithms/svd.h"
 #include "aptk/algorithms/tucker.h"
 #include "aptk/algorithms/tucker_out_of_core.h"

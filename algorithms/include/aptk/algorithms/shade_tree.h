@@ -98,6 +98,8 @@ struct ShadeTree {
   void warp_highlight(int k, double factor);
   /// Replaces the weight map of material k (texels), keeping weights >= 0.
   void set_weights(int k, const Eigen::VectorXd& map);
+  /// Exchanges the weight maps of materials k1 and k2.
+  void swap_weights(int k1, int k2);
 };
 
 /// The level-1 ACLS problem of a shape on SVBRDF data V: W >= 0 with the shape's weight
