@@ -156,4 +156,44 @@ void require_rank(int rank, Eigen::Index rows, Eigen::Index cols, std::string_vi
                             " rows and ", cols, " columns)"));
 }
 
+ComponentErrors component_errors(const Factorization& f, const Eigen::MatrixXd& X) {
+  const Eigen::Index k = f.W.cols();
+  if (X.rows() != f.W.rows() || X.cols() != f.H.cols())
+    throw InputError(detail::concat("component errors: the data are ", X.rows(), " x ", X.cols(), ", the factorization ",
+                                    f.W.rows(), " x ", f.H.cols()));
+  const bool centred = f.mean.size() == X.cols();
+  // With the mean: X - 1 mean in place of X, expanded so that X is not copied.
+  const Eigen::RowVectorXd column_sums = X.colwise().sum();
+  double x2 = X.squaredNorm();
+  Eigen::MatrixXd A = f.W.transpose() * X;  // k x n
+  if (centred) {
+    x2 += -2.0 * column_sums.dot(f.mean) + double(X.rows()) * f.mean.squaredNorm();
+    A -= f.W.colwise().sum().transpose() * f.mean;
+  }
+  const Eigen::VectorXd cross = (A.cwiseProduct(f.H)).rowwise().sum();  // <W_i H_i, X - 1 mean>
+  const Eigen::MatrixXd gram = (f.W.transpose() * f.W).cwiseProduct(f.H * f.H.transpose());
+  const double norm = std::sqrt(X.squaredNorm());
+  auto error = [&](const std::vector<Eigen::Index>& set) {
+    double e = x2;
+    for (Eigen::Index i : set) {
+      e -= 2.0 * cross(i);
+      for (Eigen::Index j : set) e += gram(i, j);
+    }
+    return norm > 0 ? std::sqrt(std::max(0.0, e)) / norm : 0.0;
+  };
+  ComponentErrors r;
+  r.first.resize(k);
+  r.without.resize(k);
+  std::vector<Eigen::Index> set;
+  for (Eigen::Index i = 0; i < k; ++i) {
+    set.push_back(i);
+    r.first(i) = error(set);
+    std::vector<Eigen::Index> others;
+    for (Eigen::Index j = 0; j < k; ++j)
+      if (j != i) others.push_back(j);
+    r.without(i) = error(others);
+  }
+  return r;
+}
+
 }  // namespace aptk

@@ -89,6 +89,16 @@ double residual_norm2_by_traces(const Eigen::MatrixXd& X, double x_norm2, const 
 double residual_norm2(const Eigen::MatrixXd& X, const Eigen::MatrixXd& W, const Eigen::MatrixXd& H,
                       const Eigen::RowVectorXd& mean = {});
 
+/// What each component of a factorization explains of X, relative to ||X||_F as
+/// Factorization::relative_error: `first[k]` is the error of components 0..k alone (with the
+/// mean, when there is one), `without[k]` that of all components but k. By traces (about
+/// eps ||X||^2 accurate): one pass over X.
+struct ComponentErrors {
+  Eigen::VectorXd first;
+  Eigen::VectorXd without;
+};
+ComponentErrors component_errors(const Factorization& f, const Eigen::MatrixXd& X);
+
 /// Sets the OpenMP and OpenBLAS thread counts for a scope and restores them.
 /// threads <= 0 leaves them unchanged.
 class ThreadScope {
