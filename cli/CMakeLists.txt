@@ -23,8 +23,9 @@ add_executable(aptk
   tensor.cpp
   transport_common.cpp
   translucency.cpp
-  tree.cpp)
-target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets
+  tree.cpp
+  view.cpp)
+target_link_libraries(aptk PRIVATE aptk::core aptk::algorithms aptk::acquisition aptk::datasets aptk::view
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 aptk_target_defaults(aptk)
 install(TARGETS aptk EXPORT aptkTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
