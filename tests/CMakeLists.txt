@@ -67,6 +67,24 @@ aptk_test(aptk_acquisition_tests
     acquisition/test_translucency_scan.cpp
   LIBS aptk::acquisition aptk::datasets)
 
+aptk_test(aptk_view_tests
+  SOURCES
+    view/test_view.cpp
+  LIBS aptk::view aptk::algorithms aptk::acquisition aptk::datasets PkgConfig::HTTPLIB)
+
+# aptk view in a real browser: Debian's Chromium driven by playwright-core (installed by
+# scripts/install-deps into tests/browser/node_modules). Skipped, with the reason, when either
+# is missing.
+find_program(APTK_NODE node)
+if(APTK_NODE)
+  add_test(NAME browser.aptk_view
+    COMMAND ${APTK_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/view.test.mjs
+            --aptk $<TARGET_FILE:aptk> --work ${CMAKE_CURRENT_BINARY_DIR}/browser)
+  set_tests_properties(browser.aptk_view PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS browser)
+else()
+  message(STATUS "node not found: the browser test of aptk view is skipped")
+endif()
+
 aptk_test(aptk_cli_tests
   SOURCES
     cli/test_cli.cpp
