@@ -28,6 +28,8 @@ build: configure
 # (make test-mpi installs them first).
 test: build
 	@ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+	@if [ ! -x /usr/bin/chromium ] && [ -z "$$APTK_CHROMIUM" ]; then echo "make test: Chromium is not installed, so the browser test of aptk view was skipped"; \
+	elif [ ! -d tests/browser/node_modules/playwright-core ]; then echo "make test: playwright-core is not installed (Node.js 20 and npm needed), so the browser test of aptk view was skipped"; fi
 	@if [ -z "$$(scripts/install-deps --mpi --print)" ]; then $(MAKE) --no-print-directory mpi-tests; \
 	else echo "make test: OpenMPI is not installed, so the distributed tests were skipped (make test-mpi runs them)"; fi
 

@@ -19,12 +19,13 @@ pybind11_add_module(aptk_python MODULE
   src/module.cpp
   src/photometric.cpp
   src/reflectance.cpp
-  src/transport.cpp)
+  src/transport.cpp
+  src/view.cpp)
 set_target_properties(aptk_python PROPERTIES
   OUTPUT_NAME _aptk
   LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/aptk"
   INSTALL_RPATH "$ORIGIN/../../..")
-target_link_libraries(aptk_python PRIVATE aptk::core aptk::algorithms aptk::datasets aptk::acquisition)
+target_link_libraries(aptk_python PRIVATE aptk::core aptk::algorithms aptk::datasets aptk::acquisition aptk::view)
 aptk_target_defaults(aptk_python)
 configure_file(aptk/__init__.py "${CMAKE_CURRENT_BINARY_DIR}/aptk/__init__.py" COPYONLY)
 set(APTK_PYTHON_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages/aptk")

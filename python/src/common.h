@@ -105,5 +105,6 @@ void bind_photometric(py::module_& m);
 void bind_imaging(py::module_& m);
 void bind_transport(py::module_& m);
 void bind_acquisition(py::module_& m);
+void bind_view(py::module_& m);
 
 }  // namespace aptk::python

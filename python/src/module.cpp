@@ -47,4 +47,5 @@ PYBIND11_MODULE(_aptk, m) {
   aptk::python::bind_transport(m);
   aptk::python::bind_acquisition(m);
   aptk::python::bind_io(m);
+  aptk::python::bind_view(m);
 }

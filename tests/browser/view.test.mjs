@@ -159,6 +159,33 @@ try {
   check(dualAfter > dualBefore, `the dual image updated while painting camera light (${dualAfter - dualBefore} updates)`);
   await page.screenshot({ path: file('view-transport-light.png') });
 
+  // ---- an H-matrix transport of a two-view coaxial rig: the second views
+  run('dataset', 'symmetric', '-o', file('symmetric.h5'), '--size', '16x16', '--views', '2', '-q');
+  run('acquire', 'symmetric', '--device', 'sim:' + file('symmetric.h5'), '-o', file('hmatrix.h5'), '-q', '--no-pictures');
+  const sh = await serve(file('hmatrix.h5'));
+  servers.push(sh.child);
+  const hm = await browser.newPage({ acceptDownloads: true, viewport: { width: 1400, height: 900 } });
+  hm.on('pageerror', (e) => check(false, 'page error: ' + e.message));
+  await hm.goto(sh.url);
+  await hm.waitForSelector('body[data-ready="1"]');
+  await hm.selectOption('#projector-view', '1');
+  await hm.selectOption('#camera-view', '1');
+  await drag(hm, '#projector canvas', [0.3, 0.3], [0.7, 0.7]);
+  await settled(hm);
+  await hm.screenshot({ path: file('view-hmatrix.png') });
+  const hPattern = await savedDownload(hm, '#save-pattern', 'hmatrix-pattern.png');
+  const hRelit = await savedDownload(hm, '#save-image-pfm', 'hmatrix-relit.pfm');
+  run('relight', file('hmatrix.h5'), '--pattern', hPattern, '--projector-view', '1', '--camera-view', '1',
+      '-o', file('hmatrix-ref.pfm'), '-q');
+  const ha = readPfm(hRelit), hb = readPfm(file('hmatrix-ref.pfm'));
+  let hDiff = 0, hMax = 0;
+  for (let i = 0; i < hb.values.length; ++i) {
+    hDiff = Math.max(hDiff, Math.abs(ha.values[i] - hb.values[i]));
+    hMax = Math.max(hMax, Math.abs(hb.values[i]));
+  }
+  check(hMax > 0 && hDiff <= 1e-6 * hMax,
+        `H-matrix, projector view 1 to camera view 1: saved image = aptk relight (max difference ${hDiff}, largest ${hMax})`);
+
   // ---- a shade tree: drag a curve, save, compare with aptk tree edit
   run('dataset', 'svbrdf', '-o', file('svbrdf.h5'), '--width', '24', '--height', '20', '--lights', '16', '--views', '2', '-q');
   run('tree', 'build', file('svbrdf.h5'), '--materials', '2', '--terms', '2', '-o', file('tree.h5'), '-q', '--no-pictures');

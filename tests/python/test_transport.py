@@ -23,3 +23,31 @@ def test_hmatrix_of_a_smooth_kernel():
     np.testing.assert_allclose(H.apply(x).ravel(), A @ x, rtol=1e-6)
     assert H.stats()["compression"] > 1
     assert H.summary["status"] == "success"
+
+
+def test_view_serves_the_transport_with_its_token(data):
+    import json
+    import urllib.error
+    import urllib.request
+
+    with aptk.view(str(data / "scene.h5")) as server:
+        assert server.kind == "transport" and server.url.startswith("http://127.0.0.1:")
+        token = server.url.split("token=")[1]
+        base = f"http://127.0.0.1:{server.port}/api/"
+        req = urllib.request.Request(base + "info", headers={"X-Aptk-Token": token})
+        info = json.load(urllib.request.urlopen(req, timeout=10))
+        assert info["info"]["projector"] == {"width": 16, "height": 16, "views": 1}
+        # relight with a pattern: the PFM the page saves is T p
+        p = np.random.default_rng(1).random(256).astype(np.float32)
+        levels = (np.round(p.astype(np.float64) * 65535) / 65535).astype(np.float32)  # 16-bit projector levels
+        req = urllib.request.Request(base + "transport/relight?format=pfm", data=p.tobytes(), method="POST",
+                                     headers={"X-Aptk-Token": token})
+        body = urllib.request.urlopen(req, timeout=10).read()
+        values = np.frombuffer(body[body.index(b"-1.0\n") + 5:], dtype="<f4").reshape(16, 16, 3)[::-1, :, 0]
+        T = aptk.Transport.load(str(data / "scene.h5")).to_dense()
+        np.testing.assert_allclose(values.ravel(), T @ levels.astype(np.float64), rtol=1e-6, atol=1e-7)
+        try:
+            urllib.request.urlopen(base + "info", timeout=10)
+            assert False, "a request without the token must be refused"
+        except urllib.error.HTTPError as e:
+            assert e.code == 403

@@ -56,8 +56,8 @@ export async function build(app, info) {
   const relitFigure = el('div', { class: 'figure', id: 'relit-figure' });
   const dualFigure = el('div', { class: 'figure', id: 'dual-figure' });
 
-  const views = (n, key) => {
-    const s = el('select', { onchange: () => { state[key] = Number(s.value); relight(); dual(); } });
+  const views = (n, key, id) => {
+    const s = el('select', { id, onchange: () => { state[key] = Number(s.value); relight(); dual(); } });
     for (let v = 0; v < n; ++v) s.append(el('option', { value: v }, String(v)));
     return s;
   };
@@ -127,8 +127,8 @@ export async function build(app, info) {
     oninput: () => { state.value = Number(value.value); } }));
   const exposure = control(grid, 'exposure', el('input', { id: 'exposure', type: 'range', min: -6, max: 6, step: 0.25, value: 0,
     oninput: () => { state.exposure = 2 ** Number(exposure.value); relight(); dual(); } }));
-  control(grid, 'projector view', views(P.views, 'projectorView'));
-  control(grid, 'camera view', views(C.views, 'cameraView'));
+  control(grid, 'projector view', views(P.views, 'projectorView', 'projector-view'));
+  control(grid, 'camera view', views(C.views, 'cameraView', 'camera-view'));
   const showPattern = control(grid, 'show pattern', el('input', { type: 'checkbox', checked: '', onchange: () => {
     state.showPattern = showPattern.checked; redraw(); } }));
 
