@@ -31,7 +31,9 @@ try {
 }
 
 mkdirSync(work, { recursive: true });
-const file = (name) => path.join(work, name);
+// Files by their names in WORK (the pages, and so the screenshots, show them as given).
+process.chdir(work);
+const file = (name) => name;
 const run = (...args) => execFileSync(aptk, args, { encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'] });
 let failures = 0;
 function check(ok, what) {

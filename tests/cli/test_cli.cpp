@@ -619,6 +619,7 @@ TEST_F(CliShadeTree, BadInputsGiveOneLine) {
            {"tree edit " + file("t.h5") + " --curve 7/0/h=" + file("short.txt"), "out of range"},
            {"tree edit " + file("t.h5") + " --shinier 0=-1", "must be > 0"},
            {"tree edit " + file("t.h5"), "nothing to do"},
+           {"tree edit " + file("t.h5") + " --swap 0,7", "the tree has materials 0..2"},
            {"tree render " + file("t.h5") + " --sphere 9", "--sphere 9"},
            {"tree render " + file("s.h5"), "is not a shade tree"},
            {"factor --method acls --rank 3 --constraints 'sum=1,w<=0.2' " + file("s.h5"), "infeasible"},
@@ -626,6 +627,15 @@ TEST_F(CliShadeTree, BadInputsGiveOneLine) {
            {"factor --method acls --rank 3 --constraints sum=1 --sparsity 1 --sparsity-form l1 " + file("s.h5"),
             "constant when the weights sum"},
       });
+  // aptk view: a file it cannot show, a port it cannot use (one line, exit 2).
+  for (const auto& [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"view " + file("s.h5"), "holds no transport (/transport), shade tree"},
+           {"view " + file("t.h5") + " --port 99999", "expected 0 (a free one) or 1..65535"}}) {
+    const std::string out = aptk(args, &rc);
+    EXPECT_EQ(rc, 2) << args << "\n" << out;
+    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << args << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << args << "\n" << out;
+  }
 }
 
 TEST_F(CliShadeTree, FactorAclsWithEnergyConservation) {
