@@ -102,8 +102,11 @@ class ShadeTreeContent final : public Content {
     if (r.method == "GET" && r.path == "tree/curves") return curves();
     if (r.method == "GET" && r.path == "tree/edits") return Response::json(edits_json());
     if (r.method == "POST" && r.path == "tree/edits") return set_edits(r.body);
-    if (r.method == "GET" && r.path == "tree/spheres.png")
-      return Response::png(encode_picture_png(shade_tree_spheres(tree_, r.integer("size", 160), r.number("exposure", 1.0))));
+    if (r.method == "GET" && r.path == "tree/spheres.png") {
+      const int size = r.integer("size", 160);
+      if (size < 16 || size > 1024) throw InputError(concat("spheres: size ", size, ", expected 16..1024 pixels"));
+      return Response::png(encode_picture_png(shade_tree_spheres(tree_, size, r.number("exposure", 1.0))));
+    }
     if (r.method == "GET" && r.path == "tree/sample.png") {
       Image img = tree_.render(direction(r.number("theta", 30), r.number("phi", 0)), Eigen::Vector3d(0, 0, 1));
       const double e = r.number("exposure", 1.0);

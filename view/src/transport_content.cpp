@@ -127,22 +127,29 @@ class TransportContent final : public Content {
     const std::string ext = std::filesystem::path(name).extension().string();
     if (ext != ".png" && ext != ".pfm" && ext != ".exr")
       throw InputError(concat("load '", name, "': expected a .png, .pfm or .exr picture"));
+    // The image readers take paths: the bytes go to a temporary file, removed on every way out.
     std::random_device device;
-    const std::filesystem::path tmp =
-        std::filesystem::temp_directory_path() / concat("aptk-view-", device(), device(), ext);
+    struct Temporary {
+      std::filesystem::path path;
+      ~Temporary() {
+        std::error_code ec;
+        std::filesystem::remove(path, ec);
+      }
+    } tmp{std::filesystem::temp_directory_path() / concat("aptk-view-", device(), device(), ext)};
     {
-      std::ofstream f(tmp, std::ios::binary);
+      std::ofstream f(tmp.path, std::ios::binary);
       f.write(r.body.data(), std::streamsize(r.body.size()));
       if (!f) throw IoError(concat("load '", name, "': cannot write a temporary file"));
     }
     Image img;
     try {
-      img = read_image(tmp.string());
+      img = read_image(tmp.path.string());
     } catch (const InputError& e) {
-      std::filesystem::remove(tmp);
-      throw InputError(concat("load '", name, "': ", std::string(e.what()).substr(0, 300)));
+      // The reader names the temporary; the user knows the file by its own name.
+      std::string why = e.what();
+      for (std::size_t at; (at = why.find(tmp.path.string())) != std::string::npos;) why.replace(at, tmp.path.string().size(), name);
+      throw InputError(concat("load: ", why));
     }
-    std::filesystem::remove(tmp);
     if (img.width != w || img.height != h)
       throw InputError(concat("load '", name, "': the picture is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
     Response out;

@@ -81,6 +81,7 @@ ViewServer::ViewServer(ViewOptions options) : impl_(std::make_unique<Impl>()) {
   m.options = std::move(options);
   m.content = open_content(m.options.file);
 
+  m.server.set_payload_max_length(std::size_t(512) << 20);  // a pattern or weight map is far smaller
   m.server.set_pre_routing_handler([&m](const httplib::Request& req, httplib::Response& res) {
     if (m.host_allowed(req)) return httplib::Server::HandlerResponse::Unhandled;
     send_json_error(res, 403, "this server answers only to 127.0.0.1 and localhost");
