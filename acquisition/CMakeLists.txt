@@ -1,6 +1,7 @@
 # aptk::acquisition: devices, patterns, frame processing, planners, transports.
 add_library(aptk_acquisition
   src/acquire_transport.cpp
+  src/auto_exposure.cpp
   src/device.cpp
   src/dual_photography.cpp
   src/folder_device.cpp

@@ -62,6 +62,7 @@ aptk_test(aptk_algorithms_tests
 aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
+    acquisition/test_auto_exposure.cpp
     acquisition/test_symmetric.cpp
     acquisition/test_transport_io.cpp
     acquisition/test_translucency_scan.cpp

@@ -76,6 +76,7 @@ void AcquisitionOptions::validate() const {
   if (resume && journal.empty())
     throw InputError("AcquisitionOptions::resume needs AcquisitionOptions::journal (the folder of the interrupted run)");
   sensor.validate();
+  metering.validate();
   dual.validate();
   symmetric.validate();
 }
@@ -86,6 +87,7 @@ OptionValues AcquisitionOptions::describe() const {
                  {"camera_bit_depth", std::to_string(camera.bit_depth)},
                  {"camera_sensitivity", concat(camera.sensitivity)},
                  {"camera_exposure", concat(camera.exposure)},
+                 {"auto_exposure", auto_exposure ? "true" : "false"},
                  {"camera_gain", concat(camera.gain)},
                  {"camera_black_level", concat(camera.black_level)},
                  {"projector_black_level", concat(projector.black_level)},
@@ -108,10 +110,11 @@ OptionValues AcquisitionOptions::describe() const {
 
 namespace {
 
-/// The radiometry the frames depend on, for the journal's run key.
+/// The radiometry the frames depend on, for the journal's run key (a metered exposure is in
+/// the journal's metering.txt, and every frame carries its own).
 std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription& camera) {
-  return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/", camera.exposure, " black ",
-                o.projector.black_level);
+  return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/",
+                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level);
 }
 
 struct Rig {
@@ -140,7 +143,8 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     rig.camera.width = t.camera_width;
     rig.camera.height = t.camera_height;
     rig.camera.views = t.camera_views;
-    if (symmetric && o.limit_exposure) rig.camera.exposure = exposure_below_saturation(*t.T, rig.camera);
+    if (symmetric && o.limit_exposure && !o.auto_exposure)
+      rig.camera.exposure = exposure_below_saturation(*t.T, rig.camera);
     rig.owned = std::make_unique<SimulatedRig>(t.T, rig.projector, rig.camera, o.sensor, t.coaxial);
     rig.device = rig.owned.get();
     rig.run_id = "scene " + file_xxh64(spec.where);
@@ -194,6 +198,36 @@ std::optional<Journal> open_journal(const AcquisitionOptions& o, const std::stri
 
 /// The capture run on an open rig.
 AcquisitionResult run(const AcquisitionOptions& o, Rig& rig);
+
+/// Auto-exposure before planning, or the exposure a resumed journal metered; returns the
+/// frames the metering took (the device numbers the planner's after them).
+std::uint64_t set_exposure(const AcquisitionOptions& o, Rig& rig, const Journal* journal, AcquisitionResult& r) {
+  if (!o.auto_exposure) return 0;
+  if (journal)
+    if (const auto recorded = journal->metering()) {
+      AutoExposure a;
+      a.exposure = recorded->first;
+      a.note = "taken from the journal's metering";
+      if (!rig.device->set_exposure(a.exposure)) a.note = "the device's exposure is fixed; it was not metered";
+      else a.settled = true;
+      r.auto_exposure = a;
+      r.exposure = rig.device->camera().exposure;
+      rig.camera.exposure = r.exposure;
+      return recorded->second;
+    }
+  if (o.progress) {
+    ProgressEvent e;
+    e.stage = "auto-exposure";
+    if (!o.progress(e)) throw Cancelled("acquisition cancelled while metering the exposure; nothing was captured");
+  }
+  const AutoExposure a = meter_exposure(*rig.device, o.metering);
+  r.auto_exposure = a;
+  r.exposure = rig.device->camera().exposure;
+  rig.camera.exposure = r.exposure;
+  if (!a.note.empty() && !a.settled) r.warnings.push_back("auto-exposure: " + a.note);
+  if (journal && a.frames > 0) journal->record_metering(r.exposure, a.frames);
+  return a.frames;
+}
 
 }  // namespace
 
@@ -250,7 +284,8 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   s.noise_sigmas, " max level ", s.max_level, " crosstalk ", s.crosstalk, " flood ", s.flood_share,
                   " rank ", s.max_rank, " gains ", o.sensor.view_gain_mismatch, "/", o.sensor.pixel_gain_mismatch,
                   " seed ", o.sensor.seed));
-    r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress);
+    const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
+    r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered);
     r.transport = TransportFile::hmatrix(planner.hmatrix());
     r.transport.coaxial = true;
     r.planner = planner.name();
@@ -261,7 +296,8 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
     const std::optional<Journal> journal = open_journal(
         o, concat("device ", rig.run_id, " planner ", to_string(o.planner), " block ", o.block, radiometry, " tau ",
                   o.dual.noise_floor, "/", o.dual.refine));
-    r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress);
+    const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
+    r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered);
     r.transport = TransportFile::csr(planner->transport());
     r.planner = planner->name();
     r.stats = planner->stats();
@@ -335,6 +371,11 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
     f.set_attribute("/", "recorded_energy", s.recorded_energy);
     f.set_attribute("/", "exposure", r.exposure);
     f.set_attribute("/", "signal_fill", r.signal_fill);
+    if (const auto& a = r.auto_exposure) {
+      f.set_attribute("/", "auto_exposure_fill", a->fill);
+      f.set_attribute("/", "auto_exposure_frames", std::int64_t(a->frames));
+      f.set_attribute("/", "auto_exposure_note", a->note);
+    }
     if (r.transport.format == TransportFormat::HMatrix) {
       const SymmetricPhotographyStats& y = r.symmetric;
       f.set_attribute("/", "accepted_per_level", ints(y.accepted_per_level));

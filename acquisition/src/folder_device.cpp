@@ -9,8 +9,10 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iomanip>
 #include <thread>
 
+#include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "aptk/acquisition/patterns.h"
 #include "aptk/core/image.h"
@@ -177,6 +179,15 @@ Frame FolderDevice::read_frame(std::uint64_t sequence) const {
   Frame f;
   f.sequence = sequence;
   f.exposure = camera_.exposure;
+  // The rig may say what it used (a camera's nearest exposure step).
+  const fs::path reported = folder_ / "frames" / numbered("frame", sequence, ".exposure");
+  if (fs::exists(reported)) {
+    std::ifstream in(reported);
+    double seconds = 0;
+    if (!(in >> seconds) || !(seconds > 0) || !std::isfinite(seconds))
+      throw DeviceError(concat("frame exposure ", reported.string(), " does not hold a finite number of seconds > 0"));
+    f.exposure = seconds;
+  }
   f.dn.resize(camera_.pixels());
   for (int v = 0; v < camera_.views; ++v)
     f.dn.segment(v * camera_.view_pixels(), camera_.view_pixels()) =
@@ -191,6 +202,10 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
     std::ofstream index(folder_ / "patterns" / "index.txt", std::ios::app);
     for (std::size_t i = 0; i < patterns.size(); ++i) {
       index << numbered("", first + i, "").substr(1);
+      // The request first: when the pattern appears, its exposure is there.
+      if (exposure_requested_)
+        write_file_atomically(folder_ / "patterns" / numbered("pattern", first + i, ".exposure"),
+                              [&](std::ostream& out) { out << std::setprecision(17) << camera_.exposure << "\n"; });
       for (int v = 0; v < projector_.views; ++v) {
         const std::string name = numbered("pattern", first + i, ".png", projector_.views > 1 ? v : -1);
         write_pattern_png((folder_ / "patterns" / name).string(), patterns[i], projector_, v);
@@ -226,6 +241,14 @@ std::vector<Frame> FolderDevice::capture(const std::vector<Pattern>& patterns) {
   }
   next_ = first + patterns.size();
   return frames;
+}
+
+bool FolderDevice::set_exposure(double seconds) {
+  if (!(seconds > 0) || !std::isfinite(seconds))
+    throw InputError(concat("folder device: exposure ", seconds, " s, expected a finite number > 0"));
+  camera_.exposure = seconds;
+  exposure_requested_ = true;
+  return true;
 }
 
 }  // namespace aptk::acquisition

@@ -1,6 +1,7 @@
 #include "aptk/acquisition/journal.h"
 
 #include <cctype>
+#include <cmath>
 #include <sstream>
 
 #include <cstring>
@@ -82,6 +83,26 @@ fs::path Journal::batch_path(std::size_t index) const {
   return folder_ / name;
 }
 
+void Journal::record_metering(double exposure, std::uint64_t frames) const {
+  write_file_atomically(folder_ / "metering.txt", [&](std::ostream& out) {
+    out.precision(17);
+    out << "exposure " << exposure << " frames " << frames << "\n";
+  });
+}
+
+std::optional<std::pair<double, std::uint64_t>> Journal::metering() const {
+  const fs::path p = folder_ / "metering.txt";
+  if (!fs::exists(p)) return std::nullopt;
+  std::ifstream in(p);
+  std::string w1, w2;
+  double exposure = 0;
+  std::uint64_t frames = 0;
+  if (!(in >> w1 >> exposure >> w2 >> frames) || w1 != "exposure" || w2 != "frames" || !(exposure > 0) ||
+      !std::isfinite(exposure))
+    throw InputError(concat("journal ", p.string(), ": expected 'exposure SECONDS frames COUNT'"));
+  return std::pair{exposure, frames};
+}
+
 std::size_t Journal::batches() const {
   std::size_t n = 0;
   while (fs::exists(batch_path(n))) ++n;
@@ -136,7 +157,8 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
   });
 }
 
-AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress) {
+AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress,
+                      std::uint64_t frames_before) {
   AcquireReport r;
   ProgressReporter bar(progress, "acquire");
   while (!planner.done()) {
@@ -150,7 +172,8 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
                                   " pixels, the camera ", device.camera().pixels(), " (another camera or view count?)"));
       r.replayed += patterns.size();
     } else {
-      if (r.captured == 0 && r.replayed > 0) device.resume_after(r.replayed);
+      if (r.captured == 0 && device.frames_captured() < frames_before + r.replayed)
+        device.resume_after(frames_before + r.replayed);
       frames = device.capture(patterns);
       if (frames->size() != patterns.size())
         throw DeviceError(concat("device returned ", frames->size(), " frames for ", patterns.size(), " patterns"));

@@ -53,7 +53,7 @@ SimulatedRig::SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescr
 
 SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, ProjectorDescription projector,
                            CameraDescription camera, SensorModel sensor, bool coaxial)
-    : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor), rng_(sensor.seed, 0x5EED),
+    : T_(std::move(transport)), projector_(projector), camera_(camera), sensor_(sensor),
       coaxial_(coaxial) {
   projector_.validate();
   camera_.validate();
@@ -130,22 +130,32 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
     const VectorXd r = radiance(emitted(p));
     Frame f;
     f.exposure = camera_.exposure;
-    f.sequence = frames_++;
+    f.sequence = sequence_++;
+    ++frames_;
+    // Noise by frame number: a resumed rig (resume_after) takes the frames an uninterrupted one would.
+    Rng rng(sensor_.seed, 0x5EED + f.sequence);
     f.dn.resize(r.size());
     for (Index i = 0; i < r.size(); ++i) {
       const double mean = std::max(0.0, scale * r(i));
       double e = mean;
       if (sensor_.shot_noise && mean > 0) {
         // Poisson for small means, its normal limit above (identical to 1e-3 there, far cheaper).
-        e = mean < 1e4 ? double(std::poisson_distribution<long long>(mean)(rng_.engine()))
-                       : mean + std::sqrt(mean) * rng_.normal();
+        e = mean < 1e4 ? double(std::poisson_distribution<long long>(mean)(rng.engine()))
+                       : mean + std::sqrt(mean) * rng.normal();
       }
-      if (sensor_.read_noise > 0) e += sensor_.read_noise * rng_.normal();
+      if (sensor_.read_noise > 0) e += sensor_.read_noise * rng.normal();
       f.dn(i) = std::clamp(std::round(camera_.black_level + camera_.gain * e), 0.0, top);
     }
     frames.push_back(std::move(f));
   }
   return frames;
+}
+
+bool SimulatedRig::set_exposure(double seconds) {
+  if (!(seconds > 0) || !std::isfinite(seconds))
+    throw InputError(concat("simulated rig: exposure ", seconds, " s, expected a finite number > 0"));
+  camera_.exposure = seconds;
+  return true;
 }
 
 }  // namespace aptk::acquisition

@@ -22,6 +22,7 @@
 #include <string_view>
 #include <vector>
 
+#include "aptk/acquisition/auto_exposure.h"
 #include "aptk/acquisition/device.h"
 #include "aptk/acquisition/dual_photography.h"
 #include "aptk/acquisition/journal.h"
@@ -74,8 +75,13 @@ struct AcquisitionOptions {
   int block = 4;                             ///< planner = fixed: block size in projector pixels.
   int batch = 64;                            ///< planner = brute or fixed: patterns per batch.
   SymmetricPhotographyOptions symmetric;     ///< planner = symmetric.
-  /// planner = symmetric with sim:: shorten the exposure so that the floodlit scene stays
-  /// below saturation (exposure_below_saturation).
+  /// Meter the exposure through the device before planning (meter_exposure, starting from
+  /// camera.exposure), so that the floodlit scene uses the sensor's range; a resumed run takes
+  /// the exposure its journal metered. Off: camera.exposure as given.
+  bool auto_exposure = true;
+  AutoExposureOptions metering;
+  /// Without auto_exposure, planner = symmetric with sim:: shorten the exposure so that the
+  /// floodlit scene stays below saturation (exposure_below_saturation, from the scene itself).
   bool limit_exposure = true;
   std::string journal;                       ///< Folder journaling every batch (empty: none).
   bool resume = false;                       ///< Continue the run journaled in `journal`.
@@ -99,6 +105,8 @@ struct AcquisitionResult {
   AcquireReport report;              ///< Batches and frames, captured and replayed from the journal.
   std::uint64_t frames_captured_by_device = 0;
   double exposure = 0;               ///< The camera exposure used (s).
+  /// The metering (AcquisitionOptions::auto_exposure), when it ran or was taken from the journal.
+  std::optional<AutoExposure> auto_exposure;
   /// The floodlit scene's brightest camera pixel as a fraction of the camera's range above its
   /// black level, predicted from the measured transport (T 1) at `exposure`: how much of the
   /// sensor the run used. Below kLowSignalFill the transport is noise-bound, and a warning says so.

@@ -70,6 +70,13 @@ class Device {
   /// A resumed run replayed `frames` journaled frames before asking for more: devices that
   /// number their files continue after them.
   virtual void resume_after(std::uint64_t frames) { (void)frames; }
+  /// Asks for `seconds` of exposure from the next frame on (auto-exposure, per-level HDR).
+  /// True when the device passes the request on (camera().exposure is then the new one and
+  /// frames carry the exposure they were taken at); false for a fixed exposure (the default).
+  virtual bool set_exposure(double seconds) {
+    (void)seconds;
+    return false;
+  }
 };
 
 /// Radiance estimate of a frame in the units of the transport:

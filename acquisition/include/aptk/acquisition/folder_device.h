@@ -12,6 +12,10 @@
 //          own, and expects the frames when it exits (a non-zero exit, a signal or
 //          missing frames are device errors); a program that runs longer than the
 //          timeout per frame of the batch is ended with its children.
+// Exposure: once asked (set_exposure), aptk writes FOLDER/patterns/pattern-NNNNNN.exposure
+// (the seconds, as text) before the pattern itself; the rig captures at that exposure and may
+// write FOLDER/frames/frame-NNNNNN.exposure with the exposure it used (a camera's nearest
+// step), which then is the frame's.
 // NNNNNN is the device's frame sequence number, so a batch's files never collide.
 // A rig of several projectors and cameras (views > 1) exchanges one file per view:
 // pattern-NNNNNN-vK.png for projector K (the index line lists them all) and
@@ -40,6 +44,8 @@ class FolderDevice final : public Device {
   /// pattern before a crash is then used, not captured again).
   void resume_after(std::uint64_t frames) override { next_ = frames; }
   bool coaxial() const override { return coaxial_; }
+  /// Writes the request beside every later pattern (pattern-NNNNNN.exposure).
+  bool set_exposure(double seconds) override;
   /// Asked about every 20 ms while the device waits for frames or for the command; false
   /// stops the capture with Cancelled (a running command's process group is ended).
   void set_keep_going(std::function<bool()> keep_going) { keep_going_ = std::move(keep_going); }
@@ -56,6 +62,7 @@ class FolderDevice final : public Device {
   std::string command_;
   bool coaxial_ = false;
   std::uint64_t next_ = 0;
+  bool exposure_requested_ = false;  // set_exposure was called: the patterns carry requests
   std::function<bool()> keep_going_;
 };
 

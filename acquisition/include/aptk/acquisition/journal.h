@@ -33,6 +33,11 @@ class Journal {
   const std::filesystem::path& folder() const noexcept { return folder_; }
   /// FOLDER/batch-NNNNNN.h5, where batch `index` is journaled.
   std::filesystem::path batch_path(std::size_t index) const;
+  /// The run's metered exposure and the frames the metering took (FOLDER/metering.txt), kept
+  /// so that a resumed run continues at the same exposure without metering again.
+  void record_metering(double exposure, std::uint64_t frames) const;
+  /// InputError when the file is there but malformed.
+  std::optional<std::pair<double, std::uint64_t>> metering() const;
 
  private:
   std::filesystem::path folder_;
@@ -43,6 +48,9 @@ struct AcquireReport {
 };
 
 /// Drives the planner against the device to the end, journaling every batch (journal may be null).
-AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress = {});
+/// `frames_before`: frames the device took for this run before the planner's (metering), so that
+/// a resumed device numbers its frames after them and the journaled ones.
+AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress = {},
+                      std::uint64_t frames_before = 0);
 
 }  // namespace aptk::acquisition

@@ -55,6 +55,9 @@ class SimulatedRig final : public Device {
   std::vector<Frame> capture(const std::vector<Pattern>& patterns) override;
   std::uint64_t frames_captured() const override { return frames_; }
   bool coaxial() const override { return coaxial_; }
+  bool set_exposure(double seconds) override;
+  /// Frames are numbered (and their noise drawn) after the replayed ones.
+  void resume_after(std::uint64_t frames) override { sequence_ = frames; }
 
   /// The noise-free radiance a pattern produces (what linearize() estimates).
   Eigen::VectorXd expected_radiance(const Pattern& p) const;
@@ -66,10 +69,10 @@ class SimulatedRig final : public Device {
   ProjectorDescription projector_;
   CameraDescription camera_;
   SensorModel sensor_;
-  Rng rng_;
   bool coaxial_ = false;
   Eigen::VectorXd camera_gain_;  // per camera pixel: the calibration mismatch (empty: none)
   std::uint64_t frames_ = 0;
+  std::uint64_t sequence_ = 0;  // the next frame's number (noise stream)
 };
 
 }  // namespace aptk::acquisition
