@@ -79,7 +79,7 @@ void run_acquire(AcquireArgs& a) {
     std::tie(o.projector.width, o.projector.height) = parse_size(a.projector_size, "--projector");
     std::tie(o.camera.width, o.camera.height) = parse_size(a.camera_size, "--camera");
   }
-  default_exchange(a);
+  finish_rig_flags(a);
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
   const AcquisitionResult r = acquire_transport(o);

@@ -56,7 +56,7 @@ void run_acquire(AcquireArgs& a) {
     std::tie(o.projector.width, o.projector.height) = parse_size(a.size, "--size");
     o.projector.views = a.views;
   }
-  default_exchange(a);
+  finish_rig_flags(a);
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
   const AcquisitionResult r = acquire_transport(o);

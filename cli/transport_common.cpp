@@ -27,7 +27,14 @@ void add_rig_flags(CLI::App* d, RigFlags& a) {
   d->add_option("--gain", o.camera.gain, "Camera DN per photo-electron")->capture_default_str();
   d->add_option("--sensitivity", o.camera.sensitivity, "Photo-electrons per unit of light per second")->capture_default_str();
   d->add_option("--bit-depth", o.camera.bit_depth, "Camera bits")->capture_default_str();
-  d->add_option("--exposure-time", o.camera.exposure, "Camera exposure (s)")->capture_default_str();
+  d->add_option("--exposure-time", o.camera.exposure,
+                "Camera exposure (s): fixed, unless --auto-exposure meters from it (default: metered from 1 s)")
+      ->each([&a](const std::string&) { a.exposure_given = true; });
+  d->add_flag("--auto-exposure", a.auto_exposure, "Meter the exposure even with --exposure-time (starting from it)");
+  d->add_flag("--no-auto-exposure", a.no_auto_exposure, "Keep the exposure as given (no metering frames)");
+  d->add_option("--target-fill", o.metering.target_fill,
+                "Auto-exposure: the floodlit scene's brightest pixel at this fraction of the camera's range")
+      ->capture_default_str();
   d->add_option("--black-level", o.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
   d->add_option("--read-noise", o.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
   d->add_option("--seed", o.sensor.seed, "sim: noise seed")->capture_default_str();
@@ -44,6 +51,7 @@ void name_rig_flags() {
               {"CameraDescription::black_level", "--black-dn"}, {"CameraDescription::gain", "--gain"},
               {"CameraDescription::sensitivity", "--sensitivity"}, {"CameraDescription::bit_depth", "--bit-depth"},
               {"CameraDescription::exposure", "--exposure-time"}, {"ProjectorDescription::black_level", "--black-level"},
+              {"AutoExposureOptions::target_fill", "--target-fill"},
               {"SensorModel::read_noise", "--read-noise"}, {"SensorModel::view_gain_mismatch", "--view-gain-mismatch"},
               {"SensorModel::pixel_gain_mismatch", "--pixel-gain-mismatch"},
               {"DualPhotographyOptions::noise_floor", "--noise-floor"}, {"DualPhotographyOptions::refine", "--refine"},
@@ -55,8 +63,14 @@ void name_rig_flags() {
               {"SymmetricPhotographyOptions::max_level", "--max-level"}});
 }
 
-void default_exchange(RigFlags& a) {
+void finish_rig_flags(RigFlags& a) {
   if (a.options.exchange.empty()) a.options.exchange = a.output + ".exchange";
+  if (a.auto_exposure && a.no_auto_exposure) throw InputError("--auto-exposure and --no-auto-exposure: give one of them");
+  a.options.auto_exposure = a.auto_exposure || (!a.no_auto_exposure && !a.exposure_given);
+  // The band around the target follows it, so that a lower target is not refused.
+  AutoExposureOptions& m = a.options.metering;
+  m.low_fill = std::min(m.low_fill, m.target_fill);
+  m.high_fill = std::max(m.high_fill, std::min(0.99, m.target_fill));
 }
 
 nlohmann::json negative_entries(const Eigen::VectorXd& v) {
@@ -117,8 +131,18 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
                       {"frames_captured_by_device", r.frames_captured_by_device}, {"exposure", r.exposure},
                       {"signal_fill", r.signal_fill}, {"seconds", r.summary.total_seconds}, {"pictures", pictures}};
   j["warnings"] = r.warnings;
+  std::string metering;
+  if (const auto& m = r.auto_exposure) {
+    nlohmann::json history = nlohmann::json::array();
+    for (const auto& [e, f] : m->history) history.push_back({{"exposure", e}, {"fill", f}});
+    j["auto_exposure"] = {{"exposure", m->exposure}, {"fill", m->fill}, {"settled", m->settled},
+                          {"meterings", m->meterings}, {"frames", m->frames}, {"note", m->note}, {"history", history}};
+    metering = m->frames > 0 ? concat("auto-exposure: ", r.exposure, " s in ", m->meterings, " meterings (", m->frames,
+                                      " frames), the floodlit scene's brightest pixel at ", 100 * m->fill, "% of the range\n")
+                             : concat("auto-exposure: ", r.exposure, " s (", m->note, ")\n");
+  }
   for (const auto& w : r.warnings) warn(a.common, w);
-  std::string text = concat(r.planner, ": ", s.patterns, " patterns for ", pixels, " projector pixels (",
+  std::string text = metering + concat(r.planner, ": ", s.patterns, " patterns for ", pixels, " projector pixels (",
                             100.0 * double(s.patterns) / double(brute), "% of brute force; ", r.report.captured,
                             " captured, ", r.report.replayed, " replayed from the journal), ", s.level, " levels");
   if (const HMatrix* H = t.h_matrix()) {

@@ -24,13 +24,17 @@ struct RigFlags {
   std::string output;
   double picture_exposure = 1.0;
   bool no_pictures = false;
+  /// --exposure-time fixes the exposure unless --auto-exposure meters from it.
+  bool exposure_given = false, auto_exposure = false, no_auto_exposure = false;
   CommonFlags common;
 };
 void add_rig_flags(CLI::App* app, RigFlags& flags);
 /// The library fields the rig flags set, for error messages.
 void name_rig_flags();
-/// The exchange folder of a cmd: device: --exchange, or OUTPUT.exchange.
-void default_exchange(RigFlags& flags);
+/// After parsing: the exchange folder of a cmd: device (--exchange, or OUTPUT.exchange) and
+/// whether the exposure is metered (by default, and with --auto-exposure) or fixed
+/// (--exposure-time alone, --no-auto-exposure).
+void finish_rig_flags(RigFlags& flags);
 
 /// How many values are negative, the most negative and the largest (for relight/dual reports).
 nlohmann::json negative_entries(const Eigen::VectorXd& v);

@@ -28,6 +28,10 @@ class Device:
     views x h x w, values in [0, 1]), shows each, and returns one camera frame per pattern
     (digital numbers, h x w or flat). Pass the device to ``aptk.acquire`` with its
     ``projector_size=(w, h)``, ``camera_size=(w, h)`` and the camera's radiometry.
+
+    A rig that can change its exposure defines ``set_exposure(seconds)``: auto-exposure then
+    meters through it before planning (``camera_exposure`` is where it starts); without it the
+    exposure stays ``camera_exposure``.
     """
 
     def capture(self, patterns):

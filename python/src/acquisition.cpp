@@ -36,6 +36,15 @@ class PythonDevice final : public Device {
     if (py::hasattr(rig_, "resume_after")) rig_.attr("resume_after")(frames);
   }
 
+  /// The object's set_exposure(seconds), if it has one, takes auto-exposure's requests.
+  bool set_exposure(double seconds) override {
+    py::gil_scoped_acquire gil;
+    if (!py::hasattr(rig_, "set_exposure")) return false;
+    rig_.attr("set_exposure")(seconds);
+    camera_.exposure = seconds;
+    return true;
+  }
+
   std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
     py::gil_scoped_acquire gil;
     py::list batch;
@@ -87,6 +96,17 @@ py::dict stats_dict(const AcquisitionResult& r) {
   d["exposure"] = r.exposure;
   d["signal_fill"] = r.signal_fill;
   d["warnings"] = r.warnings;
+  if (const auto& a = r.auto_exposure) {
+    py::dict m;
+    m["exposure"] = a->exposure;
+    m["fill"] = a->fill;
+    m["settled"] = a->settled;
+    m["meterings"] = a->meterings;
+    m["frames"] = a->frames;
+    m["note"] = a->note;
+    m["history"] = a->history;
+    d["auto_exposure"] = m;
+  }
   if (r.truth) {
     d["primal_error_vs_truth"] = r.truth->primal;
     d["dual_error_vs_truth"] = r.truth->dual;
@@ -121,7 +141,8 @@ void bind_acquisition(py::module_& m) {
             .field("projector_size", projector).field("camera_size", camera).field("views", views)
             .field("camera_bit_depth", o.camera.bit_depth).field("camera_black_level", o.camera.black_level)
             .field("camera_gain", o.camera.gain).field("camera_sensitivity", o.camera.sensitivity)
-            .field("camera_exposure", o.camera.exposure).field("projector_black_level", o.projector.black_level)
+            .field("camera_exposure", o.camera.exposure).field("auto_exposure", o.auto_exposure)
+            .field("target_fill", o.metering.target_fill).field("projector_black_level", o.projector.black_level)
             .field("projector_gamma", o.projector.gamma).field("read_noise", o.sensor.read_noise)
             .field("seed", o.sensor.seed).field("timeout_seconds", o.timeout_seconds).field("exchange", o.exchange)
             .field("block", o.block).field("batch", o.batch).field("noise_floor", o.dual.noise_floor)
@@ -163,7 +184,9 @@ void bind_acquisition(py::module_& m) {
       "(patterns: arrays in [0, 1]; frames: digital numbers, one per pattern); it then needs projector_size and\n"
       "camera_size (and views, coaxial for symmetric photography). journal / resume: a folder keeping every\n"
       "frame, and continuing a run from it. Radiometry: camera_bit_depth (16), camera_black_level (64),\n"
-      "camera_gain (1), camera_sensitivity (20000), camera_exposure (1), projector_black_level, projector_gamma;\n"
+      "camera_gain (1), camera_sensitivity (20000), camera_exposure (1: where auto-exposure starts),\n"
+      "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"
+      "target_fill (0.8), projector_black_level, projector_gamma;\n"
       "planners: noise_floor, refine, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
 }
 

@@ -1071,6 +1071,44 @@ TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
              &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_LT(relative_difference(file("a.pfm"), file("b.pfm")), 1e-3);
+  // This program never reads the exposure requests: the metering notices and keeps 1 s.
+  ASSERT_FALSE(j["warnings"].empty()) << out;
+  EXPECT_NE(j["warnings"][0].get<std::string>().find("does not seem to change its exposure"), std::string::npos) << out;
+  EXPECT_EQ(j["exposure"].get<double>(), 1.0);
+  EXPECT_TRUE(fs::exists(file("T.h5.exchange/patterns/pattern-000000.exposure")));
+  // One that does: it captures at the requested exposure, rounded to two digits (a camera's
+  // steps), and says so in frame-NNNNNN.exposure, which aptk then uses.
+  {
+    std::ofstream sh(file("exposing.sh"));
+    sh << "#!/bin/sh\ni=0\n"
+       << "while [ $i -lt $4 ]; do\n"
+       << "  n=$(printf %06d $(($3 + i)))\n"
+       << "  e=$(printf %.2g $(cat \"$1/pattern-$n.exposure\"))\n"
+       << "  " << kAptk << " relight " << file("scene.h5") << " --pattern \"$1/pattern-$n.png\" --exposure $e"
+       << " -o \"$2/frame-$n.pfm\" -q > /dev/null || exit 1\n"
+       << "  echo $e > \"$2/frame-$n.exposure\"\n"
+       << "  i=$((i + 1))\n"
+       << "done\n";
+  }
+  fs::permissions(file("exposing.sh"), fs::perms::owner_all);
+  out = aptk("acquire dual --device cmd:" + file("exposing.sh") +
+                 " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --bit-depth 8 --json -q -o " +
+                 file("E.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto je = nlohmann::json::parse(out);
+  EXPECT_TRUE(je["auto_exposure"]["settled"].get<bool>()) << out;
+  EXPECT_TRUE(je["warnings"].empty()) << out;
+  EXPECT_GT(je["signal_fill"].get<double>(), 0.5) << out;
+  out = aptk("relight " + file("E.h5") + " --pattern " + file("E.h5.exchange/patterns/pattern-000009.png") + " -q -o " +
+                 file("e.pfm"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("relight " + file("scene.h5") + " --pattern " + file("E.h5.exchange/patterns/pattern-000009.png") +
+                 " -q -o " + file("f.pfm"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(relative_difference(file("e.pfm"), file("f.pfm")), 1e-3);  // the rig's own exposures, not the requests
   // A failing capture program is a device error (exit code 5), with one line.
   {
     std::ofstream s(file("broken.sh"));

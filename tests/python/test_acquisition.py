@@ -74,3 +74,24 @@ def test_a_coaxial_python_rig_drives_symmetric_photography(data, tmp_path):
     p = np.random.default_rng(5).random(256)
     assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.05
     assert a.stats["patterns"] < 256 // 2
+
+
+class ExposingRig(TransportRig):
+    """A rig whose capture software takes exposure requests."""
+
+    def set_exposure(self, seconds):
+        self.exposure = seconds
+
+
+def test_auto_exposure_meters_through_a_python_rig(data):
+    truth = aptk.Transport.load(str(data / "scene.h5"))
+    o = options()
+    o["camera_exposure"] = 0.002  # a tenth of a percent of the range
+    a = aptk.acquire(ExposingRig(truth, exposure=0.002), **o)
+    m = a.stats["auto_exposure"]
+    assert m["settled"] and 0.55 <= m["fill"] <= 0.9 and m["frames"] == 2 * m["meterings"]
+    assert a.stats["signal_fill"] > 0.5 and not a.stats["warnings"]
+    # A rig without set_exposure keeps its exposure, and the dim run says so.
+    b = aptk.acquire(TransportRig(truth, exposure=0.002), **o)
+    assert "fixed" in b.stats["auto_exposure"]["note"] and b.stats["signal_fill"] < 0.1
+    assert any("fills only" in w for w in b.stats["warnings"])
