@@ -199,7 +199,7 @@ try {
   await tree.goto(s2.url);
   await tree.waitForSelector('body[data-ready="1"]');
   await settled(tree);
-  const before = await tree.evaluate(() => document.getElementById('spheres').src);
+  const [before] = await pixels(tree, [await tree.evaluate(() => document.getElementById('spheres').src)]);
   await drag(tree, '#curve', [0.2, 0.5], [0.2, 0.2]);
   await settled(tree);
   await tree.fill('#save-path', file('tree-edited.h5'));
@@ -211,7 +211,9 @@ try {
     return (await fetch('/api/tree/edits', { headers: { 'X-Aptk-Token': token } })).json();
   });
   check(edits.length === 1 && edits[0].kind === 'curve', `one curve edit was made (${JSON.stringify(edits.map((e) => e.kind))})`);
-  check(before !== (await tree.evaluate(() => document.getElementById('spheres').src)), 'the lit spheres were redrawn');
+  const [after] = await pixels(tree, [await tree.evaluate(() => document.getElementById('spheres').src)]);
+  const changed = after.filter((v, i) => v !== before[i]).length;
+  check(after.length === before.length && changed > 20, `the lit spheres changed with the curve (${changed} pixels)`);
   const e = edits[0];
   writeFileSync(file('curve.txt'), e.values.map(String).join('\n') + '\n');
   run('tree', 'edit', file('tree.h5'), '--curve', `${e.material}/${e.term}/${e.curve}=${file('curve.txt')}`,

@@ -208,6 +208,8 @@ TEST(ViewShadeTree, SavedEditsAreTheLibrarysEditsAndTheInputIsNeverOverwritten) 
   get.path = "tree/edits";
   EXPECT_EQ(nlohmann::json::parse(content->handle(get).body).size(), 3u);
   EXPECT_THROW(post(*content, "tree/save", nlohmann::json{{"path", fx.file}}.dump()), InputError);
+  EXPECT_THROW(post(*content, "tree/save", nlohmann::json{{"path", fx.dir.file("x") + std::string(1, '\0') + ".h5"}}.dump()),
+               InputError);  // the OS would write to x
   EXPECT_THROW(post(*content, "tree/save", nlohmann::json{{"path", fx.dir.file("no/such/folder/t.h5")}}.dump()), InputError);
   EXPECT_EQ(read_shade_tree(h5::File::open(fx.file)).weights, before.weights);
 }
@@ -234,6 +236,19 @@ TEST(ComponentErrors, MatchExplicitResidualsOfEverySubset) {
   EXPECT_NEAR(e.first(2), f.relative_error(X), 1e-10);
   EXPECT_NEAR(e.without(1), explicit_error({0, 2}), 1e-10);
   EXPECT_THROW(component_errors(f, X.leftCols(10)), InputError);
+}
+
+TEST(ViewServer, StopsAtOnceAfterStarting) {
+  test::TempDir dir;
+  view::ViewOptions o;
+  o.file = scene_file(dir);
+  for (int i = 0; i < 20; ++i) {  // a stop right after the start must not leave the thread serving
+    view::ViewServer server(o);
+    server.start();
+    server.stop();
+  }
+  view::ViewServer never_started(o);  // destroyed without serving
+  SUCCEED();
 }
 
 TEST(ViewServer, AnswersOnlyWithItsTokenAndToTheLoopbackName) {

@@ -129,8 +129,10 @@ class FactorizationContent final : public Content {
       o.row_axes = source_->row_axes;
       const DataMatrix X = load_data_matrix(source_->spec(), o);
       errors_ = component_errors(f_, X.X);
-    } catch (const InputError& e) {
+    } catch (const Error& e) {  // a bad or unreadable input leaves the page without the table, not down
       errors_unavailable_ = concat("its input cannot be read: ", e.what());
+    } catch (const std::bad_alloc&) {
+      errors_unavailable_ = "its input does not fit in memory";
     }
   }
 

@@ -180,6 +180,7 @@ class ShadeTreeContent final : public Content {
     if (j.is_discarded() || !j.contains("path") || !j["path"].is_string() || j["path"].get<std::string>().empty())
       throw InputError("save: expected {\"path\": \"FILE.h5\"}");
     const std::string out = j["path"];
+    if (out.find('\0') != std::string::npos) throw InputError("save: the path holds a NUL character");
     if (std::filesystem::path(out).extension() != ".h5") throw InputError(concat("save '", out, "': expected a .h5 file"));
     std::error_code ec;
     if (std::filesystem::exists(out) && std::filesystem::equivalent(out, path_, ec))

@@ -35,7 +35,7 @@ int Request::integer(const std::string& name, int fallback) const {
 
 Response Response::json(const nlohmann::json& j) {
   Response r;
-  r.body = j.dump();
+  r.body = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);  // paths need not be UTF-8
   return r;
 }
 

@@ -2,7 +2,8 @@
 
 #include <httplib.h>
 
-#include <fstream>
+#include <atomic>
+#include <chrono>
 #include <mutex>
 #include <random>
 #include <thread>
@@ -26,7 +27,9 @@ std::string random_token() {
 
 void send_json_error(httplib::Response& res, int status, const std::string& message) {
   res.status = status;
-  res.set_content(nlohmann::json{{"error", message}}.dump(), "application/json");
+  // replace: a file name or value that is not UTF-8 must not turn an error into another
+  res.set_content(nlohmann::json{{"error", message}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace),
+                  "application/json");
 }
 
 }  // namespace
@@ -38,6 +41,7 @@ struct ViewServer::Impl {
   httplib::Server server;
   int port = 0;
   std::thread thread;
+  std::atomic<bool> exited{false};  // the serving thread has returned
 
   bool host_allowed(const httplib::Request& req) const {
     const std::string host = req.get_header_value("Host");
@@ -45,8 +49,6 @@ struct ViewServer::Impl {
   }
 
   void serve_api(const httplib::Request& req, httplib::Response& res) {
-    if (req.get_header_value("X-Aptk-Token") != options.token)
-      return send_json_error(res, 403, "missing or wrong session token (open the URL aptk view printed)");
     Request r;
     r.method = req.method;
     r.path = req.matches[1];
@@ -81,11 +83,18 @@ ViewServer::ViewServer(ViewOptions options) : impl_(std::make_unique<Impl>()) {
   m.options = std::move(options);
   m.content = open_content(m.options.file);
 
-  m.server.set_payload_max_length(std::size_t(512) << 20);  // a pattern or weight map is far smaller
+  m.server.set_payload_max_length(std::size_t(64) << 20);  // a pattern or weight map is far smaller
+  // Before any body is read: the loopback host, and for the API the session's token.
   m.server.set_pre_routing_handler([&m](const httplib::Request& req, httplib::Response& res) {
-    if (m.host_allowed(req)) return httplib::Server::HandlerResponse::Unhandled;
-    send_json_error(res, 403, "this server answers only to 127.0.0.1 and localhost");
-    return httplib::Server::HandlerResponse::Handled;
+    if (!m.host_allowed(req)) {
+      send_json_error(res, 403, "this server answers only to 127.0.0.1 and localhost");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    if (req.path.rfind("/api/", 0) == 0 && req.get_header_value("X-Aptk-Token") != m.options.token) {
+      send_json_error(res, 403, "missing or wrong session token (open the URL aptk view printed)");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
   });
   m.server.set_logger([&m](const httplib::Request& req, const httplib::Response& res) {
     if (m.options.on_request) m.options.on_request(req.method, req.path, res.status);
@@ -126,7 +135,13 @@ const Content& ViewServer::content() const { return *impl_->content; }
 void ViewServer::run() { impl_->server.listen_after_bind(); }
 
 void ViewServer::start() {
-  impl_->thread = std::thread([this] { impl_->server.listen_after_bind(); });
+  impl_->thread = std::thread([this] {
+    impl_->server.listen_after_bind();
+    impl_->exited = true;
+  });
+  // stop() is a no-op until the server runs: return only once it does (or could not).
+  while (!impl_->server.is_running() && !impl_->exited) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (impl_->exited) throw IoError(concat("aptk view: the server on 127.0.0.1:", impl_->port, " stopped at once"));
 }
 
 void ViewServer::stop() { impl_->server.stop(); }
