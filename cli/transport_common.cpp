@@ -67,10 +67,6 @@ void finish_rig_flags(RigFlags& a) {
   if (a.options.exchange.empty()) a.options.exchange = a.output + ".exchange";
   if (a.auto_exposure && a.no_auto_exposure) throw InputError("--auto-exposure and --no-auto-exposure: give one of them");
   a.options.auto_exposure = a.auto_exposure || (!a.no_auto_exposure && !a.exposure_given);
-  // The band around the target follows it, so that a lower target is not refused.
-  AutoExposureOptions& m = a.options.metering;
-  m.low_fill = std::min(m.low_fill, m.target_fill);
-  m.high_fill = std::max(m.high_fill, std::min(0.99, m.target_fill));
 }
 
 nlohmann::json negative_entries(const Eigen::VectorXd& v) {

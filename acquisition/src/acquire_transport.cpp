@@ -203,17 +203,18 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig);
 /// frames the metering took (the device numbers the planner's after them).
 std::uint64_t set_exposure(const AcquisitionOptions& o, Rig& rig, const Journal* journal, AcquisitionResult& r) {
   if (!o.auto_exposure) return 0;
-  if (journal)
+  // A resumed run continues at its journal's metering (a fresh run meters anew and records it).
+  if (journal && o.resume)
     if (const auto recorded = journal->metering()) {
       AutoExposure a;
-      a.exposure = recorded->first;
-      a.note = "taken from the journal's metering";
+      a.exposure = recorded->exposure;
+      a.fill = recorded->fill;
       if (!rig.device->set_exposure(a.exposure)) a.note = "the device's exposure is fixed; it was not metered";
       else a.settled = true;
       r.auto_exposure = a;
       r.exposure = rig.device->camera().exposure;
       rig.camera.exposure = r.exposure;
-      return recorded->second;
+      return recorded->frames;
     }
   if (o.progress) {
     ProgressEvent e;
@@ -225,7 +226,7 @@ std::uint64_t set_exposure(const AcquisitionOptions& o, Rig& rig, const Journal*
   r.exposure = rig.device->camera().exposure;
   rig.camera.exposure = r.exposure;
   if (!a.note.empty() && !a.settled) r.warnings.push_back("auto-exposure: " + a.note);
-  if (journal && a.frames > 0) journal->record_metering(r.exposure, a.frames);
+  if (journal && a.frames > 0) journal->record_metering({r.exposure, a.fill, a.frames});
   return a.frames;
 }
 

@@ -83,24 +83,23 @@ fs::path Journal::batch_path(std::size_t index) const {
   return folder_ / name;
 }
 
-void Journal::record_metering(double exposure, std::uint64_t frames) const {
+void Journal::record_metering(const Metering& m) const {
   write_file_atomically(folder_ / "metering.txt", [&](std::ostream& out) {
     out.precision(17);
-    out << "exposure " << exposure << " frames " << frames << "\n";
+    out << "exposure " << m.exposure << " frames " << m.frames << " fill " << m.fill << "\n";
   });
 }
 
-std::optional<std::pair<double, std::uint64_t>> Journal::metering() const {
+std::optional<Journal::Metering> Journal::metering() const {
   const fs::path p = folder_ / "metering.txt";
   if (!fs::exists(p)) return std::nullopt;
   std::ifstream in(p);
-  std::string w1, w2;
-  double exposure = 0;
-  std::uint64_t frames = 0;
-  if (!(in >> w1 >> exposure >> w2 >> frames) || w1 != "exposure" || w2 != "frames" || !(exposure > 0) ||
-      !std::isfinite(exposure))
-    throw InputError(concat("journal ", p.string(), ": expected 'exposure SECONDS frames COUNT'"));
-  return std::pair{exposure, frames};
+  std::string w1, w2, w3;
+  Metering m;
+  if (!(in >> w1 >> m.exposure >> w2 >> m.frames >> w3 >> m.fill) || w1 != "exposure" || w2 != "frames" ||
+      w3 != "fill" || !(m.exposure > 0) || !std::isfinite(m.exposure) || !std::isfinite(m.fill))
+    throw InputError(concat("journal ", p.string(), ": expected 'exposure SECONDS frames COUNT fill FRACTION'"));
+  return m;
 }
 
 std::size_t Journal::batches() const {

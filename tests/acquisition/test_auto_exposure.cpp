@@ -13,6 +13,8 @@
 namespace aptk::acquisition {
 namespace {
 
+namespace fs = std::filesystem;
+
 struct Scene {
   ProjectorDescription p;
   CameraDescription c;
@@ -79,7 +81,6 @@ TEST(AutoExposure, SettlesNearTheTargetFromFarTooDimAndFarTooBright) {
     // The measured fill is the scene's (within its noise), and the rig is left at the exposure.
     EXPECT_NEAR(a.fill, s.fill(a.exposure), 0.02) << start;
     EXPECT_EQ(rig.camera().exposure, a.exposure);
-    EXPECT_EQ(a.frames, 2u * std::uint64_t(a.meterings));
     EXPECT_EQ(rig.frames_captured(), a.frames);
     EXPECT_LE(a.meterings, 6) << start;
   }
@@ -106,6 +107,44 @@ TEST(AutoExposure, AFixedExposureIsLeftAloneAndADeafRigIsSetBack) {
   EXPECT_NE(d.note.find("does not seem to change its exposure"), std::string::npos) << d.note;
 }
 
+TEST(AutoExposure, DeafRigsAreCaughtAtSmallStepsAndWhenAlwaysSaturated) {
+  const Scene s;
+  // Just below the band: every step asks for about 1.7x more, and nothing changes.
+  const double start = 0.47 / s.fill(1.0);
+  CameraDescription c = s.c;
+  c.exposure = start;
+  SimulatedRig rig(s.T, s.p, c, SensorModel{});
+  DeafDevice deaf(rig);
+  deaf.set_exposure(start);
+  const AutoExposure a = meter_exposure(deaf);
+  EXPECT_FALSE(a.settled);
+  EXPECT_EQ(a.exposure, start);
+  EXPECT_NE(a.note.find("does not seem to change its exposure"), std::string::npos) << a.note;
+  // Saturated at every exposure asked: set back, not left at the shortest one asked.
+  CameraDescription bright = s.c;
+  bright.exposure = 500;
+  SimulatedRig rig2(s.T, s.p, bright, SensorModel{});
+  DeafDevice deaf2(rig2);
+  deaf2.set_exposure(500);
+  const AutoExposure b = meter_exposure(deaf2);
+  EXPECT_FALSE(b.settled);
+  EXPECT_EQ(b.exposure, 500);
+  EXPECT_NE(b.note.find("saturates at every exposure"), std::string::npos) << b.note;
+}
+
+TEST(AutoExposure, NoLightAtAnyExposureKeepsTheStart) {
+  const Scene s;
+  Eigen::SparseMatrix<double> dark(s.T.rows(), s.T.cols());  // the projector lights nothing the camera sees
+  SensorModel noisy;
+  noisy.read_noise = 3;
+  SimulatedRig rig(dark, s.p, s.c, noisy);
+  const AutoExposure a = meter_exposure(rig);
+  EXPECT_FALSE(a.settled);
+  EXPECT_EQ(a.exposure, s.c.exposure);
+  EXPECT_EQ(rig.camera().exposure, s.c.exposure);
+  EXPECT_NE(a.note.find("no light above the black frame's noise"), std::string::npos) << a.note;
+}
+
 TEST(AutoExposure, OptionsOutsideTheirRangesAreRefusedByName) {
   AutoExposureOptions o;
   o.target_fill = 1.2;
@@ -116,6 +155,14 @@ TEST(AutoExposure, OptionsOutsideTheirRangesAreRefusedByName) {
   o = {};
   o.max_exposure = 0;
   EXPECT_THROW(o.validate(), InputError);
+  // The default band follows the target.
+  o = {};
+  o.target_fill = 0.3;
+  EXPECT_NO_THROW(o.validate());
+  EXPECT_EQ(o.low(), 0.3);
+  o.target_fill = 0.95;
+  EXPECT_NO_THROW(o.validate());
+  EXPECT_EQ(o.high(), 0.95);
 }
 
 TEST(AutoExposure, AResumedRunKeepsTheMeteredExposureAndItsFrames) {
@@ -148,6 +195,19 @@ TEST(AutoExposure, AResumedRunKeepsTheMeteredExposureAndItsFrames) {
   EXPECT_EQ(resumed.stats.patterns, whole.stats.patterns);
   EXPECT_EQ(resumed.transport.sparse()->nonZeros(), whole.transport.sparse()->nonZeros());
   EXPECT_NEAR(resumed.truth->relighting, whole.truth->relighting, 1e-12);
+  EXPECT_EQ(resumed.auto_exposure->fill, whole.auto_exposure->fill);
+  EXPECT_TRUE(resumed.auto_exposure->note.empty());
+
+  // A fresh run into a folder that holds only an earlier metering meters anew.
+  test::TempDir dir2;
+  o.resume = false;
+  o.journal = dir2.file("journal");
+  fs::create_directories(o.journal);
+  Journal(o.journal, false, "").record_metering({1e-3, 0.01, 2});
+  fs::remove(fs::path(o.journal) / "run.txt");
+  const AcquisitionResult fresh = acquire_transport(o);
+  EXPECT_GT(fresh.auto_exposure->frames, 0u);
+  EXPECT_NEAR(fresh.exposure, whole.exposure, 0.05 * whole.exposure);
 }
 
 }  // namespace

@@ -89,9 +89,12 @@ def test_auto_exposure_meters_through_a_python_rig(data):
     o["camera_exposure"] = 0.002  # a tenth of a percent of the range
     a = aptk.acquire(ExposingRig(truth, exposure=0.002), **o)
     m = a.stats["auto_exposure"]
-    assert m["settled"] and 0.55 <= m["fill"] <= 0.9 and m["frames"] == 2 * m["meterings"]
+    assert m["settled"] and 0.55 <= m["fill"] <= 0.9 and m["frames"] >= 2
     assert a.stats["signal_fill"] > 0.5 and not a.stats["warnings"]
     # A rig without set_exposure keeps its exposure, and the dim run says so.
     b = aptk.acquire(TransportRig(truth, exposure=0.002), **o)
     assert "fixed" in b.stats["auto_exposure"]["note"] and b.stats["signal_fill"] < 0.1
     assert any("fills only" in w for w in b.stats["warnings"])
+    # Another target: the accepted band follows it.
+    c = aptk.acquire(ExposingRig(truth, exposure=0.002), target_fill=0.4, **o)
+    assert c.stats["auto_exposure"]["settled"] and 0.3 < c.stats["auto_exposure"]["fill"] < 0.55

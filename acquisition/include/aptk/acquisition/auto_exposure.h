@@ -18,14 +18,17 @@ struct AutoExposureOptions {
   /// Where the floodlit scene's brightest pixel should sit, as a fraction of the range above
   /// the camera's black level. Every pattern is at most the flood, so none saturates.
   double target_fill = 0.8;
-  /// A metering within [low_fill, high_fill] is accepted.
-  double low_fill = 0.55;
-  double high_fill = 0.9;
+  /// A metering within [low_fill, high_fill] is accepted; 0 (the default): min(0.55, target_fill)
+  /// and max(0.9, target_fill) capped at 0.99.
+  double low_fill = 0;
+  double high_fill = 0;
   int max_meterings = 8;        ///< Steps at most (two frames each).
   double min_exposure = 1e-6;   ///< Seconds.
   double max_exposure = 600;    ///< Seconds.
 
   void validate() const;  ///< InputError "AutoExposureOptions::field = value: rule".
+  double low() const;     ///< The accepted band, defaults filled in.
+  double high() const;
 };
 
 struct AutoExposure {
@@ -43,8 +46,9 @@ struct AutoExposure {
 
 /// Meters from the device's current exposure. A device whose exposure is fixed is left as it
 /// is (note says so, no frame captured). A rig that ignores the request (the fill does not
-/// follow the exposure while frames report none of their own) is set back to its starting
-/// exposure, with a note.
+/// follow the exposures asked, or the flood saturates at every one of them over a range of
+/// 1000, while frames report no exposure of their own) and a scene with no light above the
+/// noise at any exposure are set back to the starting exposure, with a note.
 AutoExposure meter_exposure(Device& device, const AutoExposureOptions& options = {});
 
 }  // namespace aptk::acquisition

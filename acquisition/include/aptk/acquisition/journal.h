@@ -33,11 +33,15 @@ class Journal {
   const std::filesystem::path& folder() const noexcept { return folder_; }
   /// FOLDER/batch-NNNNNN.h5, where batch `index` is journaled.
   std::filesystem::path batch_path(std::size_t index) const;
-  /// The run's metered exposure and the frames the metering took (FOLDER/metering.txt), kept
-  /// so that a resumed run continues at the same exposure without metering again.
-  void record_metering(double exposure, std::uint64_t frames) const;
+  /// The run's metering (FOLDER/metering.txt): the exposure, the frames it took and the flood's
+  /// fill, kept so that a resumed run continues at the same exposure without metering again.
+  struct Metering {
+    double exposure = 0, fill = 0;
+    std::uint64_t frames = 0;
+  };
+  void record_metering(const Metering& m) const;
   /// InputError when the file is there but malformed.
-  std::optional<std::pair<double, std::uint64_t>> metering() const;
+  std::optional<Metering> metering() const;
 
  private:
   std::filesystem::path folder_;
