@@ -22,6 +22,17 @@ constexpr double kMaxErrorInputBytes = 2.0 * 1024 * 1024 * 1024;
 
 std::vector<double> as_vector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 
+/// Values against their index.
+Image index_plot(const Eigen::VectorXd& y, const std::string& label, PlotOptions options) {
+  PlotSeries s;
+  s.label = label;
+  for (Eigen::Index i = 0; i < y.size(); ++i) {
+    s.x.push_back(double(i));
+    s.y.push_back(y(i));
+  }
+  return plot({s}, options);
+}
+
 class FactorizationContent final : public Content {
  public:
   FactorizationContent(const h5::File& file) : f_(read_factorization(file, "/")) {
@@ -77,16 +88,10 @@ class FactorizationContent final : public Content {
   /// maximum), or plotted against the row when the rows are not a grid.
   Image weight_picture(int k) const {
     if (!source_ || !source_->grid) {
-      PlotSeries s;
-      s.label = concat("W column ", k);
-      for (Eigen::Index i = 0; i < f_.W.rows(); ++i) {
-        s.x.push_back(double(i));
-        s.y.push_back(f_.W(i, k));
-      }
       PlotOptions po;
       po.title = concat("weights of component ", k);
       po.x_label = "row";
-      return plot({s}, po);
+      return index_plot(f_.W.col(k), concat("W column ", k), po);
     }
     const auto [h, w] = *source_->grid;
     Eigen::MatrixXd map(h, w);
@@ -97,18 +102,12 @@ class FactorizationContent final : public Content {
   }
 
   Image component_plot(int k) const {
-    PlotSeries s;
-    s.label = concat("H row ", k);
-    for (Eigen::Index i = 0; i < f_.H.cols(); ++i) {
-      s.x.push_back(double(i));
-      s.y.push_back(f_.H(k, i));
-    }
     PlotOptions po;
     po.title = concat("component ", k, " (row ", k, " of H)");
     po.x_label = "column of the data";
     po.width = 560;
     po.height = 320;
-    return plot({s}, po);
+    return index_plot(f_.H.row(k).transpose(), concat("H row ", k), po);
   }
 
   void compute_errors() {

@@ -82,19 +82,8 @@ class TransportContent final : public Content {
     const int pv = r.integer("projector_view", 0), cv = r.integer("camera_view", 0);
     const double exposure = r.number("exposure", 1.0);
     const Eigen::VectorXd y = t_.relight_view(projector_levels(float32_body(r.body, t_.projector_pixels(), "pattern")), pv, cv);
-    const double scale = exposure * primal_scale(pv, cv);
-    Response out;
-    if (r.query.count("format") && r.query.at("format") == "pfm") {
-      // aptk relight --exposure E -o image.pfm
-      out.content_type = "application/octet-stream";
-      out.body = encode_pfm(gray_image(y, t_.camera_width, t_.camera_height, exposure));
-      out.filename = "relit.pfm";
-    } else {
-      out = Response::png(encode_picture_png(gray_image(y, t_.camera_width, t_.camera_height, scale)),
-                          r.query.count("download") ? "relit.png" : "");
-    }
-    out.headers["X-Aptk-Stats"] = image_stats(y, scale);
-    return out;
+    // aptk relight --exposure E -o image.pfm
+    return light_image(r, y, t_.camera_width, t_.camera_height, exposure, exposure * primal_scale(pv, cv), "relit");
   }
 
   Response dual(const Request& r) {
@@ -104,18 +93,24 @@ class TransportContent final : public Content {
     for (Eigen::Index i = 0; i < light.size(); ++i)
       if (light(i) < 0) throw InputError(concat("camera light: value ", i, " is ", light(i), ", expected >= 0"));
     const Eigen::VectorXd d = t_.dual_view(light, cv, pv);
-    const double scale = exposure * dual_scale(pv, cv);
+    // aptk dual --exposure E -o image.pfm: the brightest pixel normalized to 1
+    return light_image(r, d, t_.projector_width, t_.projector_height, exposure / std::max(1e-12, d.maxCoeff()),
+                       exposure * dual_scale(pv, cv), "dual");
+  }
+
+  /// A light image as the page asks for it: linear PFM scaled by `linear` (format=pfm), else the
+  /// sRGB picture scaled by `picture`; its figures in X-Aptk-Stats either way.
+  static Response light_image(const Request& r, const Eigen::VectorXd& v, int w, int h, double linear, double picture,
+                              const std::string& stem) {
     Response out;
     if (r.query.count("format") && r.query.at("format") == "pfm") {
-      // aptk dual --exposure E -o image.pfm: the brightest pixel normalized to 1
       out.content_type = "application/octet-stream";
-      out.body = encode_pfm(gray_image(d, t_.projector_width, t_.projector_height, exposure / std::max(1e-12, d.maxCoeff())));
-      out.filename = "dual.pfm";
+      out.body = encode_pfm(gray_image(v, w, h, linear));
+      out.filename = stem + ".pfm";
     } else {
-      out = Response::png(encode_picture_png(gray_image(d, t_.projector_width, t_.projector_height, scale)),
-                          r.query.count("download") ? "dual.png" : "");
+      out = Response::png(encode_picture_png(gray_image(v, w, h, picture)), r.query.count("download") ? stem + ".png" : "");
     }
-    out.headers["X-Aptk-Stats"] = image_stats(d, scale);
+    out.headers["X-Aptk-Stats"] = image_stats(v, picture);
     return out;
   }
 
