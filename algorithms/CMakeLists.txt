@@ -9,7 +9,9 @@ add_library(aptk_algorithms
   src/factorization_io.cpp
   src/hmatrix/cluster_tree.cpp
   src/hmatrix/hmatrix.cpp
+  src/hmatrix/hmatrix_build.cpp
   src/hmatrix/hmatrix_io.cpp
+  src/hmatrix/hmatrix_product.cpp
   src/hmatrix/kernels.cpp
   src/hmatrix/low_rank.cpp
   src/image_noise.cpp

@@ -7,11 +7,19 @@
 //   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|lanczos|exact]
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
 //   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
+//   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd]
+//       PREFIX.X.bin and PREFIX.Y.bin are h2lib_peer's dump (test vectors and their exact
+//       products, float64, n x nvec column-major); the points and kernels are the harness's.
 // Common: --threads N, --repeats R (medians reported).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <sys/resource.h>
+
 #include <algorithm>
+#include <cmath>
+#include <ctime>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -209,6 +217,121 @@ json rbf_workload(const std::string& file, int neighbors, double epsilon, const 
 
 }  // namespace
 
+/// Peak resident memory of this process so far, MiB.
+double peak_rss_mib() {
+  struct rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_maxrss) / 1024.0;
+}
+
+Eigen::MatrixXd read_raw(const std::string& path, Eigen::Index rows) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw aptk::InputError("cannot open '" + path + "'");
+  const std::streamoff bytes = in.tellg();
+  if (rows <= 0 || bytes % std::streamoff(8 * rows) != 0)
+    throw aptk::InputError("'" + path + "' does not hold float64 columns of " + std::to_string(rows));
+  Eigen::MatrixXd M(rows, Eigen::Index(bytes / std::streamoff(8 * rows)));
+  in.seekg(0);
+  in.read(reinterpret_cast<char*>(M.data()), bytes);
+  return M;
+}
+
+/// Read bandwidth of one core (bytes/s): the best of 5 sums over 512 MiB, so a matvec's time
+/// can be set against the time to stream its storage once.
+double one_core_read_bandwidth() {
+  std::vector<double> a(std::size_t(1) << 26, 1.0);
+  double best = 0;
+  for (int r = 0; r < 5; ++r) {
+    aptk::Stopwatch c;
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    for (std::size_t i = 0; i < a.size(); i += 4) {
+      s0 += a[i];
+      s1 += a[i + 1];
+      s2 += a[i + 2];
+      s3 += a[i + 3];
+    }
+    const double t = c.seconds();
+    if (s0 + s1 + s2 + s3 != double(a.size())) throw std::runtime_error("bandwidth probe miscounted");
+    best = std::max(best, double(a.size() * sizeof(double)) / t);
+  }
+  return best;
+}
+
+/// The H2Lib harness's workload (../shared/bench-peers/h2lib_peer.c): kernel matrices on
+/// the pixel centres of a sqrt(n) x sqrt(n) grid, built to eps, one vector per product.
+json hmatrix_workload(const std::string& prefix, const std::string& kernel, double eps, bool coarsen,
+                      const std::string& method, int threads, int repeats) {
+  // n from the file size and the harness's default of 5 vectors.
+  std::ifstream probe(prefix + ".X.bin", std::ios::binary | std::ios::ate);
+  if (!probe) throw aptk::InputError("cannot open '" + prefix + ".X.bin'");
+  const Eigen::Index n = Eigen::Index(probe.tellg() / std::streamoff(8 * 5));
+  const int side = int(std::lround(std::sqrt(double(n))));
+  if (Eigen::Index(side) * side != n) throw aptk::InputError("'" + prefix + ".X.bin' does not hold 5 vectors of a square n");
+  const Eigen::MatrixXd X = read_raw(prefix + ".X.bin", n), Y = read_raw(prefix + ".Y.bin", n);
+  const bool exp_kernel = kernel == "exp";
+  const Eigen::MatrixXd pts = aptk::unit_grid(side);
+  const aptk::KernelOracle K(pts, pts, exp_kernel ? aptk::Kernel::Exponential : aptk::Kernel::Cauchy, exp_kernel ? 0.1 : 0.05);
+  aptk::HMatrixOptions o;
+  o.eps = eps;
+  o.coarsen = coarsen;
+  o.method = aptk::parse_low_rank_method(method);
+  o.threads = threads;
+  aptk::Stopwatch clock;
+  std::clock_t c0 = std::clock();
+  const aptk::HMatrix H = aptk::HMatrix::from_oracle(K, aptk::cluster_points(pts, 32), aptk::cluster_points(pts, 32), o);
+  const double setup = clock.seconds(), setup_cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  const double rss_setup = peak_rss_mib();
+  const aptk::HMatrixStats st = H.stats();
+  std::size_t near = 0;
+  for (const aptk::HBlock& b : H.blocks())
+    if (!b.low_rank) near += std::size_t(b.dense.size());
+  aptk::ThreadScope scope(threads);
+  auto time_products = [&](bool transpose) {
+    const Eigen::VectorXd x = X.col(0);
+    std::vector<double> t;
+    for (int r = -1; r < std::max(1, repeats); ++r) {
+      aptk::Stopwatch c;
+      const Eigen::VectorXd y = transpose ? H.apply_transpose(x) : H.apply(x);
+      if (r >= 0) t.push_back(c.seconds());
+      if (!y.allFinite()) throw std::runtime_error("non-finite product");
+    }
+    return median(t);
+  };
+  const double mv = time_products(false), mvt = time_products(true);
+  double err_max = 0, err_sum = 0, err_t_max = 0;
+  for (Eigen::Index v = 0; v < X.cols(); ++v) {
+    const Eigen::VectorXd x = X.col(v);
+    const double e = (H.apply(x) - Y.col(v)).norm() / Y.col(v).norm();
+    const double et = (H.apply_transpose(x) - Y.col(v)).norm() / Y.col(v).norm();  // K is symmetric
+    err_max = std::max(err_max, e);
+    err_sum += e;
+    err_t_max = std::max(err_t_max, et);
+  }
+  const double bandwidth = one_core_read_bandwidth();
+  const double stream_ms = 1e3 * double(H.storage()) * 8 / bandwidth;
+  return {{"lib", "aptk"},
+          {"n", n},
+          {"read_gb_per_s", bandwidth / 1e9},
+          {"matvec_over_stream", 1e3 * mv / stream_ms},
+          {"eps", eps},
+          {"kernel", kernel},
+          {"variant", method + (coarsen ? "+coarsen" : "")},
+          {"threads", aptk::ThreadScope::current()},
+          {"setup_s", setup},
+          {"setup_cpu_s", setup_cpu},
+          {"storage_mib", double(H.storage()) * 8 / 1048576.0},
+          {"near_mib", double(near) * 8 / 1048576.0},
+          {"rank_max", st.max_rank},
+          {"rank_mean", st.mean_rank},
+          {"matvec_ms", 1e3 * mv},
+          {"matvec_t_ms", 1e3 * mvt},
+          {"err_max", err_max},
+          {"err_mean", err_sum / double(X.cols())},
+          {"err_t_max", err_t_max},
+          {"rss_setup_mib", rss_setup},
+          {"rss_mib", peak_rss_mib()}};
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"aptk side of the peer benchmarks"};
   app.allow_extras();
@@ -239,6 +362,12 @@ int main(int argc, char** argv) {
   app.add_option("--neighbors", neighbors);
   app.add_option("--epsilon", epsilon);
   app.add_option("--kernels", kernels);
+  std::string kernel = "cauchy";
+  double eps = 1e-4;
+  int coarsen = 1;
+  app.add_option("--kernel", kernel);
+  app.add_option("--eps", eps);
+  app.add_option("--coarsen", coarsen);
   CLI11_PARSE(app, argc, argv);
   try {
     json j;
@@ -250,6 +379,8 @@ int main(int argc, char** argv) {
       j = tucker_workload(file, ranks, iters == 200 ? 10 : iters, threads, repeats);
     else if (workload == "rbf")
       j = rbf_workload(file, neighbors, epsilon, kernels, threads, repeats);
+    else if (workload == "hmatrix")
+      j = hmatrix_workload(file, kernel, eps, coarsen != 0, method == "randomized" ? "aca+" : method, threads, repeats);
     else if (workload == "kmeans")
       j = kmeans_workload(file, k, init, assign, threads, repeats, max_iter, tol);
     else

@@ -77,164 +77,12 @@ ClusterTree cluster_points(const MatrixXd& points, int leaf_size) {
   return ClusterTree(points, o);
 }
 
-namespace {
-std::vector<Index> node_indices(const ClusterTree& t, int node) {
-  const ClusterNode& n = t.node(node);
-  return std::vector<Index>(t.perm().begin() + n.begin, t.perm().begin() + n.end);
-}
-
-bool same_tree(const ClusterTree& a, const ClusterTree& b) {
-  return a.size() == b.size() && a.nodes().size() == b.nodes().size() && a.perm() == b.perm();
-}
-
-std::vector<int> parents(const ClusterTree& t) {
-  std::vector<int> p(t.nodes().size(), -1);
-  for (std::size_t i = 0; i < t.nodes().size(); ++i)
-    if (!t.node(int(i)).leaf()) {
-      p[std::size_t(t.node(int(i)).left)] = int(i);
-      p[std::size_t(t.node(int(i)).right)] = int(i);
-    }
-  return p;
-}
-}  // namespace
-
 HMatrix::HMatrix(ClusterTree rows, ClusterTree cols, HMatrixOptions recorded)
     : options_(std::move(recorded)), rows_(std::move(rows)), cols_(std::move(cols)) {
   options_.progress = nullptr;
   summary_.method = "hmatrix";
   summary_.options = options_.describe();
   index_blocks();
-}
-
-void HMatrix::build_structure(int r, int c, const HMatrixOptions& o, std::vector<std::pair<int, int>>& low,
-                              std::vector<std::pair<int, int>>& dense) const {
-  // Iterative to keep deep trees off the call stack.
-  std::vector<std::pair<int, int>> stack{{r, c}};
-  const bool same = same_tree(rows_, cols_);
-  while (!stack.empty()) {
-    const auto [a, b] = stack.back();
-    stack.pop_back();
-    const ClusterNode& ra = rows_.node(a);
-    const ClusterNode& cb = cols_.node(b);
-    const double dist = box_distance(ra, cb);
-    bool admissible = false;
-    if (o.admissibility == Admissibility::Standard)
-      admissible = dist > 0 && std::min(ra.diameter(), cb.diameter()) <= o.eta * dist;
-    else
-      admissible = same ? a != b : dist > 0;
-    if (admissible) {
-      low.push_back({a, b});
-    } else if (ra.leaf() || cb.leaf()) {
-      dense.push_back({a, b});
-    } else {
-      for (int x : {ra.right, ra.left})
-        for (int y : {cb.right, cb.left}) stack.push_back({x, y});
-    }
-  }
-  std::sort(low.begin(), low.end());
-  std::sort(dense.begin(), dense.end());
-}
-
-namespace {
-/// Blocks of at most this many entries are compressed by a direct SVD even when
-/// ACA is asked for: at that size it costs about the same, and it is exact where
-/// ACA's sampled stopping test could miss concentrated near-field energy.
-constexpr Index kDirectSvdEntries = 128 * 128;
-}  // namespace
-
-HMatrix HMatrix::from_dense(const MatrixXd& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o) {
-  if (A.rows() != rows.size() || A.cols() != cols.size())
-    throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
-                            cols.size(), " columns"));
-  require_finite(A, "H-matrix input");
-  const EntryOracle oracle(A.rows(), A.cols(), [&A](Index i, Index j) { return A(i, j); });
-  return from_oracle(oracle, std::move(rows), std::move(cols), o);
-}
-
-HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTree cols, const HMatrixOptions& o) {
-  o.validate();
-  if (A.rows() != rows.size() || A.cols() != cols.size())
-    throw InputError(concat("matrix of ", A.rows(), "x", A.cols(), " for cluster trees over ", rows.size(), " rows and ",
-                            cols.size(), " columns"));
-  ThreadScope threads(o.threads);
-  Stopwatch clock;
-  HMatrix H(std::move(rows), std::move(cols), o);
-  std::vector<std::pair<int, int>> low, dense;
-  H.build_structure(H.rows_.root(), H.cols_.root(), o, low, dense);
-  // Compression and coarsening each get eps / sqrt(2): their errors add in quadrature.
-  const double eps = o.coarsen ? o.eps / std::sqrt(2.0) : o.eps;
-  std::vector<std::pair<int, int>> all = low;
-  all.insert(all.end(), dense.begin(), dense.end());
-  H.blocks_.resize(all.size());
-  ProgressReporter progress(o.progress, "H-matrix blocks", all.size());
-  std::size_t done = 0;
-  bool cancelled = false;
-  constexpr std::size_t kChunk = 256;
-  for (std::size_t c0 = 0; c0 < all.size() && !cancelled; c0 += kChunk) {
-    const std::size_t c1 = std::min(all.size(), c0 + kChunk);
-#pragma omp parallel for schedule(dynamic)
-    for (std::size_t b = c0; b < c1; ++b) {
-      const auto [r, c] = all[b];
-      const std::vector<Index> ri = node_indices(H.rows_, r), ci = node_indices(H.cols_, c);
-      HBlock& blk = H.blocks_[b];
-      blk.row_node = r;
-      blk.col_node = c;
-      auto assemble = [&] {
-        MatrixXd D(Index(ri.size()), Index(ci.size()));
-        VectorXd v;
-        for (std::size_t i = 0; i < ri.size(); ++i) {
-          A.row(ri[i], ci, v);
-          D.row(Index(i)) = v.transpose();
-        }
-        return D;
-      };
-      if (b >= low.size()) {
-        blk.dense = assemble();
-        continue;
-      }
-      BlockAccess access;
-      access.rows = Index(ri.size());
-      access.cols = Index(ci.size());
-      access.row = [&](Index i, VectorXd& out) { A.row(ri[std::size_t(i)], ci, out); };
-      access.column = [&](Index j, VectorXd& out) { A.column(ci[std::size_t(j)], ri, out); };
-      LowRank lr;
-      const bool small = access.rows * access.cols <= kDirectSvdEntries;
-      switch (small && (o.method == LowRankMethod::AcaPlus || o.method == LowRankMethod::Aca) ? LowRankMethod::Svd
-                                                                                                 : o.method) {
-        case LowRankMethod::AcaPlus: lr = aca_plus(access, eps, o.max_rank, o.seed + b); break;
-        case LowRankMethod::Aca: lr = aca(access, eps, o.max_rank); break;
-        case LowRankMethod::Svd: lr = svd_truncate(assemble(), eps, o.max_rank); break;
-        case LowRankMethod::Randomized: {
-          const MatrixXd D = assemble();
-          lr = randomized_low_rank(
-              D.rows(), D.cols(), [&](const MatrixXd& X) { return MatrixXd(D * X); },
-              [&](const MatrixXd& X) { return MatrixXd(D.transpose() * X); }, eps, o.max_rank, o.seed + b);
-          break;
-        }
-      }
-      const Index m = access.rows, n = access.cols;
-      if (!lr.converged || lr.rank() * (m + n) >= m * n) {
-        blk.dense = assemble();  // past the storage crossover, or the cross approximation gave up
-      } else {
-        blk.low_rank = true;
-        blk.lr = std::move(lr);
-      }
-    }
-    done = c1;
-    cancelled = !progress.update(done);
-  }
-  if (cancelled) throw Cancelled("H-matrix construction cancelled");
-  if (o.coarsen) H.coarsen(eps);
-  H.index_blocks();
-  Summary& s = H.summary_;
-  s.method = "hmatrix-" + std::string(to_string(o.method));
-  s.iterations = int(all.size());
-  s.total_seconds = clock.seconds();
-  s.threads_requested = o.threads;
-  s.threads_used = ThreadScope::current();
-  const HMatrixStats st = H.stats();
-  s.message = concat(st.low_rank_blocks, " low-rank and ", st.dense_blocks, " dense blocks, compression ", st.compression);
-  return H;
 }
 
 void HMatrix::set_leaf(int row_node, int col_node, LowRank block) {
@@ -293,6 +141,8 @@ void HMatrix::index_blocks() {
   };
   row_leaf_blocks_ = build(rows_, true);
   col_leaf_blocks_ = build(cols_, false);
+  row_plan_ = make_plan(false);
+  col_plan_ = make_plan(true);
 }
 
 void HMatrix::check_partition() const {
@@ -315,52 +165,6 @@ void HMatrix::check_partition() const {
     if (at != cols())
       throw InputError(concat("H-matrix: the leaves over a row cluster stop at column ", at, " of ", cols()));
   }
-}
-
-MatrixXd HMatrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) const {
-  const ClusterTree& in_tree = transpose ? rows_ : cols_;
-  const ClusterTree& out_tree = transpose ? cols_ : rows_;
-  const auto& out_lists = transpose ? col_leaf_blocks_ : row_leaf_blocks_;
-  if (X.rows() != in_tree.size())
-    throw InputError(concat("H-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
-  const Index p = X.cols();
-  MatrixXd Xp(X.rows(), p);
-  for (Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(in_tree.perm()[std::size_t(i)]);
-  // Phase 1: the small products of every low-rank block.
-  std::vector<MatrixXd> T(blocks_.size());
-#pragma omp parallel for schedule(dynamic, 16)
-  for (std::size_t b = 0; b < blocks_.size(); ++b) {
-    const HBlock& blk = blocks_[b];
-    if (!blk.low_rank) continue;
-    const ClusterNode& in = transpose ? rows_.node(blk.row_node) : cols_.node(blk.col_node);
-    const MatrixXd& F = transpose ? blk.lr.U : blk.lr.V;
-    T[b].noalias() = F.transpose() * Xp.middleRows(in.begin, in.size());
-  }
-  // Phase 2: each output leaf sums its blocks in a fixed order.
-  MatrixXd Yp = MatrixXd::Zero(out_tree.size(), p);
-#pragma omp parallel for schedule(dynamic, 4)
-  for (std::size_t k = 0; k < out_lists.size(); ++k) {
-    const ClusterNode& leaf = out_tree.node(out_tree.leaves()[k]);
-    auto y = Yp.middleRows(leaf.begin, leaf.size());
-    for (int bi : out_lists[k]) {
-      const HBlock& blk = blocks_[std::size_t(bi)];
-      const ClusterNode& out = transpose ? cols_.node(blk.col_node) : rows_.node(blk.row_node);
-      const ClusterNode& in = transpose ? rows_.node(blk.row_node) : cols_.node(blk.col_node);
-      const Index off = leaf.begin - out.begin;
-      if (blk.low_rank) {
-        const MatrixXd& F = transpose ? blk.lr.V : blk.lr.U;
-        if (F.cols() == 0) continue;  // a rank-0 block adds nothing (and its factor has no storage to offset)
-        y.noalias() += F.middleRows(off, leaf.size()) * T[std::size_t(bi)];
-      } else if (transpose) {
-        y.noalias() += blk.dense.middleCols(off, leaf.size()).transpose() * Xp.middleRows(in.begin, in.size());
-      } else {
-        y.noalias() += blk.dense.middleRows(off, leaf.size()) * Xp.middleRows(in.begin, in.size());
-      }
-    }
-  }
-  MatrixXd Y(out_tree.size(), p);
-  for (Index i = 0; i < Y.rows(); ++i) Y.row(out_tree.perm()[std::size_t(i)]) = Yp.row(i);
-  return Y;
 }
 
 VectorXd HMatrix::apply(const VectorXd& x) const { return multiply(x, false); }
@@ -449,119 +253,13 @@ void HMatrix::add_low_rank(const MatrixXd& U, const MatrixXd& V, double eps) {
     LowRank joint{MatrixXd(r.size(), b.lr.rank() + U.cols()), MatrixXd(c.size(), b.lr.rank() + V.cols())};
     joint.U << b.lr.U, Ub;
     joint.V << b.lr.V, Vb;
-    b.lr = recompress(joint, eps);
+    b.lr = recompress(std::move(joint), eps);
     if (b.lr.rank() * (r.size() + c.size()) >= r.size() * c.size()) {
       b.dense = b.lr.dense();
       b.low_rank = false;
       b.lr = {};
     }
   }
-}
-
-void HMatrix::coarsen(double eps) {
-  const std::vector<int> prow = parents(rows_), pcol = parents(cols_);
-  std::set<std::pair<int, int>> failed;  // parents whose merge did not pay; their children never change
-  bool changed = true;
-  while (changed) {
-    changed = false;
-    std::map<std::pair<int, int>, std::size_t> where;
-    for (std::size_t b = 0; b < blocks_.size(); ++b) where[{blocks_[b].row_node, blocks_[b].col_node}] = b;
-    // Candidate groups: four sibling leaves under a parent not tried before.
-    struct Candidate {
-      int pr, pc;
-      std::vector<std::size_t> kids;
-      bool accept = false;
-      LowRank merged;
-    };
-    std::vector<Candidate> candidates;
-    std::set<std::pair<int, int>> seen;
-    for (std::size_t b = 0; b < blocks_.size(); ++b) {
-      const int pr = prow[std::size_t(blocks_[b].row_node)], pc = pcol[std::size_t(blocks_[b].col_node)];
-      if (pr < 0 || pc < 0 || failed.count({pr, pc}) || !seen.insert({pr, pc}).second) continue;
-      const ClusterNode& R = rows_.node(pr);
-      const ClusterNode& C = cols_.node(pc);
-      std::vector<std::size_t> kids;
-      for (int r : {R.left, R.right})
-        for (int c : {C.left, C.right}) {
-          auto it = where.find({r, c});
-          if (it == where.end()) break;
-          kids.push_back(it->second);
-        }
-      if (kids.size() == 4) candidates.push_back({pr, pc, kids, false, {}});
-    }
-    // Each candidate is independent: merge them in parallel, apply in order.
-#pragma omp parallel for schedule(dynamic)
-    for (std::size_t q = 0; q < candidates.size(); ++q) {
-      Candidate& cand = candidates[q];
-      const ClusterNode& R = rows_.node(cand.pr);
-      const ClusterNode& C = cols_.node(cand.pc);
-      std::size_t before = 0;
-      Index k = 0;
-      for (std::size_t kb : cand.kids) {
-        before += blocks_[kb].storage();
-        k += blocks_[kb].low_rank ? blocks_[kb].lr.rank()
-                                  : std::min(blocks_[kb].dense.rows(), blocks_[kb].dense.cols());
-      }
-      LowRank merged;
-      if (k >= std::min(R.size(), C.size())) {
-        // The joint factors would be as wide as the block: assemble it and take its SVD.
-        MatrixXd D(R.size(), C.size());
-        for (std::size_t kb : cand.kids) {
-          const HBlock& h = blocks_[kb];
-          const ClusterNode& rn = rows_.node(h.row_node);
-          const ClusterNode& cn = cols_.node(h.col_node);
-          D.block(rn.begin - R.begin, cn.begin - C.begin, rn.size(), cn.size()) = h.low_rank ? h.lr.dense() : h.dense;
-        }
-        merged = svd_truncate(D, eps);
-      } else {
-        // The children's joint low-rank form on the parent block, then recompression.
-        LowRank joint{MatrixXd::Zero(R.size(), k), MatrixXd::Zero(C.size(), k)};
-        Index at = 0;
-        for (std::size_t kb : cand.kids) {
-          const HBlock& h = blocks_[kb];
-          const LowRank part = h.low_rank ? h.lr : svd_truncate(h.dense, 1e-15);
-          const ClusterNode& rn = rows_.node(h.row_node);
-          const ClusterNode& cn = cols_.node(h.col_node);
-          joint.U.block(rn.begin - R.begin, at, rn.size(), part.rank()) = part.U;
-          joint.V.block(cn.begin - C.begin, at, cn.size(), part.rank()) = part.V;
-          at += part.rank();
-        }
-        merged = recompress(LowRank{joint.U.leftCols(at), joint.V.leftCols(at)}, eps);
-      }
-      const std::size_t after = std::size_t(merged.U.size() + merged.V.size());
-      cand.accept = after < before && merged.rank() * (R.size() + C.size()) < R.size() * C.size();
-      if (cand.accept) cand.merged = std::move(merged);
-    }
-    std::vector<char> removed(blocks_.size(), 0);
-    std::vector<HBlock> added;
-    for (auto& cand : candidates) {
-      if (!cand.accept) {
-        failed.insert({cand.pr, cand.pc});
-        continue;
-      }
-      for (std::size_t kb : cand.kids) removed[kb] = 1;
-      HBlock h;
-      h.row_node = cand.pr;
-      h.col_node = cand.pc;
-      h.low_rank = true;
-      h.lr = std::move(cand.merged);
-      added.push_back(std::move(h));
-      changed = true;
-    }
-    if (!changed) break;
-    std::vector<HBlock> next;
-    for (std::size_t b = 0; b < blocks_.size(); ++b)
-      if (!removed[b]) next.push_back(std::move(blocks_[b]));
-    for (auto& h : added) next.push_back(std::move(h));
-    blocks_ = std::move(next);
-  }
-  // A canonical order: by row range, then column range.
-  std::sort(blocks_.begin(), blocks_.end(), [&](const HBlock& a, const HBlock& b) {
-    const auto ka = std::make_pair(rows_.node(a.row_node).begin, cols_.node(a.col_node).begin);
-    const auto kb = std::make_pair(rows_.node(b.row_node).begin, cols_.node(b.col_node).begin);
-    return ka < kb;
-  });
-  index_blocks();
 }
 
 ErrorEstimate HMatrix::error_against(const MatrixXd& A) const {

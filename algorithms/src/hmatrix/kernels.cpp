@@ -44,14 +44,43 @@ KernelOracle::KernelOracle(Eigen::MatrixXd rows, Eigen::MatrixXd cols, Kernel ke
 
 double KernelOracle::entry(Index i, Index j) const { return kernel_value(kernel_, (x_.col(i) - y_.col(j)).norm(), h_); }
 
+namespace {
+/// out[k] = kernel(|p - Q.col(idx[k])|): the kernel's switch is taken once per row or column
+/// and 2-D points (pixel grids) get a fixed-size distance, since construction spends most of
+/// its time here.
+template <class Fn>
+void kernel_values(const Eigen::MatrixXd& Q, const Eigen::Ref<const Eigen::VectorXd>& p, const std::vector<Index>& idx,
+                   Eigen::VectorXd& out, Fn fn) {
+  out.resize(Index(idx.size()));
+  if (Q.rows() == 2) {
+    const double px = p(0), py = p(1);
+    for (std::size_t k = 0; k < idx.size(); ++k) {
+      const double dx = px - Q(0, idx[k]), dy = py - Q(1, idx[k]);
+      out(Index(k)) = fn(dx * dx + dy * dy);
+    }
+  } else {
+    for (std::size_t k = 0; k < idx.size(); ++k) out(Index(k)) = fn((p - Q.col(idx[k])).squaredNorm());
+  }
+}
+
+void kernel_values(Kernel kernel, double h, const Eigen::MatrixXd& Q, const Eigen::Ref<const Eigen::VectorXd>& p,
+                   const std::vector<Index>& idx, Eigen::VectorXd& out) {
+  const double ih = 1.0 / h, ih2 = ih * ih;
+  switch (kernel) {
+    case Kernel::Cauchy: return kernel_values(Q, p, idx, out, [&](double r2) { return 1.0 / (1.0 + r2 * ih2); });
+    case Kernel::Exponential: return kernel_values(Q, p, idx, out, [&](double r2) { return std::exp(-std::sqrt(r2) * ih); });
+    case Kernel::Gaussian: return kernel_values(Q, p, idx, out, [&](double r2) { return std::exp(-r2 * ih2); });
+    case Kernel::Inverse: return kernel_values(Q, p, idx, out, [&](double r2) { return 1.0 / (std::sqrt(r2) + h); });
+  }
+}
+}  // namespace
+
 void KernelOracle::row(Index i, const std::vector<Index>& cols, Eigen::VectorXd& out) const {
-  out.resize(Index(cols.size()));
-  for (std::size_t k = 0; k < cols.size(); ++k) out(Index(k)) = entry(i, cols[k]);
+  kernel_values(kernel_, h_, y_, x_.col(i), cols, out);
 }
 
 void KernelOracle::column(Index j, const std::vector<Index>& rows, Eigen::VectorXd& out) const {
-  out.resize(Index(rows.size()));
-  for (std::size_t k = 0; k < rows.size(); ++k) out(Index(k)) = entry(rows[k], j);
+  kernel_values(kernel_, h_, x_, y_.col(j), rows, out);
 }
 
 EntryOracle KernelOracle::as_entries() const {

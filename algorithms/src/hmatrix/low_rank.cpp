@@ -29,21 +29,27 @@ Index truncation_rank(const VectorXd& s, double eps, Index max_rank) {
 }  // namespace
 
 LowRank recompress(const LowRank& a, double eps, Index max_rank) {
-  const Index k = a.rank();
-  if (k == 0) return a;
-  Eigen::HouseholderQR<MatrixXd> qu(a.U), qv(a.V);
-  const Index ku = std::min(k, a.rows()), kv = std::min(k, a.cols());
+  LowRank copy = a;
+  return recompress(std::move(copy), eps, max_rank);
+}
+
+LowRank recompress(LowRank&& a, double eps, Index max_rank) {
+  const Index k = a.rank(), m = a.rows(), n = a.cols();
+  if (k == 0) return std::move(a);
+  // In-place QR of both factors; Q is applied to the small result, never formed.
+  Eigen::HouseholderQR<Eigen::Ref<MatrixXd>> qu(a.U), qv(a.V);
+  const Index ku = std::min(k, m), kv = std::min(k, n);
   const MatrixXd Ru = qu.matrixQR().topRows(ku).triangularView<Eigen::Upper>();
   const MatrixXd Rv = qv.matrixQR().topRows(kv).triangularView<Eigen::Upper>();
   MatrixXd W, Z;
   VectorXd S;
   detail::thin_svd(Ru * Rv.transpose(), W, S, Z);
   const Index r = truncation_rank(S, eps, max_rank);
-  LowRank out;
-  const MatrixXd Qu = qu.householderQ() * MatrixXd::Identity(a.rows(), ku);
-  const MatrixXd Qv = qv.householderQ() * MatrixXd::Identity(a.cols(), kv);
-  out.U = Qu * (W.leftCols(r) * S.head(r).asDiagonal());
-  out.V = Qv * Z.leftCols(r);
+  LowRank out{MatrixXd::Zero(m, r), MatrixXd::Zero(n, r)};
+  out.U.topRows(ku) = W.leftCols(r) * S.head(r).asDiagonal();
+  out.V.topRows(kv) = Z.leftCols(r);
+  out.U.applyOnTheLeft(qu.householderQ());
+  out.V.applyOnTheLeft(qv.householderQ());
   return out;
 }
 
@@ -53,6 +59,40 @@ LowRank svd_truncate(const MatrixXd& block, double eps, Index max_rank) {
   detail::thin_svd(block, U, S, V);
   const Index r = truncation_rank(S, eps, max_rank);
   return {U.leftCols(r) * S.head(r).asDiagonal(), V.leftCols(r)};
+}
+
+LowRank aca_full_pivoting(MatrixXd R, double eps, Index give_up_rank) {
+  const Index m = R.rows(), n = R.cols();
+  const double total = R.squaredNorm();
+  const Index cap = std::min(m, n);
+  std::vector<VectorXd> us, vs;
+  double rest = total;
+  bool converged = true;
+  while (rest > 0.25 * eps * eps * total) {
+    if (Index(us.size()) >= cap) break;  // exact: every row or column was a pivot
+    if (give_up_rank > 0 && Index(us.size()) >= give_up_rank) {
+      converged = false;
+      break;
+    }
+    Index i = 0, j = 0;
+    const double pivot = R.cwiseAbs().maxCoeff(&i, &j);
+    if (pivot == 0) break;
+    VectorXd u = R.col(j), v = R.row(i).transpose() / R(i, j);
+    R.noalias() -= u * v.transpose();
+    rest = R.squaredNorm();
+    us.push_back(std::move(u));
+    vs.push_back(std::move(v));
+  }
+  LowRank lr{MatrixXd(m, Index(us.size())), MatrixXd(n, Index(us.size()))};
+  for (std::size_t l = 0; l < us.size(); ++l) {
+    lr.U.col(Index(l)) = us[l];
+    lr.V.col(Index(l)) = vs[l];
+  }
+  if (!converged) {
+    lr.converged = false;
+    return lr;
+  }
+  return recompress(std::move(lr), 0.85 * eps);
 }
 
 namespace {

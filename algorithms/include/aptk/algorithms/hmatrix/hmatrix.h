@@ -7,17 +7,20 @@
 // an inadmissible pair with a leaf on either side is a dense leaf; otherwise
 // the four child pairs are examined. Admissible blocks are compressed to the
 // relative Frobenius tolerance eps (ACA+, ACA, SVD or a randomized range
-// finder; blocks of at most 128 x 128 entries always by a direct SVD), so the
-// whole matrix is approximated to about eps relative; blocks
+// finder), so the whole matrix is approximated to about eps relative; blocks
 // whose rank would pass the storage crossover m n / (m + n) are stored dense.
-// Coarsening then merges groups of four sibling leaves (low-rank or dense) into
-// one low-rank leaf where that is cheaper at the same eps (Grasedyck 2005). Compression and
-// coarsening each use eps / sqrt(2), as their errors add in quadrature.
+// The block tree is built depth first and coarsened on the way up: four sibling
+// leaves (low-rank or dense) become one low-rank leaf where that is cheaper at the
+// same eps (Grasedyck 2005), so the uncoarsened blocks are never all held at once.
+// Compression and coarsening each use eps / sqrt(2), as their errors add in quadrature.
 //
-// Products run over the stored blocks in two phases (t = V^T x per block, then
-// y over the row-tree leaves in block order), so they are parallel without
-// write conflicts and independent of the thread count. Indices in the public
-// interface are the original ones; the permutations of the trees stay inside.
+// Products run over the stored blocks in two phases: t = V^T x for every low-rank
+// block into one buffer, then y += U t and the dense leaves' products, one call
+// per block, over a fixed partition of the output tree into disjoint row ranges
+// (a block above the partition is cut at its ranges only). So they are parallel
+// without write conflicts, allocate two buffers per product, and give results
+// independent of the thread count. Indices in the public interface are the
+// original ones; the permutations of the trees stay inside.
 #pragma once
 
 #include <functional>
@@ -170,16 +173,33 @@ class HMatrix final : public LinearOperator {
   const Summary& summary() const noexcept { return summary_; }
 
  private:
-  void build_structure(int r, int c, const HMatrixOptions& o, std::vector<std::pair<int, int>>& low,
-                       std::vector<std::pair<int, int>>& dense) const;
+  void sort_blocks();
   void index_blocks();
   Eigen::MatrixXd multiply(const Eigen::Ref<const Eigen::MatrixXd>& X, bool transpose) const;
+  /// multiply for one vector, already in the input tree's order.
+  Eigen::VectorXd multiply_vector(const Eigen::VectorXd& x_permuted, bool transpose) const;
+
+  /// How a product in one direction runs: where each block's t = F^T x goes, and which
+  /// (pieces of) blocks each output range sums, in a fixed order.
+  struct ProductPlan {
+    struct Piece {
+      int block = 0;
+      Eigen::Index offset = 0;  ///< First row of the block's output side that the piece covers.
+      Eigen::Index length = 0;
+    };
+    std::vector<Eigen::Index> t_offset;  ///< Per block: first row of its t in the buffer.
+    Eigen::Index t_rows = 0;
+    std::vector<std::pair<Eigen::Index, Eigen::Index>> ranges;  ///< Disjoint [begin, end) of the output.
+    std::vector<std::vector<Piece>> pieces;                      ///< Per range.
+  };
+  ProductPlan make_plan(bool transpose) const;
 
   HMatrixOptions options_;
   Summary summary_;
   ClusterTree rows_, cols_;
   std::vector<HBlock> blocks_;
   std::vector<std::vector<int>> row_leaf_blocks_, col_leaf_blocks_;  // blocks overlapping each tree leaf
+  ProductPlan row_plan_, col_plan_;  // for A x and A^T x
 };
 
 /// Points d x n -> the tree with the options' leaf size; throws InputError for bad input.

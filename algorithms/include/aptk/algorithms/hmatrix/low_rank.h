@@ -7,6 +7,7 @@
 //   aca_plus         ACA+ (Grasedyck 2005, Construction 2.4): reference row and column guard
 //                    against pivots that miss parts of the block
 //   randomized       randomized range finder on the block's products (Halko et al. 2011)
+//   aca_full_pivoting  ACA on an assembled block, pivots the largest residual entries
 //   recompress       QR + SVD truncation of a given U V^T: the best rank-r approximation to eps
 // Every result is recompressed, so ranks are minimal for the tolerance.
 #pragma once
@@ -39,7 +40,14 @@ struct BlockAccess {
 /// Relative tolerance: the discarded singular values satisfy
 /// sqrt(sum_{i > r} sigma_i^2) <= eps sqrt(sum_i sigma_i^2); max_rank <= 0 means unlimited.
 LowRank recompress(const LowRank& a, double eps, Eigen::Index max_rank = 0);
+/// The same, reusing a's storage for its QR factorizations (no copies of the factors).
+LowRank recompress(LowRank&& a, double eps, Eigen::Index max_rank = 0);
 LowRank svd_truncate(const Eigen::MatrixXd& block, double eps, Eigen::Index max_rank = 0);
+/// The same result class for an assembled block at a fraction of an SVD's cost when its rank
+/// is low: cross approximation with full pivoting on the exact residual (to eps / 2), then
+/// recompression (to 0.85 eps), so the error is at most eps. Stops early, with converged =
+/// false, once the rank passes `give_up_rank` (> 0): the caller then keeps the block as it is.
+LowRank aca_full_pivoting(Eigen::MatrixXd block, double eps, Eigen::Index give_up_rank = 0);
 LowRank aca(const BlockAccess& block, double eps, Eigen::Index max_rank = 0);
 LowRank aca_plus(const BlockAccess& block, double eps, Eigen::Index max_rank = 0, std::uint64_t seed = 0);
 /// Randomized range finder with a posteriori rank growth: block products by `times`
