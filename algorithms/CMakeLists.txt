@@ -28,6 +28,7 @@ add_library(aptk_algorithms
   src/nmf.cpp
   src/multilinear.cpp
   src/nnls.cpp
+  src/bounded_least_squares.cpp
   src/photometric_stereo.cpp
   src/photometric_stereo_io.cpp
   src/reflection_separation.cpp

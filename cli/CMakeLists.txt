@@ -4,6 +4,7 @@ add_executable(aptk
   brdf.cpp
   common.cpp
   compare.cpp
+  compensate.cpp
   dataset.cpp
   factor.cpp
   fit.cpp

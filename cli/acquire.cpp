@@ -138,10 +138,6 @@ struct UseArgs {
   CommonFlags common;
 };
 
-void check_view(int view, int views, const char* flag) {
-  if (view < 0 || view >= views) throw InputError(concat(flag, " ", view, ": the transport has views 0..", views - 1));
-}
-
 }  // namespace
 
 void add_acquire_commands(CLI::App& app) {

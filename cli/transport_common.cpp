@@ -76,6 +76,10 @@ nlohmann::json negative_entries(const Eigen::VectorXd& v) {
           {"largest", v.size() ? v.maxCoeff() : 0.0}};
 }
 
+void check_view(int view, int views, const char* flag) {
+  if (view < 0 || view >= views) throw InputError(concat(flag, " ", view, ": the transport has views 0..", views - 1));
+}
+
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
   const Image img = read_image(path);
   if (img.width != w || img.height != h)

@@ -38,6 +38,8 @@ void finish_rig_flags(RigFlags& flags);
 
 /// How many values are negative, the most negative and the largest (for relight/dual reports).
 nlohmann::json negative_entries(const Eigen::VectorXd& v);
+/// InputError unless 0 <= view < views ("--camera-view 3: the transport has views 0..1").
+void check_view(int view, int views, const char* flag);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag);
 

@@ -28,5 +28,6 @@ void add_symmetric_commands(CLI::App& app);
 /// After add_acquire_commands (aptk acquire translucency).
 void add_translucency_command(CLI::App& app);
 void add_view_command(CLI::App& app);
+void add_compensate_command(CLI::App& app);
 
 }  // namespace aptk::cli

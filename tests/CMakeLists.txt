@@ -42,6 +42,7 @@ aptk_test(aptk_core_tests
 aptk_test(aptk_algorithms_tests
   SOURCES
     algorithms/test_acls.cpp
+    algorithms/test_bounded_least_squares.cpp
     algorithms/test_brdf_fit.cpp
     algorithms/test_dipole_fit.cpp
     algorithms/test_hmatrix.cpp
@@ -63,6 +64,7 @@ aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
     acquisition/test_auto_exposure.cpp
+    acquisition/test_compensation.cpp
     acquisition/test_symmetric.cpp
     acquisition/test_transport_io.cpp
     acquisition/test_translucency_scan.cpp

@@ -4,6 +4,7 @@
 
 #include "aptk/acquisition/acquire_transport.h"
 #include "aptk/acquisition/auto_exposure.h"
+#include "aptk/acquisition/compensation.h"
 #include "aptk/acquisition/device.h"
 #include "aptk/acquisition/dual_photography.h"
 #include "aptk/acquisition/folder_device.h"

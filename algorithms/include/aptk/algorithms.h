@@ -3,6 +3,7 @@
 
 #include "aptk/algorithms/acls.h"
 #include "aptk/algorithms/acls_constraints.h"
+#include "aptk/algorithms/bounded_least_squares.h"
 #include "aptk/algorithms/brdf_fit.h"
 #include "aptk/algorithms/brdf_fit_io.h"
 #include "aptk/algorithms/clustered_pca.h"
