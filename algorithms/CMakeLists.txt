@@ -11,11 +11,13 @@ add_library(aptk_algorithms
   src/hmatrix/hmatrix.cpp
   src/hmatrix/hmatrix_build.cpp
   src/hmatrix/hmatrix_io.cpp
+  src/hmatrix/hmatrix_lu.cpp
   src/hmatrix/hmatrix_product.cpp
   src/hmatrix/kernels.cpp
   src/hmatrix/low_rank.cpp
   src/image_noise.cpp
   src/kmeans.cpp
+  src/krylov.cpp
   src/lapack.cpp
   src/acls.cpp
   src/acls_constraints.cpp

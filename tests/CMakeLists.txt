@@ -46,6 +46,7 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_brdf_fit.cpp
     algorithms/test_dipole_fit.cpp
     algorithms/test_hmatrix.cpp
+    algorithms/test_hmatrix_lu.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp
     algorithms/test_photometric_stereo.cpp

@@ -14,6 +14,7 @@
 #include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/hmatrix.h"
 #include "aptk/algorithms/kmeans.h"
+#include "aptk/algorithms/krylov.h"
 #include "aptk/algorithms/matching.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/algorithms/materials.h"

@@ -4,5 +4,6 @@
 #include "aptk/algorithms/hmatrix/cluster_tree.h"
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
+#include "aptk/algorithms/hmatrix/hmatrix_lu.h"
 #include "aptk/algorithms/hmatrix/kernels.h"
 #include "aptk/algorithms/hmatrix/low_rank.h"

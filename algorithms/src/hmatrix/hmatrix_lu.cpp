@@ -1,0 +1,554 @@
+#include "aptk/algorithms/hmatrix/hmatrix_lu.h"
+
+#include <array>
+#include <cmath>
+#include <map>
+
+#include <Eigen/Cholesky>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/error.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using Mat = Eigen::Ref<MatrixXd>;
+using CMat = Eigen::Ref<const MatrixXd>;
+
+/// A block of the factors: dense, low-rank or split into four (00, 01, 10, 11), rows and
+/// columns in the cluster tree's order.
+struct HLu::Node {
+  enum class Kind { Dense, LowRank, Split } kind = Kind::Dense;
+  Index rows = 0, cols = 0;
+  Index r1 = 0, c1 = 0;  ///< Split: rows of the first row half, columns of the first column half.
+  MatrixXd D;
+  LowRank L;
+  std::array<std::unique_ptr<Node>, 4> kid;
+
+  Node& at(int i, int j) const { return *kid[std::size_t(2 * i + j)]; }
+  Index row_off(int i) const { return i ? r1 : 0; }
+  Index col_off(int j) const { return j ? c1 : 0; }
+  Index row_len(int i) const { return i ? rows - r1 : r1; }
+  Index col_len(int j) const { return j ? cols - c1 : c1; }
+};
+
+void HLuOptions::validate() const {
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("HLuOptions::eps = ", eps, ": must be in (0, 1)"));
+  if (!std::isfinite(shift)) throw InputError(concat("HLuOptions::shift = ", shift, ": must be finite"));
+}
+
+OptionValues HLuOptions::describe() const {
+  return {{"kind", kind == HFactorization::Lu ? "lu" : "cholesky"},
+          {"eps", concat(eps)},
+          {"shift", concat(shift)},
+          {"threads", std::to_string(threads)}};
+}
+
+namespace {
+
+using Node = HLu::Node;
+using Kind = HLu::Node::Kind;
+
+/// A factorization that cannot go on (a zero pivot, a matrix not positive definite).
+struct Breakdown {
+  std::string what;
+};
+
+std::unique_ptr<Node> dense_node(MatrixXd D) {
+  auto n = std::make_unique<Node>();
+  n->kind = Kind::Dense;
+  n->rows = D.rows();
+  n->cols = D.cols();
+  n->D = std::move(D);
+  return n;
+}
+
+MatrixXd to_dense(const Node& a) {
+  switch (a.kind) {
+    case Kind::Dense: return a.D;
+    case Kind::LowRank: return a.L.U * a.L.V.transpose();
+    case Kind::Split: break;
+  }
+  MatrixXd D(a.rows, a.cols);
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) D.block(a.row_off(i), a.col_off(j), a.row_len(i), a.col_len(j)) = to_dense(a.at(i, j));
+  return D;
+}
+
+std::size_t storage(const Node& a) {
+  switch (a.kind) {
+    case Kind::Dense: return std::size_t(a.D.size());
+    case Kind::LowRank: return std::size_t(a.L.U.size() + a.L.V.size());
+    case Kind::Split: break;
+  }
+  std::size_t s = 0;
+  for (const auto& k : a.kid)
+    if (k) s += storage(*k);
+  return s;
+}
+
+/// Y += alpha op(A) X, op = transpose or not.
+void mul(const Node& a, bool trans, double alpha, const CMat& X, Mat Y) {
+  switch (a.kind) {
+    case Kind::Dense:
+      if (trans) Y.noalias() += alpha * (a.D.transpose() * X);
+      else Y.noalias() += alpha * (a.D * X);
+      return;
+    case Kind::LowRank:
+      if (a.L.rank() == 0) return;
+      if (trans) Y.noalias() += alpha * (a.L.V * (a.L.U.transpose() * X));
+      else Y.noalias() += alpha * (a.L.U * (a.L.V.transpose() * X));
+      return;
+    case Kind::Split:
+      for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j) {
+          if (trans)
+            mul(a.at(i, j), true, alpha, X.middleRows(a.row_off(i), a.row_len(i)), Y.middleRows(a.col_off(j), a.col_len(j)));
+          else
+            mul(a.at(i, j), false, alpha, X.middleRows(a.col_off(j), a.col_len(j)), Y.middleRows(a.row_off(i), a.row_len(i)));
+        }
+      return;
+  }
+}
+
+MatrixXd times(const Node& a, bool trans, const CMat& X) {
+  MatrixXd Y = MatrixXd::Zero(trans ? a.cols : a.rows, X.cols());
+  mul(a, trans, 1.0, X, Y);
+  return Y;
+}
+
+/// A low-rank block past the storage crossover is kept dense instead.
+void settle(Node& c) {
+  if (c.kind == Kind::LowRank && c.L.rank() * (c.rows + c.cols) >= c.rows * c.cols) {
+    c.D = c.L.U * c.L.V.transpose();
+    c.L = {};
+    c.kind = Kind::Dense;
+  }
+}
+
+/// C += alpha U V^T, truncated to eps.
+void add_low_rank(Node& c, const CMat& U, const CMat& V, double alpha, double eps) {
+  if (U.cols() == 0) return;
+  switch (c.kind) {
+    case Kind::Dense: c.D.noalias() += alpha * (U * V.transpose()); return;
+    case Kind::LowRank: {
+      const Index k = c.L.rank();
+      LowRank joint{MatrixXd(c.rows, k + U.cols()), MatrixXd(c.cols, k + V.cols())};
+      joint.U << c.L.U, alpha * U;
+      joint.V << c.L.V, V;
+      c.L = recompress(std::move(joint), eps);
+      settle(c);
+      return;
+    }
+    case Kind::Split:
+      for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+          add_low_rank(c.at(i, j), U.middleRows(c.row_off(i), c.row_len(i)), V.middleRows(c.col_off(j), c.col_len(j)), alpha, eps);
+      return;
+  }
+}
+
+/// C += alpha M (M dense, C's size), truncated to eps.
+void add_dense(Node& c, const CMat& M, double alpha, double eps) {
+  switch (c.kind) {
+    case Kind::Dense: c.D.noalias() += alpha * M; return;
+    case Kind::LowRank: {
+      MatrixXd S = alpha * M;
+      if (c.L.rank() > 0) S.noalias() += c.L.U * c.L.V.transpose();
+      LowRank lr = aca_full_pivoting(std::move(S), eps, std::max<Index>(1, c.rows * c.cols / (c.rows + c.cols)));
+      if (!lr.converged) {
+        MatrixXd D = alpha * M;
+        if (c.L.rank() > 0) D.noalias() += c.L.U * c.L.V.transpose();
+        c.D = std::move(D);
+        c.L = {};
+        c.kind = Kind::Dense;
+      } else {
+        c.L = std::move(lr);
+      }
+      return;
+    }
+    case Kind::Split:
+      for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+          add_dense(c.at(i, j), M.block(c.row_off(i), c.col_off(j), c.row_len(i), c.col_len(j)), alpha, eps);
+      return;
+  }
+}
+
+/// Splits a dense or low-rank block at (r1, c1) into four, for a product of split factors.
+void split(Node& c, Index r1, Index c1) {
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) {
+      auto k = std::make_unique<Node>();
+      k->rows = i ? c.rows - r1 : r1;
+      k->cols = j ? c.cols - c1 : c1;
+      const Index ro = i ? r1 : 0, co = j ? c1 : 0;
+      if (c.kind == Kind::Dense) {
+        k->kind = Kind::Dense;
+        k->D = c.D.block(ro, co, k->rows, k->cols);
+      } else {
+        k->kind = Kind::LowRank;
+        k->L = LowRank{c.L.U.middleRows(ro, k->rows), c.L.V.middleRows(co, k->cols)};
+      }
+      c.kid[std::size_t(2 * i + j)] = std::move(k);
+    }
+  c.r1 = r1;
+  c.c1 = c1;
+  c.D = MatrixXd();
+  c.L = {};
+  c.kind = Kind::Split;
+}
+
+/// Undoes split: the four parts back into one dense or low-rank block (to eps).
+void unsplit(Node& c, Kind kind, double eps) {
+  bool all_low_rank = kind == Kind::LowRank;
+  for (const auto& k : c.kid) all_low_rank = all_low_rank && k->kind == Kind::LowRank;
+  if (all_low_rank) {
+    Index k = 0;
+    for (const auto& kd : c.kid) k += kd->L.rank();
+    LowRank joint{MatrixXd::Zero(c.rows, k), MatrixXd::Zero(c.cols, k)};
+    Index at = 0;
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < 2; ++j) {
+        const LowRank& p = c.at(i, j).L;
+        joint.U.block(c.row_off(i), at, p.rows(), p.rank()) = p.U;
+        joint.V.block(c.col_off(j), at, p.cols(), p.rank()) = p.V;
+        at += p.rank();
+      }
+    c.L = recompress(std::move(joint), eps);
+    c.kind = Kind::LowRank;
+    for (auto& kd : c.kid) kd.reset();
+    settle(c);
+    return;
+  }
+  MatrixXd D = to_dense(c);
+  for (auto& kd : c.kid) kd.reset();
+  c.D = std::move(D);
+  c.kind = Kind::Dense;
+  if (kind == Kind::LowRank) {  // it was low-rank: compress again if that still pays
+    LowRank lr = aca_full_pivoting(c.D, eps, std::max<Index>(1, c.rows * c.cols / (c.rows + c.cols)));
+    if (lr.converged) {
+      c.L = std::move(lr);
+      c.D = MatrixXd();
+      c.kind = Kind::LowRank;
+    }
+  }
+}
+
+/// op(B)'s block (k, j): B's (k, j), or the transpose of B's (j, k).
+const Node& op_kid(const Node& b, bool trans, int k, int j) { return trans ? b.at(j, k) : b.at(k, j); }
+
+/// C += alpha A op(B), in H-arithmetic (truncated to eps).
+void addmul(Node& c, double alpha, const Node& a, const Node& b, bool tb, double eps) {
+  if (a.kind == Kind::LowRank) {  // (U V^T) op(B) = U (op(B)^T V)^T
+    if (a.L.rank() == 0) return;
+    const MatrixXd W = times(b, !tb, a.L.V);
+    add_low_rank(c, a.L.U, W, alpha, eps);
+    return;
+  }
+  if (b.kind == Kind::LowRank) {  // A (P Q^T) = (A P) Q^T
+    if (b.L.rank() == 0) return;
+    const MatrixXd& P = tb ? b.L.V : b.L.U;
+    const MatrixXd& Q = tb ? b.L.U : b.L.V;
+    add_low_rank(c, times(a, false, P), Q, alpha, eps);
+    return;
+  }
+  if (a.kind == Kind::Dense) {  // A op(B) = (op(B)^T A^T)^T
+    const MatrixXd Z = times(b, !tb, a.D.transpose());
+    add_dense(c, Z.transpose(), alpha, eps);
+    return;
+  }
+  if (b.kind == Kind::Dense) {
+    const MatrixXd W = tb ? times(a, false, b.D.transpose()) : times(a, false, b.D);
+    add_dense(c, W, alpha, eps);
+    return;
+  }
+  // Both split: C_ij += sum_k A_ik op(B)_kj, C split the same way for the duration.
+  const Kind was = c.kind;
+  if (was != Kind::Split) split(c, a.r1, tb ? b.r1 : b.c1);
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) addmul(c.at(i, j), alpha, a.at(i, k), op_kid(b, tb, k, j), tb, eps);
+  if (was != Kind::Split) unsplit(c, was, eps);
+}
+
+/// X = M^-1 X for M = T or T^T, T triangular (lower with a unit or stored diagonal, or upper).
+void tri_solve(const Node& t, bool lower, bool unit, bool trans, Mat X) {
+  if (t.kind == Kind::Dense) {
+    if (lower && unit) {
+      if (trans) t.D.triangularView<Eigen::UnitLower>().transpose().solveInPlace(X);
+      else t.D.triangularView<Eigen::UnitLower>().solveInPlace(X);
+    } else if (lower) {
+      if (trans) t.D.triangularView<Eigen::Lower>().transpose().solveInPlace(X);
+      else t.D.triangularView<Eigen::Lower>().solveInPlace(X);
+    } else {
+      if (trans) t.D.triangularView<Eigen::Upper>().transpose().solveInPlace(X);
+      else t.D.triangularView<Eigen::Upper>().solveInPlace(X);
+    }
+    return;
+  }
+  if (t.kind != Kind::Split) throw Breakdown{"a diagonal block is low-rank"};
+  auto X0 = X.topRows(t.r1);
+  auto X1 = X.bottomRows(t.rows - t.r1);
+  // M's off-diagonal block below the diagonal (M lower) or above it (M upper).
+  const bool m_lower = lower != trans;
+  if (m_lower) {
+    tri_solve(t.at(0, 0), lower, unit, trans, X0);
+    if (trans) mul(t.at(0, 1), true, -1.0, X0, X1);  // M10 = T01^T
+    else mul(t.at(1, 0), false, -1.0, X0, X1);
+    tri_solve(t.at(1, 1), lower, unit, trans, X1);
+  } else {
+    tri_solve(t.at(1, 1), lower, unit, trans, X1);
+    if (trans) mul(t.at(1, 0), true, -1.0, X1, X0);  // M01 = T10^T
+    else mul(t.at(0, 1), false, -1.0, X1, X0);
+    tri_solve(t.at(0, 0), lower, unit, trans, X0);
+  }
+}
+
+/// B = L^-1 B for L unit lower (LU's U12 = L11^-1 A12), B a block of the same rows.
+void solve_left(const Node& l, Node& b, double eps) {
+  switch (b.kind) {
+    case Kind::Dense: tri_solve(l, true, true, false, b.D); return;
+    case Kind::LowRank: tri_solve(l, true, true, false, b.L.U); return;
+    case Kind::Split: break;
+  }
+  if (l.kind != Kind::Split) {  // a dense diagonal over a split block: solve it whole
+    MatrixXd D = to_dense(b);
+    tri_solve(l, true, true, false, D);
+    for (auto& k : b.kid) k.reset();
+    b.D = std::move(D);
+    b.kind = Kind::Dense;
+    return;
+  }
+  for (int j = 0; j < 2; ++j) {
+    solve_left(l.at(0, 0), b.at(0, j), eps);
+    addmul(b.at(1, j), -1.0, l.at(1, 0), b.at(0, j), false, eps);
+    solve_left(l.at(1, 1), b.at(1, j), eps);
+  }
+}
+
+/// B = B M^-1 for M upper: U (trans = false, LU's L21 = A21 U11^-1) or L^T (trans = true,
+/// Cholesky's L21 = A21 L11^-T, with T the stored lower factor).
+void solve_right(const Node& t, bool trans, Node& b, double eps) {
+  const bool lower = trans, unit = false;
+  switch (b.kind) {
+    case Kind::Dense: {  // X M = B  <=>  M^T X^T = B^T
+      MatrixXd Bt = b.D.transpose();
+      tri_solve(t, lower, unit, !trans, Bt);
+      b.D = Bt.transpose();
+      return;
+    }
+    case Kind::LowRank: tri_solve(t, lower, unit, !trans, b.L.V); return;  // U (M^-T V)^T
+    case Kind::Split: break;
+  }
+  if (t.kind != Kind::Split) {
+    MatrixXd Bt = to_dense(b).transpose();
+    tri_solve(t, lower, unit, !trans, Bt);
+    for (auto& k : b.kid) k.reset();
+    b.D = Bt.transpose();
+    b.kind = Kind::Dense;
+    return;
+  }
+  // M upper: X_i0 M00 = B_i0, then B_i1 -= X_i0 M01 and X_i1 M11 = B_i1; M01 = T01 or T10^T.
+  for (int i = 0; i < 2; ++i) {
+    solve_right(t.at(0, 0), trans, b.at(i, 0), eps);
+    if (trans) addmul(b.at(i, 1), -1.0, b.at(i, 0), t.at(1, 0), true, eps);
+    else addmul(b.at(i, 1), -1.0, b.at(i, 0), t.at(0, 1), false, eps);
+    solve_right(t.at(1, 1), trans, b.at(i, 1), eps);
+  }
+}
+
+struct Factorizer {
+  HFactorization kind;
+  double eps;
+  double tiny;  ///< Pivots at or below this end the factorization.
+  ProgressReporter& progress;
+  Index total, done = 0;
+
+  void dense_factor(MatrixXd& D) {
+    const Index n = D.rows();
+    if (kind == HFactorization::Cholesky) {
+      Eigen::LLT<Eigen::Ref<MatrixXd>> llt(D);
+      if (llt.info() != Eigen::Success) throw Breakdown{"the matrix is not positive definite (a Cholesky pivot <= 0)"};
+      for (Index k = 0; k < n; ++k)
+        if (D(k, k) <= std::sqrt(tiny)) throw Breakdown{concat("Cholesky pivot ", D(k, k), " is too small")};
+      return;
+    }
+    for (Index k = 0; k < n; ++k) {  // unpivoted LU in place: unit L below, U on and above the diagonal
+      const double p = D(k, k);
+      if (!(std::fabs(p) > tiny)) throw Breakdown{concat("LU pivot ", p, " (at a diagonal block's row ", k, ") is below ", tiny)};
+      D.col(k).tail(n - k - 1) /= p;
+      D.bottomRightCorner(n - k - 1, n - k - 1).noalias() -= D.col(k).tail(n - k - 1) * D.row(k).tail(n - k - 1);
+    }
+  }
+
+  void factor(Node& a) {
+    if (a.kind == Kind::LowRank) {  // a coarsened diagonal block: factorize it dense
+      a.D = a.L.U * a.L.V.transpose();
+      a.L = {};
+      a.kind = Kind::Dense;
+    }
+    if (a.kind == Kind::Dense) {
+      dense_factor(a.D);
+      done += a.rows;
+      if (!progress.update(std::size_t(done))) throw Cancelled("H-matrix factorization cancelled");
+      return;
+    }
+    factor(a.at(0, 0));
+    if (kind == HFactorization::Lu) {
+      solve_left(a.at(0, 0), a.at(0, 1), eps);          // U01 = L00^-1 A01
+      solve_right(a.at(0, 0), false, a.at(1, 0), eps);  // L10 = A10 U00^-1
+      addmul(a.at(1, 1), -1.0, a.at(1, 0), a.at(0, 1), false, eps);
+    } else {
+      solve_right(a.at(0, 0), true, a.at(1, 0), eps);  // L10 = A10 L00^-T
+      addmul(a.at(1, 1), -1.0, a.at(1, 0), a.at(1, 0), true, eps);
+      a.kid[1] = std::make_unique<Node>();  // the upper half is not needed: L alone is kept
+      a.kid[1]->kind = Kind::LowRank;
+      a.kid[1]->rows = a.r1;
+      a.kid[1]->cols = a.cols - a.c1;
+      a.kid[1]->L = LowRank{MatrixXd(a.r1, 0), MatrixXd(a.cols - a.c1, 0)};
+    }
+    factor(a.at(1, 1));
+  }
+};
+
+void diagonal_sum(const Node& a, double& log_abs, int& sign, bool cholesky) {
+  if (a.kind == Kind::Split) {
+    diagonal_sum(a.at(0, 0), log_abs, sign, cholesky);
+    diagonal_sum(a.at(1, 1), log_abs, sign, cholesky);
+    return;
+  }
+  for (Index k = 0; k < a.D.rows(); ++k) {
+    const double d = a.D(k, k);
+    log_abs += (cholesky ? 2.0 : 1.0) * std::log(std::fabs(d));
+    if (d < 0 && !cholesky) sign = -sign;
+  }
+}
+
+}  // namespace
+
+HLu::HLu() = default;
+HLu::~HLu() = default;
+HLu::HLu(HLu&&) noexcept = default;
+HLu& HLu::operator=(HLu&&) noexcept = default;
+
+HLu HLu::factorize(const HMatrix& A, const HLuOptions& o) {
+  o.validate();
+  const ClusterTree& rt = A.row_tree();
+  const ClusterTree& ct = A.col_tree();
+  if (A.rows() != A.cols() || rt.perm() != ct.perm() || rt.nodes().size() != ct.nodes().size())
+    throw InputError(concat("H-LU: the ", A.rows(), " x ", A.cols(),
+                            " H-matrix must be square with one cluster tree for its rows and columns"));
+  if (A.rows() == 0) throw InputError("H-LU: the H-matrix is empty");
+  ThreadScope threads(o.threads);
+  Stopwatch clock;
+  std::map<std::pair<int, int>, const HBlock*> leaf;
+  for (const HBlock& b : A.blocks()) leaf[{b.row_node, b.col_node}] = &b;
+  // The factors start as a copy of A in tree form.
+  std::function<std::unique_ptr<Node>(int, int)> build = [&](int r, int c) -> std::unique_ptr<Node> {
+    const ClusterNode& rn = rt.node(r);
+    const ClusterNode& cn = ct.node(c);
+    auto n = std::make_unique<Node>();
+    n->rows = rn.size();
+    n->cols = cn.size();
+    if (auto it = leaf.find({r, c}); it != leaf.end()) {
+      const HBlock& b = *it->second;
+      if (b.low_rank) {
+        n->kind = Kind::LowRank;
+        n->L = LowRank{b.lr.U, b.lr.V};
+      } else {
+        n->kind = Kind::Dense;
+        n->D = b.dense;
+      }
+      if (r == c && o.shift != 0) {
+        if (n->kind == Kind::LowRank) {
+          n->D = n->L.U * n->L.V.transpose();
+          n->L = {};
+          n->kind = Kind::Dense;
+        }
+        n->D.diagonal().array() += o.shift;
+      }
+      return n;
+    }
+    if (rn.leaf() || cn.leaf())
+      throw InputError(concat("H-LU: no leaf covers the block of rows [", rn.begin, ", ", rn.end, ") and columns [",
+                              cn.begin, ", ", cn.end, "); the blocks must be split with rows and columns together"));
+    n->kind = Kind::Split;
+    n->r1 = rt.node(rn.left).size();
+    n->c1 = ct.node(cn.left).size();
+    n->kid[0] = build(rn.left, cn.left);
+    n->kid[1] = build(rn.left, cn.right);
+    n->kid[2] = build(rn.right, cn.left);
+    n->kid[3] = build(rn.right, cn.right);
+    return n;
+  };
+  HLu f;
+  f.kind_ = o.kind;
+  f.perm_ = rt.perm();
+  f.root_ = build(rt.root(), ct.root());
+  Summary& s = f.summary_;
+  s.method = o.kind == HFactorization::Lu ? "h-lu" : "h-cholesky";
+  s.options = o.describe();
+  s.threads_requested = o.threads;
+  s.threads_used = ThreadScope::current();
+  const double scale = A.frobenius_norm() / std::sqrt(double(A.rows())) + std::fabs(o.shift);
+  ProgressReporter progress(o.progress, s.method, std::size_t(A.rows()));
+  Factorizer fz{o.kind, o.eps, 1e-14 * scale, progress, A.rows()};
+  try {
+    fz.factor(*f.root_);
+    s.status = Status::Success;
+    s.message = concat("factors store ", f.storage(), " numbers (", double(f.storage()) / double(std::max<std::size_t>(1, A.storage())),
+                       " of the matrix's)");
+  } catch (const Breakdown& b) {
+    s.status = Status::NumericalIssue;
+    s.message = b.what;
+  }
+  s.iterations = 1;
+  s.total_seconds = clock.seconds();
+  return f;
+}
+
+Index HLu::size() const { return root_ ? root_->rows : 0; }
+
+MatrixXd HLu::solve(const Eigen::Ref<const MatrixXd>& b) const {
+  if (!root_) throw InputError("H-LU: solve before factorize");
+  if (!summary_.usable()) throw InputError(concat("H-LU: the factorization failed (", summary_.message, ")"));
+  if (b.rows() != size()) throw InputError(concat("H-LU solve: ", b.rows(), " rows for a ", size(), " x ", size(), " matrix"));
+  MatrixXd X(b.rows(), b.cols());
+  for (Index i = 0; i < X.rows(); ++i) X.row(i) = b.row(perm_[std::size_t(i)]);
+  try {
+    if (kind_ == HFactorization::Lu) {
+      tri_solve(*root_, true, true, false, X);
+      tri_solve(*root_, false, false, false, X);
+    } else {
+      tri_solve(*root_, true, false, false, X);
+      tri_solve(*root_, true, false, true, X);
+    }
+  } catch (const Breakdown& e) {
+    throw InputError(concat("H-LU solve: ", e.what));
+  }
+  MatrixXd out(X.rows(), X.cols());
+  for (Index i = 0; i < X.rows(); ++i) out.row(perm_[std::size_t(i)]) = X.row(i);
+  return out;
+}
+
+double HLu::log_abs_determinant() const {
+  double l = 0;
+  int sign = 1;
+  if (root_) diagonal_sum(*root_, l, sign, kind_ == HFactorization::Cholesky);
+  return l;
+}
+
+int HLu::determinant_sign() const {
+  double l = 0;
+  int sign = 1;
+  if (root_) diagonal_sum(*root_, l, sign, kind_ == HFactorization::Cholesky);
+  return sign;
+}
+
+std::size_t HLu::storage() const { return root_ ? aptk::storage(*root_) : 0; }
+
+}  // namespace aptk
