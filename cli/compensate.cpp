@@ -66,7 +66,8 @@ void run_compensate(CompensateArgs& a) {
                                                    t.projector_width, t.projector_height, 1.0)),
                                     "pattern"),
                        with_caption(big(gray_image(c.predicted, t.camera_width, t.camera_height, k)),
-                                    concat("seen: error ", std::lround(1000 * c.relative_error) / 10.0, "%")),
+                                    concat("seen: error ", std::lround(1000 * c.relative_error) / 10.0, "%",
+                                           c.unreachable_pixels ? concat(" (", std::lround(1000 * c.reachable_relative_error) / 10.0, "% reachable)") : std::string())),
                        with_caption(big(gray_image(c.uniform_predicted, t.camera_width, t.camera_height, k)),
                                     "uniform grey")},
                       4));
@@ -75,6 +76,7 @@ void run_compensate(CompensateArgs& a) {
   nlohmann::json j = {{"output", a.output},
                       {"pictures", out.siblings()},
                       {"relative_error", c.relative_error},
+                      {"reachable_relative_error", c.reachable_relative_error},
                       {"uniform_relative_error", c.uniform_relative_error},
                       {"uniform_level", c.uniform_level},
                       {"unreachable_pixels", c.unreachable_pixels},
@@ -84,9 +86,10 @@ void run_compensate(CompensateArgs& a) {
                       {"status", std::string(to_string(c.summary.status))},
                       {"message", c.summary.message},
                       {"seconds", c.summary.total_seconds}};
-  std::string text = concat("compensation: relative error ", c.relative_error, " (the best uniform pattern, level ",
-                            c.uniform_level, ": ", c.uniform_relative_error, "); ", c.at_black, " projector pixels at black, ",
-                            c.at_white, " at white\n", c.summary.brief(), "\nwrote ", a.output, "\n");
+  std::string text = concat("compensation: relative error ", c.relative_error, ", ", c.reachable_relative_error,
+                            " where the projector reaches (the best uniform pattern, level ", c.uniform_level, ": ",
+                            c.uniform_relative_error, "); ", c.at_black, " projector pixels at black, ", c.at_white,
+                            " at white\n", c.summary.brief(), "\nwrote ", a.output, "\n");
   for (const auto& p : out.siblings()) text += "wrote " + p + "\n";
   if (c.unreachable_pixels > 0)
     warn(a.common, concat(c.unreachable_pixels, " of ", target.size(),

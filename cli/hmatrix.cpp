@@ -1,5 +1,6 @@
-// aptk hmatrix build | info | apply
+// aptk hmatrix build | info | apply | solve
 #include <iostream>
+#include <optional>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
@@ -126,6 +127,101 @@ struct ApplyArgs {
   CommonFlags common;
 };
 
+struct SolveArgs {
+  std::string file, input, output, method = "gmres";
+  double shift = 0, lu_eps = 1e-8, precondition_eps = 1e-2;
+  GmresOptions gmres;
+  CommonFlags common;
+};
+
+/// A right-hand side (n, or n x p) from FILE.h5[:/dataset], checked against the matrix size.
+Eigen::MatrixXd read_rhs(const std::string& spec, Eigen::Index rows, std::string& file) {
+  const auto file_dataset = h5::parse_dataset_spec(spec);
+  file = file_dataset.first;
+  std::string dataset = file_dataset.second;
+  const h5::File in = h5::File::open(file);
+  if (dataset.empty()) dataset = default_dataset(in);
+  Eigen::MatrixXd B = in.read_matrix(dataset);
+  if (B.rows() != rows)
+    throw InputError(detail::concat("file '", file, "', dataset '", dataset, "': ", B.rows(), " rows, the H-matrix has ", rows));
+  if (!B.allFinite()) throw InputError(detail::concat("file '", file, "', dataset '", dataset, "': non-finite values"));
+  return B;
+}
+
+void run_solve(SolveArgs& a) {
+  name_flags({{"HLuOptions::eps", "--lu-eps"},
+              {"GmresOptions::restart", "--restart"},
+              {"GmresOptions::max_iterations", "--max-iterations"},
+              {"GmresOptions::tolerance", "--tolerance"}});
+  if (a.method != "gmres" && a.method != "lu" && a.method != "cholesky")
+    throw InputError("--method '" + a.method + "' is unknown; expected gmres, lu or cholesky");
+  check_writable_output(a.output, {a.file, h5::parse_dataset_spec(a.input).first});
+  ThreadScope threads(a.common.threads);
+  const HMatrix H = read_hmatrix(h5::File::open(a.file));
+  std::string rhs_file;
+  const Eigen::MatrixXd B = read_rhs(a.input, H.rows(), rhs_file);
+  ProgressBar bar(a.common.quiet || a.common.json);
+  Stopwatch clock;
+  // The factorization: the direct solver, or GMRES's preconditioner (skipped at eps 0).
+  const bool direct = a.method != "gmres";
+  std::optional<HLu> lu;
+  if (direct || a.precondition_eps > 0) {
+    HLuOptions o;
+    o.kind = a.method == "cholesky" ? HFactorization::Cholesky : HFactorization::Lu;
+    o.eps = direct ? a.lu_eps : a.precondition_eps;
+    o.shift = a.shift;
+    o.progress = bar.callback();
+    lu = HLu::factorize(H, o);
+    bar.finish();
+    require_usable(lu->summary());
+  }
+  const ShiftedOperator A(H, a.shift);
+  Eigen::MatrixXd X(B.rows(), B.cols());
+  int iterations = 0;
+  if (direct) {
+    X = lu->solve(B);
+  } else {
+    a.gmres.progress = bar.callback();
+    for (Eigen::Index j = 0; j < B.cols(); ++j) {
+      const GmresResult r = gmres(A, B.col(j), a.gmres,
+                                  lu ? Preconditioner([&](const Eigen::VectorXd& v) { return Eigen::VectorXd(lu->solve(v).col(0)); })
+                                     : Preconditioner());
+      bar.finish();
+      require_usable(r.summary);
+      if (r.summary.status != Status::Success) warn(a.common, "column " + std::to_string(j) + ": " + r.summary.message);
+      X.col(j) = r.x;
+      iterations += r.summary.iterations;
+    }
+  }
+  const double seconds = clock.seconds();
+  const double residual = (A.times(X) - B).norm() / std::max(1e-300, B.norm());
+  h5::write_atomically(a.output, [&](h5::File& f) {
+    f.write_matrix("/X", X);
+    f.set_attribute("/", "method", a.method);
+    f.set_attribute("/", "shift", a.shift);
+    f.set_attribute("/", "relative_residual", residual);
+    if (lu) {
+      f.set_attribute("/", "log_abs_determinant", lu->log_abs_determinant());
+      f.set_attribute("/", "determinant_sign", std::int64_t(lu->determinant_sign()));
+    }
+    write_provenance(f, "/", provenance({a.file, rhs_file}));
+  });
+  nlohmann::json j = {{"output", a.output}, {"method", a.method},        {"relative_residual", residual},
+                      {"iterations", iterations}, {"seconds", seconds}, {"columns", X.cols()}};
+  std::string text = detail::concat("solved (H + ", a.shift, " I) X = B by ", a.method, ": relative residual ", residual);
+  if (!direct) text += detail::concat(" after ", iterations, " GMRES iterations");
+  if (lu) {
+    j["factor_storage"] = lu->storage();
+    j["factor_seconds"] = lu->summary().total_seconds;
+    j["log_abs_determinant"] = lu->log_abs_determinant();
+    j["determinant_sign"] = lu->determinant_sign();
+    text += detail::concat("\n", lu->summary().method, " at eps ", direct ? a.lu_eps : a.precondition_eps, ": ",
+                           lu->summary().total_seconds, " s, ", lu->storage(), " numbers; log|det| ",
+                           lu->log_abs_determinant());
+  }
+  report(a.common, j, text + detail::concat("\nwrote ", a.output, " (", seconds, " s)"));
+}
+
 }  // namespace
 
 void add_hmatrix_command(CLI::App& app) {
@@ -203,6 +299,23 @@ void add_hmatrix_command(CLI::App& app) {
     report(ap->common, {{"output", ap->output}, {"rows", Y.rows()}, {"cols", Y.cols()}, {"seconds", seconds}},
            detail::concat("wrote ", ap->output, " (", Y.rows(), "x", Y.cols(), ", ", seconds, " s)"));
   });
+
+  auto so = std::make_shared<SolveArgs>();
+  CLI::App* sc = c->add_subcommand("solve", "X = (H + shift I)^-1 B by H-LU, H-Cholesky, or GMRES preconditioned by a loose H-LU");
+  sc->add_option("file", so->file, "H.h5 (square, one cluster tree: aptk hmatrix build, a symmetric transport)")->required();
+  sc->add_option("input", so->input, "B.h5[:/dataset]: a vector (n) or n x p")->required();
+  sc->add_option("--method", so->method, "gmres, lu (direct) or cholesky (direct, symmetric positive definite)")
+      ->capture_default_str();
+  sc->add_option("--shift", so->shift, "Solve with H + shift I")->capture_default_str();
+  sc->add_option("--lu-eps", so->lu_eps, "Truncation tolerance of a direct factorization")->capture_default_str();
+  sc->add_option("--precondition-eps", so->precondition_eps, "Truncation tolerance of GMRES's H-LU preconditioner (0: none)")
+      ->capture_default_str();
+  sc->add_option("--tolerance", so->gmres.tolerance, "GMRES: relative residual to reach")->capture_default_str();
+  sc->add_option("--max-iterations", so->gmres.max_iterations, "GMRES: iterations at most")->capture_default_str();
+  sc->add_option("--restart", so->gmres.restart, "GMRES: Krylov vectors before a restart")->capture_default_str();
+  sc->add_option("-o,--output", so->output, "Output HDF5 (/X)")->required();
+  add_common_flags(sc, so->common);
+  sc->callback([so] { run_solve(*so); });
 }
 
 }  // namespace aptk::cli

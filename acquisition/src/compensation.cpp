@@ -94,7 +94,9 @@ Compensation compensate(const TransportFile& t, const VectorXd& target, const Co
   const VectorXd dark = A.times(VectorXd::Constant(A.cols(), o.black)).col(0);
   const VectorXd bright = A.times(VectorXd::Constant(A.cols(), o.white)).col(0);
   const double slack = 1e-3 * target.cwiseAbs().maxCoeff();
-  c.unreachable_pixels = ((target.array() > bright.array() + slack) || (target.array() < dark.array() - slack)).count();
+  const Eigen::ArrayXd reachable =
+      ((target.array() <= bright.array() + slack) && (target.array() >= dark.array() - slack)).cast<double>();
+  c.unreachable_pixels = A.rows() - Index(reachable.sum());
   // The best uniform grey: T (s 1) = s (T 1), least squares in s, clamped to the range.
   const VectorXd ones = A.times(VectorXd::Ones(A.cols())).col(0);
   const double s = ones.squaredNorm() > 0 ? ones.dot(target) / ones.squaredNorm() : o.black;
@@ -106,11 +108,15 @@ Compensation compensate(const TransportFile& t, const VectorXd& target, const Co
   c.pattern = std::move(r.x);
   c.predicted = std::move(r.Ax);
   c.relative_error = r.relative_residual;
+  {
+    const double t2 = (target.array() * reachable).matrix().squaredNorm();
+    c.reachable_relative_error = t2 > 0 ? ((c.predicted - target).array() * reachable).matrix().norm() / std::sqrt(t2) : 0.0;
+  }
   c.at_black = r.at_lower;
   c.at_white = r.at_upper;
   c.objective = std::move(r.objective);
   c.summary = std::move(r.summary);
-  c.summary.method = "compensation-spg";
+  c.summary.method = "compensation-" + c.summary.method.substr(c.summary.method.rfind('-') + 1);
   c.summary.options = o.describe();
   return c;
 }

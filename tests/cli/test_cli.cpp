@@ -7,6 +7,7 @@
 #include <functional>
 #include <fstream>
 
+#include <Eigen/Cholesky>
 #include <nlohmann/json.hpp>
 
 #include "../test_util.h"
@@ -538,6 +539,51 @@ TEST_F(CliHMatrix, BadInputs) {
   EXPECT_NE(out.find("7 rows, the H-matrix needs 400"), std::string::npos) << out;
 }
 
+TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {
+  int rc = 0;
+  std::string out = aptk("hmatrix build --dense " + file("A.h5") + ":/A --points " + file("pts.h5") +
+                             " --eps 1e-10 --leaf 16 -q -o " + file("d.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  Eigen::MatrixXd A;
+  Eigen::VectorXd b;
+  {
+    const h5::File a = h5::File::open(file("A.h5"));
+    A = a.read_matrix("/A") + 0.1 * Eigen::MatrixXd::Identity(400, 400);
+    b = a.read_vector("/x");
+  }
+  const Eigen::VectorXd ref = A.ldlt().solve(b);
+  for (const std::string method : {"gmres", "lu", "cholesky"}) {
+    out = aptk("hmatrix solve " + file("d.h5") + " " + file("A.h5") + ":/x --shift 0.1 --method " + method + " --json -q -o " +
+                   file("x-" + method + ".h5"), &rc);
+    ASSERT_EQ(rc, 0) << method << ": " << out;
+    const auto j = nlohmann::json::parse(out);
+    EXPECT_LT(j["relative_residual"].get<double>(), 1e-7) << method;
+    const Eigen::VectorXd x = h5::File::open(file("x-" + method + ".h5")).read_vector("/X");
+    EXPECT_LT((x - ref).norm() / ref.norm(), 1e-6) << method;
+    if (method == "gmres") EXPECT_LE(j["iterations"].get<int>(), 10) << "preconditioned by a loose H-LU";
+    else EXPECT_NEAR(j["log_abs_determinant"].get<double>(), A.ldlt().vectorD().array().abs().log().sum(), 1e-6) << method;
+  }
+  {
+    h5::File f = h5::File::open(file("A.h5"), h5::File::Mode::ReadWrite);
+    f.write("/short", Tensor<double>({7}));
+  }
+  for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
+           {file("A.h5") + ":/x", "expected qr"},
+           {file("A.h5") + ":/short", "7 rows, the H-matrix has 400"},
+       }) {
+    const std::string method = args.find("short") != std::string::npos ? "lu" : "qr";
+    out = aptk("hmatrix solve " + file("d.h5") + " " + args + " --method " + method + " -q -o " + file("bad.h5"), &rc);
+    EXPECT_EQ(rc, 2) << out;
+    EXPECT_NE(out.find(method == "qr" ? "--method 'qr' is unknown" : expect), std::string::npos) << out;
+    EXPECT_FALSE(fs::exists(file("bad.h5")));
+  }
+  // Cholesky of an indefinite matrix: a clear failure, no output.
+  out = aptk("hmatrix solve " + file("d.h5") + " " + file("A.h5") + ":/x --shift -10 --method cholesky -q -o " + file("bad.h5"), &rc);
+  EXPECT_NE(rc, 0) << out;
+  EXPECT_NE(out.find("not positive definite"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("bad.h5")));
+}
+
 
 class CliShadeTree : public CliReflectance {
  protected:
@@ -967,6 +1013,42 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
       }, 0);
 }
 
+
+TEST_F(CliAcquire, CompensateShowsATargetThroughTheScene) {
+  int rc = 0;
+  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 --blur 1.0 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  // A target the projector can show: the scene under a smooth pattern inside its range.
+  Image pattern(16, 16, 1);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) pattern.at(x, y) = float(0.5 + 0.3 * std::sin(0.4 * x) * std::cos(0.3 * y));
+  write_pfm(file("p.pfm"), pattern);
+  out = aptk("relight " + file("scene.h5") + " --pattern " + file("p.pfm") + " -q -o " + file("target.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("compensate " + file("scene.h5") + " --target " + file("target.pfm") + " --json -q -o " + file("pat.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["relative_error"].get<double>(), 5e-3) << out;
+  EXPECT_GT(j["uniform_relative_error"].get<double>(), 10 * j["relative_error"].get<double>()) << out;
+  EXPECT_EQ(j["unreachable_pixels"].get<int>(), 0);
+  EXPECT_TRUE(fs::exists(file("pat-compensation.png")));
+  // The saved 16-bit pattern, relit, shows the target (its quantization adds < 1e-4).
+  out = aptk("relight " + file("scene.h5") + " --pattern " + file("pat.png") + " -q -o " + file("seen.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_LT(relative_difference(file("seen.pfm"), file("target.pfm")), 6e-3);
+  // Twice as bright as the projector can make it: said, and still a best effort.
+  out = aptk("compensate " + file("scene.h5") + " --target " + file("target.pfm") + " --target-scale 3 -o " + file("pat3.pfm"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("no pattern can show them"), std::string::npos) << out;
+  expect_one_line_errors({
+      {"compensate " + file("scene.h5") + " --target " + file("missing.pfm"), "does not exist"},
+      {"compensate " + file("scene.h5") + " --target " + file("pat-compensation.png"), "expected 16 x 16"},
+      {"compensate " + file("scene.h5") + " --target " + file("target.pfm") + " --black 1 --white 0.5", "expected finite black < white"},
+      {"compensate " + file("scene.h5") + " --target " + file("target.pfm") + " --camera-view 1", "--camera-view 1"},
+  });
+  out = aptk("compensate " + file("scene.h5") + " --target " + file("target.pfm") + " -q -o " + file("target.pfm"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+}
 
 TEST_F(CliAcquire, BruteForceAndFixedBlockBaselinesRunToTheEnd) {
   int rc = 0;

@@ -35,6 +35,9 @@ struct Compensation {
   Eigen::VectorXd pattern;       ///< Projector pixels, rows first, in [black, white].
   Eigen::VectorXd predicted;     ///< Camera pixels: T_vc pattern, what the camera will see.
   double relative_error = 0;     ///< ||predicted - target|| / ||target||.
+  /// The same over the camera pixels the projector can reach (see unreachable_pixels):
+  /// how well the pattern does where something can be done.
+  double reachable_relative_error = 0;
   /// The same for the best uniform pattern (one grey level for every projector pixel): what
   /// projecting without compensation achieves at best, for comparison.
   double uniform_relative_error = 0;
