@@ -266,6 +266,17 @@ void addmul(Node& c, double alpha, const Node& a, const Node& b, bool tb, double
     add_dense(c, W, alpha, eps);
     return;
   }
+  if (c.kind == Kind::LowRank) {
+    // An admissible target: the product's range is found from products with it (adaptive
+    // randomized range finder), instead of splitting C and adding and recompressing term
+    // by term. Its tolerance is relative to the product, so at least as tight as C's.
+    const LowRank p = randomized_low_rank(
+        c.rows, c.cols, [&](const MatrixXd& X) { return times(a, false, times(b, tb, X)); },
+        [&](const MatrixXd& X) { return times(b, !tb, times(a, true, X)); }, 0.5 * eps, 0,
+        std::uint64_t(c.rows) * 1000003u + std::uint64_t(c.cols));
+    add_low_rank(c, p.U, p.V, alpha, eps);
+    return;
+  }
   // Both split: C_ij += sum_k A_ik op(B)_kj, C split the same way for the duration.
   const Kind was = c.kind;
   if (was != Kind::Split) split(c, a.r1, tb ? b.r1 : b.c1);
@@ -273,6 +284,19 @@ void addmul(Node& c, double alpha, const Node& a, const Node& b, bool tb, double
     for (int j = 0; j < 2; ++j)
       for (int k = 0; k < 2; ++k) addmul(c.at(i, j), alpha, a.at(i, k), op_kid(b, tb, k, j), tb, eps);
   if (was != Kind::Split) unsplit(c, was, eps);
+}
+
+/// C += alpha A A^T on C's lower half only (C a diagonal block; Cholesky's Schur update):
+/// the blocks above C's diagonal are never read, so they are not updated either.
+void syrk_lower(Node& c, double alpha, const Node& a, double eps) {
+  if (c.kind != Kind::Split || a.kind != Kind::Split) return addmul(c, alpha, a, a, true, eps);
+  // C00 += A00 A00^T + A01 A01^T; C10 += A10 A00^T + A11 A01^T; C11 += A10 A10^T + A11 A11^T.
+  syrk_lower(c.at(0, 0), alpha, a.at(0, 0), eps);
+  syrk_lower(c.at(0, 0), alpha, a.at(0, 1), eps);
+  addmul(c.at(1, 0), alpha, a.at(1, 0), a.at(0, 0), true, eps);
+  addmul(c.at(1, 0), alpha, a.at(1, 1), a.at(0, 1), true, eps);
+  syrk_lower(c.at(1, 1), alpha, a.at(1, 0), eps);
+  syrk_lower(c.at(1, 1), alpha, a.at(1, 1), eps);
 }
 
 /// X = M^-1 X for M = T or T^T, T triangular (lower with a unit or stored diagonal, or upper).
@@ -404,7 +428,7 @@ struct Factorizer {
       addmul(a.at(1, 1), -1.0, a.at(1, 0), a.at(0, 1), false, eps);
     } else {
       solve_right(a.at(0, 0), true, a.at(1, 0), eps);  // L10 = A10 L00^-T
-      addmul(a.at(1, 1), -1.0, a.at(1, 0), a.at(1, 0), true, eps);
+      syrk_lower(a.at(1, 1), -1.0, a.at(1, 0), eps);
       a.kid[1] = std::make_unique<Node>();  // the upper half is not needed: L alone is kept
       a.kid[1]->kind = Kind::LowRank;
       a.kid[1]->rows = a.r1;
