@@ -12,6 +12,7 @@ add_library(aptk_algorithms
   src/hmatrix/hmatrix_build.cpp
   src/hmatrix/hmatrix_io.cpp
   src/hmatrix/hmatrix_lu.cpp
+  src/hmatrix/hmatrix_solve.cpp
   src/hmatrix/hmatrix_product.cpp
   src/hmatrix/kernels.cpp
   src/hmatrix/low_rank.cpp

@@ -129,8 +129,7 @@ struct ApplyArgs {
 
 struct SolveArgs {
   std::string file, input, output, method = "gmres";
-  double shift = 0, lu_eps = 1e-8, precondition_eps = 1e-2;
-  GmresOptions gmres;
+  HSolveOptions options;
   CommonFlags common;
 };
 
@@ -149,77 +148,50 @@ Eigen::MatrixXd read_rhs(const std::string& spec, Eigen::Index rows, std::string
 }
 
 void run_solve(SolveArgs& a) {
-  name_flags({{"HLuOptions::eps", "--lu-eps"},
+  name_flags({{"HSolveOptions::lu_eps", "--lu-eps"},
+              {"HSolveOptions::precondition_eps", "--precondition-eps"},
+              {"HSolveOptions::shift", "--shift"},
               {"GmresOptions::restart", "--restart"},
               {"GmresOptions::max_iterations", "--max-iterations"},
-              {"GmresOptions::tolerance", "--tolerance"}});
-  if (a.method != "gmres" && a.method != "lu" && a.method != "cholesky")
-    throw InputError("--method '" + a.method + "' is unknown; expected gmres, lu or cholesky");
+              {"GmresOptions::tolerance", "--tolerance"},
+              {"solve method", "--method"}});
+  a.options.method = parse_hsolve_method(a.method);
   check_writable_output(a.output, {a.file, h5::parse_dataset_spec(a.input).first});
-  ThreadScope threads(a.common.threads);
   const HMatrix H = read_hmatrix(h5::File::open(a.file));
   std::string rhs_file;
   const Eigen::MatrixXd B = read_rhs(a.input, H.rows(), rhs_file);
   ProgressBar bar(a.common.quiet || a.common.json);
-  Stopwatch clock;
-  // The factorization: the direct solver, or GMRES's preconditioner (skipped at eps 0).
-  const bool direct = a.method != "gmres";
-  std::optional<HLu> lu;
-  if (direct || a.precondition_eps > 0) {
-    HLuOptions o;
-    o.kind = a.method == "cholesky" ? HFactorization::Cholesky : HFactorization::Lu;
-    o.eps = direct ? a.lu_eps : a.precondition_eps;
-    o.shift = a.shift;
-    o.progress = bar.callback();
-    lu = HLu::factorize(H, o);
-    bar.finish();
-    require_usable(lu->summary());
-  }
-  const ShiftedOperator A(H, a.shift);
-  Eigen::MatrixXd X(B.rows(), B.cols());
-  int iterations = 0;
-  if (direct) {
-    X = lu->solve(B);
-  } else {
-    a.gmres.progress = bar.callback();
-    for (Eigen::Index j = 0; j < B.cols(); ++j) {
-      const GmresResult r = gmres(A, B.col(j), a.gmres,
-                                  lu ? Preconditioner([&](const Eigen::VectorXd& v) { return Eigen::VectorXd(lu->solve(v).col(0)); })
-                                     : Preconditioner());
-      bar.finish();
-      require_usable(r.summary);
-      if (r.summary.status != Status::Success) warn(a.common, "column " + std::to_string(j) + ": " + r.summary.message);
-      X.col(j) = r.x;
-      iterations += r.summary.iterations;
-    }
-  }
-  const double seconds = clock.seconds();
-  const double residual = (A.times(X) - B).norm() / std::max(1e-300, B.norm());
+  a.options.progress = bar.callback();
+  a.options.threads = a.common.threads;
+  const HSolveResult r = hmatrix_solve(H, B, a.options);
+  bar.finish();
+  require_usable(r.summary);
+  if (r.summary.status != Status::Success) warn(a.common, r.summary.message);
   h5::write_atomically(a.output, [&](h5::File& f) {
-    f.write_matrix("/X", X);
-    f.set_attribute("/", "method", a.method);
-    f.set_attribute("/", "shift", a.shift);
-    f.set_attribute("/", "relative_residual", residual);
-    if (lu) {
-      f.set_attribute("/", "log_abs_determinant", lu->log_abs_determinant());
-      f.set_attribute("/", "determinant_sign", std::int64_t(lu->determinant_sign()));
+    f.write_matrix("/X", r.X);
+    f.set_attribute("/", "relative_residual", r.relative_residual);
+    if (r.log_abs_determinant) {
+      f.set_attribute("/", "log_abs_determinant", *r.log_abs_determinant);
+      f.set_attribute("/", "determinant_sign", std::int64_t(r.determinant_sign));
     }
+    write_summary(f, "/", r.summary);
     write_provenance(f, "/", provenance({a.file, rhs_file}));
   });
-  nlohmann::json j = {{"output", a.output}, {"method", a.method},        {"relative_residual", residual},
-                      {"iterations", iterations}, {"seconds", seconds}, {"columns", X.cols()}};
-  std::string text = detail::concat("solved (H + ", a.shift, " I) X = B by ", a.method, ": relative residual ", residual);
-  if (!direct) text += detail::concat(" after ", iterations, " GMRES iterations");
-  if (lu) {
-    j["factor_storage"] = lu->storage();
-    j["factor_seconds"] = lu->summary().total_seconds;
-    j["log_abs_determinant"] = lu->log_abs_determinant();
-    j["determinant_sign"] = lu->determinant_sign();
-    text += detail::concat("\n", lu->summary().method, " at eps ", direct ? a.lu_eps : a.precondition_eps, ": ",
-                           lu->summary().total_seconds, " s, ", lu->storage(), " numbers; log|det| ",
-                           lu->log_abs_determinant());
+  nlohmann::json j = {{"output", a.output},          {"method", a.method},
+                      {"relative_residual", r.relative_residual}, {"iterations", r.iterations},
+                      {"seconds", r.summary.total_seconds},      {"columns", r.X.cols()},
+                      {"status", std::string(to_string(r.summary.status))}};
+  std::string text = detail::concat("solved (H + ", a.options.shift, " I) X = B: ", r.summary.brief());
+  if (r.log_abs_determinant) {
+    j["factor_storage"] = r.factor_storage;
+    j["factor_seconds"] = r.factor_seconds;
+    j["log_abs_determinant"] = *r.log_abs_determinant;
+    j["determinant_sign"] = r.determinant_sign;
+    text += detail::concat("\nfactorization: ", r.factor_seconds, " s, ", r.factor_storage, " numbers; log|det| ",
+                           *r.log_abs_determinant,
+                           a.options.method == HSolveMethod::Gmres ? " (of the preconditioner's loose factors)" : "");
   }
-  report(a.common, j, text + detail::concat("\nwrote ", a.output, " (", seconds, " s)"));
+  report(a.common, j, text + detail::concat("\nwrote ", a.output));
 }
 
 }  // namespace
@@ -306,13 +278,14 @@ void add_hmatrix_command(CLI::App& app) {
   sc->add_option("input", so->input, "B.h5[:/dataset]: a vector (n) or n x p")->required();
   sc->add_option("--method", so->method, "gmres, lu (direct) or cholesky (direct, symmetric positive definite)")
       ->capture_default_str();
-  sc->add_option("--shift", so->shift, "Solve with H + shift I")->capture_default_str();
-  sc->add_option("--lu-eps", so->lu_eps, "Truncation tolerance of a direct factorization")->capture_default_str();
-  sc->add_option("--precondition-eps", so->precondition_eps, "Truncation tolerance of GMRES's H-LU preconditioner (0: none)")
+  sc->add_option("--shift", so->options.shift, "Solve with H + shift I")->capture_default_str();
+  sc->add_option("--lu-eps", so->options.lu_eps, "Truncation tolerance of a direct factorization")->capture_default_str();
+  sc->add_option("--precondition-eps", so->options.precondition_eps,
+                 "Truncation tolerance of GMRES's H-LU preconditioner (0: none)")
       ->capture_default_str();
-  sc->add_option("--tolerance", so->gmres.tolerance, "GMRES: relative residual to reach")->capture_default_str();
-  sc->add_option("--max-iterations", so->gmres.max_iterations, "GMRES: iterations at most")->capture_default_str();
-  sc->add_option("--restart", so->gmres.restart, "GMRES: Krylov vectors before a restart")->capture_default_str();
+  sc->add_option("--tolerance", so->options.gmres.tolerance, "GMRES: relative residual to reach")->capture_default_str();
+  sc->add_option("--max-iterations", so->options.gmres.max_iterations, "GMRES: iterations at most")->capture_default_str();
+  sc->add_option("--restart", so->options.gmres.restart, "GMRES: Krylov vectors before a restart")->capture_default_str();
   sc->add_option("-o,--output", so->output, "Output HDF5 (/X)")->required();
   add_common_flags(sc, so->common);
   sc->callback([so] { run_solve(*so); });

@@ -1,5 +1,6 @@
 // Transports and H-matrices: relighting, dual images, the SVD of any operator, and
 // H-matrix compression of a matrix.
+#include "aptk/acquisition/compensation.h"
 #include "aptk/acquisition/transport.h"
 #include "aptk/acquisition/transport_io.h"
 #include "aptk/algorithms/hmatrix.h"
@@ -84,6 +85,35 @@ void bind_transport(py::module_& m) {
                return truncated_svd(*t.T, o);
              });
            }, py::kw_only(), py::arg("progress") = py::none(), "The truncated SVD of the transport (options as aptk.svd).")
+      .def("compensate", [](const TransportFile& t, const py::array& target, py::object progress, const py::kwargs& kw) {
+             acquisition::CompensationOptions o;
+             Options("Transport.compensate")
+                 .field("projector_view", o.projector_view).field("camera_view", o.camera_view)
+                 .field("black", o.black).field("white", o.white).field("regularization", o.regularization)
+                 .field("max_iterations", o.max_iterations).field("tolerance", o.tolerance).field("threads", o.threads)
+                 .apply(kw);
+             const Eigen::VectorXd c = plane(target, t.camera_pixels(), "compensate: the target");
+             const acquisition::Compensation r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+               o.progress = cb;
+               return acquisition::compensate(t, c, o);
+             });
+             py::dict d;
+             d["pattern"] = images(r.pattern, 1, t.projector_height, t.projector_width);
+             d["predicted"] = images(r.predicted, 1, t.camera_height, t.camera_width);
+             d["relative_error"] = r.relative_error;
+             d["reachable_relative_error"] = r.reachable_relative_error;
+             d["uniform_relative_error"] = r.uniform_relative_error;
+             d["uniform_level"] = r.uniform_level;
+             d["unreachable_pixels"] = r.unreachable_pixels;
+             d["at_black"] = r.at_black;
+             d["at_white"] = r.at_white;
+             d["summary"] = summary_dict(r.summary);
+             return d;
+           }, py::arg("target"), py::kw_only(), py::arg("progress") = py::none(),
+           "The projector pattern (h x w) that makes one camera see `target` (its h x w pixels) through T,\n"
+           "as aptk compensate computes it. Options: projector_view, camera_view (0), black (0), white (1),\n"
+           "regularization (0), max_iterations (500), tolerance (1e-6), threads. Returns a dict: pattern,\n"
+           "predicted, relative_error, reachable_relative_error, uniform_relative_error, unreachable_pixels, ...")
       .def("__repr__", [](const TransportFile& t) { return "<aptk.Transport " + t.T->describe() + ">"; });
 
   py::class_<HMatrix>(m, "HMatrix", "A hierarchical matrix (aptk/algorithms/hmatrix/hmatrix.h).")
@@ -130,6 +160,32 @@ void bind_transport(py::module_& m) {
         d["mean_rank"] = s.mean_rank;
         return d;
       })
+      .def("solve", [](const HMatrix& H, const py::array& B, py::object progress, const py::kwargs& kw) {
+             HSolveOptions o;
+             Options("HMatrix.solve")
+                 .custom("method", [&](py::handle v) { o.method = parse_hsolve_method(v.cast<std::string>()); })
+                 .field("shift", o.shift).field("lu_eps", o.lu_eps).field("precondition_eps", o.precondition_eps)
+                 .field("tolerance", o.gmres.tolerance).field("max_iterations", o.gmres.max_iterations)
+                 .field("restart", o.gmres.restart).field("threads", o.threads)
+                 .apply(kw);
+             const Eigen::MatrixXd b = to_matrix(B, "B");
+             const HSolveResult r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+               o.progress = cb;
+               return hmatrix_solve(H, b, o);
+             });
+             py::dict d;
+             d["x"] = r.X;
+             d["relative_residual"] = r.relative_residual;
+             d["iterations"] = r.iterations;
+             d["log_abs_determinant"] = r.log_abs_determinant ? py::object(py::float_(*r.log_abs_determinant)) : py::none();
+             d["determinant_sign"] = r.determinant_sign;
+             d["summary"] = summary_dict(r.summary);
+             return d;
+           }, py::arg("B"), py::kw_only(), py::arg("progress") = py::none(),
+           "X = (H + shift I)^-1 B, as aptk hmatrix solve: method gmres (preconditioned by an H-LU at\n"
+           "precondition_eps, 1e-4), lu or cholesky (direct, at lu_eps, 1e-8); shift (0), tolerance (1e-8),\n"
+           "max_iterations (1000), restart (50), threads. Returns a dict: x, relative_residual, iterations,\n"
+           "log_abs_determinant, determinant_sign, summary.")
       .def_property_readonly("summary", [](const HMatrix& H) { return summary_dict(H.summary()); });
 }
 

@@ -1,6 +1,7 @@
 """Transports and H-matrices from Python: relighting and dual images against the dense
-product, the SVD of a transport, an H-matrix of a smooth kernel."""
+product, the SVD of a transport, compensation, an H-matrix of a smooth kernel and its solves."""
 import numpy as np
+import pytest
 
 import aptk
 
@@ -23,6 +24,37 @@ def test_hmatrix_of_a_smooth_kernel():
     np.testing.assert_allclose(H.apply(x).ravel(), A @ x, rtol=1e-6)
     assert H.stats()["compression"] > 1
     assert H.summary["status"] == "success"
+
+
+def test_compensation_shows_a_reachable_target(data):
+    t = aptk.Transport.load(str(data / "scene.h5"))
+    planted = 0.2 + 0.6 * np.random.default_rng(2).random((16, 16))
+    target = t.relight(planted)
+    r = t.compensate(target)
+    assert r["pattern"].shape == (16, 16)
+    assert r["pattern"].min() >= 0 and r["pattern"].max() <= 1
+    np.testing.assert_allclose(t.relight(r["pattern"]), r["predicted"], rtol=1e-10, atol=1e-14)
+    assert r["relative_error"] < 1e-2
+    assert r["uniform_relative_error"] > 10 * r["relative_error"]
+    assert r["unreachable_pixels"] == 0
+    with pytest.raises(aptk.InputError, match="black < white"):
+        t.compensate(target, black=1, white=0.5)
+
+
+def test_hmatrix_solves_against_numpy():
+    xy = np.stack(np.meshgrid(np.arange(24.0), np.arange(24.0)), -1).reshape(-1, 2) / 24
+    A = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.1)
+    H = aptk.HMatrix.from_dense(A, xy, xy, eps=1e-10, leaf_size=16)
+    b = np.random.default_rng(3).standard_normal(576)
+    S = A + 0.01 * np.eye(576)
+    x_ref = np.linalg.solve(S, b)
+    for method in ("gmres", "lu", "cholesky"):
+        r = H.solve(b, shift=0.01, method=method)
+        np.testing.assert_allclose(r["x"].ravel(), x_ref, rtol=0, atol=1e-6 * np.abs(x_ref).max())
+        assert r["relative_residual"] < 1e-7
+    assert abs(r["log_abs_determinant"] - np.linalg.slogdet(S)[1]) < 1e-6 * abs(np.linalg.slogdet(S)[1])
+    with pytest.raises(aptk.InputError, match="unknown"):
+        H.solve(b, method="qr")
 
 
 def test_view_serves_the_transport_with_its_token(data):

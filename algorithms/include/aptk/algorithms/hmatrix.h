@@ -5,5 +5,6 @@
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix_lu.h"
+#include "aptk/algorithms/hmatrix/hmatrix_solve.h"
 #include "aptk/algorithms/hmatrix/kernels.h"
 #include "aptk/algorithms/hmatrix/low_rank.h"
