@@ -8,6 +8,7 @@
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
 //   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
 //   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd]
+//   aptk_peer_runner hmatrix-lu PREFIX --kernel exp --eps 1e-6 --shift 0.01 --lu-eps 1e-2 [--solver lu|cholesky]
 //       PREFIX.X.bin and PREFIX.Y.bin are h2lib_peer's dump (test vectors and their exact
 //       products, float64, n x nvec column-major); the points and kernels are the harness's.
 // Common: --threads N, --repeats R (medians reported).
@@ -332,6 +333,74 @@ json hmatrix_workload(const std::string& prefix, const std::string& kernel, doub
           {"rss_mib", peak_rss_mib()}};
 }
 
+/// H-LU or H-Cholesky of the same kernel matrix plus shift I (h2lib_lu_peer's workload): the
+/// factorization's time and storage, a solve's time and its true residual, log |det|.
+json hmatrix_lu_workload(const std::string& prefix, const std::string& kernel, double eps, double shift, double lu_eps,
+                         const std::string& kind, int threads, int repeats) {
+  std::ifstream probe(prefix + ".X.bin", std::ios::binary | std::ios::ate);
+  if (!probe) throw aptk::InputError("cannot open '" + prefix + ".X.bin'");
+  const Eigen::Index n = Eigen::Index(probe.tellg() / std::streamoff(8 * 5));
+  const int side = int(std::lround(std::sqrt(double(n))));
+  const Eigen::MatrixXd X = read_raw(prefix + ".X.bin", n);
+  const bool exp_kernel = kernel == "exp";
+  const Eigen::MatrixXd pts = aptk::unit_grid(side);
+  const aptk::KernelOracle K(pts, pts, exp_kernel ? aptk::Kernel::Exponential : aptk::Kernel::Cauchy, exp_kernel ? 0.1 : 0.05);
+  aptk::HMatrixOptions o;
+  o.eps = eps;
+  o.threads = threads;
+  aptk::Stopwatch build_clock;
+  const aptk::HMatrix H = aptk::HMatrix::from_oracle(K, aptk::cluster_points(pts, 32), aptk::cluster_points(pts, 32), o);
+  const double build_s = build_clock.seconds();
+  if (kind == "gmres") {  // GMRES preconditioned by an H-LU at lu_eps, to 1e-8
+    aptk::HSolveOptions so;
+    so.shift = shift;
+    so.precondition_eps = lu_eps;
+    so.threads = threads;
+    const aptk::HSolveResult r = aptk::hmatrix_solve(H, X.col(0), so);
+    return {{"lib", "aptk"}, {"n", n}, {"kernel", kernel}, {"eps_build", eps}, {"shift", shift}, {"kind", kind},
+            {"eps_lu", lu_eps}, {"build_s", build_s}, {"storage_mib", double(H.storage()) * 8 / 1048576.0},
+            {"factor_s", r.factor_seconds}, {"factor_mib", double(r.factor_storage) * 8 / 1048576.0},
+            {"solve_s", r.summary.total_seconds}, {"iterations", r.iterations}, {"rel_residual", r.relative_residual},
+            {"status", std::string(aptk::to_string(r.summary.status))}, {"rss_mib", peak_rss_mib()}};
+  }
+  aptk::HLuOptions lo;
+  lo.kind = kind == "cholesky" ? aptk::HFactorization::Cholesky : aptk::HFactorization::Lu;
+  lo.eps = lu_eps;
+  lo.shift = shift;
+  lo.threads = threads;
+  std::clock_t c0 = std::clock();
+  const aptk::HLu f = aptk::HLu::factorize(H, lo);
+  const double factor_cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  if (!f.summary().usable()) throw std::runtime_error("factorization failed: " + f.summary().message);
+  aptk::ThreadScope scope(threads);
+  const Eigen::VectorXd b = X.col(0);
+  std::vector<double> t;
+  Eigen::VectorXd x;
+  for (int r = -1; r < std::max(1, repeats); ++r) {
+    aptk::Stopwatch c;
+    x = f.solve(b).col(0);
+    if (r >= 0) t.push_back(c.seconds());
+  }
+  const double residual = (H.apply(x) + shift * x - b).norm() / b.norm();
+  return {{"lib", "aptk"},
+          {"n", n},
+          {"kernel", kernel},
+          {"eps_build", eps},
+          {"shift", shift},
+          {"kind", kind},
+          {"eps_lu", lu_eps},
+          {"threads", aptk::ThreadScope::current()},
+          {"build_s", build_s},
+          {"storage_mib", double(H.storage()) * 8 / 1048576.0},
+          {"factor_s", f.summary().total_seconds},
+          {"factor_cpu_s", factor_cpu},
+          {"factor_mib", double(f.storage()) * 8 / 1048576.0},
+          {"solve_ms", 1e3 * median(t)},
+          {"rel_residual", residual},
+          {"logdet", f.log_abs_determinant()},
+          {"rss_mib", peak_rss_mib()}};
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"aptk side of the peer benchmarks"};
   app.allow_extras();
@@ -368,6 +437,9 @@ int main(int argc, char** argv) {
   app.add_option("--kernel", kernel);
   app.add_option("--eps", eps);
   app.add_option("--coarsen", coarsen);
+  double shift = 0, lu_eps = 1e-2;
+  app.add_option("--shift", shift);
+  app.add_option("--lu-eps", lu_eps);
   CLI11_PARSE(app, argc, argv);
   try {
     json j;
@@ -381,6 +453,8 @@ int main(int argc, char** argv) {
       j = rbf_workload(file, neighbors, epsilon, kernels, threads, repeats);
     else if (workload == "hmatrix")
       j = hmatrix_workload(file, kernel, eps, coarsen != 0, method == "randomized" ? "aca+" : method, threads, repeats);
+    else if (workload == "hmatrix-lu")
+      j = hmatrix_lu_workload(file, kernel, eps, shift, lu_eps, solver == "hals" ? "lu" : solver, threads, repeats);
     else if (workload == "kmeans")
       j = kmeans_workload(file, k, init, assign, threads, repeats, max_iter, tol);
     else

@@ -1,0 +1,51 @@
+"""Tables of bench/peers/hmatrix_vs_h2lib.sh's JSON lines (aptk against H2Lib, one core)."""
+import json
+import sys
+
+
+def load(path):
+    return [json.loads(line) for line in open(path) if line.strip().startswith("{")]
+
+
+def fmt(v, digits=3):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def construction(rows):
+    print("| n | kernel | library, variant | eps | setup s | storage MiB | matvec ms | A^T x ms | max error | peak MiB | setup / H2Lib's | matvec / H2Lib's |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in sorted({r["n"] for r in rows if "matvec_ms" in r}):
+        for k in ("cauchy", "exp"):
+            group = [r for r in rows if r.get("n") == n and r.get("kernel") == k and "matvec_ms" in r]
+            ref = next((r for r in group if r["lib"] == "h2lib" and r["variant"] == "aca+svd+coarsen"), None)
+            for r in group:
+                name = f"{r['lib']} {r['variant']}" + (" (at H2Lib's error)" if r.get("matched") else "")
+                ratio = lambda key: fmt(r[key] / ref[key], 2) if ref and r["lib"] == "aptk" else ""
+                print(f"| {n} | {k} | {name} | {fmt(r['eps'])} | {fmt(r['setup_s'])} | {fmt(r['storage_mib'], 4)} | "
+                      f"{fmt(r['matvec_ms'])} | {fmt(r['matvec_t_ms'])} | {fmt(r['err_max'])} | {fmt(r['rss_mib'], 4)} | "
+                      f"{ratio('setup_s')} | {ratio('matvec_ms')} |")
+
+
+def factorizations(rows):
+    print("| n | solver | eps_lu | library | factor s | factor MiB | solve ms | GMRES iterations | relative residual | log det |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if "kind" not in r:
+            continue
+        mib = r.get("factor_lower_mib") if r["kind"] == "cholesky" and r["lib"] == "h2lib" else r.get("factor_mib")
+        solve = r.get("solve_ms") if "solve_ms" in r else (1e3 * (r["solve_s"] - r["factor_s"]) if "solve_s" in r else None)
+        note = r.get("error", "")
+        print(f"| {r['n']} | {r['kind']} | {fmt(r['eps_lu'])} | {r['lib']} | {fmt(r.get('factor_s'))} | {fmt(mib)} | "
+              f"{fmt(solve)} | {fmt(r.get('iterations'))} | {fmt(r.get('rel_residual'))}{(' (' + note + ')') if note else ''} | "
+              f"{fmt(r.get('logdet'), 10)} |")
+
+
+if __name__ == "__main__":
+    rows = load(sys.argv[1])
+    construction(rows)
+    print()
+    factorizations(rows)
