@@ -1,4 +1,5 @@
-"""Tables of bench/peers/hmatrix_vs_h2lib.sh's JSON lines (aptk against H2Lib, one core)."""
+"""Tables of bench/peers/hmatrix_vs_h2lib.sh's JSON lines (aptk against H2Lib, one core).
+The ratios are aptk's over H2Lib's coarsened ACA (its best H-matrix) in the same run."""
 import json
 import sys
 
@@ -16,8 +17,9 @@ def fmt(v, digits=3):
 
 
 def construction(rows):
-    print("| n | kernel | library, variant | eps | setup s | storage MiB | matvec ms | A^T x ms | max error | peak MiB | setup / H2Lib's | matvec / H2Lib's |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| n | kernel | library, variant | eps | setup s | storage MiB | matvec ms | A^T x ms | max error | "
+          "peak MiB after setup | setup / H2Lib's | matvec / H2Lib's | matvec / streaming the storage once |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in sorted({r["n"] for r in rows if "matvec_ms" in r}):
         for k in ("cauchy", "exp"):
             group = [r for r in rows if r.get("n") == n and r.get("kernel") == k and "matvec_ms" in r]
@@ -26,8 +28,8 @@ def construction(rows):
                 name = f"{r['lib']} {r['variant']}" + (" (at H2Lib's error)" if r.get("matched") else "")
                 ratio = lambda key: fmt(r[key] / ref[key], 2) if ref and r["lib"] == "aptk" else ""
                 print(f"| {n} | {k} | {name} | {fmt(r['eps'])} | {fmt(r['setup_s'])} | {fmt(r['storage_mib'], 4)} | "
-                      f"{fmt(r['matvec_ms'])} | {fmt(r['matvec_t_ms'])} | {fmt(r['err_max'])} | {fmt(r['rss_mib'], 4)} | "
-                      f"{ratio('setup_s')} | {ratio('matvec_ms')} |")
+                      f"{fmt(r['matvec_ms'])} | {fmt(r['matvec_t_ms'])} | {fmt(r['err_max'])} | {fmt(r['rss_setup_mib'], 4)} | "
+                      f"{ratio('setup_s')} | {ratio('matvec_ms')} | {fmt(r.get('matvec_over_stream'), 2) if 'matvec_over_stream' in r else ''} |")
 
 
 def factorizations(rows):
