@@ -3,6 +3,7 @@ add_library(aptk_acquisition
   src/acquire_transport.cpp
   src/auto_exposure.cpp
   src/compensation.cpp
+  src/interreflections.cpp
   src/device.cpp
   src/dual_photography.cpp
   src/folder_device.cpp

@@ -11,6 +11,7 @@ add_executable(aptk
   fit_dipole.cpp
   hmatrix.cpp
   info.cpp
+  interreflections.cpp
   main.cpp
   materials.cpp
   progress_bar.cpp

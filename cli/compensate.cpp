@@ -31,6 +31,10 @@ void run_compensate(CompensateArgs& a) {
               {"max_iterations", "--max-iterations"},
               {"tolerance", "--tolerance"}});
   Outputs out(a.output, {a.transport, a.target});
+  const bool png = a.output.size() > 4 && a.output.compare(a.output.size() - 4, 4, ".png") == 0;
+  if (png && (a.options.black < 0 || a.options.white > 1))
+    throw InputError(concat("a PNG pattern holds values in [0, 1]; the range [", a.options.black, ", ", a.options.white,
+                            "] needs a .pfm or .exr output"));
   const TransportFile t = read_transport(h5::File::open(a.transport));
   check_view(a.options.projector_view, t.projector_views, "--projector-view");
   check_view(a.options.camera_view, t.camera_views, "--camera-view");
@@ -46,10 +50,7 @@ void run_compensate(CompensateArgs& a) {
 
   // The pattern itself, as `aptk relight --pattern` reads it back: 16-bit linear PNG or PFM/EXR.
   const Image pattern = gray_image(c.pattern, t.projector_width, t.projector_height, 1.0);
-  if (a.output.size() > 4 && a.output.compare(a.output.size() - 4, 4, ".png") == 0) {
-    if (a.options.black < 0 || a.options.white > 1)
-      throw InputError(concat("a PNG pattern holds values in [0, 1]; the range [", a.options.black, ", ", a.options.white,
-                              "] needs a .pfm or .exr output"));
+  if (png) {
     write_png(out.result(), pattern, PngOptions{16, false});
   } else {
     write_image(out.result(), pattern);

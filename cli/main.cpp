@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
   aptk::cli::add_translucency_command(app);
   aptk::cli::add_view_command(app);
   aptk::cli::add_compensate_command(app);
+  aptk::cli::add_interreflections_command(app);
 
   aptk::cli::set_command_line(argc, argv);
   // Under mpirun (MPI builds) every process runs this; factor and tensor share the work.

@@ -29,5 +29,7 @@ void add_symmetric_commands(CLI::App& app);
 void add_translucency_command(CLI::App& app);
 void add_view_command(CLI::App& app);
 void add_compensate_command(CLI::App& app);
+/// After add_separate_command (aptk separate interreflections).
+void add_interreflections_command(CLI::App& app);
 
 }  // namespace aptk::cli

@@ -66,6 +66,7 @@ aptk_test(aptk_acquisition_tests
     acquisition/test_acquisition.cpp
     acquisition/test_auto_exposure.cpp
     acquisition/test_compensation.cpp
+    acquisition/test_interreflections.cpp
     acquisition/test_symmetric.cpp
     acquisition/test_transport_io.cpp
     acquisition/test_translucency_scan.cpp

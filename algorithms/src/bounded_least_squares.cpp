@@ -157,13 +157,22 @@ BoundedLeastSquaresResult bounded_least_squares(const LinearOperator& A, const V
     double step = 1.0;
     VectorXd x_new, r_new;
     double f_new = 0;
-    for (int ls = 0; ls < 40; ++ls) {
+    bool accepted = false;
+    for (int ls = 0; ls < 40 && !accepted; ++ls) {
       x_new = x + step * d;
       r_new = r + step * Ad;
       f_new = objective(r_new, x_new);
-      if (f_new <= fmax + 1e-4 * step * gd) break;
+      accepted = f_new <= fmax + 1e-4 * step * gd;
+      if (accepted) break;
       const double q = dAd > 0 ? -gd / dAd : 0.5 * step;  // the quadratic's minimizer along d
       step = std::clamp(q, 0.1 * step, 0.5 * step);
+    }
+    if (!accepted) {  // no step along d decreases the objective: rounding level, keep x
+      s.status = pg <= std::sqrt(o.tolerance) * pg0 ? Status::Success : Status::NumericalIssue;
+      s.message = concat("the line search found no decrease at iteration ", it, " (projected gradient ", pg, ", ",
+                         pg / pg0, " of its start)");
+      s.iterations = it;
+      break;
     }
     VectorXd g_new = A.transpose_times(r_new) + lambda * x_new;
     const VectorXd sx = x_new - x, sy = g_new - g;

@@ -122,9 +122,11 @@ GmresResult gmres(const LinearOperator& A, const VectorXd& b, const GmresOptions
       }
     }
     // x += M^-1 V y, y from the triangular system.
-    if (j > 0) {
-      const VectorXd y = H.topLeftCorner(j, j).triangularView<Eigen::Upper>().solve(g.head(j));
-      x += apply_m(V.leftCols(j) * y);
+    // A zero last pivot (the new direction was already in the space): leave that column out.
+    const int used = j > 0 && H(j - 1, j - 1) == 0 ? j - 1 : j;
+    if (used > 0) {
+      const VectorXd y = H.topLeftCorner(used, used).triangularView<Eigen::Upper>().solve(g.head(used));
+      x += apply_m(V.leftCols(used) * y);
     }
     r = b - A.times(x).col(0);
     beta = r.norm();

@@ -1,12 +1,15 @@
 // Transports and H-matrices: relighting, dual images, the SVD of any operator, and
 // H-matrix compression of a matrix.
 #include "aptk/acquisition/compensation.h"
+#include "aptk/acquisition/interreflections.h"
 #include "aptk/acquisition/transport.h"
 #include "aptk/acquisition/transport_io.h"
 #include "aptk/algorithms/hmatrix.h"
 #include "aptk/algorithms/svd.h"
 #include "aptk/core/error.h"
 #include "common.h"
+
+#include <tuple>
 
 namespace aptk::python {
 
@@ -47,6 +50,14 @@ void bind_transport(py::module_& m) {
   py::class_<TransportFile>(m, "Transport",
                             "A projector-to-camera transport T (camera pixels x projector pixels, every view):\n"
                             "CSR, dense, an H-matrix or a procedural scene, with the rig's geometry.")
+      .def_static("from_hmatrix", [](const HMatrix& H, std::pair<int, int> projector_size, std::pair<int, int> camera_size) {
+             TransportFile t = TransportFile::hmatrix(H);
+             std::tie(t.projector_width, t.projector_height) = projector_size;
+             std::tie(t.camera_width, t.camera_height) = camera_size;
+             t.validate("Transport.from_hmatrix");
+             return t;
+           }, py::arg("H"), py::arg("projector_size"), py::arg("camera_size"),
+           "A transport held as an H-matrix (camera pixels x projector pixels), one view each; sizes (width, height).")
       .def_static("load", [](const std::string& path) { return acquisition::read_simulation_source(path); },
                   py::arg("path"), "A stored transport, or the procedural scene of aptk dataset symmetric.")
       .def_property_readonly("format", [](const TransportFile& t) { return std::string(acquisition::to_string(t.format)); })
@@ -97,6 +108,8 @@ void bind_transport(py::module_& m) {
                o.progress = cb;
                return acquisition::compensate(t, c, o);
              });
+             if (!r.summary.usable() && r.summary.status != Status::Cancelled)
+               throw NumericalError(r.summary.method + ": " + r.summary.message);
              py::dict d;
              d["pattern"] = images(r.pattern, 1, t.projector_height, t.projector_width);
              d["predicted"] = images(r.predicted, 1, t.camera_height, t.camera_width);
@@ -114,6 +127,31 @@ void bind_transport(py::module_& m) {
            "as aptk compensate computes it. Options: projector_view, camera_view (0), black (0), white (1),\n"
            "regularization (0), max_iterations (500), tolerance (1e-6), threads. Returns a dict: pattern,\n"
            "predicted, relative_error, reachable_relative_error, uniform_relative_error, unreachable_pixels, ...")
+      .def("separate_interreflections", [](const TransportFile& t, py::object image, py::object progress, const py::kwargs& kw) {
+             acquisition::InterreflectionOptions o;
+             Options("Transport.separate_interreflections")
+                 .field("lu_eps", o.lu_eps).field("batch", o.batch).field("threads", o.threads).apply(kw);
+             const Eigen::VectorXd L = image.is_none() ? Eigen::VectorXd(t.relight(Eigen::VectorXd::Ones(t.cols())))
+                                                       : plane(py::array::ensure(image), t.rows(), "separate_interreflections: the image");
+             const acquisition::InterreflectionSplit r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+               o.progress = cb;
+               return acquisition::cancel_interreflections(t, L, o);
+             });
+             if (!r.summary.usable() && r.summary.status != Status::Cancelled)
+               throw NumericalError(r.summary.method + ": " + r.summary.message);
+             py::dict d;
+             d["image"] = images(L, t.camera_views, t.camera_height, t.camera_width);
+             d["direct"] = images(r.direct, t.camera_views, t.camera_height, t.camera_width);
+             d["indirect"] = images(r.indirect, t.camera_views, t.camera_height, t.camera_width);
+             d["direct_transport"] = images(r.direct_transport, t.camera_views, t.camera_height, t.camera_width);
+             d["indirect_fraction"] = r.indirect_fraction;
+             d["negative_direct"] = r.negative_direct;
+             d["summary"] = summary_dict(r.summary);
+             return d;
+           }, py::arg("image") = py::none(), py::kw_only(), py::arg("progress") = py::none(),
+           "The direct and interreflected parts of a camera image (default: the flood-lit one) by inverse\n"
+           "light transport (Seitz et al. 2005), as aptk separate interreflections: a square transport, an\n"
+           "H-matrix or at most 8192 pixels. Options: lu_eps (1e-8), batch (64), threads.")
       .def("__repr__", [](const TransportFile& t) { return "<aptk.Transport " + t.T->describe() + ">"; });
 
   py::class_<HMatrix>(m, "HMatrix", "A hierarchical matrix (aptk/algorithms/hmatrix/hmatrix.h).")
@@ -173,6 +211,8 @@ void bind_transport(py::module_& m) {
                o.progress = cb;
                return hmatrix_solve(H, b, o);
              });
+             if (!r.summary.usable() && r.summary.status != Status::Cancelled)
+               throw NumericalError(r.summary.method + ": " + r.summary.message);
              py::dict d;
              d["x"] = r.X;
              d["relative_residual"] = r.relative_residual;

@@ -147,7 +147,21 @@ TEST(HMatrix, RectangularTreesAndLowRankUpdates) {
   MatrixXd D = H.to_dense();
   const MatrixXd U = test::gaussian(a.cols(), 2, 3), V = test::gaussian(b.cols(), 2, 4);
   H.add_low_rank(U, V, 1e-12);
-  EXPECT_LT((H.to_dense() - (D + U * V.transpose())).norm() / D.norm(), 1e-10);
+  const MatrixXd updated = D + U * V.transpose();
+  EXPECT_LT((H.to_dense() - updated).norm() / D.norm(), 1e-10);
+  // Products follow the new ranks (their buffer layout changes with them).
+  const MatrixXd X = test::gaussian(b.cols(), 3, 5), Y = test::gaussian(a.cols(), 1, 6);
+  EXPECT_LT((H.apply(X) - updated * X).norm() / (updated * X).norm(), 1e-10);
+  EXPECT_LT((H.apply_transpose(VectorXd(Y)) - updated.transpose() * Y).norm() / (updated.transpose() * Y).norm(), 1e-10);
+}
+
+TEST(HMatrix, AnOracleThatThrowsIsAnErrorNotATermination) {
+  const MatrixXd p = unit_grid(24);
+  const EntryOracle bad(p.cols(), p.cols(), [&](Eigen::Index i, Eigen::Index j) -> double {
+    if (i == 300 && j == 300) throw InputError("entry (300, 300) is unreadable");
+    return 1.0 / (1.0 + (p.col(i) - p.col(j)).squaredNorm());
+  });
+  EXPECT_THROW(HMatrix::from_oracle(bad, cluster_points(p, 16), cluster_points(p, 16), {}), InputError);
 }
 
 TEST(HMatrix, FileRoundTripAndCorruption) {

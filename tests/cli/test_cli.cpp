@@ -1050,6 +1050,40 @@ TEST_F(CliAcquire, CompensateShowsATargetThroughTheScene) {
   EXPECT_EQ(rc, 2) << out;
 }
 
+TEST_F(CliAcquire, SeparateInterreflectionsOfAnAcquiredCorner) {
+  int rc = 0;
+  std::string out = aptk("dataset symmetric --kind corner --size 16x16 -q -o " + file("c.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire symmetric --device sim:" + file("c.h5") + " -q --no-pictures -o " + file("T.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("separate interreflections " + file("T.h5") + " --json -q -o " + file("sep.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  // Two walls at a right angle with albedo 0.6 exchange a noticeable but minor share of light.
+  EXPECT_GT(j["indirect_fraction"].get<double>(), 0.03) << out;
+  EXPECT_LT(j["indirect_fraction"].get<double>(), 0.4) << out;
+  EXPECT_TRUE(fs::exists(file("sep-interreflections.png")));
+  const h5::File f = h5::File::open(file("sep.h5"));
+  const Tensor<double> image = f.read<double>("/image"), direct = f.read<double>("/direct"),
+                       indirect = f.read<double>("/indirect");
+  EXPECT_EQ(image.shape(), (Shape{1, 16, 16}));
+  double diff = 0, norm = 0;
+  for (std::size_t i = 0; i < image.size(); ++i) {
+    diff += std::pow(direct[i] + indirect[i] - image[i], 2);
+    norm += image[i] * image[i];
+  }
+  EXPECT_LT(std::sqrt(diff), 1e-9 * std::sqrt(norm));
+  out = aptk("dataset scene --projector 16x16 --camera 8x8 -q -o " + file("scene.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  Image small(8, 8, 1, 0.5f);
+  write_pfm(file("small.pfm"), small);
+  expect_one_line_errors({
+      {"separate interreflections " + file("scene.h5"), "needs a square transport"},
+      {"separate interreflections " + file("T.h5") + " --image " + file("small.pfm"), "expected 16 x 16"},
+      {"separate interreflections " + file("T.h5") + " --batch 0", "--batch 0"},
+  });
+}
+
 TEST_F(CliAcquire, BruteForceAndFixedBlockBaselinesRunToTheEnd) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 12x12 --camera 12x12 -q -o " + file("scene.h5"), &rc);

@@ -41,6 +41,22 @@ def test_compensation_shows_a_reachable_target(data):
         t.compensate(target, black=1, white=0.5)
 
 
+def test_interreflections_of_a_radiosity_transport():
+    # Seitz et al.'s setting: pixel i sees point i, T = (diag(1/rho) - F)^-1 with F's diagonal 0.
+    xy = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), -1).reshape(-1, 2) / 12
+    F = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.2)
+    np.fill_diagonal(F, 0)
+    F *= 0.8 / F.sum(1).max()
+    rho = 0.3 + 0.5 * np.random.default_rng(4).random(144)
+    T = np.linalg.inv(np.diag(1 / rho) - F)
+    H = aptk.HMatrix.from_dense(T, xy, xy, eps=1e-10, leaf_size=16)
+    light = np.random.default_rng(5).random(144)
+    image = T @ light
+    r = aptk.Transport.from_hmatrix(H, (12, 12), (12, 12)).separate_interreflections(image.reshape(12, 12))
+    np.testing.assert_allclose(r["direct"].ravel(), rho * light, rtol=1e-6)
+    np.testing.assert_allclose(r["direct_transport"].ravel(), rho, rtol=1e-6)
+
+
 def test_hmatrix_solves_against_numpy():
     xy = np.stack(np.meshgrid(np.arange(24.0), np.arange(24.0)), -1).reshape(-1, 2) / 24
     A = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.1)

@@ -9,6 +9,7 @@
 #include "aptk/acquisition/dual_photography.h"
 #include "aptk/acquisition/folder_device.h"
 #include "aptk/acquisition/frame_pipeline.h"
+#include "aptk/acquisition/interreflections.h"
 #include "aptk/acquisition/patterns.h"
 #include "aptk/acquisition/planner.h"
 #include "aptk/acquisition/simulated_rig.h"

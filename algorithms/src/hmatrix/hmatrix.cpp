@@ -10,6 +10,7 @@
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
+#include "aptk/core/parallel.h"
 #include "aptk/core/plot.h"
 #include "aptk/core/rng.h"
 
@@ -238,8 +239,9 @@ void HMatrix::add_low_rank(const MatrixXd& U, const MatrixXd& V, double eps) {
   if (U.rows() != rows() || V.rows() != cols() || U.cols() != V.cols())
     throw InputError(concat("low-rank update of ", U.rows(), "x", U.cols(), " and ", V.rows(), "x", V.cols(),
                             " factors for a ", rows(), "x", cols(), " H-matrix"));
+  FirstError errors;
 #pragma omp parallel for schedule(dynamic)
-  for (std::size_t k = 0; k < blocks_.size(); ++k) {
+  for (std::size_t k = 0; k < blocks_.size(); ++k) errors.run([&] {
     HBlock& b = blocks_[k];
     const ClusterNode& r = rows_.node(b.row_node);
     const ClusterNode& c = cols_.node(b.col_node);
@@ -248,7 +250,7 @@ void HMatrix::add_low_rank(const MatrixXd& U, const MatrixXd& V, double eps) {
     for (Index j = 0; j < c.size(); ++j) Vb.row(j) = V.row(cols_.perm()[std::size_t(c.begin + j)]);
     if (!b.low_rank) {
       b.dense.noalias() += Ub * Vb.transpose();
-      continue;
+      return;
     }
     LowRank joint{MatrixXd(r.size(), b.lr.rank() + U.cols()), MatrixXd(c.size(), b.lr.rank() + V.cols())};
     joint.U << b.lr.U, Ub;
@@ -259,7 +261,9 @@ void HMatrix::add_low_rank(const MatrixXd& U, const MatrixXd& V, double eps) {
       b.low_rank = false;
       b.lr = {};
     }
-  }
+  });
+  errors.rethrow();
+  index_blocks();  // ranks changed: the product plans' buffer offsets with them
 }
 
 ErrorEstimate HMatrix::error_against(const MatrixXd& A) const {

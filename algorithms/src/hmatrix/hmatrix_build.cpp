@@ -18,6 +18,7 @@
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/core/error.h"
+#include "aptk/core/parallel.h"
 #include "../lapack.h"
 
 namespace aptk {
@@ -183,13 +184,13 @@ class Builder {
     if (rn.size() * cn.size() > kTaskEntries) {
       for (std::size_t q = 0; q < 4; ++q) {
 #pragma omp task default(shared) firstprivate(q)
-        parts[q] = build(kids[q][0], kids[q][1]);
+        errors_.run([&, q] { parts[q] = build(kids[q][0], kids[q][1]); });
       }
 #pragma omp taskwait
     } else {
       for (std::size_t q = 0; q < 4; ++q) parts[q] = build(kids[q][0], kids[q][1]);
     }
-    if (o_.coarsen && !cancelled_.load(std::memory_order_relaxed)) {
+    if (o_.coarsen && !stopped()) {
       bool leaves = true;
       for (std::size_t q = 0; q < 4; ++q)
         leaves = leaves && parts[q].size() == 1 && parts[q][0].row_node == kids[q][0] && parts[q][0].col_node == kids[q][1];
@@ -215,6 +216,17 @@ class Builder {
   }
 
   bool cancelled() const { return cancelled_.load(); }
+  /// Runs the whole build, keeping the first exception of any task (OpenMP regions must not
+  /// throw); rethrows it afterwards.
+  std::vector<HBlock> build_all(int r, int c) {
+    std::vector<HBlock> out;
+#pragma omp parallel
+#pragma omp master
+    errors_.run([&] { out = build(r, c); });
+    errors_.rethrow();
+    if (!cancelled() && o_.progress) progress_.update(std::size_t(rows_.size()));
+    return out;
+  }
 
  private:
   bool admissible(int r, int c) const {
@@ -245,7 +257,8 @@ class Builder {
     HBlock h;
     h.row_node = r;
     h.col_node = c;
-    if (!cancelled_.load(std::memory_order_relaxed)) h.dense = assemble(indices(rows_, r), indices(cols_, c));
+    if (stopped()) return h;
+    h.dense = assemble(indices(rows_, r), indices(cols_, c));
     finished(r, c);
     return h;
   }
@@ -254,7 +267,7 @@ class Builder {
     HBlock h;
     h.row_node = r;
     h.col_node = c;
-    if (cancelled_.load(std::memory_order_relaxed)) return h;
+    if (stopped()) return h;
     const std::vector<Index> ri = indices(rows_, r), ci = indices(cols_, c);
     BlockAccess access;
     access.rows = Index(ri.size());
@@ -295,6 +308,8 @@ class Builder {
       cancelled_.store(true);
   }
 
+  bool stopped() const { return cancelled_.load(std::memory_order_relaxed) || errors_.failed(); }
+
   const MatrixOracle& A_;
   const ClusterTree& rows_;
   const ClusterTree& cols_;
@@ -304,6 +319,7 @@ class Builder {
   ProgressReporter progress_;
   std::atomic<std::size_t> done_entries_{0};
   std::atomic<bool> cancelled_{false};
+  FirstError errors_;
 };
 
 }  // namespace
@@ -327,9 +343,7 @@ HMatrix HMatrix::from_oracle(const MatrixOracle& A, ClusterTree rows, ClusterTre
   HMatrix H(std::move(rows), std::move(cols), o);
   if (H.rows() > 0 && H.cols() > 0) {
     Builder builder(A, H.rows_, H.cols_, o);
-#pragma omp parallel
-#pragma omp master
-    H.blocks_ = builder.build(H.rows_.root(), H.cols_.root());
+    H.blocks_ = builder.build_all(H.rows_.root(), H.cols_.root());
     if (builder.cancelled()) throw Cancelled("H-matrix construction cancelled");
   }
   H.sort_blocks();
@@ -384,13 +398,16 @@ void HMatrix::coarsen(double eps) {
       if (found == 4) candidates.push_back(std::move(cand));
     }
     // Each candidate is independent: merge them in parallel, apply in order.
+    FirstError errors;
 #pragma omp parallel for schedule(dynamic)
-    for (std::size_t q = 0; q < candidates.size(); ++q) {
-      Candidate& cand = candidates[q];
-      const std::array<const HBlock*, 4> four{&blocks_[cand.kids[0]], &blocks_[cand.kids[1]], &blocks_[cand.kids[2]],
-                                              &blocks_[cand.kids[3]]};
-      cand.merged = merged_leaf(four, rows_, cols_, cand.pr, cand.pc, eps);
-    }
+    for (std::size_t q = 0; q < candidates.size(); ++q)
+      errors.run([&] {
+        Candidate& cand = candidates[q];
+        const std::array<const HBlock*, 4> four{&blocks_[cand.kids[0]], &blocks_[cand.kids[1]], &blocks_[cand.kids[2]],
+                                                &blocks_[cand.kids[3]]};
+        cand.merged = merged_leaf(four, rows_, cols_, cand.pr, cand.pc, eps);
+      });
+    errors.rethrow();
     std::vector<char> removed(blocks_.size(), 0);
     std::vector<HBlock> added;
     for (auto& cand : candidates) {

@@ -1,6 +1,7 @@
 #include "aptk/algorithms/hmatrix/hmatrix_solve.h"
 
 #include <cmath>
+#include <limits>
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
@@ -69,6 +70,8 @@ HSolveResult hmatrix_solve(const HMatrix& H, const MatrixXd& B, const HSolveOpti
     lo.progress = o.progress;
     lu = HLu::factorize(H, lo);
     if (!lu->summary().usable()) {
+      r.X = MatrixXd::Zero(B.rows(), B.cols());
+      r.relative_residual = std::numeric_limits<double>::quiet_NaN();
       s.status = lu->summary().status;
       s.message = lu->summary().method + ": " + lu->summary().message;
       s.total_seconds = clock.seconds();
@@ -84,7 +87,7 @@ HSolveResult hmatrix_solve(const HMatrix& H, const MatrixXd& B, const HSolveOpti
     r.X = lu->solve(B);
     s.status = Status::Success;
   } else {
-    r.X.resize(B.rows(), B.cols());
+    r.X = MatrixXd::Zero(B.rows(), B.cols());  // columns GMRES did not reach stay 0
     GmresOptions go = o.gmres;
     go.progress = o.progress;
     go.threads = o.threads;

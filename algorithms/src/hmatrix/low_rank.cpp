@@ -92,7 +92,7 @@ LowRank aca_full_pivoting(MatrixXd R, double eps, Index give_up_rank) {
     lr.converged = false;
     return lr;
   }
-  return recompress(std::move(lr), 0.85 * eps);
+  return recompress(std::move(lr), 0.5 * eps);  // the two errors add at most (triangle inequality)
 }
 
 namespace {

@@ -45,7 +45,7 @@ LowRank recompress(LowRank&& a, double eps, Eigen::Index max_rank = 0);
 LowRank svd_truncate(const Eigen::MatrixXd& block, double eps, Eigen::Index max_rank = 0);
 /// The same result class for an assembled block at a fraction of an SVD's cost when its rank
 /// is low: cross approximation with full pivoting on the exact residual (to eps / 2), then
-/// recompression (to 0.85 eps), so the error is at most eps. Stops early, with converged =
+/// recompression (to eps / 2), so the error is at most eps. Stops early, with converged =
 /// false, once the rank passes `give_up_rank` (> 0): the caller then keeps the block as it is.
 LowRank aca_full_pivoting(Eigen::MatrixXd block, double eps, Eigen::Index give_up_rank = 0);
 LowRank aca(const BlockAccess& block, double eps, Eigen::Index max_rank = 0);
