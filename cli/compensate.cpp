@@ -106,7 +106,9 @@ void add_compensate_command(CLI::App& app) {
   CLI::App* c = app.add_subcommand(
       "compensate", "The projector pattern that makes the camera see a target image, through a measured transport");
   c->add_option("transport", a->transport, "T.h5 (CSR, H-matrix or dense)")->required();
-  c->add_option("--target", a->target, "Target camera image (camera size; PNG is read as sRGB, PFM/EXR linear)")->required();
+  c->add_option("--target", a->target,
+                "Target camera image (camera size; read as aptk relight reads a pattern: PNG code values, PFM/EXR linear)")
+      ->required();
   c->add_option("--target-scale", a->target_scale, "Scale of the target's values (into the transport's radiance units)")
       ->capture_default_str();
   c->add_option("--projector-view", a->options.projector_view, "Projector that shows the pattern")->capture_default_str();
