@@ -91,14 +91,14 @@ Compensation compensate(const TransportFile& t, const VectorXd& target, const Co
 
   Compensation c;
   // What the projector can reach at each camera pixel: the images under black and white.
-  const VectorXd dark = A.times(VectorXd::Constant(A.cols(), o.black)).col(0);
-  const VectorXd bright = A.times(VectorXd::Constant(A.cols(), o.white)).col(0);
+  // T is linear: the images under black, white and any grey are multiples of T 1.
+  const VectorXd ones = A.times(VectorXd::Ones(A.cols())).col(0);
+  const VectorXd dark = o.black * ones, bright = o.white * ones;
   const double slack = 1e-3 * target.cwiseAbs().maxCoeff();
   const Eigen::ArrayXd reachable =
       ((target.array() <= bright.array() + slack) && (target.array() >= dark.array() - slack)).cast<double>();
   c.unreachable_pixels = A.rows() - Index(reachable.sum());
   // The best uniform grey: T (s 1) = s (T 1), least squares in s, clamped to the range.
-  const VectorXd ones = A.times(VectorXd::Ones(A.cols())).col(0);
   const double s = ones.squaredNorm() > 0 ? ones.dot(target) / ones.squaredNorm() : o.black;
   c.uniform_level = std::clamp(s, o.black, o.white);
   c.uniform_predicted = c.uniform_level * ones;

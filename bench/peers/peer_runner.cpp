@@ -258,20 +258,36 @@ double one_core_read_bandwidth() {
   return best;
 }
 
+/// The harness's problem: its test vectors (PREFIX.X.bin: 5 of them), the pixel-centre grid
+/// they live on, and the kernel (Cauchy h = 0.05, exp h = 0.1).
+struct PeerKernel {
+  Eigen::Index n;
+  Eigen::MatrixXd X, points;
+  aptk::KernelOracle K;
+  PeerKernel(const std::string& prefix, const std::string& kernel)
+      : n(vectors_of(prefix)), X(read_raw(prefix + ".X.bin", n)), points(aptk::unit_grid(int(std::lround(std::sqrt(double(n)))))),
+        K(points, points, kernel == "exp" ? aptk::Kernel::Exponential : aptk::Kernel::Cauchy, kernel == "exp" ? 0.1 : 0.05) {}
+  static Eigen::Index vectors_of(const std::string& prefix) {
+    std::ifstream probe(prefix + ".X.bin", std::ios::binary | std::ios::ate);
+    if (!probe) throw aptk::InputError("cannot open '" + prefix + ".X.bin'");
+    const Eigen::Index n = Eigen::Index(probe.tellg() / std::streamoff(8 * 5));
+    const Eigen::Index side = Eigen::Index(std::lround(std::sqrt(double(n))));
+    if (side * side != n) throw aptk::InputError("'" + prefix + ".X.bin' does not hold 5 vectors of a square n");
+    return n;
+  }
+};
+
 /// The H2Lib harness's workload (../shared/bench-peers/h2lib_peer.c): kernel matrices on
 /// the pixel centres of a sqrt(n) x sqrt(n) grid, built to eps, one vector per product.
 json hmatrix_workload(const std::string& prefix, const std::string& kernel, double eps, bool coarsen,
                       const std::string& method, int threads, int repeats) {
   // n from the file size and the harness's default of 5 vectors.
-  std::ifstream probe(prefix + ".X.bin", std::ios::binary | std::ios::ate);
-  if (!probe) throw aptk::InputError("cannot open '" + prefix + ".X.bin'");
-  const Eigen::Index n = Eigen::Index(probe.tellg() / std::streamoff(8 * 5));
-  const int side = int(std::lround(std::sqrt(double(n))));
-  if (Eigen::Index(side) * side != n) throw aptk::InputError("'" + prefix + ".X.bin' does not hold 5 vectors of a square n");
-  const Eigen::MatrixXd X = read_raw(prefix + ".X.bin", n), Y = read_raw(prefix + ".Y.bin", n);
-  const bool exp_kernel = kernel == "exp";
-  const Eigen::MatrixXd pts = aptk::unit_grid(side);
-  const aptk::KernelOracle K(pts, pts, exp_kernel ? aptk::Kernel::Exponential : aptk::Kernel::Cauchy, exp_kernel ? 0.1 : 0.05);
+  const PeerKernel P(prefix, kernel);
+  const Eigen::Index n = P.n;
+  const Eigen::MatrixXd& X = P.X;
+  const Eigen::MatrixXd Y = read_raw(prefix + ".Y.bin", n);
+  const Eigen::MatrixXd& pts = P.points;
+  const aptk::KernelOracle& K = P.K;
   aptk::HMatrixOptions o;
   o.eps = eps;
   o.coarsen = coarsen;
@@ -337,14 +353,11 @@ json hmatrix_workload(const std::string& prefix, const std::string& kernel, doub
 /// factorization's time and storage, a solve's time and its true residual, log |det|.
 json hmatrix_lu_workload(const std::string& prefix, const std::string& kernel, double eps, double shift, double lu_eps,
                          const std::string& kind, int threads, int repeats) {
-  std::ifstream probe(prefix + ".X.bin", std::ios::binary | std::ios::ate);
-  if (!probe) throw aptk::InputError("cannot open '" + prefix + ".X.bin'");
-  const Eigen::Index n = Eigen::Index(probe.tellg() / std::streamoff(8 * 5));
-  const int side = int(std::lround(std::sqrt(double(n))));
-  const Eigen::MatrixXd X = read_raw(prefix + ".X.bin", n);
-  const bool exp_kernel = kernel == "exp";
-  const Eigen::MatrixXd pts = aptk::unit_grid(side);
-  const aptk::KernelOracle K(pts, pts, exp_kernel ? aptk::Kernel::Exponential : aptk::Kernel::Cauchy, exp_kernel ? 0.1 : 0.05);
+  const PeerKernel P(prefix, kernel);
+  const Eigen::Index n = P.n;
+  const Eigen::MatrixXd& X = P.X;
+  const Eigen::MatrixXd& pts = P.points;
+  const aptk::KernelOracle& K = P.K;
   aptk::HMatrixOptions o;
   o.eps = eps;
   o.threads = threads;

@@ -1,5 +1,6 @@
 // An outside program using the installed aptk: a truncated SVD of a planted rank-3 matrix,
-// as a dense matrix and through the operator interface as a CSR matrix.
+// as a dense matrix and through the operator interface as a CSR matrix; then an H-matrix of
+// a kernel solved by GMRES preconditioned with an H-LU.
 #include <aptk/algorithms.h>
 
 #include <cstdio>
@@ -17,5 +18,16 @@ int main() {
   std::printf("%s (%s)\n", g.summary.brief().c_str(), S.describe().c_str());
   if ((g.singular_values - f.singular_values).norm() > 1e-10 * f.singular_values(0)) return 1;
   std::printf("singular values recovered\n");
+  const Eigen::MatrixXd pts = aptk::unit_grid(16);
+  const aptk::KernelOracle K(pts, pts, aptk::Kernel::Exponential, 0.1);
+  aptk::HMatrixOptions ho;
+  ho.eps = 1e-8;
+  const aptk::HMatrix H = aptk::HMatrix::from_oracle(K, aptk::cluster_points(pts, 16), aptk::cluster_points(pts, 16), ho);
+  aptk::HSolveOptions so;
+  so.shift = 0.01;
+  const Eigen::VectorXd b = Eigen::VectorXd::Ones(H.rows());
+  const aptk::HSolveResult r = aptk::hmatrix_solve(H, b, so);
+  std::printf("%s\n", r.summary.brief().c_str());
+  if (!(r.relative_residual < 1e-7)) return 1;
   return 0;
 }
