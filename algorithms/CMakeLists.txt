@@ -24,6 +24,8 @@ add_library(aptk_algorithms
   src/acls_constraints.cpp
   src/basis_brdf_stereo.cpp
   src/brdf_fit.cpp
+  src/brdf_shapes.cpp
+  src/svbrdf_fit.cpp
   src/ceres_log.cpp
   src/matching.cpp
   src/materials.cpp

@@ -1,12 +1,15 @@
 // Analytic BRDF evaluation throughput and per-texel fits (Ward, Cook-Torrance)
 // over a 512 x 512 SVBRDF with 64 samples per texel (8 lights x 8 views).
-// APTK_BENCH_TEXELS=N fits only the first N texels (for a quick look).
+// APTK_BENCH_TEXELS=N fits only the first N texels (for a quick look); APTK_MEASURED_BRDFS=FILE.json
+// adds fits to measured BRDFs.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdlib>
 
 #include "aptk/algorithms.h"
 #include "aptk/datasets.h"
+#include "aptk/datasets/brdf_collection.h"
 
 namespace {
 
@@ -40,23 +43,87 @@ const datasets::SvbrdfDataset& svbrdf512() {
   return ds;
 }
 
-void BM_FitSvbrdf(benchmark::State& state, std::string spec) {
-  const auto& ds = svbrdf512();
+/// The README's demo SVBRDF: 96 x 96 texels, 40 lights x 5 views = 200 samples per texel.
+const datasets::SvbrdfDataset& svbrdf_demo() {
+  static const datasets::SvbrdfDataset ds = datasets::make_svbrdf(datasets::SvbrdfOptions{});
+  return ds;
+}
+
+/// Per-texel fits at the library's defaults (4 starts) with either solver; the Ceres solver
+/// also with one start, as this benchmark measured it before the batched solver existed.
+void BM_FitSvbrdf(benchmark::State& state, const datasets::SvbrdfDataset& (*data)(), std::string spec,
+                  FitSolver solver, int starts) {
+  const auto& ds = data();
   Eigen::Matrix3Xd wi, wo;
   svbrdf_sample_directions(ds.lights, ds.views, wi, wo);
   Eigen::MatrixXd V = ds.data.matrix(2).cast<double>();
-  if (const char* n = std::getenv("APTK_BENCH_TEXELS")) V.conservativeResize(std::atol(n), Eigen::NoChange);
+  if (const char* n = std::getenv("APTK_BENCH_TEXELS"))
+    V.conservativeResize(std::min<Eigen::Index>(V.rows(), std::atol(n)), Eigen::NoChange);
   BrdfFitOptions o;
   o.model = BrdfModel::parse(spec);
-  o.starts = 1;
-  double rms = 0;
-  for (auto _ : state) rms = fit_svbrdf(wi, wo, V, o).rms.mean();
+  o.solver = solver;
+  o.starts = starts;
+  SvbrdfFit fit;
+  for (auto _ : state) fit = fit_svbrdf(wi, wo, V, o);
   state.counters["texels"] = double(V.rows());
   state.counters["texels_per_s"] = benchmark::Counter(double(V.rows()) * state.iterations(), benchmark::Counter::kIsRate);
-  state.counters["mean_rms"] = rms;
+  state.counters["mean_rms"] = fit.rms.mean();
+  state.counters["converged"] =
+      double(std::count(fit.status.begin(), fit.status.end(), Status::Success)) / double(V.rows());
 }
-BENCHMARK_CAPTURE(BM_FitSvbrdf, ward, "lambertian+ward")->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
-BENCHMARK_CAPTURE(BM_FitSvbrdf, cook_torrance, "lambertian+cook-torrance")
+#define APTK_FIT_BENCH(name, data, spec, solver, starts)                                           \
+  BENCHMARK_CAPTURE(BM_FitSvbrdf, name, data, spec, solver, starts)                                \
+      ->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime()
+APTK_FIT_BENCH(ward_batched, svbrdf512, "lambertian+ward", FitSolver::Batched, 4);
+APTK_FIT_BENCH(ward_ceres_1start, svbrdf512, "lambertian+ward", FitSolver::Ceres, 1);
+APTK_FIT_BENCH(cook_torrance_batched, svbrdf512, "lambertian+cook-torrance", FitSolver::Batched, 4);
+APTK_FIT_BENCH(cook_torrance_ceres_1start, svbrdf512, "lambertian+cook-torrance", FitSolver::Ceres, 1);
+APTK_FIT_BENCH(demo_cook_torrance_batched, svbrdf_demo, "cook-torrance", FitSolver::Batched, 4);
+APTK_FIT_BENCH(demo_cook_torrance_ceres, svbrdf_demo, "cook-torrance", FitSolver::Ceres, 4);
+APTK_FIT_BENCH(demo_ward_batched, svbrdf_demo, "lambertian+ward", FitSolver::Batched, 4);
+APTK_FIT_BENCH(demo_ward_ceres, svbrdf_demo, "lambertian+ward", FitSolver::Ceres, 4);
+
+/// Real reflectance: the measured materials of APTK_MEASURED_BRDFS (a neural-BRDF JSON, e.g. the
+/// 59 of the development set), each one "texel" sampled on the half/difference grid that
+/// `aptk fit` and `aptk materials` use, fitted in log space as measured BRDFs are. Both solvers
+/// run; the counters compare their costs texel by texel and their speeds.
+void BM_FitMeasured(benchmark::State& state, std::string spec) {
+  const char* path = std::getenv("APTK_MEASURED_BRDFS");
+  if (!path) {
+    state.SkipWithError("set APTK_MEASURED_BRDFS to a neural-BRDF JSON file");
+    return;
+  }
+  const datasets::SvbrdfMatrix m =
+      datasets::sample_brdf_collection(datasets::read_brdf_collection(path), datasets::BrdfSamplingOptions{});
+  BrdfFitOptions o;
+  o.model = BrdfModel::parse(spec);
+  o.space = FitSpace::Log;
+  BrdfFitOptions ceres = o;
+  ceres.solver = FitSolver::Ceres;
+  const SvbrdfFit reference = fit_svbrdf(m.wi, m.wo, m.values, ceres);
+  SvbrdfFit fit;
+  for (auto _ : state) fit = fit_svbrdf(m.wi, m.wo, m.values, o);
+  const Eigen::Index n = m.values.rows();
+  int lower_or_equal = 0;
+  double worst = 0;
+  for (Eigen::Index t = 0; t < n; ++t) {
+    const double ratio = fit.cost(t) / reference.cost(t);
+    lower_or_equal += ratio <= 1 + 1e-6;
+    worst = std::max(worst, ratio);
+  }
+  state.counters["materials"] = double(n);
+  state.counters["samples"] = double(m.wi.cols());
+  state.counters["texels_per_s"] = benchmark::Counter(double(n) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["ceres_texels_per_s"] = double(n) / reference.summary.total_seconds;
+  state.counters["cost_le_ceres"] = double(lower_or_equal) / double(n);
+  state.counters["worst_cost_ratio"] = worst;
+  state.counters["mean_cost"] = fit.cost.mean();
+  state.counters["ceres_mean_cost"] = reference.cost.mean();
+}
+BENCHMARK_CAPTURE(BM_FitMeasured, lambertian_ward, "lambertian+ward")->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+BENCHMARK_CAPTURE(BM_FitMeasured, lambertian_cook_torrance, "lambertian+cook-torrance")
+    ->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+BENCHMARK_CAPTURE(BM_FitMeasured, lambertian_lafortune, "lambertian+lafortune")
     ->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
 }  // namespace

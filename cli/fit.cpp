@@ -1,4 +1,5 @@
-// aptk fit: analytic BRDF fits with Ceres, to one BRDF's samples or per texel of an SVBRDF.
+// aptk fit: analytic BRDF fits to one BRDF's samples (Ceres) or per texel of an SVBRDF (the
+// batched solver, or Ceres per texel).
 
 #include <filesystem>
 
@@ -15,9 +16,9 @@ namespace aptk::cli {
 
 namespace {
 struct FitArgs {
-  std::string input, output, model = "ward", loss = "squared", space = "auto";
+  std::string input, output, model = "ward", loss = "squared", space = "auto", solver = "batched";
   bool no_diffuse = false;
-  int starts = 4, iters = 200;
+  int starts = 4, iters = 200, grid = 256;
   double loss_scale = 0.1;
   std::uint64_t seed = 0;
   DipoleFlags dipole;
@@ -55,7 +56,8 @@ Image parameter_maps(const SvbrdfFit& f) {
 
 void run_fit(const FitArgs& a) {
   name_flags({{"BrdfFitOptions::starts", "--starts"}, {"BrdfFitOptions::max_iterations", "--iters"},
-              {"BrdfFitOptions::loss_scale", "--loss-scale"}, {"BrdfFitOptions::model", "--model"}});
+              {"BrdfFitOptions::loss_scale", "--loss-scale"}, {"BrdfFitOptions::model", "--model"},
+              {"BrdfFitOptions::grid", "--grid"}});
   // A measured BRDF may be named inside its file (FILE.json:MATERIAL): provenance hashes the file.
   const std::string input_file = h5::parse_dataset_spec(a.input, "").first;
   Outputs out(a.output, {input_file});
@@ -66,6 +68,8 @@ void run_fit(const FitArgs& a) {
   o.loss = parse_fit_loss(a.loss);
   o.loss_scale = a.loss_scale;
   o.seed = a.seed;
+  o.solver = parse_fit_solver(a.solver);
+  o.grid = a.grid;
   o.threads = a.common.threads;
   nlohmann::json j = {{"model", o.model.spec()}, {"output", a.output}};
   std::vector<std::string> pictures;
@@ -104,6 +108,8 @@ void run_fit(const FitArgs& a) {
     j["seconds"] = f.summary.total_seconds;
     j["texels_per_second"] = double(f.rms.size()) / f.summary.total_seconds;
     j["message"] = f.summary.message;
+    j["solver"] = to_string(o.solver);
+    j["converged"] = std::count(f.status.begin(), f.status.end(), Status::Success);
     text = f.summary.brief() + "\n";
   } else {
     BrdfSamples s;
@@ -151,12 +157,16 @@ void run_fit(const FitArgs& a) {
 
 void add_fit_command(CLI::App& app) {
   auto a = std::make_shared<FitArgs>();
-  CLI::App* c = app.add_subcommand("fit", "Fit an analytic BRDF (Ceres Levenberg-Marquardt) to samples or per texel");
+  CLI::App* c = app.add_subcommand("fit", "Fit an analytic BRDF (Levenberg-Marquardt) to samples or per texel");
   c->footer(
       "SAMPLES.h5 holds either /wi, /wo, /values (N x 3 each, local unit directions and RGB BRDF values in 1/sr;\n"
       "optional /weights) for one BRDF, or an SVBRDF (/svbrdf, /lights, /views) fitted texel by texel. A measured\n"
       "BRDF (FILE.json:MATERIAL of neural BRDFs, a MERL FILE.binary, an aptk table FILE.h5 with /brdf) is sampled\n"
       "on a half/difference grid within 80 degrees of the normal and fitted in log space (--space).\n"
+      "One BRDF is fitted with Ceres. SVBRDF texels share their directions, so --solver batched (the default)\n"
+      "computes the shapes' geometry and a start grid of shape parameters once for all texels and refines each\n"
+      "texel's best grid points by a bounded Levenberg-Marquardt with analytic derivatives; --solver ceres\n"
+      "solves one Ceres problem per texel (slower by 20-300x, the same minima).\n"
       "Models: lambertian, phong, blinn-phong, blinn-phong-normalized, lafortune[:N], lafortune-aniso[:N], ward,\n"
       "ward-aniso, cook-torrance, joined with '+'. A Lambertian term is added unless the model has one.\n"
       "--model dipole fits the dipole diffusion model (Jensen et al. 2001) to a radial fall-off: a table\n"
@@ -166,7 +176,14 @@ void add_fit_command(CLI::App& app) {
   c->add_option("-o,--output", a->output, "Output HDF5 file")->required();
   c->add_option("--model", a->model, "BRDF model")->capture_default_str();
   c->add_flag("--no-diffuse", a->no_diffuse, "Do not add a Lambertian term");
-  c->add_option("--starts", a->starts, "Multi-start count")->capture_default_str();
+  c->add_option("--starts", a->starts, "Multi-start count (batched: the best local minima of the start grid)")
+      ->capture_default_str();
+  c->add_option("--solver", a->solver, "Per-texel solver: batched or ceres")
+      ->check(CLI::IsMember({"batched", "ceres"}))
+      ->capture_default_str();
+  c->add_option("--grid", a->grid, "Batched solver: shape-parameter combinations on the start grid")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   c->add_option("--iters", a->iters, "Levenberg-Marquardt iterations per start")->capture_default_str();
   c->add_option("--loss", a->loss, "squared, huber, cauchy or soft-l1")->capture_default_str();
   c->add_option("--loss-scale", a->loss_scale, "Robust-loss scale (1/sr)")->capture_default_str();

@@ -57,6 +57,7 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_rbf.cpp
     algorithms/test_reflectance_sharing.cpp
     algorithms/test_shade_tree.cpp
+    algorithms/test_svbrdf_fit.cpp
     algorithms/test_svd.cpp
     algorithms/test_tucker.cpp
   LIBS aptk::algorithms aptk::datasets)

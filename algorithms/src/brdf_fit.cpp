@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "aptk/algorithms/nnls.h"
+#include "brdf_fit_common.h"
 #include "ceres_log.h"
 #include "aptk/core/error.h"
 #include "aptk/core/frame.h"
@@ -42,6 +43,14 @@ FitSpace parse_fit_space(std::string_view s) {
   throw InputError(concat("fit space '", s, "' is unknown; expected linear or log"));
 }
 
+std::string_view to_string(FitSolver s) noexcept { return s == FitSolver::Ceres ? "ceres" : "batched"; }
+
+FitSolver parse_fit_solver(std::string_view s) {
+  for (FitSolver f : {FitSolver::Batched, FitSolver::Ceres})
+    if (to_string(f) == s) return f;
+  throw InputError(concat("fit solver '", s, "' is unknown; expected batched or ceres"));
+}
+
 void BrdfSamples::validate(std::string_view what) const {
   if (wo.cols() != wi.cols() || values.cols() != wi.cols())
     throw InputError(concat(what, ": ", wi.cols(), " incident directions, ", wo.cols(), " outgoing directions and ",
@@ -64,6 +73,7 @@ void BrdfFitOptions::validate(const BrdfSamples& samples) const {
   if (model.terms().empty()) throw InputError("BrdfFitOptions::model is empty");
   if (starts < 1) throw InputError(concat("BrdfFitOptions::starts = ", starts, ": must be >= 1"));
   if (max_iterations < 1) throw InputError(concat("BrdfFitOptions::max_iterations = ", max_iterations, ": must be >= 1"));
+  if (grid < 1) throw InputError(concat("BrdfFitOptions::grid = ", grid, ": must be >= 1"));
   if (!(loss_scale > 0)) throw InputError(concat("BrdfFitOptions::loss_scale = ", loss_scale, ": must be > 0"));
   if (!initial.empty()) model.validate(initial);
   const Index residuals = 3 * samples.size();
@@ -82,43 +92,70 @@ OptionValues BrdfFitOptions::describe() const {
           {"seed", std::to_string(seed)}};
 }
 
-void svbrdf_sample_directions(const Eigen::Matrix3Xd& lights, const Eigen::Matrix3Xd& views, Eigen::Matrix3Xd& wi,
-                              Eigen::Matrix3Xd& wo) {
-  wi.resize(3, lights.cols() * views.cols());
-  wo.resize(3, lights.cols() * views.cols());
-  for (Index l = 0; l < lights.cols(); ++l)
-    for (Index v = 0; v < views.cols(); ++v) {
-      wi.col(l * views.cols() + v) = lights.col(l);
-      wo.col(l * views.cols() + v) = views.col(v);
-    }
+namespace detail {
+
+std::vector<double> FitTransform::to_internal(const std::vector<double>& p) const {
+  std::vector<double> q(p);
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (info[i].log_scale) q[i] = std::log(p[i]);
+  return q;
 }
+
+std::vector<double> FitTransform::to_model(const std::vector<double>& q) const {
+  std::vector<double> p(q);
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    if (info[i].log_scale) p[i] = std::exp(q[i]);
+    p[i] = std::clamp(p[i], info[i].lower, info[i].upper);
+  }
+  return p;
+}
+
+double FitTransform::lower(std::size_t i) const { return info[i].log_scale ? std::log(info[i].lower) : info[i].lower; }
+double FitTransform::upper(std::size_t i) const { return info[i].log_scale ? std::log(info[i].upper) : info[i].upper; }
+
+double linear_rms(const BrdfModel& model, const std::vector<double>& p, const BrdfSamples& samples) {
+  double s2 = 0;
+  for (Index s = 0; s < samples.size(); ++s) {
+    double rgb[3];
+    model.eval(p.data(), samples.wi.col(s).data(), samples.wo.col(s).data(), rgb);
+    for (int c = 0; c < 3; ++c) s2 += (rgb[c] - samples.values(c, s)) * (rgb[c] - samples.values(c, s));
+  }
+  return samples.size() ? std::sqrt(s2 / (3.0 * double(samples.size()))) : 0.0;
+}
+
+std::string bound_limited(const std::vector<ParameterInfo>& info, const std::vector<double>& params) {
+  std::string at_bound;
+  for (std::size_t i = 0; i < info.size(); ++i) {
+    const ParameterInfo& pi = info[i];
+    if (pi.colour) continue;
+    const double v = params[i], lo = pi.lower, hi = pi.upper;
+    const double tol = 1e-6 * std::max({1.0, std::fabs(lo), std::fabs(hi)});
+    const bool low = std::isfinite(lo) && (pi.log_scale ? v <= lo * (1 + 1e-6) : v - lo <= tol);
+    const bool high = std::isfinite(hi) && (pi.log_scale ? v >= hi * (1 - 1e-6) : hi - v <= tol);
+    if (low || high)
+      at_bound += concat(at_bound.empty() ? "" : ", ", pi.name, " = ", v, " at its ", low ? "lower" : "upper", " bound");
+  }
+  return at_bound;
+}
+
+void note_bound_limited(const std::vector<ParameterInfo>& info, const std::vector<double>& params, Summary& s) {
+  const std::string at_bound = bound_limited(info, params);
+  if (at_bound.empty()) return;
+  if (s.status == Status::Success) s.status = Status::NoConvergence;
+  s.message += "; bound-limited: " + at_bound;
+}
+
+}  // namespace detail
 
 namespace {
 
-/// Internal parameters: log of the log_scale ones, the others as they are.
-struct Transform {
-  std::vector<ParameterInfo> info;
-  std::vector<double> to_internal(const std::vector<double>& p) const {
-    std::vector<double> q(p);
-    for (std::size_t i = 0; i < p.size(); ++i)
-      if (info[i].log_scale) q[i] = std::log(p[i]);
-    return q;
-  }
-  std::vector<double> to_model(const std::vector<double>& q) const {
-    std::vector<double> p(q);
-    // exp(log(bound)) can land an ulp outside the bound: the ranges are inclusive.
-    for (std::size_t i = 0; i < q.size(); ++i) {
-      if (info[i].log_scale) p[i] = std::exp(q[i]);
-      p[i] = std::clamp(p[i], info[i].lower, info[i].upper);
-    }
-    return p;
-  }
-};
+using detail::FitTransform;
+using detail::linear_rms;
 
 /// Residuals of samples [first, first + count): 3 per sample.
 struct ModelResidual {
   const BrdfModel* model;
-  const Transform* transform;
+  const FitTransform* transform;
   const BrdfSamples* samples;
   FitSpace space = FitSpace::Linear;
   Index first = 0;
@@ -161,19 +198,9 @@ ceres::LossFunction* make_loss(FitLoss l, double s) {
   return nullptr;
 }
 
-double rms_of(const BrdfModel& model, const std::vector<double>& p, const BrdfSamples& samples) {
-  double s2 = 0;
-  for (Index s = 0; s < samples.size(); ++s) {
-    double rgb[3];
-    model.eval(p.data(), samples.wi.col(s).data(), samples.wo.col(s).data(), rgb);
-    for (int c = 0; c < 3; ++c) s2 += (rgb[c] - samples.values(c, s)) * (rgb[c] - samples.values(c, s));
-  }
-  return samples.size() ? std::sqrt(s2 / (3.0 * double(samples.size()))) : 0.0;
-}
-
 using detail::quiet_ceres;
 
-BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSamples& samples,
+BrdfFit solve_from(const BrdfModel& model, const FitTransform& tr, const BrdfSamples& samples,
                    const BrdfFitOptions& o, const std::vector<double>& start) {
   quiet_ceres();
   std::vector<double> q = tr.to_internal(start);
@@ -196,12 +223,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
     }
   }
   for (int i = 0; i < P; ++i) {
-    const ParameterInfo& pi = tr.info[std::size_t(i)];
-    double lo = pi.lower, hi = pi.upper;
-    if (pi.log_scale) {
-      lo = std::log(lo);
-      hi = std::log(hi);
-    }
+    const double lo = tr.lower(std::size_t(i)), hi = tr.upper(std::size_t(i));
     if (std::isfinite(lo)) problem.SetParameterLowerBound(q.data(), i, lo);
     if (std::isfinite(hi)) problem.SetParameterUpperBound(q.data(), i, hi);
   }
@@ -223,7 +245,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   fit.model = model;
   fit.params = tr.to_model(q);
   fit.cost = summary.final_cost;
-  fit.rms = rms_of(model, fit.params, samples);
+  fit.rms = linear_rms(model, fit.params, samples);
   Summary& s = fit.summary;
   s.method = "fit-" + model.spec();
   s.iterations = int(summary.iterations.size()) - 1;
@@ -239,20 +261,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
   if (!log.empty()) s.message += "; " + log;
   // A shape parameter that ends on its bound is where the range stopped the fit, not where the
   // data put it: usable, but not a free optimum, and said so.
-  std::string at_bound;
-  for (std::size_t i = 0; i < tr.info.size(); ++i) {
-    const ParameterInfo& pi = tr.info[i];
-    if (pi.colour) continue;
-    const double v = fit.params[i], lo = pi.lower, hi = pi.upper;
-    const double tol = 1e-6 * std::max({1.0, std::fabs(lo), std::fabs(hi)});
-    const bool low = std::isfinite(lo) && (pi.log_scale ? v <= lo * (1 + 1e-6) : v - lo <= tol);
-    const bool high = std::isfinite(hi) && (pi.log_scale ? v >= hi * (1 - 1e-6) : hi - v <= tol);
-    if (low || high) at_bound += concat(at_bound.empty() ? "" : ", ", pi.name, " = ", v, " at its ", low ? "lower" : "upper", " bound");
-  }
-  if (!at_bound.empty()) {
-    if (s.status == Status::Success) s.status = Status::NoConvergence;
-    s.message += "; bound-limited: " + at_bound;
-  }
+  detail::note_bound_limited(tr.info, fit.params, s);
   return fit;
 }
 
@@ -260,7 +269,7 @@ BrdfFit solve_from(const BrdfModel& model, const Transform& tr, const BrdfSample
 
 Eigen::MatrixXd parameter_covariance(const BrdfModel& model, const std::vector<double>& params,
                                      const BrdfSamples& samples, double sigma2, FitSpace space) {
-  Transform tr{model.parameters()};
+  FitTransform tr{model.parameters()};
   const std::vector<double> q = tr.to_internal(params);
   const int P = model.parameter_count();
   const int R = int(3 * samples.size());
@@ -279,11 +288,11 @@ Eigen::MatrixXd parameter_covariance(const BrdfModel& model, const std::vector<d
 }
 
 std::vector<double> to_internal_parameters(const BrdfModel& model, const std::vector<double>& params) {
-  return Transform{model.parameters()}.to_internal(params);
+  return FitTransform{model.parameters()}.to_internal(params);
 }
 
 std::vector<double> from_internal_parameters(const BrdfModel& model, const std::vector<double>& internal) {
-  return Transform{model.parameters()}.to_model(internal);
+  return FitTransform{model.parameters()}.to_model(internal);
 }
 
 double fit_colours(const BrdfModel& model, std::vector<double>& params, const BrdfSamples& samples) {
@@ -319,13 +328,13 @@ double fit_colours(const BrdfModel& model, std::vector<double>& params, const Br
       params[i] = std::clamp(x(t), info[i].lower, info[i].upper);
     }
   }
-  return rms_of(model, params, samples);
+  return linear_rms(model, params, samples);
 }
 
 BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& o) {
   samples.validate("BRDF samples");
   o.validate(samples);
-  Transform tr{o.model.parameters()};
+  FitTransform tr{o.model.parameters()};
   std::vector<double> first = o.initial;
   if (first.empty()) {
     first = o.model.typical_parameters();
@@ -354,60 +363,6 @@ BrdfFit fit_brdf(const BrdfSamples& samples, const BrdfFitOptions& o) {
   }
   best.summary.options = o.describe();
   return best;
-}
-
-SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, const Eigen::MatrixXd& values,
-                     const BrdfFitOptions& o) {
-  const Index S = wi.cols(), texels = values.rows();
-  if (values.cols() != 3 * S)
-    throw InputError(concat("SVBRDF values have ", values.cols(), " columns, expected 3 x ", S, " samples"));
-  BrdfSamples probe{wi, wo, Eigen::Matrix3Xd::Zero(3, S), {}};
-  probe.validate("SVBRDF sample directions");
-  o.validate(probe);
-  const int threads = o.threads;
-  ThreadScope scope(threads);
-  Stopwatch clock;
-  ProgressReporter report(o.progress, "per-texel fit", std::size_t(texels));
-  SvbrdfFit out;
-  out.params.setConstant(texels, o.model.parameter_count(), std::numeric_limits<double>::quiet_NaN());
-  out.rms.setConstant(texels, std::numeric_limits<double>::quiet_NaN());
-  out.status.assign(std::size_t(texels), Status::Cancelled);  // until fitted
-  constexpr Index kChunk = 256;
-  bool cancelled = false;
-  Index done = 0;
-  for (Index c0 = 0; c0 < texels && !cancelled; c0 += kChunk) {
-    const Index c1 = std::min(texels, c0 + kChunk);
-#pragma omp parallel for schedule(dynamic)
-    for (Index t = c0; t < c1; ++t) {
-      BrdfSamples s{wi, wo, Eigen::Matrix3Xd(3, S), {}};
-      for (Index k = 0; k < S; ++k)
-        for (int c = 0; c < 3; ++c) s.values(c, k) = values(t, 3 * k + c);
-      BrdfFitOptions ot = o;
-      ot.seed = o.seed + std::uint64_t(t);
-      std::vector<double> first = o.initial.empty() ? o.model.typical_parameters() : o.initial;
-      fit_colours(o.model, first, s);
-      ot.initial = first;
-      const BrdfFit f = fit_brdf(s, ot);
-      for (std::size_t i = 0; i < f.params.size(); ++i) out.params(t, Index(i)) = f.params[i];
-      out.rms(t) = f.rms;
-      out.status[std::size_t(t)] = f.summary.status;
-    }
-    done = c1;
-    cancelled = !report.update(std::size_t(c1), concat("mean rms ", out.rms.head(c1).mean()));
-  }
-  out.model = o.model;
-  out.summary.method = "fit-" + o.model.spec();
-  out.summary.status = cancelled ? Status::Cancelled : Status::Success;
-  out.summary.iterations = 1;
-  out.summary.total_seconds = clock.seconds();
-  out.summary.threads_requested = threads;
-  out.summary.threads_used = ThreadScope::current();
-  out.summary.options = o.describe();
-  const auto unconverged = std::count_if(out.status.begin(), out.status.begin() + done,
-                                         [](Status st) { return st != Status::Success; });
-  out.summary.message = concat(done, " of ", texels, " texels fitted, mean rms ", done ? out.rms.head(done).mean() : 0.0,
-                               " 1/sr", unconverged ? concat("; ", unconverged, " did not converge") : std::string());
-  return out;
 }
 
 }  // namespace aptk

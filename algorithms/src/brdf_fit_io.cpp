@@ -68,6 +68,12 @@ void write_svbrdf_fit(h5::File& f, const SvbrdfFit& fit) {
     status[t] = std::int64_t(fit.status[t]);
   }
   f.write("/rms", rms);
+  if (fit.cost.size() == fit.params.rows()) {
+    Tensor<double> cost({H, W}, {"y", "x"});
+    for (std::size_t t = 0; t < H * W; ++t) cost[t] = fit.cost(Index(t));
+    f.write("/cost", cost);
+    f.set_attribute("/cost", "meaning", "1/2 sum of robustified squared residuals in the fit's space");
+  }
   f.write("/status", status);
   f.set_attribute("/status", "codes", "0 success, 1 no-convergence, 2 numerical-issue, 3 cancelled");
   f.write_strings("/parameter_names", parameter_names(fit.model));
@@ -88,6 +94,12 @@ SvbrdfFit read_svbrdf_fit(const h5::File& f) {
   const Tensor<double> rms = f.read<double>("/rms");
   if (rms.size() != texels) throw InputError(concat(f.where("/rms"), ": ", rms.size(), " values for ", texels, " texels"));
   fit.rms = Eigen::Map<const Eigen::VectorXd>(rms.data(), Index(texels));
+  if (f.is_dataset("/cost")) {  // absent in files written before it was kept
+    const Tensor<double> cost = f.read<double>("/cost");
+    if (cost.size() != texels)
+      throw InputError(concat(f.where("/cost"), ": ", cost.size(), " values for ", texels, " texels"));
+    fit.cost = Eigen::Map<const Eigen::VectorXd>(cost.data(), Index(texels));
+  }
   fit.status.assign(texels, Status::Success);
   if (f.is_dataset("/status")) {
     const Tensor<std::int64_t> st = f.read<std::int64_t>("/status");

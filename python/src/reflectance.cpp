@@ -28,9 +28,14 @@ Eigen::Vector3d direction(const py::handle& v, const char* what) {
   return d.normalized();
 }
 
-BrdfFitOptions fit_options(const std::string& function, const py::kwargs& kw) {
+/// per_texel: fit_svbrdf's options too (solver, grid).
+BrdfFitOptions fit_options(const std::string& function, const py::kwargs& kw, bool per_texel = false) {
   BrdfFitOptions o;
-  Options(function)
+  Options options(function);
+  if (per_texel)
+    options.custom("solver", [&](py::handle v) { o.solver = parse_fit_solver(v.cast<std::string>()); })
+        .field("grid", o.grid);
+  options
       .custom("model", [&](py::handle v) { o.model = BrdfModel::parse(v.cast<std::string>()); })
       .field("initial", o.initial).field("starts", o.starts)
       .custom("loss", [&](py::handle v) { o.loss = parse_fit_loss(v.cast<std::string>()); })
@@ -125,6 +130,7 @@ void bind_reflectance(py::module_& m) {
       .def_property_readonly("model", [](const SvbrdfFit& f) { return f.model.spec(); })
       .def_readonly("params", &SvbrdfFit::params, "texels x parameters")
       .def_readonly("rms", &SvbrdfFit::rms)
+      .def_readonly("cost", &SvbrdfFit::cost)
       .def_property_readonly("status", [](const SvbrdfFit& f) {
         std::vector<std::string> s;
         for (Status st : f.status) s.emplace_back(to_string(st));
@@ -138,7 +144,7 @@ void bind_reflectance(py::module_& m) {
       [](const py::array& svbrdf, const py::array& lights, const py::array& views, py::object progress,
          const py::kwargs& kw) {
         const TexelSamples s = texel_samples(svbrdf, lights, views);
-        BrdfFitOptions o = fit_options("fit_svbrdf", kw);
+        BrdfFitOptions o = fit_options("fit_svbrdf", kw, true);
         SvbrdfFit f = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
           return fit_svbrdf(s.wi, s.wo, s.values, o);
@@ -148,7 +154,9 @@ void bind_reflectance(py::module_& m) {
         return f;
       },
       py::arg("svbrdf"), py::arg("lights"), py::arg("views"), py::kw_only(), py::arg("progress") = py::none(),
-      "Per-texel fits of an SVBRDF (H x W x L x V x 3, 1/sr; lights L x 3, views V x 3). Options as fit_brdf, threads.");
+      "Per-texel fits of an SVBRDF (H x W x L x V x 3, 1/sr; lights L x 3, views V x 3). Options as fit_brdf, threads,\n"
+      "solver ('batched': shared geometry, a start grid and analytic derivatives; 'ceres': one Ceres problem per\n"
+      "texel) and grid (256: shape-parameter combinations on the batched solver's start grid).");
 
   py::class_<LenschResult>(m, "LenschMaterials")
       .def_property_readonly("model", [](const LenschResult& r) { return r.model.spec(); })

@@ -23,6 +23,18 @@ def test_fit_brdf_recovers_planted_parameters():
     assert f.summary["usable"]
 
 
+def test_fit_svbrdf_solvers_reach_the_same_minima(data):
+    S, L, V = svbrdf(data)  # noise-free: the Ward texels are fitted exactly by either solver
+    S = S[:2]
+    batched = aptk.fit_svbrdf(S, L, V, model="lambertian+ward", grid=64)
+    ceres = aptk.fit_svbrdf(S, L, V, model="lambertian+ward", solver="ceres", starts=2)
+    assert batched.params.shape == (2 * 16, 7) and batched.cost.shape == (2 * 16,)
+    assert np.all(batched.cost <= ceres.cost * (1 + 1e-6) + 1e-12)
+    assert dict(batched.summary["options"])["solver"] == "batched"
+    with pytest.raises(aptk.InputError, match="fit solver 'lm' is unknown"):
+        aptk.fit_svbrdf(S, L, V, solver="lm")
+
+
 def test_shade_tree_and_materials_on_an_svbrdf(data):
     S, L, V = svbrdf(data)
     t = aptk.build_shade_tree(S, L, V, materials=4, iterations=30)

@@ -1,5 +1,6 @@
-// Fitting analytic BRDF models (aptk/core/brdf_model.h) to reflectance samples
-// with Ceres' Levenberg-Marquardt.
+// Fitting analytic BRDF models (aptk/core/brdf_model.h) to reflectance samples:
+// one BRDF with Ceres' Levenberg-Marquardt (fit_brdf), every texel of an SVBRDF with the
+// batched solver or Ceres (fit_svbrdf, FitSolver).
 //
 // Minimizes sum_s rho(w_s ||f(w_i,s, w_o,s; p) - v_s||^2) over the model's
 // parameters p within their valid ranges (Ceres bounds), with rho an optional
@@ -50,10 +51,25 @@ enum class FitSpace { Linear, Log };
 std::string_view to_string(FitSpace s) noexcept;
 FitSpace parse_fit_space(std::string_view s);
 
+/// How fit_svbrdf solves its per-texel problems (fit_brdf always uses Ceres).
+/// Batched: all texels share the sample directions, so their geometry and a coarse grid of
+///   shape parameters (every term's shape on every direction, with colours by bounded least
+///   squares) are computed once; each texel starts from its best grid points and is refined by a
+///   bounded Levenberg-Marquardt with analytic derivatives on that shared geometry.
+/// Ceres: one Ceres problem per texel (automatic differentiation, Ceres' bounded LM), each
+///   started as fit_brdf starts: the typical shape and random perturbations of it.
+enum class FitSolver { Batched, Ceres };
+std::string_view to_string(FitSolver s) noexcept;
+FitSolver parse_fit_solver(std::string_view s);
+
 struct BrdfFitOptions {
   BrdfModel model = BrdfModel::parse("lambertian+ward");
   std::vector<double> initial;  ///< Empty: typical shape, colours by NNLS.
-  int starts = 4;               ///< Multi-start count (>= 1).
+  /// Multi-start count (>= 1). fit_brdf and the Ceres solver: the typical shape, then random
+  /// perturbations. The batched solver: the best local minima of its start grid (plus `initial`).
+  int starts = 4;
+  FitSolver solver = FitSolver::Batched;  ///< fit_svbrdf only.
+  int grid = 256;  ///< Batched solver: shape-parameter combinations on the start grid (>= 1).
   FitLoss loss = FitLoss::Squared;
   double loss_scale = 0.1;      ///< Robust-loss scale in units of the residual (1/sr, or log units).
   FitSpace space = FitSpace::Linear;
@@ -91,12 +107,14 @@ struct SvbrdfFit {
   BrdfModel model;
   Eigen::MatrixXd params;       ///< texels x parameters
   Eigen::VectorXd rms;          ///< per texel, 1/sr
+  Eigen::VectorXd cost;         ///< per texel, the minimized cost (as BrdfFit::cost)
   std::vector<Status> status;   ///< per texel
   int height = 0, width = 0;    ///< The texel grid (row-major), when known (files, the CLI); 0 otherwise.
   Summary summary;
 };
-/// Texels in parallel (options.threads); cancelled through options.progress, the texels
-/// not reached then keep NaN parameters and Status::Cancelled.
+/// Texels in parallel (options.threads), by options.solver; cancelled through options.progress,
+/// the texels not reached then keep NaN parameters and Status::Cancelled. Throws InputError
+/// naming the texel, sample and channel of a non-finite value.
 SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, const Eigen::MatrixXd& values,
                      const BrdfFitOptions& options);
 

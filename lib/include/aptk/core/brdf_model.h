@@ -220,23 +220,29 @@ void cook_torrance(const T* p, const T* wi, const T* wo, T* rgb) {
 
 }  // namespace brdf_kernels
 
+/// Adds one term's value at `params` (that term's own parameters) to rgb[0..2].
+template <typename T>
+void eval_term(BrdfTerm term, const T* params, const T* wi, const T* wo, T* rgb) {
+  switch (term) {
+    case BrdfTerm::Lambertian: brdf_kernels::lambertian(params, wi, wo, rgb); break;
+    case BrdfTerm::Phong: brdf_kernels::phong(params, wi, wo, rgb); break;
+    case BrdfTerm::BlinnPhong: brdf_kernels::blinn_phong(params, wi, wo, rgb, false); break;
+    case BrdfTerm::BlinnPhongNormalized: brdf_kernels::blinn_phong(params, wi, wo, rgb, true); break;
+    case BrdfTerm::Lafortune: brdf_kernels::lafortune(params, wi, wo, rgb, false); break;
+    case BrdfTerm::LafortuneAniso: brdf_kernels::lafortune(params, wi, wo, rgb, true); break;
+    case BrdfTerm::Ward: brdf_kernels::ward(params, wi, wo, rgb, false); break;
+    case BrdfTerm::WardAniso: brdf_kernels::ward(params, wi, wo, rgb, true); break;
+    case BrdfTerm::CookTorrance: brdf_kernels::cook_torrance(params, wi, wo, rgb); break;
+  }
+}
+
 template <typename T>
 void BrdfModel::eval(const T* params, const T* wi, const T* wo, T* rgb) const {
   rgb[0] = rgb[1] = rgb[2] = T(0);
   if (!(wi[2] > T(0)) || !(wo[2] > T(0))) return;
   const T* p = params;
   for (BrdfTerm term : terms_) {
-    switch (term) {
-      case BrdfTerm::Lambertian: brdf_kernels::lambertian(p, wi, wo, rgb); break;
-      case BrdfTerm::Phong: brdf_kernels::phong(p, wi, wo, rgb); break;
-      case BrdfTerm::BlinnPhong: brdf_kernels::blinn_phong(p, wi, wo, rgb, false); break;
-      case BrdfTerm::BlinnPhongNormalized: brdf_kernels::blinn_phong(p, wi, wo, rgb, true); break;
-      case BrdfTerm::Lafortune: brdf_kernels::lafortune(p, wi, wo, rgb, false); break;
-      case BrdfTerm::LafortuneAniso: brdf_kernels::lafortune(p, wi, wo, rgb, true); break;
-      case BrdfTerm::Ward: brdf_kernels::ward(p, wi, wo, rgb, false); break;
-      case BrdfTerm::WardAniso: brdf_kernels::ward(p, wi, wo, rgb, true); break;
-      case BrdfTerm::CookTorrance: brdf_kernels::cook_torrance(p, wi, wo, rgb); break;
-    }
+    eval_term(term, p, wi, wo, rgb);
     p += aptk::parameter_count(term);
   }
 }
