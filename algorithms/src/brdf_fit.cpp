@@ -165,7 +165,9 @@ struct ModelResidual {
   bool operator()(T const* const* parameters, T* residuals) const {
     using std::exp;
     const std::size_t P = transform->info.size();
-    T p[64];
+    T local[64];  // on the stack for every model but the largest
+    std::vector<T> heap(P > 64 ? P : 0);
+    T* const p = P > 64 ? heap.data() : local;
     for (std::size_t i = 0; i < P; ++i) p[i] = transform->info[i].log_scale ? exp(parameters[0][i]) : parameters[0][i];
     const Index end = count < 0 ? samples->size() : first + count;
     for (Index s = first; s < end; ++s) {

@@ -34,10 +34,18 @@ BrdfShapes::BrdfShapes(const BrdfModel& model, const Eigen::Matrix3Xd& wi, const
     offset += parameter_count(term);
   }
   const Index S = wi.cols();
+  // The model is 0 where either direction is on (or, within validation's tolerance, below)
+  // the horizon; the shapes are zeroed there, as BrdfModel::eval does.
+  visible_.resize(S);
+  for (Index s = 0; s < S; ++s) visible_(s) = wi(2, s) > 0 && wo(2, s) > 0;
   if (need_ward) {
     tan2_h_.resize(S);
     ward_scale_.resize(S);
     for (Index s = 0; s < S; ++s) {
+      if (!visible_(s)) {
+        tan2_h_(s) = ward_scale_(s) = 0;
+        continue;
+      }
       const Eigen::Vector3d h = wi.col(s) + wo.col(s);
       tan2_h_(s) = (h.x() * h.x() + h.y() * h.y()) / (h.z() * h.z());
       ward_scale_(s) = 1.0 / (4 * kPi * std::sqrt(wi(2, s) * wo(2, s)));
@@ -48,6 +56,12 @@ BrdfShapes::BrdfShapes(const BrdfModel& model, const Eigen::Matrix3Xd& wi, const
     cos_d_.resize(S);
     ct_scale_.resize(S);
     for (Index s = 0; s < S; ++s) {
+      if (!visible_(s)) {  // a zero shape with finite factors (the half vector may not exist)
+        tan2_h_(s) = 0;
+        cos_d_(s) = 1;
+        ct_scale_(s) = 0;
+        continue;
+      }
       const Eigen::Vector3d h = (wi.col(s) + wo.col(s)).normalized();
       const double ch = h.z(), cd = wi.col(s).dot(h), ci = wi(2, s), co = wo(2, s);
       tan2_h_(s) = ch > 0 ? (1 - ch * ch) / (ch * ch) : 0.0;
@@ -66,7 +80,7 @@ void BrdfShapes::evaluate(const double* q, Eigen::MatrixXd& M, bool derivatives)
     if (term.generic)
       evaluate_generic(term, t, q, M, derivatives);
     else if (term.term == BrdfTerm::Lambertian)
-      M.col(t).setConstant(1.0 / kPi);
+      M.col(t) = visible_.cast<double>() / kPi;
     else if (term.term == BrdfTerm::Ward)
       evaluate_ward(term, t, q, M, derivatives);
     else
@@ -87,6 +101,12 @@ void BrdfShapes::evaluate_generic(const Term& t, int column, const double* q, Ei
   }
   const int T = terms();
   for (Index s = 0; s < samples(); ++s) {
+    if (!visible_(s)) {
+      M(s, column) = 0;
+      if (derivatives)
+        for (int k = 0; k < t.shape_count; ++k) M(s, T + t.first_shape + k) = 0;
+      continue;
+    }
     const Jet wi[3] = {Jet(wi_(0, s)), Jet(wi_(1, s)), Jet(wi_(2, s))};
     const Jet wo[3] = {Jet(wo_(0, s)), Jet(wo_(1, s)), Jet(wo_(2, s))};
     Jet rgb[3] = {Jet(0.0), Jet(0.0), Jet(0.0)};

@@ -54,6 +54,7 @@ class BrdfShapes {
   std::vector<bool> log_scale_;  ///< per shape parameter
   Eigen::Matrix3Xd wi_, wo_;
   Eigen::VectorXd cos_incident_;
+  Eigen::Array<bool, Eigen::Dynamic, 1> visible_;  ///< both directions above the horizon
   // Ward: tan^2 of the half vector's angle, and 1 / (4 pi sqrt(cos_i cos_o)).
   Eigen::VectorXd tan2_h_, ward_scale_;
   // Cook-Torrance: cos of the difference angle, and G / (4 pi cos_i cos_o cos^4 theta_h)

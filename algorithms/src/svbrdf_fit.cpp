@@ -18,13 +18,16 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <string>
 
 #include <Eigen/Cholesky>
 
 #include "aptk/core/error.h"
+#include "aptk/core/parallel.h"
 #include "aptk/core/progress.h"
+#include "aptk/core/rng.h"
 #include "brdf_fit_common.h"
 #include "brdf_shapes.h"
 
@@ -102,7 +105,9 @@ double box_quadratic(const double* A, const double* b, const double* lo, const d
         change = std::max(change, std::fabs(xi - x[i]));
         x[i] = xi;
       }
-      if (change <= 1e-15 * (1 + std::fabs(x[0]))) break;
+      double scale = 1;
+      for (int i = 0; i < n; ++i) scale = std::max(scale, std::fabs(x[i]));
+      if (change <= 1e-13 * scale) break;
     }
     return objective(x);
   }
@@ -168,15 +173,22 @@ double box_quadratic(const double* A, const double* b, const double* lo, const d
       std::copy(y, y + n, best_x);
     }
   }
+  if (!std::isfinite(best))  // unreachable with finite lower bounds (the all-at-lower face is feasible)
+    for (int i = 0; i < n; ++i) best_x[i] = std::clamp(0.0, lo[i], hi[i]);
   std::copy(best_x, best_x + n, x);
-  return std::isfinite(best) ? best : objective(x);
+  return objective(x);
 }
 
-/// The coarse start grid: every combination of a few values per shape parameter (internal
-/// coordinates, cell centres over the parameter's range), with every term's shape on every
-/// sample direction and its Gram matrix, computed once for all texels.
+/// The coarse start grid, computed once for all texels, with every term's shape on every
+/// sample direction and its Gram matrix. Each shape parameter spans its range in internal
+/// coordinates (a wide linear range: its typical value +-4). With few shape parameters the
+/// grid is every combination of cell centres, at most `budget` points; when that would leave
+/// fewer than 3 values per parameter (6 or more shape parameters at the default budget), it is
+/// `budget` points of a Latin hypercube instead (the typical shape first), which keeps
+/// repeated lobes apart.
 struct StartGrid {
-  std::vector<int> dims;       ///< values per shape parameter
+  std::vector<int> dims;       ///< values per shape parameter (lattice only)
+  bool lattice = true;
   Eigen::MatrixXd q;           ///< K x points
   Eigen::MatrixXd shapes;      ///< samples x (points * T)
   std::vector<double> gram;    ///< points x (T x T)
@@ -185,37 +197,56 @@ struct StartGrid {
   Eigen::MatrixXd products;
   Index points = 1;
 
-  StartGrid(const detail::BrdfShapes& sh, const detail::FitTransform& tr, int budget, bool weighted) {
+  StartGrid(const detail::BrdfShapes& sh, const detail::FitTransform& tr, int budget, bool weighted,
+            std::uint64_t seed) {
     const int K = sh.shape_parameters(), T = sh.terms();
     const int per = K == 0 ? 1 : std::max(1, int(std::floor(std::pow(double(budget), 1.0 / K) + 1e-9)));
-    std::vector<std::vector<double>> axes(static_cast<std::size_t>(K));
+    lattice = K == 0 || per >= 3 || budget < 3;
+    std::vector<double> lo(static_cast<std::size_t>(K)), hi(lo), typical(lo);
     for (int k = 0; k < K; ++k) {
-      const std::size_t i = std::size_t(sh.shape_index(k));
+      const std::size_t i = std::size_t(sh.shape_index(k)), kk = std::size_t(k);
       const ParameterInfo& pi = tr.info[i];
-      double lo = tr.lower(i), hi = tr.upper(i);
-      const double typical = pi.log_scale ? std::log(pi.typical) : pi.typical;
-      if (!pi.log_scale && !(hi - lo <= 10)) {  // a wide linear range: the neighbourhood of its typical value
-        lo = std::max(lo, typical - 4);
-        hi = std::min(hi, typical + 4);
+      lo[kk] = tr.lower(i);
+      hi[kk] = tr.upper(i);
+      typical[kk] = pi.log_scale ? std::log(pi.typical) : pi.typical;
+      if (!pi.log_scale && !(hi[kk] - lo[kk] <= 10)) {  // a wide linear range: the neighbourhood of its typical value
+        lo[kk] = std::max(lo[kk], typical[kk] - 4);
+        hi[kk] = std::min(hi[kk], typical[kk] + 4);
       }
-      auto& axis = axes[std::size_t(k)];
-      if (per == 1)
-        axis.push_back(typical);
-      else
-        for (int j = 0; j < per; ++j) axis.push_back(lo + (j + 0.5) / per * (hi - lo));
-      dims.push_back(int(axis.size()));
-      points *= Index(axis.size());
     }
-    q.resize(K, points);
+    if (lattice) {
+      for (int k = 0; k < K; ++k) {
+        dims.push_back(per);
+        points *= per;
+      }
+      q.resize(K, points);
+      for (Index p = 0; p < points; ++p) {
+        Index code = p;
+        for (int k = 0; k < K; ++k) {
+          const std::size_t kk = std::size_t(k);
+          const Index j = code % per;
+          code /= per;
+          q(k, p) = per == 1 ? typical[kk] : lo[kk] + (double(j) + 0.5) / per * (hi[kk] - lo[kk]);
+        }
+      }
+    } else {
+      points = budget;
+      q.resize(K, points);
+      Rng rng(seed, 0x5eed);
+      std::vector<Index> order(static_cast<std::size_t>(points));
+      for (int k = 0; k < K; ++k) {
+        const std::size_t kk = std::size_t(k);
+        std::iota(order.begin(), order.end(), Index(0));
+        for (Index p = points - 1; p > 0; --p) std::swap(order[std::size_t(p)], order[std::size_t(rng.index(std::uint64_t(p + 1)))]);
+        q(k, 0) = typical[kk];
+        for (Index p = 1; p < points; ++p)
+          q(k, p) = lo[kk] + (double(order[std::size_t(p)]) + rng.uniform()) / double(points) * (hi[kk] - lo[kk]);
+      }
+    }
     shapes.resize(sh.samples(), points * T);
     gram.resize(std::size_t(points * T * T));
     Eigen::MatrixXd M;
     for (Index p = 0; p < points; ++p) {
-      Index code = p;
-      for (int k = 0; k < K; ++k) {
-        q(k, p) = axes[std::size_t(k)][std::size_t(code % dims[std::size_t(k)])];
-        code /= dims[std::size_t(k)];
-      }
       sh.evaluate(q.col(p).data(), M, false);
       shapes.middleCols(p * T, T) = M;
       Eigen::Map<Eigen::MatrixXd>(gram.data() + p * T * T, T, T) = M.transpose() * M;
@@ -230,8 +261,10 @@ struct StartGrid {
     }
   }
 
-  /// Whether point p's cost is no larger than any of its neighbours' along each axis.
+  /// Whether point p's cost is no larger than any of its neighbours' along each axis (every
+  /// point of a Latin hypercube counts: it has no neighbours).
   bool local_minimum(Index p, const std::vector<double>& cost) const {
+    if (!lattice) return true;
     Index stride = 1;
     for (int d : dims) {
       const Index j = (p / stride) % d;
@@ -342,6 +375,7 @@ class TexelSolver {
       const Eigen::VectorXd d = ldlt.solve(rhs);
       if (ldlt.info() != Eigen::Success || !d.allFinite()) {
         lambda *= 10;
+        if (!(lambda < 1e30)) break;  // NoConvergence: no usable step at any damping
         continue;
       }
       xn_ = x_;
@@ -525,7 +559,8 @@ void fit_block(const detail::BrdfShapes& sh, const StartGrid& grid, const detail
     const Eigen::VectorXd& ci = sh.cos_incident();
     W.resize(S, 3 * count);
     for (Index j = 0; j < 3 * count; ++j)
-      for (Index s = 0; s < S; ++s) W(s, j) = std::pow(ci(s) / (1 + ci(s) * std::max(0.0, V(s, j))), 2);
+      for (Index s = 0; s < S; ++s) W(s, j) = std::pow(std::max(0.0, ci(s)) / (1 + ci(s) * std::max(0.0, V(s, j))), 2);
+    V = V.cwiseMax(0.0);  // negative values (noise) count as 0 in log space, as in the fit
     B.noalias() = grid.shapes.transpose() * W.cwiseProduct(V);  // (points T) x (3 count)
     A.noalias() = grid.products.transpose() * W;               // (points pairs) x (3 count)
   } else {
@@ -640,26 +675,29 @@ SvbrdfFit fit_svbrdf(const Eigen::Matrix3Xd& wi, const Eigen::Matrix3Xd& wo, con
   std::optional<StartGrid> grid;
   if (batched) {
     shapes.emplace(o.model, wi, wo);
-    grid.emplace(*shapes, tr, o.grid, o.space == FitSpace::Log);
+    grid.emplace(*shapes, tr, o.grid, o.space == FitSpace::Log, o.seed);
   }
   // Progress after each chunk; texels in parallel within it, in blocks that share one product.
   const Index chunk = batched ? 4096 : 256, block = 16;
   bool cancelled = false;
   Index done = 0;
+  FirstError errors;  // exceptions (an allocation that fails) must not leave the parallel regions
   for (Index c0 = 0; c0 < texels && !cancelled; c0 += chunk) {
     const Index c1 = std::min(texels, c0 + chunk);
     if (batched) {
 #pragma omp parallel
       {
-        TexelSolver solver(*shapes, tr, o);
+        std::optional<TexelSolver> solver;
+        errors.run([&] { solver.emplace(*shapes, tr, o); });
 #pragma omp for schedule(dynamic)
         for (Index b0 = c0; b0 < c1; b0 += block)
-          fit_block(*shapes, *grid, tr, o, solver, values, b0, std::min(block, c1 - b0), out);
+          if (solver) errors.run([&] { fit_block(*shapes, *grid, tr, o, *solver, values, b0, std::min(block, c1 - b0), out); });
       }
     } else {
 #pragma omp parallel for schedule(dynamic)
-      for (Index t = c0; t < c1; ++t) fit_texel_ceres(wi, wo, values, o, t, out);
+      for (Index t = c0; t < c1; ++t) errors.run([&] { fit_texel_ceres(wi, wo, values, o, t, out); });
     }
+    errors.rethrow();
     done = c1;
     cancelled = !report.update(std::size_t(c1), concat("mean rms ", out.rms.head(c1).mean()));
   }

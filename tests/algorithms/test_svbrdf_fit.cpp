@@ -156,6 +156,48 @@ TEST(SvbrdfFitBatched, ShapeDerivativesAreExact) {
   }
 }
 
+TEST(SvbrdfFitBatched, SamplesOnTheHorizonAreZeroAsInTheModel) {
+  Eigen::Matrix3Xd lights = datasets::hemisphere_directions(8, 1.2), wi, wo;
+  lights.col(0) << 1, 0, 0;  // grazing: the model is 0 there (validation accepts z >= -1e-9)
+  lights.col(1) << 0, -1, -1e-10;  // below it by less than the tolerance
+  svbrdf_sample_directions(lights, datasets::hemisphere_directions(6, 1.2), wi, wo);
+  for (const char* spec : {"lambertian+ward", "lambertian+cook-torrance", "lambertian+phong"}) {
+    const BrdfModel model = BrdfModel::parse(spec);
+    MatrixXd truth;
+    std::vector<double> centre = model.typical_parameters();
+    const MatrixXd V = planted(model, centre, 4, wi, wo, 0, truth);
+    BrdfFitOptions o;
+    o.model = model;
+    const SvbrdfFit f = fit_svbrdf(wi, wo, V, o);
+    for (Index t = 0; t < V.rows(); ++t) {
+      EXPECT_EQ(f.status[std::size_t(t)], Status::Success) << spec << " texel " << t;
+      EXPECT_LT(f.rms(t), 1e-9) << spec << " texel " << t;
+    }
+  }
+}
+
+TEST(SvbrdfFitBatched, ManyLobesStartFromALatinHypercube) {
+  Eigen::Matrix3Xd wi, wo;
+  directions(wi, wo);
+  // Three Lafortune lobes: 6 shape parameters, so the start grid is a Latin hypercube, and
+  // identical starting lobes (which would stay identical) are avoided.
+  const BrdfModel model = BrdfModel::parse("lambertian+lafortune:3");
+  MatrixXd truth;
+  const MatrixXd V = planted(model, {0.3, 0.3, 0.3, 0.5, 0.4, 0.3, -1, 30, 0.2, 0.2, 0.2, -0.6, 4, 0.1, 0.1, 0.1, 0.8, 2},
+                             12, wi, wo, 0.01, truth);
+  BrdfFitOptions o;
+  o.model = model;
+  BrdfFitOptions ceres = o;
+  ceres.solver = FitSolver::Ceres;
+  const SvbrdfFit batched = fit_svbrdf(wi, wo, V, o), reference = fit_svbrdf(wi, wo, V, ceres);
+  bool hypercube = false;
+  for (const auto& [k, v] : batched.summary.options_used) hypercube |= k == "grid" && v == "256 points";
+  EXPECT_TRUE(hypercube);
+  // 1% noise: both reach the noise level; the batched fits are no worse on average.
+  EXPECT_LT(batched.rms.mean(), 0.01 * V.cwiseAbs().mean() * 3);
+  EXPECT_LE(batched.cost.sum(), 1.05 * reference.cost.sum());
+}
+
 TEST(SvbrdfFitBatched, BoundLimitedAndInvalidInputsAreReported) {
   Eigen::Matrix3Xd wi, wo;
   directions(wi, wo);

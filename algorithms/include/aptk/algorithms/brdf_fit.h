@@ -66,10 +66,14 @@ struct BrdfFitOptions {
   BrdfModel model = BrdfModel::parse("lambertian+ward");
   std::vector<double> initial;  ///< Empty: typical shape, colours by NNLS.
   /// Multi-start count (>= 1). fit_brdf and the Ceres solver: the typical shape, then random
-  /// perturbations. The batched solver: the best local minima of its start grid (plus `initial`).
+  /// perturbations. The batched solver: `initial` if given, then the best local minima of its
+  /// start grid.
   int starts = 4;
   FitSolver solver = FitSolver::Batched;  ///< fit_svbrdf only.
-  int grid = 256;  ///< Batched solver: shape-parameter combinations on the start grid (>= 1).
+  /// Batched solver: points of the start grid (>= 1): every combination of cell centres over
+  /// the shape parameters' ranges, or a Latin hypercube where that would leave fewer than 3
+  /// values per parameter.
+  int grid = 256;
   FitLoss loss = FitLoss::Squared;
   double loss_scale = 0.1;      ///< Robust-loss scale in units of the residual (1/sr, or log units).
   FitSpace space = FitSpace::Linear;
