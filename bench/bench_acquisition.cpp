@@ -1,7 +1,8 @@
 // Dual photography on the sparse synthetic scene: patterns used versus projector
 // pixels (32^2 .. 1024 x 768) against brute force (n + 2) and the fixed 8 x 8
 // block scan, the relative error of relighting at the stated noise level, and
-// the planner's own CPU time per pattern (capture excluded).
+// the planner's own CPU time per pattern (capture excluded; the one-off assembly of the
+// sparse transport at the end reported apart).
 // APTK_BENCH_PLOT=FILE.png writes the log-log plot of patterns versus pixels.
 #include <benchmark/benchmark.h>
 
@@ -36,15 +37,16 @@ void BM_DualPhotography(benchmark::State& state) {
   c.height = so.camera_height;
   c.bit_depth = 16;
   c.sensitivity = 20000;
-  double planner_s = 0, error = 0;
+  double planner_s = 0, transport_s = 0, error = 0;
   std::size_t patterns = 0;
   for (auto _ : state) {
     SimulatedRig rig(T, p, c, SensorModel{});
     DualPhotographyPlanner planner(p, c.pixels());
     planner_s = 0;
+    std::vector<Pattern> batch;  // reused, as aptk::acquisition::acquire does
     while (!planner.done()) {
       auto t0 = std::chrono::steady_clock::now();
-      const std::vector<Pattern> batch = planner.next();
+      planner.next_into(batch);
       planner_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (batch.empty()) break;
       std::vector<Eigen::VectorXd> r;
@@ -53,8 +55,11 @@ void BM_DualPhotography(benchmark::State& state) {
       planner.observe(r);
       planner_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
+    const auto t_assemble = std::chrono::steady_clock::now();
+    const Eigen::SparseMatrix<double> measured_T = planner.transport();
+    transport_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_assemble).count();
     const Eigen::VectorXd pat = Eigen::VectorXd::Ones(T.cols());
-    error = (planner.transport() * pat - T * pat).norm() / (T * pat).norm();
+    error = (measured_T * pat - T * pat).norm() / (T * pat).norm();
     patterns = planner.stats().patterns;
   }
   const double n = double(p.pixels());
@@ -65,6 +70,7 @@ void BM_DualPhotography(benchmark::State& state) {
   state.counters["fixed_block_8"] = std::ceil(p.width / 8.0) * std::ceil(p.height / 8.0) + 1;
   state.counters["relight_rel_error"] = error;
   state.counters["planner_ms_per_pattern"] = 1e3 * planner_s / double(patterns);
+  state.counters["transport_s"] = transport_s;  // assembling the sparse matrix once, at the end
 }
 
 }  // namespace

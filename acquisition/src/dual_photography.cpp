@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <unordered_set>
+#include <utility>
 
 #include "aptk/core/error.h"
 
@@ -29,58 +29,92 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
   require_single_view(projector_, "the dual-photography planner");
   options_.validate();
   if (camera_pixels < 1) throw InputError("dual photography: the camera has no pixels");
+  if (camera_pixels > Index(UINT32_MAX))
+    throw InputError(concat("dual photography: ", camera_pixels, " camera pixels; at most 2^32 - 1 are supported"));
 }
 
-double DualPhotographyPlanner::noise_sigma(double signal) const {
+double DualPhotographyPlanner::noise_variance(double signal) const {
   // A difference image I - I0 (I0 the mean of two frames) has variance about
   // sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I.
-  return std::sqrt(std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal)));
+  return std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal));
 }
 
 void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, std::vector<Index>& refine) {
-  const double sigma = noise_sigma(energy + black_(c));
-  if (energy <= options_.noise_floor * sigma) {
+  // energy <= tau_0 sigma, compared squared: no square root for the many pixels a block misses.
+  const double floor = options_.noise_floor, variance = noise_variance(energy + black_(c));
+  if (energy <= 0 || energy * energy <= floor * floor * variance) {
     stats_.pruned_energy += std::max(0.0, energy);
     return;
   }
   const bool leaf = b.pixels() == 1 || (options_.max_level >= 0 && stats_.level >= options_.max_level);
-  if (leaf || (energy < options_.refine * sigma && b.pixels() <= options_.max_coarse_block)) {
-    // Kept at this block's resolution, split evenly over its pixels.
-    const double share = energy / (1.0 - projector_.black_level) / double(b.pixels());
-    for (int y = b.y0; y < b.y1; ++y)
-      for (int x = b.x0; x < b.x1; ++x) entries_.emplace_back(c, Index(y) * projector_.width + x, share);
+  const double tau_s = options_.refine;
+  if (leaf || (energy * energy < tau_s * tau_s * variance && b.pixels() <= options_.max_coarse_block)) {
+    // Kept at this block's resolution, split evenly over its pixels (expanded by transport()).
+    record(b, c, energy / (1.0 - projector_.black_level) / double(b.pixels()));
     stats_.recorded_energy += energy;
     return;
   }
   refine.push_back(c);
 }
 
+void DualPhotographyPlanner::record(const Block& b, Index c, double share) {
+  if (last_recorded_ != &b) {  // a block's pixels are classified together (observe resets this per block)
+    recorded_blocks_.push_back({b.x0, b.y0, b.x1, b.y1});
+    last_recorded_ = &b;
+  }
+  constexpr std::size_t kChunk = std::size_t(1) << 18;  // 4 MiB
+  if (recorded_.empty() || recorded_.back().size() == kChunk) {
+    recorded_.emplace_back();
+    recorded_.back().reserve(kChunk);
+  }
+  recorded_.back().push_back({std::uint32_t(c), std::uint32_t(recorded_blocks_.size() - 1), share});
+}
+
 std::vector<Pattern> DualPhotographyPlanner::next() {
-  if (done_) return {};
+  std::vector<Pattern> batch;
+  next_into(batch);
+  return batch;
+}
+
+void DualPhotographyPlanner::next_into(std::vector<Pattern>& out) {
+  if (done_) {
+    out.clear();
+    return;
+  }
   APTK_CHECK(lit_.empty(), "observe() the previous batch first");
   const Index P = projector_.pixels();
-  std::vector<Pattern> out;
+  // Patterns already in `out` keep their storage: only their values are rewritten.
+  auto reset = [&](std::size_t count) {
+    out.resize(count);
+    for (Pattern& p : out) {
+      if (p.size() != P) p.resize(P);
+      p.setZero();
+    }
+  };
   if (phase_ == 0) {
-    out = {Pattern::Zero(P), Pattern::Zero(P), Pattern::Ones(P), Pattern::Ones(P)};
+    reset(4);
+    out[2].setOnes();
+    out[3].setOnes();
     lit_.assign(4, {});
   } else {
     plan_level();
-    if (done_) return {};
-    for (const auto& group : lit_) {
-      Pattern p = Pattern::Zero(P);
-      for (std::size_t child : group) {
+    if (done_) {
+      out.clear();
+      return;
+    }
+      reset(lit_.size());
+    for (std::size_t k = 0; k < lit_.size(); ++k) {
+      Pattern& p = out[k];
+      for (std::size_t child : lit_[k]) {
         const Block& b = children_[child];
-        for (int y = b.y0; y < b.y1; ++y)
-          for (int x = b.x0; x < b.x1; ++x) p(Index(y) * projector_.width + x) = 1;
+        for (int y = b.y0; y < b.y1; ++y) p.segment(Index(y) * projector_.width + b.x0, b.x1 - b.x0).setOnes();
       }
-      out.push_back(std::move(p));
-      stats_.max_blocks_in_parallel = std::max(stats_.max_blocks_in_parallel, group.size());
+      stats_.max_blocks_in_parallel = std::max(stats_.max_blocks_in_parallel, lit_[k].size());
     }
     stats_.patterns_per_level.push_back(out.size());
     stats_.blocks_per_level.push_back(children_.size());
   }
   stats_.patterns += out.size();
-  return out;
 }
 
 void DualPhotographyPlanner::plan_level() {
@@ -94,32 +128,51 @@ void DualPhotographyPlanner::plan_level() {
   }
   ++stats_.level;
   const std::size_t np = parents_.size();
-  std::vector<std::vector<std::size_t>> at(static_cast<std::size_t>(camera_pixels_));  // parents reaching c
+  // Parents reaching each camera pixel, in compressed rows (the workspaces persist across levels).
+  reach_start_.assign(std::size_t(camera_pixels_) + 1, 0);
+  for (const Block& b : parents_)
+    for (Index c : b.footprint) ++reach_start_[std::size_t(c) + 1];
+  for (std::size_t c = 0; c < std::size_t(camera_pixels_); ++c) reach_start_[c + 1] += reach_start_[c];
+  reach_.resize(std::size_t(reach_start_.back()));
+  reach_cursor_.assign(reach_start_.begin(), reach_start_.end() - 1);
   for (std::size_t a = 0; a < np; ++a)
-    for (Index c : parents_[a].footprint) at[std::size_t(c)].push_back(a);
-  std::vector<std::unordered_set<std::size_t>> adj(np);
-  for (const auto& list : at)
-    for (std::size_t i = 0; i < list.size(); ++i)
-      for (std::size_t j = i + 1; j < list.size(); ++j) {
-        adj[list[i]].insert(list[j]);
-        adj[list[j]].insert(list[i]);
-      }
+    for (Index c : parents_[a].footprint) reach_[std::size_t(reach_cursor_[std::size_t(c)]++)] = std::uint32_t(a);
+  // Conflicts: parents that share a camera pixel, each parent's distinct neighbours found with
+  // a marker (no edge list to sort), in compressed rows.
+  adj_start_.assign(np + 1, 0);
+  adj_.clear();
+  std::vector<std::size_t> seen_by(np, std::size_t(-1));  // seen_by[b] == a: b already listed for a
+  for (std::size_t a = 0; a < np; ++a) {
+    seen_by[a] = a;
+    for (Index c : parents_[a].footprint)
+      for (Index i = reach_start_[std::size_t(c)]; i < reach_start_[std::size_t(c) + 1]; ++i)
+        if (const std::uint32_t b = reach_[std::size_t(i)]; seen_by[b] != a) {
+          seen_by[b] = a;
+          adj_.push_back(b);
+        }
+    adj_start_[a + 1] = adj_.size();
+  }
+  const std::vector<std::size_t>& adj_start = adj_start_;
+  const std::vector<std::uint32_t>& adj = adj_;
+  auto degree = [&](std::size_t a) { return adj_start[a + 1] - adj_start[a]; };
   // Greedy colouring, largest degree first; every parent's children take 4 sub-colours.
   std::vector<std::size_t> order(np);
   std::iota(order.begin(), order.end(), std::size_t(0));
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return adj[a].size() > adj[b].size(); });
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return degree(a) > degree(b); });
   std::vector<int> colour(np, -1);
+  std::vector<std::size_t> used_by(np + 1, std::size_t(-1));  // used_by[k] == a: a neighbour of a has colour k
   int colours = 0;
   for (std::size_t a : order) {
-    std::vector<char> used(adj[a].size() + 1, 0);
-    for (std::size_t n : adj[a])
-      if (colour[n] >= 0 && colour[n] < int(used.size())) used[std::size_t(colour[n])] = 1;
+    for (std::size_t e = adj_start[a]; e < adj_start[a + 1]; ++e)
+      if (const int k = colour[adj[e]]; k >= 0) used_by[std::size_t(k)] = a;
     int c = 0;
-    while (used[std::size_t(c)]) ++c;
+    while (used_by[std::size_t(c)] == a) ++c;
     colour[a] = c;
     colours = std::max(colours, c + 1);
   }
   lit_.assign(std::size_t(colours) * 4, {});
+  children_.reserve(4 * np);
+  parent_of_.reserve(4 * np);
   for (std::size_t a = 0; a < np; ++a) {
     const Block& b = parents_[a];
     const int xm = b.x1 - b.x0 > 1 ? (b.x0 + b.x1) / 2 : b.x1, ym = b.y1 - b.y0 > 1 ? (b.y0 + b.y1) / 2 : b.y1;
@@ -153,7 +206,9 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     noise_b_ = signal.squaredNorm() > 0 ? std::max(0.0, excess.dot(signal) / signal.squaredNorm()) : 0.0;
     Block root{0, 0, projector_.width, projector_.height, {}};
     const VectorXd E = full - black_;
+    last_recorded_ = nullptr;
     for (Index c = 0; c < camera_pixels_; ++c) classify(root, c, E(c), root.footprint);
+    last_recorded_ = nullptr;  // root is about to move
     if (!root.footprint.empty()) parents_.push_back(std::move(root));
     stats_.patterns_per_level.push_back(4);
     stats_.blocks_per_level.push_back(1);
@@ -166,9 +221,8 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
     for (std::size_t child : lit_[k]) {
       Block& b = children_[child];
-      const auto& footprint = parents_[parent_of_[child]].footprint;
-      b.footprint.reserve(footprint.size() / 2);
-      for (Index c : footprint) classify(b, c, frame(c) - black_(c), b.footprint);
+      last_recorded_ = nullptr;
+      for (Index c : parents_[parent_of_[child]].footprint) classify(b, c, frame(c) - black_(c), b.footprint);
     }
   }
   for (Block& b : children_)
@@ -180,8 +234,22 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
 }
 
 Eigen::SparseMatrix<double> DualPhotographyPlanner::transport() const {
+  std::size_t nnz = 0;
+  for (const auto& chunk : recorded_)
+    for (const Recorded& r : chunk) {
+      const Rect& b = recorded_blocks_[r.block];
+      nnz += std::size_t(b.x1 - b.x0) * std::size_t(b.y1 - b.y0);
+    }
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(nnz);
+  for (const auto& chunk : recorded_)
+    for (const Recorded& r : chunk) {
+      const Rect& b = recorded_blocks_[r.block];
+      for (int y = b.y0; y < b.y1; ++y)
+        for (int x = b.x0; x < b.x1; ++x) entries.emplace_back(Index(r.camera), Index(y) * projector_.width + x, r.share);
+    }
   Eigen::SparseMatrix<double> T(camera_pixels_, projector_.pixels());
-  T.setFromTriplets(entries_.begin(), entries_.end());  // duplicates (c, pixel) sum
+  T.setFromTriplets(entries.begin(), entries.end());  // duplicates (c, pixel) sum
   return T;
 }
 

@@ -160,8 +160,9 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
                       std::uint64_t frames_before) {
   AcquireReport r;
   ProgressReporter bar(progress, "acquire");
+  std::vector<Pattern> patterns;  // kept across batches: the planner may reuse its storage
   while (!planner.done()) {
-    const std::vector<Pattern> patterns = planner.next();
+    planner.next_into(patterns);
     if (patterns.empty()) break;
     std::optional<std::vector<Frame>> frames = journal ? journal->replay(r.batches, patterns) : std::nullopt;
     if (frames) {

@@ -208,6 +208,7 @@ Image plot(const std::vector<PlotSeries>& series, const PlotOptions& options) {
 
   // Clip drawing to the plot area by drawing into a copy and pasting back.
   Image area = img;
+  const Image background = img;  // what the legend may cover without hiding data
   std::size_t palette = 0;
   std::vector<std::pair<std::string, Color>> legend;
   for (const auto& s : series) {
@@ -250,7 +251,24 @@ Image plot(const std::vector<PlotSeries>& series, const PlotOptions& options) {
     int w = 0;
     for (const auto& [label, c] : legend) w = std::max(w, text_width(label));
     const int bw = w + 40, bh = int(legend.size()) * 17 + 8;
-    const int bx = left + pw - bw - 8, by = top + 8;
+    // The corner whose box hides the fewest drawn data pixels (top right on a tie).
+    auto covered = [&](int x0, int y0) {
+      int n = 0;
+      for (int y = std::max(y0, top + 1); y < std::min(y0 + bh, top + ph); ++y)
+        for (int x = std::max(x0, left + 1); x < std::min(x0 + bw, left + pw); ++x)
+          n += area.at(x, y, 0) != background.at(x, y, 0) || area.at(x, y, 1) != background.at(x, y, 1) ||
+               area.at(x, y, 2) != background.at(x, y, 2);
+      return n;
+    };
+    const int corners[4][2] = {{left + pw - bw - 8, top + 8}, {left + 8, top + 8},
+                               {left + pw - bw - 8, top + ph - bh - 8}, {left + 8, top + ph - bh - 8}};
+    int bx = corners[0][0], by = corners[0][1], least = covered(bx, by);
+    for (const auto& c : corners)
+      if (const int n = covered(c[0], c[1]); n < least) {
+        least = n;
+        bx = c[0];
+        by = c[1];
+      }
     fill_rect(img, bx, by, bx + bw, by + bh, Color{1, 1, 1});
     fill_rect(img, bx, by, bx + bw, by + 1, grid);
     fill_rect(img, bx, by + bh, bx + bw, by + bh + 1, grid);

@@ -198,6 +198,36 @@ double relight_error(const SparseMatrix<double>& A, const SparseMatrix<double>& 
   return (A * p - T * p).norm() / (T * p).norm();
 }
 
+TEST(DualPhotography, NextIntoReusesTheBatchAndPlansAsNext) {
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
+  const SparseMatrix<double> T = datasets::make_transport_scene(so);
+  auto [p, c] = rig(32, 32);
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  SimulatedRig sim_a(T, p, c, SensorModel{}), sim_b(T, p, c, SensorModel{});
+  DualPhotographyPlanner by_value(p, c.pixels()), in_place(p, c.pixels());
+  std::vector<Pattern> batch;
+  std::size_t reused = 0;
+  while (!by_value.done()) {
+    const std::vector<Pattern> expected = by_value.next();
+    const double* first = batch.empty() ? nullptr : batch.front().data();
+    in_place.next_into(batch);
+    ASSERT_EQ(batch.size(), expected.size());
+    if (expected.empty()) break;
+    reused += first != nullptr && batch.front().data() == first;
+    for (std::size_t k = 0; k < batch.size(); ++k) ASSERT_EQ(batch[k], expected[k]) << "pattern " << k;
+    std::vector<VectorXd> ra, rb;
+    for (const Frame& f : sim_a.capture(expected)) ra.push_back(linearize(f, c));
+    for (const Frame& f : sim_b.capture(batch)) rb.push_back(linearize(f, c));
+    by_value.observe(ra);
+    in_place.observe(rb);
+  }
+  EXPECT_GT(reused, 3u);  // every level after the first rewrote the same storage
+  EXPECT_EQ(SparseMatrix<double>(by_value.transport() - in_place.transport()).norm(), 0.0);
+  EXPECT_GT(in_place.transport().nonZeros(), 0);
+}
+
 TEST(DualPhotography, AdaptiveTransportMatchesBruteForceWithinTheNoise) {
   for (auto scene : {datasets::TransportScene::Direct, datasets::TransportScene::Refractive}) {
     datasets::TransportSceneOptions so;

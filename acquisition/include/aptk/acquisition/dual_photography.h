@@ -15,6 +15,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <vector>
 
 #include "aptk/acquisition/planner.h"
@@ -37,6 +38,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
   DualPhotographyPlanner(const ProjectorDescription& projector, Eigen::Index camera_pixels,
                          DualPhotographyOptions options = {});
   std::vector<Pattern> next() override;
+  void next_into(std::vector<Pattern>& batch) override;
   void observe(const std::vector<Eigen::VectorXd>& radiance) override;
   bool done() const override { return done_; }
   Eigen::SparseMatrix<double> transport() const override;
@@ -53,8 +55,19 @@ class DualPhotographyPlanner final : public SparsePlanner {
     std::vector<Eigen::Index> footprint;  // camera pixels to refine
     Eigen::Index pixels() const { return Eigen::Index(x1 - x0) * (y1 - y0); }
   };
-  /// Noise standard deviation of a difference image at a pixel of this signal.
-  double noise_sigma(double signal) const;
+  /// A camera pixel's energy kept at a block's resolution: `share` on each pixel of
+  /// recorded_blocks_[block]. Stored in chunks that never move (no copies, no page faults of
+  /// a doubled vector), and expanded to pixels only by transport().
+  struct Recorded {
+    std::uint32_t camera, block;
+    double share;
+  };
+  struct Rect {
+    int x0, y0, x1, y1;
+  };
+  void record(const Block& b, Eigen::Index c, double share);
+  /// Noise variance of a difference image at a pixel of this signal.
+  double noise_variance(double signal) const;
   void classify(const Block& b, Eigen::Index c, double energy, std::vector<Eigen::Index>& refine);
   void plan_level();
 
@@ -69,7 +82,14 @@ class DualPhotographyPlanner final : public SparsePlanner {
   std::vector<Block> children_;                 // the level being captured
   std::vector<std::vector<std::size_t>> lit_;   // children per pattern of the current batch
   std::vector<std::size_t> parent_of_;          // per child
-  std::vector<Eigen::Triplet<double>> entries_;
+  std::vector<std::vector<Recorded>> recorded_;
+  std::vector<Rect> recorded_blocks_;
+  const Block* last_recorded_ = nullptr;  // the block recorded_blocks_.back() is
+  // plan_level()'s workspaces, kept across levels: camera pixel -> parents reaching it (CSR).
+  std::vector<Eigen::Index> reach_start_, reach_cursor_;
+  std::vector<std::uint32_t> reach_;
+  std::vector<std::size_t> adj_start_;  // the conflict graph (compressed rows)
+  std::vector<std::uint32_t> adj_;
   PlannerStats stats_;
 };
 

@@ -2,7 +2,7 @@
 // or a rig's own program can drive them:
 //
 //   while (!planner.done()) {
-//     auto patterns = planner.next();
+//     auto patterns = planner.next();          (or planner.next_into(patterns), reusing their storage)
 //     planner.observe(linearized frames of those patterns);
 //   }
 //   T = planner.transport();   (a SparsePlanner; the symmetric planner gives an H-matrix)
@@ -35,6 +35,10 @@ class Planner {
   virtual ~Planner() = default;
   /// The next batch of patterns; empty once done().
   virtual std::vector<Pattern> next() = 0;
+  /// next() into `batch`, reusing the storage of the patterns already in it: a capture loop
+  /// that keeps its batch from call to call allocates (and faults in) no pattern memory after
+  /// the first batch. The default moves next()'s result in.
+  virtual void next_into(std::vector<Pattern>& batch) { batch = next(); }
   /// Linearized frames (radiance, camera pixels) of the batch next() returned, in order.
   virtual void observe(const std::vector<Eigen::VectorXd>& radiance) = 0;
   virtual bool done() const = 0;
