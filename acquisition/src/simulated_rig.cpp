@@ -10,6 +10,7 @@ namespace aptk::acquisition {
 
 using detail::concat;
 using Eigen::Index;
+using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 void SensorModel::validate() const {
@@ -122,32 +123,45 @@ VectorXd SimulatedRig::expected_radiance(const Pattern& p) const {
 
 std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
   for (std::size_t i = 0; i < patterns.size(); ++i) validate_pattern(patterns[i], projector_, i);
-  std::vector<Frame> frames;
-  frames.reserve(patterns.size());
+  const Index n = Index(patterns.size());
+  std::vector<Frame> frames(patterns.size());
   const double scale = camera_.sensitivity * camera_.exposure, top = camera_.max_dn();
-  for (const Pattern& p : patterns) {
-    // An H-matrix's compression error can make tiny entries slightly negative: light is >= 0.
-    const VectorXd r = radiance(emitted(p));
-    Frame f;
-    f.exposure = camera_.exposure;
-    f.sequence = sequence_++;
-    ++frames_;
-    // Noise by frame number: a resumed rig (resume_after) takes the frames an uninterrupted one would.
-    Rng rng(sensor_.seed, 0x5EED + f.sequence);
-    f.dn.resize(r.size());
-    for (Index i = 0; i < r.size(); ++i) {
-      const double mean = std::max(0.0, scale * r(i));
-      double e = mean;
-      if (sensor_.shot_noise && mean > 0) {
-        // Poisson for small means, its normal limit above (identical to 1e-3 there, far cheaper).
-        e = mean < 1e4 ? double(std::poisson_distribution<long long>(mean)(rng.engine()))
-                       : mean + std::sqrt(mean) * rng.normal();
+  // Patterns in groups, each one product: an H-matrix or sparse transport is streamed once per
+  // group rather than once per pattern (a few hundred MB at most for a megapixel projector).
+  constexpr Index kGroup = 16;
+  MatrixXd light, R;
+  for (Index g0 = 0; g0 < n; g0 += kGroup) {
+    const Index g = std::min(kGroup, n - g0);
+    light.resize(projector_.pixels(), g);
+    for (Index k = 0; k < g; ++k) light.col(k) = emitted(patterns[std::size_t(g0 + k)]);
+    T_->apply(light, R);
+    if (camera_gain_.size()) R = camera_gain_.asDiagonal() * R;
+    // Noise by frame number: a resumed rig (resume_after) takes the frames an uninterrupted one
+    // would, and frames are independent, so they are drawn in parallel.
+#pragma omp parallel for schedule(static) if (g > 1 && R.rows() > 4096)
+    for (Index k = 0; k < g; ++k) {
+      Frame& f = frames[std::size_t(g0 + k)];
+      f.exposure = camera_.exposure;
+      f.sequence = sequence_ + std::uint64_t(g0 + k);
+      Rng rng(sensor_.seed, 0x5EED + f.sequence);
+      const auto r = R.col(k);
+      f.dn.resize(r.size());
+      for (Index i = 0; i < r.size(); ++i) {
+        // An H-matrix's compression error can make tiny entries slightly negative: light is >= 0.
+        const double mean = std::max(0.0, scale * r(i));
+        double e = mean;
+        if (sensor_.shot_noise && mean > 0) {
+          // Poisson for small means, its normal limit above (identical to 1e-3 there, far cheaper).
+          e = mean < 1e4 ? double(std::poisson_distribution<long long>(mean)(rng.engine()))
+                         : mean + std::sqrt(mean) * rng.normal();
+        }
+        if (sensor_.read_noise > 0) e += sensor_.read_noise * rng.normal();
+        f.dn(i) = std::clamp(std::round(camera_.black_level + camera_.gain * e), 0.0, top);
       }
-      if (sensor_.read_noise > 0) e += sensor_.read_noise * rng.normal();
-      f.dn(i) = std::clamp(std::round(camera_.black_level + camera_.gain * e), 0.0, top);
     }
-    frames.push_back(std::move(f));
   }
+  sequence_ += std::uint64_t(n);
+  frames_ += std::uint64_t(n);
   return frames;
 }
 

@@ -134,18 +134,32 @@ void SymmetricPhotographyPlanner::plan_level() {
   // A coupling's subtracted prediction is off by up to `crosstalk` of it: negligible when that
   // stays within eps of the reading (and never above a tenth of it, the most measured safe).
   const double ratio = std::min(0.1, options_.eps / std::max(options_.crosstalk, 1e-12));
-  auto corrupts = [&](int q, int p, int other) {  // lighting part of `other` spoils p's reading at q
-    const double a = signal(q, other);
-    return a > noise(q, p) && a > ratio * scale(q, p);
-  };
-  std::vector<std::set<std::size_t>> adj(parents.size());
-  for (const auto& [q, around] : partners_)
-    for (auto i = around.begin(); i != around.end(); ++i)
-      for (auto j = std::next(i); j != around.end(); ++j)
-        if (corrupts(q, *i, *j) || corrupts(q, *j, *i)) {
-          adj[index[*i]].insert(index[*j]);
-          adj[index[*j]].insert(index[*i]);
+  // Lighting part of `other` spoils p's reading at q when signal(q, other) exceeds both the
+  // noise of that reading and ratio x its scale; the three are computed once per (q, p).
+  std::vector<std::vector<std::size_t>> adj(parents.size());
+  std::vector<double> sig, lim;
+  std::vector<std::size_t> at;
+  for (const auto& [q, around] : partners_) {
+    const std::size_t k = around.size();
+    sig.resize(k);
+    lim.resize(k);
+    at.resize(k);
+    for (std::size_t i = 0; i < k; ++i) {
+      sig[i] = signal(q, around[i]);
+      lim[i] = std::max(noise(q, around[i]), ratio * scale(q, around[i]));
+      at[i] = index[around[i]];
+    }
+    for (std::size_t i = 0; i < k; ++i)
+      for (std::size_t j = i + 1; j < k; ++j)
+        if (sig[j] > lim[i] || sig[i] > lim[j]) {
+          adj[at[i]].push_back(at[j]);
+          adj[at[j]].push_back(at[i]);
         }
+  }
+  for (auto& list : adj) {
+    std::sort(list.begin(), list.end());
+    list.erase(std::unique(list.begin(), list.end()), list.end());
+  }
   // DSatur colouring (Brelaz 1979): the parent whose neighbours already use the most colours
   // next, ties to the larger degree; a colour's parents light their parts together.
   const std::size_t np = parents.size();
