@@ -55,8 +55,11 @@ void run_compensate(CompensateArgs& a) {
   } else {
     write_image(out.result(), pattern);
   }
-  // Target and prediction share one display scale, so they compare by eye.
-  const double k = display_scale(target);
+  // Target and predictions share one display scale (from all three: a uniform target alone
+  // would map to white), so they compare by eye.
+  Eigen::VectorXd shown(target.size() + c.predicted.size() + c.uniform_predicted.size());
+  shown << target, c.predicted, c.uniform_predicted;
+  const double k = display_scale(shown);
   auto big = [](Image img) {
     while (img.width < 160 && img.height < 160) img = enlarged(img);
     return img;

@@ -3,11 +3,18 @@ is one column of T (camera pixels x projector pixels), written as aptk's dense t
 (/transport/T, docs/file-format.md) for `aptk acquire dual --device sim:OUT.h5`.
 
     blender -b -P scripts/blender/transport.py -- OUT.h5 [--projector 16] [--camera 32] [--samples 64]
+                                                    [--bounces 6] [--coaxial]
 
 The scene: a textured floor and back wall (interreflection), a glossy sphere and a box that cast
 shadows, a projector (a spot light whose emission is masked to one pixel of its image plane by
 shader nodes) to the camera's left. Values are linear radiance (Cycles' scene-referred output,
 the mean of R, G, B), for a projector pixel of unit strength.
+
+--coaxial puts the projector at the camera's centre of projection, looking where it looks,
+with its field of view and pixel grid (projector pixels = camera pixels): the rig of
+symmetric photography and of inverse light transport, written with /transport coaxial = 1.
+--bounces sets Cycles' light bounces: 0 renders the direct transport alone (the ground truth
+of interreflection cancellation).
 """
 import math
 import os
@@ -21,12 +28,16 @@ argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 if not argv:
     sys.exit("usage: blender -b -P transport.py -- OUT.h5 [--projector N] [--camera N] [--samples N]")
 out = argv[0]
-opt = {"--projector": 16, "--camera": 32, "--samples": 64}
+opt = {"--projector": 16, "--camera": 32, "--samples": 64, "--bounces": 6}
 for k in opt:
     if k in argv:
         opt[k] = int(argv[argv.index(k) + 1])
-P, C, S = opt["--projector"], opt["--camera"], opt["--samples"]
-FOV = math.radians(40)  # the projector's full field of view
+coaxial = "--coaxial" in argv
+P, C, S, BOUNCES = opt["--projector"], opt["--camera"], opt["--samples"], opt["--bounces"]
+if coaxial:
+    P = C  # one projector pixel per camera pixel
+CAMERA_FOV = math.radians(38)
+FOV = CAMERA_FOV if coaxial else math.radians(40)  # the projector's full field of view
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
@@ -34,7 +45,12 @@ scene.render.engine = "CYCLES"
 scene.cycles.device = "CPU"
 scene.cycles.samples = S
 scene.cycles.use_denoising = False
-scene.cycles.max_bounces = 6
+scene.cycles.max_bounces = BOUNCES  # 0: direct light only
+if coaxial:
+    # A camera pixel integrates exactly its own rays (a 1-pixel box, not the default 1.5-pixel
+    # Blackman-Harris), the rays its projector pixel lights: the direct transport is diagonal.
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 1.0
 scene.cycles.seed = 1
 scene.render.resolution_x = scene.render.resolution_y = C
 scene.render.resolution_percentage = 100
@@ -89,14 +105,17 @@ def look_at(obj, target):
 bpy.ops.object.camera_add(location=(0.2, -3.2, 1.6))
 cam = bpy.context.active_object
 look_at(cam, (0, 0.3, 0.4))
-cam.data.angle = math.radians(38)
+cam.data.angle = CAMERA_FOV
 scene.camera = cam
 
 # The projector: a spot light whose emission is 1 only for rays through pixel (i, j) of its image
 # plane: u = x / -z, v = y / -z in the light's frame, against the pixel's bounds.
-bpy.ops.object.light_add(type="SPOT", location=(-1.6, -2.4, 2.2))
+bpy.ops.object.light_add(type="SPOT", location=tuple(cam.location) if coaxial else (-1.6, -2.4, 2.2))
 proj = bpy.context.active_object
-look_at(proj, (0, 0.3, 0.4))
+if coaxial:
+    proj.rotation_euler = cam.rotation_euler.copy()  # the camera's frame: pixel (i, j) is the same ray
+else:
+    look_at(proj, (0, 0.3, 0.4))
 proj.data.spot_size = math.radians(170)
 proj.data.spot_blend = 0
 proj.data.shadow_soft_size = 0
@@ -185,8 +204,11 @@ with h5py.File(tmp, "w") as f:
     g.attrs["shape"] = np.array(T.shape, dtype=np.int64)
     g.attrs["projector_size"] = np.array([P, P], dtype=np.int64)
     g.attrs["camera_size"] = np.array([C, C], dtype=np.int64)
+    if coaxial:
+        g.attrs["coaxial"] = np.int64(1)
     f.create_dataset("/floodlit", data=floodlit.reshape(C, C))
-    f.attrs["renderer"] = f"Blender {bpy.app.version_string} Cycles, {S} samples, 6 bounces"
+    f.attrs["renderer"] = (f"Blender {bpy.app.version_string} Cycles, {S} samples, {BOUNCES} bounces"
+                           + (", coaxial projector" if coaxial else ""))
 os.replace(tmp, out)
 sums = T.sum(axis=1)
 print(f"wrote {out}: {C}x{C} camera, {P}x{P} projector; floodlit render against the sum of the columns: "

@@ -1,0 +1,104 @@
+#!/usr/bin/python3
+"""Inverse light transport and symmetric photography on a coaxial transport path-traced by
+Blender Cycles (an independent renderer), against ground truth that the renderer gives:
+the same scene rendered with direct light only.
+
+scripts/blender/transport.py --coaxial renders the scene of bench/rendered_transport.py with
+the projector at the camera's centre of projection (one projector pixel per camera pixel), once
+with 6 bounces (T) and once with none (T_direct: the truth of interreflection cancellation).
+Into OUTDIR, reused when present. Then, printing Markdown tables:
+
+1. `aptk separate interreflections T.h5`: the direct and interreflected parts of the floodlit
+   image against T_direct 1 and (T - T_direct) 1, and diag(A1) against diag(T_direct);
+2. `aptk acquire symmetric --device sim:T.h5` at the CLI's defaults: patterns against brute
+   force, and the errors against the rendered T;
+3. `aptk compensate T.h5 --target flat.pfm`: the pattern that makes the textured, interreflecting
+   scene look uniform, its predicted image's error against the target, next to the floodlit
+   image's (the best-scaled uniform pattern).
+
+    bench/rendered_coaxial.py build/cli/aptk [OUTDIR] [--camera 32 --samples 128]
+"""
+import json, os, shutil, subprocess, sys
+
+import h5py
+import numpy as np
+
+aptk = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else "build/cli/aptk"
+outdir = sys.argv[2] if len(sys.argv) > 2 and not sys.argv[2].startswith("--") else "bench-results/rendered-coaxial"
+args = sys.argv[2:] if len(sys.argv) > 2 and sys.argv[2].startswith("--") else sys.argv[3:]
+size = {"--camera": "32", "--samples": "128"}
+for k in size:
+    if k in args:
+        size[k] = args[args.index(k) + 1]
+os.makedirs(outdir, exist_ok=True)
+here = os.path.dirname(os.path.abspath(__file__))
+stem = os.path.join(outdir, f"coaxial-c{size['--camera']}-s{size['--samples']}")
+full, direct = stem + ".h5", stem + "-direct.h5"
+for path, bounces in ((full, "6"), (direct, "0")):
+    if os.path.exists(path):
+        continue
+    if not shutil.which("blender"):
+        sys.exit("blender is not installed (Debian's blender package): cannot render the transport")
+    subprocess.run(["blender", "-b", "-P", os.path.join(here, "..", "scripts", "blender", "transport.py"), "--", path,
+                    "--coaxial", "--bounces", bounces, *sum(([k, v] for k, v in size.items()), [])],
+                   check=True, stdout=subprocess.DEVNULL)
+
+
+def run(*cmd):
+    out = subprocess.run([aptk, *cmd, "--json", "-q"], check=True, capture_output=True, text=True).stdout
+    return json.loads(out) if out.strip() else {}
+
+
+def rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+T = h5py.File(full)["/transport/T"][...].astype(float)
+D = h5py.File(direct)["/transport/T"][...].astype(float)
+n = T.shape[0]
+L, Ld = T.sum(axis=1), D.sum(axis=1)
+
+print(f"Coaxial Cycles transport, {n} pixels; the direct render's diagonal holds "
+      f"{np.trace(D) / D.sum():.1%} of its light, the full render's {np.trace(T) / T.sum():.1%}.\n")
+sep = os.path.join(outdir, "sep.h5")
+run("separate", "interreflections", full, "-o", sep)
+with h5py.File(sep) as f:
+    d1, ind, a1 = f["direct"][...].ravel(), f["indirect"][...].ravel(), f["direct_transport"][...].ravel()
+print("| quantity | aptk (inverse transport of T) | rendered truth | relative error |")
+print("|---|---|---|---|")
+print(f"| interreflected share of the floodlit image | {ind.sum() / L.sum():.4f} | {1 - Ld.sum() / L.sum():.4f} | |")
+print(f"| direct image of the flood (C1 T 1 against T_direct 1) | | | {rel(d1, Ld):.4f} |")
+print(f"| interreflected image ((I - C1) T 1 against (T - T_direct) 1) | | | {rel(ind, L - Ld):.4f} |")
+print(f"| diag(A1) = 1 / diag(T^-1) against diag(T_direct) | | | {rel(a1, np.diag(D)):.4f} |")
+
+acq = os.path.join(outdir, "symmetric.h5")
+s = run("acquire", "symmetric", "--device", f"sim:{full}", "-o", acq)
+print("\n| acquisition | patterns (% of brute force) | flood's fill | relighting | primal | dual | Frobenius |")
+print("|---|---|---|---|---|---|---|")
+print(f"| aptk acquire symmetric (defaults) | {s['patterns']} ({s['fraction_of_brute_force']:.1%}) | {s['signal_fill']:.1%} | "
+      f"{s['relight_error_vs_truth']:.2%} | {s['primal_error_vs_truth']:.2%} | {s['dual_error_vs_truth']:.2%} | "
+      f"{s['frobenius_error_vs_truth']:.2%} |")
+
+# Radiometric compensation: a uniform image at half the floodlit image's median, on a
+# checkered floor and wall with a sphere, a box and their interreflections.
+side = int(round(np.sqrt(n)))
+target = np.full((side, side), 0.5 * np.median(L), dtype=np.float32)
+flat = os.path.join(outdir, "flat.pfm")
+with open(flat, "wb") as f:  # PFM: bottom row first, little-endian (negative scale)
+    f.write(f"Pf\n{side} {side}\n-1.0\n".encode())
+    f.write(target[::-1].astype("<f4").tobytes())
+pattern = os.path.join(outdir, "compensated.pfm")
+c = run("compensate", full, "--target", flat, "-o", pattern)
+with open(pattern, "rb") as f:
+    header = [f.readline() for _ in range(3)]
+    w, h = map(int, header[1].split())
+    channels = 3 if header[0].strip() == b"PF" else 1
+    p = np.frombuffer(f.read(), dtype="<f4" if float(header[2]) < 0 else ">f4").reshape(h, w, channels)
+    p = p[::-1].mean(axis=2).ravel()  # grey: every channel the same pattern
+t = target.ravel().astype(float)
+best_flat = float(L @ t / (L @ L))  # the uniform pattern that fits the target best
+print("\n| compensation (target: uniform, half the flood's median) | relative error against the target | pattern range |")
+print("|---|---|---|")
+print(f"| uniform pattern {best_flat:.3f} (no compensation) | {rel(best_flat * L, t):.4f} | {best_flat:.3f} |")
+print(f"| aptk compensate (bounds 0..1) | {rel(T @ p, t):.4f} | {p.min():.3f} .. {p.max():.3f} |")
+print(f"\n(aptk compensate's own report: {json.dumps({k: c[k] for k in c if k not in ('pictures', 'output')})})")
