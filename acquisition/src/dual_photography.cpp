@@ -1,6 +1,7 @@
 #include "aptk/acquisition/dual_photography.h"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <numeric>
 #include <utility>
@@ -29,8 +30,9 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
   require_single_view(projector_, "the dual-photography planner");
   options_.validate();
   if (camera_pixels < 1) throw InputError("dual photography: the camera has no pixels");
-  if (camera_pixels > Index(UINT32_MAX))
-    throw InputError(concat("dual photography: ", camera_pixels, " camera pixels; at most 2^32 - 1 are supported"));
+  if (camera_pixels > Index(std::numeric_limits<int>::max()) || projector_.pixels() > Index(std::numeric_limits<int>::max()))
+    throw InputError(concat("dual photography: ", camera_pixels, " camera and ", projector_.pixels(),
+                            " projector pixels; at most 2^31 - 1 each (the transport's sparse indices)"));
 }
 
 double DualPhotographyPlanner::noise_variance(double signal) const {
@@ -59,6 +61,8 @@ void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, st
 
 void DualPhotographyPlanner::record(const Block& b, Index c, double share) {
   if (last_recorded_ != &b) {  // a block's pixels are classified together (observe resets this per block)
+    if (recorded_blocks_.size() >= std::size_t(std::numeric_limits<std::uint32_t>::max()))
+      throw InputError("dual photography: more than 2^32 - 1 recorded blocks");
     recorded_blocks_.push_back({b.x0, b.y0, b.x1, b.y1});
     last_recorded_ = &b;
   }
@@ -102,7 +106,7 @@ void DualPhotographyPlanner::next_into(std::vector<Pattern>& out) {
       out.clear();
       return;
     }
-      reset(lit_.size());
+    reset(lit_.size());
     for (std::size_t k = 0; k < lit_.size(); ++k) {
       Pattern& p = out[k];
       for (std::size_t child : lit_[k]) {
@@ -234,23 +238,34 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
 }
 
 Eigen::SparseMatrix<double> DualPhotographyPlanner::transport() const {
-  std::size_t nnz = 0;
+  // A (camera pixel, projector pixel) pair is recorded at most once: a camera pixel recorded
+  // in a block leaves that block's footprint, and sibling blocks are disjoint. So the rows
+  // (camera pixels) are filled in place, with no triplet list (half a gigabyte at 1024 x 768),
+  // and the conversion to column-major order sorts every column.
+  using RowMajor = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  std::vector<std::int64_t> start(std::size_t(camera_pixels_) + 1, 0);
   for (const auto& chunk : recorded_)
     for (const Recorded& r : chunk) {
       const Rect& b = recorded_blocks_[r.block];
-      nnz += std::size_t(b.x1 - b.x0) * std::size_t(b.y1 - b.y0);
+      start[std::size_t(r.camera) + 1] += std::int64_t(b.x1 - b.x0) * (b.y1 - b.y0);
     }
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(nnz);
+  for (std::size_t c = 0; c < std::size_t(camera_pixels_); ++c) start[c + 1] += start[c];
+  if (start.back() > std::int64_t(std::numeric_limits<int>::max()))
+    throw InputError(concat("dual photography: the transport has ", start.back(), " entries; at most 2^31 - 1 fit"));
+  RowMajor R(camera_pixels_, projector_.pixels());
+  R.resizeNonZeros(Index(start.back()));
+  for (std::size_t c = 0; c <= std::size_t(camera_pixels_); ++c) R.outerIndexPtr()[c] = int(start[c]);
   for (const auto& chunk : recorded_)
     for (const Recorded& r : chunk) {
       const Rect& b = recorded_blocks_[r.block];
+      std::int64_t& at = start[r.camera];
       for (int y = b.y0; y < b.y1; ++y)
-        for (int x = b.x0; x < b.x1; ++x) entries.emplace_back(Index(r.camera), Index(y) * projector_.width + x, r.share);
+        for (int x = b.x0; x < b.x1; ++x, ++at) {
+          R.innerIndexPtr()[at] = y * projector_.width + x;
+          R.valuePtr()[at] = r.share;
+        }
     }
-  Eigen::SparseMatrix<double> T(camera_pixels_, projector_.pixels());
-  T.setFromTriplets(entries.begin(), entries.end());  // duplicates (c, pixel) sum
-  return T;
+  return Eigen::SparseMatrix<double>(R);
 }
 
 }  // namespace aptk::acquisition

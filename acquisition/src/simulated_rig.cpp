@@ -5,6 +5,7 @@
 #include <random>
 
 #include "aptk/core/error.h"
+#include "aptk/core/parallel.h"
 
 namespace aptk::acquisition {
 
@@ -138,8 +139,9 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
     if (camera_gain_.size()) R = camera_gain_.asDiagonal() * R;
     // Noise by frame number: a resumed rig (resume_after) takes the frames an uninterrupted one
     // would, and frames are independent, so they are drawn in parallel.
+    FirstError errors;  // an allocation that fails must not leave the parallel region
 #pragma omp parallel for schedule(static) if (g > 1 && R.rows() > 4096)
-    for (Index k = 0; k < g; ++k) {
+    for (Index k = 0; k < g; ++k) errors.run([&] {
       Frame& f = frames[std::size_t(g0 + k)];
       f.exposure = camera_.exposure;
       f.sequence = sequence_ + std::uint64_t(g0 + k);
@@ -158,7 +160,8 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
         if (sensor_.read_noise > 0) e += sensor_.read_noise * rng.normal();
         f.dn(i) = std::clamp(std::round(camera_.black_level + camera_.gain * e), 0.0, top);
       }
-    }
+    });
+    errors.rethrow();
   }
   sequence_ += std::uint64_t(n);
   frames_ += std::uint64_t(n);

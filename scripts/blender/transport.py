@@ -26,7 +26,8 @@ import numpy as np
 
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 if not argv:
-    sys.exit("usage: blender -b -P transport.py -- OUT.h5 [--projector N] [--camera N] [--samples N]")
+    sys.exit("usage: blender -b -P transport.py -- OUT.h5 [--projector N] [--camera N] [--samples N] [--bounces N] "
+             "[--coaxial]")
 out = argv[0]
 opt = {"--projector": 16, "--camera": 32, "--samples": 64, "--bounces": 6}
 for k in opt:
