@@ -18,30 +18,18 @@ Into OUTDIR, reused when present. Then, printing Markdown tables:
 
     bench/rendered_coaxial.py build/cli/aptk [OUTDIR] [--camera 32 --samples 128]
 """
-import json, os, shutil, subprocess, sys
+import json, os, subprocess, sys
 
 import h5py
 import numpy as np
 
-aptk = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else "build/cli/aptk"
-outdir = sys.argv[2] if len(sys.argv) > 2 and not sys.argv[2].startswith("--") else "bench-results/rendered-coaxial"
-args = sys.argv[2:] if len(sys.argv) > 2 and sys.argv[2].startswith("--") else sys.argv[3:]
-size = {"--camera": "32", "--samples": "128"}
-for k in size:
-    if k in args:
-        size[k] = args[args.index(k) + 1]
-os.makedirs(outdir, exist_ok=True)
-here = os.path.dirname(os.path.abspath(__file__))
+from cycles_renders import command_line, render
+
+aptk, outdir, size = command_line("bench-results/rendered-coaxial", {"--camera": "32", "--samples": "128"})
 stem = os.path.join(outdir, f"coaxial-c{size['--camera']}-s{size['--samples']}")
 full, direct = stem + ".h5", stem + "-direct.h5"
-for path, bounces in ((full, "6"), (direct, "0")):
-    if os.path.exists(path):
-        continue
-    if not shutil.which("blender"):
-        sys.exit("blender is not installed (Debian's blender package): cannot render the transport")
-    subprocess.run(["blender", "-b", "-P", os.path.join(here, "..", "scripts", "blender", "transport.py"), "--", path,
-                    "--coaxial", "--bounces", bounces, *sum(([k, v] for k, v in size.items()), [])],
-                   check=True, stdout=subprocess.DEVNULL)
+render(full, size, "--coaxial", "--bounces", "6")
+render(direct, size, "--coaxial", "--bounces", "0")
 
 
 def run(*cmd):
@@ -67,9 +55,10 @@ with h5py.File(sep) as f:
 print("| quantity | aptk (inverse transport of T) | rendered truth | relative error |")
 print("|---|---|---|---|")
 print(f"| interreflected share of the floodlit image | {ind.sum() / L.sum():.4f} | {1 - Ld.sum() / L.sum():.4f} | |")
-print(f"| direct image of the flood (C1 T 1 against T_direct 1) | | | {rel(d1, Ld):.4f} |")
-print(f"| interreflected image ((I - C1) T 1 against (T - T_direct) 1) | | | {rel(ind, L - Ld):.4f} |")
-print(f"| diag(A1) = 1 / diag(T^-1) against diag(T_direct) | | | {rel(a1, np.diag(D)):.4f} |")
+# For the flood image, C1 T 1 = 1 / diag(T^-1) = diag(A1), and T_direct is diagonal: one check.
+print(f"| direct image of the flood, C1 T 1 against T_direct 1 (also diag(A1) against diag(T_direct): "
+      f"{rel(a1, np.diag(D)):.4f}) | | | {rel(d1, Ld):.4f} |")
+print(f"| interreflected image, (I - C1) T 1 against (T - T_direct) 1 | | | {rel(ind, L - Ld):.4f} |")
 
 acq = os.path.join(outdir, "symmetric.h5")
 s = run("acquire", "symmetric", "--device", f"sim:{full}", "-o", acq)

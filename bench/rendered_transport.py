@@ -11,23 +11,14 @@ and relighting errors against the rendered truth.
 
     bench/rendered_transport.py build/cli/aptk [OUTDIR] [--projector 24 --camera 48 --samples 256]
 """
-import json, os, shutil, subprocess, sys
+import json, os, subprocess, sys
 
-aptk = os.path.abspath(sys.argv[1]) if len(sys.argv) > 1 else "build/cli/aptk"
-outdir = sys.argv[2] if len(sys.argv) > 2 and not sys.argv[2].startswith("--") else "bench-results/rendered-transport"
-args = sys.argv[2:] if len(sys.argv) > 2 and sys.argv[2].startswith("--") else sys.argv[3:]
-size = {"--projector": "24", "--camera": "48", "--samples": "256"}
-for k in size:
-    if k in args:
-        size[k] = args[args.index(k) + 1]
-os.makedirs(outdir, exist_ok=True)
-here = os.path.dirname(os.path.abspath(__file__))
+from cycles_renders import command_line, render
+
+aptk, outdir, size = command_line("bench-results/rendered-transport",
+                                  {"--projector": "24", "--camera": "48", "--samples": "256"})
 cycles = os.path.join(outdir, f"cycles-p{size['--projector']}-c{size['--camera']}-s{size['--samples']}.h5")
-if not os.path.exists(cycles):
-    if not shutil.which("blender"):
-        sys.exit("blender is not installed (Debian's blender package): cannot render the transport")
-    subprocess.run(["blender", "-b", "-P", os.path.join(here, "..", "scripts", "blender", "transport.py"), "--", cycles,
-                    *sum(([k, v] for k, v in size.items()), [])], check=True, stdout=subprocess.DEVNULL)
+render(cycles, size)
 analytic = os.path.join(outdir, "analytic.h5")
 if not os.path.exists(analytic):
     p, c = size["--projector"], size["--camera"]

@@ -156,9 +156,7 @@ void DualPhotographyPlanner::plan_level() {
         }
     adj_start_[a + 1] = adj_.size();
   }
-  const std::vector<std::size_t>& adj_start = adj_start_;
-  const std::vector<std::uint32_t>& adj = adj_;
-  auto degree = [&](std::size_t a) { return adj_start[a + 1] - adj_start[a]; };
+  auto degree = [&](std::size_t a) { return adj_start_[a + 1] - adj_start_[a]; };
   // Greedy colouring, largest degree first; every parent's children take 4 sub-colours.
   std::vector<std::size_t> order(np);
   std::iota(order.begin(), order.end(), std::size_t(0));
@@ -167,8 +165,8 @@ void DualPhotographyPlanner::plan_level() {
   std::vector<std::size_t> used_by(np + 1, std::size_t(-1));  // used_by[k] == a: a neighbour of a has colour k
   int colours = 0;
   for (std::size_t a : order) {
-    for (std::size_t e = adj_start[a]; e < adj_start[a + 1]; ++e)
-      if (const int k = colour[adj[e]]; k >= 0) used_by[std::size_t(k)] = a;
+    for (std::size_t e = adj_start_[a]; e < adj_start_[a + 1]; ++e)
+      if (const int k = colour[adj_[e]]; k >= 0) used_by[std::size_t(k)] = a;
     int c = 0;
     while (used_by[std::size_t(c)] == a) ++c;
     colour[a] = c;

@@ -85,9 +85,10 @@ SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, Proj
   }
 }
 
-VectorXd SimulatedRig::radiance(const VectorXd& light) const {
-  VectorXd r = T_->times(light);
-  if (camera_gain_.size()) r.array() *= camera_gain_.array();
+MatrixXd SimulatedRig::radiance(const Eigen::Ref<const MatrixXd>& light) const {
+  MatrixXd r;
+  T_->apply(light, r);
+  if (camera_gain_.size()) r = camera_gain_.asDiagonal() * r;
   return r;
 }
 
@@ -119,7 +120,7 @@ VectorXd SimulatedRig::emitted(const Pattern& p) const {
 
 VectorXd SimulatedRig::expected_radiance(const Pattern& p) const {
   validate_pattern(p, projector_, 0);
-  return radiance(emitted(p));
+  return radiance(emitted(p)).col(0);
 }
 
 std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
@@ -135,8 +136,7 @@ std::vector<Frame> SimulatedRig::capture(const std::vector<Pattern>& patterns) {
     const Index g = std::min(kGroup, n - g0);
     light.resize(projector_.pixels(), g);
     for (Index k = 0; k < g; ++k) light.col(k) = emitted(patterns[std::size_t(g0 + k)]);
-    T_->apply(light, R);
-    if (camera_gain_.size()) R = camera_gain_.asDiagonal() * R;
+    R = radiance(light);
     // Noise by frame number: a resumed rig (resume_after) takes the frames an uninterrupted one
     // would, and frames are independent, so they are drawn in parallel.
     FirstError errors;  // an allocation that fails must not leave the parallel region

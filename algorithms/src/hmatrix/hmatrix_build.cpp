@@ -197,12 +197,7 @@ class Builder {
       if (leaves) {
         const std::array<const HBlock*, 4> four{&parts[0][0], &parts[1][0], &parts[2][0], &parts[3][0]};
         if (std::optional<LowRank> m = merged_leaf(four, rows_, cols_, r, c, eps_block_)) {
-          HBlock h;
-          h.row_node = r;
-          h.col_node = c;
-          h.low_rank = true;
-          h.lr = std::move(*m);
-          return {std::move(h)};
+          return {HBlock{.row_node = r, .col_node = c, .low_rank = true, .lr = std::move(*m)}};
         }
       }
     }
@@ -254,9 +249,7 @@ class Builder {
   }
 
   HBlock dense(int r, int c) {
-    HBlock h;
-    h.row_node = r;
-    h.col_node = c;
+    HBlock h{.row_node = r, .col_node = c};
     if (stopped()) return h;
     h.dense = assemble(indices(rows_, r), indices(cols_, c));
     finished(r, c);
@@ -264,9 +257,7 @@ class Builder {
   }
 
   HBlock compress(int r, int c) {
-    HBlock h;
-    h.row_node = r;
-    h.col_node = c;
+    HBlock h{.row_node = r, .col_node = c};
     if (stopped()) return h;
     const std::vector<Index> ri = indices(rows_, r), ci = indices(cols_, c);
     BlockAccess access;
@@ -416,12 +407,7 @@ void HMatrix::coarsen(double eps) {
         continue;
       }
       for (std::size_t kb : cand.kids) removed[kb] = 1;
-      HBlock h;
-      h.row_node = cand.pr;
-      h.col_node = cand.pc;
-      h.low_rank = true;
-      h.lr = std::move(*cand.merged);
-      added.push_back(std::move(h));
+      added.push_back(HBlock{.row_node = cand.pr, .col_node = cand.pc, .low_rank = true, .lr = std::move(*cand.merged)});
       changed = true;
     }
     if (!changed) break;

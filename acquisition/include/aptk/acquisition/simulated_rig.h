@@ -64,7 +64,8 @@ class SimulatedRig final : public Device {
 
  private:
   Eigen::VectorXd emitted(const Pattern& p) const;
-  Eigen::VectorXd radiance(const Eigen::VectorXd& light) const;  // T light, through the camera gains
+  /// T light (one column per pattern), through the camera gains.
+  Eigen::MatrixXd radiance(const Eigen::Ref<const Eigen::MatrixXd>& light) const;
   std::shared_ptr<const LinearOperator> T_;
   ProjectorDescription projector_;
   CameraDescription camera_;
