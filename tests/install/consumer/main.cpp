@@ -1,8 +1,10 @@
 // An outside program using the installed aptk: a truncated SVD of a planted rank-3 matrix,
 // as a dense matrix and through the operator interface as a CSR matrix; then an H-matrix of
-// a kernel solved by GMRES preconditioned with an H-LU.
+// a kernel solved by GMRES preconditioned with an H-LU; then per-texel Ward fits of planted
+// texels by the batched solver.
 #include <aptk/algorithms.h>
 
+#include <cmath>
 #include <cstdio>
 
 int main() {
@@ -29,5 +31,24 @@ int main() {
   const aptk::HSolveResult r = aptk::hmatrix_solve(H, b, so);
   std::printf("%s\n", r.summary.brief().c_str());
   if (!(r.relative_residual < 1e-7)) return 1;
+
+  Eigen::Matrix3Xd lights(3, 8), views(3, 4), wi, wo;
+  for (int k = 0; k < 8; ++k) lights.col(k) << 0.6 * std::cos(0.8 * k), 0.6 * std::sin(0.8 * k), 0.8;
+  for (int k = 0; k < 4; ++k) views.col(k) << 0.3 * std::cos(1.6 * k + 0.3), 0.3 * std::sin(1.6 * k + 0.3), std::sqrt(0.91);
+  aptk::svbrdf_sample_directions(lights, views, wi, wo);
+  aptk::BrdfFitOptions fo;
+  fo.model = aptk::BrdfModel::parse("lambertian+ward");
+  Eigen::MatrixXd values(3, 3 * wi.cols());
+  for (int t = 0; t < 3; ++t) {
+    const std::vector<double> p = {0.3 + 0.1 * t, 0.2, 0.1, 0.05, 0.05 + 0.02 * t, 0.05, 0.1 + 0.05 * t};
+    for (Eigen::Index s = 0; s < wi.cols(); ++s) {
+      double rgb[3];
+      fo.model.eval(p.data(), wi.col(s).data(), wo.col(s).data(), rgb);
+      for (int c = 0; c < 3; ++c) values(t, 3 * s + c) = rgb[c];
+    }
+  }
+  const aptk::SvbrdfFit fit = aptk::fit_svbrdf(wi, wo, values, fo);
+  std::printf("%s\n", fit.summary.brief().c_str());
+  if (!(fit.rms.maxCoeff() < 1e-8)) return 1;
   return 0;
 }
