@@ -219,17 +219,25 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Out
          text + "wrote " + a.output + "\n");
 }
 
-/// SVD and PCA of one process take any operator: a dataset in memory or streamed, or a transport.
-void run_operator_svd(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
+/// SVD, PCA and NMF of one process take any operator: a dataset in memory at its stored
+/// precision or streamed, or a transport.
+void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
   const acquisition::MatrixSource m =
       acquisition::open_matrix_source(a.input, {a.row_axes}, a.memory.empty() ? 0 : parse_byte_size(a.memory));
-  const SvdOptions o = svd_options(a, bar);
-  const Factorization f = a.method == "pca" ? pca(*m.op, o) : truncated_svd(*m.op, o);
+  Factorization f;
+  if (a.method == "nmf") {
+    f = nmf(*m.op, nmf_options(a, m.source, bar));
+  } else {
+    const SvdOptions o = svd_options(a, bar);
+    f = a.method == "pca" ? pca(*m.op, o) : truncated_svd(*m.op, o);
+  }
   bar.finish();
   require_usable(f.summary);
+  // Both report the final error exactly (SVD: from the singular values or, near zero, the
+  // residual; NMF: from W^T X, W^T W and H), so no residual block over X is formed here.
   const double rel = f.history.back().relative_error;
   save_factorization(out.result(), f, m.source, rel, provenance({m.source.file}));
-  finish_factorization(a, m.source, f, rel, true, out);
+  finish_factorization(a, m.source, f, rel, a.method != "nmf", out);
 }
 
 void run_factor(const FactorArgs& a) {
@@ -253,8 +261,9 @@ void run_factor(const FactorArgs& a) {
   const Communicator& comm = world();
   const bool distributed = comm.size() > 1;
   if (a.method == "cpca") require_one_process("aptk factor --method cpca");
-  if (!a.memory.empty() && (a.method != "svd" && a.method != "pca"))
-    throw InputError("--memory streams the data for --method svd or pca only");
+  const bool operator_method = a.method == "svd" || a.method == "pca" || a.method == "nmf";
+  if (!a.memory.empty() && !operator_method)
+    throw InputError("--memory streams the data for --method svd, pca or nmf only");
   if (!a.memory.empty()) require_one_process("aptk factor --memory");
   // Rank 0 writes: the output is checked (writable, none of the inputs) before any work.
   std::optional<Outputs> out;
@@ -263,14 +272,14 @@ void run_factor(const FactorArgs& a) {
       out.emplace(a.output, std::vector<std::string>{a.input, a.init_w, a.init_h, a.confidence, a.init_centers});
   });
   ProgressBar bar(a.common.quiet || !comm.is_root());
-  if ((a.method == "svd" || a.method == "pca") && !distributed) return run_operator_svd(a, bar, *out);
+  if (operator_method && !distributed) return run_operator_factorization(a, bar, *out);
 
   if (!distributed) {
     const auto file_dataset = h5::parse_dataset_spec(a.input);  // no structured binding: clang 16 cannot capture one with OpenMP
     std::string file = file_dataset.first, dataset = file_dataset.second;
     if (dataset.empty() && h5::File::open(file).exists("/transport"))
       throw InputError(concat("'", file, "' holds a transport: --method ", a.method,
-                              " needs a dense dataset (FILE.h5:/dataset); --method svd and pca take a transport"));
+                              " needs a dense dataset (FILE.h5:/dataset); --method svd, pca and nmf take a transport"));
   }
   const DataMatrix data = load_data_matrix(a.input, {a.row_axes}, comm);
   Factorization f;
@@ -313,7 +322,8 @@ void add_factor_command(CLI::App& app) {
       "The dataset is unfolded into a matrix whose rows are its leading axes (y,x for an SVBRDF: one row per\n"
       "texel) and whose columns are the rest; a dataset of 3+ axes needs an 'axes' attribute or --row-axes.\n"
       "SVD and PCA also take a transport file (T.h5 from aptk acquire or dataset scene: rows are camera\n"
-      "pixels) and, with --memory SIZE, stream a dataset larger than SIZE from its file.\n"
+      "pixels). SVD, PCA and NMF keep float32 data float32 and, with --memory SIZE, stream a dataset larger\n"
+      "than SIZE from its file (NMF: two passes per iteration).\n"
       "Writes W, H, the iteration history and provenance to OUT.h5, and, when the rows index an image grid,\n"
       "OUT-weights.png with one map per column of W.\n"
       "ACLS --constraints (comma-separated): sum=S | sum<=S (weights of a texel), w<=U, h<=U, w-free, h-free,\n"
@@ -335,7 +345,7 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--time-budget", args->time_budget, "Stop after this many seconds (0 = no limit)");
   c->add_option("--seed", args->seed, "Random seed")->capture_default_str();
   c->add_option("--row-axes", args->row_axes, "Leading axes that form the rows (default: from the axes attribute)");
-  c->add_option("--memory", args->memory, "svd, pca: stream the data when it holds more than this, e.g. 2GiB");
+  c->add_option("--memory", args->memory, "svd, pca, nmf: stream the data when it holds more than this, e.g. 2GiB");
   c->add_flag("--no-pictures", args->no_pictures, "Do not write PNG pictures");
   c->add_option("--svd-method", args->svd_method, "SVD backend: auto, exact, lanczos, randomized")
       ->check(CLI::IsMember({"auto", "exact", "lanczos", "randomized"}))

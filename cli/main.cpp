@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "aptk/core/allocator.h"
 #include "aptk/core/error.h"
 #include "aptk/core/mpi.h"
 #include "aptk/core/version.h"
@@ -29,6 +30,7 @@ std::optional<std::string> unknown_verb(const CLI::App& app, int argc, char** ar
 }  // namespace
 
 int main(int argc, char** argv) {
+  aptk::reuse_large_allocations();  // passes over large data reuse their buffers (aptk/core/allocator.h)
   CLI::App app{"aptk " APTK_VERSION_STRING
                ": factorize captured reflectance, represent light transport, plan acquisition"};
   app.require_subcommand(1);

@@ -5,6 +5,7 @@ configure_file(include/aptk/core/version.h.in
 add_library(aptk_core
   src/atomic_file.cpp
   src/albedo.cpp
+  src/allocator.cpp
   src/brdf_io.cpp
   src/brdf_model.cpp
   src/brdf_table.cpp

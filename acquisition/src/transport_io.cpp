@@ -293,7 +293,8 @@ MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions
     }
   }
   m.source = describe_dataset(spec, options);
-  const std::size_t bytes = shape_product(m.source.shape) * sizeof(double);
+  const bool float32 = stored_type(m.source) == "float32";
+  const std::size_t bytes = shape_product(m.source.shape) * (float32 ? sizeof(float) : sizeof(double));
   if (memory_bytes > 0 && bytes > memory_bytes) {
     H5MatrixOptions ho;
     ho.row_axes = m.source.row_axes;
@@ -302,9 +303,16 @@ MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions
     m.streamed = true;
     return m;
   }
-  DataMatrix d = load_data_matrix(spec, options);
-  m.source = d;
-  m.op = std::make_shared<const DenseOperator<double>>(std::move(d.X));
+  // In memory at the stored precision: float32 data stay float32 (products sum in double).
+  if (float32) {
+    DataMatrixF d = load_data_matrix_f(spec, options);
+    m.source = d;
+    m.op = std::make_shared<const DenseOperator<float>>(std::move(d.X));
+  } else {
+    DataMatrix d = load_data_matrix(spec, options);
+    m.source = d;
+    m.op = std::make_shared<const DenseOperator<double>>(std::move(d.X));
+  }
   return m;
 }
 

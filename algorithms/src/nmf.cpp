@@ -3,7 +3,6 @@
 #include <cmath>
 
 #include "aptk/algorithms/svd.h"
-#include "aptk/core/skinny_products.h"
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 
@@ -39,10 +38,12 @@ NmfInit parse_nmf_init(std::string_view s) {
   throw InputError(concat("NMF initialization '", s, "' is unknown; expected random, nndsvd, nndsvda or custom"));
 }
 
-void NmfOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
+void NmfOptions::validate(const MatrixXd& X) const { validate(X.rows(), X.cols(), X.rows()); }
 
-void NmfOptions::validate(const MatrixXd& X, Index total_rows) const {
-  require_rank(rank, total_rows, X.cols(), "NmfOptions");
+void NmfOptions::validate(const MatrixXd& X, Index total_rows) const { validate(X.rows(), X.cols(), total_rows); }
+
+void NmfOptions::validate(Index rows, Index cols, Index total_rows) const {
+  require_rank(rank, total_rows, cols, "NmfOptions");
   stop.validate("NmfOptions::stop");
   for (auto [name, v] : {std::pair{"l1_w", l1_w}, {"l1_h", l1_h}, {"l2_w", l2_w}, {"l2_h", l2_h}})
     if (!(v >= 0) || !std::isfinite(v)) throw InputError(concat("NmfOptions::", name, " = ", v, ": must be >= 0"));
@@ -51,12 +52,12 @@ void NmfOptions::validate(const MatrixXd& X, Index total_rows) const {
     throw InputError(concat("NmfOptions::hals_inner_ratio = ", hals_inner_ratio, ": must be in [0, 1]"));
   if (init == NmfInit::Custom) {
     if (!initial_w || !initial_h) throw InputError("NmfOptions::init = custom needs initial_w and initial_h");
-    if (initial_w->rows() != X.rows() || initial_w->cols() != rank)
+    if (initial_w->rows() != rows || initial_w->cols() != rank)
       throw InputError(concat("NmfOptions::initial_w is ", initial_w->rows(), "x", initial_w->cols(), ", expected ",
-                              X.rows(), "x", rank));
-    if (initial_h->rows() != rank || initial_h->cols() != X.cols())
+                              rows, "x", rank));
+    if (initial_h->rows() != rank || initial_h->cols() != cols)
       throw InputError(concat("NmfOptions::initial_h is ", initial_h->rows(), "x", initial_h->cols(), ", expected ",
-                              rank, "x", X.cols()));
+                              rank, "x", cols));
     require_finite(*initial_w, "NmfOptions::initial_w");
     require_finite(*initial_h, "NmfOptions::initial_h");
     require_nonnegative(*initial_w, "NmfOptions::initial_w");
@@ -81,14 +82,19 @@ OptionValues NmfOptions::describe() const {
 }
 
 std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit init, std::uint64_t seed) {
-  return nmf_initialize(X, k, init, seed, serial_communicator());
+  return nmf_initialize(DenseOperator<double>(X), k, init, seed, serial_communicator());
 }
 
 std::pair<MatrixXd, MatrixXd> nmf_initialize(const MatrixXd& X, int k, NmfInit init, std::uint64_t seed,
                                              const Communicator& comm) {
+  return nmf_initialize(DenseOperator<double>(X), k, init, seed, comm);
+}
+
+std::pair<MatrixXd, MatrixXd> nmf_initialize(const LinearOperator& X, int k, NmfInit init, std::uint64_t seed,
+                                             const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
   const Index m = X.rows(), n = X.cols();
-  const double mean = comm.sum(X.sum()) / (double(rows.total) * double(n));
+  const double mean = comm.sum(X.transpose_times(Eigen::VectorXd::Ones(m)).sum()) / (double(rows.total) * double(n));
   if (init == NmfInit::Random) {
     const double scale = std::sqrt(std::max(mean, 0.0) / k);
     MatrixXd W(m, k), H(k, n);
@@ -238,12 +244,34 @@ void mu_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, dou
 Factorization nmf(const MatrixXd& X, const NmfOptions& o) { return nmf(X, o, serial_communicator()); }
 
 Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& comm) {
+  // A matrix's own checks name the entry in the words of the other algorithms.
   const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
-  require_rows_on_every_process(comm, rows, "NMF");
   collectively(comm, [&] {
-    o.validate(X, Index(rows.total));
     require_finite(X, "NMF input", Index(rows.first));
     require_nonnegative(X, "NMF input", Index(rows.first));
+  });
+  return nmf(DenseOperator<double>(X), o, comm);
+}
+
+Factorization nmf(const LinearOperator& X, const NmfOptions& o) { return nmf(X, o, serial_communicator()); }
+
+Factorization nmf(const LinearOperator& X, const NmfOptions& o, const Communicator& comm) {
+  const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
+  require_rows_on_every_process(comm, rows, "NMF");
+  std::optional<double> local_x2;
+  collectively(comm, [&] {
+    o.validate(X.rows(), X.cols(), Index(rows.total));
+    const std::optional<MatrixEntry> low = X.smallest_entry();
+    local_x2 = X.squared_norm();
+    if (!low || !local_x2)
+      throw InputError(concat("NMF input (", X.describe(), ") does not hold its entries, so they cannot be checked to "
+                              "be non-negative; NMF takes a dense, streamed or CSR matrix"));
+    if (std::isnan(low->value))
+      throw InputError(concat("NMF input: entry (", Index(rows.first) + low->row, ", ", low->col,
+                              ") is nan, expected finite values"));
+    if (low->value < 0)
+      throw InputError(concat("NMF input: entry (", Index(rows.first) + low->row, ", ", low->col, ") is ", low->value,
+                              ", expected non-negative values"));
   });
   ThreadScope threads(o.threads);
   Stopwatch clock;
@@ -266,34 +294,26 @@ Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& co
   f.summary.threads_used = ThreadScope::current();
   f.summary.options = o.describe();
 
-  const double x2 = comm.sum(X.squaredNorm());
+  const double x2 = comm.sum(*local_x2);
   const int k = o.rank;
   const Index n = X.cols();
-  // The two products with X dominate; for small k the one-pass kernels beat GEMM.
-  const bool skinny = o.rank <= detail::kSkinnyMaxWidth;
-  MatrixXd A, Wcols;
+  // The two products with X dominate (one pass over X each; the operator picks the kernel).
+  MatrixXd A, Wcols, Gt;
   MatrixXd G(k, n), C(k, k);
   Eigen::Vector2d w_sums;  // sum(W) and ||W||^2, for the penalties
   // The H step's data, summed over the row blocks in one allreduce:
   // G = W^T X, C = W^T W, sum(W), ||W||^2.
   auto reduce_w_products = [&] {
-    if (skinny) {
-      Wcols = Wt.transpose();
-      detail::transpose_times_skinny(Wcols, X, G);
-    } else {
-      G.noalias() = Wt * X;
-    }
+    Wcols = Wt.transpose();
+    X.apply_transpose(Wcols, Gt);
+    G = Gt.transpose();
     C.noalias() = Wt * Wt.transpose();
     w_sums << Wt.sum(), Wt.squaredNorm();
     comm.sum_together(G, C, w_sums);
   };
   auto compute_hxt = [&](MatrixXd& out) {  // out = H X^T, this block's columns
-    if (skinny) {
-      detail::times_skinny(X, H.transpose(), A);
-      out = A.transpose();
-    } else {
-      out.noalias() = H * X.transpose();
-    }
+    X.apply(H.transpose(), A);
+    out = A.transpose();
   };
   auto objective = [&](double e2) {
     return 0.5 * e2 + o.l1_w * w_sums(0) + 0.5 * o.l2_w * w_sums(1) + o.l1_h * H.sum() + 0.5 * o.l2_h * H.squaredNorm();

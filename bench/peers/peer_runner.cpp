@@ -24,6 +24,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "aptk/core/allocator.h"
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
 
@@ -415,6 +416,7 @@ json hmatrix_lu_workload(const std::string& prefix, const std::string& kernel, d
 }
 
 int main(int argc, char** argv) {
+  aptk::reuse_large_allocations();  // as the aptk command line does (aptk/core/allocator.h)
   CLI::App app{"aptk side of the peer benchmarks"};
   app.allow_extras();
   std::string workload, file, solver = "hals", method = "randomized", targets, init = "file", assign = "auto",

@@ -1,5 +1,6 @@
 #include "aptk/core/data_matrix.h"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "aptk/core/error.h"
@@ -101,8 +102,35 @@ DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& op
   return load_data_matrix(spec, options, serial_communicator());
 }
 
-DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& options, const Communicator& comm) {
-  DataMatrix d;
+namespace {
+
+/// Indices [first, first + count) of axis 0 of a dataset, unfolded as `d` says, read at T in
+/// blocks of about 16 MiB straight into the column-major result: the peak is the result plus
+/// one block, not a whole row-major copy. InputError names the first non-finite entry.
+template <class T>
+Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> read_unfolded(const h5::File& f, const std::string& dataset,
+                                                               const DataSource& d, std::size_t first, std::size_t count) {
+  constexpr std::size_t kBlockBytes = std::size_t(16) << 20;
+  const std::size_t inner = shape_product(d.shape, 1, d.row_axes);  // matrix rows per index of axis 0
+  const std::size_t cols = d.shape.size() == 1 ? 1 : shape_product(d.shape, d.row_axes);
+  f.require_readable(dataset, sizeof(T));  // before allocating what the header claims
+  Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> X(Eigen::Index(count * inner), Eigen::Index(cols));
+  const std::size_t per_block = std::max<std::size_t>(1, kBlockBytes / (inner * cols * sizeof(T)));
+  using RowMajor = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  for (std::size_t b = 0; b < count; b += per_block) {
+    const std::size_t n = std::min(per_block, count - b);
+    const Tensor<T> t = f.read_rows<T>(dataset, first + b, n);
+    t.require_finite(f.where(dataset), first + b);
+    X.middleRows(Eigen::Index(b * inner), Eigen::Index(n * inner)) =
+        Eigen::Map<const RowMajor>(t.data(), Eigen::Index(n * inner), Eigen::Index(cols));
+  }
+  return X;
+}
+
+template <class Result>
+Result load_unfolded(const std::string& spec, const DataMatrixOptions& options, const Communicator& comm) {
+  using T = typename decltype(Result::X)::Scalar;
+  Result d;
   collectively(comm, [&] {
     std::string file;
     const std::string dataset = resolve(spec, file);
@@ -110,15 +138,24 @@ DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& op
     static_cast<DataSource&>(d) = source_of(f, dataset, options);
     // Distributed, each process reads its block of the first axis.
     const RowBlock block = row_block(d.shape[0], comm.rank(), comm.size());
-    Tensor<double> t = comm.size() == 1 ? f.read<double>(dataset) : f.read_slab<double>(dataset, 0, block.first, block.count);
-    if (t.order() == 1) t = std::move(t).reshaped({t.size(), 1});
-    t.require_finite(f.where(dataset), block.first);
-    d.X = t.matrix(d.row_axes);
-    const std::size_t inner = shape_product(d.shape, 1, d.row_axes);  // matrix rows per index of the first axis
+    d.X = read_unfolded<T>(f, dataset, d, block.first, block.count);
+    const std::size_t inner = shape_product(d.shape, 1, d.row_axes);
     d.rows = {block.first * inner, std::size_t(d.X.rows()), d.shape[0] * inner};
   });
   return d;
 }
+
+}  // namespace
+
+DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& options, const Communicator& comm) {
+  return load_unfolded<DataMatrix>(spec, options, comm);
+}
+
+DataMatrixF load_data_matrix_f(const std::string& spec, const DataMatrixOptions& options) {
+  return load_unfolded<DataMatrixF>(spec, options, serial_communicator());
+}
+
+std::string stored_type(const DataSource& source) { return h5::File::open(source.file).info(source.dataset).type; }
 
 Eigen::MatrixXd read_matrix_spec(const std::string& spec, std::string_view what, const std::string& fallback) {
   auto [file, dataset] = h5::parse_dataset_spec(spec);

@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <type_traits>
 #include <utility>
 
 #include "aptk/core/error.h"
+#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 
@@ -34,42 +37,81 @@ H5MatrixOperator::H5MatrixOperator(const std::string& path, const std::string& d
   cols_ = Index(shape_product(shape_, options_.row_axes));
   if (rows_ == 0 || cols_ == 0)
     throw InputError(concat(file_.where(dataset_), ": is empty (shape ", shape_to_string(shape_), ")"));
-  const std::size_t lead_bytes = shape_product(shape_, 1) * sizeof(double);
+  float32_ = file_.info(dataset_).type == "float32";
+  const std::size_t lead_bytes = shape_product(shape_, 1) * (float32_ ? sizeof(float) : sizeof(double));
   leading_per_block_ = std::clamp<std::size_t>(options_.block_bytes / lead_bytes, 1, shape_[0]);
 }
 
 template <class Body>
 void H5MatrixOperator::for_each_block(Body&& body) const {
+  if (float32_) for_each_block_as<float>(body);
+  else for_each_block_as<double>(body);
+}
+
+template <class T, class Body>
+void H5MatrixOperator::for_each_block_as(Body& body) const {
   const std::size_t lead = shape_[0];
-  const bool vector = file_.shape(dataset_).size() == 1;
+  Tensor<T> t;
   for (std::size_t first = 0; first < lead; first += leading_per_block_) {
     const std::size_t count = std::min(leading_per_block_, lead - first);
-    Tensor<double> t = file_.read_rows<double>(dataset_, first, count);
-    if (vector) t = std::move(t).reshaped({count, 1});
+    // Read at the stored precision (HDF5 converts nothing) and used in place, row-major.
+    file_.read_rows_into<T>(dataset_, first, count, t);
     t.require_finite(file_.where(dataset_), first);
-    body(Index(first * inner_), std::as_const(t).matrix(options_.row_axes));
+    const Index rows = Index(count * inner_);
+    body(Index(first * inner_), Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(t.data(), rows, cols_));
   }
 }
 
 void H5MatrixOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols_, "A X");
   Y.resize(rows_, X.cols());
-  for_each_block([&](Index r0, const auto& B) { Y.middleRows(r0, B.rows()).noalias() = B * X; });
+  MatrixXd Z;
+  for_each_block([&](Index r0, const auto& B) {
+    using T = typename std::decay_t<decltype(B)>::Scalar;
+    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth) {
+      detail::times_skinny_rows<T>(B, X, Z);
+      Y.middleRows(r0, B.rows()) = Z;
+    } else {
+      Y.middleRows(r0, B.rows()).noalias() = B.template cast<double>() * X;
+    }
+  });
 }
 
 void H5MatrixOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows_, "A^T X");
   Y.setZero(cols_, X.cols());
-  for_each_block([&](Index r0, const auto& B) { Y.noalias() += B.transpose() * X.middleRows(r0, B.rows()); });
+  MatrixXd G;
+  for_each_block([&](Index r0, const auto& B) {
+    using T = typename std::decay_t<decltype(B)>::Scalar;
+    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth) {
+      detail::transpose_times_skinny_rows<T>(X.middleRows(r0, B.rows()), B, G);  // (B^T X)^T
+      Y += G.transpose();
+    } else {
+      Y.noalias() += B.transpose().template cast<double>() * X.middleRows(r0, B.rows());
+    }
+  });
 }
 
 std::optional<double> H5MatrixOperator::squared_norm() const {
   if (!norm2_) {
     double s = 0;
-    for_each_block([&](Index, const auto& B) { s += B.squaredNorm(); });
+    for_each_block([&](Index, const auto& B) { s += B.template cast<double>().squaredNorm(); });
     norm2_ = s;
   }
   return norm2_;
+}
+
+std::optional<MatrixEntry> H5MatrixOperator::smallest_entry() const {
+  if (!smallest_) {
+    MatrixEntry e{std::numeric_limits<double>::infinity(), 0, 0};
+    for_each_block([&](Index r0, const auto& B) {
+      Index r = 0, c = 0;
+      const double v = double(B.minCoeff(&r, &c));
+      if (v < e.value) e = {v, r0 + r, c};
+    });
+    smallest_ = e;
+  }
+  return smallest_;
 }
 
 std::string H5MatrixOperator::describe() const {

@@ -509,6 +509,13 @@ Shape File::shape(std::string_view dataset) const {
   return to_shape(dims_of(space.get()));
 }
 
+void File::require_readable(std::string_view dataset, std::size_t element_bytes) const {
+  Handle d = open_dataset(*this, id_, dataset);
+  require_numeric(*this, dataset, d.get());
+  Handle space(H5Dget_space(d.get()), H5Sclose);
+  require_readable_size(dataset, d.get(), element_count(*this, dataset, dims_of(space.get())), element_bytes);
+}
+
 template <typename T>
 Tensor<T> File::read(std::string_view dataset) const {
   Handle d = open_dataset(*this, id_, dataset);
@@ -534,6 +541,19 @@ Tensor<T> File::read_rows(std::string_view dataset, std::size_t first, std::size
 
 template <typename T>
 Tensor<T> File::read_slab(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count) const {
+  Tensor<T> t;
+  read_slab_into(dataset, axis, first, count, t);
+  return t;
+}
+
+template <typename T>
+void File::read_rows_into(std::string_view dataset, std::size_t first, std::size_t count, Tensor<T>& out) const {
+  read_slab_into(dataset, 0, first, count, out);
+}
+
+template <typename T>
+void File::read_slab_into(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count,
+                          Tensor<T>& out) const {
   Handle d = open_dataset(*this, id_, dataset);
   require_numeric(*this, dataset, d.get());
   Handle space(H5Dget_space(d.get()), H5Sclose);
@@ -549,8 +569,12 @@ Tensor<T> File::read_slab(std::string_view dataset, std::size_t axis, std::size_
   cnt[axis] = count;
   require_readable_size(dataset, d.get(), element_count(*this, dataset, cnt), sizeof(T));
   Shape shape = to_shape(cnt);
-  Tensor<T> t(shape);
-  if (count == 0) return t;
+  // out's storage is reused: a caller reading block after block allocates (and zero-fills) once.
+  std::vector<T> values = std::move(out.storage());
+  values.resize(shape_product(shape));
+  out = Tensor<T>(shape, std::move(values), {});
+  Tensor<T>& t = out;
+  if (count == 0) return;
   H5Sselect_hyperslab(space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr);
   Handle mem(H5Screate_simple(int(cnt.size()), cnt.data(), nullptr), H5Sclose);
   if (H5Dread(d.get(), native_of<T>(), mem.get(), space.get(), H5P_DEFAULT, t.data()) < 0)
@@ -559,7 +583,6 @@ Tensor<T> File::read_slab(std::string_view dataset, std::size_t axis, std::size_
     auto names = split_axes(*axes);
     if (names.size() == shape.size()) t.set_axes(std::move(names));
   }
-  return t;
 }
 
 Eigen::MatrixXd File::read_matrix(std::string_view dataset) const {
@@ -862,6 +885,8 @@ std::optional<std::int64_t> File::integer_attribute(std::string_view object, std
   template Tensor<T> File::read<T>(std::string_view) const;                                      \
   template Tensor<T> File::read_rows<T>(std::string_view, std::size_t, std::size_t) const;       \
   template Tensor<T> File::read_slab<T>(std::string_view, std::size_t, std::size_t, std::size_t) const; \
+  template void File::read_rows_into<T>(std::string_view, std::size_t, std::size_t, Tensor<T>&) const; \
+  template void File::read_slab_into<T>(std::string_view, std::size_t, std::size_t, std::size_t, Tensor<T>&) const; \
   template void File::write<T>(std::string_view, const Tensor<T>&, const WriteOptions&);         \
   template void File::write_rows<T>(std::string_view, std::size_t, const Tensor<T>&);
 APTK_H5_INSTANTIATE(float)

@@ -1,6 +1,8 @@
 #include "aptk/core/linear_operator.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <type_traits>
 
 #include "aptk/core/error.h"
@@ -50,23 +52,31 @@ MatrixXd LinearOperator::transpose_times(const Eigen::Ref<const MatrixXd>& X) co
 // ---------------------------------------------------------------------------
 // Dense
 
-template <class Scalar>
-DenseOperator<Scalar>::DenseOperator(const Matrix& A) : A_(A.data(), A.rows(), A.cols()) {}
+template <class Scalar, int Layout>
+DenseOperator<Scalar, Layout>::DenseOperator(const Matrix& A) : A_(A.data(), A.rows(), A.cols()) {}
 
-template <class Scalar>
-DenseOperator<Scalar>::DenseOperator(Matrix&& A)
-    : owned_(std::make_shared<const Matrix>(std::move(A))), A_(owned_->data(), owned_->rows(), owned_->cols()) {}
+template <class Scalar, int Layout>
+DenseOperator<Scalar, Layout>::DenseOperator(Matrix&& A) : DenseOperator(std::make_shared<const Matrix>(std::move(A))) {}
 
-template <class Scalar>
-void DenseOperator<Scalar>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+template <class Scalar, int Layout>
+DenseOperator<Scalar, Layout>::DenseOperator(const std::shared_ptr<const Matrix>& owned)
+    : owned_(owned), A_(owned->data(), owned->rows(), owned->cols()) {}
+
+template <class Scalar, int Layout>
+DenseOperator<Scalar, Layout>::DenseOperator(const Scalar* data, Index rows, Index cols, std::shared_ptr<const void> owner)
+    : owned_(std::move(owner)), A_(data, rows, cols) {}
+
+template <class Scalar, int Layout>
+void DenseOperator<Scalar, Layout>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "A X");
-  if constexpr (std::is_same_v<Scalar, double>) {
-    // Thin blocks (the SVD's sketches, NMF's factors) stream A once through the skinny
-    // kernels; BLAS GEMM packs the large operand and is slower there.
-    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth && A_.size() > 0)
-      detail::times_skinny(A_, X, Y);
-    else
-      Y.noalias() = A_ * X;
+  constexpr bool row_major = Layout == Eigen::RowMajor;
+  // Thin blocks (the SVD's sketches, NMF's factors) stream A once through the skinny
+  // kernels, float data read as stored; BLAS GEMM packs the large operand and is slower there.
+  if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth && A_.size() > 0) {
+    if constexpr (row_major) detail::times_skinny_rows<Scalar>(A_, X, Y);
+    else detail::times_skinny<Scalar>(A_, X, Y);
+  } else if constexpr (std::is_same_v<Scalar, double>) {
+    Y.noalias() = A_ * X;
   } else {
     Y.resize(rows(), X.cols());
     const Index blocks = (rows() + kCastBlock - 1) / kCastBlock;
@@ -81,17 +91,17 @@ void DenseOperator<Scalar>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd&
   }
 }
 
-template <class Scalar>
-void DenseOperator<Scalar>::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+template <class Scalar, int Layout>
+void DenseOperator<Scalar, Layout>::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "A^T X");
-  if constexpr (std::is_same_v<Scalar, double>) {
-    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth && A_.size() > 0) {
-      MatrixXd Yt;
-      detail::transpose_times_skinny(X, A_, Yt);
-      Y = Yt.transpose();
-    } else {
-      Y.noalias() = A_.transpose() * X;
-    }
+  constexpr bool row_major = Layout == Eigen::RowMajor;
+  if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth && A_.size() > 0) {
+    MatrixXd Yt;
+    if constexpr (row_major) detail::transpose_times_skinny_rows<Scalar>(X, A_, Yt);
+    else detail::transpose_times_skinny<Scalar>(X, A_, Yt);
+    Y = Yt.transpose();
+  } else if constexpr (std::is_same_v<Scalar, double>) {
+    Y.noalias() = A_.transpose() * X;
   } else {
     Y.resize(cols(), X.cols());
     const Index blocks = (cols() + kCastBlock - 1) / kCastBlock;
@@ -104,25 +114,46 @@ void DenseOperator<Scalar>::apply_transpose(const Eigen::Ref<const MatrixXd>& X,
   }
 }
 
-template <class Scalar>
-std::optional<double> DenseOperator<Scalar>::squared_norm() const {
+template <class Scalar, int Layout>
+std::optional<double> DenseOperator<Scalar, Layout>::squared_norm() const {
   double s = 0;
-  for (Index j = 0; j < A_.cols(); ++j) s += A_.col(j).template cast<double>().squaredNorm();
+  for (Index j = 0; j < A_.outerSize(); ++j) {
+    const Scalar* p = A_.data() + j * A_.innerSize();
+    s += Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>(p, A_.innerSize()).template cast<double>().squaredNorm();
+  }
   return s;
 }
 
-template <class Scalar>
-MatrixXd DenseOperator<Scalar>::to_dense() const {
+template <class Scalar, int Layout>
+std::optional<MatrixEntry> DenseOperator<Scalar, Layout>::smallest_entry() const {
+  MatrixEntry e{std::numeric_limits<double>::infinity(), 0, 0};
+  constexpr bool row_major = Layout == Eigen::RowMajor;
+  // In storage order, so a NaN found first is the first in memory.
+  for (Index o = 0; o < A_.outerSize(); ++o)
+    for (Index i = 0; i < A_.innerSize(); ++i) {
+      const double v = double(A_.data()[o * A_.innerSize() + i]);
+      const Index r = row_major ? o : i, c = row_major ? i : o;
+      if (std::isnan(v)) return MatrixEntry{v, r, c};
+      if (v < e.value) e = {v, r, c};
+    }
+  return e;
+}
+
+template <class Scalar, int Layout>
+MatrixXd DenseOperator<Scalar, Layout>::to_dense() const {
   return A_.template cast<double>();
 }
 
-template <class Scalar>
-std::string DenseOperator<Scalar>::describe() const {
-  return concat("dense ", rows(), " x ", cols(), " (", sizeof(Scalar) == 4 ? "float32" : "float64", ")");
+template <class Scalar, int Layout>
+std::string DenseOperator<Scalar, Layout>::describe() const {
+  return concat("dense ", rows(), " x ", cols(), " (", sizeof(Scalar) == 4 ? "float32" : "float64",
+                Layout == Eigen::RowMajor ? ", row-major" : "", ")");
 }
 
 template class DenseOperator<float>;
 template class DenseOperator<double>;
+template class DenseOperator<float, Eigen::RowMajor>;
+template class DenseOperator<double, Eigen::RowMajor>;
 
 // ---------------------------------------------------------------------------
 // CSR
@@ -149,6 +180,30 @@ void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, Matrix
 }
 
 std::optional<double> SparseOperator::squared_norm() const { return A_->squaredNorm(); }
+
+std::optional<MatrixEntry> SparseOperator::smallest_entry() const {
+  const Csr& A = *A_;
+  // An implicit zero is an entry too; report the first one when nothing stored is smaller.
+  MatrixEntry e{std::numeric_limits<double>::infinity(), 0, 0};
+  bool zero_seen = false;
+  for (Index i = 0; i < A.rows(); ++i) {
+    Index expected = 0;  // next column without a stored entry, scanning in order
+    for (Csr::InnerIterator it(A, i); it; ++it) {
+      if (std::isnan(it.value())) return MatrixEntry{it.value(), i, it.col()};
+      if (it.value() < e.value) e = {it.value(), i, it.col()};
+      if (!zero_seen && it.col() > expected) {
+        zero_seen = true;
+        if (0.0 < e.value) e = {0.0, i, expected};
+      }
+      expected = it.col() + 1;
+    }
+    if (!zero_seen && expected < A.cols()) {
+      zero_seen = true;
+      if (0.0 < e.value) e = {0.0, i, expected};
+    }
+  }
+  return e;
+}
 
 MatrixXd SparseOperator::to_dense() const { return MatrixXd(*A_); }
 

@@ -1,6 +1,10 @@
 #include "aptk/core/tensor.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <numeric>
 #include <sstream>
 
@@ -177,8 +181,24 @@ Tensor<T> Tensor<T>::reshaped(Shape shape, std::vector<std::string> axes) && {
 template <typename T>
 std::ptrdiff_t Tensor<T>::first_non_finite() const {
   if constexpr (std::is_floating_point_v<T>) {
-    for (std::size_t i = 0; i < values_.size(); ++i)
-      if (!std::isfinite(values_[i])) return std::ptrdiff_t(i);
+    // An all-ones exponent is inf or NaN. Tested on the bits, chunk by chunk, so that the
+    // loop vectorizes (a pass over a streamed block costs what reading it does).
+    using Bits = std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>;
+    constexpr Bits kExponent = sizeof(T) == 4 ? Bits(0x7f800000u) : Bits(0x7ff0000000000000ull);
+    constexpr std::size_t kChunk = 4096;
+    const std::size_t n = values_.size();
+    for (std::size_t c0 = 0; c0 < n; c0 += kChunk) {
+      const std::size_t c1 = std::min(n, c0 + kChunk);
+      Bits bad = 0;
+      for (std::size_t i = c0; i < c1; ++i) {
+        Bits b;
+        std::memcpy(&b, &values_[i], sizeof b);
+        bad |= Bits((b & kExponent) == kExponent);
+      }
+      if (bad)
+        for (std::size_t i = c0; i < c1; ++i)
+          if (!std::isfinite(values_[i])) return std::ptrdiff_t(i);
+    }
   }
   return -1;
 }

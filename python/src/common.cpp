@@ -78,39 +78,37 @@ Eigen::Matrix3Xd to_directions(const py::array& a, const char* what) {
 
 namespace {
 
-/// A DenseOperator over a numpy array's own memory, keeping the array alive.
-template <class Scalar>
-class ArrayOperator final : public LinearOperator {
- public:
-  ArrayOperator(py::array_t<Scalar, py::array::f_style> array)
-      : array_(std::move(array)),
-        A_(Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>(
-            array_.data(), array_.shape(0), array_.ndim() == 2 ? array_.shape(1) : 1)) {}
-  Eigen::Index rows() const override { return A_.rows(); }
-  Eigen::Index cols() const override { return A_.cols(); }
-  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override { A_.apply(X, Y); }
-  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override {
-    A_.apply_transpose(X, Y);
-  }
-  std::optional<double> squared_norm() const override { return A_.squared_norm(); }
-  Eigen::MatrixXd to_dense() const override { return A_.to_dense(); }
-  std::string describe() const override { return "numpy array, " + A_.describe(); }
-
- private:
-  py::array_t<Scalar, py::array::f_style> array_;
-  DenseOperator<Scalar> A_;  // a view of array_'s memory
-};
+/// Keeps a Python object alive for as long as an operator views its memory; the last
+/// reference may be dropped in a thread that does not hold the GIL.
+std::shared_ptr<const void> keep_alive(py::object o) {
+  return std::shared_ptr<const void>(new py::object(std::move(o)), [](const void* p) {
+    py::gil_scoped_acquire gil;
+    delete static_cast<const py::object*>(p);
+  });
+}
 
 }  // namespace
 
 std::shared_ptr<const LinearOperator> as_operator(const py::array& a, const char* what) {
   if (a.ndim() != 1 && a.ndim() != 2)
     throw InputError(concat(what, ": a ", a.ndim(), "-D array, expected a matrix (2-D) or a vector"));
-  const bool fortran = (a.flags() & py::array::f_style) != 0;
-  if (fortran && py::isinstance<py::array_t<float>>(a))
-    return std::make_shared<const ArrayOperator<float>>(py::array_t<float, py::array::f_style>::ensure(a));
-  // Fortran-order float64 is taken as it is; anything else is converted once.
-  return std::make_shared<const ArrayOperator<double>>(fortran_double(a, what));
+  const Eigen::Index rows = a.shape(0), cols = a.ndim() == 2 ? a.shape(1) : 1;
+  // A contiguous float32 or float64 array is used where it lies, in either order (the
+  // operator keeps the array alive); anything else is converted once to Fortran float64.
+  const std::shared_ptr<const void> keep = keep_alive(a);
+  const bool fortran = (a.flags() & py::array::f_style) != 0, c_order = (a.flags() & py::array::c_style) != 0;
+  if (py::isinstance<py::array_t<float>>(a) && (fortran || c_order)) {
+    const auto* p = static_cast<const float*>(a.data());
+    if (fortran) return std::make_shared<const DenseOperator<float>>(p, rows, cols, keep);
+    return std::make_shared<const RowMajorOperator<float>>(p, rows, cols, keep);
+  }
+  if (py::isinstance<py::array_t<double>>(a) && (fortran || c_order)) {
+    const auto* p = static_cast<const double*>(a.data());
+    if (fortran) return std::make_shared<const DenseOperator<double>>(p, rows, cols, keep);
+    return std::make_shared<const RowMajorOperator<double>>(p, rows, cols, keep);
+  }
+  const py::array_t<double, py::array::f_style> f = fortran_double(a, what);
+  return std::make_shared<const DenseOperator<double>>(f.data(), rows, cols, keep_alive(f));
 }
 
 py::dict summary_dict(const Summary& s) {

@@ -80,7 +80,7 @@ void bind_factorizations(py::module_& m) {
   m.def("svd", [](const py::array& X, py::object progress, const py::kwargs& kw) { return run_svd(X, progress, kw, false); },
         py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
         ("Truncated SVD X ~ U_k S_k V_k^T as W = U S, H = V^T (aptk/algorithms/svd.h).\n\n"
-         "X: a matrix (Fortran-order float64 or float32 arrays are used without a copy).\n"
+         "X: a matrix (contiguous float32 or float64 arrays, C or Fortran order, are used without a copy).\n"
          "Options and their defaults:\n" + defaults(SvdOptions{}.describe()) +
          "progress: None or a callable (stage, done, total, detail) -> bool, False to cancel.")
             .c_str());
@@ -105,14 +105,16 @@ void bind_factorizations(py::module_& m) {
         stopping(p, o.stop);
         p.apply(kw);
         if (o.initial_w || o.initial_h) o.init = NmfInit::Custom;
-        const Eigen::MatrixXd A = to_matrix(X, "nmf: X");
+        const auto A = as_operator(X, "nmf: X");  // float32 stays float32
         return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
-          return nmf(A, o);
+          return nmf(*A, o);
         });
       },
       py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
-      ("Non-negative matrix factorization X ~ W H (aptk/algorithms/nmf.h), HALS or multiplicative updates.\n"
+      ("Non-negative matrix factorization X ~ W H (aptk/algorithms/nmf.h), HALS or multiplicative updates.\n\n"
+       "X: a non-negative matrix; contiguous float32 or float64 arrays (C or Fortran order) are used without\n"
+       "a copy, float32 products summed in double.\n"
        "Options and their defaults (initial_w and initial_h: arrays for init = custom):\n" +
        defaults(NmfOptions{}.describe()))
           .c_str());

@@ -3,6 +3,8 @@
 #include "../test_util.h"
 #include "aptk/algorithms/nmf.h"
 #include "aptk/core/error.h"
+#include "aptk/core/h5_matrix_operator.h"
+#include "aptk/core/h5file.h"
 
 namespace aptk {
 namespace {
@@ -123,6 +125,74 @@ TEST(Nmf, BadInputs) {
   o.l1_w = 0;
   o.stop.max_iterations = 0;
   EXPECT_THROW(nmf(X, o), InputError);
+}
+
+TEST(Nmf, Float32DataGiveTheDoubleResult) {
+  // float entries are exact in double and every sum is double: NMF of a float matrix is
+  // NMF of its double copy, to the last bit.
+  const Eigen::MatrixXf F = (planted_nonnegative(300, 60, 4, 3) + 0.01 * test::uniform(300, 60, 4)).cast<float>();
+  const MatrixXd D = F.cast<double>();
+  NmfOptions o;
+  o.rank = 4;
+  o.stop.max_iterations = 30;
+  const Factorization a = nmf(DenseOperator<float>(F), o), b = nmf(D, o);
+  EXPECT_EQ(a.W, b.W);
+  EXPECT_EQ(a.H, b.H);
+  EXPECT_EQ(a.summary.iterations, b.summary.iterations);
+}
+
+TEST(Nmf, StreamedFromHdf5EqualsInMemory) {
+  test::TempDir dir;
+  const MatrixXd D = planted_nonnegative(240, 30, 3, 5) + 0.01 * test::uniform(240, 30, 6);
+  Tensor<float> t({240, 30});
+  for (Eigen::Index i = 0; i < 240; ++i)
+    for (Eigen::Index j = 0; j < 30; ++j) t[std::size_t(i * 30 + j)] = float(D(i, j));
+  {
+    h5::File f = h5::File::create(dir.file("x.h5"));
+    f.write("/X", t);
+  }
+  H5MatrixOptions ho;
+  ho.block_bytes = 50 * 30 * sizeof(float);  // 5 blocks: sums in another order than in memory
+  const H5MatrixOperator streamed(dir.file("x.h5"), "/X", ho);
+  const Eigen::MatrixXf F = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(t.data(), 240, 30);
+  NmfOptions o;
+  o.rank = 3;
+  o.stop.max_iterations = 40;
+  o.stop.tolerance = 0;
+  const Factorization a = nmf(streamed, o), b = nmf(DenseOperator<float>(F), o);
+  EXPECT_LE((a.W - b.W).norm(), 1e-9 * b.W.norm());
+  EXPECT_LE((a.H - b.H).norm(), 1e-9 * b.H.norm());
+  EXPECT_NEAR(a.history.back().relative_error, b.history.back().relative_error, 1e-12);
+  EXPECT_NEAR(b.history.back().relative_error, b.relative_error(F.cast<double>()), 1e-9);  // the trace form is exact
+}
+
+TEST(Nmf, OperatorInputsAreChecked) {
+  test::TempDir dir;
+  Tensor<double> t({6, 4});
+  for (std::size_t i = 0; i < t.size(); ++i) t[i] = 1.0 + double(i);
+  t[4 * 3 + 2] = -2.0;  // entry (3, 2)
+  {
+    h5::File f = h5::File::create(dir.file("neg.h5"));
+    f.write("/X", t);
+  }
+  NmfOptions o;
+  o.rank = 2;
+  try {
+    nmf(H5MatrixOperator(dir.file("neg.h5"), "/X"), o);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (3, 2) is -2, expected non-negative values"), std::string::npos) << e.what();
+  }
+  // An operator that does not hold its entries cannot be checked, and says so.
+  class Procedural final : public LinearOperator {
+   public:
+    Eigen::Index rows() const override { return 5; }
+    Eigen::Index cols() const override { return 4; }
+    void apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { Y = MatrixXd::Ones(5, 4) * X; }
+    void apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { Y = MatrixXd::Ones(4, 5) * X; }
+    std::string describe() const override { return "procedural"; }
+  };
+  EXPECT_THROW(nmf(Procedural(), o), InputError);
 }
 
 TEST(Nmf, CancellationKeepsTheLastIterate) {

@@ -1250,8 +1250,13 @@ TEST_F(CliAcquire, TheSvdOfAnAcquiredTransport) {
   EXPECT_EQ(f.read_matrix("/H").cols(), 16 * 16);  // projector pixels
   EXPECT_EQ(f.numbers_attribute("/", "grid").value(), (std::vector<double>{12, 16}));  // the camera's image
   EXPECT_TRUE(fs::exists(file("svd-T-weights.png")));
-  // Methods that need the entries refuse a transport with what to use instead.
-  expect_one_line_errors({{"factor --method nmf --rank 3 " + file("svd-scene.h5"), "--method svd and pca take a transport"}});
+  // NMF takes a CSR transport too (its entries are checked to be non-negative)...
+  out = aptk("factor --method nmf --rank 3 --iters 20 --json -q " + file("svd-scene.h5") + " -o " + file("nmf-T.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(h5::File::open(file("nmf-T.h5")).read_matrix("/W").rows(), 16 * 12);
+  EXPECT_GE(h5::File::open(file("nmf-T.h5")).read_matrix("/W").minCoeff(), 0.0);
+  // ...and the methods that need a dense matrix refuse one with what to use instead.
+  expect_one_line_errors({{"factor --method kmeans --rank 3 " + file("svd-scene.h5"), "--method svd, pca and nmf take a transport"}});
 }
 
 TEST_F(CliAcquire, SymmetricPhotographyFromAStoredTransport) {

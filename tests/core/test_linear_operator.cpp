@@ -13,12 +13,12 @@ namespace {
 
 using Eigen::MatrixXd;
 
-/// A X and A^T X for widths 1 (a vector), 3 (the skinny kernels) and 40 (GEMM), against
-/// the dense matrix, to `tol` relative to the product's norm.
+/// A X and A^T X for widths 1 (a vector), 3, 13 and 26 (the skinny kernels' tile shapes) and
+/// 40 (GEMM), against the dense matrix, to `tol` relative to the product's norm.
 void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol) {
   ASSERT_EQ(A.rows(), dense.rows());
   ASSERT_EQ(A.cols(), dense.cols());
-  for (Eigen::Index p : {1, 3, 40}) {
+  for (Eigen::Index p : {1, 3, 13, 26, 40}) {
     const MatrixXd X = test::gaussian(dense.cols(), p, unsigned(p)), Z = test::gaussian(dense.rows(), p, unsigned(p + 7));
     const MatrixXd AX = dense * X, AtZ = dense.transpose() * Z;
     EXPECT_LE((A.times(X) - AX).norm(), tol * AX.norm()) << A.describe() << ", width " << p;
@@ -48,6 +48,62 @@ TEST(LinearOperator, DenseFloatAccumulatesInDouble) {
   const MatrixXd D = F.cast<double>();
   // The float data are exact in double: products agree to double round-off, not float's.
   expect_products(DenseOperator<float>(F), D, 1e-13);
+}
+
+TEST(LinearOperator, RowMajorMatchesTheProduct) {
+  // numpy's and HDF5's order, used where it lies: the row-major kernels stream each row.
+  const MatrixXd D = test::gaussian(1500, 45, 13);
+  const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> F = D.cast<float>();
+  expect_products(RowMajorOperator<float>(F), F.cast<double>(), 1e-13);
+  const Eigen::Matrix<double, -1, -1, Eigen::RowMajor> R = D;
+  expect_products(RowMajorOperator<double>(R), D, 1e-13);
+  // A view of someone else's buffer, kept alive by its owner.
+  auto buffer = std::make_shared<std::vector<double>>(R.data(), R.data() + R.size());
+  const RowMajorOperator<double> view(buffer->data(), R.rows(), R.cols(), buffer);
+  buffer.reset();
+  expect_products(view, D, 1e-13);
+  Eigen::Index r = 0, c = 0;
+  const double low = D.minCoeff(&r, &c);
+  EXPECT_EQ(view.smallest_entry()->value, low);
+  EXPECT_EQ(view.smallest_entry()->row, r);
+  EXPECT_EQ(view.smallest_entry()->col, c);
+}
+
+TEST(LinearOperator, FloatAndDoubleKernelsAgreeBitForBit) {
+  // float entries are exact in double and the skinny kernels sum in the same order for
+  // both types, so a float matrix and its double copy give identical products.
+  const Eigen::MatrixXf F = test::gaussian(1000, 37, 9).cast<float>();
+  const MatrixXd D = F.cast<double>(), X = test::gaussian(37, 6, 10), Z = test::gaussian(1000, 6, 11);
+  EXPECT_EQ(DenseOperator<float>(F).times(X), DenseOperator<double>(D).times(X));
+  EXPECT_EQ(DenseOperator<float>(F).transpose_times(Z), DenseOperator<double>(D).transpose_times(Z));
+}
+
+TEST(LinearOperator, SmallestEntryNamesItsPlace) {
+  MatrixXd D = test::uniform(30, 20, 12);
+  D(17, 4) = -0.25;
+  const auto e = DenseOperator<double>(D).smallest_entry();
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e->value, -0.25);
+  EXPECT_EQ(e->row, 17);
+  EXPECT_EQ(e->col, 4);
+  const Eigen::MatrixXf F = D.cast<float>();
+  EXPECT_EQ(DenseOperator<float>(F).smallest_entry()->row, 17);
+  D(3, 9) = std::nan("");  // a NaN wins, wherever it is
+  EXPECT_TRUE(std::isnan(DenseOperator<double>(D).smallest_entry()->value));
+  EXPECT_EQ(DenseOperator<double>(D).smallest_entry()->row, 3);
+  // CSR: stored entries and the implicit zeros both count.
+  MatrixXd S = MatrixXd::Constant(4, 5, 2.0);
+  S(2, 3) = 0;
+  SparseOperator::Csr csr = S.sparseView();
+  auto s = SparseOperator(csr).smallest_entry();
+  EXPECT_EQ(s->value, 0.0);
+  EXPECT_EQ(s->row, 2);
+  EXPECT_EQ(s->col, 3);
+  S(1, 1) = -1;
+  csr = S.sparseView();
+  s = SparseOperator(csr).smallest_entry();
+  EXPECT_EQ(s->value, -1.0);
+  EXPECT_EQ(s->row, 1);
 }
 
 TEST(LinearOperator, CsrMatchesTheProduct) {
@@ -89,10 +145,16 @@ TEST(H5MatrixOperator, StreamsAnUnfoldedDatasetInBlocks) {
   }
   H5MatrixOptions o;
   o.row_axes = 2;
-  o.block_bytes = 3 * 5 * 7 * sizeof(double);
+  o.block_bytes = 3 * 5 * 7 * sizeof(float);  // as stored: read as float32
   const H5MatrixOperator A(dir.file("t.h5"), "/t", o);
   EXPECT_EQ(A.block_rows(), 15);
   expect_products(A, values.cast<float>().cast<double>(), 1e-13);
+  Eigen::Index r = 0, c = 0;
+  const double low = values.cast<float>().cast<double>().minCoeff(&r, &c);
+  const auto e = A.smallest_entry();
+  EXPECT_EQ(e->value, low);
+  EXPECT_EQ(e->row, r);
+  EXPECT_EQ(e->col, c);
   o.row_axes = 3;
   EXPECT_THROW(H5MatrixOperator(dir.file("t.h5"), "/t", o), InputError);  // no column axes left
   o.row_axes = 1;

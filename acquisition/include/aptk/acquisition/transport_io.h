@@ -73,11 +73,11 @@ TransportFile read_transport(const h5::File& file);
 /// written by `aptk dataset symmetric` (/symmetric_scene, coaxial).
 TransportFile read_simulation_source(const std::string& path);
 
-/// A matrix for the matrix-free algorithms (truncated SVD and PCA), from a spec: a transport
-/// file named alone (CSR, dense or H-matrix: rows are camera pixels, and the grid is the
-/// camera's when it has one view), else a dataset, unfolded as load_data_matrix does, in
-/// memory or, when it holds more than `memory_bytes` as double (0: no limit), streamed from
-/// the file in blocks (H5MatrixOperator).
+/// A matrix for the matrix-free algorithms (truncated SVD and PCA, NMF), from a spec: a
+/// transport file named alone (CSR, dense or H-matrix: rows are camera pixels, and the grid is
+/// the camera's when it has one view), else a dataset, unfolded as load_data_matrix does, in
+/// memory at its stored precision (float32 stays float32) or, when it holds more than
+/// `memory_bytes` as stored (0: no limit), streamed from the file in blocks (H5MatrixOperator).
 struct MatrixSource {
   std::shared_ptr<const LinearOperator> op;
   DataSource source;

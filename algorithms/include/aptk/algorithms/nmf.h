@@ -20,6 +20,7 @@
 #include <optional>
 
 #include "aptk/algorithms/factorization.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk {
 
@@ -48,11 +49,19 @@ struct NmfOptions {
   void validate(const Eigen::MatrixXd& X) const;
   /// For a block of rows of a matrix with `total_rows` rows (initial_w: the block's rows).
   void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
+  /// For a rows x cols block of a matrix with `total_rows` rows.
+  void validate(Eigen::Index rows, Eigen::Index cols, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
 /// Throws InputError on invalid options, non-finite or negative data.
 Factorization nmf(const Eigen::MatrixXd& X, const NmfOptions& options);
+/// NMF of any operator that holds its entries (LinearOperator::smallest_entry and
+/// squared_norm): float32 data in memory (DenseOperator<float>, products summed in double),
+/// a dataset streamed from HDF5 (H5MatrixOperator: two passes over the file per iteration,
+/// and memory for the factors only), a CSR transport. Equal to nmf() of the same matrix in
+/// double up to the rounding of its entries and the order of floating-point sums.
+Factorization nmf(const LinearOperator& X, const NmfOptions& options);
 
 /// The initializations on their own (W m x k, H k x n).
 std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const Eigen::MatrixXd& X, int rank, NmfInit init,
@@ -66,8 +75,11 @@ std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const Eigen::MatrixXd
 /// nmf() of the stacked matrix up to the order of floating-point sums, for any
 /// number of processes.
 Factorization nmf(const Eigen::MatrixXd& X, const NmfOptions& options, const Communicator& comm);
+Factorization nmf(const LinearOperator& X, const NmfOptions& options, const Communicator& comm);
 /// The initializations of a row-distributed X: this block's rows of W, and H.
 std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const Eigen::MatrixXd& X, int rank, NmfInit init,
+                                                           std::uint64_t seed, const Communicator& comm);
+std::pair<Eigen::MatrixXd, Eigen::MatrixXd> nmf_initialize(const LinearOperator& X, int rank, NmfInit init,
                                                            std::uint64_t seed, const Communicator& comm);
 
 }  // namespace aptk

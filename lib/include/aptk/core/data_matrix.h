@@ -54,6 +54,12 @@ struct DataMatrix : DataSource {
   Eigen::MatrixXd X;
 };
 
+/// The same at float32, for data stored as float32 (others are rounded to it): what the
+/// algorithms that take a float operator (SVD, PCA, NMF) keep in memory.
+struct DataMatrixF : DataSource {
+  Eigen::MatrixXf X;
+};
+
 /// The dataset a file means when none is named: /svbrdf, /X, /A, /data, /T, or its only
 /// dataset; InputError listing them when several remain.
 std::string default_dataset(const h5::File& file);
@@ -64,6 +70,10 @@ DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& op
 /// Collective: this process's block of rows, read as a hyperslab of the dataset's first axis
 /// (row_block() over it); an error on any process is the same error on all.
 DataMatrix load_data_matrix(const std::string& spec, const DataMatrixOptions& options, const Communicator& comm);
+/// load_data_matrix at float32 (one process).
+DataMatrixF load_data_matrix_f(const std::string& spec, const DataMatrixOptions& options = {});
+/// The element type a source's dataset is stored as: "float32", "float64", "uint8", ...
+std::string stored_type(const DataSource& source);
 /// The source a spec means, without reading its values (shape, axes and rows checked as above).
 DataSource describe_dataset(const std::string& spec, const DataMatrixOptions& options = {});
 

@@ -2,7 +2,8 @@
 // into memory: every product streams the dataset once in blocks of rows
 // (hyperslabs along axis 0, which is how aptk chunks large datasets), so data
 // larger than memory can be factorized by the matrix-free algorithms (truncated
-// SVD and PCA). float32 and float64 datasets are read as double, block by block.
+// SVD and PCA, NMF). float32 and float64 datasets are read block by block at their
+// stored precision and multiplied without a double copy (sums in double).
 // An N-D dataset is unfolded with the first `row_axes` axes as rows.
 //
 // Products cost one pass over the file each; results equal the in-memory ones up
@@ -21,7 +22,7 @@ namespace aptk {
 
 struct H5MatrixOptions {
   std::size_t row_axes = 1;                       ///< Leading axes that form the rows (>= 1).
-  std::size_t block_bytes = std::size_t(64) << 20;  ///< Memory for one block of rows, as double (>= one row).
+  std::size_t block_bytes = std::size_t(64) << 20;  ///< Memory for one block of rows, as stored (>= one row as double).
 
   void validate(const Shape& shape, const std::string& where) const;
 };
@@ -37,6 +38,8 @@ class H5MatrixOperator final : public LinearOperator {
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// One pass over the file (remembered).
   std::optional<double> squared_norm() const override;
+  /// One pass over the file (remembered).
+  std::optional<MatrixEntry> smallest_entry() const override;
   std::string describe() const override;
 
   const Shape& shape() const noexcept { return shape_; }
@@ -48,6 +51,8 @@ class H5MatrixOperator final : public LinearOperator {
   /// non-finite entry.
   template <class Body>
   void for_each_block(Body&& body) const;
+  template <class T, class Body>
+  void for_each_block_as(Body& body) const;
 
   h5::File file_;
   std::string dataset_;
@@ -56,7 +61,9 @@ class H5MatrixOperator final : public LinearOperator {
   Eigen::Index rows_ = 0, cols_ = 0;
   std::size_t inner_ = 1;              // matrix rows per index of axis 0
   std::size_t leading_per_block_ = 1;  // indices of axis 0 per block
+  bool float32_ = false;               // blocks read as float (else double)
   mutable std::optional<double> norm2_;
+  mutable std::optional<MatrixEntry> smallest_;
 };
 
 }  // namespace aptk

@@ -115,6 +115,12 @@ class File {
   /// (a hyperslab read: a process's slab of a distributed tensor).
   template <typename T>
   Tensor<T> read_slab(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count) const;
+  /// read_rows and read_slab into `out`, reusing its storage (a reader of block after block).
+  template <typename T>
+  void read_rows_into(std::string_view dataset, std::size_t first, std::size_t count, Tensor<T>& out) const;
+  template <typename T>
+  void read_slab_into(std::string_view dataset, std::size_t axis, std::size_t first, std::size_t count,
+                      Tensor<T>& out) const;
   /// A 2-D dataset as a column-major matrix (a 1-D dataset gives one column).
   Eigen::MatrixXd read_matrix(std::string_view dataset) const;
   Eigen::VectorXd read_vector(std::string_view dataset) const;
@@ -164,6 +170,9 @@ class File {
 
   /// The error-message prefix "file 'x.h5', dataset '/d'".
   std::string where(std::string_view object) const;
+  /// InputError unless the whole numeric dataset can be read as `element_bytes`-byte values:
+  /// the check read() makes, for a caller that reads it in blocks into its own buffer.
+  void require_readable(std::string_view dataset, std::size_t element_bytes) const;
 
  private:
   File(std::string path, std::int64_t id);

@@ -25,6 +25,12 @@
 
 namespace aptk {
 
+/// One entry of a matrix and where it is.
+struct MatrixEntry {
+  double value = 0;
+  Eigen::Index row = 0, col = 0;
+};
+
 class LinearOperator {
  public:
   virtual ~LinearOperator() = default;
@@ -39,6 +45,10 @@ class LinearOperator {
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
   /// nullopt for a procedural operator (algorithms then estimate it with random probes).
   virtual std::optional<double> squared_norm() const { return std::nullopt; }
+  /// The smallest entry (the first NaN, if any) at the cost of a pass over the storage, for
+  /// algorithms that need non-negative data (NMF); nullopt when the operator does not hold its
+  /// entries. CSR counts its implicit zeros.
+  virtual std::optional<MatrixEntry> smallest_entry() const { return std::nullopt; }
   /// The whole matrix; the default applies A to blocks of the identity (cols() / 256 products).
   virtual Eigen::MatrixXd to_dense() const;
   /// What the operator is, for messages and files: "dense 64 x 48 (float32)", "CSR ...".
@@ -53,34 +63,48 @@ class LinearOperator {
   void require_rows(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index expected, const char* what) const;
 };
 
-/// A dense matrix of float or double. float data are multiplied in row (column) blocks
-/// converted to double, so products accumulate in double without a double copy of A.
-template <class Scalar>
+/// A dense matrix of float or double, column-major (Eigen's default) or row-major (numpy's
+/// and HDF5's order). Thin products stream it once through the skinny kernels (float data
+/// widened in registers, every sum in double); wide ones convert row (column) blocks to
+/// double for GEMM. No double copy of A is made either way.
+template <class Scalar, int Layout = Eigen::ColMajor>
 class DenseOperator final : public LinearOperator {
  public:
-  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Layout>;
   /// A view of A: nothing is copied, and A must outlive the operator.
   explicit DenseOperator(const Matrix& A);
   /// Takes A over (a temporary, or std::move of a matrix).
   explicit DenseOperator(Matrix&& A);
+  /// A view of rows x cols entries at `data` in this layout, kept alive by `owner` (a numpy
+  /// array, a buffer read from a file).
+  DenseOperator(const Scalar* data, Eigen::Index rows, Eigen::Index cols, std::shared_ptr<const void> owner);
 
   Eigen::Index rows() const override { return A_.rows(); }
   Eigen::Index cols() const override { return A_.cols(); }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   std::optional<double> squared_norm() const override;
+  std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;
   std::string describe() const override;
 
   const Eigen::Map<const Matrix>& matrix() const noexcept { return A_; }
 
  private:
-  std::shared_ptr<const Matrix> owned_;
+  explicit DenseOperator(const std::shared_ptr<const Matrix>& owned);
+
+  std::shared_ptr<const void> owned_;
   Eigen::Map<const Matrix> A_;
 };
 
+/// A row-major dense matrix: DenseOperator<Scalar, Eigen::RowMajor>.
+template <class Scalar>
+using RowMajorOperator = DenseOperator<Scalar, Eigen::RowMajor>;
+
 extern template class DenseOperator<float>;
 extern template class DenseOperator<double>;
+extern template class DenseOperator<float, Eigen::RowMajor>;
+extern template class DenseOperator<double, Eigen::RowMajor>;
 
 /// A compressed sparse row matrix (the layout of aptk's CSR transports).
 class SparseOperator final : public LinearOperator {
@@ -94,6 +118,7 @@ class SparseOperator final : public LinearOperator {
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   std::optional<double> squared_norm() const override;
+  std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;
   std::string describe() const override;
 

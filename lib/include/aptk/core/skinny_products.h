@@ -1,5 +1,6 @@
 // Products of a large dense matrix with a thin one, X B and W^T X, in a single
-// streaming pass over X. They are the inner loop of NMF and of randomized
+// streaming pass over X. X may be float32 (read as stored, widened to double in
+// registers) or float64; the thin side and every sum are double. They are the inner loop of NMF and of randomized
 // range finders; BLAS GEMM handles these shapes (one side of 1..32 columns)
 // poorly because it packs the large operand. Results do not depend on the
 // thread count: every output entry is summed in a fixed order.
@@ -12,11 +13,36 @@ namespace aptk::detail {
 /// Widest thin side the kernels handle; wider products should use GEMM.
 constexpr Eigen::Index kSkinnyMaxWidth = 32;
 
-/// Y = X B, X m x n, B n x k (k <= kSkinnyMaxWidth), Y m x k.
-void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B,
-                  Eigen::MatrixXd& Y);
+template <class T>
+using MatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
+template <class T>
+using RowMatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// Y = X B, X m x n, B n x k (k <= kSkinnyMaxWidth), Y m x k. T: float or double.
+template <class T>
+void times_skinny(const Eigen::Ref<const MatrixT<T>>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y);
 /// G = W^T X, W m x k (k <= kSkinnyMaxWidth), X m x n, G k x n.
-void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X,
+template <class T>
+void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const MatrixT<T>>& X,
                             Eigen::MatrixXd& G);
+
+/// The same for a row-major X (a block of rows read from a file, a C-order array): each row
+/// a sequential stream, no transposed copy.
+template <class T>
+void times_skinny_rows(const Eigen::Ref<const RowMatrixT<T>>& X, const Eigen::Ref<const Eigen::MatrixXd>& B,
+                       Eigen::MatrixXd& Y);
+template <class T>
+void transpose_times_skinny_rows(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const RowMatrixT<T>>& X,
+                                 Eigen::MatrixXd& G);
+
+/// The double overloads without naming T (Eigen expressions do not deduce it).
+inline void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B,
+                         Eigen::MatrixXd& Y) {
+  times_skinny<double>(X, B, Y);
+}
+inline void transpose_times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                                   Eigen::MatrixXd& G) {
+  transpose_times_skinny<double>(W, X, G);
+}
 
 }  // namespace aptk::detail

@@ -1,0 +1,104 @@
+#!/usr/bin/python3
+"""Peak memory and pass time of `aptk factor` on a float32 dataset, in memory and out of core.
+
+Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform noise, 381 MiB,
+as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
+--memory budget of a quarter of the data, each in its own process, and reports the process's
+peak resident set (from wait4) against the input's size, the seconds per pass over the data,
+and the time to read the file once (h5py in row blocks, from the page cache). Needs GNU time
+(Debian's `time` package).
+
+    /usr/bin/python3 bench/float32_memory.py build/cli/aptk [--rows 200000] [--cols 500] [--iters 30]
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import h5py
+import numpy as np
+
+MiB = 1 << 20
+
+
+def write_dataset(path, rows, cols, rank=6, seed=0):
+    rng = np.random.default_rng(seed)
+    H = rng.random((rank, cols), dtype=np.float32)
+    with h5py.File(path, "w") as f:
+        d = f.create_dataset("X", (rows, cols), dtype="f4")
+        step = 20000
+        for r0 in range(0, rows, step):
+            n = min(step, rows - r0)
+            W = rng.random((n, rank), dtype=np.float32)
+            d[r0:r0 + n] = W @ H + 0.05 * rng.random((n, cols), dtype=np.float32)
+
+
+def read_once(path, block_rows=16384):
+    """Seconds to read the dataset once in row blocks (the page cache warm)."""
+    with h5py.File(path, "r") as f:
+        d = f["X"]
+        buf = np.empty((block_rows, d.shape[1]), dtype=np.float32)
+        t = time.perf_counter()
+        for r0 in range(0, d.shape[0], block_rows):
+            n = min(block_rows, d.shape[0] - r0)
+            d.read_direct(buf, np.s_[r0:r0 + n], np.s_[0:n])
+        return time.perf_counter() - t
+
+
+def peak_rss(cmd):
+    """(json report, peak resident set in bytes, wall seconds) of one aptk process. GNU time
+    measures it: a child forked from this (large) Python process would keep Python's
+    high-water mark across exec."""
+    with tempfile.NamedTemporaryFile("r") as rss:
+        t = time.perf_counter()
+        p = subprocess.run(["/usr/bin/time", "-f", "%M", "-o", rss.name, *cmd], capture_output=True, text=True)
+        wall = time.perf_counter() - t
+        if p.returncode != 0:
+            sys.exit(f"{' '.join(cmd)} failed: {p.stderr}")
+        return json.loads(p.stdout), int(rss.read().split()[-1]) * 1024, wall
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("aptk")
+    ap.add_argument("--rows", type=int, default=200000)
+    ap.add_argument("--cols", type=int, default=500)
+    ap.add_argument("--iters", type=int, default=30, help="NMF iterations")
+    ap.add_argument("--keep", help="write the dataset here and keep it")
+    args = ap.parse_args()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        data = args.keep or os.path.join(tmp, "X.h5")
+        if not os.path.exists(data):
+            write_dataset(data, args.rows, args.cols)
+        input_bytes = args.rows * args.cols * 4
+        budget = input_bytes // 4
+        read_s = min(read_once(data) for _ in range(3))
+        print(f"input {args.rows} x {args.cols} float32 = {input_bytes / MiB:.0f} MiB; "
+              f"one read from the page cache {read_s:.3f} s ({input_bytes / read_s / 1e9:.2f} GB/s); "
+              f"budget {budget / MiB:.0f} MiB")
+        print("| method | where | peak RSS | peak / input | factor s | passes | s per pass | pass / read | rel. error |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for method, extra, passes_of in [
+            # sketch, 2 per power iteration, the projection, ||X||^2 (PCA: and the mean)
+            ("svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
+            ("pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
+            ("nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
+        ]:
+            for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
+                out = os.path.join(tmp, f"{method}.h5")
+                cmd = [args.aptk, "factor", "--method", method, *extra, *memory, "--json", "-q", "--no-pictures",
+                       data, "-o", out]
+                j, rss, wall = peak_rss(cmd)
+                passes = passes_of(j)
+                seconds = j["seconds"] - j.get("init_seconds", 0) if method == "nmf" else j["seconds"]
+                per_pass = seconds / passes
+                print(f"| {method} | {where} | {rss / MiB:.0f} MiB | {rss / input_bytes:.2f} | {seconds:.2f} | "
+                      f"{passes} | {per_pass:.3f} | {per_pass / read_s:.2f} | {j['relative_error']:.6f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
