@@ -222,22 +222,30 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Out
 /// SVD, PCA and NMF of one process take any operator: a dataset in memory at its stored
 /// precision or streamed, or a transport.
 void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
-  const acquisition::MatrixSource m =
-      acquisition::open_matrix_source(a.input, {a.row_axes}, a.memory.empty() ? 0 : parse_byte_size(a.memory));
+  const bool kmeans_method = a.method == "kmeans";
+  const acquisition::MatrixSource m = acquisition::open_matrix_source(
+      a.input, {a.row_axes}, a.memory.empty() ? 0 : parse_byte_size(a.memory), kmeans_method);
   Factorization f;
   if (a.method == "nmf") {
     f = nmf(*m.op, nmf_options(a, m.source, bar));
+  } else if (kmeans_method) {
+    f = kmeans(*m.op, kmeans_options(a, bar));
   } else {
     const SvdOptions o = svd_options(a, bar);
     f = a.method == "pca" ? pca(*m.op, o) : truncated_svd(*m.op, o);
   }
   bar.finish();
   require_usable(f.summary);
-  // Both report the final error exactly (SVD: from the singular values or, near zero, the
-  // residual; NMF: from W^T X, W^T W and H), so no residual block over X is formed here.
-  const double rel = f.history.back().relative_error;
+  // Each reports its final error exactly (SVD: from the singular values or, near zero, the
+  // residual; NMF: from W^T X, W^T W and H; k-means: the inertia), so no residual block over
+  // X is formed here.
+  double rel = f.history.back().relative_error;
+  if (kmeans_method) {  // ||X - W H|| with one-hot W: the final inertia
+    const double x2 = m.op->squared_norm().value_or(0.0);
+    rel = x2 > 0 ? std::sqrt(f.inertia / x2) : 0.0;
+  }
   save_factorization(out.result(), f, m.source, rel, provenance({m.source.file}));
-  finish_factorization(a, m.source, f, rel, a.method != "nmf", out);
+  finish_factorization(a, m.source, f, rel, a.method == "svd" || a.method == "pca", out);
 }
 
 void run_factor(const FactorArgs& a) {
@@ -261,9 +269,9 @@ void run_factor(const FactorArgs& a) {
   const Communicator& comm = world();
   const bool distributed = comm.size() > 1;
   if (a.method == "cpca") require_one_process("aptk factor --method cpca");
-  const bool operator_method = a.method == "svd" || a.method == "pca" || a.method == "nmf";
-  if (!a.memory.empty() && !operator_method)
-    throw InputError("--memory streams the data for --method svd, pca or nmf only");
+  const bool streams = a.method == "svd" || a.method == "pca" || a.method == "nmf";
+  const bool operator_method = streams || a.method == "kmeans";
+  if (!a.memory.empty() && !streams) throw InputError("--memory streams the data for --method svd, pca or nmf only");
   if (!a.memory.empty()) require_one_process("aptk factor --memory");
   // Rank 0 writes: the output is checked (writable, none of the inputs) before any work.
   std::optional<Outputs> out;

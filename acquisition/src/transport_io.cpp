@@ -273,7 +273,22 @@ TransportFile read_simulation_source(const std::string& path) {
   return read_transport(f);
 }
 
-MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions& options, std::size_t memory_bytes) {
+namespace {
+
+/// The dataset of `source` in memory as stored, row-major, without a copy (k-means' layout).
+template <class T>
+std::shared_ptr<const LinearOperator> read_row_major(const DataSource& source) {
+  auto t = std::make_shared<Tensor<T>>(h5::File::open(source.file).read<T>(source.dataset));
+  t->require_finite(h5::File::open(source.file).where(source.dataset));
+  const Eigen::Index rows = Eigen::Index(source.rows.total), cols = Eigen::Index(t->size()) / std::max<Eigen::Index>(rows, 1);
+  const T* data = t->data();
+  return std::make_shared<const RowMajorOperator<T>>(data, rows, cols, std::move(t));
+}
+
+}  // namespace
+
+MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions& options, std::size_t memory_bytes,
+                                bool row_major) {
   MatrixSource m;
   const auto [file, dataset] = h5::parse_dataset_spec(spec);
   if (dataset.empty()) {
@@ -304,7 +319,9 @@ MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions
     return m;
   }
   // In memory at the stored precision: float32 data stay float32 (products sum in double).
-  if (float32) {
+  if (row_major) {
+    m.op = float32 ? read_row_major<float>(m.source) : read_row_major<double>(m.source);
+  } else if (float32) {
     DataMatrixF d = load_data_matrix_f(spec, options);
     m.source = d;
     m.op = std::make_shared<const DenseOperator<float>>(std::move(d.X));

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <type_traits>
 #include <unordered_map>
 
 #include "aptk/core/error.h"
@@ -51,9 +52,11 @@ KmeansAssign parse_kmeans_assign(std::string_view s) {
   throw InputError(concat("k-means assignment '", s, "' is unknown; expected auto, gemm, kdtree or hamerly"));
 }
 
-void KmeansOptions::validate(const MatrixXd& X) const { validate(X, X.rows()); }
+void KmeansOptions::validate(const MatrixXd& X) const { validate(X.rows(), X.cols(), X.rows()); }
 
-void KmeansOptions::validate(const MatrixXd& X, Index total_rows) const {
+void KmeansOptions::validate(const MatrixXd& X, Index total_rows) const { validate(X.rows(), X.cols(), total_rows); }
+
+void KmeansOptions::validate(Index /*rows*/, Index cols, Index total_rows) const {
   if (clusters < 1 || clusters > total_rows)
     throw InputError(concat("KmeansOptions::clusters = ", clusters, ": must be in 1..", total_rows,
                             " (the number of rows)"));
@@ -61,9 +64,9 @@ void KmeansOptions::validate(const MatrixXd& X, Index total_rows) const {
   if (restarts < 1) throw InputError(concat("KmeansOptions::restarts = ", restarts, ": must be >= 1"));
   if (init == KmeansInit::Custom) {
     if (!initial_centers) throw InputError("KmeansOptions::init = custom needs initial_centers");
-    if (initial_centers->rows() != clusters || initial_centers->cols() != X.cols())
+    if (initial_centers->rows() != clusters || initial_centers->cols() != cols)
       throw InputError(concat("KmeansOptions::initial_centers is ", initial_centers->rows(), "x",
-                              initial_centers->cols(), ", expected ", clusters, "x", X.cols()));
+                              initial_centers->cols(), ", expected ", clusters, "x", cols));
     require_finite(*initial_centers, "KmeansOptions::initial_centers");
   }
 }
@@ -83,35 +86,62 @@ namespace {
 
 constexpr Index kBlock = 4096;  // points per block: fixed, so sums do not depend on the thread count
 
-/// Points as columns (n x m), with squared norms.
+template <class T>
+using MatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
+
+/// Points as the columns of an n x m matrix of float or double (X row-major), with squared
+/// norms: a view of row-major data where they lie, or a transposed copy of a column-major X.
+template <class T>
 struct Points {
-  MatrixXd P;
+  const T* data = nullptr;
+  Index n = 0, m = 0;
+  std::shared_ptr<const void> owner;  // keeps a copy (or the caller's buffer) alive
   VectorXd norm2;
-  Index count() const { return P.cols(); }
-  Index dim() const { return P.rows(); }
+  Index count() const { return m; }
+  Index dim() const { return n; }
+  Eigen::Map<const MatrixT<T>> P() const { return {data, n, m}; }
+
+  /// A view of m row-major points of n coordinates at `rows`, which must outlive the points.
+  static Points view(const T* rows, Index m, Index n, std::shared_ptr<const void> owner = nullptr) {
+    Points p;
+    p.data = rows;
+    p.n = n;
+    p.m = m;
+    p.owner = std::move(owner);
+    p.norm2 = p.P().template cast<double>().colwise().squaredNorm().transpose();
+    return p;
+  }
 
   /// Transposes in cache-sized tiles (a plain strided copy of a tall matrix
   /// thrashes the cache), in parallel.
-  static Points from_rows(const MatrixXd& X) {
-    Points p;
+  static Points from_rows(const Eigen::Ref<const MatrixT<T>>& X) {
     const Index m = X.rows(), n = X.cols();
     constexpr Index kTile = 64;
-    p.P.resize(n, m);
+    auto copy = std::make_shared<MatrixT<T>>(n, m);
+    MatrixT<T>& P = *copy;
 #pragma omp parallel for schedule(static)
     for (Index i0 = 0; i0 < m; i0 += kTile)
       for (Index j0 = 0; j0 < n; j0 += kTile) {
         const Index i1 = std::min(m, i0 + kTile), j1 = std::min(n, j0 + kTile);
         for (Index j = j0; j < j1; ++j)
-          for (Index i = i0; i < i1; ++i) p.P(j, i) = X(i, j);
+          for (Index i = i0; i < i1; ++i) P(j, i) = X(i, j);
       }
-    p.norm2 = p.P.colwise().squaredNorm().transpose();
-    return p;
+    const T* d = P.data();
+    return view(d, m, n, std::move(copy));
   }
 };
 
+/// An expression at double precision: float data are widened, double passed through.
+template <class E>
+auto wide(const E& e) {
+  if constexpr (std::is_same_v<typename E::Scalar, double>) return e;
+  else return e.template cast<double>();
+}
+
 /// Squared distances from every point to candidate points `C` (n x t), min-reduced into `best`
 /// per candidate: returns the t x m matrix of squared distances computed blockwise.
-MatrixXd squared_distances(const Points& X, const MatrixXd& C) {
+template <class T>
+MatrixXd squared_distances(const Points<T>& X, const MatrixXd& C) {
   const VectorXd c2 = C.colwise().squaredNorm().transpose();
   MatrixXd D(C.cols(), X.count());
   const Index blocks = (X.count() + kBlock - 1) / kBlock;
@@ -119,7 +149,7 @@ MatrixXd squared_distances(const Points& X, const MatrixXd& C) {
   for (Index b = 0; b < blocks; ++b) {
     const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
     auto Db = D.middleCols(i0, nb);
-    Db.noalias() = -2.0 * C.transpose() * X.P.middleCols(i0, nb);
+    Db.noalias() = -2.0 * C.transpose() * wide(X.P().middleCols(i0, nb));
     Db.colwise() += c2;
     Db.rowwise() += X.norm2.segment(i0, nb).transpose();
     Db = Db.cwiseMax(0.0);
@@ -142,11 +172,12 @@ struct Distributed {
   Index first() const { return firsts[std::size_t(comm.rank())]; }
   /// Points with the given global indices (n x t), on every process: each from its
   /// owner, summed with the others' zeros in one allreduce (exact).
-  MatrixXd points(const Points& X, const std::vector<Index>& global) const {
+  template <class T>
+  MatrixXd points(const Points<T>& X, const std::vector<Index>& global) const {
     MatrixXd C = MatrixXd::Zero(X.dim(), Index(global.size()));
     for (std::size_t t = 0; t < global.size(); ++t) {
       const Index local = global[t] - first();
-      if (local >= 0 && local < X.count()) C.col(Index(t)) = X.P.col(local);
+      if (local >= 0 && local < X.count()) C.col(Index(t)) = wide(X.P().col(local));
     }
     comm.sum(C);
     return C;
@@ -155,7 +186,8 @@ struct Distributed {
 
 }  // namespace
 
-Eigen::MatrixXd kmeans_plusplus_points(const Points& X, int k, Rng& rng, const Distributed& dist) {
+template <class T>
+Eigen::MatrixXd kmeans_plusplus_points(const Points<T>& X, int k, Rng& rng, const Distributed& dist) {
   const Communicator& comm = dist.comm;
   const Index m = X.count();
   MatrixXd centers(X.dim(), k);
@@ -223,26 +255,28 @@ struct Assignment {
   VectorXd dist2;  // squared distance to the assigned center
 };
 
+template <class T>
 class Assigner {
  public:
   virtual ~Assigner() = default;
   /// Assigns every point to its nearest center; returns the number of labels that changed.
-  virtual Index assign(const Points& X, const MatrixXd& C, Assignment& a) = 0;
+  virtual Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) = 0;
   /// Called after the centers moved from `before` to `after` (Hamerly keeps bounds).
   virtual void centers_moved(const MatrixXd& /*before*/, const MatrixXd& /*after*/) {}
   virtual void reset() {}
 };
 
-class GemmAssigner final : public Assigner {
+template <class T>
+class GemmAssigner final : public Assigner<T> {
  public:
-  Index assign(const Points& X, const MatrixXd& C, Assignment& a) override {
+  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
     const VectorXd c2 = C.colwise().squaredNorm().transpose();
     const Index blocks = (X.count() + kBlock - 1) / kBlock;
     std::vector<Index> changed(std::size_t(blocks), 0);
 #pragma omp parallel for schedule(static)
     for (Index b = 0; b < blocks; ++b) {
       const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
-      MatrixXd G = C.transpose() * X.P.middleCols(i0, nb);  // k x nb
+      MatrixXd G = C.transpose() * wide(X.P().middleCols(i0, nb));  // k x nb
       Index ch = 0;
       for (Index i = 0; i < nb; ++i) {
         Index best = 0;
@@ -265,9 +299,10 @@ class GemmAssigner final : public Assigner {
   }
 };
 
-class KdTreeAssigner final : public Assigner {
+template <class T>
+class KdTreeAssigner final : public Assigner<T> {
  public:
-  Index assign(const Points& X, const MatrixXd& C, Assignment& a) override {
+  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
     MatrixXd centers = C;  // FLANN reads rows: a column-major n x k matrix is k rows of n
     flann::Matrix<double> data(centers.data(), std::size_t(C.cols()), std::size_t(C.rows()));
     flann::Index<flann::L2<double>> index(data, flann::KDTreeSingleIndexParams(8));
@@ -277,7 +312,15 @@ class KdTreeAssigner final : public Assigner {
 #pragma omp parallel for schedule(static)
     for (Index b = 0; b < blocks; ++b) {
       const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
-      flann::Matrix<double> q(const_cast<double*>(X.P.col(i0).data()), std::size_t(nb), std::size_t(X.dim()));
+      MatrixXd block;  // FLANN's index is double: float points are widened block by block
+      const double* points = nullptr;
+      if constexpr (std::is_same_v<T, double>) {
+        points = X.P().col(i0).data();
+      } else {
+        block = X.P().middleCols(i0, nb).template cast<double>();
+        points = block.data();
+      }
+      flann::Matrix<double> q(const_cast<double*>(points), std::size_t(nb), std::size_t(X.dim()));
       std::vector<int> idx(static_cast<std::size_t>(nb));
       std::vector<double> d(static_cast<std::size_t>(nb));
       flann::Matrix<int> mi(idx.data(), std::size_t(nb), 1);
@@ -302,14 +345,15 @@ class KdTreeAssigner final : public Assigner {
 /// lower bound l on the distance to every other center; a point whose u is below
 /// max(l, half the distance from its center to the nearest other center) keeps
 /// its label without computing any distance.
-class HamerlyAssigner final : public Assigner {
+template <class T>
+class HamerlyAssigner final : public Assigner<T> {
  public:
   void reset() override {
     initialized_ = false;
     recomputed_ = 0;
   }
 
-  Index assign(const Points& X, const MatrixXd& C, Assignment& a) override {
+  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
     const Index m = X.count(), k = C.cols();
     if (!initialized_) {
       upper_.resize(m);
@@ -329,7 +373,7 @@ class HamerlyAssigner final : public Assigner {
 #pragma omp parallel for schedule(static)
       for (Index b = 0; b < blocks; ++b) {
         const Index i0 = b * kBlock, nb = std::min(kBlock, m - i0);
-        const MatrixXd G = C.transpose() * X.P.middleCols(i0, nb);
+        const MatrixXd G = C.transpose() * wide(X.P().middleCols(i0, nb));
         Index ch = 0;
         for (Index i = 0; i < nb; ++i) {
           double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
@@ -371,7 +415,7 @@ class HamerlyAssigner final : public Assigner {
         if (!full) {
           const double bound = std::max(s(label), lower_(i));
           if (upper_(i) <= bound) continue;
-          upper_(i) = (X.P.col(i) - C.col(label)).norm();
+          upper_(i) = (wide(X.P().col(i)) - C.col(label)).norm();
           if (upper_(i) <= bound) {
             a.dist2(i) = upper_(i) * upper_(i);
             continue;
@@ -381,7 +425,7 @@ class HamerlyAssigner final : public Assigner {
         double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
         Index best = 0;
         for (Index j = 0; j < k; ++j) {
-          const double d = (X.P.col(i) - C.col(j)).squaredNorm();
+          const double d = (wide(X.P().col(i)) - C.col(j)).squaredNorm();
           if (d < d1) {
             d2 = d1;
             d1 = d;
@@ -431,7 +475,8 @@ class HamerlyAssigner final : public Assigner {
 
 /// Exact squared distances of every point to its assigned center (refreshing the
 /// bounds-based values Hamerly leaves stale); returns their sum, the inertia.
-double refresh_distances(const Points& X, const MatrixXd& C, Assignment& a) {
+template <class T>
+double refresh_distances(const Points<T>& X, const MatrixXd& C, Assignment& a) {
   const Index m = X.count();
   const Index blocks = (m + kBlock - 1) / kBlock;
   std::vector<double> partial(std::size_t(blocks), 0.0);
@@ -440,7 +485,7 @@ double refresh_distances(const Points& X, const MatrixXd& C, Assignment& a) {
     const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
     double s = 0;
     for (Index i = i0; i < i1; ++i) {
-      a.dist2(i) = (X.P.col(i) - C.col(a.labels[std::size_t(i)])).squaredNorm();
+      a.dist2(i) = (wide(X.P().col(i)) - C.col(a.labels[std::size_t(i)])).squaredNorm();
       s += a.dist2(i);
     }
     partial[std::size_t(b)] = s;
@@ -460,7 +505,8 @@ struct Run {
 
 /// New centers = means of their points, summed in fixed blocks. Empty clusters
 /// take the points farthest from their current centers (as scikit-learn).
-MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& old, int& relocated,
+template <class T>
+MatrixXd update_centers(const Points<T>& X, const Assignment& a, const MatrixXd& old, int& relocated,
                         const Distributed& dist) {
   const Index n = X.dim(), k = old.cols(), m = X.count();
   const Index blocks = (m + kBlock - 1) / kBlock;
@@ -471,7 +517,7 @@ MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& ol
     const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
     for (Index i = i0; i < i1; ++i) {
       const int l = a.labels[std::size_t(i)];
-      sums[std::size_t(b)].col(l) += X.P.col(i);
+      sums[std::size_t(b)].col(l) += wide(X.P().col(i));
       counts[std::size_t(b)](l) += 1;
     }
   }
@@ -518,13 +564,14 @@ MatrixXd update_centers(const Points& X, const Assignment& a, const MatrixXd& ol
   return total;
 }
 
-Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOptions& o, double shift_tolerance,
+template <class T>
+Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const KmeansOptions& o, double shift_tolerance,
           const Stopwatch& clock, ProgressReporter& progress, const Distributed& dist) {
   const Communicator& comm = dist.comm;
   Run run;
   run.assignment.labels.assign(std::size_t(X.count()), -1);
   run.assignment.dist2 = VectorXd::Zero(X.count());
-  if (auto* h = dynamic_cast<HamerlyAssigner*>(&assigner)) h->bind(&run.assignment.labels);
+  if (auto* h = dynamic_cast<HamerlyAssigner<T>*>(&assigner)) h->bind(&run.assignment.labels);
   assigner.reset();
   bool strict = false;
   run.message = concat("reached max_iterations = ", o.stop.max_iterations);
@@ -580,35 +627,41 @@ Run lloyd(const Points& X, MatrixXd centers, Assigner& assigner, const KmeansOpt
 
 }  // namespace
 
-Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
-  if (k < 1 || k > X.rows()) throw InputError(concat("k-means++: k = ", k, ", must be in 1..", X.rows()));
-  const Points P = Points::from_rows(X);
-  Rng rng(seed);
-  return kmeans_plusplus_points(P, k, rng, Distributed(serial_communicator(), X.rows())).transpose();
-}
+namespace {
 
-Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
-
-Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
-  const Distributed dist(comm, X.rows());
-  require_rows_on_every_process(comm, {std::size_t(dist.first()), std::size_t(X.rows()), std::size_t(dist.total())},
+/// k-means of the points (this process's block of them), after the checks.
+template <class T>
+Factorization kmeans_points(const Points<T>& P, const KmeansOptions& o, const Communicator& comm) {
+  const Distributed dist(comm, P.count());
+  require_rows_on_every_process(comm, {std::size_t(dist.first()), std::size_t(P.count()), std::size_t(dist.total())},
                                 "k-means");
   collectively(comm, [&] {
-    o.validate(X, dist.total());
-    require_finite(X, "k-means input", dist.first());
+    o.validate(P.count(), P.dim(), dist.total());
+    // The first non-finite coordinate, named by its row and column of X.
+    const auto X = P.P();
+    if (!X.allFinite())
+      for (Index i = 0; i < X.cols(); ++i)
+        for (Index j = 0; j < X.rows(); ++j)
+          if (!std::isfinite(double(X(j, i))))
+            throw InputError(concat("k-means input: entry (", dist.first() + i, ", ", j, ") is ", X(j, i),
+                                    ", expected finite values"));
   });
   ThreadScope threads(o.threads);
   Stopwatch clock;
   ProgressReporter progress(o.progress, "k-means", std::size_t(o.stop.max_iterations) * o.restarts);
 
-  const Points P = Points::from_rows(X);
   // scikit-learn's scale: tolerance times the mean variance of the columns,
-  // var_j = mean(x_j^2) - mean(x_j)^2, from one contiguous pass over X's columns.
-  const Index n = X.cols();
-  VectorXd moments(2 * n);  // column sums, then squared norms
-  for (Index j = 0; j < n; ++j) {
-    moments(j) = X.col(j).sum();
-    moments(n + j) = X.col(j).squaredNorm();
+  // var_j = mean(x_j^2) - mean(x_j)^2, from one pass over the points.
+  const Index n = P.dim();
+  VectorXd moments = VectorXd::Zero(2 * n);  // column sums, then squared norms
+  {
+    const Index blocks = (P.count() + kBlock - 1) / kBlock;
+    for (Index b = 0; b < blocks; ++b) {  // in fixed blocks: the same sums as any split
+      const Index i0 = b * kBlock, nb = std::min(kBlock, P.count() - i0);
+      const MatrixXd block = wide(P.P().middleCols(i0, nb));
+      moments.head(n) += block.rowwise().sum();
+      moments.tail(n) += block.rowwise().squaredNorm();
+    }
   }
   comm.sum(moments);
   const double rows = double(dist.total());
@@ -621,12 +674,12 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicat
   const double shift_tolerance = o.stop.tolerance * mean_variance;
 
   KmeansAssign assign = o.assign;
-  if (assign == KmeansAssign::Auto) assign = X.cols() <= 64 ? KmeansAssign::Hamerly : KmeansAssign::Gemm;
-  std::unique_ptr<Assigner> assigner;
+  if (assign == KmeansAssign::Auto) assign = n <= 64 ? KmeansAssign::Hamerly : KmeansAssign::Gemm;
+  std::unique_ptr<Assigner<T>> assigner;
   switch (assign) {
-    case KmeansAssign::KdTree: assigner = std::make_unique<KdTreeAssigner>(); break;
-    case KmeansAssign::Hamerly: assigner = std::make_unique<HamerlyAssigner>(); break;
-    default: assigner = std::make_unique<GemmAssigner>(); break;
+    case KmeansAssign::KdTree: assigner = std::make_unique<KdTreeAssigner<T>>(); break;
+    case KmeansAssign::Hamerly: assigner = std::make_unique<HamerlyAssigner<T>>(); break;
+    default: assigner = std::make_unique<GemmAssigner<T>>(); break;
   }
 
   Run best;
@@ -673,10 +726,10 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicat
   f.labels = std::move(best.assignment.labels);
   f.inertia = best.inertia;
   if (o.one_hot_w) {
-    f.W = MatrixXd::Zero(X.rows(), o.clusters);
-    for (Index i = 0; i < X.rows(); ++i) f.W(i, f.labels[std::size_t(i)]) = 1.0;
+    f.W = MatrixXd::Zero(P.count(), o.clusters);
+    for (Index i = 0; i < P.count(); ++i) f.W(i, f.labels[std::size_t(i)]) = 1.0;
   }
-  const double x2 = comm.sum(X.squaredNorm());
+  const double x2 = comm.sum(P.norm2.sum());
   for (auto& h : best.history) h.relative_error = x2 > 0 ? std::sqrt(h.objective / x2) : 0.0;
   f.history = std::move(best.history);
   f.summary.method = "kmeans-" + std::string(to_string(assign));
@@ -689,6 +742,37 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicat
   f.summary.threads_used = ThreadScope::current();
   f.summary.options = o.describe();
   return f;
+}
+
+}  // namespace
+
+Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
+  if (k < 1 || k > X.rows()) throw InputError(concat("k-means++: k = ", k, ", must be in 1..", X.rows()));
+  const Points<double> P = Points<double>::from_rows(X);
+  Rng rng(seed);
+  return kmeans_plusplus_points(P, k, rng, Distributed(serial_communicator(), X.rows())).transpose();
+}
+
+Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
+
+Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
+  return kmeans_points(Points<double>::from_rows(X), o, comm);
+}
+
+Factorization kmeans(const LinearOperator& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
+
+Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Communicator& comm) {
+  // Row-major data are the points as they lie; column-major data are transposed once.
+  if (const auto* r = dynamic_cast<const RowMajorOperator<float>*>(&X))
+    return kmeans_points(Points<float>::view(r->matrix().data(), X.rows(), X.cols()), o, comm);
+  if (const auto* r = dynamic_cast<const RowMajorOperator<double>*>(&X))
+    return kmeans_points(Points<double>::view(r->matrix().data(), X.rows(), X.cols()), o, comm);
+  if (const auto* c = dynamic_cast<const DenseOperator<float>*>(&X))
+    return kmeans_points(Points<float>::from_rows(c->matrix()), o, comm);
+  if (const auto* c = dynamic_cast<const DenseOperator<double>*>(&X))
+    return kmeans_points(Points<double>::from_rows(c->matrix()), o, comm);
+  throw InputError(concat("k-means input (", X.describe(), ") is not a dense matrix in memory; k-means reads every "
+                          "point in every iteration and takes a dense float32 or float64 matrix"));
 }
 
 }  // namespace aptk

@@ -134,14 +134,15 @@ void bind_factorizations(py::module_& m) {
             });
         stopping(p, o.stop);
         p.apply(kw);
-        const Eigen::MatrixXd A = to_matrix(X, "kmeans: X");
+        const auto A = as_operator(X, "kmeans: X");  // C-order arrays are the points as they lie
         return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
-          return kmeans(A, o);
+          return kmeans(*A, o);
         });
       },
       py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
-      ("k-means of the rows of X (aptk/algorithms/kmeans.h): labels, centres as H. Options and defaults:\n" +
+      ("k-means of the rows of X (aptk/algorithms/kmeans.h): labels, centres as H. A C-order float32 or\n"
+       "float64 array is used without a copy (float32 stays float32). Options and defaults:\n" +
        defaults(KmeansOptions{}.describe()))
           .c_str());
 

@@ -82,6 +82,41 @@ TEST(Kmeans, AssignmentStrategiesGiveTheSameIterates) {
   }
 }
 
+TEST(Kmeans, Float32AndRowMajorDataGiveTheDoubleResult) {
+  // float points are exact in double and every distance and sum is double: the same
+  // iterates for float32 and float64 copies, in either layout and with every assigner.
+  const Blobs b = separated_blobs(300, 6, 4, 5.0, 21);
+  const Eigen::MatrixXf F = b.X.cast<float>();
+  const MatrixXd D = F.cast<double>();
+  const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> Fr = F;
+  const Eigen::Matrix<double, -1, -1, Eigen::RowMajor> Dr = D;
+  KmeansOptions o;
+  o.clusters = 6;
+  o.stop.tolerance = 0;
+  for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
+    o.assign = a;
+    const Factorization ref = kmeans(D, o);
+    for (const Factorization& f : {kmeans(DenseOperator<float>(F), o), kmeans(RowMajorOperator<float>(Fr), o),
+                                   kmeans(RowMajorOperator<double>(Dr), o), kmeans(DenseOperator<double>(D), o)}) {
+      EXPECT_EQ(f.labels, ref.labels) << to_string(a);
+      EXPECT_EQ(f.summary.iterations, ref.summary.iterations) << to_string(a);
+      EXPECT_NEAR(f.inertia, ref.inertia, 1e-12 * ref.inertia) << to_string(a);
+      EXPECT_LE((f.H - ref.H).norm(), 1e-12 * ref.H.norm()) << to_string(a);
+    }
+  }
+  // Not a dense matrix in memory: refused with what k-means takes.
+  const SparseOperator S{SparseOperator::Csr(D.sparseView())};
+  EXPECT_THROW(kmeans(S, o), InputError);
+  Eigen::Matrix<float, -1, -1, Eigen::RowMajor> bad = Fr;
+  bad(17, 2) = std::numeric_limits<float>::infinity();
+  try {
+    kmeans(RowMajorOperator<float>(bad), o);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (17, 2) is inf"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Kmeans, InertiaNeverIncreases) {
   const Blobs b = separated_blobs(250, 5, 4, 8.0, 9);
   KmeansOptions o;

@@ -1256,7 +1256,8 @@ TEST_F(CliAcquire, TheSvdOfAnAcquiredTransport) {
   EXPECT_EQ(h5::File::open(file("nmf-T.h5")).read_matrix("/W").rows(), 16 * 12);
   EXPECT_GE(h5::File::open(file("nmf-T.h5")).read_matrix("/W").minCoeff(), 0.0);
   // ...and the methods that need a dense matrix refuse one with what to use instead.
-  expect_one_line_errors({{"factor --method kmeans --rank 3 " + file("svd-scene.h5"), "--method svd, pca and nmf take a transport"}});
+  expect_one_line_errors({{"factor --method kmeans --rank 3 " + file("svd-scene.h5"), "is not a dense matrix in memory"},
+                          {"factor --method acls --rank 3 " + file("svd-scene.h5"), "--method svd, pca and nmf take a transport"}});
 }
 
 TEST_F(CliAcquire, SymmetricPhotographyFromAStoredTransport) {

@@ -35,6 +35,23 @@ def test_every_layout_gives_the_same_svd(order, dtype):
     assert f.summary["options"]["rank"] == "3"
 
 
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_float32_arrays_stay_float32_and_give_the_double_result(order):
+    # float32 entries are exact in double and aptk sums in double: NMF and k-means of a float32
+    # array (used where it lies) agree with the same values as float64.
+    rng = np.random.default_rng(5)
+    X32 = np.array(planted(seed=6) + 0.01 * rng.random((400, 60)), dtype=np.float32, order=order)
+    X64 = X32.astype(np.float64)
+    a, b = aptk.nmf(X32, rank=4, max_iterations=30), aptk.nmf(X64, rank=4, max_iterations=30)
+    np.testing.assert_allclose(a.W, b.W, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(a.H, b.H, rtol=1e-9, atol=1e-12)
+    k32, k64 = aptk.kmeans(X32, clusters=5, seed=1), aptk.kmeans(X64, clusters=5, seed=1)
+    np.testing.assert_array_equal(k32.labels, k64.labels)
+    np.testing.assert_allclose(k32.inertia, k64.inertia, rtol=1e-12)
+    with pytest.raises(ValueError, match="negative"):
+        aptk.nmf(-X32, rank=2)
+
+
 def test_pca_and_svd_agree_with_numpy():
     X = planted(seed=2) + 0.01 * np.random.default_rng(3).standard_normal((400, 60))
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)

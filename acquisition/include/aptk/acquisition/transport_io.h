@@ -78,12 +78,14 @@ TransportFile read_simulation_source(const std::string& path);
 /// the camera's when it has one view), else a dataset, unfolded as load_data_matrix does, in
 /// memory at its stored precision (float32 stays float32) or, when it holds more than
 /// `memory_bytes` as stored (0: no limit), streamed from the file in blocks (H5MatrixOperator).
+/// `row_major`: in memory as the file stores it, row-major and without a transposed copy
+/// (k-means reads whole rows); otherwise column-major.
 struct MatrixSource {
   std::shared_ptr<const LinearOperator> op;
   DataSource source;
   bool streamed = false;
 };
 MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions& options = {},
-                                std::size_t memory_bytes = 0);
+                                std::size_t memory_bytes = 0, bool row_major = false);
 
 }  // namespace aptk::acquisition

@@ -22,6 +22,7 @@
 #include <optional>
 
 #include "aptk/algorithms/factorization.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk {
 
@@ -47,10 +48,18 @@ struct KmeansOptions {
   void validate(const Eigen::MatrixXd& X) const;
   /// For a block of rows of a matrix with `total_rows` rows.
   void validate(const Eigen::MatrixXd& X, Eigen::Index total_rows) const;
+  /// For a rows x cols block of a matrix with `total_rows` rows.
+  void validate(Eigen::Index rows, Eigen::Index cols, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
 Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options);
+/// k-means of a dense matrix in memory at its own precision: a row-major one (RowMajorOperator,
+/// a C-order numpy array) is used as it lies, a column-major one (DenseOperator) is transposed
+/// once; float32 points stay float32, distances and sums in double. Any other operator is an
+/// InputError. Equal to kmeans() of the same matrix in double up to the order of sums.
+Factorization kmeans(const LinearOperator& X, const KmeansOptions& options);
+Factorization kmeans(const LinearOperator& X, const KmeansOptions& options, const Communicator& comm);
 
 /// Row-distributed k-means (docs/scaling.md), collective over `comm`: X holds this
 /// process's block of points (blocks in rank order); returns this block's labels
