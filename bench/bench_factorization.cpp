@@ -66,6 +66,32 @@ void BM_Kmeans(benchmark::State& state, aptk::KmeansAssign assign) {
   set_items(state, X);
 }
 
+/// One thin product with a 200000 x 500 matrix (the issue-21 NMF data's shape), by element
+/// type and layout: X B (range(0) = 0) or W^T X (1), k = range(1) columns on the thin side.
+/// bytes = X's storage, so the reported rate compares with the machine's read bandwidth.
+template <class T, int Layout>
+void BM_SkinnyPass(benchmark::State& state) {
+  using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Layout>;
+  constexpr Eigen::Index m = 200000, n = 500;
+  static const Matrix X = aptk::bench::rank8_data(m, n).cast<T>();
+  const Eigen::Index k = state.range(1);
+  const MatrixXd B = MatrixXd::Random(n, k), W = MatrixXd::Random(m, k);
+  const aptk::DenseOperator<T, Layout> A(X);
+  MatrixXd Y;
+  for (auto _ : state) {
+    if (state.range(0) == 0) A.apply(B, Y);
+    else A.apply_transpose(W, Y);
+    benchmark::DoNotOptimize(Y.data());
+  }
+  state.SetBytesProcessed(int64_t(state.iterations()) * int64_t(X.size()) * int64_t(sizeof(T)));
+}
+
+#define PASSES Args({0, 6})->Args({1, 6})->Args({0, 26})->Args({1, 26})->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK_TEMPLATE(BM_SkinnyPass, float, Eigen::ColMajor)->PASSES;
+BENCHMARK_TEMPLATE(BM_SkinnyPass, float, Eigen::RowMajor)->PASSES;
+BENCHMARK_TEMPLATE(BM_SkinnyPass, double, Eigen::ColMajor)->PASSES;
+BENCHMARK_TEMPLATE(BM_SkinnyPass, double, Eigen::RowMajor)->PASSES;
+
 #define SIZES Args({20000, 2000})->Args({100000, 400})->Unit(benchmark::kMillisecond)->UseRealTime()
 BENCHMARK(BM_RandomizedSvd)->SIZES->Repetitions(3)->ReportAggregatesOnly();
 BENCHMARK(BM_LanczosSvd)->SIZES->Iterations(1);

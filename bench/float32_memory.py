@@ -3,7 +3,7 @@
 
 Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform noise, 381 MiB,
 as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
---memory budget of a quarter of the data, each in its own process, and reports the process's
+--memory budget of a quarter of the data, and k-means in memory, each in its own process, and reports the process's
 peak resident set (from wait4) against the input's size, the seconds per pass over the data,
 and the time to read the file once (h5py in row blocks, from the page cache). Needs GNU time
 (Debian's `time` package).
@@ -87,14 +87,19 @@ def main():
             ("svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
             ("pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
             ("nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
+            # one assignment pass and one centre update per iteration (in memory only)
+            ("kmeans", ["--clusters", "8", "--assign", "gemm", "--iters", str(args.iters), "--tol", "0"],
+             lambda j: 2 * j["iterations"]),
         ]:
             for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
+                if method == "kmeans" and memory:
+                    continue
                 out = os.path.join(tmp, f"{method}.h5")
                 cmd = [args.aptk, "factor", "--method", method, *extra, *memory, "--json", "-q", "--no-pictures",
                        data, "-o", out]
                 j, rss, wall = peak_rss(cmd)
                 passes = passes_of(j)
-                seconds = j["seconds"] - j.get("init_seconds", 0) if method == "nmf" else j["seconds"]
+                seconds = j["seconds"] - j.get("init_seconds", 0) if method in ("nmf", "kmeans") else j["seconds"]
                 per_pass = seconds / passes
                 print(f"| {method} | {where} | {rss / MiB:.0f} MiB | {rss / input_bytes:.2f} | {seconds:.2f} | "
                       f"{passes} | {per_pass:.3f} | {per_pass / read_s:.2f} | {j['relative_error']:.6f} |", flush=True)

@@ -33,6 +33,15 @@ add_library(aptk_core
   src/provenance.cpp
   src/tensor.cpp)
 add_library(aptk::core ALIAS aptk_core)
+# The skinny kernels' AVX-512 variant: this file alone is compiled for AVX-512 (the rest keeps
+# the build's flags, which turn AVX-512 off for g++ 12), and chosen at run time by the processor.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-mavx512f APTK_COMPILER_HAS_AVX512F)
+if(APTK_NATIVE AND APTK_COMPILER_HAS_AVX512F AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  target_sources(aptk_core PRIVATE src/skinny_products_avx512.cpp)
+  set_source_files_properties(src/skinny_products_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
+  set_source_files_properties(src/skinny_products.cpp PROPERTIES COMPILE_DEFINITIONS APTK_SKINNY_AVX512)
+endif()
 set_target_properties(aptk_core PROPERTIES EXPORT_NAME core OUTPUT_NAME aptk_core)
 target_include_directories(aptk_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
