@@ -1,6 +1,7 @@
 #include "aptk/core/skinny_products.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <type_traits>
 #include <vector>
 
@@ -37,9 +38,10 @@ namespace {
 
 #ifdef APTK_SKINNY_AVX512
 /// AVX-512 where the processor has it and the build compiled it (skinny_products_avx512.cpp):
-/// twice the FMA width, and the same results bit for bit.
+/// twice the FMA width, and the same results bit for bit. APTK_NO_AVX512=1 in the
+/// environment keeps AVX2 (to measure what AVX-512 buys).
 bool use_avx512() {
-  static const bool yes = __builtin_cpu_supports("avx512f");
+  static const bool yes = __builtin_cpu_supports("avx512f") && !std::getenv("APTK_NO_AVX512");
   return yes;
 }
 #endif
