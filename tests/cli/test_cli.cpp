@@ -145,6 +145,36 @@ TEST_F(Cli, NegativeEntriesForNmf) {
   EXPECT_EQ(run_command(kAptk + " factor --method svd --rank 2 -q " + neg + " -o " + file("o5.h5"), &out), 0) << out;
 }
 
+TEST_F(Cli, Float32DataStreamedOrInMemoryGiveOneResult) {
+  // float32 non-negative data (rank 3 + noise): NMF in memory at float32 and streamed in
+  // 2 KiB blocks under --memory agree; the streamed run names a negative entry and a NaN.
+  const std::string data = file("f32.h5");
+  Tensor<float> t({300, 12});
+  const Eigen::MatrixXd X = test::uniform(300, 3, 31) * test::uniform(3, 12, 32) + 0.01 * test::uniform(300, 12, 33);
+  for (Eigen::Index i = 0; i < 300; ++i)
+    for (Eigen::Index j = 0; j < 12; ++j) t[std::size_t(i * 12 + j)] = float(X(i, j));
+  h5::File::create(data).write("/X", t);
+  std::string out;
+  for (const char* memory : {"", " --memory 8KiB"}) {
+    const std::string o = file(std::string("f32-nmf") + (memory[0] ? "-streamed" : "") + ".h5");
+    ASSERT_EQ(run_command(kAptk + " factor --method nmf --rank 3 --iters 50 --tol 0 -q --no-pictures" + memory + " " +
+                              data + " -o " + o, &out), 0) << out;
+  }
+  const Eigen::MatrixXd W1 = h5::File::open(file("f32-nmf.h5")).read_matrix("/W");
+  const Eigen::MatrixXd W2 = h5::File::open(file("f32-nmf-streamed.h5")).read_matrix("/W");
+  EXPECT_LE((W1 - W2).norm(), 1e-9 * W1.norm());
+  t[5 * 12 + 7] = -1.0f;
+  h5::File::create(file("f32-neg.h5")).write("/X", t);
+  expect_clear_error("factor --method nmf --rank 3 --memory 8KiB " + file("f32-neg.h5") + " -o " + file("o6.h5"),
+                     "entry (5, 7) is -1, expected non-negative values", file("o6.h5"));
+  t[5 * 12 + 7] = std::numeric_limits<float>::quiet_NaN();
+  h5::File::create(file("f32-nan.h5")).write("/X", t);
+  expect_clear_error("factor --method nmf --rank 3 --memory 8KiB " + file("f32-nan.h5") + " -o " + file("o6.h5"),
+                     "entry (5, 7) is nan", file("o6.h5"));
+  expect_clear_error("factor --method kmeans --rank 3 --memory 8KiB " + data + " -o " + file("o6.h5"),
+                     "--memory streams the data for --method svd, pca or nmf only", file("o6.h5"));
+}
+
 TEST_F(Cli, EmptyAndTruncatedFiles) {
   const std::string empty = file("empty.h5");
   std::ofstream(empty).close();
