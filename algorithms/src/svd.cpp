@@ -171,7 +171,7 @@ Triplets exact_svd(const DataOperator& op, int k) {
   VectorXd S;
   detail::thin_svd(A, U, S, V);
   const RowLayout rows = row_layout(op.comm, std::size_t(local.rows()));
-  return {U.block(Index(rows.first), 0, local.rows(), k), S.head(k), V.leftCols(k)};
+  return {U.block(Index(rows.first), 0, local.rows(), k), S.head(k), V.leftCols(k), Status::Success, ""};
 }
 
 Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {

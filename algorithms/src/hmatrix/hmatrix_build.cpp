@@ -197,7 +197,7 @@ class Builder {
       if (leaves) {
         const std::array<const HBlock*, 4> four{&parts[0][0], &parts[1][0], &parts[2][0], &parts[3][0]};
         if (std::optional<LowRank> m = merged_leaf(four, rows_, cols_, r, c, eps_block_)) {
-          return {HBlock{.row_node = r, .col_node = c, .low_rank = true, .lr = std::move(*m)}};
+          return {HBlock{.row_node = r, .col_node = c, .low_rank = true, .lr = std::move(*m), .dense = {}}};
         }
       }
     }
@@ -249,7 +249,7 @@ class Builder {
   }
 
   HBlock dense(int r, int c) {
-    HBlock h{.row_node = r, .col_node = c};
+    HBlock h{.row_node = r, .col_node = c, .low_rank = false, .lr = {}, .dense = {}};
     if (stopped()) return h;
     h.dense = assemble(indices(rows_, r), indices(cols_, c));
     finished(r, c);
@@ -257,7 +257,7 @@ class Builder {
   }
 
   HBlock compress(int r, int c) {
-    HBlock h{.row_node = r, .col_node = c};
+    HBlock h{.row_node = r, .col_node = c, .low_rank = false, .lr = {}, .dense = {}};
     if (stopped()) return h;
     const std::vector<Index> ri = indices(rows_, r), ci = indices(cols_, c);
     BlockAccess access;
@@ -407,7 +407,7 @@ void HMatrix::coarsen(double eps) {
         continue;
       }
       for (std::size_t kb : cand.kids) removed[kb] = 1;
-      added.push_back(HBlock{.row_node = cand.pr, .col_node = cand.pc, .low_rank = true, .lr = std::move(*cand.merged)});
+      added.push_back(HBlock{.row_node = cand.pr, .col_node = cand.pc, .low_rank = true, .lr = std::move(*cand.merged), .dense = {}});
       changed = true;
     }
     if (!changed) break;

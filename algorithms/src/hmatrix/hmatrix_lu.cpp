@@ -57,15 +57,6 @@ struct Breakdown {
   std::string what;
 };
 
-std::unique_ptr<Node> dense_node(MatrixXd D) {
-  auto n = std::make_unique<Node>();
-  n->kind = Kind::Dense;
-  n->rows = D.rows();
-  n->cols = D.cols();
-  n->D = std::move(D);
-  return n;
-}
-
 MatrixXd to_dense(const Node& a) {
   switch (a.kind) {
     case Kind::Dense: return a.D;
