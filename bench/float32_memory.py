@@ -4,7 +4,7 @@
 Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform noise, 381 MiB,
 as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
 --memory budget of a quarter of the data, and k-means in memory, each in its own process, and reports the process's
-peak resident set (from wait4) against the input's size, the seconds per pass over the data,
+peak resident set (GNU time's) against the input's size, the seconds per pass over the data,
 and the time to read the file once (h5py in row blocks, from the page cache). Needs GNU time
 (Debian's `time` package).
 
@@ -87,9 +87,9 @@ def main():
             ("svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
             ("pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
             ("nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
-            # one assignment pass and one centre update per iteration (in memory only)
+            # assignment, exact distances, centre update: three reads per iteration (in memory only)
             ("kmeans", ["--clusters", "8", "--assign", "gemm", "--iters", str(args.iters), "--tol", "0"],
-             lambda j: 2 * j["iterations"]),
+             lambda j: 3 * j["iterations"]),
         ]:
             for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
                 if method == "kmeans" and memory:

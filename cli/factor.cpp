@@ -236,9 +236,9 @@ void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& 
   }
   bar.finish();
   require_usable(f.summary);
-  // Each reports its final error exactly (SVD: from the singular values or, near zero, the
-  // residual; NMF: from W^T X, W^T W and H; k-means: the inertia), so no residual block over
-  // X is formed here.
+  // Each reports its final error without a residual block over X: SVD from the singular
+  // values (the residual near zero), NMF from W^T X, W^T W and H (to about 1e-8 of ||X||
+  // near an exact fit), k-means from the inertia.
   double rel = f.history.back().relative_error;
   if (kmeans_method) {  // ||X - W H|| with one-hot W: the final inertia
     const double x2 = m.op->squared_norm().value_or(0.0);

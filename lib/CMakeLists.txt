@@ -35,12 +35,29 @@ add_library(aptk_core
 add_library(aptk::core ALIAS aptk_core)
 # The skinny kernels' AVX-512 variant: this file alone is compiled for AVX-512 (the rest keeps
 # the build's flags, which turn AVX-512 off for g++ 12), and chosen at run time by the processor.
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag(-mavx512f APTK_COMPILER_HAS_AVX512F)
-if(APTK_NATIVE AND APTK_COMPILER_HAS_AVX512F AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  target_sources(aptk_core PRIVATE src/skinny_products_avx512.cpp)
-  set_source_files_properties(src/skinny_products_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
-  set_source_files_properties(src/skinny_products.cpp PROPERTIES COMPILE_DEFINITIONS APTK_SKINNY_AVX512)
+# Only where the building machine runs AVX-512 (a native build is for this machine anyway):
+# the inline library code this file emits (std::vector, Eigen) is AVX-512 code, and the linker
+# may pick that copy for the whole program.
+include(CheckCXXSourceRuns)
+if(APTK_NATIVE AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(CMAKE_REQUIRED_FLAGS -mavx512f)
+  check_cxx_source_runs([=[
+    #include <immintrin.h>
+    int main() {
+      if (!__builtin_cpu_supports("avx512f")) return 1;
+      volatile double x = 2.0;
+      __m512d v = _mm512_set1_pd(x);
+      v = _mm512_fmadd_pd(v, v, v);
+      double out[8];
+      _mm512_storeu_pd(out, v);
+      return out[3] == 6.0 ? 0 : 1;
+    }]=] APTK_HOST_RUNS_AVX512)
+  unset(CMAKE_REQUIRED_FLAGS)
+  if(APTK_HOST_RUNS_AVX512)
+    target_sources(aptk_core PRIVATE src/skinny_products_avx512.cpp)
+    set_source_files_properties(src/skinny_products_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
+    set_source_files_properties(src/skinny_products.cpp PROPERTIES COMPILE_DEFINITIONS APTK_SKINNY_AVX512)
+  endif()
 endif()
 set_target_properties(aptk_core PROPERTIES EXPORT_NAME core OUTPUT_NAME aptk_core)
 target_include_directories(aptk_core PUBLIC

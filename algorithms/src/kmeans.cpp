@@ -756,12 +756,16 @@ Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
 
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
+  const ThreadScope threads(o.threads);  // the transposed copy is parallel too
+  if (comm.size() == 1) o.validate(X.rows(), X.cols(), X.rows());  // before copying anything
   return kmeans_points(Points<double>::from_rows(X), o, comm);
 }
 
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
 
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Communicator& comm) {
+  const ThreadScope threads(o.threads);  // the transposed copy is parallel too
+  if (comm.size() == 1) o.validate(X.rows(), X.cols(), X.rows());  // before copying anything
   // Row-major data are the points as they lie; column-major data are transposed once.
   if (const auto* r = dynamic_cast<const RowMajorOperator<float>*>(&X))
     return kmeans_points(Points<float>::view(r->matrix().data(), X.rows(), X.cols()), o, comm);

@@ -244,12 +244,6 @@ void mu_update(MatrixXd& F, const MatrixXd& A, const MatrixXd& B, double l1, dou
 Factorization nmf(const MatrixXd& X, const NmfOptions& o) { return nmf(X, o, serial_communicator()); }
 
 Factorization nmf(const MatrixXd& X, const NmfOptions& o, const Communicator& comm) {
-  // A matrix's own checks name the entry in the words of the other algorithms.
-  const RowLayout rows = row_layout(comm, std::size_t(X.rows()));
-  collectively(comm, [&] {
-    require_finite(X, "NMF input", Index(rows.first));
-    require_nonnegative(X, "NMF input", Index(rows.first));
-  });
   return nmf(DenseOperator<double>(X), o, comm);
 }
 
@@ -266,9 +260,9 @@ Factorization nmf(const LinearOperator& X, const NmfOptions& o, const Communicat
     if (!low || !local_x2)
       throw InputError(concat("NMF input (", X.describe(), ") does not hold its entries, so they cannot be checked to "
                               "be non-negative; NMF takes a dense, streamed or CSR matrix"));
-    if (std::isnan(low->value))
-      throw InputError(concat("NMF input: entry (", Index(rows.first) + low->row, ", ", low->col,
-                              ") is nan, expected finite values"));
+    if (!std::isfinite(low->value))
+      throw InputError(concat("NMF input: entry (", Index(rows.first) + low->row, ", ", low->col, ") is ", low->value,
+                              ", expected finite values"));
     if (low->value < 0)
       throw InputError(concat("NMF input: entry (", Index(rows.first) + low->row, ", ", low->col, ") is ", low->value,
                               ", expected non-negative values"));

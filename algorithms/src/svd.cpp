@@ -4,6 +4,7 @@
 #include <Spectra/SymEigsSolver.h>
 
 #include <cmath>
+#include <optional>
 
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
@@ -261,18 +262,27 @@ void fix_signs(Triplets& t) {
 }
 
 
+/// Columns [c0, c0 + nc) of a dense operator (either precision and layout) at double
+/// precision; nullopt for the others.
+std::optional<MatrixXd> dense_columns(const LinearOperator& A, Index c0, Index nc) {
+  if (const auto* d = dynamic_cast<const DenseOperator<double>*>(&A)) return MatrixXd(d->matrix().middleCols(c0, nc));
+  if (const auto* d = dynamic_cast<const DenseOperator<float>*>(&A)) return d->matrix().middleCols(c0, nc).cast<double>();
+  if (const auto* d = dynamic_cast<const RowMajorOperator<double>*>(&A)) return MatrixXd(d->matrix().middleCols(c0, nc));
+  if (const auto* d = dynamic_cast<const RowMajorOperator<float>*>(&A)) return d->matrix().middleCols(c0, nc).cast<double>();
+  return std::nullopt;
+}
+
 /// ||A - W H (- 1 mean)||_F^2 by blocks of columns (exact), summed over the processes: a
 /// dense matrix's own columns, another operator's by one product per 256 columns.
 double operator_residual_norm2(const LinearOperator& A, const MatrixXd& W, const MatrixXd& H,
                                const Eigen::RowVectorXd& mean, const Communicator& comm) {
   constexpr Index kBlock = 256;
-  const auto* dense = dynamic_cast<const DenseOperator<double>*>(&A);
   double e2 = 0;
   MatrixXd R;
   for (Index c0 = 0; c0 < A.cols(); c0 += kBlock) {
     const Index nc = std::min(kBlock, A.cols() - c0);
-    if (dense) {
-      R = dense->matrix().middleCols(c0, nc);
+    if (std::optional<MatrixXd> columns = dense_columns(A, c0, nc)) {
+      R = std::move(*columns);
     } else {
       MatrixXd E = MatrixXd::Zero(A.cols(), nc);
       for (Index j = 0; j < nc; ++j) E(c0 + j, j) = 1;

@@ -113,13 +113,14 @@ Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> read_unfolded(const h5::File& f
   constexpr std::size_t kBlockBytes = std::size_t(16) << 20;
   const std::size_t inner = shape_product(d.shape, 1, d.row_axes);  // matrix rows per index of axis 0
   const std::size_t cols = d.shape.size() == 1 ? 1 : shape_product(d.shape, d.row_axes);
-  f.require_readable(dataset, sizeof(T));  // before allocating what the header claims
+  f.require_readable(dataset, sizeof(T), count * inner * cols);  // before allocating what the header claims
   Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic> X(Eigen::Index(count * inner), Eigen::Index(cols));
   const std::size_t per_block = std::max<std::size_t>(1, kBlockBytes / (inner * cols * sizeof(T)));
   using RowMajor = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  Tensor<T> t;  // one buffer for every block
   for (std::size_t b = 0; b < count; b += per_block) {
     const std::size_t n = std::min(per_block, count - b);
-    const Tensor<T> t = f.read_rows<T>(dataset, first + b, n);
+    f.read_rows_into<T>(dataset, first + b, n, t);
     t.require_finite(f.where(dataset), first + b);
     X.middleRows(Eigen::Index(b * inner), Eigen::Index(n * inner)) =
         Eigen::Map<const RowMajor>(t.data(), Eigen::Index(n * inner), Eigen::Index(cols));

@@ -7,7 +7,6 @@
 #include <utility>
 
 #include "aptk/core/error.h"
-#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 
@@ -40,6 +39,8 @@ H5MatrixOperator::H5MatrixOperator(const std::string& path, const std::string& d
   float32_ = file_.info(dataset_).type == "float32";
   const std::size_t lead_bytes = shape_product(shape_, 1) * (float32_ ? sizeof(float) : sizeof(double));
   leading_per_block_ = std::clamp<std::size_t>(options_.block_bytes / lead_bytes, 1, shape_[0]);
+  // A header that claims more than the file holds is refused now, not after hours of fill values.
+  file_.require_readable(dataset_, float32_ ? sizeof(float) : sizeof(double), std::uint64_t(leading_per_block_ * inner_) * std::uint64_t(cols_));
 }
 
 template <class Body>
@@ -62,33 +63,27 @@ void H5MatrixOperator::for_each_block_as(Body& body) const {
   }
 }
 
+// Each block is a row-major dense matrix for the time of one product: the same kernels (thin
+// products) and the same blockwise widening for GEMM (wide ones) as data in memory.
 void H5MatrixOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols_, "A X");
   Y.resize(rows_, X.cols());
   MatrixXd Z;
   for_each_block([&](Index r0, const auto& B) {
     using T = typename std::decay_t<decltype(B)>::Scalar;
-    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth) {
-      detail::times_skinny_rows<T>(B, X, Z);
-      Y.middleRows(r0, B.rows()) = Z;
-    } else {
-      Y.middleRows(r0, B.rows()).noalias() = B.template cast<double>() * X;
-    }
+    RowMajorOperator<T>(B.data(), B.rows(), B.cols(), nullptr).apply(X, Z);
+    Y.middleRows(r0, B.rows()) = Z;
   });
 }
 
 void H5MatrixOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows_, "A^T X");
   Y.setZero(cols_, X.cols());
-  MatrixXd G;
+  MatrixXd Z;
   for_each_block([&](Index r0, const auto& B) {
     using T = typename std::decay_t<decltype(B)>::Scalar;
-    if (X.cols() >= 1 && X.cols() <= detail::kSkinnyMaxWidth) {
-      detail::transpose_times_skinny_rows<T>(X.middleRows(r0, B.rows()), B, G);  // (B^T X)^T
-      Y += G.transpose();
-    } else {
-      Y.noalias() += B.transpose().template cast<double>() * X.middleRows(r0, B.rows());
-    }
+    RowMajorOperator<T>(B.data(), B.rows(), B.cols(), nullptr).apply_transpose(X.middleRows(r0, B.rows()), Z);
+    Y += Z;
   });
 }
 
@@ -105,9 +100,9 @@ std::optional<MatrixEntry> H5MatrixOperator::smallest_entry() const {
   if (!smallest_) {
     MatrixEntry e{std::numeric_limits<double>::infinity(), 0, 0};
     for_each_block([&](Index r0, const auto& B) {
-      Index r = 0, c = 0;
-      const double v = double(B.minCoeff(&r, &c));
-      if (v < e.value) e = {v, r0 + r, c};
+      using T = typename std::decay_t<decltype(B)>::Scalar;
+      const MatrixEntry low = *RowMajorOperator<T>(B.data(), B.rows(), B.cols(), nullptr).smallest_entry();
+      if (low.value < e.value) e = {low.value, r0 + low.row, low.col};
     });
     smallest_ = e;
   }

@@ -417,9 +417,9 @@ std::uint64_t element_count(const File& f, std::string_view ds, const std::vecto
 }  // namespace
 
 void File::require_readable_size(std::string_view dataset, std::int64_t dset, std::uint64_t elements,
-                                 std::size_t element_bytes) const {
+                                 std::size_t element_bytes, std::optional<std::uint64_t> in_memory) const {
   const double gib = double(std::uint64_t(1) << 30);
-  const double bytes = double(elements) * double(element_bytes);
+  const double bytes = double(in_memory.value_or(elements)) * double(element_bytes);
   // What the file can hold: stored data is at most the file's size, and no HDF5 filter aptk
   // meets compresses more than deflate's ~1032:1. External or virtual storage lies elsewhere.
   Handle dcpl(H5Dget_create_plist(hid_t(dset)), H5Pclose);
@@ -438,7 +438,7 @@ void File::require_readable_size(std::string_view dataset, std::int64_t dset, st
                             allocated, " bytes; the file is incomplete or corrupt"));
   const double memory = aptk::internal::physical_memory_bytes();
   if (memory > 0 && bytes > memory)
-    throw InputError(concat(where(dataset), ": reading its ", elements, " elements needs ", bytes / gib,
+    throw InputError(concat(where(dataset), ": reading its ", in_memory.value_or(elements), " elements needs ", bytes / gib,
                             " GiB of memory, more than this machine's ", memory / gib, " GiB"));
 }
 
@@ -509,11 +509,11 @@ Shape File::shape(std::string_view dataset) const {
   return to_shape(dims_of(space.get()));
 }
 
-void File::require_readable(std::string_view dataset, std::size_t element_bytes) const {
+void File::require_readable(std::string_view dataset, std::size_t element_bytes, std::uint64_t in_memory) const {
   Handle d = open_dataset(*this, id_, dataset);
   require_numeric(*this, dataset, d.get());
   Handle space(H5Dget_space(d.get()), H5Sclose);
-  require_readable_size(dataset, d.get(), element_count(*this, dataset, dims_of(space.get())), element_bytes);
+  require_readable_size(dataset, d.get(), element_count(*this, dataset, dims_of(space.get())), element_bytes, in_memory);
 }
 
 template <typename T>

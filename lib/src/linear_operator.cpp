@@ -133,7 +133,7 @@ std::optional<MatrixEntry> DenseOperator<Scalar, Layout>::smallest_entry() const
     for (Index i = 0; i < A_.innerSize(); ++i) {
       const double v = double(A_.data()[o * A_.innerSize() + i]);
       const Index r = row_major ? o : i, c = row_major ? i : o;
-      if (std::isnan(v)) return MatrixEntry{v, r, c};
+      if (!std::isfinite(v)) return MatrixEntry{v, r, c};
       if (v < e.value) e = {v, r, c};
     }
   return e;
@@ -189,7 +189,7 @@ std::optional<MatrixEntry> SparseOperator::smallest_entry() const {
   for (Index i = 0; i < A.rows(); ++i) {
     Index expected = 0;  // next column without a stored entry, scanning in order
     for (Csr::InnerIterator it(A, i); it; ++it) {
-      if (std::isnan(it.value())) return MatrixEntry{it.value(), i, it.col()};
+      if (!std::isfinite(it.value())) return MatrixEntry{it.value(), i, it.col()};
       if (it.value() < e.value) e = {it.value(), i, it.col()};
       if (!zero_seen && it.col() > expected) {
         zero_seen = true;

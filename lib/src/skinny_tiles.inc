@@ -141,7 +141,9 @@ constexpr Index kChunkRows = 64;
 template <int NV, int C, class T>
 void transpose_times_skinny_rows_tiles(const Eigen::Ref<const Eigen::MatrixXd>& W, const Large<T>& X, Eigen::MatrixXd& G) {
   const Index m = X.m, n = X.n, k = W.cols(), kp = S::lanes * NV;
-  const Index task_rows = std::max<Index>(8192, (m + 31) / 32 / kChunkRows * kChunkRows + kChunkRows);
+  // About 32 tasks (at least 4 chunks each), from m alone: partials stay few and the split,
+  // hence the sums, does not depend on the thread count.
+  const Index task_rows = std::max<Index>(4 * kChunkRows, ((m + 31) / 32 + kChunkRows - 1) / kChunkRows * kChunkRows);
   const Index tasks = (m + task_rows - 1) / task_rows;
   std::vector<double> partial(std::size_t(tasks * n * kp), 0.0);
   const Index tiles = (n + C - 1) / C;
@@ -177,21 +179,39 @@ void transpose_times_skinny_rows_tiles(const Eigen::Ref<const Eigen::MatrixXd>& 
 
 
 /// The tile shape for k thin columns: NV vectors, and R rows (columns) per tile, at most
-/// 14 accumulators (16 ymm registers; AVX-512 has 32 and uses NV <= 4 of these shapes).
+/// 14 accumulators (16 ymm registers; AVX-512 has 32 and needs NV <= 4 for k <= 32).
 template <bool RM, class T>
 void times_skinny_large(const Large<T>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y) {
   APTK_CHECK(B.rows() == X.n, "X is ", X.m, "x", X.n, ", B is ", B.rows(), "x", B.cols());
   APTK_CHECK(B.cols() >= 1 && B.cols() <= kSkinnyMaxWidth);
-  switch ((B.cols() + S::lanes - 1) / S::lanes) {
-    case 1: return times_skinny_tiles<1, 12, RM, T>(X, B, Y);
-    case 2: return times_skinny_tiles<2, 6, RM, T>(X, B, Y);
-    case 3: return times_skinny_tiles<3, 4, RM, T>(X, B, Y);
-    case 4: return times_skinny_tiles<4, 3, RM, T>(X, B, Y);
-    case 5: return times_skinny_tiles<5, 2, RM, T>(X, B, Y);
-    case 6: return times_skinny_tiles<6, 2, RM, T>(X, B, Y);
-    case 7: return times_skinny_tiles<7, 2, RM, T>(X, B, Y);
-    default: return times_skinny_tiles<8, 1, RM, T>(X, B, Y);
+  const Index nv = (B.cols() + S::lanes - 1) / S::lanes;
+  if constexpr (S::lanes == 8) {  // k <= 32: at most 4 vectors
+    switch (nv) {
+      case 1: return times_skinny_tiles<1, 12, RM, T>(X, B, Y);
+      case 2: return times_skinny_tiles<2, 6, RM, T>(X, B, Y);
+      case 3: return times_skinny_tiles<3, 4, RM, T>(X, B, Y);
+      default: return times_skinny_tiles<4, 3, RM, T>(X, B, Y);
+    }
+  } else {
+    switch (nv) {
+      case 1: return times_skinny_tiles<1, 12, RM, T>(X, B, Y);
+      case 2: return times_skinny_tiles<2, 6, RM, T>(X, B, Y);
+      case 3: return times_skinny_tiles<3, 4, RM, T>(X, B, Y);
+      case 4: return times_skinny_tiles<4, 3, RM, T>(X, B, Y);
+      case 5: return times_skinny_tiles<5, 2, RM, T>(X, B, Y);
+      case 6: return times_skinny_tiles<6, 2, RM, T>(X, B, Y);
+      case 7: return times_skinny_tiles<7, 2, RM, T>(X, B, Y);
+      default: return times_skinny_tiles<8, 1, RM, T>(X, B, Y);
+    }
   }
+}
+
+/// W^T X with the tiles of the layout: columns of tiles walking the rows (column-major), or
+/// L2-sized chunks of rows with partials per task (row-major).
+template <bool RM, int NV, int C, class T>
+void transpose_times_skinny_shape(const Eigen::Ref<const Eigen::MatrixXd>& W, const Large<T>& X, Eigen::MatrixXd& G) {
+  if constexpr (RM) transpose_times_skinny_rows_tiles<NV, C, T>(W, X, G);
+  else transpose_times_skinny_tiles<NV, C, RM, T>(W, X, G);
 }
 
 template <bool RM, class T>
@@ -199,27 +219,23 @@ void transpose_times_skinny_large(const Eigen::Ref<const Eigen::MatrixXd>& W, co
   APTK_CHECK(W.rows() == X.m, "W is ", W.rows(), "x", W.cols(), ", X is ", X.m, "x", X.n);
   APTK_CHECK(W.cols() >= 1 && W.cols() <= kSkinnyMaxWidth);
   const Index nv = (W.cols() + S::lanes - 1) / S::lanes;
-  if constexpr (RM) {
+  if constexpr (S::lanes == 8) {
     switch (nv) {
-      case 1: return transpose_times_skinny_rows_tiles<1, 12, T>(W, X, G);
-      case 2: return transpose_times_skinny_rows_tiles<2, 6, T>(W, X, G);
-      case 3: return transpose_times_skinny_rows_tiles<3, 4, T>(W, X, G);
-      case 4: return transpose_times_skinny_rows_tiles<4, 3, T>(W, X, G);
-      case 5: return transpose_times_skinny_rows_tiles<5, 2, T>(W, X, G);
-      case 6: return transpose_times_skinny_rows_tiles<6, 2, T>(W, X, G);
-      case 7: return transpose_times_skinny_rows_tiles<7, 2, T>(W, X, G);
-      default: return transpose_times_skinny_rows_tiles<8, 1, T>(W, X, G);
+      case 1: return transpose_times_skinny_shape<RM, 1, 12, T>(W, X, G);
+      case 2: return transpose_times_skinny_shape<RM, 2, 6, T>(W, X, G);
+      case 3: return transpose_times_skinny_shape<RM, 3, 4, T>(W, X, G);
+      default: return transpose_times_skinny_shape<RM, 4, 3, T>(W, X, G);
     }
   } else {
     switch (nv) {
-      case 1: return transpose_times_skinny_tiles<1, 12, RM, T>(W, X, G);
-      case 2: return transpose_times_skinny_tiles<2, 6, RM, T>(W, X, G);
-      case 3: return transpose_times_skinny_tiles<3, 4, RM, T>(W, X, G);
-      case 4: return transpose_times_skinny_tiles<4, 3, RM, T>(W, X, G);
-      case 5: return transpose_times_skinny_tiles<5, 2, RM, T>(W, X, G);
-      case 6: return transpose_times_skinny_tiles<6, 2, RM, T>(W, X, G);
-      case 7: return transpose_times_skinny_tiles<7, 2, RM, T>(W, X, G);
-      default: return transpose_times_skinny_tiles<8, 1, RM, T>(W, X, G);
+      case 1: return transpose_times_skinny_shape<RM, 1, 12, T>(W, X, G);
+      case 2: return transpose_times_skinny_shape<RM, 2, 6, T>(W, X, G);
+      case 3: return transpose_times_skinny_shape<RM, 3, 4, T>(W, X, G);
+      case 4: return transpose_times_skinny_shape<RM, 4, 3, T>(W, X, G);
+      case 5: return transpose_times_skinny_shape<RM, 5, 2, T>(W, X, G);
+      case 6: return transpose_times_skinny_shape<RM, 6, 2, T>(W, X, G);
+      case 7: return transpose_times_skinny_shape<RM, 7, 2, T>(W, X, G);
+      default: return transpose_times_skinny_shape<RM, 8, 1, T>(W, X, G);
     }
   }
 }

@@ -183,6 +183,15 @@ TEST(Nmf, OperatorInputsAreChecked) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("entry (3, 2) is -2, expected non-negative values"), std::string::npos) << e.what();
   }
+  // +inf is never the smallest entry, but it is not finite: named as such.
+  MatrixXd Y = MatrixXd::Ones(5, 4);
+  Y(2, 1) = std::numeric_limits<double>::infinity();
+  try {
+    nmf(Y, o);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (2, 1) is inf, expected finite values"), std::string::npos) << e.what();
+  }
   // An operator that does not hold its entries cannot be checked, and says so.
   class Procedural final : public LinearOperator {
    public:

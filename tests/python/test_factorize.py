@@ -50,6 +50,10 @@ def test_float32_arrays_stay_float32_and_give_the_double_result(order):
     np.testing.assert_allclose(k32.inertia, k64.inertia, rtol=1e-12)
     with pytest.raises(ValueError, match="negative"):
         aptk.nmf(-X32, rank=2)
+    bad = X32.copy()
+    bad[3, 4] = np.inf
+    with pytest.raises(ValueError, match=r"entry \(3, 4\) is inf, expected finite values"):
+        aptk.nmf(bad, rank=2)
 
 
 def test_pca_and_svd_agree_with_numpy():

@@ -12,8 +12,9 @@
 
 namespace aptk {
 
-/// Serves allocations up to `up_to_bytes` from the heap and keeps up to twice that freed
-/// before returning it to the system. Call once, early in main().
+/// Serves allocations up to `up_to_bytes` from the heap (at most 32 MiB with glibc before
+/// 2.35, which refuses more) and keeps up to twice that freed before returning it to the
+/// system. Call once, early in main().
 void reuse_large_allocations(std::size_t up_to_bytes = std::size_t(256) << 20);
 
 }  // namespace aptk

@@ -3,7 +3,8 @@
 // (hyperslabs along axis 0, which is how aptk chunks large datasets), so data
 // larger than memory can be factorized by the matrix-free algorithms (truncated
 // SVD and PCA, NMF). float32 and float64 datasets are read block by block at their
-// stored precision and multiplied without a double copy (sums in double).
+// stored precision and multiplied as DenseOperator multiplies data in memory (thin products
+// without a double copy; wide ones widen 256 rows or columns at a time; sums in double).
 // An N-D dataset is unfolded with the first `row_axes` axes as rows.
 //
 // Products cost one pass over the file each; results equal the in-memory ones up

@@ -170,17 +170,19 @@ class File {
 
   /// The error-message prefix "file 'x.h5', dataset '/d'".
   std::string where(std::string_view object) const;
-  /// InputError unless the whole numeric dataset can be read as `element_bytes`-byte values:
-  /// the check read() makes, for a caller that reads it in blocks into its own buffer.
-  void require_readable(std::string_view dataset, std::size_t element_bytes) const;
+  /// InputError unless the file can hold the whole numeric dataset (a hostile or cut-off header)
+  /// and `in_memory` of its values, `element_bytes` each, fit in this machine's memory: the
+  /// checks read() makes, for a caller that reads it in blocks (a process's slab, a stream).
+  void require_readable(std::string_view dataset, std::size_t element_bytes, std::uint64_t in_memory) const;
 
  private:
   File(std::string path, std::int64_t id);
   /// Refuses to read `elements` values of `element_bytes` each from dataset `dset` when the
   /// file cannot hold them (a hostile or damaged header) or they cannot fit in memory,
   /// before anything is allocated.
+  /// `in_memory`: the values that will be held at once, when not all of them.
   void require_readable_size(std::string_view dataset, std::int64_t dset, std::uint64_t elements,
-                             std::size_t element_bytes) const;
+                             std::size_t element_bytes, std::optional<std::uint64_t> in_memory = std::nullopt) const;
   std::int64_t id_ = -1;
   std::string path_;
   std::uint64_t file_bytes_ = 0;  ///< size when opened; 0 for a file being created

@@ -45,7 +45,7 @@ class LinearOperator {
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
   /// nullopt for a procedural operator (algorithms then estimate it with random probes).
   virtual std::optional<double> squared_norm() const { return std::nullopt; }
-  /// The smallest entry (the first NaN, if any) at the cost of a pass over the storage, for
+  /// The smallest entry (the first non-finite one, if any) at the cost of a pass over the storage, for
   /// algorithms that need non-negative data (NMF); nullopt when the operator does not hold its
   /// entries. CSR counts its implicit zeros.
   virtual std::optional<MatrixEntry> smallest_entry() const { return std::nullopt; }
