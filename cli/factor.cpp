@@ -219,8 +219,8 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Out
          text + "wrote " + a.output + "\n");
 }
 
-/// SVD, PCA and NMF of one process take any operator: a dataset in memory at its stored
-/// precision or streamed, or a transport.
+/// SVD, PCA, NMF and k-means of one process take an operator: a dataset in memory at its
+/// stored precision (row-major for k-means) or streamed (not k-means), or a transport.
 void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
   const bool kmeans_method = a.method == "kmeans";
   const acquisition::MatrixSource m = acquisition::open_matrix_source(
