@@ -3,7 +3,7 @@
 
 Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform noise, 381 MiB,
 as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
---memory budget of a quarter of the data, and k-means in memory, each in its own process, and reports the process's
+--memory budget of a quarter of the data, k-means too, each in its own process, and reports the process's
 peak resident set (GNU time's) against the input's size, the seconds per pass over the data,
 and the time to read the file once (h5py in row blocks, from the page cache). Needs GNU time
 (Debian's `time` package).
@@ -87,13 +87,12 @@ def main():
             ("svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
             ("pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
             ("nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
-            # assignment, exact distances, centre update: three reads per iteration (in memory only)
+            # assignment, exact distances and centre sums fused: one read per iteration, plus the
+            # column moments and the final assignment (k-means++ seeding is in init_seconds)
             ("kmeans", ["--clusters", "8", "--assign", "gemm", "--iters", str(args.iters), "--tol", "0"],
-             lambda j: 3 * j["iterations"]),
+             lambda j: j["iterations"] + 2),
         ]:
             for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
-                if method == "kmeans" and memory:
-                    continue
                 out = os.path.join(tmp, f"{method}.h5")
                 cmd = [args.aptk, "factor", "--method", method, *extra, *memory, "--json", "-q", "--no-pictures",
                        data, "-o", out]

@@ -220,7 +220,7 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Out
 }
 
 /// SVD, PCA, NMF and k-means of one process take an operator: a dataset in memory at its
-/// stored precision (row-major for k-means) or streamed (not k-means), or a transport.
+/// stored precision (row-major for k-means) or streamed, or a transport (not k-means).
 void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
   const bool kmeans_method = a.method == "kmeans";
   const acquisition::MatrixSource m = acquisition::open_matrix_source(
@@ -269,9 +269,9 @@ void run_factor(const FactorArgs& a) {
   const Communicator& comm = world();
   const bool distributed = comm.size() > 1;
   if (a.method == "cpca") require_one_process("aptk factor --method cpca");
-  const bool streams = a.method == "svd" || a.method == "pca" || a.method == "nmf";
-  const bool operator_method = streams || a.method == "kmeans";
-  if (!a.memory.empty() && !streams) throw InputError("--memory streams the data for --method svd, pca or nmf only");
+  const bool operator_method = a.method == "svd" || a.method == "pca" || a.method == "nmf" || a.method == "kmeans";
+  if (!a.memory.empty() && !operator_method)
+    throw InputError("--memory streams the data for --method svd, pca, nmf or kmeans only");
   if (!a.memory.empty()) require_one_process("aptk factor --memory");
   // Rank 0 writes: the output is checked (writable, none of the inputs) before any work.
   std::optional<Outputs> out;
@@ -330,8 +330,9 @@ void add_factor_command(CLI::App& app) {
       "The dataset is unfolded into a matrix whose rows are its leading axes (y,x for an SVBRDF: one row per\n"
       "texel) and whose columns are the rest; a dataset of 3+ axes needs an 'axes' attribute or --row-axes.\n"
       "SVD and PCA also take a transport file (T.h5 from aptk acquire or dataset scene: rows are camera\n"
-      "pixels). SVD, PCA and NMF keep float32 data float32 and, with --memory SIZE, stream a dataset larger\n"
-      "than SIZE from its file (NMF: two passes per iteration).\n"
+      "pixels). SVD, PCA, NMF and k-means keep float32 data float32 and, with --memory SIZE, stream a dataset\n"
+      "larger than SIZE from its file (NMF: two passes per iteration; k-means: one per iteration and one per\n"
+      "k-means++ center), with the same result as in memory.\n"
       "Writes W, H, the iteration history and provenance to OUT.h5, and, when the rows index an image grid,\n"
       "OUT-weights.png with one map per column of W.\n"
       "ACLS --constraints (comma-separated): sum=S | sum<=S (weights of a texel), w<=U, h<=U, w-free, h-free,\n"
@@ -353,7 +354,7 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--time-budget", args->time_budget, "Stop after this many seconds (0 = no limit)");
   c->add_option("--seed", args->seed, "Random seed")->capture_default_str();
   c->add_option("--row-axes", args->row_axes, "Leading axes that form the rows (default: from the axes attribute)");
-  c->add_option("--memory", args->memory, "svd, pca, nmf: stream the data when it holds more than this, e.g. 2GiB");
+  c->add_option("--memory", args->memory, "svd, pca, nmf, kmeans: stream the data when it holds more than this, e.g. 2GiB");
   c->add_flag("--no-pictures", args->no_pictures, "Do not write PNG pictures");
   c->add_option("--svd-method", args->svd_method, "SVD backend: auto, exact, lanczos, randomized")
       ->check(CLI::IsMember({"auto", "exact", "lanczos", "randomized"}))

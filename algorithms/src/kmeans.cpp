@@ -11,6 +11,7 @@
 #include <unordered_map>
 
 #include "aptk/core/error.h"
+#include "aptk/core/h5_matrix_operator.h"
 #include "aptk/core/rng.h"
 
 namespace aptk {
@@ -90,25 +91,25 @@ template <class T>
 using MatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
 
 /// Points as the columns of an n x m matrix of float or double (X row-major), with squared
-/// norms: a view of row-major data where they lie, or a transposed copy of a column-major X.
+/// norms: a view of row-major data where they lie, a transposed copy of a column-major X, or
+/// an HDF5 dataset streamed in chunks of whole blocks. Every pass goes through for_each_block,
+/// so the three give the same sums in the same order.
 template <class T>
-struct Points {
-  const T* data = nullptr;
-  Index n = 0, m = 0;
-  std::shared_ptr<const void> owner;  // keeps a copy (or the caller's buffer) alive
-  VectorXd norm2;
-  Index count() const { return m; }
-  Index dim() const { return n; }
-  Eigen::Map<const MatrixT<T>> P() const { return {data, n, m}; }
+class Points {
+ public:
+  using Block = Eigen::Map<const MatrixT<T>>;
+
+  Index count() const { return m_; }
+  Index dim() const { return n_; }
+  const VectorXd& norm2() const { return norm2_; }
 
   /// A view of m row-major points of n coordinates at `rows`, which must outlive the points.
   static Points view(const T* rows, Index m, Index n, std::shared_ptr<const void> owner = nullptr) {
     Points p;
-    p.data = rows;
-    p.n = n;
-    p.m = m;
-    p.owner = std::move(owner);
-    p.norm2 = p.P().template cast<double>().colwise().squaredNorm().transpose();
+    p.data_ = rows;
+    p.n_ = n;
+    p.m_ = m;
+    p.owner_ = std::move(owner);
     return p;
   }
 
@@ -129,6 +130,96 @@ struct Points {
     const T* d = P.data();
     return view(d, m, n, std::move(copy));
   }
+
+  /// The rows of an HDF5 dataset stored as T, read `chunk_blocks` blocks at a time on every pass.
+  static Points stream(const H5MatrixOperator& X, Index chunk_blocks) {
+    Points p;
+    p.stream_ = &X;
+    p.n_ = X.cols();
+    p.m_ = X.rows();
+    p.chunk_rows_ = std::max<Index>(1, chunk_blocks) * kBlock;
+    p.buffer_ = std::make_shared<Tensor<T>>();
+    p.row_buffer_ = std::make_shared<Tensor<T>>();
+    return p;
+  }
+
+  /// body(b, i0, B) for every block b of kBlock points (the last may be fewer) starting at point
+  /// i0, B its n x nb coordinates; blocks in parallel (a streamed chunk's, chunk after chunk).
+  template <class Body>
+  void for_each_block(Body&& body) const {
+    if (!stream_) {
+      parallel_blocks(data_, 0, m_, body);
+      return;
+    }
+    for (Index c0 = 0; c0 < m_; c0 += chunk_rows_) {
+      const Index rows = std::min(chunk_rows_, m_ - c0);
+      parallel_blocks(stream_->read_rows<T>(c0, rows, *buffer_), c0, rows, body);
+    }
+  }
+
+  /// The first pass: the squared norms of the points (kept), the column sums and sums of
+  /// squares (returned, 2n), and the check for non-finite coordinates: InputError naming the
+  /// first by its row (after `first_row`) and column of X (a stream names it as read).
+  VectorXd prepare(Index first_row) {
+    const Index blocks = (m_ + kBlock - 1) / kBlock;
+    norm2_.resize(m_);
+    std::vector<VectorXd> partial(static_cast<std::size_t>(blocks));
+    std::vector<char> finite(std::size_t(blocks), 1);
+    for_each_block([&](Index b, Index i0, const Block& B) {
+      if (!B.allFinite()) {
+        finite[std::size_t(b)] = 0;
+        return;
+      }
+      const auto wide = B.template cast<double>();
+      norm2_.segment(i0, B.cols()) = wide.colwise().squaredNorm().transpose();
+      VectorXd& v = partial[std::size_t(b)];
+      v.resize(2 * n_);
+      v.head(n_) = wide.rowwise().sum();
+      v.tail(n_) = wide.rowwise().squaredNorm();
+    });
+    for (Index b = 0; b < blocks; ++b) {
+      if (finite[std::size_t(b)]) continue;
+      const Index i0 = b * kBlock, i1 = std::min(m_, i0 + kBlock);
+      for (Index i = i0; i < i1; ++i)
+        for (Index j = 0; j < n_; ++j)
+          if (!std::isfinite(double(data_[i * n_ + j])))
+            throw InputError(concat("k-means input: entry (", first_row + i, ", ", j, ") is ", data_[i * n_ + j],
+                                    ", expected finite values"));
+    }
+    // Per block, then summed in block order: the same sums for any split into chunks or threads.
+    VectorXd moments = VectorXd::Zero(2 * n_);
+    for (const VectorXd& v : partial) moments += v;
+    return moments;
+  }
+
+  /// The points with the given indices, widened to double: n x t.
+  MatrixXd points(const std::vector<Index>& ids) const {
+    MatrixXd C(n_, Index(ids.size()));
+    for (std::size_t t = 0; t < ids.size(); ++t) {
+      const T* row = stream_ ? stream_->read_rows<T>(ids[t], 1, *row_buffer_) : data_ + ids[t] * n_;
+      C.col(Index(t)) = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>>(row, n_).template cast<double>();
+    }
+    return C;
+  }
+
+ private:
+  /// Blocks of the `rows` points at `d`, the first of which is point `first`.
+  template <class Body>
+  void parallel_blocks(const T* d, Index first, Index rows, Body& body) const {
+    const Index blocks = (rows + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic)
+    for (Index b = 0; b < blocks; ++b) {
+      const Index i0 = b * kBlock, nb = std::min(kBlock, rows - i0);
+      body((first + i0) / kBlock, first + i0, Block(d + i0 * n_, n_, nb));
+    }
+  }
+
+  const T* data_ = nullptr;
+  const H5MatrixOperator* stream_ = nullptr;
+  Index n_ = 0, m_ = 0, chunk_rows_ = 0;
+  std::shared_ptr<const void> owner_;  // keeps a copy (or the caller's buffer) alive
+  std::shared_ptr<Tensor<T>> buffer_, row_buffer_;  // a streamed chunk, and single points
+  VectorXd norm2_;
 };
 
 /// An expression at double precision: float data are widened, double passed through.
@@ -144,16 +235,13 @@ template <class T>
 MatrixXd squared_distances(const Points<T>& X, const MatrixXd& C) {
   const VectorXd c2 = C.colwise().squaredNorm().transpose();
   MatrixXd D(C.cols(), X.count());
-  const Index blocks = (X.count() + kBlock - 1) / kBlock;
-#pragma omp parallel for schedule(static)
-  for (Index b = 0; b < blocks; ++b) {
-    const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
-    auto Db = D.middleCols(i0, nb);
-    Db.noalias() = -2.0 * C.transpose() * wide(X.P().middleCols(i0, nb));
+  X.for_each_block([&](Index, Index i0, const auto& B) {
+    auto Db = D.middleCols(i0, B.cols());
+    Db.noalias() = -2.0 * C.transpose() * wide(B);
     Db.colwise() += c2;
-    Db.rowwise() += X.norm2.segment(i0, nb).transpose();
+    Db.rowwise() += X.norm2().segment(i0, B.cols()).transpose();
     Db = Db.cwiseMax(0.0);
-  }
+  });
   return D;
 }
 
@@ -175,10 +263,16 @@ struct Distributed {
   template <class T>
   MatrixXd points(const Points<T>& X, const std::vector<Index>& global) const {
     MatrixXd C = MatrixXd::Zero(X.dim(), Index(global.size()));
+    std::vector<Index> mine, where;
     for (std::size_t t = 0; t < global.size(); ++t) {
       const Index local = global[t] - first();
-      if (local >= 0 && local < X.count()) C.col(Index(t)) = wide(X.P().col(local));
+      if (local >= 0 && local < X.count()) {
+        mine.push_back(local);
+        where.push_back(Index(t));
+      }
     }
+    const MatrixXd found = X.points(mine);
+    for (std::size_t t = 0; t < where.size(); ++t) C.col(where[t]) = found.col(Index(t));
     comm.sum(C);
     return C;
   }
@@ -255,12 +349,23 @@ struct Assignment {
   VectorXd dist2;  // squared distance to the assigned center
 };
 
+/// Nearest-center assignment, block by block: begin() once per pass with the centers, then
+/// assign() for every block (concurrently for different blocks), then end().
 template <class T>
 class Assigner {
  public:
+  using Block = typename Points<T>::Block;
   virtual ~Assigner() = default;
-  /// Assigns every point to its nearest center; returns the number of labels that changed.
-  virtual Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) = 0;
+  virtual void begin(const Points<T>& X, const MatrixXd& C) = 0;
+  /// Assigns the points of block b (B, from point i0) to their nearest centers, setting their
+  /// labels and (possibly bounds-based) squared distances; returns the labels that changed.
+  virtual Index assign(Index b, Index i0, const Block& B, Assignment& a) const = 0;
+  virtual void end() {}
+  /// How good the distances assign() leaves are: exact, rounded by the expansion
+  /// ||x||^2 - 2 x.c + ||c||^2 (fine for reporting the inertia, not for the final one), or stale
+  /// (bounds: useless for the inertia).
+  enum class Distances { Exact, Expanded, Stale };
+  virtual Distances distances() const = 0;
   /// Called after the centers moved from `before` to `after` (Hamerly keeps bounds).
   virtual void centers_moved(const MatrixXd& /*before*/, const MatrixXd& /*after*/) {}
   virtual void reset() {}
@@ -269,76 +374,90 @@ class Assigner {
 template <class T>
 class GemmAssigner final : public Assigner<T> {
  public:
-  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
-    const VectorXd c2 = C.colwise().squaredNorm().transpose();
-    const Index blocks = (X.count() + kBlock - 1) / kBlock;
-    std::vector<Index> changed(std::size_t(blocks), 0);
-#pragma omp parallel for schedule(static)
-    for (Index b = 0; b < blocks; ++b) {
-      const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
-      MatrixXd G = C.transpose() * wide(X.P().middleCols(i0, nb));  // k x nb
-      Index ch = 0;
-      for (Index i = 0; i < nb; ++i) {
-        Index best = 0;
-        double bd = std::numeric_limits<double>::infinity();
-        for (Index j = 0; j < G.rows(); ++j) {
-          const double d = c2(j) - 2.0 * G(j, i);
-          if (d < bd) {
-            bd = d;
-            best = j;
-          }
-        }
-        const Index p = i0 + i;
-        if (a.labels[std::size_t(p)] != int(best)) ++ch;
-        a.labels[std::size_t(p)] = int(best);
-        a.dist2(p) = std::max(0.0, bd + X.norm2(p));
-      }
-      changed[std::size_t(b)] = ch;
-    }
-    return std::accumulate(changed.begin(), changed.end(), Index(0));
+  using Block = typename Assigner<T>::Block;
+  void begin(const Points<T>& X, const MatrixXd& C) override {
+    X_ = &X;
+    C_ = &C;
+    c2_ = C.colwise().squaredNorm().transpose();
   }
+
+  typename Assigner<T>::Distances distances() const override { return Assigner<T>::Distances::Expanded; }
+
+  Index assign(Index, Index i0, const Block& B, Assignment& a) const override {
+    const MatrixXd G = C_->transpose() * wide(B);  // k x nb
+    Index changed = 0;
+    for (Index i = 0; i < B.cols(); ++i) {
+      Index best = 0;
+      double bd = std::numeric_limits<double>::infinity();
+      for (Index j = 0; j < G.rows(); ++j) {
+        const double d = c2_(j) - 2.0 * G(j, i);
+        if (d < bd) {
+          bd = d;
+          best = j;
+        }
+      }
+      const Index p = i0 + i;
+      if (a.labels[std::size_t(p)] != int(best)) ++changed;
+      a.labels[std::size_t(p)] = int(best);
+      a.dist2(p) = std::max(0.0, bd + X_->norm2()(p));
+    }
+    return changed;
+  }
+
+ private:
+  const Points<T>* X_ = nullptr;
+  const MatrixXd* C_ = nullptr;
+  VectorXd c2_;
 };
 
 template <class T>
 class KdTreeAssigner final : public Assigner<T> {
  public:
-  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
-    MatrixXd centers = C;  // FLANN reads rows: a column-major n x k matrix is k rows of n
-    flann::Matrix<double> data(centers.data(), std::size_t(C.cols()), std::size_t(C.rows()));
-    flann::Index<flann::L2<double>> index(data, flann::KDTreeSingleIndexParams(8));
-    index.buildIndex();
-    const Index blocks = (X.count() + kBlock - 1) / kBlock;
-    std::vector<Index> changed(std::size_t(blocks), 0);
-#pragma omp parallel for schedule(static)
-    for (Index b = 0; b < blocks; ++b) {
-      const Index i0 = b * kBlock, nb = std::min(kBlock, X.count() - i0);
-      MatrixXd block;  // FLANN's index is double: float points are widened block by block
-      const double* points = nullptr;
-      if constexpr (std::is_same_v<T, double>) {
-        points = X.P().col(i0).data();
-      } else {
-        block = X.P().middleCols(i0, nb).template cast<double>();
-        points = block.data();
-      }
-      flann::Matrix<double> q(const_cast<double*>(points), std::size_t(nb), std::size_t(X.dim()));
-      std::vector<int> idx(static_cast<std::size_t>(nb));
-      std::vector<double> d(static_cast<std::size_t>(nb));
-      flann::Matrix<int> mi(idx.data(), std::size_t(nb), 1);
-      flann::Matrix<double> md(d.data(), std::size_t(nb), 1);
-      flann::SearchParams sp(flann::FLANN_CHECKS_UNLIMITED);
-      sp.cores = 1;
-      index.knnSearch(q, mi, md, 1, sp);
-      Index ch = 0;
-      for (Index i = 0; i < nb; ++i) {
-        const Index p = i0 + i;
-        if (a.labels[std::size_t(p)] != idx[std::size_t(i)]) ++ch;
-        a.labels[std::size_t(p)] = idx[std::size_t(i)];
-        a.dist2(p) = d[std::size_t(i)];
-      }
-      changed[std::size_t(b)] = ch;
-    }
-    return std::accumulate(changed.begin(), changed.end(), Index(0));
+  using Block = typename Assigner<T>::Block;
+  void begin(const Points<T>& X, const MatrixXd& C) override {
+    n_ = X.dim();
+    centers_ = C;  // FLANN reads rows: a column-major n x k matrix is k rows of n
+    flann::Matrix<double> data(centers_.data(), std::size_t(C.cols()), std::size_t(C.rows()));
+    index_ = std::make_unique<flann::Index<flann::L2<double>>>(data, flann::KDTreeSingleIndexParams(8));
+    index_->buildIndex();
   }
+
+  typename Assigner<T>::Distances distances() const override { return Assigner<T>::Distances::Exact; }
+
+  Index assign(Index, Index i0, const Block& B, Assignment& a) const override {
+    const Index nb = B.cols();
+    MatrixXd block;  // FLANN's index is double: float points are widened block by block
+    const double* points = nullptr;
+    if constexpr (std::is_same_v<T, double>) {
+      points = B.data();
+    } else {
+      block = B.template cast<double>();
+      points = block.data();
+    }
+    flann::Matrix<double> q(const_cast<double*>(points), std::size_t(nb), std::size_t(n_));
+    std::vector<int> idx(static_cast<std::size_t>(nb));
+    std::vector<double> d(static_cast<std::size_t>(nb));
+    flann::Matrix<int> mi(idx.data(), std::size_t(nb), 1);
+    flann::Matrix<double> md(d.data(), std::size_t(nb), 1);
+    flann::SearchParams sp(flann::FLANN_CHECKS_UNLIMITED);
+    sp.cores = 1;
+    index_->knnSearch(q, mi, md, 1, sp);
+    Index changed = 0;
+    for (Index i = 0; i < nb; ++i) {
+      const Index p = i0 + i;
+      if (a.labels[std::size_t(p)] != idx[std::size_t(i)]) ++changed;
+      a.labels[std::size_t(p)] = idx[std::size_t(i)];
+      a.dist2(p) = d[std::size_t(i)];
+    }
+    return changed;
+  }
+
+  void end() override { index_.reset(); }
+
+ private:
+  Index n_ = 0;
+  MatrixXd centers_;
+  std::unique_ptr<flann::Index<flann::L2<double>>> index_;
 };
 
 /// Hamerly (2010): an upper bound u on the distance to the assigned center and a
@@ -348,103 +467,43 @@ class KdTreeAssigner final : public Assigner<T> {
 template <class T>
 class HamerlyAssigner final : public Assigner<T> {
  public:
+  using Block = typename Assigner<T>::Block;
   void reset() override {
     initialized_ = false;
     recomputed_ = 0;
   }
 
-  Index assign(const Points<T>& X, const MatrixXd& C, Assignment& a) override {
+  void begin(const Points<T>& X, const MatrixXd& C) override {
     const Index m = X.count(), k = C.cols();
+    X_ = &X;
+    C_ = &C;
     if (!initialized_) {
       upper_.resize(m);
       lower_.resize(m);
     }
     // s(j): half the distance from center j to its nearest other center.
-    VectorXd s = VectorXd::Constant(k, std::numeric_limits<double>::infinity());
+    s_ = VectorXd::Constant(k, std::numeric_limits<double>::infinity());
     for (Index j = 0; j < k; ++j)
       for (Index l = 0; l < k; ++l)
-        if (l != j) s(j) = std::min(s(j), 0.5 * (C.col(j) - C.col(l)).norm());
-    const Index blocks = (m + kBlock - 1) / kBlock;
-    std::vector<Index> changed(std::size_t(blocks), 0);
+        if (l != j) s_(j) = std::min(s_(j), 0.5 * (C.col(j) - C.col(l)).norm());
+    c2_ = C.colwise().squaredNorm().transpose();
     // Every distance, by GEMM blocks, on the first pass and whenever the bounds
     // let most points through anyway (early iterations, when centers move far).
-    if (!initialized_ || recomputed_ > m / 3) {
-      const VectorXd c2 = C.colwise().squaredNorm().transpose();
-#pragma omp parallel for schedule(static)
-      for (Index b = 0; b < blocks; ++b) {
-        const Index i0 = b * kBlock, nb = std::min(kBlock, m - i0);
-        const MatrixXd G = C.transpose() * wide(X.P().middleCols(i0, nb));
-        Index ch = 0;
-        for (Index i = 0; i < nb; ++i) {
-          double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
-          Index best = 0;
-          for (Index j = 0; j < k; ++j) {
-            const double d = c2(j) - 2.0 * G(j, i);
-            if (d < d1) {
-              d2 = d1;
-              d1 = d;
-              best = j;
-            } else if (d < d2) {
-              d2 = d;
-            }
-          }
-          const Index p = i0 + i;
-          int& label = a.labels[std::size_t(p)];
-          if (label != int(best)) ++ch;
-          label = int(best);
-          // Bounds must hold for the true distances: shade them by the expansion's rounding.
-          const double x2 = X.norm2(p), slack = 1e-12 * (x2 + c2.maxCoeff());
-          upper_(p) = std::sqrt(std::max(0.0, d1 + x2 + slack));
-          lower_(p) = std::sqrt(std::max(0.0, d2 + x2 - slack));
-          a.dist2(p) = std::max(0.0, d1 + x2);
-        }
-        changed[std::size_t(b)] = ch;
-      }
-      initialized_ = true;
-      recomputed_ = 0;
-      return std::accumulate(changed.begin(), changed.end(), Index(0));
-    }
-    const bool full = false;
-    std::vector<Index> recomputed(std::size_t(blocks), 0);
-#pragma omp parallel for schedule(dynamic)
-    for (Index b = 0; b < blocks; ++b) {
-      const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
-      Index ch = 0;
-      for (Index i = i0; i < i1; ++i) {
-        int& label = a.labels[std::size_t(i)];
-        if (!full) {
-          const double bound = std::max(s(label), lower_(i));
-          if (upper_(i) <= bound) continue;
-          upper_(i) = (wide(X.P().col(i)) - C.col(label)).norm();
-          if (upper_(i) <= bound) {
-            a.dist2(i) = upper_(i) * upper_(i);
-            continue;
-          }
-        }
-        ++recomputed[std::size_t(b)];
-        double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
-        Index best = 0;
-        for (Index j = 0; j < k; ++j) {
-          const double d = (wide(X.P().col(i)) - C.col(j)).squaredNorm();
-          if (d < d1) {
-            d2 = d1;
-            d1 = d;
-            best = j;
-          } else if (d < d2) {
-            d2 = d;
-          }
-        }
-        if (label != int(best)) ++ch;
-        label = int(best);
-        upper_(i) = std::sqrt(d1);
-        lower_(i) = std::sqrt(d2);
-        a.dist2(i) = d1;
-      }
-      changed[std::size_t(b)] = ch;
-    }
+    full_ = !initialized_ || recomputed_ > m / 3;
+    recomputed_blocks_.assign(std::size_t((m + kBlock - 1) / kBlock), 0);
+  }
+
+  typename Assigner<T>::Distances distances() const override {
+    return full_ ? Assigner<T>::Distances::Expanded : Assigner<T>::Distances::Stale;
+  }
+
+  Index assign(Index b, Index i0, const Block& B, Assignment& a) const override {
+    return full_ ? assign_all(i0, B, a) : assign_bounded(b, i0, B, a);
+  }
+
+  void end() override {
+    recomputed_ = full_ ? 0 : std::accumulate(recomputed_blocks_.begin(), recomputed_blocks_.end(), Index(0));
     initialized_ = true;
-    recomputed_ = std::accumulate(recomputed.begin(), recomputed.end(), Index(0));
-    return std::accumulate(changed.begin(), changed.end(), Index(0));
   }
 
   void centers_moved(const MatrixXd& before, const MatrixXd& after) override {
@@ -467,30 +526,156 @@ class HamerlyAssigner final : public Assigner<T> {
   void bind(const std::vector<int>* labels) { labels_ = labels; }
 
  private:
+  Index assign_all(Index i0, const Block& B, Assignment& a) const {
+    const Index k = C_->cols();
+    const MatrixXd G = C_->transpose() * wide(B);
+    Index changed = 0;
+    for (Index i = 0; i < B.cols(); ++i) {
+      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+      Index best = 0;
+      for (Index j = 0; j < k; ++j) {
+        const double d = c2_(j) - 2.0 * G(j, i);
+        if (d < d1) {
+          d2 = d1;
+          d1 = d;
+          best = j;
+        } else if (d < d2) {
+          d2 = d;
+        }
+      }
+      const Index p = i0 + i;
+      int& label = a.labels[std::size_t(p)];
+      if (label != int(best)) ++changed;
+      label = int(best);
+      // Bounds must hold for the true distances: shade them by the expansion's rounding.
+      const double x2 = X_->norm2()(p), slack = 1e-12 * (x2 + c2_.maxCoeff());
+      upper_(p) = std::sqrt(std::max(0.0, d1 + x2 + slack));
+      lower_(p) = std::sqrt(std::max(0.0, d2 + x2 - slack));
+      a.dist2(p) = std::max(0.0, d1 + x2);
+    }
+    return changed;
+  }
+
+  Index assign_bounded(Index b, Index i0, const Block& B, Assignment& a) const {
+    const MatrixXd& C = *C_;
+    const Index k = C.cols();
+    Index changed = 0, recomputed = 0;
+    for (Index i = i0; i < i0 + B.cols(); ++i) {
+      int& label = a.labels[std::size_t(i)];
+      const double bound = std::max(s_(label), lower_(i));
+      if (upper_(i) <= bound) continue;
+      const VectorXd x = B.col(i - i0).template cast<double>();
+      upper_(i) = (x - C.col(label)).norm();
+      if (upper_(i) <= bound) {
+        a.dist2(i) = upper_(i) * upper_(i);
+        continue;
+      }
+      ++recomputed;
+      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+      Index best = 0;
+      for (Index j = 0; j < k; ++j) {
+        const double d = (x - C.col(j)).squaredNorm();
+        if (d < d1) {
+          d2 = d1;
+          d1 = d;
+          best = j;
+        } else if (d < d2) {
+          d2 = d;
+        }
+      }
+      if (label != int(best)) ++changed;
+      label = int(best);
+      upper_(i) = std::sqrt(d1);
+      lower_(i) = std::sqrt(d2);
+      a.dist2(i) = d1;
+    }
+    recomputed_blocks_[std::size_t(b)] = recomputed;
+    return changed;
+  }
+
+  const Points<T>* X_ = nullptr;
+  const MatrixXd* C_ = nullptr;
+  VectorXd s_, c2_;
+  bool full_ = true;
   bool initialized_ = false;
   Index recomputed_ = 0;  // points whose distances the last pass computed in full
-  VectorXd upper_, lower_;
+  // Per point, written by the block that holds it.
+  mutable VectorXd upper_, lower_;
+  mutable std::vector<Index> recomputed_blocks_;
   const std::vector<int>* labels_ = nullptr;
 };
 
-/// Exact squared distances of every point to its assigned center (refreshing the
-/// bounds-based values Hamerly leaves stale); returns their sum, the inertia.
-template <class T>
-double refresh_distances(const Points<T>& X, const MatrixXd& C, Assignment& a) {
-  const Index m = X.count();
-  const Index blocks = (m + kBlock - 1) / kBlock;
-  std::vector<double> partial(std::size_t(blocks), 0.0);
-#pragma omp parallel for schedule(static)
-  for (Index b = 0; b < blocks; ++b) {
-    const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
-    double s = 0;
-    for (Index i = i0; i < i1; ++i) {
-      a.dist2(i) = (wide(X.P().col(i)) - C.col(a.labels[std::size_t(i)])).squaredNorm();
-      s += a.dist2(i);
-    }
-    partial[std::size_t(b)] = s;
+/// Direct squared distances of a block's points (B, from point i0) to their assigned centers;
+/// returns their sum.
+template <class Block>
+double refresh_block(Index i0, const Block& B, const MatrixXd& C, Assignment& a) {
+  double s = 0;
+  for (Index i = i0; i < i0 + B.cols(); ++i) {
+    a.dist2(i) = (wide(B.col(i - i0)) - C.col(a.labels[std::size_t(i)])).squaredNorm();
+    s += a.dist2(i);
   }
+  return s;
+}
+
+/// Direct squared distances of every point to its assigned center; returns their sum.
+template <class T>
+double exact_distances(const Points<T>& X, const MatrixXd& C, Assignment& a) {
+  std::vector<double> partial(std::size_t((X.count() + kBlock - 1) / kBlock), 0.0);
+  X.for_each_block([&](Index b, Index i0, const auto& B) { partial[std::size_t(b)] = refresh_block(i0, B, C, a); });
   return std::accumulate(partial.begin(), partial.end(), 0.0);
+}
+
+/// What one pass over the points gathers, summed over blocks in block order.
+struct PassTotals {
+  Index changed = 0;   // labels changed
+  double inertia = 0;  // exact squared distances to the assigned centers
+  MatrixXd sums;       // n x k sums of each cluster's points (when asked for)
+  VectorXd counts;     // points per cluster
+};
+
+/// One pass, fused per block: assign the block's points, refresh their squared distances
+/// directly, (x - c)^2, where the assigner left them stale or where `exact` asks for it, and,
+/// with `with_sums`, add them to their clusters' sums. Fixed blocks, reduced in order: the same
+/// sums for any chunking or thread count. `exact` is set when the pass refreshed distances.
+template <class T>
+PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& assigner, Assignment& a,
+                           bool with_sums, bool& exact) {
+  const Index n = X.dim(), k = C.cols(), blocks = (X.count() + kBlock - 1) / kBlock;
+  std::vector<Index> changed(std::size_t(blocks), 0);
+  std::vector<double> inertia(std::size_t(blocks), 0.0);
+  std::vector<MatrixXd> sums(with_sums ? std::size_t(blocks) : 0);
+  std::vector<VectorXd> counts(with_sums ? std::size_t(blocks) : 0);
+  assigner.begin(X, C);
+  using Distances = typename Assigner<T>::Distances;
+  const Distances kind = assigner.distances();
+  const bool refresh = kind == Distances::Stale || (exact && kind != Distances::Exact);
+  exact = exact || kind == Distances::Exact;
+  X.for_each_block([&](Index b, Index i0, const auto& B) {
+    const std::size_t sb = std::size_t(b);
+    changed[sb] = assigner.assign(b, i0, B, a);
+    inertia[sb] = refresh ? refresh_block(i0, B, C, a) : a.dist2.segment(i0, B.cols()).sum();
+    if (!with_sums) return;
+    sums[sb].setZero(n, k);
+    counts[sb].setZero(k);
+    for (Index i = i0; i < i0 + B.cols(); ++i) {
+      const int l = a.labels[std::size_t(i)];
+      sums[sb].col(l) += wide(B.col(i - i0));
+      counts[sb](l) += 1;
+    }
+  });
+  assigner.end();
+  PassTotals t;
+  t.changed = std::accumulate(changed.begin(), changed.end(), Index(0));
+  t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);
+  if (with_sums) {
+    t.sums = MatrixXd::Zero(n, k);
+    t.counts = VectorXd::Zero(k);
+    for (std::size_t b = 0; b < sums.size(); ++b) {
+      t.sums += sums[b];
+      t.counts += counts[b];
+    }
+  }
+  return t;
 }
 
 struct Run {
@@ -503,30 +688,12 @@ struct Run {
   std::vector<IterationRecord> history;
 };
 
-/// New centers = means of their points, summed in fixed blocks. Empty clusters
-/// take the points farthest from their current centers (as scikit-learn).
+/// New centers = means of their points (`total` and `count` over this process's points).
+/// Empty clusters take the points farthest from their current centers (as scikit-learn).
 template <class T>
-MatrixXd update_centers(const Points<T>& X, const Assignment& a, const MatrixXd& old, int& relocated,
+MatrixXd update_centers(const Points<T>& X, const Assignment& a, MatrixXd total, VectorXd count, int& relocated,
                         const Distributed& dist) {
-  const Index n = X.dim(), k = old.cols(), m = X.count();
-  const Index blocks = (m + kBlock - 1) / kBlock;
-  std::vector<MatrixXd> sums(std::size_t(blocks), MatrixXd::Zero(n, k));
-  std::vector<VectorXd> counts(std::size_t(blocks), VectorXd::Zero(k));
-#pragma omp parallel for schedule(static)
-  for (Index b = 0; b < blocks; ++b) {
-    const Index i0 = b * kBlock, i1 = std::min(m, i0 + kBlock);
-    for (Index i = i0; i < i1; ++i) {
-      const int l = a.labels[std::size_t(i)];
-      sums[std::size_t(b)].col(l) += wide(X.P().col(i));
-      counts[std::size_t(b)](l) += 1;
-    }
-  }
-  MatrixXd total = MatrixXd::Zero(n, k);
-  VectorXd count = VectorXd::Zero(k);
-  for (Index b = 0; b < blocks; ++b) {
-    total += sums[std::size_t(b)];
-    count += counts[std::size_t(b)];
-  }
+  const Index k = total.cols(), m = X.count();
   dist.comm.sum_together(total, count);  // over the processes' blocks
   relocated = 0;
   const Index empty = (count.array() == 0).count();
@@ -564,6 +731,9 @@ MatrixXd update_centers(const Points<T>& X, const Assignment& a, const MatrixXd&
   return total;
 }
 
+/// Lloyd's iterations, one pass over the points each (assignment, the distances where stale and
+/// the clusters' sums fused), and one more at the end for labels of the last centers and the
+/// inertia from direct distances.
 template <class T>
 Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const KmeansOptions& o, double shift_tolerance,
           const Stopwatch& clock, ProgressReporter& progress, const Distributed& dist) {
@@ -575,9 +745,11 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
   assigner.reset();
   bool strict = false;
   run.message = concat("reached max_iterations = ", o.stop.max_iterations);
+  bool exact = false;  // whether the last pass's inertia is from direct distances
   for (int it = 1; it <= o.stop.max_iterations; ++it) {
-    double sums[2] = {double(assigner.assign(X, centers, run.assignment)),
-                      refresh_distances(X, centers, run.assignment)};
+    exact = false;  // the expansion's inertia serves the history
+    PassTotals pass = assignment_pass(X, centers, assigner, run.assignment, true, exact);
+    double sums[2] = {double(pass.changed), pass.inertia};
     comm.sum(sums, 2);  // labels changed, inertia
     const Index changed = Index(sums[0]);
     const double inertia = sums[1];
@@ -587,10 +759,11 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
       run.status = Status::Success;
       run.message = "labels unchanged";
       run.history.push_back({it, inertia, 0, clock.seconds()});
+      run.inertia = inertia;
       break;
     }
     int relocated = 0;
-    MatrixXd next = update_centers(X, run.assignment, centers, relocated, dist);
+    MatrixXd next = update_centers(X, run.assignment, std::move(pass.sums), std::move(pass.counts), relocated, dist);
     const double shift = (next - centers).squaredNorm();
     if (relocated > 0) assigner.reset();
     else assigner.centers_moved(centers, next);
@@ -616,12 +789,14 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
       break;
     }
   }
-  if (!strict) {  // labels consistent with the final centers
+  if (!strict) {  // labels and distances consistent with the final centers
     assigner.reset();
-    assigner.assign(X, centers, run.assignment);
+    exact = true;
+    run.inertia = comm.sum(assignment_pass(X, centers, assigner, run.assignment, false, exact).inertia);
+  } else if (!exact) {  // the labels stand; their distances, directly
+    run.inertia = comm.sum(exact_distances(X, centers, run.assignment));
   }
   run.centers = std::move(centers);
-  run.inertia = comm.sum(refresh_distances(X, run.centers, run.assignment));
   return run;
 }
 
@@ -631,38 +806,21 @@ namespace {
 
 /// k-means of the points (this process's block of them), after the checks.
 template <class T>
-Factorization kmeans_points(const Points<T>& P, const KmeansOptions& o, const Communicator& comm) {
+Factorization kmeans_points(Points<T> P, const KmeansOptions& o, const Communicator& comm) {
   const Distributed dist(comm, P.count());
   require_rows_on_every_process(comm, {std::size_t(dist.first()), std::size_t(P.count()), std::size_t(dist.total())},
                                 "k-means");
-  collectively(comm, [&] {
-    o.validate(P.count(), P.dim(), dist.total());
-    // The first non-finite coordinate, named by its row and column of X.
-    const auto X = P.P();
-    if (!X.allFinite())
-      for (Index i = 0; i < X.cols(); ++i)
-        for (Index j = 0; j < X.rows(); ++j)
-          if (!std::isfinite(double(X(j, i))))
-            throw InputError(concat("k-means input: entry (", dist.first() + i, ", ", j, ") is ", X(j, i),
-                                    ", expected finite values"));
-  });
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  ProgressReporter progress(o.progress, "k-means", std::size_t(o.stop.max_iterations) * o.restarts);
-
   // scikit-learn's scale: tolerance times the mean variance of the columns,
-  // var_j = mean(x_j^2) - mean(x_j)^2, from one pass over the points.
+  // var_j = mean(x_j^2) - mean(x_j)^2, from the first pass over the points.
+  VectorXd moments;  // column sums, then sums of squares
+  collectively(comm, [&] {
+    o.validate(P.count(), P.dim(), dist.total());
+    moments = P.prepare(dist.first());
+  });
+  ProgressReporter progress(o.progress, "k-means", std::size_t(o.stop.max_iterations) * o.restarts);
   const Index n = P.dim();
-  VectorXd moments = VectorXd::Zero(2 * n);  // column sums, then squared norms
-  {
-    const Index blocks = (P.count() + kBlock - 1) / kBlock;
-    for (Index b = 0; b < blocks; ++b) {  // in fixed blocks: the same sums as any split
-      const Index i0 = b * kBlock, nb = std::min(kBlock, P.count() - i0);
-      const MatrixXd block = wide(P.P().middleCols(i0, nb));
-      moments.head(n) += block.rowwise().sum();
-      moments.tail(n) += block.rowwise().squaredNorm();
-    }
-  }
   comm.sum(moments);
   const double rows = double(dist.total());
   double mean_variance = 0;
@@ -729,7 +887,7 @@ Factorization kmeans_points(const Points<T>& P, const KmeansOptions& o, const Co
     f.W = MatrixXd::Zero(P.count(), o.clusters);
     for (Index i = 0; i < P.count(); ++i) f.W(i, f.labels[std::size_t(i)]) = 1.0;
   }
-  const double x2 = comm.sum(P.norm2.sum());
+  const double x2 = comm.sum(P.norm2().sum());
   for (auto& h : best.history) h.relative_error = x2 > 0 ? std::sqrt(h.objective / x2) : 0.0;
   f.history = std::move(best.history);
   f.summary.method = "kmeans-" + std::string(to_string(assign));
@@ -748,7 +906,8 @@ Factorization kmeans_points(const Points<T>& P, const KmeansOptions& o, const Co
 
 Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
   if (k < 1 || k > X.rows()) throw InputError(concat("k-means++: k = ", k, ", must be in 1..", X.rows()));
-  const Points<double> P = Points<double>::from_rows(X);
+  Points<double> P = Points<double>::from_rows(X);
+  P.prepare(0);  // the squared norms
   Rng rng(seed);
   return kmeans_plusplus_points(P, k, rng, Distributed(serial_communicator(), X.rows())).transpose();
 }
@@ -775,8 +934,15 @@ Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Comm
     return kmeans_points(Points<float>::from_rows(c->matrix()), o, comm);
   if (const auto* c = dynamic_cast<const DenseOperator<double>*>(&X))
     return kmeans_points(Points<double>::from_rows(c->matrix()), o, comm);
-  throw InputError(concat("k-means input (", X.describe(), ") is not a dense matrix in memory; k-means reads every "
-                          "point in every iteration and takes a dense float32 or float64 matrix"));
+  if (const auto* h = dynamic_cast<const H5MatrixOperator*>(&X)) {
+    if (comm.size() > 1) throw InputError("k-means streams an HDF5 dataset on one process only");
+    // Chunks of whole blocks, about the operator's block of rows: the same sums as in memory.
+    const Index chunk_blocks = std::max<Index>(1, h->block_rows() / kBlock);
+    if (h->stores_float32()) return kmeans_points(Points<float>::stream(*h, chunk_blocks), o, comm);
+    return kmeans_points(Points<double>::stream(*h, chunk_blocks), o, comm);
+  }
+  throw InputError(concat("k-means input (", X.describe(), ") is not a dense matrix; k-means takes a dense float32 "
+                          "or float64 matrix in memory or an HDF5 dataset streamed from its file"));
 }
 
 }  // namespace aptk

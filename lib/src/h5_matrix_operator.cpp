@@ -63,6 +63,23 @@ void H5MatrixOperator::for_each_block_as(Body& body) const {
   }
 }
 
+template <class T>
+const T* H5MatrixOperator::read_rows(Index first, Index count, Tensor<T>& buffer) const {
+  if (float32_ != std::is_same_v<T, float>)
+    throw InputError(concat(file_.where(dataset_), ": stores ", float32_ ? "float32" : "float64",
+                            ", read as ", std::is_same_v<T, float> ? "float32" : "float64"));
+  if (first < 0 || count < 1 || first + count > rows_)
+    throw InputError(concat(file_.where(dataset_), ": rows [", first, ", ", first + count, ") requested but it has ",
+                            rows_));
+  const std::size_t lead0 = std::size_t(first) / inner_;
+  const std::size_t lead1 = (std::size_t(first + count) + inner_ - 1) / inner_;
+  file_.read_rows_into<T>(dataset_, lead0, lead1 - lead0, buffer);
+  buffer.require_finite(file_.where(dataset_), lead0);
+  return buffer.data() + (std::size_t(first) - lead0 * inner_) * std::size_t(cols_);
+}
+template const float* H5MatrixOperator::read_rows<float>(Index, Index, Tensor<float>&) const;
+template const double* H5MatrixOperator::read_rows<double>(Index, Index, Tensor<double>&) const;
+
 // Each block is a row-major dense matrix for the time of one product: the same kernels (thin
 // products) and the same blockwise widening for GEMM (wide ones) as data in memory.
 void H5MatrixOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {

@@ -6,6 +6,8 @@
 #include "../test_util.h"
 #include "aptk/algorithms/kmeans.h"
 #include "aptk/core/error.h"
+#include "aptk/core/h5_matrix_operator.h"
+#include "aptk/core/h5file.h"
 
 namespace aptk {
 namespace {
@@ -114,6 +116,45 @@ TEST(Kmeans, Float32AndRowMajorDataGiveTheDoubleResult) {
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("entry (17, 2) is inf"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Kmeans, StreamedFromHdf5EqualsInMemory) {
+  // 13288 points (three whole blocks of 4096 and a part) as a 151 x 88 x 4 float32 tensor:
+  // streamed in chunks of one block, which start inside an index of axis 0, they give the
+  // in-memory result bit for bit, with every assigner and seeding.
+  test::TempDir dir;
+  const Blobs b = separated_blobs(13288 / 8, 8, 4, 4.0, 23);
+  const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> F = b.X.cast<float>();
+  Tensor<float> t({151, 88, 4}, std::vector<float>(F.data(), F.data() + F.size()), {});
+  h5::File::create(dir.file("x.h5")).write("/X", t);
+  H5MatrixOptions ho;
+  ho.row_axes = 2;
+  ho.block_bytes = 88 * 4 * sizeof(double);  // one index of axis 0: chunks of one block of points
+  const H5MatrixOperator streamed(dir.file("x.h5"), "/X", ho);
+  KmeansOptions o;
+  o.clusters = 8;
+  o.stop.tolerance = 0;
+  o.stop.max_iterations = 30;
+  for (KmeansInit init : {KmeansInit::KmeansPlusPlus, KmeansInit::Random})
+    for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
+      o.init = init;
+      o.assign = a;
+      const Factorization in_memory = kmeans(RowMajorOperator<float>(F), o), s = kmeans(streamed, o);
+      EXPECT_EQ(s.labels, in_memory.labels) << to_string(a);
+      EXPECT_EQ(s.summary.iterations, in_memory.summary.iterations) << to_string(a);
+      EXPECT_EQ(s.inertia, in_memory.inertia) << to_string(a);
+      EXPECT_EQ((s.H - in_memory.H).norm(), 0.0) << to_string(a);
+    }
+  // A non-finite entry is named where it lies in the file.
+  t[(100 * 88 + 5) * 4 + 3] = std::numeric_limits<float>::quiet_NaN();
+  h5::File::create(dir.file("nan.h5")).write("/X", t);
+  try {
+    kmeans(H5MatrixOperator(dir.file("nan.h5"), "/X", ho), o);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("nan"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("entry (100, 5, 3) is nan"), std::string::npos) << e.what();
   }
 }
 

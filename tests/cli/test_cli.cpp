@@ -171,8 +171,18 @@ TEST_F(Cli, Float32DataStreamedOrInMemoryGiveOneResult) {
   h5::File::create(file("f32-nan.h5")).write("/X", t);
   expect_clear_error("factor --method nmf --rank 3 --memory 8KiB " + file("f32-nan.h5") + " -o " + file("o6.h5"),
                      "entry (5, 7) is nan", file("o6.h5"));
-  expect_clear_error("factor --method kmeans --rank 3 --memory 8KiB " + data + " -o " + file("o6.h5"),
-                     "--memory streams the data for --method svd, pca or nmf only", file("o6.h5"));
+  // k-means streamed (one block of 4096 points a chunk, the file read row by row for seeds) gives
+  // the in-memory result exactly; methods that do not stream refuse --memory.
+  for (const char* memory : {"", " --memory 8KiB"}) {
+    const std::string o = file(std::string("f32-km") + (memory[0] ? "-streamed" : "") + ".h5");
+    ASSERT_EQ(run_command(kAptk + " factor --method kmeans --rank 3 -q --no-pictures" + memory + " " + data +
+                              " -o " + o, &out), 0) << out;
+  }
+  const h5::File k1 = h5::File::open(file("f32-km.h5")), k2 = h5::File::open(file("f32-km-streamed.h5"));
+  EXPECT_EQ((k1.read_matrix("/H") - k2.read_matrix("/H")).norm(), 0.0);
+  EXPECT_EQ((k1.read_matrix("/W") - k2.read_matrix("/W")).norm(), 0.0);
+  expect_clear_error("factor --method acls --rank 3 --memory 8KiB " + data + " -o " + file("o6.h5"),
+                     "--memory streams the data for --method svd, pca, nmf or kmeans only", file("o6.h5"));
 }
 
 TEST_F(Cli, EmptyAndTruncatedFiles) {
@@ -1286,7 +1296,7 @@ TEST_F(CliAcquire, TheSvdOfAnAcquiredTransport) {
   EXPECT_EQ(h5::File::open(file("nmf-T.h5")).read_matrix("/W").rows(), 16 * 12);
   EXPECT_GE(h5::File::open(file("nmf-T.h5")).read_matrix("/W").minCoeff(), 0.0);
   // ...and the methods that need a dense matrix refuse one with what to use instead.
-  expect_one_line_errors({{"factor --method kmeans --rank 3 " + file("svd-scene.h5"), "is not a dense matrix in memory"},
+  expect_one_line_errors({{"factor --method kmeans --rank 3 " + file("svd-scene.h5"), "is not a dense matrix; k-means takes"},
                           {"factor --method acls --rank 3 " + file("svd-scene.h5"), "--method svd, pca and nmf take a transport"}});
 }
 

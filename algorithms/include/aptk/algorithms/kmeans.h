@@ -54,10 +54,13 @@ struct KmeansOptions {
 };
 
 Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options);
-/// k-means of a dense matrix in memory at its own precision: a row-major one (RowMajorOperator,
+/// k-means of a dense matrix at its own precision: a row-major one in memory (RowMajorOperator,
 /// a C-order numpy array) is used as it lies, a column-major one (DenseOperator) is transposed
-/// once; float32 points stay float32, distances and sums in double. Any other operator is an
-/// InputError. Equal to kmeans() of the same matrix in double up to the order of sums.
+/// once, and an H5MatrixOperator is streamed from its file, chunk after chunk of rows, on every
+/// pass (one per iteration, one per k-means++ center, and one for the squared norms), keeping
+/// only per-point labels, distances and bounds in memory. float32 points stay float32, distances
+/// and sums in double, in fixed blocks of points: the three give the same result bit for bit, equal
+/// to kmeans() of the same matrix in double. Any other operator is an InputError.
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& options);
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& options, const Communicator& comm);
 

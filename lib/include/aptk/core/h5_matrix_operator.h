@@ -46,6 +46,15 @@ class H5MatrixOperator final : public LinearOperator {
   const Shape& shape() const noexcept { return shape_; }
   /// Rows read per block.
   Eigen::Index block_rows() const noexcept { return Eigen::Index(leading_per_block_ * inner_); }
+  /// Whether the dataset stores float32 (read_rows<float>) rather than float64 (read_rows<double>).
+  bool stores_float32() const noexcept { return float32_; }
+
+  /// Rows [first, first + count) of the matrix at the stored precision T, row-major, read into
+  /// `buffer` (its storage reused from call to call): returns where they start in it. An N-D
+  /// dataset is read in whole indices of axis 0, so up to two of them more than asked for.
+  /// Throws InputError naming a non-finite entry, or for a T that is not the stored type.
+  template <class T>
+  const T* read_rows(Eigen::Index first, Eigen::Index count, Tensor<T>& buffer) const;
 
  private:
   /// body(first_row, block) for every block of rows, in order; throws InputError naming a
