@@ -460,6 +460,27 @@ class KdTreeAssigner final : public Assigner<T> {
   std::unique_ptr<flann::Index<flann::L2<double>>> index_;
 };
 
+/// The nearest and second-nearest of k centers by distance(j): their distances, and the nearest.
+struct NearestTwo {
+  double d1, d2;
+  Index best;
+};
+template <class Distance>
+NearestTwo nearest_two(Index k, Distance&& distance) {
+  NearestTwo n{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), 0};
+  for (Index j = 0; j < k; ++j) {
+    const double d = distance(j);
+    if (d < n.d1) {
+      n.d2 = n.d1;
+      n.d1 = d;
+      n.best = j;
+    } else if (d < n.d2) {
+      n.d2 = d;
+    }
+  }
+  return n;
+}
+
 /// Hamerly (2010): an upper bound u on the distance to the assigned center and a
 /// lower bound l on the distance to every other center; a point whose u is below
 /// max(l, half the distance from its center to the nearest other center) keeps
@@ -531,18 +552,7 @@ class HamerlyAssigner final : public Assigner<T> {
     const MatrixXd G = C_->transpose() * wide(B);
     Index changed = 0;
     for (Index i = 0; i < B.cols(); ++i) {
-      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
-      Index best = 0;
-      for (Index j = 0; j < k; ++j) {
-        const double d = c2_(j) - 2.0 * G(j, i);
-        if (d < d1) {
-          d2 = d1;
-          d1 = d;
-          best = j;
-        } else if (d < d2) {
-          d2 = d;
-        }
-      }
+      const auto [d1, d2, best] = nearest_two(k, [&](Index j) { return c2_(j) - 2.0 * G(j, i); });
       const Index p = i0 + i;
       int& label = a.labels[std::size_t(p)];
       if (label != int(best)) ++changed;
@@ -571,18 +581,7 @@ class HamerlyAssigner final : public Assigner<T> {
         continue;
       }
       ++recomputed;
-      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
-      Index best = 0;
-      for (Index j = 0; j < k; ++j) {
-        const double d = (x - C.col(j)).squaredNorm();
-        if (d < d1) {
-          d2 = d1;
-          d1 = d;
-          best = j;
-        } else if (d < d2) {
-          d2 = d;
-        }
-      }
+      const auto [d1, d2, best] = nearest_two(k, [&](Index j) { return (x - C.col(j)).squaredNorm(); });
       if (label != int(best)) ++changed;
       label = int(best);
       upper_(i) = std::sqrt(d1);
