@@ -86,6 +86,7 @@ OptionValues KmeansOptions::describe() const {
 namespace {
 
 constexpr Index kBlock = 4096;  // points per block: fixed, so sums do not depend on the thread count
+constexpr Index kGroupBlocks = 16;  // blocks in memory whose partial sums are kept before they are folded
 
 template <class T>
 using MatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
@@ -147,15 +148,21 @@ class Points {
   /// i0, B its n x nb coordinates; blocks in parallel (a streamed chunk's, chunk after chunk).
   template <class Body>
   void for_each_block(Body&& body) const {
-    if (!stream_) {
-      parallel_blocks(data_, 0, m_, body);
-      return;
-    }
-    for (Index c0 = 0; c0 < m_; c0 += chunk_rows_) {
-      const Index rows = std::min(chunk_rows_, m_ - c0);
-      parallel_blocks(stream_->read_rows<T>(c0, rows, *buffer_), c0, rows, body);
+    for_each_block(body, [](Index, Index) {});
+  }
+  /// The same in groups of at most group_blocks() blocks (a streamed chunk's), each followed by
+  /// fold(first, end) for its blocks [first, end) on the calling thread: per-block partial
+  /// results need room for one group only, and folded in order they give the same sums.
+  template <class Body, class Fold>
+  void for_each_block(Body&& body, Fold&& fold) const {
+    const Index group_rows = group_blocks() * kBlock;
+    for (Index c0 = 0; c0 < m_; c0 += group_rows) {
+      const Index rows = std::min(group_rows, m_ - c0);
+      parallel_blocks(stream_ ? stream_->read_rows<T>(c0, rows, *buffer_) : data_ + c0 * n_, c0, rows, body);
+      fold(c0 / kBlock, (c0 + rows + kBlock - 1) / kBlock);
     }
   }
+  Index group_blocks() const { return stream_ ? chunk_rows_ / kBlock : kGroupBlocks; }
 
   /// The first pass: the squared norms of the points (kept), the column sums and sums of
   /// squares (returned, 2n), and the check for non-finite coordinates: InputError naming the
@@ -164,10 +171,15 @@ class Points {
     const Index blocks = (m_ + kBlock - 1) / kBlock;
     norm2_.resize(m_);
     std::vector<VectorXd> partial(static_cast<std::size_t>(blocks));
-    std::vector<char> finite(std::size_t(blocks), 1);
+    std::vector<std::pair<Index, Index>> bad(std::size_t(blocks), {-1, -1});  // per block: its first non-finite entry
     for_each_block([&](Index b, Index i0, const Block& B) {
       if (!B.allFinite()) {
-        finite[std::size_t(b)] = 0;
+        for (Index i = 0; i < B.cols() && bad[std::size_t(b)].first < 0; ++i)
+          for (Index j = 0; j < n_; ++j)
+            if (!std::isfinite(double(B(j, i)))) {
+              bad[std::size_t(b)] = {i0 + i, j};
+              break;
+            }
         return;
       }
       const auto wide = B.template cast<double>();
@@ -177,15 +189,10 @@ class Points {
       v.head(n_) = wide.rowwise().sum();
       v.tail(n_) = wide.rowwise().squaredNorm();
     });
-    for (Index b = 0; b < blocks; ++b) {
-      if (finite[std::size_t(b)]) continue;
-      const Index i0 = b * kBlock, i1 = std::min(m_, i0 + kBlock);
-      for (Index i = i0; i < i1; ++i)
-        for (Index j = 0; j < n_; ++j)
-          if (!std::isfinite(double(data_[i * n_ + j])))
-            throw InputError(concat("k-means input: entry (", first_row + i, ", ", j, ") is ", data_[i * n_ + j],
-                                    ", expected finite values"));
-    }
+    for (const auto& [i, j] : bad)
+      if (i >= 0)
+        throw InputError(concat("k-means input: entry (", first_row + i, ", ", j, ") is ", point(i)(j),
+                                ", expected finite values"));
     // Per block, then summed in block order: the same sums for any split into chunks or threads.
     VectorXd moments = VectorXd::Zero(2 * n_);
     for (const VectorXd& v : partial) moments += v;
@@ -195,11 +202,13 @@ class Points {
   /// The points with the given indices, widened to double: n x t.
   MatrixXd points(const std::vector<Index>& ids) const {
     MatrixXd C(n_, Index(ids.size()));
-    for (std::size_t t = 0; t < ids.size(); ++t) {
-      const T* row = stream_ ? stream_->read_rows<T>(ids[t], 1, *row_buffer_) : data_ + ids[t] * n_;
-      C.col(Index(t)) = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>>(row, n_).template cast<double>();
-    }
+    for (std::size_t t = 0; t < ids.size(); ++t) C.col(Index(t)) = point(ids[t]).template cast<double>();
     return C;
+  }
+
+  /// Point i, read from the file for a stream (a seed, a relocated center).
+  Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> point(Index i) const {
+    return {stream_ ? stream_->read_rows<T>(i, 1, *row_buffer_) : data_ + i * n_, n_};
   }
 
  private:
@@ -361,11 +370,10 @@ class Assigner {
   /// labels and (possibly bounds-based) squared distances; returns the labels that changed.
   virtual Index assign(Index b, Index i0, const Block& B, Assignment& a) const = 0;
   virtual void end() {}
-  /// How good the distances assign() leaves are: exact, rounded by the expansion
-  /// ||x||^2 - 2 x.c + ||c||^2 (fine for reporting the inertia, not for the final one), or stale
-  /// (bounds: useless for the inertia).
-  enum class Distances { Exact, Expanded, Stale };
-  virtual Distances distances() const = 0;
+  /// Whether the distances assign() leaves are stale (bounds: no use for the inertia) rather
+  /// than computed (by the expansion ||x||^2 - 2 x.c + ||c||^2, or FLANN's sums: fine to report
+  /// an iteration's inertia, not for the final one or to rank the farthest points).
+  virtual bool stale() const = 0;
   /// Called after the centers moved from `before` to `after` (Hamerly keeps bounds).
   virtual void centers_moved(const MatrixXd& /*before*/, const MatrixXd& /*after*/) {}
   virtual void reset() {}
@@ -381,7 +389,7 @@ class GemmAssigner final : public Assigner<T> {
     c2_ = C.colwise().squaredNorm().transpose();
   }
 
-  typename Assigner<T>::Distances distances() const override { return Assigner<T>::Distances::Expanded; }
+  bool stale() const override { return false; }
 
   Index assign(Index, Index i0, const Block& B, Assignment& a) const override {
     const MatrixXd G = C_->transpose() * wide(B);  // k x nb
@@ -422,7 +430,7 @@ class KdTreeAssigner final : public Assigner<T> {
     index_->buildIndex();
   }
 
-  typename Assigner<T>::Distances distances() const override { return Assigner<T>::Distances::Exact; }
+  bool stale() const override { return false; }
 
   Index assign(Index, Index i0, const Block& B, Assignment& a) const override {
     const Index nb = B.cols();
@@ -514,9 +522,7 @@ class HamerlyAssigner final : public Assigner<T> {
     recomputed_blocks_.assign(std::size_t((m + kBlock - 1) / kBlock), 0);
   }
 
-  typename Assigner<T>::Distances distances() const override {
-    return full_ ? Assigner<T>::Distances::Expanded : Assigner<T>::Distances::Stale;
-  }
+  bool stale() const override { return !full_; }
 
   Index assign(Index b, Index i0, const Block& B, Assignment& a) const override {
     return full_ ? assign_all(i0, B, a) : assign_bounded(b, i0, B, a);
@@ -635,45 +641,53 @@ struct PassTotals {
 /// One pass, fused per block: assign the block's points, refresh their squared distances
 /// directly, (x - c)^2, where the assigner left them stale or where `exact` asks for it, and,
 /// with `with_sums`, add them to their clusters' sums. Fixed blocks, reduced in order: the same
-/// sums for any chunking or thread count. `exact` is set when the pass refreshed distances.
+/// sums for any chunking or thread count. On return `exact` says whether the pass refreshed
+/// the distances (else they are the assigner's: the expansion's, or FLANN's).
 template <class T>
 PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& assigner, Assignment& a,
                            bool with_sums, bool& exact) {
   const Index n = X.dim(), k = C.cols(), blocks = (X.count() + kBlock - 1) / kBlock;
+  const Index group = X.group_blocks();
   std::vector<Index> changed(std::size_t(blocks), 0);
   std::vector<double> inertia(std::size_t(blocks), 0.0);
-  std::vector<MatrixXd> sums(with_sums ? std::size_t(blocks) : 0);
-  std::vector<VectorXd> counts(with_sums ? std::size_t(blocks) : 0);
-  assigner.begin(X, C);
-  using Distances = typename Assigner<T>::Distances;
-  const Distances kind = assigner.distances();
-  const bool refresh = kind == Distances::Stale || (exact && kind != Distances::Exact);
-  exact = exact || kind == Distances::Exact;
-  X.for_each_block([&](Index b, Index i0, const auto& B) {
-    const std::size_t sb = std::size_t(b);
-    changed[sb] = assigner.assign(b, i0, B, a);
-    inertia[sb] = refresh ? refresh_block(i0, B, C, a) : a.dist2.segment(i0, B.cols()).sum();
-    if (!with_sums) return;
-    sums[sb].setZero(n, k);
-    counts[sb].setZero(k);
-    for (Index i = i0; i < i0 + B.cols(); ++i) {
-      const int l = a.labels[std::size_t(i)];
-      sums[sb].col(l) += wide(B.col(i - i0));
-      counts[sb](l) += 1;
-    }
-  });
-  assigner.end();
+  // The clusters' sums of one group of blocks, allocated here (not in the parallel loop), folded
+  // into the totals in block order after each group.
+  std::vector<MatrixXd> sums(with_sums ? std::size_t(group) : 0, MatrixXd(n, k));
+  std::vector<VectorXd> counts(with_sums ? std::size_t(group) : 0, VectorXd(k));
   PassTotals t;
-  t.changed = std::accumulate(changed.begin(), changed.end(), Index(0));
-  t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);
   if (with_sums) {
     t.sums = MatrixXd::Zero(n, k);
     t.counts = VectorXd::Zero(k);
-    for (std::size_t b = 0; b < sums.size(); ++b) {
-      t.sums += sums[b];
-      t.counts += counts[b];
-    }
   }
+  assigner.begin(X, C);
+  const bool refresh = exact || assigner.stale();
+  exact = refresh;
+  X.for_each_block(
+      [&](Index b, Index i0, const auto& B) {
+        const std::size_t sb = std::size_t(b);
+        changed[sb] = assigner.assign(b, i0, B, a);
+        inertia[sb] = refresh ? refresh_block(i0, B, C, a) : a.dist2.segment(i0, B.cols()).sum();
+        if (!with_sums) return;
+        MatrixXd& sum = sums[std::size_t(b % group)];
+        VectorXd& count = counts[std::size_t(b % group)];
+        sum.setZero();
+        count.setZero();
+        for (Index i = i0; i < i0 + B.cols(); ++i) {
+          const int l = a.labels[std::size_t(i)];
+          sum.col(l) += wide(B.col(i - i0));
+          count(l) += 1;
+        }
+      },
+      [&](Index first, Index end) {
+        if (!with_sums) return;
+        for (Index b = first; b < end; ++b) {
+          t.sums += sums[std::size_t(b % group)];
+          t.counts += counts[std::size_t(b % group)];
+        }
+      });
+  assigner.end();
+  t.changed = std::accumulate(changed.begin(), changed.end(), Index(0));
+  t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);
   return t;
 }
 
@@ -688,15 +702,17 @@ struct Run {
 };
 
 /// New centers = means of their points (`total` and `count` over this process's points).
-/// Empty clusters take the points farthest from their current centers (as scikit-learn).
+/// Empty clusters take the points farthest from their current centers C (as scikit-learn),
+/// ranked by direct distances (refreshed first unless `exact`).
 template <class T>
-MatrixXd update_centers(const Points<T>& X, const Assignment& a, MatrixXd total, VectorXd count, int& relocated,
-                        const Distributed& dist) {
+MatrixXd update_centers(const Points<T>& X, const MatrixXd& C, Assignment& a, bool exact, MatrixXd total,
+                        VectorXd count, int& relocated, const Distributed& dist) {
   const Index k = total.cols(), m = X.count();
   dist.comm.sum_together(total, count);  // over the processes' blocks
   relocated = 0;
   const Index empty = (count.array() == 0).count();
   if (empty > 0) {
+    if (!exact) exact_distances(X, C, a);  // the expansion clamps and ties where points lie far out
     // The points farthest from their centers, in decreasing distance (ties: lower index
     // first, as a stable sort), over all processes: each offers its own farthest.
     std::vector<Index> far(static_cast<std::size_t>(m));
@@ -762,7 +778,8 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
       break;
     }
     int relocated = 0;
-    MatrixXd next = update_centers(X, run.assignment, std::move(pass.sums), std::move(pass.counts), relocated, dist);
+    MatrixXd next = update_centers(X, centers, run.assignment, exact, std::move(pass.sums), std::move(pass.counts),
+                                   relocated, dist);
     const double shift = (next - centers).squaredNorm();
     if (relocated > 0) assigner.reset();
     else assigner.centers_moved(centers, next);
@@ -792,7 +809,7 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
     assigner.reset();
     exact = true;
     run.inertia = comm.sum(assignment_pass(X, centers, assigner, run.assignment, false, exact).inertia);
-  } else if (!exact) {  // the labels stand; their distances, directly
+  } else if (comm.sum(exact ? 0.0 : 1.0) > 0) {  // the labels stand; their distances, directly
     run.inertia = comm.sum(exact_distances(X, centers, run.assignment));
   }
   run.centers = std::move(centers);
@@ -934,7 +951,8 @@ Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Comm
   if (const auto* c = dynamic_cast<const DenseOperator<double>*>(&X))
     return kmeans_points(Points<double>::from_rows(c->matrix()), o, comm);
   if (const auto* h = dynamic_cast<const H5MatrixOperator*>(&X)) {
-    if (comm.size() > 1) throw InputError("k-means streams an HDF5 dataset on one process only");
+    if (comm.size() > 1) throw InputError("k-means streams an HDF5 dataset on one process only: run it without mpirun, or "
+                           "distribute the rows in memory (no --memory)");
     // Chunks of whole blocks, about the operator's block of rows: the same sums as in memory.
     const Index chunk_blocks = std::max<Index>(1, h->block_rows() / kBlock);
     if (h->stores_float32()) return kmeans_points(Points<float>::stream(*h, chunk_blocks), o, comm);

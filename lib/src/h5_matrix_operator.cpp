@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <type_traits>
 #include <utility>
 
@@ -65,12 +66,12 @@ void H5MatrixOperator::for_each_block_as(Body& body) const {
 
 template <class T>
 const T* H5MatrixOperator::read_rows(Index first, Index count, Tensor<T>& buffer) const {
-  if (float32_ != std::is_same_v<T, float>)
-    throw InputError(concat(file_.where(dataset_), ": stores ", float32_ ? "float32" : "float64",
-                            ", read as ", std::is_same_v<T, float> ? "float32" : "float64"));
+  if (float32_ != std::is_same_v<T, float>)  // a caller's mistake: stores_float32() says which
+    throw std::logic_error(concat("H5MatrixOperator::read_rows: ", file_.where(dataset_), " stores ",
+                                  float32_ ? "float32" : "float64", ", not ", std::is_same_v<T, float> ? "float32" : "float64"));
   if (first < 0 || count < 1 || first + count > rows_)
     throw InputError(concat(file_.where(dataset_), ": rows [", first, ", ", first + count, ") requested but it has ",
-                            rows_));
+                            rows_, " rows"));
   const std::size_t lead0 = std::size_t(first) / inner_;
   const std::size_t lead1 = (std::size_t(first + count) + inner_ - 1) / inner_;
   file_.read_rows_into<T>(dataset_, lead0, lead1 - lead0, buffer);

@@ -131,21 +131,31 @@ TEST(Kmeans, StreamedFromHdf5EqualsInMemory) {
   H5MatrixOptions ho;
   ho.row_axes = 2;
   ho.block_bytes = 88 * 4 * sizeof(double);  // one index of axis 0: chunks of one block of points
-  const H5MatrixOperator streamed(dir.file("x.h5"), "/X", ho);
+  const H5MatrixOperator one_block(dir.file("x.h5"), "/X", ho);
+  ho.block_bytes = 94 * 88 * 4 * sizeof(float);  // 8272 rows: chunks of two blocks, the last of one and a part
+  const H5MatrixOperator two_blocks(dir.file("x.h5"), "/X", ho);
   KmeansOptions o;
   o.clusters = 8;
   o.stop.tolerance = 0;
-  o.stop.max_iterations = 30;
-  for (KmeansInit init : {KmeansInit::KmeansPlusPlus, KmeansInit::Random})
-    for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
-      o.init = init;
-      o.assign = a;
-      const Factorization in_memory = kmeans(RowMajorOperator<float>(F), o), s = kmeans(streamed, o);
-      EXPECT_EQ(s.labels, in_memory.labels) << to_string(a);
-      EXPECT_EQ(s.summary.iterations, in_memory.summary.iterations) << to_string(a);
-      EXPECT_EQ(s.inertia, in_memory.inertia) << to_string(a);
-      EXPECT_EQ((s.H - in_memory.H).norm(), 0.0) << to_string(a);
-    }
+  for (int iterations : {30, 3})  // to convergence, and stopped (the final pass after the loop)
+    for (KmeansInit init : {KmeansInit::KmeansPlusPlus, KmeansInit::Random})
+      for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
+        o.stop.max_iterations = iterations;
+        o.init = init;
+        o.assign = a;
+        const Factorization in_memory = kmeans(RowMajorOperator<float>(F), o);
+        EXPECT_NEAR(in_memory.inertia, (F.cast<double>() - in_memory.W * in_memory.H).squaredNorm(),
+                    1e-10 * in_memory.inertia);
+        for (const H5MatrixOperator* streamed : {&one_block, &two_blocks}) {
+          const Factorization s = kmeans(*streamed, o);
+          const std::string what = detail::concat(to_string(a), ", ", iterations, " iterations, ", streamed->describe());
+          EXPECT_EQ(s.labels, in_memory.labels) << what;
+          EXPECT_EQ(s.summary.iterations, in_memory.summary.iterations) << what;
+          EXPECT_EQ(s.summary.message, in_memory.summary.message) << what;
+          EXPECT_EQ(s.inertia, in_memory.inertia) << what;
+          EXPECT_EQ((s.H - in_memory.H).norm(), 0.0) << what;
+        }
+      }
   // A non-finite entry is named where it lies in the file.
   t[(100 * 88 + 5) * 4 + 3] = std::numeric_limits<float>::quiet_NaN();
   h5::File::create(dir.file("nan.h5")).write("/X", t);

@@ -52,7 +52,8 @@ class H5MatrixOperator final : public LinearOperator {
   /// Rows [first, first + count) of the matrix at the stored precision T, row-major, read into
   /// `buffer` (its storage reused from call to call): returns where they start in it. An N-D
   /// dataset is read in whole indices of axis 0, so up to two of them more than asked for.
-  /// Throws InputError naming a non-finite entry, or for a T that is not the stored type.
+  /// Throws InputError naming a non-finite entry or for rows out of range, std::logic_error for a T
+  /// that is not the stored type.
   template <class T>
   const T* read_rows(Eigen::Index first, Eigen::Index count, Tensor<T>& buffer) const;
 
