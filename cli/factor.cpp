@@ -37,7 +37,7 @@ struct FactorArgs {
   bool no_pictures = false;
   // svd / pca
   std::string svd_method = "auto";
-  int oversampling = 10, power_iters = 4, lanczos_iters = 1000;
+  int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 3;
   // nmf
   std::string nmf_solver = "hals", init, init_w, init_h;
   double l1_w = 0, l1_h = 0, l2_w = 0, l2_h = 0;
@@ -76,6 +76,7 @@ SvdOptions svd_options(const FactorArgs& a, ProgressBar& bar) {
   o.method = parse_svd_method(a.svd_method);
   o.oversampling = a.oversampling;
   o.power_iterations = a.power_iters;
+  o.krylov_iterations = a.krylov_iters;
   o.lanczos_max_iterations = a.lanczos_iters;
   o.seed = a.seed;
   o.threads = a.common.threads;
@@ -253,6 +254,7 @@ void run_factor(const FactorArgs& a) {
               {"ClusteredPcaOptions::rank", "--rank"}, {"KmeansOptions::clusters", a.clusters > 0 ? "--clusters" : "--rank"},
               {"ClusteredPcaOptions::clusters", "--clusters"}, {"SvdOptions::method", "--svd-method"},
               {"SvdOptions::oversampling", "--oversampling"}, {"SvdOptions::power_iterations", "--power-iters"},
+              {"SvdOptions::krylov_iterations", "--krylov-iters"},
               {"SvdOptions::lanczos_max_iterations", "--lanczos-iters"}, {"NmfOptions::stop.max_iterations", "--iters"},
               {"KmeansOptions::stop.max_iterations", "--iters"}, {"AclsOptions::stop.max_iterations", "--iters"},
               {"NmfOptions::stop.tolerance", "--tol"}, {"KmeansOptions::stop.tolerance", "--tol"}, {"AclsOptions::stop.tolerance", "--tol"},
@@ -356,11 +358,12 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--row-axes", args->row_axes, "Leading axes that form the rows (default: from the axes attribute)");
   c->add_option("--memory", args->memory, "svd, pca, nmf, kmeans: stream the data when it holds more than this, e.g. 2GiB");
   c->add_flag("--no-pictures", args->no_pictures, "Do not write PNG pictures");
-  c->add_option("--svd-method", args->svd_method, "SVD backend: auto, exact, lanczos, randomized")
-      ->check(CLI::IsMember({"auto", "exact", "lanczos", "randomized"}))
+  c->add_option("--svd-method", args->svd_method, "SVD backend: auto, exact, lanczos, randomized, krylov (block Krylov)")
+      ->check(CLI::IsMember({"auto", "exact", "lanczos", "randomized", "krylov"}))
       ->capture_default_str();
   c->add_option("--oversampling", args->oversampling, "Randomized SVD oversampling p")->capture_default_str();
   c->add_option("--power-iters", args->power_iters, "Randomized SVD power iterations q")->capture_default_str();
+  c->add_option("--krylov-iters", args->krylov_iters, "Block Krylov SVD: blocks q after the first")->capture_default_str();
   c->add_option("--lanczos-iters", args->lanczos_iters, "Lanczos SVD restarts at most")->capture_default_str();
   c->add_option("--nmf-solver", args->nmf_solver, "NMF solver: hals or mu")->capture_default_str();
   c->add_option("--init", args->init,

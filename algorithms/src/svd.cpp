@@ -24,14 +24,15 @@ std::string_view to_string(SvdMethod m) noexcept {
     case SvdMethod::Exact: return "exact";
     case SvdMethod::Lanczos: return "lanczos";
     case SvdMethod::Randomized: return "randomized";
+    case SvdMethod::BlockKrylov: return "krylov";
   }
   return "?";
 }
 
 SvdMethod parse_svd_method(std::string_view s) {
-  for (SvdMethod m : {SvdMethod::Auto, SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized})
+  for (SvdMethod m : {SvdMethod::Auto, SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized, SvdMethod::BlockKrylov})
     if (to_string(m) == s) return m;
-  throw InputError(concat("SVD method '", s, "' is unknown; expected auto, exact, lanczos or randomized"));
+  throw InputError(concat("SVD method '", s, "' is unknown; expected auto, exact, lanczos, randomized or krylov"));
 }
 
 void SvdOptions::validate(Index rows, Index cols) const {
@@ -39,6 +40,10 @@ void SvdOptions::validate(Index rows, Index cols) const {
   if (oversampling < 0) throw InputError(concat("SvdOptions::oversampling = ", oversampling, ": must be >= 0"));
   if (power_iterations < 0)
     throw InputError(concat("SvdOptions::power_iterations = ", power_iterations, ": must be >= 0"));
+  if (krylov_oversampling < 0)
+    throw InputError(concat("SvdOptions::krylov_oversampling = ", krylov_oversampling, ": must be >= 0"));
+  if (krylov_iterations < 1)
+    throw InputError(concat("SvdOptions::krylov_iterations = ", krylov_iterations, ": must be >= 1"));
   if (!(lanczos_tolerance > 0))
     throw InputError(concat("SvdOptions::lanczos_tolerance = ", lanczos_tolerance, ": must be > 0"));
   if (lanczos_max_iterations < 1)
@@ -51,6 +56,8 @@ OptionValues SvdOptions::describe() const {
           {"center", center ? "true" : "false"},
           {"oversampling", std::to_string(oversampling)},
           {"power_iterations", std::to_string(power_iterations)},
+          {"krylov_oversampling", std::to_string(krylov_oversampling)},
+          {"krylov_iterations", std::to_string(krylov_iterations)},
           {"lanczos_tolerance", concat(lanczos_tolerance)},
           {"lanczos_max_iterations", std::to_string(lanczos_max_iterations)},
           {"seed", std::to_string(seed)},
@@ -84,6 +91,22 @@ struct DataOperator {
   }
 };
 
+/// X B and X^T W for a tall X in memory through DenseOperator: the skinny kernels (one pass
+/// over X, no packing) where B or W is thin, so the sketches' QR and Gram-Schmidt steps run at
+/// the bandwidth of X instead of paying GEMM's packing of tall thin operands.
+MatrixXd tall_times(const Eigen::Ref<const MatrixXd>& X, const Eigen::Ref<const MatrixXd>& B) {
+  if (X.outerStride() != X.rows()) return X * B;
+  MatrixXd Y;
+  DenseOperator<double>(X.data(), X.rows(), X.cols(), nullptr).apply(B, Y);
+  return Y;
+}
+MatrixXd tall_transpose_times(const Eigen::Ref<const MatrixXd>& X, const Eigen::Ref<const MatrixXd>& W) {
+  if (X.outerStride() != X.rows()) return X.transpose() * W;
+  MatrixXd Z;
+  DenseOperator<double>(X.data(), X.rows(), X.cols(), nullptr).apply_transpose(W, Z);
+  return Z;
+}
+
 /// Orthonormal basis of a row-distributed Y of full column rank by TSQR: each
 /// block's Householder R, then the QR of the stacked R factors.
 MatrixXd tsqr_basis(const MatrixXd& Y, const Communicator& comm) {
@@ -105,7 +128,7 @@ MatrixXd tsqr_basis(const MatrixXd& Y, const Communicator& comm) {
 MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
   MatrixXd Q = Y;
   for (int pass = 0; pass < 2; ++pass) {
-    MatrixXd G = Q.transpose() * Q;
+    MatrixXd G = tall_transpose_times(Q, Q);
     comm.sum(G);
     Eigen::LLT<MatrixXd> llt(G);
     const double dmin = llt.info() == Eigen::Success ? llt.matrixL().toDenseMatrix().diagonal().minCoeff() : 0.0;
@@ -115,7 +138,9 @@ MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
       Eigen::HouseholderQR<MatrixXd> qr(Y);
       return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
     }
-    llt.matrixU().solveInPlace<Eigen::OnTheRight>(Q);
+    // Q U^-1 as one pass: U is small and, past the check above, well conditioned.
+    const MatrixXd Uinv = llt.matrixU().solve(MatrixXd::Identity(G.rows(), G.cols()));
+    Q = tall_times(Q, Uinv);
   }
   return Q;
 }
@@ -250,6 +275,66 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   return t;
 }
 
+/// An orthonormal basis of Y's part orthogonal to the orthonormal columns of K (rows distributed
+/// like Y's): block Gram-Schmidt, repeated while the new basis is not orthogonal to K to 1e-10
+/// (a block that K nearly holds loses orthogonality in one projection; once the space is
+/// exhausted the block is round-off, and its basis any directions orthogonal to K).
+MatrixXd orthonormal_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, const Communicator& comm) {
+  for (int round = 0; round < 4; ++round) {
+    MatrixXd C = tall_transpose_times(K, Y);
+    comm.sum(C);
+    if (round > 0 && C.norm() <= 1e-10) break;  // Y is orthonormal here: C holds the cosines
+    Y -= tall_times(K, C);
+    Y = orthonormal_basis(Y, comm);
+  }
+  return Y;
+}
+
+/// Musco and Musco (2015), "Randomized block Krylov methods for stronger and faster approximate
+/// singular value decomposition", Algorithm 2: an orthonormal basis K of the Krylov space
+/// [A W, (A A^T) A W, ..., (A A^T)^q A W] for a Gaussian n x b W, then Rayleigh-Ritz: the SVD of
+/// K^T A. Its products A^T K_i are the power steps' own, kept, so K^T A costs one product more:
+/// 2q + 2 passes of b columns in all, where Halko's Algorithm 4.4 takes 2q + 2 of k + p, and
+/// with a far smaller error for slowly decaying spectra (gap-independent (1 + eps) bounds in
+/// q ~ 1/sqrt(eps) rather than 1/eps).
+Triplets block_krylov_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
+  const Index n = op.cols(), small = std::min(op.total_rows, n);
+  const Index b = std::min<Index>(o.rank + o.krylov_oversampling, small);
+  // The space cannot hold more than min(m, n) directions.
+  const Index q = std::max<Index>(0, std::min<Index>(o.krylov_iterations, small / b - 1));
+  MatrixXd omega(n, b);
+  Rng rng(o.seed);
+  for (Index j = 0; j < b; ++j)
+    for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
+  MatrixXd first = op.times(omega);
+  MatrixXd K(first.rows(), (q + 1) * b);  // this process's rows of the basis
+  MatrixXd Zt(n, (q + 1) * b);            // A^T K
+  K.leftCols(b) = orthonormal_basis(first, op.comm);
+  bool cancelled = false;
+  Index blocks = 1;
+  for (Index i = 0; i < q && !cancelled; ++i, ++blocks) {
+    Zt.middleCols(i * b, b) = op.transpose_times(K.middleCols(i * b, b));
+    MatrixXd Y = op.times(Zt.middleCols(i * b, b));
+    K.middleCols((i + 1) * b, b) = orthonormal_complement(K.leftCols((i + 1) * b), std::move(Y), op.comm);
+    cancelled = !op.comm.agree(progress.update(std::size_t(i + 1), "Krylov block"));
+  }
+  const Index width = blocks * b;
+  Zt.middleCols(width - b, b) = op.transpose_times(K.middleCols(width - b, b));
+  // A ~ K K^T A = K Zt^T, Zt = P S R^T  =>  A ~ (K R) S P^T
+  MatrixXd P, R;
+  VectorXd S;
+  detail::thin_svd(Zt.leftCols(width), P, S, R);
+  Triplets t;
+  t.S = S.head(o.rank);
+  t.V = P.leftCols(o.rank);
+  t.U = K.leftCols(width) * R.leftCols(o.rank);
+  if (cancelled) {
+    t.status = Status::Cancelled;
+    t.problem = "cancelled by the progress callback";
+  }
+  return t;
+}
+
 void fix_signs(Triplets& t) {
   for (Index j = 0; j < t.V.cols(); ++j) {
     Index i = 0;
@@ -318,7 +403,9 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   collectively(comm, [&] { options.validate(m, n); });
   ThreadScope threads(options.threads);
   Stopwatch clock;
-  ProgressReporter progress(options.progress, "svd", std::size_t(options.power_iterations));
+  ProgressReporter progress(options.progress, "svd",
+                            std::size_t(options.method == SvdMethod::BlockKrylov ? options.krylov_iterations
+                                                                                  : options.power_iterations));
 
   Factorization f;
   Eigen::RowVectorXd mean;
@@ -333,13 +420,14 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   SvdMethod method = options.method;
   if (method == SvdMethod::Auto) {
     const double entries = double(m) * double(n);
-    method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::Randomized;
+    method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::BlockKrylov;
   }
 
   Triplets t;
   switch (method) {
     case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
     case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
+    case SvdMethod::BlockKrylov: t = block_krylov_svd(op, options, progress); break;
     case SvdMethod::Randomized:
     case SvdMethod::Auto: t = randomized_svd(op, options, progress); break;
   }
@@ -384,7 +472,9 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   f.summary.method = options.center ? "pca" : "svd";
   f.summary.method += "-" + std::string(to_string(method));
   f.summary.status = t.status;
-  f.summary.iterations = method == SvdMethod::Randomized ? options.power_iterations : 1;
+  f.summary.iterations = method == SvdMethod::Randomized    ? options.power_iterations
+                         : method == SvdMethod::BlockKrylov ? options.krylov_iterations
+                                                            : 1;
   f.summary.total_seconds = clock.seconds();
   f.summary.threads_requested = options.threads;
   f.summary.threads_used = ThreadScope::current();

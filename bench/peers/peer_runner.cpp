@@ -4,7 +4,7 @@
 // is for the peers.
 //
 //   aptk_peer_runner nmf FILE.h5 --rank 8 --iters 200 [--solver hals|mu] [--targets a,b,...]
-//   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|lanczos|exact]
+//   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|krylov|lanczos|exact] [--krylov-iters 4]
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
 //   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
 //   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd]
@@ -84,8 +84,8 @@ json nmf_workload(const std::string& file, int rank, int iters, const std::strin
   return j;
 }
 
-json svd_workload(const std::string& file, int k, int n_iter, const std::string& method, int oversampling,
-                  int threads, int repeats) {
+json svd_workload(const std::string& file, int k, int n_iter, int krylov_iters, const std::string& method,
+                  int oversampling, int threads, int repeats) {
   const aptk::h5::File f = aptk::h5::File::open(file);
   const Eigen::MatrixXd A = f.read_matrix("/A");
   const Eigen::VectorXd s_true = f.read_vector("/s_true");
@@ -94,7 +94,9 @@ json svd_workload(const std::string& file, int k, int n_iter, const std::string&
   o.method = aptk::parse_svd_method(method);
   o.power_iterations = n_iter;
   o.oversampling = oversampling;
+  o.krylov_iterations = krylov_iters;
   o.threads = threads;
+  const bool krylov = o.method == aptk::SvdMethod::BlockKrylov;  // blocks of k (its default)
   std::vector<double> times;
   aptk::Factorization last;
   for (int r = 0; r < repeats; ++r) {
@@ -107,7 +109,8 @@ json svd_workload(const std::string& file, int k, int n_iter, const std::string&
   const double sv_err =
       ((last.singular_values - s_true.head(k)).cwiseAbs().array() / s_true.head(k).array()).maxCoeff();
   return {{"workload", "svd"}, {"toolkit", "aptk"}, {"method", "svd-" + method}, {"m", A.rows()}, {"n", A.cols()},
-          {"k", k}, {"n_iter", n_iter}, {"oversampling", oversampling}, {"threads", threads},
+          {"k", k}, {"n_iter", krylov ? o.krylov_iterations : n_iter},
+          {"oversampling", krylov ? o.krylov_oversampling : oversampling}, {"threads", threads},
           {"median_s", median(times)}, {"all_s", times}, {"rel_err", err}, {"opt_rel_err", opt},
           {"excess", err / opt - 1.0}, {"sv_rel_err", sv_err}};
 }
@@ -421,7 +424,7 @@ int main(int argc, char** argv) {
   app.allow_extras();
   std::string workload, file, solver = "hals", method = "randomized", targets, init = "file", assign = "auto",
               ranks = "10,10,10";
-  int rank = 8, iters = 200, k = 16, n_iter = 4, oversampling = 10, threads = 0, repeats = 3, max_iter = 300;
+  int rank = 8, iters = 200, k = 16, n_iter = 4, krylov_iters = 4, oversampling = 10, threads = 0, repeats = 3, max_iter = 300;
   double tol = 1e-4;
   app.add_option("workload", workload)->required();
   app.add_option("file", file)->required();
@@ -431,6 +434,7 @@ int main(int argc, char** argv) {
   app.add_option("--targets", targets);
   app.add_option("--k", k);
   app.add_option("--n-iter", n_iter);
+  app.add_option("--krylov-iters", krylov_iters);
   app.add_option("--method", method);
   app.add_option("--oversampling", oversampling);
   app.add_option("--init", init);
@@ -461,7 +465,7 @@ int main(int argc, char** argv) {
     if (workload == "nmf")
       j = nmf_workload(file, rank, iters, solver, targets, threads, repeats);
     else if (workload == "svd")
-      j = svd_workload(file, k, n_iter, method, oversampling, threads, repeats);
+      j = svd_workload(file, k, n_iter, krylov_iters, method, oversampling, threads, repeats);
     else if (workload == "tucker")
       j = tucker_workload(file, ranks, iters == 200 ? 10 : iters, threads, repeats);
     else if (workload == "rbf")

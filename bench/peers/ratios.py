@@ -64,8 +64,10 @@ def svd(peer, ours):
     print("|---|---|---|---|---|---|---|---|")
     for p, mine in pair(peer, ours, lambda r: (r["m"], r["n"], r["k"])):
         for o in mine:
-            name = o["method"] + (f" (p={o['oversampling']})" if o["method"] == "svd-randomized" else "")
-            ref = p["methods"]["randomized" if o["method"] == "svd-randomized" else "arpack"]
+            name = o["method"] + (f" (p={o['oversampling']})" if o["method"] == "svd-randomized" else
+                                  f" (q={o['n_iter']})" if o["method"] == "svd-krylov" else "")
+            # Both sketching methods (Halko's power iterations, block Krylov) against randomized_svd.
+            ref = p["methods"]["randomized" if o["method"] in ("svd-randomized", "svd-krylov") else "arpack"]
             print(f"| {p['m']}x{p['n']} k={p['k']} | {name} | {fmt(o['median_s'])} | {ref['peer']} | "
                   f"{fmt(ref['median_s'])} | **{fmt(o['median_s'] / ref['median_s'])}** | {fmt(o['excess'])} | "
                   f"{fmt(ref['excess'])} |")

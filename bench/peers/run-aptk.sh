@@ -27,6 +27,10 @@ case "$workload" in
     for p in 10 16; do
       "$runner" svd "$file" --k "$(arg k 16)" --n-iter "$(arg n-iter 4)" --oversampling $p --threads "$threads" --repeats 3
     done
+    # Block Krylov, blocks of k: q = 4 (its default; 10 products of k columns) and q = 3 (8).
+    for q in 4 3; do
+      "$runner" svd "$file" --k "$(arg k 16)" --method krylov --krylov-iters $q --threads "$threads" --repeats 3
+    done
     "$runner" svd "$file" --k "$(arg k 16)" --method lanczos --threads "$threads" --repeats 1
     ;;
   tucker)

@@ -41,6 +41,8 @@ SvdOptions svd_options(const py::kwargs& kw) {
       .custom("svd_method", [&](py::handle v) { o.method = parse_svd_method(v.cast<std::string>()); })
       .field("oversampling", o.oversampling)
       .field("power_iterations", o.power_iterations)
+      .field("krylov_iterations", o.krylov_iterations)
+      .field("krylov_oversampling", o.krylov_oversampling)
       .field("lanczos_tolerance", o.lanczos_tolerance)
       .field("lanczos_max_iterations", o.lanczos_max_iterations)
       .field("seed", o.seed)

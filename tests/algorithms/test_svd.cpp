@@ -44,7 +44,8 @@ TEST_P(SvdPaths, RecoverPlantedLowRankExactly) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, SvdPaths,
-                         ::testing::Values(SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized),
+                         ::testing::Values(SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized,
+                                           SvdMethod::BlockKrylov),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 
 TEST(Svd, PathsAgreeOnANoisySpectrum) {
@@ -53,7 +54,7 @@ TEST(Svd, PathsAgreeOnANoisySpectrum) {
   Eigen::JacobiSVD<MatrixXd> ref(X, Eigen::ComputeThinV);
   const Eigen::VectorXd truth = ref.singularValues().head(5);
   const MatrixXd V5 = ref.matrixV().leftCols(5);
-  for (SvdMethod method : {SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized}) {
+  for (SvdMethod method : {SvdMethod::Exact, SvdMethod::Lanczos, SvdMethod::Randomized, SvdMethod::BlockKrylov}) {
     SvdOptions o;
     o.rank = 5;
     o.method = method;
@@ -64,6 +65,34 @@ TEST(Svd, PathsAgreeOnANoisySpectrum) {
     const MatrixXd P = f.H.transpose() * f.H;
     EXPECT_LT((P - V5 * V5.transpose()).norm(), 1e-6) << to_string(method);
   }
+}
+
+TEST(Svd, BlockKrylovBeatsPowerIterationsOnASlowSpectrum) {
+  // s_i = 1/i (no gap): the excess error over the optimal rank-k error, ||A - A_k|| / opt - 1.
+  // Block Krylov at its defaults (q = 4, blocks of k: 10 products of 16 columns) against Halko's
+  // q = 4 with k + 10 (10 products of 26 columns): a far smaller excess with narrower products.
+  const Eigen::Index m = 1200, n = 300;
+  const int k = 16;
+  Eigen::HouseholderQR<MatrixXd> qu(test::gaussian(m, n, 41)), qv(test::gaussian(n, n, 42));
+  const MatrixXd U = qu.householderQ() * MatrixXd::Identity(m, n);
+  const MatrixXd V = qv.householderQ() * MatrixXd::Identity(n, n);
+  Eigen::VectorXd s(n);
+  for (Eigen::Index i = 0; i < n; ++i) s(i) = 1.0 / double(i + 1);
+  const MatrixXd A = U * s.asDiagonal() * V.transpose();
+  const double opt = s.tail(n - k).norm() / A.norm();
+  SvdOptions o;
+  o.rank = k;
+  o.method = SvdMethod::Randomized;
+  const double halko = truncated_svd(A, o).relative_error(A) / opt - 1;
+  o.method = SvdMethod::BlockKrylov;
+  const Factorization f = truncated_svd(A, o);
+  const double krylov = f.relative_error(A) / opt - 1;
+  EXPECT_GE(krylov, -1e-12);  // no better than optimal
+  EXPECT_LT(krylov, 0.01 * halko) << "block Krylov " << krylov << ", Halko " << halko;
+  EXPECT_EQ(f.summary.method, "svd-krylov");
+  EXPECT_LT((f.H * f.H.transpose() - MatrixXd::Identity(k, k)).norm(), 1e-10);
+  o.krylov_iterations = 0;
+  EXPECT_THROW(truncated_svd(A, o), InputError);
 }
 
 TEST(Pca, CentersAndExplainsVariance) {

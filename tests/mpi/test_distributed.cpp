@@ -130,7 +130,8 @@ TEST_P(DistributedSvd, SvdAndPcaEqualTheSerialResults) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, DistributedSvd,
-                         testing::Values(SvdMethod::Randomized, SvdMethod::Exact, SvdMethod::Lanczos));
+                         testing::Values(SvdMethod::Randomized, SvdMethod::Exact, SvdMethod::Lanczos,
+                                         SvdMethod::BlockKrylov));
 
 TEST(Distributed, RandomizedSvdOfRankDeficientDataUsesTsqr) {
   // Rank 3 with a sketch of 3 + 10 columns: CholQR2 breaks down and TSQR takes over.

@@ -11,7 +11,13 @@
 //   Randomized  Halko, Martinsson and Tropp (2011), Algorithm 4.4 with oversampling p
 //               and q power iterations, each re-orthonormalized by a QR factorization:
 //               two passes over X per power iteration, BLAS-3 throughout.
-// Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, Randomized otherwise.
+//   BlockKrylov Musco and Musco (2015), randomized block Krylov iteration: Rayleigh-Ritz on the
+//               whole Krylov space of q + 1 blocks of k + krylov_oversampling columns; 2q + 2
+//               passes of that width, as many as Randomized's at equal q but k wide rather than
+//               k + p, and far more accurate for slowly decaying spectra (s_i = 1/i, k = 16:
+//               an excess error of about 1e-9 at the defaults against Randomized's 1e-6).
+// Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (as fast as
+// Randomized or faster, and more accurate).
 // Signs are fixed so that the largest-magnitude entry of each column of V is positive.
 //
 // Every backend works on a LinearOperator (aptk/core/linear_operator.h): a dense
@@ -29,7 +35,7 @@
 
 namespace aptk {
 
-enum class SvdMethod { Auto, Exact, Lanczos, Randomized };
+enum class SvdMethod { Auto, Exact, Lanczos, Randomized, BlockKrylov };
 std::string_view to_string(SvdMethod m) noexcept;
 SvdMethod parse_svd_method(std::string_view s);
 
@@ -39,6 +45,8 @@ struct SvdOptions {
   bool center = false;           ///< Subtract column means (PCA).
   int oversampling = 10;         ///< Randomized: sketch width k + oversampling.
   int power_iterations = 4;      ///< Randomized: q >= 0.
+  int krylov_oversampling = 0;   ///< BlockKrylov: block width k + this (the space's growth does what oversampling does for Randomized).
+  int krylov_iterations = 4;     ///< BlockKrylov: q >= 1 blocks after the first (capped where the space fills min(m, n)).
   double lanczos_tolerance = 1e-12;  ///< Lanczos: Spectra's relative eigenvalue tolerance.
   int lanczos_max_iterations = 1000; ///< Lanczos: restarts.
   std::uint64_t seed = 0;        ///< Randomized: seed of the Gaussian test matrix.
