@@ -37,7 +37,7 @@ struct FactorArgs {
   bool no_pictures = false;
   // svd / pca
   std::string svd_method = "auto";
-  int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 3;
+  int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 4;
   // nmf
   std::string nmf_solver = "hals", init, init_w, init_h;
   double l1_w = 0, l1_h = 0, l2_w = 0, l2_h = 0;

@@ -1,5 +1,7 @@
 #include "aptk/algorithms/svd.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <Eigen/QR>
 #include <Spectra/SymEigsSolver.h>
 
@@ -182,6 +184,8 @@ struct Triplets {
   MatrixXd V;
   Status status = Status::Success;
   std::string problem;  // why the status is not Success
+  int iterations = 1;   // power iterations or Krylov blocks run
+  std::string note;     // what the message should say besides the error
 };
 
 Triplets exact_svd(const DataOperator& op, int k) {
@@ -197,7 +201,11 @@ Triplets exact_svd(const DataOperator& op, int k) {
   VectorXd S;
   detail::thin_svd(A, U, S, V);
   const RowLayout rows = row_layout(op.comm, std::size_t(local.rows()));
-  return {U.block(Index(rows.first), 0, local.rows(), k), S.head(k), V.leftCols(k), Status::Success, ""};
+  Triplets t;
+  t.U = U.block(Index(rows.first), 0, local.rows(), k);
+  t.S = S.head(k);
+  t.V = V.leftCols(k);
+  return t;
 }
 
 Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
@@ -252,7 +260,8 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
     for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
   MatrixXd Y = op.times(omega);
   bool cancelled = false;
-  for (int q = 0; q < o.power_iterations && !cancelled; ++q) {
+  int done = 0;
+  for (int q = 0; q < o.power_iterations && !cancelled; ++q, ++done) {
     const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y, op.comm)), serial_communicator());
     Y = op.times(Z);
     // Rank 0's callback decides for every process; a cancelled run ends with the basis it has.
@@ -268,6 +277,7 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   t.S = S.head(o.rank);
   t.V = P.leftCols(o.rank);
   t.U = Q * R.leftCols(o.rank);
+  t.iterations = done;
   if (cancelled) {
     t.status = Status::Cancelled;
     t.problem = "cancelled by the progress callback";
@@ -275,17 +285,30 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   return t;
 }
 
-/// An orthonormal basis of Y's part orthogonal to the orthonormal columns of K (rows distributed
-/// like Y's): block Gram-Schmidt, repeated while the new basis is not orthogonal to K to 1e-10
-/// (a block that K nearly holds loses orthogonality in one projection; once the space is
-/// exhausted the block is round-off, and its basis any directions orthogonal to K).
-MatrixXd orthonormal_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, const Communicator& comm) {
-  for (int round = 0; round < 4; ++round) {
+/// An orthonormal basis of the part of Y (rows distributed) orthogonal to the orthonormal
+/// columns of K, without the directions whose norm outside span(K) is below `floor` (round-off:
+/// a block the space already holds adds nothing): two rounds of block Gram-Schmidt, each with an
+/// SVQB basis (Stathopoulos and Wu 2002: Y V Lambda^-1/2 from the eigenpairs of Y^T Y), the
+/// first dropping the small directions, the second restoring orthogonality. May have fewer
+/// columns than Y, or none.
+MatrixXd deflated_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, double floor, const Communicator& comm) {
+  for (int round = 0; round < 2; ++round) {
     MatrixXd C = tall_transpose_times(K, Y);
     comm.sum(C);
-    if (round > 0 && C.norm() <= 1e-10) break;  // Y is orthonormal here: C holds the cosines
     Y -= tall_times(K, C);
-    Y = orthonormal_basis(Y, comm);
+    MatrixXd G = tall_transpose_times(Y, Y);
+    comm.sum(G);  // the same G on every process: the same directions kept
+    const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(G);
+    // Past the first round Y is orthonormal to about 1e-6: anything far below 1 collapsed.
+    const double keep_above = round == 0 ? floor * floor : 0.25;
+    std::vector<Index> kept;
+    for (Index j = 0; j < G.cols(); ++j)
+      if (eig.eigenvalues()(j) > keep_above) kept.push_back(j);
+    if (kept.empty()) return MatrixXd(Y.rows(), 0);
+    MatrixXd T(G.cols(), Index(kept.size()));
+    for (std::size_t j = 0; j < kept.size(); ++j)
+      T.col(Index(j)) = eig.eigenvectors().col(kept[j]) / std::sqrt(eig.eigenvalues()(kept[j]));
+    Y = tall_times(Y, T);
   }
   return Y;
 }
@@ -296,42 +319,57 @@ MatrixXd orthonormal_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y,
 /// K^T A. Its products A^T K_i are the power steps' own, kept, so K^T A costs one product more:
 /// 2q + 2 passes of b columns in all, where Halko's Algorithm 4.4 takes 2q + 2 of k + p, and
 /// with a far smaller error for slowly decaying spectra (gap-independent (1 + eps) bounds in
-/// q ~ 1/sqrt(eps) rather than 1/eps).
+/// q ~ 1/sqrt(eps) rather than 1/eps). Each new block keeps only its directions outside the
+/// space above 1e-10 of its norm; the iteration stops where the space would pass min(m, n)
+/// columns, or where a block adds nothing (the space is invariant: Rayleigh-Ritz is exact).
 Triplets block_krylov_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
   const Index n = op.cols(), small = std::min(op.total_rows, n);
   const Index b = std::min<Index>(o.rank + o.krylov_oversampling, small);
-  // The space cannot hold more than min(m, n) directions.
-  const Index q = std::max<Index>(0, std::min<Index>(o.krylov_iterations, small / b - 1));
+  const Index q_max = std::min<Index>(o.krylov_iterations, small / b - 1);
+  progress.set_total(std::size_t(std::max<Index>(q_max, 0)));
   MatrixXd omega(n, b);
   Rng rng(o.seed);
   for (Index j = 0; j < b; ++j)
     for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
   MatrixXd first = op.times(omega);
-  MatrixXd K(first.rows(), (q + 1) * b);  // this process's rows of the basis
-  MatrixXd Zt(n, (q + 1) * b);            // A^T K
-  K.leftCols(b) = orthonormal_basis(first, op.comm);
-  bool cancelled = false;
-  Index blocks = 1;
-  for (Index i = 0; i < q && !cancelled; ++i, ++blocks) {
-    Zt.middleCols(i * b, b) = op.transpose_times(K.middleCols(i * b, b));
-    MatrixXd Y = op.times(Zt.middleCols(i * b, b));
-    K.middleCols((i + 1) * b, b) = orthonormal_complement(K.leftCols((i + 1) * b), std::move(Y), op.comm);
-    cancelled = !op.comm.agree(progress.update(std::size_t(i + 1), "Krylov block"));
+  MatrixXd K(first.rows(), (q_max + 1) * b);  // this process's rows of the basis, filled to `width`
+  MatrixXd Zt(n, (q_max + 1) * b);            // A^T K
+  K.leftCols(b) = orthonormal_basis(first, op.comm);  // b columns even for data of lower rank
+  Index width = b, last = 0, last_width = b;          // the newest block: K.middleCols(last, last_width)
+  Triplets t;
+  t.iterations = 0;
+  bool invariant = false;
+  for (Index i = 0; i < q_max; ++i) {
+    Zt.middleCols(last, last_width) = op.transpose_times(K.middleCols(last, last_width));
+    MatrixXd Y = op.times(Zt.middleCols(last, last_width));
+    const double norm = std::sqrt(op.comm.max(Y.colwise().squaredNorm().maxCoeff()));
+    MatrixXd next = deflated_complement(K.leftCols(width), std::move(Y), 1e-10 * norm, op.comm);
+    if (next.cols() == 0) {
+      invariant = true;
+      break;
+    }
+    last = width;
+    last_width = next.cols();
+    K.middleCols(last, last_width) = next;
+    width += last_width;
+    ++t.iterations;
+    if (!op.comm.agree(progress.update(std::size_t(i + 1), "Krylov block"))) {
+      t.status = Status::Cancelled;
+      t.problem = "cancelled by the progress callback";
+      break;
+    }
   }
-  const Index width = blocks * b;
-  Zt.middleCols(width - b, b) = op.transpose_times(K.middleCols(width - b, b));
+  if (!invariant) Zt.middleCols(last, last_width) = op.transpose_times(K.middleCols(last, last_width));
   // A ~ K K^T A = K Zt^T, Zt = P S R^T  =>  A ~ (K R) S P^T
   MatrixXd P, R;
   VectorXd S;
   detail::thin_svd(Zt.leftCols(width), P, S, R);
-  Triplets t;
   t.S = S.head(o.rank);
   t.V = P.leftCols(o.rank);
   t.U = K.leftCols(width) * R.leftCols(o.rank);
-  if (cancelled) {
-    t.status = Status::Cancelled;
-    t.problem = "cancelled by the progress callback";
-  }
+  if (t.iterations < o.krylov_iterations && t.status == Status::Success)
+    t.note = concat("block Krylov stopped after ", t.iterations, " of ", o.krylov_iterations, " blocks: ",
+                    invariant ? "the space is invariant (exact)" : "the space fills min(m, n)");
   return t;
 }
 
@@ -403,9 +441,7 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   collectively(comm, [&] { options.validate(m, n); });
   ThreadScope threads(options.threads);
   Stopwatch clock;
-  ProgressReporter progress(options.progress, "svd",
-                            std::size_t(options.method == SvdMethod::BlockKrylov ? options.krylov_iterations
-                                                                                  : options.power_iterations));
+  ProgressReporter progress(options.progress, "svd", std::size_t(options.power_iterations));
 
   Factorization f;
   Eigen::RowVectorXd mean;
@@ -472,15 +508,14 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   f.summary.method = options.center ? "pca" : "svd";
   f.summary.method += "-" + std::string(to_string(method));
   f.summary.status = t.status;
-  f.summary.iterations = method == SvdMethod::Randomized    ? options.power_iterations
-                         : method == SvdMethod::BlockKrylov ? options.krylov_iterations
-                                                            : 1;
+  f.summary.iterations = t.iterations;
   f.summary.total_seconds = clock.seconds();
   f.summary.threads_requested = options.threads;
   f.summary.threads_used = ThreadScope::current();
   f.summary.options = options.describe();
   if (options.method != method) f.summary.set_used("svd_method", std::string(to_string(method)));
   f.summary.message = concat("rank ", options.rank, ", relative error ", rel, error_note);
+  if (!t.note.empty()) f.summary.message += "; " + t.note;
   if (!t.problem.empty()) f.summary.message = t.problem + "; " + f.summary.message;
   f.history.push_back({1, 0.5 * e2, rel, f.summary.total_seconds});
   return f;

@@ -95,6 +95,32 @@ TEST(Svd, BlockKrylovBeatsPowerIterationsOnASlowSpectrum) {
   EXPECT_THROW(truncated_svd(A, o), InputError);
 }
 
+TEST(Svd, BlockKrylovStopsWhereTheSpaceIsExhausted) {
+  // 20 nonzero rows of 3000: the space of 5 blocks of 6 would need 30 directions, and a block's
+  // round-off lies in the 20 rows' span. Blocks keep what is new (2 of 6 in the fourth), the
+  // fifth adds nothing and the iteration stops, with exact triplets of the invariant space.
+  MatrixXd A = MatrixXd::Zero(3000, 1000), rows = test::gaussian(20, 1000, 51);
+  for (Eigen::Index i = 0; i < 20; ++i) {
+    rows.row(i) *= std::pow(0.7, double(i));
+    A.row(i * 150 + 7) = rows.row(i);
+  }
+  const Eigen::VectorXd truth = Eigen::JacobiSVD<MatrixXd>(rows).singularValues().head(6);
+  for (bool centered : {false, true}) {
+    SvdOptions o;
+    o.rank = 6;
+    o.method = SvdMethod::BlockKrylov;
+    const Factorization f = centered ? pca(A, o) : truncated_svd(A, o);
+    const MatrixXd G = f.W.transpose() * f.W;  // U S: orthogonal columns of norm sigma
+    EXPECT_LT((G - MatrixXd(f.singular_values.array().square().matrix().asDiagonal())).norm() / G.norm(), 1e-10);
+    EXPECT_LT((f.H * f.H.transpose() - MatrixXd::Identity(6, 6)).norm(), 1e-10);
+    if (!centered) {
+      EXPECT_LT((f.singular_values - truth).cwiseAbs().maxCoeff() / truth(0), 1e-10) << f.summary.message;
+      EXPECT_LT(f.summary.iterations, 4) << f.summary.message;
+      EXPECT_NE(f.summary.message.find("the space is invariant"), std::string::npos) << f.summary.message;
+    }
+  }
+}
+
 TEST(Pca, CentersAndExplainsVariance) {
   const unsigned seed = test::test_seed();
   MatrixXd X = planted(200, 50, 3, seed);
