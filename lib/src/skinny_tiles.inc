@@ -179,18 +179,20 @@ void transpose_times_skinny_rows_tiles(const Eigen::Ref<const Eigen::MatrixXd>& 
 
 
 /// The tile shape for k thin columns: NV vectors, and R rows (columns) per tile, at most
-/// 14 accumulators (16 ymm registers; AVX-512 has 32 and needs NV <= 4 for k <= 32).
+/// 14 accumulators with AVX2 (16 ymm registers), up to 24 with AVX-512 (32 zmm registers; NV <= 4
+/// for k <= 32). The AVX-512 heights are measured: for k > 16 tiles of 8 and 6 rows halve the
+/// time of 4 and 3 (each vector of B loaded for more rows); k <= 8 keeps 12 (24 was 3x slower).
 template <bool RM, class T>
 void times_skinny_large(const Large<T>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y) {
   APTK_CHECK(B.rows() == X.n, "X is ", X.m, "x", X.n, ", B is ", B.rows(), "x", B.cols());
   APTK_CHECK(B.cols() >= 1 && B.cols() <= kSkinnyMaxWidth);
   const Index nv = (B.cols() + S::lanes - 1) / S::lanes;
-  if constexpr (S::lanes == 8) {  // k <= 32: at most 4 vectors
+  if constexpr (S::lanes == 8) {  // AVX-512, k <= 32: at most 4 vectors; heights measured (100000 x 400)
     switch (nv) {
       case 1: return times_skinny_tiles<1, 12, RM, T>(X, B, Y);
       case 2: return times_skinny_tiles<2, 6, RM, T>(X, B, Y);
-      case 3: return times_skinny_tiles<3, 4, RM, T>(X, B, Y);
-      default: return times_skinny_tiles<4, 3, RM, T>(X, B, Y);
+      case 3: return times_skinny_tiles<3, 8, RM, T>(X, B, Y);
+      default: return times_skinny_tiles<4, 6, RM, T>(X, B, Y);
     }
   } else {
     switch (nv) {
@@ -222,9 +224,9 @@ void transpose_times_skinny_large(const Eigen::Ref<const Eigen::MatrixXd>& W, co
   if constexpr (S::lanes == 8) {
     switch (nv) {
       case 1: return transpose_times_skinny_shape<RM, 1, 12, T>(W, X, G);
-      case 2: return transpose_times_skinny_shape<RM, 2, 6, T>(W, X, G);
-      case 3: return transpose_times_skinny_shape<RM, 3, 4, T>(W, X, G);
-      default: return transpose_times_skinny_shape<RM, 4, 3, T>(W, X, G);
+      case 2: return transpose_times_skinny_shape<RM, 2, 12, T>(W, X, G);
+      case 3: return transpose_times_skinny_shape<RM, 3, 8, T>(W, X, G);
+      default: return transpose_times_skinny_shape<RM, 4, 6, T>(W, X, G);
     }
   } else {
     switch (nv) {
