@@ -3,7 +3,7 @@
 // decreasing order. With centering (PCA) the column means are subtracted first
 // and kept in Factorization::mean, so X ~ W H + 1 mean.
 //
-// Three backends:
+// Four backends:
 //   Exact       LAPACK's dgesdd of the whole matrix: exact to round-off, O(m n min(m, n)).
 //   Lanczos     Spectra's implicitly restarted Lanczos on the Gram operator X^T X (or
 //               X X^T, whichever is smaller), matrix-free; accurate singular values down
@@ -16,8 +16,10 @@
 //               passes of that width, as many as Randomized's at equal q but k wide rather than
 //               k + p, and far more accurate for slowly decaying spectra (s_i = 1/i, k = 16:
 //               an excess error of about 1e-9 at the defaults against Randomized's 1e-6).
-// Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (as fast as
-// Randomized or faster, and more accurate).
+// Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (faster than
+// Randomized at its defaults, and more accurate on slowly decaying spectra; at very small k its
+// last digits converge more slowly: about 1e-11 of sigma_1 at k = 3, where Randomized reaches
+// round-off).
 // Signs are fixed so that the largest-magnitude entry of each column of V is positive.
 //
 // Every backend works on a LinearOperator (aptk/core/linear_operator.h): a dense
