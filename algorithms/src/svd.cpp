@@ -93,6 +93,21 @@ struct DataOperator {
   }
 };
 
+/// A^T as an operator: a wide matrix's sketches are taken on its short side.
+class Transposed final : public LinearOperator {
+ public:
+  explicit Transposed(const LinearOperator& A) : A_(A) {}
+  Index rows() const override { return A_.cols(); }
+  Index cols() const override { return A_.rows(); }
+  void apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { A_.apply_transpose(X, Y); }
+  void apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { A_.apply(X, Y); }
+  std::optional<double> squared_norm() const override { return A_.squared_norm(); }
+  std::string describe() const override { return "the transpose of " + A_.describe(); }
+
+ private:
+  const LinearOperator& A_;
+};
+
 /// X B and X^T W for a tall X in memory through DenseOperator: the skinny kernels (one pass
 /// over X, no packing) where B or W is thin, so the sketches' QR and Gram-Schmidt steps run at
 /// the bandwidth of X instead of paying GEMM's packing of tall thin operands.
@@ -459,14 +474,22 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
     method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::BlockKrylov;
   }
 
+  // A wide matrix is sketched as its transpose: the Gaussian test matrix, the bases and their
+  // QR steps then have min(m, n) rows instead of n (a 200 x 40000 unfolding: 200 x l).
+  const bool transpose = (method == SvdMethod::Randomized || method == SvdMethod::BlockKrylov) && !options.center &&
+                         comm.size() == 1 && m < n;
+  const Transposed At(A);
+  const DataOperator op_t{At, nullptr, comm, n};
+  const DataOperator& sketched = transpose ? op_t : op;
   Triplets t;
   switch (method) {
     case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
     case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
-    case SvdMethod::BlockKrylov: t = block_krylov_svd(op, options, progress); break;
+    case SvdMethod::BlockKrylov: t = block_krylov_svd(sketched, options, progress); break;
     case SvdMethod::Randomized:
-    case SvdMethod::Auto: t = randomized_svd(op, options, progress); break;
+    case SvdMethod::Auto: t = randomized_svd(sketched, options, progress); break;
   }
+  if (transpose) std::swap(t.U, t.V);
   fix_signs(t);
 
   f.W = t.U * t.S.asDiagonal();

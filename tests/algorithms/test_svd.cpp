@@ -67,6 +67,26 @@ TEST(Svd, PathsAgreeOnANoisySpectrum) {
   }
 }
 
+TEST(Svd, WideMatricesAreSketchedAsTheirTranspose) {
+  // A wide matrix runs as its transpose (test matrix and bases on the short side): the same
+  // sketch as the tall transpose's, so the same triplets up to the order of sums.
+  const unsigned seed = test::test_seed();
+  const MatrixXd X = planted(90, 500, 8, seed) + 1e-2 * test::gaussian(90, 500, seed + 3);
+  for (SvdMethod method : {SvdMethod::Randomized, SvdMethod::BlockKrylov}) {
+    SvdOptions o;
+    o.rank = 6;
+    o.method = method;
+    o.power_iterations = 1;
+    o.krylov_iterations = 1;
+    const Factorization wide = truncated_svd(X, o);
+    const Factorization tall = truncated_svd(MatrixXd(X.transpose()), o);
+    EXPECT_LT((wide.singular_values - tall.singular_values).norm(), 1e-12 * tall.singular_values(0)) << to_string(method);
+    const MatrixXd A = wide.W * wide.H, B = tall.W * tall.H;
+    EXPECT_LT((A - B.transpose()).norm(), 1e-11 * B.norm()) << to_string(method);
+    EXPECT_LT((wide.H * wide.H.transpose() - MatrixXd::Identity(6, 6)).norm(), 1e-12) << to_string(method);
+  }
+}
+
 TEST(Svd, BlockKrylovBeatsPowerIterationsOnASlowSpectrum) {
   // s_i = 1/i (no gap): the excess error over the optimal rank-k error, ||A - A_k|| / opt - 1.
   // Block Krylov at its defaults (q = 4, blocks of k: 10 products of 16 columns) against Halko's
