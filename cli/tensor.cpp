@@ -14,9 +14,12 @@ namespace aptk::cli {
 namespace {
 
 struct TensorArgs {
-  std::string input, output, ranks, method = "sthosvd", memory, order, scratch;
+  std::string input, output, ranks, method = "sthosvd", memory, order, scratch, mode_svd = "exact";
   double tol = 0;
   int sweeps = 50;
+  int power_iters = TuckerOptions::default_mode_svd().power_iterations;
+  int krylov_iters = TuckerOptions::default_mode_svd().krylov_iterations;
+  int oversampling = TuckerOptions::default_mode_svd().oversampling;
   bool no_pictures = false;
   CommonFlags common;
 };
@@ -85,6 +88,10 @@ TuckerOptions tucker_options(const TensorArgs& a) {
   if (!a.order.empty())
     for (int v : parse_ints(a.order, "--order")) o.mode_order.push_back(std::size_t(std::max(v, 0)));
   o.stop.max_iterations = a.sweeps;
+  o.mode_svd.method = parse_svd_method(a.mode_svd);
+  o.mode_svd.power_iterations = a.power_iters;
+  o.mode_svd.krylov_iterations = a.krylov_iters;
+  o.mode_svd.oversampling = a.oversampling;
   o.threads = a.common.threads;
   return o;
 }
@@ -139,7 +146,9 @@ void run_distributed_tensor(const TensorArgs& a, const Communicator& comm) {
 void run_tensor(const TensorArgs& a) {
   name_flags({{"TuckerOptions::ranks", "--ranks"}, {"TuckerOptions::tolerance", "--tol"},
               {"TuckerOptions::mode_order", "--order"}, {"TuckerOptions::stop.max_iterations", "--sweeps"},
-              {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"}});
+              {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"},
+              {"TuckerOptions::mode_svd.method", "--mode-svd"}, {"SvdOptions::power_iterations", "--power-iters"},
+              {"SvdOptions::krylov_iterations", "--krylov-iters"}, {"SvdOptions::oversampling", "--oversampling"}});
   const Communicator& comm = world();
   if (comm.size() > 1) return run_distributed_tensor(a, comm);
   Outputs out(a.output, {a.input});
@@ -270,6 +279,13 @@ void add_tensor_commands(CLI::App& app) {
   c->add_option("--method", a->method, "hosvd, sthosvd, hooi or ntucker")->capture_default_str();
   c->add_option("--order", a->order, "ST-HOSVD mode order, e.g. 2,0,1");
   c->add_option("--sweeps", a->sweeps, "HOOI / ntucker sweeps at most")->capture_default_str();
+  c->add_option("--mode-svd", a->mode_svd,
+                "Each mode's singular vectors: exact (Gram matrix, all singular values), or a truncated SVD of the\n"
+                "unfolding (randomized HOSVD, needs --ranks): krylov, randomized, lanczos, auto")
+      ->capture_default_str();
+  c->add_option("--power-iters", a->power_iters, "--mode-svd randomized: power iterations q")->capture_default_str();
+  c->add_option("--krylov-iters", a->krylov_iters, "--mode-svd krylov: blocks q after the first")->capture_default_str();
+  c->add_option("--oversampling", a->oversampling, "--mode-svd randomized: oversampling p")->capture_default_str();
   c->add_option("--memory", a->memory, "Memory budget, e.g. 2GiB: stream the data when it does not fit");
   c->add_option("--scratch", a->scratch, "Folder for spilled intermediates (default: system temp)");
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");

@@ -123,6 +123,52 @@ MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode) {
   return G.selfadjointView<Eigen::Lower>();
 }
 
+UnfoldingOperator::UnfoldingOperator(const Tensor<double>& T, std::size_t mode, std::optional<double> squared_norm)
+    : T_(T), mode_(mode), squared_norm_(squared_norm) {
+  APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
+  const Split p = split(T.shape(), mode);
+  A_ = p.A;
+  In_ = p.In;
+  B_ = p.B;
+}
+
+void UnfoldingOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols(), "T_(n) X");
+  // The first and last modes' unfoldings are the transposes of tall matrices in T's storage
+  // (column-major B x I_n, row-major A x I_n): the skinny kernels' shape.
+  if (A_ == 1) return DenseOperator<double>(T_.data(), B_, In_, nullptr).apply_transpose(X, Y);
+  if (B_ == 1) return RowMajorOperator<double>(T_.data(), A_, In_, nullptr).apply_transpose(X, Y);
+  // Y = sum_a T_a X_a over the row-major In x B slices T_a, in chunks of consecutive slices whose
+  // partial sums are added in chunk order: the same sums on any number of threads.
+  const Index chunks = std::min<Index>(A_, 16), p = X.cols();
+  std::vector<MatrixXd> partial(std::size_t(chunks), MatrixXd::Zero(In_, p));
+#pragma omp parallel for schedule(static)
+  for (Index c = 0; c < chunks; ++c)
+    for (Index a = c * A_ / chunks; a < (c + 1) * A_ / chunks; ++a)
+      partial[std::size_t(c)].noalias() += ConstRowMap(T_.data() + a * In_ * B_, In_, B_) * X.middleRows(a * B_, B_);
+  Y = std::move(partial[0]);
+  for (Index c = 1; c < chunks; ++c) Y += partial[std::size_t(c)];
+}
+
+void UnfoldingOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, rows(), "T_(n)^T X");
+  if (A_ == 1) return DenseOperator<double>(T_.data(), B_, In_, nullptr).apply(X, Y);
+  if (B_ == 1) return RowMajorOperator<double>(T_.data(), A_, In_, nullptr).apply(X, Y);
+  Y.resize(cols(), X.cols());
+#pragma omp parallel for schedule(static)
+  for (Index a = 0; a < A_; ++a)
+    Y.middleRows(a * B_, B_).noalias() = ConstRowMap(T_.data() + a * In_ * B_, In_, B_).transpose() * X;
+}
+
+std::optional<double> UnfoldingOperator::squared_norm() const {
+  return squared_norm_ ? *squared_norm_ : aptk::squared_norm(T_);
+}
+
+std::string UnfoldingOperator::describe() const {
+  return detail::concat("the mode-", mode_, " unfolding (", In_, " x ", A_ * B_, ") of a tensor of shape ",
+                        shape_to_string(T_.shape()));
+}
+
 double squared_norm(const Tensor<double>& T) {
   return Eigen::Map<const Eigen::VectorXd>(T.data(), Index(T.size())).squaredNorm();
 }

@@ -1,6 +1,8 @@
 #include "aptk/algorithms/tucker.h"
 
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <numeric>
 
 #include "aptk/algorithms/factorization_io.h"
@@ -52,13 +54,27 @@ void TuckerOptions::validate(const Shape& shape) const {
     if (sorted != expected) throw InputError(concat("TuckerOptions::mode_order must be a permutation of 0..", N - 1));
   }
   stop.validate("TuckerOptions::stop");
+  if (mode_svd.method != SvdMethod::Exact) {
+    if (ranks.empty())
+      throw InputError(concat("TuckerOptions::mode_svd.method = ", to_string(mode_svd.method),
+                              " finds only the leading singular vectors: give the ranks (or take method exact)"));
+    for (std::size_t n = 0; n < N; ++n) {
+      SvdOptions m = mode_svd;
+      m.rank = ranks[n];
+      m.center = false;
+      m.validate(Eigen::Index(shape[n]), Eigen::Index(shape_product(shape) / shape[n]));
+    }
+  }
 }
 
 OptionValues TuckerOptions::describe() const {
   std::string r;
   for (int v : ranks) r += (r.empty() ? "" : ",") + std::to_string(v);
   OptionValues v{{"method", std::string(to_string(method))}, {"ranks", r}, {"target_error", concat(tolerance)},
-                 {"threads", std::to_string(threads)}};
+                 {"threads", std::to_string(threads)}, {"mode_svd", std::string(to_string(mode_svd.method))}};
+  if (mode_svd.method != SvdMethod::Exact)
+    for (const auto& [name, value] : mode_svd.describe())
+      if (name != "rank" && name != "svd_method" && name != "center" && name != "threads") v.push_back({"mode_svd_" + name, value});
   stop.describe(v);
   return v;
 }
@@ -141,6 +157,28 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
   return v;
 }
 
+/// The leading r left singular vectors U of T's mode-n unfolding and its singular values: all
+/// I_n of them from the Gram matrix (mode_svd Exact), or the leading r by a truncated SVD of the
+/// unfolding as an operator (the randomized HOSVD).
+void mode_singular_vectors(const Tensor<double>& T, std::size_t n, int r, const TuckerOptions& o,
+                           std::optional<double> norm2, MatrixXd& U, VectorXd& s) {
+  if (o.mode_svd.method == SvdMethod::Exact) return leading_singular_vectors(unfolding_gram(T, n), r, U, s);
+  SvdOptions so = o.mode_svd;
+  so.rank = r;
+  so.center = false;
+  so.threads = 0;  // the caller's ThreadScope holds
+  so.progress = nullptr;
+  so.seed = o.mode_svd.seed + n;
+  const Factorization f = truncated_svd(UnfoldingOperator(T, n, norm2), so);
+  s = f.singular_values;
+  U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
+  for (Eigen::Index j = 0; j < U.cols(); ++j) {  // the Gram path's signs: largest entry positive
+    Eigen::Index i = 0;
+    U.col(j).cwiseAbs().maxCoeff(&i);
+    if (U(i, j) < 0) U.col(j) *= -1;
+  }
+}
+
 /// Where this process's slab lies along the split mode (the whole mode on one process).
 struct Slab {
   std::size_t mode = 0;
@@ -203,10 +241,12 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
     if (split) {  // the other modes are truncated by now: gather the slabs' unfoldings
       const MatrixXd whole = gather_all_rows(comm, cur->unfold(n));
       leading_singular_vectors(whole * whole.transpose(), wanted, U, s);
-    } else {
+    } else if (comm.size() > 1) {
       MatrixXd G = unfolding_gram(*cur, n);
       comm.sum(G);
       leading_singular_vectors(G, wanted, U, s);
+    } else {
+      mode_singular_vectors(*cur, n, wanted, o, cur == &T ? std::optional<double>(norm2) : std::nullopt, U, s);
     }
     r.sigma[n] = s;
     int rank = o.ranks.empty() ? int(s.size()) : o.ranks[n];
@@ -260,6 +300,9 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     if (comm.size() > 1 && o.method != TuckerMethod::StHosvd && o.method != TuckerMethod::Hooi)
       throw InputError(concat("tensor method ", to_string(o.method),
                               " runs on one process; distributed Tucker is sthosvd or hooi"));
+    if (comm.size() > 1 && o.mode_svd.method != SvdMethod::Exact)
+      throw InputError(concat("TuckerOptions::mode_svd.method = ", to_string(o.mode_svd.method),
+                              " runs on one process; distributed Tucker takes exact"));
     T.require_finite(comm.size() > 1 ? "Tucker input (this process's slab)" : "Tucker input");
   });
   ThreadScope threads(o.threads);
@@ -283,8 +326,10 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
     r.model.axes = T.axes();
     std::vector<MatrixXd> full(N);
     r.singular_values.resize(N);
+    // Exact: all vectors, for ranks chosen from the tolerance; a truncated SVD: the ranks'.
+    const bool truncated = o.mode_svd.method != SvdMethod::Exact;
     for (std::size_t n = 0; n < N; ++n) {
-      leading_singular_vectors(unfolding_gram(T, n), int(T.dim(n)), full[n], r.singular_values[n]);
+      mode_singular_vectors(T, n, truncated ? o.ranks[n] : int(T.dim(n)), o, norm2, full[n], r.singular_values[n]);
       if (!progress.update(n + 1, concat("mode ", n))) return cancelled();
     }
     const std::vector<int> ranks = o.ranks.empty() ? ranks_for_tolerance(r.singular_values, norm2, o.tolerance) : o.ranks;

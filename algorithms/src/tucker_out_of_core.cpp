@@ -253,6 +253,9 @@ TuckerResult streamed_tucker(const h5::File& file, const std::string& dataset, c
   o.validate(shape);
   if (o.method == TuckerMethod::Nonnegative)
     throw InputError("non-negative Tucker (ntucker) runs in memory only; use sthosvd, hosvd or hooi out of core");
+  if (o.mode_svd.method != SvdMethod::Exact)
+    throw InputError(detail::concat("TuckerOptions::mode_svd.method = ", to_string(o.mode_svd.method),
+                                    " runs in memory only; out of core the modes' Gram matrices are streamed (exact)"));
   ThreadScope threads(o.threads);
   Stopwatch clock;
   Streamer st(o, ooc, o.progress);

@@ -153,9 +153,19 @@ json tucker_workload(const std::string& file, const std::string& ranks_text, int
   for (double v : parse_list(ranks_text)) ranks.push_back(int(v));
   json out = {{"workload", "tucker"}, {"toolkit", "aptk"}, {"shape", T.shape()}, {"ranks", ranks},
               {"threads", threads}, {"variants", json::object()}};
-  for (auto method : {aptk::TuckerMethod::Hosvd, aptk::TuckerMethod::StHosvd, aptk::TuckerMethod::Hooi}) {
+  // The exact methods (Gram matrices), then the randomized HOSVD and ST-HOSVD (block Krylov, q = 1).
+  struct Variant {
+    aptk::TuckerMethod method;
+    aptk::SvdMethod mode_svd;
+  };
+  for (auto [method, mode_svd] : {Variant{aptk::TuckerMethod::Hosvd, aptk::SvdMethod::Exact},
+                                  Variant{aptk::TuckerMethod::StHosvd, aptk::SvdMethod::Exact},
+                                  Variant{aptk::TuckerMethod::Hooi, aptk::SvdMethod::Exact},
+                                  Variant{aptk::TuckerMethod::Hosvd, aptk::SvdMethod::BlockKrylov},
+                                  Variant{aptk::TuckerMethod::StHosvd, aptk::SvdMethod::BlockKrylov}}) {
     aptk::TuckerOptions o;
     o.method = method;
+    o.mode_svd.method = mode_svd;
     o.ranks = ranks;
     o.stop.max_iterations = iters;
     o.stop.tolerance = 0;
@@ -173,7 +183,9 @@ json tucker_workload(const std::string& file, const std::string& ranks_text, int
       e2 += (T[i] - R[i]) * (T[i] - R[i]);
       t2 += T[i] * T[i];
     }
-    out["variants"][std::string(to_string(method))] = {
+    std::string name(to_string(method));
+    if (mode_svd != aptk::SvdMethod::Exact) name += "-" + std::string(to_string(mode_svd));
+    out["variants"][name] = {
         {"median_s", median(times)}, {"all_s", times}, {"sweeps", r.summary.iterations},
         {"rel_err", std::sqrt(e2 / t2)}};
   }

@@ -90,7 +90,7 @@ def tucker(peer, ours):
     for p, mine in pair(peer, ours, lambda r: (tuple(r["shape"]), tuple(r["ranks"]))):
         for o in mine:
             for name, v in o["variants"].items():
-                ref_name = "hosvd" if name in ("hosvd", "sthosvd") else "hooi"
+                ref_name = "hooi" if name.startswith("hooi") else "hosvd"  # sthosvd, hosvd-krylov: the peer's HOSVD
                 ref = p["variants"]["gram"][ref_name]
                 print(f"| {'x'.join(map(str, p['shape']))} r{p['ranks'][0]} {p['kind']} | {name} | {fmt(v['median_s'])} | "
                       f"{ref_name} | {fmt(ref['median_s'])} | **{fmt(v['median_s'] / ref['median_s'])}** | "

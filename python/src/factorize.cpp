@@ -234,7 +234,11 @@ void bind_factorizations(py::module_& m) {
         Options p("tucker");
         p.custom("method", [&](py::handle v) { o.method = parse_tucker_method(v.cast<std::string>()); })
             .field("ranks", o.ranks).field("tolerance", o.tolerance).field("mode_order", o.mode_order)
-            .field("threads", o.threads).field("sweeps", o.stop.max_iterations);
+            .field("threads", o.threads).field("sweeps", o.stop.max_iterations)
+            .custom("mode_svd", [&](py::handle v) { o.mode_svd.method = parse_svd_method(v.cast<std::string>()); })
+            .field("mode_svd_power_iterations", o.mode_svd.power_iterations)
+            .field("mode_svd_krylov_iterations", o.mode_svd.krylov_iterations)
+            .field("mode_svd_oversampling", o.mode_svd.oversampling).field("mode_svd_seed", o.mode_svd.seed);
         p.apply(kw);
         const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(T);
         Shape shape(c.shape(), c.shape() + c.ndim());
@@ -246,7 +250,9 @@ void bind_factorizations(py::module_& m) {
       },
       py::arg("T"), py::kw_only(), py::arg("progress") = py::none(), py::arg("axes") = std::vector<std::string>{},
       ("Tucker decomposition of an N-D array (aptk/algorithms/tucker.h): method hosvd, sthosvd, hooi, ntucker;\n"
-       "ranks (one per mode) or tolerance; mode_order; sweeps; threads. Defaults:\n" + defaults(TuckerOptions{}.describe()))
+       "ranks (one per mode) or tolerance; mode_order; sweeps; threads; mode_svd = exact (Gram matrices) or krylov,\n"
+       "randomized, lanczos, auto (the randomized HOSVD: a truncated SVD of each unfolding, needs ranks) with\n"
+       "mode_svd_power_iterations, mode_svd_krylov_iterations, mode_svd_oversampling, mode_svd_seed. Defaults:\n" + defaults(TuckerOptions{}.describe()))
           .c_str());
 }
 

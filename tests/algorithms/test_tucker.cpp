@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/SVD>
+
+#include <algorithm>
 #include <filesystem>
 
 #include "../test_util.h"
@@ -44,6 +47,83 @@ TEST(Multilinear, ModeProductAndGramMatchTheUnfoldings) {
     EXPECT_LT((unfolding_gram(T, n) - U * U.transpose()).norm(), 1e-10) << n;
     EXPECT_LT((mode_product_transposed(T, M.transpose(), n).unfold(n) - M * U).norm(), 1e-12);
   }
+}
+
+TEST(Multilinear, UnfoldingOperatorIsTheUnfolding) {
+  // Every mode of a 4-way tensor: the first and last through the dense views, the middle two
+  // slice by slice; one and two threads give the same bits.
+  Tensor<double> T({7, 5, 6, 4});
+  for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::cos(0.29 * double(i)) + 0.05 * double(i % 11);
+  for (std::size_t n = 0; n < 4; ++n) {
+    const UnfoldingOperator A(T, n);
+    const MatrixXd U = T.unfold(n);
+    ASSERT_EQ(A.rows(), U.rows());
+    ASSERT_EQ(A.cols(), U.cols());
+    const MatrixXd X = test::gaussian(U.cols(), 3, unsigned(n + 5)), Q = test::gaussian(U.rows(), 4, unsigned(n + 9));
+    EXPECT_LT((A.times(X) - U * X).norm(), 1e-12 * (U * X).norm()) << n;
+    EXPECT_LT((A.transpose_times(Q) - U.transpose() * Q).norm(), 1e-12 * (U.transpose() * Q).norm()) << n;
+    EXPECT_NEAR(*A.squared_norm(), U.squaredNorm(), 1e-12 * U.squaredNorm());
+    MatrixXd one, two;
+    {
+      ThreadScope t(1);
+      A.apply(X, one);
+    }
+    {
+      ThreadScope t(2);
+      A.apply(X, two);
+    }
+    EXPECT_EQ(one, two) << n;
+  }
+}
+
+TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
+  // A planted Tucker tensor with 1% noise: the truncated SVDs of the unfoldings (block Krylov and
+  // Halko, one power step each) find the exact HOSVD's subspaces, so the error, the factors'
+  // spans and the leading singular values agree with the Gram matrices' to round-off levels.
+  const Tensor<double> T = planted({40, 30, 36}, {5, 4, 6}, 0.01);
+  for (TuckerMethod method : {TuckerMethod::Hosvd, TuckerMethod::StHosvd}) {
+    TuckerOptions exact;
+    exact.method = method;
+    exact.ranks = {5, 4, 6};
+    const TuckerResult e = tucker(T, exact);
+    for (SvdMethod svd : {SvdMethod::BlockKrylov, SvdMethod::Randomized}) {
+      TuckerOptions o = exact;
+      o.mode_svd.method = svd;
+      const TuckerResult r = tucker(T, o);
+      const std::string what = std::string(to_string(method)) + " " + std::string(to_string(svd));
+      EXPECT_NEAR(r.relative_error, e.relative_error, 1e-9 * e.relative_error) << what;
+      for (std::size_t n = 0; n < 3; ++n) {
+        const MatrixXd& U = r.model.factors[n];
+        EXPECT_LT((U.transpose() * U - MatrixXd::Identity(U.cols(), U.cols())).norm(), 1e-12) << what;
+        // Equal spans: the cosines of the principal angles are all 1.
+        const Eigen::VectorXd cosines = (e.model.factors[n].transpose() * U).jacobiSvd().singularValues();
+        EXPECT_GT(cosines.minCoeff(), 1 - 1e-10) << what << " mode " << n;
+        ASSERT_EQ(r.singular_values[n].size(), o.ranks[n]) << what;
+        EXPECT_LT((r.singular_values[n] - e.singular_values[n].head(o.ranks[n])).norm(),
+                  1e-10 * e.singular_values[n](0)) << what;
+      }
+      EXPECT_TRUE(std::any_of(r.summary.options.begin(), r.summary.options.end(),
+                              [&](const auto& v) { return v.first == "mode_svd" && v.second == to_string(svd); }));
+    }
+  }
+}
+
+TEST(Tucker, RandomizedModeSvdsNeedTheRanks) {
+  const Tensor<double> T = planted({12, 10, 8}, {2, 2, 2}, 0.0);
+  TuckerOptions o;
+  o.tolerance = 0.1;
+  o.mode_svd.method = SvdMethod::BlockKrylov;
+  try {
+    tucker(T, o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("give the ranks"), std::string::npos) << e.what();
+  }
+  o.tolerance = 0;
+  o.ranks = {2, 2, 2};
+  o.mode_svd.power_iterations = -1;
+  o.mode_svd.method = SvdMethod::Randomized;
+  EXPECT_THROW(tucker(T, o), InputError);
 }
 
 class TuckerMethods : public ::testing::TestWithParam<TuckerMethod> {};

@@ -457,6 +457,21 @@ TEST_F(CliTensor, InCoreOutOfCoreAndReconstruct) {
   EXPECT_EQ(h5::File::open(file("r.h5")).shape("/T"), (Shape{48, 20}));
   out = aptk("tensor --tol 0.05 -q " + file("t.h5") + " -o " + file("m3.h5"), &rc);
   EXPECT_EQ(rc, 0) << out;
+  // The randomized HOSVD (block Krylov on each unfolding) finds the exact one's error; it needs
+  // the ranks, and runs in memory.
+  out = aptk("tensor --ranks 4,3,3 --mode-svd krylov --json -q " + file("t.h5") + " -o " + file("m4.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NEAR(nlohmann::json::parse(out)["relative_error"].get<double>(), in_core, 1e-9 * in_core);
+  EXPECT_EQ(h5::File::open(file("m4.h5")).string_attribute("/", "option.mode_svd"), std::optional<std::string>("krylov"));
+  out = aptk("tensor --tol 0.05 --mode-svd krylov -q " + file("t.h5") + " -o " + file("m5.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("--mode-svd krylov finds only the leading singular vectors: give the ranks"), std::string::npos)
+      << out;
+  out = aptk("tensor --ranks 4,3,3 --mode-svd randomized --memory 64KiB -q " + file("t.h5") + " -o " + file("m5.h5"),
+             &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("runs in memory only"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("m5.h5")));
 }
 
 TEST_F(CliTensor, BadInputs) {

@@ -100,6 +100,22 @@ def test_tucker_recovers_planted_ranks():
     np.testing.assert_allclose(r.model.reconstruct(), T, atol=1e-12)
 
 
+def test_randomized_hosvd_matches_the_exact_one():
+    rng = np.random.default_rng(8)
+    G = rng.standard_normal((3, 2, 4))
+    U = [np.linalg.qr(rng.standard_normal((n, r)))[0] for n, r in [(30, 3), (25, 2), (20, 4)]]
+    T = np.einsum("abc,ia,jb,kc->ijk", G, *U) + 1e-3 * rng.standard_normal((30, 25, 20))
+    exact = aptk.tucker(T, method="hosvd", ranks=[3, 2, 4])
+    fast = aptk.tucker(T, method="hosvd", ranks=[3, 2, 4], mode_svd="krylov", mode_svd_krylov_iterations=2)
+    assert abs(fast.relative_error - exact.relative_error) < 1e-9 * exact.relative_error
+    assert fast.summary["options"]["mode_svd"] == "krylov"
+    assert fast.summary["options"]["mode_svd_krylov_iterations"] == "2"
+    for a, b in zip(fast.singular_values, exact.singular_values):
+        np.testing.assert_allclose(a, b[: len(a)], rtol=1e-9)
+    with pytest.raises(ValueError, match="give the ranks"):
+        aptk.tucker(T, tolerance=0.1, mode_svd="randomized")
+
+
 def test_progress_is_called_and_can_cancel():
     X = planted(seed=6)
     seen = []

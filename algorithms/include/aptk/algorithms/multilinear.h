@@ -7,9 +7,10 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 
 #include "aptk/core/eigen.h"
-
+#include "aptk/core/linear_operator.h"
 #include "aptk/core/tensor.h"
 
 namespace aptk {
@@ -28,5 +29,29 @@ double squared_norm(const Tensor<double>& T);
 /// singular vectors: sigma_i = sqrt(lambda_i) in decreasing order, U = the
 /// first r eigenvectors, each with its largest-magnitude entry positive.
 void leading_singular_vectors(const Eigen::MatrixXd& gram, int r, Eigen::MatrixXd& U, Eigen::VectorXd& sigma);
+
+/// The mode-n unfolding T_(n) as a matrix-free operator: I_n x J, J the product of the other
+/// modes, column j = a B + b for the indices a before the mode and b after it. A view of T,
+/// which must outlive it. The first and the last mode's unfoldings are dense matrices in T's
+/// storage (thin products stream T once through the skinny kernels); the others are applied
+/// slice by slice, summed in a fixed order. Truncated SVDs of unfoldings (the randomized HOSVD)
+/// run on it.
+class UnfoldingOperator final : public LinearOperator {
+ public:
+  /// `squared_norm`: ||T||_F^2 where the caller knows it (saves a pass when an SVD asks).
+  UnfoldingOperator(const Tensor<double>& T, std::size_t mode, std::optional<double> squared_norm = std::nullopt);
+  Eigen::Index rows() const override { return In_; }
+  Eigen::Index cols() const override { return A_ * B_; }
+  void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  std::optional<double> squared_norm() const override;
+  std::string describe() const override;
+
+ private:
+  const Tensor<double>& T_;
+  std::size_t mode_;
+  Eigen::Index A_, In_, B_;
+  std::optional<double> squared_norm_;
+};
 
 }  // namespace aptk

@@ -17,12 +17,20 @@
 // the fewest singular values whose discarded tail is <= tolerance^2 ||T||^2 / N, which
 // guarantees ||T - T_hat|| / ||T|| <= tolerance. Orthonormal factors give the error
 // exactly as sqrt(||T||^2 - ||G||^2) (computed explicitly when that cancels).
+//
+// Each mode's leading singular vectors come from the I_n x I_n Gram matrix of the unfolding
+// (exact), or, with `mode_svd`, from a truncated SVD of the unfolding as a matrix-free operator:
+// the randomized HOSVD and ST-HOSVD of Minster, Saibaba and Kilmer (2020, "Randomized
+// algorithms for low-rank tensor decompositions in the Tucker format"). A Gram matrix costs
+// I_n^2 J multiply-adds per mode (J = the other modes' product); the randomized range finder
+// costs 2q + 2 thin passes of about (r_n + p) I_n J, bound by reading the tensor.
 #pragma once
 
 #include <string>
 #include <vector>
 
 #include "aptk/algorithms/factorization.h"
+#include "aptk/algorithms/svd.h"
 #include "aptk/core/h5file.h"
 #include "aptk/core/tensor.h"
 
@@ -56,17 +64,35 @@ struct TuckerOptions {
   double tolerance = 0;            ///< Target relative error when ranks is empty (0 < tol < 1).
   std::vector<std::size_t> mode_order;  ///< StHosvd: order of the modes (empty = 0, 1, ..., N-1).
   StoppingRule stop{50, 1e-8, 0};  ///< Hooi / Nonnegative sweeps: relative improvement of the error.
+  /// How the leading singular vectors of the (truncated) tensor's unfoldings are found (HOSVD,
+  /// ST-HOSVD, and HOOI's and ntucker's start). method Exact (the default): eigenvectors of the
+  /// unfolding's Gram matrix, with all I_n singular values. Randomized, BlockKrylov, Lanczos or
+  /// Auto: truncated_svd() of the unfolding with these options (rank set per mode; center, threads
+  /// and progress ignored; mode n draws seed + n), the leading ranks' singular values only; they
+  /// need the ranks, and run in memory on one process.
+  SvdOptions mode_svd = default_mode_svd();
   int threads = 0;
   ProgressCallback progress;
 
   /// Throws InputError: ranks of the wrong length, a rank larger than its mode, ...
   void validate(const Shape& shape) const;
   OptionValues describe() const;
+  /// Exact, and for the truncated methods one power iteration or Krylov block (q = 1): on a
+  /// 200^3 tensor with 10% noise the error then equals the exact HOSVD's to 10 digits.
+  static SvdOptions default_mode_svd() {
+    SvdOptions o;
+    o.method = SvdMethod::Exact;
+    o.power_iterations = 1;
+    o.krylov_iterations = 1;
+    return o;
+  }
 };
 
 struct TuckerResult {
   TuckerModel model;
-  std::vector<Eigen::VectorXd> singular_values;  ///< Per mode, all of them (from the first Gram of that mode).
+  /// Per mode, all of them (from the first Gram of that mode); with a truncated mode_svd, the
+  /// leading ranks[n].
+  std::vector<Eigen::VectorXd> singular_values;
   double relative_error = 0;
   std::vector<IterationRecord> history;
   Summary summary;
