@@ -1,6 +1,7 @@
 #include "aptk/algorithms/multilinear.h"
 
 
+#include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
 
 #include <vector>
@@ -80,6 +81,8 @@ void dsyevr_(const char* jobz, const char* range, const char* uplo, const int* n
              const double* vl, const double* vu, const int* il, const int* iu, const double* abstol, int* m, double* w,
              double* z, const int* ldz, int* isuppz, double* work, const int* lwork, int* iwork, const int* liwork,
              int* info);
+void dsyevd_(const char* jobz, const char* uplo, const int* n, double* a, const int* lda, double* w, double* work,
+             const int* lwork, int* iwork, const int* liwork, int* info);
 }
 
 /// G (lower) += beta-accumulated M^T M (trans = 'T', M is k x n column-major) or M M^T ('N', n x k).
@@ -176,12 +179,18 @@ double squared_norm(const Tensor<double>& T) {
 void leading_singular_vectors(const MatrixXd& gram, int r, MatrixXd& U, Eigen::VectorXd& sigma) {
   const int n = int(gram.rows());
   APTK_CHECK(r >= 0 && r <= n, "rank ", r, " of a ", n, "x", n, " Gram matrix");
-  // LAPACK's MRRR solver (dsyevr): all eigenvalues, then only the r leading vectors.
+  // LAPACK's reductions of a small matrix run faster on one thread (n = 200: 2.2 ms against
+  // 4.3 ms on two).
+  ThreadScope one(n <= 1024 ? 1 : 0);
   const char uplo = 'L';
   const double abstol = 0, vl = 0, vu = 0;
   int m = 0, info = 0, lwork = -1, liwork = -1, iwork_query = 0;
   double work_query = 0;
   std::vector<int> isuppz(std::size_t(2 * std::max(1, n)));
+  auto fail = [&] {
+    throw NumericalError(concat_error("eigen-decomposition of a Gram matrix failed (LAPACK info ", info, ")"));
+  };
+  // MRRR (dsyevr): the eigenvalues alone, or with the eigenvectors il..iu.
   auto run = [&](char jobz, char range, int il, int iu, VectorXd& w, MatrixXd* z) {
     MatrixXd A = gram;
     w.resize(n);
@@ -197,18 +206,36 @@ void leading_singular_vectors(const MatrixXd& gram, int r, MatrixXd& U, Eigen::V
     std::vector<int> iwork(std::size_t(std::max(1, liwork)));
     dsyevr_(&jobz, &range, &uplo, &n, A.data(), &n, &vl, &vu, &il, &iu, &abstol, &m, w.data(), Z.data(), &ldz,
             isuppz.data(), work.data(), &lwork, iwork.data(), &liwork, &info);
-    if (info != 0) throw NumericalError(concat_error("eigen-decomposition of a Gram matrix failed (LAPACK info ", info, ")"));
+    if (info != 0) fail();
     if (z) *z = Z.leftCols(m);
   };
-  VectorXd all;
-  run('N', 'A', 1, n, all, nullptr);
-  sigma = all.head(m).reverse().cwiseMax(0.0).cwiseSqrt();  // decreasing
-  U.resize(n, r);
-  if (r > 0) {
-    VectorXd w;
-    MatrixXd Z;
-    run('V', 'I', n - r + 1, n, w, &Z);  // ascending: the last column is the leading vector
-    U = Z.rowwise().reverse();
+  if (4 * r >= n && n > 0) {
+    // Most of the vectors: one divide-and-conquer call (dsyevd) for all pairs.
+    const char jobz = 'V';
+    MatrixXd A = gram;
+    VectorXd w(n);
+    lwork = -1;
+    liwork = -1;
+    dsyevd_(&jobz, &uplo, &n, A.data(), &n, w.data(), &work_query, &lwork, &iwork_query, &liwork, &info);
+    lwork = int(work_query);
+    liwork = iwork_query;
+    std::vector<double> work(std::size_t(std::max(1, lwork)));
+    std::vector<int> iwork(std::size_t(std::max(1, liwork)));
+    dsyevd_(&jobz, &uplo, &n, A.data(), &n, w.data(), work.data(), &lwork, iwork.data(), &liwork, &info);
+    if (info != 0) fail();
+    sigma = w.reverse().cwiseMax(0.0).cwiseSqrt();  // decreasing
+    U = A.rightCols(r).rowwise().reverse();
+  } else {
+    VectorXd all;
+    run('N', 'A', 1, n, all, nullptr);
+    sigma = all.head(m).reverse().cwiseMax(0.0).cwiseSqrt();  // decreasing
+    U.resize(n, r);
+    if (r > 0) {
+      VectorXd w;
+      MatrixXd Z;
+      run('V', 'I', n - r + 1, n, w, &Z);  // ascending: the last column is the leading vector
+      U = Z.rowwise().reverse();
+    }
   }
   for (Index j = 0; j < U.cols(); ++j) {
     Index i = 0;
