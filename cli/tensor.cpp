@@ -35,6 +35,43 @@ Image slice_picture(const Tensor<double>& slice, double scale) {
   return img;
 }
 
+/// Original against reconstruction for a few settings of the non-image axes of y,x,... data
+/// (OUT-reconstruction.png); nothing for other data.
+template <class S>
+std::optional<Image> reconstruction_picture(const Tensor<S>& T, const TuckerResult& r) {
+  const Shape& shape = T.shape();
+  const auto& ax = r.model.axes;
+  if (!(ax.size() >= 3 && ax[0] == "y" && ax[1] == "x")) return std::nullopt;
+  const std::size_t N = ax.size();
+  const bool rgb = ax.back() == "channel" && shape.back() == 3;
+  std::vector<Image> tiles;
+  const double scale = std::max(1e-12, T.values().empty() ? 1.0 : double(*std::max_element(T.values().begin(), T.values().end())));
+  for (int pick = 0; pick < 3; ++pick) {
+    std::vector<long> fixed(N, -1);
+    std::string label;
+    for (std::size_t n = 2; n < N; ++n) {
+      if (rgb && n == N - 1) continue;
+      fixed[n] = long((pick * (shape[n] - 1)) / 2);
+      label += (label.empty() ? "" : " ") + ax[n] + "=" + std::to_string(fixed[n]);
+    }
+    const Tensor<double> rec = r.model.reconstruct_slice(fixed);
+    // The original slice, gathered from the tensor.
+    Tensor<double> orig(rec.shape());
+    const Shape strides = T.strides();
+    const std::size_t H = shape[0], W = shape[1], C = rgb ? 3 : 1;
+    for (std::size_t y = 0; y < H; ++y)
+      for (std::size_t x = 0; x < W; ++x)
+        for (std::size_t c = 0; c < C; ++c) {
+          std::size_t off = y * strides[0] + x * strides[1];
+          for (std::size_t n = 2; n < N; ++n) off += (fixed[n] >= 0 ? std::size_t(fixed[n]) : c) * strides[n];
+          orig[(y * W + x) * C + c] = T[off];
+        }
+    tiles.push_back(with_caption(upscale(slice_picture(orig, scale), 2), "original " + label));
+    tiles.push_back(with_caption(upscale(slice_picture(rec, scale), 2), "Tucker"));
+  }
+  return montage(tiles, 2, 6, 1.0f);
+}
+
 /// The singular values of every mode (OUT-spectra.png).
 Image spectra_plot(const TuckerResult& r) {
   std::vector<PlotSeries> series;
@@ -162,7 +199,7 @@ void run_tensor(const TensorArgs& a) {
   if (dataset.empty()) dataset = default_dataset(in);
   const Shape shape = in.shape(dataset);
   TuckerResult r;
-  std::optional<Tensor<double>> T;
+  std::optional<Image> picture;
   bool streamed = false;
   if (!a.memory.empty()) {
     OutOfCoreOptions ooc;
@@ -173,48 +210,25 @@ void run_tensor(const TensorArgs& a) {
       streamed = true;
     }
   }
+  // float32 (and half) data stay float32 in memory: the decomposition reads them as stored.
+  auto in_memory = [&](auto scalar) {
+    using S = decltype(scalar);
+    const Tensor<S> T = in.read<S>(dataset);
+    T.require_finite(in.where(dataset));
+    r = tucker(T, o);
+    if (!a.no_pictures && usable(r.summary.status)) picture = reconstruction_picture(T, r);
+  };
   if (!streamed) {
-    T = in.read<double>(dataset);
-    T->require_finite(in.where(dataset));
-    r = tucker(*T, o);
+    const std::string type = in.info(dataset).type;
+    if (type == "float32" || type == "float16") in_memory(float());
+    else in_memory(double());
   }
   bar.finish();
   require_usable(r.summary);
   write_tucker_file(out.result(), r, file, dataset, streamed);
   if (!a.no_pictures) {
     out.map("spectra.png", spectra_plot(r));
-    // Original against reconstruction for a few settings of the non-image axes.
-    const auto& ax = r.model.axes;
-    if (T && ax.size() >= 3 && ax[0] == "y" && ax[1] == "x") {
-      const std::size_t N = ax.size();
-      const bool rgb = ax.back() == "channel" && shape.back() == 3;
-      std::vector<Image> tiles;
-      const double scale = std::max(1e-12, T->values().empty() ? 1.0 : *std::max_element(T->values().begin(), T->values().end()));
-      for (int pick = 0; pick < 3; ++pick) {
-        std::vector<long> fixed(N, -1);
-        std::string label;
-        for (std::size_t n = 2; n < N; ++n) {
-          if (rgb && n == N - 1) continue;
-          fixed[n] = long((pick * (shape[n] - 1)) / 2);
-          label += (label.empty() ? "" : " ") + ax[n] + "=" + std::to_string(fixed[n]);
-        }
-        const Tensor<double> rec = r.model.reconstruct_slice(fixed);
-        // The original slice, gathered from the tensor.
-        Tensor<double> orig(rec.shape());
-        const Shape strides = T->strides();
-        const std::size_t H = shape[0], W = shape[1], C = rgb ? 3 : 1;
-        for (std::size_t y = 0; y < H; ++y)
-          for (std::size_t x = 0; x < W; ++x)
-            for (std::size_t c = 0; c < C; ++c) {
-              std::size_t off = y * strides[0] + x * strides[1];
-              for (std::size_t n = 2; n < N; ++n) off += (fixed[n] >= 0 ? std::size_t(fixed[n]) : c) * strides[n];
-              orig[(y * W + x) * C + c] = (*T)[off];
-            }
-        tiles.push_back(with_caption(upscale(slice_picture(orig, scale), 2), "original " + label));
-        tiles.push_back(with_caption(upscale(slice_picture(rec, scale), 2), "Tucker"));
-      }
-      out.picture("reconstruction.png", montage(tiles, 2, 6, 1.0f));
-    }
+    if (picture) out.picture("reconstruction.png", *picture);
   }
   out.commit();
   print_tucker_summary(a, r, shape, streamed, out.siblings());

@@ -3,6 +3,7 @@
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
+#include "aptk/core/skinny_products.h"
 
 #include <vector>
 
@@ -30,8 +31,17 @@ Split split(const Shape& s, std::size_t mode) {
   return {Index(shape_product(s, 0, mode)), Index(s[mode]), Index(shape_product(s, mode + 1))};
 }
 
-/// Y = T x_n M with M given as J x I_n (transposed = false) or I_n x J (true).
-Tensor<double> product(const Tensor<double>& T, const MatrixXd& M, std::size_t mode, bool transposed) {
+template <class S>
+using ConstRowMapT = Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+
+/// Rows (columns) of a float32 unfolding converted to double this many at a time, so that a
+/// float tensor is never copied whole at double precision.
+constexpr Index kCastBlock = 4096;
+
+/// Y = T x_n M with M given as J x I_n (transposed = false) or I_n x J (true). float data are
+/// widened block by block; every product and sum is double.
+template <class S>
+Tensor<double> product(const Tensor<S>& T, const MatrixXd& M, std::size_t mode, bool transposed) {
   APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
   const Split p = split(T.shape(), mode);
   const Index J = transposed ? M.cols() : M.rows();
@@ -39,27 +49,51 @@ Tensor<double> product(const Tensor<double>& T, const MatrixXd& M, std::size_t m
              " of size ", p.In);
   Shape ys = T.shape();
   ys[mode] = std::size_t(J);
+  const MatrixXd Mt = transposed ? M : MatrixXd(M.transpose());  // I_n x J
+  if ((p.A == 1 || p.B == 1) && J <= detail::kSkinnyMaxWidth) {
+    // A thin projection of the first or last mode: Y_(n)^T = T_(n)^T M^T in one pass of the
+    // skinny kernels over T as stored (float32 read as float32), then laid out as Y.
+    MatrixXd Z;
+    UnfoldingOperator<S>(T, mode).apply_transpose(Mt, Z);  // (A B) x J
+    Tensor<double> Y(ys, T.axes());
+    if (p.A == 1) RowMap(Y.data(), J, p.B) = Z.transpose();
+    else RowMap(Y.data(), p.A, J) = Z;
+    return Y;
+  }
   Tensor<double> Y(ys, T.axes());
   if (p.B == 1) {  // last mode: Y (A x J) = T (A x I_n) M^T
-    ConstRowMap t(T.data(), p.A, p.In);
+    ConstRowMapT<S> t(T.data(), p.A, p.In);
     RowMap y(Y.data(), p.A, J);
-    if (transposed) y.noalias() = t * M;
-    else y.noalias() = t * M.transpose();
+    if constexpr (std::is_same_v<S, double>) {
+      y.noalias() = t * Mt;
+    } else {
+      for (Index r0 = 0; r0 < p.A; r0 += kCastBlock) {
+        const Index w = std::min(kCastBlock, p.A - r0);
+        y.middleRows(r0, w).noalias() = RowMatrix(t.middleRows(r0, w).template cast<double>()) * Mt;
+      }
+    }
     return Y;
   }
   if (p.A == 1) {  // first mode: Y (J x B) = M T (I_n x B)
-    ConstRowMap t(T.data(), p.In, p.B);
+    ConstRowMapT<S> t(T.data(), p.In, p.B);
     RowMap y(Y.data(), J, p.B);
-    if (transposed) y.noalias() = M.transpose() * t;
-    else y.noalias() = M * t;
+    if constexpr (std::is_same_v<S, double>) {
+      y.noalias() = Mt.transpose() * t;
+    } else {
+      for (Index c0 = 0; c0 < p.B; c0 += kCastBlock) {
+        const Index w = std::min(kCastBlock, p.B - c0);
+        y.middleCols(c0, w).noalias() = Mt.transpose() * RowMatrix(t.middleCols(c0, w).template cast<double>());
+      }
+    }
     return Y;
   }
-  const MatrixXd Mj = transposed ? MatrixXd(M.transpose()) : M;  // J x I_n
+  const MatrixXd Mj = Mt.transpose();  // J x I_n
 #pragma omp parallel for schedule(static) if (p.A > 1)
   for (Index a = 0; a < p.A; ++a) {
-    ConstRowMap t(T.data() + a * p.In * p.B, p.In, p.B);
+    ConstRowMapT<S> t(T.data() + a * p.In * p.B, p.In, p.B);
     RowMap y(Y.data() + a * J * p.B, J, p.B);
-    y.noalias() = Mj * t;
+    if constexpr (std::is_same_v<S, double>) y.noalias() = Mj * t;
+    else y.noalias() = Mj * RowMatrix(t.template cast<double>());
   }
   return Y;
 }
@@ -71,6 +105,10 @@ Tensor<double> mode_product(const Tensor<double>& T, const MatrixXd& M, std::siz
 }
 
 Tensor<double> mode_product_transposed(const Tensor<double>& T, const MatrixXd& M, std::size_t mode) {
+  return product(T, M, mode, true);
+}
+
+Tensor<double> mode_product_transposed(const Tensor<float>& T, const MatrixXd& M, std::size_t mode) {
   return product(T, M, mode, true);
 }
 
@@ -94,39 +132,84 @@ void syrk(MatrixXd& G, const double* M, int n, int k, int ld, char trans, double
 }
 }  // namespace
 
-MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode) {
+namespace {
+
+template <class S>
+MatrixXd gram(const Tensor<S>& T, std::size_t mode) {
   APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
   const Split p = split(T.shape(), mode);
   const int In = int(p.In);
   MatrixXd G = MatrixXd::Zero(p.In, p.In);
+  constexpr bool wide = std::is_same_v<S, double>;  // read in place; float is widened in blocks
   if (p.A == 1) {
     // T_(n) is the row-major I_n x B matrix, i.e. the column-major B x I_n matrix M: G = M^T M.
-    syrk(G, T.data(), In, int(p.B), int(p.B), 'T', 0.0);
+    if constexpr (wide) {
+      syrk(G, T.data(), In, int(p.B), int(p.B), 'T', 0.0);
+    } else {
+      const Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>, 0, Eigen::OuterStride<>> m(
+          T.data(), p.B, p.In, Eigen::OuterStride<>(p.B));
+      for (Index r0 = 0; r0 < p.B; r0 += kCastBlock) {
+        const Index w = std::min(kCastBlock, p.B - r0);
+        const MatrixXd block = m.middleRows(r0, w).template cast<double>();
+        syrk(G, block.data(), In, int(w), int(w), 'T', 1.0);
+      }
+    }
   } else if (p.B == 1) {
     // Row-major A x I_n is the column-major I_n x A matrix M: G = M M^T.
-    syrk(G, T.data(), In, int(p.A), In, 'N', 0.0);
+    if constexpr (wide) {
+      syrk(G, T.data(), In, int(p.A), In, 'N', 0.0);
+    } else {
+      const Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>> m(T.data(), p.In, p.A);
+      for (Index c0 = 0; c0 < p.A; c0 += kCastBlock) {
+        const Index w = std::min(kCastBlock, p.A - c0);
+        const MatrixXd block = m.middleCols(c0, w).template cast<double>();
+        syrk(G, block.data(), In, int(w), In, 'N', 1.0);
+      }
+    }
   } else {
     // Sum over the slices T_a (row-major I_n x B = column-major B x I_n). Slices are
     // gathered side by side into panels wide enough for an efficient rank-k update.
     const Index per_panel = std::max<Index>(1, Index(2048) / p.B);
-    MatrixXd S(p.In, std::min(p.A, per_panel) * p.B);
+    MatrixXd S_(p.In, std::min(p.A, per_panel) * p.B);
     for (Index a0 = 0; a0 < p.A; a0 += per_panel) {
       const Index a1 = std::min(p.A, a0 + per_panel);
-      if (a1 - a0 == 1 && p.B >= 2048) {
-        syrk(G, T.data() + a0 * p.In * p.B, In, int(p.B), int(p.B), 'T', 1.0);
-        continue;
+      if constexpr (wide) {
+        if (a1 - a0 == 1 && p.B >= 2048) {
+          syrk(G, T.data() + a0 * p.In * p.B, In, int(p.B), int(p.B), 'T', 1.0);
+          continue;
+        }
       }
       const Index width = (a1 - a0) * p.B;
 #pragma omp parallel for schedule(static)
       for (Index a = a0; a < a1; ++a)
-        S.middleCols((a - a0) * p.B, p.B) = ConstRowMap(T.data() + a * p.In * p.B, p.In, p.B);
-      syrk(G, S.data(), In, int(width), In, 'N', 1.0);
+        S_.middleCols((a - a0) * p.B, p.B) = ConstRowMapT<S>(T.data() + a * p.In * p.B, p.In, p.B).template cast<double>();
+      syrk(G, S_.data(), In, int(width), In, 'N', 1.0);
     }
   }
   return G.selfadjointView<Eigen::Lower>();
 }
 
-UnfoldingOperator::UnfoldingOperator(const Tensor<double>& T, std::size_t mode, std::optional<double> squared_norm)
+}  // namespace
+
+MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode) { return gram(T, mode); }
+MatrixXd unfolding_gram(const Tensor<float>& T, std::size_t mode) { return gram(T, mode); }
+
+double squared_norm(const Tensor<float>& T) {
+  // In double, in fixed blocks: the same sum for any thread count.
+  const Index n = Index(T.size()), blocks = (n + kCastBlock * 16 - 1) / (kCastBlock * 16);
+  std::vector<double> partial(std::size_t(std::max<Index>(blocks, 1)), 0.0);
+#pragma omp parallel for schedule(static)
+  for (Index b = 0; b < blocks; ++b) {
+    const Index first = b * kCastBlock * 16, count = std::min(kCastBlock * 16, n - first);
+    partial[std::size_t(b)] = Eigen::Map<const Eigen::VectorXf>(T.data() + first, count).template cast<double>().squaredNorm();
+  }
+  double sum = 0;
+  for (double v : partial) sum += v;
+  return sum;
+}
+
+template <class S>
+UnfoldingOperator<S>::UnfoldingOperator(const Tensor<S>& T, std::size_t mode, std::optional<double> squared_norm)
     : T_(T), mode_(mode), squared_norm_(squared_norm) {
   APTK_CHECK(mode < T.order(), "mode ", mode, " of a tensor of order ", T.order());
   const Split p = split(T.shape(), mode);
@@ -135,42 +218,56 @@ UnfoldingOperator::UnfoldingOperator(const Tensor<double>& T, std::size_t mode, 
   B_ = p.B;
 }
 
-void UnfoldingOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+template <class S>
+void UnfoldingOperator<S>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "T_(n) X");
   // The first and last modes' unfoldings are the transposes of tall matrices in T's storage
   // (column-major B x I_n, row-major A x I_n): the skinny kernels' shape.
-  if (A_ == 1) return DenseOperator<double>(T_.data(), B_, In_, nullptr).apply_transpose(X, Y);
-  if (B_ == 1) return RowMajorOperator<double>(T_.data(), A_, In_, nullptr).apply_transpose(X, Y);
+  if (A_ == 1) return DenseOperator<S>(T_.data(), B_, In_, nullptr).apply_transpose(X, Y);
+  if (B_ == 1) return RowMajorOperator<S>(T_.data(), A_, In_, nullptr).apply_transpose(X, Y);
   // Y = sum_a T_a X_a over the row-major In x B slices T_a, in chunks of consecutive slices whose
   // partial sums are added in chunk order: the same sums on any number of threads.
   const Index chunks = std::min<Index>(A_, 16), p = X.cols();
   std::vector<MatrixXd> partial(std::size_t(chunks), MatrixXd::Zero(In_, p));
 #pragma omp parallel for schedule(static)
   for (Index c = 0; c < chunks; ++c)
-    for (Index a = c * A_ / chunks; a < (c + 1) * A_ / chunks; ++a)
-      partial[std::size_t(c)].noalias() += ConstRowMap(T_.data() + a * In_ * B_, In_, B_) * X.middleRows(a * B_, B_);
+    for (Index a = c * A_ / chunks; a < (c + 1) * A_ / chunks; ++a) {
+      const ConstRowMapT<S> slice(T_.data() + a * In_ * B_, In_, B_);
+      if constexpr (std::is_same_v<S, double>) partial[std::size_t(c)].noalias() += slice * X.middleRows(a * B_, B_);
+      else partial[std::size_t(c)].noalias() += RowMatrix(slice.template cast<double>()) * X.middleRows(a * B_, B_);
+    }
   Y = std::move(partial[0]);
   for (Index c = 1; c < chunks; ++c) Y += partial[std::size_t(c)];
 }
 
-void UnfoldingOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+template <class S>
+void UnfoldingOperator<S>::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "T_(n)^T X");
-  if (A_ == 1) return DenseOperator<double>(T_.data(), B_, In_, nullptr).apply(X, Y);
-  if (B_ == 1) return RowMajorOperator<double>(T_.data(), A_, In_, nullptr).apply(X, Y);
+  if (A_ == 1) return DenseOperator<S>(T_.data(), B_, In_, nullptr).apply(X, Y);
+  if (B_ == 1) return RowMajorOperator<S>(T_.data(), A_, In_, nullptr).apply(X, Y);
   Y.resize(cols(), X.cols());
 #pragma omp parallel for schedule(static)
-  for (Index a = 0; a < A_; ++a)
-    Y.middleRows(a * B_, B_).noalias() = ConstRowMap(T_.data() + a * In_ * B_, In_, B_).transpose() * X;
+  for (Index a = 0; a < A_; ++a) {
+    const ConstRowMapT<S> slice(T_.data() + a * In_ * B_, In_, B_);
+    if constexpr (std::is_same_v<S, double>) Y.middleRows(a * B_, B_).noalias() = slice.transpose() * X;
+    else Y.middleRows(a * B_, B_).noalias() = RowMatrix(slice.template cast<double>()).transpose() * X;
+  }
 }
 
-std::optional<double> UnfoldingOperator::squared_norm() const {
+template <class S>
+std::optional<double> UnfoldingOperator<S>::squared_norm() const {
   return squared_norm_ ? *squared_norm_ : aptk::squared_norm(T_);
 }
 
-std::string UnfoldingOperator::describe() const {
-  return detail::concat("the mode-", mode_, " unfolding (", In_, " x ", A_ * B_, ") of a tensor of shape ",
+template <class S>
+std::string UnfoldingOperator<S>::describe() const {
+  return detail::concat("the mode-", mode_, " unfolding (", In_, " x ", A_ * B_, ") of a ",
+                        std::is_same_v<S, float> ? "float32" : "float64", " tensor of shape ",
                         shape_to_string(T_.shape()));
 }
+
+template class UnfoldingOperator<float>;
+template class UnfoldingOperator<double>;
 
 double squared_norm(const Tensor<double>& T) {
   return Eigen::Map<const Eigen::VectorXd>(T.data(), Index(T.size())).squaredNorm();

@@ -139,11 +139,12 @@ double TuckerModel::entry(const std::vector<std::size_t>& index) const {
 namespace {
 
 /// T x_m U_m^T for every m in `modes`, largest reduction first.
-Tensor<double> contract(const Tensor<double>& T, const std::vector<MatrixXd>& U, std::vector<std::size_t> modes) {
+template <class S>
+Tensor<double> contract(const Tensor<S>& T, const std::vector<MatrixXd>& U, std::vector<std::size_t> modes) {
   std::sort(modes.begin(), modes.end(), [&](std::size_t a, std::size_t b) {
     return double(U[a].rows()) / double(U[a].cols()) > double(U[b].rows()) / double(U[b].cols());
   });
-  if (modes.empty()) return T;
+  if (modes.empty()) return T.template cast<double>();
   // The first product reads T directly: no copy of the (large) input.
   Tensor<double> Y = mode_product_transposed(T, U[modes[0]], modes[0]);
   for (std::size_t i = 1; i < modes.size(); ++i) Y = mode_product_transposed(Y, U[modes[i]], modes[i]);
@@ -160,7 +161,8 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
 /// The leading r left singular vectors U of T's mode-n unfolding and its singular values: all
 /// I_n of them from the Gram matrix (mode_svd Exact), or the leading r by a truncated SVD of the
 /// unfolding as an operator (the randomized HOSVD).
-void mode_singular_vectors(const Tensor<double>& T, std::size_t n, int r, const TuckerOptions& o,
+template <class S>
+void mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const TuckerOptions& o,
                            std::optional<double> norm2, MatrixXd& U, VectorXd& s) {
   if (o.mode_svd.method == SvdMethod::Exact) return leading_singular_vectors(unfolding_gram(T, n), r, U, s);
   SvdOptions so = o.mode_svd;
@@ -169,7 +171,7 @@ void mode_singular_vectors(const Tensor<double>& T, std::size_t n, int r, const 
   so.threads = 0;  // the caller's ThreadScope holds
   so.progress = nullptr;
   so.seed = o.mode_svd.seed + n;
-  const Factorization f = truncated_svd(UnfoldingOperator(T, n, norm2), so);
+  const Factorization f = truncated_svd(UnfoldingOperator<S>(T, n, norm2), so);
   s = f.singular_values;
   U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
   for (Eigen::Index j = 0; j < U.cols(); ++j) {  // the Gram path's signs: largest entry positive
@@ -185,7 +187,8 @@ struct Slab {
   RowLayout layout;
 };
 
-double orthonormal_error(const Tensor<double>& T, double norm2, const TuckerModel& model, const Slab& slab,
+template <class S>
+double orthonormal_error(const Tensor<S>& T, double norm2, const TuckerModel& model, const Slab& slab,
                          const Communicator& comm) {
   double e2 = std::max(0.0, norm2 - squared_norm(model.core));
   if (comm.agree(e2 < 1e-12 * norm2 && T.size() <= (std::size_t(1) << 27))) {
@@ -206,7 +209,8 @@ struct Sthosvd {
 };
 
 /// Y x_n U^T for U's rows of this slab, summed over the slabs (the split mode's contraction).
-Tensor<double> contract_split_mode(const Tensor<double>& Y, const MatrixXd& U, const Slab& slab,
+template <class S>
+Tensor<double> contract_split_mode(const Tensor<S>& Y, const MatrixXd& U, const Slab& slab,
                                    const Communicator& comm) {
   Tensor<double> core =
       mode_product_transposed(Y, U.middleRows(Index(slab.layout.first), Index(slab.layout.count)), slab.mode);
@@ -214,7 +218,8 @@ Tensor<double> contract_split_mode(const Tensor<double>& Y, const MatrixXd& U, c
   return core;
 }
 
-Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, ProgressReporter& progress,
+template <class S>
+Sthosvd st_hosvd(const Tensor<S>& T, const TuckerOptions& o, double norm2, ProgressReporter& progress,
                  const Slab& slab, const Communicator& comm) {
   const std::size_t N = T.order();
   std::vector<std::size_t> order = o.mode_order;
@@ -227,26 +232,25 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
   r.sigma.resize(N);
   r.model.axes = T.axes();
   const double budget = o.tolerance * o.tolerance * norm2 / double(N);
-  // The first step reads T itself: a copy of a large tensor costs more than the step
-  // (fresh pages are expensive to fault in).
+  // The first step reads T itself (float32 as stored): a copy of a large tensor costs more than
+  // the step (fresh pages are expensive to fault in).
   Tensor<double> Y;
-  const Tensor<double>* cur = &T;
   std::size_t step = 0;
-  for (std::size_t n : order) {
+  auto truncate = [&](const auto& cur, std::size_t n) {  // cur: T for the first mode, then Y
     MatrixXd U;
     VectorXd s;
     // With the rank given only its leading vectors are needed (all eigenvalues are kept).
-    const int wanted = o.ranks.empty() ? int(n == slab.mode ? slab.layout.total : cur->dim(n)) : o.ranks[n];
+    const int wanted = o.ranks.empty() ? int(n == slab.mode ? slab.layout.total : cur.dim(n)) : o.ranks[n];
     const bool split = comm.size() > 1 && n == slab.mode;  // the last step, by distributed_mode()
     if (split) {  // the other modes are truncated by now: gather the slabs' unfoldings
-      const MatrixXd whole = gather_all_rows(comm, cur->unfold(n));
+      const MatrixXd whole = gather_all_rows(comm, MatrixXd(cur.unfold(n).template cast<double>()));
       leading_singular_vectors(whole * whole.transpose(), wanted, U, s);
     } else if (comm.size() > 1) {
-      MatrixXd G = unfolding_gram(*cur, n);
+      MatrixXd G = unfolding_gram(cur, n);
       comm.sum(G);
       leading_singular_vectors(G, wanted, U, s);
     } else {
-      mode_singular_vectors(*cur, n, wanted, o, cur == &T ? std::optional<double>(norm2) : std::nullopt, U, s);
+      mode_singular_vectors(cur, n, wanted, o, step == 0 ? std::optional<double>(norm2) : std::nullopt, U, s);
     }
     r.sigma[n] = s;
     int rank = o.ranks.empty() ? int(s.size()) : o.ranks[n];
@@ -261,10 +265,13 @@ Sthosvd st_hosvd(const Tensor<double>& T, const TuckerOptions& o, double norm2, 
     }
     r.model.factors[n] = U.leftCols(rank);
     if (split)
-      Y = contract_split_mode(*cur, r.model.factors[n], slab, comm);
+      Y = contract_split_mode(cur, r.model.factors[n], slab, comm);
     else
-      Y = mode_product_transposed(*cur, r.model.factors[n], n);
-    cur = &Y;
+      Y = mode_product_transposed(cur, r.model.factors[n], n);
+    return rank;
+  };
+  for (std::size_t n : order) {
+    const int rank = step == 0 ? truncate(T, n) : truncate(Y, n);
     // Rank 0's callback decides for every process.
     if (!comm.agree(progress.update(++step, concat("mode ", n, " rank ", rank)))) {
       r.cancelled = true;
@@ -281,9 +288,10 @@ std::size_t distributed_mode(const TuckerOptions& o, std::size_t order) {
   return o.mode_order.empty() ? order - 1 : o.mode_order.back();
 }
 
-TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) { return tucker(T, o, serial_communicator()); }
+namespace {
 
-TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Communicator& comm) {
+template <class S>
+TuckerResult tucker_of(const Tensor<S>& T, const TuckerOptions& o, const Communicator& comm) {
   Slab slab;
   collectively(comm, [&] {
     if (T.order() < 2) o.validate(T.shape());  // the order-1 message
@@ -468,6 +476,17 @@ TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Commu
   r.summary.threads_used = ThreadScope::current();
   r.summary.options = o.describe();
   return r;
+}
+
+}  // namespace
+
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o) { return tucker_of(T, o, serial_communicator()); }
+TuckerResult tucker(const Tensor<float>& T, const TuckerOptions& o) { return tucker_of(T, o, serial_communicator()); }
+TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& o, const Communicator& comm) {
+  return tucker_of(T, o, comm);
+}
+TuckerResult tucker(const Tensor<float>& T, const TuckerOptions& o, const Communicator& comm) {
+  return tucker_of(T, o, comm);
 }
 
 void write_tucker(h5::File& file, const TuckerResult& r) {

@@ -240,13 +240,19 @@ void bind_factorizations(py::module_& m) {
             .field("mode_svd_krylov_iterations", o.mode_svd.krylov_iterations)
             .field("mode_svd_oversampling", o.mode_svd.oversampling).field("mode_svd_seed", o.mode_svd.seed);
         p.apply(kw);
-        const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(T);
-        Shape shape(c.shape(), c.shape() + c.ndim());
-        Tensor<double> tensor(shape, std::vector<double>(c.data(), c.data() + c.size()), axes);
-        return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
-          o.progress = cb;
-          return tucker(tensor, o);
-        });
+        // float32 arrays stay float32 (the decomposition reads them as stored); others become double.
+        auto run = [&](auto scalar) {
+          using S = decltype(scalar);
+          const auto c = py::array_t<S, py::array::c_style | py::array::forcecast>::ensure(T);
+          Shape shape(c.shape(), c.shape() + c.ndim());
+          Tensor<S> tensor(shape, std::vector<S>(c.data(), c.data() + c.size()), axes);
+          return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
+            o.progress = cb;
+            return tucker(tensor, o);
+          });
+        };
+        if (py::isinstance<py::array_t<float>>(T)) return run(float());
+        return run(double());
       },
       py::arg("T"), py::kw_only(), py::arg("progress") = py::none(), py::arg("axes") = std::vector<std::string>{},
       ("Tucker decomposition of an N-D array (aptk/algorithms/tucker.h): method hosvd, sthosvd, hooi, ntucker;\n"

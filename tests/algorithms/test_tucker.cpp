@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 
 #include "../test_util.h"
 #include "aptk/algorithms/clustered_pca.h"
@@ -55,7 +56,7 @@ TEST(Multilinear, UnfoldingOperatorIsTheUnfolding) {
   Tensor<double> T({7, 5, 6, 4});
   for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::cos(0.29 * double(i)) + 0.05 * double(i % 11);
   for (std::size_t n = 0; n < 4; ++n) {
-    const UnfoldingOperator A(T, n);
+    const UnfoldingOperator<double> A(T, n);
     const MatrixXd U = T.unfold(n);
     ASSERT_EQ(A.rows(), U.rows());
     ASSERT_EQ(A.cols(), U.cols());
@@ -106,6 +107,47 @@ TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
                               [&](const auto& v) { return v.first == "mode_svd" && v.second == to_string(svd); }));
     }
   }
+}
+
+TEST(Tucker, Float32TensorsGiveTheDoubleResult) {
+  // float32 data are read as stored and widened in blocks; every sum is double, so the result
+  // equals the double decomposition of the same (float-rounded) values up to the order of sums.
+  // 4 modes cover first, middle and last unfoldings; the 3-mode shapes, first and last
+  // unfoldings widened in more than one block of 4096 rows.
+  for (auto [shape, ranks] : {std::pair<Shape, std::vector<int>>{{14, 9, 11, 6}, {3, 2, 4, 2}},
+                              {{5, 90, 60}, {2, 3, 3}}, {{60, 90, 5}, {3, 3, 2}}}) {
+    const Tensor<double> T64 = planted(shape, ranks, 0.05).cast<float>().cast<double>();
+    const Tensor<float> T32 = T64.cast<float>();
+    struct Case {
+      TuckerMethod method;
+      SvdMethod mode_svd;
+    };
+    for (Case c : {Case{TuckerMethod::Hosvd, SvdMethod::Exact}, Case{TuckerMethod::StHosvd, SvdMethod::Exact},
+                   Case{TuckerMethod::Hooi, SvdMethod::Exact}, Case{TuckerMethod::Nonnegative, SvdMethod::Exact},
+                   Case{TuckerMethod::Hosvd, SvdMethod::BlockKrylov}, Case{TuckerMethod::StHosvd, SvdMethod::Randomized}}) {
+      TuckerOptions o;
+      o.method = c.method;
+      o.mode_svd.method = c.mode_svd;
+      o.ranks = ranks;
+      o.stop.max_iterations = 5;
+      Tensor<double> nonneg = T64;
+      for (auto& v : nonneg.storage()) v = std::fabs(v);
+      const bool nn = c.method == TuckerMethod::Nonnegative;
+      const TuckerResult d = tucker(nn ? nonneg : T64, o);
+      const TuckerResult f = tucker(nn ? nonneg.cast<float>() : T32, o);
+      const std::string what = std::string(to_string(c.method)) + " " + std::string(to_string(c.mode_svd));
+      EXPECT_NEAR(f.relative_error, d.relative_error, 1e-10 * d.relative_error) << what;
+      EXPECT_EQ(f.summary.iterations, d.summary.iterations) << what;
+      for (std::size_t n = 0; n < shape.size(); ++n)
+        EXPECT_LT((f.model.factors[n] - d.model.factors[n]).norm(), 1e-9 * d.model.factors[n].norm()) << what << " " << n;
+      EXPECT_LT(rel_diff(f.model.core, d.model.core), 1e-9) << what;
+    }
+  }
+  Tensor<float> bad = planted({14, 9, 11, 6}, {3, 2, 4, 2}, 0.05).cast<float>();
+  bad[17] = std::numeric_limits<float>::quiet_NaN();
+  TuckerOptions o;
+  o.ranks = {3, 2, 4, 2};
+  EXPECT_THROW(tucker(bad, o), InputError);
 }
 
 TEST(Tucker, RandomizedModeSvdsNeedTheRanks) {

@@ -116,6 +116,16 @@ def test_randomized_hosvd_matches_the_exact_one():
         aptk.tucker(T, tolerance=0.1, mode_svd="randomized")
 
 
+def test_tucker_of_float32_equals_tucker_of_the_same_values_in_double():
+    rng = np.random.default_rng(9)
+    T = rng.standard_normal((12, 10, 8)).astype(np.float32)
+    single = aptk.tucker(T, method="hooi", ranks=[3, 3, 2], sweeps=4)
+    double = aptk.tucker(T.astype(np.float64), method="hooi", ranks=[3, 3, 2], sweeps=4)
+    assert abs(single.relative_error - double.relative_error) < 1e-10 * double.relative_error
+    for a, b in zip(single.model.factors, double.model.factors):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
 def test_progress_is_called_and_can_cancel():
     X = planted(seed=6)
     seen = []

@@ -18,12 +18,16 @@ namespace aptk {
 /// Y = T x_n M: every mode-n fibre multiplied by M (J x I_n); Y has I_n replaced by J.
 /// Axis names are kept.
 Tensor<double> mode_product(const Tensor<double>& T, const Eigen::MatrixXd& M, std::size_t mode);
-/// Y = T x_n M^T (the projection used by Tucker decompositions).
+/// Y = T x_n M^T (the projection used by Tucker decompositions). A float32 T is widened to
+/// double a block of rows at a time; Y is double.
 Tensor<double> mode_product_transposed(const Tensor<double>& T, const Eigen::MatrixXd& M, std::size_t mode);
-/// G = T_(n) T_(n)^T (I_n x I_n), summed in a fixed order.
+Tensor<double> mode_product_transposed(const Tensor<float>& T, const Eigen::MatrixXd& M, std::size_t mode);
+/// G = T_(n) T_(n)^T (I_n x I_n), summed in double in a fixed order (float32 widened in blocks).
 Eigen::MatrixXd unfolding_gram(const Tensor<double>& T, std::size_t mode);
-/// ||T||_F^2.
+Eigen::MatrixXd unfolding_gram(const Tensor<float>& T, std::size_t mode);
+/// ||T||_F^2, summed in double.
 double squared_norm(const Tensor<double>& T);
+double squared_norm(const Tensor<float>& T);
 
 /// Eigen-decomposition of a Gram matrix as singular values and leading left
 /// singular vectors: sigma_i = sqrt(lambda_i) in decreasing order, U = the
@@ -35,11 +39,12 @@ void leading_singular_vectors(const Eigen::MatrixXd& gram, int r, Eigen::MatrixX
 /// which must outlive it. The first and the last mode's unfoldings are dense matrices in T's
 /// storage (thin products stream T once through the skinny kernels); the others are applied
 /// slice by slice, summed in a fixed order. Truncated SVDs of unfoldings (the randomized HOSVD)
-/// run on it.
+/// run on it. Scalar float or double: float32 data are read as stored, every sum in double.
+template <class Scalar>
 class UnfoldingOperator final : public LinearOperator {
  public:
   /// `squared_norm`: ||T||_F^2 where the caller knows it (saves a pass when an SVD asks).
-  UnfoldingOperator(const Tensor<double>& T, std::size_t mode, std::optional<double> squared_norm = std::nullopt);
+  UnfoldingOperator(const Tensor<Scalar>& T, std::size_t mode, std::optional<double> squared_norm = std::nullopt);
   Eigen::Index rows() const override { return In_; }
   Eigen::Index cols() const override { return A_ * B_; }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
@@ -48,10 +53,13 @@ class UnfoldingOperator final : public LinearOperator {
   std::string describe() const override;
 
  private:
-  const Tensor<double>& T_;
+  const Tensor<Scalar>& T_;
   std::size_t mode_;
   Eigen::Index A_, In_, B_;
   std::optional<double> squared_norm_;
 };
+
+extern template class UnfoldingOperator<float>;
+extern template class UnfoldingOperator<double>;
 
 }  // namespace aptk

@@ -98,7 +98,10 @@ struct TuckerResult {
   Summary summary;
 };
 
+/// float32 data stay float32: every pass over T reads it as stored, widened to double in
+/// registers or in blocks of rows; the truncated tensors, the factors and every sum are double.
 TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& options);
+TuckerResult tucker(const Tensor<float>& T, const TuckerOptions& options);
 
 /// The mode a distributed ST-HOSVD splits across processes: the last of the mode
 /// order (N - 1 by default), so that every other step only sums Gram matrices.
@@ -115,6 +118,7 @@ std::size_t distributed_mode(const TuckerOptions& options, std::size_t order);
 /// over the slabs (the split mode's gathered). HOSVD and non-negative Tucker run
 /// on one process (InputError otherwise).
 TuckerResult tucker(const Tensor<double>& T, const TuckerOptions& options, const Communicator& comm);
+TuckerResult tucker(const Tensor<float>& T, const TuckerOptions& options, const Communicator& comm);
 
 /// Ranks meeting a relative tolerance from per-mode singular values (the HOSVD bound).
 std::vector<int> ranks_for_tolerance(const std::vector<Eigen::VectorXd>& sigma, double norm2, double tolerance);
