@@ -1,14 +1,18 @@
 #!/usr/bin/python3
-"""Peak memory and pass time of `aptk factor` on a float32 dataset, in memory and out of core.
+"""Peak memory and pass time of `aptk factor` on a float32 dataset, in memory and out of core,
+and peak memory of `aptk tensor` on a float32 tensor in memory.
 
 Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform noise, 381 MiB,
 as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
 --memory budget of a quarter of the data, k-means too, each in its own process, and reports the process's
 peak resident set (GNU time's) against the input's size, the seconds per pass over the data,
-and the time to read the file once (h5py in row blocks, from the page cache). Needs GNU time
-(Debian's `time` package).
+and the time to read the file once (h5py in row blocks, from the page cache). Then writes an
+N x N x N float32 Tucker tensor (ranks 10 + 10% noise; N = 400: 244 MiB) and its float64 copy
+with `aptk dataset tensor`, and runs `aptk tensor` (ST-HOSVD, HOSVD, HOOI; exact and block-Krylov
+mode SVDs) on each. Needs GNU time (Debian's `time` package).
 
     /usr/bin/python3 bench/float32_memory.py build/cli/aptk [--rows 200000] [--cols 500] [--iters 30]
+        [--tensor 400] [--only factor|tensor]
 """
 import argparse
 import json
@@ -68,7 +72,37 @@ def main():
     ap.add_argument("--cols", type=int, default=500)
     ap.add_argument("--iters", type=int, default=30, help="NMF iterations")
     ap.add_argument("--keep", help="write the dataset here and keep it")
+    ap.add_argument("--tensor", type=int, default=400, help="side of the float32 tensor")
+    ap.add_argument("--only", choices=["factor", "tensor"], help="run one part")
     args = ap.parse_args()
+    if args.only != "tensor":
+        factor_rows(args)
+    if args.only != "factor":
+        tensor_rows(args)
+
+
+def tensor_rows(args):
+    n = args.tensor
+    with tempfile.TemporaryDirectory() as tmp:
+        print(f"\ntensor {n} x {n} x {n}, ranks 10,10,10, noise 0.1: float32 {n ** 3 * 4 / MiB:.0f} MiB")
+        print("| stored as | method | mode SVD | peak RSS | peak / float32 input | seconds | rel. error |")
+        print("|---|---|---|---|---|---|---|")
+        for dtype in ("float32", "float64"):
+            data = os.path.join(tmp, f"T-{dtype}.h5")
+            subprocess.run([args.aptk, "dataset", "tensor", "--shape", f"{n},{n},{n}", "--ranks", "10,10,10",
+                            "--noise", "0.1", "-q", "-o", data] + (["--float64"] if dtype == "float64" else []),
+                           check=True)
+            for method, mode_svd in [("sthosvd", "exact"), ("sthosvd", "krylov"), ("hosvd", "exact"),
+                                     ("hosvd", "krylov"), ("hooi", "exact")]:
+                cmd = [args.aptk, "tensor", "--ranks", "10,10,10", "--method", method, "--mode-svd", mode_svd,
+                       "--sweeps", "5", "--json", "-q", "--no-pictures", data, "-o", os.path.join(tmp, "m.h5")]
+                j, rss, wall = peak_rss(cmd)
+                print(f"| {dtype} | {method} | {mode_svd} | {rss / MiB:.0f} MiB | {rss / (n ** 3 * 4):.2f} | "
+                      f"{j['seconds']:.3f} | {j['relative_error']:.9f} |", flush=True)
+            os.remove(data)
+
+
+def factor_rows(args):
 
     with tempfile.TemporaryDirectory() as tmp:
         data = args.keep or os.path.join(tmp, "X.h5")

@@ -3,8 +3,9 @@
 // transpose. Truncated SVD/PCA, relighting, dual images and the simulated rig take
 // any LinearOperator, so a dense matrix, a sparse (CSR) transport, an H-matrix
 // (aptk/algorithms/hmatrix/hmatrix.h), a procedural scene
-// (aptk/datasets/symmetric_scene.h) and a matrix streamed from HDF5
-// (aptk/core/h5_matrix_operator.h) are used the same way.
+// (aptk/datasets/symmetric_scene.h), a matrix streamed from HDF5
+// (aptk/core/h5_matrix_operator.h) and a tensor's unfolding (aptk/algorithms/multilinear.h)
+// are used the same way.
 //
 // Contract: apply(X, Y) sets Y = A X for X with cols() rows and any number p of
 // columns, resizing Y to rows() x p; apply_transpose(X, Y) sets Y = A^T X. X and Y
