@@ -161,10 +161,27 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
 /// The leading r left singular vectors U of T's mode-n unfolding and its singular values: all
 /// I_n of them from the Gram matrix (mode_svd Exact), or the leading r by a truncated SVD of the
 /// unfolding as an operator (the randomized HOSVD).
+/// Whether mode n's leading r vectors are cheaper by the truncated SVD than by the Gram matrix:
+/// its thin passes (2q + 2 of width w) cost w I_n J multiply-adds each, the Gram matrix I_n^2 J / 2;
+/// the truncated SVD is taken where it saves at least half (a small mode, or a rank near the
+/// mode's size, takes the Gram matrix: cheaper, and exact).
+bool truncated_mode_svd_pays(const SvdOptions& o, int r, std::size_t In) {
+  if (o.method == SvdMethod::Exact) return false;
+  if (o.method == SvdMethod::Lanczos) return true;
+  const bool randomized = o.method == SvdMethod::Randomized;
+  const double passes = 2.0 * (randomized ? o.power_iterations : o.krylov_iterations) + 2;
+  const double width = r + (randomized ? o.oversampling : o.krylov_oversampling);
+  return passes * width <= double(In) / 4;
+}
+
+/// Returns whether the truncated SVD ran (false: the Gram matrix's eigenvectors).
 template <class S>
-void mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const TuckerOptions& o,
+bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const TuckerOptions& o,
                            std::optional<double> norm2, MatrixXd& U, VectorXd& s) {
-  if (o.mode_svd.method == SvdMethod::Exact) return leading_singular_vectors(unfolding_gram(T, n), r, U, s);
+  if (!truncated_mode_svd_pays(o.mode_svd, r, T.dim(n))) {
+    leading_singular_vectors(unfolding_gram(T, n), r, U, s);
+    return false;
+  }
   SvdOptions so = o.mode_svd;
   so.rank = r;
   so.center = false;
@@ -179,6 +196,17 @@ void mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const Tucke
     U.col(j).cwiseAbs().maxCoeff(&i);
     if (U(i, j) < 0) U.col(j) *= -1;
   }
+  return true;
+}
+
+/// "; exact Gram matrices for modes 2, 3 (cheaper than the truncated SVD)" where a truncated
+/// mode SVD was asked for and some modes did not take it.
+std::string gram_modes_note(const TuckerOptions& o, const std::vector<std::size_t>& gram_modes) {
+  if (o.mode_svd.method == SvdMethod::Exact || gram_modes.empty()) return "";
+  std::string list;
+  for (std::size_t n : gram_modes) list += (list.empty() ? "" : ", ") + std::to_string(n);
+  return concat("; exact Gram matrices for mode", gram_modes.size() > 1 ? "s " : " ", list,
+                " (cheaper than the truncated SVD's passes)");
 }
 
 /// Where this process's slab lies along the split mode (the whole mode on one process).
@@ -205,6 +233,7 @@ double orthonormal_error(const Tensor<S>& T, double norm2, const TuckerModel& mo
 struct Sthosvd {
   TuckerModel model;
   std::vector<VectorXd> sigma;
+  std::vector<std::size_t> gram_modes;  // modes whose vectors came from the Gram matrix
   bool cancelled = false;  // by the progress callback, after a step: the model is incomplete
 };
 
@@ -250,7 +279,8 @@ Sthosvd st_hosvd(const Tensor<S>& T, const TuckerOptions& o, double norm2, Progr
       comm.sum(G);
       leading_singular_vectors(G, wanted, U, s);
     } else {
-      mode_singular_vectors(cur, n, wanted, o, step == 0 ? std::optional<double>(norm2) : std::nullopt, U, s);
+      if (!mode_singular_vectors(cur, n, wanted, o, step == 0 ? std::optional<double>(norm2) : std::nullopt, U, s))
+        r.gram_modes.push_back(n);
     }
     r.sigma[n] = s;
     int rank = o.ranks.empty() ? int(s.size()) : o.ranks[n];
@@ -329,6 +359,7 @@ TuckerResult tucker_of(const Tensor<S>& T, const TuckerOptions& o, const Communi
     r.summary.options = o.describe();
     return r;
   };
+  std::vector<std::size_t> gram_modes;
   if (o.method == TuckerMethod::Hosvd) {
     r.model.factors.resize(N);
     r.model.axes = T.axes();
@@ -337,7 +368,8 @@ TuckerResult tucker_of(const Tensor<S>& T, const TuckerOptions& o, const Communi
     // Exact: all vectors, for ranks chosen from the tolerance; a truncated SVD: the ranks'.
     const bool truncated = o.mode_svd.method != SvdMethod::Exact;
     for (std::size_t n = 0; n < N; ++n) {
-      mode_singular_vectors(T, n, truncated ? o.ranks[n] : int(T.dim(n)), o, norm2, full[n], r.singular_values[n]);
+      if (!mode_singular_vectors(T, n, truncated ? o.ranks[n] : int(T.dim(n)), o, norm2, full[n], r.singular_values[n]))
+        gram_modes.push_back(n);
       if (!progress.update(n + 1, concat("mode ", n))) return cancelled();
     }
     const std::vector<int> ranks = o.ranks.empty() ? ranks_for_tolerance(r.singular_values, norm2, o.tolerance) : o.ranks;
@@ -350,6 +382,7 @@ TuckerResult tucker_of(const Tensor<S>& T, const TuckerOptions& o, const Communi
     if (start.cancelled) return cancelled();
     r.model = std::move(start.model);
     r.singular_values = std::move(start.sigma);
+    gram_modes = std::move(start.gram_modes);
   }
   r.relative_error = orthonormal_error(T, norm2, r.model, slab, comm);
   r.history.push_back({0, r.relative_error * r.relative_error * norm2, r.relative_error, clock.seconds()});
@@ -471,6 +504,7 @@ TuckerResult tucker_of(const Tensor<S>& T, const TuckerOptions& o, const Communi
   } else {
     r.summary.message = concat("relative error ", r.relative_error);
   }
+  r.summary.message += gram_modes_note(o, gram_modes);
   r.summary.total_seconds = clock.seconds();
   r.summary.threads_requested = o.threads;
   r.summary.threads_used = ThreadScope::current();

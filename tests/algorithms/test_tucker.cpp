@@ -81,11 +81,13 @@ TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
   // A planted Tucker tensor with 1% noise: the truncated SVDs of the unfoldings (block Krylov and
   // Halko, one power step each) find the exact HOSVD's subspaces, so the error, the factors'
   // spans and the leading singular values agree with the Gram matrices' to round-off levels.
-  const Tensor<double> T = planted({40, 30, 36}, {5, 4, 6}, 0.01);
+  // Mode 0 (200 rows, rank 2) takes the truncated SVD; modes 1 and 2, whose Gram matrices cost
+  // less than its passes, take the Gram matrix, and the message says so.
+  const Tensor<double> T = planted({200, 30, 36}, {2, 4, 6}, 0.01);
   for (TuckerMethod method : {TuckerMethod::Hosvd, TuckerMethod::StHosvd}) {
     TuckerOptions exact;
     exact.method = method;
-    exact.ranks = {5, 4, 6};
+    exact.ranks = {2, 4, 6};
     const TuckerResult e = tucker(T, exact);
     for (SvdMethod svd : {SvdMethod::BlockKrylov, SvdMethod::Randomized}) {
       TuckerOptions o = exact;
@@ -99,12 +101,15 @@ TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
         // Equal spans: the cosines of the principal angles are all 1.
         const Eigen::VectorXd cosines = (e.model.factors[n].transpose() * U).jacobiSvd().singularValues();
         EXPECT_GT(cosines.minCoeff(), 1 - 1e-10) << what << " mode " << n;
-        ASSERT_EQ(r.singular_values[n].size(), o.ranks[n]) << what;
-        EXPECT_LT((r.singular_values[n] - e.singular_values[n].head(o.ranks[n])).norm(),
+        // The truncated SVD finds the leading ranks[n] values, a Gram matrix all I_n.
+        ASSERT_EQ(r.singular_values[n].size(), n == 0 ? o.ranks[n] : Eigen::Index(T.dim(n))) << what;
+        EXPECT_LT((r.singular_values[n].head(o.ranks[n]) - e.singular_values[n].head(o.ranks[n])).norm(),
                   1e-10 * e.singular_values[n](0)) << what;
       }
       EXPECT_TRUE(std::any_of(r.summary.options.begin(), r.summary.options.end(),
                               [&](const auto& v) { return v.first == "mode_svd" && v.second == to_string(svd); }));
+      EXPECT_NE(r.summary.message.find("exact Gram matrices for modes 1, 2"), std::string::npos) << r.summary.message;
+      EXPECT_EQ(e.summary.message.find("Gram"), std::string::npos) << e.summary.message;
     }
   }
 }
@@ -114,8 +119,9 @@ TEST(Tucker, Float32TensorsGiveTheDoubleResult) {
   // equals the double decomposition of the same (float-rounded) values up to the order of sums.
   // 4 modes cover first, middle and last unfoldings; the 3-mode shapes, first and last
   // unfoldings widened in more than one block of 4096 rows.
+  // {200, 12, 10}: mode 0 takes the truncated mode SVDs.
   for (auto [shape, ranks] : {std::pair<Shape, std::vector<int>>{{14, 9, 11, 6}, {3, 2, 4, 2}},
-                              {{5, 90, 60}, {2, 3, 3}}, {{60, 90, 5}, {3, 3, 2}}}) {
+                              {{5, 90, 60}, {2, 3, 3}}, {{60, 90, 5}, {3, 3, 2}}, {{200, 12, 10}, {2, 3, 2}}}) {
     const Tensor<double> T64 = planted(shape, ranks, 0.05).cast<float>().cast<double>();
     const Tensor<float> T32 = T64.cast<float>();
     struct Case {

@@ -102,11 +102,13 @@ def test_tucker_recovers_planted_ranks():
 
 def test_randomized_hosvd_matches_the_exact_one():
     rng = np.random.default_rng(8)
-    G = rng.standard_normal((3, 2, 4))
-    U = [np.linalg.qr(rng.standard_normal((n, r)))[0] for n, r in [(30, 3), (25, 2), (20, 4)]]
-    T = np.einsum("abc,ia,jb,kc->ijk", G, *U) + 1e-3 * rng.standard_normal((30, 25, 20))
-    exact = aptk.tucker(T, method="hosvd", ranks=[3, 2, 4])
-    fast = aptk.tucker(T, method="hosvd", ranks=[3, 2, 4], mode_svd="krylov", mode_svd_krylov_iterations=2)
+    G = rng.standard_normal((2, 2, 3))
+    U = [np.linalg.qr(rng.standard_normal((n, r)))[0] for n, r in [(120, 2), (20, 2), (15, 3)]]
+    T = np.einsum("abc,ia,jb,kc->ijk", G, *U) + 1e-3 * rng.standard_normal((120, 20, 15))
+    exact = aptk.tucker(T, method="hosvd", ranks=[2, 2, 3])
+    # mode 0 by block Krylov (3 blocks of 2 columns); modes 1 and 2 by their cheaper Gram matrices
+    fast = aptk.tucker(T, method="hosvd", ranks=[2, 2, 3], mode_svd="krylov", mode_svd_krylov_iterations=2)
+    assert "exact Gram matrices for modes 1, 2" in fast.summary["message"]
     assert abs(fast.relative_error - exact.relative_error) < 1e-9 * exact.relative_error
     assert fast.summary["options"]["mode_svd"] == "krylov"
     assert fast.summary["options"]["mode_svd_krylov_iterations"] == "2"

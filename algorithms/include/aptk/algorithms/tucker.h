@@ -69,7 +69,9 @@ struct TuckerOptions {
   /// unfolding's Gram matrix, with all I_n singular values. Randomized, BlockKrylov, Lanczos or
   /// Auto: truncated_svd() of the unfolding with these options (rank set per mode; center, threads
   /// and progress ignored; mode n draws seed + n), the leading ranks' singular values only; they
-  /// need the ranks, and run in memory on one process.
+  /// need the ranks, and run in memory on one process. A mode whose Gram matrix costs less
+  /// than the truncated SVD's thin passes ((2q + 2) x width > I_n / 4, e.g. a mode of 12
+  /// lights) takes the Gram matrix anyway; the summary's message names those modes.
   SvdOptions mode_svd = default_mode_svd();
   int threads = 0;
   ProgressCallback progress;
@@ -90,8 +92,8 @@ struct TuckerOptions {
 
 struct TuckerResult {
   TuckerModel model;
-  /// Per mode, all of them (from the first Gram of that mode); with a truncated mode_svd, the
-  /// leading ranks[n].
+  /// Per mode, all of them (from the first Gram of that mode); the leading ranks[n] for a mode
+  /// that took a truncated mode_svd.
   std::vector<Eigen::VectorXd> singular_values;
   double relative_error = 0;
   std::vector<IterationRecord> history;
