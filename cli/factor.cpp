@@ -241,8 +241,8 @@ void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& 
   // values (the residual near zero), NMF from W^T X, W^T W and H (to about 1e-8 of ||X||
   // near an exact fit), k-means from the inertia.
   double rel = f.history.back().relative_error;
-  if (kmeans_method) {  // ||X - W H|| with one-hot W: the final inertia
-    const double x2 = m.op->squared_norm().value_or(0.0);
+  if (kmeans_method) {  // ||X - W H|| with one-hot W: the final inertia over k-means' own ||X||^2 (no pass more)
+    const double x2 = f.data_squared_norm > 0 ? f.data_squared_norm : m.op->squared_norm().value_or(0.0);
     rel = x2 > 0 ? std::sqrt(f.inertia / x2) : 0.0;
   }
   save_factorization(out.result(), f, m.source, rel, provenance({m.source.file}));

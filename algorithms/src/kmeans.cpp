@@ -904,6 +904,7 @@ Factorization kmeans_points(Points<T> P, const KmeansOptions& o, const Communica
     for (Index i = 0; i < P.count(); ++i) f.W(i, f.labels[std::size_t(i)]) = 1.0;
   }
   const double x2 = comm.sum(P.norm2().sum());
+  f.data_squared_norm = x2;
   for (auto& h : best.history) h.relative_error = x2 > 0 ? std::sqrt(h.objective / x2) : 0.0;
   f.history = std::move(best.history);
   f.summary.method = "kmeans-" + std::string(to_string(assign));

@@ -181,6 +181,10 @@ TEST_F(Cli, Float32DataStreamedOrInMemoryGiveOneResult) {
   const h5::File k1 = h5::File::open(file("f32-km.h5")), k2 = h5::File::open(file("f32-km-streamed.h5"));
   EXPECT_EQ((k1.read_matrix("/H") - k2.read_matrix("/H")).norm(), 0.0);
   EXPECT_EQ((k1.read_matrix("/W") - k2.read_matrix("/W")).norm(), 0.0);
+  // The relative error comes from k-means' own first pass (||X||^2 summed in block order), so it
+  // is the same number too.
+  EXPECT_EQ(k1.number_attribute("/", "relative_error"), k2.number_attribute("/", "relative_error"));
+  EXPECT_GT(k1.number_attribute("/", "relative_error").value_or(0), 0.0);
   expect_clear_error("factor --method acls --rank 3 --memory 8KiB " + data + " -o " + file("o6.h5"),
                      "--memory streams the data for --method svd, pca, nmf or kmeans only", file("o6.h5"));
 }

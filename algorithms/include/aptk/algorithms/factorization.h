@@ -74,6 +74,9 @@ struct Factorization {
   Eigen::RowVectorXd mean;                   ///< PCA: column means that were subtracted (1 x n).
   std::vector<int> labels;                   ///< k-means: cluster of every row.
   double inertia = 0;                        ///< k-means: sum of squared distances to the centers.
+  /// ||X||_F^2 where the method took it on its way (k-means' first pass), so that a caller needs
+  /// no pass of its own for relative errors; 0 otherwise.
+  double data_squared_norm = 0;
 
   /// ||X - (W H + 1 mean)||_F / ||X||_F, computed without an m x n temporary.
   double relative_error(const Eigen::MatrixXd& X) const;
