@@ -128,11 +128,11 @@ std::optional<SampleGrid> sample_grid(const DataSource& data) {
   return SampleGrid{f.read_matrix("/lights").transpose(), f.read_matrix("/views").transpose()};
 }
 
-AclsOptions acls_options(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar) {
+AclsOptions acls_options(const FactorArgs& a, const DataSource& data, Eigen::Index cols, ProgressBar& bar) {
   AclsOptions o;
   o.rank = a.rank;
   const bool energy = a.constraints.find("energy") != std::string::npos;
-  apply_acls_constraints(a.constraints, o, energy ? sample_grid(data) : std::nullopt, data.X.cols());
+  apply_acls_constraints(a.constraints, o, energy ? sample_grid(data) : std::nullopt, cols);
   o.sparsity = a.sparsity;
   if (a.sparsity_form == "auto")
     o.sparsity_form = o.w.sum == SumConstraint::Equal ? SparsityForm::PairwiseProducts : SparsityForm::L1;
@@ -291,6 +291,17 @@ void run_factor(const FactorArgs& a) {
       throw InputError(concat("'", file, "' holds a transport: --method ", a.method,
                               " needs a dense dataset (FILE.h5:/dataset); --method svd, pca and nmf take a transport"));
   }
+  if (a.method == "acls" && !distributed &&
+      stored_type(describe_dataset(a.input, {a.row_axes})) == "float32") {  // float32 stays float32
+    const DataMatrixF data = load_data_matrix_f(a.input, {a.row_axes});
+    const Factorization f = acls(data.X, acls_options(a, data, data.X.cols(), bar));
+    bar.finish();
+    require_usable(f.summary);
+    const double rel = relative_error_of_float32(f, data.X);
+    save_factorization(out->result(), f, data, rel, provenance({data.file}));
+    finish_factorization(a, data, f, rel, false, *out);
+    return;
+  }
   const DataMatrix data = load_data_matrix(a.input, {a.row_axes}, comm);
   Factorization f;
   bool signed_maps = false;
@@ -305,7 +316,7 @@ void run_factor(const FactorArgs& a) {
   } else if (a.method == "cpca") {
     return run_cpca(a, data, bar, *out);
   } else if (a.method == "acls") {
-    f = acls(data.X, acls_options(a, data, bar), comm);
+    f = acls(data.X, acls_options(a, data, data.X.cols(), bar), comm);
   } else {
     throw InputError("--method '" + a.method + "' is unknown; expected one of " + method_names());
   }

@@ -125,7 +125,11 @@ TuckerOptions tucker_options(const TensorArgs& a) {
   if (!a.order.empty())
     for (int v : parse_ints(a.order, "--order")) o.mode_order.push_back(std::size_t(std::max(v, 0)));
   o.stop.max_iterations = a.sweeps;
-  o.mode_svd.method = parse_svd_method(a.mode_svd);
+  if (a.mode_svd == "auto" || a.mode_svd == "exact" || a.mode_svd == "lanczos" || a.mode_svd == "randomized" ||
+      a.mode_svd == "krylov")
+    o.mode_svd.method = parse_svd_method(a.mode_svd);
+  else
+    throw InputError(detail::concat("--mode-svd '", a.mode_svd, "' is unknown; expected exact, krylov, randomized, lanczos or auto"));
   o.mode_svd.power_iterations = a.power_iters;
   o.mode_svd.krylov_iterations = a.krylov_iters;
   o.mode_svd.oversampling = a.oversampling;

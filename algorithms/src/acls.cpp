@@ -11,6 +11,7 @@
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/nnls.h"
 #include "aptk/core/error.h"
+#include "aptk/core/linear_operator.h"
 #include "aptk/core/parallel.h"
 #include "aptk/core/rng.h"
 #include "aptk/core/skinny_products.h"
@@ -111,9 +112,16 @@ std::string FactorConstraints::describe() const {
   return os.str();
 }
 
-void AclsOptions::validate(const MatrixXd& V) const { validate(V, V.rows()); }
+void AclsOptions::validate(const MatrixXd& V) const { validate(V.rows(), V.cols(), V.rows()); }
 
-void AclsOptions::validate(const MatrixXd& V, Index total_rows) const {
+void AclsOptions::validate(const MatrixXd& V, Index total_rows) const { validate(V.rows(), V.cols(), total_rows); }
+
+void AclsOptions::validate(Index rows, Index cols, Index total_rows) const {
+  struct Dims {
+    Index r, c;
+    Index rows() const { return r; }
+    Index cols() const { return c; }
+  } V{rows, cols};
   require_rank(rank, total_rows, V.cols(), "AclsOptions");
   w.validate(rank, "AclsOptions::w");
   h.validate(rank, "AclsOptions::h");
@@ -188,8 +196,15 @@ EnergyConservation svbrdf_energy_groups(const Eigen::Matrix3Xd& lights, const Ei
 
 namespace {
 
+template <class S>
+using DataT = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+
+/// Rows of float32 data widened to double this many at a time for wide products (no double copy).
+constexpr Index kCastRows = 4096;
+
+template <class S>
 struct Problem {
-  const MatrixXd& V;  // this process's rows
+  const DataT<S>& V;  // this process's rows
   const AclsOptions& o;
   const Communicator& comm;
   const MatrixXd* C;  // nullptr: uniform
@@ -211,7 +226,8 @@ VectorXd solve_vector(const MatrixXd& Q, const VectorXd& q, const QpConstraints&
   return r.x;
 }
 
-double objective(const Problem& p, const MatrixXd& W, const MatrixXd& H, double* rel) {
+template <class S>
+double objective(const Problem<S>& p, const MatrixXd& W, const MatrixXd& H, double* rel) {
   // Exact residuals (no trace identity: it cancels catastrophically near exact fits),
   // in cache-sized tiles with one buffer per thread, summed in a fixed order.
   constexpr Index kRows = 512, kCols = 256;
@@ -224,7 +240,7 @@ double objective(const Problem& p, const MatrixXd& W, const MatrixXd& H, double*
     for (Index b = 0; b < blocks; ++b) {
       const Index r0 = (b / cb) * kRows, c0 = (b % cb) * kCols;
       const Index nr = std::min(kRows, p.V.rows() - r0), nc = std::min(kCols, p.V.cols() - c0);
-      const auto Vb = p.V.block(r0, c0, nr, nc);
+      const auto Vb = p.V.block(r0, c0, nr, nc).template cast<double>();  // float32 widened here
       R.noalias() = W.middleRows(r0, nr) * H.middleCols(c0, nc);
       R -= Vb;
       if (p.C) {
@@ -255,15 +271,23 @@ double objective(const Problem& p, const MatrixXd& W, const MatrixXd& H, double*
 }
 
 /// W-step: every row an exact constrained least-squares problem.
-void update_w(const Problem& p, MatrixXd& W, const MatrixXd& H, Index* skipped) {
+template <class S>
+void update_w(const Problem<S>& p, MatrixXd& W, const MatrixXd& H, Index* skipped) {
   const Index m = W.rows(), K = W.cols();
   MatrixXd Qshared, VHt;
   if (!p.C) {
     Qshared = H * H.transpose();
-    if (K <= detail::kSkinnyMaxWidth)
-      detail::times_skinny(p.V, H.transpose(), VHt);
-    else
+    if (K <= detail::kSkinnyMaxWidth) {
+      detail::times_skinny<S>(p.V, H.transpose(), VHt);
+    } else if constexpr (std::is_same_v<S, double>) {
       VHt.noalias() = p.V * H.transpose();
+    } else {
+      VHt.resize(m, K);
+      for (Index r0 = 0; r0 < m; r0 += kCastRows) {
+        const Index nr = std::min(kCastRows, m - r0);
+        VHt.middleRows(r0, nr).noalias() = MatrixXd(p.V.middleRows(r0, nr).template cast<double>()) * H.transpose();
+      }
+    }
   }
   const double lambda = p.o.sparsity;
   const bool pairwise = lambda > 0 && p.o.sparsity_form == SparsityForm::PairwiseProducts;
@@ -282,7 +306,7 @@ void update_w(const Problem& p, MatrixXd& W, const MatrixXd& H, Index* skipped) 
     if (p.C) {
       const MatrixXd Hc = H.array().rowwise() * p.C->row(i).array();
       Q = Hc * H.transpose();
-      q = Hc * p.V.row(i).transpose();
+      q = Hc * p.V.row(i).transpose().template cast<double>();
     } else {
       Q = Qshared;
       q = VHt.row(i).transpose();
@@ -330,15 +354,23 @@ void knapsack(const VectorXd& a, const VectorXd& b, const VectorXd& w, double B,
 }
 
 /// H-step: columns independently, except energy groups, solved jointly.
-void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) {
+template <class S>
+void update_h(const Problem<S>& p, const MatrixXd& W, MatrixXd& H, Index* skipped) {
   const Index n = H.cols(), K = H.rows();
   MatrixXd Qshared, WtV;
   if (!p.C) {
     Qshared = W.transpose() * W;
-    if (K <= detail::kSkinnyMaxWidth)
-      detail::transpose_times_skinny(W, p.V, WtV);
-    else
+    if (K <= detail::kSkinnyMaxWidth) {
+      detail::transpose_times_skinny<S>(W, p.V, WtV);
+    } else if constexpr (std::is_same_v<S, double>) {
       WtV.noalias() = W.transpose() * p.V;
+    } else {  // summed over blocks of rows in order
+      WtV = MatrixXd::Zero(K, n);
+      for (Index r0 = 0; r0 < W.rows(); r0 += kCastRows) {
+        const Index nr = std::min(kCastRows, W.rows() - r0);
+        WtV.noalias() += W.middleRows(r0, nr).transpose() * MatrixXd(p.V.middleRows(r0, nr).template cast<double>());
+      }
+    }
     p.comm.sum_together(Qshared, WtV);
   }
   // Distributed with a confidence matrix: every column's Q (K x K) and q, summed at once.
@@ -350,7 +382,7 @@ void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) 
     for (Index j = 0; j < n; ++j) {
       const MatrixXd Wc = W.array().colwise() * p.C->col(j).array();
       Eigen::Map<MatrixXd>(Qcols.col(j).data(), K, K).noalias() = Wc.transpose() * W;
-      qcols.col(j).noalias() = Wc.transpose() * p.V.col(j);
+      qcols.col(j).noalias() = Wc.transpose() * p.V.col(j).template cast<double>();
     }
     p.comm.sum_together(Qcols, qcols);
   }
@@ -361,7 +393,7 @@ void update_h(const Problem& p, const MatrixXd& W, MatrixXd& H, Index* skipped) 
     } else if (p.C) {
       const MatrixXd Wc = W.array().colwise() * p.C->col(j).array();
       Q = Wc.transpose() * W;
-      q = Wc.transpose() * p.V.col(j);
+      q = Wc.transpose() * p.V.col(j).template cast<double>();
     } else {
       Q = Qshared;
       q = WtV.col(j);
@@ -435,7 +467,8 @@ Index active_energy_bounds(const MatrixXd& H, const EnergyConservation& e) {
 
 namespace {
 
-MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, MatrixXd& W, const Communicator& comm) {
+template <class S>
+MatrixXd initial_h(const DataT<S>& V, const AclsOptions& o, std::uint64_t seed, MatrixXd& W, const Communicator& comm) {
   const Index m = V.rows(), n = V.cols(), K = o.rank;
   const RowLayout rows = row_layout(comm, std::size_t(m));
   switch (o.init) {
@@ -443,9 +476,17 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
       W = *o.initial_w;
       return *o.initial_h;
     case AclsInit::Nndsvd: {
-      auto [W0, H0] = nmf_initialize(V.cwiseMax(0.0), int(K), NmfInit::Nndsvda, seed, comm);
-      W = W0;
-      return H0;
+      std::pair<MatrixXd, MatrixXd> WH;
+      if constexpr (std::is_same_v<S, double>) {
+        WH = nmf_initialize(V.cwiseMax(0.0), int(K), NmfInit::Nndsvda, seed, comm);
+      } else if (V.size() == 0 || V.minCoeff() >= 0) {  // float32 read as stored
+        WH = nmf_initialize(DenseOperator<float>(V.data(), V.rows(), V.cols(), nullptr), int(K), NmfInit::Nndsvda,
+                            seed, comm);
+      } else {  // the clipped data, in double: a copy
+        WH = nmf_initialize(MatrixXd(V.template cast<double>().cwiseMax(0.0)), int(K), NmfInit::Nndsvda, seed, comm);
+      }
+      W = WH.first;
+      return WH.second;
     }
     case AclsInit::Random: {
       Rng rng(seed, 7);
@@ -458,7 +499,8 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
           const double v = rng.uniform();
           if (i >= first && i < first + m) W(i - first, j) = v;
         }
-      const double scale = std::max(1e-12, comm.sum(V.cwiseAbs().sum()) / (double(total) * double(n)));
+      const double scale =
+          std::max(1e-12, comm.sum(V.template cast<double>().cwiseAbs().sum()) / (double(total) * double(n)));
       for (Index i = 0; i < H.size(); ++i) H.data()[i] = scale * rng.uniform();
       return H;
     }
@@ -467,7 +509,9 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
       ko.clusters = int(K);
       ko.restarts = 3;
       ko.seed = seed;
-      const Factorization km = kmeans(V, ko, comm);
+      Factorization km;
+      if constexpr (std::is_same_v<S, double>) km = kmeans(V, ko, comm);
+      else km = kmeans(DenseOperator<float>(V.data(), V.rows(), V.cols(), nullptr), ko, comm);
       W = km.W;
       return km.H.cwiseMax(0.0);
     }
@@ -477,18 +521,19 @@ MatrixXd initial_h(const MatrixXd& V, const AclsOptions& o, std::uint64_t seed, 
 
 }  // namespace
 
-Factorization acls(const MatrixXd& V, const AclsOptions& o) { return acls(V, o, serial_communicator()); }
+namespace {
 
-Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& comm) {
+template <class S>
+Factorization acls_of(const DataT<S>& V, const AclsOptions& o, const Communicator& comm) {
   const RowLayout rows = row_layout(comm, std::size_t(V.rows()));
   require_rows_on_every_process(comm, rows, "ACLS");
   collectively(comm, [&] {
-    o.validate(V, Index(rows.total));
-    require_finite(V, "ACLS input", Index(rows.first));
+    o.validate(V.rows(), V.cols(), Index(rows.total));
+    if (!V.allFinite()) require_finite(MatrixXd(V.template cast<double>()), "ACLS input", Index(rows.first));
   });
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  Problem p{V, o, comm, o.confidence ? &*o.confidence : nullptr, o.w.build(o.rank), o.h.build(o.rank),
+  Problem<S> p{V, o, comm, o.confidence ? &*o.confidence : nullptr, o.w.build(o.rank), o.h.build(o.rank),
             o.w.only_nonnegative(), o.h.only_nonnegative(), {}};
   if (o.energy) {
     p.grouped.assign(std::size_t(V.cols()), 0);
@@ -581,5 +626,13 @@ Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& 
   best.summary.options = o.describe();
   return best;
 }
+
+}  // namespace
+
+Factorization acls(const MatrixXd& V, const AclsOptions& o) { return acls_of(V, o, serial_communicator()); }
+Factorization detail::acls_float32(const Eigen::MatrixXf& V, const AclsOptions& o) {
+  return acls_of(V, o, serial_communicator());
+}
+Factorization acls(const MatrixXd& V, const AclsOptions& o, const Communicator& comm) { return acls_of(V, o, comm); }
 
 }  // namespace aptk

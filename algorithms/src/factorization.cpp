@@ -111,6 +111,20 @@ double Factorization::relative_error(const Eigen::MatrixXd& X, const Communicato
   return sums[0] > 0 ? std::sqrt(sums[1] / sums[0]) : 0.0;
 }
 
+double relative_error_of_float32(const Factorization& f, const Eigen::MatrixXf& X) {
+  const Eigen::MatrixXd &W = f.W, &H = f.H;
+  const Eigen::RowVectorXd& mean = f.mean;
+  constexpr Eigen::Index kRows = 4096;
+  double x2 = 0, e2 = 0;
+  for (Eigen::Index r0 = 0; r0 < X.rows(); r0 += kRows) {
+    const Eigen::Index nr = std::min(kRows, X.rows() - r0);
+    const Eigen::MatrixXd block = X.middleRows(r0, nr).cast<double>();
+    x2 += block.squaredNorm();
+    e2 += residual_norm2(block, W.middleRows(r0, nr), H, mean);
+  }
+  return x2 > 0 ? std::sqrt(e2 / x2) : 0.0;
+}
+
 ThreadScope::ThreadScope(int threads) {
   if (threads <= 0) return;
   active_ = true;

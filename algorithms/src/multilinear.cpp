@@ -38,6 +38,9 @@ using ConstRowMapT = Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dy
 /// float tensor is never copied whole at double precision.
 constexpr Index kCastBlock = 4096;
 
+/// How many rows (or columns) of length `length` to widen at once: about 8 MiB of doubles.
+Index widen_count(Index length) { return std::max<Index>(64, (Index(1) << 20) / std::max<Index>(1, length)); }
+
 /// Y = T x_n M with M given as J x I_n (transposed = false) or I_n x J (true). float data are
 /// widened block by block; every product and sum is double.
 template <class S>
@@ -92,8 +95,15 @@ Tensor<double> product(const Tensor<S>& T, const MatrixXd& M, std::size_t mode, 
   for (Index a = 0; a < p.A; ++a) {
     ConstRowMapT<S> t(T.data() + a * p.In * p.B, p.In, p.B);
     RowMap y(Y.data() + a * J * p.B, J, p.B);
-    if constexpr (std::is_same_v<S, double>) y.noalias() = Mj * t;
-    else y.noalias() = Mj * RowMatrix(t.template cast<double>());
+    if constexpr (std::is_same_v<S, double>) {
+      y.noalias() = Mj * t;
+    } else {
+      const Index w = widen_count(p.In);
+      for (Index b0 = 0; b0 < p.B; b0 += w) {
+        const Index nb = std::min(w, p.B - b0);
+        y.middleCols(b0, nb).noalias() = Mj * MatrixXd(t.middleCols(b0, nb).template cast<double>());
+      }
+    }
   }
   return Y;
 }
@@ -173,11 +183,18 @@ MatrixXd gram(const Tensor<S>& T, std::size_t mode) {
     MatrixXd S_(p.In, std::min(p.A, per_panel) * p.B);
     for (Index a0 = 0; a0 < p.A; a0 += per_panel) {
       const Index a1 = std::min(p.A, a0 + per_panel);
-      if constexpr (wide) {
-        if (a1 - a0 == 1 && p.B >= 2048) {
+      if (a1 - a0 == 1 && p.B >= 2048) {
+        if constexpr (wide) {
           syrk(G, T.data() + a0 * p.In * p.B, In, int(p.B), int(p.B), 'T', 1.0);
-          continue;
+        } else {  // the slice widened 2048 columns at a time
+          const ConstRowMapT<S> slice(T.data() + a0 * p.In * p.B, p.In, p.B);
+          for (Index b0 = 0; b0 < p.B; b0 += 2048) {
+            const Index nb = std::min<Index>(2048, p.B - b0);
+            S_.leftCols(nb) = slice.middleCols(b0, nb).template cast<double>();
+            syrk(G, S_.data(), In, int(nb), In, 'N', 1.0);
+          }
         }
+        continue;
       }
       const Index width = (a1 - a0) * p.B;
 #pragma omp parallel for schedule(static)
@@ -223,6 +240,17 @@ void UnfoldingOperator<S>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& 
   require_rows(X, cols(), "T_(n) X");
   // The first and last modes' unfoldings are the transposes of tall matrices in T's storage
   // (column-major B x I_n, row-major A x I_n): the skinny kernels' shape.
+  if constexpr (std::is_same_v<S, float>) {
+    if ((A_ == 1 || B_ == 1) && X.cols() > detail::kSkinnyMaxWidth) {
+      // Wider than the skinny kernels: Y = M^T X over the tall view M's rows, widened in blocks
+      // and summed in block order.
+      const Index R = A_ * B_, w = widen_count(In_);
+      Y = MatrixXd::Zero(In_, X.cols());
+      for (Index r0 = 0; r0 < R; r0 += w)
+        Y.noalias() += tall_rows(r0, std::min(w, R - r0)).transpose() * X.middleRows(r0, std::min(w, R - r0));
+      return;
+    }
+  }
   if (A_ == 1) return DenseOperator<S>(T_.data(), B_, In_, nullptr).apply_transpose(X, Y);
   if (B_ == 1) return RowMajorOperator<S>(T_.data(), A_, In_, nullptr).apply_transpose(X, Y);
   // Y = sum_a T_a X_a over the row-major In x B slices T_a, in chunks of consecutive slices whose
@@ -233,8 +261,16 @@ void UnfoldingOperator<S>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& 
   for (Index c = 0; c < chunks; ++c)
     for (Index a = c * A_ / chunks; a < (c + 1) * A_ / chunks; ++a) {
       const ConstRowMapT<S> slice(T_.data() + a * In_ * B_, In_, B_);
-      if constexpr (std::is_same_v<S, double>) partial[std::size_t(c)].noalias() += slice * X.middleRows(a * B_, B_);
-      else partial[std::size_t(c)].noalias() += RowMatrix(slice.template cast<double>()) * X.middleRows(a * B_, B_);
+      if constexpr (std::is_same_v<S, double>) {
+        partial[std::size_t(c)].noalias() += slice * X.middleRows(a * B_, B_);
+      } else {  // widened a few columns of the slice at a time
+        const Index w = widen_count(In_);
+        for (Index b0 = 0; b0 < B_; b0 += w) {
+          const Index nb = std::min(w, B_ - b0);
+          partial[std::size_t(c)].noalias() +=
+              MatrixXd(slice.middleCols(b0, nb).template cast<double>()) * X.middleRows(a * B_ + b0, nb);
+        }
+      }
     }
   Y = std::move(partial[0]);
   for (Index c = 1; c < chunks; ++c) Y += partial[std::size_t(c)];
@@ -243,15 +279,42 @@ void UnfoldingOperator<S>::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& 
 template <class S>
 void UnfoldingOperator<S>::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "T_(n)^T X");
+  if constexpr (std::is_same_v<S, float>) {
+    if ((A_ == 1 || B_ == 1) && X.cols() > detail::kSkinnyMaxWidth) {  // M X, block by block
+      const Index R = A_ * B_, w = widen_count(In_);
+      Y.resize(R, X.cols());
+#pragma omp parallel for schedule(static)
+      for (Index r0 = 0; r0 < R; r0 += w)
+        Y.middleRows(r0, std::min(w, R - r0)).noalias() = tall_rows(r0, std::min(w, R - r0)) * X;
+      return;
+    }
+  }
   if (A_ == 1) return DenseOperator<S>(T_.data(), B_, In_, nullptr).apply(X, Y);
   if (B_ == 1) return RowMajorOperator<S>(T_.data(), A_, In_, nullptr).apply(X, Y);
   Y.resize(cols(), X.cols());
 #pragma omp parallel for schedule(static)
   for (Index a = 0; a < A_; ++a) {
     const ConstRowMapT<S> slice(T_.data() + a * In_ * B_, In_, B_);
-    if constexpr (std::is_same_v<S, double>) Y.middleRows(a * B_, B_).noalias() = slice.transpose() * X;
-    else Y.middleRows(a * B_, B_).noalias() = RowMatrix(slice.template cast<double>()).transpose() * X;
+    if constexpr (std::is_same_v<S, double>) {
+      Y.middleRows(a * B_, B_).noalias() = slice.transpose() * X;
+    } else {
+      const Index w = widen_count(In_);
+      for (Index b0 = 0; b0 < B_; b0 += w) {
+        const Index nb = std::min(w, B_ - b0);
+        Y.middleRows(a * B_ + b0, nb).noalias() = MatrixXd(slice.middleCols(b0, nb).template cast<double>()).transpose() * X;
+      }
+    }
   }
+}
+
+template <class S>
+MatrixXd UnfoldingOperator<S>::tall_rows(Index first, Index count) const {
+  // The first mode's unfolding transposed is column-major B x I_n, the last's row-major A x I_n.
+  if (A_ == 1)
+    return Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>>(T_.data(), B_, In_)
+        .middleRows(first, count)
+        .template cast<double>();
+  return ConstRowMapT<S>(T_.data(), A_, In_).middleRows(first, count).template cast<double>();
 }
 
 template <class S>

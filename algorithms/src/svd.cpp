@@ -6,6 +6,7 @@
 #include <Spectra/SymEigsSolver.h>
 
 #include <cmath>
+#include <tuple>
 #include <optional>
 
 #include "aptk/core/error.h"
@@ -502,13 +503,9 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   // its norm (a procedural scene) has both estimated with Gaussian probes.
   std::string error_note;
   double x2 = 0, a2 = 0, e2 = 0;
-  if (const std::optional<double> local2 = A.squared_norm()) {
-    x2 = comm.sum(*local2);
-    // ||A - 1 mean||^2 = ||A||^2 - m ||mean||^2 (one pass over A instead of two).
-    a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
-    e2 = std::max(0.0, a2 - t.S.squaredNorm());
-    if (e2 < 1e-12 * a2) e2 = operator_residual_norm2(A, f.W, f.H, f.mean, comm);
-  } else {
+  // ||A G||^2 and ||(A - 1 mean - W H) G||^2 over 16 Gaussian probes G, divided by 16: unbiased
+  // estimates of ||A||^2 and of the squared error at the cost of one product.
+  auto probe = [&] {
     constexpr int kProbes = 16;
     MatrixXd G(n, kProbes);
     Rng rng(options.seed, 0x9B0B);
@@ -520,10 +517,28 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
     AG.noalias() -= f.W * (f.H * G);
     sums[1] = AG.squaredNorm();
     comm.sum(sums, 2);
-    x2 = sums[0] / kProbes;
-    e2 = sums[1] / kProbes;
+    return std::pair{sums[0] / kProbes, sums[1] / kProbes};
+  };
+  if (const std::optional<double> local2 = A.squared_norm()) {
+    x2 = comm.sum(*local2);
+    // ||A - 1 mean||^2 = ||A||^2 - m ||mean||^2 (one pass over A instead of two).
     a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
-    error_note = concat(" (estimated with ", kProbes, " Gaussian probes)");
+    e2 = std::max(0.0, a2 - t.S.squaredNorm());
+    if (e2 < 1e-12 * a2) {
+      // Explicit residual blocks where A's columns are at hand or few (an operator applied to
+      // identity blocks costs n / 256 products: a tensor's unfolding has n in the 10^5); else
+      // the probes.
+      if (dense_columns(A, 0, std::min<Index>(n, 1)) || n <= 4096) {
+        e2 = operator_residual_norm2(A, f.W, f.H, f.mean, comm);
+      } else {
+        e2 = probe().second;
+        error_note = " (the residual, below 1e-6 of ||A||, estimated with 16 Gaussian probes)";
+      }
+    }
+  } else {
+    std::tie(x2, e2) = probe();
+    a2 = options.center ? std::max(0.0, x2 - double(m) * mean.squaredNorm()) : x2;
+    error_note = " (estimated with 16 Gaussian probes)";
   }
   if (options.center && a2 > 0) f.explained_variance_ratio = t.S.array().square() / a2;
 

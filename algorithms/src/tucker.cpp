@@ -57,13 +57,14 @@ void TuckerOptions::validate(const Shape& shape) const {
   if (mode_svd.method != SvdMethod::Exact) {
     if (ranks.empty())
       throw InputError(concat("TuckerOptions::mode_svd.method = ", to_string(mode_svd.method),
-                              " finds only the leading singular vectors: give the ranks (or take method exact)"));
-    for (std::size_t n = 0; n < N; ++n) {
-      SvdOptions m = mode_svd;
-      m.rank = ranks[n];
-      m.center = false;
-      m.validate(Eigen::Index(shape[n]), Eigen::Index(shape_product(shape) / shape[n]));
-    }
+                              " finds only the leading singular vectors: give the ranks (or "
+                              "TuckerOptions::mode_svd.method = exact)"));
+    // The options themselves; a mode whose rank the truncated SVD cannot take (ST-HOSVD's later
+    // steps see fewer columns) takes the Gram matrix.
+    SvdOptions m = mode_svd;
+    m.rank = 1;
+    m.center = false;
+    m.validate(1, 1);
   }
 }
 
@@ -165,8 +166,8 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
 /// its thin passes (2q + 2 of width w) cost w I_n J multiply-adds each, the Gram matrix I_n^2 J / 2;
 /// the truncated SVD is taken where it saves at least half (a small mode, or a rank near the
 /// mode's size, takes the Gram matrix: cheaper, and exact).
-bool truncated_mode_svd_pays(const SvdOptions& o, int r, std::size_t In) {
-  if (o.method == SvdMethod::Exact) return false;
+bool truncated_mode_svd_pays(const SvdOptions& o, int r, std::size_t In, std::size_t J) {
+  if (o.method == SvdMethod::Exact || std::size_t(r) > std::min(In, J)) return false;
   if (o.method == SvdMethod::Lanczos) return true;
   const bool randomized = o.method == SvdMethod::Randomized;
   const double passes = 2.0 * (randomized ? o.power_iterations : o.krylov_iterations) + 2;
@@ -178,7 +179,7 @@ bool truncated_mode_svd_pays(const SvdOptions& o, int r, std::size_t In) {
 template <class S>
 bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const TuckerOptions& o,
                            std::optional<double> norm2, MatrixXd& U, VectorXd& s) {
-  if (!truncated_mode_svd_pays(o.mode_svd, r, T.dim(n))) {
+  if (!truncated_mode_svd_pays(o.mode_svd, r, T.dim(n), T.size() / std::max<std::size_t>(1, T.dim(n)))) {
     leading_singular_vectors(unfolding_gram(T, n), r, U, s);
     return false;
   }

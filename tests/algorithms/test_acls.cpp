@@ -115,6 +115,44 @@ TEST(Acls, RecoversPlantedSparseFactorsWithMissingEntries) {
   EXPECT_LT(missing.norm() / p.V.norm(), 1e-5) << "seed " << seed;
 }
 
+TEST(Acls, Float32DataGiveTheDoubleResult) {
+  // float32 data are read as stored and every sum is double: the result is ACLS of the double
+  // copy of the same values, up to the order of sums. Covered: k-means and random starts, the
+  // skinny products (rank <= 32) and the blocked wide ones (rank 34, more than one block of
+  // 4096 rows), a confidence matrix, and the NNDSVD start on non-negative data.
+  const unsigned seed = test::test_seed();
+  const Planted p = planted(150, 40, 4, seed);
+  const Eigen::MatrixXf V32 = (p.V + 0.05 * test::uniform(150, 40, seed + 3)).cast<float>();
+  const MatrixXd V64 = V32.cast<double>();
+  const Eigen::MatrixXf tall32 = test::uniform(4200, 36, seed + 5).cast<float>();
+  for (int variant = 0; variant < 4; ++variant) {
+    AclsOptions o;
+    o.rank = variant == 3 ? 34 : 4;
+    o.w.sum = variant == 3 ? SumConstraint::None : SumConstraint::AtMost;
+    o.init = variant == 1 ? AclsInit::Random : variant == 2 ? AclsInit::Nndsvd : AclsInit::KMeans;
+    if (variant == 1) o.confidence = MatrixXd(0.2 + test::uniform(150, 40, seed + 4).array());
+    o.stop.max_iterations = variant == 3 ? 2 : 30;
+    o.stop.tolerance = 0;
+    const Eigen::MatrixXf& X32 = variant == 3 ? tall32 : V32;
+    const MatrixXd X64 = X32.cast<double>();
+    const Factorization d = acls(X64, o), f = acls(X32, o);
+    const double tol = variant == 2 ? 1e-6 : 1e-9;  // NNDSVD's SVD runs on an operator for float32
+    EXPECT_NEAR(f.history.back().relative_error, d.history.back().relative_error,
+                tol * d.history.back().relative_error) << "variant " << variant;
+    EXPECT_LT((f.W * f.H - d.W * d.H).norm(), tol * (d.W * d.H).norm()) << "variant " << variant;
+  }
+  Eigen::MatrixXf bad = V32;
+  bad(7, 3) = std::numeric_limits<float>::infinity();
+  AclsOptions o;
+  o.rank = 3;
+  try {
+    acls(bad, o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (7, 3) is inf"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Acls, ObjectiveNeverIncreases) {
   const unsigned seed = test::test_seed();
   const Planted p = planted(150, 40, 5, seed);

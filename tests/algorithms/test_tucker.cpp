@@ -74,6 +74,18 @@ TEST(Multilinear, UnfoldingOperatorIsTheUnfolding) {
       A.apply(X, two);
     }
     EXPECT_EQ(one, two) << n;
+    // float32 storage, thin (skinny kernels) and wide (widened blocks) products: the double
+    // operator's results for the same values.
+    const Tensor<float> T32 = T.cast<float>();
+    const Tensor<double> T64 = T32.cast<double>();
+    const UnfoldingOperator<float> F(T32, n);
+    const UnfoldingOperator<double> D(T64, n);
+    for (Eigen::Index width : {3, 40}) {
+      const MatrixXd Xw = test::gaussian(U.cols(), width, unsigned(n + 20)), Qw = test::gaussian(U.rows(), width, unsigned(n + 30));
+      EXPECT_LT((F.times(Xw) - D.times(Xw)).norm(), 1e-12 * D.times(Xw).norm()) << n << " " << width;
+      EXPECT_LT((F.transpose_times(Qw) - D.transpose_times(Qw)).norm(), 1e-12 * D.transpose_times(Qw).norm())
+          << n << " " << width;
+    }
   }
 }
 
@@ -172,6 +184,29 @@ TEST(Tucker, RandomizedModeSvdsNeedTheRanks) {
   o.mode_svd.power_iterations = -1;
   o.mode_svd.method = SvdMethod::Randomized;
   EXPECT_THROW(tucker(T, o), InputError);
+  // ST-HOSVD's last step sees a 2000 x 4 unfolding: rank 10 takes the Gram matrix there (the
+  // truncated SVD cannot), though the full shape (2000 x 16) allows it and the passes would pay.
+  const Tensor<double> U = planted({2000, 4, 4}, {4, 2, 2}, 0.01);
+  TuckerOptions late;
+  late.ranks = {10, 2, 2};
+  late.mode_order = {1, 2, 0};
+  const TuckerResult exact = tucker(U, late);
+  late.mode_svd.method = SvdMethod::BlockKrylov;
+  const TuckerResult r = tucker(U, late);
+  EXPECT_NEAR(r.relative_error, exact.relative_error, 1e-12);
+  EXPECT_NE(r.summary.message.find("modes 1, 2, 0"), std::string::npos) << r.summary.message;
+}
+
+TEST(Multilinear, AnExactTruncatedSvdOfAWideUnfoldingEstimatesItsResidual) {
+  // Rank 3 of a rank-3 tensor: ||A||^2 - sum sigma^2 cancels, and explicit residual blocks of a
+  // 6400-column operator would cost 25 products; 16 Gaussian probes take one.
+  const Tensor<double> T = planted({8, 80, 80}, {3, 3, 3}, 0.0);
+  SvdOptions o;
+  o.rank = 3;
+  o.method = SvdMethod::BlockKrylov;
+  const Factorization f = truncated_svd(UnfoldingOperator<double>(T, 0), o);
+  EXPECT_LT(f.history.back().relative_error, 1e-10);
+  EXPECT_NE(f.summary.message.find("estimated with 16 Gaussian probes"), std::string::npos) << f.summary.message;
 }
 
 class TuckerMethods : public ::testing::TestWithParam<TuckerMethod> {};

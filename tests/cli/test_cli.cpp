@@ -185,6 +185,22 @@ TEST_F(Cli, Float32DataStreamedOrInMemoryGiveOneResult) {
   // is the same number too.
   EXPECT_EQ(k1.number_attribute("/", "relative_error"), k2.number_attribute("/", "relative_error"));
   EXPECT_GT(k1.number_attribute("/", "relative_error").value_or(0), 0.0);
+  // ACLS keeps float32 data as float32 and gives the result of their float64 copy.
+  {
+    Tensor<double> t64({300, 12});
+    const Tensor<float> clean = h5::File::open(data).read<float>("/X");
+    for (std::size_t i = 0; i < t64.size(); ++i) t64[i] = double(clean[i]);
+    h5::File::create(file("f64.h5")).write("/X", t64);
+    for (const char* in : {"f32.h5", "f64.h5"})
+      ASSERT_EQ(run_command(kAptk + " factor --method acls --rank 3 --iters 20 --tol 0 -q --no-pictures " + file(in) +
+                                " -o " + file(std::string("acls-") + in), &out), 0) << out;
+    const h5::File a32 = h5::File::open(file("acls-f32.h5")), a64 = h5::File::open(file("acls-f64.h5"));
+    const Eigen::MatrixXd P32 = a32.read_matrix("/W") * a32.read_matrix("/H");
+    const Eigen::MatrixXd P64 = a64.read_matrix("/W") * a64.read_matrix("/H");
+    EXPECT_LE((P32 - P64).norm(), 1e-9 * P64.norm());
+    EXPECT_NEAR(a32.number_attribute("/", "relative_error").value_or(-1),
+                a64.number_attribute("/", "relative_error").value_or(1), 1e-9);
+  }
   expect_clear_error("factor --method acls --rank 3 --memory 8KiB " + data + " -o " + file("o6.h5"),
                      "--memory streams the data for --method svd, pca, nmf or kmeans only", file("o6.h5"));
 }
@@ -461,15 +477,26 @@ TEST_F(CliTensor, InCoreOutOfCoreAndReconstruct) {
   EXPECT_EQ(h5::File::open(file("r.h5")).shape("/T"), (Shape{48, 20}));
   out = aptk("tensor --tol 0.05 -q " + file("t.h5") + " -o " + file("m3.h5"), &rc);
   EXPECT_EQ(rc, 0) << out;
-  // The randomized HOSVD (block Krylov on each unfolding) finds the exact one's error; it needs
-  // the ranks, and runs in memory.
-  out = aptk("tensor --ranks 4,3,3 --mode-svd krylov --json -q " + file("t.h5") + " -o " + file("m4.h5"), &rc);
+  // The randomized HOSVD (block Krylov on each unfolding) finds the exact one's error: on mode
+  // 0 of a 200 x 12 x 10 tensor (the others take their cheaper Gram matrices). It needs the
+  // ranks, and runs in memory.
+  out = aptk("dataset tensor --shape 200,12,10 --ranks 2,3,2 --noise 0.01 -q -o " + file("t2.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
-  EXPECT_NEAR(nlohmann::json::parse(out)["relative_error"].get<double>(), in_core, 1e-9 * in_core);
-  EXPECT_EQ(h5::File::open(file("m4.h5")).string_attribute("/", "option.mode_svd"), std::optional<std::string>("krylov"));
+  out = aptk("tensor --ranks 2,3,2 --json -q " + file("t2.h5") + " -o " + file("m4e.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const double exact = nlohmann::json::parse(out)["relative_error"].get<double>();
+  out = aptk("tensor --ranks 2,3,2 --mode-svd krylov --json -q " + file("t2.h5") + " -o " + file("m4.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NEAR(nlohmann::json::parse(out)["relative_error"].get<double>(), exact, 1e-9 * exact);
+  const h5::File m4 = h5::File::open(file("m4.h5"));
+  EXPECT_EQ(m4.string_attribute("/", "option.mode_svd"), std::optional<std::string>("krylov"));
+  EXPECT_NE(m4.string_attribute("/", "message").value_or("").find("exact Gram matrices for modes 1, 2"),
+            std::string::npos);
+  EXPECT_EQ(m4.shape("/singular_values/0"), (Shape{2}));  // the truncated SVD's leading values only
   out = aptk("tensor --tol 0.05 --mode-svd krylov -q " + file("t.h5") + " -o " + file("m5.h5"), &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(out.find("--mode-svd krylov finds only the leading singular vectors: give the ranks"), std::string::npos)
+  EXPECT_NE(out.find("--mode-svd krylov finds only the leading singular vectors: give the ranks (or --mode-svd exact)"),
+            std::string::npos)
       << out;
   out = aptk("tensor --ranks 4,3,3 --mode-svd randomized --memory 64KiB -q " + file("t.h5") + " -o " + file("m5.h5"),
              &rc);

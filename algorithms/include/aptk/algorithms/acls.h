@@ -35,6 +35,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "aptk/algorithms/factorization.h"
@@ -95,12 +96,26 @@ struct AclsOptions {
   void validate(const Eigen::MatrixXd& V) const;
   /// For a block of rows of a matrix with `total_rows` rows (confidence and initial_w: the block's rows).
   void validate(const Eigen::MatrixXd& V, Eigen::Index total_rows) const;
+  /// The same for data of rows x cols (of total_rows in all).
+  void validate(Eigen::Index rows, Eigen::Index cols, Eigen::Index total_rows) const;
   OptionValues describe() const;
 };
 
 /// Throws InputError for invalid options, non-finite data, or infeasible
 /// constraints (naming the constraint that cannot be met).
 Factorization acls(const Eigen::MatrixXd& V, const AclsOptions& options);
+/// float32 data stay float32 (one process): products read V as stored, widened in registers
+/// (the skinny kernels, rank <= 32) or a block of rows at a time; every sum is double, so the
+/// result is acls() of the double copy up to the order of sums. init = nndsvd on data with
+/// negative entries clips a double copy. A template so that only an Eigen::MatrixXf binds here
+/// (a double expression such as 4 * V still takes the overload above).
+namespace detail {
+Factorization acls_float32(const Eigen::MatrixXf& V, const AclsOptions& options);
+}
+template <class Matrix, std::enable_if_t<std::is_same_v<Matrix, Eigen::MatrixXf>, int> = 0>
+Factorization acls(const Matrix& V, const AclsOptions& options) {
+  return detail::acls_float32(V, options);
+}
 
 /// Row-distributed ACLS (docs/scaling.md), collective over `comm`: V holds this
 /// process's block of rows (and so do confidence and, with init = custom,

@@ -84,6 +84,9 @@ struct Factorization {
   double relative_error(const Eigen::MatrixXd& X, const Communicator& comm) const;
 };
 
+/// f.relative_error(X) of float32 data, widened a block of rows at a time (no double copy).
+double relative_error_of_float32(const Factorization& f, const Eigen::MatrixXf& X);
+
 /// ||X - W H||_F^2 via ||X||^2 - 2 tr(W^T X H^T) + tr((W^T W)(H H^T)); x_norm2 = ||X||_F^2.
 /// Accurate to about eps * ||X||^2, so prefer the explicit residual for errors below ~1e-7.
 double residual_norm2_by_traces(const Eigen::MatrixXd& X, double x_norm2, const Eigen::MatrixXd& W,

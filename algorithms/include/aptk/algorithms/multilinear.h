@@ -53,6 +53,10 @@ class UnfoldingOperator final : public LinearOperator {
   std::string describe() const override;
 
  private:
+  /// Rows [first, first + count) of the first or last mode's unfolding transposed (the tall
+  /// matrix in T's storage), widened to double.
+  Eigen::MatrixXd tall_rows(Eigen::Index first, Eigen::Index count) const;
+
   const Tensor<Scalar>& T_;
   std::size_t mode_;
   Eigen::Index A_, In_, B_;

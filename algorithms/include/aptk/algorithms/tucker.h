@@ -22,8 +22,9 @@
 // (exact), or, with `mode_svd`, from a truncated SVD of the unfolding as a matrix-free operator:
 // the randomized HOSVD and ST-HOSVD of Minster, Saibaba and Kilmer (2020, "Randomized
 // algorithms for low-rank tensor decompositions in the Tucker format"). A Gram matrix costs
-// I_n^2 J multiply-adds per mode (J = the other modes' product); the randomized range finder
-// costs 2q + 2 thin passes of about (r_n + p) I_n J, bound by reading the tensor.
+// I_n^2 J / 2 multiply-adds per mode (J = the other modes' product; a symmetric rank-J update);
+// the randomized range finder 2q + 2 thin passes of (r_n + p) I_n J each, bound by reading the
+// tensor.
 #pragma once
 
 #include <string>
@@ -69,9 +70,11 @@ struct TuckerOptions {
   /// unfolding's Gram matrix, with all I_n singular values. Randomized, BlockKrylov, Lanczos or
   /// Auto: truncated_svd() of the unfolding with these options (rank set per mode; center, threads
   /// and progress ignored; mode n draws seed + n), the leading ranks' singular values only; they
-  /// need the ranks, and run in memory on one process. A mode whose Gram matrix costs less
-  /// than the truncated SVD's thin passes ((2q + 2) x width > I_n / 4, e.g. a mode of 12
-  /// lights) takes the Gram matrix anyway; the summary's message names those modes.
+  /// need the ranks, and run in memory on one process. With Randomized, BlockKrylov and Auto, a
+  /// mode whose Gram matrix costs less than twice the truncated SVD's thin passes
+  /// ((2q + 2) x width > I_n / 4, e.g. a mode of 12 lights) takes the Gram matrix anyway, and so
+  /// does any mode (Lanczos too) whose rank exceeds its unfolding's columns at that step; the
+  /// summary's message names those modes.
   SvdOptions mode_svd = default_mode_svd();
   int threads = 0;
   ProgressCallback progress;
