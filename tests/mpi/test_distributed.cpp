@@ -183,6 +183,9 @@ TEST(Distributed, SthosvdAndHooiEqualTheSerialResultForAnySplitMode) {
       if (variant == 1) o.tolerance = 0.01;
       else o.ranks = {3, 2, 4};
       if (variant == 2) {
+        // Below the planted ranks every sweep still improves by 1e-10 or more: at the planted
+        // ranks the third sweep's change is round-off, and where the sweeps stop is a coin flip.
+        o.ranks = {2, 2, 3};
         o.method = TuckerMethod::Hooi;
         o.stop.max_iterations = 4;
         o.stop.tolerance = 0;
