@@ -53,42 +53,27 @@ Tensor<double> product(const Tensor<S>& T, const MatrixXd& M, std::size_t mode, 
   Shape ys = T.shape();
   ys[mode] = std::size_t(J);
   const MatrixXd Mt = transposed ? M : MatrixXd(M.transpose());  // I_n x J
-  if ((p.A == 1 || p.B == 1) && J <= detail::kSkinnyMaxWidth) {
-    // A thin projection of the first or last mode: Y_(n)^T = T_(n)^T M^T in one pass of the
-    // skinny kernels over T as stored (float32 read as float32), then laid out as Y.
+  Tensor<double> Y(ys, T.axes());
+  constexpr bool wide = std::is_same_v<S, double>;
+  if ((p.A == 1 || p.B == 1) && (J <= detail::kSkinnyMaxWidth || !wide)) {
+    // A thin projection of the first or last mode (or any of float32 data): Y_(n)^T = T_(n)^T M^T,
+    // one product of the unfolding operator over T as stored (thin: the skinny kernels; float32
+    // wider: widened blocks), laid out as Y.
     MatrixXd Z;
     UnfoldingOperator<S>(T, mode).apply_transpose(Mt, Z);  // (A B) x J
-    Tensor<double> Y(ys, T.axes());
     if (p.A == 1) RowMap(Y.data(), J, p.B) = Z.transpose();
     else RowMap(Y.data(), p.A, J) = Z;
     return Y;
   }
-  Tensor<double> Y(ys, T.axes());
-  if (p.B == 1) {  // last mode: Y (A x J) = T (A x I_n) M^T
-    ConstRowMapT<S> t(T.data(), p.A, p.In);
-    RowMap y(Y.data(), p.A, J);
-    if constexpr (std::is_same_v<S, double>) {
-      y.noalias() = t * Mt;
-    } else {
-      for (Index r0 = 0; r0 < p.A; r0 += kCastBlock) {
-        const Index w = std::min(kCastBlock, p.A - r0);
-        y.middleRows(r0, w).noalias() = RowMatrix(t.middleRows(r0, w).template cast<double>()) * Mt;
-      }
+  if constexpr (wide) {  // wide products of float64 data: GEMM straight into Y
+    if (p.B == 1) {
+      RowMap(Y.data(), p.A, J).noalias() = ConstRowMap(T.data(), p.A, p.In) * Mt;
+      return Y;
     }
-    return Y;
-  }
-  if (p.A == 1) {  // first mode: Y (J x B) = M T (I_n x B)
-    ConstRowMapT<S> t(T.data(), p.In, p.B);
-    RowMap y(Y.data(), J, p.B);
-    if constexpr (std::is_same_v<S, double>) {
-      y.noalias() = Mt.transpose() * t;
-    } else {
-      for (Index c0 = 0; c0 < p.B; c0 += kCastBlock) {
-        const Index w = std::min(kCastBlock, p.B - c0);
-        y.middleCols(c0, w).noalias() = Mt.transpose() * RowMatrix(t.middleCols(c0, w).template cast<double>());
-      }
+    if (p.A == 1) {
+      RowMap(Y.data(), J, p.B).noalias() = Mt.transpose() * ConstRowMap(T.data(), p.In, p.B);
+      return Y;
     }
-    return Y;
   }
   const MatrixXd Mj = Mt.transpose();  // J x I_n
 #pragma omp parallel for schedule(static) if (p.A > 1)
@@ -397,6 +382,10 @@ void leading_singular_vectors(const MatrixXd& gram, int r, MatrixXd& U, Eigen::V
       U = Z.rowwise().reverse();
     }
   }
+  largest_entry_positive(U);
+}
+
+void largest_entry_positive(MatrixXd& U) {
   for (Index j = 0; j < U.cols(); ++j) {
     Index i = 0;
     U.col(j).cwiseAbs().maxCoeff(&i);

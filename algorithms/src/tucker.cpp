@@ -192,11 +192,7 @@ bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const Tucke
   const Factorization f = truncated_svd(UnfoldingOperator<S>(T, n, norm2), so);
   s = f.singular_values;
   U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
-  for (Eigen::Index j = 0; j < U.cols(); ++j) {  // the Gram path's signs: largest entry positive
-    Eigen::Index i = 0;
-    U.col(j).cwiseAbs().maxCoeff(&i);
-    if (U(i, j) < 0) U.col(j) *= -1;
-  }
+  largest_entry_positive(U);  // the Gram path's signs
   return true;
 }
 

@@ -33,6 +33,8 @@ double squared_norm(const Tensor<float>& T);
 /// singular vectors: sigma_i = sqrt(lambda_i) in decreasing order, U = the
 /// first r eigenvectors, each with its largest-magnitude entry positive.
 void leading_singular_vectors(const Eigen::MatrixXd& gram, int r, Eigen::MatrixXd& U, Eigen::VectorXd& sigma);
+/// The sign convention of leading_singular_vectors: each column's largest-magnitude entry positive.
+void largest_entry_positive(Eigen::MatrixXd& U);
 
 /// The mode-n unfolding T_(n) as a matrix-free operator: I_n x J, J the product of the other
 /// modes, column j = a B + b for the indices a before the mode and b after it. A view of T,
