@@ -1,7 +1,8 @@
 // An outside program using the installed aptk: a truncated SVD of a planted rank-3 matrix,
 // as a dense matrix and through the operator interface as a CSR matrix; then an H-matrix of
 // a kernel solved by GMRES preconditioned with an H-LU; then per-texel Ward fits of planted
-// texels by the batched solver.
+// texels by the batched solver; then a float32 tensor's randomized ST-HOSVD against the exact
+// one, and ACLS of float32 data against its float64 copy.
 #include <aptk/algorithms.h>
 
 #include <cmath>
@@ -50,5 +51,22 @@ int main() {
   const aptk::SvbrdfFit fit = aptk::fit_svbrdf(wi, wo, values, fo);
   std::printf("%s\n", fit.summary.brief().c_str());
   if (!(fit.rms.maxCoeff() < 1e-8)) return 1;
+
+  aptk::Tensor<float> T({160, 6, 5});
+  for (std::size_t i = 0; i < T.size(); ++i) T[i] = float(std::sin(0.01 * double(i)) + 0.5 * std::cos(0.37 * double(i % 30)));
+  aptk::TuckerOptions to;
+  to.ranks = {2, 3, 3};
+  const aptk::TuckerResult exact = aptk::tucker(T, to);
+  to.mode_svd.method = aptk::SvdMethod::BlockKrylov;
+  to.mode_svd.krylov_iterations = 3;
+  const aptk::TuckerResult fast = aptk::tucker(T, to);
+  std::printf("%s; %s\n", exact.summary.brief().c_str(), fast.summary.brief().c_str());
+  if (!(std::abs(fast.relative_error - exact.relative_error) < 1e-6 * exact.relative_error)) return 1;
+  const Eigen::MatrixXf V = (Eigen::MatrixXf::Random(50, 2).cwiseAbs() * Eigen::MatrixXf::Random(2, 12).cwiseAbs());
+  aptk::AclsOptions ao;
+  ao.rank = 2;
+  const aptk::Factorization a32 = aptk::acls(V, ao), a64 = aptk::acls(Eigen::MatrixXd(V.cast<double>()), ao);
+  std::printf("%s\n", a32.summary.brief().c_str());
+  if (!((a32.W * a32.H - a64.W * a64.H).norm() < 1e-9 * (a64.W * a64.H).norm())) return 1;
   return 0;
 }
