@@ -8,6 +8,7 @@ add_library(aptk_algorithms
   src/factorization.cpp
   src/factorization_io.cpp
   src/hmatrix/cluster_tree.cpp
+  src/hmatrix/h2matrix.cpp
   src/hmatrix/hmatrix.cpp
   src/hmatrix/hmatrix_build.cpp
   src/hmatrix/hmatrix_io.cpp

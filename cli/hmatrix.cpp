@@ -118,6 +118,7 @@ void run_build(const BuildArgs& a) {
 
 struct InfoArgs {
   std::string file, picture;
+  double h2_eps = 0;
   CommonFlags common;
 };
 
@@ -226,6 +227,9 @@ void add_hmatrix_command(CLI::App& app) {
   ic->add_option("file", in->file, "H.h5")->required();
   ic->add_option("--picture", in->picture, "Write the block structure to this PNG");
   add_common_flags(ic, in->common, false);
+  ic->add_option("--h2", in->h2_eps,
+                 "Also convert to an H²-matrix (nested bases) at this relative tolerance and report its storage "
+                 "and its distance from the H-matrix (best from an H-matrix built with --no-coarsen)");
   ic->callback([in] {
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
@@ -233,12 +237,35 @@ void add_hmatrix_command(CLI::App& app) {
       check_writable_output(in->picture, {in->file});
       write_map(in->picture, H.picture(800));
     }
-    report(in->common,
-           {{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
-            {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
-            {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
-            {"rank_histogram", s.rank_histogram}, {"eps", H.options().eps}},
-           s.report() + "\n" + (in->picture.empty() ? "" : "wrote " + in->picture + "\n"));
+    nlohmann::json j{{"rows", s.rows}, {"cols", s.cols}, {"storage", s.storage}, {"compression", s.compression},
+                     {"low_rank_blocks", s.low_rank_blocks}, {"dense_blocks", s.dense_blocks}, {"max_rank", s.max_rank},
+                     {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
+                     {"rank_histogram", s.rank_histogram}, {"eps", H.options().eps}};
+    std::string text = s.report() + "\n";
+    if (in->h2_eps > 0) {
+      H2Options o;
+      o.eps = in->h2_eps;
+      o.threads = in->common.threads;
+      const H2Matrix A = H2Matrix::from_hmatrix(H, o);
+      const H2Stats h2 = A.stats();
+      const double difference = A.relative_difference(H);
+      j["h2"] = {{"eps", o.eps},
+                 {"storage", h2.storage},
+                 {"basis_storage", h2.basis_storage},
+                 {"coupling_storage", h2.coupling_storage},
+                 {"near_storage", h2.near_storage},
+                 {"storage_over_hmatrix", double(h2.storage) / double(std::max<std::size_t>(1, s.storage))},
+                 {"max_rank", h2.max_rank},
+                 {"mean_leaf_rank", h2.mean_leaf_rank},
+                 {"relative_difference", difference},
+                 {"seconds", A.summary().total_seconds}};
+      text += h2.report() + "\n" +
+              detail::concat("H² storage ", double(h2.storage) / double(std::max<std::size_t>(1, s.storage)),
+                     " of the H-matrix's, relative difference from it ", difference, " (8 random probes), ",
+                     A.summary().total_seconds, " s\n");
+    }
+    if (!in->picture.empty()) text += "wrote " + in->picture + "\n";
+    report(in->common, j, text);
   });
 
   auto ap = std::make_shared<ApplyArgs>();

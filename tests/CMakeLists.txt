@@ -45,6 +45,7 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_bounded_least_squares.cpp
     algorithms/test_brdf_fit.cpp
     algorithms/test_dipole_fit.cpp
+    algorithms/test_h2matrix.cpp
     algorithms/test_hmatrix.cpp
     algorithms/test_hmatrix_lu.cpp
     algorithms/test_kmeans.cpp

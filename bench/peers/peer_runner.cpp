@@ -7,7 +7,7 @@
 //   aptk_peer_runner svd FILE.h5 --k 16 --n-iter 4 [--method randomized|krylov|lanczos|exact] [--krylov-iters 4]
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
 //   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
-//   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd]
+//   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd] [--h2 EPS]
 //   aptk_peer_runner hmatrix-lu PREFIX --kernel exp --eps 1e-6 --shift 0.01 --lu-eps 1e-2 [--solver lu|cholesky]
 //       PREFIX.X.bin and PREFIX.Y.bin are h2lib_peer's dump (test vectors and their exact
 //       products, float64, n x nvec column-major); the points and kernels are the harness's.
@@ -22,6 +22,7 @@
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include "aptk/core/allocator.h"
@@ -296,7 +297,7 @@ struct PeerKernel {
 /// The H2Lib harness's workload (../shared/bench-peers/h2lib_peer.c): kernel matrices on
 /// the pixel centres of a sqrt(n) x sqrt(n) grid, built to eps, one vector per product.
 json hmatrix_workload(const std::string& prefix, const std::string& kernel, double eps, bool coarsen,
-                      const std::string& method, int threads, int repeats) {
+                      const std::string& method, double h2_eps, int threads, int repeats) {
   // n from the file size and the harness's default of 5 vectors.
   const PeerKernel P(prefix, kernel);
   const Eigen::Index n = P.n;
@@ -312,19 +313,36 @@ json hmatrix_workload(const std::string& prefix, const std::string& kernel, doub
   aptk::Stopwatch clock;
   std::clock_t c0 = std::clock();
   const aptk::HMatrix H = aptk::HMatrix::from_oracle(K, aptk::cluster_points(pts, 32), aptk::cluster_points(pts, 32), o);
+  // With --h2 EPS the H-matrix is converted to an H²-matrix (nested bases) inside the timed setup.
+  std::optional<aptk::H2Matrix> H2;
+  if (h2_eps > 0) {
+    aptk::H2Options o2;
+    o2.eps = h2_eps;
+    o2.threads = threads;
+    H2 = aptk::H2Matrix::from_hmatrix(H, o2);
+  }
   const double setup = clock.seconds(), setup_cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
   const double rss_setup = peak_rss_mib();
   const aptk::HMatrixStats st = H.stats();
-  std::size_t near = 0;
+  std::size_t near = 0, storage = H.storage();
   for (const aptk::HBlock& b : H.blocks())
     if (!b.low_rank) near += std::size_t(b.dense.size());
+  if (H2) {
+    const aptk::H2Stats s2 = H2->stats();
+    near = s2.near_storage;
+    storage = s2.storage;
+  }
   aptk::ThreadScope scope(threads);
+  auto product = [&](const Eigen::VectorXd& x, bool transpose) -> Eigen::VectorXd {
+    if (H2) return transpose ? H2->apply_transpose(x) : H2->apply(x);
+    return transpose ? H.apply_transpose(x) : H.apply(x);
+  };
   auto time_products = [&](bool transpose) {
     const Eigen::VectorXd x = X.col(0);
     std::vector<double> t;
     for (int r = -1; r < std::max(1, repeats); ++r) {
       aptk::Stopwatch c;
-      const Eigen::VectorXd y = transpose ? H.apply_transpose(x) : H.apply(x);
+      const Eigen::VectorXd y = product(x, transpose);
       if (r >= 0) t.push_back(c.seconds());
       if (!y.allFinite()) throw std::runtime_error("non-finite product");
     }
@@ -334,25 +352,26 @@ json hmatrix_workload(const std::string& prefix, const std::string& kernel, doub
   double err_max = 0, err_sum = 0, err_t_max = 0;
   for (Eigen::Index v = 0; v < X.cols(); ++v) {
     const Eigen::VectorXd x = X.col(v);
-    const double e = (H.apply(x) - Y.col(v)).norm() / Y.col(v).norm();
-    const double et = (H.apply_transpose(x) - Y.col(v)).norm() / Y.col(v).norm();  // K is symmetric
+    const double e = (product(x, false) - Y.col(v)).norm() / Y.col(v).norm();
+    const double et = (product(x, true) - Y.col(v)).norm() / Y.col(v).norm();  // K is symmetric
     err_max = std::max(err_max, e);
     err_sum += e;
     err_t_max = std::max(err_t_max, et);
   }
   const double bandwidth = one_core_read_bandwidth();
-  const double stream_ms = 1e3 * double(H.storage()) * 8 / bandwidth;
+  const double stream_ms = 1e3 * double(storage) * 8 / bandwidth;
   return {{"lib", "aptk"},
           {"n", n},
           {"read_gb_per_s", bandwidth / 1e9},
           {"matvec_over_stream", 1e3 * mv / stream_ms},
           {"eps", eps},
           {"kernel", kernel},
-          {"variant", method + (coarsen ? "+coarsen" : "")},
+          {"variant", method + (coarsen ? "+coarsen" : "") + (H2 ? "+h2" : "")},
+          {"h2_eps", h2_eps},
           {"threads", aptk::ThreadScope::current()},
           {"setup_s", setup},
           {"setup_cpu_s", setup_cpu},
-          {"storage_mib", double(H.storage()) * 8 / 1048576.0},
+          {"storage_mib", double(storage) * 8 / 1048576.0},
           {"near_mib", double(near) * 8 / 1048576.0},
           {"rank_max", st.max_rank},
           {"rank_mean", st.mean_rank},
@@ -468,6 +487,8 @@ int main(int argc, char** argv) {
   app.add_option("--kernel", kernel);
   app.add_option("--eps", eps);
   app.add_option("--coarsen", coarsen);
+  double h2_eps = 0;
+  app.add_option("--h2", h2_eps);
   double shift = 0, lu_eps = 1e-2;
   app.add_option("--shift", shift);
   app.add_option("--lu-eps", lu_eps);
@@ -483,7 +504,8 @@ int main(int argc, char** argv) {
     else if (workload == "rbf")
       j = rbf_workload(file, neighbors, epsilon, kernels, threads, repeats);
     else if (workload == "hmatrix")
-      j = hmatrix_workload(file, kernel, eps, coarsen != 0, method == "randomized" ? "aca+" : method, threads, repeats);
+      j = hmatrix_workload(file, kernel, eps, coarsen != 0, method == "randomized" ? "aca+" : method, h2_eps, threads,
+                            repeats);
     else if (workload == "hmatrix-lu")
       j = hmatrix_lu_workload(file, kernel, eps, shift, lu_eps, solver == "hals" ? "lu" : solver, threads, repeats);
     else if (workload == "kmeans")

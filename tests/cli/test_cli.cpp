@@ -584,6 +584,18 @@ TEST_F(CliHMatrix, BuildInfoApply) {
   out = aptk("hmatrix info --json " + file("d.h5") + " --picture " + file("pic.png"), &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_TRUE(fs::exists(file("pic.png")));
+  // The H² conversion of the kernel matrix: within its tolerance of the H-matrix, and smaller.
+  aptk("hmatrix build --kernel cauchy --h 0.05 --points " + file("pts.h5") + " --eps 1e-7 --leaf 16 --no-coarsen -q -o " +
+           file("kn.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  out = aptk("hmatrix info --json --h2 1e-5 " + file("kn.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const nlohmann::json h2 = nlohmann::json::parse(out)["h2"];
+  EXPECT_LT(h2["relative_difference"].get<double>(), 1e-5) << out;
+  EXPECT_GT(h2["relative_difference"].get<double>(), 1e-8) << out;
+  EXPECT_LT(h2["storage_over_hmatrix"].get<double>(), 1.0) << out;
+  EXPECT_NE(aptk("hmatrix info --h2 2 " + file("kn.h5"), &rc).find("H2Options::eps = 2"), std::string::npos);
+  EXPECT_NE(rc, 0);
   out = aptk("hmatrix apply " + file("d.h5") + " " + file("A.h5") + ":/x -q -o " + file("y.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   const h5::File a = h5::File::open(file("A.h5"));

@@ -3,6 +3,7 @@
 
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/core/error.h"
+#include "product_kernels.h"
 
 namespace aptk {
 
@@ -10,40 +11,8 @@ using detail::concat;
 using Eigen::Index;
 using Eigen::MatrixXd;
 
-namespace {
-/// The output ranges products are parallel over: the tree cut where it first has this many
-/// nodes (or its leaves). Fixed, not the thread count, so every sum runs in the same order.
-constexpr std::size_t kProductRanges = 64;
-
-std::vector<std::pair<Index, Index>> tree_cut(const ClusterTree& t) {
-  std::vector<int> cut{t.root()};
-  for (;;) {
-    if (cut.size() >= kProductRanges) break;
-    // Split the largest inner node of the cut.
-    auto largest = cut.end();
-    for (auto it = cut.begin(); it != cut.end(); ++it)
-      if (!t.node(*it).leaf() && (largest == cut.end() || t.node(*it).size() > t.node(*largest).size())) largest = it;
-    if (largest == cut.end()) break;
-    const ClusterNode& n = t.node(*largest);
-    *largest = n.left;
-    cut.push_back(n.right);
-  }
-  std::vector<std::pair<Index, Index>> ranges;
-  for (int v : cut) ranges.push_back({t.node(v).begin, t.node(v).end});
-  std::sort(ranges.begin(), ranges.end());
-  return ranges;
-}
-/// y += F t, column by column in fours: one pass over y per four columns, vectorized by
-/// Eigen without a BLAS call (whose dispatch costs more than a 32-row block's arithmetic).
-template <class Y, class F, class T>
-void add_columns(Y&& y, const F& f, const T& t) {
-  const Index k = f.cols();
-  Index l = 0;
-  for (; l + 4 <= k; l += 4)
-    y += f.col(l) * t(l) + f.col(l + 1) * t(l + 1) + f.col(l + 2) * t(l + 2) + f.col(l + 3) * t(l + 3);
-  for (; l < k; ++l) y += f.col(l) * t(l);
-}
-}  // namespace
+using detail::add_columns;
+using detail::tree_cut;
 
 HMatrix::ProductPlan HMatrix::make_plan(bool transpose) const {
   const ClusterTree& out_tree = transpose ? cols_ : rows_;

@@ -1,7 +1,9 @@
-// H-matrices: cluster trees, low-rank blocks (ACA, ACA+, SVD, randomized), products, files.
+// H-matrices: cluster trees, low-rank blocks (ACA, ACA+, SVD, randomized), products, files;
+// H²-matrices (nested bases) from them.
 #pragma once
 
 #include "aptk/algorithms/hmatrix/cluster_tree.h"
+#include "aptk/algorithms/hmatrix/h2matrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix_lu.h"

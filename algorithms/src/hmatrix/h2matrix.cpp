@@ -1,0 +1,446 @@
+// H²-matrices from H-matrices by algebraic compression, and their products (see h2matrix.h).
+#include "aptk/algorithms/hmatrix/h2matrix.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+
+#include "../lapack.h"
+#include "aptk/core/error.h"
+#include "aptk/algorithms/factorization.h"
+#include "aptk/core/parallel.h"
+#include "aptk/core/progress.h"
+#include "aptk/core/rng.h"
+#include "product_kernels.h"
+
+namespace aptk {
+
+using detail::concat;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+void H2Options::validate() const {
+  if (!(eps > 0 && eps < 1)) throw InputError(concat("H2Options::eps = ", eps, ": must be in (0, 1)"));
+}
+
+OptionValues H2Options::describe() const { return {{"eps", concat(eps)}, {"threads", std::to_string(threads)}}; }
+
+std::size_t ClusterBasis::storage() const {
+  std::size_t s = 0;
+  for (const MatrixXd& q : leaf) s += std::size_t(q.size());
+  for (const MatrixXd& e : transfer) s += std::size_t(e.size());
+  return s;
+}
+
+MatrixXd ClusterBasis::expanded(const ClusterTree& tree, int node) const {
+  const ClusterNode& nd = tree.node(node);
+  if (nd.leaf()) return leaf[std::size_t(node)];
+  MatrixXd Q(nd.size(), rank[std::size_t(node)]);
+  for (int c : {nd.left, nd.right}) {
+    const ClusterNode& cn = tree.node(c);
+    Q.middleRows(cn.begin - nd.begin, cn.size()) = expanded(tree, c) * transfer[std::size_t(c)];
+  }
+  return Q;
+}
+
+namespace {
+
+/// R^T of a QR factorization F = Q R (k x min(k, rows)): U R_V^T has the Gram matrix of the
+/// block U V^T, so it weights U's columns by what the block carries without a copy of U.
+MatrixXd triangular_weight(const MatrixXd& F) {
+  const Index k = F.cols(), r = std::min(k, F.rows());
+  if (k == 0) return MatrixXd(0, 0);
+  MatrixXd copy = F;
+  const Eigen::HouseholderQR<Eigen::Ref<MatrixXd>> qr(copy);
+  return MatrixXd(qr.matrixQR().topRows(r).triangularView<Eigen::Upper>()).transpose();
+}
+
+/// The nested basis of one tree, built bottom up: for rows, each low-rank block U V^T enters
+/// as U weighted by R_V^T; for columns, as V weighted by R_U^T.
+class BasisBuilder {
+ public:
+  BasisBuilder(const ClusterTree& tree, const std::vector<int>& block_node, const std::vector<const MatrixXd*>& factor,
+               const std::vector<const MatrixXd*>& weight, double budget_per_index)
+      : tree_(tree), node_(block_node), factor_(factor), weight_(weight), budget_(budget_per_index) {
+    const std::size_t N = tree.nodes().size();
+    own_.resize(N);
+    for (std::size_t b = 0; b < block_node.size(); ++b)
+      if (factor[b]->cols() > 0) own_[std::size_t(block_node[b])].push_back(int(b));
+    basis_.rank.assign(N, 0);
+    basis_.leaf.resize(N);
+    basis_.transfer.resize(N);
+    basis_.parent.assign(N, -1);
+    for (std::size_t t = 0; t < N; ++t)
+      if (!tree.node(int(t)).leaf()) basis_.parent[std::size_t(tree.node(int(t)).left)] = basis_.parent[std::size_t(tree.node(int(t)).right)] = int(t);
+    projected_.resize(block_node.size());
+  }
+
+  /// Builds every basis; then projected(b) = Q_t^T F_b for each block b of node t.
+  void run() {
+    std::vector<int> path;
+#pragma omp parallel
+#pragma omp single
+    build(tree_.root(), path);
+  }
+  ClusterBasis& basis() { return basis_; }
+  const MatrixXd& projected(std::size_t b) const { return projected_[b]; }
+
+ private:
+  /// Builds the basis of t (whose ancestors' blocks are `path`) and returns, for each block of
+  /// `path`, its factor restricted to t in t's basis: C_b = Q_t^T X_b|_t.
+  std::vector<MatrixXd> build(int t, std::vector<int> path) {
+    const ClusterNode& nd = tree_.node(t);
+    const std::size_t inherited = path.size();
+    for (int b : own_[std::size_t(t)]) path.push_back(b);
+    Index width = 0;
+    for (int b : path) width += weight_[std::size_t(b)]->cols();
+    // The total matrix of t, each block's columns weighted by its singular values, in the
+    // coordinates the children's bases give (at a leaf: t's own rows).
+    MatrixXd M;
+    std::vector<MatrixXd> stacked;  // non-leaf: each block's [C_left; C_right], unweighted
+    Index children_rank = 0, k1 = 0;
+    if (nd.leaf()) {
+      M.resize(nd.size(), width);
+      Index c = 0;
+      for (int b : path) {
+        const MatrixXd& X = *factor_[std::size_t(b)];
+        const Index off = nd.begin - tree_.node(node_[std::size_t(b)]).begin;
+        const MatrixXd& w = *weight_[std::size_t(b)];
+        M.middleCols(c, w.cols()).noalias() = X.middleRows(off, nd.size()) * w;
+        c += w.cols();
+      }
+    } else {
+      std::vector<MatrixXd> left, right;
+      const bool spawn = nd.level < 6;  // tasks for the top of the tree only
+#pragma omp task shared(left, path) if (spawn)
+      left = build(nd.left, path);
+#pragma omp task shared(right, path) if (spawn)
+      right = build(nd.right, path);
+#pragma omp taskwait
+      k1 = basis_.rank[std::size_t(nd.left)];
+      children_rank = k1 + basis_.rank[std::size_t(nd.right)];
+      stacked.resize(path.size());
+      M.resize(children_rank, width);
+      Index c = 0;
+      for (std::size_t i = 0; i < path.size(); ++i) {
+        const Index kb = factor_[std::size_t(path[i])]->cols();
+        stacked[i].resize(children_rank, kb);
+        stacked[i] << left[i], right[i];
+        const MatrixXd& w = *weight_[std::size_t(path[i])];
+        M.middleCols(c, w.cols()).noalias() = stacked[i] * w;
+        c += w.cols();
+      }
+    }
+    // Leading eigenvectors of M M^T, discarding at most t's share of the budget.
+    const Index rows = M.rows();
+    MatrixXd Q(rows, 0);
+    if (rows > 0 && width > 0) {
+      MatrixXd G = MatrixXd::Zero(rows, rows);
+      G.selfadjointView<Eigen::Lower>().rankUpdate(M);
+      const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(G.selfadjointView<Eigen::Lower>());
+      const VectorXd& lambda = eig.eigenvalues();  // increasing
+      const double allowed = budget_ * double(nd.size());
+      double dropped = 0;
+      Index drop = 0;
+      while (drop < rows && dropped + std::max(0.0, lambda(drop)) <= allowed) dropped += std::max(0.0, lambda(drop++));
+      Q = eig.eigenvectors().rightCols(rows - drop).rowwise().reverse();
+    }
+    const Index k = Q.cols();
+    basis_.rank[std::size_t(t)] = k;
+    std::vector<MatrixXd> C(path.size());
+    if (nd.leaf()) {
+      basis_.leaf[std::size_t(t)] = Q;
+      for (std::size_t i = 0; i < path.size(); ++i) {
+        const MatrixXd& X = *factor_[std::size_t(path[i])];
+        const Index off = nd.begin - tree_.node(node_[std::size_t(path[i])]).begin;
+        C[i].noalias() = Q.transpose() * X.middleRows(off, nd.size());
+      }
+    } else {
+      basis_.transfer[std::size_t(nd.left)] = Q.topRows(k1);
+      basis_.transfer[std::size_t(nd.right)] = Q.bottomRows(children_rank - k1);
+      for (std::size_t i = 0; i < path.size(); ++i) C[i].noalias() = Q.transpose() * stacked[i];
+    }
+    for (std::size_t i = inherited; i < path.size(); ++i) projected_[std::size_t(path[i])] = std::move(C[i]);
+    C.resize(inherited);
+    return C;
+  }
+
+  const ClusterTree& tree_;
+  const std::vector<int>& node_;
+  const std::vector<const MatrixXd*>& factor_;
+  const std::vector<const MatrixXd*>& weight_;
+  const double budget_;
+  std::vector<std::vector<int>> own_;
+  ClusterBasis basis_;
+  std::vector<MatrixXd> projected_;
+};
+
+}  // namespace
+
+H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
+  o.validate();
+  ThreadScope threads(o.threads);
+  Stopwatch clock;
+  H2Matrix A;
+  A.rows_ = H.row_tree();
+  A.cols_ = H.col_tree();
+  const std::vector<HBlock>& hb = H.blocks();
+  std::vector<std::size_t> low_rank;  // H's index of each low-rank block
+  for (std::size_t b = 0; b < hb.size(); ++b)
+    if (hb[b].low_rank) low_rank.push_back(b);
+  const std::size_t L = low_rank.size();
+  std::vector<int> row_node(L), col_node(L);
+  std::vector<const MatrixXd*> U(L), V(L), U_weight(L), V_weight(L);
+  std::vector<MatrixXd> weights(2 * L);
+#pragma omp parallel for schedule(dynamic, 8)
+  for (std::size_t i = 0; i < L; ++i) {
+    const HBlock& blk = hb[low_rank[i]];
+    row_node[i] = blk.row_node;
+    col_node[i] = blk.col_node;
+    U[i] = &blk.lr.U;
+    V[i] = &blk.lr.V;
+    weights[2 * i] = triangular_weight(blk.lr.V);  // rows: U R_V^T
+    weights[2 * i + 1] = triangular_weight(blk.lr.U);  // columns: V R_U^T
+    U_weight[i] = &weights[2 * i];
+    V_weight[i] = &weights[2 * i + 1];
+  }
+  // Each tree's clusters share its half of the squared budget by their sizes, level by level.
+  const double norm = H.frobenius_norm();
+  const double half = 0.5 * o.eps * o.eps * norm * norm;
+  // Levels above every block's node have empty total matrices and discard nothing: only the
+  // levels from the shallowest block down share the budget.
+  auto levels = [&](const ClusterTree& tree, const std::vector<int>& nodes) {
+    int top = tree.depth();
+    for (int t : nodes) top = std::min(top, tree.node(t).level);
+    return double(tree.depth() - top + 1);
+  };
+  BasisBuilder rows(A.rows_, row_node, U, U_weight, half / (double(A.rows()) * levels(A.rows_, row_node)));
+  BasisBuilder cols(A.cols_, col_node, V, V_weight, half / (double(A.cols()) * levels(A.cols_, col_node)));
+  rows.run();
+  cols.run();
+  A.row_basis_ = std::move(rows.basis());
+  A.col_basis_ = std::move(cols.basis());
+  for (ClusterBasis* basis : {&A.row_basis_, &A.col_basis_}) {
+    basis->offset.resize(basis->rank.size());
+    basis->total_rank = 0;
+    for (std::size_t t = 0; t < basis->rank.size(); ++t) {
+      basis->offset[t] = basis->total_rank;
+      basis->total_rank += basis->rank[t];
+    }
+  }
+  A.blocks_.resize(hb.size());
+  for (std::size_t b = 0; b < hb.size(); ++b) {
+    A.blocks_[b].row_node = hb[b].row_node;
+    A.blocks_[b].col_node = hb[b].col_node;
+    if (!hb[b].low_rank) A.blocks_[b].matrix = hb[b].dense;
+  }
+#pragma omp parallel for schedule(dynamic, 8)
+  for (std::size_t i = 0; i < low_rank.size(); ++i) {
+    H2Block& blk = A.blocks_[low_rank[i]];
+    blk.coupling = true;
+    blk.matrix.noalias() = rows.projected(i) * cols.projected(i).transpose();
+    if (blk.matrix.size() == 0)
+      blk.matrix.setZero(A.row_basis_.rank[std::size_t(blk.row_node)], A.col_basis_.rank[std::size_t(blk.col_node)]);
+  }
+  A.index();
+  Summary& sm = A.summary_;
+  sm.method = "h2matrix-compression";
+  sm.options = o.describe();
+  sm.threads_requested = o.threads;
+  sm.threads_used = ThreadScope::current();
+  sm.total_seconds = clock.seconds();
+  const H2Stats st = A.stats();
+  sm.message = concat("storage ", st.storage, " numbers (the H-matrix's ", H.storage(), "), bases of rank up to ",
+                      st.max_rank, ", mean leaf rank ", st.mean_leaf_rank);
+  return A;
+}
+
+void H2Matrix::index() {
+  blocks_by_row_.assign(rows_.nodes().size(), {});
+  blocks_by_col_.assign(cols_.nodes().size(), {});
+  for (int side = 0; side < 2; ++side) {
+    const ClusterTree& out = side ? cols_ : rows_;
+    ranges_[side].clear();
+    if (!out.nodes().empty()) ranges_[side] = detail::tree_cut(out);
+    dense_by_range_[side].assign(ranges_[side].size(), {});
+  }
+  for (std::size_t b = 0; b < blocks_.size(); ++b) {
+    const H2Block& blk = blocks_[b];
+    if (blk.coupling) {
+      blocks_by_row_[std::size_t(blk.row_node)].push_back(int(b));
+      blocks_by_col_[std::size_t(blk.col_node)].push_back(int(b));
+      continue;
+    }
+    for (int side = 0; side < 2; ++side) {
+      const ClusterNode& out = side ? cols_.node(blk.col_node) : rows_.node(blk.row_node);
+      for (std::size_t k = 0; k < ranges_[side].size(); ++k)
+        if (ranges_[side][k].first < out.end && out.begin < ranges_[side][k].second) dense_by_range_[side][k].push_back(int(b));
+    }
+  }
+}
+
+namespace {
+/// y += A x or y += A^T x, for one column without a BLAS call (tiny operands), else by GEMM.
+template <class Y, class A, class X>
+void multiply_add(Y&& y, const A& a, const X& x, bool transpose) {
+  if (x.cols() == 1) {
+    if (transpose)
+      detail::add_dots(y.col(0), a, x.col(0));
+    else
+      detail::add_columns(y.col(0), a, x.col(0));
+  } else if (transpose) {
+    y.noalias() += a.transpose() * x;
+  } else {
+    y.noalias() += a * x;
+  }
+}
+}  // namespace
+
+MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) const {
+  const ClusterTree& in_tree = transpose ? rows_ : cols_;
+  const ClusterTree& out_tree = transpose ? cols_ : rows_;
+  const ClusterBasis& in_basis = transpose ? row_basis_ : col_basis_;
+  const ClusterBasis& out_basis = transpose ? col_basis_ : row_basis_;
+  const auto& by_out = transpose ? blocks_by_col_ : blocks_by_row_;
+  if (X.rows() != in_tree.size())
+    throw InputError(concat("H²-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
+  const Index p = X.cols();
+  MatrixXd Xp(X.rows(), p);
+  for (Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(in_tree.perm()[std::size_t(i)]);
+  // Forward: x_s = Q_s^T x, leaves first, then up the tree (children have larger indices).
+  const std::size_t Nin = in_tree.nodes().size(), Nout = out_tree.nodes().size();
+  // Every node's coefficients in one buffer per side (no allocation per node).
+  MatrixXd xs = MatrixXd::Zero(in_basis.total_rank, p), ys = MatrixXd::Zero(out_basis.total_rank, p);
+  auto in_part = [&](std::size_t t) { return xs.middleRows(in_basis.offset[t], in_basis.rank[t]); };
+  auto out_part = [&](std::size_t t) { return ys.middleRows(out_basis.offset[t], out_basis.rank[t]); };
+  const std::vector<int>& in_leaves = in_tree.leaves();
+#pragma omp parallel for schedule(static)
+  for (std::size_t l = 0; l < in_leaves.size(); ++l) {
+    const std::size_t t = std::size_t(in_leaves[l]);
+    const ClusterNode& nd = in_tree.node(int(t));
+    multiply_add(in_part(t), in_basis.leaf[t], Xp.middleRows(nd.begin, nd.size()), true);
+  }
+  for (std::size_t t = Nin; t-- > 0;) {
+    const ClusterNode& nd = in_tree.node(int(t));
+    if (nd.leaf()) continue;
+    for (int c : {nd.left, nd.right}) multiply_add(in_part(t), in_basis.transfer[std::size_t(c)], in_part(std::size_t(c)), true);
+  }
+  // Couplings: y_t = sum S_b x_s, each output node summing its own blocks.
+#pragma omp parallel for schedule(dynamic, 16)
+  for (std::size_t t = 0; t < Nout; ++t) {
+    for (int b : by_out[t]) {
+      const H2Block& blk = blocks_[std::size_t(b)];
+      multiply_add(out_part(t), blk.matrix, in_part(std::size_t(transpose ? blk.row_node : blk.col_node)), transpose);
+    }
+  }
+  // Backward: down the tree (parents have smaller indices), then Q_t y_t at the leaves.
+  for (std::size_t t = 1; t < Nout; ++t) {
+    const int parent = out_basis.parent[t];
+    if (parent >= 0) multiply_add(out_part(t), out_basis.transfer[t], out_part(std::size_t(parent)), false);
+  }
+  MatrixXd Yp = MatrixXd::Zero(out_tree.size(), p);
+  const std::vector<int>& out_leaves = out_tree.leaves();
+#pragma omp parallel for schedule(static)
+  for (std::size_t l = 0; l < out_leaves.size(); ++l) {
+    const std::size_t t = std::size_t(out_leaves[l]);
+    const ClusterNode& nd = out_tree.node(int(t));
+    multiply_add(Yp.middleRows(nd.begin, nd.size()), out_basis.leaf[t], out_part(t), false);
+  }
+  // Dense blocks, each output range summing its pieces in a fixed order.
+  const int side = transpose ? 1 : 0;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::size_t k = 0; k < ranges_[side].size(); ++k) {
+    const auto [lo, hi] = ranges_[side][k];
+    for (int b : dense_by_range_[side][k]) {
+      const H2Block& blk = blocks_[std::size_t(b)];
+      const ClusterNode& out = transpose ? cols_.node(blk.col_node) : rows_.node(blk.row_node);
+      const ClusterNode& in = transpose ? rows_.node(blk.row_node) : cols_.node(blk.col_node);
+      const Index first = std::max(lo, out.begin), last = std::min(hi, out.end);
+      auto y = Yp.middleRows(first, last - first);
+      const auto x = Xp.middleRows(in.begin, in.size());
+      if (transpose)
+        multiply_add(y, blk.matrix.middleCols(first - out.begin, last - first), x, true);
+      else
+        multiply_add(y, blk.matrix.middleRows(first - out.begin, last - first), x, false);
+    }
+  }
+  MatrixXd Y(out_tree.size(), p);
+  for (Index i = 0; i < Y.rows(); ++i) Y.row(out_tree.perm()[std::size_t(i)]) = Yp.row(i);
+  return Y;
+}
+
+void H2Matrix::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { Y = multiply(X, false); }
+void H2Matrix::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { Y = multiply(X, true); }
+VectorXd H2Matrix::apply(const VectorXd& x) const { return multiply(x, false).col(0); }
+VectorXd H2Matrix::apply_transpose(const VectorXd& x) const { return multiply(x, true).col(0); }
+MatrixXd H2Matrix::apply(const MatrixXd& X) const { return multiply(X, false); }
+MatrixXd H2Matrix::apply_transpose(const MatrixXd& X) const { return multiply(X, true); }
+
+MatrixXd H2Matrix::to_dense() const {
+  MatrixXd D = MatrixXd::Zero(rows(), cols());
+  for (const H2Block& blk : blocks_) {
+    const ClusterNode& r = rows_.node(blk.row_node);
+    const ClusterNode& c = cols_.node(blk.col_node);
+    const MatrixXd B = blk.coupling ? MatrixXd(row_basis_.expanded(rows_, blk.row_node) * blk.matrix *
+                                              col_basis_.expanded(cols_, blk.col_node).transpose())
+                                    : blk.matrix;
+    for (Index j = 0; j < c.size(); ++j)
+      for (Index i = 0; i < r.size(); ++i)
+        D(rows_.perm()[std::size_t(r.begin + i)], cols_.perm()[std::size_t(c.begin + j)]) = B(i, j);
+  }
+  return D;
+}
+
+std::size_t H2Matrix::storage() const { return stats().storage; }
+
+double H2Matrix::relative_difference(const LinearOperator& B, int probes, std::uint64_t seed) const {
+  if (B.rows() != rows() || B.cols() != cols())
+    throw InputError(concat("relative_difference: ", B.rows(), " x ", B.cols(), " operator against a ", rows(), " x ",
+                            cols(), " H²-matrix"));
+  Rng rng(seed);
+  MatrixXd X(cols(), std::max(1, probes));
+  for (Index j = 0; j < X.cols(); ++j)
+    for (Index i = 0; i < X.rows(); ++i) X(i, j) = rng.normal();
+  MatrixXd Y;
+  B.apply(X, Y);
+  const double norm = Y.norm();
+  return norm > 0 ? (multiply(X, false) - Y).norm() / norm : 0.0;
+}
+
+H2Stats H2Matrix::stats() const {
+  H2Stats s;
+  s.basis_storage = row_basis_.storage() + col_basis_.storage();
+  for (const H2Block& b : blocks_) {
+    (b.coupling ? s.coupling_storage : s.near_storage) += std::size_t(b.matrix.size());
+    ++(b.coupling ? s.coupling_blocks : s.dense_blocks);
+  }
+  s.storage = s.basis_storage + s.coupling_storage + s.near_storage;
+  double leaf_ranks = 0;
+  std::size_t leaves = 0;
+  for (const auto* pair : {&row_basis_, &col_basis_}) {
+    for (Index k : pair->rank) s.max_rank = std::max(s.max_rank, k);
+    for (std::size_t t = 0; t < pair->leaf.size(); ++t)
+      if ((pair == &row_basis_ ? rows_ : cols_).node(int(t)).leaf()) {
+        leaf_ranks += double(pair->rank[t]);
+        ++leaves;
+      }
+  }
+  s.mean_leaf_rank = leaves ? leaf_ranks / double(leaves) : 0;
+  return s;
+}
+
+std::string H2Stats::report() const {
+  std::ostringstream os;
+  os << "H² matrix: " << coupling_blocks << " coupling and " << dense_blocks << " dense blocks, " << storage
+     << " numbers stored (bases " << basis_storage << ", couplings " << coupling_storage << ", dense " << near_storage
+     << "), basis ranks up to " << max_rank << ", mean " << mean_leaf_rank << " at the leaves";
+  return os.str();
+}
+
+std::string H2Matrix::describe() const { return concat("H²-matrix ", rows(), " x ", cols(), ", ", storage(), " numbers"); }
+
+}  // namespace aptk

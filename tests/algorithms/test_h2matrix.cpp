@@ -1,0 +1,148 @@
+// H²-matrices from H-matrices: the error bound of the conversion, nested orthonormal bases,
+// products against the dense form, rectangular and coarsened inputs, thread independence.
+#include <gtest/gtest.h>
+
+#include "aptk/algorithms/factorization.h"
+#include "aptk/algorithms/hmatrix.h"
+#include "aptk/core/error.h"
+
+namespace aptk {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+MatrixXd dense_of(const KernelOracle& K) {
+  MatrixXd D(K.rows(), K.cols());
+  for (Eigen::Index j = 0; j < K.cols(); ++j)
+    for (Eigen::Index i = 0; i < K.rows(); ++i) D(i, j) = K.entry(i, j);
+  return D;
+}
+
+HMatrix kernel_hmatrix(const MatrixXd& rows, const MatrixXd& cols, Kernel kernel, double h, double eps, bool coarsen) {
+  const KernelOracle K(rows, cols, kernel, h);
+  HMatrixOptions o;
+  o.eps = eps;
+  o.coarsen = coarsen;
+  return HMatrix::from_oracle(K, cluster_points(rows, 32), cluster_points(cols, 32), o);
+}
+
+TEST(H2Matrix, StaysWithinEpsOfTheHMatrixAndStoresLess) {
+  const MatrixXd P = unit_grid(40);
+  const HMatrix H = kernel_hmatrix(P, P, Kernel::Cauchy, 0.05, 1e-9, false);
+  const MatrixXd Hd = H.to_dense();
+  double previous_error = 1, previous_storage = 0;
+  for (double eps : {1e-3, 1e-5, 1e-7}) {
+    H2Options o;
+    o.eps = eps;
+    const H2Matrix A = H2Matrix::from_hmatrix(H, o);
+    const double error = (A.to_dense() - Hd).norm() / Hd.norm();
+    // The bound of the conversion: every discarded singular value is counted in eps^2 ||H||^2.
+    EXPECT_LE(error, eps) << eps;
+    EXPECT_GT(error, 1e-3 * eps) << eps << ": the budget is not used";
+    EXPECT_LT(error, previous_error);
+    EXPECT_GT(double(A.storage()), previous_storage);
+    previous_error = error;
+    previous_storage = double(A.storage());
+    if (eps == 1e-5) {
+      EXPECT_LT(A.storage(), H.storage() * 3 / 4);
+    }
+    const H2Stats s = A.stats();
+    EXPECT_EQ(s.storage, s.basis_storage + s.coupling_storage + s.near_storage);
+    EXPECT_EQ(s.coupling_blocks + s.dense_blocks, H.blocks().size());
+  }
+}
+
+TEST(H2Matrix, BasesAreOrthonormalAndNested) {
+  const MatrixXd P = unit_grid(32);
+  const HMatrix H = kernel_hmatrix(P, P, Kernel::Exponential, 0.1, 1e-8, false);
+  const H2Matrix A = H2Matrix::from_hmatrix(H, {1e-6});
+  for (const auto* side : {&A.row_basis(), &A.col_basis()}) {
+    const ClusterTree& tree = side == &A.row_basis() ? A.row_tree() : A.col_tree();
+    for (int t = 0; t < int(tree.nodes().size()); ++t) {
+      const MatrixXd Q = side->expanded(tree, t);
+      ASSERT_EQ(Q.rows(), tree.node(t).size());
+      ASSERT_EQ(Q.cols(), side->rank[std::size_t(t)]);
+      if (Q.cols() > 0) {
+        EXPECT_LT((Q.transpose() * Q - MatrixXd::Identity(Q.cols(), Q.cols())).norm(), 1e-12) << t;
+      }
+      const ClusterNode& nd = tree.node(t);
+      if (!nd.leaf()) {  // the parent's basis lies in the span of its children's
+        for (int c : {nd.left, nd.right}) {
+          const MatrixXd Qc = side->expanded(tree, c);
+          const auto part = Q.middleRows(tree.node(c).begin - nd.begin, tree.node(c).size());
+          EXPECT_LT((part - Qc * (Qc.transpose() * part)).norm(), 1e-12) << t;
+          EXPECT_EQ(side->parent[std::size_t(c)], t);
+        }
+      }
+    }
+  }
+  // Each block is its H-matrix block projected onto the two bases, to eps of ||H||.
+  double worst = 0;
+  for (std::size_t b = 0; b < H.blocks().size(); ++b) {
+    const HBlock& hb = H.blocks()[b];
+    const H2Block& cb = A.blocks()[b];
+    ASSERT_EQ(hb.row_node, cb.row_node);
+    ASSERT_EQ(hb.low_rank, cb.coupling);
+    if (!hb.low_rank) {
+      EXPECT_EQ(hb.dense, cb.matrix);
+      continue;
+    }
+    const MatrixXd approx =
+        A.row_basis().expanded(A.row_tree(), cb.row_node) * cb.matrix * A.col_basis().expanded(A.col_tree(), cb.col_node).transpose();
+    worst = std::max(worst, (approx - hb.lr.dense()).norm());
+  }
+  EXPECT_LE(worst, 1e-6 * H.frobenius_norm());
+}
+
+TEST(H2Matrix, ProductsEqualItsDenseFormForRectangularAndCoarsenedMatrices) {
+  MatrixXd rows = unit_grid(30), cols = unit_grid(20);
+  cols.array() = 0.5 * cols.array() + 0.7;  // a second, partly overlapping point set
+  const KernelOracle K(rows, cols, Kernel::Cauchy, 0.05);
+  const MatrixXd D = dense_of(K);
+  for (bool coarsen : {false, true}) {
+    const HMatrix H = kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-7, coarsen);
+    const H2Matrix A = H2Matrix::from_hmatrix(H, {1e-6});
+    const MatrixXd Ad = A.to_dense();
+    EXPECT_LT((Ad - D).norm() / D.norm(), 1.5e-6) << coarsen;
+    const MatrixXd X = MatrixXd::Random(D.cols(), 3), Z = MatrixXd::Random(D.rows(), 3);
+    EXPECT_LT((A.apply(X) - Ad * X).norm(), 1e-12 * (Ad * X).norm()) << coarsen;
+    EXPECT_LT((A.apply_transpose(Z) - Ad.transpose() * Z).norm(), 1e-12 * (Ad.transpose() * Z).norm()) << coarsen;
+    const VectorXd x = X.col(1), z = Z.col(2);
+    EXPECT_LT((A.apply(x) - Ad * x).norm(), 1e-12 * (Ad * x).norm()) << coarsen;
+    EXPECT_LT((A.apply_transpose(z) - Ad.transpose() * z).norm(), 1e-12 * (Ad.transpose() * z).norm()) << coarsen;
+    MatrixXd Y;
+    A.apply(X, Y);  // the LinearOperator interface
+    EXPECT_EQ(Y, A.apply(X));
+  }
+  const H2Matrix A = H2Matrix::from_hmatrix(kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-6, false));
+  EXPECT_THROW(A.apply(VectorXd(VectorXd::Ones(D.rows()))), InputError);  // rows of the wrong side
+  EXPECT_THROW(H2Matrix::from_hmatrix(kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-6, false), {0.0}), InputError);
+}
+
+TEST(H2Matrix, ResultsDoNotDependOnTheThreadCount) {
+  const MatrixXd P = unit_grid(48);
+  const HMatrix H = kernel_hmatrix(P, P, Kernel::Cauchy, 0.05, 1e-6, false);
+  H2Options one{1e-5, 1}, two{1e-5, 2};
+  const H2Matrix A1 = H2Matrix::from_hmatrix(H, one), A2 = H2Matrix::from_hmatrix(H, two);
+  EXPECT_EQ(A1.storage(), A2.storage());
+  const VectorXd x = VectorXd::LinSpaced(P.cols(), -1, 1);
+  const MatrixXd X = MatrixXd::Random(P.cols(), 4);
+  VectorXd y1, y2;
+  MatrixXd Y1, Y2;
+  {
+    ThreadScope s(1);
+    y1 = A1.apply(x);
+    Y1 = A1.apply_transpose(X);
+  }
+  {
+    ThreadScope s(2);
+    y2 = A2.apply(x);
+    Y2 = A2.apply_transpose(X);
+  }
+  EXPECT_EQ(y1, y2);
+  EXPECT_EQ(Y1, Y2);
+}
+
+}  // namespace
+}  // namespace aptk
