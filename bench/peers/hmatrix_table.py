@@ -1,5 +1,6 @@
 """Tables of bench/peers/hmatrix_vs_h2lib.sh's JSON lines (aptk against H2Lib, one core).
-The ratios are aptk's over H2Lib's coarsened ACA (its best H-matrix) in the same run."""
+The ratios are aptk's over H2Lib's coarsened ACA (its best H-matrix) in the same run, and for
+aptk's H² rows over H2Lib's H² matrix."""
 import json
 import sys
 
@@ -18,18 +19,20 @@ def fmt(v, digits=3):
 
 def construction(rows):
     print("| n | kernel | library, variant | eps | setup s | storage MiB | matvec ms | A^T x ms | max error | "
-          "peak MiB after setup | setup / H2Lib's | matvec / H2Lib's | matvec / streaming the storage once |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "peak MiB after setup | setup / H2Lib's | storage / H2Lib's | matvec / H2Lib's | matvec / streaming the storage once |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in sorted({r["n"] for r in rows if "matvec_ms" in r}):
         for k in ("cauchy", "exp"):
             group = [r for r in rows if r.get("n") == n and r.get("kernel") == k and "matvec_ms" in r]
-            ref = next((r for r in group if r["lib"] == "h2lib" and r["variant"] == "aca+svd+coarsen"), None)
+            coarse = next((r for r in group if r["lib"] == "h2lib" and r["variant"] == "aca+svd+coarsen"), None)
+            h2 = next((r for r in group if r["lib"] == "h2lib" and r["variant"] == "h2"), None)
             for r in group:
+                ref = h2 if r["variant"].endswith("+h2") else coarse
                 name = f"{r['lib']} {r['variant']}" + (" (at H2Lib's error)" if r.get("matched") else "")
                 ratio = lambda key: fmt(r[key] / ref[key], 2) if ref and r["lib"] == "aptk" else ""
-                print(f"| {n} | {k} | {name} | {fmt(r['eps'])} | {fmt(r['setup_s'])} | {fmt(r['storage_mib'], 4)} | "
+                print(f"| {n} | {k} | {name} | {fmt(r.get('h2_eps') or r['eps'])} | {fmt(r['setup_s'])} | {fmt(r['storage_mib'], 4)} | "
                       f"{fmt(r['matvec_ms'])} | {fmt(r['matvec_t_ms'])} | {fmt(r['err_max'])} | {fmt(r['rss_setup_mib'], 4)} | "
-                      f"{ratio('setup_s')} | {ratio('matvec_ms')} | {fmt(r.get('matvec_over_stream'), 2) if 'matvec_over_stream' in r else ''} |")
+                      f"{ratio('setup_s')} | {ratio('storage_mib')} | {ratio('matvec_ms')} | {fmt(r.get('matvec_over_stream'), 2) if 'matvec_over_stream' in r else ''} |")
 
 
 def factorizations(rows):

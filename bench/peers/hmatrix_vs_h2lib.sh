@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # H-matrices against H2Lib on one core, same points, vectors and exact products (issue 24):
-# setup, storage, products and peak memory at eps 1e-4 and at H2Lib's measured error; then
+# setup, storage, products and peak memory at eps 1e-4 and at H2Lib's measured error, for
+# H-matrices and for H²-matrices (nested bases); then
 # H-LU, H-Cholesky and GMRES + H-LU on exp(-r/0.1) + 0.01 I. Prints the JSON lines to $OUT
 # and the tables (bench/peers/hmatrix_table.py).
 #   H2LIB_PEER=.../h2lib_peer        ../shared/bench-peers/h2lib_peer.c, built as its header says
@@ -25,13 +26,25 @@ for n in $sizes; do
     "$H2LIB_PEER" "$n" 1e-4 "$k" aca "cache=$data" >> "$out"
     coarse=$("$H2LIB_PEER" "$n" 1e-4 "$k" aca coarsen=1 "cache=$data")
     echo "$coarse" >> "$out"
-    "$H2LIB_PEER" "$n" 1e-4 "$k" h2 "cache=$data" >> "$out"
+    h2lib_h2=$("$H2LIB_PEER" "$n" 1e-4 "$k" h2 "cache=$data")
+    echo "$h2lib_h2" >> "$out"
     "$runner" hmatrix "$prefix" --kernel "$k" --eps 1e-4 --coarsen 0 --threads 1 >> "$out"
     ours=$("$runner" hmatrix "$prefix" --kernel "$k" --eps 1e-4 --coarsen 1 --threads 1)
     echo "$ours" >> "$out"
     # At H2Lib's coarsened error: scale eps by the ratio of the measured errors.
     eps=$(/usr/bin/python3 -c "print('%.3g' % (1e-4 * $(field "$coarse" err_max) / $(field "$ours" err_max)))")
     "$runner" hmatrix "$prefix" --kernel "$k" --eps "$eps" --coarsen 1 --threads 1 | sed 's/"lib":"aptk"/"lib":"aptk","matched":true/' >> "$out"
+    # H² bases from an H-matrix built 4x finer (its own error then adds little): at 1e-4, then
+    # at H2Lib's H² error (two rescalings of the tolerance by the ratio of the measured errors).
+    h2=$("$runner" hmatrix "$prefix" --kernel "$k" --eps 2.5e-5 --coarsen 0 --h2 1e-4 --threads 1)
+    echo "$h2" >> "$out"
+    e2=1e-4
+    for step in 1 2; do
+      e2=$(/usr/bin/python3 -c "print('%.3g' % ($e2 * $(field "$h2lib_h2" err_max) / $(field "$h2" err_max)))")
+      h2=$("$runner" hmatrix "$prefix" --kernel "$k" --eps "$(/usr/bin/python3 -c "print('%.3g' % ($e2 / 4))")" --coarsen 0 \
+             --h2 "$e2" --threads 1)
+    done
+    echo "$h2" | sed 's/"lib":"aptk"/"lib":"aptk","matched":true/' >> "$out"
   done
   prefix="$data/exp_$n"
   for e in 1e-4 1e-6; do

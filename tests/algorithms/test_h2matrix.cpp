@@ -47,6 +47,8 @@ TEST(H2Matrix, StaysWithinEpsOfTheHMatrixAndStoresLess) {
     if (eps == 1e-5) {
       EXPECT_LT(A.storage(), H.storage() * 3 / 4);
     }
+    EXPECT_NE(A.summary().message.find("rows by one threshold, columns by one threshold"), std::string::npos)
+        << A.summary().message;
     const H2Stats s = A.stats();
     EXPECT_EQ(s.storage, s.basis_storage + s.coupling_storage + s.near_storage);
     EXPECT_EQ(s.coupling_blocks + s.dense_blocks, H.blocks().size());

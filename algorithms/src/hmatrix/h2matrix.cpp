@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <sstream>
 
 #include <Eigen/Eigenvalues>
@@ -77,15 +78,34 @@ class BasisBuilder {
     for (std::size_t t = 0; t < N; ++t)
       if (!tree.node(int(t)).leaf()) basis_.parent[std::size_t(tree.node(int(t)).left)] = basis_.parent[std::size_t(tree.node(int(t)).right)] = int(t);
     projected_.resize(block_node.size());
+    spectrum_.resize(N);
+    dropped_.assign(N, 0.0);
   }
 
-  /// Builds every basis; then projected(b) = Q_t^T F_b for each block b of node t.
-  void run() {
+  /// Builds every basis; then projected(b) = Q_t^T F_b for each block b of node t. With a
+  /// threshold < 0 each node discards at most its share of the budget; with one >= 0, every
+  /// eigenvalue up to it.
+  void run(double threshold) {
+    threshold_ = threshold;
     std::vector<int> path;
 #pragma omp parallel
 #pragma omp single
     build(tree_.root(), path);
   }
+  /// The threshold whose discarded eigenvalues, in the spectra of the last run, sum to at most `total`.
+  double threshold_for(double total) const {
+    std::vector<double> all;
+    for (const VectorXd& v : spectrum_) all.insert(all.end(), v.data(), v.data() + v.size());
+    std::sort(all.begin(), all.end());
+    double sum = 0, theta = 0;
+    for (double l : all) {
+      if (sum + l > total) break;
+      sum += l;
+      theta = l;
+    }
+    return theta;
+  }
+  double dropped() const { return std::accumulate(dropped_.begin(), dropped_.end(), 0.0); }
   ClusterBasis& basis() { return basis_; }
   const MatrixXd& projected(std::size_t b) const { return projected_[b]; }
 
@@ -146,7 +166,13 @@ class BasisBuilder {
       const double allowed = budget_ * double(nd.size());
       double dropped = 0;
       Index drop = 0;
-      while (drop < rows && dropped + std::max(0.0, lambda(drop)) <= allowed) dropped += std::max(0.0, lambda(drop++));
+      if (threshold_ >= 0) {
+        while (drop < rows && std::max(0.0, lambda(drop)) <= threshold_) dropped += std::max(0.0, lambda(drop++));
+      } else {
+        while (drop < rows && dropped + std::max(0.0, lambda(drop)) <= allowed) dropped += std::max(0.0, lambda(drop++));
+      }
+      spectrum_[std::size_t(t)] = lambda.cwiseMax(0.0);
+      dropped_[std::size_t(t)] = dropped;
       Q = eig.eigenvectors().rightCols(rows - drop).rowwise().reverse();
     }
     const Index k = Q.cols();
@@ -174,6 +200,9 @@ class BasisBuilder {
   const std::vector<const MatrixXd*>& factor_;
   const std::vector<const MatrixXd*>& weight_;
   const double budget_;
+  double threshold_ = -1;           // >= 0: drop every eigenvalue up to it (else the shares)
+  std::vector<VectorXd> spectrum_;  // per node: the eigenvalues of its total matrix
+  std::vector<double> dropped_;     // per node: what it discarded
   std::vector<std::vector<int>> own_;
   ClusterBasis basis_;
   std::vector<MatrixXd> projected_;
@@ -220,8 +249,18 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   };
   BasisBuilder rows(A.rows_, row_node, U, U_weight, half / (double(A.rows()) * levels(A.rows_, row_node)));
   BasisBuilder cols(A.cols_, col_node, V, V_weight, half / (double(A.cols()) * levels(A.cols_, col_node)));
-  rows.run();
-  cols.run();
+  // Two passes per tree: the shares (which guarantee the bound) give every cluster's spectrum;
+  // then one threshold for all clusters, the largest whose discarded eigenvalues in those spectra
+  // fit the budget, discards where it costs least. The second pass's spectra move a little with
+  // the bases below them, so its discarded total is checked, and the shares are kept if it is over.
+  std::string passes;
+  for (BasisBuilder* b : {&rows, &cols}) {
+    b->run(-1);
+    b->run(b->threshold_for(half));
+    const bool over = b->dropped() > half;
+    if (over) b->run(-1);
+    passes += std::string(passes.empty() ? "rows " : ", columns ") + (over ? "by the clusters' shares" : "by one threshold");
+  }
   A.row_basis_ = std::move(rows.basis());
   A.col_basis_ = std::move(cols.basis());
   for (ClusterBasis* basis : {&A.row_basis_, &A.col_basis_}) {
@@ -255,7 +294,7 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   sm.total_seconds = clock.seconds();
   const H2Stats st = A.stats();
   sm.message = concat("storage ", st.storage, " numbers (the H-matrix's ", H.storage(), "), bases of rank up to ",
-                      st.max_rank, ", mean leaf rank ", st.mean_leaf_rank);
+                      st.max_rank, ", mean leaf rank ", st.mean_leaf_rank, "; budget spent: ", passes);
   return A;
 }
 
@@ -309,8 +348,7 @@ MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose)
   if (X.rows() != in_tree.size())
     throw InputError(concat("H²-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
   const Index p = X.cols();
-  MatrixXd Xp(X.rows(), p);
-  for (Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(in_tree.perm()[std::size_t(i)]);
+  const MatrixXd Xp = detail::to_tree_order(X, in_tree);
   // Forward: x_s = Q_s^T x, leaves first, then up the tree (children have larger indices).
   const std::size_t Nin = in_tree.nodes().size(), Nout = out_tree.nodes().size();
   // Every node's coefficients in one buffer per side (no allocation per node).
@@ -368,9 +406,7 @@ MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose)
         multiply_add(y, blk.matrix.middleRows(first - out.begin, last - first), x, false);
     }
   }
-  MatrixXd Y(out_tree.size(), p);
-  for (Index i = 0; i < Y.rows(); ++i) Y.row(out_tree.perm()[std::size_t(i)]) = Yp.row(i);
-  return Y;
+  return detail::from_tree_order(Yp, out_tree);
 }
 
 void H2Matrix::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const { Y = multiply(X, false); }

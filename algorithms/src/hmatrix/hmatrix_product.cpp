@@ -90,8 +90,7 @@ MatrixXd HMatrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) 
   if (X.rows() != in_tree.size())
     throw InputError(concat("H-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
   const Index p = X.cols();
-  MatrixXd Xp(X.rows(), p);
-  for (Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(in_tree.perm()[std::size_t(i)]);
+  const MatrixXd Xp = detail::to_tree_order(X, in_tree);
   if (p == 1) return multiply_vector(Xp.col(0), transpose);
   // Phase 1: t = F^T x of every low-rank block, each into its rows of one buffer.
   MatrixXd T(plan.t_rows, p);
@@ -122,9 +121,7 @@ MatrixXd HMatrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose) 
       }
     }
   }
-  MatrixXd Y(out_tree.size(), p);
-  for (Index i = 0; i < Y.rows(); ++i) Y.row(out_tree.perm()[std::size_t(i)]) = Yp.row(i);
-  return Y;
+  return detail::from_tree_order(Yp, out_tree);
 }
 
 }  // namespace aptk

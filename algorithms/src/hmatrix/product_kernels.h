@@ -43,6 +43,18 @@ void add_columns(Y&& y, const F& f, const T& t) {
   for (; l < k; ++l) y += f.col(l) * t(l);
 }
 
+/// The rows of X (original order) in the tree's order, and back.
+inline Eigen::MatrixXd to_tree_order(const Eigen::Ref<const Eigen::MatrixXd>& X, const ClusterTree& t) {
+  Eigen::MatrixXd Xp(X.rows(), X.cols());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) Xp.row(i) = X.row(t.perm()[std::size_t(i)]);
+  return Xp;
+}
+inline Eigen::MatrixXd from_tree_order(const Eigen::MatrixXd& Yp, const ClusterTree& t) {
+  Eigen::MatrixXd Y(Yp.rows(), Yp.cols());
+  for (Eigen::Index i = 0; i < Yp.rows(); ++i) Y.row(t.perm()[std::size_t(i)]) = Yp.row(i);
+  return Y;
+}
+
 /// y += F^T x by dot products (the transposed counterpart of add_columns).
 template <class Y, class F, class X>
 void add_dots(Y&& y, const F& f, const X& x) {

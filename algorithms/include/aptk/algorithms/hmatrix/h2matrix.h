@@ -9,12 +9,17 @@
 // The bases are built from an H-matrix by algebraic compression (Börm 2010, chapter 6, the
 // "H-to-H²" conversion with orthogonal bases): bottom up over each tree, a cluster's basis
 // spans the leading left singular vectors of its total matrix, every low-rank block of t and
-// of t's ancestors restricted to t's rows, each weighted by its singular values, seen
+// of t's ancestors restricted to t's rows, U weighted by R^T of V = Q R (so it has the
+// block's Gram matrix and its singular values), seen
 // through the children's bases already built. What a cluster discards adds to the error in
-// quadrature (the bases are orthonormal and nested), so each cluster may discard
-// eps^2 ||A||_F^2 |t| / (n (depth + 1)) of squared singular values, and the H² matrix is
-// within about eps ||A||_F of the H-matrix in the Frobenius norm (rows and columns eps / sqrt 2
-// each). Dense blocks are kept as they are.
+// quadrature (the bases are orthonormal and nested), so the discarded squared singular values,
+// summed over all clusters of a tree, may reach eps^2 ||H||_F^2 / 2, and the H² matrix is
+// within eps ||H||_F of the H-matrix in the Frobenius norm. The budget is spent in two passes:
+// first each cluster discards at most its share (|t| / (n levels) of it), which guarantees the
+// bound and gives every cluster's spectrum; then one threshold for all clusters, the largest
+// that fits the budget in those spectra, so singular values are dropped where they are
+// smallest (about 4% less storage at equal error than the shares alone). The second pass's
+// total is checked, and the shares rebuilt if it is over. Dense blocks stay as they are.
 //
 // Products are the classical three sweeps: forward (x_s = Q_s^T x up the column tree),
 // couplings (y_t += S_b x_s), backward (y down the row tree, Q_t y_t at the leaves), plus the
