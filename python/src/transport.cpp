@@ -227,6 +227,45 @@ void bind_transport(py::module_& m) {
            "max_iterations (1000), restart (50), threads. Returns a dict: x, relative_residual, iterations,\n"
            "log_abs_determinant, determinant_sign, summary.")
       .def_property_readonly("summary", [](const HMatrix& H) { return summary_dict(H.summary()); });
+
+  py::class_<H2Matrix>(m, "H2Matrix", "An H²-matrix: an H-matrix's blocks on nested cluster bases (aptk/algorithms/hmatrix/h2matrix.h).")
+      .def_static("from_hmatrix", [](const HMatrix& H, const py::kwargs& kw) {
+             H2Options o;
+             Options("H2Matrix.from_hmatrix").field("eps", o.eps).field("threads", o.threads).apply(kw);
+             py::gil_scoped_release release;
+             return H2Matrix::from_hmatrix(H, o);
+           }, py::arg("H"),
+           "Converts an H-matrix (best one built with coarsen=False) to an H²-matrix within eps ||H||_F of it\n"
+           "(Frobenius norm). Options: eps (1e-4), threads.")
+      .def_property_readonly("shape", [](const H2Matrix& A) { return py::make_tuple(A.rows(), A.cols()); })
+      .def("apply", [](const H2Matrix& A, const py::array& X) {
+             const Eigen::MatrixXd x = to_matrix(X, "X");
+             py::gil_scoped_release release;
+             return A.times(x);
+           }, py::arg("X"))
+      .def("apply_transpose", [](const H2Matrix& A, const py::array& X) {
+             const Eigen::MatrixXd x = to_matrix(X, "X");
+             py::gil_scoped_release release;
+             return A.transpose_times(x);
+           }, py::arg("X"))
+      .def("to_dense", &H2Matrix::to_dense)
+      .def("storage", &H2Matrix::storage)
+      .def("relative_difference", [](const H2Matrix& A, const HMatrix& H, int probes) { return A.relative_difference(H, probes); },
+           py::arg("H"), py::arg("probes") = 8, "||A - H||_F / ||H||_F estimated from Gaussian probes.")
+      .def("stats", [](const H2Matrix& A) {
+        const H2Stats s = A.stats();
+        py::dict d;
+        d["storage"] = s.storage;
+        d["basis_storage"] = s.basis_storage;
+        d["coupling_storage"] = s.coupling_storage;
+        d["near_storage"] = s.near_storage;
+        d["coupling_blocks"] = s.coupling_blocks;
+        d["dense_blocks"] = s.dense_blocks;
+        d["max_rank"] = s.max_rank;
+        d["mean_leaf_rank"] = s.mean_leaf_rank;
+        return d;
+      })
+      .def_property_readonly("summary", [](const H2Matrix& A) { return summary_dict(A.summary()); });
 }
 
 }  // namespace aptk::python

@@ -1,5 +1,6 @@
 """Transports and H-matrices from Python: relighting and dual images against the dense
-product, the SVD of a transport, compensation, an H-matrix of a smooth kernel and its solves."""
+product, the SVD of a transport, compensation, an H-matrix of a smooth kernel and its solves, its
+H²-matrix."""
 import numpy as np
 import pytest
 
@@ -24,6 +25,23 @@ def test_hmatrix_of_a_smooth_kernel():
     np.testing.assert_allclose(H.apply(x).ravel(), A @ x, rtol=1e-6)
     assert H.stats()["compression"] > 1
     assert H.summary["status"] == "success"
+
+
+def test_h2matrix_of_the_kernel_stays_within_eps():
+    xy = np.stack(np.meshgrid(np.arange(40.0), np.arange(40.0)), -1).reshape(-1, 2)
+    A = 1 / (1 + ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1) / 9)
+    H = aptk.HMatrix.from_dense(A, xy, xy, eps=1e-9, coarsen=False)
+    H2 = aptk.H2Matrix.from_hmatrix(H, eps=1e-5)
+    D = H2.to_dense()
+    assert np.linalg.norm(D - A) <= 1e-5 * np.linalg.norm(A)
+    x = np.random.default_rng(1).random((1600, 2))
+    np.testing.assert_allclose(H2.apply(x), D @ x, rtol=1e-12)
+    np.testing.assert_allclose(H2.apply_transpose(x), D.T @ x, rtol=1e-12)
+    assert H2.storage() < H.storage()
+    assert 0 < H2.relative_difference(H) < 1e-5
+    assert H2.stats()["coupling_blocks"] > 0
+    with pytest.raises(TypeError, match="tolerance"):
+        aptk.H2Matrix.from_hmatrix(H, tolerance=1e-3)
 
 
 def test_compensation_shows_a_reachable_target(data):

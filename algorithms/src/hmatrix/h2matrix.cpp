@@ -256,10 +256,17 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   std::string passes;
   for (BasisBuilder* b : {&rows, &cols}) {
     b->run(-1);
-    b->run(b->threshold_for(half));
-    const bool over = b->dropped() > half;
-    if (over) b->run(-1);
-    passes += std::string(passes.empty() ? "rows " : ", columns ") + (over ? "by the clusters' shares" : "by one threshold");
+    // Discarding more below moves the spectra above down, so a threshold can overshoot: then it
+    // is lowered by what it went over, in the newest spectra, a few times before the shares win.
+    double target = half;
+    bool within = false;
+    for (int attempt = 0; attempt < 4 && !within; ++attempt) {
+      b->run(b->threshold_for(target));
+      within = b->dropped() <= half;
+      if (!within) target *= 0.98 * half / b->dropped();
+    }
+    if (!within) b->run(-1);
+    passes += std::string(passes.empty() ? "rows " : ", columns ") + (within ? "by one threshold" : "by the clusters' shares");
   }
   A.row_basis_ = std::move(rows.basis());
   A.col_basis_ = std::move(cols.basis());

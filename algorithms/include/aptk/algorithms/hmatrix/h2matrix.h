@@ -18,8 +18,10 @@
 // first each cluster discards at most its share (|t| / (n levels) of it), which guarantees the
 // bound and gives every cluster's spectrum; then one threshold for all clusters, the largest
 // that fits the budget in those spectra, so singular values are dropped where they are
-// smallest (about 4% less storage at equal error than the shares alone). The second pass's
-// total is checked, and the shares rebuilt if it is over. Dense blocks stay as they are.
+// smallest (about 4% less storage at equal error than the shares alone). Discarding more
+// below moves the spectra above down, so the threshold's total is checked after each pass and
+// lowered by what it went over (at most four passes), and the shares are rebuilt if it never
+// fits. Dense blocks stay as they are.
 //
 // Products are the classical three sweeps: forward (x_s = Q_s^T x up the column tree),
 // couplings (y_t += S_b x_s), backward (y down the row tree, Q_t y_t at the leaves), plus the
