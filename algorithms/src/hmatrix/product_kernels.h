@@ -32,15 +32,63 @@ inline std::vector<std::pair<Eigen::Index, Eigen::Index>> tree_cut(const Cluster
   return ranges;
 }
 
-/// y += F t, column by column in fours: one pass over y per four columns, vectorized by
-/// Eigen without a BLAS call (whose dispatch costs more than a 32-row block's arithmetic).
+/// y += F t for a column-major F (m x k, leading dimension ld), four columns per pass over y.
+/// Plain loops the compiler vectorizes: for the 16-32-row blocks of H- and H²-matrices, Eigen's
+/// expressions on dynamic blocks spend as much on peeling and tails as on the arithmetic, and a
+/// BLAS call's dispatch costs more than the arithmetic.
+inline void axpy_columns(double* y, const double* F, Eigen::Index ld, Eigen::Index m, Eigen::Index k, const double* t) {
+  Eigen::Index l = 0;
+  for (; l + 4 <= k; l += 4) {
+    const double *f0 = F + l * ld, *f1 = f0 + ld, *f2 = f1 + ld, *f3 = f2 + ld;
+    const double t0 = t[l], t1 = t[l + 1], t2 = t[l + 2], t3 = t[l + 3];
+#pragma omp simd
+    for (Eigen::Index i = 0; i < m; ++i) y[i] += f0[i] * t0 + f1[i] * t1 + f2[i] * t2 + f3[i] * t3;
+  }
+  for (; l < k; ++l) {
+    const double* f = F + l * ld;
+    const double tl = t[l];
+#pragma omp simd
+    for (Eigen::Index i = 0; i < m; ++i) y[i] += f[i] * tl;
+  }
+}
+
+/// y += F^T x for a column-major F (m x k, leading dimension ld): four dot products per pass over x.
+inline void dot_columns(double* y, const double* F, Eigen::Index ld, Eigen::Index m, Eigen::Index k, const double* x) {
+  Eigen::Index l = 0;
+  for (; l + 4 <= k; l += 4) {
+    const double *f0 = F + l * ld, *f1 = f0 + ld, *f2 = f1 + ld, *f3 = f2 + ld;
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+    for (Eigen::Index i = 0; i < m; ++i) {
+      s0 += f0[i] * x[i];
+      s1 += f1[i] * x[i];
+      s2 += f2[i] * x[i];
+      s3 += f3[i] * x[i];
+    }
+    y[l] += s0;
+    y[l + 1] += s1;
+    y[l + 2] += s2;
+    y[l + 3] += s3;
+  }
+  for (; l < k; ++l) {
+    const double* f = F + l * ld;
+    double s = 0;
+#pragma omp simd reduction(+ : s)
+    for (Eigen::Index i = 0; i < m; ++i) s += f[i] * x[i];
+    y[l] += s;
+  }
+}
+
+/// y += F t for Eigen blocks with unit inner strides (columns of column-major storage).
 template <class Y, class F, class T>
 void add_columns(Y&& y, const F& f, const T& t) {
-  const Eigen::Index k = f.cols();
-  Eigen::Index l = 0;
-  for (; l + 4 <= k; l += 4)
-    y += f.col(l) * t(l) + f.col(l + 1) * t(l + 1) + f.col(l + 2) * t(l + 2) + f.col(l + 3) * t(l + 3);
-  for (; l < k; ++l) y += f.col(l) * t(l);
+  axpy_columns(y.data(), f.data(), f.outerStride(), f.rows(), f.cols(), t.data());
+}
+
+/// y += F^T x for the same blocks.
+template <class Y, class F, class X>
+void add_dots(Y&& y, const F& f, const X& x) {
+  dot_columns(y.data(), f.data(), f.outerStride(), f.rows(), f.cols(), x.data());
 }
 
 /// The rows of X (original order) in the tree's order, and back.
@@ -53,12 +101,6 @@ inline Eigen::MatrixXd from_tree_order(const Eigen::MatrixXd& Yp, const ClusterT
   Eigen::MatrixXd Y(Yp.rows(), Yp.cols());
   for (Eigen::Index i = 0; i < Yp.rows(); ++i) Y.row(t.perm()[std::size_t(i)]) = Yp.row(i);
   return Y;
-}
-
-/// y += F^T x by dot products (the transposed counterpart of add_columns).
-template <class Y, class F, class X>
-void add_dots(Y&& y, const F& f, const X& x) {
-  for (Eigen::Index l = 0; l < f.cols(); ++l) y(l) += f.col(l).dot(x);
 }
 
 }  // namespace aptk::detail
