@@ -227,10 +227,15 @@ void add_hmatrix_command(CLI::App& app) {
   ic->add_option("file", in->file, "H.h5")->required();
   ic->add_option("--picture", in->picture, "Write the block structure to this PNG");
   add_common_flags(ic, in->common, false);
-  ic->add_option("--h2", in->h2_eps,
-                 "Also convert to an H²-matrix (nested bases) at this relative tolerance and report its storage "
-                 "and its distance from the H-matrix (best from an H-matrix built with --no-coarsen)");
-  ic->callback([in] {
+  CLI::Option* h2_option =
+      ic->add_option("--h2", in->h2_eps,
+                     "Also convert to an H²-matrix (nested bases) at this relative tolerance and report its storage "
+                     "and its distance from the H-matrix (best from an H-matrix built with --no-coarsen)");
+  ic->callback([in, h2_option] {
+    H2Options o;
+    o.eps = in->h2_eps;
+    o.threads = in->common.threads;
+    if (h2_option->count() > 0) o.validate();  // before reading: a bad value costs nothing
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
     if (!in->picture.empty()) {
@@ -242,10 +247,7 @@ void add_hmatrix_command(CLI::App& app) {
                      {"mean_rank", s.mean_rank}, {"blocks_per_level", s.blocks_per_level},
                      {"rank_histogram", s.rank_histogram}, {"eps", H.options().eps}};
     std::string text = s.report() + "\n";
-    if (in->h2_eps > 0) {
-      H2Options o;
-      o.eps = in->h2_eps;
-      o.threads = in->common.threads;
+    if (h2_option->count() > 0) {
       const H2Matrix A = H2Matrix::from_hmatrix(H, o);
       const H2Stats h2 = A.stats();
       const double difference = A.relative_difference(H);

@@ -35,6 +35,29 @@ def construction(rows):
                       f"{ratio('setup_s')} | {ratio('storage_mib')} | {ratio('matvec_ms')} | {fmt(r.get('matvec_over_stream'), 2) if 'matvec_over_stream' in r else ''} |")
 
 
+def h2(rows):
+    """aptk's H² rows against H2Lib's H² (interpolation, recompressed), with the storage split."""
+    print("| n | kernel | library, variant | eps (H; H²) | setup s | storage MiB | near field MiB | bases and couplings MiB | "
+          "matvec ms | A^T x ms | max error | peak MiB after setup | setup / H2Lib's | storage / H2Lib's | matvec / H2Lib's | "
+          "A^T x / H2Lib's |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in sorted({r["n"] for r in rows if "matvec_ms" in r}):
+        for k in ("cauchy", "exp"):
+            group = [r for r in rows if r.get("n") == n and r.get("kernel") == k and "matvec_ms" in r]
+            ref = next((r for r in group if r["lib"] == "h2lib" and r["variant"] == "h2"), None)
+            ours = [r for r in group if r["variant"].endswith("+h2")]
+            for r in ([ref] if ref else []) + ours:
+                a = r["lib"] == "aptk"
+                name = ("aptk H² of its aca+ H-matrix" + (" (at H2Lib's error)" if r.get("matched") else "")) if a \
+                    else "h2lib h2 (interpolation m = 7, recompressed)"
+                eps = f"{fmt(r['eps'])}; {fmt(r['h2_eps'])}" if a else fmt(r["eps"])
+                ratio = lambda key: fmt(r[key] / ref[key], 2) if a and ref else ""
+                print(f"| {n} | {k} | {name} | {eps} | {fmt(r['setup_s'])} | {fmt(r['storage_mib'], 4)} | "
+                      f"{fmt(r['near_mib'], 4)} | {fmt(r['storage_mib'] - r['near_mib'])} | {fmt(r['matvec_ms'])} | "
+                      f"{fmt(r['matvec_t_ms'])} | {fmt(r['err_max'])} | {fmt(float(r['rss_setup_mib']), 4)} | "
+                      f"{ratio('setup_s')} | {ratio('storage_mib')} | {ratio('matvec_ms')} | {ratio('matvec_t_ms')} |")
+
+
 def factorizations(rows):
     print("| n | solver | eps_lu | library | factor s | factor MiB | solve ms | GMRES iterations | relative residual | log det |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -52,5 +75,7 @@ def factorizations(rows):
 if __name__ == "__main__":
     rows = load(sys.argv[1])
     construction(rows)
+    print()
+    h2(rows)
     print()
     factorizations(rows)

@@ -5,6 +5,7 @@
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/hmatrix.h"
 #include "aptk/core/error.h"
+#include "aptk/core/h5file.h"
 
 namespace aptk {
 namespace {
@@ -120,6 +121,23 @@ TEST(H2Matrix, ProductsEqualItsDenseFormForRectangularAndCoarsenedMatrices) {
   const H2Matrix A = H2Matrix::from_hmatrix(kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-6, false));
   EXPECT_THROW(A.apply(VectorXd(VectorXd::Ones(D.rows()))), InputError);  // rows of the wrong side
   EXPECT_THROW(H2Matrix::from_hmatrix(kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-6, false), {0.0}), InputError);
+  EXPECT_THROW(H2Matrix::from_hmatrix(kernel_hmatrix(rows, cols, Kernel::Cauchy, 0.05, 1e-6, false), {1e-8}), InputError);
+}
+
+TEST(H2Matrix, AnHMatrixReadFromItsFileGivesTheSameH2Matrix) {
+  // Trees from files are used by their structure (preorder, depths), not by their node numbering.
+  const MatrixXd P = unit_grid(24);
+  const HMatrix H = kernel_hmatrix(P, P, Kernel::Exponential, 0.1, 1e-8, false);
+  const std::string path = ::testing::TempDir() + "h2_from_file.h5";
+  {
+    h5::File f = h5::File::create(path);
+    write_hmatrix(f, H);
+  }
+  const HMatrix back = read_hmatrix(h5::File::open(path));
+  const H2Matrix A = H2Matrix::from_hmatrix(H, {1e-6}), B = H2Matrix::from_hmatrix(back, {1e-6});
+  EXPECT_EQ(A.storage(), B.storage());
+  const VectorXd x = VectorXd::LinSpaced(P.cols(), 0, 1);
+  EXPECT_LT((A.apply(x) - B.apply(x)).norm(), 1e-14 * A.apply(x).norm());
 }
 
 TEST(H2Matrix, ResultsDoNotDependOnTheThreadCount) {

@@ -596,6 +596,10 @@ TEST_F(CliHMatrix, BuildInfoApply) {
   EXPECT_LT(h2["storage_over_hmatrix"].get<double>(), 1.0) << out;
   EXPECT_NE(aptk("hmatrix info --h2 2 " + file("kn.h5"), &rc).find("H2Options::eps = 2"), std::string::npos);
   EXPECT_NE(rc, 0);
+  for (const char* bad : {"0", "-1", "nan"}) {
+    aptk(std::string("hmatrix info --h2 ") + bad + " " + file("kn.h5"), &rc);
+    EXPECT_NE(rc, 0) << bad;
+  }
   out = aptk("hmatrix apply " + file("d.h5") + " " + file("A.h5") + ":/x -q -o " + file("y.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   const h5::File a = h5::File::open(file("A.h5"));

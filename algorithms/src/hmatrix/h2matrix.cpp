@@ -25,7 +25,9 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 void H2Options::validate() const {
-  if (!(eps > 0 && eps < 1)) throw InputError(concat("H2Options::eps = ", eps, ": must be in (0, 1)"));
+  if (!(eps >= 1e-7 && eps < 1))
+    throw InputError(concat("H2Options::eps = ", eps, ": must be in [1e-7, 1) (the bases come from Gram matrices, whose "
+                            "rounding would exceed a smaller budget)"));
 }
 
 OptionValues H2Options::describe() const { return {{"eps", concat(eps)}, {"threads", std::to_string(threads)}}; }
@@ -50,6 +52,32 @@ MatrixXd ClusterBasis::expanded(const ClusterTree& tree, int node) const {
 
 namespace {
 
+/// A tree's nodes from its structure alone (files do not promise children after parents or
+/// consistent levels): preorder, and each node's depth below the root.
+struct TreeOrder {
+  std::vector<int> preorder, depth;
+  int levels = 0;  ///< deepest depth + 1
+};
+
+TreeOrder tree_order(const ClusterTree& tree) {
+  TreeOrder o;
+  o.depth.assign(tree.nodes().size(), 0);
+  std::vector<int> stack{tree.root()};
+  while (!stack.empty()) {
+    const int t = stack.back();
+    stack.pop_back();
+    o.preorder.push_back(t);
+    o.levels = std::max(o.levels, o.depth[std::size_t(t)] + 1);
+    const ClusterNode& nd = tree.node(t);
+    if (nd.leaf()) continue;
+    for (int c : {nd.right, nd.left}) {
+      o.depth[std::size_t(c)] = o.depth[std::size_t(t)] + 1;
+      stack.push_back(c);
+    }
+  }
+  return o;
+}
+
 /// R^T of a QR factorization F = Q R (k x min(k, rows)): U R_V^T has the Gram matrix of the
 /// block U V^T, so it weights U's columns by what the block carries without a copy of U.
 MatrixXd triangular_weight(const MatrixXd& F) {
@@ -66,7 +94,7 @@ class BasisBuilder {
  public:
   BasisBuilder(const ClusterTree& tree, const std::vector<int>& block_node, const std::vector<const MatrixXd*>& factor,
                const std::vector<const MatrixXd*>& weight, double budget_per_index)
-      : tree_(tree), node_(block_node), factor_(factor), weight_(weight), budget_(budget_per_index) {
+      : tree_(tree), order_(tree_order(tree)), node_(block_node), factor_(factor), weight_(weight), budget_(budget_per_index) {
     const std::size_t N = tree.nodes().size();
     own_.resize(N);
     for (std::size_t b = 0; b < block_node.size(); ++b)
@@ -135,7 +163,7 @@ class BasisBuilder {
       }
     } else {
       std::vector<MatrixXd> left, right;
-      const bool spawn = nd.level < 6;  // tasks for the top of the tree only
+      const bool spawn = order_.depth[std::size_t(t)] < 6;  // tasks for the top of the tree only
 #pragma omp task shared(left, path) if (spawn)
       left = build(nd.left, path);
 #pragma omp task shared(right, path) if (spawn)
@@ -157,6 +185,8 @@ class BasisBuilder {
     }
     // Leading eigenvectors of M M^T, discarding at most t's share of the budget.
     const Index rows = M.rows();
+    spectrum_[std::size_t(t)].resize(0);  // a cluster with nothing to keep discards nothing
+    dropped_[std::size_t(t)] = 0;
     MatrixXd Q(rows, 0);
     if (rows > 0 && width > 0) {
       MatrixXd G = MatrixXd::Zero(rows, rows);
@@ -196,6 +226,7 @@ class BasisBuilder {
   }
 
   const ClusterTree& tree_;
+  const TreeOrder order_;
   const std::vector<int>& node_;
   const std::vector<const MatrixXd*>& factor_;
   const std::vector<const MatrixXd*>& weight_;
@@ -243,9 +274,10 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   // Levels above every block's node have empty total matrices and discard nothing: only the
   // levels from the shallowest block down share the budget.
   auto levels = [&](const ClusterTree& tree, const std::vector<int>& nodes) {
-    int top = tree.depth();
-    for (int t : nodes) top = std::min(top, tree.node(t).level);
-    return double(tree.depth() - top + 1);
+    const TreeOrder order = tree_order(tree);
+    int top = order.levels - 1;
+    for (int t : nodes) top = std::min(top, order.depth[std::size_t(t)]);
+    return double(order.levels - top);
   };
   BasisBuilder rows(A.rows_, row_node, U, U_weight, half / (double(A.rows()) * levels(A.rows_, row_node)));
   BasisBuilder cols(A.cols_, col_node, V, V_weight, half / (double(A.cols()) * levels(A.cols_, col_node)));
@@ -306,6 +338,8 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
 }
 
 void H2Matrix::index() {
+  preorder_[0] = tree_order(rows_).preorder;
+  preorder_[1] = tree_order(cols_).preorder;
   blocks_by_row_.assign(rows_.nodes().size(), {});
   blocks_by_col_.assign(cols_.nodes().size(), {});
   for (int side = 0; side < 2; ++side) {
@@ -356,8 +390,8 @@ MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose)
     throw InputError(concat("H²-matrix product: ", X.rows(), " input rows, expected ", in_tree.size()));
   const Index p = X.cols();
   const MatrixXd Xp = detail::to_tree_order(X, in_tree);
-  // Forward: x_s = Q_s^T x, leaves first, then up the tree (children have larger indices).
-  const std::size_t Nin = in_tree.nodes().size(), Nout = out_tree.nodes().size();
+  // Forward: x_s = Q_s^T x, leaves first, then up the tree (reverse preorder).
+  const std::size_t Nout = out_tree.nodes().size();
   // Every node's coefficients in one buffer per side (no allocation per node).
   MatrixXd xs = MatrixXd::Zero(in_basis.total_rank, p), ys = MatrixXd::Zero(out_basis.total_rank, p);
   auto in_part = [&](std::size_t t) { return xs.middleRows(in_basis.offset[t], in_basis.rank[t]); };
@@ -369,7 +403,9 @@ MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose)
     const ClusterNode& nd = in_tree.node(int(t));
     multiply_add(in_part(t), in_basis.leaf[t], Xp.middleRows(nd.begin, nd.size()), true);
   }
-  for (std::size_t t = Nin; t-- > 0;) {
+  const std::vector<int>& in_order = preorder_[transpose ? 0 : 1];
+  for (auto it = in_order.rbegin(); it != in_order.rend(); ++it) {
+    const std::size_t t = std::size_t(*it);
     const ClusterNode& nd = in_tree.node(int(t));
     if (nd.leaf()) continue;
     for (int c : {nd.left, nd.right}) multiply_add(in_part(t), in_basis.transfer[std::size_t(c)], in_part(std::size_t(c)), true);
@@ -382,8 +418,9 @@ MatrixXd H2Matrix::multiply(const Eigen::Ref<const MatrixXd>& X, bool transpose)
       multiply_add(out_part(t), blk.matrix, in_part(std::size_t(transpose ? blk.row_node : blk.col_node)), transpose);
     }
   }
-  // Backward: down the tree (parents have smaller indices), then Q_t y_t at the leaves.
-  for (std::size_t t = 1; t < Nout; ++t) {
+  // Backward: down the tree (preorder), then Q_t y_t at the leaves.
+  for (int node : preorder_[transpose ? 1 : 0]) {
+    const std::size_t t = std::size_t(node);
     const int parent = out_basis.parent[t];
     if (parent >= 0) multiply_add(out_part(t), out_basis.transfer[t], out_part(std::size_t(parent)), false);
   }

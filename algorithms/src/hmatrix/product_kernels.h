@@ -2,6 +2,7 @@
 #pragma once
 
 #include <algorithm>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -79,15 +80,29 @@ inline void dot_columns(double* y, const double* F, Eigen::Index ld, Eigen::Inde
   }
 }
 
+/// The raw kernels read columns of column-major storage: F column-major with unit inner
+/// stride, vectors with unit stride (checked at compile time).
+template <class Y, class F, class T>
+constexpr void check_layouts() {
+  using YY = std::decay_t<Y>;
+  using FF = std::decay_t<F>;
+  using TT = std::decay_t<T>;
+  static_assert(!FF::IsRowMajor && FF::InnerStrideAtCompileTime == 1, "F must be column-major with unit inner stride");
+  static_assert(YY::ColsAtCompileTime == 1 && YY::InnerStrideAtCompileTime == 1, "y must be a unit-stride column");
+  static_assert(TT::ColsAtCompileTime == 1 && TT::InnerStrideAtCompileTime == 1, "x must be a unit-stride column");
+}
+
 /// y += F t for Eigen blocks with unit inner strides (columns of column-major storage).
 template <class Y, class F, class T>
 void add_columns(Y&& y, const F& f, const T& t) {
+  check_layouts<Y, F, T>();
   axpy_columns(y.data(), f.data(), f.outerStride(), f.rows(), f.cols(), t.data());
 }
 
 /// y += F^T x for the same blocks.
 template <class Y, class F, class X>
 void add_dots(Y&& y, const F& f, const X& x) {
+  check_layouts<Y, F, X>();
   dot_columns(y.data(), f.data(), f.outerStride(), f.rows(), f.cols(), x.data());
 }
 

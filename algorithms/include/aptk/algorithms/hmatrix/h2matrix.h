@@ -9,19 +9,20 @@
 // The bases are built from an H-matrix by algebraic compression (Börm 2010, chapter 6, the
 // "H-to-H²" conversion with orthogonal bases): bottom up over each tree, a cluster's basis
 // spans the leading left singular vectors of its total matrix, every low-rank block of t and
-// of t's ancestors restricted to t's rows, U weighted by R^T of V = Q R (so it has the
-// block's Gram matrix and its singular values), seen
-// through the children's bases already built. What a cluster discards adds to the error in
-// quadrature (the bases are orthonormal and nested), so the discarded squared singular values,
-// summed over all clusters of a tree, may reach eps^2 ||H||_F^2 / 2, and the H² matrix is
-// within eps ||H||_F of the H-matrix in the Frobenius norm. The budget is spent in two passes:
-// first each cluster discards at most its share (|t| / (n levels) of it), which guarantees the
-// bound and gives every cluster's spectrum; then one threshold for all clusters, the largest
-// that fits the budget in those spectra, so singular values are dropped where they are
-// smallest (about 4% less storage at equal error than the shares alone). Discarding more
-// below moves the spectra above down, so the threshold's total is checked after each pass and
-// lowered by what it went over (at most four passes), and the shares are rebuilt if it never
-// fits. Dense blocks stay as they are.
+// of t's ancestors restricted to t's rows (U weighted by R^T of V = Q R, which has the block's
+// Gram matrix), seen through the children's bases already built. What a cluster discards adds
+// to the error in quadrature (the bases are orthonormal and nested), so the discarded squared
+// singular values, summed over all clusters of a tree, may reach eps^2 ||H||_F^2 / 2, and the
+// H² matrix is within eps ||H||_F of the H-matrix in the Frobenius norm.
+//
+// The budget is spent in two passes: first each cluster discards at most its share
+// (|t| / (n levels) of it), which guarantees the bound and gives every cluster's spectrum; then
+// one threshold for all clusters, the largest that fits the budget in those spectra, so
+// singular values are dropped where they are smallest (about 4% less storage at equal error
+// than the shares alone). Discarding more below moves the spectra above down, so the
+// threshold's total is checked after each pass and lowered by what it went over (at most four
+// passes), and the shares are rebuilt if it never fits. Dense blocks stay as they are. Trees
+// are walked by their structure (preorder), so trees read from files work in any numbering.
 //
 // Products are the classical three sweeps: forward (x_s = Q_s^T x up the column tree),
 // couplings (y_t += S_b x_s), backward (y down the row tree, Q_t y_t at the leaves), plus the
@@ -35,8 +36,10 @@
 namespace aptk {
 
 struct H2Options {
-  /// The Frobenius error the bases may add, relative to ||H||_F, 0 < eps < 1; to keep the H-matrix's
-  /// own accuracy, eps of the same size as its eps (errors add in quadrature).
+  /// The Frobenius error the bases may add, relative to ||H||_F, 1e-7 <= eps < 1 (below 1e-7 the
+  /// rounding of the clusters' Gram matrices, about sqrt(unit roundoff x levels) relative, could
+  /// exceed the budget). The H-matrix's own error adds (at most) to it: build the H-matrix at a
+  /// few times smaller eps than this.
   double eps = 1e-4;
   int threads = 0;  ///< 0: the OpenMP default.
 
@@ -119,6 +122,7 @@ class H2Matrix final : public LinearOperator {
   std::vector<std::vector<int>> blocks_by_row_, blocks_by_col_;  // coupling blocks of each node
   std::vector<std::vector<int>> dense_by_range_[2];  // dense blocks per output range (A x, A^T x)
   std::vector<std::pair<Eigen::Index, Eigen::Index>> ranges_[2];
+  std::vector<int> preorder_[2];  // row and column trees' nodes, parents before children
 };
 
 }  // namespace aptk
