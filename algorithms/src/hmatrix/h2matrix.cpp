@@ -43,6 +43,7 @@ MatrixXd ClusterBasis::expanded(const ClusterTree& tree, int node) const {
   const ClusterNode& nd = tree.node(node);
   if (nd.leaf()) return leaf[std::size_t(node)];
   MatrixXd Q(nd.size(), rank[std::size_t(node)]);
+  if (Q.cols() == 0) return Q;
   for (int c : {nd.left, nd.right}) {
     const ClusterNode& cn = tree.node(c);
     Q.middleRows(cn.begin - nd.begin, cn.size()) = expanded(tree, c) * transfer[std::size_t(c)];
@@ -216,8 +217,9 @@ class BasisBuilder {
         C[i].noalias() = Q.transpose() * X.middleRows(off, nd.size());
       }
     } else {
-      basis_.transfer[std::size_t(nd.left)] = Q.topRows(k1);
-      basis_.transfer[std::size_t(nd.right)] = Q.bottomRows(children_rank - k1);
+      // (A block of an empty Q would offset a null pointer: rank 0 gets empty transfers directly.)
+      basis_.transfer[std::size_t(nd.left)] = k > 0 ? MatrixXd(Q.topRows(k1)) : MatrixXd(k1, 0);
+      basis_.transfer[std::size_t(nd.right)] = k > 0 ? MatrixXd(Q.bottomRows(children_rank - k1)) : MatrixXd(children_rank - k1, 0);
       for (std::size_t i = 0; i < path.size(); ++i) C[i].noalias() = Q.transpose() * stacked[i];
     }
     for (std::size_t i = inherited; i < path.size(); ++i) projected_[std::size_t(path[i])] = std::move(C[i]);
