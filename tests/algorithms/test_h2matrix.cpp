@@ -70,7 +70,7 @@ TEST(H2Matrix, BasesAreOrthonormalAndNested) {
         EXPECT_LT((Q.transpose() * Q - MatrixXd::Identity(Q.cols(), Q.cols())).norm(), 1e-12) << t;
       }
       const ClusterNode& nd = tree.node(t);
-      if (!nd.leaf()) {  // the parent's basis lies in the span of its children's
+      if (!nd.leaf() && Q.cols() > 0) {  // the parent's basis lies in the span of its children's
         for (int c : {nd.left, nd.right}) {
           const MatrixXd Qc = side->expanded(tree, c);
           const auto part = Q.middleRows(tree.node(c).begin - nd.begin, tree.node(c).size());
