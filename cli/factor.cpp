@@ -37,7 +37,7 @@ struct FactorArgs {
   bool no_pictures = false;
   // svd / pca
   std::string svd_method = "auto";
-  int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 4;
+  int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 4, krylov_oversampling = 0;
   // nmf
   std::string nmf_solver = "hals", init, init_w, init_h;
   double l1_w = 0, l1_h = 0, l2_w = 0, l2_h = 0;
@@ -77,6 +77,7 @@ SvdOptions svd_options(const FactorArgs& a, ProgressBar& bar) {
   o.oversampling = a.oversampling;
   o.power_iterations = a.power_iters;
   o.krylov_iterations = a.krylov_iters;
+  o.krylov_oversampling = a.krylov_oversampling;
   o.lanczos_max_iterations = a.lanczos_iters;
   o.seed = a.seed;
   o.threads = a.common.threads;
@@ -254,7 +255,7 @@ void run_factor(const FactorArgs& a) {
               {"ClusteredPcaOptions::rank", "--rank"}, {"KmeansOptions::clusters", a.clusters > 0 ? "--clusters" : "--rank"},
               {"ClusteredPcaOptions::clusters", "--clusters"}, {"SvdOptions::method", "--svd-method"},
               {"SvdOptions::oversampling", "--oversampling"}, {"SvdOptions::power_iterations", "--power-iters"},
-              {"SvdOptions::krylov_iterations", "--krylov-iters"},
+              {"SvdOptions::krylov_iterations", "--krylov-iters"}, {"SvdOptions::krylov_oversampling", "--krylov-oversampling"},
               {"SvdOptions::lanczos_max_iterations", "--lanczos-iters"}, {"NmfOptions::stop.max_iterations", "--iters"},
               {"KmeansOptions::stop.max_iterations", "--iters"}, {"AclsOptions::stop.max_iterations", "--iters"},
               {"NmfOptions::stop.tolerance", "--tol"}, {"KmeansOptions::stop.tolerance", "--tol"}, {"AclsOptions::stop.tolerance", "--tol"},
@@ -375,6 +376,9 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--oversampling", args->oversampling, "Randomized SVD oversampling p")->capture_default_str();
   c->add_option("--power-iters", args->power_iters, "Randomized SVD power iterations q")->capture_default_str();
   c->add_option("--krylov-iters", args->krylov_iters, "Block Krylov SVD: blocks q after the first")->capture_default_str();
+  c->add_option("--krylov-oversampling", args->krylov_oversampling,
+                "Block Krylov SVD: block width k + this (the space's growth does what oversampling does)")
+      ->capture_default_str();
   c->add_option("--lanczos-iters", args->lanczos_iters, "Lanczos SVD restarts at most")->capture_default_str();
   c->add_option("--nmf-solver", args->nmf_solver, "NMF solver: hals or mu")->capture_default_str();
   c->add_option("--init", args->init,

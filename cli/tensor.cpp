@@ -20,6 +20,7 @@ struct TensorArgs {
   int power_iters = TuckerOptions::default_mode_svd().power_iterations;
   int krylov_iters = TuckerOptions::default_mode_svd().krylov_iterations;
   int oversampling = TuckerOptions::default_mode_svd().oversampling;
+  int krylov_oversampling = TuckerOptions::default_mode_svd().krylov_oversampling;
   bool no_pictures = false;
   CommonFlags common;
 };
@@ -133,6 +134,7 @@ TuckerOptions tucker_options(const TensorArgs& a) {
   o.mode_svd.power_iterations = a.power_iters;
   o.mode_svd.krylov_iterations = a.krylov_iters;
   o.mode_svd.oversampling = a.oversampling;
+  o.mode_svd.krylov_oversampling = a.krylov_oversampling;
   o.threads = a.common.threads;
   return o;
 }
@@ -189,7 +191,8 @@ void run_tensor(const TensorArgs& a) {
               {"TuckerOptions::mode_order", "--order"}, {"TuckerOptions::stop.max_iterations", "--sweeps"},
               {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"},
               {"TuckerOptions::mode_svd.method", "--mode-svd"}, {"SvdOptions::power_iterations", "--power-iters"},
-              {"SvdOptions::krylov_iterations", "--krylov-iters"}, {"SvdOptions::oversampling", "--oversampling"}});
+              {"SvdOptions::krylov_iterations", "--krylov-iters"}, {"SvdOptions::oversampling", "--oversampling"},
+              {"SvdOptions::krylov_oversampling", "--krylov-oversampling"}});
   const Communicator& comm = world();
   if (comm.size() > 1) return run_distributed_tensor(a, comm);
   Outputs out(a.output, {a.input});
@@ -304,6 +307,8 @@ void add_tensor_commands(CLI::App& app) {
   c->add_option("--power-iters", a->power_iters, "--mode-svd randomized: power iterations q")->capture_default_str();
   c->add_option("--krylov-iters", a->krylov_iters, "--mode-svd krylov: blocks q after the first")->capture_default_str();
   c->add_option("--oversampling", a->oversampling, "--mode-svd randomized: oversampling p")->capture_default_str();
+  c->add_option("--krylov-oversampling", a->krylov_oversampling, "--mode-svd krylov: block width k + this")
+      ->capture_default_str();
   c->add_option("--memory", a->memory, "Memory budget, e.g. 2GiB: stream the data when it does not fit");
   c->add_option("--scratch", a->scratch, "Folder for spilled intermediates (default: system temp)");
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");

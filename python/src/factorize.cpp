@@ -238,7 +238,8 @@ void bind_factorizations(py::module_& m) {
             .custom("mode_svd", [&](py::handle v) { o.mode_svd.method = parse_svd_method(v.cast<std::string>()); })
             .field("mode_svd_power_iterations", o.mode_svd.power_iterations)
             .field("mode_svd_krylov_iterations", o.mode_svd.krylov_iterations)
-            .field("mode_svd_oversampling", o.mode_svd.oversampling).field("mode_svd_seed", o.mode_svd.seed);
+            .field("mode_svd_oversampling", o.mode_svd.oversampling)
+            .field("mode_svd_krylov_oversampling", o.mode_svd.krylov_oversampling).field("mode_svd_seed", o.mode_svd.seed);
         p.apply(kw);
         // float32 arrays stay float32 (the decomposition reads them as stored); others become double.
         auto run = [&](auto scalar) {
@@ -258,7 +259,8 @@ void bind_factorizations(py::module_& m) {
       ("Tucker decomposition of an N-D array (aptk/algorithms/tucker.h): method hosvd, sthosvd, hooi, ntucker;\n"
        "ranks (one per mode) or tolerance; mode_order; sweeps; threads; mode_svd = exact (Gram matrices) or krylov,\n"
        "randomized, lanczos, auto (the randomized HOSVD: a truncated SVD of each unfolding, needs ranks) with\n"
-       "mode_svd_power_iterations, mode_svd_krylov_iterations, mode_svd_oversampling, mode_svd_seed. Defaults:\n" + defaults(TuckerOptions{}.describe()))
+       "mode_svd_power_iterations, mode_svd_krylov_iterations, mode_svd_oversampling (randomized),\n"
+       "mode_svd_krylov_oversampling (krylov), mode_svd_seed. Defaults:\n" + defaults(TuckerOptions{}.describe()))
           .c_str());
 }
 

@@ -485,11 +485,13 @@ TEST_F(CliTensor, InCoreOutOfCoreAndReconstruct) {
   out = aptk("tensor --ranks 2,3,2 --json -q " + file("t2.h5") + " -o " + file("m4e.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   const double exact = nlohmann::json::parse(out)["relative_error"].get<double>();
-  out = aptk("tensor --ranks 2,3,2 --mode-svd krylov --json -q " + file("t2.h5") + " -o " + file("m4.h5"), &rc);
+  out = aptk("tensor --ranks 2,3,2 --mode-svd krylov --krylov-oversampling 2 --json -q " + file("t2.h5") + " -o " +
+                 file("m4.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_NEAR(nlohmann::json::parse(out)["relative_error"].get<double>(), exact, 1e-9 * exact);
   const h5::File m4 = h5::File::open(file("m4.h5"));
   EXPECT_EQ(m4.string_attribute("/", "option.mode_svd"), std::optional<std::string>("krylov"));
+  EXPECT_EQ(m4.string_attribute("/", "option.mode_svd_krylov_oversampling"), std::optional<std::string>("2"));
   EXPECT_NE(m4.string_attribute("/", "message").value_or("").find("exact Gram matrices for modes 1, 2"),
             std::string::npos);
   EXPECT_EQ(m4.shape("/singular_values/0"), (Shape{2}));  // the truncated SVD's leading values only

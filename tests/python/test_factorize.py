@@ -112,6 +112,9 @@ def test_randomized_hosvd_matches_the_exact_one():
     assert abs(fast.relative_error - exact.relative_error) < 1e-9 * exact.relative_error
     assert fast.summary["options"]["mode_svd"] == "krylov"
     assert fast.summary["options"]["mode_svd_krylov_iterations"] == "2"
+    wider = aptk.tucker(T, method="hosvd", ranks=[2, 2, 3], mode_svd="krylov", mode_svd_krylov_oversampling=1)
+    assert wider.summary["options"]["mode_svd_krylov_oversampling"] == "1"
+    assert abs(wider.relative_error - exact.relative_error) < 1e-9 * exact.relative_error
     for a, b in zip(fast.singular_values, exact.singular_values):
         np.testing.assert_allclose(a, b[: len(a)], rtol=1e-9)
     with pytest.raises(ValueError, match="give the ranks"):
