@@ -94,8 +94,9 @@ MatrixXd triangular_weight(const MatrixXd& F) {
 class BasisBuilder {
  public:
   BasisBuilder(const ClusterTree& tree, const std::vector<int>& block_node, const std::vector<const MatrixXd*>& factor,
-               const std::vector<const MatrixXd*>& weight, double budget_per_index)
-      : tree_(tree), order_(tree_order(tree)), node_(block_node), factor_(factor), weight_(weight), budget_(budget_per_index) {
+               const std::vector<const MatrixXd*>& weight, double budget)
+      : tree_(tree), order_(tree_order(tree)), node_(block_node), factor_(factor), weight_(weight),
+        budget_(budget_per_index(budget)) {
     const std::size_t N = tree.nodes().size();
     own_.resize(N);
     for (std::size_t b = 0; b < block_node.size(); ++b)
@@ -227,6 +228,15 @@ class BasisBuilder {
     return C;
   }
 
+  /// Each cluster's share of the budget per index, |t| / (n levels): levels above every block's
+  /// node have empty total matrices and discard nothing, so only the levels from the shallowest
+  /// block down share it.
+  double budget_per_index(double budget) const {
+    int top = order_.levels - 1;
+    for (int t : node_) top = std::min(top, order_.depth[std::size_t(t)]);
+    return budget / (double(tree_.size()) * double(order_.levels - top));
+  }
+
   const ClusterTree& tree_;
   const TreeOrder order_;
   const std::vector<int>& node_;
@@ -273,16 +283,8 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   // Each tree's clusters share its half of the squared budget by their sizes, level by level.
   const double norm = H.frobenius_norm();
   const double half = 0.5 * o.eps * o.eps * norm * norm;
-  // Levels above every block's node have empty total matrices and discard nothing: only the
-  // levels from the shallowest block down share the budget.
-  auto levels = [&](const ClusterTree& tree, const std::vector<int>& nodes) {
-    const TreeOrder order = tree_order(tree);
-    int top = order.levels - 1;
-    for (int t : nodes) top = std::min(top, order.depth[std::size_t(t)]);
-    return double(order.levels - top);
-  };
-  BasisBuilder rows(A.rows_, row_node, U, U_weight, half / (double(A.rows()) * levels(A.rows_, row_node)));
-  BasisBuilder cols(A.cols_, col_node, V, V_weight, half / (double(A.cols()) * levels(A.cols_, col_node)));
+  BasisBuilder rows(A.rows_, row_node, U, U_weight, half);
+  BasisBuilder cols(A.cols_, col_node, V, V_weight, half);
   // Two passes per tree: the shares (which guarantee the bound) give every cluster's spectrum;
   // then one threshold for all clusters, the largest whose discarded eigenvalues in those spectra
   // fit the budget, discards where it costs least. The second pass's spectra move a little with
