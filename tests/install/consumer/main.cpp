@@ -1,6 +1,6 @@
 // An outside program using the installed aptk: a truncated SVD of a planted rank-3 matrix,
 // as a dense matrix and through the operator interface as a CSR matrix; then an H-matrix of
-// a kernel solved by GMRES preconditioned with an H-LU; then per-texel Ward fits of planted
+// a kernel solved by GMRES preconditioned with an H-LU, and its H²-matrix; then per-texel Ward fits of planted
 // texels by the batched solver; then a float32 tensor's randomized ST-HOSVD against the exact
 // one, and ACLS of float32 data against its float64 copy.
 #include <aptk/algorithms.h>
@@ -32,6 +32,10 @@ int main() {
   const aptk::HSolveResult r = aptk::hmatrix_solve(H, b, so);
   std::printf("%s\n", r.summary.brief().c_str());
   if (!(r.relative_residual < 1e-7)) return 1;
+  const aptk::H2Matrix A = aptk::H2Matrix::from_hmatrix(H, {1e-6});
+  const double difference = A.relative_difference(H);
+  std::printf("%s: %.3g from the H-matrix\n", A.summary().message.c_str(), difference);
+  if (!(difference < 1e-6) || A.storage() > H.storage()) return 1;
 
   Eigen::Matrix3Xd lights(3, 8), views(3, 4), wi, wo;
   for (int k = 0; k < 8; ++k) lights.col(k) << 0.6 * std::cos(0.8 * k), 0.6 * std::sin(0.8 * k), 0.8;
