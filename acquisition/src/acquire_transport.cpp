@@ -380,7 +380,8 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
     if (r.transport.format == TransportFormat::HMatrix) {
       const SymmetricPhotographyStats& y = r.symmetric;
       f.set_attribute("/", "accepted_per_level", ints(y.accepted_per_level));
-      f.set_attribute("/", "zero_per_level", ints(y.zero_per_level));
+      f.set_attribute("/", "quiet_per_level", ints(y.quiet_per_level));
+      f.set_attribute("/", "concentrated_per_level", ints(y.concentrated_per_level));
       f.set_attribute("/", "dense_per_level", ints(y.dense_per_level));
       f.set_attribute("/", "low_rank_per_level", ints(y.low_rank_per_level));
       f.set_attribute("/", "nodes_in_parallel", ints(y.nodes_in_parallel));

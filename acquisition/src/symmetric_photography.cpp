@@ -271,7 +271,8 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     stats_.patterns_per_level.push_back(4);
     stats_.blocks_per_level.push_back(1);
     sym_.nodes_in_parallel.push_back(1);
-    for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level})
+    for (auto* v : {&sym_.accepted_per_level, &sym_.quiet_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level,
+                 &sym_.concentrated_per_level})
       v->push_back(0);
     sym_.symmetry_mismatch.push_back(-1);
     lit_.clear();
@@ -310,7 +311,8 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
         }
     }
   }
-  for (auto* v : {&sym_.accepted_per_level, &sym_.zero_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level})
+  for (auto* v : {&sym_.accepted_per_level, &sym_.quiet_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level,
+                 &sym_.concentrated_per_level})
     v->push_back(0);
   // Low-rank models waiting for this level: a model that predicts its grandchildren's sums
   // becomes the leaf, and its children (this level's candidates) are not evaluated.
@@ -353,7 +355,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   const Index r0 = h_->begin(cand.r), c0 = h_->begin(cand.c);
   const double s = 0.5 * (cand.col.sum() + cand.row.sum());
   // The children's measured sums against the rank-1 model's predictions.
-  double residual = 0, signal = 0, noise = 0, flood = 0;
+  double residual = 0, signal = 0, noise = 0, flood = 0, largest = 0;
+  std::size_t dominant = 0;  // the child with the most light
   Index entries = 0;
   bool pixels = true;
   for (int q : kr) pixels &= h_->pixel(q);
@@ -371,7 +374,12 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       t = {lc.value.segment(ra, ma), lc.var.segment(ra, ma), lr.value.segment(cb, nb), lr.var.segment(cb, nb)};
       const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
       residual += (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() + (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
-      signal += t.col.squaredNorm() + t.row.squaredNorm();
+      const double child = t.col.squaredNorm() + t.row.squaredNorm();
+      signal += child;
+      if (child > largest && (cand.r != cand.c || a <= b)) {
+        largest = child;
+        dominant = a * kc.size() + b;
+      }
       flood += flood_.segment(h_->begin(kr[a]), ma).squaredNorm() * double(nb) +
                flood_.segment(h_->begin(kc[b]), nb).squaredNorm() * double(ma);
       noise += t.col_var.sum() + t.row_var.sum() + fb * fb * cand.col_var.segment(ra, ma).sum() +
@@ -380,9 +388,13 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
     }
   const std::size_t level = std::size_t(stats_.level);
   const bool forced = options_.max_level >= 0 && stats_.level >= options_.max_level;
-  if (Fit{residual, signal, noise, flood / double(flood_.size()), entries}.passes(options_.eps, options_.noise_sigmas,
-                                                                                options_.flood_share) ||
-      forced) {
+  const Fit fit{residual, signal, noise, flood / double(flood_.size()), entries};
+  // A block whose light lies in one child passes whatever that child holds (its predicted sums
+  // are its measured ones): the test says nothing about the block, so that child descends, and
+  // the others, whose light is within the allowance, become leaves of their measured totals.
+  const bool vacuous = !pixels && Fit{signal - largest, signal, noise, fit.flood, entries}.passes(
+                                      options_.eps, options_.noise_sigmas, options_.flood_share);
+  if ((!vacuous && fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) || forced) {
     leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
     ++sym_.accepted_per_level[level];
     return;
@@ -401,7 +413,7 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   }
   // The low-rank variant: the model the children's sums determine, tested at the next level.
   Pending pending{cand.r, cand.c, {}, {}, {}};
-  if (options_.max_rank > 1 && cand.r != cand.c) {
+  if (options_.max_rank > 1 && cand.r != cand.c && !vacuous) {
     MatrixXd Y(h_->size(cand.r), Index(kc.size())), Z(h_->size(cand.c), Index(kr.size())),
         W(Index(kr.size()), Index(kc.size()));
     for (std::size_t a = 0; a < kr.size(); ++a)
@@ -418,12 +430,16 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
     pending.U = Y * svd.matrixV().leftCols(k) * sv.head(k).cwiseInverse().asDiagonal();
     pending.V = Z * svd.matrixU().leftCols(k);
   }
+  if (vacuous) ++sym_.concentrated_per_level[level];
   const std::size_t before = next.size();
   for (std::size_t a = 0; a < kr.size(); ++a)
     for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
       Sums& t = sums[a * kc.size() + b];
-      add_child(kr[a], kc[b], std::move(t.col), std::move(t.col_var), std::move(t.row), std::move(t.row_var), next,
-                mismatch);
+      const Index ra = h_->begin(kr[a]) - r0, cb = h_->begin(kc[b]) - c0;
+      add_child(kr[a], kc[b], std::move(t.col), std::move(t.col_var), std::move(t.row), std::move(t.row_var),
+                cand.col.segment(ra, h_->size(kr[a])), cand.col_var.segment(ra, h_->size(kr[a])),
+                cand.row.segment(cb, h_->size(kc[b])), cand.row_var.segment(cb, h_->size(kc[b])),
+                vacuous && a * kc.size() + b != dominant, next, mismatch);
     }
   // Only when every child is a candidate (none a leaf already), so the model can replace them.
   if (pending.U.cols() > 1 && next.size() - before == kr.size() * kc.size()) {
@@ -461,11 +477,15 @@ void SymmetricPhotographyPlanner::add_fit(int r, int c, const MatrixXd& U, const
 }
 
 void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd col_var, VectorXd row, VectorXd row_var,
+                                            VectorXd shape_col, VectorXd shape_col_var, VectorXd shape_row,
+                                            VectorXd shape_row_var, bool quiet,
                                             std::vector<Candidate>& next, std::vector<double>& mismatch) {
   if (r > c) {  // canonical orientation: the transpose swaps the roles of the sums
     std::swap(r, c);
     std::swap(col, row);
     std::swap(col_var, row_var);
+    std::swap(shape_col, shape_row);
+    std::swap(shape_col_var, shape_row_var);
   }
   const std::size_t level = std::size_t(stats_.level);
   const double sc = col.sum(), sr = row.sum(), sigma = std::sqrt(std::max(col_var.sum(), row_var.sum()));
@@ -478,9 +498,23 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
     ++sym_.dense_per_level[level];
     return;
   }
-  if (0.5 * (sc + sr) <= options_.noise_sigmas * sigma) {
-    leaves_.push_back({r, c, false, MatrixXd(h_->size(r), 0), MatrixXd(h_->size(c), 0), {}});
-    ++sym_.zero_per_level[level];
+  if (quiet || 0.5 * (sc + sr) <= options_.noise_sigmas * sigma) {
+    // Below the noise: not zero (the light of many such blocks adds up), but the measured total
+    // spread as the parent's model spreads it where its sums stand above their noise, else evenly.
+    const double total = std::max(0.0, 0.5 * (sc + sr));
+    auto shape = [&](VectorXd v, const VectorXd& var) {
+      v = v.cwiseMax(0.0);
+      const double sum = v.sum();
+      if (!(sum > options_.noise_sigmas * std::sqrt(var.sum())) || !(sum > 0)) v.setConstant(1.0 / double(v.size()));
+      else v /= sum;
+      return v;
+    };
+    if (total > 0)
+      leaves_.push_back({r, c, false, MatrixXd(total * shape(std::move(shape_col), shape_col_var)),
+                         MatrixXd(shape(std::move(shape_row), shape_row_var)), {}});
+    else
+      leaves_.push_back({r, c, false, MatrixXd(h_->size(r), 0), MatrixXd(h_->size(c), 0), {}});
+    ++sym_.quiet_per_level[level];
     return;
   }
   next.push_back({r, c, std::move(col), std::move(col_var), std::move(row), std::move(row_var)});

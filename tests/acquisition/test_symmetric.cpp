@@ -103,6 +103,39 @@ TEST(SymmetricPhotography, RecoversBlockRankOneTransportExactly) {
   EXPECT_EQ(planner.stats().patterns, 4u + 4u + 3u * 16u);
 }
 
+TEST(SymmetricPhotography, ConcentratedBlocksDescendRatherThanSmearTheirLight) {
+  // Direct light between two views in miniature: pixel-to-pixel couplings between two 2 x 2
+  // patches far apart (a permutation), nothing else off the diagonal. Every block around the
+  // pair holds its light in one child, where a rank-1 model passes its children's sums exactly
+  // and smears the permutation; such blocks must descend until the pixels are stored.
+  const int side = 16;
+  const Index n = Index(side) * side;
+  MatrixXd T = MatrixXd::Zero(n, n);
+  Rng rng(11);
+  for (Index i = 0; i < n; ++i) T(i, i) = rng.uniform(0.5, 0.8);
+  const Index a[4] = {0, 1, side, side + 1};                                   // top-left patch
+  const Index b[4] = {13 * side + 12, 12 * side + 13, 13 * side + 13, 12 * side + 12};  // bottom-right, permuted
+  for (int k = 0; k < 4; ++k) T(a[k], b[k]) = T(b[k], a[k]) = 0.2 + 0.05 * k;
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(T), projector(side, side), exact_camera(side, side),
+                   noiseless(), true);
+  SymmetricPhotographyOptions o;
+  o.eps = 1e-3;
+  SymmetricPhotographyPlanner planner(rig, o);
+  acquire(planner, rig, nullptr);
+  const MatrixXd A = planner.hmatrix().to_dense();
+  MatrixXd coupling(4, 4), measured(4, 4);
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      coupling(i, j) = T(a[i], b[j]);
+      measured(i, j) = A(a[i], b[j]);
+    }
+  EXPECT_LT((measured - coupling).norm(), 1e-6 * coupling.norm()) << "measured\n" << measured;
+  EXPECT_LT((A - T).norm(), 1e-6 * T.norm());
+  std::size_t concentrated = 0;
+  for (std::size_t c : planner.symmetric_stats().concentrated_per_level) concentrated += c;
+  EXPECT_GE(concentrated, 2u);  // the quadrant pair, then the 4 x 4 patches' pair
+}
+
 std::shared_ptr<datasets::SymmetricScene> scene(datasets::SymmetricSceneKind kind, int side, int views = 1) {
   datasets::SymmetricSceneOptions o;
   o.kind = kind;
@@ -228,6 +261,26 @@ TEST(SymmetricPhotography, RelightsAnyProjectorSeenFromAnyCamera) {
       EXPECT_LT((got.segment(to * n, n) - truth.segment(to * n, n)).norm() / truth.segment(to * n, n).norm(), 0.05)
           << "projector " << from << ", camera " << to;
   }
+}
+
+TEST(SymmetricPhotography, QuietBlocksKeepTheirLight) {
+  // Far from the diagonal the corner's interreflection is spread over blocks each below the
+  // noise of one frame; together they hold a visible part of the light, which the transport
+  // must keep: its total light within 0.3% of the truth (0.05% measured with the noise; dropping
+  // them lost 1.3%, with the siblings of concentrated blocks' dominant children among them).
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, 32);
+  const MatrixXd T = s->dense();
+  SimulatedRig rig(as_operator(s), projector(32, 32), hdr_camera(32), SensorModel{}, true);
+  SymmetricPhotographyPlanner planner(rig);
+  acquire(planner, rig, nullptr);
+  std::size_t quiet = 0;
+  for (std::size_t q : planner.symmetric_stats().quiet_per_level) quiet += q;
+  EXPECT_GT(quiet, 100u);
+  const VectorXd ones = VectorXd::Ones(T.cols());
+  const double truth = ones.dot(T * ones), measured = ones.dot(planner.hmatrix().apply(ones));
+  EXPECT_LT(std::fabs(measured - truth), 0.003 * truth) << "measured " << measured << ", truth " << truth;
+  // Relit at the default eps (1%) within 1.5 eps (0.9% measured; 2.2% with those blocks dropped).
+  EXPECT_LT(relight_error(planner.hmatrix(), T), 0.015);
 }
 
 TEST(SymmetricPhotography, RefusesRigsThatAreNotCoaxial) {

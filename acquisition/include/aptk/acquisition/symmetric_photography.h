@@ -10,9 +10,16 @@
 //     quadrant of C (and of R) gives all 16 children's column and row sums, 4
 //     patterns for a diagonal block.
 //  3. A block is accepted as rank 1 when its model predicts its children's measured
-//     sums to the relative error eps, beyond what the noise explains; a block whose
-//     total is below the noise is zero. A block that fails is replaced by its
-//     children; one whose children are single pixels is stored densely.
+//     sums to the relative error eps, beyond what the noise explains. A block that
+//     fails is replaced by its children; one whose children are single pixels is
+//     stored densely. Beyond the paper, two rules keep the light that test cannot see:
+//     - a block whose light lies in one child passes whatever that child holds (the
+//       model's predicted sums for it are its measured ones), so it is not accepted:
+//       that child descends alone, and the others become quiet leaves;
+//     - a quiet block (total below the noise, or within the allowance beside such a
+//       dominant child) is not dropped: its measured total, spread as its parent's
+//       model spreads it, is its leaf. Many such blocks add up to a visible part of the
+//       light (interreflection far from the diagonal).
 //  4. Accepted blocks are subtracted from every later image, which isolates the
 //     unresolved ones: quadrants whose unresolved neighbourhoods do not meet, or meet
 //     only through negligible couplings, are lit in the same pattern (a DSatur
@@ -77,7 +84,13 @@ struct SymmetricPhotographyOptions {
 
 struct SymmetricPhotographyStats {
   std::vector<std::size_t> accepted_per_level;  ///< Rank-1 leaves accepted at each level.
-  std::vector<std::size_t> zero_per_level;      ///< Blocks found below the noise.
+  /// Blocks whose light is below the noise, or within the allowance beside a concentrated
+  /// block's dominant child: leaves of their measured total, spread as their parent's model
+  /// spreads it (rank 0 when the total is not positive).
+  std::vector<std::size_t> quiet_per_level;
+  /// Blocks whose light lay in one child, so that the acceptance test could not fail: that child
+  /// descended alone (beyond the paper).
+  std::vector<std::size_t> concentrated_per_level;
   std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
   std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
   std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
@@ -132,7 +145,9 @@ class SymmetricPhotographyPlanner final : public Planner {
   void plan_level();
   void evaluate(const Candidate& cand, std::vector<Candidate>& next, std::vector<double>& mismatch);
   void add_child(int r, int c, Eigen::VectorXd col, Eigen::VectorXd col_var, Eigen::VectorXd row,
-                 Eigen::VectorXd row_var, std::vector<Candidate>& next, std::vector<double>& mismatch);
+                 Eigen::VectorXd row_var, Eigen::VectorXd shape_col, Eigen::VectorXd shape_col_var,
+                 Eigen::VectorXd shape_row, Eigen::VectorXd shape_row_var, bool quiet, std::vector<Candidate>& next,
+                 std::vector<double>& mismatch);
   /// The known leaves' response to a pattern (tree order), subtracted from its image.
   Eigen::VectorXd known_response(const Eigen::VectorXd& x) const;
   const Reading& reading(int lit, int read) const;
