@@ -35,6 +35,13 @@ void add_rig_flags(CLI::App* d, RigFlags& a) {
   d->add_option("--target-fill", o.metering.target_fill,
                 "Auto-exposure: the floodlit scene's brightest pixel at this fraction of the camera's range")
       ->capture_default_str();
+  d->add_flag("--hdr", o.hdr, "Per-level HDR: expose the frames that the symmetric planner predicts dim longer "
+                            "(default: every frame at the metered exposure)");
+  d->add_option("--hdr-max", o.per_level_exposure.max_scale, "Per-level HDR: the longest exposure, as a multiple of the base one")
+      ->capture_default_str();
+  d->add_option("--hdr-fill", o.per_level_exposure.fill,
+                "Per-level HDR: a lengthened frame's brightest predicted pixel at about this fraction of the range")
+      ->capture_default_str();
   d->add_option("--black-level", o.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
   d->add_option("--read-noise", o.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
   d->add_option("--seed", o.sensor.seed, "sim: noise seed")->capture_default_str();
@@ -52,6 +59,7 @@ void name_rig_flags() {
               {"CameraDescription::sensitivity", "--sensitivity"}, {"CameraDescription::bit_depth", "--bit-depth"},
               {"CameraDescription::exposure", "--exposure-time"}, {"ProjectorDescription::black_level", "--black-level"},
               {"AutoExposureOptions::target_fill", "--target-fill"},
+              {"PerLevelExposure::max_scale", "--hdr-max"}, {"PerLevelExposure::fill", "--hdr-fill"},
               {"SensorModel::read_noise", "--read-noise"}, {"SensorModel::view_gain_mismatch", "--view-gain-mismatch"},
               {"SensorModel::pixel_gain_mismatch", "--pixel-gain-mismatch"},
               {"DualPhotographyOptions::noise_floor", "--noise-floor"}, {"DualPhotographyOptions::refine", "--refine"},
@@ -155,6 +163,12 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
     j["dense_blocks"] = hs.dense_blocks;
     j["storage"] = hs.storage;
     j["symmetry_mismatch"] = r.symmetric.symmetry_mismatch;
+    j["longest_exposure_per_level"] = r.symmetric.longest_exposure;
+    j["frames_lengthened"] = r.report.lengthened;
+    j["frames_recaptured"] = r.report.recaptured;
+    if (r.report.lengthened > 0)
+      text += concat(", ", r.report.lengthened, " frames exposed up to ", r.report.longest_relative_exposure,
+                     "x longer (per-level HDR)");
     text += concat(", ", hs.low_rank_blocks, " low-rank and ", hs.dense_blocks, " dense blocks");
   } else if (const auto* T = t.sparse()) {
     j["entries"] = T->nonZeros();

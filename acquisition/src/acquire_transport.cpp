@@ -77,6 +77,7 @@ void AcquisitionOptions::validate() const {
     throw InputError("AcquisitionOptions::resume needs AcquisitionOptions::journal (the folder of the interrupted run)");
   sensor.validate();
   metering.validate();
+  per_level_exposure.validate();
   dual.validate();
   symmetric.validate();
 }
@@ -88,6 +89,8 @@ OptionValues AcquisitionOptions::describe() const {
                  {"camera_sensitivity", concat(camera.sensitivity)},
                  {"camera_exposure", concat(camera.exposure)},
                  {"auto_exposure", auto_exposure ? "true" : "false"},
+                 {"hdr", hdr ? concat("fill ", per_level_exposure.fill, ", up to ", per_level_exposure.max_scale, "x")
+                             : std::string("off")},
                  {"camera_gain", concat(camera.gain)},
                  {"camera_black_level", concat(camera.black_level)},
                  {"projector_black_level", concat(projector.black_level)},
@@ -114,7 +117,8 @@ namespace {
 /// the journal's metering.txt, and every frame carries its own).
 std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription& camera) {
   return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/",
-                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level);
+                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level,
+                " hdr ", o.hdr ? concat(o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : std::string("off"));
 }
 
 struct Rig {
@@ -286,7 +290,8 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   " rank ", s.max_rank, " gains ", o.sensor.view_gain_mismatch, "/", o.sensor.pixel_gain_mismatch,
                   " seed ", o.sensor.seed));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
-    r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered);
+    r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered,
+                       o.hdr ? &o.per_level_exposure : nullptr);
     r.transport = TransportFile::hmatrix(planner.hmatrix());
     r.transport.coaxial = true;
     r.planner = planner.name();
@@ -344,6 +349,10 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   if (r.exposure != o.camera.exposure) s.set_used("camera_exposure", concat(r.exposure));
   s.message = concat(r.stats.patterns, " patterns for ", rig.projector.pixels(), " projector pixels (", r.report.captured,
                      " captured, ", r.report.replayed, " replayed from the journal), ", r.stats.level, " levels");
+  if (r.report.lengthened + r.report.recaptured > 0)
+    s.message += concat("; per-level HDR: ", r.report.lengthened, " frames exposed longer (up to ",
+                        r.report.longest_relative_exposure, "x), ", r.report.recaptured,
+                        " captured again at the base exposure after saturating");
   return r;
 }
 
@@ -386,6 +395,9 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
       f.set_attribute("/", "low_rank_per_level", ints(y.low_rank_per_level));
       f.set_attribute("/", "nodes_in_parallel", ints(y.nodes_in_parallel));
       f.set_attribute("/", "symmetry_mismatch", y.symmetry_mismatch);
+      f.set_attribute("/", "longest_exposure_per_level", y.longest_exposure);
+      f.set_attribute("/", "frames_lengthened", std::int64_t(r.report.lengthened));
+      f.set_attribute("/", "frames_recaptured", std::int64_t(r.report.recaptured));
     }
     if (r.truth) {
       f.set_attribute("/", "primal_error_vs_truth", r.truth->primal);

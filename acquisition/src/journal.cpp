@@ -1,5 +1,6 @@
 #include "aptk/acquisition/journal.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <sstream>
@@ -128,7 +129,14 @@ std::optional<std::vector<Frame>> Journal::replay(std::size_t index, const std::
   if (!dn.allFinite()) throw InputError(concat("journal ", p.string(), ": a frame holds non-finite values"));
   const auto first = std::uint64_t(f.integer_attribute("/", "first_sequence", 0, INT64_MAX / 2).value_or(0));
   std::vector<Frame> frames;
-  for (Eigen::Index i = 0; i < dn.rows(); ++i) frames.push_back({dn.row(i).transpose(), first + std::uint64_t(i), exposure(i)});
+  // Per-level HDR captures a batch in groups, so each frame's number is kept (older journals: in order).
+  const Eigen::VectorXd sequence = f.exists("/sequence") ? f.read_vector("/sequence") : Eigen::VectorXd();
+  if (sequence.size() != 0 && (sequence.size() != dn.rows() || !(sequence.array() >= 0).all() || !sequence.allFinite()))
+    throw InputError(concat("journal ", p.string(), ": ", sequence.size(), " frame numbers for ", dn.rows(),
+                            " frames, expected one non-negative number per frame"));
+  for (Eigen::Index i = 0; i < dn.rows(); ++i)
+    frames.push_back({dn.row(i).transpose(),
+                      sequence.size() ? std::uint64_t(sequence(i)) : first + std::uint64_t(i), exposure(i)});
   return frames;
 }
 
@@ -136,7 +144,7 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
   if (frames.size() != patterns.size())
     throw DeviceError(concat("journal: ", frames.size(), " frames for ", patterns.size(), " patterns (a dropped frame?)"));
   Eigen::MatrixXd dn(Eigen::Index(frames.size()), frames.empty() ? 0 : frames.front().dn.size());
-  Eigen::VectorXd exposure(dn.rows());
+  Eigen::VectorXd exposure(dn.rows()), sequence(dn.rows());
   for (std::size_t i = 0; i < frames.size(); ++i) {
     if (frames[i].dn.size() != dn.cols())
       throw DeviceError(concat("journal: frame ", i, " of batch ", index, " has ", frames[i].dn.size(), " pixels, frame 0 ",
@@ -146,52 +154,142 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
                                frames[i].sequence, "): a duplicated frame"));
     dn.row(Eigen::Index(i)) = frames[i].dn.transpose();
     exposure(Eigen::Index(i)) = frames[i].exposure;
+    sequence(Eigen::Index(i)) = double(frames[i].sequence);
   }
   h5::write_atomically(batch_path(index).string(), [&](h5::File& f) {
     f.write_matrix("/frames", dn);
     f.write_vector("/exposure", exposure);
+    f.write_vector("/sequence", sequence);
     f.set_attribute("/", "pattern_hash", pattern_hash(patterns));
     f.set_attribute("/", "batch", std::int64_t(index));
     f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : frames.front().sequence));
   });
 }
 
+void PerLevelExposure::validate() const {
+  if (!(fill > 0 && fill < 1)) throw InputError(concat("PerLevelExposure::fill = ", fill, ": must be in (0, 1)"));
+  if (!(max_scale >= 1) || !std::isfinite(max_scale))
+    throw InputError(concat("PerLevelExposure::max_scale = ", max_scale, ": must be a finite number >= 1"));
+}
+
+namespace {
+
+/// Throws DeviceError naming the first frame with saturated pixels, if any.
+void refuse_saturated(const std::vector<Frame>& frames, const CameraDescription& camera) {
+  for (const Frame& f : frames) {
+    const Eigen::Index saturated = (f.dn.array() >= camera.max_dn()).count();
+    if (saturated > 0)
+      throw DeviceError(concat("frame ", f.sequence, " has ", saturated, " saturated pixels (at ", camera.max_dn(),
+                               " DN); lower the exposure or merge brackets (HDR)"));
+  }
+}
+
+bool any_saturated(const std::vector<Frame>& frames, const CameraDescription& camera) {
+  for (const Frame& f : frames)
+    if ((f.dn.array() >= camera.max_dn()).any()) return true;
+  return false;
+}
+
+/// Per pattern, the exposure over the base one: the power of two that brings its predicted
+/// peak nearest below `fill` of the range, 1 .. max_scale (a frame predicted dark: max_scale).
+std::vector<double> exposure_scales(const std::vector<double>& peaks, std::size_t count, const CameraDescription& camera,
+                                    double base, const PerLevelExposure& e) {
+  std::vector<double> scale(count, 1.0);
+  if (peaks.size() != count) return scale;
+  const double full = (camera.max_dn() - camera.black_level) / (camera.gain * camera.sensitivity * base);
+  for (std::size_t k = 0; k < count; ++k) {
+    const double wanted = peaks[k] > 0 ? e.fill * full / peaks[k] : e.max_scale;
+    scale[k] = wanted >= 2 ? std::min(std::exp2(std::floor(std::log2(wanted))), e.max_scale) : 1.0;
+  }
+  return scale;
+}
+
+/// Captures the batch, each frame at its exposure (frames of one exposure together), the
+/// base exposure again for a group that saturated; the device is left at the base exposure.
+std::vector<Frame> capture_at(Device& device, const std::vector<Pattern>& patterns, const std::vector<double>& scale,
+                              double base, bool& fixed, AcquireReport& r) {
+  std::vector<double> stops(scale);
+  std::sort(stops.begin(), stops.end());
+  stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
+  if (stops.size() == 1 && stops[0] == 1) return device.capture(patterns);
+  std::vector<Frame> frames(patterns.size());
+  for (double stop : stops) {
+    std::vector<std::size_t> which;
+    std::vector<Pattern> group;
+    for (std::size_t k = 0; k < patterns.size(); ++k)
+      if (scale[k] == stop) {
+        which.push_back(k);
+        group.push_back(patterns[k]);
+      }
+    bool longer = stop > 1 && !fixed;
+    if (longer && !device.set_exposure(base * stop)) fixed = longer = false;
+    std::vector<Frame> got = device.capture(group);
+    if (got.size() != group.size())
+      throw DeviceError(concat("device returned ", got.size(), " frames for ", group.size(), " patterns"));
+    if (longer && any_saturated(got, device.camera())) {
+      r.recaptured += group.size();
+      device.set_exposure(base);
+      got = device.capture(group);
+      if (got.size() != group.size())
+        throw DeviceError(concat("device returned ", got.size(), " frames for ", group.size(), " patterns"));
+      longer = false;
+    }
+    if (longer) {
+      r.lengthened += group.size();
+      r.longest_relative_exposure = std::max(r.longest_relative_exposure, stop);
+    }
+    for (std::size_t i = 0; i < which.size(); ++i) frames[which[i]] = std::move(got[i]);
+    if (stop > 1 && !fixed) device.set_exposure(base);
+  }
+  return frames;
+}
+
+}  // namespace
+
 AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, const ProgressCallback& progress,
-                      std::uint64_t frames_before) {
+                      std::uint64_t frames_before, const PerLevelExposure* exposure) {
+  if (exposure) exposure->validate();
   AcquireReport r;
   ProgressReporter bar(progress, "acquire");
+  // The planner's noise model holds at the exposure it calibrated at: the device's now.
+  const double base = device.camera().exposure;
+  bool fixed = false;                  // the device refused an exposure: no longer asked
+  std::uint64_t resume_at = frames_before;  // after the last journaled frame
   std::vector<Pattern> patterns;  // kept across batches: the planner may reuse its storage
   while (!planner.done()) {
     planner.next_into(patterns);
     if (patterns.empty()) break;
     std::optional<std::vector<Frame>> frames = journal ? journal->replay(r.batches, patterns) : std::nullopt;
     if (frames) {
-      for (const Frame& f : *frames)
+      for (const Frame& f : *frames) {
         if (f.dn.size() != device.camera().pixels())
           throw InputError(concat("journal ", journal->batch_path(r.batches).string(), ": its frames have ", f.dn.size(),
                                   " pixels, the camera ", device.camera().pixels(), " (another camera or view count?)"));
+        resume_at = std::max(resume_at, f.sequence + 1);
+      }
       r.replayed += patterns.size();
     } else {
-      if (r.captured == 0 && device.frames_captured() < frames_before + r.replayed)
-        device.resume_after(frames_before + r.replayed);
-      frames = device.capture(patterns);
+      resume_at = std::max(resume_at, frames_before + r.replayed);
+      if (r.captured == 0 && device.frames_captured() < resume_at) device.resume_after(resume_at);
+      const std::vector<double> scale =
+          exposure && !fixed ? exposure_scales(planner.predicted_peaks(), patterns.size(), device.camera(), base, *exposure)
+                             : std::vector<double>(patterns.size(), 1.0);
+      frames = capture_at(device, patterns, scale, base, fixed, r);
       if (frames->size() != patterns.size())
         throw DeviceError(concat("device returned ", frames->size(), " frames for ", patterns.size(), " patterns"));
       // A saturated pixel is not a measurement: stop before journaling, so the journal
       // holds only usable frames, and say how to fix the capture.
-      for (std::size_t k = 0; k < frames->size(); ++k) {
-        const Eigen::VectorXd& dn = (*frames)[k].dn;
-        const Eigen::Index saturated = (dn.array() >= device.camera().max_dn()).count();
-        if (saturated > 0)
-          throw DeviceError(concat("frame ", (*frames)[k].sequence, " has ", saturated, " saturated pixels (at ",
-                                   device.camera().max_dn(), " DN); lower the exposure or merge brackets (HDR)"));
-      }
+      refuse_saturated(*frames, device.camera());
       if (journal) journal->append(r.batches, patterns, *frames);
       r.captured += patterns.size();
     }
     std::vector<Eigen::VectorXd> radiance;
-    for (const Frame& f : *frames) radiance.push_back(linearize(f, device.camera()));
-    planner.observe(radiance);
+    std::vector<double> relative;
+    for (const Frame& f : *frames) {
+      radiance.push_back(linearize(f, device.camera()));
+      relative.push_back(f.exposure / base);
+    }
+    planner.observe(radiance, relative);
     ++r.batches;
     r.patterns += patterns.size();
     if (!bar.update(r.patterns, concat("level ", planner.stats().level, ", ", patterns.size(), " patterns in the batch, ",

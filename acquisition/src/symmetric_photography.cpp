@@ -50,10 +50,11 @@ SymmetricPhotographyPlanner::SymmetricPhotographyPlanner(const Device& device, S
       internal::build_pixel_hierarchy(projector_.width, projector_.height, projector_.views));
 }
 
-double SymmetricPhotographyPlanner::variance(double radiance) const {
-  // A difference with the mean of two black frames: sigma^2(I) + sigma^2(0) / 2, in units of emitted light.
+double SymmetricPhotographyPlanner::variance(double radiance, double relative) const {
+  // A difference with the mean of two black frames: sigma^2(I) + sigma^2(0) / 2, in units of
+  // emitted light. In radiance, read noise falls with the square of the exposure, shot noise with it.
   const double scale = 1 - projector_.black_level;
-  return (1.5 * noise_a_ + noise_b_ * std::max(0.0, radiance)) / (scale * scale);
+  return (noise_a_ * (1 / (relative * relative) + 0.5) + noise_b_ * std::max(0.0, radiance) / relative) / (scale * scale);
 }
 
 std::vector<Pattern> SymmetricPhotographyPlanner::next() {
@@ -77,7 +78,35 @@ std::vector<Pattern> SymmetricPhotographyPlanner::next() {
     stats_.max_blocks_in_parallel = std::max(stats_.max_blocks_in_parallel, group.size());
   }
   stats_.patterns += out.size();
+  predict_peaks();
   return out;
+}
+
+void SymmetricPhotographyPlanner::predict_peaks() {
+  peaks_.assign(lit_.size(), 0.0);
+  const double scale = 1 - projector_.black_level;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::size_t k = 0; k < lit_.size(); ++k) {
+    VectorXd x = VectorXd::Zero(projector_.pixels());
+    for (int q : lit_[k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
+    VectorXd y = known_response(x);
+    // The unresolved blocks lit: the part of each parent lit, seen where it is read, by the
+    // block's rank-1 model; but a parent's own block holds the direct light, which falls on the
+    // part itself, so there the whole parent's response bounds it (the light is non-negative).
+    for (const auto& [parent, part] : lit_parent_[k])
+      for (int q : partners_.at(parent)) {
+        const auto [col, row] = sums(q, parent);
+        const double total = 0.5 * (col->sum() + row->sum());
+        if (!(total > 0)) continue;
+        auto seen = y.segment(h_->begin(q), h_->size(q));
+        seen += *col * (row->segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total);
+        if (q == parent) {
+          auto own = seen.segment(h_->begin(part) - h_->begin(q), h_->size(part));
+          own = own.cwiseMax(col->segment(h_->begin(part) - h_->begin(q), h_->size(part)));
+        }
+      }
+    peaks_[k] = (black_ + scale * y).maxCoeff();
+  }
 }
 
 void SymmetricPhotographyPlanner::plan_level() {
@@ -241,6 +270,16 @@ const SymmetricPhotographyPlanner::Reading& SymmetricPhotographyPlanner::reading
 }
 
 void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
+  observe(r, std::vector<double>(r.size(), 1.0));
+}
+
+void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::vector<double>& relative) {
+  if (relative.size() != r.size())
+    throw InputError(concat("symmetric photography: ", relative.size(), " exposures for ", r.size(), " frames"));
+  for (double e : relative)
+    if (!(e > 0) || !std::isfinite(e))
+      throw InputError(concat("symmetric photography: a frame's relative exposure is ", e, ", expected a finite number > 0"));
+  peaks_.clear();
   if (r.size() != lit_.size())
     throw InputError(concat("symmetric photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
   const Index n = projector_.pixels();
@@ -275,6 +314,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
                  &sym_.concentrated_per_level})
       v->push_back(0);
     sym_.symmetry_mismatch.push_back(-1);
+    sym_.longest_exposure.push_back(1);
     lit_.clear();
     phase_ = 1;
     return;
@@ -290,7 +330,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
       for (int q : lit_[first + k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
       const VectorXd y = tree_order(r[first + k]);
       residual[k] = (y - black_) / scale - known_response(x);
-      var[k] = y.unaryExpr([&](double v) { return variance(v); });
+      var[k] = y.unaryExpr([&, e = relative[first + k]](double v) { return variance(v, e); });
     }
     for (std::size_t k = 0; k < count; ++k) {
       const auto& lit_parts = lit_parent_[first + k];
@@ -340,6 +380,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     median = mismatch[mismatch.size() / 2];
   }
   sym_.symmetry_mismatch.push_back(median);
+  sym_.longest_exposure.push_back(relative.empty() ? 1.0 : *std::max_element(relative.begin(), relative.end()));
   if (options_.symmetry_tolerance > 0 && !mismatch.empty() && median > options_.symmetry_tolerance)
     throw InputError(concat("symmetric photography: the rig is not symmetric: the column and row sums of ",
                             mismatch.size(), " blocks between the ", projector_.views > 1 ? "views" : "quadrants",

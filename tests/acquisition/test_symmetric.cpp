@@ -283,6 +283,50 @@ TEST(SymmetricPhotography, QuietBlocksKeepTheirLight) {
   EXPECT_LT(relight_error(planner.hmatrix(), T), 0.015);
 }
 
+/// A rig whose exposure cannot be changed (set_exposure refuses), over another device.
+class FixedExposureRig final : public Device {
+ public:
+  explicit FixedExposureRig(Device& inner) : inner_(inner) {}
+  const ProjectorDescription& projector() const override { return inner_.projector(); }
+  const CameraDescription& camera() const override { return inner_.camera(); }
+  std::vector<Frame> capture(const std::vector<Pattern>& patterns) override { return inner_.capture(patterns); }
+  std::uint64_t frames_captured() const override { return inner_.frames_captured(); }
+  bool coaxial() const override { return inner_.coaxial(); }
+
+ private:
+  Device& inner_;
+};
+
+TEST(SymmetricPhotography, PerLevelHdrLengthensDimFramesWithoutSaturating) {
+  // Four views: a lit node's light is split over four cameras, so the fine levels are dim
+  // against the floodlit rig, whose brightest pixel sets the base exposure.
+  const int side = 16, views = 4;
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, side, views);
+  const MatrixXd T = s->dense();
+  SimulatedRig rig(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.25), SensorModel{}, true);
+  SymmetricPhotographyPlanner planner(rig);
+  PerLevelExposure e;
+  const AcquireReport r = acquire(planner, rig, nullptr, {}, 0, &e);
+  // Frames were lengthened, none saturated (the predictions bound the direct light), the
+  // device is back at its base exposure, and the levels record what they used.
+  EXPECT_GT(r.lengthened, 0u);
+  EXPECT_EQ(r.recaptured, 0u);
+  EXPECT_GE(r.longest_relative_exposure, 2.0);
+  EXPECT_LE(r.longest_relative_exposure, e.max_scale);
+  EXPECT_EQ(rig.camera().exposure, 0.25);
+  const auto& longest = planner.symmetric_stats().longest_exposure;
+  EXPECT_EQ(longest.front(), 1.0);  // calibration at the base exposure
+  EXPECT_EQ(*std::max_element(longest.begin(), longest.end()), r.longest_relative_exposure);
+  // The transport is as good as at one exposure (the tolerance of RelightsAnyProjectorSeenFromAnyCamera).
+  EXPECT_LT(relight_error(planner.hmatrix(), T), 0.05);
+  // A device whose exposure is fixed gets every frame at its own exposure.
+  FixedExposureRig fixed(rig);
+  SymmetricPhotographyPlanner again(fixed);
+  const AcquireReport f = acquire(again, fixed, nullptr, {}, 0, &e);
+  EXPECT_EQ(f.lengthened, 0u);
+  EXPECT_EQ(f.recaptured, 0u);
+}
+
 TEST(SymmetricPhotography, RefusesRigsThatAreNotCoaxial) {
   const MatrixXd T = planted_transport(8);
   SimulatedRig plain(std::make_shared<const DenseOperator<double>>(Eigen::MatrixXd(T)), projector(8, 8), exact_camera(8, 8), noiseless());

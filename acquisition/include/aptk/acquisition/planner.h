@@ -41,6 +41,16 @@ class Planner {
   virtual void next_into(std::vector<Pattern>& batch) { batch = next(); }
   /// Linearized frames (radiance, camera pixels) of the batch next() returned, in order.
   virtual void observe(const std::vector<Eigen::VectorXd>& radiance) = 0;
+  /// Per-level HDR: the brightest radiance the planner expects in each frame of the batch
+  /// next() returned, from what it has measured (empty: no prediction, every frame at the base
+  /// exposure). The capture loop lengthens the exposure of frames predicted dim.
+  virtual std::vector<double> predicted_peaks() const { return {}; }
+  /// observe() with each frame's exposure over the base exposure the planner calibrated at
+  /// (the radiance is already divided by the exposure; a longer one only lowers its noise).
+  virtual void observe(const std::vector<Eigen::VectorXd>& radiance, const std::vector<double>& relative_exposure) {
+    (void)relative_exposure;
+    observe(radiance);
+  }
   virtual bool done() const = 0;
   virtual const PlannerStats& stats() const = 0;
   virtual std::string name() const = 0;

@@ -94,6 +94,7 @@ struct SymmetricPhotographyStats {
   std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
   std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
   std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
+  std::vector<double> longest_exposure;         ///< Longest exposure of each level's frames, over the calibration one.
   std::vector<double> symmetry_mismatch;        ///< Median relative mismatch of the two totals, per level (-1: none;
                                                 ///< measured between the root's children only).
 };
@@ -106,6 +107,11 @@ class SymmetricPhotographyPlanner final : public Planner {
 
   std::vector<Pattern> next() override;
   void observe(const std::vector<Eigen::VectorXd>& radiance) override;
+  void observe(const std::vector<Eigen::VectorXd>& radiance, const std::vector<double>& relative_exposure) override;
+  /// Each pattern's image as the blocks measured so far predict it (accepted leaves, and the
+  /// unresolved blocks' rank-1 models): fine levels light little, so their frames may be
+  /// exposed longer (per-level HDR, beyond the paper).
+  std::vector<double> predicted_peaks() const override { return peaks_; }
   bool done() const override { return phase_ == 2; }
   const PlannerStats& stats() const override { return stats_; }
   std::string name() const override { return "symmetric-photography"; }
@@ -151,7 +157,11 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// The known leaves' response to a pattern (tree order), subtracted from its image.
   Eigen::VectorXd known_response(const Eigen::VectorXd& x) const;
   const Reading& reading(int lit, int read) const;
-  double variance(double radiance) const;
+  /// Of a reading at `radiance`, taken at `relative` times the calibration exposure, less the
+  /// black frames (taken at the calibration exposure).
+  double variance(double radiance, double relative = 1) const;
+  /// The brightest radiance of each pattern of the batch, predicted (before capture).
+  void predict_peaks();
   /// Column sums of the unresolved block (read, lit) over read's pixels, and its row sums over lit's.
   std::pair<const Eigen::VectorXd*, const Eigen::VectorXd*> sums(int read, int lit) const;
 
@@ -171,6 +181,7 @@ class SymmetricPhotographyPlanner final : public Planner {
   std::map<int, std::vector<int>> partners_;   // node -> nodes it shares an unresolved block with
   std::vector<std::map<int, int>> lit_parent_; // per pattern: parent node -> its part lit
   std::map<std::pair<int, int>, Reading> readings_;
+  std::vector<double> peaks_;                  // predicted_peaks() of the batch
   PlannerStats stats_;
   SymmetricPhotographyStats sym_;
 };
