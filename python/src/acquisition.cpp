@@ -95,6 +95,9 @@ py::dict stats_dict(const AcquisitionResult& r) {
   d["frames_captured_by_device"] = r.frames_captured_by_device;
   d["exposure"] = r.exposure;
   d["signal_fill"] = r.signal_fill;
+  d["frames_lengthened"] = r.report.lengthened;
+  d["frames_recaptured"] = r.report.recaptured;
+  if (!r.symmetric.longest_exposure.empty()) d["longest_exposure_per_level"] = r.symmetric.longest_exposure;
   d["warnings"] = r.warnings;
   if (const auto& a = r.auto_exposure) {
     py::dict m;
@@ -142,7 +145,9 @@ void bind_acquisition(py::module_& m) {
             .field("camera_bit_depth", o.camera.bit_depth).field("camera_black_level", o.camera.black_level)
             .field("camera_gain", o.camera.gain).field("camera_sensitivity", o.camera.sensitivity)
             .field("camera_exposure", o.camera.exposure).field("auto_exposure", o.auto_exposure)
-            .field("target_fill", o.metering.target_fill).field("projector_black_level", o.projector.black_level)
+            .field("target_fill", o.metering.target_fill).field("hdr", o.hdr)
+            .field("hdr_max", o.per_level_exposure.max_scale).field("hdr_fill", o.per_level_exposure.fill)
+            .field("projector_black_level", o.projector.black_level)
             .field("projector_gamma", o.projector.gamma).field("read_noise", o.sensor.read_noise)
             .field("seed", o.sensor.seed).field("timeout_seconds", o.timeout_seconds).field("exchange", o.exchange)
             .field("block", o.block).field("batch", o.batch).field("noise_floor", o.dual.noise_floor)
@@ -186,7 +191,8 @@ void bind_acquisition(py::module_& m) {
       "frame, and continuing a run from it. Radiometry: camera_bit_depth (16), camera_black_level (64),\n"
       "camera_gain (1), camera_sensitivity (20000), camera_exposure (1: where auto-exposure starts),\n"
       "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"
-      "target_fill (0.8), projector_black_level, projector_gamma;\n"
+      "target_fill (0.8), hdr (False: per-level HDR, symmetric planner), hdr_max (64), hdr_fill (0.5),\n"
+      "projector_black_level, projector_gamma;\n"
       "planners: noise_floor, refine, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
 }
 

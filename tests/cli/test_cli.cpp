@@ -1395,6 +1395,20 @@ TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
   EXPECT_LT(j["relight_error_vs_truth"].get<double>(), 0.05);
   EXPECT_EQ(j["views"].get<int>(), 2);
   for (const char* p : {"T-blocks.png", "T-primal.png", "T-dual.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  EXPECT_EQ(j["frames_lengthened"].get<std::size_t>(), 0u);  // per-level HDR is opt-in
+  // --hdr: two views split a node's light, so fine frames are lengthened, none saturating.
+  out = aptk("acquire symmetric --device sim:" + file("corner.h5") + " --hdr --json -q --no-pictures -o " +
+                 file("T-hdr.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  {
+    const auto jh = nlohmann::json::parse(out);
+    EXPECT_GT(jh["frames_lengthened"].get<std::size_t>(), 0u) << out;
+    EXPECT_EQ(jh["frames_recaptured"].get<std::size_t>(), 0u) << out;
+    EXPECT_LT(jh["relight_error_vs_truth"].get<double>(), 0.05);
+    const auto longest = jh["longest_exposure_per_level"].get<std::vector<double>>();
+    EXPECT_GE(*std::max_element(longest.begin(), longest.end()), 2.0) << out;
+  }
   // The H-matrix transport relights from either projector, seen by either camera, and gives dual images.
   out = aptk("relight " + file("T.h5") + " --pattern " + file("T-primal.png") + " -q -o " + file("bad.pfm"), &rc);
   EXPECT_EQ(rc, 2);  // the picture is enlarged: not the projector's size
@@ -1429,6 +1443,8 @@ TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
   expect_one_line_errors({
            {"acquire symmetric --device dir:" + file("rig"), "needs --size WxH"},
            {"acquire symmetric --device sim:" + file("corner.h5") + " --eps 2", "--eps 2: must be in (0, 1)"},
+           {"acquire symmetric --device sim:" + file("corner.h5") + " --hdr --hdr-max 0.5", "--hdr-max 0.5: must be"},
+           {"acquire symmetric --device sim:" + file("corner.h5") + " --hdr --hdr-fill 1", "--hdr-fill 1: must be in (0, 1)"},
            {"acquire symmetric --device sim:" + file("corner.h5") + " --view-gain-mismatch 0.3", "not symmetric"},
            {"relight " + file("T.h5") + " --pattern " + file("p.png") + " --projector-view 2", "views 0..1"},
            {"relight " + file("corner.h5") + " --pattern " + file("p.png"), "is a symmetric scene"},

@@ -98,3 +98,22 @@ def test_auto_exposure_meters_through_a_python_rig(data):
     # Another target: the accepted band follows it.
     c = aptk.acquire(ExposingRig(truth, exposure=0.002), target_fill=0.4, **o)
     assert c.stats["auto_exposure"]["settled"] and 0.3 < c.stats["auto_exposure"]["fill"] < 0.55
+
+
+def test_per_level_hdr_lengthens_dim_frames_of_a_python_rig(tmp_path):
+    from conftest import run
+    run("dataset", "symmetric", "--kind", "corner", "--size", "16x16", "--views", "2", "-q", "-o", tmp_path / "c2.h5")
+    scene = aptk.Transport.load(str(tmp_path / "c2.h5"))
+    o = options()
+    o.update(views=2, hdr=True)
+    rig = ExposingRig(scene)
+    a = aptk.acquire(rig, planner="symmetric", coaxial=True, **o)
+    s = a.stats
+    # Metered first, then fine frames taken longer without saturating, and the rig left at the base.
+    assert s["frames_lengthened"] > 0 and s["frames_recaptured"] == 0
+    assert max(s["longest_exposure_per_level"]) >= 2 and rig.exposure == pytest.approx(s["exposure"])
+    T, A = scene.to_dense(), a.transport.to_dense()
+    p = np.random.default_rng(5).random(T.shape[1])
+    assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.05
+    with pytest.raises(aptk.InputError, match="max_scale"):
+        aptk.acquire(ExposingRig(scene), planner="symmetric", coaxial=True, hdr_max=0.5, **o)
