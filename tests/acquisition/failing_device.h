@@ -21,6 +21,7 @@ class FailingDevice final : public Device {
   const CameraDescription& camera() const override { return rig_.camera(); }
   std::uint64_t frames_captured() const override { return rig_.frames_captured(); }
   bool coaxial() const override { return rig_.coaxial(); }
+  bool set_exposure(double seconds) override { return rig_.set_exposure(seconds); }
   std::vector<Frame> capture(const std::vector<Pattern>& patterns) override {
     if (rig_.frames_captured() + patterns.size() > budget_) throw DeviceError("simulated crash");
     return rig_.capture(patterns);

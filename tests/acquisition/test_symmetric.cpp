@@ -319,6 +319,26 @@ TEST(SymmetricPhotography, PerLevelHdrLengthensDimFramesWithoutSaturating) {
   EXPECT_EQ(*std::max_element(longest.begin(), longest.end()), r.longest_relative_exposure);
   // The transport is as good as at one exposure (the tolerance of RelightsAnyProjectorSeenFromAnyCamera).
   EXPECT_LT(relight_error(planner.hmatrix(), T), 0.05);
+  // Interrupted and resumed from its journal: the replayed frames keep their exposures and
+  // numbers, the rest continue after them, and the result equals the uninterrupted run's.
+  test::TempDir dir;
+  SimulatedRig rig1(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.25), SensorModel{}, true);
+  test::FailingDevice crashing(rig1, r.patterns / 2);
+  {
+    const Journal journal(dir.file("journal"), false, "corner 4 views");
+    SymmetricPhotographyPlanner first(crashing);
+    EXPECT_THROW(acquire(first, crashing, &journal, {}, 0, &e), DeviceError);
+  }
+  const Journal journal(dir.file("journal"), true, "corner 4 views");
+  SimulatedRig rig2(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.25), SensorModel{}, true);
+  SymmetricPhotographyPlanner second(rig2);
+  const AcquireReport resumed = acquire(second, rig2, &journal, {}, 0, &e);
+  EXPECT_GT(resumed.replayed, 0u);
+  EXPECT_EQ(resumed.patterns, r.patterns);
+  EXPECT_EQ(rig2.frames_captured() + resumed.replayed, r.patterns);
+  const VectorXd probe = VectorXd::LinSpaced(T.cols(), 0, 1);
+  EXPECT_LT((second.hmatrix().apply(probe) - planner.hmatrix().apply(probe)).norm(),
+            1e-9 * planner.hmatrix().apply(probe).norm());
   // A device whose exposure is fixed gets every frame at its own exposure.
   FixedExposureRig fixed(rig);
   SymmetricPhotographyPlanner again(fixed);
