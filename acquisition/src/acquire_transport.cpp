@@ -117,8 +117,7 @@ namespace {
 /// the journal's metering.txt, and every frame carries its own).
 std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription& camera) {
   return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/",
-                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level,
-                " hdr ", o.hdr ? concat(o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : std::string("off"));
+                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level);
 }
 
 struct Rig {
@@ -288,7 +287,9 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
         o, concat("symmetric device ", rig.run_id, " views ", rig.projector.views, radiometry, " eps ", s.eps, " sigmas ",
                   s.noise_sigmas, " max level ", s.max_level, " crosstalk ", s.crosstalk, " flood ", s.flood_share,
                   " rank ", s.max_rank, " gains ", o.sensor.view_gain_mismatch, "/", o.sensor.pixel_gain_mismatch,
-                  " seed ", o.sensor.seed));
+                  " seed ", o.sensor.seed,
+                  // Only where it changes the frames, so that journals from before it still resume.
+                  o.hdr ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
     r.report = acquire(planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered,
                        o.hdr ? &o.per_level_exposure : nullptr);

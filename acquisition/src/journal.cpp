@@ -162,7 +162,7 @@ void Journal::append(std::size_t index, const std::vector<Pattern>& patterns, co
     f.write_vector("/sequence", sequence);
     f.set_attribute("/", "pattern_hash", pattern_hash(patterns));
     f.set_attribute("/", "batch", std::int64_t(index));
-    f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : frames.front().sequence));
+    f.set_attribute("/", "first_sequence", std::int64_t(frames.empty() ? 0 : sequence.minCoeff()));
   });
 }
 
@@ -204,6 +204,32 @@ std::vector<double> exposure_scales(const std::vector<double>& peaks, std::size_
   return scale;
 }
 
+/// Sets the device back to the base exposure when it leaves scope, on errors too: a rig left
+/// at a lengthened exposure would mislabel the frames of a run resumed without metering.
+class BaseExposure {
+ public:
+  BaseExposure(Device& device, double base) : device_(device), base_(base) {}
+  ~BaseExposure() {
+    if (!changed_) return;
+    try {
+      device_.set_exposure(base_);
+    } catch (...) {  // a destructor must not throw; the next set_exposure reports the rig's trouble
+    }
+  }
+  BaseExposure(const BaseExposure&) = delete;
+  BaseExposure& operator=(const BaseExposure&) = delete;
+  /// Asks for `seconds`; false when the device's exposure is fixed.
+  bool set(double seconds) {
+    changed_ = true;
+    return device_.set_exposure(seconds);
+  }
+
+ private:
+  Device& device_;
+  double base_;
+  bool changed_ = false;
+};
+
 /// Captures the batch, each frame at its exposure (frames of one exposure together), the
 /// base exposure again for a group that saturated; the device is left at the base exposure.
 std::vector<Frame> capture_at(Device& device, const std::vector<Pattern>& patterns, const std::vector<double>& scale,
@@ -213,6 +239,7 @@ std::vector<Frame> capture_at(Device& device, const std::vector<Pattern>& patter
   stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
   if (stops.size() == 1 && stops[0] == 1) return device.capture(patterns);
   std::vector<Frame> frames(patterns.size());
+  BaseExposure restore(device, base);
   for (double stop : stops) {
     std::vector<std::size_t> which;
     std::vector<Pattern> group;
@@ -222,13 +249,13 @@ std::vector<Frame> capture_at(Device& device, const std::vector<Pattern>& patter
         group.push_back(patterns[k]);
       }
     bool longer = stop > 1 && !fixed;
-    if (longer && !device.set_exposure(base * stop)) fixed = longer = false;
+    if (longer && !restore.set(base * stop)) fixed = longer = false;
     std::vector<Frame> got = device.capture(group);
     if (got.size() != group.size())
       throw DeviceError(concat("device returned ", got.size(), " frames for ", group.size(), " patterns"));
     if (longer && any_saturated(got, device.camera())) {
       r.recaptured += group.size();
-      device.set_exposure(base);
+      restore.set(base);
       got = device.capture(group);
       if (got.size() != group.size())
         throw DeviceError(concat("device returned ", got.size(), " frames for ", group.size(), " patterns"));
@@ -239,7 +266,6 @@ std::vector<Frame> capture_at(Device& device, const std::vector<Pattern>& patter
       r.longest_relative_exposure = std::max(r.longest_relative_exposure, stop);
     }
     for (std::size_t i = 0; i < which.size(); ++i) frames[which[i]] = std::move(got[i]);
-    if (stop > 1 && !fixed) device.set_exposure(base);
   }
   return frames;
 }
@@ -266,6 +292,10 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
           throw InputError(concat("journal ", journal->batch_path(r.batches).string(), ": its frames have ", f.dn.size(),
                                   " pixels, the camera ", device.camera().pixels(), " (another camera or view count?)"));
         resume_at = std::max(resume_at, f.sequence + 1);
+        if (f.exposure > base * (1 + 1e-12)) {  // lengthened when it was captured
+          ++r.lengthened;
+          r.longest_relative_exposure = std::max(r.longest_relative_exposure, f.exposure / base);
+        }
       }
       r.replayed += patterns.size();
     } else {

@@ -78,12 +78,18 @@ std::vector<Pattern> SymmetricPhotographyPlanner::next() {
     stats_.max_blocks_in_parallel = std::max(stats_.max_blocks_in_parallel, group.size());
   }
   stats_.patterns += out.size();
-  predict_peaks();
+  peaks_.reset();
   return out;
 }
 
-void SymmetricPhotographyPlanner::predict_peaks() {
-  peaks_.assign(lit_.size(), 0.0);
+std::vector<double> SymmetricPhotographyPlanner::predicted_peaks() const {
+  if (phase_ != 1 || lit_.empty()) return {};  // calibration frames: the base exposure
+  if (!peaks_) peaks_ = predict_peaks();      // only when a capture loop asks (per-level HDR)
+  return *peaks_;
+}
+
+std::vector<double> SymmetricPhotographyPlanner::predict_peaks() const {
+  std::vector<double> peaks(lit_.size(), 0.0);
   const double scale = 1 - projector_.black_level;
 #pragma omp parallel for schedule(dynamic, 1)
   for (std::size_t k = 0; k < lit_.size(); ++k) {
@@ -92,21 +98,27 @@ void SymmetricPhotographyPlanner::predict_peaks() {
     VectorXd y = known_response(x);
     // The unresolved blocks lit: the part of each parent lit, seen where it is read, by the
     // block's rank-1 model; but a parent's own block holds the direct light, which falls on the
-    // part itself, so there the whole parent's response bounds it (the light is non-negative).
+    // part itself, so there the whole parent's response (an upper bound, the light being
+    // non-negative) is added instead.
     for (const auto& [parent, part] : lit_parent_[k])
       for (int q : partners_.at(parent)) {
         const auto [col, row] = sums(q, parent);
         const double total = 0.5 * (col->sum() + row->sum());
         if (!(total > 0)) continue;
+        const double lit_share = row->segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total;
         auto seen = y.segment(h_->begin(q), h_->size(q));
-        seen += *col * (row->segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total);
-        if (q == parent) {
-          auto own = seen.segment(h_->begin(part) - h_->begin(q), h_->size(part));
-          own = own.cwiseMax(col->segment(h_->begin(part) - h_->begin(q), h_->size(part)));
+        if (q != parent) {
+          seen += *col * lit_share;
+          continue;
         }
+        const Index p0 = h_->begin(part) - h_->begin(q), pn = h_->size(part);
+        seen.head(p0) += col->head(p0) * lit_share;
+        seen.segment(p0, pn) += col->segment(p0, pn);
+        seen.tail(seen.size() - p0 - pn) += col->tail(seen.size() - p0 - pn) * lit_share;
       }
-    peaks_[k] = (black_ + scale * y).maxCoeff();
+    peaks[k] = (black_ + scale * y).maxCoeff();
   }
+  return peaks;
 }
 
 void SymmetricPhotographyPlanner::plan_level() {
@@ -279,7 +291,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   for (double e : relative)
     if (!(e > 0) || !std::isfinite(e))
       throw InputError(concat("symmetric photography: a frame's relative exposure is ", e, ", expected a finite number > 0"));
-  peaks_.clear();
+  peaks_.reset();
   if (r.size() != lit_.size())
     throw InputError(concat("symmetric photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
   const Index n = projector_.pixels();
@@ -431,10 +443,17 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   const bool forced = options_.max_level >= 0 && stats_.level >= options_.max_level;
   const Fit fit{residual, signal, noise, flood / double(flood_.size()), entries};
   // A block whose light lies in one child passes whatever that child holds (its predicted sums
-  // are its measured ones): the test says nothing about the block, so that child descends, and
-  // the others, whose light is within the allowance, become leaves of their measured totals.
-  const bool vacuous = !pixels && Fit{signal - largest, signal, noise, fit.flood, entries}.passes(
-                                      options_.eps, options_.noise_sigmas, options_.flood_share);
+  // are its measured ones): where the other children's light is within the allowance, the test
+  // says nothing about the block, so the brightest child descends alone, and the others become
+  // leaves of their measured totals.
+  auto within = [&](double part) {
+    return Fit{part, signal, noise, fit.flood, entries}.passes(options_.eps, options_.noise_sigmas, options_.flood_share);
+  };
+  // (Also a weak block, whose brightest child is itself within the allowance: its children's
+  // measured totals then replace its rank-1 model, a finer one at no cost in patterns, and on
+  // the 128 x 128 corner at eps 5% this took 316-340 patterns at 0.87% relighting error against
+  // 340-360 at 1.1-1.2% when weak blocks were still accepted.)
+  const bool vacuous = !pixels && within(signal - largest);
   if ((!vacuous && fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) || forced) {
     leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
     ++sym_.accepted_per_level[level];

@@ -49,17 +49,18 @@ class Journal {
 
 struct AcquireReport {
   std::size_t batches = 0, patterns = 0, replayed = 0, captured = 0;
-  /// Per-level HDR: frames taken longer than the base exposure, and frames captured again at
-  /// the base exposure because the longer one saturated (the planner's prediction was low).
+  /// Per-level HDR: frames taken longer than the base exposure (replayed ones included), and
+  /// frames captured again at the base exposure because the longer one saturated.
   std::size_t lengthened = 0, recaptured = 0;
   double longest_relative_exposure = 1;  ///< The longest exposure used, over the base one.
 };
 
 /// Per-level HDR in the capture loop: a frame the planner predicts dim (Planner::predicted_peaks)
 /// is taken at a longer exposure, so that its brightest pixel fills about `fill` of the camera's
-/// range, at most `max_scale` times the base exposure, in steps of powers of two (frames of one
-/// step are captured together). A batch that saturates all the same is captured again at the
-/// base exposure. Devices whose exposure is fixed capture everything at the base exposure.
+/// range, in powers of two up to `max_scale` times the base exposure (max_scale itself as the
+/// last step); frames of one exposure are captured together. A group that saturates all the
+/// same is captured again at the base exposure. Devices whose exposure is fixed capture
+/// everything at the base exposure.
 struct PerLevelExposure {
   double fill = 0.5;       ///< Target fill of the brightest predicted pixel (0, 1).
   double max_scale = 64;   ///< Longest exposure, as a multiple of the base exposure (>= 1).

@@ -14,8 +14,9 @@
 //     fails is replaced by its children; one whose children are single pixels is
 //     stored densely. Beyond the paper, two rules keep the light that test cannot see:
 //     - a block whose light lies in one child passes whatever that child holds (the
-//       model's predicted sums for it are its measured ones), so it is not accepted:
-//       that child descends alone, and the others become quiet leaves;
+//       model's predicted sums for it are its measured ones), so where the other
+//       children's light is within the test's allowance, the block is not accepted: its
+//       brightest child descends alone, and the others become quiet leaves;
 //     - a quiet block (total below the noise, or within the allowance beside such a
 //       dominant child) is not dropped: its measured total, spread as its parent's
 //       model spreads it, is its leaf. Many such blocks add up to a visible part of the
@@ -41,6 +42,7 @@
 
 #include <map>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "aptk/acquisition/planner.h"
@@ -88,8 +90,8 @@ struct SymmetricPhotographyStats {
   /// block's dominant child: leaves of their measured total, spread as their parent's model
   /// spreads it (rank 0 when the total is not positive).
   std::vector<std::size_t> quiet_per_level;
-  /// Blocks whose light lay in one child, so that the acceptance test could not fail: that child
-  /// descended alone (beyond the paper).
+  /// Blocks whose children other than the brightest held no more light than the acceptance test
+  /// allows, so that it could not fail: the brightest child descended alone (beyond the paper).
   std::vector<std::size_t> concentrated_per_level;
   std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
   std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
@@ -111,7 +113,7 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// Each pattern's image as the blocks measured so far predict it (accepted leaves, and the
   /// unresolved blocks' rank-1 models): fine levels light little, so their frames may be
   /// exposed longer (per-level HDR, beyond the paper).
-  std::vector<double> predicted_peaks() const override { return peaks_; }
+  std::vector<double> predicted_peaks() const override;
   bool done() const override { return phase_ == 2; }
   const PlannerStats& stats() const override { return stats_; }
   std::string name() const override { return "symmetric-photography"; }
@@ -161,7 +163,7 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// black frames (taken at the calibration exposure).
   double variance(double radiance, double relative = 1) const;
   /// The brightest radiance of each pattern of the batch, predicted (before capture).
-  void predict_peaks();
+  std::vector<double> predict_peaks() const;
   /// Column sums of the unresolved block (read, lit) over read's pixels, and its row sums over lit's.
   std::pair<const Eigen::VectorXd*, const Eigen::VectorXd*> sums(int read, int lit) const;
 
@@ -181,7 +183,7 @@ class SymmetricPhotographyPlanner final : public Planner {
   std::map<int, std::vector<int>> partners_;   // node -> nodes it shares an unresolved block with
   std::vector<std::map<int, int>> lit_parent_; // per pattern: parent node -> its part lit
   std::map<std::pair<int, int>, Reading> readings_;
-  std::vector<double> peaks_;                  // predicted_peaks() of the batch
+  mutable std::optional<std::vector<double>> peaks_;  // predicted_peaks() of the batch, once asked
   PlannerStats stats_;
   SymmetricPhotographyStats sym_;
 };
