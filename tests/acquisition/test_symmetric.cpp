@@ -328,6 +328,7 @@ TEST(SymmetricPhotography, PerLevelHdrLengthensDimFramesWithoutSaturating) {
     const Journal journal(dir.file("journal"), false, "corner 4 views");
     SymmetricPhotographyPlanner first(crashing);
     EXPECT_THROW(acquire(first, crashing, &journal, {}, 0, &e), DeviceError);
+    EXPECT_EQ(rig1.camera().exposure, 0.25);  // set back after the crash, lengthened or not
   }
   const Journal journal(dir.file("journal"), true, "corner 4 views");
   SimulatedRig rig2(as_operator(s), projector(side, side, views), hdr_camera(side, views, 0.25), SensorModel{}, true);
