@@ -2,7 +2,9 @@
 // as a dense matrix and through the operator interface as a CSR matrix; then an H-matrix of
 // a kernel solved by GMRES preconditioned with an H-LU, and its H²-matrix; then per-texel Ward fits of planted
 // texels by the batched solver; then a float32 tensor's randomized ST-HOSVD against the exact
-// one, and ACLS of float32 data against its float64 copy.
+// one, and ACLS of float32 data against its float64 copy; then symmetric photography of a
+// planted two-view coaxial transport, with per-level HDR, through the simulated rig.
+#include <aptk/acquisition.h>
 #include <aptk/algorithms.h>
 
 #include <cmath>
@@ -72,5 +74,29 @@ int main() {
   const aptk::Factorization a32 = aptk::acls(V, ao), a64 = aptk::acls(Eigen::MatrixXd(V.cast<double>()), ao);
   std::printf("%s\n", a32.summary.brief().c_str());
   if (!((a32.W * a32.H - a64.W * a64.H).norm() < 1e-9 * (a64.W * a64.H).norm())) return 1;
+
+  // Two coaxial 8 x 8 views: each pixel's direct light plus a smooth coupling of everything.
+  namespace acq = aptk::acquisition;
+  const Eigen::Index n = 128;
+  Eigen::MatrixXd M = Eigen::MatrixXd::Constant(n, n, 2e-4);
+  for (Eigen::Index i = 0; i < n; ++i) M(i, i) += 0.5 + 0.002 * double(i % 7);
+  acq::ProjectorDescription pd;
+  pd.width = pd.height = 8;
+  pd.views = 2;
+  acq::CameraDescription cd;
+  cd.width = cd.height = 8;
+  cd.views = 2;
+  cd.bit_depth = 16;
+  cd.sensitivity = 20000;
+  cd.exposure = 0.2;
+  acq::SimulatedRig rig(std::make_shared<const aptk::DenseOperator<double>>(M), pd, cd, acq::SensorModel{}, true);
+  acq::SymmetricPhotographyPlanner planner(rig);
+  const acq::PerLevelExposure hdr;
+  const acq::AcquireReport rep = acq::acquire(planner, rig, nullptr, {}, 0, &hdr);
+  const Eigen::VectorXd ones = Eigen::VectorXd::Ones(n);
+  const double relit = (planner.hmatrix().apply(ones) - M * ones).norm() / (M * ones).norm();
+  std::printf("symmetric photography: %zu patterns, %zu frames lengthened, %zu retaken, relit to %.3g\n", rep.patterns,
+              rep.lengthened, rep.recaptured, relit);
+  if (!(relit < 0.02) || rep.recaptured != 0 || rig.camera().exposure != cd.exposure) return 1;
   return 0;
 }
