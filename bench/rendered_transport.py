@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Dual photography on a transport path-traced by Blender Cycles (an independent renderer),
-next to aptk's analytic scene, at the CLI's defaults and at a fixed exposure of 1 s.
+next to aptk's analytic scene, at the CLI's defaults and at a fixed exposure of 1 s, and the
+same Cycles scene seen by an RGB camera (--colour: one transport per channel).
 
 The Cycles transport (scripts/blender/transport.py: one render per projector pixel, a
 textured floor and wall, a glossy sphere and a box, shadows and interreflection) is rendered
@@ -19,6 +20,8 @@ aptk, outdir, size = command_line("bench-results/rendered-transport",
                                   {"--projector": "24", "--camera": "48", "--samples": "256"})
 cycles = os.path.join(outdir, f"cycles-p{size['--projector']}-c{size['--camera']}-s{size['--samples']}.h5")
 render(cycles, size)
+cycles_rgb = cycles.replace("cycles-", "cycles-rgb-")
+render(cycles_rgb, size, "--colour")
 analytic = os.path.join(outdir, "analytic.h5")
 if not os.path.exists(analytic):
     p, c = size["--projector"], size["--camera"]
@@ -27,7 +30,8 @@ if not os.path.exists(analytic):
 
 print("| scene | exposure | patterns (% of brute force) | flood's fill of the sensor | primal error | dual error | relighting error |")
 print("|---|---|---|---|---|---|---|")
-for name, scene in (("Cycles (path-traced)", cycles), ("aptk dataset scene", analytic)):
+for name, scene in (("Cycles (path-traced)", cycles), ("Cycles, RGB camera", cycles_rgb),
+                    ("aptk dataset scene", analytic)):
     for label, flags in (("metered (default)", []), ("fixed 1 s (--exposure-time 1)", ["--exposure-time", "1"])):
         out = os.path.join(outdir, "T.h5")
         r = subprocess.run([aptk, "acquire", "dual", "--device", "sim:" + scene, *flags, "--json", "-q", "--no-pictures",

@@ -37,6 +37,7 @@ void report_light_image(const CommonFlags& common, const std::string& output, co
 struct SceneArgs {
   std::string kind = "direct", projector = "64x64", camera = "64x64", output;
   double blur = 0.6;
+  bool colour = false;
   CommonFlags common;
 };
 
@@ -48,7 +49,9 @@ void run_scene(const SceneArgs& a) {
   std::tie(o.projector_width, o.projector_height) = parse_size(a.projector, "--projector");
   std::tie(o.camera_width, o.camera_height) = parse_size(a.camera, "--camera");
   o.blur = a.blur;
+  o.channels = a.colour ? 3 : 1;
   TransportFile t = TransportFile::csr(datasets::make_transport_scene(o));
+  t.channels = o.channels;
   t.projector_width = o.projector_width;
   t.projector_height = o.projector_height;
   t.camera_width = o.camera_width;
@@ -58,12 +61,14 @@ void run_scene(const SceneArgs& a) {
     f.set_attribute("/", "blur", a.blur);
   });
   report(a.common, {{"output", a.output}, {"entries", t.sparse()->nonZeros()}},
-         concat("wrote ", a.output, ": ", a.kind, " scene, projector ", a.projector, ", camera ", a.camera, ", ",
+         concat("wrote ", a.output, ": ", a.kind, " scene, projector ", a.projector, ", camera ", a.camera,
+                a.colour ? " (RGB)" : "", ", ",
                 t.sparse()->nonZeros(), " transport entries"));
 }
 
 struct AcquireArgs : RigFlags {
   std::string planner = "adaptive", projector_size, camera_size;
+  bool colour = false;
 };
 
 void run_acquire(AcquireArgs& a) {
@@ -78,6 +83,10 @@ void run_acquire(AcquireArgs& a) {
       throw InputError("--device " + o.device + ": needs --projector WxH and --camera WxH");
     std::tie(o.projector.width, o.projector.height) = parse_size(a.projector_size, "--projector");
     std::tie(o.camera.width, o.camera.height) = parse_size(a.camera_size, "--camera");
+    o.camera.channels = a.colour ? 3 : 1;
+  } else if (a.colour) {
+    throw InputError("--colour: the simulated rig takes its channels from the transport of --device " + o.device +
+                     " (aptk dataset scene --colour writes an RGB one)");
   }
   finish_rig_flags(a);
   ProgressBar bar(a.common.quiet);
@@ -149,6 +158,7 @@ void add_acquire_commands(CLI::App& app) {
   s->add_option("--projector", sc->projector, "Projector WIDTHxHEIGHT")->capture_default_str();
   s->add_option("--camera", sc->camera, "Camera WIDTHxHEIGHT")->capture_default_str();
   s->add_option("--blur", sc->blur, "Footprint std in projector pixels")->capture_default_str();
+  s->add_flag("--colour", sc->colour, "An RGB camera: tinted albedo, one transport per channel");
   add_common_flags(s, sc->common, false);
   s->callback([sc] { run_scene(*sc); });
 
@@ -159,6 +169,8 @@ void add_acquire_commands(CLI::App& app) {
   add_rig_flags(d, *a);
   d->add_option("--projector", a->projector_size, "Projector WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--camera", a->camera_size, "Camera WIDTHxHEIGHT (dir:, cmd:)");
+  d->add_flag("--colour", a->colour, "An RGB camera (dir:, cmd:): colour frames give one transport per channel "
+                                     "(default: one channel, colour frames averaged)");
   d->add_option("--planner", a->planner, "adaptive, brute or fixed")
       ->check(CLI::IsMember({"adaptive", "brute", "fixed"}))
       ->capture_default_str();
@@ -200,14 +212,16 @@ void add_acquire_commands(CLI::App& app) {
     check_view(r->camera_view, t.camera_views, "--camera-view");
     const Eigen::VectorXd y = t.relight_view(read_plane(r->pattern, t.projector_width, t.projector_height, "--pattern"),
                                              r->projector_view, r->camera_view);
-    write_picture(r->output, gray_image(y, t.camera_width, t.camera_height, r->exposure));
+    write_picture(r->output, light_image(y, t.camera_width, t.camera_height, t.channels, r->exposure));
     report_light_image(r->common, r->output, y);
   });
 
   auto u = std::make_shared<UseArgs>();
   CLI::App* du = app.add_subcommand("dual", "The dual image of a transport: seen from the projector, lit from the camera");
   du->add_option("transport", u->transport, "T.h5")->required();
-  du->add_option("--light", u->light, "Light image on the camera's grid (default: uniform, a point light at the camera)");
+  du->add_option("--light", u->light,
+                 "Light image on the camera's grid, colour for an RGB transport (default: uniform white, a point light at "
+                 "the camera)");
   du->add_option("--camera-view", u->camera_view, "Camera that emits the light (in the dual configuration)")
       ->capture_default_str();
   du->add_option("--projector-view", u->projector_view, "Projector whose (dual) image is written")->capture_default_str();
@@ -220,10 +234,12 @@ void add_acquire_commands(CLI::App& app) {
     check_view(u->projector_view, t.projector_views, "--projector-view");
     check_view(u->camera_view, t.camera_views, "--camera-view");
     const Eigen::VectorXd light = u->light.empty() ? Eigen::VectorXd::Ones(t.camera_pixels())
-                                                   : read_plane(u->light, t.camera_width, t.camera_height, "--light");
+                                                   : read_planes(u->light, t.camera_width, t.camera_height, t.channels,
+                                                                 "--light");
     const Eigen::VectorXd d = t.dual_view(light, u->camera_view, u->projector_view);
     // Reciprocity fixes the dual image up to one scale (pixel etendue): normalize its brightest pixel.
-    write_picture(u->output, gray_image(d, t.projector_width, t.projector_height, u->exposure / std::max(1e-12, d.maxCoeff())));
+    write_picture(u->output, light_image(d, t.projector_width, t.projector_height, t.channels,
+                                         u->exposure / std::max(1e-12, d.maxCoeff())));
     report_light_image(u->common, u->output, d);
   });
 }

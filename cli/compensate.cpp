@@ -40,7 +40,7 @@ void run_compensate(CompensateArgs& a) {
   check_view(a.options.camera_view, t.camera_views, "--camera-view");
   if (!(a.target_scale > 0) || !std::isfinite(a.target_scale))
     throw InputError(concat("--target-scale ", a.target_scale, ": expected a finite number > 0"));
-  const Eigen::VectorXd target = a.target_scale * read_plane(a.target, t.camera_width, t.camera_height, "--target");
+  const Eigen::VectorXd target = a.target_scale * read_planes(a.target, t.camera_width, t.camera_height, t.channels, "--target");
   ProgressBar bar(a.common.quiet || a.common.json);
   a.options.progress = bar.callback();
   a.options.threads = a.common.threads;
@@ -65,14 +65,14 @@ void run_compensate(CompensateArgs& a) {
     return img;
   };
   out.picture("compensation.png",
-              montage({with_caption(big(gray_image(target, t.camera_width, t.camera_height, k)), "target"),
+              montage({with_caption(big(light_image(target, t.camera_width, t.camera_height, t.channels, k)), "target"),
                        with_caption(big(gray_image((c.pattern.array() - a.options.black) / (a.options.white - a.options.black),
                                                    t.projector_width, t.projector_height, 1.0)),
                                     "pattern"),
-                       with_caption(big(gray_image(c.predicted, t.camera_width, t.camera_height, k)),
+                       with_caption(big(light_image(c.predicted, t.camera_width, t.camera_height, t.channels, k)),
                                     concat("seen: error ", std::lround(1000 * c.relative_error) / 10.0, "%",
                                            c.unreachable_pixels ? concat(" (", std::lround(1000 * c.reachable_relative_error) / 10.0, "% reachable)") : std::string())),
-                       with_caption(big(gray_image(c.uniform_predicted, t.camera_width, t.camera_height, k)),
+                       with_caption(big(light_image(c.uniform_predicted, t.camera_width, t.camera_height, t.channels, k)),
                                     "uniform grey")},
                       4));
   out.commit();

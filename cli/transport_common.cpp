@@ -88,8 +88,9 @@ void check_view(int view, int views, const char* flag) {
   if (view < 0 || view >= views) throw InputError(concat(flag, " ", view, ": the transport has views 0..", views - 1));
 }
 
-Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
-  const Image img = read_image(path);
+namespace {
+Image read_finite_image(const std::string& path, int w, int h, const std::string& flag) {
+  Image img = read_image(path);
   if (img.width != w || img.height != h)
     throw InputError(concat(flag, " '", path, "' is ", img.width, " x ", img.height, ", expected ", w, " x ", h));
   for (std::size_t i = 0; i < img.pixels.size(); ++i)
@@ -98,7 +99,23 @@ Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::str
       throw InputError(concat(flag, " '", path, "': pixel (", pixel % std::size_t(w), ", ", pixel / std::size_t(w),
                               ") is ", img.pixels[i], ", expected finite values"));
     }
-  return channel_mean(img);
+  return img;
+}
+}  // namespace
+
+Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag) {
+  return channel_mean(read_finite_image(path, w, h, flag));
+}
+
+Eigen::VectorXd read_planes(const std::string& path, int w, int h, int channels, const std::string& flag) {
+  if (channels == 1) return read_plane(path, w, h, flag);
+  const Image img = read_finite_image(path, w, h, flag);
+  const std::size_t n = std::size_t(w) * std::size_t(h), step = std::size_t(img.channels);
+  Eigen::VectorXd planes(Eigen::Index(n) * channels);
+  for (int k = 0; k < channels; ++k)
+    for (std::size_t i = 0; i < n; ++i)
+      planes(Eigen::Index(std::size_t(k) * n + i)) = img.pixels[i * step + (step >= 3 ? std::size_t(k) : 0)];
+  return planes;
 }
 
 std::vector<std::string> rig_inputs(const RigFlags& a) {
@@ -112,18 +129,14 @@ void write_acquisition(const RigFlags& a, const AcquisitionResult& r, Outputs& o
   if (a.no_pictures) return out.commit();
   const TransportFile& t = r.transport;
   if (const HMatrix* H = t.h_matrix()) out.map("blocks.png", H->picture(800));
-  const Eigen::Index np = Eigen::Index(t.projector_width) * t.projector_height,
-                     nc = Eigen::Index(t.camera_width) * t.camera_height;
-  Eigen::VectorXd flood = Eigen::VectorXd::Zero(t.cols());
-  flood.head(np).setOnes();  // projector 0 floodlit, camera 0 seen
-  const Eigen::VectorXd primal = t.relight(flood).head(nc);
-  out.picture("primal.png", enlarged(gray_image(primal, t.camera_width, t.camera_height,
-                                                a.picture_exposure * display_scale(primal))));
-  Eigen::VectorXd light = Eigen::VectorXd::Zero(t.rows());
-  light.head(nc).setOnes();  // camera 0 lit uniformly, projector 0's image
-  const Eigen::VectorXd d = t.dual(light).head(np);
-  out.picture("dual.png",
-              enlarged(gray_image(d, t.projector_width, t.projector_height, a.picture_exposure * display_scale(d))));
+  // Projector 0 floodlit, camera 0 seen.
+  const Eigen::VectorXd primal = t.relight_view(Eigen::VectorXd::Ones(t.projector_pixels()), 0, 0);
+  out.picture("primal.png", enlarged(light_image(primal, t.camera_width, t.camera_height, t.channels,
+                                                 a.picture_exposure * display_scale(primal))));
+  // Camera 0 lit uniformly (white), projector 0's image.
+  const Eigen::VectorXd d = t.dual_view(Eigen::VectorXd::Ones(t.camera_pixels()), 0, 0);
+  out.picture("dual.png", enlarged(light_image(d, t.projector_width, t.projector_height, t.channels,
+                                               a.picture_exposure * display_scale(d))));
   out.commit();
 }
 
@@ -132,7 +145,7 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
   const TransportFile& t = r.transport;
   const std::size_t pixels = std::size_t(t.cols()), brute = pixels + 2;
   nlohmann::json j = {{"output", a.output}, {"planner", r.planner}, {"patterns", s.patterns},
-                      {"projector_pixels", pixels}, {"brute_force_patterns", brute},
+                      {"projector_pixels", pixels}, {"channels", t.channels}, {"brute_force_patterns", brute},
                       {"fraction_of_brute_force", double(s.patterns) / double(brute)}, {"levels", s.level},
                       {"patterns_per_level", s.patterns_per_level}, {"max_blocks_in_parallel", s.max_blocks_in_parallel},
                       {"captured", r.report.captured}, {"replayed", r.report.replayed},

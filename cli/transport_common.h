@@ -42,6 +42,9 @@ nlohmann::json negative_entries(const Eigen::VectorXd& v);
 void check_view(int view, int views, const char* flag);
 /// A pattern or light image from a picture file (its size must match; channels are averaged).
 Eigen::VectorXd read_plane(const std::string& path, int w, int h, const std::string& flag);
+/// `channels` planes of a picture file: 1, its channels averaged; 3, its R, G and B planes (a
+/// gray picture's one plane thrice).
+Eigen::VectorXd read_planes(const std::string& path, int w, int h, int channels, const std::string& flag);
 
 /// The files the run reads (sim:'s), never to be overwritten by its outputs.
 std::vector<std::string> rig_inputs(const RigFlags& flags);

@@ -67,6 +67,7 @@ aptk_test(aptk_acquisition_tests
   SOURCES
     acquisition/test_acquisition.cpp
     acquisition/test_auto_exposure.cpp
+    acquisition/test_colour.cpp
     acquisition/test_compensation.cpp
     acquisition/test_interreflections.cpp
     acquisition/test_symmetric.cpp

@@ -117,7 +117,9 @@ namespace {
 /// the journal's metering.txt, and every frame carries its own).
 std::string radiometry_key(const AcquisitionOptions& o, const CameraDescription& camera) {
   return concat(" camera ", camera.bit_depth, "/", camera.sensitivity, "/",
-                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level);
+                o.auto_exposure ? std::string("auto") : concat(camera.exposure), " black ", o.projector.black_level,
+                // Only for colour, so that journals from before channels still resume.
+                camera.channels > 1 ? concat(" channels ", camera.channels) : "");
 }
 
 struct Rig {
@@ -146,6 +148,7 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     rig.camera.width = t.camera_width;
     rig.camera.height = t.camera_height;
     rig.camera.views = t.camera_views;
+    rig.camera.channels = t.channels;
     if (symmetric && o.limit_exposure && !o.auto_exposure)
       rig.camera.exposure = exposure_below_saturation(*t.T, rig.camera);
     rig.owned = std::make_unique<SimulatedRig>(t.T, rig.projector, rig.camera, o.sensor, t.coaxial);
@@ -153,6 +156,9 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     rig.run_id = "scene " + file_xxh64(spec.where);
     return rig;
   }
+  if (symmetric && rig.camera.channels != 1)
+    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this camera has ",
+                            rig.camera.channels, " (RGB frames are averaged with one channel)"));
   if (symmetric) {
     rig.camera.width = rig.projector.width;
     rig.camera.height = rig.projector.height;
@@ -184,10 +190,10 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
 
 std::unique_ptr<SparsePlanner> sparse_planner(const AcquisitionOptions& o, const Rig& rig) {
   switch (o.planner) {
-    case PlannerKind::Adaptive: return std::make_unique<DualPhotographyPlanner>(rig.projector, rig.camera.pixels(), o.dual);
-    case PlannerKind::BruteForce: return std::make_unique<BruteForcePlanner>(rig.projector, rig.camera.pixels(), o.batch);
+    case PlannerKind::Adaptive: return std::make_unique<DualPhotographyPlanner>(rig.projector, rig.camera.values(), o.dual);
+    case PlannerKind::BruteForce: return std::make_unique<BruteForcePlanner>(rig.projector, rig.camera.values(), o.batch);
     case PlannerKind::FixedBlocks:
-      return std::make_unique<FixedBlockPlanner>(rig.projector, rig.camera.pixels(), o.block, o.batch);
+      return std::make_unique<FixedBlockPlanner>(rig.projector, rig.camera.values(), o.block, o.batch);
     case PlannerKind::Symmetric: break;
   }
   APTK_CHECK(false, "not a sparse planner");
@@ -262,6 +268,9 @@ AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& d
   if (o.planner == PlannerKind::Symmetric && !device.coaxial())
     throw InputError("symmetric photography needs a coaxial rig (each camera sharing its projector's rays); this device "
                      "is not coaxial");
+  if (o.planner == PlannerKind::Symmetric && device.camera().channels != 1)
+    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this device's "
+                            "camera has ", device.camera().channels));
   Rig rig;
   rig.device = &device;
   rig.projector = device.projector();
@@ -316,6 +325,7 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   t.camera_width = rig.camera.width;
   t.camera_height = rig.camera.height;
   t.camera_views = rig.camera.views;
+  t.channels = rig.camera.channels;
   r.frames_captured_by_device = rig.device->frames_captured();
   if (rig.truth) r.truth = compare_transports(*t.T, *rig.truth->T);
   {

@@ -50,14 +50,17 @@ void TransportViewOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd&
   MatrixXd P = MatrixXd::Zero(t_.cols(), X.cols()), C;
   P.middleRows(pv_ * cols(), cols()) = X;
   t_.T->apply(P, C);
-  Y = C.middleRows(cv_ * rows(), rows());
+  const Index n = t_.camera_pixels();
+  Y.resize(rows(), X.cols());
+  for (int k = 0; k < t_.channels; ++k) Y.middleRows(k * n, n) = C.middleRows(k * t_.channel_rows() + cv_ * n, n);
 }
 
 void TransportViewOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "T_vc^T X");
   if (t_.projector_views == 1 && t_.camera_views == 1) return t_.T->apply_transpose(X, Y);
   MatrixXd C = MatrixXd::Zero(t_.rows(), X.cols()), P;
-  C.middleRows(cv_ * rows(), rows()) = X;
+  const Index n = t_.camera_pixels();
+  for (int k = 0; k < t_.channels; ++k) C.middleRows(k * t_.channel_rows() + cv_ * n, n) = X.middleRows(k * n, n);
   t_.T->apply_transpose(C, P);
   Y = P.middleRows(pv_ * cols(), cols());
 }
@@ -75,8 +78,9 @@ Compensation compensate(const TransportFile& t, const VectorXd& target, const Co
   o.validate();
   const TransportViewOperator A(t, o.projector_view, o.camera_view);
   if (target.size() != A.rows())
-    throw InputError(concat("compensation target of ", target.size(), " pixels; camera view ", o.camera_view, " has ",
-                            A.rows(), " (", t.camera_width, " x ", t.camera_height, ")"));
+    throw InputError(concat("compensation target of ", target.size(), " values; camera view ", o.camera_view, " has ",
+                            A.rows(), " (", t.camera_width, " x ", t.camera_height,
+                            t.channels > 1 ? concat(" x ", t.channels, " channels") : "", ")"));
   if (!target.allFinite()) throw InputError("compensation target: non-finite pixels");
   if (target.squaredNorm() == 0) throw InputError("compensation target: every pixel is 0; expected an image to show");
 

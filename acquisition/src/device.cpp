@@ -22,6 +22,8 @@ void CameraDescription::validate() const {
   if (width < 1 || height < 1)
     throw InputError(concat("CameraDescription::width x height = ", width, " x ", height, ": must be at least 1 x 1"));
   if (views < 1 || views > 64) throw InputError(concat("CameraDescription::views = ", views, ": must be in 1..64"));
+  if (channels != 1 && channels != 3)
+    throw InputError(concat("CameraDescription::channels = ", channels, ": must be 1 (monochrome) or 3 (RGB)"));
   if (bit_depth < 1 || bit_depth > 32) throw InputError(concat("CameraDescription::bit_depth = ", bit_depth, ": must be in 1..32"));
   if (!(black_level >= 0 && black_level < max_dn()))
     throw InputError(concat("CameraDescription::black_level = ", black_level, ": must be in [0, ", max_dn(), ")"));
@@ -30,9 +32,10 @@ void CameraDescription::validate() const {
 }
 
 Eigen::VectorXd linearize(const Frame& f, const CameraDescription& c, std::vector<char>* saturated) {
-  if (f.dn.size() != c.pixels())
-    throw DeviceError(concat("frame ", f.sequence, " has ", f.dn.size(), " pixels, the camera ", c.pixels(), " (",
-                             c.width, " x ", c.height, ")"));
+  if (f.dn.size() != c.values())
+    throw DeviceError(concat("frame ", f.sequence, " has ", f.dn.size(), " values, the camera ", c.values(), " (",
+                             c.width, " x ", c.height, c.views > 1 ? concat(" x ", c.views, " views") : "",
+                             c.channels > 1 ? concat(" x ", c.channels, " channels") : "", ")"));
   if (saturated) {
     saturated->assign(std::size_t(f.dn.size()), 0);
     for (Eigen::Index i = 0; i < f.dn.size(); ++i) (*saturated)[std::size_t(i)] = f.dn(i) >= c.max_dn();

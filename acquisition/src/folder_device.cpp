@@ -153,7 +153,18 @@ Eigen::VectorXd FolderDevice::read_view(const fs::path& p, const std::string& ex
     throw DeviceError(concat("frame ", p.string(), " has ", depth, " bits, a ", camera_.bit_depth,
                              "-bit camera needs 16-bit PNG (or .pfm/.exr)"));
   const double scale = ext == ".png" ? double((1u << depth) - 1) : 1.0;
-  Eigen::VectorXd dn = scale * channel_mean(img);
+  // A monochrome camera averages a colour frame; a colour camera needs one.
+  if (camera_.channels > 1 && img.channels < 3)
+    throw DeviceError(concat("frame ", p.string(), " has ", img.channels, " channel", img.channels == 1 ? "" : "s",
+                             ", the camera ", camera_.channels, " (RGB frames expected)"));
+  const Eigen::Index n = camera_.view_pixels();
+  Eigen::VectorXd dn(n * camera_.channels);
+  if (camera_.channels == 1) {
+    dn = scale * channel_mean(img);
+  } else {
+    for (int k = 0; k < camera_.channels; ++k)
+      for (Eigen::Index i = 0; i < n; ++i) dn(k * n + i) = scale * img.pixels[std::size_t(i * img.channels + k)];
+  }
   if (!dn.allFinite()) throw DeviceError(concat("frame ", p.string(), " holds non-finite values"));
   return dn;
 }
@@ -188,10 +199,12 @@ Frame FolderDevice::read_frame(std::uint64_t sequence) const {
       throw DeviceError(concat("frame exposure ", reported.string(), " does not hold a finite number of seconds > 0"));
     f.exposure = seconds;
   }
-  f.dn.resize(camera_.pixels());
-  for (int v = 0; v < camera_.views; ++v)
-    f.dn.segment(v * camera_.view_pixels(), camera_.view_pixels()) =
-        read_view(files[std::size_t(v)], files[std::size_t(v)].extension().string());
+  f.dn.resize(camera_.values());
+  const Eigen::Index n = camera_.view_pixels();
+  for (int v = 0; v < camera_.views; ++v) {
+    const Eigen::VectorXd view = read_view(files[std::size_t(v)], files[std::size_t(v)].extension().string());
+    for (int k = 0; k < camera_.channels; ++k) f.dn.segment(k * camera_.pixels() + v * n, n) = view.segment(k * n, n);
+  }
   return f;
 }
 

@@ -288,9 +288,10 @@ AcquireReport acquire(Planner& planner, Device& device, const Journal* journal, 
     std::optional<std::vector<Frame>> frames = journal ? journal->replay(r.batches, patterns) : std::nullopt;
     if (frames) {
       for (const Frame& f : *frames) {
-        if (f.dn.size() != device.camera().pixels())
+        if (f.dn.size() != device.camera().values())
           throw InputError(concat("journal ", journal->batch_path(r.batches).string(), ": its frames have ", f.dn.size(),
-                                  " pixels, the camera ", device.camera().pixels(), " (another camera or view count?)"));
+                                  " values, the camera ", device.camera().values(),
+                                  " (another camera, view count or channel count?)"));
         resume_at = std::max(resume_at, f.sequence + 1);
         if (f.exposure > base * (1 + 1e-12)) {  // lengthened when it was captured
           ++r.lengthened;

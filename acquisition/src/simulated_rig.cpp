@@ -62,9 +62,12 @@ SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, Proj
   sensor_.validate();
   APTK_CHECK(T_ != nullptr, "no transport");
   require_light(*T_);
-  if (T_->rows() != camera_.pixels() || T_->cols() != projector_.pixels())
+  if (T_->rows() != camera_.values() || T_->cols() != projector_.pixels())
     throw InputError(concat("simulated rig: the transport is ", T_->rows(), " x ", T_->cols(), ", the camera has ",
-                            camera_.pixels(), " pixels and the projector ", projector_.pixels()));
+                            camera_.pixels(), " pixels", camera_.channels > 1 ? concat(" x ", camera_.channels, " channels") : "",
+                            " and the projector ", projector_.pixels()));
+  if (coaxial_ && camera_.channels != 1)
+    throw InputError("simulated rig: a coaxial (symmetric) rig has one camera channel");
   if (coaxial_ && (projector_.width != camera_.width || projector_.height != camera_.height ||
                    projector_.views != camera_.views))
     throw InputError(concat("simulated rig: a coaxial rig pairs equal views; the projector is ", projector_.views, " x ",
@@ -72,7 +75,7 @@ SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, Proj
                             camera_.width, " x ", camera_.height));
   if (sensor_.view_gain_mismatch > 0 || sensor_.pixel_gain_mismatch > 0) {
     Rng gains(sensor_.seed, 0x6A1);
-    camera_gain_.resize(camera_.pixels());
+    camera_gain_.resize(camera_.values());
     for (int v = 0; v < camera_.views; ++v) {
       const double view_gain = 1 + sensor_.view_gain_mismatch * gains.normal();
       for (int y = 0; y < camera_.height; ++y)
@@ -82,6 +85,8 @@ SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, Proj
               view_gain * (1 + sensor_.pixel_gain_mismatch * ramp);
         }
     }
+    // A colour sensor's channels share its pixels' gains.
+    for (int k = 1; k < camera_.channels; ++k) camera_gain_.segment(k * camera_.pixels(), camera_.pixels()) = camera_gain_.head(camera_.pixels());
   }
 }
 

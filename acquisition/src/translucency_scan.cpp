@@ -75,12 +75,25 @@ TranslucencyScanResult scan_translucency(Device& device, const TranslucencyScanO
       throw Cancelled("translucency scan cancelled; no result");
   }
   const Index P = cam.view_pixels();
-  const Eigen::VectorXd black = linearize(frames[0], cam).head(P);
+  // Camera 0's pixels; a colour camera's channels averaged, saturated where any channel is.
+  auto view0 = [&](const Frame& f, std::vector<char>* saturated) {
+    std::vector<char> all;
+    const Eigen::VectorXd r = linearize(f, cam, saturated ? &all : nullptr);
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(P);
+    if (saturated) saturated->assign(std::size_t(P), 0);
+    for (int k = 0; k < cam.channels; ++k) {
+      v += r.segment(k * cam.pixels(), P) / cam.channels;
+      if (saturated)
+        for (Index p = 0; p < P; ++p) (*saturated)[std::size_t(p)] |= all[std::size_t(k * cam.pixels() + p)];
+    }
+    return v;
+  };
+  const Eigen::VectorXd black = view0(frames[0], nullptr);
   r.centres.resize(K, 2);
   std::string trouble;
   for (Index k = 0; k < K; ++k) {
     std::vector<char> saturated;
-    const Eigen::VectorXd lit = linearize(frames[std::size_t(k + 1)], cam, &saturated).head(P) - black;
+    const Eigen::VectorXd lit = view0(frames[std::size_t(k + 1)], &saturated) - black;
     std::vector<char> usable(std::size_t(P), 1);
     for (Index p = 0; p < P; ++p)
       if (saturated[std::size_t(p)]) usable[std::size_t(p)] = 0, ++r.saturated_pixels;

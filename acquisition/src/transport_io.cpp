@@ -56,8 +56,14 @@ Eigen::VectorXd TransportFile::relight(const Eigen::VectorXd& p) const {
 Eigen::VectorXd TransportFile::dual(const Eigen::VectorXd& c) const {
   APTK_CHECK(T != nullptr, "no transport");
   if (c.size() != rows())
-    throw InputError(concat("dual image: the camera light has ", c.size(), " pixels, the transport's cameras ", rows()));
-  return T->transpose_times(c);
+    throw InputError(concat("dual image: the camera light has ", c.size(), " values, the transport's cameras ", rows()));
+  if (channels == 1) return T->transpose_times(c);
+  // Channel k's light alone in column k: one product gives every channel's dual image.
+  const Index n = channel_rows();
+  Eigen::MatrixXd light = Eigen::MatrixXd::Zero(rows(), channels), d;
+  for (int k = 0; k < channels; ++k) light.col(k).segment(k * n, n) = c.segment(k * n, n);
+  T->apply_transpose(light, d);
+  return d.reshaped();
 }
 
 namespace {
@@ -69,25 +75,33 @@ void check_view(int view, int views, const char* which) {
 Eigen::VectorXd TransportFile::relight_view(const Eigen::VectorXd& pattern, int projector_view, int camera_view) const {
   check_view(projector_view, projector_views, "projector");
   check_view(camera_view, camera_views, "camera");
-  const Eigen::Index np = projector_pixels(), nc = camera_pixels();
+  const Index np = projector_pixels(), nc = camera_pixels();
   if (pattern.size() != np)
     throw InputError(concat("relight: the pattern has ", pattern.size(), " pixels, a projector ", np, " (",
                             projector_width, " x ", projector_height, ")"));
   Eigen::VectorXd p = Eigen::VectorXd::Zero(cols());
   p.segment(projector_view * np, np) = pattern;
-  return relight(p).segment(camera_view * nc, nc);
+  const Eigen::VectorXd image = relight(p);
+  Eigen::VectorXd view(nc * channels);
+  for (int k = 0; k < channels; ++k) view.segment(k * nc, nc) = image.segment(k * channel_rows() + camera_view * nc, nc);
+  return view;
 }
 
 Eigen::VectorXd TransportFile::dual_view(const Eigen::VectorXd& light, int camera_view, int projector_view) const {
   check_view(projector_view, projector_views, "projector");
   check_view(camera_view, camera_views, "camera");
-  const Eigen::Index np = projector_pixels(), nc = camera_pixels();
-  if (light.size() != nc)
-    throw InputError(concat("dual image: the camera light has ", light.size(), " pixels, a camera ", nc, " (",
-                            camera_width, " x ", camera_height, ")"));
+  const Index np = projector_pixels(), nc = camera_pixels();
+  if (light.size() != nc && light.size() != nc * channels)
+    throw InputError(concat("dual image: the camera light has ", light.size(), " values, a camera ", nc, " (",
+                            camera_width, " x ", camera_height, ")",
+                            channels > 1 ? concat(", or ", nc * channels, " for one plane per channel") : ""));
   Eigen::VectorXd c = Eigen::VectorXd::Zero(rows());
-  c.segment(camera_view * nc, nc) = light;
-  return dual(c).segment(projector_view * np, np);
+  for (int k = 0; k < channels; ++k)
+    c.segment(k * channel_rows() + camera_view * nc, nc) = light.size() == nc ? light : light.segment(k * nc, nc);
+  const Eigen::VectorXd d = dual(c);
+  Eigen::VectorXd view(np * channels);
+  for (int k = 0; k < channels; ++k) view.segment(k * np, np) = d.segment(k * cols() + projector_view * np, np);
+  return view;
 }
 
 void TransportFile::validate(const std::string& where) const {
@@ -97,11 +111,16 @@ void TransportFile::validate(const std::string& where) const {
     throw InputError(concat(where, ": image sizes ", projector_width, " x ", projector_height, " (projector) and ",
                             camera_width, " x ", camera_height, " (camera), views ", projector_views, " and ",
                             camera_views, ": expected positive numbers"));
-  const Index rows = Index(camera_width) * camera_height * camera_views,
+  if (channels != 1 && channels != 3)
+    throw InputError(concat(where, ": ", channels, " camera channels, expected 1 or 3 (RGB)"));
+  const Index rows = Index(camera_width) * camera_height * camera_views * channels,
               cols = Index(projector_width) * projector_height * projector_views;
   if (T->rows() != rows || T->cols() != cols)
-    throw InputError(concat(where, ": the transport is ", T->rows(), " x ", T->cols(), ", the image sizes and views make ",
-                            rows, " x ", cols));
+    throw InputError(concat(where, ": the transport is ", T->rows(), " x ", T->cols(), ", the image sizes, views",
+                            channels > 1 ? " and channels" : "", " make ", rows, " x ", cols));
+  if (coaxial && channels != 1)
+    throw InputError(concat(where, ": coaxial with ", channels, " camera channels; a coaxial (symmetric) transport has "
+                                   "one channel"));
   if (coaxial && (projector_width != camera_width || projector_height != camera_height || projector_views != camera_views))
     throw InputError(concat(where, ": coaxial, but the projector and camera views differ in size or number"));
 }
@@ -116,6 +135,7 @@ void write_sizes(h5::File& f, const TransportFile& t) {
   f.set_attribute("/transport", "projector_views", std::int64_t(t.projector_views));
   f.set_attribute("/transport", "camera_views", std::int64_t(t.camera_views));
   f.set_attribute("/transport", "coaxial", std::int64_t(t.coaxial ? 1 : 0));
+  f.set_attribute("/transport", "channels", std::int64_t(t.channels));
 }
 
 /// The CSR arrays, checked: indptr starts at 0, never decreases and ends at the entry count;
@@ -224,10 +244,20 @@ TransportFile read_transport(const h5::File& f) {
   t.projector_views = int(f.integer_attribute("/transport", "projector_views", 1, 64).value_or(1));
   t.camera_views = int(f.integer_attribute("/transport", "camera_views", 1, 64).value_or(1));
   t.coaxial = f.number_attribute("/transport", "coaxial").value_or(0) != 0;
+  t.channels = int(f.integer_attribute("/transport", "channels", 1, 3).value_or(1));
+  if (t.channels != 1 && t.channels != 3)
+    throw InputError(concat(f.where("/transport"), ": attribute channels = ", t.channels, ", expected 1 or 3 (RGB)"));
+  if (t.coaxial && t.channels != 1)
+    throw InputError(concat(f.where("/transport"), ": coaxial with ", t.channels,
+                            " channels; a coaxial (symmetric) transport has one channel"));
   const Index rows = Index((*shape)[0]), cols = Index((*shape)[1]);
-  if (rows < 1 || cols < 1 || rows != Index(t.camera_width) * t.camera_height * t.camera_views ||
+  if (rows < 1 || cols < 1 || rows != Index(t.camera_width) * t.camera_height * t.camera_views * t.channels ||
       cols != Index(t.projector_width) * t.projector_height * t.projector_views)
-    throw InputError(concat(f.where("/transport"), ": shape ", rows, " x ", cols, " disagrees with the image sizes and views"));
+    throw InputError(concat(f.where("/transport"), ": shape ", rows, " x ", cols, " disagrees with the image sizes, views",
+                            t.channels > 1 ? " and channels" : "", " (", t.camera_width, " x ", t.camera_height, " x ",
+                            t.camera_views, t.channels > 1 ? concat(" x ", t.channels) : "", " camera values, ",
+                            t.projector_width, " x ", t.projector_height, " x ", t.projector_views,
+                            " projector pixels)"));
   const std::string format = f.string_attribute("/transport", "format").value_or("csr");
   if (format == "hmatrix") {
     t.format = TransportFormat::HMatrix;
@@ -302,7 +332,7 @@ MatrixSource open_matrix_source(const std::string& spec, const DataMatrixOptions
       d.shape = {std::size_t(t.rows()), std::size_t(t.cols())};
       d.axes = {"camera_pixel", "projector_pixel"};
       d.row_axes = 1;
-      if (t.camera_views == 1) d.grid = std::make_pair(t.camera_height, t.camera_width);
+      if (t.camera_views == 1 && t.channels == 1) d.grid = std::make_pair(t.camera_height, t.camera_width);
       d.rows = {0, std::size_t(t.rows()), std::size_t(t.rows())};
       return m;
     }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "aptk/core/error.h"
 #include "aptk/core/plot.h"
 
 namespace aptk {
@@ -26,6 +27,17 @@ Image gray_image(const Eigen::VectorXd& v, int width, int height, double exposur
   Image img(width, height, 3);
   for (Eigen::Index i = 0; i < v.size(); ++i)
     for (int c = 0; c < 3; ++c) img.pixels[std::size_t(i) * 3 + std::size_t(c)] = float(v(i) * exposure);
+  return img;
+}
+
+Image light_image(const Eigen::VectorXd& planes, int width, int height, int channels, double exposure) {
+  APTK_CHECK(channels == 1 || channels == 3, "light_image: 1 or 3 channels");
+  const std::size_t n = std::size_t(width) * std::size_t(height);
+  APTK_CHECK(std::size_t(planes.size()) == n * std::size_t(channels), "light_image: planes of the wrong size");
+  if (channels == 1) return gray_image(planes, width, height, exposure);
+  Image img(width, height, 3);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t c = 0; c < 3; ++c) img.pixels[i * 3 + c] = float(planes(Eigen::Index(c * n + i)) * exposure);
   return img;
 }
 

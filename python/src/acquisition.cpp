@@ -64,11 +64,12 @@ class PythonDevice final : public Device {
     std::vector<Frame> out;
     for (const py::handle f : frames) {
       const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(f);
-      if (!a || Eigen::Index(a.size()) != camera_.pixels())
+      if (!a || Eigen::Index(a.size()) != camera_.values())
         throw DeviceError(concat("the Python device's frame ", next_, " has ", a ? a.size() : 0, " values, the camera ",
-                                 camera_.pixels()));
+                                 camera_.values(), camera_.channels > 1 ? " (views x h x w x channels)" : ""));
       Frame fr;
-      fr.dn = Eigen::Map<const Eigen::VectorXd>(a.data(), camera_.pixels());
+      // numpy's colour images interleave the channels; frames hold one plane per channel.
+      fr.dn = planes_from_interleaved(a.data(), camera_.pixels(), camera_.channels);
       fr.sequence = next_++;
       fr.exposure = camera_.exposure;
       out.push_back(std::move(fr));
@@ -142,6 +143,7 @@ void bind_acquisition(py::module_& m) {
         int views = 1;
         Options("acquire")
             .field("projector_size", projector).field("camera_size", camera).field("views", views)
+            .field("camera_channels", o.camera.channels)
             .field("camera_bit_depth", o.camera.bit_depth).field("camera_black_level", o.camera.black_level)
             .field("camera_gain", o.camera.gain).field("camera_sensitivity", o.camera.sensitivity)
             .field("camera_exposure", o.camera.exposure).field("auto_exposure", o.auto_exposure)
@@ -176,7 +178,8 @@ void bind_acquisition(py::module_& m) {
         PythonDevice rig(device, o.projector, o.camera, coaxial);
         const std::string name = py::str(device.get_type().attr("__name__")).cast<std::string>();
         const std::string run_id = concat("python device ", name, " ", o.projector.width, "x", o.projector.height, " ",
-                                          o.camera.width, "x", o.camera.height, " views ", views);
+                                          o.camera.width, "x", o.camera.height, " views ", views,
+                                          o.camera.channels > 1 ? concat(" channels ", o.camera.channels) : "");
         return call.run([&](ProgressCallback cb) {
           o.progress = cb;
           return acquire_transport(o, rig, run_id);
@@ -187,7 +190,8 @@ void bind_acquisition(py::module_& m) {
       "Measures a transport with a planner (adaptive, brute, fixed, symmetric), as aptk acquire does.\n"
       "device: 'sim:FILE.h5', 'dir:FOLDER', 'cmd:PROGRAM', or a Python object with capture(patterns) -> frames\n"
       "(patterns: arrays in [0, 1]; frames: digital numbers, one per pattern); it then needs projector_size and\n"
-      "camera_size (and views, coaxial for symmetric photography). journal / resume: a folder keeping every\n"
+      "camera_size (and views, coaxial for symmetric photography; camera_channels=3 for h x w x 3 colour frames).\n"
+      "journal / resume: a folder keeping every\n"
       "frame, and continuing a run from it. Radiometry: camera_bit_depth (16), camera_black_level (64),\n"
       "camera_gain (1), camera_sensitivity (20000), camera_exposure (1: where auto-exposure starts),\n"
       "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"

@@ -178,4 +178,23 @@ void LongCall::rethrow_python() {
   }
 }
 
+Eigen::VectorXd planes_from_interleaved(const double* values, Eigen::Index pixels, int channels) {
+  Eigen::VectorXd planes(pixels * channels);
+  for (int k = 0; k < channels; ++k)
+    for (Eigen::Index i = 0; i < pixels; ++i) planes(k * pixels + i) = values[i * channels + k];
+  return planes;
+}
+
+py::array_t<double> light_images(const Eigen::VectorXd& planes, int views, int h, int w, int channels) {
+  std::vector<py::ssize_t> shape{h, w};
+  if (views > 1) shape.insert(shape.begin(), views);
+  if (channels > 1) shape.push_back(channels);
+  py::array_t<double> a(shape);
+  double* out = a.mutable_data();
+  const Eigen::Index pixels = Eigen::Index(views) * h * w;
+  for (int k = 0; k < channels; ++k)
+    for (Eigen::Index i = 0; i < pixels; ++i) out[i * channels + k] = planes(k * pixels + i);
+  return a;
+}
+
 }  // namespace aptk::python

@@ -40,6 +40,12 @@ std::shared_ptr<const LinearOperator> as_operator(const py::array& a, const char
 /// options (given) and options_used.
 py::dict summary_dict(const Summary& s);
 
+/// Colour transports and frames hold one plane per channel (all of R, then G, then B); numpy
+/// images interleave them (h x w x 3). `pixels` values per channel.
+Eigen::VectorXd planes_from_interleaved(const double* values, Eigen::Index pixels, int channels);
+/// Planes as a views x h x w x channels array (h x w for one view, no last axis for one channel).
+py::array_t<double> light_images(const Eigen::VectorXd& planes, int views, int h, int w, int channels = 1);
+
 /// Keyword options onto an Options struct: each name a setter; unknown names are a
 /// TypeError listing the known ones (as Python's own "unexpected keyword argument").
 class Options {

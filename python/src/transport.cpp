@@ -27,9 +27,18 @@ Eigen::VectorXd plane(const py::array& a, Eigen::Index pixels, const char* what)
 }
 
 /// A flat vector of `views` images of h x w as a views x h x w array (h x w for one view).
-py::array_t<double> images(const Eigen::VectorXd& v, int views, int h, int w) {
-  std::vector<py::ssize_t> shape = views == 1 ? std::vector<py::ssize_t>{h, w} : std::vector<py::ssize_t>{views, h, w};
-  return py::array_t<double>(shape, v.data());
+py::array_t<double> images(const Eigen::VectorXd& v, int views, int h, int w) { return light_images(v, views, h, w); }
+
+/// Camera-side values of `pixels` per channel: gray (every channel alike) or, for colour,
+/// h x w x channels (interleaved, as numpy holds images).
+Eigen::VectorXd camera_values(const py::array& a, Eigen::Index pixels, int channels, const char* what) {
+  if (channels == 1) return plane(a, pixels, what);
+  const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  if (Eigen::Index(c.size()) == pixels) return Eigen::Map<const Eigen::VectorXd>(c.data(), pixels).replicate(channels, 1);
+  if (Eigen::Index(c.size()) != pixels * channels)
+    throw InputError(concat(what, ": ", c.size(), " values, the transport needs ", pixels, " (gray) or ", pixels * channels,
+                            " (x ", channels, " channels)"));
+  return planes_from_interleaved(c.data(), pixels, channels);
 }
 
 SvdOptions svd_keywords(const py::kwargs& kw, bool center) {
@@ -69,6 +78,7 @@ void bind_transport(py::module_& m) {
       .def_readonly("projector_views", &TransportFile::projector_views)
       .def_readonly("camera_views", &TransportFile::camera_views)
       .def_readonly("coaxial", &TransportFile::coaxial)
+      .def_readonly("channels", &TransportFile::channels)
       .def("relight", [](const TransportFile& t, const py::array& pattern) {
              const Eigen::VectorXd p = plane(pattern, t.cols(), "relight: the pattern");
              Eigen::VectorXd y;
@@ -76,18 +86,22 @@ void bind_transport(py::module_& m) {
                py::gil_scoped_release release;
                y = t.relight(p);
              }
-             return images(y, t.camera_views, t.camera_height, t.camera_width);
-           }, py::arg("pattern"), "T p: the camera images under a projector pattern (h x w, or views x h x w).")
+             return light_images(y, t.camera_views, t.camera_height, t.camera_width, t.channels);
+           }, py::arg("pattern"),
+           "T p: the camera images under a projector pattern (h x w, or views x h x w; x 3 for an RGB transport).")
       .def("dual", [](const TransportFile& t, py::object light) {
              const Eigen::VectorXd c = light.is_none() ? Eigen::VectorXd(Eigen::VectorXd::Ones(t.rows()))
-                                                       : plane(py::array::ensure(light), t.rows(), "dual: the light");
+                                                       : camera_values(py::array::ensure(light), t.channel_rows(), t.channels,
+                                                                       "dual: the light");
              Eigen::VectorXd d;
              {
                py::gil_scoped_release release;
                d = t.dual(c);
              }
-             return images(d, t.projector_views, t.projector_height, t.projector_width);
-           }, py::arg("light") = py::none(), "T^T c: the dual image (uniform camera light by default).")
+             return light_images(d, t.projector_views, t.projector_height, t.projector_width, t.channels);
+           }, py::arg("light") = py::none(),
+           "T^T c: the dual image (uniform white camera light by default); an RGB transport's light is gray or\n"
+           "h x w x 3, and its dual image h x w x 3.")
       .def("to_dense", [](const TransportFile& t) { return t.T->to_dense(); })
       .def("svd", [](const TransportFile& t, py::object progress, const py::kwargs& kw) {
              SvdOptions o = svd_keywords(kw, false);
@@ -103,7 +117,7 @@ void bind_transport(py::module_& m) {
                  .field("black", o.black).field("white", o.white).field("regularization", o.regularization)
                  .field("max_iterations", o.max_iterations).field("tolerance", o.tolerance).field("threads", o.threads)
                  .apply(kw);
-             const Eigen::VectorXd c = plane(target, t.camera_pixels(), "compensate: the target");
+             const Eigen::VectorXd c = camera_values(target, t.camera_pixels(), t.channels, "compensate: the target");
              const acquisition::Compensation r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
                o.progress = cb;
                return acquisition::compensate(t, c, o);
@@ -112,7 +126,7 @@ void bind_transport(py::module_& m) {
                throw NumericalError(r.summary.method + ": " + r.summary.message);
              py::dict d;
              d["pattern"] = images(r.pattern, 1, t.projector_height, t.projector_width);
-             d["predicted"] = images(r.predicted, 1, t.camera_height, t.camera_width);
+             d["predicted"] = light_images(r.predicted, 1, t.camera_height, t.camera_width, t.channels);
              d["relative_error"] = r.relative_error;
              d["reachable_relative_error"] = r.reachable_relative_error;
              d["uniform_relative_error"] = r.uniform_relative_error;
@@ -123,7 +137,8 @@ void bind_transport(py::module_& m) {
              d["summary"] = summary_dict(r.summary);
              return d;
            }, py::arg("target"), py::kw_only(), py::arg("progress") = py::none(),
-           "The projector pattern (h x w) that makes one camera see `target` (its h x w pixels) through T,\n"
+           "The projector pattern (h x w) that makes one camera see `target` (its h x w pixels, or h x w x 3 for\n"
+           "an RGB transport) through T,\n"
            "as aptk compensate computes it. Options: projector_view, camera_view (0), black (0), white (1),\n"
            "regularization (0), max_iterations (500), tolerance (1e-6), threads. Returns a dict: pattern,\n"
            "predicted, relative_error, reachable_relative_error, uniform_relative_error, unreachable_pixels, ...")

@@ -3,12 +3,14 @@ is one column of T (camera pixels x projector pixels), written as aptk's dense t
 (/transport/T, docs/file-format.md) for `aptk acquire dual --device sim:OUT.h5`.
 
     blender -b -P scripts/blender/transport.py -- OUT.h5 [--projector 16] [--camera 32] [--samples 64]
-                                                    [--bounces 6] [--coaxial]
+                                                    [--bounces 6] [--coaxial] [--colour]
 
 The scene: a textured floor and back wall (interreflection), a glossy sphere and a box that cast
 shadows, a projector (a spot light whose emission is masked to one pixel of its image plane by
 shader nodes) to the camera's left. Values are linear radiance (Cycles' scene-referred output,
-the mean of R, G, B), for a projector pixel of unit strength.
+the mean of R, G, B), for a projector pixel of unit strength. --colour keeps R, G and B: an RGB
+camera's transport, one block of camera-pixel rows per channel (/transport channels = 3), of a
+red sphere, a blue box and a warm floor and wall.
 
 --coaxial puts the projector at the camera's centre of projection, looking where it looks,
 with its field of view and pixel grid (projector pixels = camera pixels): the rig of
@@ -27,13 +29,17 @@ import numpy as np
 argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
 if not argv:
     sys.exit("usage: blender -b -P transport.py -- OUT.h5 [--projector N] [--camera N] [--samples N] [--bounces N] "
-             "[--coaxial]")
+             "[--coaxial] [--colour]")
 out = argv[0]
 opt = {"--projector": 16, "--camera": 32, "--samples": 64, "--bounces": 6}
 for k in opt:
     if k in argv:
         opt[k] = int(argv[argv.index(k) + 1])
 coaxial = "--coaxial" in argv
+colour = "--colour" in argv
+if coaxial and colour:
+    sys.exit("--coaxial and --colour: a coaxial (symmetric) transport has one channel")
+CHANNELS = 3 if colour else 1
 P, C, S, BOUNCES = opt["--projector"], opt["--camera"], opt["--samples"], opt["--bounces"]
 if coaxial:
     P = C  # one projector pixel per camera pixel
@@ -180,10 +186,12 @@ def render():
     bpy.data.images.remove(img)
     os.remove(path)
     rgb = a.reshape(C, C, 4)[::-1, :, :3]  # Blender's rows start at the bottom
+    if colour:
+        return np.moveaxis(rgb, 2, 0).ravel()  # planes: every R value, then G, then B
     return rgb.mean(axis=2).ravel()
 
 
-T = np.zeros((C * C, P * P), dtype=np.float32)
+T = np.zeros((CHANNELS * C * C, P * P), dtype=np.float32)
 flood.outputs[0].default_value = 0.0
 for j in range(P):
     for i in range(P):
@@ -207,9 +215,10 @@ with h5py.File(tmp, "w") as f:
     g.attrs["camera_size"] = np.array([C, C], dtype=np.int64)
     if coaxial:
         g.attrs["coaxial"] = np.int64(1)
-    f.create_dataset("/floodlit", data=floodlit.reshape(C, C))
+    g.attrs["channels"] = np.int64(CHANNELS)
+    f.create_dataset("/floodlit", data=floodlit.reshape(CHANNELS, C, C) if colour else floodlit.reshape(C, C))
     f.attrs["renderer"] = (f"Blender {bpy.app.version_string} Cycles, {S} samples, {BOUNCES} bounces"
-                           + (", coaxial projector" if coaxial else ""))
+                           + (", coaxial projector" if coaxial else "") + (", RGB" if colour else ""))
 os.replace(tmp, out)
 sums = T.sum(axis=1)
 print(f"wrote {out}: {C}x{C} camera, {P}x{P} projector; floodlit render against the sum of the columns: "

@@ -1269,6 +1269,46 @@ TEST_F(CliAcquire, ACommandRigResumesIntoAnotherOutput) {
   EXPECT_NE(out.find("belongs to another run: tau is '4/12' in the journal, '4/20' here"), std::string::npos) << out;
 }
 
+TEST_F(CliAcquire, AColourRigGivesAnRgbTransportEndToEnd) {
+  // An RGB camera behind the command protocol: the capture program relights a colour scene
+  // (aptk relight writes colour PFM frames), and --colour keeps the three channels.
+  int rc = 0;
+  std::string out = aptk("dataset scene --colour --projector 16x16 --camera 16x16 -q -o " + file("rgb.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  capture_script("capture.sh", file("rgb.h5"));
+  out = aptk("acquire dual --colour --device cmd:" + file("capture.sh") +
+                 " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["channels"], 3);
+  EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
+  // Relit and dual images are colour and match the scene's own in every channel.
+  const std::string pattern = " --pattern " + file("T.h5.exchange/patterns/pattern-000003.png");
+  ASSERT_EQ(std::system((kAptk + " relight " + file("T.h5") + pattern + " -q -o " + file("a.pfm")).c_str()), 0);
+  ASSERT_EQ(std::system((kAptk + " relight " + file("rgb.h5") + pattern + " -q -o " + file("b.pfm")).c_str()), 0);
+  EXPECT_LT(relative_difference(file("a.pfm"), file("b.pfm")), 2e-3);
+  ASSERT_EQ(std::system((kAptk + " dual " + file("T.h5") + " -q -o " + file("da.pfm")).c_str()), 0);
+  ASSERT_EQ(std::system((kAptk + " dual " + file("rgb.h5") + " -q -o " + file("db.pfm")).c_str()), 0);
+  EXPECT_LT(relative_difference(file("da.pfm"), file("db.pfm")), 2e-2);
+  // The colours are the scene's: red and blue differ across the relit image and the picture.
+  for (const char* name : {"a.pfm", "T-primal.png"}) {
+    const Image img = read_image(file(name));
+    ASSERT_EQ(img.channels, 3) << name;
+    double rb = 0, sum = 0;
+    for (std::size_t i = 0; i < img.pixels.size(); i += 3) {
+      rb += std::abs(img.pixels[i] - img.pixels[i + 2]);
+      sum += img.pixels[i] + img.pixels[i + 2];
+    }
+    EXPECT_GT(rb, 0.1 * sum) << name;
+  }
+  // --colour belongs to real rigs: the simulated one takes the file's channels.
+  out = aptk("acquire dual --colour --device sim:" + file("rgb.h5") + " -q -o " + file("S.h5"), &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(out.find("--colour: the simulated rig takes its channels from the transport"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("S.h5")));
+}
+
 TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);

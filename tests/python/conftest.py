@@ -18,5 +18,6 @@ def data(tmp_path_factory):
     run("dataset", "svbrdf", "--width", 16, "--height", 12, "--lights", 10, "--views", 2, "--noise", 0, "-q",
         "-o", d / "svbrdf.h5")
     run("dataset", "scene", "--projector", "16x16", "--camera", "16x16", "-q", "-o", d / "scene.h5")
+    run("dataset", "scene", "--colour", "--projector", "16x16", "--camera", "16x16", "-q", "-o", d / "scene-rgb.h5")
     run("dataset", "sphere", "--size", 24, "-q", "-o", d / "sphere.h5")
     return d

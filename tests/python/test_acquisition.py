@@ -43,6 +43,31 @@ def test_a_python_device_drives_dual_photography(data):
     assert a.stats["patterns"] < 256 // 2 and a.summary["usable"]
 
 
+def test_a_colour_python_rig_gives_an_rgb_transport(data):
+    """Frames as numpy holds colour images (h x w x 3) give one transport per channel."""
+    truth = aptk.Transport.load(str(data / "scene-rgb.h5"))
+    assert truth.channels == 3 and truth.shape == (3 * 256, 256)
+    p = np.random.default_rng(4).random((16, 16))
+    assert truth.relight(p).shape == (16, 16, 3)
+    a = aptk.acquire(TransportRig(truth), camera_channels=3, **options())
+    assert a.transport.channels == 3
+    relit, expected = a.transport.relight(p), truth.relight(p)
+    for k in range(3):  # every channel on its own
+        assert np.linalg.norm(relit[..., k] - expected[..., k]) / np.linalg.norm(expected[..., k]) < 0.02
+    assert np.linalg.norm(expected[..., 0] - expected[..., 2]) > 0.1 * np.linalg.norm(expected[..., 0])
+    dual, dual_truth = a.transport.dual(), truth.dual()
+    assert dual.shape == (16, 16, 3)
+    assert np.linalg.norm(dual - dual_truth) / np.linalg.norm(dual_truth) < 0.03
+    # A gray camera light lights every channel alike; a colour one each channel by its own.
+    red = np.zeros((16, 16, 3))
+    red[..., 0] = 1
+    d = truth.dual(red)
+    np.testing.assert_allclose(d[..., 0], dual_truth[..., 0], rtol=1e-12)
+    assert np.abs(d[..., 1:]).max() == 0
+    with pytest.raises(aptk.DeviceError, match="values, the camera 768"):
+        aptk.acquire(TransportRig(aptk.Transport.load(str(data / "scene.h5"))), camera_channels=3, **options())
+
+
 def test_an_interrupted_python_run_resumes_from_its_journal(data, tmp_path):
     truth = aptk.Transport.load(str(data / "scene.h5"))
     journal = str(tmp_path / "journal")

@@ -83,7 +83,7 @@ class TransportContent final : public Content {
     const double exposure = r.number("exposure", 1.0);
     const Eigen::VectorXd y = t_.relight_view(projector_levels(float32_body(r.body, t_.projector_pixels(), "pattern")), pv, cv);
     // aptk relight --exposure E -o image.pfm
-    return light_image(r, y, t_.camera_width, t_.camera_height, exposure, exposure * primal_scale(pv, cv), "relit");
+    return light_response(r, y, t_.camera_width, t_.camera_height, exposure, exposure * primal_scale(pv, cv), "relit");
   }
 
   Response dual(const Request& r) {
@@ -94,21 +94,22 @@ class TransportContent final : public Content {
       if (light(i) < 0) throw InputError(concat("camera light: value ", i, " is ", light(i), ", expected >= 0"));
     const Eigen::VectorXd d = t_.dual_view(light, cv, pv);
     // aptk dual --exposure E -o image.pfm: the brightest pixel normalized to 1
-    return light_image(r, d, t_.projector_width, t_.projector_height, exposure / std::max(1e-12, d.maxCoeff()),
+    return light_response(r, d, t_.projector_width, t_.projector_height, exposure / std::max(1e-12, d.maxCoeff()),
                        exposure * dual_scale(pv, cv), "dual");
   }
 
   /// A light image as the page asks for it: linear PFM scaled by `linear` (format=pfm), else the
-  /// sRGB picture scaled by `picture`; its figures in X-Aptk-Stats either way.
-  static Response light_image(const Request& r, const Eigen::VectorXd& v, int w, int h, double linear, double picture,
-                              const std::string& stem) {
+  /// sRGB picture scaled by `picture`; its figures in X-Aptk-Stats either way. An RGB
+  /// transport's images are colour.
+  Response light_response(const Request& r, const Eigen::VectorXd& v, int w, int h, double linear, double picture,
+                          const std::string& stem) const {
     Response out;
     if (r.query.count("format") && r.query.at("format") == "pfm") {
       out.content_type = "application/octet-stream";
-      out.body = encode_pfm(gray_image(v, w, h, linear));
+      out.body = encode_pfm(light_image(v, w, h, t_.channels, linear));
       out.filename = stem + ".pfm";
     } else {
-      out = Response::png(encode_picture_png(gray_image(v, w, h, picture)), r.query.count("download") ? stem + ".png" : "");
+      out = Response::png(encode_picture_png(light_image(v, w, h, t_.channels, picture)), r.query.count("download") ? stem + ".png" : "");
     }
     out.headers["X-Aptk-Stats"] = image_stats(v, picture);
     return out;

@@ -51,17 +51,19 @@ struct Compensation {
   Summary summary;
 };
 
-/// `target`: camera view pixels (camera_width x camera_height, rows first), in the
-/// transport's radiance units (what `aptk relight` writes in linear PFM). InputError for a
+/// `target`: camera view pixels (camera_width x camera_height, rows first; one such plane
+/// per channel of an RGB transport, which then compensates the colours in one least-squares
+/// problem for the one projector pattern), in the transport's radiance units (what `aptk relight` writes in linear PFM). InputError for a
 /// view, a size or a value that does not fit.
 Compensation compensate(const TransportFile& transport, const Eigen::VectorXd& target,
                         const CompensationOptions& options = {});
 
-/// The block T_vc of a transport as an operator (projector view v's pixels to camera view c's).
+/// The block T_vc of a transport as an operator (projector view v's pixels to camera view c's,
+/// every channel's plane of them).
 class TransportViewOperator final : public LinearOperator {
  public:
   TransportViewOperator(const TransportFile& t, int projector_view, int camera_view);
-  Eigen::Index rows() const override { return t_.camera_pixels(); }
+  Eigen::Index rows() const override { return t_.camera_pixels() * t_.channels; }
   Eigen::Index cols() const override { return t_.projector_pixels(); }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;

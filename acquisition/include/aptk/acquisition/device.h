@@ -37,9 +37,14 @@ struct CameraDescription {
   double gain = 1.0;             ///< DN per photo-electron.
   double sensitivity = 2000;     ///< Photo-electrons per unit of transported light per second.
   double exposure = 1.0;         ///< Seconds; scales the light collected.
+  /// 1 (monochrome) or 3 (RGB). A colour camera's frames and transports hold one plane of
+  /// every view's pixels per channel, R first (docs/file-format.md, "Transports").
+  int channels = 1;
 
   Eigen::Index view_pixels() const noexcept { return Eigen::Index(width) * height; }
   Eigen::Index pixels() const noexcept { return view_pixels() * views; }
+  /// Values of a frame: pixels() per channel.
+  Eigen::Index values() const noexcept { return pixels() * channels; }
   double max_dn() const noexcept { return double((std::uint64_t(1) << bit_depth) - 1); }
   void validate() const;
 };
@@ -47,7 +52,8 @@ struct CameraDescription {
 /// A projector pattern: values in [0, 1], row-major over the projector's pixels.
 using Pattern = Eigen::VectorXd;
 
-/// A camera frame: digital numbers, row-major over the camera's pixels.
+/// A camera frame: digital numbers, row-major over the camera's pixels (every view), one such
+/// plane per channel.
 struct Frame {
   Eigen::VectorXd dn;
   std::uint64_t sequence = 0;  ///< The device's frame counter when it was captured.

@@ -16,6 +16,8 @@
 // (the seconds, as text) before the pattern itself; the rig captures at that exposure and may
 // write FOLDER/frames/frame-NNNNNN.exposure with the exposure it used (a camera's nearest
 // step), which then is the frame's.
+// A colour camera (CameraDescription::channels = 3) keeps a frame's R, G and B as planes; a
+// monochrome one averages a colour frame.
 // NNNNNN is the device's frame sequence number, so a batch's files never collide.
 // A rig of several projectors and cameras (views > 1) exchanges one file per view:
 // pattern-NNNNNN-vK.png for projector K (the index line lists them all) and

@@ -40,7 +40,7 @@ struct SensorModel {
 
 class SimulatedRig final : public Device {
  public:
-  /// T: camera.pixels() x projector.pixels(), non-negative.
+  /// T: camera.values() (pixels x channels) x projector.pixels(), non-negative.
   SimulatedRig(Eigen::SparseMatrix<double> transport, ProjectorDescription projector, CameraDescription camera,
                SensorModel sensor = {});
   /// Any transport y = T x: CSR, dense, an H-matrix, a procedural scene. CSR and dense entries

@@ -21,14 +21,18 @@ namespace aptk::acquisition {
 enum class TransportFormat { Csr, HMatrix, Dense, Scene };
 std::string_view to_string(TransportFormat f) noexcept;
 
-/// A transport with the geometry of the rig it belongs to.
+/// A transport with the geometry of the rig it belongs to. A colour camera's transport stacks
+/// one camera-pixel plane per channel (R, G, B) over the same projector pixels: its rows are
+/// channels x camera views x camera pixels, channel first, so that T p is the colour image and
+/// each channel's block of rows is that channel's transport.
 struct TransportFile {
-  /// camera pixels (every view) x projector pixels (every view): a SparseOperator (CSR), an
-  /// HMatrix, a DenseOperator or a procedural scene.
+  /// camera values (every channel and view) x projector pixels (every view): a SparseOperator
+  /// (CSR), an HMatrix, a DenseOperator or a procedural scene.
   std::shared_ptr<const LinearOperator> T;
   TransportFormat format = TransportFormat::Csr;
   int projector_width = 0, projector_height = 0, camera_width = 0, camera_height = 0;
   int projector_views = 1, camera_views = 1;
+  int channels = 1;  ///< Camera channels: 1 or 3 (RGB).
   /// Projector view v and camera view v share their rays (beam splitters): T is symmetric.
   bool coaxial = false;
 
@@ -43,28 +47,33 @@ struct TransportFile {
   const Eigen::SparseMatrix<double, Eigen::RowMajor>* sparse() const;
   /// The H-matrix, or null.
   const HMatrix* h_matrix() const;
-  /// T p: the camera images (every view) under the pattern p (every projector view).
+  /// T p: the camera images (every channel and view) under the pattern p (every projector view).
   Eigen::VectorXd relight(const Eigen::VectorXd& pattern) const;
-  /// T^T c: the dual image over the projectors' pixels for camera-side light c.
+  /// The dual image over the projectors' pixels for camera-side light c (rows() values): one
+  /// plane of cols() values per channel, channel k being T_k^T c_k (T^T c for one channel).
   Eigen::VectorXd dual(const Eigen::VectorXd& camera_light) const;
   /// One projector's and one camera's pixels (rows first) of a multi-view rig.
   Eigen::Index projector_pixels() const { return Eigen::Index(projector_width) * projector_height; }
   Eigen::Index camera_pixels() const { return Eigen::Index(camera_width) * camera_height; }
-  /// The image of camera `camera_view` when projector `projector_view` shows `pattern` (its
-  /// pixels) and the other projectors are black. InputError for a view or size out of range.
+  /// Rows of one channel: every camera view's pixels.
+  Eigen::Index channel_rows() const { return camera_pixels() * camera_views; }
+  /// The image of camera `camera_view` (channels planes of its pixels) when projector
+  /// `projector_view` shows `pattern` (its pixels) and the other projectors are black.
+  /// InputError for a view or size out of range.
   Eigen::VectorXd relight_view(const Eigen::VectorXd& pattern, int projector_view, int camera_view) const;
-  /// The dual image over projector `projector_view`'s pixels when camera `camera_view` emits
-  /// `light` (its pixels) and the other cameras are dark; up to one scale (pixel etendue).
+  /// The dual image over projector `projector_view`'s pixels (channels planes) when camera
+  /// `camera_view` emits `light` (its pixels, the same in every channel, or one plane per
+  /// channel) and the other cameras are dark; up to one scale (pixel etendue).
   Eigen::VectorXd dual_view(const Eigen::VectorXd& light, int camera_view, int projector_view) const;
   /// InputError unless the sizes and views agree with T's shape (`where` names the source).
   void validate(const std::string& where) const;
 };
 
 /// CSR: /transport/data (float64), /transport/indices (int64, projector pixel), /transport/indptr
-/// (int64, camera pixels + 1). H-matrix: the H-matrix layout at the root (hmatrix_io.h) and
+/// (int64, rows + 1). H-matrix: the H-matrix layout at the root (hmatrix_io.h) and
 /// /transport's attribute format = "hmatrix". Dense: /transport/T (camera x projector pixels,
 /// float32 or float64). Attributes of /transport: format, shape, projector_size, camera_size,
-/// projector_views, camera_views, coaxial. A procedural scene is stored by its parameters
+/// projector_views, camera_views, channels (1 when absent), coaxial. A procedural scene is stored by its parameters
 /// instead (aptk/datasets/symmetric_scene.h): InputError here.
 void write_transport(h5::File& file, const TransportFile& t);
 /// Validates every size and index (InputError naming what is wrong).

@@ -8,6 +8,9 @@
 //  Refractive: a glass-like region maps projector pixels to displaced camera
 //          pixels (a caustic-like permutation), elsewhere as Direct.
 // Sizes from 8 x 8 to 1024 x 768 projector pixels; the camera has its own size.
+// In colour (channels = 3) the albedo is tinted: checker squares alternate warm and
+// cool, the nearer strip is green and the glass blue, so every channel's transport
+// differs from the others' in more than a scale.
 #pragma once
 
 #include "aptk/core/eigen.h"
@@ -24,12 +27,14 @@ struct TransportSceneOptions {
   int projector_width = 64, projector_height = 64;
   int camera_width = 64, camera_height = 64;
   double blur = 0.6;   ///< Footprint standard deviation in projector pixels.
+  int channels = 1;    ///< Camera channels: 1, or 3 for an RGB camera.
   std::uint64_t seed = 0;
 
   void validate() const;
 };
 
-/// camera pixels x projector pixels, non-negative; row sums are at most about 1.
+/// (channels x camera pixels) x projector pixels, one block of rows per channel (R first),
+/// non-negative; row sums are at most about 1.
 Eigen::SparseMatrix<double> make_transport_scene(const TransportSceneOptions& options);
 
 TransportScene parse_transport_scene(const std::string& name);

@@ -20,6 +20,9 @@ double display_scale(const Eigen::VectorXd& v);
 /// A light image (one value per pixel, rows first) as a gray RGB picture, scaled by `exposure`.
 /// Negative values (an approximate transport's error) stay: linear PFM/EXR keep them, PNG clips.
 Image gray_image(const Eigen::VectorXd& v, int width, int height, double exposure);
+/// A light image of `channels` planes (1: gray, 3: R, G and B planes one after the other, as
+/// colour transports give them) as an RGB picture, scaled by `exposure`; negative values stay.
+Image light_image(const Eigen::VectorXd& planes, int width, int height, int channels, double exposure);
 /// Pictures of small images, enlarged by whole pixels to at least 256 wide.
 Image enlarged(const Image& img);
 
