@@ -27,5 +27,7 @@ def render(path, options, *flags):
         return
     if not shutil.which("blender"):
         sys.exit("blender is not installed (Debian's blender package): cannot render the transport")
-    subprocess.run(["blender", "-b", "-P", os.path.join(HERE, "..", "scripts", "blender", "transport.py"), "--", path,
+    # --python-exit-code: a failing script (Blender's Python without numpy, say) fails the run,
+    # where Blender alone would exit 0 without writing the file.
+    subprocess.run(["blender", "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "..", "scripts", "blender", "transport.py"), "--", path,
                     *flags, *sum(([k, v] for k, v in options.items()), [])], check=True, stdout=subprocess.DEVNULL)
