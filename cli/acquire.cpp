@@ -178,6 +178,9 @@ void add_acquire_commands(CLI::App& app) {
   d->add_option("--batch", a->options.batch, "Patterns per batch (brute, fixed)")->capture_default_str();
   d->add_option("--noise-floor", a->options.dual.noise_floor, "tau_0 in noise sigmas")->capture_default_str();
   d->add_option("--refine", a->options.dual.refine, "tau_s in noise sigmas")->capture_default_str();
+  d->add_option("--max-coarse-block", a->options.dual.max_coarse_block,
+                "Largest block (projector pixels) kept at its resolution rather than split")
+      ->capture_default_str();
   d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
             "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");
   d->callback([a] { run_acquire(*a); });

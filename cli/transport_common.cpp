@@ -63,6 +63,7 @@ void name_rig_flags() {
               {"SensorModel::read_noise", "--read-noise"}, {"SensorModel::view_gain_mismatch", "--view-gain-mismatch"},
               {"SensorModel::pixel_gain_mismatch", "--pixel-gain-mismatch"},
               {"DualPhotographyOptions::noise_floor", "--noise-floor"}, {"DualPhotographyOptions::refine", "--refine"},
+              {"DualPhotographyOptions::max_coarse_block", "--max-coarse-block"},
               {"SymmetricPhotographyOptions::eps", "--eps"}, {"SymmetricPhotographyOptions::noise_sigmas", "--noise-sigmas"},
               {"SymmetricPhotographyOptions::symmetry_tolerance", "--symmetry-tolerance"},
               {"SymmetricPhotographyOptions::crosstalk", "--crosstalk"},

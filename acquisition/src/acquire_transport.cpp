@@ -99,6 +99,7 @@ OptionValues AcquisitionOptions::describe() const {
   if (planner == PlannerKind::Adaptive) {
     v.push_back({"noise_floor", concat(dual.noise_floor)});
     v.push_back({"refine", concat(dual.refine)});
+    v.push_back({"max_coarse_block", concat(dual.max_coarse_block)});
   } else if (planner == PlannerKind::Symmetric) {
     v.push_back({"eps", concat(symmetric.eps)});
     v.push_back({"noise_sigmas", concat(symmetric.noise_sigmas)});
@@ -311,7 +312,11 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
     const std::unique_ptr<SparsePlanner> planner = sparse_planner(o, rig);
     const std::optional<Journal> journal = open_journal(
         o, concat("device ", rig.run_id, " planner ", to_string(o.planner), " block ", o.block, radiometry, " tau ",
-                  o.dual.noise_floor, "/", o.dual.refine));
+                  o.dual.noise_floor, "/", o.dual.refine,
+                  // Only where it changes the frames, so that journals from before it still resume.
+                  o.dual.max_coarse_block != DualPhotographyOptions{}.max_coarse_block
+                      ? concat(" coarse ", o.dual.max_coarse_block)
+                      : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
     r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered);
     r.transport = TransportFile::csr(planner->transport());

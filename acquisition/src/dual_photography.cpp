@@ -35,16 +35,15 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
                             " projector pixels; at most 2^31 - 1 each (the transport's sparse indices)"));
 }
 
-double DualPhotographyPlanner::noise_variance(double signal) const {
+inline double DualPhotographyPlanner::noise_variance(double signal) const {
   // A difference image I - I0 (I0 the mean of two frames) has variance about
   // sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I.
   return std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal));
 }
 
-void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, std::vector<Index>& refine) {
+inline void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, double variance, std::vector<Index>& refine) {
   // energy <= tau_0 sigma, compared squared: no square root for the many pixels a block misses.
-  const double floor = options_.noise_floor, variance = noise_variance(energy + black_(c));
-  if (energy <= 0 || energy * energy <= floor * floor * variance) {
+  if (below_floor(energy, variance)) {
     stats_.pruned_energy += std::max(0.0, energy);
     return;
   }
@@ -64,6 +63,7 @@ void DualPhotographyPlanner::record(const Block& b, Index c, double share) {
     if (recorded_blocks_.size() >= std::size_t(std::numeric_limits<std::uint32_t>::max()))
       throw InputError("dual photography: more than 2^32 - 1 recorded blocks");
     recorded_blocks_.push_back({b.x0, b.y0, b.x1, b.y1});
+    if (options_.subtract_crosstalk) recorded_ids_.push_back(b.id);
     last_recorded_ = &b;
   }
   constexpr std::size_t kChunk = std::size_t(1) << 18;  // 4 MiB
@@ -72,6 +72,64 @@ void DualPhotographyPlanner::record(const Block& b, Index c, double share) {
     recorded_.back().reserve(kChunk);
   }
   recorded_.back().push_back({std::uint32_t(c), std::uint32_t(recorded_blocks_.size() - 1), share});
+}
+
+void DualPhotographyPlanner::mark_lit_ancestors(std::size_t k) {
+  ++stamp_;
+  lit_area_.resize(block_parent_.size());
+  for (std::size_t child : lit_[k]) {
+    const Block& b = children_[child];
+    for (std::int32_t a = block_parent_[std::size_t(b.id)]; a >= 0; a = block_parent_[std::size_t(a)]) {
+      LitArea& l = lit_area_[std::size_t(a)];
+      if (l.stamp != stamp_) l = {stamp_, 0};
+      l.area += std::int32_t(b.pixels());
+    }
+  }
+}
+
+inline double DualPhotographyPlanner::crosstalk(Index c) const {
+  if (crosstalk_start_.empty()) return 0;
+  double light = 0;
+  for (std::int64_t e = crosstalk_start_[std::size_t(c)]; e < crosstalk_start_[std::size_t(c) + 1]; ++e) {
+    const CrosstalkEntry& x = crosstalk_[std::size_t(e)];
+    if (const LitArea& l = lit_area_[std::size_t(x.block)]; l.stamp == stamp_) light += x.share * double(l.area);
+  }
+  return (1.0 - projector_.black_level) * light;
+}
+
+void DualPhotographyPlanner::regroup_crosstalk() {
+  // Counting sort by camera pixel of the live old entries and the entries recorded since; the
+  // rest are dropped for good (nothing below their block is lit again).
+  auto live = [&](std::int32_t block) { return live_level_[std::size_t(block)] == stats_.level; };
+  constexpr std::size_t kChunk = std::size_t(1) << 18;  // as record()
+  std::size_t total = 0;
+  for (const auto& chunk : recorded_) total += chunk.size();
+  auto for_new = [&](auto&& f) {
+    for (std::size_t e = regrouped_entries_; e < total; ++e) {
+      const Recorded& r = recorded_[e / kChunk][e % kChunk];
+      f(r.camera, recorded_ids_[r.block], r.share);
+    }
+  };
+  std::vector<std::int64_t>& start = regroup_start_;
+  start.assign(std::size_t(camera_pixels_) + 1, 0);
+  const bool had = !crosstalk_start_.empty();
+  for (std::size_t c = 0; had && c < std::size_t(camera_pixels_); ++c)
+    for (std::int64_t e = crosstalk_start_[c]; e < crosstalk_start_[c + 1]; ++e)
+      start[c + 1] += live(crosstalk_[std::size_t(e)].block);
+  for_new([&](std::uint32_t c, std::int32_t block, double) { start[std::size_t(c) + 1] += live(block); });
+  for (std::size_t c = 0; c < std::size_t(camera_pixels_); ++c) start[c + 1] += start[c];
+  regrouped_.resize(std::size_t(start.back()));
+  regroup_at_.assign(start.begin(), start.end() - 1);
+  std::vector<std::int64_t>& at = regroup_at_;
+  for (std::size_t c = 0; had && c < std::size_t(camera_pixels_); ++c)
+    for (std::int64_t e = crosstalk_start_[c]; e < crosstalk_start_[c + 1]; ++e)
+      if (live(crosstalk_[std::size_t(e)].block)) regrouped_[std::size_t(at[c]++)] = crosstalk_[std::size_t(e)];
+  for_new([&](std::uint32_t c, std::int32_t block, double share) {
+    if (live(block)) regrouped_[std::size_t(at[c]++)] = {block, float(share)};
+  });
+  regrouped_entries_ = total;
+  std::swap(crosstalk_, regrouped_);
+  std::swap(crosstalk_start_, regroup_start_);
 }
 
 std::vector<Pattern> DualPhotographyPlanner::next() {
@@ -132,6 +190,14 @@ void DualPhotographyPlanner::plan_level() {
   }
   ++stats_.level;
   const std::size_t np = parents_.size();
+  if (options_.subtract_crosstalk) {
+    // The blocks whose subtree holds a parent: only their recorded entries can see crosstalk.
+    live_level_.resize(block_parent_.size(), -1);
+    for (const Block& b : parents_)
+      for (std::int32_t a = b.id; a >= 0 && live_level_[std::size_t(a)] != stats_.level; a = block_parent_[std::size_t(a)])
+        live_level_[std::size_t(a)] = stats_.level;
+    regroup_crosstalk();
+  }
   // Parents reaching each camera pixel, in compressed rows (the workspaces persist across levels).
   reach_start_.assign(std::size_t(camera_pixels_) + 1, 0);
   for (const Block& b : parents_)
@@ -157,22 +223,8 @@ void DualPhotographyPlanner::plan_level() {
     adj_start_[a + 1] = adj_.size();
   }
   auto degree = [&](std::size_t a) { return adj_start_[a + 1] - adj_start_[a]; };
-  // Greedy colouring, largest degree first; every parent's children take 4 sub-colours.
-  std::vector<std::size_t> order(np);
-  std::iota(order.begin(), order.end(), std::size_t(0));
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return degree(a) > degree(b); });
-  std::vector<int> colour(np, -1);
-  std::vector<std::size_t> used_by(np + 1, std::size_t(-1));  // used_by[k] == a: a neighbour of a has colour k
-  int colours = 0;
-  for (std::size_t a : order) {
-    for (std::size_t e = adj_start_[a]; e < adj_start_[a + 1]; ++e)
-      if (const int k = colour[adj_[e]]; k >= 0) used_by[std::size_t(k)] = a;
-    int c = 0;
-    while (used_by[std::size_t(c)] == a) ++c;
-    colour[a] = c;
-    colours = std::max(colours, c + 1);
-  }
-  lit_.assign(std::size_t(colours) * 4, {});
+  // The children, each parent's in quadrant order.
+  std::vector<std::size_t> first_child(np + 1, 0);
   children_.reserve(4 * np);
   parent_of_.reserve(4 * np);
   for (std::size_t a = 0; a < np; ++a) {
@@ -180,14 +232,41 @@ void DualPhotographyPlanner::plan_level() {
     const int xm = b.x1 - b.x0 > 1 ? (b.x0 + b.x1) / 2 : b.x1, ym = b.y1 - b.y0 > 1 ? (b.y0 + b.y1) / 2 : b.y1;
     const std::array<std::array<int, 4>, 4> quads{{{b.x0, b.y0, xm, ym}, {xm, b.y0, b.x1, ym},
                                                    {b.x0, ym, xm, b.y1}, {xm, ym, b.x1, b.y1}}};
-    int sub = 0;
     for (const auto& q : quads) {
       if (q[2] <= q[0] || q[3] <= q[1]) continue;
-      children_.push_back({q[0], q[1], q[2], q[3], {}});
+      if (block_parent_.size() >= std::size_t(std::numeric_limits<std::int32_t>::max()))
+        throw InputError("dual photography: more than 2^31 - 1 blocks");
+      children_.push_back({q[0], q[1], q[2], q[3], {}, std::int32_t(block_parent_.size())});
+      block_parent_.push_back(b.id);
       parent_of_.push_back(a);
-      lit_[std::size_t(colour[a]) * 4 + std::size_t(sub++)].push_back(children_.size() - 1);
+    }
+    first_child[a + 1] = children_.size();
+  }
+  // Greedy colouring of the children, parents of largest degree first: siblings share their
+  // parent's footprint and children of conflicting parents may share camera pixels, so both
+  // conflict. Colouring the children themselves (rather than giving each parent's children 4
+  // sub-colours of the parent's colour) lets a parent of one or two children leave colours to
+  // its neighbours.
+  std::vector<std::size_t> order(np);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return degree(a) > degree(b); });
+  std::vector<int> colour(children_.size(), -1);
+  std::vector<std::size_t> used_by(children_.size() + 1, std::size_t(-1));  // used_by[k] == a: taken for a's children
+  int colours = 0;
+  for (std::size_t a : order) {
+    for (std::size_t e = adj_start_[a]; e < adj_start_[a + 1]; ++e)
+      for (std::size_t i = first_child[adj_[e]]; i < first_child[adj_[e] + 1]; ++i)
+        if (const int k = colour[i]; k >= 0) used_by[std::size_t(k)] = a;
+    int c = 0;
+    for (std::size_t i = first_child[a]; i < first_child[a + 1]; ++i) {
+      while (used_by[std::size_t(c)] == a) ++c;
+      colour[i] = c;
+      used_by[std::size_t(c)] = a;  // a sibling takes the next free one
+      colours = std::max(colours, c + 1);
     }
   }
+  lit_.assign(std::size_t(colours), {});
+  for (std::size_t i = 0; i < children_.size(); ++i) lit_[std::size_t(colour[i])].push_back(i);
   lit_.erase(std::remove_if(lit_.begin(), lit_.end(), [](const auto& g) { return g.empty(); }), lit_.end());
 }
 
@@ -206,10 +285,11 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     const VectorXd excess = (var.array() - noise_a_).matrix();
     const VectorXd signal = full.cwiseMax(0.0);
     noise_b_ = signal.squaredNorm() > 0 ? std::max(0.0, excess.dot(signal) / signal.squaredNorm()) : 0.0;
-    Block root{0, 0, projector_.width, projector_.height, {}};
+    Block root{0, 0, projector_.width, projector_.height, {}, 0};
+    block_parent_.assign(1, -1);
     const VectorXd E = full - black_;
     last_recorded_ = nullptr;
-    for (Index c = 0; c < camera_pixels_; ++c) classify(root, c, E(c), root.footprint);
+    for (Index c = 0; c < camera_pixels_; ++c) classify(root, c, E(c), noise_variance(full(c)), root.footprint);
     last_recorded_ = nullptr;  // root is about to move
     if (!root.footprint.empty()) parents_.push_back(std::move(root));
     stats_.patterns_per_level.push_back(4);
@@ -219,12 +299,20 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     return;
   }
   std::vector<Block> next_parents;
+  const bool subtract = options_.subtract_crosstalk && !crosstalk_.empty();
   for (std::size_t k = 0; k < lit_.size(); ++k) {
     const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
+    if (subtract) mark_lit_ancestors(k);
     for (std::size_t child : lit_[k]) {
       Block& b = children_[child];
       last_recorded_ = nullptr;
-      for (Index c : parents_[parent_of_[child]].footprint) classify(b, c, frame(c) - black_(c), b.footprint);
+      for (Index c : parents_[parent_of_[child]].footprint) {
+        // The reading's noise is that of all the light it holds, crosstalk included; one below
+        // the floor is dropped whatever its crosstalk, so that is looked up only above it.
+        const double reading = frame(c) - black_(c), variance = noise_variance(frame(c));
+        const double xt = subtract && !below_floor(reading, variance) ? crosstalk(c) : 0.0;
+        classify(b, c, reading - xt, variance, b.footprint);
+      }
     }
   }
   for (Block& b : children_)

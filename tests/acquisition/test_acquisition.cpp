@@ -263,6 +263,42 @@ TEST(DualPhotography, AdaptiveTransportMatchesBruteForceWithinTheNoise) {
   }
 }
 
+TEST(DualPhotography, CrosstalkOfRecordedBlocksIsNotCreditedTwice) {
+  // Direct light plus a dim, uniform interreflection: every camera pixel also receives eps from
+  // every projector pixel, so its readings of the blocks far from its direct light fall between
+  // the noise floor and tau_s and are kept at block resolution, while those blocks' children are
+  // still lit (for the pixels they light directly) in patterns shared with the blocks that
+  // refine it. Without the correction that light is credited a second time.
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
+  const SparseMatrix<double> direct = datasets::make_transport_scene(so);
+  const Eigen::MatrixXd dense = Eigen::MatrixXd(direct).array() + 2e-4;
+  const SparseMatrix<double> T = dense.sparseView();
+  auto [p, c] = rig(32, 32);
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  double bias[2] = {0, 0}, pruned[2] = {0, 0};
+  std::size_t patterns[2] = {0, 0};
+  for (bool subtract : {false, true}) {
+    DualPhotographyOptions o;
+    o.subtract_crosstalk = subtract;
+    SimulatedRig sim(T, p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels(), o);
+    const SparseMatrix<double> A = run(planner, sim);
+    bias[subtract] = A.sum() / T.sum() - 1;
+    pruned[subtract] = planner.stats().pruned_energy / T.sum();
+    patterns[subtract] = planner.stats().patterns;
+  }
+  // Measured here: +15% of the transport's light without the correction in 192 patterns; with
+  // it -1.1% in 136 (the doubly credited light also made blocks look worth refining), where
+  // the readings dropped below the noise floor, as published, held 1.6%: no excess is left,
+  // and what is missing is at most what the floor drops.
+  EXPECT_GT(bias[0], 0.05);
+  EXPECT_LT(bias[1], 0.005);
+  EXPECT_GT(bias[1], -pruned[1] - 0.005);
+  EXPECT_LE(patterns[1], patterns[0]);
+}
+
 TEST(DualPhotography, PatternsGrowLikeLogN) {
   std::vector<double> logn, patterns;
   for (int size : {32, 64, 128, 256}) {

@@ -1061,7 +1061,8 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   EXPECT_LT(full["primal_error_vs_truth"].get<double>(), 0.03);
   EXPECT_LT(full["dual_error_vs_truth"].get<double>(), 0.03);
   // Both pictures are normalized alike: the 99.5th percentile of the lit pixels is white and
-  // few pixels clip (the primal picture was scaled by a fixed exposure, 0.87 here).
+  // few pixels clip (the primal picture was scaled by a fixed exposure, 0.87 here); the
+  // scene's uniform bright strip ties near that percentile, so up to 3% of them are white.
   for (const char* p : {"T-primal.png", "T-dual.png"}) {
     ASSERT_TRUE(fs::exists(file(p))) << p;
     const Image img = read_png(file(p));
@@ -1075,7 +1076,7 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
     ASSERT_FALSE(lit.empty()) << p;
     std::nth_element(lit.begin(), lit.begin() + std::ptrdiff_t(lit.size() * 995 / 1000), lit.end());
     EXPECT_GT(lit[lit.size() * 995 / 1000], 0.97f) << p;
-    EXPECT_LT(double(white) / double(img.pixels.size()), 0.02) << p;
+    EXPECT_LT(double(white) / double(img.pixels.size()), 0.03) << p;
   }
   // As if killed after its first batches: drop the last two batch files and the output.
   std::vector<fs::path> batches;

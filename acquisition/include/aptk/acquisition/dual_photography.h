@@ -12,6 +12,19 @@
 // Noise awareness: the planner first captures two black and two full frames and
 // fits the sensor's noise model sigma^2(I) = a + b I (read and shot noise);
 // tau_0 and tau_s are multiples of the noise of a difference image at each pixel.
+//
+// Beyond the paper, crosstalk subtraction: a camera pixel kept at a block's
+// resolution leaves that block's footprint, but the block's descendants are still
+// lit for other pixels, in patterns shared with the blocks that do refine it. Their
+// light (below tau_s, so not a conflict) would be credited to the refining block a
+// second time: on a path-traced scene that added 0.8% to the transport's total (and
+// half of its floodlit image's error), on a planted one with uniform interreflection
+// 15%. The planner subtracts it, estimated from the recorded entries (their share
+// times the lit pixels they overlap), before it attributes a reading.
+//
+// Colouring: the children themselves are coloured greedily (siblings conflict, and
+// children of conflicting parents), rather than the parents with four sub-colours
+// each, so a parent with fewer than four children leaves colours to its neighbours.
 #pragma once
 
 #include <array>
@@ -29,6 +42,9 @@ struct DualPhotographyOptions {
   /// Blocks larger than this (pixels) are always split rather than kept at their resolution:
   /// a dim camera pixel would otherwise spread over the whole projector in the transport.
   Eigen::Index max_coarse_block = 256;
+  /// Subtract, from a camera pixel's reading, the light its already-recorded blocks send it
+  /// through the other blocks lit in the same pattern (beyond the paper; see the planner).
+  bool subtract_crosstalk = true;
 
   void validate() const;
 };
@@ -53,6 +69,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
   struct Block {
     int x0, y0, x1, y1;  // [x0, x1) x [y0, y1)
     std::vector<Eigen::Index> footprint;  // camera pixels to refine
+    std::int32_t id = 0;                   // index into block_parent_
     Eigen::Index pixels() const { return Eigen::Index(x1 - x0) * (y1 - y0); }
   };
   /// A camera pixel's energy kept at a block's resolution: `share` on each pixel of
@@ -66,9 +83,18 @@ class DualPhotographyPlanner final : public SparsePlanner {
     int x0, y0, x1, y1;
   };
   void record(const Block& b, Eigen::Index c, double share);
+  /// Marks the lit area inside every ancestor of the blocks pattern k lights (lit_area_).
+  void mark_lit_ancestors(std::size_t k);
+  /// Light that camera pixel c's recorded entries receive from the pattern just marked.
+  double crosstalk(Eigen::Index c) const;
   /// Noise variance of a difference image at a pixel of this signal.
   double noise_variance(double signal) const;
-  void classify(const Block& b, Eigen::Index c, double energy, std::vector<Eigen::Index>& refine);
+  /// `energy`: the reading less its crosstalk; `variance`: the reading's noise variance.
+  void classify(const Block& b, Eigen::Index c, double energy, double variance, std::vector<Eigen::Index>& refine);
+  /// Below the noise floor: a reading that would be dropped whatever its crosstalk.
+  bool below_floor(double energy, double variance) const {
+    return energy <= 0 || energy * energy <= options_.noise_floor * options_.noise_floor * variance;
+  }
   void plan_level();
 
   ProjectorDescription projector_;
@@ -83,6 +109,27 @@ class DualPhotographyPlanner final : public SparsePlanner {
   std::vector<std::vector<std::size_t>> lit_;   // children per pattern of the current batch
   std::vector<std::size_t> parent_of_;          // per child
   std::vector<std::vector<Recorded>> recorded_;
+  // Crosstalk: the recorded entries whose block's subtree still holds a block being refined,
+  // grouped by camera pixel (rebuilt each level from the last and recorded_'s new ones), every
+  // block's parent (blocks nest, so a recorded block's lit area in a pattern is the area of its
+  // lit descendants), that area, valid where its stamp is the current pattern's, and the last
+  // level at which a block's subtree held a parent.
+  struct CrosstalkEntry {
+    std::int32_t block;
+    float share;  // a correction's precision
+  };
+  std::vector<std::int64_t> crosstalk_start_, regroup_start_, regroup_at_;
+  std::vector<CrosstalkEntry> crosstalk_, regrouped_;  // regroup_crosstalk() swaps them: memory faulted in once
+  std::vector<std::int32_t> recorded_ids_;  // per recorded block, its id
+  std::size_t regrouped_entries_ = 0;       // entries of recorded_ already regrouped
+  struct LitArea {
+    std::int32_t stamp = 0, area = 0;
+  };
+  std::vector<std::int32_t> block_parent_, live_level_;
+  std::vector<LitArea> lit_area_;  // per block: one load reads both
+  /// Regroups the live entries and the level's new ones by camera pixel (plan_level()).
+  void regroup_crosstalk();
+  std::int32_t stamp_ = 0;
   std::vector<Rect> recorded_blocks_;
   const Block* last_recorded_ = nullptr;  // the block recorded_blocks_.back() is
   // plan_level()'s workspaces, kept across levels: camera pixel -> parents reaching it (CSR).
