@@ -1046,6 +1046,19 @@ class CliAcquire : public CliReflectance {
     fs::permissions(file(name), fs::perms::owner_all);
     return file(name);
   }
+  /// A 16 x 16 scene (`aptk dataset scene SCENE_FLAGS`, in scene.h5) measured through the cmd:
+  /// device, capture.sh relighting it, into T.h5 (`aptk acquire dual ACQUIRE_FLAGS`): the report.
+  nlohmann::json acquire_through_command(const std::string& scene_flags, const std::string& acquire_flags) {
+    int rc = 0;
+    std::string out = aptk("dataset scene " + scene_flags + " --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
+    EXPECT_EQ(rc, 0) << out;
+    capture_script("capture.sh", file("scene.h5"));
+    out = aptk("acquire dual " + acquire_flags + " --device cmd:" + file("capture.sh") +
+                   " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
+               &rc);
+    EXPECT_EQ(rc, 0) << out;
+    return rc == 0 ? nlohmann::json::parse(out) : nlohmann::json();
+  }
 };
 
 TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
@@ -1273,24 +1286,17 @@ TEST_F(CliAcquire, ACommandRigResumesIntoAnotherOutput) {
 TEST_F(CliAcquire, AColourRigGivesAnRgbTransportEndToEnd) {
   // An RGB camera behind the command protocol: the capture program relights a colour scene
   // (aptk relight writes colour PFM frames), and --colour keeps the three channels.
-  int rc = 0;
-  std::string out = aptk("dataset scene --colour --projector 16x16 --camera 16x16 -q -o " + file("rgb.h5"), &rc);
-  ASSERT_EQ(rc, 0) << out;
-  capture_script("capture.sh", file("rgb.h5"));
-  out = aptk("acquire dual --colour --device cmd:" + file("capture.sh") +
-                 " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
-             &rc);
-  ASSERT_EQ(rc, 0) << out;
-  const auto j = nlohmann::json::parse(out);
+  const auto j = acquire_through_command("--colour", "--colour");
+  ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["channels"], 3);
   EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
   // Relit and dual images are colour and match the scene's own in every channel.
   const std::string pattern = " --pattern " + file("T.h5.exchange/patterns/pattern-000003.png");
   ASSERT_EQ(std::system((kAptk + " relight " + file("T.h5") + pattern + " -q -o " + file("a.pfm")).c_str()), 0);
-  ASSERT_EQ(std::system((kAptk + " relight " + file("rgb.h5") + pattern + " -q -o " + file("b.pfm")).c_str()), 0);
+  ASSERT_EQ(std::system((kAptk + " relight " + file("scene.h5") + pattern + " -q -o " + file("b.pfm")).c_str()), 0);
   EXPECT_LT(relative_difference(file("a.pfm"), file("b.pfm")), 2e-3);
   ASSERT_EQ(std::system((kAptk + " dual " + file("T.h5") + " -q -o " + file("da.pfm")).c_str()), 0);
-  ASSERT_EQ(std::system((kAptk + " dual " + file("rgb.h5") + " -q -o " + file("db.pfm")).c_str()), 0);
+  ASSERT_EQ(std::system((kAptk + " dual " + file("scene.h5") + " -q -o " + file("db.pfm")).c_str()), 0);
   EXPECT_LT(relative_difference(file("da.pfm"), file("db.pfm")), 2e-2);
   // The colours are the scene's: red and blue differ across the relit image and the picture.
   for (const char* name : {"a.pfm", "T-primal.png"}) {
@@ -1304,22 +1310,18 @@ TEST_F(CliAcquire, AColourRigGivesAnRgbTransportEndToEnd) {
     EXPECT_GT(rb, 0.1 * sum) << name;
   }
   // --colour belongs to real rigs: the simulated one takes the file's channels.
-  out = aptk("acquire dual --colour --device sim:" + file("rgb.h5") + " -q -o " + file("S.h5"), &rc);
+  int rc = 0;
+  const std::string out = aptk("acquire dual --colour --device sim:" + file("scene.h5") + " -q -o " + file("S.h5"), &rc);
   EXPECT_NE(rc, 0);
   EXPECT_NE(out.find("--colour: the simulated rig takes its channels from the transport"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(file("S.h5")));
 }
 
 TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {
+  const auto j = acquire_through_command("", "");
+  ASSERT_FALSE(j.is_null());
   int rc = 0;
-  std::string out = aptk("dataset scene --projector 16x16 --camera 16x16 -q -o " + file("scene.h5"), &rc);
-  ASSERT_EQ(rc, 0) << out;
-  capture_script("capture.sh", file("scene.h5"));
-  out = aptk("acquire dual --device cmd:" + file("capture.sh") +
-                 " --projector 16x16 --camera 16x16 --black-dn 0 --gain 1 --sensitivity 1 --json -q -o " + file("T.h5"),
-             &rc);
-  ASSERT_EQ(rc, 0) << out;
-  const auto j = nlohmann::json::parse(out);
+  std::string out;
   EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
   EXPECT_TRUE(fs::exists(file("T.h5.exchange/patterns/index.txt")));
   // The measured transport relights like the scene's own.
