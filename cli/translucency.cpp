@@ -23,6 +23,7 @@ struct ScanArgs {
   acquisition::TranslucencyScanOptions scan;
   std::string output, grid = "4x4", projector, camera;
   double albedo = 0;
+  bool colour = false, exposure_given = false, auto_exposure = false, no_auto_exposure = false;
   CommonFlags common;
 };
 
@@ -44,17 +45,25 @@ Image grid_map(const Eigen::VectorXd& v, int columns, int rows, const std::strin
 void run_scan(ScanArgs& a) {
   name_flags({{"TranslucencyScanOptions::margin", "--margin"}, {"TranslucencyScanOptions::spot_radius", "--spot-radius"},
               {"RadialProfileOptions::pixel_size", "--pixel-size"}, {"RadialProfileOptions::min_radius", "--min-radius"},
-              {"DipoleFitOptions::eta", "--eta"}, {"AcquisitionOptions::device", "--device"}});
+              {"DipoleFitOptions::eta", "--eta"}, {"AcquisitionOptions::device", "--device"},
+              {"TranslucencyScanOptions::target_fill", "--target-fill"}});
   const auto [cols, rows] = parse_size(a.grid, "--grid");
   a.scan.columns = cols;
   a.scan.rows = rows;
   if (!a.projector.empty()) std::tie(a.rig.projector.width, a.rig.projector.height) = parse_size(a.projector, "--projector");
   if (!a.camera.empty()) std::tie(a.rig.camera.width, a.rig.camera.height) = parse_size(a.camera, "--camera");
+  if (a.colour && a.rig.device.rfind("sim:", 0) == 0)
+    throw InputError("--colour: the simulated rig takes its channels from the transport of --device " + a.rig.device);
+  a.rig.camera.channels = a.colour ? 3 : 1;
+  if (a.auto_exposure && a.no_auto_exposure) throw InputError("--auto-exposure and --no-auto-exposure: give one of them");
+  a.scan.auto_exposure = a.auto_exposure || (!a.no_auto_exposure && !a.exposure_given);
   if (a.albedo > 0) a.scan.fit.albedo = Eigen::VectorXd::Constant(1, a.albedo);
   a.scan.validate();
   const std::string sim = a.rig.device.rfind("sim:", 0) == 0 ? a.rig.device.substr(4) : std::string();
   Outputs out(a.output, sim.empty() ? std::vector<std::string>{} : std::vector<std::string>{sim});
   acquisition::OpenedDevice device = acquisition::open_device(a.rig);
+  // One total diffuse reflectance for every channel of the camera.
+  if (a.albedo > 0) a.scan.fit.albedo = Eigen::VectorXd::Constant(device.device->camera().channels, a.albedo);
   ProgressBar bar(a.common.quiet);
   a.scan.progress = bar.callback();
   const acquisition::TranslucencyScanResult r = acquisition::scan_translucency(*device.device, a.scan);
@@ -64,21 +73,33 @@ void run_scan(ScanArgs& a) {
     f.set_attribute("/translucency", "device", a.rig.device);
     write_provenance(f, "/", provenance(device.inputs));
   });
-  const Eigen::Index K = r.points.rows();
-  Eigen::VectorXd mfp(K), sa(K), ss(K);
-  for (Eigen::Index k = 0; k < K; ++k) {
-    mfp(k) = r.fits[std::size_t(k)].mean_free_path;
-    sa(k) = r.fits[std::size_t(k)].sigma_a;
-    ss(k) = r.fits[std::size_t(k)].sigma_s_prime;
-  }
-  out.map("maps.png", montage({grid_map(mfp, r.columns, r.rows, "mean free path"), grid_map(sa, r.columns, r.rows, "sigma_a"),
-                               grid_map(ss, r.columns, r.rows, "sigma_s'")},
-                              3, 4, 1.0f));
+  const Eigen::Index K = r.points.rows(), C = r.channels;
+  // Per channel: the mean free path, sigma_a and sigma_s' at each point.
+  std::vector<Eigen::VectorXd> mfp(std::size_t(C), Eigen::VectorXd::Zero(K)), sa = mfp, ss = mfp;
+  for (Eigen::Index k = 0; k < K; ++k)
+    for (Eigen::Index c = 0; c < C; ++c) {
+      const DipoleChannelFit& f = r.fits[std::size_t(k * C + c)];
+      mfp[std::size_t(c)](k) = f.mean_free_path;
+      sa[std::size_t(c)](k) = f.sigma_a;
+      ss[std::size_t(c)](k) = f.sigma_s_prime;
+    }
+  const std::string names = "RGB";
+  auto label = [&](const char* what, Eigen::Index c) {
+    return C == 1 ? std::string(what) : concat(what, " (", names[std::size_t(c)], ")");
+  };
+  std::vector<Image> tiles;
+  for (Eigen::Index c = 0; c < C; ++c) tiles.push_back(grid_map(mfp[std::size_t(c)], r.columns, r.rows, label("mean free path", c)));
+  for (Eigen::Index c = 0; c < C; ++c) tiles.push_back(grid_map(sa[std::size_t(c)], r.columns, r.rows, label("sigma_a", c)));
+  for (Eigen::Index c = 0; c < C; ++c) tiles.push_back(grid_map(ss[std::size_t(c)], r.columns, r.rows, label("sigma_s'", c)));
+  out.map("maps.png", montage(tiles, C == 1 ? 3 : int(C), 4, 1.0f));
   out.commit();
-  nlohmann::json j = {{"output", a.output}, {"points", K}, {"frames", K + 1}, {"saturated_pixels", r.saturated_pixels},
-                      {"seconds", r.summary.total_seconds}, {"message", r.summary.message}, {"pictures", out.siblings()}};
+  nlohmann::json j = {{"output", a.output}, {"points", K}, {"channels", C}, {"frames", K + 1 + 2 * r.meterings},
+                      {"exposure", r.exposure}, {"meterings", r.meterings},
+                      {"saturated_pixels", r.saturated_pixels}, {"seconds", r.summary.total_seconds},
+                      {"message", r.summary.message}, {"pictures", out.siblings()}};
   for (Eigen::Index k = 0; k < K; ++k) {
-    nlohmann::json fit = dipole_json(r.fits[std::size_t(k)]);
+    nlohmann::json fit = C == 1 ? dipole_json(r.fits[std::size_t(k)]) : nlohmann::json::object();
+    for (Eigen::Index c = 0; C > 1 && c < C; ++c) fit["channels"].push_back(dipole_json(r.fits[std::size_t(k * C + c)]));
     fit["point"] = {r.points(k, 0), r.points(k, 1)};
     j["fits"].push_back(fit);
   }
@@ -90,9 +111,14 @@ void run_scan(ScanArgs& a) {
     std::sort(f.begin(), f.end());
     return f[f.size() / 2];
   };
-  std::string text = concat(r.summary.method, ": ", r.summary.message, ", ", r.summary.total_seconds,
-                            " s\nmedian over the points: sigma_a ", median(sa), ", sigma_s' ", median(ss), ", mean free path ",
-                            median(mfp), "\nwrote ", a.output, "\n");
+  std::string text = concat(r.summary.method, ": ", r.summary.message, ", ", r.summary.total_seconds, " s",
+                            r.meterings > 0 ? concat(", exposure ", r.exposure, " s metered in ", r.meterings, " steps") : "",
+                            "\n");
+  for (Eigen::Index c = 0; c < C; ++c)
+    text += concat("median over the points", C > 1 ? concat(" (", names[std::size_t(c)], ")") : "", ": sigma_a ",
+                   median(sa[std::size_t(c)]), ", sigma_s' ", median(ss[std::size_t(c)]), ", mean free path ",
+                   median(mfp[std::size_t(c)]), "\n");
+  text += "wrote " + a.output + "\n";
   for (const auto& p : out.siblings()) text += "wrote " + p + "\n";
   j["signal_fill"] = r.signal_fill;
   j["warnings"] = r.warnings;
@@ -120,7 +146,15 @@ void add_translucency_command(CLI::App& app) {
   c->add_option("--albedo", a->albedo, "Total diffuse reflectance: fit only the translucency (Weyrich et al.)");
   c->add_option("--projector", a->projector, "dir:/cmd: the projector's WIDTHxHEIGHT");
   c->add_option("--camera", a->camera, "dir:/cmd: the camera's WIDTHxHEIGHT");
-  c->add_option("--exposure-time", a->rig.camera.exposure, "Camera exposure (s)")->capture_default_str();
+  c->add_flag("--colour", a->colour, "dir:/cmd: an RGB camera, each channel fitted on its own (sim: takes the file's)");
+  c->add_option("--exposure-time", a->rig.camera.exposure,
+                "Camera exposure (s): fixed, unless --auto-exposure meters from it (default: metered from 1 s)")
+      ->each([a](const std::string&) { a->exposure_given = true; });
+  c->add_flag("--auto-exposure", a->auto_exposure, "Meter the exposure even with --exposure-time (starting from it)");
+  c->add_flag("--no-auto-exposure", a->no_auto_exposure, "Keep the exposure as given (no metering frames)");
+  c->add_option("--target-fill", a->scan.target_fill,
+                "Auto-exposure: the brightest profiled pixel (beyond --min-radius) at this fraction of the range")
+      ->capture_default_str();
   c->add_option("--timeout", a->rig.timeout_seconds, "dir: seconds to wait for each frame")->capture_default_str();
   c->add_option("--exchange", a->rig.exchange, "cmd: folder of the pattern and frame files");
   add_common_flags(c, a->common, false);

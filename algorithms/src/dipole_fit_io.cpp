@@ -73,20 +73,23 @@ RadialProfile read_radial_profile(const std::string& path) {
   return p;
 }
 
-void write_dipole_channels(h5::File& f, const std::string& group, const std::vector<DipoleChannelFit>& fits) {
-  auto column = [&](auto member) {
-    Eigen::VectorXd v(Index(fits.size()));
-    for (std::size_t k = 0; k < fits.size(); ++k) v(Index(k)) = fits[k].*member;
-    return v;
+void write_dipole_channels(h5::File& f, const std::string& group, const std::vector<DipoleChannelFit>& fits,
+                           int columns) {
+  APTK_CHECK(columns >= 1 && fits.size() % std::size_t(columns) == 0, "write_dipole_channels: fits not rows x columns");
+  const auto write = [&](const char* name, auto member) {
+    Eigen::MatrixXd v(Index(fits.size()) / columns, columns);
+    for (std::size_t k = 0; k < fits.size(); ++k) v(Index(k) / columns, Index(k) % columns) = fits[k].*member;
+    if (columns == 1) f.write_vector(group + "/" + name, v.col(0));
+    else f.write_matrix(group + "/" + name, v);
   };
-  f.write_vector(group + "/sigma_a", column(&DipoleChannelFit::sigma_a));
-  f.write_vector(group + "/sigma_s_prime", column(&DipoleChannelFit::sigma_s_prime));
-  f.write_vector(group + "/scale", column(&DipoleChannelFit::scale));
-  f.write_vector(group + "/sigma_tr", column(&DipoleChannelFit::sigma_tr));
-  f.write_vector(group + "/mean_free_path", column(&DipoleChannelFit::mean_free_path));
-  f.write_vector(group + "/reduced_albedo", column(&DipoleChannelFit::reduced_albedo));
-  f.write_vector(group + "/total_reflectance", column(&DipoleChannelFit::total_reflectance));
-  f.write_vector(group + "/rms_error", column(&DipoleChannelFit::rms_error));
+  write("sigma_a", &DipoleChannelFit::sigma_a);
+  write("sigma_s_prime", &DipoleChannelFit::sigma_s_prime);
+  write("scale", &DipoleChannelFit::scale);
+  write("sigma_tr", &DipoleChannelFit::sigma_tr);
+  write("mean_free_path", &DipoleChannelFit::mean_free_path);
+  write("reduced_albedo", &DipoleChannelFit::reduced_albedo);
+  write("total_reflectance", &DipoleChannelFit::total_reflectance);
+  write("rms_error", &DipoleChannelFit::rms_error);
 }
 
 void write_dipole_fit(h5::File& f, const DipoleFit& fit, const RadialProfile& profile) {

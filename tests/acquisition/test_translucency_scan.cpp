@@ -2,12 +2,14 @@
 // dipole (marble): the fitted coefficients at every point are the slab's.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "aptk/acquisition/acquire_transport.h"
 #include "aptk/acquisition/simulated_rig.h"
 #include "aptk/acquisition/translucency_scan.h"
 #include "aptk/core/error.h"
+#include "aptk/core/linear_operator.h"
 #include "aptk/datasets/symmetric_scene.h"
 
 namespace aptk::acquisition {
@@ -43,7 +45,91 @@ TEST(TranslucencyScan, RecoversTheSlabsTranslucencyAtEveryPoint) {
     EXPECT_NEAR(r.fits[k].sigma_tr / sigma_tr, 1.0, 0.1) << k;
     EXPECT_NEAR(r.centres(Eigen::Index(k), 0), r.points(Eigen::Index(k), 0), 1.0) << k;
   }
-  EXPECT_EQ(rig.frames_captured(), 5u);  // a black frame and one per point
+  EXPECT_GE(r.meterings, 1);
+  EXPECT_EQ(rig.frames_captured(), 5u + 2u * unsigned(r.meterings));  // metering pairs, a black frame, one per point
+}
+
+TEST(TranslucencyScan, AutoExposureLiftsADimScanOutOfTheNoise) {
+  // The CLI's camera (16 bits, 20000 photo-electrons per unit of light, shot and read noise) at
+  // 1 s: the slab's fall-off fills 0.3% of the range, and its tail is noise.
+  datasets::SymmetricSceneOptions so;
+  so.kind = datasets::SymmetricSceneKind::Subsurface;
+  so.width = so.height = 32;
+  so.texture = 0;
+  so.specular = 0;
+  auto scene = std::make_shared<datasets::SymmetricScene>(so);
+  ProjectorDescription p;
+  p.width = p.height = 32;
+  CameraDescription c;
+  c.width = c.height = 32;
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  const DipoleMaterial& m = so.material;
+  const double sigma_tr = std::sqrt(3 * m.sigma_a * (m.sigma_a + m.sigma_s_prime));
+  TranslucencyScanOptions o;
+  o.columns = o.rows = 2;
+  o.margin = 0.4;
+  o.profile.pixel_size = so.size_mm / so.width;
+  o.profile.min_radius = 2;
+  double worst[2] = {0, 0};
+  TranslucencyScanResult runs[2];
+  for (bool meter : {false, true}) {
+    SimulatedRig rig(scene, p, c, SensorModel{}, true);
+    o.auto_exposure = meter;
+    runs[meter] = scan_translucency(rig, o);
+    for (const DipoleChannelFit& f : runs[meter].fits) worst[meter] = std::max(worst[meter], std::abs(f.sigma_tr / sigma_tr - 1));
+  }
+  EXPECT_LT(runs[0].signal_fill, 0.1);
+  ASSERT_FALSE(runs[0].warnings.empty());
+  EXPECT_NE(runs[0].warnings.back().find("dim scan"), std::string::npos);
+  EXPECT_GT(runs[1].signal_fill, 0.3);
+  EXPECT_GT(runs[1].exposure, 10.0);
+  EXPECT_LT(worst[1], 0.1);
+  EXPECT_GT(worst[0], 2 * worst[1]);
+}
+
+TEST(TranslucencyScan, AColourCameraFitsEveryChannelOnItsOwn) {
+  // Jensen et al. (2001)'s marble, per channel (1/mm): light travels farther in red than in
+  // blue. The slab's three transports stacked as an RGB camera's (docs/file-format.md).
+  const double sigma_a[3] = {0.0021, 0.0041, 0.0071}, sigma_s[3] = {2.19, 2.62, 3.00};
+  const int side = 32;
+  Eigen::MatrixXd stacked(3 * side * side, side * side);
+  datasets::SymmetricSceneOptions so;
+  so.kind = datasets::SymmetricSceneKind::Subsurface;
+  so.width = so.height = side;
+  so.texture = 0;
+  so.specular = 0;
+  for (int c = 0; c < 3; ++c) {
+    so.material = {sigma_a[c], sigma_s[c], 1.3};
+    stacked.middleRows(c * side * side, side * side) = datasets::SymmetricScene(so).dense();
+  }
+  ProjectorDescription p;
+  p.width = p.height = side;
+  CameraDescription cam;
+  cam.width = cam.height = side;
+  cam.bit_depth = 16;
+  cam.sensitivity = 2e7;
+  cam.channels = 3;
+  SensorModel noise;
+  noise.read_noise = 0;
+  noise.shot_noise = false;
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(stacked), p, cam, noise);
+  TranslucencyScanOptions o;
+  o.columns = o.rows = 1;
+  o.profile.pixel_size = so.size_mm / side;
+  o.profile.min_radius = 2;
+  const TranslucencyScanResult r = scan_translucency(rig, o);
+  ASSERT_EQ(r.channels, 3);
+  ASSERT_EQ(r.fits.size(), 3u);
+  double mean_free_path[3];
+  for (int c = 0; c < 3; ++c) {
+    const double sigma_tr = std::sqrt(3 * sigma_a[c] * (sigma_a[c] + sigma_s[c]));
+    EXPECT_NEAR(r.fits[std::size_t(c)].sigma_tr / sigma_tr, 1.0, 0.1) << "channel " << c;
+    mean_free_path[c] = r.fits[std::size_t(c)].mean_free_path;
+  }
+  // The channels are told apart: sigma_tr grows 1.6x from red to blue.
+  EXPECT_GT(r.fits[2].sigma_tr, 1.3 * r.fits[0].sigma_tr);
+  EXPECT_GT(mean_free_path[0], mean_free_path[2]);
 }
 
 TEST(TranslucencyScan, ABadGridIsNamed) {

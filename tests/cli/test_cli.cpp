@@ -15,6 +15,7 @@
 #include "aptk/core/dipole.h"
 #include "aptk/core/h5file.h"
 #include "aptk/core/image.h"
+#include "aptk/datasets/symmetric_scene.h"
 
 namespace aptk {
 namespace {
@@ -1315,6 +1316,70 @@ TEST_F(CliAcquire, AColourRigGivesAnRgbTransportEndToEnd) {
   EXPECT_NE(rc, 0);
   EXPECT_NE(out.find("--colour: the simulated rig takes its channels from the transport"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(file("S.h5")));
+}
+
+TEST_F(CliAcquire, TranslucencyScansInGrayAndInColour) {
+  int rc = 0;
+  std::string out = aptk("dataset symmetric --kind subsurface --size 32x32 -q -o " + file("slab.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("acquire translucency --device sim:" + file("slab.h5") + " --grid 2x2 --pixel-size 1.25 --json -q -o " +
+                 file("scan.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["points"], 4);
+  EXPECT_EQ(j["channels"], 1);
+  EXPECT_TRUE(fs::exists(file("scan-maps.png")));
+  // Metered by default: the slab's marble (sigma_tr 0.1175 / mm; its pigment texture and
+  // highlight move a point's fit by up to 17%) at every point. At 1 s they were 92-130% off.
+  EXPECT_GT(j["meterings"].get<int>(), 0) << out;
+  EXPECT_TRUE(j["warnings"].empty()) << out;
+  for (const auto& fit : j["fits"]) EXPECT_NEAR(fit["sigma_tr"].get<double>() / 0.11752, 1.0, 0.25) << out;
+  // A fixed exposure of 1 s leaves the tail in the noise, and says so.
+  out = aptk("acquire translucency --device sim:" + file("slab.h5") +
+                 " --grid 2x2 --pixel-size 1.25 --exposure-time 1 --json -q -o " + file("fixed.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(nlohmann::json::parse(out)["meterings"], 0);
+  EXPECT_NE(out.find("dim scan"), std::string::npos) << out;
+  // An RGB camera over a marble slab whose channels differ (Jensen et al. 2001, 1/mm), stored as
+  // a dense transport with channels = 3: each channel is fitted on its own.
+  const double sigma_a[3] = {0.0021, 0.0041, 0.0071}, sigma_s[3] = {2.19, 2.62, 3.00};
+  datasets::SymmetricSceneOptions so;
+  so.kind = datasets::SymmetricSceneKind::Subsurface;
+  so.width = so.height = 32;
+  so.texture = 0;
+  so.specular = 0;
+  Eigen::MatrixXd T(3 * 1024, 1024);
+  for (int c = 0; c < 3; ++c) {
+    so.material = {sigma_a[c], sigma_s[c], 1.3};
+    T.middleRows(c * 1024, 1024) = datasets::SymmetricScene(so).dense();
+  }
+  {
+    h5::File f = h5::File::create(file("rgb-slab.h5"));
+    f.write_matrix("/transport/T", T);
+    f.set_attribute("/transport", "format", "dense");
+    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * 1024, 1024});
+    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{32, 32});
+    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{32, 32});
+    f.set_attribute("/transport", "channels", std::int64_t(3));
+  }
+  out = aptk("acquire translucency --device sim:" + file("rgb-slab.h5") +
+                 " --grid 1x1 --pixel-size 1.25 --min-radius 2 --json -q -o " + file("rgb.h5"),
+             &rc);
+  ASSERT_EQ(rc, 0) << out;
+  j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["channels"], 3);
+  ASSERT_EQ(j["fits"][0]["channels"].size(), 3u) << out;
+  for (int c = 0; c < 3; ++c) {
+    const double sigma_tr = std::sqrt(3 * sigma_a[c] * (sigma_a[c] + sigma_s[c]));
+    EXPECT_NEAR(j["fits"][0]["channels"][c]["sigma_tr"].get<double>() / sigma_tr, 1.0, 0.15) << out;
+  }
+  EXPECT_EQ(h5::File::open(file("rgb.h5")).shape("/translucency/sigma_a"), (Shape{1, 3}));
+  // --colour is for dir: and cmd: rigs.
+  out = aptk("acquire translucency --colour --device sim:" + file("rgb-slab.h5") + " -q -o " + file("x.h5"), &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(out.find("--colour: the simulated rig takes its channels"), std::string::npos) << out;
 }
 
 TEST_F(CliAcquire, AnExternalCaptureCommandDrivesTheSamePlanner) {

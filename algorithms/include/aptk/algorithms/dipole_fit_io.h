@@ -16,8 +16,11 @@ namespace aptk {
 RadialProfile read_radial_profile(const std::string& path);
 
 /// GROUP/sigma_a, /sigma_s_prime, /scale, /sigma_tr, /mean_free_path, /reduced_albedo,
-/// /total_reflectance, /rms_error: one value per fit (a channel, or a point of a scan).
-void write_dipole_channels(h5::File& file, const std::string& group, const std::vector<DipoleChannelFit>& fits);
+/// /total_reflectance, /rms_error: one value per fit (a channel, or a point of a scan); with
+/// `columns` > 1, fits.size() / columns rows of `columns` fits each (a colour scan's points x
+/// channels), as matrices.
+void write_dipole_channels(h5::File& file, const std::string& group, const std::vector<DipoleChannelFit>& fits,
+                           int columns = 1);
 
 /// /dipole/sigma_a, /sigma_s_prime, /scale, /sigma_tr, /mean_free_path, /reduced_albedo,
 /// /total_reflectance, /rms_error (one value per channel), /dipole/profile/{radius, values,
