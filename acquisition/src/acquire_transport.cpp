@@ -157,9 +157,6 @@ Rig open_rig(const AcquisitionOptions& o, const DeviceSpec& spec, bool symmetric
     rig.run_id = "scene " + file_xxh64(spec.where);
     return rig;
   }
-  if (symmetric && rig.camera.channels != 1)
-    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this camera has ",
-                            rig.camera.channels, " (RGB frames are averaged with one channel)"));
   if (symmetric) {
     rig.camera.width = rig.projector.width;
     rig.camera.height = rig.projector.height;
@@ -269,9 +266,6 @@ AcquisitionResult acquire_transport(const AcquisitionOptions& options, Device& d
   if (o.planner == PlannerKind::Symmetric && !device.coaxial())
     throw InputError("symmetric photography needs a coaxial rig (each camera sharing its projector's rays); this device "
                      "is not coaxial");
-  if (o.planner == PlannerKind::Symmetric && device.camera().channels != 1)
-    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this device's "
-                            "camera has ", device.camera().channels));
   Rig rig;
   rig.device = &device;
   rig.projector = device.projector();
@@ -286,6 +280,9 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   ThreadScope threads(o.threads);
   Stopwatch clock;
   const bool symmetric = o.planner == PlannerKind::Symmetric;
+  if (symmetric && rig.camera.channels != 1)
+    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this camera has ",
+                            rig.camera.channels, " (with one channel, RGB frames are averaged)"));
   AcquisitionResult r;
   r.exposure = rig.camera.exposure;
   const std::string radiometry = radiometry_key(o, rig.camera);

@@ -153,13 +153,12 @@ TranslucencyScanResult scan_translucency(Device& device, const TranslucencyScanO
   }
   const Index P = cam.view_pixels(), C = cam.channels;
   r.channels = cam.channels;
-  auto view0 = [&](const Frame& f, std::vector<char>* saturated) { return first_view(f, cam, saturated); };
-  const Eigen::MatrixXd black = view0(frames[0], nullptr);
+  const Eigen::MatrixXd black = first_view(frames[0], cam, nullptr);
   r.centres.resize(K, 2);
   std::string trouble;
   for (Index k = 0; k < K; ++k) {
     std::vector<char> saturated;
-    const Eigen::MatrixXd lit = view0(frames[std::size_t(k + 1)], &saturated) - black;
+    const Eigen::MatrixXd lit = first_view(frames[std::size_t(k + 1)], cam, &saturated) - black;
     std::vector<char> usable(std::size_t(P), 1);
     for (Index p = 0; p < P; ++p)
       if (saturated[std::size_t(p)]) usable[std::size_t(p)] = 0, ++r.saturated_pixels;

@@ -232,14 +232,27 @@ TEST(SymmetricPhotography, CornerSceneMatchesTheTruthToEps) {
   EXPECT_LT((H.apply_transpose(c) - T.transpose() * c).norm() / (T.transpose() * c).norm(), 1.5 * o.eps);
 }
 
+/// A one-view scene of side x side pixels measured at the planner's defaults through the
+/// simulated rig: the truth, and the planner with what it measured.
+struct Measured {
+  MatrixXd T;
+  std::unique_ptr<SimulatedRig> rig;
+  std::unique_ptr<SymmetricPhotographyPlanner> planner;
+};
+Measured measure(datasets::SymmetricSceneKind kind, int side) {
+  const auto s = scene(kind, side);
+  Measured m{s->dense(), std::make_unique<SimulatedRig>(as_operator(s), projector(side, side), hdr_camera(side),
+                                                        SensorModel{}, true),
+             nullptr};
+  m.planner = std::make_unique<SymmetricPhotographyPlanner>(*m.rig);
+  acquire(*m.planner, *m.rig, nullptr);
+  return m;
+}
+
 TEST(SymmetricPhotography, SubsurfaceSceneMatchesTheTruth) {
-  const auto s = scene(datasets::SymmetricSceneKind::Subsurface, 32);
-  const MatrixXd T = s->dense();
-  SimulatedRig rig(as_operator(s), projector(32, 32), hdr_camera(32), SensorModel{}, true);
-  SymmetricPhotographyPlanner planner(rig);
-  acquire(planner, rig, nullptr);
-  EXPECT_LT(relight_error(planner.hmatrix(), T), 0.02);
-  EXPECT_LT(planner.stats().patterns, 1026u / 2);
+  const Measured m = measure(datasets::SymmetricSceneKind::Subsurface, 32);
+  EXPECT_LT(relight_error(m.planner->hmatrix(), m.T), 0.02);
+  EXPECT_LT(m.planner->stats().patterns, 1026u / 2);
 }
 
 TEST(SymmetricPhotography, RelightsAnyProjectorSeenFromAnyCamera) {
@@ -268,19 +281,15 @@ TEST(SymmetricPhotography, QuietBlocksKeepTheirLight) {
   // noise of one frame; together they hold a visible part of the light, which the transport
   // must keep: its total light within 0.3% of the truth (0.05% measured with the noise; dropping
   // them lost 1.3%, with the siblings of concentrated blocks' dominant children among them).
-  const auto s = scene(datasets::SymmetricSceneKind::Corner, 32);
-  const MatrixXd T = s->dense();
-  SimulatedRig rig(as_operator(s), projector(32, 32), hdr_camera(32), SensorModel{}, true);
-  SymmetricPhotographyPlanner planner(rig);
-  acquire(planner, rig, nullptr);
+  const Measured m = measure(datasets::SymmetricSceneKind::Corner, 32);
   std::size_t quiet = 0;
-  for (std::size_t q : planner.symmetric_stats().quiet_per_level) quiet += q;
+  for (std::size_t q : m.planner->symmetric_stats().quiet_per_level) quiet += q;
   EXPECT_GT(quiet, 100u);
-  const VectorXd ones = VectorXd::Ones(T.cols());
-  const double truth = ones.dot(T * ones), measured = ones.dot(planner.hmatrix().apply(ones));
+  const VectorXd ones = VectorXd::Ones(m.T.cols());
+  const double truth = ones.dot(m.T * ones), measured = ones.dot(m.planner->hmatrix().apply(ones));
   EXPECT_LT(std::fabs(measured - truth), 0.003 * truth) << "measured " << measured << ", truth " << truth;
   // Relit at the default eps (1%) within 1.5 eps (0.9% measured; 2.2% with those blocks dropped).
-  EXPECT_LT(relight_error(planner.hmatrix(), T), 0.015);
+  EXPECT_LT(relight_error(m.planner->hmatrix(), m.T), 0.015);
 }
 
 /// A rig whose exposure cannot be changed (set_exposure refuses), over another device.

@@ -15,23 +15,38 @@
 namespace aptk::acquisition {
 namespace {
 
-TEST(TranslucencyScan, RecoversTheSlabsTranslucencyAtEveryPoint) {
+/// A marble slab of side x side pixels, no pigment texture and no highlight: every point sees
+/// the same material.
+datasets::SymmetricSceneOptions plain_slab(int side) {
   datasets::SymmetricSceneOptions so;
   so.kind = datasets::SymmetricSceneKind::Subsurface;
-  so.width = so.height = 48;
-  so.texture = 0;   // no pigment texture: every point sees the same material
+  so.width = so.height = side;
+  so.texture = 0;
   so.specular = 0;
-  auto scene = std::make_shared<datasets::SymmetricScene>(so);
+  return so;
+}
+
+ProjectorDescription square_projector(int side) {
   ProjectorDescription p;
-  p.width = p.height = 48;
+  p.width = p.height = side;
+  return p;
+}
+
+CameraDescription square_camera(int side, double sensitivity, int channels = 1) {
   CameraDescription c;
-  c.width = c.height = 48;
+  c.width = c.height = side;
   c.bit_depth = 16;
-  c.sensitivity = 2e7;
+  c.sensitivity = sensitivity;
+  c.channels = channels;
+  return c;
+}
+
+TEST(TranslucencyScan, RecoversTheSlabsTranslucencyAtEveryPoint) {
+  const datasets::SymmetricSceneOptions so = plain_slab(48);
   SensorModel noise;
   noise.read_noise = 0;
   noise.shot_noise = false;
-  SimulatedRig rig(scene, p, c, noise, true);
+  SimulatedRig rig(std::make_shared<datasets::SymmetricScene>(so), square_projector(48), square_camera(48, 2e7), noise, true);
   TranslucencyScanOptions o;
   o.columns = o.rows = 2;
   o.margin = 0.4;
@@ -52,18 +67,8 @@ TEST(TranslucencyScan, RecoversTheSlabsTranslucencyAtEveryPoint) {
 TEST(TranslucencyScan, AutoExposureLiftsADimScanOutOfTheNoise) {
   // The CLI's camera (16 bits, 20000 photo-electrons per unit of light, shot and read noise) at
   // 1 s: the slab's fall-off fills 0.3% of the range, and its tail is noise.
-  datasets::SymmetricSceneOptions so;
-  so.kind = datasets::SymmetricSceneKind::Subsurface;
-  so.width = so.height = 32;
-  so.texture = 0;
-  so.specular = 0;
+  const datasets::SymmetricSceneOptions so = plain_slab(32);
   auto scene = std::make_shared<datasets::SymmetricScene>(so);
-  ProjectorDescription p;
-  p.width = p.height = 32;
-  CameraDescription c;
-  c.width = c.height = 32;
-  c.bit_depth = 16;
-  c.sensitivity = 20000;
   const DipoleMaterial& m = so.material;
   const double sigma_tr = std::sqrt(3 * m.sigma_a * (m.sigma_a + m.sigma_s_prime));
   TranslucencyScanOptions o;
@@ -74,7 +79,7 @@ TEST(TranslucencyScan, AutoExposureLiftsADimScanOutOfTheNoise) {
   double worst[2] = {0, 0};
   TranslucencyScanResult runs[2];
   for (bool meter : {false, true}) {
-    SimulatedRig rig(scene, p, c, SensorModel{}, true);
+    SimulatedRig rig(scene, square_projector(32), square_camera(32, 20000), SensorModel{}, true);
     o.auto_exposure = meter;
     runs[meter] = scan_translucency(rig, o);
     for (const DipoleChannelFit& f : runs[meter].fits) worst[meter] = std::max(worst[meter], std::abs(f.sigma_tr / sigma_tr - 1));
@@ -94,26 +99,16 @@ TEST(TranslucencyScan, AColourCameraFitsEveryChannelOnItsOwn) {
   const double sigma_a[3] = {0.0021, 0.0041, 0.0071}, sigma_s[3] = {2.19, 2.62, 3.00};
   const int side = 32;
   Eigen::MatrixXd stacked(3 * side * side, side * side);
-  datasets::SymmetricSceneOptions so;
-  so.kind = datasets::SymmetricSceneKind::Subsurface;
-  so.width = so.height = side;
-  so.texture = 0;
-  so.specular = 0;
+  datasets::SymmetricSceneOptions so = plain_slab(side);
   for (int c = 0; c < 3; ++c) {
     so.material = {sigma_a[c], sigma_s[c], 1.3};
     stacked.middleRows(c * side * side, side * side) = datasets::SymmetricScene(so).dense();
   }
-  ProjectorDescription p;
-  p.width = p.height = side;
-  CameraDescription cam;
-  cam.width = cam.height = side;
-  cam.bit_depth = 16;
-  cam.sensitivity = 2e7;
-  cam.channels = 3;
   SensorModel noise;
   noise.read_noise = 0;
   noise.shot_noise = false;
-  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(stacked), p, cam, noise);
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(stacked), square_projector(side), square_camera(side, 2e7, 3),
+                   noise);
   TranslucencyScanOptions o;
   o.columns = o.rows = 1;
   o.profile.pixel_size = so.size_mm / side;

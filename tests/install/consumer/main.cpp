@@ -3,7 +3,8 @@
 // a kernel solved by GMRES preconditioned with an H-LU, and its H²-matrix; then per-texel Ward fits of planted
 // texels by the batched solver; then a float32 tensor's randomized ST-HOSVD against the exact
 // one, and ACLS of float32 data against its float64 copy; then symmetric photography of a
-// planted two-view coaxial transport, with per-level HDR, through the simulated rig.
+// planted two-view coaxial transport, with per-level HDR, through the simulated rig; then
+// dual photography of a planted RGB transport (three channels of one structure).
 #include <aptk/acquisition.h>
 #include <aptk/algorithms.h>
 
@@ -98,5 +99,27 @@ int main() {
   std::printf("symmetric photography: %zu patterns, %zu frames lengthened, %zu retaken, relit to %.3g\n", rep.patterns,
               rep.lengthened, rep.recaptured, relit);
   if (!(relit < 0.02) || rep.recaptured != 0 || rig.camera().exposure != cd.exposure) return 1;
+
+  // An RGB camera over an 8 x 8 projector: a reddish direct light, one block of rows per channel.
+  Eigen::SparseMatrix<double> C(3 * 64, 64);
+  for (int k = 0; k < 3; ++k)
+    for (Eigen::Index i = 0; i < 64; ++i) C.insert(k * 64 + i, i) = 0.5 * (1.0 - 0.3 * k);
+  acq::ProjectorDescription p1;
+  p1.width = p1.height = 8;
+  acq::CameraDescription c1 = cd;
+  c1.views = 1;
+  c1.channels = 3;
+  acq::SimulatedRig colour_rig(C, p1, c1, acq::SensorModel{});
+  acq::DualPhotographyPlanner dual(p1, c1.values());
+  const acq::AcquireReport drep = acq::acquire(dual, colour_rig, nullptr);
+  acq::TransportFile t = acq::TransportFile::csr(Eigen::SparseMatrix<double, Eigen::RowMajor>(dual.transport()));
+  t.projector_width = t.projector_height = t.camera_width = t.camera_height = 8;
+  t.channels = 3;
+  t.validate("the RGB transport");
+  const Eigen::VectorXd d = t.dual(Eigen::VectorXd::Ones(t.rows()));  // one projector image per channel
+  const double red = d.head(64).sum(), blue = d.tail(64).sum();
+  std::printf("RGB dual photography: %zu patterns, dual image red %.3g, blue %.3g (planted 32, 12.8)\n", drep.patterns,
+              red, blue);
+  if (!(std::abs(red / 32 - 1) < 0.02 && std::abs(blue / 12.8 - 1) < 0.02)) return 1;
   return 0;
 }
