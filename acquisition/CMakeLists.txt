@@ -6,6 +6,7 @@ add_library(aptk_acquisition
   src/interreflections.cpp
   src/device.cpp
   src/dual_photography.cpp
+  src/dual_photography_refit.cpp
   src/folder_device.cpp
   src/frame_pipeline.cpp
   src/patterns.cpp

@@ -2,7 +2,8 @@
 // pixels (32^2 .. 1024 x 768) against brute force (n + 2) and the fixed 8 x 8
 // block scan, the relative error of relighting at the stated noise level, and
 // the planner's own CPU time per pattern (capture excluded; the one-off assembly of the
-// sparse transport at the end reported apart).
+// sparse transport at the end, with the least-squares refit, reported apart), and at
+// 1024 x 768 the same without the refit.
 // APTK_BENCH_PLOT=FILE.png writes the log-log plot of patterns versus pixels.
 #include <benchmark/benchmark.h>
 
@@ -41,7 +42,9 @@ void BM_DualPhotography(benchmark::State& state) {
   std::size_t patterns = 0;
   for (auto _ : state) {
     SimulatedRig rig(T, p, c, SensorModel{});
-    DualPhotographyPlanner planner(p, c.pixels());
+    DualPhotographyOptions options;
+    options.refit = state.range(2) != 0;
+    DualPhotographyPlanner planner(p, c.pixels(), options);
     planner_s = 0;
     std::vector<Pattern> batch;  // reused, as aptk::acquisition::acquire does
     while (!planner.done()) {
@@ -63,7 +66,7 @@ void BM_DualPhotography(benchmark::State& state) {
     patterns = planner.stats().patterns;
   }
   const double n = double(p.pixels());
-  measured()[n] = double(patterns);
+  if (state.range(2) != 0) measured()[n] = double(patterns);
   state.counters["projector_pixels"] = n;
   state.counters["patterns"] = double(patterns);
   state.counters["brute_force"] = n + 2;
@@ -76,12 +79,14 @@ void BM_DualPhotography(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_DualPhotography)
-    ->Args({32, 32})
-    ->Args({64, 64})
-    ->Args({128, 128})
-    ->Args({256, 256})
-    ->Args({512, 384})
-    ->Args({1024, 768})
+    ->ArgNames({"width", "height", "refit"})
+    ->Args({32, 32, 1})
+    ->Args({64, 64, 1})
+    ->Args({128, 128, 1})
+    ->Args({256, 256, 1})
+    ->Args({512, 384, 1})
+    ->Args({1024, 768, 1})
+    ->Args({1024, 768, 0})  // the paper's even split, no frames kept
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 

@@ -181,6 +181,12 @@ void add_acquire_commands(CLI::App& app) {
   d->add_option("--max-coarse-block", a->options.dual.max_coarse_block,
                 "Largest block (projector pixels) kept at its resolution rather than split")
       ->capture_default_str();
+  d->add_flag("--no-refit{false}", a->options.dual.refit,
+              "Split a kept block's light evenly over its pixels (the paper), rather than refitting every camera "
+              "pixel's entries to all of its readings");
+  d->add_option("--refit-spread", a->options.dual.refit_spread,
+                "Refit prior: a pixel's spread about its block's mean, relative to the mean")
+      ->capture_default_str();
   d->footer("Writes T.h5, T-primal.png (lit by the full pattern) and T-dual.png (seen from the projector, lit from\n"
             "the camera). Example: aptk dataset scene -o scene.h5 && aptk acquire dual --device sim:scene.h5 -o T.h5");
   d->callback([a] { run_acquire(*a); });

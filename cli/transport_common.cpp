@@ -64,6 +64,7 @@ void name_rig_flags() {
               {"SensorModel::pixel_gain_mismatch", "--pixel-gain-mismatch"},
               {"DualPhotographyOptions::noise_floor", "--noise-floor"}, {"DualPhotographyOptions::refine", "--refine"},
               {"DualPhotographyOptions::max_coarse_block", "--max-coarse-block"},
+              {"DualPhotographyOptions::refit_spread", "--refit-spread"},
               {"SymmetricPhotographyOptions::eps", "--eps"}, {"SymmetricPhotographyOptions::noise_sigmas", "--noise-sigmas"},
               {"SymmetricPhotographyOptions::symmetry_tolerance", "--symmetry-tolerance"},
               {"SymmetricPhotographyOptions::crosstalk", "--crosstalk"},
@@ -187,6 +188,10 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
   } else if (const auto* T = t.sparse()) {
     j["entries"] = T->nonZeros();
     text += concat(", up to ", s.max_blocks_in_parallel, " blocks in one pattern");
+    if (r.planner == "dual-photography") {
+      j["refitted_values"] = s.refitted_rows;
+      j["unrefitted_values"] = s.unrefitted_rows;
+    }
   }
   if (r.truth) {
     j["primal_error_vs_truth"] = r.truth->primal;

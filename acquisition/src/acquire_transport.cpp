@@ -100,6 +100,7 @@ OptionValues AcquisitionOptions::describe() const {
     v.push_back({"noise_floor", concat(dual.noise_floor)});
     v.push_back({"refine", concat(dual.refine)});
     v.push_back({"max_coarse_block", concat(dual.max_coarse_block)});
+    v.push_back({"refit", dual.refit ? concat("spread ", dual.refit_spread) : std::string("off")});
   } else if (planner == PlannerKind::Symmetric) {
     v.push_back({"eps", concat(symmetric.eps)});
     v.push_back({"noise_sigmas", concat(symmetric.noise_sigmas)});
@@ -319,6 +320,7 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
     r.transport = TransportFile::csr(planner->transport());
     r.planner = planner->name();
     r.stats = planner->stats();
+    if (!r.stats.refit_note.empty()) r.warnings.push_back("dual photography's refit: " + r.stats.refit_note);
   }
   TransportFile& t = r.transport;
   t.projector_width = rig.projector.width;
@@ -392,6 +394,10 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
     f.set_attribute("/", "blocks_per_level", ints(s.blocks_per_level));
     f.set_attribute("/", "max_blocks_in_parallel", std::int64_t(s.max_blocks_in_parallel));
     f.set_attribute("/", "recorded_energy", s.recorded_energy);
+    if (r.planner == "dual-photography") {
+      f.set_attribute("/", "refitted_values", std::int64_t(s.refitted_rows));
+      f.set_attribute("/", "unrefitted_values", std::int64_t(s.unrefitted_rows));
+    }
     f.set_attribute("/", "exposure", r.exposure);
     f.set_attribute("/", "signal_fill", r.signal_fill);
     if (const auto& a = r.auto_exposure) {

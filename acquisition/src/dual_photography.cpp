@@ -5,6 +5,9 @@
 #include <cmath>
 #include <numeric>
 #include <utility>
+#ifdef __F16C__
+#include <immintrin.h>
+#endif
 
 #include "aptk/core/error.h"
 
@@ -21,6 +24,10 @@ void DualPhotographyOptions::validate() const {
   if (max_coarse_block < 1)
     throw InputError(concat("DualPhotographyOptions::max_coarse_block = ", max_coarse_block, ": must be >= 1"));
   if (max_level < -1) throw InputError(concat("DualPhotographyOptions::max_level = ", max_level, ": must be >= -1"));
+  if (!(refit_spread > 0))
+    throw InputError(concat("DualPhotographyOptions::refit_spread = ", refit_spread, ": must be > 0"));
+  if (refit_max_unknowns < 1)
+    throw InputError(concat("DualPhotographyOptions::refit_max_unknowns = ", refit_max_unknowns, ": must be >= 1"));
 }
 
 DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& projector, Index camera_pixels,
@@ -63,10 +70,9 @@ void DualPhotographyPlanner::record(const Block& b, Index c, double share) {
     if (recorded_blocks_.size() >= std::size_t(std::numeric_limits<std::uint32_t>::max()))
       throw InputError("dual photography: more than 2^32 - 1 recorded blocks");
     recorded_blocks_.push_back({b.x0, b.y0, b.x1, b.y1});
-    if (options_.subtract_crosstalk) recorded_ids_.push_back(b.id);
+    recorded_ids_.push_back(b.id);
     last_recorded_ = &b;
   }
-  constexpr std::size_t kChunk = std::size_t(1) << 18;  // 4 MiB
   if (recorded_.empty() || recorded_.back().size() == kChunk) {
     recorded_.emplace_back();
     recorded_.back().reserve(kChunk);
@@ -101,12 +107,10 @@ void DualPhotographyPlanner::regroup_crosstalk() {
   // Counting sort by camera pixel of the live old entries and the entries recorded since; the
   // rest are dropped for good (nothing below their block is lit again).
   auto live = [&](std::int32_t block) { return live_level_[std::size_t(block)] == stats_.level; };
-  constexpr std::size_t kChunk = std::size_t(1) << 18;  // as record()
-  std::size_t total = 0;
-  for (const auto& chunk : recorded_) total += chunk.size();
+  const std::size_t total = entries();
   auto for_new = [&](auto&& f) {
     for (std::size_t e = regrouped_entries_; e < total; ++e) {
-      const Recorded& r = recorded_[e / kChunk][e % kChunk];
+      const Recorded& r = entry(e);
       f(r.camera, recorded_ids_[r.block], r.share);
     }
   };
@@ -130,6 +134,44 @@ void DualPhotographyPlanner::regroup_crosstalk() {
   regrouped_entries_ = total;
   std::swap(crosstalk_, regrouped_);
   std::swap(crosstalk_start_, regroup_start_);
+}
+
+std::size_t DualPhotographyPlanner::entries() const {
+  return recorded_.empty() ? 0 : (recorded_.size() - 1) * kChunk + recorded_.back().size();
+}
+
+std::int32_t DualPhotographyPlanner::keep_readings(const VectorXd& frame, float variance_a, float variance_b) {
+  if (!options_.refit || readings_dropped_) return -1;
+  kept_bytes_ += std::size_t(camera_pixels_) * sizeof(Eigen::half);
+  if (kept_bytes_ > options_.refit_memory || kept_.size() >= std::size_t(std::numeric_limits<std::int32_t>::max())) {
+    readings_dropped_ = true;  // the transport keeps the even split; stats say why
+    std::vector<KeptFrame>().swap(kept_);
+    std::fill(node_frame_.begin(), node_frame_.end(), -1);
+    return -1;
+  }
+  // Whole frames: nearly every camera value is still refined or holds a recorded block being
+  // refined (95% at 256 x 256), so a list of the useful ones would save little.
+  // One scale for every frame: no pattern lights more than the flood (the first frame kept), so
+  // twice its largest reading leaves room for noise and no value overflows.
+  if (kept_.empty()) {
+    const double largest = (frame - black_).cwiseAbs().maxCoeff();
+    kept_scale_ = largest > 0 ? 2 * largest : 1.0;
+  }
+  KeptFrame k{Eigen::Matrix<Eigen::half, Eigen::Dynamic, 1>(camera_pixels_), kept_scale_, variance_a, variance_b};
+  const double inverse = 1.0 / k.scale;
+  Index c = 0;
+#ifdef __F16C__
+  // Eigen 3.4 converts to half one value at a time; F16C does eight (5 ms a frame less at 1024 x 768).
+  auto* out = reinterpret_cast<std::uint16_t*>(k.readings.data());
+  for (; c + 8 <= camera_pixels_; c += 8) {
+    alignas(32) float v[8];
+    for (int i = 0; i < 8; ++i) v[i] = float((frame(c + i) - black_(c + i)) * inverse);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + c), _mm256_cvtps_ph(_mm256_load_ps(v), _MM_FROUND_TO_NEAREST_INT));
+  }
+#endif
+  for (; c < camera_pixels_; ++c) k.readings(c) = Eigen::half(float((frame(c) - black_(c)) * inverse));
+  kept_.push_back(std::move(k));
+  return std::int32_t(kept_.size() - 1);
 }
 
 std::vector<Pattern> DualPhotographyPlanner::next() {
@@ -238,6 +280,8 @@ void DualPhotographyPlanner::plan_level() {
         throw InputError("dual photography: more than 2^31 - 1 blocks");
       children_.push_back({q[0], q[1], q[2], q[3], {}, std::int32_t(block_parent_.size())});
       block_parent_.push_back(b.id);
+      node_rect_.push_back({q[0], q[1], q[2], q[3]});
+      node_frame_.push_back(-1);
       parent_of_.push_back(a);
     }
     first_child[a + 1] = children_.size();
@@ -288,6 +332,9 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     Block root{0, 0, projector_.width, projector_.height, {}, 0};
     block_parent_.assign(1, -1);
     const VectorXd E = full - black_;
+    // The flood less the black frame, both means of two: variance a + b I / 2.
+    node_rect_.assign(1, {root.x0, root.y0, root.x1, root.y1});
+    node_frame_.assign(1, keep_readings(full, 1.0f, 0.5f));
     last_recorded_ = nullptr;
     for (Index c = 0; c < camera_pixels_; ++c) classify(root, c, E(c), noise_variance(full(c)), root.footprint);
     last_recorded_ = nullptr;  // root is about to move
@@ -303,6 +350,10 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
   for (std::size_t k = 0; k < lit_.size(); ++k) {
     const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
     if (subtract) mark_lit_ancestors(k);
+    if (options_.refit && !readings_dropped_) {
+      const std::int32_t kept = keep_readings(frame, 1.5f, 1.0f);  // as noise_variance()
+      for (std::size_t child : lit_[k]) node_frame_[std::size_t(children_[child].id)] = kept;
+    }
     for (std::size_t child : lit_[k]) {
       Block& b = children_[child];
       last_recorded_ = nullptr;
@@ -327,30 +378,38 @@ Eigen::SparseMatrix<double> DualPhotographyPlanner::transport() const {
   // A (camera pixel, projector pixel) pair is recorded at most once: a camera pixel recorded
   // in a block leaves that block's footprint, and sibling blocks are disjoint. So the rows
   // (camera pixels) are filled in place, with no triplet list (half a gigabyte at 1024 x 768),
-  // and the conversion to column-major order sorts every column.
-  using RowMajor = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  // and the conversion to column-major order sorts every column. Each entry's block is
+  // written leaf by leaf, at the values the refit gave them (the even split without it).
+  std::vector<std::int64_t> leaf_start, value_start;
+  std::vector<std::int32_t> leaves;
+  measured_leaves(leaf_start, leaves);
+  const std::vector<double> values = refit_leaves(leaf_start, leaves, value_start);
+  const std::size_t n = entries();
   std::vector<std::int64_t> start(std::size_t(camera_pixels_) + 1, 0);
-  for (const auto& chunk : recorded_)
-    for (const Recorded& r : chunk) {
-      const Rect& b = recorded_blocks_[r.block];
-      start[std::size_t(r.camera) + 1] += std::int64_t(b.x1 - b.x0) * (b.y1 - b.y0);
-    }
+  for (std::size_t e = 0; e < n; ++e) {
+    const Recorded& r = entry(e);
+    const Rect& b = recorded_blocks_[r.block];
+    start[std::size_t(r.camera) + 1] += std::int64_t(b.x1 - b.x0) * (b.y1 - b.y0);
+  }
   for (std::size_t c = 0; c < std::size_t(camera_pixels_); ++c) start[c + 1] += start[c];
   if (start.back() > std::int64_t(std::numeric_limits<int>::max()))
     throw InputError(concat("dual photography: the transport has ", start.back(), " entries; at most 2^31 - 1 fit"));
   RowMajor R(camera_pixels_, projector_.pixels());
   R.resizeNonZeros(Index(start.back()));
   for (std::size_t c = 0; c <= std::size_t(camera_pixels_); ++c) R.outerIndexPtr()[c] = int(start[c]);
-  for (const auto& chunk : recorded_)
-    for (const Recorded& r : chunk) {
-      const Rect& b = recorded_blocks_[r.block];
-      std::int64_t& at = start[r.camera];
+  for (std::size_t e = 0; e < n; ++e) {
+    const Recorded& r = entry(e);
+    std::int64_t& at = start[r.camera];
+    for (std::int64_t i = leaf_start[r.block]; i < leaf_start[r.block + 1]; ++i) {
+      const Rect& b = node_rect_[std::size_t(leaves[std::size_t(i)])];
+      const double v = values[std::size_t(value_start[e] + (i - leaf_start[r.block]))];
       for (int y = b.y0; y < b.y1; ++y)
         for (int x = b.x0; x < b.x1; ++x, ++at) {
           R.innerIndexPtr()[at] = y * projector_.width + x;
-          R.valuePtr()[at] = r.share;
+          R.valuePtr()[at] = v;
         }
     }
+  }
   return Eigen::SparseMatrix<double>(R);
 }
 

@@ -98,6 +98,10 @@ py::dict stats_dict(const AcquisitionResult& r) {
   d["signal_fill"] = r.signal_fill;
   d["frames_lengthened"] = r.report.lengthened;
   d["frames_recaptured"] = r.report.recaptured;
+  if (r.planner == "dual-photography") {
+    d["refitted_values"] = r.stats.refitted_rows;
+    d["unrefitted_values"] = r.stats.unrefitted_rows;
+  }
   if (!r.symmetric.longest_exposure.empty()) d["longest_exposure_per_level"] = r.symmetric.longest_exposure;
   d["warnings"] = r.warnings;
   if (const auto& a = r.auto_exposure) {
@@ -153,7 +157,8 @@ void bind_acquisition(py::module_& m) {
             .field("projector_gamma", o.projector.gamma).field("read_noise", o.sensor.read_noise)
             .field("seed", o.sensor.seed).field("timeout_seconds", o.timeout_seconds).field("exchange", o.exchange)
             .field("block", o.block).field("batch", o.batch).field("noise_floor", o.dual.noise_floor)
-            .field("refine", o.dual.refine).field("max_coarse_block", o.dual.max_coarse_block).field("eps", o.symmetric.eps).field("noise_sigmas", o.symmetric.noise_sigmas)
+            .field("refine", o.dual.refine).field("max_coarse_block", o.dual.max_coarse_block)
+            .field("refit", o.dual.refit).field("refit_spread", o.dual.refit_spread).field("eps", o.symmetric.eps).field("noise_sigmas", o.symmetric.noise_sigmas)
             .field("max_rank", o.symmetric.max_rank).field("max_level", o.symmetric.max_level)
             .field("symmetry_tolerance", o.symmetric.symmetry_tolerance).field("threads", o.threads)
             .apply(kw);
@@ -197,7 +202,7 @@ void bind_acquisition(py::module_& m) {
       "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"
       "target_fill (0.8), hdr (False: per-level HDR, symmetric planner), hdr_max (64), hdr_fill (0.5),\n"
       "projector_black_level, projector_gamma;\n"
-      "planners: noise_floor, refine, max_coarse_block, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
+      "planners: noise_floor, refine, max_coarse_block, refit, refit_spread, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
 }
 
 }  // namespace aptk::python

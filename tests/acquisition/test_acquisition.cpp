@@ -299,6 +299,57 @@ TEST(DualPhotography, CrosstalkOfRecordedBlocksIsNotCreditedTwice) {
   EXPECT_LE(patterns[1], patterns[0]);
 }
 
+TEST(DualPhotography, TheRefitPlacesABlocksLightWhereItWasRead) {
+  // Direct light plus a dim interreflection that varies across the projector in stripes two
+  // pixels wide: far from its direct light a camera pixel keeps it at block resolution, and the
+  // even split of the paper spreads it over the stripes. Summed over every camera pixel (the
+  // dual image) that shows. The refit reads the same pixel's later frames, which lit the
+  // block's children for other pixels, and puts the light back in its stripes.
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = 16;
+  so.camera_width = so.camera_height = 32;
+  const SparseMatrix<double> direct = datasets::make_transport_scene(so);
+  Eigen::MatrixXd dense(direct);
+  for (Eigen::Index q = 0; q < dense.cols(); ++q) dense.col(q).array() += (q % 16) % 4 < 2 ? 4e-4 : 0.5e-4;
+  const SparseMatrix<double> T = dense.sparseView();
+  auto [p, c] = rig(16, 16);
+  c.width = c.height = 32;
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  const Eigen::VectorXd ones = Eigen::VectorXd::Ones(T.rows()), truth = T.transpose() * ones;
+  double dual_error[2] = {0, 0};
+  SparseMatrix<double> even;
+  for (bool refit : {false, true}) {
+    DualPhotographyOptions o;
+    o.refit = refit;
+    SimulatedRig sim(T, p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels(), o);
+    const SparseMatrix<double> A = run(planner, sim);
+    dual_error[refit] = (A.transpose() * ones - truth).norm() / truth.norm();
+    EXPECT_EQ(planner.stats().refitted_rows > 0, refit);
+    if (!refit) even = A;
+    // Non-negative, and on the same support: the refit moves light within blocks only.
+    if (refit) {
+      EXPECT_GE(Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(A.valuePtr(), A.nonZeros())).minCoeff(), 0.0);
+      EXPECT_EQ(A.nonZeros(), even.nonZeros());
+    }
+  }
+  // Measured here: 5.5% with the even split, 1.1% refitted, in the same 68 patterns.
+  EXPECT_GT(dual_error[0], 0.03);
+  EXPECT_LT(dual_error[1], 0.4 * dual_error[0]);
+
+  // Past its memory the refit keeps nothing, says so, and leaves the even split exactly.
+  DualPhotographyOptions small;
+  small.refit_memory = 1000;
+  SimulatedRig sim(T, p, c, SensorModel{});
+  DualPhotographyPlanner planner(p, c.pixels(), small);
+  const SparseMatrix<double> A = run(planner, sim);
+  EXPECT_EQ(planner.stats().refitted_rows, 0u);
+  EXPECT_GT(planner.stats().unrefitted_rows, 0u);
+  EXPECT_NE(planner.stats().refit_note.find("refit_memory"), std::string::npos) << planner.stats().refit_note;
+  EXPECT_EQ((A - even).norm(), 0.0);
+}
+
 TEST(DualPhotography, PatternsGrowLikeLogN) {
   std::vector<double> logn, patterns;
   for (int size : {32, 64, 128, 256}) {

@@ -22,6 +22,15 @@
 // 15%. The planner subtracts it, estimated from the recorded entries (their share
 // times the lit pixels they overlap), before it attributes a reading.
 //
+// Beyond the paper, the least-squares refit (dual_photography_refit.cpp): a camera pixel
+// kept at a block's resolution is still read in every later pattern that lights a part of
+// that block for other pixels, and those readings say how its light is spread inside the
+// block. Splitting it evenly ignores them; on a path-traced scene that even split was 90% of
+// the dual image's error (dim indirect light summed over many camera pixels shows the
+// projector-side structure every block averaged away). Once the capture is done, each camera
+// pixel's entries are refitted to all of its readings (each weighted by its noise), under a
+// prior that keeps a block's pixels near their block's mean where the readings say nothing.
+//
 // Colouring: the children themselves are coloured greedily (siblings conflict, and
 // children of conflicting parents), rather than the parents with four sub-colours
 // each, so a parent with fewer than four children leaves colours to its neighbours.
@@ -45,6 +54,18 @@ struct DualPhotographyOptions {
   /// Subtract, from a camera pixel's reading, the light its already-recorded blocks send it
   /// through the other blocks lit in the same pattern (beyond the paper; see the planner).
   bool subtract_crosstalk = true;
+  /// Refit every camera pixel's entries to all of its readings once the capture is done
+  /// (beyond the paper; see the planner). Off: a block's energy is split evenly over its pixels.
+  bool refit = true;
+  /// The refit's prior: a pixel's value inside a kept block has this standard deviation,
+  /// relative to the block's mean. Smaller trusts the even split more, larger the readings.
+  double refit_spread = 2;
+  /// Camera pixels whose entries need more unknowns than this keep the even split (the refit
+  /// solves a dense system of that size per camera pixel).
+  Eigen::Index refit_max_unknowns = 512;
+  /// Bytes of frames the refit keeps (half precision per camera value and frame); past it they are
+  /// dropped and the transport keeps the even split (stats say so).
+  std::size_t refit_memory = std::size_t(2) << 30;
 
   void validate() const;
 };
@@ -96,6 +117,25 @@ class DualPhotographyPlanner final : public SparsePlanner {
     return energy <= 0 || energy * energy <= options_.noise_floor * options_.noise_floor * variance;
   }
   void plan_level();
+  /// Keeps a frame's readings (less the black frame) for the refit. Returns its index among the
+  /// kept frames, or -1 where the refit keeps none.
+  std::int32_t keep_readings(const Eigen::VectorXd& frame, float variance_a, float variance_b);
+  /// The kept reading of camera value c in kept frame f.
+  double kept_reading(std::size_t f, Eigen::Index c) const {
+    const KeptFrame& k = kept_[f];
+    return k.scale * double(static_cast<float>(k.readings(c)));
+  }
+  using RowMajor = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  /// Per recorded entry, the values of its block's leaves (dual_photography_refit.cpp).
+  /// `value_start`: per recorded entry, where its leaves' values begin.
+  std::vector<double> refit_leaves(const std::vector<std::int64_t>& leaf_start, const std::vector<std::int32_t>& leaves,
+                                   std::vector<std::int64_t>& value_start) const;
+  /// Every recorded block's measured leaves: the blocks under it with no children (itself if
+  /// none), in compressed rows per recorded block.
+  void measured_leaves(std::vector<std::int64_t>& start, std::vector<std::int32_t>& leaves) const;
+  const Recorded& entry(std::size_t e) const { return recorded_[e / kChunk][e % kChunk]; }
+  std::size_t entries() const;
+  static constexpr std::size_t kChunk = std::size_t(1) << 18;  // recorded_'s chunks: 4 MiB
 
   ProjectorDescription projector_;
   Eigen::Index camera_pixels_;
@@ -131,13 +171,29 @@ class DualPhotographyPlanner final : public SparsePlanner {
   void regroup_crosstalk();
   std::int32_t stamp_ = 0;
   std::vector<Rect> recorded_blocks_;
+  // The refit's record: every block's rectangle and the kept frame it was lit in (-1: none),
+  // the frames' readings and their noise model's factors (variance = va a + vb b I).
+  std::vector<Rect> node_rect_;
+  std::vector<std::int32_t> node_frame_;
+  // Half precision over twice the flood's largest reading: 11 significant bits (subnormal far
+  // below), several times finer than the shot noise of the brightest pixel of a 16-bit camera,
+  // at half the memory (and the page faults, which cost the planner most) of floats.
+  struct KeptFrame {
+    Eigen::Matrix<Eigen::half, Eigen::Dynamic, 1> readings;  // per camera value, over scale
+    double scale;
+    float variance_a, variance_b;
+  };
+  std::vector<KeptFrame> kept_;
+  std::size_t kept_bytes_ = 0;
+  double kept_scale_ = 1;
+  bool readings_dropped_ = false;
   const Block* last_recorded_ = nullptr;  // the block recorded_blocks_.back() is
   // plan_level()'s workspaces, kept across levels: camera pixel -> parents reaching it (CSR).
   std::vector<Eigen::Index> reach_start_, reach_cursor_;
   std::vector<std::uint32_t> reach_;
   std::vector<std::size_t> adj_start_;  // the conflict graph (compressed rows)
   std::vector<std::uint32_t> adj_;
-  PlannerStats stats_;
+  mutable PlannerStats stats_;  // transport() records the refit's counts
 };
 
 }  // namespace aptk::acquisition
