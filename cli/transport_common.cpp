@@ -35,7 +35,7 @@ void add_rig_flags(CLI::App* d, RigFlags& a) {
   d->add_option("--target-fill", o.metering.target_fill,
                 "Auto-exposure: the floodlit scene's brightest pixel at this fraction of the camera's range")
       ->capture_default_str();
-  d->add_flag("--hdr", o.hdr, "Per-level HDR: expose the frames that the symmetric planner predicts dim longer "
+  d->add_flag("--hdr", o.hdr, "Per-level HDR: expose the frames that the planner predicts dim longer "
                             "(default: every frame at the metered exposure)");
   d->add_option("--hdr-max", o.per_level_exposure.max_scale, "Per-level HDR: the longest exposure, as a multiple of the base one")
       ->capture_default_str();
@@ -168,6 +168,12 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
   std::string text = metering + concat(r.planner, ": ", s.patterns, " patterns for ", pixels, " projector pixels (",
                             100.0 * double(s.patterns) / double(brute), "% of brute force; ", r.report.captured,
                             " captured, ", r.report.replayed, " replayed from the journal), ", s.level, " levels");
+  j["frames_lengthened"] = r.report.lengthened;
+  j["frames_recaptured"] = r.report.recaptured;
+  j["longest_relative_exposure"] = r.report.longest_relative_exposure;
+  if (r.report.lengthened > 0)
+    text += concat(", ", r.report.lengthened, " frames exposed up to ", r.report.longest_relative_exposure,
+                   "x longer (per-level HDR)");
   if (const HMatrix* H = t.h_matrix()) {
     const HMatrixStats hs = H->stats();
     j["views"] = t.projector_views;
@@ -179,11 +185,6 @@ void report_acquisition(const RigFlags& a, const AcquisitionResult& r, const std
     j["storage"] = hs.storage;
     j["symmetry_mismatch"] = r.symmetric.symmetry_mismatch;
     j["longest_exposure_per_level"] = r.symmetric.longest_exposure;
-    j["frames_lengthened"] = r.report.lengthened;
-    j["frames_recaptured"] = r.report.recaptured;
-    if (r.report.lengthened > 0)
-      text += concat(", ", r.report.lengthened, " frames exposed up to ", r.report.longest_relative_exposure,
-                     "x longer (per-level HDR)");
     text += concat(", ", hs.low_rank_blocks, " low-rank and ", hs.dense_blocks, " dense blocks");
   } else if (const auto* T = t.sparse()) {
     j["entries"] = T->nonZeros();

@@ -314,9 +314,11 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   // Only where it changes the frames, so that journals from before it still resume.
                   o.dual.max_coarse_block != DualPhotographyOptions{}.max_coarse_block
                       ? concat(" coarse ", o.dual.max_coarse_block)
-                      : ""));
+                      : "",
+                  o.hdr ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
-    r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered);
+    r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered,
+                       o.hdr ? &o.per_level_exposure : nullptr);
     r.transport = TransportFile::csr(planner->transport());
     r.planner = planner->name();
     r.stats = planner->stats();

@@ -42,10 +42,24 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
                             " projector pixels; at most 2^31 - 1 each (the transport's sparse indices)"));
 }
 
-inline double DualPhotographyPlanner::noise_variance(double signal) const {
-  // A difference image I - I0 (I0 the mean of two frames) has variance about
-  // sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I.
-  return std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal));
+inline double DualPhotographyPlanner::noise_variance(double signal, double exposure) const {
+  // A difference image I - I0 (I0 the mean of two frames at the base exposure) has variance
+  // about sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I at the base exposure; a frame
+  // taken e times longer, in radiance, has a / e^2 + b I / e.
+  if (exposure == 1) return std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal));
+  return std::max(0.0, noise_a_ * (1 / (exposure * exposure) + 0.5) + noise_b_ * std::max(0.0, signal) / exposure);
+}
+
+std::vector<double> DualPhotographyPlanner::predicted_peaks() const {
+  // A child sends every camera pixel at most what its parent did (light is non-negative), and a
+  // pattern lights the children of parents that share no refined camera pixel: so the brightest
+  // refined reading among the lit children's parents bounds the frame (the light of recorded
+  // blocks, each below tau_s, aside; a frame that saturates all the same is taken again).
+  if (phase_ != 1 || lit_.empty()) return {};  // calibration frames: the base exposure
+  std::vector<double> peaks(lit_.size(), 0.0);
+  for (std::size_t k = 0; k < lit_.size(); ++k)
+    for (std::size_t child : lit_[k]) peaks[k] = std::max(peaks[k], parents_[parent_of_[child]].peak);
+  return peaks;
 }
 
 inline void DualPhotographyPlanner::classify(const Block& b, Index c, double energy, double variance, std::vector<Index>& refine) {
@@ -314,7 +328,12 @@ void DualPhotographyPlanner::plan_level() {
   lit_.erase(std::remove_if(lit_.begin(), lit_.end(), [](const auto& g) { return g.empty(); }), lit_.end());
 }
 
-void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
+void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) { observe(r, {}); }
+
+void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::vector<double>& relative_exposure) {
+  if (!relative_exposure.empty() && relative_exposure.size() != r.size())
+    throw InputError(concat("dual photography: ", relative_exposure.size(), " exposures for ", r.size(), " frames"));
+  auto exposure = [&](std::size_t k) { return relative_exposure.empty() ? 1.0 : relative_exposure[k]; };
   if (r.size() != lit_.size())
     throw InputError(concat("dual photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
   for (std::size_t i = 0; i < r.size(); ++i)
@@ -336,7 +355,10 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     node_rect_.assign(1, {root.x0, root.y0, root.x1, root.y1});
     node_frame_.assign(1, keep_readings(full, 1.0f, 0.5f));
     last_recorded_ = nullptr;
-    for (Index c = 0; c < camera_pixels_; ++c) classify(root, c, E(c), noise_variance(full(c)), root.footprint);
+    for (Index c = 0; c < camera_pixels_; ++c) {
+      classify(root, c, E(c), noise_variance(full(c)), root.footprint);
+      if (!root.footprint.empty() && root.footprint.back() == c) root.peak = std::max(root.peak, full(c));
+    }
     last_recorded_ = nullptr;  // root is about to move
     if (!root.footprint.empty()) parents_.push_back(std::move(root));
     stats_.patterns_per_level.push_back(4);
@@ -351,7 +373,8 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
     const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
     if (subtract) mark_lit_ancestors(k);
     if (options_.refit && !readings_dropped_) {
-      const std::int32_t kept = keep_readings(frame, 1.5f, 1.0f);  // as noise_variance()
+      const double e = exposure(k);  // as noise_variance()
+      const std::int32_t kept = keep_readings(frame, float(1 / (e * e) + 0.5), float(1 / e));
       for (std::size_t child : lit_[k]) node_frame_[std::size_t(children_[child].id)] = kept;
     }
     for (std::size_t child : lit_[k]) {
@@ -360,9 +383,10 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) {
       for (Index c : parents_[parent_of_[child]].footprint) {
         // The reading's noise is that of all the light it holds, crosstalk included; one below
         // the floor is dropped whatever its crosstalk, so that is looked up only above it.
-        const double reading = frame(c) - black_(c), variance = noise_variance(frame(c));
+        const double reading = frame(c) - black_(c), variance = noise_variance(frame(c), exposure(k));
         const double xt = subtract && !below_floor(reading, variance) ? crosstalk(c) : 0.0;
         classify(b, c, reading - xt, variance, b.footprint);
+        if (!b.footprint.empty() && b.footprint.back() == c) b.peak = std::max(b.peak, frame(c));
       }
     }
   }

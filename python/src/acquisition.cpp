@@ -200,7 +200,7 @@ void bind_acquisition(py::module_& m) {
       "frame, and continuing a run from it. Radiometry: camera_bit_depth (16), camera_black_level (64),\n"
       "camera_gain (1), camera_sensitivity (20000), camera_exposure (1: where auto-exposure starts),\n"
       "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"
-      "target_fill (0.8), hdr (False: per-level HDR, symmetric planner), hdr_max (64), hdr_fill (0.5),\n"
+      "target_fill (0.8), hdr (False: per-level HDR, symmetric and adaptive planners), hdr_max (64), hdr_fill (0.5),\n"
       "projector_black_level, projector_gamma;\n"
       "planners: noise_floor, refine, max_coarse_block, refit, refit_spread, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
 }

@@ -350,6 +350,57 @@ TEST(DualPhotography, TheRefitPlacesABlocksLightWhereItWasRead) {
   EXPECT_EQ((A - even).norm(), 0.0);
 }
 
+TEST(DualPhotography, PredictedPeaksBoundEveryFrameAndHdrLengthensTheDimOnes) {
+  // A child sends a camera pixel at most what its parent did, so the brightest refined reading
+  // of the lit children's parents bounds each frame (up to the noise); per-level HDR then
+  // takes dim frames longer, without saturating, and the planner weighs them by their noise.
+  datasets::TransportSceneOptions so;
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
+  const SparseMatrix<double> T = datasets::make_transport_scene(so);
+  auto [p, c] = rig(32, 32);
+  c.bit_depth = 16;
+  c.sensitivity = 20000;
+  {
+    SimulatedRig sim(T, p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels());
+    std::size_t predicted = 0;
+    while (!planner.done()) {
+      const std::vector<Pattern> patterns = planner.next();
+      if (patterns.empty()) break;
+      const std::vector<double> peaks = planner.predicted_peaks();
+      std::vector<VectorXd> r;
+      for (const Frame& f : sim.capture(patterns)) r.push_back(linearize(f, c));
+      if (!peaks.empty()) {
+        ASSERT_EQ(peaks.size(), r.size());
+        for (std::size_t k = 0; k < r.size(); ++k) {
+          const double noise = 5 * std::sqrt(planner.noise_a() + planner.noise_b() * peaks[k]);
+          EXPECT_LE(r[k].maxCoeff(), peaks[k] + noise) << "frame " << k << " of level " << planner.stats().level;
+          ++predicted;
+        }
+      }
+      planner.observe(r);
+    }
+    EXPECT_GT(predicted, 20u);  // every frame after the calibration
+  }
+  double error[2] = {0, 0};
+  for (bool hdr : {false, true}) {
+    SimulatedRig sim(T, p, c, SensorModel{});
+    DualPhotographyPlanner planner(p, c.pixels());
+    PerLevelExposure exposure;
+    exposure.fill = 0.8;
+    const AcquireReport r = acquire(planner, sim, nullptr, {}, 0, hdr ? &exposure : nullptr);
+    error[hdr] = relight_error(planner.transport(), T, 1);
+    if (hdr) {
+      EXPECT_GT(r.lengthened, 10u);
+      EXPECT_EQ(r.recaptured, 0u);  // the bound held: nothing saturated
+      EXPECT_GT(r.longest_relative_exposure, 1.5);
+    }
+  }
+  // Measured here: 0.70% at the base exposure (88 patterns), 0.43% with the frames taken up to
+  // 4x longer (92 patterns).
+  EXPECT_LT(error[1], 0.8 * error[0]);
+}
+
 TEST(DualPhotography, PatternsGrowLikeLogN) {
   std::vector<double> logn, patterns;
   for (int size : {32, 64, 128, 256}) {

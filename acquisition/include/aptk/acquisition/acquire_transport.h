@@ -83,11 +83,12 @@ struct AcquisitionOptions {
   /// Without auto_exposure, planner = symmetric with sim:: shorten the exposure so that the
   /// floodlit scene stays below saturation (exposure_below_saturation, from the scene itself).
   bool limit_exposure = true;
-  /// Per-level HDR (planner = symmetric; the other planners predict no frame): frames the planner
-  /// predicts dim are exposed longer, up to per_level_exposure.max_scale times the base exposure.
-  /// Off by default: on a coaxial rig a lit pixel's own direct light is nearly as bright as the
-  /// flood's peak, so frames gain at most 8x on nine views (none on one), and docs/performance.md
-  /// measures no gain in error at the default eps.
+  /// Per-level HDR (planner = symmetric or adaptive; brute and fixed predict no frame): frames the
+  /// planner predicts dim are exposed longer, up to per_level_exposure.max_scale times the base
+  /// exposure. Off by default: on a coaxial rig a lit pixel's own direct light is nearly as bright
+  /// as the flood's peak, so frames gain at most 8x on nine views (none on one), and
+  /// docs/performance.md measures no gain in error at the default eps; dual photography gains a
+  /// little error for more patterns (docs/performance.md).
   bool hdr = false;
   PerLevelExposure per_level_exposure;
   std::string journal;                       ///< Folder journaling every batch (empty: none).

@@ -77,6 +77,10 @@ class DualPhotographyPlanner final : public SparsePlanner {
   std::vector<Pattern> next() override;
   void next_into(std::vector<Pattern>& batch) override;
   void observe(const std::vector<Eigen::VectorXd>& radiance) override;
+  /// Frames taken longer (per-level HDR) have less noise, in the thresholds and the refit.
+  void observe(const std::vector<Eigen::VectorXd>& radiance, const std::vector<double>& relative_exposure) override;
+  /// Per-level HDR: each frame's brightest reading is bounded by the lit children's parents'.
+  std::vector<double> predicted_peaks() const override;
   bool done() const override { return done_; }
   Eigen::SparseMatrix<double> transport() const override;
   const PlannerStats& stats() const override { return stats_; }
@@ -91,6 +95,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
     int x0, y0, x1, y1;  // [x0, x1) x [y0, y1)
     std::vector<Eigen::Index> footprint;  // camera pixels to refine
     std::int32_t id = 0;                   // index into block_parent_
+    double peak = 0;                       // brightest reading (radiance) of a refined camera pixel
     Eigen::Index pixels() const { return Eigen::Index(x1 - x0) * (y1 - y0); }
   };
   /// A camera pixel's energy kept at a block's resolution: `share` on each pixel of
@@ -109,7 +114,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
   /// Light that camera pixel c's recorded entries receive from the pattern just marked.
   double crosstalk(Eigen::Index c) const;
   /// Noise variance of a difference image at a pixel of this signal.
-  double noise_variance(double signal) const;
+  double noise_variance(double signal, double exposure = 1) const;
   /// `energy`: the reading less its crosstalk; `variance`: the reading's noise variance.
   void classify(const Block& b, Eigen::Index c, double energy, double variance, std::vector<Eigen::Index>& refine);
   /// Below the noise floor: a reading that would be dropped whatever its crosstalk.
