@@ -1113,6 +1113,16 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
   EXPECT_GT(resumed["replayed"].get<int>(), 0);
   EXPECT_EQ(resumed["replayed"].get<int>() + resumed["captured"].get<int>(), full["patterns"].get<int>());
   EXPECT_EQ(resumed["frames_captured_by_device"], resumed["captured"]);
+  // The refit reads replayed frames as captured ones: the same transport.
+  EXPECT_GT(full["refitted_values"].get<int>(), 0);
+  EXPECT_EQ(resumed["refitted_values"], full["refitted_values"]);
+  EXPECT_NEAR(resumed["dual_error_vs_truth"].get<double>(), full["dual_error_vs_truth"].get<double>(), 1e-9);
+  // Without the refit: the same patterns, the paper's even split.
+  out = aptk("acquire dual --device sim:" + file("scene.h5") + " --no-refit --no-pictures --json -q -o " + file("E.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto even = nlohmann::json::parse(out);
+  EXPECT_EQ(even["patterns"], full["patterns"]);
+  EXPECT_EQ(even["refitted_values"].get<int>(), 0);
   // Relight and dual from the file.
   out = aptk("dual " + file("T.h5") + " -q -o " + file("dual.pfm"), &rc);
   EXPECT_EQ(rc, 0) << out;
@@ -1125,6 +1135,7 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
             "after 0.2 s (the capture timed out"},
            {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner: greedy not in {adaptive,brute,fixed}"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
+           {"acquire dual --device sim:" + file("scene.h5") + " --refit-spread 0", "--refit-spread 0: must be > 0"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},
            {"relight " + file("T.h5") + " --pattern " + file("T-primal.png"), "expected 32 x 32"},
            {"dual " + file("scene.h5") + "x", "does not exist"},

@@ -41,6 +41,13 @@ def test_a_python_device_drives_dual_photography(data):
     p = np.random.default_rng(3).random(256)
     assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.02
     assert a.stats["patterns"] < 256 // 2 and a.summary["usable"]
+    # The refit placed every camera pixel's light; without it, the paper's even split.
+    assert a.stats["refitted_values"] > 0 and a.stats["unrefitted_values"] == 0
+    even = aptk.acquire(TransportRig(truth), planner="adaptive", refit=False, **options())
+    assert even.stats["refitted_values"] == 0 and even.stats["patterns"] == a.stats["patterns"]
+    E = even.transport.to_dense()
+    # Light moved within the blocks only (the refit may clamp an entry to zero).
+    assert not np.any((A != 0) & (E == 0)) and not np.allclose(A, E)
 
 
 def test_a_colour_python_rig_gives_an_rgb_transport(data):
