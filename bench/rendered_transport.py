@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Dual photography on a transport path-traced by Blender Cycles (an independent renderer),
 next to aptk's analytic scene, at the CLI's defaults and at a fixed exposure of 1 s, and the
-same Cycles scene seen by an RGB camera (--colour: one transport per channel).
+same Cycles scene seen by an RGB camera (--colour: one transport per channel), and a picture
+of the Cycles dual image with and without the least-squares refit (OUTDIR/dual-refit.png).
 
 The Cycles transport (scripts/blender/transport.py: one render per projector pixel, a
 textured floor and wall, a glossy sphere and a box, shadows and interreflection) is rendered
@@ -40,3 +41,49 @@ for name, scene in (("Cycles (path-traced)", cycles), ("Cycles, RGB camera", cyc
         print(f"| {name} | {label} | {j['patterns']} ({100 * j['fraction_of_brute_force']:.1f}%) | "
               f"{100 * j['signal_fill']:.1f}% | {100 * j['primal_error_vs_truth']:.2f}% | "
               f"{100 * j['dual_error_vs_truth']:.2f}% | {100 * j['relight_error_vs_truth']:.2f}% |")
+
+# The dual image of the gray Cycles transport: rendered, the paper's even split, the refit,
+# and each one's error, on one display scale (OUTDIR/dual-refit.png).
+import h5py, numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+
+def dual_image(path):
+    g = h5py.File(path)["transport"]
+    w, h = (int(v) for v in g.attrs["projector_size"])
+    if "T" in g:
+        return g["T"][()].sum(0).reshape(h, w)
+    d = np.zeros(w * h)
+    np.add.at(d, g["indices"][()], g["data"][()])
+    return d.reshape(h, w)
+
+
+truth = dual_image(cycles)
+images = {}
+for label, flags in (("even split (--no-refit)", ["--no-refit"]), ("refit (default)", [])):
+    out = os.path.join(outdir, "T.h5")
+    subprocess.run([aptk, "acquire", "dual", "--device", "sim:" + cycles, *flags, "-q", "--no-pictures", "-o", out],
+                   check=True)
+    images[label] = dual_image(out)
+fig, ax = plt.subplots(2, 3, figsize=(9, 6.4))
+top = np.percentile(truth, 99)  # the sphere's highlight clips; the rest stays visible
+ax[0, 0].imshow(truth, cmap="gray", vmin=0, vmax=top)
+ax[0, 0].set_title("rendered (Cycles)")
+worst = max(np.abs(m - truth).max() for m in images.values())
+for i, (label, m) in enumerate(images.items()):
+    ax[0, i + 1].imshow(m, cmap="gray", vmin=0, vmax=top)
+    ax[0, i + 1].set_title(label)
+    e = np.linalg.norm(m - truth) / np.linalg.norm(truth)
+    ax[1, i + 1].imshow(m - truth, cmap="RdBu_r", vmin=-worst, vmax=worst)
+    ax[1, i + 1].set_title(f"error, {100 * e:.2f}% of the image")
+ax[1, 0].axis("off")
+ax[1, 0].text(0.0, 0.5, "dual images (seen from the\nprojector, lit from the camera),\n"
+              "24 x 24 projector pixels;\nerrors on one scale (red: too bright)", fontsize=10)
+for a in ax.flat:
+    a.set_xticks([])
+    a.set_yticks([])
+fig.tight_layout()
+fig.savefig(os.path.join(outdir, "dual-refit.png"), dpi=80)
+print(f"\nwrote {os.path.join(outdir, 'dual-refit.png')}")
