@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <utility>
 #ifdef __F16C__
@@ -176,11 +177,12 @@ std::int32_t DualPhotographyPlanner::keep_readings(const VectorXd& frame, float 
   Index c = 0;
 #ifdef __F16C__
   // Eigen 3.4 converts to half one value at a time; F16C does eight (5 ms a frame less at 1024 x 768).
-  auto* out = reinterpret_cast<std::uint16_t*>(k.readings.data());
+  static_assert(sizeof(Eigen::half) == 2, "Eigen::half holds the IEEE binary16 bits");
   for (; c + 8 <= camera_pixels_; c += 8) {
     alignas(32) float v[8];
     for (int i = 0; i < 8; ++i) v[i] = float((frame(c + i) - black_(c + i)) * inverse);
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + c), _mm256_cvtps_ph(_mm256_load_ps(v), _MM_FROUND_TO_NEAREST_INT));
+    const __m128i h = _mm256_cvtps_ph(_mm256_load_ps(v), _MM_FROUND_TO_NEAREST_INT);
+    std::memcpy(static_cast<void*>(k.readings.data() + c), &h, sizeof h);
   }
 #endif
   for (; c < camera_pixels_; ++c) k.readings(c) = Eigen::half(float((frame(c) - black_(c)) * inverse));
