@@ -198,13 +198,24 @@ double relight_error(const SparseMatrix<double>& A, const SparseMatrix<double>& 
   return (A * p - T * p).norm() / (T * p).norm();
 }
 
-TEST(DualPhotography, NextIntoReusesTheBatchAndPlansAsNext) {
+/// aptk's sparse scene of size x size pixels, through a 16-bit camera of 20000 photo-electrons
+/// per unit of light (the tests of the dual photography planner).
+struct SceneRig {
+  SparseMatrix<double> T;
+  ProjectorDescription p;
+  CameraDescription c;
+};
+SceneRig sparse_scene_rig(int size) {
   datasets::TransportSceneOptions so;
-  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
-  const SparseMatrix<double> T = datasets::make_transport_scene(so);
-  auto [p, c] = rig(32, 32);
+  so.projector_width = so.projector_height = so.camera_width = so.camera_height = size;
+  auto [p, c] = rig(size, size);
   c.bit_depth = 16;
   c.sensitivity = 20000;
+  return {datasets::make_transport_scene(so), p, c};
+}
+
+TEST(DualPhotography, NextIntoReusesTheBatchAndPlansAsNext) {
+  const auto [T, p, c] = sparse_scene_rig(32);
   SimulatedRig sim_a(T, p, c, SensorModel{}), sim_b(T, p, c, SensorModel{});
   DualPhotographyPlanner by_value(p, c.pixels()), in_place(p, c.pixels());
   std::vector<Pattern> batch;
@@ -269,14 +280,9 @@ TEST(DualPhotography, CrosstalkOfRecordedBlocksIsNotCreditedTwice) {
   // the noise floor and tau_s and are kept at block resolution, while those blocks' children are
   // still lit (for the pixels they light directly) in patterns shared with the blocks that
   // refine it. Without the correction that light is credited a second time.
-  datasets::TransportSceneOptions so;
-  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
-  const SparseMatrix<double> direct = datasets::make_transport_scene(so);
+  const auto [direct, p, c] = sparse_scene_rig(32);
   const Eigen::MatrixXd dense = Eigen::MatrixXd(direct).array() + 2e-4;
   const SparseMatrix<double> T = dense.sparseView();
-  auto [p, c] = rig(32, 32);
-  c.bit_depth = 16;
-  c.sensitivity = 20000;
   double bias[2] = {0, 0}, pruned[2] = {0, 0};
   std::size_t patterns[2] = {0, 0};
   for (bool subtract : {false, true}) {
@@ -354,12 +360,7 @@ TEST(DualPhotography, PredictedPeaksBoundEveryFrameAndHdrLengthensTheDimOnes) {
   // A child sends a camera pixel at most what its parent did, so the brightest refined reading
   // of the lit children's parents bounds each frame (up to the noise); per-level HDR then
   // takes dim frames longer, without saturating, and the planner weighs them by their noise.
-  datasets::TransportSceneOptions so;
-  so.projector_width = so.projector_height = so.camera_width = so.camera_height = 32;
-  const SparseMatrix<double> T = datasets::make_transport_scene(so);
-  auto [p, c] = rig(32, 32);
-  c.bit_depth = 16;
-  c.sensitivity = 20000;
+  const auto [T, p, c] = sparse_scene_rig(32);
   {
     SimulatedRig sim(T, p, c, SensorModel{});
     DualPhotographyPlanner planner(p, c.pixels());
