@@ -315,7 +315,10 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   o.dual.max_coarse_block != DualPhotographyOptions{}.max_coarse_block
                       ? concat(" coarse ", o.dual.max_coarse_block)
                       : "",
-                  o.hdr ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : ""));
+                  // Only the adaptive planner predicts frames for per-level HDR.
+                  o.hdr && o.planner == PlannerKind::Adaptive
+                      ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale)
+                      : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
     r.report = acquire(*planner, *rig.device, journal ? &*journal : nullptr, o.progress, metered,
                        o.hdr ? &o.per_level_exposure : nullptr);

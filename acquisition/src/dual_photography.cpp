@@ -335,6 +335,9 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r) { observe(r
 void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::vector<double>& relative_exposure) {
   if (!relative_exposure.empty() && relative_exposure.size() != r.size())
     throw InputError(concat("dual photography: ", relative_exposure.size(), " exposures for ", r.size(), " frames"));
+  for (double e : relative_exposure)
+    if (!(e > 0) || !std::isfinite(e))
+      throw InputError(concat("dual photography: a frame's relative exposure is ", e, ": must be finite and > 0"));
   auto exposure = [&](std::size_t k) { return relative_exposure.empty() ? 1.0 : relative_exposure[k]; };
   if (r.size() != lit_.size())
     throw InputError(concat("dual photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
@@ -406,10 +409,6 @@ Eigen::SparseMatrix<double> DualPhotographyPlanner::transport() const {
   // (camera pixels) are filled in place, with no triplet list (half a gigabyte at 1024 x 768),
   // and the conversion to column-major order sorts every column. Each entry's block is
   // written leaf by leaf, at the values the refit gave them (the even split without it).
-  std::vector<std::int64_t> leaf_start, value_start;
-  std::vector<std::int32_t> leaves;
-  measured_leaves(leaf_start, leaves);
-  const std::vector<double> values = refit_leaves(leaf_start, leaves, value_start);
   const std::size_t n = entries();
   std::vector<std::int64_t> start(std::size_t(camera_pixels_) + 1, 0);
   for (std::size_t e = 0; e < n; ++e) {
@@ -420,6 +419,10 @@ Eigen::SparseMatrix<double> DualPhotographyPlanner::transport() const {
   for (std::size_t c = 0; c < std::size_t(camera_pixels_); ++c) start[c + 1] += start[c];
   if (start.back() > std::int64_t(std::numeric_limits<int>::max()))
     throw InputError(concat("dual photography: the transport has ", start.back(), " entries; at most 2^31 - 1 fit"));
+  std::vector<std::int64_t> leaf_start, value_start;
+  std::vector<std::int32_t> leaves;
+  measured_leaves(leaf_start, leaves);
+  const std::vector<double> values = refit_leaves(leaf_start, leaves, value_start);
   RowMajor R(camera_pixels_, projector_.pixels());
   R.resizeNonZeros(Index(start.back()));
   for (std::size_t c = 0; c <= std::size_t(camera_pixels_); ++c) R.outerIndexPtr()[c] = int(start[c]);

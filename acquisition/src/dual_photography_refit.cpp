@@ -112,6 +112,12 @@ std::vector<double> DualPhotographyPlanner::refit_leaves(const std::vector<std::
     std::vector<std::int64_t> at(row_start.begin(), row_start.end() - 1);
     for (std::size_t e = 0; e < n; ++e) row_entries[std::size_t(at[entry(e).camera]++)] = e;
   }
+  // A reading's variance is at least that of its half-precision rounding (2^-11 relative, 2^-24
+  // of the scale absolute) and about one photo-electron's at the flood's scale: a camera
+  // without read noise (a = 0) would otherwise give exact zeros the weight of 1e150.
+  const double half_rounding = std::ldexp(1.0, -22), quantum = kept_scale_ * std::ldexp(1.0, -24);
+  const double variance_floor = std::max(quantum * quantum, 1e-5 * noise_b_ * kept_scale_) + 1e-300;
+  const double light = 1.0 - projector_.black_level;  // a lit pixel sends (1 - black level) of white
   std::size_t refitted = 0, too_large = 0;
 #pragma omp parallel reduction(+ : refitted, too_large)
   {
@@ -159,12 +165,12 @@ std::vector<double> DualPhotographyPlanner::refit_leaves(const std::vector<std::
         const double y = kept_reading(f, Index(c));
         const double variance = std::max(kept_[f].variance_a * noise_a_ +
                                               kept_[f].variance_b * noise_b_ * std::max(0.0, y + black_(Index(c))),
-                                          1e-12 * y * y + 1e-300);
+                                          variance_floor + half_rounding * y * y);
         w.weight(q) = 1.0 / std::sqrt(variance);
         w.b(q) = w.weight(q) * y;
       }
       w.M.setZero(neq, na);
-      for (const auto& t : w.terms) w.M(t[0], t[1]) = w.weight(t[0]) * w.unknowns[std::size_t(t[1])].pixels;
+      for (const auto& t : w.terms) w.M(t[0], t[1]) = w.weight(t[0]) * light * w.unknowns[std::size_t(t[1])].pixels;
       // Normal equations, then the prior: per block of g leaves with pixels p (sum P) and
       // even split s, (1 / (spread s))^2 (diag(p) - p p^T / P) penalizes the leaves'
       // pixel-weighted deviation from their mean.

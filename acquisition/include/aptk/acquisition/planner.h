@@ -28,10 +28,11 @@ struct PlannerStats {
   double pruned_energy = 0;                 ///< Energy dropped below the noise floor (radiance units).
   double recorded_energy = 0;               ///< Energy in the transport.
   int level = 0;
-  /// Dual photography's least-squares refit (set by transport()): camera pixels refitted, those
-  /// left at the even split for want of memory or for too many unknowns.
+  /// Dual photography's least-squares refit (set by transport()): camera values refitted, those
+  /// left at the even split (for want of memory, more unknowns than refit_max_unknowns, or a
+  /// singular system).
   std::size_t refitted_rows = 0, unrefitted_rows = 0;
-  std::string refit_note;  ///< Why rows were left at the even split (empty: none were).
+  std::string refit_note;  ///< Why the refit was skipped altogether (empty: it ran).
 };
 
 class Planner {
