@@ -6,6 +6,10 @@
 #include <utility>
 #include <vector>
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
+
 #include "aptk/algorithms/hmatrix/cluster_tree.h"
 
 namespace aptk::detail {
@@ -56,6 +60,36 @@ inline void axpy_columns(double* y, const double* F, Eigen::Index ld, Eigen::Ind
 /// y += F^T x for a column-major F (m x k, leading dimension ld): four dot products per pass over x.
 inline void dot_columns(double* y, const double* F, Eigen::Index ld, Eigen::Index m, Eigen::Index k, const double* x) {
   Eigen::Index l = 0;
+#if defined(__AVX2__) && defined(__FMA__)
+  // The four sums leave their vector accumulators through one 4 x 4 transpose-and-add (two
+  // hadds, two lane permutes): H²-matrix couplings are about 20 x 20, so the reductions that
+  // the compiler emits one sum at a time cost as much as the multiplications.
+  for (; l + 4 <= k; l += 4) {
+    const double *f0 = F + l * ld, *f1 = f0 + ld, *f2 = f1 + ld, *f3 = f2 + ld;
+    __m256d a0 = _mm256_setzero_pd(), a1 = a0, a2 = a0, a3 = a0;
+    Eigen::Index i = 0;
+    for (; i + 4 <= m; i += 4) {
+      const __m256d xi = _mm256_loadu_pd(x + i);
+      a0 = _mm256_fmadd_pd(_mm256_loadu_pd(f0 + i), xi, a0);
+      a1 = _mm256_fmadd_pd(_mm256_loadu_pd(f1 + i), xi, a1);
+      a2 = _mm256_fmadd_pd(_mm256_loadu_pd(f2 + i), xi, a2);
+      a3 = _mm256_fmadd_pd(_mm256_loadu_pd(f3 + i), xi, a3);
+    }
+    const __m256d h01 = _mm256_hadd_pd(a0, a1), h23 = _mm256_hadd_pd(a2, a3);
+    __m256d sum = _mm256_add_pd(_mm256_permute2f128_pd(h01, h23, 0x20), _mm256_permute2f128_pd(h01, h23, 0x31));
+    if (i < m) {
+      alignas(32) double tail[4] = {0, 0, 0, 0};
+      for (; i < m; ++i) {
+        tail[0] += f0[i] * x[i];
+        tail[1] += f1[i] * x[i];
+        tail[2] += f2[i] * x[i];
+        tail[3] += f3[i] * x[i];
+      }
+      sum = _mm256_add_pd(sum, _mm256_load_pd(tail));
+    }
+    _mm256_storeu_pd(y + l, _mm256_add_pd(_mm256_loadu_pd(y + l), sum));
+  }
+#endif
   for (; l + 4 <= k; l += 4) {
     const double *f0 = F + l * ld, *f1 = f0 + ld, *f2 = f1 + ld, *f3 = f2 + ld;
     double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
