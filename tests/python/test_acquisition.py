@@ -149,3 +149,18 @@ def test_per_level_hdr_lengthens_dim_frames_of_a_python_rig(tmp_path):
     assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.05
     with pytest.raises(aptk.InputError, match="max_scale"):
         aptk.acquire(ExposingRig(scene), planner="symmetric", coaxial=True, hdr_max=0.5, **o)
+
+
+def test_per_level_hdr_lengthens_dim_frames_of_dual_photography(data):
+    truth = aptk.Transport.load(str(data / "scene.h5"))
+    o = options()
+    o.update(hdr=True, hdr_fill=0.8, auto_exposure=False)  # a base exposure the flood fills a fifth of
+    rig = ExposingRig(truth)
+    a = aptk.acquire(rig, planner="adaptive", **o)
+    s = a.stats
+    # The planner bounds each frame from its parents' readings: dim ones go longer, none saturates.
+    assert s["frames_lengthened"] > 0 and s["frames_recaptured"] == 0
+    assert rig.exposure == pytest.approx(s["exposure"])
+    T, A = truth.to_dense(), a.transport.to_dense()
+    p = np.random.default_rng(5).random(T.shape[1])
+    assert np.linalg.norm(A @ p - T @ p) / np.linalg.norm(T @ p) < 0.02
