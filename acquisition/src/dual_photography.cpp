@@ -43,12 +43,11 @@ DualPhotographyPlanner::DualPhotographyPlanner(const ProjectorDescription& proje
                             " projector pixels; at most 2^31 - 1 each (the transport's sparse indices)"));
 }
 
-inline double DualPhotographyPlanner::noise_variance(double signal, double exposure) const {
+DualPhotographyPlanner::NoiseFactors DualPhotographyPlanner::difference_noise(double exposure) {
   // A difference image I - I0 (I0 the mean of two frames at the base exposure) has variance
   // about sigma^2(I) + sigma^2(I0) / 2, with sigma^2(I) = a + b I at the base exposure; a frame
   // taken e times longer, in radiance, has a / e^2 + b I / e.
-  if (exposure == 1) return std::max(0.0, 1.5 * noise_a_ + noise_b_ * std::max(0.0, signal));
-  return std::max(0.0, noise_a_ * (1 / (exposure * exposure) + 0.5) + noise_b_ * std::max(0.0, signal) / exposure);
+  return {1 / (exposure * exposure) + 0.5, 1 / exposure};
 }
 
 std::vector<double> DualPhotographyPlanner::predicted_peaks() const {
@@ -155,7 +154,7 @@ std::size_t DualPhotographyPlanner::entries() const {
   return recorded_.empty() ? 0 : (recorded_.size() - 1) * kChunk + recorded_.back().size();
 }
 
-std::int32_t DualPhotographyPlanner::keep_readings(const VectorXd& frame, float variance_a, float variance_b) {
+std::int32_t DualPhotographyPlanner::keep_readings(const VectorXd& frame, NoiseFactors noise) {
   if (!options_.refit || readings_dropped_) return -1;
   kept_bytes_ += std::size_t(camera_pixels_) * sizeof(Eigen::half);
   if (kept_bytes_ > options_.refit_memory || kept_.size() >= std::size_t(std::numeric_limits<std::int32_t>::max())) {
@@ -172,7 +171,7 @@ std::int32_t DualPhotographyPlanner::keep_readings(const VectorXd& frame, float 
     const double largest = (frame - black_).cwiseAbs().maxCoeff();
     kept_scale_ = largest > 0 ? 2 * largest : 1.0;
   }
-  KeptFrame k{Eigen::Matrix<Eigen::half, Eigen::Dynamic, 1>(camera_pixels_), kept_scale_, variance_a, variance_b};
+  KeptFrame k{Eigen::Matrix<Eigen::half, Eigen::Dynamic, 1>(camera_pixels_), kept_scale_, noise};
   const double inverse = 1.0 / k.scale;
   Index c = 0;
 #ifdef __F16C__
@@ -358,10 +357,10 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::
     const VectorXd E = full - black_;
     // The flood less the black frame, both means of two: variance a + b I / 2.
     node_rect_.assign(1, {root.x0, root.y0, root.x1, root.y1});
-    node_frame_.assign(1, keep_readings(full, 1.0f, 0.5f));
+    node_frame_.assign(1, keep_readings(full, {1.0, 0.5}));  // means of two: a + b I / 2
     last_recorded_ = nullptr;
     for (Index c = 0; c < camera_pixels_; ++c) {
-      classify(root, c, E(c), noise_variance(full(c)), root.footprint);
+      classify(root, c, E(c), noise_variance(difference_noise(1), full(c)), root.footprint);
       if (!root.footprint.empty() && root.footprint.back() == c) root.peak = std::max(root.peak, full(c));
     }
     last_recorded_ = nullptr;  // root is about to move
@@ -377,9 +376,9 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::
   for (std::size_t k = 0; k < lit_.size(); ++k) {
     const VectorXd& frame = r[k];  // only the footprints' pixels are read: no full difference image
     if (subtract) mark_lit_ancestors(k);
+    const NoiseFactors noise = difference_noise(exposure(k));
     if (options_.refit && !readings_dropped_) {
-      const double e = exposure(k);  // as noise_variance()
-      const std::int32_t kept = keep_readings(frame, float(1 / (e * e) + 0.5), float(1 / e));
+      const std::int32_t kept = keep_readings(frame, noise);
       for (std::size_t child : lit_[k]) node_frame_[std::size_t(children_[child].id)] = kept;
     }
     for (std::size_t child : lit_[k]) {
@@ -388,7 +387,7 @@ void DualPhotographyPlanner::observe(const std::vector<VectorXd>& r, const std::
       for (Index c : parents_[parent_of_[child]].footprint) {
         // The reading's noise is that of all the light it holds, crosstalk included; one below
         // the floor is dropped whatever its crosstalk, so that is looked up only above it.
-        const double reading = frame(c) - black_(c), variance = noise_variance(frame(c), exposure(k));
+        const double reading = frame(c) - black_(c), variance = noise_variance(noise, frame(c));
         const double xt = subtract && !below_floor(reading, variance) ? crosstalk(c) : 0.0;
         classify(b, c, reading - xt, variance, b.footprint);
         if (!b.footprint.empty() && b.footprint.back() == c) b.peak = std::max(b.peak, frame(c));

@@ -163,9 +163,8 @@ std::vector<double> DualPhotographyPlanner::refit_leaves(const std::vector<std::
         const std::size_t f = std::size_t(w.frames[std::size_t(q)]);
         w.equation_of_frame[f] = -1;  // reset for the next camera pixel
         const double y = kept_reading(f, Index(c));
-        const double variance = std::max(kept_[f].variance_a * noise_a_ +
-                                              kept_[f].variance_b * noise_b_ * std::max(0.0, y + black_(Index(c))),
-                                          variance_floor + half_rounding * y * y);
+        const double variance =
+            std::max(noise_variance(kept_[f].noise, y + black_(Index(c))), variance_floor + half_rounding * y * y);
         w.weight(q) = 1.0 / std::sqrt(variance);
         w.b(q) = w.weight(q) * y;
       }

@@ -323,16 +323,24 @@ TEST(DualPhotography, TheRefitPlacesABlocksLightWhereItWasRead) {
   c.bit_depth = 16;
   c.sensitivity = 20000;
   const Eigen::VectorXd ones = Eigen::VectorXd::Ones(T.rows()), truth = T.transpose() * ones;
+  // The transport measured through this projector, with or without the refit, and its stats.
+  auto measure = [&](const ProjectorDescription& projector, bool refit, PlannerStats* stats = nullptr) {
+    DualPhotographyOptions o;
+    o.refit = refit;
+    SimulatedRig sim(T, projector, c, SensorModel{});
+    DualPhotographyPlanner planner(projector, c.pixels(), o);
+    SparseMatrix<double> A = run(planner, sim);
+    if (stats) *stats = planner.stats();
+    return A;
+  };
+  auto dual_error_of = [&](const SparseMatrix<double>& A) { return (A.transpose() * ones - truth).norm() / truth.norm(); };
   double dual_error[2] = {0, 0};
   SparseMatrix<double> even;
   for (bool refit : {false, true}) {
-    DualPhotographyOptions o;
-    o.refit = refit;
-    SimulatedRig sim(T, p, c, SensorModel{});
-    DualPhotographyPlanner planner(p, c.pixels(), o);
-    const SparseMatrix<double> A = run(planner, sim);
-    dual_error[refit] = (A.transpose() * ones - truth).norm() / truth.norm();
-    EXPECT_EQ(planner.stats().refitted_rows > 0, refit);
+    PlannerStats stats;
+    const SparseMatrix<double> A = measure(p, refit, &stats);
+    dual_error[refit] = dual_error_of(A);
+    EXPECT_EQ(stats.refitted_rows > 0, refit);
     if (!refit) even = A;
     // Non-negative, and on the same support: the refit moves light within blocks only.
     if (refit) {
@@ -350,17 +358,9 @@ TEST(DualPhotography, TheRefitPlacesABlocksLightWhereItWasRead) {
   {
     ProjectorDescription dim = p;
     dim.black_level = 0.1;
-    double error_at[2] = {0, 0};
-    for (bool refit : {false, true}) {
-      DualPhotographyOptions o;
-      o.refit = refit;
-      SimulatedRig sim(T, dim, c, SensorModel{});
-      DualPhotographyPlanner planner(dim, c.pixels(), o);
-      const SparseMatrix<double> A = run(planner, sim);
-      error_at[refit] = (A.transpose() * ones - truth).norm() / truth.norm();
-      if (refit) EXPECT_NEAR(A.sum() / T.sum(), 1.0, 0.02);
-    }
-    EXPECT_LT(error_at[1], 0.7 * error_at[0]);
+    const SparseMatrix<double> refitted = measure(dim, true);
+    EXPECT_LT(dual_error_of(refitted), 0.7 * dual_error_of(measure(dim, false)));
+    EXPECT_NEAR(refitted.sum() / T.sum(), 1.0, 0.02);
   }
 
   // Past its memory the refit keeps nothing, says so, and leaves the even split exactly.

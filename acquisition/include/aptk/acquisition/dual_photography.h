@@ -36,6 +36,7 @@
 // each, so a parent with fewer than four children leaves colours to its neighbours.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -114,7 +115,15 @@ class DualPhotographyPlanner final : public SparsePlanner {
   /// Light that camera pixel c's recorded entries receive from the pattern just marked.
   double crosstalk(Eigen::Index c) const;
   /// Noise variance of a difference image at a pixel of this signal.
-  double noise_variance(double signal, double exposure = 1) const;
+  /// The noise model's factors for a difference image: variance = read a + shot b I.
+  struct NoiseFactors {
+    double read, shot;
+  };
+  /// A frame taken `exposure` times the base exposure, less the black frame.
+  static NoiseFactors difference_noise(double exposure);
+  double noise_variance(NoiseFactors f, double signal) const {
+    return std::max(0.0, f.read * noise_a_ + f.shot * noise_b_ * std::max(0.0, signal));
+  }
   /// `energy`: the reading less its crosstalk; `variance`: the reading's noise variance.
   void classify(const Block& b, Eigen::Index c, double energy, double variance, std::vector<Eigen::Index>& refine);
   /// Below the noise floor: a reading that would be dropped whatever its crosstalk.
@@ -124,7 +133,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
   void plan_level();
   /// Keeps a frame's readings (less the black frame) for the refit. Returns its index among the
   /// kept frames, or -1 where the refit keeps none.
-  std::int32_t keep_readings(const Eigen::VectorXd& frame, float variance_a, float variance_b);
+  std::int32_t keep_readings(const Eigen::VectorXd& frame, NoiseFactors noise);
   /// The kept reading of camera value c in kept frame f.
   double kept_reading(std::size_t f, Eigen::Index c) const {
     const KeptFrame& k = kept_[f];
@@ -186,7 +195,7 @@ class DualPhotographyPlanner final : public SparsePlanner {
   struct KeptFrame {
     Eigen::Matrix<Eigen::half, Eigen::Dynamic, 1> readings;  // per camera value, over scale
     double scale;
-    float variance_a, variance_b;
+    NoiseFactors noise;
   };
   std::vector<KeptFrame> kept_;
   std::size_t kept_bytes_ = 0;
