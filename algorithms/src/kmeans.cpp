@@ -2,8 +2,14 @@
 
 #include <flann/flann.hpp>
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#define APTK_KMEANS_AVX2 1
+#endif
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <numeric>
@@ -13,6 +19,7 @@
 #include "aptk/core/error.h"
 #include "aptk/core/h5_matrix_operator.h"
 #include "aptk/core/rng.h"
+#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 
@@ -238,6 +245,17 @@ auto wide(const E& e) {
   else return e.template cast<double>();
 }
 
+/// Y(i, j) = x_i . c_j for the points of a block (B, n x nb, each point's coordinates
+/// contiguous) and centers C (n x k): the skinny kernels read each point once as a row of a
+/// row-major nb x n matrix (BLAS would first pack the block, a second pass over it).
+template <class Block>
+void center_products(const Block& B, const MatrixXd& C, MatrixXd& Y) {
+  using T = typename Block::Scalar;
+  const Eigen::Map<const detail::RowMatrixT<T>> rows(B.data(), B.cols(), B.rows());
+  if (C.cols() <= detail::kSkinnyMaxWidth) detail::times_skinny_rows<T>(rows, C, Y);
+  else Y.noalias() = wide(B).transpose() * C;
+}
+
 /// Squared distances from every point to candidate points `C` (n x t), min-reduced into `best`
 /// per candidate: returns the t x m matrix of squared distances computed blockwise.
 template <class T>
@@ -374,10 +392,157 @@ class Assigner {
   /// than computed (by the expansion ||x||^2 - 2 x.c + ||c||^2, or FLANN's sums: fine to report
   /// an iteration's inertia, not for the final one or to rank the farthest points).
   virtual bool stale() const = 0;
+  /// Whether the pass just begun reassigns only the points its bounds let through (and leaves
+  /// the others' labels alone), so the clusters' sums are best updated by the changes alone.
+  virtual bool incremental() const { return false; }
   /// Called after the centers moved from `before` to `after` (Hamerly keeps bounds).
   virtual void centers_moved(const MatrixXd& /*before*/, const MatrixXd& /*after*/) {}
   virtual void reset() {}
 };
+
+/// The nearest and second-nearest of k centers by distance(j): their distances, and the nearest.
+struct NearestTwo {
+  double d1, d2;
+  Index best;
+};
+template <class Distance>
+NearestTwo nearest_two(Index k, Distance&& distance) {
+  NearestTwo n{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), 0};
+  for (Index j = 0; j < k; ++j) {
+    const double d = distance(j);
+    if (d < n.d1) {
+      n.d2 = n.d1;
+      n.d1 = d;
+      n.best = j;
+    } else if (d < n.d2) {
+      n.d2 = d;
+    }
+  }
+  return n;
+}
+
+/// Squared distances computed directly, sum over t of (x_t - c_t)^2, from points to all centers
+/// at once: the centers stored coordinate by coordinate (center j's coordinate t at t * kp + j,
+/// kp = k rounded up to whole chunks), so that one coordinate of a point meets a chunk of
+/// centers in vector lanes, and a few points share each load of the centers. In low dimension
+/// this is several times faster than a GEMM of the expansion (whose short dot products cost as
+/// much as their reductions), reads each point once, and its distances are exact sums.
+class CentersByCoordinate {
+ public:
+  static constexpr Index kChunk = 8;  // centers per vector chunk
+  static constexpr int kPoints = 4;   // points sharing the centers' loads
+
+  explicit CentersByCoordinate(const MatrixXd& C)
+      : n_(C.rows()), k_(C.cols()), kp_((C.cols() + kChunk - 1) / kChunk * kChunk), v_(std::size_t(n_ * kp_), 0.0) {
+    for (Index j = 0; j < k_; ++j)
+      for (Index t = 0; t < n_; ++t) v_[std::size_t(t * kp_ + j)] = C(t, j);
+  }
+  Index padded() const { return kp_; }
+
+  /// d[p * kp + j] = squared distance from point x[p] (n coordinates) to center j, for the
+  /// P <= kPoints points (entries j >= k are padding).
+  template <int P, class T>
+  void distances(const T* const* x, double* d) const {
+    for (Index c0 = 0; c0 < kp_; c0 += kChunk) {
+#ifdef APTK_KMEANS_AVX2
+      __m256d acc[P][2];
+      for (int p = 0; p < P; ++p) acc[p][0] = acc[p][1] = _mm256_setzero_pd();
+      for (Index t = 0; t < n_; ++t) {
+        const double* c = v_.data() + t * kp_ + c0;
+        const __m256d c_lo = _mm256_loadu_pd(c), c_hi = _mm256_loadu_pd(c + 4);
+        for (int p = 0; p < P; ++p) {
+          const __m256d xt = _mm256_set1_pd(double(x[p][t]));
+          const __m256d lo = _mm256_sub_pd(xt, c_lo), hi = _mm256_sub_pd(xt, c_hi);
+          acc[p][0] = _mm256_fmadd_pd(lo, lo, acc[p][0]);
+          acc[p][1] = _mm256_fmadd_pd(hi, hi, acc[p][1]);
+        }
+      }
+      for (int p = 0; p < P; ++p) {
+        _mm256_storeu_pd(d + p * kp_ + c0, acc[p][0]);
+        _mm256_storeu_pd(d + p * kp_ + c0 + 4, acc[p][1]);
+      }
+#else
+      for (int p = 0; p < P; ++p)
+        for (Index l = 0; l < kChunk; ++l) {
+          double sum = 0;
+          for (Index t = 0; t < n_; ++t) {
+            const double diff = double(x[p][t]) - v_[std::size_t(t * kp_ + c0 + l)];
+            sum += diff * diff;
+          }
+          d[p * kp_ + c0 + l] = sum;
+        }
+#endif
+    }
+  }
+
+  /// body(i, d) for every point i of a block (B, n x nb) with d its squared distances to the
+  /// centers (k values, then padding at +inf), kPoints points at a time; `points` picks which
+  /// (all, or a list of indices into the block).
+  template <class Block, class Body>
+  void for_points(const Block& B, const Index* points, Index count, Body&& body) const {
+    using T = typename Block::Scalar;
+    thread_local std::vector<double> d;
+    d.resize(std::size_t(kPoints * kp_));
+    const T* x[kPoints];
+    auto emit = [&](Index p, Index i) {
+      double* di = d.data() + p * kp_;
+      std::fill(di + k_, di + kp_, std::numeric_limits<double>::infinity());
+      body(i, di);
+    };
+    Index i = 0;
+    for (; i + kPoints <= count; i += kPoints) {
+      for (int p = 0; p < kPoints; ++p) x[p] = B.data() + (points ? points[i + p] : i + p) * n_;
+      distances<kPoints>(x, d.data());
+      for (int p = 0; p < kPoints; ++p) emit(p, points ? points[i + p] : i + p);
+    }
+    for (; i < count; ++i) {
+      x[0] = B.data() + (points ? points[i] : i) * n_;
+      distances<1>(x, d.data());
+      emit(0, points ? points[i] : i);
+    }
+  }
+
+  /// The first index of the least of d's kp values (as std::min_element), and that value.
+  std::pair<Index, double> nearest(const double* d) const {
+#ifdef APTK_KMEANS_AVX2
+    __m256d m = _mm256_loadu_pd(d);
+    for (Index c = 4; c < kp_; c += 4) m = _mm256_min_pd(m, _mm256_loadu_pd(d + c));
+    m = _mm256_min_pd(m, _mm256_permute2f128_pd(m, m, 1));
+    m = _mm256_min_pd(m, _mm256_permute_pd(m, 0b0101));  // every lane the least
+    // Where it is, 64 lanes at a time without a branch per chunk (which would mispredict).
+    for (Index c0 = 0;; c0 += 64) {
+      std::uint64_t hits = 0;
+      for (Index c = c0; c < std::min(kp_, c0 + 64); c += 4)
+        hits |= std::uint64_t(_mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(d + c), m, _CMP_EQ_OQ))) << (c - c0);
+      if (hits) return {c0 + Index(__builtin_ctzll(hits)), _mm256_cvtsd_f64(m)};
+    }
+#else
+    const Index best = Index(std::min_element(d, d + kp_) - d);
+    return {best, d[best]};
+#endif
+  }
+
+  /// The nearest and second-nearest (d is restored on return).
+  NearestTwo nearest_two(double* d) const {
+    const auto [best, d1] = nearest(d);
+    d[best] = std::numeric_limits<double>::infinity();
+    const double d2 = nearest(d).second;
+    d[best] = d1;
+    return {d1, d2, best};
+  }
+
+ private:
+  Index n_, k_, kp_;
+  std::vector<double> v_;
+};
+
+/// Dimensions up to which assignment computes distances directly rather than by GEMM (where
+/// the processor's vectors make it pay).
+#ifdef APTK_KMEANS_AVX2
+constexpr Index kDirectMaxDim = 32;
+#else
+constexpr Index kDirectMaxDim = 0;
+#endif
 
 template <class T>
 class GemmAssigner final : public Assigner<T> {
@@ -387,27 +552,41 @@ class GemmAssigner final : public Assigner<T> {
     X_ = &X;
     C_ = &C;
     c2_ = C.colwise().squaredNorm().transpose();
+    if (X.dim() <= kDirectMaxDim) direct_.emplace(C);
+    else direct_.reset();
   }
 
   bool stale() const override { return false; }
 
   Index assign(Index, Index i0, const Block& B, Assignment& a) const override {
-    const MatrixXd G = C_->transpose() * wide(B);  // k x nb
+    const Index k = C_->cols();
     Index changed = 0;
+    auto set = [&](Index i, Index best, double d2) {
+      const Index p = i0 + i;
+      if (a.labels[std::size_t(p)] != int(best)) ++changed;
+      a.labels[std::size_t(p)] = int(best);
+      a.dist2(p) = d2;
+    };
+    if (direct_) {
+      direct_->for_points(B, nullptr, B.cols(), [&](Index i, double* d) {
+        const auto [best, d2] = direct_->nearest(d);
+        set(i, best, d2);
+      });
+      return changed;
+    }
+    thread_local MatrixXd G;  // nb x k
+    center_products(B, *C_, G);
     for (Index i = 0; i < B.cols(); ++i) {
       Index best = 0;
       double bd = std::numeric_limits<double>::infinity();
-      for (Index j = 0; j < G.rows(); ++j) {
-        const double d = c2_(j) - 2.0 * G(j, i);
+      for (Index j = 0; j < k; ++j) {
+        const double d = c2_(j) - 2.0 * G(i, j);
         if (d < bd) {
           bd = d;
           best = j;
         }
       }
-      const Index p = i0 + i;
-      if (a.labels[std::size_t(p)] != int(best)) ++changed;
-      a.labels[std::size_t(p)] = int(best);
-      a.dist2(p) = std::max(0.0, bd + X_->norm2()(p));
+      set(i, best, std::max(0.0, bd + X_->norm2()(i0 + i)));
     }
     return changed;
   }
@@ -416,6 +595,7 @@ class GemmAssigner final : public Assigner<T> {
   const Points<T>* X_ = nullptr;
   const MatrixXd* C_ = nullptr;
   VectorXd c2_;
+  std::optional<CentersByCoordinate> direct_;  // low dimension: distances directly
 };
 
 template <class T>
@@ -468,27 +648,6 @@ class KdTreeAssigner final : public Assigner<T> {
   std::unique_ptr<flann::Index<flann::L2<double>>> index_;
 };
 
-/// The nearest and second-nearest of k centers by distance(j): their distances, and the nearest.
-struct NearestTwo {
-  double d1, d2;
-  Index best;
-};
-template <class Distance>
-NearestTwo nearest_two(Index k, Distance&& distance) {
-  NearestTwo n{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), 0};
-  for (Index j = 0; j < k; ++j) {
-    const double d = distance(j);
-    if (d < n.d1) {
-      n.d2 = n.d1;
-      n.d1 = d;
-      n.best = j;
-    } else if (d < n.d2) {
-      n.d2 = d;
-    }
-  }
-  return n;
-}
-
 /// Hamerly (2010): an upper bound u on the distance to the assigned center and a
 /// lower bound l on the distance to every other center; a point whose u is below
 /// max(l, half the distance from its center to the nearest other center) keeps
@@ -500,6 +659,7 @@ class HamerlyAssigner final : public Assigner<T> {
   void reset() override {
     initialized_ = false;
     recomputed_ = 0;
+    drift_pending_ = false;
   }
 
   void begin(const Points<T>& X, const MatrixXd& C) override {
@@ -516,7 +676,8 @@ class HamerlyAssigner final : public Assigner<T> {
       for (Index l = 0; l < k; ++l)
         if (l != j) s_(j) = std::min(s_(j), 0.5 * (C.col(j) - C.col(l)).norm());
     c2_ = C.colwise().squaredNorm().transpose();
-    // Every distance, by GEMM blocks, on the first pass and whenever the bounds
+    direct_.emplace(C);
+    // Every distance, by blocks, on the first pass and whenever the bounds
     // let most points through anyway (early iterations, when centers move far).
     full_ = !initialized_ || recomputed_ > m / 3;
     recomputed_blocks_.assign(std::size_t((m + kBlock - 1) / kBlock), 0);
@@ -531,23 +692,24 @@ class HamerlyAssigner final : public Assigner<T> {
   void end() override {
     recomputed_ = full_ ? 0 : std::accumulate(recomputed_blocks_.begin(), recomputed_blocks_.end(), Index(0));
     initialized_ = true;
+    drift_pending_ = false;  // applied by the bounded pass, or superseded by a full one
   }
 
+  bool incremental() const override { return !full_; }
+
+  /// Keeps the centers' drift: the next bounded pass widens each point's bounds by it as it
+  /// reaches the point, so the bounds are read and written once per pass, not twice.
   void centers_moved(const MatrixXd& before, const MatrixXd& after) override {
     if (!initialized_) return;
+    if (drift_pending_) apply_drift(0, upper_.size());  // two moves without a pass between
     const Index k = before.cols();
-    VectorXd p(k);
-    for (Index j = 0; j < k; ++j) p(j) = (after.col(j) - before.col(j)).norm();
-    Index jmax = 0;
-    const double pmax = p.maxCoeff(&jmax);
-    double psecond = 0;
+    drift_.resize(k);
+    for (Index j = 0; j < k; ++j) drift_(j) = (after.col(j) - before.col(j)).norm();
+    drift_max_ = drift_.maxCoeff(&drift_argmax_);
+    drift_second_ = 0;
     for (Index j = 0; j < k; ++j)
-      if (j != jmax) psecond = std::max(psecond, p(j));
-    for (Index i = 0; i < upper_.size(); ++i) {
-      const int label = (*labels_)[std::size_t(i)];
-      upper_(i) += p(label);
-      lower_(i) -= (label == jmax ? psecond : pmax);
-    }
+      if (j != drift_argmax_) drift_second_ = std::max(drift_second_, drift_(j));
+    drift_pending_ = true;
   }
 
   void bind(const std::vector<int>* labels) { labels_ = labels; }
@@ -555,15 +717,30 @@ class HamerlyAssigner final : public Assigner<T> {
  private:
   Index assign_all(Index i0, const Block& B, Assignment& a) const {
     const Index k = C_->cols();
-    const MatrixXd G = C_->transpose() * wide(B);
     Index changed = 0;
-    for (Index i = 0; i < B.cols(); ++i) {
-      const auto [d1, d2, best] = nearest_two(k, [&](Index j) { return c2_(j) - 2.0 * G(j, i); });
-      const Index p = i0 + i;
-      int& label = a.labels[std::size_t(p)];
+    auto set = [&](Index i, Index best) -> int& {
+      int& label = a.labels[std::size_t(i0 + i)];
       if (label != int(best)) ++changed;
       label = int(best);
+      return label;
+    };
+    if (B.rows() <= kDirectMaxDim) {
+      direct_->for_points(B, nullptr, B.cols(), [&](Index i, double* d) {
+        const auto [d1, d2, best] = direct_->nearest_two(d);
+        set(i, best);
+        upper_(i0 + i) = std::sqrt(d1);
+        lower_(i0 + i) = std::sqrt(d2);
+        a.dist2(i0 + i) = d1;
+      });
+      return changed;
+    }
+    thread_local MatrixXd G;  // nb x k
+    center_products(B, *C_, G);
+    for (Index i = 0; i < B.cols(); ++i) {
+      const auto [d1, d2, best] = nearest_two(k, [&](Index j) { return c2_(j) - 2.0 * G(i, j); });
+      set(i, best);
       // Bounds must hold for the true distances: shade them by the expansion's rounding.
+      const Index p = i0 + i;
       const double x2 = X_->norm2()(p), slack = 1e-12 * (x2 + c2_.maxCoeff());
       upper_(p) = std::sqrt(std::max(0.0, d1 + x2 + slack));
       lower_(p) = std::sqrt(std::max(0.0, d2 + x2 - slack));
@@ -572,29 +749,47 @@ class HamerlyAssigner final : public Assigner<T> {
     return changed;
   }
 
+  /// Widens the bounds of points [i0, i1) by the centers' last drift: the upper bound by its
+  /// center's, the lower by the largest of the others'.
+  void apply_drift(Index i0, Index i1) const {
+    const std::vector<int>& labels = *labels_;
+    for (Index i = i0; i < i1; ++i) {
+      const int label = labels[std::size_t(i)];
+      upper_(i) += drift_(label);
+      lower_(i) -= (label == drift_argmax_ ? drift_second_ : drift_max_);
+    }
+  }
+
+  /// The points whose bounds hold keep their labels unread; the others' distance to their own
+  /// center tightens the upper bound, and those still in doubt are measured against every
+  /// center, a few at a time.
   Index assign_bounded(Index b, Index i0, const Block& B, Assignment& a) const {
     const MatrixXd& C = *C_;
-    const Index k = C.cols();
-    Index changed = 0, recomputed = 0;
+    if (drift_pending_) apply_drift(i0, i0 + B.cols());
+    thread_local std::vector<Index> doubt;
+    doubt.clear();
     for (Index i = i0; i < i0 + B.cols(); ++i) {
-      int& label = a.labels[std::size_t(i)];
+      const int label = a.labels[std::size_t(i)];
       const double bound = std::max(s_(label), lower_(i));
       if (upper_(i) <= bound) continue;
-      const VectorXd x = B.col(i - i0).template cast<double>();
-      upper_(i) = (x - C.col(label)).norm();
+      upper_(i) = (wide(B.col(i - i0)) - C.col(label)).norm();
       if (upper_(i) <= bound) {
         a.dist2(i) = upper_(i) * upper_(i);
         continue;
       }
-      ++recomputed;
-      const auto [d1, d2, best] = nearest_two(k, [&](Index j) { return (x - C.col(j)).squaredNorm(); });
+      doubt.push_back(i - i0);
+    }
+    Index changed = 0;
+    direct_->for_points(B, doubt.data(), Index(doubt.size()), [&](Index i, double* d) {
+      const auto [d1, d2, best] = direct_->nearest_two(d);
+      int& label = a.labels[std::size_t(i0 + i)];
       if (label != int(best)) ++changed;
       label = int(best);
-      upper_(i) = std::sqrt(d1);
-      lower_(i) = std::sqrt(d2);
-      a.dist2(i) = d1;
-    }
-    recomputed_blocks_[std::size_t(b)] = recomputed;
+      upper_(i0 + i) = std::sqrt(d1);
+      lower_(i0 + i) = std::sqrt(d2);
+      a.dist2(i0 + i) = d1;
+    });
+    recomputed_blocks_[std::size_t(b)] = Index(doubt.size());
     return changed;
   }
 
@@ -608,6 +803,12 @@ class HamerlyAssigner final : public Assigner<T> {
   mutable VectorXd upper_, lower_;
   mutable std::vector<Index> recomputed_blocks_;
   const std::vector<int>* labels_ = nullptr;
+  std::optional<CentersByCoordinate> direct_;  // the centers for direct distances
+  // The centers' last move, not yet added to the bounds.
+  VectorXd drift_;
+  double drift_max_ = 0, drift_second_ = 0;
+  Index drift_argmax_ = 0;
+  bool drift_pending_ = false;
 };
 
 /// Direct squared distances of a block's points (B, from point i0) to their assigned centers;
@@ -630,64 +831,93 @@ double exact_distances(const Points<T>& X, const MatrixXd& C, Assignment& a) {
   return std::accumulate(partial.begin(), partial.end(), 0.0);
 }
 
+/// The sums of each cluster's points (n x k) and their counts, over this process's points.
+struct ClusterSums {
+  MatrixXd sums;
+  VectorXd counts;
+};
+
 /// What one pass over the points gathers, summed over blocks in block order.
 struct PassTotals {
   Index changed = 0;   // labels changed
-  double inertia = 0;  // exact squared distances to the assigned centers
-  MatrixXd sums;       // n x k sums of each cluster's points (when asked for)
-  VectorXd counts;     // points per cluster
+  double inertia = 0;  // squared distances to the assigned centers (direct where `exact`)
 };
 
 /// One pass, fused per block: assign the block's points, refresh their squared distances
-/// directly, (x - c)^2, where the assigner left them stale or where `exact` asks for it, and,
-/// with `with_sums`, add them to their clusters' sums. Fixed blocks, reduced in order: the same
-/// sums for any chunking or thread count. On return `exact` says whether the pass refreshed
-/// the distances (else they are the assigner's: the expansion's, or FLANN's).
+/// directly, (x - c)^2, where `exact` asks for it, and, given `clusters`, bring their sums up to
+/// date: from the changed labels alone where the assigner reassigns only what its bounds let
+/// through (Hamerly: most points are then never read), else summed afresh. Fixed blocks, reduced
+/// in order: the same sums for any chunking or thread count. Without `exact` the inertia is the
+/// assigner's distances, or (stale bounds) the expansion sum ||x||^2 - 2 c.S + n ||c||^2 over the
+/// clusters, which serves an iteration's history.
 template <class T>
 PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& assigner, Assignment& a,
-                           bool with_sums, bool& exact) {
+                           ClusterSums* clusters, bool exact) {
   const Index n = X.dim(), k = C.cols(), blocks = (X.count() + kBlock - 1) / kBlock;
   const Index group = X.group_blocks();
   std::vector<Index> changed(std::size_t(blocks), 0);
   std::vector<double> inertia(std::size_t(blocks), 0.0);
-  // The clusters' sums of one group of blocks, allocated here (not in the parallel loop), folded
-  // into the totals in block order after each group.
+  assigner.begin(X, C);
+  const bool with_sums = clusters != nullptr;
+  const bool incremental = with_sums && assigner.incremental() && clusters->sums.cols() == k;
+  const bool stale = !exact && assigner.stale();
+  // The clusters' sums (or their changes) of one group of blocks, allocated here (not in the
+  // parallel loop), folded into the totals in block order after each group.
   std::vector<MatrixXd> sums(with_sums ? std::size_t(group) : 0, MatrixXd(n, k));
   std::vector<VectorXd> counts(with_sums ? std::size_t(group) : 0, VectorXd(k));
-  PassTotals t;
-  if (with_sums) {
-    t.sums = MatrixXd::Zero(n, k);
-    t.counts = VectorXd::Zero(k);
-  }
-  assigner.begin(X, C);
-  const bool refresh = exact || assigner.stale();
-  exact = refresh;
+  std::vector<std::vector<int>> before(incremental ? std::size_t(group) : 0);
+  if (with_sums && !incremental) *clusters = {MatrixXd::Zero(n, k), VectorXd::Zero(k)};
   X.for_each_block(
       [&](Index b, Index i0, const auto& B) {
-        const std::size_t sb = std::size_t(b);
+        const std::size_t sb = std::size_t(b), slot = std::size_t(b % group);
+        const auto labels = a.labels.begin() + std::ptrdiff_t(i0);
+        if (incremental) before[slot].assign(labels, labels + std::ptrdiff_t(B.cols()));
         changed[sb] = assigner.assign(b, i0, B, a);
-        inertia[sb] = refresh ? refresh_block(i0, B, C, a) : a.dist2.segment(i0, B.cols()).sum();
+        if (exact) inertia[sb] = refresh_block(i0, B, C, a);
+        else if (!stale) inertia[sb] = a.dist2.segment(i0, B.cols()).sum();
         if (!with_sums) return;
-        MatrixXd& sum = sums[std::size_t(b % group)];
-        VectorXd& count = counts[std::size_t(b % group)];
+        MatrixXd& sum = sums[slot];
+        VectorXd& count = counts[slot];
         sum.setZero();
         count.setZero();
-        for (Index i = i0; i < i0 + B.cols(); ++i) {
-          const int l = a.labels[std::size_t(i)];
-          sum.col(l) += wide(B.col(i - i0));
+        if (incremental) {
+          if (changed[sb] == 0) return;
+          for (Index i = 0; i < B.cols(); ++i) {
+            const int from = before[slot][std::size_t(i)], to = labels[i];
+            if (from == to) continue;
+            const auto x = wide(B.col(i));
+            sum.col(from) -= x;
+            sum.col(to) += x;
+            count(from) -= 1;
+            count(to) += 1;
+          }
+          return;
+        }
+        for (Index i = 0; i < B.cols(); ++i) {
+          const int l = labels[i];
+          sum.col(l) += wide(B.col(i));
           count(l) += 1;
         }
       },
       [&](Index first, Index end) {
         if (!with_sums) return;
         for (Index b = first; b < end; ++b) {
-          t.sums += sums[std::size_t(b % group)];
-          t.counts += counts[std::size_t(b % group)];
+          if (incremental && changed[std::size_t(b)] == 0) continue;
+          clusters->sums += sums[std::size_t(b % group)];
+          clusters->counts += counts[std::size_t(b % group)];
         }
       });
   assigner.end();
+  PassTotals t;
   t.changed = std::accumulate(changed.begin(), changed.end(), Index(0));
-  t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);
+  if (stale && with_sums) {
+    t.inertia = X.norm2().sum();
+    for (Index j = 0; j < k; ++j)
+      t.inertia += clusters->counts(j) * C.col(j).squaredNorm() - 2.0 * C.col(j).dot(clusters->sums.col(j));
+    t.inertia = std::max(0.0, t.inertia);
+  } else {
+    t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);
+  }
   return t;
 }
 
@@ -703,16 +933,16 @@ struct Run {
 
 /// New centers = means of their points (`total` and `count` over this process's points).
 /// Empty clusters take the points farthest from their current centers C (as scikit-learn),
-/// ranked by direct distances (refreshed first unless `exact`).
+/// ranked by direct distances (refreshed first: the assigner's may be stale or rounded).
 template <class T>
-MatrixXd update_centers(const Points<T>& X, const MatrixXd& C, Assignment& a, bool exact, MatrixXd total,
+MatrixXd update_centers(const Points<T>& X, const MatrixXd& C, Assignment& a, MatrixXd total,
                         VectorXd count, int& relocated, const Distributed& dist) {
   const Index k = total.cols(), m = X.count();
   dist.comm.sum_together(total, count);  // over the processes' blocks
   relocated = 0;
   const Index empty = (count.array() == 0).count();
   if (empty > 0) {
-    if (!exact) exact_distances(X, C, a);  // the expansion clamps and ties where points lie far out
+    exact_distances(X, C, a);  // the expansion clamps and ties where points lie far out
     // The points farthest from their centers, in decreasing distance (ties: lower index
     // first, as a stable sort), over all processes: each offers its own farthest.
     std::vector<Index> far(static_cast<std::size_t>(m));
@@ -746,9 +976,10 @@ MatrixXd update_centers(const Points<T>& X, const MatrixXd& C, Assignment& a, bo
   return total;
 }
 
-/// Lloyd's iterations, one pass over the points each (assignment, the distances where stale and
-/// the clusters' sums fused), and one more at the end for labels of the last centers and the
-/// inertia from direct distances.
+/// Lloyd's iterations, one pass over the points each (assignment and the clusters' sums fused;
+/// the history's inertia from the assigner's distances or the clusters' sums), and one more at
+/// the end for the inertia from direct distances (and, unless the labels settled, the labels of
+/// the last centers).
 template <class T>
 Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const KmeansOptions& o, double shift_tolerance,
           const Stopwatch& clock, ProgressReporter& progress, const Distributed& dist) {
@@ -760,10 +991,9 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
   assigner.reset();
   bool strict = false;
   run.message = concat("reached max_iterations = ", o.stop.max_iterations);
-  bool exact = false;  // whether the last pass's inertia is from direct distances
+  ClusterSums clusters;  // kept across passes: a bounded pass updates them by its changes
   for (int it = 1; it <= o.stop.max_iterations; ++it) {
-    exact = false;  // the expansion's inertia serves the history
-    PassTotals pass = assignment_pass(X, centers, assigner, run.assignment, true, exact);
+    const PassTotals pass = assignment_pass(X, centers, assigner, run.assignment, &clusters, false);
     double sums[2] = {double(pass.changed), pass.inertia};
     comm.sum(sums, 2);  // labels changed, inertia
     const Index changed = Index(sums[0]);
@@ -778,8 +1008,7 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
       break;
     }
     int relocated = 0;
-    MatrixXd next = update_centers(X, centers, run.assignment, exact, std::move(pass.sums), std::move(pass.counts),
-                                   relocated, dist);
+    MatrixXd next = update_centers(X, centers, run.assignment, clusters.sums, clusters.counts, relocated, dist);
     const double shift = (next - centers).squaredNorm();
     if (relocated > 0) assigner.reset();
     else assigner.centers_moved(centers, next);
@@ -807,9 +1036,8 @@ Run lloyd(const Points<T>& X, MatrixXd centers, Assigner<T>& assigner, const Kme
   }
   if (!strict) {  // labels and distances consistent with the final centers
     assigner.reset();
-    exact = true;
-    run.inertia = comm.sum(assignment_pass(X, centers, assigner, run.assignment, false, exact).inertia);
-  } else if (comm.sum(exact ? 0.0 : 1.0) > 0) {  // the labels stand; their distances, directly
+    run.inertia = comm.sum(assignment_pass(X, centers, assigner, run.assignment, nullptr, true).inertia);
+  } else {  // the labels stand; their distances, directly
     run.inertia = comm.sum(exact_distances(X, centers, run.assignment));
   }
   run.centers = std::move(centers);
@@ -848,7 +1076,7 @@ Factorization kmeans_points(Points<T> P, const KmeansOptions& o, const Communica
   const double shift_tolerance = o.stop.tolerance * mean_variance;
 
   KmeansAssign assign = o.assign;
-  if (assign == KmeansAssign::Auto) assign = n <= 64 ? KmeansAssign::Hamerly : KmeansAssign::Gemm;
+  if (assign == KmeansAssign::Auto) assign = KmeansAssign::Hamerly;
   std::unique_ptr<Assigner<T>> assigner;
   switch (assign) {
     case KmeansAssign::KdTree: assigner = std::make_unique<KdTreeAssigner<T>>(); break;

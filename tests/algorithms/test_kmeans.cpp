@@ -168,6 +168,42 @@ TEST(Kmeans, StreamedFromHdf5EqualsInMemory) {
   }
 }
 
+TEST(Kmeans, EveryAssignerEndsAtTheMeansOfItsClusters) {
+  // Overlapping clusters (many bounded passes, whose clusters' sums are updated by the changed
+  // labels alone), more than one block of points, a count of centers that is not a whole number
+  // of vector chunks, and dimensions on both sides of the direct kernel's limit: every assigner
+  // gives the same labels and iterations, its centers are the means of their points, and the
+  // history's last inertia (Hamerly: from the clusters' sums) is the direct one.
+  for (int dim : {5, 20, 40}) {
+    const Blobs b = separated_blobs(9000 / 13, 13, dim, 9.0 * std::sqrt(dim / 5.0), 31);  // alike overlaps
+    KmeansOptions o;
+    o.clusters = 13;
+    o.stop.tolerance = 0;
+    std::vector<Factorization> runs;
+    for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
+      o.assign = a;
+      const Factorization f = kmeans(b.X, o);
+      const std::string what = detail::concat(to_string(a), ", ", dim, "-D");
+      EXPECT_GE(f.summary.iterations, 5) << what;
+      MatrixXd means = MatrixXd::Zero(13, dim);
+      Eigen::VectorXd counts = Eigen::VectorXd::Zero(13);
+      for (Eigen::Index i = 0; i < b.X.rows(); ++i) {
+        means.row(f.labels[std::size_t(i)]) += b.X.row(i);
+        counts(f.labels[std::size_t(i)]) += 1;
+      }
+      for (int j = 0; j < 13; ++j) means.row(j) /= counts(j);
+      EXPECT_LE((means - f.H).norm(), 1e-12 * means.norm()) << what;
+      ASSERT_FALSE(f.history.empty());
+      EXPECT_NEAR(f.history.back().objective, f.inertia, 1e-9 * f.inertia) << what;
+      runs.push_back(f);
+    }
+    for (std::size_t r = 1; r < runs.size(); ++r) {
+      EXPECT_EQ(runs[r].labels, runs[0].labels) << r << ", " << dim << "-D";
+      EXPECT_EQ(runs[r].summary.iterations, runs[0].summary.iterations) << r << ", " << dim << "-D";
+    }
+  }
+}
+
 TEST(Kmeans, InertiaNeverIncreases) {
   const Blobs b = separated_blobs(250, 5, 4, 8.0, 9);
   KmeansOptions o;

@@ -6,11 +6,16 @@
 // Seeding: k-means++ (Arthur and Vassilvitskii 2007) with 2 + log(k) local
 // trials per center as in scikit-learn, random points, or given centers.
 // Assignment (same iterates, different cost):
-//   Gemm     distances ||x||^2 - 2 x.c + ||c||^2 for blocks of points by one GEMM per block;
+//   Gemm     every distance of every point: up to 32 dimensions (AVX2) summed directly, (x - c)^2, in
+//            vector lanes over the centers (a GEMM's short dot products cost as much as their
+//            reductions there); beyond, ||x||^2 - 2 x.c + ||c||^2 by one product per block;
 //   KdTree   exact nearest-center search in a FLANN kd-tree over the centers (low dimension, many centers);
 //   Hamerly  Hamerly's (2010) bounds skip the points whose assignment provably cannot change;
-//            exact Lloyd iterations with far fewer distance evaluations once centers settle.
-//   Auto     Hamerly when n <= 64, Gemm otherwise.
+//            exact Lloyd iterations with far fewer distance evaluations once centers settle. As
+//            in the paper, the clusters' sums follow the changed labels alone, so a pass reads
+//            only the points in doubt, and an iteration's inertia (history, progress) comes
+//            from those sums; the final inertia is always summed from direct distances.
+//   Auto     Hamerly (the fastest or within 25% of it on every case of docs/performance.md).
 // Stopping (as scikit-learn's lloyd): labels unchanged, or the total squared
 // center shift <= tolerance * mean variance of the columns of X, or max_iterations.
 // Empty clusters are re-seeded with the points farthest from their centers.
