@@ -12,7 +12,7 @@ with `aptk dataset tensor`, and runs `aptk tensor` (ST-HOSVD, HOSVD, HOOI; exact
 mode SVDs) on each. Needs GNU time (Debian's `time` package).
 
     /usr/bin/python3 bench/float32_memory.py build/cli/aptk [--rows 200000] [--cols 500] [--iters 30]
-        [--tensor 400] [--only factor|tensor]
+        [--tensor 400] [--only factor|tensor] [--methods svd,pca,nmf,kmeans,kmeans-gemm]
 """
 import argparse
 import json
@@ -74,6 +74,7 @@ def main():
     ap.add_argument("--keep", help="write the dataset here and keep it")
     ap.add_argument("--tensor", type=int, default=400, help="side of the float32 tensor")
     ap.add_argument("--only", choices=["factor", "tensor"], help="run one part")
+    ap.add_argument("--methods", default="svd,pca,nmf,kmeans,kmeans-gemm", help="factorizations to run")
     args = ap.parse_args()
     if args.only != "tensor":
         factor_rows(args)
@@ -116,16 +117,20 @@ def factor_rows(args):
               f"budget {budget / MiB:.0f} MiB")
         print("| method | where | peak RSS | peak / input | factor s | passes | s per pass | pass / read | rel. error |")
         print("|---|---|---|---|---|---|---|---|---|")
-        for method, extra, passes_of in [
+        for name, method, extra, passes_of in [
             # sketch, 2 per power iteration, the projection, ||X||^2 (PCA: and the mean)
-            ("svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
-            ("pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
-            ("nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
-            # assignment, exact distances and centre sums fused: one read per iteration, plus the
-            # column moments and the final assignment (k-means++ seeding is in init_seconds)
-            ("kmeans", ["--clusters", "8", "--assign", "gemm", "--iters", str(args.iters), "--tol", "0"],
+            ("svd", "svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
+            ("pca", "pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
+            ("nmf", "nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
+            # one pass per iteration (Hamerly's reads only the points its bounds leave in doubt), plus
+            # the column moments and the final assignment (k-means++ seeding is in init_seconds)
+            ("kmeans", "kmeans", ["--clusters", "8", "--iters", str(args.iters), "--tol", "0"],
+             lambda j: j["iterations"] + 2),
+            ("kmeans-gemm", "kmeans", ["--clusters", "8", "--assign", "gemm", "--iters", str(args.iters), "--tol", "0"],
              lambda j: j["iterations"] + 2),
         ]:
+            if name not in args.methods.split(","):
+                continue
             for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
                 out = os.path.join(tmp, f"{method}.h5")
                 cmd = [args.aptk, "factor", "--method", method, *extra, *memory, "--json", "-q", "--no-pictures",
@@ -134,7 +139,7 @@ def factor_rows(args):
                 passes = passes_of(j)
                 seconds = j["seconds"] - j.get("init_seconds", 0) if method in ("nmf", "kmeans") else j["seconds"]
                 per_pass = seconds / passes
-                print(f"| {method} | {where} | {rss / MiB:.0f} MiB | {rss / input_bytes:.2f} | {seconds:.2f} | "
+                print(f"| {name} | {where} | {rss / MiB:.0f} MiB | {rss / input_bytes:.2f} | {seconds:.2f} | "
                       f"{passes} | {per_pass:.3f} | {per_pass / read_s:.2f} | {j['relative_error']:.6f} |", flush=True)
 
 

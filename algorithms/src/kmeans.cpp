@@ -677,8 +677,8 @@ class HamerlyAssigner final : public Assigner<T> {
         if (l != j) s_(j) = std::min(s_(j), 0.5 * (C.col(j) - C.col(l)).norm());
     c2_ = C.colwise().squaredNorm().transpose();
     direct_.emplace(C);
-    // Every distance, by blocks, on the first pass and whenever the bounds
-    // let most points through anyway (early iterations, when centers move far).
+    // Every distance, by blocks, on the first pass and whenever the bounds let most points
+    // through anyway (early iterations, when centers move far; the bounds are then refreshed).
     full_ = !initialized_ || recomputed_ > m / 3;
     recomputed_blocks_.assign(std::size_t((m + kBlock - 1) / kBlock), 0);
   }
@@ -760,25 +760,46 @@ class HamerlyAssigner final : public Assigner<T> {
     }
   }
 
-  /// The points whose bounds hold keep their labels unread; the others' distance to their own
-  /// center tightens the upper bound, and those still in doubt are measured against every
-  /// center, a few at a time.
+  /// The points whose bounds hold keep their labels unread; where there are more centers than
+  /// one vector chunk, the others' distance to their own center tightens the upper bound
+  /// first. The points still in doubt are measured against every center, a few at a time.
+  /// The tests are branch-free (a point in doubt is a coin toss the predictor would lose).
   Index assign_bounded(Index b, Index i0, const Block& B, Assignment& a) const {
     const MatrixXd& C = *C_;
-    if (drift_pending_) apply_drift(i0, i0 + B.cols());
+    const Index nb = B.cols();
     thread_local std::vector<Index> doubt;
-    doubt.clear();
-    for (Index i = i0; i < i0 + B.cols(); ++i) {
-      const int label = a.labels[std::size_t(i)];
-      const double bound = std::max(s_(label), lower_(i));
-      if (upper_(i) <= bound) continue;
-      upper_(i) = (wide(B.col(i - i0)) - C.col(label)).norm();
-      if (upper_(i) <= bound) {
-        a.dist2(i) = upper_(i) * upper_(i);
-        continue;
+    doubt.resize(std::size_t(nb));
+    Index in_doubt = 0;
+    const int* labels = a.labels.data() + i0;
+    double* upper = upper_.data() + i0;
+    double* lower = lower_.data() + i0;
+    if (drift_pending_) {
+      for (Index i = 0; i < nb; ++i) {
+        const int label = labels[i];
+        upper[i] += drift_(label);
+        lower[i] -= (label == drift_argmax_ ? drift_second_ : drift_max_);
+        doubt[std::size_t(in_doubt)] = i;
+        in_doubt += upper[i] > std::max(s_(label), lower[i]);
       }
-      doubt.push_back(i - i0);
+    } else {
+      for (Index i = 0; i < nb; ++i) {
+        doubt[std::size_t(in_doubt)] = i;
+        in_doubt += upper[i] > std::max(s_(labels[i]), lower[i]);
+      }
     }
+    if (C.cols() > CentersByCoordinate::kChunk) {
+      Index kept = 0;
+      for (Index q = 0; q < in_doubt; ++q) {
+        const Index i = doubt[std::size_t(q)];
+        const int label = labels[i];
+        upper[i] = (wide(B.col(i)) - C.col(label)).norm();
+        a.dist2(i0 + i) = upper[i] * upper[i];
+        doubt[std::size_t(kept)] = i;
+        kept += upper[i] > std::max(s_(label), lower[i]);
+      }
+      in_doubt = kept;
+    }
+    doubt.resize(std::size_t(in_doubt));
     Index changed = 0;
     direct_->for_points(B, doubt.data(), Index(doubt.size()), [&](Index i, double* d) {
       const auto [d1, d2, best] = direct_->nearest_two(d);

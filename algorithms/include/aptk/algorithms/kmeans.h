@@ -15,7 +15,8 @@
 //            in the paper, the clusters' sums follow the changed labels alone, so a pass reads
 //            only the points in doubt, and an iteration's inertia (history, progress) comes
 //            from those sums; the final inertia is always summed from direct distances.
-//   Auto     Hamerly (the fastest or within 25% of it on every case of docs/performance.md).
+//   Auto     Hamerly: in docs/performance.md's cases, GEMM is at most 1.7x faster (few centers
+//            that settle at once), and up to 3.5x slower (many centers, or many iterations).
 // Stopping (as scikit-learn's lloyd): labels unchanged, or the total squared
 // center shift <= tolerance * mean variance of the columns of X, or max_iterations.
 // Empty clusters are re-seeded with the points farthest from their centers.
