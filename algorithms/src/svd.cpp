@@ -140,11 +140,24 @@ MatrixXd tsqr_basis(const MatrixXd& Y, const Communicator& comm) {
   return Q1 * Q2.middleRows(Index(comm.rank()) * l, r);
 }
 
+/// Q = Q U for a tall Q and a small square U, in place, row block by row block: the bases of
+/// the range finders hold one tall block, not two, beside the data.
+void times_in_place(MatrixXd& Q, const MatrixXd& U) {
+  constexpr Index kRows = 2048;
+  const Index m = Q.rows();
+#pragma omp parallel for schedule(static)
+  for (Index r0 = 0; r0 < m; r0 += kRows) {
+    const Index rows = std::min(kRows, m - r0);
+    const MatrixXd block = Q.middleRows(r0, rows) * U;
+    Q.middleRows(r0, rows) = block;
+  }
+}
+
 /// Orthonormal basis of range(Y) for a tall Y: Cholesky QR twice (CholQR2:
 /// orthogonal to round-off after the second pass, BLAS-3 only), falling back to
-/// Householder QR when the Gram matrix is numerically singular.
-MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
-  MatrixXd Q = Y;
+/// Householder QR when the Gram matrix is numerically singular. In place of Y.
+MatrixXd orthonormal_basis(MatrixXd Y, const Communicator& comm) {
+  MatrixXd& Q = Y;
   for (int pass = 0; pass < 2; ++pass) {
     MatrixXd G = tall_transpose_times(Q, Q);
     comm.sum(G);
@@ -152,15 +165,15 @@ MatrixXd orthonormal_basis(const MatrixXd& Y, const Communicator& comm) {
     const double dmin = llt.info() == Eigen::Success ? llt.matrixL().toDenseMatrix().diagonal().minCoeff() : 0.0;
     const double dmax = std::sqrt(G.diagonal().maxCoeff());
     if (!(dmin > 1e-6 * dmax)) {  // condition number beyond ~1e6: Cholesky QR would lose orthogonality
-      if (comm.size() > 1) return tsqr_basis(Y, comm);
-      Eigen::HouseholderQR<MatrixXd> qr(Y);
-      return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
+      // (Past the first pass Q spans what Y spanned.)
+      if (comm.size() > 1) return tsqr_basis(Q, comm);
+      Eigen::HouseholderQR<MatrixXd> qr(std::move(Q));
+      return qr.householderQ() * MatrixXd::Identity(qr.rows(), qr.cols());
     }
-    // Q U^-1 as one pass: U is small and, past the check above, well conditioned.
-    const MatrixXd Uinv = llt.matrixU().solve(MatrixXd::Identity(G.rows(), G.cols()));
-    Q = tall_times(Q, Uinv);
+    // Q U^-1: U is small and, past the check above, well conditioned.
+    times_in_place(Q, llt.matrixU().solve(MatrixXd::Identity(G.rows(), G.cols())));
   }
-  return Q;
+  return Y;
 }
 
 /// Gram operator G = A^T A (or A A^T) for Spectra, A = X or X - 1 mean.
@@ -278,12 +291,13 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   bool cancelled = false;
   int done = 0;
   for (int q = 0; q < o.power_iterations && !cancelled; ++q, ++done) {
-    const MatrixXd Z = orthonormal_basis(op.transpose_times(orthonormal_basis(Y, op.comm)), serial_communicator());
+    const MatrixXd Z =
+        orthonormal_basis(op.transpose_times(orthonormal_basis(std::move(Y), op.comm)), serial_communicator());
     Y = op.times(Z);
     // Rank 0's callback decides for every process; a cancelled run ends with the basis it has.
     cancelled = !op.comm.agree(progress.update(std::size_t(q + 1), "power iteration"));
   }
-  const MatrixXd Q = orthonormal_basis(Y, op.comm);
+  const MatrixXd Q = orthonormal_basis(std::move(Y), op.comm);
   const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
   MatrixXd P, R;
   VectorXd S;
@@ -493,7 +507,8 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   if (transpose) std::swap(t.U, t.V);
   fix_signs(t);
 
-  f.W = t.U * t.S.asDiagonal();
+  f.W = std::move(t.U);  // scaled in place: no second m x k block
+  f.W *= t.S.asDiagonal();
   f.H = t.V.transpose();
   f.singular_values = t.S;
   if (options.center) f.mean = mean;
