@@ -277,10 +277,37 @@ void addmul(Node& c, double alpha, const Node& a, const Node& b, bool tb, double
   if (was != Kind::Split) unsplit(c, was, eps);
 }
 
+/// C += alpha U W^T on C's lower half only (C a diagonal block, U W^T symmetric): the blocks
+/// above a split C's diagonal are skipped; a leaf takes the whole product.
+void add_low_rank_lower(Node& c, const CMat& U, const CMat& W, double alpha, double eps) {
+  if (U.cols() == 0) return;
+  if (c.kind != Kind::Split) return add_low_rank(c, U, W, alpha, eps);
+  const Index r1 = c.r1, r2 = c.rows - c.r1;
+  add_low_rank_lower(c.at(0, 0), U.topRows(r1), W.topRows(r1), alpha, eps);
+  add_low_rank(c.at(1, 0), U.bottomRows(r2), W.topRows(r1), alpha, eps);
+  add_low_rank_lower(c.at(1, 1), U.bottomRows(r2), W.bottomRows(r2), alpha, eps);
+}
+
+/// C += alpha A A^T on C's lower half only, A dense (C's rows x any).
+void syrk_lower_dense(Node& c, double alpha, const CMat& A, double eps) {
+  if (c.kind != Kind::Split) return add_dense(c, A * A.transpose(), alpha, eps);
+  const Index r1 = c.r1, r2 = c.rows - c.r1;
+  syrk_lower_dense(c.at(0, 0), alpha, A.topRows(r1), eps);
+  add_dense(c.at(1, 0), A.bottomRows(r2) * A.topRows(r1).transpose(), alpha, eps);
+  syrk_lower_dense(c.at(1, 1), alpha, A.bottomRows(r2), eps);
+}
+
 /// C += alpha A A^T on C's lower half only (C a diagonal block; Cholesky's Schur update):
-/// the blocks above C's diagonal are never read, so they are not updated either.
+/// the blocks above C's diagonal are never read, so they are not updated either, down to
+/// the leaves: a low-rank A = U V^T adds U (V^T V) U^T, a dense A its product, lower half only.
 void syrk_lower(Node& c, double alpha, const Node& a, double eps) {
-  if (c.kind != Kind::Split || a.kind != Kind::Split) return addmul(c, alpha, a, a, true, eps);
+  if (c.kind != Kind::Split) return addmul(c, alpha, a, a, true, eps);
+  if (a.kind == Kind::LowRank) {
+    if (a.L.rank() == 0) return;
+    const MatrixXd W = a.L.U * (a.L.V.transpose() * a.L.V);
+    return add_low_rank_lower(c, a.L.U, W, alpha, eps);
+  }
+  if (a.kind == Kind::Dense) return syrk_lower_dense(c, alpha, a.D, eps);
   // C00 += A00 A00^T + A01 A01^T; C10 += A10 A00^T + A11 A01^T; C11 += A10 A10^T + A11 A11^T.
   syrk_lower(c.at(0, 0), alpha, a.at(0, 0), eps);
   syrk_lower(c.at(0, 0), alpha, a.at(0, 1), eps);
