@@ -67,23 +67,6 @@ INSTANTIATE_TEST_SUITE_P(All, KmeansAssignments,
                          ::testing::Values(KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 
-TEST(Kmeans, AssignmentStrategiesGiveTheSameIterates) {
-  const Blobs b = separated_blobs(300, 8, 3, 6.0, 5);  // overlapping: many iterations
-  KmeansOptions o;
-  o.clusters = 8;
-  o.stop.tolerance = 0;
-  std::vector<Factorization> runs;
-  for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
-    o.assign = a;
-    runs.push_back(kmeans(b.X, o));
-  }
-  for (std::size_t r = 1; r < runs.size(); ++r) {
-    EXPECT_EQ(runs[r].labels, runs[0].labels) << r;
-    EXPECT_EQ(runs[r].summary.iterations, runs[0].summary.iterations) << r;
-    EXPECT_NEAR(runs[r].inertia, runs[0].inertia, 1e-9 * runs[0].inertia) << r;
-  }
-}
-
 TEST(Kmeans, Float32AndRowMajorDataGiveTheDoubleResult) {
   // float points are exact in double and every distance and sum is double: the same
   // iterates for float32 and float64 copies, in either layout and with every assigner.
@@ -168,38 +151,46 @@ TEST(Kmeans, StreamedFromHdf5EqualsInMemory) {
   }
 }
 
-TEST(Kmeans, EveryAssignerEndsAtTheMeansOfItsClusters) {
+TEST(Kmeans, EveryAssignerGivesTheSameIteratesAndEndsAtTheMeans) {
   // Overlapping clusters (many bounded passes, whose clusters' sums are updated by the changed
-  // labels alone), more than one block of points, a count of centers that is not a whole number
-  // of vector chunks, and dimensions on both sides of the direct kernel's limit: every assigner
-  // gives the same labels and iterations, its centers are the means of their points, and the
-  // history's last inertia (Hamerly: from the clusters' sums) is the direct one.
-  for (int dim : {5, 20, 40}) {
-    const Blobs b = separated_blobs(9000 / 13, 13, dim, 9.0 * std::sqrt(dim / 5.0), 31);  // alike overlaps
+  // labels alone), more than one block of points, counts of centers that are and are not a
+  // whole number of vector chunks, and dimensions on both sides of the direct kernel's limit:
+  // every assigner gives the same labels, iterations and inertia, its centers are the means of
+  // their points, and the history's last inertia (Hamerly: from the clusters' sums) is the
+  // direct one.
+  struct Case {
+    int per, clusters, dim;
+    double spread;  // alike overlaps: grows with sqrt(dim)
+  };
+  for (const Case& c : {Case{300, 8, 3, 6.0}, Case{9000 / 13, 13, 5, 9.0}, Case{9000 / 13, 13, 20, 18.0},
+                        Case{9000 / 13, 13, 40, 25.5}}) {
+    const Blobs b = separated_blobs(c.per, c.clusters, c.dim, c.spread, 31);
     KmeansOptions o;
-    o.clusters = 13;
+    o.clusters = c.clusters;
     o.stop.tolerance = 0;
     std::vector<Factorization> runs;
     for (KmeansAssign a : {KmeansAssign::Gemm, KmeansAssign::KdTree, KmeansAssign::Hamerly}) {
       o.assign = a;
       const Factorization f = kmeans(b.X, o);
-      const std::string what = detail::concat(to_string(a), ", ", dim, "-D");
+      const std::string what = detail::concat(to_string(a), ", ", c.clusters, " centers in ", c.dim, "-D");
       EXPECT_GE(f.summary.iterations, 5) << what;
-      MatrixXd means = MatrixXd::Zero(13, dim);
-      Eigen::VectorXd counts = Eigen::VectorXd::Zero(13);
+      MatrixXd means = MatrixXd::Zero(c.clusters, c.dim);
+      Eigen::VectorXd counts = Eigen::VectorXd::Zero(c.clusters);
       for (Eigen::Index i = 0; i < b.X.rows(); ++i) {
         means.row(f.labels[std::size_t(i)]) += b.X.row(i);
         counts(f.labels[std::size_t(i)]) += 1;
       }
-      for (int j = 0; j < 13; ++j) means.row(j) /= counts(j);
+      for (int j = 0; j < c.clusters; ++j) means.row(j) /= counts(j);
       EXPECT_LE((means - f.H).norm(), 1e-12 * means.norm()) << what;
       ASSERT_FALSE(f.history.empty());
       EXPECT_NEAR(f.history.back().objective, f.inertia, 1e-9 * f.inertia) << what;
       runs.push_back(f);
     }
     for (std::size_t r = 1; r < runs.size(); ++r) {
-      EXPECT_EQ(runs[r].labels, runs[0].labels) << r << ", " << dim << "-D";
-      EXPECT_EQ(runs[r].summary.iterations, runs[0].summary.iterations) << r << ", " << dim << "-D";
+      const std::string what = detail::concat(r, ", ", c.clusters, " centers in ", c.dim, "-D");
+      EXPECT_EQ(runs[r].labels, runs[0].labels) << what;
+      EXPECT_EQ(runs[r].summary.iterations, runs[0].summary.iterations) << what;
+      EXPECT_NEAR(runs[r].inertia, runs[0].inertia, 1e-9 * runs[0].inertia) << what;
     }
   }
 }
