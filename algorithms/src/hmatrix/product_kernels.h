@@ -37,11 +37,68 @@ inline std::vector<std::pair<Eigen::Index, Eigen::Index>> tree_cut(const Cluster
   return ranges;
 }
 
-/// y += F t for a column-major F (m x k, leading dimension ld), four columns per pass over y.
-/// Plain loops the compiler vectorizes: for the 16-32-row blocks of H- and H²-matrices, Eigen's
-/// expressions on dynamic blocks spend as much on peeling and tails as on the arithmetic, and a
-/// BLAS call's dispatch costs more than the arithmetic.
+#if defined(__AVX2__) && defined(__FMA__)
+/// Matrices whose columns lie at most this far apart (a small matrix of its own, not rows of a
+/// tall one) take axpy_short_columns.
+inline constexpr Eigen::Index kShortColumns = 32;
+
+/// y += F t for short columns: rows eight at a time held in registers across all k columns,
+/// the even and odd columns in separate accumulators so that two FMA chains run at once.
+inline void axpy_short_columns(double* y, const double* F, Eigen::Index ld, Eigen::Index m, Eigen::Index k,
+                               const double* t) {
+  Eigen::Index i0 = 0;
+  for (; i0 + 8 <= m; i0 += 8) {
+    __m256d e0 = _mm256_loadu_pd(y + i0), e1 = _mm256_loadu_pd(y + i0 + 4);
+    __m256d o0 = _mm256_setzero_pd(), o1 = o0;
+    Eigen::Index l = 0;
+    for (; l + 2 <= k; l += 2) {
+      const double* f = F + l * ld + i0;
+      const __m256d te = _mm256_broadcast_sd(t + l), to = _mm256_broadcast_sd(t + l + 1);
+      e0 = _mm256_fmadd_pd(_mm256_loadu_pd(f), te, e0);
+      e1 = _mm256_fmadd_pd(_mm256_loadu_pd(f + 4), te, e1);
+      o0 = _mm256_fmadd_pd(_mm256_loadu_pd(f + ld), to, o0);
+      o1 = _mm256_fmadd_pd(_mm256_loadu_pd(f + ld + 4), to, o1);
+    }
+    if (l < k) {
+      const double* f = F + l * ld + i0;
+      const __m256d te = _mm256_broadcast_sd(t + l);
+      e0 = _mm256_fmadd_pd(_mm256_loadu_pd(f), te, e0);
+      e1 = _mm256_fmadd_pd(_mm256_loadu_pd(f + 4), te, e1);
+    }
+    _mm256_storeu_pd(y + i0, _mm256_add_pd(e0, o0));
+    _mm256_storeu_pd(y + i0 + 4, _mm256_add_pd(e1, o1));
+  }
+  for (; i0 + 4 <= m; i0 += 4) {
+    __m256d e = _mm256_loadu_pd(y + i0), o = _mm256_setzero_pd();
+    Eigen::Index l = 0;
+    for (; l + 2 <= k; l += 2) {
+      const double* f = F + l * ld + i0;
+      e = _mm256_fmadd_pd(_mm256_loadu_pd(f), _mm256_broadcast_sd(t + l), e);
+      o = _mm256_fmadd_pd(_mm256_loadu_pd(f + ld), _mm256_broadcast_sd(t + l + 1), o);
+    }
+    if (l < k) e = _mm256_fmadd_pd(_mm256_loadu_pd(F + l * ld + i0), _mm256_broadcast_sd(t + l), e);
+    _mm256_storeu_pd(y + i0, _mm256_add_pd(e, o));
+  }
+  for (; i0 < m; ++i0) {
+    double s = y[i0];
+    for (Eigen::Index l = 0; l < k; ++l) s += F[l * ld + i0] * t[l];
+    y[i0] = s;
+  }
+}
+#endif
+
+/// y += F t for a column-major F (m x k, leading dimension ld). A small matrix of its own
+/// (H²-matrix couplings, transfers and leaf bases, at most 32 x 32) with AVX2: eight rows at a
+/// time in registers over all columns, y read and written once. Rows of a tall matrix (the
+/// H-matrix's 32-row pieces of its factors, whose columns lie far apart): four columns per pass
+/// over y, which streams each column's piece whole, in plain loops the compiler vectorizes (a
+/// quarter faster there than eight rows at a time). For the 16-32-row blocks of H- and
+/// H²-matrices, Eigen's expressions on dynamic blocks spend as much on peeling and tails as on
+/// the arithmetic, and a BLAS call's dispatch costs more than the arithmetic.
 inline void axpy_columns(double* y, const double* F, Eigen::Index ld, Eigen::Index m, Eigen::Index k, const double* t) {
+#if defined(__AVX2__) && defined(__FMA__)
+  if (ld <= kShortColumns) return axpy_short_columns(y, F, ld, m, k, t);
+#endif
   Eigen::Index l = 0;
   for (; l + 4 <= k; l += 4) {
     const double *f0 = F + l * ld, *f1 = f0 + ld, *f2 = f1 + ld, *f3 = f2 + ld;
