@@ -437,8 +437,6 @@ class CentersByCoordinate {
     for (Index j = 0; j < k_; ++j)
       for (Index t = 0; t < n_; ++t) v_[std::size_t(t * kp_ + j)] = C(t, j);
   }
-  Index padded() const { return kp_; }
-
   /// d[p * kp + j] = squared distance from point x[p] (n coordinates) to center j, for the
   /// P <= kPoints points (entries j >= k are padding).
   template <int P, class T>
@@ -510,12 +508,13 @@ class CentersByCoordinate {
     m = _mm256_min_pd(m, _mm256_permute2f128_pd(m, m, 1));
     m = _mm256_min_pd(m, _mm256_permute_pd(m, 0b0101));  // every lane the least
     // Where it is, 64 lanes at a time without a branch per chunk (which would mispredict).
-    for (Index c0 = 0;; c0 += 64) {
+    for (Index c0 = 0; c0 < kp_; c0 += 64) {
       std::uint64_t hits = 0;
       for (Index c = c0; c < std::min(kp_, c0 + 64); c += 4)
         hits |= std::uint64_t(_mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(d + c), m, _CMP_EQ_OQ))) << (c - c0);
       if (hits) return {c0 + Index(__builtin_ctzll(hits)), _mm256_cvtsd_f64(m)};
     }
+    return {0, d[0]};  // (unreachable for finite points: distances are never NaN)
 #else
     const Index best = Index(std::min_element(d, d + kp_) - d);
     return {best, d[best]};
@@ -896,13 +895,12 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
         changed[sb] = assigner.assign(b, i0, B, a);
         if (exact) inertia[sb] = refresh_block(i0, B, C, a);
         else if (!stale) inertia[sb] = a.dist2.segment(i0, B.cols()).sum();
-        if (!with_sums) return;
+        if (!with_sums || (incremental && changed[sb] == 0)) return;  // (the fold skips it)
         MatrixXd& sum = sums[slot];
         VectorXd& count = counts[slot];
         sum.setZero();
         count.setZero();
         if (incremental) {
-          if (changed[sb] == 0) return;
           for (Index i = 0; i < B.cols(); ++i) {
             const int from = before[slot][std::size_t(i)], to = labels[i];
             if (from == to) continue;
