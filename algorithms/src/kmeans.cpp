@@ -395,6 +395,10 @@ class Assigner {
   /// Whether the pass just begun reassigns only the points its bounds let through (and leaves
   /// the others' labels alone), so the clusters' sums are best updated by the changes alone.
   virtual bool incremental() const { return false; }
+  /// Whether its passes may be incremental (their distances then stale, the inertia from sums).
+  virtual bool bounded() const { return false; }
+  /// Whether a full pass leaves direct squared distances (x - c)^2, not the expansion's.
+  virtual bool direct() const { return false; }
   /// Called after the centers moved from `before` to `after` (Hamerly keeps bounds).
   virtual void centers_moved(const MatrixXd& /*before*/, const MatrixXd& /*after*/) {}
   virtual void reset() {}
@@ -426,7 +430,8 @@ NearestTwo nearest_two(Index k, Distance&& distance) {
 /// kp = k rounded up to whole chunks), so that one coordinate of a point meets a chunk of
 /// centers in vector lanes, and a few points share each load of the centers. In low dimension
 /// this is several times faster than a GEMM of the expansion (whose short dot products cost as
-/// much as their reductions), reads each point once, and its distances are exact sums.
+/// much as their reductions), reads each point once, and its distances are direct sums (no
+/// cancellation between ||x||^2 and ||c||^2).
 class CentersByCoordinate {
  public:
   static constexpr Index kChunk = 8;  // centers per vector chunk
@@ -647,6 +652,10 @@ class KdTreeAssigner final : public Assigner<T> {
   std::unique_ptr<flann::Index<flann::L2<double>>> index_;
 };
 
+/// Relative margin on bounds from direct distances: their rounding (about n ulps) must not let
+/// an upper bound fall below the true distance, or a lower bound rise above it.
+constexpr double kBoundSlack = 1e-12;
+
 /// Hamerly (2010): an upper bound u on the distance to the assigned center and a
 /// lower bound l on the distance to every other center; a point whose u is below
 /// max(l, half the distance from its center to the nearest other center) keeps
@@ -695,6 +704,8 @@ class HamerlyAssigner final : public Assigner<T> {
   }
 
   bool incremental() const override { return !full_; }
+  bool bounded() const override { return true; }
+  bool direct() const override { return X_->dim() <= kDirectMaxDim; }
 
   /// Keeps the centers' drift: the next bounded pass widens each point's bounds by it as it
   /// reaches the point, so the bounds are read and written once per pass, not twice.
@@ -727,8 +738,8 @@ class HamerlyAssigner final : public Assigner<T> {
       direct_->for_points(B, nullptr, B.cols(), [&](Index i, double* d) {
         const auto [d1, d2, best] = direct_->nearest_two(d);
         set(i, best);
-        upper_(i0 + i) = std::sqrt(d1);
-        lower_(i0 + i) = std::sqrt(d2);
+        upper_(i0 + i) = std::sqrt(d1) * (1 + kBoundSlack);
+        lower_(i0 + i) = std::sqrt(d2) * (1 - kBoundSlack);
         a.dist2(i0 + i) = d1;
       });
       return changed;
@@ -791,8 +802,9 @@ class HamerlyAssigner final : public Assigner<T> {
       for (Index q = 0; q < in_doubt; ++q) {
         const Index i = doubt[std::size_t(q)];
         const int label = labels[i];
-        upper[i] = (wide(B.col(i)) - C.col(label)).norm();
-        a.dist2(i0 + i) = upper[i] * upper[i];
+        const double u = (wide(B.col(i)) - C.col(label)).norm();
+        a.dist2(i0 + i) = u * u;
+        upper[i] = u * (1 + kBoundSlack);
         doubt[std::size_t(kept)] = i;
         kept += upper[i] > std::max(s_(label), lower[i]);
       }
@@ -805,8 +817,8 @@ class HamerlyAssigner final : public Assigner<T> {
       int& label = a.labels[std::size_t(i0 + i)];
       if (label != int(best)) ++changed;
       label = int(best);
-      upper_(i0 + i) = std::sqrt(d1);
-      lower_(i0 + i) = std::sqrt(d2);
+      upper_(i0 + i) = std::sqrt(d1) * (1 + kBoundSlack);
+      lower_(i0 + i) = std::sqrt(d2) * (1 - kBoundSlack);
       a.dist2(i0 + i) = d1;
     });
     recomputed_blocks_[std::size_t(b)] = Index(doubt.size());
@@ -852,9 +864,14 @@ double exact_distances(const Points<T>& X, const MatrixXd& C, Assignment& a) {
 }
 
 /// The sums of each cluster's points (n x k) and their counts, over this process's points.
+/// With a bounded assigner also each cluster's scatter about a reference center (the centers
+/// of the pass that last summed them afresh), for an inertia that keeps its digits where the
+/// points lie far from the origin: sum ||x - c||^2 = scatter - 2 (c - r).(S - n r) + n ||c - r||^2.
 struct ClusterSums {
   MatrixXd sums;
   VectorXd counts;
+  MatrixXd reference;  // n x k (bounded assigners only)
+  VectorXd scatter;    // sum over cluster j of ||x - reference_j||^2
 };
 
 /// What one pass over the points gathers, summed over blocks in block order.
@@ -868,8 +885,8 @@ struct PassTotals {
 /// date: from the changed labels alone where the assigner reassigns only what its bounds let
 /// through (Hamerly: most points are then never read), else summed afresh. Fixed blocks, reduced
 /// in order: the same sums for any chunking or thread count. Without `exact` the inertia is the
-/// assigner's distances, or (stale bounds) the expansion sum ||x||^2 - 2 c.S + n ||c||^2 over the
-/// clusters, which serves an iteration's history.
+/// assigner's distances, or (stale bounds) the clusters' scatter about their reference centers
+/// moved to the current ones (ClusterSums), which serves an iteration's history.
 template <class T>
 PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& assigner, Assignment& a,
                            ClusterSums* clusters, bool exact) {
@@ -881,12 +898,17 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
   const bool with_sums = clusters != nullptr;
   const bool incremental = with_sums && assigner.incremental() && clusters->sums.cols() == k;
   const bool stale = !exact && assigner.stale();
+  const bool scatter = with_sums && assigner.bounded();
+  const bool direct = assigner.direct();  // a full pass's distances serve the scatter as they are
   // The clusters' sums (or their changes) of one group of blocks, allocated here (not in the
   // parallel loop), folded into the totals in block order after each group.
   std::vector<MatrixXd> sums(with_sums ? std::size_t(group) : 0, MatrixXd(n, k));
   std::vector<VectorXd> counts(with_sums ? std::size_t(group) : 0, VectorXd(k));
+  std::vector<VectorXd> scatters(scatter ? std::size_t(group) : 0, VectorXd(k));
   std::vector<std::vector<int>> before(incremental ? std::size_t(group) : 0);
-  if (with_sums && !incremental) *clusters = {MatrixXd::Zero(n, k), VectorXd::Zero(k)};
+  if (with_sums && !incremental)
+    *clusters = {MatrixXd::Zero(n, k), VectorXd::Zero(k), scatter ? C : MatrixXd(), VectorXd::Zero(scatter ? k : 0)};
+  const MatrixXd* reference = scatter ? &clusters->reference : nullptr;
   X.for_each_block(
       [&](Index b, Index i0, const auto& B) {
         const std::size_t sb = std::size_t(b), slot = std::size_t(b % group);
@@ -900,6 +922,7 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
         VectorXd& count = counts[slot];
         sum.setZero();
         count.setZero();
+        if (scatter) scatters[slot].setZero();
         if (incremental) {
           for (Index i = 0; i < B.cols(); ++i) {
             const int from = before[slot][std::size_t(i)], to = labels[i];
@@ -909,6 +932,8 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
             sum.col(to) += x;
             count(from) -= 1;
             count(to) += 1;
+            scatters[slot](from) -= (x - reference->col(from)).squaredNorm();
+            scatters[slot](to) += (x - reference->col(to)).squaredNorm();
           }
           return;
         }
@@ -916,6 +941,8 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
           const int l = labels[i];
           sum.col(l) += wide(B.col(i));
           count(l) += 1;
+          if (scatter)
+            scatters[slot](l) += direct ? a.dist2(i0 + i) : (wide(B.col(i)) - reference->col(l)).squaredNorm();
         }
       },
       [&](Index first, Index end) {
@@ -924,15 +951,19 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
           if (incremental && changed[std::size_t(b)] == 0) continue;
           clusters->sums += sums[std::size_t(b % group)];
           clusters->counts += counts[std::size_t(b % group)];
+          if (scatter) clusters->scatter += scatters[std::size_t(b % group)];
         }
       });
   assigner.end();
   PassTotals t;
   t.changed = std::accumulate(changed.begin(), changed.end(), Index(0));
-  if (stale && with_sums) {
-    t.inertia = X.norm2().sum();
-    for (Index j = 0; j < k; ++j)
-      t.inertia += clusters->counts(j) * C.col(j).squaredNorm() - 2.0 * C.col(j).dot(clusters->sums.col(j));
+  if (stale && scatter) {
+    for (Index j = 0; j < k; ++j) {
+      const VectorXd shift = C.col(j) - clusters->reference.col(j);
+      const double n_j = clusters->counts(j);
+      t.inertia += clusters->scatter(j) + n_j * shift.squaredNorm() -
+                   2.0 * shift.dot(clusters->sums.col(j) - n_j * clusters->reference.col(j));
+    }
     t.inertia = std::max(0.0, t.inertia);
   } else {
     t.inertia = std::accumulate(inertia.begin(), inertia.end(), 0.0);

@@ -195,6 +195,24 @@ TEST(Kmeans, EveryAssignerGivesTheSameIteratesAndEndsAtTheMeans) {
   }
 }
 
+TEST(Kmeans, HamerlysIterationInertiaKeepsItsDigitsFarFromTheOrigin) {
+  // Unit-scale clusters 1e7 from the origin: ||x||^2 is 1e14 times a point's squared distance
+  // to its center, so an expansion from the origin would keep no digit of the inertia. From
+  // each cluster's scatter about its reference center it is the direct one, iteration by
+  // iteration (the last equals the final, direct inertia) and never increasing.
+  Blobs b = separated_blobs(1200, 5, 3, 4.0, 41);
+  b.X.array() += 1e7;
+  KmeansOptions o;
+  o.clusters = 5;
+  o.assign = KmeansAssign::Hamerly;
+  o.stop.tolerance = 0;
+  const Factorization f = kmeans(b.X, o);
+  ASSERT_GE(f.history.size(), 3u);
+  EXPECT_NEAR(f.history.back().objective, f.inertia, 1e-9 * f.inertia);
+  for (std::size_t i = 1; i < f.history.size(); ++i)
+    EXPECT_LE(f.history[i].objective, f.history[i - 1].objective * (1 + 1e-9)) << i;
+}
+
 TEST(Kmeans, InertiaNeverIncreases) {
   const Blobs b = separated_blobs(250, 5, 4, 8.0, 9);
   KmeansOptions o;

@@ -5,7 +5,7 @@
 //
 // Seeding: k-means++ (Arthur and Vassilvitskii 2007) with 2 + log(k) local
 // trials per center as in scikit-learn, random points, or given centers.
-// Assignment (same iterates, different cost):
+// Assignment (the same iterates up to rounding, different cost):
 //   Gemm     every distance of every point: up to 32 dimensions (AVX2) summed directly, (x - c)^2, in
 //            vector lanes over the centers (a GEMM's short dot products cost as much as their
 //            reductions there); beyond, ||x||^2 - 2 x.c + ||c||^2 by one product per block;
@@ -14,7 +14,9 @@
 //            exact Lloyd iterations with far fewer distance evaluations once centers settle. As
 //            in the paper, the clusters' sums follow the changed labels alone, so a pass reads
 //            only the points in doubt, and an iteration's inertia (history, progress) comes
-//            from those sums; the final inertia is always summed from direct distances.
+//            from those sums and each cluster's scatter about the centers it was last summed
+//            for (digits kept for points far from the origin); the final inertia is always
+//            summed from direct distances.
 //   Auto     Hamerly: in docs/performance.md's cases, GEMM is at most 1.7x faster (few centers
 //            that settle at once), and up to 3.5x slower (many centers, or many iterations).
 // Stopping (as scikit-learn's lloyd): labels unchanged, or the total squared
