@@ -246,14 +246,20 @@ auto wide(const E& e) {
 }
 
 /// Y(i, j) = x_i . c_j for the points of a block (B, n x nb, each point's coordinates
-/// contiguous) and centers C (n x k): the skinny kernels read each point once as a row of a
-/// row-major nb x n matrix (BLAS would first pack the block, a second pass over it).
+/// contiguous) and centers C (n x k). For long points and few centers the skinny kernels read
+/// each point once as a row of a row-major nb x n matrix (BLAS would first pack the block, a
+/// second pass over it): 15-20% faster at n = 200, k = 8. For short points BLAS is faster (at
+/// n = 36, 1.2-1.6x with k = 8 and 3x with k = 32, on the real reflectance fields).
 template <class Block>
 void center_products(const Block& B, const MatrixXd& C, MatrixXd& Y) {
   using T = typename Block::Scalar;
-  const Eigen::Map<const detail::RowMatrixT<T>> rows(B.data(), B.cols(), B.rows());
-  if (C.cols() <= detail::kSkinnyMaxWidth) detail::times_skinny_rows<T>(rows, C, Y);
-  else Y.noalias() = wide(B).transpose() * C;
+  const Index n = B.rows(), k = C.cols();
+  if (k <= detail::kSkinnyMaxWidth && n >= 64 && n >= 4 * k) {
+    const Eigen::Map<const detail::RowMatrixT<T>> rows(B.data(), B.cols(), n);
+    detail::times_skinny_rows<T>(rows, C, Y);
+  } else {
+    Y.noalias() = wide(B).transpose() * C;
+  }
 }
 
 /// Squared distances from every point to candidate points `C` (n x t), min-reduced into `best`
