@@ -16,29 +16,18 @@ import json, os, statistics, subprocess, sys, time
 
 import h5py
 import numpy as np
-from PIL import Image
+
+from real_fields import masked_field
 
 aptk = sys.argv[1] if len(sys.argv) > 1 else "build/cli/aptk"
 out = sys.argv[2] if len(sys.argv) > 2 else "bench-output/real-field-svd"
-root = os.environ.get("PS_DATA", "../shared/data/photometric-stereo")
 os.makedirs(out, exist_ok=True)
-
-
-def field(obj):
-    names = open(f"{root}/{obj}/images.txt").read().split()[1:]
-    mask = np.asarray(Image.open(f"{root}/{obj}/{names[12]}").convert("L")) > 127
-    def linear(c):
-        c = c / 255.0
-        return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    stack = np.stack([linear(np.asarray(Image.open(f"{root}/{obj}/{n}").convert("RGB"), dtype=np.float64))
-                      for n in names[:12]], axis=2)
-    return stack[mask].reshape(int(mask.sum()), 36).astype(np.float32)
 
 
 print("| object | pixels x columns | backend | max abs(sigma - numpy) / sigma_1 | rank-3 relative error (numpy recomputed) | seconds | seconds / numpy |")
 print("|---|---|---|---|---|---|---|")
 for obj in ["horse", "rock"]:
-    X32 = field(obj)
+    X32 = masked_field(obj)
     path = f"{out}/{obj}.h5"
     with h5py.File(path, "w") as f:
         f.create_dataset("X", data=X32)

@@ -16,7 +16,8 @@ import json, os, statistics, subprocess, sys, time
 
 import h5py
 import numpy as np
-from PIL import Image
+
+from real_fields import images
 
 args = sys.argv[1:]
 ranks = (40, 40, 6, 3)
@@ -26,17 +27,7 @@ if "--ranks" in args:
     del args[i:i + 2]
 aptk = args[0] if len(args) > 0 else "build/cli/aptk"
 out = args[1] if len(args) > 1 else "bench-output/real-field-tucker"
-root = os.environ.get("PS_DATA", "../shared/data/photometric-stereo")
 os.makedirs(out, exist_ok=True)
-
-
-def field(obj):
-    names = open(f"{root}/{obj}/images.txt").read().split()[1:]
-    def linear(c):
-        c = c / 255.0
-        return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    return np.stack([linear(np.asarray(Image.open(f"{root}/{obj}/{n}").convert("RGB"), dtype=np.float64))
-                     for n in names[:12]], axis=2).astype(np.float32)  # y, x, light, channel
 
 
 def unfold(T, n):
@@ -66,7 +57,7 @@ print(f"ranks {ranks}")
 print("| object | tensor | method | mode SVD | relative error | minus numpy HOSVD's | seconds | seconds / numpy |")
 print("|---|---|---|---|---|---|---|---|")
 for obj in ["horse", "rock"]:
-    T32 = field(obj)
+    T32 = images(obj).astype(np.float32)  # y, x, light, channel
     path = os.path.join(out, f"{obj}.h5")
     with h5py.File(path, "w") as f:
         d = f.create_dataset("field", data=T32)
