@@ -769,11 +769,11 @@ class HamerlyAssigner final : public Assigner<T> {
   /// center's, the lower by the largest of the others'.
   void apply_drift(Index i0, Index i1) const {
     const std::vector<int>& labels = *labels_;
-    for (Index i = i0; i < i1; ++i) {
-      const int label = labels[std::size_t(i)];
-      upper_(i) += drift_(label);
-      lower_(i) -= (label == drift_argmax_ ? drift_second_ : drift_max_);
-    }
+    for (Index i = i0; i < i1; ++i) widen(i, labels[std::size_t(i)]);
+  }
+  void widen(Index i, int label) const {
+    upper_(i) += drift_(label);
+    lower_(i) -= (label == drift_argmax_ ? drift_second_ : drift_max_);
   }
 
   /// The points whose bounds hold keep their labels unread; where there are more centers than
@@ -792,8 +792,7 @@ class HamerlyAssigner final : public Assigner<T> {
     if (drift_pending_) {
       for (Index i = 0; i < nb; ++i) {
         const int label = labels[i];
-        upper[i] += drift_(label);
-        lower[i] -= (label == drift_argmax_ ? drift_second_ : drift_max_);
+        widen(i0 + i, label);
         doubt[std::size_t(in_doubt)] = i;
         in_doubt += upper[i] > std::max(s_(label), lower[i]);
       }
