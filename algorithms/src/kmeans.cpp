@@ -245,6 +245,14 @@ auto wide(const E& e) {
   else return e.template cast<double>();
 }
 
+/// sum += sign * x over n coordinates, x widened to double: a plain loop. Eigen's dynamic-size
+/// column sum peels for alignment on every call, which in 16 dimensions made the clusters'
+/// sums a fifth of a k-means pass (a plain loop: 1.25x faster passes).
+template <class T>
+void accumulate_point(double* sum, const T* x, Index n, double sign = 1.0) {
+  for (Index t = 0; t < n; ++t) sum[t] += sign * double(x[t]);
+}
+
 /// Y(i, j) = x_i . c_j for the points of a block (B, n x nb, each point's coordinates
 /// contiguous) and centers C (n x k). For long points and few centers the skinny kernels read
 /// each point once as a row of a row-major nb x n matrix (BLAS would first pack the block, a
@@ -458,7 +466,10 @@ class CentersByCoordinate {
       for (int p = 0; p < P; ++p) acc[p][0] = acc[p][1] = _mm256_setzero_pd();
       for (Index t = 0; t < n_; ++t) {
         const double* c = v_.data() + t * kp_ + c0;
-        const __m256d c_lo = _mm256_loadu_pd(c), c_hi = _mm256_loadu_pd(c + 4);
+        __m256d c_lo = _mm256_loadu_pd(c), c_hi = _mm256_loadu_pd(c + 4);
+        // Kept in registers: g++ would fold them into every subtraction as a memory operand,
+        // three loads per FMA pair, and the loads (not the FMAs) would bound the loop.
+        asm("" : "+x"(c_lo), "+x"(c_hi));
         for (int p = 0; p < P; ++p) {
           const __m256d xt = _mm256_set1_pd(double(x[p][t]));
           const __m256d lo = _mm256_sub_pd(xt, c_lo), hi = _mm256_sub_pd(xt, c_hi);
@@ -933,8 +944,8 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
             const int from = before[slot][std::size_t(i)], to = labels[i];
             if (from == to) continue;
             const auto x = wide(B.col(i));
-            sum.col(from) -= x;
-            sum.col(to) += x;
+            accumulate_point(sum.col(from).data(), B.col(i).data(), n, -1.0);
+            accumulate_point(sum.col(to).data(), B.col(i).data(), n);
             count(from) -= 1;
             count(to) += 1;
             scatters[slot](from) -= (x - reference->col(from)).squaredNorm();
@@ -944,7 +955,7 @@ PassTotals assignment_pass(const Points<T>& X, const MatrixXd& C, Assigner<T>& a
         }
         for (Index i = 0; i < B.cols(); ++i) {
           const int l = labels[i];
-          sum.col(l) += wide(B.col(i));
+          accumulate_point(sum.col(l).data(), B.col(i).data(), n);
           count(l) += 1;
           if (scatter)
             scatters[slot](l) += direct ? a.dist2(i0 + i) : (wide(B.col(i)) - reference->col(l)).squaredNorm();
