@@ -509,8 +509,18 @@ class CentersByCoordinate {
       std::fill(di + k_, di + kp_, std::numeric_limits<double>::infinity());
       body(i, di);
     };
+    // A list of points is a gather the hardware prefetcher cannot follow (from memory, each
+    // point would cost a miss's latency): fetch the points a few groups ahead.
+    constexpr Index kAhead = 4 * kPoints;
+    const std::size_t bytes = std::size_t(n_) * sizeof(T);
     Index i = 0;
     for (; i + kPoints <= count; i += kPoints) {
+      if (points && i + kAhead + kPoints <= count)
+        for (int p = 0; p < kPoints; ++p) {
+          const char* ahead = reinterpret_cast<const char*>(B.data() + points[i + kAhead + p] * n_);
+          for (std::size_t b = 0; b < bytes; b += 64) __builtin_prefetch(ahead + b);
+          __builtin_prefetch(ahead + bytes - 1);
+        }
       for (int p = 0; p < kPoints; ++p) x[p] = B.data() + (points ? points[i + p] : i + p) * n_;
       distances<kPoints>(x, d.data());
       for (int p = 0; p < kPoints; ++p) emit(p, points ? points[i + p] : i + p);
