@@ -11,6 +11,8 @@ add_library(aptk_algorithms
   src/hmatrix/h2matrix.cpp
   src/hmatrix/hmatrix.cpp
   src/hmatrix/hmatrix_build.cpp
+  src/hmatrix/cluster_tree_io.cpp
+  src/hmatrix/h2matrix_io.cpp
   src/hmatrix/hmatrix_io.cpp
   src/hmatrix/hmatrix_lu.cpp
   src/hmatrix/hmatrix_solve.cpp

@@ -1,4 +1,4 @@
-// aptk hmatrix build | info | apply | solve
+// aptk hmatrix build | h2 | info | apply | solve
 #include <iostream>
 #include <optional>
 
@@ -122,6 +122,19 @@ struct InfoArgs {
   CommonFlags common;
 };
 
+struct H2Args {
+  std::string file, output;
+  H2Options options;
+  CommonFlags common;
+};
+
+/// An H- or H²-matrix file, by its kind attribute, as the operator it holds.
+std::unique_ptr<LinearOperator> read_hierarchical_matrix(const std::string& path) {
+  const h5::File f = h5::File::open(path);
+  if (hierarchical_matrix_kind(f) == "h2matrix") return std::make_unique<H2Matrix>(read_h2matrix(f));
+  return std::make_unique<HMatrix>(read_hmatrix(f));
+}
+
 struct ApplyArgs {
   std::string file, input, output;
   bool transpose = false;
@@ -222,6 +235,38 @@ void add_hmatrix_command(CLI::App& app) {
   add_common_flags(bc, b->common);
   bc->callback([b] { run_build(*b); });
 
+  auto h2 = std::make_shared<H2Args>();
+  CLI::App* hc = c->add_subcommand("h2", "Convert an H-matrix into an H²-matrix (nested cluster bases) and write it");
+  hc->footer("Best from an H-matrix built with --no-coarsen at a few times smaller --eps. aptk hmatrix apply and\n"
+             "info read the H²-matrix file as they read an H-matrix's.");
+  hc->add_option("file", h2->file, "H.h5 (aptk hmatrix build)")->required();
+  hc->add_option("--eps", h2->options.eps, "Frobenius error the bases may add, relative to the H-matrix's norm")
+      ->capture_default_str();
+  hc->add_option("-o,--output", h2->output, "Output H²-matrix (HDF5)")->required();
+  add_common_flags(hc, h2->common);
+  hc->callback([h2] {
+    h2->options.threads = h2->common.threads;
+    h2->options.validate();  // before reading: a bad value costs nothing
+    check_writable_output(h2->output, {h2->file});
+    const HMatrix H = read_hmatrix(h5::File::open(h2->file));
+    const H2Matrix A = H2Matrix::from_hmatrix(H, h2->options);
+    const double difference = A.relative_difference(H);
+    h5::write_atomically(h2->output, [&](h5::File& f) {
+      write_h2matrix(f, A);
+      write_provenance(f, "/", provenance({h2->file}));
+    });
+    const H2Stats st = A.stats();
+    const double ratio = double(st.storage) / double(std::max<std::size_t>(1, H.storage()));
+    report(h2->common,
+           {{"output", h2->output}, {"eps", h2->options.eps}, {"storage", st.storage}, {"basis_storage", st.basis_storage},
+            {"coupling_storage", st.coupling_storage}, {"near_storage", st.near_storage}, {"storage_over_hmatrix", ratio},
+            {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}, {"relative_difference", difference},
+            {"seconds", A.summary().total_seconds}, {"message", A.summary().message}},
+           st.report() + "\n" +
+               detail::concat("H² storage ", ratio, " of the H-matrix's, relative difference from it ", difference,
+                              " (8 random probes), ", A.summary().total_seconds, " s\nwrote ", h2->output, "\n"));
+  });
+
   auto in = std::make_shared<InfoArgs>();
   CLI::App* ic = c->add_subcommand("info", "Statistics of an H-matrix file, and its block picture");
   ic->add_option("file", in->file, "H.h5")->required();
@@ -236,6 +281,19 @@ void add_hmatrix_command(CLI::App& app) {
     o.eps = in->h2_eps;
     o.threads = in->common.threads;
     if (h2_option->count() > 0) o.validate();  // before reading: a bad value costs nothing
+    if (hierarchical_matrix_kind(h5::File::open(in->file)) == "h2matrix") {
+      if (h2_option->count() > 0 || !in->picture.empty())
+        throw InputError("'" + in->file + "' is an H²-matrix already: --h2 and --picture need an H-matrix file");
+      const H2Matrix A = read_h2matrix(h5::File::open(in->file));
+      const H2Stats st = A.stats();
+      report(in->common,
+             {{"kind", "h2matrix"}, {"rows", A.rows()}, {"cols", A.cols()}, {"eps", A.eps()}, {"storage", st.storage},
+              {"basis_storage", st.basis_storage}, {"coupling_storage", st.coupling_storage},
+              {"near_storage", st.near_storage}, {"coupling_blocks", st.coupling_blocks},
+              {"dense_blocks", st.dense_blocks}, {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}},
+             detail::concat("H²-matrix ", A.rows(), " x ", A.cols(), " (eps ", A.eps(), ")\n", st.report(), "\n"));
+      return;
+    }
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
     if (!in->picture.empty()) {
@@ -272,7 +330,7 @@ void add_hmatrix_command(CLI::App& app) {
 
   auto ap = std::make_shared<ApplyArgs>();
   CLI::App* pc = c->add_subcommand("apply", "Y = H X (or H^T X) for a vector or a block of vectors");
-  pc->add_option("file", ap->file, "H.h5")->required();
+  pc->add_option("file", ap->file, "H.h5 (an H-matrix, or an H²-matrix from aptk hmatrix h2)")->required();
   pc->add_option("input", ap->input, "X.h5[:/dataset]: a vector (n) or n x p")->required();
   pc->add_flag("--transpose", ap->transpose, "Multiply by the transpose");
   pc->add_option("-o,--output", ap->output, "Output HDF5 (/Y)")->required();
@@ -280,18 +338,20 @@ void add_hmatrix_command(CLI::App& app) {
   pc->callback([ap] {
     check_writable_output(ap->output, {ap->file, ap->input});
     ThreadScope threads(ap->common.threads);
-    const HMatrix H = read_hmatrix(h5::File::open(ap->file));
+    const std::unique_ptr<LinearOperator> H = read_hierarchical_matrix(ap->file);
     const auto file_dataset = h5::parse_dataset_spec(ap->input);  // no structured binding: clang 16 cannot capture one with OpenMP
     std::string file = file_dataset.first, dataset = file_dataset.second;
     const h5::File in = h5::File::open(file);
     if (dataset.empty()) dataset = default_dataset(in);
     const Eigen::MatrixXd X = in.read_matrix(dataset);
-    const Eigen::Index need = ap->transpose ? H.rows() : H.cols();
+    const Eigen::Index need = ap->transpose ? H->rows() : H->cols();
     if (X.rows() != need)
       throw InputError("file '" + file + "', dataset '" + dataset + "': " + std::to_string(X.rows()) +
                        " rows, the H-matrix needs " + std::to_string(need));
     Stopwatch clock;
-    const Eigen::MatrixXd Y = ap->transpose ? H.apply_transpose(X) : H.apply(X);
+    Eigen::MatrixXd Y;
+    if (ap->transpose) H->apply_transpose(X, Y);
+    else H->apply(X, Y);
     const double seconds = clock.seconds();
     h5::write_atomically(ap->output, [&](h5::File& f) {
       f.write_matrix("/Y", Y);

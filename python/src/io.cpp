@@ -5,6 +5,7 @@
 #include "aptk/algorithms/brdf_fit_io.h"
 #include "aptk/algorithms/clustered_pca_io.h"
 #include "aptk/algorithms/factorization_io.h"
+#include "aptk/algorithms/hmatrix/h2matrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 #include "aptk/algorithms/materials_io.h"
 #include "aptk/algorithms/rbf_io.h"
@@ -70,6 +71,7 @@ py::object load_file(const std::string& path) {
   if (model == "reflectance-sharing") return py::cast(read_shared_reflectance(f));
   if (f.is_dataset("/core") && f.exists("/factors")) return py::cast(read_tucker_result(f));
   if (f.is_dataset("/W") && f.is_dataset("/H")) return py::cast(read_factorization(f, "/"));
+  if (hierarchical_matrix_kind(f) == "h2matrix") return py::cast(read_h2matrix(f));
   if (f.is_dataset("/blocks") && f.exists("/row_tree")) return py::cast(read_hmatrix(f));
   if (f.is_dataset("/labels") && f.exists("/materials")) return py::cast(read_lensch_materials(f));
   if (f.is_dataset("/labels") && f.exists("/bases")) return py::cast(read_clustered_pca(f));
@@ -86,6 +88,7 @@ bool write_result(h5::File& f, const py::handle obj) {
   else if (py::isinstance<RbfInterpolator>(obj)) write_rbf(f, obj.cast<const RbfInterpolator&>());
   else if (py::isinstance<SharedReflectance>(obj)) write_shared_reflectance(f, obj.cast<const SharedReflectance&>());
   else if (py::isinstance<HMatrix>(obj)) write_hmatrix(f, obj.cast<const HMatrix&>());
+  else if (py::isinstance<H2Matrix>(obj)) write_h2matrix(f, obj.cast<const H2Matrix&>());
   else if (py::isinstance<LenschResult>(obj)) write_lensch_materials(f, obj.cast<const LenschResult&>());
   else if (py::isinstance<ClusteredPcaResult>(obj)) write_clustered_pca(f, obj.cast<const ClusteredPcaResult&>());
   else if (py::isinstance<SvbrdfFit>(obj)) write_svbrdf_fit(f, obj.cast<const SvbrdfFit&>());
@@ -107,7 +110,7 @@ void bind_io(py::module_& m) {
       },
       py::arg("spec"),
       "Reads FILE.h5:/dataset (or FILE.h5:dataset) as a numpy array in the dataset's own type, or FILE.h5 as\n"
-      "what it holds: a Transport, Factorization, TuckerResult, ShadeTree, Rbf, SharedReflectance, HMatrix,\n"
+      "what it holds: a Transport, Factorization, TuckerResult, ShadeTree, Rbf, SharedReflectance, HMatrix, H2Matrix,\n"
       "LenschMaterials, ClusteredPca, SvbrdfFit or BrdfFit, else its default dataset.");
   m.def(
       "axes",

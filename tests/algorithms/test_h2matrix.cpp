@@ -1,6 +1,9 @@
 // H²-matrices from H-matrices: the error bound of the conversion, nested orthonormal bases,
-// products against the dense form, rectangular and coarsened inputs, thread independence.
+// products against the dense form, rectangular and coarsened inputs, thread independence, and
+// the H²-matrix file: a round trip that multiplies to the same bits, and corrupt files refused.
 #include <gtest/gtest.h>
+
+#include "../test_util.h"
 
 #include "aptk/algorithms/factorization.h"
 #include "aptk/algorithms/hmatrix.h"
@@ -138,6 +141,80 @@ TEST(H2Matrix, AnHMatrixReadFromItsFileGivesTheSameH2Matrix) {
   EXPECT_EQ(A.storage(), B.storage());
   const VectorXd x = VectorXd::LinSpaced(P.cols(), 0, 1);
   EXPECT_LT((A.apply(x) - B.apply(x)).norm(), 1e-14 * A.apply(x).norm());
+}
+
+TEST(H2Matrix, FileRoundTripGivesTheSameProductsAndCorruptionIsRefused) {
+  // Rectangular, so that a row basis read as a column basis (or a swapped tree) could not fit.
+  const MatrixXd P = unit_grid(24), Q = unit_grid(20);
+  const HMatrix H = kernel_hmatrix(P, Q, Kernel::Cauchy, 0.05, 1e-8, false);
+  const H2Matrix A = H2Matrix::from_hmatrix(H, {1e-6});
+  test::TempDir dir;
+  const std::string path = dir.file("h2.h5");
+  auto write = [&] {
+    h5::File f = h5::File::create(path);
+    write_h2matrix(f, A);
+  };
+  write();
+  EXPECT_EQ(hierarchical_matrix_kind(h5::File::open(path)), "h2matrix");
+  const H2Matrix B = read_h2matrix(h5::File::open(path));
+  EXPECT_EQ(B.storage(), A.storage());
+  EXPECT_EQ(B.eps(), 1e-6);
+  const MatrixXd X = MatrixXd::Random(Q.cols(), 3), Z = MatrixXd::Random(P.cols(), 2);
+  EXPECT_EQ(B.apply(X), A.apply(X));  // the same numbers in the same order: the same bits
+  EXPECT_EQ(B.apply_transpose(Z), A.apply_transpose(Z));
+
+  // Each corruption is refused with an InputError that names what is wrong.
+  auto expect_refused = [&](const std::string& what, auto&& corrupt) {
+    write();
+    {
+      h5::File f = h5::File::open(path, h5::File::Mode::ReadWrite);
+      corrupt(f);
+    }
+    try {
+      read_h2matrix(h5::File::open(path));
+      ADD_FAILURE() << "read a file with " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  expect_refused("/row_basis/data", [](h5::File& f) {  // a basis past its data
+    Tensor<std::int64_t> off = f.read<std::int64_t>("/row_basis/offsets");
+    off[off.size() - 1] = 1 << 30;
+    f.write("/row_basis/offsets", off);
+  });
+  expect_refused("rank", [](h5::File& f) {  // a rank larger than its node
+    Tensor<std::int64_t> ranks = f.read<std::int64_t>("/col_basis/ranks");
+    ranks[ranks.size() - 1] = 1 << 20;
+    f.write("/col_basis/ranks", ranks);
+  });
+  expect_refused("the ranks do not match", [](h5::File& f) {  // a rank changed since writing
+    Tensor<std::int64_t> ranks = f.read<std::int64_t>("/row_basis/ranks");
+    std::size_t t = 1;
+    while (t < ranks.size() && ranks[t] == 0) ++t;
+    ranks[t] -= 1;
+    f.write("/row_basis/ranks", ranks);
+  });
+  expect_refused("/data", [](h5::File& f) {  // a block past the data
+    Tensor<std::int64_t> off = f.read<std::int64_t>("/offsets");
+    off[0] = 1 << 30;
+    f.write("/offsets", off);
+  });
+  expect_refused("leave a gap", [](h5::File& f) {  // one block moved onto another's place
+    Tensor<std::int64_t> blocks = f.read<std::int64_t>("/blocks");
+    for (std::size_t b = 1; b < blocks.dim(0); ++b)
+      if (blocks.at({b, 2}) == blocks.at({0, 2}) && blocks.at({b, 0}) != blocks.at({0, 0})) {
+        blocks.at({0, 0}) = blocks.at({b, 0});
+        blocks.at({0, 1}) = blocks.at({b, 1});
+        break;
+      }
+    f.write("/blocks", blocks);
+  });
+  expect_refused("not finite", [](h5::File& f) {
+    Tensor<double> data = f.read<double>("/row_basis/data");
+    data[0] = std::nan("");
+    f.write("/row_basis/data", data);
+  });
+  expect_refused("not an aptk H²-matrix", [](h5::File& f) { f.set_attribute("/", "kind", "hmatrix"); });
 }
 
 TEST(H2Matrix, ResultsDoNotDependOnTheThreadCount) {

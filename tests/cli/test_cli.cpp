@@ -603,6 +603,26 @@ TEST_F(CliHMatrix, BuildInfoApply) {
     aptk(std::string("hmatrix info --h2 ") + bad + " " + file("kn.h5"), &rc);
     EXPECT_NE(rc, 0) << bad;
   }
+  // The H²-matrix written to its file (aptk hmatrix h2): info and apply read it, and its product
+  // is near the H-matrix's (eps bounds the Frobenius norm; one vector's error may be a few times it).
+  out = aptk("hmatrix h2 --json --eps 1e-5 " + file("kn.h5") + " -o " + file("kn2.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(nlohmann::json::parse(out)["storage"], h2["storage"]) << out;
+  out = aptk("hmatrix info --json " + file("kn2.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(nlohmann::json::parse(out)["kind"], "h2matrix") << out;
+  EXPECT_EQ(nlohmann::json::parse(out)["storage"], h2["storage"]) << out;
+  for (const char* m : {"kn", "kn2"}) {
+    out = aptk("hmatrix apply " + file(std::string(m) + ".h5") + " " + file("A.h5") + ":/x -q -o " + file(std::string(m) + "-y.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+  }
+  const Eigen::VectorXd yh = h5::File::open(file("kn-y.h5")).read_vector("/Y");
+  const Eigen::VectorXd y2 = h5::File::open(file("kn2-y.h5")).read_vector("/Y");
+  EXPECT_LT((y2 - yh).norm() / yh.norm(), 1e-4);
+  EXPECT_GT((y2 - yh).norm(), 0.0);  // (it is the H² form that was applied)
+  out = aptk("hmatrix h2 --eps 1e-5 " + file("kn.h5") + " -o " + file("kn.h5"), &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("never overwritten"), std::string::npos) << out;
   out = aptk("hmatrix apply " + file("d.h5") + " " + file("A.h5") + ":/x -q -o " + file("y.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   const h5::File a = h5::File::open(file("A.h5"));

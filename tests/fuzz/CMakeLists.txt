@@ -6,7 +6,7 @@
 # libFuzzer executable aptk_fuzz_NAME, and ctest fuzzes each for a few seconds
 # from its corpus (fuzz_run.NAME), writing what it finds under the build folder.
 set(APTK_FUZZ_HARNESSES
-  h5_dataset h5_raw factorization tucker transport hmatrix shade_tree sharing journal frames merl rti)
+  h5_dataset h5_raw factorization tucker transport hmatrix h2matrix shade_tree sharing journal frames merl rti)
 set(APTK_FUZZ_SMOKE_SECONDS 5 CACHE STRING "Seconds each libFuzzer harness runs in ctest (APTK_FUZZ)")
 
 add_library(aptk_fuzz_support STATIC h5_recipe.cpp)

@@ -44,6 +44,18 @@ def test_h2matrix_of_the_kernel_stays_within_eps():
         aptk.H2Matrix.from_hmatrix(H, tolerance=1e-3)
 
 
+def test_h2matrix_goes_through_its_file(tmp_path):
+    xy = np.stack(np.meshgrid(np.arange(24.0), np.arange(24.0)), -1).reshape(-1, 2)
+    A = 1 / (1 + ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1) / 9)
+    H2 = aptk.H2Matrix.from_hmatrix(aptk.HMatrix.from_dense(A, xy, xy, eps=1e-8, coarsen=False), eps=1e-5)
+    aptk.save(str(tmp_path / "h2.h5"), H2)
+    back = aptk.load(str(tmp_path / "h2.h5"))
+    assert isinstance(back, aptk.H2Matrix)
+    assert back.storage() == H2.storage()
+    x = np.random.default_rng(3).random((576, 2))
+    np.testing.assert_array_equal(back.apply(x), H2.apply(x))
+
+
 def test_compensation_shows_a_reachable_target(data):
     t = aptk.Transport.load(str(data / "scene.h5"))
     planted = 0.2 + 0.6 * np.random.default_rng(2).random((16, 16))

@@ -253,6 +253,106 @@ class BasisBuilder {
 
 }  // namespace
 
+namespace {
+
+/// Where each node's coefficients start in one vector of all of a basis's.
+void set_offsets(ClusterBasis& basis) {
+  basis.offset.resize(basis.rank.size());
+  basis.total_rank = 0;
+  for (std::size_t t = 0; t < basis.rank.size(); ++t) {
+    basis.offset[t] = basis.total_rank;
+    basis.total_rank += basis.rank[t];
+  }
+}
+
+/// Checks a basis read from a file against its tree, and derives its parents.
+void check_basis(const char* side, const ClusterTree& tree, ClusterBasis& basis) {
+  const std::size_t N = tree.nodes().size();
+  if (basis.rank.size() != N || basis.leaf.size() != N || basis.transfer.size() != N)
+    throw InputError(concat("H²-matrix: the ", side, " basis has ", basis.rank.size(), " ranks, ", basis.leaf.size(),
+                            " leaf bases and ", basis.transfer.size(), " transfers, expected one per node of its tree (",
+                            N, ")"));
+  basis.parent.assign(N, -1);
+  for (std::size_t t = 0; t < N; ++t) {
+    const ClusterNode& nd = tree.node(int(t));
+    if (!nd.leaf()) basis.parent[std::size_t(nd.left)] = basis.parent[std::size_t(nd.right)] = int(t);
+  }
+  for (std::size_t t = 0; t < N; ++t) {
+    const ClusterNode& nd = tree.node(int(t));
+    const Index k = basis.rank[t];
+    if (k < 0 || k > nd.size())
+      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has rank ", k, ", expected 0..", nd.size(),
+                              " (the node's size)"));
+    const MatrixXd& Q = basis.leaf[t];
+    const Index want_rows = nd.leaf() ? nd.size() : 0, want_cols = nd.leaf() ? k : 0;
+    if (Q.rows() != want_rows || Q.cols() != want_cols)
+      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has a ", Q.rows(), " x ", Q.cols(),
+                              " leaf basis, expected ", want_rows, " x ", want_cols,
+                              nd.leaf() ? " (the leaf's size x its rank)" : " (not a leaf)"));
+    const int p = basis.parent[t];
+    const MatrixXd& E = basis.transfer[t];
+    const Index parent_rank = p < 0 ? 0 : basis.rank[std::size_t(p)];
+    if (E.rows() != (p < 0 ? 0 : k) || E.cols() != parent_rank)
+      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has a ", E.rows(), " x ", E.cols(),
+                              " transfer, expected ", p < 0 ? 0 : k, " x ", parent_rank,
+                              p < 0 ? " (the root has none)" : " (its rank x its parent's)"));
+    if (!Q.allFinite() || !E.allFinite())
+      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has a value that is not finite"));
+  }
+  set_offsets(basis);
+}
+
+}  // namespace
+
+H2Matrix H2Matrix::from_parts(ClusterTree rows, ClusterTree cols, ClusterBasis row_basis, ClusterBasis col_basis,
+                              std::vector<H2Block> blocks, double eps) {
+  H2Matrix A;
+  A.rows_ = std::move(rows);
+  A.cols_ = std::move(cols);
+  check_basis("row", A.rows_, row_basis);
+  check_basis("column", A.cols_, col_basis);
+  const int nr = int(A.rows_.nodes().size()), nc = int(A.cols_.nodes().size());
+  // The partition is checked as an H-matrix's: a skeleton of rank-0 blocks in the same places.
+  std::vector<HBlock> skeleton(blocks.size());
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const H2Block& blk = blocks[b];
+    if (blk.row_node < 0 || blk.row_node >= nr || blk.col_node < 0 || blk.col_node >= nc)
+      throw InputError(concat("H²-matrix: block ", b, " names the nodes (", blk.row_node, ", ", blk.col_node,
+                              "), outside the trees (", nr, " and ", nc, " nodes)"));
+    const Index m = A.rows_.node(blk.row_node).size(), n = A.cols_.node(blk.col_node).size();
+    const Index want_rows = blk.coupling ? row_basis.rank[std::size_t(blk.row_node)] : m;
+    const Index want_cols = blk.coupling ? col_basis.rank[std::size_t(blk.col_node)] : n;
+    if (blk.matrix.rows() != want_rows || blk.matrix.cols() != want_cols)
+      throw InputError(concat("H²-matrix: block ", b, " is ", blk.matrix.rows(), " x ", blk.matrix.cols(), ", expected ",
+                              want_rows, " x ", want_cols,
+                              blk.coupling ? " (a coupling: the row and column bases' ranks)" : " (a dense block: its clusters' sizes)"));
+    if (!blk.matrix.allFinite())
+      throw InputError(concat("H²-matrix: block ", b, " has a value that is not finite"));
+    skeleton[b].row_node = blk.row_node;
+    skeleton[b].col_node = blk.col_node;
+    skeleton[b].low_rank = true;
+    skeleton[b].lr = {MatrixXd(m, 0), MatrixXd(n, 0)};
+  }
+  HMatrix shape(A.rows_, A.cols_);
+  shape.set_leaves(std::move(skeleton));
+  try {
+    shape.check_partition();
+  } catch (const InputError& e) {
+    std::string what = e.what();
+    const std::string prefix = "H-matrix: ";
+    if (what.rfind(prefix, 0) == 0) what.erase(0, prefix.size());
+    throw InputError("H²-matrix: " + what);
+  }
+  A.row_basis_ = std::move(row_basis);
+  A.col_basis_ = std::move(col_basis);
+  A.blocks_ = std::move(blocks);
+  A.eps_ = eps;
+  A.index();
+  A.summary_.method = "h2matrix-read";
+  A.summary_.message = concat("storage ", A.storage(), " numbers");
+  return A;
+}
+
 H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
   o.validate();
   ThreadScope threads(o.threads);
@@ -304,16 +404,11 @@ H2Matrix H2Matrix::from_hmatrix(const HMatrix& H, const H2Options& o) {
     if (!within) b->run(-1);
     passes += std::string(passes.empty() ? "rows " : ", columns ") + (within ? "by one threshold" : "by the clusters' shares");
   }
+  A.eps_ = o.eps;
   A.row_basis_ = std::move(rows.basis());
   A.col_basis_ = std::move(cols.basis());
-  for (ClusterBasis* basis : {&A.row_basis_, &A.col_basis_}) {
-    basis->offset.resize(basis->rank.size());
-    basis->total_rank = 0;
-    for (std::size_t t = 0; t < basis->rank.size(); ++t) {
-      basis->offset[t] = basis->total_rank;
-      basis->total_rank += basis->rank[t];
-    }
-  }
+  set_offsets(A.row_basis_);
+  set_offsets(A.col_basis_);
   A.blocks_.resize(hb.size());
   for (std::size_t b = 0; b < hb.size(); ++b) {
     A.blocks_[b].row_node = hb[b].row_node;

@@ -4,6 +4,7 @@
 
 #include "aptk/algorithms/hmatrix/cluster_tree.h"
 #include "aptk/algorithms/hmatrix/h2matrix.h"
+#include "aptk/algorithms/hmatrix/h2matrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix_lu.h"

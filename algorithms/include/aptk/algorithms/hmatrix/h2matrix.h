@@ -86,6 +86,12 @@ class H2Matrix final : public LinearOperator {
   /// H-matrix; built without coarsening, H's low-rank blocks are all admissible far-field blocks,
   /// which is where shared bases pay (coarsened near-field blocks raise the ranks of their clusters).
   static H2Matrix from_hmatrix(const HMatrix& H, const H2Options& o = {});
+  /// Rebuilds from saved parts (HDF5, h2matrix_io.h): of each basis, its ranks, leaf bases and
+  /// transfers are used (parents and offsets follow from the tree). Checks every basis, transfer
+  /// and block against the trees, that values are finite, and that the blocks cover the matrix
+  /// exactly once; InputError names what is wrong. `eps` is the tolerance it was built to.
+  static H2Matrix from_parts(ClusterTree rows, ClusterTree cols, ClusterBasis row_basis, ClusterBasis col_basis,
+                             std::vector<H2Block> blocks, double eps);
 
   Eigen::Index rows() const override { return rows_.size(); }
   Eigen::Index cols() const override { return cols_.size(); }
@@ -110,12 +116,15 @@ class H2Matrix final : public LinearOperator {
   double relative_difference(const LinearOperator& B, int probes = 8, std::uint64_t seed = 0) const;
   /// How the conversion went: time, ranks, storage against the H-matrix's, options.
   const Summary& summary() const noexcept { return summary_; }
+  /// The relative tolerance the bases were built to (H2Options::eps).
+  double eps() const noexcept { return eps_; }
 
  private:
   Eigen::MatrixXd multiply(const Eigen::Ref<const Eigen::MatrixXd>& X, bool transpose) const;
   void index();  // the blocks of each node and each output range
 
   Summary summary_;
+  double eps_ = 0;
   ClusterTree rows_, cols_;
   ClusterBasis row_basis_, col_basis_;
   std::vector<H2Block> blocks_;
