@@ -509,6 +509,7 @@ MatrixXd initial_h(const DataT<S>& V, const AclsOptions& o, std::uint64_t seed, 
       ko.clusters = int(K);
       ko.restarts = 3;
       ko.seed = seed;
+      ko.copy_points = false;  // no second copy of the data: ACLS's peak stays near its input
       Factorization km;
       if constexpr (std::is_same_v<S, double>) km = kmeans(V, ko, comm);
       else km = kmeans(DenseOperator<float>(V.data(), V.rows(), V.cols(), nullptr), ko, comm);

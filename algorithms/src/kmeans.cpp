@@ -84,6 +84,7 @@ OptionValues KmeansOptions::describe() const {
                  {"init", std::string(to_string(init))},
                  {"assign", std::string(to_string(assign))},
                  {"restarts", std::to_string(restarts)},
+                 {"copy_points", copy_points ? "true" : "false"},
                  {"seed", std::to_string(seed)},
                  {"threads", std::to_string(threads)}};
   stop.describe(v);
@@ -99,9 +100,10 @@ template <class T>
 using MatrixT = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
 
 /// Points as the columns of an n x m matrix of float or double (X row-major), with squared
-/// norms: a view of row-major data where they lie, a transposed copy of a column-major X, or
-/// an HDF5 dataset streamed in chunks of whole blocks. Every pass goes through for_each_block,
-/// so the three give the same sums in the same order.
+/// norms: a view of row-major data where they lie, a transposed copy of a column-major X (or
+/// a view of it, transposed block by block on every pass), or an HDF5 dataset streamed in
+/// chunks of whole blocks. Every pass goes through for_each_block, so all give the same sums
+/// in the same order.
 template <class T>
 class Points {
  public:
@@ -139,6 +141,19 @@ class Points {
     return view(d, m, n, std::move(copy));
   }
 
+  /// A view of the rows of a column-major m x n matrix at `X` (which must outlive the points):
+  /// each pass transposes one block of points at a time into its thread's buffer, so the data
+  /// are not copied whole, at the price of a block copy per block and pass.
+  static Points columns(const Eigen::Ref<const MatrixT<T>>& X) {
+    Points p;
+    p.columns_ = X.data();
+    p.ld_ = X.outerStride();
+    p.n_ = X.cols();
+    p.m_ = X.rows();
+    p.row_buffer_ = std::make_shared<Tensor<T>>(Shape{std::size_t(X.cols())});
+    return p;
+  }
+
   /// The rows of an HDF5 dataset stored as T, read `chunk_blocks` blocks at a time on every pass.
   static Points stream(const H5MatrixOperator& X, Index chunk_blocks) {
     Points p;
@@ -165,7 +180,8 @@ class Points {
     const Index group_rows = group_blocks() * kBlock;
     for (Index c0 = 0; c0 < m_; c0 += group_rows) {
       const Index rows = std::min(group_rows, m_ - c0);
-      parallel_blocks(stream_ ? stream_->read_rows<T>(c0, rows, *buffer_) : data_ + c0 * n_, c0, rows, body);
+      if (columns_) parallel_transposed_blocks(c0, rows, body);
+      else parallel_blocks(stream_ ? stream_->read_rows<T>(c0, rows, *buffer_) : data_ + c0 * n_, c0, rows, body);
       fold(c0 / kBlock, (c0 + rows + kBlock - 1) / kBlock);
     }
   }
@@ -213,8 +229,14 @@ class Points {
     return C;
   }
 
-  /// Point i, read from the file for a stream (a seed, a relocated center).
+  /// Point i, read from the file for a stream, gathered from its row for a column view (a seed,
+  /// a relocated center; valid until the next call).
   Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, 1>> point(Index i) const {
+    if (columns_) {
+      T* x = row_buffer_->data();
+      for (Index j = 0; j < n_; ++j) x[j] = columns_[i + j * ld_];
+      return {x, n_};
+    }
     return {stream_ ? stream_->read_rows<T>(i, 1, *row_buffer_) : data_ + i * n_, n_};
   }
 
@@ -230,7 +252,33 @@ class Points {
     }
   }
 
+  /// The same from a column view: each block's points transposed into the thread's buffer, in
+  /// tiles.
+  template <class Body>
+  void parallel_transposed_blocks(Index first, Index rows, Body& body) const {
+    const Index blocks = (rows + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic)
+    for (Index b = 0; b < blocks; ++b) {
+      const Index i0 = first + b * kBlock, nb = std::min(kBlock, rows - b * kBlock);
+      thread_local std::vector<T> buffer;
+      buffer.resize(std::size_t(n_ * nb));
+      T* out = buffer.data();
+      constexpr Index kTile = 64;  // as from_rows: a plain strided copy thrashes the cache
+      for (Index t0 = 0; t0 < nb; t0 += kTile)
+        for (Index j0 = 0; j0 < n_; j0 += kTile) {
+          const Index t1 = std::min(nb, t0 + kTile), j1 = std::min(n_, j0 + kTile);
+          for (Index j = j0; j < j1; ++j) {
+            const T* column = columns_ + j * ld_ + i0;
+            for (Index t = t0; t < t1; ++t) out[t * n_ + j] = column[t];
+          }
+        }
+      body(i0 / kBlock, i0, Block(buffer.data(), n_, nb));
+    }
+  }
+
   const T* data_ = nullptr;
+  const T* columns_ = nullptr;  // a column view: the matrix, leading dimension ld_
+  Index ld_ = 0;
   const H5MatrixOperator* stream_ = nullptr;
   Index n_ = 0, m_ = 0, chunk_rows_ = 0;
   std::shared_ptr<const void> owner_;  // keeps a copy (or the caller's buffer) alive
@@ -1238,7 +1286,7 @@ Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
   const ThreadScope threads(o.threads);  // the transposed copy is parallel too
   if (comm.size() == 1) o.validate(X.rows(), X.cols(), X.rows());  // before copying anything
-  return kmeans_points(Points<double>::from_rows(X), o, comm);
+  return kmeans_points(o.copy_points ? Points<double>::from_rows(X) : Points<double>::columns(X), o, comm);
 }
 
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
@@ -1252,9 +1300,9 @@ Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Comm
   if (const auto* r = dynamic_cast<const RowMajorOperator<double>*>(&X))
     return kmeans_points(Points<double>::view(r->matrix().data(), X.rows(), X.cols()), o, comm);
   if (const auto* c = dynamic_cast<const DenseOperator<float>*>(&X))
-    return kmeans_points(Points<float>::from_rows(c->matrix()), o, comm);
+    return kmeans_points(o.copy_points ? Points<float>::from_rows(c->matrix()) : Points<float>::columns(c->matrix()), o, comm);
   if (const auto* c = dynamic_cast<const DenseOperator<double>*>(&X))
-    return kmeans_points(Points<double>::from_rows(c->matrix()), o, comm);
+    return kmeans_points(o.copy_points ? Points<double>::from_rows(c->matrix()) : Points<double>::columns(c->matrix()), o, comm);
   if (const auto* h = dynamic_cast<const H5MatrixOperator*>(&X)) {
     if (comm.size() > 1) throw InputError("k-means streams an HDF5 dataset on one process only: run it without mpirun, or "
                            "distribute the rows in memory (no --memory)");

@@ -88,6 +88,15 @@ TEST(Kmeans, Float32AndRowMajorDataGiveTheDoubleResult) {
       EXPECT_NEAR(f.inertia, ref.inertia, 1e-12 * ref.inertia) << to_string(a);
       EXPECT_LE((f.H - ref.H).norm(), 1e-12 * ref.H.norm()) << to_string(a);
     }
+    // Column-major points transposed block by block on every pass (no copy): the same bits.
+    KmeansOptions lean = o;
+    lean.copy_points = false;
+    for (const Factorization& f : {kmeans(D, lean), kmeans(DenseOperator<float>(F), lean)}) {
+      EXPECT_EQ(f.labels, ref.labels) << to_string(a);
+      EXPECT_EQ(f.summary.iterations, ref.summary.iterations) << to_string(a);
+      EXPECT_EQ(f.inertia, ref.inertia) << to_string(a);
+      EXPECT_EQ(f.H, ref.H) << to_string(a);
+    }
   }
   // Not a dense matrix in memory: refused with what k-means takes.
   const SparseOperator S{SparseOperator::Csr(D.sparseView())};

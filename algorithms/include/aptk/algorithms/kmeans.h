@@ -51,6 +51,11 @@ struct KmeansOptions {
   int threads = 0;
   std::optional<Eigen::MatrixXd> initial_centers;  ///< Custom init: k x n.
   bool one_hot_w = true;  ///< Fill Factorization::W with the one-hot labels (m x k doubles).
+  /// Column-major points in memory (a MatrixXd, a DenseOperator): true copies them once into
+  /// point-major order (the fastest passes); false transposes one block of points at a time on
+  /// every pass instead, so no second copy of the data is made (what ACLS's start uses, to stay
+  /// near its input's size; the same result bit for bit).
+  bool copy_points = true;
   ProgressCallback progress;
 
   void validate(const Eigen::MatrixXd& X) const;
@@ -64,7 +69,7 @@ struct KmeansOptions {
 Factorization kmeans(const Eigen::MatrixXd& X, const KmeansOptions& options);
 /// k-means of a dense matrix at its own precision: a row-major one in memory (RowMajorOperator,
 /// a C-order numpy array) is used as it lies, a column-major one (DenseOperator) is transposed
-/// once, and an H5MatrixOperator is streamed from its file, chunk after chunk of rows, on every
+/// once (or block by block on every pass: KmeansOptions::copy_points), and an H5MatrixOperator is streamed from its file, chunk after chunk of rows, on every
 /// pass (one per iteration, one per k-means++ center, and one for the squared norms), keeping
 /// only per-point labels, distances and bounds in memory. float32 points stay float32, distances
 /// and sums in double, in fixed blocks of points: the three give the same result bit for bit, equal
