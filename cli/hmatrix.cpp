@@ -347,7 +347,7 @@ void add_hmatrix_command(CLI::App& app) {
     const Eigen::Index need = ap->transpose ? H->rows() : H->cols();
     if (X.rows() != need)
       throw InputError("file '" + file + "', dataset '" + dataset + "': " + std::to_string(X.rows()) +
-                       " rows, the H-matrix needs " + std::to_string(need));
+                       " rows, the matrix needs " + std::to_string(need));
     Stopwatch clock;
     Eigen::MatrixXd Y;
     if (ap->transpose) H->apply_transpose(X, Y);

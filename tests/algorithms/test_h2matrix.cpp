@@ -3,6 +3,8 @@
 // the H²-matrix file: a round trip that multiplies to the same bits, and corrupt files refused.
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include "../test_util.h"
 
 #include "aptk/algorithms/factorization.h"
@@ -177,12 +179,12 @@ TEST(H2Matrix, FileRoundTripGivesTheSameProductsAndCorruptionIsRefused) {
       EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
     }
   };
-  expect_refused("/row_basis/data", [](h5::File& f) {  // a basis past its data
+  expect_refused("/row_basis/data': node", [](h5::File& f) {  // a basis past its data
     Tensor<std::int64_t> off = f.read<std::int64_t>("/row_basis/offsets");
     off[off.size() - 1] = 1 << 30;
     f.write("/row_basis/offsets", off);
   });
-  expect_refused("rank", [](h5::File& f) {  // a rank larger than its node
+  expect_refused("has rank 1048576, expected 0..", [](h5::File& f) {  // a rank larger than its node
     Tensor<std::int64_t> ranks = f.read<std::int64_t>("/col_basis/ranks");
     ranks[ranks.size() - 1] = 1 << 20;
     f.write("/col_basis/ranks", ranks);
@@ -194,12 +196,12 @@ TEST(H2Matrix, FileRoundTripGivesTheSameProductsAndCorruptionIsRefused) {
     ranks[t] -= 1;
     f.write("/row_basis/ranks", ranks);
   });
-  expect_refused("/data", [](h5::File& f) {  // a block past the data
+  expect_refused("/data': block 0 needs", [](h5::File& f) {  // a block past the data
     Tensor<std::int64_t> off = f.read<std::int64_t>("/offsets");
     off[0] = 1 << 30;
     f.write("/offsets", off);
   });
-  expect_refused("leave a gap", [](h5::File& f) {  // one block moved onto another's place
+  expect_refused("the blocks cover", [](h5::File& f) {  // one block moved onto another's place
     Tensor<std::int64_t> blocks = f.read<std::int64_t>("/blocks");
     for (std::size_t b = 1; b < blocks.dim(0); ++b)
       if (blocks.at({b, 2}) == blocks.at({0, 2}) && blocks.at({b, 0}) != blocks.at({0, 0})) {
@@ -209,12 +211,52 @@ TEST(H2Matrix, FileRoundTripGivesTheSameProductsAndCorruptionIsRefused) {
       }
     f.write("/blocks", blocks);
   });
-  expect_refused("not finite", [](h5::File& f) {
+  expect_refused("has nan at (0, 0), expected finite values", [](h5::File& f) {
     Tensor<double> data = f.read<double>("/row_basis/data");
     data[0] = std::nan("");
     f.write("/row_basis/data", data);
   });
-  expect_refused("not an aptk H²-matrix", [](h5::File& f) { f.set_attribute("/", "kind", "hmatrix"); });
+  expect_refused("is an H-matrix, not an H²-matrix", [](h5::File& f) { f.set_attribute("/", "kind", "hmatrix"); });
+  expect_refused("attribute eps is nan", [](h5::File& f) { f.set_attribute("/", "eps", std::nan("")); });
+}
+
+/// A tree of n = 4 indices on a line from its nodes (begin, end, left, right, level).
+ClusterTree line_tree(const std::vector<std::array<int, 5>>& nodes) {
+  std::vector<ClusterNode> parts;
+  for (const auto& v : nodes)
+    parts.push_back({v[0], v[1], v[2], v[3], v[4], Eigen::VectorXd::Zero(1), Eigen::VectorXd::Ones(1)});
+  return ClusterTree::from_parts(parts, {0, 1, 2, 3});
+}
+
+TEST(H2Matrix, PartsThatAreNotATreeOrNotNestedAreRefused) {
+  auto refused = [](const std::string& what, auto&& make) {
+    try {
+      make();
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << "expected: " << what << "\n got: " << e.what();
+    }
+  };
+  // A node outside the tree, and a node with two parents: walks from the root would miss them.
+  refused("node 3 does not hang from the root", [] { line_tree({{0, 4, 1, 2, 0}, {0, 2, -1, -1, 1}, {2, 4, -1, -1, 1}, {0, 2, -1, -1, 1}}); });
+  refused("node 1 is a child of both nodes 0 and 3",
+          [] { line_tree({{0, 4, 1, 2, 0}, {0, 2, -1, -1, 1}, {2, 4, -1, -1, 1}, {0, 4, 1, 2, 1}}); });
+  // A root of rank 1 over leaves of rank 0: a nested basis spans no more than its children's
+  // (a file could otherwise claim ranks, and so coefficient vectors, that no stored value backs).
+  const ClusterTree t = line_tree({{0, 4, 1, 2, 0}, {0, 2, -1, -1, 1}, {2, 4, -1, -1, 1}});
+  ClusterBasis wide;
+  wide.rank = {1, 0, 0};
+  wide.leaf = {MatrixXd(), MatrixXd(2, 0), MatrixXd(2, 0)};
+  wide.transfer = {MatrixXd(), MatrixXd(0, 1), MatrixXd(0, 1)};
+  ClusterBasis empty = wide;
+  empty.rank = {0, 0, 0};
+  empty.transfer = {MatrixXd(), MatrixXd(0, 0), MatrixXd(0, 0)};
+  refused("node 0 of the row basis has rank 1, expected 0..0 (its children's ranks together)", [&] {
+    H2Matrix::from_parts(t, t, wide, empty, {H2Block{0, 0, true, MatrixXd(1, 0)}}, 1e-4);
+  });
+  // The same parts with consistent ranks are a (zero) H²-matrix.
+  const H2Matrix zero = H2Matrix::from_parts(t, t, empty, empty, {H2Block{0, 0, true, MatrixXd(0, 0)}}, 1e-4);
+  EXPECT_EQ(zero.to_dense(), MatrixXd::Zero(4, 4));
 }
 
 TEST(H2Matrix, ResultsDoNotDependOnTheThreadCount) {

@@ -661,7 +661,7 @@ TEST_F(CliHMatrix, BadInputs) {
   }
   out = aptk("hmatrix apply " + file("k.h5") + " " + file("A.h5") + ":/short -q -o " + file("y.h5"), &rc);
   EXPECT_EQ(rc, 2) << out;
-  EXPECT_NE(out.find("7 rows, the H-matrix needs 400"), std::string::npos) << out;
+  EXPECT_NE(out.find("7 rows, the matrix needs 400"), std::string::npos) << out;
 }
 
 TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {

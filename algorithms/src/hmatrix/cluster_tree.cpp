@@ -102,10 +102,42 @@ ClusterTree ClusterTree::from_parts(std::vector<ClusterNode> nodes, std::vector<
       throw InputError(concat("cluster tree: the children of node ", i, " do not split its range"));
   }
   if (nodes.empty() || nodes[0].begin != 0 || nodes[0].end != n) throw InputError("cluster tree: the root does not cover every index");
+  // A tree: every node but the root is the child of exactly one node, and all hang from the root
+  // (a node outside it, or shared by two parents, would disagree with walks from the root).
+  std::vector<int> parent(nodes.size(), -1);
+  for (std::size_t i = 0; i < nodes.size(); ++i)
+    for (int c : {nodes[i].left, nodes[i].right}) {
+      if (c < 0) continue;
+      if (c == 0 || parent[std::size_t(c)] >= 0)
+        throw InputError(concat("cluster tree: node ", c, " is a child of ", c == 0 ? "node " : "both nodes ",
+                                c == 0 ? "" : concat(parent[std::size_t(c)], " and "), i, ", expected one parent (none for the root)"));
+      parent[std::size_t(c)] = int(i);
+    }
+  std::vector<char> reached(nodes.size(), 0);
+  std::vector<int> stack{0};
+  std::size_t count = 0;
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    if (reached[std::size_t(v)]) continue;
+    reached[std::size_t(v)] = 1;
+    ++count;
+    if (nodes[std::size_t(v)].left >= 0) stack.insert(stack.end(), {nodes[std::size_t(v)].right, nodes[std::size_t(v)].left});
+  }
+  if (count != nodes.size())
+    for (std::size_t i = 0; i < nodes.size(); ++i)
+      if (!reached[i]) throw InputError(concat("cluster tree: node ", i, " does not hang from the root (node 0)"));
   t.nodes_ = std::move(nodes);
   t.perm_ = std::move(perm);
   t.finish();
   return t;
+}
+
+std::vector<int> ClusterTree::parents() const {
+  std::vector<int> parent(nodes_.size(), -1);
+  for (std::size_t t = 0; t < nodes_.size(); ++t)
+    if (!nodes_[t].leaf()) parent[std::size_t(nodes_[t].left)] = parent[std::size_t(nodes_[t].right)] = int(t);
+  return parent;
 }
 
 void ClusterTree::finish() {

@@ -104,9 +104,7 @@ class BasisBuilder {
     basis_.rank.assign(N, 0);
     basis_.leaf.resize(N);
     basis_.transfer.resize(N);
-    basis_.parent.assign(N, -1);
-    for (std::size_t t = 0; t < N; ++t)
-      if (!tree.node(int(t)).leaf()) basis_.parent[std::size_t(tree.node(int(t)).left)] = basis_.parent[std::size_t(tree.node(int(t)).right)] = int(t);
+    basis_.parent = tree.parents();
     projected_.resize(block_node.size());
     spectrum_.resize(N);
     dropped_.assign(N, 0.0);
@@ -265,6 +263,23 @@ void set_offsets(ClusterBasis& basis) {
   }
 }
 
+/// InputError naming the first entry of M that is not finite.
+void require_finite_part(const MatrixXd& M, const std::string& what) {
+  if (M.allFinite()) return;
+  for (Index j = 0; j < M.cols(); ++j)
+    for (Index i = 0; i < M.rows(); ++i)
+      if (!std::isfinite(M(i, j)))
+        throw InputError(concat("H²-matrix: ", what, " has ", M(i, j), " at (", i, ", ", j, "), expected finite values"));
+}
+
+/// The largest rank node t's basis can have: its size at a leaf, its children's ranks together
+/// above (a nested basis spans no more than its children's). This also bounds a file's ranks,
+/// and so every coefficient vector, by the values it stores.
+Index max_rank(const ClusterTree& tree, const std::vector<Index>& rank, int t) {
+  const ClusterNode& nd = tree.node(t);
+  return nd.leaf() ? nd.size() : rank[std::size_t(nd.left)] + rank[std::size_t(nd.right)];
+}
+
 /// Checks a basis read from a file against its tree, and derives its parents.
 void check_basis(const char* side, const ClusterTree& tree, ClusterBasis& basis) {
   const std::size_t N = tree.nodes().size();
@@ -272,17 +287,14 @@ void check_basis(const char* side, const ClusterTree& tree, ClusterBasis& basis)
     throw InputError(concat("H²-matrix: the ", side, " basis has ", basis.rank.size(), " ranks, ", basis.leaf.size(),
                             " leaf bases and ", basis.transfer.size(), " transfers, expected one per node of its tree (",
                             N, ")"));
-  basis.parent.assign(N, -1);
-  for (std::size_t t = 0; t < N; ++t) {
-    const ClusterNode& nd = tree.node(int(t));
-    if (!nd.leaf()) basis.parent[std::size_t(nd.left)] = basis.parent[std::size_t(nd.right)] = int(t);
-  }
+  basis.parent = tree.parents();
   for (std::size_t t = 0; t < N; ++t) {
     const ClusterNode& nd = tree.node(int(t));
     const Index k = basis.rank[t];
-    if (k < 0 || k > nd.size())
-      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has rank ", k, ", expected 0..", nd.size(),
-                              " (the node's size)"));
+    const Index most = max_rank(tree, basis.rank, int(t));
+    if (k < 0 || k > most)
+      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has rank ", k, ", expected 0..", most,
+                              nd.leaf() ? " (the leaf's size)" : " (its children's ranks together)"));
     const MatrixXd& Q = basis.leaf[t];
     const Index want_rows = nd.leaf() ? nd.size() : 0, want_cols = nd.leaf() ? k : 0;
     if (Q.rows() != want_rows || Q.cols() != want_cols)
@@ -296,8 +308,8 @@ void check_basis(const char* side, const ClusterTree& tree, ClusterBasis& basis)
       throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has a ", E.rows(), " x ", E.cols(),
                               " transfer, expected ", p < 0 ? 0 : k, " x ", parent_rank,
                               p < 0 ? " (the root has none)" : " (its rank x its parent's)"));
-    if (!Q.allFinite() || !E.allFinite())
-      throw InputError(concat("H²-matrix: node ", t, " of the ", side, " basis has a value that is not finite"));
+    require_finite_part(Q, concat("node ", t, " of the ", side, " basis: its leaf basis"));
+    require_finite_part(E, concat("node ", t, " of the ", side, " basis: its transfer"));
   }
   set_offsets(basis);
 }
@@ -326,13 +338,20 @@ H2Matrix H2Matrix::from_parts(ClusterTree rows, ClusterTree cols, ClusterBasis r
       throw InputError(concat("H²-matrix: block ", b, " is ", blk.matrix.rows(), " x ", blk.matrix.cols(), ", expected ",
                               want_rows, " x ", want_cols,
                               blk.coupling ? " (a coupling: the row and column bases' ranks)" : " (a dense block: its clusters' sizes)"));
-    if (!blk.matrix.allFinite())
-      throw InputError(concat("H²-matrix: block ", b, " has a value that is not finite"));
+    require_finite_part(blk.matrix, concat("block ", b, blk.coupling ? " (a coupling)" : " (dense)"));
     skeleton[b].row_node = blk.row_node;
     skeleton[b].col_node = blk.col_node;
     skeleton[b].low_rank = true;
     skeleton[b].lr = {MatrixXd(m, 0), MatrixXd(n, 0)};
   }
+  // The blocks' areas must add up to the matrix's before the partition is indexed (which costs
+  // each block's leaves, so that many blocks over the root are refused first, cheaply).
+  long double area = 0;
+  for (const HBlock& h : skeleton) area += (long double)(h.lr.U.rows()) * (long double)(h.lr.V.rows());
+  const long double whole = (long double)(A.rows_.size()) * (long double)(A.cols_.size());
+  if (area != whole)
+    throw InputError(concat("H²-matrix: the blocks cover ", double(area), " entries, expected ", double(whole),
+                            " (rows x cols, each entry once)"));
   HMatrix shape(A.rows_, A.cols_);
   shape.set_leaves(std::move(skeleton));
   try {

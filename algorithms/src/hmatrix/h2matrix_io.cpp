@@ -39,18 +39,20 @@ ClusterBasis read_basis(const h5::File& f, const std::string& g, const ClusterTr
   const Tensor<std::int64_t> offsets = f.read<std::int64_t>(g + "/offsets");
   const Tensor<double> data = f.read<double>(g + "/data");
   const std::size_t N = tree.nodes().size();
-  if (ranks.order() != 1 || ranks.size() != N || offsets.size() != N)
-    throw InputError(concat(f.where(g + "/ranks"), ": ", ranks.size(), " ranks and ", offsets.size(),
-                            " offsets, expected one of each per node of the tree (", N, ")"));
-  std::vector<int> parent(N, -1);
+  if (ranks.order() != 1 || ranks.size() != N || offsets.order() != 1 || offsets.size() != N)
+    throw InputError(concat(f.where(g + "/ranks"), " has shape ", ranks.shape_string(), " and ", g, "/offsets ",
+                            offsets.shape_string(), ", expected one of each per node of the tree (", N, ")"));
+  const std::vector<int> parent = tree.parents();
+  // Ranks within their nodes' sizes (so that the sizes below cannot overflow; the rest of their
+  // checks are H2Matrix::from_parts's), offsets from 0 upward.
   for (std::size_t t = 0; t < N; ++t) {
-    const ClusterNode& nd = tree.node(int(t));
-    if (!nd.leaf()) parent[std::size_t(nd.left)] = parent[std::size_t(nd.right)] = int(t);
-  }
-  for (std::size_t t = 0; t < N; ++t)
     if (ranks[t] < 0 || ranks[t] > tree.node(int(t)).size())
       throw InputError(concat(f.where(g + "/ranks"), ": node ", t, " has rank ", ranks[t], ", expected 0..",
                               tree.node(int(t)).size(), " (the node's size)"));
+    if (offsets[t] < 0 || (t == 0 && offsets[t] != 0))
+      throw InputError(concat(f.where(g + "/offsets"), ": node ", t, " starts at ", offsets[t], ", expected ",
+                              t == 0 ? "0" : "an offset >= 0"));
+  }
   ClusterBasis basis;
   basis.rank.assign(ranks.values().begin(), ranks.values().end());
   basis.leaf.resize(N);
@@ -62,14 +64,14 @@ ClusterBasis read_basis(const h5::File& f, const std::string& g, const ClusterTr
     const Index up_rows = parent[t] < 0 ? 0 : k, up_cols = parent[t] < 0 ? 0 : basis.rank[std::size_t(parent[t])];
     const std::size_t need = std::size_t(leaf_rows * leaf_cols + up_rows * up_cols);
     const std::size_t off = std::size_t(offsets[t]);
-    if (offsets[t] < 0 || off + need > data.size())
+    if (off + need > data.size())
       throw InputError(concat(f.where(g + "/data"), ": node ", t, " needs ", need, " values at offset ", offsets[t],
                               " but the basis data holds ", data.size()));
-    // The nodes' values are contiguous, in node order: a rank changed since writing shows here.
+    // The nodes' values are contiguous, in node order: most ranks changed since writing show here.
     const std::size_t next = t + 1 < N ? std::size_t(offsets[t + 1]) : data.size();
     if (off + need != next)
-      throw InputError(concat(f.where(g + "/data"), ": node ", t, "'s ", need, " values (its ranks' leaf basis and transfer) end at ",
-                              off + need, " but ", t + 1 < N ? "the next node's begin" : "the data ends", " at ", next,
+      throw InputError(concat(f.where(g + "/data"), ": node ", t, "'s ", need, " values (its leaf basis and transfer, by the ranks) end at ",
+                              off + need, " but ", t + 1 < N ? concat("node ", t + 1, "'s begin") : std::string("the data end"), " at ", next,
                               ": the ranks do not match the data"));
     basis.leaf[t] = Eigen::Map<const MatrixXd>(data.data() + off, leaf_rows, leaf_cols);
     basis.transfer[t] = Eigen::Map<const MatrixXd>(data.data() + off + std::size_t(leaf_rows * leaf_cols), up_rows, up_cols);
@@ -118,7 +120,10 @@ void write_h2matrix(h5::File& f, const H2Matrix& A) {
 }
 
 H2Matrix read_h2matrix(const h5::File& f) {
-  if (f.string_attribute("/", "kind").value_or("") != "h2matrix")
+  const std::string kind = f.string_attribute("/", "kind").value_or("");
+  if (kind == "hmatrix")
+    throw InputError(concat("file '", f.path(), "' is an H-matrix, not an H²-matrix (aptk hmatrix h2 converts it)"));
+  if (kind != "h2matrix")
     throw InputError(concat("file '", f.path(), "' is not an aptk H²-matrix (no kind = h2matrix attribute)"));
   ClusterTree rows = detail::read_cluster_tree(f, "/row_tree"), cols = detail::read_cluster_tree(f, "/col_tree");
   ClusterBasis row_basis = read_basis(f, "/row_basis", rows), col_basis = read_basis(f, "/col_basis", cols);
@@ -157,6 +162,12 @@ H2Matrix read_h2matrix(const h5::File& f) {
     }
   }
   const double eps = f.number_attribute("/", "eps").value_or(0.0);
+  if (!std::isfinite(eps) || eps < 0)
+    throw InputError(concat("file '", f.path(), "': attribute eps is ", eps, ", expected a tolerance >= 0"));
+  for (const auto& [name, size] : {std::pair<const char*, Index>{"rows", rows.size()}, {"cols", cols.size()}})
+    if (const auto v = f.number_attribute("/", name); v && *v != double(size))
+      throw InputError(concat("file '", f.path(), "': attribute ", name, " is ", *v, " but the ", name == std::string("rows") ? "row" : "column",
+                              " tree has ", size, " indices"));
   try {
     return H2Matrix::from_parts(std::move(rows), std::move(cols), std::move(row_basis), std::move(col_basis),
                                 std::move(blocks), eps);

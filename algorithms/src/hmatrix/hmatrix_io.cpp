@@ -52,7 +52,10 @@ void write_hmatrix(h5::File& f, const HMatrix& H) {
 }
 
 HMatrix read_hmatrix(const h5::File& f) {
-  if (f.string_attribute("/", "kind").value_or("") != "hmatrix")
+  const std::string kind = f.string_attribute("/", "kind").value_or("");
+  if (kind == "h2matrix")
+    throw InputError(concat("file '", f.path(), "' is an H²-matrix (aptk hmatrix h2): this needs an H-matrix (aptk hmatrix build)"));
+  if (kind != "hmatrix")
     throw InputError(concat("file '", f.path(), "' is not an aptk H-matrix (no kind = hmatrix attribute)"));
   HMatrixOptions recorded;
   recorded.eps = f.number_attribute("/", "eps").value_or(recorded.eps);

@@ -52,8 +52,11 @@ class ClusterTree {
   const std::vector<Eigen::Index>& iperm() const { return iperm_; }
   /// Leaves in permuted order.
   const std::vector<int>& leaves() const { return leaves_; }
+  /// Each node's parent, -1 for the root.
+  std::vector<int> parents() const;
 
-  /// Rebuilds from saved parts (HDF5).
+  /// Rebuilds from saved parts (HDF5): InputError unless they form a tree (children that split
+  /// their parent's range, one parent per node, every node under the root) over a permutation.
   static ClusterTree from_parts(std::vector<ClusterNode> nodes, std::vector<Eigen::Index> perm);
 
  private:
