@@ -601,13 +601,29 @@ class CentersByCoordinate {
 #endif
   }
 
-  /// The nearest and second-nearest (d is restored on return).
-  NearestTwo nearest_two(double* d) const {
+  /// The nearest and second-nearest.
+  NearestTwo nearest_two(const double* d) const {
     const auto [best, d1] = nearest(d);
-    d[best] = std::numeric_limits<double>::infinity();
-    const double d2 = nearest(d).second;
-    d[best] = d1;
+#ifdef APTK_KMEANS_AVX2
+    // The least of the other lanes without writing d (a scalar store under the vector loads
+    // that follow would stall their forwarding): of the lanes above d1, or d1 if it is tied.
+    const __m256d least = _mm256_set1_pd(d1), inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+    __m256d rest = inf;
+    int ties = 0;
+    for (Index c = 0; c < kp_; c += 4) {
+      const __m256d v = _mm256_loadu_pd(d + c), tied = _mm256_cmp_pd(v, least, _CMP_EQ_OQ);
+      ties += __builtin_popcount(unsigned(_mm256_movemask_pd(tied)));
+      rest = _mm256_min_pd(rest, _mm256_blendv_pd(v, inf, tied));
+    }
+    rest = _mm256_min_pd(rest, _mm256_permute2f128_pd(rest, rest, 1));
+    rest = _mm256_min_pd(rest, _mm256_permute_pd(rest, 0b0101));
+    return {d1, ties > 1 ? d1 : _mm256_cvtsd_f64(rest), best};
+#else
+    double d2 = std::numeric_limits<double>::infinity();
+    for (Index j = 0; j < kp_; ++j)
+      if (j != best) d2 = std::min(d2, d[j]);
     return {d1, d2, best};
+#endif
   }
 
  private:
