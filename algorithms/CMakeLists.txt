@@ -7,6 +7,7 @@ add_library(aptk_algorithms
   src/dipole_fit_io.cpp
   src/factorization.cpp
   src/factorization_io.cpp
+  src/hmatrix/block_picture.cpp
   src/hmatrix/cluster_tree.cpp
   src/hmatrix/h2matrix.cpp
   src/hmatrix/hmatrix.cpp

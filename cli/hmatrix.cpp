@@ -124,6 +124,7 @@ struct InfoArgs {
 
 struct H2Args {
   std::string file, output;
+  bool no_pictures = false;
   H2Options options;
   CommonFlags common;
 };
@@ -237,12 +238,14 @@ void add_hmatrix_command(CLI::App& app) {
 
   auto h2 = std::make_shared<H2Args>();
   CLI::App* hc = c->add_subcommand("h2", "Convert an H-matrix into an H²-matrix (nested cluster bases) and write it");
-  hc->footer("Best from an H-matrix built with --no-coarsen at a few times smaller --eps. aptk hmatrix apply and\n"
-             "info read the H²-matrix file as they read an H-matrix's.");
+  hc->footer("Best from an H-matrix built with --no-coarsen at a few times smaller --eps. Writes OUT.h5 and\n"
+             "OUT-blocks.png (couplings shaded by sqrt(k_t k_s) and labelled k_t x k_s, dense blocks red).\n"
+             "aptk hmatrix apply and info read the H²-matrix file as they read an H-matrix's.");
   hc->add_option("file", h2->file, "H.h5 (aptk hmatrix build)")->required();
   hc->add_option("--eps", h2->options.eps, "Frobenius error the bases may add, relative to the H-matrix's norm")
       ->capture_default_str();
   hc->add_option("-o,--output", h2->output, "Output H²-matrix (HDF5)")->required();
+  hc->add_flag("--no-pictures", h2->no_pictures, "Do not write the block picture");
   add_common_flags(hc, h2->common);
   hc->callback([h2] {
     h2->options.threads = h2->common.threads;
@@ -251,20 +254,25 @@ void add_hmatrix_command(CLI::App& app) {
     const HMatrix H = read_hmatrix(h5::File::open(h2->file));
     const H2Matrix A = H2Matrix::from_hmatrix(H, h2->options);
     const double difference = A.relative_difference(H);
-    h5::write_atomically(h2->output, [&](h5::File& f) {
+    Outputs out(h2->output, {h2->file});
+    h5::write_atomically(out.result(), [&](h5::File& f) {
       write_h2matrix(f, A);
       write_provenance(f, "/", provenance({h2->file}));
     });
+    if (!h2->no_pictures) out.map("blocks.png", A.picture(800));
+    out.commit();
+    std::string written = "wrote " + h2->output + "\n";
+    for (const auto& p : out.siblings()) written += "wrote " + p + "\n";
     const H2Stats st = A.stats();
     const double ratio = double(st.storage) / double(std::max<std::size_t>(1, H.storage()));
     report(h2->common,
            {{"output", h2->output}, {"eps", h2->options.eps}, {"storage", st.storage}, {"basis_storage", st.basis_storage},
             {"coupling_storage", st.coupling_storage}, {"near_storage", st.near_storage}, {"storage_over_hmatrix", ratio},
             {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}, {"relative_difference", difference},
-            {"seconds", A.summary().total_seconds}, {"message", A.summary().message}},
+            {"seconds", A.summary().total_seconds}, {"message", A.summary().message}, {"pictures", out.siblings()}},
            st.report() + "\n" +
                detail::concat("H² storage ", ratio, " of the H-matrix's, relative difference from it ", difference,
-                              " (8 random probes), ", A.summary().total_seconds, " s\nwrote ", h2->output, "\n"));
+                              " (8 random probes), ", A.summary().total_seconds, " s\n") + written);
   });
 
   auto in = std::make_shared<InfoArgs>();
@@ -282,16 +290,21 @@ void add_hmatrix_command(CLI::App& app) {
     o.threads = in->common.threads;
     if (h2_option->count() > 0) o.validate();  // before reading: a bad value costs nothing
     if (hierarchical_matrix_kind(h5::File::open(in->file)) == "h2matrix") {
-      if (h2_option->count() > 0 || !in->picture.empty())
-        throw InputError("'" + in->file + "' is an H²-matrix already: --h2 and --picture need an H-matrix file");
+      if (h2_option->count() > 0)
+        throw InputError("'" + in->file + "' is an H²-matrix already: --h2 needs an H-matrix file");
       const H2Matrix A = read_h2matrix(h5::File::open(in->file));
+      if (!in->picture.empty()) {
+        check_writable_output(in->picture, {in->file});
+        write_map(in->picture, A.picture(800));
+      }
       const H2Stats st = A.stats();
       report(in->common,
              {{"kind", "h2matrix"}, {"rows", A.rows()}, {"cols", A.cols()}, {"eps", A.eps()}, {"storage", st.storage},
               {"basis_storage", st.basis_storage}, {"coupling_storage", st.coupling_storage},
               {"near_storage", st.near_storage}, {"coupling_blocks", st.coupling_blocks},
               {"dense_blocks", st.dense_blocks}, {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}},
-             detail::concat("H²-matrix ", A.rows(), " x ", A.cols(), " (eps ", A.eps(), ")\n", st.report(), "\n"));
+             detail::concat("H²-matrix ", A.rows(), " x ", A.cols(), " (eps ", A.eps(), ")\n", st.report(), "\n",
+                            in->picture.empty() ? std::string() : "wrote " + in->picture + "\n"));
       return;
     }
     const HMatrix H = read_hmatrix(h5::File::open(in->file));

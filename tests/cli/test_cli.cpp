@@ -608,6 +608,10 @@ TEST_F(CliHMatrix, BuildInfoApply) {
   out = aptk("hmatrix h2 --json --eps 1e-5 " + file("kn.h5") + " -o " + file("kn2.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_EQ(nlohmann::json::parse(out)["storage"], h2["storage"]) << out;
+  EXPECT_TRUE(fs::exists(file("kn2-blocks.png")));
+  out = aptk("hmatrix info --json " + file("kn2.h5") + " --picture " + file("kn2-info.png"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(fs::exists(file("kn2-info.png")));
   out = aptk("hmatrix info --json " + file("kn2.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_EQ(nlohmann::json::parse(out)["kind"], "h2matrix") << out;

@@ -11,6 +11,7 @@
 
 #include "../lapack.h"
 #include "aptk/core/error.h"
+#include "block_picture.h"
 #include "aptk/algorithms/factorization.h"
 #include "aptk/core/parallel.h"
 #include "aptk/core/progress.h"
@@ -640,5 +641,17 @@ std::string H2Stats::report() const {
 }
 
 std::string H2Matrix::describe() const { return concat("H²-matrix ", rows(), " x ", cols(), ", ", storage(), " numbers"); }
+
+Image H2Matrix::picture(int size) const {
+  std::vector<detail::PictureBlock> shown;
+  shown.reserve(blocks_.size());
+  for (const H2Block& b : blocks_) {
+    const Index kt = b.coupling ? row_basis_.rank[std::size_t(b.row_node)] : 0;
+    const Index ks = b.coupling ? col_basis_.rank[std::size_t(b.col_node)] : 0;
+    shown.push_back({b.row_node, b.col_node, b.coupling, std::sqrt(double(kt) * double(ks)),
+                     b.coupling ? concat(kt, "x", ks) : std::string()});
+  }
+  return detail::block_picture(rows_, cols_, shown, size);
+}
 
 }  // namespace aptk

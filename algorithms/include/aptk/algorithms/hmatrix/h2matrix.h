@@ -111,6 +111,9 @@ class H2Matrix final : public LinearOperator {
   const std::vector<H2Block>& blocks() const { return blocks_; }
   std::size_t storage() const;
   H2Stats stats() const;
+  /// The block structure, as HMatrix::picture: couplings shaded by sqrt(k_t k_s) and labelled
+  /// k_t x k_s where it fits, dense blocks red. size: pixels along the longer side.
+  Image picture(int size = 800) const;
   /// ||A - B||_F / ||B||_F estimated from `probes` Gaussian vectors (E ||(A - B) x||^2 = ||A - B||_F^2):
   /// how far the conversion moved from the H-matrix it came from, without forming either.
   double relative_difference(const LinearOperator& B, int probes = 8, std::uint64_t seed = 0) const;
