@@ -136,6 +136,37 @@ std::unique_ptr<LinearOperator> read_hierarchical_matrix(const std::string& path
   return std::make_unique<HMatrix>(read_hmatrix(f));
 }
 
+/// An H²-matrix's storage and ranks, as `info` and `h2` report them.
+nlohmann::json h2_stats_json(const H2Stats& st) {
+  return {{"storage", st.storage},           {"basis_storage", st.basis_storage},
+          {"coupling_storage", st.coupling_storage}, {"near_storage", st.near_storage},
+          {"coupling_blocks", st.coupling_blocks},   {"dense_blocks", st.dense_blocks},
+          {"max_rank", st.max_rank},                 {"mean_leaf_rank", st.mean_leaf_rank}};
+}
+
+/// The H² conversion of H and what `h2` and `info --h2` report of it: its storage and ranks,
+/// against H's storage, and its distance from H.
+struct H2Conversion {
+  H2Matrix A;
+  nlohmann::json json;
+  std::string text;
+};
+H2Conversion convert_to_h2(const HMatrix& H, const H2Options& o) {
+  H2Conversion c{H2Matrix::from_hmatrix(H, o), {}, {}};
+  const H2Stats st = c.A.stats();
+  const double difference = c.A.relative_difference(H);
+  const double ratio = double(st.storage) / double(std::max<std::size_t>(1, H.storage()));
+  c.json = h2_stats_json(st);
+  c.json["eps"] = o.eps;
+  c.json["storage_over_hmatrix"] = ratio;
+  c.json["relative_difference"] = difference;
+  c.json["seconds"] = c.A.summary().total_seconds;
+  c.text = st.report() + "\n" +
+           detail::concat("H² storage ", ratio, " of the H-matrix's, relative difference from it ", difference,
+                          " (8 random probes), ", c.A.summary().total_seconds, " s\n");
+  return c;
+}
+
 struct ApplyArgs {
   std::string file, input, output;
   bool transpose = false;
@@ -252,27 +283,20 @@ void add_hmatrix_command(CLI::App& app) {
     h2->options.validate();  // before reading: a bad value costs nothing
     check_writable_output(h2->output, {h2->file});
     const HMatrix H = read_hmatrix(h5::File::open(h2->file));
-    const H2Matrix A = H2Matrix::from_hmatrix(H, h2->options);
-    const double difference = A.relative_difference(H);
+    H2Conversion c = convert_to_h2(H, h2->options);
     Outputs out(h2->output, {h2->file});
     h5::write_atomically(out.result(), [&](h5::File& f) {
-      write_h2matrix(f, A);
+      write_h2matrix(f, c.A);
       write_provenance(f, "/", provenance({h2->file}));
     });
-    if (!h2->no_pictures) out.map("blocks.png", A.picture(800));
+    if (!h2->no_pictures) out.map("blocks.png", c.A.picture(800));
     out.commit();
-    std::string written = "wrote " + h2->output + "\n";
-    for (const auto& p : out.siblings()) written += "wrote " + p + "\n";
-    const H2Stats st = A.stats();
-    const double ratio = double(st.storage) / double(std::max<std::size_t>(1, H.storage()));
-    report(h2->common,
-           {{"output", h2->output}, {"eps", h2->options.eps}, {"storage", st.storage}, {"basis_storage", st.basis_storage},
-            {"coupling_storage", st.coupling_storage}, {"near_storage", st.near_storage}, {"storage_over_hmatrix", ratio},
-            {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}, {"relative_difference", difference},
-            {"seconds", A.summary().total_seconds}, {"message", A.summary().message}, {"pictures", out.siblings()}},
-           st.report() + "\n" +
-               detail::concat("H² storage ", ratio, " of the H-matrix's, relative difference from it ", difference,
-                              " (8 random probes), ", A.summary().total_seconds, " s\n") + written);
+    c.text += "wrote " + h2->output + "\n";
+    for (const auto& p : out.siblings()) c.text += "wrote " + p + "\n";
+    c.json["output"] = h2->output;
+    c.json["pictures"] = out.siblings();
+    c.json["message"] = c.A.summary().message;
+    report(h2->common, c.json, c.text);
   });
 
   auto in = std::make_shared<InfoArgs>();
@@ -298,11 +322,12 @@ void add_hmatrix_command(CLI::App& app) {
         write_map(in->picture, A.picture(800));
       }
       const H2Stats st = A.stats();
-      report(in->common,
-             {{"kind", "h2matrix"}, {"rows", A.rows()}, {"cols", A.cols()}, {"eps", A.eps()}, {"storage", st.storage},
-              {"basis_storage", st.basis_storage}, {"coupling_storage", st.coupling_storage},
-              {"near_storage", st.near_storage}, {"coupling_blocks", st.coupling_blocks},
-              {"dense_blocks", st.dense_blocks}, {"max_rank", st.max_rank}, {"mean_leaf_rank", st.mean_leaf_rank}},
+      nlohmann::json j = h2_stats_json(st);
+      j["kind"] = "h2matrix";
+      j["rows"] = A.rows();
+      j["cols"] = A.cols();
+      j["eps"] = A.eps();
+      report(in->common, j,
              detail::concat("H²-matrix ", A.rows(), " x ", A.cols(), " (eps ", A.eps(), ")\n", st.report(), "\n",
                             in->picture.empty() ? std::string() : "wrote " + in->picture + "\n"));
       return;
@@ -319,23 +344,9 @@ void add_hmatrix_command(CLI::App& app) {
                      {"rank_histogram", s.rank_histogram}, {"eps", H.options().eps}};
     std::string text = s.report() + "\n";
     if (h2_option->count() > 0) {
-      const H2Matrix A = H2Matrix::from_hmatrix(H, o);
-      const H2Stats h2 = A.stats();
-      const double difference = A.relative_difference(H);
-      j["h2"] = {{"eps", o.eps},
-                 {"storage", h2.storage},
-                 {"basis_storage", h2.basis_storage},
-                 {"coupling_storage", h2.coupling_storage},
-                 {"near_storage", h2.near_storage},
-                 {"storage_over_hmatrix", double(h2.storage) / double(std::max<std::size_t>(1, s.storage))},
-                 {"max_rank", h2.max_rank},
-                 {"mean_leaf_rank", h2.mean_leaf_rank},
-                 {"relative_difference", difference},
-                 {"seconds", A.summary().total_seconds}};
-      text += h2.report() + "\n" +
-              detail::concat("H² storage ", double(h2.storage) / double(std::max<std::size_t>(1, s.storage)),
-                     " of the H-matrix's, relative difference from it ", difference, " (8 random probes), ",
-                     A.summary().total_seconds, " s\n");
+      const H2Conversion c = convert_to_h2(H, o);
+      j["h2"] = c.json;
+      text += c.text;
     }
     if (!in->picture.empty()) text += "wrote " + in->picture + "\n";
     report(in->common, j, text);

@@ -123,22 +123,15 @@ class Points {
     return p;
   }
 
-  /// Transposes in cache-sized tiles (a plain strided copy of a tall matrix
-  /// thrashes the cache), in parallel.
+  /// Transposes in parallel (rows_as_points).
   static Points from_rows(const Eigen::Ref<const MatrixT<T>>& X) {
     const Index m = X.rows(), n = X.cols();
-    constexpr Index kTile = 64;
     auto copy = std::make_shared<MatrixT<T>>(n, m);
-    MatrixT<T>& P = *copy;
+    T* P = copy->data();
 #pragma omp parallel for schedule(static)
     for (Index i0 = 0; i0 < m; i0 += kTile)
-      for (Index j0 = 0; j0 < n; j0 += kTile) {
-        const Index i1 = std::min(m, i0 + kTile), j1 = std::min(n, j0 + kTile);
-        for (Index j = j0; j < j1; ++j)
-          for (Index i = i0; i < i1; ++i) P(j, i) = X(i, j);
-      }
-    const T* d = P.data();
-    return view(d, m, n, std::move(copy));
+      rows_as_points(X.data(), X.outerStride(), n, i0, std::min(kTile, m - i0), P + i0 * n);
+    return view(P, m, n, std::move(copy));
   }
 
   /// A view of the rows of a column-major m x n matrix at `X` (which must outlive the points):
@@ -252,8 +245,22 @@ class Points {
     }
   }
 
-  /// The same from a column view: each block's points transposed into the thread's buffer, in
-  /// tiles.
+  /// Rows [i0, i0 + count) of the column-major matrix X (n columns, leading dimension ld) as
+  /// points, one after another at `out`; in tiles, since a plain strided copy of a tall matrix
+  /// thrashes the cache.
+  static constexpr Index kTile = 64;
+  static void rows_as_points(const T* X, Index ld, Index n, Index i0, Index count, T* out) {
+    for (Index t0 = 0; t0 < count; t0 += kTile)
+      for (Index j0 = 0; j0 < n; j0 += kTile) {
+        const Index t1 = std::min(count, t0 + kTile), j1 = std::min(n, j0 + kTile);
+        for (Index j = j0; j < j1; ++j) {
+          const T* column = X + j * ld + i0;
+          for (Index t = t0; t < t1; ++t) out[t * n + j] = column[t];
+        }
+      }
+  }
+
+  /// The same from a column view: each block's points transposed into the thread's buffer.
   template <class Body>
   void parallel_transposed_blocks(Index first, Index rows, Body& body) const {
     const Index blocks = (rows + kBlock - 1) / kBlock;
@@ -262,16 +269,7 @@ class Points {
       const Index i0 = first + b * kBlock, nb = std::min(kBlock, rows - b * kBlock);
       thread_local std::vector<T> buffer;
       buffer.resize(std::size_t(n_ * nb));
-      T* out = buffer.data();
-      constexpr Index kTile = 64;  // as from_rows: a plain strided copy thrashes the cache
-      for (Index t0 = 0; t0 < nb; t0 += kTile)
-        for (Index j0 = 0; j0 < n_; j0 += kTile) {
-          const Index t1 = std::min(nb, t0 + kTile), j1 = std::min(n_, j0 + kTile);
-          for (Index j = j0; j < j1; ++j) {
-            const T* column = columns_ + j * ld_ + i0;
-            for (Index t = t0; t < t1; ++t) out[t * n_ + j] = column[t];
-          }
-        }
+      rows_as_points(columns_, ld_, n_, i0, nb, buffer.data());
       body(i0 / kBlock, i0, Block(buffer.data(), n_, nb));
     }
   }
@@ -1297,12 +1295,20 @@ Eigen::MatrixXd kmeans_plusplus(const MatrixXd& X, int k, std::uint64_t seed) {
   return kmeans_plusplus_points(P, k, rng, Distributed(serial_communicator(), X.rows())).transpose();
 }
 
+namespace {
+/// Column-major points: copied once, or viewed and transposed block by block (copy_points).
+template <class T>
+Points<T> column_major_points(const Eigen::Ref<const MatrixT<T>>& X, const KmeansOptions& o) {
+  return o.copy_points ? Points<T>::from_rows(X) : Points<T>::columns(X);
+}
+}  // namespace
+
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
 
 Factorization kmeans(const MatrixXd& X, const KmeansOptions& o, const Communicator& comm) {
   const ThreadScope threads(o.threads);  // the transposed copy is parallel too
   if (comm.size() == 1) o.validate(X.rows(), X.cols(), X.rows());  // before copying anything
-  return kmeans_points(o.copy_points ? Points<double>::from_rows(X) : Points<double>::columns(X), o, comm);
+  return kmeans_points(column_major_points<double>(X, o), o, comm);
 }
 
 Factorization kmeans(const LinearOperator& X, const KmeansOptions& o) { return kmeans(X, o, serial_communicator()); }
@@ -1316,9 +1322,9 @@ Factorization kmeans(const LinearOperator& X, const KmeansOptions& o, const Comm
   if (const auto* r = dynamic_cast<const RowMajorOperator<double>*>(&X))
     return kmeans_points(Points<double>::view(r->matrix().data(), X.rows(), X.cols()), o, comm);
   if (const auto* c = dynamic_cast<const DenseOperator<float>*>(&X))
-    return kmeans_points(o.copy_points ? Points<float>::from_rows(c->matrix()) : Points<float>::columns(c->matrix()), o, comm);
+    return kmeans_points(column_major_points<float>(c->matrix(), o), o, comm);
   if (const auto* c = dynamic_cast<const DenseOperator<double>*>(&X))
-    return kmeans_points(o.copy_points ? Points<double>::from_rows(c->matrix()) : Points<double>::columns(c->matrix()), o, comm);
+    return kmeans_points(column_major_points<double>(c->matrix(), o), o, comm);
   if (const auto* h = dynamic_cast<const H5MatrixOperator*>(&X)) {
     if (comm.size() > 1) throw InputError("k-means streams an HDF5 dataset on one process only: run it without mpirun, or "
                            "distribute the rows in memory (no --memory)");
