@@ -39,6 +39,17 @@ int main() {
   const double difference = A.relative_difference(H);
   std::printf("%s: %.3g from the H-matrix\n", A.summary().message.c_str(), difference);
   if (!(difference < 1e-6) || A.storage() > H.storage()) return 1;
+  {  // the H² file, written and read back through the installed headers
+    const std::string path = "consumer-h2.h5";
+    {
+      aptk::h5::File f = aptk::h5::File::create(path);
+      aptk::write_h2matrix(f, A);
+    }
+    const aptk::H2Matrix back = aptk::read_h2matrix(aptk::h5::File::open(path));
+    const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(A.cols(), -1, 1);
+    if (back.apply(x) != A.apply(x)) return 1;
+    std::printf("H² file round trip: the same product\n");
+  }
 
   Eigen::Matrix3Xd lights(3, 8), views(3, 4), wi, wo;
   for (int k = 0; k < 8; ++k) lights.col(k) << 0.6 * std::cos(0.8 * k), 0.6 * std::sin(0.8 * k), 0.8;
