@@ -38,7 +38,7 @@ run("configuring the consumer" ${CMAKE_COMMAND} -S "${SOURCE_DIR}/tests/install/
     -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release -DSNIPPET=${WORK_DIR}/readme.cpp)
 run("building the consumer" ${CMAKE_COMMAND} --build "${WORK_DIR}/consumer")
 run("the consumer" "${WORK_DIR}/consumer/consumer")
-if(NOT out MATCHES "singular values recovered" OR NOT out MATCHES "from the H-matrix"
+if(NOT out MATCHES "singular values recovered" OR NOT out MATCHES "from the H-matrix" OR NOT out MATCHES "H² file round trip"
    OR NOT out MATCHES "symmetric photography: ")
   message(FATAL_ERROR "unexpected consumer output: ${out}")
 endif()

@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 int main() {
   const Eigen::MatrixXd X = Eigen::MatrixXd::Random(60, 3) * Eigen::MatrixXd::Random(3, 40);
@@ -40,13 +41,14 @@ int main() {
   std::printf("%s: %.3g from the H-matrix\n", A.summary().message.c_str(), difference);
   if (!(difference < 1e-6) || A.storage() > H.storage()) return 1;
   {  // the H² file, written and read back through the installed headers
-    const std::string path = "consumer-h2.h5";
+    const std::string path = (std::filesystem::temp_directory_path() / "aptk-consumer-h2.h5").string();
     {
       aptk::h5::File f = aptk::h5::File::create(path);
       aptk::write_h2matrix(f, A);
     }
     const aptk::H2Matrix back = aptk::read_h2matrix(aptk::h5::File::open(path));
     const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(A.cols(), -1, 1);
+    std::filesystem::remove(path);
     if (back.apply(x) != A.apply(x)) return 1;
     std::printf("H² file round trip: the same product\n");
   }
