@@ -100,6 +100,8 @@ void add_symmetric_commands(CLI::App& app) {
       ->capture_default_str();
   d->add_option("--max-rank", a->options.symmetric.max_rank, "1: rank-1 leaves (published); 2..4: the low-rank variant")
       ->capture_default_str();
+  d->add_flag("!--no-refine-leaves", a->options.symmetric.refine_leaves,
+              "Accepted blocks keep their rank-1 model even where their children's own sums fit better (as published)");
   d->add_option("--max-level", a->options.symmetric.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--views", a->views, "Coaxial pairs (dir:, cmd:)")->capture_default_str();

@@ -416,6 +416,7 @@ void save_acquisition(const std::string& path, const AcquisitionResult& r, const
       f.set_attribute("/", "quiet_per_level", ints(y.quiet_per_level));
       f.set_attribute("/", "concentrated_per_level", ints(y.concentrated_per_level));
       f.set_attribute("/", "dense_per_level", ints(y.dense_per_level));
+      f.set_attribute("/", "refined_per_level", ints(y.refined_per_level));
       f.set_attribute("/", "low_rank_per_level", ints(y.low_rank_per_level));
       f.set_attribute("/", "nodes_in_parallel", ints(y.nodes_in_parallel));
       f.set_attribute("/", "symmetry_mismatch", y.symmetry_mismatch);

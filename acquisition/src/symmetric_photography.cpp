@@ -323,7 +323,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
     stats_.blocks_per_level.push_back(1);
     sym_.nodes_in_parallel.push_back(1);
     for (auto* v : {&sym_.accepted_per_level, &sym_.quiet_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level,
-                 &sym_.concentrated_per_level})
+                 &sym_.concentrated_per_level, &sym_.refined_per_level})
       v->push_back(0);
     sym_.symmetry_mismatch.push_back(-1);
     sym_.longest_exposure.push_back(1);
@@ -364,7 +364,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
     }
   }
   for (auto* v : {&sym_.accepted_per_level, &sym_.quiet_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level,
-                 &sym_.concentrated_per_level})
+                 &sym_.concentrated_per_level, &sym_.refined_per_level})
     v->push_back(0);
   // Low-rank models waiting for this level: a model that predicts its grandchildren's sums
   // becomes the leaf, and its children (this level's candidates) are not evaluated.
@@ -455,8 +455,44 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   // 340-360 at 1.1-1.2% when weak blocks were still accepted.)
   const bool vacuous = !pixels && within(signal - largest);
   if ((!vacuous && fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) || forced) {
-    leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
     ++sym_.accepted_per_level[level];
+    // The children's sums were measured to test the model: where a child's sums differ from the
+    // model's prediction by more than their own noise, that child's rank-1 model of its own sums
+    // is the better estimate (its error on them is their noise alone), at no cost in patterns.
+    std::vector<bool> own(sums.size(), false);
+    bool any = false;
+    if (options_.refine_leaves && !pixels)
+      for (std::size_t a = 0; a < kr.size(); ++a)
+        for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
+          const Sums& t = sums[a * kc.size() + b];
+          const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
+          const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
+          const double misfit = (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() +
+                                (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
+          const double measured = t.col_var.sum() + t.row_var.sum();
+          const double predicted = fb * fb * cand.col_var.segment(ra, ma).sum() + fa * fa * cand.row_var.segment(cb, nb).sum();
+          // E misfit = model error + measured + predicted; the model's error on the sums is the
+          // model error + predicted, the child's own is `measured`.
+          const double total = 0.5 * (t.col.sum() + t.row.sum());
+          own[a * kc.size() + b] = total > options_.noise_sigmas * std::sqrt(measured) &&
+                                   misfit > 2 * measured + (measured + predicted) * options_.noise_sigmas *
+                                                               std::sqrt(2.0 / double(ma + nb));
+          any |= own[a * kc.size() + b];
+        }
+    if (!any) {
+      leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
+      return;
+    }
+    ++sym_.refined_per_level[level];
+    for (std::size_t a = 0; a < kr.size(); ++a)
+      for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
+        const Sums& t = sums[a * kc.size() + b];
+        const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
+        if (own[a * kc.size() + b])
+          leaves_.push_back({kr[a], kc[b], false, MatrixXd(t.col), MatrixXd(t.row / (0.5 * (t.col.sum() + t.row.sum()))), {}});
+        else
+          leaves_.push_back({kr[a], kc[b], false, MatrixXd(cand.col.segment(ra, ma)), MatrixXd(cand.row.segment(cb, nb) / s), {}});
+      }
     return;
   }
   if (pixels) {
@@ -569,9 +605,20 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
       else v /= sum;
       return v;
     };
+    // The block's own sums, where they differ from that spread by more than their noise: a
+    // quiet block beside a concentrated one is quiet only next to its bright sibling, and the
+    // parent's sums over its pixels hold that sibling's light.
+    auto spread = [&](VectorXd parent, const VectorXd& parent_var, const VectorXd& own, const VectorXd& own_var) {
+      VectorXd v = shape(std::move(parent), parent_var);
+      if (!options_.refine_leaves || !(total > options_.noise_sigmas * std::sqrt(own_var.sum()))) return v;
+      const double noise = own_var.sum();
+      if ((own - total * v).squaredNorm() > 2 * noise + noise * options_.noise_sigmas * std::sqrt(2.0 / double(own.size())))
+        v = shape(own, own_var);
+      return v;
+    };
     if (total > 0)
-      leaves_.push_back({r, c, false, MatrixXd(total * shape(std::move(shape_col), shape_col_var)),
-                         MatrixXd(shape(std::move(shape_row), shape_row_var)), {}});
+      leaves_.push_back({r, c, false, MatrixXd(total * spread(std::move(shape_col), shape_col_var, col, col_var)),
+                         MatrixXd(spread(std::move(shape_row), shape_row_var, row, row_var)), {}});
     else
       leaves_.push_back({r, c, false, MatrixXd(h_->size(r), 0), MatrixXd(h_->size(c), 0), {}});
     ++sym_.quiet_per_level[level];

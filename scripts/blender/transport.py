@@ -58,6 +58,11 @@ if coaxial:
     # Blackman-Harris), the rays its projector pixel lights: the direct transport is diagonal.
     scene.cycles.pixel_filter_type = "BOX"
     scene.cycles.filter_width = 1.0
+    # Every pixel gets all its samples. Adaptive sampling (Cycles' default) stops a pixel at a
+    # noise threshold relative to its own value, which leaves the faint interreflection entries
+    # so noisy that T and T^T differ by a factor of 2 between bright off-diagonal pairs: the
+    # rendered truth would then not be reciprocal, which a coaxial rig is.
+    scene.cycles.use_adaptive_sampling = False
 scene.cycles.seed = 1
 scene.render.resolution_x = scene.render.resolution_y = C
 scene.render.resolution_percentage = 100

@@ -103,6 +103,59 @@ TEST(SymmetricPhotography, RecoversBlockRankOneTransportExactly) {
   EXPECT_EQ(planner.stats().patterns, 4u + 4u + 3u * 16u);
 }
 
+TEST(SymmetricPhotography, AcceptedBlocksKeepTheirChildrensSums) {
+  // Couplings between quadrants that are rank 1 only child by child: x x^T scaled by a factor
+  // per pair of 4 x 4 children (0.7 to 1.3). At eps 5% the flood-share allowance accepts each
+  // quadrant pair at its own level, and its rank-1 model then misses its children's sums by
+  // about a tenth. Those sums were measured to test it: with refine_leaves the children are
+  // stored as their own rank-1 models, which are exact here; as published, the block's model
+  // (0.13 measured).
+  const int side = 16;
+  const Index n = Index(side) * side;
+  auto quadrant = [side](Index i) { return int((i % side) >= side / 2) + 2 * int((i / side) >= side / 2); };
+  auto child = [side](Index i) { return int((i % side) / 4) + 4 * int((i / side) / 4); };  // 4 x 4 node
+  Rng rng(5);
+  VectorXd x(n);
+  for (Index i = 0; i < n; ++i) x(i) = rng.uniform(0.2, 1.0);
+  MatrixXd w(16, 16);
+  for (Index a = 0; a < 16; ++a)
+    for (Index b = a; b < 16; ++b) w(a, b) = w(b, a) = rng.uniform(0.7, 1.3);
+  MatrixXd T = MatrixXd::Zero(n, n);
+  for (Index i = 0; i < n; ++i)
+    for (Index j = 0; j < n; ++j)
+      if (quadrant(i) != quadrant(j)) T(i, j) = 0.004 * w(child(i), child(j)) * x(i) * x(j);
+  for (Index i = 0; i < n; ++i) T(i, i) = 0.5 + 0.3 * rng.uniform();
+  ASSERT_LT((T - T.transpose()).norm(), 1e-12);
+  auto coupling_error = [&](bool refine, std::size_t& refined, std::size_t& patterns) {
+    SimulatedRig rig(std::make_shared<const DenseOperator<double>>(T), projector(side, side), exact_camera(side, side),
+                     noiseless(), true);
+    SymmetricPhotographyOptions o;
+    o.eps = 0.05;
+    o.refine_leaves = refine;
+    SymmetricPhotographyPlanner planner(rig, o);
+    acquire(planner, rig, nullptr);
+    const MatrixXd A = planner.hmatrix().to_dense();
+    double e = 0, t = 0;
+    for (Index i = 0; i < n; ++i)
+      for (Index j = 0; j < n; ++j)
+        if (quadrant(i) != quadrant(j)) e += std::pow(A(i, j) - T(i, j), 2), t += T(i, j) * T(i, j);
+    refined = 0;
+    for (std::size_t r : planner.symmetric_stats().refined_per_level) refined += r;
+    patterns = planner.stats().patterns;
+    return std::sqrt(e / t);
+  };
+  std::size_t refined = 0, refined_off = 0, patterns = 0, patterns_off = 0;
+  const double as_published = coupling_error(false, refined_off, patterns_off);
+  const double refined_error = coupling_error(true, refined, patterns);
+  EXPECT_EQ(refined_off, 0u);
+  EXPECT_GE(refined, 1u);
+  EXPECT_GT(as_published, 0.05) << "the quadrant pairs were not accepted at their own level";
+  // Exact up to the 32-bit camera's quantization (1e-7 of a unit of light per reading, against
+  // couplings of 1e-3): 1.6e-6 measured.
+  EXPECT_LT(refined_error, 1e-5) << "as published: " << as_published;
+  EXPECT_LE(patterns, patterns_off);
+}
+
 TEST(SymmetricPhotography, ConcentratedBlocksDescendRatherThanSmearTheirLight) {
   // Direct light between two views in miniature: pixel-to-pixel couplings between two 2 x 2
   // patches far apart (a permutation), nothing else off the diagonal. Every block around the

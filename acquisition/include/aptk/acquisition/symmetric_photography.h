@@ -80,6 +80,11 @@ struct SymmetricPhotographyOptions {
   /// grandchildren's sums, measured at the next level anyway, it becomes the leaf and its
   /// children stop descending.
   int max_rank = 1;
+  /// Beyond the paper: an accepted block's children's sums, measured to test its model, also
+  /// refine it. Each child whose sums the rank-1 model misses by more than their own noise gets
+  /// the rank-1 model of its own sums (the block is stored as its children); no pattern is added.
+  /// false: the accepted block's rank-1 model, as published.
+  bool refine_leaves = true;
 
   void validate() const;
 };
@@ -94,6 +99,9 @@ struct SymmetricPhotographyStats {
   /// allows, so that it could not fail: the brightest child descended alone (beyond the paper).
   std::vector<std::size_t> concentrated_per_level;
   std::vector<std::size_t> dense_per_level;     ///< Dense leaves (children were pixels).
+  /// Accepted blocks stored as their children, where some children's own sums beat the block's
+  /// model (refine_leaves; counted in accepted_per_level too).
+  std::vector<std::size_t> refined_per_level;
   std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
   std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
   std::vector<double> longest_exposure;         ///< Longest exposure of each level's frames, over the calibration one.
