@@ -44,6 +44,7 @@ void run_scene(SceneArgs& a) {
 struct AcquireArgs : RigFlags {
   std::string size;
   int views = 1;
+  bool colour = false;
 };
 
 void run_acquire(AcquireArgs& a) {
@@ -55,6 +56,10 @@ void run_acquire(AcquireArgs& a) {
     if (a.size.empty()) throw InputError("--device " + o.device + ": needs --size WxH (per view) and --views N");
     std::tie(o.projector.width, o.projector.height) = parse_size(a.size, "--size");
     o.projector.views = a.views;
+    o.camera.channels = a.colour ? 3 : 1;
+  } else if (a.colour) {
+    throw InputError("--colour: the simulated rig takes its channels from the transport of --device " + o.device +
+                     " (a coaxial transport with 3 channels gives a colour rig)");
   }
   finish_rig_flags(a);
   ProgressBar bar(a.common.quiet);
@@ -105,6 +110,8 @@ void add_symmetric_commands(CLI::App& app) {
   d->add_option("--max-level", a->options.symmetric.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--views", a->views, "Coaxial pairs (dir:, cmd:)")->capture_default_str();
+  d->add_flag("--colour", a->colour, "An RGB camera (dir:, cmd:): one symmetric transport per channel, measured together "
+                                     "(default: one channel, colour frames averaged)");
   d->add_option("--view-gain-mismatch", a->options.sensor.view_gain_mismatch, "sim: camera/projector gain mismatch per view")
       ->capture_default_str();
   d->add_option("--pixel-gain-mismatch", a->options.sensor.pixel_gain_mismatch, "sim: gain ramp across each camera")

@@ -281,9 +281,6 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
   ThreadScope threads(o.threads);
   Stopwatch clock;
   const bool symmetric = o.planner == PlannerKind::Symmetric;
-  if (symmetric && rig.camera.channels != 1)
-    throw InputError(concat("symmetric photography measures one camera channel (a symmetric transport); this camera has ",
-                            rig.camera.channels, " (with one channel, RGB frames are averaged)"));
   AcquisitionResult r;
   r.exposure = rig.camera.exposure;
   const std::string radiometry = radiometry_key(o, rig.camera);

@@ -134,4 +134,45 @@ PixelHierarchy build_pixel_hierarchy(int width, int height, int views, Index lea
   return b.finish();
 }
 
+
+ClusterTree stack_planes(const ClusterTree& tree, int planes, std::vector<int>& plane_root) {
+  APTK_CHECK(planes >= 1, "at least one plane");
+  const Index n = tree.size();
+  const auto& copy = tree.nodes();
+  std::vector<ClusterNode> nodes;
+  plane_root.assign(std::size_t(planes), -1);
+  // Planes [first, last): one copy of the tree, or a node splitting them in two halves.
+  auto build = [&](auto&& self, int first, int last, int level) -> int {
+    const int id = int(nodes.size());
+    if (last - first == 1) {
+      plane_root[std::size_t(first)] = id;
+      for (ClusterNode c : copy) {
+        c.begin += first * n;
+        c.end += first * n;
+        if (!c.leaf()) c.left += id, c.right += id;
+        c.level += level;
+        nodes.push_back(std::move(c));
+      }
+      return id;
+    }
+    nodes.emplace_back();
+    const int mid = (first + last) / 2;
+    const int left = self(self, first, mid, level + 1), right = self(self, mid, last, level + 1);
+    ClusterNode& node = nodes[std::size_t(id)];
+    node.begin = first * n;
+    node.end = last * n;
+    node.left = left;
+    node.right = right;
+    node.level = level;
+    node.lo = copy[0].lo;
+    node.hi = copy[0].hi;
+    return id;
+  };
+  build(build, 0, planes, 0);
+  std::vector<Index> perm(std::size_t(n) * std::size_t(planes));
+  for (int k = 0; k < planes; ++k)
+    for (Index p = 0; p < n; ++p) perm[std::size_t(k * n + p)] = k * n + tree.perm()[std::size_t(p)];
+  return ClusterTree::from_parts(std::move(nodes), std::move(perm));
+}
+
 }  // namespace aptk::acquisition::internal

@@ -35,4 +35,9 @@ struct PixelHierarchy {
 /// views x (width x height) pixels, pixel index = view * width * height + y * width + x.
 PixelHierarchy build_pixel_hierarchy(int width, int height, int views, Eigen::Index leaf_pixels = 16);
 
+/// The row tree of a colour transport over `tree`'s pixels: one copy of `tree` per channel
+/// plane (index channel * n + pixel), under binary nodes that split the planes. plane_root[k]
+/// is the node of plane k's root; a node t of `tree` is node plane_root[k] + t there.
+ClusterTree stack_planes(const ClusterTree& tree, int planes, std::vector<int>& plane_root);
+
 }  // namespace aptk::acquisition::internal

@@ -66,8 +66,6 @@ SimulatedRig::SimulatedRig(std::shared_ptr<const LinearOperator> transport, Proj
     throw InputError(concat("simulated rig: the transport is ", T_->rows(), " x ", T_->cols(), ", the camera has ",
                             camera_.pixels(), " pixels", camera_.channels > 1 ? concat(" x ", camera_.channels, " channels") : "",
                             " and the projector ", projector_.pixels()));
-  if (coaxial_ && camera_.channels != 1)
-    throw InputError("simulated rig: a coaxial (symmetric) rig has one camera channel");
   if (coaxial_ && (projector_.width != camera_.width || projector_.height != camera_.height ||
                    projector_.views != camera_.views))
     throw InputError(concat("simulated rig: a coaxial rig pairs equal views; the projector is ", projector_.views, " x ",

@@ -46,15 +46,22 @@ SymmetricPhotographyPlanner::SymmetricPhotographyPlanner(const Device& device, S
                             projector_.views, " x ", projector_.width, " x ", projector_.height, ", the camera ",
                             cam.views, " x ", cam.width, " x ", cam.height));
   if (projector_.pixels() < 2) throw InputError("symmetric photography: the rig has a single pixel");
+  channels_ = cam.channels;
+  if (channels_ < 1) throw InputError(concat("symmetric photography: the camera has ", channels_, " channels"));
+  if (channels_ > 1 && options_.max_rank > 1)
+    throw InputError(concat("symmetric photography: the low-rank variant (max_rank ", options_.max_rank,
+                            ") measures one channel; this camera has ", channels_, " (use max_rank 1)"));
+  noise_a_ = noise_b_ = VectorXd::Zero(channels_);
   h_ = std::make_unique<internal::PixelHierarchy>(
       internal::build_pixel_hierarchy(projector_.width, projector_.height, projector_.views));
 }
 
-double SymmetricPhotographyPlanner::variance(double radiance, double relative) const {
+double SymmetricPhotographyPlanner::variance(double radiance, double relative, int channel) const {
   // A difference with the mean of two black frames: sigma^2(I) + sigma^2(0) / 2, in units of
   // emitted light. In radiance, read noise falls with the square of the exposure, shot noise with it.
   const double scale = 1 - projector_.black_level;
-  return (noise_a_ * (1 / (relative * relative) + 0.5) + noise_b_ * std::max(0.0, radiance) / relative) / (scale * scale);
+  return (noise_a_(channel) * (1 / (relative * relative) + 0.5) + noise_b_(channel) * std::max(0.0, radiance) / relative) /
+         (scale * scale);
 }
 
 std::vector<Pattern> SymmetricPhotographyPlanner::next() {
@@ -95,7 +102,7 @@ std::vector<double> SymmetricPhotographyPlanner::predict_peaks() const {
   for (std::size_t k = 0; k < lit_.size(); ++k) {
     VectorXd x = VectorXd::Zero(projector_.pixels());
     for (int q : lit_[k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
-    VectorXd y = known_response(x);
+    MatrixXd y = known_response(x);
     // The unresolved blocks lit: the part of each parent lit, seen where it is read, by the
     // block's rank-1 model; but a parent's own block holds the direct light, which falls on the
     // part itself, so there the whole parent's response (an upper bound, the light being
@@ -103,18 +110,21 @@ std::vector<double> SymmetricPhotographyPlanner::predict_peaks() const {
     for (const auto& [parent, part] : lit_parent_[k])
       for (int q : partners_.at(parent)) {
         const auto [col, row] = sums(q, parent);
-        const double total = 0.5 * (col->sum() + row->sum());
-        if (!(total > 0)) continue;
-        const double lit_share = row->segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total;
-        auto seen = y.segment(h_->begin(q), h_->size(q));
-        if (q != parent) {
-          seen += *col * lit_share;
-          continue;
+        for (int ch = 0; ch < channels_; ++ch) {
+          const double total = 0.5 * (col->col(ch).sum() + row->col(ch).sum());
+          if (!(total > 0)) continue;
+          const double lit_share = row->col(ch).segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total;
+          auto seen = y.col(ch).segment(h_->begin(q), h_->size(q));
+          const auto c = col->col(ch);
+          if (q != parent) {
+            seen += c * lit_share;
+            continue;
+          }
+          const Index p0 = h_->begin(part) - h_->begin(q), pn = h_->size(part);
+          seen.head(p0) += c.head(p0) * lit_share;
+          seen.segment(p0, pn) += c.segment(p0, pn);
+          seen.tail(seen.size() - p0 - pn) += c.tail(seen.size() - p0 - pn) * lit_share;
         }
-        const Index p0 = h_->begin(part) - h_->begin(q), pn = h_->size(part);
-        seen.head(p0) += col->head(p0) * lit_share;
-        seen.segment(p0, pn) += col->segment(p0, pn);
-        seen.tail(seen.size() - p0 - pn) += col->tail(seen.size() - p0 - pn) * lit_share;
       }
     peaks[k] = (black_ + scale * y).maxCoeff();
   }
@@ -170,7 +180,7 @@ void SymmetricPhotographyPlanner::plan_level() {
   auto scale = [&](int q, int p) {
     const double own = signal(q, p);
     const double part = double(h_->size(p)) / double(h_->parts(p).size()) / double(flood_.size());
-    return std::sqrt(own * own + options_.flood_share * flood_.segment(h_->begin(q), h_->size(q)).squaredNorm() * part);
+    return std::sqrt(own * own + options_.flood_share * flood_.middleRows(h_->begin(q), h_->size(q)).squaredNorm() * part);
   };
   // A coupling's subtracted prediction is off by up to `crosstalk` of it: negligible when that
   // stays within eps of the reading (and never above a tenth of it, the most measured safe).
@@ -247,28 +257,31 @@ void SymmetricPhotographyPlanner::plan_level() {
   sym_.nodes_in_parallel.push_back(most_nodes);
 }
 
-VectorXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
+MatrixXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
   VectorXd prefix(x.size() + 1);  // lit pixels before each position: skip unlit blocks at once
   prefix(0) = 0;
   for (Index i = 0; i < x.size(); ++i) prefix(i + 1) = prefix(i) + x(i);
   auto lit = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)) > 0; };
-  VectorXd y = VectorXd::Zero(x.size());
+  MatrixXd y = MatrixXd::Zero(x.size(), channels_);
   for (const Leaf& l : leaves_) {
     if (!l.dense && l.U.cols() == 0) continue;  // zero block
     const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
-    if (lit(l.c)) {
-      if (l.dense) y.segment(r0, m).noalias() += l.M * x.segment(c0, n);
-      else y.segment(r0, m).noalias() += l.U * (l.V.transpose() * x.segment(c0, n));
-    }
-    if (l.r != l.c && lit(l.r)) {
-      if (l.dense) y.segment(c0, n).noalias() += l.M.transpose() * x.segment(r0, m);
-      else y.segment(c0, n).noalias() += l.V * (l.U.transpose() * x.segment(r0, m));
+    const Index k = l.U.cols() / channels_;
+    for (int ch = 0; ch < channels_; ++ch) {
+      if (lit(l.c)) {
+        if (l.dense) y.col(ch).segment(r0, m).noalias() += l.M.middleCols(ch * n, n) * x.segment(c0, n);
+        else y.col(ch).segment(r0, m).noalias() += l.U.middleCols(ch * k, k) * (l.V.middleCols(ch * k, k).transpose() * x.segment(c0, n));
+      }
+      if (l.r != l.c && lit(l.r)) {
+        if (l.dense) y.col(ch).segment(c0, n).noalias() += l.M.middleCols(ch * n, n).transpose() * x.segment(r0, m);
+        else y.col(ch).segment(c0, n).noalias() += l.V.middleCols(ch * k, k) * (l.U.middleCols(ch * k, k).transpose() * x.segment(r0, m));
+      }
     }
   }
   return y;
 }
 
-std::pair<const VectorXd*, const VectorXd*> SymmetricPhotographyPlanner::sums(int read, int lit) const {
+std::pair<const MatrixXd*, const MatrixXd*> SymmetricPhotographyPlanner::sums(int read, int lit) const {
   const auto it = candidate_at_.find({std::min(read, lit), std::max(read, lit)});
   APTK_CHECK(it != candidate_at_.end(), "an unresolved block");
   const Candidate& c = candidates_[it->second];
@@ -296,25 +309,40 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
     throw InputError(concat("symmetric photography: observed ", r.size(), " frames for a batch of ", lit_.size(), " patterns"));
   const Index n = projector_.pixels();
   for (std::size_t i = 0; i < r.size(); ++i)
-    if (r[i].size() != n)
-      throw InputError(concat("symmetric photography: frame ", i, " has ", r[i].size(), " pixels, the rig ", n));
+    if (r[i].size() != n * channels_)
+      throw InputError(concat("symmetric photography: frame ", i, " has ", r[i].size(), " values, the rig ", n,
+                              channels_ > 1 ? concat(" pixels x ", channels_, " channels") : " pixels"));
   const auto& perm = h_->tree.perm();
+  // Tree order, one column per channel (a frame holds the channels' planes in turn).
   auto tree_order = [&](const VectorXd& v) {
-    VectorXd t(v.size());
-    for (Index k = 0; k < v.size(); ++k) t(k) = v(perm[std::size_t(k)]);
+    MatrixXd t(n, channels_);
+    for (int ch = 0; ch < channels_; ++ch)
+      for (Index k = 0; k < n; ++k) t(k, ch) = v(ch * n + perm[std::size_t(k)]);
     return t;
+  };
+  auto variances = [&](const MatrixXd& radiance, double relative, double divisor) {
+    MatrixXd var(radiance.rows(), radiance.cols());
+    for (int ch = 0; ch < channels_; ++ch)
+      for (Index k = 0; k < radiance.rows(); ++k) var(k, ch) = variance(radiance(k, ch), relative, ch) / divisor;
+    return var;
   };
   const double scale = 1 - projector_.black_level;
   if (phase_ == 0) {
     // Noise model from the repeated frames (as dual photography), then the floodlit root.
     black_ = tree_order(0.5 * (r[0] + r[1]));
-    noise_a_ = (r[0] - r[1]).squaredNorm() / (2.0 * double(n));
-    const VectorXd var = (r[2] - r[3]).array().square() / 2.0;
-    const VectorXd signal = (0.5 * (r[2] + r[3])).cwiseMax(0.0);
-    noise_b_ = signal.squaredNorm() > 0 ? std::max(0.0, (var.array() - noise_a_).matrix().dot(signal) / signal.squaredNorm()) : 0.0;
-    const VectorXd full = tree_order(0.5 * (r[2] + r[3]));
+    for (int ch = 0; ch < channels_; ++ch) {
+      const auto b0 = r[0].segment(ch * n, n), b1 = r[1].segment(ch * n, n);
+      const auto f0 = r[2].segment(ch * n, n), f1 = r[3].segment(ch * n, n);
+      noise_a_(ch) = (b0 - b1).squaredNorm() / (2.0 * double(n));
+      const VectorXd var = (f0 - f1).array().square() / 2.0;
+      const VectorXd signal = (0.5 * (f0 + f1)).cwiseMax(0.0);
+      noise_b_(ch) = signal.squaredNorm() > 0
+                         ? std::max(0.0, (var.array() - noise_a_(ch)).matrix().dot(signal) / signal.squaredNorm())
+                         : 0.0;
+    }
+    const MatrixXd full = tree_order(0.5 * (r[2] + r[3]));
     Candidate root{h_->root(), h_->root(), (full - black_) / scale, {}, {}, {}};
-    root.col_var = full.unaryExpr([&](double v) { return variance(v) / 2; });
+    root.col_var = variances(full, 1, 2);
     root.row = root.col;
     flood_ = root.col;
     root.row_var = root.col_var;
@@ -335,20 +363,20 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   const std::size_t batch = 32;
   for (std::size_t first = 0; first < r.size(); first += batch) {
     const std::size_t count = std::min(batch, r.size() - first);
-    std::vector<VectorXd> residual(count), var(count);
+    std::vector<MatrixXd> residual(count), var(count);
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::size_t k = 0; k < count; ++k) {
       VectorXd x = VectorXd::Zero(n);
       for (int q : lit_[first + k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
-      const VectorXd y = tree_order(r[first + k]);
+      const MatrixXd y = tree_order(r[first + k]);
       residual[k] = (y - black_) / scale - known_response(x);
-      var[k] = y.unaryExpr([&, e = relative[first + k]](double v) { return variance(v, e); });
+      var[k] = variances(y, relative[first + k], 1);
     }
     for (std::size_t k = 0; k < count; ++k) {
       const auto& lit_parts = lit_parent_[first + k];
       for (const auto& [parent, s] : lit_parts)
         for (int q : reads_.at(s)) {
-          Reading rd{residual[k].segment(h_->begin(q), h_->size(q)), var[k].segment(h_->begin(q), h_->size(q))};
+          Reading rd{residual[k].middleRows(h_->begin(q), h_->size(q)), var[k].middleRows(h_->begin(q), h_->size(q))};
           // Unresolved couplings lit with s (negligible by the schedule): their rank-1 predictions.
           for (int other : partners_.at(q)) {
             if (other == parent) continue;
@@ -356,8 +384,12 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
             if (lit_other == lit_parts.end()) continue;
             const auto [col, row] = sums(q, other);
             const int part = lit_other->second;
-            const double total = 0.5 * (col->sum() + row->sum());
-            if (total > 0) rd.value -= *col * (row->segment(h_->begin(part) - h_->begin(other), h_->size(part)).sum() / total);
+            for (int ch = 0; ch < channels_; ++ch) {
+              const double total = 0.5 * (col->col(ch).sum() + row->col(ch).sum());
+              if (total > 0)
+                rd.value.col(ch) -=
+                    col->col(ch) * (row->col(ch).segment(h_->begin(part) - h_->begin(other), h_->size(part)).sum() / total);
+            }
           }
           readings_[{s, q}] = std::move(rd);
         }
@@ -402,12 +434,58 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   if (candidates_.empty()) phase_ = 2;
 }
 
+Eigen::RowVectorXd SymmetricPhotographyPlanner::model_totals(const MatrixXd& col, const MatrixXd& col_var,
+                                                             const MatrixXd& row, const MatrixXd& row_var) const {
+  Eigen::RowVectorXd total(channels_);
+  for (int ch = 0; ch < channels_; ++ch) {
+    const double s = 0.5 * (col.col(ch).sum() + row.col(ch).sum());
+    const double sigma = std::sqrt(std::max(col_var.col(ch).sum(), row_var.col(ch).sum()));
+    total(ch) = s > options_.noise_sigmas * sigma && s > 0 ? s : 0;
+  }
+  return total;
+}
+
+/// a / s per channel, 0 where s is 0.
+static Eigen::RowVectorXd share(const Eigen::RowVectorXd& a, const Eigen::RowVectorXd& s) {
+  Eigen::RowVectorXd f(a.size());
+  for (Index ch = 0; ch < a.size(); ++ch) f(ch) = s(ch) > 0 ? a(ch) / s(ch) : 0;
+  return f;
+}
+
+SymmetricPhotographyPlanner::Leaf SymmetricPhotographyPlanner::rank_one(int r, int c, const MatrixXd& col,
+                                                                        const MatrixXd& col_var, const MatrixXd& row,
+                                                                        const MatrixXd& row_var) const {
+  const Eigen::RowVectorXd s = model_totals(col, col_var, row, row_var);
+  Leaf l{r, c, false, col, row, {}};
+  for (int ch = 0; ch < channels_; ++ch) {
+    if (s(ch) > 0) {
+      l.V.col(ch) /= s(ch);
+      continue;
+    }
+    // A channel whose total is within its noise (a colour block lit in one colour): the total,
+    // spread as the sums spread it where they stand above their noise, else evenly.
+    const double total = std::max(0.0, 0.5 * (col.col(ch).sum() + row.col(ch).sum()));
+    l.U.col(ch) = total * shape(col.col(ch), col_var.col(ch));
+    l.V.col(ch) = shape(row.col(ch), row_var.col(ch));
+  }
+  return l;
+}
+
+VectorXd SymmetricPhotographyPlanner::shape(const VectorXd& sums, const VectorXd& var) const {
+  VectorXd v = sums.cwiseMax(0.0);
+  const double sum = v.sum();
+  if (!(sum > options_.noise_sigmas * std::sqrt(var.sum())) || !(sum > 0)) v.setConstant(1.0 / double(v.size()));
+  else v /= sum;
+  return v;
+}
+
 void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Candidate>& next,
                                            std::vector<double>& mismatch) {
   const auto kr = h_->parts(cand.r), kc = h_->parts(cand.c);
   const Index r0 = h_->begin(cand.r), c0 = h_->begin(cand.c);
-  const double s = 0.5 * (cand.col.sum() + cand.row.sum());
-  // The children's measured sums against the rank-1 model's predictions.
+  // The block's rank-1 model, c r^T / s per channel (0 for a channel within its noise).
+  const Eigen::RowVectorXd s = model_totals(cand.col, cand.col_var, cand.row, cand.row_var);
+  // The children's measured sums against the rank-1 model's predictions, over every channel.
   double residual = 0, signal = 0, noise = 0, flood = 0, largest = 0;
   std::size_t dominant = 0;  // the child with the most light
   Index entries = 0;
@@ -415,7 +493,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   for (int q : kr) pixels &= h_->pixel(q);
   for (int q : kc) pixels &= h_->pixel(q);
   struct Sums {
-    VectorXd col, col_var, row, row_var;
+    MatrixXd col, col_var, row, row_var;
+    double misfit, measured, predicted;  // squared misfit of the model, noise of the sums, of the prediction
   };
   std::vector<Sums> sums(kr.size() * kc.size());
   for (std::size_t a = 0; a < kr.size(); ++a)
@@ -424,24 +503,32 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       const Reading& lc = reading(kc[b], cand.r);
       const Reading& lr = reading(kr[a], cand.c);
       Sums& t = sums[a * kc.size() + b];
-      t = {lc.value.segment(ra, ma), lc.var.segment(ra, ma), lr.value.segment(cb, nb), lr.var.segment(cb, nb)};
-      const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
-      residual += (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() + (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
+      t.col = lc.value.middleRows(ra, ma);
+      t.col_var = lc.var.middleRows(ra, ma);
+      t.row = lr.value.middleRows(cb, nb);
+      t.row_var = lr.var.middleRows(cb, nb);
+      const Eigen::RowVectorXd fb = share(cand.row.middleRows(cb, nb).colwise().sum(), s),
+                               fa = share(cand.col.middleRows(ra, ma).colwise().sum(), s);
+      t.misfit = (t.col - cand.col.middleRows(ra, ma) * fb.asDiagonal()).squaredNorm() +
+                 (t.row - cand.row.middleRows(cb, nb) * fa.asDiagonal()).squaredNorm();
+      t.measured = t.col_var.sum() + t.row_var.sum();
+      t.predicted = cand.col_var.middleRows(ra, ma).colwise().sum().dot(fb.cwiseAbs2()) +
+                    cand.row_var.middleRows(cb, nb).colwise().sum().dot(fa.cwiseAbs2());
+      residual += t.misfit;
       const double child = t.col.squaredNorm() + t.row.squaredNorm();
       signal += child;
       if (child > largest && (cand.r != cand.c || a <= b)) {
         largest = child;
         dominant = a * kc.size() + b;
       }
-      flood += flood_.segment(h_->begin(kr[a]), ma).squaredNorm() * double(nb) +
-               flood_.segment(h_->begin(kc[b]), nb).squaredNorm() * double(ma);
-      noise += t.col_var.sum() + t.row_var.sum() + fb * fb * cand.col_var.segment(ra, ma).sum() +
-               fa * fa * cand.row_var.segment(cb, nb).sum();
-      entries += ma + nb;
+      flood += flood_.middleRows(h_->begin(kr[a]), ma).squaredNorm() * double(nb) +
+               flood_.middleRows(h_->begin(kc[b]), nb).squaredNorm() * double(ma);
+      noise += t.measured + t.predicted;
+      entries += (ma + nb) * channels_;
     }
   const std::size_t level = std::size_t(stats_.level);
   const bool forced = options_.max_level >= 0 && stats_.level >= options_.max_level;
-  const Fit fit{residual, signal, noise, flood / double(flood_.size()), entries};
+  const Fit fit{residual, signal, noise, flood / double(flood_.rows()), entries};
   // A block whose light lies in one child passes whatever that child holds (its predicted sums
   // are its measured ones): where the other children's light is within the allowance, the test
   // says nothing about the block, so the brightest child descends alone, and the others become
@@ -456,31 +543,27 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
   const bool vacuous = !pixels && within(signal - largest);
   if ((!vacuous && fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) || forced) {
     ++sym_.accepted_per_level[level];
+    const Leaf model = rank_one(cand.r, cand.c, cand.col, cand.col_var, cand.row, cand.row_var);
     // The children's sums were measured to test the model: where a child's sums differ from the
     // model's prediction by more than their own noise, that child's rank-1 model of its own sums
     // is the better estimate (its error on them is their noise alone), at no cost in patterns.
+    // E misfit = model error + measured + predicted; the model's error on the sums is the model
+    // error + predicted, the child's own is `measured`.
     std::vector<bool> own(sums.size(), false);
     bool any = false;
     if (options_.refine_leaves && !pixels)
       for (std::size_t a = 0; a < kr.size(); ++a)
         for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
           const Sums& t = sums[a * kc.size() + b];
-          const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
-          const double fb = cand.row.segment(cb, nb).sum() / s, fa = cand.col.segment(ra, ma).sum() / s;
-          const double misfit = (t.col - fb * cand.col.segment(ra, ma)).squaredNorm() +
-                                (t.row - fa * cand.row.segment(cb, nb)).squaredNorm();
-          const double measured = t.col_var.sum() + t.row_var.sum();
-          const double predicted = fb * fb * cand.col_var.segment(ra, ma).sum() + fa * fa * cand.row_var.segment(cb, nb).sum();
-          // E misfit = model error + measured + predicted; the model's error on the sums is the
-          // model error + predicted, the child's own is `measured`.
           const double total = 0.5 * (t.col.sum() + t.row.sum());
-          own[a * kc.size() + b] = total > options_.noise_sigmas * std::sqrt(measured) &&
-                                   misfit > 2 * measured + (measured + predicted) * options_.noise_sigmas *
-                                                               std::sqrt(2.0 / double(ma + nb));
+          const double dof = double((t.col.rows() + t.row.rows()) * channels_);
+          own[a * kc.size() + b] =
+              total > options_.noise_sigmas * std::sqrt(t.measured) &&
+              t.misfit > 2 * t.measured + (t.measured + t.predicted) * options_.noise_sigmas * std::sqrt(2.0 / dof);
           any |= own[a * kc.size() + b];
         }
     if (!any) {
-      leaves_.push_back({cand.r, cand.c, false, MatrixXd(cand.col), MatrixXd(cand.row / s), {}});
+      leaves_.push_back(model);
       return;
     }
     ++sym_.refined_per_level[level];
@@ -488,26 +571,26 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
         const Sums& t = sums[a * kc.size() + b];
         const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
-        if (own[a * kc.size() + b])
-          leaves_.push_back({kr[a], kc[b], false, MatrixXd(t.col), MatrixXd(t.row / (0.5 * (t.col.sum() + t.row.sum()))), {}});
-        else
-          leaves_.push_back({kr[a], kc[b], false, MatrixXd(cand.col.segment(ra, ma)), MatrixXd(cand.row.segment(cb, nb) / s), {}});
+        if (own[a * kc.size() + b]) leaves_.push_back(rank_one(kr[a], kc[b], t.col, t.col_var, t.row, t.row_var));
+        else leaves_.push_back({kr[a], kc[b], false, model.U.middleRows(ra, ma), model.V.middleRows(cb, nb), {}});
       }
     return;
   }
   if (pixels) {
     // Children are single pixels: the block itself, each entry seen from both sides.
-    MatrixXd M(h_->size(cand.r), h_->size(cand.c));
+    const Index m = h_->size(cand.r), n = h_->size(cand.c);
+    MatrixXd M(m, n * channels_);
     for (std::size_t a = 0; a < kr.size(); ++a)
       for (std::size_t b = 0; b < kc.size(); ++b) {
         const Sums& t = sums[a * kc.size() + b];
-        M(h_->begin(kr[a]) - r0, h_->begin(kc[b]) - c0) = 0.5 * (t.col(0) + t.row(0));
+        for (int ch = 0; ch < channels_; ++ch)
+          M(h_->begin(kr[a]) - r0, ch * n + h_->begin(kc[b]) - c0) = 0.5 * (t.col(0, ch) + t.row(0, ch));
       }
     leaves_.push_back({cand.r, cand.c, true, {}, {}, std::move(M)});
     ++sym_.dense_per_level[level];
     return;
   }
-  // The low-rank variant: the model the children's sums determine, tested at the next level.
+  // The low-rank variant (one channel): the model the children's sums determine, tested at the next level.
   Pending pending{cand.r, cand.c, {}, {}, {}};
   if (options_.max_rank > 1 && cand.r != cand.c && !vacuous) {
     MatrixXd Y(h_->size(cand.r), Index(kc.size())), Z(h_->size(cand.c), Index(kr.size())),
@@ -515,8 +598,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
     for (std::size_t a = 0; a < kr.size(); ++a)
       for (std::size_t b = 0; b < kc.size(); ++b) {
         const Sums& t = sums[a * kc.size() + b];
-        Y.col(Index(b)).segment(h_->begin(kr[a]) - r0, t.col.size()) = t.col;
-        Z.col(Index(a)).segment(h_->begin(kc[b]) - c0, t.row.size()) = t.row;
+        Y.col(Index(b)).segment(h_->begin(kr[a]) - r0, t.col.rows()) = t.col.col(0);
+        Z.col(Index(a)).segment(h_->begin(kc[b]) - c0, t.row.rows()) = t.row.col(0);
         W(Index(a), Index(b)) = 0.5 * (t.col.sum() + t.row.sum());
       }
     const Eigen::JacobiSVD<MatrixXd> svd(W, Eigen::ComputeThinU | Eigen::ComputeThinV);
@@ -533,8 +616,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       Sums& t = sums[a * kc.size() + b];
       const Index ra = h_->begin(kr[a]) - r0, cb = h_->begin(kc[b]) - c0;
       add_child(kr[a], kc[b], std::move(t.col), std::move(t.col_var), std::move(t.row), std::move(t.row_var),
-                cand.col.segment(ra, h_->size(kr[a])), cand.col_var.segment(ra, h_->size(kr[a])),
-                cand.row.segment(cb, h_->size(kc[b])), cand.row_var.segment(cb, h_->size(kc[b])),
+                cand.col.middleRows(ra, h_->size(kr[a])), cand.col_var.middleRows(ra, h_->size(kr[a])),
+                cand.row.middleRows(cb, h_->size(kc[b])), cand.row_var.middleRows(cb, h_->size(kc[b])),
                 vacuous && a * kc.size() + b != dominant, next, mismatch);
     }
   // Only when every child is a candidate (none a leaf already), so the model can replace them.
@@ -553,28 +636,29 @@ bool SymmetricPhotographyPlanner::Fit::passes(double eps, double sigmas, double 
 
 void SymmetricPhotographyPlanner::add_fit(int r, int c, const MatrixXd& U, const MatrixXd& V, int r2, int c2,
                                           Fit& fit) const {
+  // The low-rank variant measures one channel (checked in the constructor).
   const auto kr = h_->parts(r2), kc = h_->parts(c2);
   for (int a : kr)
     for (int b : kc) {
       const Index ra = h_->begin(a), ma = h_->size(a), cb = h_->begin(b), nb = h_->size(b);
       const Reading& lc = reading(b, r2);
       const Reading& lr = reading(a, c2);
-      const auto col = lc.value.segment(ra - h_->begin(r2), ma), row = lr.value.segment(cb - h_->begin(c2), nb);
+      const auto col = lc.value.col(0).segment(ra - h_->begin(r2), ma), row = lr.value.col(0).segment(cb - h_->begin(c2), nb);
       const auto Ua = U.middleRows(ra - h_->begin(r), ma), Vb = V.middleRows(cb - h_->begin(c), nb);
       fit.residual += (col - Ua * Vb.colwise().sum().transpose()).squaredNorm() +
                       (row - Vb * Ua.colwise().sum().transpose()).squaredNorm();
       fit.signal += col.squaredNorm() + row.squaredNorm();
-      fit.flood += (flood_.segment(ra, ma).squaredNorm() * double(nb) + flood_.segment(cb, nb).squaredNorm() * double(ma)) /
-                   double(flood_.size());
+      fit.flood += (flood_.middleRows(ra, ma).squaredNorm() * double(nb) + flood_.middleRows(cb, nb).squaredNorm() * double(ma)) /
+                   double(flood_.rows());
       // The model's own noise is about that of the sums it came from: count the measured noise twice.
-      fit.noise += 2 * (lc.var.segment(ra - h_->begin(r2), ma).sum() + lr.var.segment(cb - h_->begin(c2), nb).sum());
+      fit.noise += 2 * (lc.var.col(0).segment(ra - h_->begin(r2), ma).sum() + lr.var.col(0).segment(cb - h_->begin(c2), nb).sum());
       fit.entries += ma + nb;
     }
 }
 
-void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd col_var, VectorXd row, VectorXd row_var,
-                                            VectorXd shape_col, VectorXd shape_col_var, VectorXd shape_row,
-                                            VectorXd shape_row_var, bool quiet,
+void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd col_var, MatrixXd row, MatrixXd row_var,
+                                            MatrixXd shape_col, MatrixXd shape_col_var, MatrixXd shape_row,
+                                            MatrixXd shape_row_var, bool quiet,
                                             std::vector<Candidate>& next, std::vector<double>& mismatch) {
   if (r > c) {  // canonical orientation: the transpose swaps the roles of the sums
     std::swap(r, c);
@@ -584,43 +668,42 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, VectorXd col, VectorXd
     std::swap(shape_col_var, shape_row_var);
   }
   const std::size_t level = std::size_t(stats_.level);
+  // Over every channel: one decision for the block.
   const double sc = col.sum(), sr = row.sum(), sigma = std::sqrt(std::max(col_var.sum(), row_var.sum()));
   // The root's children (quadrants, or the views of a multi-view rig) come from images with
   // nothing subtracted: where their totals are far above the noise (100 sigma moves them by 1%),
   // the two totals' mismatch measures the calibration itself.
   if (level == 1 && r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back(std::fabs(sc - sr) / (0.5 * (sc + sr)));
   if (h_->pixel(r) && h_->pixel(c)) {
-    leaves_.push_back({r, c, true, {}, {}, MatrixXd::Constant(1, 1, 0.5 * (col(0) + row(0)))});
+    leaves_.push_back({r, c, true, {}, {}, 0.5 * (col + row)});  // 1 x channels
     ++sym_.dense_per_level[level];
     return;
   }
   if (quiet || 0.5 * (sc + sr) <= options_.noise_sigmas * sigma) {
     // Below the noise: not zero (the light of many such blocks adds up), but the measured total
     // spread as the parent's model spreads it where its sums stand above their noise, else evenly.
-    const double total = std::max(0.0, 0.5 * (sc + sr));
-    auto shape = [&](VectorXd v, const VectorXd& var) {
-      v = v.cwiseMax(0.0);
-      const double sum = v.sum();
-      if (!(sum > options_.noise_sigmas * std::sqrt(var.sum())) || !(sum > 0)) v.setConstant(1.0 / double(v.size()));
-      else v /= sum;
-      return v;
-    };
-    // The block's own sums, where they differ from that spread by more than their noise: a
-    // quiet block beside a concentrated one is quiet only next to its bright sibling, and the
-    // parent's sums over its pixels hold that sibling's light.
-    auto spread = [&](VectorXd parent, const VectorXd& parent_var, const VectorXd& own, const VectorXd& own_var) {
-      VectorXd v = shape(std::move(parent), parent_var);
-      if (!options_.refine_leaves || !(total > options_.noise_sigmas * std::sqrt(own_var.sum()))) return v;
-      const double noise = own_var.sum();
-      if ((own - total * v).squaredNorm() > 2 * noise + noise * options_.noise_sigmas * std::sqrt(2.0 / double(own.size())))
-        v = shape(own, own_var);
-      return v;
-    };
-    if (total > 0)
-      leaves_.push_back({r, c, false, MatrixXd(total * spread(std::move(shape_col), shape_col_var, col, col_var)),
-                         MatrixXd(spread(std::move(shape_row), shape_row_var, row, row_var)), {}});
-    else
-      leaves_.push_back({r, c, false, MatrixXd(h_->size(r), 0), MatrixXd(h_->size(c), 0), {}});
+    // The block's own sums where they differ from that spread by more than their noise: a quiet
+    // block beside a concentrated one is quiet only next to its bright sibling, and the parent's
+    // sums over its pixels hold that sibling's light.
+    Leaf l{r, c, false, MatrixXd::Zero(h_->size(r), channels_), MatrixXd::Zero(h_->size(c), channels_), {}};
+    bool lit = false;
+    for (int ch = 0; ch < channels_; ++ch) {
+      const double total = std::max(0.0, 0.5 * (col.col(ch).sum() + row.col(ch).sum()));
+      if (!(total > 0)) continue;
+      lit = true;
+      auto spread = [&](const VectorXd& parent, const VectorXd& parent_var, const VectorXd& own, const VectorXd& own_var) {
+        VectorXd v = shape(parent, parent_var);
+        if (!options_.refine_leaves || !(total > options_.noise_sigmas * std::sqrt(own_var.sum()))) return v;
+        const double noise = own_var.sum();
+        if ((own - total * v).squaredNorm() > 2 * noise + noise * options_.noise_sigmas * std::sqrt(2.0 / double(own.size())))
+          v = shape(own, own_var);
+        return v;
+      };
+      l.U.col(ch) = total * spread(shape_col.col(ch), shape_col_var.col(ch), col.col(ch), col_var.col(ch));
+      l.V.col(ch) = spread(shape_row.col(ch), shape_row_var.col(ch), row.col(ch), row_var.col(ch));
+    }
+    if (!lit) l.U.resize(h_->size(r), 0), l.V.resize(h_->size(c), 0);  // a zero block
+    leaves_.push_back(std::move(l));
     ++sym_.quiet_per_level[level];
     return;
   }
@@ -631,15 +714,19 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
   HMatrixOptions recorded;  // what the acquired matrix stands for: blocks to the planner's eps
   recorded.eps = options_.eps;
   recorded.max_rank = options_.max_rank;
-  HMatrix H(h_->tree, h_->tree, recorded);
+  // A colour transport's rows are its channels' planes: the pixel tree once per channel.
+  std::vector<int> plane_root;
+  const ClusterTree rows = channels_ == 1 ? h_->tree : internal::stack_planes(h_->tree, channels_, plane_root);
+  if (channels_ == 1) plane_root = {0};
+  HMatrix H(rows, h_->tree, recorded);
   std::vector<HBlock> blocks;
   // Blocks below the tree's leaves are summed into the dense block of their tree-leaf ancestors.
-  std::map<std::pair<int, int>, MatrixXd> merged;
-  auto add = [&](int r, int c, const MatrixXd* U, const MatrixXd* V, const MatrixXd* M) {
+  std::map<std::tuple<int, int, int>, MatrixXd> merged;  // (channel, row node, column node)
+  auto add = [&](int ch, int r, int c, const MatrixXd* U, const MatrixXd* V, const MatrixXd* M) {
     const int tr = h_->in_tree(r), tc = h_->in_tree(c);
     if (tr == r && tc == c) {
       HBlock b;
-      b.row_node = h_->tree_node[std::size_t(r)];
+      b.row_node = plane_root[std::size_t(ch)] + h_->tree_node[std::size_t(r)];
       b.col_node = h_->tree_node[std::size_t(c)];
       b.low_rank = M == nullptr;
       if (M) b.dense = *M;
@@ -647,35 +734,36 @@ HMatrix SymmetricPhotographyPlanner::hmatrix() const {
       blocks.push_back(std::move(b));
       return;
     }
-    auto [it, fresh] = merged.try_emplace({tr, tc});
+    auto [it, fresh] = merged.try_emplace({ch, tr, tc});
     if (fresh) it->second = MatrixXd::Zero(h_->size(tr), h_->size(tc));
     auto target = it->second.block(h_->begin(r) - h_->begin(tr), h_->begin(c) - h_->begin(tc), h_->size(r), h_->size(c));
     if (M) target += *M;
     else if (U->cols() > 0) target.noalias() += *U * V->transpose();
   };
   auto both = [&](const Leaf& l) {
-    if (l.dense) {
-      add(l.r, l.c, nullptr, nullptr, &l.M);
-      if (l.r != l.c) {
-        const MatrixXd Mt = l.M.transpose();
-        add(l.c, l.r, nullptr, nullptr, &Mt);
+    const Index n = h_->size(l.c), k = l.U.cols() / channels_;
+    for (int ch = 0; ch < channels_; ++ch) {
+      if (l.dense) {
+        const MatrixXd M = l.M.middleCols(ch * n, n);
+        add(ch, l.r, l.c, nullptr, nullptr, &M);
+        if (l.r != l.c) {
+          const MatrixXd Mt = M.transpose();
+          add(ch, l.c, l.r, nullptr, nullptr, &Mt);
+        }
+      } else {
+        const MatrixXd U = l.U.middleCols(ch * k, k), V = l.V.middleCols(ch * k, k);
+        add(ch, l.r, l.c, &U, &V, nullptr);
+        if (l.r != l.c) add(ch, l.c, l.r, &V, &U, nullptr);
       }
-    } else {
-      add(l.r, l.c, &l.U, &l.V, nullptr);
-      if (l.r != l.c) add(l.c, l.r, &l.V, &l.U, nullptr);
     }
   };
   for (const Leaf& l : leaves_) both(l);
   // Blocks still unresolved (a run not yet done) enter with their rank-1 models.
-  for (const Candidate& c : candidates_) {
-    const double s = 0.5 * (c.col.sum() + c.row.sum());
-    both(s > 0 ? Leaf{c.r, c.c, false, MatrixXd(c.col), MatrixXd(c.row / s), {}}
-               : Leaf{c.r, c.c, false, MatrixXd(c.col.size(), 0), MatrixXd(c.row.size(), 0), {}});
-  }
+  for (const Candidate& c : candidates_) both(rank_one(c.r, c.c, c.col, c.col_var, c.row, c.row_var));
   for (auto& [key, M] : merged) {
     HBlock b;
-    b.row_node = h_->tree_node[std::size_t(key.first)];
-    b.col_node = h_->tree_node[std::size_t(key.second)];
+    b.row_node = plane_root[std::size_t(std::get<0>(key))] + h_->tree_node[std::size_t(std::get<1>(key))];
+    b.col_node = h_->tree_node[std::size_t(std::get<2>(key))];
     b.dense = std::move(M);
     blocks.push_back(std::move(b));
   }

@@ -118,9 +118,6 @@ void TransportFile::validate(const std::string& where) const {
   if (T->rows() != rows || T->cols() != cols)
     throw InputError(concat(where, ": the transport is ", T->rows(), " x ", T->cols(), ", the image sizes, views",
                             channels > 1 ? " and channels" : "", " make ", rows, " x ", cols));
-  if (coaxial && channels != 1)
-    throw InputError(concat(where, ": coaxial with ", channels, " camera channels; a coaxial (symmetric) transport has "
-                                   "one channel"));
   if (coaxial && (projector_width != camera_width || projector_height != camera_height || projector_views != camera_views))
     throw InputError(concat(where, ": coaxial, but the projector and camera views differ in size or number"));
 }
@@ -247,9 +244,6 @@ TransportFile read_transport(const h5::File& f) {
   t.channels = int(f.integer_attribute("/transport", "channels", 1, 3).value_or(1));
   if (t.channels != 1 && t.channels != 3)
     throw InputError(concat(f.where("/transport"), ": attribute channels = ", t.channels, ", expected 1 or 3 (RGB)"));
-  if (t.coaxial && t.channels != 1)
-    throw InputError(concat(f.where("/transport"), ": coaxial with ", t.channels,
-                            " channels; a coaxial (symmetric) transport has one channel"));
   const Index rows = Index((*shape)[0]), cols = Index((*shape)[1]);
   if (rows < 1 || cols < 1 || rows != Index(t.camera_width) * t.camera_height * t.camera_views * t.channels ||
       cols != Index(t.projector_width) * t.projector_height * t.projector_views)

@@ -160,7 +160,9 @@ void bind_acquisition(py::module_& m) {
             .field("refine", o.dual.refine).field("max_coarse_block", o.dual.max_coarse_block)
             .field("refit", o.dual.refit).field("refit_spread", o.dual.refit_spread).field("eps", o.symmetric.eps).field("noise_sigmas", o.symmetric.noise_sigmas)
             .field("max_rank", o.symmetric.max_rank).field("max_level", o.symmetric.max_level)
-            .field("symmetry_tolerance", o.symmetric.symmetry_tolerance).field("threads", o.threads)
+            .field("symmetry_tolerance", o.symmetric.symmetry_tolerance).field("flood_share", o.symmetric.flood_share)
+            .field("crosstalk", o.symmetric.crosstalk).field("refine_leaves", o.symmetric.refine_leaves)
+            .field("threads", o.threads)
             .apply(kw);
         auto set_sizes = [&] {
           if (projector.first > 0) std::tie(o.projector.width, o.projector.height) = projector;
@@ -202,7 +204,8 @@ void bind_acquisition(py::module_& m) {
       "auto_exposure (True: metered through the device; a Python device takes requests with set_exposure(seconds)),\n"
       "target_fill (0.8), hdr (False: per-level HDR, symmetric and adaptive planners), hdr_max (64), hdr_fill (0.5),\n"
       "projector_black_level, projector_gamma;\n"
-      "planners: noise_floor, refine, max_coarse_block, refit, refit_spread, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance.");
+      "planners: noise_floor, refine, max_coarse_block, refit, refit_spread, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance,\n"
+      "flood_share, crosstalk, refine_leaves (symmetric photography, as aptk acquire symmetric's flags).");
 }
 
 }  // namespace aptk::python

@@ -80,9 +80,13 @@ TEST(ColourTransport, TheFileKeepsItsChannelsAndRejectsAMismatch) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("disagrees with the image sizes"), std::string::npos) << e.what();
   }
-  // A symmetric (coaxial) transport has one channel.
+  // A coaxial colour transport is one symmetric transport per channel: valid, as long as the
+  // projector and camera views match.
   TransportFile coaxial = t;
   coaxial.coaxial = true;
+  EXPECT_NO_THROW(coaxial.validate("coaxial RGB"));
+  coaxial.camera_width = 8;
+  coaxial.camera_height = 32;
   EXPECT_THROW(coaxial.validate("coaxial RGB"), InputError);
 }
 

@@ -285,6 +285,96 @@ TEST(SymmetricPhotography, CornerSceneMatchesTheTruthToEps) {
   EXPECT_LT((H.apply_transpose(c) - T.transpose() * c).norm() / (T.transpose() * c).norm(), 1.5 * o.eps);
 }
 
+/// A colour coaxial transport from a grey one: channel k is D_k S D_k (symmetric), D_k a
+/// per-pixel tint (k = 0: none; 1: a ramp across; 2: a ramp down), planes stacked as rows.
+MatrixXd tinted(const MatrixXd& S, int side) {
+  const Index n = S.rows();
+  MatrixXd T(3 * n, n);
+  for (int k = 0; k < 3; ++k) {
+    VectorXd d(n);
+    for (Index i = 0; i < n; ++i) {
+      const double x = double(i % side) / (side - 1), y = double(i / side) / (side - 1);
+      d(i) = k == 0 ? 1.0 : k == 1 ? 0.5 + 0.5 * x : 1.0 - 0.5 * y;
+    }
+    T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
+  }
+  return T;
+}
+
+/// Relative error of each channel's relit images (flood and binary patterns) and dual images.
+std::vector<double> channel_errors(const HMatrix& H, const MatrixXd& T, int channels) {
+  const Index n = T.cols();
+  std::vector<double> worst(std::size_t(channels), 0.0);
+  Rng rng(7);
+  for (int p = 0; p < 6; ++p) {
+    VectorXd x(n);
+    for (Index i = 0; i < n; ++i) x(i) = p == 0 ? 1.0 : double(rng.uniform() < 0.5);
+    const VectorXd y = H.apply(x), truth = T * x;
+    VectorXd c = VectorXd::Zero(T.rows());
+    for (int k = 0; k < channels; ++k) {
+      auto& w = worst[std::size_t(k)];
+      w = std::max(w, (y.segment(k * n, n) - truth.segment(k * n, n)).norm() / truth.segment(k * n, n).norm());
+      c.setZero();
+      c.segment(k * n, n) = x;  // a dual image of channel k alone
+      const VectorXd d = H.apply_transpose(c), dt = T.transpose() * c;
+      w = std::max(w, (d - dt).norm() / dt.norm());
+    }
+  }
+  return worst;
+}
+
+TEST(SymmetricPhotography, ColourChannelsShareThePatternsOfOne) {
+  // Each channel of a tinted planted transport is as block rank 1 as the grey one: three
+  // channels are measured with the grey one's patterns, each exactly (noiseless, 32 bits).
+  const int side = 16;
+  const Index n = Index(side) * side;
+  const MatrixXd S = planted_transport(side), T = tinted(S, side);
+  auto run = [&](const MatrixXd& truth, int channels) {
+    CameraDescription cam = exact_camera(side, side);
+    cam.channels = channels;
+    SimulatedRig rig(std::make_shared<const DenseOperator<double>>(truth), projector(side, side), cam, noiseless(), true);
+    SymmetricPhotographyOptions o;
+    o.eps = 1e-4;
+    auto planner = std::make_unique<SymmetricPhotographyPlanner>(rig, o);
+    acquire(*planner, rig, nullptr);
+    EXPECT_TRUE(planner->done());
+    return planner;
+  };
+  const auto grey = run(S, 1), colour = run(T, 3);
+  EXPECT_EQ(colour->stats().patterns, grey->stats().patterns);
+  EXPECT_EQ(colour->stats().patterns, 4u + 4u + 3u * 16u);
+  const HMatrix H = colour->hmatrix();
+  H.check_partition();
+  ASSERT_EQ(H.rows(), 3 * n);
+  ASSERT_EQ(H.cols(), n);
+  const MatrixXd A = H.to_dense();
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT((A.middleRows(k * n, n) - T.middleRows(k * n, n)).norm(), 1e-5 * T.middleRows(k * n, n).norm()) << "channel " << k;
+  // The low-rank variant stays one channel, and says so.
+  CameraDescription cam = exact_camera(side, side);
+  cam.channels = 3;
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(T), projector(side, side), cam, noiseless(), true);
+  SymmetricPhotographyOptions low_rank;
+  low_rank.max_rank = 2;
+  EXPECT_THROW(SymmetricPhotographyPlanner(rig, low_rank), InputError);
+}
+
+TEST(SymmetricPhotography, ColourCornerMatchesEveryChannelAtTheDefaults) {
+  // The corner's interreflection tinted across and down, through the CLI's camera (shot and
+  // read noise) with three channels: each channel relit and dualized within 1.5 eps (0.94%,
+  // 1.19% and 1.16% measured, with 188 patterns; the grey corner alone: 0.89% with 168).
+  const auto s = scene(datasets::SymmetricSceneKind::Corner, 32);
+  const MatrixXd T = tinted(s->dense(), 32);
+  CameraDescription cam = hdr_camera(32);
+  cam.channels = 3;
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(T), projector(32, 32), cam, SensorModel{}, true);
+  SymmetricPhotographyPlanner planner(rig);
+  const AcquireReport r = acquire(planner, rig, nullptr);
+  const std::vector<double> e = channel_errors(planner.hmatrix(), T, 3);
+  for (int k = 0; k < 3; ++k) EXPECT_LT(e[std::size_t(k)], 0.015) << "channel " << k;
+  EXPECT_LT(r.patterns, 1026u * 35 / 100);
+}
+
 /// A one-view scene of side x side pixels measured at the planner's defaults through the
 /// simulated rig: the truth, and the planner with what it measured.
 struct Measured {

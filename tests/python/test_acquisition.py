@@ -108,6 +108,45 @@ def test_a_coaxial_python_rig_drives_symmetric_photography(data, tmp_path):
     assert a.stats["patterns"] < 256 // 2
 
 
+class MatrixRig(TransportRig):
+    """A colour coaxial rig over a numpy transport (channel planes as rows): h x w x 3 frames."""
+
+    def __init__(self, T, side, exposure):
+        super().__init__(None, exposure=exposure)
+        self.T, self.side = T, side
+
+    def capture(self, patterns):
+        frames = []
+        for p in patterns:
+            light = self.T @ np.asarray(p, dtype=float).ravel() * SENSITIVITY * self.exposure
+            rng = np.random.default_rng(self.seed + self.captured)
+            self.captured += 1
+            dn = np.clip(BLACK + rng.poisson(np.maximum(light, 0)), 0, 2 ** BITS - 1)
+            frames.append(np.moveaxis(dn.reshape(3, self.side, self.side), 0, 2))
+        return frames
+
+
+def test_a_colour_coaxial_python_rig_gives_one_symmetric_transport_per_channel(data, tmp_path):
+    from conftest import run
+    run("dataset", "symmetric", "--kind", "corner", "--size", "16x16", "-q", "-o", tmp_path / "corner.h5")
+    S = aptk.Transport.load(str(tmp_path / "corner.h5")).to_dense()
+    x = np.tile(np.linspace(0, 1, 16), 16)  # tints: none, a ramp across, a ramp down
+    tints = [np.ones(256), 0.5 + 0.5 * x, 1.0 - 0.5 * np.repeat(np.linspace(0, 1, 16), 16)]
+    T = np.vstack([d[:, None] * S * d[None, :] for d in tints])
+    o = options()
+    o["camera_exposure"] = 0.8 * (2 ** BITS - 1 - BLACK) / (SENSITIVITY * (T @ np.ones(256)).max())
+    a = aptk.acquire(MatrixRig(T, 16, o["camera_exposure"]), planner="symmetric", coaxial=True, camera_channels=3, **o)
+    assert a.transport.format == "hmatrix" and a.transport.coaxial and a.transport.channels == 3
+    A = a.transport.to_dense()
+    assert A.shape == (3 * 256, 256)
+    p = np.random.default_rng(5).random(256)
+    for k in range(3):
+        rows = slice(k * 256, (k + 1) * 256)
+        assert np.linalg.norm(A[rows] @ p - T[rows] @ p) / np.linalg.norm(T[rows] @ p) < 0.05, k
+        assert np.linalg.norm(A[rows].T @ p - T[rows].T @ p) / np.linalg.norm(T[rows].T @ p) < 0.05, k
+    assert a.stats["patterns"] < 256 // 2  # as the grey corner; 120 measured, at 0.5-0.7% per channel
+
+
 class ExposingRig(TransportRig):
     """A rig whose capture software takes exposure requests."""
 

@@ -34,7 +34,14 @@
 //
 // The noise model is fitted as in dual photography: two black and two full frames.
 // The result is an H-matrix over the rig's pixel quadtree (rank-1 leaves, dense
-// leaves at pixel level, rank-0 leaves for zero blocks). The paper's own acceptance
+// leaves at pixel level, rank-0 leaves for zero blocks).
+//
+// Colour (beyond the paper): a camera of 3 channels under white patterns sees one symmetric
+// transport per channel (reciprocity holds at every wavelength). The planner measures them
+// together with the same patterns: every sum above holds one column per channel, a block's
+// tests add its channels' misfits, signals and noise (one decision, one schedule), and each
+// channel gets its own models. The result then has a row per camera value (channel planes,
+// as every colour transport in aptk) over the rig's pixels. The paper's own acceptance
 // test is not in the sources available to us: step 3 is a reconstruction.
 // `flood_share`, `crosstalk` and `max_rank` go beyond the paper; docs/performance.md
 // measures them.
@@ -79,7 +86,7 @@ struct SymmetricPhotographyOptions {
   /// and Z = M^T 1_{R_a}, of which c r^T / s is the rank-1 case); if that model predicts its
   /// grandchildren's sums, measured at the next level anyway, it becomes the leaf and its
   /// children stop descending.
-  int max_rank = 1;
+  int max_rank = 1;  ///< (Only 1 with a colour camera.)
   /// Beyond the paper: an accepted block's children's sums, measured to test its model, also
   /// refine it. Each child whose sums the rank-1 model misses by more than their own noise gets
   /// the rank-1 model of its own sums (the block is stored as its children); no pattern is added.
@@ -111,7 +118,8 @@ struct SymmetricPhotographyStats {
 
 class SymmetricPhotographyPlanner final : public Planner {
  public:
-  /// Throws InputError unless the device is coaxial (equal projector and camera views).
+  /// Throws InputError unless the device is coaxial (equal projector and camera views). A camera
+  /// of 3 channels gives a colour transport (3 planes of rows).
   SymmetricPhotographyPlanner(const Device& device, SymmetricPhotographyOptions options = {});
   ~SymmetricPhotographyPlanner() override;
 
@@ -131,16 +139,19 @@ class SymmetricPhotographyPlanner final : public Planner {
   HMatrix hmatrix() const;
 
  private:
+  // Every per-pixel quantity holds one column per camera channel.
   struct Candidate {  // an unresolved block (r <= c), with its measured sums
     int r, c;
-    Eigen::VectorXd col, col_var;  // over r's pixels: M 1
-    Eigen::VectorXd row, row_var;  // over c's pixels: M^T 1
+    Eigen::MatrixXd col, col_var;  // over r's pixels: M 1
+    Eigen::MatrixXd row, row_var;  // over c's pixels: M^T 1
   };
   struct Leaf {  // an accepted block (r <= c); (c, r) is its transpose
     int r, c;
     bool dense;
-    Eigen::MatrixXd U, V;  // low rank: M = U V^T (no columns: a zero block)
-    Eigen::MatrixXd M;     // dense
+    // Low rank: channel k's block is U_k V_k^T, with U_k, V_k the k-th of `channels_` equal
+    // column ranges of U and V (no columns: a zero block).
+    Eigen::MatrixXd U, V;
+    Eigen::MatrixXd M;  // dense: channel k's block in columns [k n, (k + 1) n)
   };
   struct Pending {  // a block whose rank-k model awaits its grandchildren's sums
     int r, c;
@@ -156,32 +167,43 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// of its sub-block (r2, c2) (a candidate of this level).
   void add_fit(int r, int c, const Eigen::MatrixXd& U, const Eigen::MatrixXd& V, int r2, int c2, Fit& fit) const;
   struct Reading {
-    Eigen::VectorXd value, var;
+    Eigen::MatrixXd value, var;
   };
   void plan_level();
   void evaluate(const Candidate& cand, std::vector<Candidate>& next, std::vector<double>& mismatch);
-  void add_child(int r, int c, Eigen::VectorXd col, Eigen::VectorXd col_var, Eigen::VectorXd row,
-                 Eigen::VectorXd row_var, Eigen::VectorXd shape_col, Eigen::VectorXd shape_col_var,
-                 Eigen::VectorXd shape_row, Eigen::VectorXd shape_row_var, bool quiet, std::vector<Candidate>& next,
+  void add_child(int r, int c, Eigen::MatrixXd col, Eigen::MatrixXd col_var, Eigen::MatrixXd row,
+                 Eigen::MatrixXd row_var, Eigen::MatrixXd shape_col, Eigen::MatrixXd shape_col_var,
+                 Eigen::MatrixXd shape_row, Eigen::MatrixXd shape_row_var, bool quiet, std::vector<Candidate>& next,
                  std::vector<double>& mismatch);
-  /// The known leaves' response to a pattern (tree order), subtracted from its image.
-  Eigen::VectorXd known_response(const Eigen::VectorXd& x) const;
+  /// Per channel, the block's total s of its column and row sums, or 0 for a channel whose
+  /// total is within its noise (its model is then not c r^T / s).
+  Eigen::RowVectorXd model_totals(const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var,
+                                  const Eigen::MatrixXd& row, const Eigen::MatrixXd& row_var) const;
+  /// Sums as weights that add to 1 (negatives as 0), or even weights where they are noise.
+  Eigen::VectorXd shape(const Eigen::VectorXd& sums, const Eigen::VectorXd& var) const;
+  /// The rank-1 model of a block's measured sums, channel by channel: c r^T / s, or, for a
+  /// channel whose total is within its noise, that total spread as the sums spread it.
+  Leaf rank_one(int r, int c, const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var, const Eigen::MatrixXd& row,
+                const Eigen::MatrixXd& row_var) const;
+  /// The known leaves' response to a pattern (tree order; pixels x channels), subtracted from its image.
+  Eigen::MatrixXd known_response(const Eigen::VectorXd& x) const;
   const Reading& reading(int lit, int read) const;
-  /// Of a reading at `radiance`, taken at `relative` times the calibration exposure, less the
-  /// black frames (taken at the calibration exposure).
-  double variance(double radiance, double relative = 1) const;
+  /// Of a reading of `channel` at `radiance`, taken at `relative` times the calibration
+  /// exposure, less the black frames (taken at the calibration exposure).
+  double variance(double radiance, double relative, int channel) const;
   /// The brightest radiance of each pattern of the batch, predicted (before capture).
   std::vector<double> predict_peaks() const;
   /// Column sums of the unresolved block (read, lit) over read's pixels, and its row sums over lit's.
-  std::pair<const Eigen::VectorXd*, const Eigen::VectorXd*> sums(int read, int lit) const;
+  std::pair<const Eigen::MatrixXd*, const Eigen::MatrixXd*> sums(int read, int lit) const;
 
   ProjectorDescription projector_;
   SymmetricPhotographyOptions options_;
   std::unique_ptr<internal::PixelHierarchy> h_;
+  int channels_ = 1;
   int phase_ = 0;  // 0: calibration frames next, 1: levels, 2: done
-  Eigen::VectorXd black_;
-  Eigen::VectorXd flood_;  // the floodlit image (tree order), the scale of the flood_share allowance
-  double noise_a_ = 0, noise_b_ = 0;
+  Eigen::MatrixXd black_;
+  Eigen::MatrixXd flood_;  // the floodlit image (tree order), the scale of the flood_share allowance
+  Eigen::VectorXd noise_a_, noise_b_;  // per channel
   std::vector<Candidate> candidates_;
   std::vector<Leaf> leaves_;
   std::vector<Pending> pending_;
