@@ -96,7 +96,7 @@ void add_symmetric_commands(CLI::App& app) {
   d->add_option("--eps", a->options.symmetric.eps, "Relative error a rank-1 block may make on its children's sums")->capture_default_str();
   d->add_option("--noise-sigmas", a->options.symmetric.noise_sigmas, "Noise allowance of the acceptance test")->capture_default_str();
   d->add_option("--symmetry-tolerance", a->options.symmetric.symmetry_tolerance,
-                "Median mismatch of a block's two totals tolerated (0: no check)")->capture_default_str();
+                "Mismatch of the two totals of the blocks between quadrants (or views) tolerated, as a share of their light (0: no check)")->capture_default_str();
   d->add_option("--crosstalk", a->options.symmetric.crosstalk,
                 "How far an unresolved coupling's subtracted rank-1 prediction is trusted (1: not at all)")
       ->capture_default_str();

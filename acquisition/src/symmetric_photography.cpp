@@ -411,25 +411,25 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   }
   pending_.clear();
   std::vector<Candidate> next;
-  std::vector<double> mismatch;
+  std::vector<Totals> mismatch;
   for (const Candidate& c : candidates_)
     if (!absorbed.count({c.r, c.c})) evaluate(c, next, mismatch);
   candidates_ = std::move(next);
   readings_.clear();
   lit_.clear();
   lit_parent_.clear();
-  double median = -1;
-  if (!mismatch.empty()) {
-    std::nth_element(mismatch.begin(), mismatch.begin() + std::ptrdiff_t(mismatch.size() / 2), mismatch.end());
-    median = mismatch[mismatch.size() / 2];
-  }
-  sym_.symmetry_mismatch.push_back(median);
+  // The share of these blocks' light on which the two directions disagree: a miscalibrated
+  // gain moves every block, while a faint block's own noise (or a renderer's) weighs little.
+  double differ = 0, light = 0;
+  for (const Totals& t : mismatch) differ += std::fabs(t.col - t.row), light += 0.5 * (t.col + t.row);
+  const double share = mismatch.empty() ? -1 : differ / light;
+  sym_.symmetry_mismatch.push_back(share);
   sym_.longest_exposure.push_back(relative.empty() ? 1.0 : *std::max_element(relative.begin(), relative.end()));
-  if (options_.symmetry_tolerance > 0 && !mismatch.empty() && median > options_.symmetry_tolerance)
+  if (options_.symmetry_tolerance > 0 && !mismatch.empty() && share > options_.symmetry_tolerance)
     throw InputError(concat("symmetric photography: the rig is not symmetric: the column and row sums of ",
                             mismatch.size(), " blocks between the ", projector_.views > 1 ? "views" : "quadrants",
                             " give totals that differ by ",
-                            100 * median, "% (median; tolerance ", 100 * options_.symmetry_tolerance,
+                            100 * share, "% of their light (tolerance ", 100 * options_.symmetry_tolerance,
                             "%); calibrate each camera's gain to its projector's"));
   if (candidates_.empty()) phase_ = 2;
 }
@@ -480,7 +480,7 @@ VectorXd SymmetricPhotographyPlanner::shape(const VectorXd& sums, const VectorXd
 }
 
 void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Candidate>& next,
-                                           std::vector<double>& mismatch) {
+                                           std::vector<Totals>& mismatch) {
   const auto kr = h_->parts(cand.r), kc = h_->parts(cand.c);
   const Index r0 = h_->begin(cand.r), c0 = h_->begin(cand.c);
   // The block's rank-1 model, c r^T / s per channel (0 for a channel within its noise).
@@ -659,7 +659,7 @@ void SymmetricPhotographyPlanner::add_fit(int r, int c, const MatrixXd& U, const
 void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd col_var, MatrixXd row, MatrixXd row_var,
                                             MatrixXd shape_col, MatrixXd shape_col_var, MatrixXd shape_row,
                                             MatrixXd shape_row_var, bool quiet,
-                                            std::vector<Candidate>& next, std::vector<double>& mismatch) {
+                                            std::vector<Candidate>& next, std::vector<Totals>& mismatch) {
   if (r > c) {  // canonical orientation: the transpose swaps the roles of the sums
     std::swap(r, c);
     std::swap(col, row);
@@ -673,7 +673,7 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd
   // The root's children (quadrants, or the views of a multi-view rig) come from images with
   // nothing subtracted: where their totals are far above the noise (100 sigma moves them by 1%),
   // the two totals' mismatch measures the calibration itself.
-  if (level == 1 && r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back(std::fabs(sc - sr) / (0.5 * (sc + sr)));
+  if (level == 1 && r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back({sc, sr});
   if (h_->pixel(r) && h_->pixel(c)) {
     leaves_.push_back({r, c, true, {}, {}, 0.5 * (col + row)});  // 1 x channels
     ++sym_.dense_per_level[level];

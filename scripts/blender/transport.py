@@ -14,7 +14,8 @@ red sphere, a blue box and a warm floor and wall.
 
 --coaxial puts the projector at the camera's centre of projection, looking where it looks,
 with its field of view and pixel grid (projector pixels = camera pixels): the rig of
-symmetric photography and of inverse light transport, written with /transport coaxial = 1.
+symmetric photography and of inverse light transport, written with /transport coaxial = 1
+(with --colour, one symmetric transport per channel), every pixel with all its samples.
 --bounces sets Cycles' light bounces: 0 renders the direct transport alone (the ground truth
 of interreflection cancellation).
 """
@@ -37,8 +38,6 @@ for k in opt:
         opt[k] = int(argv[argv.index(k) + 1])
 coaxial = "--coaxial" in argv
 colour = "--colour" in argv
-if coaxial and colour:
-    sys.exit("--coaxial and --colour: a coaxial (symmetric) transport has one channel")
 CHANNELS = 3 if colour else 1
 P, C, S, BOUNCES = opt["--projector"], opt["--camera"], opt["--samples"], opt["--bounces"]
 if coaxial:
@@ -58,10 +57,12 @@ if coaxial:
     # Blackman-Harris), the rays its projector pixel lights: the direct transport is diagonal.
     scene.cycles.pixel_filter_type = "BOX"
     scene.cycles.filter_width = 1.0
-    # Every pixel gets all its samples. Adaptive sampling (Cycles' default) stops a pixel at a
-    # noise threshold relative to its own value, which leaves the faint interreflection entries
-    # so noisy that T and T^T differ by a factor of 2 between bright off-diagonal pairs: the
-    # rendered truth would then not be reciprocal, which a coaxial rig is.
+    # Every pixel gets all its samples: adaptive sampling (Cycles' default) stopped the faint
+    # interreflection early (7.3% of the flood's light was interreflected with it, 8.0%
+    # without, at 128 samples). What stays of T - T^T is the renderer's noise, 1.3% of T at
+    # 128 samples and 0.6% at 1024 (bench/rendered_coaxial.py prints it); Cycles' default
+    # clamp of indirect samples is kept, since without it the fireflies made that 1.5 times
+    # larger (at 16 x 16 pixels and 64 samples).
     scene.cycles.use_adaptive_sampling = False
 scene.cycles.seed = 1
 scene.render.resolution_x = scene.render.resolution_y = C

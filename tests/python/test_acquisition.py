@@ -109,7 +109,7 @@ def test_a_coaxial_python_rig_drives_symmetric_photography(data, tmp_path):
 
 
 class MatrixRig(TransportRig):
-    """A colour coaxial rig over a numpy transport (channel planes as rows): h x w x 3 frames."""
+    """A coaxial rig over a numpy transport (channel planes as rows): h x w (x 3) frames."""
 
     def __init__(self, T, side, exposure):
         super().__init__(None, exposure=exposure)
@@ -122,7 +122,8 @@ class MatrixRig(TransportRig):
             rng = np.random.default_rng(self.seed + self.captured)
             self.captured += 1
             dn = np.clip(BLACK + rng.poisson(np.maximum(light, 0)), 0, 2 ** BITS - 1)
-            frames.append(np.moveaxis(dn.reshape(3, self.side, self.side), 0, 2))
+            planes = dn.reshape(-1, self.side, self.side)
+            frames.append(np.moveaxis(planes, 0, 2) if len(planes) == 3 else planes[0])
         return frames
 
 
@@ -144,7 +145,10 @@ def test_a_colour_coaxial_python_rig_gives_one_symmetric_transport_per_channel(d
         rows = slice(k * 256, (k + 1) * 256)
         assert np.linalg.norm(A[rows] @ p - T[rows] @ p) / np.linalg.norm(T[rows] @ p) < 0.05, k
         assert np.linalg.norm(A[rows].T @ p - T[rows].T @ p) / np.linalg.norm(T[rows].T @ p) < 0.05, k
-    assert a.stats["patterns"] < 256 // 2  # as the grey corner; 120 measured, at 0.5-0.7% per channel
+    # The grey corner alone, through the same rig: colour costs a few more patterns (the tints
+X
+    grey = aptk.acquire(MatrixRig(S, 16, o["camera_exposure"]), planner="symmetric", coaxial=True, **o)
+    assert a.stats["patterns"] <= 1.25 * grey.stats["patterns"]
 
 
 class ExposingRig(TransportRig):

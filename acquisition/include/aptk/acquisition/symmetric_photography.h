@@ -29,8 +29,8 @@
 //  5. Until no block is unresolved (or max_level).
 // The two estimates of each off-diagonal block's total come from different images:
 // between the root's children (quadrants, or views), measured before anything is
-// subtracted, their mismatch measures how symmetric the rig really is, and a median
-// mismatch beyond symmetry_tolerance stops the run with an error naming it.
+// subtracted, their mismatch measures how symmetric the rig really is, and a mismatch
+// beyond symmetry_tolerance (of those blocks' light) stops the run with an error naming it.
 //
 // The noise model is fitted as in dual photography: two black and two full frames.
 // The result is an H-matrix over the rig's pixel quadtree (rank-1 leaves, dense
@@ -71,15 +71,20 @@ struct SymmetricPhotographyOptions {
   /// its own sums only.
   double flood_share = 1.0;
   double noise_sigmas = 3;           ///< Allowance for noise, in standard deviations of the residual's norm.
-  double symmetry_tolerance = 0.05;  ///< Median relative mismatch of the two totals tolerated (0: no check).
+  /// Mismatch of the two totals tolerated, as a share of the light of the blocks between the
+  /// root's children (sum of |c - r| over sum of (c + r) / 2; 0: no check).
+  double symmetry_tolerance = 0.05;
   int max_level = -1;                ///< Deepest level (-1: down to pixels); blocks left there stay rank 1.
   /// Scheduling: an unresolved coupling between nodes lit together has its rank-1 prediction
   /// subtracted, taken to be off by up to `crosstalk` of itself (1: no trust in it). It is
   /// negligible, and its nodes may share a pattern, when that error stays within eps of the
   /// readings it touches (their own signal and their share of the flood, as the acceptance test
   /// counts them), or below their noise; never above a tenth of a reading, the largest share
-  /// measured safe.
-  double crosstalk = 0.1;
+  /// measured safe. 0.2: on a path-traced coaxial scene (bench/rendered_coaxial.py) the
+  /// predictions are off by more than a tenth, and the errors of couplings read together add
+  /// up: at 0.1, 1.4-2.4% relighting error over five noise seeds, at 0.2, 1.2-1.3% (with
+  /// 8-14% more patterns on the analytic scenes, at the same error there).
+  double crosstalk = 0.2;
   /// 1: rank-1 leaves, as published. 2..4: the low-rank variant (beyond the paper): an
   /// off-diagonal block that fails the rank-1 test gets the rank <= max_rank model that its
   /// children's sums determine (generalized Nystrom: Y (Psi^T Y)^+ Z^T with Y = M 1_{C_b}
@@ -112,7 +117,7 @@ struct SymmetricPhotographyStats {
   std::vector<std::size_t> low_rank_per_level;  ///< Rank-k leaves of the low-rank variant (max_rank > 1).
   std::vector<std::size_t> nodes_in_parallel;   ///< Most unresolved nodes lit together, per level.
   std::vector<double> longest_exposure;         ///< Longest exposure of each level's frames, over the calibration one.
-  std::vector<double> symmetry_mismatch;        ///< Median relative mismatch of the two totals, per level (-1: none;
+  std::vector<double> symmetry_mismatch;        ///< Mismatch of the two totals, per level, as symmetry_tolerance counts it (-1: none;
                                                 ///< measured between the root's children only).
 };
 
@@ -170,11 +175,14 @@ class SymmetricPhotographyPlanner final : public Planner {
     Eigen::MatrixXd value, var;
   };
   void plan_level();
-  void evaluate(const Candidate& cand, std::vector<Candidate>& next, std::vector<double>& mismatch);
+  struct Totals {  // of a block between the root's children: from its column sums, from its row sums
+    double col, row;
+  };
+  void evaluate(const Candidate& cand, std::vector<Candidate>& next, std::vector<Totals>& mismatch);
   void add_child(int r, int c, Eigen::MatrixXd col, Eigen::MatrixXd col_var, Eigen::MatrixXd row,
                  Eigen::MatrixXd row_var, Eigen::MatrixXd shape_col, Eigen::MatrixXd shape_col_var,
                  Eigen::MatrixXd shape_row, Eigen::MatrixXd shape_row_var, bool quiet, std::vector<Candidate>& next,
-                 std::vector<double>& mismatch);
+                 std::vector<Totals>& mismatch);
   /// Per channel, the block's total s of its column and row sums, or 0 for a channel whose
   /// total is within its noise (its model is then not c r^T / s).
   Eigen::RowVectorXd model_totals(const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var,
