@@ -10,13 +10,19 @@ Into OUTDIR, reused when present. Then, printing Markdown tables:
 
 1. `aptk separate interreflections T.h5`: the direct and interreflected parts of the floodlit
    image against T_direct 1 and (T - T_direct) 1, and diag(A1) against diag(T_direct);
-2. `aptk acquire symmetric --device sim:T.h5` at the CLI's defaults: patterns against brute
-   force, and the errors against the rendered T;
+2. `aptk acquire symmetric --device sim:T.h5` at the CLI's defaults, over the simulated
+   camera's noise seeds 0 to 4: patterns against brute force, and the errors against the
+   rendered T, next to how far T is from symmetric (the renderer's noise: no symmetric
+   estimate can come closer to T than (T + T^T) / 2 does);
 3. `aptk compensate T.h5 --target flat.pfm`: the pattern that makes the textured, interreflecting
    scene look uniform, its predicted image's error against the target, next to the floodlit
-   image's (the best-scaled uniform pattern).
+   image's (the best-scaled uniform pattern);
+4. the scene rendered in colour (--colour: a red sphere, a blue box), one symmetric transport
+   per channel, measured by `aptk acquire symmetric` at its defaults as in 2.
 
-    bench/rendered_coaxial.py build/cli/aptk [OUTDIR] [--camera 32 --samples 128]
+    bench/rendered_coaxial.py build/cli/aptk [OUTDIR] [--camera 32 --samples 1024]
+
+At 1024 samples the three renders take about an hour on 2 cores (they are kept in OUTDIR).
 """
 import json, os, subprocess, sys
 
@@ -25,11 +31,13 @@ import numpy as np
 
 from cycles_renders import command_line, render
 
-aptk, outdir, size = command_line("bench-results/rendered-coaxial", {"--camera": "32", "--samples": "128"})
+aptk, outdir, size = command_line("bench-results/rendered-coaxial", {"--camera": "32", "--samples": "1024"})
 stem = os.path.join(outdir, f"coaxial-c{size['--camera']}-s{size['--samples']}")
 full, direct = stem + ".h5", stem + "-direct.h5"
+colour = os.path.join(outdir, f"coaxial-rgb-c{size['--camera']}-s{size['--samples']}.h5")
 render(full, size, "--coaxial", "--bounces", "6")
 render(direct, size, "--coaxial", "--bounces", "0")
+render(colour, size, "--coaxial", "--colour", "--bounces", "6")
 
 
 def run(*cmd):
@@ -60,13 +68,35 @@ print(f"| direct image of the flood, C1 T 1 against T_direct 1 (also diag(A1) ag
       f"{rel(a1, np.diag(D)):.4f}) | | | {rel(d1, Ld):.4f} |")
 print(f"| interreflected image, (I - C1) T 1 against (T - T_direct) 1 | | | {rel(ind, L - Ld):.4f} |")
 
-acq = os.path.join(outdir, "symmetric.h5")
-s = run("acquire", "symmetric", "--device", f"sim:{full}", "-o", acq)
-print("\n| acquisition | patterns (% of brute force) | flood's fill | relighting | primal | dual | Frobenius |")
+
+def asymmetry(T):
+    """||T - T^T|| / (2 ||T||) per channel, and the flood's error of (T + T^T) / 2 against T."""
+    n = T.shape[1]
+    out = []
+    for k in range(T.shape[0] // n):
+        t = T[k * n:(k + 1) * n]
+        sym = 0.5 * (t + t.T)
+        out.append((float(np.linalg.norm(t - t.T) / (2 * np.linalg.norm(t))), rel(sym.sum(axis=1), t.sum(axis=1))))
+    return out
+
+
+def symmetric_rows(label, transport, seeds=range(5)):
+    rows = []
+    for seed in seeds:
+        acq = os.path.join(outdir, f"symmetric-{label}-seed{seed}.h5")
+        s = run("acquire", "symmetric", "--device", f"sim:{transport}", "--seed", str(seed), "-o", acq)
+        rows.append(f"| {label}, seed {seed} | {s['patterns']} ({s['fraction_of_brute_force']:.1%}) | {s['signal_fill']:.1%} | "
+                    f"{s['relight_error_vs_truth']:.2%} | {s['primal_error_vs_truth']:.2%} | {s['dual_error_vs_truth']:.2%} | "
+                    f"{s['frobenius_error_vs_truth']:.2%} |")
+    return rows
+
+
+(a, floor), = asymmetry(T)
+print(f"\nThe render's own asymmetry: ||T - T^T|| / (2 ||T||) = {a:.2%}; (T + T^T) / 2 relights the flood "
+      f"{floor:.2%} away from T.\n")
+print("| aptk acquire symmetric (defaults) | patterns (% of brute force) | flood's fill | relighting | primal | dual | Frobenius |")
 print("|---|---|---|---|---|---|---|")
-print(f"| aptk acquire symmetric (defaults) | {s['patterns']} ({s['fraction_of_brute_force']:.1%}) | {s['signal_fill']:.1%} | "
-      f"{s['relight_error_vs_truth']:.2%} | {s['primal_error_vs_truth']:.2%} | {s['dual_error_vs_truth']:.2%} | "
-      f"{s['frobenius_error_vs_truth']:.2%} |")
+print("\n".join(symmetric_rows("grey", full)))
 
 # Radiometric compensation: a uniform image at half the floodlit image's median, on a
 # checkered floor and wall with a sphere, a box and their interreflections.
@@ -91,3 +121,10 @@ print("|---|---|---|")
 print(f"| uniform pattern {best_flat:.3f} (no compensation) | {rel(best_flat * L, t):.4f} | {best_flat:.3f} |")
 print(f"| aptk compensate (bounds 0..1) | {rel(T @ p, t):.4f} | {p.min():.3f} .. {p.max():.3f} |")
 print(f"\n(aptk compensate's own report: {json.dumps({k: c[k] for k in c if k not in ('pictures', 'output')})})")
+
+C = h5py.File(colour)["/transport/T"][...].astype(float)
+print(f"\nIn colour ({C.shape[0]} x {C.shape[1]}): the render's asymmetry per channel " +
+      ", ".join(f"{a:.2%} (flood {f:.2%})" for a, f in asymmetry(C)) + ".\n")
+print("| aptk acquire symmetric (defaults) | patterns (% of brute force) | flood's fill | relighting | primal | dual | Frobenius |")
+print("|---|---|---|---|---|---|---|")
+print("\n".join(symmetric_rows("colour", colour)))
