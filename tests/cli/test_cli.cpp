@@ -1527,6 +1527,47 @@ TEST_F(CliAcquire, SymmetricPhotographyFromAStoredTransport) {
   EXPECT_LT(nlohmann::json::parse(out)["primal_error_vs_truth"].get<double>(), 0.05);
 }
 
+TEST_F(CliAcquire, SymmetricPhotographyInColourFromAStoredCoaxialTransport) {
+  // A coaxial RGB transport (one symmetric corner per channel, tinted two ways), stored dense
+  // as the Blender script stores one: sim: gives a colour coaxial rig, and the result is an
+  // RGB H-matrix whose every channel relights close to its truth.
+  datasets::SymmetricSceneOptions so;
+  so.width = so.height = 16;
+  const Eigen::MatrixXd S = datasets::SymmetricScene(so).dense();
+  const Eigen::Index n = S.rows();
+  Eigen::MatrixXd T(3 * n, n);
+  for (int k = 0; k < 3; ++k) {
+    Eigen::VectorXd d(n);
+    for (Eigen::Index i = 0; i < n; ++i) d(i) = k == 0 ? 1.0 : k == 1 ? 0.5 + 0.5 * double(i % 16) / 15 : 1.0 - 0.5 * double(i / 16) / 15;
+    T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
+  }
+  {
+    h5::File f = h5::File::create(file("rgb-coaxial.h5"));
+    f.write_matrix("/transport/T", T);
+    f.set_attribute("/transport", "format", "dense");
+    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * n, n});
+    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{16, 16});
+    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{16, 16});
+    f.set_attribute("/transport", "coaxial", std::int64_t(1));
+    f.set_attribute("/transport", "channels", std::int64_t(3));
+  }
+  int rc = 0;
+  std::string out = aptk("acquire symmetric --device sim:" + file("rgb-coaxial.h5") + " --json -q -o " + file("rgb-H.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_LT(j["relight_error_vs_truth"].get<double>(), 0.03);
+  EXPECT_LT(j["dual_error_vs_truth"].get<double>(), 0.03);
+  EXPECT_LT(j["patterns"].get<int>(), int(n) * 3 / 5);  // 136 measured; brute force 258
+  EXPECT_TRUE(std::filesystem::exists(file("rgb-H-primal.png")));
+  const h5::File back = h5::File::open(file("rgb-H.h5"));
+  EXPECT_EQ(back.string_attribute("/transport", "format").value_or(""), "hmatrix");
+  EXPECT_EQ(back.number_attribute("/transport", "channels").value_or(0), 3);
+  EXPECT_EQ(back.number_attribute("/transport", "coaxial").value_or(0), 1);
+  // --colour names a real rig's camera; the simulated rig takes its channels from the file.
+  expect_one_line_errors({{"acquire symmetric --colour --device sim:" + file("rgb-coaxial.h5"),
+                           "takes its channels from the transport"}});
+}
+
 TEST_F(CliAcquire, SymmetricPhotographyFromSceneToRelighting) {
   int rc = 0;
   std::string out = aptk("dataset symmetric --kind corner --size 16x16 --views 2 -q -o " + file("corner.h5"), &rc);
