@@ -293,6 +293,9 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   s.noise_sigmas, " max level ", s.max_level, " crosstalk ", s.crosstalk, " flood ", s.flood_share,
                   " rank ", s.max_rank, " gains ", o.sensor.view_gain_mismatch, "/", o.sensor.pixel_gain_mismatch,
                   " seed ", o.sensor.seed,
+                  // Refined leaves change what is subtracted, so the frames; journals from before
+                  // them resume with refine_leaves off.
+                  s.refine_leaves ? " refined leaves" : "",
                   // Only where it changes the frames, so that journals from before it still resume.
                   o.hdr ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);
