@@ -110,9 +110,10 @@ std::vector<double> SymmetricPhotographyPlanner::predict_peaks() const {
     for (const auto& [parent, part] : lit_parent_[k])
       for (int q : partners_.at(parent)) {
         const auto [col, row] = sums(q, parent);
+        const Eigen::RowVectorXd totals = model_totals(q, parent);
         for (int ch = 0; ch < channels_; ++ch) {
-          const double total = 0.5 * (col->col(ch).sum() + row->col(ch).sum());
-          if (!(total > 0)) continue;
+          const double total = totals(ch);
+          if (!(total > 0)) continue;  // a channel within its noise: no prediction to speak of
           const double lit_share = row->col(ch).segment(h_->begin(part) - h_->begin(parent), h_->size(part)).sum() / total;
           auto seen = y.col(ch).segment(h_->begin(q), h_->size(q));
           const auto c = col->col(ch);
@@ -164,45 +165,51 @@ void SymmetricPhotographyPlanner::plan_level() {
     index[p] = parents.size();
     parents.push_back(p);
   }
-  // Per (Q, P) block: the signal a part of P lit gives at Q, and the noise of that reading.
-  auto signal = [&](int q, int p) {
+  // Per (Q, P) block and channel: the signal a part of P lit gives at Q, and the noise of that
+  // reading. Each channel is judged on its own: a coupling negligible beside a bright channel
+  // may not be beside a dim one.
+  auto signal = [&](int q, int p, int ch) {
     const auto [col, row] = sums(q, p);
     (void)row;
-    return col->norm() / double(h_->parts(p).size());
+    return col->col(ch).norm() / double(h_->parts(p).size());
   };
-  auto noise = [&](int q, int p) {
+  auto noise = [&](int q, int p, int ch) {
     const auto it = candidate_at_.find({std::min(q, p), std::max(q, p)});
     const Candidate& c = candidates_[it->second];
-    return std::sqrt((q <= p ? c.col_var : c.row_var).sum()) / double(h_->parts(p).size());
+    return std::sqrt((q <= p ? c.col_var : c.row_var).col(ch).sum()) / double(h_->parts(p).size());
   };
   // What a reading may be off by, as the acceptance test counts it: its own signal and its
   // share of the flood light at q (flood_share), both scaled by eps there.
-  auto scale = [&](int q, int p) {
-    const double own = signal(q, p);
-    const double part = double(h_->size(p)) / double(h_->parts(p).size()) / double(flood_.size());
-    return std::sqrt(own * own + options_.flood_share * flood_.middleRows(h_->begin(q), h_->size(q)).squaredNorm() * part);
+  auto scale = [&](int q, int p, int ch) {
+    const double own = signal(q, p, ch);
+    const double part = double(h_->size(p)) / double(h_->parts(p).size()) / double(flood_.rows());
+    return std::sqrt(own * own +
+                     options_.flood_share * flood_.col(ch).segment(h_->begin(q), h_->size(q)).squaredNorm() * part);
   };
   // A coupling's subtracted prediction is off by up to `crosstalk` of it: negligible when that
   // stays within eps of the reading (and never above a tenth of it, the most measured safe).
   const double ratio = std::min(0.1, options_.eps / std::max(options_.crosstalk, 1e-12));
   // Lighting part of `other` spoils p's reading at q when signal(q, other) exceeds both the
-  // noise of that reading and ratio x its scale; the three are computed once per (q, p).
+  // noise of that reading and ratio x its scale, in any channel; computed once per (q, p).
   std::vector<std::vector<std::size_t>> adj(parents.size());
-  std::vector<double> sig, lim;
+  MatrixXd sig, lim;
   std::vector<std::size_t> at;
   for (const auto& [q, around] : partners_) {
     const std::size_t k = around.size();
-    sig.resize(k);
-    lim.resize(k);
+    sig.resize(Index(k), channels_);
+    lim.resize(Index(k), channels_);
     at.resize(k);
     for (std::size_t i = 0; i < k; ++i) {
-      sig[i] = signal(q, around[i]);
-      lim[i] = std::max(noise(q, around[i]), ratio * scale(q, around[i]));
+      for (int ch = 0; ch < channels_; ++ch) {
+        sig(Index(i), ch) = signal(q, around[i], ch);
+        lim(Index(i), ch) = std::max(noise(q, around[i], ch), ratio * scale(q, around[i], ch));
+      }
       at[i] = index[around[i]];
     }
     for (std::size_t i = 0; i < k; ++i)
       for (std::size_t j = i + 1; j < k; ++j)
-        if (sig[j] > lim[i] || sig[i] > lim[j]) {
+        if ((sig.row(Index(j)).array() > lim.row(Index(i)).array()).any() ||
+            (sig.row(Index(i)).array() > lim.row(Index(j)).array()).any()) {
           adj[at[i]].push_back(at[j]);
           adj[at[j]].push_back(at[i]);
         }
@@ -279,6 +286,13 @@ MatrixXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
     }
   }
   return y;
+}
+
+Eigen::RowVectorXd SymmetricPhotographyPlanner::model_totals(int read, int lit) const {
+  const auto it = candidate_at_.find({std::min(read, lit), std::max(read, lit)});
+  APTK_CHECK(it != candidate_at_.end(), "an unresolved block");
+  const Candidate& c = candidates_[it->second];
+  return model_totals(c.col, c.col_var, c.row, c.row_var);
 }
 
 std::pair<const MatrixXd*, const MatrixXd*> SymmetricPhotographyPlanner::sums(int read, int lit) const {
@@ -384,8 +398,9 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
             if (lit_other == lit_parts.end()) continue;
             const auto [col, row] = sums(q, other);
             const int part = lit_other->second;
+            const Eigen::RowVectorXd totals = model_totals(q, other);
             for (int ch = 0; ch < channels_; ++ch) {
-              const double total = 0.5 * (col->col(ch).sum() + row->col(ch).sum());
+              const double total = totals(ch);  // 0 for a channel within its noise: nothing subtracted
               if (total > 0)
                 rd.value.col(ch) -=
                     col->col(ch) * (row->col(ch).segment(h_->begin(part) - h_->begin(other), h_->size(part)).sum() / total);
@@ -672,8 +687,14 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd
   const double sc = col.sum(), sr = row.sum(), sigma = std::sqrt(std::max(col_var.sum(), row_var.sum()));
   // The root's children (quadrants, or the views of a multi-view rig) come from images with
   // nothing subtracted: where their totals are far above the noise (100 sigma moves them by 1%),
-  // the two totals' mismatch measures the calibration itself.
-  if (level == 1 && r != c && sc > 100 * sigma && sr > 100 * sigma) mismatch.push_back({sc, sr});
+  // the two totals' mismatch measures the calibration itself, channel by channel (a gain that
+  // differs in one channel must not hide behind the others).
+  if (level == 1 && r != c)
+    for (int ch = 0; ch < channels_; ++ch) {
+      const double c_total = col.col(ch).sum(), r_total = row.col(ch).sum(),
+                   s = std::sqrt(std::max(col_var.col(ch).sum(), row_var.col(ch).sum()));
+      if (c_total > 100 * s && r_total > 100 * s) mismatch.push_back({c_total, r_total});
+    }
   if (h_->pixel(r) && h_->pixel(c)) {
     leaves_.push_back({r, c, true, {}, {}, 0.5 * (col + row)});  // 1 x channels
     ++sym_.dense_per_level[level];

@@ -361,8 +361,8 @@ TEST(SymmetricPhotography, ColourChannelsShareThePatternsOfOne) {
 
 TEST(SymmetricPhotography, ColourCornerMatchesEveryChannelAtTheDefaults) {
   // The corner's interreflection tinted across and down, through the CLI's camera (shot and
-  // read noise) with three channels: each channel relit and dualized within 1.5 eps (0.94%,
-  // 1.19% and 1.16% measured, with 188 patterns; the grey corner alone: 0.89% with 168).
+  // read noise) with three channels: each channel relit and dualized within 1.5 eps (0.92%,
+  // 1.22% and 1.17% measured, with 188 patterns).
   const auto s = scene(datasets::SymmetricSceneKind::Corner, 32);
   const MatrixXd T = tinted(s->dense(), 32);
   CameraDescription cam = hdr_camera(32);

@@ -1557,7 +1557,7 @@ TEST_F(CliAcquire, SymmetricPhotographyInColourFromAStoredCoaxialTransport) {
   const auto j = nlohmann::json::parse(out);
   EXPECT_LT(j["relight_error_vs_truth"].get<double>(), 0.03);
   EXPECT_LT(j["dual_error_vs_truth"].get<double>(), 0.03);
-  EXPECT_LT(j["patterns"].get<int>(), int(n) * 3 / 5);  // 136 measured; brute force 258
+  EXPECT_LT(j["patterns"].get<int>(), int(n) * 3 / 5);  // 124 measured; brute force 258
   EXPECT_TRUE(std::filesystem::exists(file("rgb-H-primal.png")));
   const h5::File back = h5::File::open(file("rgb-H.h5"));
   EXPECT_EQ(back.string_attribute("/transport", "format").value_or(""), "hmatrix");

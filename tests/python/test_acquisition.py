@@ -146,7 +146,7 @@ def test_a_colour_coaxial_python_rig_gives_one_symmetric_transport_per_channel(d
         assert np.linalg.norm(A[rows] @ p - T[rows] @ p) / np.linalg.norm(T[rows] @ p) < 0.05, k
         assert np.linalg.norm(A[rows].T @ p - T[rows].T @ p) / np.linalg.norm(T[rows].T @ p) < 0.05, k
     # The grey corner alone, through the same rig: colour costs a few more patterns (the tints
-    # change the blocks' shapes), not three times as many (136 against 120 measured).
+    # change the blocks' shapes), not three times as many (124 against 120 measured).
     grey = aptk.acquire(MatrixRig(S, 16, o["camera_exposure"]), planner="symmetric", coaxial=True, **o)
     assert a.stats["patterns"] <= 1.25 * grey.stats["patterns"]
 

@@ -187,6 +187,8 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// total is within its noise (its model is then not c r^T / s).
   Eigen::RowVectorXd model_totals(const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var,
                                   const Eigen::MatrixXd& row, const Eigen::MatrixXd& row_var) const;
+  /// model_totals of the unresolved block (read, lit).
+  Eigen::RowVectorXd model_totals(int read, int lit) const;
   /// Sums as weights that add to 1 (negatives as 0), or even weights where they are noise.
   Eigen::VectorXd shape(const Eigen::VectorXd& sums, const Eigen::VectorXd& var) const;
   /// The rank-1 model of a block's measured sums, channel by channel: c r^T / s, or, for a
