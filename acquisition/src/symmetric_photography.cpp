@@ -165,51 +165,45 @@ void SymmetricPhotographyPlanner::plan_level() {
     index[p] = parents.size();
     parents.push_back(p);
   }
-  // Per (Q, P) block and channel: the signal a part of P lit gives at Q, and the noise of that
-  // reading. Each channel is judged on its own: a coupling negligible beside a bright channel
-  // may not be beside a dim one.
-  auto signal = [&](int q, int p, int ch) {
-    const auto [col, row] = sums(q, p);
-    (void)row;
-    return col->col(ch).norm() / double(h_->parts(p).size());
-  };
-  auto noise = [&](int q, int p, int ch) {
-    const auto it = candidate_at_.find({std::min(q, p), std::max(q, p)});
-    const Candidate& c = candidates_[it->second];
-    return std::sqrt((q <= p ? c.col_var : c.row_var).col(ch).sum()) / double(h_->parts(p).size());
-  };
-  // What a reading may be off by, as the acceptance test counts it: its own signal and its
-  // share of the flood light at q (flood_share), both scaled by eps there.
-  auto scale = [&](int q, int p, int ch) {
-    const double own = signal(q, p, ch);
-    const double part = double(h_->size(p)) / double(h_->parts(p).size()) / double(flood_.rows());
-    return std::sqrt(own * own +
-                     options_.flood_share * flood_.col(ch).segment(h_->begin(q), h_->size(q)).squaredNorm() * part);
-  };
   // A coupling's subtracted prediction is off by up to `crosstalk` of it: negligible when that
   // stays within eps of the reading (and never above a tenth of it, the most measured safe).
   const double ratio = std::min(0.1, options_.eps / std::max(options_.crosstalk, 1e-12));
+  // Per (Q, P) block and channel: the signal a part of P lit gives at Q, and what that reading
+  // may be off by: its noise, or ratio x its scale as the acceptance test counts it (its own
+  // signal and its share of the flood light at Q, flood_share). Each channel is judged on its
+  // own: a coupling negligible beside a bright channel may not be beside a dim one.
+  auto reading_limits = [&](int q, int p, Eigen::Ref<VectorXd> sig, Eigen::Ref<VectorXd> lim) {
+    const Candidate& c = candidates_[candidate_at_.at({std::min(q, p), std::max(q, p)})];
+    const MatrixXd& col = q <= p ? c.col : c.row;
+    const MatrixXd& var = q <= p ? c.col_var : c.row_var;
+    const double parts = double(h_->parts(p).size());
+    const double part = double(h_->size(p)) / parts / double(flood_.rows());
+    for (int ch = 0; ch < channels_; ++ch) {
+      const double own = col.col(ch).norm() / parts, noise = std::sqrt(var.col(ch).sum()) / parts;
+      const double scale =
+          std::sqrt(own * own + options_.flood_share * flood_.col(ch).segment(h_->begin(q), h_->size(q)).squaredNorm() * part);
+      sig(ch) = own;
+      lim(ch) = std::max(noise, ratio * scale);
+    }
+  };
   // Lighting part of `other` spoils p's reading at q when signal(q, other) exceeds both the
   // noise of that reading and ratio x its scale, in any channel; computed once per (q, p).
   std::vector<std::vector<std::size_t>> adj(parents.size());
-  MatrixXd sig, lim;
+  MatrixXd sig, lim;  // channels x couplings at q
   std::vector<std::size_t> at;
   for (const auto& [q, around] : partners_) {
     const std::size_t k = around.size();
-    sig.resize(Index(k), channels_);
-    lim.resize(Index(k), channels_);
+    sig.resize(channels_, Index(k));
+    lim.resize(channels_, Index(k));
     at.resize(k);
     for (std::size_t i = 0; i < k; ++i) {
-      for (int ch = 0; ch < channels_; ++ch) {
-        sig(Index(i), ch) = signal(q, around[i], ch);
-        lim(Index(i), ch) = std::max(noise(q, around[i], ch), ratio * scale(q, around[i], ch));
-      }
+      reading_limits(q, around[i], sig.col(Index(i)), lim.col(Index(i)));
       at[i] = index[around[i]];
     }
     for (std::size_t i = 0; i < k; ++i)
       for (std::size_t j = i + 1; j < k; ++j)
-        if ((sig.row(Index(j)).array() > lim.row(Index(i)).array()).any() ||
-            (sig.row(Index(i)).array() > lim.row(Index(j)).array()).any()) {
+        if ((sig.col(Index(j)).array() > lim.col(Index(i)).array()).any() ||
+            (sig.col(Index(i)).array() > lim.col(Index(j)).array()).any()) {
           adj[at[i]].push_back(at[j]);
           adj[at[j]].push_back(at[i]);
         }
@@ -274,12 +268,13 @@ MatrixXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
     if (!l.dense && l.U.cols() == 0) continue;  // zero block
     const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
     const Index k = l.U.cols() / channels_;
+    const bool cols_lit = lit(l.c), rows_lit = l.r != l.c && lit(l.r);
     for (int ch = 0; ch < channels_; ++ch) {
-      if (lit(l.c)) {
+      if (cols_lit) {
         if (l.dense) y.col(ch).segment(r0, m).noalias() += l.M.middleCols(ch * n, n) * x.segment(c0, n);
         else y.col(ch).segment(r0, m).noalias() += l.U.middleCols(ch * k, k) * (l.V.middleCols(ch * k, k).transpose() * x.segment(c0, n));
       }
-      if (l.r != l.c && lit(l.r)) {
+      if (rows_lit) {
         if (l.dense) y.col(ch).segment(c0, n).noalias() += l.M.middleCols(ch * n, n).transpose() * x.segment(r0, m);
         else y.col(ch).segment(c0, n).noalias() += l.V.middleCols(ch * k, k) * (l.U.middleCols(ch * k, k).transpose() * x.segment(r0, m));
       }
@@ -449,6 +444,13 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   if (candidates_.empty()) phase_ = 2;
 }
 
+bool SymmetricPhotographyPlanner::own_sums_fit_better(double misfit, double measured, double predicted,
+                                                      double dof) const {
+  // E misfit = model error + measured + predicted: the model misses the true sums by the model
+  // error + predicted, the sums themselves by `measured`; beyond chance (the test's allowance).
+  return misfit > 2 * measured + (measured + predicted) * options_.noise_sigmas * std::sqrt(2.0 / dof);
+}
+
 Eigen::RowVectorXd SymmetricPhotographyPlanner::model_totals(const MatrixXd& col, const MatrixXd& col_var,
                                                              const MatrixXd& row, const MatrixXd& row_var) const {
   Eigen::RowVectorXd total(channels_);
@@ -562,8 +564,6 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
     // The children's sums were measured to test the model: where a child's sums differ from the
     // model's prediction by more than their own noise, that child's rank-1 model of its own sums
     // is the better estimate (its error on them is their noise alone), at no cost in patterns.
-    // E misfit = model error + measured + predicted; the model's error on the sums is the model
-    // error + predicted, the child's own is `measured`.
     std::vector<bool> own(sums.size(), false);
     bool any = false;
     if (options_.refine_leaves && !pixels)
@@ -572,9 +572,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
           const Sums& t = sums[a * kc.size() + b];
           const double total = 0.5 * (t.col.sum() + t.row.sum());
           const double dof = double((t.col.rows() + t.row.rows()) * channels_);
-          own[a * kc.size() + b] =
-              total > options_.noise_sigmas * std::sqrt(t.measured) &&
-              t.misfit > 2 * t.measured + (t.measured + t.predicted) * options_.noise_sigmas * std::sqrt(2.0 / dof);
+          own[a * kc.size() + b] = total > options_.noise_sigmas * std::sqrt(t.measured) &&
+                                   own_sums_fit_better(t.misfit, t.measured, t.predicted, dof);
           any |= own[a * kc.size() + b];
         }
     if (!any) {
@@ -716,8 +715,7 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd
         VectorXd v = shape(parent, parent_var);
         if (!options_.refine_leaves || !(total > options_.noise_sigmas * std::sqrt(own_var.sum()))) return v;
         const double noise = own_var.sum();
-        if ((own - total * v).squaredNorm() > 2 * noise + noise * options_.noise_sigmas * std::sqrt(2.0 / double(own.size())))
-          v = shape(own, own_var);
+        if (own_sums_fit_better((own - total * v).squaredNorm(), noise, 0, double(own.size()))) v = shape(own, own_var);
         return v;
       };
       l.U.col(ch) = total * spread(shape_col.col(ch), shape_col_var.col(ch), col.col(ch), col_var.col(ch));

@@ -187,6 +187,9 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// total is within its noise (its model is then not c r^T / s).
   Eigen::RowVectorXd model_totals(const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var,
                                   const Eigen::MatrixXd& row, const Eigen::MatrixXd& row_var) const;
+  /// Whether a block's own measured sums estimate them better than a model that misses them by
+  /// `misfit` (squared), given their noise `measured` and the model's own `predicted`, over `dof` values.
+  bool own_sums_fit_better(double misfit, double measured, double predicted, double dof) const;
   /// model_totals of the unresolved block (read, lit).
   Eigen::RowVectorXd model_totals(int read, int lit) const;
   /// Sums as weights that add to 1 (negatives as 0), or even weights where they are noise.
