@@ -8,6 +8,11 @@
 extern "C" void dgesdd_(const char* jobz, const int* m, const int* n, double* a, const int* lda, double* s, double* u,
                         const int* ldu, double* vt, const int* ldvt, double* work, const int* lwork, int* iwork,
                         int* info);
+extern "C" void dgeqrf_(const int* m, const int* n, double* a, const int* lda, double* tau, double* work,
+                        const int* lwork, int* info);
+extern "C" void dormqr_(const char* side, const char* trans, const int* m, const int* n, const int* k, const double* a,
+                        const int* lda, const double* tau, double* c, const int* ldc, double* work, const int* lwork,
+                        int* info);
 
 namespace aptk::detail {
 
@@ -40,6 +45,32 @@ void gesdd(const Eigen::MatrixXd& A, char jobz, Eigen::MatrixXd* U, Eigen::Vecto
 
 void thin_svd(const Eigen::MatrixXd& A, Eigen::MatrixXd& U, Eigen::VectorXd& S, Eigen::MatrixXd& V) {
   gesdd(A, 'S', &U, S, &V);
+}
+
+void householder_qr(Eigen::Ref<Eigen::MatrixXd> A, Eigen::VectorXd& tau) {
+  const int m = int(A.rows()), n = int(A.cols()), lda = std::max<int>(1, int(A.outerStride()));
+  tau.resize(std::min(m, n));
+  if (tau.size() == 0) return;
+  thread_local std::vector<double> work;
+  const int lwork = std::max(1, 32 * n);  // a block of 32 reflectors, as OpenBLAS's ilaenv picks
+  if (work.size() < std::size_t(lwork)) work.resize(std::size_t(lwork));
+  int info = 0;
+  dgeqrf_(&m, &n, A.data(), &lda, tau.data(), work.data(), &lwork, &info);
+  if (info != 0) throw NumericalError(concat("LAPACK dgeqrf failed on a ", m, "x", n, " matrix (info ", info, ")"));
+}
+
+void apply_householder_q(const Eigen::Ref<const Eigen::MatrixXd>& QR, const Eigen::VectorXd& tau,
+                         Eigen::Ref<Eigen::MatrixXd> C) {
+  const int m = int(C.rows()), n = int(C.cols()), k = int(tau.size());
+  if (m == 0 || n == 0 || k == 0) return;
+  const int lda = std::max<int>(1, int(QR.outerStride())), ldc = std::max<int>(1, int(C.outerStride()));
+  thread_local std::vector<double> work;
+  const int lwork = 64 * n + 65 * 64;  // n x nb for the product, LAPACK's largest block reflector (nb <= 64)
+  if (work.size() < std::size_t(lwork)) work.resize(std::size_t(lwork));
+  int info = 0;
+  const char side = 'L', trans = 'N';
+  dormqr_(&side, &trans, &m, &n, &k, QR.data(), &lda, tau.data(), C.data(), &ldc, work.data(), &lwork, &info);
+  if (info != 0) throw NumericalError(concat("LAPACK dormqr failed on a ", m, "x", n, " matrix (info ", info, ")"));
 }
 
 Eigen::VectorXd singular_values(const Eigen::MatrixXd& A) {

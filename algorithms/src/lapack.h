@@ -12,6 +12,12 @@ namespace aptk::detail {
 /// Thin SVD A = U diag(S) V^T by LAPACK's dgesdd (divide and conquer, robust);
 /// S decreasing. Throws NumericalError if LAPACK reports failure.
 void thin_svd(const Eigen::MatrixXd& A, Eigen::MatrixXd& U, Eigen::VectorXd& S, Eigen::MatrixXd& V);
+/// In-place Householder QR A = Q R by LAPACK's dgeqrf (blocked, BLAS 3 on the trailing
+/// columns): R above the diagonal, the reflectors below it, their scalars in tau.
+void householder_qr(Eigen::Ref<Eigen::MatrixXd> A, Eigen::VectorXd& tau);
+/// C = Q C for the Q of householder_qr (dormqr); C has QR's rows.
+void apply_householder_q(const Eigen::Ref<const Eigen::MatrixXd>& QR, const Eigen::VectorXd& tau,
+                         Eigen::Ref<Eigen::MatrixXd> C);
 /// Singular values only.
 Eigen::VectorXd singular_values(const Eigen::MatrixXd& A);
 

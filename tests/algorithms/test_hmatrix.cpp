@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/QR>
 #include <cmath>
 
 #include "../test_util.h"
@@ -78,6 +79,52 @@ INSTANTIATE_TEST_SUITE_P(Kernels, KernelCompression,
                          ::testing::Values(Case{Kernel::Cauchy, 0.05, 1e-4}, Case{Kernel::Cauchy, 0.05, 1e-6},
                                            Case{Kernel::Exponential, 0.1, 1e-4}, Case{Kernel::Exponential, 0.1, 1e-6},
                                            Case{Kernel::Gaussian, 0.2, 1e-6}));
+
+// recompress_update reuses a recompressed block's bases for an update that lies partly in
+// them (as H-arithmetic's updates of one block do): the result equals recompressing the joint
+// factors, stays in recompress's form (U's columns orthogonal, V's orthonormal), and a chain
+// of updates stays within its accumulated tolerance of the exact sum. Both core truncations
+// are covered: the SVD below eps 1e-5, the Gram matrix's eigenvectors above.
+TEST(LowRank, UpdatesReuseTheBlocksBasesAndMatchTheJointRecompression) {
+  const Eigen::Index m = 300, n = 200;
+  for (double eps : {1e-12, 1e-4}) {
+    // A block of planted singular values 2^-i and an update: half in its span, half outside.
+    const MatrixXd Qu = test::gaussian(m, 40, 5).householderQr().householderQ() * MatrixXd::Identity(m, 40);
+    const MatrixXd Qv = test::gaussian(n, 40, 6).householderQr().householderQ() * MatrixXd::Identity(n, 40);
+    VectorXd sigma(12);
+    for (int i = 0; i < 12; ++i) sigma(i) = std::pow(0.5, i);
+    LowRank a = recompress(LowRank{Qu.leftCols(12) * sigma.asDiagonal(), Qv.leftCols(12)}, eps);
+    MatrixXd exact = a.dense();
+    const MatrixXd U2 = Qu.leftCols(20) * test::gaussian(20, 6, 7), V2 = Qv.leftCols(20) * test::gaussian(20, 6, 8);
+    const LowRank up = recompress_update(a, U2, V2, -0.3, eps);
+    LowRank joint{MatrixXd(m, a.rank() + 6), MatrixXd(n, a.rank() + 6)};
+    joint.U << a.U, -0.3 * U2;
+    joint.V << a.V, V2;
+    const LowRank ref = recompress(joint, eps);
+    exact += -0.3 * U2 * V2.transpose();
+    EXPECT_EQ(up.rank(), ref.rank()) << eps;
+    EXPECT_LT((up.dense() - ref.dense()).norm(), 1e-12 * exact.norm() + 2 * eps * exact.norm()) << eps;
+    EXPECT_LE((up.dense() - exact).norm(), eps * exact.norm() * (1 + 1e-6) + 1e-13 * exact.norm()) << eps;
+    const MatrixXd gu = up.U.transpose() * up.U;
+    EXPECT_LT((gu - MatrixXd(gu.diagonal().asDiagonal())).norm(), 1e-10 * gu.norm()) << eps;
+    EXPECT_LT((up.V.transpose() * up.V - MatrixXd::Identity(up.rank(), up.rank())).norm(), 1e-5) << eps;
+    // A chain of ten updates: each truncation adds at most eps of the current sum.
+    LowRank c = up;
+    double budget = eps * exact.norm();
+    for (int t = 0; t < 10; ++t) {
+      const MatrixXd Ut = Qu.leftCols(30) * test::gaussian(30, 4, 20 + t), Vt = Qv.leftCols(30) * test::gaussian(30, 4, 40 + t);
+      c = recompress_update(c, Ut, Vt, 0.1, eps);
+      exact += 0.1 * Ut * Vt.transpose();
+      budget += eps * exact.norm() * (1 + 1e-6);
+    }
+    EXPECT_LE((c.dense() - exact).norm(), budget + 1e-12 * exact.norm()) << eps;
+    // Short factors (the bases and the update do not fit beside each other): the joint path.
+    const LowRank small = recompress(LowRank{test::gaussian(10, 6, 60), test::gaussian(8, 6, 61)}, 1e-12);
+    const MatrixXd Us = test::gaussian(10, 5, 62), Vs = test::gaussian(8, 5, 63);
+    const LowRank s2 = recompress_update(small, Us, Vs, 1.0, 1e-12);
+    EXPECT_LT((s2.dense() - small.dense() - Us * Vs.transpose()).norm(), 1e-11 * s2.dense().norm());
+  }
+}
 
 TEST(HMatrix, EveryLowRankMethodAndWeakAdmissibility) {
   const MatrixXd pts = unit_grid(24);

@@ -26,6 +26,9 @@ struct HLu::Node {
   Index r1 = 0, c1 = 0;  ///< Split: rows of the first row half, columns of the first column half.
   MatrixXd D;
   LowRank L;
+  /// L is as recompress returns it (U's columns orthogonal, V's orthonormal), so an update
+  /// may reuse its bases (recompress_update). Anything else that sets or changes L clears it.
+  bool L_recompressed = false;
   std::array<std::unique_ptr<Node>, 4> kid;
 
   Node& at(int i, int j) const { return *kid[std::size_t(2 * i + j)]; }
@@ -116,6 +119,7 @@ void settle(Node& c) {
   if (c.kind == Kind::LowRank && c.L.rank() * (c.rows + c.cols) >= c.rows * c.cols) {
     c.D = c.L.U * c.L.V.transpose();
     c.L = {};
+    c.L_recompressed = false;
     c.kind = Kind::Dense;
   }
 }
@@ -126,11 +130,16 @@ void add_low_rank(Node& c, const CMat& U, const CMat& V, double alpha, double ep
   switch (c.kind) {
     case Kind::Dense: c.D.noalias() += alpha * (U * V.transpose()); return;
     case Kind::LowRank: {
-      const Index k = c.L.rank();
-      LowRank joint{MatrixXd(c.rows, k + U.cols()), MatrixXd(c.cols, k + V.cols())};
-      joint.U << c.L.U, alpha * U;
-      joint.V << c.L.V, V;
-      c.L = recompress(std::move(joint), eps);
+      if (c.L_recompressed) {
+        c.L = recompress_update(c.L, U, V, alpha, eps);
+      } else {
+        const Index k = c.L.rank();
+        LowRank joint{MatrixXd(c.rows, k + U.cols()), MatrixXd(c.cols, k + V.cols())};
+        joint.U << c.L.U, alpha * U;
+        joint.V << c.L.V, V;
+        c.L = recompress(std::move(joint), eps);
+      }
+      c.L_recompressed = true;
       settle(c);
       return;
     }
@@ -159,6 +168,7 @@ void add_dense(Node& c, const CMat& M, double alpha, double eps) {
       } else {
         c.L = std::move(lr);
       }
+      c.L_recompressed = false;
       return;
     }
     case Kind::Split:
@@ -190,6 +200,7 @@ void split(Node& c, Index r1, Index c1) {
   c.c1 = c1;
   c.D = MatrixXd();
   c.L = {};
+  c.L_recompressed = false;
   c.kind = Kind::Split;
 }
 
@@ -210,6 +221,7 @@ void unsplit(Node& c, Kind kind, double eps) {
         at += p.rank();
       }
     c.L = recompress(std::move(joint), eps);
+    c.L_recompressed = true;
     c.kind = Kind::LowRank;
     for (auto& kd : c.kid) kd.reset();
     settle(c);
@@ -354,7 +366,10 @@ void tri_solve(const Node& t, bool lower, bool unit, bool trans, Mat X) {
 void solve_left(const Node& l, Node& b, double eps) {
   switch (b.kind) {
     case Kind::Dense: tri_solve(l, true, true, false, b.D); return;
-    case Kind::LowRank: tri_solve(l, true, true, false, b.L.U); return;
+    case Kind::LowRank:
+      tri_solve(l, true, true, false, b.L.U);
+      b.L_recompressed = false;
+      return;
     case Kind::Split: break;
   }
   if (l.kind != Kind::Split) {  // a dense diagonal over a split block: solve it whole
@@ -383,7 +398,10 @@ void solve_right(const Node& t, bool trans, Node& b, double eps) {
       b.D = Bt.transpose();
       return;
     }
-    case Kind::LowRank: tri_solve(t, lower, unit, !trans, b.L.V); return;  // U (M^-T V)^T
+    case Kind::LowRank:  // U (M^-T V)^T
+      tri_solve(t, lower, unit, !trans, b.L.V);
+      b.L_recompressed = false;
+      return;
     case Kind::Split: break;
   }
   if (t.kind != Kind::Split) {
@@ -431,6 +449,7 @@ struct Factorizer {
     if (a.kind == Kind::LowRank) {  // a coarsened diagonal block: factorize it dense
       a.D = a.L.U * a.L.V.transpose();
       a.L = {};
+      a.L_recompressed = false;
       a.kind = Kind::Dense;
     }
     if (a.kind == Kind::Dense) {
@@ -501,6 +520,7 @@ HLu HLu::factorize(const HMatrix& A, const HLuOptions& o) {
       if (b.low_rank) {
         n->kind = Kind::LowRank;
         n->L = LowRank{b.lr.U, b.lr.V};
+        n->L_recompressed = in_recompressed_form(n->L, 1e-8);  // as aptk's own builds leave them
       } else {
         n->kind = Kind::Dense;
         n->D = b.dense;

@@ -1,11 +1,12 @@
 #include "aptk/algorithms/hmatrix/low_rank.h"
 
-#include <Eigen/QR>
+#include <Eigen/Eigenvalues>
 
 #include <cmath>
 #include <vector>
 
 #include "../lapack.h"
+#include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 
 namespace aptk {
@@ -26,6 +27,39 @@ Index truncation_rank(const VectorXd& s, double eps, Index max_rank) {
   if (max_rank > 0) r = std::min(r, max_rank);
   return r;
 }
+
+/// Below this tolerance a core's truncation takes an SVD (see truncate_core).
+constexpr double kGramCoreEps = 1e-5;
+
+/// The truncated SVD W diag(S) Z^T of a small core C (recompress's R_U R_V^T), r columns each.
+/// From eps = 1e-5 up, the smaller Gram matrix of C is diagonalized instead of an SVD (twice as
+/// fast at ranks 16-64): its eigenvalues are off by about u ||C||^2, so singular values at the
+/// truncation threshold eps ||C|| / sqrt(k) or above are known to u k / eps^2 <= 1e-4. The
+/// eigenvectors' side is orthonormal to the last digit, the other side's vectors (C^T W / S)
+/// to about u k / eps^2, which moves a later truncation's error estimate by that fraction only.
+Index truncate_core(const MatrixXd& C, double eps, Index max_rank, MatrixXd& W, VectorXd& S, MatrixXd& Z) {
+  if (eps < kGramCoreEps || C.size() == 0) {
+    detail::thin_svd(C, W, S, Z);
+    return truncation_rank(S, eps, max_rank);
+  }
+  const bool wide = C.rows() <= C.cols();
+  const MatrixXd G = wide ? MatrixXd(C * C.transpose()) : MatrixXd(C.transpose() * C);
+  const Eigen::SelfAdjointEigenSolver<MatrixXd> es(G);
+  if (es.info() != Eigen::Success) throw NumericalError("recompression: the eigensolver failed on a core's Gram matrix");
+  S = es.eigenvalues().reverse().cwiseMax(0.0).cwiseSqrt();
+  Index r = truncation_rank(S, eps, max_rank);
+  while (r > 0 && !(S(r - 1) > 0)) --r;
+  const MatrixXd E = es.eigenvectors().rightCols(r).rowwise().reverse();  // leading r, decreasing
+  const VectorXd inv = S.head(r).cwiseInverse();
+  if (wide) {
+    W = E;
+    Z = (C.transpose() * E) * inv.asDiagonal();
+  } else {
+    Z = E;
+    W = (C * E) * inv.asDiagonal();
+  }
+  return r;
+}
 }  // namespace
 
 LowRank recompress(const LowRank& a, double eps, Index max_rank) {
@@ -37,20 +71,85 @@ LowRank recompress(LowRank&& a, double eps, Index max_rank) {
   const Index k = a.rank(), m = a.rows(), n = a.cols();
   if (k == 0) return std::move(a);
   // In-place QR of both factors; Q is applied to the small result, never formed.
-  Eigen::HouseholderQR<Eigen::Ref<MatrixXd>> qu(a.U), qv(a.V);
+  VectorXd tu, tv;
+  detail::householder_qr(a.U, tu);
+  detail::householder_qr(a.V, tv);
   const Index ku = std::min(k, m), kv = std::min(k, n);
-  const MatrixXd Ru = qu.matrixQR().topRows(ku).triangularView<Eigen::Upper>();
-  const MatrixXd Rv = qv.matrixQR().topRows(kv).triangularView<Eigen::Upper>();
+  const MatrixXd Ru = a.U.topRows(ku).triangularView<Eigen::Upper>();
+  const MatrixXd Rv = a.V.topRows(kv).triangularView<Eigen::Upper>();
   MatrixXd W, Z;
   VectorXd S;
-  detail::thin_svd(Ru * Rv.transpose(), W, S, Z);
-  const Index r = truncation_rank(S, eps, max_rank);
+  const Index r = truncate_core(Ru * Rv.transpose(), eps, max_rank, W, S, Z);
   LowRank out{MatrixXd::Zero(m, r), MatrixXd::Zero(n, r)};
   out.U.topRows(ku) = W.leftCols(r) * S.head(r).asDiagonal();
   out.V.topRows(kv) = Z.leftCols(r);
-  out.U.applyOnTheLeft(qu.householderQ());
-  out.V.applyOnTheLeft(qv.householderQ());
+  detail::apply_householder_q(a.U, tu, out.U);
+  detail::apply_householder_q(a.V, tv, out.V);
   return out;
+}
+
+LowRank recompress_update(const LowRank& a, const Eigen::Ref<const MatrixXd>& U2, const Eigen::Ref<const MatrixXd>& V2,
+                          double alpha, double eps, Index max_rank) {
+  const Index m = a.rows(), n = a.cols(), k1 = a.rank(), k2 = U2.cols();
+  const VectorXd s = a.U.colwise().norm().transpose();
+  // The bases and the update's rest must fit beside each other; a column without length
+  // cannot be normalized. Otherwise: recompress the joint factors.
+  if (k1 == 0 || k2 == 0 || k1 + k2 > std::min(m, n) || !(s.minCoeff() > 0)) {
+    LowRank joint{MatrixXd(m, k1 + k2), MatrixXd(n, k1 + k2)};
+    joint.U << a.U, alpha * U2;
+    joint.V << a.V, V2;
+    return recompress(std::move(joint), eps, max_rank);
+  }
+  const MatrixXd Q1 = a.U * s.cwiseInverse().asDiagonal();  // a's column basis, orthonormal
+  // The update's part outside a basis B: X = B P + rest, block Gram-Schmidt twice ("twice is
+  // enough", Giraud et al. 2005), so the rest is orthogonal to B to rounding.
+  const auto split_off = [](const MatrixXd& B, MatrixXd& X, MatrixXd& P) {
+    P.noalias() = B.transpose() * X;
+    X.noalias() -= B * P;
+    const MatrixXd P2 = B.transpose() * X;
+    X.noalias() -= B * P2;
+    P += P2;
+  };
+  MatrixXd Xu = alpha * U2, Xv = V2, Pu, Pv;
+  split_off(Q1, Xu, Pu);
+  split_off(a.V, Xv, Pv);
+  VectorXd tu, tv;
+  detail::householder_qr(Xu, tu);
+  detail::householder_qr(Xv, tv);
+  // [a.U, alpha U2] = [Q1, Qu] Ru, Ru = [diag(s) Pu; 0 Ru2], and [a.V, V2] = [a.V, Qv] [I Pv; 0 Rv2].
+  const Index K = k1 + k2;
+  MatrixXd Ru = MatrixXd::Zero(K, K), Rv = MatrixXd::Zero(K, K);
+  Ru.topLeftCorner(k1, k1).diagonal() = s;
+  Ru.topRightCorner(k1, k2) = Pu;
+  Ru.bottomRightCorner(k2, k2) = Xu.topRows(k2).triangularView<Eigen::Upper>();
+  Rv.topLeftCorner(k1, k1).setIdentity();
+  Rv.topRightCorner(k1, k2) = Pv;
+  Rv.bottomRightCorner(k2, k2) = Xv.topRows(k2).triangularView<Eigen::Upper>();
+  MatrixXd W, Z;
+  VectorXd S;
+  const Index r = truncate_core(Ru * Rv.transpose(), eps, max_rank, W, S, Z);
+  // U = [Q1, Qu] W S: Q1's rows of W S by a product, Qu's by its reflectors; V likewise.
+  const MatrixXd WS = W.leftCols(r) * S.head(r).asDiagonal();
+  LowRank out{MatrixXd::Zero(m, r), MatrixXd::Zero(n, r)};
+  out.U.topRows(k2) = WS.bottomRows(k2);
+  detail::apply_householder_q(Xu, tu, out.U);
+  out.U.noalias() += Q1 * WS.topRows(k1);
+  out.V.topRows(k2) = Z.leftCols(r).bottomRows(k2);
+  detail::apply_householder_q(Xv, tv, out.V);
+  out.V.noalias() += a.V * Z.leftCols(r).topRows(k1);
+  return out;
+}
+
+bool in_recompressed_form(const LowRank& a, double tol) {
+  const Index k = a.rank();
+  if (k == 0) return false;
+  const MatrixXd gv = a.V.transpose() * a.V;
+  if (!((gv - MatrixXd::Identity(k, k)).cwiseAbs().maxCoeff() <= tol)) return false;
+  const MatrixXd gu = a.U.transpose() * a.U;
+  const VectorXd s = gu.diagonal().cwiseSqrt();
+  if (!(s.minCoeff() > 0)) return false;
+  const MatrixXd rel = s.cwiseInverse().asDiagonal() * gu * s.cwiseInverse().asDiagonal();
+  return (rel - MatrixXd::Identity(k, k)).cwiseAbs().maxCoeff() <= tol;
 }
 
 LowRank svd_truncate(const MatrixXd& block, double eps, Index max_rank) {

@@ -9,6 +9,7 @@
 //   randomized       randomized range finder on the block's products (Halko et al. 2011)
 //   aca_full_pivoting  ACA on an assembled block, pivots the largest residual entries
 //   recompress       QR + SVD truncation of a given U V^T: the best rank-r approximation to eps
+//   recompress_update  the same for a recompressed block plus an update, reusing its bases
 // Every result is recompressed, so ranks are minimal for the tolerance.
 #pragma once
 
@@ -42,6 +43,16 @@ struct BlockAccess {
 LowRank recompress(const LowRank& a, double eps, Eigen::Index max_rank = 0);
 /// The same, reusing a's storage for its QR factorizations (no copies of the factors).
 LowRank recompress(LowRank&& a, double eps, Eigen::Index max_rank = 0);
+/// recompress of the sum a + alpha U2 V2^T, for an `a` as recompress returns it: U's columns
+/// orthogonal, V's orthonormal (so is the result). Only the update's part outside a's bases
+/// is factorized; the rest is projected onto them, which costs products instead of a
+/// Householder QR of both joint factors (H-arithmetic's repeated updates of one block).
+LowRank recompress_update(const LowRank& a, const Eigen::Ref<const Eigen::MatrixXd>& U2,
+                          const Eigen::Ref<const Eigen::MatrixXd>& V2, double alpha, double eps,
+                          Eigen::Index max_rank = 0);
+/// Whether a is in recompress's form to `tol`: V^T V = I and U^T U diagonal with a positive
+/// diagonal, entrywise within tol (relative to the diagonal for U).
+bool in_recompressed_form(const LowRank& a, double tol);
 LowRank svd_truncate(const Eigen::MatrixXd& block, double eps, Eigen::Index max_rank = 0);
 /// The same result class for an assembled block at a fraction of an SVD's cost when its rank
 /// is low: cross approximation with full pivoting on the exact residual (to eps / 2), then
