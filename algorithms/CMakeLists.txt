@@ -15,6 +15,8 @@ add_library(aptk_algorithms
   src/hmatrix/cluster_tree_io.cpp
   src/hmatrix/h2matrix_io.cpp
   src/hmatrix/hmatrix_io.cpp
+  src/hmatrix/block_tree.cpp
+  src/hmatrix/hmatrix_arithmetic.cpp
   src/hmatrix/hmatrix_lu.cpp
   src/hmatrix/hmatrix_solve.cpp
   src/hmatrix/hmatrix_product.cpp

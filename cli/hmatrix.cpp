@@ -1,4 +1,4 @@
-// aptk hmatrix build | h2 | info | apply | solve
+// aptk hmatrix build | h2 | info | apply | add | multiply | solve
 #include <iostream>
 #include <optional>
 
@@ -173,6 +173,31 @@ struct ApplyArgs {
   CommonFlags common;
 };
 
+struct ArithmeticArgs {
+  std::string a, b, output;
+  double alpha = 1.0, beta = 1.0;
+  bool no_pictures = false;
+  HArithmeticOptions options;
+  CommonFlags common;
+};
+
+/// aptk hmatrix add | multiply: the result on A's blocks, written as build writes a matrix.
+void run_arithmetic(ArithmeticArgs& a, bool product) {
+  a.options.threads = a.common.threads;
+  a.options.validate();  // before reading: a bad value costs nothing
+  check_writable_output(a.output, {a.a, a.b});
+  const HMatrix A = read_hmatrix(h5::File::open(a.a));
+  const HMatrix B = a.b == a.a ? A : read_hmatrix(h5::File::open(a.b));
+  Stopwatch clock;
+  const HMatrix C = product ? multiply(A, B, a.options) : add(a.alpha, A, a.beta, B, a.options);
+  nlohmann::json extra;
+  extra["operation"] = product ? "multiply" : "add";
+  extra["eps"] = a.options.eps;
+  extra["seconds"] = clock.seconds();
+  Outputs out(a.output, {a.a, a.b});
+  write_outputs(C, a.output, out, {a.a, a.b}, !a.no_pictures, a.common, extra);
+}
+
 struct SolveArgs {
   std::string file, input, output, method = "gmres";
   HSolveOptions options;
@@ -243,7 +268,7 @@ void run_solve(SolveArgs& a) {
 }  // namespace
 
 void add_hmatrix_command(CLI::App& app) {
-  CLI::App* c = app.add_subcommand("hmatrix", "H-matrices: build, inspect, multiply");
+  CLI::App* c = app.add_subcommand("hmatrix", "H-matrices: build, inspect, apply, add and multiply, solve");
   c->require_subcommand(1);
 
   auto b = std::make_shared<BuildArgs>();
@@ -384,6 +409,27 @@ void add_hmatrix_command(CLI::App& app) {
     report(ap->common, {{"output", ap->output}, {"rows", Y.rows()}, {"cols", Y.cols()}, {"seconds", seconds}},
            detail::concat("wrote ", ap->output, " (", Y.rows(), "x", Y.cols(), ", ", seconds, " s)"));
   });
+
+  for (const bool product : {false, true}) {
+    auto ar = std::make_shared<ArithmeticArgs>();
+    CLI::App* ac = product ? c->add_subcommand("multiply", "C = A B in H-arithmetic, on A's blocks, truncated to --eps")
+                           : c->add_subcommand("add", "C = alpha A + beta B in H-arithmetic, on A's blocks, truncated to --eps");
+    ac->footer("A and B from aptk hmatrix build (or acquire). Their cluster trees must agree: for add, A's and\n"
+               "B's rows and columns; for multiply, A's columns with B's rows and with B's columns. Every\n"
+               "block sum is recompressed to --eps relative to the block; a product's error grows with the\n"
+               "depth of the block tree. Writes OUT.h5 and OUT-blocks.png.");
+    ac->add_option("a", ar->a, "A.h5 (an H-matrix)")->required();
+    ac->add_option("b", ar->b, "B.h5 (an H-matrix; the same file for A A)")->required();
+    if (!product) {
+      ac->add_option("--alpha", ar->alpha, "Factor of A")->capture_default_str();
+      ac->add_option("--beta", ar->beta, "Factor of B")->capture_default_str();
+    }
+    ac->add_option("--eps", ar->options.eps, "Relative truncation tolerance of every block sum")->capture_default_str();
+    ac->add_option("-o,--output", ar->output, "Output H-matrix (HDF5)")->required();
+    ac->add_flag("--no-pictures", ar->no_pictures, "Do not write the block picture");
+    add_common_flags(ac, ar->common);
+    ac->callback([ar, product] { run_arithmetic(*ar, product); });
+  }
 
   auto so = std::make_shared<SolveArgs>();
   CLI::App* sc = c->add_subcommand("solve", "X = (H + shift I)^-1 B by H-LU, H-Cholesky, or GMRES preconditioned by a loose H-LU");

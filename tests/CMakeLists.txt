@@ -47,6 +47,7 @@ aptk_test(aptk_algorithms_tests
     algorithms/test_dipole_fit.cpp
     algorithms/test_h2matrix.cpp
     algorithms/test_hmatrix.cpp
+    algorithms/test_hmatrix_arithmetic.cpp
     algorithms/test_hmatrix_lu.cpp
     algorithms/test_kmeans.cpp
     algorithms/test_nmf.cpp

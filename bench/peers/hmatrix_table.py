@@ -62,7 +62,7 @@ def factorizations(rows):
     print("| n | solver | eps_lu | library | factor s | factor MiB | solve ms | GMRES iterations | relative residual | log det |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        if "kind" not in r:
+        if "kind" not in r or r["kind"] == "product":
             continue
         mib = r.get("factor_lower_mib") if r["kind"] == "cholesky" and r["lib"] == "h2lib" else r.get("factor_mib")
         solve = r.get("solve_ms") if "solve_ms" in r else (1e3 * (r["solve_s"] - r["factor_s"]) if "solve_s" in r else None)
@@ -72,6 +72,19 @@ def factorizations(rows):
               f"{fmt(r.get('logdet'), 10)} |")
 
 
+def products(rows):
+    print("| n | eps | library | product s | product MiB | error of P x against H (H x) | time / H2Lib's |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        if r.get("kind") != "product":
+            continue
+        peer = next((p for p in rows if p.get("kind") == "product" and p["lib"] == "h2lib" and p["n"] == r["n"]
+                     and p["eps_lu"] == r["eps_lu"]), None)
+        ratio = fmt(r["product_s"] / peer["product_s"], 2) if peer and r["lib"] == "aptk" else ""
+        print(f"| {r['n']} | {fmt(r['eps_lu'])} | {r['lib']} | {fmt(r['product_s'])} | {fmt(r['product_mib'])} | "
+              f"{fmt(r['product_error'])} | {ratio} |")
+
+
 if __name__ == "__main__":
     rows = load(sys.argv[1])
     construction(rows)
@@ -79,3 +92,5 @@ if __name__ == "__main__":
     h2(rows)
     print()
     factorizations(rows)
+    print()
+    products(rows)

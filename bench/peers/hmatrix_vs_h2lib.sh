@@ -2,10 +2,13 @@
 # H-matrices against H2Lib on one core, same points, vectors and exact products (issue 24):
 # setup, storage, products and peak memory at eps 1e-4 and at H2Lib's measured error, for
 # H-matrices and for H²-matrices (nested bases); then
-# H-LU, H-Cholesky and GMRES + H-LU on exp(-r/0.1) + 0.01 I. Prints the JSON lines to $OUT
+# H-LU, H-Cholesky and GMRES + H-LU on exp(-r/0.1) + 0.01 I, and the truncated product H H.
+# Prints the JSON lines to $OUT
 # and the tables (bench/peers/hmatrix_table.py).
 #   H2LIB_PEER=.../h2lib_peer        ../shared/bench-peers/h2lib_peer.c, built as its header says
 #   H2LIB_LU_PEER=.../h2lib_lu_peer  optional: the same harness with lrdecomp/choldecomp_hmatrix
+#                                    and addmul_hmatrix (usage: n eps_build kernel shift eps_lu
+#                                    lu|cholesky|product)
 #   DATA=dir                         exact products are cached there (made on the first run)
 #   SIZES="16384 65536"
 set -euo pipefail
@@ -54,5 +57,8 @@ for n in $sizes; do
     done
   done
   "$runner" hmatrix-lu "$prefix" --kernel exp --eps 1e-6 --shift 0.01 --lu-eps 1e-4 --solver gmres --threads 1 >> "$out"
+  # The truncated product H H on H's blocks (H-arithmetic), at 1e-4.
+  if [ -n "${H2LIB_LU_PEER:-}" ]; then "$H2LIB_LU_PEER" "$n" 1e-6 exp 0 1e-4 product >> "$out" || true; fi
+  "$runner" hmatrix-lu "$prefix" --kernel exp --eps 1e-6 --shift 0 --lu-eps 1e-4 --solver product --threads 1 >> "$out"
 done
 /usr/bin/python3 "$here/hmatrix_table.py" "$out"

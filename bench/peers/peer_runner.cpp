@@ -8,7 +8,7 @@
 //   aptk_peer_runner kmeans FILE.h5 --k 64 [--init file|k-means++] [--assign auto|gemm|kdtree|hamerly]
 //   aptk_peer_runner rbf FILE.h5 --neighbors 50 --epsilon 1 [--kernels thin_plate_spline,gaussian]
 //   aptk_peer_runner hmatrix PREFIX --kernel cauchy|exp --eps 1e-4 [--coarsen 0|1] [--method aca+|svd] [--h2 EPS]
-//   aptk_peer_runner hmatrix-lu PREFIX --kernel exp --eps 1e-6 --shift 0.01 --lu-eps 1e-2 [--solver lu|cholesky]
+//   aptk_peer_runner hmatrix-lu PREFIX --kernel exp --eps 1e-6 --shift 0.01 --lu-eps 1e-2 [--solver lu|cholesky|gmres|product]
 //       PREFIX.X.bin and PREFIX.Y.bin are h2lib_peer's dump (test vectors and their exact
 //       products, float64, n x nvec column-major); the points and kernels are the harness's.
 // Common: --threads N, --repeats R (medians reported).
@@ -410,6 +410,20 @@ json hmatrix_lu_workload(const std::string& prefix, const std::string& kernel, d
             {"factor_s", r.factor_seconds}, {"factor_mib", double(r.factor_storage) * 8 / 1048576.0},
             {"solve_s", r.summary.total_seconds}, {"iterations", r.iterations}, {"rel_residual", r.relative_residual},
             {"status", std::string(aptk::to_string(r.summary.status))}, {"rss_mib", peak_rss_mib()}};
+  }
+  if (kind == "product") {  // P = H H on H's blocks; error of P x against H (H x)
+    aptk::HArithmeticOptions ao;
+    ao.eps = lu_eps;
+    ao.threads = threads;
+    aptk::Stopwatch clock;
+    const aptk::HMatrix P = aptk::multiply(H, H, ao);
+    const double product_s = clock.seconds();
+    aptk::ThreadScope scope(threads);
+    const Eigen::VectorXd x = X.col(0), z = H.apply(Eigen::VectorXd(H.apply(x)));
+    return {{"lib", "aptk"}, {"n", n}, {"kernel", kernel}, {"eps_build", eps}, {"kind", kind}, {"eps_lu", lu_eps},
+            {"build_s", build_s}, {"storage_mib", double(H.storage()) * 8 / 1048576.0}, {"product_s", product_s},
+            {"product_mib", double(P.storage()) * 8 / 1048576.0}, {"product_error", (P.apply(x) - z).norm() / z.norm()},
+            {"rss_mib", peak_rss_mib()}};
   }
   aptk::HLuOptions lo;
   lo.kind = kind == "cholesky" ? aptk::HFactorization::Cholesky : aptk::HFactorization::Lu;

@@ -241,6 +241,21 @@ void bind_transport(py::module_& m) {
            "precondition_eps, 1e-4), lu or cholesky (direct, at lu_eps, 1e-8); shift (0), tolerance (1e-8),\n"
            "max_iterations (1000), restart (50), threads. Returns a dict: x, relative_residual, iterations,\n"
            "log_abs_determinant, determinant_sign, summary.")
+      .def("multiply", [](const HMatrix& A, const HMatrix& B, const py::kwargs& kw) {
+             HArithmeticOptions o;
+             Options("HMatrix.multiply").field("eps", o.eps).field("threads", o.threads).apply(kw);
+             py::gil_scoped_release release;
+             return multiply(A, B, o);
+           }, py::arg("B"),
+           "A B in H-arithmetic on A's blocks, every block sum truncated to eps, as aptk hmatrix multiply.\n"
+           "Options: eps (1e-6), threads.")
+      .def("add", [](const HMatrix& A, const HMatrix& B, double alpha, double beta, const py::kwargs& kw) {
+             HArithmeticOptions o;
+             Options("HMatrix.add").field("eps", o.eps).field("threads", o.threads).apply(kw);
+             py::gil_scoped_release release;
+             return add(alpha, A, beta, B, o);
+           }, py::arg("B"), py::kw_only(), py::arg("alpha") = 1.0, py::arg("beta") = 1.0,
+           "alpha A + beta B in H-arithmetic on A's blocks, as aptk hmatrix add. Options: eps (1e-6), threads.")
       .def_property_readonly("summary", [](const HMatrix& H) { return summary_dict(H.summary()); });
 
   py::class_<H2Matrix>(m, "H2Matrix", "An H²-matrix: an H-matrix's blocks on nested cluster bases (aptk/algorithms/hmatrix/h2matrix.h).")

@@ -550,6 +550,16 @@ class CliHMatrix : public ::testing::Test {
     *rc = test::run_command(kAptk + " " + args, &out);
     return out;
   }
+  /// d.h5: A.h5's kernel matrix as an H-matrix at eps 1e-10 (leaf 16); returns A and x.
+  void build_accurate(Eigen::MatrixXd& A, Eigen::VectorXd& x) const {
+    int rc = 0;
+    const std::string out = aptk("hmatrix build --dense " + file("A.h5") + ":/A --points " + file("pts.h5") +
+                                     " --eps 1e-10 --leaf 16 -q -o " + file("d.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+    const h5::File a = h5::File::open(file("A.h5"));
+    A = a.read_matrix("/A");
+    x = a.read_vector("/x");
+  }
   void SetUp() override {
     h5::File f = h5::File::create(file("pts.h5"));
     Tensor<double> p({400, 2});
@@ -670,16 +680,11 @@ TEST_F(CliHMatrix, BadInputs) {
 
 TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {
   int rc = 0;
-  std::string out = aptk("hmatrix build --dense " + file("A.h5") + ":/A --points " + file("pts.h5") +
-                             " --eps 1e-10 --leaf 16 -q -o " + file("d.h5"), &rc);
-  ASSERT_EQ(rc, 0) << out;
+  std::string out;
   Eigen::MatrixXd A;
   Eigen::VectorXd b;
-  {
-    const h5::File a = h5::File::open(file("A.h5"));
-    A = a.read_matrix("/A") + 0.1 * Eigen::MatrixXd::Identity(400, 400);
-    b = a.read_vector("/x");
-  }
+  ASSERT_NO_FATAL_FAILURE(build_accurate(A, b));
+  A += 0.1 * Eigen::MatrixXd::Identity(400, 400);
   const Eigen::VectorXd ref = A.ldlt().solve(b);
   for (const std::string method : {"gmres", "lu", "cholesky"}) {
     out = aptk("hmatrix solve " + file("d.h5") + " " + file("A.h5") + ":/x --shift 0.1 --method " + method + " --json -q -o " +
@@ -713,6 +718,32 @@ TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {
   EXPECT_FALSE(fs::exists(file("bad.h5")));
 }
 
+
+TEST_F(CliHMatrix, AddAndMultiplyInHArithmetic) {
+  int rc = 0;
+  Eigen::MatrixXd A;
+  Eigen::VectorXd x;
+  ASSERT_NO_FATAL_FAILURE(build_accurate(A, x));
+  std::string out = aptk("hmatrix multiply " + file("d.h5") + " " + file("d.h5") + " --eps 1e-8 --json -q -o " + file("p.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_EQ(nlohmann::json::parse(out)["operation"], "multiply");
+  out = aptk("hmatrix add " + file("d.h5") + " " + file("p.h5") + " --alpha 2 --beta -0.5 --eps 1e-8 -q -o " + file("s.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  for (const auto& [m, ref] : std::vector<std::pair<std::string, Eigen::VectorXd>>{
+           {"p", A * (A * x)}, {"s", 2 * (A * x) - 0.5 * (A * (A * x))}}) {
+    out = aptk("hmatrix apply " + file(m + ".h5") + " " + file("A.h5") + ":/x -q -o " + file(m + "-y.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+    const Eigen::VectorXd y = h5::File::open(file(m + "-y.h5")).read_vector("/Y");
+    EXPECT_LT((y - ref).norm() / ref.norm(), 1e-6) << m;
+  }
+  // Trees that do not agree: one line, exit 2, no output.
+  out = aptk("hmatrix build --dense " + file("A.h5") + ":/A --points " + file("pts.h5") + " --leaf 8 -q -o " + file("d8.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  out = aptk("hmatrix multiply " + file("d.h5") + " " + file("d8.h5") + " -q -o " + file("bad.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("must be the"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("bad.h5")));
+}
 
 class CliShadeTree : public CliReflectance {
  protected:

@@ -103,6 +103,18 @@ def test_hmatrix_solves_against_numpy():
         H.solve(b, method="qr")
 
 
+def test_hmatrix_sums_and_products_against_numpy():
+    xy = np.stack(np.meshgrid(np.arange(24.0), np.arange(24.0)), -1).reshape(-1, 2) / 24
+    A = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.1)
+    H = aptk.HMatrix.from_dense(A, xy, xy, eps=1e-10, leaf_size=16)
+    D = H.to_dense()
+    P = H.multiply(H, eps=1e-8)
+    assert np.linalg.norm(P.to_dense() - D @ D) < 1e-6 * np.linalg.norm(D @ D)
+    S = H.add(P, alpha=2.0, beta=-0.5, eps=1e-8)
+    assert np.linalg.norm(S.to_dense() - (2 * D - 0.5 * D @ D)) < 1e-6 * np.linalg.norm(D)
+    with pytest.raises(aptk.InputError, match="eps"):
+        H.multiply(H, eps=0)
+
 def test_view_serves_the_transport_with_its_token(data):
     import json
     import urllib.error

@@ -2,11 +2,11 @@
 
 #include <array>
 #include <cmath>
-#include <map>
 
 #include <Eigen/Cholesky>
 
 #include "aptk/algorithms/factorization.h"
+#include "block_tree.h"
 #include "aptk/core/error.h"
 
 namespace aptk {
@@ -18,25 +18,6 @@ using Eigen::VectorXd;
 using Mat = Eigen::Ref<MatrixXd>;
 using CMat = Eigen::Ref<const MatrixXd>;
 
-/// A block of the factors: dense, low-rank or split into four (00, 01, 10, 11), rows and
-/// columns in the cluster tree's order.
-struct HLu::Node {
-  enum class Kind { Dense, LowRank, Split } kind = Kind::Dense;
-  Index rows = 0, cols = 0;
-  Index r1 = 0, c1 = 0;  ///< Split: rows of the first row half, columns of the first column half.
-  MatrixXd D;
-  LowRank L;
-  /// L is as recompress returns it (U's columns orthogonal, V's orthonormal), so an update
-  /// may reuse its bases (recompress_update). Anything else that sets or changes L clears it.
-  bool L_recompressed = false;
-  std::array<std::unique_ptr<Node>, 4> kid;
-
-  Node& at(int i, int j) const { return *kid[std::size_t(2 * i + j)]; }
-  Index row_off(int i) const { return i ? r1 : 0; }
-  Index col_off(int j) const { return j ? c1 : 0; }
-  Index row_len(int i) const { return i ? rows - r1 : r1; }
-  Index col_len(int j) const { return j ? cols - c1 : c1; }
-};
 
 void HLuOptions::validate() const {
   if (!(eps > 0 && eps < 1)) throw InputError(concat("HLuOptions::eps = ", eps, ": must be in (0, 1)"));
@@ -52,242 +33,18 @@ OptionValues HLuOptions::describe() const {
 
 namespace {
 
-using Node = HLu::Node;
-using Kind = HLu::Node::Kind;
+using Node = detail::BlockNode;
+using Kind = Node::Kind;
+using detail::add_dense;
+using detail::add_low_rank;
+using detail::addmul;
+using detail::mul;
+using detail::to_dense;
 
 /// A factorization that cannot go on (a zero pivot, a matrix not positive definite).
 struct Breakdown {
   std::string what;
 };
-
-MatrixXd to_dense(const Node& a) {
-  switch (a.kind) {
-    case Kind::Dense: return a.D;
-    case Kind::LowRank: return a.L.U * a.L.V.transpose();
-    case Kind::Split: break;
-  }
-  MatrixXd D(a.rows, a.cols);
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j) D.block(a.row_off(i), a.col_off(j), a.row_len(i), a.col_len(j)) = to_dense(a.at(i, j));
-  return D;
-}
-
-std::size_t storage(const Node& a) {
-  switch (a.kind) {
-    case Kind::Dense: return std::size_t(a.D.size());
-    case Kind::LowRank: return std::size_t(a.L.U.size() + a.L.V.size());
-    case Kind::Split: break;
-  }
-  std::size_t s = 0;
-  for (const auto& k : a.kid)
-    if (k) s += storage(*k);
-  return s;
-}
-
-/// Y += alpha op(A) X, op = transpose or not.
-void mul(const Node& a, bool trans, double alpha, const CMat& X, Mat Y) {
-  switch (a.kind) {
-    case Kind::Dense:
-      if (trans) Y.noalias() += alpha * (a.D.transpose() * X);
-      else Y.noalias() += alpha * (a.D * X);
-      return;
-    case Kind::LowRank:
-      if (a.L.rank() == 0) return;
-      if (trans) Y.noalias() += alpha * (a.L.V * (a.L.U.transpose() * X));
-      else Y.noalias() += alpha * (a.L.U * (a.L.V.transpose() * X));
-      return;
-    case Kind::Split:
-      for (int i = 0; i < 2; ++i)
-        for (int j = 0; j < 2; ++j) {
-          if (trans)
-            mul(a.at(i, j), true, alpha, X.middleRows(a.row_off(i), a.row_len(i)), Y.middleRows(a.col_off(j), a.col_len(j)));
-          else
-            mul(a.at(i, j), false, alpha, X.middleRows(a.col_off(j), a.col_len(j)), Y.middleRows(a.row_off(i), a.row_len(i)));
-        }
-      return;
-  }
-}
-
-MatrixXd times(const Node& a, bool trans, const CMat& X) {
-  MatrixXd Y = MatrixXd::Zero(trans ? a.cols : a.rows, X.cols());
-  mul(a, trans, 1.0, X, Y);
-  return Y;
-}
-
-/// A low-rank block past the storage crossover is kept dense instead.
-void settle(Node& c) {
-  if (c.kind == Kind::LowRank && c.L.rank() * (c.rows + c.cols) >= c.rows * c.cols) {
-    c.D = c.L.U * c.L.V.transpose();
-    c.L = {};
-    c.L_recompressed = false;
-    c.kind = Kind::Dense;
-  }
-}
-
-/// C += alpha U V^T, truncated to eps.
-void add_low_rank(Node& c, const CMat& U, const CMat& V, double alpha, double eps) {
-  if (U.cols() == 0) return;
-  switch (c.kind) {
-    case Kind::Dense: c.D.noalias() += alpha * (U * V.transpose()); return;
-    case Kind::LowRank: {
-      if (c.L_recompressed) {
-        c.L = recompress_update(c.L, U, V, alpha, eps);
-      } else {
-        const Index k = c.L.rank();
-        LowRank joint{MatrixXd(c.rows, k + U.cols()), MatrixXd(c.cols, k + V.cols())};
-        joint.U << c.L.U, alpha * U;
-        joint.V << c.L.V, V;
-        c.L = recompress(std::move(joint), eps);
-      }
-      c.L_recompressed = true;
-      settle(c);
-      return;
-    }
-    case Kind::Split:
-      for (int i = 0; i < 2; ++i)
-        for (int j = 0; j < 2; ++j)
-          add_low_rank(c.at(i, j), U.middleRows(c.row_off(i), c.row_len(i)), V.middleRows(c.col_off(j), c.col_len(j)), alpha, eps);
-      return;
-  }
-}
-
-/// C += alpha M (M dense, C's size), truncated to eps.
-void add_dense(Node& c, const CMat& M, double alpha, double eps) {
-  switch (c.kind) {
-    case Kind::Dense: c.D.noalias() += alpha * M; return;
-    case Kind::LowRank: {
-      MatrixXd S = alpha * M;
-      if (c.L.rank() > 0) S.noalias() += c.L.U * c.L.V.transpose();
-      LowRank lr = aca_full_pivoting(std::move(S), eps, std::max<Index>(1, c.rows * c.cols / (c.rows + c.cols)));
-      if (!lr.converged) {
-        MatrixXd D = alpha * M;
-        if (c.L.rank() > 0) D.noalias() += c.L.U * c.L.V.transpose();
-        c.D = std::move(D);
-        c.L = {};
-        c.kind = Kind::Dense;
-      } else {
-        c.L = std::move(lr);
-      }
-      c.L_recompressed = false;
-      return;
-    }
-    case Kind::Split:
-      for (int i = 0; i < 2; ++i)
-        for (int j = 0; j < 2; ++j)
-          add_dense(c.at(i, j), M.block(c.row_off(i), c.col_off(j), c.row_len(i), c.col_len(j)), alpha, eps);
-      return;
-  }
-}
-
-/// Splits a dense or low-rank block at (r1, c1) into four, for a product of split factors.
-void split(Node& c, Index r1, Index c1) {
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j) {
-      auto k = std::make_unique<Node>();
-      k->rows = i ? c.rows - r1 : r1;
-      k->cols = j ? c.cols - c1 : c1;
-      const Index ro = i ? r1 : 0, co = j ? c1 : 0;
-      if (c.kind == Kind::Dense) {
-        k->kind = Kind::Dense;
-        k->D = c.D.block(ro, co, k->rows, k->cols);
-      } else {
-        k->kind = Kind::LowRank;
-        k->L = LowRank{c.L.U.middleRows(ro, k->rows), c.L.V.middleRows(co, k->cols)};
-      }
-      c.kid[std::size_t(2 * i + j)] = std::move(k);
-    }
-  c.r1 = r1;
-  c.c1 = c1;
-  c.D = MatrixXd();
-  c.L = {};
-  c.L_recompressed = false;
-  c.kind = Kind::Split;
-}
-
-/// Undoes split: the four parts back into one dense or low-rank block (to eps).
-void unsplit(Node& c, Kind kind, double eps) {
-  bool all_low_rank = kind == Kind::LowRank;
-  for (const auto& k : c.kid) all_low_rank = all_low_rank && k->kind == Kind::LowRank;
-  if (all_low_rank) {
-    Index k = 0;
-    for (const auto& kd : c.kid) k += kd->L.rank();
-    LowRank joint{MatrixXd::Zero(c.rows, k), MatrixXd::Zero(c.cols, k)};
-    Index at = 0;
-    for (int i = 0; i < 2; ++i)
-      for (int j = 0; j < 2; ++j) {
-        const LowRank& p = c.at(i, j).L;
-        joint.U.block(c.row_off(i), at, p.rows(), p.rank()) = p.U;
-        joint.V.block(c.col_off(j), at, p.cols(), p.rank()) = p.V;
-        at += p.rank();
-      }
-    c.L = recompress(std::move(joint), eps);
-    c.L_recompressed = true;
-    c.kind = Kind::LowRank;
-    for (auto& kd : c.kid) kd.reset();
-    settle(c);
-    return;
-  }
-  MatrixXd D = to_dense(c);
-  for (auto& kd : c.kid) kd.reset();
-  c.D = std::move(D);
-  c.kind = Kind::Dense;
-  if (kind == Kind::LowRank) {  // it was low-rank: compress again if that still pays
-    LowRank lr = aca_full_pivoting(c.D, eps, std::max<Index>(1, c.rows * c.cols / (c.rows + c.cols)));
-    if (lr.converged) {
-      c.L = std::move(lr);
-      c.D = MatrixXd();
-      c.kind = Kind::LowRank;
-    }
-  }
-}
-
-/// op(B)'s block (k, j): B's (k, j), or the transpose of B's (j, k).
-const Node& op_kid(const Node& b, bool trans, int k, int j) { return trans ? b.at(j, k) : b.at(k, j); }
-
-/// C += alpha A op(B), in H-arithmetic (truncated to eps).
-void addmul(Node& c, double alpha, const Node& a, const Node& b, bool tb, double eps) {
-  if (a.kind == Kind::LowRank) {  // (U V^T) op(B) = U (op(B)^T V)^T
-    if (a.L.rank() == 0) return;
-    const MatrixXd W = times(b, !tb, a.L.V);
-    add_low_rank(c, a.L.U, W, alpha, eps);
-    return;
-  }
-  if (b.kind == Kind::LowRank) {  // A (P Q^T) = (A P) Q^T
-    if (b.L.rank() == 0) return;
-    const MatrixXd& P = tb ? b.L.V : b.L.U;
-    const MatrixXd& Q = tb ? b.L.U : b.L.V;
-    add_low_rank(c, times(a, false, P), Q, alpha, eps);
-    return;
-  }
-  if (a.kind == Kind::Dense) {  // A op(B) = (op(B)^T A^T)^T
-    const MatrixXd Z = times(b, !tb, a.D.transpose());
-    add_dense(c, Z.transpose(), alpha, eps);
-    return;
-  }
-  if (b.kind == Kind::Dense) {
-    const MatrixXd W = tb ? times(a, false, b.D.transpose()) : times(a, false, b.D);
-    add_dense(c, W, alpha, eps);
-    return;
-  }
-  if (c.kind == Kind::LowRank) {
-    // An admissible target: the product's range is found from products with it (adaptive
-    // randomized range finder), instead of splitting C and adding and recompressing term
-    // by term. Its tolerance is relative to the product, so at least as tight as C's.
-    const LowRank p = randomized_low_rank(
-        c.rows, c.cols, [&](const MatrixXd& X) { return times(a, false, times(b, tb, X)); },
-        [&](const MatrixXd& X) { return times(b, !tb, times(a, true, X)); }, 0.5 * eps, 0,
-        std::uint64_t(c.rows) * 1000003u + std::uint64_t(c.cols));
-    add_low_rank(c, p.U, p.V, alpha, eps);
-    return;
-  }
-  // Both split: C_ij += sum_k A_ik op(B)_kj, C split the same way for the duration.
-  const Kind was = c.kind;
-  if (was != Kind::Split) split(c, a.r1, tb ? b.r1 : b.c1);
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j)
-      for (int k = 0; k < 2; ++k) addmul(c.at(i, j), alpha, a.at(i, k), op_kid(b, tb, k, j), tb, eps);
-  if (was != Kind::Split) unsplit(c, was, eps);
-}
 
 /// C += alpha U W^T on C's lower half only (C a diagonal block, U W^T symmetric): the blocks
 /// above a split C's diagonal are skipped; a leaf takes the whole product.
@@ -506,51 +263,10 @@ HLu HLu::factorize(const HMatrix& A, const HLuOptions& o) {
   if (A.rows() == 0) throw InputError("H-LU: the H-matrix is empty");
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  std::map<std::pair<int, int>, const HBlock*> leaf;
-  for (const HBlock& b : A.blocks()) leaf[{b.row_node, b.col_node}] = &b;
-  // The factors start as a copy of A in tree form.
-  std::function<std::unique_ptr<Node>(int, int)> build = [&](int r, int c) -> std::unique_ptr<Node> {
-    const ClusterNode& rn = rt.node(r);
-    const ClusterNode& cn = ct.node(c);
-    auto n = std::make_unique<Node>();
-    n->rows = rn.size();
-    n->cols = cn.size();
-    if (auto it = leaf.find({r, c}); it != leaf.end()) {
-      const HBlock& b = *it->second;
-      if (b.low_rank) {
-        n->kind = Kind::LowRank;
-        n->L = LowRank{b.lr.U, b.lr.V};
-        n->L_recompressed = in_recompressed_form(n->L, 1e-8);  // as aptk's own builds leave them
-      } else {
-        n->kind = Kind::Dense;
-        n->D = b.dense;
-      }
-      if (r == c && o.shift != 0) {
-        if (n->kind == Kind::LowRank) {
-          n->D = n->L.U * n->L.V.transpose();
-          n->L = {};
-          n->kind = Kind::Dense;
-        }
-        n->D.diagonal().array() += o.shift;
-      }
-      return n;
-    }
-    if (rn.leaf() || cn.leaf())
-      throw InputError(concat("H-LU: no leaf covers the block of rows [", rn.begin, ", ", rn.end, ") and columns [",
-                              cn.begin, ", ", cn.end, "); the blocks must be split with rows and columns together"));
-    n->kind = Kind::Split;
-    n->r1 = rt.node(rn.left).size();
-    n->c1 = ct.node(cn.left).size();
-    n->kid[0] = build(rn.left, cn.left);
-    n->kid[1] = build(rn.left, cn.right);
-    n->kid[2] = build(rn.right, cn.left);
-    n->kid[3] = build(rn.right, cn.right);
-    return n;
-  };
   HLu f;
   f.kind_ = o.kind;
   f.perm_ = rt.perm();
-  f.root_ = build(rt.root(), ct.root());
+  f.root_ = detail::block_tree(A, o.shift, "H-LU");  // the factors start as a copy of A
   Summary& s = f.summary_;
   s.method = o.kind == HFactorization::Lu ? "h-lu" : "h-cholesky";
   s.options = o.describe();
@@ -611,6 +327,6 @@ int HLu::determinant_sign() const {
   return sign;
 }
 
-std::size_t HLu::storage() const { return root_ ? aptk::storage(*root_) : 0; }
+std::size_t HLu::storage() const { return root_ ? detail::storage(*root_) : 0; }
 
 }  // namespace aptk

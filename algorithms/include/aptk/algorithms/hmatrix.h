@@ -1,4 +1,5 @@
-// H-matrices: cluster trees, low-rank blocks (ACA, ACA+, SVD, randomized), products, files;
+// H-matrices: cluster trees, low-rank blocks (ACA, ACA+, SVD, randomized), products, files,
+// truncated sums and products, H-LU and H-Cholesky;
 // H²-matrices (nested bases) from them.
 #pragma once
 
@@ -6,6 +7,7 @@
 #include "aptk/algorithms/hmatrix/h2matrix.h"
 #include "aptk/algorithms/hmatrix/h2matrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix.h"
+#include "aptk/algorithms/hmatrix/hmatrix_arithmetic.h"
 #include "aptk/algorithms/hmatrix/hmatrix_io.h"
 #include "aptk/algorithms/hmatrix/hmatrix_lu.h"
 #include "aptk/algorithms/hmatrix/hmatrix_solve.h"

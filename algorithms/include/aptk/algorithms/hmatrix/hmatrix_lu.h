@@ -26,6 +26,10 @@
 
 namespace aptk {
 
+namespace detail {
+struct BlockNode;  // the block tree of the factors (internal)
+}
+
 enum class HFactorization { Lu, Cholesky };
 
 struct HLuOptions {
@@ -60,10 +64,8 @@ class HLu {
   std::size_t storage() const;
   const Summary& summary() const noexcept { return summary_; }
 
-  struct Node;  // the block tree of the factors (internal)
-
  private:
-  std::unique_ptr<Node> root_;
+  std::unique_ptr<detail::BlockNode> root_;
   std::vector<Eigen::Index> perm_;  // tree order -> original index
   HFactorization kind_ = HFactorization::Lu;
   Summary summary_;
