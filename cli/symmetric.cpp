@@ -107,6 +107,9 @@ void add_symmetric_commands(CLI::App& app) {
       ->capture_default_str();
   d->add_flag("!--no-refine-leaves", a->options.symmetric.refine_leaves,
               "Accepted blocks keep their rank-1 model even where their children's own sums fit better (as published)");
+  d->add_option("--black-frames", a->options.symmetric.black_frames,
+                "Black frames averaged for the black level subtracted from every frame (2..64; 2 as published)")
+      ->capture_default_str();
   d->add_option("--max-level", a->options.symmetric.max_level, "Deepest level (-1: down to pixels)")->capture_default_str();
   d->add_option("--size", a->size, "Pixels per view WIDTHxHEIGHT (dir:, cmd:)");
   d->add_option("--views", a->views, "Coaxial pairs (dir:, cmd:)")->capture_default_str();

@@ -296,6 +296,7 @@ AcquisitionResult run(const AcquisitionOptions& o, Rig& rig) {
                   // Refined leaves change what is subtracted, so the frames; journals from before
                   // them resume with refine_leaves off.
                   s.refine_leaves ? " refined leaves" : "",
+                  s.black_frames != 2 ? concat(" black frames ", s.black_frames) : "",
                   // Only where it changes the frames, so that journals from before it still resume.
                   o.hdr ? concat(" hdr ", o.per_level_exposure.fill, "/", o.per_level_exposure.max_scale) : ""));
     const std::uint64_t metered = set_exposure(o, rig, journal ? &*journal : nullptr, r);

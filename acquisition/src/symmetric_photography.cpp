@@ -29,6 +29,8 @@ void SymmetricPhotographyOptions::validate() const {
     throw InputError(concat("SymmetricPhotographyOptions::max_rank = ", max_rank, ": must be in 1..4"));
   if (!(crosstalk > 0 && crosstalk <= 1))
     throw InputError(concat("SymmetricPhotographyOptions::crosstalk = ", crosstalk, ": must be in (0, 1]"));
+  if (black_frames < 2 || black_frames > 64)
+    throw InputError(concat("SymmetricPhotographyOptions::black_frames = ", black_frames, ": must be in 2..64"));
 }
 
 SymmetricPhotographyPlanner::~SymmetricPhotographyPlanner() = default;
@@ -57,10 +59,11 @@ SymmetricPhotographyPlanner::SymmetricPhotographyPlanner(const Device& device, S
 }
 
 double SymmetricPhotographyPlanner::variance(double radiance, double relative, int channel) const {
-  // A difference with the mean of two black frames: sigma^2(I) + sigma^2(0) / 2, in units of
+  // A difference with the mean of K black frames: sigma^2(I) + sigma^2(0) / K, in units of
   // emitted light. In radiance, read noise falls with the square of the exposure, shot noise with it.
   const double scale = 1 - projector_.black_level;
-  return (noise_a_(channel) * (1 / (relative * relative) + 0.5) + noise_b_(channel) * std::max(0.0, radiance) / relative) /
+  return (noise_a_(channel) * (1 / (relative * relative) + 1.0 / options_.black_frames) +
+          noise_b_(channel) * std::max(0.0, radiance) / relative) /
          (scale * scale);
 }
 
@@ -68,10 +71,14 @@ std::vector<Pattern> SymmetricPhotographyPlanner::next() {
   if (phase_ == 2) return {};
   APTK_CHECK(lit_.empty(), "observe() the previous batch first");
   const Index n = projector_.pixels();
-  if (phase_ == 0) {
-    lit_.assign(4, {});
-    stats_.patterns += 4;
-    return {Pattern::Zero(n), Pattern::Zero(n), Pattern::Ones(n), Pattern::Ones(n)};
+  if (phase_ == 0) {  // K black frames, then the flood twice
+    const int k = options_.black_frames;
+    lit_.assign(std::size_t(k + 2), {});
+    stats_.patterns += std::size_t(k + 2);
+    std::vector<Pattern> calibration(std::size_t(k), Pattern::Zero(n));
+    calibration.push_back(Pattern::Ones(n));
+    calibration.push_back(Pattern::Ones(n));
+    return calibration;
   }
   plan_level();
   if (phase_ == 2) return {};
@@ -338,25 +345,30 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
   const double scale = 1 - projector_.black_level;
   if (phase_ == 0) {
     // Noise model from the repeated frames (as dual photography), then the floodlit root.
-    black_ = tree_order(0.5 * (r[0] + r[1]));
+    const int k = options_.black_frames;
+    VectorXd mean = VectorXd::Zero(r[0].size());
+    for (int i = 0; i < k; ++i) mean += r[std::size_t(i)];
+    mean /= double(k);
+    black_ = tree_order(mean);
     for (int ch = 0; ch < channels_; ++ch) {
-      const auto b0 = r[0].segment(ch * n, n), b1 = r[1].segment(ch * n, n);
-      const auto f0 = r[2].segment(ch * n, n), f1 = r[3].segment(ch * n, n);
-      noise_a_(ch) = (b0 - b1).squaredNorm() / (2.0 * double(n));
+      double spread = 0;  // the black frames' sample variance: read noise
+      for (int i = 0; i < k; ++i) spread += (r[std::size_t(i)] - mean).segment(ch * n, n).squaredNorm();
+      noise_a_(ch) = spread / (double(k - 1) * double(n));
+      const auto f0 = r[std::size_t(k)].segment(ch * n, n), f1 = r[std::size_t(k + 1)].segment(ch * n, n);
       const VectorXd var = (f0 - f1).array().square() / 2.0;
       const VectorXd signal = (0.5 * (f0 + f1)).cwiseMax(0.0);
       noise_b_(ch) = signal.squaredNorm() > 0
                          ? std::max(0.0, (var.array() - noise_a_(ch)).matrix().dot(signal) / signal.squaredNorm())
                          : 0.0;
     }
-    const MatrixXd full = tree_order(0.5 * (r[2] + r[3]));
+    const MatrixXd full = tree_order(0.5 * (r[std::size_t(k)] + r[std::size_t(k + 1)]));
     Candidate root{h_->root(), h_->root(), (full - black_) / scale, {}, {}, {}};
     root.col_var = variances(full, 1, 2);
     root.row = root.col;
     flood_ = root.col;
     root.row_var = root.col_var;
     candidates_ = {std::move(root)};
-    stats_.patterns_per_level.push_back(4);
+    stats_.patterns_per_level.push_back(std::size_t(k + 2));
     stats_.blocks_per_level.push_back(1);
     sym_.nodes_in_parallel.push_back(1);
     for (auto* v : {&sym_.accepted_per_level, &sym_.quiet_per_level, &sym_.dense_per_level, &sym_.low_rank_per_level,

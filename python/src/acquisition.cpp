@@ -162,6 +162,7 @@ void bind_acquisition(py::module_& m) {
             .field("max_rank", o.symmetric.max_rank).field("max_level", o.symmetric.max_level)
             .field("symmetry_tolerance", o.symmetric.symmetry_tolerance).field("flood_share", o.symmetric.flood_share)
             .field("crosstalk", o.symmetric.crosstalk).field("refine_leaves", o.symmetric.refine_leaves)
+            .field("black_frames", o.symmetric.black_frames)
             .field("threads", o.threads)
             .apply(kw);
         auto set_sizes = [&] {
@@ -205,7 +206,7 @@ void bind_acquisition(py::module_& m) {
       "target_fill (0.8), hdr (False: per-level HDR, symmetric and adaptive planners), hdr_max (64), hdr_fill (0.5),\n"
       "projector_black_level, projector_gamma;\n"
       "planners: noise_floor, refine, max_coarse_block, refit, refit_spread, block, batch, eps, noise_sigmas, max_rank, max_level, symmetry_tolerance,\n"
-      "flood_share, crosstalk, refine_leaves (symmetric photography, as aptk acquire symmetric's flags).");
+      "flood_share, crosstalk, refine_leaves, black_frames (symmetric photography, as aptk acquire symmetric's flags).");
 }
 
 }  // namespace aptk::python

@@ -95,12 +95,13 @@ TEST(SymmetricPhotography, RecoversBlockRankOneTransportExactly) {
   EXPECT_LT(H.error_against(T).relative_frobenius, 1e-5);
   // The off-diagonal quadrants are accepted at level 2 (their children's sums fit); the
   // diagonal ones are then isolated, so the 4 (then 16) of them share the same 16 patterns:
-  // 4 calibration frames, 4 for the root, 16 per later level, against 258 for brute force.
+  // the calibration frames (black ones and two floods), 4 for the root, 16 per later level,
+  // against 258 for brute force.
   const auto& s = planner.symmetric_stats();
   EXPECT_EQ(s.accepted_per_level.at(2), 6u);
   EXPECT_EQ(s.nodes_in_parallel.at(3), 4u);
   EXPECT_EQ(s.nodes_in_parallel.at(4), 16u);
-  EXPECT_EQ(planner.stats().patterns, 4u + 4u + 3u * 16u);
+  EXPECT_EQ(planner.stats().patterns, std::size_t(SymmetricPhotographyOptions{}.black_frames) + 2u + 4u + 3u * 16u);
 }
 
 TEST(SymmetricPhotography, AcceptedBlocksKeepTheirChildrensSums) {
@@ -342,7 +343,7 @@ TEST(SymmetricPhotography, ColourChannelsShareThePatternsOfOne) {
   };
   const auto grey = run(S, 1), colour = run(T, 3);
   EXPECT_EQ(colour->stats().patterns, grey->stats().patterns);
-  EXPECT_EQ(colour->stats().patterns, 4u + 4u + 3u * 16u);
+  EXPECT_EQ(colour->stats().patterns, std::size_t(SymmetricPhotographyOptions{}.black_frames) + 2u + 4u + 3u * 16u);
   const HMatrix H = colour->hmatrix();
   H.check_partition();
   ASSERT_EQ(H.rows(), 3 * n);

@@ -1685,7 +1685,8 @@ TEST_F(CliAcquire, SymmetricPhotographyDrivesAnExternalCoaxialRig) {
   const auto j = nlohmann::json::parse(out);
   EXPECT_LT(j["patterns"].get<int>(), 16 * 16);
   EXPECT_TRUE(fs::exists(file("T.h5.exchange/patterns/index.txt")));
-  const std::string pattern = file("T.h5.exchange/patterns/pattern-000007.png");
+  // The planner's flood: after 4 metering frames, the default 8 black frames and a first flood.
+  const std::string pattern = file("T.h5.exchange/patterns/pattern-000013.png");
   out = aptk("relight " + file("T.h5") + " --pattern " + pattern + " -q -o " + file("a.pfm"), &rc);
   ASSERT_EQ(rc, 0) << out;
   out = aptk("relight " + file("truth.h5") + " --pattern " + pattern + " -q -o " + file("b.pfm"), &rc);

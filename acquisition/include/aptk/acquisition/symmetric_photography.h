@@ -97,6 +97,10 @@ struct SymmetricPhotographyOptions {
   /// the rank-1 model of its own sums (the block is stored as its children); no pattern is added.
   /// false: the accepted block's rank-1 model, as published.
   bool refine_leaves = true;
+  /// Black frames averaged for the black level (>= 2). Their mean is subtracted from every
+  /// frame, so its noise is common to all of them and adds up over the blocks of a row; per-level
+  /// HDR does not reduce it. The published method takes two.
+  int black_frames = 8;
 
   void validate() const;
 };
