@@ -360,6 +360,28 @@ TEST(SymmetricPhotography, ColourChannelsShareThePatternsOfOne) {
   EXPECT_THROW(SymmetricPhotographyPlanner(rig, low_rank), InputError);
 }
 
+// The calibration batch is the black frames, then the flood twice; fewer than two black frames
+// leave no read-noise estimate and are refused.
+TEST(SymmetricPhotography, CalibrationTakesTheRequestedBlackFrames) {
+  const int side = 8;
+  const MatrixXd T = MatrixXd::Identity(side * side, side * side);
+  SimulatedRig rig(std::make_shared<const DenseOperator<double>>(T), projector(side, side), exact_camera(side, side),
+                   noiseless(), true);
+  for (int k : {2, 5}) {
+    SymmetricPhotographyOptions o;
+    o.black_frames = k;
+    SymmetricPhotographyPlanner planner(rig, o);
+    const std::vector<Pattern> first = planner.next();
+    ASSERT_EQ(first.size(), std::size_t(k + 2));
+    for (int i = 0; i < k; ++i) EXPECT_EQ(first[std::size_t(i)].sum(), 0.0) << i;
+    EXPECT_EQ(first[std::size_t(k)].sum(), double(side * side));
+    EXPECT_EQ(first[std::size_t(k + 1)].sum(), double(side * side));
+  }
+  SymmetricPhotographyOptions one;
+  one.black_frames = 1;
+  EXPECT_THROW(SymmetricPhotographyPlanner(rig, one), InputError);
+}
+
 TEST(SymmetricPhotography, ColourCornerMatchesEveryChannelAtTheDefaults) {
   // The corner's interreflection tinted across and down, through the CLI's camera (shot and
   // read noise) with three channels: each channel relit and dualized within 1.5 eps (0.92%,
