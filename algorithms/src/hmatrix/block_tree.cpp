@@ -4,6 +4,7 @@
 #include <map>
 
 #include "aptk/core/error.h"
+#include "aptk/core/rng.h"
 
 namespace aptk::detail {
 
@@ -83,15 +84,7 @@ void add_low_rank(BlockNode& c, const CMat& U, const CMat& V, double alpha, doub
   switch (c.kind) {
     case Kind::Dense: c.D.noalias() += alpha * (U * V.transpose()); return;
     case Kind::LowRank: {
-      if (c.L_recompressed) {
-        c.L = recompress_update(c.L, U, V, alpha, eps);
-      } else {
-        const Index k = c.L.rank();
-        LowRank joint{MatrixXd(c.rows, k + U.cols()), MatrixXd(c.cols, k + V.cols())};
-        joint.U << c.L.U, alpha * U;
-        joint.V << c.L.V, V;
-        c.L = recompress(std::move(joint), eps);
-      }
+      c.L = c.L_recompressed ? recompress_update(c.L, U, V, alpha, eps) : recompress_sum(c.L, U, V, alpha, eps);
       c.L_recompressed = true;
       settle(c);
       return;
@@ -226,12 +219,23 @@ void addmul(BlockNode& c, double alpha, const BlockNode& a, const BlockNode& b, 
     // An admissible target: the product's range is found from products with it (adaptive
     // randomized range finder), instead of splitting C and adding and recompressing term
     // by term. Its tolerance is relative to the product, so at least as tight as C's.
-    const LowRank p = randomized_low_rank(
-        c.rows, c.cols, [&](const MatrixXd& X) { return times(a, false, times(b, tb, X)); },
-        [&](const MatrixXd& X) { return times(b, !tb, times(a, true, X)); }, 0.5 * eps, 0,
-        std::uint64_t(c.rows) * 1000003u + std::uint64_t(c.cols));
-    add_low_rank(c, p.U, p.V, alpha, eps);
-    return;
+    const auto product = [&](const MatrixXd& X) { return times(a, false, times(b, tb, X)); };
+    const std::uint64_t seed = std::uint64_t(c.rows) * 1000003u + std::uint64_t(c.cols);
+    const LowRank p = randomized_low_rank(c.rows, c.cols, product,
+                                          [&](const MatrixXd& X) { return times(b, !tb, times(a, true, X)); }, 0.5 * eps, 0, seed);
+    // Checked a posteriori on fresh probes (Halko et al. 2011, sec. 4.3): on an acquired
+    // transport's products the sketch missed 1.6e-4 of the product whatever the tolerance,
+    // so a sketch that fails its check gives way to the split recursion below.
+    Rng rng(seed ^ 0x9E3779B97F4A7C15ULL);
+    MatrixXd probes(c.cols, 4);
+    for (Index j = 0; j < probes.cols(); ++j)
+      for (Index i = 0; i < probes.rows(); ++i) probes(i, j) = rng.normal();
+    const MatrixXd exact = product(probes);
+    const double miss = (exact - p.U * (p.V.transpose() * probes)).norm();
+    if (miss <= eps * exact.norm()) {
+      add_low_rank(c, p.U, p.V, alpha, eps);
+      return;
+    }
   }
   // Both split: C_ij += sum_k A_ik op(B)_kj, C split the same way for the duration.
   const Kind was = c.kind;
@@ -257,7 +261,7 @@ void add_tree(BlockNode& c, double alpha, const BlockNode& a, double eps) {
   if (was != Kind::Split) unsplit(c, was, eps);
 }
 
-std::unique_ptr<BlockNode> block_tree(const HMatrix& A, double shift, const char* who) {
+std::unique_ptr<BlockNode> block_tree(const HMatrix& A, double shift, const char* who, bool target) {
   const ClusterTree& rt = A.row_tree();
   const ClusterTree& ct = A.col_tree();
   std::map<std::pair<int, int>, const HBlock*> leaf;
@@ -273,7 +277,8 @@ std::unique_ptr<BlockNode> block_tree(const HMatrix& A, double shift, const char
       if (b.low_rank) {
         n->kind = Kind::LowRank;
         n->L = LowRank{b.lr.U, b.lr.V};
-        n->L_recompressed = in_recompressed_form(n->L, 1e-8);  // as aptk's own builds leave them
+        // Only a block that takes updates needs to know (aptk's own builds leave this form).
+        n->L_recompressed = target && in_recompressed_form(n->L, 1e-8);
       } else {
         n->kind = Kind::Dense;
         n->D = b.dense;

@@ -34,9 +34,10 @@ struct BlockNode {
 };
 
 /// A's blocks as a tree (copies), with shift added to the diagonal blocks (a square A on one
-/// tree). InputError, naming `who`, where a leaf is missing or the blocks do not split rows
-/// and columns together.
-std::unique_ptr<BlockNode> block_tree(const HMatrix& A, double shift, const char* who);
+/// tree). A `target` takes updates: its low-rank blocks are checked for recompress's form.
+/// InputError, naming `who`, where a leaf is missing or the blocks do not split rows and
+/// columns together.
+std::unique_ptr<BlockNode> block_tree(const HMatrix& A, double shift, const char* who, bool target);
 /// The tree's leaves as blocks of an H-matrix on the trees it was built from.
 std::vector<HBlock> tree_leaves(const BlockNode& root, const ClusterTree& rows, const ClusterTree& cols);
 

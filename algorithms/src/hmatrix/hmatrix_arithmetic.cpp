@@ -42,7 +42,7 @@ Summary update(HMatrix& C, const HArithmeticOptions& o, const char* method, Op&&
   o.validate();
   ThreadScope threads(o.threads);
   Stopwatch clock;
-  auto c = detail::block_tree(C, 0.0, method);
+  auto c = detail::block_tree(C, 0.0, method, true);
   op(*c);
   HMatrix out(C.row_tree(), C.col_tree(), C.options());
   out.set_leaves(detail::tree_leaves(*c, C.row_tree(), C.col_tree()));
@@ -66,7 +66,7 @@ Summary add_scaled(double alpha, const HMatrix& A, HMatrix& C, const HArithmetic
   require_same(A.row_tree(), "row tree of the added matrix", C.row_tree(), "row tree of the sum", who);
   require_same(A.col_tree(), "column tree of the added matrix", C.col_tree(), "column tree of the sum", who);
   if (!std::isfinite(alpha)) throw InputError(concat(who, ": the factor ", alpha, " is not finite"));
-  const auto a = detail::block_tree(A, 0.0, who);
+  const auto a = detail::block_tree(A, 0.0, who, false);
   return update(C, o, "h-add", [&](detail::BlockNode& c) { detail::add_tree(c, alpha, *a, o.eps); });
 }
 
@@ -76,8 +76,8 @@ Summary add_product(double alpha, const HMatrix& A, const HMatrix& B, HMatrix& C
   require_same(B.col_tree(), "column tree of the right factor", C.col_tree(), "column tree of the result", who);
   require_same(A.col_tree(), "column tree of the left factor", B.row_tree(), "row tree of the right factor", who);
   if (!std::isfinite(alpha)) throw InputError(concat(who, ": the factor ", alpha, " is not finite"));
-  const auto a = detail::block_tree(A, 0.0, who);
-  const auto b = detail::block_tree(B, 0.0, who);
+  const auto a = detail::block_tree(A, 0.0, who, false);
+  const auto b = detail::block_tree(B, 0.0, who, false);
   return update(C, o, "h-multiply", [&](detail::BlockNode& c) { detail::addmul(c, alpha, *a, *b, false, o.eps); });
 }
 

@@ -266,7 +266,7 @@ HLu HLu::factorize(const HMatrix& A, const HLuOptions& o) {
   HLu f;
   f.kind_ = o.kind;
   f.perm_ = rt.perm();
-  f.root_ = detail::block_tree(A, o.shift, "H-LU");  // the factors start as a copy of A
+  f.root_ = detail::block_tree(A, o.shift, "H-LU", true);  // the factors start as a copy of A
   Summary& s = f.summary_;
   s.method = o.kind == HFactorization::Lu ? "h-lu" : "h-cholesky";
   s.options = o.describe();

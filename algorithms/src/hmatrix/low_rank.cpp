@@ -88,18 +88,22 @@ LowRank recompress(LowRank&& a, double eps, Index max_rank) {
   return out;
 }
 
+LowRank recompress_sum(const LowRank& a, const Eigen::Ref<const MatrixXd>& U2, const Eigen::Ref<const MatrixXd>& V2,
+                       double alpha, double eps, Index max_rank) {
+  LowRank joint{MatrixXd(a.rows(), a.rank() + U2.cols()), MatrixXd(a.cols(), a.rank() + V2.cols())};
+  joint.U << a.U, alpha * U2;
+  joint.V << a.V, V2;
+  return recompress(std::move(joint), eps, max_rank);
+}
+
 LowRank recompress_update(const LowRank& a, const Eigen::Ref<const MatrixXd>& U2, const Eigen::Ref<const MatrixXd>& V2,
                           double alpha, double eps, Index max_rank) {
   const Index m = a.rows(), n = a.cols(), k1 = a.rank(), k2 = U2.cols();
   const VectorXd s = a.U.colwise().norm().transpose();
   // The bases and the update's rest must fit beside each other; a column without length
   // cannot be normalized. Otherwise: recompress the joint factors.
-  if (k1 == 0 || k2 == 0 || k1 + k2 > std::min(m, n) || !(s.minCoeff() > 0)) {
-    LowRank joint{MatrixXd(m, k1 + k2), MatrixXd(n, k1 + k2)};
-    joint.U << a.U, alpha * U2;
-    joint.V << a.V, V2;
-    return recompress(std::move(joint), eps, max_rank);
-  }
+  if (k1 == 0 || k2 == 0 || k1 + k2 > std::min(m, n) || !(s.minCoeff() > 0))
+    return recompress_sum(a, U2, V2, alpha, eps, max_rank);
   const MatrixXd Q1 = a.U * s.cwiseInverse().asDiagonal();  // a's column basis, orthonormal
   // The update's part outside a basis B: X = B P + rest, block Gram-Schmidt twice ("twice is
   // enough", Giraud et al. 2005), so the rest is orthogonal to B to rounding.

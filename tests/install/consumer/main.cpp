@@ -52,6 +52,16 @@ int main() {
     if (back.apply(x) != A.apply(x)) return 1;
     std::printf("H² file round trip: the same product\n");
   }
+  {  // H-arithmetic: H H against H (H x)
+    aptk::HArithmeticOptions ao;
+    ao.eps = 1e-8;
+    const aptk::HMatrix P = aptk::multiply(H, H, ao);
+    const Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(H.cols(), -1, 1);
+    const Eigen::VectorXd hhx = H.apply(Eigen::VectorXd(H.apply(x)));
+    const double e = (P.apply(x) - hhx).norm() / hhx.norm();
+    std::printf("H H in H-arithmetic: %.3g from H (H x)\n", e);
+    if (!(e < 1e-6)) return 1;
+  }
 
   Eigen::Matrix3Xd lights(3, 8), views(3, 4), wi, wo;
   for (int k = 0; k < 8; ++k) lights.col(k) << 0.6 * std::cos(0.8 * k), 0.6 * std::sin(0.8 * k), 0.8;

@@ -43,7 +43,11 @@ struct BlockAccess {
 LowRank recompress(const LowRank& a, double eps, Eigen::Index max_rank = 0);
 /// The same, reusing a's storage for its QR factorizations (no copies of the factors).
 LowRank recompress(LowRank&& a, double eps, Eigen::Index max_rank = 0);
-/// recompress of the sum a + alpha U2 V2^T, for an `a` as recompress returns it: U's columns
+/// recompress of the sum a + alpha U2 V2^T: the joint factors [a.U, alpha U2] [a.V, V2]^T.
+LowRank recompress_sum(const LowRank& a, const Eigen::Ref<const Eigen::MatrixXd>& U2,
+                       const Eigen::Ref<const Eigen::MatrixXd>& V2, double alpha, double eps,
+                       Eigen::Index max_rank = 0);
+/// The same for an `a` as recompress returns it: U's columns
 /// orthogonal, V's orthonormal (so is the result). Only the update's part outside a's bases
 /// is factorized; the rest is projected onto them, which costs products instead of a
 /// Householder QR of both joint factors (H-arithmetic's repeated updates of one block).
