@@ -18,11 +18,14 @@ Into OUTDIR, reused when present. Then, printing Markdown tables:
    scene look uniform, its predicted image's error against the target, next to the floodlit
    image's (the best-scaled uniform pattern);
 4. the scene rendered in colour (--colour: a red sphere, a blue box), one symmetric transport
-   per channel, measured by `aptk acquire symmetric` at its defaults as in 2.
+   per channel, measured by `aptk acquire symmetric` at its defaults as in 2;
+5. `aptk separate interreflections` of the colour transport, channel by channel, against the
+   colour scene rendered with direct light only: of the rendered T and of the one symmetric
+   photography acquired in 4 (seed 0).
 
     bench/rendered_coaxial.py build/cli/aptk [OUTDIR] [--camera 32 --samples 1024]
 
-At 1024 samples the three renders take about an hour on 2 cores (they are kept in OUTDIR).
+At 1024 samples the four renders take about an hour and a half on 2 cores (they are kept in OUTDIR).
 """
 import json, os, subprocess, sys
 
@@ -35,9 +38,11 @@ aptk, outdir, size = command_line("bench-results/rendered-coaxial", {"--camera":
 stem = os.path.join(outdir, f"coaxial-c{size['--camera']}-s{size['--samples']}")
 full, direct = stem + ".h5", stem + "-direct.h5"
 colour = os.path.join(outdir, f"coaxial-rgb-c{size['--camera']}-s{size['--samples']}.h5")
+colour_direct = colour[:-3] + "-direct.h5"
 render(full, size, "--coaxial", "--bounces", "6")
 render(direct, size, "--coaxial", "--bounces", "0")
 render(colour, size, "--coaxial", "--colour", "--bounces", "6")
+render(colour_direct, size, "--coaxial", "--colour", "--bounces", "0")
 
 
 def run(*cmd):
@@ -128,3 +133,21 @@ print(f"\nIn colour ({C.shape[0]} x {C.shape[1]}): the render's asymmetry per ch
 print("| aptk acquire symmetric (defaults) | patterns (% of brute force) | flood's fill | relighting | primal | dual | Frobenius |")
 print("|---|---|---|---|---|---|---|")
 print("\n".join(symmetric_rows("colour", colour)))
+
+# Inverse light transport per channel: the direct part of each channel's flood image against
+# the direct-only render, for the rendered T and for the H-matrix acquired from it (seed 0).
+CD = h5py.File(colour_direct)["/transport/T"][...].astype(float)
+LC, LCd = C.sum(axis=1), CD.sum(axis=1)
+nc = C.shape[1]
+print("\n| aptk separate interreflections, colour | channel | interreflected share (truth) | direct image error | "
+      "interreflected image error |")
+print("|---|---|---|---|---|")
+for label, transport in (("rendered T", colour), ("acquired (seed 0)", os.path.join(outdir, "symmetric-colour-seed0.h5"))):
+    sep = os.path.join(outdir, "sep-rgb.h5")
+    run("separate", "interreflections", transport, "-o", sep)
+    with h5py.File(sep) as f:
+        d1, ind = f["direct"][...].reshape(3, nc), f["indirect"][...].reshape(3, nc)
+    for k, name in enumerate(("red", "green", "blue")):
+        l, ld = LC[k * nc:(k + 1) * nc], LCd[k * nc:(k + 1) * nc]
+        print(f"| {label} | {name} | {ind[k].sum() / l.sum():.4f} ({1 - ld.sum() / l.sum():.4f}) | {rel(d1[k], ld):.4f} | "
+              f"{rel(ind[k], l - ld):.4f} |")

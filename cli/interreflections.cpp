@@ -20,11 +20,22 @@ struct InterreflectionArgs {
   CommonFlags common;
 };
 
-/// views x h x w, the camera's images of every view.
+/// views x h x w, the camera's images of every view; channels x views x h x w in colour
+/// (T's row order, channel first).
 Tensor<double> camera_images(const TransportFile& t, const Eigen::VectorXd& v) {
-  Tensor<double> out({std::size_t(t.camera_views), std::size_t(t.camera_height), std::size_t(t.camera_width)},
-                     {"view", "y", "x"});
+  Shape shape{std::size_t(t.camera_views), std::size_t(t.camera_height), std::size_t(t.camera_width)};
+  std::vector<std::string> dims{"view", "y", "x"};
+  if (t.channels > 1) shape.insert(shape.begin(), std::size_t(t.channels)), dims.insert(dims.begin(), "channel");
+  Tensor<double> out(shape, dims);
   for (Eigen::Index i = 0; i < v.size(); ++i) out[std::size_t(i)] = v(i);
+  return out;
+}
+
+/// View 0's values of every channel (the planes of its pixels).
+Eigen::VectorXd first_view(const TransportFile& t, const Eigen::VectorXd& v) {
+  const Eigen::Index nc = t.camera_pixels(), rows = t.channel_rows();
+  Eigen::VectorXd out(nc * t.channels);
+  for (int k = 0; k < t.channels; ++k) out.segment(k * nc, nc) = v.segment(k * rows, nc);
   return out;
 }
 
@@ -41,7 +52,7 @@ void run_interreflections(InterreflectionArgs& a) {
     if (t.camera_views != 1)
       throw InputError(concat("--image: the transport has ", t.camera_views,
                               " camera views; leave --image out to separate their flood-lit images"));
-    image = read_plane(a.image, t.camera_width, t.camera_height, "--image");
+    image = read_planes(a.image, t.camera_width, t.camera_height, t.channels, "--image");
   }
   ProgressBar bar(a.common.quiet || a.common.json);
   a.options.progress = bar.callback();
@@ -60,10 +71,9 @@ void run_interreflections(InterreflectionArgs& a) {
     write_provenance(f, "/", provenance(inputs));
   });
   // View 0: the image, its direct and its interreflected part, at one scale.
-  const Eigen::Index nc = t.camera_pixels();
-  const double k = display_scale(image.head(nc));
+  const double k = display_scale(first_view(t, image));
   auto tile = [&](const Eigen::VectorXd& v, const std::string& caption) {
-    Image img = gray_image(v.head(nc), t.camera_width, t.camera_height, k);
+    Image img = light_image(first_view(t, v), t.camera_width, t.camera_height, t.channels, k);
     while (img.width < 160 && img.height < 160) img = enlarged(img);
     return with_caption(img, caption);
   };
@@ -92,11 +102,15 @@ void add_interreflections_command(CLI::App& app) {
   auto a = std::make_shared<InterreflectionArgs>();
   CLI::App* c = app.get_subcommand("separate")->add_subcommand(
       "interreflections", "Direct and interreflected light apart, by inverse light transport (Seitz et al. 2005)");
-  c->add_option("transport", a->transport, "T.h5: a square (coaxial) transport, H-matrix or at most 8192 pixels")->required();
-  c->add_option("--image", a->image, "Camera image to separate (default: the flood-lit image T 1)");
+  c->add_option("transport", a->transport,
+                "T.h5: a square (coaxial) transport, grey or RGB (split per channel), H-matrix or at most 8192 pixels")
+      ->required();
+  c->add_option("--image", a->image, "Camera image to separate (default: the flood-lit image T 1); RGB for a colour transport");
   c->add_option("--lu-eps", a->options.lu_eps, "H-LU truncation tolerance")->capture_default_str();
   c->add_option("--batch", a->options.batch, "Columns of the identity solved at once for diag(T^-1)")->capture_default_str();
-  c->add_option("-o,--output", a->output, "Output SEP.h5 (/image, /direct, /indirect, /direct_transport)")->required();
+  c->add_option("-o,--output", a->output,
+                "Output SEP.h5 (/image, /direct, /indirect, /direct_transport: views x h x w, channels first in colour)")
+      ->required();
   add_common_flags(c, a->common);
   c->callback([a] { run_interreflections(*a); });
 }

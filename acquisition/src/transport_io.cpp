@@ -1,5 +1,6 @@
 #include "aptk/acquisition/transport_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -64,6 +65,52 @@ Eigen::VectorXd TransportFile::dual(const Eigen::VectorXd& c) const {
   for (int k = 0; k < channels; ++k) light.col(k).segment(k * n, n) = c.segment(k * n, n);
   T->apply_transpose(light, d);
   return d.reshaped();
+}
+
+namespace {
+
+/// Rows [first, first + count) of a dense operator of any scalar and layout, as a copy.
+template <class Scalar, int Layout>
+std::shared_ptr<const LinearOperator> dense_rows(const LinearOperator& op, Index first, Index count) {
+  const auto* d = dynamic_cast<const DenseOperator<Scalar, Layout>*>(&op);
+  if (!d) return nullptr;
+  return std::make_shared<const DenseOperator<Scalar, Layout>>(
+      typename DenseOperator<Scalar, Layout>::Matrix(d->matrix().middleRows(first, count)));
+}
+
+}  // namespace
+
+TransportFile TransportFile::channel(int k) const {
+  APTK_CHECK(T != nullptr, "no transport");
+  if (k < 0 || k >= channels) throw InputError(concat("transport channel ", k, ": the transport has channels 0..", channels - 1));
+  if (channels == 1) return *this;
+  TransportFile c = *this;
+  c.channels = 1;
+  const Index n = channel_rows(), first = k * n;
+  if (const Csr* s = sparse()) {
+    c.T = std::make_shared<const SparseOperator>(Csr(s->middleRows(first, n)));
+  } else if (const HMatrix* H = h_matrix()) {
+    // The channel's plane is the row-tree node covering exactly its rows.
+    const ClusterTree& rows = H->row_tree();
+    int node = -1;
+    for (std::size_t v = 0; v < rows.nodes().size() && node < 0; ++v)
+      if (rows.nodes()[v].size() == n) {
+        const auto& perm = rows.perm();
+        const auto [lo, hi] = std::minmax_element(perm.begin() + rows.nodes()[v].begin, perm.begin() + rows.nodes()[v].end);
+        if (*lo == first && *hi == first + n - 1) node = int(v);
+      }
+    if (node < 0)
+      throw InputError(concat("transport channel ", k, ": no node of the H-matrix's row tree holds exactly its rows [", first,
+                              ", ", first + n, "); rebuild the H-matrix one channel at a time"));
+    c.T = std::make_shared<const HMatrix>(H->row_slice(node));
+  } else {
+    for (auto slice : {dense_rows<float, Eigen::ColMajor>, dense_rows<double, Eigen::ColMajor>,
+                       dense_rows<float, Eigen::RowMajor>, dense_rows<double, Eigen::RowMajor>})
+      if ((c.T = slice(*T, first, n))) return c;
+    throw InputError(concat("transport channel ", k, ": a ", to_string(format), " transport (", T->describe(),
+                            ") is not split into channels; store it as CSR, dense or an H-matrix"));
+  }
+  return c;
 }
 
 namespace {

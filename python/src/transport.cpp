@@ -147,7 +147,8 @@ void bind_transport(py::module_& m) {
              Options("Transport.separate_interreflections")
                  .field("lu_eps", o.lu_eps).field("batch", o.batch).field("threads", o.threads).apply(kw);
              const Eigen::VectorXd L = image.is_none() ? Eigen::VectorXd(t.relight(Eigen::VectorXd::Ones(t.cols())))
-                                                       : plane(py::array::ensure(image), t.rows(), "separate_interreflections: the image");
+                                                       : camera_values(py::array::ensure(image), t.channel_rows(), t.channels,
+                                                                       "separate_interreflections: the image");
              const acquisition::InterreflectionSplit r = LongCall(std::move(progress)).run([&](ProgressCallback cb) {
                o.progress = cb;
                return acquisition::cancel_interreflections(t, L, o);
@@ -155,10 +156,10 @@ void bind_transport(py::module_& m) {
              if (!r.summary.usable() && r.summary.status != Status::Cancelled)
                throw NumericalError(r.summary.method + ": " + r.summary.message);
              py::dict d;
-             d["image"] = images(L, t.camera_views, t.camera_height, t.camera_width);
-             d["direct"] = images(r.direct, t.camera_views, t.camera_height, t.camera_width);
-             d["indirect"] = images(r.indirect, t.camera_views, t.camera_height, t.camera_width);
-             d["direct_transport"] = images(r.direct_transport, t.camera_views, t.camera_height, t.camera_width);
+             d["image"] = light_images(L, t.camera_views, t.camera_height, t.camera_width, t.channels);
+             d["direct"] = light_images(r.direct, t.camera_views, t.camera_height, t.camera_width, t.channels);
+             d["indirect"] = light_images(r.indirect, t.camera_views, t.camera_height, t.camera_width, t.channels);
+             d["direct_transport"] = light_images(r.direct_transport, t.camera_views, t.camera_height, t.camera_width, t.channels);
              d["indirect_fraction"] = r.indirect_fraction;
              d["negative_direct"] = r.negative_direct;
              d["summary"] = summary_dict(r.summary);
@@ -166,7 +167,8 @@ void bind_transport(py::module_& m) {
            }, py::arg("image") = py::none(), py::kw_only(), py::arg("progress") = py::none(),
            "The direct and interreflected parts of a camera image (default: the flood-lit one) by inverse\n"
            "light transport (Seitz et al. 2005), as aptk separate interreflections: a square transport, an\n"
-           "H-matrix or at most 8192 pixels. Options: lu_eps (1e-8), batch (64), threads.")
+           "H-matrix or at most 8192 pixels; an RGB one is split per channel (images h x w x 3).\n"
+           "Options: lu_eps (1e-8), batch (64), threads.")
       .def("__repr__", [](const TransportFile& t) { return "<aptk.Transport " + t.T->describe() + ">"; });
 
   py::class_<HMatrix>(m, "HMatrix", "A hierarchical matrix (aptk/algorithms/hmatrix/hmatrix.h).")

@@ -1269,6 +1269,55 @@ TEST_F(CliAcquire, SeparateInterreflectionsOfAnAcquiredCorner) {
   });
 }
 
+TEST_F(CliAcquire, SeparateInterreflectionsOfAColourTransport) {
+  // The 16 x 16 corner with a different tint per channel (channel k's rows D_k S D_k, still
+  // symmetric), stored densely with channels = 3, then acquired by symmetric photography:
+  // both split channel by channel, and the acquired one agrees with the dense one.
+  datasets::SymmetricSceneOptions so;
+  so.width = so.height = 16;
+  const Eigen::MatrixXd S = datasets::SymmetricScene(so).dense();
+  const Eigen::Index n = S.rows();
+  Eigen::MatrixXd T(3 * n, n);
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 1.0, 0.4 + 0.3 * k);
+    T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
+  }
+  {
+    h5::File f = h5::File::create(file("rgb.h5"));
+    f.write_matrix("/transport/T", T);
+    f.set_attribute("/transport", "format", "dense");
+    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * n, n});
+    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{16, 16});
+    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{16, 16});
+    f.set_attribute("/transport", "channels", std::int64_t(3));
+    f.set_attribute("/transport", "coaxial", std::int64_t(1));
+  }
+  int rc = 0;
+  std::string out = aptk("acquire symmetric --device sim:" + file("rgb.h5") + " -q --no-pictures -o " + file("T.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  std::vector<Tensor<double>> direct;
+  for (const std::string t : {"rgb", "T"}) {
+    out = aptk("separate interreflections " + file(t + ".h5") + " --json -q -o " + file(t + "-sep.h5"), &rc);
+    ASSERT_EQ(rc, 0) << out;
+    const double fraction = nlohmann::json::parse(out)["indirect_fraction"].get<double>();
+    EXPECT_GT(fraction, 0.03) << out;
+    EXPECT_LT(fraction, 0.4) << out;
+    const h5::File f = h5::File::open(file(t + "-sep.h5"));
+    const Tensor<double> image = f.read<double>("/image"), d = f.read<double>("/direct"), i = f.read<double>("/indirect");
+    EXPECT_EQ(image.shape(), (Shape{3, 1, 16, 16})) << t;
+    double diff = 0, norm = 0;
+    for (std::size_t p = 0; p < image.size(); ++p) diff += std::pow(d[p] + i[p] - image[p], 2), norm += image[p] * image[p];
+    EXPECT_LT(std::sqrt(diff), 1e-9 * std::sqrt(norm)) << t;
+    const Image picture = read_png(file(t + "-sep-interreflections.png"));
+    EXPECT_EQ(picture.channels, 3) << t;
+    direct.push_back(d);
+  }
+  // The acquired transport is within its eps (1%) of the stored one; its direct part follows.
+  double diff = 0, norm = 0;
+  for (std::size_t p = 0; p < direct[0].size(); ++p) diff += std::pow(direct[1][p] - direct[0][p], 2), norm += std::pow(direct[0][p], 2);
+  EXPECT_LT(std::sqrt(diff / norm), 0.05);
+}
+
 TEST_F(CliAcquire, BruteForceAndFixedBlockBaselinesRunToTheEnd) {
   int rc = 0;
   std::string out = aptk("dataset scene --projector 12x12 --camera 12x12 -q -o " + file("scene.h5"), &rc);

@@ -133,6 +133,43 @@ ClusterTree ClusterTree::from_parts(std::vector<ClusterNode> nodes, std::vector<
   return t;
 }
 
+ClusterTree ClusterTree::subtree(int node, std::vector<int>* new_id) const {
+  if (node < 0 || node >= int(nodes_.size()))
+    throw InputError(concat("cluster tree: node ", node, " does not exist (the tree has ", nodes_.size(), ")"));
+  const ClusterNode& top = nodes_[std::size_t(node)];
+  const auto first_it = std::min_element(perm_.begin() + top.begin, perm_.begin() + top.end);
+  const Index first = *first_it;
+  const Index last = *std::max_element(perm_.begin() + top.begin, perm_.begin() + top.end);
+  if (last - first + 1 != top.size())
+    throw InputError(concat("cluster tree: node ", node, " holds ", top.size(), " indices spread over [", first, ", ", last,
+                            "]; a subtree needs one contiguous range"));
+  std::vector<int> id(nodes_.size(), -1);
+  std::vector<int> order;  // the subtree's nodes, in ascending id here (children after parents)
+  std::vector<int> stack{node};
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    order.push_back(v);
+    if (!nodes_[std::size_t(v)].leaf()) stack.insert(stack.end(), {nodes_[std::size_t(v)].right, nodes_[std::size_t(v)].left});
+  }
+  std::sort(order.begin() + 1, order.end());
+  for (std::size_t k = 0; k < order.size(); ++k) id[std::size_t(order[k])] = int(k);
+  std::vector<ClusterNode> nodes;
+  nodes.reserve(order.size());
+  for (int v : order) {
+    ClusterNode c = nodes_[std::size_t(v)];
+    c.begin -= top.begin;
+    c.end -= top.begin;
+    c.level -= top.level;
+    if (!c.leaf()) c.left = id[std::size_t(c.left)], c.right = id[std::size_t(c.right)];
+    nodes.push_back(std::move(c));
+  }
+  std::vector<Index> perm(perm_.begin() + top.begin, perm_.begin() + top.end);
+  for (Index& i : perm) i -= first;
+  if (new_id) *new_id = std::move(id);
+  return from_parts(std::move(nodes), std::move(perm));
+}
+
 std::vector<int> ClusterTree::parents() const {
   std::vector<int> parent(nodes_.size(), -1);
   for (std::size_t t = 0; t < nodes_.size(); ++t)

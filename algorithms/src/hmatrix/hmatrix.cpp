@@ -128,6 +128,26 @@ void HMatrix::set_leaves(std::vector<HBlock> leaves) {
   index_blocks();
 }
 
+HMatrix HMatrix::row_slice(int row_node) const {
+  std::vector<int> new_id;
+  HMatrix S(rows_.subtree(row_node, &new_id), cols_, options_);
+  const ClusterNode& top = rows_.node(row_node);
+  std::vector<HBlock> leaves;
+  for (const HBlock& b : blocks_) {
+    const ClusterNode& r = rows_.node(b.row_node);
+    if (r.end <= top.begin || r.begin >= top.end) continue;  // rows outside the slice
+    if (new_id[std::size_t(b.row_node)] < 0)
+      throw InputError(concat("H-matrix row slice: the leaf at nodes (", b.row_node, ", ", b.col_node, ") spans rows [", r.begin,
+                              ", ", r.end, ") beyond node ", row_node, "'s [", top.begin, ", ", top.end, ")"));
+    HBlock c = b;
+    c.row_node = new_id[std::size_t(b.row_node)];
+    leaves.push_back(std::move(c));
+  }
+  S.set_leaves(std::move(leaves));
+  S.summary_ = summary_;
+  return S;
+}
+
 void HMatrix::index_blocks() {
   auto build = [&](const ClusterTree& t, bool by_rows) {
     std::vector<std::vector<int>> lists(t.leaves().size());

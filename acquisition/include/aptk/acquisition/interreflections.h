@@ -14,6 +14,10 @@
 // Where pixels blur over neighbouring points (a footprint wider than a pixel), A1 is no longer
 // diagonal and C1 is an approximation: its estimate of A1's diagonal absorbs part of the
 // footprint, and negative direct values in the output say where.
+//
+// A colour transport (TransportFile::channels = 3) is split one channel at a time: each
+// channel's block of rows is square on its own, with its own first bounce (the points'
+// albedos differ by colour), so C1 is applied per channel.
 #pragma once
 
 #include "aptk/acquisition/transport_io.h"
@@ -33,9 +37,9 @@ struct InterreflectionOptions {
 };
 
 struct InterreflectionSplit {
-  Eigen::VectorXd direct;          ///< L1 = C1 L, camera pixels (every view).
+  Eigen::VectorXd direct;          ///< L1 = C1 L, camera values (every channel and view, as T's rows).
   Eigen::VectorXd indirect;        ///< L - L1.
-  Eigen::VectorXd direct_transport;  ///< diag(A1) = 1 / diag(T^-1), per device pixel.
+  Eigen::VectorXd direct_transport;  ///< diag(A1) = 1 / diag(T^-1), per device pixel and channel.
   Eigen::Index negative_direct = 0;  ///< Pixels where L1 < 0 (footprints wider than a pixel, noise).
   double indirect_fraction = 0;      ///< ||L - L1||_1 / ||L||_1 over the image.
   Summary summary;
@@ -44,8 +48,9 @@ struct InterreflectionSplit {
 /// Dense transports up to this many pixels are inverted by LU; larger ones need an H-matrix.
 constexpr Eigen::Index kMaxDensePixels = 8192;
 
-/// `image`: camera pixels of every view (T's rows), in T's units; InputError unless T is
-/// square (a coaxial rig), stored as an H-matrix or densely small enough, and the image fits.
+/// `image`: camera values of every channel and view (T's rows), in T's units; InputError
+/// unless each channel's block of T is square (a coaxial rig), T is stored as an H-matrix or
+/// densely small enough, and the image fits.
 InterreflectionSplit cancel_interreflections(const TransportFile& transport, const Eigen::VectorXd& image,
                                              const InterreflectionOptions& options = {});
 

@@ -65,6 +65,12 @@ struct TransportFile {
   /// `camera_view` emits `light` (its pixels, the same in every channel, or one plane per
   /// channel) and the other cameras are dark; up to one scale (pixel etendue).
   Eigen::VectorXd dual_view(const Eigen::VectorXd& light, int camera_view, int projector_view) const;
+  /// Channel k's transport alone (its block of rows; channels 1, the same rig): a copy for
+  /// CSR and dense storage, the channel's row-tree node for an H-matrix (the layout
+  /// symmetric photography writes). The transport itself for one channel. InputError for a
+  /// channel out of range, a procedural scene, or an H-matrix whose rows do not keep the
+  /// channels apart.
+  TransportFile channel(int k) const;
   /// InputError unless the sizes and views agree with T's shape (`where` names the source).
   void validate(const std::string& where) const;
 };

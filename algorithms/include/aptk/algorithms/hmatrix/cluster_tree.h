@@ -59,6 +59,12 @@ class ClusterTree {
   /// their parent's range, one parent per node, every node under the root) over a permutation.
   static ClusterTree from_parts(std::vector<ClusterNode> nodes, std::vector<Eigen::Index> perm);
 
+  /// The subtree under `node` as a tree of its own: its indices renumbered from 0 (original
+  /// index i becomes i - first, `first` the smallest), its nodes in their order here, levels
+  /// from 0. `new_id`, when given, gets each node's id in the subtree (-1 outside it).
+  /// InputError unless the node's original indices are one contiguous range.
+  ClusterTree subtree(int node, std::vector<int>* new_id = nullptr) const;
+
  private:
   void finish();
   std::vector<ClusterNode> nodes_;

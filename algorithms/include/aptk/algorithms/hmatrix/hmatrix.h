@@ -143,6 +143,11 @@ class HMatrix final : public LinearOperator {
   void set_leaves(std::vector<HBlock> leaves);
   /// Throws InputError unless the leaves tile the matrix exactly once.
   void check_partition() const;
+  /// The rows of one row-tree node as an H-matrix of their own, over the node's subtree (its
+  /// rows renumbered from 0 in their original order; ClusterTree::subtree) and the same
+  /// columns, with every leaf under the node: one channel's plane of a colour transport.
+  /// InputError unless the node's rows are contiguous and no leaf spans more than the node.
+  HMatrix row_slice(int row_node) const;
 
   Eigen::VectorXd apply(const Eigen::VectorXd& x) const;
   Eigen::MatrixXd apply(const Eigen::MatrixXd& X) const;
