@@ -107,9 +107,7 @@ std::vector<double> SymmetricPhotographyPlanner::predict_peaks() const {
   const double scale = 1 - projector_.black_level;
 #pragma omp parallel for schedule(dynamic, 1)
   for (std::size_t k = 0; k < lit_.size(); ++k) {
-    VectorXd x = VectorXd::Zero(projector_.pixels());
-    for (int q : lit_[k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
-    MatrixXd y = known_response(x);
+    MatrixXd y = known_response(lit_[k]);
     // The unresolved blocks lit: the part of each parent lit, seen where it is read, by the
     // block's rank-1 model; but a parent's own block holds the direct light, which falls on the
     // part itself, so there the whole parent's response (an upper bound, the light being
@@ -265,14 +263,51 @@ void SymmetricPhotographyPlanner::plan_level() {
   sym_.nodes_in_parallel.push_back(most_nodes);
 }
 
-MatrixXd SymmetricPhotographyPlanner::known_response(const VectorXd& x) const {
-  VectorXd prefix(x.size() + 1);  // lit pixels before each position: skip unlit blocks at once
+void SymmetricPhotographyPlanner::add_leaf(Leaf l) {
+  if (l.dense || l.U.cols() > 0) {  // a zero block adds no response
+    if (leaves_at_.empty()) leaves_at_.resize(h_->parent.size());
+    const int id = int(leaves_.size());
+    leaves_at_[std::size_t(l.r)].push_back(id);
+    if (l.c != l.r) leaves_at_[std::size_t(l.c)].push_back(id);
+  }
+  leaves_.push_back(std::move(l));
+}
+
+MatrixXd SymmetricPhotographyPlanner::known_response(const std::vector<int>& lit_nodes) const {
+  const Index pixels = projector_.pixels();
+  VectorXd x = VectorXd::Zero(pixels);
+  for (int q : lit_nodes) x.segment(h_->begin(q), h_->size(q)).setOnes();
+  MatrixXd y = MatrixXd::Zero(pixels, channels_);
+  if (leaves_at_.empty()) return y;
+  // A node's pixels meet the lit ones exactly when it is a lit node, above one or below one
+  // (quadtree nodes nest or are apart): only those nodes' leaves can respond.
+  std::vector<char> seen(leaves_at_.size(), 0);
+  std::vector<int> lit_leaves, stack;
+  auto visit = [&](int q) {
+    if (seen[std::size_t(q)]) return false;
+    seen[std::size_t(q)] = 1;
+    const auto& at = leaves_at_[std::size_t(q)];
+    lit_leaves.insert(lit_leaves.end(), at.begin(), at.end());
+    return true;
+  };
+  for (int q : lit_nodes) {
+    for (int a = h_->parent[std::size_t(q)]; a >= 0 && visit(a);) a = h_->parent[std::size_t(a)];
+    stack.assign(1, q);
+    while (!stack.empty()) {
+      const int v = stack.back();
+      stack.pop_back();
+      if (visit(v)) stack.insert(stack.end(), h_->children[std::size_t(v)].begin(), h_->children[std::size_t(v)].end());
+    }
+  }
+  // In the leaves' order, each once: the sums come out as a walk over every leaf would give them.
+  std::sort(lit_leaves.begin(), lit_leaves.end());
+  lit_leaves.erase(std::unique(lit_leaves.begin(), lit_leaves.end()), lit_leaves.end());
+  VectorXd prefix(pixels + 1);  // lit pixels before each position: whether a side is lit at all
   prefix(0) = 0;
-  for (Index i = 0; i < x.size(); ++i) prefix(i + 1) = prefix(i) + x(i);
+  for (Index i = 0; i < pixels; ++i) prefix(i + 1) = prefix(i) + x(i);
   auto lit = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)) > 0; };
-  MatrixXd y = MatrixXd::Zero(x.size(), channels_);
-  for (const Leaf& l : leaves_) {
-    if (!l.dense && l.U.cols() == 0) continue;  // zero block
+  for (int id : lit_leaves) {
+    const Leaf& l = leaves_[std::size_t(id)];
     const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
     const Index k = l.U.cols() / channels_;
     const bool cols_lit = lit(l.c), rows_lit = l.r != l.c && lit(l.r);
@@ -387,10 +422,8 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
     std::vector<MatrixXd> residual(count), var(count);
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::size_t k = 0; k < count; ++k) {
-      VectorXd x = VectorXd::Zero(n);
-      for (int q : lit_[first + k]) x.segment(h_->begin(q), h_->size(q)).setOnes();
       const MatrixXd y = tree_order(r[first + k]);
-      residual[k] = (y - black_) / scale - known_response(x);
+      residual[k] = (y - black_) / scale - known_response(lit_[first + k]);
       var[k] = variances(y, relative[first + k], 1);
     }
     for (std::size_t k = 0; k < count; ++k) {
@@ -427,7 +460,7 @@ void SymmetricPhotographyPlanner::observe(const std::vector<VectorXd>& r, const 
     Fit fit;
     for (const auto& key : p.children) add_fit(p.r, p.c, p.U, p.V, key.first, key.second, fit);
     if (!fit.passes(options_.eps, options_.noise_sigmas, options_.flood_share)) continue;
-    leaves_.push_back({p.r, p.c, false, p.U, p.V, {}});
+    add_leaf({p.r, p.c, false, p.U, p.V, {}});
     ++sym_.low_rank_per_level.back();
     absorbed.insert(p.children.begin(), p.children.end());
   }
@@ -589,7 +622,7 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
           any |= own[a * kc.size() + b];
         }
     if (!any) {
-      leaves_.push_back(model);
+      add_leaf(model);
       return;
     }
     ++sym_.refined_per_level[level];
@@ -597,8 +630,8 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
       for (std::size_t b = cand.r == cand.c ? a : 0; b < kc.size(); ++b) {
         const Sums& t = sums[a * kc.size() + b];
         const Index ra = h_->begin(kr[a]) - r0, ma = h_->size(kr[a]), cb = h_->begin(kc[b]) - c0, nb = h_->size(kc[b]);
-        if (own[a * kc.size() + b]) leaves_.push_back(rank_one(kr[a], kc[b], t.col, t.col_var, t.row, t.row_var));
-        else leaves_.push_back({kr[a], kc[b], false, model.U.middleRows(ra, ma), model.V.middleRows(cb, nb), {}});
+        if (own[a * kc.size() + b]) add_leaf(rank_one(kr[a], kc[b], t.col, t.col_var, t.row, t.row_var));
+        else add_leaf({kr[a], kc[b], false, model.U.middleRows(ra, ma), model.V.middleRows(cb, nb), {}});
       }
     return;
   }
@@ -612,7 +645,7 @@ void SymmetricPhotographyPlanner::evaluate(const Candidate& cand, std::vector<Ca
         for (int ch = 0; ch < channels_; ++ch)
           M(h_->begin(kr[a]) - r0, ch * n + h_->begin(kc[b]) - c0) = 0.5 * (t.col(0, ch) + t.row(0, ch));
       }
-    leaves_.push_back({cand.r, cand.c, true, {}, {}, std::move(M)});
+    add_leaf({cand.r, cand.c, true, {}, {}, std::move(M)});
     ++sym_.dense_per_level[level];
     return;
   }
@@ -707,7 +740,7 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd
       if (c_total > 100 * s && r_total > 100 * s) mismatch.push_back({c_total, r_total});
     }
   if (h_->pixel(r) && h_->pixel(c)) {
-    leaves_.push_back({r, c, true, {}, {}, 0.5 * (col + row)});  // 1 x channels
+    add_leaf({r, c, true, {}, {}, 0.5 * (col + row)});  // 1 x channels
     ++sym_.dense_per_level[level];
     return;
   }
@@ -734,7 +767,7 @@ void SymmetricPhotographyPlanner::add_child(int r, int c, MatrixXd col, MatrixXd
       l.V.col(ch) = spread(shape_row.col(ch), shape_row_var.col(ch), row.col(ch), row_var.col(ch));
     }
     if (!lit) l.U.resize(h_->size(r), 0), l.V.resize(h_->size(c), 0);  // a zero block
-    leaves_.push_back(std::move(l));
+    add_leaf(std::move(l));
     ++sym_.quiet_per_level[level];
     return;
   }

@@ -202,8 +202,11 @@ class SymmetricPhotographyPlanner final : public Planner {
   /// channel whose total is within its noise, that total spread as the sums spread it.
   Leaf rank_one(int r, int c, const Eigen::MatrixXd& col, const Eigen::MatrixXd& col_var, const Eigen::MatrixXd& row,
                 const Eigen::MatrixXd& row_var) const;
-  /// The known leaves' response to a pattern (tree order; pixels x channels), subtracted from its image.
-  Eigen::MatrixXd known_response(const Eigen::VectorXd& x) const;
+  /// The known leaves' response to the pattern that lights these quadtree nodes (tree order;
+  /// pixels x channels), subtracted from its image.
+  Eigen::MatrixXd known_response(const std::vector<int>& lit_nodes) const;
+  /// Appends a resolved leaf and indexes it by its row and column nodes.
+  void add_leaf(Leaf leaf);
   const Reading& reading(int lit, int read) const;
   /// Of a reading of `channel` at `radiance`, taken at `relative` times the calibration
   /// exposure, less the black frames (taken at the calibration exposure).
@@ -223,6 +226,9 @@ class SymmetricPhotographyPlanner final : public Planner {
   Eigen::VectorXd noise_a_, noise_b_;  // per channel
   std::vector<Candidate> candidates_;
   std::vector<Leaf> leaves_;
+  // Per quadtree node, the leaves (ascending) with it as row or column node: a pattern's known
+  // response visits only the leaves it lights, a few percent of them at the fine levels.
+  std::vector<std::vector<int>> leaves_at_;
   std::vector<Pending> pending_;
   std::vector<std::vector<int>> lit_;          // quadtree nodes lit by each pattern of the batch
   std::map<int, std::vector<int>> reads_;      // lit node -> nodes whose pixels are read
