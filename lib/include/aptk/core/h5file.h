@@ -41,8 +41,10 @@ struct WriteOptions {
   std::optional<DType> dtype;
   /// Chunk and deflate when the dataset holds at least this many bytes (0 = always, SIZE_MAX = never).
   std::size_t compress_above_bytes = std::size_t(1) << 20;
-  /// Deflate level 1..9 (higher: smaller and slower).
-  int deflate_level = 4;
+  /// Deflate level 1..9 (higher: smaller and slower). After the shuffle, level 1 gets nearly
+  /// all of the gain on measured values: an acquired 602 MB H-matrix became 246 MB in 6.8 s at
+  /// level 1 and 241 MB in 9.4 s at level 4.
+  int deflate_level = 1;
   /// Target chunk size in bytes; chunks are blocks of whole rows along axis 0.
   std::size_t chunk_bytes = std::size_t(1) << 20;
   /// create_dataset: allocate the space at once (a dataset that processes fill in parallel).
