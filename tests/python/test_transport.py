@@ -87,6 +87,31 @@ def test_interreflections_of_a_radiosity_transport():
     np.testing.assert_allclose(r["direct_transport"].ravel(), rho, rtol=1e-6)
 
 
+def test_interreflections_of_a_colour_transport(tmp_path):
+    # Three channels, each its own albedos: the split is each channel's first bounce.
+    h5py = pytest.importorskip("h5py")
+    xy = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), -1).reshape(-1, 2) / 12
+    F = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.2)
+    np.fill_diagonal(F, 0)
+    F *= 0.8 / F.sum(1).max()
+    rho = 0.3 + 0.5 * np.random.default_rng(6).random((3, 144))
+    T = np.vstack([np.linalg.inv(np.diag(1 / r) - F) for r in rho])
+    with h5py.File(tmp_path / "rgb.h5", "w") as f:
+        f["/transport/T"] = T
+        g = f["/transport"]
+        g.attrs["format"], g.attrs["shape"], g.attrs["channels"] = "dense", np.array([432, 144]), 3
+        g.attrs["projector_size"] = g.attrs["camera_size"] = np.array([12, 12])
+    t = aptk.Transport.load(str(tmp_path / "rgb.h5"))
+    light = np.random.default_rng(5).random(144)
+    image = (T @ light).reshape(3, 12, 12).transpose(1, 2, 0)  # h x w x 3
+    r = t.separate_interreflections(image)
+    assert r["direct"].shape == (12, 12, 3)
+    # A dense transport is held as float32: its inverse is good to a few 1e-6.
+    np.testing.assert_allclose(r["direct"], (rho * light).reshape(3, 12, 12).transpose(1, 2, 0), rtol=2e-5)
+    np.testing.assert_allclose(r["direct"] + r["indirect"], image, rtol=1e-12)
+    np.testing.assert_allclose(r["direct_transport"], rho.reshape(3, 12, 12).transpose(1, 2, 0), rtol=2e-5)
+
+
 def test_hmatrix_solves_against_numpy():
     xy = np.stack(np.meshgrid(np.arange(24.0), np.arange(24.0)), -1).reshape(-1, 2) / 24
     A = np.exp(-np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)) / 0.1)
