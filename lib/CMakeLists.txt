@@ -15,6 +15,7 @@ add_library(aptk_core
   src/error.cpp
   src/frame.cpp
   src/h5file.cpp
+  src/h5_chunk_writer.cpp
   src/h5_preflight.cpp
   src/h5_matrix_operator.cpp
   src/half_difference.cpp
@@ -71,7 +72,7 @@ target_compile_features(aptk_core PUBLIC cxx_std_20)
 target_compile_definitions(aptk_core PUBLIC EIGEN_USE_BLAS EIGEN_MAX_ALIGN_BYTES=32)
 target_link_libraries(aptk_core
   PUBLIC Eigen3::Eigen OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX
-  PRIVATE hdf5::hdf5 PNG::PNG PkgConfig::XXHASH nlohmann_json::nlohmann_json)
+  PRIVATE hdf5::hdf5 ZLIB::ZLIB PNG::PNG PkgConfig::XXHASH nlohmann_json::nlohmann_json)
 if(OPENEXR_FOUND)
   target_compile_definitions(aptk_core PRIVATE APTK_HAVE_OPENEXR)
   target_link_libraries(aptk_core PRIVATE PkgConfig::OPENEXR)

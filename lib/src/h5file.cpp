@@ -3,6 +3,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cctype>
 #include <filesystem>
@@ -11,6 +12,7 @@
 
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
+#include "h5_chunk_writer.h"
 #include "h5_preflight.h"
 #include "input_limits.h"
 
@@ -731,7 +733,12 @@ void File::write(std::string_view dataset, const Tensor<T>& tensor, const WriteO
   const DType dt = options.dtype.value_or(dtype_of<T>());
   create_dataset(dataset, tensor.shape(), dt, options);
   Handle d = open_dataset(*this, id_, dataset);
-  if (tensor.size() > 0 && H5Dwrite(d.get(), native_of<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, tensor.data()) < 0)
+  // Compressed chunks are deflated on every thread where no conversion is needed (the file's
+  // type is the native one: little-endian IEEE or two's complement, as file_type gives).
+  const bool as_stored = dt == dtype_of<T>() && std::endian::native == std::endian::little && !collective_;
+  if (tensor.size() > 0 &&
+      !(as_stored && internal::write_compressed_chunks(d.get(), tensor.data(), sizeof(T), where(dataset).c_str())) &&
+      H5Dwrite(d.get(), native_of<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, tensor.data()) < 0)
     throw IoError(with_reason(where(dataset) + ": write failed"));
   if (!tensor.axes().empty()) set_attribute(dataset, "axes", join_axes(tensor.axes()));
 }

@@ -13,6 +13,7 @@
 #include "aptk/core/atomic_file.h"
 #include "aptk/core/error.h"
 #include "aptk/core/h5file.h"
+#include "aptk/core/rng.h"
 
 namespace aptk {
 namespace {
@@ -88,6 +89,33 @@ TEST(H5File, LargeDatasetsAreChunkedAndCompressed) {
   EXPECT_NE(info.filters.find("deflate"), std::string::npos) << info.filters;
   EXPECT_LT(std::filesystem::file_size(path), std::size_t(2400000));
   expect_equal(f.read<float>("/big"), big);
+}
+
+// Large writes deflate their chunks on every thread and store them directly: HDF5's own
+// filters must read them back, the padded last chunk included, and the hyperslab reads too.
+TEST(H5File, ChunksCompressedInParallelReadBackThroughHdf5sFilters) {
+  TempDir dir;
+  const std::string path = dir.file("chunks.h5");
+  Tensor<double> cube({70, 33, 61});  // 1.1 MB: chunks of 65 rows, the last one 5 rows
+  Rng rng(3);
+  for (std::size_t i = 0; i < cube.size(); ++i) cube[i] = i % 3 == 0 ? 0.0 : rng.normal();
+  Tensor<std::int64_t> ids({300000});  // 2.4 MB of integers
+  for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = std::int64_t(i * i % 1000003) - 500000;
+  {
+    h5::File f = h5::File::create(path);
+    f.write("/cube", cube);
+    f.write("/ids", ids);
+  }
+  const h5::File f = h5::File::open(path);
+  for (const char* d : {"/cube", "/ids"}) {
+    EXPECT_EQ(f.info(d).filters, "shuffle,deflate(1)") << d;
+    EXPECT_TRUE(f.info(d).chunked) << d;
+  }
+  expect_equal(f.read<double>("/cube"), cube);
+  expect_equal(f.read<std::int64_t>("/ids"), ids);
+  const Tensor<double> tail = f.read_rows<double>("/cube", 64, 6);  // across the last boundary
+  for (std::size_t i = 0; i < tail.size(); ++i) ASSERT_EQ(tail[i], cube[64 * 33 * 61 + i]);
+  EXPECT_LT(std::filesystem::file_size(path), std::size_t(0.9 * (cube.size() * 8 + ids.size() * 8)));
 }
 
 TEST(H5File, RowBlocksReadAndWriteHyperslabs) {

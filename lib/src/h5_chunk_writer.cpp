@@ -1,0 +1,93 @@
+#include "h5_chunk_writer.h"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cstring>
+#include <vector>
+
+#include "aptk/core/error.h"
+
+namespace aptk::h5::internal {
+
+namespace {
+
+struct Handle {
+  hid_t id;
+  herr_t (*close)(hid_t);
+  ~Handle() {
+    if (id >= 0) close(id);
+  }
+};
+
+/// HDF5's shuffle: byte j of element i goes to position j n + i (n elements).
+void shuffle(const unsigned char* in, unsigned char* out, std::size_t n, std::size_t size) {
+  for (std::size_t j = 0; j < size; ++j)
+    for (std::size_t i = 0; i < n; ++i) out[j * n + i] = in[i * size + j];
+}
+
+}  // namespace
+
+bool write_compressed_chunks(hid_t dataset, const void* data, std::size_t element_size, const char* where) {
+  Handle dcpl{H5Dget_create_plist(dataset), H5Pclose};
+  Handle space{H5Dget_space(dataset), H5Sclose};
+  if (dcpl.id < 0 || space.id < 0 || H5Pget_layout(dcpl.id) != H5D_CHUNKED) return false;
+  const int rank = H5Sget_simple_extent_ndims(space.id);
+  if (rank < 1) return false;
+  const std::size_t order = std::size_t(rank);
+  std::vector<hsize_t> dims(order), chunk(order);
+  H5Sget_simple_extent_dims(space.id, dims.data(), nullptr);
+  if (H5Pget_chunk(dcpl.id, rank, chunk.data()) != rank) return false;
+  // Whole rows only: a chunk is then one contiguous run of the data.
+  for (int a = 1; a < rank; ++a)
+    if (chunk[std::size_t(a)] != dims[std::size_t(a)]) return false;
+  // Exactly shuffle, then deflate.
+  if (H5Pget_nfilters(dcpl.id) != 2) return false;
+  unsigned level = 0;
+  for (unsigned f = 0; f < 2; ++f) {
+    unsigned flags = 0, cd[4] = {0, 0, 0, 0};
+    std::size_t ncd = 4;
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.id, f, &flags, &ncd, cd, 0, nullptr, nullptr);
+    if (f == 0 && id != H5Z_FILTER_SHUFFLE) return false;
+    if (f == 1 && (id != H5Z_FILTER_DEFLATE || ncd < 1)) return false;
+    if (f == 1) level = cd[0];
+  }
+  std::size_t row = element_size;  // bytes per row along axis 0
+  for (int a = 1; a < rank; ++a) row *= std::size_t(dims[std::size_t(a)]);
+  const std::size_t rows = std::size_t(dims[0]), per_chunk = std::size_t(chunk[0]);
+  const std::size_t chunks = (rows + per_chunk - 1) / per_chunk, chunk_bytes = per_chunk * row;
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  // In waves of a few chunks per thread: compressed together, then written in order.
+  const std::size_t wave = 32;
+  std::vector<std::vector<unsigned char>> shuffled(wave, std::vector<unsigned char>(chunk_bytes)),
+      packed(wave, std::vector<unsigned char>(compressBound(uLong(chunk_bytes))));
+  std::vector<uLongf> packed_size(wave);
+  std::vector<int> status(wave);
+  std::vector<unsigned char> last(chunk_bytes);
+  for (std::size_t first = 0; first < chunks; first += wave) {
+    const std::size_t count = std::min(wave, chunks - first);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::size_t c = first + k, begin = c * per_chunk, have = std::min(per_chunk, rows - begin);
+      const unsigned char* in = bytes + begin * row;
+      if (have < per_chunk) {  // the last chunk is stored whole, padded with the fill value 0
+        std::memset(last.data(), 0, chunk_bytes);
+        std::memcpy(last.data(), in, have * row);
+        in = last.data();
+      }
+      shuffle(in, shuffled[k].data(), chunk_bytes / element_size, element_size);
+      packed_size[k] = uLongf(packed[k].size());
+      status[k] = compress2(packed[k].data(), &packed_size[k], shuffled[k].data(), uLong(chunk_bytes), int(level));
+    }
+    for (std::size_t k = 0; k < count; ++k) {
+      if (status[k] != Z_OK) throw IoError(detail::concat(where, ": deflate failed (zlib error ", status[k], ")"));
+      std::vector<hsize_t> offset(std::size_t(rank), 0);
+      offset[0] = hsize_t((first + k) * per_chunk);
+      if (H5Dwrite_chunk(dataset, H5P_DEFAULT, 0, offset.data(), std::size_t(packed_size[k]), packed[k].data()) < 0)
+        throw IoError(detail::concat(where, ": write failed (chunk ", first + k, " of ", chunks, ")"));
+    }
+  }
+  return true;
+}
+
+}  // namespace aptk::h5::internal
