@@ -264,13 +264,24 @@ void SymmetricPhotographyPlanner::plan_level() {
 }
 
 void SymmetricPhotographyPlanner::add_leaf(Leaf l) {
+  WholeSideSums w;
   if (l.dense || l.U.cols() > 0) {  // a zero block adds no response
     if (leaves_at_.empty()) leaves_at_.resize(h_->parent.size());
     const int id = int(leaves_.size());
     leaves_at_[std::size_t(l.r)].push_back(id);
     if (l.c != l.r) leaves_at_[std::size_t(l.c)].push_back(id);
+    if (l.dense) {
+      const Index m = h_->size(l.r), n = h_->size(l.c);
+      w.c_lit.resize(m, channels_);
+      w.r_lit.resize(n, channels_);
+      for (int ch = 0; ch < channels_; ++ch) {
+        w.c_lit.col(ch) = l.M.middleCols(ch * n, n).rowwise().sum();
+        w.r_lit.col(ch) = l.M.middleCols(ch * n, n).colwise().sum().transpose();
+      }
+    }
   }
   leaves_.push_back(std::move(l));
+  whole_sums_.push_back(std::move(w));
 }
 
 MatrixXd SymmetricPhotographyPlanner::known_response(const std::vector<int>& lit_nodes) const {
@@ -305,20 +316,28 @@ MatrixXd SymmetricPhotographyPlanner::known_response(const std::vector<int>& lit
   VectorXd prefix(pixels + 1);  // lit pixels before each position: whether a side is lit at all
   prefix(0) = 0;
   for (Index i = 0; i < pixels; ++i) prefix(i + 1) = prefix(i) + x(i);
-  auto lit = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)) > 0; };
+  auto lit_pixels = [&](int q) { return prefix(h_->begin(q) + h_->size(q)) - prefix(h_->begin(q)); };
   for (int id : lit_leaves) {
     const Leaf& l = leaves_[std::size_t(id)];
+    const WholeSideSums& w = whole_sums_[std::size_t(id)];
     const Index r0 = h_->begin(l.r), m = h_->size(l.r), c0 = h_->begin(l.c), n = h_->size(l.c);
     const Index k = l.U.cols() / channels_;
-    const bool cols_lit = lit(l.c), rows_lit = l.r != l.c && lit(l.r);
+    // 0: unlit, 1: lit in part, 2: lit whole (the sums add_leaf keeps).
+    const double in_c = lit_pixels(l.c), in_r = l.r != l.c ? lit_pixels(l.r) : 0;
+    const int cols_lit = in_c == double(n) ? 2 : in_c > 0, rows_lit = in_r == double(m) ? 2 : in_r > 0;
     for (int ch = 0; ch < channels_; ++ch) {
-      if (cols_lit) {
-        if (l.dense) y.col(ch).segment(r0, m).noalias() += l.M.middleCols(ch * n, n) * x.segment(c0, n);
-        else y.col(ch).segment(r0, m).noalias() += l.U.middleCols(ch * k, k) * (l.V.middleCols(ch * k, k).transpose() * x.segment(c0, n));
-      }
-      if (rows_lit) {
-        if (l.dense) y.col(ch).segment(c0, n).noalias() += l.M.middleCols(ch * n, n).transpose() * x.segment(r0, m);
-        else y.col(ch).segment(c0, n).noalias() += l.V.middleCols(ch * k, k) * (l.U.middleCols(ch * k, k).transpose() * x.segment(r0, m));
+      auto at_r = y.col(ch).segment(r0, m);
+      auto at_c = y.col(ch).segment(c0, n);
+      if (l.dense) {
+        const auto M = l.M.middleCols(ch * n, n);
+        if (cols_lit == 2) at_r += w.c_lit.col(ch);
+        else if (cols_lit) at_r.noalias() += M * x.segment(c0, n);
+        if (rows_lit == 2) at_c += w.r_lit.col(ch);
+        else if (rows_lit) at_c.noalias() += M.transpose() * x.segment(r0, m);
+      } else {
+        const auto U = l.U.middleCols(ch * k, k), V = l.V.middleCols(ch * k, k);
+        if (cols_lit) at_r.noalias() += U * (V.transpose() * x.segment(c0, n));
+        if (rows_lit) at_c.noalias() += V * (U.transpose() * x.segment(r0, m));
       }
     }
   }

@@ -162,6 +162,12 @@ class SymmetricPhotographyPlanner final : public Planner {
     Eigen::MatrixXd U, V;
     Eigen::MatrixXd M;  // dense: channel k's block in columns [k n, (k + 1) n)
   };
+  // A dense leaf's response when a pattern lights all of its c (all of its r): the block's
+  // row sums at r's pixels (column sums at c's), a column per channel. Most of the leaves a
+  // pattern lights, it lights whole; a low-rank leaf's product costs as little without them.
+  struct WholeSideSums {
+    Eigen::MatrixXd c_lit, r_lit;
+  };
   struct Pending {  // a block whose rank-k model awaits its grandchildren's sums
     int r, c;
     Eigen::MatrixXd U, V;
@@ -229,6 +235,7 @@ class SymmetricPhotographyPlanner final : public Planner {
   // Per quadtree node, the leaves (ascending) with it as row or column node: a pattern's known
   // response visits only the leaves it lights, a few percent of them at the fine levels.
   std::vector<std::vector<int>> leaves_at_;
+  std::vector<WholeSideSums> whole_sums_;  // per leaf (empty unless dense)
   std::vector<Pending> pending_;
   std::vector<std::vector<int>> lit_;          // quadtree nodes lit by each pattern of the batch
   std::map<int, std::vector<int>> reads_;      // lit node -> nodes whose pixels are read
