@@ -1075,6 +1075,33 @@ TEST_F(CliSharing, PtmSeparationAndDipoleFitsThroughTheCli) {
 
 class CliAcquire : public CliReflectance {
  protected:
+  /// A dense transport file of `channels` planes over a side x side rig, as the Blender
+  /// script writes one (rows: channels x camera pixels).
+  void write_dense_transport(const std::string& name, const Eigen::MatrixXd& T, int side, int channels, bool coaxial) const {
+    h5::File f = h5::File::create(file(name));
+    f.write_matrix("/transport/T", T);
+    f.set_attribute("/transport", "format", "dense");
+    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{T.rows(), T.cols()});
+    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{side, side});
+    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{side, side});
+    f.set_attribute("/transport", "channels", std::int64_t(channels));
+    if (coaxial) f.set_attribute("/transport", "coaxial", std::int64_t(1));
+  }
+  /// The 16 x 16 corner in colour: channel k's rows are D_k S D_k (still symmetric), D_k a
+  /// per-pixel tint (none; a ramp across; a ramp down).
+  static Eigen::MatrixXd tinted_corner() {
+    datasets::SymmetricSceneOptions so;
+    so.width = so.height = 16;
+    const Eigen::MatrixXd S = datasets::SymmetricScene(so).dense();
+    const Eigen::Index n = S.rows();
+    Eigen::MatrixXd T(3 * n, n);
+    for (int k = 0; k < 3; ++k) {
+      Eigen::VectorXd d(n);
+      for (Eigen::Index i = 0; i < n; ++i) d(i) = k == 0 ? 1.0 : k == 1 ? 0.5 + 0.5 * double(i % 16) / 15 : 1.0 - 0.5 * double(i / 16) / 15;
+      T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
+    }
+    return T;
+  }
   /// ||a - b|| / ||b|| over two images of the same size.
   static double relative_difference(const std::string& path_a, const std::string& path_b) {
     const Image a = read_image(path_a), b = read_image(path_b);
@@ -1270,28 +1297,9 @@ TEST_F(CliAcquire, SeparateInterreflectionsOfAnAcquiredCorner) {
 }
 
 TEST_F(CliAcquire, SeparateInterreflectionsOfAColourTransport) {
-  // The 16 x 16 corner with a different tint per channel (channel k's rows D_k S D_k, still
-  // symmetric), stored densely with channels = 3, then acquired by symmetric photography:
-  // both split channel by channel, and the acquired one agrees with the dense one.
-  datasets::SymmetricSceneOptions so;
-  so.width = so.height = 16;
-  const Eigen::MatrixXd S = datasets::SymmetricScene(so).dense();
-  const Eigen::Index n = S.rows();
-  Eigen::MatrixXd T(3 * n, n);
-  for (int k = 0; k < 3; ++k) {
-    const Eigen::VectorXd d = Eigen::VectorXd::LinSpaced(n, 1.0, 0.4 + 0.3 * k);
-    T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
-  }
-  {
-    h5::File f = h5::File::create(file("rgb.h5"));
-    f.write_matrix("/transport/T", T);
-    f.set_attribute("/transport", "format", "dense");
-    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * n, n});
-    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{16, 16});
-    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{16, 16});
-    f.set_attribute("/transport", "channels", std::int64_t(3));
-    f.set_attribute("/transport", "coaxial", std::int64_t(1));
-  }
+  // The tinted corner stored densely, then acquired by symmetric photography: both split
+  // channel by channel, and the acquired one agrees with the dense one.
+  write_dense_transport("rgb.h5", tinted_corner(), 16, 3, true);
   int rc = 0;
   std::string out = aptk("acquire symmetric --device sim:" + file("rgb.h5") + " -q --no-pictures -o " + file("T.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
@@ -1470,15 +1478,7 @@ TEST_F(CliAcquire, TranslucencyScansInGrayAndInColour) {
     so.material = {sigma_a[c], sigma_s[c], 1.3};
     T.middleRows(c * 1024, 1024) = datasets::SymmetricScene(so).dense();
   }
-  {
-    h5::File f = h5::File::create(file("rgb-slab.h5"));
-    f.write_matrix("/transport/T", T);
-    f.set_attribute("/transport", "format", "dense");
-    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * 1024, 1024});
-    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{32, 32});
-    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{32, 32});
-    f.set_attribute("/transport", "channels", std::int64_t(3));
-  }
+  write_dense_transport("rgb-slab.h5", T, 32, 3, false);
   out = aptk("acquire translucency --device sim:" + file("rgb-slab.h5") +
                  " --grid 1x1 --pixel-size 1.25 --min-radius 2 --json -q -o " + file("rgb.h5"),
              &rc);
@@ -1611,26 +1611,9 @@ TEST_F(CliAcquire, SymmetricPhotographyInColourFromAStoredCoaxialTransport) {
   // A coaxial RGB transport (one symmetric corner per channel, tinted two ways), stored dense
   // as the Blender script stores one: sim: gives a colour coaxial rig, and the result is an
   // RGB H-matrix whose every channel relights close to its truth.
-  datasets::SymmetricSceneOptions so;
-  so.width = so.height = 16;
-  const Eigen::MatrixXd S = datasets::SymmetricScene(so).dense();
-  const Eigen::Index n = S.rows();
-  Eigen::MatrixXd T(3 * n, n);
-  for (int k = 0; k < 3; ++k) {
-    Eigen::VectorXd d(n);
-    for (Eigen::Index i = 0; i < n; ++i) d(i) = k == 0 ? 1.0 : k == 1 ? 0.5 + 0.5 * double(i % 16) / 15 : 1.0 - 0.5 * double(i / 16) / 15;
-    T.middleRows(k * n, n) = d.asDiagonal() * S * d.asDiagonal();
-  }
-  {
-    h5::File f = h5::File::create(file("rgb-coaxial.h5"));
-    f.write_matrix("/transport/T", T);
-    f.set_attribute("/transport", "format", "dense");
-    f.set_attribute("/transport", "shape", std::vector<std::int64_t>{3 * n, n});
-    f.set_attribute("/transport", "projector_size", std::vector<std::int64_t>{16, 16});
-    f.set_attribute("/transport", "camera_size", std::vector<std::int64_t>{16, 16});
-    f.set_attribute("/transport", "coaxial", std::int64_t(1));
-    f.set_attribute("/transport", "channels", std::int64_t(3));
-  }
+  const Eigen::MatrixXd T = tinted_corner();
+  const Eigen::Index n = T.cols();
+  write_dense_transport("rgb-coaxial.h5", T, 16, 3, true);
   int rc = 0;
   std::string out = aptk("acquire symmetric --device sim:" + file("rgb-coaxial.h5") + " --json -q -o " + file("rgb-H.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;
