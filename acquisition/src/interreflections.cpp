@@ -111,6 +111,8 @@ InterreflectionSplit cancel_interreflections(const TransportFile& t, const Vecto
     if (!cancel_channel(t.channel(int(k)), L.segment(k * n, n), o, label, c)) {
       s.status = c.summary.status;
       s.message = c.summary.message;
+      r.direct.resize(0);  // no part of a split that did not finish
+      r.direct_transport.resize(0);
       return r;
     }
     r.direct.segment(k * n, n) = c.direct;

@@ -274,9 +274,11 @@ void SymmetricPhotographyPlanner::add_leaf(Leaf l) {
       const Index m = h_->size(l.r), n = h_->size(l.c);
       w.c_lit.resize(m, channels_);
       w.r_lit.resize(n, channels_);
+      // The products known_response would take with a pattern lighting the whole side.
+      const VectorXd ones_c = VectorXd::Ones(n), ones_r = VectorXd::Ones(m);
       for (int ch = 0; ch < channels_; ++ch) {
-        w.c_lit.col(ch) = l.M.middleCols(ch * n, n).rowwise().sum();
-        w.r_lit.col(ch) = l.M.middleCols(ch * n, n).colwise().sum().transpose();
+        w.c_lit.col(ch).noalias() = l.M.middleCols(ch * n, n) * ones_c;
+        w.r_lit.col(ch).noalias() = l.M.middleCols(ch * n, n).transpose() * ones_r;
       }
     }
   }
@@ -292,22 +294,28 @@ MatrixXd SymmetricPhotographyPlanner::known_response(const std::vector<int>& lit
   if (leaves_at_.empty()) return y;
   // A node's pixels meet the lit ones exactly when it is a lit node, above one or below one
   // (quadtree nodes nest or are apart): only those nodes' leaves can respond.
-  std::vector<char> seen(leaves_at_.size(), 0);
+  // A node is collected once (its leaves taken) and expanded once (its subtree walked): an
+  // ancestor collected on the way up from one lit node may itself be lit, or lie above another.
+  std::vector<char> collected(leaves_at_.size(), 0), expanded(leaves_at_.size(), 0);
   std::vector<int> lit_leaves, stack;
-  auto visit = [&](int q) {
-    if (seen[std::size_t(q)]) return false;
-    seen[std::size_t(q)] = 1;
+  auto collect = [&](int q) {
+    if (collected[std::size_t(q)]) return false;
+    collected[std::size_t(q)] = 1;
     const auto& at = leaves_at_[std::size_t(q)];
     lit_leaves.insert(lit_leaves.end(), at.begin(), at.end());
     return true;
   };
   for (int q : lit_nodes) {
-    for (int a = h_->parent[std::size_t(q)]; a >= 0 && visit(a);) a = h_->parent[std::size_t(a)];
+    // Above q: every ancestor of a collected node is collected already.
+    for (int a = h_->parent[std::size_t(q)]; a >= 0 && collect(a);) a = h_->parent[std::size_t(a)];
     stack.assign(1, q);
     while (!stack.empty()) {
       const int v = stack.back();
       stack.pop_back();
-      if (visit(v)) stack.insert(stack.end(), h_->children[std::size_t(v)].begin(), h_->children[std::size_t(v)].end());
+      collect(v);
+      if (expanded[std::size_t(v)]) continue;
+      expanded[std::size_t(v)] = 1;
+      stack.insert(stack.end(), h_->children[std::size_t(v)].begin(), h_->children[std::size_t(v)].end());
     }
   }
   // In the leaves' order, each once: the sums come out as a walk over every leaf would give them.

@@ -84,6 +84,9 @@ TransportFile TransportFile::channel(int k) const {
   APTK_CHECK(T != nullptr, "no transport");
   if (k < 0 || k >= channels) throw InputError(concat("transport channel ", k, ": the transport has channels 0..", channels - 1));
   if (channels == 1) return *this;
+  if (channel_rows() * channels != rows())
+    throw InputError(concat("transport channel ", k, ": ", rows(), " rows are not ", channels, " channels of ", camera_views,
+                            " views of ", camera_width, " x ", camera_height, " pixels"));
   TransportFile c = *this;
   c.channels = 1;
   const Index n = channel_rows(), first = k * n;

@@ -2,8 +2,11 @@
 
 #include <zlib.h>
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstring>
+#include <memory>
 #include <vector>
 
 #include "aptk/core/error.h"
@@ -58,33 +61,41 @@ bool write_compressed_chunks(hid_t dataset, const void* data, std::size_t elemen
   const std::size_t chunks = (rows + per_chunk - 1) / per_chunk, chunk_bytes = per_chunk * row;
   const auto* bytes = static_cast<const unsigned char*>(data);
   // In waves of a few chunks per thread: compressed together, then written in order.
-  const std::size_t wave = 32;
-  std::vector<std::vector<unsigned char>> shuffled(wave, std::vector<unsigned char>(chunk_bytes)),
-      packed(wave, std::vector<unsigned char>(compressBound(uLong(chunk_bytes))));
+  const std::size_t wave = std::min<std::size_t>(chunks, 4 * std::size_t(std::max(1, omp_get_max_threads())));
+  std::vector<std::unique_ptr<unsigned char[]>> shuffled(wave), packed(wave);
+  const uLong bound = compressBound(uLong(chunk_bytes));
+  for (std::size_t k = 0; k < wave; ++k) {
+    shuffled[k].reset(new unsigned char[chunk_bytes]);
+    packed[k].reset(new unsigned char[bound]);
+  }
   std::vector<uLongf> packed_size(wave);
   std::vector<int> status(wave);
-  std::vector<unsigned char> last(chunk_bytes);
+  std::vector<unsigned char> last;
+  if (rows % per_chunk) last.assign(chunk_bytes, 0);  // the last chunk is stored whole, padded with the fill value 0
   for (std::size_t first = 0; first < chunks; first += wave) {
     const std::size_t count = std::min(wave, chunks - first);
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::size_t k = 0; k < count; ++k) {
       const std::size_t c = first + k, begin = c * per_chunk, have = std::min(per_chunk, rows - begin);
       const unsigned char* in = bytes + begin * row;
-      if (have < per_chunk) {  // the last chunk is stored whole, padded with the fill value 0
-        std::memset(last.data(), 0, chunk_bytes);
+      if (have < per_chunk) {  // only the last chunk: `last` has one user
         std::memcpy(last.data(), in, have * row);
         in = last.data();
       }
-      shuffle(in, shuffled[k].data(), chunk_bytes / element_size, element_size);
-      packed_size[k] = uLongf(packed[k].size());
-      status[k] = compress2(packed[k].data(), &packed_size[k], shuffled[k].data(), uLong(chunk_bytes), int(level));
+      shuffle(in, shuffled[k].get(), chunk_bytes / element_size, element_size);
+      packed_size[k] = bound;
+      status[k] = compress2(packed[k].get(), &packed_size[k], shuffled[k].get(), uLong(chunk_bytes), int(level));
     }
     for (std::size_t k = 0; k < count; ++k) {
       if (status[k] != Z_OK) throw IoError(detail::concat(where, ": deflate failed (zlib error ", status[k], ")"));
-      std::vector<hsize_t> offset(std::size_t(rank), 0);
+      std::vector<hsize_t> offset(order, 0);
       offset[0] = hsize_t((first + k) * per_chunk);
-      if (H5Dwrite_chunk(dataset, H5P_DEFAULT, 0, offset.data(), std::size_t(packed_size[k]), packed[k].data()) < 0)
-        throw IoError(detail::concat(where, ": write failed (chunk ", first + k, " of ", chunks, ")"));
+      // As HDF5 does: deflate is optional, and a chunk it would not shrink is stored shuffled
+      // only, the mask's bit 1 saying that filter 1 was skipped.
+      const bool shrunk = packed_size[k] <= chunk_bytes;
+      const herr_t e = shrunk ? H5Dwrite_chunk(dataset, H5P_DEFAULT, 0, offset.data(), std::size_t(packed_size[k]), packed[k].get())
+                              : H5Dwrite_chunk(dataset, H5P_DEFAULT, 1u << 1, offset.data(), chunk_bytes, shuffled[k].get());
+      if (e < 0) throw IoError(detail::concat(where, ": write failed (chunk ", first + k, " of ", chunks, ")"));
     }
   }
   return true;

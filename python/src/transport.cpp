@@ -153,8 +153,9 @@ void bind_transport(py::module_& m) {
                o.progress = cb;
                return acquisition::cancel_interreflections(t, L, o);
              });
-             if (!r.summary.usable() && r.summary.status != Status::Cancelled)
-               throw NumericalError(r.summary.method + ": " + r.summary.message);
+             // A split stopped part way has no images to give.
+             if (r.summary.status == Status::Cancelled) throw Cancelled("separate_interreflections: cancelled");
+             if (!r.summary.usable()) throw NumericalError(r.summary.method + ": " + r.summary.message);
              py::dict d;
              d["image"] = light_images(L, t.camera_views, t.camera_height, t.camera_width, t.channels);
              d["direct"] = light_images(r.direct, t.camera_views, t.camera_height, t.camera_width, t.channels);

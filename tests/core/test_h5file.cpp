@@ -101,11 +101,15 @@ TEST(H5File, ChunksCompressedInParallelReadBackThroughHdf5sFilters) {
   for (std::size_t i = 0; i < cube.size(); ++i) cube[i] = i % 3 == 0 ? 0.0 : rng.normal();
   Tensor<std::int64_t> ids({300000});  // 2.4 MB of integers
   for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = std::int64_t(i * i % 1000003) - 500000;
+  Tensor<std::uint8_t> noise({3000, 1000});  // random bytes: deflate cannot shrink them, and is skipped
+  for (std::size_t i = 0; i < noise.size(); ++i) noise[i] = std::uint8_t(rng.uniform() * 256);
   {
     h5::File f = h5::File::create(path);
     f.write("/cube", cube);
     f.write("/ids", ids);
+    f.write("/noise", noise);
   }
+  expect_equal(h5::File::open(path).read<std::uint8_t>("/noise"), noise);
   const h5::File f = h5::File::open(path);
   for (const char* d : {"/cube", "/ids"}) {
     EXPECT_EQ(f.info(d).filters, "shuffle,deflate(1)") << d;
@@ -115,7 +119,8 @@ TEST(H5File, ChunksCompressedInParallelReadBackThroughHdf5sFilters) {
   expect_equal(f.read<std::int64_t>("/ids"), ids);
   const Tensor<double> tail = f.read_rows<double>("/cube", 64, 6);  // across the last boundary
   for (std::size_t i = 0; i < tail.size(); ++i) ASSERT_EQ(tail[i], cube[64 * 33 * 61 + i]);
-  EXPECT_LT(std::filesystem::file_size(path), std::size_t(0.9 * (cube.size() * 8 + ids.size() * 8)));
+  // The numbers shrink; the random bytes are stored as they are (their last chunk padded).
+  EXPECT_LT(std::filesystem::file_size(path), std::size_t(0.9 * double(cube.size() * 8 + ids.size() * 8) + 1.05 * double(noise.size())));
 }
 
 TEST(H5File, RowBlocksReadAndWriteHyperslabs) {
