@@ -144,8 +144,12 @@ def test_progress_is_called_and_can_cancel():
 def test_ctrl_c_raises_keyboard_interrupt_and_an_error_in_progress_propagates():
     X = planted(seed=7)
 
+    raised = []
+
     def interrupt(stage, done, total, detail):
-        if done == 3:
+        # Once, at the first report: planted data may let the fit stop within a few iterations.
+        if not raised:
+            raised.append(done)
             signal.raise_signal(signal.SIGINT)  # as Ctrl-C would, while the call runs
         return True
 
