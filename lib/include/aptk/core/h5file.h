@@ -62,7 +62,7 @@ struct ObjectInfo {
   Shape shape;             ///< Datasets only.
   std::string type;        ///< "float32", "int64", ..., or "string"; datasets only.
   bool chunked = false;
-  std::string filters;     ///< e.g. "shuffle,deflate(4)".
+  std::string filters;     ///< e.g. "shuffle,deflate(1)".
   std::vector<AttributeInfo> attributes;
 };
 
