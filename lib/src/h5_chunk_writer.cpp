@@ -10,18 +10,11 @@
 #include <vector>
 
 #include "aptk/core/error.h"
+#include "h5_handle.h"
 
 namespace aptk::h5::internal {
 
 namespace {
-
-struct Handle {
-  hid_t id;
-  herr_t (*close)(hid_t);
-  ~Handle() {
-    if (id >= 0) close(id);
-  }
-};
 
 /// HDF5's shuffle: byte j of element i goes to position j n + i (n elements).
 void shuffle(const unsigned char* in, unsigned char* out, std::size_t n, std::size_t size) {
@@ -32,25 +25,25 @@ void shuffle(const unsigned char* in, unsigned char* out, std::size_t n, std::si
 }  // namespace
 
 bool write_compressed_chunks(hid_t dataset, const void* data, std::size_t element_size, const char* where) {
-  Handle dcpl{H5Dget_create_plist(dataset), H5Pclose};
-  Handle space{H5Dget_space(dataset), H5Sclose};
-  if (dcpl.id < 0 || space.id < 0 || H5Pget_layout(dcpl.id) != H5D_CHUNKED) return false;
-  const int rank = H5Sget_simple_extent_ndims(space.id);
+  const Handle dcpl(H5Dget_create_plist(dataset), H5Pclose);
+  const Handle space(H5Dget_space(dataset), H5Sclose);
+  if (dcpl.get() < 0 || space.get() < 0 || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return false;
+  const int rank = H5Sget_simple_extent_ndims(space.get());
   if (rank < 1) return false;
   const std::size_t order = std::size_t(rank);
   std::vector<hsize_t> dims(order), chunk(order);
-  H5Sget_simple_extent_dims(space.id, dims.data(), nullptr);
-  if (H5Pget_chunk(dcpl.id, rank, chunk.data()) != rank) return false;
+  H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  if (H5Pget_chunk(dcpl.get(), rank, chunk.data()) != rank) return false;
   // Whole rows only: a chunk is then one contiguous run of the data.
   for (int a = 1; a < rank; ++a)
     if (chunk[std::size_t(a)] != dims[std::size_t(a)]) return false;
   // Exactly shuffle, then deflate.
-  if (H5Pget_nfilters(dcpl.id) != 2) return false;
+  if (H5Pget_nfilters(dcpl.get()) != 2) return false;
   unsigned level = 0;
   for (unsigned f = 0; f < 2; ++f) {
     unsigned flags = 0, cd[4] = {0, 0, 0, 0};
     std::size_t ncd = 4;
-    const H5Z_filter_t id = H5Pget_filter2(dcpl.id, f, &flags, &ncd, cd, 0, nullptr, nullptr);
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), f, &flags, &ncd, cd, 0, nullptr, nullptr);
     if (f == 0 && id != H5Z_FILTER_SHUFFLE) return false;
     if (f == 1 && (id != H5Z_FILTER_DEFLATE || ncd < 1)) return false;
     if (f == 1) level = cd[0];
