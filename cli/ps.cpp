@@ -1,6 +1,7 @@
 // aptk ps: photometric stereo from images under known lights, and light
 // calibration from a mirror sphere (aptk ps calibrate).
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <optional>
 
@@ -21,7 +22,7 @@ struct PsArgs {
   PhotometricStereoOptions options;
   BasisBrdfStereoOptions basis;
   std::string basis_model = "lambertian+ward";
-  bool woodham = false, no_pictures = false;
+  bool woodham = false, no_pictures = false, uniform_lights = false, equal_lights = false;
   double read_noise = ImageNoise{}.read_noise;
   CommonFlags common;
 };
@@ -68,6 +69,41 @@ Image depth_picture(const PhotometricStereoResult& r) {
   return img;
 }
 
+/// Each light's irradiance across the object (relative to its intensity), on one colour scale.
+Image light_fields_picture(const PhotometricStereoResult& r) {
+  const ShapeGeometry& g = r.geometry;
+  const Eigen::Index N = r.light_gradients.rows();
+  Eigen::MatrixXd field = Eigen::MatrixXd::Zero(g.pixels(), N);
+  double lo = 1, hi = 1;
+  for (Eigen::Index j = 0; j < N; ++j)
+    for (Eigen::Index p = 0; p < g.pixels(); ++p)
+      if (g.mask[std::size_t(p)]) {
+        field(p, j) = r.light_scale(j, p) / r.intensities(j);
+        lo = std::min(lo, field(p, j));
+        hi = std::max(hi, field(p, j));
+      }
+  std::vector<Image> tiles;
+  const int factor = std::max(1, 160 / std::max(g.height, g.width));
+  for (Eigen::Index j = 0; j < N; ++j) {
+    Eigen::MatrixXd m(g.height, g.width);
+    double a = hi, b = lo;
+    for (Eigen::Index p = 0; p < g.pixels(); ++p) {
+      m(p / g.width, p % g.width) = g.mask[std::size_t(p)] ? field(p, j) : lo;
+      if (g.mask[std::size_t(p)]) a = std::min(a, field(p, j)), b = std::max(b, field(p, j));
+    }
+    Image img = colorize_viridis(m, lo, hi > lo ? hi : lo + 1);
+    for (Eigen::Index p = 0; p < g.pixels(); ++p)
+      if (!g.mask[std::size_t(p)])
+        for (int c = 0; c < img.channels; ++c) img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)] = 0;
+    char caption[64];
+    std::snprintf(caption, sizeof caption, "light %d: %.2f to %.2f", int(j), a, b);
+    tiles.push_back(with_caption(upscale(img, factor), caption));
+  }
+  char title[96];
+  std::snprintf(title, sizeof title, "each light's irradiance over its intensity (%.2f to %.2f)", lo, hi);
+  return with_caption(montage(tiles, 4, 6, 1.0f), title);
+}
+
 void run_ps(PsArgs& a) {
   name_flags({{"PhotometricStereoOptions::shadow_fraction", "--shadow-fraction"},
               {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
@@ -86,6 +122,8 @@ void run_ps(PsArgs& a) {
   set.images.noise.read_noise = a.read_noise;
   PhotometricStereoOptions& o = a.options;
   o.robust = !a.woodham;
+  o.estimate_gradients = !a.uniform_lights && !a.equal_lights;
+  o.estimate_intensities = !a.equal_lights;
   o.threads = a.common.threads;
   ProgressBar bar(a.common.quiet);
   o.progress = bar.callback();
@@ -121,6 +159,7 @@ void run_ps(PsArgs& a) {
     out.map("normals.png", normal_map(r.geometry));
     out.picture("albedo.png", albedo_picture(r));
     out.map("depth.png", depth_picture(r));
+    if (!r.light_gradients.isZero(0)) out.map("lights.png", light_fields_picture(r));
     if (basis) {
       const int K = int(basis->materials.size());
       // Each material's weight (mean over channels), shown up to its 99th percentile: a lobe's
@@ -226,6 +265,9 @@ void add_ps_command(CLI::App& app) {
       ->capture_default_str();
   c->add_option("--min-lights", a->options.min_lights, "Trusted lights kept at least")->capture_default_str();
   c->add_option("--read-noise", a->read_noise, "Sensor noise at black (linear units)")->capture_default_str();
+  c->add_flag("--uniform-lights", a->uniform_lights,
+              "Each light's irradiance is the same across the object (estimate its intensity only)");
+  c->add_flag("--equal-lights", a->equal_lights, "Every light has the same intensity, uniform across the object");
   c->add_flag("--woodham", a->woodham, "Plain least squares over every light (no shadow or highlight rejection)");
   c->add_option("--basis", a->basis.materials,
                 "Then refine with this many basis BRDFs (non-Lambertian photometric stereo, Goldman et al. 2005; 0: off)")

@@ -69,7 +69,7 @@ void to_local(const T* n, const Vector3d& d, T* out) {
 }
 
 struct Scene {
-  const ShapeImages& im;  // radiance divided by the lights' intensities
+  const ShapeImages& im;  // radiance as if every light were uniform with intensity 1
   Index N = 0, P = 0;
   std::vector<char> mask;
   std::vector<char> lit;  // P x N
@@ -234,8 +234,7 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
     throw InputError(concat("basis-BRDF stereo: ", N, " images, ", images.lights.cols(), " lights, ",
                             images.views.cols(), " views and ", initial.intensities.size(), " light intensities"));
   ThreadScope threads(o.threads);
-  ShapeImages scaled = images;
-  for (Index j = 0; j < N; ++j) scaled.radiance[std::size_t(j)] = images.radiance[std::size_t(j)] / initial.intensities(j);
+  const ShapeImages scaled = initial.equalized(images);
   Scene s{scaled, N, P, g.mask, std::vector<char>(std::size_t(P * N), 0), images.irradiance * images.light_colour,
           o.model, o.materials};
   // Shadows only: highlights are what the materials explain.

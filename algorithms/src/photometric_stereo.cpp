@@ -1,6 +1,7 @@
 #include "aptk/algorithms/photometric_stereo.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/QR>
 #include <Eigen/SVD>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
@@ -202,11 +203,18 @@ PhotometricStereoResult solve_pixels(const ShapeImages& im, int height, int widt
   return r;
 }
 
-/// Each light's intensity relative to the others: the median over trusted observations of
-/// observed over predicted gray intensity (cast shadows and highlights are already left out).
-VectorXd relative_intensities(const PhotometricStereoResult& r, const ShapeImages& im) {
+/// A pixel's position from the image centre, over the image's larger side, y up.
+Eigen::Vector2d image_position(Index p, int height, int width) {
+  const double s = std::max(height, width);
+  return {(double(p % width) + 0.5 - 0.5 * width) / s, (0.5 * height - double(p / width) - 0.5) / s};
+}
+
+/// A step of each light's log intensity alone (N x 3, the gradients' columns 0): the median over
+/// the trusted observations of the log ratio of observed to predicted gray intensity (cast
+/// shadows and highlights are already left out).
+Eigen::MatrixX3d intensity_step(const PhotometricStereoResult& r, const ShapeImages& im) {
   const Index N = Index(im.radiance.size()), P = r.geometry.pixels();
-  VectorXd e = VectorXd::Ones(N);
+  Eigen::MatrixX3d step = Eigen::MatrixX3d::Zero(N, 3);
   for (Index j = 0; j < N; ++j) {
     std::vector<double> ratios;
     for (Index p = 0; p < P; ++p) {
@@ -215,14 +223,135 @@ VectorXd relative_intensities(const PhotometricStereoResult& r, const ShapeImage
       const double predicted = im.irradiance / std::numbers::pi * c * r.albedo.row(p).cwiseProduct(im.light_colour.transpose()).mean();
       if (c > 0.3 && predicted > 0) ratios.push_back(im.radiance[std::size_t(j)].row(p).mean() / predicted);
     }
-    if (ratios.size() < 20) continue;  // too few to tell: keep 1
+    if (ratios.size() < 20) continue;  // too few to tell: keep the light as it is
     std::nth_element(ratios.begin(), ratios.begin() + std::ptrdiff_t(ratios.size() / 2), ratios.end());
-    e(j) = ratios[ratios.size() / 2];
+    if (ratios[ratios.size() / 2] > 0) step(j, 0) = std::log(ratios[ratios.size() / 2]);
   }
-  return e;
+  return step;
+}
+
+/// An orthonormal basis (N x 4 columns) of the lights' vectors (1, l_x, l_y, l_z): gradients along
+/// them are not estimated. A gradient that all lights share is the albedo's; one that follows each
+/// light's direction, g_j = M l_j, is nearly a linear warp of the normals (n -> n + n_z M^T (u, v)
+/// changes the shading by the same factor to first order in the lights' tilt), which real data
+/// would otherwise push wherever a non-Lambertian effect is best fitted.
+Eigen::MatrixXd held_gradient_directions(const Eigen::Matrix3Xd& lights) {
+  const Index N = lights.cols();
+  Eigen::MatrixXd B(N, 4);
+  B.col(0).setOnes();
+  B.rightCols<3>() = lights.transpose();
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(B);
+  return Eigen::MatrixXd(qr.householderQ()).leftCols(qr.rank());
+}
+
+/// A Gauss-Newton step of every light's log irradiance theta_j = (log intensity, g_u, g_v) at once,
+/// the pixels' gray albedo-scaled normals projected out (variable projection, Golub and Pereyra
+/// 1973): r_p = y_p - L_p g_p(y_p) over each pixel's trusted lights, y_pj = i_pj exp(-theta_j .
+/// (1, u, v)). Alternating normals and gradients converges slowly (the normals absorb part of
+/// every step); the joint step does not. Held by penalties: the intensities' mean (the albedo's
+/// scale) and the gradients along held_gradient_directions().
+Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImages& im, const PhotometricStereoOptions& o) {
+  const Index N = Index(im.radiance.size()), P = r.geometry.pixels(), K = 3 * N;
+  const int height = r.geometry.height, width = r.geometry.width;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(K, K);
+  VectorXd b = VectorXd::Zero(K);
+  Eigen::MatrixX2d lo_j = Eigen::MatrixX2d::Constant(N, 2, 1e9), hi_j = -lo_j;
+  std::vector<Index> use;
+  Eigen::MatrixXd Lp;
+  VectorXd y;
+  Index pixels = 0;
+  for (Index p = 0; p < P; ++p) {
+    if (!r.geometry.mask[std::size_t(p)]) continue;
+    use.clear();
+    for (Index j = 0; j < N; ++j)
+      if (r.trusted[std::size_t(p * N + j)] && im.radiance[std::size_t(j)].row(p).mean() > 0) use.push_back(j);
+    const Index T = Index(use.size());
+    if (T < 4) continue;  // three lights fit any intensities exactly: nothing to learn
+    Lp.resize(T, 3);
+    y.resize(T);
+    for (Index t = 0; t < T; ++t) {
+      Lp.row(t) = im.lights.col(use[std::size_t(t)]).transpose();
+      y(t) = im.radiance[std::size_t(use[std::size_t(t)])].row(p).mean();
+    }
+    const Eigen::LDLT<Matrix3d> ldlt(Lp.transpose() * Lp);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-9)) continue;
+    const Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(T, T) - Lp * ldlt.solve(Lp.transpose());
+    const VectorXd res = Q * y;
+    const Eigen::Vector2d uv = image_position(p, height, width);
+    const Vector3d phi(1, uv(0), uv(1));
+    for (Index t = 0; t < T; ++t) {
+      const Index j = use[std::size_t(t)];
+      lo_j.row(j) = lo_j.row(j).cwiseMin(uv.transpose());
+      hi_j.row(j) = hi_j.row(j).cwiseMax(uv.transpose());
+      b.segment<3>(3 * j) += y(t) * res(t) * phi;
+      for (Index s = 0; s < T; ++s) {
+        const Index k = use[std::size_t(s)];
+        A.block<3, 3>(3 * j, 3 * k).noalias() += (y(t) * y(s) * Q(t, s)) * phi * phi.transpose();
+      }
+    }
+    ++pixels;
+  }
+  Eigen::MatrixX3d step = Eigen::MatrixX3d::Zero(N, 3);
+  if (pixels < 20) return step;
+  const double scale = A.trace() / double(K);
+  if (!(scale > 0)) return step;
+  // Held: the intensities' mean (the albedo's scale) and the gradients' components along
+  // (1, l_x, l_y, l_z) over the lights (the albedo's gradient, and the linear warps of the normals).
+  const Eigen::MatrixXd held = held_gradient_directions(im.lights);
+  for (Index i = 0; i < N; ++i)
+    for (Index j = 0; j < N; ++j) {
+      A(3 * i, 3 * j) += scale / double(N);
+      for (int k = 1; k < 3; ++k) A(3 * i + k, 3 * j + k) += 1e6 * scale * held.row(i).dot(held.row(j));
+    }
+  for (Index j = 0; j < N; ++j) {
+    if ((hi_j.row(j) - lo_j.row(j)).minCoeff() < o.min_gradient_span)  // too narrow to tell: no gradient
+      for (int k = 1; k < 3; ++k) A(3 * j + k, 3 * j + k) += 1e6 * scale;
+    for (int k = 0; k < 3; ++k) A(3 * j + k, 3 * j + k) += 1e-9 * scale;
+  }
+  const VectorXd delta = A.ldlt().solve(b);
+  if (!delta.allFinite()) return step;
+  for (Index j = 0; j < N; ++j) step.row(j) = delta.segment<3>(3 * j).cwiseMax(-0.5).cwiseMin(0.5).transpose();
+  return step;
+}
+
+/// How far the lights' irradiance varies across the solved pixels, for the summary.
+std::string gradient_range(const PhotometricStereoResult& r) {
+  if (r.light_gradients.isZero(0)) return "";
+  double lo = 1, hi = 1;
+  for (Index p = 0; p < r.geometry.pixels(); ++p)
+    if (r.geometry.mask[std::size_t(p)]) {
+      const Eigen::VectorXd g = (r.light_gradients * image_position(p, r.geometry.height, r.geometry.width)).array().exp();
+      lo = std::min(lo, g.minCoeff());
+      hi = std::max(hi, g.maxCoeff());
+    }
+  return concat(", each light's irradiance across the object within ", lo, " to ", hi, " of its intensity");
 }
 
 }  // namespace
+
+double PhotometricStereoResult::light_scale(Index j, Index p) const {
+  const double e = intensities.size() > j ? intensities(j) : 1.0;
+  if (light_gradients.rows() <= j) return e;
+  return e * std::exp(light_gradients.row(j).dot(image_position(p, geometry.height, geometry.width)));
+}
+
+ShapeImages PhotometricStereoResult::equalized(const ShapeImages& images) const {
+  ShapeImages out = images;
+  const Index N = Index(images.radiance.size());
+  if (intensities.size() != N) return out;
+  const bool uniform = light_gradients.rows() != N || light_gradients.isZero(0);
+  for (Index j = 0; j < N; ++j) {
+    Eigen::MatrixX3d& r = out.radiance[std::size_t(j)];
+    if (uniform) {
+      r /= intensities(j);
+      continue;
+    }
+    APTK_CHECK(r.rows() == geometry.pixels(), "equalized: image ", j, " has ", r.rows(), " pixels, the geometry ",
+               geometry.pixels());
+    for (Index p = 0; p < r.rows(); ++p) r.row(p) /= light_scale(j, p);
+  }
+  return out;
+}
 
 PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, int width, const std::vector<char>& mask_in,
                                            const PhotometricStereoOptions& o) {
@@ -248,28 +377,42 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
       throw InputError("photometric stereo: the light directions lie in one plane; they cannot determine a normal");
   }
   im.noise.validate();
-  // Lights of unequal brightness: alternate the per-pixel solves with each light's intensity
-  // (geometric mean 1), the images divided by them.
-  VectorXd intensities = VectorXd::Ones(N);
-  ShapeImages scaled = im;
-  PhotometricStereoResult r = solve_pixels(scaled, height, width, mask_in, o, "photometric stereo");
+  // Lights of unequal brightness (and irradiance that varies across the image): alternate the
+  // per-pixel solves with each light's log irradiance, the images divided by it. The intensities'
+  // geometric mean is 1, and the gradients sum to 0 (a gradient that all lights share is the albedo's).
+  PhotometricStereoResult r = solve_pixels(im, height, width, mask_in, o, "photometric stereo");
+  Eigen::MatrixX3d field = Eigen::MatrixX3d::Zero(N, 3);
+  const auto set_field = [&](PhotometricStereoResult& result) {
+    result.intensities = field.col(0).array().exp().matrix();
+    result.light_gradients = field.rightCols<2>();
+  };
+  set_field(r);
   const int passes = o.estimate_intensities && N >= 4 ? o.intensity_iterations : 0;
   int pass = 0;
   for (; pass < passes && r.summary.status != Status::Cancelled; ++pass) {
-    const VectorXd step = relative_intensities(r, scaled);
-    // Alternating between normals and intensities converges slowly (the normals first absorb
-    // part of every intensity error): over-relax each step, and stop once it is below 1e-4.
-    const double change = step.array().log().abs().maxCoeff();
-    intensities = intensities.cwiseProduct(step.array().pow(o.intensity_relaxation).matrix());
-    intensities /= std::exp(intensities.array().log().mean());
-    for (Index j = 0; j < N; ++j) scaled.radiance[std::size_t(j)] = im.radiance[std::size_t(j)] / intensities(j);
-    r = solve_pixels(scaled, height, width, mask_in, o, concat("photometric stereo, light intensities pass ", pass + 1));
+    // Intensities alone alternate with the normals, which first absorb part of every intensity
+    // error: each step is over-relaxed. With gradients the step is joint (Gauss-Newton). Stop once
+    // no light's log irradiance moves by 1e-4 anywhere in the image (|u|, |v| <= 1/2).
+    const ShapeImages equalized = r.equalized(im);
+    const Eigen::MatrixX3d before = field;
+    field += o.estimate_gradients ? gradient_step(r, equalized, o) : o.intensity_relaxation * intensity_step(r, equalized);
+    field.col(0).array() -= field.col(0).mean();
+    if (o.estimate_gradients) {
+      const Eigen::MatrixXd held = held_gradient_directions(im.lights);
+      field.rightCols<2>() -= held * (held.transpose() * field.rightCols<2>());
+    }
+    const Eigen::MatrixX3d step = field - before;
+    const double change = (step.col(0).cwiseAbs() + 0.5 * step.rightCols<2>().cwiseAbs().rowwise().sum()).maxCoeff();
+    set_field(r);
+    PhotometricStereoResult next = solve_pixels(r.equalized(im), height, width, mask_in, o,
+                                                concat("photometric stereo, light intensities pass ", pass + 1));
+    r = std::move(next);
+    set_field(r);
     if (change < 1e-4) {
       ++pass;
       break;
     }
   }
-  r.intensities = intensities;
   if (r.summary.status == Status::Cancelled) {
     r.summary.total_seconds = clock.seconds();
     return r;
@@ -283,7 +426,8 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   for (char m : g.mask) solved += m;
   r.summary.message = concat(solved, " pixels solved, ", r.unsolved_pixels, " with fewer than ", o.min_lights,
                              " trusted lights dropped, ", r.rejected_observations, " observations rejected as outliers",
-                             passes ? concat(", light intensities ", r.intensities.minCoeff(), " to ", r.intensities.maxCoeff()) : "");
+                             passes ? concat(", light intensities ", r.intensities.minCoeff(), " to ", r.intensities.maxCoeff()) : "",
+                             gradient_range(r));
   if (solved == 0) {
     r.summary.status = Status::NumericalIssue;
     r.summary.message = "no pixel has enough lit observations; " + r.summary.message;

@@ -256,15 +256,18 @@ void write_photometric_stereo(h5::File& f, const PhotometricStereoResult& r, con
   f.write("/depth", depth);
   f.write("/residual", residual);
   f.write("/lights_used", used);
-  // The images as if every light had the same intensity: what the geometry was solved for.
-  ShapeImages images = set.images;
-  if (r.intensities.size() == Index(images.radiance.size()))
-    for (std::size_t j = 0; j < images.radiance.size(); ++j) images.radiance[j] /= r.intensities(Index(j));
-  write_shape_images(f, images, g.height, g.width);
+  // The images as if every light were uniform with intensity 1: what the geometry was solved for.
+  write_shape_images(f, r.equalized(set.images), g.height, g.width);
   Tensor<double> e({std::size_t(r.intensities.size())}, {"light"});
   for (Index j = 0; j < r.intensities.size(); ++j) e[std::size_t(j)] = r.intensities(j);
   f.write("/light_intensities", e);
-  f.set_attribute("/images", "divided_by", "/light_intensities");
+  Tensor<double> gradients({std::size_t(r.light_gradients.rows()), 2}, {"light", "uv"});
+  gradients.matrix(1) = r.light_gradients;
+  f.write("/light_gradients", gradients);
+  f.set_attribute("/light_gradients", "meaning",
+                  "light j's irradiance at a pixel is light_intensities[j] * exp(g_u u + g_v v), u = (x + 1/2 - W/2) / "
+                  "max(W, H), v = (H/2 - y - 1/2) / max(W, H), x the column and y the row");
+  f.set_attribute("/images", "divided_by", "/light_intensities and /light_gradients");
   write_summary(f, "/geometry", r.summary);
 }
 

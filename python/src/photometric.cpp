@@ -55,7 +55,9 @@ void bind_photometric(py::module_& m) {
             .field("shadow_fraction", o.shadow_fraction).field("shadow_sigmas", o.shadow_sigmas)
             .field("outlier_sigmas", o.outlier_sigmas).field("model_tolerance", o.model_tolerance)
             .field("min_lights", o.min_lights).field("robust", o.robust)
-            .field("estimate_intensities", o.estimate_intensities).field("threads", o.threads)
+            .field("estimate_intensities", o.estimate_intensities).field("estimate_gradients", o.estimate_gradients)
+            .field("min_gradient_span", o.min_gradient_span).field("intensity_iterations", o.intensity_iterations)
+            .field("threads", o.threads)
             .field("basis", bo.materials)
             .custom("basis_model", [&](py::handle v) { bo.model = BrdfModel::parse(v.cast<std::string>()); })
             .field("basis_iterations", bo.iterations)
@@ -84,6 +86,16 @@ void bind_photometric(py::module_& m) {
         d["mask"] = grid(mask_out, h, w);
         d["residual"] = grid(r.residual, h, w);
         d["light_intensities"] = r.intensities;
+        d["light_gradients"] = Eigen::MatrixXd(r.light_gradients);
+        {
+          const ShapeImages eq = r.equalized(s);
+          py::array_t<double> out({py::ssize_t(n), py::ssize_t(h), py::ssize_t(w), py::ssize_t(3)});
+          double* o = out.mutable_data();
+          for (int i = 0; i < n; ++i)
+            for (Eigen::Index p = 0; p < Eigen::Index(h) * w; ++p)
+              for (int c = 0; c < 3; ++c) o[(std::size_t(i) * std::size_t(h) * std::size_t(w) + std::size_t(p)) * 3 + std::size_t(c)] = eq.radiance[std::size_t(i)](p, c);
+          d["equalized"] = out;
+        }
         d["summary"] = summary_dict(r.summary);
         if (b) {
           py::dict bd;
@@ -101,11 +113,13 @@ void bind_photometric(py::module_& m) {
       py::arg("images"), py::arg("lights"), py::arg("mask") = py::none(), py::kw_only(),
       py::arg("views") = py::none(), py::arg("irradiance") = std::numbers::pi, py::arg("progress") = py::none(),
       "Photometric stereo: images N x H x W x 3 (linear radiance), lights N x 3, mask H x W (optional).\n"
-      "Robust Lambertian normals, albedo, depth and light intensities; basis=K (0) then refines the\n"
+      "Robust Lambertian normals, albedo, depth, light intensities and gradients (each light's irradiance\n"
+      "is intensity * exp(g . (u, v)) across the image, photometric_stereo.h), and the images equalized\n"
+      "by them (what share_reflectance takes); basis=K (0) then refines the\n"
       "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8),\n"
       "returned as normals/depth with the details under 'basis' (weights H x W x 3(K+1), the last three\n"
       "the pixel's own albedo). Options: shadow_fraction, shadow_sigmas, outlier_sigmas, model_tolerance,\n"
-      "min_lights, robust, estimate_intensities, threads.");
+      "min_lights, robust, estimate_intensities, estimate_gradients, min_gradient_span, threads.");
 
 }
 

@@ -62,7 +62,10 @@ double angle_degrees(const Vector3d& a, const Vector3d& b) {
 
 /// Lambertian images with unequal light intensities, a sharp highlight (Phong, exponent 200) and
 /// 8-bit sRGB quantization after noise.
-ShapeImages render(const Sphere& s, const Eigen::Matrix3Xd& L, const Eigen::VectorXd& intensity, double highlight) {
+/// gradients (N x 2, optional): each light's irradiance varies across the image as exp(g . (u, v))
+/// (PhotometricStereoOptions::estimate_gradients).
+ShapeImages render(const Sphere& s, const Eigen::Matrix3Xd& L, const Eigen::VectorXd& intensity, double highlight,
+                   const Eigen::MatrixX2d& gradients = {}) {
   ShapeImages im;
   im.lights = L;
   im.views = Eigen::Matrix3Xd::Zero(3, L.cols());
@@ -78,8 +81,10 @@ ShapeImages render(const Sphere& s, const Eigen::Matrix3Xd& L, const Eigen::Vect
       if (!s.mask[std::size_t(p)]) continue;
       const double c = std::max(0.0, s.normals.col(p).dot(L.col(j)));
       const double spec = c > 0 ? highlight * std::pow(std::max(0.0, s.normals.col(p).dot(h)), 200) : 0.0;
+      const Eigen::Vector2d uv((double(p % s.size) + 0.5 - 0.5 * s.size) / s.size, (0.5 * s.size - double(p / s.size) - 0.5) / s.size);
+      const double e = intensity(j) * (gradients.rows() ? std::exp(gradients.row(j).dot(uv)) : 1.0);
       for (int k = 0; k < 3; ++k) {
-        double v = intensity(j) * (c * s.albedo(p, k) + spec) + 0.002 * rng.normal();
+        double v = e * (c * s.albedo(p, k) + spec) + 0.002 * rng.normal();
         v = std::round(std::clamp(double(srgb_encode(float(std::clamp(v, 0.0, 1.0)))), 0.0, 1.0) * 255) / 255;
         r(p, k) = srgb_decode(float(v));
       }
@@ -133,8 +138,49 @@ TEST(PhotometricStereo, RecoversPlantedNormalsAlbedoAndLightIntensitiesThroughHi
       worst = std::max(worst, (robust.albedo.row(p) / k - s.albedo.row(p)).cwiseAbs().maxCoeff() / s.albedo.row(p).maxCoeff());
   EXPECT_LT(worst, 0.12);
   EXPECT_GT(robust.rejected_observations, 0);
+  // Uniform lights: the estimated gradients stay near 0 (the irradiance within 1% across the sphere).
+  EXPECT_LT(robust.light_gradients.cwiseAbs().maxCoeff(), 0.02) << robust.light_gradients;
 }
 
+
+TEST(PhotometricStereo, RecoversEachLightsIrradianceGradientAcrossTheImage) {
+  // Real rigs' lights fall off across the object (the development captures: 0.66 to 1.36 of a
+  // light's intensity). Planted: gradients of up to 0.7 per image width, unequal intensities,
+  // highlights, 8-bit sRGB codes. The gradients are planted where they are identifiable: without
+  // their components along (1, l_x, l_y, l_z) over the lights (the albedo's gradient, and those
+  // that follow the lights' tilt, which a linear warp of the normals imitates).
+  const Sphere s = sphere(48);
+  const Eigen::Matrix3Xd L = lights(10);
+  Eigen::VectorXd intensity(10);
+  intensity << 1.0, 0.8, 1.2, 0.9, 1.1, 0.7, 1.3, 1.0, 0.85, 1.15;
+  Eigen::MatrixX2d g(10, 2);
+  g << 0.5, -0.3, -0.2, 0.6, 0.1, 0.1, -0.7, -0.2, 0.3, 0.4, 0.0, -0.5, 0.4, 0.2, -0.3, 0.3, 0.2, -0.4, -0.3, -0.2;
+  Eigen::MatrixXd held(10, 4);
+  held << Eigen::VectorXd::Ones(10), L.transpose();
+  g -= held * held.colPivHouseholderQr().solve(Eigen::MatrixXd(g));
+  ASSERT_GT(g.cwiseAbs().maxCoeff(), 0.4);
+  const ShapeImages im = render(s, L, intensity, 1.5, g);
+  PhotometricStereoOptions o;
+  const PhotometricStereoResult r = photometric_stereo(im, s.size, s.size, s.mask, o);
+  ASSERT_EQ(r.summary.status, Status::Success) << r.summary.message;
+  o.estimate_gradients = false;
+  const PhotometricStereoResult uniform = photometric_stereo(im, s.size, s.size, s.mask, o);
+  const NormalErrors e = normal_errors(s, r), eu = normal_errors(s, uniform);
+  RecordProperty("median_degrees", std::to_string(e.median));
+  RecordProperty("median_degrees_uniform_lights", std::to_string(eu.median));
+  // Within 0.05 per image width: the irradiance within 2.5% of the planted one across the sphere.
+  EXPECT_LT((r.light_gradients - g).cwiseAbs().maxCoeff(), 0.05) << r.light_gradients << "\nplanted\n" << g;
+  const Eigen::VectorXd planted = intensity / std::exp(intensity.array().log().mean());
+  EXPECT_LT((r.intensities - planted).cwiseAbs().maxCoeff(), 0.02) << r.intensities.transpose();
+  // The normals as good as under uniform lights; assumed uniform, the gradients tilt them.
+  EXPECT_LT(e.median, 0.5) << "with gradients " << e.median << ", uniform lights assumed " << eu.median;
+  EXPECT_GT(eu.median, 3 * e.median);
+  // equalized() divides each image by its light's irradiance: pixel for pixel the planted field.
+  const ShapeImages eq = r.equalized(im);
+  const Index centre = Index(s.size / 2) * s.size + s.size / 2;
+  for (Index j = 0; j < 10; ++j)
+    EXPECT_NEAR(r.light_scale(j, centre) * eq.radiance[std::size_t(j)](centre, 1), im.radiance[std::size_t(j)](centre, 1), 1e-12);
+}
 TEST(PhotometricStereo, IntegratesNormalsToThePlantedDepth) {
   // z = 0.01 (x^2 - y^2) + 0.2 x over a 40 x 30 grid with a hole: the gradient field is exact.
   const int W = 40, H = 30;

@@ -966,7 +966,8 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   for (const char* p : {"ps-normals.png", "ps-albedo.png", "ps-depth.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
   {
     const h5::File f = h5::File::open(file("ps.h5"));
-    for (const char* d : {"/geometry/normals", "/geometry/positions", "/albedo", "/depth", "/images", "/light_intensities"})
+    for (const char* d : {"/geometry/normals", "/geometry/positions", "/albedo", "/depth", "/images", "/light_intensities",
+                          "/light_gradients"})
       EXPECT_TRUE(f.exists(d)) << d;
   }
   // Its result is a known shape with its images: share three, score the other three.

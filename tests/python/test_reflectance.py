@@ -95,6 +95,33 @@ def test_photometric_stereo_recovers_a_planted_sphere():
         aptk.photometric_stereo(images, lights, basis_colour=2)
 
 
+def test_photometric_stereo_estimates_each_lights_irradiance_gradient():
+    # Lights that fall off across the object: intensity * exp(g . (u, v)), the gradients without
+    # their components along (1, l_x, l_y, l_z) over the lights (not identifiable: photometric_stereo.h).
+    images, lights, mask, normals = lambertian_sphere(48)
+    n = images.shape[1]
+    y, x = np.mgrid[0:n, 0:n]
+    u, v = (x + 0.5 - n / 2) / n, (n / 2 - y - 0.5) / n
+    g = np.array([[0.5, -0.3], [-0.2, 0.6], [0.1, 0.1], [-0.7, -0.2], [0.3, 0.4], [0.0, -0.5], [0.4, 0.2], [-0.3, 0.3]])
+    held = np.c_[np.ones(len(lights)), lights]
+    g -= held @ np.linalg.lstsq(held, g, rcond=None)[0]
+    assert np.abs(g).max() > 0.3
+    e = np.array([1.0, 0.8, 1.2, 0.9, 1.1, 0.7, 1.3, 1.0])
+    e /= np.exp(np.log(e).mean())
+    field = e[:, None, None] * np.exp(g[:, 0, None, None] * u + g[:, 1, None, None] * v)
+    r = aptk.photometric_stereo(images * field[..., None], lights, mask)
+    assert r["summary"]["usable"]
+    np.testing.assert_allclose(r["light_gradients"], g, atol=0.02)
+    np.testing.assert_allclose(r["light_intensities"], e, atol=0.01)
+    solved = r["mask"] > 0
+    cos = np.sum(r["normals"][solved] * normals[solved], -1)
+    assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 0.2
+    # The equalized images are the uniform lights' (what share_reflectance takes).
+    np.testing.assert_allclose(r["equalized"][:, solved], images[:, solved], rtol=0.03, atol=1e-4)
+    uniform = aptk.photometric_stereo(images * field[..., None], lights, mask, estimate_gradients=False)
+    assert not uniform["light_gradients"].any()
+
+
 def test_cluster_brdfs_separates_matte_from_mirror_like(tmp_path):
     specs = ["lambertian=0.1,0.5,0.2", "lambertian=0.6,0.2,0.2", "lambertian=0.3,0.3,0.7",
              "lambertian+lafortune=0.01,0.01,0.01,800,700,600,-1,2000",

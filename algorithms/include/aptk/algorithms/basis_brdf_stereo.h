@@ -69,8 +69,8 @@ struct BasisBrdfStereoResult {
   Summary summary;
 };
 
-/// images: the radiance images photometric_stereo solved (not divided by its intensities);
-/// initial: its result (normals, albedo, mask, light intensities).
+/// images: the radiance images photometric_stereo solved (not equalized);
+/// initial: its result (normals, albedo, mask, light intensities and gradients).
 BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const PhotometricStereoResult& initial,
                                         const BasisBrdfStereoOptions& options);
 

@@ -18,10 +18,15 @@
 //    the quantization step of its code value (8-bit sRGB codes are coarse in the
 //    highlights and fine in the shadows), weighting the least squares.
 // Albedo per colour channel is fitted to the same trusted lights with the normal
-// fixed. Real lights differ in brightness: each light's relative intensity is the
-// median ratio of observed to predicted intensity over the pixels that trust it,
-// alternated with the per-pixel solves. Depth integrates the normals' gradient field over the mask by sparse
-// least squares (the Poisson equation with natural boundary conditions).
+// fixed. Real lights differ in brightness, and real rigs' lights fall off across the object (a
+// near or spot light, its beam): by default each light's irradiance is intensity * exp(g . (u, v)),
+// log-linear across the image, fitted with Gauss-Newton steps in which every pixel's normal is
+// projected out (variable projection), alternated with the robust per-pixel solves that decide
+// which observations are trusted; a flat-field stand-in for near-light models, which would need
+// the lights' positions. With intensities alone, each is the median ratio of observed to
+// predicted intensity over the pixels that trust it, alternated likewise. Depth integrates the
+// normals' gradient field over the mask by sparse least squares (the Poisson equation with
+// natural boundary conditions).
 //
 // Light calibration: on a mirror sphere the brightest spot of each image is where
 // the sphere's normal halves the directions to the camera and to the light, so
@@ -53,7 +58,17 @@ struct PhotometricStereoOptions {
   /// Lights of unequal brightness (every real rig): estimate each light's relative intensity
   /// (geometric mean 1) by alternating with the per-pixel solves; needs >= 4 lights.
   bool estimate_intensities = true;
-  int intensity_iterations = 30;     ///< At most; stops when a step changes no intensity by 1e-4.
+  /// Beyond the intensities (which it needs): each light's irradiance varies across the image as
+  /// exp(g . (u, v)), with u = (x + 1/2 - width / 2) / s and v = (height / 2 - y - 1/2) / s for the
+  /// pixel in column x and row y, s = max(width, height) (y up, as the lights). Fitted with the
+  /// intensities by Gauss-Newton steps with the normals projected out (a few passes). Not
+  /// estimated, since the data cannot tell them apart: the gradient all lights share (the
+  /// albedo's) and gradients that follow each light's direction, g_j = M l_j (a linear warp of the
+  /// normals imitates them), i.e. g is kept orthogonal to (1, l_x, l_y, l_z) over the lights. A
+  /// light whose trusted pixels span less than min_gradient_span of the image keeps a uniform field.
+  bool estimate_gradients = true;
+  double min_gradient_span = 0.1;
+  int intensity_iterations = 30;     ///< At most; stops when a step changes no light's log irradiance by 1e-4.
   double intensity_relaxation = 1.8;  ///< Over-relaxation of each step (1 = plain alternation), in (0, 2).
   int threads = 0;
   ProgressCallback progress;      ///< Per row block; false cancels.
@@ -69,10 +84,17 @@ struct PhotometricStereoResult {
   Eigen::VectorXi lights_used;       ///< P, trusted lights per pixel (0 outside the mask or unsolved)
   Eigen::VectorXd residual;          ///< P, RMS residual of the gray fit over the trusted lights
   std::vector<char> trusted;         ///< P x N row-major, 1 where light j was trusted at pixel p
-  Eigen::VectorXd intensities;       ///< N relative light intensities (all 1 unless estimated)
+  Eigen::VectorXd intensities;       ///< N relative light intensities at the image centre (all 1 unless estimated)
+  Eigen::MatrixX2d light_gradients;  ///< N x 2 log irradiance gradients (g_u, g_v) per light (0 unless estimated)
   Eigen::Index unsolved_pixels = 0;  ///< masked pixels with fewer than min_lights lit: dropped from the mask
   Eigen::Index rejected_observations = 0;  ///< lit (non-shadow) observations rejected as outliers
   Summary summary;
+
+  /// Light j's irradiance at pixel p relative to a uniform light of intensity 1.
+  double light_scale(Eigen::Index j, Eigen::Index p) const;
+  /// The images as if every light were uniform with intensity 1 (what the geometry was solved for):
+  /// each divided by its light's scale. Lights not estimated (an empty result) are left as they are.
+  ShapeImages equalized(const ShapeImages& images) const;
 };
 
 /// images: N radiance images (linear, P x 3 each) with their light directions; views are ignored

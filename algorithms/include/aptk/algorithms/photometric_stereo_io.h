@@ -58,8 +58,8 @@ Eigen::Matrix3Xd read_lights_file(const std::string& path);
 void write_lights_file(const std::string& path, const Eigen::Matrix3Xd& lights);
 
 /// /geometry (positions, normals, mask), /albedo (H x W x 3), /depth (H x W), /lights_used,
-/// /residual, /light_intensities (N), the images each divided by its light's intensity (/images,
-/// /lights, /views) and the summary on /geometry.
+/// /residual, /light_intensities (N), /light_gradients (N x 2), the images equalized: each divided
+/// by its light's irradiance (/images, /lights, /views), and the summary on /geometry.
 void write_photometric_stereo(h5::File& file, const PhotometricStereoResult& result, const ImageSet& set);
 
 /// Basis-BRDF photometric stereo (basis_brdf_stereo.h) under /basis: weights (H x W x (K+1) x 3,
