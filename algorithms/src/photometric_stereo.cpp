@@ -34,6 +34,8 @@ void PhotometricStereoOptions::validate() const {
   if (intensity_iterations < 0)
     throw InputError(concat("PhotometricStereoOptions::intensity_iterations = ", intensity_iterations, ": must be >= 0"));
   if (min_lights < 3) throw InputError(concat("PhotometricStereoOptions::min_lights = ", min_lights, ": must be >= 3"));
+  if (!(min_gradient_span >= 0 && min_gradient_span <= 1))
+    throw InputError(concat("PhotometricStereoOptions::min_gradient_span = ", min_gradient_span, ": must be in [0, 1]"));
 }
 
 OptionValues PhotometricStereoOptions::describe() const {
@@ -44,6 +46,8 @@ OptionValues PhotometricStereoOptions::describe() const {
           {"min_lights", std::to_string(min_lights)},
           {"robust", robust ? "true" : "false"},
           {"estimate_intensities", estimate_intensities ? "true" : "false"},
+          {"estimate_gradients", estimate_gradients ? "true" : "false"},
+          {"min_gradient_span", concat(min_gradient_span)},
           {"intensity_iterations", std::to_string(intensity_iterations)},
           {"intensity_relaxation", concat(intensity_relaxation)},
           {"threads", std::to_string(threads)}};
@@ -379,7 +383,7 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   im.noise.validate();
   // Lights of unequal brightness (and irradiance that varies across the image): alternate the
   // per-pixel solves with each light's log irradiance, the images divided by it. The intensities'
-  // geometric mean is 1, and the gradients sum to 0 (a gradient that all lights share is the albedo's).
+  // geometric mean is 1; the gradients stay orthogonal to the held directions.
   PhotometricStereoResult r = solve_pixels(im, height, width, mask_in, o, "photometric stereo");
   Eigen::MatrixX3d field = Eigen::MatrixX3d::Zero(N, 3);
   const auto set_field = [&](PhotometricStereoResult& result) {

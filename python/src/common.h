@@ -17,6 +17,7 @@
 #include <string>
 #include <variant>
 
+#include "aptk/algorithms/image_noise.h"
 #include "aptk/core/eigen.h"
 #include "aptk/core/linear_operator.h"
 #include "aptk/core/progress.h"
@@ -68,6 +69,18 @@ class Options {
   std::string function_;
   std::map<std::string, std::function<void(py::handle)>> setters_;
 };
+
+/// A file name given as str or any os.PathLike (pathlib.Path), as Python's own open() takes it.
+inline std::string path_string(const py::handle& path) {
+  return py::module_::import("os").attr("fspath")(path).cast<std::string>();
+}
+
+/// How the images' values were coded (ImageNoise): code_bits (0: floating point), srgb (the codes
+/// were sRGB before the linear values given), read_noise, shot_noise.
+inline Options& noise_fields(Options& o, ImageNoise& n) {
+  return o.field("code_bits", n.code_bits).field("srgb", n.srgb).field("read_noise", n.read_noise)
+      .field("shot_noise", n.shot_noise);
+}
 
 /// Runs a long library call with the GIL released. `progress` (None or a callable taking
 /// (stage, done, total, detail) and returning False to cancel) is called with the GIL held;

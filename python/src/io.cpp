@@ -103,8 +103,8 @@ bool write_result(h5::File& f, const py::handle obj) {
 void bind_io(py::module_& m) {
   m.def(
       "load",
-      [](const std::string& spec) -> py::object {
-        const auto [file, dataset] = h5::parse_dataset_spec(spec);
+      [](const py::object& spec) -> py::object {
+        const auto [file, dataset] = h5::parse_dataset_spec(path_string(spec));
         if (!dataset.empty()) return read_dataset(h5::File::open(file), dataset);
         return load_file(file);
       },
@@ -114,15 +114,16 @@ void bind_io(py::module_& m) {
       "LenschMaterials, ClusteredPca, SvbrdfFit or BrdfFit, else its default dataset.");
   m.def(
       "axes",
-      [](const std::string& spec) {
-        const auto [file, dataset] = h5::parse_dataset_spec(spec);
+      [](const py::object& spec) {
+        const auto [file, dataset] = h5::parse_dataset_spec(path_string(spec));
         const h5::File f = h5::File::open(file);
         return split_axes(f.string_attribute(dataset.empty() ? default_dataset(f) : dataset, "axes").value_or(""));
       },
       py::arg("spec"), "The axis names of a dataset (its axes attribute), or [].");
   m.def(
       "save",
-      [](const std::string& path, py::object what, std::string dataset, std::string axes) {
+      [](const py::object& file, py::object what, std::string dataset, std::string axes) {
+        const std::string path = path_string(file);
         h5::write_atomically(path, [&](h5::File& f) {
           if (py::isinstance<py::dict>(what)) {  // {"/svbrdf": array, ...}; axes: {"/svbrdf": "y,x,..."} or ""
             for (const auto& [name, array] : what.cast<py::dict>())

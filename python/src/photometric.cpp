@@ -51,7 +51,8 @@ void bind_photometric(py::module_& m) {
         PhotometricStereoOptions o;
         BasisBrdfStereoOptions bo;
         bo.materials = 0;
-        Options("photometric_stereo")
+        Options opts("photometric_stereo");
+        noise_fields(opts, s.noise)
             .field("shadow_fraction", o.shadow_fraction).field("shadow_sigmas", o.shadow_sigmas)
             .field("outlier_sigmas", o.outlier_sigmas).field("model_tolerance", o.model_tolerance)
             .field("min_lights", o.min_lights).field("robust", o.robust)
@@ -61,7 +62,9 @@ void bind_photometric(py::module_& m) {
             .field("basis", bo.materials)
             .custom("basis_model", [&](py::handle v) { bo.model = BrdfModel::parse(v.cast<std::string>()); })
             .field("basis_iterations", bo.iterations)
-            .apply(kw);
+            ;
+        opts.apply(kw);
+        s.noise.validate();
         if (bo.materials < 0) throw InputError(concat("photometric_stereo: basis = ", bo.materials, ": must be >= 0"));
         bo.threads = o.threads;
         PhotometricStereoResult r;
@@ -119,7 +122,9 @@ void bind_photometric(py::module_& m) {
       "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8),\n"
       "returned as normals/depth with the details under 'basis' (weights H x W x 3(K+1), the last three\n"
       "the pixel's own albedo). Options: shadow_fraction, shadow_sigmas, outlier_sigmas, model_tolerance,\n"
-      "min_lights, robust, estimate_intensities, estimate_gradients, min_gradient_span, threads.");
+      "min_lights, robust, estimate_intensities, estimate_gradients, min_gradient_span, intensity_iterations,\n"
+      "threads; how the values were coded: code_bits (0: floating point; 8 for 8-bit images), srgb (codes were\n"
+      "sRGB), read_noise, shot_noise.");
 
 }
 

@@ -284,15 +284,22 @@ void bind_reflectance(py::module_& m) {
         s.light_colour = Eigen::Vector3d(light_colour[0], light_colour[1], light_colour[2]);
         s.irradiance = irradiance;
         SharingOptions o;
-        Options("share_reflectance")
+        Options opts("share_reflectance");
+        noise_fields(opts, s.noise)
             .field("alpha", o.alpha).field("neighbors", o.neighbors).field("degree", o.degree)
             .field("smoothing", o.smoothing).field("alpha_candidates", o.alpha_candidates)
             .field("min_cosine", o.min_cosine).field("cv_queries", o.cv_queries).field("threads", o.threads)
+            .field("separation_snr", o.separation_snr).field("outlier_sigmas", o.outlier_sigmas)
+            .field("model_tolerance", o.model_tolerance).field("albedo_radius", o.albedo_radius)
+            .field("albedo_prior", o.albedo_prior).field("specular_gain", o.specular_gain)
+            .field("cv_widen", o.cv_widen).field("range_margin", o.range_margin)
+            .custom("separation", [&](py::handle v) { o.separation = parse_sharing_separation(v.cast<std::string>()); })
             .custom("kernel", [&](py::handle v) { o.kernel = parse_rbf_kernel(v.cast<std::string>()); })
             .custom("angles", [&](py::handle v) {
               o.angles = v.cast<int>() == 3 ? SharingAngles::HalfDiff3 : SharingAngles::HalfDiff2;
-            })
-            .apply(kw);
+            });
+        opts.apply(kw);
+        s.noise.validate();
         return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
           return share_reflectance(g, s, o);
@@ -302,8 +309,11 @@ void bind_reflectance(py::module_& m) {
       py::kw_only(), py::arg("light_colour") = std::vector<double>{1, 1, 1}, py::arg("irradiance") = 3.141592653589793,
       py::arg("progress") = py::none(),
       "Reflectance sharing (Zickler et al.): images N x H x W x 3 radiance under lights (N x 3) seen from views\n"
-      "(N x 3), geometry positions and normals (H x W x 3) and mask (H x W). Options: alpha (0: cross-validate),\n"
-      "neighbors (64), kernel (linear), degree (1), smoothing, alpha_candidates, min_cosine, cv_queries, angles, threads.");
+      "(N x 3), geometry positions and normals (H x W x 3) and mask (H x W). Options (SharingOptions, as aptk share):\n"
+      "alpha (0: cross-validate), neighbors (64), kernel (linear), degree (1), smoothing, alpha_candidates,\n"
+      "min_cosine, cv_queries, cv_widen, angles, separation (auto, colour, plain), separation_snr, outlier_sigmas,\n"
+      "model_tolerance, albedo_radius, albedo_prior, specular_gain, range_margin, threads; how the values were\n"
+      "coded: code_bits (0: floating point; 8 for 8-bit images), srgb, read_noise, shot_noise.");
 
   m.def(
       "sample_brdfs",

@@ -257,6 +257,9 @@ TEST(PhotometricStereo, BadInputsAreNamed) {
   PhotometricStereoOptions o;
   o.min_lights = 2;
   EXPECT_THROW(photometric_stereo(im, 16, 16, s.mask, o), InputError);
+  o = {};
+  o.min_gradient_span = 1.5;
+  EXPECT_THROW(photometric_stereo(im, 16, 16, s.mask, o), InputError);
 }
 
 TEST(PhotometricStereoRealData, ChromeSphereAndRockOfTheSharedCaptures) {

@@ -23,6 +23,10 @@ def test_arrays_agree_with_h5py(tmp_path):
     assert aptk.axes(str(tmp_path / "a.h5") + ":/data") == ["y", "x", "channel"]
     aptk.save(str(tmp_path / "d.h5"), {"/x": A, "/y/z": B})
     np.testing.assert_array_equal(aptk.load(str(tmp_path / "d.h5") + ":/y/z"), B)
+    # File names as pathlib.Path too (any os.PathLike).
+    aptk.save(tmp_path / "p.h5", B)
+    np.testing.assert_array_equal(aptk.load(tmp_path / "p.h5"), B)
+    assert aptk.axes(tmp_path / "a.h5") == ["y", "x", "channel"]
 
 
 def test_results_round_trip(tmp_path):

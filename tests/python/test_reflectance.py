@@ -1,9 +1,12 @@
 """Fits, materials, the shade tree, RBF interpolation and reflectance sharing from numpy."""
+import shutil
+
 import h5py
 import pytest
 import numpy as np
 
 import aptk
+from conftest import run
 
 
 def svbrdf(data):
@@ -56,6 +59,36 @@ def test_rbf_interpolates_and_reflectance_sharing_predicts(data):
         colour = h["images"].attrs["light_colour"]
     s = aptk.share_reflectance(images, lights, views, positions, normals, mask, light_colour=list(colour), alpha=1.0)
     assert s.summary["usable"] and s.render(lights[0], views[0]).shape == (24, 24, 3)
+
+
+def test_reflectance_sharing_from_python_equals_the_cli(data, tmp_path):
+    # Every option of aptk share, and how the values were coded (8-bit sRGB here), from Python too.
+    src = tmp_path / "sphere8.h5"
+    shutil.copy(data / "sphere.h5", src)
+    with h5py.File(src, "r+") as h:
+        a = h["images"].attrs
+        a["code_bits"], a["encoding"], a["read_noise"], a["shot_noise"] = 8, "srgb", 0.003, 2e-4
+        images, lights, views = h["images"][...], h["lights"][...], h["views"][...]
+        g = h["geometry"]
+        positions, normals, mask = g["positions"][...], g["normals"][...], g["mask"][...]
+        colour = list(h["images"].attrs["light_colour"])
+    run("share", src, "--alpha", 0.5, "--separation", "plain", "--albedo-radius", 3, "--albedo-prior", 0.1,
+        "--specular-gain", 0.5, "--range-margin", 0.2, "--model-tolerance", 0.1, "-q", "--no-pictures",
+        "-o", tmp_path / "m.h5")
+    cli = aptk.load(tmp_path / "m.h5")  # a pathlib.Path, as open() takes
+    s = aptk.share_reflectance(images, lights, views, positions, normals, mask, light_colour=colour, alpha=0.5,
+                               separation="plain", albedo_radius=3, albedo_prior=0.1, specular_gain=0.5,
+                               range_margin=0.2, model_tolerance=0.1, code_bits=8, srgb=True, read_noise=0.003,
+                               shot_noise=2e-4)
+    np.testing.assert_allclose(s.albedo, cli.albedo, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(s.render(lights[1], views[1]), cli.render(lights[1], views[1]), rtol=1e-9, atol=1e-12)
+    # The coding matters: as floating point the robust fits keep other observations.
+    f = aptk.share_reflectance(images, lights, views, positions, normals, mask, light_colour=colour, alpha=0.5,
+                               separation="plain", albedo_radius=3, albedo_prior=0.1, specular_gain=0.5,
+                               range_margin=0.2, model_tolerance=0.1)
+    assert not np.allclose(f.albedo, cli.albedo, rtol=1e-6)
+    with pytest.raises(aptk.InputError, match="code_bits"):
+        aptk.share_reflectance(images, lights, views, positions, normals, mask, code_bits=-1)
 
 
 def lambertian_sphere(n=32, lights=None):
