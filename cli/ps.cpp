@@ -277,7 +277,7 @@ void add_ps_command(CLI::App& app) {
       ->capture_default_str();
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);
-  c->footer("Writes PS.h5, PS-normals.png, PS-albedo.png and PS-depth.png.\n"
+  c->footer("Writes PS.h5, PS-normals.png, PS-albedo.png, PS-depth.png and PS-lights.png (the lights' fields).\n"
             "Example: aptk ps horse/images.txt --lights lights.txt -o horse.h5 && aptk share horse.h5 --use 0,3,6,9 -o m.h5");
 
   auto k = std::make_shared<CalibrateArgs>();

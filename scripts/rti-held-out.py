@@ -20,7 +20,7 @@ def srgb(x):
 
 for path in sys.argv[1:]:
     with h5py.File(path) as f:
-        images = srgb(f["/images"][...])  # divided by the estimated light intensities
+        images = srgb(f["/images"][...])  # divided by each light's estimated irradiance
         lights = f["/lights"][...]
         mask = f["/geometry/mask"][...].astype(bool)
     n = images.shape[0]

@@ -260,6 +260,7 @@ Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImag
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(K, K);
   VectorXd b = VectorXd::Zero(K);
   Eigen::MatrixX2d lo_j = Eigen::MatrixX2d::Constant(N, 2, 1e9), hi_j = -lo_j;
+  Eigen::VectorXi seen = Eigen::VectorXi::Zero(N);  // pixels whose fit each light is part of
   std::vector<Index> use;
   Eigen::MatrixXd Lp;
   VectorXd y;
@@ -287,6 +288,7 @@ Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImag
       const Index j = use[std::size_t(t)];
       lo_j.row(j) = lo_j.row(j).cwiseMin(uv.transpose());
       hi_j.row(j) = hi_j.row(j).cwiseMax(uv.transpose());
+      ++seen(j);
       b.segment<3>(3 * j) += y(t) * res(t) * phi;
       for (Index s = 0; s < T; ++s) {
         const Index k = use[std::size_t(s)];
@@ -308,7 +310,11 @@ Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImag
       for (int k = 1; k < 3; ++k) A(3 * i + k, 3 * j + k) += 1e6 * scale * held.row(i).dot(held.row(j));
     }
   for (Index j = 0; j < N; ++j) {
-    if ((hi_j.row(j) - lo_j.row(j)).minCoeff() < o.min_gradient_span)  // too narrow to tell: no gradient
+    // A light too few pixels trust keeps its irradiance as it is (without data its intensity
+    // would take the mean's penalty and drift); one whose pixels span too little keeps its gradient.
+    const bool idle = seen(j) < 20;
+    if (idle) A(3 * j, 3 * j) += 1e6 * scale;
+    if (idle || (hi_j.row(j) - lo_j.row(j)).minCoeff() < o.min_gradient_span)
       for (int k = 1; k < 3; ++k) A(3 * j + k, 3 * j + k) += 1e6 * scale;
     for (int k = 0; k < 3; ++k) A(3 * j + k, 3 * j + k) += 1e-9 * scale;
   }
@@ -398,15 +404,22 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
     // error: each step is over-relaxed. With gradients the step is joint (Gauss-Newton). Stop once
     // no light's log irradiance moves by 1e-4 anywhere in the image (|u|, |v| <= 1/2).
     const ShapeImages equalized = r.equalized(im);
-    const Eigen::MatrixX3d before = field;
-    field += o.estimate_gradients ? gradient_step(r, equalized, o) : o.intensity_relaxation * intensity_step(r, equalized);
-    field.col(0).array() -= field.col(0).mean();
+    double change = 0;
     if (o.estimate_gradients) {
+      const Eigen::MatrixX3d before = field;
+      field += gradient_step(r, equalized, o);
+      field.col(0).array() -= field.col(0).mean();
       const Eigen::MatrixXd held = held_gradient_directions(im.lights);
-      field.rightCols<2>() -= held * (held.transpose() * field.rightCols<2>());
+      if (held.cols() >= N) field.rightCols<2>().setZero();  // 4 lights: no gradient is free
+      else field.rightCols<2>() -= held * (held.transpose() * field.rightCols<2>());
+      const Eigen::MatrixX3d step = field - before;
+      change = (step.col(0).cwiseAbs() + 0.5 * step.rightCols<2>().cwiseAbs().rowwise().sum()).maxCoeff();
+    } else {
+      const Eigen::MatrixX3d step = intensity_step(r, equalized);
+      change = step.col(0).cwiseAbs().maxCoeff();
+      field.col(0) += o.intensity_relaxation * step.col(0);
+      field.col(0).array() -= field.col(0).mean();
     }
-    const Eigen::MatrixX3d step = field - before;
-    const double change = (step.col(0).cwiseAbs() + 0.5 * step.rightCols<2>().cwiseAbs().rowwise().sum()).maxCoeff();
     set_field(r);
     PhotometricStereoResult next = solve_pixels(r.equalized(im), height, width, mask_in, o,
                                                 concat("photometric stereo, light intensities pass ", pass + 1));

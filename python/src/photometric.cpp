@@ -1,4 +1,5 @@
 // Photometric stereo (robust Lambertian, then optionally basis BRDFs) on numpy arrays.
+#include <algorithm>
 #include <numbers>
 #include <optional>
 
@@ -18,7 +19,8 @@ py::array_t<double> grid(const Eigen::MatrixXd& values /* P x C */, int h, int w
   const py::ssize_t C = values.cols();
   py::array_t<double> out(C == 1 ? std::vector<py::ssize_t>{h, w} : std::vector<py::ssize_t>{h, w, C});
   double* d = out.mutable_data();
-  for (Eigen::Index p = 0; p < values.rows(); ++p)
+  std::fill(d, d + py::ssize_t(h) * w * C, 0.0);  // a cancelled run leaves some results empty
+  for (Eigen::Index p = 0; p < std::min<Eigen::Index>(values.rows(), Eigen::Index(h) * w); ++p)
     for (Eigen::Index c = 0; c < C; ++c) d[p * C + c] = values(p, c);
   return out;
 }
@@ -85,6 +87,9 @@ void bind_photometric(py::module_& m) {
         const Eigen::MatrixXd normals = (b ? b->normals : g.normals).transpose();
         d["normals"] = grid(normals, h, w);
         d["depth"] = grid(b ? b->depth : r.depth, h, w);
+        Eigen::MatrixXd positions = g.positions.transpose();  // (x, -y, depth): share_reflectance's geometry
+        if (b && positions.rows() == b->depth.size()) positions.col(2) = b->depth;
+        d["positions"] = grid(positions, h, w);
         d["albedo"] = grid(r.albedo, h, w);
         d["mask"] = grid(mask_out, h, w);
         d["residual"] = grid(r.residual, h, w);
@@ -116,7 +121,7 @@ void bind_photometric(py::module_& m) {
       py::arg("images"), py::arg("lights"), py::arg("mask") = py::none(), py::kw_only(),
       py::arg("views") = py::none(), py::arg("irradiance") = std::numbers::pi, py::arg("progress") = py::none(),
       "Photometric stereo: images N x H x W x 3 (linear radiance), lights N x 3, mask H x W (optional).\n"
-      "Robust Lambertian normals, albedo, depth, light intensities and gradients (each light's irradiance\n"
+      "Robust Lambertian normals, albedo, depth, positions (x, -y, depth), light intensities and gradients (each light's irradiance\n"
       "is intensity * exp(g . (u, v)) across the image, photometric_stereo.h), and the images equalized\n"
       "by them (what share_reflectance takes); basis=K (0) then refines the\n"
       "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8),\n"

@@ -175,11 +175,39 @@ TEST(PhotometricStereo, RecoversEachLightsIrradianceGradientAcrossTheImage) {
   // The normals as good as under uniform lights; assumed uniform, the gradients tilt them.
   EXPECT_LT(e.median, 0.5) << "with gradients " << e.median << ", uniform lights assumed " << eu.median;
   EXPECT_GT(eu.median, 3 * e.median);
-  // equalized() divides each image by its light's irradiance: pixel for pixel the planted field.
+  // Each light's irradiance, pixel for pixel (centre and the sphere's rim), is the planted one
+  // (up to the intensities' common factor), and equalized() divides each image by it.
   const ShapeImages eq = r.equalized(im);
-  const Index centre = Index(s.size / 2) * s.size + s.size / 2;
-  for (Index j = 0; j < 10; ++j)
-    EXPECT_NEAR(r.light_scale(j, centre) * eq.radiance[std::size_t(j)](centre, 1), im.radiance[std::size_t(j)](centre, 1), 1e-12);
+  const double k = std::exp(intensity.array().log().mean());
+  for (const Index p : {Index(s.size / 2) * s.size + s.size / 2, Index(4) * s.size + s.size / 2,
+                        Index(s.size / 2) * s.size + 4, Index(s.size - 5) * s.size + s.size - 10})
+    for (Index j = 0; j < 10; ++j) {
+      const Eigen::Vector2d uv((double(p % s.size) + 0.5 - 0.5 * s.size) / s.size, (0.5 * s.size - double(p / s.size) - 0.5) / s.size);
+      EXPECT_NEAR(r.light_scale(j, p), intensity(j) / k * std::exp(g.row(j).dot(uv)), 0.03) << "light " << j << ", pixel " << p;
+      EXPECT_NEAR(eq.radiance[std::size_t(j)](p, 1) * r.light_scale(j, p), im.radiance[std::size_t(j)](p, 1), 1e-12);
+    }
+  // A light that lights no pixel (behind the object, a dark frame) keeps its intensity and
+  // leaves the others' fit as it was; with 4 lights no gradient is free, and none is reported.
+  ShapeImages with_dark = im;
+  Eigen::Matrix3Xd L11(3, 11);
+  L11 << L, Vector3d(0.3, 0.1, -0.9).normalized();
+  with_dark.lights = L11;
+  with_dark.views = Eigen::Matrix3Xd::Zero(3, 11);
+  with_dark.views.row(2).setOnes();
+  with_dark.radiance.push_back(Eigen::MatrixX3d::Zero(s.normals.cols(), 3));
+  const PhotometricStereoResult d = photometric_stereo(with_dark, s.size, s.size, s.mask, PhotometricStereoOptions{});
+  ASSERT_EQ(d.summary.status, Status::Success) << d.summary.message;
+  EXPECT_LT((d.light_gradients.topRows(10) - g).cwiseAbs().maxCoeff(), 0.05) << d.light_gradients;
+  const Eigen::VectorXd ratio = d.intensities.head(10).cwiseQuotient(planted);
+  EXPECT_LT(ratio.maxCoeff() / ratio.minCoeff(), 1.04) << d.intensities.transpose();
+  EXPECT_TRUE(std::isfinite(d.intensities(10)) && d.intensities(10) > 0.5 && d.intensities(10) < 2) << d.intensities(10);
+  EXPECT_LT(normal_errors(s, d).median, 0.5);
+  ShapeImages four = im;
+  four.lights = L.leftCols(4);
+  four.views = im.views.leftCols(4);
+  four.radiance.resize(4);
+  const PhotometricStereoResult f = photometric_stereo(four, s.size, s.size, s.mask, PhotometricStereoOptions{});
+  EXPECT_TRUE(f.light_gradients.isZero(0)) << f.light_gradients;
 }
 TEST(PhotometricStereo, IntegratesNormalsToThePlantedDepth) {
   // z = 0.01 (x^2 - y^2) + 0.2 x over a 40 x 30 grid with a hole: the gradient field is exact.

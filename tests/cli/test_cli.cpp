@@ -970,6 +970,11 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
                           "/light_gradients"})
       EXPECT_TRUE(f.exists(d)) << d;
   }
+  // Lights assumed uniform across the object: no gradients, no picture of them.
+  aptk("ps " + file("images.txt") + " --uniform-lights -q -o " + file("ps-uniform.h5"), &rc);
+  ASSERT_EQ(rc, 0);
+  EXPECT_TRUE(h5::File::open(file("ps-uniform.h5")).read_matrix("/light_gradients").isZero(0));
+  EXPECT_FALSE(fs::exists(file("ps-uniform-lights.png")));
   // Its result is a known shape with its images: share three, score the other three.
   out = aptk("share " + file("ps.h5") + " --use 0,2,4 --json -q --no-pictures -o " + file("m.h5"), &rc);
   ASSERT_EQ(rc, 0) << out;

@@ -144,15 +144,24 @@ def test_photometric_stereo_estimates_each_lights_irradiance_gradient():
     field = e[:, None, None] * np.exp(g[:, 0, None, None] * u + g[:, 1, None, None] * v)
     r = aptk.photometric_stereo(images * field[..., None], lights, mask)
     assert r["summary"]["usable"]
-    np.testing.assert_allclose(r["light_gradients"], g, atol=0.02)
-    np.testing.assert_allclose(r["light_intensities"], e, atol=0.01)
+    # Noiseless Lambertian images: the joint fit is exact.
+    np.testing.assert_allclose(r["light_gradients"], g, atol=1e-6)
+    np.testing.assert_allclose(r["light_intensities"], e, atol=1e-6)
     solved = r["mask"] > 0
     cos = np.sum(r["normals"][solved] * normals[solved], -1)
-    assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 0.2
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3
     # The equalized images are the uniform lights' (what share_reflectance takes).
-    np.testing.assert_allclose(r["equalized"][:, solved], images[:, solved], rtol=0.03, atol=1e-4)
+    np.testing.assert_allclose(r["equalized"][:, solved], images[:, solved], rtol=1e-6, atol=1e-12)
     uniform = aptk.photometric_stereo(images * field[..., None], lights, mask, estimate_gradients=False)
     assert not uniform["light_gradients"].any()
+    # Its result is a known shape with its images: share four, predict the others within 1% of the peak.
+    views = np.tile([0.0, 0.0, 1.0], (len(lights), 1))
+    np.testing.assert_allclose(r["positions"][..., 2], r["depth"])
+    s = aptk.share_reflectance(r["equalized"][:4], lights[:4], views[:4], r["positions"], r["normals"], r["mask"],
+                               alpha=1.0)
+    for j in range(4, len(lights)):
+        err = np.abs(s.render(lights[j], views[j])[solved] - images[j][solved]).max()
+        assert err < 0.01 * images[j].max(), (j, err)
 
 
 def test_cluster_brdfs_separates_matte_from_mirror_like(tmp_path):

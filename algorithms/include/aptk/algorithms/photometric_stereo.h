@@ -62,14 +62,18 @@ struct PhotometricStereoOptions {
   /// exp(g . (u, v)), with u = (x + 1/2 - width / 2) / s and v = (height / 2 - y - 1/2) / s for the
   /// pixel in column x and row y, s = max(width, height) (y up, as the lights). Fitted with the
   /// intensities by Gauss-Newton steps with the normals projected out (a few passes). Not
-  /// estimated, since the data cannot tell them apart: the gradient all lights share (the
-  /// albedo's) and gradients that follow each light's direction, g_j = M l_j (a linear warp of the
-  /// normals imitates them), i.e. g is kept orthogonal to (1, l_x, l_y, l_z) over the lights. A
-  /// light whose trusted pixels span less than min_gradient_span of the image keeps a uniform field.
+  /// estimated: the gradient all lights share (the albedo's, which the data cannot tell apart) and
+  /// gradients that follow each light's direction, g_j = M l_j (which a linear warp of the normals
+  /// imitates nearly), i.e. g is kept orthogonal to (1, l_x, l_y, l_z) over the lights. So N lights
+  /// leave N - 4 free directions per axis (none with 4), and the inverse-square falloff of near
+  /// lights, g_j along (l_x, l_y), is left to the normals. A light whose trusted pixels span less
+  /// than min_gradient_span in u or v (units of the image's larger side) keeps a uniform field.
   bool estimate_gradients = true;
   double min_gradient_span = 0.1;
   int intensity_iterations = 30;     ///< At most; stops when a step changes no light's log irradiance by 1e-4.
-  double intensity_relaxation = 1.8;  ///< Over-relaxation of each step (1 = plain alternation), in (0, 2).
+  /// Over-relaxation of each intensity step (1 = plain alternation), in (0, 2); only with
+  /// estimate_gradients off (the gradients' joint steps need none).
+  double intensity_relaxation = 1.8;
   int threads = 0;
   ProgressCallback progress;      ///< Per row block; false cancels.
 
