@@ -191,6 +191,10 @@ void run_ps(PsArgs& a) {
                       {"encoding", set.images.noise.srgb ? "srgb" : "linear"},
                       {"seconds", r.summary.total_seconds}, {"pictures", out.siblings()},
                       {"message", r.summary.message}};
+  for (Eigen::Index l = 0; l < r.intensities.size(); ++l) {
+    j["light_intensities"].push_back(r.intensities(l));
+    j["light_gradients"].push_back({r.light_gradients(l, 0), r.light_gradients(l, 1)});
+  }
   std::string text = concat("photometric stereo (", r.summary.method, "): ", set.files.size(), " images ", set.width,
                             " x ", set.height, ", ", r.summary.message, ", ", r.summary.total_seconds, " s\n");
   if (basis) {

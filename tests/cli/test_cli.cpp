@@ -963,6 +963,9 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   EXPECT_EQ(j["encoding"], "srgb");
   EXPECT_EQ(j["unsolved_pixels"], 0);
   EXPECT_GT(j["pixels"].get<int>(), 800);  // of the 0.8 pi 18^2 = 814 inside the mask
+  ASSERT_EQ(j["light_gradients"].size(), j["images"].get<std::size_t>());
+  EXPECT_EQ(j["light_gradients"][0].size(), 2u);
+  EXPECT_EQ(j["light_intensities"].size(), j["images"].get<std::size_t>());
   for (const char* p : {"ps-normals.png", "ps-albedo.png", "ps-depth.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
   {
     const h5::File f = h5::File::open(file("ps.h5"));
