@@ -260,6 +260,13 @@ class Points {
       }
   }
 
+  /// One block's buffer per thread, shared by every pass (a thread_local inside the template
+  /// below would be one per pass's body type: three blocks of 4096 points per thread, all kept).
+  static std::vector<T>& thread_block_buffer() {
+    thread_local std::vector<T> buffer;
+    return buffer;
+  }
+
   /// The same from a column view: each block's points transposed into the thread's buffer.
   template <class Body>
   void parallel_transposed_blocks(Index first, Index rows, Body& body) const {
@@ -267,7 +274,7 @@ class Points {
 #pragma omp parallel for schedule(dynamic)
     for (Index b = 0; b < blocks; ++b) {
       const Index i0 = first + b * kBlock, nb = std::min(kBlock, rows - b * kBlock);
-      thread_local std::vector<T> buffer;
+      std::vector<T>& buffer = thread_block_buffer();
       buffer.resize(std::size_t(n_ * nb));
       rows_as_points(columns_, ld_, n_, i0, nb, buffer.data());
       body(i0 / kBlock, i0, Block(buffer.data(), n_, nb));
@@ -323,8 +330,12 @@ MatrixXd squared_distances(const Points<T>& X, const MatrixXd& C) {
   const VectorXd c2 = C.colwise().squaredNorm().transpose();
   MatrixXd D(C.cols(), X.count());
   X.for_each_block([&](Index, Index i0, const auto& B) {
+    // The products as the assignment takes them: float points are read as stored, not first
+    // widened into a block-sized double temporary (16 MB per block of 500-D points).
+    thread_local MatrixXd Y;  // nb x t
+    center_products(B, C, Y);
     auto Db = D.middleCols(i0, B.cols());
-    Db.noalias() = -2.0 * C.transpose() * wide(B);
+    Db.noalias() = -2.0 * Y.transpose();
     Db.colwise() += c2;
     Db.rowwise() += X.norm2().segment(i0, B.cols()).transpose();
     Db = Db.cwiseMax(0.0);
