@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <numbers>
 #include <optional>
+#include <utility>
 
 #include "aptk/algorithms.h"
 #include "aptk/core.h"
@@ -49,19 +50,11 @@ Image albedo_picture(const PhotometricStereoResult& r) {
   return img;
 }
 
-Image depth_picture(const PhotometricStereoResult& r) {
-  const ShapeGeometry& g = r.geometry;
-  double lo = 0, hi = 0;
-  bool any = false;
-  for (Eigen::Index p = 0; p < g.pixels(); ++p)
-    if (g.mask[std::size_t(p)]) {
-      lo = any ? std::min(lo, r.depth(p)) : r.depth(p);
-      hi = any ? std::max(hi, r.depth(p)) : r.depth(p);
-      any = true;
-    }
+/// Values over the mask (P, one per pixel) in viridis from lo to hi, black off the mask.
+Image masked_viridis(const ShapeGeometry& g, const Eigen::VectorXd& values, double lo, double hi) {
   Eigen::MatrixXd m = Eigen::MatrixXd::Constant(g.height, g.width, lo);
   for (Eigen::Index p = 0; p < g.pixels(); ++p)
-    if (g.mask[std::size_t(p)]) m(p / g.width, p % g.width) = r.depth(p);
+    if (g.mask[std::size_t(p)]) m(p / g.width, p % g.width) = values(p);
   Image img = colorize_viridis(m, lo, hi > lo ? hi : lo + 1);
   for (Eigen::Index p = 0; p < g.pixels(); ++p)
     if (!g.mask[std::size_t(p)])
@@ -69,35 +62,45 @@ Image depth_picture(const PhotometricStereoResult& r) {
   return img;
 }
 
+/// The smallest and largest of the values over the mask (0, 0 for an empty mask).
+std::pair<double, double> masked_range(const ShapeGeometry& g, const Eigen::VectorXd& values) {
+  double lo = 0, hi = 0;
+  bool any = false;
+  for (Eigen::Index p = 0; p < g.pixels(); ++p)
+    if (g.mask[std::size_t(p)]) {
+      lo = any ? std::min(lo, values(p)) : values(p);
+      hi = any ? std::max(hi, values(p)) : values(p);
+      any = true;
+    }
+  return {lo, hi};
+}
+
+Image depth_picture(const PhotometricStereoResult& r) {
+  const auto [lo, hi] = masked_range(r.geometry, r.depth);
+  return masked_viridis(r.geometry, r.depth, lo, hi);
+}
+
 /// Each light's irradiance across the object (relative to its intensity), on one colour scale.
 Image light_fields_picture(const PhotometricStereoResult& r) {
   const ShapeGeometry& g = r.geometry;
   const Eigen::Index N = r.light_gradients.rows();
-  Eigen::MatrixXd field = Eigen::MatrixXd::Zero(g.pixels(), N);
+  Eigen::MatrixXd field = Eigen::MatrixXd::Ones(g.pixels(), N);
+  std::vector<std::pair<double, double>> range;
   double lo = 1, hi = 1;
-  for (Eigen::Index j = 0; j < N; ++j)
+  for (Eigen::Index j = 0; j < N; ++j) {
     for (Eigen::Index p = 0; p < g.pixels(); ++p)
-      if (g.mask[std::size_t(p)]) {
-        field(p, j) = r.light_scale(j, p) / r.intensities(j);
-        lo = std::min(lo, field(p, j));
-        hi = std::max(hi, field(p, j));
-      }
+      if (g.mask[std::size_t(p)]) field(p, j) = r.light_scale(j, p) / r.intensities(j);
+    range.push_back(masked_range(g, field.col(j)));
+    lo = std::min(lo, range.back().first);
+    hi = std::max(hi, range.back().second);
+  }
   std::vector<Image> tiles;
   const int factor = std::max(1, 160 / std::max(g.height, g.width));
   for (Eigen::Index j = 0; j < N; ++j) {
-    Eigen::MatrixXd m(g.height, g.width);
-    double a = hi, b = lo;
-    for (Eigen::Index p = 0; p < g.pixels(); ++p) {
-      m(p / g.width, p % g.width) = g.mask[std::size_t(p)] ? field(p, j) : lo;
-      if (g.mask[std::size_t(p)]) a = std::min(a, field(p, j)), b = std::max(b, field(p, j));
-    }
-    Image img = colorize_viridis(m, lo, hi > lo ? hi : lo + 1);
-    for (Eigen::Index p = 0; p < g.pixels(); ++p)
-      if (!g.mask[std::size_t(p)])
-        for (int c = 0; c < img.channels; ++c) img.pixels[std::size_t(p) * std::size_t(img.channels) + std::size_t(c)] = 0;
     char caption[64];
-    std::snprintf(caption, sizeof caption, "light %d: %.2f to %.2f", int(j), a, b);
-    tiles.push_back(with_caption(upscale(img, factor), caption));
+    std::snprintf(caption, sizeof caption, "light %d: %.2f to %.2f", int(j), range[std::size_t(j)].first,
+                  range[std::size_t(j)].second);
+    tiles.push_back(with_caption(upscale(masked_viridis(g, field.col(j), lo, hi), factor), caption));
   }
   char title[96];
   std::snprintf(title, sizeof title, "each light's irradiance over its intensity (%.2f to %.2f)", lo, hi);

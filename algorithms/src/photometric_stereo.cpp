@@ -254,7 +254,8 @@ Eigen::MatrixXd held_gradient_directions(const Eigen::Matrix3Xd& lights) {
 /// (1, u, v)). Alternating normals and gradients converges slowly (the normals absorb part of
 /// every step); the joint step does not. Held by penalties: the intensities' mean (the albedo's
 /// scale) and the gradients along held_gradient_directions().
-Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImages& im, const PhotometricStereoOptions& o) {
+Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImages& im, const Eigen::MatrixXd& held,
+                               const PhotometricStereoOptions& o) {
   const Index N = Index(im.radiance.size()), P = r.geometry.pixels(), K = 3 * N;
   const int height = r.geometry.height, width = r.geometry.width;
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(K, K);
@@ -302,8 +303,7 @@ Eigen::MatrixX3d gradient_step(const PhotometricStereoResult& r, const ShapeImag
   const double scale = A.trace() / double(K);
   if (!(scale > 0)) return step;
   // Held: the intensities' mean (the albedo's scale) and the gradients' components along
-  // (1, l_x, l_y, l_z) over the lights (the albedo's gradient, and the linear warps of the normals).
-  const Eigen::MatrixXd held = held_gradient_directions(im.lights);
+  // (1, l_x, l_y, l_z) over the lights (held: the albedo's gradient, and the linear warps of the normals).
   for (Index i = 0; i < N; ++i)
     for (Index j = 0; j < N; ++j) {
       A(3 * i, 3 * j) += scale / double(N);
@@ -398,6 +398,7 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   };
   set_field(r);
   const int passes = o.estimate_intensities && N >= 4 ? o.intensity_iterations : 0;
+  const Eigen::MatrixXd held = held_gradient_directions(im.lights);
   int pass = 0;
   for (; pass < passes && r.summary.status != Status::Cancelled; ++pass) {
     // Intensities alone alternate with the normals, which first absorb part of every intensity
@@ -407,9 +408,8 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
     double change = 0;
     if (o.estimate_gradients) {
       const Eigen::MatrixX3d before = field;
-      field += gradient_step(r, equalized, o);
+      field += gradient_step(r, equalized, held, o);
       field.col(0).array() -= field.col(0).mean();
-      const Eigen::MatrixXd held = held_gradient_directions(im.lights);
       if (held.cols() >= N) field.rightCols<2>().setZero();  // 4 lights: no gradient is free
       else field.rightCols<2>() -= held * (held.transpose() * field.rightCols<2>());
       const Eigen::MatrixX3d step = field - before;
