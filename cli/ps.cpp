@@ -114,7 +114,8 @@ void run_ps(PsArgs& a) {
               {"PhotometricStereoOptions::min_lights", "--min-lights"},
               {"ImageNoise::read_noise", "--read-noise"},
               {"BasisBrdfStereoOptions::materials", "--basis"},
-              {"BasisBrdfStereoOptions::iterations", "--basis-iterations"}});
+              {"BasisBrdfStereoOptions::iterations", "--basis-iterations"},
+              {"BasisBrdfStereoOptions::materials_per_pixel", "--basis-per-pixel"}});
   if (a.basis.materials < 0) throw InputError(concat("--basis ", a.basis.materials, ": must be >= 0 (0: off)"));
   Outputs out(a.output, {a.source, a.lights, a.mask});
   ImageSetOptions io;
@@ -281,6 +282,9 @@ void add_ps_command(CLI::App& app) {
       ->default_val(0);
   c->add_option("--basis-model", a->basis_model, "Each basis material's BRDF model")->capture_default_str();
   c->add_option("--basis-iterations", a->basis.iterations, "Alternations of weights, materials and normals, at most")
+      ->capture_default_str();
+  c->add_option("--basis-per-pixel", a->basis.materials_per_pixel,
+                "At most this many basis materials blend at a pixel (Goldman et al.: 2; 0 = no limit)")
       ->capture_default_str();
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);

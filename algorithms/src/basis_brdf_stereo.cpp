@@ -5,8 +5,11 @@
 #include <ceres/ceres.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <numbers>
 
 #include "aptk/algorithms/brdf_fit.h"
@@ -36,13 +39,16 @@ void BasisBrdfStereoOptions::validate() const {
     throw InputError(concat("BasisBrdfStereoOptions::shadow_fraction = ", shadow_fraction, ": must be in [0, 1)"));
   if (material_pixels < 1)
     throw InputError(concat("BasisBrdfStereoOptions::material_pixels = ", material_pixels, ": must be >= 1"));
+  if (materials_per_pixel < 0)
+    throw InputError(concat("BasisBrdfStereoOptions::materials_per_pixel = ", materials_per_pixel,
+                            ": must be >= 0 (0: no limit)"));
 }
 
 OptionValues BasisBrdfStereoOptions::describe() const {
   return {{"materials", std::to_string(materials)},     {"model", model.spec()},
           {"iterations", std::to_string(iterations)},   {"tolerance", concat(tolerance)},
           {"shadow_fraction", concat(shadow_fraction)}, {"material_pixels", std::to_string(material_pixels)},
-          {"seed", std::to_string(seed)}};
+          {"materials_per_pixel", std::to_string(materials_per_pixel)}, {"seed", std::to_string(seed)}};
 }
 
 namespace {
@@ -138,38 +144,6 @@ struct NormalResidual {
   }
 };
 
-/// Step 3: the materials (internal coordinates, one block each) and the pixel's weights (the
-/// last block), the normal fixed.
-struct MaterialResidual {
-  const Scene* s;
-  const std::vector<ParameterInfo>* info;
-  Index p;
-  Vector3d n;
-
-  template <typename T>
-  bool operator()(T const* const* internal, T* residuals) const {
-    using std::exp;
-    std::vector<std::vector<T>> params(std::size_t(s->K));
-    std::vector<const T*> blocks;
-    for (int k = 0; k < s->K; ++k) {
-      params[std::size_t(k)].resize(info->size());
-      for (std::size_t i = 0; i < info->size(); ++i)
-        params[std::size_t(k)][i] = (*info)[i].log_scale ? exp(internal[k][i]) : internal[k][i];
-      blocks.push_back(params[std::size_t(k)].data());
-    }
-    const T nt[3] = {T(n(0)), T(n(1)), T(n(2))};
-    const T* wt = internal[s->K];
-    Index r = 0;
-    for (Index j = 0; j < s->N; ++j) {
-      if (!s->lit[std::size_t(p * s->N + j)]) continue;
-      T rgb[3];
-      predict(*s, nt, j, wt, blocks.data(), rgb);
-      for (int c = 0; c < 3; ++c) residuals[r++] = rgb[c] - T(s->im.radiance[std::size_t(j)](p, c));
-    }
-    return true;
-  }
-};
-
 int lit_count(const Scene& s, Index p) {
   int n = 0;
   for (Index j = 0; j < s.N; ++j) n += s.lit[std::size_t(p * s.N + j)];
@@ -193,30 +167,136 @@ double pixel_error(const Scene& s, Index p, const Vector3d& n, const double* w,
   return e;
 }
 
-/// Step 1: a pixel's weights per channel by non-negative least squares.
-void fit_weights(const Scene& s, Index p, const Vector3d& n, const std::vector<std::vector<double>>& materials,
-                 double* w) {
-  const int L = lit_count(s, p);
-  std::vector<Eigen::MatrixXd> A(3, Eigen::MatrixXd(L, s.K + 1));
-  Eigen::Matrix3Xd b(3, L);
-  std::vector<const double*> blocks;
-  for (const auto& m : materials) blocks.push_back(m.data());
+/// Pixel p's problem in its weights, per channel c: min ||A[c] w - b.row(c)|| over w >= 0, with
+/// A[c] the unit terms (3 (K + 1) columns' channel c) under its lit lights, and its normal
+/// equations Q[c] = A[c]^T A[c], q[c] = A[c]^T b.row(c).
+struct PixelSystem {
+  std::array<Eigen::MatrixXd, 3> A, Q;
+  std::array<VectorXd, 3> q;
+  Eigen::Matrix3Xd b;
+};
+
+PixelSystem pixel_system(const Scene& s, Index p, const Vector3d& n, const double* const* materials) {
+  const int L = lit_count(s, p), K = s.K;
+  PixelSystem ps;
+  for (auto& A : ps.A) A.resize(L, K + 1);
+  ps.b.resize(3, L);
   double terms[3 * (kMaxMaterials + 1)];
   int row = 0;
   for (Index j = 0; j < s.N; ++j) {
     if (!s.lit[std::size_t(p * s.N + j)]) continue;
-    unit_terms(s, n.data(), j, blocks.data(), terms);
+    unit_terms(s, n.data(), j, materials, terms);
     for (int c = 0; c < 3; ++c) {
-      for (int k = 0; k <= s.K; ++k) A[std::size_t(c)](row, k) = terms[3 * k + c];
-      b(c, row) = s.im.radiance[std::size_t(j)](p, c);
+      for (int k = 0; k <= K; ++k) ps.A[std::size_t(c)](row, k) = terms[3 * k + c];
+      ps.b(c, row) = s.im.radiance[std::size_t(j)](p, c);
     }
     ++row;
   }
-  for (int c = 0; c < 3; ++c) {
-    const VectorXd x = nnls(A[std::size_t(c)], b.row(c).transpose()).x;
-    for (int k = 0; k <= s.K; ++k) w[3 * k + c] = x(k);
+  for (std::size_t c = 0; c < 3; ++c) {
+    ps.Q[c] = ps.A[c].transpose() * ps.A[c];
+    ps.q[c] = ps.A[c].transpose() * ps.b.row(Index(c)).transpose();
   }
+  return ps;
 }
+
+/// The columns of `set` (bit k: material k blends; the albedo, column K, always).
+std::vector<int> set_columns(std::uint32_t set, int K) {
+  std::vector<int> idx;
+  for (int k = 0; k < K; ++k)
+    if (set >> k & 1u) idx.push_back(k);
+  idx.push_back(K);
+  return idx;
+}
+
+/// Every channel's weights on the columns `idx` by NNLS (its principal submatrix); returns the
+/// squared residual less ||b||^2, which every set of columns shares.
+double solve_on_columns(const PixelSystem& ps, const std::vector<int>& idx, std::array<VectorXd, 3>& x) {
+  double error = 0;
+  for (std::size_t c = 0; c < 3; ++c) {
+    const Eigen::MatrixXd Qs = ps.Q[c](idx, idx);
+    const VectorXd qs = ps.q[c](idx);
+    x[c] = nnls_normal(Qs, qs).x;
+    error += x[c].dot(Qs * x[c]) - 2 * qs.dot(x[c]);
+  }
+  return error;
+}
+
+std::vector<const double*> blocks_of(const std::vector<std::vector<double>>& materials) {
+  std::vector<const double*> blocks;
+  for (const auto& m : materials) blocks.push_back(m.data());
+  return blocks;
+}
+
+/// Bit k set for the K materials.
+std::uint32_t all_materials(int K) { return (std::uint32_t(1) << K) - 1; }
+
+/// The next larger set of the same size (Gosper's hack).
+std::uint32_t next_subset(std::uint32_t m) {
+  const std::uint32_t low = m & (~m + 1), ripple = m + low;
+  return (((ripple ^ m) >> 2) / low) | ripple;
+}
+
+/// Step 1: a pixel's weights per channel by non-negative least squares, over the set of at most
+/// `limit` materials (0: all) that fits the pixel best, the same for its three channels.
+/// Returns that set.
+std::uint32_t fit_weights(const Scene& s, Index p, const Vector3d& n,
+                          const std::vector<std::vector<double>>& materials, int limit, double* w) {
+  const int K = s.K;
+  const PixelSystem ps = pixel_system(s, p, n, blocks_of(materials).data());
+  const bool limited = limit > 0 && limit < K;
+  const std::uint32_t last = all_materials(K);
+  std::uint32_t best = last;
+  double best_error = std::numeric_limits<double>::infinity();
+  std::array<VectorXd, 3> x, best_x;
+  for (std::uint32_t set = limited ? all_materials(limit) : last; set <= last; set = next_subset(set)) {
+    const double error = solve_on_columns(ps, set_columns(set, K), x);
+    if (error < best_error) {
+      best_error = error;
+      best = set;
+      best_x = x;
+    }
+    if (!limited) break;
+  }
+  for (int k = 0, i = 0; k <= K; ++k) {
+    const bool on = k == K || (best >> k & 1u);
+    for (std::size_t c = 0; c < 3; ++c) w[3 * k + int(c)] = on ? best_x[c](i) : 0.0;
+    i += on;
+  }
+  return best;
+}
+
+/// Step 3, by variable projection (Golub and Pereyra 1973): the materials' shape parameters
+/// (internal coordinates, one block per material), with a sampled pixel's weights re-solved by
+/// NNLS on its active set at every evaluation, its normal fixed. The materials' colours are
+/// held: per-channel weights carry a material's colour, and each pixel's albedo its diffuse part.
+struct ShapeResidual {
+  const Scene* s;
+  const std::vector<ParameterInfo>* info;
+  const std::vector<std::size_t>* shape;         // indices of the shape parameters
+  const std::vector<std::vector<double>>* base;  // the materials, whose colours are used
+  Index p;
+  Vector3d n;
+  std::uint32_t active;
+
+  bool operator()(double const* const* internal, double* residuals) const {
+    std::vector<std::vector<double>> m = *base;
+    for (std::size_t k = 0; k < m.size(); ++k)
+      for (std::size_t i = 0; i < shape->size(); ++i) {
+        const ParameterInfo& pi = (*info)[(*shape)[i]];
+        m[k][(*shape)[i]] = pi.log_scale ? std::exp(internal[k][i]) : internal[k][i];
+      }
+    const PixelSystem ps = pixel_system(*s, p, n, blocks_of(m).data());
+    const std::vector<int> idx = set_columns(active, s->K);
+    std::array<VectorXd, 3> x;
+    solve_on_columns(ps, idx, x);
+    const Index L = ps.b.cols();
+    for (std::size_t c = 0; c < 3; ++c) {
+      const VectorXd fit = ps.A[c](Eigen::all, idx) * x[c];
+      for (Index row = 0; row < L; ++row) residuals[3 * row + Index(c)] = fit(row) - ps.b(Index(c), row);
+    }
+    return true;
+  }
+};
 
 }  // namespace
 
@@ -268,6 +348,7 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
   for (Index p : pixels)
     if (!(r.normals.col(p).dot(images.views.col(0)) > 0.05)) r.normals.col(p) = images.views.col(0);
   r.weights = Eigen::MatrixXd::Zero(P, 3 * (o.materials + 1));
+  r.active.assign(std::size_t(P), 0);
   const auto info = o.model.parameters();
   // Lambertian residual for comparison, from the initial solution.
   r.lambertian_residual = VectorXd::Zero(P);
@@ -312,58 +393,54 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
     for (Index i = 0; i < Index(pixels.size()); ++i) {
       const Index p = pixels[std::size_t(i)];
       std::vector<double> w(std::size_t(3 * (o.materials + 1)));
-      fit_weights(s, p, Vector3d(r.normals.col(p)), r.materials, w.data());
+      r.active[std::size_t(p)] = fit_weights(s, p, Vector3d(r.normals.col(p)), r.materials, o.materials_per_pixel, w.data());
       for (std::size_t k = 0; k < w.size(); ++k) r.weights(p, Index(k)) = w[k];
     }
   };
-  // Materials and the sampled pixels' weights together (the weights eliminated by the Schur
-  // complement): alternating the two alone crawls, since a material's colour and its pixels'
-  // weights trade against each other.
+  // The materials' shapes by variable projection: alternating them with the weights crawls (a
+  // material's lobe and its pixels' weights trade against each other), and a joint fit with
+  // the weights bounded at 0 stalls where most of them sit on the bound.
+  std::vector<std::size_t> shape;
+  for (std::size_t i = 0; i < info.size(); ++i)
+    if (!info[i].colour) shape.push_back(i);
   auto materials_step = [&] {
-    std::vector<std::vector<double>> q;
-    for (const auto& m : r.materials) q.push_back(to_internal_parameters(o.model, m));
-    std::vector<std::vector<double>> wrow(sample.size());
+    if (shape.empty()) return;
+    std::vector<std::vector<double>> q(r.materials.size());
+    for (std::size_t k = 0; k < q.size(); ++k)
+      for (std::size_t i : shape)
+        q[k].push_back(info[i].log_scale ? std::log(r.materials[k][i]) : r.materials[k][i]);
+    const std::vector<std::vector<double>> base = r.materials;
     ceres::Problem problem;
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (std::size_t i = 0; i < sample.size(); ++i) {
-      const Index p = sample[i];
-      wrow[i].resize(std::size_t(3 * (o.materials + 1)));
-      for (Index k = 0; k < 3 * (o.materials + 1); ++k) wrow[i][std::size_t(k)] = r.weights(p, k);
-      auto* cost = new ceres::DynamicAutoDiffCostFunction<MaterialResidual, 8>(
-          new MaterialResidual{&s, &info, p, Vector3d(r.normals.col(p))});
+    for (const Index p : sample) {
+      auto* cost = new ceres::DynamicNumericDiffCostFunction<ShapeResidual, ceres::CENTRAL>(
+          new ShapeResidual{&s, &info, &shape, &base, p, Vector3d(r.normals.col(p)), r.active[std::size_t(p)]});
       std::vector<double*> blocks;
       for (auto& m : q) {
         cost->AddParameterBlock(int(m.size()));
         blocks.push_back(m.data());
       }
-      cost->AddParameterBlock(3 * (o.materials + 1));
-      blocks.push_back(wrow[i].data());
       cost->SetNumResiduals(3 * lit_count(s, p));
       problem.AddResidualBlock(cost, nullptr, blocks);
-      for (int k = 0; k < 3 * (o.materials + 1); ++k) problem.SetParameterLowerBound(wrow[i].data(), k, 0.0);
-      ordering->AddElementToGroup(wrow[i].data(), 0);
     }
-    for (auto& m : q) {
-      for (std::size_t i = 0; i < info.size(); ++i) {
-        double lo = info[i].lower, hi = info[i].upper;
-        if (info[i].log_scale) {
-          lo = std::log(lo);
-          hi = std::log(hi);
-        }
+    for (auto& m : q)
+      for (std::size_t i = 0; i < shape.size(); ++i) {
+        const ParameterInfo& pi = info[shape[i]];
+        const double lo = pi.log_scale ? std::log(pi.lower) : pi.lower, hi = pi.log_scale ? std::log(pi.upper) : pi.upper;
         if (std::isfinite(lo)) problem.SetParameterLowerBound(m.data(), int(i), lo);
         if (std::isfinite(hi)) problem.SetParameterUpperBound(m.data(), int(i), hi);
       }
-      ordering->AddElementToGroup(m.data(), 1);
-    }
     ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_SCHUR;
-    so.linear_solver_ordering = ordering;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     so.max_num_iterations = 50;
     so.num_threads = std::max(1, ThreadScope::current());
     so.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
     ceres::Solve(so, &problem, &summary);
-    for (std::size_t k = 0; k < q.size(); ++k) r.materials[k] = from_internal_parameters(o.model, q[k]);
+    for (std::size_t k = 0; k < q.size(); ++k)
+      for (std::size_t i = 0; i < shape.size(); ++i) {
+        const ParameterInfo& pi = info[shape[i]];
+        r.materials[k][shape[i]] = std::clamp(pi.log_scale ? std::exp(q[k][i]) : q[k][i], pi.lower, pi.upper);
+      }
   };
   auto normals_step = [&] {
 #pragma omp parallel for schedule(dynamic, 64)

@@ -64,6 +64,7 @@ void bind_photometric(py::module_& m) {
             .field("basis", bo.materials)
             .custom("basis_model", [&](py::handle v) { bo.model = BrdfModel::parse(v.cast<std::string>()); })
             .field("basis_iterations", bo.iterations)
+            .field("basis_per_pixel", bo.materials_per_pixel)
             ;
         opts.apply(kw);
         s.noise.validate();
@@ -124,7 +125,8 @@ void bind_photometric(py::module_& m) {
       "Robust Lambertian normals, albedo, depth, positions (x, -y, depth), light intensities and gradients (each light's irradiance\n"
       "is intensity * exp(g . (u, v)) across the image, photometric_stereo.h), and the images equalized\n"
       "by them (what share_reflectance takes); basis=K (0) then refines the\n"
-      "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8),\n"
+      "normals with K basis BRDFs (Goldman et al. 2005; basis_model 'lambertian+ward', basis_iterations 8,\n"
+      "basis_per_pixel 2: at most that many materials blend at a pixel, 0 = no limit),\n"
       "returned as normals/depth with the details under 'basis' (weights H x W x 3(K+1), the last three\n"
       "the pixel's own albedo). Options: shadow_fraction, shadow_sigmas, outlier_sigmas, model_tolerance,\n"
       "min_lights, robust, estimate_intensities, estimate_gradients, min_gradient_span, intensity_iterations,\n"

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <functional>
 #include <numbers>
 
 #include "../test_util.h"
@@ -392,6 +394,107 @@ TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHig
   // Ward lobes imitates a third width); what the data determine, normals and images, is checked.
   EXPECT_GE(r.weights.minCoeff(), 0.0);
   for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective * (1 + 1e-9));
+}
+
+/// Noiseless images of the sphere under L: at pixel p, sum_k blend(p)_k Ward material k (each a
+/// lambertian+ward parameter vector), times a brightness texture (0.8-1.2), shaded by cos.
+ShapeImages render_ward_blend(const Sphere& sp, const Eigen::Matrix3Xd& L,
+                              const std::vector<std::vector<double>>& materials,
+                              const std::function<std::vector<double>(int x, int y)>& blend) {
+  const BrdfModel ward = BrdfModel::parse("lambertian+ward");
+  const Index P = sp.normals.cols();
+  ShapeImages im;
+  im.lights = L;
+  im.views = Eigen::Matrix3Xd::Zero(3, L.cols());
+  im.views.row(2).setOnes();
+  for (Index j = 0; j < L.cols(); ++j) {
+    Eigen::MatrixX3d r = Eigen::MatrixX3d::Zero(P, 3);
+    for (Index p = 0; p < P; ++p) {
+      if (!sp.mask[std::size_t(p)]) continue;
+      const int x = int(p % sp.size), y = int(p / sp.size);
+      const double texture = 1.0 + 0.2 * std::sin(0.7 * x) * std::cos(0.5 * y);
+      const Frame f = Frame::from_normal(sp.normals.col(p));
+      const Vector3d wi = f.to_local(L.col(j)), wo = f.to_local(Vector3d::UnitZ());
+      const std::vector<double> w = blend(x, y);
+      for (std::size_t k = 0; k < materials.size(); ++k) {
+        double fk[3];
+        ward.eval(materials[k].data(), wi.data(), wo.data(), fk);
+        for (int c = 0; c < 3; ++c) r(p, c) += im.irradiance * texture * w[k] * fk[c] * std::max(0.0, wi.z());
+      }
+    }
+    im.radiance.push_back(r);
+  }
+  return im;
+}
+
+TEST(BasisBrdfStereo, RecoversAPlantedLobeWidthFromAStartThreeTimesWider) {
+  // One Ward material (alpha 0.067) under 24 lights; the fit starts at the model's typical
+  // alpha, 0.2. The materials' step must move the lobe (variable projection: the weights
+  // re-solved at every evaluation); a joint step with the weights bounded at 0 stalled.
+  const Sphere sp = sphere(32);
+  const std::vector<std::vector<double>> planted{{0.5, 0.4, 0.3, 0.05, 0.05, 0.05, 0.067}};
+  const ShapeImages im = render_ward_blend(sp, lights(24), planted, [](int, int) { return std::vector<double>{1.0}; });
+  PhotometricStereoOptions po;
+  po.estimate_intensities = false;
+  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  BasisBrdfStereoOptions o;
+  o.materials = 1;
+  const BasisBrdfStereoResult r = basis_brdf_stereo(im, lambertian, o);
+  ASSERT_EQ(r.summary.status, Status::Success) << r.summary.message;
+  EXPECT_NEAR(r.materials[0].back(), 0.067, 0.05 * 0.067);
+  double e_basis = 0, e_lambertian = 0;
+  for (Index p = 0; p < r.residual.size(); ++p) {
+    e_basis += r.residual(p) * r.residual(p);
+    e_lambertian += r.lambertian_residual(p) * r.lambertian_residual(p);
+  }
+  EXPECT_LT(std::sqrt(e_basis), 0.05 * std::sqrt(e_lambertian));
+}
+
+TEST(BasisBrdfStereo, BlendsAtMostTwoMaterialsPerPixelAsGoldmanEtAl) {
+  // Three Ward materials; each quarter of the sphere a blend of two of them, whose pair
+  // changes across the quarters. Goldman et al.'s limit (2 per pixel) must hold at every
+  // pixel without costing fit: the planted blends obey it.
+  const Sphere sp = sphere(32);
+  const std::vector<std::vector<double>> planted{{0.5, 0.4, 0.3, 0.3, 0.3, 0.3, 0.05},
+                                                 {0.5, 0.4, 0.3, 0.2, 0.2, 0.2, 0.15},
+                                                 {0.5, 0.4, 0.3, 0.15, 0.15, 0.15, 0.4}};
+  auto blend = [](int x, int y) {
+    const double t = 0.25 + 0.5 * (x % 7) / 6.0;
+    if (x < 16 && y < 16) return std::vector<double>{t, 1 - t, 0};
+    if (x >= 16 && y < 16) return std::vector<double>{0, t, 1 - t};
+    if (x < 16) return std::vector<double>{t, 0, 1 - t};
+    return std::vector<double>{0, 1, 0};
+  };
+  const ShapeImages im = render_ward_blend(sp, lights(24), planted, blend);
+  PhotometricStereoOptions po;
+  po.estimate_intensities = false;
+  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  BasisBrdfStereoOptions o;
+  o.materials = 3;
+  o.iterations = 4;
+  auto total = [](const Eigen::VectorXd& v) { return std::sqrt(v.squaredNorm()); };
+  const BasisBrdfStereoResult limited = basis_brdf_stereo(im, lambertian, o);
+  o.materials_per_pixel = 0;
+  const BasisBrdfStereoResult free = basis_brdf_stereo(im, lambertian, o);
+  ASSERT_EQ(limited.summary.status, Status::Success) << limited.summary.message;
+  ASSERT_EQ(free.summary.status, Status::Success) << free.summary.message;
+  auto blended = [](const BasisBrdfStereoResult& r, Index p) {
+    int n = 0;
+    for (int k = 0; k < 3; ++k) n += r.weights.row(p).segment(3 * k, 3).maxCoeff() > 0;
+    return n;
+  };
+  int three_free = 0;
+  for (Index p = 0; p < limited.weights.rows(); ++p) {
+    if (!lambertian.geometry.mask[std::size_t(p)]) continue;
+    EXPECT_LE(std::popcount(limited.active[std::size_t(p)]), 2);
+    EXPECT_LE(blended(limited, p), 2) << "pixel " << p;
+    for (int k = 0; k < 3; ++k)
+      if (!(limited.active[std::size_t(p)] >> k & 1u)) EXPECT_EQ(limited.weights.row(p).segment(3 * k, 3).maxCoeff(), 0.0);
+    three_free += blended(free, p) == 3;
+  }
+  EXPECT_GT(three_free, 0) << "without the limit some pixels blend all three (else the test checks nothing)";
+  EXPECT_LT(total(limited.residual), 0.1 * total(limited.lambertian_residual));
+  EXPECT_LT(total(limited.residual), 1.5 * total(free.residual) + 1e-6 * total(free.lambertian_residual));
 }
 
 }  // namespace
