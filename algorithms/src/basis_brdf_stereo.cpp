@@ -1,5 +1,6 @@
 #include "aptk/algorithms/basis_brdf_stereo.h"
 
+#include "brdf_fit_common.h"
 #include "ceres_log.h"
 
 #include <ceres/ceres.h>
@@ -517,6 +518,12 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
   r.summary.message = concat(pixels.size(), " pixels, RMS residual over lit observations ",
                              std::sqrt(basis / double(pixels.size())), " (Lambertian ",
                              std::sqrt(lambertian / double(pixels.size())), ")");
+  // A lobe the range stopped is no free optimum (as for single fits, brdf_fit.h).
+  for (std::size_t k = 0; k < r.materials.size(); ++k)
+    if (const std::string at_bound = detail::bound_limited(info, r.materials[k]); !at_bound.empty()) {
+      r.summary.status = Status::NoConvergence;
+      r.summary.message += concat("; material ", k, " bound-limited: ", at_bound);
+    }
   return r;
 }
 
