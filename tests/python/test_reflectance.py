@@ -122,6 +122,12 @@ def test_photometric_stereo_recovers_a_planted_sphere():
     b = aptk.photometric_stereo(images, lights, mask, estimate_intensities=False, basis=1, basis_iterations=2)
     assert b["basis"]["weights"].shape == mask.shape + (6,)
     assert b["basis"]["residual"][solved].mean() <= b["basis"]["lambertian_residual"][solved].mean() * (1 + 1e-9) + 1e-12
+    # Goldman et al.'s limit, here one of three materials per pixel.
+    b = aptk.photometric_stereo(images, lights, mask, estimate_intensities=False, basis=3, basis_per_pixel=1,
+                                basis_iterations=1)
+    weights = b["basis"]["weights"].reshape(mask.shape + (4, 3))[solved]
+    assert ((weights[:, :3, :].max(-1) > 0).sum(-1) <= 1).all()
+    assert b["basis"]["summary"]["options"]["materials_per_pixel"] == "1"
     with pytest.raises(aptk.InputError, match="images must be N x H x W x 3"):
         aptk.photometric_stereo(images[..., 0], lights)
     with pytest.raises(TypeError, match="unexpected keyword"):
