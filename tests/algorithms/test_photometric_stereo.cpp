@@ -336,13 +336,11 @@ TEST(PhotometricStereoRealData, ChromeSphereAndRockOfTheSharedCaptures) {
   EXPECT_LT(r.intensities.maxCoeff(), 1.5);
 }
 
-TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHighlights) {
-  // Goldman et al.'s setting: a glossy sphere, left half one Ward material, right half another,
-  // each under a brightness texture (0.6-1), a band across the middle a 50/50 blend, rendered
-  // without noise under 12 lights. The robust Lambertian solution rejects the highlights but
-  // keeps the broad off-specular sheen, which tilts its normals; the basis BRDFs explain it.
-  const Sphere sp = sphere(32);
-  const Eigen::Matrix3Xd L = lights(12);
+/// Noiseless images of the sphere under L: at pixel p, sum_k blend(p)_k Ward material k (each a
+/// lambertian+ward parameter vector), times a brightness texture (0.6-1), shaded by cos.
+ShapeImages render_ward_blend(const Sphere& sp, const Eigen::Matrix3Xd& L,
+                              const std::vector<std::vector<double>>& materials,
+                              const std::function<std::vector<double>(int x, int y)>& blend) {
   const BrdfModel ward = BrdfModel::parse("lambertian+ward");
   const Index P = sp.normals.cols();
   ShapeImages im;
@@ -353,20 +351,34 @@ TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHig
     Eigen::MatrixX3d r = Eigen::MatrixX3d::Zero(P, 3);
     for (Index p = 0; p < P; ++p) {
       if (!sp.mask[std::size_t(p)]) continue;
-      const int x = int(p % 32), y = int(p / 32);
+      const int x = int(p % sp.size), y = int(p / sp.size);
       const double texture = 0.8 + 0.2 * std::sin(0.7 * x) * std::cos(0.5 * y);
-      const double left = y >= 14 && y < 18 ? 0.5 : (x < 16 ? 1.0 : 0.0);
-      const std::vector<double> a{0.6, 0.35, 0.2, 0.3, 0.3, 0.3, 0.1}, b{0.2, 0.4, 0.6, 0.15, 0.15, 0.15, 0.3};
       const Frame f = Frame::from_normal(sp.normals.col(p));
       const Vector3d wi = f.to_local(L.col(j)), wo = f.to_local(Vector3d::UnitZ());
-      double fa[3], fb[3];
-      ward.eval(a.data(), wi.data(), wo.data(), fa);
-      ward.eval(b.data(), wi.data(), wo.data(), fb);
-      for (int c = 0; c < 3; ++c)
-        r(p, c) = im.irradiance * texture * (left * fa[c] + (1 - left) * fb[c]) * std::max(0.0, wi.z());
+      const std::vector<double> w = blend(x, y);
+      for (std::size_t k = 0; k < materials.size(); ++k) {
+        double fk[3];
+        ward.eval(materials[k].data(), wi.data(), wo.data(), fk);
+        for (int c = 0; c < 3; ++c) r(p, c) += im.irradiance * texture * w[k] * fk[c] * std::max(0.0, wi.z());
+      }
     }
     im.radiance.push_back(r);
   }
+  return im;
+}
+
+TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHighlights) {
+  // Goldman et al.'s setting: a glossy sphere, left half one Ward material, right half another,
+  // each under a brightness texture (0.6-1), a band across the middle a 50/50 blend, rendered
+  // without noise under 12 lights. The robust Lambertian solution rejects the highlights but
+  // keeps the broad off-specular sheen, which tilts its normals; the basis BRDFs explain it.
+  const Sphere sp = sphere(32);
+  const std::vector<std::vector<double>> planted{{0.6, 0.35, 0.2, 0.3, 0.3, 0.3, 0.1}, {0.2, 0.4, 0.6, 0.15, 0.15, 0.15, 0.3}};
+  const ShapeImages im = render_ward_blend(sp, lights(12), planted, [](int x, int y) {
+    const double left = y >= 14 && y < 18 ? 0.5 : (x < 16 ? 1.0 : 0.0);
+    return std::vector<double>{left, 1 - left};
+  });
+  const Index P = sp.normals.cols();
   PhotometricStereoOptions po;
   po.estimate_intensities = false;
   const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
@@ -394,37 +406,6 @@ TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHig
   // Ward lobes imitates a third width); what the data determine, normals and images, is checked.
   EXPECT_GE(r.weights.minCoeff(), 0.0);
   for (std::size_t i = 1; i < r.history.size(); ++i) EXPECT_LE(r.history[i].objective, r.history[i - 1].objective * (1 + 1e-9));
-}
-
-/// Noiseless images of the sphere under L: at pixel p, sum_k blend(p)_k Ward material k (each a
-/// lambertian+ward parameter vector), times a brightness texture (0.8-1.2), shaded by cos.
-ShapeImages render_ward_blend(const Sphere& sp, const Eigen::Matrix3Xd& L,
-                              const std::vector<std::vector<double>>& materials,
-                              const std::function<std::vector<double>(int x, int y)>& blend) {
-  const BrdfModel ward = BrdfModel::parse("lambertian+ward");
-  const Index P = sp.normals.cols();
-  ShapeImages im;
-  im.lights = L;
-  im.views = Eigen::Matrix3Xd::Zero(3, L.cols());
-  im.views.row(2).setOnes();
-  for (Index j = 0; j < L.cols(); ++j) {
-    Eigen::MatrixX3d r = Eigen::MatrixX3d::Zero(P, 3);
-    for (Index p = 0; p < P; ++p) {
-      if (!sp.mask[std::size_t(p)]) continue;
-      const int x = int(p % sp.size), y = int(p / sp.size);
-      const double texture = 1.0 + 0.2 * std::sin(0.7 * x) * std::cos(0.5 * y);
-      const Frame f = Frame::from_normal(sp.normals.col(p));
-      const Vector3d wi = f.to_local(L.col(j)), wo = f.to_local(Vector3d::UnitZ());
-      const std::vector<double> w = blend(x, y);
-      for (std::size_t k = 0; k < materials.size(); ++k) {
-        double fk[3];
-        ward.eval(materials[k].data(), wi.data(), wo.data(), fk);
-        for (int c = 0; c < 3; ++c) r(p, c) += im.irradiance * texture * w[k] * fk[c] * std::max(0.0, wi.z());
-      }
-    }
-    im.radiance.push_back(r);
-  }
-  return im;
 }
 
 TEST(BasisBrdfStereo, RecoversAPlantedLobeWidthFromAStartThreeTimesWider) {
