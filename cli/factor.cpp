@@ -225,7 +225,7 @@ void run_cpca(const FactorArgs& a, const DataMatrix& data, ProgressBar& bar, Out
 /// stored precision (row-major for k-means) or streamed, or a transport (not k-means).
 void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& out) {
   const bool kmeans_method = a.method == "kmeans";
-  const acquisition::MatrixSource m = acquisition::open_matrix_source(
+  acquisition::MatrixSource m = acquisition::open_matrix_source(
       a.input, {a.row_axes}, a.memory.empty() ? 0 : parse_byte_size(a.memory), kmeans_method);
   Factorization f;
   if (a.method == "nmf") {
@@ -246,6 +246,7 @@ void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& 
     const double x2 = f.data_squared_norm > 0 ? f.data_squared_norm : m.op->squared_norm().value_or(0.0);
     rel = x2 > 0 ? std::sqrt(f.inertia / x2) : 0.0;
   }
+  m.op.reset();  // the data are done with: the output's buffers reuse their memory
   save_factorization(out.result(), f, m.source, rel, provenance({m.source.file}));
   finish_factorization(a, m.source, f, rel, a.method == "svd" || a.method == "pca", out);
 }
@@ -294,16 +295,17 @@ void run_factor(const FactorArgs& a) {
   }
   if (a.method == "acls" && !distributed &&
       stored_type(describe_dataset(a.input, {a.row_axes})) == "float32") {  // float32 stays float32
-    const DataMatrixF data = load_data_matrix_f(a.input, {a.row_axes});
+    DataMatrixF data = load_data_matrix_f(a.input, {a.row_axes});
     const Factorization f = acls(data.X, acls_options(a, data, data.X.cols(), bar));
     bar.finish();
     require_usable(f.summary);
     const double rel = relative_error_of_float32(f, data.X);
+    Eigen::MatrixXf().swap(data.X);  // done with: the output's buffers reuse its memory
     save_factorization(out->result(), f, data, rel, provenance({data.file}));
     finish_factorization(a, data, f, rel, false, *out);
     return;
   }
-  const DataMatrix data = load_data_matrix(a.input, {a.row_axes}, comm);
+  DataMatrix data = load_data_matrix(a.input, {a.row_axes}, comm);
   Factorization f;
   bool signed_maps = false;
   if (a.method == "svd" || a.method == "pca") {
@@ -324,6 +326,7 @@ void run_factor(const FactorArgs& a) {
   bar.finish();
   if (comm.is_root()) require_usable(f.summary);
   const double rel = f.relative_error(data.X, comm);
+  Eigen::MatrixXd().swap(data.X);  // done with: the output's buffers reuse its memory
   // Distributed, W's rows are written by their processes; rank 0 reads the whole result back for the pictures.
   std::string result = comm.is_root() ? out->result() : "";
   comm.broadcast(result, 0);
