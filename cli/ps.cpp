@@ -208,6 +208,7 @@ void run_ps(PsArgs& a) {
       l += basis->lambertian_residual(p) * basis->lambertian_residual(p);
     }
     j["basis"] = {{"method", basis->summary.method},
+                  {"status", std::string(to_string(basis->summary.status))},
                   {"iterations", basis->summary.iterations},
                   {"seconds", basis->summary.total_seconds},
                   {"residual_rms", std::sqrt(e / double(std::max<Eigen::Index>(solved, 1)))},

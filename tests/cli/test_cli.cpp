@@ -992,6 +992,13 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   EXPECT_LE(j["basis"]["residual_rms"].get<double>(), j["basis"]["lambertian_residual_rms"].get<double>() * (1 + 1e-9))
       << out;
   for (const char* p : {"pb-basis-weights.png", "pb-basis-spheres.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  // A lobe stopped by its range says so in the status (usable either way).
+  const std::string basis_status = j["basis"]["status"].get<std::string>();
+  EXPECT_TRUE(basis_status == "success" || basis_status == "no-convergence") << basis_status;
+  out = aptk("ps " + file("images.txt") + " --basis 2 --basis-per-pixel -1 -q -o " + file("pbad.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--basis-per-pixel -1: must be >= 0"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("pbad.h5")));
   {
     const h5::File f = h5::File::open(file("pb.h5"));
     for (const char* d : {"/basis/weights", "/basis/materials/0", "/basis/residual", "/geometry/normals"})
