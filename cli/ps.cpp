@@ -107,6 +107,23 @@ Image light_fields_picture(const PhotometricStereoResult& r) {
   return with_caption(montage(tiles, 4, 6, 1.0f), title);
 }
 
+/// The basis fit's objective after each alternation (0: the weights at the starting materials).
+Image basis_convergence_plot(const BasisBrdfStereoResult& b) {
+  PlotSeries s;
+  s.label = b.summary.method;
+  for (const auto& h : b.history) {
+    s.x.push_back(h.iteration);
+    s.y.push_back(h.objective);
+  }
+  s.markers = true;
+  PlotOptions o;
+  o.title = "Basis-BRDF photometric stereo";
+  o.x_label = "alternation (weights, materials, normals)";
+  o.y_label = "sum of squared residuals, lit observations";
+  o.log_y = true;
+  return plot({s}, o);
+}
+
 void run_ps(PsArgs& a) {
   name_flags({{"PhotometricStereoOptions::shadow_fraction", "--shadow-fraction"},
               {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
@@ -183,6 +200,7 @@ void run_ps(PsArgs& a) {
                                        "material " + std::to_string(k)));
       }
       out.picture("basis-spheres.png", montage(spheres, K, 6, 1.0f));
+      if (basis->history.size() > 1) out.picture("basis-convergence.png", basis_convergence_plot(*basis));
     }
   }
   out.commit();
@@ -290,6 +308,7 @@ void add_ps_command(CLI::App& app) {
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);
   c->footer("Writes PS.h5, PS-normals.png, PS-albedo.png, PS-depth.png and PS-lights.png (the lights' fields).\n"
+            "With --basis K also PS-basis-weights.png, PS-basis-spheres.png and PS-basis-convergence.png.\n"
             "Example: aptk ps horse/images.txt --lights lights.txt -o horse.h5 && aptk share horse.h5 --use 0,3,6,9 -o m.h5");
 
   auto k = std::make_shared<CalibrateArgs>();

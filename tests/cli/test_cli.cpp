@@ -991,7 +991,8 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   j = nlohmann::json::parse(out);
   EXPECT_LE(j["basis"]["residual_rms"].get<double>(), j["basis"]["lambertian_residual_rms"].get<double>() * (1 + 1e-9))
       << out;
-  for (const char* p : {"pb-basis-weights.png", "pb-basis-spheres.png"}) EXPECT_TRUE(fs::exists(file(p))) << p;
+  for (const char* p : {"pb-basis-weights.png", "pb-basis-spheres.png", "pb-basis-convergence.png"})
+    EXPECT_TRUE(fs::exists(file(p))) << p;
   // A lobe stopped by its range says so in the status (usable either way).
   const std::string basis_status = j["basis"]["status"].get<std::string>();
   EXPECT_TRUE(basis_status == "success" || basis_status == "no-convergence") << basis_status;
