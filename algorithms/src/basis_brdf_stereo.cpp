@@ -141,9 +141,25 @@ struct PixelSystem {
   Eigen::Matrix3Xd b;
 };
 
-PixelSystem pixel_system(const Scene& s, Index p, const Vector3d& n, const double* const* materials) {
-  const int L = lit_count(s, p), K = s.K;
+/// One thread's buffers for the pixels' weight problems, which the normals' and materials'
+/// steps solve millions of times (allocating them anew was a third of those steps' time).
+struct PixelWorkspace {
   PixelSystem ps;
+  std::vector<int> columns;
+  Eigen::MatrixXd Qs;
+  VectorXd qs, Qx;
+  std::array<VectorXd, 3> x;
+  NnlsSolver nnls;
+};
+
+PixelWorkspace& workspace() {
+  thread_local PixelWorkspace w;
+  return w;
+}
+
+/// Fills ps with pixel p's problem at normal n.
+void pixel_system(const Scene& s, Index p, const Vector3d& n, const double* const* materials, PixelSystem& ps) {
+  const int L = lit_count(s, p), K = s.K;
   for (auto& A : ps.A) A.resize(L, K + 1);
   ps.b.resize(3, L);
   double terms[3 * (kMaxMaterials + 1)];
@@ -158,30 +174,29 @@ PixelSystem pixel_system(const Scene& s, Index p, const Vector3d& n, const doubl
     ++row;
   }
   for (std::size_t c = 0; c < 3; ++c) {
-    ps.Q[c] = ps.A[c].transpose() * ps.A[c];
-    ps.q[c] = ps.A[c].transpose() * ps.b.row(Index(c)).transpose();
+    ps.Q[c].noalias() = ps.A[c].transpose() * ps.A[c];
+    ps.q[c].noalias() = ps.A[c].transpose() * ps.b.row(Index(c)).transpose();
   }
-  return ps;
 }
 
 /// The columns of `set` (bit k: material k blends; the albedo, column K, always).
-std::vector<int> set_columns(std::uint32_t set, int K) {
-  std::vector<int> idx;
+void set_columns(std::uint32_t set, int K, std::vector<int>& columns) {
+  columns.clear();
   for (int k = 0; k < K; ++k)
-    if (set >> k & 1u) idx.push_back(k);
-  idx.push_back(K);
-  return idx;
+    if (set >> k & 1u) columns.push_back(k);
+  columns.push_back(K);
 }
 
-/// Every channel's weights on the columns `idx` by NNLS (its principal submatrix); returns the
-/// squared residual less ||b||^2, which every set of columns shares.
-double solve_on_columns(const PixelSystem& ps, const std::vector<int>& idx, std::array<VectorXd, 3>& x) {
+/// Every channel's weights on w.columns by NNLS (w.ps's principal submatrices) into w.x;
+/// returns the squared residual less ||b||^2, which every set of columns shares.
+double solve_on_columns(PixelWorkspace& w) {
   double error = 0;
   for (std::size_t c = 0; c < 3; ++c) {
-    const Eigen::MatrixXd Qs = ps.Q[c](idx, idx);
-    const VectorXd qs = ps.q[c](idx);
-    x[c] = nnls_normal(Qs, qs).x;
-    error += x[c].dot(Qs * x[c]) - 2 * qs.dot(x[c]);
+    w.Qs = w.ps.Q[c](w.columns, w.columns);
+    w.qs = w.ps.q[c](w.columns);
+    w.x[c] = w.nnls.solve(w.Qs, w.qs);
+    w.Qx.noalias() = w.Qs * w.x[c];
+    error += w.x[c].dot(w.Qx) - 2 * w.qs.dot(w.x[c]);
   }
   return error;
 }
@@ -205,42 +220,48 @@ std::uint32_t next_subset(std::uint32_t m) {
 /// `limit` materials (0: all) that fits the pixel best, the same for its three channels.
 /// Returns that set.
 std::uint32_t fit_weights(const Scene& s, Index p, const Vector3d& n,
-                          const std::vector<std::vector<double>>& materials, int limit, double* w) {
+                          const std::vector<std::vector<double>>& materials, int limit, double* weights) {
   const int K = s.K;
-  const PixelSystem ps = pixel_system(s, p, n, blocks_of(materials).data());
+  PixelWorkspace& w = workspace();
+  pixel_system(s, p, n, blocks_of(materials).data(), w.ps);
   const bool limited = limit > 0 && limit < K;
   const std::uint32_t last = all_materials(K);
   std::uint32_t best = last;
   double best_error = std::numeric_limits<double>::infinity();
-  std::array<VectorXd, 3> x, best_x;
+  std::array<VectorXd, 3> best_x;
   for (std::uint32_t set = limited ? all_materials(limit) : last; set <= last; set = next_subset(set)) {
-    const double error = solve_on_columns(ps, set_columns(set, K), x);
+    set_columns(set, K, w.columns);
+    const double error = solve_on_columns(w);
     if (error < best_error) {
       best_error = error;
       best = set;
-      best_x = x;
+      best_x = w.x;
     }
     if (!limited) break;
   }
   for (int k = 0, i = 0; k <= K; ++k) {
     const bool on = k == K || (best >> k & 1u);
-    for (std::size_t c = 0; c < 3; ++c) w[3 * k + int(c)] = on ? best_x[c](i) : 0.0;
+    for (std::size_t c = 0; c < 3; ++c) weights[3 * k + int(c)] = on ? best_x[c](i) : 0.0;
     i += on;
   }
   return best;
 }
 
-/// The pixel's residuals (3 per lit light, RGB fastest) with its weights re-solved by NNLS on the
-/// active materials: what variable projection minimizes over the other parameters.
-void projected_residuals(const PixelSystem& ps, std::uint32_t active, int K, double* residuals) {
-  const std::vector<int> idx = set_columns(active, K);
-  std::array<VectorXd, 3> x;
-  solve_on_columns(ps, idx, x);
-  const Index L = ps.b.cols();
-  for (std::size_t c = 0; c < 3; ++c) {
-    const VectorXd fit = ps.A[c](Eigen::all, idx) * x[c];
-    for (Index row = 0; row < L; ++row) residuals[3 * row + Index(c)] = fit(row) - ps.b(Index(c), row);
-  }
+/// Pixel p's residuals at normal n (3 per lit light, RGB fastest) with its weights re-solved by
+/// NNLS on the active materials: what variable projection minimizes over the other parameters.
+void projected_residuals(const Scene& s, Index p, const Vector3d& n, const double* const* materials,
+                         std::uint32_t active, double* residuals) {
+  PixelWorkspace& w = workspace();
+  pixel_system(s, p, n, materials, w.ps);
+  set_columns(active, s.K, w.columns);
+  solve_on_columns(w);
+  const Index L = w.ps.b.cols();
+  for (std::size_t c = 0; c < 3; ++c)
+    for (Index row = 0; row < L; ++row) {
+      double fit = 0;
+      for (std::size_t i = 0; i < w.columns.size(); ++i) fit += w.ps.A[c](row, w.columns[i]) * w.x[c](Index(i));
+      residuals[3 * row + Index(c)] = fit - w.ps.b(Index(c), row);
+    }
 }
 
 /// Step 2, by variable projection: a pixel's normal (two tangent-plane coordinates about n0),
@@ -255,7 +276,7 @@ struct NormalResidual {
 
   bool operator()(const double* ab, double* residuals) const {
     const Vector3d n = (n0 + ab[0] * t1 + ab[1] * t2).normalized();
-    projected_residuals(pixel_system(*s, p, n, materials), active, s->K, residuals);
+    projected_residuals(*s, p, n, materials, active, residuals);
     return true;
   }
 };
@@ -280,7 +301,7 @@ struct ShapeResidual {
         const ParameterInfo& pi = (*info)[(*shape)[i]];
         m[k][(*shape)[i]] = pi.log_scale ? std::exp(internal[k][i]) : internal[k][i];
       }
-    projected_residuals(pixel_system(*s, p, n, blocks_of(m).data()), active, s->K, residuals);
+    projected_residuals(*s, p, n, blocks_of(m).data(), active, residuals);
     return true;
   }
 };

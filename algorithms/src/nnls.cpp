@@ -14,85 +14,124 @@ using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
-NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations, const VectorXd* warm_start) {
+namespace {
+
+// Passive sets up to this size are factored in fixed-capacity storage, off the heap.
+constexpr int kSmall = 24;
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kSmall, kSmall>;
+using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kSmall, 1>;
+
+/// z = 0 but on `set`, where it solves Q(set, set) z = q(set) (plus the ridge on the diagonal).
+template <class M, class V>
+void solve_on(const MatrixXd& Q, const VectorXd& q, const std::vector<Index>& set, double ridge, VectorXd& z) {
+  const Index p = Index(set.size());
+  M Qp(p, p);
+  V qp(p);
+  for (Index a = 0; a < p; ++a) {
+    qp(a) = q(set[std::size_t(a)]);
+    for (Index b = 0; b < p; ++b) Qp(a, b) = Q(set[std::size_t(a)], set[std::size_t(b)]);
+  }
+  Qp.diagonal().array() += ridge;
+  const V zp = Qp.ldlt().solve(qp);
+  z.setZero();
+  for (Index a = 0; a < p; ++a) z(set[std::size_t(a)]) = zp(a);
+}
+
+}  // namespace
+
+void NnlsSolver::solve_passive(const MatrixXd& Q, const VectorXd& q, double ridge) {
+  passive_set_.clear();
+  for (Index j = 0; j < q.size(); ++j)
+    if (passive_[std::size_t(j)]) passive_set_.push_back(j);
+  if (passive_set_.size() <= std::size_t(kSmall)) solve_on<SmallMatrix, SmallVector>(Q, q, passive_set_, ridge, z_);
+  else solve_on<MatrixXd, VectorXd>(Q, q, passive_set_, ridge, z_);
+}
+
+// The inner loop: from a feasible x, move to the passive set's unconstrained minimizer,
+// dropping variables that would turn negative on the way.
+void NnlsSolver::settle(const MatrixXd& Q, const VectorXd& q, double scale, double tol) {
+  const Index n = q.size();
+  for (int inner = 0; inner < 3 * n + 10; ++inner) {
+    // A tiny ridge keeps rank-deficient passive sets solvable.
+    solve_passive(Q, q, 1e-14 * scale);
+    bool feasible = true;
+    for (Index j = 0; j < n; ++j)
+      if (passive_[std::size_t(j)] && z_(j) <= 0) feasible = false;
+    if (feasible) {
+      x_ = z_;
+      return;
+    }
+    // Step from x toward z until the first passive variable hits zero.
+    double alpha = 1.0;
+    for (Index j = 0; j < n; ++j)
+      if (passive_[std::size_t(j)] && z_(j) <= 0) alpha = std::min(alpha, x_(j) / (x_(j) - z_(j)));
+    x_ += alpha * (z_ - x_);
+    for (Index j = 0; j < n; ++j)
+      if (passive_[std::size_t(j)] && x_(j) <= tol / scale * std::max(1.0, x_.cwiseAbs().maxCoeff())) {
+        passive_[std::size_t(j)] = 0;
+        x_(j) = 0;
+      }
+  }
+}
+
+const VectorXd& NnlsSolver::solve(const MatrixXd& Q, const VectorXd& q, int max_iterations,
+                                  const VectorXd* warm_start) {
   const Index n = q.size();
   APTK_CHECK(Q.rows() == n && Q.cols() == n, "Q is ", Q.rows(), "x", Q.cols(), ", q has ", n);
   APTK_CHECK(!warm_start || warm_start->size() == n, "warm start has ", warm_start ? warm_start->size() : 0,
              " entries, q has ", n);
   if (max_iterations <= 0) max_iterations = int(3 * n) + 10;
-  NnlsResult r;
-  r.x = VectorXd::Zero(n);
-  if (n == 0) return r;
+  iterations_ = 0;
+  converged_ = true;
+  x_.setZero(n);
+  if (n == 0) return x_;
+  z_.resize(n);
+  w_.resize(n);
+  product_.resize(n);
+  passive_.assign(std::size_t(n), 0);
+  passive_set_.reserve(std::size_t(n));
   const double scale = std::max({Q.cwiseAbs().maxCoeff(), q.cwiseAbs().maxCoeff(), 1e-300});
   const double tol = 1e3 * std::numeric_limits<double>::epsilon() * scale * double(n);
-  std::vector<char> passive(std::size_t(n), 0);
-  auto solve_passive = [&](VectorXd& z) {
-    std::vector<Index> idx;
-    for (Index j = 0; j < n; ++j)
-      if (passive[std::size_t(j)]) idx.push_back(j);
-    const Index p = Index(idx.size());
-    MatrixXd Qp(p, p);
-    VectorXd qp(p);
-    for (Index a = 0; a < p; ++a) {
-      qp(a) = q(idx[std::size_t(a)]);
-      for (Index b = 0; b < p; ++b) Qp(a, b) = Q(idx[std::size_t(a)], idx[std::size_t(b)]);
-    }
-    // A tiny ridge keeps rank-deficient passive sets solvable.
-    Qp.diagonal().array() += 1e-14 * scale;
-    const VectorXd zp = Qp.ldlt().solve(qp);
-    z.setZero(n);
-    for (Index a = 0; a < p; ++a) z(idx[std::size_t(a)]) = zp(a);
-  };
-  // The inner loop: from a feasible x, move to the passive set's unconstrained
-  // minimizer, dropping variables that would turn negative on the way.
-  VectorXd z;
-  auto settle = [&] {
-    for (int inner = 0; inner < 3 * n + 10; ++inner) {
-      solve_passive(z);
-      bool feasible = true;
-      for (Index j = 0; j < n; ++j)
-        if (passive[std::size_t(j)] && z(j) <= 0) feasible = false;
-      if (feasible) {
-        r.x = z;
-        return;
-      }
-      // Step from x toward z until the first passive variable hits zero.
-      double alpha = 1.0;
-      for (Index j = 0; j < n; ++j)
-        if (passive[std::size_t(j)] && z(j) <= 0) alpha = std::min(alpha, r.x(j) / (r.x(j) - z(j)));
-      r.x += alpha * (z - r.x);
-      for (Index j = 0; j < n; ++j)
-        if (passive[std::size_t(j)] && r.x(j) <= tol / scale * std::max(1.0, r.x.cwiseAbs().maxCoeff())) {
-          passive[std::size_t(j)] = 0;
-          r.x(j) = 0;
-        }
-    }
-  };
   if (warm_start) {
     // Start from the support of a previous solution: in alternating schemes it
     // barely changes, so a few outer iterations replace up to n.
-    r.x = warm_start->cwiseMax(0.0);
+    x_ = warm_start->cwiseMax(0.0);
     bool any = false;
-    for (Index j = 0; j < n; ++j) any |= (passive[std::size_t(j)] = r.x(j) > 0) != 0;
-    if (any) settle();
+    for (Index j = 0; j < n; ++j) any |= (passive_[std::size_t(j)] = x_(j) > 0) != 0;
+    if (any) settle(Q, q, scale, tol);
   }
-  VectorXd w = q - Q * r.x;  // the negative gradient
-  while (r.summary.iterations < max_iterations) {
+  auto negative_gradient = [&] {
+    product_.noalias() = Q * x_;
+    w_ = q - product_;
+  };
+  negative_gradient();
+  while (iterations_ < max_iterations) {
     Index best = -1;
     double wmax = tol;
     for (Index j = 0; j < n; ++j)
-      if (!passive[std::size_t(j)] && w(j) > wmax) {
-        wmax = w(j);
+      if (!passive_[std::size_t(j)] && w_(j) > wmax) {
+        wmax = w_(j);
         best = j;
       }
-    if (best < 0) return r;  // KKT satisfied
-    ++r.summary.iterations;
-    passive[std::size_t(best)] = 1;
-    settle();
-    w = q - Q * r.x;
+    if (best < 0) return x_;  // KKT satisfied
+    ++iterations_;
+    passive_[std::size_t(best)] = 1;
+    settle(Q, q, scale, tol);
+    negative_gradient();
   }
-  r.summary.status = Status::NoConvergence;
-  r.summary.message = detail::concat("reached ", max_iterations, " active-set iterations");
+  converged_ = false;
+  return x_;
+}
+
+NnlsResult nnls_normal(const MatrixXd& Q, const VectorXd& q, int max_iterations, const VectorXd* warm_start) {
+  NnlsSolver solver;
+  NnlsResult r;
+  r.x = solver.solve(Q, q, max_iterations, warm_start);
+  r.summary.iterations = solver.iterations();
+  if (!solver.converged()) {
+    r.summary.status = Status::NoConvergence;
+    r.summary.message = detail::concat("reached ", r.summary.iterations, " active-set iterations");
+  }
   return r;
 }
 

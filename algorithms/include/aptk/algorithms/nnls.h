@@ -8,6 +8,8 @@
 // problem's scale.
 #pragma once
 
+#include <vector>
+
 #include "aptk/core/eigen.h"
 
 #include "aptk/core/summary.h"
@@ -29,5 +31,27 @@ NnlsResult nnls_normal(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, int m
                        const Eigen::VectorXd* warm_start = nullptr);
 /// Minimizes ||A x - b|| over x >= 0.
 NnlsResult nnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int max_iterations = 0);
+
+/// nnls_normal with its buffers kept between calls, for many small problems (one solver per
+/// thread): once it has seen the largest size, a solve touches no heap. The same results.
+class NnlsSolver {
+ public:
+  /// As nnls_normal; the solution stays valid until the next call.
+  const Eigen::VectorXd& solve(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, int max_iterations = 0,
+                               const Eigen::VectorXd* warm_start = nullptr);
+  /// Of the last solve: active-set iterations, and whether they ended before the cap.
+  int iterations() const { return iterations_; }
+  bool converged() const { return converged_; }
+
+ private:
+  void solve_passive(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, double ridge);
+  void settle(const Eigen::MatrixXd& Q, const Eigen::VectorXd& q, double scale, double tol);
+
+  Eigen::VectorXd x_, z_, w_, product_;
+  std::vector<Eigen::Index> passive_set_;
+  std::vector<char> passive_;
+  int iterations_ = 0;
+  bool converged_ = true;
+};
 
 }  // namespace aptk
