@@ -109,6 +109,46 @@ void predict(const Scene& s, const T* n, Index j, const T* w, const T* const* pa
     for (int c = 0; c < 3; ++c) rgb[c] += w[3 * k + c] * terms[3 * k + c];
 }
 
+template <typename T>
+std::vector<T> cast_params(const std::vector<double>& p) {
+  return std::vector<T>(p.begin(), p.end());
+}
+
+/// Step 2: a pixel's normal, the weights and materials fixed (tangent-plane coordinates a, b).
+/// (Not by variable projection as the materials: with the weights re-solved for every trial
+/// normal, a pixel under 12 lights in a narrow cone trades its tilt against a broad lobe's
+/// weight. The horse's residual fell 13%, but its normals turned speckled, 28 degrees from the
+/// Lambertian ones at the 90th percentile, and predicted held-out images worse.)
+struct NormalResidual {
+  const Scene* s;
+  Index p;
+  Vector3d n0, t1, t2;
+  const std::vector<std::vector<double>>* materials;
+  const double* w;  // 3K
+
+  template <typename T>
+  bool operator()(const T* ab, T* residuals) const {
+    using std::sqrt;
+    T n[3];
+    for (int i = 0; i < 3; ++i) n[i] = T(n0(i)) + ab[0] * T(t1(i)) + ab[1] * T(t2(i));
+    const T len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (T& v : n) v /= len;
+    std::vector<std::vector<T>> params;
+    std::vector<const T*> blocks;
+    for (const auto& m : *materials) params.push_back(cast_params<T>(m));
+    for (const auto& m : params) blocks.push_back(m.data());
+    std::vector<T> wt(w, w + 3 * (s->K + 1));
+    Index r = 0;
+    for (Index j = 0; j < s->N; ++j) {
+      if (!s->lit[std::size_t(p * s->N + j)]) continue;
+      T rgb[3];
+      predict(*s, n, j, wt.data(), blocks.data(), rgb);
+      for (int c = 0; c < 3; ++c) residuals[r++] = rgb[c] - T(s->im.radiance[std::size_t(j)](p, c));
+    }
+    return true;
+  }
+};
+
 int lit_count(const Scene& s, Index p) {
   int n = 0;
   for (Index j = 0; j < s.N; ++j) n += s.lit[std::size_t(p * s.N + j)];
@@ -263,23 +303,6 @@ void projected_residuals(const Scene& s, Index p, const Vector3d& n, const doubl
       residuals[3 * row + Index(c)] = fit - w.ps.b(Index(c), row);
     }
 }
-
-/// Step 2, by variable projection: a pixel's normal (two tangent-plane coordinates about n0),
-/// its weights re-solved at every evaluation, the materials fixed. (With the weights held, the
-/// normals crawled: a tilt and the weight of the lobe it moves trade against each other.)
-struct NormalResidual {
-  const Scene* s;
-  Index p;
-  Vector3d n0, t1, t2;
-  const double* const* materials;
-  std::uint32_t active;
-
-  bool operator()(const double* ab, double* residuals) const {
-    const Vector3d n = (n0 + ab[0] * t1 + ab[1] * t2).normalized();
-    projected_residuals(*s, p, n, materials, active, residuals);
-    return true;
-  }
-};
 
 /// Step 3, by variable projection (Golub and Pereyra 1973): the materials' shape parameters
 /// (internal coordinates, one block per material), with a sampled pixel's weights re-solved by
@@ -451,20 +474,19 @@ BasisBrdfStereoResult basis_brdf_stereo(const ShapeImages& images, const Photome
       }
   };
   auto normals_step = [&] {
-    const std::vector<const double*> materials = blocks_of(r.materials);
 #pragma omp parallel for schedule(dynamic, 64)
     for (Index i = 0; i < Index(pixels.size()); ++i) {
       const Index p = pixels[std::size_t(i)];
       const Vector3d n0 = r.normals.col(p);
       const Vector3d a = std::fabs(n0.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY();
       const Vector3d t1 = a.cross(n0).normalized(), t2 = n0.cross(t1);
+      std::vector<double> w(std::size_t(3 * (o.materials + 1)));
+      for (Index k = 0; k < 3 * (o.materials + 1); ++k) w[std::size_t(k)] = r.weights(p, k);
       double ab[2] = {0, 0};
       ceres::Problem problem;
-      problem.AddResidualBlock(
-          new ceres::NumericDiffCostFunction<NormalResidual, ceres::CENTRAL, ceres::DYNAMIC, 2>(
-              new NormalResidual{&s, p, n0, t1, t2, materials.data(), r.active[std::size_t(p)]}, ceres::TAKE_OWNERSHIP,
-              3 * lit_count(s, p)),
-          nullptr, ab);
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<NormalResidual, ceres::DYNAMIC, 2>(
+                                   new NormalResidual{&s, p, n0, t1, t2, &r.materials, w.data()}, 3 * lit_count(s, p)),
+                               nullptr, ab);
       ceres::Solver::Options so;
       so.linear_solver_type = ceres::DENSE_QR;
       so.max_num_iterations = 20;

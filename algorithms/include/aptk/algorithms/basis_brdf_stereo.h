@@ -15,8 +15,8 @@
 //      choice of at most `materials_per_pixel` of the K materials (the paper's
 //      limit of two: a surface point is a blend of few materials, so the basis
 //      stays interpretable and its weights sparse);
-//   2. normals: per pixel, Levenberg-Marquardt on two tangent-plane coordinates,
-//      the pixel's weights eliminated the same way (variable projection, below);
+//   2. normals: per pixel, Levenberg-Marquardt on two tangent-plane coordinates
+//      (the weights held: eliminated as for the materials, the normals overfit);
 //   3. materials: one Levenberg-Marquardt over every material's shape parameters
 //      (within their ranges, log scales as in brdf_fit.h) on a random sample of
 //      pixels (material_pixels), the normals fixed and the weights eliminated
@@ -30,9 +30,7 @@
 // Materials start as the model's typical lobe at K roughnesses a factor of 3
 // apart. Eliminating the weights matters: alternating them with the materials
 // crawls, and a joint fit with the weights bounded at 0 stalls where most sit on
-// the bound (on the real captures it left the lobes at their starts); with the
-// weights held, the normals crawled too (a tilt and the weight of the lobe it
-// moves trade against each other: 0.8% of the objective per alternation). A
+// the bound (on the real captures it left the lobes at their starts). A
 // material's colours are held: per-channel weights carry its colour, and each
 // pixel's albedo the diffuse part.
 //
