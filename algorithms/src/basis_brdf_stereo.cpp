@@ -181,8 +181,8 @@ struct PixelSystem {
   Eigen::Matrix3Xd b;
 };
 
-/// One thread's buffers for the pixels' weight problems, which the normals' and materials'
-/// steps solve millions of times (allocating them anew was a third of those steps' time).
+/// One thread's buffers for the pixels' weight problems, which the weights' step and the
+/// materials' variable projection solve millions of times (allocating them anew was 28% of a run).
 struct PixelWorkspace {
   PixelSystem ps;
   std::vector<int> columns;
