@@ -367,6 +367,13 @@ ShapeImages render_ward_blend(const Sphere& sp, const Eigen::Matrix3Xd& L,
   return im;
 }
 
+/// The robust Lambertian start of basis-BRDF stereo on the 32 x 32 sphere (intensities known).
+PhotometricStereoResult lambertian_start(const ShapeImages& im, const Sphere& sp) {
+  PhotometricStereoOptions po;
+  po.estimate_intensities = false;
+  return photometric_stereo(im, 32, 32, sp.mask, po);
+}
+
 TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHighlights) {
   // Goldman et al.'s setting: a glossy sphere, left half one Ward material, right half another,
   // each under a brightness texture (0.6-1), a band across the middle a 50/50 blend, rendered
@@ -379,9 +386,7 @@ TEST(BasisBrdfStereo, ExplainsTwoWardMaterialsAndRecoversTheNormalsUnderTheirHig
     return std::vector<double>{left, 1 - left};
   });
   const Index P = sp.normals.cols();
-  PhotometricStereoOptions po;
-  po.estimate_intensities = false;
-  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  const PhotometricStereoResult lambertian = lambertian_start(im, sp);
   BasisBrdfStereoOptions o;
   o.materials = 2;
   const BasisBrdfStereoResult r = basis_brdf_stereo(im, lambertian, o);
@@ -415,9 +420,7 @@ TEST(BasisBrdfStereo, RecoversAPlantedLobeWidthFromAStartThreeTimesWider) {
   const Sphere sp = sphere(32);
   const std::vector<std::vector<double>> planted{{0.5, 0.4, 0.3, 0.05, 0.05, 0.05, 0.067}};
   const ShapeImages im = render_ward_blend(sp, lights(24), planted, [](int, int) { return std::vector<double>{1.0}; });
-  PhotometricStereoOptions po;
-  po.estimate_intensities = false;
-  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  const PhotometricStereoResult lambertian = lambertian_start(im, sp);
   BasisBrdfStereoOptions o;
   o.materials = 1;
   const BasisBrdfStereoResult r = basis_brdf_stereo(im, lambertian, o);
@@ -447,9 +450,7 @@ TEST(BasisBrdfStereo, BlendsAtMostTwoMaterialsPerPixelAsGoldmanEtAl) {
     return std::vector<double>{0, 1, 0};
   };
   const ShapeImages im = render_ward_blend(sp, lights(24), planted, blend);
-  PhotometricStereoOptions po;
-  po.estimate_intensities = false;
-  const PhotometricStereoResult lambertian = photometric_stereo(im, 32, 32, sp.mask, po);
+  const PhotometricStereoResult lambertian = lambertian_start(im, sp);
   BasisBrdfStereoOptions o;
   o.materials = 3;
   o.iterations = 4;
