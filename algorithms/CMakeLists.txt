@@ -55,7 +55,8 @@ add_library(aptk_algorithms
   src/shade_tree_fit.cpp
   src/svd.cpp
   src/tucker.cpp
-  src/tucker_out_of_core.cpp)
+  src/tucker_out_of_core.cpp
+  src/unfolding_krylov.cpp)
 add_library(aptk::algorithms ALIAS aptk_algorithms)
 set_target_properties(aptk_algorithms PROPERTIES EXPORT_NAME algorithms OUTPUT_NAME aptk_algorithms)
 target_include_directories(aptk_algorithms PUBLIC

@@ -292,6 +292,105 @@ void UnfoldingOperator<S>::apply_transpose(const Eigen::Ref<const MatrixXd>& X, 
   }
 }
 
+namespace {
+
+/// T_(n)'s columns are visited in this many fixed chunks (in parallel), each chunk's blocks in
+/// order; the chunks' partial results, added in chunk order, are the same on any thread count.
+constexpr Index kColumnChunks = 16;
+
+/// Visits T_(n) a block of columns at a time, each block transposed, M_b (count x I_n), as it
+/// lies in T: a column-major view with T's stride, or row-major rows of the last mode's
+/// A x I_n matrix. About 128 KiB of floats (256 KiB of doubles) each: the two products of a
+/// Gram pass find the block in cache, so T is read once. visit(chunk, M_b).
+template <class S, class Visit>
+void visit_column_blocks(const S* data, Index A, Index In, Index B, Visit&& visit) {
+  const Index nb = std::max<Index>(8, (Index(1) << 15) / std::max<Index>(1, In));
+  // Work items: blocks of columns within a slice (row-major I_n x B); with B = 1, blocks of
+  // rows of the row-major A x I_n matrix.
+  const Index per_slice = B > 1 ? (B + nb - 1) / nb : 1;
+  const Index items = B > 1 ? A * per_slice : (A + nb - 1) / nb;
+  const Index chunks = std::min(kColumnChunks, items);
+#pragma omp parallel for schedule(static)
+  for (Index c = 0; c < chunks; ++c)
+    for (Index item = c * items / chunks; item < (c + 1) * items / chunks; ++item) {
+      if (B > 1) {
+        const Index a = item / per_slice, b0 = (item % per_slice) * nb;
+        const Eigen::Map<const detail::MatrixT<S>, 0, Eigen::OuterStride<>> slice(data + a * In * B, B, In,
+                                                                                  Eigen::OuterStride<>(B));
+        visit(c, Eigen::Ref<const detail::MatrixT<S>>(slice.middleRows(b0, std::min(nb, B - b0))));
+      } else {
+        const Index first = item * nb;
+        visit(c, Eigen::Ref<const detail::RowMatrixT<S>>(
+                     ConstRowMapT<S>(data, A, In).middleRows(first, std::min(nb, A - first))));
+      }
+    }
+}
+
+// Z = M X and G = Z^T M for a block M in either layout: the skinny kernels read it as stored;
+// wider products widen it to double for GEMM.
+template <class S>
+void block_times(const Eigen::Ref<const detail::MatrixT<S>>& M, const Eigen::Ref<const MatrixXd>& X, MatrixXd& Z) {
+  if (X.cols() <= detail::kSkinnyMaxWidth) return detail::times_skinny<S>(M, X, Z);
+  Z.noalias() = M.template cast<double>() * X;
+}
+template <class S>
+void block_times(const Eigen::Ref<const detail::RowMatrixT<S>>& M, const Eigen::Ref<const MatrixXd>& X, MatrixXd& Z) {
+  if (X.cols() <= detail::kSkinnyMaxWidth) return detail::times_skinny_rows<S>(M, X, Z);
+  Z.noalias() = M.template cast<double>() * X;
+}
+template <class S>
+void add_transpose_times(const MatrixXd& Z, const Eigen::Ref<const detail::MatrixT<S>>& M, MatrixXd& G, MatrixXd& scratch) {
+  if (Z.cols() > detail::kSkinnyMaxWidth) {
+    G.noalias() += Z.transpose() * M.template cast<double>();
+    return;
+  }
+  detail::transpose_times_skinny<S>(Z, M, scratch);
+  G += scratch;
+}
+template <class S>
+void add_transpose_times(const MatrixXd& Z, const Eigen::Ref<const detail::RowMatrixT<S>>& M, MatrixXd& G,
+                         MatrixXd& scratch) {
+  if (Z.cols() > detail::kSkinnyMaxWidth) {
+    G.noalias() += Z.transpose() * M.template cast<double>();
+    return;
+  }
+  detail::transpose_times_skinny_rows<S>(Z, M, scratch);
+  G += scratch;
+}
+
+MatrixXd sum_in_order(std::vector<MatrixXd>& partial) {
+  MatrixXd sum = std::move(partial[0]);
+  for (std::size_t c = 1; c < partial.size(); ++c) sum += partial[c];
+  return sum;
+}
+
+}  // namespace
+
+template <class S>
+MatrixXd UnfoldingOperator<S>::gram_times(const Eigen::Ref<const MatrixXd>& X) const {
+  require_rows(X, rows(), "T_(n) T_(n)^T X");
+  // Summed as (X^T T_(n) T_(n)^T)^T: the skinny kernels' Z^T M_b.
+  std::vector<MatrixXd> partial(std::size_t(kColumnChunks), MatrixXd::Zero(X.cols(), In_));
+  visit_column_blocks(T_.data(), A_, In_, B_, [&](Index c, const auto& Mb) {
+    MatrixXd Z, scratch;
+    block_times<S>(Mb, X, Z);
+    add_transpose_times<S>(Z, Mb, partial[std::size_t(c)], scratch);
+  });
+  return sum_in_order(partial).transpose();
+}
+
+template <class S>
+MatrixXd UnfoldingOperator<S>::projected_gram(const Eigen::Ref<const MatrixXd>& X) const {
+  require_rows(X, rows(), "(T_(n)^T X)^T (T_(n)^T X)");
+  std::vector<MatrixXd> partial(std::size_t(kColumnChunks), MatrixXd::Zero(X.cols(), X.cols()));
+  visit_column_blocks(T_.data(), A_, In_, B_, [&](Index c, const auto& Mb) {
+    MatrixXd Z;
+    block_times<S>(Mb, X, Z);
+    partial[std::size_t(c)].noalias() += Z.transpose() * Z;
+  });
+  return sum_in_order(partial);
+}
+
 template <class S>
 MatrixXd UnfoldingOperator<S>::tall_rows(Index first, Index count) const {
   // The first mode's unfolding transposed is column-major B x I_n, the last's row-major A x I_n.

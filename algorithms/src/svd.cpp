@@ -12,6 +12,7 @@
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 #include "lapack.h"
+#include "subspace_basis.h"
 #include "aptk/core/skinny_products.h"
 
 namespace aptk {
@@ -305,13 +306,10 @@ Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressRep
   return t;
 }
 
-/// An orthonormal basis of the part of Y (rows distributed) orthogonal to the orthonormal
-/// columns of K, without the directions whose norm outside span(K) is below `floor` (round-off:
-/// a block the space already holds adds nothing): two rounds of block Gram-Schmidt, each with an
-/// SVQB basis (Stathopoulos and Wu 2002: Y V Lambda^-1/2 from the eigenpairs of Y^T Y), the
-/// first dropping the small directions, the second restoring orthogonality. May have fewer
-/// columns than Y, or none.
-MatrixXd deflated_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, double floor, const Communicator& comm) {
+}  // namespace
+
+// (Declared, with its contract, in subspace_basis.h: the tensor unfoldings' short-side Krylov uses it too.)
+MatrixXd detail::deflated_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, double floor, const Communicator& comm) {
   for (int round = 0; round < 2; ++round) {
     MatrixXd C = tall_transpose_times(K, Y);
     comm.sum(C);
@@ -332,6 +330,8 @@ MatrixXd deflated_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, do
   }
   return Y;
 }
+
+namespace {
 
 /// Musco and Musco (2015), "Randomized block Krylov methods for stronger and faster approximate
 /// singular value decomposition", Algorithm 2: an orthonormal basis K of the Krylov space
@@ -363,7 +363,7 @@ Triplets block_krylov_svd(const DataOperator& op, const SvdOptions& o, ProgressR
     Zt.middleCols(last, last_width) = op.transpose_times(K.middleCols(last, last_width));
     MatrixXd Y = op.times(Zt.middleCols(last, last_width));
     const double norm = std::sqrt(op.comm.max(Y.colwise().squaredNorm().maxCoeff()));
-    MatrixXd next = deflated_complement(K.leftCols(width), std::move(Y), 1e-10 * norm, op.comm);
+    MatrixXd next = detail::deflated_complement(K.leftCols(width), std::move(Y), 1e-10 * norm, op.comm);
     if (next.cols() == 0) {
       invariant = true;
       break;

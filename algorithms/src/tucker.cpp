@@ -8,6 +8,7 @@
 #include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/core/error.h"
+#include "unfolding_krylov.h"
 
 namespace aptk {
 
@@ -159,22 +160,23 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
   return v;
 }
 
-/// The leading r left singular vectors U of T's mode-n unfolding and its singular values: all
-/// I_n of them from the Gram matrix (mode_svd Exact), or the leading r by a truncated SVD of the
-/// unfolding as an operator (the randomized HOSVD).
 /// Whether mode n's leading r vectors are cheaper by the truncated SVD than by the Gram matrix:
-/// its thin passes (2q + 2 of width w) cost w I_n J multiply-adds each, the Gram matrix I_n^2 J / 2;
+/// its thin products (2q + 3 of width w, unfolding_krylov.h) cost w I_n J multiply-adds each, the
+/// Gram matrix I_n^2 J / 2;
 /// the truncated SVD is taken where it saves at least half (a small mode, or a rank near the
 /// mode's size, takes the Gram matrix: cheaper, and exact).
 bool truncated_mode_svd_pays(const SvdOptions& o, int r, std::size_t In, std::size_t J) {
   if (o.method == SvdMethod::Exact || std::size_t(r) > std::min(In, J)) return false;
   if (o.method == SvdMethod::Lanczos) return true;
   const bool randomized = o.method == SvdMethod::Randomized;
-  const double passes = 2.0 * (randomized ? o.power_iterations : o.krylov_iterations) + 2;
+  const double products = 2.0 * (randomized ? o.power_iterations : o.krylov_iterations) + 3;
   const double width = r + (randomized ? o.oversampling : o.krylov_oversampling);
-  return passes * width <= double(In) / 4;
+  return products * width <= double(In) / 4;
 }
 
+/// The leading r left singular vectors U of T's mode-n unfolding and its singular values: all
+/// I_n of them from the Gram matrix (mode_svd Exact), or the leading r by a truncated SVD of the
+/// unfolding (the randomized HOSVD; randomized and block Krylov on the unfolding's short side).
 /// Returns whether the truncated SVD ran (false: the Gram matrix's eigenvectors).
 template <class S>
 bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const TuckerOptions& o,
@@ -185,13 +187,18 @@ bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const Tucke
   }
   SvdOptions so = o.mode_svd;
   so.rank = r;
-  so.center = false;
-  so.threads = 0;  // the caller's ThreadScope holds
-  so.progress = nullptr;
   so.seed = o.mode_svd.seed + n;
-  const Factorization f = truncated_svd(UnfoldingOperator<S>(T, n, norm2), so);
-  s = f.singular_values;
-  U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
+  const UnfoldingOperator<S> unfolding(T, n, norm2);
+  if (so.method == SvdMethod::Lanczos) {
+    so.center = false;
+    so.threads = 0;  // the caller's ThreadScope holds
+    so.progress = nullptr;
+    const Factorization f = truncated_svd(unfolding, so);
+    s = f.singular_values;
+    U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
+  } else {  // randomized and block Krylov: on the short side, no J-long block
+    detail::unfolding_left_singular_vectors(unfolding, r, so, U, s);
+  }
   largest_entry_positive(U);  // the Gram path's signs
   return true;
 }

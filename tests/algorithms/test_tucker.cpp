@@ -89,13 +89,44 @@ TEST(Multilinear, UnfoldingOperatorIsTheUnfolding) {
   }
 }
 
+TEST(Multilinear, ShortSidePassesAreTheUnfoldingsProducts) {
+  // The randomized HOSVD's passes: T_(n) T_(n)^T X and (T_(n)^T X)^T (T_(n)^T X). The shape splits every mode's columns into several blocks (mode 0:
+  // 4 blocks of 54 columns; mode 1: 600 slices in 16 chunks; mode 2, the last: 4 blocks of rows).
+  Tensor<double> T({600, 3, 70});
+  for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::cos(0.013 * double(i)) + 0.02 * double(i % 13);
+  const Tensor<float> T32 = T.cast<float>();
+  const Tensor<double> T64 = T32.cast<double>();
+  for (std::size_t n = 0; n < 3; ++n) {
+    const UnfoldingOperator<double> A(T, n);
+    const MatrixXd U = T.unfold(n);
+    const MatrixXd X = test::gaussian(U.rows(), 5, unsigned(n + 3));
+    const MatrixXd G = U * (U.transpose() * X), Z = U.transpose() * X;
+    EXPECT_LT((A.gram_times(X) - G).norm(), 1e-12 * G.norm()) << n;
+    EXPECT_LT((A.projected_gram(X) - Z.transpose() * Z).norm(), 1e-12 * (Z.transpose() * Z).norm()) << n;
+    MatrixXd one, two;
+    {
+      ThreadScope t(1);
+      one = A.gram_times(X);
+    }
+    {
+      ThreadScope t(2);
+      two = A.gram_times(X);
+    }
+    EXPECT_EQ(one, two) << n;
+    const UnfoldingOperator<float> F(T32, n);
+    const UnfoldingOperator<double> D(T64, n);
+    EXPECT_LT((F.gram_times(X) - D.gram_times(X)).norm(), 1e-13 * D.gram_times(X).norm()) << n;
+    EXPECT_LT((F.projected_gram(X) - D.projected_gram(X)).norm(), 1e-13 * D.projected_gram(X).norm()) << n;
+  }
+}
+
 TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
   // A planted Tucker tensor with 1% noise: the truncated SVDs of the unfoldings (block Krylov and
   // Halko, one power step each) find the exact HOSVD's subspaces, so the error, the factors'
   // spans and the leading singular values agree with the Gram matrices' to round-off levels.
-  // Mode 0 (200 rows, rank 2) takes the truncated SVD; modes 1 and 2, whose Gram matrices cost
+  // Mode 0 (240 rows, rank 2) takes the truncated SVD; modes 1 and 2, whose Gram matrices cost
   // less than its passes, take the Gram matrix, and the message says so.
-  const Tensor<double> T = planted({200, 30, 36}, {2, 4, 6}, 0.01);
+  const Tensor<double> T = planted({240, 30, 36}, {2, 4, 6}, 0.01);
   for (TuckerMethod method : {TuckerMethod::Hosvd, TuckerMethod::StHosvd}) {
     TuckerOptions exact;
     exact.method = method;
@@ -124,6 +155,27 @@ TEST(Tucker, RandomizedModeSvdsGiveTheExactHosvd) {
       EXPECT_EQ(e.summary.message.find("Gram"), std::string::npos) << e.summary.message;
     }
   }
+}
+
+TEST(Tucker, BlockKrylovModeSvdsKeepASteepSpectrumsSmallDirections) {
+  // The peers' smooth tensor, 1 / (0.001 + x_i + y_j + z_k) on [0, 1] grids: mode 0's singular
+  // values fall to 3.2e-6 of the first by the ninth. The short-side Krylov's products carry
+  // sigma^2 (1e-11 there): a deflation floor far above round-off (1e-10) dropped that direction
+  // and the error was 11% above the exact HOSVD's.
+  const std::size_t I = 200, J = 40;
+  Tensor<double> T({I, J, J});
+  for (std::size_t i = 0; i < I; ++i)
+    for (std::size_t j = 0; j < J; ++j)
+      for (std::size_t k = 0; k < J; ++k)
+        T[(i * J + j) * J + k] = 1.0 / (1e-3 + double(i) / double(I - 1) + double(j) / double(J - 1) + double(k) / double(J - 1));
+  TuckerOptions o;
+  o.method = TuckerMethod::Hosvd;
+  o.ranks = {9, 9, 9};
+  const TuckerResult exact = tucker(T, o);
+  o.mode_svd.method = SvdMethod::BlockKrylov;
+  const TuckerResult krylov = tucker(T, o);
+  ASSERT_NE(krylov.summary.message.find("exact Gram matrices for modes 1, 2"), std::string::npos) << krylov.summary.message;
+  EXPECT_LT(krylov.relative_error, 1.01 * exact.relative_error) << exact.relative_error << " " << krylov.relative_error;
 }
 
 TEST(Tucker, Float32TensorsGiveTheDoubleResult) {

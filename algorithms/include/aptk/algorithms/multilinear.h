@@ -54,6 +54,13 @@ class UnfoldingOperator final : public LinearOperator {
   std::optional<double> squared_norm() const override;
   std::string describe() const override;
 
+  // Passes for the unfolding's short side (left singular vectors without any J-long block):
+  // each reads T once, a block of columns of T_(n) at a time, and keeps only I_n-row results.
+  /// T_(n) T_(n)^T X: each block of columns is applied twice while it is in cache.
+  Eigen::MatrixXd gram_times(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
+  /// (T_(n)^T X)^T (T_(n)^T X), without storing T_(n)^T X.
+  Eigen::MatrixXd projected_gram(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
+
  private:
   /// Rows [first, first + count) of the first or last mode's unfolding transposed (the tall
   /// matrix in T's storage), widened to double.
