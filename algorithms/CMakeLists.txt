@@ -56,7 +56,7 @@ add_library(aptk_algorithms
   src/svd.cpp
   src/tucker.cpp
   src/tucker_out_of_core.cpp
-  src/unfolding_krylov.cpp)
+  src/short_side_svd.cpp)
 add_library(aptk::algorithms ALIAS aptk_algorithms)
 set_target_properties(aptk_algorithms PROPERTIES EXPORT_NAME algorithms OUTPUT_NAME aptk_algorithms)
 target_include_directories(aptk_algorithms PUBLIC

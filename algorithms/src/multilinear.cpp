@@ -300,11 +300,11 @@ constexpr Index kColumnChunks = 16;
 
 /// Visits T_(n) a block of columns at a time, each block transposed, M_b (count x I_n), as it
 /// lies in T: a column-major view with T's stride, or row-major rows of the last mode's
-/// A x I_n matrix. About 128 KiB of floats (256 KiB of doubles) each: the two products of a
-/// Gram pass find the block in cache, so T is read once. visit(chunk, M_b).
+/// A x I_n matrix, detail::gram_block_rows(I_n) of them: the two products of a Gram pass find
+/// the block in cache, so T is read once. visit(chunk, M_b).
 template <class S, class Visit>
 void visit_column_blocks(const S* data, Index A, Index In, Index B, Visit&& visit) {
-  const Index nb = std::max<Index>(8, (Index(1) << 15) / std::max<Index>(1, In));
+  const Index nb = detail::gram_block_rows(In);
   // Work items: blocks of columns within a slice (row-major I_n x B); with B = 1, blocks of
   // rows of the row-major A x I_n matrix.
   const Index per_slice = B > 1 ? (B + nb - 1) / nb : 1;
@@ -326,38 +326,6 @@ void visit_column_blocks(const S* data, Index A, Index In, Index B, Visit&& visi
     }
 }
 
-// Z = M X and G = Z^T M for a block M in either layout: the skinny kernels read it as stored;
-// wider products widen it to double for GEMM.
-template <class S>
-void block_times(const Eigen::Ref<const detail::MatrixT<S>>& M, const Eigen::Ref<const MatrixXd>& X, MatrixXd& Z) {
-  if (X.cols() <= detail::kSkinnyMaxWidth) return detail::times_skinny<S>(M, X, Z);
-  Z.noalias() = M.template cast<double>() * X;
-}
-template <class S>
-void block_times(const Eigen::Ref<const detail::RowMatrixT<S>>& M, const Eigen::Ref<const MatrixXd>& X, MatrixXd& Z) {
-  if (X.cols() <= detail::kSkinnyMaxWidth) return detail::times_skinny_rows<S>(M, X, Z);
-  Z.noalias() = M.template cast<double>() * X;
-}
-template <class S>
-void add_transpose_times(const MatrixXd& Z, const Eigen::Ref<const detail::MatrixT<S>>& M, MatrixXd& G, MatrixXd& scratch) {
-  if (Z.cols() > detail::kSkinnyMaxWidth) {
-    G.noalias() += Z.transpose() * M.template cast<double>();
-    return;
-  }
-  detail::transpose_times_skinny<S>(Z, M, scratch);
-  G += scratch;
-}
-template <class S>
-void add_transpose_times(const MatrixXd& Z, const Eigen::Ref<const detail::RowMatrixT<S>>& M, MatrixXd& G,
-                         MatrixXd& scratch) {
-  if (Z.cols() > detail::kSkinnyMaxWidth) {
-    G.noalias() += Z.transpose() * M.template cast<double>();
-    return;
-  }
-  detail::transpose_times_skinny_rows<S>(Z, M, scratch);
-  G += scratch;
-}
-
 MatrixXd sum_in_order(std::vector<MatrixXd>& partial) {
   MatrixXd sum = std::move(partial[0]);
   for (std::size_t c = 1; c < partial.size(); ++c) sum += partial[c];
@@ -371,11 +339,8 @@ MatrixXd UnfoldingOperator<S>::gram_times(const Eigen::Ref<const MatrixXd>& X) c
   require_rows(X, rows(), "T_(n) T_(n)^T X");
   // Summed as (X^T T_(n) T_(n)^T)^T: the skinny kernels' Z^T M_b.
   std::vector<MatrixXd> partial(std::size_t(kColumnChunks), MatrixXd::Zero(X.cols(), In_));
-  visit_column_blocks(T_.data(), A_, In_, B_, [&](Index c, const auto& Mb) {
-    MatrixXd Z, scratch;
-    block_times<S>(Mb, X, Z);
-    add_transpose_times<S>(Z, Mb, partial[std::size_t(c)], scratch);
-  });
+  visit_column_blocks(T_.data(), A_, In_, B_,
+                      [&](Index c, const auto& Mb) { detail::add_block_gram<S>(Mb, X, partial[std::size_t(c)]); });
   return sum_in_order(partial).transpose();
 }
 
@@ -384,9 +349,7 @@ MatrixXd UnfoldingOperator<S>::projected_gram(const Eigen::Ref<const MatrixXd>& 
   require_rows(X, rows(), "(T_(n)^T X)^T (T_(n)^T X)");
   std::vector<MatrixXd> partial(std::size_t(kColumnChunks), MatrixXd::Zero(X.cols(), X.cols()));
   visit_column_blocks(T_.data(), A_, In_, B_, [&](Index c, const auto& Mb) {
-    MatrixXd Z;
-    block_times<S>(Mb, X, Z);
-    partial[std::size_t(c)].noalias() += Z.transpose() * Z;
+    detail::add_block_projected_gram<S>(Mb, X, partial[std::size_t(c)]);
   });
   return sum_in_order(partial);
 }

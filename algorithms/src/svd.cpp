@@ -12,7 +12,7 @@
 #include "aptk/core/error.h"
 #include "aptk/core/rng.h"
 #include "lapack.h"
-#include "subspace_basis.h"
+#include "short_side_svd.h"
 #include "aptk/core/skinny_products.h"
 
 namespace aptk {
@@ -109,63 +109,6 @@ class Transposed final : public LinearOperator {
  private:
   const LinearOperator& A_;
 };
-
-/// X B and X^T W for a tall X in memory through DenseOperator: the skinny kernels (one pass
-/// over X, no packing) where B or W is thin, so the sketches' QR and Gram-Schmidt steps run at
-/// the bandwidth of X instead of paying GEMM's packing of tall thin operands.
-MatrixXd tall_times(const Eigen::Ref<const MatrixXd>& X, const Eigen::Ref<const MatrixXd>& B) {
-  if (X.outerStride() != X.rows()) return X * B;
-  MatrixXd Y;
-  DenseOperator<double>(X.data(), X.rows(), X.cols(), nullptr).apply(B, Y);
-  return Y;
-}
-MatrixXd tall_transpose_times(const Eigen::Ref<const MatrixXd>& X, const Eigen::Ref<const MatrixXd>& W) {
-  if (X.outerStride() != X.rows()) return X.transpose() * W;
-  MatrixXd Z;
-  DenseOperator<double>(X.data(), X.rows(), X.cols(), nullptr).apply_transpose(W, Z);
-  return Z;
-}
-
-/// Orthonormal basis of a row-distributed Y of full column rank by TSQR: each
-/// block's Householder R, then the QR of the stacked R factors.
-MatrixXd tsqr_basis(const MatrixXd& Y, const Communicator& comm) {
-  const Index mp = Y.rows(), l = Y.cols(), r = std::min(mp, l);
-  Eigen::HouseholderQR<MatrixXd> local(Y);
-  MatrixXd R = MatrixXd::Zero(l, l);
-  if (r > 0) R.topRows(r) = local.matrixQR().topRows(r).triangularView<Eigen::Upper>();
-  const MatrixXd stacked = gather_all_rows(comm, R);  // (P l) x l
-  Eigen::HouseholderQR<MatrixXd> global(stacked);
-  const MatrixXd Q2 = global.householderQ() * MatrixXd::Identity(stacked.rows(), l);
-  if (r == 0) return MatrixXd(mp, l);
-  const MatrixXd Q1 = local.householderQ() * MatrixXd::Identity(mp, r);
-  return Q1 * Q2.middleRows(Index(comm.rank()) * l, r);
-}
-
-/// Orthonormal basis of range(Y) for a tall Y: Cholesky QR twice (CholQR2:
-/// orthogonal to round-off after the second pass, BLAS-3 only), falling back to
-/// Householder QR when the Gram matrix is numerically singular. Takes Y's storage (callers
-/// move their sketch in), so a basis and its product are the only tall blocks beside the data.
-MatrixXd orthonormal_basis(MatrixXd Y, const Communicator& comm) {
-  MatrixXd Q = std::move(Y);
-  for (int pass = 0; pass < 2; ++pass) {
-    MatrixXd G = tall_transpose_times(Q, Q);
-    comm.sum(G);
-    Eigen::LLT<MatrixXd> llt(G);
-    const double dmin = llt.info() == Eigen::Success ? llt.matrixL().toDenseMatrix().diagonal().minCoeff() : 0.0;
-    const double dmax = std::sqrt(G.diagonal().maxCoeff());
-    if (!(dmin > 1e-6 * dmax)) {  // condition number beyond ~1e6: Cholesky QR would lose orthogonality
-      // (Past the first pass Q spans what Y spanned.)
-      if (comm.size() > 1) return tsqr_basis(Q, comm);
-      Eigen::HouseholderQR<MatrixXd> qr(std::move(Q));
-      return qr.householderQ() * MatrixXd::Identity(qr.rows(), qr.cols());
-    }
-    // Q U^-1 as one pass: U is small and, past the check above, well conditioned. (Into a fresh
-    // block: the skinny kernels over the whole of Q beat an in-place pass by rows by ~20%.)
-    const MatrixXd Uinv = llt.matrixU().solve(MatrixXd::Identity(G.rows(), G.cols()));
-    Q = tall_times(Q, Uinv);
-  }
-  return Q;
-}
 
 /// Gram operator G = A^T A (or A A^T) for Spectra, A = X or X - 1 mean.
 class GramOperator {
@@ -271,125 +214,51 @@ Triplets lanczos_svd(const DataOperator& op, const SvdOptions& o, ProgressReport
   return t;
 }
 
-Triplets randomized_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
-  const Index n = op.cols();
-  const Index l = std::min<Index>(o.rank + o.oversampling, std::min(op.total_rows, n));
-  MatrixXd omega(n, l);
-  Rng rng(o.seed);
-  for (Index j = 0; j < l; ++j)
-    for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
-  MatrixXd Y = op.times(omega);
-  bool cancelled = false;
-  int done = 0;
-  for (int q = 0; q < o.power_iterations && !cancelled; ++q, ++done) {
-    const MatrixXd Z =
-        orthonormal_basis(op.transpose_times(orthonormal_basis(std::move(Y), op.comm)), serial_communicator());
-    Y = op.times(Z);
-    // Rank 0's callback decides for every process; a cancelled run ends with the basis it has.
-    cancelled = !op.comm.agree(progress.update(std::size_t(q + 1), "power iteration"));
-  }
-  const MatrixXd Q = orthonormal_basis(std::move(Y), op.comm);
-  const MatrixXd Bt = op.transpose_times(Q);  // n x l = (Q^T A)^T
-  MatrixXd P, R;
-  VectorXd S;
-  detail::thin_svd(Bt, P, S, R);
-  // Bt = P S R^T  =>  A ~ Q B = (Q R) S P^T
+/// Block Krylov and randomized SVDs from op's column side (short_side_svd.h; a wide matrix comes
+/// here as its transpose): every basis has n rows, each step is one fused product of
+/// (A - 1 mean)^T (A - 1 mean), summed over the processes, and U = A V / sigma is the one
+/// m-long block.
+Triplets short_side_triplets(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
+  const Index n = op.cols(), small = std::min(op.total_rows, n);
+  const bool krylov = o.method == SvdMethod::BlockKrylov;
+  detail::GramProducts p;
+  p.dim = n;
+  p.cap = small;
+  p.gram = [&](const MatrixXd& X) {
+    MatrixXd Y;
+    op.A.apply_gram(X, Y);
+    op.comm.sum(Y);
+    // (A - 1 mu)^T (A - 1 mu) X = A^T A X - m mu^T (mu X), as 1^T A = m mu.
+    if (op.mean) Y.noalias() -= double(op.total_rows) * op.mean->transpose() * ((*op.mean) * X);
+    return Y;
+  };
+  p.projected_gram = [&](const MatrixXd& K) {
+    const MatrixXd Z = op.times(K);
+    MatrixXd H = Z.transpose() * Z;
+    op.comm.sum(H);
+    return H;
+  };
+  const Index b = std::min<Index>(o.rank + (krylov ? o.krylov_oversampling : o.oversampling), small);
+  progress.set_total(std::size_t(std::max<Index>(krylov ? std::min<Index>(o.krylov_iterations, small / b - 1)
+                                                         : o.power_iterations, 0)));
+  // Rank 0's callback decides for every process; a cancelled run ends with the space it has.
+  p.keep_going = [&](int i) {
+    return op.comm.agree(progress.update(std::size_t(i), krylov ? "Krylov block" : "power iteration"));
+  };
+  detail::ShortSideResult e = detail::short_side_svd(p, o.rank, o);
   Triplets t;
-  t.S = S.head(o.rank);
-  t.V = P.leftCols(o.rank);
-  t.U = Q * R.leftCols(o.rank);
-  t.iterations = done;
-  if (cancelled) {
+  t.S = std::move(e.sigma);
+  t.V = std::move(e.V);
+  t.U = op.times(t.V);
+  for (Index j = 0; j < t.U.cols(); ++j) t.U.col(j) /= (t.S(j) > 0 ? t.S(j) : 1.0);
+  t.iterations = e.iterations;
+  if (e.cancelled) {
     t.status = Status::Cancelled;
     t.problem = "cancelled by the progress callback";
-  }
-  return t;
-}
-
-}  // namespace
-
-// (Declared, with its contract, in subspace_basis.h: the tensor unfoldings' short-side Krylov uses it too.)
-MatrixXd detail::deflated_complement(const Eigen::Ref<const MatrixXd>& K, MatrixXd Y, double floor, const Communicator& comm) {
-  for (int round = 0; round < 2; ++round) {
-    MatrixXd C = tall_transpose_times(K, Y);
-    comm.sum(C);
-    Y -= tall_times(K, C);
-    MatrixXd G = tall_transpose_times(Y, Y);
-    comm.sum(G);  // the same G on every process: the same directions kept
-    const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(G);
-    // Past the first round Y is orthonormal to about 1e-6: anything far below 1 collapsed.
-    const double keep_above = round == 0 ? floor * floor : 0.25;
-    std::vector<Index> kept;
-    for (Index j = 0; j < G.cols(); ++j)
-      if (eig.eigenvalues()(j) > keep_above) kept.push_back(j);
-    if (kept.empty()) return MatrixXd(Y.rows(), 0);
-    MatrixXd T(G.cols(), Index(kept.size()));
-    for (std::size_t j = 0; j < kept.size(); ++j)
-      T.col(Index(j)) = eig.eigenvectors().col(kept[j]) / std::sqrt(eig.eigenvalues()(kept[j]));
-    Y = tall_times(Y, T);
-  }
-  return Y;
-}
-
-namespace {
-
-/// Musco and Musco (2015), "Randomized block Krylov methods for stronger and faster approximate
-/// singular value decomposition", Algorithm 2: an orthonormal basis K of the Krylov space
-/// [A W, (A A^T) A W, ..., (A A^T)^q A W] for a Gaussian n x b W, then Rayleigh-Ritz: the SVD of
-/// K^T A. Its products A^T K_i are the power steps' own, kept, so K^T A costs one product more:
-/// 2q + 2 passes of b columns in all, where Halko's Algorithm 4.4 takes 2q + 2 of k + p, and
-/// with a far smaller error for slowly decaying spectra (gap-independent (1 + eps) bounds in
-/// q ~ 1/sqrt(eps) rather than 1/eps). Each new block keeps only its directions outside the
-/// space above 1e-10 of its norm; the iteration stops where the space would pass min(m, n)
-/// columns, or where a block adds nothing (the space is invariant: Rayleigh-Ritz is exact).
-Triplets block_krylov_svd(const DataOperator& op, const SvdOptions& o, ProgressReporter& progress) {
-  const Index n = op.cols(), small = std::min(op.total_rows, n);
-  const Index b = std::min<Index>(o.rank + o.krylov_oversampling, small);
-  const Index q_max = std::min<Index>(o.krylov_iterations, small / b - 1);
-  progress.set_total(std::size_t(std::max<Index>(q_max, 0)));
-  MatrixXd omega(n, b);
-  Rng rng(o.seed);
-  for (Index j = 0; j < b; ++j)
-    for (Index i = 0; i < n; ++i) omega(i, j) = rng.normal();
-  MatrixXd first = op.times(omega);
-  MatrixXd K(first.rows(), (q_max + 1) * b);  // this process's rows of the basis, filled to `width`
-  MatrixXd Zt(n, (q_max + 1) * b);            // A^T K
-  K.leftCols(b) = orthonormal_basis(std::move(first), op.comm);  // b columns even for data of lower rank
-  Index width = b, last = 0, last_width = b;          // the newest block: K.middleCols(last, last_width)
-  Triplets t;
-  t.iterations = 0;
-  bool invariant = false;
-  for (Index i = 0; i < q_max; ++i) {
-    Zt.middleCols(last, last_width) = op.transpose_times(K.middleCols(last, last_width));
-    MatrixXd Y = op.times(Zt.middleCols(last, last_width));
-    const double norm = std::sqrt(op.comm.max(Y.colwise().squaredNorm().maxCoeff()));
-    MatrixXd next = detail::deflated_complement(K.leftCols(width), std::move(Y), 1e-10 * norm, op.comm);
-    if (next.cols() == 0) {
-      invariant = true;
-      break;
-    }
-    last = width;
-    last_width = next.cols();
-    K.middleCols(last, last_width) = next;
-    width += last_width;
-    ++t.iterations;
-    if (!op.comm.agree(progress.update(std::size_t(i + 1), "Krylov block"))) {
-      t.status = Status::Cancelled;
-      t.problem = "cancelled by the progress callback";
-      break;
-    }
-  }
-  if (!invariant) Zt.middleCols(last, last_width) = op.transpose_times(K.middleCols(last, last_width));
-  // A ~ K K^T A = K Zt^T, Zt = P S R^T  =>  A ~ (K R) S P^T
-  MatrixXd P, R;
-  VectorXd S;
-  detail::thin_svd(Zt.leftCols(width), P, S, R);
-  t.S = S.head(o.rank);
-  t.V = P.leftCols(o.rank);
-  t.U = K.leftCols(width) * R.leftCols(o.rank);
-  if (t.iterations < o.krylov_iterations && t.status == Status::Success)
+  } else if (krylov && t.iterations < o.krylov_iterations) {
     t.note = concat("block Krylov stopped after ", t.iterations, " of ", o.krylov_iterations, " blocks: ",
-                    invariant ? "the space is invariant (exact)" : "the space fills min(m, n)");
+                    e.invariant ? "the space is invariant (exact)" : "the space fills min(m, n)");
+  }
   return t;
 }
 
@@ -479,8 +348,9 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
     method = (entries <= 2.5e6 || options.rank > small / 4) ? SvdMethod::Exact : SvdMethod::BlockKrylov;
   }
 
-  // A wide matrix is sketched as its transpose: the Gaussian test matrix, the bases and their
-  // QR steps then have min(m, n) rows instead of n (a 200 x 40000 unfolding: 200 x l).
+  // The randomized methods build their spaces on the columns' side (n-row bases); a wide
+  // matrix's short side is its rows, so it is taken as its transpose (a 200 x 40000 unfolding:
+  // bases of 200 rows). Centered or distributed, the columns' side serves.
   const bool transpose = (method == SvdMethod::Randomized || method == SvdMethod::BlockKrylov) && !options.center &&
                          comm.size() == 1 && m < n;
   const Transposed At(A);
@@ -490,9 +360,9 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   switch (method) {
     case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
     case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
-    case SvdMethod::BlockKrylov: t = block_krylov_svd(sketched, options, progress); break;
+    case SvdMethod::BlockKrylov:
     case SvdMethod::Randomized:
-    case SvdMethod::Auto: t = randomized_svd(sketched, options, progress); break;
+    case SvdMethod::Auto: t = short_side_triplets(sketched, options, progress); break;
   }
   if (transpose) std::swap(t.U, t.V);
   fix_signs(t);

@@ -8,7 +8,7 @@
 #include "aptk/algorithms/factorization_io.h"
 #include "aptk/algorithms/multilinear.h"
 #include "aptk/core/error.h"
-#include "unfolding_krylov.h"
+#include "short_side_svd.h"
 
 namespace aptk {
 
@@ -161,7 +161,7 @@ std::vector<std::size_t> all_but(std::size_t N, std::size_t skip) {
 }
 
 /// Whether mode n's leading r vectors are cheaper by the truncated SVD than by the Gram matrix:
-/// its thin products (2q + 3 of width w, unfolding_krylov.h) cost w I_n J multiply-adds each, the
+/// its thin products (2q + 3 of width w, short_side_svd.h) cost w I_n J multiply-adds each, the
 /// Gram matrix I_n^2 J / 2;
 /// the truncated SVD is taken where it saves at least half (a small mode, or a rank near the
 /// mode's size, takes the Gram matrix: cheaper, and exact).
@@ -196,8 +196,15 @@ bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const Tucke
     const Factorization f = truncated_svd(unfolding, so);
     s = f.singular_values;
     U = f.W * s.cwiseMax(std::numeric_limits<double>::min()).cwiseInverse().asDiagonal();  // W = U S
-  } else {  // randomized and block Krylov: on the short side, no J-long block
-    detail::unfolding_left_singular_vectors(unfolding, r, so, U, s);
+  } else {  // randomized and block Krylov on the unfolding's short side: no J-long block
+    detail::GramProducts p;
+    p.dim = unfolding.rows();
+    p.cap = std::min(unfolding.rows(), unfolding.cols());
+    p.gram = [&](const MatrixXd& X) { return unfolding.gram_times(X); };
+    p.projected_gram = [&](const MatrixXd& K) { return unfolding.projected_gram(K); };
+    detail::ShortSideResult e = detail::short_side_svd(p, r, so);
+    U = std::move(e.V);
+    s = std::move(e.sigma);
   }
   largest_entry_positive(U);  // the Gram path's signs
   return true;

@@ -105,6 +105,18 @@ void H5MatrixOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, Matr
   });
 }
 
+void H5MatrixOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols_, "A^T A X");
+  MatrixXd part;
+  Y.setZero(cols_, X.cols());
+  for_each_block([&](Index, const auto& B) {
+    using T = typename std::decay_t<decltype(B)>::Scalar;
+    const RowMajorOperator<T> block(B.data(), B.rows(), B.cols(), nullptr);
+    block.apply_gram(X, part);
+    Y += part;
+  });
+}
+
 std::optional<double> H5MatrixOperator::squared_norm() const {
   if (!norm2_) {
     double s = 0;

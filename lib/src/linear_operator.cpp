@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <type_traits>
+#include <vector>
 
 #include "aptk/core/error.h"
 #include "aptk/core/skinny_products.h"
@@ -35,6 +36,12 @@ MatrixXd LinearOperator::to_dense() const {
     A.middleCols(c0, nc) = Y;
   }
   return A;
+}
+
+void LinearOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  MatrixXd Z;
+  apply(X, Z);
+  apply_transpose(Z, Y);
 }
 
 MatrixXd LinearOperator::times(const Eigen::Ref<const MatrixXd>& X) const {
@@ -89,6 +96,31 @@ void DenseOperator<Scalar, Layout>::apply(const Eigen::Ref<const MatrixXd>& X, M
       Y.middleRows(r0, nr).noalias() = block * X;
     }
   }
+}
+
+template <class Scalar, int Layout>
+void DenseOperator<Scalar, Layout>::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols(), "A^T A X");
+  // Blocks of rows (gram_block_rows), in fixed chunks whose partial sums are added in chunk
+  // order (the same result on any thread count); Y is summed transposed, the skinny kernels'
+  // Z^T A_b.
+  const Index m = rows(), n = cols();
+  const Index nb = detail::gram_block_rows(n);
+  const Index blocks = (m + nb - 1) / nb, chunks = std::min<Index>(16, blocks);
+  std::vector<MatrixXd> partial(std::size_t(std::max<Index>(chunks, 1)), MatrixXd::Zero(X.cols(), n));
+#pragma omp parallel for schedule(static)
+  for (Index c = 0; c < chunks; ++c)
+    for (Index b = c * blocks / chunks; b < (c + 1) * blocks / chunks; ++b) {
+      const Index r0 = b * nb, nr = std::min(nb, m - r0);
+      if constexpr (Layout == Eigen::RowMajor)
+        detail::add_block_gram<Scalar>(Eigen::Ref<const detail::RowMatrixT<Scalar>>(A_.middleRows(r0, nr)), X,
+                                       partial[std::size_t(c)]);
+      else
+        detail::add_block_gram<Scalar>(Eigen::Ref<const detail::MatrixT<Scalar>>(A_.middleRows(r0, nr)), X,
+                                       partial[std::size_t(c)]);
+    }
+  for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
+  Y = partial[0].transpose();
 }
 
 template <class Scalar, int Layout>

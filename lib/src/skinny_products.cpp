@@ -118,6 +118,68 @@ void transpose_times_skinny_rows(const Eigen::Ref<const Eigen::MatrixXd>& W, con
 
 #endif
 
+namespace {
+// One body for both layouts (M: a Ref of either): Z = M X, then Z^T M or Z^T Z.
+template <class T, class M>
+void block_times(const M& A, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Z) {
+  if (X.cols() > kSkinnyMaxWidth) {
+    Z.noalias() = A.template cast<double>() * X;
+  } else if constexpr (M::IsRowMajor) {
+    times_skinny_rows<T>(A, X, Z);
+  } else {
+    times_skinny<T>(A, X, Z);
+  }
+}
+
+template <class T, class M>
+void block_gram(const M& A, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
+  Eigen::MatrixXd Z, part;
+  block_times<T>(A, X, Z);
+  if (Z.cols() > kSkinnyMaxWidth) {
+    Gt.noalias() += Z.transpose() * A.template cast<double>();
+    return;
+  }
+  if constexpr (M::IsRowMajor) transpose_times_skinny_rows<T>(Z, A, part);
+  else transpose_times_skinny<T>(Z, A, part);
+  Gt += part;
+}
+
+template <class T, class M>
+void block_projected_gram(const M& A, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& H) {
+  Eigen::MatrixXd Z;
+  block_times<T>(A, X, Z);
+  H.noalias() += Z.transpose() * Z;
+}
+}  // namespace
+
+template <class T>
+void add_block_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
+  block_gram<T>(M, X, Gt);
+}
+template <class T>
+void add_block_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
+  block_gram<T>(M, X, Gt);
+}
+template <class T>
+void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                              Eigen::MatrixXd& H) {
+  block_projected_gram<T>(M, X, H);
+}
+template <class T>
+void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                              Eigen::MatrixXd& H) {
+  block_projected_gram<T>(M, X, H);
+}
+
+template void add_block_gram<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<float>(const Eigen::Ref<const RowMatrixT<float>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<double>(const Eigen::Ref<const RowMatrixT<double>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<float>(const Eigen::Ref<const RowMatrixT<float>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<double>(const Eigen::Ref<const RowMatrixT<double>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+
 template void times_skinny<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
 template void times_skinny<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
 template void transpose_times_skinny<float>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXf>&, Eigen::MatrixXd&);

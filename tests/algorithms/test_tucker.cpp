@@ -90,9 +90,10 @@ TEST(Multilinear, UnfoldingOperatorIsTheUnfolding) {
 }
 
 TEST(Multilinear, ShortSidePassesAreTheUnfoldingsProducts) {
-  // The randomized HOSVD's passes: T_(n) T_(n)^T X and (T_(n)^T X)^T (T_(n)^T X). The shape splits every mode's columns into several blocks (mode 0:
-  // 4 blocks of 54 columns; mode 1: 600 slices in 16 chunks; mode 2, the last: 4 blocks of rows).
-  Tensor<double> T({600, 3, 70});
+  // The randomized HOSVD's passes: T_(n) T_(n)^T X and (T_(n)^T X)^T (T_(n)^T X). The shape
+  // splits every mode's columns into several blocks of 256 (mode 0: 9 blocks; mode 1: 600
+  // slices in 16 chunks; mode 2, the last: 8 blocks of rows).
+  Tensor<double> T({600, 3, 700});
   for (std::size_t i = 0; i < T.size(); ++i) T[i] = std::cos(0.013 * double(i)) + 0.02 * double(i % 13);
   const Tensor<float> T32 = T.cast<float>();
   const Tensor<double> T64 = T32.cast<double>();

@@ -13,8 +13,8 @@ namespace {
 
 using Eigen::MatrixXd;
 
-/// A X and A^T X for widths 1 (a vector), 3, 13 and 26 (the skinny kernels' tile shapes) and
-/// 40 (GEMM), against the dense matrix, to `tol` relative to the product's norm.
+/// A X, A^T X and A^T A X for widths 1 (a vector), 3, 13 and 26 (the skinny kernels' tile
+/// shapes) and 40 (GEMM), against the dense matrix, to `tol` relative to the product's norm.
 void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol) {
   ASSERT_EQ(A.rows(), dense.rows());
   ASSERT_EQ(A.cols(), dense.cols());
@@ -23,6 +23,10 @@ void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol)
     const MatrixXd AX = dense * X, AtZ = dense.transpose() * Z;
     EXPECT_LE((A.times(X) - AX).norm(), tol * AX.norm()) << A.describe() << ", width " << p;
     EXPECT_LE((A.transpose_times(Z) - AtZ).norm(), tol * AtZ.norm()) << A.describe() << ", width " << p;
+    MatrixXd G;
+    A.apply_gram(X, G);
+    const MatrixXd AtAX = dense.transpose() * AX;
+    EXPECT_LE((G - AtAX).norm(), tol * AtAX.norm()) << A.describe() << ", width " << p;
   }
   EXPECT_LE((A.to_dense() - dense).norm(), tol * dense.norm()) << A.describe();
   if (const auto n2 = A.squared_norm()) {
@@ -31,6 +35,8 @@ void expect_products(const LinearOperator& A, const MatrixXd& dense, double tol)
   // A block of the wrong height is bad input, named.
   EXPECT_THROW(A.times(MatrixXd::Zero(dense.cols() + 1, 1)), InputError);
   EXPECT_THROW(A.transpose_times(MatrixXd::Zero(dense.rows() + 1, 1)), InputError);
+  MatrixXd G;
+  EXPECT_THROW(A.apply_gram(MatrixXd::Zero(dense.cols() + 1, 1), G), InputError);
 }
 
 TEST(LinearOperator, DenseDoubleIsAViewAndMatchesTheProduct) {
@@ -127,6 +133,18 @@ TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
     A->apply(X, serial);
     omp_set_num_threads(2);
     A->apply(X, parallel);
+    EXPECT_EQ(serial, parallel) << A->describe();
+  }
+  // A^T A X sums blocks of 364 rows in fixed chunks: 9 blocks, both layouts.
+  const MatrixXd T = test::gaussian(3000, 90, 6);
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = T.cast<float>();
+  const DenseOperator<double> Ad(T);
+  const RowMajorOperator<float> Ar(R.data(), R.rows(), R.cols(), nullptr);
+  for (const LinearOperator* A : {static_cast<const LinearOperator*>(&Ad), static_cast<const LinearOperator*>(&Ar)}) {
+    omp_set_num_threads(1);
+    A->apply_gram(X, serial);
+    omp_set_num_threads(2);
+    A->apply_gram(X, parallel);
     EXPECT_EQ(serial, parallel) << A->describe();
   }
   omp_set_num_threads(before);

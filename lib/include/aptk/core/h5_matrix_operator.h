@@ -37,6 +37,8 @@ class H5MatrixOperator final : public LinearOperator {
   Eigen::Index cols() const override { return cols_; }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// A^T A X in one pass over the file (each block of rows applied twice as it is read).
+  void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// One pass over the file (remembered).
   std::optional<double> squared_norm() const override;
   /// One pass over the file (remembered).

@@ -43,6 +43,11 @@ class LinearOperator {
   /// Y = A^T X.
   virtual void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const = 0;
 
+  /// Y = A^T A X (X with cols() rows): the randomized SVDs' products on the columns' side. The
+  /// default takes two products with a rows() x p block between them; a dense matrix reads
+  /// itself once, applying each block of rows twice while it is in cache.
+  virtual void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const;
+
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
   /// nullopt for a procedural operator (algorithms then estimate it with random probes).
   virtual std::optional<double> squared_norm() const { return std::nullopt; }
@@ -84,6 +89,7 @@ class DenseOperator final : public LinearOperator {
   Eigen::Index cols() const override { return A_.cols(); }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   std::optional<double> squared_norm() const override;
   std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;

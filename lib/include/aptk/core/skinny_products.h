@@ -6,6 +6,8 @@
 // thread count: every output entry is summed in a fixed order.
 #pragma once
 
+#include <algorithm>
+
 #include "aptk/core/eigen.h"
 
 namespace aptk::detail {
@@ -34,6 +36,30 @@ void times_skinny_rows(const Eigen::Ref<const RowMatrixT<T>>& X, const Eigen::Re
 template <class T>
 void transpose_times_skinny_rows(const Eigen::Ref<const Eigen::MatrixXd>& W, const Eigen::Ref<const RowMatrixT<T>>& X,
                                  Eigen::MatrixXd& G);
+
+/// Rows per block for the Gram passes below over a matrix of n columns: 32768 / n (256 KiB of
+/// doubles) but at least 256, where the kernels' cost per call stops mattering (a 20000 x 2000
+/// block Krylov SVD: 0.29 s with 64-row blocks, 0.18 s with 256; the last-level cache keeps a
+/// block between its two products).
+inline Eigen::Index gram_block_rows(Eigen::Index n) {
+  return std::max<Eigen::Index>(256, (Eigen::Index(1) << 15) / std::max<Eigen::Index>(1, n));
+}
+
+/// Gram passes over a block M of rows of a tall matrix (either layout), the block read once and
+/// applied twice while in cache: G^T += (M X)^T M, i.e. G += M^T M X, and H += (M X)^T (M X).
+/// The skinny kernels up to kSkinnyMaxWidth columns of X, GEMM on M widened to double past it.
+template <class T>
+void add_block_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                    Eigen::MatrixXd& Gt);
+template <class T>
+void add_block_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                    Eigen::MatrixXd& Gt);
+template <class T>
+void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                              Eigen::MatrixXd& H);
+template <class T>
+void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+                              Eigen::MatrixXd& H);
 
 /// The double overloads without naming T (Eigen expressions do not deduce it).
 inline void times_skinny(const Eigen::Ref<const Eigen::MatrixXd>& X, const Eigen::Ref<const Eigen::MatrixXd>& B,
