@@ -118,9 +118,11 @@ def factor_rows(args):
         print("| method | where | peak RSS | peak / input | factor s | passes | s per pass | pass / read | rel. error |")
         print("|---|---|---|---|---|---|---|---|---|")
         for name, method, extra, passes_of in [
-            # sketch, 2 per power iteration, the projection, ||X||^2 (PCA: and the mean)
-            ("svd", "svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 1),
-            ("pca", "pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: 1 + 2 * 4 + 1 + 2),
+            # reads of X: G = X^T X applied to the sketch and once per power iteration (one read
+            # each, both products per block), the Rayleigh-Ritz projection, U = X V, ||X||^2
+            # (PCA: and the mean)
+            ("svd", "svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: (1 + 4) + 1 + 1 + 1),
+            ("pca", "pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: (1 + 4) + 1 + 1 + 2),
             ("nmf", "nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
             # one pass per iteration (Hamerly's reads only the points its bounds leave in doubt), plus
             # the column moments and the final assignment (k-means++ seeding is in init_seconds)

@@ -362,7 +362,12 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
     case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
     case SvdMethod::BlockKrylov:
     case SvdMethod::Randomized:
-    case SvdMethod::Auto: t = short_side_triplets(sketched, options, progress); break;
+    case SvdMethod::Auto: {  // (Auto is resolved above)
+      SvdOptions chosen = options;
+      chosen.method = method;
+      t = short_side_triplets(sketched, chosen, progress);
+      break;
+    }
   }
   if (transpose) std::swap(t.U, t.V);
   fix_signs(t);

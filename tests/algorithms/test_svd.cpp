@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/QR>
+
 #include <Eigen/SVD>
 
 #include "../test_util.h"
@@ -176,6 +178,23 @@ TEST(Svd, BadInputs) {
   EXPECT_THROW(truncated_svd(bad, o), InputError);
   o.power_iterations = -1;
   EXPECT_THROW(truncated_svd(X, o), InputError);
+}
+
+TEST(Svd, AutoTakesBlockKrylovForALargeMatrix) {
+  // 2000 x 1300 (2.6 million entries, past auto's exact limit) of planted rank 8 with known
+  // singular values 1, 0.6, 0.36, ...: auto resolves to block Krylov, which finds them.
+  const Eigen::HouseholderQR<MatrixXd> qu(test::gaussian(2000, 8, 21)), qv(test::gaussian(1300, 8, 22));
+  const MatrixXd U = qu.householderQ() * MatrixXd::Identity(2000, 8), V = qv.householderQ() * MatrixXd::Identity(1300, 8);
+  Eigen::VectorXd s(8);
+  for (Eigen::Index i = 0; i < 8; ++i) s(i) = std::pow(0.6, double(i));
+  const MatrixXd X = U * s.asDiagonal() * V.transpose();
+  SvdOptions o;
+  o.rank = 5;
+  const Factorization f = truncated_svd(X, o);
+  EXPECT_EQ(f.summary.method, "svd-krylov");
+  EXPECT_LT((f.singular_values - s.head(5)).cwiseAbs().maxCoeff(), 1e-12);
+  const MatrixXd P = f.H.transpose() * f.H;  // the top-5 right space
+  EXPECT_LT((P - V.leftCols(5) * V.leftCols(5).transpose()).norm(), 1e-10);
 }
 
 TEST(Svd, RandomizedIsDeterministicForASeed) {
