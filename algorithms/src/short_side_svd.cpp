@@ -51,13 +51,24 @@ MatrixXd orthonormal_columns(const MatrixXd& Y) {
 
 }  // namespace
 
+namespace {
+Index block_width(const SvdOptions& o, int r, Index cap) {
+  const bool krylov = o.method == SvdMethod::BlockKrylov;
+  return std::min<Index>(r + (krylov ? o.krylov_oversampling : o.oversampling), cap);
+}
+}  // namespace
+
+Index short_side_steps(const SvdOptions& o, int r, Index cap) {
+  if (o.method != SvdMethod::BlockKrylov) return o.power_iterations;
+  return std::max<Index>(0, std::min<Index>(o.krylov_iterations, cap / block_width(o, r, cap) - 1));
+}
+
 ShortSideResult short_side_svd(const GramProducts& p, int r, const SvdOptions& o) {
   const Index d = p.dim;
   APTK_CHECK(r >= 1 && r <= p.cap && p.cap <= d, "rank ", r, " from a short side of ", d);
   const bool krylov = o.method == SvdMethod::BlockKrylov;
   APTK_CHECK(krylov || o.method == SvdMethod::Randomized, "short-side SVD by ", to_string(o.method));
-  const Index b = std::min<Index>(r + (krylov ? o.krylov_oversampling : o.oversampling), p.cap);
-  const Index steps = krylov ? std::min<Index>(o.krylov_iterations, p.cap / b - 1) : o.power_iterations;
+  const Index b = block_width(o, r, p.cap), steps = short_side_steps(o, r, p.cap);
 
   MatrixXd omega(d, b);
   Rng rng(o.seed);

@@ -7,8 +7,10 @@
 // [G Omega, G^2 Omega, ...] for G = A^T A and a Gaussian d x b Omega; built there, every basis
 // has d rows, each step is one product of G (one read of A where the operator fuses it:
 // LinearOperator::apply_gram), and Rayleigh-Ritz on that side, V from the eigenvectors of
-// K^T G K, is at least as accurate as the left-side one: ||A - A P_K|| <= ||A - Q Q^T A|| for
-// Q = A (the basis before G's last factor). The long factor is then one product, U = A V / sigma.
+// K^T G K, is at least as accurate as the left-side one: K spans A^T Q for the published left
+// basis Q, and A P_K is the best approximation of A with rows in that span, which Q Q^T A also
+// has (so ||A - A P_K|| <= ||A - Q Q^T A||). The long factor is one product, U = A V / sigma.
+// A tensor unfolding (Tucker's mode SVDs) is served the same way from its row side.
 #pragma once
 
 #include <functional>
@@ -43,5 +45,9 @@ struct ShortSideResult {
 ///   re-orthonormalized at every step; b = r + oversampling, q = power_iterations): the basis of
 ///   G^(q+1) Omega, then the same Rayleigh-Ritz step.
 ShortSideResult short_side_svd(const GramProducts& products, int r, const SvdOptions& o);
+
+/// How many steps short_side_svd takes after its first product (for a progress bar's total):
+/// Krylov blocks, capped where the space would pass `cap` columns, or power iterations.
+Eigen::Index short_side_steps(const SvdOptions& o, int r, Eigen::Index cap);
 
 }  // namespace aptk::detail

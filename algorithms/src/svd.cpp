@@ -238,9 +238,7 @@ Triplets short_side_triplets(const DataOperator& op, const SvdOptions& o, Progre
     op.comm.sum(H);
     return H;
   };
-  const Index b = std::min<Index>(o.rank + (krylov ? o.krylov_oversampling : o.oversampling), small);
-  progress.set_total(std::size_t(std::max<Index>(krylov ? std::min<Index>(o.krylov_iterations, small / b - 1)
-                                                         : o.power_iterations, 0)));
+  progress.set_total(std::size_t(detail::short_side_steps(o, o.rank, small)));
   // Rank 0's callback decides for every process; a cancelled run ends with the space it has.
   p.keep_going = [&](int i) {
     return op.comm.agree(progress.update(std::size_t(i), krylov ? "Krylov block" : "power iteration"));

@@ -153,32 +153,32 @@ void block_projected_gram(const M& A, const Eigen::Ref<const Eigen::MatrixXd>& X
 }  // namespace
 
 template <class T>
-void add_block_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
+void add_block_gram(const Eigen::Ref<const MatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
   block_gram<T>(M, X, Gt);
 }
 template <class T>
-void add_block_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
+void add_block_gram(const Eigen::Ref<const RowMatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Gt) {
   block_gram<T>(M, X, Gt);
 }
 template <class T>
-void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                               Eigen::MatrixXd& H) {
   block_projected_gram<T>(M, X, H);
 }
 template <class T>
-void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                               Eigen::MatrixXd& H) {
   block_projected_gram<T>(M, X, H);
 }
 
-template void add_block_gram<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_gram<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_gram<float>(const Eigen::Ref<const RowMatrixT<float>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_gram<double>(const Eigen::Ref<const RowMatrixT<double>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_projected_gram<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_projected_gram<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_projected_gram<float>(const Eigen::Ref<const RowMatrixT<float>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
-template void add_block_projected_gram<double>(const Eigen::Ref<const RowMatrixT<double>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<float>(const Eigen::Ref<const Eigen::MatrixXf, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<double>(const Eigen::Ref<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<float>(const Eigen::Ref<const RowMatrixT<float>, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_gram<double>(const Eigen::Ref<const RowMatrixT<double>, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<float>(const Eigen::Ref<const Eigen::MatrixXf, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<double>(const Eigen::Ref<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<float>(const Eigen::Ref<const RowMatrixT<float>, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
+template void add_block_projected_gram<double>(const Eigen::Ref<const RowMatrixT<double>, 0, Eigen::OuterStride<>>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
 
 template void times_skinny<float>(const Eigen::Ref<const Eigen::MatrixXf>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);
 template void times_skinny<double>(const Eigen::Ref<const Eigen::MatrixXd>&, const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::MatrixXd&);

@@ -48,17 +48,19 @@ inline Eigen::Index gram_block_rows(Eigen::Index n) {
 /// Gram passes over a block M of rows of a tall matrix (either layout), the block read once and
 /// applied twice while in cache: G^T += (M X)^T M, i.e. G += M^T M X, and H += (M X)^T (M X).
 /// The skinny kernels up to kSkinnyMaxWidth columns of X, GEMM on M widened to double past it.
+/// (The stride is spelled out: clang mangles Ref's defaulted, T-dependent stride differently in
+/// different translation units, and a static link then misses the instantiations.)
 template <class T>
-void add_block_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_gram(const Eigen::Ref<const MatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                     Eigen::MatrixXd& Gt);
 template <class T>
-void add_block_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_gram(const Eigen::Ref<const RowMatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                     Eigen::MatrixXd& Gt);
 template <class T>
-void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_projected_gram(const Eigen::Ref<const MatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                               Eigen::MatrixXd& H);
 template <class T>
-void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
+void add_block_projected_gram(const Eigen::Ref<const RowMatrixT<T>, 0, Eigen::OuterStride<>>& M, const Eigen::Ref<const Eigen::MatrixXd>& X,
                               Eigen::MatrixXd& H);
 
 /// The double overloads without naming T (Eigen expressions do not deduce it).
