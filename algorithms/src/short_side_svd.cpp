@@ -49,9 +49,7 @@ MatrixXd orthonormal_columns(const MatrixXd& Y) {
   return qr.householderQ() * MatrixXd::Identity(Y.rows(), Y.cols());
 }
 
-}  // namespace
-
-namespace {
+/// The width b of the first block: the rank plus the method's oversampling.
 Index block_width(const SvdOptions& o, int r, Index cap) {
   const bool krylov = o.method == SvdMethod::BlockKrylov;
   return std::min<Index>(r + (krylov ? o.krylov_oversampling : o.oversampling), cap);

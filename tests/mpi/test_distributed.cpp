@@ -133,8 +133,9 @@ INSTANTIATE_TEST_SUITE_P(Backends, DistributedSvd,
                          testing::Values(SvdMethod::Randomized, SvdMethod::Exact, SvdMethod::Lanczos,
                                          SvdMethod::BlockKrylov));
 
-TEST(Distributed, RandomizedSvdOfRankDeficientDataUsesTsqr) {
-  // Rank 3 with a sketch of 3 + 10 columns: CholQR2 breaks down and TSQR takes over.
+TEST(Distributed, RandomizedSvdOfRankDeficientDataMatchesTheSerialOne) {
+  // Rank 3 with a sketch of 3 + 10 columns: the sketch G W has rank 3 and its basis (on the
+  // columns' side, the same on every process) is completed by Householder QR.
   const MatrixXd X = test::gaussian(89, 3, 8) * test::gaussian(3, 30, 9);
   SvdOptions o;
   o.rank = 3;

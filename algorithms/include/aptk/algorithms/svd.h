@@ -9,13 +9,16 @@
 //               X X^T, whichever is smaller), matrix-free; accurate singular values down
 //               to about sqrt(eps) * sigma_1, then U = X V / S.
 //   Randomized  Halko, Martinsson and Tropp (2011), Algorithm 4.4 with oversampling p
-//               and q power iterations, each re-orthonormalized by a QR factorization:
-//               two passes over X per power iteration, BLAS-3 throughout.
+//               and q power iterations, each re-orthonormalized by a QR factorization.
 //   BlockKrylov Musco and Musco (2015), randomized block Krylov iteration: Rayleigh-Ritz on the
-//               whole Krylov space of q + 1 blocks of k + krylov_oversampling columns; 2q + 2
-//               passes of that width, as many as Randomized's at equal q but k wide rather than
-//               k + p, and far more accurate for slowly decaying spectra (s_i = 1/i, k = 16:
-//               an excess error of about 1e-9 at the defaults against Randomized's 1e-6).
+//               whole Krylov space of q + 1 blocks of k + krylov_oversampling columns, k wide
+//               rather than k + p, and far more accurate for slowly decaying spectra (s_i = 1/i,
+//               k = 16: an excess error of about 1e-9 at the defaults against Randomized's 1e-6).
+//               Both build their spaces on X's short side (the published spaces mapped by X^T:
+//               [G W, ..., G^(q+1) W], G = X^T X, for a tall X), with Rayleigh-Ritz there, so
+//               no m-long basis is kept: q + 1 products of G (one read of X each for a dense
+//               or HDF5 operator, LinearOperator::apply_gram; two products for others), one
+//               for Rayleigh-Ritz and one for U = X V / S.
 // Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (faster than
 // Randomized at its defaults, and more accurate on slowly decaying spectra; at very small k its
 // last digits converge more slowly: about 1e-11 of sigma_1 at k = 3, where Randomized reaches
@@ -71,9 +74,9 @@ Factorization pca(const LinearOperator& A, SvdOptions options);
 
 /// Row-distributed SVD / PCA (docs/scaling.md), collective over `comm`: X holds this
 /// process's block of rows (blocks in rank order); returns this block's rows of W
-/// and all of H, the same on every process. Randomized: two allreduces of n x l
-/// (l = k + oversampling) per power iteration, and l x l Gram matrices for the
-/// CholQR2 bases (Householder fallback: TSQR). Lanczos: one allreduce of n numbers
+/// and all of H, the same on every process. Randomized and BlockKrylov: one allreduce of
+/// n x b (b = the block's width) per product of G, and one of b x b for Rayleigh-Ritz; the
+/// bases (n rows) are the same on every process. Lanczos: one allreduce of n numbers
 /// per Gram product (needs rows >= columns). Exact, meant for small matrices: the
 /// processes gather X and each computes the SVD. Equal to truncated_svd() of the
 /// stacked matrix up to the order of floating-point sums.
