@@ -123,30 +123,26 @@ TEST(LinearOperator, CsrMatchesTheProduct) {
 TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
   const MatrixXd D = test::gaussian(700, 90, 4);
   const MatrixXd X = test::gaussian(90, 5, 5);
-  const Eigen::MatrixXf F = D.cast<float>();
-  MatrixXd serial, parallel;
-  const DenseOperator<float> Af(F);
-  const SparseOperator As{SparseOperator::Csr(D.sparseView())};
   const int before = omp_get_max_threads();
-  for (const LinearOperator* A : {static_cast<const LinearOperator*>(&Af), static_cast<const LinearOperator*>(&As)}) {
+  // product(A, X, Y) on one thread and on two: the same bits.
+  auto expect_same_bits = [&](const LinearOperator& A, auto product) {
+    MatrixXd serial, parallel;
     omp_set_num_threads(1);
-    A->apply(X, serial);
+    product(A, X, serial);
     omp_set_num_threads(2);
-    A->apply(X, parallel);
-    EXPECT_EQ(serial, parallel) << A->describe();
-  }
+    product(A, X, parallel);
+    EXPECT_EQ(serial, parallel) << A.describe();
+  };
+  const auto apply = [](const LinearOperator& A, const MatrixXd& X, MatrixXd& Y) { A.apply(X, Y); };
+  const auto gram = [](const LinearOperator& A, const MatrixXd& X, MatrixXd& Y) { A.apply_gram(X, Y); };
+  const Eigen::MatrixXf F = D.cast<float>();
+  expect_same_bits(DenseOperator<float>(F), apply);
+  expect_same_bits(SparseOperator{SparseOperator::Csr(D.sparseView())}, apply);
   // A^T A X sums blocks of 364 rows in fixed chunks: 9 blocks, both layouts.
   const MatrixXd T = test::gaussian(3000, 90, 6);
   const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = T.cast<float>();
-  const DenseOperator<double> Ad(T);
-  const RowMajorOperator<float> Ar(R.data(), R.rows(), R.cols(), nullptr);
-  for (const LinearOperator* A : {static_cast<const LinearOperator*>(&Ad), static_cast<const LinearOperator*>(&Ar)}) {
-    omp_set_num_threads(1);
-    A->apply_gram(X, serial);
-    omp_set_num_threads(2);
-    A->apply_gram(X, parallel);
-    EXPECT_EQ(serial, parallel) << A->describe();
-  }
+  expect_same_bits(DenseOperator<double>(T), gram);
+  expect_same_bits(RowMajorOperator<float>(R.data(), R.rows(), R.cols(), nullptr), gram);
   omp_set_num_threads(before);
 }
 
