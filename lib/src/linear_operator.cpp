@@ -196,19 +196,58 @@ SparseOperator::SparseOperator(std::shared_ptr<const Csr> A) : A_(std::move(A)) 
   APTK_CHECK(A_ != nullptr, "no matrix");
 }
 
+namespace {
+using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// z = a_i X for row i of A, with X's rows contiguous (a column-major X would cost one cache
+/// line per entry and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport).
+template <class Row>
+void add_row_times(const SparseOperator::Csr& A, Index i, const RowMatrixXd& Xr, Row&& z) {
+  for (SparseOperator::Csr::InnerIterator it(A, i); it; ++it) z += it.value() * Xr.row(it.col());
+}
+}  // namespace
+
 void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "A X");
   const Csr& A = *A_;
-  Y.setZero(rows(), X.cols());
+  const RowMatrixXd Xr = X;
+  RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), X.cols());
   // Row by row: each output row sums its row's entries in order, so threads never share one.
 #pragma omp parallel for schedule(dynamic, 256)
-  for (Index i = 0; i < A.rows(); ++i)
-    for (Csr::InnerIterator it(A, i); it; ++it) Y.row(i) += it.value() * X.row(it.col());
+  for (Index i = 0; i < A.rows(); ++i) add_row_times(A, i, Xr, Yr.row(i));
+  Y = Yr;
 }
 
 void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "A^T X");
   Y.noalias() = A_->transpose() * X;  // a scatter in row order: serial, so independent of the thread count
+}
+
+void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols(), "A^T A X");
+  const Csr& A = *A_;
+  const Index n = A.cols(), p = X.cols();
+  const RowMatrixXd Xr = X;
+  // One read of A: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
+  // Rows go in fixed chunks, each scattering into its own n x p sum, added in chunk order:
+  // the same bits on any thread count. The chunks' sums together stay near A's storage
+  // (2 to 16 chunks), since a scatter target per chunk is what parallelism costs here.
+  const double storage = double(A.nonZeros()) * (sizeof(double) + sizeof(int));
+  const Index chunks = std::clamp<Index>(Index(storage / std::max(1.0, 8.0 * double(n) * double(p))), 2, 16);
+  std::vector<RowMatrixXd> partial(static_cast<std::size_t>(chunks));
+#pragma omp parallel for schedule(static)
+  for (Index c = 0; c < chunks; ++c) {
+    RowMatrixXd& sum = partial[std::size_t(c)];
+    sum.setZero(n, p);
+    Eigen::RowVectorXd z(p);
+    for (Index i = c * A.rows() / chunks; i < (c + 1) * A.rows() / chunks; ++i) {
+      z.setZero();
+      add_row_times(A, i, Xr, z);
+      for (Csr::InnerIterator it(A, i); it; ++it) sum.row(it.col()) += it.value() * z;
+    }
+  }
+  for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
+  Y = partial[0];
 }
 
 std::optional<double> SparseOperator::squared_norm() const { return A_->squaredNorm(); }

@@ -143,6 +143,10 @@ TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
   const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = T.cast<float>();
   expect_same_bits(DenseOperator<double>(T), gram);
   expect_same_bits(RowMajorOperator<float>(R.data(), R.rows(), R.cols(), nullptr), gram);
+  // CSR's A^T A X scatters each chunk of rows into its own sum, added in chunk order.
+  const MatrixXd S = (test::uniform(3000, 90, 7).array() > 0.7).select(T, 0.0);
+  expect_same_bits(SparseOperator{SparseOperator::Csr(S.sparseView())}, gram);
+  expect_same_bits(SparseOperator{SparseOperator::Csr(S.sparseView())}, apply);
   omp_set_num_threads(before);
 }
 

@@ -44,8 +44,8 @@ class LinearOperator {
   virtual void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const = 0;
 
   /// Y = A^T A X (X with cols() rows): the randomized SVDs' products on the columns' side. The
-  /// default takes two products with a rows() x p block between them; a dense matrix reads
-  /// itself once, applying each block of rows twice while it is in cache.
+  /// default takes two products with a rows() x p block between them; a dense or CSR matrix
+  /// reads itself once, applying each block of rows twice while it is in cache.
   virtual void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const;
 
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
@@ -124,6 +124,8 @@ class SparseOperator final : public LinearOperator {
   Eigen::Index cols() const override { return A_->cols(); }
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// One read of the rows: a_i X, then a_i^T (a_i X) while the row is in cache.
+  void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   std::optional<double> squared_norm() const override;
   std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;
