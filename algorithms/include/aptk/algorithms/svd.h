@@ -16,8 +16,8 @@
 //               k = 16: an excess error of about 1e-9 at the defaults against Randomized's 1e-6).
 //               Both build their spaces on X's short side (the published spaces mapped by X^T:
 //               [G W, ..., G^(q+1) W], G = X^T X, for a tall X), with Rayleigh-Ritz there, so
-//               no m-long basis is kept: q + 1 products of G (one read of X each for a dense
-//               or HDF5 operator, LinearOperator::apply_gram; two products for others), one
+//               no m-long basis is kept: q + 1 products of G (one read of X each for a dense,
+//               CSR or HDF5 operator, LinearOperator::apply_gram; two products for others), one
 //               for Rayleigh-Ritz and one for U = X V / S.
 // Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (faster than
 // Randomized at its defaults, and more accurate on slowly decaying spectra; at very small k its
