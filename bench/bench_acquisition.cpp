@@ -5,6 +5,8 @@
 // sparse transport at the end, with the least-squares refit, reported apart), and at
 // 1024 x 768 the same without the refit.
 // APTK_BENCH_PLOT=FILE.png writes the log-log plot of patterns versus pixels.
+// BM_TransportProducts: the CSR transport's thin products (what relighting, the dual image and
+// the SVD of a transport run on), A X, A^T X and A^T A X fused or as two products.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -76,7 +78,37 @@ void BM_DualPhotography(benchmark::State& state) {
   state.counters["transport_s"] = transport_s;  // assembling the sparse matrix once, at the end
 }
 
+/// A 65536 x 36864 scene transport (256^2 camera, 192^2 projector) times a block of
+/// range(1) columns: range(0) = 0 A X, 1 A^T X, 2 A^T A X fused, 3 A^T A X as two products.
+void BM_TransportProducts(benchmark::State& state) {
+  static const SparseOperator A = [] {
+    datasets::TransportSceneOptions so;
+    so.camera_width = so.camera_height = 256;
+    so.projector_width = so.projector_height = 192;
+    return SparseOperator(SparseOperator::Csr(datasets::make_transport_scene(so)));
+  }();
+  const Eigen::Index k = state.range(1);
+  const Eigen::MatrixXd X = Eigen::MatrixXd::Random(A.cols(), k), Z = Eigen::MatrixXd::Random(A.rows(), k);
+  Eigen::MatrixXd Y, tmp;
+  for (auto _ : state) {
+    switch (state.range(0)) {
+      case 0: A.apply(X, Y); break;
+      case 1: A.apply_transpose(Z, Y); break;
+      case 2: A.apply_gram(X, Y); break;
+      default: A.apply(X, tmp); A.apply_transpose(tmp, Y);
+    }
+    benchmark::DoNotOptimize(Y.data());
+  }
+  state.counters["entries"] = double(A.matrix().nonZeros());
+}
+
 }  // namespace
+
+BENCHMARK(BM_TransportProducts)
+    ->ArgNames({"product", "columns"})
+    ->ArgsProduct({{0, 1, 2, 3}, {1, 16, 26}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 BENCHMARK(BM_DualPhotography)
     ->ArgNames({"width", "height", "refit"})

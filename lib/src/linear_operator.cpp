@@ -199,39 +199,34 @@ SparseOperator::SparseOperator(std::shared_ptr<const Csr> A) : A_(std::move(A)) 
 namespace {
 using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-/// z = a_i X for row i of A, with X's rows contiguous (a column-major X would cost one cache
-/// line per entry and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport).
-template <class Row>
-void add_row_times(const SparseOperator::Csr& A, Index i, const RowMatrixXd& Xr, Row&& z) {
-  for (SparseOperator::Csr::InnerIterator it(A, i); it; ++it) z += it.value() * Xr.row(it.col());
-}
-}  // namespace
+// The CSR kernels work on row-major blocks: each stored entry then reads (or adds to) one
+// contiguous row of p numbers. A column-major block read row by row cost a cache line per entry
+// and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport.
 
-void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
-  require_rows(X, cols(), "A X");
-  const Csr& A = *A_;
-  const RowMatrixXd Xr = X;
-  RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), X.cols());
-  // Row by row: each output row sums its row's entries in order, so threads never share one.
-#pragma omp parallel for schedule(dynamic, 256)
-  for (Index i = 0; i < A.rows(); ++i) add_row_times(A, i, Xr, Yr.row(i));
-  Y = Yr;
+/// z += a_i X for row i of A (X row-major, p columns).
+void add_row_times(const SparseOperator::Csr& A, Index i, const double* X, Index p, double* z) {
+  for (SparseOperator::Csr::InnerIterator it(A, i); it; ++it) {
+    const double v = it.value(), *x = X + it.col() * p;
+    for (Index c = 0; c < p; ++c) z[c] += v * x[c];
+  }
 }
 
-void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
-  require_rows(X, rows(), "A^T X");
-  Y.noalias() = A_->transpose() * X;  // a scatter in row order: serial, so independent of the thread count
+/// Y += a_i^T z for row i of A (Y row-major, p columns): z scattered to the row's columns.
+void scatter_row(const SparseOperator::Csr& A, Index i, const double* z, Index p, double* Y) {
+  for (SparseOperator::Csr::InnerIterator it(A, i); it; ++it) {
+    const double v = it.value();
+    double* y = Y + it.col() * p;
+    for (Index c = 0; c < p; ++c) y[c] += v * z[c];
+  }
 }
 
-void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
-  require_rows(X, cols(), "A^T A X");
-  const Csr& A = *A_;
-  const Index n = A.cols(), p = X.cols();
-  const RowMatrixXd Xr = X;
-  // One read of A: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
-  // Rows go in fixed chunks, each scattering into its own n x p sum, added in chunk order:
-  // the same bits on any thread count. The chunks' sums together stay near A's storage
-  // (2 to 16 chunks), since a scatter target per chunk is what parallelism costs here.
+/// Y = sum over the rows i of A of a_i^T z_i, with z_i = row(i, z) (a p-vector the callback fills
+/// or points to). Rows go in fixed chunks, each scattering into its own cols x p sum, added in
+/// chunk order: the same bits on any thread count. The chunks' sums together stay near A's
+/// storage (2 to 16 chunks): a scatter target per chunk is what parallelism costs here.
+template <class RowVector>
+void scatter_rows(const SparseOperator::Csr& A, Index p, RowVector row, MatrixXd& Y) {
+  const Index n = A.cols();
   const double storage = double(A.nonZeros()) * (sizeof(double) + sizeof(int));
   const Index chunks = std::clamp<Index>(Index(storage / std::max(1.0, 8.0 * double(n) * double(p))), 2, 16);
   std::vector<RowMatrixXd> partial(static_cast<std::size_t>(chunks));
@@ -239,15 +234,45 @@ void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y
   for (Index c = 0; c < chunks; ++c) {
     RowMatrixXd& sum = partial[std::size_t(c)];
     sum.setZero(n, p);
-    Eigen::RowVectorXd z(p);
-    for (Index i = c * A.rows() / chunks; i < (c + 1) * A.rows() / chunks; ++i) {
-      z.setZero();
-      add_row_times(A, i, Xr, z);
-      for (Csr::InnerIterator it(A, i); it; ++it) sum.row(it.col()) += it.value() * z;
-    }
+    std::vector<double> buffer(static_cast<std::size_t>(p));
+    for (Index i = c * A.rows() / chunks; i < (c + 1) * A.rows() / chunks; ++i)
+      scatter_row(A, i, row(i, buffer.data()), p, sum.data());
   }
   for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
   Y = partial[0];
+}
+}  // namespace
+
+void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols(), "A X");
+  const Csr& A = *A_;
+  const Index p = X.cols();
+  const RowMatrixXd Xr = X;
+  RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), p);
+  // Row by row: each output row sums its row's entries in order, so threads never share one.
+#pragma omp parallel for schedule(dynamic, 256)
+  for (Index i = 0; i < A.rows(); ++i) add_row_times(A, i, Xr.data(), p, Yr.data() + i * p);
+  Y = Yr;
+}
+
+void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, rows(), "A^T X");
+  const RowMatrixXd Xr = X;
+  const Index p = X.cols();
+  scatter_rows(*A_, p, [&](Index i, double*) { return Xr.data() + i * p; }, Y);
+}
+
+void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  require_rows(X, cols(), "A^T A X");
+  // One read of A: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
+  const Csr& A = *A_;
+  const RowMatrixXd Xr = X;
+  const Index p = X.cols();
+  scatter_rows(A, p, [&](Index i, double* z) {
+    std::fill(z, z + p, 0.0);
+    add_row_times(A, i, Xr.data(), p, z);
+    return static_cast<const double*>(z);
+  }, Y);
 }
 
 std::optional<double> SparseOperator::squared_norm() const { return A_->squaredNorm(); }

@@ -143,10 +143,18 @@ TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
   const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = T.cast<float>();
   expect_same_bits(DenseOperator<double>(T), gram);
   expect_same_bits(RowMajorOperator<float>(R.data(), R.rows(), R.cols(), nullptr), gram);
-  // CSR's A^T A X scatters each chunk of rows into its own sum, added in chunk order.
+  // CSR's A^T X and A^T A X scatter each chunk of rows into its own sum, added in chunk order.
   const MatrixXd S = (test::uniform(3000, 90, 7).array() > 0.7).select(T, 0.0);
-  expect_same_bits(SparseOperator{SparseOperator::Csr(S.sparseView())}, gram);
-  expect_same_bits(SparseOperator{SparseOperator::Csr(S.sparseView())}, apply);
+  const SparseOperator csr{SparseOperator::Csr(S.sparseView())};
+  expect_same_bits(csr, gram);
+  expect_same_bits(csr, apply);
+  const MatrixXd Z = test::gaussian(3000, 5, 8);
+  MatrixXd serial, parallel;
+  omp_set_num_threads(1);
+  csr.apply_transpose(Z, serial);
+  omp_set_num_threads(2);
+  csr.apply_transpose(Z, parallel);
+  EXPECT_EQ(serial, parallel);
   omp_set_num_threads(before);
 }
 
