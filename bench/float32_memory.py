@@ -6,13 +6,16 @@ Writes a 200000 x 500 float32 dataset (six non-negative factors plus 5% uniform 
 as docs/performance.md's issue-17 rows), then runs SVD, PCA and NMF on it in memory and under a
 --memory budget of a quarter of the data, k-means too, each in its own process, and reports the process's
 peak resident set (GNU time's) against the input's size, the seconds per pass over the data,
-and the time to read the file once (h5py in row blocks, from the page cache). Then writes an
+and the time to read the file once (h5py in row blocks, from the page cache). With --disk, the
+streamed runs are repeated out of core for real: in a memory cgroup (cgroup v1, as root) whose
+limit, twice the budget, leaves the page cache no room for the file, so every pass reads it
+from the disk, against one read of the file from the disk in the same cgroup. Then writes an
 N x N x N float32 Tucker tensor (ranks 10 + 10% noise; N = 400: 244 MiB) and its float64 copy
 with `aptk dataset tensor`, and runs `aptk tensor` (ST-HOSVD, HOSVD, HOOI; exact and block-Krylov
 mode SVDs) on each. Needs GNU time (Debian's `time` package).
 
     /usr/bin/python3 bench/float32_memory.py build/cli/aptk [--rows 200000] [--cols 500] [--iters 30]
-        [--tensor 400] [--only factor|tensor] [--methods svd,pca,nmf,kmeans,kmeans-gemm]
+        [--tensor 400] [--only factor|tensor] [--methods svd,pca,nmf,kmeans,kmeans-gemm] [--disk]
 """
 import argparse
 import json
@@ -52,13 +55,47 @@ def read_once(path, block_rows=16384):
         return time.perf_counter() - t
 
 
-def peak_rss(cmd):
+CGROUP = "/sys/fs/cgroup/memory/aptk-float32-memory"
+
+
+def limited_memory(limit_bytes):
+    """A preexec function that puts the child into a memory cgroup of this limit (page cache
+    included), or exits saying why one cannot be made here."""
+    try:
+        os.makedirs(CGROUP, exist_ok=True)
+        with open(os.path.join(CGROUP, "memory.limit_in_bytes"), "w") as f:
+            f.write(str(limit_bytes))
+    except OSError as e:
+        sys.exit(f"--disk needs root and cgroup v1's memory controller at {os.path.dirname(CGROUP)}: {e}")
+
+    def enter():
+        with open(os.path.join(CGROUP, "tasks"), "w") as f:
+            f.write(str(os.getpid()))
+    return enter
+
+
+def drop_page_cache():
+    subprocess.run(["sync"], check=True)
+    with open("/proc/sys/vm/drop_caches", "w") as f:
+        f.write("1")
+
+
+def read_from_disk(path, enter):
+    """Seconds to read the file once from the disk (the page cache dropped), in the cgroup."""
+    drop_page_cache()
+    t = time.perf_counter()
+    subprocess.run(["dd", f"if={path}", "of=/dev/null", "bs=4M"], check=True, capture_output=True, preexec_fn=enter)
+    return time.perf_counter() - t
+
+
+def peak_rss(cmd, preexec=None):
     """(json report, peak resident set in bytes, wall seconds) of one aptk process. GNU time
     measures it: a child forked from this (large) Python process would keep Python's
     high-water mark across exec."""
     with tempfile.NamedTemporaryFile("r") as rss:
         t = time.perf_counter()
-        p = subprocess.run(["/usr/bin/time", "-f", "%M", "-o", rss.name, *cmd], capture_output=True, text=True)
+        p = subprocess.run(["/usr/bin/time", "-f", "%M", "-o", rss.name, *cmd], capture_output=True, text=True,
+                           preexec_fn=preexec)
         wall = time.perf_counter() - t
         if p.returncode != 0:
             sys.exit(f"{' '.join(cmd)} failed: {p.stderr}")
@@ -75,6 +112,7 @@ def main():
     ap.add_argument("--tensor", type=int, default=400, help="side of the float32 tensor")
     ap.add_argument("--only", choices=["factor", "tensor"], help="run one part")
     ap.add_argument("--methods", default="svd,pca,nmf,kmeans,kmeans-gemm", help="factorizations to run")
+    ap.add_argument("--disk", action="store_true", help="also stream from the disk, in a memory cgroup (root)")
     args = ap.parse_args()
     if args.only != "tensor":
         factor_rows(args)
@@ -112,9 +150,13 @@ def factor_rows(args):
         input_bytes = args.rows * args.cols * 4
         budget = input_bytes // 4
         read_s = min(read_once(data) for _ in range(3))
+        enter = limited_memory(2 * budget) if args.disk else None
+        disk_s = min(read_from_disk(data, enter) for _ in range(2)) if args.disk else None
         print(f"input {args.rows} x {args.cols} float32 = {input_bytes / MiB:.0f} MiB; "
               f"one read from the page cache {read_s:.3f} s ({input_bytes / read_s / 1e9:.2f} GB/s); "
-              f"budget {budget / MiB:.0f} MiB")
+              f"budget {budget / MiB:.0f} MiB" + (f"; one read from the disk {disk_s:.3f} s "
+                                                  f"({input_bytes / disk_s / 1e9:.2f} GB/s), in a cgroup of "
+                                                  f"{2 * budget / MiB:.0f} MiB" if disk_s else ""))
         print("| method | where | peak RSS | peak / input | factor s | passes | s per pass | pass / read | rel. error |")
         print("|---|---|---|---|---|---|---|---|---|")
         for name, method, extra, passes_of in [
@@ -133,16 +175,21 @@ def factor_rows(args):
         ]:
             if name not in args.methods.split(","):
                 continue
-            for where, memory in [("in memory", []), ("streamed", ["--memory", str(budget)])]:
+            runs = [("in memory", [], None, read_s), ("streamed", ["--memory", str(budget)], None, read_s)]
+            if args.disk:
+                runs.append(("streamed from the disk", ["--memory", str(budget)], enter, disk_s))
+            for where, memory, preexec, one_read in runs:
                 out = os.path.join(tmp, f"{method}.h5")
                 cmd = [args.aptk, "factor", "--method", method, *extra, *memory, "--json", "-q", "--no-pictures",
                        data, "-o", out]
-                j, rss, wall = peak_rss(cmd)
+                if preexec:
+                    drop_page_cache()
+                j, rss, wall = peak_rss(cmd, preexec)
                 passes = passes_of(j)
                 seconds = j["seconds"] - j.get("init_seconds", 0) if method in ("nmf", "kmeans") else j["seconds"]
                 per_pass = seconds / passes
                 print(f"| {name} | {where} | {rss / MiB:.0f} MiB | {rss / input_bytes:.2f} | {seconds:.2f} | "
-                      f"{passes} | {per_pass:.3f} | {per_pass / read_s:.2f} | {j['relative_error']:.6f} |", flush=True)
+                      f"{passes} | {per_pass:.3f} | {per_pass / one_read:.2f} | {j['relative_error']:.6f} |", flush=True)
 
 
 if __name__ == "__main__":
