@@ -115,7 +115,11 @@ def main():
     ap.add_argument("--disk", action="store_true", help="also stream from the disk, in a memory cgroup (root)")
     args = ap.parse_args()
     if args.only != "tensor":
-        factor_rows(args)
+        try:
+            factor_rows(args)
+        finally:
+            if args.disk and os.path.isdir(CGROUP):
+                os.rmdir(CGROUP)  # empty once its processes have exited
     if args.only != "factor":
         tensor_rows(args)
 
