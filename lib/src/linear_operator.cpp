@@ -220,15 +220,16 @@ void scatter_row(const SparseOperator::Csr& A, Index i, const double* z, Index p
   }
 }
 
-/// Y = sum over the rows i of A of a_i^T z_i, with z_i = row(i, z) (a p-vector the callback fills
-/// or points to). Rows go in fixed chunks, each scattering into its own cols x p sum, added in
-/// chunk order: the same bits on any thread count. The chunks' sums together stay near A's
-/// storage (2 to 16 chunks): a scatter target per chunk is what parallelism costs here.
-template <class RowVector>
-void scatter_rows(const SparseOperator::Csr& A, Index p, RowVector row, MatrixXd& Y) {
+/// Y = sum over the rows i of A of a_i^T z_i, with z_i = z_of(i, buffer) (a p-vector it fills in
+/// the buffer or points to). Rows go in fixed chunks, each scattering into its own cols x p sum,
+/// added in chunk order: the same bits on any thread count. A scatter target per chunk is what
+/// parallelism costs here, so the chunks' sums together stay within half of A's storage (2 to
+/// 16 chunks).
+template <class ZOf>
+void scatter_rows(const SparseOperator::Csr& A, Index p, ZOf z_of, MatrixXd& Y) {
   const Index n = A.cols();
   const double storage = double(A.nonZeros()) * (sizeof(double) + sizeof(int));
-  const Index chunks = std::clamp<Index>(Index(storage / std::max(1.0, 8.0 * double(n) * double(p))), 2, 16);
+  const Index chunks = std::clamp<Index>(Index(storage / std::max(1.0, 16.0 * double(n) * double(p))), 2, 16);
   std::vector<RowMatrixXd> partial(static_cast<std::size_t>(chunks));
 #pragma omp parallel for schedule(static)
   for (Index c = 0; c < chunks; ++c) {
@@ -236,7 +237,7 @@ void scatter_rows(const SparseOperator::Csr& A, Index p, RowVector row, MatrixXd
     sum.setZero(n, p);
     std::vector<double> buffer(static_cast<std::size_t>(p));
     for (Index i = c * A.rows() / chunks; i < (c + 1) * A.rows() / chunks; ++i)
-      scatter_row(A, i, row(i, buffer.data()), p, sum.data());
+      scatter_row(A, i, z_of(i, buffer.data()), p, sum.data());
   }
   for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
   Y = partial[0];
