@@ -79,7 +79,8 @@ void BM_DualPhotography(benchmark::State& state) {
 }
 
 /// A 65536 x 36864 scene transport (256^2 camera, 192^2 projector) times a block of
-/// range(1) columns: range(0) = 0 A X, 1 A^T X, 2 A^T A X fused, 3 A^T A X as two products.
+/// range(1) columns (128: four panels of 32, a block of patterns relit at once): range(0) = 0
+/// A X, 1 A^T X, 2 A^T A X fused, 3 A^T A X as two products.
 void BM_TransportProducts(benchmark::State& state) {
   static const SparseOperator A = [] {
     datasets::TransportSceneOptions so;
@@ -106,7 +107,7 @@ void BM_TransportProducts(benchmark::State& state) {
 
 BENCHMARK(BM_TransportProducts)
     ->ArgNames({"product", "columns"})
-    ->ArgsProduct({{0, 1, 2, 3}, {1, 16, 26}})
+    ->ArgsProduct({{0, 1, 2, 3}, {1, 16, 26, 128}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

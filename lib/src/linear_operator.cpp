@@ -203,6 +203,10 @@ using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 // contiguous row of p numbers. A column-major block read row by row cost a cache line per entry
 // and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport.
 
+// Panel widths, measured on a 65536 x 36864 transport at 128 columns: A X and A^T X are fastest
+// in panels of 16; A^T A X, which reads A once per panel, in panels of 32 (45 ms against 47-56).
+constexpr Index kProductPanel = 16, kGramPanel = 32;
+
 /// z += a_i X for row i of A (X row-major, p columns).
 void add_row_times(const SparseOperator::Csr& A, Index i, const double* X, Index p, double* z) {
   for (SparseOperator::Csr::InnerIterator it(A, i); it; ++it) {
@@ -242,37 +246,62 @@ void scatter_rows(const SparseOperator::Csr& A, Index p, ZOf z_of, MatrixXd& Y) 
   for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
   Y = partial[0];
 }
+
+/// product(panel, Y_panel) for X in panels of up to `panel` columns, each panel's result written
+/// into its columns of Y (rows x X.cols()): the row-major blocks stay in cache for a wide X (many
+/// patterns relit at once). A X of 128 columns of a 65536 x 36864 transport: 133 ms whole, 64 ms
+/// in panels of 32, 43 ms in panels of 16.
+template <class Product>
+void by_panels(const Eigen::Ref<const MatrixXd>& X, Index rows, Index panel, Product product, MatrixXd& Y) {
+  if (X.cols() <= panel) {
+    product(X, Y);
+    return;
+  }
+  Y.resize(rows, X.cols());
+  MatrixXd part;
+  for (Index c0 = 0; c0 < X.cols(); c0 += panel) {
+    const Index w = std::min(panel, X.cols() - c0);
+    product(X.middleCols(c0, w), part);
+    Y.middleCols(c0, w) = part;
+  }
+}
 }  // namespace
 
 void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "A X");
   const Csr& A = *A_;
-  const Index p = X.cols();
-  const RowMatrixXd Xr = X;
-  RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), p);
-  // Row by row: each output row sums its row's entries in order, so threads never share one.
+  by_panels(X, A.rows(), kProductPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+    const Index p = panel.cols();
+    const RowMatrixXd Xr = panel;
+    RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), p);
+    // Row by row: each output row sums its row's entries in order, so threads never share one.
 #pragma omp parallel for schedule(dynamic, 256)
-  for (Index i = 0; i < A.rows(); ++i) add_row_times(A, i, Xr.data(), p, Yr.data() + i * p);
-  Y = Yr;
+    for (Index i = 0; i < A.rows(); ++i) add_row_times(A, i, Xr.data(), p, Yr.data() + i * p);
+    out = Yr;
+  }, Y);
 }
 
 void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "A^T X");
-  const RowMatrixXd Xr = X;
-  const Index p = X.cols();
-  scatter_rows(*A_, p, [&](Index i, double*) { return Xr.data() + i * p; }, Y);
+  by_panels(X, cols(), kProductPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+    const RowMatrixXd Xr = panel;
+    const Index p = panel.cols();
+    scatter_rows(*A_, p, [&](Index i, double*) { return Xr.data() + i * p; }, out);
+  }, Y);
 }
 
 void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "A^T A X");
-  // One read of A: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
+  // One read of A per panel: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
   const Csr& A = *A_;
-  const RowMatrixXd Xr = X;
-  const Index p = X.cols();
-  scatter_rows(A, p, [&](Index i, double* z) {
-    std::fill(z, z + p, 0.0);
-    add_row_times(A, i, Xr.data(), p, z);
-    return static_cast<const double*>(z);
+  by_panels(X, cols(), kGramPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+    const RowMatrixXd Xr = panel;
+    const Index p = panel.cols();
+    scatter_rows(A, p, [&](Index i, double* z) {
+      std::fill(z, z + p, 0.0);
+      add_row_times(A, i, Xr.data(), p, z);
+      return static_cast<const double*>(z);
+    }, out);
   }, Y);
 }
 
