@@ -203,8 +203,9 @@ using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 // contiguous row of p numbers. A column-major block read row by row cost a cache line per entry
 // and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport.
 
-// Panel widths, measured on a 65536 x 36864 transport at 128 columns: A X and A^T X are fastest
-// in panels of 16; A^T A X, which reads A once per panel, in panels of 32 (45 ms against 47-56).
+// Panel widths for a wide block, measured on a 65536 x 36864 transport at 128 columns: A X took
+// 133 ms whole, 64 ms in panels of 32 and 43 ms in panels of 16 (A^T X alike); A^T A X, which
+// reads A once per panel, 45 ms in panels of 32 against 47-56 ms in panels of 16.
 constexpr Index kProductPanel = 16, kGramPanel = 32;
 
 /// z += a_i X for row i of A (X row-major, p columns).
@@ -248,9 +249,8 @@ void scatter_rows(const SparseOperator::Csr& A, Index p, ZOf z_of, MatrixXd& Y) 
 }
 
 /// product(panel, Y_panel) for X in panels of up to `panel` columns, each panel's result written
-/// into its columns of Y (rows x X.cols()): the row-major blocks stay in cache for a wide X (many
-/// patterns relit at once). A X of 128 columns of a 65536 x 36864 transport: 133 ms whole, 64 ms
-/// in panels of 32, 43 ms in panels of 16.
+/// into its columns of Y (rows x X.cols()): the row-major blocks stay in cache, and small, for a
+/// wide X (many patterns relit at once).
 template <class Product>
 void by_panels(const Eigen::Ref<const MatrixXd>& X, Index rows, Index panel, Product product, MatrixXd& Y) {
   if (X.cols() <= panel) {
