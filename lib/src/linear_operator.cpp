@@ -203,10 +203,10 @@ using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 // contiguous row of p numbers. A column-major block read row by row cost a cache line per entry
 // and column: that was 65% of a rank-16 SVD of a 65536 x 36864 transport.
 
-// Panel widths for a wide block, measured on a 65536 x 36864 transport at 128 columns: A X took
-// 133 ms whole, 64 ms in panels of 32 and 43 ms in panels of 16 (A^T X alike); A^T A X, which
-// reads A once per panel, 45 ms in panels of 32 against 47-56 ms in panels of 16.
-constexpr Index kProductPanel = 16, kGramPanel = 32;
+// The panel width for a wide block, measured on a 65536 x 36864 transport: at 128 columns A X
+// took 133 ms whole, 64 ms in panels of 32 and 43 ms in panels of 16, but a rank-16 SVD (blocks
+// of 16-26 columns) was 15-40% slower in panels of 16, which read A twice for 26 columns.
+constexpr Index kPanel = 32;
 
 /// z += a_i X for row i of A (X row-major, p columns).
 void add_row_times(const SparseOperator::Csr& A, Index i, const double* X, Index p, double* z) {
@@ -248,19 +248,19 @@ void scatter_rows(const SparseOperator::Csr& A, Index p, ZOf z_of, MatrixXd& Y) 
   Y = partial[0];
 }
 
-/// product(panel, Y_panel) for X in panels of up to `panel` columns, each panel's result written
+/// product(panel, Y_panel) for X in panels of up to kPanel columns, each panel's result written
 /// into its columns of Y (rows x X.cols()): the row-major blocks stay in cache, and small, for a
 /// wide X (many patterns relit at once).
 template <class Product>
-void by_panels(const Eigen::Ref<const MatrixXd>& X, Index rows, Index panel, Product product, MatrixXd& Y) {
-  if (X.cols() <= panel) {
+void by_panels(const Eigen::Ref<const MatrixXd>& X, Index rows, Product product, MatrixXd& Y) {
+  if (X.cols() <= kPanel) {
     product(X, Y);
     return;
   }
   Y.resize(rows, X.cols());
   MatrixXd part;
-  for (Index c0 = 0; c0 < X.cols(); c0 += panel) {
-    const Index w = std::min(panel, X.cols() - c0);
+  for (Index c0 = 0; c0 < X.cols(); c0 += kPanel) {
+    const Index w = std::min(kPanel, X.cols() - c0);
     product(X.middleCols(c0, w), part);
     Y.middleCols(c0, w) = part;
   }
@@ -270,7 +270,7 @@ void by_panels(const Eigen::Ref<const MatrixXd>& X, Index rows, Index panel, Pro
 void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, cols(), "A X");
   const Csr& A = *A_;
-  by_panels(X, A.rows(), kProductPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+  by_panels(X, A.rows(), [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
     const Index p = panel.cols();
     const RowMatrixXd Xr = panel;
     RowMatrixXd Yr = RowMatrixXd::Zero(A.rows(), p);
@@ -283,7 +283,7 @@ void SparseOperator::apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) con
 
 void SparseOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
   require_rows(X, rows(), "A^T X");
-  by_panels(X, cols(), kProductPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+  by_panels(X, cols(), [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
     const RowMatrixXd Xr = panel;
     const Index p = panel.cols();
     scatter_rows(*A_, p, [&](Index i, double*) { return Xr.data() + i * p; }, out);
@@ -294,7 +294,7 @@ void SparseOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y
   require_rows(X, cols(), "A^T A X");
   // One read of A per panel: each row's z = a_i X, then a_i^T z scattered while the row is in cache.
   const Csr& A = *A_;
-  by_panels(X, cols(), kGramPanel, [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
+  by_panels(X, cols(), [&](const Eigen::Ref<const MatrixXd>& panel, MatrixXd& out) {
     const RowMatrixXd Xr = panel;
     const Index p = panel.cols();
     scatter_rows(A, p, [&](Index i, double* z) {
