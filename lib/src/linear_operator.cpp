@@ -205,7 +205,7 @@ using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 
 // The panel width for a wide block, measured on a 65536 x 36864 transport: at 128 columns A X
 // took 133 ms whole, 64 ms in panels of 32 and 43 ms in panels of 16, but a rank-16 SVD (blocks
-// of 16-26 columns) was 15-40% slower in panels of 16, which read A twice for 26 columns.
+// of 26 columns, randomized) was 15-40% slower in panels of 16, which read A twice.
 constexpr Index kPanel = 32;
 
 /// z += a_i X for row i of A (X row-major, p columns).
