@@ -18,7 +18,7 @@ from sklearn.cluster import KMeans, kmeans_plusplus
 from real_fields import masked_field
 
 runner = sys.argv[1] if len(sys.argv) > 1 else "build/bench/aptk_peer_runner"
-out = sys.argv[2] if len(sys.argv) > 2 else "bench-output/real-field-kmeans"
+out = sys.argv[2] if len(sys.argv) > 2 else "bench-results/real-field-kmeans"
 os.makedirs(out, exist_ok=True)
 
 print("| object | points x dims | k | method | iterations | inertia | s per iteration | / scikit-learn |")

@@ -20,7 +20,7 @@ import numpy as np
 from real_fields import masked_field
 
 aptk = sys.argv[1] if len(sys.argv) > 1 else "build/cli/aptk"
-out = sys.argv[2] if len(sys.argv) > 2 else "bench-output/real-field-svd"
+out = sys.argv[2] if len(sys.argv) > 2 else "bench-results/real-field-svd"
 os.makedirs(out, exist_ok=True)
 
 

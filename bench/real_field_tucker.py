@@ -26,7 +26,7 @@ if "--ranks" in args:
     ranks = tuple(int(v) for v in args[i + 1].split(","))
     del args[i:i + 2]
 aptk = args[0] if len(args) > 0 else "build/cli/aptk"
-out = args[1] if len(args) > 1 else "bench-output/real-field-tucker"
+out = args[1] if len(args) > 1 else "bench-results/real-field-tucker"
 os.makedirs(out, exist_ok=True)
 
 
