@@ -67,7 +67,8 @@ void BM_Kmeans(benchmark::State& state, aptk::KmeansAssign assign) {
 }
 
 /// One thin product with a 200000 x 500 matrix (the issue-21 NMF data's shape), by element
-/// type and layout: X B (range(0) = 0) or W^T X (1), k = range(1) columns on the thin side.
+/// type and layout: X B (range(0) = 0), W^T X (1), X^T X B (2) or its sketch (3, float sums for
+/// float32), k = range(1) columns on the thin side.
 /// bytes = X's storage, so the reported rate compares with the machine's read bandwidth.
 template <class T, int Layout>
 void BM_SkinnyPass(benchmark::State& state) {
@@ -79,14 +80,21 @@ void BM_SkinnyPass(benchmark::State& state) {
   const aptk::DenseOperator<T, Layout> A(X);
   MatrixXd Y;
   for (auto _ : state) {
-    if (state.range(0) == 0) A.apply(B, Y);
-    else A.apply_transpose(W, Y);
+    switch (state.range(0)) {
+      case 0: A.apply(B, Y); break;
+      case 1: A.apply_transpose(W, Y); break;
+      case 2: A.apply_gram(B, Y); break;         // one read of X, two products, double sums
+      default: A.apply_gram_sketch(B, Y); break;  // the same in float sums where X is float32
+    }
     benchmark::DoNotOptimize(Y.data());
   }
   state.SetBytesProcessed(int64_t(state.iterations()) * int64_t(X.size()) * int64_t(sizeof(T)));
 }
 
-#define PASSES Args({0, 6})->Args({1, 6})->Args({0, 26})->Args({1, 26})->Unit(benchmark::kMillisecond)->UseRealTime()
+// Arguments: product (0 X B, 1 W^T X, 2 X^T X B, 3 X^T X B as a sketch), thin width.
+#define PASSES                                                                                              \
+  Args({0, 6})->Args({1, 6})->Args({0, 26})->Args({1, 26})->Args({2, 16})->Args({3, 16})->Args({2, 26})->Args({3, 26}) \
+      ->Unit(benchmark::kMillisecond)->UseRealTime()
 BENCHMARK_TEMPLATE(BM_SkinnyPass, float, Eigen::ColMajor)->PASSES;
 BENCHMARK_TEMPLATE(BM_SkinnyPass, float, Eigen::RowMajor)->PASSES;
 BENCHMARK_TEMPLATE(BM_SkinnyPass, double, Eigen::ColMajor)->PASSES;

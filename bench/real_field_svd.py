@@ -5,7 +5,8 @@ The photometric-stereo captures (12 lights, 8-bit sRGB) of ../shared/data/photom
 (or $PS_DATA) are linearized and unfolded by numpy into pixels-inside-the-mask x (12 lights x
 RGB), written as float32 by h5py, and factorized at rank 3 by numpy.linalg.svd and by
 `aptk factor --method svd` with each backend: exact, Lanczos, randomized and block Krylov in memory, and
-randomized and block Krylov streamed from the file (--memory 1MiB). Prints a Markdown table: the largest
+randomized and block Krylov streamed from the file (--memory 1MiB), and both in memory with
+--double-sketches (the range finders' products summed in double rather than float chunks). Prints a Markdown table: the largest
 singular-value difference to numpy (relative to sigma_1), the relative error recomputed by
 numpy from aptk's W and H, and seconds (aptk's own timing of the factorization; numpy's
 median of 5 runs of svd on the loaded matrix).
@@ -44,7 +45,9 @@ for obj in ["horse", "rock"]:
                          ("randomized", ["--svd-method", "randomized"]),
                          ("randomized, streamed", ["--svd-method", "randomized", "--memory", "1MiB"]),
                          ("block Krylov", ["--svd-method", "krylov"]),
-                         ("block Krylov, streamed", ["--svd-method", "krylov", "--memory", "1MiB"])]:
+                         ("block Krylov, streamed", ["--svd-method", "krylov", "--memory", "1MiB"]),
+                         ("randomized, double sketches", ["--svd-method", "randomized", "--double-sketches"]),
+                         ("block Krylov, double sketches", ["--svd-method", "krylov", "--double-sketches"])]:
         result = f"{out}/{obj}-{label.replace(', ', '-')}.h5"
         j = json.loads(subprocess.run([aptk, "factor", "--method", "svd", "--rank", "3", *flags, "--json", "-q",
                                        "--no-pictures", path, "-o", result], check=True, capture_output=True,

@@ -38,6 +38,7 @@ struct FactorArgs {
   // svd / pca
   std::string svd_method = "auto";
   int oversampling = 10, power_iters = 4, lanczos_iters = 1000, krylov_iters = 4, krylov_oversampling = 0;
+  bool double_sketches = false;
   // nmf
   std::string nmf_solver = "hals", init, init_w, init_h;
   double l1_w = 0, l1_h = 0, l2_w = 0, l2_h = 0;
@@ -78,6 +79,7 @@ SvdOptions svd_options(const FactorArgs& a, ProgressBar& bar) {
   o.power_iterations = a.power_iters;
   o.krylov_iterations = a.krylov_iters;
   o.krylov_oversampling = a.krylov_oversampling;
+  o.float_sketches = !a.double_sketches;
   o.lanczos_max_iterations = a.lanczos_iters;
   o.seed = a.seed;
   o.threads = a.common.threads;
@@ -382,6 +384,9 @@ void add_factor_command(CLI::App& app) {
   c->add_option("--krylov-oversampling", args->krylov_oversampling,
                 "Block Krylov SVD: block width k + this (the space's growth does what oversampling does)")
       ->capture_default_str();
+  c->add_flag("--double-sketches", args->double_sketches,
+              "Randomized and block Krylov SVD of float32 data: sum the range finder's products in double "
+              "(the float64 copy's result bit for bit) rather than in float chunks");
   c->add_option("--lanczos-iters", args->lanczos_iters, "Lanczos SVD restarts at most")->capture_default_str();
   c->add_option("--nmf-solver", args->nmf_solver, "NMF solver: hals or mu")->capture_default_str();
   c->add_option("--init", args->init,

@@ -21,6 +21,7 @@ struct TensorArgs {
   int krylov_iters = TuckerOptions::default_mode_svd().krylov_iterations;
   int oversampling = TuckerOptions::default_mode_svd().oversampling;
   int krylov_oversampling = TuckerOptions::default_mode_svd().krylov_oversampling;
+  bool double_sketches = false;
   bool no_pictures = false;
   CommonFlags common;
 };
@@ -135,6 +136,7 @@ TuckerOptions tucker_options(const TensorArgs& a) {
   o.mode_svd.krylov_iterations = a.krylov_iters;
   o.mode_svd.oversampling = a.oversampling;
   o.mode_svd.krylov_oversampling = a.krylov_oversampling;
+  o.mode_svd.float_sketches = !a.double_sketches;
   o.threads = a.common.threads;
   return o;
 }
@@ -309,6 +311,9 @@ void add_tensor_commands(CLI::App& app) {
   c->add_option("--oversampling", a->oversampling, "--mode-svd randomized: oversampling p")->capture_default_str();
   c->add_option("--krylov-oversampling", a->krylov_oversampling, "--mode-svd krylov: block width k + this")
       ->capture_default_str();
+  c->add_flag("--double-sketches", a->double_sketches,
+              "--mode-svd krylov/randomized on float32 data: sum the range finder's products in double "
+              "(the float64 copy's result bit for bit) rather than in float chunks");
   c->add_option("--memory", a->memory, "Memory budget, e.g. 2GiB: stream the data when it does not fit");
   c->add_option("--scratch", a->scratch, "Folder for spilled intermediates (default: system temp)");
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");

@@ -335,12 +335,13 @@ MatrixXd sum_in_order(std::vector<MatrixXd>& partial) {
 }  // namespace
 
 template <class S>
-MatrixXd UnfoldingOperator<S>::gram_times(const Eigen::Ref<const MatrixXd>& X) const {
+MatrixXd UnfoldingOperator<S>::gram_times(const Eigen::Ref<const MatrixXd>& X, bool sketch) const {
   require_rows(X, rows(), "T_(n) T_(n)^T X");
+  const detail::Sums sums = sketch ? detail::Sums::FloatChunks : detail::Sums::Double;
   // Summed as (X^T T_(n) T_(n)^T)^T: the skinny kernels' Z^T M_b.
   std::vector<MatrixXd> partial(std::size_t(kColumnChunks), MatrixXd::Zero(X.cols(), In_));
   visit_column_blocks(T_.data(), A_, In_, B_,
-                      [&](Index c, const auto& Mb) { detail::add_block_gram<S>(Mb, X, partial[std::size_t(c)]); });
+                      [&](Index c, const auto& Mb) { detail::add_block_gram<S>(Mb, X, partial[std::size_t(c)], sums); });
   return sum_in_order(partial).transpose();
 }
 

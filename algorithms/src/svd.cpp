@@ -65,6 +65,7 @@ OptionValues SvdOptions::describe() const {
           {"lanczos_tolerance", concat(lanczos_tolerance)},
           {"lanczos_max_iterations", std::to_string(lanczos_max_iterations)},
           {"seed", std::to_string(seed)},
+          {"float_sketches", float_sketches ? "true" : "false"},
           {"threads", std::to_string(threads)}};
 }
 
@@ -226,7 +227,8 @@ Triplets short_side_triplets(const DataOperator& op, const SvdOptions& o, Progre
   p.cap = small;
   p.gram = [&](const MatrixXd& X) {
     MatrixXd Y;
-    op.A.apply_gram(X, Y);
+    if (o.float_sketches) op.A.apply_gram_sketch(X, Y);
+    else op.A.apply_gram(X, Y);
     op.comm.sum(Y);
     // (A - 1 mu)^T (A - 1 mu) X = A^T A X - m mu^T (mu X), as 1^T A = m mu.
     if (op.mean) Y.noalias() -= double(op.total_rows) * op.mean->transpose() * ((*op.mean) * X);

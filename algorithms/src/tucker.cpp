@@ -200,7 +200,7 @@ bool mode_singular_vectors(const Tensor<S>& T, std::size_t n, int r, const Tucke
     detail::GramProducts p;
     p.dim = unfolding.rows();
     p.cap = std::min(unfolding.rows(), unfolding.cols());
-    p.gram = [&](const MatrixXd& X) { return unfolding.gram_times(X); };
+    p.gram = [&](const MatrixXd& X) { return unfolding.gram_times(X, so.float_sketches); };
     p.projected_gram = [&](const MatrixXd& K) { return unfolding.projected_gram(K); };
     detail::ShortSideResult e = detail::short_side_svd(p, r, so);
     U = std::move(e.V);

@@ -106,13 +106,22 @@ void H5MatrixOperator::apply_transpose(const Eigen::Ref<const MatrixXd>& X, Matr
 }
 
 void H5MatrixOperator::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  gram(X, Y, false);
+}
+
+void H5MatrixOperator::apply_gram_sketch(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  gram(X, Y, true);
+}
+
+void H5MatrixOperator::gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y, bool sketch) const {
   require_rows(X, cols_, "A^T A X");
   MatrixXd part;
   Y.setZero(cols_, X.cols());
   for_each_block([&](Index, const auto& B) {
     using T = typename std::decay_t<decltype(B)>::Scalar;
     const RowMajorOperator<T> block(B.data(), B.rows(), B.cols(), nullptr);
-    block.apply_gram(X, part);
+    if (sketch) block.apply_gram_sketch(X, part);
+    else block.apply_gram(X, part);
     Y += part;
   });
 }

@@ -100,7 +100,18 @@ void DenseOperator<Scalar, Layout>::apply(const Eigen::Ref<const MatrixXd>& X, M
 
 template <class Scalar, int Layout>
 void DenseOperator<Scalar, Layout>::apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  gram(X, Y, false);
+}
+
+template <class Scalar, int Layout>
+void DenseOperator<Scalar, Layout>::apply_gram_sketch(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const {
+  gram(X, Y, true);
+}
+
+template <class Scalar, int Layout>
+void DenseOperator<Scalar, Layout>::gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y, bool float_sums) const {
   require_rows(X, cols(), "A^T A X");
+  const detail::Sums sums = float_sums ? detail::Sums::FloatChunks : detail::Sums::Double;
   // Blocks of rows (gram_block_rows), in fixed chunks whose partial sums are added in chunk
   // order (the same result on any thread count); Y is summed transposed, the skinny kernels'
   // Z^T A_b.
@@ -114,10 +125,10 @@ void DenseOperator<Scalar, Layout>::apply_gram(const Eigen::Ref<const MatrixXd>&
       const Index r0 = b * nb, nr = std::min(nb, m - r0);
       if constexpr (Layout == Eigen::RowMajor)
         detail::add_block_gram<Scalar>(Eigen::Ref<const detail::RowMatrixT<Scalar>>(A_.middleRows(r0, nr)), X,
-                                       partial[std::size_t(c)]);
+                                       partial[std::size_t(c)], sums);
       else
         detail::add_block_gram<Scalar>(Eigen::Ref<const detail::MatrixT<Scalar>>(A_.middleRows(r0, nr)), X,
-                                       partial[std::size_t(c)]);
+                                       partial[std::size_t(c)], sums);
     }
   for (std::size_t c = 1; c < partial.size(); ++c) partial[0] += partial[c];
   Y = partial[0].transpose();

@@ -20,6 +20,11 @@ template <bool RM, class T>
 void times_skinny_large(const Large<T>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y);
 template <bool RM, class T>
 void transpose_times_skinny_large(const Eigen::Ref<const Eigen::MatrixXd>& W, const Large<T>& X, Eigen::MatrixXd& G);
+/// The same for float data in float sums (skinny_tiles.inc, "Float sums").
+template <bool RM>
+void times_skinny_float_large(const Large<float>& X, const Eigen::Ref<const Eigen::MatrixXd>& B, Eigen::MatrixXd& Y);
+template <bool RM>
+void transpose_times_skinny_float_large(const Eigen::Ref<const Eigen::MatrixXd>& W, const Large<float>& X, Eigen::MatrixXd& G);
 }  // namespace avx512
 
 }  // namespace aptk::detail

@@ -43,6 +43,7 @@ SvdOptions svd_options(const py::kwargs& kw) {
       .field("power_iterations", o.power_iterations)
       .field("krylov_iterations", o.krylov_iterations)
       .field("krylov_oversampling", o.krylov_oversampling)
+      .field("float_sketches", o.float_sketches)
       .field("lanczos_tolerance", o.lanczos_tolerance)
       .field("lanczos_max_iterations", o.lanczos_max_iterations)
       .field("seed", o.seed)
@@ -239,7 +240,8 @@ void bind_factorizations(py::module_& m) {
             .field("mode_svd_power_iterations", o.mode_svd.power_iterations)
             .field("mode_svd_krylov_iterations", o.mode_svd.krylov_iterations)
             .field("mode_svd_oversampling", o.mode_svd.oversampling)
-            .field("mode_svd_krylov_oversampling", o.mode_svd.krylov_oversampling).field("mode_svd_seed", o.mode_svd.seed);
+            .field("mode_svd_krylov_oversampling", o.mode_svd.krylov_oversampling).field("mode_svd_seed", o.mode_svd.seed)
+            .field("mode_svd_float_sketches", o.mode_svd.float_sketches);
         p.apply(kw);
         // float32 arrays stay float32 (the decomposition reads them as stored); others become double.
         auto run = [&](auto scalar) {
@@ -260,7 +262,8 @@ void bind_factorizations(py::module_& m) {
        "ranks (one per mode) or tolerance; mode_order; sweeps; threads; mode_svd = exact (Gram matrices) or krylov,\n"
        "randomized, lanczos, auto (the randomized HOSVD: a truncated SVD of each unfolding, needs ranks) with\n"
        "mode_svd_power_iterations, mode_svd_krylov_iterations, mode_svd_oversampling (randomized),\n"
-       "mode_svd_krylov_oversampling (krylov), mode_svd_seed. Defaults:\n" + defaults(TuckerOptions{}.describe()))
+       "mode_svd_krylov_oversampling (krylov), mode_svd_seed, mode_svd_float_sketches (float32: the range finders'\n"
+       "products in float chunks; False sums them in double). Defaults:\n" + defaults(TuckerOptions{}.describe()))
           .c_str());
 }
 

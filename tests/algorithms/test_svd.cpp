@@ -7,6 +7,7 @@
 #include "../test_util.h"
 #include "aptk/algorithms/svd.h"
 #include "aptk/core/error.h"
+#include "aptk/core/linear_operator.h"
 
 namespace aptk {
 namespace {
@@ -158,6 +159,36 @@ TEST(Pca, CentersAndExplainsVariance) {
   EXPECT_LT(p.W.colwise().mean().norm(), 1e-10);
   EXPECT_NEAR(p.explained_variance_ratio.sum(), 1.0, 1e-10);
   for (int i = 1; i < 3; ++i) EXPECT_GE(p.explained_variance_ratio(i - 1), p.explained_variance_ratio(i));
+}
+
+TEST(Svd, FloatSketchesKeepTheDataPrecision) {
+  // float32 data: the range finder's products sum in float chunks by default (float_sketches),
+  // the final projection in double. Against the same values as float64, with the same test
+  // matrix, the singular values move by less than the data's own precision (2^-24 = 6e-8 of
+  // sigma_1; measured: 3e-11 randomized, where only the subspace sees the float sums, 3e-9
+  // block Krylov, whose Rayleigh-Ritz matrix reuses the iteration's products). With
+  // float_sketches off, a float32 matrix gives its float64 copy's result bit for bit.
+  const MatrixXd P = planted(3000, 120, 8, 31) + 1e-3 * test::gaussian(3000, 120, 32);
+  const Eigen::MatrixXf F = P.cast<float>();
+  const MatrixXd D = F.cast<double>();
+  for (SvdMethod method : {SvdMethod::Randomized, SvdMethod::BlockKrylov}) {
+    SvdOptions o;
+    o.rank = 8;
+    o.method = method;
+    const Factorization sketched = truncated_svd(DenseOperator<float>(F), o);
+    o.float_sketches = false;
+    const Factorization f32 = truncated_svd(DenseOperator<float>(F), o);
+    const Factorization f64 = truncated_svd(DenseOperator<double>(D), o);
+    const std::string what(to_string(method));
+    EXPECT_EQ(f32.singular_values, f64.singular_values) << what;
+    EXPECT_EQ(f32.W, f64.W) << what;
+    const double s1 = f64.singular_values(0);
+    EXPECT_LT((sketched.singular_values - f64.singular_values).cwiseAbs().maxCoeff(), 6e-8 * s1) << what;
+    EXPECT_NEAR(sketched.relative_error(D), f64.relative_error(D), 1e-8 * f64.relative_error(D)) << what;
+#if defined(__AVX2__) && defined(__FMA__)
+    EXPECT_GT((sketched.singular_values - f64.singular_values).cwiseAbs().maxCoeff(), 0.0) << what << ": no float sums ran";
+#endif
+  }
 }
 
 TEST(Svd, BadInputs) {

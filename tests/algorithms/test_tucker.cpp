@@ -180,8 +180,9 @@ TEST(Tucker, BlockKrylovModeSvdsKeepASteepSpectrumsSmallDirections) {
 }
 
 TEST(Tucker, Float32TensorsGiveTheDoubleResult) {
-  // float32 data are read as stored and widened in blocks; every sum is double, so the result
-  // equals the double decomposition of the same (float-rounded) values up to the order of sums.
+  // float32 data are read as stored and widened in blocks; every sum is double (but the float
+  // sketches', below), so the result equals the double decomposition of the same
+  // (float-rounded) values up to the order of sums.
   // 4 modes cover first, middle and last unfoldings; the 3-mode shapes, first and last
   // unfoldings widened in more than one block of 4096 rows.
   // {200, 12, 10}: mode 0 takes the truncated mode SVDs.
@@ -195,24 +196,32 @@ TEST(Tucker, Float32TensorsGiveTheDoubleResult) {
     };
     for (Case c : {Case{TuckerMethod::Hosvd, SvdMethod::Exact}, Case{TuckerMethod::StHosvd, SvdMethod::Exact},
                    Case{TuckerMethod::Hooi, SvdMethod::Exact}, Case{TuckerMethod::Nonnegative, SvdMethod::Exact},
-                   Case{TuckerMethod::Hosvd, SvdMethod::BlockKrylov}, Case{TuckerMethod::StHosvd, SvdMethod::Randomized}}) {
-      TuckerOptions o;
-      o.method = c.method;
-      o.mode_svd.method = c.mode_svd;
-      o.ranks = ranks;
-      o.stop.max_iterations = 5;
-      Tensor<double> nonneg = T64;
-      for (auto& v : nonneg.storage()) v = std::fabs(v);
-      const bool nn = c.method == TuckerMethod::Nonnegative;
-      const TuckerResult d = tucker(nn ? nonneg : T64, o);
-      const TuckerResult f = tucker(nn ? nonneg.cast<float>() : T32, o);
-      const std::string what = std::string(to_string(c.method)) + " " + std::string(to_string(c.mode_svd));
-      EXPECT_NEAR(f.relative_error, d.relative_error, 1e-10 * d.relative_error) << what;
-      EXPECT_EQ(f.summary.iterations, d.summary.iterations) << what;
-      for (std::size_t n = 0; n < shape.size(); ++n)
-        EXPECT_LT((f.model.factors[n] - d.model.factors[n]).norm(), 1e-9 * d.model.factors[n].norm()) << what << " " << n;
-      EXPECT_LT(rel_diff(f.model.core, d.model.core), 1e-9) << what;
-    }
+                   Case{TuckerMethod::Hosvd, SvdMethod::BlockKrylov}, Case{TuckerMethod::StHosvd, SvdMethod::Randomized}})
+      // float_sketches (the default): the truncated mode SVDs' range finders sum float32 data
+      // in float chunks, an error of the order of the data's rounding (2^-24 relative), so the
+      // float32 result is the double one's to about 1e-6; false: the order of sums alone.
+      for (bool sketch : {false, true}) {
+        TuckerOptions o;
+        o.method = c.method;
+        o.mode_svd.method = c.mode_svd;
+        o.mode_svd.float_sketches = sketch;
+        o.ranks = ranks;
+        o.stop.max_iterations = 5;
+        Tensor<double> nonneg = T64;
+        for (auto& v : nonneg.storage()) v = std::fabs(v);
+        const bool nn = c.method == TuckerMethod::Nonnegative;
+        const TuckerResult d = tucker(nn ? nonneg : T64, o);
+        const TuckerResult f = tucker(nn ? nonneg.cast<float>() : T32, o);
+        const std::string what = std::string(to_string(c.method)) + " " + std::string(to_string(c.mode_svd)) +
+                                 (sketch ? ", float sketches" : "");
+        const bool rounded = sketch && c.mode_svd != SvdMethod::Exact;
+        EXPECT_NEAR(f.relative_error, d.relative_error, (rounded ? 1e-8 : 1e-10) * d.relative_error) << what;
+        EXPECT_EQ(f.summary.iterations, d.summary.iterations) << what;
+        for (std::size_t n = 0; n < shape.size(); ++n)
+          EXPECT_LT((f.model.factors[n] - d.model.factors[n]).norm(), (rounded ? 1e-5 : 1e-9) * d.model.factors[n].norm())
+              << what << " " << n;
+        EXPECT_LT(rel_diff(f.model.core, d.model.core), rounded ? 1e-5 : 1e-9) << what;
+      }
   }
   Tensor<float> bad = planted({14, 9, 11, 6}, {3, 2, 4, 2}, 0.05).cast<float>();
   bad[17] = std::numeric_limits<float>::quiet_NaN();

@@ -56,6 +56,22 @@ def test_float32_arrays_stay_float32_and_give_the_double_result(order):
         aptk.nmf(bad, rank=2)
 
 
+@pytest.mark.parametrize("method", ["randomized", "krylov"])
+def test_float32_svd_sketches_in_float_and_can_sum_in_double(method):
+    # float_sketches (the default) sums a float32 array's range-finder products in float chunks:
+    # singular values within the data's own precision of the float64 copy's; False sums in
+    # double and gives the float64 copy's result exactly.
+    rng = np.random.default_rng(11)
+    X32 = np.array(planted(m=2000, n=80, k=6, seed=12) + 1e-3 * rng.standard_normal((2000, 80)), dtype=np.float32)
+    X64 = X32.astype(np.float64)
+    ref = aptk.svd(X64, rank=6, svd_method=method)
+    exact = aptk.svd(X32, rank=6, svd_method=method, float_sketches=False)
+    np.testing.assert_array_equal(exact.singular_values, ref.singular_values)
+    sketched = aptk.svd(X32, rank=6, svd_method=method)
+    assert sketched.summary["options"]["float_sketches"] == "true"
+    assert np.abs(sketched.singular_values - ref.singular_values).max() < 6e-8 * ref.singular_values[0]
+
+
 def test_pca_and_svd_agree_with_numpy():
     X = planted(seed=2) + 0.01 * np.random.default_rng(3).standard_normal((400, 60))
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)

@@ -56,8 +56,9 @@ class UnfoldingOperator final : public LinearOperator {
 
   // Passes for the unfolding's short side (left singular vectors without any J-long block):
   // each reads T once, a block of columns of T_(n) at a time, and keeps only I_n-row results.
-  /// T_(n) T_(n)^T X: each block of columns is applied twice while it is in cache.
-  Eigen::MatrixXd gram_times(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
+  /// T_(n) T_(n)^T X: each block of columns is applied twice while it is in cache. `sketch`:
+  /// float32 data summed in float chunks (LinearOperator::apply_gram_sketch).
+  Eigen::MatrixXd gram_times(const Eigen::Ref<const Eigen::MatrixXd>& X, bool sketch = false) const;
   /// (T_(n)^T X)^T (T_(n)^T X), without storing T_(n)^T X.
   Eigen::MatrixXd projected_gram(const Eigen::Ref<const Eigen::MatrixXd>& X) const;
 

@@ -55,6 +55,12 @@ struct SvdOptions {
   double lanczos_tolerance = 1e-12;  ///< Lanczos: Spectra's relative eigenvalue tolerance.
   int lanczos_max_iterations = 1000; ///< Lanczos: restarts.
   std::uint64_t seed = 0;        ///< Randomized: seed of the Gaussian test matrix.
+  /// Randomized and BlockKrylov: the range finder's products of float32 data summed in float
+  /// chunks folded into double (LinearOperator::apply_gram_sketch: up to twice as fast, an error
+  /// of the order of the data's own float rounding); the final projection and U = A V / sigma
+  /// stay in double sums. false: every sum in double, so that a float32 matrix gives its float64
+  /// copy's result bit for bit. No effect on float64 data.
+  bool float_sketches = true;
   int threads = 0;               ///< 0 = OpenMP default.
   ProgressCallback progress;
 

@@ -39,6 +39,8 @@ class H5MatrixOperator final : public LinearOperator {
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// A^T A X in one pass over the file (each block of rows applied twice as it is read).
   void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// The same pass, a float32 dataset's blocks summed in float chunks (LinearOperator).
+  void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// One pass over the file (remembered).
   std::optional<double> squared_norm() const override;
   /// One pass over the file (remembered).
@@ -66,6 +68,8 @@ class H5MatrixOperator final : public LinearOperator {
   void for_each_block(Body&& body) const;
   template <class T, class Body>
   void for_each_block_as(Body& body) const;
+  /// apply_gram's pass; `sketch`: float32 blocks summed in float chunks.
+  void gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y, bool sketch) const;
 
   h5::File file_;
   std::string dataset_;

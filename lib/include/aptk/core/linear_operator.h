@@ -47,6 +47,11 @@ class LinearOperator {
   /// default takes two products with a rows() x p block between them; a dense or CSR matrix
   /// reads itself once, applying each block of rows twice while it is in cache.
   virtual void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const;
+  /// A^T A X for a sketch: where A is stored as float32, summed in float chunks folded into
+  /// double (detail::Sums::FloatChunks in skinny_products.h: an error of the order of the
+  /// data's own rounding, for twice the vector lanes); elsewhere apply_gram. The randomized
+  /// SVDs' range finders use it; their final projection stays in double sums.
+  virtual void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const { apply_gram(X, Y); }
 
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
   /// nullopt for a procedural operator (algorithms then estimate it with random probes).
@@ -90,6 +95,7 @@ class DenseOperator final : public LinearOperator {
   void apply(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   std::optional<double> squared_norm() const override;
   std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;
@@ -99,6 +105,7 @@ class DenseOperator final : public LinearOperator {
 
  private:
   explicit DenseOperator(const std::shared_ptr<const Matrix>& owned);
+  void gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y, bool float_sums) const;
 
   std::shared_ptr<const void> owned_;
   Eigen::Map<const Matrix> A_;
