@@ -111,7 +111,8 @@ def main():
     ap.add_argument("--keep", help="write the dataset here and keep it")
     ap.add_argument("--tensor", type=int, default=400, help="side of the float32 tensor")
     ap.add_argument("--only", choices=["factor", "tensor"], help="run one part")
-    ap.add_argument("--methods", default="svd,pca,nmf,kmeans,kmeans-gemm", help="factorizations to run")
+    ap.add_argument("--methods", default="svd,pca,nmf,kmeans,kmeans-gemm",
+                    help="factorizations to run (also svd-double-sketches)")
     ap.add_argument("--disk", action="store_true", help="also stream from the disk, in a memory cgroup (root)")
     args = ap.parse_args()
     if args.only != "tensor":
@@ -168,6 +169,10 @@ def factor_rows(args):
             # each, both products per block), the Rayleigh-Ritz projection, U = X V, ||X||^2
             # (PCA: and the mean)
             ("svd", "svd", ["--rank", "16", "--svd-method", "randomized"], lambda j: (1 + 4) + 1 + 1 + 1),
+            # the same with the range finder's products summed in double (the default sums float32
+            # data's sketches in float chunks)
+            ("svd-double-sketches", "svd", ["--rank", "16", "--svd-method", "randomized", "--double-sketches"],
+             lambda j: (1 + 4) + 1 + 1 + 1),
             ("pca", "pca", ["--rank", "16", "--svd-method", "randomized"], lambda j: (1 + 4) + 1 + 1 + 2),
             ("nmf", "nmf", ["--rank", "6", "--iters", str(args.iters), "--tol", "0"], lambda j: 2 * j["iterations"]),
             # one pass per iteration (Hamerly's reads only the points its bounds leave in doubt), plus

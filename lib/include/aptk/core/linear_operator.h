@@ -76,8 +76,9 @@ class LinearOperator {
 
 /// A dense matrix of float or double, column-major (Eigen's default) or row-major (numpy's
 /// and HDF5's order). Thin products stream it once through the skinny kernels (float data
-/// widened in registers, every sum in double); wide ones convert row (column) blocks to
-/// double for GEMM. No double copy of A is made either way.
+/// widened in registers, every sum in double; apply_gram_sketch sums float data in float
+/// chunks); wide ones convert row (column) blocks to double for GEMM. No double copy of A is
+/// made either way.
 template <class Scalar, int Layout = Eigen::ColMajor>
 class DenseOperator final : public LinearOperator {
  public:
