@@ -44,17 +44,21 @@ class MpiCli : public testing::Test {
 };
 
 TEST_F(MpiCli, FactorUnderMpirunWritesTheSerialResult) {
+  // The dataset is float32. The randomized SVD's float sketches sum in chunks of each process's
+  // rows, so they agree with the serial run to the data's float rounding (4e-8 measured);
+  // with --double-sketches, and for every other method, to the order of double sums.
   for (const std::string method : {"nmf --nmf-solver hals", "nmf --nmf-solver mu --init random", "pca",
-                                   "svd --svd-method randomized", "acls --constraints sum=1", "acls --init nndsvd",
-                                   "kmeans --restarts 2"}) {
+                                   "svd --svd-method randomized --double-sketches", "svd --svd-method randomized",
+                                   "acls --constraints sum=1", "acls --init nndsvd", "kmeans --restarts 2"}) {
+    const double tol = method == "svd --svd-method randomized" ? 1e-6 : 1e-9;
     const std::string args = " factor --method " + method + " --rank 3 --iters 25 -q " + file("sv.h5");
     ASSERT_EQ(run(kAptk + args + " -o " + file("serial.h5")), 0) << method;
     for (int np : {2, 3}) {
       std::string out;
       ASSERT_EQ(run(kMpirun + " -np " + std::to_string(np) + " " + kAptk + args + " -o " + file("dist.h5"), &out), 0)
           << method << "\n" << out;
-      EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/W"), 1e-9) << method << " at -np " << np;
-      EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/H"), 1e-9) << method << " at -np " << np;
+      EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/W"), tol) << method << " at -np " << np;
+      EXPECT_LT(difference(file("dist.h5"), file("serial.h5"), "/H"), tol) << method << " at -np " << np;
       EXPECT_TRUE(fs::exists(file("dist-weights.png"))) << method;
       if (method.starts_with("kmeans")) {
         const Tensor<std::int64_t> a = h5::File::open(file("dist.h5")).read<std::int64_t>("/labels");

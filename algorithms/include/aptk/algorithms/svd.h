@@ -85,7 +85,8 @@ Factorization pca(const LinearOperator& A, SvdOptions options);
 /// bases (n rows) are the same on every process. Lanczos: one allreduce of n numbers
 /// per Gram product (needs rows >= columns). Exact, meant for small matrices: the
 /// processes gather X and each computes the SVD. Equal to truncated_svd() of the
-/// stacked matrix up to the order of floating-point sums.
+/// stacked matrix up to the order of floating-point sums (for float32 data with
+/// float_sketches, up to the float sums' rounding: their chunks follow each block's rows).
 Factorization truncated_svd(const Eigen::MatrixXd& X, const SvdOptions& options, const Communicator& comm);
 Factorization pca(const Eigen::MatrixXd& X, SvdOptions options, const Communicator& comm);
 /// Row-distributed over an operator: A is this process's block of rows.
