@@ -7,7 +7,6 @@
 #include "aptk/core/h5_matrix_operator.h"
 #include "aptk/core/h5file.h"
 #include "aptk/core/linear_operator.h"
-#include "aptk/core/skinny_products.h"
 
 namespace aptk {
 namespace {
@@ -86,35 +85,27 @@ TEST(LinearOperator, FloatAndDoubleKernelsAgreeBitForBit) {
 }
 
 TEST(LinearOperator, FloatSumsStayWithinTheirErrorBound) {
-  // Sums::FloatChunks sums float products in float, folding each sum into double every 64
-  // terms: every output within 66 u (u = 2^-24, rounding the thin side and 64 float additions)
-  // of the sum of its terms' magnitudes, against the exact (double) product of the same values.
-  // 300 columns: several chunks and a partial one. Both layouts, the tile widths of both
-  // instruction sets, and the Gram sketch (two such products: twice the bound, on |D|^T |D| |X|).
-  constexpr double u = 0x1p-24, bound = 66 * u;
+  // apply_gram_sketch of float32 data sums in float, folding each sum into double every 64
+  // terms: each of its two products (Z = D X, then D^T Z) is within 66 u (u = 2^-24, rounding
+  // the thin side and 64 float additions) of the sum of its terms' magnitudes, so the sketch is
+  // within twice that of |D|^T |D| |X| against the exact product of the same values. 300
+  // columns and 1000 rows: several chunks and a partial one. Both layouts, and the tile widths
+  // of both instruction sets.
+  constexpr double u = 0x1p-24, bound = 2 * 66 * u;
   const Eigen::MatrixXf F = (test::gaussian(1000, 300, 21).array() + 0.5).matrix().cast<float>();
   const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> R = F;
   const MatrixXd D = F.cast<double>(), Dabs = D.cwiseAbs();
-  double largest = 0;  // of the error over the bound's scale: float sums do round
+  const DenseOperator<float> dense(F);
+  const RowMajorOperator<float> rows(R);
+  double largest = 0;  // of the error over its scale: float sums do round
   for (Eigen::Index p : {1, 6, 13, 26, 32}) {
-    const MatrixXd X = test::gaussian(300, p, unsigned(p)), Z = test::gaussian(1000, p, unsigned(p + 3));
-    const MatrixXd scale = Dabs * X.cwiseAbs(), tscale = Z.cwiseAbs().transpose() * Dabs;
-    MatrixXd Y, G;
-    detail::times_skinny<float>(F, X, Y, detail::Sums::FloatChunks);
-    EXPECT_TRUE(((Y - D * X).cwiseAbs().array() <= bound * scale.array()).all()) << "X B, width " << p;
-    largest = std::max(largest, ((Y - D * X).cwiseAbs().array() / scale.array()).maxCoeff());
-    detail::times_skinny_rows<float>(R, X, Y, detail::Sums::FloatChunks);
-    EXPECT_TRUE(((Y - D * X).cwiseAbs().array() <= bound * scale.array()).all()) << "row-major X B, width " << p;
-    detail::transpose_times_skinny<float>(Z, F, G, detail::Sums::FloatChunks);
-    EXPECT_TRUE(((G - Z.transpose() * D).cwiseAbs().array() <= bound * tscale.array()).all()) << "W^T X, width " << p;
-    detail::transpose_times_skinny_rows<float>(Z, R, G, detail::Sums::FloatChunks);
-    EXPECT_TRUE(((G - Z.transpose() * D).cwiseAbs().array() <= bound * tscale.array()).all()) << "row-major W^T X, width " << p;
-    const MatrixXd gscale = Dabs.transpose() * scale, exact = D.transpose() * (D * X);
-    const DenseOperator<float> dense(F);
-    const RowMajorOperator<float> rows(R);
+    const MatrixXd X = test::gaussian(300, p, unsigned(p));
+    const MatrixXd scale = Dabs.transpose() * (Dabs * X.cwiseAbs()), exact = D.transpose() * (D * X);
+    MatrixXd G;
     for (const LinearOperator* A : {static_cast<const LinearOperator*>(&dense), static_cast<const LinearOperator*>(&rows)}) {
       A->apply_gram_sketch(X, G);
-      EXPECT_TRUE(((G - exact).cwiseAbs().array() <= 2 * bound * gscale.array()).all()) << A->describe() << ", width " << p;
+      EXPECT_TRUE(((G - exact).cwiseAbs().array() <= bound * scale.array()).all()) << A->describe() << ", width " << p;
+      largest = std::max(largest, ((G - exact).cwiseAbs().array() / scale.array()).maxCoeff());
     }
     // float64 data ignore the request: the double product, as apply_gram gives it.
     MatrixXd G64;
