@@ -116,6 +116,8 @@ std::pair<MatrixXd, MatrixXd> nmf_initialize(const LinearOperator& X, int k, Nmf
   SvdOptions so;
   so.rank = k;
   so.seed = seed;
+  // Sums in double: NMF of float32 data stays NMF of its float64 copy (nmf.h), start included.
+  so.float_sketches = false;
   const Factorization svd = truncated_svd(X, so, comm);
   const Eigen::VectorXd& s = svd.singular_values;
   // Norms of the parts of u (distributed: summed over the blocks) and of v.

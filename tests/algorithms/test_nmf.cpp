@@ -139,6 +139,14 @@ TEST(Nmf, Float32DataGiveTheDoubleResult) {
   EXPECT_EQ(a.W, b.W);
   EXPECT_EQ(a.H, b.H);
   EXPECT_EQ(a.summary.iterations, b.summary.iterations);
+  // Past 2.5e6 entries the NNDSVDa start's SVD is block Krylov, whose float sketches would
+  // round float32 data differently from their double copy: the start sums in double.
+  const Eigen::MatrixXf big = (planted_nonnegative(5000, 520, 4, 7) + 0.01 * test::uniform(5000, 520, 8)).cast<float>();
+  o.init = NmfInit::Nndsvda;
+  o.stop.max_iterations = 2;
+  const Factorization c = nmf(DenseOperator<float>(big), o), d = nmf(MatrixXd(big.cast<double>()), o);
+  EXPECT_EQ(c.W, d.W);
+  EXPECT_EQ(c.H, d.H);
 }
 
 TEST(Nmf, StreamedFromHdf5EqualsInMemory) {
