@@ -96,7 +96,8 @@ struct DataOperator {
   }
 };
 
-/// A^T as an operator: a wide matrix's sketches are taken on its short side.
+/// A^T from A's products, for a wide matrix whose backend has no transposed view: its
+/// sketches are then taken on its short side, at two products per Gram step.
 class Transposed final : public LinearOperator {
  public:
   explicit Transposed(const LinearOperator& A) : A_(A) {}
@@ -353,8 +354,10 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   // bases of 200 rows). Centered or distributed, the columns' side serves.
   const bool transpose = (method == SvdMethod::Randomized || method == SvdMethod::BlockKrylov) && !options.center &&
                          comm.size() == 1 && m < n;
+  // A dense matrix's transposed view reads it once per Gram step (float sums for float32 data).
+  const std::shared_ptr<const LinearOperator> view = transpose ? A.transposed_view() : nullptr;
   const Transposed At(A);
-  const DataOperator op_t{At, nullptr, comm, n};
+  const DataOperator op_t{view ? *view : static_cast<const LinearOperator&>(At), nullptr, comm, n};
   const DataOperator& sketched = transpose ? op_t : op;
   Triplets t;
   switch (method) {

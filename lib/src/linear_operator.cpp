@@ -158,6 +158,13 @@ void DenseOperator<Scalar, Layout>::apply_transpose(const Eigen::Ref<const Matri
 }
 
 template <class Scalar, int Layout>
+std::shared_ptr<const LinearOperator> DenseOperator<Scalar, Layout>::transposed_view() const {
+  // A column-major m x n matrix is a row-major n x m one over the same entries, and back.
+  constexpr int other = Layout == Eigen::RowMajor ? Eigen::ColMajor : Eigen::RowMajor;
+  return std::make_shared<const DenseOperator<Scalar, other>>(A_.data(), A_.cols(), A_.rows(), owned_);
+}
+
+template <class Scalar, int Layout>
 std::optional<double> DenseOperator<Scalar, Layout>::squared_norm() const {
   double s = 0;
   for (Index j = 0; j < A_.outerSize(); ++j) {

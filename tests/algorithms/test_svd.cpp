@@ -90,6 +90,32 @@ TEST(Svd, WideMatricesAreSketchedAsTheirTranspose) {
   }
 }
 
+TEST(Svd, WideFloatMatricesSketchInFloatThroughTheirTransposedView) {
+  // A wide dense matrix is sketched through its transposed view (the other layout over the
+  // same entries), one read per Gram step: a row-major float32 matrix is then exactly the tall
+  // column-major one over the same memory, so the singular values are the same bits; and its
+  // sketches sum in float, which the two-product wrapper (double sums) did not.
+  const MatrixXd P = planted(120, 3000, 8, 41) + 1e-3 * test::gaussian(120, 3000, 42);
+  const Eigen::Matrix<float, -1, -1, Eigen::RowMajor> wide = P.cast<float>();
+  const Eigen::MatrixXf tall = wide.transpose();
+  for (SvdMethod method : {SvdMethod::Randomized, SvdMethod::BlockKrylov}) {
+    SvdOptions o;
+    o.rank = 8;
+    o.method = method;
+    const std::string what(to_string(method));
+    const Factorization w = truncated_svd(RowMajorOperator<float>(wide), o);
+    const Factorization t = truncated_svd(DenseOperator<float>(tall), o);
+    EXPECT_EQ(w.singular_values, t.singular_values) << what;
+    EXPECT_LT((w.W * w.H - (t.W * t.H).transpose()).norm(), 1e-12 * (t.W * t.H).norm()) << what;
+    o.float_sketches = false;
+    const Factorization doubled = truncated_svd(DenseOperator<double>(MatrixXd(wide.cast<double>())), o);
+    EXPECT_LT((w.singular_values - doubled.singular_values).cwiseAbs().maxCoeff(), 6e-8 * doubled.singular_values(0)) << what;
+#if defined(__AVX2__) && defined(__FMA__)
+    EXPECT_GT((w.singular_values - doubled.singular_values).cwiseAbs().maxCoeff(), 0.0) << what << ": no float sums ran";
+#endif
+  }
+}
+
 TEST(Svd, BlockKrylovBeatsPowerIterationsOnASlowSpectrum) {
   // s_i = 1/i (no gap): the excess error over the optimal rank-k error, ||A - A_k|| / opt - 1.
   // Block Krylov at its defaults (q = 4, blocks of k: 10 products of 16 columns) against Halko's

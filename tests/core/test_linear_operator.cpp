@@ -75,6 +75,36 @@ TEST(LinearOperator, RowMajorMatchesTheProduct) {
   EXPECT_EQ(view.smallest_entry()->col, c);
 }
 
+template <class Scalar, int Layout>
+void expect_transposed_view(const Eigen::Matrix<Scalar, -1, -1, Layout>& M) {
+  // A dense matrix's transpose is the other layout over the same entries: no copy, the
+  // products of M^T, and the storage kept alive when the operator owned it.
+  constexpr int other = Layout == Eigen::RowMajor ? Eigen::ColMajor : Eigen::RowMajor;
+  const MatrixXd T = M.template cast<double>().transpose();
+  const DenseOperator<Scalar, Layout> view(M);
+  const auto t = view.transposed_view();
+  ASSERT_NE(t, nullptr);
+  const auto* dense = dynamic_cast<const DenseOperator<Scalar, other>*>(t.get());
+  ASSERT_NE(dense, nullptr) << t->describe();
+  EXPECT_EQ(dense->matrix().data(), M.data());
+  expect_products(*t, T, 1e-13);
+  auto owned = std::make_unique<DenseOperator<Scalar, Layout>>(Eigen::Matrix<Scalar, -1, -1, Layout>(M));
+  const auto kept = owned->transposed_view();
+  owned.reset();
+  expect_products(*kept, T, 1e-13);
+}
+
+TEST(LinearOperator, DenseTransposedViewIsTheOtherLayoutOverTheSameEntries) {
+  const MatrixXd D = test::gaussian(45, 700, 21);  // wide, as the SVD takes its transpose
+  expect_transposed_view<double, Eigen::ColMajor>(D);
+  expect_transposed_view<float, Eigen::ColMajor>(D.cast<float>());
+  expect_transposed_view<double, Eigen::RowMajor>(D);
+  expect_transposed_view<float, Eigen::RowMajor>(D.cast<float>());
+  // Backends without such a view say so.
+  const SparseOperator csr(D.sparseView());
+  EXPECT_EQ(csr.transposed_view(), nullptr);
+}
+
 TEST(LinearOperator, FloatAndDoubleKernelsAgreeBitForBit) {
   // float entries are exact in double and the skinny kernels sum in the same order for
   // both types, so a float matrix and its double copy give identical products.

@@ -53,6 +53,13 @@ class LinearOperator {
   /// SVDs' range finders use it; their final projection stays in double sums.
   virtual void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const { apply_gram(X, Y); }
 
+  /// A^T as an operator over the same storage, where the backend has one (a dense matrix: the
+  /// other layout over the same entries), so that A^T's products, apply_gram and its sketch
+  /// included, read A once in its own kernels; nullptr elsewhere (a caller then takes A^T's
+  /// products from apply and apply_transpose). The view shares A's storage: it keeps storage
+  /// that A owns alive, and a view over a caller's matrix needs that matrix, as A does.
+  virtual std::shared_ptr<const LinearOperator> transposed_view() const { return nullptr; }
+
   /// ||A||_F^2 when the backend knows it exactly at the cost of a pass over its storage;
   /// nullopt for a procedural operator (algorithms then estimate it with random probes).
   virtual std::optional<double> squared_norm() const { return std::nullopt; }
@@ -97,6 +104,8 @@ class DenseOperator final : public LinearOperator {
   void apply_transpose(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// A^T: the other layout over the same entries.
+  std::shared_ptr<const LinearOperator> transposed_view() const override;
   std::optional<double> squared_norm() const override;
   std::optional<MatrixEntry> smallest_entry() const override;
   Eigen::MatrixXd to_dense() const override;
