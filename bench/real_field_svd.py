@@ -6,7 +6,9 @@ The photometric-stereo captures (12 lights, 8-bit sRGB) of ../shared/data/photom
 RGB), written as float32 by h5py, and factorized at rank 3 by numpy.linalg.svd and by
 `aptk factor --method svd` with each backend: exact, Lanczos, randomized and block Krylov in memory, and
 randomized and block Krylov streamed from the file (--memory 1MiB), and both in memory with
---double-sketches (the range finders' products summed in double rather than float chunks). Prints a Markdown table: the largest
+--double-sketches (the range finders' products summed in double rather than float chunks), and
+the field's transpose (lights x pixels, a wide contiguous dataset) by both range finders in
+memory and streamed, which sketch it through its transposed view. Prints a Markdown table: the largest
 singular-value difference to numpy (relative to sigma_1), the relative error recomputed by
 numpy from aptk's W and H, and seconds (aptk's own timing of the factorization; numpy's
 median of 5 runs of svd on the loaded matrix).
@@ -32,6 +34,8 @@ for obj in ["horse", "rock"]:
     path = f"{out}/{obj}.h5"
     with h5py.File(path, "w") as f:
         f.create_dataset("X", data=X32)
+    with h5py.File(f"{out}/{obj}-wide.h5", "w") as f:
+        f.create_dataset("X", data=np.ascontiguousarray(X32.T))  # contiguous: h5py's default
     X = X32.astype(np.float64)
     times = []
     for _ in range(5):
@@ -47,12 +51,17 @@ for obj in ["horse", "rock"]:
                          ("block Krylov", ["--svd-method", "krylov"]),
                          ("block Krylov, streamed", ["--svd-method", "krylov", "--memory", "1MiB"]),
                          ("randomized, double sketches", ["--svd-method", "randomized", "--double-sketches"]),
-                         ("block Krylov, double sketches", ["--svd-method", "krylov", "--double-sketches"])]:
+                         ("block Krylov, double sketches", ["--svd-method", "krylov", "--double-sketches"]),
+                         ("wide, randomized", ["--svd-method", "randomized"]),
+                         ("wide, randomized, streamed", ["--svd-method", "randomized", "--memory", "1MiB"]),
+                         ("wide, block Krylov", ["--svd-method", "krylov"]),
+                         ("wide, block Krylov, streamed", ["--svd-method", "krylov", "--memory", "1MiB"])]:
+        wide = label.startswith("wide")
         result = f"{out}/{obj}-{label.replace(', ', '-')}.h5"
         j = json.loads(subprocess.run([aptk, "factor", "--method", "svd", "--rank", "3", *flags, "--json", "-q",
-                                       "--no-pictures", path, "-o", result], check=True, capture_output=True,
-                                      text=True).stdout)
+                                       "--no-pictures", f"{out}/{obj}-wide.h5" if wide else path, "-o", result],
+                                      check=True, capture_output=True, text=True).stdout)
         with h5py.File(result) as f:
             sv, W, H = f["singular_values"][...], f["W"][...], f["H"][...]
-        rel = np.linalg.norm(X - W @ H) / np.linalg.norm(X)
+        rel = np.linalg.norm((X.T if wide else X) - W @ H) / np.linalg.norm(X)
         print(f"| {obj} | | aptk {label} | {np.abs(sv - s[:k]).max() / s[0]:.1e} | {rel:.12f} | {j['seconds']:.4f} | {j['seconds'] / t_numpy:.2f} |")

@@ -126,6 +126,71 @@ void H5MatrixOperator::gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y, bo
   });
 }
 
+template <class Body>
+void H5MatrixOperator::for_each_column_slab(Body&& body) const {
+  if (float32_) for_each_column_slab_as<float>(body);
+  else for_each_column_slab_as<double>(body);
+}
+
+template <class T, class Body>
+void H5MatrixOperator::for_each_column_slab_as(Body& body) const {
+  const std::size_t axis = options_.row_axes, extent = shape_[axis];
+  const std::size_t trailing = shape_product(shape_, axis + 1);  // columns per index of the axis
+  const std::size_t index_bytes = std::size_t(rows_) * trailing * sizeof(T);
+  const std::size_t step = std::clamp<std::size_t>(options_.block_bytes / index_bytes, 1, extent);
+  Tensor<T> slab;
+  for (std::size_t first = 0; first < extent; first += step) {
+    const std::size_t count = std::min(step, extent - first);
+    file_.read_slab_into<T>(dataset_, axis, first, count, slab);
+    slab.require_finite(file_.where(dataset_), first, axis);
+    // The slab holds A's columns of these indices, row-major: as a column-major matrix, their
+    // transpose.
+    body(Index(first * trailing), DenseOperator<T>(slab.data(), Index(count * trailing), rows_, nullptr));
+  }
+}
+
+/// A^T. Its products come from slabs of A's columns, so each reads the file once and writes
+/// (or sums) only the short side: A^T X fills its rows slab by slab, and A A^T X is the sum
+/// of the slabs' Gram steps, B B^T X. A X is A's own pass over blocks of rows.
+class H5MatrixOperator::TransposedView final : public LinearOperator {
+ public:
+  explicit TransposedView(const H5MatrixOperator& A) : A_(A) {}
+  Index rows() const override { return A_.cols(); }
+  Index cols() const override { return A_.rows(); }
+  void apply(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override {
+    require_rows(X, cols(), "A X");
+    Y.resize(rows(), X.cols());
+    MatrixXd Z;
+    A_.for_each_column_slab([&](Index c0, const auto& Bt) {
+      Bt.apply(X, Z);
+      Y.middleRows(c0, Z.rows()) = Z;
+    });
+  }
+  void apply_transpose(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { A_.apply(X, Y); }
+  void apply_gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { gram(X, Y, false); }
+  void apply_gram_sketch(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y) const override { gram(X, Y, true); }
+  std::optional<double> squared_norm() const override { return A_.squared_norm(); }
+  std::string describe() const override { return "the transpose of " + A_.describe(); }
+
+ private:
+  void gram(const Eigen::Ref<const MatrixXd>& X, MatrixXd& Y, bool sketch) const {
+    require_rows(X, cols(), "A^T A X");
+    Y.setZero(cols(), X.cols());
+    MatrixXd part;
+    A_.for_each_column_slab([&](Index, const auto& Bt) {
+      if (sketch) Bt.apply_gram_sketch(X, part);
+      else Bt.apply_gram(X, part);
+      Y += part;
+    });
+  }
+  const H5MatrixOperator& A_;
+};
+
+std::shared_ptr<const LinearOperator> H5MatrixOperator::transposed_view() const {
+  if (file_.info(dataset_).chunked) return nullptr;
+  return std::make_shared<const TransposedView>(*this);
+}
+
 std::optional<double> H5MatrixOperator::squared_norm() const {
   if (!norm2_) {
     double s = 0;

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <limits>
+
 #include "../test_util.h"
 #include "aptk/core/error.h"
 #include "aptk/core/h5_matrix_operator.h"
@@ -267,6 +269,60 @@ TEST(H5MatrixOperator, NamesANonFiniteEntryByItsIndex) {
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("entry (2, 1) is nan"), std::string::npos) << e.what();
+  }
+}
+
+TEST(H5MatrixOperator, ContiguousTransposedViewReadsSlabsOfWholeColumns) {
+  test::TempDir dir;
+  // 6 x 4 x 5 float32 with rows = the first axis: 6 x 20, its transpose read in slabs of one
+  // index of axis 1 (5 columns of A), then of three (the last slab one index).
+  Tensor<float> t({6, 4, 5}, {"c", "y", "x"});
+  const MatrixXd values = test::gaussian(6, 20, 9);
+  for (Eigen::Index i = 0; i < 6; ++i)
+    for (Eigen::Index j = 0; j < 20; ++j) t[std::size_t(i * 20 + j)] = float(values(i, j));
+  h5::WriteOptions contiguous, chunked;
+  contiguous.compress_above_bytes = std::numeric_limits<std::size_t>::max();
+  chunked.compress_above_bytes = 0;
+  {
+    h5::File f = h5::File::create(dir.file("w.h5"));
+    f.write("/w", t, contiguous);
+    f.write("/c", t, chunked);
+  }
+  H5MatrixOptions o;
+  o.row_axes = 1;
+  o.block_bytes = 6 * 5 * sizeof(float) * 3 / 2;  // one and a half indices of axis 1: one per slab
+  const H5MatrixOperator A(dir.file("w.h5"), "/w", o);
+  const MatrixXd D = values.cast<float>().cast<double>();
+  const auto At = A.transposed_view();
+  ASSERT_NE(At, nullptr);
+  expect_products(*At, D.transpose(), 1e-13);
+  MatrixXd sketched;
+  const MatrixXd X = test::gaussian(6, 13, 3);
+  At->apply_gram_sketch(X, sketched);
+  EXPECT_LE((sketched - D * (D.transpose() * X)).norm(), 1e-6 * (D * (D.transpose() * X)).norm());
+  o.block_bytes = 6 * 3 * 5 * sizeof(float);  // three indices: slabs of 3 and 1
+  expect_products(*H5MatrixOperator(dir.file("w.h5"), "/w", o).transposed_view(), D.transpose(), 1e-13);
+  // A chunked dataset's chunks hold whole rows: every slab would inflate all of them again.
+  EXPECT_EQ(H5MatrixOperator(dir.file("w.h5"), "/c", o).transposed_view(), nullptr);
+}
+
+TEST(H5MatrixOperator, TransposedViewNamesANonFiniteEntryByItsIndex) {
+  test::TempDir dir;
+  Tensor<double> t({3, 4});
+  t[6] = std::numeric_limits<double>::infinity();  // row 1, column 2
+  {
+    h5::File f = h5::File::create(dir.file("n.h5"));
+    f.write("/n", t);
+  }
+  H5MatrixOptions o;
+  o.block_bytes = 4 * sizeof(double);  // one row per block, one column per slab
+  const H5MatrixOperator A(dir.file("n.h5"), "/n", o);
+  MatrixXd G;
+  try {
+    A.transposed_view()->apply_gram(MatrixXd::Ones(3, 1), G);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("entry (1, 2) is inf"), std::string::npos) << e.what();
   }
 }
 

@@ -41,6 +41,10 @@ class H5MatrixOperator final : public LinearOperator {
   void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// The same pass, a float32 dataset's blocks summed in float chunks (LinearOperator).
   void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
+  /// A^T of a contiguous dataset, referring to this operator (which must outlive it): its Gram
+  /// steps, A A^T X, read the file once in slabs of whole columns. nullptr for a chunked
+  /// dataset, whose chunks (aptk writes whole rows) every slab would read and inflate again.
+  std::shared_ptr<const LinearOperator> transposed_view() const override;
   /// One pass over the file (remembered).
   std::optional<double> squared_norm() const override;
   /// One pass over the file (remembered).
@@ -70,6 +74,14 @@ class H5MatrixOperator final : public LinearOperator {
   void for_each_block_as(Body& body) const;
   /// apply_gram's pass; `sketch`: float32 blocks summed in float chunks.
   void gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y, bool sketch) const;
+  /// body(first_column, Bt) for every slab of whole columns (indices of axis row_axes, as
+  /// many as a block's bytes hold), in order, Bt the slab's transpose as a column-major
+  /// DenseOperator over the slab as read; throws InputError naming a non-finite entry.
+  template <class Body>
+  void for_each_column_slab(Body&& body) const;
+  template <class T, class Body>
+  void for_each_column_slab_as(Body& body) const;
+  class TransposedView;
 
   h5::File file_;
   std::string dataset_;
