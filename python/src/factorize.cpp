@@ -1,5 +1,6 @@
 // The factorizations: truncated SVD / PCA (of arrays and operators), NMF, k-means, ACLS,
 // clustered PCA and Tucker, with keyword options named as in the result files' option.<name>.
+// SVD, PCA, NMF and k-means also take a dataset by its path, opened as `aptk factor` opens it.
 #include "aptk/algorithms/acls.h"
 #include "aptk/algorithms/acls_constraints.h"
 #include "aptk/algorithms/clustered_pca.h"
@@ -7,6 +8,8 @@
 #include "aptk/algorithms/nmf.h"
 #include "aptk/algorithms/svd.h"
 #include "aptk/algorithms/tucker.h"
+#include "aptk/algorithms/tucker_out_of_core.h"
+#include "aptk/acquisition/transport_io.h"
 #include "aptk/core/error.h"
 #include "common.h"
 
@@ -34,6 +37,42 @@ void stopping(Options& p, StoppingRule& stop) {
       .field("time_budget_seconds", stop.time_budget_seconds);
 }
 
+constexpr const char* kDatasetDoc =
+    "or a dataset by its path (str or os.PathLike: \"file.h5\", \"file.h5:/dataset\", or a transport\n"
+    "file), opened as aptk factor opens it: row_axes leading axes as rows (0: from its axes attribute),\n"
+    "in memory at its stored precision or, holding more than memory bytes (an int or \"2GiB\"; None: no\n"
+    "limit), streamed from the file in blocks.\n";
+
+/// X of svd, pca, nmf and kmeans as an operator: an array (as_operator), or a dataset or
+/// transport named by its path (str or os.PathLike, "file.h5" or "file.h5:/dataset"), opened
+/// as `aptk factor` opens it (acquisition::open_matrix_source): unfolded with the first
+/// `row_axes` axes as rows (0: from its axes attribute, as --row-axes), in memory at its
+/// stored precision or, when it holds more than `memory` bytes (an int or a size such as
+/// "2GiB"; None: no limit), streamed from the file. `row_major`: in memory as stored, without
+/// a transposed copy (k-means reads whole rows).
+std::shared_ptr<const LinearOperator> data_operator(const py::object& X, const py::object& memory,
+                                                    std::size_t row_axes, bool row_major, const char* what) {
+  const auto type_name = [](const py::handle& v) { return py::str(v.get_type().attr("__name__")).cast<std::string>(); };
+  if (py::isinstance<py::str>(X) || py::hasattr(X, "__fspath__")) {
+    std::size_t bytes = 0;
+    if (py::isinstance<py::str>(memory)) {
+      bytes = parse_byte_size(memory.cast<std::string>());
+    } else if (py::isinstance<py::int_>(memory)) {
+      const long long b = memory.cast<long long>();
+      if (b <= 0) throw InputError(concat(what, ": memory = ", b, ", expected a positive number of bytes or a size such as \"1GiB\""));
+      bytes = std::size_t(b);
+    } else if (!memory.is_none()) {
+      throw InputError(concat(what, ": memory is a ", type_name(memory), ", expected bytes (an int) or a size such as \"1GiB\""));
+    }
+    return acquisition::open_matrix_source(path_string(X), {row_axes}, bytes, row_major).op;
+  }
+  if (!memory.is_none() || row_axes != 0)
+    throw InputError(concat(what, ": memory and row_axes apply to a dataset named by its path; X is an array"));
+  const py::array a = py::array::ensure(X);
+  if (!a) throw InputError(concat(what, ": a ", type_name(X), ", expected an array or a dataset's path"));
+  return as_operator(a, what);
+}
+
 SvdOptions svd_options(const py::kwargs& kw) {
   SvdOptions o;
   Options("svd")
@@ -52,10 +91,11 @@ SvdOptions svd_options(const py::kwargs& kw) {
   return o;
 }
 
-Factorization run_svd(const py::array& X, py::object progress, const py::kwargs& kw, bool center) {
+Factorization run_svd(const py::object& X, py::object progress, const py::object& memory, std::size_t row_axes,
+                      const py::kwargs& kw, bool center) {
   SvdOptions o = svd_options(kw);
   o.center = center;
-  const auto A = as_operator(X, center ? "pca: X" : "svd: X");
+  const auto A = data_operator(X, memory, row_axes, false, center ? "pca: X" : "svd: X");
   return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
     o.progress = cb;
     return truncated_svd(*A, o);
@@ -80,21 +120,26 @@ void bind_factorizations(py::module_& m) {
            "||X - (W H + 1 mean)|| / ||X||", py::arg("X"))
       .def("__repr__", [](const Factorization& f) { return "<aptk.Factorization " + f.summary.brief() + ">"; });
 
-  m.def("svd", [](const py::array& X, py::object progress, const py::kwargs& kw) { return run_svd(X, progress, kw, false); },
-        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+  m.def("svd", [](const py::object& X, py::object progress, const py::object& memory, std::size_t row_axes,
+                  const py::kwargs& kw) { return run_svd(X, progress, memory, row_axes, kw, false); },
+        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(), py::arg("memory") = py::none(),
+        py::arg("row_axes") = 0,
         ("Truncated SVD X ~ U_k S_k V_k^T as W = U S, H = V^T (aptk/algorithms/svd.h).\n\n"
-         "X: a matrix (contiguous float32 or float64 arrays, C or Fortran order, are used without a copy).\n"
-         "Options and their defaults:\n" + defaults(SvdOptions{}.describe()) +
+         "X: a matrix (contiguous float32 or float64 arrays, C or Fortran order, are used without a copy),\n" +
+         std::string(kDatasetDoc) + "Options and their defaults:\n" + defaults(SvdOptions{}.describe()) +
          "progress: None or a callable (stage, done, total, detail) -> bool, False to cancel.")
             .c_str());
-  m.def("pca", [](const py::array& X, py::object progress, const py::kwargs& kw) { return run_svd(X, progress, kw, true); },
-        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
-        ("PCA: the SVD of X less its column means (kept in .mean). Options as svd():\n" + defaults(SvdOptions{}.describe()))
+  m.def("pca", [](const py::object& X, py::object progress, const py::object& memory, std::size_t row_axes,
+                  const py::kwargs& kw) { return run_svd(X, progress, memory, row_axes, kw, true); },
+        py::arg("X"), py::kw_only(), py::arg("progress") = py::none(), py::arg("memory") = py::none(),
+        py::arg("row_axes") = 0,
+        ("PCA: the SVD of X less its column means (kept in .mean). X, memory and row_axes as svd(). Options as svd():\n" +
+         defaults(SvdOptions{}.describe()))
             .c_str());
 
   m.def(
       "nmf",
-      [](const py::array& X, py::object progress, const py::kwargs& kw) {
+      [](const py::object& X, py::object progress, const py::object& memory, std::size_t row_axes, const py::kwargs& kw) {
         NmfOptions o;
         Options p("nmf");
         p.field("rank", o.rank)
@@ -108,23 +153,24 @@ void bind_factorizations(py::module_& m) {
         stopping(p, o.stop);
         p.apply(kw);
         if (o.initial_w || o.initial_h) o.init = NmfInit::Custom;
-        const auto A = as_operator(X, "nmf: X");  // float32 stays float32
+        const auto A = data_operator(X, memory, row_axes, false, "nmf: X");  // float32 stays float32
         return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
           return nmf(*A, o);
         });
       },
-      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(), py::arg("memory") = py::none(),
+      py::arg("row_axes") = 0,
       ("Non-negative matrix factorization X ~ W H (aptk/algorithms/nmf.h), HALS or multiplicative updates.\n\n"
        "X: a non-negative matrix; contiguous float32 or float64 arrays (C or Fortran order) are used without\n"
-       "a copy, float32 products summed in double.\n"
+       "a copy, float32 products summed in double; " + std::string(kDatasetDoc) +
        "Options and their defaults (initial_w and initial_h: arrays for init = custom):\n" +
        defaults(NmfOptions{}.describe()))
           .c_str());
 
   m.def(
       "kmeans",
-      [](const py::array& X, py::object progress, const py::kwargs& kw) {
+      [](const py::object& X, py::object progress, const py::object& memory, std::size_t row_axes, const py::kwargs& kw) {
         KmeansOptions o;
         Options p("kmeans");
         p.field("clusters", o.clusters)
@@ -137,15 +183,18 @@ void bind_factorizations(py::module_& m) {
             });
         stopping(p, o.stop);
         p.apply(kw);
-        const auto A = as_operator(X, "kmeans: X");  // C-order arrays are the points as they lie
+        // C-order arrays, and datasets in memory, are the points as they lie.
+        const auto A = data_operator(X, memory, row_axes, true, "kmeans: X");
         return LongCall(std::move(progress)).run([&](ProgressCallback cb) {
           o.progress = cb;
           return kmeans(*A, o);
         });
       },
-      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(),
+      py::arg("X"), py::kw_only(), py::arg("progress") = py::none(), py::arg("memory") = py::none(),
+      py::arg("row_axes") = 0,
       ("k-means of the rows of X (aptk/algorithms/kmeans.h): labels, centres as H. A C-order float32 or\n"
-       "float64 array is used without a copy (float32 stays float32). Options and defaults:\n" +
+       "float64 array is used without a copy (float32 stays float32); " + std::string(kDatasetDoc) +
+       "Options and defaults:\n" +
        defaults(KmeansOptions{}.describe()))
           .c_str());
 

@@ -106,6 +106,62 @@ def test_nmf_equals_the_cli_on_the_same_file(data, tmp_path):
     assert aptk.load(str(tmp_path / "cli.h5")).summary["method"] == f.summary["method"]
 
 
+def noisy_float32(m, n, seed):
+    rng = np.random.default_rng(seed)
+    return (planted(m, n, 4, seed) + 0.01 * rng.random((m, n))).astype(np.float32)
+
+
+@pytest.mark.parametrize("wide", [False, True])
+@pytest.mark.parametrize("method", ["randomized", "krylov"])
+def test_a_dataset_named_by_its_path_gives_the_arrays_result_in_memory_and_streamed(tmp_path, method, wide):
+    X = noisy_float32(3000, 40, 11)
+    if wide:
+        X = np.ascontiguousarray(X.T)  # a contiguous lights x pixels dataset: sketched through its transpose
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        f.create_dataset("X", data=X)
+    ref = aptk.svd(X, rank=4, svd_method=method)
+    # str, "file:/dataset" and pathlib, in memory and streamed in blocks of 16 KiB (100 rows or
+    # columns of 3000 float32 values); float32 sums in other chunks: to 1e-6 of sigma_1.
+    for spec, memory in [(str(tmp_path / "x.h5"), None), (f"{tmp_path / 'x.h5'}:/X", "64KiB"),
+                         (tmp_path / "x.h5", 64 * 1024)]:
+        f = aptk.svd(spec, rank=4, svd_method=method, memory=memory)
+        np.testing.assert_allclose(f.singular_values, ref.singular_values, rtol=0, atol=1e-6 * ref.singular_values[0])
+        assert abs(f.relative_error(X) - ref.relative_error(X)) < 1e-6
+    p = aptk.pca(tmp_path / "x.h5", rank=4, svd_method=method, memory="64KiB")
+    np.testing.assert_allclose(p.singular_values, aptk.pca(X, rank=4, svd_method=method).singular_values, rtol=1e-6)
+
+
+def test_nmf_and_kmeans_stream_a_dataset_named_by_its_path_to_the_in_memory_result(tmp_path):
+    X = noisy_float32(2000, 30, 12)
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        f.create_dataset("X", data=X)
+    n = aptk.nmf(X, rank=4, max_iterations=50)
+    s = aptk.nmf(tmp_path / "x.h5", rank=4, max_iterations=50, memory="32KiB")
+    np.testing.assert_allclose(s.W @ s.H, n.W @ n.H, rtol=0, atol=1e-8 * np.abs(X).max())
+    k = aptk.kmeans(X, clusters=5, seed=3)
+    ks = aptk.kmeans(tmp_path / "x.h5", clusters=5, seed=3, memory="32KiB")
+    np.testing.assert_array_equal(ks.labels, k.labels)
+    assert abs(ks.inertia - k.inertia) <= 1e-9 * k.inertia
+
+
+def test_a_bad_path_or_memory_is_named(tmp_path):
+    X = noisy_float32(100, 10, 13)
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        f.create_dataset("X", data=X)
+    with pytest.raises(aptk.InputError, match="does not exist"):
+        aptk.svd(tmp_path / "missing.h5", rank=2)
+    with pytest.raises(aptk.InputError, match="has no dataset '/Y'"):
+        aptk.svd(f"{tmp_path / 'x.h5'}:/Y", rank=2)
+    with pytest.raises(aptk.InputError, match="memory and row_axes apply to a dataset named by its path"):
+        aptk.nmf(X, rank=2, memory="1MiB")
+    with pytest.raises(aptk.InputError, match="memory = 0, expected a positive number"):
+        aptk.svd(tmp_path / "x.h5", rank=2, memory=0)
+    with pytest.raises(aptk.InputError, match="memory is a float"):
+        aptk.kmeans(tmp_path / "x.h5", clusters=2, memory=2.5)
+    with pytest.raises(aptk.InputError, match="memory size 'lots'"):
+        aptk.pca(tmp_path / "x.h5", rank=2, memory="lots")
+
+
 def test_tucker_recovers_planted_ranks():
     rng = np.random.default_rng(5)
     G = rng.standard_normal((2, 3, 2))
