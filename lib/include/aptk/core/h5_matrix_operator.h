@@ -5,7 +5,9 @@
 // SVD and PCA, NMF). float32 and float64 datasets are read block by block at their
 // stored precision and multiplied as DenseOperator multiplies data in memory (thin products
 // without a double copy; wide ones widen 256 rows or columns at a time; sums in double).
-// An N-D dataset is unfolded with the first `row_axes` axes as rows.
+// An N-D dataset is unfolded with the first `row_axes` axes as rows. A contiguous dataset's
+// transpose (transposed_view) reads slabs of whole columns instead, so that a wide matrix's
+// Gram steps on its short side read the file once.
 //
 // Products cost one pass over the file each; results equal the in-memory ones up
 // to the order of floating-point sums (blocks are summed in a fixed order).
