@@ -3,6 +3,8 @@
 #include <omp.h>
 
 #include <limits>
+#include <string>
+#include <vector>
 
 #include "../test_util.h"
 #include "aptk/core/error.h"
@@ -224,13 +226,19 @@ TEST(LinearOperator, ResultsDoNotDependOnTheThreadCount) {
   omp_set_num_threads(before);
 }
 
+/// A float32 tensor of `shape` whose row-major unfolding (numpy's reshape) is `values`.
+Tensor<float> unfolded_as_float(const Shape& shape, std::vector<std::string> axes, const MatrixXd& values) {
+  Tensor<float> t(shape, std::move(axes));
+  for (Eigen::Index i = 0; i < values.rows(); ++i)
+    for (Eigen::Index j = 0; j < values.cols(); ++j) t[std::size_t(i * values.cols() + j)] = float(values(i, j));
+  return t;
+}
+
 TEST(H5MatrixOperator, StreamsAnUnfoldedDatasetInBlocks) {
   test::TempDir dir;
   // 12 x 5 x 7 float32 with rows = the first two axes: 60 x 7, read 3 indices of axis 0 at a time.
-  Tensor<float> t({12, 5, 7}, {"y", "x", "c"});
   const MatrixXd values = test::gaussian(60, 7, 6);
-  for (Eigen::Index i = 0; i < 60; ++i)
-    for (Eigen::Index j = 0; j < 7; ++j) t[std::size_t(i * 7 + j)] = float(values(i, j));
+  const Tensor<float> t = unfolded_as_float({12, 5, 7}, {"y", "x", "c"}, values);
   {
     h5::File f = h5::File::create(dir.file("t.h5"));
     f.write("/t", t);
@@ -276,10 +284,8 @@ TEST(H5MatrixOperator, ContiguousTransposedViewReadsSlabsOfWholeColumns) {
   test::TempDir dir;
   // 6 x 4 x 5 float32 with rows = the first axis: 6 x 20, its transpose read in slabs of one
   // index of axis 1 (5 columns of A), then of three (the last slab one index).
-  Tensor<float> t({6, 4, 5}, {"c", "y", "x"});
   const MatrixXd values = test::gaussian(6, 20, 9);
-  for (Eigen::Index i = 0; i < 6; ++i)
-    for (Eigen::Index j = 0; j < 20; ++j) t[std::size_t(i * 20 + j)] = float(values(i, j));
+  const Tensor<float> t = unfolded_as_float({6, 4, 5}, {"c", "y", "x"}, values);
   h5::WriteOptions contiguous, chunked;
   contiguous.compress_above_bytes = std::numeric_limits<std::size_t>::max();
   chunked.compress_above_bytes = 0;
