@@ -354,7 +354,7 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   // bases of 200 rows). Centered or distributed, the columns' side serves.
   const bool transpose = (method == SvdMethod::Randomized || method == SvdMethod::BlockKrylov) && !options.center &&
                          comm.size() == 1 && m < n;
-  // A transposed view (a dense matrix; a contiguous HDF5 dataset) reads A once per Gram step,
+  // A transposed view (a dense matrix; an HDF5 dataset) reads A once per Gram step,
   // in float sums for float32 data.
   const std::shared_ptr<const LinearOperator> view = transpose ? A.transposed_view() : nullptr;
   const Transposed At(A);

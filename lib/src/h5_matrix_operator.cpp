@@ -37,9 +37,13 @@ H5MatrixOperator::H5MatrixOperator(const std::string& path, const std::string& d
   cols_ = Index(shape_product(shape_, options_.row_axes));
   if (rows_ == 0 || cols_ == 0)
     throw InputError(concat(file_.where(dataset_), ": is empty (shape ", shape_to_string(shape_), ")"));
-  float32_ = file_.info(dataset_).type == "float32";
+  const h5::ObjectInfo info = file_.info(dataset_);
+  float32_ = info.type == "float32";
+  slab_multiple_ = info.shape.size() < 2 ? 0 : info.chunked ? info.chunk.at(options_.row_axes) : 1;
   const std::size_t lead_bytes = shape_product(shape_, 1) * (float32_ ? sizeof(float) : sizeof(double));
   leading_per_block_ = std::clamp<std::size_t>(options_.block_bytes / lead_bytes, 1, shape_[0]);
+  // Blocks of whole chunks where a block holds one: a chunk cut by two blocks is inflated twice.
+  if (info.chunked && info.chunk[0] <= leading_per_block_) leading_per_block_ -= leading_per_block_ % info.chunk[0];
   // A header that claims more than the file holds is refused now, not after hours of fill values.
   file_.require_readable(dataset_, float32_ ? sizeof(float) : sizeof(double), std::uint64_t(leading_per_block_ * inner_) * std::uint64_t(cols_));
 }
@@ -137,7 +141,8 @@ void H5MatrixOperator::for_each_column_slab_as(Body& body) const {
   const std::size_t axis = options_.row_axes, extent = shape_[axis];
   const std::size_t trailing = shape_product(shape_, axis + 1);  // columns per index of the axis
   const std::size_t index_bytes = std::size_t(rows_) * trailing * sizeof(T);
-  const std::size_t step = std::clamp<std::size_t>(options_.block_bytes / index_bytes, 1, extent);
+  const std::size_t whole_chunks = options_.block_bytes / index_bytes / slab_multiple_ * slab_multiple_;
+  const std::size_t step = std::clamp<std::size_t>(whole_chunks, slab_multiple_, extent);
   Tensor<T> slab;
   for (std::size_t first = 0; first < extent; first += step) {
     const std::size_t count = std::min(step, extent - first);
@@ -187,7 +192,10 @@ class H5MatrixOperator::TransposedView final : public LinearOperator {
 };
 
 std::shared_ptr<const LinearOperator> H5MatrixOperator::transposed_view() const {
-  if (file_.info(dataset_).chunked) return nullptr;
+  if (slab_multiple_ == 0) return nullptr;
+  const std::size_t slab_bytes = std::size_t(rows_) * shape_product(shape_, options_.row_axes + 1) * slab_multiple_ *
+                                 (float32_ ? sizeof(float) : sizeof(double));
+  if (slab_bytes > options_.block_bytes) return nullptr;
   return std::make_shared<const TransposedView>(*this);
 }
 

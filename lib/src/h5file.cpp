@@ -435,6 +435,10 @@ ObjectInfo File::info(std::string_view object) const {
     out.type = type_name(type.get());
     Handle dcpl(H5Dget_create_plist(obj.get()), H5Pclose);
     out.chunked = H5Pget_layout(dcpl.get()) == H5D_CHUNKED;
+    if (out.chunked) {
+      std::vector<hsize_t> c(out.shape.size());
+      if (H5Pget_chunk(dcpl.get(), int(c.size()), c.data()) == int(c.size())) out.chunk = to_shape(c);
+    }
     const int nf = H5Pget_nfilters(dcpl.get());
     for (int i = 0; i < nf; ++i) {
       unsigned flags = 0, cd[8];

@@ -280,36 +280,46 @@ TEST(H5MatrixOperator, NamesANonFiniteEntryByItsIndex) {
   }
 }
 
-TEST(H5MatrixOperator, ContiguousTransposedViewReadsSlabsOfWholeColumns) {
+TEST(H5MatrixOperator, TransposedViewReadsSlabsOfWholeColumnsAndWholeChunks) {
   test::TempDir dir;
-  // 6 x 4 x 5 float32 with rows = the first axis: 6 x 20, its transpose read in slabs of one
-  // index of axis 1 (5 columns of A), then of three (the last slab one index).
+  // 6 x 4 x 5 float32 with rows = the first axis: 6 x 20, its transpose read in slabs of
+  // indices of axis 1 (5 columns of A each).
   const MatrixXd values = test::gaussian(6, 20, 9);
   const Tensor<float> t = unfolded_as_float({6, 4, 5}, {"c", "y", "x"}, values);
-  h5::WriteOptions contiguous, chunked;
+  h5::WriteOptions contiguous, whole_rows, small_chunks;
   contiguous.compress_above_bytes = std::numeric_limits<std::size_t>::max();
-  chunked.compress_above_bytes = 0;
+  whole_rows.compress_above_bytes = small_chunks.compress_above_bytes = 0;
+  small_chunks.chunk_bytes = 2 * 5 * sizeof(float);  // chunks of 1 x 2 x 5: two indices of axis 1
   {
     h5::File f = h5::File::create(dir.file("w.h5"));
     f.write("/w", t, contiguous);
-    f.write("/c", t, chunked);
+    f.write("/r", t, whole_rows);
+    f.write("/k", t, small_chunks);
+    ASSERT_EQ(f.info("/k").chunk, Shape({1, 2, 5}));
+    ASSERT_EQ(f.info("/r").chunk, Shape({6, 4, 5}));
   }
+  const MatrixXd D = values.cast<float>().cast<double>();
+  const std::size_t index_bytes = 6 * 5 * sizeof(float);
   H5MatrixOptions o;
   o.row_axes = 1;
-  o.block_bytes = 6 * 5 * sizeof(float) * 3 / 2;  // one and a half indices of axis 1: one per slab
-  const H5MatrixOperator A(dir.file("w.h5"), "/w", o);
-  const MatrixXd D = values.cast<float>().cast<double>();
-  const auto At = A.transposed_view();
-  ASSERT_NE(At, nullptr);
-  expect_products(*At, D.transpose(), 1e-13);
-  MatrixXd sketched;
-  const MatrixXd X = test::gaussian(6, 13, 3);
-  At->apply_gram_sketch(X, sketched);
-  EXPECT_LE((sketched - D * (D.transpose() * X)).norm(), 1e-6 * (D * (D.transpose() * X)).norm());
-  o.block_bytes = 6 * 3 * 5 * sizeof(float);  // three indices: slabs of 3 and 1
-  expect_products(*H5MatrixOperator(dir.file("w.h5"), "/w", o).transposed_view(), D.transpose(), 1e-13);
-  // A chunked dataset's chunks hold whole rows: every slab would inflate all of them again.
-  EXPECT_EQ(H5MatrixOperator(dir.file("w.h5"), "/c", o).transposed_view(), nullptr);
+  for (const std::size_t indices : {1, 3}) {  // slabs of 1 (four), then of 3 and 1
+    o.block_bytes = index_bytes * indices + index_bytes / 2;
+    const H5MatrixOperator A(dir.file("w.h5"), "/w", o);
+    const auto At = A.transposed_view();
+    ASSERT_NE(At, nullptr);
+    expect_products(*At, D.transpose(), 1e-13);
+    MatrixXd sketched;
+    const MatrixXd X = test::gaussian(6, 13, 3), exact = D * (D.transpose() * X);
+    At->apply_gram_sketch(X, sketched);
+    EXPECT_LE((sketched - exact).norm(), 1e-6 * exact.norm());
+  }
+  // Chunked: slabs of whole chunks (2 indices, rounded down from 3), or no view where one
+  // chunk's column does not fit a block (aptk's own chunks hold whole rows).
+  o.block_bytes = index_bytes * 3;
+  expect_products(*H5MatrixOperator(dir.file("w.h5"), "/k", o).transposed_view(), D.transpose(), 1e-13);
+  EXPECT_EQ(H5MatrixOperator(dir.file("w.h5"), "/r", o).transposed_view(), nullptr);
+  o.block_bytes = index_bytes * 3 / 2;
+  EXPECT_EQ(H5MatrixOperator(dir.file("w.h5"), "/k", o).transposed_view(), nullptr);
 }
 
 TEST(H5MatrixOperator, TransposedViewNamesANonFiniteEntryByItsIndex) {

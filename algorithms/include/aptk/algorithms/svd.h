@@ -19,7 +19,7 @@
 //               no m-long basis is kept: q + 1 products of G (one read of X each for a dense,
 //               CSR or HDF5 operator, LinearOperator::apply_gram; two products for others), one
 //               for Rayleigh-Ritz and one for U = X V / S. A wide X is sketched as X^T, through
-//               its transposed view where it has one (dense, contiguous HDF5: one read per step).
+//               its transposed view where it has one (dense; HDF5: one read per step).
 // Auto picks Exact when m n <= 2.5e6 or k > min(m, n) / 4, BlockKrylov otherwise (faster than
 // Randomized at its defaults, and more accurate on slowly decaying spectra; at very small k its
 // last digits converge more slowly: about 1e-11 of sigma_1 at k = 3, where Randomized reaches

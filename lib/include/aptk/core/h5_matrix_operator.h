@@ -5,9 +5,9 @@
 // SVD and PCA, NMF). float32 and float64 datasets are read block by block at their
 // stored precision and multiplied as DenseOperator multiplies data in memory (thin products
 // without a double copy; wide ones widen 256 rows or columns at a time; sums in double).
-// An N-D dataset is unfolded with the first `row_axes` axes as rows. A contiguous dataset's
-// transpose (transposed_view) reads slabs of whole columns instead, so that a wide matrix's
-// Gram steps on its short side read the file once.
+// An N-D dataset is unfolded with the first `row_axes` axes as rows. Its transpose
+// (transposed_view) reads slabs of whole columns instead, so that a wide matrix's Gram steps
+// on its short side read the file once.
 //
 // Products cost one pass over the file each; results equal the in-memory ones up
 // to the order of floating-point sums (blocks are summed in a fixed order).
@@ -43,9 +43,10 @@ class H5MatrixOperator final : public LinearOperator {
   void apply_gram(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
   /// The same pass, a float32 dataset's blocks summed in float chunks (LinearOperator).
   void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const override;
-  /// A^T of a contiguous dataset, referring to this operator (which must outlive it): its Gram
-  /// steps, A A^T X, read the file once in slabs of whole columns. nullptr for a chunked
-  /// dataset, whose chunks (aptk writes whole rows) every slab would read and inflate again.
+  /// A^T, referring to this operator (which must outlive it): its Gram steps, A A^T X, read
+  /// the file once in slabs of whole columns, each chunk of a chunked dataset in one slab.
+  /// nullptr where a slab of whole chunks would not fit a block (aptk's own chunks hold whole
+  /// rows: every slab would read and inflate all of them) and for a 1-D dataset.
   std::shared_ptr<const LinearOperator> transposed_view() const override;
   /// One pass over the file (remembered).
   std::optional<double> squared_norm() const override;
@@ -92,6 +93,9 @@ class H5MatrixOperator final : public LinearOperator {
   Eigen::Index rows_ = 0, cols_ = 0;
   std::size_t inner_ = 1;              // matrix rows per index of axis 0
   std::size_t leading_per_block_ = 1;  // indices of axis 0 per block
+  // Column slabs span a multiple of this many indices of axis row_axes (the chunks' extent
+  // there; 1 when contiguous), so that no chunk is read twice in a pass; 0: no slabs (1-D).
+  std::size_t slab_multiple_ = 1;
   bool float32_ = false;               // blocks read as float (else double)
   mutable std::optional<double> norm2_;
   mutable std::optional<MatrixEntry> smallest_;

@@ -62,6 +62,7 @@ struct ObjectInfo {
   Shape shape;             ///< Datasets only.
   std::string type;        ///< "float32", "int64", ..., or "string"; datasets only.
   bool chunked = false;
+  Shape chunk;             ///< A chunked dataset's chunk dimensions (empty otherwise).
   std::string filters;     ///< e.g. "shuffle,deflate(1)".
   std::vector<AttributeInfo> attributes;
 };

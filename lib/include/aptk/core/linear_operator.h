@@ -54,7 +54,7 @@ class LinearOperator {
   virtual void apply_gram_sketch(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::MatrixXd& Y) const { apply_gram(X, Y); }
 
   /// A^T as an operator over the same storage, where the backend has one (a dense matrix: the
-  /// other layout over the same entries; a contiguous HDF5 dataset: slabs of whole columns), so
+  /// other layout over the same entries; an HDF5 dataset: slabs of whole columns), so
   /// that A^T's products, apply_gram and its sketch included, read A once in its own kernels;
   /// nullptr elsewhere (a caller then takes A^T's products from apply and apply_transpose). A
   /// dense view keeps storage that A owns alive, and needs a caller's matrix as A does; an
