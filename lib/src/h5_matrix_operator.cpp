@@ -39,11 +39,14 @@ H5MatrixOperator::H5MatrixOperator(const std::string& path, const std::string& d
     throw InputError(concat(file_.where(dataset_), ": is empty (shape ", shape_to_string(shape_), ")"));
   const h5::ObjectInfo info = file_.info(dataset_);
   float32_ = info.type == "float32";
-  slab_multiple_ = info.shape.size() < 2 ? 0 : info.chunked ? info.chunk.at(options_.row_axes) : 1;
+  // A chunk may reach past an extendible dataset's extent: its span within the extent counts.
+  const bool chunks_known = info.chunked && info.chunk.size() == info.shape.size();
+  const auto chunk_span = [&](std::size_t axis) { return std::clamp<std::size_t>(info.chunk[axis], 1, shape_[axis]); };
+  slab_multiple_ = info.shape.size() < 2 || (info.chunked && !chunks_known) ? 0 : chunks_known ? chunk_span(options_.row_axes) : 1;
   const std::size_t lead_bytes = shape_product(shape_, 1) * (float32_ ? sizeof(float) : sizeof(double));
   leading_per_block_ = std::clamp<std::size_t>(options_.block_bytes / lead_bytes, 1, shape_[0]);
   // Blocks of whole chunks where a block holds one: a chunk cut by two blocks is inflated twice.
-  if (info.chunked && info.chunk[0] <= leading_per_block_) leading_per_block_ -= leading_per_block_ % info.chunk[0];
+  if (chunks_known && chunk_span(0) <= leading_per_block_) leading_per_block_ -= leading_per_block_ % chunk_span(0);
   // A header that claims more than the file holds is refused now, not after hours of fill values.
   file_.require_readable(dataset_, float32_ ? sizeof(float) : sizeof(double), std::uint64_t(leading_per_block_ * inner_) * std::uint64_t(cols_));
 }

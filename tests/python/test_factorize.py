@@ -111,14 +111,18 @@ def noisy_float32(m, n, seed):
     return (planted(m, n, 4, seed) + 0.01 * rng.random((m, n))).astype(np.float32)
 
 
+@pytest.mark.parametrize("chunked", [False, True])
 @pytest.mark.parametrize("wide", [False, True])
 @pytest.mark.parametrize("method", ["randomized", "krylov"])
-def test_a_dataset_named_by_its_path_gives_the_arrays_result_in_memory_and_streamed(tmp_path, method, wide):
+def test_a_dataset_named_by_its_path_gives_the_arrays_result_in_memory_and_streamed(tmp_path, method, wide, chunked):
     X = noisy_float32(3000, 40, 11)
     if wide:
-        X = np.ascontiguousarray(X.T)  # a contiguous lights x pixels dataset: sketched through its transpose
+        X = np.ascontiguousarray(X.T)  # a lights x pixels dataset: sketched through its transpose
+    # Extendible chunks reaching past the short side's extent, 50 along the long side: slabs and
+    # row blocks of whole chunks.
+    chunks = ((64, 50) if wide else (50, 64)) if chunked else None
     with h5py.File(tmp_path / "x.h5", "w") as f:
-        f.create_dataset("X", data=X)
+        f.create_dataset("X", data=X, chunks=chunks, maxshape=(None, None) if chunked else None)
     ref = aptk.svd(X, rank=4, svd_method=method)
     # str, "file:/dataset" and pathlib, in memory and streamed in blocks of 16 KiB (100 rows or
     # columns of 3000 float32 values); float32 sums in other chunks: to 1e-6 of sigma_1.
