@@ -199,7 +199,7 @@ void add_share_command(CLI::App& app) {
       ->capture_default_str();
   c->add_option("--range-margin", a->options.range_margin, "Predictions within the neighbours' range widened by this fraction (< 0: none)")
       ->capture_default_str();
-  c->add_option("--model-tolerance", a->options.model_tolerance, "Diffuse fit: model error allowed, fraction of the brightest")
+  c->add_option("--model-tolerance", a->options.model_tolerance, "Diffuse fit: model error allowed, fraction of the brightest (1 = least squares: better on a glaze with cast shadows, worse with strong highlights)")
       ->capture_default_str();
   c->add_option("--separation-snr", a->options.separation_snr, "auto: colour where the diffuse chroma is this many noise deviations")
       ->capture_default_str();

@@ -107,6 +107,9 @@ struct SharingOptions {
   double separation_snr = 20;
   /// The robust diffuse fit leaves out observations it misses by more than outlier_sigmas noise
   /// deviations plus model_tolerance of the pixel's brightest (highlights and cast shadows).
+  /// 1 leaves nothing out (least squares), which predicts held-out photographs of a glazed
+  /// object with cast shadows 0.4-4% better (docs/performance.md) and a strongly specular one
+  /// worse: the highlights then enter the albedo.
   double outlier_sigmas = 3;
   double model_tolerance = 0.05;
   /// Diffuse sharing: each pixel's albedo fit is pulled toward its neighbourhood's (the pixels
