@@ -172,11 +172,15 @@ std::vector<int> parse_ints(const std::string& s, const std::string& flag) {
   std::vector<int> v;
   std::stringstream ss(s);
   std::string item;
+  // getline drops a trailing empty item: "0,3," must fail as "0,,3" does.
+  if (!s.empty() && s.back() == ',') throw InputError(flag + " '" + s + "': ends with a comma; expected integers such as 0,3,6");
   while (std::getline(ss, item, ',')) {
     try {
       std::size_t used = 0;
       v.push_back(std::stoi(item, &used));
       if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::out_of_range&) {
+      throw InputError(flag + " '" + s + "': '" + item + "' is out of range");
     } catch (const std::exception&) {
       throw InputError(flag + " '" + s + "': '" + item + "' is not an integer");
     }

@@ -1,5 +1,6 @@
 // aptk share: reflectance sharing from a few images of a known shape, and
 // renders of the shared model under new lights.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 
@@ -17,6 +18,7 @@ namespace {
 
 struct ShareArgs {
   std::string images, geometry, output, angles = "2", kernel = "linear", use, separation = "auto";
+  bool use_given = false;  // --use "" is an error, not "all images"
   SharingOptions options;
   double exposure = 1.0;
   bool no_pictures = false;
@@ -66,8 +68,17 @@ void run_share(ShareArgs& a) {
   const h5::File in = h5::File::open(a.images);
   const ShapeImages all = read_shape_images(in);
   std::vector<Eigen::Index> chosen;
-  for (int i : a.use.empty() ? std::vector<int>{} : parse_ints(a.use, "--use")) chosen.push_back(i);
+  if (a.use_given && a.use.empty()) throw InputError("--use '': no images listed; expected indices such as 0,3,6");
+  const Eigen::Index n_all = Eigen::Index(all.radiance.size());
+  for (int i : a.use_given ? parse_ints(a.use, "--use") : std::vector<int>{}) {
+    if (i < 0 || i >= n_all) throw InputError(concat("--use ", a.use, ": image ", i, " is outside 0..", n_all - 1, " (", a.images, " has ", n_all, " images)"));
+    if (std::find(chosen.begin(), chosen.end(), Eigen::Index(i)) != chosen.end())
+      throw InputError(concat("--use ", a.use, ": image ", i, " is listed twice"));
+    chosen.push_back(i);
+  }
   const ShapeImages images = chosen.empty() ? all : all.select(chosen);
+  // Every image shared: none is left to score.
+  const bool held_out = chosen.empty() ? in.exists("/truth/images") : Eigen::Index(chosen.size()) < n_all;
   const ShapeGeometry geometry = a.geometry.empty() ? read_shape_geometry(in) : read_shape_geometry(h5::File::open(a.geometry));
   if (a.angles != "2" && a.angles != "3")
     throw InputError("--angles '" + a.angles + "': expected 2 (theta_h, theta_d) or 3 (with phi_d)");
@@ -95,7 +106,7 @@ void run_share(ShareArgs& a) {
   for (const auto& s : model.cross_validation) j["cross_validation"].push_back({{"alpha", s.alpha}, {"rms", s.rms}});
   std::vector<std::string> pictures;
   // Held-out lights in the file (/truth): measure, and picture truth | shared | per-pixel Lambertian.
-  if (!chosen.empty() || in.exists("/truth/images")) {
+  if (held_out) {
     const ShapeImages truth = chosen.empty() ? read_shape_images(in, "/truth") : all.others(chosen);
     std::vector<std::string> names;  // the held-out images as the file numbers them
     for (Eigen::Index i = 0, k = 0; i < Eigen::Index(all.radiance.size()) && !chosen.empty(); ++i)
@@ -183,7 +194,8 @@ void add_share_command(CLI::App& app) {
   c->add_option("images", a->images, "IMAGES.h5 (/images N x H x W x 3, /lights, /views)");
   c->add_option("--geometry", a->geometry, "GEO.h5 (/geometry/positions, normals, mask; default: IMAGES.h5)");
   c->add_option("-o,--output", a->output, "Output MODEL.h5");
-  c->add_option("--use", a->use, "Share these images (0,3,6: indices in IMAGES.h5); the others are held out and scored");
+  c->add_option("--use", a->use, "Share these images (0,3,6: indices in IMAGES.h5); the others are held out and scored")
+      ->each([a](const std::string&) { a->use_given = true; });
   c->add_option("--alpha", a->options.alpha, "Spatial weight (0 = choose by cross-validation)")->capture_default_str();
   c->add_option("--neighbors", a->options.neighbors, "Neighbours of each local RBF solve")->capture_default_str();
   c->add_option("--kernel", a->kernel, "RBF kernel (see aptk rbf fit --help)")->capture_default_str();

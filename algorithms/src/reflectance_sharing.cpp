@@ -274,6 +274,8 @@ SharingSeparation parse_sharing_separation(std::string_view name) {
 
 ShapeImages ShapeImages::select(const std::vector<Index>& indices) const {
   const Index n = Index(radiance.size());
+  if (lights.cols() != n || views.cols() != n)  // the columns are read below
+    throw InputError(concat("images: ", n, " images but ", lights.cols(), " lights and ", views.cols(), " views"));
   std::vector<char> seen(static_cast<std::size_t>(n), 0);
   ShapeImages out;
   out.light_colour = light_colour;

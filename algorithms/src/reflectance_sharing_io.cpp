@@ -32,9 +32,12 @@ Tensor<double> directions(const Eigen::Matrix3Xd& d) {
   return t;
 }
 
-Eigen::Matrix3Xd read_directions(const h5::File& f, const std::string& path) {
+/// One direction per image: `images` rows of 3.
+Eigen::Matrix3Xd read_directions(const h5::File& f, const std::string& path, std::size_t images) {
   const Eigen::MatrixXd d = f.read_matrix(path);
-  if (d.cols() != 3) throw InputError(concat(f.where(path), ": has ", d.cols(), " columns, expected N x 3 directions"));
+  if (d.cols() != 3 || std::size_t(d.rows()) != images)
+    throw InputError(concat(f.where(path), ": has shape ", d.rows(), " x ", d.cols(), ", expected ", images,
+                            " x 3 (one direction per image)"));
   return d.transpose();
 }
 
@@ -105,8 +108,8 @@ ShapeImages read_shape_images(const h5::File& f, const std::string& prefix) {
       for (int c = 0; c < 3; ++c) r(Index(p), c) = t[(i * P + p) * 3 + std::size_t(c)];
     im.radiance.push_back(std::move(r));
   }
-  im.lights = read_directions(f, prefix + "/lights");
-  im.views = read_directions(f, prefix + "/views");
+  im.lights = read_directions(f, prefix + "/lights", n);
+  im.views = read_directions(f, prefix + "/views", n);
   if (auto c = f.numbers_attribute(path, "light_colour")) {
     if (c->size() != 3) throw InputError(concat(f.where(path), ": light_colour has ", c->size(), " values, expected 3"));
     im.light_colour = Eigen::Vector3d((*c)[0], (*c)[1], (*c)[2]);
