@@ -124,6 +124,13 @@ Image basis_convergence_plot(const BasisBrdfStereoResult& b) {
   return plot({s}, o);
 }
 
+/// Every file an image set was read from: outputs must replace none of them.
+std::vector<std::string> inputs_of(const std::string& source, const ImageSet& set) {
+  std::vector<std::string> inputs{source, set.lights_file, set.mask_file};
+  inputs.insert(inputs.end(), set.files.begin(), set.files.end());
+  return inputs;
+}
+
 void run_ps(PsArgs& a) {
   name_flags({{"PhotometricStereoOptions::shadow_fraction", "--shadow-fraction"},
               {"PhotometricStereoOptions::outlier_sigmas", "--outlier-sigmas"},
@@ -134,12 +141,13 @@ void run_ps(PsArgs& a) {
               {"BasisBrdfStereoOptions::iterations", "--basis-iterations"},
               {"BasisBrdfStereoOptions::materials_per_pixel", "--basis-per-pixel"}});
   if (a.basis.materials < 0) throw InputError(concat("--basis ", a.basis.materials, ": must be >= 0 (0: off)"));
-  Outputs out(a.output, {a.source, a.lights, a.mask});
+  check_writable_output(a.output, {a.source, a.lights, a.mask});  // before the images are read
   ImageSetOptions io;
   io.encoding = parse_image_encoding(a.encoding);
   io.lights = a.lights;
   io.mask = a.mask;
   ImageSet set = read_image_set(a.source, io);
+  Outputs out(a.output, inputs_of(a.source, set));  // the result and its pictures replace none of them
   set.images.noise.read_noise = a.read_noise;
   PhotometricStereoOptions& o = a.options;
   o.robust = !a.woodham;
@@ -241,18 +249,21 @@ void run_ps(PsArgs& a) {
 }
 
 void run_calibrate(const CalibrateArgs& a) {
+  name_flags({{"LightCalibrationOptions::highlight_fraction", "--highlight-fraction"}});
   check_writable_output(a.output, {a.source, a.mask, a.reference});
   ImageSetOptions io;
   io.encoding = parse_image_encoding(a.encoding);
   io.mask = a.mask;
   io.read_lights = false;
   const ImageSet set = read_image_set(a.source, io);
+  std::vector<std::string> inputs = inputs_of(a.source, set);
+  inputs.push_back(a.reference);
+  check_writable_output(a.output, inputs);
   if (set.mask_file.empty())
     throw InputError("aptk ps calibrate: no mask of the sphere; give --mask or a mask line in the list");
   std::vector<Eigen::VectorXd> gray;
   for (const auto& r : set.images.radiance) gray.push_back(r.rowwise().mean());
   const LightCalibration c = calibrate_lights(gray, set.mask, set.height, set.width, a.options);
-  write_lights_file(a.output, c.lights);
   nlohmann::json j = {{"output", a.output}, {"lights", c.lights.cols()}, {"radius", c.radius},
                       {"centre", {c.centre.x(), c.centre.y()}}};
   std::string text = concat("light calibration: ", c.summary.message, "\n");
@@ -269,6 +280,7 @@ void run_calibrate(const CalibrateArgs& a) {
     }
     text += concat("against ", a.reference, ": mean ", sum / double(ref.cols()), " degrees, worst ", worst, "\n");
   }
+  write_lights_file(a.output, c.lights);  // only once every check has passed
   text += "wrote " + a.output;
   report(a.common, j, text);
 }
@@ -321,6 +333,8 @@ void add_ps_command(CLI::App& app) {
       ->capture_default_str();
   cal->add_option("--encoding", k->encoding, "auto, srgb or linear")->capture_default_str();
   add_common_flags(cal, k->common, false);
+  cal->footer("Writes LIGHTS.txt: the count, then one unit direction x y z per image (x right, y up, z toward the camera).\n"
+              "Example: aptk ps calibrate chrome/images.txt -o lights.txt && aptk ps horse/images.txt --lights lights.txt -o horse.h5");
   cal->callback([k] { run_calibrate(*k); });
 
   c->callback([a, cal] {

@@ -371,6 +371,8 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   const Index P = Index(height) * width, N = Index(im.radiance.size());
   if (N < 3) throw InputError(concat("photometric stereo: ", N, " images; at least 3 lights are needed"));
   if (im.lights.cols() != N) throw InputError(concat("photometric stereo: ", N, " images but ", im.lights.cols(), " lights"));
+  if (o.min_lights > N)  // no pixel could keep that many: say so rather than solve none
+    throw InputError(concat("PhotometricStereoOptions::min_lights = ", o.min_lights, ": more than the ", N, " images"));
   for (Index j = 0; j < N; ++j) {
     if (im.radiance[std::size_t(j)].rows() != P)
       throw InputError(concat("photometric stereo: image ", j, " has ", im.radiance[std::size_t(j)].rows(),
@@ -522,6 +524,16 @@ LightCalibration calibrate_lights(const std::vector<VectorXd>& images, const std
   if (count < 20) throw InputError(concat("light calibration: the sphere's mask covers ", count, " pixels; expected a disc"));
   c.centre = sum / count;
   c.radius = std::sqrt(count / std::numbers::pi);
+  // The sphere's outline is a disc: the circle of the mask's area and centroid holds all of it
+  // but its rim's rasterization. Another object's mask gives lights from a sphere that is not there.
+  double outside = 0;
+  for (Index p = 0; p < P; ++p)
+    if (mask[std::size_t(p)] && (Eigen::Vector2d(double(p % width), double(p / width)) - c.centre).norm() > c.radius + 1.5)
+      outside += 1;
+  if (outside > 0.02 * count)
+    throw InputError(concat("light calibration: the mask is not a disc (", 100 * outside / count,
+                            "% of it lies outside the circle of its area, radius ", c.radius, " px at (", c.centre.x(), ", ",
+                            c.centre.y(), ")); expected the mask of a mirror sphere"));
   c.lights.resize(3, Index(images.size()));
   for (std::size_t i = 0; i < images.size(); ++i) {
     const VectorXd& v = images[i];

@@ -27,6 +27,13 @@ ImageEncoding parse_image_encoding(const std::string& name) {
 
 namespace {
 
+/// A file whose name says "mask" (any case): a folder's mask, never one of its images.
+bool names_a_mask(const std::string& name) {
+  std::string l = fs::path(name).filename().string();
+  for (char& c : l) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return l.find("mask") != std::string::npos;
+}
+
 std::string lower_extension(const fs::path& p) {
   std::string e = p.extension().string();
   for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -124,9 +131,10 @@ Eigen::Matrix3Xd read_lights_file(const std::string& path) {
     }
     if (v.size() != 3) throw InputError(concat("lights file '", path, "' line ", number, ": ", v.size(), " numbers, expected x y z"));
     const Eigen::Vector3d d(v[0], v[1], v[2]);
-    if (!d.allFinite() || !(d.norm() > 0))
+    const double length = d.allFinite() ? d.stableNorm() : 0.0;  // stable: 1e300 or 1e-200 are directions too
+    if (!(length > 0) || !std::isfinite(length))
       throw InputError(concat("lights file '", path, "' line ", number, ": '", line, "' is not a direction"));
-    lights.push_back(d.normalized());
+    lights.push_back(d / length);
   }
   if (lights.empty()) throw InputError("lights file '" + path + "' holds no directions");
   if (expected >= 0 && long(lights.size()) != expected)
@@ -156,9 +164,7 @@ ImageSet read_image_set(const std::string& source, const ImageSetOptions& o) {
       if (e.is_regular_file() && is_image_file(e.path())) names.push_back(e.path().filename().string());
     std::sort(names.begin(), names.end(), natural_less);
     for (const auto& n : names) {
-      std::string l = n;
-      for (char& c : l) c = char(std::tolower(static_cast<unsigned char>(c)));
-      if (l.find("mask") != std::string::npos) {
+      if (names_a_mask(n)) {
         if (mask_file.empty()) mask_file = (base / n).string();
       } else {
         set.files.push_back((base / n).string());
@@ -193,6 +199,17 @@ ImageSet read_image_set(const std::string& source, const ImageSetOptions& o) {
         names.pop_back();
       }
     }
+    if (expected < 0 && !names.empty() && names_a_mask(names.back())) {  // no count: a last file named *mask* is the mask
+      if (mask_file.empty()) mask_file = (base / names.back()).string();
+      names.pop_back();
+    }
+    // A mask's file among the images (a count that does not leave room for it, or no count)
+    // would be read as one more light's image.
+    for (const auto& n : names)
+      if (names_a_mask(n))
+        throw InputError(concat("image list '", source, "': '", n, "' is named as a mask but stands among the images (",
+                                expected >= 0 ? concat("the list announces ", expected, " images") : std::string("no count given"),
+                                "); expected the count of images on the first line and the mask after them"));
     for (const auto& n : names) set.files.push_back(fs::path(n).is_absolute() ? n : (base / n).string());
     if (set.files.empty()) throw InputError("image list '" + source + "' names no images");
   }
@@ -221,6 +238,11 @@ ImageSet read_image_set(const std::string& source, const ImageSetOptions& o) {
     } else if (img.width != set.width || img.height != set.height) {
       throw InputError(concat("image '", set.files[i], "' is ", img.width, " x ", img.height, ", expected ", set.width,
                               " x ", set.height, " as '", set.files[0], "'"));
+    } else if (d.bits != set.images.noise.code_bits) {
+      // One noise model (and under Auto one decoding) serves the whole set.
+      const auto coding = [](int bits) { return bits > 0 ? concat(bits, "-bit PNG") : std::string("floating point"); };
+      throw InputError(concat("image '", set.files[i], "' is ", coding(d.bits), ", expected ", coding(set.images.noise.code_bits),
+                              " as '", set.files[0], "' (the images of one set must be coded alike)"));
     }
     const bool srgb = o.encoding == ImageEncoding::Srgb || (o.encoding == ImageEncoding::Auto && d.bits == 8);
     if (srgb) decode_srgb(img);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <numbers>
 
@@ -269,6 +270,36 @@ TEST(PhotometricStereo, CalibratesLightsFromAMirrorSphere) {
   // A black image has no highlight: said, not guessed.
   images[3].setZero();
   EXPECT_THROW(calibrate_lights(images, mask, H, W), InputError);
+  // A mask that is no disc (the sphere's, stretched 1.3x sideways) is no mirror sphere: refused,
+  // not turned into lights.
+  images[3] = images[2];
+  std::vector<char> ellipse(mask.size(), 0);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      ellipse[std::size_t(y) * W + std::size_t(x)] = std::hypot((x - centre.x()) / 1.3, y - centre.y()) < radius;
+  try {
+    calibrate_lights(images, ellipse, H, W);
+    FAIL() << "an elliptical mask was taken for a sphere";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("the mask is not a disc"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PhotometricStereo, LightsFilesOfAnyScaleAreDirections) {
+  // Lengths far from 1 are normalized without overflow or underflow (1e300 squared is inf).
+  test::TempDir dir;
+  std::ofstream(dir.file("l.txt")) << "3\n0 0 1e300\n1e-200 0 0\n0 -3 4\n";
+  const Eigen::Matrix3Xd L = read_lights_file(dir.file("l.txt"));
+  EXPECT_LT((L.col(0) - Vector3d::UnitZ()).norm(), 1e-15);
+  EXPECT_LT((L.col(1) - Vector3d::UnitX()).norm(), 1e-15);
+  EXPECT_LT((L.col(2) - Vector3d(0, -0.6, 0.8)).norm(), 1e-15);
+  std::ofstream(dir.file("zero.txt")) << "0 0 1\n0 0 0\n";
+  try {
+    read_lights_file(dir.file("zero.txt"));
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 2: '0 0 0' is not a direction"), std::string::npos) << e.what();
+  }
 }
 
 TEST(PhotometricStereo, BadInputsAreNamed) {
@@ -313,6 +344,13 @@ TEST(PhotometricStereoRealData, ChromeSphereAndRockOfTheSharedCaptures) {
   RecordProperty("chrome_mean_degrees", std::to_string(mean));
   EXPECT_LT(mean, 4.0);
   EXPECT_LT(worst, 10.0);
+  // The rock's photographs are no mirror sphere: its mask is refused rather than read as one.
+  {
+    const ImageSet not_sphere = read_image_set(root + "/rock/images.txt", io);
+    std::vector<Eigen::VectorXd> g;
+    for (const auto& r : not_sphere.images.radiance) g.push_back(r.rowwise().mean());
+    EXPECT_THROW(calibrate_lights(g, not_sphere.mask, not_sphere.height, not_sphere.width), InputError);
+  }
   // The rock: nearly every masked pixel solved, each light trusted almost everywhere it is lit,
   // the lights' intensities within a plausible range, the Lambertian residual a few codes.
   const ImageSet rock = read_image_set(root + "/rock/images.txt");

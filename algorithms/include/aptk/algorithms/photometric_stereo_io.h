@@ -38,8 +38,10 @@ struct ImageSet {
 };
 
 /// `source` is a list file (optional first line N, then N image names, then optionally the mask's,
-/// names relative to the list) or a folder (its images in natural order, a file named *mask* as the
-/// mask). Images are 8/16-bit PNG, PFM or EXR, all of one size. Throws InputError naming the file.
+/// names relative to the list; without N, a last name with "mask" in it is the mask) or a folder
+/// (its images in natural order, a file named *mask* as the mask). A file named *mask* is never
+/// taken for an image. Images are 8/16-bit PNG, PFM or EXR, all of one size. Throws InputError
+/// naming the file.
 ImageSet read_image_set(const std::string& source, const ImageSetOptions& options = {});
 
 /// One image decoded to linear radiance as read_image_set decodes each of its images (under
