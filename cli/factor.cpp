@@ -28,6 +28,7 @@ std::string method_names() {
 struct FactorArgs {
   std::string input, output, method = "nmf";
   int rank = 0, clusters = 0;  // rank 0: not given (the library names the valid range)
+  bool rank_given = false;
   int iters = 0;
   double tol = 0, time_budget = 0;
   CLI::Option *iters_flag = nullptr, *tol_flag = nullptr;
@@ -254,6 +255,10 @@ void run_operator_factorization(const FactorArgs& a, ProgressBar& bar, Outputs& 
 }
 
 void run_factor(const FactorArgs& a) {
+  if (!a.rank_given)  // the library's "rank = 0" is then the flag left out, not a 0 given
+    name_flags({{"SvdOptions::rank = 0", "-k/--rank not given"}, {"NmfOptions::rank = 0", "-k/--rank not given"},
+                {"AclsOptions::rank = 0", "-k/--rank not given"}, {"ClusteredPcaOptions::rank = 0", "-k/--rank not given"},
+                {"KmeansOptions::clusters = 0", "-k/--rank (or --clusters) not given"}});
   name_flags({{"SvdOptions::rank", "--rank"}, {"NmfOptions::rank", "--rank"}, {"AclsOptions::rank", "--rank"},
               {"ClusteredPcaOptions::rank", "--rank"}, {"KmeansOptions::clusters", a.clusters > 0 ? "--clusters" : "--rank"},
               {"ClusteredPcaOptions::clusters", "--clusters"}, {"SvdOptions::method", "--svd-method"},
@@ -366,7 +371,8 @@ void add_factor_command(CLI::App& app) {
   c->add_option("input", args->input, "IN.h5[:/dataset] (svd, pca: also a transport T.h5)")->required();
   c->add_option("-o,--output", args->output, "Output HDF5 file")->required();
   c->add_option("-m,--method", args->method, method_names())->check(CLI::IsMember(names))->capture_default_str();
-  c->add_option("-k,--rank", args->rank, "Rank k (per cluster for cpca; the clusters of k-means without --clusters)");
+  c->add_option("-k,--rank", args->rank, "Rank k (per cluster for cpca; the clusters of k-means without --clusters)")
+      ->each([args](const std::string&) { args->rank_given = true; });
   c->add_option("--clusters", args->clusters, "Clusters (k-means, cpca)");
   args->iters_flag = c->add_option("--iters", args->iters, "Maximum iterations (NMF default 200, k-means 300, ACLS 100)");
   args->tol_flag = c->add_option("--tol", args->tol, "Relative-improvement tolerance (NMF and k-means 1e-4, ACLS 1e-6)");

@@ -18,6 +18,7 @@ struct MaterialsArgs {
   std::string input, output, model = "lambertian+lafortune", space = "auto";
   int clusters = 3, refinements = 10, starts = 3;
   std::uint64_t seed = 0;
+  bool no_pictures = false;
   datasets::BrdfSamplingOptions sampling;
   CommonFlags common;
 };
@@ -98,22 +99,24 @@ void run_materials(const MaterialsArgs& a) {
     if (!svbrdf) f.write_strings("/names", collection.names);
     write_provenance(f, "/", provenance({a.input}));
   });
-  if (svbrdf) {
-    out.map("clusters.png", montage({with_caption(label_map(r.labels, K, s.height, s.width), "Lensch clusters"),
-                                     with_caption(label_map(km.labels, K, s.height, s.width), "k-means clusters")},
-                                    2, 6, 1.0f));
-    out.map("weights.png", weight_map_montage(r.weights, s.height, s.width, false, "material "));
-  } else {
-    out.picture("members.png", cluster_members(r, collection));
+  if (!a.no_pictures) {
+    if (svbrdf) {
+      out.map("clusters.png", montage({with_caption(label_map(r.labels, K, s.height, s.width), "Lensch clusters"),
+                                       with_caption(label_map(km.labels, K, s.height, s.width), "k-means clusters")},
+                                      2, 6, 1.0f));
+      out.map("weights.png", weight_map_montage(r.weights, s.height, s.width, false, "material "));
+    } else {
+      out.picture("members.png", cluster_members(r, collection));
+    }
+    std::vector<Image> spheres;
+    for (int k = 0; k < K; ++k) {
+      SphereOptions so;
+      so.size = 160;
+      spheres.push_back(with_caption(render_sphere(AnalyticBrdf(r.model, r.materials[std::size_t(k)]), so),
+                                     "material " + std::to_string(k)));
+    }
+    out.picture("spheres.png", montage(spheres, K, 6, 1.0f));
   }
-  std::vector<Image> spheres;
-  for (int k = 0; k < K; ++k) {
-    SphereOptions so;
-    so.size = 160;
-    spheres.push_back(with_caption(render_sphere(AnalyticBrdf(r.model, r.materials[std::size_t(k)]), so),
-                                   "material " + std::to_string(k)));
-  }
-  out.picture("spheres.png", montage(spheres, K, 6, 1.0f));
   out.commit();
   const std::vector<std::string>& pictures = out.siblings();
 
@@ -175,6 +178,7 @@ void add_materials_command(CLI::App& app) {
   c->add_option("--seed", a->seed, "Random seed")->capture_default_str();
   c->add_option("--max-theta", a->sampling.max_theta, "Collections: degrees from the normal sampled")
       ->capture_default_str();
+  c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);
   c->callback([a] { run_materials(*a); });
 }

@@ -70,7 +70,15 @@ const char* const kLockAdvice =
 std::uint64_t preflight(const std::string& path, bool for_writing) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
-    if (errno == ENOENT || errno == ENOTDIR) throw InputError(concat("file '", path, "' does not exist"));
+    if (errno == ENOENT || errno == ENOTDIR) {
+      // FILE.h5:/dataset where a whole file is read: say which part is wrong.
+      const auto colon = path.rfind(':');
+      struct stat whole {};
+      if (colon != std::string::npos && colon > 0 && ::stat(path.substr(0, colon).c_str(), &whole) == 0)
+        throw InputError(concat("file '", path, "' does not exist; '", path.substr(0, colon),
+                                "' does, but this reads a whole file, not FILE.h5:/dataset"));
+      throw InputError(concat("file '", path, "' does not exist"));
+    }
     throw IoError(concat("file '", path, "' cannot be examined: ", std::strerror(errno)));
   }
   if (S_ISDIR(st.st_mode)) throw InputError(concat("file '", path, "' is a directory, expected an HDF5 file"));

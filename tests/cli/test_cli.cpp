@@ -117,6 +117,7 @@ TEST_F(Cli, RankOutOfRange) {
   expect_clear_error("factor --rank 0 " + demo() + " -o " + file("o3.h5"), "--rank 0: must be in 1..108",
                      file("o3.h5"));
   expect_clear_error("factor --rank 109 " + demo() + " -o " + file("o3.h5"), "--rank 109", file("o3.h5"));
+  expect_clear_error("factor " + demo() + " -o " + file("o3.h5"), "-k/--rank not given: must be in 1..108", file("o3.h5"));
 }
 
 TEST_F(Cli, NonFiniteEntries) {
@@ -387,6 +388,11 @@ TEST_F(CliReflectance, MaterialsClusterACollectionOfMeasuredBrdfs) {
   }
   EXPECT_TRUE(fs::exists(file("c-members.png")));
   EXPECT_FALSE(fs::exists(file("c-clusters.png")));  // no texel grid to map
+  // --no-pictures as for ps, share and factor: the model alone.
+  ASSERT_EQ((aptk("materials -k 2 -q --no-pictures " + file("brdfs.txt") + " -o " + file("np.h5"), &rc), rc), 0);
+  EXPECT_TRUE(fs::exists(file("np.h5")));
+  EXPECT_FALSE(fs::exists(file("np-members.png")));
+  EXPECT_FALSE(fs::exists(file("np-spheres.png")));
   const std::string bad = aptk("materials " + file("nothing.json") + " -o " + file("d.h5"), &rc);
   EXPECT_NE(rc, 0);
   EXPECT_NE(bad.find("no such file or folder (expected FILE.json of neural BRDFs"), std::string::npos) << bad;
@@ -896,6 +902,7 @@ TEST_F(CliSharing, RbfFitEvalRoundTrip) {
            {"rbf fit " + file("p.h5") + " --scale 1,2,3", "--scale has 3 entries"},
            {"rbf fit " + file("p.h5") + ":/queries --values " + file("p.h5") + ":/values", "30 centres but 100"},
            {"rbf eval " + file("p.h5") + " " + file("p.h5"), "is not an aptk RBF"},
+           {"fit " + file("p.h5") + ":/values", "does, but this reads a whole file, not FILE.h5:/dataset"},
       });
 }
 
@@ -1007,14 +1014,68 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
   }
   std::ofstream(file("short.txt")) << "5\nimg0.png\nimg1.png\n";
   std::ofstream(file("three.txt")) << "img0.png\nimg1.png\nimg2.png\n";
+  // The count announces 6 images, and 5 images and the mask follow: the mask is no light's image.
+  std::ofstream(file("masked.txt")) << "6\nimg0.png\nimg1.png\nimg2.png\nimg3.png\nimg4.png\nmask.png\n";
+  {  // /lights and /views with 5 rows for 6 images (the columns were read past their end)
+    h5::File f = h5::File::create(file("five-lights.h5"));
+    const h5::File in = h5::File::open(file("ps.h5"));
+    f.write("/images", in.read<double>("/images"));
+    f.write_matrix("/lights", in.read_matrix("/lights").topRows(5));
+    f.write_matrix("/views", in.read_matrix("/views"));
+    for (const char* d : {"/geometry/normals", "/geometry/positions"}) f.write(d, in.read<double>(d));
+    f.write("/geometry/mask", in.read<std::int64_t>("/geometry/mask"));
+  }
+  // One image of the set as 16-bit PNG among 8-bit ones would be decoded and weighed differently.
+  write_png(file("deep0.png"), read_png(file("img0.png")), PngOptions{16, false});
+  std::ofstream(file("mixed.txt")) << "6\ndeep0.png\nimg1.png\nimg2.png\nimg3.png\nimg4.png\nimg5.png\nmask.png\n";
   expect_one_line_errors({
+      {"ps " + file("mixed.txt") + " --lights " + file("lights.txt"), "is 8-bit PNG, expected 16-bit PNG"},
+      {"ps " + file("images.txt") + " --min-lights 7", "--min-lights 7: more than the 6 images"},
+      {"ps calibrate " + file("images.txt") + " --highlight-fraction 1.5", "--highlight-fraction 1.5: must be in (0, 1)"},
       {"ps " + file("short.txt") + " --lights " + file("lights.txt"), "announces 5 images and names 2"},
       {"ps " + file("three.txt") + " --lights " + file("lights.txt"), "has 3 images but"},
+      {"ps " + file("masked.txt") + " --lights " + file("lights.txt"), "'mask.png' is named as a mask but stands among the images"},
       {"ps " + file("images.txt") + " --encoding gamma", "expected auto, srgb or linear"},
       {"ps " + file("nowhere"), "cannot be opened"},
       {"ps " + file("images.txt") + " --basis -1", "--basis -1: must be >= 0"},
-      {"share " + file("ps.h5") + " --use 0,9", "index 9 is outside 0..5"},
+      {"share " + file("ps.h5") + " --use 0,9", "--use 0,9: image 9 is outside 0..5"},
+      {"share " + file("ps.h5") + " --use 0,2,0", "image 0 is listed twice"},
+      {"share " + file("ps.h5") + " --use ''", "--use '': no images listed"},
+      {"share " + file("ps.h5") + " --use 0,2,", "ends with a comma"},
+      {"share " + file("ps.h5") + " --use 0,99999999999", "'99999999999' is out of range"},
+      {"share " + file("five-lights.h5") + " --use 0,1,2", "has shape 5 x 3, expected 6 x 3"},
   });
+  // An output named like an input image (or the mask) is refused before anything is written,
+  // and the image is left as it was; so is an input that a picture's name would replace.
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string image = bytes(file("img0.png")), mask = bytes(file("mask.png"));
+  for (const char* target : {"img0.png", "mask.png"}) {
+    out = aptk("ps " + file("images.txt") + " -q -o " + file(target), &rc);
+    EXPECT_EQ(rc, 2) << out;
+    EXPECT_NE(out.find("is the input"), std::string::npos) << out;
+  }
+  fs::copy_file(file("img0.png"), file("pic-albedo.png"));
+  std::ofstream(file("pic.txt")) << "6\npic-albedo.png\nimg1.png\nimg2.png\nimg3.png\nimg4.png\nimg5.png\nmask.png\n";
+  out = aptk("ps " + file("pic.txt") + " -q --lights " + file("lights.txt") + " -o " + file("pic.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_FALSE(fs::exists(file("pic.h5")));
+  EXPECT_EQ(bytes(file("img0.png")), image);
+  EXPECT_EQ(bytes(file("mask.png")), mask);
+  EXPECT_EQ(bytes(file("pic-albedo.png")), image);
+  // A calibration whose reference does not match fails before it writes: the old file stays.
+  std::ofstream(file("cal.txt")) << "keep\n";
+  std::ofstream(file("three-lights.txt")) << "3\n0 0 1\n0.1 0 1\n0 0.1 1\n";
+  out = aptk("ps calibrate " + file("images.txt") + " --reference " + file("three-lights.txt") + " -q -o " + file("cal.txt"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--reference"), std::string::npos) << out;
+  EXPECT_EQ(bytes(file("cal.txt")), "keep\n");
+  // Sharing every image leaves none to score: no held-out figures, not NaN ones.
+  out = aptk("share " + file("ps.h5") + " --use 0,1,2,3,4,5 --json -q --no-pictures -o " + file("all.h5"), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_FALSE(nlohmann::json::parse(out).contains("heldout_rms")) << out;
 }
 
 TEST_F(CliSharing, PtmSeparationAndDipoleFitsThroughTheCli) {
