@@ -8,12 +8,51 @@ namespace aptk::python {
 
 using detail::concat;
 
+void require_numeric(const py::handle& a, const char* what) {
+  const py::array array = py::array::ensure(a);
+  if (!array) {
+    PyErr_Clear();
+    throw InputError(concat(what, ": a ", py::str(py::type::handle_of(a).attr("__name__")).cast<std::string>(),
+                            ", expected an array of numbers"));
+  }
+  const char kind = array.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u' && kind != 'b')
+    throw InputError(concat(what, ": an array of ", py::str(array.dtype()).cast<std::string>(),
+                            ", expected numbers (float, int or bool)"));
+}
+
+namespace {
+std::string shape_text(const py::array& a) {
+  std::string shape;
+  for (py::ssize_t k = 0; k < a.ndim(); ++k) shape += (k ? " x " : "") + std::to_string(a.shape(k));
+  return a.ndim() ? shape : std::string("()");
+}
+}  // namespace
+
+Eigen::Matrix3Xd grid_vectors(const py::handle& a, int height, int width, const char* what) {
+  const auto g = numeric_array<double>(a, what);
+  if (g.ndim() != 3 || g.shape(0) != height || g.shape(1) != width || g.shape(2) != 3)
+    throw InputError(concat(what, ": shape ", shape_text(g), ", expected ", height, " x ", width, " x 3"));
+  return Eigen::Map<const Eigen::Matrix3Xd>(g.data(), 3, Eigen::Index(height) * width);
+}
+
+std::vector<char> mask_flags(const py::handle& mask, int height, int width, const char* what) {
+  const auto m = numeric_array<double>(mask, what);
+  if (m.ndim() != 2 || m.shape(0) != height || m.shape(1) != width)
+    throw InputError(concat(what, ": shape ", shape_text(m), ", expected ", height, " x ", width,
+                            " (the images' height x width)"));
+  std::vector<char> flags(std::size_t(m.size()));
+  for (std::size_t p = 0; p < flags.size(); ++p) flags[p] = m.data()[p] != 0;
+  return flags;
+}
+
 namespace {
 
 /// The array as float64, Fortran order, 2-D (a 1-D array is one column).
 py::array_t<double, py::array::f_style | py::array::forcecast> fortran_double(const py::array& a, const char* what) {
   if (a.ndim() != 1 && a.ndim() != 2)
     throw InputError(concat(what, ": a ", a.ndim(), "-D array, expected a matrix (2-D) or a vector"));
+  require_numeric(a, what);
   return py::array_t<double, py::array::f_style | py::array::forcecast>::ensure(a);
 }
 

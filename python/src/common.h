@@ -27,6 +27,25 @@ namespace aptk::python {
 
 namespace py = pybind11;
 
+/// InputError naming `what` unless `a` is (or numpy makes it) an array of numbers: strings,
+/// objects (None included) and the like have no float value to give.
+void require_numeric(const py::handle& a, const char* what);
+
+/// `a` as a C-order array of T (numpy converting other numeric types), after require_numeric.
+template <class T>
+py::array_t<T, py::array::c_style | py::array::forcecast> numeric_array(const py::handle& a, const char* what) {
+  require_numeric(a, what);
+  return py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(a);
+}
+
+/// An H x W mask (non-zero: inside) as one flag per pixel, rows first; InputError naming `what`
+/// for another shape.
+std::vector<char> mask_flags(const py::handle& mask, int height, int width, const char* what);
+
+/// An H x W x 3 array (positions, normals) as 3 x (H W), rows first; InputError naming `what`
+/// for another shape.
+Eigen::Matrix3Xd grid_vectors(const py::handle& a, int height, int width, const char* what);
+
 /// A 2-D (or 1-D: one column) numpy array as a column-major double matrix (a copy).
 Eigen::MatrixXd to_matrix(const py::array& a, const char* what);
 Eigen::VectorXd to_vector(const py::array& a, const char* what);

@@ -295,7 +295,7 @@ void bind_factorizations(py::module_& m) {
         // float32 arrays stay float32 (the decomposition reads them as stored); others become double.
         auto run = [&](auto scalar) {
           using S = decltype(scalar);
-          const auto c = py::array_t<S, py::array::c_style | py::array::forcecast>::ensure(T);
+          const auto c = numeric_array<S>(T, "tucker: T");
           Shape shape(c.shape(), c.shape() + c.ndim());
           Tensor<S> tensor(shape, std::vector<S>(c.data(), c.data() + c.size()), axes);
           return LongCall(std::move(progress)).run([&](ProgressCallback cb) {

@@ -17,7 +17,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 
 /// N x H x W x 3 (or H x W x 3 for one image) as N images of P x 3.
 std::vector<Eigen::MatrixX3d> image_stack(const py::array& a, const char* what, int& h, int& w) {
-  auto im = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  auto im = numeric_array<double>(a, what);
   if (!im || (im.ndim() != 4 && im.ndim() != 3) || im.shape(im.ndim() - 1) != 3)
     throw InputError(concat(what, ": images must be N x H x W x 3 (or H x W x 3)"));
   const bool one = im.ndim() == 3;
@@ -226,7 +226,7 @@ void bind_imaging(py::module_& m) {
   m.def(
       "radial_profile",
       [](const py::array& image, double pixel_size, double min_radius, double max_radius) {
-        auto im = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(image);
+        auto im = numeric_array<double>(image, "image");
         if (!im || (im.ndim() != 2 && im.ndim() != 3)) throw InputError("radial_profile: image must be H x W or H x W x C");
         const int h = int(im.shape(0)), w = int(im.shape(1)), C = im.ndim() == 3 ? int(im.shape(2)) : 1;
         const Eigen::MatrixXd values = Eigen::Map<const RowMatrix>(im.data(), Eigen::Index(h) * w, C);

@@ -42,7 +42,7 @@ py::array read_dataset(const h5::File& f, const std::string& dataset) {
 
 template <class T>
 void write_array(h5::File& f, const std::string& dataset, const py::array& a, const std::vector<std::string>& axes) {
-  const auto c = py::array_t<T, py::array::c_style | py::array::forcecast>::ensure(a);
+  const auto c = numeric_array<T>(a, "save");
   Shape shape(c.shape(), c.shape() + c.ndim());
   f.write(dataset, Tensor<T>(shape, std::vector<T>(c.data(), c.data() + c.size()), axes));
 }

@@ -32,7 +32,7 @@ void bind_photometric(py::module_& m) {
       "photometric_stereo",
       [](const py::array& images, const py::array& lights, py::object mask, py::object views, double irradiance,
          py::object progress, const py::kwargs& kw) {
-        const auto im = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(images);
+        const auto im = numeric_array<double>(images, "photometric_stereo: images");
         if (!im || im.ndim() != 4 || im.shape(3) != 3)
           throw InputError("photometric_stereo: images must be N x H x W x 3 (linear radiance)");
         const int n = int(im.shape(0)), h = int(im.shape(1)), w = int(im.shape(2));
@@ -46,10 +46,7 @@ void bind_photometric(py::module_& m) {
         if (!views.is_none()) s.views = to_directions(py::array::ensure(views), "views");
         s.irradiance = irradiance;
         std::vector<char> mk;
-        if (!mask.is_none()) {
-          const Eigen::VectorXd v = to_vector(py::array::ensure(py::array::ensure(mask).reshape({py::ssize_t(h) * w})), "mask");
-          for (Eigen::Index p = 0; p < v.size(); ++p) mk.push_back(v(p) != 0);
-        }
+        if (!mask.is_none()) mk = mask_flags(mask, h, w, "photometric_stereo: mask");
         PhotometricStereoOptions o;
         BasisBrdfStereoOptions bo;
         bo.materials = 0;

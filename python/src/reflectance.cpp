@@ -57,7 +57,7 @@ TexelSamples texel_samples(const py::array& values, const py::array& lights, con
   TexelSamples s;
   const Eigen::Matrix3Xd L = to_directions(lights, "lights"), V = to_directions(views, "views");
   svbrdf_sample_directions(L, V, s.wi, s.wo);
-  const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(values);
+  const auto c = numeric_array<double>(values, "values");
   if (c.ndim() != 5 || c.shape(2) != L.cols() || c.shape(3) != V.cols() || c.shape(4) != 3)
     throw InputError(concat("svbrdf: an array of ", c.ndim(), " axes; expected y, x, light, view, channel (H x W x ",
                             L.cols(), " x ", V.cols(), " x 3)"));
@@ -203,7 +203,7 @@ void bind_reflectance(py::module_& m) {
       "build_shade_tree",
       [](const py::array& svbrdf, const py::array& lights, const py::array& views, py::object progress,
          const py::kwargs& kw) {
-        const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(svbrdf);
+        const auto c = numeric_array<double>(svbrdf, "svbrdf");
         if (c.ndim() != 5) throw InputError("build_shade_tree: expected an H x W x L x V x 3 SVBRDF");
         const Eigen::MatrixXd V = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
             c.data(), c.shape(0) * c.shape(1), c.size() / (c.shape(0) * c.shape(1)));
@@ -264,16 +264,15 @@ void bind_reflectance(py::module_& m) {
       [](const py::array& images, const py::array& lights, const py::array& views, py::array positions,
          py::array normals, py::array mask, std::vector<double> light_colour, double irradiance,
          py::object progress, const py::kwargs& kw) {
-        const auto im = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(images);
+        const auto im = numeric_array<double>(images, "share_reflectance: images");
         if (im.ndim() != 4 || im.shape(3) != 3) throw InputError("share_reflectance: images must be N x H x W x 3");
         const int n = int(im.shape(0)), h = int(im.shape(1)), w = int(im.shape(2));
         ShapeGeometry g;
         g.height = h;
         g.width = w;
-        g.positions = to_directions(py::array::ensure(positions.reshape({py::ssize_t(h) * w, py::ssize_t(3)})), "positions");
-        g.normals = to_directions(py::array::ensure(normals.reshape({py::ssize_t(h) * w, py::ssize_t(3)})), "normals");
-        const Eigen::VectorXd mk = to_vector(py::array::ensure(mask.reshape({py::ssize_t(h) * w})), "mask");
-        for (Eigen::Index p = 0; p < mk.size(); ++p) g.mask.push_back(mk(p) != 0);
+        g.positions = grid_vectors(positions, h, w, "share_reflectance: positions");
+        g.normals = grid_vectors(normals, h, w, "share_reflectance: normals");
+        g.mask = mask_flags(mask, h, w, "share_reflectance: mask");
         ShapeImages s;
         for (int i = 0; i < n; ++i)
           s.radiance.emplace_back(Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(

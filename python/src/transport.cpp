@@ -20,7 +20,7 @@ namespace {
 
 /// A light vector (every view, flat) from an image of one view or of all of them.
 Eigen::VectorXd plane(const py::array& a, Eigen::Index pixels, const char* what) {
-  const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  const auto c = numeric_array<double>(a, what);
   if (Eigen::Index(c.size()) != pixels)
     throw InputError(concat(what, ": ", c.size(), " values, the transport needs ", pixels));
   return Eigen::Map<const Eigen::VectorXd>(c.data(), pixels);
@@ -33,7 +33,7 @@ py::array_t<double> images(const Eigen::VectorXd& v, int views, int h, int w) { 
 /// h x w x channels (interleaved, as numpy holds images).
 Eigen::VectorXd camera_values(const py::array& a, Eigen::Index pixels, int channels, const char* what) {
   if (channels == 1) return plane(a, pixels, what);
-  const auto c = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  const auto c = numeric_array<double>(a, what);
   if (Eigen::Index(c.size()) == pixels) return Eigen::Map<const Eigen::VectorXd>(c.data(), pixels).replicate(channels, 1);
   if (Eigen::Index(c.size()) != pixels * channels)
     throw InputError(concat(what, ": ", c.size(), " values, the transport needs ", pixels, " (gray) or ", pixels * channels,

@@ -248,3 +248,20 @@ def test_bad_options_are_named():
     with pytest.raises(ValueError):  # aptk.InputError is a ValueError
         aptk.svd(X, rank=3, svd_method="qr")
     assert issubclass(aptk.InputError, aptk.Error)
+
+
+def test_data_that_are_not_finite_numbers_are_named():
+    # Arrays of strings or objects have no float value: an InputError, not a crash.
+    with pytest.raises(aptk.InputError, match="an array of <U1, expected numbers"):
+        aptk.svd(np.array([["a", "b"]]), rank=1)
+    with pytest.raises(aptk.InputError, match="tucker: T: an array of <U1"):
+        aptk.tucker(np.array([[["a"]]]), ranks=[1, 1, 1])
+    # NaN or infinity: the entry is named, by every SVD method (LAPACK and the sketches).
+    X = planted()
+    X[3, 5] = np.nan
+    for method in ("exact", "krylov", "randomized"):
+        with pytest.raises(aptk.InputError, match=r"SVD: entry \(3, 5\) is nan"):
+            aptk.svd(X, rank=2, svd_method=method)
+    X[3, 5] = np.inf
+    with pytest.raises(aptk.InputError, match=r"entry \(3, 5\) is inf"):
+        aptk.svd(X, rank=2, svd_method="krylov")

@@ -50,3 +50,10 @@ def test_cli_outputs_load_as_results(data, tmp_path):
 def test_a_missing_file_is_an_input_error():
     with pytest.raises(aptk.InputError, match="nowhere.h5"):
         aptk.load("nowhere.h5")
+
+
+def test_only_arrays_of_numbers_are_saved(tmp_path):
+    for what in (object(), None, np.array(["a"])):
+        with pytest.raises(aptk.InputError, match="save: an array of"):
+            aptk.save(tmp_path / "x.h5", what)
+        assert not (tmp_path / "x.h5").exists()

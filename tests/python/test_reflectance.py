@@ -132,6 +132,10 @@ def test_photometric_stereo_recovers_a_planted_sphere():
         aptk.photometric_stereo(images[..., 0], lights)
     with pytest.raises(TypeError, match="unexpected keyword"):
         aptk.photometric_stereo(images, lights, basis_colour=2)
+    with pytest.raises(aptk.InputError, match="mask: shape 3 x 3, expected"):
+        aptk.photometric_stereo(images, lights, np.ones((3, 3)))
+    with pytest.raises(aptk.InputError, match="at pixel .* holds nan"):
+        aptk.photometric_stereo(np.full_like(images, np.nan), lights)
 
 
 def test_photometric_stereo_estimates_each_lights_irradiance_gradient():
