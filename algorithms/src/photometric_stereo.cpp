@@ -382,6 +382,11 @@ PhotometricStereoResult photometric_stereo(const ShapeImages& im, int height, in
   }
   if (!mask_in.empty() && Index(mask_in.size()) != P)
     throw InputError(concat("photometric stereo: the mask has ", mask_in.size(), " pixels, the images ", P));
+  for (Index j = 0; j < N; ++j)  // as the image files' readers: a value that is no number is named
+    for (Index p = 0; p < P; ++p)
+      if ((mask_in.empty() || mask_in[std::size_t(p)]) && !im.radiance[std::size_t(j)].row(p).allFinite())
+        throw InputError(concat("photometric stereo: image ", j, " at pixel (", p % width, ", ", p / width, ") holds ",
+                                im.radiance[std::size_t(j)].row(p), ", expected finite radiance"));
   if (!(im.irradiance > 0)) throw InputError(concat("photometric stereo: irradiance = ", im.irradiance, ", must be > 0"));
   {
     const Eigen::JacobiSVD<Eigen::MatrixXd> svd(im.lights);

@@ -73,6 +73,8 @@ ShortSideResult short_side_svd(const GramProducts& p, int r, const SvdOptions& o
   for (Index j = 0; j < b; ++j)
     for (Index i = 0; i < d; ++i) omega(i, j) = rng.normal();
   MatrixXd first = p.gram(omega);
+  // The test matrix is finite: a NaN or an infinity here came from the data.
+  if (!first.allFinite()) throw InputError("truncated SVD: the data hold a value that is not a finite number (NaN or infinity)");
   double g_norm = first.colwise().norm().cwiseQuotient(omega.colwise().norm()).maxCoeff();  // <= ||G||
   MatrixXd K = orthonormal_columns(first);
   MatrixXd GK(d, 0);  // G times K's blocks before the last (Krylov)

@@ -361,17 +361,27 @@ Factorization truncated_svd(const LinearOperator& A, const SvdOptions& options, 
   const DataOperator op_t{view ? *view : static_cast<const LinearOperator&>(At), nullptr, comm, n};
   const DataOperator& sketched = transpose ? op_t : op;
   Triplets t;
-  switch (method) {
-    case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
-    case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
-    case SvdMethod::BlockKrylov:
-    case SvdMethod::Randomized:
-    case SvdMethod::Auto: {  // (Auto is resolved above)
-      SvdOptions chosen = options;
-      chosen.method = method;
-      t = short_side_triplets(sketched, chosen, progress);
-      break;
+  try {
+    switch (method) {
+      case SvdMethod::Exact: t = exact_svd(op, options.rank); break;
+      case SvdMethod::Lanczos: t = lanczos_svd(op, options, progress); break;
+      case SvdMethod::BlockKrylov:
+      case SvdMethod::Randomized:
+      case SvdMethod::Auto: {  // (Auto is resolved above)
+        SvdOptions chosen = options;
+        chosen.method = method;
+        t = short_side_triplets(sketched, chosen, progress);
+        break;
+      }
     }
+  } catch (const Cancelled&) {
+    throw;
+  } catch (const Error&) {
+    // A NaN or an infinity in the data fails LAPACK or a sketch: name the entry where the
+    // backend holds its entries (one more pass, on the error path only).
+    if (const auto e = A.smallest_entry(); e && !std::isfinite(e->value))
+      throw InputError(concat("SVD: entry (", e->row, ", ", e->col, ") is ", e->value, "; expected finite data"));
+    throw;
   }
   if (transpose) std::swap(t.U, t.V);
   fix_signs(t);
