@@ -211,7 +211,7 @@ void add_acquire_commands(CLI::App& app) {
   rel->add_option("--projector-view", r->projector_view, "Projector showing the pattern (the others stay black)")
       ->capture_default_str();
   rel->add_option("--camera-view", r->camera_view, "Camera whose image is written")->capture_default_str();
-  rel->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
+  rel->add_option("--exposure", r->exposure, "Radiance scale")->check(positive_finite())->capture_default_str();
   rel->add_option("-o,--output", r->output, "Output image (.png sRGB, .pfm/.exr linear)")->required();
   add_common_flags(rel, r->common, false);
   rel->callback([r] {
@@ -234,7 +234,7 @@ void add_acquire_commands(CLI::App& app) {
   du->add_option("--camera-view", u->camera_view, "Camera that emits the light (in the dual configuration)")
       ->capture_default_str();
   du->add_option("--projector-view", u->projector_view, "Projector whose (dual) image is written")->capture_default_str();
-  du->add_option("--exposure", u->exposure, "Scale after normalizing the brightest pixel to 1")->capture_default_str();
+  du->add_option("--exposure", u->exposure, "Scale after normalizing the brightest pixel to 1")->check(positive_finite())->capture_default_str();
   du->add_option("-o,--output", u->output, "Output image")->required();
   add_common_flags(du, u->common, false);
   du->callback([u] {

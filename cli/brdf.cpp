@@ -8,6 +8,8 @@
 
 namespace aptk::cli {
 
+using detail::concat;
+
 namespace {
 bool is_merl(const std::string& p) { return p.size() > 7 && p.substr(p.size() - 7) == ".binary"; }
 
@@ -78,14 +80,18 @@ void add_brdf_command(CLI::App& app) {
   CLI::App* a = c->add_subcommand("albedo", "Directional albedo (energy conservation, eq. 1.7) at incident angles");
   a->add_option("--brdf", al->brdf, "The BRDF")->required();
   a->add_option("--theta", al->thetas, "Incident angles in degrees")->capture_default_str();
-  a->add_option("--theta-samples", al->theta_samples, "Quadrature nodes in cos(theta)")->capture_default_str();
-  a->add_option("--phi-samples", al->phi_samples, "Quadrature nodes in phi")->capture_default_str();
+  a->add_option("--theta-samples", al->theta_samples, "Quadrature nodes in cos(theta)")
+      ->check(integer_range(1, 100000, "nodes"))->capture_default_str();
+  a->add_option("--phi-samples", al->phi_samples, "Quadrature nodes in phi")
+      ->check(integer_range(1, 100000, "nodes"))->capture_default_str();
   add_common_flags(a, al->common, false);
   a->callback([al] {
     const BrdfPtr b = load_brdf(al->brdf);
     AlbedoOptions o{al->theta_samples, al->phi_samples};
     nlohmann::json j = {{"brdf", b->name()}, {"reciprocal", b->reciprocal()}, {"albedo", nlohmann::json::array()}};
     bool conserves = true;
+    for (double t : al->thetas)
+      if (!(t >= 0 && t < 90)) throw InputError(concat("--theta ", t, ": expected an incident angle in [0, 90) degrees"));
     for (double t : al->thetas) {
       const Eigen::Vector3d wi = from_spherical(t * M_PI / 180, 0);
       const Eigen::Vector3d rho = directional_albedo(*b, wi, o);

@@ -44,12 +44,46 @@ void require_one_process(std::string_view what) {
                             "sthosvd or hooi)"));
 }
 
+namespace {
+/// A finite number above `lo` (or at it, unless `strict`).
+CLI::Validator finite_from(double lo, bool strict, const std::string& expected, const std::string& name) {
+  return CLI::Validator(
+      [=](std::string& text) {
+        try {
+          std::size_t used = 0;
+          const double v = std::stod(text, &used);
+          if (used == text.size() && std::isfinite(v) && (strict ? v > lo : v >= lo)) return std::string();
+        } catch (const std::exception&) {
+        }
+        return "expected " + expected + ", got '" + text + "'";
+      },
+      name);
+}
+}  // namespace
+
+CLI::Validator positive_finite() { return finite_from(0, true, "a positive finite number", "POSITIVE"); }
+CLI::Validator non_negative_finite() { return finite_from(0, false, "a finite number >= 0", "NON-NEGATIVE"); }
+
+CLI::Validator integer_range(long long lo, long long hi, const std::string& what) {
+  return CLI::Validator(
+      [=](std::string& text) {
+        try {
+          std::size_t used = 0;
+          const long long v = std::stoll(text, &used);
+          if (used == text.size() && v >= lo && v <= hi) return std::string();
+        } catch (const std::exception&) {
+        }
+        return concat("expected an integer from ", lo, " to ", hi, " (", what, "), got '", text, "'");
+      },
+      concat("INT in [", lo, ", ", hi, "]"));
+}
+
 void add_common_flags(CLI::App* app, CommonFlags& flags, bool with_threads) {
   app->add_flag("--json", flags.json, "Print a machine-readable summary (JSON) on stdout");
   app->add_flag("-q,--quiet", flags.quiet, "No progress and no summary (errors and warnings still print)");
   if (with_threads)
     app->add_option("--threads", flags.threads, "Threads for OpenMP and BLAS (0 = all cores)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(integer_range(0, 1024, "0 = all cores"));
 }
 
 void report(const CommonFlags& flags, const nlohmann::json& j, const std::string& text) {

@@ -31,6 +31,12 @@ void set_world(const Communicator& comm);
 /// InputError unless the command runs on one process (verbs and methods that are not distributed).
 void require_one_process(std::string_view what);
 
+/// CLI11 checks with one-line messages: a finite number above 0 (exposures, scales), and an
+/// integer within [lo, hi] (CLI::Range prints its bounds with six decimals).
+CLI::Validator positive_finite();
+CLI::Validator non_negative_finite();
+CLI::Validator integer_range(long long lo, long long hi, const std::string& what);
+
 /// Flags every verb has.
 struct CommonFlags {
   bool json = false;   ///< The summary as JSON on stdout.

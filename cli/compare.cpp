@@ -150,8 +150,10 @@ void add_compare_command(CLI::App& app) {
       "Example: aptk compare svbrdf.h5 -o compare.png");
   c->add_option("input", a->input, "SVBRDF.h5")->required();
   c->add_option("-o,--output", a->output, "Output PNG")->required();
-  c->add_option("--materials", a->materials, "Components K (default: the ground truth's count, else 4)");
-  c->add_option("--sparsity", a->sparsity, "ACLS sparsity relative to the data (default 0.004)");
+  c->add_option("--materials", a->materials, "Components K (default: the ground truth's count, else 4)")
+      ->check(integer_range(1, 100000, "components"));
+  c->add_option("--sparsity", a->sparsity, "ACLS sparsity relative to the data (default 0.004)")
+      ->check(non_negative_finite());
   c->add_option("--seed", a->seed, "Random seed")->capture_default_str();
   add_common_flags(c, a->common);
   c->callback([a] { run_compare(*a); });

@@ -27,9 +27,8 @@ void run_compensate(CompensateArgs& a) {
   name_flags({{"CompensationOptions::black", "--black"},
               {"CompensationOptions::white", "--white"},
               {"BoundedLeastSquaresOptions::regularization", "--regularization"},
-              {"regularization", "--regularization"},
-              {"max_iterations", "--max-iterations"},
-              {"tolerance", "--tolerance"}});
+              {"BoundedLeastSquaresOptions::max_iterations", "--max-iterations"},
+              {"BoundedLeastSquaresOptions::tolerance", "--tolerance"}});
   Outputs out(a.output, {a.transport, a.target});
   const bool png = a.output.size() > 4 && a.output.compare(a.output.size() - 4, 4, ".png") == 0;
   if (png && (a.options.black < 0 || a.options.white > 1))

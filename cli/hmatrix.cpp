@@ -213,7 +213,7 @@ Eigen::MatrixXd read_rhs(const std::string& spec, Eigen::Index rows, std::string
   if (dataset.empty()) dataset = default_dataset(in);
   Eigen::MatrixXd B = in.read_matrix(dataset);
   if (B.rows() != rows)
-    throw InputError(detail::concat("file '", file, "', dataset '", dataset, "': ", B.rows(), " rows, the H-matrix has ", rows));
+    throw InputError(detail::concat("file '", file, "', dataset '", dataset, "': ", B.rows(), " rows, the matrix needs ", rows));
   if (!B.allFinite()) throw InputError(detail::concat("file '", file, "', dataset '", dataset, "': non-finite values"));
   return B;
 }
@@ -385,18 +385,12 @@ void add_hmatrix_command(CLI::App& app) {
   pc->add_option("-o,--output", ap->output, "Output HDF5 (/Y)")->required();
   add_common_flags(pc, ap->common);
   pc->callback([ap] {
-    check_writable_output(ap->output, {ap->file, ap->input});
+    check_writable_output(ap->output, {ap->file, h5::parse_dataset_spec(ap->input).first});
     ThreadScope threads(ap->common.threads);
     const std::unique_ptr<LinearOperator> H = read_hierarchical_matrix(ap->file);
-    const auto file_dataset = h5::parse_dataset_spec(ap->input);  // no structured binding: clang 16 cannot capture one with OpenMP
-    std::string file = file_dataset.first, dataset = file_dataset.second;
-    const h5::File in = h5::File::open(file);
-    if (dataset.empty()) dataset = default_dataset(in);
-    const Eigen::MatrixXd X = in.read_matrix(dataset);
-    const Eigen::Index need = ap->transpose ? H->rows() : H->cols();
-    if (X.rows() != need)
-      throw InputError("file '" + file + "', dataset '" + dataset + "': " + std::to_string(X.rows()) +
-                       " rows, the matrix needs " + std::to_string(need));
+    std::string file;
+    // The rows and the values checked as for solve: NaN in X would give NaN in Y, without a word.
+    const Eigen::MatrixXd X = read_rhs(ap->input, ap->transpose ? H->rows() : H->cols(), file);
     Stopwatch clock;
     Eigen::MatrixXd Y;
     if (ap->transpose) H->apply_transpose(X, Y);

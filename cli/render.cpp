@@ -39,7 +39,7 @@ void add_render_command(CLI::App& app) {
   s->add_option("--light", a->light, "Direction toward the light")->capture_default_str();
   s->add_option("--view", a->view, "Direction toward the camera")->capture_default_str();
   s->add_option("--size", a->size, "Pixels across")->capture_default_str();
-  s->add_option("--exposure", a->exposure, "Radiance scale")->capture_default_str();
+  s->add_option("--exposure", a->exposure, "Radiance scale")->check(positive_finite())->capture_default_str();
   s->add_option("-o,--output", a->output, "Output image (.png, .pfm, .exr)")->required();
   add_common_flags(s, a->common, false);
   s->callback([a] { run_sphere(*a); });

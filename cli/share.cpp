@@ -216,7 +216,7 @@ void add_share_command(CLI::App& app) {
   c->add_option("--separation-snr", a->options.separation_snr, "auto: colour where the diffuse chroma is this many noise deviations")
       ->capture_default_str();
   c->add_option("--angles", a->angles, "2: (theta_h, theta_d); 3: with phi_d")->capture_default_str();
-  c->add_option("--exposure", a->exposure, "Radiance scale of the pictures")->capture_default_str();
+  c->add_option("--exposure", a->exposure, "Radiance scale of the pictures")->check(positive_finite())->capture_default_str();
   c->add_flag("--no-pictures", a->no_pictures, "Do not write PNG pictures");
   add_common_flags(c, a->common);
   c->footer("Writes MODEL.h5, MODEL-albedo.png, MODEL-alpha.png and, when IMAGES.h5 holds held-out lights\n"
@@ -229,7 +229,7 @@ void add_share_command(CLI::App& app) {
   rs->add_option("--light", r->light, "Direction toward the light: x,y,z or theta,phi (degrees)")->required();
   rs->add_option("--view", r->view, "Direction toward the camera")->capture_default_str();
   rs->add_option("--irradiance", r->irradiance, "Irradiance E of the light")->capture_default_str();
-  rs->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
+  rs->add_option("--exposure", r->exposure, "Radiance scale")->check(positive_finite())->capture_default_str();
   rs->add_option("-o,--output", r->output, "Output image (.png sRGB, .pfm/.exr linear)")->required();
   add_common_flags(rs, r->common, false);
   rs->callback([r] { run_render(*r); });

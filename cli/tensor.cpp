@@ -192,6 +192,7 @@ void run_tensor(const TensorArgs& a) {
   name_flags({{"TuckerOptions::ranks", "--ranks"}, {"TuckerOptions::tolerance", "--tol"},
               {"TuckerOptions::mode_order", "--order"}, {"TuckerOptions::stop.max_iterations", "--sweeps"},
               {"TuckerOptions::method", "--method"}, {"OutOfCoreOptions::memory_bytes", "--memory"},
+              {"OutOfCoreOptions::scratch_dir", "--scratch"},
               {"TuckerOptions::mode_svd.method", "--mode-svd"}, {"SvdOptions::power_iterations", "--power-iters"},
               {"SvdOptions::krylov_iterations", "--krylov-iters"}, {"SvdOptions::oversampling", "--oversampling"},
               {"SvdOptions::krylov_oversampling", "--krylov-oversampling"}});
@@ -273,7 +274,19 @@ void run_reconstruct(const ReconstructArgs& a) {
       if (n >= m.order())
         throw InputError("--slice: axis '" + name + "' does not exist; the model's axes are '" +
                          (m.axes.empty() ? std::string("0..") + std::to_string(m.order() - 1) : join_axes(m.axes)) + "'");
-      fixed[n] = std::stol(item.substr(eq + 1));
+      if (fixed[n] >= 0) throw InputError("--slice '" + a.slice + "': axis '" + name + "' is fixed twice");
+      const std::string index = item.substr(eq + 1);
+      std::size_t used = 0;
+      long value = -1;
+      try {
+        value = std::stol(index, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      const long size = long(m.shape()[n]);
+      if (used == 0 || used != index.size() || value < 0 || value >= size)
+        throw InputError(detail::concat("--slice '", a.slice, "': index '", index, "' of axis '", name, "' is not in 0..", size - 1));
+      fixed[n] = value;
     }
   }
   const Tensor<double> R = m.reconstruct_slice(fixed);

@@ -45,7 +45,7 @@ void add_rig_flags(CLI::App* d, RigFlags& a) {
   d->add_option("--black-level", o.projector.black_level, "Projector black level (fraction of white)")->capture_default_str();
   d->add_option("--read-noise", o.sensor.read_noise, "sim: read noise (electrons)")->capture_default_str();
   d->add_option("--seed", o.sensor.seed, "sim: noise seed")->capture_default_str();
-  d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal and dual pictures (1: each one's 99.5th percentile white)")->capture_default_str();
+  d->add_option("--picture-exposure", a.picture_exposure, "Scale of the primal and dual pictures (1: each one's 99.5th percentile white)")->check(positive_finite())->capture_default_str();
   d->add_flag("--no-pictures", a.no_pictures, "Do not write PNG pictures");
   add_common_flags(d, a.common, false);
 }

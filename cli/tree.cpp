@@ -269,12 +269,13 @@ void add_tree_command(CLI::App& app) {
       "Example: aptk tree build svbrdf.h5 --materials 4 -o tree.h5");
   build->add_option("input", b->input, "SVBRDF.h5 (/svbrdf with /lights and /views)")->required();
   build->add_option("-o,--output", b->output, "Output TREE.h5")->required();
-  build->add_option("--materials", b->materials, "Basis materials K (default 4)");
+  build->add_option("--materials", b->materials, "Basis materials K (default 4)")->check(integer_range(1, 100000, "materials"));
   build->add_option("--shape", b->shape, "Tree shape as a JSON file");
-  build->add_option("--terms", b->terms, "2D factors per material (default 6)");
-  build->add_option("--curve-terms", b->curve_terms, "1D terms per 2D factor (default 2)");
-  build->add_option("--sparsity", b->sparsity, "Level-1 sparsity relative to the data (default 0.004)");
-  build->add_option("--exposure", b->exposure, "Radiance scale of the sphere pictures")->capture_default_str();
+  build->add_option("--terms", b->terms, "2D factors per material (default 6)")->check(integer_range(1, 100000, "factors"));
+  build->add_option("--curve-terms", b->curve_terms, "1D terms per 2D factor (default 2)")->check(integer_range(1, 100000, "terms"));
+  build->add_option("--sparsity", b->sparsity, "Level-1 sparsity relative to the data (default 0.004)")
+      ->check(non_negative_finite());
+  build->add_option("--exposure", b->exposure, "Radiance scale of the sphere pictures")->check(positive_finite())->capture_default_str();
   build->add_flag("--no-pictures", b->no_pictures, "Do not write PNG pictures");
   add_common_flags(build, b->common);
   build->callback([b] { run_build(*b); });
@@ -290,7 +291,7 @@ void add_tree_command(CLI::App& app) {
   render->add_option("--light", r->light, "Direction toward the light")->capture_default_str();
   render->add_option("--view", r->view, "Direction toward the camera")->capture_default_str();
   render->add_option("--size", r->size, "Sphere pixels across")->capture_default_str();
-  render->add_option("--exposure", r->exposure, "Radiance scale")->capture_default_str();
+  render->add_option("--exposure", r->exposure, "Radiance scale")->check(positive_finite())->capture_default_str();
   add_common_flags(render, r->common, false);
   render->callback([r, sphere] { run_render(*r, sphere->count() > 0); });
 
@@ -308,7 +309,7 @@ void add_tree_command(CLI::App& app) {
   edit->add_option("--shinier", e->warps, "K=S");
   edit->add_option("--weights", e->weights, "K=MAP.png");
   edit->add_option("--swap", e->swaps, "K1,K2: exchange two weight maps");
-  edit->add_option("--exposure", e->exposure, "Radiance scale of the sphere pictures")->capture_default_str();
+  edit->add_option("--exposure", e->exposure, "Radiance scale of the sphere pictures")->check(positive_finite())->capture_default_str();
   edit->add_flag("--no-pictures", e->no_pictures, "Do not write PNG pictures");
   add_common_flags(edit, e->common, false);
   edit->callback([e] { run_edit(*e); });

@@ -60,7 +60,14 @@ Journal::Journal(fs::path folder, bool resume, const std::string& run) : folder_
   if (resume && !fs::exists(folder_ / "run.txt", ec) && !fs::exists(folder_ / "batch-000000.h5", ec))
     throw InputError(concat("journal '", folder_.string(), "' holds no run to resume (no run.txt, no batch-*.h5); ",
                             "check the path, or start without AcquisitionOptions::resume"));
-  fs::create_directories(folder_, ec);
+  // As an output file's folder must exist, so must the journal's parent: a mistyped path is
+  // said, not created as a tree of folders.
+  const fs::path named = folder_.has_filename() ? folder_ : folder_.parent_path();  // "run/" is "run"
+  const fs::path parent = named.has_parent_path() ? named.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent, ec))
+    throw InputError(concat("journal '", folder_.string(), "': folder '", parent.string(),
+                            "' does not exist; create it, or choose another journal folder"));
+  fs::create_directory(folder_, ec);
   if (ec || !fs::is_directory(folder_))
     throw IoError(concat("journal: cannot create the folder '", folder_.string(), "': ", ec.message()));
   if (!resume && batches() > 0)

@@ -20,11 +20,11 @@ void BoundedLeastSquaresOptions::validate() const {
       upper == -std::numeric_limits<double>::infinity())
     throw InputError(concat("bounds [", lower, ", ", upper, "]: expected lower <= upper, each finite or infinite outward"));
   if (!(regularization >= 0) || !std::isfinite(regularization))
-    throw InputError(concat("regularization = ", regularization, ": must be a finite number >= 0"));
-  if (max_iterations < 1) throw InputError(concat("max_iterations = ", max_iterations, ": must be >= 1"));
-  if (!(tolerance > 0 && tolerance < 1)) throw InputError(concat("tolerance = ", tolerance, ": must be in (0, 1)"));
-  if (memory < 1) throw InputError(concat("memory = ", memory, ": must be >= 1"));
-  if (cg_iterations < 0) throw InputError(concat("cg_iterations = ", cg_iterations, ": must be >= 0"));
+    throw InputError(concat("BoundedLeastSquaresOptions::regularization = ", regularization, ": must be a finite number >= 0"));
+  if (max_iterations < 1) throw InputError(concat("BoundedLeastSquaresOptions::max_iterations = ", max_iterations, ": must be >= 1"));
+  if (!(tolerance > 0 && tolerance < 1)) throw InputError(concat("BoundedLeastSquaresOptions::tolerance = ", tolerance, ": must be in (0, 1)"));
+  if (memory < 1) throw InputError(concat("BoundedLeastSquaresOptions::memory = ", memory, ": must be >= 1"));
+  if (cg_iterations < 0) throw InputError(concat("BoundedLeastSquaresOptions::cg_iterations = ", cg_iterations, ": must be >= 0"));
 }
 
 OptionValues BoundedLeastSquaresOptions::describe() const {

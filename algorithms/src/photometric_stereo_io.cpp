@@ -179,6 +179,9 @@ ImageSet read_image_set(const std::string& source, const ImageSetOptions& o) {
     std::string line;
     long expected = -1;
     for (int number = 1; std::getline(in, line); ++number) {
+      if (std::any_of(line.begin(), line.end(), [](char c) { return c != '\t' && c != '\r' && static_cast<unsigned char>(c) < 0x20; }))
+        throw InputError(concat("image list '", source, "' line ", number,
+                                ": holds binary data; expected a text file of image names (an HDF5 file or an image is no list)"));
       const auto a = line.find_first_not_of(" \t\r"), b = line.find_last_not_of(" \t\r");
       if (a == std::string::npos || line[a] == '#') continue;
       line = line.substr(a, b - a + 1);

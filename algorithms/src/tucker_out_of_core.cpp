@@ -39,6 +39,8 @@ std::size_t parse_byte_size(std::string_view text) {
   else if (unit == "GB") scale = 1e9;
   else throw InputError(concat("memory size '", text, "': unknown unit '", unit, "' (use B, KiB, MiB, GiB)"));
   if (!(v > 0)) throw InputError(concat("memory size '", text, "' must be positive"));
+  // inf, or beyond what a size_t holds (the conversion would wrap to 0).
+  if (!(v * scale < 0x1p63)) throw InputError(concat("memory size '", text, "' is too large; expected at most 8 EiB"));
   return std::size_t(v * scale);
 }
 
@@ -233,6 +235,10 @@ TuckerResult streamed_tucker(const h5::File& file, const std::string& dataset, c
 TuckerResult tucker_out_of_core(const h5::File& file, const std::string& dataset, const TuckerOptions& o,
                                 const OutOfCoreOptions& ooc) {
   Stopwatch clock;
+  if (std::error_code ec; !ooc.scratch_dir.empty() && !std::filesystem::is_directory(ooc.scratch_dir, ec))
+    throw InputError(concat("OutOfCoreOptions::scratch_dir '", ooc.scratch_dir, "': ",
+                            std::filesystem::exists(ooc.scratch_dir, ec) ? "is not a folder" : "does not exist",
+                            "; expected a folder for spilled intermediates"));
   try {
     return streamed_tucker(file, dataset, o, ooc);
   } catch (const Cancelled&) {  // a stream stopped between blocks: no model to return
@@ -302,7 +308,8 @@ TuckerResult streamed_tucker(const h5::File& file, const std::string& dataset, c
       std::vector<std::string>& paths;
       ~Cleanup() {
         files.clear();
-        for (const auto& p : paths) std::filesystem::remove(p);
+        std::error_code ec;  // a destructor must not throw: a file that cannot be removed stays
+        for (const auto& p : paths) std::filesystem::remove(p, ec);
       }
     } cleanup{scratch, scratch_paths};
     for (std::size_t n : order) {

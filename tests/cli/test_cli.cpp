@@ -532,6 +532,21 @@ TEST_F(CliTensor, BadInputs) {
   out = aptk("reconstruct " + file("ok.h5") + " --slice light=1 -o " + file("r.h5"), &rc);
   EXPECT_EQ(rc, 2);
   EXPECT_NE(out.find("axis 'light' does not exist"), std::string::npos) << out;
+  // An index out of range, or an axis fixed twice, is refused (they were ignored, or the last won).
+  for (const auto& [slice, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"0=-1", "index '-1' of axis '0' is not in 0.."}, {"0=1e308", "index '1e308'"}, {"0=1,0=0", "fixed twice"}}) {
+    out = aptk("reconstruct " + file("ok.h5") + " --slice " + slice + " -o " + file("r.h5"), &rc);
+    EXPECT_EQ(rc, 2) << slice << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << out;
+  }
+  // --scratch must be a folder (a file's name aborted the program when cleaning up), and a
+  // budget of inf is no size.
+  out = aptk("tensor --ranks 2,2,2 --memory 700 --scratch " + file("t.h5") + " -q " + file("t.h5") + " -o " + file("m5.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--scratch '" + file("t.h5") + "': is not a folder"), std::string::npos) << out;
+  out = aptk("tensor --ranks 2,2,2 --memory inf -q " + file("t.h5") + " -o " + file("m5.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("memory size 'inf' is too large"), std::string::npos) << out;
 }
 
 TEST_F(CliTensor, ClusteredPca) {
@@ -682,6 +697,16 @@ TEST_F(CliHMatrix, BadInputs) {
   out = aptk("hmatrix apply " + file("k.h5") + " " + file("A.h5") + ":/short -q -o " + file("y.h5"), &rc);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("7 rows, the matrix needs 400"), std::string::npos) << out;
+  {  // NaN in X: named, as solve names it, not passed on into Y
+    h5::File f = h5::File::open(file("A.h5"), h5::File::Mode::ReadWrite);
+    Tensor<double> v({400});
+    v[17] = std::nan("");
+    f.write("/nan", v);
+  }
+  out = aptk("hmatrix apply " + file("k.h5") + " " + file("A.h5") + ":/nan -q -o " + file("y.h5"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("non-finite values"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("y.h5")));
 }
 
 TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {
@@ -709,7 +734,7 @@ TEST_F(CliHMatrix, SolveByGmresLuAndCholesky) {
   }
   for (auto [args, expect] : std::vector<std::pair<std::string, std::string>>{
            {file("A.h5") + ":/x", "expected qr"},
-           {file("A.h5") + ":/short", "7 rows, the H-matrix has 400"},
+           {file("A.h5") + ":/short", "7 rows, the matrix needs 400"},
        }) {
     const std::string method = args.find("short") != std::string::npos ? "lu" : "qr";
     out = aptk("hmatrix solve " + file("d.h5") + " " + args + " --method " + method + " -q -o " + file("bad.h5"), &rc);
@@ -1032,6 +1057,9 @@ TEST_F(CliSharing, PhotometricStereoFromPngsThenShareItsImages) {
       {"ps " + file("mixed.txt") + " --lights " + file("lights.txt"), "is 8-bit PNG, expected 16-bit PNG"},
       {"ps " + file("images.txt") + " --min-lights 7", "--min-lights 7: more than the 6 images"},
       {"ps calibrate " + file("images.txt") + " --highlight-fraction 1.5", "--highlight-fraction 1.5: must be in (0, 1)"},
+      {"ps " + file("ps.h5"), "holds binary data; expected a text file of image names"},
+      {"share " + file("ps.h5") + " --exposure nan", "--exposure: expected a positive finite number, got 'nan'"},
+      {"share " + file("ps.h5") + " --threads -1", "--threads: expected an integer from 0 to 1024"},
       {"ps " + file("short.txt") + " --lights " + file("lights.txt"), "announces 5 images and names 2"},
       {"ps " + file("three.txt") + " --lights " + file("lights.txt"), "has 3 images but"},
       {"ps " + file("masked.txt") + " --lights " + file("lights.txt"), "'mask.png' is named as a mask but stands among the images"},
@@ -1295,6 +1323,9 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
             "after 0.2 s (the capture timed out"},
            {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner: greedy not in {adaptive,brute,fixed}"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
+           {"acquire dual --device sim:" + file("scene.h5") + " --journal " + file("nowhere/sub/j"),
+            "folder '" + file("nowhere/sub") + "' does not exist"},
+           {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + " --exposure inf", "expected a positive finite number"},
            {"acquire dual --device sim:" + file("scene.h5") + " --refit-spread 0", "--refit-spread 0: must be > 0"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},
            {"relight " + file("T.h5") + " --pattern " + file("T-primal.png"), "expected 32 x 32"},
