@@ -190,6 +190,10 @@ void write_sizes(h5::File& f, const TransportFile& t) {
 Csr read_csr(const h5::File& f, Index rows, Index cols) {
   for (const char* name : {"/transport/data", "/transport/indices", "/transport/indptr"})
     if (!f.is_dataset(name)) throw InputError(concat(f.where(name), ": missing (a CSR transport needs it)"));
+  // Positions are integers: floats would be truncated to some other pixel without a word.
+  for (const char* name : {"/transport/indices", "/transport/indptr"})
+    if (const std::string type = f.info(name).type; type.rfind("int", 0) != 0 && type.rfind("uint", 0) != 0)
+      throw InputError(concat(f.where(name), ": holds ", type, " values, expected integers (positions in the CSR arrays)"));
   const Tensor<double> data = f.read<double>("/transport/data");
   const Tensor<std::int64_t> indices = f.read<std::int64_t>("/transport/indices"),
                              indptr = f.read<std::int64_t>("/transport/indptr");

@@ -165,6 +165,8 @@ void require_rank(int rank, const Eigen::MatrixXd& X, std::string_view owner) {
 
 void require_rank(int rank, Eigen::Index rows, Eigen::Index cols, std::string_view owner) {
   const Eigen::Index limit = std::min(rows, cols);
+  if (limit == 0)  // no rank fits: say what is wrong with the data, not with the rank
+    throw InputError(concat(owner, ": the data are empty (", rows, " rows and ", cols, " columns)"));
   if (rank < 1 || rank > limit)
     throw InputError(concat(owner, "::rank = ", rank, ": must be in 1..", limit, " (min of the data's ", rows,
                             " rows and ", cols, " columns)"));

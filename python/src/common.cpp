@@ -187,7 +187,12 @@ void Options::apply(const py::kwargs& kwargs) const {
   }
 }
 
-LongCall::LongCall(py::object progress) : progress_(std::move(progress)) {}
+LongCall::LongCall(py::object progress) : progress_(std::move(progress)) {
+  // Said now, not at the first report (which a short call never makes).
+  if (!progress_.is_none() && !PyCallable_Check(progress_.ptr()))
+    throw py::type_error(concat("progress must be callable (it receives each progress event) or None, not a ",
+                                py::str(py::type::handle_of(progress_).attr("__name__")).cast<std::string>()));
+}
 
 ProgressCallback LongCall::callback() {
   return [this](const ProgressEvent& e) { return on_event(e); };

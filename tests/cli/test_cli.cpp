@@ -1323,8 +1323,6 @@ TEST_F(CliAcquire, DualPhotographyWithAJournalThatResumes) {
             "after 0.2 s (the capture timed out"},
            {"acquire dual --device sim:" + file("scene.h5") + " --planner greedy", "--planner: greedy not in {adaptive,brute,fixed}"},
            {"acquire dual --device sim:" + file("scene.h5") + " --resume", "--resume needs --journal"},
-           {"acquire dual --device sim:" + file("scene.h5") + " --journal " + file("nowhere/sub/j"),
-            "folder '" + file("nowhere/sub") + "' does not exist"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + " --exposure inf", "expected a positive finite number"},
            {"acquire dual --device sim:" + file("scene.h5") + " --refit-spread 0", "--refit-spread 0: must be > 0"},
            {"relight " + file("T.h5") + " --pattern " + file("dual.pfm") + "x", "unknown extension '.pfmx'"},

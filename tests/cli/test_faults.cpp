@@ -102,6 +102,8 @@ TEST_F(Faults, AnHMatrixFileIsValidatedBeforeUse) {
   expect_error("hmatrix info " + corrupt("kind.h5", "/blocks", 2, 7), "has kind 7, expected 0 (dense) or 1 (low rank)");
   expect_error("hmatrix info " + corrupt("node.h5", "/blocks", 0, 4294967296.0), "names the nodes (4294967296");
   expect_error("hmatrix info " + corrupt("offset.h5", "/offsets", 1, 1e12), "needs");
+  // Block 5 starting at 0 shares block 0's values: refused, not read.
+  expect_error("hmatrix info " + corrupt("shared.h5", "/offsets", 5, 0), "block 5 starts at 0, expected");
   expect_error("hmatrix info " + corrupt("child.h5", "/row_tree/nodes", 2, 1e9), "has left child 1000000000");
 }
 
@@ -262,6 +264,26 @@ TEST_F(Faults, AMistypedRigOrJournalFolderIsRefusedNotCreated) {
                    file("T.h5"),
                "holds no run to resume");
   EXPECT_FALSE(fs::exists(file("typo")));
+  // A journal under folders that do not exist is a mistyped path too, as an output's would be.
+  expect_error("acquire dual --device sim:" + file("scene.h5") + " --journal " + file("nowhere/sub/j") + " -o " +
+                   file("T.h5"),
+               "folder '" + file("nowhere/sub") + "' does not exist");
+  EXPECT_FALSE(fs::exists(file("nowhere")));
+}
+
+TEST_F(Faults, ACsrTransportsPositionsAreIntegers) {
+  ASSERT_EQ(aptk("dataset scene --projector 8x8 --camera 8x8 -q -o " + file("scene.h5")), 0) << out_;
+  ASSERT_EQ(aptk("acquire dual --device sim:" + file("scene.h5") + " -q --no-pictures -o " + file("T.h5")), 0) << out_;
+  fs::copy_file(file("T.h5"), file("float.h5"));
+  {  // the indices rewritten as floats half a pixel off: truncated, they would name other pixels
+    h5::File f = h5::File::open(file("float.h5"), h5::File::Mode::ReadWrite);
+    Tensor<double> t = f.read<double>("/transport/indices");
+    for (std::size_t i = 0; i < t.size(); ++i) t[i] += 0.5;
+    f.remove("/transport/indices");
+    f.write("/transport/indices", t);
+  }
+  expect_error("dual " + file("float.h5") + " -o " + file("d.pfm"), "'/transport/indices': holds float64 values, expected integers");
+  EXPECT_FALSE(fs::exists(file("d.pfm")));
 }
 
 }  // namespace

@@ -265,3 +265,10 @@ def test_data_that_are_not_finite_numbers_are_named():
     X[3, 5] = np.inf
     with pytest.raises(aptk.InputError, match=r"entry \(3, 5\) is inf"):
         aptk.svd(X, rank=2, svd_method="krylov")
+
+
+def test_a_progress_that_is_not_callable_and_empty_data_are_named():
+    with pytest.raises(TypeError, match="progress must be callable"):
+        aptk.svd(planted(), rank=2, progress=5)
+    with pytest.raises(aptk.InputError, match="the data are empty"):
+        aptk.svd(np.zeros((0, 4)), rank=1)

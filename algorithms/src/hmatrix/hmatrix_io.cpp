@@ -72,6 +72,7 @@ HMatrix read_hmatrix(const h5::File& f) {
   const int nr = int(H.row_tree().nodes().size()), nc = int(H.col_tree().nodes().size());
   std::vector<HBlock> leaves;
   leaves.reserve(table.dim(0));
+  std::size_t next_offset = 0;
   for (std::size_t b = 0; b < table.dim(0); ++b) {
     const std::int64_t r = table.at({b, 0}), c = table.at({b, 1}), kind = table.at({b, 2}), k = table.at({b, 3});
     if (r < 0 || r >= nr || c < 0 || c >= nc)
@@ -89,6 +90,11 @@ HMatrix read_hmatrix(const h5::File& f) {
     if (offsets[b] < 0 || off + need > data.size())
       throw InputError(concat(f.where("/data"), ": block ", b, " needs ", need, " values at offset ", offsets[b],
                               " but /data holds ", data.size()));
+    // The blocks' values follow one another: an offset elsewhere would share another block's values.
+    if (off != next_offset)
+      throw InputError(concat(f.where("/offsets"), ": block ", b, " starts at ", offsets[b], ", expected ", next_offset,
+                              " (where block ", b == 0 ? std::string("0 begins") : concat(b - 1, " ends"), ")"));
+    next_offset = off + need;
     for (std::size_t i = 0; i < need; ++i)
       if (!std::isfinite(data[off + i]))
         throw InputError(concat(f.where("/data"), ": value ", i, " of block ", b, " (entry ", off + i, ") is ",
