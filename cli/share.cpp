@@ -70,13 +70,14 @@ void run_share(ShareArgs& a) {
   std::vector<Eigen::Index> chosen;
   if (a.use_given && a.use.empty()) throw InputError("--use '': no images listed; expected indices such as 0,3,6");
   const Eigen::Index n_all = Eigen::Index(all.radiance.size());
-  for (int i : a.use_given ? parse_ints(a.use, "--use") : std::vector<int>{}) {
-    if (i < 0 || i >= n_all) throw InputError(concat("--use ", a.use, ": image ", i, " is outside 0..", n_all - 1, " (", a.images, " has ", n_all, " images)"));
-    if (std::find(chosen.begin(), chosen.end(), Eigen::Index(i)) != chosen.end())
-      throw InputError(concat("--use ", a.use, ": image ", i, " is listed twice"));
-    chosen.push_back(i);
-  }
-  const ShapeImages images = chosen.empty() ? all : all.select(chosen);
+  for (int i : a.use_given ? parse_ints(a.use, "--use") : std::vector<int>{}) chosen.push_back(i);
+  const ShapeImages images = [&] {
+    try {
+      return chosen.empty() ? all : all.select(chosen);  // which checks the indices
+    } catch (const InputError& e) {
+      throw InputError(concat("--use ", a.use, ": ", e.what(), " (", a.images, " has ", n_all, " images)"));
+    }
+  }();
   // Every image shared: none is left to score.
   const bool held_out = chosen.empty() ? in.exists("/truth/images") : Eigen::Index(chosen.size()) < n_all;
   const ShapeGeometry geometry = a.geometry.empty() ? read_shape_geometry(in) : read_shape_geometry(h5::File::open(a.geometry));
