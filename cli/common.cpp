@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "aptk/algorithms/factorization.h"
 #include "aptk/core/error.h"
 #include "aptk/core/plot.h"
 #include "progress_bar.h"
@@ -83,7 +84,7 @@ void add_common_flags(CLI::App* app, CommonFlags& flags, bool with_threads) {
   app->add_flag("-q,--quiet", flags.quiet, "No progress and no summary (errors and warnings still print)");
   if (with_threads)
     app->add_option("--threads", flags.threads, "Threads for OpenMP and BLAS (0 = all cores)")
-        ->check(integer_range(0, 1024, "0 = all cores"));
+        ->check(integer_range(0, ThreadScope::kMaxThreads, "0 = all cores"));
 }
 
 void report(const CommonFlags& flags, const nlohmann::json& j, const std::string& text) {
@@ -159,6 +160,12 @@ void write_picture(const std::string& path, const Image& img, std::vector<std::s
     write_image(path, img);
   }
   if (written) written->push_back(path);
+}
+
+void require_png_name(const std::string& path, const std::string& what) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (e != ".png") throw InputError(concat(what, " '", path, "': expected a .png file name (the picture is a PNG)"));
 }
 
 void write_map(const std::string& path, const Image& img, std::vector<std::string>* written) {

@@ -100,6 +100,10 @@ void write_picture(const std::string& path, const Image& img, std::vector<std::s
 /// structures) as PNG without encoding; adds the path to `written`.
 void write_map(const std::string& path, const Image& img, std::vector<std::string>* written = nullptr);
 
+/// InputError unless `path` ends with .png: where aptk writes a PNG whatever the name, a name
+/// that says otherwise is a mistake (`what`: the flag or the output's role).
+void require_png_name(const std::string& path, const std::string& what);
+
 /// "x,y,z" (normalized) or "theta,phi" in degrees; throws InputError naming the flag.
 Eigen::Vector3d parse_direction(const std::string& text, const std::string& flag);
 /// WIDTHxHEIGHT; throws InputError naming `flag`.

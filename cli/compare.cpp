@@ -41,6 +41,7 @@ std::string fixed(double v, int digits) {
 }
 
 void run_compare(const CompareArgs& a) {
+  require_png_name(a.output, "-o");
   Outputs out(a.output, {a.input});
   const datasets::SvbrdfMatrix s = datasets::read_svbrdf_matrix(a.input);
   const Eigen::MatrixXd& V = s.values;

@@ -343,6 +343,7 @@ void add_hmatrix_command(CLI::App& app) {
         throw InputError("'" + in->file + "' is an H²-matrix already: --h2 needs an H-matrix file");
       const H2Matrix A = read_h2matrix(h5::File::open(in->file));
       if (!in->picture.empty()) {
+        require_png_name(in->picture, "--picture");
         check_writable_output(in->picture, {in->file});
         write_map(in->picture, A.picture(800));
       }
@@ -360,6 +361,7 @@ void add_hmatrix_command(CLI::App& app) {
     const HMatrix H = read_hmatrix(h5::File::open(in->file));
     const HMatrixStats s = H.stats();
     if (!in->picture.empty()) {
+      require_png_name(in->picture, "--picture");
       check_writable_output(in->picture, {in->file});
       write_map(in->picture, H.picture(800));
     }

@@ -126,7 +126,10 @@ double relative_error_of_float32(const Factorization& f, const Eigen::MatrixXf& 
 }
 
 ThreadScope::ThreadScope(int threads) {
-  if (threads <= 0) return;
+  // A negative count is a mistake, a huge one would start that many threads.
+  if (threads < 0 || threads > kMaxThreads)
+    throw InputError(concat("threads = ", threads, ": expected 0 (all cores) to ", kMaxThreads));
+  if (threads == 0) return;
   active_ = true;
   previous_omp_ = omp_get_max_threads();
   previous_blas_ = openblas_get_num_threads();

@@ -618,6 +618,11 @@ TEST_F(CliHMatrix, BuildInfoApply) {
   out = aptk("hmatrix info --json " + file("d.h5") + " --picture " + file("pic.png"), &rc);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_TRUE(fs::exists(file("pic.png")));
+  // The picture is a PNG whatever its name: another extension is refused, not written as one.
+  out = aptk("hmatrix info -q " + file("d.h5") + " --picture " + file("pic.txt"), &rc);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("expected a .png file name"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(file("pic.txt")));
   // The H² conversion of the kernel matrix: within its tolerance of the H-matrix, and smaller.
   aptk("hmatrix build --kernel cauchy --h 0.05 --points " + file("pts.h5") + " --eps 1e-7 --leaf 16 --no-coarsen -q -o " +
            file("kn.h5"), &rc);

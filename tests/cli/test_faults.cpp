@@ -184,10 +184,11 @@ TEST_F(Faults, EveryLongVerbStopsOnCtrlCAndWritesNothing) {
         "share " + file("sphere.h5"), "hmatrix build --kernel cauchy --points " + file("p.h5"),
         "acquire dual --device sim:" + file("scene.h5"), "acquire dual --device sim:" + file("scene.h5") + " --planner brute",
         "acquire symmetric --device sim:" + file("corner.h5"), "factor --method svd --svd-method lanczos --rank 2 " + s}) {
-    EXPECT_EQ(run_interrupted(verb + " -o " + file("out.h5"), file("err.txt")), 130) << verb << "\n" << bytes(file("err.txt"));
+    const std::string output = file(verb.rfind("compare", 0) == 0 ? "out.png" : "out.h5");  // compare writes a picture
+    EXPECT_EQ(run_interrupted(verb + " -o " + output, file("err.txt")), 130) << verb << "\n" << bytes(file("err.txt"));
     const std::string err = bytes(file("err.txt"));
     EXPECT_NE(err.find("no output was written"), std::string::npos) << verb << "\n" << err;
-    EXPECT_FALSE(fs::exists(file("out.h5"))) << verb;
+    EXPECT_FALSE(fs::exists(output)) << verb;
     for (const auto& e : fs::directory_iterator(dir_.path()))
       EXPECT_TRUE(e.path().filename().string().rfind("out", 0) != 0 && e.path().filename().string().find(".tmp-") == std::string::npos)
           << verb << " left " << e.path();

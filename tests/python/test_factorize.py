@@ -272,3 +272,9 @@ def test_a_progress_that_is_not_callable_and_empty_data_are_named():
         aptk.svd(planted(), rank=2, progress=5)
     with pytest.raises(aptk.InputError, match="the data are empty"):
         aptk.svd(np.zeros((0, 4)), rank=1)
+
+
+def test_a_thread_count_out_of_range_is_named():
+    for threads in (-1, 100000):
+        with pytest.raises(aptk.InputError, match=f"threads = {threads}: expected 0"):
+            aptk.svd(planted(), rank=2, threads=threads)

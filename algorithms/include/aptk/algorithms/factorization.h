@@ -106,9 +106,10 @@ struct ComponentErrors {
 ComponentErrors component_errors(const Factorization& f, const Eigen::MatrixXd& X);
 
 /// Sets the OpenMP and OpenBLAS thread counts for a scope and restores them.
-/// threads <= 0 leaves them unchanged.
+/// threads = 0 leaves them unchanged; InputError outside 0..kMaxThreads.
 class ThreadScope {
  public:
+  static constexpr int kMaxThreads = 1024;
   explicit ThreadScope(int threads);
   ~ThreadScope();
   ThreadScope(const ThreadScope&) = delete;
